@@ -1,0 +1,54 @@
+cmake_minimum_required(VERSION 3.20)
+project(vita VERSION 0.1.0 DESCRIPTION "Adaptive robotic well-being coaching" LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(VITA_BUILD_TESTS "Build the tests" ON)
+option(VITA_BUILD_BENCHMARKS "Build the benchmarks" ON)
+option(VITA_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(VITA_WERROR "Treat warnings as errors" OFF)
+
+include(GNUInstallDirs)
+
+# Build-tree layout mirrors the install layout, so the `vita` binary finds its plugins in
+# <exe>/../lib/vita/plugins in both.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib)
+set(VITA_PLUGIN_OUTPUT_DIR ${PROJECT_BINARY_DIR}/lib/vita/plugins)
+set(VITA_PLUGIN_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/vita/plugins)
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+
+set(VITA_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wconversion-null)
+if(VITA_WERROR)
+  list(APPEND VITA_WARNINGS -Werror)
+endif()
+if(VITA_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(spdlog REQUIRED)
+find_package(tomlplusplus REQUIRED)
+find_package(cppzmq REQUIRED)
+find_package(Boost 1.74 REQUIRED COMPONENTS program_options)
+find_package(Threads REQUIRED)
+
+include(cmake/VitaPlugin.cmake)
+
+add_subdirectory(sdk)
+add_subdirectory(core)
+add_subdirectory(plugins)
+
+if(VITA_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,35 @@
+# vita_add_plugin(NAME <kind.name> SOURCES <files...> [LIBRARIES <targets...>] [NO_INSTALL])
+#
+# Builds the shared library vita-<kind.name>.so that `vita` loads for `plugin = "<kind.name>"`.
+# In the VITA tree the library goes to <build>/lib/vita/plugins; elsewhere to the caller's
+# CMAKE_LIBRARY_OUTPUT_DIRECTORY (or its binary dir). Installs to lib/vita/plugins.
+function(vita_add_plugin)
+  cmake_parse_arguments(ARG "NO_INSTALL" "NAME;OUTPUT_DIRECTORY" "SOURCES;LIBRARIES" ${ARGN})
+  if(NOT ARG_NAME OR NOT ARG_SOURCES)
+    message(FATAL_ERROR "vita_add_plugin needs NAME and SOURCES")
+  endif()
+  if(NOT ARG_NAME MATCHES "^[a-z][a-z0-9_]*\\.[a-z0-9_.-]+$")
+    message(FATAL_ERROR "vita_add_plugin: NAME '${ARG_NAME}' must look like kind.name")
+  endif()
+  string(REPLACE "." "_" target "vita_plugin_${ARG_NAME}")
+  add_library(${target} MODULE ${ARG_SOURCES})
+  target_link_libraries(${target} PRIVATE vita::sdk ${ARG_LIBRARIES})
+  set_target_properties(${target} PROPERTIES
+    PREFIX "" OUTPUT_NAME "vita-${ARG_NAME}"
+    CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+  if(ARG_OUTPUT_DIRECTORY)
+    set_target_properties(${target} PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${ARG_OUTPUT_DIRECTORY})
+  elseif(DEFINED VITA_PLUGIN_OUTPUT_DIR)
+    set_target_properties(${target} PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${VITA_PLUGIN_OUTPUT_DIR})
+  endif()
+  if(DEFINED VITA_WARNINGS)
+    target_compile_options(${target} PRIVATE ${VITA_WARNINGS})
+  endif()
+  if(NOT ARG_NO_INSTALL)
+    if(NOT DEFINED VITA_PLUGIN_INSTALL_DIR)
+      set(VITA_PLUGIN_INSTALL_DIR lib/vita/plugins)
+    endif()
+    install(TARGETS ${target} LIBRARY DESTINATION ${VITA_PLUGIN_INSTALL_DIR})
+  endif()
+  set(VITA_LAST_PLUGIN_TARGET ${target} PARENT_SCOPE)
+endfunction()

@@ -1,0 +1,16 @@
+# vita_core: pipeline files, plugin loading, the ZeroMQ bus, the scheduler and the behaviour
+# tree. Linked into the `vita` CLI and the tests.
+file(GLOB_RECURSE core_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(vita_core STATIC ${core_sources})
+target_include_directories(vita_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
+                                     PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_compile_definitions(vita_core PUBLIC BOOST_DLL_USE_STD_FS)
+target_compile_options(vita_core PRIVATE ${VITA_WARNINGS})
+target_link_libraries(vita_core PUBLIC vita::sdk tomlplusplus::tomlplusplus cppzmq Boost::headers
+                                       Threads::Threads ${CMAKE_DL_LIBS})
+
+file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
+add_executable(vita ${cli_sources})
+target_compile_options(vita PRIVATE ${VITA_WARNINGS})
+target_link_libraries(vita PRIVATE vita_core Boost::program_options)
+install(TARGETS vita RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,33 @@
+# libvita_sdk: the only library a plugin links. Headers in include/vita/.
+add_library(vita_sdk SHARED
+  src/contract.cpp
+  src/message.cpp
+  src/messages.cpp
+  src/node.cpp)
+add_library(vita::sdk ALIAS vita_sdk)
+set_target_properties(vita_sdk PROPERTIES
+  VERSION ${PROJECT_VERSION} SOVERSION 0 EXPORT_NAME sdk)
+target_include_directories(vita_sdk PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_features(vita_sdk PUBLIC cxx_std_20)
+target_compile_options(vita_sdk PRIVATE ${VITA_WARNINGS})
+target_link_libraries(vita_sdk PUBLIC nlohmann_json::nlohmann_json Eigen3::Eigen spdlog::spdlog)
+
+install(TARGETS vita_sdk EXPORT vitaTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/vita DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+
+include(CMakePackageConfigHelpers)
+set(VITA_CMAKE_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/vita)
+install(EXPORT vitaTargets NAMESPACE vita:: DESTINATION ${VITA_CMAKE_INSTALL_DIR})
+configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/vitaConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/vitaConfig.cmake INSTALL_DESTINATION ${VITA_CMAKE_INSTALL_DIR})
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/vitaConfigVersion.cmake
+  VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+install(FILES
+  ${PROJECT_BINARY_DIR}/vitaConfig.cmake
+  ${PROJECT_BINARY_DIR}/vitaConfigVersion.cmake
+  ${PROJECT_SOURCE_DIR}/cmake/VitaPlugin.cmake
+  DESTINATION ${VITA_CMAKE_INSTALL_DIR})

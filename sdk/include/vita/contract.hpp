@@ -1,0 +1,162 @@
+// A node's static contract: what it is, which typed ports and services it has and which
+// parameters it takes. Tools (`vita plugins`, `vita validate`, `vita graph`) read it without
+// running the node, and the host checks a pipeline file against it before anything starts.
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace vita {
+
+enum class Kind { sensor, detector, policy, language, actuator, utility };
+
+std::string_view to_string(Kind kind);
+std::optional<Kind> kind_from_string(std::string_view name);
+
+enum class ParamType {
+  boolean,
+  integer,
+  number,       // integer or floating point in the file, double in the node
+  string,
+  path,         // a string resolved against the directory of the file that set it
+  string_list,
+  number_list,
+  table,        // any TOML table, handed over as JSON
+};
+
+std::string_view to_string(ParamType type);
+
+struct ParamSpec {
+  std::string name;
+  ParamType type = ParamType::string;
+  nlohmann::json default_value;  // null: the parameter is required
+  std::optional<double> min;     // numbers, and list/string lengths
+  std::optional<double> max;
+  std::vector<std::string> choices;  // allowed values of a string parameter
+  std::string doc;
+
+  bool required() const { return default_value.is_null(); }
+  // Fluent setters so contracts read as declarations.
+  ParamSpec& def(nlohmann::json value) { default_value = std::move(value); return *this; }
+  ParamSpec& range(double lo, double hi) { min = lo; max = hi; return *this; }
+  ParamSpec& at_least(double lo) { min = lo; return *this; }
+  ParamSpec& one_of(std::vector<std::string> values) { choices = std::move(values); return *this; }
+};
+
+// Message type names used on ports; see messages.hpp. "any" accepts every type.
+struct PortSpec {
+  std::string name;
+  std::string type;
+  std::string doc;
+  bool required = true;  // inputs only: a required input must be wired
+};
+
+struct ServiceSpec {
+  std::string name;
+  std::string request_type;
+  std::string reply_type;
+  std::string doc;
+  bool required = true;  // called services only: a required call must be wired
+};
+
+struct Contract {
+  std::string name;  // e.g. "policy.dqn"; the library file is vita-<name>.so
+  Kind kind = Kind::utility;
+  std::string summary;
+  std::string version = "0.1.0";
+  std::vector<PortSpec> inputs;
+  std::vector<PortSpec> outputs;
+  std::vector<ServiceSpec> offers;  // services this node answers
+  std::vector<ServiceSpec> calls;   // services this node calls, wired in the pipeline file
+  std::vector<ParamSpec> params;
+
+  Contract() = default;
+  Contract(std::string name_, Kind kind_, std::string summary_)
+      : name(std::move(name_)), kind(kind_), summary(std::move(summary_)) {}
+
+  Contract& input(std::string port, std::string type, std::string doc, bool required = true) {
+    inputs.push_back({std::move(port), std::move(type), std::move(doc), required});
+    return *this;
+  }
+  Contract& optional_input(std::string port, std::string type, std::string doc) {
+    return input(std::move(port), std::move(type), std::move(doc), false);
+  }
+  Contract& output(std::string port, std::string type, std::string doc) {
+    outputs.push_back({std::move(port), std::move(type), std::move(doc), false});
+    return *this;
+  }
+  Contract& offer(std::string service, std::string request, std::string reply, std::string doc) {
+    offers.push_back({std::move(service), std::move(request), std::move(reply), std::move(doc), false});
+    return *this;
+  }
+  Contract& call(std::string service, std::string request, std::string reply, std::string doc,
+                 bool required = true) {
+    calls.push_back({std::move(service), std::move(request), std::move(reply), std::move(doc), required});
+    return *this;
+  }
+  // Returns the new parameter so that defaults and ranges can be chained onto it.
+  ParamSpec& param(std::string pname, ParamType type, std::string doc) {
+    params.push_back({});
+    ParamSpec& p = params.back();
+    p.name = std::move(pname);
+    p.type = type;
+    p.doc = std::move(doc);
+    return p;
+  }
+
+  const PortSpec* find_input(std::string_view port) const;
+  const PortSpec* find_output(std::string_view port) const;
+  const ServiceSpec* find_offer(std::string_view service) const;
+  const ServiceSpec* find_call(std::string_view service) const;
+  const ParamSpec* find_param(std::string_view pname) const;
+};
+
+// The whole contract as JSON (used by `vita plugins --json` and tooling).
+nlohmann::json to_json(const Contract& contract);
+
+// Thrown by Node::configure (and by the host's parameter check) for a bad parameter.
+class ConfigError : public std::runtime_error {
+ public:
+  ConfigError(std::string key, const std::string& what)
+      : std::runtime_error(what), key_(std::move(key)) {}
+  const std::string& key() const { return key_; }
+
+ private:
+  std::string key_;
+};
+
+// Checks `value` against `spec`. Returns an empty string when it fits, otherwise what was
+// expected ("expected integer in [1, 48000], got \"fast\""). Used by the host's validator
+// and usable by plugins for values they read at run time.
+std::string check_param(const ParamSpec& spec, const nlohmann::json& value);
+
+// The parameters a node receives: every declared parameter is present, checked and
+// defaulted by the host before configure() runs; `path` values are already absolute.
+class Params {
+ public:
+  Params() = default;
+  explicit Params(nlohmann::json values) : values_(std::move(values)) {}
+
+  bool has(std::string_view key) const { return values_.contains(std::string(key)); }
+  const nlohmann::json& raw() const { return values_; }
+  const nlohmann::json& at(std::string_view key) const;
+
+  template <typename T>
+  T get(std::string_view key) const {
+    try {
+      return at(key).get<T>();
+    } catch (const nlohmann::json::exception& e) {
+      throw ConfigError(std::string(key), "parameter '" + std::string(key) + "': " + e.what());
+    }
+  }
+
+ private:
+  nlohmann::json values_ = nlohmann::json::object();
+};
+
+}  // namespace vita

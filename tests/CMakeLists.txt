@@ -1,0 +1,44 @@
+find_package(Catch2 2.13 REQUIRED)
+include(Catch)
+
+# Test fixture plugins: tests/plugins/<name>/CMakeLists.txt, built into their own folder so
+# they never mix with the real plugins.
+set(VITA_TEST_PLUGIN_DIR ${PROJECT_BINARY_DIR}/test-plugins)
+file(GLOB test_plugin_dirs LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/plugins/*)
+foreach(dir ${test_plugin_dirs})
+  if(EXISTS ${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()
+
+add_library(vita_test_main STATIC test_main.cpp)
+target_link_libraries(vita_test_main PUBLIC Catch2::Catch2 vita_core)
+target_compile_definitions(vita_test_main PUBLIC
+  VITA_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  VITA_BINARY_DIR="${PROJECT_BINARY_DIR}"
+  VITA_TEST_PLUGIN_DIR="${VITA_TEST_PLUGIN_DIR}"
+  VITA_PLUGIN_DIR="${VITA_PLUGIN_OUTPUT_DIR}"
+  VITA_EXE="$<TARGET_FILE:vita>")
+
+# One test program per area: tests/<area>/*.cpp -> test_<area>.
+file(GLOB test_areas LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*)
+foreach(area_dir ${test_areas})
+  get_filename_component(area ${area_dir} NAME)
+  if(NOT IS_DIRECTORY ${area_dir} OR area STREQUAL "plugins" OR area STREQUAL "bench" OR area STREQUAL "fixtures")
+    continue()
+  endif()
+  file(GLOB area_sources CONFIGURE_DEPENDS ${area_dir}/*.cpp)
+  if(NOT area_sources)
+    continue()
+  endif()
+  add_executable(test_${area} ${area_sources})
+  target_compile_options(test_${area} PRIVATE ${VITA_WARNINGS})
+  target_link_libraries(test_${area} PRIVATE vita_test_main)
+  add_dependencies(test_${area} vita)
+  catch_discover_tests(test_${area} WORKING_DIRECTORY ${PROJECT_BINARY_DIR}
+    PROPERTIES ENVIRONMENT "VITA_PLUGIN_PATH=")
+endforeach()
+
+if(VITA_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
+  add_subdirectory(bench)
+endif()
