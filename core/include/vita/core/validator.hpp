@@ -7,6 +7,7 @@
 
 #include <vita/core/pipeline_spec.hpp>
 #include <vita/core/plugin_registry.hpp>
+#include <vita/core/tree/tree.hpp>
 
 #include <map>
 #include <memory>
@@ -26,6 +27,11 @@ struct ValidationResult {
   std::map<std::string, ResolvedNode> nodes;  // by id, for those that resolved
   // Outputs the behaviour tree publishes ("tree/<topic>") with their message types.
   std::map<std::string, std::string> tree_outputs;
+  // Leaf types plugins add (from every node's library and [pipeline] leaf_plugins), and what
+  // the tree reads and calls; the runtime builds and wires the tree from these.
+  bt::LeafRegistry leaves;
+  std::vector<std::shared_ptr<const PluginLibrary>> leaf_libraries;  // keeps leaf code loaded
+  bt::TreeRequirements tree_requirements;
   bool ok() const { return errors.empty(); }
 };
 
