@@ -1,0 +1,67 @@
+#include "bus/wire.hpp"
+
+#include <memory>
+
+namespace vita::core::wire {
+
+namespace {
+// ZeroMQ frees a zero-copy frame through this; the hint keeps the blob's owner alive until
+// the frame is sent (or, inproc, until the receiver drops it).
+void release_owner(void*, void* hint) { delete static_cast<std::shared_ptr<const void>*>(hint); }
+}  // namespace
+
+void append_frames(std::vector<zmq::message_t>& frames, const Message& message) {
+  EncodedMessage encoded = encode(message);
+  frames.emplace_back(encoded.envelope.data(), encoded.envelope.size());
+  for (const Blob& blob : encoded.blobs) {
+    if (blob.size() == 0) {
+      frames.emplace_back();
+      continue;
+    }
+    auto* keep = new std::shared_ptr<const void>(blob.owner());
+    // ZeroMQ takes a non-const pointer but never writes through it.
+    frames.emplace_back(const_cast<std::byte*>(blob.data()), blob.size(), &release_owner, keep);
+  }
+}
+
+bool send_frames(zmq::socket_t& socket, std::vector<zmq::message_t>& frames, bool dontwait) {
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    zmq::send_flags flags = i + 1 < frames.size() ? zmq::send_flags::sndmore : zmq::send_flags::none;
+    if (dontwait) flags = flags | zmq::send_flags::dontwait;
+    auto sent = socket.send(frames[i], flags);
+    // ZeroMQ sends multipart messages atomically: only the first frame can be refused.
+    if (!sent) return false;
+  }
+  return true;
+}
+
+std::optional<std::vector<zmq::message_t>> recv_frames(zmq::socket_t& socket) {
+  std::vector<zmq::message_t> frames;
+  zmq::message_t first;
+  if (!socket.recv(first, zmq::recv_flags::dontwait)) return std::nullopt;
+  bool more = first.more();
+  frames.push_back(std::move(first));
+  while (more) {
+    zmq::message_t part;
+    (void)socket.recv(part, zmq::recv_flags::none);  // the rest of an atomic multipart is already here
+    more = part.more();
+    frames.push_back(std::move(part));
+  }
+  return frames;
+}
+
+Message decode_frames(std::vector<zmq::message_t>& frames, std::size_t first) {
+  if (first >= frames.size()) throw std::runtime_error("message has no envelope frame");
+  std::vector<Blob> blobs;
+  blobs.reserve(frames.size() - first - 1);
+  for (std::size_t i = first + 1; i < frames.size(); ++i) {
+    auto owned = std::make_shared<zmq::message_t>(std::move(frames[i]));
+    const auto* data = static_cast<const std::byte*>(owned->data());
+    const std::size_t size = owned->size();
+    blobs.emplace_back(std::shared_ptr<const void>(owned, owned.get()), data, size);
+  }
+  const zmq::message_t& env = frames[first];
+  return decode({static_cast<const std::byte*>(env.data()), env.size()}, std::move(blobs));
+}
+
+}  // namespace vita::core::wire

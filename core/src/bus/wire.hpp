@@ -1,0 +1,31 @@
+// Moving Messages through ZeroMQ sockets: one multipart message per Message (envelope, then
+// one frame per blob), without copying blob bytes in either direction.
+#pragma once
+
+#include <vita/message.hpp>
+
+#include <zmq.hpp>
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace vita::core::wire {
+
+// The envelope type that marks the end of a stream; never handed to node code.
+inline constexpr const char* kEndOfStream = "vita.eos";
+
+// Appends the frames of `message` to `frames`.
+void append_frames(std::vector<zmq::message_t>& frames, const Message& message);
+
+// Sends frames as one multipart message. Returns false if the socket would block (only with
+// dontwait) — the caller decides whether to retry.
+bool send_frames(zmq::socket_t& socket, std::vector<zmq::message_t>& frames, bool dontwait);
+
+// Receives one multipart message without waiting; nullopt when none is queued.
+std::optional<std::vector<zmq::message_t>> recv_frames(zmq::socket_t& socket);
+
+// Decodes frames[first..] as a Message; blob frames are adopted without copying.
+Message decode_frames(std::vector<zmq::message_t>& frames, std::size_t first = 0);
+
+}  // namespace vita::core::wire

@@ -1,0 +1,58 @@
+#include "runtime/endpoints.hpp"
+
+#include <atomic>
+#include <system_error>
+#include <unistd.h>
+
+namespace vita::core::rt {
+
+namespace {
+std::string next_run_tag() {
+  static std::atomic<int> counter{0};
+  return std::to_string(::getpid()) + "-" + std::to_string(counter.fetch_add(1));
+}
+}  // namespace
+
+Endpoints::Endpoints(Transport transport, std::string tcp_host)
+    : transport_(transport), tcp_host_(std::move(tcp_host)), run_tag_(next_run_tag()) {
+  if (transport_ == Transport::ipc) {
+    // Unix socket paths are limited to ~107 bytes, so the directory name stays short.
+    const char* runtime_dir = std::getenv("XDG_RUNTIME_DIR");
+    std::filesystem::path base = runtime_dir && *runtime_dir ? runtime_dir : "/tmp";
+    ipc_dir_ = base / ("vita-" + run_tag_);
+    std::filesystem::create_directories(ipc_dir_);
+  }
+}
+
+Endpoints::~Endpoints() {
+  if (!ipc_dir_.empty()) {
+    std::error_code ec;
+    std::filesystem::remove_all(ipc_dir_, ec);
+  }
+}
+
+std::string Endpoints::bind(zmq::socket_t& socket, const std::string& owner, const std::string& name) {
+  switch (transport_) {
+    case Transport::inproc: {
+      const std::string address = "inproc://vita-" + run_tag_ + "/" + owner + "/" + name;
+      socket.bind(address);
+      return address;
+    }
+    case Transport::ipc: {
+      const std::string address = "ipc://" + (ipc_dir_ / std::to_string(ipc_count_++)).string();
+      socket.bind(address);
+      return address;
+    }
+    case Transport::tcp: {
+      socket.bind("tcp://" + tcp_host_ + ":*");
+      return socket.get(zmq::sockopt::last_endpoint);
+    }
+  }
+  throw std::logic_error("unknown transport");
+}
+
+std::string Endpoints::control_address(const std::string& owner) const {
+  return "inproc://vita-" + run_tag_ + "/control/" + owner;
+}
+
+}  // namespace vita::core::rt

@@ -1,0 +1,35 @@
+// Socket addresses for one run of a pipeline. inproc names are unique per run, so several
+// runtimes can share a process (tests); ipc sockets live in a private directory removed at
+// the end; tcp binds to an ephemeral port on the configured host (127.0.0.1 by default).
+#pragma once
+
+#include <vita/core/pipeline_spec.hpp>
+
+#include <zmq.hpp>
+
+#include <filesystem>
+#include <string>
+
+namespace vita::core::rt {
+
+class Endpoints {
+ public:
+  Endpoints(Transport transport, std::string tcp_host);
+  ~Endpoints();
+  Endpoints(const Endpoints&) = delete;
+  Endpoints& operator=(const Endpoints&) = delete;
+
+  // Binds `socket` for (owner, name) and returns the address peers connect to.
+  std::string bind(zmq::socket_t& socket, const std::string& owner, const std::string& name);
+  // inproc is always used for the runtime's own control sockets.
+  std::string control_address(const std::string& owner) const;
+
+ private:
+  Transport transport_;
+  std::string tcp_host_;
+  std::string run_tag_;
+  std::filesystem::path ipc_dir_;
+  int ipc_count_ = 0;
+};
+
+}  // namespace vita::core::rt

@@ -1,0 +1,285 @@
+#include "runtime/ports.hpp"
+
+#include "bus/wire.hpp"
+
+#include <cstring>
+#include <thread>
+
+namespace vita::core::rt {
+
+namespace {
+
+zmq::message_t id_frame(std::uint64_t id) { return zmq::message_t(&id, sizeof id); }
+
+std::uint64_t read_id(const zmq::message_t& frame) {
+  std::uint64_t id = 0;
+  if (frame.size() == sizeof id) std::memcpy(&id, frame.data(), sizeof id);
+  return id;
+}
+
+std::string frame_text(const zmq::message_t& frame) {
+  return std::string(static_cast<const char*>(frame.data()), frame.size());
+}
+
+void stamp(OutputPort& out, Message& m) {
+  m.header.seq = ++out.seq;
+  if (m.header.steady_ns == 0) m.header.steady_ns = steady_now_ns();
+  if (m.header.wall_ns == 0) m.header.wall_ns = wall_now_ns();
+  m.header.source = out.source;
+}
+
+// Sends to a NODROP publisher, waiting for room in the slowest consumer's queue.
+void send_blocking(zmq::socket_t& socket, const Message& m, const std::atomic<bool>& give_up) {
+  std::vector<zmq::message_t> frames;
+  wire::append_frames(frames, m);
+  while (!wire::send_frames(socket, frames, true)) {
+    if (give_up.load()) return;
+    zmq::pollitem_t item{socket.handle(), 0, ZMQ_POLLOUT, 0};
+    zmq::poll(&item, 1, std::chrono::milliseconds(5));
+  }
+}
+
+}  // namespace
+
+OutputPort* Ports::find_output(std::string_view port) {
+  for (auto& o : outputs)
+    if (o.port == port) return &o;
+  return nullptr;
+}
+
+ClientPort* Ports::find_client(std::string_view name) {
+  for (auto& c : clients)
+    if (c.name == name) return &c;
+  return nullptr;
+}
+
+void Ports::publish(OutputPort& out, Message message, const std::atomic<bool>& give_up) {
+  stamp(out, message);
+  if (out.expected_subscribers > 0 || !out.pub_block) {
+    std::vector<zmq::message_t> frames;
+    wire::append_frames(frames, message);
+    // A plain PUB never blocks: at its high-water mark it drops, and the consumer sees the
+    // gap in sequence numbers.
+    wire::send_frames(out.pub, frames, true);
+  }
+  if (out.pub_block) send_blocking(*out.pub_block, message, give_up);
+}
+
+void Ports::publish_end_of_stream(const std::atomic<bool>& give_up) {
+  for (auto& out : outputs) {
+    Message eos;
+    eos.type = wire::kEndOfStream;
+    publish(out, std::move(eos), give_up);
+  }
+}
+
+void Ports::drain_inputs() {
+  for (auto& in : inputs) {
+    if (!in.open) continue;
+    while (in.policy == QueuePolicy::drop_oldest || in.queue.size() < in.capacity) {
+      auto frames = wire::recv_frames(in.sub);
+      if (!frames) break;
+      Message m = wire::decode_frames(*frames);
+      if (m.header.seq > in.last_seq + 1 && in.last_seq != 0) {
+        const std::uint64_t lost = m.header.seq - in.last_seq - 1;
+        in.dropped += lost;
+        in.dropped_unreported += lost;
+      }
+      in.last_seq = m.header.seq;
+      if (m.type == wire::kEndOfStream) {
+        in.eos = true;
+        continue;
+      }
+      ++in.received;
+      in.queue.push_back(std::move(m));
+      if (in.queue.size() > in.capacity) {
+        in.queue.pop_front();
+        ++in.dropped;
+        ++in.dropped_unreported;
+      }
+    }
+  }
+}
+
+std::optional<Ports::Delivery> Ports::next_delivery() {
+  for (std::size_t k = 0; k < inputs.size(); ++k) {
+    auto& in = inputs[(round_robin_ + k) % inputs.size()];
+    if (in.queue.empty()) continue;
+    round_robin_ = (round_robin_ + k + 1) % inputs.size();
+    Delivery d{&in, std::move(in.queue.front()), in.dropped_unreported};
+    in.queue.pop_front();
+    in.dropped_unreported = 0;
+    return d;
+  }
+  return std::nullopt;
+}
+
+bool Ports::has_queued() const {
+  for (const auto& in : inputs)
+    if (!in.queue.empty()) return true;
+  return false;
+}
+
+void Ports::close_inputs() {
+  for (auto& in : inputs) {
+    if (in.open) in.sub.close();
+    in.open = false;
+    in.queue.clear();
+  }
+}
+
+std::uint64_t Ports::call(ClientPort& client, Message request, std::chrono::milliseconds deadline,
+                          ReplyHandler handler) {
+  const std::uint64_t id = next_call_id_++;
+  request.header.seq = id;
+  if (request.header.steady_ns == 0) request.header.steady_ns = steady_now_ns();
+  if (request.header.wall_ns == 0) request.header.wall_ns = wall_now_ns();
+  std::vector<zmq::message_t> frames;
+  frames.push_back(id_frame(id));
+  wire::append_frames(frames, request);
+  if (!wire::send_frames(client.dealer, frames, true)) {
+    CallResult r;
+    r.status = CallResult::Status::not_connected;
+    r.error = "service '" + client.target + "' is not reachable (queue full)";
+    handler(std::move(r));
+    return id;
+  }
+  client.pending.emplace(id, PendingCall{Clock::now() + deadline, std::move(handler)});
+  return id;
+}
+
+bool Ports::cancel(std::uint64_t call_id) {
+  for (auto& client : clients)
+    if (client.pending.erase(call_id)) return true;
+  return false;
+}
+
+CallResult Ports::call_sync(ClientPort& client, Message request, std::chrono::milliseconds deadline) {
+  std::optional<CallResult> result;
+  const std::uint64_t id = call(client, std::move(request), deadline, [&](CallResult r) { result = std::move(r); });
+  const auto until = Clock::now() + deadline;
+  while (!result) {
+    const auto now = Clock::now();
+    if (now >= until) {
+      auto it = client.pending.find(id);
+      if (it != client.pending.end()) {
+        auto handler = std::move(it->second.handler);
+        client.pending.erase(it);
+        CallResult r;
+        r.status = CallResult::Status::timeout;
+        r.error = "service '" + client.target + "' did not answer within " +
+                  std::to_string(deadline.count()) + " ms";
+        handler(std::move(r));
+      }
+      break;
+    }
+    zmq::pollitem_t item{client.dealer.handle(), 0, ZMQ_POLLIN, 0};
+    auto wait = std::chrono::duration_cast<std::chrono::milliseconds>(until - now) + std::chrono::milliseconds(1);
+    zmq::poll(&item, 1, wait);
+    handle_replies();
+  }
+  return result ? std::move(*result) : CallResult{CallResult::Status::timeout, {}, "no reply"};
+}
+
+void Ports::handle_replies() {
+  for (auto& client : clients) {
+    while (auto frames = wire::recv_frames(client.dealer)) {
+      if (frames->size() < 2) continue;
+      auto it = client.pending.find(read_id((*frames)[0]));
+      if (it == client.pending.end()) continue;  // late reply after its deadline: dropped
+      auto handler = std::move(it->second.handler);
+      client.pending.erase(it);
+      CallResult r;
+      const std::string status = frame_text((*frames)[1]);
+      try {
+        if (status == "ok") {
+          r.reply = wire::decode_frames(*frames, 2);
+        } else {
+          r.status = CallResult::Status::remote_error;
+          r.error = frames->size() > 2 ? frame_text((*frames)[2]) : "remote error";
+        }
+      } catch (const std::exception& e) {
+        r.status = CallResult::Status::remote_error;
+        r.error = std::string("malformed reply: ") + e.what();
+      }
+      handler(std::move(r));
+    }
+  }
+}
+
+void Ports::expire_calls(Clock::time_point now) {
+  for (auto& client : clients) {
+    for (auto it = client.pending.begin(); it != client.pending.end();) {
+      if (it->second.deadline > now) {
+        ++it;
+        continue;
+      }
+      auto handler = std::move(it->second.handler);
+      it = client.pending.erase(it);
+      CallResult r;
+      r.status = CallResult::Status::timeout;
+      r.error = "service '" + client.target + "' did not answer before the deadline";
+      handler(std::move(r));
+    }
+  }
+}
+
+void Ports::cancel_all_calls() {
+  for (auto& client : clients) {
+    auto pending = std::move(client.pending);
+    client.pending.clear();
+    for (auto& [id, call] : pending) {
+      CallResult r;
+      r.status = CallResult::Status::cancelled;
+      r.error = "pipeline stopping";
+      call.handler(std::move(r));
+    }
+  }
+}
+
+std::optional<Clock::time_point> Ports::next_call_deadline() const {
+  std::optional<Clock::time_point> earliest;
+  for (const auto& client : clients)
+    for (const auto& [id, call] : client.pending)
+      if (!earliest || call.deadline < *earliest) earliest = call.deadline;
+  return earliest;
+}
+
+void Ports::serve_requests(const Answer& answer) {
+  for (auto& svc : services) {
+    while (auto frames = wire::recv_frames(svc.router)) {
+      // [caller identity][call id][envelope][blobs...]
+      if (frames->size() < 3) continue;
+      std::vector<zmq::message_t> reply;
+      reply.push_back(std::move((*frames)[0]));
+      reply.push_back(std::move((*frames)[1]));
+      try {
+        Message request = wire::decode_frames(*frames, 2);
+        Message response = answer(svc.service, request);
+        response.header.seq = request.header.seq;
+        if (response.header.steady_ns == 0) response.header.steady_ns = steady_now_ns();
+        if (response.header.wall_ns == 0) response.header.wall_ns = wall_now_ns();
+        reply.emplace_back("ok", 2);
+        wire::append_frames(reply, response);
+      } catch (const std::exception& e) {
+        reply.resize(2);
+        reply.emplace_back("err", 3);
+        const std::string what = e.what();
+        reply.emplace_back(what.data(), what.size());
+      }
+      wire::send_frames(svc.router, reply, true);
+    }
+  }
+}
+
+std::vector<zmq::pollitem_t> Ports::poll_items() {
+  std::vector<zmq::pollitem_t> items;
+  for (auto& in : inputs)
+    if (in.open && (in.policy == QueuePolicy::drop_oldest || in.queue.size() < in.capacity))
+      items.push_back({in.sub.handle(), 0, ZMQ_POLLIN, 0});
+  for (auto& s : services) items.push_back({s.router.handle(), 0, ZMQ_POLLIN, 0});
+  for (auto& c : clients) items.push_back({c.dealer.handle(), 0, ZMQ_POLLIN, 0});
+  return items;
+}
+
+}  // namespace vita::core::rt

@@ -1,0 +1,123 @@
+// The sockets one participant (a node, or the behaviour tree) owns, and the operations both
+// kinds of participant share: publishing with sequence numbers, bounded input queues with
+// their drop policy, service requests with deadlines, and answering offered services.
+// Created on the runtime's thread, then used only by the participant's own thread.
+#pragma once
+
+#include <vita/core/pipeline_spec.hpp>
+#include <vita/node.hpp>
+
+#include <zmq.hpp>
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace vita::core::rt {
+
+using Clock = std::chrono::steady_clock;
+
+struct OutputPort {
+  std::string port;
+  std::string source;  // "owner/port", stamped into headers
+  // drop_oldest consumers share `pub`; block consumers share `pub_block`, which refuses to
+  // drop (ZMQ_XPUB_NODROP) so a full consumer queue holds the publisher back.
+  zmq::socket_t pub;
+  std::string endpoint;
+  int expected_subscribers = 0;
+  std::optional<zmq::socket_t> pub_block;
+  std::string endpoint_block;
+  int expected_block_subscribers = 0;
+  std::uint64_t seq = 0;
+};
+
+struct InputPort {
+  std::string port;
+  std::string from;  // "node/port"
+  int producer = -1;  // index of the producing participant, for the stop protocol
+  QueuePolicy policy = QueuePolicy::drop_oldest;
+  std::size_t capacity = 16;
+  zmq::socket_t sub;
+  std::deque<Message> queue;
+  std::uint64_t last_seq = 0;
+  std::uint64_t received = 0;
+  std::uint64_t dropped = 0;
+  std::uint64_t dropped_unreported = 0;  // since the last delivery, for Input::dropped_before
+  bool eos = false;
+  bool open = true;
+};
+
+struct ServicePort {
+  std::string service;
+  zmq::socket_t router;
+  std::string endpoint;
+};
+
+struct PendingCall {
+  Clock::time_point deadline;
+  ReplyHandler handler;
+};
+
+struct ClientPort {
+  std::string name;    // the caller's name for the service
+  std::string target;  // "node/service"
+  zmq::socket_t dealer;
+  std::map<std::uint64_t, PendingCall> pending;
+};
+
+class Ports {
+ public:
+  std::vector<OutputPort> outputs;
+  std::vector<InputPort> inputs;
+  std::vector<ServicePort> services;
+  std::vector<ClientPort> clients;
+
+  OutputPort* find_output(std::string_view port);
+  ClientPort* find_client(std::string_view name);
+
+  // Stamps and sends. Waits while a block consumer is full, unless `give_up` becomes true.
+  void publish(OutputPort& out, Message message, const std::atomic<bool>& give_up);
+  void publish_end_of_stream(const std::atomic<bool>& give_up);
+
+  // Moves what arrived on input sockets into their queues, applying each queue's policy.
+  void drain_inputs();
+  // Pops the next message, round-robin over inputs; nullopt when all queues are empty.
+  struct Delivery {
+    InputPort* input;
+    Message message;
+    std::uint64_t dropped_before;
+  };
+  std::optional<Delivery> next_delivery();
+  bool has_queued() const;
+  void close_inputs();
+
+  // Sends a request and returns its id; `handler` runs from handle_replies()/expire_calls()
+  // exactly once, unless cancel(id) comes first.
+  std::uint64_t call(ClientPort& client, Message request, std::chrono::milliseconds deadline, ReplyHandler handler);
+  // Blocks until the reply or the deadline, serving nothing else meanwhile.
+  CallResult call_sync(ClientPort& client, Message request, std::chrono::milliseconds deadline);
+  void handle_replies();
+  void expire_calls(Clock::time_point now);
+  bool cancel(std::uint64_t call_id);
+  void cancel_all_calls();
+  std::optional<Clock::time_point> next_call_deadline() const;
+
+  // Answers queued requests on offered services with `answer` (exceptions become remote errors).
+  using Answer = std::function<Message(std::string_view service, const Message& request)>;
+  void serve_requests(const Answer& answer);
+
+  // Poll items for every socket that has something to read; the caller may append its own.
+  std::vector<zmq::pollitem_t> poll_items();
+
+ private:
+  std::uint64_t next_call_id_ = 1;
+  std::size_t round_robin_ = 0;
+};
+
+}  // namespace vita::core::rt

@@ -1,0 +1,152 @@
+// The threads of a running pipeline: one NodeRunner per node and one TreeRunner for the
+// behaviour tree. Each owns its Ports and a control socket through which the runtime asks
+// it to stop; everything else it does on its own thread.
+#pragma once
+
+#include "runtime/ports.hpp"
+
+#include <vita/core/tree/tree.hpp>
+#include <vita/node.hpp>
+
+#include <spdlog/logger.h>
+
+#include <atomic>
+#include <functional>
+#include <future>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace vita::core::rt {
+
+// What runners tell the runtime; called from runner threads.
+class RunnerEvents {
+ public:
+  virtual ~RunnerEvents() = default;
+  virtual void node_failed(const std::string& node_id, const std::string& error) = 0;
+  virtual void stop_requested(const std::string& by, const std::string& reason) = 0;
+  virtual void tree_finished(Status status) = 0;
+  virtual bool participant_finished(int index) const = 0;
+};
+
+class Runner {
+ public:
+  Runner(std::string id, int index, std::shared_ptr<spdlog::logger> log, RunnerEvents& events)
+      : id_(std::move(id)), index_(index), log_(std::move(log)), events_(events) {}
+  virtual ~Runner();
+
+  const std::string& id() const { return id_; }
+  int index() const { return index_; }
+  Ports& ports() { return ports_; }
+  spdlog::logger& logger() { return *log_; }
+
+  // Wires the control pair; call before launch().
+  void set_control(zmq::socket_t own_end, zmq::socket_t runtime_end);
+  // Starts the thread; the future is ready once the participant's start() returned.
+  std::future<void> launch();
+  void post_stop();
+  // Waits for the thread to end; false if it did not within `timeout` (then give_up is set).
+  bool join_within(std::chrono::milliseconds timeout);
+
+  bool finished() const { return finished_.load(); }
+  bool failed() const { return failed_.load(); }
+  std::string error() const;
+
+ protected:
+  virtual void run(std::promise<void>& started) = 0;
+  // True once the runtime posted stop (reads the control socket without waiting).
+  bool poll_control();
+  void mark_failed(const std::string& error);
+  void finish();
+  zmq::pollitem_t control_item();
+
+  std::string id_;
+  int index_;
+  std::shared_ptr<spdlog::logger> log_;
+  RunnerEvents& events_;
+  Ports ports_;
+  zmq::socket_t control_;
+  zmq::socket_t control_peer_;
+  bool stop_posted_ = false;
+  std::atomic<bool> give_up_{false};
+
+ private:
+  std::thread thread_;
+  std::atomic<bool> finished_{false};
+  std::atomic<bool> failed_{false};
+  mutable std::mutex error_mutex_;
+  std::string error_;
+  std::promise<void> done_;
+  std::future<void> done_future_;
+};
+
+struct TimerSlot {
+  int id = 0;
+  std::chrono::nanoseconds period{};
+  Clock::time_point next_due;
+  bool active = true;
+};
+
+class NodeRunner final : public Runner, public Context {
+ public:
+  NodeRunner(std::string id, int index, std::shared_ptr<spdlog::logger> log, RunnerEvents& events,
+             std::shared_ptr<Node> node, const Contract& contract)
+      : Runner(std::move(id), index, std::move(log), events), node_(std::move(node)), contract_(contract) {}
+
+  // Context
+  const std::string& node_id() const override { return id_; }
+  spdlog::logger& log() override { return *log_; }
+  void publish(std::string_view port, Message message) override;
+  int add_timer(std::chrono::nanoseconds period) override;
+  void cancel_timer(int timer_id) override;
+  void call(std::string_view service, Message request, std::chrono::milliseconds deadline,
+            ReplyHandler on_reply) override;
+  CallResult call_sync(std::string_view service, Message request, std::chrono::milliseconds deadline) override;
+  void request_stop(std::string reason) override;
+
+ private:
+  void run(std::promise<void>& started) override;
+  void loop();
+  bool inputs_done() const;
+  void fire_due_timers(Clock::time_point now);
+  std::optional<Clock::time_point> next_wakeup() const;
+
+  std::shared_ptr<Node> node_;
+  const Contract& contract_;
+  std::vector<TimerSlot> timers_;
+  int next_timer_id_ = 1;
+  bool stopping_ = false;
+};
+
+class TreeRunner final : public Runner, public bt::TreeIO {
+ public:
+  TreeRunner(int index, std::shared_ptr<spdlog::logger> log, RunnerEvents& events, double tick_hz)
+      : Runner("tree", index, std::move(log), events), tick_hz_(tick_hz) {}
+
+  void set_tree(std::unique_ptr<bt::Tree> tree);
+  std::vector<double> lateness_us() const;
+
+  // TreeIO
+  void publish(const std::string& topic, Message message) override;
+  std::optional<Message> take(const std::string& source) override;
+  void discard(const std::string& source) override;
+  std::uint64_t call(const std::string& service, Message request, std::chrono::milliseconds deadline) override;
+  std::optional<CallResult> reply(std::uint64_t call_id) override;
+  void cancel(std::uint64_t call_id) override;
+
+ private:
+  void run(std::promise<void>& started) override;
+  InputPort* find_input(const std::string& source);
+  void pump(Clock::time_point until);
+
+  std::unique_ptr<bt::Tree> tree_;
+  double tick_hz_;
+  std::map<std::uint64_t, std::shared_ptr<std::optional<CallResult>>> calls_;
+  mutable std::mutex lateness_mutex_;
+  std::vector<double> lateness_us_;
+};
+
+}  // namespace vita::core::rt
