@@ -12,5 +12,5 @@ target_link_libraries(vita_core PUBLIC vita::sdk tomlplusplus::tomlplusplus cppz
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 add_executable(vita ${cli_sources})
 target_compile_options(vita PRIVATE ${VITA_WARNINGS})
-target_link_libraries(vita PRIVATE vita_core Boost::program_options)
+target_link_libraries(vita PRIVATE vita_core)
 install(TARGETS vita RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
