@@ -1,0 +1,230 @@
+#include "tree_node.hpp"
+
+#include <algorithm>
+#include <functional>
+#include <map>
+#include <set>
+
+namespace vita::core::bt {
+namespace {
+
+std::string node_key(const std::string& id, const std::string& arg_name = {}) {
+  return "tree.nodes." + id + (arg_name.empty() ? "" : "." + arg_name);
+}
+
+SourceLoc loc_of(const TreeNodeSpec& n, const std::string& arg_name) {
+  auto it = n.arg_locs.find(arg_name);
+  return it != n.arg_locs.end() ? it->second : n.loc;
+}
+
+SourceLoc children_loc(const TreeNodeSpec& n) {
+  for (const char* k : {"children", "child"}) {
+    auto it = n.arg_locs.find(k);
+    if (it != n.arg_locs.end()) return it->second;
+  }
+  return n.loc;
+}
+
+std::string where(const SourceLoc& loc) {
+  if (loc.file.empty()) return "line " + std::to_string(loc.line);
+  return loc.file + (loc.line > 0 ? ":" + std::to_string(loc.line) : "");
+}
+
+std::string known_types_text(const LeafRegistry& leaves) {
+  std::string out;
+  for (const NodeKind* k : builtin_kinds()) out += (out.empty() ? "" : ", ") + k->name;
+  if (!leaves.empty()) {
+    out += "; plugin leaves: ";
+    bool first = true;
+    for (const auto& [name, type] : leaves) {
+      if (!type) continue;
+      out += (first ? "" : ", ") + name;
+      first = false;
+    }
+  }
+  return out;
+}
+
+class Checker {
+ public:
+  Checker(const TreeSpec& spec, const LeafRegistry& leaves, TreeRequirements* req)
+      : spec_(spec), leaves_(leaves), req_(req) {}
+
+  Diagnostics run() {
+    for (const auto& [id, node] : spec_.nodes) check_node(node);
+    check_cycles();
+    check_root();
+    return std::move(out_);
+  }
+
+ private:
+  void error(SourceLoc loc, std::string key, std::string message) {
+    out_.push_back(Diagnostic{std::move(loc), std::move(key), std::move(message)});
+  }
+
+  void check_node(const TreeNodeSpec& n) {
+    for (const auto& c : n.children)
+      if (!spec_.nodes.count(c))
+        error(children_loc(n), node_key(n.id, "children"), "child '" + c + "' is not defined in [tree.nodes]");
+
+    const std::optional<NodeKind> kind = find_kind(n.type, leaves_);
+    if (!kind) {
+      error(loc_of(n, "type"), node_key(n.id, "type"),
+            n.type.empty() ? "missing `type` (known: " + known_types_text(leaves_) + ")"
+                           : "unknown node type '" + n.type + "' (known: " + known_types_text(leaves_) + ")");
+      return;
+    }
+    kinds_.emplace(n.id, *kind);
+
+    bool args_ok = true;
+    if (n.args.is_object()) {
+      for (auto it = n.args.begin(); it != n.args.end(); ++it) {
+        const ArgSpec* a = kind->find_arg(it.key());
+        if (!a) {
+          std::string takes;
+          for (const auto& d : kind->args) takes += (takes.empty() ? "" : ", ") + d.spec.name;
+          error(loc_of(n, it.key()), node_key(n.id, it.key()),
+                "unknown argument '" + it.key() + "' for " + kind->name +
+                    (takes.empty() ? " (it takes none)" : " (it takes: " + takes + ")"));
+          args_ok = false;
+          continue;
+        }
+        if (a->any_type) continue;
+        const std::string problem = check_param(a->spec, it.value());
+        if (!problem.empty()) {
+          error(loc_of(n, it.key()), node_key(n.id, it.key()), problem);
+          args_ok = false;
+        }
+      }
+    }
+    for (const auto& a : kind->args) {
+      if (!a.spec.required() || a.optional || n.args.contains(a.spec.name)) continue;
+      error(n.loc, node_key(n.id, a.spec.name),
+            "missing required argument '" + a.spec.name + "' (" + std::string(to_string(a.spec.type)) + ") of " +
+                kind->name);
+      args_ok = false;
+    }
+
+    const std::size_t count = n.children.size();
+    switch (kind->category) {
+      case Category::control:
+        if (count == 0) error(n.loc, node_key(n.id, "children"), kind->name + " needs at least one child");
+        break;
+      case Category::decorator:
+        if (count != 1)
+          error(count ? children_loc(n) : n.loc, node_key(n.id, "children"),
+                kind->name + " takes exactly one child, got " + std::to_string(count));
+        break;
+      case Category::condition:
+      case Category::action:
+        if (count != 0)
+          error(children_loc(n), node_key(n.id, "children"),
+                kind->name + " is a leaf and takes no children, got " + std::to_string(count));
+        break;
+    }
+
+    if (args_ok && kind->check) {
+      const nlohmann::json args = args_with_defaults(*kind, n);
+      kind->check(KindCheck{n, args, count, out_});
+    }
+    if (args_ok) valid_.insert(n.id);
+  }
+
+  // Depth-first over child links; a child that is still on the stack closes a cycle.
+  void check_cycles() {
+    std::map<std::string, int> state;  // 0 unseen, 1 on the stack, 2 done
+    std::vector<std::string> stack;
+    std::function<void(const std::string&)> visit = [&](const std::string& id) {
+      state[id] = 1;
+      stack.push_back(id);
+      const TreeNodeSpec& n = spec_.nodes.at(id);
+      for (const auto& c : n.children) {
+        if (!spec_.nodes.count(c)) continue;
+        if (state[c] == 1) {
+          std::string path;
+          for (auto it = std::find(stack.begin(), stack.end(), c); it != stack.end(); ++it) path += *it + " -> ";
+          error(children_loc(n), node_key(id, "children"), "cycle in the tree: " + path + c);
+        } else if (state[c] == 0) {
+          visit(c);
+        }
+      }
+      stack.pop_back();
+      state[id] = 2;
+    };
+    for (const auto& [id, n] : spec_.nodes)
+      if (state[id] == 0) visit(id);
+  }
+
+  void check_root() {
+    if (spec_.root.empty()) {
+      error(spec_.loc, "tree.root", "the tree has no `root` (name one of [tree.nodes])");
+      return;
+    }
+    if (!spec_.nodes.count(spec_.root)) {
+      error(spec_.loc, "tree.root", "root '" + spec_.root + "' is not defined in [tree.nodes]");
+      return;
+    }
+    // Requirements come only from what gets built: the nodes reachable from the root.
+    std::set<std::string> seen;
+    std::vector<std::string> todo{spec_.root};
+    while (!todo.empty()) {
+      const std::string id = todo.back();
+      todo.pop_back();
+      if (!seen.insert(id).second) continue;
+      const TreeNodeSpec& n = spec_.nodes.at(id);
+      require(n);
+      for (const auto& c : n.children)
+        if (spec_.nodes.count(c)) todo.push_back(c);
+    }
+  }
+
+  void require(const TreeNodeSpec& n) {
+    if (!valid_.count(n.id)) return;
+    const NodeKind& kind = kinds_.at(n.id);
+    if (kind.leaf) return;
+    const nlohmann::json args = args_with_defaults(kind, n);
+    if (kind.name == "Publish") {
+      const std::string topic = args["topic"].get<std::string>();
+      const std::string type = args["message"].get<std::string>();
+      auto [it, fresh] = outputs_.emplace(topic, std::make_pair(type, loc_of(n, "topic")));
+      if (!fresh && it->second.first != type) {
+        error(loc_of(n, "message"), node_key(n.id, "message"),
+              "tree output '" + topic + "' is published as '" + type + "' here and as '" + it->second.first +
+                  "' at " + where(it->second.second));
+        return;
+      }
+      if (req_ && fresh) {
+        req_->outputs[topic] = type;
+        req_->output_locs[topic] = loc_of(n, "topic");
+      }
+    } else if (kind.name == "WaitMessage") {
+      if (req_) req_->subscriptions.emplace(args["topic"].get<std::string>(), loc_of(n, "topic"));
+    } else if (kind.name == "CallService") {
+      if (!req_) return;
+      TreeRequirements::ServiceUse use{args["service"].get<std::string>(), args["message"].get<std::string>(),
+                                       loc_of(n, "service")};
+      const bool known = std::any_of(req_->services.begin(), req_->services.end(), [&](const auto& u) {
+        return u.service == use.service && u.request_type == use.request_type;
+      });
+      if (!known) req_->services.push_back(std::move(use));
+    }
+  }
+
+  const TreeSpec& spec_;
+  const LeafRegistry& leaves_;
+  TreeRequirements* req_;
+  Diagnostics out_;
+  std::map<std::string, NodeKind> kinds_;
+  std::set<std::string> valid_;
+  std::map<std::string, std::pair<std::string, SourceLoc>> outputs_;
+};
+
+}  // namespace
+
+Diagnostics check_tree(const TreeSpec& spec, const LeafRegistry& leaves, TreeRequirements* requirements) {
+  // A pipeline without [tree] is valid; it just has nothing to tick.
+  if (!spec.present && spec.root.empty() && spec.nodes.empty()) return {};
+  return Checker(spec, leaves, requirements).run();
+}
+
+}  // namespace vita::core::bt
