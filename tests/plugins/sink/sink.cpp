@@ -14,7 +14,8 @@ class Sink final : public vita::Node {
     c.input("in", "any", "Messages to log");
     c.offer("stats", "record", "record", "{received, last_n, dropped}");
     c.param("delay_ms", vita::ParamType::integer, "Time spent per message (a slow consumer)").def(0).range(0, 60000);
-    c.param("log_file", vita::ParamType::string, "One line per message: n seq dropped_before").def("");
+    c.param("log_file", vita::ParamType::string, "One line per message: n seq dropped_before type bytes").def("");
+    c.param("body_file", vita::ParamType::string, "One JSON line per message: its body").def("");
     return c;
   }
 
@@ -24,6 +25,11 @@ class Sink final : public vita::Node {
     if (!file.empty()) {
       log_.open(file, std::ios::trunc);
       if (!log_) throw vita::ConfigError("log_file", "cannot write " + file);
+    }
+    const auto bodies = p.get<std::string>("body_file");
+    if (!bodies.empty()) {
+      bodies_.open(bodies, std::ios::trunc);
+      if (!bodies_) throw vita::ConfigError("body_file", "cannot write " + bodies);
     }
   }
 
@@ -37,6 +43,7 @@ class Sink final : public vita::Node {
       log_ << last_n_ << ' ' << in.message.header.seq << ' ' << in.dropped_before << ' ' << in.message.type << ' '
            << (in.message.blobs.empty() ? 0 : in.message.blobs[0].size()) << '\n'
            << std::flush;
+    if (bodies_.is_open()) bodies_ << in.message.body.dump() << '\n' << std::flush;
   }
 
   vita::Message on_request(vita::Context&, std::string_view, const vita::Message&) override {
@@ -52,6 +59,7 @@ class Sink final : public vita::Node {
  private:
   std::chrono::milliseconds delay_{0};
   std::ofstream log_;
+  std::ofstream bodies_;
   long long received_ = 0, last_n_ = -1, dropped_ = 0;
 };
 

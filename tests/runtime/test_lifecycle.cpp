@@ -1,0 +1,192 @@
+// Start, run and stop: failure policies, the tree driving a run, configure refusals, and a
+// real `vita run` process stopped by SIGINT without losing acknowledged messages.
+#include "runtime_helpers.hpp"
+
+#include <csignal>
+#include <sys/wait.h>
+#include <thread>
+#include <unistd.h>
+
+using namespace vita_test;
+using vita::core::RunOutcome;
+
+TEST_CASE("a node that throws at run time fails the pipeline under on_failure = stop", "[runtime][failure]") {
+  TempDir dir;
+  const auto file = dir.write("p.toml", pipeline_header("fail", "inproc", "on_failure = \"stop\"") + R"(
+[[node]]
+id = "src"
+plugin = "test.counter"
+params = { rate_hz = 200.0, throw_after = 5 }
+
+[[node]]
+id = "sink"
+plugin = "test.sink"
+inputs = { in = "src/out" }
+)");
+  auto runtime = make_runtime(file);
+  runtime->start();
+  CHECK(runtime->wait() == RunOutcome::node_failed);
+  CHECK_THAT(runtime->stop_reason(), Catch::Contains("src") && Catch::Contains("counter told to fail"));
+  CHECK(vita::core::exit_code(RunOutcome::node_failed) == 4);
+  bool src_failed = false;
+  for (const auto& s : runtime->node_states())
+    if (s.id == "src") src_failed = s.failed;
+  CHECK(src_failed);
+  // The sink got the four messages published before the failure.
+  CHECK(runtime->input_stats()[0].received == 4);
+}
+
+TEST_CASE("on_failure = continue keeps the other nodes running", "[runtime][failure]") {
+  TempDir dir;
+  const auto bodies = dir / "b.jsonl";
+  const auto file = dir.write("p.toml", pipeline_header("continue", "inproc", "on_failure = \"continue\"") + R"(
+[[node]]
+id = "broken"
+plugin = "test.counter"
+params = { rate_hz = 500.0, throw_after = 2 }
+
+[[node]]
+id = "echo"
+plugin = "test.echo"
+
+[[node]]
+id = "caller"
+plugin = "test.caller"
+params = { rate_hz = 50.0, count = 10 }
+calls = { target = "echo/echo" }
+
+[[node]]
+id = "sink"
+plugin = "test.sink"
+params = { body_file = ")" + bodies.string() + R"(" }
+inputs = { in = "caller/results" }
+)");
+  auto runtime = make_runtime(file);
+  runtime->start();
+  CHECK(runtime->wait() == RunOutcome::stop_requested);
+  CHECK(read_lines(bodies).size() == 10);
+  for (const auto& s : runtime->node_states()) CHECK(s.failed == (s.id == "broken"));
+}
+
+TEST_CASE("the behaviour tree drives nodes and ends the run", "[runtime][tree]") {
+  TempDir dir;
+  const auto status_log = dir / "status.jsonl";
+  const auto bodies = dir / "b.jsonl";
+  const auto file = dir.write("p.toml", pipeline_header("tree", "inproc", "tick_hz = 50") + R"(
+[blackboard]
+word = "hello"
+
+[[node]]
+id = "echo"
+plugin = "test.echo"
+
+[[node]]
+id = "sink"
+plugin = "test.sink"
+params = { body_file = ")" + bodies.string() + R"(" }
+inputs = { in = "tree/out" }
+
+[[node]]
+id = "monitor"
+plugin = "test.sink"
+params = { body_file = ")" + status_log.string() + R"(" }
+inputs = { in = { from = "tree/status", queue = 1000 } }
+
+[tree]
+root = "main"
+[tree.nodes.main]
+type = "Sequence"
+children = ["ask", "tell"]
+
+[tree.nodes.ask]
+type = "CallService"
+service = "echo/echo"
+body = { fields = { word = "{word}" } }
+store = "answer"
+
+[tree.nodes.tell]
+type = "Publish"
+topic = "out"
+message = "record"
+body = { fields = { said = "{answer}" } }
+)");
+  auto runtime = make_runtime(file);
+  runtime->start();
+  CHECK(runtime->wait() == RunOutcome::tree_success);
+  const auto published = read_lines(bodies);
+  REQUIRE(published.size() == 1);
+  const auto body = nlohmann::json::parse(published[0]);
+  CHECK(body["fields"]["said"]["fields"]["word"] == "hello");
+  CHECK(body["fields"]["said"]["fields"]["echoed_by"] == "echo");
+  // Every status change was published; the root went RUNNING then SUCCESS.
+  std::vector<std::string> root_changes;
+  for (const auto& line : read_lines(status_log)) {
+    const auto change = nlohmann::json::parse(line)["fields"];
+    if (change["node"] == "main") root_changes.push_back(change["to"].get<std::string>());
+  }
+  REQUIRE(root_changes.size() >= 2);
+  CHECK(root_changes[0] == "RUNNING");
+  CHECK(root_changes.back() == "SUCCESS");
+}
+
+TEST_CASE("a plugin whose configure throws is refused with its file and reason", "[runtime][loader]") {
+  TempDir dir;
+  const auto file = dir.write("p.toml", pipeline_header("cfg") + R"(
+[[node]]
+id = "bad"
+plugin = "test.sink"
+params = { log_file = "/nonexistent-dir/x.log" }
+)");
+  auto runtime = make_runtime(file);
+  try {
+    runtime->start();
+    FAIL("start() should have thrown");
+  } catch (const vita::core::Error& e) {
+    const std::string what = e.what();
+    CHECK_THAT(what, Catch::Contains("node 'bad'"));
+    CHECK_THAT(what, Catch::Contains("vita-test.sink.so"));
+    CHECK_THAT(what, Catch::Contains("log_file"));
+    CHECK_THAT(what, Catch::Contains("cannot write /nonexistent-dir/x.log"));
+  }
+}
+
+TEST_CASE("SIGINT stops `vita run` cleanly and nothing acknowledged is lost", "[runtime][shutdown]") {
+  const std::string transport = GENERATE(as<std::string>{}, "inproc", "tcp");
+  TempDir dir;
+  const auto ack = dir / "ack.log";
+  const auto log = dir / "sink.log";
+  const auto file = dir.write("p.toml", pipeline_header("sigint", transport) + R"(
+[[node]]
+id = "src"
+plugin = "test.counter"
+params = { rate_hz = 1000.0, burst = 5, ack_file = ")" + ack.string() + R"(" }
+
+[[node]]
+id = "sink"
+plugin = "test.sink"
+params = { delay_ms = 1, log_file = ")" + log.string() + R"(" }
+inputs = { in = { from = "src/out", queue = 100000 } }
+)");
+  const pid_t child = fork();
+  REQUIRE(child >= 0);
+  if (child == 0) {
+    execl(VITA_EXE, VITA_EXE, "run", file.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  // Wait until messages flow, then interrupt.
+  for (int i = 0; i < 200 && read_lines(ack).size() < 200; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  ::kill(child, SIGINT);
+  int status = 0;
+  REQUIRE(::waitpid(child, &status, 0) == child);
+  REQUIRE(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) == 0);
+
+  const auto acked = read_lines(ack);
+  bool stopped = false;
+  const auto got = read_sink(log, &stopped);
+  INFO("transport " << transport);
+  REQUIRE(acked.size() >= 200);
+  CHECK(stopped);
+  REQUIRE(got.size() == acked.size());
+  for (std::size_t i = 0; i < got.size(); ++i) CHECK(got[i].n == std::stoll(acked[i]));
+}
