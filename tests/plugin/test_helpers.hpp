@@ -1,0 +1,129 @@
+// Shared helpers of the plugin tests: temporary directories, environment overrides and the
+// small host-side fakes a node or leaf needs to run outside the runtime.
+#pragma once
+
+#include <vita/node.hpp>
+#include <vita/tree_leaf.hpp>
+
+#include <spdlog/logger.h>
+#include <spdlog/sinks/null_sink.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <optional>
+#include <string>
+#include <unistd.h>
+#include <vector>
+
+namespace vita::test {
+
+class TempDir {
+ public:
+  TempDir() {
+    static std::atomic<int> counter{0};
+    path_ = std::filesystem::temp_directory_path() /
+            ("vita-plugin-test-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
+    std::filesystem::remove_all(path_);
+    std::filesystem::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const std::filesystem::path& path() const { return path_; }
+  std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
+
+  void write(const std::string& name, const std::string& content) const {
+    std::ofstream(path_ / name, std::ios::binary) << content;
+  }
+
+ private:
+  std::filesystem::path path_;
+};
+
+// Sets (or unsets, with nullopt) an environment variable for one scope.
+class ScopedEnv {
+ public:
+  ScopedEnv(std::string name, std::optional<std::string> value) : name_(std::move(name)) {
+    if (const char* old = std::getenv(name_.c_str())) old_ = old;
+    if (value)
+      ::setenv(name_.c_str(), value->c_str(), 1);
+    else
+      ::unsetenv(name_.c_str());
+  }
+  ~ScopedEnv() {
+    if (old_)
+      ::setenv(name_.c_str(), old_->c_str(), 1);
+    else
+      ::unsetenv(name_.c_str());
+  }
+  ScopedEnv(const ScopedEnv&) = delete;
+  ScopedEnv& operator=(const ScopedEnv&) = delete;
+
+ private:
+  std::string name_;
+  std::optional<std::string> old_;
+};
+
+inline std::shared_ptr<spdlog::logger> null_logger() {
+  static auto logger = std::make_shared<spdlog::logger>("test", std::make_shared<spdlog::sinks::null_sink_mt>());
+  return logger;
+}
+
+class MapBlackboard : public Blackboard {
+ public:
+  const nlohmann::json* find(std::string_view key) const override {
+    auto it = values_.find(std::string(key));
+    return it == values_.end() ? nullptr : &it->second;
+  }
+  void set(std::string_view key, nlohmann::json value) override { values_[std::string(key)] = std::move(value); }
+  void erase(std::string_view key) override { values_.erase(std::string(key)); }
+
+ private:
+  std::map<std::string, nlohmann::json> values_;
+};
+
+class FakeLeafContext : public LeafContext {
+ public:
+  Blackboard& blackboard() override { return board; }
+  spdlog::logger& log() override { return *null_logger(); }
+  std::chrono::steady_clock::time_point now() const override { return std::chrono::steady_clock::now(); }
+  MapBlackboard board;
+};
+
+// Records what a node publishes; everything else is inert.
+class FakeContext : public Context {
+ public:
+  const std::string& node_id() const override { return id_; }
+  spdlog::logger& log() override { return *null_logger(); }
+  void publish(std::string_view port, Message message) override {
+    published.emplace_back(std::string(port), std::move(message));
+  }
+  int add_timer(std::chrono::nanoseconds) override { return 1; }
+  void cancel_timer(int) override {}
+  void call(std::string_view, Message, std::chrono::milliseconds, ReplyHandler on_reply) override {
+    CallResult r;
+    r.status = CallResult::Status::not_connected;
+    on_reply(std::move(r));
+  }
+  CallResult call_sync(std::string_view, Message, std::chrono::milliseconds) override {
+    CallResult r;
+    r.status = CallResult::Status::not_connected;
+    return r;
+  }
+  void request_stop(std::string reason) override { stop_reason = std::move(reason); }
+
+  std::vector<std::pair<std::string, Message>> published;
+  std::string stop_reason;
+
+ private:
+  std::string id_ = "under_test";
+};
+
+}  // namespace vita::test
