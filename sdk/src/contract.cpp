@@ -127,7 +127,6 @@ std::string check_param(const ParamSpec& spec, const nlohmann::json& value) {
         for (const auto& c : spec.choices) list += (list.empty() ? "" : ", ") + ("\"" + c + "\"");
         return "expected one of " + list + ", got " + got;
       }
-      if (spec.type == ParamType::path && value.get<std::string>().empty()) return "expected a non-empty path";
       return "";
     }
     case ParamType::string_list:

@@ -23,7 +23,7 @@ enum class ParamType {
   integer,
   number,       // integer or floating point in the file, double in the node
   string,
-  path,         // a string resolved against the directory of the file that set it
+  path,         // a string resolved against the directory of the file that set it; "" = unset
   string_list,
   number_list,
   table,        // any TOML table, handed over as JSON
