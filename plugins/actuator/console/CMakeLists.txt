@@ -1,0 +1,1 @@
+vita_add_plugin(NAME actuator.console SOURCES console.cpp)

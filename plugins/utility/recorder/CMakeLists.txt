@@ -1,0 +1,1 @@
+vita_add_plugin(NAME utility.recorder SOURCES recorder.cpp)
