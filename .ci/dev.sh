@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# One entry point for a fresh Debian 12 machine (as root) or a developer's checkout:
+#   bash .ci/dev.sh demo    install what is missing, build, run the demo pipeline
+#   bash .ci/dev.sh test    install what is missing, build, run the whole test suite
+# Environment: BUILD_DIR (default build), JOBS (default nproc), VITA_SANITIZE=ON for ASan/UBSan.
+set -euo pipefail
+
+cd "$(dirname "$0")/.."
+mode=${1:-}
+case "$mode" in
+  demo|test|build) ;;
+  *) echo "usage: bash .ci/dev.sh demo|test|build" >&2; exit 2 ;;
+esac
+
+packages=(
+  build-essential cmake ninja-build pkg-config git
+  libeigen3-dev libopencv-dev libboost-dev libtomlplusplus-dev libzmq3-dev cppzmq-dev
+  catch2 libspdlog-dev nlohmann-json3-dev
+  python3 python3-msgpack python3-zmq graphviz
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "== installing: ${missing[*]}"
+  sudo_cmd=()
+  [ "$(id -u)" -eq 0 ] || sudo_cmd=(sudo)
+  export DEBIAN_FRONTEND=noninteractive
+  "${sudo_cmd[@]}" apt-get update -qq
+  "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+build_dir=${BUILD_DIR:-build}
+jobs=${JOBS:-$(nproc)}
+launcher=()
+command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+echo "== configuring $build_dir"
+cmake -S . -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DVITA_SANITIZE="${VITA_SANITIZE:-OFF}" "${launcher[@]}" >/dev/null
+echo "== building"
+cmake --build "$build_dir" -j "$jobs"
+
+case "$mode" in
+  demo)
+    echo "== running configs/pipelines/demo.toml"
+    "$build_dir/bin/vita" run configs/pipelines/demo.toml
+    ;;
+  test)
+    echo "== running the test suite"
+    ctest --test-dir "$build_dir" --output-on-failure -j "$jobs" --timeout 600
+    ;;
+esac
