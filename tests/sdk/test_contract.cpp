@@ -67,7 +67,7 @@ TEST_CASE("check_param: string with choices", "[sdk][contract]") {
 TEST_CASE("check_param: path", "[sdk][contract]") {
   const auto s = spec(ParamType::path);
   CHECK(check_param(s, "models/dqn.pt").empty());
-  CHECK(check_param(s, "") == "expected a non-empty path");
+  CHECK(check_param(s, "").empty());  // "" means unset (optional model files and the like)
   CHECK(check_param(s, false) == "expected path, got false");
 }
 
