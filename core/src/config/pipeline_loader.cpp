@@ -1,0 +1,593 @@
+#include <vita/core/pipeline_loader.hpp>
+
+#include "config/toml_util.hpp"
+
+#include <vita/contract.hpp>
+
+#include <algorithm>
+#include <climits>
+#include <cstdint>
+#include <cmath>
+#include <map>
+#include <optional>
+#include <set>
+#include <system_error>
+#include <tuple>
+
+namespace vita::core {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using config::loc_of;
+using config::shown;
+using config::to_json;
+
+namespace {
+
+const std::vector<std::string> kTopKeys = {"include", "pipeline", "blackboard", "node", "tree"};
+const std::vector<std::string> kPipelineKeys = {"name",       "tick_hz",          "plugin_paths", "transport",
+                                                "tcp_host",   "on_failure",       "stop_deadline_ms",
+                                                "log_level",  "leaf_plugins"};
+const std::vector<std::string> kNodeKeys = {"id", "plugin", "log_level", "params", "inputs", "calls"};
+const std::vector<std::string> kInputKeys = {"from", "queue", "policy"};
+const std::vector<std::string> kTreeKeys = {"root", "nodes"};
+const std::vector<std::string> kLogLevels = {"trace", "debug", "info", "warn", "error", "critical", "off"};
+// Words with a meaning of their own in wiring ("tree/topic") and in --set keys.
+const std::vector<std::string> kReservedIds = {"tree", "pipeline", "blackboard"};
+
+std::string join(const std::vector<std::string>& items) {
+  std::string out;
+  for (const auto& i : items) out += (out.empty() ? "" : ", ") + i;
+  return out;
+}
+
+std::string qt(const std::string& s) { return json(s).dump(); }
+
+bool contains(const std::vector<std::string>& list, std::string_view item) {
+  return std::find(list.begin(), list.end(), item) != list.end();
+}
+
+// Node ids appear in "id/port" wiring and "id.param" overrides, so neither separator may
+// be part of one.
+bool valid_id(const std::string& id) {
+  if (id.empty()) return false;
+  return std::all_of(id.begin(), id.end(), [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-';
+  });
+}
+
+std::optional<std::pair<std::string, std::string>> split_wiring(const std::string& s) {
+  const auto slash = s.find('/');
+  if (slash == std::string::npos || slash == 0 || slash + 1 == s.size()) return std::nullopt;
+  if (s.find('/', slash + 1) != std::string::npos) return std::nullopt;
+  if (s.find_first_of(" \t") != std::string::npos) return std::nullopt;
+  return std::make_pair(s.substr(0, slash), s.substr(slash + 1));
+}
+
+std::string loc_text(const SourceLoc& loc) {
+  std::string out = loc.file;
+  if (loc.line > 0) out += ":" + std::to_string(loc.line);
+  if (loc.line > 0 && loc.column > 0) out += ":" + std::to_string(loc.column);
+  return out;
+}
+
+fs::path normal_absolute(const fs::path& p) {
+  std::error_code ec;
+  fs::path abs = fs::weakly_canonical(fs::absolute(p, ec), ec);
+  if (ec) abs = fs::absolute(p).lexically_normal();
+  return abs;
+}
+
+// Where a value was written: the file (for messages) and its directory (for relative paths).
+struct Origin {
+  std::string file;
+  fs::path dir;
+  SourceLoc at(const toml::node& n) const { return loc_of(n.source(), file); }
+  SourceLoc at(const toml::key& k) const { return loc_of(k.source(), file); }
+};
+
+class Loader {
+ public:
+  explicit Loader(LoadResult& result) : r_(result) {}
+
+  void load(const fs::path& file, const SourceLoc* included_at) {
+    const fs::path path = normal_absolute(file);
+    if (!fs::is_regular_file(path)) {
+      if (included_at)
+        error(*included_at, "include",
+              "included file " + qt(path.string()) + " does not exist (included from " +
+                  loc_text(*included_at) + ")");
+      else
+        error(SourceLoc{path.string(), 0, 0}, "", "cannot read pipeline file: no such file");
+      return;
+    }
+    toml::table doc;
+    try {
+      doc = toml::parse_file(path.string());
+    } catch (const toml::parse_error& e) {
+      error(loc_of(e.source(), path.string()), "", "TOML syntax error: " + std::string(e.description()));
+      return;
+    }
+    stack_.push_back(path);
+    Origin origin{path.string(), path.parent_path()};
+
+    if (const toml::node* inc = doc.get("include")) read_includes(*inc, origin);
+
+    for (auto&& [key, value] : doc) {
+      const std::string k(key.str());
+      if (k == "include") continue;
+      if (k == "pipeline") {
+        if (auto* t = value.as_table()) read_pipeline(*t, origin);
+        else error(origin.at(value), k, "expected a table [pipeline], got " + shown(value));
+      } else if (k == "blackboard") {
+        if (auto* t = value.as_table()) read_blackboard(*t, origin);
+        else error(origin.at(value), k, "expected a table [blackboard], got " + shown(value));
+      } else if (k == "node") {
+        read_nodes(value, origin);
+      } else if (k == "tree") {
+        if (auto* t = value.as_table()) read_tree(*t, origin);
+        else error(origin.at(value), k, "expected a table [tree], got " + shown(value));
+      } else {
+        error(origin.at(key), k, "unknown top-level key; allowed: " + join(kTopKeys));
+      }
+    }
+
+    stack_.pop_back();
+    done_.insert(path);
+    r_.spec.files.push_back(path);
+  }
+
+  void apply_overrides(const std::vector<std::string>& overrides) {
+    for (const auto& o : overrides) apply_override(o);
+  }
+
+ private:
+  void error(SourceLoc loc, std::string key, std::string message) {
+    r_.errors.push_back(Diagnostic{std::move(loc), std::move(key), std::move(message)});
+  }
+
+  // Checks a format value against a ParamSpec so the texts match those of node parameters.
+  std::optional<json> checked(const toml::node& v, const ParamSpec& spec, const SourceLoc& loc,
+                              const std::string& key) {
+    json j = to_json(v);
+    std::string problem = check_param(spec, j);
+    if (!problem.empty()) {
+      error(loc, key, problem);
+      return std::nullopt;
+    }
+    return j;
+  }
+
+  static ParamSpec spec_of(ParamType type) {
+    ParamSpec s;
+    s.type = type;
+    return s;
+  }
+  static ParamSpec choice_of(const std::vector<std::string>& choices) {
+    ParamSpec s = spec_of(ParamType::string);
+    s.choices = choices;
+    return s;
+  }
+
+  void read_includes(const toml::node& inc, const Origin& origin) {
+    std::vector<const toml::node*> entries;
+    if (inc.is_string()) {
+      entries.push_back(&inc);
+    } else if (auto* arr = inc.as_array()) {
+      for (auto&& e : *arr) entries.push_back(&e);
+    } else {
+      error(origin.at(inc), "include", "expected a list of file names, got " + shown(inc));
+      return;
+    }
+    for (std::size_t i = 0; i < entries.size(); ++i) {
+      const toml::node& e = *entries[i];
+      const SourceLoc at = origin.at(e);
+      const std::string key = "include[" + std::to_string(i) + "]";
+      if (!e.is_string()) {
+        error(at, key, "expected a file name, got " + shown(e));
+        continue;
+      }
+      const fs::path target = normal_absolute(origin.dir / fs::path(e.as_string()->get()));
+      auto cyc = std::find(stack_.begin(), stack_.end(), target);
+      if (cyc != stack_.end()) {
+        if (cyc + 1 == stack_.end()) {
+          error(at, key, "the file includes itself");
+        } else {
+          std::string chain;
+          for (auto it = cyc; it != stack_.end(); ++it) chain += it->filename().string() + " -> ";
+          error(at, key, "include cycle: " + chain + target.filename().string() + " (" + target.string() + ")");
+        }
+        continue;
+      }
+      // A file reached twice without a cycle (a diamond) is read once: reading it again
+      // would only turn its nodes into duplicates of themselves.
+      if (done_.count(target)) continue;
+      SourceLoc from = at;
+      if (!fs::is_regular_file(target)) {
+        error(at, key,
+              "included file " + qt(e.as_string()->get()) + " not found (resolved to " + target.string() +
+                  ", included from " + loc_text(at) + ")");
+        continue;
+      }
+      load(target, &from);
+    }
+  }
+
+  // Shared by [pipeline] in files and "pipeline.key=value" overrides. False when the key is
+  // not one of the format's.
+  bool pipeline_key(const std::string& k, const toml::node& v, const SourceLoc& loc, const fs::path& base_dir) {
+    PipelineSpec& s = r_.spec;
+    const std::string key = "pipeline." + k;
+    if (k == "name") {
+      if (auto j = checked(v, spec_of(ParamType::string), loc, key)) s.name = j->get<std::string>();
+    } else if (k == "tick_hz") {
+      const auto d = v.value<double>();
+      if (!v.is_number() || !d || !(*d > 0) || !std::isfinite(*d))
+        error(loc, key, "expected a positive number, got " + shown(v));
+      else
+        s.tick_hz = *d;
+    } else if (k == "plugin_paths" || k == "leaf_plugins") {
+      if (auto j = checked(v, spec_of(ParamType::string_list), loc, key)) {
+        if (k == "leaf_plugins") {
+          s.leaf_plugins = j->get<std::vector<std::string>>();
+        } else {
+          s.plugin_paths.clear();
+          for (const auto& p : *j) s.plugin_paths.push_back((base_dir / p.get<std::string>()).lexically_normal());
+        }
+      }
+    } else if (k == "transport") {
+      if (auto j = checked(v, choice_of({"inproc", "ipc", "tcp"}), loc, key)) {
+        const auto t = j->get<std::string>();
+        s.transport = t == "tcp" ? Transport::tcp : t == "ipc" ? Transport::ipc : Transport::inproc;
+      }
+    } else if (k == "tcp_host") {
+      if (auto j = checked(v, spec_of(ParamType::string), loc, key)) s.tcp_host = j->get<std::string>();
+    } else if (k == "on_failure") {
+      if (auto j = checked(v, choice_of({"stop", "continue"}), loc, key))
+        s.on_failure = j->get<std::string>() == "stop" ? FailurePolicy::stop : FailurePolicy::continue_running;
+    } else if (k == "stop_deadline_ms") {
+      ParamSpec spec = spec_of(ParamType::integer);
+      spec.at_least(0);
+      if (auto j = checked(v, spec, loc, key)) {
+        if (j->get<std::int64_t>() > INT_MAX) error(loc, key, "expected integer >= 0 and <= 2147483647, got " + j->dump());
+        else s.stop_deadline_ms = j->get<int>();
+      }
+    } else if (k == "log_level") {
+      if (auto j = checked(v, choice_of(kLogLevels), loc, key)) s.log_level = j->get<std::string>();
+    } else {
+      return false;
+    }
+    return true;
+  }
+
+  void read_pipeline(const toml::table& t, const Origin& origin) {
+    for (auto&& [key, value] : t) {
+      const std::string k(key.str());
+      if (!pipeline_key(k, value, origin.at(value), origin.dir))
+        error(origin.at(key), "pipeline." + k, "unknown key; allowed: " + join(kPipelineKeys));
+    }
+  }
+
+  void read_blackboard(const toml::table& t, const Origin& origin) {
+    for (auto&& [key, value] : t) {
+      const std::string k(key.str());
+      r_.spec.blackboard[k] = to_json(value);
+      r_.spec.blackboard_locs[k] = origin.at(value);
+    }
+  }
+
+  void read_nodes(const toml::node& value, const Origin& origin) {
+    const toml::array* arr = value.as_array();
+    if (!arr || !arr->is_array_of_tables()) {
+      error(origin.at(value), "node", "expected an array of tables ([[node]] sections), got " + shown(value));
+      return;
+    }
+    std::size_t index = 0;
+    for (auto&& n : *arr) read_node(*n.as_table(), index++, origin);
+  }
+
+  void read_node(const toml::table& t, std::size_t index, const Origin& origin) {
+    NodeSpec n;
+    n.loc = origin.at(t);
+    std::string prefix = "node[" + std::to_string(index) + "]";
+    bool id_ok = false;
+
+    if (const toml::node* id = t.get("id")) {
+      if (!id->is_string()) {
+        error(origin.at(*id), prefix + ".id", "expected string, got " + shown(*id));
+      } else {
+        n.id = id->as_string()->get();
+        if (!valid_id(n.id)) {
+          error(origin.at(*id), prefix + ".id",
+                "expected a name of letters, digits, '_' or '-', got " + qt(n.id));
+        } else if (contains(kReservedIds, n.id)) {
+          error(origin.at(*id), prefix + ".id", qt(n.id) + " is reserved; choose another id");
+        } else {
+          id_ok = true;
+          prefix = "node[" + n.id + "]";
+        }
+      }
+    } else {
+      error(n.loc, prefix, "missing required key 'id' ([[node]] number " + std::to_string(index + 1) + " in this file)");
+    }
+
+    if (id_ok) {
+      auto [it, fresh] = node_defs_.emplace(n.id, origin.at(*t.get("id")));
+      if (!fresh) {
+        error(origin.at(*t.get("id")), prefix + ".id",
+              "duplicate node id " + qt(n.id) + " (first defined at " + loc_text(it->second) + ")");
+        id_ok = false;
+      }
+    }
+
+    if (const toml::node* plugin = t.get("plugin")) {
+      n.plugin_loc = origin.at(*plugin);
+      if (!plugin->is_string() || plugin->as_string()->get().empty())
+        error(n.plugin_loc, prefix + ".plugin", "expected a plugin name (string), got " + shown(*plugin));
+      else
+        n.plugin = plugin->as_string()->get();
+    } else {
+      error(n.loc, prefix, "missing required key 'plugin'");
+    }
+
+    for (auto&& [key, value] : t) {
+      const std::string k(key.str());
+      const std::string dotted = prefix + "." + k;
+      if (k == "id" || k == "plugin") continue;
+      if (k == "log_level") {
+        if (auto j = checked(value, choice_of(kLogLevels), origin.at(value), dotted)) n.log_level = j->get<std::string>();
+      } else if (k == "params") {
+        const toml::table* p = value.as_table();
+        if (!p) {
+          error(origin.at(value), dotted, "expected a table of parameters, got " + shown(value));
+          continue;
+        }
+        for (auto&& [pk, pv] : *p) n.params[std::string(pk.str())] = ParamValue{to_json(pv), origin.at(pv), origin.dir};
+      } else if (k == "inputs") {
+        read_inputs(value, n, dotted, origin);
+      } else if (k == "calls") {
+        read_calls(value, n, dotted, origin);
+      } else {
+        error(origin.at(key), dotted, "unknown key; allowed: " + join(kNodeKeys));
+      }
+    }
+    // A duplicate is still reported field by field above but is not kept: the first
+    // definition is the one everything else refers to.
+    if (id_ok) r_.spec.nodes.push_back(std::move(n));
+  }
+
+  void read_inputs(const toml::node& value, NodeSpec& n, const std::string& dotted, const Origin& origin) {
+    const toml::table* t = value.as_table();
+    if (!t) {
+      error(origin.at(value), dotted, "expected a table { port = \"node_id/port\" }, got " + shown(value));
+      return;
+    }
+    for (auto&& [key, v] : *t) {
+      InputSpec in;
+      in.port = std::string(key.str());
+      in.loc = origin.at(v);
+      const std::string ikey = dotted + "." + in.port;
+      const toml::node* from = &v;
+      bool ok = true;
+      if (const toml::table* opts = v.as_table()) {
+        from = opts->get("from");
+        if (!from) {
+          error(in.loc, ikey, "missing required key 'from' (\"node_id/port\")");
+          ok = false;
+        }
+        for (auto&& [ok_key, ov] : *opts) {
+          const std::string o(ok_key.str());
+          if (o == "from") continue;
+          if (o == "queue") {
+            ParamSpec q = spec_of(ParamType::integer);
+            q.at_least(1);
+            if (auto j = checked(ov, q, origin.at(ov), ikey + ".queue")) in.queue_size = j->get<std::size_t>();
+            else ok = false;
+          } else if (o == "policy") {
+            if (auto j = checked(ov, choice_of({"drop_oldest", "block"}), origin.at(ov), ikey + ".policy"))
+              in.policy = j->get<std::string>() == "block" ? QueuePolicy::block : QueuePolicy::drop_oldest;
+            else ok = false;
+          } else {
+            error(origin.at(ok_key), ikey + "." + o, "unknown key; allowed: " + join(kInputKeys));
+            ok = false;
+          }
+        }
+      }
+      if (from) {
+        const SourceLoc at = origin.at(*from);
+        auto w = from->is_string() ? split_wiring(from->as_string()->get()) : std::nullopt;
+        if (!w) {
+          error(at, ikey, "expected \"node_id/port\", got " + shown(*from));
+          ok = false;
+        } else {
+          in.from_node = w->first;
+          in.from_port = w->second;
+        }
+      }
+      if (ok) n.inputs.push_back(std::move(in));
+    }
+  }
+
+  void read_calls(const toml::node& value, NodeSpec& n, const std::string& dotted, const Origin& origin) {
+    const toml::table* t = value.as_table();
+    if (!t) {
+      error(origin.at(value), dotted, "expected a table { service = \"node_id/service\" }, got " + shown(value));
+      return;
+    }
+    for (auto&& [key, v] : *t) {
+      CallSpec c;
+      c.service = std::string(key.str());
+      c.loc = origin.at(v);
+      auto w = v.is_string() ? split_wiring(v.as_string()->get()) : std::nullopt;
+      if (!w) {
+        error(c.loc, dotted + "." + c.service, "expected \"node_id/service\", got " + shown(v));
+        continue;
+      }
+      c.to_node = w->first;
+      c.to_service = w->second;
+      n.calls.push_back(std::move(c));
+    }
+  }
+
+  void read_tree(const toml::table& t, const Origin& origin) {
+    TreeSpec& tree = r_.spec.tree;
+    if (!tree.present) tree.loc = origin.at(t);
+    tree.present = true;
+    for (auto&& [key, value] : t) {
+      const std::string k(key.str());
+      if (k == "root") {
+        if (!value.is_string() || value.as_string()->get().empty()) {
+          error(origin.at(value), "tree.root", "expected the id of a node in [tree.nodes], got " + shown(value));
+        } else {
+          tree.root = value.as_string()->get();
+          tree.loc = origin.at(value);
+        }
+      } else if (k == "nodes") {
+        const toml::table* nodes = value.as_table();
+        if (!nodes) {
+          error(origin.at(value), "tree.nodes", "expected a table of [tree.nodes.<id>] sections, got " + shown(value));
+          continue;
+        }
+        for (auto&& [nk, nv] : *nodes) {
+          const std::string id(nk.str());
+          if (const toml::table* nt = nv.as_table())
+            read_tree_node(id, *nt, "tree.nodes." + id, origin);
+          else
+            error(origin.at(nv), "tree.nodes." + id, "expected a table with a 'type', got " + shown(nv));
+        }
+      } else {
+        error(origin.at(key), "tree." + k, "unknown key; allowed: " + join(kTreeKeys));
+      }
+    }
+  }
+
+  // Returns false when the node could not be registered (a duplicate id), so a parent does
+  // not list it twice.
+  bool read_tree_node(const std::string& id, const toml::table& t, const std::string& dotted, const Origin& origin) {
+    TreeNodeSpec n;
+    n.id = id;
+    n.loc = origin.at(t);
+    if (const toml::node* type = t.get("type")) {
+      if (!type->is_string() || type->as_string()->get().empty())
+        error(origin.at(*type), dotted + ".type", "expected a node type name (string), got " + shown(*type));
+      else
+        n.type = type->as_string()->get();
+    } else {
+      error(n.loc, dotted, "missing required key 'type'");
+    }
+
+    const toml::node* children = t.get("children");
+    const toml::node* child = t.get("child");
+    if (children && child)
+      error(origin.at(*child), dotted + ".child", "use either 'children' or 'child', not both");
+
+    auto add_child = [&](const toml::node& c, std::size_t index, const std::string& ckey) {
+      if (c.is_string() && !c.as_string()->get().empty()) {
+        n.children.push_back(c.as_string()->get());
+      } else if (const toml::table* inl = c.as_table()) {
+        const std::string cid = id + "[" + std::to_string(index) + "]";
+        if (read_tree_node(cid, *inl, ckey, origin)) n.children.push_back(cid);
+      } else {
+        error(origin.at(c), ckey, "expected a node id or an inline table { type = ... }, got " + shown(c));
+      }
+    };
+    if (children) {
+      if (const toml::array* arr = children->as_array()) {
+        for (std::size_t i = 0; i < arr->size(); ++i)
+          add_child(*arr->get(i), i, dotted + ".children[" + std::to_string(i) + "]");
+      } else {
+        error(origin.at(*children), dotted + ".children", "expected a list of node ids or inline tables, got " + shown(*children));
+      }
+    } else if (child) {
+      add_child(*child, 0, dotted + ".child");
+    }
+
+    // type/children/child are not arguments, but their positions are what the tree check
+    // points at when it finds an unknown type or child.
+    for (auto&& [key, value] : t) {
+      const std::string k(key.str());
+      n.arg_locs[k] = origin.at(value);
+      if (k == "type" || k == "children" || k == "child") continue;
+      n.args[k] = to_json(value);
+    }
+
+    auto [it, fresh] = tree_defs_.emplace(id, n.loc);
+    if (!fresh) {
+      error(n.loc, dotted, "duplicate tree node id " + qt(id) + " (first defined at " + loc_text(it->second) + ")");
+      return false;
+    }
+    r_.spec.tree.nodes[id] = std::move(n);
+    return true;
+  }
+
+  void apply_override(const std::string& o) {
+    const SourceLoc at{"--set " + o, 0, 0};
+    const auto eq = o.find('=');
+    const std::string lhs = eq == std::string::npos ? o : o.substr(0, eq);
+    const auto dot = lhs.find('.');
+    if (eq == std::string::npos || dot == std::string::npos || dot == 0 || dot + 1 == lhs.size()) {
+      error(at, lhs, "expected node_id.param=value, pipeline.key=value or blackboard.key=value");
+      return;
+    }
+    const std::string scope = lhs.substr(0, dot);
+    const std::string name = lhs.substr(dot + 1);
+    const std::string text = o.substr(eq + 1);
+
+    // "--set coach.voice=slt" must work without shell-escaped quotes, so whatever is not a
+    // single TOML value is taken as the string it reads as.
+    toml::table holder;
+    try {
+      holder = toml::parse("v = " + text, std::string_view("--set"));
+      if (holder.size() != 1 || !holder.contains("v")) holder = toml::table{{"v", text}};
+    } catch (const toml::parse_error&) {
+      holder = toml::table{{"v", text}};
+    }
+    const toml::node& v = *holder.get("v");
+
+    if (scope == "pipeline") {
+      if (!pipeline_key(name, v, at, fs::current_path()))
+        error(at, lhs, "unknown pipeline key " + qt(name) + "; allowed: " + join(kPipelineKeys));
+    } else if (scope == "blackboard") {
+      r_.spec.blackboard[name] = to_json(v);
+      r_.spec.blackboard_locs[name] = at;
+    } else {
+      auto it = std::find_if(r_.spec.nodes.begin(), r_.spec.nodes.end(), [&](const NodeSpec& n) { return n.id == scope; });
+      if (it == r_.spec.nodes.end()) {
+        std::vector<std::string> ids;
+        for (const auto& n : r_.spec.nodes) ids.push_back(n.id);
+        error(at, lhs,
+              "unknown node " + qt(scope) + " in --set; nodes: " + (ids.empty() ? "(none)" : join(ids)) +
+                  " (or pipeline.*, blackboard.*)");
+        return;
+      }
+      it->params[name] = ParamValue{to_json(v), at, fs::current_path()};
+    }
+  }
+
+  LoadResult& r_;
+  std::vector<fs::path> stack_;
+  std::set<fs::path> done_;
+  std::map<std::string, SourceLoc> node_defs_;
+  std::map<std::string, SourceLoc> tree_defs_;
+};
+
+}  // namespace
+
+LoadResult load_pipeline(const fs::path& file, const std::vector<std::string>& overrides) {
+  LoadResult result;
+  result.spec.file = normal_absolute(file);
+  Loader loader(result);
+  loader.load(file, nullptr);
+  // toml++ tables keep keys sorted, not in file order; users read errors top to bottom.
+  auto rank = [&](const Diagnostic& d) {
+    const auto& files = result.spec.files;
+    auto it = std::find(files.begin(), files.end(), fs::path(d.loc.file));
+    return std::make_tuple(static_cast<std::size_t>(it - files.begin()), d.loc.line, d.loc.column);
+  };
+  std::stable_sort(result.errors.begin(), result.errors.end(),
+                   [&](const Diagnostic& a, const Diagnostic& b) { return rank(a) < rank(b); });
+  loader.apply_overrides(overrides);
+  return result;
+}
+
+}  // namespace vita::core

@@ -1,0 +1,380 @@
+#include <vita/core/validator.hpp>
+
+#include <vita/core/tree/tree.hpp>
+#include <vita/messages.hpp>
+
+#include <algorithm>
+#include <set>
+#include <sstream>
+
+namespace vita::core {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+// The topic every tree publishes its root status on, whether or not it has Publish nodes.
+constexpr const char* kStatusTopic = "status";
+constexpr const char* kStatusType = "record";
+
+template <typename List>
+std::string names_of(const List& list) {
+  std::string out;
+  for (const auto& e : list) out += (out.empty() ? "" : ", ") + e.name;
+  return out.empty() ? "(none)" : out;
+}
+
+std::string join(const std::vector<std::string>& items) {
+  std::string out;
+  for (const auto& i : items) out += (out.empty() ? "" : ", ") + i;
+  return out.empty() ? "(none)" : out;
+}
+
+std::string q(const std::string& s) { return "'" + s + "'"; }
+
+std::string number_text(double v) {
+  std::ostringstream out;
+  out << v;
+  return out.str();
+}
+
+std::string node_key(const std::string& id) { return "node[" + id + "]"; }
+
+std::optional<std::pair<std::string, std::string>> split_ref(const std::string& s) {
+  const auto slash = s.find('/');
+  if (slash == std::string::npos || slash == 0 || slash + 1 == s.size()) return std::nullopt;
+  return std::make_pair(s.substr(0, slash), s.substr(slash + 1));
+}
+
+std::string resolve_path(const std::string& value, const fs::path& base) {
+  fs::path p(value);
+  if (p.is_absolute() || base.empty()) return p.lexically_normal().string();
+  return (base / p).lexically_normal().string();
+}
+
+class Validator {
+ public:
+  Validator(const PipelineSpec& spec, PluginRegistry& registry, ValidationResult& out)
+      : spec_(spec), registry_(registry), out_(out) {}
+
+  void run() {
+    std::set<std::string> seen;
+    for (const auto& n : spec_.nodes) {
+      // The loader reports duplicates and keeps only the first; a spec built otherwise
+      // gets the same treatment here without a second message.
+      if (!seen.insert(n.id).second) continue;
+      order_.push_back(&n);
+      resolve_node(n);
+    }
+    for (const NodeSpec* n : order_) check_wiring(*n);
+    check_tree();
+  }
+
+ private:
+  void error(SourceLoc loc, std::string key, std::string message) {
+    out_.errors.push_back(Diagnostic{std::move(loc), std::move(key), std::move(message)});
+  }
+
+  void resolve_node(const NodeSpec& n) {
+    // An empty plugin name was reported by the loader.
+    if (n.plugin.empty()) return;
+    const SourceLoc at = n.plugin_loc.line > 0 ? n.plugin_loc : n.loc;
+    if (registry_.locate(n.plugin).empty()) {
+      std::string where;
+      for (const auto& p : registry_.search_paths()) where += (where.empty() ? "" : ", ") + p.string();
+      error(at, node_key(n.id) + ".plugin",
+            "unknown plugin " + q(n.plugin) + "; available: " + join(registry_.available()) +
+                " (searched: " + (where.empty() ? "no directories" : where) + ")");
+      return;
+    }
+    std::shared_ptr<const PluginLibrary> lib;
+    try {
+      lib = registry_.load(n.plugin);
+    } catch (const std::exception& e) {
+      error(at, node_key(n.id) + ".plugin", e.what());
+      return;
+    }
+    libraries_[n.id] = lib;
+
+    const Contract& c = lib->contract();
+    bool params_ok = true;
+    json values = json::object();
+    for (const auto& [name, pv] : n.params) {
+      const std::string key = node_key(n.id) + ".params." + name;
+      const ParamSpec* ps = c.find_param(name);
+      if (!ps) {
+        error(pv.loc, key,
+              "unknown parameter " + q(name) + " for plugin " + q(c.name) + "; declared: " + names_of(c.params));
+        params_ok = false;
+        continue;
+      }
+      const std::string problem = check_param(*ps, pv.value);
+      if (!problem.empty()) {
+        error(pv.loc, key, problem);
+        params_ok = false;
+        continue;
+      }
+      values[name] = ps->type == ParamType::path ? json(resolve_path(pv.value.get<std::string>(), pv.base_dir))
+                                                 : pv.value;
+    }
+    // Relative default paths are taken relative to the file declaring the node, as a value
+    // written there would be; an empty default means "not set" and stays empty.
+    const fs::path node_dir = n.loc.file.empty() ? fs::path() : fs::path(n.loc.file).parent_path();
+    for (const auto& ps : c.params) {
+      if (values.contains(ps.name) || n.params.count(ps.name)) continue;
+      if (ps.required()) {
+        std::string what = std::string(to_string(ps.type));
+        if (ps.min && ps.max) what += " in [" + number_text(*ps.min) + ", " + number_text(*ps.max) + "]";
+        else if (ps.min) what += " >= " + number_text(*ps.min);
+        else if (ps.max) what += " <= " + number_text(*ps.max);
+        error(n.loc, node_key(n.id) + ".params." + ps.name,
+              "missing required parameter " + q(ps.name) + " (" + what + (ps.doc.empty() ? "" : ": " + ps.doc) +
+                  ")");
+        params_ok = false;
+        continue;
+      }
+      const bool path_default =
+          ps.type == ParamType::path && ps.default_value.is_string() && !ps.default_value.get<std::string>().empty();
+      values[ps.name] = path_default ? json(resolve_path(ps.default_value.get<std::string>(), node_dir))
+                                     : ps.default_value;
+    }
+    if (params_ok) out_.nodes[n.id] = ResolvedNode{&n, lib, Params(std::move(values))};
+  }
+
+  const Contract* contract_of(const std::string& id) const {
+    auto it = libraries_.find(id);
+    return it == libraries_.end() ? nullptr : &it->second->contract();
+  }
+
+  bool node_exists(const std::string& id) const {
+    return std::any_of(order_.begin(), order_.end(), [&](const NodeSpec* n) { return n->id == id; });
+  }
+
+  std::string node_list() const {
+    std::vector<std::string> ids;
+    for (const NodeSpec* n : order_) ids.push_back(n->id);
+    return join(ids);
+  }
+
+  void check_wiring(const NodeSpec& n) {
+    const Contract* c = contract_of(n.id);
+    if (!c) return;  // its plugin did not load; already reported
+    std::set<std::string> wired;
+    for (const auto& in : n.inputs) {
+      const std::string key = node_key(n.id) + ".inputs." + in.port;
+      wired.insert(in.port);
+      const PortSpec* port = c->find_input(in.port);
+      if (!port) {
+        error(in.loc, key, "plugin " + q(c->name) + " has no input " + q(in.port) + "; inputs: " + names_of(c->inputs));
+        continue;
+      }
+      if (in.from_node == "tree") {
+        tree_inputs_.push_back({&n, &in, port});
+        continue;
+      }
+      if (!node_exists(in.from_node)) {
+        error(in.loc, key, "unknown node " + q(in.from_node) + " in " + q(in.from_node + "/" + in.from_port) +
+                               "; nodes: " + node_list() + " (or tree/<topic>)");
+        continue;
+      }
+      const Contract* pc = contract_of(in.from_node);
+      if (!pc) continue;
+      const PortSpec* out = pc->find_output(in.from_port);
+      if (!out) {
+        error(in.loc, key, "node " + q(in.from_node) + " (" + pc->name + ") has no output " + q(in.from_port) +
+                               "; outputs: " + names_of(pc->outputs));
+        continue;
+      }
+      if (!msg::types_compatible(out->type, port->type))
+        error(in.loc, key, "type mismatch: " + q(in.from_node + "/" + in.from_port) + " produces " + q(out->type) +
+                               " but input " + q(in.port) + " of " + q(n.id) + " takes " + q(port->type));
+    }
+    for (const auto& p : c->inputs)
+      if (p.required && !wired.count(p.name))
+        error(n.loc, node_key(n.id) + ".inputs." + p.name,
+              "required input " + q(p.name) + " (" + p.type + ") of plugin " + q(c->name) + " is not wired");
+
+    std::set<std::string> called;
+    for (const auto& call : n.calls) {
+      const std::string key = node_key(n.id) + ".calls." + call.service;
+      called.insert(call.service);
+      const ServiceSpec* mine = c->find_call(call.service);
+      if (!mine) {
+        error(call.loc, key,
+              "plugin " + q(c->name) + " calls no service " + q(call.service) + "; it calls: " + names_of(c->calls));
+        continue;
+      }
+      if (!node_exists(call.to_node)) {
+        error(call.loc, key, "unknown node " + q(call.to_node) + "; nodes: " + node_list());
+        continue;
+      }
+      const Contract* pc = contract_of(call.to_node);
+      if (!pc) continue;
+      const ServiceSpec* offer = pc->find_offer(call.to_service);
+      if (!offer) {
+        error(call.loc, key, "node " + q(call.to_node) + " (" + pc->name + ") offers no service " +
+                                 q(call.to_service) + "; it offers: " + names_of(pc->offers));
+        continue;
+      }
+      const std::string target = q(call.to_node + "/" + call.to_service);
+      if (!msg::types_compatible(mine->request_type, offer->request_type))
+        error(call.loc, key, "request type mismatch: " + q(call.service) + " sends " + q(mine->request_type) + " but " +
+                                 target + " takes " + q(offer->request_type));
+      if (!msg::types_compatible(offer->reply_type, mine->reply_type))
+        error(call.loc, key, "reply type mismatch: " + target + " replies " + q(offer->reply_type) + " but " +
+                                 q(call.service) + " expects " + q(mine->reply_type));
+    }
+    for (const auto& s : c->calls)
+      if (s.required && !called.count(s.name))
+        error(n.loc, node_key(n.id) + ".calls." + s.name,
+              "required call " + q(s.name) + " (" + s.request_type + " -> " + s.reply_type + ") of plugin " +
+                  q(c->name) + " is not wired");
+  }
+
+  bt::LeafRegistry collect_leaves() {
+    bt::LeafRegistry leaves;
+    std::map<std::string, std::string> owner;  // leaf type -> plugin, for clash messages
+    auto add = [&](const PluginLibrary& lib, const SourceLoc& loc, const std::string& key) {
+      for (const LeafType* t : lib.leaf_types()) {
+        auto [it, fresh] = leaves.emplace(t->name, t);
+        if (fresh) {
+          owner[t->name] = lib.contract().name;
+        } else if (it->second != t) {
+          error(loc, key, "tree leaf type " + q(t->name) + " is provided by both " + q(owner[t->name]) + " and " +
+                              q(lib.contract().name));
+        }
+      }
+    };
+    for (const NodeSpec* n : order_)
+      if (auto it = libraries_.find(n->id); it != libraries_.end()) add(*it->second, n->plugin_loc, node_key(n->id) + ".plugin");
+    for (const auto& name : spec_.leaf_plugins) {
+      const SourceLoc at{spec_.file.string(), 0, 0};
+      try {
+        if (registry_.locate(name).empty()) {
+          error(at, "pipeline.leaf_plugins", "unknown plugin " + q(name) + "; available: " + join(registry_.available()));
+          continue;
+        }
+        add(*registry_.load(name), at, "pipeline.leaf_plugins");
+      } catch (const std::exception& e) {
+        error(at, "pipeline.leaf_plugins", e.what());
+      }
+    }
+    return leaves;
+  }
+
+  void check_tree() {
+    std::map<std::string, std::string> topics;
+    if (spec_.tree.present) {
+      const bt::LeafRegistry leaves = collect_leaves();
+      bt::TreeRequirements req;
+      for (auto& d : bt::check_tree(spec_.tree, leaves, &req)) {
+        // A node without a usable `type` was already reported by the loader.
+        auto it = spec_.tree.nodes.end();
+        const std::string prefix = "tree.nodes.";
+        if (d.key.rfind(prefix, 0) == 0 && d.key.size() > prefix.size() + 5 &&
+            d.key.compare(d.key.size() - 5, 5, ".type") == 0)
+          it = spec_.tree.nodes.find(d.key.substr(prefix.size(), d.key.size() - prefix.size() - 5));
+        if (it != spec_.tree.nodes.end() && it->second.type.empty()) continue;
+        out_.errors.push_back(std::move(d));
+      }
+      topics = req.outputs;
+      topics.emplace(kStatusTopic, kStatusType);
+      out_.tree_outputs = topics;
+
+      for (const auto& [source, loc] : req.subscriptions) check_subscription(source, loc, topics);
+      for (const auto& use : req.services) check_service_use(use);
+    }
+
+    for (const auto& ti : tree_inputs_) {
+      const std::string key = node_key(ti.node->id) + ".inputs." + ti.input->port;
+      const std::string ref = q("tree/" + ti.input->from_port);
+      if (!spec_.tree.present) {
+        error(ti.input->loc, key, ref + " is wired but the pipeline has no [tree]");
+        continue;
+      }
+      auto it = topics.find(ti.input->from_port);
+      if (it == topics.end()) {
+        std::vector<std::string> names;
+        for (const auto& [t, type] : topics) names.push_back(t);
+        error(ti.input->loc, key, "the tree publishes no topic " + q(ti.input->from_port) + "; it publishes: " + join(names));
+        continue;
+      }
+      if (!msg::types_compatible(it->second, ti.port->type))
+        error(ti.input->loc, key, "type mismatch: " + ref + " produces " + q(it->second) + " but input " +
+                                      q(ti.input->port) + " of " + q(ti.node->id) + " takes " + q(ti.port->type));
+    }
+  }
+
+  void check_subscription(const std::string& source, const SourceLoc& loc, const std::map<std::string, std::string>& topics) {
+    // The tree check records where a source is used, not by which node, so the key names
+    // the source itself.
+    const std::string key = "tree";
+    const std::string what = "the tree waits on " + q(source) + ": ";
+    auto ref = split_ref(source);
+    if (!ref) {
+      error(loc, key, what + "expected \"node_id/port\" or \"tree/<topic>\"");
+      return;
+    }
+    if (ref->first == "tree") {
+      if (!topics.count(ref->second)) error(loc, key, what + "the tree publishes no topic " + q(ref->second));
+      return;
+    }
+    if (!node_exists(ref->first)) {
+      error(loc, key, what + "unknown node " + q(ref->first) + "; nodes: " + node_list());
+      return;
+    }
+    const Contract* c = contract_of(ref->first);
+    if (c && !c->find_output(ref->second))
+      error(loc, key, what + "node " + q(ref->first) + " (" + c->name + ") has no output " + q(ref->second) +
+                          "; outputs: " + names_of(c->outputs));
+  }
+
+  void check_service_use(const bt::TreeRequirements::ServiceUse& use) {
+    const std::string key = "tree";
+    const std::string what = "the tree calls " + q(use.service) + ": ";
+    auto ref = split_ref(use.service);
+    if (!ref) {
+      error(use.loc, key, what + "expected \"node_id/service\"");
+      return;
+    }
+    if (!node_exists(ref->first)) {
+      error(use.loc, key, what + "unknown node " + q(ref->first) + "; nodes: " + node_list());
+      return;
+    }
+    const Contract* c = contract_of(ref->first);
+    if (!c) return;
+    const ServiceSpec* offer = c->find_offer(ref->second);
+    if (!offer) {
+      error(use.loc, key, what + "node " + q(ref->first) + " (" + c->name + ") offers no service " + q(ref->second) +
+                              "; it offers: " + names_of(c->offers));
+      return;
+    }
+    if (!msg::types_compatible(use.request_type, offer->request_type))
+      error(use.loc, key, what + "request type mismatch: the tree sends " + q(use.request_type) + " but " + q(use.service) +
+                              " takes " + q(offer->request_type));
+  }
+
+  struct TreeInput {
+    const NodeSpec* node;
+    const InputSpec* input;
+    const PortSpec* port;
+  };
+
+  const PipelineSpec& spec_;
+  PluginRegistry& registry_;
+  ValidationResult& out_;
+  std::vector<const NodeSpec*> order_;
+  std::map<std::string, std::shared_ptr<const PluginLibrary>> libraries_;
+  std::vector<TreeInput> tree_inputs_;
+};
+
+}  // namespace
+
+ValidationResult validate(const PipelineSpec& spec, PluginRegistry& registry) {
+  ValidationResult result;
+  Validator(spec, registry, result).run();
+  return result;
+}
+
+}  // namespace vita::core
