@@ -23,7 +23,8 @@ include(CMakePackageConfigHelpers)
 set(VITA_CMAKE_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/vita)
 install(EXPORT vitaTargets NAMESPACE vita:: DESTINATION ${VITA_CMAKE_INSTALL_DIR})
 configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/vitaConfig.cmake.in
-  ${PROJECT_BINARY_DIR}/vitaConfig.cmake INSTALL_DESTINATION ${VITA_CMAKE_INSTALL_DIR})
+  ${PROJECT_BINARY_DIR}/vitaConfig.cmake INSTALL_DESTINATION ${VITA_CMAKE_INSTALL_DIR}
+  PATH_VARS CMAKE_INSTALL_INCLUDEDIR)
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/vitaConfigVersion.cmake
   VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
 install(FILES
