@@ -1,0 +1,201 @@
+// The SDK as a third party gets it: install VITA, build examples/third_party_plugin against
+// the installed CMake package only, load the result, and run it in a pipeline with the
+// installed `vita`.
+#include "../plugin/test_helpers.hpp"
+
+#include <vita/core/plugin_registry.hpp>
+#include <vita/messages.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <sys/wait.h>
+
+namespace fs = std::filesystem;
+using Catch::Matchers::Contains;
+using nlohmann::json;
+
+namespace {
+
+const fs::path kSource = VITA_SOURCE_DIR;
+const fs::path kBuild = VITA_BINARY_DIR;
+
+struct Run {
+  int status = -1;
+  std::string out;
+};
+
+std::string sh_quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+Run run(const std::string& command) {
+  Run r;
+  FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
+  REQUIRE(pipe != nullptr);
+  char buf[4096];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, pipe)) > 0) r.out.append(buf, n);
+  const int status = ::pclose(pipe);
+  r.status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+// The main build's own tools, so the example is built with the same compiler (the plugin
+// must match the host's C++ library) and the same generator.
+std::map<std::string, std::string> build_cache() {
+  std::map<std::string, std::string> cache;
+  std::ifstream in(kBuild / "CMakeCache.txt");
+  REQUIRE(in.good());
+  for (std::string line; std::getline(in, line);) {
+    const auto colon = line.find(':');
+    const auto eq = line.find('=');
+    if (line.empty() || line[0] == '#' || line[0] == '/' || colon == std::string::npos ||
+        eq == std::string::npos || colon > eq)
+      continue;
+    cache[line.substr(0, colon)] = line.substr(eq + 1);
+  }
+  return cache;
+}
+
+std::vector<json> read_jsonl(const fs::path& file) {
+  std::vector<json> out;
+  std::ifstream in(file);
+  for (std::string line; std::getline(in, line);)
+    if (!line.empty()) out.push_back(json::parse(line));
+  return out;
+}
+
+vita::Params defaults_with(const vita::Contract& c, const json& overrides) {
+  json values = json::object();
+  for (const auto& p : c.params) values[p.name] = p.default_value;
+  for (const auto& [k, v] : overrides.items()) values[k] = v;
+  return vita::Params(values);
+}
+
+}  // namespace
+
+TEST_CASE("an out-of-tree plugin builds against the installed SDK, loads and runs", "[install]") {
+  auto cache = build_cache();
+  const std::string cmake = cache.count("CMAKE_COMMAND") ? cache["CMAKE_COMMAND"] : "cmake";
+  vita::test::TempDir tmp;
+  const fs::path prefix = tmp / "prefix";
+  const fs::path build = tmp / "build";
+
+  // 1. Install the main project as a package manager would.
+  {
+    const Run r = run(sh_quote(cmake) + " --install " + sh_quote(kBuild.string()) + " --prefix " +
+                      sh_quote(prefix.string()));
+    INFO(r.out);
+    REQUIRE(r.status == 0);
+  }
+  CHECK(fs::exists(prefix / "bin" / "vita"));
+  CHECK(fs::exists(prefix / "include" / "vita" / "vita.hpp"));
+  CHECK(fs::exists(prefix / "lib" / "cmake" / "vita" / "vitaConfig.cmake"));
+  CHECK(fs::exists(prefix / "lib" / "cmake" / "vita" / "VitaPlugin.cmake"));
+  CHECK(fs::exists(prefix / "lib" / "vita" / "plugins" / "vita-utility.recorder.so"));
+  // Test fixtures are never installed.
+  CHECK_FALSE(fs::exists(prefix / "lib" / "vita" / "plugins" / "vita-test.leaves.so"));
+
+  // 2. Configure and build the example with nothing but the installed prefix.
+  {
+    std::string configure = sh_quote(cmake) + " -S " + sh_quote((kSource / "examples" / "third_party_plugin").string()) +
+                            " -B " + sh_quote(build.string()) + " -DCMAKE_PREFIX_PATH=" + sh_quote(prefix.string());
+    for (const char* key : {"CMAKE_GENERATOR", "CMAKE_MAKE_PROGRAM", "CMAKE_CXX_COMPILER", "CMAKE_CXX_COMPILER_LAUNCHER"})
+      if (cache.count(key) && !cache[key].empty())
+        configure += std::string(key == std::string("CMAKE_GENERATOR") ? " -G " : " -D" + std::string(key) + "=") +
+                     sh_quote(cache[key]);
+    const Run r = run(configure);
+    INFO(r.out);
+    REQUIRE(r.status == 0);
+  }
+  {
+    const Run r = run(sh_quote(cmake) + " --build " + sh_quote(build.string()));
+    INFO(r.out);
+    REQUIRE(r.status == 0);
+  }
+  const fs::path so = build / "vita-example.word_counter.so";
+  REQUIRE(fs::exists(so));
+
+  // 3. Load it through the registry like the host does, and drive the node directly.
+  {
+    vita::test::ScopedEnv env("VITA_PLUGIN_PATH", std::nullopt);
+    vita::core::PluginRegistry registry({build});
+    auto lib = registry.load("example.word_counter");
+    CHECK(lib->path() == fs::canonical(so));
+    const vita::Contract& c = lib->contract();
+    CHECK(c.name == "example.word_counter");
+    CHECK(c.kind == vita::Kind::detector);
+    REQUIRE(c.find_input("text") != nullptr);
+    CHECK(c.find_input("text")->type == "text");
+    REQUIRE(c.find_output("counts") != nullptr);
+    CHECK(c.find_output("counts")->type == "record");
+    REQUIRE(c.find_output("mentions") != nullptr);
+    CHECK(c.find_output("mentions")->type == "event");
+    for (const char* p : {"watch", "stop_words", "min_length", "top_n", "ignore_case"})
+      CHECK(c.find_param(p) != nullptr);
+
+    auto node = lib->create_node();
+    node->configure(defaults_with(c, {{"watch", {"tired"}}, {"top_n", 2}}));
+    vita::test::FakeContext ctx;
+    node->start(ctx);
+    vita::msg::Text t;
+    t.text = "Tired, so tired. The day was long";
+    const auto m = t.to_message();
+    node->on_message(ctx, vita::Input{"text", m});
+    vita::msg::Text partial;
+    partial.text = "tired tired";
+    partial.is_final = false;
+    const auto pm = partial.to_message();
+    node->on_message(ctx, vita::Input{"text", pm});  // partials are skipped
+    node->stop(ctx);
+
+    REQUIRE(ctx.published.size() == 2);
+    CHECK(ctx.published[0].first == "counts");
+    const auto counts = vita::msg::Record::from_message(ctx.published[0].second).fields;
+    CHECK(counts.at("words") == 7);
+    CHECK(counts.at("counted") == 5);  // "the" and "was" are default stop words
+    CHECK(counts.at("unique") == 4);
+    CHECK(counts.at("top") == json::array({{{"word", "tired"}, {"count", 2}}, {{"word", "day"}, {"count", 1}}}));
+    CHECK(ctx.published[1].first == "mentions");
+    const auto mention = vita::msg::Event::from_message(ctx.published[1].second);
+    CHECK(mention.label == "mention");
+    CHECK(mention.data.at("word") == "tired");
+    CHECK(mention.data.at("count") == 2);
+
+    auto other = lib->create_node();
+    CHECK_THROWS_AS(other->configure(defaults_with(c, {{"watch", {"the"}}})), vita::ConfigError);
+  }
+
+  // 4. The installed `vita` lists it and runs the example pipeline with it.
+  const std::string vita = sh_quote((prefix / "bin" / "vita").string());
+  {
+    const Run r = run("env VITA_PLUGIN_PATH= " + vita + " plugins --path " + sh_quote(build.string()));
+    INFO(r.out);
+    REQUIRE(r.status == 0);
+    CHECK_THAT(r.out, Contains("example.word_counter"));
+    CHECK_THAT(r.out, Contains("sensor.text_script"));  // from the install dir
+  }
+  // plugin_paths = ["build"] is relative to the pipeline file, so it goes next to build/.
+  fs::copy_file(kSource / "examples" / "third_party_plugin" / "pipeline.toml", tmp / "pipeline.toml");
+  {
+    const Run r = run("env VITA_PLUGIN_PATH= timeout 60 " + vita + " run " + sh_quote((tmp / "pipeline.toml").string()));
+    INFO(r.out);
+    REQUIRE(r.status == 0);
+  }
+  const auto counts = read_jsonl(tmp / "out" / "word-counts.jsonl");
+  REQUIRE(counts.size() == 3);
+  CHECK(counts[0].at("source") == "words/counts");
+  CHECK(counts[0].at("body").at("fields").at("turn") == 1);
+  CHECK(counts[2].at("body").at("fields").at("turn") == 3);
+  CHECK(counts[2].at("body").at("fields").at("top").at(0) == json({{"word", "tired"}, {"count", 2}}));
+  const auto mentions = read_jsonl(tmp / "out" / "mentions.jsonl");
+  std::vector<std::string> words;
+  for (const auto& e : mentions) words.push_back(e.at("body").at("data").at("word").get<std::string>());
+  CHECK(words == std::vector<std::string>{"sleep", "tired", "tired"});
+}
