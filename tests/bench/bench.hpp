@@ -1,0 +1,88 @@
+// Shared pieces of vita_bench: statistics, scratch directories, running a pipeline file
+// through the real loader, validator and runtime, and the per-benchmark entry points.
+#pragma once
+
+#include <vita/core/pipeline_spec.hpp>
+#include <vita/core/runtime.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace vita_bench {
+
+namespace fs = std::filesystem;
+
+struct Stats {
+  std::size_t n = 0;
+  double p50 = 0, p90 = 0, p99 = 0, min = 0, max = 0, mean = 0;
+};
+// Nearest-rank percentiles of `values` (sorted in place).
+Stats summarize(std::vector<double>& values);
+nlohmann::json to_json(const Stats& s);
+
+class ScratchDir {
+ public:
+  ScratchDir();
+  ~ScratchDir();
+  ScratchDir(const ScratchDir&) = delete;
+  ScratchDir& operator=(const ScratchDir&) = delete;
+  const fs::path& path() const { return path_; }
+  fs::path write(const std::string& name, const std::string& text) const;
+
+ private:
+  fs::path path_;
+};
+
+// Loads and validates a pipeline file; throws std::runtime_error listing every diagnostic.
+std::unique_ptr<vita::core::Runtime> make_runtime(const fs::path& file);
+
+std::string pipeline_header(const std::string& name, const std::string& transport, const fs::path& plugin_dir,
+                            const std::string& extra = "");
+
+// What bench.sink wrote in stop().
+struct SinkRecord {
+  std::int64_t first_rx_ns = 0;
+  long long received = 0;
+  std::vector<double> latencies_us;
+};
+SinkRecord read_sink(const fs::path& file);
+
+// Keeps every other core busy for its lifetime (threads spinning on their own cache line).
+class CpuLoad {
+ public:
+  explicit CpuLoad(int threads);
+  ~CpuLoad();
+  CpuLoad(const CpuLoad&) = delete;
+  CpuLoad& operator=(const CpuLoad&) = delete;
+  int threads() const { return threads_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  int threads_;
+};
+
+int online_cpus();
+
+struct Settings {
+  bool quick = false;
+  fs::path plugin_dir;
+  fs::path self_exe;
+  bool verbose = false;
+};
+
+// Each returns its section of bench.json and prints its table as it goes.
+nlohmann::json run_bus_latency(const Settings& settings);
+nlohmann::json run_tree_lateness(const Settings& settings);
+nlohmann::json run_cold_start(const Settings& settings);
+
+// The hidden child mode of the cold-start benchmark: one measured start in this process.
+int cold_start_child(const fs::path& pipeline, const fs::path& sink_file, const fs::path& result_file,
+                     std::int64_t spawned_ns);
+
+}  // namespace vita_bench

@@ -1,0 +1,226 @@
+// One hop through the VITA bus against raw cppzmq on the same transport, in the same run.
+//
+// Both sides use the same model: one sender thread on a fixed-rate grid, one receiver thread
+// blocked in zmq::poll, a ZeroMQ context with one I/O thread, high-water marks of 1000, and
+// the latency taken on the receiver as steady_clock now minus the timestamp the sender took
+// immediately before handing the message over. Configurations alternate between rounds so
+// that a change in machine load hits all of them alike.
+#include "bench.hpp"
+
+#include <vita/message.hpp>
+
+#include <zmq.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <thread>
+
+namespace vita_bench {
+
+namespace {
+
+enum class Mode { bus, raw, raw_zero_copy };
+
+const char* mode_name(Mode m) {
+  switch (m) {
+    case Mode::bus: return "bus";
+    case Mode::raw: return "raw";
+    case Mode::raw_zero_copy: return "raw_zero_copy";
+  }
+  return "?";
+}
+
+struct Case {
+  std::string transport;
+  std::size_t bytes;
+  double rate_hz;
+  int warmup;
+  int samples;  // per round
+};
+
+// Raw cppzmq: PUB in one thread, SUB in another, the payload copied into a zmq::message_t as
+// ordinary code would (or, for raw_zero_copy, handed over by reference as the bus does).
+std::vector<double> run_raw(const Case& c, bool zero_copy, const fs::path& scratch) {
+  zmq::context_t ctx(1);
+  zmq::socket_t pub(ctx, zmq::socket_type::pub);
+  pub.set(zmq::sockopt::sndhwm, 1000);
+  pub.set(zmq::sockopt::linger, 0);
+  std::string endpoint;
+  if (c.transport == "inproc") {
+    endpoint = "inproc://raw-bench";
+    pub.bind(endpoint);
+  } else if (c.transport == "ipc") {
+    endpoint = "ipc://" + (scratch / "raw.sock").string();
+    pub.bind(endpoint);
+  } else {
+    pub.bind("tcp://127.0.0.1:*");
+    endpoint = pub.get(zmq::sockopt::last_endpoint);
+  }
+  zmq::socket_t sub(ctx, zmq::socket_type::sub);
+  sub.set(zmq::sockopt::rcvhwm, 1000);
+  sub.set(zmq::sockopt::linger, 0);
+  sub.set(zmq::sockopt::subscribe, "");
+  sub.connect(endpoint);
+
+  auto payload = std::make_shared<std::vector<std::byte>>(c.bytes, std::byte{0x5a});
+  std::atomic<bool> done{false};
+  std::vector<double> latencies;
+  latencies.reserve(static_cast<std::size_t>(c.samples));
+
+  // Sockets move to their threads; std::thread's start is the full barrier ZeroMQ asks for.
+  std::thread receiver([&, s = std::move(sub)]() mutable {
+    long long received = 0;
+    zmq::pollitem_t item{s.handle(), 0, ZMQ_POLLIN, 0};
+    while (!done.load()) {
+      zmq::poll(&item, 1, std::chrono::milliseconds(100));
+      while (true) {
+        zmq::message_t stamp;
+        if (!s.recv(stamp, zmq::recv_flags::dontwait)) break;
+        zmq::message_t body;
+        while (stamp.more() && s.recv(body, zmq::recv_flags::none) && body.more()) {
+        }
+        const std::int64_t now = vita::steady_now_ns();
+        std::int64_t sent = 0;
+        std::memcpy(&sent, stamp.data(), sizeof sent);
+        if (++received <= c.warmup) continue;
+        latencies.push_back(static_cast<double>(now - sent) / 1000.0);
+        if (static_cast<int>(latencies.size()) >= c.samples) {
+          done = true;
+          break;
+        }
+      }
+    }
+  });
+  std::thread sender([&, p = std::move(pub)]() mutable {
+    const auto period = std::chrono::nanoseconds(static_cast<long long>(1e9 / c.rate_hz));
+    auto next = std::chrono::steady_clock::now() + period;
+    while (!done.load()) {
+      std::this_thread::sleep_until(next);
+      next += period;
+      const std::int64_t now = vita::steady_now_ns();
+      zmq::message_t stamp(&now, sizeof now);
+      zmq::message_t body;
+      if (zero_copy) {
+        auto* keep = new std::shared_ptr<std::vector<std::byte>>(payload);
+        body = zmq::message_t(
+            payload->data(), payload->size(),
+            [](void*, void* hint) { delete static_cast<std::shared_ptr<std::vector<std::byte>>*>(hint); }, keep);
+      } else {
+        body = zmq::message_t(payload->data(), payload->size());
+      }
+      (void)p.send(stamp, zmq::send_flags::sndmore | zmq::send_flags::dontwait);
+      (void)p.send(body, zmq::send_flags::dontwait);
+    }
+  });
+  sender.join();
+  receiver.join();
+  return latencies;
+}
+
+struct BusRun {
+  std::vector<double> latencies;
+  std::uint64_t dropped = 0;
+};
+
+BusRun run_bus(const Case& c, const Settings& settings, const fs::path& scratch) {
+  const auto out = scratch / "bus-sink.txt";
+  const auto file = scratch / "bus.toml";
+  {
+    std::ofstream toml(file, std::ios::trunc);
+    toml << pipeline_header("bench-bus", c.transport, settings.plugin_dir) << "[[node]]\nid = \"src\"\n"
+         << "plugin = \"bench.source\"\nparams = { rate_hz = " << c.rate_hz << ", payload_bytes = " << c.bytes
+         << " }\n\n[[node]]\nid = \"sink\"\nplugin = \"bench.sink\"\nparams = { warmup = " << c.warmup
+         << ", count = " << c.samples << ", out_file = \"" << out.string()
+         << "\" }\ninputs = { in = { from = \"src/out\", queue = 16 } }\n";
+  }
+  auto runtime = make_runtime(file);
+  runtime->start();
+  const auto outcome = runtime->wait();
+  if (outcome != vita::core::RunOutcome::stop_requested)
+    throw std::runtime_error(std::string("bus run ended with ") + std::string(vita::core::to_string(outcome)) +
+                             ": " + runtime->stop_reason());
+  BusRun r;
+  for (const auto& s : runtime->input_stats()) r.dropped += s.dropped;
+  r.latencies = read_sink(out).latencies_us;
+  runtime.reset();
+  if (static_cast<int>(r.latencies.size()) != c.samples)
+    throw std::runtime_error("bench.sink recorded " + std::to_string(r.latencies.size()) + " of " +
+                             std::to_string(c.samples) + " samples");
+  return r;
+}
+
+std::string size_label(std::size_t bytes) {
+  return bytes >= (1u << 20) ? std::to_string(bytes >> 20) + " MiB" : std::to_string(bytes) + " B";
+}
+
+}  // namespace
+
+nlohmann::json run_bus_latency(const Settings& settings) {
+  const int rounds = settings.quick ? 1 : 2;
+  std::vector<Case> cases;
+  for (const std::string transport : {"inproc", "ipc", "tcp"}) {
+    if (settings.quick) {
+      cases.push_back({transport, 64, 500.0, 50, 200});
+      cases.push_back({transport, 1u << 20, 200.0, 20, 60});
+    } else {
+      cases.push_back({transport, 64, 500.0, 200, 1500});
+      cases.push_back({transport, 1u << 20, 200.0, 50, 750});
+    }
+  }
+
+  std::printf("\n== 1. One hop, bus vs raw cppzmq (one-way latency, microseconds) ==\n");
+  std::printf("%-7s %-7s %6s | %9s %9s | %9s %9s | %9s %9s | %7s %7s\n", "transp", "payload", "msg/s", "bus p50",
+              "bus p99", "raw p50", "raw p99", "rawzc p50", "rawzc p99", "x p50", "x p99");
+  std::fflush(stdout);
+
+  nlohmann::json results = nlohmann::json::array();
+  for (const auto& c : cases) {
+    ScratchDir scratch;
+    std::map<Mode, std::vector<double>> samples;
+    std::uint64_t bus_dropped = 0;
+    for (int round = 0; round < rounds; ++round) {
+      std::vector<Mode> order{Mode::raw, Mode::raw_zero_copy, Mode::bus};
+      if (round % 2 == 1) std::reverse(order.begin(), order.end());
+      for (Mode m : order) {
+        std::vector<double> got;
+        if (m == Mode::bus) {
+          auto r = run_bus(c, settings, scratch.path());
+          bus_dropped += r.dropped;
+          got = std::move(r.latencies);
+        } else {
+          got = run_raw(c, m == Mode::raw_zero_copy, scratch.path());
+        }
+        auto& all = samples[m];
+        all.insert(all.end(), got.begin(), got.end());
+      }
+    }
+    std::map<Mode, Stats> stats;
+    for (auto& [m, v] : samples) stats[m] = summarize(v);
+    const double x50 = stats[Mode::bus].p50 / stats[Mode::raw].p50;
+    const double x99 = stats[Mode::bus].p99 / stats[Mode::raw].p99;
+    std::printf("%-7s %-7s %6.0f | %9.1f %9.1f | %9.1f %9.1f | %9.1f %9.1f | %6.2fx %6.2fx\n", c.transport.c_str(),
+                size_label(c.bytes).c_str(), c.rate_hz, stats[Mode::bus].p50, stats[Mode::bus].p99,
+                stats[Mode::raw].p50, stats[Mode::raw].p99, stats[Mode::raw_zero_copy].p50,
+                stats[Mode::raw_zero_copy].p99, x50, x99);
+    std::fflush(stdout);
+
+    nlohmann::json entry = {{"transport", c.transport},
+                            {"payload_bytes", c.bytes},
+                            {"rate_hz", c.rate_hz},
+                            {"warmup_messages", c.warmup},
+                            {"rounds", rounds},
+                            {"bus_dropped", bus_dropped},
+                            {"ratio_bus_raw_p50", std::round(x50 * 1000.0) / 1000.0},
+                            {"ratio_bus_raw_p99", std::round(x99 * 1000.0) / 1000.0}};
+    for (auto& [m, s] : stats) entry[mode_name(m)] = to_json(s);
+    results.push_back(std::move(entry));
+  }
+  std::printf("  x = bus / raw (raw copies the payload into a zmq::message_t; rawzc = raw zero-copy)\n");
+  return results;
+}
+
+}  // namespace vita_bench

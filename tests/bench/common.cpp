@@ -1,0 +1,122 @@
+#include "bench.hpp"
+
+#include <vita/core/pipeline_loader.hpp>
+#include <vita/core/plugin_registry.hpp>
+#include <vita/core/validator.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <fstream>
+#include <numeric>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+
+#include <sched.h>
+#include <unistd.h>
+
+namespace vita_bench {
+
+Stats summarize(std::vector<double>& values) {
+  Stats s;
+  s.n = values.size();
+  if (values.empty()) return s;
+  std::sort(values.begin(), values.end());
+  auto rank = [&](double p) {
+    // Nearest rank: the smallest value with at least p of the samples at or below it.
+    auto k = static_cast<std::size_t>(std::ceil(p * static_cast<double>(values.size())));
+    return values[std::clamp<std::size_t>(k, 1, values.size()) - 1];
+  };
+  s.p50 = rank(0.50);
+  s.p90 = rank(0.90);
+  s.p99 = rank(0.99);
+  s.min = values.front();
+  s.max = values.back();
+  s.mean = std::accumulate(values.begin(), values.end(), 0.0) / static_cast<double>(values.size());
+  return s;
+}
+
+nlohmann::json to_json(const Stats& s) {
+  auto r = [](double v) { return std::round(v * 10.0) / 10.0; };
+  return {{"n", s.n},         {"p50_us", r(s.p50)}, {"p90_us", r(s.p90)}, {"p99_us", r(s.p99)},
+          {"min_us", r(s.min)}, {"max_us", r(s.max)}, {"mean_us", r(s.mean)}};
+}
+
+ScratchDir::ScratchDir() {
+  std::string tmpl = (fs::temp_directory_path() / "vita-bench-XXXXXX").string();
+  if (!::mkdtemp(tmpl.data())) throw std::runtime_error("cannot create a scratch directory in " + tmpl);
+  path_ = tmpl;
+}
+
+ScratchDir::~ScratchDir() {
+  std::error_code ec;
+  fs::remove_all(path_, ec);
+}
+
+fs::path ScratchDir::write(const std::string& name, const std::string& text) const {
+  fs::path p = path_ / name;
+  std::ofstream out(p, std::ios::trunc);
+  out << text;
+  if (!out) throw std::runtime_error("cannot write " + p.string());
+  return p;
+}
+
+std::unique_ptr<vita::core::Runtime> make_runtime(const fs::path& file) {
+  auto loaded = vita::core::load_pipeline(file);
+  auto fail = [&](const vita::core::Diagnostics& errors) {
+    std::string text = "pipeline " + file.string() + " was refused:";
+    for (const auto& e : errors) text += "\n  " + e.str();
+    throw std::runtime_error(text);
+  };
+  if (!loaded.ok()) fail(loaded.errors);
+  vita::core::PluginRegistry registry(loaded.spec.plugin_paths);
+  auto validated = vita::core::validate(loaded.spec, registry);
+  if (!validated.ok()) fail(validated.errors);
+  return std::make_unique<vita::core::Runtime>(std::move(loaded.spec), std::move(validated));
+}
+
+std::string pipeline_header(const std::string& name, const std::string& transport, const fs::path& plugin_dir,
+                            const std::string& extra) {
+  return "[pipeline]\nname = \"" + name + "\"\ntransport = \"" + transport + "\"\nplugin_paths = [\"" +
+         plugin_dir.string() + "\"]\nlog_level = \"warn\"\n" + extra + "\n";
+}
+
+SinkRecord read_sink(const fs::path& file) {
+  std::ifstream in(file);
+  if (!in) throw std::runtime_error("bench.sink wrote no " + file.string());
+  SinkRecord r;
+  std::string key;
+  in >> key >> r.first_rx_ns >> key >> r.received;
+  for (long long ns; in >> ns;) r.latencies_us.push_back(static_cast<double>(ns) / 1000.0);
+  return r;
+}
+
+struct CpuLoad::Impl {
+  std::atomic<bool> stop{false};
+  std::vector<std::thread> threads;
+};
+
+CpuLoad::CpuLoad(int threads) : impl_(std::make_unique<Impl>()), threads_(threads) {
+  for (int i = 0; i < threads; ++i)
+    impl_->threads.emplace_back([flag = &impl_->stop] {
+      // Pure computation, no syscalls: the scheduler sees a CPU-bound competitor.
+      volatile std::uint64_t x = 1;
+      while (!flag->load(std::memory_order_relaxed))
+        for (int k = 0; k < 10000; ++k) x = x * 6364136223846793005ULL + 1442695040888963407ULL;
+    });
+}
+
+CpuLoad::~CpuLoad() {
+  impl_->stop = true;
+  for (auto& t : impl_->threads) t.join();
+}
+
+int online_cpus() {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (sched_getaffinity(0, sizeof set, &set) == 0) return CPU_COUNT(&set);
+  return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+}
+
+}  // namespace vita_bench

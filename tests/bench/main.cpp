@@ -1,0 +1,193 @@
+// vita_bench: latency of the bus against raw ZeroMQ, behaviour-tree tick lateness under
+// load, and cold start. Prints tables and writes every figure to a JSON file.
+//
+//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold] [--plugins DIR]
+#include "bench.hpp"
+
+#include <vita/message.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <fstream>
+#include <iostream>
+#include <set>
+#include <sstream>
+#include <string>
+
+#include <sys/utsname.h>
+#include <unistd.h>
+
+namespace {
+
+using nlohmann::json;
+using namespace vita_bench;
+
+void usage(std::FILE* to) {
+  std::fprintf(to,
+               "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--plugins DIR]\n"
+               "  --quick        short run (smoke test; figures are not meaningful)\n"
+               "  --out FILE     where to write the JSON results (default bench.json)\n"
+               "  --only LIST    comma-separated subset of: bus,tree,cold (default all)\n"
+               "  --plugins DIR  directory of the bench.* plugins (default: the build's)\n");
+}
+
+std::string read_first(const std::string& file, const std::string& key) {
+  std::ifstream in(file);
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind(key, 0) != 0) continue;
+    auto colon = line.find(':');
+    if (colon == std::string::npos) continue;
+    auto value = line.substr(colon + 1);
+    value.erase(0, value.find_first_not_of(" \t"));
+    return value;
+  }
+  return "unknown";
+}
+
+std::string utc_now() {
+  std::time_t t = std::time(nullptr);
+  char buf[64];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+  return buf;
+}
+
+json load_average() {
+  double l[3] = {0, 0, 0};
+  if (getloadavg(l, 3) != 3) return nullptr;
+  return json::array({l[0], l[1], l[2]});
+}
+
+json machine_info() {
+  utsname u{};
+  uname(&u);
+  return {{"nproc", online_cpus()},
+          {"cpu_model", read_first("/proc/cpuinfo", "model name")},
+          {"kernel", std::string(u.sysname) + " " + u.release},
+          {"hostname", u.nodename},
+          {"date", utc_now()},
+          {"load_average_start", load_average()}};
+}
+
+json goal(const std::string& name, const std::string& target, double measured, bool met) {
+  return {{"goal", name}, {"target", target}, {"measured", std::round(measured * 1000.0) / 1000.0}, {"met", met}};
+}
+
+json evaluate_goals(const json& results) {
+  json goals = json::array();
+  if (results.contains("bus")) {
+    for (const auto& c : results["bus"]) {
+      const std::string label = "bus/raw " + c["transport"].get<std::string>() + " " +
+                                std::to_string(c["payload_bytes"].get<long long>()) + " B";
+      for (const char* q : {"p50", "p99"}) {
+        const double x = c[std::string("ratio_bus_raw_") + q].get<double>();
+        goals.push_back(goal(label + " " + q, "<= 1.15x", x, x <= 1.15));
+      }
+    }
+  }
+  if (results.contains("tree")) {
+    for (const auto& t : results["tree"]) {
+      const double p99 = t["p99_us"].get<double>();
+      goals.push_back(goal("tree tick lateness p99 at " + std::to_string(t["tick_hz"].get<int>()) + " Hz (us)",
+                           "< 1000 us", p99, p99 < 1000.0));
+    }
+  }
+  if (results.contains("cold_start")) {
+    const double median = results["cold_start"]["summary"]["first_message_ms"]["median"].get<double>();
+    goals.push_back(goal("cold start to first message, median (ms)", "< 300 ms", median, median < 300.0));
+  }
+  return goals;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc >= 2 && std::string(argv[1]) == "--cold-child") {
+    if (argc != 6) return 2;
+    try {
+      return cold_start_child(argv[2], argv[3], argv[4], std::stoll(argv[5]));
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "cold-start child: %s\n", e.what());
+      return 1;
+    }
+  }
+
+  Settings settings;
+  settings.plugin_dir = VITA_BENCH_PLUGIN_DIR;
+  std::string out = "bench.json";
+  std::set<std::string> only{"bus", "tree", "cold"};
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "vita_bench: %s needs a value\n", a.c_str());
+        std::exit(2);
+      }
+      return argv[++i];
+    };
+    if (a == "--quick") {
+      settings.quick = true;
+    } else if (a == "--out") {
+      out = value();
+    } else if (a == "--plugins") {
+      settings.plugin_dir = value();
+    } else if (a == "--only") {
+      only.clear();
+      std::stringstream list(value());
+      for (std::string item; std::getline(list, item, ',');) {
+        if (item != "bus" && item != "tree" && item != "cold") {
+          std::fprintf(stderr, "vita_bench: unknown benchmark '%s'\n", item.c_str());
+          return 2;
+        }
+        only.insert(item);
+      }
+    } else if (a == "-h" || a == "--help") {
+      usage(stdout);
+      return 0;
+    } else {
+      std::fprintf(stderr, "vita_bench: unknown argument '%s'\n", a.c_str());
+      usage(stderr);
+      return 2;
+    }
+  }
+  std::error_code ec;
+  settings.self_exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (ec) settings.self_exe = argv[0];
+  settings.plugin_dir = std::filesystem::absolute(settings.plugin_dir);
+
+  json results;
+  results["vita_bench"] = {{"version", 1}, {"quick", settings.quick}};
+  results["machine"] = machine_info();
+  const auto& m = results["machine"];
+  std::printf("vita_bench%s — %s, %d CPU(s), %s, %s, load %s\n", settings.quick ? " --quick" : "",
+              m["cpu_model"].get<std::string>().c_str(), m["nproc"].get<int>(), m["kernel"].get<std::string>().c_str(),
+              m["date"].get<std::string>().c_str(), m["load_average_start"].dump().c_str());
+  std::fflush(stdout);
+
+  try {
+    if (only.count("bus")) results["bus"] = run_bus_latency(settings);
+    if (only.count("tree")) results["tree"] = run_tree_lateness(settings);
+    if (only.count("cold")) results["cold_start"] = run_cold_start(settings);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "vita_bench: %s\n", e.what());
+    return 1;
+  }
+  results["machine"]["load_average_end"] = load_average();
+  results["goals"] = evaluate_goals(results);
+
+  std::printf("\n== Goals ==\n");
+  for (const auto& g : results["goals"])
+    std::printf("  [%s] %-44s %10.3f  (target %s)\n", g["met"].get<bool>() ? " met " : "MISSED",
+                g["goal"].get<std::string>().c_str(), g["measured"].get<double>(),
+                g["target"].get<std::string>().c_str());
+
+  std::ofstream file(out, std::ios::trunc);
+  file << results.dump(2) << '\n';
+  if (!file) {
+    std::fprintf(stderr, "vita_bench: cannot write %s\n", out.c_str());
+    return 1;
+  }
+  std::printf("\nwrote %s\n", out.c_str());
+  return 0;
+}

@@ -1,0 +1,60 @@
+// bench.source: publishes records carrying a payload blob at a fixed rate, stamping the
+// header's steady clock immediately before publish() so that a consumer's now - steady_ns
+// is the one-way latency through the bus (envelope encoding, send, receive, decoding).
+#include <vita/vita.hpp>
+
+#include <memory>
+#include <vector>
+
+namespace {
+
+class Source final : public vita::Node {
+ public:
+  static vita::Contract contract() {
+    vita::Contract c("bench.source", vita::Kind::sensor, "Benchmark source: timestamped payloads at a fixed rate");
+    c.output("out", "record", "{n}, payload as blob 0");
+    c.param("rate_hz", vita::ParamType::number, "Messages per second").def(500.0).range(0.001, 1e6);
+    c.param("payload_bytes", vita::ParamType::integer, "Blob size per message").def(64).range(0, 256 << 20);
+    c.param("publish_at_start", vita::ParamType::boolean, "Publish one message from start()").def(false);
+    return c;
+  }
+
+  void configure(const vita::Params& p) override {
+    period_ = std::chrono::nanoseconds(static_cast<long long>(1e9 / p.get<double>("rate_hz")));
+    // One immutable buffer shared by every message: a sensor hands the bus a buffer it has
+    // filled, and the bus must not copy it, so building a fresh one here would only measure
+    // this plugin's memcpy.
+    const auto bytes = static_cast<std::size_t>(p.get<long long>("payload_bytes"));
+    if (bytes > 0) payload_ = vita::Blob::from_vector(std::vector<std::byte>(bytes, std::byte{0x5a}));
+    at_start_ = p.get<bool>("publish_at_start");
+  }
+
+  void start(vita::Context& ctx) override {
+    if (at_start_) send(ctx);
+    ctx.add_timer(period_);
+  }
+
+  void on_timer(vita::Context& ctx, int) override { send(ctx); }
+
+ private:
+  void send(vita::Context& ctx) {
+    vita::msg::Record r;
+    r.fields = {{"n", ++n_}};
+    vita::Message m = r.to_message();
+    if (payload_.size() > 0) {
+      m.body["payload"] = {{"blob", 0}};
+      m.blobs.push_back(payload_);
+    }
+    m.header.steady_ns = vita::steady_now_ns();
+    ctx.publish("out", std::move(m));
+  }
+
+  std::chrono::nanoseconds period_{};
+  vita::Blob payload_;
+  bool at_start_ = false;
+  long long n_ = 0;
+};
+
+}  // namespace
+
+VITA_PLUGIN(Source)
