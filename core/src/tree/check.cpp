@@ -151,6 +151,8 @@ class Checker {
       stack.pop_back();
       state[id] = 2;
     };
+    // From the root first, so a cycle reads in the order the tree is written.
+    if (spec_.nodes.count(spec_.root)) visit(spec_.root);
     for (const auto& [id, n] : spec_.nodes)
       if (state[id] == 0) visit(id);
   }
@@ -164,18 +166,17 @@ class Checker {
       error(spec_.loc, "tree.root", "root '" + spec_.root + "' is not defined in [tree.nodes]");
       return;
     }
-    // Requirements come only from what gets built: the nodes reachable from the root.
+    // Requirements come only from what gets built: the nodes reachable from the root, in
+    // the order they are written (a conflict is reported at the later use).
     std::set<std::string> seen;
-    std::vector<std::string> todo{spec_.root};
-    while (!todo.empty()) {
-      const std::string id = todo.back();
-      todo.pop_back();
-      if (!seen.insert(id).second) continue;
+    std::function<void(const std::string&)> walk = [&](const std::string& id) {
+      if (!seen.insert(id).second) return;
       const TreeNodeSpec& n = spec_.nodes.at(id);
       require(n);
       for (const auto& c : n.children)
-        if (spec_.nodes.count(c)) todo.push_back(c);
-    }
+        if (spec_.nodes.count(c)) walk(c);
+    };
+    walk(spec_.root);
   }
 
   void require(const TreeNodeSpec& n) {
