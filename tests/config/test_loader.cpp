@@ -383,8 +383,8 @@ TEST_CASE("includes merge: includes first, the including file wins", "[config][l
   CHECK(vita::test::ends_with(r.spec.blackboard_locs.at("week").file, "top.toml"));
   CHECK(vita::test::ends_with(r.spec.blackboard_locs.at("mood").file, "base.toml"));
   // [[node]]: concatenated, includes first; params remember their file's directory.
-  CHECK(node_ids(r.spec) == std::vector<std::string>{"counter", "typed"});
-  CHECK(r.spec.nodes[0].params.at("model").base_dir == inc_dir);
+  CHECK(node_ids(r.spec) == std::vector<std::string>{"counter", "typed", "sink"});
+  CHECK(r.spec.nodes[0].params.at("ack_file").base_dir == inc_dir);
   CHECK(r.spec.nodes[1].params.at("model").base_dir == fs::weakly_canonical(kFixtures / "merge"));
   // [tree]: nodes merged, the root from the last file setting it.
   CHECK(r.spec.tree.present);

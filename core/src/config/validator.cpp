@@ -47,7 +47,9 @@ std::optional<std::pair<std::string, std::string>> split_ref(const std::string& 
   return std::make_pair(s.substr(0, slash), s.substr(slash + 1));
 }
 
+// An empty path means "not set" (see check_param) and stays empty.
 std::string resolve_path(const std::string& value, const fs::path& base) {
+  if (value.empty()) return value;
   fs::path p(value);
   if (p.is_absolute() || base.empty()) return p.lexically_normal().string();
   return (base / p).lexically_normal().string();

@@ -1,3 +1,11 @@
 vita_add_plugin(NAME test.typed SOURCES typed.cpp OUTPUT_DIRECTORY ${VITA_TEST_PLUGIN_DIR} NO_INSTALL)
-# test_config loads this library at run time, so building the test must build it too.
-cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR}/tests CALL add_dependencies test_config vita_plugin_test_typed)
+# test_config loads these libraries at run time, so building the test must build them too.
+# test_config is defined after this folder; the check runs once tests/ is fully read.
+cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR}/tests CALL cmake_language EVAL CODE
+  "if(TARGET test_config)
+  foreach(p typed counter sink echo caller leaves wrong_name)
+    if(TARGET vita_plugin_test_\${p})
+      add_dependencies(test_config vita_plugin_test_\${p})
+    endif()
+  endforeach()
+endif()")
