@@ -2,7 +2,7 @@
 #
 #   cmake -S . -B build -DCMAKE_PREFIX_PATH=/opt/vita     # where VITA was installed
 #   cmake --build build
-#   VITA_PLUGIN_PATH=$PWD/build vita plugins example.word_counter
+#   vita plugins --path build                              # lists example.word_counter
 cmake_minimum_required(VERSION 3.20)
 project(vita_word_counter VERSION 0.1.0 LANGUAGES CXX)
 
