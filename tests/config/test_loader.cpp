@@ -487,7 +487,7 @@ TEST_CASE("a tree node defined in two files is a duplicate", "[config][loader]")
   CHECK(r.spec.tree.nodes.at("main").type == "AlwaysSuccess");
 }
 
-TEST_CASE("--set overrides node params, pipeline and blackboard keys", "[config][loader]") {
+TEST_CASE("overrides (--set) set node params, pipeline and blackboard keys", "[config][loader]") {
   TempDir tmp;
   auto file = tmp.write("ovr.toml", R"([pipeline]
 tick_hz = 10

@@ -179,7 +179,7 @@ type = "AlwaysSuccess"
   CHECK_DIAG(e, "node[t].params.rate", "range.toml", 4, "expected integer in [1, 48000], got 0");
 }
 
-TEST_CASE("--set values are checked like file values and located at the override", "[config][validator]") {
+TEST_CASE("override values are checked like file values and located at the override", "[config][validator]") {
   TempDir tmp;
   auto file = tmp.write("ovr.toml", "[[node]]\nid = \"c\"\nplugin = \"test.counter\"\n");
   auto loaded = vita::core::load_pipeline(file, {"c.burst=fast", "c.count=5"});
