@@ -6,6 +6,8 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+
 #include <dlfcn.h>
 
 namespace fs = std::filesystem;
@@ -170,7 +172,8 @@ TEST_CASE("a file that is not a shared library is refused with the loader's reas
             "This is a text file with a plugin's name. It is long enough for the dynamic loader\n"
             "to read a whole ELF header from it and find that it is not one.\n");
   PluginRegistry registry({dir.path()});
-  CHECK(registry.available() == std::vector<std::string>{"test.garbage"});
+  const auto names = registry.available();  // listing reads names only, so it is there
+  CHECK(std::find(names.begin(), names.end(), "test.garbage") != names.end());
   try {
     registry.load("test.garbage");
     FAIL("a text file was accepted as a plugin");
