@@ -94,6 +94,9 @@ TEST_CASE("check_tree: arguments are checked against the type's parameter specs"
     CHECK_THAT(only(ds, "tree.nodes.c.value").message, Catch::Contains("op '<' compares with `value`"));
     CHECK_THAT(only(ds, "tree.nodes.s.value").message, Catch::Contains("op 'set' needs a `value`"));
     CHECK_THAT(only(ds, "tree.nodes.p.topic").message, Catch::Contains("without '/'"));
+    b.spec.nodes["p"].args["topic"] = "status";
+    CHECK_THAT(only(check_tree(b.spec, {}, nullptr), "tree.nodes.p.topic").message,
+               Catch::Contains("reserved for the tree's status events"));
     CHECK_THAT(only(ds, "tree.nodes.p.message").message, Catch::Contains("unknown message type 'audoi'"));
     CHECK_THAT(only(ds, "tree.nodes.w.topic").message, Catch::Contains("expected \"node_id/port\""));
     CHECK_THAT(only(ds, "tree.nodes.k.service").message, Catch::Contains("expected \"node_id/service\""));

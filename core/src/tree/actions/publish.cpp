@@ -32,6 +32,9 @@ void check(const KindCheck& c) {
   const std::string topic = c.args["topic"].get<std::string>();
   if (topic.empty() || topic.find('/') != std::string::npos)
     c.error("topic", "expected an output name without '/' (nodes read it as \"tree/<topic>\"), got \"" + topic + "\"");
+  // The runtime publishes the status events on "tree/status"; sharing it would mix streams.
+  if (topic == "status")
+    c.error("topic", "\"status\" is reserved for the tree's status events (\"tree/status\"); choose another topic");
   check_message_type(c, "message");
 }
 
