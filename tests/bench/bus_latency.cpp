@@ -44,7 +44,12 @@ struct Case {
 
 // Raw cppzmq: PUB in one thread, SUB in another, the payload copied into a zmq::message_t as
 // ordinary code would (or, for raw_zero_copy, handed over by reference as the bus does).
-std::vector<double> run_raw(const Case& c, bool zero_copy, const fs::path& scratch) {
+struct RawRun {
+  std::vector<double> latencies;
+  std::vector<double> send_us;  // building the frames and sending them, as publish() does
+};
+
+RawRun run_raw(const Case& c, bool zero_copy, const fs::path& scratch) {
   zmq::context_t ctx(1);
   zmq::socket_t pub(ctx, zmq::socket_type::pub);
   pub.set(zmq::sockopt::sndhwm, 1000);
@@ -70,6 +75,8 @@ std::vector<double> run_raw(const Case& c, bool zero_copy, const fs::path& scrat
   std::atomic<bool> done{false};
   std::vector<double> latencies;
   latencies.reserve(static_cast<std::size_t>(c.samples));
+  std::vector<double> send_us;
+  send_us.reserve(static_cast<std::size_t>(c.samples + c.warmup) * 2);
 
   // Sockets move to their threads; std::thread's start is the full barrier ZeroMQ asks for.
   std::thread receiver([&, s = std::move(sub)]() mutable {
@@ -114,26 +121,31 @@ std::vector<double> run_raw(const Case& c, bool zero_copy, const fs::path& scrat
       }
       (void)p.send(stamp, zmq::send_flags::sndmore | zmq::send_flags::dontwait);
       (void)p.send(body, zmq::send_flags::dontwait);
+      send_us.push_back(static_cast<double>(vita::steady_now_ns() - now) / 1000.0);
     }
   });
   sender.join();
   receiver.join();
-  return latencies;
+  if (send_us.size() > static_cast<std::size_t>(c.warmup))
+    send_us.erase(send_us.begin(), send_us.begin() + c.warmup);
+  return {std::move(latencies), std::move(send_us)};
 }
 
 struct BusRun {
   std::vector<double> latencies;
+  std::vector<double> publish_us;
   std::uint64_t dropped = 0;
 };
 
 BusRun run_bus(const Case& c, const Settings& settings, const fs::path& scratch) {
   const auto out = scratch / "bus-sink.txt";
+  const auto times = scratch / "bus-publish.txt";
   const auto file = scratch / "bus.toml";
   {
     std::ofstream toml(file, std::ios::trunc);
     toml << pipeline_header("bench-bus", c.transport, settings.plugin_dir) << "[[node]]\nid = \"src\"\n"
          << "plugin = \"bench.source\"\nparams = { rate_hz = " << c.rate_hz << ", payload_bytes = " << c.bytes
-         << " }\n\n[[node]]\nid = \"sink\"\nplugin = \"bench.sink\"\nparams = { warmup = " << c.warmup
+         << ", publish_times_file = \"" << times.string() << "\" }\n\n[[node]]\nid = \"sink\"\nplugin = \"bench.sink\"\nparams = { warmup = " << c.warmup
          << ", count = " << c.samples << ", out_file = \"" << out.string()
          << "\" }\ninputs = { in = { from = \"src/out\", queue = 16 } }\n";
   }
@@ -146,6 +158,12 @@ BusRun run_bus(const Case& c, const Settings& settings, const fs::path& scratch)
   BusRun r;
   for (const auto& s : runtime->input_stats()) r.dropped += s.dropped;
   r.latencies = read_sink(out).latencies_us;
+  {
+    std::ifstream in(times);
+    long long n = 0;
+    for (long long ns; in >> ns;)
+      if (++n > c.warmup) r.publish_us.push_back(static_cast<double>(ns) / 1000.0);
+  }
   runtime.reset();
   if (static_cast<int>(r.latencies.size()) != c.samples)
     throw std::runtime_error("bench.sink recorded " + std::to_string(r.latencies.size()) + " of " +
@@ -173,8 +191,8 @@ nlohmann::json run_bus_latency(const Settings& settings) {
   }
 
   std::printf("\n== 1. One hop, bus vs raw cppzmq (one-way latency, microseconds) ==\n");
-  std::printf("%-7s %-7s %6s | %9s %9s | %9s %9s | %9s %9s | %7s %7s\n", "transp", "payload", "msg/s", "bus p50",
-              "bus p99", "raw p50", "raw p99", "rawzc p50", "rawzc p99", "x p50", "x p99");
+  std::printf("%-7s %-7s %6s | %9s %9s %7s | %9s %9s | %9s %9s | %7s %7s\n", "transp", "payload", "msg/s",
+              "bus p50", "bus p99", "pub p50", "raw p50", "raw p99", "rawzc p50", "rawzc p99", "x p50", "x p99");
   std::fflush(stdout);
 
   nlohmann::json results = nlohmann::json::array();
@@ -182,6 +200,8 @@ nlohmann::json run_bus_latency(const Settings& settings) {
     ScratchDir scratch;
     std::map<Mode, std::vector<double>> samples;
     std::uint64_t bus_dropped = 0;
+    std::vector<double> publish_us;
+    std::map<Mode, std::vector<double>> raw_send_us;
     for (int round = 0; round < rounds; ++round) {
       std::vector<Mode> order{Mode::raw, Mode::raw_zero_copy, Mode::bus};
       if (round % 2 == 1) std::reverse(order.begin(), order.end());
@@ -190,9 +210,13 @@ nlohmann::json run_bus_latency(const Settings& settings) {
         if (m == Mode::bus) {
           auto r = run_bus(c, settings, scratch.path());
           bus_dropped += r.dropped;
+          publish_us.insert(publish_us.end(), r.publish_us.begin(), r.publish_us.end());
           got = std::move(r.latencies);
         } else {
-          got = run_raw(c, m == Mode::raw_zero_copy, scratch.path());
+          auto r = run_raw(c, m == Mode::raw_zero_copy, scratch.path());
+          got = std::move(r.latencies);
+          auto& sends = raw_send_us[m];
+          sends.insert(sends.end(), r.send_us.begin(), r.send_us.end());
         }
         auto& all = samples[m];
         all.insert(all.end(), got.begin(), got.end());
@@ -200,10 +224,12 @@ nlohmann::json run_bus_latency(const Settings& settings) {
     }
     std::map<Mode, Stats> stats;
     for (auto& [m, v] : samples) stats[m] = summarize(v);
+    Stats publish = summarize(publish_us);
     const double x50 = stats[Mode::bus].p50 / stats[Mode::raw].p50;
     const double x99 = stats[Mode::bus].p99 / stats[Mode::raw].p99;
-    std::printf("%-7s %-7s %6.0f | %9.1f %9.1f | %9.1f %9.1f | %9.1f %9.1f | %6.2fx %6.2fx\n", c.transport.c_str(),
-                size_label(c.bytes).c_str(), c.rate_hz, stats[Mode::bus].p50, stats[Mode::bus].p99,
+    std::printf("%-7s %-7s %6.0f | %9.1f %9.1f %7.1f | %9.1f %9.1f | %9.1f %9.1f | %6.2fx %6.2fx\n",
+                c.transport.c_str(), size_label(c.bytes).c_str(), c.rate_hz, stats[Mode::bus].p50,
+                stats[Mode::bus].p99, publish.p50,
                 stats[Mode::raw].p50, stats[Mode::raw].p99, stats[Mode::raw_zero_copy].p50,
                 stats[Mode::raw_zero_copy].p99, x50, x99);
     std::fflush(stdout);
@@ -215,11 +241,19 @@ nlohmann::json run_bus_latency(const Settings& settings) {
                             {"rounds", rounds},
                             {"bus_dropped", bus_dropped},
                             {"ratio_bus_raw_p50", std::round(x50 * 1000.0) / 1000.0},
-                            {"ratio_bus_raw_p99", std::round(x99 * 1000.0) / 1000.0}};
+                            {"ratio_bus_raw_p99", std::round(x99 * 1000.0) / 1000.0},
+                            {"ratio_bus_raw_zero_copy_p50",
+                             std::round(stats[Mode::bus].p50 / stats[Mode::raw_zero_copy].p50 * 1000.0) / 1000.0},
+                            {"ratio_bus_raw_zero_copy_p99",
+                             std::round(stats[Mode::bus].p99 / stats[Mode::raw_zero_copy].p99 * 1000.0) / 1000.0}};
     for (auto& [m, s] : stats) entry[mode_name(m)] = to_json(s);
+    entry["bus_publish_call"] = to_json(publish);
+    for (auto& [m, v] : raw_send_us) entry[std::string(mode_name(m)) + "_send_call"] = to_json(summarize(v));
     results.push_back(std::move(entry));
   }
-  std::printf("  x = bus / raw (raw copies the payload into a zmq::message_t; rawzc = raw zero-copy)\n");
+  std::printf(
+      "  x = bus / raw (raw copies the payload into a zmq::message_t as ordinary code would; rawzc hands it\n"
+      "  over by reference, as the bus does). pub = time spent inside Context::publish() on the sender.\n");
   return results;
 }
 

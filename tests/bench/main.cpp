@@ -78,8 +78,9 @@ json evaluate_goals(const json& results) {
   json goals = json::array();
   if (results.contains("bus")) {
     for (const auto& c : results["bus"]) {
+      const auto bytes = c["payload_bytes"].get<long long>();
       const std::string label = "bus/raw " + c["transport"].get<std::string>() + " " +
-                                std::to_string(c["payload_bytes"].get<long long>()) + " B";
+                                (bytes >= (1 << 20) ? std::to_string(bytes >> 20) + " MiB" : std::to_string(bytes) + " B");
       for (const char* q : {"p50", "p99"}) {
         const double x = c[std::string("ratio_bus_raw_") + q].get<double>();
         goals.push_back(goal(label + " " + q, "<= 1.15x", x, x <= 1.15));
@@ -88,6 +89,7 @@ json evaluate_goals(const json& results) {
   }
   if (results.contains("tree")) {
     for (const auto& t : results["tree"]) {
+      if (t["load_threads"].get<int>() == 0) continue;  // the unloaded baseline has no goal
       const double p99 = t["p99_us"].get<double>();
       goals.push_back(goal("tree tick lateness p99 at " + std::to_string(t["tick_hz"].get<int>()) + " Hz (us)",
                            "< 1000 us", p99, p99 < 1000.0));

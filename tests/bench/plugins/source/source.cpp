@@ -3,6 +3,7 @@
 // is the one-way latency through the bus (envelope encoding, send, receive, decoding).
 #include <vita/vita.hpp>
 
+#include <fstream>
 #include <memory>
 #include <vector>
 
@@ -16,6 +17,8 @@ class Source final : public vita::Node {
     c.param("rate_hz", vita::ParamType::number, "Messages per second").def(500.0).range(0.001, 1e6);
     c.param("payload_bytes", vita::ParamType::integer, "Blob size per message").def(64).range(0, 256 << 20);
     c.param("publish_at_start", vita::ParamType::boolean, "Publish one message from start()").def(false);
+    c.param("publish_times_file", vita::ParamType::string, "Where stop() writes how long each publish() took, ns")
+        .def("");
     return c;
   }
 
@@ -27,6 +30,8 @@ class Source final : public vita::Node {
     const auto bytes = static_cast<std::size_t>(p.get<long long>("payload_bytes"));
     if (bytes > 0) payload_ = vita::Blob::from_vector(std::vector<std::byte>(bytes, std::byte{0x5a}));
     at_start_ = p.get<bool>("publish_at_start");
+    times_file_ = p.get<std::string>("publish_times_file");
+    if (!times_file_.empty()) publish_ns_.reserve(100000);
   }
 
   void start(vita::Context& ctx) override {
@@ -35,6 +40,12 @@ class Source final : public vita::Node {
   }
 
   void on_timer(vita::Context& ctx, int) override { send(ctx); }
+
+  void stop(vita::Context&) override {
+    if (times_file_.empty()) return;
+    std::ofstream out(times_file_, std::ios::trunc);
+    for (auto ns : publish_ns_) out << ns << '\n';
+  }
 
  private:
   void send(vita::Context& ctx) {
@@ -45,14 +56,19 @@ class Source final : public vita::Node {
       m.body["payload"] = {{"blob", 0}};
       m.blobs.push_back(payload_);
     }
-    m.header.steady_ns = vita::steady_now_ns();
+    const std::int64_t t = vita::steady_now_ns();
+    m.header.steady_ns = t;
     ctx.publish("out", std::move(m));
+    // The sender's share of the hop: stamping, envelope encoding and handing frames to ZeroMQ.
+    if (!times_file_.empty()) publish_ns_.push_back(vita::steady_now_ns() - t);
   }
 
   std::chrono::nanoseconds period_{};
   vita::Blob payload_;
   bool at_start_ = false;
   long long n_ = 0;
+  std::string times_file_;
+  std::vector<std::int64_t> publish_ns_;
 };
 
 }  // namespace
