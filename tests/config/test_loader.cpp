@@ -240,13 +240,27 @@ calls = { decide = "policy", other = 5, fine = "policy/decide" }
   CHECK_DIAG(r.errors, "node[a].calls.other", "wiring.toml", 5, "got 5");
   REQUIRE(r.spec.nodes.size() == 1);
   const auto& n = r.spec.nodes[0];
-  REQUIRE(n.inputs.size() == 1);
-  CHECK(n.inputs[0].port == "ok");
-  CHECK(n.inputs[0].from_node == "mic");
-  CHECK(n.inputs[0].from_port == "out");
-  REQUIRE(n.calls.size() == 1);
-  CHECK(n.calls[0].to_node == "policy");
-  CHECK(n.calls[0].to_service == "decide");
+  // Malformed entries stay, with no producer, so that the port still counts as wired.
+  REQUIRE(n.inputs.size() == 4);
+  for (const auto& in : n.inputs) {
+    INFO(in.port);
+    if (in.port == "ok") {
+      CHECK(in.from_node == "mic");
+      CHECK(in.from_port == "out");
+    } else {
+      CHECK(in.from_node.empty());
+    }
+  }
+  REQUIRE(n.calls.size() == 3);
+  for (const auto& c : n.calls) {
+    INFO(c.service);
+    if (c.service == "fine") {
+      CHECK(c.to_node == "policy");
+      CHECK(c.to_service == "decide");
+    } else {
+      CHECK(c.to_node.empty());
+    }
+  }
 }
 
 TEST_CASE("inputs with queue settings and calls are read", "[config][loader]") {
@@ -474,6 +488,22 @@ children = "a"
   CHECK_DIAG(r.errors, "tree.nodes.c.children[0]", "badtree.toml", 14, "expected a node id or an inline table");
   CHECK_DIAG(r.errors, "tree.nodes.c.children[1]", "badtree.toml", 14, "missing required key 'type'");
   CHECK_DIAG(r.errors, "tree.nodes.d.children", "badtree.toml", 18, "expected a list");
+}
+
+TEST_CASE("a [tree] needs a root from some file", "[config][loader]") {
+  TempDir tmp;
+  auto none = tmp.write("noroot.toml", "\n[tree.nodes.main]\ntype = \"AlwaysSuccess\"\n");
+  auto r = load_pipeline(none);
+  REQUIRE(r.errors.size() == 1);
+  CHECK(r.errors[0].key == "tree.root");
+  CHECK(r.errors[0].message.find("missing required key 'root'") != std::string::npos);
+  CHECK(vita::test::ends_with(r.errors[0].loc.file, "noroot.toml"));
+
+  auto top = tmp.write("top.toml", "include = [\"noroot.toml\"]\n[tree]\nroot = \"main\"\n");
+  auto ok = load_pipeline(top);
+  INFO(vita::test::dump(ok.errors));
+  CHECK(ok.ok());
+  CHECK(ok.spec.tree.root == "main");
 }
 
 TEST_CASE("a tree node defined in two files is a duplicate", "[config][loader]") {

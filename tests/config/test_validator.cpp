@@ -425,6 +425,17 @@ ms = 3
   CHECK(v.nodes.at("a").library->contract().name == "test.counter");
 }
 
+TEST_CASE("structural errors in the fixture file are not repeated by validation", "[config][validator]") {
+  auto loaded = vita::core::load_pipeline(fs::path(VITA_SOURCE_DIR) / "tests/fixtures/config/many_errors.toml");
+  REQUIRE(loaded.errors.size() == 8);
+  PluginRegistry reg({VITA_TEST_PLUGIN_DIR});
+  auto v = vita::core::validate(loaded.spec, reg);
+  // The bad wiring string, the mistyped root and the child without type were the loader's;
+  // test.typed's required threshold is there, so nothing is left for validation.
+  INFO(vita::test::dump(v.errors));
+  CHECK(v.errors.empty());
+}
+
 TEST_CASE("the fixture pipeline with includes validates cleanly", "[config][validator]") {
   const fs::path dir = fs::weakly_canonical(fs::path(VITA_SOURCE_DIR) / "tests/fixtures/config/merge");
   auto loaded = vita::core::load_pipeline(dir / "top.toml", {"counter.rate_hz=5"});

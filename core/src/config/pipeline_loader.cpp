@@ -137,6 +137,13 @@ class Loader {
     r_.spec.files.push_back(path);
   }
 
+  // Checks that need every file: the root may come from any of them.
+  void finish() {
+    const TreeSpec& tree = r_.spec.tree;
+    if (tree.present && tree.root.empty() && !root_reported_)
+      error(tree.loc, "tree.root", "missing required key 'root' (the id of a node in [tree.nodes])");
+  }
+
   void apply_overrides(const std::vector<std::string>& overrides) {
     for (const auto& o : overrides) apply_override(o);
   }
@@ -368,28 +375,23 @@ class Loader {
       in.loc = origin.at(v);
       const std::string ikey = dotted + "." + in.port;
       const toml::node* from = &v;
-      bool ok = true;
       if (const toml::table* opts = v.as_table()) {
         from = opts->get("from");
         if (!from) {
           error(in.loc, ikey, "missing required key 'from' (\"node_id/port\")");
-          ok = false;
         }
-        for (auto&& [ok_key, ov] : *opts) {
-          const std::string o(ok_key.str());
+        for (auto&& [opt_key, ov] : *opts) {
+          const std::string o(opt_key.str());
           if (o == "from") continue;
           if (o == "queue") {
             ParamSpec q = spec_of(ParamType::integer);
             q.at_least(1);
             if (auto j = checked(ov, q, origin.at(ov), ikey + ".queue")) in.queue_size = j->get<std::size_t>();
-            else ok = false;
           } else if (o == "policy") {
             if (auto j = checked(ov, choice_of({"drop_oldest", "block"}), origin.at(ov), ikey + ".policy"))
               in.policy = j->get<std::string>() == "block" ? QueuePolicy::block : QueuePolicy::drop_oldest;
-            else ok = false;
           } else {
-            error(origin.at(ok_key), ikey + "." + o, "unknown key; allowed: " + join(kInputKeys));
-            ok = false;
+            error(origin.at(opt_key), ikey + "." + o, "unknown key; allowed: " + join(kInputKeys));
           }
         }
       }
@@ -398,13 +400,14 @@ class Loader {
         auto w = from->is_string() ? split_wiring(from->as_string()->get()) : std::nullopt;
         if (!w) {
           error(at, ikey, "expected \"node_id/port\", got " + shown(*from));
-          ok = false;
         } else {
           in.from_node = w->first;
           in.from_port = w->second;
         }
       }
-      if (ok) n.inputs.push_back(std::move(in));
+      // Kept even when badly written (then with an empty producer): it is still the port the
+      // author meant to wire, so validation must not also call it unwired.
+      n.inputs.push_back(std::move(in));
     }
   }
 
@@ -421,10 +424,11 @@ class Loader {
       auto w = v.is_string() ? split_wiring(v.as_string()->get()) : std::nullopt;
       if (!w) {
         error(c.loc, dotted + "." + c.service, "expected \"node_id/service\", got " + shown(v));
-        continue;
+      } else {
+        c.to_node = w->first;
+        c.to_service = w->second;
       }
-      c.to_node = w->first;
-      c.to_service = w->second;
+      // Kept even when malformed (empty to_node), like inputs.
       n.calls.push_back(std::move(c));
     }
   }
@@ -438,6 +442,7 @@ class Loader {
       if (k == "root") {
         if (!value.is_string() || value.as_string()->get().empty()) {
           error(origin.at(value), "tree.root", "expected the id of a node in [tree.nodes], got " + shown(value));
+          root_reported_ = true;
         } else {
           tree.root = value.as_string()->get();
           tree.loc = origin.at(value);
@@ -569,6 +574,7 @@ class Loader {
   std::set<fs::path> done_;
   std::map<std::string, SourceLoc> node_defs_;
   std::map<std::string, SourceLoc> tree_defs_;
+  bool root_reported_ = false;
 };
 
 }  // namespace
@@ -578,6 +584,7 @@ LoadResult load_pipeline(const fs::path& file, const std::vector<std::string>& o
   result.spec.file = normal_absolute(file);
   Loader loader(result);
   loader.load(file, nullptr);
+  loader.finish();
   // toml++ tables keep keys sorted, not in file order; users read errors top to bottom.
   auto rank = [&](const Diagnostic& d) {
     const auto& files = result.spec.files;

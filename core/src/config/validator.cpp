@@ -167,6 +167,12 @@ class Validator {
       const std::string key = node_key(n.id) + ".inputs." + in.port;
       wired.insert(in.port);
       const PortSpec* port = c->find_input(in.port);
+      if (in.from_node.empty()) {
+        // The loader reported the wiring string; the port itself can still be wrong.
+        if (!port)
+          error(in.loc, key, "plugin " + q(c->name) + " has no input " + q(in.port) + "; inputs: " + names_of(c->inputs));
+        continue;
+      }
       if (!port) {
         error(in.loc, key, "plugin " + q(c->name) + " has no input " + q(in.port) + "; inputs: " + names_of(c->inputs));
         continue;
@@ -207,6 +213,7 @@ class Validator {
               "plugin " + q(c->name) + " calls no service " + q(call.service) + "; it calls: " + names_of(c->calls));
         continue;
       }
+      if (call.to_node.empty()) continue;  // malformed, reported by the loader
       if (!node_exists(call.to_node)) {
         error(call.loc, key, "unknown node " + q(call.to_node) + "; nodes: " + node_list());
         continue;
@@ -271,13 +278,15 @@ class Validator {
       const bt::LeafRegistry leaves = collect_leaves();
       bt::TreeRequirements req;
       for (auto& d : bt::check_tree(spec_.tree, leaves, &req)) {
-        // A node without a usable `type` was already reported by the loader.
+        // A node without a usable `type` was already reported by the loader...
         auto it = spec_.tree.nodes.end();
         const std::string prefix = "tree.nodes.";
         if (d.key.rfind(prefix, 0) == 0 && d.key.size() > prefix.size() + 5 &&
             d.key.compare(d.key.size() - 5, 5, ".type") == 0)
           it = spec_.tree.nodes.find(d.key.substr(prefix.size(), d.key.size() - prefix.size() - 5));
         if (it != spec_.tree.nodes.end() && it->second.type.empty()) continue;
+        // So was a missing or mistyped root.
+        if (d.key == "tree.root" && spec_.tree.root.empty()) continue;
         out_.errors.push_back(std::move(d));
       }
       topics = req.outputs;
