@@ -5,6 +5,9 @@
 
 #include <catch2/catch.hpp>
 
+#include <zmq.hpp>
+#include <zmq_addon.hpp>
+
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
@@ -15,6 +18,7 @@
 #include <map>
 #include <sstream>
 #include <sys/wait.h>
+#include <thread>
 #include <unistd.h>
 
 namespace fs = std::filesystem;
@@ -50,6 +54,15 @@ void require_python_msgpack() {
   const Run r = run(kPython + " -c 'import msgpack' 2>&1");
   if (r.status != 0)
     FAIL(kPython << " cannot import msgpack: install python3-msgpack (apt-get install python3-msgpack; "
+                    "the project's setup script installs it). Output: "
+                 << r.out);
+}
+
+void require_python_zmq() {
+  require_python_msgpack();
+  const Run r = run(kPython + " -c 'import zmq' 2>&1");
+  if (r.status != 0)
+    FAIL(kPython << " cannot import zmq: install python3-zmq (apt-get install python3-zmq; "
                     "the project's setup script installs it). Output: "
                  << r.out);
 }
@@ -272,4 +285,108 @@ TEST_CASE("C++ decodes messages that python wrote with msgpack alone", "[sdk][in
   CHECK(record.fields.at("neg") == -7);
   CHECK(record.fields.at("none").is_null());
   CHECK(record.fields.at("nested") == json({{"list", {1, "x", false}}}));
+}
+
+TEST_CASE("C++ and python exchange messages over real ZeroMQ sockets", "[sdk][interop]") {
+  require_python_zmq();
+  TempDir dir;
+  zmq::context_t zctx;
+  // `timeout` so that a lost message fails the test instead of hanging it.
+  const std::string script = "timeout 30 " + kPython + " " + kScript.string();
+
+  SECTION("C++ publishes, python subscribes") {
+    const std::string address = "ipc://" + (dir.path() / "c2py").string();
+    zmq::socket_t pub(zctx, zmq::socket_type::xpub);
+    pub.set(zmq::sockopt::linger, 0);
+    pub.bind(address);
+    Run r;
+    std::thread python([&] { r = run(script + " sub " + address + " 3 2>&1"); });
+    // XPUB shows the subscription, after which nothing sent is lost.
+    zmq::pollitem_t item{pub.handle(), 0, ZMQ_POLLIN, 0};
+    zmq::poll(&item, 1, std::chrono::milliseconds(20000));
+    const bool subscribed = (item.revents & ZMQ_POLLIN) != 0;
+    if (subscribed) {
+      zmq::message_t subscription;
+      (void)pub.recv(subscription, zmq::recv_flags::none);
+
+      msg::AudioChunk audio;
+      audio.header = header(1, "mic/audio");
+      audio.samples = {0.25f, -0.75f, 0.125f};
+      msg::Text text;
+      text.header = header(2, "asr/text");
+      text.text = "über den Wolken";
+      text.language = "de";
+      msg::FeatureVector features;
+      features.header = header(3, "prosody/features");
+      features.names = {"f0"};
+      features.values.resize(1);
+      features.values << 211.5;
+      for (const Message& m : {audio.to_message(), text.to_message(), features.to_message()}) {
+        const EncodedMessage enc = encode(m);
+        const bool more = !enc.blobs.empty();
+        pub.send(zmq::buffer(enc.envelope), more ? zmq::send_flags::sndmore : zmq::send_flags::none);
+        for (std::size_t i = 0; i < enc.blobs.size(); ++i)
+          pub.send(zmq::const_buffer(enc.blobs[i].data(), enc.blobs[i].size()),
+                   i + 1 < enc.blobs.size() ? zmq::send_flags::sndmore : zmq::send_flags::none);
+      }
+    }
+    python.join();
+    INFO(r.out);
+    REQUIRE(subscribed);
+    REQUIRE(r.status == 0);
+    std::map<std::string, json> got;
+    std::istringstream lines(r.out);
+    for (std::string line; std::getline(lines, line);) {
+      const json j = json::parse(line);
+      got[j.at("src").get<std::string>()] = j;
+    }
+    REQUIRE(got.size() == 3);
+    CHECK(got.at("mic/audio").at("payload").at("samples") == json({0.25, -0.75, 0.125}));
+    CHECK(got.at("mic/audio").at("blob_sizes") == json({12}));
+    CHECK(got.at("asr/text").at("body").at("text") == "über den Wolken");
+    CHECK(got.at("asr/text").at("seq") == 2);
+    CHECK(got.at("prosody/features").at("payload").at("values") == json({211.5}));
+  }
+
+  SECTION("python publishes, C++ subscribes") {
+    const std::string address = "ipc://" + (dir.path() / "py2c").string();
+    zmq::socket_t sub(zctx, zmq::socket_type::sub);
+    sub.set(zmq::sockopt::linger, 0);
+    sub.set(zmq::sockopt::subscribe, "");
+    sub.set(zmq::sockopt::rcvtimeo, 20000);
+    sub.bind(address);
+    Run r;
+    std::thread python([&] { r = run(script + " pub " + address + " 2>&1"); });
+    std::map<std::string, Message> got;
+    std::string error;
+    try {
+      while (got.size() < 5) {
+        std::vector<zmq::message_t> parts;
+        if (!zmq::recv_multipart(sub, std::back_inserter(parts))) {
+          error = "no message from python within 20 s";
+          break;
+        }
+        std::vector<Blob> blobs;
+        for (std::size_t i = 1; i < parts.size(); ++i) blobs.push_back(Blob::copy_of(parts[i].data(), parts[i].size()));
+        Message m = decode(std::span(static_cast<const std::byte*>(parts[0].data()), parts[0].size()), std::move(blobs));
+        got[m.type] = std::move(m);
+      }
+    } catch (const std::exception& e) {
+      error = e.what();
+    }
+    python.join();
+    INFO(r.out);
+    REQUIRE(error.empty());
+    REQUIRE(r.status == 0);
+    CHECK(msg::Text::from_message(got.at("text")).text == "Mir geht's gut, danke 🙂");
+    CHECK(msg::Event::from_message(got.at("event")).data.at("tags") == json({"a", "b"}));
+    const auto audio = msg::AudioChunk::from_message(got.at("audio"));
+    CHECK(audio.channels == 2);
+    CHECK(audio.samples == std::vector<float>{0.0f, 0.5f, -0.5f, 1.0f, -1.0f, 0.25f});
+    const auto features = msg::FeatureVector::from_message(got.at("features"));
+    REQUIRE(features.values.size() == 3);
+    CHECK(features.values[2] == 1e-300);
+    CHECK(msg::Record::from_message(got.at("record")).fields.at("big").get<std::int64_t>() == 9007199254740993LL);
+    CHECK(got.at("record").header.source == "py_logger/out");
+  }
 }
