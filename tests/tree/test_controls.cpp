@@ -195,3 +195,17 @@ TEST_CASE("the initial blackboard and subscriptions are available") {
   CHECK(h.bb("week") == 3);
   CHECK(h.tree->subscriptions() == std::vector<std::string>{"asr/text", "cam/face"});
 }
+
+TEST_CASE("a throwing status callback does not disturb the tree") {
+  SpecBuilder b;
+  b.node("main", "Sequence", {}, {"inc", "hear"})
+      .node("inc", "SetBlackboard", inc)
+      .node("hear", "WaitMessage", {{"topic", "asr/text"}});
+  Harness h(b.spec);
+  h.tree->on_status_change([](const core::bt::StatusChange&) { throw std::runtime_error("bus down"); });
+  CHECK(h.tick() == Status::running);
+  h.io.feed("asr/text", json::object());
+  CHECK(h.tick() == Status::success);
+  CHECK(h.bb("n") == 1);
+  CHECK_THAT(h.log_lines().at(0), Catch::Contains("bus down"));
+}

@@ -40,7 +40,14 @@ void TreeNode::set_status(Status to) {
   if (to == status_) return;
   const Status from = status_;
   status_ = to;
-  if (ctx_.on_change) ctx_.on_change(StatusChange{id_, type_, from, to, ctx_.tick});
+  if (!ctx_.on_change) return;
+  // A failing observer (say, the bus refusing the status event) must not leave the tree
+  // half-updated; the status has changed either way.
+  try {
+    ctx_.on_change(StatusChange{id_, type_, from, to, ctx_.tick});
+  } catch (const std::exception& e) {
+    ctx_.log.error("status change callback failed for '{}': {}", id_, e.what());
+  }
 }
 
 std::string_view to_string(Category c) {
