@@ -95,6 +95,24 @@ TEST_CASE("a missing top-level file is one error naming it", "[config][loader]")
   CHECK(r.errors[0].message.find("cannot read") != std::string::npos);
 }
 
+TEST_CASE("sections of the wrong shape are reported", "[config][loader]") {
+  TempDir tmp;
+  auto file = tmp.write("shape.toml", R"(include = 5
+pipeline = "fast"
+blackboard = 1
+tree = []
+[node]
+id = "a"
+)");
+  auto r = load_pipeline(file);
+  CHECK(r.errors.size() == 5);
+  CHECK_DIAG(r.errors, "include", "shape.toml", 1, "expected a list of file names, got 5");
+  CHECK_DIAG(r.errors, "pipeline", "shape.toml", 2, "expected a table [pipeline]");
+  CHECK_DIAG(r.errors, "blackboard", "shape.toml", 3, "expected a table [blackboard]");
+  CHECK_DIAG(r.errors, "tree", "shape.toml", 4, "expected a table [tree]");
+  CHECK_DIAG(r.errors, "node", "shape.toml", 5, "expected an array of tables ([[node]] sections)");
+}
+
 TEST_CASE("unknown keys are reported with the allowed ones", "[config][loader]") {
   TempDir tmp;
   auto file = tmp.write("unknown.toml", R"([pipeline]

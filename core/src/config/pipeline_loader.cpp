@@ -98,7 +98,9 @@ class Loader {
               "included file " + qt(path.string()) + " does not exist (included from " +
                   loc_text(*included_at) + ")");
       else
-        error(SourceLoc{path.string(), 0, 0}, "", "cannot read pipeline file: no such file");
+        error(SourceLoc{path.string(), 0, 0}, "",
+              fs::is_directory(path) ? "cannot read pipeline file: it is a directory"
+                                     : "cannot read pipeline file: no such file");
       return;
     }
     toml::table doc;
