@@ -118,7 +118,8 @@ body = { fields = { said = "{answer}" } }
   const auto body = nlohmann::json::parse(published[0]);
   CHECK(body["fields"]["said"]["fields"]["word"] == "hello");
   CHECK(body["fields"]["said"]["fields"]["echoed_by"] == "echo");
-  // Every status change was published; the root went RUNNING then SUCCESS.
+  // Every status change was published; the root went RUNNING, then SUCCESS (then IDLE when
+  // the stopping runtime halts the tree).
   std::vector<std::string> root_changes;
   for (const auto& line : read_lines(status_log)) {
     const auto change = nlohmann::json::parse(line)["fields"];
@@ -126,16 +127,21 @@ body = { fields = { said = "{answer}" } }
   }
   REQUIRE(root_changes.size() >= 2);
   CHECK(root_changes[0] == "RUNNING");
-  CHECK(root_changes.back() == "SUCCESS");
+  CHECK(std::find(root_changes.begin() + 1, root_changes.end(), "SUCCESS") != root_changes.end());
 }
 
 TEST_CASE("a plugin whose configure throws is refused with its file and reason", "[runtime][loader]") {
   TempDir dir;
   const auto file = dir.write("p.toml", pipeline_header("cfg") + R"(
 [[node]]
+id = "src"
+plugin = "test.counter"
+
+[[node]]
 id = "bad"
 plugin = "test.sink"
 params = { log_file = "/nonexistent-dir/x.log" }
+inputs = { in = "src/out" }
 )");
   auto runtime = make_runtime(file);
   try {

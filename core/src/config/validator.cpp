@@ -244,7 +244,10 @@ class Validator {
   bt::LeafRegistry collect_leaves() {
     bt::LeafRegistry leaves;
     std::map<std::string, std::string> owner;  // leaf type -> plugin, for clash messages
-    auto add = [&](const PluginLibrary& lib, const SourceLoc& loc, const std::string& key) {
+    auto add = [&](const std::shared_ptr<const PluginLibrary>& library, const SourceLoc& loc, const std::string& key) {
+      const PluginLibrary& lib = *library;
+      // Leaf code lives in the library: the runtime must keep it loaded while the tree runs.
+      if (!lib.leaf_types().empty()) out_.leaf_libraries.push_back(library);
       for (const LeafType* t : lib.leaf_types()) {
         auto [it, fresh] = leaves.emplace(t->name, t);
         if (fresh) {
@@ -256,7 +259,7 @@ class Validator {
       }
     };
     for (const NodeSpec* n : order_)
-      if (auto it = libraries_.find(n->id); it != libraries_.end()) add(*it->second, n->plugin_loc, node_key(n->id) + ".plugin");
+      if (auto it = libraries_.find(n->id); it != libraries_.end()) add(it->second, n->plugin_loc, node_key(n->id) + ".plugin");
     for (const auto& name : spec_.leaf_plugins) {
       const SourceLoc at{spec_.file.string(), 0, 0};
       try {
@@ -264,7 +267,7 @@ class Validator {
           error(at, "pipeline.leaf_plugins", "unknown plugin " + q(name) + "; available: " + join(registry_.available()));
           continue;
         }
-        add(*registry_.load(name), at, "pipeline.leaf_plugins");
+        add(registry_.load(name), at, "pipeline.leaf_plugins");
       } catch (const std::exception& e) {
         error(at, "pipeline.leaf_plugins", e.what());
       }
@@ -292,6 +295,8 @@ class Validator {
       topics = req.outputs;
       topics.emplace(kStatusTopic, kStatusType);
       out_.tree_outputs = topics;
+      out_.leaves = leaves;
+      out_.tree_requirements = req;
 
       for (const auto& [source, loc] : req.subscriptions) check_subscription(source, loc, topics);
       for (const auto& use : req.services) check_service_use(use);
