@@ -39,6 +39,29 @@ TEST_CASE("Publish substitutes blackboard values keeping their types") {
   CHECK(body["flag"] == true);
 }
 
+TEST_CASE("Substitution walks into stored objects and arrays with dotted keys") {
+  SpecBuilder b;
+  b.node("main", "Publish",
+         {{"topic", "say"},
+          {"body",
+           {{"text", "{answer.body.text}"},
+            {"quote", "You said: {answer.body.text}"},
+            {"first", "{answer.body.words.0}"},
+            {"dotted", "{a.b}"},
+            {"past_end", "{answer.body.words.7}"},
+            {"through_scalar", "{answer.body.text.x}"}}}});
+  Harness h(b.spec, {},
+            {{"answer", {{"body", {{"text", "a walk"}, {"words", {"a", "walk"}}}}}}, {"a.b", "as written"}});
+  CHECK(h.tick() == Status::success);
+  const json& body = h.io.published.at(0).message.body;
+  CHECK(body["text"] == "a walk");
+  CHECK(body["quote"] == "You said: a walk");
+  CHECK(body["first"] == "a");
+  CHECK(body["dotted"] == "as written");  // a key containing dots is found as written first
+  CHECK(body["past_end"].is_null());
+  CHECK(body["through_scalar"].is_null());
+}
+
 TEST_CASE("Publish defaults to an empty record") {
   SpecBuilder b;
   b.node("main", "Publish", {{"topic", "ping"}});

@@ -82,3 +82,11 @@ TEST_CASE("Condition value may name another blackboard key") {
   CHECK(condition(bb, "score", "<", "{limit}") == F);
   CHECK(condition(bb, "score", "<", "{unset}") == F);
 }
+
+TEST_CASE("Condition reads dotted keys inside stored values") {
+  const json bb = {{"answer", {{"body", {{"words", 12}, {"final", true}}}}}};
+  CHECK(condition(bb, "answer.body.words", ">", 10) == S);
+  CHECK(condition(bb, "answer.body.words", "<", 10) == F);
+  CHECK(condition(bb, "answer.body.final", "truthy") == S);
+  CHECK(condition(bb, "answer.body.missing", "missing") == S);
+}

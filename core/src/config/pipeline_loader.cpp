@@ -372,45 +372,57 @@ class Loader {
       return;
     }
     for (auto&& [key, v] : *t) {
-      InputSpec in;
-      in.port = std::string(key.str());
-      in.loc = origin.at(v);
-      const std::string ikey = dotted + "." + in.port;
-      const toml::node* from = &v;
-      if (const toml::table* opts = v.as_table()) {
-        from = opts->get("from");
-        if (!from) {
-          error(in.loc, ikey, "missing required key 'from' (\"node_id/port\")");
-        }
-        for (auto&& [opt_key, ov] : *opts) {
-          const std::string o(opt_key.str());
-          if (o == "from") continue;
-          if (o == "queue") {
-            ParamSpec q = spec_of(ParamType::integer);
-            q.at_least(1);
-            if (auto j = checked(ov, q, origin.at(ov), ikey + ".queue")) in.queue_size = j->get<std::size_t>();
-          } else if (o == "policy") {
-            if (auto j = checked(ov, choice_of({"drop_oldest", "block"}), origin.at(ov), ikey + ".policy"))
-              in.policy = j->get<std::string>() == "block" ? QueuePolicy::block : QueuePolicy::drop_oldest;
-          } else {
-            error(origin.at(opt_key), ikey + "." + o, "unknown key; allowed: " + join(kInputKeys));
-          }
-        }
+      const std::string port(key.str());
+      // An array fans several producers into one port (a recorder of many streams).
+      if (const toml::array* sources = v.as_array()) {
+        if (sources->empty()) error(origin.at(v), dotted + "." + port, "expected at least one \"node_id/port\"");
+        for (std::size_t i = 0; i < sources->size(); ++i)
+          read_one_input(*sources->get(i), port, dotted + "." + port + "[" + std::to_string(i) + "]", n, origin);
+      } else {
+        read_one_input(v, port, dotted + "." + port, n, origin);
       }
-      if (from) {
-        const SourceLoc at = origin.at(*from);
-        auto w = from->is_string() ? split_wiring(from->as_string()->get()) : std::nullopt;
-        if (!w) {
-          error(at, ikey, "expected \"node_id/port\", got " + shown(*from));
-        } else {
-          in.from_node = w->first;
-          in.from_port = w->second;
-        }
-      }
-      // Kept even when badly written (then with an empty producer): it is still the port the
-      // author meant to wire, so validation must not also call it unwired.
-      n.inputs.push_back(std::move(in));
     }
+  }
+
+  void read_one_input(const toml::node& v, const std::string& port, const std::string& ikey, NodeSpec& n,
+                      const Origin& origin) {
+    InputSpec in;
+    in.port = port;
+    in.loc = origin.at(v);
+    const toml::node* from = &v;
+    if (const toml::table* opts = v.as_table()) {
+      from = opts->get("from");
+      if (!from) {
+        error(in.loc, ikey, "missing required key 'from' (\"node_id/port\")");
+      }
+      for (auto&& [opt_key, ov] : *opts) {
+        const std::string o(opt_key.str());
+        if (o == "from") continue;
+        if (o == "queue") {
+          ParamSpec q = spec_of(ParamType::integer);
+          q.at_least(1);
+          if (auto j = checked(ov, q, origin.at(ov), ikey + ".queue")) in.queue_size = j->get<std::size_t>();
+        } else if (o == "policy") {
+          if (auto j = checked(ov, choice_of({"drop_oldest", "block"}), origin.at(ov), ikey + ".policy"))
+            in.policy = j->get<std::string>() == "block" ? QueuePolicy::block : QueuePolicy::drop_oldest;
+        } else {
+          error(origin.at(opt_key), ikey + "." + o, "unknown key; allowed: " + join(kInputKeys));
+        }
+      }
+    }
+    if (from) {
+      const SourceLoc at = origin.at(*from);
+      auto w = from->is_string() ? split_wiring(from->as_string()->get()) : std::nullopt;
+      if (!w) {
+        error(at, ikey, "expected \"node_id/port\", got " + shown(*from));
+      } else {
+        in.from_node = w->first;
+        in.from_port = w->second;
+      }
+    }
+    // Kept even when badly written (then with an empty producer): it is still the port the
+    // author meant to wire, so validation must not also call it unwired.
+    n.inputs.push_back(std::move(in));
   }
 
   void read_calls(const toml::node& value, NodeSpec& n, const std::string& dotted, const Origin& origin) {

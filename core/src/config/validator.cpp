@@ -163,9 +163,14 @@ class Validator {
     const Contract* c = contract_of(n.id);
     if (!c) return;  // its plugin did not load; already reported
     std::set<std::string> wired;
+    std::set<std::string> sources;  // "port<-node/port": each producer feeds a port once
     for (const auto& in : n.inputs) {
       const std::string key = node_key(n.id) + ".inputs." + in.port;
       wired.insert(in.port);
+      if (!in.from_node.empty() && !sources.insert(in.port + "<-" + in.from_node + "/" + in.from_port).second) {
+        error(in.loc, key, q(in.from_node + "/" + in.from_port) + " is wired to input " + q(in.port) + " twice");
+        continue;
+      }
       const PortSpec* port = c->find_input(in.port);
       if (in.from_node.empty()) {
         // The loader reported the wiring string; the port itself can still be wrong.

@@ -15,6 +15,28 @@ void MapBlackboard::set(std::string_view key, nlohmann::json value) { values_[st
 
 void MapBlackboard::erase(std::string_view key) { values_.erase(std::string(key)); }
 
+const nlohmann::json* resolve(const Blackboard& bb, std::string_view key) {
+  if (const nlohmann::json* exact = bb.find(key)) return exact;
+  std::size_t dot = key.find('.');
+  if (dot == std::string_view::npos) return nullptr;
+  const nlohmann::json* v = bb.find(key.substr(0, dot));
+  while (v && dot != std::string_view::npos) {
+    const std::size_t next = key.find('.', dot + 1);
+    const std::string part(key.substr(dot + 1, next == std::string_view::npos ? std::string_view::npos : next - dot - 1));
+    if (v->is_object()) {
+      auto it = v->find(part);
+      v = it == v->end() ? nullptr : &*it;
+    } else if (v->is_array() && !part.empty() && part.find_first_not_of("0123456789") == std::string::npos) {
+      const std::size_t index = std::stoul(part);
+      v = index < v->size() ? &(*v)[index] : nullptr;
+    } else {
+      v = nullptr;
+    }
+    dot = next;
+  }
+  return v;
+}
+
 std::string value_text(const nlohmann::json& value) {
   if (value.is_string()) return value.get<std::string>();
   if (value.is_null()) return "";
@@ -50,7 +72,7 @@ std::string substitute_text(const std::string& text, const Blackboard& bb) {
         out += text.substr(i);
         break;
       }
-      const nlohmann::json* v = bb.find(std::string_view(text).substr(i + 1, close - i - 1));
+      const nlohmann::json* v = resolve(bb, std::string_view(text).substr(i + 1, close - i - 1));
       if (v) out += value_text(*v);
       i = close;
     } else {
@@ -63,7 +85,10 @@ std::string substitute_text(const std::string& text, const Blackboard& bb) {
 nlohmann::json substitute(const nlohmann::json& value, const Blackboard& bb) {
   if (value.is_string()) {
     const std::string& s = value.get_ref<const std::string&>();
-    if (auto key = whole_reference(s)) return bb.get(*key);
+    if (auto key = whole_reference(s)) {
+      const nlohmann::json* v = resolve(bb, *key);
+      return v ? *v : nlohmann::json();
+    }
     if (s.find_first_of("{}") == std::string::npos) return value;
     return substitute_text(s, bb);
   }

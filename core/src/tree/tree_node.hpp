@@ -199,6 +199,11 @@ class MapBlackboard : public Blackboard {
   nlohmann::json values_;
 };
 
+// A blackboard value by key, where "answer.body.text" or "list.0" walks into objects and
+// arrays of the value stored under the first part (a key that itself contains dots is found
+// first as written). Null when absent.
+const nlohmann::json* resolve(const Blackboard& bb, std::string_view key);
+
 // "{key}" as a whole string becomes the value itself (keeping its JSON type); inside a
 // longer string it is replaced by the value's text; "{{" and "}}" stand for braces. A
 // missing key gives null (whole string) or "" (inside text). Tables and lists are walked.

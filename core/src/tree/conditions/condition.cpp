@@ -73,7 +73,7 @@ class Condition final : public TreeNode {
  protected:
   Status on_tick() override {
     const Blackboard& bb = ctx().blackboard;
-    const nlohmann::json* v = bb.find(key_);
+    const nlohmann::json* v = resolve(bb, key_);
     bool result = false;
     switch (op_) {
       case Op::exists: result = v != nullptr; break;
