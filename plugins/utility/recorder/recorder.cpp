@@ -40,7 +40,14 @@ class Recorder final : public vita::Node {
     nlohmann::json line = {{"t_wall_ns", m.header.wall_ns}, {"t_steady_ns", m.header.steady_ns},
                            {"source", m.header.source},     {"seq", m.header.seq},
                            {"type", m.type},                {"body", m.body}};
-    if (!m.blobs.empty()) {
+    if (m.type == vita::msg::FeatureVector::type_name) {
+      // Features are small and the point of a record: write their values, not a blob size.
+      const auto f = vita::msg::FeatureVector::from_message(m);
+      nlohmann::json values = nlohmann::json::object();
+      for (Eigen::Index i = 0; i < f.values.size(); ++i)
+        values[i < static_cast<Eigen::Index>(f.names.size()) ? f.names[i] : std::to_string(i)] = f.values[i];
+      line["body"] = {{"values", values}};
+    } else if (!m.blobs.empty()) {
       nlohmann::json sizes = nlohmann::json::array();
       for (const auto& b : m.blobs) sizes.push_back(b.size());
       line["blob_bytes"] = sizes;  // payloads are not copied into the record
