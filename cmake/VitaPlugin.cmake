@@ -29,6 +29,8 @@ function(vita_add_plugin)
     if(NOT DEFINED VITA_PLUGIN_INSTALL_DIR)
       set(VITA_PLUGIN_INSTALL_DIR lib/vita/plugins)
     endif()
+    # Installed plugins sit in <prefix>/lib/vita/plugins, the SDK library in <prefix>/lib.
+    set_target_properties(${target} PROPERTIES INSTALL_RPATH "$ORIGIN/../..")
     install(TARGETS ${target} LIBRARY DESTINATION ${VITA_PLUGIN_INSTALL_DIR})
   endif()
   set(VITA_LAST_PLUGIN_TARGET ${target} PARENT_SCOPE)
