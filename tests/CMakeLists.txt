@@ -13,6 +13,7 @@ endforeach()
 
 add_library(vita_test_main STATIC test_main.cpp)
 target_link_libraries(vita_test_main PUBLIC Catch2::Catch2 vita_core)
+target_include_directories(vita_test_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_compile_definitions(vita_test_main PUBLIC
   VITA_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   VITA_BINARY_DIR="${PROJECT_BINARY_DIR}"

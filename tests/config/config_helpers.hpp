@@ -3,6 +3,7 @@
 #pragma once
 
 #include <vita/core/diagnostics.hpp>
+#include <vita_test/temp_dir.hpp>
 
 #include <atomic>
 #include <filesystem>
@@ -13,33 +14,6 @@
 
 namespace vita::test {
 
-class TempDir {
- public:
-  TempDir() {
-    static std::atomic<int> counter{0};
-    dir_ = std::filesystem::temp_directory_path() /
-           ("vita-config-test-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(dir_, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-
-  const std::filesystem::path& path() const { return dir_; }
-  std::filesystem::path write(const std::string& name, std::string_view text) const {
-    const auto file = dir_ / name;
-    std::filesystem::create_directories(file.parent_path());
-    std::ofstream(file) << text;
-    return file;
-  }
-
- private:
-  std::filesystem::path dir_;
-};
 
 inline std::string dump(const core::Diagnostics& errors) {
   std::string out;

@@ -7,6 +7,7 @@
 #include <vita/messages.hpp>
 
 #include <catch2/catch.hpp>
+#include <vita_test/process.hpp>
 
 #include <cstdio>
 #include <fstream>
@@ -23,28 +24,9 @@ namespace {
 const fs::path kSource = VITA_SOURCE_DIR;
 const fs::path kBuild = VITA_BINARY_DIR;
 
-struct Run {
-  int status = -1;
-  std::string out;
-};
-
-std::string sh_quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-
-Run run(const std::string& command) {
-  Run r;
-  FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
-  REQUIRE(pipe != nullptr);
-  char buf[4096];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, pipe)) > 0) r.out.append(buf, n);
-  const int status = ::pclose(pipe);
-  r.status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+using Run = vita::test::CommandResult;
+using vita::test::run_command;
+using vita::test::shell_quote;
 
 // The main build's own tools, so the example is built with the same compiler (the plugin
 // must match the host's C++ library) and the same generator.
@@ -89,8 +71,8 @@ TEST_CASE("an out-of-tree plugin builds against the installed SDK, loads and run
 
   // 1. Install the main project as a package manager would.
   {
-    const Run r = run(sh_quote(cmake) + " --install " + sh_quote(kBuild.string()) + " --prefix " +
-                      sh_quote(prefix.string()));
+    const Run r = run_command(shell_quote(cmake) + " --install " + shell_quote(kBuild.string()) + " --prefix " +
+                      shell_quote(prefix.string()));
     INFO(r.out);
     REQUIRE(r.status == 0);
   }
@@ -104,18 +86,18 @@ TEST_CASE("an out-of-tree plugin builds against the installed SDK, loads and run
 
   // 2. Configure and build the example with nothing but the installed prefix.
   {
-    std::string configure = sh_quote(cmake) + " -S " + sh_quote((kSource / "examples" / "third_party_plugin").string()) +
-                            " -B " + sh_quote(build.string()) + " -DCMAKE_PREFIX_PATH=" + sh_quote(prefix.string());
+    std::string configure = shell_quote(cmake) + " -S " + shell_quote((kSource / "examples" / "third_party_plugin").string()) +
+                            " -B " + shell_quote(build.string()) + " -DCMAKE_PREFIX_PATH=" + shell_quote(prefix.string());
     for (const char* key : {"CMAKE_GENERATOR", "CMAKE_MAKE_PROGRAM", "CMAKE_CXX_COMPILER", "CMAKE_CXX_COMPILER_LAUNCHER"})
       if (cache.count(key) && !cache[key].empty())
         configure += std::string(key == std::string("CMAKE_GENERATOR") ? " -G " : " -D" + std::string(key) + "=") +
-                     sh_quote(cache[key]);
-    const Run r = run(configure);
+                     shell_quote(cache[key]);
+    const Run r = run_command(configure);
     INFO(r.out);
     REQUIRE(r.status == 0);
   }
   {
-    const Run r = run(sh_quote(cmake) + " --build " + sh_quote(build.string()));
+    const Run r = run_command(shell_quote(cmake) + " --build " + shell_quote(build.string()));
     INFO(r.out);
     REQUIRE(r.status == 0);
   }
@@ -173,9 +155,9 @@ TEST_CASE("an out-of-tree plugin builds against the installed SDK, loads and run
   }
 
   // 4. The installed `vita` lists it and runs the example pipeline with it.
-  const std::string vita = sh_quote((prefix / "bin" / "vita").string());
+  const std::string vita = shell_quote((prefix / "bin" / "vita").string());
   {
-    const Run r = run("env VITA_PLUGIN_PATH= " + vita + " plugins --path " + sh_quote(build.string()));
+    const Run r = run_command("env VITA_PLUGIN_PATH= " + vita + " plugins --path " + shell_quote(build.string()));
     INFO(r.out);
     REQUIRE(r.status == 0);
     CHECK_THAT(r.out, Contains("example.word_counter"));
@@ -184,7 +166,7 @@ TEST_CASE("an out-of-tree plugin builds against the installed SDK, loads and run
   // plugin_paths = ["build"] is relative to the pipeline file, so it goes next to build/.
   fs::copy_file(kSource / "examples" / "third_party_plugin" / "pipeline.toml", tmp / "pipeline.toml");
   {
-    const Run r = run("env VITA_PLUGIN_PATH= timeout 60 " + vita + " run " + sh_quote((tmp / "pipeline.toml").string()));
+    const Run r = run_command("env VITA_PLUGIN_PATH= timeout 60 " + vita + " run " + shell_quote((tmp / "pipeline.toml").string()));
     INFO(r.out);
     REQUIRE(r.status == 0);
   }

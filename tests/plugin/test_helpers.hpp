@@ -4,6 +4,7 @@
 
 #include <vita/node.hpp>
 #include <vita/tree_leaf.hpp>
+#include <vita_test/temp_dir.hpp>
 
 #include <spdlog/logger.h>
 #include <spdlog/sinks/null_sink.h>
@@ -21,31 +22,6 @@
 
 namespace vita::test {
 
-class TempDir {
- public:
-  TempDir() {
-    static std::atomic<int> counter{0};
-    path_ = std::filesystem::temp_directory_path() /
-            ("vita-plugin-test-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  const std::filesystem::path& path() const { return path_; }
-  std::filesystem::path operator/(const std::string& name) const { return path_ / name; }
-
-  void write(const std::string& name, const std::string& content) const {
-    std::ofstream(path_ / name, std::ios::binary) << content;
-  }
-
- private:
-  std::filesystem::path path_;
-};
 
 // Sets (or unsets, with nullopt) an environment variable for one scope.
 class ScopedEnv {

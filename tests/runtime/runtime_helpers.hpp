@@ -8,6 +8,7 @@
 #include <vita/core/validator.hpp>
 
 #include <catch2/catch.hpp>
+#include <vita_test/temp_dir.hpp>
 
 #include <filesystem>
 #include <fstream>
@@ -20,30 +21,8 @@ namespace vita_test {
 
 namespace fs = std::filesystem;
 
-class TempDir {
- public:
-  TempDir() {
-    static int counter = 0;
-    path_ = fs::temp_directory_path() / ("vita-rt-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  const fs::path& path() const { return path_; }
-  fs::path operator/(const std::string& name) const { return path_ / name; }
+using vita::test::TempDir;
 
-  fs::path write(const std::string& name, const std::string& text) const {
-    fs::path p = path_ / name;
-    std::ofstream(p) << text;
-    return p;
-  }
-
- private:
-  fs::path path_;
-};
 
 // A [pipeline] header that finds the fixture plugins.
 inline std::string pipeline_header(const std::string& name, const std::string& transport = "inproc",

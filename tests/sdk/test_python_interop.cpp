@@ -4,6 +4,7 @@
 #include <vita/messages.hpp>
 
 #include <catch2/catch.hpp>
+#include <vita_test/process.hpp>
 
 #include <zmq.hpp>
 #include <zmq_addon.hpp>
@@ -31,27 +32,13 @@ namespace {
 const std::string kPython = "/usr/bin/python3";
 const fs::path kScript = fs::path(VITA_SOURCE_DIR) / "tests" / "fixtures" / "python" / "vita_envelope.py";
 
-struct Run {
-  int status = -1;
-  std::string out;
-};
-
-Run run(const std::string& command) {
-  Run r;
-  FILE* pipe = ::popen(command.c_str(), "r");
-  REQUIRE(pipe != nullptr);
-  char buf[4096];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, pipe)) > 0) r.out.append(buf, n);
-  const int status = ::pclose(pipe);
-  r.status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+using Run = vita::test::CommandResult;
+using vita::test::run_command;
 
 void require_python_msgpack() {
   if (::access(kPython.c_str(), X_OK) != 0)
     FAIL(kPython << " not found: install python3 and python3-msgpack (the project's setup script does)");
-  const Run r = run(kPython + " -c 'import msgpack' 2>&1");
+  const Run r = run_command(kPython + " -c 'import msgpack' 2>&1");
   if (r.status != 0)
     FAIL(kPython << " cannot import msgpack: install python3-msgpack (apt-get install python3-msgpack; "
                     "the project's setup script installs it). Output: "
@@ -60,7 +47,7 @@ void require_python_msgpack() {
 
 void require_python_zmq() {
   require_python_msgpack();
-  const Run r = run(kPython + " -c 'import zmq' 2>&1");
+  const Run r = run_command(kPython + " -c 'import zmq' 2>&1");
   if (r.status != 0)
     FAIL(kPython << " cannot import zmq: install python3-zmq (apt-get install python3-zmq; "
                     "the project's setup script installs it). Output: "
@@ -182,7 +169,7 @@ TEST_CASE("python with msgpack alone decodes C++ messages", "[sdk][interop]") {
   action.reason = "end of topic";
   write_message(dir.path(), "f_action", action.to_message());
 
-  const Run r = run(kPython + " " + kScript.string() + " decode " + dir.path().string() + " 2>&1");
+  const Run r = run_command(kPython + " " + kScript.string() + " decode " + dir.path().string() + " 2>&1");
   INFO(r.out);
   REQUIRE(r.status == 0);
 
@@ -244,7 +231,7 @@ TEST_CASE("python with msgpack alone decodes C++ messages", "[sdk][interop]") {
 TEST_CASE("C++ decodes messages that python wrote with msgpack alone", "[sdk][interop]") {
   require_python_msgpack();
   TempDir dir;
-  const Run r = run(kPython + " " + kScript.string() + " encode " + dir.path().string() + " 2>&1");
+  const Run r = run_command(kPython + " " + kScript.string() + " encode " + dir.path().string() + " 2>&1");
   INFO(r.out);
   REQUIRE(r.status == 0);
 
@@ -300,7 +287,7 @@ TEST_CASE("C++ and python exchange messages over real ZeroMQ sockets", "[sdk][in
     pub.set(zmq::sockopt::linger, 0);
     pub.bind(address);
     Run r;
-    std::thread python([&] { r = run(script + " sub " + address + " 3 2>&1"); });
+    std::thread python([&] { r = run_command(script + " sub " + address + " 3 2>&1"); });
     // XPUB shows the subscription, after which nothing sent is lost.
     zmq::pollitem_t item{pub.handle(), 0, ZMQ_POLLIN, 0};
     zmq::poll(&item, 1, std::chrono::milliseconds(20000));
@@ -356,7 +343,7 @@ TEST_CASE("C++ and python exchange messages over real ZeroMQ sockets", "[sdk][in
     sub.set(zmq::sockopt::rcvtimeo, 20000);
     sub.bind(address);
     Run r;
-    std::thread python([&] { r = run(script + " pub " + address + " 2>&1"); });
+    std::thread python([&] { r = run_command(script + " pub " + address + " 2>&1"); });
     std::map<std::string, Message> got;
     std::string error;
     try {
