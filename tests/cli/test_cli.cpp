@@ -1,0 +1,160 @@
+// The `vita` command line as a user runs it: real processes, exit codes and messages.
+#include <vita_test/process.hpp>
+#include <vita_test/temp_dir.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <fstream>
+
+using vita::test::run_command;
+using vita::test::shell_quote;
+using vita::test::TempDir;
+using Catch::Contains;
+
+namespace {
+
+vita::test::CommandResult vita_cmd(const std::string& args) {
+  return run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " " + args);
+}
+
+const std::string kHeader =
+    std::string("[pipeline]\nname = \"cli\"\nlog_level = \"warn\"\nplugin_paths = [\"") + VITA_TEST_PLUGIN_DIR + "\"]\n";
+
+const std::string kGood = kHeader + R"(
+[[node]]
+id = "src"
+plugin = "test.counter"
+params = { rate_hz = 500.0, count = 3, stop_when_done = true }
+
+[[node]]
+id = "sink"
+plugin = "test.sink"
+inputs = { in = "src/out" }
+)";
+
+}  // namespace
+
+TEST_CASE("vita --help and each command's --help document usage and exit codes", "[cli]") {
+  auto main_help = vita_cmd("--help");
+  CHECK(main_help.status == 0);
+  CHECK_THAT(main_help.out, Contains("vita run FILE") && Contains("Exit codes") && Contains("VITA_PLUGIN_PATH"));
+  for (const char* command : {"run", "validate", "plugins", "graph"}) {
+    auto r = vita_cmd(std::string(command) + " --help");
+    INFO(command);
+    CHECK(r.status == 0);
+    CHECK_THAT(r.out, Contains(std::string("vita ") + command) && Contains("Exit codes"));
+  }
+  CHECK(vita_cmd("").status == 2);
+  auto unknown = vita_cmd("frobnicate");
+  CHECK(unknown.status == 2);
+  CHECK_THAT(unknown.out, Contains("unknown command 'frobnicate'"));
+  CHECK(vita_cmd("run").status == 2);
+  CHECK(vita_cmd("run a.toml --bogus").status == 2);
+}
+
+TEST_CASE("vita validate prints every error of every file and exits 1, or ok and 0", "[cli][validate]") {
+  TempDir dir;
+  const auto good = dir.write("good.toml", kGood);
+  const auto bad = dir.write("bad.toml", kHeader + R"(
+[[node]]
+id = "src"
+plugin = "test.countr"
+
+[[node]]
+id = "sink"
+plugin = "test.sink"
+params = { delay_ms = "slow" }
+inputs = { in = "nowhere/out" }
+)");
+  auto ok = vita_cmd("validate " + shell_quote(good.string()));
+  CHECK(ok.status == 0);
+  CHECK_THAT(ok.out, Contains("good.toml: ok"));
+
+  auto r = vita_cmd("validate " + shell_quote(good.string()) + " " + shell_quote(bad.string()));
+  CHECK(r.status == 1);
+  CHECK_THAT(r.out, Contains("good.toml: ok"));
+  CHECK_THAT(r.out, Contains("bad.toml:8:10: error: node[src].plugin: unknown plugin 'test.countr'") &&
+                        Contains("test.counter"));
+  CHECK_THAT(r.out, Contains("bad.toml:13:23: error: node[sink].params.delay_ms") &&
+                        Contains("expected integer in [0, 60000], got \"slow\""));
+  CHECK_THAT(r.out, Contains("bad.toml:14:17: error: node[sink].inputs.in: unknown node 'nowhere'"));
+}
+
+TEST_CASE("vita run refuses a bad file, runs a good one, applies --set and reports a tree failure", "[cli][run]") {
+  TempDir dir;
+  SECTION("a bad file starts nothing") {
+    const auto bad = dir.write("bad.toml", kHeader + "[[node]]\nid = \"x\"\nplugin = \"test.sink\"\n");
+    auto r = vita_cmd("run " + shell_quote(bad.string()));
+    CHECK(r.status == 1);
+    CHECK_THAT(r.out, Contains("required input 'in'") && Contains("nothing was started"));
+  }
+  SECTION("--set overrides a parameter") {
+    const auto log = dir / "sink.log";
+    const auto file = dir.write("good.toml", kGood);
+    auto r = vita_cmd("run " + shell_quote(file.string()) + " --set src.count=7 --set " +
+                      shell_quote("sink.log_file=\"" + log.string() + "\""));
+    INFO(r.out);
+    CHECK(r.status == 0);
+    std::ifstream in(log);
+    int lines = 0;
+    for (std::string line; std::getline(in, line);) lines += line.rfind("stopped", 0) == 0 ? 0 : 1;
+    CHECK(lines == 7);
+  }
+  SECTION("a bad --set value is refused with the override named") {
+    const auto file = dir.write("good.toml", kGood);
+    auto r = vita_cmd("run " + shell_quote(file.string()) + " --set src.count=-4");
+    CHECK(r.status == 1);
+    CHECK_THAT(r.out, Contains("src.count") && Contains(">= 0"));
+  }
+  SECTION("a tree that fails exits 3") {
+    const auto file = dir.write("tree.toml", kHeader + R"(
+[tree]
+root = "no"
+[tree.nodes.no]
+type = "AlwaysFailure"
+)");
+    auto r = vita_cmd("run " + shell_quote(file.string()));
+    CHECK(r.status == 3);
+    CHECK_THAT(r.out, Contains("tree failed"));
+  }
+}
+
+TEST_CASE("vita plugins lists contracts and refused libraries", "[cli][plugins]") {
+  auto r = vita_cmd("plugins --path " + shell_quote(VITA_TEST_PLUGIN_DIR));
+  CHECK(r.status == 0);
+  CHECK_THAT(r.out, Contains("test.counter  [sensor]") && Contains("rate_hz : number = 100.0") &&
+                        Contains("outputs:") && Contains("out : record"));
+  CHECK_THAT(r.out, Contains("test.echo") && Contains("offers echo(record) -> record"));
+  CHECK_THAT(r.out, Contains("test.bad_abi  [refused]") && Contains("ABI"));
+  // The real plugins come from the install directory next to the binary.
+  CHECK_THAT(r.out, Contains("actuator.console  [actuator]"));
+
+  auto j = vita_cmd("plugins --json --path " + shell_quote(VITA_TEST_PLUGIN_DIR));
+  REQUIRE(j.status == 0);
+  const auto listing = nlohmann::json::parse(j.out);
+  bool found = false;
+  for (const auto& e : listing)
+    if (e.value("name", "") == "test.typed") {
+      found = true;
+      CHECK(e["kind"] == "detector");
+      CHECK(e["inputs"][0]["name"] == "text");
+    }
+  CHECK(found);
+}
+
+TEST_CASE("vita graph writes DOT, and SVG through Graphviz", "[cli][graph]") {
+  TempDir dir;
+  const auto file = dir.write("good.toml", kGood);
+  auto r = vita_cmd("graph " + shell_quote(file.string()));
+  CHECK(r.status == 0);
+  CHECK_THAT(r.out, Contains("digraph \"cli\"") && Contains("\"src\":\"o_out\" -> \"sink\":\"i_in\""));
+  const auto svg = dir / "g.svg";
+  auto s = vita_cmd("graph " + shell_quote(file.string()) + " --svg " + shell_quote(svg.string()));
+  INFO(s.out);
+  REQUIRE(s.status == 0);  // .ci/dev.sh installs graphviz
+  std::ifstream in(svg);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  CHECK_THAT(text, Contains("<svg") && Contains("sink"));
+}
