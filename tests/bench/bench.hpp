@@ -69,6 +69,23 @@ class CpuLoad {
 
 int online_cpus();
 
+// CPU time used on the whole machine by other processes (and steal time, on a VM) while a
+// section ran, so that figures taken on a shared machine say how shared it was.
+class ForeignLoad {
+ public:
+  ForeignLoad();
+  // Average cores busy with other processes, and stolen by the hypervisor, since construction.
+  nlohmann::json finish() const;
+
+ private:
+  struct Sample {
+    double wall_s = 0;
+    long long busy = 0, steal = 0, self = 0;  // clock ticks
+  };
+  static Sample take();
+  Sample start_;
+};
+
 struct Settings {
   bool quick = false;
   fs::path plugin_dir;

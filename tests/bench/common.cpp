@@ -11,7 +11,10 @@
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
+#include <iterator>
 #include <thread>
+
+#include <vita/message.hpp>
 
 #include <sched.h>
 #include <unistd.h>
@@ -117,6 +120,43 @@ int online_cpus() {
   CPU_ZERO(&set);
   if (sched_getaffinity(0, sizeof set, &set) == 0) return CPU_COUNT(&set);
   return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+}
+
+ForeignLoad::ForeignLoad() : start_(take()) {}
+
+ForeignLoad::Sample ForeignLoad::take() {
+  Sample s;
+  s.wall_s = static_cast<double>(vita::steady_now_ns()) / 1e9;
+  {
+    std::ifstream in("/proc/stat");
+    std::string cpu;
+    long long user = 0, nice = 0, system = 0, idle = 0, iowait = 0, irq = 0, softirq = 0, steal = 0;
+    in >> cpu >> user >> nice >> system >> idle >> iowait >> irq >> softirq >> steal;
+    s.busy = user + nice + system + irq + softirq;
+    s.steal = steal;
+  }
+  {
+    // Fields after the parenthesised command name: state is field 3, utime..cstime 14..17.
+    std::ifstream in("/proc/self/stat");
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::istringstream rest(text.substr(text.rfind(')') + 2));
+    std::string field;
+    for (int i = 3; i <= 13; ++i) rest >> field;
+    long long utime = 0, stime = 0, cutime = 0, cstime = 0;
+    rest >> utime >> stime >> cutime >> cstime;
+    s.self = utime + stime + cutime + cstime;
+  }
+  return s;
+}
+
+nlohmann::json ForeignLoad::finish() const {
+  const Sample end = take();
+  const double hz = static_cast<double>(sysconf(_SC_CLK_TCK));
+  const double wall = std::max(1e-3, end.wall_s - start_.wall_s);
+  const double other = static_cast<double>((end.busy - start_.busy) - (end.self - start_.self)) / hz / wall;
+  const double steal = static_cast<double>(end.steal - start_.steal) / hz / wall;
+  auto r = [](double v) { return std::round(std::max(0.0, v) * 100.0) / 100.0; };
+  return {{"other_processes_cores", r(other)}, {"steal_cores", r(steal)}, {"seconds", r(wall)}};
 }
 
 }  // namespace vita_bench

@@ -168,9 +168,20 @@ int main(int argc, char** argv) {
   std::fflush(stdout);
 
   try {
-    if (only.count("bus")) results["bus"] = run_bus_latency(settings);
-    if (only.count("tree")) results["tree"] = run_tree_lateness(settings);
-    if (only.count("cold")) results["cold_start"] = run_cold_start(settings);
+    auto section = [&](const char* name, const char* key, auto run) {
+      if (!only.count(name)) return;
+      ForeignLoad load;
+      results[key] = run(settings);
+      results["machine"]["load_during"][key] = load.finish();
+      const auto& l = results["machine"]["load_during"][key];
+      std::printf("  (meanwhile other processes used %.2f cores on average, steal %.2f, over %.0f s)\n",
+                  l["other_processes_cores"].get<double>(), l["steal_cores"].get<double>(),
+                  l["seconds"].get<double>());
+      std::fflush(stdout);
+    };
+    section("bus", "bus", run_bus_latency);
+    section("tree", "tree", run_tree_lateness);
+    section("cold", "cold_start", run_cold_start);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "vita_bench: %s\n", e.what());
     return 1;
