@@ -171,6 +171,12 @@ int cmd_run(const std::vector<std::string>& args) {
   int code = exit_code(outcome);
   for (const auto& state : runtime.node_states())
     if (state.failed && code == kOk) code = exit_code(RunOutcome::node_failed);
+  if (runtime.abandoned_threads()) {
+    // A node is still inside its own code: unwinding would destroy what it uses.
+    std::cerr << "vita: a node did not stop within stop_deadline_ms; exiting\n" << std::flush;
+    std::fflush(nullptr);
+    std::_Exit(exit_code(RunOutcome::node_failed));
+  }
   if (code != kOk) std::cerr << "vita: " << to_string(outcome) << ": " << runtime.stop_reason() << "\n";
   return code;
 }

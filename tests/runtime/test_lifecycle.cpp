@@ -156,8 +156,20 @@ inputs = { in = "src/out" }
   }
 }
 
-TEST_CASE("SIGINT stops `vita run` cleanly and nothing acknowledged is lost", "[runtime][shutdown]") {
+namespace {
+pid_t spawn_vita_run(const fs::path& file) {
+  const pid_t child = fork();
+  if (child == 0) {
+    execl(VITA_EXE, VITA_EXE, "run", file.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  return child;
+}
+}  // namespace
+
+TEST_CASE("SIGINT or SIGTERM stops `vita run` cleanly and nothing acknowledged is lost", "[runtime][shutdown]") {
   const std::string transport = GENERATE(as<std::string>{}, "inproc", "tcp");
+  const int signal_number = GENERATE(SIGINT, SIGTERM);
   TempDir dir;
   const auto ack = dir / "ack.log";
   const auto log = dir / "sink.log";
@@ -173,15 +185,11 @@ plugin = "test.sink"
 params = { delay_ms = 1, log_file = ")" + log.string() + R"(" }
 inputs = { in = { from = "src/out", queue = 100000 } }
 )");
-  const pid_t child = fork();
-  REQUIRE(child >= 0);
-  if (child == 0) {
-    execl(VITA_EXE, VITA_EXE, "run", file.c_str(), static_cast<char*>(nullptr));
-    _exit(127);
-  }
+  const pid_t child = spawn_vita_run(file);
+  REQUIRE(child > 0);
   // Wait until messages flow, then interrupt.
   for (int i = 0; i < 200 && read_lines(ack).size() < 200; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  ::kill(child, SIGINT);
+  ::kill(child, signal_number);
   int status = 0;
   REQUIRE(::waitpid(child, &status, 0) == child);
   REQUIRE(WIFEXITED(status));
@@ -190,9 +198,38 @@ inputs = { in = { from = "src/out", queue = 100000 } }
   const auto acked = read_lines(ack);
   bool stopped = false;
   const auto got = read_sink(log, &stopped);
-  INFO("transport " << transport);
+  INFO("transport " << transport << ", signal " << signal_number);
   REQUIRE(acked.size() >= 200);
   CHECK(stopped);
   REQUIRE(got.size() == acked.size());
   for (std::size_t i = 0; i < got.size(); ++i) CHECK(got[i].n == std::stoll(acked[i]));
+}
+
+TEST_CASE("a node that does not stop within stop_deadline_ms is abandoned and the exit code says so",
+          "[runtime][shutdown]") {
+  TempDir dir;
+  const auto log = dir / "sink.log";
+  const auto file = dir.write("p.toml", pipeline_header("hang", "inproc", "stop_deadline_ms = 300") + R"(
+[[node]]
+id = "src"
+plugin = "test.counter"
+params = { rate_hz = 100.0 }
+
+[[node]]
+id = "sink"
+plugin = "test.sink"
+params = { stop_delay_ms = 20000, log_file = ")" + log.string() + R"(" }
+inputs = { in = "src/out" }
+)");
+  const pid_t child = spawn_vita_run(file);
+  REQUIRE(child > 0);
+  for (int i = 0; i < 200 && read_lines(log).size() < 5; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  const auto asked = std::chrono::steady_clock::now();
+  ::kill(child, SIGTERM);
+  int status = 0;
+  REQUIRE(::waitpid(child, &status, 0) == child);
+  REQUIRE(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) == 4);
+  // Far less than the 20 s the node would take; the deadline is what ended it.
+  CHECK(std::chrono::steady_clock::now() - asked < std::chrono::seconds(15));
 }

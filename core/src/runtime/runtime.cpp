@@ -60,6 +60,7 @@ struct Runtime::Impl final : rt::RunnerEvents {
   std::string reason;
   bool started = false;
   bool stopped = false;
+  bool abandoned = false;
   sigset_t signals{};
 
   std::vector<InputStats> final_stats;
@@ -484,11 +485,17 @@ void Runtime::stop() {
     r->post_stop();
     if (!r->join_within(remaining())) {
       all_joined = false;
+      d.abandoned = true;
       d.log->error("node '{}' did not stop within the stop deadline of {} ms; abandoned", r->id(),
                    d.spec.stop_deadline_ms);
     }
   }
   for (auto& n : d.nodes) {
+    // An abandoned runner's thread still runs: its counters are not ours to read.
+    if (!n->finished()) {
+      d.final_states.push_back({n->id(), true, "did not stop within the stop deadline"});
+      continue;
+    }
     for (const auto& in : n->ports().inputs) {
       d.final_stats.push_back({n->id(), in.port, in.from, in.received, in.dropped});
       if (in.dropped > 0)
@@ -516,6 +523,8 @@ std::string Runtime::stop_reason() const {
   std::lock_guard lock(impl_->mutex);
   return impl_->reason;
 }
+
+bool Runtime::abandoned_threads() const { return impl_->abandoned; }
 
 std::vector<InputStats> Runtime::input_stats() const { return impl_->final_stats; }
 std::vector<NodeState> Runtime::node_states() const { return impl_->final_states; }

@@ -15,12 +15,14 @@ class Sink final : public vita::Node {
     c.offer("stats", "record", "record", "{received, last_n, dropped}");
     c.param("delay_ms", vita::ParamType::integer, "Time spent per message (a slow consumer)").def(0).range(0, 60000);
     c.param("log_file", vita::ParamType::string, "One line per message: n seq dropped_before type bytes").def("");
+    c.param("stop_delay_ms", vita::ParamType::integer, "Time stop() takes (a node that hangs)").def(0).range(0, 600000);
     c.param("body_file", vita::ParamType::string, "One JSON line per message: its body").def("");
     return c;
   }
 
   void configure(const vita::Params& p) override {
     delay_ = std::chrono::milliseconds(p.get<long long>("delay_ms"));
+    stop_delay_ = std::chrono::milliseconds(p.get<long long>("stop_delay_ms"));
     const auto file = p.get<std::string>("log_file");
     if (!file.empty()) {
       log_.open(file, std::ios::trunc);
@@ -53,11 +55,13 @@ class Sink final : public vita::Node {
   }
 
   void stop(vita::Context&) override {
+    if (stop_delay_.count()) std::this_thread::sleep_for(stop_delay_);
     if (log_.is_open()) log_ << "stopped " << received_ << '\n' << std::flush;
   }
 
  private:
   std::chrono::milliseconds delay_{0};
+  std::chrono::milliseconds stop_delay_{0};
   std::ofstream log_;
   std::ofstream bodies_;
   long long received_ = 0, last_n_ = -1, dropped_ = 0;

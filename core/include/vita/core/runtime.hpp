@@ -70,6 +70,9 @@ class Runtime {
   void stop();
 
   std::string stop_reason() const;
+  // True when a node's thread was still running at the stop deadline. Its code may still be
+  // executing, so the process should end (std::_Exit) rather than unwind.
+  bool abandoned_threads() const;
   std::vector<InputStats> input_stats() const;
   std::vector<NodeState> node_states() const;
   // Lateness of every tree tick against its scheduled time, in microseconds.
