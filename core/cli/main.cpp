@@ -30,7 +30,7 @@ const char* kMainHelp = R"(vita - run VITA coaching pipelines
 
 Usage:
   vita run FILE [--set KEY=VALUE ...] [--log-level LEVEL]
-  vita validate FILE...
+  vita validate FILE... [--set KEY=VALUE ...]
   vita plugins [--json] [--path DIR ...]
   vita graph FILE [--svg OUT]
   vita COMMAND --help
@@ -62,10 +62,11 @@ Exit codes: 0 success, 1 invalid pipeline or start refused, 2 usage, 3 tree FAIL
 4 node failure.
 )";
 
-const char* kValidateHelp = R"(vita validate FILE...
+const char* kValidateHelp = R"(vita validate FILE... [--set KEY=VALUE ...]
 
 Checks each pipeline file and the plugins it names without starting anything, and prints
 every problem as FILE:LINE:COLUMN: error: KEY: MESSAGE. Prints "FILE: ok" for a good file.
+--set overrides apply to every file, as with `vita run`.
 
 Exit codes: 0 all files are valid, 1 at least one is not, 2 usage.
 )";
@@ -186,11 +187,21 @@ int cmd_validate(const std::vector<std::string>& args) {
     std::cout << kValidateHelp;
     return kOk;
   }
-  if (args.empty()) return usage_error("vita validate needs at least one file", kValidateHelp);
+  std::vector<std::string> files, overrides;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    if (args[i] == "--set") {
+      if (i + 1 >= args.size()) return usage_error("--set needs a value", kValidateHelp);
+      overrides.push_back(args[++i]);
+    } else if (args[i].rfind("--", 0) == 0) {
+      return usage_error("unknown option " + args[i], kValidateHelp);
+    } else {
+      files.push_back(args[i]);
+    }
+  }
+  if (files.empty()) return usage_error("vita validate needs at least one file", kValidateHelp);
   int code = kOk;
-  for (const auto& file : args) {
-    if (file.rfind("--", 0) == 0) return usage_error("unknown option " + file, kValidateHelp);
-    Checked c = check(file, {});
+  for (const auto& file : files) {
+    Checked c = check(file, overrides);
     if (c.ok()) {
       std::cout << file << ": ok\n";
     } else {

@@ -80,6 +80,10 @@ inputs = { in = "nowhere/out" }
   CHECK_THAT(r.out, Contains("bad.toml:13:23: error: node[sink].params.delay_ms") &&
                         Contains("expected integer in [0, 60000], got \"slow\""));
   CHECK_THAT(r.out, Contains("bad.toml:14:17: error: node[sink].inputs.in: unknown node 'nowhere'"));
+
+  auto overridden = vita_cmd("validate " + shell_quote(good.string()) + " --set src.rate_hz=0");
+  CHECK(overridden.status == 1);
+  CHECK_THAT(overridden.out, Contains("src.rate_hz") && Contains("in [0.001, 1e+06]"));
 }
 
 TEST_CASE("vita run refuses a bad file, runs a good one, applies --set and reports a tree failure", "[cli][run]") {
