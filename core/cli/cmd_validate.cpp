@@ -1,0 +1,49 @@
+// `vita validate`
+#include "common.hpp"
+
+#include <iostream>
+
+namespace vita::cli {
+namespace {
+
+using namespace vita::core;
+
+const char* kValidateHelp = R"(vita validate FILE... [--set KEY=VALUE ...]
+
+Checks each pipeline file and the plugins it names without starting anything, and prints
+every problem as FILE:LINE:COLUMN: error: KEY: MESSAGE. Prints "FILE: ok" for a good file.
+--set overrides apply to every file, as with `vita run`.
+
+Exit codes: 0 all files are valid, 1 at least one is not, 2 usage.
+)";
+
+int cmd_validate(const Args& args) {
+  std::vector<std::string> files, overrides;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    if (args[i] == "--set") {
+      if (i + 1 >= args.size()) return usage_error("--set needs a value", kValidateHelp);
+      overrides.push_back(args[++i]);
+    } else if (args[i].rfind("--", 0) == 0) {
+      return usage_error("unknown option " + args[i], kValidateHelp);
+    } else {
+      files.push_back(args[i]);
+    }
+  }
+  if (files.empty()) return usage_error("vita validate needs at least one file", kValidateHelp);
+  int code = kOk;
+  for (const auto& file : files) {
+    Checked c = check(file, overrides);
+    if (c.ok()) {
+      std::cout << file << ": ok\n";
+    } else {
+      print_errors(c.all_errors());
+      code = kInvalid;
+    }
+  }
+  return code;
+}
+
+const CommandRegistration registration({"validate", "vita validate FILE... [--set KEY=VALUE ...]", kValidateHelp, &cmd_validate});
+
+}  // namespace
+}  // namespace vita::cli

@@ -1,0 +1,49 @@
+#include "common.hpp"
+
+#include <vita/core/plugin_registry.hpp>
+
+#include <iostream>
+
+namespace vita::cli {
+
+namespace {
+std::vector<Command>& registry() {
+  static std::vector<Command> list;
+  return list;
+}
+}  // namespace
+
+const std::vector<Command>& commands() { return registry(); }
+
+CommandRegistration::CommandRegistration(Command command) { registry().push_back(command); }
+
+bool wants_help(const Args& args) {
+  for (const auto& a : args)
+    if (a == "--help" || a == "-h") return true;
+  return false;
+}
+
+int usage_error(const std::string& message, const char* help) {
+  std::cerr << "vita: " << message << "\n\n" << help;
+  return kUsage;
+}
+
+void print_errors(const core::Diagnostics& errors) {
+  for (const auto& d : errors) std::cerr << d.str() << "\n";
+}
+
+core::Diagnostics Checked::all_errors() const {
+  core::Diagnostics all = loaded.errors;
+  all.insert(all.end(), validated.errors.begin(), validated.errors.end());
+  return all;
+}
+
+Checked check(const std::filesystem::path& file, const std::vector<std::string>& overrides) {
+  Checked c;
+  c.loaded = core::load_pipeline(file, overrides);
+  core::PluginRegistry registry(c.loaded.spec.plugin_paths);
+  c.validated = core::validate(c.loaded.spec, registry);
+  return c;
+}
+
+}  // namespace vita::cli

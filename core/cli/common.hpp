@@ -1,0 +1,49 @@
+// What the `vita` subcommands share: registration, usage errors, and loading + validating
+// a pipeline file with all its diagnostics.
+#pragma once
+
+#include <vita/core/pipeline_loader.hpp>
+#include <vita/core/validator.hpp>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace vita::cli {
+
+// Exit codes shared by every command (the full list is in `vita --help`).
+inline constexpr int kOk = 0;
+inline constexpr int kInvalid = 1;  // the pipeline file (or a plugin it names) was refused
+inline constexpr int kUsage = 2;
+
+using Args = std::vector<std::string>;
+
+struct Command {
+  const char* name;
+  const char* synopsis;  // one usage line for `vita --help`
+  const char* help;      // the full `vita NAME --help` text
+  int (*run)(const Args& args);
+};
+
+// Each command's source file registers itself with a static CommandRegistration, so a new
+// command is a new file (they are compiled into the executable, so none is dropped).
+const std::vector<Command>& commands();
+struct CommandRegistration {
+  explicit CommandRegistration(Command command);
+};
+
+bool wants_help(const Args& args);
+int usage_error(const std::string& message, const char* help);
+void print_errors(const core::Diagnostics& errors);
+
+struct Checked {
+  core::LoadResult loaded;
+  core::ValidationResult validated;
+  bool ok() const { return loaded.ok() && validated.ok(); }
+  core::Diagnostics all_errors() const;
+};
+
+// Loads and validates; structural errors and contract errors are reported together.
+Checked check(const std::filesystem::path& file, const std::vector<std::string>& overrides);
+
+}  // namespace vita::cli
