@@ -15,7 +15,7 @@ esac
 packages=(
   build-essential cmake ninja-build pkg-config git
   libeigen3-dev libopencv-dev libboost-dev libtomlplusplus-dev libzmq3-dev cppzmq-dev
-  catch2 libspdlog-dev nlohmann-json3-dev
+  catch2 libspdlog-dev nlohmann-json3-dev libcurl4-openssl-dev
   python3 python3-msgpack python3-zmq graphviz
 )
 
@@ -31,6 +31,22 @@ if [ ${#missing[@]} -gt 0 ]; then
   "${sudo_cmd[@]}" apt-get update -qq
   "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
+
+# npm ships data files some plugins read (see docs/dependencies.md); Debian's nodejs and npm
+# provide the client when the machine has none.
+if ! command -v npm >/dev/null; then
+  echo "== installing: nodejs npm"
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -qq && apt-get install -y -qq --no-install-recommends nodejs npm
+fi
+for manifest in plugins/*/*/package.json; do
+  [ -f "$manifest" ] || continue
+  dir=$(dirname "$manifest")
+  if [ ! -d "$dir/node_modules" ] || [ "$manifest" -nt "$dir/node_modules" ]; then
+    echo "== npm packages for $dir"
+    (cd "$dir" && npm ci --no-audit --no-fund --loglevel=error)
+  fi
+done
 
 build_dir=${BUILD_DIR:-build}
 jobs=${JOBS:-$(nproc)}
