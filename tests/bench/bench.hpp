@@ -90,7 +90,7 @@ struct Settings {
   bool quick = false;
   fs::path plugin_dir;
   fs::path self_exe;
-  bool verbose = false;
+  std::vector<std::string> transports{"inproc", "ipc", "tcp"};
 };
 
 // Each returns its section of bench.json and prints its table as it goes.

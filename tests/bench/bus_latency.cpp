@@ -19,6 +19,8 @@
 #include <map>
 #include <thread>
 
+#include <sched.h>
+
 namespace vita_bench {
 
 namespace {
@@ -35,6 +37,7 @@ const char* mode_name(Mode m) {
 }
 
 struct Case {
+  bool one_cpu;  // every thread of the run confined to one CPU
   std::string transport;
   std::size_t bytes;
   double rate_hz;
@@ -171,6 +174,34 @@ BusRun run_bus(const Case& c, const Settings& settings, const fs::path& scratch)
   return r;
 }
 
+// Confines the calling thread, and so every thread it starts (node threads, ZeroMQ's I/O
+// thread), to one CPU for its lifetime; restores the previous affinity after.
+class OneCpu {
+ public:
+  explicit OneCpu(bool enable) : enabled_(enable) {
+    if (!enabled_) return;
+    CPU_ZERO(&saved_);
+    sched_getaffinity(0, sizeof saved_, &saved_);
+    cpu_set_t one;
+    CPU_ZERO(&one);
+    for (int cpu = 0; cpu < CPU_SETSIZE; ++cpu)
+      if (CPU_ISSET(cpu, &saved_)) {
+        CPU_SET(cpu, &one);
+        break;
+      }
+    sched_setaffinity(0, sizeof one, &one);
+  }
+  ~OneCpu() {
+    if (enabled_) sched_setaffinity(0, sizeof saved_, &saved_);
+  }
+  OneCpu(const OneCpu&) = delete;
+  OneCpu& operator=(const OneCpu&) = delete;
+
+ private:
+  bool enabled_;
+  cpu_set_t saved_{};
+};
+
 std::string size_label(std::size_t bytes) {
   return bytes >= (1u << 20) ? std::to_string(bytes >> 20) + " MiB" : std::to_string(bytes) + " B";
 }
@@ -180,24 +211,28 @@ std::string size_label(std::size_t bytes) {
 nlohmann::json run_bus_latency(const Settings& settings) {
   const int rounds = settings.quick ? 1 : 2;
   std::vector<Case> cases;
-  for (const std::string transport : {"inproc", "ipc", "tcp"}) {
-    if (settings.quick) {
-      cases.push_back({transport, 64, 500.0, 50, 200});
-      cases.push_back({transport, 1u << 20, 200.0, 20, 60});
-    } else {
-      cases.push_back({transport, 64, 500.0, 200, 1500});
-      cases.push_back({transport, 1u << 20, 200.0, 50, 750});
+  // First as the scheduler places threads, then all on one CPU: on a small VM a wake-up on
+  // an idle vCPU costs far more than the work, and the one-CPU runs show the work alone.
+  for (const bool one_cpu : {false, true})
+    for (const std::string& transport : settings.transports) {
+      if (settings.quick) {
+        cases.push_back({one_cpu, transport, 64, 500.0, 50, 200});
+        cases.push_back({one_cpu, transport, 1u << 20, 200.0, 20, 60});
+      } else {
+        cases.push_back({one_cpu, transport, 64, 500.0, 200, 1500});
+        cases.push_back({one_cpu, transport, 1u << 20, 200.0, 50, 750});
+      }
     }
-  }
 
   std::printf("\n== 1. One hop, bus vs raw cppzmq (one-way latency, microseconds) ==\n");
-  std::printf("%-7s %-7s %6s | %9s %9s %7s | %9s %9s | %9s %9s | %7s %7s\n", "transp", "payload", "msg/s",
+  std::printf("%-4s %-7s %-7s %6s | %9s %9s %7s | %9s %9s | %9s %9s | %7s %7s\n", "cpus", "transp", "payload", "msg/s",
               "bus p50", "bus p99", "pub p50", "raw p50", "raw p99", "rawzc p50", "rawzc p99", "x p50", "x p99");
   std::fflush(stdout);
 
   nlohmann::json results = nlohmann::json::array();
   for (const auto& c : cases) {
     ScratchDir scratch;
+    OneCpu pinned(c.one_cpu);
     std::map<Mode, std::vector<double>> samples;
     std::uint64_t bus_dropped = 0;
     std::vector<double> publish_us;
@@ -227,14 +262,15 @@ nlohmann::json run_bus_latency(const Settings& settings) {
     Stats publish = summarize(publish_us);
     const double x50 = stats[Mode::bus].p50 / stats[Mode::raw].p50;
     const double x99 = stats[Mode::bus].p99 / stats[Mode::raw].p99;
-    std::printf("%-7s %-7s %6.0f | %9.1f %9.1f %7.1f | %9.1f %9.1f | %9.1f %9.1f | %6.2fx %6.2fx\n",
-                c.transport.c_str(), size_label(c.bytes).c_str(), c.rate_hz, stats[Mode::bus].p50,
+    std::printf("%-4s %-7s %-7s %6.0f | %9.1f %9.1f %7.1f | %9.1f %9.1f | %9.1f %9.1f | %6.2fx %6.2fx\n",
+                c.one_cpu ? "1" : "all", c.transport.c_str(), size_label(c.bytes).c_str(), c.rate_hz, stats[Mode::bus].p50,
                 stats[Mode::bus].p99, publish.p50,
                 stats[Mode::raw].p50, stats[Mode::raw].p99, stats[Mode::raw_zero_copy].p50,
                 stats[Mode::raw_zero_copy].p99, x50, x99);
     std::fflush(stdout);
 
-    nlohmann::json entry = {{"transport", c.transport},
+    nlohmann::json entry = {{"cpus", c.one_cpu ? "one" : "all"},
+                            {"transport", c.transport},
                             {"payload_bytes", c.bytes},
                             {"rate_hz", c.rate_hz},
                             {"warmup_messages", c.warmup},
@@ -253,7 +289,8 @@ nlohmann::json run_bus_latency(const Settings& settings) {
   }
   std::printf(
       "  x = bus / raw (raw copies the payload into a zmq::message_t as ordinary code would; rawzc hands it\n"
-      "  over by reference, as the bus does). pub = time spent inside Context::publish() on the sender.\n");
+      "  over by reference, as the bus does). pub = time spent inside Context::publish() on the sender.\n"
+      "  cpus: all = threads placed by the scheduler; 1 = every thread of the run confined to one CPU.\n");
   return results;
 }
 

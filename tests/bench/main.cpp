@@ -26,10 +26,11 @@ using namespace vita_bench;
 
 void usage(std::FILE* to) {
   std::fprintf(to,
-               "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--plugins DIR]\n"
+               "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--transports LIST] [--plugins DIR]\n"
                "  --quick        short run (smoke test; figures are not meaningful)\n"
                "  --out FILE     where to write the JSON results (default bench.json)\n"
                "  --only LIST    comma-separated subset of: bus,tree,cold (default all)\n"
+               "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
                "  --plugins DIR  directory of the bench.* plugins (default: the build's)\n");
 }
 
@@ -79,7 +80,8 @@ json evaluate_goals(const json& results) {
   if (results.contains("bus")) {
     for (const auto& c : results["bus"]) {
       const auto bytes = c["payload_bytes"].get<long long>();
-      const std::string label = "bus/raw " + c["transport"].get<std::string>() + " " +
+      const std::string label = "bus/raw " + std::string(c["cpus"] == "one" ? "1cpu " : "") +
+                                c["transport"].get<std::string>() + " " +
                                 (bytes >= (1 << 20) ? std::to_string(bytes >> 20) + " MiB" : std::to_string(bytes) + " B");
       for (const char* q : {"p50", "p99"}) {
         const double x = c[std::string("ratio_bus_raw_") + q].get<double>();
@@ -144,6 +146,16 @@ int main(int argc, char** argv) {
         }
         only.insert(item);
       }
+    } else if (a == "--transports") {
+      settings.transports.clear();
+      std::stringstream list(value());
+      for (std::string item; std::getline(list, item, ',');) {
+        if (item != "inproc" && item != "ipc" && item != "tcp") {
+          std::fprintf(stderr, "vita_bench: unknown transport '%s'\n", item.c_str());
+          return 2;
+        }
+        settings.transports.push_back(item);
+      }
     } else if (a == "-h" || a == "--help") {
       usage(stdout);
       return 0;
@@ -174,7 +186,7 @@ int main(int argc, char** argv) {
       results[key] = run(settings);
       results["machine"]["load_during"][key] = load.finish();
       const auto& l = results["machine"]["load_during"][key];
-      std::printf("  (meanwhile other processes used %.2f cores on average, steal %.2f, over %.0f s)\n",
+      std::printf("  (meanwhile other processes used %.2f cores on average, steal %.2f, over %.1f s)\n",
                   l["other_processes_cores"].get<double>(), l["steal_cores"].get<double>(),
                   l["seconds"].get<double>());
       std::fflush(stdout);
