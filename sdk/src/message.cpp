@@ -1,6 +1,10 @@
 #include <vita/message.hpp>
 
+#include "envelope_msgpack.hpp"
+
 #include <chrono>
+#include <iterator>
+#include <optional>
 #include <cstring>
 #include <stdexcept>
 
@@ -15,52 +19,122 @@ Blob Blob::copy_of(const void* data, std::size_t size) {
 Blob Blob::from_vector(std::vector<std::byte> bytes) { return from_values(std::move(bytes)); }
 
 EncodedMessage encode(const Message& m) {
-  nlohmann::json envelope = {
-      {"v", kEnvelopeVersion},
-      {"type", m.type},
-      {"seq", m.header.seq},
-      {"t_steady", m.header.steady_ns},
-      {"t_wall", m.header.wall_ns},
-      {"src", m.header.source},
-      {"body", m.body},
-      {"blobs", m.blobs.size()},
-  };
-  return {nlohmann::json::to_msgpack(envelope), m.blobs};
+  EncodedMessage out;
+  out.envelope.reserve(96 + m.type.size() + m.header.source.size());
+  detail::mp::Writer w(out.envelope);
+  w.map_header(8);
+  w.str("v");
+  w.uint(kEnvelopeVersion);
+  w.str("type");
+  w.str(m.type);
+  w.str("seq");
+  w.uint(m.header.seq);
+  w.str("t_steady");
+  w.sint(m.header.steady_ns);
+  w.str("t_wall");
+  w.sint(m.header.wall_ns);
+  w.str("src");
+  w.str(m.header.source);
+  w.str("blobs");
+  w.uint(m.blobs.size());
+  w.str("body");
+  w.raw(nlohmann::json::to_msgpack(m.body));
+  out.blobs = m.blobs;
+  return out;
 }
 
+namespace {
+
+// One field's raw bytes, read with its expected type; a mismatch names the field and shows
+// the value as JSON.
+struct FieldBytes {
+  std::string_view key;
+  const std::uint8_t* begin;
+  const std::uint8_t* end;
+
+  std::string shown() const {
+    try {
+      return nlohmann::json::from_msgpack(begin, end).dump();
+    } catch (const std::exception&) {
+      return "(unreadable)";
+    }
+  }
+  [[noreturn]] void wrong_type(const char* expected) const {
+    throw std::runtime_error("message envelope field '" + std::string(key) + "' has the wrong type: expected " +
+                             expected + ", got " + shown());
+  }
+  std::int64_t integer() const {
+    detail::mp::Reader r(begin, static_cast<std::size_t>(end - begin));
+    try {
+      return r.integer();
+    } catch (const std::runtime_error&) {
+      wrong_type("an integer");
+    }
+  }
+  std::string text() const {
+    detail::mp::Reader r(begin, static_cast<std::size_t>(end - begin));
+    if (!r.is_str()) wrong_type("a string");
+    return std::string(r.str());
+  }
+};
+
+}  // namespace
+
 Message decode(std::span<const std::byte> bytes, std::vector<Blob> blobs) {
-  nlohmann::json e;
+  const auto* base = reinterpret_cast<const std::uint8_t*>(bytes.data());
+  // The envelope's fields by position in kKeys; unknown keys (a newer writer's) are skipped.
+  static constexpr std::string_view kKeys[] = {"v", "type", "seq", "t_steady", "t_wall", "src", "body", "blobs"};
+  std::optional<FieldBytes> fields[std::size(kKeys)];
   try {
-    const auto* first = reinterpret_cast<const std::uint8_t*>(bytes.data());
-    e = nlohmann::json::from_msgpack(first, first + bytes.size());
-  } catch (const nlohmann::json::exception& ex) {
+    detail::mp::Reader r(base, bytes.size());
+    const std::uint32_t n = r.map_header();
+    for (std::uint32_t i = 0; i < n; ++i) {
+      if (!r.is_str()) throw std::runtime_error("a key is not a string");
+      const std::string_view key = r.str();
+      const std::uint8_t* start = r.position();
+      r.skip();
+      for (std::size_t k = 0; k < std::size(kKeys); ++k)
+        if (kKeys[k] == key) fields[k] = FieldBytes{kKeys[k], start, r.position()};
+    }
+    if (!r.at_end()) throw std::runtime_error("trailing bytes after the envelope");
+  } catch (const std::runtime_error& ex) {
     throw std::runtime_error(std::string("message envelope is not MessagePack: ") + ex.what());
   }
-  if (!e.is_object()) throw std::runtime_error("message envelope is not a map");
-  auto need = [&](const char* key) -> const nlohmann::json& {
-    auto it = e.find(key);
-    if (it == e.end()) throw std::runtime_error(std::string("message envelope lacks '") + key + "'");
-    return *it;
+  auto need = [&](std::string_view key) -> const FieldBytes& {
+    for (std::size_t k = 0; k < std::size(kKeys); ++k)
+      if (kKeys[k] == key && fields[k]) return *fields[k];
+    throw std::runtime_error("message envelope lacks '" + std::string(key) + "'");
   };
-  const auto& version = need("v");
-  if (!version.is_number_integer() || version.get<int>() != kEnvelopeVersion)
-    throw std::runtime_error("message envelope version " + version.dump() + " is not " +
+  for (std::string_view key : kKeys) need(key);
+
+  const FieldBytes& version = need("v");
+  bool version_ok = false;
+  try {
+    version_ok = version.integer() == kEnvelopeVersion;
+  } catch (const std::runtime_error&) {
+  }
+  if (!version_ok)
+    throw std::runtime_error("message envelope version " + version.shown() + " is not " +
                              std::to_string(kEnvelopeVersion));
   Message m;
+  m.type = need("type").text();
+  const std::int64_t seq = need("seq").integer();
+  if (seq < 0) need("seq").wrong_type("a non-negative integer");
+  m.header.seq = static_cast<std::uint64_t>(seq);
+  m.header.steady_ns = need("t_steady").integer();
+  m.header.wall_ns = need("t_wall").integer();
+  m.header.source = need("src").text();
+  const FieldBytes& body = need("body");
   try {
-    m.type = need("type").get<std::string>();
-    m.header.seq = need("seq").get<std::uint64_t>();
-    m.header.steady_ns = need("t_steady").get<std::int64_t>();
-    m.header.wall_ns = need("t_wall").get<std::int64_t>();
-    m.header.source = need("src").get<std::string>();
-    m.body = need("body");
-    const auto count = need("blobs").get<std::size_t>();
-    if (count != blobs.size())
-      throw std::runtime_error("message envelope announces " + std::to_string(count) + " blobs, " +
-                               std::to_string(blobs.size()) + " arrived");
-  } catch (const nlohmann::json::exception& ex) {
-    throw std::runtime_error(std::string("message envelope field has the wrong type: ") + ex.what());
+    detail::mp::Reader r(body.begin, static_cast<std::size_t>(body.end - body.begin));
+    m.body = r.value();
+  } catch (const std::runtime_error& ex) {
+    throw std::runtime_error(std::string("message envelope body is not MessagePack: ") + ex.what());
   }
+  const std::int64_t count = need("blobs").integer();
+  if (count < 0 || static_cast<std::size_t>(count) != blobs.size())
+    throw std::runtime_error("message envelope announces " + std::to_string(count) + " blobs, " +
+                             std::to_string(blobs.size()) + " arrived");
   m.blobs = std::move(blobs);
   return m;
 }
