@@ -1,0 +1,20 @@
+# vita_dqn: the Q-network, learning and model-file code, shared by the policy.dqn plugin and
+# `vita train-policy` so that the CLI writes exactly the files the plugin reads.
+file(GLOB vita_dqn_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/lib/src/*.cpp)
+add_library(vita_dqn STATIC ${vita_dqn_sources})
+target_include_directories(vita_dqn PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/lib/include)
+target_compile_options(vita_dqn PRIVATE ${VITA_WARNINGS})
+target_link_libraries(vita_dqn PUBLIC vita::sdk)
+set_target_properties(vita_dqn PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+vita_add_plugin(NAME policy.dqn SOURCES dqn_policy.cpp LIBRARIES vita_dqn)
+
+# tests/policy (test_policy) exercises the library directly. That target is created after
+# the plugins, so the link is added once the whole project has been read.
+function(vita_dqn_link_tests)
+  if(TARGET test_policy)
+    target_link_libraries(test_policy PRIVATE vita_dqn)
+    add_dependencies(test_policy vita_plugin_policy_dqn vita_plugin_policy_scripted)
+  endif()
+endfunction()
+cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL vita_dqn_link_tests)

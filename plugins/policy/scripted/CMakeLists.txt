@@ -1,0 +1,1 @@
+vita_add_plugin(NAME policy.scripted SOURCES scripted_policy.cpp)
