@@ -1,0 +1,32 @@
+# vita_openai: what language.openai and moderation.openai share — the libcurl client, the
+# server-sent-events parser, request building, reply parsing and error texts, sentence
+# splitting and the exercise files. A static library, linked into each plugin, so the
+# plugins stay single self-contained .so files.
+find_package(CURL REQUIRED)
+
+add_library(vita_openai STATIC
+  src/http.cpp
+  src/sse.cpp
+  src/sentences.cpp
+  src/api.cpp
+  src/exercise.cpp)
+target_include_directories(vita_openai PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_compile_options(vita_openai PRIVATE ${VITA_WARNINGS})
+target_link_libraries(vita_openai
+  PUBLIC nlohmann_json::nlohmann_json
+  PRIVATE CURL::libcurl tomlplusplus::tomlplusplus)
+# Both plugins carry a copy; hidden symbols keep the copies from interposing on each other
+# when the host loads both libraries into one process.
+set_target_properties(vita_openai PROPERTIES
+  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON POSITION_INDEPENDENT_CODE ON)
+
+# tests/openai/*.cpp become test_openai, which tests/ defines after plugins/. Its unit tests
+# of the parser and splitter need this library, and its plugin tests need the plugins
+# built, so attach both once the whole tree has been read.
+function(vita_openai_attach_tests)
+  if(TARGET test_openai)
+    target_link_libraries(test_openai PRIVATE vita_openai)
+    add_dependencies(test_openai vita_plugin_language_openai vita_plugin_moderation_openai)
+  endif()
+endfunction()
+cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL vita_openai_attach_tests)

@@ -1,0 +1,118 @@
+// The OpenAI-compatible HTTP API as both plugins use it: where to send (Endpoint, with
+// OpenAI, Azure and keyless local servers), what to send (chat and moderation bodies), and
+// how to read what comes back, including every way it can fail, as one-line reasons that
+// never contain the API key.
+#pragma once
+
+#include <vita_openai/http.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace vita::openai {
+
+// A bad parameter; `key` names it, so plugins can rethrow it as vita::ConfigError.
+class SettingError : public std::runtime_error {
+ public:
+  SettingError(std::string key, const std::string& what) : std::runtime_error(what), key_(std::move(key)) {}
+  const std::string& key() const { return key_; }
+
+ private:
+  std::string key_;
+};
+
+enum class Auth { bearer, api_key, none };  // Authorization: Bearer / Azure's api-key / nothing
+
+struct EndpointSettings {
+  std::string base_url;     // e.g. https://api.openai.com/v1
+  std::string auth = "bearer";
+  std::string api_key_env;  // the NAME of the variable holding the key; "" = no key
+  std::string api_version;  // Azure: appended as ?api-version=...
+};
+
+class Endpoint {
+ public:
+  // Reads the key from the environment. Throws SettingError naming the parameter (and the
+  // variable, never its value) when something is missing or malformed.
+  explicit Endpoint(const EndpointSettings& settings);
+
+  std::string url(std::string_view path) const;  // path like "/chat/completions"
+  std::vector<std::pair<std::string, std::string>> headers() const;
+  // Removes the key (and anything that looks like an OpenAI key) from text that came back
+  // from the server or the network layer before it is logged or put in a record.
+  std::string redact(std::string text) const;
+  const std::string& base_url() const { return base_url_; }
+  bool has_key() const { return !key_.empty(); }
+
+ private:
+  std::string base_url_;
+  std::string api_version_;
+  Auth auth_ = Auth::bearer;
+  std::string key_;
+};
+
+// Why a reply was not usable, or empty when it was: status and the server's error message,
+// or the transport problem. Already redacted.
+std::string describe_failure(const HttpResponse& response, const Endpoint& endpoint);
+
+struct ChatMessage {
+  std::string role;  // system | user | assistant
+  std::string content;
+};
+
+struct ChatSettings {
+  std::string model = "gpt-3.5-turbo";
+  double temperature = 0.9;
+  int max_tokens = 150;
+  std::string max_tokens_field = "max_tokens";  // or max_completion_tokens (newer OpenAI models)
+  double presence_penalty = 0.6;
+  std::optional<double> top_p;
+  std::optional<long long> seed;
+  bool stream = true;
+};
+
+nlohmann::json chat_request(const ChatSettings& settings, const std::vector<ChatMessage>& messages);
+
+// choices[0].message.content of a chat.completion body; throws std::runtime_error saying
+// what is missing when the body is not one.
+struct ChatReply {
+  std::string text;
+  std::string finish_reason;
+};
+ChatReply parse_chat_reply(std::string_view body);
+
+// Follows a streamed completion event by event. `on_text` receives each content fragment.
+class ChatStream {
+ public:
+  // One SSE event's data. Throws std::runtime_error for a chunk that is not JSON, carries
+  // an error object, or has no usable shape.
+  void event(const std::string& data, const std::function<void(std::string_view)>& on_text);
+  bool done() const { return done_; }  // [DONE] seen
+  bool finished() const { return done_ || !finish_reason_.empty(); }
+  const std::string& finish_reason() const { return finish_reason_; }
+  std::size_t chunks() const { return chunks_; }
+
+ private:
+  bool done_ = false;
+  std::string finish_reason_;
+  std::size_t chunks_ = 0;
+};
+
+// Moderation: our four categories from OpenAI's thirteen.
+struct ModerationScores {
+  bool api_flagged = false;
+  double self_harm = 0, violence = 0, sexual = 0, harassment_hate = 0;
+  std::vector<std::string> api_flagged_categories;  // ours, from the API's boolean map
+};
+nlohmann::json moderation_request(const std::string& model, const std::string& text);
+// results[0] of a moderation body; throws std::runtime_error when the body is not one.
+ModerationScores parse_moderation_reply(std::string_view body);
+// "self-harm/intent" -> "self_harm", "hate/threatening" -> "harassment_hate"; "" if unmapped.
+std::string our_category(std::string_view openai_category);
+
+}  // namespace vita::openai
