@@ -231,7 +231,7 @@ LossStats Agent::fitted_q_iteration(const Batch& all) {
     }
     st.huber /= static_cast<double>(n);
     st.mse /= static_cast<double>(n);
-    if (std::abs(prev - st.huber) <= config_.nfq_tolerance * (1.0 + prev)) break;
+    if (std::isfinite(prev) && std::abs(prev - st.huber) <= config_.nfq_tolerance * (1.0 + prev)) break;
     prev = st.huber;
     online_.backward(d_out_, grad_);
     rprop_.step(online_.params(), grad_);

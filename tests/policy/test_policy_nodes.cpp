@@ -1,0 +1,361 @@
+// The built policy.dqn and policy.scripted plugins answering `decide` as the session calls
+// it: frozen and adaptive modes, per-coachee model files, errors naming files, forced repair.
+#include "../plugin/test_helpers.hpp"
+
+#include <vita/core/plugin_registry.hpp>
+#include <vita/dqn/agent.hpp>
+#include <vita/dqn/model_file.hpp>
+#include <vita/vita.hpp>
+
+#include <catch2/catch.hpp>
+#include <vita_test/temp_dir.hpp>
+
+#include <fstream>
+#include <optional>
+#include <sstream>
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using vita::test::TempDir;
+
+namespace {
+
+std::shared_ptr<vita::Node> make_node(const std::string& plugin, const json& params) {
+  static vita::core::PluginRegistry registry({VITA_PLUGIN_DIR});
+  auto lib = registry.load(plugin);
+  // As the host does: every declared parameter present, defaults filled in.
+  json full = json::object();
+  for (const auto& p : lib->contract().params)
+    if (!p.default_value.is_null()) full[p.name] = p.default_value;
+  full.update(params);
+  auto node = lib->create_node();
+  node->configure(vita::Params(full));
+  return node;
+}
+
+std::vector<double> state(int exercise, double speech = 5.0, double turns = 0) {
+  std::vector<double> s(11, 0.0);
+  s[static_cast<std::size_t>(exercise)] = 1.0;
+  s[4] = 0.3;
+  s[5] = speech;
+  s[6] = turns;
+  s[9] = turns;
+  return s;
+}
+
+vita::Message request(const std::string& coachee, int turn, const std::vector<double>& s,
+                      std::optional<double> reward, std::optional<std::string> forced = std::nullopt,
+                      bool end = false) {
+  vita::msg::Record r;
+  r.fields = {{"coachee", coachee}, {"week", 1}, {"turn", turn}, {"state", s},
+              {"reward", reward ? json(*reward) : json(nullptr)},
+              {"forced", forced ? json(*forced) : json(nullptr)}, {"end", end}};
+  return r.to_message();
+}
+
+vita::msg::DialogueAction decide(vita::Node& node, const vita::Message& req) {
+  vita::test::FakeContext ctx;
+  return vita::msg::DialogueAction::from_message(node.on_request(ctx, "decide", req));
+}
+
+std::string message_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "(no exception)";
+}
+
+json read_json(const fs::path& p) {
+  std::ifstream in(p);
+  return json::parse(in);
+}
+
+std::string read_text(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+vita::dqn::Agent load(const fs::path& p) {
+  return vita::dqn::load_model(p, {}, true, 0).agent;
+}
+
+Eigen::VectorXd vec(const std::vector<double>& v) { return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size())); }
+
+// A generic model with known weights.
+fs::path write_generic(const TempDir& dir) {
+  vita::dqn::Agent a({}, {11, 8, 3}, 99);
+  const fs::path file = dir / "generic.json";
+  vita::dqn::save_model(file, a, {{"purpose", "test"}});
+  return file;
+}
+
+json adaptive_params(const TempDir& dir, const fs::path& generic) {
+  fs::create_directories(dir / "coachees");
+  return {{"mode", "adaptive"}, {"model", generic.string()}, {"coachee_models", (dir / "coachees").string()},
+          {"epsilon", 0.0}, {"updates_per_turn", 3}, {"lr", 0.01}};
+}
+
+}  // namespace
+
+TEST_CASE("policy.dqn frozen: greedy on the generic model, which never changes", "[policy][dqn]") {
+  TempDir dir;
+  const fs::path generic = write_generic(dir);
+  const std::string before = read_text(generic);
+  auto node = make_node("policy.dqn", {{"model", generic.string()}, {"epsilon", 1.0}});
+  const auto model = load(generic);
+  for (int turn = 0; turn < 6; ++turn) {
+    const auto s = state(turn % 4, 3.0 * turn, turn);
+    const auto a = decide(*node, request("P01", turn, s, turn == 0 ? std::nullopt : std::optional<double>(4.0)));
+    CHECK(a.reason == "greedy");  // frozen never explores, whatever epsilon says
+    CHECK_FALSE(a.forced);
+    REQUIRE(a.q_values.size() == 3);
+    const Eigen::VectorXd q = model.q_values(vec(s));
+    for (int i = 0; i < 3; ++i) CHECK(a.q_values[static_cast<std::size_t>(i)] == Approx(q[i]));
+    CHECK(a.index == model.greedy(vec(s)));
+  }
+  decide(*node, request("P01", 7, state(0), 1.0, std::nullopt, true));
+  CHECK(read_text(generic) == before);
+  CHECK(fs::directory_iterator(dir.path()) != fs::directory_iterator());
+  std::size_t files = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir.path())) ++files;
+  CHECK(files == 1);  // nothing written next to the model
+}
+
+TEST_CASE("policy.dqn honours a forced repair", "[policy][dqn]") {
+  TempDir dir;
+  const fs::path generic = write_generic(dir);
+  for (const std::string mode : {"frozen", "adaptive"}) {
+    DYNAMIC_SECTION(mode) {
+      json params = adaptive_params(dir, generic);
+      params["mode"] = mode;
+      auto node = make_node("policy.dqn", params);
+      decide(*node, request("P07", 1, state(1), std::nullopt));
+      const auto a = decide(*node, request("P07", 2, state(1), 2.0, std::string("repair")));
+      CHECK(a.action == "repair");
+      CHECK(a.index == 3);
+      CHECK(a.forced);
+      CHECK(a.reason == "forced");
+      CHECK(a.q_values.size() == 3);
+      if (mode == "adaptive") {
+        // The reward after a repair credits no Q output: nothing is stored for it.
+        const std::size_t before = load(dir / "coachees" / "P07.json").replay().size();
+        decide(*node, request("P07", 3, state(1), -3.0));
+        CHECK(load(dir / "coachees" / "P07.json").replay().size() == before);
+      }
+    }
+  }
+}
+
+TEST_CASE("policy.dqn adaptive: per-coachee model saved every turn and continued next session", "[policy][dqn]") {
+  TempDir dir;
+  const fs::path generic = write_generic(dir);
+  const auto params = adaptive_params(dir, generic);
+  const fs::path file = dir / "coachees" / "P01.json";
+  const auto model = load(generic);
+
+  auto node = make_node("policy.dqn", params);
+  // First session: starts from the generic model.
+  const auto s0 = state(1, 4.0, 0);
+  const auto a0 = decide(*node, request("P01", 1, s0, std::nullopt));
+  REQUIRE(fs::exists(file));
+  const auto after0 = load(file);
+  CHECK(after0.online().params() == model.online().params());
+  CHECK(after0.decisions() == 1);
+  CHECK(after0.replay().size() == 0);
+  const Eigen::VectorXd q0 = model.q_values(vec(s0));
+  for (int i = 0; i < 3; ++i) CHECK(a0.q_values[static_cast<std::size_t>(i)] == Approx(q0[i]));
+  const json index = read_json(dir / "coachees" / "index.json");
+  CHECK(index["format"] == "vita-dqn-index");
+  CHECK(index["coachees"]["P01"] == "P01.json");
+
+  // A rewarded turn: the transition is stored and learned from; the file changes.
+  decide(*node, request("P01", 2, state(1, 12.0, 1), 6.5));
+  const auto after1 = load(file);
+  CHECK(after1.online().params() != after0.online().params());
+  CHECK(after1.replay().size() == 1);
+  CHECK(after1.replay().at(0).reward == 6.5);
+  CHECK(after1.replay().at(0).action == a0.index);
+  CHECK_FALSE(after1.replay().at(0).done);
+  CHECK(after1.decisions() == 2);
+  CHECK(after1.updates() == 3);  // updates_per_turn
+
+  // The end closes the session with a terminal transition.
+  decide(*node, request("P01", 3, state(1, 2.0, 2), -4.0, std::nullopt, true));
+  const auto closed = load(file);
+  REQUIRE(closed.replay().size() == 2);
+  CHECK(closed.replay().at(1).done);
+  CHECK(closed.decisions() == 2);
+  CHECK(closed.updates() == 6);
+  CHECK(read_json(file)["metadata"]["sessions"] == 1);
+
+  // Next week, a fresh node: continues from the saved weights, not the generic model.
+  auto next = make_node("policy.dqn", params);
+  const auto s1 = state(2, 7.0, 0);
+  const auto b0 = decide(*next, request("P01", 1, s1, std::nullopt));
+  const Eigen::VectorXd q1 = closed.q_values(vec(s1));
+  for (int i = 0; i < 3; ++i) CHECK(b0.q_values[static_cast<std::size_t>(i)] == Approx(q1[i]));
+  CHECK(q1 != model.q_values(vec(s1)));
+  const auto reloaded = load(file);
+  CHECK(reloaded.decisions() == 3);
+  CHECK(reloaded.replay().size() == 2);
+  CHECK(read_json(file)["metadata"]["sessions"] == 2);
+
+  // Another coachee still starts from the generic model.
+  const auto c0 = decide(*next, request("P02", 1, s1, std::nullopt));
+  const Eigen::VectorXd qg = model.q_values(vec(s1));
+  for (int i = 0; i < 3; ++i) CHECK(c0.q_values[static_cast<std::size_t>(i)] == Approx(qg[i]));
+  CHECK(read_json(dir / "coachees" / "index.json")["coachees"].size() == 2);
+  // Saving leaves no temporary files behind.
+  for (const auto& e : fs::directory_iterator(dir / "coachees"))
+    CHECK(e.path().filename().string().find(".tmp") == std::string::npos);
+}
+
+TEST_CASE("policy.dqn adaptive: exploration is deterministic for a seed", "[policy][dqn]") {
+  auto run = [](long long seed) {
+    TempDir dir;
+    const fs::path generic = write_generic(dir);
+    auto params = adaptive_params(dir, generic);
+    params["epsilon"] = 0.5;
+    params["seed"] = seed;
+    auto node = make_node("policy.dqn", params);
+    std::vector<std::string> out;
+    for (int turn = 0; turn < 12; ++turn) {
+      const auto a = decide(*node, request("P03", turn, state(turn % 4, turn, turn),
+                                           turn == 0 ? std::nullopt : std::optional<double>(turn % 3 - 1.0)));
+      out.push_back(a.action + "/" + a.reason);
+    }
+    return out;
+  };
+  const auto a = run(5), b = run(5), c = run(6);
+  CHECK(a == b);
+  CHECK(a != c);
+  CHECK(std::count_if(a.begin(), a.end(), [](const std::string& s) { return s.find("explore") != std::string::npos; }) > 0);
+}
+
+TEST_CASE("policy.dqn: missing, corrupt and unknown-version model files are errors naming the file", "[policy][dqn]") {
+  TempDir dir;
+  const fs::path generic = write_generic(dir);
+
+  SECTION("generic model missing or corrupt: ConfigError at configure") {
+    const std::string missing = (dir / "nope.json").string();
+    const std::string m = message_of([&] { make_node("policy.dqn", {{"model", missing}}); });
+    CHECK_THAT(m, Catch::Contains(missing) && Catch::Contains("does not exist"));
+    CHECK_THROWS_AS(make_node("policy.dqn", {{"model", missing}}), vita::ConfigError);
+    const auto bad = dir.write("bad.json", "{\"format\": \"vita-dqn\", \"version\": 1, \"layers\": [11, ");
+    CHECK_THAT(message_of([&] { make_node("policy.dqn", {{"model", bad.string()}}); }),
+               Catch::Contains(bad.string()) && Catch::Contains("not valid JSON"));
+    json doc = read_json(generic);
+    doc["version"] = 2;
+    const auto v2 = dir.write("v2.json", doc.dump());
+    CHECK_THAT(message_of([&] { make_node("policy.dqn", {{"model", v2.string()}}); }),
+               Catch::Contains(v2.string()) && Catch::Contains("unknown format version 2"));
+    doc = read_json(generic);
+    doc["weights"][1]["b"] = {0.1};
+    const auto shape = dir.write("shape.json", doc.dump());
+    CHECK_THAT(message_of([&] { make_node("policy.dqn", {{"model", shape.string()}}); }),
+               Catch::Contains(shape.string()) && Catch::Contains("weights[1].b"));
+    vita::dqn::Agent small({}, {4, 3}, 1);
+    vita::dqn::save_model(dir / "small.json", small, {});
+    CHECK_THAT(message_of([&] { make_node("policy.dqn", {{"model", (dir / "small.json").string()}}); }),
+               Catch::Contains("needs 11 and 3"));
+  }
+
+  SECTION("adaptive mode needs an existing coachee_models directory") {
+    CHECK_THAT(message_of([&] { make_node("policy.dqn", {{"model", generic.string()}, {"mode", "adaptive"}}); }),
+               Catch::Contains("coachee_models"));
+    CHECK_THAT(message_of([&] {
+                 make_node("policy.dqn", {{"model", generic.string()}, {"mode", "adaptive"},
+                                          {"coachee_models", (dir / "absent").string()}});
+               }),
+               Catch::Contains((dir / "absent").string()) && Catch::Contains("does not exist"));
+  }
+
+  SECTION("a coachee's corrupt or unknown-version file: the decide fails naming it") {
+    const auto params = adaptive_params(dir, generic);
+    const auto corrupt = dir.write("coachees/P05.json", "{\"format\": \"vita-dqn\", \"vers");
+    auto node = make_node("policy.dqn", params);
+    const std::string m = message_of([&] { decide(*node, request("P05", 1, state(0), std::nullopt)); });
+    CHECK_THAT(m, Catch::Contains(corrupt.string()) && Catch::Contains("not valid JSON"));
+    CHECK(read_text(corrupt) == "{\"format\": \"vita-dqn\", \"vers");  // never overwritten by a fresh start
+
+    json doc = read_json(generic);
+    doc["version"] = 7;
+    const auto future = dir.write("coachees/P06.json", doc.dump());
+    CHECK_THAT(message_of([&] { decide(*node, request("P06", 1, state(0), std::nullopt)); }),
+               Catch::Contains(future.string()) && Catch::Contains("unknown format version 7"));
+    doc["version"] = 1;
+    doc["format"] = "something-else";
+    const auto other = dir.write("coachees/P08.json", doc.dump());
+    CHECK_THAT(message_of([&] { decide(*node, request("P08", 1, state(0), std::nullopt)); }),
+               Catch::Contains(other.string()) && Catch::Contains("format"));
+  }
+
+  SECTION("a coachee listed in the index whose file is gone is not started afresh") {
+    const auto params = adaptive_params(dir, generic);
+    {
+      auto node = make_node("policy.dqn", params);
+      decide(*node, request("P09", 1, state(0), std::nullopt));
+    }
+    const fs::path file = dir / "coachees" / "P09.json";
+    REQUIRE(fs::exists(file));
+    fs::remove(file);
+    auto node = make_node("policy.dqn", params);
+    CHECK_THAT(message_of([&] { decide(*node, request("P09", 1, state(0), std::nullopt)); }),
+               Catch::Contains(file.string()) && Catch::Contains("missing"));
+    CHECK_FALSE(fs::exists(file));
+  }
+
+  SECTION("a corrupt index is a configuration error") {
+    auto params = adaptive_params(dir, generic);
+    const auto idx = dir.write("coachees/index.json", "[1, 2");
+    CHECK_THAT(message_of([&] { make_node("policy.dqn", params); }), Catch::Contains(idx.string()));
+  }
+}
+
+TEST_CASE("policy.dqn: bad decide requests are reported", "[policy][dqn]") {
+  TempDir dir;
+  const fs::path generic = write_generic(dir);
+  auto node = make_node("policy.dqn", adaptive_params(dir, generic));
+  CHECK_THAT(message_of([&] { decide(*node, request("P01", 1, {1, 2, 3}, std::nullopt)); }),
+             Catch::Contains("'state' must be an array of 11 numbers"));
+  CHECK_THAT(message_of([&] { decide(*node, request("P01", 1, state(0), std::nullopt, std::string("dance"))); }),
+             Catch::Contains("'forced'") && Catch::Contains("dance"));
+  CHECK_THAT(message_of([&] { decide(*node, request("../etc", 1, state(0), std::nullopt)); }),
+             Catch::Contains("cannot name a model file"));
+  CHECK_THAT(message_of([&] { decide(*node, request("", 1, state(0), std::nullopt)); }), Catch::Contains("coachee"));
+}
+
+TEST_CASE("policy.scripted plays its sequence, honours forced, restarts per session", "[policy][scripted]") {
+  auto node = make_node("policy.scripted", {{"sequence", {"follow_up", "summarise", "new_episode"}}});
+  std::vector<std::string> got;
+  got.push_back(decide(*node, request("P01", 1, state(0), std::nullopt)).action);
+  for (int t = 2; t <= 5; ++t) got.push_back(decide(*node, request("P01", t, state(0), 1.0)).action);
+  CHECK(got == std::vector<std::string>{"follow_up", "summarise", "new_episode", "follow_up", "summarise"});
+
+  const auto forced = decide(*node, request("P01", 6, state(0), 1.0, std::string("repair")));
+  CHECK(forced.action == "repair");
+  CHECK(forced.index == 3);
+  CHECK(forced.forced);
+  CHECK(forced.reason == "forced");
+  const auto resumed = decide(*node, request("P01", 7, state(0), 1.0));
+  CHECK(resumed.action == "new_episode");  // the script did not advance for the repair
+  CHECK(resumed.reason == "script");
+  CHECK(resumed.q_values.empty());
+
+  // Another session (first decision has no reward) starts at the top again.
+  CHECK(decide(*node, request("P01", 1, state(1), std::nullopt)).action == "follow_up");
+
+  auto hold = make_node("policy.scripted", {{"sequence", {"summarise", "new_episode"}}, {"after_end", "hold"}});
+  std::vector<std::string> held;
+  held.push_back(decide(*hold, request("P02", 1, state(0), std::nullopt)).action);
+  for (int t = 2; t <= 4; ++t) held.push_back(decide(*hold, request("P02", t, state(0), 0.0)).action);
+  CHECK(held == std::vector<std::string>{"summarise", "new_episode", "new_episode", "new_episode"});
+
+  CHECK_THAT(message_of([&] { make_node("policy.scripted", {{"sequence", {"summarise", "hug"}}}); }),
+             Catch::Contains("sequence[1]") && Catch::Contains("hug"));
+  CHECK_THROWS_AS(make_node("policy.scripted", {{"sequence", {"repair"}}}), vita::ConfigError);
+}

@@ -1,0 +1,133 @@
+// `vita train-policy` through the real binary: trains from the CSV fixture, reports the
+// held-out TD error, writes a model that policy.dqn loads; bad data names file and line.
+#include <vita/dqn/model_file.hpp>
+
+#include <catch2/catch.hpp>
+#include <vita_test/process.hpp>
+#include <vita_test/temp_dir.hpp>
+
+#include <fstream>
+
+namespace fs = std::filesystem;
+using vita::test::run_command;
+using vita::test::shell_quote;
+using vita::test::TempDir;
+
+namespace {
+
+const fs::path kFixtures = fs::path(VITA_SOURCE_DIR) / "tests" / "fixtures" / "policy";
+
+vita::test::CommandResult train(const std::string& args) {
+  return run_command(std::string(VITA_EXE) + " train-policy " + args);
+}
+
+std::string csv_header() {
+  std::string h;
+  for (int i = 0; i < 11; ++i) h += "s" + std::to_string(i) + ",";
+  h += "action,reward,";
+  for (int i = 0; i < 11; ++i) h += "n" + std::to_string(i) + ",";
+  return h + "done\n";
+}
+
+}  // namespace
+
+TEST_CASE("vita train-policy trains a loadable model from the CSV fixture", "[policy][cli]") {
+  TempDir dir;
+  const fs::path model = dir / "generic.json";
+  for (const std::string algo : {"dqn", "ddqn", "nfq"}) {
+    DYNAMIC_SECTION(algo) {
+      const auto r = train(shell_quote((kFixtures / "transitions.csv").string()) + " --algo " + algo + " --out " +
+                           shell_quote(model.string()) + " --epochs 3 --hidden 16,8 --seed 4 --holdout 0.25");
+      INFO(r.out);
+      REQUIRE(r.status == 0);
+      CHECK_THAT(r.out, Catch::Contains("84 transitions"));
+      CHECK_THAT(r.out, Catch::Contains("63 for training, 21 held out"));
+      CHECK_THAT(r.out, Catch::Contains("epoch 1/3") && Catch::Contains("epoch 3/3"));
+      CHECK_THAT(r.out, Catch::Contains("held-out TD error: huber "));
+      const auto loaded = vita::dqn::load_model(model, {}, true, 0);
+      CHECK(loaded.agent.state_dim() == 11);
+      CHECK(loaded.agent.actions() == 3);
+      CHECK(loaded.agent.online().sizes() == std::vector<int>{11, 16, 8, 3});
+      CHECK(loaded.agent.replay().size() == 0);  // a generic model carries no replay
+      CHECK(loaded.metadata["created_by"] == "vita train-policy");
+      CHECK(loaded.metadata["holdout"] == 21);
+      CHECK(loaded.metadata.contains("holdout_td_huber"));
+    }
+  }
+}
+
+TEST_CASE("vita train-policy is deterministic for a seed", "[policy][cli]") {
+  TempDir dir;
+  const std::string data = shell_quote((kFixtures / "transitions.csv").string());
+  REQUIRE(train(data + " --out " + shell_quote((dir / "a.json").string()) + " --epochs 2 --seed 9 --quiet").status == 0);
+  REQUIRE(train(data + " --out " + shell_quote((dir / "b.json").string()) + " --epochs 2 --seed 9 --quiet").status == 0);
+  const auto a = vita::dqn::load_model(dir / "a.json", {}, true, 0).agent;
+  const auto b = vita::dqn::load_model(dir / "b.json", {}, true, 0).agent;
+  CHECK(a.online().params() == b.online().params());
+}
+
+TEST_CASE("vita train-policy reports bad data with file and line", "[policy][cli]") {
+  TempDir dir;
+  const std::string out = " --out " + shell_quote((dir / "m.json").string());
+
+  auto r = train(shell_quote((kFixtures / "bad_columns.csv").string()) + out);
+  CHECK(r.status == 1);
+  CHECK_THAT(r.out, Catch::Contains("bad_columns.csv:4: expected 25 columns, got 24"));
+  r = train(shell_quote((kFixtures / "bad_action.csv").string()) + out);
+  CHECK(r.status == 1);
+  CHECK_THAT(r.out, Catch::Contains("bad_action.csv:3: column action: 3 is out of range 0..2"));
+
+  std::string row;
+  for (int i = 0; i < 25; ++i) row += (i ? "," : "") + std::string(i == 11 ? "1" : i == 24 ? "0" : "0.5");
+  const auto nan = dir.write("nan.csv", csv_header() + row + "\n\n" + row.substr(0, row.find(',')) + ",nan" +
+                                            row.substr(row.find(',', row.find(',') + 1)) + "\n");
+  r = train(shell_quote(nan.string()) + out);
+  CHECK(r.status == 1);
+  CHECK_THAT(r.out, Catch::Contains("nan.csv:4: column s1: 'nan' is not a finite number"));
+
+  const auto header = dir.write("header.csv", "s0,s1,action,reward,n0,done\n");
+  r = train(shell_quote(header.string()) + out);
+  CHECK(r.status == 1);
+  CHECK_THAT(r.out, Catch::Contains("header.csv:1: header must be s0,s1,action,reward,n0,n1,done"));
+
+  r = train(shell_quote((dir / "absent.csv").string()) + out);
+  CHECK(r.status == 1);
+  CHECK_THAT(r.out, Catch::Contains("absent.csv: no such file"));
+  CHECK_FALSE(fs::exists(dir / "m.json"));
+}
+
+TEST_CASE("vita train-policy reads session-record JSON lines", "[policy][cli]") {
+  TempDir dir;
+  std::string lines = "{\"type\": \"session_start\", \"coachee\": \"P01\"}\n";
+  const std::string s = "[1,0,0,0,0.2,5,0,0,0,1,0]", n = "[1,0,0,0,0.3,9,1,0,0,2,0]";
+  for (int i = 0; i < 6; ++i)
+    lines += "{\"type\": \"turn\", \"state\": " + s + ", \"action\": \"" +
+             std::string(i % 2 ? "follow_up" : "summarise") + "\", \"reward\": " + std::to_string(i) +
+             ", \"next_state\": " + n + ", \"done\": " + (i == 5 ? "true" : "false") + "}\n";
+  lines += "{\"type\": \"turn\", \"state\": " + s + ", \"action\": \"repair\", \"reward\": 0, \"next_state\": " + n +
+           ", \"done\": false}\n";
+  const auto good = dir.write("log.jsonl", lines);
+  auto r = train(shell_quote(good.string()) + " --out " + shell_quote((dir / "m.json").string()) + " --epochs 2");
+  INFO(r.out);
+  CHECK(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("6 transitions") && Catch::Contains("2 line(s) skipped"));
+
+  const auto bad = dir.write("bad.jsonl", lines + "{\"type\": \"turn\", \"state\": " + s +
+                                              ", \"action\": 1, \"reward\": null, \"next_state\": " + n +
+                                              ", \"done\": false}\n");
+  r = train(shell_quote(bad.string()) + " --out " + shell_quote((dir / "m2.json").string()));
+  CHECK(r.status == 1);
+  CHECK_THAT(r.out, Catch::Contains("bad.jsonl:9: 'reward' must be a finite number"));
+}
+
+TEST_CASE("vita train-policy usage errors exit 2", "[policy][cli]") {
+  const std::string data = shell_quote((kFixtures / "transitions.csv").string());
+  CHECK(train(data).status == 2);
+  CHECK(train(data + " --out x.json --algo sarsa").status == 2);
+  CHECK(train(data + " --out x.json --hidden 64,,8").status == 2);
+  CHECK(train(data + " --out x.json --holdout 1.5").status == 2);
+  CHECK(train("--out x.json").status == 2);
+  const auto help = train("--help");
+  CHECK(help.status == 0);
+  CHECK_THAT(help.out, Catch::Contains("Exit codes"));
+}
