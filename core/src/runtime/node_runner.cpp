@@ -194,8 +194,9 @@ void NodeRunner::loop() {
         timeout = std::chrono::milliseconds(10);  // re-check whether producers finished
       }
       zmq::poll(items.data(), items.size(), timeout);
+      ports_.mark_ready(items);
 
-      if (poll_control()) stopping_ = true;
+      if ((items.back().revents & ZMQ_POLLIN) && poll_control()) stopping_ = true;
       if (give_up_) break;
       ports_.drain_inputs();
       ports_.serve_requests([this](std::string_view service, const Message& request) {

@@ -75,7 +75,8 @@ void Ports::publish_end_of_stream(const std::atomic<bool>& give_up) {
 
 void Ports::drain_inputs() {
   for (auto& in : inputs) {
-    if (!in.open) continue;
+    if (!in.open || !in.ready) continue;
+    in.ready = false;
     while (in.policy == QueuePolicy::drop_oldest || in.queue.size() < in.capacity) {
       auto frames = wire::recv_frames(in.sub);
       if (!frames) break;
@@ -176,6 +177,7 @@ CallResult Ports::call_sync(ClientPort& client, Message request, std::chrono::mi
     zmq::pollitem_t item{client.dealer.handle(), 0, ZMQ_POLLIN, 0};
     auto wait = std::chrono::duration_cast<std::chrono::milliseconds>(until - now) + std::chrono::milliseconds(1);
     zmq::poll(&item, 1, wait);
+    client.ready = true;
     handle_replies();
   }
   return result ? std::move(*result) : CallResult{CallResult::Status::timeout, {}, "no reply"};
@@ -183,6 +185,8 @@ CallResult Ports::call_sync(ClientPort& client, Message request, std::chrono::mi
 
 void Ports::handle_replies() {
   for (auto& client : clients) {
+    if (!client.ready) continue;
+    client.ready = false;
     while (auto frames = wire::recv_frames(client.dealer)) {
       if (frames->size() < 2) continue;
       auto it = client.pending.find(read_id((*frames)[0]));
@@ -247,6 +251,8 @@ std::optional<Clock::time_point> Ports::next_call_deadline() const {
 
 void Ports::serve_requests(const Answer& answer) {
   for (auto& svc : services) {
+    if (!svc.ready) continue;
+    svc.ready = false;
     while (auto frames = wire::recv_frames(svc.router)) {
       // [caller identity][call id][envelope][blobs...]
       if (frames->size() < 3) continue;
@@ -274,12 +280,42 @@ void Ports::serve_requests(const Answer& answer) {
 
 std::vector<zmq::pollitem_t> Ports::poll_items() {
   std::vector<zmq::pollitem_t> items;
-  for (auto& in : inputs)
-    if (in.open && (in.policy == QueuePolicy::drop_oldest || in.queue.size() < in.capacity))
+  polled_.clear();
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
+    auto& in = inputs[i];
+    if (in.open && (in.policy == QueuePolicy::drop_oldest || in.queue.size() < in.capacity)) {
       items.push_back({in.sub.handle(), 0, ZMQ_POLLIN, 0});
-  for (auto& s : services) items.push_back({s.router.handle(), 0, ZMQ_POLLIN, 0});
-  for (auto& c : clients) items.push_back({c.dealer.handle(), 0, ZMQ_POLLIN, 0});
+      polled_.emplace_back(Polled::input, i);
+    }
+  }
+  for (std::size_t i = 0; i < services.size(); ++i) {
+    items.push_back({services[i].router.handle(), 0, ZMQ_POLLIN, 0});
+    polled_.emplace_back(Polled::service, i);
+  }
+  for (std::size_t i = 0; i < clients.size(); ++i) {
+    items.push_back({clients[i].dealer.handle(), 0, ZMQ_POLLIN, 0});
+    polled_.emplace_back(Polled::client, i);
+  }
   return items;
+}
+
+void Ports::mark_ready(const std::vector<zmq::pollitem_t>& items) {
+  for (auto& in : inputs) in.ready = false;
+  for (auto& s : services) s.ready = false;
+  for (auto& c : clients) c.ready = false;
+  for (std::size_t k = 0; k < polled_.size() && k < items.size(); ++k) {
+    if (!(items[k].revents & ZMQ_POLLIN)) continue;
+    const auto [kind, i] = polled_[k];
+    if (kind == Polled::input) inputs[i].ready = true;
+    else if (kind == Polled::service) services[i].ready = true;
+    else clients[i].ready = true;
+  }
+}
+
+void Ports::mark_all_ready() {
+  for (auto& in : inputs) in.ready = true;
+  for (auto& s : services) s.ready = true;
+  for (auto& c : clients) c.ready = true;
 }
 
 }  // namespace vita::core::rt

@@ -51,12 +51,14 @@ struct InputPort {
   std::uint64_t dropped_unreported = 0;  // since the last delivery, for Input::dropped_before
   bool eos = false;
   bool open = true;
+  bool ready = true;  // worth reading: the last poll signalled it (see Ports::mark_ready)
 };
 
 struct ServicePort {
   std::string service;
   zmq::socket_t router;
   std::string endpoint;
+  bool ready = true;
 };
 
 struct PendingCall {
@@ -69,6 +71,7 @@ struct ClientPort {
   std::string target;  // "node/service"
   zmq::socket_t dealer;
   std::map<std::uint64_t, PendingCall> pending;
+  bool ready = true;
 };
 
 class Ports {
@@ -112,10 +115,17 @@ class Ports {
   using Answer = std::function<Message(std::string_view service, const Message& request)>;
   void serve_requests(const Answer& answer);
 
-  // Poll items for every socket that has something to read; the caller may append its own.
+  // Poll items for every socket that can be read now; the caller may append its own after
+  // them. After zmq::poll, mark_ready() keeps only the signalled sockets for the next
+  // drain/serve/handle calls: a non-blocking read of an empty ZeroMQ socket costs a system
+  // call, and a bus hop is a few tens of microseconds.
   std::vector<zmq::pollitem_t> poll_items();
+  void mark_ready(const std::vector<zmq::pollitem_t>& items);
+  void mark_all_ready();
 
  private:
+  enum class Polled { input, service, client };
+  std::vector<std::pair<Polled, std::size_t>> polled_;
   std::uint64_t next_call_id_ = 1;
   std::size_t round_robin_ = 0;
 };

@@ -92,7 +92,8 @@ void TreeRunner::pump(Clock::time_point until) {
     } else {
       zmq::poll(items.data(), items.size(), std::chrono::milliseconds(0));
     }
-    if (poll_control()) stop_posted_ = true;
+    ports_.mark_ready(items);
+    if ((items.back().revents & ZMQ_POLLIN) && poll_control()) stop_posted_ = true;
     ports_.drain_inputs();
     ports_.handle_replies();
     ports_.expire_calls(Clock::now());
@@ -102,6 +103,8 @@ void TreeRunner::pump(Clock::time_point until) {
       break;
     }
   }
+  // The last stretch was slept, not polled: look at every socket once.
+  ports_.mark_all_ready();
   ports_.drain_inputs();
   ports_.handle_replies();
 }
