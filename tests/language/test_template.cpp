@@ -452,3 +452,29 @@ TEST_CASE("bad requests are refused naming what is wrong", "[language]") {
   CHECK_THAT(lang.error_of({{"action", "summarise"}, {"exercise", "savouring"}, {"turn", "three"}}),
              Contains("'turn'") && Contains("integer"));
 }
+
+TEST_CASE("without a lexicon parameter the plugin reads the lexicon installed beside its library", "[language]") {
+  // The layout `cmake --install` makes: <dir>/vita-language.template.so and
+  // <dir>/language.template/afinn-165.json. A one-word lexicon shows which file was read.
+  vita::test::TempDir dir;
+  const auto built = fs::path(VITA_PLUGIN_DIR) / "vita-language.template.so";
+  REQUIRE(fs::exists(fs::path(VITA_PLUGIN_DIR) / "language.template" / "afinn-165.json"));
+  fs::copy_file(built, dir / "vita-language.template.so");
+  dir.write("language.template/afinn-165.json", "{\"hiking\": -2}");
+
+  static vita::core::PluginRegistry registry({dir.path()});  // outlives the library's nodes
+  const auto lib = registry.load("language.template");
+  REQUIRE(lib->path().parent_path() == dir.path());
+  json params = {{"exercises_dir", kExercises.string()}};
+  for (const auto& spec : lib->contract().params)
+    if (!params.contains(spec.name) && !spec.required()) params[spec.name] = spec.default_value;
+  CHECK(params["lexicon"] == "");
+  auto node = lib->create_node();
+  node->configure(vita::Params(params));
+  QuietContext ctx;
+  vita::msg::Record r;
+  r.fields = {{"action", "summarise"}, {"exercise", "savouring"}, {"coachee_text", "I went hiking, it was wonderful."}};
+  const auto u = vita::msg::Utterance::from_message(node->on_request(ctx, "generate", r.to_message()));
+  CHECK(u.meta.at("sentiment").at("score") == -2);  // AFINN-165 would say +4 ("wonderful")
+  CHECK(u.meta.at("sentiment").at("scored") == 1);
+}
