@@ -32,3 +32,13 @@ else()
                   "${CMAKE_CURRENT_SOURCE_DIR} (or bash .ci/dev.sh build) and re-run cmake, "
                   "or give the plugin a `lexicon` path")
 endif()
+
+# tests/language/*.cpp become test_language, which tests/ defines after plugins/: once the
+# whole tree is read, give it the loader (its unit tests) and make it build this plugin.
+function(vita_template_attach_tests)
+  if(TARGET test_language)
+    target_link_libraries(test_language PRIVATE vita_exercise)
+    add_dependencies(test_language vita_plugin_language_template)
+  endif()
+endfunction()
+cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL vita_template_attach_tests)
