@@ -71,17 +71,21 @@ const Eigen::MatrixXd& Mlp::forward(const Eigen::Ref<const Eigen::MatrixXd>& x) 
 
 void Mlp::backward(const Eigen::Ref<const Eigen::MatrixXd>& d_out, Eigen::VectorXd& grad) {
   grad.resize(params_.size());
-  delta_ = d_out;
+  // One buffer per layer: their shapes differ, so sharing one would reallocate every step.
+  deltas_.resize(sizes_.size());
+  deltas_.back() = d_out;
   for (std::size_t l = layers(); l-- > 0;) {
+    const Eigen::MatrixXd& delta = deltas_[l + 1];
     Eigen::Map<Eigen::MatrixXd> gw(grad.data() + w_offset_[l], sizes_[l + 1], sizes_[l]);
     Eigen::Map<Eigen::VectorXd> gb(grad.data() + b_offset_[l], sizes_[l + 1]);
-    gw.noalias() = delta_ * acts_[l].transpose();
-    gb = delta_.rowwise().sum();
+    gw.noalias() = delta * acts_[l].transpose();
+    gb = delta.rowwise().sum();
     if (l == 0) break;
-    delta_next_.resize(sizes_[l], delta_.cols());
-    delta_next_.noalias() = weights(l).transpose() * delta_;
+    Eigen::MatrixXd& below = deltas_[l];
+    below.resize(sizes_[l], delta.cols());
+    below.noalias() = weights(l).transpose() * delta;
     // ReLU passes the gradient only where its output was positive.
-    delta_ = (acts_[l].array() > 0.0).select(delta_next_, 0.0);
+    below = (acts_[l].array() > 0.0).select(below, 0.0);
   }
 }
 
