@@ -445,3 +445,21 @@ TEST_CASE("language.openai reports bad configuration and bad requests clearly", 
   CHECK_THROWS_WITH(generate(n, ctx, bad), Catch::Contains("history[0].role \"robot\""));
   CHECK(server.requests().empty());
 }
+
+TEST_CASE("language.openai reads the shipped exercise files", "[openai][language]") {
+  FakeOpenAiServer server;
+  EnvVar key(kKeyVar, kKey);
+  PluginNode n("language.openai",
+               params_for(server, {{"exercises_dir", std::string(VITA_SOURCE_DIR) + "/configs/exercises"}}));
+  RecordingContext ctx;
+  for (const char* id : {"savouring", "gratitude", "accomplishment", "optimism"}) {
+    json request = generate_request("summarise");
+    request["exercise"] = id;
+    CHECK(generate(n, ctx, request).meta["fallback"] == false);
+    const json system = server.requests().back().json()["messages"][0];
+    CHECK(system["role"] == "system");
+    CHECK(system["content"].get<std::string>().size() > 50);
+    request["action"] = "repair";
+    CHECK_FALSE(generate(n, ctx, request).text.empty());
+  }
+}
