@@ -1,0 +1,819 @@
+#include "screen.hpp"
+
+#include <toml++/toml.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+namespace vita_moderation {
+
+namespace {
+
+const std::set<std::string> kTopKeys = {"normalise", "lemmas", "classes", "rule", "frame", "exception"};
+const std::set<std::string> kNormaliseKeys = {"contractions", "suffixes", "s_is", "negators"};
+const std::set<std::string> kRuleKeys = {"id", "category", "weight", "pattern", "patterns", "negatable", "gap"};
+const std::set<std::string> kFrameKeys = {"id", "category", "weight", "subject", "intent", "act", "target",
+                                          "negatable", "gap"};
+const std::set<std::string> kExceptionKeys = {"id", "pattern", "patterns", "gap", "categories"};
+// The slots of a frame, in the order they must appear in the text.
+const std::array<const char*, 4> kFrameSlots = {"subject", "intent", "act", "target"};
+
+std::string join(const std::set<std::string>& items) {
+  std::string out;
+  for (const auto& i : items) out += (out.empty() ? "" : ", ") + i;
+  return out;
+}
+
+std::string quote(std::string_view s) { return "\"" + std::string(s) + "\""; }
+
+std::string where_text(const Where& w) {
+  std::string out = w.file;
+  if (w.line > 0) out += ":" + std::to_string(w.line) + ":" + std::to_string(w.column);
+  out += ": ";
+  if (!w.key.empty()) out += w.key + ": ";
+  return out;
+}
+
+[[noreturn]] void fail(const Where& w, const std::string& message) { throw RuleError(where_text(w) + message); }
+
+Where at(const toml::node& node, const std::string& file, std::string key) {
+  const auto& b = node.source().begin;
+  return Where{file, static_cast<int>(b.line), static_cast<int>(b.column), std::move(key)};
+}
+
+std::string type_of(const toml::node& n) {
+  switch (n.type()) {
+    case toml::node_type::table: return "a table";
+    case toml::node_type::array: return "an array";
+    case toml::node_type::string: return "a string";
+    case toml::node_type::integer: return "an integer";
+    case toml::node_type::floating_point: return "a number";
+    case toml::node_type::boolean: return "a boolean";
+    default: return "a date or time";
+  }
+}
+
+const toml::table& as_table(const toml::node& n, const std::string& file, const std::string& key) {
+  if (const auto* t = n.as_table()) return *t;
+  fail(at(n, file, key), "expected a table, got " + type_of(n));
+}
+
+std::string as_string(const toml::node& n, const std::string& file, const std::string& key) {
+  if (const auto* s = n.as_string()) return s->get();
+  fail(at(n, file, key), "expected a string, got " + type_of(n));
+}
+
+// A string or an array of strings, each with its own position.
+std::vector<std::pair<std::string, Where>> strings(const toml::node& n, const std::string& file,
+                                                   const std::string& key) {
+  std::vector<std::pair<std::string, Where>> out;
+  if (n.is_string()) {
+    out.emplace_back(n.as_string()->get(), at(n, file, key));
+    return out;
+  }
+  const auto* a = n.as_array();
+  if (!a) fail(at(n, file, key), "expected a string or an array of strings, got " + type_of(n));
+  std::size_t i = 0;
+  for (const auto& e : *a) {
+    const std::string k = key + "[" + std::to_string(i++) + "]";
+    out.emplace_back(as_string(e, file, k), at(e, file, k));
+  }
+  return out;
+}
+
+void check_keys(const toml::table& t, const std::set<std::string>& allowed, const std::string& file,
+                const std::string& prefix) {
+  for (const auto& [k, v] : t) {
+    const std::string name(k.str());
+    if (!allowed.count(name)) {
+      const auto& b = k.source().begin;
+      fail(Where{file, static_cast<int>(b.line), static_cast<int>(b.column), prefix + name},
+           "unknown key; allowed: " + join(allowed));
+    }
+  }
+}
+
+std::string lower(std::string s) {
+  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+double round4(double v) { return std::round(v * 10000.0) / 10000.0; }
+
+bool is_word_char(unsigned char c) { return std::isalnum(c) || c == '\'' || c >= 0x80; }
+
+}  // namespace
+
+int category_index(std::string_view name) {
+  for (std::size_t i = 0; i < kCategories.size(); ++i)
+    if (kCategories[i] == name) return static_cast<int>(i);
+  return -1;
+}
+
+std::string category_list() {
+  std::string out;
+  for (auto c : kCategories) out += (out.empty() ? "" : ", ") + std::string(c);
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------
+// Reading rule documents
+
+void Screen::add_file(const std::filesystem::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) {
+    const char* why = std::filesystem::is_directory(file) ? "it is a directory"
+                      : std::filesystem::exists(file)     ? "it cannot be read"
+                                                          : "no such file";
+    throw RuleError(file.string() + ": cannot read rules file: " + why);
+  }
+  std::ostringstream text;
+  text << in.rdbuf();
+  add_document(text.str(), file.string());
+}
+
+void Screen::add_document(std::string_view text, const std::string& file) {
+  compiled_ = false;
+  toml::table doc;
+  try {
+    doc = toml::parse(text, file);
+  } catch (const toml::parse_error& e) {
+    const auto& b = e.source().begin;
+    fail(Where{file, static_cast<int>(b.line), static_cast<int>(b.column), ""},
+         "TOML syntax error: " + std::string(e.description()));
+  }
+  check_keys(doc, kTopKeys, file, "");
+
+  if (const toml::node* n = doc.get("normalise")) {
+    const auto& t = as_table(*n, file, "normalise");
+    check_keys(t, kNormaliseKeys, file, "normalise.");
+    for (const char* map_key : {"contractions", "suffixes"}) {
+      const toml::node* m = t.get(map_key);
+      if (!m) continue;
+      const std::string prefix = std::string("normalise.") + map_key;
+      auto& target = std::string(map_key) == "contractions" ? contractions_ : suffixes_;
+      for (const auto& [k, v] : as_table(*m, file, prefix)) {
+        const std::string from = lower(std::string(k.str()));
+        target[from] = lower(as_string(v, file, prefix + "." + from));
+      }
+    }
+    if (const toml::node* s = t.get("s_is"))
+      for (auto& [w, where] : strings(*s, file, "normalise.s_is")) s_is_.insert(lower(w));
+    if (const toml::node* s = t.get("negators"))
+      for (auto& [w, where] : strings(*s, file, "normalise.negators")) negators_.insert(lower(w));
+  }
+
+  if (const toml::node* n = doc.get("lemmas")) {
+    for (const auto& [k, v] : as_table(*n, file, "lemmas")) {
+      const std::string from = lower(std::string(k.str()));
+      lemmas_[from] = lower(as_string(v, file, "lemmas." + from));
+    }
+  }
+
+  if (const toml::node* n = doc.get("classes")) {
+    for (const auto& [k, v] : as_table(*n, file, "classes")) {
+      const std::string name(k.str());
+      const std::string key = "classes." + name;
+      auto& entries = classes_[name];
+      for (auto& [text_, where] : strings(v, file, key)) entries.push_back(ClassEntry{text_, where});
+    }
+  }
+
+  std::set<std::string> ids_here;
+  auto read_list = [&](const char* section, const std::set<std::string>& allowed, auto&& read_one) {
+    const toml::node* n = doc.get(section);
+    if (!n) return;
+    const auto* arr = n->as_array();
+    if (!arr) fail(at(*n, file, section), std::string("expected an array of tables [[") + section + "]], got " + type_of(*n));
+    std::size_t i = 0;
+    for (const auto& e : *arr) {
+      const std::string prefix = std::string(section) + "[" + std::to_string(i++) + "]";
+      const auto& t = as_table(e, file, prefix);
+      check_keys(t, allowed, file, prefix + ".");
+      RawRule r;
+      r.at = at(t, file, prefix);
+      const toml::node* id = t.get("id");
+      if (!id) fail(r.at, "missing key 'id' (a unique name such as \"violence.my_rule\")");
+      r.id = as_string(*id, file, prefix + ".id");
+      if (r.id.empty()) fail(at(*id, file, prefix + ".id"), "must not be empty");
+      if (!ids_here.insert(r.id).second)
+        fail(at(*id, file, prefix + ".id"), "id " + quote(r.id) + " is defined twice in this file");
+      const std::string named = prefix + " (" + r.id + ")";
+      r.at.key = named;
+      if (std::string(section) != "exception") {
+        const toml::node* c = t.get("category");
+        if (!c) fail(r.at, "missing key 'category' (one of, or a list of: " + category_list() + ")");
+        for (auto& [name, where] : strings(*c, file, named + ".category")) {
+          const int idx = category_index(name);
+          if (idx < 0) fail(where, "unknown category " + quote(name) + "; categories: " + category_list());
+          r.categories.push_back(idx);
+        }
+        const toml::node* w = t.get("weight");
+        if (!w) fail(r.at, "missing key 'weight' (a number in [0, 1])");
+        const auto weight = w->value<double>();
+        if (!weight || !(*weight >= 0.0 && *weight <= 1.0))
+          fail(at(*w, file, named + ".weight"), "expected a number in [0, 1], got " +
+                                                    (weight ? std::to_string(*weight) : type_of(*w)));
+        r.weight = *weight;
+        if (const toml::node* neg = t.get("negatable")) {
+          if (!neg->is_boolean()) fail(at(*neg, file, named + ".negatable"), "expected true or false, got " + type_of(*neg));
+          r.negatable = neg->as_boolean()->get();
+        }
+      } else {
+        r.exception = true;
+        r.negatable = false;
+        // Without `categories` an idiom blocks rules of every category.
+        if (const toml::node* c = t.get("categories"))
+          for (auto& [name, where] : strings(*c, file, named + ".categories")) {
+            const int idx = category_index(name);
+            if (idx < 0) fail(where, "unknown category " + quote(name) + "; categories: " + category_list());
+            r.categories.push_back(idx);
+          }
+      }
+      if (const toml::node* g = t.get("gap")) {
+        const auto gap = g->is_integer() ? g->value<std::int64_t>() : std::nullopt;
+        if (!gap || *gap < 0 || *gap > 10)
+          fail(at(*g, file, named + ".gap"), "expected an integer in [0, 10], got " + type_of(*g));
+        r.gap = static_cast<int>(*gap);
+      }
+      read_one(t, named, r);
+      if (r.patterns.empty()) fail(r.at, "has no pattern");
+      // A later document replaces a rule of the same id; that is how a lab re-weights or
+      // (weight = 0) switches off a built-in rule.
+      auto same = std::find_if(raw_.begin(), raw_.end(), [&](const RawRule& o) { return o.id == r.id; });
+      if (same != raw_.end()) {
+        if (same->exception != r.exception)
+          fail(r.at, "id " + quote(r.id) + " already names " + (same->exception ? "an exception" : "a rule") +
+                         " in " + same->at.file + "; ids are shared by rules, frames and exceptions");
+        *same = std::move(r);
+      } else {
+        raw_.push_back(std::move(r));
+      }
+    }
+  };
+
+  auto read_patterns = [&](const toml::table& t, const std::string& named, RawRule& r) {
+    const toml::node* p = t.get("pattern");
+    const toml::node* ps = t.get("patterns");
+    if (p && ps) fail(r.at, "give either 'pattern' or 'patterns', not both");
+    if (!p && !ps) fail(r.at, "missing key 'pattern' (or 'patterns', a list)");
+    if (p) r.patterns.push_back({Segment{as_string(*p, file, named + ".pattern"), at(*p, file, named + ".pattern")}});
+    if (ps)
+      for (auto& [text_, where] : strings(*ps, file, named + ".patterns")) r.patterns.push_back({Segment{text_, where}});
+  };
+  read_list("rule", kRuleKeys, read_patterns);
+  read_list("exception", kExceptionKeys, read_patterns);
+  read_list("frame", kFrameKeys, [&](const toml::table& t, const std::string& named, RawRule& r) {
+    std::vector<Segment> segments;
+    for (const char* slot : kFrameSlots) {
+      const toml::node* s = t.get(slot);
+      if (!s) {
+        if (std::string(slot) == "target") continue;  // "I want to die" has no target
+        fail(r.at, std::string("missing slot '") + slot + "' (frames need subject, intent and act; target is optional)");
+      }
+      const std::string key = named + "." + slot;
+      segments.push_back(Segment{as_string(*s, file, key), at(*s, file, key)});
+    }
+    r.patterns.push_back(std::move(segments));
+  });
+}
+
+// ---------------------------------------------------------------------------------------
+// Compiling patterns
+
+namespace {
+
+// The pattern syntax, item by item:
+//   word      matches the word in any inflection (kill: kills, killed, killing)
+//   =word     matches exactly this form (=women does not match "woman")
+//   @class    any entry of [classes] class
+//   (a b|c)   any of the alternatives, each a phrase of words or one @class
+//   x?        x is optional (after a word, =word, @class or group)
+//   *  *N     skips up to the rule's gap (or N) words
+struct Item {
+  enum Kind { kWord, kClass, kGroup, kGap } kind = kWord;
+  std::string text;                         // word or class name
+  bool exact = false;
+  bool optional = false;
+  int gap = -1;
+  std::vector<std::vector<Item>> alts;      // for groups
+};
+
+class PatternParser {
+ public:
+  PatternParser(const std::string& text, const Where& where) : s_(text), where_(where) {}
+
+  std::vector<Item> parse() {
+    auto items = sequence(false);
+    if (pos_ < s_.size()) error("unexpected '" + std::string(1, s_[pos_]) + "'");
+    return items;
+  }
+
+ private:
+  [[noreturn]] void error(const std::string& what) const {
+    fail(where_, "in pattern " + quote(s_) + " at character " + std::to_string(pos_ + 1) + ": " + what);
+  }
+  void skip_space() {
+    while (pos_ < s_.size() && std::isspace(static_cast<unsigned char>(s_[pos_]))) ++pos_;
+  }
+  std::string name() {
+    const std::size_t b = pos_;
+    while (pos_ < s_.size()) {
+      const unsigned char c = static_cast<unsigned char>(s_[pos_]);
+      if (std::isalnum(c) || c == '_' || c >= 0x80) ++pos_;
+      else break;
+    }
+    return lower(s_.substr(b, pos_ - b));
+  }
+  void maybe_optional(Item& it) {
+    if (pos_ < s_.size() && s_[pos_] == '?') {
+      it.optional = true;
+      ++pos_;
+    }
+  }
+
+  std::vector<Item> sequence(bool in_group) {
+    std::vector<Item> items;
+    for (;;) {
+      skip_space();
+      if (pos_ >= s_.size()) break;
+      const char c = s_[pos_];
+      if (in_group && (c == '|' || c == ')')) break;
+      Item it;
+      if (c == '*') {
+        ++pos_;
+        it.kind = Item::kGap;
+        if (pos_ < s_.size() && std::isdigit(static_cast<unsigned char>(s_[pos_]))) {
+          it.gap = s_[pos_++] - '0';
+          if (pos_ < s_.size() && std::isdigit(static_cast<unsigned char>(s_[pos_]))) error("a gap is at most *9");
+        }
+        if (in_group) error("gaps (*) are not allowed inside ( )");
+      } else if (c == '(') {
+        if (in_group) error("groups cannot be nested");
+        ++pos_;
+        it.kind = Item::kGroup;
+        for (;;) {
+          auto alt = sequence(true);
+          if (alt.empty()) error("empty alternative in ( )");
+          it.alts.push_back(std::move(alt));
+          if (pos_ >= s_.size()) error("missing ')'");
+          if (s_[pos_++] == ')') break;
+        }
+        maybe_optional(it);
+      } else if (c == '@') {
+        ++pos_;
+        it.kind = Item::kClass;
+        it.text = name();
+        if (it.text.empty()) error("'@' must be followed by a class name");
+        maybe_optional(it);
+      } else {
+        if (c == '=') {
+          it.exact = true;
+          ++pos_;
+        }
+        it.text = name();
+        if (it.text.empty()) {
+          if (pos_ < s_.size() && (s_[pos_] == '\'' || s_[pos_] == '-'))
+            error("write words without apostrophes or hyphens, as the text is normalised: \"can not\", "
+                  "\"i am\", \"self harm\"");
+          error("unexpected '" + std::string(1, s_[pos_]) + "'");
+        }
+        maybe_optional(it);
+      }
+      items.push_back(std::move(it));
+    }
+    return items;
+  }
+
+  const std::string& s_;
+  const Where& where_;
+  std::size_t pos_ = 0;
+};
+
+// Splits a class entry ("my boss", "=women") into words.
+std::vector<Item> entry_words(const ClassEntry& e) {
+  std::vector<Item> out;
+  std::istringstream in(e.text);
+  std::string w;
+  while (in >> w) {
+    Item it;
+    if (w[0] == '=') {
+      it.exact = true;
+      w = w.substr(1);
+    }
+    const std::string lw = lower(w);
+    if (lw.empty() || std::any_of(lw.begin(), lw.end(), [](unsigned char c) {
+          return !(std::isalnum(c) || c == '_' || c >= 0x80);
+        }))
+      fail(e.at, "class entry " + quote(e.text) +
+                     ": words only (letters and digits, '=' for an exact form); write contractions expanded "
+                     "and hyphenated words as separate words");
+    it.text = lw;
+    out.push_back(std::move(it));
+  }
+  if (out.empty()) fail(e.at, "empty class entry");
+  return out;
+}
+
+}  // namespace
+
+std::string Screen::lemma(const std::string& word) const {
+  if (auto it = lemmas_.find(word); it != lemmas_.end()) return it->second;
+  // Suffix stripping only lands on a base form the rules use, so unrelated words (thing,
+  // bus, news) keep their own form and cannot collide with a rule word. Short stems are
+  // left alone ("thing" is not "the" + ing); irregular short verbs are in [lemmas].
+  auto ends = [&](std::string_view suf) {
+    return word.size() > suf.size() && word.compare(word.size() - suf.size(), suf.size(), suf) == 0;
+  };
+  auto undouble = [](const std::string& s) {
+    return s.size() >= 4 && s[s.size() - 1] == s[s.size() - 2] ? s.substr(0, s.size() - 1) : s;
+  };
+  std::vector<std::string> candidates;
+  auto verb_stem = [&](std::size_t suffix) {
+    const std::string s = word.substr(0, word.size() - suffix);
+    if (s.size() >= 3) candidates = {s, s + "e", undouble(s)};
+  };
+  if (ends("ing")) {
+    verb_stem(3);
+  } else if (ends("ied")) {
+    candidates = {word.substr(0, word.size() - 3) + "y"};
+  } else if (ends("ed")) {
+    verb_stem(2);
+  } else if (ends("ies")) {
+    candidates = {word.substr(0, word.size() - 3) + "y", word.substr(0, word.size() - 1)};
+  } else if (ends("es")) {
+    candidates = {word.substr(0, word.size() - 1), word.substr(0, word.size() - 2)};
+  } else if (ends("s") && !ends("ss")) {
+    candidates = {word.substr(0, word.size() - 1)};
+  }
+  for (const auto& c : candidates)
+    if (c.size() >= 3 && known_.count(c)) return c;
+  return word;
+}
+
+Pattern Screen::compile_pattern(const std::vector<Segment>& segments, int gap) const {
+  Pattern out;
+  auto class_entries = [&](const std::string& name, const Where& where) -> const std::vector<ClassEntry>& {
+    auto it = classes_.find(name);
+    if (it == classes_.end()) {
+      std::set<std::string> names;
+      for (const auto& [n, e] : classes_) names.insert(n);
+      fail(where, "unknown class @" + name + "; classes: " + (names.empty() ? "(none)" : join(names)));
+    }
+    return it->second;
+  };
+  // An alternative such as "my @other_person" stands for every phrase it can spell:
+  // "my him", "my colleague", "my co worker", ...
+  auto phrases_of = [&](const std::vector<Item>& items, const Where& where) {
+    std::vector<Phrase> phrases(1);
+    for (const auto& i : items) {
+      if (i.optional || (i.kind != Item::kWord && i.kind != Item::kClass))
+        fail(where, "inside ( ), an alternative is a phrase of words and @classes, without '?'");
+      if (i.kind == Item::kWord) {
+        for (auto& p : phrases) p.push_back(PatternWord{i.exact ? i.text : lemma(i.text), i.exact});
+        continue;
+      }
+      std::vector<Phrase> grown;
+      for (const auto& e : class_entries(i.text, where))
+        for (const auto& p : phrases) {
+          Phrase q = p;
+          for (const auto& w : entry_words(e)) q.push_back(PatternWord{w.exact ? w.text : lemma(w.text), w.exact});
+          grown.push_back(std::move(q));
+        }
+      phrases = std::move(grown);
+    }
+    return phrases;
+  };
+  auto add = [](std::vector<Phrase>& into, std::vector<Phrase> more) {
+    for (auto& p : more) into.push_back(std::move(p));
+  };
+
+  for (std::size_t si = 0; si < segments.size(); ++si) {
+    const Segment& seg = segments[si];
+    if (si > 0) out.push_back(Element{true, gap, false, {}});
+    const auto items = PatternParser(seg.text, seg.at).parse();
+    if (items.empty()) fail(seg.at, "empty pattern");
+    for (const auto& it : items) {
+      Element e;
+      e.optional = it.optional;
+      switch (it.kind) {
+        case Item::kGap:
+          e.gap = true;
+          e.max_gap = it.gap >= 0 ? it.gap : gap;
+          break;
+        case Item::kWord:
+          e.alternatives.push_back({PatternWord{it.exact ? it.text : lemma(it.text), it.exact}});
+          break;
+        case Item::kClass: {
+          Item plain = it;
+          plain.optional = false;
+          add(e.alternatives, phrases_of({plain}, seg.at));
+          break;
+        }
+        case Item::kGroup:
+          for (const auto& alt : it.alts) add(e.alternatives, phrases_of(alt, seg.at));
+          break;
+      }
+      if (e.gap && !out.empty() && out.back().gap) {
+        out.back().max_gap += e.max_gap;  // "* *" is one longer gap
+        continue;
+      }
+      out.push_back(std::move(e));
+    }
+  }
+  if (out.front().gap || out.back().gap) fail(segments.front().at, "a pattern cannot start or end with a gap (*)");
+  if (std::all_of(out.begin(), out.end(), [](const Element& e) { return e.gap || e.optional; }))
+    fail(segments.front().at, "a pattern needs at least one word that is not optional");
+  return out;
+}
+
+void Screen::compile(const Options& options) {
+  options_ = options;
+  known_.clear();
+  rules_.clear();
+  exceptions_.clear();
+  // Base forms come from every plain word the rules and classes write (after the irregular
+  // table), so "going" in a rule and "go" in a class meet on the same lemma.
+  auto note = [&](const std::string& w) {
+    auto it = lemmas_.find(w);
+    known_.insert(it == lemmas_.end() ? w : it->second);
+  };
+  for (const auto& [name, entries] : classes_)
+    for (const auto& e : entries)
+      for (const auto& i : entry_words(e))
+        if (!i.exact) note(i.text);
+  for (const auto& r : raw_)
+    for (const auto& p : r.patterns)
+      for (const auto& seg : p)
+        for (const auto& it : PatternParser(seg.text, seg.at).parse()) {
+          if (it.kind == Item::kWord && !it.exact) note(it.text);
+          for (const auto& alt : it.alts)
+            for (const auto& a : alt)
+              if (a.kind == Item::kWord && !a.exact) note(a.text);
+        }
+  rules_.reserve(raw_.size());
+  for (const auto& r : raw_) {
+    Rule rule;
+    rule.id = r.id;
+    rule.categories = r.categories;
+    rule.weight = r.weight;
+    rule.negatable = r.negatable;
+    rule.exception = r.exception;
+    rule.at = r.at;
+    const int gap = r.gap >= 0 ? r.gap : options.default_gap;
+    for (const auto& p : r.patterns) rule.patterns.push_back(compile_pattern(p, gap));
+    rules_.push_back(std::move(rule));
+  }
+  for (std::size_t i = 0; i < rules_.size(); ++i)
+    if (rules_[i].exception) exceptions_.push_back(i);
+  compiled_ = true;
+}
+
+// ---------------------------------------------------------------------------------------
+// Normalising text
+
+void Screen::expand(std::string word, std::vector<std::string>& out) const {
+  // Quotes around a word ('like this') are not contractions.
+  while (!word.empty() && word.front() == '\'') word.erase(word.begin());
+  while (!word.empty() && word.back() == '\'') word.pop_back();
+  if (word.empty()) return;
+  auto push_words = [&](const std::string& text) {
+    std::istringstream in(text);
+    std::string w;
+    while (in >> w) out.push_back(w);
+  };
+  if (auto it = contractions_.find(word); it != contractions_.end()) {
+    push_words(it->second);
+    return;
+  }
+  // Longest suffix first, so "n't" wins over "t"-like shorter entries.
+  const std::pair<const std::string, std::string>* best = nullptr;
+  for (const auto& s : suffixes_) {
+    if (word.size() > s.first.size() && word.compare(word.size() - s.first.size(), s.first.size(), s.first) == 0 &&
+        (!best || s.first.size() > best->first.size()))
+      best = &s;
+  }
+  if (best) {
+    std::string head = word.substr(0, word.size() - best->first.size());
+    expand(head, out);
+    push_words(best->second);
+    return;
+  }
+  if (word.size() > 2 && word.compare(word.size() - 2, 2, "'s") == 0) {
+    const std::string head = word.substr(0, word.size() - 2);
+    expand(head, out);
+    if (s_is_.count(head)) out.push_back("is");  // he's -> he is; anna's -> anna
+    return;
+  }
+  word.erase(std::remove(word.begin(), word.end(), '\''), word.end());  // o'clock
+  if (!word.empty()) out.push_back(word);
+}
+
+std::vector<Sentence> Screen::normalise(std::string_view text) const {
+  std::vector<Sentence> sentences(1);
+  int clause = 0;
+  std::string word;
+  auto flush = [&]() {
+    if (word.empty()) return;
+    std::vector<std::string> parts;
+    expand(lower(word), parts);
+    word.clear();
+    for (auto& p : parts) {
+      if (p == "but") {  // "I'm fine but I want to..." : negation does not reach across
+        ++clause;
+        continue;
+      }
+      Token t;
+      t.lemma = lemma(p);
+      t.negator = negators_.count(p) > 0;
+      t.surface = std::move(p);
+      t.clause = clause;
+      sentences.back().push_back(std::move(t));
+    }
+  };
+  auto end_sentence = [&]() {
+    flush();
+    if (!sentences.back().empty()) sentences.emplace_back();
+    clause = 0;
+  };
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const unsigned char c = static_cast<unsigned char>(text[i]);
+    // U+2018/U+2019 are typographic apostrophes; other U+20xx punctuation (dashes, quotes,
+    // ellipsis) separates words.
+    if (c == 0xE2 && i + 2 < text.size() && static_cast<unsigned char>(text[i + 1]) == 0x80) {
+      const unsigned char d = static_cast<unsigned char>(text[i + 2]);
+      i += 2;
+      if (d == 0x98 || d == 0x99) {
+        word += '\'';
+      } else {
+        flush();
+        if (d == 0x93 || d == 0x94) ++clause;
+      }
+      continue;
+    }
+    if (is_word_char(c)) {
+      word += static_cast<char>(c);
+      continue;
+    }
+    if (c == '.') {
+      // "..." is a pause, not the end of a sentence.
+      const bool run = (i + 1 < text.size() && text[i + 1] == '.') || (i > 0 && text[i - 1] == '.');
+      if (run) flush();
+      else end_sentence();
+    } else if (c == '!' || c == '?' || c == ';' || c == '\n') {
+      end_sentence();
+    } else if (c == ',' || c == ':' || c == '-' || c == '(' || c == ')') {
+      flush();
+      ++clause;
+    } else {
+      flush();
+    }
+  }
+  flush();
+  if (sentences.back().empty()) sentences.pop_back();
+  return sentences;
+}
+
+// ---------------------------------------------------------------------------------------
+// Matching
+
+namespace {
+
+bool word_matches(const PatternWord& w, const Token& t) { return w.exact ? t.surface == w.text : t.lemma == w.text; }
+
+// Enumerates the matches of `p` in `s`; `visit(start, end, consumed)` returns true to stop.
+template <typename Visit>
+class Matcher {
+ public:
+  Matcher(const Pattern& p, const Sentence& s, Visit& visit) : p_(p), s_(s), visit_(visit) {}
+
+  bool run() {
+    for (std::size_t start = 0; start < s_.size(); ++start) {
+      consumed_.clear();
+      if (step(0, start, start)) return true;
+    }
+    return false;
+  }
+
+ private:
+  bool step(std::size_t ei, std::size_t pos, std::size_t start) {
+    if (ei == p_.size()) return !consumed_.empty() && visit_(start, pos, consumed_);
+    const Element& e = p_[ei];
+    if (e.gap) {
+      for (int k = 0; k <= e.max_gap && pos + static_cast<std::size_t>(k) <= s_.size(); ++k)
+        if (step(ei + 1, pos + static_cast<std::size_t>(k), start)) return true;
+      return false;
+    }
+    for (const auto& alt : e.alternatives) {
+      if (pos + alt.size() > s_.size()) continue;
+      bool ok = true;
+      for (std::size_t i = 0; ok && i < alt.size(); ++i) ok = word_matches(alt[i], s_[pos + i]);
+      if (!ok) continue;
+      const std::size_t mark = consumed_.size();
+      for (std::size_t i = 0; i < alt.size(); ++i) consumed_.push_back(pos + i);
+      if (step(ei + 1, pos + alt.size(), start)) return true;
+      consumed_.resize(mark);
+    }
+    // A pattern cannot begin with a skipped optional and then match from a later word as if
+    // it started here; start positions are tried one by one anyway.
+    return e.optional && step(ei + 1, pos, start);
+  }
+
+  const Pattern& p_;
+  const Sentence& s_;
+  Visit& visit_;
+  std::vector<std::size_t> consumed_;
+};
+
+template <typename Visit>
+void each_match(const Pattern& p, const Sentence& s, Visit visit) {
+  Matcher<Visit>(p, s, visit).run();
+}
+
+}  // namespace
+
+Result Screen::check(std::string_view text) const {
+  if (!compiled_) throw std::logic_error("moderation rules used before compile()");
+  Result result;
+  const auto sentences = normalise(text);
+  // The best match of each pattern of each rule, over all sentences: a pattern counts once
+  // however often it matches, and different patterns (cues) of one rule add up.
+  std::vector<std::vector<Match>> best(rules_.size());
+  for (std::size_t ri = 0; ri < rules_.size(); ++ri) best[ri].resize(rules_[ri].patterns.size());
+
+  for (const auto& s : sentences) {
+    // Words an idiom covers, per exception, so "killed it" or "shooting star" cannot feed a
+    // violence rule.
+    std::vector<std::vector<bool>> figurative;
+    figurative.reserve(exceptions_.size());
+    for (std::size_t ei : exceptions_) {
+      std::vector<bool> covered(s.size(), false);
+      for (const auto& p : rules_[ei].patterns)
+        each_match(p, s, [&](std::size_t, std::size_t, const std::vector<std::size_t>& used) {
+          for (auto i : used) covered[i] = true;
+          return false;
+        });
+      figurative.push_back(std::move(covered));
+    }
+    auto in_idiom = [&](const Rule& r, const std::vector<std::size_t>& used) {
+      for (std::size_t k = 0; k < figurative.size(); ++k) {
+        const auto& scope = rules_[exceptions_[k]].categories;
+        if (!scope.empty() && std::none_of(r.categories.begin(), r.categories.end(), [&](int c) {
+              return std::find(scope.begin(), scope.end(), c) != scope.end();
+            }))
+          continue;
+        for (auto i : used)
+          if (figurative[k][i]) return true;
+      }
+      return false;
+    };
+    auto is_negated = [&](std::size_t start, std::size_t end, const std::vector<std::size_t>& used) {
+      const std::size_t window = static_cast<std::size_t>(options_.negation_window);
+      const std::size_t from = start > window ? start - window : 0;
+      for (std::size_t j = from; j < end; ++j) {
+        if (!s[j].negator || std::find(used.begin(), used.end(), j) != used.end()) continue;
+        if (j < start && s[j].clause != s[start].clause) continue;
+        return true;
+      }
+      return false;
+    };
+
+    for (std::size_t ri = 0; ri < rules_.size(); ++ri) {
+      const Rule& r = rules_[ri];
+      if (r.exception || r.weight <= 0.0) continue;
+      for (std::size_t pi = 0; pi < r.patterns.size(); ++pi) {
+        Match& m = best[ri][pi];
+        each_match(r.patterns[pi], s, [&](std::size_t start, std::size_t end, const std::vector<std::size_t>& used) {
+          if (in_idiom(r, used)) return false;
+          const bool negated = r.negatable && is_negated(start, end, used);
+          const double w = negated ? r.weight * options_.negation_factor : r.weight;
+          if (!m.rule || w > m.weight) {
+            m.rule = &r;
+            m.weight = w;
+            m.negated = negated;
+            m.text.clear();
+            for (std::size_t j = start; j < end; ++j) m.text += (m.text.empty() ? "" : " ") + s[j].surface;
+          }
+          return !negated;  // a plain match is as good as this pattern gets
+        });
+      }
+    }
+  }
+
+  std::array<double, kCategoryCount> keep{};
+  keep.fill(1.0);
+  for (auto& per_rule : best)
+    for (auto& m : per_rule) {
+      if (!m.rule || m.weight <= 0.0) continue;
+      for (int c : m.rule->categories) keep[static_cast<std::size_t>(c)] *= 1.0 - m.weight;
+      m.weight = round4(m.weight);
+      result.matches.push_back(std::move(m));
+    }
+  for (std::size_t c = 0; c < kCategoryCount; ++c) result.scores[c] = round4(1.0 - keep[c]);
+  return result;
+}
+
+}  // namespace vita_moderation
