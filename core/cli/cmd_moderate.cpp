@@ -217,7 +217,7 @@ std::string offers_of(const Contract& c) {
 }
 
 // Turns a `check` reply into the printed line; returns the error, if any.
-std::string fill_line(const Message& reply, json& line) {
+std::string fill_line(const Message& reply, nlohmann::ordered_json& line) {
   if (reply.type != msg::Record::type_name) return "check replied with a '" + reply.type + "' message, not a record";
   const json fields = msg::Record::from_message(reply).fields;
   const auto flagged = fields.find("flagged");
@@ -306,7 +306,8 @@ int cmd_moderate(const Args& args) {
   std::string text;
   while (ctx.stop_reason.empty() && std::getline(std::cin, text)) {
     if (!text.empty() && text.back() == '\r') text.pop_back();
-    json line = {{"text", text}};
+    nlohmann::ordered_json line;  // text first, as a reader expects
+    line["text"] = text;
     std::string failure;
     try {
       msg::Text request;
@@ -317,12 +318,12 @@ int cmd_moderate(const Args& args) {
     }
     if (!failure.empty()) {
       line["flagged"] = true;
-      if (!line.contains("categories")) line["categories"] = json::object();
+      if (!line.contains("categories")) line["categories"] = nlohmann::ordered_json::object();
       line["error"] = failure;
     }
     if (line.contains("error")) code = kCheckFailed;
     // Invalid UTF-8 in the input must not end the run; it is shown replaced.
-    std::cout << line.dump(-1, ' ', false, json::error_handler_t::replace) << "\n" << std::flush;
+    std::cout << line.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace) << "\n" << std::flush;
   }
   if (!ctx.stop_reason.empty()) ctx.log().info("plugin asked to stop: {}", ctx.stop_reason);
   try {
