@@ -90,3 +90,73 @@ body = { text = "{reply.text}", meta = { flagged = "{verdict.fields.flagged}" } 
   CHECK(requests[1].path() == "/v1/moderations");
   CHECK(requests[1].json()["input"] == said);
 }
+
+TEST_CASE("a pipeline falls back to language.template's line when the API fails", "[openai][pipeline][fallback]") {
+  FakeOpenAiServer server;
+  server.enqueue("/v1/chat/completions", FakeOpenAiServer::error(500, "server_error", "The server had an error"));
+  vita_test::TempDir dir;
+  const auto record = dir / "record.jsonl";
+  const std::string exercises = std::string(VITA_SOURCE_DIR) + "/configs/exercises";
+  const std::string head = "[pipeline]\nname = \"openai_fallback\"\ntransport = \"inproc\"\ntick_hz = 50\nplugin_paths = [\"" +
+                           std::string(VITA_PLUGIN_DIR) + "\"]\nlog_level = \"warn\"\n";
+  const auto file = dir.write("p.toml", head + R"(
+[[node]]
+id = "llm"
+plugin = "language.openai"
+calls = { fallback = "template/generate" }
+[node.params]
+base_url = ")" + server.base_url() + R"("
+api_key_env = ""
+exercises_dir = ")" + exercises + R"("
+
+[[node]]
+id = "template"
+plugin = "language.template"
+params = { exercises_dir = ")" + exercises + R"(" }
+
+[[node]]
+id = "record"
+plugin = "utility.recorder"
+params = { file = ")" + record.string() + R"(" }
+inputs = { in = [{ from = "llm/sentences", queue = 64 }, "tree/say"] }
+
+[tree]
+root = "turn"
+[tree.nodes.turn]
+type = "Sequence"
+children = ["write", "say"]
+
+[tree.nodes.write]
+type = "CallService"
+service = "llm/generate"
+deadline_ms = 6000
+body = { fields = { action = "summarise", exercise = "gratitude", week = 2, turn = 1, seed = 3, coachee_text = "My neighbour helped me carry the shopping up the stairs.", history = [] } }
+store = "reply"
+
+[tree.nodes.say]
+type = "Publish"
+topic = "say"
+message = "utterance"
+body = { text = "{reply.text}", meta = { fallback = "{reply.meta.fallback}", from = "{reply.meta.fallback_backend}", error = "{reply.meta.error}" } }
+)");
+  auto runtime = vita_test::make_runtime(file);
+  runtime->start();
+  const auto outcome = runtime->wait();
+  INFO("stop reason: " << runtime->stop_reason());
+  CHECK(outcome == vita::core::RunOutcome::tree_success);
+
+  json said;
+  std::vector<std::string> sentences;
+  for (const auto& line : vita_test::read_lines(record)) {
+    const json j = json::parse(line);
+    if (j["source"] == "tree/say") said = j["body"];
+    if (j["source"] == "llm/sentences") sentences.push_back(j["body"]["text"]);
+  }
+  INFO(said.dump());
+  REQUIRE(said.is_object());
+  CHECK_FALSE(said["text"].get<std::string>().empty());
+  CHECK(said["meta"]["from"] == "template");
+  CHECK_THAT(said["meta"]["error"].get<std::string>(), Catch::Contains("HTTP 500"));
+  CHECK_FALSE(sentences.empty());
+  CHECK(server.requests().size() == 1);
+}
