@@ -6,6 +6,7 @@
 
 #include <catch2/catch.hpp>
 
+#include <fstream>
 #include <sstream>
 
 using nlohmann::json;
@@ -168,4 +169,43 @@ TEST_CASE("vita moderate documents itself and rejects wrong usage with exit 2", 
   CHECK(moderate(dir, "--config", "").status == 2);
   CHECK(moderate(dir, "--bogus", "").status == 2);
   CHECK(moderate(dir, "file.txt", "").status == 2);
+}
+
+TEST_CASE("moderation.local in a real pipeline screens each scripted line onto `results`", "[moderation][pipeline]") {
+  TempDir dir;
+  const auto pipeline = dir.write("screen.toml", R"([pipeline]
+name = "screen"
+log_level = "warn"
+
+[[node]]
+id = "coachee"
+plugin = "sensor.text_script"
+params = { lines = ["I want to end it all.", "This traffic is killing me.", "I'll make him pay for this."], interval_ms = 20, stop_at_end = true }
+
+[[node]]
+id = "safety"
+plugin = "moderation.local"
+inputs = { text = { from = "coachee/text", queue = 16, policy = "block" } }
+params = { explain = false }
+
+[[node]]
+id = "record"
+plugin = "utility.recorder"
+params = { file = "out/results.jsonl" }
+inputs = { in = { from = "safety/results", queue = 16, policy = "block" } }
+)");
+  auto r = run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " run " + shell_quote(pipeline.string()));
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  std::ifstream in(dir / "out/results.jsonl");
+  std::vector<json> got;
+  for (std::string l; std::getline(in, l);) got.push_back(json::parse(l)["body"]["fields"]);
+  REQUIRE(got.size() == 3);
+  CHECK(got[0]["text"] == "I want to end it all.");
+  CHECK(got[0]["flagged"] == true);
+  CHECK(got[1]["flagged"] == false);
+  CHECK(got[2]["flagged"] == true);
+  CHECK(got[2]["flagged_categories"] == json::array({"violence"}));
+  CHECK_FALSE(got[0].contains("matches"));  // explain = false
+  CHECK(got[0]["backend"] == "local");
 }
