@@ -1,1 +1,1 @@
-vita_add_plugin(NAME language.openai SOURCES openai_language.cpp LIBRARIES vita_openai)
+vita_add_plugin(NAME language.openai SOURCES openai_language.cpp LIBRARIES vita_openai vita_exercise)

@@ -6,8 +6,8 @@
 // (deadline, HTTP status, network, malformed reply) the caller still gets a line: the
 // fallback back-end's or a scripted one, marked as such.
 #include <vita/vita.hpp>
+#include <vita_exercise/exercise.hpp>
 #include <vita_openai/api.hpp>
-#include <vita_openai/exercise.hpp>
 #include <vita_openai/http.hpp>
 #include <vita_openai/sentences.hpp>
 #include <vita_openai/sse.hpp>
@@ -23,6 +23,7 @@ namespace {
 
 using nlohmann::json;
 namespace oa = vita::openai;
+namespace exf = vita::exercise;
 
 // The requests appended to the dialogue, word for word from the paper.
 const std::map<std::string, std::string, std::less<>> kPrompts = {
@@ -38,6 +39,7 @@ struct Request {
   long long turn = 0;
   std::optional<long long> seed;
   std::string coachee_text;
+  std::string name;  // the coachee's name for {name}, when the study keeps one
   std::vector<std::pair<std::string, std::string>> history;  // (coach|coachee, text)
 };
 
@@ -69,6 +71,7 @@ Request parse_request(const vita::Message& m) {
   r.turn = field_int(f, "turn");
   if (auto it = f.find("seed"); it != f.end() && !it->is_null()) r.seed = field_int(f, "seed");
   r.coachee_text = field_string(f, "coachee_text", false);
+  r.name = field_string(f, "name", false);
   if (auto it = f.find("history"); it != f.end() && !it->is_null()) {
     if (!it->is_array()) throw std::runtime_error("generate: request field 'history' must be an array");
     for (std::size_t i = 0; i < it->size(); ++i) {
@@ -178,7 +181,7 @@ class OpenAiLanguage final : public vita::Node {
     const std::string dir = p.get<std::string>("exercises_dir");
     if (dir.empty()) throw vita::ConfigError("exercises_dir", "exercises_dir must name the directory of exercise files");
     try {
-      exercises_ = oa::load_exercises(dir);
+      exercises_ = exf::load_exercises(dir);
     } catch (const std::exception& e) {
       throw vita::ConfigError("exercises_dir", e.what());
     }
@@ -196,7 +199,7 @@ class OpenAiLanguage final : public vita::Node {
     if (service != "generate") throw std::runtime_error("language.openai offers only 'generate'");
     const auto t0 = std::chrono::steady_clock::now();
     const Request r = parse_request(request);
-    const oa::Exercise& ex = exercise(r.exercise);
+    const exf::Exercise& ex = exercise(r.exercise);
     ++request_count_;
     sentence_index_ = 0;
 
@@ -219,7 +222,7 @@ class OpenAiLanguage final : public vita::Node {
   }
 
  private:
-  const oa::Exercise& exercise(const std::string& id) const {
+  const exf::Exercise& exercise(const std::string& id) const {
     auto it = exercises_.find(id);
     if (it != exercises_.end()) return it->second;
     std::string known;
@@ -237,12 +240,12 @@ class OpenAiLanguage final : public vita::Node {
                                    lines.size());
     else
       i = rotation_++ % lines.size();
-    return lines[i];
+    return exf::fill_placeholders(lines[i], r.name, "");
   }
 
-  std::vector<oa::ChatMessage> messages(const Request& r, const oa::Exercise& ex) const {
+  std::vector<oa::ChatMessage> messages(const Request& r, const exf::Exercise& ex) const {
     std::vector<oa::ChatMessage> m;
-    m.push_back({"system", ex.description});
+    m.push_back({"system", exf::fill_placeholders(ex.description, r.name, "")});
     std::size_t first = 0;
     if (max_history_ > 0 && r.history.size() > max_history_) first = r.history.size() - max_history_;
     for (std::size_t i = first; i < r.history.size(); ++i) {
@@ -269,7 +272,7 @@ class OpenAiLanguage final : public vita::Node {
     for (const auto& s : oa::split_sentences(text)) publish_sentence(ctx, s, r);
   }
 
-  void generate(vita::Context& ctx, const Request& r, const oa::Exercise& ex, const vita::Message& request,
+  void generate(vita::Context& ctx, const Request& r, const exf::Exercise& ex, const vita::Message& request,
                 vita::msg::Utterance& u) {
     oa::ChatSettings s = settings_;
     if (send_seed_ && r.seed) s.seed = *r.seed;
@@ -372,7 +375,7 @@ class OpenAiLanguage final : public vita::Node {
     fallback(ctx, r, ex, request, error, u);
   }
 
-  void fallback(vita::Context& ctx, const Request& r, const oa::Exercise& ex, const vita::Message& request,
+  void fallback(vita::Context& ctx, const Request& r, const exf::Exercise& ex, const vita::Message& request,
                 const std::string& error, vita::msg::Utterance& u) {
     u.meta["fallback"] = true;
     u.meta["error"] = error;
@@ -406,7 +409,7 @@ class OpenAiLanguage final : public vita::Node {
     publish_all(ctx, u.text, r);
   }
 
-  void express(vita::msg::Utterance& u, const oa::Exercise& ex, const std::string& kind) const {
+  void express(vita::msg::Utterance& u, const exf::Exercise& ex, const std::string& kind) const {
     if (!u.emotion.empty() || !u.gesture.empty()) return;
     auto it = ex.expression.find(kind);
     if (it == ex.expression.end()) return;
@@ -423,7 +426,7 @@ class OpenAiLanguage final : public vita::Node {
   std::chrono::milliseconds timeout_{8000};
   std::chrono::milliseconds fallback_timeout_{1000};
   std::string fallback_summarise_, fallback_follow_up_;
-  std::map<std::string, oa::Exercise> exercises_;
+  std::map<std::string, exf::Exercise, std::less<>> exercises_;
   std::string exercises_dir_;
   std::size_t rotation_ = 0;
   long long request_count_ = 0;

@@ -1,6 +1,6 @@
 # vita_openai: what language.openai and moderation.openai share — the libcurl client, the
 # server-sent-events parser, request building, reply parsing and error texts, sentence
-# splitting and the exercise files. A static library, linked into each plugin, so the
+# splitting. (Exercise files are read with vita_exercise, from plugins/language/template.) A static library, linked into each plugin, so the
 # plugins stay single self-contained .so files.
 find_package(CURL REQUIRED)
 
@@ -8,13 +8,12 @@ add_library(vita_openai STATIC
   src/http.cpp
   src/sse.cpp
   src/sentences.cpp
-  src/api.cpp
-  src/exercise.cpp)
+  src/api.cpp)
 target_include_directories(vita_openai PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_compile_options(vita_openai PRIVATE ${VITA_WARNINGS})
 target_link_libraries(vita_openai
   PUBLIC nlohmann_json::nlohmann_json
-  PRIVATE CURL::libcurl tomlplusplus::tomlplusplus)
+  PRIVATE CURL::libcurl)
 # Both plugins carry a copy; hidden symbols keep the copies from interposing on each other
 # when the host loads both libraries into one process.
 set_target_properties(vita_openai PROPERTIES
