@@ -240,6 +240,7 @@ TEST_CASE("summaries turn the coachee's first person into the second person", "[
       {"I\xE2\x80\x99m grateful for my mum.", "you're grateful for your mum"},
       {"Yesterday I was at the beach with my dog.", "yesterday you were at the beach with your dog"},
       {"Anna and I went to the cinema.", "Anna and you went to the cinema"},
+      {"Took my dog for a long walk.", "took your dog for a long walk"},
       {"Was I nervous? Yes. But I wasn't alone, my whole family came to see me play.",
        "you weren't alone, your whole family came to see you play"},
   };

@@ -244,6 +244,7 @@ class TemplateLanguage final : public vita::Node {
     vita::msg::Utterance u;
     u.text = vita::exercise::fill_placeholders(line, r.name, next_exercise_name(ex.id, r.next_exercise));
     session.said.insert(line);
+    session.said.insert(u.text);  // history holds lines as said, placeholders filled
     const auto& expr = ex.expression_for(r.action);
     u.emotion = expr.emotion;
     u.gesture = expr.gesture;
@@ -308,6 +309,7 @@ class TemplateLanguage final : public vita::Node {
 
   // A random variant not said yet in this session; when all have been, any variant.
   static std::string pick(Lines candidates, const std::set<std::string>& avoid, Rng& rng) {
+    if (candidates.empty()) return "";
     rng.shuffle(candidates);
     for (const auto& c : candidates)
       if (!avoid.count(c)) return c;

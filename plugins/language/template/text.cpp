@@ -356,6 +356,22 @@ std::string salient_clause(std::string_view text, std::size_t max_words) {
   return join(best);
 }
 
+namespace {
+
+const std::map<std::string, std::string, std::less<>>& verb_gerunds();
+
+// Past-tense verbs that start a sentence without a subject ("Took the dog out."): not names.
+const WordSet& common_verbs() {
+  static const WordSet v = {"took", "saw", "met", "spent", "called", "tried", "found", "started",
+                            "enjoyed", "loved", "liked", "felt", "said", "told", "asked", "gave",
+                            "bought", "came", "left", "stayed", "slept", "woke", "ate", "drank",
+                            "sat", "talked", "thought", "knew", "heard", "listened", "walked",
+                            "spoke", "decided", "managed", "lost", "missed", "failed", "got"};
+  return v;
+}
+
+}  // namespace
+
 std::string upper_first(std::string s) {
   if (!s.empty()) s[0] = static_cast<char>(std::toupper(static_cast<unsigned char>(s[0])));
   return s;
@@ -369,7 +385,8 @@ std::string lower_first(std::string s) {
                                    "everyone", "everybody", "somebody", "someone", "two", "three",
                                    "spending", "going", "seeing", "getting", "having", "being",
                                    "finally", "recently", "once", "then", "on", "at", "in"};
-  const bool common = is_stop(first) || starters.count(first) || first.ends_with("ing") ||
+  const bool common = is_stop(first) || common_verbs().count(first) || verb_gerunds().count(first) ||
+                      starters.count(first) || first.ends_with("ing") ||
                       first.ends_with("ed") || first.ends_with("ly");
   // "I" stays upper case; a capitalised word that is not a common one is likely a name.
   if (common && first != "i" && !first.starts_with("i'"))
@@ -445,7 +462,6 @@ std::string noun_phrase(const std::vector<Word>& w, std::size_t i, std::string_v
   return det.empty() ? noun : det + " " + noun;
 }
 
-const std::map<std::string, std::string, std::less<>>& verb_gerunds();
 
 bool is_name(const std::vector<Word>& w, std::size_t i, const Lexicon* lexicon) {
   const auto& c = w[i].core;
@@ -454,13 +470,9 @@ bool is_name(const std::vector<Word>& w, std::size_t i, const Lexicon* lexicon) 
     return false;
   if (i == 0 || w[i - 1].ends_sentence()) {
     // Any word is capitalised at a sentence's start: only an uncommon one is taken as a name.
-    static const WordSet verbs = {"took", "saw", "met", "spent", "called", "tried", "found", "started",
-                                  "enjoyed", "loved", "liked", "felt", "said", "told", "asked", "gave",
-                                  "bought", "came", "left", "stayed", "slept", "woke", "ate", "drank",
-                                  "sat", "talked", "thought", "knew", "heard", "listened", "walked",
-                                  "spoke", "decided", "managed", "lost", "missed", "failed", "got"};
+
     const std::string lc = w[i].lc;
-    if (lower_first(w[i].core) != w[i].core || verbs.count(lc) || verb_gerunds().count(lc) ||
+    if (lower_first(w[i].core) != w[i].core || common_verbs().count(lc) || verb_gerunds().count(lc) ||
         people_words().count(lc) || place_words().count(lc) || (lexicon && lexicon->find(lc)))
       return false;
   }
