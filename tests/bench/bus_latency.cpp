@@ -45,13 +45,13 @@ struct Case {
   int samples;  // per round
 };
 
-// Raw cppzmq: PUB in one thread, SUB in another, the payload copied into a zmq::message_t as
-// ordinary code would (or, for raw_zero_copy, handed over by reference as the bus does).
 struct RawRun {
   std::vector<double> latencies;
   std::vector<double> send_us;  // building the frames and sending them, as publish() does
 };
 
+// Raw cppzmq: PUB in one thread, SUB in another, the payload copied into a zmq::message_t as
+// ordinary code would (or, for raw_zero_copy, handed over by reference as the bus does).
 RawRun run_raw(const Case& c, bool zero_copy, const fs::path& scratch) {
   zmq::context_t ctx(1);
   zmq::socket_t pub(ctx, zmq::socket_type::pub);
