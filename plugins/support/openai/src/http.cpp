@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cstdlib>
+#include <string>
 #include <mutex>
 #include <stdexcept>
 
@@ -42,6 +44,22 @@ std::size_t on_body(char* data, std::size_t size, std::size_t count, void* user)
     return 0;  // makes curl stop with CURLE_WRITE_ERROR
   }
   return n;
+}
+
+// A server on this machine (Ollama, llama.cpp, a test server) is never reached through the
+// proxy that http_proxy/https_proxy name for the cloud API; the lab's own no_proxy is kept.
+const std::string& no_proxy_list() {
+  static const std::string list = [] {
+    std::string l = "localhost,127.0.0.1,::1";
+    for (const char* name : {"no_proxy", "NO_PROXY"}) {
+      if (const char* v = std::getenv(name); v && *v) {
+        l = std::string(v) + "," + l;
+        break;
+      }
+    }
+    return l;
+  }();
+  return list;
 }
 
 void global_init() {
@@ -97,6 +115,7 @@ HttpResponse HttpClient::post(const HttpRequest& request, const DataHandler& on_
   curl_easy_setopt(curl, CURLOPT_WRITEDATA, &t);
   curl_easy_setopt(curl, CURLOPT_ERRORBUFFER, errbuf);
   curl_easy_setopt(curl, CURLOPT_PROTOCOLS_STR, "http,https");
+  curl_easy_setopt(curl, CURLOPT_NOPROXY, no_proxy_list().c_str());
 
   const CURLcode rc = curl_easy_perform(curl);
   curl_slist_free_all(headers);
