@@ -199,12 +199,15 @@ TEST_CASE("CallService calls once, then succeeds with the reply") {
   CHECK(call.request.type == "features");
   CHECK(call.request.body == json{{"x", 3}});
   CHECK(call.deadline == std::chrono::milliseconds(200));
+  h.clock.advance(30);
   CHECK(h.tick() == Status::running);
   CHECK(h.io.calls.size() == 1);
 
+  h.clock.advance(12);
   h.io.answer("policy/decide", MemoryIO::ok({{"action", "summarise"}}));
   CHECK(h.tick() == Status::success);
   CHECK(h.bb("decision") == json{{"action", "summarise"}});
+  CHECK(h.bb("decision_ms").get<double>() == Approx(42.0));  // the tree's clock, advanced by hand
   CHECK_FALSE(h.tree->blackboard().has("decision_error"));
   CHECK_FALSE(h.io.last_call().cancelled);
 }

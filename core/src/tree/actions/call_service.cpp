@@ -21,12 +21,16 @@ class CallService final : public TreeNode {
       Message request;
       request.type = type_;
       request.body = substitute(body_, ctx().blackboard);
+      started_ = ctx().now();
       call_ = ctx().io.call(service_, std::move(request), deadline_);
     }
     // Checked in the starting tick too: an in-process service may already have answered.
     auto result = ctx().io.reply(*call_);
     if (!result) return Status::running;
     call_.reset();
+    // How long the call took, for session records that report the latency of each stage.
+    if (!store_.empty())
+      ctx().blackboard.set(store_ + "_ms", std::chrono::duration<double, std::milli>(ctx().now() - started_).count());
     if (result->ok()) {
       if (!store_.empty()) {
         ctx().blackboard.set(store_, result->reply.body);
@@ -55,6 +59,7 @@ class CallService final : public TreeNode {
   std::chrono::milliseconds deadline_;
   std::string store_;
   std::optional<std::uint64_t> call_;
+  std::chrono::steady_clock::time_point started_;
 };
 
 std::unique_ptr<TreeNode> create(NodeInit& in) { return std::make_unique<CallService>(in); }

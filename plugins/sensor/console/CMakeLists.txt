@@ -1,0 +1,1 @@
+vita_add_plugin(NAME sensor.console SOURCES console_input.cpp)
