@@ -12,7 +12,7 @@ namespace {
 
 using namespace vita::core;
 
-const char* kRunHelp = R"(vita run FILE [--set KEY=VALUE ...] [--log-level LEVEL]
+const char* kRunHelp = R"(vita run FILE [--coachee ID] [--week N] [--set KEY=VALUE ...] [--log-level LEVEL]
 
 Validates FILE (refusing to start if it has errors), starts every node, ticks the behaviour
 tree and runs until the tree finishes, a node asks to stop, a node fails (with
@@ -21,6 +21,8 @@ on_failure = "stop") or SIGINT/SIGTERM arrives; then stops the nodes in order.
   --set NODE.PARAM=VALUE       override a node parameter (VALUE read as TOML, else a string)
   --set pipeline.KEY=VALUE     override a [pipeline] key, e.g. pipeline.tick_hz=20
   --set blackboard.KEY=VALUE   set an initial blackboard value
+  --coachee ID                 the same as --set blackboard.coachee="ID"
+  --week N                     the same as --set blackboard.week=N
   --log-level LEVEL            trace|debug|info|warn|error|off for every logger
 
 Exit codes: 0 success, 1 invalid pipeline or start refused, 2 usage, 3 tree FAILURE,
@@ -35,6 +37,15 @@ int cmd_run(const Args& args) {
     if (a == "--set" || a == "--log-level") {
       if (i + 1 >= args.size()) return usage_error(a + " needs a value", kRunHelp);
       (a == "--set" ? overrides.emplace_back() : log_level) = args[++i];
+    } else if (a == "--coachee" || a == "--week") {
+      if (i + 1 >= args.size()) return usage_error(a + " needs a value", kRunHelp);
+      const std::string& v = args[++i];
+      if (a == "--week" && (v.empty() || v.find_first_not_of("0123456789") != std::string::npos))
+        return usage_error("--week takes a week number, got '" + v + "'", kRunHelp);
+      // The coachee id is a string whatever it looks like, so it is quoted as TOML.
+      std::string quoted;
+      for (char ch : v) quoted += (ch == '"' || ch == '\\') ? std::string("\\") + ch : std::string(1, ch);
+      overrides.push_back(a == "--week" ? "blackboard.week=" + v : "blackboard.coachee=\"" + quoted + "\"");
     } else if (a.rfind("--set=", 0) == 0) {
       overrides.push_back(a.substr(6));
     } else if (a.rfind("--", 0) == 0) {
@@ -79,7 +90,7 @@ int cmd_run(const Args& args) {
   return code;
 }
 
-const CommandRegistration registration({"run", "vita run FILE [--set KEY=VALUE ...] [--log-level LEVEL]", kRunHelp, &cmd_run});
+const CommandRegistration registration({"run", "vita run FILE [--coachee ID] [--week N] [--set KEY=VALUE ...] [--log-level LEVEL]", kRunHelp, &cmd_run});
 
 }  // namespace
 }  // namespace vita::cli

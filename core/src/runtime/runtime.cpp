@@ -1,4 +1,5 @@
 #include <vita/core/runtime.hpp>
+#include <vita/abi.hpp>
 
 #include "runtime/endpoints.hpp"
 #include "runtime/runners.hpp"
@@ -9,6 +10,8 @@
 #include <algorithm>
 #include <condition_variable>
 #include <csignal>
+#include <cstdio>
+#include <fstream>
 #include <map>
 #include <mutex>
 #include <set>
@@ -38,6 +41,26 @@ int exit_code(RunOutcome outcome) {
 }
 
 using rt::Clock;
+
+namespace {
+nlohmann::json describe_run(const PipelineSpec& spec) {
+  std::uint64_t hash = 1469598103934665603ull;  // FNV-1a 64 over every file's bytes, in order
+  nlohmann::json files = nlohmann::json::array();
+  for (const auto& file : spec.files) {
+    std::ifstream in(file, std::ios::binary);
+    for (char c; in.get(c);) hash = (hash ^ static_cast<unsigned char>(c)) * 1099511628211ull;
+    hash = (hash ^ 0xff) * 1099511628211ull;  // a file boundary, so moved bytes change the hash
+    files.push_back(file.string());
+  }
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(hash));
+  return {{"version", VITA_SDK_VERSION},
+          {"pipeline", spec.name},
+          {"file", spec.file.string()},
+          {"files", files},
+          {"config_hash", std::string("fnv1a64:") + hex}};
+}
+}  // namespace
 
 struct Runtime::Impl final : rt::RunnerEvents {
   PipelineSpec spec;
@@ -413,8 +436,12 @@ void Runtime::start() {
   for (auto& n : d.nodes) d.connect_control(*n);
   if (d.tree) {
     d.connect_control(*d.tree);
+    nlohmann::json blackboard = d.spec.blackboard;
+    // What ran, for session records: the software version and the configuration's files
+    // with one hash over their contents.
+    if (!blackboard.contains("vita")) blackboard["vita"] = describe_run(d.spec);
     d.tree->set_tree(bt::Tree::build(d.spec.tree, d.validated.leaves, *d.tree, d.make_logger("tree", ""),
-                                     d.spec.blackboard));
+                                     std::move(blackboard)));
   }
   d.wait_for_subscribers();
   d.compute_start_order();

@@ -1,0 +1,1 @@
+vita_add_plugin(NAME utility.session SOURCES session.cpp LIBRARIES tomlplusplus::tomlplusplus)

@@ -1,0 +1,387 @@
+// utility.session: the memory of one coaching session. It knows the study (which exercise
+// a week has), turns each end of turn into the policy's 11-float state and the reward of the
+// policy's previous action, counts actions and ruptures, keeps the facial-valence baseline,
+// and writes the session record: one directory per session with session.json, turns.jsonl
+// (one line per turn, fsynced) and events.jsonl. The behaviour tree calls it; see
+// docs/session-protocol.md for the state and reward.
+#include <vita/vita.hpp>
+
+#include <toml++/toml.h>
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <ctime>
+#include <filesystem>
+#include <optional>
+#include <set>
+
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+const std::vector<std::string> kExercises = {"savouring", "gratitude", "accomplishment", "optimism"};
+const std::vector<std::string> kActions = {"summarise", "follow_up", "new_episode", "repair"};
+
+struct Study {
+  std::string name;
+  std::vector<std::string> weeks;
+  int turns = 8;
+  int rupture_threshold = 3;
+  double baseline_s = 60;
+  fs::path records;
+  fs::path models;
+  bool store_names = false;
+};
+
+Study load_study(const fs::path& file) {
+  toml::table t;
+  try {
+    t = toml::parse_file(file.string());
+  } catch (const toml::parse_error& e) {
+    throw vita::ConfigError("study", file.string() + ":" + std::to_string(e.source().begin.line) + ":" +
+                                         std::to_string(e.source().begin.column) + ": " +
+                                         std::string(e.description()));
+  }
+  const toml::table* s = t["study"].as_table();
+  if (!s) throw vita::ConfigError("study", file.string() + ": missing [study] table");
+  auto where = [&](const char* key) {
+    const auto* n = s->get(key);
+    const auto line = n ? n->source().begin.line : s->source().begin.line;
+    return file.string() + ":" + std::to_string(line) + ": study." + key;
+  };
+  Study st;
+  st.name = s->get_as<std::string>("name") ? s->get_as<std::string>("name")->get() : file.stem().string();
+  const toml::array* weeks = s->get_as<toml::array>("weeks");
+  if (!weeks || weeks->empty()) throw vita::ConfigError("study", where("weeks") + ": expected a list of exercise ids");
+  for (const auto& w : *weeks) {
+    const auto* id = w.as_string();
+    if (!id || std::find(kExercises.begin(), kExercises.end(), id->get()) == kExercises.end())
+      throw vita::ConfigError("study", where("weeks") + ": unknown exercise; expected one of savouring, gratitude, "
+                                                        "accomplishment, optimism");
+    st.weeks.push_back(id->get());
+  }
+  auto integer = [&](const char* key, int fallback, int lo) {
+    const auto* n = s->get(key);
+    if (!n) return fallback;
+    const auto v = n->value<int64_t>();
+    if (!v || *v < lo) throw vita::ConfigError("study", where(key) + ": expected an integer >= " + std::to_string(lo));
+    return static_cast<int>(*v);
+  };
+  st.turns = integer("turns", 8, 1);
+  st.rupture_threshold = integer("rupture_threshold", 3, 0);
+  if (const auto* n = s->get("baseline_s")) {
+    const auto v = n->value<double>();
+    if (!v || *v < 0) throw vita::ConfigError("study", where("baseline_s") + ": expected seconds >= 0");
+    st.baseline_s = *v;
+  }
+  const fs::path dir = fs::absolute(file).parent_path();
+  auto path = [&](const char* key, const char* fallback) {
+    const auto v = s->get_as<std::string>(key);
+    return (dir / (v ? v->get() : std::string(fallback))).lexically_normal();
+  };
+  st.records = path("records", "records");
+  st.models = path("models", "models");
+  if (const auto b = s->get_as<bool>("store_names")) st.store_names = b->get();
+  return st;
+}
+
+// Writes `text` to `file` durably: a kill -9 right after this call loses nothing.
+void append_synced(int fd, const std::string& text, const fs::path& file) {
+  const char* p = text.data();
+  std::size_t left = text.size();
+  while (left > 0) {
+    const ssize_t n = ::write(fd, p, left);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) throw std::runtime_error("writing " + file.string() + " failed: " + std::strerror(errno));
+    p += n;
+    left -= static_cast<std::size_t>(n);
+  }
+  if (::fsync(fd) != 0) throw std::runtime_error("fsync of " + file.string() + " failed: " + std::strerror(errno));
+}
+
+void write_atomically(const fs::path& file, const std::string& text) {
+  const fs::path tmp = file.string() + ".tmp";
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (fd < 0) throw std::runtime_error("cannot write " + tmp.string() + ": " + std::strerror(errno));
+  append_synced(fd, text, tmp);
+  ::close(fd);
+  fs::rename(tmp, file);
+}
+
+std::string utc_stamp() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y%m%dT%H%M%SZ", &tm);
+  return buf;
+}
+
+double number_or(const json& j, const char* key, double fallback) {
+  auto it = j.find(key);
+  return it != j.end() && it->is_number() ? it->get<double>() : fallback;
+}
+
+class Session final : public vita::Node {
+ public:
+  static vita::Contract contract() {
+    vita::Contract c("utility.session", vita::Kind::utility,
+                     "Session state, reward, counts and the session record");
+    c.optional_input("valence", "features", "Facial valence per frame (a feature named \"valence\")");
+    c.optional_input("rupture", "event", "One event per detected interaction rupture");
+    c.optional_input("log", "any", "Anything else to keep in events.jsonl");
+    c.output("alert", "event", "label alert: flagged coachee input, for the researcher");
+    c.offer("begin", "record", "record", "Starts the session: {coachee, week, vita} -> {exercise, turns, ...}");
+    c.offer("observe", "record", "record", "An end of turn {text, speech_s, silence_s, measured} -> {state, reward, forced}");
+    c.offer("record_turn", "record", "record", "Appends the finished turn (action, line, moderation, latencies)");
+    c.offer("end", "record", "record", "Ends the session {reason, flagged?} and closes the record");
+    c.param("study", vita::ParamType::path, "The study file (configs/studies/...)").def(nullptr);
+    c.param("records", vita::ParamType::path, "Where session records go (default: the study's)").def("");
+    c.param("window_s", vita::ParamType::number, "Rupture window length for the state").def(10.0).range(1, 600);
+    return c;
+  }
+
+  void configure(const vita::Params& p) override {
+    study_file_ = p.get<std::string>("study");
+    study_ = load_study(study_file_);
+    const auto records = p.get<std::string>("records");
+    if (!records.empty()) study_.records = records;
+    window_s_ = p.get<double>("window_s");
+  }
+
+  void on_message(vita::Context&, const vita::Input& in) override {
+    if (!started_) return;
+    if (in.port == "valence") {
+      const auto f = vita::msg::FeatureVector::from_message(in.message);
+      for (std::size_t i = 0; i < f.names.size(); ++i)
+        if (f.names[i] == "valence") add_valence(f.values[static_cast<Eigen::Index>(i)], in.message.header.steady_ns);
+    } else if (in.port == "rupture") {
+      ++ruptures_;
+      ++ruptures_since_repair_;
+      rupture_windows_.insert(window_of(in.message.header.steady_ns));
+    }
+    log_event(in.message);
+  }
+
+  vita::Message on_request(vita::Context& ctx, std::string_view service, const vita::Message& request) override {
+    const json fields = vita::msg::Record::from_message(request).fields;
+    json reply;
+    if (service == "begin") reply = begin(fields);
+    else if (service == "observe") reply = observe(fields);
+    else if (service == "record_turn") reply = record_turn(fields);
+    else if (service == "end") reply = end(ctx, fields);
+    else throw std::runtime_error("unknown service " + std::string(service));
+    vita::msg::Record r;
+    r.fields = std::move(reply);
+    return r.to_message();
+  }
+
+  void stop(vita::Context&) override {
+    if (started_ && !ended_) finish("stopped before the session ended");
+    close_files();
+  }
+
+ private:
+  json begin(const json& f) {
+    if (started_) throw std::runtime_error("the session has already begun");
+    coachee_ = f.value("coachee", std::string());
+    if (coachee_.empty() || coachee_.find_first_of("/\\") != std::string::npos || coachee_ == "." || coachee_ == "..")
+      throw std::runtime_error("begin needs a coachee id without slashes (got \"" + coachee_ + "\")");
+    const json& w = f.contains("week") ? f["week"] : json();
+    if (!w.is_number_integer() || w.get<int>() < 1 || w.get<int>() > static_cast<int>(study_.weeks.size()))
+      throw std::runtime_error("week must be 1.." + std::to_string(study_.weeks.size()) + " for study '" + study_.name +
+                               "', got " + w.dump());
+    week_ = w.get<int>();
+    exercise_ = study_.weeks[static_cast<std::size_t>(week_ - 1)];
+    exercise_index_ = static_cast<int>(std::find(kExercises.begin(), kExercises.end(), exercise_) - kExercises.begin());
+    start_ns_ = vita::steady_now_ns();
+
+    dir_ = study_.records / coachee_ / ("week" + std::to_string(week_) + "-" + utc_stamp());
+    for (int n = 2; fs::exists(dir_); ++n) dir_ = dir_.string() + "-" + std::to_string(n);
+    fs::create_directories(dir_);
+    turns_fd_ = open_append(dir_ / "turns.jsonl");
+    events_fd_ = open_append(dir_ / "events.jsonl");
+    meta_ = {{"coachee", coachee_},
+             {"week", week_},
+             {"exercise", exercise_},
+             {"study", {{"name", study_.name}, {"file", study_file_}, {"turns", study_.turns}}},
+             {"started_utc", utc_stamp()},
+             {"vita", f.value("vita", json::object())},
+             {"record_format", 1}};
+    if (study_.store_names && f.contains("name")) meta_["name"] = f["name"];
+    write_atomically(dir_ / "session.json", meta_.dump(2) + "\n");
+    started_ = true;
+    return {{"coachee", coachee_},        {"week", week_},
+            {"exercise", exercise_},      {"exercise_index", exercise_index_},
+            {"turns", study_.turns},      {"first_week", week_ == 1},
+            {"next_exercise", week_ < static_cast<int>(study_.weeks.size()) ? study_.weeks[static_cast<std::size_t>(week_)] : ""},
+            {"record_dir", dir_.string()}};
+  }
+
+  json observe(const json& f) {
+    require_started("observe");
+    const double speech_s = std::max(0.0, number_or(f, "speech_s", 0.0));
+    const double silence_s = std::max(0.0, number_or(f, "silence_s", 0.0));
+    const std::int64_t now = vita::steady_now_ns();
+
+    // The reward of the policy's previous action is how the coachee answered it.
+    const double sd = 20.0 * std::min(speech_s, 30.0) / 30.0 - 10.0;
+    std::optional<double> valence;
+    if (turn_valence_n_ > 0) valence = turn_valence_sum_ / turn_valence_n_;
+    double fv = 0.0;
+    if (valence) {
+      double lo = -10.0, hi = 10.0;
+      if (baseline_ready(now) && vmax_ > vmin_) lo = vmin_, hi = vmax_;
+      fv = std::clamp(20.0 * (*valence - lo) / (hi - lo) - 10.0, -10.0, 10.0);
+    }
+    json reward = last_action_.empty() ? json() : json(sd + fv);
+
+    std::vector<double> state(11, 0.0);
+    state[static_cast<std::size_t>(exercise_index_)] = 1.0;
+    state[4] = silence_s / 10.0;
+    state[5] = speech_s;
+    for (int a = 0; a < 3; ++a) state[6 + static_cast<std::size_t>(a)] = counts_[static_cast<std::size_t>(a)];
+    const long long windows = window_of(now) + 1;
+    const auto with = static_cast<long long>(rupture_windows_.size());
+    state[9] = static_cast<double>(std::max(0LL, windows - with));
+    state[10] = static_cast<double>(with);
+
+    json forced = nullptr;
+    if (ruptures_since_repair_ > study_.rupture_threshold) forced = "repair";
+
+    pending_ = {{"turn", turn_},
+                {"coachee_text", f.value("text", std::string())},
+                {"measured", f.value("measured", std::string("unknown"))},
+                {"speech_s", speech_s},
+                {"silence_s", silence_s},
+                {"valence", valence ? json(*valence) : json()},
+                {"state", state},
+                {"reward", reward},
+                {"reward_terms", {{"sd", sd}, {"fv", fv}, {"fv_from_valence", valence.has_value()}}},
+                {"reward_for", last_action_.empty() ? json() : json(last_action_)},
+                {"ruptures", ruptures_}};
+    turn_valence_sum_ = 0;
+    turn_valence_n_ = 0;
+    return {{"state", state}, {"reward", reward}, {"forced", forced}, {"turn", turn_}, {"ruptures", ruptures_},
+            {"valence", pending_["valence"]}};
+  }
+
+  json record_turn(const json& f) {
+    require_started("record_turn");
+    json line = pending_.is_null() ? json::object() : pending_;
+    line["t_wall_ns"] = vita::wall_now_ns();
+    for (auto it = f.begin(); it != f.end(); ++it) line[it.key()] = it.value();
+    if (f.contains("action") && f["action"].is_object()) {
+      const std::string action = f["action"].value("action", std::string());
+      auto a = std::find(kActions.begin(), kActions.end(), action);
+      if (a == kActions.end()) throw std::runtime_error("record_turn: unknown action '" + action + "'");
+      const auto index = static_cast<std::size_t>(a - kActions.begin());
+      if (index < 3) counts_[index] += 1;
+      if (action == "repair") ruptures_since_repair_ = 0;
+      last_action_ = action;
+    }
+    append_synced(turns_fd_, line.dump(-1, ' ', false, json::error_handler_t::replace) + "\n", dir_ / "turns.jsonl");
+    pending_ = nullptr;
+    ++turn_;
+    return {{"turn", turn_}, {"counts", counts_}};
+  }
+
+  json end(vita::Context& ctx, const json& f) {
+    require_started("end");
+    const std::string reason = f.value("reason", std::string("completed"));
+    if (f.value("flagged", false)) {
+      vita::msg::Event alert;
+      alert.label = "alert";
+      alert.data = {{"coachee", coachee_}, {"week", week_}, {"reason", reason}, {"text", f.value("text", std::string())},
+                    {"categories", f.value("categories", json::object())}, {"record_dir", dir_.string()}};
+      ctx.publish("alert", alert.to_message());
+    }
+    finish(reason);
+    return {{"turns", turn_}, {"record_dir", dir_.string()}, {"reason", reason}};
+  }
+
+  void finish(const std::string& reason) {
+    meta_["ended_utc"] = utc_stamp();
+    meta_["end_reason"] = reason;
+    meta_["turns_recorded"] = turn_;
+    meta_["ruptures"] = ruptures_;
+    meta_["action_counts"] = counts_;
+    write_atomically(dir_ / "session.json", meta_.dump(2) + "\n");
+    ended_ = true;
+  }
+
+  void log_event(const vita::Message& m) {
+    if (events_fd_ < 0) return;
+    json line = {{"t_wall_ns", m.header.wall_ns}, {"source", m.header.source}, {"type", m.type}, {"body", m.body}};
+    if (m.type == vita::msg::FeatureVector::type_name) line.erase("body");  // values are in blobs
+    const std::string text = line.dump(-1, ' ', false, json::error_handler_t::replace) + "\n";
+    // Flushed by the kernel's page cache; turns.jsonl is the file that is fsynced per turn.
+    if (::write(events_fd_, text.data(), text.size()) < 0)
+      throw std::runtime_error("writing events.jsonl failed: " + std::string(std::strerror(errno)));
+  }
+
+  void add_valence(double v, std::int64_t t_ns) {
+    turn_valence_sum_ += v;
+    ++turn_valence_n_;
+    if (!baseline_ready(t_ns)) {
+      vmin_ = baseline_n_ ? std::min(vmin_, v) : v;
+      vmax_ = baseline_n_ ? std::max(vmax_, v) : v;
+      ++baseline_n_;
+    }
+  }
+
+  bool baseline_ready(std::int64_t t_ns) const {
+    return baseline_n_ > 0 && static_cast<double>(t_ns - start_ns_) / 1e9 >= study_.baseline_s;
+  }
+
+  long long window_of(std::int64_t t_ns) const {
+    return static_cast<long long>(std::max(0.0, static_cast<double>(t_ns - start_ns_) / 1e9 / window_s_));
+  }
+
+  void require_started(const char* what) const {
+    if (!started_) throw std::runtime_error(std::string(what) + " before begin");
+    if (ended_) throw std::runtime_error(std::string(what) + " after end");
+  }
+
+  static int open_append(const fs::path& file) {
+    const int fd = ::open(file.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    if (fd < 0) throw std::runtime_error("cannot write " + file.string() + ": " + std::strerror(errno));
+    return fd;
+  }
+
+  void close_files() {
+    if (turns_fd_ >= 0) ::close(turns_fd_);
+    if (events_fd_ >= 0) {
+      ::fsync(events_fd_);
+      ::close(events_fd_);
+    }
+    turns_fd_ = events_fd_ = -1;
+  }
+
+  std::string study_file_;
+  Study study_;
+  double window_s_ = 10;
+  bool started_ = false, ended_ = false;
+  std::string coachee_, exercise_, last_action_;
+  int week_ = 0, exercise_index_ = 0, turn_ = 0;
+  std::int64_t start_ns_ = 0;
+  fs::path dir_;
+  int turns_fd_ = -1, events_fd_ = -1;
+  json meta_, pending_;
+  std::vector<int> counts_ = {0, 0, 0};
+  int ruptures_ = 0, ruptures_since_repair_ = 0;
+  std::set<long long> rupture_windows_;
+  double turn_valence_sum_ = 0, vmin_ = 0, vmax_ = 0;
+  int turn_valence_n_ = 0, baseline_n_ = 0;
+};
+
+}  // namespace
+
+VITA_PLUGIN(Session)
