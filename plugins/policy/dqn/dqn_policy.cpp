@@ -46,7 +46,7 @@ DecideRequest parse_request(const vita::Message& m) {
   if (f.contains("turn") && f["turn"].is_number_integer()) r.turn = f["turn"].get<long long>();
   if (!f.contains("state") || !f["state"].is_array() || f["state"].size() != kStateDim)
     throw bad("'state' must be an array of " + std::to_string(kStateDim) + " numbers, got " +
-              (f.contains("state") ? f["state"].dump() : std::string("nothing")));
+              (f.contains("state") ? f["state"].dump() : std::string("no 'state' field in the record's fields")));
   r.state.resize(kStateDim);
   for (int i = 0; i < kStateDim; ++i) {
     const json& v = f["state"][static_cast<std::size_t>(i)];
