@@ -2,6 +2,11 @@
 #include "fake_openai_server.hpp"
 #include "openai_test_helpers.hpp"
 
+#include <vita_test/temp_dir.hpp>
+
+#include <fstream>
+#include <sstream>
+
 using nlohmann::json;
 using vita_test::EnvVar;
 using vita_test::FakeOpenAiServer;
@@ -334,6 +339,40 @@ TEST_CASE("language.openai: a stream that breaks off keeps the sentences already
     CHECK(u.text == "Can you tell me a little more about that?");
     CHECK(texts(ctx.sentences()) == std::vector<std::string>{"Can you tell me a little more about that?"});
   }
+}
+
+TEST_CASE("language.openai: a connection dropped right after [DONE] loses nothing", "[openai][language][stream]") {
+  FakeOpenAiServer server;
+  EnvVar key(kKeyVar, kKey);
+  FakeReply reply = FakeOpenAiServer::chat_stream({"All there. ", "Every word."});
+  reply.cut = true;  // no terminating chunk after data: [DONE]
+  server.enqueue("/v1/chat/completions", reply);
+  PluginNode n("language.openai", params_for(server));
+  RecordingContext ctx;
+  const auto u = generate(n, ctx, generate_request("follow_up"));
+  CHECK(u.meta["fallback"] == false);
+  CHECK_FALSE(u.meta.contains("truncated"));
+  CHECK(u.text == "All there. Every word.");
+}
+
+TEST_CASE("language.openai fills {name} in scripted lines from the request", "[openai][language]") {
+  vita::test::TempDir dir;
+  std::ifstream in(vita_test::openai_fixture("exercises/gratitude.toml"));
+  std::stringstream text;
+  text << in.rdbuf();
+  std::string toml = text.str();
+  const std::string from = "repair = [\"Scripted repair one.\", \"Scripted repair two.\"]";
+  REQUIRE(toml.find(from) != std::string::npos);
+  toml.replace(toml.find(from), from.size(), "repair = [\"Sorry, {name}, my mistake.\"]");
+  dir.write("gratitude.toml", toml);
+  FakeOpenAiServer server;
+  PluginNode n("language.openai", params_for(server, {{"api_key_env", ""}, {"exercises_dir", dir.path().string()}}));
+  RecordingContext ctx;
+  json request = generate_request("repair");
+  request["name"] = "Sam";
+  CHECK(generate(n, ctx, request).text == "Sorry, Sam, my mistake.");
+  request.erase("name");
+  CHECK(generate(n, ctx, request).text == "Sorry, my mistake.");
 }
 
 TEST_CASE("language.openai uses the wired fallback service's line when the API fails", "[openai][language][fallback]") {

@@ -316,8 +316,12 @@ class OpenAiLanguage final : public vita::Node {
 
     std::string error;
     std::string finish_reason;
+    // A connection dropped after [DONE] lost nothing: the reply is complete.
+    const bool complete_anyway = resp.failure == oa::HttpFailure::network && resp.status >= 200 &&
+                                 resp.status < 300 && event_stream && stream.done();
     if (!stream_error.empty()) {
       error = endpoint_->redact(stream_error);
+    } else if (complete_anyway) {
     } else if (std::string why = oa::describe_failure(resp, *endpoint_); !why.empty()) {
       error = why;
     }
