@@ -286,17 +286,14 @@ class OpenAiLanguage final : public vita::Node {
     oa::SseParser sse;
     oa::ChatStream stream;
     std::vector<std::string> published;
-    std::string text;
     std::string stream_error;
     auto on_text = [&](std::string_view piece) {
-      text.append(piece);
       for (auto& sentence : splitter.push(piece)) {
         publish_sentence(ctx, sentence, r);
         published.push_back(std::move(sentence));
       }
     };
     auto on_event = [&](const std::string& data) { stream.event(data, on_text); };
-    bool event_stream = false;
     oa::DataHandler on_data;
     if (s.stream) {
       on_data = [&](std::string_view bytes) {
@@ -312,19 +309,17 @@ class OpenAiLanguage final : public vita::Node {
       };
     }
     const oa::HttpResponse resp = http_->post(http, on_data);
-    event_stream = resp.content_type.rfind("text/event-stream", 0) == 0;
+    const bool event_stream = resp.content_type.rfind("text/event-stream", 0) == 0;
 
     std::string error;
     std::string finish_reason;
     // A connection dropped after [DONE] lost nothing: the reply is complete.
     const bool complete_anyway = resp.failure == oa::HttpFailure::network && resp.status >= 200 &&
                                  resp.status < 300 && event_stream && stream.done();
-    if (!stream_error.empty()) {
+    if (!stream_error.empty())
       error = endpoint_->redact(stream_error);
-    } else if (complete_anyway) {
-    } else if (std::string why = oa::describe_failure(resp, *endpoint_); !why.empty()) {
-      error = why;
-    }
+    else if (!complete_anyway)
+      error = oa::describe_failure(resp, *endpoint_);  // "" for a usable reply
     if (error.empty() && s.stream && event_stream) {
       try {
         sse.finish(on_event);
