@@ -110,7 +110,9 @@ HttpResponse HttpClient::post(const HttpRequest& request, const DataHandler& on_
   curl_easy_setopt(curl, CURLOPT_CONNECTTIMEOUT_MS, timeout_ms);
   curl_easy_setopt(curl, CURLOPT_NOSIGNAL, 1L);  // timeouts without SIGALRM: nodes are threads
   curl_easy_setopt(curl, CURLOPT_TCP_NODELAY, 1L);
-  curl_easy_setopt(curl, CURLOPT_ACCEPT_ENCODING, "");  // whatever curl can decode
+  // No Accept-Encoding: a compressed event stream may be buffered by the server or a proxy,
+  // which would hold back the first sentence; the bodies are small anyway.
+  curl_easy_setopt(curl, CURLOPT_USERAGENT, "vita-openai/0.1");
   curl_easy_setopt(curl, CURLOPT_WRITEFUNCTION, &on_body);
   curl_easy_setopt(curl, CURLOPT_WRITEDATA, &t);
   curl_easy_setopt(curl, CURLOPT_ERRORBUFFER, errbuf);
