@@ -23,7 +23,7 @@ json params_for(const FakeOpenAiServer& server, json extra = json::object()) {
   json p = {{"base_url", server.base_url()},
             {"api_key_env", kKeyVar},
             {"exercises_dir", vita_test::openai_fixture("exercises")},
-            {"timeout_ms", 5000}};
+            {"timeout_ms", 10000}};
   for (const auto& [k, v] : extra.items()) p[k] = v;
   return p;
 }

@@ -115,7 +115,10 @@ TEST_CASE("moderation.openai fails closed, or open when configured", "[openai][m
       Case{FakeOpenAiServer::raw(200, "application/json", {"{\"results\": \"nope\"}"}), "malformed reply: no results"},
       Case{FakeOpenAiServer::raw(200, "application/json", {"{trunc"}), "malformed reply: not JSON"}, Case{slow, "timeout"});
   server.enqueue("/v1/moderations", c.reply);
-  PluginNode n("moderation.openai", params_for(server, {{"fail_open", fail_open}, {"timeout_ms", 300}}));
+  // A short deadline only where it is the point, so a loaded machine cannot turn an HTTP
+  // error into a timeout.
+  const int timeout_ms = c.expect == "timeout" ? 300 : 10000;
+  PluginNode n("moderation.openai", params_for(server, {{"fail_open", fail_open}, {"timeout_ms", timeout_ms}}));
   RecordingContext ctx;
   const json r = check(n, ctx, "Hello there.");
   CHECK(r["flagged"] == !fail_open);
