@@ -40,6 +40,7 @@ Options:
   --lr X                Adam learning rate (dqn, ddqn), default 0.001
   --batch N             minibatch size (dqn, ddqn), default 32
   --target-update N     copy to the target network every N steps (dqn, ddqn), default 50
+  --nfq-epochs N        nfq: at most N Rprop epochs per Q iteration, default 200
   --quiet               no per-epoch progress
 
 Prints the training loss per epoch and, at the end, the held-out TD error: the mean Huber
@@ -71,7 +72,7 @@ std::string utc_now() {
 
 int cmd_train_policy(const Args& args) {
   std::string data, out, algo = "dqn";
-  long long epochs = 100, seed = 1, batch = 32, target_update = 50;
+  long long epochs = 100, seed = 1, batch = 32, target_update = 50, nfq_epochs = 200;
   double holdout = 0.2, gamma = 0.9, lr = 1e-3;
   std::vector<int> hidden = {64, 64};
   bool quiet = false;
@@ -86,7 +87,8 @@ int cmd_train_policy(const Args& args) {
     if (a == "--quiet") {
       quiet = true;
     } else if (a == "--algo" || a == "--out" || a == "--epochs" || a == "--hidden" || a == "--seed" ||
-               a == "--holdout" || a == "--gamma" || a == "--lr" || a == "--batch" || a == "--target-update") {
+               a == "--holdout" || a == "--gamma" || a == "--lr" || a == "--batch" || a == "--target-update" ||
+               a == "--nfq-epochs") {
       if (!value(v)) return usage_error(a + " needs a value", kTrainPolicyHelp);
       if (a == "--algo") {
         if (!dqn::algorithm_from_string(v)) return usage_error("--algo must be dqn, ddqn or nfq, got '" + v + "'", kTrainPolicyHelp);
@@ -102,6 +104,9 @@ int cmd_train_policy(const Args& args) {
       } else if (a == "--target-update") {
         if (!parse_int(v, target_update) || target_update < 1)
           return usage_error("--target-update must be a positive integer, got '" + v + "'", kTrainPolicyHelp);
+      } else if (a == "--nfq-epochs") {
+        if (!parse_int(v, nfq_epochs) || nfq_epochs < 1)
+          return usage_error("--nfq-epochs must be a positive integer, got '" + v + "'", kTrainPolicyHelp);
       } else if (a == "--holdout") {
         if (!parse_double(v, holdout) || holdout < 0 || holdout > 0.9)
           return usage_error("--holdout must be a number in [0, 0.9], got '" + v + "'", kTrainPolicyHelp);
@@ -151,6 +156,7 @@ int cmd_train_policy(const Args& args) {
   config.lr = lr;
   config.batch = static_cast<int>(batch);
   config.target_update = static_cast<int>(target_update);
+  config.nfq_epochs = static_cast<int>(nfq_epochs);
   std::vector<int> layers = {set.state_dim};
   layers.insert(layers.end(), hidden.begin(), hidden.end());
   layers.push_back(3);
