@@ -131,3 +131,23 @@ TEST_CASE("vita train-policy usage errors exit 2", "[policy][cli]") {
   CHECK(help.status == 0);
   CHECK_THAT(help.out, Catch::Contains("Exit codes"));
 }
+
+TEST_CASE("a model trained by vita train-policy picks each exercise's best action", "[policy][cli][learning]") {
+  // In the fixture, follow_up pays best in savouring and gratitude, summarise in
+  // accomplishment, new_episode in optimism (see tests/fixtures/policy/README.md).
+  TempDir dir;
+  const fs::path model = dir / "m.json";
+  const auto r = train(shell_quote((kFixtures / "transitions.csv").string()) + " --out " + shell_quote(model.string()) +
+                       " --epochs 150 --seed 2 --quiet");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  const auto agent = vita::dqn::load_model(model, {}, true, 0).agent;
+  const int best[4] = {1, 1, 0, 2};
+  for (int ex = 0; ex < 4; ++ex) {
+    Eigen::VectorXd s = Eigen::VectorXd::Zero(11);
+    s[ex] = 1.0;
+    s.tail(7) << 0.5, 15, 1, 1, 1, 3, 0;
+    INFO("exercise " << ex << " Q " << agent.q_values(s).transpose());
+    CHECK(agent.greedy(s) == best[ex]);
+  }
+}
