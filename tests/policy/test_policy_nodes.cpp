@@ -327,6 +327,7 @@ TEST_CASE("policy.dqn: bad decide requests are reported", "[policy][dqn]") {
   CHECK_THAT(message_of([&] { decide(*node, request("../etc", 1, state(0), std::nullopt)); }),
              Catch::Contains("cannot name a model file"));
   CHECK_THAT(message_of([&] { decide(*node, request("", 1, state(0), std::nullopt)); }), Catch::Contains("coachee"));
+  CHECK_THAT(message_of([&] { decide(*node, request("index", 1, state(0), std::nullopt)); }), Catch::Contains("reserved"));
 }
 
 TEST_CASE("policy.scripted plays its sequence, honours forced, restarts per session", "[policy][scripted]") {

@@ -298,6 +298,8 @@ class DqnPolicy final : public vita::Node {
     if (!safe)
       throw std::invalid_argument("decide: coachee id '" + id +
                                   "' cannot name a model file (letters, digits, '_', '-', '.'; not starting with '.')");
+    if (id == "index")
+      throw std::invalid_argument("decide: coachee id 'index' is reserved (index.json lists the coachees)");
     Session s;
     s.file = dir_ / (id + ".json");
     std::error_code ec;
@@ -333,9 +335,11 @@ class DqnPolicy final : public vita::Node {
     s.metadata["algorithm"] = dqn::to_string(config_.algorithm);
     dqn::save_model(s.file, s.agent, s.metadata);
     if (!index_.contains(req.coachee)) {
-      index_[req.coachee] = s.file.filename().string();
-      const json idx = {{"format", "vita-dqn-index"}, {"version", 1}, {"coachees", index_}};
+      json coachees = index_;
+      coachees[req.coachee] = s.file.filename().string();
+      const json idx = {{"format", "vita-dqn-index"}, {"version", 1}, {"coachees", coachees}};
       dqn::write_file_atomically(index_file_, idx.dump(2) + "\n");
+      index_ = std::move(coachees);  // only once it is on disk, so a failed write is retried
       ctx.log().debug("coachee {} added to {}", req.coachee, index_file_.string());
     }
   }
