@@ -24,7 +24,9 @@ class ConsoleInput final : public vita::Node {
                      "Reads the coachee's typed lines from a terminal (or any file descriptor)");
     c.optional_input("spoken", "event", "The robot finished a line: the silence before an answer starts here");
     c.output("text", "text", "Each typed line, final");
-    c.output("end_of_turn", "event", "label end_of_turn, data {text, speech_s, silence_s, measured: \"typed\"}");
+    c.output("end_of_turn", "event",
+             "label end_of_turn, data {text, speech_s, silence_s, measured: \"typed\"}; at the end of input "
+             "one event labelled end_of_input, after every line");
     c.param("fd", vita::ParamType::integer, "File descriptor to read (0 = standard input)").def(0).at_least(0);
     c.param("poll_ms", vita::ParamType::integer, "How often to look for input").def(20).range(1, 1000);
     c.param("words_per_minute", vita::ParamType::number, "Speaking rate for the speech-duration estimate")
@@ -33,7 +35,9 @@ class ConsoleInput final : public vita::Node {
     c.param("chars_per_second", vita::ParamType::number, "Typing speed taken off the silence estimate")
         .def(5.0)
         .range(0.5, 50);
-    c.param("stop_at_eof", vita::ParamType::boolean, "End the pipeline when the input ends").def(true);
+    c.param("stop_at_eof", vita::ParamType::boolean,
+            "Also ask the pipeline to stop at the end of input (false when a tree handles end_of_input)")
+        .def(true);
     c.param("prompt", vita::ParamType::string, "Printed to stderr when an answer is expected (\"\" for none)").def("> ");
     return c;
   }
@@ -107,10 +111,16 @@ class ConsoleInput final : public vita::Node {
     waiting_since_ = now;
   }
 
+  // The end of input travels on end_of_turn, behind the last line, so a session tree sees
+  // every answer typed (or piped) before it learns that no more will come.
   void finish(vita::Context& ctx, const std::string& why) {
     eof_ = true;
     if (!pending_.empty()) emit(ctx, pending_);  // a last line without a newline still counts
     pending_.clear();
+    vita::msg::Event end;
+    end.label = "end_of_input";
+    end.data = {{"reason", why}};
+    ctx.publish("end_of_turn", end.to_message());
     if (stop_at_eof_) ctx.request_stop(why);
   }
 
