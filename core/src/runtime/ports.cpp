@@ -73,7 +73,8 @@ void Ports::publish_end_of_stream(const std::atomic<bool>& give_up) {
   }
 }
 
-void Ports::drain_inputs() {
+std::size_t Ports::drain_inputs() {
+  std::size_t arrived = 0;
   for (auto& in : inputs) {
     if (!in.open || !in.ready) continue;
     in.ready = false;
@@ -81,6 +82,7 @@ void Ports::drain_inputs() {
       auto frames = wire::recv_frames(in.sub);
       if (!frames) break;
       Message m = wire::decode_frames(*frames);
+      ++arrived;
       if (m.header.seq > in.last_seq + 1 && in.last_seq != 0) {
         const std::uint64_t lost = m.header.seq - in.last_seq - 1;
         in.dropped += lost;
@@ -100,6 +102,7 @@ void Ports::drain_inputs() {
       }
     }
   }
+  return arrived;
 }
 
 std::optional<Ports::Delivery> Ports::next_delivery() {
@@ -183,7 +186,8 @@ CallResult Ports::call_sync(ClientPort& client, Message request, std::chrono::mi
   return result ? std::move(*result) : CallResult{CallResult::Status::timeout, {}, "no reply"};
 }
 
-void Ports::handle_replies() {
+std::size_t Ports::handle_replies() {
+  std::size_t handled = 0;
   for (auto& client : clients) {
     if (!client.ready) continue;
     client.ready = false;
@@ -207,11 +211,14 @@ void Ports::handle_replies() {
         r.error = std::string("malformed reply: ") + e.what();
       }
       handler(std::move(r));
+      ++handled;
     }
   }
+  return handled;
 }
 
-void Ports::expire_calls(Clock::time_point now) {
+std::size_t Ports::expire_calls(Clock::time_point now) {
+  std::size_t expired = 0;
   for (auto& client : clients) {
     for (auto it = client.pending.begin(); it != client.pending.end();) {
       if (it->second.deadline > now) {
@@ -224,8 +231,10 @@ void Ports::expire_calls(Clock::time_point now) {
       r.status = CallResult::Status::timeout;
       r.error = "service '" + client.target + "' did not answer before the deadline";
       handler(std::move(r));
+      ++expired;
     }
   }
+  return expired;
 }
 
 void Ports::cancel_all_calls() {

@@ -89,7 +89,8 @@ class Ports {
   void publish_end_of_stream(const std::atomic<bool>& give_up);
 
   // Moves what arrived on input sockets into their queues, applying each queue's policy.
-  void drain_inputs();
+  // Returns how many messages (end-of-stream markers included) arrived.
+  std::size_t drain_inputs();
   // Pops the next message, round-robin over inputs; nullopt when all queues are empty.
   struct Delivery {
     InputPort* input;
@@ -105,8 +106,8 @@ class Ports {
   std::uint64_t call(ClientPort& client, Message request, std::chrono::milliseconds deadline, ReplyHandler handler);
   // Blocks until the reply or the deadline, serving nothing else meanwhile.
   CallResult call_sync(ClientPort& client, Message request, std::chrono::milliseconds deadline);
-  void handle_replies();
-  void expire_calls(Clock::time_point now);
+  std::size_t handle_replies();  // returns how many calls got their result
+  std::size_t expire_calls(Clock::time_point now);  // returns how many calls timed out
   bool cancel(std::uint64_t call_id);
   void cancel_all_calls();
   std::optional<Clock::time_point> next_call_deadline() const;

@@ -140,7 +140,7 @@ class TreeRunner final : public Runner, public bt::TreeIO {
  private:
   void run(std::promise<void>& started) override;
   InputPort* find_input(const std::string& source);
-  void pump(Clock::time_point until);
+  bool pump(Clock::time_point until, bool wake_on_input);
 
   std::unique_ptr<bt::Tree> tree_;
   double tick_hz_;

@@ -76,9 +76,11 @@ void TreeRunner::cancel(std::uint64_t call_id) {
   calls_.erase(call_id);
 }
 
-void TreeRunner::pump(Clock::time_point until) {
+bool TreeRunner::pump(Clock::time_point until, bool wake_on_input) {
   // Serve sockets until shortly before `until`, then sleep the last stretch: zmq::poll
-  // waits in whole milliseconds, nanosleep far more precisely.
+  // waits in whole milliseconds, nanosleep far more precisely. A message or a reply the
+  // tree may be waiting for returns early (true), so a running tree reacts at once instead
+  // of at the next periodic tick.
   constexpr auto kSpinMargin = std::chrono::microseconds(1500);
   while (true) {
     const auto now = Clock::now();
@@ -94,10 +96,11 @@ void TreeRunner::pump(Clock::time_point until) {
     }
     ports_.mark_ready(items);
     if ((items.back().revents & ZMQ_POLLIN) && poll_control()) stop_posted_ = true;
-    ports_.drain_inputs();
-    ports_.handle_replies();
-    ports_.expire_calls(Clock::now());
-    if (stop_posted_ || give_up_) return;
+    std::size_t news = ports_.drain_inputs();
+    news += ports_.handle_replies();
+    news += ports_.expire_calls(Clock::now());
+    if (stop_posted_ || give_up_) return false;
+    if (news > 0 && wake_on_input) return true;
     if (left <= kSpinMargin + std::chrono::milliseconds(1)) {
       std::this_thread::sleep_until(until);
       break;
@@ -107,6 +110,7 @@ void TreeRunner::pump(Clock::time_point until) {
   ports_.mark_all_ready();
   ports_.drain_inputs();
   ports_.handle_replies();
+  return false;
 }
 
 void TreeRunner::run(std::promise<void>& started) {
@@ -116,8 +120,17 @@ void TreeRunner::run(std::promise<void>& started) {
   bool done = false;
   try {
     while (!stop_posted_ && !give_up_) {
-      pump(next_tick);
+      const bool woken = pump(next_tick, !done && tree_->status() == Status::running);
       if (stop_posted_ || give_up_) break;
+      if (woken) {
+        // An extra tick between periodic ones; the periodic grid stays as it was.
+        const Status status = tree_->tick();
+        if (status == Status::success || status == Status::failure) {
+          done = true;
+          events_.tree_finished(status);
+        }
+        continue;
+      }
       const auto now = Clock::now();
       {
         std::lock_guard lock(lateness_mutex_);
