@@ -233,3 +233,28 @@ inputs = { in = "src/out" }
   // Far less than the 20 s the node would take; the deadline is what ended it.
   CHECK(std::chrono::steady_clock::now() - asked < std::chrono::seconds(15));
 }
+
+TEST_CASE("a running tree ticks again when a reply arrives instead of waiting for the next period",
+          "[runtime][tree]") {
+  TempDir dir;
+  // At 1 Hz, three calls in a row would need four periodic ticks without wake-up ticks.
+  const auto file = dir.write("p.toml", pipeline_header("wake", "inproc", "tick_hz = 1") + R"(
+[[node]]
+id = "echo"
+plugin = "test.echo"
+
+[tree]
+root = "main"
+[tree.nodes.main]
+type = "Sequence"
+children = [
+  { type = "CallService", service = "echo/echo", store = "a" },
+  { type = "CallService", service = "echo/echo", store = "b" },
+  { type = "CallService", service = "echo/echo", store = "c" },
+]
+)");
+  auto runtime = make_runtime(file);
+  runtime->start();
+  CHECK(runtime->wait() == RunOutcome::tree_success);
+  CHECK(runtime->tick_lateness_us().size() == 1);  // only the first tick came from the 1 Hz grid
+}
