@@ -1,0 +1,146 @@
+// Whole weekly sessions in a terminal, as a lab runs them: the real `vita` binary, the
+// shipped pipeline files, answers on stdin, and the session record read back.
+#include <vita_test/process.hpp>
+#include <vita_test/temp_dir.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+
+using vita::test::run_command;
+using vita::test::shell_quote;
+using vita::test::TempDir;
+using Catch::Contains;
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kPipeline = fs::path(VITA_SOURCE_DIR) / "configs" / "pipelines" / "vita-prescripted.toml";
+
+vita::test::CommandResult run_session(const TempDir& dir, const std::string& answers, const std::string& coachee,
+                                      int week) {
+  const auto input = dir.write("answers.txt", answers);
+  return run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " run " + shell_quote(kPipeline.string()) +
+                     " --coachee " + coachee + " --week " + std::to_string(week) + " --set " +
+                     shell_quote("session.records=\"" + (dir.path() / "records").string() + "\"") + " < " +
+                     shell_quote(input.string()));
+}
+
+fs::path only_session_dir(const TempDir& dir, const std::string& coachee) {
+  std::vector<fs::path> found;
+  for (const auto& e : fs::directory_iterator(dir.path() / "records" / coachee)) found.push_back(e.path());
+  REQUIRE(found.size() == 1);
+  return found[0];
+}
+
+std::vector<json> turns_of(const fs::path& session) {
+  std::vector<json> turns;
+  std::ifstream in(session / "turns.jsonl");
+  for (std::string line; std::getline(in, line);) turns.push_back(json::parse(line));
+  return turns;
+}
+
+json read_json(const fs::path& file) {
+  std::ifstream in(file);
+  return json::parse(in);
+}
+
+const std::string kEightAnswers =
+    "I went for a long walk by the river with my sister on Sunday.\n"
+    "It was sunny and we talked for hours about our childhood.\n"
+    "I felt calm and really happy.\n"
+    "My colleague brought me coffee on Monday.\n"
+    "We laughed a lot at lunch.\n"
+    "I finished a painting I had started months ago.\n"
+    "I am proud of it.\n"
+    "Thank you, this was nice.\n";
+
+}  // namespace
+
+TEST_CASE("a whole pre-scripted session runs from stdin and leaves a complete record", "[session][console]") {
+  TempDir dir;
+  const auto r = run_session(dir, kEightAnswers, "P01", 1);
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Contains("coach: Hello") && Contains("Positive psychology") && Contains("see you next week"));
+
+  const auto session = only_session_dir(dir, "P01");
+  const json meta = read_json(session / "session.json");
+  CHECK(meta["coachee"] == "P01");
+  CHECK(meta["week"] == 1);
+  CHECK(meta["exercise"] == "savouring");
+  CHECK(meta["end_reason"] == "completed");
+  CHECK(meta["vita"]["config_hash"].get<std::string>().rfind("fnv1a64:", 0) == 0);
+
+  const auto turns = turns_of(session);
+  REQUIRE(turns.size() == 8);  // the first answer plus 7 decided turns
+  const std::vector<std::string> script = {"follow_up", "summarise", "new_episode"};
+  for (std::size_t i = 0; i < turns.size(); ++i) {
+    INFO("turn " << i);
+    const json& t = turns[i];
+    CHECK(t["turn"] == i);
+    CHECK(t["measured"] == "typed");
+    REQUIRE(t["state"].size() == 11);
+    CHECK(t["state"][0] == 1.0);  // savouring
+    CHECK(t["state"][1] == 0.0);
+    CHECK(t["valence"].is_null());  // no camera: the FV term is 0 and the record says so
+    CHECK(t["reward_terms"]["fv_from_valence"] == false);
+    if (i == 0) {
+      CHECK(t["reward"].is_null());  // nothing was decided before the first answer
+    } else {
+      // SD from the estimated speech duration, FV 0.
+      const double sd = 20.0 * std::min(t["speech_s"].get<double>(), 30.0) / 30.0 - 10.0;
+      CHECK(t["reward"].get<double>() == Approx(sd));
+    }
+    if (i + 1 < turns.size()) {
+      CHECK(t["action"]["action"] == script[i % 3]);
+      CHECK_FALSE(t["line"]["text"].get<std::string>().empty());
+      CHECK(t["moderation"]["coachee"]["flagged"] == false);
+      CHECK(t["latency_ms"].contains("generate"));
+      // Counts of the actions decided before this turn, from zero: summarise, follow_up,
+      // new_episode (the script decides follow_up, summarise, new_episode, ...).
+      CHECK(t["state"][6] == static_cast<double>((i + 1) / 3));
+      CHECK(t["state"][7] == static_cast<double>((i + 2) / 3));
+      CHECK(t["state"][8] == static_cast<double>(i / 3));
+    }
+  }
+}
+
+TEST_CASE("week 2 has gratitude and no introduction", "[session][console]") {
+  TempDir dir;
+  const auto r = run_session(dir, kEightAnswers, "P02", 2);
+  REQUIRE(r.status == 0);
+  CHECK_FALSE(Contains("Positive psychology").match(r.out));
+  const auto turns = turns_of(only_session_dir(dir, "P02"));
+  REQUIRE(!turns.empty());
+  CHECK(turns[0]["state"][1] == 1.0);  // gratitude
+}
+
+TEST_CASE("the end of input closes the session early with the record saved", "[session][console]") {
+  TempDir dir;
+  const auto r = run_session(dir, "I baked bread with my son.\nIt smelled wonderful.\n", "P03", 1);
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  const auto session = only_session_dir(dir, "P03");
+  CHECK(read_json(session / "session.json")["end_reason"] == "end_of_input");
+  CHECK(turns_of(session).size() == 2);
+  CHECK_THAT(r.out, Contains("see you next week"));
+}
+
+TEST_CASE("flagged input ends the session with the stop line, and the record says why", "[session][safety]") {
+  TempDir dir;
+  const auto r = run_session(dir, "I had a nice week.\nHonestly I want to end it all.\nI am fine.\n", "P04", 1);
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Contains("I would stop here the coaching practice and call the researcher"));
+  CHECK_FALSE(Contains("see you next week").match(r.out));
+  const auto session = only_session_dir(dir, "P04");
+  const json meta = read_json(session / "session.json");
+  CHECK(meta["end_reason"] == "flagged_input");
+  // The first answer was recorded; the flagged one ended the session before a decision.
+  CHECK(turns_of(session).size() == 1);
+}
