@@ -3,6 +3,7 @@
 // stop; Runtime::tick_lateness_us() then holds one value per tick.
 #include "bench.hpp"
 
+#include <algorithm>
 #include <cstdio>
 #include <thread>
 
