@@ -25,8 +25,7 @@ std::future<void> Runner::launch() {
 }
 
 void Runner::post_stop() {
-  if (stop_posted_) return;
-  stop_posted_ = true;
+  if (stop_requested_.exchange(true)) return;
   control_peer_.send(zmq::buffer(std::string_view("stop")), zmq::send_flags::dontwait);
 }
 
@@ -45,11 +44,10 @@ std::string Runner::error() const {
   return error_;
 }
 
-bool Runner::poll_control() {
+void Runner::drain_control() {
   zmq::message_t m;
-  bool got = false;
-  while (control_.recv(m, zmq::recv_flags::dontwait)) got = true;
-  return got;
+  while (control_.recv(m, zmq::recv_flags::dontwait)) {
+  }
 }
 
 void Runner::mark_failed(const std::string& error) {
@@ -179,9 +177,15 @@ void NodeRunner::fire_due_timers(Clock::time_point now) {
 void NodeRunner::loop() {
   bool failed_here = false;
   try {
+    // A node with inputs does not poll its control socket: every socket in a poll costs
+    // system calls on each wake-up, a large share of a small message's hop. It looks at
+    // stop_requested_ at least every kStopCheck instead; its producers' end-of-stream
+    // markers wake it promptly when it matters.
+    constexpr std::chrono::milliseconds kStopCheck{20};
+    const bool poll_control_socket = ports_.inputs.empty();
     while (true) {
       auto items = ports_.poll_items();
-      items.push_back(control_item());
+      if (poll_control_socket) items.push_back(control_item());
       std::chrono::milliseconds timeout{-1};
       if (ports_.has_queued()) {
         timeout = std::chrono::milliseconds(0);
@@ -193,10 +197,12 @@ void NodeRunner::loop() {
       } else if (stopping_) {
         timeout = std::chrono::milliseconds(10);  // re-check whether producers finished
       }
+      if (!poll_control_socket && (timeout.count() < 0 || timeout > kStopCheck)) timeout = kStopCheck;
       zmq::poll(items.data(), items.size(), timeout);
       ports_.mark_ready(items);
 
-      if ((items.back().revents & ZMQ_POLLIN) && poll_control()) stopping_ = true;
+      if (poll_control_socket && (items.back().revents & ZMQ_POLLIN)) drain_control();
+      if (stop_requested_.load()) stopping_ = true;
       if (give_up_) break;
       ports_.drain_inputs();
       ports_.serve_requests([this](std::string_view service, const Message& request) {

@@ -57,8 +57,8 @@ class Runner {
 
  protected:
   virtual void run(std::promise<void>& started) = 0;
-  // True once the runtime posted stop (reads the control socket without waiting).
-  bool poll_control();
+  // Empties the control socket (its message only wakes a poll; stop_requested_ says why).
+  void drain_control();
   void mark_failed(const std::string& error);
   void finish();
   zmq::pollitem_t control_item();
@@ -70,7 +70,8 @@ class Runner {
   Ports ports_;
   zmq::socket_t control_;
   zmq::socket_t control_peer_;
-  bool stop_posted_ = false;
+  // Set by the runtime's thread (post_stop), read by the runner's own.
+  std::atomic<bool> stop_requested_{false};
   std::atomic<bool> give_up_{false};
 
  private:

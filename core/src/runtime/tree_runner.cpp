@@ -95,11 +95,11 @@ bool TreeRunner::pump(Clock::time_point until, bool wake_on_input) {
       zmq::poll(items.data(), items.size(), std::chrono::milliseconds(0));
     }
     ports_.mark_ready(items);
-    if ((items.back().revents & ZMQ_POLLIN) && poll_control()) stop_posted_ = true;
+    if (items.back().revents & ZMQ_POLLIN) drain_control();
     std::size_t news = ports_.drain_inputs();
     news += ports_.handle_replies();
     news += ports_.expire_calls(Clock::now());
-    if (stop_posted_ || give_up_) return false;
+    if (stop_requested_ || give_up_) return false;
     if (news > 0 && wake_on_input) return true;
     if (left <= kSpinMargin + std::chrono::milliseconds(1)) {
       std::this_thread::sleep_until(until);
@@ -119,9 +119,9 @@ void TreeRunner::run(std::promise<void>& started) {
   auto next_tick = Clock::now() + period;
   bool done = false;
   try {
-    while (!stop_posted_ && !give_up_) {
+    while (!stop_requested_ && !give_up_) {
       const bool woken = pump(next_tick, !done && tree_->status() == Status::running);
-      if (stop_posted_ || give_up_) break;
+      if (stop_requested_ || give_up_) break;
       if (woken) {
         // An extra tick between periodic ones; the periodic grid stays as it was.
         const Status status = tree_->tick();
