@@ -7,6 +7,11 @@
 
 #include <catch2/catch.hpp>
 
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
 
@@ -143,4 +148,51 @@ TEST_CASE("flagged input ends the session with the stop line, and the record say
   CHECK(meta["end_reason"] == "flagged_input");
   // The first answer was recorded; the flagged one ended the session before a decision.
   CHECK(turns_of(session).size() == 1);
+}
+
+TEST_CASE("a session killed with SIGKILL mid-way leaves a readable record of every finished turn",
+          "[session][records]") {
+  TempDir dir;
+  const auto records = dir.path() / "records";
+  int to_child[2];
+  REQUIRE(::pipe(to_child) == 0);
+  const pid_t child = ::fork();
+  REQUIRE(child >= 0);
+  if (child == 0) {
+    ::dup2(to_child[0], 0);
+    ::close(to_child[1]);
+    const std::string set = "session.records=\"" + records.string() + "\"";
+    const int devnull = ::open("/dev/null", O_WRONLY);
+    ::dup2(devnull, 1);
+    ::execl(VITA_EXE, VITA_EXE, "run", kPipeline.c_str(), "--coachee", "K01", "--set", set.c_str(),
+            static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  ::close(to_child[0]);
+  const std::string answers = "I planted tomatoes with my daughter.\nThey are already growing.\nI felt proud.\n";
+  REQUIRE(::write(to_child[1], answers.data(), answers.size()) == static_cast<ssize_t>(answers.size()));
+
+  // Wait until three turns are on disk, then kill without warning (the pipe stays open, so
+  // the session is waiting for a fourth answer).
+  fs::path session;
+  for (int i = 0; i < 500; ++i) {
+    if (fs::exists(records / "K01"))
+      for (const auto& e : fs::directory_iterator(records / "K01")) session = e.path();
+    if (!session.empty() && turns_of(session).size() >= 3) break;
+    ::usleep(20000);
+  }
+  REQUIRE(!session.empty());
+  ::kill(child, SIGKILL);
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  ::close(to_child[1]);
+  CHECK(WIFSIGNALED(status));
+
+  const auto turns = turns_of(session);  // every line parses
+  REQUIRE(turns.size() == 3);
+  CHECK(turns[0]["coachee_text"] == "I planted tomatoes with my daughter.");
+  CHECK(turns[2]["coachee_text"] == "I felt proud.");
+  const json meta = read_json(session / "session.json");  // written atomically at the start
+  CHECK(meta["coachee"] == "K01");
+  CHECK_FALSE(meta.contains("end_reason"));  // it never ended, and the record says nothing else
 }
