@@ -196,3 +196,27 @@ TEST_CASE("a session killed with SIGKILL mid-way leaves a readable record of eve
   CHECK(meta["coachee"] == "K01");
   CHECK_FALSE(meta.contains("end_reason"));  // it never ended, and the record says nothing else
 }
+
+TEST_CASE("vita export writes one CSV row per turn of every session", "[session][export]") {
+  TempDir dir;
+  REQUIRE(run_session(dir, kEightAnswers, "E01", 1).status == 0);
+  REQUIRE(run_session(dir, "We went to the sea, \"finally\".\n", "E02", 3).status == 0);
+  const auto csv = dir.path() / "turns.csv";
+  const auto r = run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " export " +
+                             shell_quote((dir.path() / "records").string()) + " --csv " + shell_quote(csv.string()));
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Contains("9 turns from 2 sessions"));
+  std::ifstream in(csv);
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  REQUIRE(lines.size() == 10);
+  CHECK(lines[0].rfind("coachee,week,exercise,session,turn,measured,speech_s,silence_s,valence,reward,", 0) == 0);
+  CHECK(lines[1].rfind("E01,1,savouring,", 0) == 0);
+  CHECK_THAT(lines[1], Contains(",follow_up,1,"));      // the first decided action and its index (follow_up = 1)
+  CHECK(lines[9].rfind("E02,3,accomplishment,", 0) == 0);
+  CHECK_THAT(lines[9], Contains("\"We went to the sea, \"\"finally\"\".\""));  // CSV quoting
+  auto bad = run_command(shell_quote(VITA_EXE) + " export " + shell_quote(dir.path().string()) + "/nope --csv x.csv");
+  CHECK(bad.status == 1);
+  CHECK(run_command(shell_quote(VITA_EXE) + " export --csv x.csv").status == 2);
+}
