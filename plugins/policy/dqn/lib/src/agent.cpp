@@ -189,9 +189,7 @@ void Agent::after_step() {
   }
 }
 
-LossStats Agent::gradient_step(const Batch& b) {
-  targets(b, false, y_);
-  const Eigen::MatrixXd& q = online_.forward(b.s);
+LossStats Agent::loss_and_output_gradient(const Eigen::MatrixXd& q, const Batch& b) {
   const Eigen::Index n = b.size();
   d_out_.setZero(q.rows(), n);
   LossStats st;
@@ -205,6 +203,12 @@ LossStats Agent::gradient_step(const Batch& b) {
   }
   st.huber /= static_cast<double>(n);
   st.mse /= static_cast<double>(n);
+  return st;
+}
+
+LossStats Agent::gradient_step(const Batch& b) {
+  targets(b, false, y_);
+  const LossStats st = loss_and_output_gradient(online_.forward(b.s), b);
   online_.backward(d_out_, grad_);
   adam_.step(online_.params(), grad_);
   after_step();
@@ -213,24 +217,11 @@ LossStats Agent::gradient_step(const Batch& b) {
 
 LossStats Agent::fitted_q_iteration(const Batch& all) {
   targets(all, true, y_);
-  const Eigen::Index n = all.size();
   rprop_.reset(online_.parameter_count());
   LossStats st;
   double prev = std::numeric_limits<double>::infinity();
   for (int epoch = 0; epoch < config_.nfq_epochs; ++epoch) {
-    const Eigen::MatrixXd& q = online_.forward(all.s);
-    d_out_.setZero(q.rows(), n);
-    st = {};
-    st.count = static_cast<std::size_t>(n);
-    for (Eigen::Index j = 0; j < n; ++j) {
-      const int a = all.a[static_cast<std::size_t>(j)];
-      const double e = q(a, j) - y_[j];
-      st.huber += huber(e, config_.huber_delta);
-      st.mse += e * e;
-      d_out_(a, j) = huber_grad(e, config_.huber_delta) / static_cast<double>(n);
-    }
-    st.huber /= static_cast<double>(n);
-    st.mse /= static_cast<double>(n);
+    st = loss_and_output_gradient(online_.forward(all.s), all);
     if (std::isfinite(prev) && std::abs(prev - st.huber) <= config_.nfq_tolerance * (1.0 + prev)) break;
     prev = st.huber;
     online_.backward(d_out_, grad_);

@@ -139,6 +139,9 @@ class Agent {
 
  private:
   void targets(const Batch& b, bool from_online, Eigen::VectorXd& y);
+  // Huber loss of Q values `q` (actions x batch) against y_ on the batch's actions; writes
+  // the loss gradient w.r.t. q into d_out_. Shared by the DQN step and the NFQ epochs.
+  LossStats loss_and_output_gradient(const Eigen::MatrixXd& q, const Batch& b);
   void after_step();
 
   AgentConfig config_;
