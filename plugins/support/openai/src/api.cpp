@@ -158,7 +158,8 @@ json chat_request(const ChatSettings& s, const std::vector<ChatMessage>& message
   return body;
 }
 
-ChatReply parse_chat_reply(std::string_view text) {
+// A reply body as a JSON object; an error object from the server becomes its message.
+static json parse_reply_object(std::string_view text) {
   json body;
   try {
     body = json::parse(text);
@@ -167,6 +168,11 @@ ChatReply parse_chat_reply(std::string_view text) {
   }
   if (!body.is_object()) throw std::runtime_error("malformed reply: not a JSON object");
   if (body.contains("error")) throw std::runtime_error("server error: " + excerpt(json_string(body["error"], "message")));
+  return body;
+}
+
+ChatReply parse_chat_reply(std::string_view text) {
+  const json body = parse_reply_object(text);
   const auto choices = body.find("choices");
   if (choices == body.end() || !choices->is_array() || choices->empty())
     throw std::runtime_error("malformed reply: no choices");
@@ -232,14 +238,7 @@ std::string our_category(std::string_view c) {
 }
 
 ModerationScores parse_moderation_reply(std::string_view text) {
-  json body;
-  try {
-    body = json::parse(text);
-  } catch (const json::exception&) {
-    throw std::runtime_error("malformed reply: not JSON: " + excerpt(text, 80));
-  }
-  if (!body.is_object()) throw std::runtime_error("malformed reply: not a JSON object");
-  if (body.contains("error")) throw std::runtime_error("server error: " + excerpt(json_string(body["error"], "message")));
+  const json body = parse_reply_object(text);
   const auto results = body.find("results");
   if (results == body.end() || !results->is_array() || results->empty() || !(*results)[0].is_object())
     throw std::runtime_error("malformed reply: no results");
