@@ -225,3 +225,36 @@ inputs = { in = { from = "src/out", queue = 2, policy = "block" } }
   CHECK(lossy.size() < 40);
   CHECK(lossy.back().n == 40);
 }
+
+TEST_CASE("a service request is answered after every input message sent before it", "[runtime][ordering]") {
+  // A sensor's burst (valence samples) followed by a request that depends on them (the
+  // session's observe): the node must have handled the burst when it answers, whatever its
+  // queue holds. The tree publishes 40 messages and then calls the sink in the same tick.
+  TempDir dir;
+  std::string publishes;
+  for (int i = 1; i <= 40; ++i)
+    publishes += "  { type = \"Publish\", topic = \"data\", message = \"record\", body = { fields = { n = " +
+                 std::to_string(i) + " } } },\n";
+  const auto file = dir.write("p.toml", pipeline_header("ordering") + R"(
+[[node]]
+id = "sink"
+plugin = "test.sink"
+inputs = { in = { from = "tree/data", queue = 64 } }
+
+[tree]
+root = "main"
+
+[tree.nodes.main]
+type = "Sequence"
+children = [
+)" + publishes + R"(  { type = "CallService", service = "sink/stats", store = "stats" },
+  { type = "Condition", key = "stats.fields.received", op = "==", value = 40 },
+  { type = "Condition", key = "stats.fields.last_n", op = "==", value = 40 },
+]
+)");
+  for (int run = 0; run < 5; ++run) {
+    auto runtime = make_runtime(file);
+    runtime->start();
+    CHECK(runtime->wait() == RunOutcome::tree_success);
+  }
+}

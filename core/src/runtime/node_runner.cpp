@@ -1,3 +1,4 @@
+#include <limits>
 #include "runtime/runners.hpp"
 
 #include <algorithm>
@@ -174,6 +175,15 @@ void NodeRunner::fire_due_timers(Clock::time_point now) {
   }
 }
 
+void NodeRunner::deliver_queued(std::size_t at_most) {
+  for (std::size_t n = 0; n < at_most; ++n) {
+    auto delivery = ports_.next_delivery();
+    if (!delivery) break;
+    Input input{delivery->input->port, delivery->message, delivery->dropped_before};
+    node_->on_message(*this, input);
+  }
+}
+
 void NodeRunner::loop() {
   bool failed_here = false;
   try {
@@ -205,6 +215,9 @@ void NodeRunner::loop() {
       if (stop_requested_.load()) stopping_ = true;
       if (give_up_) break;
       ports_.drain_inputs();
+      // A request is answered after the input messages that arrived before it: a burst of
+      // samples and then the call that sums them up (the session's observe) must not race.
+      if (ports_.requests_ready()) deliver_queued(std::numeric_limits<std::size_t>::max());
       ports_.serve_requests([this](std::string_view service, const Message& request) {
         return node_->on_request(*this, service, request);
       });
@@ -215,12 +228,7 @@ void NodeRunner::loop() {
 
       // One message per input per round keeps inputs fair and queues honest: the sockets
       // are drained again before the next round.
-      for (std::size_t n = 0; n < ports_.inputs.size(); ++n) {
-        auto delivery = ports_.next_delivery();
-        if (!delivery) break;
-        Input input{delivery->input->port, delivery->message, delivery->dropped_before};
-        node_->on_message(*this, input);
-      }
+      deliver_queued(ports_.inputs.size());
       if (stopping_ && inputs_done()) break;
     }
   } catch (const std::exception& e) {

@@ -124,6 +124,12 @@ bool Ports::has_queued() const {
   return false;
 }
 
+bool Ports::requests_ready() const {
+  for (const auto& s : services)
+    if (s.ready) return true;
+  return false;
+}
+
 void Ports::close_inputs() {
   for (auto& in : inputs) {
     if (in.open) in.sub.close();

@@ -99,6 +99,8 @@ class Ports {
   };
   std::optional<Delivery> next_delivery();
   bool has_queued() const;
+  // Whether a service socket signalled (a request may be waiting).
+  bool requests_ready() const;
   void close_inputs();
 
   // Sends a request and returns its id; `handler` runs from handle_replies()/expire_calls()

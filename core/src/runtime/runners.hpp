@@ -111,6 +111,8 @@ class NodeRunner final : public Runner, public Context {
  private:
   void run(std::promise<void>& started) override;
   void loop();
+  // Hands up to `at_most` queued input messages to the node, inputs in turn.
+  void deliver_queued(std::size_t at_most);
   bool inputs_done() const;
   void fire_due_timers(Clock::time_point now);
   std::optional<Clock::time_point> next_wakeup() const;
