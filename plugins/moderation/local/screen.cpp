@@ -445,7 +445,14 @@ std::string Screen::lemma(const std::string& word) const {
   } else if (ends("ies")) {
     candidates = {word.substr(0, word.size() - 3) + "y", word.substr(0, word.size() - 1)};
   } else if (ends("es")) {
-    candidates = {word.substr(0, word.size() - 1), word.substr(0, word.size() - 2)};
+    // "-es" is a plural ending only after a hissing sound or an o (boxes, wishes, heroes);
+    // elsewhere the e belongs to the base (spices is spice + s, never "spic").
+    const std::string stem = word.substr(0, word.size() - 2);
+    const bool hissing = stem.size() >= 1 && std::string_view("sxzo").find(stem.back()) != std::string_view::npos;
+    const bool digraph = stem.size() >= 2 && (stem.compare(stem.size() - 2, 2, "ch") == 0 ||
+                                              stem.compare(stem.size() - 2, 2, "sh") == 0);
+    candidates = {word.substr(0, word.size() - 1)};
+    if (hissing || digraph) candidates.push_back(stem);
   } else if (ends("s") && !ends("ss")) {
     candidates = {word.substr(0, word.size() - 1)};
   }
