@@ -223,7 +223,7 @@ TEST_CASE("CallService answered at once succeeds in the same tick") {
 }
 
 TEST_CASE("CallService fails on a timeout or remote error") {
-  SECTION("error stored next to the reply key") {
+  SECTION("error stored next to the reply key, and logged with the node and service") {
     SpecBuilder b;
     b.node("main", "CallService", {{"service", "policy/decide"}, {"store", "d"}});
     Harness h(b.spec);
@@ -232,6 +232,9 @@ TEST_CASE("CallService fails on a timeout or remote error") {
     CHECK(h.tick() == Status::failure);
     CHECK(h.bb("d_error") == "timeout: no reply in 1000 ms");
     CHECK_FALSE(h.tree->blackboard().has("d"));
+    REQUIRE(h.log_lines().size() == 1);
+    CHECK_THAT(h.log_lines()[0], Catch::Contains("'main'") && Catch::Contains("policy/decide") &&
+                                     Catch::Contains("timeout: no reply in 1000 ms"));
   }
   SECTION("without store the error is logged") {
     SpecBuilder b;

@@ -40,10 +40,9 @@ class CallService final : public TreeNode {
     }
     std::string error = std::string(to_string(result->status));
     if (!result->error.empty()) error += ": " + result->error;
-    if (!store_.empty())
-      ctx().blackboard.set(store_ + "_error", error);
-    else
-      ctx().log.warn("tree node '{}': call of '{}' failed: {}", id(), service_, error);
+    if (!store_.empty()) ctx().blackboard.set(store_ + "_error", error);
+    // Logged even when stored: a tree that fails for a call must say which call and why.
+    ctx().log.warn("tree node '{}': call of '{}' failed: {}", id(), service_, error);
     return Status::failure;
   }
 
