@@ -5,7 +5,9 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <map>
 
+using vita::core::InputSpec;
 using vita::core::load_pipeline;
 using vita::test::TempDir;
 namespace fs = std::filesystem;
@@ -135,7 +137,7 @@ x = 1
   CHECK_DIAG(r.errors, "pipeline.tickhz", "unknown.toml", 3, "unknown key; allowed: name, tick_hz, plugin_paths");
   CHECK_DIAG(r.errors, "node[a].param", "unknown.toml", 7, "allowed: id, plugin, log_level, params, inputs, calls");
   CHECK_DIAG(r.errors, "tree.rot", "unknown.toml", 10, "allowed: root, nodes");
-  CHECK_DIAG(r.errors, "extras", "unknown.toml", 13, "allowed: include, pipeline, blackboard, node, tree");
+  CHECK_DIAG(r.errors, "extras", "unknown.toml", 13, "allowed: include, pipeline, blackboard, node, wire, tree");
 }
 
 TEST_CASE("mistyped format values are all reported with what was expected", "[config][loader]") {
@@ -603,4 +605,47 @@ TEST_CASE("a file with problems of every kind reports all of them", "[config][lo
   CHECK_DIAG(r.errors, "node[a].id", "many_errors.toml", 19, "duplicate node id");
   CHECK_DIAG(r.errors, "tree.nodes.main.children[0]", "many_errors.toml", 25, "missing required key 'type'");
   CHECK_DIAG(r.errors, "tree.root", "many_errors.toml", 22, "expected the id");
+}
+
+TEST_CASE("[wire.<id>] adds inputs to a node defined in another file", "[config][loader][wiring]") {
+  TempDir tmp;
+  tmp.write("shared.toml", "[[node]]\nid = \"session\"\nplugin = \"p\"\ninputs = { log = \"a/out\" }\n");
+  SECTION("the inputs join the node, after its own") {
+    auto file = tmp.write("top.toml", R"(include = ["shared.toml"]
+[[node]]
+id = "face"
+plugin = "q"
+
+[wire.session]
+valence = "face/valence"
+rupture = { from = "face/rupture", queue = 64 }
+)");
+    auto r = load_pipeline(file);
+    REQUIRE(r.errors.empty());
+    REQUIRE(r.spec.nodes.size() == 2);
+    const auto& inputs = r.spec.nodes[0].inputs;
+    REQUIRE(inputs.size() == 3);
+    CHECK(inputs[0].port == "log");
+    std::map<std::string, const InputSpec*> by_port;
+    for (const auto& in : inputs) by_port[in.port] = &in;
+    REQUIRE(by_port.count("valence"));
+    CHECK(by_port["valence"]->from_node == "face");
+    CHECK(by_port["valence"]->from_port == "valence");
+    CHECK(by_port["valence"]->loc.line == 7);
+    REQUIRE(by_port.count("rupture"));
+    CHECK(by_port["rupture"]->queue_size == 64);
+  }
+  SECTION("a wire for an unknown node, or of the wrong shape, is an error at its line") {
+    auto file = tmp.write("top.toml", R"(include = ["shared.toml"]
+[wire.ghost]
+valence = "face/valence"
+
+[wire.session]
+valence = "no-slash"
+)");
+    auto r = load_pipeline(file);
+    REQUIRE(r.errors.size() == 2);
+    CHECK_DIAG(r.errors, "wire.ghost", "top.toml", 2, "no node \"ghost\"");
+    CHECK_DIAG(r.errors, "wire.session.valence", "top.toml", 6, "expected \"node_id/port\"");
+  }
 }

@@ -24,7 +24,7 @@ using config::to_json;
 
 namespace {
 
-const std::vector<std::string> kTopKeys = {"include", "pipeline", "blackboard", "node", "tree"};
+const std::vector<std::string> kTopKeys = {"include", "pipeline", "blackboard", "node", "wire", "tree"};
 const std::vector<std::string> kPipelineKeys = {"name",       "tick_hz",          "plugin_paths", "transport",
                                                 "tcp_host",   "on_failure",       "stop_deadline_ms",
                                                 "log_level",  "leaf_plugins"};
@@ -126,6 +126,8 @@ class Loader {
         else error(origin.at(value), k, "expected a table [blackboard], got " + shown(value));
       } else if (k == "node") {
         read_nodes(value, origin);
+      } else if (k == "wire") {
+        read_wires(value, origin);
       } else if (k == "tree") {
         if (auto* t = value.as_table()) read_tree(*t, origin);
         else error(origin.at(value), k, "expected a table [tree], got " + shown(value));
@@ -141,6 +143,16 @@ class Loader {
 
   // Checks that need every file: the root may come from any of them.
   void finish() {
+    // [wire.<id>] inputs join their node once every file is read, wherever it was defined.
+    for (auto& w : wires_) {
+      auto node = std::find_if(r_.spec.nodes.begin(), r_.spec.nodes.end(),
+                               [&](const NodeSpec& n) { return n.id == w.id; });
+      if (node == r_.spec.nodes.end()) {
+        error(w.loc, "wire." + w.id, "no node " + qt(w.id) + " to wire inputs into");
+        continue;
+      }
+      for (auto& in : w.inputs.inputs) node->inputs.push_back(std::move(in));
+    }
     const TreeSpec& tree = r_.spec.tree;
     if (tree.present && tree.root.empty() && !root_reported_)
       error(tree.loc, "tree.root", "missing required key 'root' (the id of a node in [tree.nodes])");
@@ -363,6 +375,23 @@ class Loader {
     // A duplicate is still reported field by field above but is not kept: the first
     // definition is the one everything else refers to.
     if (id_ok) r_.spec.nodes.push_back(std::move(n));
+  }
+
+  // [wire.<node_id>] port = "node_id/port": inputs of a node defined in another file, so a
+  // robot or sensor file wires its outputs into the shared session nodes.
+  void read_wires(const toml::node& value, const Origin& origin) {
+    const toml::table* t = value.as_table();
+    if (!t) {
+      error(origin.at(value), "wire", "expected tables [wire.<node_id>] of inputs, got " + shown(value));
+      return;
+    }
+    for (auto&& [key, v] : *t) {
+      Wire w;
+      w.id = std::string(key.str());
+      w.loc = origin.at(v);
+      read_inputs(v, w.inputs, "wire." + w.id, origin);
+      wires_.push_back(std::move(w));
+    }
   }
 
   void read_inputs(const toml::node& value, NodeSpec& n, const std::string& dotted, const Origin& origin) {
@@ -588,6 +617,12 @@ class Loader {
   std::set<fs::path> done_;
   std::map<std::string, SourceLoc> node_defs_;
   std::map<std::string, SourceLoc> tree_defs_;
+  struct Wire {
+    std::string id;
+    SourceLoc loc;
+    NodeSpec inputs;  // only its inputs are used
+  };
+  std::vector<Wire> wires_;
   bool root_reported_ = false;
 };
 
