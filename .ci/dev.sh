@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # One entry point for a fresh Debian 12 machine (as root) or a developer's checkout:
-#   bash .ci/dev.sh demo    install what is missing, build, run the demo pipeline
+#   bash .ci/dev.sh demo    install what is missing, build, run a coaching session in the terminal
 #   bash .ci/dev.sh test    install what is missing, build, run the whole test suite
-# Environment: BUILD_DIR (default build), JOBS (default nproc), VITA_SANITIZE=ON for ASan/UBSan.
+# Environment: BUILD_DIR (default build), JOBS (default nproc), VITA_SANITIZE=ON for ASan/UBSan,
+# VITA_COACHEE and VITA_WEEK for the demo session (default demo, 1).
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
@@ -60,8 +61,9 @@ cmake --build "$build_dir" -j "$jobs"
 
 case "$mode" in
   demo)
-    echo "== running configs/pipelines/demo.toml"
-    "$build_dir/bin/vita" run configs/pipelines/demo.toml
+    # A whole adaptive coaching session in the terminal: type the answers, Ctrl-D ends it.
+    echo "== running configs/pipelines/console.toml (coachee ${VITA_COACHEE:-demo}, week ${VITA_WEEK:-1})"
+    "$build_dir/bin/vita" run configs/pipelines/console.toml --coachee "${VITA_COACHEE:-demo}" --week "${VITA_WEEK:-1}"
     ;;
   test)
     echo "== running the test suite"

@@ -272,6 +272,14 @@ TEST_CASE("policy.dqn: missing, corrupt and unknown-version model files are erro
                                           {"coachee_models", (dir / "absent").string()}});
                }),
                Catch::Contains((dir / "absent").string()) && Catch::Contains("does not exist"));
+    CHECK_FALSE(std::filesystem::exists(dir / "absent"));
+  }
+
+  SECTION("create_models_dir makes a missing coachee_models directory, parents included") {
+    const auto models = dir / "made" / "coachee-models";
+    make_node("policy.dqn", {{"model", generic.string()}, {"mode", "adaptive"},
+                             {"coachee_models", models.string()}, {"create_models_dir", true}});
+    CHECK(std::filesystem::is_directory(models));
   }
 
   SECTION("a coachee's corrupt or unknown-version file: the decide fails naming it") {

@@ -220,3 +220,57 @@ TEST_CASE("vita export writes one CSV row per turn of every session", "[session]
   CHECK(bad.status == 1);
   CHECK(run_command(shell_quote(VITA_EXE) + " export --csv x.csv").status == 2);
 }
+
+TEST_CASE("the adaptive console session learns after every turn and carries the model to next week",
+          "[session][console][adaptive]") {
+  // configs/pipelines/console.toml (the README's demo): ADAPT-RL in a terminal. Week 1 starts
+  // from the generic model and saves the coachee's own after every turn; week 2 loads it.
+  TempDir dir;
+  const fs::path pipeline = fs::path(VITA_SOURCE_DIR) / "configs" / "pipelines" / "console.toml";
+  const fs::path models = dir.path() / "models";
+  auto run_week = [&](int week) {
+    const auto input = dir.write("answers.txt", kEightAnswers);
+    return run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " run " + shell_quote(pipeline.string()) +
+                       " --coachee P07 --week " + std::to_string(week) + " --set " +
+                       shell_quote("session.records=\"" + (dir.path() / "records").string() + "\"") + " --set " +
+                       shell_quote("policy.coachee_models=\"" + models.string() + "\"") + " < " +
+                       shell_quote(input.string()));
+  };
+  const json generic = read_json(fs::path(VITA_SOURCE_DIR) / "configs" / "models" / "generic.json");
+
+  const auto week1 = run_week(1);
+  INFO(week1.out);
+  REQUIRE(week1.status == 0);
+  CHECK_THAT(week1.out, Contains("coach: Hello"));
+  const json after1 = read_json(models / "P07.json");
+  CHECK(after1["metadata"]["sessions"] == 1);
+  CHECK(after1["metadata"]["started_from"].get<std::string>().find("generic.json") != std::string::npos);
+  CHECK(after1["decisions"] == 7);
+  CHECK(after1["replay"]["transitions"].size() == 7);  // 7 rewarded decisions, the last terminal
+  CHECK(after1["updates"].get<int>() > 0);
+  CHECK(after1["weights"] != generic["weights"]);  // it learned from this coachee
+
+  const auto week2 = run_week(2);
+  INFO(week2.out);
+  REQUIRE(week2.status == 0);
+  const json after2 = read_json(models / "P07.json");
+  CHECK(after2["metadata"]["sessions"] == 2);
+  CHECK(after2["metadata"]["week"] == 2);
+  CHECK(after2["decisions"] == 14);
+  // Week 1's experience is still in the buffer: the model was loaded, not started afresh.
+  REQUIRE(after2["replay"]["transitions"].size() == 14);
+  CHECK(after2["replay"]["transitions"][0] == after1["replay"]["transitions"][0]);
+  CHECK(after2["updates"].get<int>() > after1["updates"].get<int>());
+  CHECK(after2["weights"] != after1["weights"]);
+
+  // Every decided turn of both records came from the learning policy.
+  for (const auto& e : fs::directory_iterator(dir.path() / "records" / "P07")) {
+    const auto turns = turns_of(e.path());
+    REQUIRE(turns.size() == 8);
+    for (std::size_t i = 0; i + 1 < turns.size(); ++i) {
+      const std::string reason = turns[i]["action"]["reason"];
+      CHECK((reason == "greedy" || reason == "explore"));
+      CHECK(turns[i]["action"]["q_values"].size() == 3);
+    }
+  }
+}

@@ -127,6 +127,9 @@ class DqnPolicy final : public vita::Node {
     c.param("coachee_models", vita::ParamType::path,
             "Adaptive mode: directory of per-coachee models <coachee>.json and its index.json")
         .def("");
+    c.param("create_models_dir", vita::ParamType::boolean,
+            "Adaptive mode: create coachee_models when it is missing (otherwise a missing directory is an error)")
+        .def(false);
     c.param("epsilon", vita::ParamType::number, "Adaptive mode: exploration probability (start of the schedule)")
         .def(0.3)
         .range(0, 1);
@@ -198,6 +201,11 @@ class DqnPolicy final : public vita::Node {
       throw vita::ConfigError("coachee_models", "adaptive mode needs 'coachee_models', the directory of per-coachee models");
     dir_ = dir;
     std::error_code ec;
+    if (p.get<bool>("create_models_dir") && !fs::exists(dir_, ec)) {
+      fs::create_directories(dir_, ec);
+      if (ec)
+        throw vita::ConfigError("coachee_models", "cannot create coachee_models directory '" + dir + "': " + ec.message());
+    }
     if (!fs::is_directory(dir_, ec))
       throw vita::ConfigError("coachee_models", "coachee_models directory '" + dir + "' does not exist");
     if (::access(dir_.c_str(), W_OK) != 0)

@@ -145,6 +145,11 @@ class Session final : public vita::Node {
     c.param("study", vita::ParamType::path, "The study file (configs/studies/...)").def(nullptr);
     c.param("records", vita::ParamType::path, "Where session records go (default: the study's)").def("");
     c.param("window_s", vita::ParamType::number, "Rupture window length for the state").def(10.0).range(1, 600);
+    c.param("clock", vita::ParamType::string,
+            "steady: session time is the steady clock; inputs: also moved on by input messages stamped later "
+            "(simulated or replayed sessions that run faster than real time)")
+        .def("steady")
+        .one_of({"steady", "inputs"});
     return c;
   }
 
@@ -154,10 +159,12 @@ class Session final : public vita::Node {
     const auto records = p.get<std::string>("records");
     if (!records.empty()) study_.records = records;
     window_s_ = p.get<double>("window_s");
+    clock_follows_inputs_ = p.get<std::string>("clock") == "inputs";
   }
 
   void on_message(vita::Context&, const vita::Input& in) override {
     if (!started_) return;
+    latest_input_ns_ = std::max(latest_input_ns_, in.message.header.steady_ns);
     if (in.port == "valence") {
       const auto f = vita::msg::FeatureVector::from_message(in.message);
       for (std::size_t i = 0; i < f.names.size(); ++i)
@@ -229,7 +236,7 @@ class Session final : public vita::Node {
     require_started("observe");
     const double speech_s = std::max(0.0, number_or(f, "speech_s", 0.0));
     const double silence_s = std::max(0.0, number_or(f, "silence_s", 0.0));
-    const std::int64_t now = vita::steady_now_ns();
+    const std::int64_t now = session_now();
 
     // The reward of the policy's previous action is how the coachee answered it.
     const double sd = 20.0 * std::min(speech_s, 30.0) / 30.0 - 10.0;
@@ -337,6 +344,13 @@ class Session final : public vita::Node {
     }
   }
 
+  // The session's clock; with clock = "inputs" a sensor that simulates or replays time faster
+  // than real time moves it on by the stamps of its messages.
+  std::int64_t session_now() const {
+    const std::int64_t steady = vita::steady_now_ns();
+    return clock_follows_inputs_ ? std::max(steady, latest_input_ns_) : steady;
+  }
+
   bool baseline_ready(std::int64_t t_ns) const {
     return baseline_n_ > 0 && static_cast<double>(t_ns - start_ns_) / 1e9 >= study_.baseline_s;
   }
@@ -368,6 +382,8 @@ class Session final : public vita::Node {
   std::string study_file_;
   Study study_;
   double window_s_ = 10;
+  bool clock_follows_inputs_ = false;
+  std::int64_t latest_input_ns_ = 0;
   bool started_ = false, ended_ = false;
   std::string coachee_, exercise_, last_action_;
   int week_ = 0, exercise_index_ = 0, turn_ = 0;

@@ -1,0 +1,1 @@
+vita_add_plugin(NAME policy.random SOURCES random_policy.cpp)
