@@ -1,6 +1,7 @@
 // Whole weekly sessions in a terminal, as a lab runs them: the real `vita` binary, the
 // shipped pipeline files, answers on stdin, and the session record read back.
 #include <vita_test/process.hpp>
+#include <vita_test/records.hpp>
 #include <vita_test/temp_dir.hpp>
 
 #include <nlohmann/json.hpp>
@@ -15,9 +16,12 @@
 #include <filesystem>
 #include <fstream>
 
+using vita::test::kEightAnswers;
+using vita::test::read_json;
 using vita::test::run_command;
 using vita::test::shell_quote;
 using vita::test::TempDir;
+using vita::test::turns_of;
 using Catch::Contains;
 using nlohmann::json;
 namespace fs = std::filesystem;
@@ -41,28 +45,6 @@ fs::path only_session_dir(const TempDir& dir, const std::string& coachee) {
   REQUIRE(found.size() == 1);
   return found[0];
 }
-
-std::vector<json> turns_of(const fs::path& session) {
-  std::vector<json> turns;
-  std::ifstream in(session / "turns.jsonl");
-  for (std::string line; std::getline(in, line);) turns.push_back(json::parse(line));
-  return turns;
-}
-
-json read_json(const fs::path& file) {
-  std::ifstream in(file);
-  return json::parse(in);
-}
-
-const std::string kEightAnswers =
-    "I went for a long walk by the river with my sister on Sunday.\n"
-    "It was sunny and we talked for hours about our childhood.\n"
-    "I felt calm and really happy.\n"
-    "My colleague brought me coffee on Monday.\n"
-    "We laughed a lot at lunch.\n"
-    "I finished a painting I had started months ago.\n"
-    "I am proud of it.\n"
-    "Thank you, this was nice.\n";
 
 }  // namespace
 

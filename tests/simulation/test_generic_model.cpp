@@ -2,6 +2,7 @@
 // from configs/models/README.md and run as written (into a temporary directory), and the
 // result must have the committed file's weights and the documented data statistics.
 #include <vita_test/process.hpp>
+#include <vita_test/records.hpp>
 #include <vita_test/temp_dir.hpp>
 
 #include <nlohmann/json.hpp>
@@ -12,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 
+using vita::test::read_json;
 using vita::test::run_command;
 using vita::test::shell_quote;
 using vita::test::TempDir;
@@ -21,11 +23,6 @@ namespace fs = std::filesystem;
 namespace {
 
 const fs::path kSource = VITA_SOURCE_DIR;
-
-json read_json(const fs::path& file) {
-  std::ifstream in(file);
-  return json::parse(in);
-}
 
 void replace_all(std::string& s, const std::string& from, const std::string& to) {
   for (auto at = s.find(from); at != std::string::npos; at = s.find(from, at + to.size())) s.replace(at, from.size(), to);

@@ -1,6 +1,7 @@
 // Simulated studies as a lab runs them: the real `vita simulate` with the shipped study,
 // personas, sentence banks and pipelines, and the records and summary read back.
 #include <vita_test/process.hpp>
+#include <vita_test/records.hpp>
 #include <vita_test/temp_dir.hpp>
 
 #include <nlohmann/json.hpp>
@@ -13,9 +14,11 @@
 #include <set>
 #include <sstream>
 
+using vita::test::read_json;
 using vita::test::run_command;
 using vita::test::shell_quote;
 using vita::test::TempDir;
+using vita::test::turns_of;
 using Catch::Contains;
 using nlohmann::json;
 namespace fs = std::filesystem;
@@ -27,18 +30,6 @@ const fs::path kStudy = kConfigs / "studies" / "default.toml";
 
 vita::test::CommandResult simulate(const std::string& args) {
   return run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " simulate " + args);
-}
-
-json read_json(const fs::path& file) {
-  std::ifstream in(file);
-  return json::parse(in);
-}
-
-std::vector<json> turns_of(const fs::path& session) {
-  std::vector<json> turns;
-  std::ifstream in(session / "turns.jsonl");
-  for (std::string line; std::getline(in, line);) turns.push_back(json::parse(line));
-  return turns;
 }
 
 std::vector<double> all_rewards(const json& summary) {

@@ -1,0 +1,47 @@
+// Reading what sessions leave behind (session.json, turns.jsonl, summaries), and the
+// answers tests type into whole sessions.
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace vita::test {
+
+inline nlohmann::json read_json(const std::filesystem::path& file) {
+  std::ifstream in(file);
+  if (!in) throw std::runtime_error("cannot read " + file.string());
+  return nlohmann::json::parse(in);
+}
+
+// One JSON value per line of a JSON-lines file.
+inline std::vector<nlohmann::json> read_json_lines(const std::filesystem::path& file) {
+  std::ifstream in(file);
+  if (!in) throw std::runtime_error("cannot read " + file.string());
+  std::vector<nlohmann::json> lines;
+  for (std::string line; std::getline(in, line);)
+    if (!line.empty()) lines.push_back(nlohmann::json::parse(line));
+  return lines;
+}
+
+// The turn lines of one session record directory.
+inline std::vector<nlohmann::json> turns_of(const std::filesystem::path& record) {
+  return read_json_lines(record / "turns.jsonl");
+}
+
+// Eight answers for a whole session of the default study (8 coachee turns).
+inline const std::string kEightAnswers =
+    "I went for a long walk by the river with my sister on Sunday.\n"
+    "It was sunny and we talked for hours about our childhood.\n"
+    "I felt calm and really happy.\n"
+    "My colleague brought me coffee on Monday.\n"
+    "We laughed a lot at lunch.\n"
+    "I finished a painting I had started months ago.\n"
+    "I am proud of it.\n"
+    "Thank you, this was nice.\n";
+
+}  // namespace vita::test
