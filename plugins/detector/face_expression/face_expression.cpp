@@ -92,17 +92,6 @@ vita_face::RgbImage crop_rgb(const vita::msg::VideoFrame& frame, const FaceBox& 
   return crop;
 }
 
-void check_frame(const vita::msg::VideoFrame& f) {
-  const std::size_t need =
-      static_cast<std::size_t>(f.stride) * static_cast<std::size_t>(std::max(f.height - 1, 0)) +
-      static_cast<std::size_t>(f.width) * vita::msg::bytes_per_pixel(f.format);
-  if (f.width <= 0 || f.height <= 0 || f.stride < f.width * vita::msg::bytes_per_pixel(f.format) ||
-      f.pixels.size() < need)
-    throw std::runtime_error("video frame " + std::to_string(f.width) + "x" + std::to_string(f.height) + " " +
-                             std::string(vita::msg::to_string(f.format)) + ", stride " + std::to_string(f.stride) +
-                             ": " + std::to_string(f.pixels.size()) + " pixel bytes is too few or the stride too small");
-}
-
 class FaceExpression final : public vita::Node {
  public:
   static vita::Contract contract() {
@@ -169,8 +158,7 @@ class FaceExpression final : public vita::Node {
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
     if (in.port == "frames") {
-      auto frame = vita::msg::VideoFrame::from_message(in.message);
-      check_frame(frame);
+      auto frame = vita::msg::VideoFrame::from_message(in.message);  // checks the size against the stride
       if (whole_frame_) {
         FaceBox box;
         box.width = frame.width;
