@@ -1,7 +1,8 @@
 // vita_bench: latency of the bus against raw ZeroMQ, behaviour-tree tick lateness under
-// load, and cold start. Prints tables and writes every figure to a JSON file.
+// load, cold start, and face expression inference. Prints tables and writes every figure to
+// a JSON file.
 //
-//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold] [--plugins DIR]
+//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face] [--plugins DIR]
 #include "bench.hpp"
 
 #include <vita/message.hpp>
@@ -29,7 +30,7 @@ void usage(std::FILE* to) {
                "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--transports LIST] [--plugins DIR]\n"
                "  --quick        short run (smoke test; figures are not meaningful)\n"
                "  --out FILE     where to write the JSON results (default bench.json)\n"
-               "  --only LIST    comma-separated subset of: bus,tree,cold (default all)\n"
+               "  --only LIST    comma-separated subset of: bus,tree,cold,face (default all)\n"
                "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
                "  --plugins DIR  directory of the bench.* plugins (default: the build's)\n");
 }
@@ -101,6 +102,11 @@ json evaluate_goals(const json& results) {
     const double median = results["cold_start"]["summary"]["first_message_ms"]["median"].get<double>();
     goals.push_back(goal("cold start to first message, median (ms)", "< 300 ms", median, median < 300.0));
   }
+  if (results.contains("face_expression")) {
+    // A third of the 66.7 ms frame budget of the whole face chain at 15 fps on one core.
+    const double p99 = results["face_expression"]["per_crop_wall"]["p99_us"].get<double>() / 1000.0;
+    goals.push_back(goal("face expression per crop p99 (ms)", "< 22 ms", p99, p99 < 22.0));
+  }
   return goals;
 }
 
@@ -120,7 +126,7 @@ int main(int argc, char** argv) {
   Settings settings;
   settings.plugin_dir = VITA_BENCH_PLUGIN_DIR;
   std::string out = "bench.json";
-  std::set<std::string> only{"bus", "tree", "cold"};
+  std::set<std::string> only{"bus", "tree", "cold", "face"};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> std::string {
@@ -140,7 +146,7 @@ int main(int argc, char** argv) {
       only.clear();
       std::stringstream list(value());
       for (std::string item; std::getline(list, item, ',');) {
-        if (item != "bus" && item != "tree" && item != "cold") {
+        if (item != "bus" && item != "tree" && item != "cold" && item != "face") {
           std::fprintf(stderr, "vita_bench: unknown benchmark '%s'\n", item.c_str());
           return 2;
         }
@@ -194,6 +200,7 @@ int main(int argc, char** argv) {
     section("bus", "bus", run_bus_latency);
     section("tree", "tree", run_tree_lateness);
     section("cold", "cold_start", run_cold_start);
+    section("face", "face_expression", run_face_expression);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "vita_bench: %s\n", e.what());
     return 1;

@@ -116,9 +116,10 @@ void depthwise3x3(const float* in, int h, int w, int c, const float* filter, int
         for (int kx = 0; kx < 3; ++kx) {
           const int ix = ox * stride + kx - pad_x;
           if (ix < 0 || ix >= w) continue;
-          const float* i = in + (static_cast<std::size_t>(iy) * w + ix) * c;
-          const float* f = filter + (ky * 3 + kx) * c;
-          for (int ch = 0; ch < c; ++ch) o[ch] += i[ch] * f[ch];
+          // An Eigen array, so the channel loop is vectorised whatever the optimisation level.
+          Eigen::Map<Eigen::ArrayXf> acc(o, c);
+          acc += Eigen::Map<const Eigen::ArrayXf>(in + (static_cast<std::size_t>(iy) * w + ix) * c, c) *
+                 Eigen::Map<const Eigen::ArrayXf>(filter + (ky * 3 + kx) * c, c);
         }
       }
     }
@@ -136,9 +137,6 @@ void matmul_bias(const float* in, int pixels, int cin, const Tensor& weights, co
   o.rowwise() += bv;
 }
 
-void relu(std::vector<float>& v, std::size_t n) {
-  for (std::size_t i = 0; i < n; ++i) v[i] = std::max(v[i], 0.0f);
-}
 
 }  // namespace
 
@@ -304,6 +302,7 @@ ExpressionNet ExpressionNet::from_weights(std::map<std::string, Tensor> weights)
 Expressions ExpressionNet::predict(const RgbImage& crop) { return predict_input(preprocess(crop)); }
 
 Expressions ExpressionNet::predict_input(const std::vector<float>& input, std::vector<float>* features) {
+  if (!fc_weights_) throw std::logic_error("ExpressionNet: no weights loaded (use load or from_weights)");
   if (input.size() != static_cast<std::size_t>(kInputSide) * kInputSide * 3)
     throw std::invalid_argument("predict_input: expected 112*112*3 values, got " + std::to_string(input.size()));
   int side = kInputSide;
@@ -313,6 +312,9 @@ Expressions ExpressionNet::predict_input(const std::vector<float>& input, std::v
     const int pixels = out_side * out_side;
     const std::size_t n = static_cast<std::size_t>(pixels) * block.out_channels;
     for (auto* v : {&out1_, &out2_, &out3_, &out4_, &sum_}) v->resize(n);
+    // Element-wise work through Eigen arrays, so it is vectorised whatever the optimisation level.
+    const auto size = static_cast<Eigen::Index>(n);
+    auto array = [size](std::vector<float>& v) { return Eigen::Map<Eigen::ArrayXf>(v.data(), size); };
 
     // out1 = relu(conv0(x, stride 2)): a regular 3x3 convolution in the first block (as a
     // matrix product of 3x3x3 patches), a separable one in the others.
@@ -337,7 +339,7 @@ Expressions ExpressionNet::predict_input(const std::vector<float>& input, std::v
       matmul_bias(depthwise_.data(), pixels, block.in_channels, *block.first.pointwise, *block.first.bias,
                   out1_.data());
     }
-    relu(out1_, n);
+    array(out1_) = array(out1_).max(0.0f);
 
     const int c = block.out_channels;
     depthwise_.resize(n);
@@ -346,12 +348,12 @@ Expressions ExpressionNet::predict_input(const std::vector<float>& input, std::v
       matmul_bias(depthwise_.data(), pixels, c, *conv.pointwise, *conv.bias, out.data());
     };
     separable(block.rest[0], out1_, out2_);  // out2 = conv1(out1), no relu of its own
-    for (std::size_t i = 0; i < n; ++i) sum_[i] = std::max(out1_[i] + out2_[i], 0.0f);
+    array(sum_) = (array(out1_) + array(out2_)).max(0.0f);
     separable(block.rest[1], sum_, out3_);
-    for (std::size_t i = 0; i < n; ++i) sum_[i] = std::max(out1_[i] + out2_[i] + out3_[i], 0.0f);
+    array(sum_) = (array(out1_) + array(out2_) + array(out3_)).max(0.0f);
     separable(block.rest[2], sum_, out4_);
     x_.resize(n);
-    for (std::size_t i = 0; i < n; ++i) x_[i] = std::max(out1_[i] + out2_[i] + out3_[i] + out4_[i], 0.0f);
+    array(x_) = (array(out1_) + array(out2_) + array(out3_) + array(out4_)).max(0.0f);
     side = out_side;
   }
 
