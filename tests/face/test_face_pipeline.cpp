@@ -15,6 +15,12 @@ using nlohmann::json;
 
 namespace {
 
+// A [pipeline] header that finds the real plugins of this build.
+std::string header(const std::string& name) {
+  return "[pipeline]\nname = \"" + name + "\"\ntransport = \"inproc\"\nplugin_paths = [\"" +
+         std::string(VITA_PLUGIN_DIR) + "\"]\nlog_level = \"warn\"\n";
+}
+
 struct Recorded {
   std::vector<json> expressions, affect;
 };
@@ -37,12 +43,7 @@ void write_crops(const fs::path& folder, const std::string& look, int repeat) {
 }
 
 Recorded run_sequence(const vita_test::TempDir& dir, const fs::path& folder, const std::string& format) {
-  const auto file = dir.write("faces.toml", R"([pipeline]
-name = "face_expression_sequence"
-transport = "inproc"
-plugin_paths = [")" + std::string(VITA_PLUGIN_DIR) + R"("]
-log_level = "warn"
-
+  const auto file = dir.write("faces.toml", header("face_expression_sequence") + R"(
 [[node]]
 id = "camera"
 plugin = "sensor.image_sequence"
@@ -119,12 +120,7 @@ TEST_CASE("sensor.image_sequence plays files in order at its rate and refuses wh
   dir.write("broken.png", "not a png either");
 
   auto pipeline = [&](const std::string& params) {
-    return dir.write("seq.toml", R"([pipeline]
-name = "image_sequence"
-transport = "inproc"
-plugin_paths = [")" + std::string(VITA_PLUGIN_DIR) + R"("]
-log_level = "warn"
-
+    return dir.write("seq.toml", header("image_sequence") + R"(
 [[node]]
 id = "camera"
 plugin = "sensor.image_sequence"
@@ -156,14 +152,21 @@ inputs = { in = "camera/frames" }
     CHECK(second["body"]["width"] == 20);
   }
 
+  // What Runtime::start reports for a pipeline that validates but cannot be configured.
+  auto start_error = [&](const std::string& params) -> std::string {
+    auto rt = vita_test::make_runtime(pipeline(params));
+    try {
+      rt->start();
+    } catch (const std::exception& e) {
+      return e.what();
+    }
+    FAIL("the pipeline started");
+    return "";
+  };
+
   SECTION("a folder scan skips non-image names and refuses an undecodable image by name") {
-    auto loaded = vita::core::load_pipeline(pipeline(R"(folder = ".", fps = 50, stop_at_end = true)"), {});
-    REQUIRE(loaded.ok());
-    vita::core::PluginRegistry registry(loaded.spec.plugin_paths);
-    auto validated = vita::core::validate(loaded.spec, registry);
-    REQUIRE(validated.ok());
-    vita::core::Runtime rt(std::move(loaded.spec), std::move(validated));
-    CHECK_THROWS_WITH(rt.start(), Contains("files") && Contains("broken.png") && Contains("not in a format OpenCV can read"));
+    CHECK_THAT(start_error(R"(folder = ".", fps = 50, stop_at_end = true)"),
+               Contains("files") && Contains("broken.png") && Contains("not in a format OpenCV can read"));
   }
 
   SECTION("the folder in order, stopping at the end") {
@@ -177,12 +180,6 @@ inputs = { in = "camera/frames" }
   }
 
   SECTION("a missing file is named") {
-    auto loaded = vita::core::load_pipeline(pipeline(R"(files = ["/nonexistent/a.png"])"), {});
-    REQUIRE(loaded.ok());
-    vita::core::PluginRegistry registry(loaded.spec.plugin_paths);
-    auto validated = vita::core::validate(loaded.spec, registry);
-    REQUIRE(validated.ok());
-    vita::core::Runtime rt(std::move(loaded.spec), std::move(validated));
-    CHECK_THROWS_WITH(rt.start(), Contains("/nonexistent/a.png") && Contains("does not exist"));
+    CHECK_THAT(start_error(R"(files = ["/nonexistent/a.png"])"), Contains("/nonexistent/a.png") && Contains("does not exist"));
   }
 }
