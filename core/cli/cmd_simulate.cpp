@@ -415,7 +415,7 @@ int cmd_simulate(const Args& args) {
                   {"out", out_dir.string()}, {"elapsed_s", elapsed},
                   {"sessions_per_s", elapsed > 0 ? static_cast<double>(results.size()) / elapsed : 0.0}};
   for (std::size_t c = 0; c < ids.size(); ++c) summary["personas"][ids[c]] = persona_of[c];
-  std::printf("\n%-8s %4s %8s %8s %8s %7s", "policy", "week", "sessions", "rewards", "mean", "sd");
+  std::printf("\n%-11s %4s %8s %8s %8s %7s", "policy", "week", "sessions", "rewards", "mean", "sd");
   for (const auto& p : personas) std::printf(" %12.12s", p.c_str());
   std::printf("\n");
   for (int week = 1; week <= weeks; ++week) {
@@ -435,7 +435,7 @@ int cmd_simulate(const Args& args) {
     const Stats s = stats_of(all);
     json w = {{"week", week}, {"sessions", sessions}, {"rewards", s.n}, {"mean", s.mean}, {"sd", s.sd},
               {"actions", actions}};
-    std::printf("%-8s %4d %8d %8zu %8.2f %7.2f", policy.c_str(), week, sessions, s.n, s.mean, s.sd);
+    std::printf("%-11s %4d %8d %8zu %8.2f %7.2f", policy.c_str(), week, sessions, s.n, s.mean, s.sd);
     for (const auto& p : personas) {
       const Stats ps = stats_of(by_persona[p]);
       w["by_persona"][p] = {{"rewards", ps.n}, {"mean", ps.mean}, {"sd", ps.sd}};
