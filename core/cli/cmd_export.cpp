@@ -99,20 +99,14 @@ int cmd_export(const Args& args) {
   }
   if (roots.empty() || out.empty()) return usage_error("vita export needs RECORDS and --csv OUT", kExportHelp);
 
-  std::vector<fs::path> sessions;
   for (const auto& root : roots) {
     std::error_code ec;
     if (!fs::is_directory(root, ec)) {
       std::cerr << "vita: " << root.string() << " is not a directory\n";
       return kInvalid;
     }
-    if (fs::exists(root / "session.json")) sessions.push_back(root);
-    for (auto it = fs::recursive_directory_iterator(root, ec); it != fs::recursive_directory_iterator(); ++it)
-      if (it->is_directory() && fs::exists(it->path() / "session.json") && fs::exists(it->path() / "turns.jsonl"))
-        sessions.push_back(it->path());
   }
-  std::sort(sessions.begin(), sessions.end());
-  sessions.erase(std::unique(sessions.begin(), sessions.end()), sessions.end());
+  const std::vector<fs::path> sessions = find_session_records(roots);
 
   std::ostringstream csv;
   const auto h = header();

@@ -18,16 +18,27 @@ namespace vita::cli {
 namespace {
 
 namespace dqn = vita::dqn;
+namespace fs = std::filesystem;
 
 const char* kTrainPolicyHelp = R"(vita train-policy DATA --out MODEL [options]
 
 Trains the dialogue policy's Q-network offline from logged transitions and writes MODEL, a
 vita-dqn model file (docs/policy-model-format.md) for policy.dqn's `model` parameter.
 
-DATA is a CSV file with the header s0..s10,action,reward,n0..n10,done (state, action index
-0-2, reward, next state, done as 0/1), or session-record JSON lines whose turn lines carry
-state, action, reward, next_state and done (lines of another "type" are skipped, and so are
-forced repairs). The state size is taken from the data; policy.dqn needs 11.
+DATA is one of:
+  - session records as utility.session writes them (vita run, vita simulate): a records
+    root (every records/<coachee>/week*/ below it), one session record directory
+    (session.json + turns.jsonl), or one turns.jsonl. Consecutive turns of a session become
+    the transitions (state, action, reward of the next turn, next state); the last one is
+    terminal when the session reached its last answer. Sessions cut short (end of input,
+    flagged input, stopped, killed) keep their transitions, none terminal. Forced repairs
+    and turns without a decision give no transition. Sessions are never paired together.
+  - a CSV file with the header s0..s10,action,reward,n0..n10,done (state, action index
+    0-2, reward, next state, done as 0/1);
+  - JSON lines of explicit transitions: state, action, reward, next_state, done per line
+    (lines of another "type" are skipped, and so are forced repairs).
+The state size is taken from the data; policy.dqn needs 11. See
+docs/policy-model-format.md ("Training data") for the rules.
 
 Options:
   --algo dqn|ddqn|nfq   learning rule (default dqn); nfq = fitted Q iteration with Rprop
@@ -47,8 +58,8 @@ Prints the training loss per epoch and, at the end, the held-out TD error: the m
 loss and the mean squared Bellman residual r + gamma max_a Q(s', a) - Q(s, a) of the trained
 network on the held-out transitions.
 
-Exit codes: 0 trained and written, 1 bad data (the message names file and line) or MODEL
-could not be written, 2 usage.
+Exit codes: 0 trained and written, 1 bad data (the message names file and line), no
+session records under a DATA directory, or MODEL could not be written, 2 usage.
 )";
 
 bool parse_int(const std::string& s, long long& out) {
@@ -59,6 +70,27 @@ bool parse_int(const std::string& s, long long& out) {
 bool parse_double(const std::string& s, double& out) {
   const auto r = std::from_chars(s.data(), s.data() + s.size(), out);
   return !s.empty() && r.ec == std::errc() && r.ptr == s.data() + s.size() && std::isfinite(out);
+}
+
+// DATA as a file of transitions or session turns, or as a directory of session records.
+dqn::Dataset read_data(const std::string& data) {
+  std::error_code ec;
+  if (!fs::is_directory(data, ec)) return dqn::load_transitions(data);
+  const auto records = find_session_records({data});
+  if (records.empty())
+    throw dqn::DataError(data + ": no session records in or below it (directories with session.json and turns.jsonl)");
+  dqn::Dataset all;
+  for (const auto& record : records) all.append(dqn::load_session_record(record), (record / "turns.jsonl").string());
+  return all;
+}
+
+void print_sessions(const dqn::Dataset& set) {
+  std::cout << "train-policy: " << set.sessions << " session(s), " << set.turns << " turns: " << set.transitions.size()
+            << " transitions, " << set.terminal_sessions << " ending at the last answer (terminal)";
+  if (set.repairs) std::cout << "; " << set.repairs << " forced repair(s) left out";
+  std::cout << "; ended:";
+  for (const auto& [reason, n] : set.end_reasons) std::cout << " " << reason << " " << n;
+  std::cout << "\n";
 }
 
 std::string utc_now() {
@@ -132,15 +164,15 @@ int cmd_train_policy(const Args& args) {
     } else if (data.empty()) {
       data = a;
     } else {
-      return usage_error("vita train-policy takes one DATA file, got '" + data + "' and '" + a + "'", kTrainPolicyHelp);
+      return usage_error("vita train-policy takes one DATA, got '" + data + "' and '" + a + "'", kTrainPolicyHelp);
     }
   }
-  if (data.empty()) return usage_error("vita train-policy needs a DATA file", kTrainPolicyHelp);
+  if (data.empty()) return usage_error("vita train-policy needs DATA (session records or a file of transitions)", kTrainPolicyHelp);
   if (out.empty()) return usage_error("vita train-policy needs --out MODEL", kTrainPolicyHelp);
 
   dqn::Dataset set;
   try {
-    set = dqn::load_transitions(data);
+    set = read_data(data);
   } catch (const dqn::DataError& e) {
     std::cerr << "vita train-policy: " << e.what() << "\n";
     return kInvalid;
@@ -171,6 +203,7 @@ int cmd_train_policy(const Args& args) {
   for (std::size_t i = 0; i < order.size(); ++i)
     (i < n_hold ? held : train).push_back(set.transitions[order[i]]);
 
+  if (set.sessions) print_sessions(set);
   std::cout << "train-policy: " << data << ": " << set.transitions.size() << " transitions (state size "
             << set.state_dim << ")";
   if (set.skipped) std::cout << ", " << set.skipped << " line(s) skipped";
@@ -205,6 +238,7 @@ int cmd_train_policy(const Args& args) {
   nlohmann::json meta = {{"created_by", "vita train-policy"}, {"created", utc_now()}, {"data", data},
                          {"transitions", set.transitions.size()}, {"holdout", held.size()},
                          {"epochs", epochs}, {"seed", seed}};
+  if (set.sessions) meta["sessions"] = set.sessions;
   if (!held.empty()) {
     const dqn::LossStats h = agent.td_error(held);
     meta["holdout_td_huber"] = h.huber;

@@ -2,6 +2,7 @@
 
 #include <vita/core/plugin_registry.hpp>
 
+#include <algorithm>
 #include <iostream>
 
 namespace vita::cli {
@@ -44,6 +45,25 @@ Checked check(const std::filesystem::path& file, const std::vector<std::string>&
   core::PluginRegistry registry(c.loaded.spec.plugin_paths);
   c.validated = core::validate(c.loaded.spec, registry);
   return c;
+}
+
+std::vector<std::filesystem::path> find_session_records(const std::vector<std::filesystem::path>& roots) {
+  namespace fs = std::filesystem;
+  auto is_record = [](const fs::path& dir) {
+    std::error_code ec;
+    return fs::is_regular_file(dir / "session.json", ec) && fs::is_regular_file(dir / "turns.jsonl", ec);
+  };
+  std::vector<fs::path> found;
+  for (const auto& root : roots) {
+    if (is_record(root)) found.push_back(root);
+    std::error_code ec;
+    for (auto it = fs::recursive_directory_iterator(root, ec); !ec && it != fs::recursive_directory_iterator();
+         it.increment(ec))
+      if (it->is_directory(ec) && is_record(it->path())) found.push_back(it->path());
+  }
+  std::sort(found.begin(), found.end());
+  found.erase(std::unique(found.begin(), found.end()), found.end());
+  return found;
 }
 
 }  // namespace vita::cli

@@ -46,4 +46,8 @@ struct Checked {
 // Loads and validates; structural errors and contract errors are reported together.
 Checked check(const std::filesystem::path& file, const std::vector<std::string>& overrides);
 
+// The session records (directories holding session.json and turns.jsonl, as utility.session
+// writes them) that are, or lie below, the given directories; sorted by path, each once.
+std::vector<std::filesystem::path> find_session_records(const std::vector<std::filesystem::path>& roots);
+
 }  // namespace vita::cli

@@ -121,80 +121,266 @@ Dataset load_csv(const fs::path& file, int actions) {
   return out;
 }
 
-Dataset load_jsonl(const fs::path& file, int actions) {
-  using nlohmann::json;
+namespace {
+
+using nlohmann::json;
+
+// The place of a problem in a JSON-lines file.
+struct LineAt {
+  const std::string& file;
+  std::size_t line = 0;
+  [[noreturn]] void fail(const std::string& what) const {
+    throw DataError(file + ":" + std::to_string(line) + ": " + what);
+  }
+};
+
+json parse_object(const std::string& text, const LineAt& at) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::exception& e) {
+    at.fail(std::string("not valid JSON: ") + e.what());
+  }
+  if (!j.is_object()) at.fail("expected a JSON object");
+  return j;
+}
+
+// Lines with a "type" other than "turn" (session headers, events) carry no transition.
+bool is_turn(const json& j) { return !j.contains("type") || j["type"] == "turn"; }
+
+// The state `key` of a line; the first state read fixes the size for the whole file.
+Eigen::VectorXd state_vector(const json& j, const char* key, int& state_dim, const LineAt& at) {
+  if (!j.contains(key)) at.fail(std::string("missing '") + key + "'");
+  const json& v = j[key];
+  if (!v.is_array()) at.fail(std::string("'") + key + "' must be an array of numbers");
+  if (state_dim == 0) state_dim = static_cast<int>(v.size());
+  if (static_cast<int>(v.size()) != state_dim || v.empty())
+    at.fail(std::string("'") + key + "' has " + std::to_string(v.size()) + " values, expected " +
+            std::to_string(state_dim));
+  Eigen::VectorXd x(state_dim);
+  for (int i = 0; i < state_dim; ++i) {
+    const json& e = v[static_cast<std::size_t>(i)];
+    if (!e.is_number() || !std::isfinite(e.get<double>()))
+      at.fail(std::string("'") + key + "[" + std::to_string(i) + "]' is not a finite number");
+    x[i] = e.get<double>();
+  }
+  return x;
+}
+
+constexpr int kRepair = 3;  // the session's forced action; the Q-network has no output for it
+
+// 0..2 for the policy's actions, kRepair for "repair", -1 for anything else.
+int action_by_name(const json& name) {
+  const auto& known = dialogue_action_names();
+  for (std::size_t i = 0; i < known.size(); ++i)
+    if (name == known[i]) return static_cast<int>(i);
+  return name == "repair" ? kRepair : -1;
+}
+
+// True when the file's first turn line names its next state (explicit transitions); a line
+// that does not parse leaves the choice to the explicit reader, which reports it.
+bool holds_explicit_transitions(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  for (std::string line; std::getline(in, line);) {
+    if (blank(line)) continue;
+    const json j = json::parse(line, nullptr, false);
+    if (j.is_discarded() || !j.is_object()) return true;
+    if (is_turn(j)) return j.contains("next_state");
+  }
+  return true;
+}
+
+// session.json's end_reason: "unrecorded" when the session never ended (killed).
+std::string end_reason_of(const fs::path& meta_file) {
+  std::ifstream in(meta_file, std::ios::binary);
+  if (!in) throw DataError(meta_file.string() + ": cannot be read");
+  json meta;
+  try {
+    meta = json::parse(in);
+  } catch (const json::exception& e) {
+    throw DataError(meta_file.string() + ": not valid JSON: " + e.what());
+  }
+  if (!meta.is_object()) throw DataError(meta_file.string() + ": expected a JSON object");
+  if (!meta.contains("end_reason") || meta["end_reason"].is_null()) return "unrecorded";
+  if (!meta["end_reason"].is_string())
+    throw DataError(meta_file.string() + ": 'end_reason' must be a string, got " + meta["end_reason"].dump());
+  return meta["end_reason"].get<std::string>();
+}
+
+Dataset load_explicit_jsonl(const fs::path& file, int actions) {
   auto in = open(file);
   Dataset out;
   const std::string name = file.string();
-  auto fail = [&](std::size_t line, const std::string& what) -> void {
-    throw DataError(name + ":" + std::to_string(line) + ": " + what);
-  };
+  LineAt at{name};
   std::string line;
-  std::size_t lineno = 0;
   while (std::getline(in, line)) {
-    ++lineno;
+    ++at.line;
     if (blank(line)) continue;
-    json j;
-    try {
-      j = json::parse(line);
-    } catch (const json::exception& e) {
-      fail(lineno, std::string("not valid JSON: ") + e.what());
-    }
-    if (!j.is_object()) fail(lineno, "expected a JSON object");
-    if (j.contains("type") && j["type"] != "turn") {
+    const json j = parse_object(line, at);
+    if (!is_turn(j)) {
       ++out.skipped;
       continue;
     }
-    auto vec = [&](const char* key) {
-      if (!j.contains(key)) fail(lineno, std::string("missing '") + key + "'");
-      const json& v = j[key];
-      if (!v.is_array()) fail(lineno, std::string("'") + key + "' must be an array of numbers");
-      if (out.state_dim == 0) out.state_dim = static_cast<int>(v.size());
-      if (static_cast<int>(v.size()) != out.state_dim || v.empty())
-        fail(lineno, std::string("'") + key + "' has " + std::to_string(v.size()) + " values, expected " +
-                         std::to_string(out.state_dim));
-      Eigen::VectorXd x(out.state_dim);
-      for (int i = 0; i < out.state_dim; ++i) {
-        const json& e = v[static_cast<std::size_t>(i)];
-        if (!e.is_number() || !std::isfinite(e.get<double>()))
-          fail(lineno, std::string("'") + key + "[" + std::to_string(i) + "]' is not a finite number");
-        x[i] = e.get<double>();
-      }
-      return x;
-    };
-    if (!j.contains("action")) fail(lineno, "missing 'action'");
+    if (!j.contains("action")) at.fail("missing 'action'");
     const json& a = j["action"];
     int action = -1;
     if (a.is_number_integer()) {
       action = a.get<int>();
     } else if (a.is_string()) {
-      const auto& known = dialogue_action_names();
-      for (std::size_t i = 0; i < known.size(); ++i)
-        if (a == known[i]) action = static_cast<int>(i);
-      if (a == "repair") action = 3;
-      if (action < 0) fail(lineno, "'action' " + a.dump() + " is not an action name");
+      action = action_by_name(a);
+      if (action < 0) at.fail("'action' " + a.dump() + " is not an action name");
     } else {
-      fail(lineno, "'action' must be an index or a name");
+      at.fail("'action' must be an index or a name");
     }
     // A forced repair is the session's choice, not the policy's; there is no Q output for it.
-    if (action == 3 && actions == 3) {
+    if (action == kRepair && actions == 3) {
       ++out.skipped;
       continue;
     }
     if (action < 0 || action >= actions)
-      fail(lineno, "'action' " + a.dump() + " is out of range 0.." + std::to_string(actions - 1));
+      at.fail("'action' " + a.dump() + " is out of range 0.." + std::to_string(actions - 1));
     Transition t;
-    t.state = vec("state");
+    t.state = state_vector(j, "state", out.state_dim, at);
     t.action = action;
     if (!j.contains("reward") || !j["reward"].is_number() || !std::isfinite(j["reward"].get<double>()))
-      fail(lineno, "'reward' must be a finite number");
+      at.fail("'reward' must be a finite number");
     t.reward = j["reward"].get<double>();
-    t.next_state = vec("next_state");
-    if (!j.contains("done") || !j["done"].is_boolean()) fail(lineno, "'done' must be true or false");
+    t.next_state = state_vector(j, "next_state", out.state_dim, at);
+    if (!j.contains("done") || !j["done"].is_boolean()) at.fail("'done' must be true or false");
     t.done = j["done"].get<bool>();
     out.transitions.push_back(std::move(t));
   }
   return out;
+}
+
+}  // namespace
+
+void Dataset::append(Dataset&& other, const std::string& source) {
+  if (other.state_dim != 0 && state_dim != 0 && other.state_dim != state_dim)
+    throw DataError(source + ": states have " + std::to_string(other.state_dim) + " values, the data before had " +
+                    std::to_string(state_dim));
+  if (state_dim == 0) state_dim = other.state_dim;
+  transitions.insert(transitions.end(), std::make_move_iterator(other.transitions.begin()),
+                     std::make_move_iterator(other.transitions.end()));
+  skipped += other.skipped;
+  sessions += other.sessions;
+  turns += other.turns;
+  terminal_sessions += other.terminal_sessions;
+  repairs += other.repairs;
+  for (const auto& [reason, n] : other.end_reasons) end_reasons[reason] += n;
+}
+
+Dataset load_jsonl(const fs::path& file, int actions) {
+  open(file);  // the same errors for a missing file or a directory, whichever reader follows
+  return holds_explicit_transitions(file) ? load_explicit_jsonl(file, actions) : load_session_turns(file, actions);
+}
+
+Dataset load_session_turns(const fs::path& file, int actions) {
+  auto in = open(file);
+  Dataset out;
+  const std::string name = file.string();
+  LineAt at{name};
+
+  // A turns.jsonl with its session.json is one session record, ended for a known reason.
+  const fs::path meta_file = file.parent_path() / "session.json";
+  std::error_code ec;
+  const bool record = file.filename() == "turns.jsonl" && fs::is_regular_file(meta_file, ec);
+  const std::string end_reason = record ? end_reason_of(meta_file) : "unknown";
+
+  // The turn before the current line, in the same session.
+  struct Previous {
+    bool valid = false;
+    long long turn = 0;
+    std::size_t line = 0;
+    Eigen::VectorXd state;
+    int action = -1;  // -1: no decision at that turn
+    std::string action_name;
+  } prev;
+  bool pair_ends_at_prev = false;  // the newest transition leads into `prev`'s state
+
+  // The last transition is terminal when the session's last line is a turn without a
+  // decision: the last answer, at which the policy was told `end` (docs/policy-model-format.md).
+  auto close_session = [&] {
+    if (!prev.valid) return;
+    if (prev.action < 0 && pair_ends_at_prev) {
+      out.transitions.back().done = true;
+      ++out.terminal_sessions;
+    }
+    ++out.sessions;
+    ++out.end_reasons[end_reason];
+    prev = Previous{};
+    pair_ends_at_prev = false;
+  };
+
+  std::string line;
+  while (std::getline(in, line)) {
+    ++at.line;
+    if (blank(line)) continue;
+    const json j = parse_object(line, at);
+    if (!is_turn(j)) {
+      ++out.skipped;
+      continue;
+    }
+    if (j.contains("next_state"))
+      at.fail("has 'next_state', but the file's first turn line had none: explicit transitions and "
+              "session-record turns cannot be mixed in one file");
+    if (!j.contains("turn") || !j["turn"].is_number_integer() || j["turn"].get<long long>() < 0)
+      at.fail("'turn' must be the turn's index in its session, an integer >= 0, got " +
+              (j.contains("turn") ? j["turn"].dump() : std::string("none")));
+    const long long turn = j["turn"].get<long long>();
+    if (prev.valid && turn == 0) {
+      if (record)
+        at.fail("turn 0 again after turn " + std::to_string(prev.turn) + ": a session record (" +
+                meta_file.string() + ") holds one session");
+      close_session();
+    } else if (prev.valid && turn != prev.turn + 1) {
+      at.fail("turn " + std::to_string(turn) + " follows turn " + std::to_string(prev.turn) + " (line " +
+              std::to_string(prev.line) + "): a turn is missing or the lines are out of order");
+    }
+
+    Eigen::VectorXd state = state_vector(j, "state", out.state_dim, at);
+    int action = -1;
+    std::string action_name;
+    if (j.contains("action") && !j["action"].is_null()) {
+      const json& a = j["action"];
+      const json& named = a.is_object() && a.contains("action") ? a["action"] : a;
+      action = named.is_string() ? action_by_name(named) : -1;
+      if (action < 0 || (action != kRepair && action >= actions))
+        at.fail("'action' must be the decision of the turn, {\"action\": NAME, ...} with NAME summarise, follow_up, "
+                "new_episode or repair; got " + a.dump());
+      action_name = named.get<std::string>();
+      if (action == kRepair) ++out.repairs;
+    }
+
+    pair_ends_at_prev = false;
+    if (prev.valid && prev.action >= 0) {
+      // This line's reward is how the coachee answered the previous turn's action.
+      if (j.contains("reward_for") && !j["reward_for"].is_null() && j["reward_for"] != prev.action_name)
+        at.fail("'reward_for' is " + j["reward_for"].dump() + ", but turn " + std::to_string(prev.turn) + " (line " +
+                std::to_string(prev.line) + ") decided \"" + prev.action_name + "\"");
+      if (prev.action != kRepair) {
+        const json reward = j.value("reward", json());
+        if (!reward.is_number() || !std::isfinite(reward.get<double>()))
+          at.fail("'reward' must be a finite number, the reward of turn " + std::to_string(prev.turn) + "'s " +
+                  prev.action_name + " (line " + std::to_string(prev.line) + "); got " + reward.dump());
+        out.transitions.push_back({prev.state, prev.action, reward.get<double>(), state, false});
+        pair_ends_at_prev = true;
+      }
+    }
+    ++out.turns;
+    prev = Previous{true, turn, at.line, std::move(state), action, std::move(action_name)};
+  }
+  close_session();
+  return out;
+}
+
+Dataset load_session_record(const fs::path& dir, int actions) {
+  std::error_code ec;
+  for (const char* part : {"session.json", "turns.jsonl"})
+    if (!fs::is_regular_file(dir / part, ec))
+      throw DataError(dir.string() + ": not a session record (no " + part + "; a record directory holds session.json "
+                      "and turns.jsonl)");
+  return load_session_turns(dir / "turns.jsonl", actions);
 }
 
 Dataset load_transitions(const fs::path& file, int actions) {
