@@ -1,8 +1,10 @@
 // vita_bench: latency of the bus against raw ZeroMQ, behaviour-tree tick lateness under
-// load, and cold start. Prints tables and writes every figure to a JSON file.
+// load, cold start, and the per-turn cost of the policy (policy.dqn decide) and of line
+// generation (language.template). Prints tables and writes every figure to a JSON file.
 //
-//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold] [--plugins DIR]
+//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,policy,language] [--plugins DIR]
 #include "bench.hpp"
+#include "node_bench.hpp"
 
 #include <vita/message.hpp>
 
@@ -29,7 +31,7 @@ void usage(std::FILE* to) {
                "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--transports LIST] [--plugins DIR]\n"
                "  --quick        short run (smoke test; figures are not meaningful)\n"
                "  --out FILE     where to write the JSON results (default bench.json)\n"
-               "  --only LIST    comma-separated subset of: bus,tree,cold (default all)\n"
+               "  --only LIST    comma-separated subset of: bus,tree,cold,policy,language (default all)\n"
                "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
                "  --plugins DIR  directory of the bench.* plugins (default: the build's)\n");
 }
@@ -120,7 +122,8 @@ int main(int argc, char** argv) {
   Settings settings;
   settings.plugin_dir = VITA_BENCH_PLUGIN_DIR;
   std::string out = "bench.json";
-  std::set<std::string> only{"bus", "tree", "cold"};
+  const std::set<std::string> sections{"bus", "tree", "cold", "policy", "language"};
+  std::set<std::string> only = sections;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> std::string {
@@ -140,7 +143,7 @@ int main(int argc, char** argv) {
       only.clear();
       std::stringstream list(value());
       for (std::string item; std::getline(list, item, ',');) {
-        if (item != "bus" && item != "tree" && item != "cold") {
+        if (!sections.count(item)) {
           std::fprintf(stderr, "vita_bench: unknown benchmark '%s'\n", item.c_str());
           return 2;
         }
@@ -194,6 +197,8 @@ int main(int argc, char** argv) {
     section("bus", "bus", run_bus_latency);
     section("tree", "tree", run_tree_lateness);
     section("cold", "cold_start", run_cold_start);
+    section("policy", "policy", run_policy_decide);
+    section("language", "language", run_template_generate);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "vita_bench: %s\n", e.what());
     return 1;

@@ -9,7 +9,7 @@ if(NOT EXISTS ${OUT})
 endif()
 file(READ ${OUT} text)
 # string(JSON) fails on malformed JSON, and on a missing member.
-foreach(section machine bus tree cold_start goals)
+foreach(section machine bus tree cold_start policy language goals)
   string(JSON type ERROR_VARIABLE err TYPE "${text}" ${section})
   if(err)
     message(FATAL_ERROR "${OUT}: ${err}")
@@ -19,4 +19,13 @@ string(JSON n LENGTH "${text}" bus)
 if(NOT n EQUAL 12)
   message(FATAL_ERROR "${OUT}: expected 12 bus cases (2 placements x 3 transports x 2 sizes), got ${n}")
 endif()
+# The per-turn sections: policy.dqn adaptive and frozen decide, language.template per action.
+foreach(path "policy;adaptive;rewarded_decision;p99_us" "policy;frozen;decision;p50_us"
+             "policy;adaptive_breakdown;write_fsync_rename;p50_us" "language;actions;summarise;p99_us"
+             "language;actions;follow_up;p50_us" "language;actions;new_episode;p50_us" "language;actions;repair;p50_us")
+  string(JSON value ERROR_VARIABLE err GET "${text}" ${path})
+  if(err)
+    message(FATAL_ERROR "${OUT}: ${err}")
+  endif()
+endforeach()
 message(STATUS "bench_smoke: ${OUT} is valid JSON with every section")
