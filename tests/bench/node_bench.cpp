@@ -1,7 +1,7 @@
 #include "node_bench.hpp"
 
 #include <vita/core/plugin_registry.hpp>
-#include <vita/vita.hpp>
+#include <vita_test/plugin_node.hpp>
 
 #include <cstdio>
 
@@ -9,14 +9,7 @@ namespace vita_bench {
 
 std::shared_ptr<vita::Node> configured_node(const std::string& plugin, const nlohmann::json& params) {
   static vita::core::PluginRegistry registry({VITA_BENCH_REAL_PLUGIN_DIR});
-  auto lib = registry.load(plugin);
-  nlohmann::json full = nlohmann::json::object();
-  for (const auto& p : lib->contract().params)
-    if (!p.default_value.is_null()) full[p.name] = p.default_value;
-  full.update(params);
-  auto node = lib->create_node();
-  node->configure(vita::Params(full));
-  return node;
+  return vita::test::configured_node(registry, plugin, params);
 }
 
 void print_stats_row(const char* what, const nlohmann::json& stats) {

@@ -8,6 +8,7 @@
 #include <vita/vita.hpp>
 
 #include <catch2/catch.hpp>
+#include <vita_test/plugin_node.hpp>
 #include <vita_test/temp_dir.hpp>
 
 #include <fstream>
@@ -22,15 +23,7 @@ namespace {
 
 std::shared_ptr<vita::Node> make_node(const std::string& plugin, const json& params) {
   static vita::core::PluginRegistry registry({VITA_PLUGIN_DIR});
-  auto lib = registry.load(plugin);
-  // As the host does: every declared parameter present, defaults filled in.
-  json full = json::object();
-  for (const auto& p : lib->contract().params)
-    if (!p.default_value.is_null()) full[p.name] = p.default_value;
-  full.update(params);
-  auto node = lib->create_node();
-  node->configure(vita::Params(full));
-  return node;
+  return vita::test::configured_node(registry, plugin, params);
 }
 
 std::vector<double> state(int exercise, double speech = 5.0, double turns = 0) {

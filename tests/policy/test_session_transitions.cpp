@@ -246,14 +246,14 @@ TEST_CASE("records of real vita run sessions train a policy with one transition 
   // The study's 8 answers: 7 decided turns (follow_up, summarise, new_episode, ...), each
   // rewarded by the next answer; the last answer closes the episode.
   const auto whole = session("R01",
-                             "I went for a long walk by the river with my sister on Sunday.\n"
-                             "It was sunny and we talked for hours about our childhood.\n"
-                             "I felt calm and really happy.\n"
-                             "My colleague brought me coffee on Monday.\n"
-                             "We laughed a lot at lunch.\n"
-                             "I finished a painting I had started months ago.\n"
-                             "I am proud of it.\n"
-                             "Thank you, this was nice.\n");
+                             "On Saturday I had breakfast on the balcony in the sun.\n"
+                             "The birds were loud and the coffee was perfect.\n"
+                             "I felt slow and relaxed, no hurry at all.\n"
+                             "Then my friend Tom called and we went to the market.\n"
+                             "We bought strawberries and ate them on a bench.\n"
+                             "In the evening I played the piano for an hour.\n"
+                             "It reminded me of my teacher.\n"
+                             "That was all, thanks.\n");
   // Input ends after 3 answers: 3 decisions, of which the first 2 were rewarded.
   const auto cut = session("R02", "I baked bread with my son.\nIt smelled wonderful.\nWe ate it warm.\n");
 

@@ -207,20 +207,27 @@ std::string end_reason_of(const fs::path& meta_file) {
   return meta["end_reason"].get<std::string>();
 }
 
-Dataset load_explicit_jsonl(const fs::path& file, int actions) {
+// Calls `on_turn(line, at)` for every turn line of a JSON-lines file, in order; blank lines
+// are passed over and other lines counted in `out.skipped`.
+template <class OnTurn>
+void for_each_turn_line(const fs::path& file, Dataset& out, OnTurn&& on_turn) {
   auto in = open(file);
-  Dataset out;
   const std::string name = file.string();
   LineAt at{name};
-  std::string line;
-  while (std::getline(in, line)) {
+  for (std::string text; std::getline(in, text);) {
     ++at.line;
-    if (blank(line)) continue;
-    const json j = parse_object(line, at);
-    if (!is_turn(j)) {
+    if (blank(text)) continue;
+    const json j = parse_object(text, at);
+    if (is_turn(j))
+      on_turn(j, at);
+    else
       ++out.skipped;
-      continue;
-    }
+  }
+}
+
+Dataset load_explicit_jsonl(const fs::path& file, int actions) {
+  Dataset out;
+  for_each_turn_line(file, out, [&](const json& j, const LineAt& at) {
     if (!j.contains("action")) at.fail("missing 'action'");
     const json& a = j["action"];
     int action = -1;
@@ -235,7 +242,7 @@ Dataset load_explicit_jsonl(const fs::path& file, int actions) {
     // A forced repair is the session's choice, not the policy's; there is no Q output for it.
     if (action == kRepair && actions == 3) {
       ++out.skipped;
-      continue;
+      return;
     }
     if (action < 0 || action >= actions)
       at.fail("'action' " + a.dump() + " is out of range 0.." + std::to_string(actions - 1));
@@ -249,7 +256,7 @@ Dataset load_explicit_jsonl(const fs::path& file, int actions) {
     if (!j.contains("done") || !j["done"].is_boolean()) at.fail("'done' must be true or false");
     t.done = j["done"].get<bool>();
     out.transitions.push_back(std::move(t));
-  }
+  });
   return out;
 }
 
@@ -276,10 +283,8 @@ Dataset load_jsonl(const fs::path& file, int actions) {
 }
 
 Dataset load_session_turns(const fs::path& file, int actions) {
-  auto in = open(file);
+  open(file);  // a missing file is named before its session.json is looked at
   Dataset out;
-  const std::string name = file.string();
-  LineAt at{name};
 
   // A turns.jsonl with its session.json is one session record, ended for a known reason.
   const fs::path meta_file = file.parent_path() / "session.json";
@@ -312,15 +317,7 @@ Dataset load_session_turns(const fs::path& file, int actions) {
     pair_ends_at_prev = false;
   };
 
-  std::string line;
-  while (std::getline(in, line)) {
-    ++at.line;
-    if (blank(line)) continue;
-    const json j = parse_object(line, at);
-    if (!is_turn(j)) {
-      ++out.skipped;
-      continue;
-    }
+  for_each_turn_line(file, out, [&](const json& j, const LineAt& at) {
     if (j.contains("next_state"))
       at.fail("has 'next_state', but the file's first turn line had none: explicit transitions and "
               "session-record turns cannot be mixed in one file");
@@ -369,7 +366,7 @@ Dataset load_session_turns(const fs::path& file, int actions) {
     }
     ++out.turns;
     prev = Previous{true, turn, at.line, std::move(state), action, std::move(action_name)};
-  }
+  });
   close_session();
   return out;
 }
