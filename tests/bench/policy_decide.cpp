@@ -125,6 +125,8 @@ json run_policy_decide(const Settings& settings) {
   print_stats_row("adaptive, rewarded decision (forward + 4 steps + save)", a["rewarded_decision"]);
   print_stats_row("adaptive, first decision of a session (loads its model)", a["first_decision_of_session"]);
   print_stats_row("adaptive, end of session (4 steps + save, no choice)", a["end_of_session"]);
+  std::printf("  (a coachee's model file, with Adam's state and %d weeks of replay: %.0f KiB)\n", weeks,
+              static_cast<double>(model_bytes) / 1024.0);
 
   auto frozen = configured_node("policy.dqn", {{"mode", "frozen"}, {"model", generic.string()}});
   std::vector<double> frozen_us;
