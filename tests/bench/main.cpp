@@ -1,9 +1,11 @@
 // vita_bench: latency of the bus against raw ZeroMQ, behaviour-tree tick lateness under
-// load, cold start, and face expression inference. Prints tables and writes every figure to
-// a JSON file.
+// load, cold start, face expression inference, and the per-turn cost of the policy
+// (policy.dqn decide) and of line generation (language.template). Prints tables and writes
+// every figure to a JSON file.
 //
-//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face] [--plugins DIR]
+//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face,policy,language] [--plugins DIR]
 #include "bench.hpp"
+#include "node_bench.hpp"
 
 #include <vita/message.hpp>
 
@@ -30,7 +32,7 @@ void usage(std::FILE* to) {
                "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--transports LIST] [--plugins DIR]\n"
                "  --quick        short run (smoke test; figures are not meaningful)\n"
                "  --out FILE     where to write the JSON results (default bench.json)\n"
-               "  --only LIST    comma-separated subset of: bus,tree,cold,face (default all)\n"
+               "  --only LIST    comma-separated subset of: bus,tree,cold,face,policy,language (default all)\n"
                "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
                "  --plugins DIR  directory of the bench.* plugins (default: the build's)\n");
 }
@@ -126,7 +128,8 @@ int main(int argc, char** argv) {
   Settings settings;
   settings.plugin_dir = VITA_BENCH_PLUGIN_DIR;
   std::string out = "bench.json";
-  std::set<std::string> only{"bus", "tree", "cold", "face"};
+  const std::set<std::string> sections{"bus", "tree", "cold", "face", "policy", "language"};
+  std::set<std::string> only = sections;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> std::string {
@@ -146,7 +149,7 @@ int main(int argc, char** argv) {
       only.clear();
       std::stringstream list(value());
       for (std::string item; std::getline(list, item, ',');) {
-        if (item != "bus" && item != "tree" && item != "cold" && item != "face") {
+        if (!sections.count(item)) {
           std::fprintf(stderr, "vita_bench: unknown benchmark '%s'\n", item.c_str());
           return 2;
         }
@@ -201,6 +204,8 @@ int main(int argc, char** argv) {
     section("tree", "tree", run_tree_lateness);
     section("cold", "cold_start", run_cold_start);
     section("face", "face_expression", run_face_expression);
+    section("policy", "policy", run_policy_decide);
+    section("language", "language", run_template_generate);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "vita_bench: %s\n", e.what());
     return 1;
