@@ -1,0 +1,32 @@
+// Marks carried inside an `audio` message body, beside the AudioChunk fields (docs/messages.md):
+//   "end": true        the last chunk of the utterance named by "utterance", or, without one,
+//                      of the whole stream (a file's end)
+//   "utterance": "id"  which utterance the chunk belongs to (TTS -> speaker)
+// In-band, so a mark always arrives after the chunks before it: a second port would not keep
+// that order.
+#pragma once
+
+#include <vita/message.hpp>
+
+#include <string>
+
+namespace vita::audio {
+
+struct StreamMark {
+  bool end = false;
+  std::string utterance;  // "" when not given
+};
+
+inline StreamMark read_mark(const Message& m) {
+  StreamMark mark;
+  if (auto it = m.body.find("end"); it != m.body.end() && it->is_boolean()) mark.end = it->get<bool>();
+  if (auto it = m.body.find("utterance"); it != m.body.end() && it->is_string()) mark.utterance = it->get<std::string>();
+  return mark;
+}
+
+inline void write_mark(Message& m, const StreamMark& mark) {
+  if (mark.end) m.body["end"] = true;
+  if (!mark.utterance.empty()) m.body["utterance"] = mark.utterance;
+}
+
+}  // namespace vita::audio
