@@ -1,0 +1,216 @@
+// detector.vad: voice activity and end of turn from the coachee's audio.
+//
+// Voice activity per frame (vita_audio/vad.hpp): energy above an adaptive noise floor (the
+// minimum of the last seconds), enough of it in the speech band, onset and hang-over.
+// speech_start / speech_end go out on `events`.
+//
+// The end of turn lives here rather than in a node of its own because its silence threshold is
+// counted in audio time, which only the node that reads the audio knows: a separate node would
+// see events at the wall-clock moment they arrive, which is wrong whenever audio comes faster
+// than real time (files, replays, tests), and would need a message per frame to know that
+// silence is still going on. The turn logic itself is vita_audio/turn.hpp, tested on its own.
+#include <vita/vita.hpp>
+
+#include <vita_audio/stream_marks.hpp>
+#include <vita_audio/turn.hpp>
+#include <vita_audio/vad.hpp>
+
+#include <spdlog/spdlog.h>
+
+#include <optional>
+
+namespace {
+
+class Vad final : public vita::Node {
+ public:
+  static vita::Contract contract() {
+    vita::Contract c("detector.vad", vita::Kind::detector,
+                     "Voice activity (energy, speech-band ratio, hang-over, adaptive floor) and end of turn");
+    c.input("audio", "audio", "The coachee's audio (any rate >= 8 kHz; channels are averaged)");
+    c.optional_input("text", "text", "Transcripts of the coachee's speech: the turn's text and the mid-sentence rule");
+    c.optional_input("spoken", "event", "The robot finished a line: the silence before an answer starts here");
+    c.output("events", "event", "speech_start {t_s} and speech_end {t_s, start_s, duration_s}, stream seconds");
+    c.output("end_of_turn", "event",
+             "end_of_turn, data {text, speech_s, silence_s, measured: \"audio\", start_s, end_s, segments, "
+             "mid_sentence}; end_of_input after the audio's end mark");
+    c.output("frames", "features", "Per frame: energy_db, floor_db, band_ratio, speech (with publish_frames)");
+    c.param("frame_ms", vita::ParamType::integer, "Analysis frame").def(20).range(10, 30);
+    c.param("band_low_hz", vita::ParamType::number, "Lower edge of the speech band").def(80.0).range(20, 1000);
+    c.param("band_high_hz", vita::ParamType::number, "Upper edge of the speech band (at most 0.45 x rate is used)")
+        .def(4000.0)
+        .range(1000, 20000);
+    c.param("min_band_ratio", vita::ParamType::number, "Share of a speech frame's energy in the band").def(0.35).range(0, 1);
+    c.param("margin_db", vita::ParamType::number, "How far above the noise floor speech is").def(10.0).range(1, 40);
+    c.param("min_energy_db", vita::ParamType::number, "dBFS below which a frame is never speech").def(-55.0).range(-100, 0);
+    c.param("onset_ms", vita::ParamType::integer, "Speech frames in a row before speech starts").def(60).range(10, 1000);
+    c.param("hangover_ms", vita::ParamType::integer, "Silence after speech before speech ends").def(300).range(0, 3000);
+    c.param("floor_window_s", vita::ParamType::number, "The noise floor is the quietest frame of this window")
+        .def(3.0)
+        .range(0.2, 60);
+    c.param("end_of_turn_silence_ms", vita::ParamType::integer,
+            "Silence after speech that ends the turn (0: no end-of-turn events)")
+        .def(1000)
+        .range(0, 10000);
+    c.param("mid_sentence_silence_ms", vita::ParamType::integer,
+            "The silence needed instead when the transcript stops in mid-sentence")
+        .def(2000)
+        .range(0, 20000);
+    c.param("min_turn_speech_ms", vita::ParamType::integer, "A turn with less speech is dropped (coughs, clicks)")
+        .def(250)
+        .range(0, 10000);
+    c.param("end_of_input_at_end", vita::ParamType::boolean,
+            "At the audio's end mark, end the open turn and publish end_of_input (as sensor.console at EOF)")
+        .def(true);
+    c.param("publish_frames", vita::ParamType::boolean, "Publish every frame's measurements on `frames`").def(false);
+    return c;
+  }
+
+  void configure(const vita::Params& p) override {
+    opt_.frame_ms = static_cast<int>(p.get<long long>("frame_ms"));
+    opt_.band_low_hz = p.get<double>("band_low_hz");
+    opt_.band_high_hz = p.get<double>("band_high_hz");
+    if (opt_.band_low_hz >= opt_.band_high_hz) {
+      throw vita::ConfigError("band_low_hz", "band_low_hz (" + std::to_string(opt_.band_low_hz) +
+                                                 ") must be below band_high_hz (" + std::to_string(opt_.band_high_hz) + ")");
+    }
+    opt_.min_band_ratio = p.get<double>("min_band_ratio");
+    opt_.margin_db = p.get<double>("margin_db");
+    opt_.min_energy_db = p.get<double>("min_energy_db");
+    opt_.onset_ms = static_cast<int>(p.get<long long>("onset_ms"));
+    opt_.hangover_ms = static_cast<int>(p.get<long long>("hangover_ms"));
+    opt_.floor_window_s = p.get<double>("floor_window_s");
+    turn_opt_.silence_s = static_cast<double>(p.get<long long>("end_of_turn_silence_ms")) / 1000.0;
+    turn_opt_.mid_sentence_silence_s =
+        std::max(turn_opt_.silence_s, static_cast<double>(p.get<long long>("mid_sentence_silence_ms")) / 1000.0);
+    turn_opt_.min_speech_s = static_cast<double>(p.get<long long>("min_turn_speech_ms")) / 1000.0;
+    end_of_turns_ = turn_opt_.silence_s > 0;
+    end_of_input_ = p.get<bool>("end_of_input_at_end");
+    publish_frames_ = p.get<bool>("publish_frames");
+    turns_.emplace(turn_opt_);
+  }
+
+  void on_message(vita::Context& ctx, const vita::Input& in) override {
+    if (in.port == "text") {
+      const auto text = vita::msg::Text::from_message(in.message);
+      if (text.is_final) turns_->transcript(text.text);
+      return;
+    }
+    if (in.port == "spoken") {
+      turns_->robot_done(now_s());
+      return;
+    }
+    if (ended_) return;  // audio after the end mark (a looping source restarted, say) is ignored
+    const auto chunk = vita::msg::AudioChunk::from_message(in.message);
+    const auto mark = vita::audio::read_mark(in.message);
+    if (chunk.frames() > 0) {
+      if (!vad_ || vad_->rate() != chunk.rate) {
+        if (vad_) {
+          flush_vad(ctx);
+          offset_s_ += vad_->now_s();
+        }
+        try {
+          vad_.emplace(chunk.rate, opt_);
+        } catch (const std::exception& e) {
+          throw std::runtime_error(std::string("audio from ") + in.message.header.source + ": " + e.what());
+        }
+      }
+      vita::audio::downmix(chunk.samples.data(), chunk.frames(), chunk.channels, mono_);
+      frames_.clear();
+      events_.clear();
+      vad_->process(mono_.data(), mono_.size(), publish_frames_ ? &frames_ : nullptr, events_);
+      for (const auto& e : events_) handle(ctx, e);
+      for (const auto& f : frames_) publish_frame(ctx, f);
+      if (end_of_turns_) {
+        if (auto turn = turns_->advance(now_s())) publish_turn(ctx, *turn);
+      }
+    }
+    // An end mark naming an utterance ends only that line (a TTS stream goes on); without one
+    // it ends the stream.
+    if (mark.end && mark.utterance.empty() && end_of_input_) {
+      ended_ = true;
+      flush_vad(ctx);
+      if (end_of_turns_) {
+        if (auto turn = turns_->finish(now_s())) publish_turn(ctx, *turn);
+      }
+      vita::msg::Event end;
+      end.label = "end_of_input";
+      end.data = {{"reason", "end of audio"}, {"t_s", now_s()}};
+      ctx.publish("end_of_turn", end.to_message());
+    }
+  }
+
+  // The pipeline stops: speech still open ends where it is, and so does an open turn.
+  void stop(vita::Context& ctx) override {
+    if (ended_) return;
+    flush_vad(ctx);
+    if (end_of_turns_) {
+      if (auto turn = turns_->finish(now_s())) publish_turn(ctx, *turn);
+    }
+  }
+
+ private:
+  double now_s() const { return offset_s_ + (vad_ ? vad_->now_s() : 0.0); }
+
+  void flush_vad(vita::Context& ctx) {
+    if (!vad_) return;
+    events_.clear();
+    vad_->finish(events_);
+    for (const auto& e : events_) handle(ctx, e);
+  }
+
+  void handle(vita::Context& ctx, const vita::audio::VadEvent& e) {
+    // Event times from the current detector are relative to its own start.
+    const double base = offset_s_;
+    vita::msg::Event out;
+    if (e.type == vita::audio::VadEvent::Type::speech_start) {
+      out.label = "speech_start";
+      out.data = {{"t_s", base + e.t_s}};
+      turns_->speech_start(base + e.t_s);
+    } else {
+      out.label = "speech_end";
+      out.data = {{"t_s", base + e.t_s}, {"start_s", base + e.start_s}, {"duration_s", e.duration_s}};
+      turns_->speech_end(base + e.t_s, e.duration_s);
+    }
+    ctx.publish("events", out.to_message());
+  }
+
+  void publish_frame(vita::Context& ctx, const vita::audio::VadFrame& f) {
+    vita::msg::FeatureVector v;
+    v.names = {"t_s", "energy_db", "floor_db", "band_ratio", "speech"};
+    v.values.resize(5);
+    v.values << offset_s_ + f.start_s, f.energy_db, f.floor_db, f.band_ratio, f.in_speech ? 1.0 : 0.0;
+    ctx.publish("frames", v.to_message());
+  }
+
+  void publish_turn(vita::Context& ctx, const vita::audio::Turn& t) {
+    vita::msg::Event eot;
+    eot.label = "end_of_turn";
+    eot.data = {{"text", t.text},
+                {"speech_s", t.speech_s},
+                {"silence_s", t.silence_s},
+                {"measured", "audio"},
+                {"start_s", t.start_s},
+                {"end_s", t.end_s},
+                {"waited_s", t.ended_at_s - t.end_s},
+                {"segments", t.segments},
+                {"mid_sentence", t.mid_sentence},
+                {"at_end_of_audio", t.at_end_of_stream}};
+    ctx.publish("end_of_turn", eot.to_message());
+    ctx.log().info("end of turn: {:.2f} s of speech in {} segment(s) after {:.2f} s of silence", t.speech_s,
+                   t.segments, t.silence_s);
+  }
+
+  vita::audio::VadOptions opt_;
+  vita::audio::TurnOptions turn_opt_;
+  std::optional<vita::audio::VoiceActivityDetector> vad_;
+  std::optional<vita::audio::TurnTracker> turns_;
+  std::vector<float> mono_;
+  std::vector<vita::audio::VadFrame> frames_;
+  std::vector<vita::audio::VadEvent> events_;
+  double offset_s_ = 0;
+  bool end_of_turns_ = true, end_of_input_ = true, publish_frames_ = false, ended_ = false;
+};
+
+}  // namespace
+
+VITA_PLUGIN(Vad)
