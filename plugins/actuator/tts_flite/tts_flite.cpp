@@ -1,0 +1,205 @@
+// actuator.tts_flite: the robot's lines spoken offline with flite (Debian's flite, voices slt,
+// rms, awb and kal). Each utterance is synthesised sentence by sentence, and each sentence's
+// audio goes out as soon as it exists, so the first words leave before the last sentence has
+// been synthesised. Before each sentence's audio, its phoneme and viseme timings are published
+// for a robot face to move its mouth in step.
+#include <vita/vita.hpp>
+
+#include <vita_audio/resampler.hpp>
+#include <vita_audio/stream_marks.hpp>
+
+#include <flite/flite.h>
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <map>
+#include <mutex>
+#include <optional>
+
+extern "C" {
+cst_voice* register_cmu_us_slt(const char* voxdir);
+cst_voice* register_cmu_us_rms(const char* voxdir);
+cst_voice* register_cmu_us_awb(const char* voxdir);
+cst_voice* register_cmu_us_kal(const char* voxdir);
+}
+
+namespace {
+
+// flite keeps global state (its init, each voice's registration, lexicon caches) and does not
+// say it is thread-safe, so two nodes of this plugin (the robot's voice and a simulated
+// coachee's) take turns through one lock.
+std::mutex& flite_lock() {
+  static std::mutex lock;
+  return lock;
+}
+
+cst_voice* voice_named(const std::string& name) {
+  static std::map<std::string, cst_voice*> voices;
+  std::lock_guard<std::mutex> guard(flite_lock());
+  static const bool initialised = (flite_init(), true);
+  (void)initialised;
+  auto it = voices.find(name);
+  if (it != voices.end()) return it->second;
+  cst_voice* v = nullptr;
+  if (name == "slt") v = register_cmu_us_slt(nullptr);
+  if (name == "rms") v = register_cmu_us_rms(nullptr);
+  if (name == "awb") v = register_cmu_us_awb(nullptr);
+  if (name == "kal") v = register_cmu_us_kal(nullptr);
+  if (v) voices[name] = v;
+  return v;
+}
+
+// The 15 visemes of the MPEG-4 / Oculus set, from flite's US English phones.
+const char* viseme_of(const std::string& phone) {
+  static const std::map<std::string, const char*> table = {
+      {"pau", "sil"}, {"p", "PP"},  {"b", "PP"},  {"m", "PP"},  {"f", "FF"},  {"v", "FF"},   {"th", "TH"},
+      {"dh", "TH"},   {"t", "DD"},  {"d", "DD"},  {"k", "kk"},  {"g", "kk"},  {"ng", "kk"},  {"hh", "kk"},
+      {"ch", "CH"},   {"jh", "CH"}, {"sh", "CH"}, {"zh", "CH"}, {"s", "SS"},  {"z", "SS"},   {"n", "nn"},
+      {"l", "nn"},    {"r", "RR"},  {"er", "RR"}, {"axr", "RR"}, {"aa", "aa"}, {"ae", "aa"}, {"ah", "aa"},
+      {"ax", "aa"},   {"ay", "aa"}, {"aw", "aa"}, {"eh", "E"},  {"ey", "E"},  {"ih", "ih"},  {"iy", "ih"},
+      {"y", "ih"},    {"ao", "oh"}, {"ow", "oh"}, {"oy", "oh"}, {"uh", "ou"}, {"uw", "ou"},  {"w", "ou"},
+  };
+  auto it = table.find(phone);
+  return it == table.end() ? "sil" : it->second;
+}
+
+// Splits at sentence ends (. ! ? followed by a space), keeping the punctuation.
+std::vector<std::string> sentences_of(const std::string& text) {
+  std::vector<std::string> out;
+  std::string current;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    current += text[i];
+    const bool end = (text[i] == '.' || text[i] == '!' || text[i] == '?') &&
+                     (i + 1 == text.size() || text[i + 1] == ' ' || text[i + 1] == '\n');
+    if (end) {
+      if (current.find_first_not_of(" \n\t") != std::string::npos) out.push_back(current);
+      current.clear();
+    }
+  }
+  if (current.find_first_not_of(" \n\t") != std::string::npos) out.push_back(current);
+  return out;
+}
+
+class TtsFlite final : public vita::Node {
+ public:
+  static vita::Contract contract() {
+    vita::Contract c("actuator.tts_flite", vita::Kind::actuator,
+                     "Offline speech synthesis with flite: audio out, with phoneme and viseme timings");
+    c.input("utterance", "utterance", "The lines to say (tree/say)");
+    c.output("audio", "audio", "The speech, marked with the utterance id; its last chunk carries end: true");
+    c.output("timings", "event",
+             "label phonemes, one per sentence before its audio: data {utterance, sentence, text, offset_s, "
+             "seconds, phonemes [{phone, start_s, end_s}], visemes [{viseme, start_s, end_s}]}");
+    c.param("voice", vita::ParamType::string, "flite voice").def("slt").one_of({"slt", "rms", "awb", "kal"});
+    c.param("rate", vita::ParamType::integer, "Output rate (0: the voice's own, 16 kHz; kal 8 kHz)").def(0).range(0, 96000);
+    c.param("chunk_ms", vita::ParamType::integer, "Duration of each audio chunk").def(50).range(5, 1000);
+    c.param("speed", vita::ParamType::number, "Speaking rate relative to the voice's own").def(1.0).range(0.5, 2.0);
+    c.param("by_sentence", vita::ParamType::boolean,
+            "Synthesise and send one sentence at a time (false: the whole line at once)")
+        .def(true);
+    return c;
+  }
+
+  void configure(const vita::Params& p) override {
+    voice_name_ = p.get<std::string>("voice");
+    voice_ = voice_named(voice_name_);
+    if (!voice_) throw vita::ConfigError("voice", "flite has no voice '" + voice_name_ + "'");
+    rate_ = static_cast<int>(p.get<long long>("rate"));
+    chunk_ms_ = static_cast<int>(p.get<long long>("chunk_ms"));
+    speed_ = p.get<double>("speed");
+    by_sentence_ = p.get<bool>("by_sentence");
+  }
+
+  void on_message(vita::Context& ctx, const vita::Input& in) override {
+    const auto line = vita::msg::Utterance::from_message(in.message);
+    const std::string id = "tts-" + std::to_string(++count_);
+    const auto parts = by_sentence_ ? sentences_of(line.text) : std::vector<std::string>{line.text};
+    double offset_s = 0;
+    for (std::size_t i = 0; i < parts.size(); ++i) {
+      offset_s += say(ctx, id, static_cast<int>(i), parts[i], offset_s, i + 1 == parts.size());
+    }
+    if (parts.empty()) publish_chunk(ctx, id, {}, vita_rate_or(16000), true);  // nothing to say: just the end
+  }
+
+ private:
+  int vita_rate_or(int native) const { return rate_ > 0 ? rate_ : native; }
+
+  // Synthesises one sentence, publishes its timings and audio; returns its duration.
+  double say(vita::Context& ctx, const std::string& id, int index, const std::string& text, double offset_s, bool last) {
+    std::unique_lock<std::mutex> guard(flite_lock());
+    feat_set_float(voice_->features, "duration_stretch", static_cast<float>(1.0 / speed_));
+    cst_utterance* u = flite_synth_text(text.c_str(), voice_);
+    if (!u) throw std::runtime_error("flite could not synthesise: " + text);
+    const cst_wave* w = utt_wave(u);
+    const int native = w->sample_rate;
+    std::vector<float> samples(static_cast<std::size_t>(w->num_samples) * static_cast<std::size_t>(w->num_channels));
+    for (std::size_t i = 0; i < samples.size(); ++i) samples[i] = static_cast<float>(w->samples[i]) / 32768.0f;
+    const int channels = w->num_channels;
+
+    vita::msg::Event timings;
+    timings.label = "phonemes";
+    nlohmann::json phonemes = nlohmann::json::array(), visemes = nlohmann::json::array();
+    double start = 0;
+    for (cst_item* s = relation_head(utt_relation(u, "Segment")); s; s = item_next(s)) {
+      const std::string phone = item_feat_string(s, "name");
+      const double end = item_feat_float(s, "end");
+      phonemes.push_back({{"phone", phone}, {"start_s", offset_s + start}, {"end_s", offset_s + end}});
+      const char* vis = viseme_of(phone);
+      if (!visemes.empty() && visemes.back()["viseme"] == vis) {
+        visemes.back()["end_s"] = offset_s + end;
+      } else {
+        visemes.push_back({{"viseme", vis}, {"start_s", offset_s + start}, {"end_s", offset_s + end}});
+      }
+      start = end;
+    }
+    delete_utterance(u);
+    guard.unlock();
+
+    const int out_rate = vita_rate_or(native);
+    std::vector<float> out;
+    if (out_rate != native) {
+      vita::audio::Resampler r(native, out_rate, channels);
+      r.process(samples.data(), samples.size() / static_cast<std::size_t>(channels), out);
+      r.flush(out);
+    } else {
+      out = std::move(samples);
+    }
+    const double seconds = static_cast<double>(out.size() / static_cast<std::size_t>(channels)) / out_rate;
+    timings.data = {{"utterance", id},  {"sentence", index},       {"text", text},      {"voice", voice_name_},
+                    {"offset_s", offset_s}, {"seconds", seconds}, {"phonemes", phonemes}, {"visemes", visemes}};
+    ctx.publish("timings", timings.to_message());
+
+    const std::size_t per_chunk =
+        static_cast<std::size_t>(std::max(1L, std::lround(out_rate * chunk_ms_ / 1000.0))) * static_cast<std::size_t>(channels);
+    for (std::size_t at = 0; at < out.size() || (at == 0 && out.empty()); at += per_chunk) {
+      const std::size_t n = std::min(per_chunk, out.size() - at);
+      publish_chunk(ctx, id, std::vector<float>(out.begin() + static_cast<std::ptrdiff_t>(at),
+                                                out.begin() + static_cast<std::ptrdiff_t>(at + n)),
+                    out_rate, last && at + n >= out.size(), channels);
+      if (out.empty()) break;
+    }
+    ctx.log().info("{} sentence {}: {:.2f} s, {} phones: {}", id, index, seconds, phonemes.size(), text);
+    return seconds;
+  }
+
+  void publish_chunk(vita::Context& ctx, const std::string& id, std::vector<float> samples, int rate, bool end,
+                     int channels = 1) {
+    vita::msg::AudioChunk chunk;
+    chunk.rate = rate;
+    chunk.channels = channels;
+    chunk.samples = std::move(samples);
+    auto m = chunk.to_message();
+    vita::audio::write_mark(m, {end, id});
+    ctx.publish("audio", std::move(m));
+  }
+
+  std::string voice_name_;
+  cst_voice* voice_ = nullptr;
+  int rate_ = 0, chunk_ms_ = 50, count_ = 0;
+  double speed_ = 1.0;
+  bool by_sentence_ = true;
+};
+
+}  // namespace
+
+VITA_PLUGIN(TtsFlite)

@@ -1,0 +1,107 @@
+// actuator.tts_flite in a real pipeline: a tree says coaching lines, the TTS speaks them into
+// actuator.speaker (one WAV per line) and detector.vad, and the phoneme timings it publishes
+// agree with the audio and with what the VAD hears.
+#include "audio_helpers.hpp"
+
+using audio_test::json;
+using audio_test::read_records;
+using audio_test::TempDir;
+using audio_test::with_label;
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::vector<std::string> kLines = {
+    "Hello! It is good to see you again.",
+    "What went well for you this week?",
+    "That sounds like a lovely walk. How did you feel afterwards?",
+};
+
+std::string tts_pipeline(const fs::path& dir, const std::string& voice) {
+  std::string tree = "[tree]\nroot = \"lines\"\n\n[tree.nodes.lines]\ntype = \"Sequence\"\nchildren = [";
+  for (std::size_t i = 0; i < kLines.size(); ++i) {
+    tree += "\n  { type = \"Publish\", topic = \"say\", message = \"utterance\", body = { text = \"" + kLines[i] +
+            "\" } },\n  { type = \"WaitMessage\", topic = \"speaker/spoken\", since = \"start\", timeout_ms = 60000 },";
+  }
+  tree += "\n]\n";
+  return audio_test::pipeline_header("tts") + "tick_hz = 50\n\n" +  // (inside [pipeline])
+         "[[node]]\nid = \"tts\"\nplugin = \"actuator.tts_flite\"\nparams = { voice = \"" + voice +
+         "\" }\ninputs = { utterance = \"tree/say\" }\n\n"
+         "[[node]]\nid = \"speaker\"\nplugin = \"actuator.speaker\"\nparams = { directory = \"" +
+         (dir / "spoken").string() +
+         "\" }\ninputs = { audio = { from = \"tts/audio\", queue = 64, policy = \"block\" } }\n\n"
+         "[[node]]\nid = \"vad\"\nplugin = \"detector.vad\"\nparams = { end_of_turn_silence_ms = 0 }\n"
+         "inputs = { audio = { from = \"tts/audio\", queue = 64, policy = \"block\" } }\n\n"
+         "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + (dir / "rec.jsonl").string() +
+         "\" }\ninputs = { in = [{ from = \"tts/timings\", queue = 64, policy = \"block\" }, "
+         "{ from = \"vad/events\", queue = 64, policy = \"block\" }, \"speaker/spoken\"] }\n\n" + tree;
+}
+
+// Speech in the timings: every phone that is not a pause, and the pauses shorter than the
+// VAD's hang-over that lie between phones (those the VAD bridges).
+double speech_in(const json& phonemes, double bridged_s) {
+  double speech = 0;
+  for (std::size_t i = 0; i < phonemes.size(); ++i) {
+    const double d = phonemes[i]["end_s"].get<double>() - phonemes[i]["start_s"].get<double>();
+    const bool pause = phonemes[i]["phone"] == "pau";
+    const bool inside = i > 0 && i + 1 < phonemes.size();
+    if (!pause || (inside && d < bridged_s)) speech += d;
+  }
+  return speech;
+}
+
+}  // namespace
+
+TEST_CASE("tts_flite speaks each line into one WAV, with timings that match the audio and the VAD",
+          "[audio][tts][flite]") {
+  for (const std::string voice : {"slt", "rms"}) {
+    INFO("voice " << voice);
+    TempDir dir;
+    const auto r = audio_test::vita_run(dir.write("p.toml", tts_pipeline(dir.path(), voice)));
+    INFO(r.out);
+    REQUIRE(r.status == 0);
+    const auto records = read_records(dir / "rec.jsonl");
+
+    // One WAV per line, as long as the timings say.
+    const auto timings = with_label(records, "phonemes");
+    REQUIRE(with_label(records, "spoken").size() == kLines.size());
+    double truth_speech = 0;
+    for (std::size_t line = 0; line < kLines.size(); ++line) {
+      INFO("line " << line);
+      const std::string number = std::to_string(line + 1);
+      const auto wav = vita::audio::read_sound_file(dir / "spoken" / ("utterance-" + std::string(4 - number.size(), '0') + number + ".wav"));
+      CHECK(wav.rate == 16000);
+      const std::string id = "tts-" + std::to_string(line + 1);
+      double seconds = 0;
+      int sentences = 0;
+      for (const auto& t : timings) {
+        const json& d = t["body"]["data"];
+        if (d["utterance"] != id) continue;
+        CHECK(d["offset_s"].get<double>() == Approx(seconds).margin(1e-9));  // sentences follow each other
+        seconds += d["seconds"].get<double>();
+        ++sentences;
+        // Phones tile the sentence from its start to (about) its end; visemes too.
+        const json& ph = d["phonemes"];
+        REQUIRE(ph.size() > 3);
+        CHECK(ph.front()["start_s"].get<double>() == Approx(d["offset_s"].get<double>()));
+        for (std::size_t i = 1; i < ph.size(); ++i) CHECK(ph[i]["start_s"] == ph[i - 1]["end_s"]);
+        CHECK(ph.back()["end_s"].get<double>() ==
+              Approx(d["offset_s"].get<double>() + d["seconds"].get<double>()).margin(0.05));
+        const json& vis = d["visemes"];
+        REQUIRE(vis.size() > 2);
+        CHECK(vis.front()["viseme"] == "sil");
+        CHECK(vis.back()["end_s"] == ph.back()["end_s"]);
+        for (std::size_t i = 1; i < vis.size(); ++i) CHECK(vis[i]["viseme"] != vis[i - 1]["viseme"]);
+        truth_speech += speech_in(ph, 0.3);
+      }
+      // "Hello! It is good to see you again." is two sentences, synthesised one after the other.
+      CHECK(sentences == (line == 1 ? 1 : 2));
+      CHECK(static_cast<double>(wav.frames()) / wav.rate == Approx(seconds).margin(1e-6));
+    }
+
+    // The VAD hears as much speech as was synthesised, within 10%.
+    double vad_speech = 0;
+    for (const auto& e : with_label(records, "speech_end")) vad_speech += e["body"]["data"]["duration_s"].get<double>();
+    CHECK(vad_speech == Approx(truth_speech).epsilon(0.10));
+  }
+}
