@@ -6,9 +6,9 @@ foreach(name source sink relay)
   add_subdirectory(plugins/${name})
 endforeach()
 
-add_executable(vita_bench main.cpp common.cpp bus_latency.cpp tree_lateness.cpp cold_start.cpp)
+add_executable(vita_bench main.cpp common.cpp bus_latency.cpp tree_lateness.cpp cold_start.cpp audio_dsp.cpp)
 target_compile_options(vita_bench PRIVATE ${VITA_WARNINGS})
-target_link_libraries(vita_bench PRIVATE vita_core)
+target_link_libraries(vita_bench PRIVATE vita_core vita_audio)
 target_compile_definitions(vita_bench PRIVATE VITA_BENCH_PLUGIN_DIR="${VITA_BENCH_PLUGIN_DIR}")
 add_dependencies(vita_bench ${VITA_BENCH_PLUGIN_TARGETS})
 

@@ -29,7 +29,7 @@ void usage(std::FILE* to) {
                "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--transports LIST] [--plugins DIR]\n"
                "  --quick        short run (smoke test; figures are not meaningful)\n"
                "  --out FILE     where to write the JSON results (default bench.json)\n"
-               "  --only LIST    comma-separated subset of: bus,tree,cold (default all)\n"
+               "  --only LIST    comma-separated subset of: bus,tree,cold,audio (default all)\n"
                "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
                "  --plugins DIR  directory of the bench.* plugins (default: the build's)\n");
 }
@@ -101,6 +101,13 @@ json evaluate_goals(const json& results) {
     const double median = results["cold_start"]["summary"]["first_message_ms"]["median"].get<double>();
     goals.push_back(goal("cold start to first message, median (ms)", "< 300 ms", median, median < 300.0));
   }
+  if (results.contains("audio_dsp")) {
+    for (const auto& v : results["audio_dsp"]["vad"]) {
+      const double rtf = v["rtf_cpu"].get<double>();
+      goals.push_back(goal("vad real-time factor, " + std::to_string(v["frame_ms"].get<int>()) + " ms frames", "< 0.02",
+                           rtf, rtf < 0.02));
+    }
+  }
   return goals;
 }
 
@@ -120,7 +127,7 @@ int main(int argc, char** argv) {
   Settings settings;
   settings.plugin_dir = VITA_BENCH_PLUGIN_DIR;
   std::string out = "bench.json";
-  std::set<std::string> only{"bus", "tree", "cold"};
+  std::set<std::string> only{"bus", "tree", "cold", "audio"};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> std::string {
@@ -140,7 +147,7 @@ int main(int argc, char** argv) {
       only.clear();
       std::stringstream list(value());
       for (std::string item; std::getline(list, item, ',');) {
-        if (item != "bus" && item != "tree" && item != "cold") {
+        if (item != "bus" && item != "tree" && item != "cold" && item != "audio") {
           std::fprintf(stderr, "vita_bench: unknown benchmark '%s'\n", item.c_str());
           return 2;
         }
@@ -194,6 +201,7 @@ int main(int argc, char** argv) {
     section("bus", "bus", run_bus_latency);
     section("tree", "tree", run_tree_lateness);
     section("cold", "cold_start", run_cold_start);
+    section("audio", "audio_dsp", run_audio_dsp);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "vita_bench: %s\n", e.what());
     return 1;

@@ -1,0 +1,109 @@
+// Real-time factors of the audio DSP on one core: the voice activity detector (detector.vad)
+// and the resampler (sensor.audio_file, actuator.tts_flite). CPU time of this thread divided
+// by the duration of the audio processed, so other processes on a shared machine inflate the
+// figure less than wall time would (both are reported).
+#include "bench.hpp"
+
+#include <vita_audio/resampler.hpp>
+#include <vita_audio/vad.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <random>
+
+namespace vita_bench {
+
+namespace {
+
+double thread_cpu_s() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + static_cast<double>(ts.tv_nsec) / 1e9;
+}
+
+double wall_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+// Speech-like test audio: room noise with syllable-rate bursts of a harmonic tone, so the VAD
+// goes through onsets, hang-overs and ends as it does on speech.
+std::vector<float> speechlike(int rate, double seconds) {
+  std::mt19937 gen(42);
+  std::normal_distribution<double> noise(0.0, 0.003);
+  std::vector<float> x(static_cast<std::size_t>(seconds * rate));
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const double t = static_cast<double>(i) / rate;
+    const double phrase = std::fmod(t, 4.0) < 2.5 ? 1.0 : 0.0;  // 2.5 s of talk, 1.5 s pause
+    const double syllable = 0.5 + 0.5 * std::sin(2.0 * 3.14159265358979 * 4.0 * t);
+    double voiced = 0;
+    for (int h = 1; h <= 8; ++h) voiced += std::sin(2.0 * 3.14159265358979 * 140.0 * h * t) / h;
+    x[i] = static_cast<float>(noise(gen) + 0.1 * phrase * syllable * voiced);
+  }
+  return x;
+}
+
+struct Rtf {
+  double cpu = 0, wall = 0;
+};
+
+template <typename Fn>
+Rtf measure(double audio_s, int repeats, Fn&& run) {
+  const double c0 = thread_cpu_s(), w0 = wall_s();
+  for (int i = 0; i < repeats; ++i) run();
+  return {(thread_cpu_s() - c0) / (audio_s * repeats), (wall_s() - w0) / (audio_s * repeats)};
+}
+
+}  // namespace
+
+nlohmann::json run_audio_dsp(const Settings& settings) {
+  const double seconds = settings.quick ? 5.0 : 60.0;
+  const int repeats = settings.quick ? 1 : 5;
+  nlohmann::json out = {{"audio_s", seconds}, {"repeats", repeats}, {"vad", nlohmann::json::array()},
+                        {"resampler", nlohmann::json::array()}};
+  std::printf("\n== Audio DSP: real-time factor on one core (CPU time / audio time) ==\n");
+  std::printf("  %-34s %12s %12s\n", "stage", "rtf cpu", "rtf wall");
+
+  for (const int frame_ms : {10, 20, 30}) {
+    const int rate = 16000;
+    const auto x = speechlike(rate, seconds);
+    std::size_t events_seen = 0;
+    const auto rtf = measure(seconds, repeats, [&] {
+      vita::audio::VadOptions opt;
+      opt.frame_ms = frame_ms;
+      vita::audio::VoiceActivityDetector vad(rate, opt);
+      std::vector<vita::audio::VadEvent> events;
+      for (std::size_t i = 0; i < x.size(); i += 320) vad.process(x.data() + i, std::min<std::size_t>(320, x.size() - i), nullptr, events);
+      vad.finish(events);
+      events_seen = events.size();
+    });
+    std::printf("  vad 16 kHz, %2d ms frames            %12.5f %12.5f   (%zu events)\n", frame_ms, rtf.cpu, rtf.wall,
+                events_seen);
+    out["vad"].push_back({{"rate", rate}, {"frame_ms", frame_ms}, {"rtf_cpu", rtf.cpu}, {"rtf_wall", rtf.wall},
+                          {"events", events_seen}});
+  }
+
+  for (const auto& [in_rate, out_rate] : {std::pair{44100, 16000}, std::pair{48000, 16000}, std::pair{16000, 48000},
+                                          std::pair{22050, 16000}}) {
+    const auto x = speechlike(in_rate, seconds);
+    std::size_t produced = 0;
+    const auto rtf = measure(seconds, repeats, [&] {
+      vita::audio::Resampler r(in_rate, out_rate, 1);
+      std::vector<float> y;
+      y.reserve(static_cast<std::size_t>(r.output_frames_for(static_cast<std::int64_t>(x.size()))));
+      const std::size_t chunk = static_cast<std::size_t>(in_rate / 50);
+      for (std::size_t i = 0; i < x.size(); i += chunk) r.process(x.data() + i, std::min(chunk, x.size() - i), y);
+      r.flush(y);
+      produced = y.size();
+    });
+    char label[64];
+    std::snprintf(label, sizeof label, "resample %d -> %d Hz", in_rate, out_rate);
+    std::printf("  %-34s %12.5f %12.5f\n", label, rtf.cpu, rtf.wall);
+    out["resampler"].push_back({{"in_rate", in_rate}, {"out_rate", out_rate}, {"rtf_cpu", rtf.cpu},
+                                {"rtf_wall", rtf.wall}, {"frames_out", produced}});
+  }
+  return out;
+}
+
+}  // namespace vita_bench
