@@ -204,3 +204,16 @@ TEST_CASE("actuator.speaker refuses an ALSA device that does not exist, at confi
   CHECK(none.status == 1);
   CHECK_THAT(none.out, Contains("directory") && Contains("device"));
 }
+
+TEST_CASE("sensor.microphone refuses a capture device that does not exist, at configure time", "[audio][microphone]") {
+  TempDir dir;
+  const auto pipeline = dir.write("p.toml", audio_test::pipeline_header("mic") +
+                                                "[[node]]\nid = \"mic\"\nplugin = \"sensor.microphone\"\n"
+                                                "params = { device = \"vita_no_such_capture\", rate = 16000 }\n\n" +
+                                                recorder("rec", dir / "rec.jsonl", "\"mic/audio\""));
+  const auto r = audio_test::vita_run(pipeline);
+  INFO(r.out);
+  CHECK(r.status == 1);
+  CHECK_THAT(r.out, Contains("mic") && Contains("device") &&
+                        Contains("cannot open ALSA capture device 'vita_no_such_capture'"));
+}

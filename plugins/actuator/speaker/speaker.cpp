@@ -5,10 +5,10 @@
 // been said, as the session protocol's robot does (docs/session-protocol.md).
 #include <vita/vita.hpp>
 
+#include <vita_audio/alsa.hpp>
 #include <vita_audio/sound_file.hpp>
 #include <vita_audio/stream_marks.hpp>
 
-#include <alsa/asoundlib.h>
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
@@ -19,62 +19,6 @@
 namespace fs = std::filesystem;
 
 namespace {
-
-// One open ALSA playback stream, configured for the rate and channels of the audio it plays.
-class AlsaPlayback {
- public:
-  explicit AlsaPlayback(const std::string& device) : device_(device) {
-    const int rc = snd_pcm_open(&pcm_, device.c_str(), SND_PCM_STREAM_PLAYBACK, 0);
-    if (rc < 0) {
-      pcm_ = nullptr;
-      throw std::runtime_error("cannot open ALSA playback device '" + device + "': " + snd_strerror(rc));
-    }
-  }
-  ~AlsaPlayback() {
-    if (pcm_) snd_pcm_close(pcm_);
-  }
-  AlsaPlayback(const AlsaPlayback&) = delete;
-  AlsaPlayback& operator=(const AlsaPlayback&) = delete;
-
-  void configure(int rate, int channels, int latency_ms) {
-    if (rate == rate_ && channels == channels_) return;
-    // ALSA resamples and converts itself where the hardware cannot take float at this rate.
-    const int rc = snd_pcm_set_params(pcm_, SND_PCM_FORMAT_FLOAT_LE, SND_PCM_ACCESS_RW_INTERLEAVED,
-                                      static_cast<unsigned>(channels), static_cast<unsigned>(rate), 1,
-                                      static_cast<unsigned>(latency_ms) * 1000u);
-    if (rc < 0) {
-      throw std::runtime_error("ALSA device '" + device_ + "' refuses " + std::to_string(channels) + " ch at " +
-                               std::to_string(rate) + " Hz: " + snd_strerror(rc));
-    }
-    rate_ = rate;
-    channels_ = channels;
-  }
-
-  // Blocks while the device's buffer is full; recovers from underruns.
-  void write(const float* interleaved, std::size_t frames) {
-    while (frames > 0) {
-      snd_pcm_sframes_t n = snd_pcm_writei(pcm_, interleaved, frames);
-      if (n < 0) {
-        n = snd_pcm_recover(pcm_, static_cast<int>(n), 1);
-        if (n < 0) throw std::runtime_error("ALSA write on '" + device_ + "' failed: " + snd_strerror(static_cast<int>(n)));
-        continue;
-      }
-      frames -= static_cast<std::size_t>(n);
-      interleaved += static_cast<std::size_t>(n) * static_cast<std::size_t>(channels_);
-    }
-  }
-
-  // Waits until everything written has been heard, then readies the stream for the next line.
-  void drain() {
-    snd_pcm_drain(pcm_);
-    snd_pcm_prepare(pcm_);
-  }
-
- private:
-  std::string device_;
-  snd_pcm_t* pcm_ = nullptr;
-  int rate_ = 0, channels_ = 0;
-};
 
 class Speaker final : public vita::Node {
  public:
@@ -91,7 +35,7 @@ class Speaker final : public vita::Node {
     c.param("prefix", vita::ParamType::string, "File name prefix").def("utterance");
     c.param("encoding", vita::ParamType::string, "WAV sample encoding").def("pcm16").one_of({"pcm16", "float32"});
     c.param("idle_ms", vita::ParamType::integer,
-            "An utterance without an end mark ends after this long without audio (0: only at marks)")
+            "Audio without an utterance id ends its utterance after this long without audio (0: only at marks)")
         .def(500)
         .range(0, 60000);
     c.param("latency_ms", vita::ParamType::integer, "ALSA buffer length").def(100).range(10, 2000);
@@ -119,7 +63,7 @@ class Speaker final : public vita::Node {
     }
     if (!device_.empty()) {
       try {
-        alsa_ = std::make_unique<AlsaPlayback>(device_);
+        alsa_ = std::make_unique<vita::audio::AlsaStream>(device_, vita::audio::AlsaStream::Direction::playback);
       } catch (const std::exception& e) {
         throw vita::ConfigError("device", e.what());
       }
@@ -148,7 +92,9 @@ class Speaker final : public vita::Node {
   }
 
   void on_timer(vita::Context& ctx, int) override {
-    if (current_ && vita::steady_now_ns() - last_audio_ns_ >= idle_ns_) finish(ctx);
+    // Only audio without an utterance id ends by going quiet: a marked line waits for its end
+    // mark, however long its next sentence takes to synthesise.
+    if (current_ && current_->id.empty() && vita::steady_now_ns() - last_audio_ns_ >= idle_ns_) finish(ctx);
   }
 
   void stop(vita::Context& ctx) override {
@@ -211,7 +157,7 @@ class Speaker final : public vita::Node {
   vita::audio::SampleEncoding encoding_ = vita::audio::SampleEncoding::pcm16;
   std::int64_t idle_ns_ = 0, last_audio_ns_ = 0;
   int latency_ms_ = 100, count_ = 0;
-  std::unique_ptr<AlsaPlayback> alsa_;
+  std::unique_ptr<vita::audio::AlsaStream> alsa_;
   std::optional<Utterance> current_;
 };
 
