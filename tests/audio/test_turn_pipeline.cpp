@@ -102,6 +102,18 @@ void check_turns(const Recording& rec, const std::vector<json>& records) {
   CHECK(last_on_end_of_turn(records)["body"]["label"] == "end_of_input");
 }
 
+// Runs the pipeline over `wav` in a fresh file under `dir` and returns what the recorder kept.
+std::vector<json> run_turns(const TempDir& dir, const fs::path& wav, const std::string& player_params,
+                            const std::string& vad_params = "") {
+  static int runs = 0;
+  const std::string name = "run-" + std::to_string(++runs);
+  const auto out = dir / (name + ".jsonl");
+  const auto r = audio_test::vita_run(dir.write(name + ".toml", pipeline(wav, out, player_params, vad_params)));
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  return read_records(out);
+}
+
 }  // namespace
 
 TEST_CASE("end of turn fires exactly once per spoken answer with pauses shorter than the threshold",
@@ -110,40 +122,23 @@ TEST_CASE("end of turn fires exactly once per spoken answer with pauses shorter 
   for (const std::string voice : {"slt", "rms", "kal"}) {
     INFO("voice " << voice);
     const auto rec = make_answers(dir, voice, 0.6, 2.5);
-    const auto out = dir / ("turns-" + voice + ".jsonl");
-    const auto file = dir.write("p.toml", pipeline(rec.file, out, "realtime = false"));
-    const auto r = audio_test::vita_run(file);
-    INFO(r.out);
-    REQUIRE(r.status == 0);
-    check_turns(rec, read_records(out));
+    check_turns(rec, run_turns(dir, rec.file, "realtime = false"));
   }
 }
 
 TEST_CASE("the turns are the same when the file is resampled on the way in", "[audio][turn][flite]") {
   TempDir dir;
   const auto rec = make_answers(dir, "slt", 0.6, 2.5);
-  const auto out = dir / "turns.jsonl";
-  const auto r = audio_test::vita_run(dir.write("p.toml", pipeline(rec.file, out, "realtime = false, rate = 48000")));
-  INFO(r.out);
-  REQUIRE(r.status == 0);
-  check_turns(rec, read_records(out));
+  check_turns(rec, run_turns(dir, rec.file, "realtime = false, rate = 48000"));
 }
 
 TEST_CASE("a pause longer than the threshold splits an answer in two", "[audio][turn][flite]") {
   TempDir dir;
   const auto rec = make_answers(dir, "slt", 1.6, 2.5);
-  const auto out = dir / "turns.jsonl";
-  const auto r = audio_test::vita_run(dir.write("p.toml", pipeline(rec.file, out, "realtime = false")));
-  INFO(r.out);
-  REQUIRE(r.status == 0);
-  CHECK(with_label(read_records(out), "end_of_turn").size() == 6);
+  CHECK(with_label(run_turns(dir, rec.file, "realtime = false"), "end_of_turn").size() == 6);
   // With a longer threshold the same recording is three answers again.
-  const auto out2 = dir / "turns2.jsonl";
-  const auto r2 = audio_test::vita_run(
-      dir.write("p2.toml", pipeline(rec.file, out2, "realtime = false", "end_of_turn_silence_ms = 2000")));
-  INFO(r2.out);
-  REQUIRE(r2.status == 0);
-  CHECK(with_label(read_records(out2), "end_of_turn").size() == 3);
+  const auto longer = run_turns(dir, rec.file, "realtime = false", "end_of_turn_silence_ms = 2000");
+  CHECK(with_label(longer, "end_of_turn").size() == 3);
 }
 
 TEST_CASE("an answer cut off by the end of the audio still ends its turn, then end_of_input", "[audio][turn]") {
@@ -152,11 +147,7 @@ TEST_CASE("an answer cut off by the end of the audio still ends its turn, then e
   auto tone = audio_test::sine(16000, 800.0, 1.0, 0.2);
   audio_test::append(x, tone);  // the file ends while the "answer" is still going on
   const auto wav = audio_test::write_wav(dir / "cut.wav", 16000, x);
-  const auto out = dir / "turns.jsonl";
-  const auto r = audio_test::vita_run(dir.write("p.toml", pipeline(wav, out, "realtime = false")));
-  INFO(r.out);
-  REQUIRE(r.status == 0);
-  const auto records = read_records(out);
+  const auto records = run_turns(dir, wav, "realtime = false");
   const auto turns = with_label(records, "end_of_turn");
   REQUIRE(turns.size() == 1);
   CHECK(turns[0]["body"]["data"]["at_end_of_audio"] == true);

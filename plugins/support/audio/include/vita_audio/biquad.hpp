@@ -19,6 +19,8 @@ class Biquad {
   void reset() { x1_ = x2_ = y1_ = y2_ = 0.0; }
 
  private:
+  static Biquad design(double rate, double hz, double q, bool high);
+
   double b0_ = 1, b1_ = 0, b2_ = 0, a1_ = 0, a2_ = 0;
   double x1_ = 0, x2_ = 0, y1_ = 0, y2_ = 0;
 };
