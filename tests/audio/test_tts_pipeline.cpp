@@ -27,9 +27,11 @@ std::string tts_pipeline(const fs::path& dir, const std::string& voice) {
   return audio_test::pipeline_header("tts") + "tick_hz = 50\n\n" +  // (inside [pipeline])
          "[[node]]\nid = \"tts\"\nplugin = \"actuator.tts_flite\"\nparams = { voice = \"" + voice +
          "\" }\ninputs = { utterance = \"tree/say\" }\n\n"
+         // idle_ms = 1: a marked line must still wait for its end mark, however long the next
+         // sentence takes to synthesise (one file per line, checked below).
          "[[node]]\nid = \"speaker\"\nplugin = \"actuator.speaker\"\nparams = { directory = \"" +
          (dir / "spoken").string() +
-         "\" }\ninputs = { audio = { from = \"tts/audio\", queue = 64, policy = \"block\" } }\n\n"
+         "\", idle_ms = 1 }\ninputs = { audio = { from = \"tts/audio\", queue = 64, policy = \"block\" } }\n\n"
          "[[node]]\nid = \"vad\"\nplugin = \"detector.vad\"\nparams = { end_of_turn_silence_ms = 0 }\n"
          "inputs = { audio = { from = \"tts/audio\", queue = 64, policy = \"block\" } }\n\n"
          "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + (dir / "rec.jsonl").string() +
@@ -65,6 +67,8 @@ TEST_CASE("tts_flite speaks each line into one WAV, with timings that match the 
     // One WAV per line, as long as the timings say.
     const auto timings = with_label(records, "phonemes");
     REQUIRE(with_label(records, "spoken").size() == kLines.size());
+    CHECK(std::distance(fs::directory_iterator(dir / "spoken"), fs::directory_iterator()) ==
+          static_cast<std::ptrdiff_t>(kLines.size()));
     double truth_speech = 0;
     for (std::size_t line = 0; line < kLines.size(); ++line) {
       INFO("line " << line);
@@ -104,4 +108,42 @@ TEST_CASE("tts_flite speaks each line into one WAV, with timings that match the 
     for (const auto& e : with_label(records, "speech_end")) vad_speech += e["body"]["data"]["duration_s"].get<double>();
     CHECK(vad_speech == Approx(truth_speech).epsilon(0.10));
   }
+}
+
+TEST_CASE("vita say writes a line spoken by flite to a WAV file", "[audio][tts][cli]") {
+  TempDir dir;
+  const auto out = dir / "hello.wav";
+  const auto r = vita::test::run_command("env VITA_PLUGIN_PATH= " + vita::test::shell_quote(VITA_EXE) +
+                                         " say 'Hello there. How was your week?' --voice rms --out " +
+                                         vita::test::shell_quote(out.string()));
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  const auto wav = vita::audio::read_sound_file(out);
+  CHECK(wav.rate == 16000);
+  CHECK(wav.channels == 1);
+  const double seconds = static_cast<double>(wav.frames()) / wav.rate;
+  CHECK(seconds > 1.0);
+  CHECK(seconds < 5.0);
+  const auto span = audio_test::loud_span(wav.samples, wav.rate);
+  CHECK(span.end_s - span.start_s > 0.8);  // speech, not silence
+
+  const auto rate = vita::test::run_command("env VITA_PLUGIN_PATH= " + vita::test::shell_quote(VITA_EXE) +
+                                            " say 'Hello.' --rate 48000 --out " + vita::test::shell_quote((dir / "48k.wav").string()));
+  INFO(rate.out);
+  REQUIRE(rate.status == 0);
+  CHECK(vita::audio::read_sound_file(dir / "48k.wav").rate == 48000);
+
+  const auto bad_voice = vita::test::run_command("env VITA_PLUGIN_PATH= " + vita::test::shell_quote(VITA_EXE) +
+                                                 " say 'Hello.' --voice nobody --out " + vita::test::shell_quote((dir / "x.wav").string()));
+  INFO(bad_voice.out);
+  CHECK(bad_voice.status == 1);
+  CHECK_THAT(bad_voice.out, Catch::Contains("voice") && Catch::Contains("nobody"));
+  CHECK_FALSE(fs::exists(dir / "x.wav"));
+
+  const auto no_out = vita::test::run_command(vita::test::shell_quote(VITA_EXE) + " say 'Hello.'");
+  CHECK(no_out.status == 2);
+  CHECK_THAT(no_out.out, Catch::Contains("--out"));
+  const auto help = vita::test::run_command(vita::test::shell_quote(VITA_EXE) + " say --help");
+  CHECK(help.status == 0);
+  CHECK_THAT(help.out, Catch::Contains("vita say TEXT") && Catch::Contains("Exit codes"));
 }

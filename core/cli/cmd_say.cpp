@@ -1,0 +1,126 @@
+// `vita say`: speaks a line with actuator.tts_flite into a WAV file. It runs the same plugins a
+// session does (tts_flite -> speaker), in a pipeline of two nodes and a one-line tree, so the
+// file is exactly what a headless session would leave.
+#include "common.hpp"
+
+#include <vita/core/runtime.hpp>
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+
+namespace vita::cli {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace vita::core;
+
+const char* kSayHelp = R"(vita say TEXT --out FILE.wav [--voice slt|rms|awb|kal] [--rate HZ] [--speed X]
+
+Synthesises TEXT offline with flite (actuator.tts_flite) and writes it to FILE.wav through
+actuator.speaker, as a headless session would.
+
+  --out FILE.wav   where to write (required); its directory must exist
+  --voice NAME     slt (default), rms, awb or kal
+  --rate HZ        output rate (default: the voice's own, 16000; kal 8000)
+  --speed X        speaking rate relative to the voice's own, 0.5 to 2 (default 1)
+
+Exit codes: 0 written, 1 synthesis or writing failed, 2 usage.
+)";
+
+std::string toml_string(const std::string& s) {
+  std::string q = "\"";
+  for (char ch : s) {
+    if (ch == '"' || ch == '\\') q += '\\';
+    if (ch == '\n') {
+      q += "\\n";
+      continue;
+    }
+    q += ch;
+  }
+  return q + "\"";
+}
+
+int cmd_say(const Args& args) {
+  std::string text, out, voice = "slt", rate = "0", speed = "1.0";
+  bool have_text = false;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a == "--out" || a == "--voice" || a == "--rate" || a == "--speed") {
+      if (i + 1 >= args.size()) return usage_error(a + " needs a value", kSayHelp);
+      const std::string& v = args[++i];
+      (a == "--out" ? out : a == "--voice" ? voice : a == "--rate" ? rate : speed) = v;
+    } else if (a.rfind("--", 0) == 0) {
+      return usage_error("unknown option " + a, kSayHelp);
+    } else if (!have_text) {
+      text = a;
+      have_text = true;
+    } else {
+      return usage_error("vita say takes one text (quote it), got also " + a, kSayHelp);
+    }
+  }
+  if (!have_text) return usage_error("vita say needs the text to say", kSayHelp);
+  if (out.empty()) return usage_error("vita say needs --out FILE.wav", kSayHelp);
+  if (rate.empty() || rate.find_first_not_of("0123456789") != std::string::npos)
+    return usage_error("--rate takes a whole number of Hz, got '" + rate + "'", kSayHelp);
+  try {
+    (void)std::stod(speed);
+  } catch (const std::exception&) {
+    return usage_error("--speed takes a number, got '" + speed + "'", kSayHelp);
+  }
+
+  const fs::path scratch = fs::temp_directory_path() / ("vita-say-" + std::to_string(::getpid()));
+  fs::create_directories(scratch);
+  struct Cleanup {
+    fs::path dir;
+    ~Cleanup() {
+      std::error_code ec;
+      fs::remove_all(dir, ec);
+    }
+  } cleanup{scratch};
+  const fs::path pipeline = scratch / "say.toml";
+  std::ofstream(pipeline) << "[pipeline]\nname = \"say\"\nlog_level = \"warn\"\ntick_hz = 50\n\n"
+                          << "[[node]]\nid = \"tts\"\nplugin = \"actuator.tts_flite\"\n"
+                          << "params = { voice = " << toml_string(voice) << ", rate = " << rate
+                          << ", speed = " << speed << " }\ninputs = { utterance = \"tree/say\" }\n\n"
+                          << "[[node]]\nid = \"speaker\"\nplugin = \"actuator.speaker\"\n"
+                          << "params = { directory = " << toml_string(scratch.string())
+                          << ", encoding = \"pcm16\" }\n"
+                          << "inputs = { audio = { from = \"tts/audio\", queue = 256, policy = \"block\" } }\n\n"
+                          << "[tree]\nroot = \"say\"\n\n[tree.nodes.say]\ntype = \"Sequence\"\nchildren = [\n"
+                          << "  { type = \"Publish\", topic = \"say\", message = \"utterance\", body = { text = "
+                          << toml_string(text) << " } },\n"
+                          << "  { type = \"WaitMessage\", topic = \"speaker/spoken\", since = \"start\", timeout_ms = 600000 },\n]\n";
+
+  Checked c = check(pipeline, {});
+  if (!c.ok()) {
+    print_errors(c.all_errors());
+    return kInvalid;
+  }
+  Runtime runtime(std::move(c.loaded.spec), std::move(c.validated), RuntimeOptions{});
+  try {
+    runtime.start();
+  } catch (const std::exception& e) {
+    std::cerr << "vita say: " << e.what() << "\n";
+    return kInvalid;
+  }
+  if (runtime.wait() != RunOutcome::tree_success) {
+    std::cerr << "vita say: synthesis failed: " << runtime.stop_reason() << "\n";
+    return kInvalid;
+  }
+  std::error_code ec;
+  fs::copy_file(scratch / "utterance-0001.wav", out, fs::copy_options::overwrite_existing, ec);
+  if (ec) {
+    std::cerr << "vita say: cannot write " << out << ": " << ec.message() << "\n";
+    return kInvalid;
+  }
+  return kOk;
+}
+
+const CommandRegistration registration({"say", "vita say TEXT --out FILE.wav [--voice slt|rms|awb|kal]", kSayHelp,
+                                        &cmd_say});
+
+}  // namespace
+}  // namespace vita::cli
