@@ -85,7 +85,8 @@ class TtsFlite final : public vita::Node {
   static vita::Contract contract() {
     vita::Contract c("actuator.tts_flite", vita::Kind::actuator,
                      "Offline speech synthesis with flite: audio out, with phoneme and viseme timings");
-    c.input("utterance", "utterance", "The lines to say (tree/say)");
+    c.optional_input("utterance", "utterance", "The robot's lines to say (tree/say)");
+    c.optional_input("text", "text", "Plain text to say, e.g. a simulated coachee's answers (final transcripts only)");
     c.output("audio", "audio", "The speech, marked with the utterance id; its last chunk carries end: true");
     c.output("timings", "event",
              "label phonemes, one per sentence before its audio: data {utterance, sentence, text, offset_s, "
@@ -111,9 +112,18 @@ class TtsFlite final : public vita::Node {
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
-    const auto line = vita::msg::Utterance::from_message(in.message);
+    if (in.port == "text") {
+      const auto text = vita::msg::Text::from_message(in.message);
+      if (text.is_final) speak(ctx, text.text);
+    } else {
+      speak(ctx, vita::msg::Utterance::from_message(in.message).text);
+    }
+  }
+
+ private:
+  void speak(vita::Context& ctx, const std::string& text) {
     const std::string id = "tts-" + std::to_string(++count_);
-    const auto parts = by_sentence_ ? sentences_of(line.text) : std::vector<std::string>{line.text};
+    const auto parts = by_sentence_ ? sentences_of(text) : std::vector<std::string>{text};
     double offset_s = 0;
     for (std::size_t i = 0; i < parts.size(); ++i) {
       offset_s += say(ctx, id, static_cast<int>(i), parts[i], offset_s, i + 1 == parts.size());
@@ -121,7 +131,6 @@ class TtsFlite final : public vita::Node {
     if (parts.empty()) publish_chunk(ctx, id, {}, vita_rate_or(16000), true);  // nothing to say: just the end
   }
 
- private:
   int vita_rate_or(int native) const { return rate_ > 0 ? rate_ : native; }
 
   // Synthesises one sentence, publishes its timings and audio; returns its duration.

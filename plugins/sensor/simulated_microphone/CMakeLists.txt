@@ -1,0 +1,1 @@
+vita_add_plugin(NAME sensor.simulated_microphone SOURCES simulated_microphone.cpp LIBRARIES vita_audio)

@@ -1,0 +1,69 @@
+// configs/pipelines/voice-demo.toml: a whole spoken session, headless. The robot speaks with
+// flite into WAV files, a simulated coachee answers aloud into a simulated room, and the
+// session's end of turn and durations come from that audio.
+#include "audio_helpers.hpp"
+
+#include <algorithm>
+
+using audio_test::json;
+using audio_test::TempDir;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::vector<fs::path> files_in(const fs::path& dir) {
+  std::vector<fs::path> out;
+  for (const auto& e : fs::directory_iterator(dir)) out.push_back(e.path());
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("the voice demo runs a whole spoken session of 8 turns with durations from the audio",
+          "[audio][session][flite]") {
+  TempDir dir;
+  const fs::path pipeline = fs::path(VITA_SOURCE_DIR) / "configs" / "pipelines" / "voice-demo.toml";
+  auto set = [](const std::string& key, const fs::path& value) {
+    return " --set " + vita::test::shell_quote(key + "=\"" + value.string() + "\"");
+  };
+  // The room's clock runs 4x faster than the wall clock: the same audio, a quarter of the wait.
+  const auto r = audio_test::vita_run(pipeline, "--coachee V01 --week 1" + set("session.records", dir / "records") +
+                                                    set("robot.directory", dir / "robot") +
+                                                    set("coachee_recording.directory", dir / "coachee") +
+                                                    " --set mic.speedup=4");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+
+  const auto sessions = files_in(dir / "records" / "V01");
+  REQUIRE(sessions.size() == 1);
+  std::ifstream meta_in(sessions[0] / "session.json");
+  const json meta = json::parse(meta_in);
+  CHECK(meta["end_reason"] == "completed");
+  std::vector<json> turns;
+  std::ifstream in(sessions[0] / "turns.jsonl");
+  for (std::string line; std::getline(in, line);) turns.push_back(json::parse(line));
+  REQUIRE(turns.size() == 8);
+
+  // Each answer the coachee spoke is one WAV in the room's recording and one turn.
+  const auto answers = files_in(dir / "coachee");
+  REQUIRE(answers.size() == 8);
+  const std::vector<std::string> script = {
+      "I went for a long walk by the river with my sister on Sunday.",
+      "It was sunny, and we talked for hours about our childhood.",
+  };
+  for (std::size_t i = 0; i < turns.size(); ++i) {
+    INFO("turn " << i);
+    const json& t = turns[i];
+    CHECK(t["measured"] == "audio");
+    if (i < script.size()) CHECK(t["coachee_text"] == script[i]);
+    const auto said = vita::audio::read_sound_file(answers[i]);
+    const auto span = audio_test::loud_span(said.samples, said.rate);
+    CHECK(t["speech_s"].get<double>() == Approx(span.end_s - span.start_s).epsilon(0.10));
+    // The answer starts after the robot's line (after synthesis and flite's own lead-in; how
+    // long that takes depends on the machine's load, so there is no upper bound).
+    CHECK(t["silence_s"].get<double>() > 0.0);
+  }
+  // Every robot line is a WAV: greeting, introduction, explanation, first question, 7 replies, closing.
+  CHECK(files_in(dir / "robot").size() == 12);
+}
