@@ -6,11 +6,18 @@ foreach(name source sink relay)
   add_subdirectory(plugins/${name})
 endforeach()
 
-add_executable(vita_bench main.cpp common.cpp bus_latency.cpp tree_lateness.cpp cold_start.cpp audio_dsp.cpp)
+add_executable(vita_bench main.cpp common.cpp bus_latency.cpp tree_lateness.cpp cold_start.cpp audio_dsp.cpp audio_tts.cpp)
 target_compile_options(vita_bench PRIVATE ${VITA_WARNINGS})
 target_link_libraries(vita_bench PRIVATE vita_core vita_audio)
-target_compile_definitions(vita_bench PRIVATE VITA_BENCH_PLUGIN_DIR="${VITA_BENCH_PLUGIN_DIR}")
+target_compile_definitions(vita_bench PRIVATE VITA_BENCH_PLUGIN_DIR="${VITA_BENCH_PLUGIN_DIR}"
+                                              VITA_PLUGIN_DIR="${VITA_PLUGIN_OUTPUT_DIR}")
 add_dependencies(vita_bench ${VITA_BENCH_PLUGIN_TARGETS})
+# The tts section runs the real actuator.tts_flite, actuator.speaker and utility.recorder.
+foreach(plugin vita_plugin_actuator_tts_flite vita_plugin_actuator_speaker vita_plugin_utility_recorder)
+  if(TARGET ${plugin})
+    add_dependencies(vita_bench ${plugin})
+  endif()
+endforeach()
 
 # Only that it runs and writes valid JSON: timings on a shared CI machine prove nothing.
 add_test(NAME bench_smoke

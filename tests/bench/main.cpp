@@ -29,7 +29,7 @@ void usage(std::FILE* to) {
                "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--transports LIST] [--plugins DIR]\n"
                "  --quick        short run (smoke test; figures are not meaningful)\n"
                "  --out FILE     where to write the JSON results (default bench.json)\n"
-               "  --only LIST    comma-separated subset of: bus,tree,cold,audio (default all)\n"
+               "  --only LIST    comma-separated subset of: bus,tree,cold,audio,tts (default all)\n"
                "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
                "  --plugins DIR  directory of the bench.* plugins (default: the build's)\n");
 }
@@ -108,6 +108,12 @@ json evaluate_goals(const json& results) {
                            rtf, rtf < 0.02));
     }
   }
+  if (results.contains("tts")) {
+    for (const auto& v : results["tts"]) {
+      const double rtf = v["rtf_wall"]["p50"].get<double>();
+      goals.push_back(goal("tts_flite " + v["voice"].get<std::string>() + " real-time factor, median", "< 1", rtf, rtf < 1.0));
+    }
+  }
   return goals;
 }
 
@@ -127,7 +133,7 @@ int main(int argc, char** argv) {
   Settings settings;
   settings.plugin_dir = VITA_BENCH_PLUGIN_DIR;
   std::string out = "bench.json";
-  std::set<std::string> only{"bus", "tree", "cold", "audio"};
+  std::set<std::string> only{"bus", "tree", "cold", "audio", "tts"};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> std::string {
@@ -147,7 +153,7 @@ int main(int argc, char** argv) {
       only.clear();
       std::stringstream list(value());
       for (std::string item; std::getline(list, item, ',');) {
-        if (item != "bus" && item != "tree" && item != "cold" && item != "audio") {
+        if (item != "bus" && item != "tree" && item != "cold" && item != "audio" && item != "tts") {
           std::fprintf(stderr, "vita_bench: unknown benchmark '%s'\n", item.c_str());
           return 2;
         }
@@ -202,6 +208,7 @@ int main(int argc, char** argv) {
     section("tree", "tree", run_tree_lateness);
     section("cold", "cold_start", run_cold_start);
     section("audio", "audio_dsp", run_audio_dsp);
+    section("tts", "tts", run_tts);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "vita_bench: %s\n", e.what());
     return 1;
