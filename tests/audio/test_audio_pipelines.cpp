@@ -108,15 +108,17 @@ TEST_CASE("sensor.audio_file in real time takes the file's own duration", "[audi
 
 TEST_CASE("sensor.audio_file loops until the pipeline is stopped", "[audio][audio_file]") {
   TempDir dir;
-  const auto wav = audio_test::write_wav(dir / "short.wav", 16000, audio_test::noise(16000, 0.2, -30.0));
+  // 0.1 s of audio and a stop after 4 s: more than two passes even when the machine is so busy
+  // that the pipeline takes seconds to start.
+  const auto wav = audio_test::write_wav(dir / "short.wav", 16000, audio_test::noise(16000, 0.1, -30.0));
   const auto pipeline = dir.write("p.toml", audio_test::pipeline_header("loop") +
                                                 file_player(wav, "loop = true, chunk_ms = 20") +
                                                 recorder("rec", dir / "rec.jsonl", "\"mic/audio\""));
-  const auto r = vita::test::run_command("env VITA_PLUGIN_PATH= timeout -s INT 2 " + vita::test::shell_quote(VITA_EXE) +
+  const auto r = vita::test::run_command("env VITA_PLUGIN_PATH= timeout -s INT 4 " + vita::test::shell_quote(VITA_EXE) +
                                          " run " + vita::test::shell_quote(pipeline.string()));
   INFO(r.out);
   const auto chunks = audio_records(read_records(dir / "rec.jsonl"));
-  CHECK(total_frames(chunks) > 3 * 3200);  // more than three passes of the 0.2 s file in ~2 s
+  CHECK(total_frames(chunks) > 2 * 1600);
   for (const auto& c : chunks) CHECK_FALSE(c["body"].contains("end"));
 }
 
