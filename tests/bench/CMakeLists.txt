@@ -6,17 +6,25 @@ foreach(name source sink relay)
   add_subdirectory(plugins/${name})
 endforeach()
 
-add_executable(vita_bench main.cpp common.cpp bus_latency.cpp tree_lateness.cpp cold_start.cpp face_expression.cpp)
+add_executable(vita_bench main.cpp common.cpp bus_latency.cpp tree_lateness.cpp cold_start.cpp face_expression.cpp
+                          audio_dsp.cpp audio_tts.cpp)
 target_compile_options(vita_bench PRIVATE ${VITA_WARNINGS})
-target_link_libraries(vita_bench PRIVATE vita_core)
+target_link_libraries(vita_bench PRIVATE vita_core vita_audio)
 # The face expression section runs detector.face_expression's network on crops of face-api's
 # demo photos (OpenCV decodes them).
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 target_link_libraries(vita_bench PRIVATE vita_face_expression_net ${OpenCV_LIBS})
 target_include_directories(vita_bench SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_compile_definitions(vita_bench PRIVATE VITA_FACE_API_DIR="${VITA_FACE_API_DIR}")
-target_compile_definitions(vita_bench PRIVATE VITA_BENCH_PLUGIN_DIR="${VITA_BENCH_PLUGIN_DIR}")
+target_compile_definitions(vita_bench PRIVATE VITA_BENCH_PLUGIN_DIR="${VITA_BENCH_PLUGIN_DIR}"
+                                              VITA_PLUGIN_DIR="${VITA_PLUGIN_OUTPUT_DIR}")
 add_dependencies(vita_bench ${VITA_BENCH_PLUGIN_TARGETS})
+# The tts section runs the real actuator.tts_flite, actuator.speaker and utility.recorder.
+foreach(plugin vita_plugin_actuator_tts_flite vita_plugin_actuator_speaker vita_plugin_utility_recorder)
+  if(TARGET ${plugin})
+    add_dependencies(vita_bench ${plugin})
+  endif()
+endforeach()
 
 # Sections `policy` and `language`: the real policy.dqn and language.template plugins called
 # directly (node_bench.hpp); vita_dqn makes the generic model and times the adaptive turn's

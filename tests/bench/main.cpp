@@ -1,9 +1,9 @@
 // vita_bench: latency of the bus against raw ZeroMQ, behaviour-tree tick lateness under
-// load, cold start, face expression inference, and the per-turn cost of the policy
-// (policy.dqn decide) and of line generation (language.template). Prints tables and writes
-// every figure to a JSON file.
+// load, cold start, face expression inference, the per-turn cost of the policy (policy.dqn
+// decide) and of line generation (language.template), and the real-time factors of the audio
+// stages (VAD, resampler, flite). Prints tables and writes every figure to a JSON file.
 //
-//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face,policy,language] [--plugins DIR]
+//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face,policy,language,audio,tts] [--plugins DIR]
 #include "bench.hpp"
 #include "node_bench.hpp"
 
@@ -32,7 +32,7 @@ void usage(std::FILE* to) {
                "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--transports LIST] [--plugins DIR]\n"
                "  --quick        short run (smoke test; figures are not meaningful)\n"
                "  --out FILE     where to write the JSON results (default bench.json)\n"
-               "  --only LIST    comma-separated subset of: bus,tree,cold,face,policy,language (default all)\n"
+               "  --only LIST    comma-separated subset of: bus,tree,cold,face,policy,language,audio,tts (default all)\n"
                "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
                "  --plugins DIR  directory of the bench.* plugins (default: the build's)\n");
 }
@@ -109,6 +109,19 @@ json evaluate_goals(const json& results) {
     const double p99 = results["face_expression"]["per_crop_wall"]["p99_us"].get<double>() / 1000.0;
     goals.push_back(goal("face expression per crop p99 (ms)", "< 22 ms", p99, p99 < 22.0));
   }
+  if (results.contains("audio_dsp")) {
+    for (const auto& v : results["audio_dsp"]["vad"]) {
+      const double rtf = v["rtf_cpu"].get<double>();
+      goals.push_back(goal("vad real-time factor, " + std::to_string(v["frame_ms"].get<int>()) + " ms frames", "< 0.02",
+                           rtf, rtf < 0.02));
+    }
+  }
+  if (results.contains("tts")) {
+    for (const auto& v : results["tts"]) {
+      const double rtf = v["rtf_wall"]["p50"].get<double>();
+      goals.push_back(goal("tts_flite " + v["voice"].get<std::string>() + " real-time factor, median", "< 1", rtf, rtf < 1.0));
+    }
+  }
   return goals;
 }
 
@@ -128,7 +141,7 @@ int main(int argc, char** argv) {
   Settings settings;
   settings.plugin_dir = VITA_BENCH_PLUGIN_DIR;
   std::string out = "bench.json";
-  const std::set<std::string> sections{"bus", "tree", "cold", "face", "policy", "language"};
+  const std::set<std::string> sections{"bus", "tree", "cold", "face", "policy", "language", "audio", "tts"};
   std::set<std::string> only = sections;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -206,6 +219,8 @@ int main(int argc, char** argv) {
     section("face", "face_expression", run_face_expression);
     section("policy", "policy", run_policy_decide);
     section("language", "language", run_template_generate);
+    section("audio", "audio_dsp", run_audio_dsp);
+    section("tts", "tts", run_tts);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "vita_bench: %s\n", e.what());
     return 1;
