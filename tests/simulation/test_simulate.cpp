@@ -242,3 +242,27 @@ TEST_CASE("the adaptive policy learns what the generic one cannot know", "[simul
     CHECK(a4 > g4);
   }
 }
+
+TEST_CASE("every shipped pipeline validates, and the simulated session with every study policy", "[simulation][configs]") {
+  // A lab starts from these files; a renamed parameter or port must fail here, not in a study.
+  const fs::path pipelines = kConfigs / "pipelines";
+  std::size_t n = 0;
+  for (const auto& e : fs::directory_iterator(pipelines)) {
+    if (e.path().extension() != ".toml") continue;
+    ++n;
+    const auto r = run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " validate " + shell_quote(e.path().string()));
+    INFO(e.path() << "\n" << r.out);
+    CHECK(r.status == 0);
+  }
+  CHECK(n >= 6);
+  TempDir dir;
+  for (const char* policy : {"prescripted", "generic", "adaptive", "random"}) {
+    const auto composed = dir.write(std::string(policy) + ".toml",
+                                    "include = [\"" + (kConfigs / "parts" / "simulated-session.toml").string() + "\", \"" +
+                                        (kConfigs / "policies" / (std::string(policy == std::string("prescripted") ? "scripted" : policy) + ".toml")).string() +
+                                        "\"]\n");
+    const auto r = run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " validate " + shell_quote(composed.string()));
+    INFO(policy << "\n" << r.out);
+    CHECK(r.status == 0);
+  }
+}
