@@ -136,6 +136,65 @@ TEST_CASE("a call past its deadline times out; a throwing service gives a remote
   }
 }
 
+TEST_CASE("a node that serves calls while a stream arrives misses neither, over every transport",
+          "[runtime][bus][services]") {
+  // One node reads a stream and answers a service at once, its caller has many calls in
+  // flight: every kind of socket a node loop waits on (SUB, ROUTER, DEALER, control) is busy
+  // at the same time, so a wake-up the loop misses shows as a lost message or a timeout.
+  const std::string transport = GENERATE(as<std::string>{}, "inproc", "ipc", "tcp");
+  INFO("transport " << transport);
+  TempDir dir;
+  const auto stream_log = dir / "busy.log";
+  const auto acks = dir / "acks.log";
+  const auto bodies = dir / "bodies.jsonl";
+  const auto file = dir.write("p.toml", pipeline_header("busy", transport) + R"(
+[[node]]
+id = "src"
+plugin = "test.counter"
+params = { rate_hz = 2000.0, count = 400, ack_file = ")" + acks.string() + R"(" }
+
+[[node]]
+id = "busy"
+plugin = "test.sink"
+params = { log_file = ")" + stream_log.string() + R"(" }
+inputs = { in = { from = "src/out", queue = 1000 } }
+
+[[node]]
+id = "caller"
+plugin = "test.caller"
+params = { rate_hz = 1000.0, count = 300, deadline_ms = 5000 }
+calls = { target = "busy/stats" }
+
+[[node]]
+id = "results"
+plugin = "test.sink"
+params = { body_file = ")" + bodies.string() + R"(" }
+inputs = { in = { from = "caller/results", queue = 1000 } }
+)");
+  auto runtime = make_runtime(file);
+  runtime->start();
+  CHECK(runtime->wait() == RunOutcome::stop_requested);
+  CHECK_FALSE(runtime->abandoned_threads());
+
+  const auto results = read_bodies(bodies);
+  REQUIRE(results.size() == 300);
+  long long seen_before = 0;
+  for (const auto& r : results) {
+    REQUIRE(r["status"] == "ok");
+    // The service reports how much of the stream it had read: it never goes back.
+    const long long seen = r["reply"]["received"].get<long long>();
+    CHECK(seen >= seen_before);
+    seen_before = seen;
+  }
+  bool stopped = false;
+  const auto lines = read_sink(stream_log, &stopped);
+  CHECK(stopped);
+  const auto published = read_lines(acks).size();
+  REQUIRE(published > 0);
+  REQUIRE(lines.size() == published);
+  for (std::size_t i = 0; i < lines.size(); ++i) CHECK(lines[i].n == static_cast<long long>(i + 1));
+}
+
 TEST_CASE("drop_oldest keeps the newest messages and counts every drop", "[runtime][queues]") {
   TempDir dir;
   const auto log = dir / "sink.log";

@@ -12,6 +12,7 @@ void release_owner(void*, void* hint) { delete static_cast<std::shared_ptr<const
 
 void append_frames(std::vector<zmq::message_t>& frames, const Message& message) {
   EncodedMessage encoded = encode(message);
+  frames.reserve(frames.size() + 1 + encoded.blobs.size());
   frames.emplace_back(encoded.envelope.data(), encoded.envelope.size());
   for (const Blob& blob : encoded.blobs) {
     if (blob.size() == 0) {
@@ -36,9 +37,10 @@ bool send_frames(zmq::socket_t& socket, std::vector<zmq::message_t>& frames, boo
 }
 
 std::optional<std::vector<zmq::message_t>> recv_frames(zmq::socket_t& socket) {
-  std::vector<zmq::message_t> frames;
   zmq::message_t first;
   if (!socket.recv(first, zmq::recv_flags::dontwait)) return std::nullopt;
+  std::vector<zmq::message_t> frames;
+  frames.reserve(first.more() ? 2 : 1);  // most messages have at most one blob
   bool more = first.more();
   frames.push_back(std::move(first));
   while (more) {

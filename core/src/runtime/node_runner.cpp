@@ -76,8 +76,6 @@ void Runner::finish() {
   done_.set_value();
 }
 
-zmq::pollitem_t Runner::control_item() { return {control_.handle(), 0, ZMQ_POLLIN, 0}; }
-
 // ---- NodeRunner: Context -------------------------------------------------------------
 
 void NodeRunner::publish(std::string_view port, Message message) {
@@ -187,31 +185,17 @@ void NodeRunner::deliver_queued(std::size_t at_most) {
 void NodeRunner::loop() {
   bool failed_here = false;
   try {
-    // A node with inputs does not poll its control socket: every socket in a poll costs
-    // system calls on each wake-up, a large share of a small message's hop. It looks at
-    // stop_requested_ at least every kStopCheck instead; its producers' end-of-stream
-    // markers wake it promptly when it matters.
-    constexpr std::chrono::milliseconds kStopCheck{20};
-    const bool poll_control_socket = ports_.inputs.empty();
+    // One ppoll over every socket's ZMQ_FD, the control socket's included: sockets known to
+    // be empty cost nothing until they signal (see Readiness), and timers wake it to the
+    // nanosecond rather than to zmq::poll's millisecond.
+    drain_control();
     while (true) {
-      auto items = ports_.poll_items();
-      if (poll_control_socket) items.push_back(control_item());
-      std::chrono::milliseconds timeout{-1};
-      if (ports_.has_queued()) {
-        timeout = std::chrono::milliseconds(0);
-      } else if (auto wake = next_wakeup()) {
-        const auto left = *wake - Clock::now();
-        timeout = left <= Clock::duration::zero()
-                      ? std::chrono::milliseconds(0)
-                      : std::chrono::ceil<std::chrono::milliseconds>(left);
-      } else if (stopping_) {
+      std::optional<Clock::duration> timeout;
+      if (auto wake = next_wakeup()) timeout = *wake - Clock::now();
+      if (stopping_ && (!timeout || *timeout > std::chrono::milliseconds(10)))
         timeout = std::chrono::milliseconds(10);  // re-check whether producers finished
-      }
-      if (!poll_control_socket && (timeout.count() < 0 || timeout > kStopCheck)) timeout = kStopCheck;
-      zmq::poll(items.data(), items.size(), timeout);
-      ports_.mark_ready(items);
+      if (ports_.wait(timeout, &control_)) drain_control();
 
-      if (poll_control_socket && (items.back().revents & ZMQ_POLLIN)) drain_control();
       if (stop_requested_.load()) stopping_ = true;
       if (give_up_) break;
       ports_.drain_inputs();

@@ -2,7 +2,9 @@
 
 #include "bus/wire.hpp"
 
+#include <cerrno>
 #include <cstring>
+#include <system_error>
 #include <thread>
 
 namespace vita::core::rt {
@@ -76,11 +78,20 @@ void Ports::publish_end_of_stream(const std::atomic<bool>& give_up) {
 std::size_t Ports::drain_inputs() {
   std::size_t arrived = 0;
   for (auto& in : inputs) {
-    if (!in.open || !in.ready) continue;
-    in.ready = false;
+    if (!in.open || in.readiness == Readiness::idle) continue;
+    // The first message after a quiet spell is read alone and so reaches the node without
+    // waiting for the read that would find the socket empty (system calls, a noticeable
+    // share of a small message's hop). The next round reads on, before anything else is
+    // delivered from this input: a node that was idle holds that one message beyond its
+    // queue, the one it is handling.
+    const bool alone = in.readiness == Readiness::woken && in.queue.empty();
+    in.readiness = Readiness::unknown;
     while (in.policy == QueuePolicy::drop_oldest || in.queue.size() < in.capacity) {
       auto frames = wire::recv_frames(in.sub);
-      if (!frames) break;
+      if (!frames) {
+        in.readiness = Readiness::idle;
+        break;
+      }
       Message m = wire::decode_frames(*frames);
       ++arrived;
       if (m.header.seq > in.last_seq + 1 && in.last_seq != 0) {
@@ -91,15 +102,16 @@ std::size_t Ports::drain_inputs() {
       in.last_seq = m.header.seq;
       if (m.type == wire::kEndOfStream) {
         in.eos = true;
-        continue;
+      } else {
+        ++in.received;
+        in.queue.push_back(std::move(m));
+        if (in.queue.size() > in.capacity) {
+          in.queue.pop_front();
+          ++in.dropped;
+          ++in.dropped_unreported;
+        }
       }
-      ++in.received;
-      in.queue.push_back(std::move(m));
-      if (in.queue.size() > in.capacity) {
-        in.queue.pop_front();
-        ++in.dropped;
-        ++in.dropped_unreported;
-      }
+      if (alone) break;
     }
   }
   return arrived;
@@ -147,7 +159,9 @@ std::uint64_t Ports::call(ClientPort& client, Message request, std::chrono::mill
   std::vector<zmq::message_t> frames;
   frames.push_back(id_frame(id));
   wire::append_frames(frames, request);
-  if (!wire::send_frames(client.dealer, frames, true)) {
+  const bool sent = wire::send_frames(client.dealer, frames, true);
+  client.readiness = Readiness::unknown;  // a send may have taken the ZMQ_FD's signal
+  if (!sent) {
     CallResult r;
     r.status = CallResult::Status::not_connected;
     r.error = "service '" + client.target + "' is not reachable (queue full)";
@@ -186,7 +200,7 @@ CallResult Ports::call_sync(ClientPort& client, Message request, std::chrono::mi
     zmq::pollitem_t item{client.dealer.handle(), 0, ZMQ_POLLIN, 0};
     auto wait = std::chrono::duration_cast<std::chrono::milliseconds>(until - now) + std::chrono::milliseconds(1);
     zmq::poll(&item, 1, wait);
-    client.ready = true;
+    client.readiness = Readiness::unknown;
     handle_replies();
   }
   return result ? std::move(*result) : CallResult{CallResult::Status::timeout, {}, "no reply"};
@@ -195,8 +209,8 @@ CallResult Ports::call_sync(ClientPort& client, Message request, std::chrono::mi
 std::size_t Ports::handle_replies() {
   std::size_t handled = 0;
   for (auto& client : clients) {
-    if (!client.ready) continue;
-    client.ready = false;
+    if (client.readiness == Readiness::idle) continue;
+    client.readiness = Readiness::unknown;
     while (auto frames = wire::recv_frames(client.dealer)) {
       if (frames->size() < 2) continue;
       auto it = client.pending.find(read_id((*frames)[0]));
@@ -219,6 +233,8 @@ std::size_t Ports::handle_replies() {
       handler(std::move(r));
       ++handled;
     }
+    // The last operation was a read that found nothing (a handler's own calls came before).
+    client.readiness = Readiness::idle;
   }
   return handled;
 }
@@ -266,8 +282,8 @@ std::optional<Clock::time_point> Ports::next_call_deadline() const {
 
 void Ports::serve_requests(const Answer& answer) {
   for (auto& svc : services) {
-    if (!svc.ready) continue;
-    svc.ready = false;
+    if (svc.readiness == Readiness::idle) continue;
+    svc.readiness = Readiness::unknown;
     while (auto frames = wire::recv_frames(svc.router)) {
       // [caller identity][call id][envelope][blobs...]
       if (frames->size() < 3) continue;
@@ -290,47 +306,52 @@ void Ports::serve_requests(const Answer& answer) {
       }
       wire::send_frames(svc.router, reply, true);
     }
+    svc.readiness = Readiness::idle;  // the last operation was a read that found nothing
   }
 }
 
-std::vector<zmq::pollitem_t> Ports::poll_items() {
-  std::vector<zmq::pollitem_t> items;
-  polled_.clear();
-  for (std::size_t i = 0; i < inputs.size(); ++i) {
-    auto& in = inputs[i];
-    if (in.open && (in.policy == QueuePolicy::drop_oldest || in.queue.size() < in.capacity)) {
-      items.push_back({in.sub.handle(), 0, ZMQ_POLLIN, 0});
-      polled_.emplace_back(Polled::input, i);
+bool Ports::wait(std::optional<Clock::duration> timeout, zmq::socket_t* control) {
+  pollfds_.clear();
+  watched_.clear();
+  bool pending = has_queued();
+  auto fd_of = [](zmq::socket_t& socket, zmq::fd_t& fd) {
+    if (fd < 0) fd = socket.get(zmq::sockopt::fd);  // fixed for the socket's life
+    return fd;
+  };
+  auto watch = [&](zmq::socket_t& socket, zmq::fd_t& fd, Readiness& state) {
+    if (state != Readiness::idle) pending = true;
+    pollfds_.push_back({fd_of(socket, fd), POLLIN, 0});
+    watched_.push_back(&state);
+  };
+  for (auto& in : inputs)
+    if (in.open && (in.policy == QueuePolicy::drop_oldest || in.queue.size() < in.capacity))
+      watch(in.sub, in.fd, in.readiness);
+  for (auto& svc : services) watch(svc.router, svc.fd, svc.readiness);
+  for (auto& client : clients) watch(client.dealer, client.fd, client.readiness);
+  if (control) {
+    if (control != control_) control_fd_ = -1;
+    control_ = control;
+    pollfds_.push_back({fd_of(*control, control_fd_), POLLIN, 0});
+  }
+
+  timespec wait_for{0, 0};
+  const timespec* limit = &wait_for;
+  if (!pending) {
+    if (!timeout) {
+      limit = nullptr;
+    } else if (*timeout > Clock::duration::zero()) {
+      const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(*timeout).count();
+      wait_for.tv_sec = static_cast<time_t>(ns / 1'000'000'000);
+      wait_for.tv_nsec = static_cast<long>(ns % 1'000'000'000);
     }
   }
-  for (std::size_t i = 0; i < services.size(); ++i) {
-    items.push_back({services[i].router.handle(), 0, ZMQ_POLLIN, 0});
-    polled_.emplace_back(Polled::service, i);
+  if (::ppoll(pollfds_.data(), pollfds_.size(), limit, nullptr) < 0) {
+    if (errno == EINTR) return false;
+    throw std::system_error(errno, std::generic_category(), "ppoll");
   }
-  for (std::size_t i = 0; i < clients.size(); ++i) {
-    items.push_back({clients[i].dealer.handle(), 0, ZMQ_POLLIN, 0});
-    polled_.emplace_back(Polled::client, i);
-  }
-  return items;
-}
-
-void Ports::mark_ready(const std::vector<zmq::pollitem_t>& items) {
-  for (auto& in : inputs) in.ready = false;
-  for (auto& s : services) s.ready = false;
-  for (auto& c : clients) c.ready = false;
-  for (std::size_t k = 0; k < polled_.size() && k < items.size(); ++k) {
-    if (!(items[k].revents & ZMQ_POLLIN)) continue;
-    const auto [kind, i] = polled_[k];
-    if (kind == Polled::input) inputs[i].ready = true;
-    else if (kind == Polled::service) services[i].ready = true;
-    else clients[i].ready = true;
-  }
-}
-
-void Ports::mark_all_ready() {
-  for (auto& in : inputs) in.ready = true;
-  for (auto& s : services) s.ready = true;
-  for (auto& c : clients) c.ready = true;
+  for (std::size_t k = 0; k < watched_.size(); ++k)
+    if ((pollfds_[k].revents & (POLLIN | POLLERR)) && *watched_[k] == Readiness::idle) *watched_[k] = Readiness::woken;
+  return control && (pollfds_.back().revents & (POLLIN | POLLERR));
 }
 
 }  // namespace vita::core::rt

@@ -9,6 +9,8 @@
 
 #include <zmq.hpp>
 
+#include <poll.h>
+
 #include <atomic>
 #include <chrono>
 #include <cstdint>
@@ -22,6 +24,18 @@
 namespace vita::core::rt {
 
 using Clock = std::chrono::steady_clock;
+
+// What a runner knows about the incoming side of one of its sockets. A non-blocking read of
+// an empty ZeroMQ socket, and every socket zmq::poll looks at, cost system calls (libzmq
+// checks the socket's mailbox), a large share of a small message's bus hop. So a runner
+// remembers which sockets it has seen empty and leaves them alone until their ZMQ_FD
+// signals (Ports::wait). libzmq's rule for ZMQ_FD: it signals only after an operation on the
+// socket found nothing more to do, so any read or send makes the state unknown again.
+enum class Readiness {
+  idle,     // a read found it empty; its ZMQ_FD becomes readable when that may change
+  woken,    // was idle and its ZMQ_FD signalled: the first traffic after a quiet spell
+  unknown,  // read from or sent on since: read it before blocking
+};
 
 struct OutputPort {
   std::string port;
@@ -51,14 +65,16 @@ struct InputPort {
   std::uint64_t dropped_unreported = 0;  // since the last delivery, for Input::dropped_before
   bool eos = false;
   bool open = true;
-  bool ready = true;  // worth reading: the last poll signalled it (see Ports::mark_ready)
+  Readiness readiness = Readiness::unknown;
+  zmq::fd_t fd = -1;  // ZMQ_FD, read once (Ports::wait)
 };
 
 struct ServicePort {
   std::string service;
   zmq::socket_t router;
   std::string endpoint;
-  bool ready = true;
+  Readiness readiness = Readiness::unknown;
+  zmq::fd_t fd = -1;
 };
 
 struct PendingCall {
@@ -71,7 +87,8 @@ struct ClientPort {
   std::string target;  // "node/service"
   zmq::socket_t dealer;
   std::map<std::uint64_t, PendingCall> pending;
-  bool ready = true;
+  Readiness readiness = Readiness::unknown;
+  zmq::fd_t fd = -1;
 };
 
 class Ports {
@@ -89,6 +106,7 @@ class Ports {
   void publish_end_of_stream(const std::atomic<bool>& give_up);
 
   // Moves what arrived on input sockets into their queues, applying each queue's policy.
+  // The first message after a quiet spell is read alone (see drain_inputs in ports.cpp).
   // Returns how many messages (end-of-stream markers included) arrived.
   std::size_t drain_inputs();
   // Pops the next message, round-robin over inputs; nullopt when all queues are empty.
@@ -118,17 +136,19 @@ class Ports {
   using Answer = std::function<Message(std::string_view service, const Message& request)>;
   void serve_requests(const Answer& answer);
 
-  // Poll items for every socket that can be read now; the caller may append its own after
-  // them. After zmq::poll, mark_ready() keeps only the signalled sockets for the next
-  // drain/serve/handle calls: a non-blocking read of an empty ZeroMQ socket costs a system
-  // call, and a bus hop is a few tens of microseconds.
-  std::vector<zmq::pollitem_t> poll_items();
-  void mark_ready(const std::vector<zmq::pollitem_t>& items);
-  void mark_all_ready();
+  // Waits, in one ppoll over the sockets' ZMQ_FDs, until a socket may have something to
+  // read or `timeout` has passed (nullopt: no limit). Returns at once while a queue holds
+  // messages or a socket's state is unknown. Idle sockets whose ZMQ_FD signalled become
+  // woken, for the next drain/serve/handle calls; the others are not touched. `control`, if
+  // given, is watched too (the caller reads it until empty before the first wait and
+  // whenever this returns true).
+  bool wait(std::optional<Clock::duration> timeout, zmq::socket_t* control);
 
  private:
-  enum class Polled { input, service, client };
-  std::vector<std::pair<Polled, std::size_t>> polled_;
+  std::vector<pollfd> pollfds_;        // reused by wait()
+  std::vector<Readiness*> watched_;  // the state behind each of pollfds_
+  zmq::socket_t* control_ = nullptr;
+  zmq::fd_t control_fd_ = -1;
   std::uint64_t next_call_id_ = 1;
   std::size_t round_robin_ = 0;
 };

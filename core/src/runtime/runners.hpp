@@ -61,7 +61,6 @@ class Runner {
   void drain_control();
   void mark_failed(const std::string& error);
   void finish();
-  zmq::pollitem_t control_item();
 
   std::string id_;
   int index_;

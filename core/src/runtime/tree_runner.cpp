@@ -2,7 +2,6 @@
 
 #include <vita/messages.hpp>
 
-#include <thread>
 
 namespace vita::core::rt {
 
@@ -77,44 +76,25 @@ void TreeRunner::cancel(std::uint64_t call_id) {
 }
 
 bool TreeRunner::pump(Clock::time_point until, bool wake_on_input) {
-  // Serve sockets until shortly before `until`, then sleep the last stretch: zmq::poll
-  // waits in whole milliseconds, nanosleep far more precisely. A message or a reply the
-  // tree may be waiting for returns early (true), so a running tree reacts at once instead
-  // of at the next periodic tick.
-  constexpr auto kSpinMargin = std::chrono::microseconds(1500);
+  // Serves sockets until `until`; Ports::wait times out to the nanosecond, so the tick is
+  // met as precisely as a sleep would meet it. A message or a reply the tree may be waiting
+  // for returns early (true), so a running tree reacts at once instead of at the next
+  // periodic tick.
   while (true) {
     const auto now = Clock::now();
-    if (now >= until) break;
-    const auto left = until - now;
-    auto items = ports_.poll_items();
-    items.push_back(control_item());
-    if (left > kSpinMargin + std::chrono::milliseconds(1)) {
-      zmq::poll(items.data(), items.size(),
-                std::chrono::floor<std::chrono::milliseconds>(left - kSpinMargin));
-    } else {
-      zmq::poll(items.data(), items.size(), std::chrono::milliseconds(0));
-    }
-    ports_.mark_ready(items);
-    if (items.back().revents & ZMQ_POLLIN) drain_control();
+    if (now >= until) return false;
+    if (ports_.wait(until - now, &control_)) drain_control();
     std::size_t news = ports_.drain_inputs();
     news += ports_.handle_replies();
     news += ports_.expire_calls(Clock::now());
     if (stop_requested_ || give_up_) return false;
     if (news > 0 && wake_on_input) return true;
-    if (left <= kSpinMargin + std::chrono::milliseconds(1)) {
-      std::this_thread::sleep_until(until);
-      break;
-    }
   }
-  // The last stretch was slept, not polled: look at every socket once.
-  ports_.mark_all_ready();
-  ports_.drain_inputs();
-  ports_.handle_replies();
-  return false;
 }
 
 void TreeRunner::run(std::promise<void>& started) {
   started.set_value();
+  drain_control();  // Ports::wait watches it from an empty state
   const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / tick_hz_));
   auto next_tick = Clock::now() + period;
   bool done = false;
