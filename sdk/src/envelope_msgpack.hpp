@@ -4,9 +4,11 @@
 // ordinary MessagePack, so any reader decodes them, and decode() accepts any key order.
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -16,9 +18,16 @@
 
 namespace vita::detail::mp {
 
+// Appends to `out`. It writes into room it makes ahead and trims `out` to what was written
+// when it goes out of scope: a byte costs a compare and a store, not a push_back call.
 class Writer {
  public:
-  explicit Writer(std::vector<std::uint8_t>& out) : out_(out) {}
+  Writer(std::vector<std::uint8_t>& out, std::size_t expected) : out_(out), used_(out.size()) {
+    out_.resize(used_ + expected);
+  }
+  ~Writer() { out_.resize(used_); }
+  Writer(const Writer&) = delete;
+  Writer& operator=(const Writer&) = delete;
 
   void map_header(std::uint32_t n) {
     if (n < 16) {
@@ -42,7 +51,7 @@ class Writer {
       byte(0xdb);
       be32(static_cast<std::uint32_t>(n));
     }
-    out_.insert(out_.end(), s.begin(), s.end());
+    put(s.data(), n);
   }
   void uint(std::uint64_t v) {
     if (v < 128) {
@@ -63,21 +72,124 @@ class Writer {
       be64(static_cast<std::uint64_t>(v));
     }
   }
-  void raw(const std::vector<std::uint8_t>& bytes) { out_.insert(out_.end(), bytes.begin(), bytes.end()); }
+  // One JSON value, in the same bytes as nlohmann::json::to_msgpack (the smallest integer
+  // and float forms), several times faster for the small bodies messages carry.
+  void value(const nlohmann::json& j) {
+    using T = nlohmann::json::value_t;
+    switch (j.type()) {
+      case T::null: byte(0xc0); return;
+      // get_ref: the stored value itself, without get<>'s conversions.
+      case T::boolean: byte(j.get_ref<const nlohmann::json::boolean_t&>() ? 0xc3 : 0xc2); return;
+      case T::number_unsigned: return compact_uint(j.get_ref<const nlohmann::json::number_unsigned_t&>());
+      case T::number_integer: {
+        const std::int64_t v = j.get_ref<const nlohmann::json::number_integer_t&>();
+        if (v >= 0) return compact_uint(static_cast<std::uint64_t>(v));
+        if (v >= -32) return byte(static_cast<std::uint8_t>(static_cast<std::int8_t>(v)));
+        if (v >= INT8_MIN) {
+          byte(0xd0);
+          return byte(static_cast<std::uint8_t>(static_cast<std::int8_t>(v)));
+        }
+        if (v >= INT16_MIN) {
+          byte(0xd1);
+          return be16(static_cast<std::uint16_t>(static_cast<std::int16_t>(v)));
+        }
+        if (v >= INT32_MIN) {
+          byte(0xd2);
+          return be32(static_cast<std::uint32_t>(static_cast<std::int32_t>(v)));
+        }
+        byte(0xd3);
+        return be64(static_cast<std::uint64_t>(v));
+      }
+      case T::number_float: {
+        const double d = j.get_ref<const nlohmann::json::number_float_t&>();
+        const auto f = static_cast<float>(d);
+        if (d >= static_cast<double>(std::numeric_limits<float>::lowest()) &&
+            d <= static_cast<double>(std::numeric_limits<float>::max()) && static_cast<double>(f) == d) {
+          std::uint32_t bits;
+          std::memcpy(&bits, &f, sizeof bits);
+          byte(0xca);
+          return be32(bits);
+        }
+        std::uint64_t bits;
+        std::memcpy(&bits, &d, sizeof bits);
+        byte(0xcb);
+        return be64(bits);
+      }
+      case T::string: return str(j.get_ref<const std::string&>());
+      case T::array: {
+        const auto& a = j.get_ref<const nlohmann::json::array_t&>();
+        container_header(a.size(), 0x90, 0xdc);
+        for (const auto& v : a) value(v);
+        return;
+      }
+      case T::object: {
+        const auto& o = j.get_ref<const nlohmann::json::object_t&>();
+        container_header(o.size(), 0x80, 0xde);
+        for (const auto& [k, v] : o) {
+          str(k);
+          value(v);
+        }
+        return;
+      }
+      case T::binary: {  // rare: nlohmann's own writer, for its choice among the ext forms
+        const std::vector<std::uint8_t> bytes = nlohmann::json::to_msgpack(j);
+        return put(bytes.data(), bytes.size());
+      }
+      case T::discarded: return;
+    }
+  }
 
  private:
-  void byte(std::uint8_t b) { out_.push_back(b); }
-  void be16(std::uint16_t v) {
-    byte(static_cast<std::uint8_t>(v >> 8));
-    byte(static_cast<std::uint8_t>(v));
+  void compact_uint(std::uint64_t v) {
+    if (v < 128) {
+      byte(static_cast<std::uint8_t>(v));
+    } else if (v <= 0xff) {
+      byte(0xcc);
+      byte(static_cast<std::uint8_t>(v));
+    } else if (v <= 0xffff) {
+      byte(0xcd);
+      be16(static_cast<std::uint16_t>(v));
+    } else if (v <= 0xffffffffu) {
+      byte(0xce);
+      be32(static_cast<std::uint32_t>(v));
+    } else {
+      byte(0xcf);
+      be64(v);
+    }
   }
-  void be32(std::uint32_t v) {
-    for (int s = 24; s >= 0; s -= 8) byte(static_cast<std::uint8_t>(v >> s));
+  // fixarray/fixmap up to 15 entries, then the 16- and 32-bit forms (fix | 0x0c, ... + 1).
+  void container_header(std::size_t n, std::uint8_t fix, std::uint8_t form16) {
+    if (n < 16) {
+      byte(static_cast<std::uint8_t>(fix | n));
+    } else if (n <= 0xffff) {
+      byte(form16);
+      be16(static_cast<std::uint16_t>(n));
+    } else {
+      byte(static_cast<std::uint8_t>(form16 + 1));
+      be32(static_cast<std::uint32_t>(n));
+    }
   }
-  void be64(std::uint64_t v) {
-    for (int s = 56; s >= 0; s -= 8) byte(static_cast<std::uint8_t>(v >> s));
+  [[gnu::always_inline]] std::uint8_t* room(std::size_t n) {
+    if (used_ + n > out_.size()) [[unlikely]]
+      grow(n);
+    std::uint8_t* at = out_.data() + used_;
+    used_ += n;
+    return at;
+  }
+  [[gnu::noinline]] void grow(std::size_t n) { out_.resize(std::max(2 * out_.size(), used_ + n)); }
+  void put(const void* data, std::size_t n) {
+    if (n) std::memcpy(room(n), data, n);
+  }
+  void byte(std::uint8_t b) { *room(1) = b; }
+  void be16(std::uint16_t v) { big_endian(v, 2); }
+  void be32(std::uint32_t v) { big_endian(v, 4); }
+  void be64(std::uint64_t v) { big_endian(v, 8); }
+  void big_endian(std::uint64_t v, int bytes) {
+    std::uint8_t* at = room(static_cast<std::size_t>(bytes));
+    for (int i = bytes - 1; i >= 0; --i, v >>= 8) at[i] = static_cast<std::uint8_t>(v);
   }
   std::vector<std::uint8_t>& out_;
+  std::size_t used_;
 };
 
 class Reader {
@@ -248,10 +360,22 @@ class Reader {
   }
   nlohmann::json map(std::uint64_t n, int depth) {
     nlohmann::json o = nlohmann::json::object();
+    auto& entries = o.get_ref<nlohmann::json::object_t&>();
     for (std::uint64_t i = 0; i < n; ++i) {
-      nlohmann::json key = value(depth + 1);
-      std::string name = key.is_string() ? key.get<std::string>() : key.dump();
-      o[std::move(name)] = value(depth + 1);
+      std::string name;
+      if (is_str()) {
+        name = std::string(str());
+      } else {
+        const nlohmann::json key = value(depth + 1);
+        name = key.is_string() ? key.get<std::string>() : key.dump();
+      }
+      // Writers from a std::map (nlohmann's included) give keys in order, and an insertion
+      // at the end with that hint takes constant time. Out of order or repeated (the last
+      // value wins), the ordinary way.
+      if (entries.empty() || entries.rbegin()->first < name)
+        entries.emplace_hint(entries.end(), std::move(name), value(depth + 1));
+      else
+        entries[std::move(name)] = value(depth + 1);
     }
     return o;
   }

@@ -5,7 +5,9 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <cstring>
 #include <numeric>
 
@@ -270,4 +272,56 @@ TEST_CASE("missing optional body fields take their defaults", "[sdk][codec]") {
   CHECK(a.index == -1);
   CHECK(a.q_values.empty());
   CHECK_FALSE(a.forced);
+}
+
+TEST_CASE("the body is written in the bytes nlohmann's to_msgpack writes, every form at its edges", "[sdk][codec]") {
+  // The envelope writer has its own MessagePack writer for the body (it is faster); a reader
+  // must see no difference, down to the choice of integer, float and length forms.
+  json body = json::object();
+  json ints = json::array();
+  for (long long v : {0LL, 1LL, 127LL, 128LL, 255LL, 256LL, 65535LL, 65536LL, 4294967295LL, 4294967296LL, -1LL,
+                      -32LL, -33LL, -128LL, -129LL, -32768LL, -32769LL, -2147483648LL, -2147483649LL,
+                      std::numeric_limits<long long>::min(), std::numeric_limits<long long>::max()})
+    ints.push_back(v);
+  ints.push_back(std::numeric_limits<std::uint64_t>::max());
+  ints.push_back(std::uint64_t{200});
+  body["ints"] = ints;
+  body["floats"] = {0.0, 0.5, -2.25, 0.1, 1e300, -1e-300, 3.4028234663852886e38, 1e39, std::nan("")};
+  body["strings"] = {"", std::string(31, 'a'), std::string(32, 'b'), std::string(255, 'c'), std::string(256, 'd'),
+                     std::string(65535, 'e'), std::string(65536, 'f')};
+  body["flags"] = {true, false, nullptr};
+  body["arrays"] = {json::array(), json(std::vector<int>(15, 7)), json(std::vector<int>(16, 7)),
+                    json(std::vector<int>(65535, 1)), json(std::vector<int>(65536, 1))};
+  json small = json::object(), sixteen = json::object(), wide = json::object();
+  for (int i = 0; i < 15; ++i) small["k" + std::to_string(i)] = i;
+  for (int i = 0; i < 16; ++i) sixteen["k" + std::to_string(i)] = i;
+  for (int i = 0; i < 70000; ++i) wide["k" + std::to_string(i)] = i;
+  body["maps"] = {json::object(), small, sixteen, wide, {{"nested", {{"deeper", {1, {{"x", "y"}}}}}}}};
+  body["binary"] = json::binary({1, 2, 3});
+
+  // "body" is the envelope's last field, so the envelope ends with the body's bytes.
+  auto ends_with_body = [](const json& b) {
+    Message m;
+    m.type = "record";
+    m.body = b;
+    const EncodedMessage encoded = encode(m);
+    const std::vector<std::uint8_t> expected = json::to_msgpack(b);
+    return encoded.envelope.size() > expected.size() &&
+           std::equal(expected.begin(), expected.end(), encoded.envelope.end() - static_cast<long>(expected.size()));
+  };
+  CHECK(ends_with_body(body));
+  CHECK(ends_with_body({{"ext", json::binary({1, 2, 3, 4}, 7)}}));  // a subtype: MessagePack's ext forms
+
+  Message m;
+  m.type = "record";
+  m.body = body;
+  const EncodedMessage encoded = encode(m);
+
+  const Message back = decode(std::as_bytes(std::span(encoded.envelope)), {});
+  // NaN is not equal to itself; everything else must come back as it was.
+  CHECK(std::isnan(back.body["floats"].back().get<double>()));
+  json without_nan = body, back_without_nan = back.body;
+  without_nan["floats"].erase(without_nan["floats"].size() - 1);
+  back_without_nan["floats"].erase(back_without_nan["floats"].size() - 1);
+  CHECK(back_without_nan == without_nan);
 }
