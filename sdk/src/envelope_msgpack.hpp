@@ -53,9 +53,16 @@ class Writer {
     }
     put(s.data(), n);
   }
+  // The smallest form, as nlohmann::json::to_msgpack writes it.
   void uint(std::uint64_t v) {
     if (v < 128) {
       byte(static_cast<std::uint8_t>(v));
+    } else if (v <= 0xff) {
+      byte(0xcc);
+      byte(static_cast<std::uint8_t>(v));
+    } else if (v <= 0xffff) {
+      byte(0xcd);
+      be16(static_cast<std::uint16_t>(v));
     } else if (v <= 0xffffffffu) {
       byte(0xce);
       be32(static_cast<std::uint32_t>(v));
@@ -80,10 +87,10 @@ class Writer {
       case T::null: byte(0xc0); return;
       // get_ref: the stored value itself, without get<>'s conversions.
       case T::boolean: byte(j.get_ref<const nlohmann::json::boolean_t&>() ? 0xc3 : 0xc2); return;
-      case T::number_unsigned: return compact_uint(j.get_ref<const nlohmann::json::number_unsigned_t&>());
+      case T::number_unsigned: return uint(j.get_ref<const nlohmann::json::number_unsigned_t&>());
       case T::number_integer: {
         const std::int64_t v = j.get_ref<const nlohmann::json::number_integer_t&>();
-        if (v >= 0) return compact_uint(static_cast<std::uint64_t>(v));
+        if (v >= 0) return uint(static_cast<std::uint64_t>(v));
         if (v >= -32) return byte(static_cast<std::uint8_t>(static_cast<std::int8_t>(v)));
         if (v >= INT8_MIN) {
           byte(0xd0);
@@ -140,23 +147,6 @@ class Writer {
   }
 
  private:
-  void compact_uint(std::uint64_t v) {
-    if (v < 128) {
-      byte(static_cast<std::uint8_t>(v));
-    } else if (v <= 0xff) {
-      byte(0xcc);
-      byte(static_cast<std::uint8_t>(v));
-    } else if (v <= 0xffff) {
-      byte(0xcd);
-      be16(static_cast<std::uint16_t>(v));
-    } else if (v <= 0xffffffffu) {
-      byte(0xce);
-      be32(static_cast<std::uint32_t>(v));
-    } else {
-      byte(0xcf);
-      be64(v);
-    }
-  }
   // fixarray/fixmap up to 15 entries, then the 16- and 32-bit forms (fix | 0x0c, ... + 1).
   void container_header(std::size_t n, std::uint8_t fix, std::uint8_t form16) {
     if (n < 16) {
