@@ -2,6 +2,7 @@
 
 #include <vita/messages.hpp>
 
+#include <thread>
 
 namespace vita::core::rt {
 
@@ -76,20 +77,31 @@ void TreeRunner::cancel(std::uint64_t call_id) {
 }
 
 bool TreeRunner::pump(Clock::time_point until, bool wake_on_input) {
-  // Serves sockets until `until`; Ports::wait times out to the nanosecond, so the tick is
-  // met as precisely as a sleep would meet it. A message or a reply the tree may be waiting
-  // for returns early (true), so a running tree reacts at once instead of at the next
-  // periodic tick.
+  // Serves sockets until shortly before `until`, then sleeps the last stretch: the kernel
+  // lets a ppoll timeout run late by 0.1 % of its length (100 µs at 10 Hz), a sleep by the
+  // 50 µs timer slack only. A message or a reply the tree may be waiting for returns early
+  // (true), so a running tree reacts at once instead of at the next periodic tick.
+  constexpr auto kSleepMargin = std::chrono::microseconds(1500);
   while (true) {
     const auto now = Clock::now();
-    if (now >= until) return false;
-    if (ports_.wait(until - now, &control_)) drain_control();
+    if (now >= until) break;
+    const auto left = until - now;
+    if (left <= kSleepMargin) {
+      std::this_thread::sleep_until(until);
+      break;
+    }
+    if (ports_.wait(left - kSleepMargin, &control_)) drain_control();
     std::size_t news = ports_.drain_inputs();
     news += ports_.handle_replies();
     news += ports_.expire_calls(Clock::now());
     if (stop_requested_ || give_up_) return false;
     if (news > 0 && wake_on_input) return true;
   }
+  // The last stretch was slept: look at the sockets once more, without waiting.
+  if (ports_.wait(Clock::duration::zero(), &control_)) drain_control();
+  ports_.drain_inputs();
+  ports_.handle_replies();
+  return false;
 }
 
 void TreeRunner::run(std::promise<void>& started) {
