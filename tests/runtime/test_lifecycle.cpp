@@ -2,7 +2,9 @@
 // real `vita run` process stopped by SIGINT without losing acknowledged messages.
 #include "runtime_helpers.hpp"
 
+#include <chrono>
 #include <csignal>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <thread>
 #include <unistd.h>
@@ -257,4 +259,42 @@ children = [
   runtime->start();
   CHECK(runtime->wait() == RunOutcome::tree_success);
   CHECK(runtime->tick_lateness_us().size() == 1);  // only the first tick came from the 1 Hz grid
+}
+
+TEST_CASE("messages queued for the tree between ticks do not keep its thread busy", "[runtime][tree]") {
+  // The tree takes a message only when a leaf asks for it; until then it sits in the tree's
+  // queue, and the tree thread must still sleep between ticks rather than spin on it. CPU
+  // time, not wall time: an idle pipeline uses almost none however busy the machine is.
+  TempDir dir;
+  const auto file = dir.write("p.toml", pipeline_header("queued", "inproc", "tick_hz = 5") + R"(
+[[node]]
+id = "src"
+plugin = "test.counter"
+params = { rate_hz = 50.0, count = 5 }
+
+[tree]
+root = "main"
+[tree.nodes.main]
+type = "Sequence"
+children = [
+  { type = "Wait", ms = 1500 },
+  { type = "WaitMessage", topic = "src/out" },
+]
+)");
+  auto runtime = make_runtime(file);
+  auto cpu_seconds = [] {
+    rusage usage{};
+    getrusage(RUSAGE_SELF, &usage);
+    return static_cast<double>(usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) +
+           static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec) / 1e6;
+  };
+  const double cpu_before = cpu_seconds();
+  const auto wall_before = std::chrono::steady_clock::now();
+  runtime->start();
+  CHECK(runtime->wait() == RunOutcome::tree_success);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_before).count();
+  const double cpu = cpu_seconds() - cpu_before;
+  INFO("cpu " << cpu << " s over " << wall << " s");
+  REQUIRE(wall >= 1.4);  // the Wait ran its course while the messages were queued
+  CHECK(cpu < 0.1 * wall);  // spinning took 0.55 s of 1.8 s on a saturated machine, idling 0.005
 }

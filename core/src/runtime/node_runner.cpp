@@ -191,7 +191,8 @@ void NodeRunner::loop() {
     drain_control();
     while (true) {
       std::optional<Clock::duration> timeout;
-      if (auto wake = next_wakeup()) timeout = *wake - Clock::now();
+      if (ports_.has_queued()) timeout = Clock::duration::zero();
+      else if (auto wake = next_wakeup()) timeout = *wake - Clock::now();
       if (stopping_ && (!timeout || *timeout > std::chrono::milliseconds(10)))
         timeout = std::chrono::milliseconds(10);  // re-check whether producers finished
       if (ports_.wait(timeout, &control_)) drain_control();

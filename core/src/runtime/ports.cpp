@@ -313,7 +313,7 @@ void Ports::serve_requests(const Answer& answer) {
 bool Ports::wait(std::optional<Clock::duration> timeout, zmq::socket_t* control) {
   pollfds_.clear();
   watched_.clear();
-  bool pending = has_queued();
+  bool pending = false;  // a socket not known to be empty: look, do not wait
   auto fd_of = [](zmq::socket_t& socket, zmq::fd_t& fd) {
     if (fd < 0) fd = socket.get(zmq::sockopt::fd);  // fixed for the socket's life
     return fd;

@@ -137,8 +137,9 @@ class Ports {
   void serve_requests(const Answer& answer);
 
   // Waits, in one ppoll over the sockets' ZMQ_FDs, until a socket may have something to
-  // read or `timeout` has passed (nullopt: no limit). Returns at once while a queue holds
-  // messages or a socket's state is unknown. Idle sockets whose ZMQ_FD signalled become
+  // read or `timeout` has passed (nullopt: no limit). Returns at once while a socket's state
+  // is unknown. Queued messages do not count: the tree takes them only when a leaf asks, so
+  // a node runner passes a zero timeout itself while it has messages to deliver. Idle sockets whose ZMQ_FD signalled become
   // woken, for the next drain/serve/handle calls; the others are not touched. `control`, if
   // given, is watched too (the caller reads it until empty before the first wait and
   // whenever this returns true).
