@@ -77,14 +77,16 @@ void Ports::publish_end_of_stream(const std::atomic<bool>& give_up) {
 
 std::size_t Ports::drain_inputs() {
   std::size_t arrived = 0;
+  const bool requests_waiting = requests_ready();
   for (auto& in : inputs) {
     if (!in.open || in.readiness == Readiness::idle) continue;
     // The first message after a quiet spell is read alone and so reaches the node without
     // waiting for the read that would find the socket empty (system calls, a noticeable
     // share of a small message's hop). The next round reads on, before anything else is
     // delivered from this input: a node that was idle holds that one message beyond its
-    // queue, the one it is handling.
-    const bool alone = in.readiness == Readiness::woken && in.queue.empty();
+    // queue, the one it is handling. Not while a request may be waiting: it is answered
+    // after every message that came before it (see NodeRunner::loop).
+    const bool alone = in.readiness == Readiness::woken && in.queue.empty() && !requests_waiting;
     in.readiness = Readiness::unknown;
     while (in.policy == QueuePolicy::drop_oldest || in.queue.size() < in.capacity) {
       auto frames = wire::recv_frames(in.sub);
@@ -138,7 +140,7 @@ bool Ports::has_queued() const {
 
 bool Ports::requests_ready() const {
   for (const auto& s : services)
-    if (s.ready) return true;
+    if (s.readiness != Readiness::idle) return true;
   return false;
 }
 

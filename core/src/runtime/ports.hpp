@@ -117,7 +117,7 @@ class Ports {
   };
   std::optional<Delivery> next_delivery();
   bool has_queued() const;
-  // Whether a service socket signalled (a request may be waiting).
+  // Whether a service socket may hold a request (not seen empty since).
   bool requests_ready() const;
   void close_inputs();
 
