@@ -172,12 +172,9 @@ struct SessionResult {
 
 // The record directory a session wrote (there is one per coachee and week in a fresh --out).
 fs::path find_record(const fs::path& records, const std::string& coachee, int week) {
-  const fs::path dir = records / coachee;
   const std::string prefix = "week" + std::to_string(week) + "-";
-  std::error_code ec;
-  if (!fs::is_directory(dir, ec)) return {};
-  for (const auto& e : fs::directory_iterator(dir, ec))
-    if (e.is_directory() && e.path().filename().string().rfind(prefix, 0) == 0) return e.path();
+  for (const auto& record : find_session_records({records / coachee}))
+    if (record.filename().string().rfind(prefix, 0) == 0) return record;
   return {};
 }
 
@@ -206,11 +203,8 @@ int cmd_simulate(const Args& args) {
   bool quiet = false;
   std::vector<std::string> user_overrides;
   auto number = [&](std::size_t& i, long long& dst, long long lo) {
-    if (i + 1 >= args.size()) return false;
-    const std::string& v = args[++i];
-    char* end = nullptr;
-    const long long x = std::strtoll(v.c_str(), &end, 10);
-    if (v.empty() || *end || x < lo) return false;
+    long long x = 0;
+    if (i + 1 >= args.size() || !parse_int(args[++i], x) || x < lo) return false;
     dst = x;
     return true;
   };

@@ -62,11 +62,6 @@ Exit codes: 0 trained and written, 1 bad data (the message names file and line),
 session records under a DATA directory, or MODEL could not be written, 2 usage.
 )";
 
-bool parse_int(const std::string& s, long long& out) {
-  const auto r = std::from_chars(s.data(), s.data() + s.size(), out);
-  return !s.empty() && r.ec == std::errc() && r.ptr == s.data() + s.size();
-}
-
 bool parse_double(const std::string& s, double& out) {
   const auto r = std::from_chars(s.data(), s.data() + s.size(), out);
   return !s.empty() && r.ec == std::errc() && r.ptr == s.data() + s.size() && std::isfinite(out);

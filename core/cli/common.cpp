@@ -3,6 +3,7 @@
 #include <vita/core/plugin_registry.hpp>
 
 #include <algorithm>
+#include <charconv>
 #include <iostream>
 
 namespace vita::cli {
@@ -45,6 +46,11 @@ Checked check(const std::filesystem::path& file, const std::vector<std::string>&
   core::PluginRegistry registry(c.loaded.spec.plugin_paths);
   c.validated = core::validate(c.loaded.spec, registry);
   return c;
+}
+
+bool parse_int(const std::string& text, long long& out) {
+  const auto r = std::from_chars(text.data(), text.data() + text.size(), out);
+  return !text.empty() && r.ec == std::errc() && r.ptr == text.data() + text.size();
 }
 
 std::vector<std::filesystem::path> find_session_records(const std::vector<std::filesystem::path>& roots) {

@@ -43,6 +43,9 @@ struct Checked {
   core::Diagnostics all_errors() const;
 };
 
+// A whole decimal integer ("12", "-3"); false for anything else, including "12x" and "".
+bool parse_int(const std::string& text, long long& out);
+
 // Loads and validates; structural errors and contract errors are reported together.
 Checked check(const std::filesystem::path& file, const std::vector<std::string>& overrides);
 

@@ -9,6 +9,7 @@
 
 #include <catch2/catch.hpp>
 #include <vita_test/plugin_node.hpp>
+#include <vita_test/records.hpp>
 #include <vita_test/temp_dir.hpp>
 
 #include <fstream>
@@ -17,6 +18,7 @@
 
 namespace fs = std::filesystem;
 using nlohmann::json;
+using vita::test::read_json;
 using vita::test::TempDir;
 
 namespace {
@@ -58,11 +60,6 @@ std::string message_of(const std::function<void()>& f) {
     return e.what();
   }
   return "(no exception)";
-}
-
-json read_json(const fs::path& p) {
-  std::ifstream in(p);
-  return json::parse(in);
 }
 
 std::string read_text(const fs::path& p) {

@@ -7,6 +7,7 @@
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 #include <vita_test/process.hpp>
+#include <vita_test/records.hpp>
 #include <vita_test/temp_dir.hpp>
 
 #include <fstream>
@@ -28,14 +29,6 @@ const fs::path kEndOfInput = kRecords / "P01" / "week2-20250308T100000Z";
 const fs::path kFlagged = kRecords / "P02" / "week3-20250315T100000Z";
 const fs::path kStoppedAtClosing = kRecords / "P03" / "week4-20250322T100000Z";
 
-std::vector<json> lines_of(const fs::path& file) {
-  std::vector<json> lines;
-  std::ifstream in(file);
-  for (std::string line; std::getline(in, line);)
-    if (!line.empty()) lines.push_back(json::parse(line));
-  return lines;
-}
-
 Eigen::VectorXd state_of(const json& turn) {
   const auto v = turn["state"].get<std::vector<double>>();
   return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
@@ -51,7 +44,7 @@ struct Expected {
 
 // Compares the transitions with the pairs of the record's own lines.
 void check_pairs(const dqn::Dataset& set, const fs::path& record, const std::vector<Expected>& expected) {
-  const auto turns = lines_of(record / "turns.jsonl");
+  const auto turns = vita::test::read_json_lines(record / "turns.jsonl");
   REQUIRE(set.transitions.size() == expected.size());
   for (std::size_t i = 0; i < expected.size(); ++i) {
     INFO(record.filename().string() << " transition " << i);
@@ -143,7 +136,7 @@ TEST_CASE("concatenated turns of several sessions are never paired across sessio
   CHECK(set.end_reasons == std::map<std::string, std::size_t>{{"unknown", 2}});
   REQUIRE(set.transitions.size() == 5);
   CHECK(set.transitions[1].done == false);  // end of input: truncated, not terminal
-  CHECK(set.transitions[1].next_state == state_of(lines_of(kEndOfInput / "turns.jsonl")[2]));
+  CHECK(set.transitions[1].next_state == state_of(vita::test::read_json_lines(kEndOfInput / "turns.jsonl")[2]));
   CHECK(set.transitions[4].done == true);
 }
 
@@ -261,7 +254,7 @@ TEST_CASE("records of real vita run sessions train a policy with one transition 
   CHECK(set.end_reasons.at("completed") == 1);
   const std::vector<int> script = {1, 0, 2};  // follow_up, summarise, new_episode
   std::vector<Expected> expected;
-  const auto turns = lines_of(whole / "turns.jsonl");
+  const auto turns = vita::test::read_json_lines(whole / "turns.jsonl");
   REQUIRE(turns.size() == 8);
   for (int t = 0; t < 7; ++t)
     expected.push_back({t, t + 1, script[static_cast<std::size_t>(t % 3)],
@@ -269,7 +262,7 @@ TEST_CASE("records of real vita run sessions train a policy with one transition 
   check_pairs(set, whole, expected);
   const auto short_set = dqn::load_session_record(cut);
   CHECK(short_set.end_reasons.at("end_of_input") == 1);
-  const auto cut_turns = lines_of(cut / "turns.jsonl");
+  const auto cut_turns = vita::test::read_json_lines(cut / "turns.jsonl");
   check_pairs(short_set, cut,
               {{0, 1, 1, cut_turns[1]["reward"].get<double>(), false},
                {1, 2, 0, cut_turns[2]["reward"].get<double>(), false}});

@@ -79,8 +79,8 @@ class SimulatedCoachee final : public vita::Node {
     }
     persona_ = it->second;
     week_ = static_cast<int>(p.get<std::int64_t>("week"));
-    exercise_ = exercise_of_week(p.get<std::string>("study"), week_);
-    bank_ = vita::sim::load_sentence_bank(p.get<std::string>("answers_dir"), exercise_);
+    bank_ = vita::sim::load_sentence_bank(p.get<std::string>("answers_dir"),
+                                          exercise_of_week(p.get<std::string>("study"), week_));
     rng_.seed(static_cast<std::uint64_t>(p.get<std::int64_t>("seed")));
     // Samples fall halfway between whole periods, never on a boundary such as the end of
     // the 60 s valence baseline, where a millisecond of start-up delay could move them.
@@ -174,7 +174,6 @@ class SimulatedCoachee final : public vita::Node {
   vita::sim::SentenceBank bank_;
   vita::sim::AnswerWriter writer_{bank_};
   std::vector<std::string> answer_kinds_;
-  std::string exercise_;
   int week_ = 1;
   std::mt19937_64 rng_;
   std::int64_t origin_ns_ = 0;
