@@ -18,28 +18,114 @@ Blob Blob::copy_of(const void* data, std::size_t size) {
 
 Blob Blob::from_vector(std::vector<std::byte> bytes) { return from_values(std::move(bytes)); }
 
+// ---- Body ---------------------------------------------------------------------------
+
+namespace {
+// What an empty bytes_ stands for.
+constexpr std::uint8_t kEmptyMap[] = {0x80};
+
+nlohmann::json read_tree(const std::string& bytes) {
+  if (bytes.empty()) return nlohmann::json::object();
+  detail::mp::Reader r(reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size());
+  return r.value();
+}
+}  // namespace
+
+Body::Body(nlohmann::json value) : tree_(std::make_unique<nlohmann::json>(std::move(value))), edited_(true) {}
+
+Body Body::from_msgpack(std::span<const std::uint8_t> bytes) {
+  try {
+    detail::mp::Reader r(bytes.data(), bytes.size());
+    r.skip(/*readable=*/true);
+    if (!r.at_end()) throw std::runtime_error("bytes after the first value");
+  } catch (const std::runtime_error& e) {
+    throw std::invalid_argument(std::string("message body is not one MessagePack value: ") + e.what());
+  }
+  return detail::BodyAccess::adopt(std::string(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+}
+
+Body::Body(const Body& other) : edited_(other.edited_ && other.tree_) {
+  // The tree is copied only when it is what counts; otherwise the bytes say it all.
+  if (edited_) tree_ = std::make_unique<nlohmann::json>(*other.tree_);
+  else bytes_ = other.bytes_;
+}
+
+Body& Body::operator=(const Body& other) {
+  if (this != &other) *this = Body(other);
+  return *this;
+}
+
+Body::Body(Body&& other) noexcept
+    : bytes_(std::move(other.bytes_)), tree_(std::move(other.tree_)), edited_(other.edited_) {
+  other.bytes_.clear();
+  other.edited_ = false;
+}
+
+Body& Body::operator=(Body&& other) noexcept {
+  if (this != &other) {
+    bytes_ = std::move(other.bytes_);
+    tree_ = std::move(other.tree_);
+    edited_ = other.edited_;
+    other.bytes_.clear();
+    other.edited_ = false;
+  }
+  return *this;
+}
+
+Body::~Body() = default;
+
+const nlohmann::json& Body::json() const {
+  if (!tree_) tree_ = std::make_unique<nlohmann::json>(read_tree(bytes_));
+  return *tree_;
+}
+
+nlohmann::json& Body::edit() {
+  json();
+  edited_ = true;
+  return *tree_;
+}
+
+std::span<const std::uint8_t> Body::msgpack() const {
+  if (edited_ && tree_) {
+    bytes_.clear();
+    {
+      detail::mp::StringWriter w(bytes_, 64);
+      w.value(*tree_);
+    }
+    edited_ = false;  // the tree stays, as the cache of these bytes
+  }
+  if (bytes_.empty()) return kEmptyMap;
+  return {reinterpret_cast<const std::uint8_t*>(bytes_.data()), bytes_.size()};
+}
+
+void to_json(nlohmann::json& j, const Body& body) { j = body.json(); }
+
+// ---- Envelope ---------------------------------------------------------------------------
+
+void encode_envelope(const Message& m, std::vector<std::uint8_t>& out) {
+  detail::mp::Writer w(out, 80 + m.type.size() + m.header.source.size() + detail::BodyAccess::size_hint(m.body));
+  w.map_header(8);
+  w.str("v");
+  w.uint(kEnvelopeVersion);
+  w.str("type");
+  w.str(m.type);
+  w.str("seq");
+  w.uint(m.header.seq);
+  w.str("t_steady");
+  w.sint(m.header.steady_ns);
+  w.str("t_wall");
+  w.sint(m.header.wall_ns);
+  w.str("src");
+  w.str(m.header.source);
+  w.str("blobs");
+  w.uint(m.blobs.size());
+  w.str("body");
+  detail::BodyAccess::write(w, m.body);
+}
+
 EncodedMessage encode(const Message& m) {
   EncodedMessage out;
-  {
-    detail::mp::Writer w(out.envelope, 96 + m.type.size() + m.header.source.size());
-    w.map_header(8);
-    w.str("v");
-    w.uint(kEnvelopeVersion);
-    w.str("type");
-    w.str(m.type);
-    w.str("seq");
-    w.uint(m.header.seq);
-    w.str("t_steady");
-    w.sint(m.header.steady_ns);
-    w.str("t_wall");
-    w.sint(m.header.wall_ns);
-    w.str("src");
-    w.str(m.header.source);
-    w.str("blobs");
-    w.uint(m.blobs.size());
-    w.str("body");
-    w.value(m.body);
-  }
+  encode_envelope(m, out.envelope);
   out.blobs = m.blobs;
   return out;
 }
@@ -80,7 +166,7 @@ Message decode(std::span<const std::byte> bytes, std::vector<Blob> blobs) {
   bool is_integer[kFields] = {};
   std::string_view texts[kFields];
   bool is_text[kFields] = {};
-  nlohmann::json body;
+  Body body;
   std::optional<std::string> body_error;
   try {
     detail::mp::Reader r(base, bytes.size());
@@ -104,8 +190,11 @@ Message decode(std::span<const std::byte> bytes, std::vector<Blob> blobs) {
           }
           break;
         case kBody:
+          // Checked (every byte, as a JSON tree would read it) and kept as bytes: no tree.
           try {
-            body = value.value();
+            value.skip(/*readable=*/true);
+            body = detail::BodyAccess::adopt(
+                std::string(reinterpret_cast<const char*>(start), static_cast<std::size_t>(value.position() - start)));
             r = value;
           } catch (const std::runtime_error& ex) {
             body_error = ex.what();

@@ -319,8 +319,8 @@ TEST_CASE("the body is written in the bytes nlohmann's to_msgpack writes, every 
 
   const Message back = decode(std::as_bytes(std::span(encoded.envelope)), {});
   // NaN is not equal to itself; everything else must come back as it was.
-  CHECK(std::isnan(back.body["floats"].back().get<double>()));
-  json without_nan = body, back_without_nan = back.body;
+  CHECK(std::isnan(back.body.json()["floats"].back().get<double>()));
+  json without_nan = body, back_without_nan = back.body.json();
   without_nan["floats"].erase(without_nan["floats"].size() - 1);
   back_without_nan["floats"].erase(back_without_nan["floats"].size() - 1);
   CHECK(back_without_nan == without_nan);

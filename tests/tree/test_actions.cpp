@@ -25,7 +25,7 @@ TEST_CASE("Publish substitutes blackboard values keeping their types") {
   const auto& p = h.io.published[0];
   CHECK(p.topic == "say");
   CHECK(p.message.type == "event");
-  const json& body = p.message.body;
+  const json& body = p.message.body.json();
   CHECK(body["count"].is_number_integer());
   CHECK(body["count"] == 3);
   CHECK(body["who"] == "hi Ada!");
@@ -53,7 +53,7 @@ TEST_CASE("Substitution walks into stored objects and arrays with dotted keys") 
   Harness h(b.spec, {},
             {{"answer", {{"body", {{"text", "a walk"}, {"words", {"a", "walk"}}}}}}, {"a.b", "as written"}});
   CHECK(h.tick() == Status::success);
-  const json& body = h.io.published.at(0).message.body;
+  const json& body = h.io.published.at(0).message.body.json();
   CHECK(body["text"] == "a walk");
   CHECK(body["quote"] == "You said: a walk");
   CHECK(body["first"] == "a");

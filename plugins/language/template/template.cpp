@@ -168,10 +168,11 @@ class TemplateLanguage final : public vita::Node {
   vita::Message on_request(vita::Context&, std::string_view service, const vita::Message& request) override {
     const auto t0 = std::chrono::steady_clock::now();
     if (service != "generate") throw std::runtime_error("unknown service '" + std::string(service) + "'");
-    if (request.type == "record" && request.body.is_object() && !request.body.contains("fields") &&
-        !request.body.empty()) {
+    const nlohmann::json& request_body = request.body.json();
+    if (request.type == "record" && request_body.is_object() && !request_body.contains("fields") &&
+        !request_body.empty()) {
       std::vector<std::string> keys;
-      for (const auto& [k, v] : request.body.items()) keys.push_back(k);
+      for (const auto& [k, v] : request_body.items()) keys.push_back(k);
       throw std::runtime_error("generate: a record request carries its values in body.fields, got body keys: " +
                                joined(keys));
     }

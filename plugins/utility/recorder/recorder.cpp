@@ -39,7 +39,7 @@ class Recorder final : public vita::Node {
     const auto& m = in.message;
     nlohmann::json line = {{"t_wall_ns", m.header.wall_ns}, {"t_steady_ns", m.header.steady_ns},
                            {"source", m.header.source},     {"seq", m.header.seq},
-                           {"type", m.type},                {"body", m.body}};
+                           {"type", m.type},                {"body", m.body.json()}};
     if (m.type == vita::msg::FeatureVector::type_name) {
       // Features are small and the point of a record: write their values, not a blob size.
       const auto f = vita::msg::FeatureVector::from_message(m);

@@ -326,7 +326,7 @@ class Session final : public vita::Node {
 
   void log_event(const vita::Message& m) {
     if (events_fd_ < 0) return;
-    json line = {{"t_wall_ns", m.header.wall_ns}, {"source", m.header.source}, {"type", m.type}, {"body", m.body}};
+    json line = {{"t_wall_ns", m.header.wall_ns}, {"source", m.header.source}, {"type", m.type}, {"body", m.body.json()}};
     if (m.type == vita::msg::FeatureVector::type_name) line.erase("body");  // values are in blobs
     const std::string text = line.dump(-1, ' ', false, json::error_handler_t::replace) + "\n";
     // Flushed by the kernel's page cache; turns.jsonl is the file that is fsynced per turn.

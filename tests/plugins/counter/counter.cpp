@@ -55,7 +55,7 @@ class Counter final : public vita::Node {
       r.fields = {{"n", n_}};
       vita::Message m = r.to_message();
       if (!payload_.empty()) {
-        m.body["payload"] = {{"blob", 0}};
+        m.body.edit()["payload"] = {{"blob", 0}};
         m.blobs.push_back(vita::Blob::copy_of(payload_.data(), payload_.size()));
       }
       ctx.publish("out", std::move(m));

@@ -39,7 +39,7 @@ class Sink final : public vita::Node {
     if (delay_.count()) std::this_thread::sleep_for(delay_);
     ++received_;
     dropped_ += in.dropped_before;
-    const auto& body = in.message.body;
+    const auto& body = in.message.body.json();
     last_n_ = body.contains("fields") && body["fields"].contains("n") ? body["fields"]["n"].get<long long>() : -1;
     if (log_.is_open())
       log_ << last_n_ << ' ' << in.message.header.seq << ' ' << in.dropped_before << ' ' << in.message.type << ' '

@@ -33,7 +33,7 @@ class CallService final : public TreeNode {
       ctx().blackboard.set(store_ + "_ms", std::chrono::duration<double, std::milli>(ctx().now() - started_).count());
     if (result->ok()) {
       if (!store_.empty()) {
-        ctx().blackboard.set(store_, result->reply.body);
+        ctx().blackboard.set(store_, result->reply.body.json());
         ctx().blackboard.erase(store_ + "_error");
       }
       return Status::success;

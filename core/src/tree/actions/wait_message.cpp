@@ -38,9 +38,10 @@ class WaitMessage final : public TreeNode {
 
  private:
   static bool matches(const Message& m, const nlohmann::json& match) {
+    const nlohmann::json& body = m.body.json();
     for (auto it = match.begin(); it != match.end(); ++it) {
-      auto v = m.body.find(it.key());
-      if (v == m.body.end() || *v != it.value()) return false;
+      auto v = body.find(it.key());
+      if (v == body.end() || *v != it.value()) return false;
     }
     return true;
   }

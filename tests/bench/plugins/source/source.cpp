@@ -53,7 +53,7 @@ class Source final : public vita::Node {
     r.fields = {{"n", ++n_}};
     vita::Message m = r.to_message();
     if (payload_.size() > 0) {
-      m.body["payload"] = {{"blob", 0}};
+      m.body.edit()["payload"] = {{"blob", 0}};
       m.blobs.push_back(payload_);
     }
     const std::int64_t t = vita::steady_now_ns();

@@ -19,14 +19,15 @@ struct StreamMark {
 
 inline StreamMark read_mark(const Message& m) {
   StreamMark mark;
-  if (auto it = m.body.find("end"); it != m.body.end() && it->is_boolean()) mark.end = it->get<bool>();
-  if (auto it = m.body.find("utterance"); it != m.body.end() && it->is_string()) mark.utterance = it->get<std::string>();
+  const nlohmann::json& body = m.body.json();
+  if (auto it = body.find("end"); it != body.end() && it->is_boolean()) mark.end = it->get<bool>();
+  if (auto it = body.find("utterance"); it != body.end() && it->is_string()) mark.utterance = it->get<std::string>();
   return mark;
 }
 
 inline void write_mark(Message& m, const StreamMark& mark) {
-  if (mark.end) m.body["end"] = true;
-  if (!mark.utterance.empty()) m.body["utterance"] = mark.utterance;
+  if (mark.end) m.body.edit()["end"] = true;
+  if (!mark.utterance.empty()) m.body.edit()["utterance"] = mark.utterance;
 }
 
 }  // namespace vita::audio
