@@ -11,10 +11,14 @@ void release_owner(void*, void* hint) { delete static_cast<std::shared_ptr<const
 }  // namespace
 
 void append_frames(std::vector<zmq::message_t>& frames, const Message& message) {
-  EncodedMessage encoded = encode(message);
-  frames.reserve(frames.size() + 1 + encoded.blobs.size());
-  frames.emplace_back(encoded.envelope.data(), encoded.envelope.size());
-  for (const Blob& blob : encoded.blobs) {
+  // The envelope is written into this thread's buffer and copied into its frame: one
+  // allocation per message (the frame's), not two.
+  thread_local std::vector<std::uint8_t> envelope;
+  envelope.clear();
+  encode_envelope(message, envelope);
+  frames.reserve(frames.size() + 1 + message.blobs.size());
+  frames.emplace_back(envelope.data(), envelope.size());
+  for (const Blob& blob : message.blobs) {
     if (blob.size() == 0) {
       frames.emplace_back();
       continue;
@@ -36,11 +40,10 @@ bool send_frames(zmq::socket_t& socket, std::vector<zmq::message_t>& frames, boo
   return true;
 }
 
-std::optional<std::vector<zmq::message_t>> recv_frames(zmq::socket_t& socket) {
+bool recv_frames(zmq::socket_t& socket, std::vector<zmq::message_t>& frames) {
+  frames.clear();
   zmq::message_t first;
-  if (!socket.recv(first, zmq::recv_flags::dontwait)) return std::nullopt;
-  std::vector<zmq::message_t> frames;
-  frames.reserve(first.more() ? 2 : 1);  // most messages have at most one blob
+  if (!socket.recv(first, zmq::recv_flags::dontwait)) return false;
   bool more = first.more();
   frames.push_back(std::move(first));
   while (more) {
@@ -49,7 +52,7 @@ std::optional<std::vector<zmq::message_t>> recv_frames(zmq::socket_t& socket) {
     more = part.more();
     frames.push_back(std::move(part));
   }
-  return frames;
+  return true;
 }
 
 Message decode_frames(std::vector<zmq::message_t>& frames, std::size_t first) {

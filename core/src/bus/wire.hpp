@@ -22,8 +22,9 @@ void append_frames(std::vector<zmq::message_t>& frames, const Message& message);
 // dontwait) — the caller decides whether to retry.
 bool send_frames(zmq::socket_t& socket, std::vector<zmq::message_t>& frames, bool dontwait);
 
-// Receives one multipart message without waiting; nullopt when none is queued.
-std::optional<std::vector<zmq::message_t>> recv_frames(zmq::socket_t& socket);
+// Receives one multipart message without waiting into `frames` (cleared first; a caller
+// that reuses one vector allocates nothing for it); false when none is queued.
+bool recv_frames(zmq::socket_t& socket, std::vector<zmq::message_t>& frames);
 
 // Decodes frames[first..] as a Message; blob frames are adopted without copying.
 Message decode_frames(std::vector<zmq::message_t>& frames, std::size_t first = 0);

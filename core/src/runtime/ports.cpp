@@ -58,11 +58,11 @@ ClientPort* Ports::find_client(std::string_view name) {
 void Ports::publish(OutputPort& out, Message message, const std::atomic<bool>& give_up) {
   stamp(out, message);
   if (out.expected_subscribers > 0 || !out.pub_block) {
-    std::vector<zmq::message_t> frames;
-    wire::append_frames(frames, message);
+    frames_.clear();
+    wire::append_frames(frames_, message);
     // A plain PUB never blocks: at its high-water mark it drops, and the consumer sees the
     // gap in sequence numbers.
-    wire::send_frames(out.pub, frames, true);
+    wire::send_frames(out.pub, frames_, true);
   }
   if (out.pub_block) send_blocking(*out.pub_block, message, give_up);
 }
@@ -89,12 +89,11 @@ std::size_t Ports::drain_inputs() {
     const bool alone = in.readiness == Readiness::woken && in.queue.empty() && !requests_waiting;
     in.readiness = Readiness::unknown;
     while (in.policy == QueuePolicy::drop_oldest || in.queue.size() < in.capacity) {
-      auto frames = wire::recv_frames(in.sub);
-      if (!frames) {
+      if (!wire::recv_frames(in.sub, frames_)) {
         in.readiness = Readiness::idle;
         break;
       }
-      Message m = wire::decode_frames(*frames);
+      Message m = wire::decode_frames(frames_);
       ++arrived;
       if (m.header.seq > in.last_seq + 1 && in.last_seq != 0) {
         const std::uint64_t lost = m.header.seq - in.last_seq - 1;
@@ -213,20 +212,21 @@ std::size_t Ports::handle_replies() {
   for (auto& client : clients) {
     if (client.readiness == Readiness::idle) continue;
     client.readiness = Readiness::unknown;
-    while (auto frames = wire::recv_frames(client.dealer)) {
-      if (frames->size() < 2) continue;
-      auto it = client.pending.find(read_id((*frames)[0]));
+    while (wire::recv_frames(client.dealer, frames_)) {
+      auto& frames = frames_;
+      if (frames.size() < 2) continue;
+      auto it = client.pending.find(read_id(frames[0]));
       if (it == client.pending.end()) continue;  // late reply after its deadline: dropped
       auto handler = std::move(it->second.handler);
       client.pending.erase(it);
       CallResult r;
-      const std::string status = frame_text((*frames)[1]);
+      const std::string status = frame_text(frames[1]);
       try {
         if (status == "ok") {
-          r.reply = wire::decode_frames(*frames, 2);
+          r.reply = wire::decode_frames(frames, 2);
         } else {
           r.status = CallResult::Status::remote_error;
-          r.error = frames->size() > 2 ? frame_text((*frames)[2]) : "remote error";
+          r.error = frames.size() > 2 ? frame_text(frames[2]) : "remote error";
         }
       } catch (const std::exception& e) {
         r.status = CallResult::Status::remote_error;
@@ -286,14 +286,15 @@ void Ports::serve_requests(const Answer& answer) {
   for (auto& svc : services) {
     if (svc.readiness == Readiness::idle) continue;
     svc.readiness = Readiness::unknown;
-    while (auto frames = wire::recv_frames(svc.router)) {
+    while (wire::recv_frames(svc.router, frames_)) {
+      auto& frames = frames_;
       // [caller identity][call id][envelope][blobs...]
-      if (frames->size() < 3) continue;
+      if (frames.size() < 3) continue;
       std::vector<zmq::message_t> reply;
-      reply.push_back(std::move((*frames)[0]));
-      reply.push_back(std::move((*frames)[1]));
+      reply.push_back(std::move(frames[0]));
+      reply.push_back(std::move(frames[1]));
       try {
-        Message request = wire::decode_frames(*frames, 2);
+        Message request = wire::decode_frames(frames, 2);
         Message response = answer(svc.service, request);
         response.header.seq = request.header.seq;
         if (response.header.steady_ns == 0) response.header.steady_ns = steady_now_ns();

@@ -146,6 +146,10 @@ class Ports {
   bool wait(std::optional<Clock::duration> timeout, zmq::socket_t* control);
 
  private:
+  // The frames of one message, reused by every send and receive here (one vector, not one
+  // per message). A handler that calls or publishes reuses it too, so each use is done with
+  // it before it runs node code.
+  std::vector<zmq::message_t> frames_;
   std::vector<pollfd> pollfds_;        // reused by wait()
   std::vector<Readiness*> watched_;  // the state behind each of pollfds_
   zmq::socket_t* control_ = nullptr;
