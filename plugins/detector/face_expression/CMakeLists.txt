@@ -9,7 +9,7 @@ set_target_properties(vita_face_expression_net PROPERTIES
   CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON POSITION_INDEPENDENT_CODE ON)
 
 vita_add_plugin(NAME detector.face_expression SOURCES face_expression.cpp
-                LIBRARIES vita_face_expression_net ${CMAKE_DL_LIBS})
+                LIBRARIES vita_face_chain ${CMAKE_DL_LIBS})
 
 # The weights come from npm (package.json here; .ci/dev.sh runs `npm ci`). The plugin reads
 # them from detector.face_expression/ beside its own library, the same relative place in the

@@ -4,6 +4,7 @@
 // the box message and the circumplex table.
 #include "vita_face/circumplex.hpp"
 #include "vita_face/expression_net.hpp"
+#include "vita_vision/face_chain.hpp"
 
 #include <vita/vita.hpp>
 
@@ -11,9 +12,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <deque>
 #include <filesystem>
-#include <optional>
 #include <string>
 
 namespace {
@@ -27,70 +26,9 @@ fs::path own_directory() {
   return {};
 }
 
-// A face box in frame pixels, as the box message carries it.
-struct FaceBox {
-  double x = 0, y = 0, width = 0, height = 0;
-  double confidence = 1.0;
-  std::optional<std::uint64_t> frame_seq;  // which frame it was found in; none: the latest
-};
+using vita_vision::FaceBox;
 
-FaceBox parse_box(const vita::msg::Event& e) {
-  FaceBox b;
-  auto number = [&](const char* key) {
-    if (!e.data.contains(key) || !e.data[key].is_number())
-      throw std::runtime_error("face box event: data." + std::string(key) + " must be a number, got " +
-                               (e.data.contains(key) ? e.data[key].dump() : std::string("nothing")) +
-                               " (data: " + e.data.dump() + ")");
-    return e.data[key].get<double>();
-  };
-  b.x = number("x");
-  b.y = number("y");
-  b.width = number("width");
-  b.height = number("height");
-  b.confidence = e.probability;
-  if (e.data.contains("frame_seq") && !e.data["frame_seq"].is_null()) {
-    if (!e.data["frame_seq"].is_number_unsigned())
-      throw std::runtime_error("face box event: data.frame_seq must be an unsigned integer, got " +
-                               e.data["frame_seq"].dump());
-    b.frame_seq = e.data["frame_seq"].get<std::uint64_t>();
-  }
-  return b;
-}
-
-// The RGB pixels of `frame` inside the box, cut as face-api cuts a detection: the box floored
-// to whole pixels and clipped to the frame. Empty when nothing of the box is inside.
-vita_face::RgbImage crop_rgb(const vita::msg::VideoFrame& frame, const FaceBox& box) {
-  const int x0 = std::clamp(static_cast<int>(std::floor(box.x)), 0, frame.width);
-  const int y0 = std::clamp(static_cast<int>(std::floor(box.y)), 0, frame.height);
-  const int x1 = std::clamp(static_cast<int>(std::floor(box.x + box.width)), 0, frame.width);
-  const int y1 = std::clamp(static_cast<int>(std::floor(box.y + box.height)), 0, frame.height);
-  vita_face::RgbImage crop;
-  if (x1 <= x0 || y1 <= y0) return crop;
-  crop.width = x1 - x0;
-  crop.height = y1 - y0;
-  crop.pixels.resize(static_cast<std::size_t>(crop.width) * crop.height * 3);
-  const int bpp = vita::msg::bytes_per_pixel(frame.format);
-  // Channel offsets of R, G, B within a pixel; gray repeats its one channel.
-  int r = 0, g = 1, b = 2;
-  switch (frame.format) {
-    case vita::msg::PixelFormat::gray8: r = g = b = 0; break;
-    case vita::msg::PixelFormat::bgr8:
-    case vita::msg::PixelFormat::bgra8: r = 2, b = 0; break;
-    default: break;
-  }
-  const auto* pixels = reinterpret_cast<const unsigned char*>(frame.pixels.data());
-  float* out = crop.pixels.data();
-  for (int y = y0; y < y1; ++y) {
-    const unsigned char* row = pixels + static_cast<std::size_t>(y) * frame.stride;
-    for (int x = x0; x < x1; ++x) {
-      const unsigned char* p = row + static_cast<std::size_t>(x) * bpp;
-      *out++ = p[r];
-      *out++ = p[g];
-      *out++ = p[b];
-    }
-  }
-  return crop;
-}
+using vita_vision::crop_rgb;
 
 class FaceExpression final : public vita::Node {
  public:
@@ -127,18 +65,13 @@ class FaceExpression final : public vita::Node {
 
   void configure(const vita::Params& p) override {
     whole_frame_ = p.get<std::string>("face_source") == "whole_frame";
-    fs::path dir = p.get<std::string>("model_dir");
-    if (dir.empty()) {
-      const fs::path beside = own_directory() / "detector.face_expression";
-      const fs::path fallback = VITA_FACE_EXPRESSION_MODEL_FALLBACK;
-      const char* manifest = "face_expression_model-weights_manifest.json";
-      std::error_code ec;
-      dir = fs::is_regular_file(beside / manifest, ec) ? beside : fallback;
-      if (!fs::is_regular_file(dir / manifest, ec))
-        throw vita::ConfigError("model_dir", "the face-api expression model is missing (looked in " + beside.string() +
-                                                 " and " + fallback.string() +
-                                                 "); run `npm ci` in plugins/detector/face_expression and rebuild, "
-                                                 "or set model_dir");
+    fs::path dir;
+    try {
+      dir = vita_vision::find_expression_model(
+          p.get<std::string>("model_dir"),
+          {own_directory() / "detector.face_expression", fs::path(VITA_FACE_EXPRESSION_MODEL_FALLBACK)});
+    } catch (const vita_face::ModelError& e) {
+      throw vita::ConfigError("model_dir", e.what());
     }
     try {
       net_ = vita_face::ExpressionNet::load(dir);
@@ -147,7 +80,7 @@ class FaceExpression final : public vita::Node {
     }
     model_dir_ = dir;
     smoother_ = vita_face::AffectSmoother(p.get<double>("smoothing_s"));
-    frame_buffer_ = p.get<std::size_t>("frame_buffer");
+    matcher_.set_capacity(p.get<std::size_t>("frame_buffer"));
     min_face_pixels_ = p.get<int>("min_face_pixels");
   }
 
@@ -166,12 +99,7 @@ class FaceExpression final : public vita::Node {
         analyse(ctx, frame, box);
         return;
       }
-      frames_.push_back(std::move(frame));
-      if (frames_.size() > frame_buffer_) frames_.pop_front();
-      // Boxes that came before their frame.
-      std::deque<FaceBox> waiting;
-      waiting.swap(pending_);
-      for (auto& box : waiting) place(ctx, box);
+      matcher_.add_frame(std::move(frame), analyser(ctx));
       return;
     }
     const auto event = vita::msg::Event::from_message(in.message);
@@ -182,47 +110,19 @@ class FaceExpression final : public vita::Node {
       return;
     }
     if (event.label != "face") return;  // a detector may publish other events on the same port
-    place(ctx, parse_box(event));
+    matcher_.add_box(vita_vision::parse_face_box(event), analyser(ctx));
   }
 
   void stop(vita::Context& ctx) override {
-    if (!pending_.empty() || unmatched_ > 0)
+    if (matcher_.dropped() > 0 || matcher_.waiting() > 0)
       ctx.log().warn("{} face box(es) never matched a buffered frame ({} still waiting at stop)",
-                     unmatched_ + pending_.size(), pending_.size());
+                     matcher_.dropped() + matcher_.waiting(), matcher_.waiting());
     ctx.log().info("{} face(s) analysed", analysed_);
   }
 
  private:
-  // Runs the box on its frame, keeps it until the frame arrives, or drops it when its frame
-  // has left the buffer.
-  void place(vita::Context& ctx, const FaceBox& box) {
-    if (frames_.empty()) {
-      if (box.frame_seq) hold(box);
-      return;
-    }
-    if (!box.frame_seq) {
-      analyse(ctx, frames_.back(), box);
-      return;
-    }
-    for (const auto& frame : frames_) {
-      if (frame.header.seq == *box.frame_seq) {
-        analyse(ctx, frame, box);
-        return;
-      }
-    }
-    if (*box.frame_seq > frames_.back().header.seq) {
-      hold(box);
-    } else {
-      ++unmatched_;
-    }
-  }
-
-  void hold(const FaceBox& box) {
-    pending_.push_back(box);
-    if (pending_.size() > frame_buffer_) {
-      pending_.pop_front();
-      ++unmatched_;
-    }
+  vita_vision::FrameMatcher::Handler analyser(vita::Context& ctx) {
+    return [this, &ctx](const vita::msg::VideoFrame& frame, const FaceBox& box) { analyse(ctx, frame, box); };
   }
 
   void analyse(vita::Context& ctx, const vita::msg::VideoFrame& frame, const FaceBox& box) {
@@ -255,11 +155,9 @@ class FaceExpression final : public vita::Node {
   fs::path model_dir_;
   vita_face::ExpressionNet net_;
   vita_face::AffectSmoother smoother_{1.0};
-  std::size_t frame_buffer_ = 8;
   int min_face_pixels_ = 8;
-  std::deque<vita::msg::VideoFrame> frames_;
-  std::deque<FaceBox> pending_;
-  std::size_t unmatched_ = 0, analysed_ = 0;
+  vita_vision::FrameMatcher matcher_;
+  std::size_t analysed_ = 0;
   bool warned_boxes_ignored_ = false;
 };
 

@@ -1,0 +1,1 @@
+vita_add_plugin(NAME detector.face SOURCES face.cpp LIBRARIES vita_vision)

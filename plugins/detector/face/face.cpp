@@ -1,0 +1,131 @@
+// detector.face: every face in each frame (dlib's HOG frontal detector), with a box and a
+// confidence, and the coachee: the largest, most central face, followed across frames by
+// overlap. README.md documents ports, parameters and the tracking rules.
+#include "vita_vision/face_box.hpp"
+#include "vita_vision/face_detector.hpp"
+
+#include <vita/vita.hpp>
+
+#include <cmath>
+
+namespace {
+
+using vita_vision::Detection;
+
+class FaceDetector final : public vita::Node {
+ public:
+  static vita::Contract contract() {
+    vita::Contract c("detector.face", vita::Kind::detector,
+                     "Face boxes with confidence (dlib HOG) and the tracked coachee (largest, most central face)");
+    c.version = "0.1.0";
+    c.input("frames", "video", "Camera or image-sequence frames (gray8, rgb8, bgr8, rgba8, bgra8)");
+    c.output("faces", "event",
+             "One event per face per frame: label \"face\", probability = confidence, "
+             "data {x, y, width, height, frame_seq, score, coachee, track_id (the coachee only)}");
+    c.output("coachee", "event", "The tracked coachee's box, one event per frame in which it is seen (same data)");
+    c.param("upsample", vita::ParamType::integer,
+            "Image doublings before the scan: 0 finds faces from about 80 px, 1 from 40 px, 2 from 20 px (each ~4x slower)")
+        .def(0)
+        .range(0, 2);
+    c.param("max_width", vita::ParamType::integer, "Frames wider than this are scaled down for the scan (0: never)")
+        .def(0)
+        .range(0, 16384);
+    c.param("threshold", vita::ParamType::number,
+            "SVM margin a window must exceed to be a face (dlib's own default is 0; README: why 0.2)")
+        .def(0.2)
+        .range(-2.0, 5.0);
+    c.param("min_confidence", vita::ParamType::number, "Faces with a lower confidence are not published")
+        .def(0.0)
+        .range(0.0, 1.0);
+    c.param("track_min_iou", vita::ParamType::number, "Overlap with the last coachee box that continues the track")
+        .def(0.3)
+        .range(0.01, 1.0);
+    c.param("track_max_missed", vita::ParamType::integer,
+            "Frames the coachee may be missing before another face is chosen")
+        .def(15)
+        .range(0, 100000);
+    c.param("centre_weight", vita::ParamType::number,
+            "How much distance from the frame centre counts against a face's size when choosing the coachee")
+        .def(1.0)
+        .range(0.0, 1.0);
+    c.param("search_margin", vita::ParamType::number,
+            "While tracking, scan only the last coachee box grown by this factor of its size on every side "
+            "(0: always the whole frame); the whole frame is still scanned every `full_scan_every` frames")
+        .def(0.0)
+        .range(0.0, 10.0);
+    c.param("full_scan_every", vita::ParamType::integer, "With search_margin > 0: frames between whole-frame scans")
+        .def(10)
+        .range(1, 100000);
+    return c;
+  }
+
+  void configure(const vita::Params& p) override {
+    vita_vision::DetectorOptions d;
+    d.upsample = p.get<int>("upsample");
+    d.max_width = p.get<int>("max_width");
+    d.threshold = p.get<double>("threshold");
+    detector_ = vita_vision::HogFaceDetector(d);
+    vita_vision::TrackerOptions t;
+    t.min_iou = p.get<double>("track_min_iou");
+    t.max_missed = p.get<int>("track_max_missed");
+    t.centre_weight = p.get<double>("centre_weight");
+    tracker_ = vita_vision::CoacheeTracker(t);
+    min_confidence_ = p.get<double>("min_confidence");
+    search_margin_ = p.get<double>("search_margin");
+    full_scan_every_ = p.get<int>("full_scan_every");
+  }
+
+  void on_message(vita::Context& ctx, const vita::Input& in) override {
+    const auto frame = vita::msg::VideoFrame::from_message(in.message);
+    const cv::Mat gray = vita_vision::frame_gray(frame);
+    std::vector<Detection> found;
+    // The fast path scans near the coachee only; faces elsewhere are then not reported that
+    // frame, which the full scans every `full_scan_every` frames make up for.
+    const bool local = search_margin_ > 0 && tracker_.tracking() && frames_since_full_ + 1 < full_scan_every_;
+    if (local) {
+      const cv::Rect2d& b = *tracker_.last_box();
+      const cv::Rect2d grown(b.x - search_margin_ * b.width, b.y - search_margin_ * b.height,
+                             b.width * (1 + 2 * search_margin_), b.height * (1 + 2 * search_margin_));
+      found = detector_.detect_in(gray, cv::Rect(grown));
+      ++frames_since_full_;
+    } else {
+      found = detector_.detect(gray);
+      frames_since_full_ = 0;
+    }
+    std::erase_if(found, [&](const Detection& d) { return d.confidence < min_confidence_; });
+    const auto coachee = tracker_.update(found, gray.size());
+    for (std::size_t i = 0; i < found.size(); ++i) {
+      vita_vision::FaceBox box;
+      box.x = found[i].box.x;
+      box.y = found[i].box.y;
+      box.width = found[i].box.width;
+      box.height = found[i].box.height;
+      box.confidence = found[i].confidence;
+      box.frame_seq = frame.header.seq;
+      box.coachee = coachee && *coachee == i;
+      if (box.coachee) box.track_id = tracker_.track_id();
+      const auto event = vita_vision::face_box_event(box, {{"score", found[i].score}});
+      ctx.publish("faces", event.to_message());
+      if (box.coachee) ctx.publish("coachee", event.to_message());
+    }
+    ++frames_;
+    faces_ += found.size();
+    if (coachee) ++coachee_frames_;
+  }
+
+  void stop(vita::Context& ctx) override {
+    ctx.log().info("{} frame(s), {} face(s), coachee seen in {} frame(s), {} track(s)", frames_, faces_,
+                   coachee_frames_, tracker_.track_id());
+  }
+
+ private:
+  vita_vision::HogFaceDetector detector_;
+  vita_vision::CoacheeTracker tracker_;
+  double min_confidence_ = 0, search_margin_ = 0;
+  int full_scan_every_ = 10, frames_since_full_ = 0;
+  std::size_t frames_ = 0, faces_ = 0, coachee_frames_ = 0;
+};
+
+}  // namespace
+
+VITA_PLUGIN(FaceDetector)

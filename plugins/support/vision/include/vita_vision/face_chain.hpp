@@ -1,0 +1,77 @@
+// The whole face chain on one image in process, for `vita face` and vita_bench: detection,
+// the coachee tracker, landmarks and head pose, the expression network and the circumplex.
+// The plugins run the same pieces on the bus (detector.face -> detector.face_landmarks ->
+// detector.face_expression); this is their sum without the bus, so the CLI reports and the
+// benchmark measures exactly what the pipeline computes.
+#pragma once
+
+#include "vita_face/circumplex.hpp"
+#include "vita_face/expression_net.hpp"
+#include "vita_vision/face_box.hpp"
+#include "vita_vision/face_detector.hpp"
+#include "vita_vision/face_landmarks.hpp"
+
+#include <vita/messages.hpp>
+
+#include <filesystem>
+#include <optional>
+#include <vector>
+
+namespace vita_vision {
+
+// The RGB pixels of `frame` inside the box, cut as face-api cuts a detection: the box floored
+// to whole pixels and clipped to the frame. Empty when nothing of the box is inside.
+vita_face::RgbImage crop_rgb(const vita::msg::VideoFrame& frame, const FaceBox& box);
+
+// A video frame message whose pixels are `image` (no copy; the frame keeps the Mat alive).
+vita::msg::VideoFrame frame_of(const cv::Mat& image, vita::msg::PixelFormat format);
+
+// Where the face-api expression model is: `explicit_dir` if given (unchecked: loading it names
+// what is wrong), else the first of `candidates` that holds the manifest. Throws
+// vita_face::ModelError naming every place looked.
+std::filesystem::path find_expression_model(const std::filesystem::path& explicit_dir,
+                                            const std::vector<std::filesystem::path>& candidates);
+
+struct FaceResult {
+  Detection detection;
+  bool coachee = false;
+  Landmarks landmarks;
+  HeadPose pose;
+  vita_face::Expressions expressions{};
+  vita_face::Affect affect;
+};
+
+struct FaceChainOptions {
+  DetectorOptions detector;
+  TrackerOptions tracker;
+  std::filesystem::path shape_model = kDefaultShapeModel;
+  std::filesystem::path expression_model_dir;
+  double focal_px = 0;
+  bool coachee_only = false;  // landmarks and expression for the coachee only (the pipeline's wiring)
+};
+
+class FaceChain {
+ public:
+  // Loads both models; throws ModelFileError or vita_face::ModelError naming the file.
+  explicit FaceChain(const FaceChainOptions& options);
+
+  // Every face of the frame (or the coachee only, by the options), best detection first.
+  std::vector<FaceResult> run(const vita::msg::VideoFrame& frame);
+
+  // Forgets the coachee, so the next frame chooses afresh (unrelated photos).
+  void reset_tracking() { tracker_.reset(); }
+
+  // The stages alone, for the benchmark.
+  std::vector<Detection> detect(const cv::Mat& gray) { return detector_.detect(gray); }
+  Landmarks landmarks(const cv::Mat& gray, const cv::Rect2d& box) const { return predictor_.predict(gray, box); }
+  vita_face::Expressions expressions(const vita::msg::VideoFrame& frame, const FaceBox& box);
+
+ private:
+  FaceChainOptions options_;
+  HogFaceDetector detector_;
+  CoacheeTracker tracker_;
+  LandmarkPredictor predictor_;
+  vita_face::ExpressionNet net_;
+};
+
+}  // namespace vita_vision
