@@ -1,0 +1,163 @@
+// dlib's HOG face detector (vita_vision::HogFaceDetector) on face-api's demo photos against
+// faces marked by hand, and the coachee tracker on made-up detections.
+#include "vision_test_support.hpp"
+
+#include "vita_vision/face_detector.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <cmath>
+
+using vita_vision::CoacheeTracker;
+using vita_vision::Detection;
+
+namespace {
+
+cv::Mat gray_photo(int n) {
+  cv::Mat gray;
+  cv::cvtColor(vision_test::read_photo(n), gray, cv::COLOR_BGR2GRAY);
+  return gray;
+}
+
+double centre_distance(const cv::Rect2d& box, const vision_test::MarkedFace& face) {
+  return std::hypot(box.x + box.width / 2 - face.cx, box.y + box.height / 2 - face.cy);
+}
+
+Detection at(double x, double y, double side) {
+  Detection d;
+  d.box = cv::Rect2d(x, y, side, side);
+  d.score = 1.0;
+  d.confidence = vita_vision::squash_score(1.0);
+  return d;
+}
+
+}  // namespace
+
+TEST_CASE("the HOG detector finds the frontal faces of the demo photos and no background", "[vision][detector]") {
+  vita_vision::HogFaceDetector detector;  // the defaults detector.face uses
+  std::size_t visible = 0, found_visible = 0;
+  for (const auto& photo : vision_test::marked_photos()) {
+    CAPTURE(photo.sample);
+    const auto found = detector.detect(gray_photo(photo.sample));
+    // No box off a marked face (the background, clothes, a badge), and at most one per face.
+    std::vector<int> hits(photo.faces.size(), 0);
+    for (const auto& d : found) {
+      CAPTURE(d.box.x, d.box.y, d.box.width, d.box.height, d.score);
+      std::size_t nearest = 0;
+      for (std::size_t i = 1; i < photo.faces.size(); ++i)
+        if (centre_distance(d.box, photo.faces[i]) < centre_distance(d.box, photo.faces[nearest])) nearest = i;
+      CHECK(centre_distance(d.box, photo.faces[nearest]) < vision_test::kOnFacePixels);
+      ++hits[nearest];
+      CHECK(d.confidence > 0.5);
+      CHECK(d.confidence < 1.0);
+      CHECK(d.box.width > 100);  // the faces here are 180 to 260 px wide
+    }
+    for (std::size_t i = 0; i < photo.faces.size(); ++i) {
+      CAPTURE(photo.faces[i].what);
+      CHECK(hits[i] <= 1);
+      // Every frontal face is found; the turned ones are the frontal detector's known limit.
+      if (photo.faces[i].frontal) CHECK(hits[i] == 1);
+      visible += 1;
+      found_visible += hits[i] > 0 ? 1 : 0;
+    }
+    // Best score first.
+    for (std::size_t i = 1; i < found.size(); ++i) CHECK(found[i - 1].score >= found[i].score);
+  }
+  // 22 visible faces; the HOG frontal detector finds the 19 frontal ones and none of the
+  // three turned ones (sample2 middle and left, sample4 left).
+  CHECK(visible == 22);
+  CHECK(found_visible == 19);
+}
+
+TEST_CASE("dlib's own threshold 0 boxes a badge in sample1, which detector.face's 0.2 drops", "[vision][detector]") {
+  vita_vision::DetectorOptions zero;
+  zero.threshold = 0.0;
+  vita_vision::HogFaceDetector detector(zero);
+  const auto found = detector.detect(gray_photo(1));
+  REQUIRE(found.size() == 4);
+  // The weakest box is the round badge on the right-hand woman's shirt, far from any face.
+  const auto& badge = found.back();
+  for (const auto& face : vision_test::marked_photos()[0].faces) CHECK(centre_distance(badge.box, face) > 150);
+  CHECK(badge.score < 0.2);
+  CHECK(vita_vision::HogFaceDetector().detect(gray_photo(1)).size() == 3);
+}
+
+TEST_CASE("detection in a region and on a scaled-down frame returns boxes in frame pixels", "[vision][detector]") {
+  const cv::Mat gray = gray_photo(3);
+  vita_vision::HogFaceDetector full;
+  const auto all = full.detect(gray);
+  REQUIRE(all.size() == 3);
+
+  SECTION("a region around one face finds that face at the same place") {
+    const cv::Rect2d face = all[0].box;
+    const cv::Rect region(static_cast<int>(face.x - face.width), static_cast<int>(face.y - face.height),
+                          static_cast<int>(3 * face.width), static_cast<int>(3 * face.height));
+    const auto local = full.detect_in(gray, region);
+    REQUIRE(local.size() == 1);
+    // The region's own pyramid lands the scan windows on a slightly different grid.
+    CHECK(vita_vision::iou(local[0].box, face) > 0.8);
+  }
+  SECTION("max_width scales the scan, not the boxes") {
+    vita_vision::DetectorOptions o;
+    o.max_width = 960;
+    vita_vision::HogFaceDetector half(o);
+    const auto scaled = half.detect(gray);
+    REQUIRE(scaled.size() == 3);
+    for (const auto& s : scaled) {
+      double best = 0;
+      for (const auto& a : all) best = std::max(best, vita_vision::iou(s.box, a.box));
+      CHECK(best > 0.5);
+    }
+  }
+  SECTION("a colour image is refused") {
+    CHECK_THROWS_AS(full.detect(vision_test::read_photo(3)), std::invalid_argument);
+  }
+}
+
+TEST_CASE("the tracker chooses the largest, most central face and keeps it", "[vision][tracker]") {
+  const cv::Size frame(640, 480);
+  CoacheeTracker tracker;
+  CHECK_FALSE(tracker.update({}, frame));
+  CHECK(tracker.track_id() == 0);
+
+  // A large face at the edge against a slightly smaller one in the centre: centrality wins;
+  // a much larger face at the edge wins over a small central one.
+  const Detection edge = at(0, 0, 150), centre = at(260, 180, 120), small_centre = at(300, 220, 40);
+  CHECK(*tracker.update({edge, centre}, frame) == 1);
+  CHECK(tracker.track_id() == 1);
+  CoacheeTracker other;
+  CHECK(*other.update({small_centre, edge}, frame) == 1);
+
+  SECTION("it follows its face as it moves, while another face grows larger") {
+    for (int step = 1; step <= 10; ++step) {
+      const Detection moved = at(260 + 8 * step, 180, 120);
+      const Detection grown = at(20, 20, 120 + 10 * step);
+      const auto chosen = tracker.update({grown, moved}, frame);
+      REQUIRE(chosen);
+      CHECK(*chosen == 1);
+    }
+    CHECK(tracker.track_id() == 1);
+  }
+  SECTION("missing for max_missed frames keeps the track, one more gives it up") {
+    for (int i = 0; i < 15; ++i) CHECK_FALSE(tracker.update({edge}, frame));  // only the other face
+    CHECK(tracker.tracking());
+    CHECK(tracker.missed() == 15);
+    CHECK(*tracker.update({edge}, frame) == 0);  // the 16th frame: a new choice
+    CHECK(tracker.track_id() == 2);
+    CHECK(tracker.missed() == 0);
+  }
+  SECTION("the face coming back within max_missed continues the same track") {
+    for (int i = 0; i < 5; ++i) CHECK_FALSE(tracker.update({}, frame));
+    CHECK(*tracker.update({edge, centre}, frame) == 1);
+    CHECK(tracker.track_id() == 1);
+  }
+}
+
+TEST_CASE("iou and the confidence squash", "[vision][tracker]") {
+  CHECK(vita_vision::iou({0, 0, 10, 10}, {0, 0, 10, 10}) == Approx(1.0));
+  CHECK(vita_vision::iou({0, 0, 10, 10}, {5, 0, 10, 10}) == Approx(50.0 / 150.0));
+  CHECK(vita_vision::iou({0, 0, 10, 10}, {20, 20, 5, 5}) == 0.0);
+  CHECK(vita_vision::squash_score(0.0) == Approx(0.5));
+  CHECK(vita_vision::squash_score(1.0) == Approx(1.0 / (1.0 + std::exp(-2.0))));
+  CHECK(vita_vision::squash_score(-1.0) < 0.5);
+}
