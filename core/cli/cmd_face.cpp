@@ -169,7 +169,6 @@ int run_video(vita_vision::FaceChain& chain, const std::string& file, bool as_js
     return kUnreadable;
   }
   cv::VideoCapture capture(file, cv::CAP_FFMPEG);
-  if (!capture.isOpened()) capture.open(file, cv::CAP_ANY);
   if (!capture.isOpened()) {
     std::cerr << "vita face: " << file << ": cannot be opened as a video\n";
     return kUnreadable;

@@ -59,21 +59,33 @@ inline const std::vector<MarkedPhoto>& marked_photos() {
 // (the faces in these photos are 180 to 260 px wide).
 inline constexpr double kOnFacePixels = 100.0;
 
-// Writes an MJPG .avi of `seconds` at `fps`: each second shows the next of `photos`, cut to
-// the 4:3 region around `centre_of[i]` and scaled to width x height.
-inline void write_video(const std::filesystem::path& file, const std::vector<int>& photos, int fps, int width,
+// One second of a test video: a region of a demo photo centred on (cx, cy), 960x720 photo
+// pixels, so that its faces are about 145 px wide in a 640x480 frame.
+struct VideoScene {
+  int sample;
+  int cx, cy;
+};
+
+// Writes an MJPG .avi with one second (`fps` identical frames) per scene, width x height.
+inline void write_video(const std::filesystem::path& file, const std::vector<VideoScene>& scenes, int fps, int width,
                         int height) {
   cv::VideoWriter writer(file.string(), cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), fps, cv::Size(width, height));
   if (!writer.isOpened()) throw std::runtime_error(file.string() + ": cv::VideoWriter cannot write MJPG");
-  for (int n : photos) {
-    const cv::Mat photo = read_photo(n);
-    // The middle 4:3 part of the photo, so the faces keep their proportions.
-    const int w = std::min(photo.cols, photo.rows * 4 / 3), h = w * 3 / 4;
+  for (const auto& scene : scenes) {
+    const cv::Mat photo = read_photo(scene.sample);
+    const cv::Rect region = cv::Rect(scene.cx - 480, scene.cy - 360, 960, 720) & cv::Rect(0, 0, photo.cols, photo.rows);
     cv::Mat frame;
-    cv::resize(photo(cv::Rect((photo.cols - w) / 2, (photo.rows - h) / 2, w, h)), frame, cv::Size(width, height), 0, 0,
-               cv::INTER_AREA);
+    cv::resize(photo(region), frame, cv::Size(width, height), 0, 0, cv::INTER_AREA);
     for (int i = 0; i < fps; ++i) writer.write(frame);
   }
+}
+
+// The scenes the pipeline and CLI tests play: sample3's middle face (a smile, the faces on
+// either side half cut off at the edges) and sample6's third face from the left (with the
+// right-hand face beside it).
+inline const std::vector<VideoScene>& test_scenes() {
+  static const std::vector<VideoScene> scenes = {{3, 1154, 380}, {6, 1273, 484}};
+  return scenes;
 }
 
 }  // namespace vision_test

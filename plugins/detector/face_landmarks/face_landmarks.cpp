@@ -29,8 +29,9 @@ class FaceLandmarks final : public vita::Node {
             "Camera focal length in pixels for the pose (0: the frame width, a usual webcam guess)")
         .def(0.0)
         .range(0.0, 100000.0);
-    c.param("frame_buffer", vita::ParamType::integer, "Recent frames kept for boxes that arrive after their frame")
-        .def(8)
+    c.param("frame_buffer", vita::ParamType::integer,
+            "Recent frames kept for boxes that arrive after their frame (the detector's delay in frames, and more)")
+        .def(32)
         .range(1, 256);
     c.param("min_face_pixels", vita::ParamType::integer, "Boxes narrower or lower than this are skipped")
         .def(20)

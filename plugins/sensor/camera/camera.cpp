@@ -70,7 +70,7 @@ class Camera final : public vita::Node {
     if (device >= 0) {
       live_ = true;
       source_ = "camera device " + std::to_string(device) + " (/dev/video" + std::to_string(device) + ")";
-      if (!capture_.open(device, cv::CAP_V4L2) && !capture_.open(device, cv::CAP_ANY))
+      if (!capture_.open(device, cv::CAP_V4L2))
         throw vita::ConfigError("device", source_ + " could not be opened: no such device, or it is busy or not a camera");
       // Requests only: a driver picks the nearest mode it has, and frames of another size are
       // resized below.
@@ -81,7 +81,7 @@ class Camera final : public vita::Node {
       source_ = "video file " + file;
       std::error_code ec;
       if (!fs::is_regular_file(file, ec)) throw vita::ConfigError("file", source_ + " does not exist");
-      if (!capture_.open(file, cv::CAP_FFMPEG) && !capture_.open(file, cv::CAP_ANY))
+      if (!capture_.open(file, cv::CAP_FFMPEG))
         throw vita::ConfigError("file", source_ + " could not be opened as a video (no reader for its format)");
     } else {
       live_ = true;

@@ -1,0 +1,220 @@
+// Real pipelines of the vision plugins: sensor.camera plays a video file made here with
+// cv::VideoWriter, detector.face finds and tracks the coachee, detector.face_landmarks measures
+// the tracked box and passes it on, detector.face_expression cuts the same box from the same
+// frame; utility.recorder keeps every port. Also sensor.camera's configure-time errors.
+#include "../runtime/runtime_helpers.hpp"
+#include "vision_test_support.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <map>
+#include <thread>
+
+namespace fs = std::filesystem;
+using Catch::Matchers::Contains;
+using nlohmann::json;
+
+namespace {
+
+std::string header(const std::string& name) {
+  return "[pipeline]\nname = \"" + name + "\"\ntransport = \"inproc\"\nplugin_paths = [\"" +
+         std::string(VITA_PLUGIN_DIR) + "\"]\nlog_level = \"warn\"\n";
+}
+
+std::string recorder(const std::string& id, const std::string& input) {
+  return "\n[[node]]\nid = \"" + id + "\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + id +
+         ".jsonl\" }\ninputs = { in = \"" + input + "\" }\n";
+}
+
+std::vector<json> recorded(const vita_test::TempDir& dir, const std::string& id) {
+  std::vector<json> out;
+  for (const auto& line : vita_test::read_lines(dir.path() / (id + ".jsonl"))) out.push_back(json::parse(line));
+  return out;
+}
+
+std::string start_error(const fs::path& file) {
+  auto rt = vita_test::make_runtime(file);
+  try {
+    rt->start();
+  } catch (const std::exception& e) {
+    rt->stop();
+    return e.what();
+  }
+  rt->stop();
+  FAIL("the pipeline started");
+  return "";
+}
+
+}  // namespace
+
+TEST_CASE("camera file -> face -> landmarks -> expression: the coachee measured in every frame", "[vision][pipeline]") {
+  vita_test::TempDir dir;
+  const fs::path video = dir.path() / "coachee.avi";
+  constexpr int kFps = 10;
+  vision_test::write_video(video, vision_test::test_scenes(), kFps, 640, 480);
+
+  const auto file = dir.write("vision.toml", header("vision_chain") + R"(
+[[node]]
+id = "camera"
+plugin = "sensor.camera"
+params = { file = ")" + video.string() + R"(", stop_at_end = true, fps = 10 }
+
+[[node]]
+id = "face"
+plugin = "detector.face"
+inputs = { frames = "camera/frames" }
+
+[[node]]
+id = "landmarks"
+plugin = "detector.face_landmarks"
+inputs = { frames = "camera/frames", faces = "face/coachee" }
+
+[[node]]
+id = "expression"
+plugin = "detector.face_expression"
+params = { smoothing_s = 0.5, frame_buffer = 32 }
+inputs = { frames = "camera/frames", faces = "landmarks/faces" }
+)" + recorder("frames", "camera/frames") + recorder("faces", "face/faces") + recorder("coachee", "face/coachee") +
+                                              recorder("points", "landmarks/landmarks") +
+                                              recorder("measured", "landmarks/faces") +
+                                              recorder("expressions", "expression/expressions"));
+  auto rt = vita_test::make_runtime(file);
+  rt->start();
+  rt->wait();
+
+  const auto frames = recorded(dir, "frames");
+  REQUIRE(frames.size() == 2 * kFps);  // every frame of the file, none skipped
+  for (const auto& f : frames) {
+    CHECK(f["body"]["width"] == 640);
+    CHECK(f["body"]["height"] == 480);
+    CHECK(f["body"]["format"] == "bgr8");
+  }
+
+  // The coachee: found in every frame, near the frame centre, the same track throughout
+  // (each scene's coachee sits at the centre, so the second overlaps the first).
+  const auto coachee = recorded(dir, "coachee");
+  REQUIRE(coachee.size() == frames.size());
+  std::map<std::uint64_t, int> coachee_per_frame;
+  for (const auto& c : coachee) {
+    const auto& d = c["body"]["data"];
+    CHECK(c["body"]["label"] == "face");
+    CHECK(d["coachee"] == true);
+    CHECK(d["track_id"] == 1);
+    const double cx = d["x"].get<double>() + d["width"].get<double>() / 2;
+    const double cy = d["y"].get<double>() + d["height"].get<double>() / 2;
+    CHECK(std::abs(cx - 320) < 80);
+    CHECK(std::abs(cy - 240) < 120);
+    CHECK(d["width"].get<double>() > 100);
+    ++coachee_per_frame[d["frame_seq"].get<std::uint64_t>()];
+  }
+  CHECK(coachee_per_frame.size() == frames.size());
+
+  // All faces: sample6's scene shows the face to the coachee's right too, which is not the coachee.
+  const auto faces = recorded(dir, "faces");
+  int others_in_second_scene = 0;
+  for (const auto& f : faces)
+    if (f["body"]["data"]["coachee"] == false && f["body"]["data"]["frame_seq"].get<std::uint64_t>() > kFps)
+      ++others_in_second_scene;
+  CHECK(others_in_second_scene >= kFps / 2);
+
+  // Landmarks of each coachee box under OpenFace's names, in the frame, with a pose.
+  const auto points = recorded(dir, "points");
+  REQUIRE(points.size() == coachee.size());
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const auto& v = points[i]["body"]["values"];
+    REQUIRE(v.size() == 139);
+    const auto& box = coachee[i]["body"]["data"];
+    for (int k = 0; k < 68; ++k) {
+      const double x = v["x_" + std::to_string(k)], y = v["y_" + std::to_string(k)];
+      CHECK(x > box["x"].get<double>() - 40);
+      CHECK(x < box["x"].get<double>() + box["width"].get<double>() + 40);
+      CHECK(y > box["y"].get<double>() - 40);
+      CHECK(y < box["y"].get<double>() + box["height"].get<double>() + 60);
+    }
+    for (const char* angle : {"pose_Rx", "pose_Ry", "pose_Rz"}) CHECK(std::abs(v[angle].get<double>()) < 1.0);
+  }
+  const auto measured = recorded(dir, "measured");
+  REQUIRE(measured.size() == coachee.size());
+  for (std::size_t i = 0; i < measured.size(); ++i) {
+    CHECK(measured[i]["body"]["data"]["landmarks"] == 68);
+    CHECK(measured[i]["body"]["data"]["frame_seq"] == coachee[i]["body"]["data"]["frame_seq"]);
+    CHECK(measured[i]["body"]["data"]["x"] == coachee[i]["body"]["data"]["x"]);
+  }
+
+  // Expressions of the same boxes: one per coachee frame; sample3's middle face smiles.
+  const auto expressions = recorded(dir, "expressions");
+  REQUIRE(expressions.size() == coachee.size());
+  double sum_first_scene = 0;
+  for (std::size_t i = 0; i < expressions.size(); ++i) {
+    const auto& v = expressions[i]["body"]["values"];
+    double total = 0;
+    for (const char* label : {"neutral", "happy", "sad", "angry", "fearful", "disgusted", "surprised"}) total += v[label].get<double>();
+    CHECK(total == Approx(1.0).margin(1e-6));
+    if (i < static_cast<std::size_t>(kFps)) sum_first_scene += v["valence"].get<double>();
+  }
+  CHECK(sum_first_scene / kFps > 0.3);
+}
+
+TEST_CASE("sensor.camera: sizes, formats, a stream read live, and the end of a file", "[vision][camera]") {
+  vita_test::TempDir dir;
+  const fs::path video = dir.path() / "clip.avi";
+  vision_test::write_video(video, {vision_test::test_scenes()[0]}, 10, 320, 240);
+  auto run = [&](const std::string& params) {
+    const auto file = dir.write("camera.toml", header("camera") + "\n[[node]]\nid = \"camera\"\nplugin = \"sensor.camera\"\nparams = { " +
+                                                   params + " }\n" + recorder("frames", "camera/frames"));
+    fs::remove(dir.path() / "frames.jsonl");
+    auto rt = vita_test::make_runtime(file);
+    rt->start();
+    rt->wait();
+    return recorded(dir, "frames");
+  };
+  SECTION("a file at its own size, resized, and in gray") {
+    const auto own = run("file = \"" + video.string() + "\", stop_at_end = true, fps = 100");
+    REQUIRE(own.size() == 10);
+    CHECK(own[0]["body"]["width"] == 320);
+    CHECK(own[0]["body"]["stride"] == 960);
+    const auto resized = run("file = \"" + video.string() + "\", stop_at_end = true, fps = 100, width = 160, height = 100, format = \"gray8\"");
+    REQUIRE(resized.size() == 10);
+    CHECK(resized[0]["body"]["width"] == 160);
+    CHECK(resized[0]["body"]["height"] == 100);
+    CHECK(resized[0]["body"]["format"] == "gray8");
+    CHECK(resized[0]["body"]["stride"] == 160);
+  }
+  SECTION("loop plays the file again") {
+    const auto file = dir.write("loop.toml", header("loop") + "\n[[node]]\nid = \"camera\"\nplugin = \"sensor.camera\"\nparams = { file = \"" +
+                                                 video.string() + "\", loop = true, fps = 100 }\n" +
+                                                 recorder("frames", "camera/frames"));
+    auto rt = vita_test::make_runtime(file);
+    rt->start();
+    // The recorder flushes every line; wait (up to a minute on a busy machine) for a second pass.
+    for (int i = 0; i < 600 && vita_test::read_lines(dir.path() / "frames.jsonl").size() <= 15; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    rt->stop();
+    CHECK(recorded(dir, "frames").size() > 15);
+  }
+  SECTION("a stream (the file read as a URL) through the capture thread, to its end") {
+    const auto frames = run("url = \"" + video.string() + "\", stop_at_end = true, fps = 100");
+    // The newest frame wins when frames come faster than they are taken, so some may be
+    // replaced; at least the first and the frames before the end are published.
+    CHECK(frames.size() >= 1);
+    CHECK(frames.size() <= 10);
+    for (const auto& f : frames) CHECK(f["body"]["width"] == 320);
+  }
+}
+
+TEST_CASE("sensor.camera refuses a missing device, file or stream at configure time", "[vision][camera]") {
+  vita_test::TempDir dir;
+  auto pipeline = [&](const std::string& params) {
+    return dir.write("bad.toml", header("bad_camera") + "\n[[node]]\nid = \"camera\"\nplugin = \"sensor.camera\"\nparams = { " +
+                                     params + " }\n" + recorder("frames", "camera/frames"));
+  };
+  CHECK_THAT(start_error(pipeline("device = 57")), Contains("camera device 57") && Contains("/dev/video57") &&
+                                                       Contains("could not be opened"));
+  CHECK_THAT(start_error(pipeline("file = \"/nonexistent/clip.avi\"")),
+             Contains("/nonexistent/clip.avi") && Contains("does not exist"));
+  const auto text = dir.write("notes.avi", "this is not a video\n");
+  CHECK_THAT(start_error(pipeline("file = \"" + text.string() + "\"")), Contains(text.string()));
+  CHECK_THAT(start_error(pipeline("")), Contains("exactly one of `device`"));
+  CHECK_THAT(start_error(pipeline("device = 0, file = \"x.avi\"")), Contains("exactly one of") && Contains("got 2"));
+  CHECK_THAT(start_error(pipeline("url = \"rtsp://127.0.0.1:9/none\"")), Contains("rtsp://127.0.0.1:9/none"));
+}
