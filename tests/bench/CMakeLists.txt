@@ -6,14 +6,15 @@ foreach(name source sink relay)
   add_subdirectory(plugins/${name})
 endforeach()
 
-add_executable(vita_bench main.cpp common.cpp bus_latency.cpp tree_lateness.cpp cold_start.cpp face_expression.cpp
+add_executable(vita_bench main.cpp common.cpp bus_latency.cpp tree_lateness.cpp cold_start.cpp face_expression.cpp face_chain.cpp
                           audio_dsp.cpp audio_tts.cpp)
 target_compile_options(vita_bench PRIVATE ${VITA_WARNINGS})
 target_link_libraries(vita_bench PRIVATE vita_core vita_audio)
 # The face expression section runs detector.face_expression's network on crops of face-api's
 # demo photos (OpenCV decodes them).
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
-target_link_libraries(vita_bench PRIVATE vita_face_expression_net ${OpenCV_LIBS})
+# Section `vision`: the whole face chain (vita_vision: dlib detection and landmarks, the net).
+target_link_libraries(vita_bench PRIVATE vita_face_expression_net vita_face_chain ${OpenCV_LIBS})
 target_include_directories(vita_bench SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_compile_definitions(vita_bench PRIVATE VITA_FACE_API_DIR="${VITA_FACE_API_DIR}")
 target_compile_definitions(vita_bench PRIVATE VITA_BENCH_PLUGIN_DIR="${VITA_BENCH_PLUGIN_DIR}"

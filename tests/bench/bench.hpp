@@ -23,6 +23,9 @@ struct Stats {
 };
 // Nearest-rank percentiles of `values` (sorted in place).
 Stats summarize(std::vector<double>& values);
+// CPU time of the calling thread (CLOCK_THREAD_CPUTIME_ID), microseconds: the work itself,
+// which time-sharing with other processes does not inflate.
+double thread_cpu_us();
 nlohmann::json to_json(const Stats& s);
 
 class ScratchDir {
@@ -98,6 +101,7 @@ nlohmann::json run_bus_latency(const Settings& settings);
 nlohmann::json run_tree_lateness(const Settings& settings);
 nlohmann::json run_cold_start(const Settings& settings);
 nlohmann::json run_face_expression(const Settings& settings);
+nlohmann::json run_face_chain(const Settings& settings);
 nlohmann::json run_audio_dsp(const Settings& settings);
 nlohmann::json run_tts(const Settings& settings);
 

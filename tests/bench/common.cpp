@@ -159,4 +159,10 @@ nlohmann::json ForeignLoad::finish() const {
   return {{"other_processes_cores", r(other)}, {"steal_cores", r(steal)}, {"seconds", r(wall)}};
 }
 
+double thread_cpu_us() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e6 + static_cast<double>(ts.tv_nsec) / 1e3;
+}
+
 }  // namespace vita_bench

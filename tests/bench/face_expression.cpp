@@ -18,12 +18,6 @@ namespace vita_bench {
 
 namespace {
 
-double thread_cpu_us() {
-  timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) * 1e6 + static_cast<double>(ts.tv_nsec) / 1e3;
-}
-
 // Face boxes in demo/sample1.jpg (as in tests/face): sizes from 90x101 to 203x241.
 struct Box {
   int x, y, width, height;

@@ -3,7 +3,7 @@
 // decide) and of line generation (language.template), and the real-time factors of the audio
 // stages (VAD, resampler, flite). Prints tables and writes every figure to a JSON file.
 //
-//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face,policy,language,audio,tts] [--plugins DIR]
+//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face,vision,policy,language,audio,tts] [--plugins DIR]
 #include "bench.hpp"
 #include "node_bench.hpp"
 
@@ -32,7 +32,7 @@ void usage(std::FILE* to) {
                "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--transports LIST] [--plugins DIR]\n"
                "  --quick        short run (smoke test; figures are not meaningful)\n"
                "  --out FILE     where to write the JSON results (default bench.json)\n"
-               "  --only LIST    comma-separated subset of: bus,tree,cold,face,policy,language,audio,tts (default all)\n"
+               "  --only LIST    comma-separated subset of: bus,tree,cold,face,vision,policy,language,audio,tts (default all)\n"
                "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
                "  --plugins DIR  directory of the bench.* plugins (default: the build's)\n");
 }
@@ -109,6 +109,11 @@ json evaluate_goals(const json& results) {
     const double p99 = results["face_expression"]["per_crop_wall"]["p99_us"].get<double>() / 1000.0;
     goals.push_back(goal("face expression per crop p99 (ms)", "< 22 ms", p99, p99 < 22.0));
   }
+  if (results.contains("face_chain")) {
+    // Issue 5: the whole chain at 15 fps or better on one core at 640x480.
+    const double fps = results["face_chain"]["whole_chain_fps_wall_p50"].get<double>();
+    goals.push_back(goal("face chain at 640x480, frames/s at the p50", ">= 15", fps, fps >= 15.0));
+  }
   if (results.contains("audio_dsp")) {
     for (const auto& v : results["audio_dsp"]["vad"]) {
       const double rtf = v["rtf_cpu"].get<double>();
@@ -141,7 +146,7 @@ int main(int argc, char** argv) {
   Settings settings;
   settings.plugin_dir = VITA_BENCH_PLUGIN_DIR;
   std::string out = "bench.json";
-  const std::set<std::string> sections{"bus", "tree", "cold", "face", "policy", "language", "audio", "tts"};
+  const std::set<std::string> sections{"bus", "tree", "cold", "face", "vision", "policy", "language", "audio", "tts"};
   std::set<std::string> only = sections;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -217,6 +222,7 @@ int main(int argc, char** argv) {
     section("tree", "tree", run_tree_lateness);
     section("cold", "cold_start", run_cold_start);
     section("face", "face_expression", run_face_expression);
+    section("vision", "face_chain", run_face_chain);
     section("policy", "policy", run_policy_decide);
     section("language", "language", run_template_generate);
     section("audio", "audio_dsp", run_audio_dsp);

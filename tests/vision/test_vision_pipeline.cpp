@@ -109,13 +109,29 @@ inputs = { frames = "camera/frames", faces = "landmarks/faces" }
   }
   CHECK(coachee_per_frame.size() == frames.size());
 
-  // All faces: sample6's scene shows the face to the coachee's right too, which is not the coachee.
+  // All faces: sample6's scene shows the face to the coachee's left too, which is not the
+  // coachee. Between full scans detector.face scans near the coachee only (search_margin), so
+  // the other face is reported on the full scans (every 10th frame and the first).
   const auto faces = recorded(dir, "faces");
-  int others_in_second_scene = 0;
-  for (const auto& f : faces)
-    if (f["body"]["data"]["coachee"] == false && f["body"]["data"]["frame_seq"].get<std::uint64_t>() > kFps)
-      ++others_in_second_scene;
-  CHECK(others_in_second_scene >= kFps / 2);
+  std::map<std::uint64_t, bool> full_scan;
+  std::map<std::uint64_t, int> others;
+  for (const auto& f : faces) {
+    const auto& d = f["body"]["data"];
+    const auto seq = d["frame_seq"].get<std::uint64_t>();
+    full_scan[seq] = d["full_scan"].get<bool>();
+    if (d["coachee"] == false) ++others[seq];
+  }
+  CHECK(full_scan[1]);
+  CHECK_FALSE(full_scan[2]);
+  int full_scans_in_second_scene = 0;
+  for (const auto& [seq, full] : full_scan) {
+    if (seq <= kFps) continue;
+    if (full) {
+      ++full_scans_in_second_scene;
+      CHECK(others[seq] >= 1);
+    }
+  }
+  CHECK(full_scans_in_second_scene >= 1);
 
   // Landmarks of each coachee box under OpenFace's names, in the frame, with a pose.
   const auto points = recorded(dir, "points");

@@ -6,7 +6,7 @@
 
 #include <vita/vita.hpp>
 
-#include <cmath>
+#include <optional>
 
 namespace {
 
@@ -21,7 +21,7 @@ class FaceDetector final : public vita::Node {
     c.input("frames", "video", "Camera or image-sequence frames (gray8, rgb8, bgr8, rgba8, bgra8)");
     c.output("faces", "event",
              "One event per face per frame: label \"face\", probability = confidence, "
-             "data {x, y, width, height, frame_seq, score, coachee, track_id (the coachee only)}");
+             "data {x, y, width, height, frame_seq, score, full_scan, coachee, track_id (the coachee only)}");
     c.output("coachee", "event", "The tracked coachee's box, one event per frame in which it is seen (same data)");
     c.param("upsample", vita::ParamType::integer,
             "Image doublings before the scan: 0 finds faces from about 80 px, 1 from 40 px, 2 from 20 px (each ~4x slower)")
@@ -51,7 +51,7 @@ class FaceDetector final : public vita::Node {
     c.param("search_margin", vita::ParamType::number,
             "While tracking, scan only the last coachee box grown by this factor of its size on every side "
             "(0: always the whole frame); the whole frame is still scanned every `full_scan_every` frames")
-        .def(0.0)
+        .def(0.5)
         .range(0.0, 10.0);
     c.param("full_scan_every", vita::ParamType::integer, "With search_margin > 0: frames between whole-frame scans")
         .def(10)
@@ -64,65 +64,47 @@ class FaceDetector final : public vita::Node {
     d.upsample = p.get<int>("upsample");
     d.max_width = p.get<int>("max_width");
     d.threshold = p.get<double>("threshold");
-    detector_ = vita_vision::HogFaceDetector(d);
     vita_vision::TrackerOptions t;
     t.min_iou = p.get<double>("track_min_iou");
     t.max_missed = p.get<int>("track_max_missed");
     t.centre_weight = p.get<double>("centre_weight");
-    tracker_ = vita_vision::CoacheeTracker(t);
-    min_confidence_ = p.get<double>("min_confidence");
-    search_margin_ = p.get<double>("search_margin");
-    full_scan_every_ = p.get<int>("full_scan_every");
+    vita_vision::FinderOptions f;
+    f.min_confidence = p.get<double>("min_confidence");
+    f.search_margin = p.get<double>("search_margin");
+    f.full_scan_every = p.get<int>("full_scan_every");
+    finder_.emplace(d, t, f);
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
     const auto frame = vita::msg::VideoFrame::from_message(in.message);
-    const cv::Mat gray = vita_vision::frame_gray(frame);
-    std::vector<Detection> found;
-    // The fast path scans near the coachee only; faces elsewhere are then not reported that
-    // frame, which the full scans every `full_scan_every` frames make up for.
-    const bool local = search_margin_ > 0 && tracker_.tracking() && frames_since_full_ + 1 < full_scan_every_;
-    if (local) {
-      const cv::Rect2d& b = *tracker_.last_box();
-      const cv::Rect2d grown(b.x - search_margin_ * b.width, b.y - search_margin_ * b.height,
-                             b.width * (1 + 2 * search_margin_), b.height * (1 + 2 * search_margin_));
-      found = detector_.detect_in(gray, cv::Rect(grown));
-      ++frames_since_full_;
-    } else {
-      found = detector_.detect(gray);
-      frames_since_full_ = 0;
-    }
-    std::erase_if(found, [&](const Detection& d) { return d.confidence < min_confidence_; });
-    const auto coachee = tracker_.update(found, gray.size());
-    for (std::size_t i = 0; i < found.size(); ++i) {
+    const auto found = finder_->find(vita_vision::frame_gray(frame));
+    for (std::size_t i = 0; i < found.faces.size(); ++i) {
+      const auto& face = found.faces[i];
       vita_vision::FaceBox box;
-      box.x = found[i].box.x;
-      box.y = found[i].box.y;
-      box.width = found[i].box.width;
-      box.height = found[i].box.height;
-      box.confidence = found[i].confidence;
+      box.x = face.box.x;
+      box.y = face.box.y;
+      box.width = face.box.width;
+      box.height = face.box.height;
+      box.confidence = face.confidence;
       box.frame_seq = frame.header.seq;
-      box.coachee = coachee && *coachee == i;
-      if (box.coachee) box.track_id = tracker_.track_id();
-      const auto event = vita_vision::face_box_event(box, {{"score", found[i].score}});
+      box.coachee = found.coachee && *found.coachee == i;
+      if (box.coachee) box.track_id = finder_->tracker().track_id();
+      const auto event = vita_vision::face_box_event(box, {{"score", face.score}, {"full_scan", found.full_scan}});
       ctx.publish("faces", event.to_message());
       if (box.coachee) ctx.publish("coachee", event.to_message());
     }
     ++frames_;
-    faces_ += found.size();
-    if (coachee) ++coachee_frames_;
+    faces_ += found.faces.size();
+    if (found.coachee) ++coachee_frames_;
   }
 
   void stop(vita::Context& ctx) override {
     ctx.log().info("{} frame(s), {} face(s), coachee seen in {} frame(s), {} track(s)", frames_, faces_,
-                   coachee_frames_, tracker_.track_id());
+                   coachee_frames_, finder_->tracker().track_id());
   }
 
  private:
-  vita_vision::HogFaceDetector detector_;
-  vita_vision::CoacheeTracker tracker_;
-  double min_confidence_ = 0, search_margin_ = 0;
-  int full_scan_every_ = 10, frames_since_full_ = 0;
+  std::optional<vita_vision::CoacheeFinder> finder_;
   std::size_t frames_ = 0, faces_ = 0, coachee_frames_ = 0;
 };
 

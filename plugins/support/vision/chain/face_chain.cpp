@@ -70,7 +70,7 @@ fs::path find_expression_model(const fs::path& explicit_dir, const std::vector<f
 FaceChain::FaceChain(const FaceChainOptions& options)
     : options_(options),
       detector_(options.detector),
-      tracker_(options.tracker),
+      finder_(options.detector, options.tracker, options.finder),
       predictor_(options.shape_model),
       net_(vita_face::ExpressionNet::load(options.expression_model_dir)) {}
 
@@ -82,8 +82,9 @@ vita_face::Expressions FaceChain::expressions(const vita::msg::VideoFrame& frame
 
 std::vector<FaceResult> FaceChain::run(const vita::msg::VideoFrame& frame) {
   const cv::Mat gray = frame_gray(frame);
-  const auto found = detector_.detect(gray);
-  const auto coachee = tracker_.update(found, gray.size());
+  const auto result = finder_.find(gray);
+  const auto& found = result.faces;
+  const auto& coachee = result.coachee;
   std::vector<FaceResult> out;
   for (std::size_t i = 0; i < found.size(); ++i) {
     const bool is_coachee = coachee && *coachee == i;

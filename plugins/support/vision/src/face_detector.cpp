@@ -119,4 +119,22 @@ void CoacheeTracker::reset() {
   missed_ = 0;
 }
 
+CoacheeFinder::Result CoacheeFinder::find(const cv::Mat& gray) {
+  Result r;
+  r.full_scan = !(options_.search_margin > 0 && tracker_.tracking() && since_full_scan_ + 1 < options_.full_scan_every);
+  if (r.full_scan) {
+    r.faces = detector_.detect(gray);
+    since_full_scan_ = 0;
+  } else {
+    const cv::Rect2d& b = *tracker_.last_box();
+    const double m = options_.search_margin;
+    const cv::Rect2d grown(b.x - m * b.width, b.y - m * b.height, b.width * (1 + 2 * m), b.height * (1 + 2 * m));
+    r.faces = detector_.detect_in(gray, cv::Rect(grown));
+    ++since_full_scan_;
+  }
+  std::erase_if(r.faces, [&](const Detection& d) { return d.confidence < options_.min_confidence; });
+  r.coachee = tracker_.update(r.faces, gray.size());
+  return r;
+}
+
 }  // namespace vita_vision

@@ -44,6 +44,7 @@ struct FaceResult {
 struct FaceChainOptions {
   DetectorOptions detector;
   TrackerOptions tracker;
+  FinderOptions finder;
   std::filesystem::path shape_model = kDefaultShapeModel;
   std::filesystem::path expression_model_dir;
   double focal_px = 0;
@@ -55,21 +56,23 @@ class FaceChain {
   // Loads both models; throws ModelFileError or vita_face::ModelError naming the file.
   explicit FaceChain(const FaceChainOptions& options);
 
-  // Every face of the frame (or the coachee only, by the options), best detection first.
+  // Every face of the frame (or the coachee only, by the options), best detection first,
+  // found as detector.face finds them (tracked region between full scans: FinderOptions).
   std::vector<FaceResult> run(const vita::msg::VideoFrame& frame);
 
   // Forgets the coachee, so the next frame chooses afresh (unrelated photos).
-  void reset_tracking() { tracker_.reset(); }
+  void reset_tracking() { finder_.reset(); }
 
   // The stages alone, for the benchmark.
   std::vector<Detection> detect(const cv::Mat& gray) { return detector_.detect(gray); }
+  HogFaceDetector& detector() { return detector_; }
   Landmarks landmarks(const cv::Mat& gray, const cv::Rect2d& box) const { return predictor_.predict(gray, box); }
   vita_face::Expressions expressions(const vita::msg::VideoFrame& frame, const FaceBox& box);
 
  private:
   FaceChainOptions options_;
-  HogFaceDetector detector_;
-  CoacheeTracker tracker_;
+  HogFaceDetector detector_;  // the stages alone
+  CoacheeFinder finder_;      // what run() uses: detection and tracking as detector.face does
   LandmarkPredictor predictor_;
   vita_face::ExpressionNet net_;
 };

@@ -92,4 +92,40 @@ class CoacheeTracker {
   int missed_ = 0;
 };
 
+// Detection and tracking per frame as detector.face runs them: while a coachee is tracked,
+// only the last coachee box grown by `search_margin` of its size on every side is scanned,
+// and the whole frame every `full_scan_every` frames (and whenever no coachee is tracked), so
+// the cost per frame falls to that of the region on most frames. Faces away from the coachee
+// are then reported on the full scans only. search_margin 0 scans the whole frame always.
+struct FinderOptions {
+  double search_margin = 0.5;
+  int full_scan_every = 10;
+  double min_confidence = 0.0;
+};
+
+class CoacheeFinder {
+ public:
+  CoacheeFinder(DetectorOptions detector, TrackerOptions tracker, FinderOptions finder)
+      : detector_(detector), tracker_(tracker), options_(finder) {}
+
+  struct Result {
+    std::vector<Detection> faces;      // best score first
+    std::optional<std::size_t> coachee;  // index into faces
+    bool full_scan = true;
+  };
+  Result find(const cv::Mat& gray);
+
+  const CoacheeTracker& tracker() const { return tracker_; }
+  void reset() {
+    tracker_.reset();
+    since_full_scan_ = 0;
+  }
+
+ private:
+  HogFaceDetector detector_;
+  CoacheeTracker tracker_;
+  FinderOptions options_;
+  int since_full_scan_ = 0;
+};
+
 }  // namespace vita_vision

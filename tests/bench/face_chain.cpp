@@ -1,0 +1,128 @@
+// The face chain per 640x480 frame on one thread: dlib's HOG detection (the whole frame, and
+// the tracked region that detector.face scans with search_margin), the 68 landmarks and head
+// pose, the expression network on the coachee's box, and the whole chain as the pipeline wires
+// it (detector.face -> face_landmarks -> face_expression on the coachee: vita_vision::FaceChain
+// with coachee_only). Frames: three 640x480 views of face-api's demo photos, each a 960x720
+// region around a frontal face (faces about 145 px wide, a person at a laptop camera).
+#include "bench.hpp"
+
+#include "vita_vision/face_chain.hpp"
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <stdexcept>
+
+namespace vita_bench {
+
+namespace {
+
+struct Scene {
+  int sample, cx, cy;
+};
+constexpr Scene kScenes[] = {{3, 1154, 380}, {5, 881, 400}, {6, 1273, 484}};
+
+std::vector<cv::Mat> load_frames(const fs::path& face_api_dir) {
+  std::vector<cv::Mat> frames;
+  for (const Scene& s : kScenes) {
+    const auto file = face_api_dir / "demo" / ("sample" + std::to_string(s.sample) + ".jpg");
+    const cv::Mat photo = cv::imread(file.string(), cv::IMREAD_COLOR);
+    if (photo.empty()) throw std::runtime_error(file.string() + ": cannot read (run npm ci in plugins/detector/face_expression)");
+    const cv::Rect region = cv::Rect(s.cx - 480, s.cy - 360, 960, 720) & cv::Rect(0, 0, photo.cols, photo.rows);
+    cv::Mat frame;
+    cv::resize(photo(region), frame, cv::Size(640, 480), 0, 0, cv::INTER_AREA);
+    frames.push_back(frame);
+  }
+  return frames;
+}
+
+// Wall and thread-CPU time of `work`, in microseconds.
+template <typename Work>
+void timed(std::vector<double>& wall, std::vector<double>& cpu, Work&& work) {
+  const double c0 = thread_cpu_us();
+  const auto t0 = std::chrono::steady_clock::now();
+  work();
+  const auto t1 = std::chrono::steady_clock::now();
+  cpu.push_back(thread_cpu_us() - c0);
+  wall.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+}
+
+}  // namespace
+
+nlohmann::json run_face_chain(const Settings& settings) {
+  const fs::path face_api = VITA_FACE_API_DIR;
+  vita_vision::FaceChainOptions options;
+  options.expression_model_dir = face_api / "model";
+  options.coachee_only = true;
+  vita_vision::FaceChain chain(options);
+  const auto frames = load_frames(face_api);
+  std::vector<vita::msg::VideoFrame> messages;
+  std::vector<cv::Mat> grays;
+  for (const auto& f : frames) {
+    messages.push_back(vita_vision::frame_of(f, vita::msg::PixelFormat::bgr8));
+    grays.push_back(vita_vision::frame_gray(messages.back()));
+  }
+  // The coachee box of each frame, for the per-stage rows.
+  std::vector<cv::Rect2d> boxes;
+  for (const auto& g : grays) {
+    const auto found = chain.detect(g);
+    if (found.empty()) throw std::runtime_error("face chain benchmark: no face found in a benchmark frame");
+    vita_vision::CoacheeTracker pick;
+    boxes.push_back(found[*pick.update(found, g.size())].box);
+  }
+  const int warmup = settings.quick ? 2 : 10;
+  const int runs = settings.quick ? 6 : 150;
+
+  std::printf("\n== Face chain per 640x480 frame (one thread) ==\n");
+  std::fflush(stdout);
+  volatile double sink = 0;
+  for (int i = 0; i < warmup; ++i) sink = sink + static_cast<double>(chain.run(messages[static_cast<std::size_t>(i) % messages.size()]).size());
+
+  std::vector<double> detect_w, detect_c, region_w, region_c, marks_w, marks_c, expr_w, expr_c, chain_w, chain_c;
+  vita_vision::HogFaceDetector detector;
+  for (int i = 0; i < runs; ++i) {
+    const std::size_t k = static_cast<std::size_t>(i) % frames.size();
+    const cv::Rect2d& b = boxes[k];
+    timed(detect_w, detect_c, [&] { sink = sink + static_cast<double>(detector.detect(grays[k]).size()); });
+    // detector.face with search_margin = 0.5: the box grown by half its size on every side.
+    const cv::Rect region(cv::Rect2d(b.x - b.width / 2, b.y - b.height / 2, 2 * b.width, 2 * b.height));
+    timed(region_w, region_c, [&] { sink = sink + static_cast<double>(detector.detect_in(grays[k], region).size()); });
+    timed(marks_w, marks_c, [&] {
+      const auto p = chain.landmarks(grays[k], b);
+      sink = sink + vita_vision::estimate_head_pose(p, grays[k].size()).ry;
+    });
+    vita_vision::FaceBox box;
+    box.x = b.x, box.y = b.y, box.width = b.width, box.height = b.height;
+    timed(expr_w, expr_c, [&] { sink = sink + chain.expressions(messages[k], box)[1]; });
+    timed(chain_w, chain_c, [&] { sink = sink + static_cast<double>(chain.run(messages[k]).size()); });
+  }
+  struct Row {
+    const char* key;
+    const char* name;
+    Stats wall, cpu;
+  };
+  std::vector<Row> rows = {
+      {"detection", "HOG detection, whole frame", summarize(detect_w), summarize(detect_c)},
+      {"detection_tracked_region", "HOG detection, tracked region", summarize(region_w), summarize(region_c)},
+      {"landmarks_pose", "68 landmarks + head pose", summarize(marks_w), summarize(marks_c)},
+      {"expression", "expression net on the box", summarize(expr_w), summarize(expr_c)},
+      {"whole_chain", "whole chain (coachee)", summarize(chain_w), summarize(chain_c)},
+  };
+  std::printf("  %-32s %9s %9s %9s %9s %11s\n", "per frame", "p50 ms", "p90 ms", "p99 ms", "max ms", "CPU p50 ms");
+  nlohmann::json out = {{"runs", runs}, {"frames", frames.size()}, {"width", 640}, {"height", 480}};
+  for (const auto& r : rows) {
+    std::printf("  %-32s %9.2f %9.2f %9.2f %9.2f %11.2f\n", r.name, r.wall.p50 / 1e3, r.wall.p90 / 1e3, r.wall.p99 / 1e3,
+                r.wall.max / 1e3, r.cpu.p50 / 1e3);
+    out[r.key] = {{"wall", to_json(r.wall)}, {"thread_cpu", to_json(r.cpu)}};
+  }
+  const double fps_wall = 1e6 / rows.back().wall.p50, fps_cpu = 1e6 / rows.back().cpu.p50;
+  std::printf("  whole chain: %.1f frames/s at the wall p50, %.1f per second of CPU (goal: 15)\n", fps_wall, fps_cpu);
+  std::fflush(stdout);
+  out["whole_chain_fps_wall_p50"] = fps_wall;
+  out["whole_chain_fps_cpu_p50"] = fps_cpu;
+  return out;
+}
+
+}  // namespace vita_bench
