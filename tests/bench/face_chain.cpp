@@ -96,7 +96,15 @@ nlohmann::json run_face_chain(const Settings& settings) {
     vita_vision::FaceBox box;
     box.x = b.x, box.y = b.y, box.width = b.width, box.height = b.height;
     timed(expr_w, expr_c, [&] { sink = sink + chain.expressions(messages[k], box)[1]; });
-    timed(chain_w, chain_c, [&] { sink = sink + static_cast<double>(chain.run(messages[k]).size()); });
+  }
+  // The whole chain as on a video: each scene for a run of consecutive frames (as a still
+  // camera view), tracking reset at each scene change, so the region scans follow one face.
+  constexpr int kSceneFrames = 30;
+  std::size_t coachee_frames = 0;
+  for (int i = 0; i < runs; ++i) {
+    const std::size_t k = static_cast<std::size_t>(i / kSceneFrames) % frames.size();
+    if (i % kSceneFrames == 0) chain.reset_tracking();
+    timed(chain_w, chain_c, [&] { coachee_frames += chain.run(messages[k]).size(); });
   }
   struct Row {
     const char* key;
@@ -110,18 +118,24 @@ nlohmann::json run_face_chain(const Settings& settings) {
       {"expression", "expression net on the box", summarize(expr_w), summarize(expr_c)},
       {"whole_chain", "whole chain (coachee)", summarize(chain_w), summarize(chain_c)},
   };
-  std::printf("  %-32s %9s %9s %9s %9s %11s\n", "per frame", "p50 ms", "p90 ms", "p99 ms", "max ms", "CPU p50 ms");
+  std::printf("  %-32s %9s %9s %9s %9s %11s %11s\n", "per frame", "p50 ms", "p90 ms", "p99 ms", "max ms", "CPU p50 ms",
+              "CPU mean ms");
   nlohmann::json out = {{"runs", runs}, {"frames", frames.size()}, {"width", 640}, {"height", 480}};
   for (const auto& r : rows) {
-    std::printf("  %-32s %9.2f %9.2f %9.2f %9.2f %11.2f\n", r.name, r.wall.p50 / 1e3, r.wall.p90 / 1e3, r.wall.p99 / 1e3,
-                r.wall.max / 1e3, r.cpu.p50 / 1e3);
+    std::printf("  %-32s %9.2f %9.2f %9.2f %9.2f %11.2f %11.2f\n", r.name, r.wall.p50 / 1e3, r.wall.p90 / 1e3,
+                r.wall.p99 / 1e3, r.wall.max / 1e3, r.cpu.p50 / 1e3, r.cpu.mean / 1e3);
     out[r.key] = {{"wall", to_json(r.wall)}, {"thread_cpu", to_json(r.cpu)}};
   }
-  const double fps_wall = 1e6 / rows.back().wall.p50, fps_cpu = 1e6 / rows.back().cpu.p50;
-  std::printf("  whole chain: %.1f frames/s at the wall p50, %.1f per second of CPU (goal: 15)\n", fps_wall, fps_cpu);
+  // Frames per second from the means: one full scan in `full_scan_every` frames costs more
+  // than the region scans, and the mean counts it in its share.
+  const double fps_wall = 1e6 / rows.back().wall.mean, fps_cpu = 1e6 / rows.back().cpu.mean;
+  std::printf("  whole chain: %.1f frames/s from the mean wall time, %.1f per second of CPU (goal: 15); "
+              "coachee measured in %zu of %d frames\n",
+              fps_wall, fps_cpu, coachee_frames, runs);
   std::fflush(stdout);
-  out["whole_chain_fps_wall_p50"] = fps_wall;
-  out["whole_chain_fps_cpu_p50"] = fps_cpu;
+  out["whole_chain_fps_wall"] = fps_wall;
+  out["whole_chain_fps_cpu"] = fps_cpu;
+  out["coachee_frames"] = coachee_frames;
   return out;
 }
 

@@ -111,8 +111,8 @@ json evaluate_goals(const json& results) {
   }
   if (results.contains("face_chain")) {
     // Issue 5: the whole chain at 15 fps or better on one core at 640x480.
-    const double fps = results["face_chain"]["whole_chain_fps_wall_p50"].get<double>();
-    goals.push_back(goal("face chain at 640x480, frames/s at the p50", ">= 15", fps, fps >= 15.0));
+    const double fps = results["face_chain"]["whole_chain_fps_wall"].get<double>();
+    goals.push_back(goal("face chain at 640x480, frames/s (mean wall time)", ">= 15", fps, fps >= 15.0));
   }
   if (results.contains("audio_dsp")) {
     for (const auto& v : results["audio_dsp"]["vad"]) {
