@@ -15,11 +15,7 @@ using nlohmann::json;
 
 namespace {
 
-// A [pipeline] header that finds the real plugins of this build.
-std::string header(const std::string& name) {
-  return "[pipeline]\nname = \"" + name + "\"\ntransport = \"inproc\"\nplugin_paths = [\"" +
-         std::string(VITA_PLUGIN_DIR) + "\"]\nlog_level = \"warn\"\n";
-}
+using vita_test::real_plugins_header;
 
 struct Recorded {
   std::vector<json> expressions, affect;
@@ -43,7 +39,7 @@ void write_crops(const fs::path& folder, const std::string& look, int repeat) {
 }
 
 Recorded run_sequence(const vita_test::TempDir& dir, const fs::path& folder, const std::string& format) {
-  const auto file = dir.write("faces.toml", header("face_expression_sequence") + R"(
+  const auto file = dir.write("faces.toml", real_plugins_header("face_expression_sequence") + R"(
 [[node]]
 id = "camera"
 plugin = "sensor.image_sequence"
@@ -120,7 +116,7 @@ TEST_CASE("sensor.image_sequence plays files in order at its rate and refuses wh
   dir.write("broken.png", "not a png either");
 
   auto pipeline = [&](const std::string& params) {
-    return dir.write("seq.toml", header("image_sequence") + R"(
+    return dir.write("seq.toml", real_plugins_header("image_sequence") + R"(
 [[node]]
 id = "camera"
 plugin = "sensor.image_sequence"

@@ -31,6 +31,12 @@ inline std::string pipeline_header(const std::string& name, const std::string& t
          std::string(VITA_TEST_PLUGIN_DIR) + "\"]\nlog_level = \"warn\"\n" + extra + "\n";
 }
 
+// A [pipeline] header that finds the real plugins of this build (inproc, warnings only).
+inline std::string real_plugins_header(const std::string& name) {
+  return "[pipeline]\nname = \"" + name + "\"\ntransport = \"inproc\"\nplugin_paths = [\"" +
+         std::string(VITA_PLUGIN_DIR) + "\"]\nlog_level = \"warn\"\n";
+}
+
 inline std::unique_ptr<vita::core::Runtime> make_runtime(const fs::path& file,
                                                          const std::vector<std::string>& overrides = {}) {
   auto loaded = vita::core::load_pipeline(file, overrides);

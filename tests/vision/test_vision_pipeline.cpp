@@ -15,11 +15,7 @@ using Catch::Matchers::Contains;
 using nlohmann::json;
 
 namespace {
-
-std::string header(const std::string& name) {
-  return "[pipeline]\nname = \"" + name + "\"\ntransport = \"inproc\"\nplugin_paths = [\"" +
-         std::string(VITA_PLUGIN_DIR) + "\"]\nlog_level = \"warn\"\n";
-}
+using vita_test::real_plugins_header;
 
 std::string recorder(const std::string& id, const std::string& input) {
   return "\n[[node]]\nid = \"" + id + "\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + id +
@@ -53,7 +49,7 @@ TEST_CASE("camera file -> face -> landmarks -> expression: the coachee measured 
   constexpr int kFps = 10;
   vision_test::write_video(video, vision_test::test_scenes(), kFps, 640, 480);
 
-  const auto file = dir.write("vision.toml", header("vision_chain") + R"(
+  const auto file = dir.write("vision.toml", real_plugins_header("vision_chain") + R"(
 [[node]]
 id = "camera"
 plugin = "sensor.camera"
@@ -176,7 +172,7 @@ TEST_CASE("sensor.camera: sizes, formats, a stream read live, and the end of a f
   const fs::path video = dir.path() / "clip.avi";
   vision_test::write_video(video, {vision_test::test_scenes()[0]}, 10, 320, 240);
   auto run = [&](const std::string& params) {
-    const auto file = dir.write("camera.toml", header("camera") + "\n[[node]]\nid = \"camera\"\nplugin = \"sensor.camera\"\nparams = { " +
+    const auto file = dir.write("camera.toml", real_plugins_header("camera") + "\n[[node]]\nid = \"camera\"\nplugin = \"sensor.camera\"\nparams = { " +
                                                    params + " }\n" + recorder("frames", "camera/frames"));
     fs::remove(dir.path() / "frames.jsonl");
     auto rt = vita_test::make_runtime(file);
@@ -197,7 +193,7 @@ TEST_CASE("sensor.camera: sizes, formats, a stream read live, and the end of a f
     CHECK(resized[0]["body"]["stride"] == 160);
   }
   SECTION("loop plays the file again") {
-    const auto file = dir.write("loop.toml", header("loop") + "\n[[node]]\nid = \"camera\"\nplugin = \"sensor.camera\"\nparams = { file = \"" +
+    const auto file = dir.write("loop.toml", real_plugins_header("loop") + "\n[[node]]\nid = \"camera\"\nplugin = \"sensor.camera\"\nparams = { file = \"" +
                                                  video.string() + "\", loop = true, fps = 100 }\n" +
                                                  recorder("frames", "camera/frames"));
     auto rt = vita_test::make_runtime(file);
@@ -221,7 +217,7 @@ TEST_CASE("sensor.camera: sizes, formats, a stream read live, and the end of a f
 TEST_CASE("sensor.camera refuses a missing device, file or stream at configure time", "[vision][camera]") {
   vita_test::TempDir dir;
   auto pipeline = [&](const std::string& params) {
-    return dir.write("bad.toml", header("bad_camera") + "\n[[node]]\nid = \"camera\"\nplugin = \"sensor.camera\"\nparams = { " +
+    return dir.write("bad.toml", real_plugins_header("bad_camera") + "\n[[node]]\nid = \"camera\"\nplugin = \"sensor.camera\"\nparams = { " +
                                      params + " }\n" + recorder("frames", "camera/frames"));
   };
   CHECK_THAT(start_error(pipeline("device = 57")), Contains("camera device 57") && Contains("/dev/video57") &&

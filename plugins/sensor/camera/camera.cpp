@@ -3,6 +3,8 @@
 // newest frame, so a slow consumer sees fresh frames rather than the driver's backlog; a file is
 // played at its own rate (or `fps`) one frame per timer tick, so no frame is skipped.
 // Each frame's pixels are the decoded cv::Mat itself, wrapped in the message's Blob (no copy).
+#include "vita_vision/mat_frame.hpp"
+
 #include <vita/vita.hpp>
 
 #include <opencv2/imgproc.hpp>
@@ -201,17 +203,7 @@ class Camera final : public vita::Node {
       cv::resize(*image, resized, cv::Size(w, h), 0, 0, cv::INTER_AREA);
       *image = std::move(resized);
     }
-    if (!image->isContinuous()) *image = image->clone();
-
-    vita::msg::VideoFrame frame;
-    frame.width = image->cols;
-    frame.height = image->rows;
-    frame.stride = static_cast<int>(image->step[0]);
-    frame.format = format_;
-    const auto* bytes = reinterpret_cast<const std::byte*>(image->data);
-    const std::size_t size = image->step[0] * static_cast<std::size_t>(image->rows);
-    frame.pixels = vita::Blob(std::shared_ptr<const void>(image, image.get()), bytes, size);
-    ctx.publish("frames", frame.to_message());
+    ctx.publish("frames", vita_vision::frame_of(std::move(image), format_).to_message());
     ++published_;
   }
 

@@ -1,6 +1,8 @@
 // sensor.image_sequence: still images played as video frames at a set rate, for tests,
 // replays of recorded frames and pre-cropped face sequences. Each image is decoded (OpenCV
 // imread) when its frame is due, so a long sequence is never held in memory at once.
+#include "vita_vision/mat_frame.hpp"
+
 #include <vita/vita.hpp>
 
 #include <opencv2/imgcodecs.hpp>
@@ -108,18 +110,8 @@ class ImageSequence final : public vita::Node {
         cv::imread(file.string(), format_ == vita::msg::PixelFormat::gray8 ? cv::IMREAD_GRAYSCALE : cv::IMREAD_COLOR));
     if (image->empty()) throw std::runtime_error("image " + file.string() + ": OpenCV could not decode it");
     if (format_ == vita::msg::PixelFormat::rgb8) cv::cvtColor(*image, *image, cv::COLOR_BGR2RGB);
-    if (!image->isContinuous()) *image = image->clone();
-
-    vita::msg::VideoFrame frame;
-    frame.width = image->cols;
-    frame.height = image->rows;
-    frame.stride = static_cast<int>(image->step[0]);
-    frame.format = format_;
     // The frame's pixels are the decoded image itself; the Blob keeps it alive.
-    const auto* bytes = reinterpret_cast<const std::byte*>(image->data);
-    const std::size_t size = image->step[0] * static_cast<std::size_t>(image->rows);
-    frame.pixels = vita::Blob(std::shared_ptr<const void>(image, image.get()), bytes, size);
-    ctx.publish("frames", frame.to_message());
+    ctx.publish("frames", vita_vision::frame_of(std::move(image), format_).to_message());
   }
 
  private:

@@ -10,6 +10,13 @@ find_path(DLIB_INCLUDE_DIR dlib/image_processing/frontal_face_detector.h REQUIRE
 find_library(DLIB_LIBRARY dlib REQUIRED)
 find_package(LAPACK REQUIRED)
 
+# vita_vision_frames: the header-only cv::Mat <-> video message bridge (mat_frame.hpp), for the
+# sensors, which need nothing else of this folder.
+add_library(vita_vision_frames INTERFACE)
+target_include_directories(vita_vision_frames INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(vita_vision_frames SYSTEM INTERFACE ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(vita_vision_frames INTERFACE vita::sdk opencv_core)
+
 file(GLOB vita_vision_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(vita_vision STATIC ${vita_vision_sources})
 target_include_directories(vita_vision PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

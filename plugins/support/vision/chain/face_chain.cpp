@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <memory>
 
 namespace vita_vision {
 
@@ -39,19 +38,6 @@ vita_face::RgbImage crop_rgb(const vita::msg::VideoFrame& frame, const FaceBox& 
     }
   }
   return crop;
-}
-
-vita::msg::VideoFrame frame_of(const cv::Mat& image, vita::msg::PixelFormat format) {
-  auto owned = std::make_shared<cv::Mat>(image.isContinuous() ? image : image.clone());
-  vita::msg::VideoFrame frame;
-  frame.width = owned->cols;
-  frame.height = owned->rows;
-  frame.stride = static_cast<int>(owned->step[0]);
-  frame.format = format;
-  const auto* bytes = reinterpret_cast<const std::byte*>(owned->data);
-  const std::size_t size = owned->step[0] * static_cast<std::size_t>(owned->rows);
-  frame.pixels = vita::Blob(std::shared_ptr<const void>(owned, owned.get()), bytes, size);
-  return frame;
 }
 
 fs::path find_expression_model(const fs::path& explicit_dir, const std::vector<fs::path>& candidates) {

@@ -43,15 +43,6 @@ vita::msg::Event face_box_event(const FaceBox& box, const nlohmann::json& extra)
   return e;
 }
 
-cv::Mat frame_mat(const vita::msg::VideoFrame& frame) {
-  const int type = frame.format == vita::msg::PixelFormat::gray8                                     ? CV_8UC1
-                   : frame.format == vita::msg::PixelFormat::rgba8 || frame.format == vita::msg::PixelFormat::bgra8 ? CV_8UC4
-                                                                                                    : CV_8UC3;
-  // OpenCV wants a non-const pointer; nothing here writes through it.
-  auto* data = const_cast<std::byte*>(frame.pixels.data());
-  return cv::Mat(frame.height, frame.width, type, data, static_cast<std::size_t>(frame.stride));
-}
-
 cv::Mat frame_gray(const vita::msg::VideoFrame& frame) {
   const cv::Mat view = frame_mat(frame);
   cv::Mat gray;

@@ -2,6 +2,8 @@
 // small frame buffer that consumers of boxes use to cut each box from the frame it was found in.
 #pragma once
 
+#include "vita_vision/mat_frame.hpp"
+
 #include <vita/messages.hpp>
 
 #include <opencv2/core.hpp>
@@ -31,8 +33,6 @@ FaceBox parse_face_box(const vita::msg::Event& event);
 // added to data (e.g. the detector's raw score).
 vita::msg::Event face_box_event(const FaceBox& box, const nlohmann::json& extra = nlohmann::json::object());
 
-// A view of the frame's pixels as a cv::Mat (no copy: valid while the frame's Blob lives).
-cv::Mat frame_mat(const vita::msg::VideoFrame& frame);
 // The frame as 8-bit gray (a view when it is gray8 already, else a converted copy).
 cv::Mat frame_gray(const vita::msg::VideoFrame& frame);
 

@@ -23,9 +23,6 @@ namespace vita_vision {
 // to whole pixels and clipped to the frame. Empty when nothing of the box is inside.
 vita_face::RgbImage crop_rgb(const vita::msg::VideoFrame& frame, const FaceBox& box);
 
-// A video frame message whose pixels are `image` (no copy; the frame keeps the Mat alive).
-vita::msg::VideoFrame frame_of(const cv::Mat& image, vita::msg::PixelFormat format);
-
 // Where the face-api expression model is: `explicit_dir` if given (unchecked: loading it names
 // what is wrong), else the first of `candidates` that holds the manifest. Throws
 // vita_face::ModelError naming every place looked.
