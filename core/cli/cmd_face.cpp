@@ -217,35 +217,35 @@ int cmd_face(const Args& args) {
   fs::path expression_dir;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
-    auto value = [&](const char* what) -> std::optional<std::string> {
+    // The option's value, the next argument; none when the option is last.
+    auto value = [&]() -> std::optional<std::string> {
       if (i + 1 >= args.size()) return std::nullopt;
-      (void)what;
       return args[++i];
     };
     if (a == "--json") {
       as_json = true;
     } else if (a == "--video") {
-      auto v = value("a file");
+      auto v = value();
       if (!v) return usage_error("--video needs a file", kFaceHelp);
       video = *v;
     } else if (a == "--upsample") {
-      auto v = value("0, 1 or 2");
+      auto v = value();
       long long n = -1;
       if (!v || !parse_int(*v, n) || n < 0 || n > 2)
         return usage_error("--upsample needs 0, 1 or 2, got " + (v ? "'" + *v + "'" : std::string("nothing")), kFaceHelp);
       options.detector.upsample = static_cast<int>(n);
     } else if (a == "--threshold") {
-      auto v = value("a number");
+      auto v = value();
       double t = 0;
       if (!v || !parse_number(*v, t))
         return usage_error("--threshold needs a number, got " + (v ? "'" + *v + "'" : std::string("nothing")), kFaceHelp);
       options.detector.threshold = t;
     } else if (a == "--landmarks-model") {
-      auto v = value("a file");
+      auto v = value();
       if (!v) return usage_error("--landmarks-model needs a file", kFaceHelp);
       options.shape_model = *v;
     } else if (a == "--expression-model") {
-      auto v = value("a folder");
+      auto v = value();
       if (!v) return usage_error("--expression-model needs a folder", kFaceHelp);
       expression_dir = *v;
     } else if (a.rfind("--", 0) == 0) {

@@ -68,7 +68,7 @@ inputs = { frames = "camera/frames", faces = "face/coachee" }
 [[node]]
 id = "expression"
 plugin = "detector.face_expression"
-params = { smoothing_s = 0.5, frame_buffer = 32 }
+params = { smoothing_s = 0.5 }
 inputs = { frames = "camera/frames", faces = "landmarks/faces" }
 )" + recorder("frames", "camera/frames") + recorder("faces", "face/faces") + recorder("coachee", "face/coachee") +
                                               recorder("points", "landmarks/landmarks") +

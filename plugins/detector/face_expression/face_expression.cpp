@@ -54,8 +54,8 @@ class FaceExpression final : public vita::Node {
         .def(1.0)
         .range(0.0, 3600.0);
     c.param("frame_buffer", vita::ParamType::integer,
-            "Recent frames kept for boxes that arrive after their frame (boxes mode)")
-        .def(8)
+            "Recent frames kept for boxes that arrive after their frame (boxes mode; the delay of detection and landmarks, and more)")
+        .def(32)
         .range(1, 256);
     c.param("min_face_pixels", vita::ParamType::integer, "Boxes narrower or lower than this (after clipping) are skipped")
         .def(8)
