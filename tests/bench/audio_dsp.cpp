@@ -1,16 +1,20 @@
-// Real-time factors of the audio DSP on one core: the voice activity detector (detector.vad)
-// and the resampler (sensor.audio_file, actuator.tts_flite). CPU time of this thread divided
+// Real-time factors of the audio DSP on one core: the voice activity detector (detector.vad),
+// the resampler (sensor.audio_file, actuator.tts_flite) and the eGeMAPS descriptors with their
+// summaries (detector.speech_features). CPU time of this thread divided
 // by the duration of the audio processed, so other processes on a shared machine inflate the
 // figure less than wall time would (both are reported).
 #include "bench.hpp"
 
 #include <vita_audio/resampler.hpp>
 #include <vita_audio/vad.hpp>
+#include <vita_speech/egemaps.hpp>
+#include <vita_speech/summary.hpp>
 
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <ctime>
+#include <optional>
 #include <random>
 
 namespace vita_bench {
@@ -61,7 +65,7 @@ nlohmann::json run_audio_dsp(const Settings& settings) {
   const double seconds = settings.quick ? 5.0 : 60.0;
   const int repeats = settings.quick ? 1 : 5;
   nlohmann::json out = {{"audio_s", seconds}, {"repeats", repeats}, {"vad", nlohmann::json::array()},
-                        {"resampler", nlohmann::json::array()}};
+                        {"resampler", nlohmann::json::array()}, {"speech_features", nlohmann::json::array()}};
   std::printf("\n== Audio DSP: real-time factor on one core (CPU time / audio time) ==\n");
   std::printf("  %-34s %12s %12s\n", "stage", "rtf cpu", "rtf wall");
 
@@ -102,6 +106,47 @@ nlohmann::json run_audio_dsp(const Settings& settings) {
     std::printf("  %-34s %12.5f %12.5f\n", label, rtf.cpu, rtf.wall);
     out["resampler"].push_back({{"in_rate", in_rate}, {"out_rate", out_rate}, {"rtf_cpu", rtf.cpu},
                                 {"rtf_wall", rtf.wall}, {"frames_out", produced}});
+  }
+
+  // detector.speech_features' work per chunk: (resampling,) the 25 LLDs per 10 ms frame, the
+  // per-second summaries and the history kept for turn summaries; publishing is not included.
+  for (const int in_rate : {16000, 48000}) {
+    const auto x = speechlike(in_rate, seconds);
+    std::size_t frames_out = 0, voiced = 0;
+    const auto rtf = measure(seconds, repeats, [&] {
+      std::optional<vita::audio::Resampler> resampler;
+      if (in_rate != vita::speech::kRate) resampler.emplace(in_rate, vita::speech::kRate, 1);
+      vita::speech::LldExtractor extractor;
+      vita::speech::SecondSummarizer summarizer;
+      std::vector<vita::speech::LldFrame> frames, history;
+      std::vector<vita::speech::SecondSummary> summaries;
+      std::vector<float> y;
+      const std::size_t chunk = static_cast<std::size_t>(in_rate / 50);
+      frames_out = voiced = 0;
+      for (std::size_t i = 0; i <= x.size(); i += chunk) {
+        y.clear();
+        if (i < x.size()) {
+          const std::size_t n = std::min(chunk, x.size() - i);
+          if (resampler) resampler->process(x.data() + i, n, y);
+          else y.assign(x.begin() + static_cast<std::ptrdiff_t>(i), x.begin() + static_cast<std::ptrdiff_t>(i + n));
+        }
+        frames.clear();
+        extractor.process(y.data(), y.size(), frames);
+        if (i + chunk > x.size()) extractor.finish(frames);
+        for (const auto& f : frames) {
+          summarizer.add(f, summaries);
+          history.push_back(f);
+          voiced += f.voiced ? 1 : 0;
+        }
+        frames_out += frames.size();
+      }
+      summarizer.finish(summaries);
+    });
+    char label[64];
+    std::snprintf(label, sizeof label, "speech features %d Hz in", in_rate);
+    std::printf("  %-34s %12.5f %12.5f   (%zu frames, %zu voiced)\n", label, rtf.cpu, rtf.wall, frames_out, voiced);
+    out["speech_features"].push_back({{"in_rate", in_rate}, {"rtf_cpu", rtf.cpu}, {"rtf_wall", rtf.wall},
+                                      {"frames", frames_out}, {"voiced_frames", voiced}});
   }
   return out;
 }

@@ -115,6 +115,13 @@ json evaluate_goals(const json& results) {
       goals.push_back(goal("vad real-time factor, " + std::to_string(v["frame_ms"].get<int>()) + " ms frames", "< 0.02",
                            rtf, rtf < 0.02));
     }
+    if (results["audio_dsp"].contains("speech_features")) {
+      for (const auto& v : results["audio_dsp"]["speech_features"]) {
+        const double rtf = v["rtf_cpu"].get<double>();
+        goals.push_back(goal("speech features real-time factor, " + std::to_string(v["in_rate"].get<int>()) + " Hz in",
+                             "< 0.02", rtf, rtf < 0.02));
+      }
+    }
   }
   if (results.contains("tts")) {
     for (const auto& v : results["tts"]) {

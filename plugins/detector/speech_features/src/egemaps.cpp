@@ -18,7 +18,6 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr int kShortFft = 512;
 constexpr int kLongFft = 1024;
-constexpr int kAcfFft = 2048;  // twice the long frame: the autocorrelation does not wrap around
 constexpr double kShortBinHz = static_cast<double>(kRate) / kShortFft;  // 31.25 Hz
 constexpr double kLongBinHz = static_cast<double>(kRate) / kLongFft;    // 15.625 Hz
 constexpr int kMelBands = 26;
@@ -255,6 +254,10 @@ struct LldExtractor::Impl {
   std::vector<Band> bands;
   std::array<std::array<double, kMelBands>, 4> dct{};  // MFCC 1..4, liftered
   std::vector<double> shs_grid_hz;
+  std::array<double, kShsHarmonics + 1> shs_offset{};  // grid points from F0 to harmonic h
+  // cos(2 pi f_k l / 11 kHz) for the bins below 5.5 kHz and lags 0..11 (formant LPC).
+  std::size_t lpc_last_bin = 0;
+  std::vector<std::array<double, kLpcOrder + 1>> lpc_cos;
 
   // Stream state.
   std::vector<float> buffer;       // samples from absolute index buffer_start on
@@ -268,7 +271,7 @@ struct LldExtractor::Impl {
   // Scratch.
   std::vector<double> frame_in;
   std::vector<std::complex<double>> spec;
-  std::vector<double> power, magnitude, long_mag, acf, shs_log;
+  std::vector<double> power, magnitude, long_mag, acf, corrected, shs_log;
 
   explicit Impl(ExtractorOptions o) : opt(o) {
     hamming.resize(kShortFrame);
@@ -315,6 +318,14 @@ struct LldExtractor::Impl {
             lifter * std::sqrt(2.0 / kMelBands) * std::cos(kPi * i * (m + 0.5) / kMelBands);
     }
     for (double f = kShsGridLowHz; f <= kShsGridHighHz; f *= std::exp2(1.0 / kShsPointsPerOctave)) shs_grid_hz.push_back(f);
+    for (int h = 1; h <= kShsHarmonics; ++h) shs_offset[static_cast<std::size_t>(h)] = kShsPointsPerOctave * std::log2(static_cast<double>(h));
+    lpc_last_bin = static_cast<std::size_t>(std::floor(kLpcRate / 2.0 / kShortBinHz));
+    lpc_cos.resize(lpc_last_bin + 1);
+    for (std::size_t k = 0; k <= lpc_last_bin; ++k) {
+      const double f = static_cast<double>(k) * kShortBinHz;
+      const double weight = (k == 0 || k == lpc_last_bin) ? 1.0 : 2.0;  // both halves of the spectrum
+      for (int l = 0; l <= kLpcOrder; ++l) lpc_cos[k][static_cast<std::size_t>(l)] = weight * std::cos(2.0 * kPi * f * l / kLpcRate);
+    }
     fft.SetFlag(Eigen::FFT<double>::HalfSpectrum);
   }
 
@@ -329,7 +340,7 @@ struct LldExtractor::Impl {
     if (mag_out) mag_out->resize(spec.size());
     for (std::size_t k = 0; k < spec.size(); ++k) {
       pow_out[k] = std::norm(spec[k]);
-      if (mag_out) (*mag_out)[k] = std::abs(spec[k]);
+      if (mag_out) (*mag_out)[k] = std::sqrt(pow_out[k]);
     }
   }
 
@@ -389,12 +400,8 @@ struct LldExtractor::Impl {
     // Formants: the autocorrelation of the spectrum below 5.5 kHz seen as an 11 kHz signal,
     // LPC of order 11, the roots' angles and radii.
     std::array<double, kLpcOrder + 1> r{};
-    const auto last_bin = static_cast<std::size_t>(std::floor(kLpcRate / 2.0 / kShortBinHz));
-    for (std::size_t k = 0; k <= last_bin && k < power.size(); ++k) {
-      const double f = static_cast<double>(k) * kShortBinHz;
-      const double weight = (k == 0 || k == last_bin) ? 1.0 : 2.0;
-      for (int l = 0; l <= kLpcOrder; ++l) r[static_cast<std::size_t>(l)] += weight * power[k] * std::cos(2.0 * kPi * f * l / kLpcRate);
-    }
+    for (std::size_t k = 0; k <= lpc_last_bin && k < power.size(); ++k)
+      for (std::size_t l = 0; l <= kLpcOrder; ++l) r[l] += power[k] * lpc_cos[k][l];
     formant_hz = {0, 0, 0};
     v[f1_frequency] = v[f1_bandwidth] = v[f2_frequency] = v[f2_bandwidth] = v[f3_frequency] = v[f3_bandwidth] = 0;
     std::array<double, kLpcOrder + 1> a{};
@@ -444,7 +451,7 @@ struct LldExtractor::Impl {
       double s = 0, w = 1;
       for (int h = 1; h <= kShsHarmonics; ++h, w *= kShsCompression) {
         if (shs_grid_hz[j] * h >= kShsGridHighHz) break;
-        s += w * at(static_cast<double>(j) + per_oct * std::log2(static_cast<double>(h)));
+        s += w * at(static_cast<double>(j) + shs_offset[static_cast<std::size_t>(h)]);
       }
       score[j] = s;
     }
@@ -476,13 +483,11 @@ struct LldExtractor::Impl {
       return;
     }
     spectrum(x, gauss, kLongFft, power, &long_mag);
-    // Autocorrelation: inverse FFT of the power spectrum of the frame padded to twice its length.
-    std::vector<double> acf_power;
-    spectrum(x, gauss, kAcfFft, acf_power, nullptr);
-    spec.resize(acf_power.size());
-    for (std::size_t k = 0; k < acf_power.size(); ++k) spec[k] = acf_power[k];
-    acf.resize(kAcfFft);
-    fft.inv(acf.data(), spec.data(), kAcfFft);
+    // Autocorrelation: inverse FFT of the power spectrum, as openSMILE (the 1024-point FFT
+    // wraps lags beyond 64 samples around, where the Gaussian window's tails leave almost nothing).
+    for (std::size_t k = 0; k < power.size(); ++k) spec[k] = power[k];
+    acf.resize(kLongFft);
+    fft.inv(acf.data(), spec.data(), kLongFft);
     acf.resize(kLongFrame);
 
     auto candidates = shs_candidates();
@@ -504,7 +509,7 @@ struct LldExtractor::Impl {
     }
     // Voicing: the window-corrected autocorrelation at the candidate's period; the period is
     // refined on it.
-    std::vector<double> corrected(acf.size(), 0.0);
+    corrected.assign(acf.size(), 0.0);
     for (std::size_t l = 0; l < acf.size(); ++l)
       corrected[l] = gauss_acf[l] > 1e-3 * gauss_acf[0] ? acf[l] / gauss_acf[l] : 0.0;
     const double lag = static_cast<double>(kRate) / f0;
