@@ -279,6 +279,6 @@ TEST_CASE("openSMILE's documented test vector: our values beside SMILExtract 3.0
   CHECK(v[f0_semitone] == Approx(34.38433).margin(0.05));
   CHECK(v[jitter_local] < 1e-6);
   CHECK(v[shimmer_local_db] < 1e-6);
-  CHECK(v[hnr_db] == Approx(13.41353).margin(0.2));
+  CHECK(v[hnr_db] == Approx(13.41353).margin(0.01));  // the same ACF as openSMILE: agrees to 4 digits
   CHECK(v[h1_h2] == Approx(3.51356).margin(0.05));
 }

@@ -59,6 +59,10 @@ class SpeechFeatures final : public vita::Node {
             "RMS of the Gaussian-windowed 60 ms frame (full scale 1) at or below which a frame is unvoiced")
         .def(0.001)
         .range(0, 0.5);
+    c.param("formant_max_bandwidth_hz", vita::ParamType::number,
+            "LPC roots wider than this are not formants (0: every root in 50-5450 Hz, as openSMILE)")
+        .def(0.0)
+        .range(0, 5000);
     c.param("history_s", vita::ParamType::number, "Frames kept for turn summaries: the longest turn summarised")
         .def(300.0)
         .range(5, 7200);
@@ -72,6 +76,7 @@ class SpeechFeatures final : public vita::Node {
     options_.min_f0_hz = p.get<double>("min_f0_hz");
     options_.max_f0_hz = p.get<double>("max_f0_hz");
     options_.energy_gate = p.get<double>("energy_gate");
+    options_.formant_max_bandwidth_hz = p.get<double>("formant_max_bandwidth_hz");
     if (options_.min_f0_hz >= options_.max_f0_hz) {
       throw vita::ConfigError("min_f0_hz", "min_f0_hz (" + std::to_string(options_.min_f0_hz) +
                                                ") must be below max_f0_hz (" + std::to_string(options_.max_f0_hz) + ")");
