@@ -105,6 +105,40 @@ TEST_CASE("silence and white noise are unvoiced; the voiced-only columns are 0 t
   }
 }
 
+TEST_CASE("voicing follows the signal: a fricative-like hiss is unvoiced, vowels between hisses are voiced",
+          "[speech_features][egemaps][voicing]") {
+  // Hiss: white noise differenced twice (+12 dB per octave, energy mostly above 4 kHz, as /s/).
+  auto hiss = speech_test::white_noise(0.3, 0.05, 9);
+  for (int pass = 0; pass < 2; ++pass)
+    for (std::size_t i = hiss.size() - 1; i > 0; --i) hiss[i] -= hiss[i - 1];
+  // hiss, vowel, hiss, vowel, hiss: 0.3 s each.
+  std::vector<float> x;
+  const auto v = speech_test::vowel(140.0, {{700, 80}, {1200, 90}, {2600, 120}}, 0.3, 0.3);
+  for (int part = 0; part < 5; ++part) {
+    const auto& piece = part % 2 == 0 ? hiss : v;
+    x.insert(x.end(), piece.begin(), piece.end());
+  }
+  const auto frames = extract(x);
+  int voiced_in_hiss = 0, hiss_frames = 0, voiced_in_vowel = 0, vowel_frames = 0;
+  for (const auto& f : frames) {
+    // Frames whose whole 60 ms window lies inside one part.
+    const double start = f.t_s, end = f.t_s + 0.06;
+    const int part = static_cast<int>(start / 0.3);
+    if (static_cast<int>((end - 1e-9) / 0.3) != part) continue;
+    if (part % 2 == 0) {
+      ++hiss_frames;
+      voiced_in_hiss += f.voiced ? 1 : 0;
+    } else {
+      ++vowel_frames;
+      voiced_in_vowel += f.voiced ? 1 : 0;
+    }
+  }
+  REQUIRE(hiss_frames > 40);
+  REQUIRE(vowel_frames > 30);
+  CHECK(voiced_in_hiss <= hiss_frames / 20);
+  CHECK(voiced_in_vowel >= vowel_frames * 95 / 100);
+}
+
 TEST_CASE("HNR: white noise low, a periodic signal high", "[speech_features][egemaps][hnr]") {
   // The definition, on the autocorrelation of a Gaussian-windowed 60 ms frame.
   auto acf_of = [](const std::vector<float>& x) {
