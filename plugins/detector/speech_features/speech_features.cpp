@@ -96,7 +96,9 @@ class SpeechFeatures final : public vita::Node {
       t.end_s = e.data.value("end_s", 0.0);
       t.vad_data = e.data;
       pending_.push_back(std::move(t));
-      summarise_ready(ctx, false);
+      // After the end of the stream no more frames come: a turn ending in the last 50 ms of
+      // audio (no complete 60 ms frame there) is summarised with what there is.
+      summarise_ready(ctx, ended_);
       return;
     }
     if (ended_) return;  // audio after the end mark (a looping source restarted) is ignored
