@@ -7,6 +7,7 @@
 #include <vita/messages.hpp>
 #include <vita/node.hpp>
 
+#include <vita_audio/stream_marks.hpp>
 #include <vita_speech/egemaps.hpp>
 
 #include <catch2/catch.hpp>
@@ -58,7 +59,7 @@ class FeaturesNode {
     c.channels = channels;
     c.samples = interleaved;
     auto m = c.to_message();
-    if (end) m.body["end"] = true;
+    vita::audio::write_mark(m, vita::audio::StreamMark{end, ""});
     node_->on_message(ctx, vita::Input{"audio", m, 0});
   }
   void turn(double start_s, double end_s) {
