@@ -11,6 +11,8 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -114,6 +116,39 @@ inline std::vector<json> with_label(const std::vector<json>& records, const std:
   for (const auto& r : records)
     if (r["type"] == "event" && r["body"]["label"] == label) out.push_back(r);
   return out;
+}
+
+// Lower-case words without punctuation ("Thank you, this was nice." -> thank you this was
+// nice), the form recognisers' transcripts are scored in.
+inline std::vector<std::string> normalised_words(const std::string& text) {
+  std::vector<std::string> words;
+  std::string w;
+  for (char ch : text + " ") {
+    const auto c = static_cast<unsigned char>(ch);
+    if (std::isalnum(c) || ch == '\'') {
+      w += static_cast<char>(std::tolower(c));
+    } else if (!w.empty()) {
+      words.push_back(w);
+      w.clear();
+    }
+  }
+  return words;
+}
+
+// Word-level edit distance (substitutions, insertions, deletions) of `hypothesis` to
+// `reference`: the numerator of the word error rate.
+inline std::size_t word_errors(const std::vector<std::string>& reference, const std::vector<std::string>& hypothesis) {
+  std::vector<std::size_t> row(hypothesis.size() + 1), next(hypothesis.size() + 1);
+  for (std::size_t j = 0; j <= hypothesis.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= reference.size(); ++i) {
+    next[0] = i;
+    for (std::size_t j = 1; j <= hypothesis.size(); ++j) {
+      const std::size_t substitute = row[j - 1] + (reference[i - 1] == hypothesis[j - 1] ? 0 : 1);
+      next[j] = std::min({substitute, row[j] + 1, next[j - 1] + 1});
+    }
+    std::swap(row, next);
+  }
+  return row[hypothesis.size()];
 }
 
 }  // namespace audio_test

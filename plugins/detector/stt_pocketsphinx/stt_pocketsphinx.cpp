@@ -45,6 +45,7 @@ struct Word {
 struct Segment {
   double start_s = 0;
   std::optional<double> end_s;
+  bool cut_by_stream_end = false;  // end_s is where the audio ended, not the VAD's end of speech
 };
 
 // Owns the decoder and its configuration (pocketsphinx's own reference counting, wrapped).
@@ -165,10 +166,18 @@ class PocketsphinxStt final : public vita::Node {
   void on_vad_event(const vita::msg::Event& e) {
     const double t = e.data.value("t_s", 0.0);
     if (e.label == "speech_start") {
-      pending_.push_back(Segment{t, std::nullopt});
+      // After the audio's end there is no more audio to wait for: the segment ends there.
+      std::optional<double> end;
+      if (stream_ended_) end = std::max(t, static_cast<double>(available_end()) / kModelRate);
+      pending_.push_back(Segment{t, end});
     } else if (e.label == "speech_end") {
       if (!pending_.empty() && !pending_.back().end_s) {
         pending_.back().end_s = t;
+      } else if (!pending_.empty() && pending_.back().cut_by_stream_end) {
+        pending_.back().end_s = t;  // the VAD's own end of the speech the stream's end cut
+        pending_.back().cut_by_stream_end = false;
+      } else if (t <= decoded_until_s_ + 1e-6) {
+        // The end of speech decoded already, cut at the end of the audio: nothing more to say.
       } else {
         // A speech_end whose start was missed (the node started mid-speech) still names its span.
         pending_.push_back(Segment{e.data.value("start_s", t), t});
@@ -215,7 +224,10 @@ class PocketsphinxStt final : public vita::Node {
     stream_ended_ = true;
     const double end = static_cast<double>(available_end()) / kModelRate;
     for (auto& s : pending_)
-      if (!s.end_s) s.end_s = end;
+      if (!s.end_s) {
+        s.end_s = end;
+        s.cut_by_stream_end = true;
+      }
   }
 
   std::int64_t available_end() const { return pcm_start_ + static_cast<std::int64_t>(pcm_.size()); }
@@ -317,6 +329,7 @@ class PocketsphinxStt final : public vita::Node {
     if (ps_end_utt(decoder_.get()) < 0) throw std::runtime_error("pocketsphinx could not end an utterance");
     in_utterance_ = false;
     last_fed_end_ = fed_;
+    decoded_until_s_ = end_s;
     std::vector<Word> words = read_words();
     decode_time_ += std::chrono::steady_clock::now() - t0;
 
@@ -359,11 +372,17 @@ class PocketsphinxStt final : public vita::Node {
     std::vector<Word> words;
     logmath_t* lmath = ps_get_logmath(decoder_.get());
     const double utt_start_s = static_cast<double>(utt_begin_) / kModelRate;
+    // This pocketsphinx numbers frames on from one utterance to the next; the best path begins
+    // at the utterance's first frame (with <s> or silence), which gives the offset.
+    std::optional<int> first_frame;
     for (ps_seg_t* seg = ps_seg_iter(decoder_.get()); seg; seg = ps_seg_next(seg)) {
-      const std::string w = base_word(ps_seg_word(seg));
-      if (is_filler(w)) continue;
       int sf = 0, ef = 0;
       ps_seg_frames(seg, &sf, &ef);
+      if (!first_frame) first_frame = sf;
+      sf -= *first_frame;
+      ef -= *first_frame;
+      const std::string w = base_word(ps_seg_word(seg));
+      if (is_filler(w)) continue;
       int32 ascr = 0, lscr = 0, lback = 0;
       const int32 posterior = ps_seg_prob(seg, &ascr, &lscr, &lback);
       Word word;
@@ -400,7 +419,7 @@ class PocketsphinxStt final : public vita::Node {
   bool in_utterance_ = false, stream_ended_ = false;
   std::int64_t utt_begin_ = 0, fed_ = 0, next_partial_ = 0, last_fed_end_ = 0;
   std::optional<std::int64_t> continue_from_;
-  double segment_start_s_ = 0;
+  double segment_start_s_ = 0, decoded_until_s_ = -1;
   std::string last_partial_;
   std::chrono::steady_clock::duration decode_time_{};
 

@@ -135,6 +135,11 @@ class Vad final : public vita::Node {
   // The pipeline stops: speech still open ends where it is, and so does an open turn.
   void stop(vita::Context& ctx) override {
     if (holding_) {
+      // In a cycle (recogniser <-> VAD) the runtime stops the node listed first first: list the
+      // recogniser before detector.vad, or end the run on end_of_input (see the README).
+      ctx.log().warn("stopped while the turn ending at {:.2f} s waited for its transcript; it ends without", now_s());
+    }
+    while (holding_) {
       turns_->stop_waiting();
       release(ctx);
     }
@@ -190,8 +195,17 @@ class Vad final : public vita::Node {
   }
 
   void end_stream(vita::Context& ctx) {
+    if (!flushed_) {
+      flush_vad(ctx);
+      flushed_ = true;
+    }
+    // Speech that ran to the end of the audio still gets its words before the turn ends.
+    if (end_of_turns_ && turns_->transcript_pending()) {
+      if (!holding_) hold(ctx);
+      end_after_release_ = true;
+      return;
+    }
     ended_ = true;
-    flush_vad(ctx);
     if (end_of_turns_) {
       if (auto turn = turns_->finish(now_s())) publish_turn(ctx, *turn);
     }
@@ -211,9 +225,10 @@ class Vad final : public vita::Node {
     holding_ = false;
     ctx.cancel_timer(hold_timer_);
     if (auto turn = turns_->advance(now_s())) publish_turn(ctx, *turn);
-    if (end_after_release_ && !turns_->waiting_for_transcript(now_s())) {
+    if (end_after_release_) {
       end_after_release_ = false;
-      end_stream(ctx);
+      end_stream(ctx);  // may wait again, for the words of speech the end of the audio cut off
+      if (holding_) return;
     }
     while (!held_.empty() && !holding_) {
       const vita::Message next = std::move(held_.front());
@@ -283,7 +298,7 @@ class Vad final : public vita::Node {
   double offset_s_ = 0;
   bool end_of_turns_ = true, end_of_input_ = true, publish_frames_ = false, ended_ = false;
   std::chrono::milliseconds wait_for_transcript_{0};
-  bool holding_ = false, end_after_release_ = false;
+  bool holding_ = false, end_after_release_ = false, flushed_ = false;
   int hold_timer_ = -1;
   std::deque<vita::Message> held_;
 };

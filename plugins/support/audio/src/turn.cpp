@@ -66,9 +66,12 @@ void TurnTracker::partial(const std::string& text) {
   if (open_) partial_ = text;
 }
 
+bool TurnTracker::transcript_pending() const {
+  return opt_.await_transcript && open_ && !speaking_ && segments_ > 0 && transcribed_until_s_ < last_end_s_;
+}
+
 bool TurnTracker::waiting_for_transcript(double now_s) const {
-  return opt_.await_transcript && open_ && !speaking_ && now_s - last_end_s_ >= opt_.silence_s &&
-         transcribed_until_s_ < last_end_s_;
+  return transcript_pending() && now_s - last_end_s_ >= opt_.silence_s;
 }
 
 void TurnTracker::robot_done(double t_s) {

@@ -51,6 +51,8 @@ class TurnTracker {
   void partial(const std::string& text);
   // The silence has lasted long enough but the last segment's final transcript is still out.
   bool waiting_for_transcript(double now_s) const;
+  // The last segment's final transcript is still out, however long the silence.
+  bool transcript_pending() const;
   // The transcript is not coming (the recogniser is stuck or slow): decide without it.
   void stop_waiting() { transcribed_until_s_ = last_end_s_; }
   // The robot finished speaking at stream time t_s: the silence before the answer counts from here.

@@ -1,0 +1,231 @@
+// detector.stt_pocketsphinx in a real pipeline: coaching answers spoken with flite's rms voice
+// (made at test time), played by sensor.audio_file into detector.vad and the recogniser. The
+// transcripts are scored (word error rate) against what was said, the speech the VAD measured
+// against the synthesised speech, and the end of turn waits for the words and applies the
+// mid-sentence rule to what the recogniser heard.
+#include "audio_helpers.hpp"
+
+#include <iostream>
+#include <map>
+
+using audio_test::json;
+using audio_test::read_records;
+using audio_test::TempDir;
+using audio_test::with_label;
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kAnswers = fs::path(VITA_SOURCE_DIR) / "plugins/detector/stt_pocketsphinx/fixtures/coaching_answers.txt";
+
+std::vector<std::string> coaching_answers() {
+  std::vector<std::string> lines;
+  std::ifstream in(kAnswers);
+  for (std::string line; std::getline(in, line);)
+    if (!line.empty() && line[0] != '#') lines.push_back(line);
+  return lines;
+}
+
+// Answers, each one turn: flite's own leading and trailing silence cut, `gap_s` of silence
+// between them, faint room noise over everything.
+struct Recording {
+  fs::path file;
+  std::vector<std::string> said;
+  std::vector<double> speech_s, onset_s;
+};
+
+// Each answer is a list of phrases with `pause_s` of silence between them.
+Recording speak(const TempDir& dir, const std::string& name, const std::vector<std::vector<std::string>>& answers,
+                double pause_s, double gap_s) {
+  Recording rec;
+  std::vector<float> x;
+  int rate = 16000;
+  for (const auto& answer : answers) {
+    double speech = 0;
+    std::string said;
+    for (std::size_t k = 0; k < answer.size(); ++k) {
+      const auto voice = audio_test::flite_say(dir / "phrase.wav", answer[k], "rms");
+      rate = voice.rate;
+      const auto span = audio_test::loud_span(voice.samples, voice.rate);
+      const auto from = static_cast<std::ptrdiff_t>(span.start_s * voice.rate);
+      const auto to = static_cast<std::ptrdiff_t>(span.end_s * voice.rate);
+      audio_test::append(x, audio_test::silence(rate, k == 0 ? gap_s : pause_s));
+      if (k == 0) rec.onset_s.push_back(static_cast<double>(x.size()) / rate);
+      audio_test::append(x, std::vector<float>(voice.samples.begin() + from, voice.samples.begin() + to));
+      speech += span.end_s - span.start_s;
+      said += (said.empty() ? "" : " ") + answer[k];
+    }
+    rec.speech_s.push_back(speech);
+    rec.said.push_back(said);
+  }
+  audio_test::append(x, audio_test::silence(rate, gap_s));
+  audio_test::mix(x, audio_test::noise(rate, static_cast<double>(x.size()) / rate, -60.0, 5));
+  rec.file = audio_test::write_wav(dir / (name + ".wav"), rate, x);
+  return rec;
+}
+
+// The file is read as fast as possible; the run ends when the VAD has published end_of_input,
+// after the last turn and its words, rather than when the file has been read (the recogniser
+// and the VAD are still behind then).
+std::string pipeline(const fs::path& wav, const fs::path& out, bool recogniser_to_vad) {
+  std::string p = audio_test::pipeline_header("stt") +
+                  "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" + wav.string() +
+                  "\", realtime = false, stop_at_end = false }\n\n"
+                  "[[node]]\nid = \"stt\"\nplugin = \"detector.stt_pocketsphinx\"\n"
+                  "inputs = { audio = { from = \"mic/audio\", queue = 4096, policy = \"block\" }, "
+                  "vad = { from = \"coachee/events\", queue = 256, policy = \"block\" } }\n\n"
+                  "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\n";
+  // The wait is wall-clock time for the recogniser to catch up with a file read at full speed;
+  // generous, because a busy test machine may decode slowly.
+  if (recogniser_to_vad) {
+    p += "params = { wait_for_transcript_ms = 60000 }\n"
+         "inputs = { audio = { from = \"mic/audio\", queue = 16, policy = \"block\" }, text = \"stt/text\" }\n\n";
+  } else {
+    p += "inputs = { audio = { from = \"mic/audio\", queue = 16, policy = \"block\" } }\n\n";
+  }
+  p += "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + out.string() +
+       "\" }\ninputs = { in = [{ from = \"coachee/end_of_turn\", policy = \"block\" }, "
+       "{ from = \"stt/text\", queue = 4096, policy = \"block\" }, "
+       "{ from = \"stt/transcripts\", queue = 256, policy = \"block\" }] }\n\n"
+       "[tree]\nroot = \"listen\"\n\n[tree.nodes.listen]\ntype = \"WaitMessage\"\ntopic = \"coachee/end_of_turn\"\n"
+       "match = { label = \"end_of_input\" }\ntimeout_ms = 600000\n";
+  return p;
+}
+
+std::vector<json> run(const TempDir& dir, const Recording& rec, const std::string& name, bool recogniser_to_vad) {
+  const auto out = dir / (name + ".jsonl");
+  const auto r = audio_test::vita_run(dir.write(name + ".toml", pipeline(rec.file, out, recogniser_to_vad)));
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  return read_records(out);
+}
+
+std::vector<json> of_type(const std::vector<json>& records, const std::string& type) {
+  std::vector<json> out;
+  for (const auto& r : records)
+    if (r["type"] == type) out.push_back(r);
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("coaching answers spoken with flite are transcribed with a word error rate of at most 0.25",
+          "[audio][stt][flite]") {
+  TempDir dir;
+  const auto lines = coaching_answers();
+  REQUIRE(lines.size() >= 20);
+  std::vector<std::vector<std::string>> answers;
+  for (const auto& l : lines) answers.push_back({l});
+  const auto rec = speak(dir, "answers", answers, 0.0, 1.5);
+  const auto records = run(dir, rec, "answers", true);
+
+  const auto turns = with_label(records, "end_of_turn");
+  REQUIRE(turns.size() == lines.size());  // one turn per answer, each with its words
+
+  std::size_t errors = 0, reference_words = 0;
+  double speech_said = 0, speech_measured = 0;
+  for (std::size_t i = 0; i < turns.size(); ++i) {
+    const json& d = turns[i]["body"]["data"];
+    const auto reference = audio_test::normalised_words(rec.said[i]);
+    const auto heard = audio_test::normalised_words(d["text"].get<std::string>());
+    const std::size_t e = audio_test::word_errors(reference, heard);
+    std::cout << "  stt rms " << i + 1 << ": " << e << "/" << reference.size() << "  \"" << d["text"].get<std::string>()
+              << "\"\n";
+    errors += e;
+    reference_words += reference.size();
+    INFO("answer " << i + 1 << ": \"" << rec.said[i] << "\" heard as \"" << d["text"].get<std::string>() << "\"");
+    CHECK(d["measured"] == "audio");
+    CHECK(d["at_end_of_audio"] == false);
+    // The speech the VAD measured is the synthesised speech, within 10%.
+    CHECK(d["speech_s"].get<double>() == Approx(rec.speech_s[i]).epsilon(0.10));
+    CHECK(d["start_s"].get<double>() == Approx(rec.onset_s[i]).margin(0.1));
+    speech_said += rec.speech_s[i];
+    speech_measured += d["speech_s"].get<double>();
+  }
+  const double wer = static_cast<double>(errors) / static_cast<double>(reference_words);
+  std::cout << "  stt rms: word error rate " << wer << " (" << errors << " of " << reference_words
+            << " words), speech measured " << speech_measured << " s of " << speech_said << " s synthesised\n";
+  CHECK(wer <= 0.25);
+  CHECK(speech_measured == Approx(speech_said).epsilon(0.10));
+
+  // One final per VAD segment, dated in stream time at the segment, with a confidence; partials
+  // of the same segment before it.
+  const auto texts = of_type(records, "text");
+  std::vector<json> finals;
+  std::map<std::int64_t, int> partials_by_start;
+  for (const auto& t : texts) {
+    if (t["body"]["final"].get<bool>()) {
+      finals.push_back(t);
+    } else {
+      CHECK(partials_by_start.size() <= finals.size() + 1);  // partials of the segment being decoded only
+      partials_by_start[t["body"]["start_ns"].get<std::int64_t>()] += 1;
+      CHECK(t["body"]["confidence"].get<double>() == 0.0);
+    }
+  }
+  REQUIRE(finals.size() == turns.size());
+  int with_partials = 0;
+  for (std::size_t i = 0; i < finals.size(); ++i) {
+    const json& b = finals[i]["body"];
+    const json& d = turns[i]["body"]["data"];
+    INFO("final " << i + 1 << ": " << b.dump());
+    CHECK(b["text"] == d["text"]);
+    CHECK(b["lang"] == "en");
+    CHECK(b["confidence"].get<double>() > 0.2);
+    CHECK(b["confidence"].get<double>() <= 1.0);
+    CHECK(static_cast<double>(b["start_ns"].get<std::int64_t>()) / 1e9 == Approx(d["start_s"].get<double>()).margin(1e-6));
+    CHECK(static_cast<double>(b["end_ns"].get<std::int64_t>()) / 1e9 == Approx(d["end_s"].get<double>()).margin(1e-6));
+    if (partials_by_start.count(b["start_ns"].get<std::int64_t>())) ++with_partials;
+  }
+  // Answers of a second and more are decoded in 300 ms steps: each shows partials.
+  CHECK(with_partials == static_cast<int>(finals.size()));
+
+  // Words with times inside their segment (with the pre- and post-roll), in order, and posteriors.
+  const auto details = of_type(records, "record");
+  REQUIRE(details.size() == finals.size());
+  for (std::size_t i = 0; i < details.size(); ++i) {
+    const json& f = details[i]["body"]["fields"];
+    INFO("transcript " << i + 1 << ": " << f.dump());
+    CHECK(f["text"] == finals[i]["body"]["text"]);
+    REQUIRE(!f["words"].empty());
+    double previous_end = f["start_s"].get<double>() - 0.2 - 1e-6;
+    std::string joined;
+    for (const auto& w : f["words"]) {
+      CHECK(w["start_s"].get<double>() >= previous_end - 1e-6);
+      CHECK(w["end_s"].get<double>() > w["start_s"].get<double>());
+      CHECK(w["confidence"].get<double>() >= 0.0);
+      CHECK(w["confidence"].get<double>() <= 1.0);
+      previous_end = w["end_s"].get<double>();
+      joined += (joined.empty() ? "" : " ") + w["word"].get<std::string>();
+    }
+    CHECK(previous_end <= f["end_s"].get<double>() + 0.15 + 0.011);
+    CHECK(joined == f["text"]);
+    CHECK(f["decode_s"].get<double>() > 0.0);
+  }
+}
+
+TEST_CASE("a pause after a recognised mid-sentence word does not end the turn", "[audio][stt][turn][flite]") {
+  TempDir dir;
+  // 1.4 s pauses: longer than the 1 s threshold, shorter than the 2 s the mid-sentence rule gives.
+  const std::vector<std::vector<std::string>> answers = {
+      {"I went to the park with my", "sister and her little dog."},
+      {"We talked about work and", "then we had lunch."},
+  };
+  const auto rec = speak(dir, "pauses", answers, 1.4, 2.5);
+
+  SECTION("with the transcripts, each answer is one turn") {
+    const auto turns = with_label(run(dir, rec, "with-text", true), "end_of_turn");
+    REQUIRE(turns.size() == 2);
+    for (std::size_t i = 0; i < turns.size(); ++i) {
+      const json& d = turns[i]["body"]["data"];
+      INFO("answer " << i + 1 << " heard as \"" << d["text"].get<std::string>() << "\"");
+      CHECK(d["segments"].get<int>() == 2);
+      CHECK(d["mid_sentence"] == false);  // it ended on a whole sentence
+      CHECK(d["speech_s"].get<double>() == Approx(rec.speech_s[i]).epsilon(0.10));
+      CHECK(audio_test::word_errors(audio_test::normalised_words(rec.said[i]),
+                                    audio_test::normalised_words(d["text"].get<std::string>())) <= 2);
+    }
+  }
+  SECTION("without them, the VAD alone ends each answer at the pause") {
+    CHECK(with_label(run(dir, rec, "without-text", false), "end_of_turn").size() == 4);
+  }
+}
