@@ -5,8 +5,6 @@
 
 #include <vita/core/runtime.hpp>
 
-#include <unistd.h>
-
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -29,19 +27,6 @@ actuator.speaker, as a headless session would.
 
 Exit codes: 0 written, 1 synthesis or writing failed, 2 usage.
 )";
-
-std::string toml_string(const std::string& s) {
-  std::string q = "\"";
-  for (char ch : s) {
-    if (ch == '"' || ch == '\\') q += '\\';
-    if (ch == '\n') {
-      q += "\\n";
-      continue;
-    }
-    q += ch;
-  }
-  return q + "\"";
-}
 
 int cmd_say(const Args& args) {
   std::string text, out, voice = "slt", rate = "0", speed = "1.0";
@@ -71,15 +56,8 @@ int cmd_say(const Args& args) {
     return usage_error("--speed takes a number, got '" + speed + "'", kSayHelp);
   }
 
-  const fs::path scratch = fs::temp_directory_path() / ("vita-say-" + std::to_string(::getpid()));
-  fs::create_directories(scratch);
-  struct Cleanup {
-    fs::path dir;
-    ~Cleanup() {
-      std::error_code ec;
-      fs::remove_all(dir, ec);
-    }
-  } cleanup{scratch};
+  const ScratchDir scratch_dir("vita-say");
+  const fs::path& scratch = scratch_dir.path;
   const fs::path pipeline = scratch / "say.toml";
   std::ofstream(pipeline) << "[pipeline]\nname = \"say\"\nlog_level = \"warn\"\ntick_hz = 50\n\n"
                           << "[[node]]\nid = \"tts\"\nplugin = \"actuator.tts_flite\"\n"

@@ -1,5 +1,7 @@
 #include "common.hpp"
 
+#include <unistd.h>
+
 #include <vita/core/plugin_registry.hpp>
 
 #include <algorithm>
@@ -46,6 +48,29 @@ Checked check(const std::filesystem::path& file, const std::vector<std::string>&
   core::PluginRegistry registry(c.loaded.spec.plugin_paths);
   c.validated = core::validate(c.loaded.spec, registry);
   return c;
+}
+
+std::string toml_string(const std::string& text) {
+  std::string out = "\"";
+  for (char c : text) {
+    if (c == '\n') {
+      out += "\\n";
+      continue;
+    }
+    if (c == '"' || c == '\\') out += '\\';
+    out += c;
+  }
+  return out + "\"";
+}
+
+ScratchDir::ScratchDir(const std::string& prefix)
+    : path(std::filesystem::temp_directory_path() / (prefix + "-" + std::to_string(::getpid()))) {
+  std::filesystem::create_directories(path);
+}
+
+ScratchDir::~ScratchDir() {
+  std::error_code ec;
+  std::filesystem::remove_all(path, ec);
 }
 
 bool parse_int(const std::string& text, long long& out) {

@@ -229,3 +229,52 @@ TEST_CASE("a pause after a recognised mid-sentence word does not end the turn", 
     CHECK(with_label(run(dir, rec, "without-text", false), "end_of_turn").size() == 4);
   }
 }
+
+TEST_CASE("vita transcribe prints the transcript, and with --json words and durations", "[audio][stt][cli][flite]") {
+  TempDir dir;
+  const std::vector<std::vector<std::string>> answers = {{"My daughter called me and we talked about her new job."},
+                                                         {"I slept well for the first time in weeks."}};
+  const auto rec = speak(dir, "two", answers, 0.0, 1.5);
+  const std::string vita = vita::test::shell_quote(VITA_EXE);
+  const std::string file = vita::test::shell_quote(rec.file.string());
+
+  const auto as_json = vita::test::run_command("env VITA_PLUGIN_PATH= " + vita + " transcribe " + file + " --json");
+  INFO(as_json.out);
+  REQUIRE(as_json.status == 0);
+  const json r = json::parse(as_json.out.substr(as_json.out.find('{')));
+  const std::string said = rec.said[0] + " " + rec.said[1];
+  const auto reference = audio_test::normalised_words(said);
+  CHECK(audio_test::word_errors(reference, audio_test::normalised_words(r["text"].get<std::string>())) <= 4);
+  const double total_speech = rec.speech_s[0] + rec.speech_s[1];
+  const auto sound = vita::audio::read_sound_file(rec.file);
+  const double audio_s = static_cast<double>(sound.frames()) / sound.rate;
+  CHECK(r["speech_s"].get<double>() == Approx(total_speech).epsilon(0.10));
+  CHECK(r["audio_s"].get<double>() == Approx(audio_s).margin(0.03));
+  CHECK(r["silence_s"].get<double>() == Approx(audio_s - r["speech_s"].get<double>()).margin(1e-6));
+  CHECK(r["confidence"].get<double>() > 0.2);
+  CHECK(r["confidence"].get<double>() <= 1.0);
+  REQUIRE(r["segments"].size() == 2);
+  CHECK(r["segments"][0]["start_s"].get<double>() == Approx(rec.onset_s[0]).margin(0.1));
+  CHECK(r["segments"][1]["start_s"].get<double>() == Approx(rec.onset_s[1]).margin(0.1));
+  REQUIRE(r["words"].size() >= reference.size() - 4);
+  for (const auto& w : r["words"]) {
+    CHECK(w["start_s"].get<double>() >= 0.0);
+    CHECK(w["end_s"].get<double>() <= audio_s + 1e-6);
+  }
+
+  const auto as_text = vita::test::run_command("env VITA_PLUGIN_PATH= " + vita + " transcribe " + file);
+  REQUIRE(as_text.status == 0);
+  CHECK(as_text.out.find(r["text"].get<std::string>()) != std::string::npos);
+  CHECK(as_text.out.find("speech ") != std::string::npos);
+
+  // Bad input: a clear message and the documented exit codes.
+  const auto missing = vita::test::run_command(vita + " transcribe " + vita::test::shell_quote((dir / "nope.wav").string()));
+  CHECK(missing.status == 1);
+  CHECK(missing.out.find("nope.wav: no such file") != std::string::npos);
+  const auto not_audio = vita::test::run_command(vita + " transcribe " + vita::test::shell_quote(dir.write("x.wav", "not audio").string()));
+  CHECK(not_audio.status == 1);
+  CHECK(not_audio.out.find("x.wav") != std::string::npos);
+  const auto backend = vita::test::run_command(vita + " transcribe " + file + " --backend vosk");
+  CHECK(backend.status == 2);
+  CHECK(backend.out.find("--backend is pocketsphinx or openai, got 'vosk'") != std::string::npos);
+}
