@@ -20,7 +20,7 @@ set_target_properties(vita_audio PROPERTIES
 function(vita_audio_attach_tests)
   if(TARGET test_audio)
     target_link_libraries(test_audio PRIVATE vita_audio)
-    foreach(plugin sensor_audio_file sensor_microphone actuator_speaker detector_vad detector_stt_pocketsphinx actuator_tts_flite utility_recorder)
+    foreach(plugin sensor_audio_file sensor_microphone sensor_simulated_microphone sensor_text_script actuator_speaker detector_vad detector_stt_pocketsphinx actuator_tts_flite utility_recorder utility_session)
       if(TARGET vita_plugin_${plugin})
         add_dependencies(test_audio vita_plugin_${plugin})
       endif()
