@@ -14,7 +14,7 @@
 // to its end has arrived.
 #include <vita/vita.hpp>
 
-#include <vita_audio/resampler.hpp>
+#include <vita_audio/speech_segments.hpp>
 #include <vita_audio/stream_marks.hpp>
 
 #include <pocketsphinx.h>
@@ -39,13 +39,6 @@ constexpr int kFramesPerSecond = 100;  // pocketsphinx's default feature frame r
 struct Word {
   std::string word;
   double start_s = 0, end_s = 0, confidence = 0;
-};
-
-// A VAD segment in stream seconds; `end_s` is unset while the coachee is still speaking.
-struct Segment {
-  double start_s = 0;
-  std::optional<double> end_s;
-  bool cut_by_stream_end = false;  // end_s is where the audio ended, not the VAD's end of speech
 };
 
 // Owns the decoder and its configuration (pocketsphinx's own reference counting, wrapped).
@@ -114,7 +107,7 @@ class PocketsphinxStt final : public vita::Node {
     post_roll_s_ = static_cast<double>(p.get<long long>("post_roll_ms")) / 1000.0;
     partial_interval_ = p.get<long long>("partial_interval_ms") * kModelRate / 1000;
     max_segment_ = static_cast<std::int64_t>(p.get<double>("max_segment_s") * kModelRate);
-    buffer_ = static_cast<std::int64_t>(p.get<double>("buffer_s") * kModelRate);
+    audio_ = vita::audio::SpeechAudio(kModelRate, p.get<double>("buffer_s"));
     language_ = p.get<std::string>("language");
 
     // pocketsphinx logs every step of loading to stderr; VITA's log says what matters.
@@ -138,7 +131,9 @@ class PocketsphinxStt final : public vita::Node {
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
     if (in.port == "vad") {
-      on_vad_event(vita::msg::Event::from_message(in.message));
+      const auto e = vita::msg::Event::from_message(in.message);
+      const double t = e.data.value("t_s", 0.0);
+      segments_.on_vad_event(e.label, t, e.data.value("start_s", t), audio_.end_s());
     } else {
       on_audio(in.message);
     }
@@ -163,117 +158,69 @@ class PocketsphinxStt final : public vita::Node {
     }
   }
 
-  void on_vad_event(const vita::msg::Event& e) {
-    const double t = e.data.value("t_s", 0.0);
-    if (e.label == "speech_start") {
-      // After the audio's end there is no more audio to wait for: the segment ends there.
-      std::optional<double> end;
-      if (stream_ended_) end = std::max(t, static_cast<double>(available_end()) / kModelRate);
-      pending_.push_back(Segment{t, end});
-    } else if (e.label == "speech_end") {
-      if (!pending_.empty() && !pending_.back().end_s) {
-        pending_.back().end_s = t;
-      } else if (!pending_.empty() && pending_.back().cut_by_stream_end) {
-        pending_.back().end_s = t;  // the VAD's own end of the speech the stream's end cut
-        pending_.back().cut_by_stream_end = false;
-      } else if (t <= decoded_until_s_ + 1e-6) {
-        // The end of speech decoded already, cut at the end of the audio: nothing more to say.
-      } else {
-        // A speech_end whose start was missed (the node started mid-speech) still names its span.
-        pending_.push_back(Segment{e.data.value("start_s", t), t});
-      }
-    }
-  }
-
   void on_audio(const vita::Message& m) {
     const auto chunk = vita::msg::AudioChunk::from_message(m);
+    try {
+      audio_.add(chunk.samples.data(), chunk.frames(), chunk.channels, chunk.rate);
+    } catch (const std::exception& e) {
+      throw std::runtime_error("audio from " + m.header.source + ": " + e.what());
+    }
     const auto mark = vita::audio::read_mark(m);
-    if (chunk.frames() > 0) {
-      if (!resampler_ || resampler_->in_rate() != chunk.rate) {
-        if (resampler_) throw std::runtime_error("audio from " + m.header.source + " changed rate mid-stream");
-        resampler_.emplace(chunk.rate, kModelRate, 1);
-      }
-      mono_.assign(chunk.frames(), 0.0f);
-      for (std::size_t i = 0; i < chunk.frames(); ++i) {
-        float sum = 0;
-        for (int ch = 0; ch < chunk.channels; ++ch) sum += chunk.samples[i * chunk.channels + ch];
-        mono_[i] = sum / static_cast<float>(chunk.channels);
-      }
-      resampled_.clear();
-      resampler_->process(mono_.data(), mono_.size(), resampled_);
-      append(resampled_);
-    }
-    if (mark.end && mark.utterance.empty()) {
-      if (resampler_) {
-        resampled_.clear();
-        resampler_->flush(resampled_);
-        append(resampled_);
-      }
-      end_of_stream();
-    }
-  }
-
-  void append(const std::vector<float>& samples) {
-    for (float s : samples) {
-      const float clipped = std::clamp(s, -1.0f, 1.0f);
-      pcm_.push_back(static_cast<int16_t>(std::lround(clipped * 32767.0f)));
-    }
+    if (mark.end && mark.utterance.empty()) end_of_stream();
   }
 
   void end_of_stream() {
-    stream_ended_ = true;
-    const double end = static_cast<double>(available_end()) / kModelRate;
-    for (auto& s : pending_)
-      if (!s.end_s) {
-        s.end_s = end;
-        s.cut_by_stream_end = true;
-      }
+    audio_.flush();
+    segments_.end_of_stream(audio_.end_s());
   }
-
-  std::int64_t available_end() const { return pcm_start_ + static_cast<std::int64_t>(pcm_.size()); }
-  static std::int64_t sample_at(double t_s) { return static_cast<std::int64_t>(std::llround(t_s * kModelRate)); }
 
   // Decodes whatever the audio and the events allow, in stream order.
   void pump(vita::Context& ctx) {
     while (true) {
       if (!in_utterance_) {
-        if (pending_.empty()) break;
+        if (segments_.empty()) break;
         begin_utterance(ctx);
       }
-      Segment& seg = pending_.front();
-      std::int64_t limit = available_end();
+      auto& seg = segments_.front();
+      std::int64_t limit = audio_.end();
       std::optional<std::int64_t> end;
-      if (seg.end_s) end = std::max(utt_begin_, sample_at(*seg.end_s + post_roll_s_));
+      if (seg.end_s) end = std::max(utt_begin_, audio_.sample_at(*seg.end_s + post_roll_s_));
       if (end) limit = std::min(limit, *end);
       // An endless segment (a noisy room the VAD never leaves) is cut into finals.
       const bool cut = limit - utt_begin_ >= max_segment_;
       if (cut) limit = utt_begin_ + max_segment_;
       feed(ctx, limit);
-      const bool complete = (end && fed_ >= *end) || (stream_ended_ && fed_ >= available_end());
+      const bool complete = (end && fed_ >= *end) || (segments_.stream_ended() && fed_ >= audio_.end());
       if (complete || cut) {
-        finish_utterance(ctx, complete ? seg.end_s.value_or(static_cast<double>(fed_) / kModelRate)
-                                       : static_cast<double>(fed_) / kModelRate);
+        const double fed_s = static_cast<double>(fed_) / kModelRate;
+        const double end_s = complete ? seg.end_s.value_or(fed_s) : fed_s;
+        finish_utterance(ctx, end_s);
         if (complete) {
-          pending_.pop_front();
+          segments_.pop(end_s);
         } else {
-          seg.start_s = static_cast<double>(fed_) / kModelRate;  // the rest of it goes on
+          seg.start_s = fed_s;  // the rest of it goes on
           continue_from_ = fed_;
         }
         continue;
       }
       break;
     }
-    trim_buffer();
+    // Audio no segment can need any more goes; `buffer_s` is kept for late events.
+    std::int64_t needed = audio_.end();
+    if (in_utterance_) needed = fed_;
+    else if (!segments_.empty())
+      needed = audio_.sample_at(std::max(0.0, segments_.front().start_s - pre_roll_s_));
+    audio_.trim(needed);
   }
 
   void begin_utterance(vita::Context& ctx) {
-    const Segment& seg = pending_.front();
-    std::int64_t begin = continue_from_ ? *continue_from_ : sample_at(std::max(0.0, seg.start_s - pre_roll_s_));
+    const auto& seg = segments_.front();
+    std::int64_t begin = continue_from_ ? *continue_from_ : audio_.sample_at(std::max(0.0, seg.start_s - pre_roll_s_));
     continue_from_.reset();
-    if (begin < pcm_start_) {
+    if (begin < audio_.begin()) {
       ctx.log().warn("speech from {:.2f} s is no longer buffered (buffer_s); decoding from {:.2f} s", seg.start_s,
-                     static_cast<double>(pcm_start_) / kModelRate);
-      begin = pcm_start_;
+                     static_cast<double>(audio_.begin()) / kModelRate);
+      begin = audio_.begin();
     }
     // A segment that starts where the previous one's post-roll ended must not decode it twice.
     begin = std::max(begin, last_fed_end_);
@@ -291,10 +238,7 @@ class PocketsphinxStt final : public vita::Node {
       std::int64_t upto = limit;
       if (partial_interval_ > 0) upto = std::min(upto, next_partial_);
       if (upto > fed_) {
-        const auto from = static_cast<std::size_t>(fed_ - pcm_start_);
-        const auto n = static_cast<std::size_t>(upto - fed_);
-        scratch_.assign(pcm_.begin() + static_cast<std::ptrdiff_t>(from),
-                        pcm_.begin() + static_cast<std::ptrdiff_t>(from + n));
+        audio_.copy(fed_, upto, scratch_);
         const auto t0 = std::chrono::steady_clock::now();
         if (ps_process_raw(decoder_.get(), scratch_.data(), scratch_.size(), FALSE, FALSE) < 0)
           throw std::runtime_error("pocketsphinx failed to decode audio");
@@ -329,7 +273,6 @@ class PocketsphinxStt final : public vita::Node {
     if (ps_end_utt(decoder_.get()) < 0) throw std::runtime_error("pocketsphinx could not end an utterance");
     in_utterance_ = false;
     last_fed_end_ = fed_;
-    decoded_until_s_ = end_s;
     std::vector<Word> words = read_words();
     decode_time_ += std::chrono::steady_clock::now() - t0;
 
@@ -395,36 +338,21 @@ class PocketsphinxStt final : public vita::Node {
     return words;
   }
 
-  // Audio no segment can need any more goes; while idle, `buffer_s` is kept for late events.
-  void trim_buffer() {
-    std::int64_t keep_from = available_end() - buffer_;
-    if (in_utterance_) keep_from = std::min(keep_from, fed_);
-    if (!pending_.empty() && !in_utterance_)
-      keep_from = std::min(keep_from, sample_at(std::max(0.0, pending_.front().start_s - pre_roll_s_)));
-    if (keep_from <= pcm_start_) return;
-    const auto drop = static_cast<std::size_t>(std::min<std::int64_t>(keep_from - pcm_start_, static_cast<std::int64_t>(pcm_.size())));
-    pcm_.erase(pcm_.begin(), pcm_.begin() + static_cast<std::ptrdiff_t>(drop));
-    pcm_start_ += static_cast<std::int64_t>(drop);
-  }
-
   static std::int64_t to_ns(double s) { return static_cast<std::int64_t>(std::llround(s * 1e9)); }
 
   std::unique_ptr<ps_decoder_t, DecoderDeleter> decoder_;
-  std::optional<vita::audio::Resampler> resampler_;
-  std::vector<float> mono_, resampled_;
-  std::deque<int16_t> pcm_;    // 16 kHz audio from sample pcm_start_ on
+  vita::audio::SpeechAudio audio_{kModelRate, 30.0};
+  vita::audio::SegmentQueue segments_;
   std::vector<int16_t> scratch_;
-  std::int64_t pcm_start_ = 0;
-  std::deque<Segment> pending_;
-  bool in_utterance_ = false, stream_ended_ = false;
+  bool in_utterance_ = false;
   std::int64_t utt_begin_ = 0, fed_ = 0, next_partial_ = 0, last_fed_end_ = 0;
   std::optional<std::int64_t> continue_from_;
-  double segment_start_s_ = 0, decoded_until_s_ = -1;
+  double segment_start_s_ = 0;
   std::string last_partial_;
   std::chrono::steady_clock::duration decode_time_{};
 
   double pre_roll_s_ = 0.2, post_roll_s_ = 0.15;
-  std::int64_t partial_interval_ = 0, max_segment_ = 0, buffer_ = 0;
+  std::int64_t partial_interval_ = 0, max_segment_ = 0;
   std::string language_ = "en";
 };
 
