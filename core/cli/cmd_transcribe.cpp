@@ -56,7 +56,7 @@ std::string recogniser_node(const Options& o) {
       if (value.empty()) return;
       params += (params.empty() ? "" : ", ") + std::string(key) + " = " + toml_string(value);
     };
-    add("url", o.url);
+    add("base_url", o.url);
     add("model", o.model);
     add("api_key_env", o.key_env);
     if (!params.empty()) node += "params = { " + params + " }\n";

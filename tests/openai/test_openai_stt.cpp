@@ -233,3 +233,22 @@ TEST_CASE("detector.stt_openai refuses a missing key variable at configure time,
   CHECK(r.status != 0);
   CHECK(r.out.find("VITA_TEST_STT_MISSING_KEY") != std::string::npos);
 }
+
+TEST_CASE("vita transcribe --backend openai asks the server named by --url", "[openai][stt][cli][flite]") {
+  FakeOpenAiServer server;
+  server.require_key(kKey);
+  EnvVar key("VITA_TEST_STT_KEY", kKey);
+  server.enqueue("/v1/audio/transcriptions", verbose("I went for a walk.", -0.25));
+  TempDir dir;
+  const auto spoken = answers(dir, {"I went for a long walk by the river."});
+  const auto r = vita::test::run_command("env VITA_PLUGIN_PATH= " + vita::test::shell_quote(VITA_EXE) + " transcribe " +
+                                         vita::test::shell_quote(spoken.file.string()) + " --backend openai --url " +
+                                         server.base_url() + " --model whisper-large --api-key-env VITA_TEST_STT_KEY --json");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  const json out = json::parse(r.out.substr(r.out.find('{')));
+  CHECK(out["text"] == "I went for a walk.");
+  CHECK(out["speech_s"].get<double>() == Approx(spoken.speech_s[0]).epsilon(0.10));
+  REQUIRE(server.requests().size() == 1);
+  CHECK(form_parts(server.requests()[0]).at("model").value == "whisper-large");
+}

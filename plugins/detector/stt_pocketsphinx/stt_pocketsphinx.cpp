@@ -22,6 +22,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <ctime>
 #include <deque>
 #include <filesystem>
 #include <memory>
@@ -32,6 +33,13 @@
 namespace {
 
 namespace fs = std::filesystem;
+
+// CPU time of the calling thread: the decoder's cost on one core, however busy the machine.
+double thread_cpu_s() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + static_cast<double>(ts.tv_nsec) / 1e9;
+}
 
 constexpr int kModelRate = 16000;   // the en-us acoustic model's rate
 constexpr int kFramesPerSecond = 100;  // pocketsphinx's default feature frame rate (-frate)
@@ -69,7 +77,8 @@ class PocketsphinxStt final : public vita::Node {
     c.output("text", "text",
              "Partial (final = false) and final transcripts per segment, confidence, start_ns/end_ns in stream time");
     c.output("transcripts", "record",
-             "Per final: {text, confidence, start_s, end_s, audio_s, decode_s, words: [{word, start_s, end_s, confidence}]}");
+             "Per final: {text, confidence, start_s, end_s, audio_s, decode_s, decode_cpu_s, words: [{word, start_s, end_s, "
+             "confidence}]}");
     c.param("model", vita::ParamType::path, "Acoustic model directory")
         .def("/usr/share/pocketsphinx/model/en-us/en-us");
     c.param("dictionary", vita::ParamType::path, "Pronunciation dictionary")
@@ -231,6 +240,7 @@ class PocketsphinxStt final : public vita::Node {
     next_partial_ = begin + partial_interval_;
     last_partial_.clear();
     decode_time_ = std::chrono::steady_clock::duration::zero();
+    decode_cpu_s_ = 0;
   }
 
   void feed(vita::Context& ctx, std::int64_t limit) {
@@ -240,9 +250,11 @@ class PocketsphinxStt final : public vita::Node {
       if (upto > fed_) {
         audio_.copy(fed_, upto, scratch_);
         const auto t0 = std::chrono::steady_clock::now();
+        const double c0 = thread_cpu_s();
         if (ps_process_raw(decoder_.get(), scratch_.data(), scratch_.size(), FALSE, FALSE) < 0)
           throw std::runtime_error("pocketsphinx failed to decode audio");
         decode_time_ += std::chrono::steady_clock::now() - t0;
+        decode_cpu_s_ += thread_cpu_s() - c0;
         fed_ = upto;
       }
       if (partial_interval_ > 0 && fed_ >= next_partial_) {
@@ -270,11 +282,13 @@ class PocketsphinxStt final : public vita::Node {
 
   void finish_utterance(vita::Context& ctx, double end_s) {
     const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = thread_cpu_s();
     if (ps_end_utt(decoder_.get()) < 0) throw std::runtime_error("pocketsphinx could not end an utterance");
     in_utterance_ = false;
     last_fed_end_ = fed_;
     std::vector<Word> words = read_words();
     decode_time_ += std::chrono::steady_clock::now() - t0;
+    decode_cpu_s_ += thread_cpu_s() - c0;
 
     std::string text;
     double confidence_sum = 0;
@@ -306,6 +320,7 @@ class PocketsphinxStt final : public vita::Node {
                 {"end_s", end_s},
                 {"audio_s", static_cast<double>(fed_ - utt_begin_) / kModelRate},
                 {"decode_s", std::chrono::duration<double>(decode_time_).count()},
+                {"decode_cpu_s", decode_cpu_s_},
                 {"words", std::move(list)}};
     ctx.publish("transcripts", r.to_message());
   }
@@ -350,6 +365,7 @@ class PocketsphinxStt final : public vita::Node {
   double segment_start_s_ = 0;
   std::string last_partial_;
   std::chrono::steady_clock::duration decode_time_{};
+  double decode_cpu_s_ = 0;
 
   double pre_roll_s_ = 0.2, post_roll_s_ = 0.15;
   std::int64_t partial_interval_ = 0, max_segment_ = 0;
