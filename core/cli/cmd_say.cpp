@@ -3,8 +3,6 @@
 // file is exactly what a headless session would leave.
 #include "common.hpp"
 
-#include <vita/core/runtime.hpp>
-
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -72,22 +70,7 @@ int cmd_say(const Args& args) {
                           << toml_string(text) << " } },\n"
                           << "  { type = \"WaitMessage\", topic = \"speaker/spoken\", since = \"start\", timeout_ms = 600000 },\n]\n";
 
-  Checked c = check(pipeline, {});
-  if (!c.ok()) {
-    print_errors(c.all_errors());
-    return kInvalid;
-  }
-  Runtime runtime(std::move(c.loaded.spec), std::move(c.validated), RuntimeOptions{});
-  try {
-    runtime.start();
-  } catch (const std::exception& e) {
-    std::cerr << "vita say: " << e.what() << "\n";
-    return kInvalid;
-  }
-  if (runtime.wait() != RunOutcome::tree_success) {
-    std::cerr << "vita say: synthesis failed: " << runtime.stop_reason() << "\n";
-    return kInvalid;
-  }
+  if (const int status = run_generated_pipeline(pipeline, "vita say: synthesis failed"); status != kOk) return status;
   std::error_code ec;
   fs::copy_file(scratch / "utterance-0001.wav", out, fs::copy_options::overwrite_existing, ec);
   if (ec) {

@@ -3,8 +3,6 @@
 // keeps the recogniser's finals and the VAD's speech segments; the figures are read from there.
 #include "common.hpp"
 
-#include <vita/core/runtime.hpp>
-
 #include <nlohmann/json.hpp>
 
 #include <filesystem>
@@ -16,7 +14,6 @@ namespace vita::cli {
 namespace {
 
 namespace fs = std::filesystem;
-using namespace vita::core;
 using nlohmann::json;
 
 const char* kTranscribeHelp = R"(vita transcribe FILE.wav [--backend pocketsphinx|openai] [--json] [options]
@@ -169,23 +166,8 @@ int cmd_transcribe(const Args& args) {
   const fs::path record = scratch.path / "transcript.jsonl";
   const fs::path file = scratch.path / "transcribe.toml";
   std::ofstream(file) << pipeline(o, record);
-  Checked c = check(file, {});
-  if (!c.ok()) {
-    print_errors(c.all_errors());
-    return kInvalid;
-  }
-  Runtime runtime(std::move(c.loaded.spec), std::move(c.validated), RuntimeOptions{});
-  try {
-    runtime.start();
-  } catch (const std::exception& e) {
-    std::cerr << "vita transcribe: " << e.what() << "\n";
-    return kInvalid;
-  }
-  if (runtime.wait() != RunOutcome::tree_success) {
-    std::cerr << "vita transcribe: " << o.file.string() << ": " << runtime.stop_reason() << "\n";
-    return kInvalid;
-  }
-  runtime.stop();  // the recorder's file is complete once it has stopped
+  if (const int status = run_generated_pipeline(file, "vita transcribe: " + o.file.string()); status != kOk)
+    return status;
   const json result = summarise(record);
   if (o.json) {
     std::cout << result.dump(2) << "\n";

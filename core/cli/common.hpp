@@ -60,6 +60,11 @@ struct ScratchDir {
   std::filesystem::path path;
 };
 
+// Runs a pipeline file a command wrote (vita say, vita transcribe) until its tree finishes and
+// every node has stopped. kOk on the tree's success; otherwise prints why, after
+// `failure_prefix` (e.g. "vita say: synthesis failed"), and returns kInvalid.
+int run_generated_pipeline(const std::filesystem::path& file, const std::string& failure_prefix);
+
 // Loads and validates; structural errors and contract errors are reported together.
 Checked check(const std::filesystem::path& file, const std::vector<std::string>& overrides);
 

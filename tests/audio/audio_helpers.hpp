@@ -118,6 +118,28 @@ inline std::vector<json> with_label(const std::vector<json>& records, const std:
   return out;
 }
 
+// A recogniser behind detector.vad on a file: sensor.audio_file "mic" (as fast as possible,
+// not stopping at the file's end) -> `recogniser` (its plugin and params; id "stt", inputs
+// audio and vad wired here) and detector.vad "coachee" (with `vad_params`, and the
+// recogniser's words on `text` when `words_to_vad`); a recorder of the turns, the texts and the
+// transcripts into `out`. The run ends on the VAD's end_of_input, after the last turn's words.
+inline std::string recogniser_pipeline(const fs::path& wav, const fs::path& out, const std::string& recogniser,
+                                       const std::string& vad_params, bool words_to_vad) {
+  return pipeline_header("recogniser") + "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" +
+         wav.string() + "\", realtime = false, stop_at_end = false }\n\n[[node]]\nid = \"stt\"\n" + recogniser +
+         "\ninputs = { audio = { from = \"mic/audio\", queue = 4096, policy = \"block\" }, "
+         "vad = { from = \"coachee/events\", queue = 256, policy = \"block\" } }\n\n"
+         "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\nparams = { " + vad_params +
+         " }\ninputs = { audio = { from = \"mic/audio\", queue = 16, policy = \"block\" }" +
+         (words_to_vad ? ", text = \"stt/text\"" : "") +
+         " }\n\n[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + out.string() +
+         "\" }\ninputs = { in = [{ from = \"coachee/end_of_turn\", policy = \"block\" }, "
+         "{ from = \"stt/text\", queue = 4096, policy = \"block\" }, "
+         "{ from = \"stt/transcripts\", queue = 256, policy = \"block\" }] }\n\n"
+         "[tree]\nroot = \"listen\"\n\n[tree.nodes.listen]\ntype = \"WaitMessage\"\ntopic = \"coachee/end_of_turn\"\n"
+         "match = { label = \"end_of_input\" }\ntimeout_ms = 600000\n";
+}
+
 // Lower-case words without punctuation ("Thank you, this was nice." -> thank you this was
 // nice), the form recognisers' transcripts are scored in.
 inline std::vector<std::string> normalised_words(const std::string& text) {

@@ -64,32 +64,11 @@ Recording speak(const TempDir& dir, const std::string& name, const std::vector<s
   return rec;
 }
 
-// The file is read as fast as possible; the run ends when the VAD has published end_of_input,
-// after the last turn and its words, rather than when the file has been read (the recogniser
-// and the VAD are still behind then).
+// The wait is wall-clock time for the recogniser to catch up with a file read at full speed;
+// generous, because a busy test machine may decode slowly.
 std::string pipeline(const fs::path& wav, const fs::path& out, bool recogniser_to_vad) {
-  std::string p = audio_test::pipeline_header("stt") +
-                  "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" + wav.string() +
-                  "\", realtime = false, stop_at_end = false }\n\n"
-                  "[[node]]\nid = \"stt\"\nplugin = \"detector.stt_pocketsphinx\"\n"
-                  "inputs = { audio = { from = \"mic/audio\", queue = 4096, policy = \"block\" }, "
-                  "vad = { from = \"coachee/events\", queue = 256, policy = \"block\" } }\n\n"
-                  "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\n";
-  // The wait is wall-clock time for the recogniser to catch up with a file read at full speed;
-  // generous, because a busy test machine may decode slowly.
-  if (recogniser_to_vad) {
-    p += "params = { wait_for_transcript_ms = 60000 }\n"
-         "inputs = { audio = { from = \"mic/audio\", queue = 16, policy = \"block\" }, text = \"stt/text\" }\n\n";
-  } else {
-    p += "inputs = { audio = { from = \"mic/audio\", queue = 16, policy = \"block\" } }\n\n";
-  }
-  p += "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + out.string() +
-       "\" }\ninputs = { in = [{ from = \"coachee/end_of_turn\", policy = \"block\" }, "
-       "{ from = \"stt/text\", queue = 4096, policy = \"block\" }, "
-       "{ from = \"stt/transcripts\", queue = 256, policy = \"block\" }] }\n\n"
-       "[tree]\nroot = \"listen\"\n\n[tree.nodes.listen]\ntype = \"WaitMessage\"\ntopic = \"coachee/end_of_turn\"\n"
-       "match = { label = \"end_of_input\" }\ntimeout_ms = 600000\n";
-  return p;
+  return audio_test::recogniser_pipeline(wav, out, "plugin = \"detector.stt_pocketsphinx\"",
+                                         recogniser_to_vad ? "wait_for_transcript_ms = 60000" : "", recogniser_to_vad);
 }
 
 std::vector<json> run(const TempDir& dir, const Recording& rec, const std::string& name, bool recogniser_to_vad) {

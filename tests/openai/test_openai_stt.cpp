@@ -92,18 +92,11 @@ Spoken answers(const TempDir& dir, const std::vector<std::string>& lines) {
 std::vector<json> run(const TempDir& dir, const FakeOpenAiServer& server, const fs::path& wav, const std::string& params) {
   const auto out = dir / "out.jsonl";
   fs::remove(out);
-  const std::string p =
-      audio_test::pipeline_header("stt-openai") + "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" +
-      wav.string() + "\", realtime = false, stop_at_end = false }\n\n[[node]]\nid = \"stt\"\nplugin = \"detector.stt_openai\"\n"
-      "params = { base_url = \"" + server.base_url() + "\", api_key_env = \"VITA_TEST_STT_KEY\"" + params + " }\n"
-      "inputs = { audio = { from = \"mic/audio\", queue = 4096, policy = \"block\" }, vad = { from = \"coachee/events\", queue = 256, policy = \"block\" } }\n\n"
-      "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\nparams = { wait_for_transcript_ms = 30000 }\n"
-      "inputs = { audio = { from = \"mic/audio\", queue = 16, policy = \"block\" }, text = \"stt/text\" }\n\n"
-      "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + out.string() + "\" }\n"
-      "inputs = { in = [{ from = \"coachee/end_of_turn\", policy = \"block\" }, { from = \"stt/text\", queue = 256, policy = \"block\" }, "
-      "{ from = \"stt/transcripts\", queue = 256, policy = \"block\" }] }\n\n"
-      "[tree]\nroot = \"listen\"\n\n[tree.nodes.listen]\ntype = \"WaitMessage\"\ntopic = \"coachee/end_of_turn\"\n"
-      "match = { label = \"end_of_input\" }\ntimeout_ms = 120000\n";
+  const std::string p = audio_test::recogniser_pipeline(
+      wav, out,
+      "plugin = \"detector.stt_openai\"\nparams = { base_url = \"" + server.base_url() +
+          "\", api_key_env = \"VITA_TEST_STT_KEY\"" + params + " }",
+      "wait_for_transcript_ms = 30000", true);
   const auto r = audio_test::vita_run(dir.write("p.toml", p));
   INFO(r.out);
   REQUIRE(r.status == 0);

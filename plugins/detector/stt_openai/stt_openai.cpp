@@ -57,8 +57,7 @@ class OpenAiStt final : public vita::Node {
     vita::Contract c("detector.stt_openai", vita::Kind::detector,
                      "Speech recognition of the VAD's segments by an OpenAI-compatible /audio/transcriptions server");
     c.version = "0.1.0";
-    c.input("audio", "audio", "The coachee's audio, the same stream detector.vad reads (any rate)");
-    c.input("vad", "event", "detector.vad's `events`: speech_start {t_s} opens a segment, speech_end {t_s} closes it");
+    vita::audio::declare_segment_contract(c, "sent");
     c.output("text", "text", "One final transcript per segment, start_ns/end_ns in stream time (\"\" when it failed)");
     c.output("transcripts", "record",
              "Per final: {text, confidence, start_s, end_s, audio_s, request_s, words [{word, start_s, end_s}], "
@@ -87,12 +86,6 @@ class OpenAiStt final : public vita::Node {
     c.param("rate", vita::ParamType::integer, "Rate of the WAV sent (16000 is what Whisper works at)")
         .def(16000)
         .range(8000, 48000);
-    c.param("pre_roll_ms", vita::ParamType::integer, "Audio before the VAD's onset that is sent too").def(200).range(0, 1000);
-    c.param("post_roll_ms", vita::ParamType::integer, "Audio after the VAD's end of speech that is sent too")
-        .def(150)
-        .range(0, 1000);
-    c.param("max_segment_s", vita::ParamType::number, "A longer segment is sent in pieces of this length").def(30.0).range(1, 600);
-    c.param("buffer_s", vita::ParamType::number, "Audio kept for segments whose events come late").def(30.0).range(1, 600);
     return c;
   }
 
@@ -111,10 +104,11 @@ class OpenAiStt final : public vita::Node {
     prompt_ = p.get<std::string>("prompt");
     timeout_ = std::chrono::milliseconds(p.get<long long>("timeout_ms"));
     const int rate = p.get<int>("rate");
-    audio_ = vita::audio::SpeechAudio(rate, p.get<double>("buffer_s"));
-    pre_roll_s_ = static_cast<double>(p.get<long long>("pre_roll_ms")) / 1000.0;
-    post_roll_s_ = static_cast<double>(p.get<long long>("post_roll_ms")) / 1000.0;
-    max_segment_s_ = p.get<double>("max_segment_s");
+    const auto segments = vita::audio::read_segment_settings(p);
+    audio_ = vita::audio::SpeechAudio(rate, segments.buffer_s);
+    pre_roll_s_ = segments.pre_roll_s;
+    post_roll_s_ = segments.post_roll_s;
+    max_segment_s_ = segments.max_segment_s;
     http_ = std::make_unique<oa::HttpClient>();
   }
 

@@ -72,8 +72,7 @@ class PocketsphinxStt final : public vita::Node {
     vita::Contract c("detector.stt_pocketsphinx", vita::Kind::detector,
                      "Offline speech recognition (PocketSphinx, US English) of the VAD's speech segments");
     c.version = "0.1.0";
-    c.input("audio", "audio", "The coachee's audio, the same stream detector.vad reads (any rate; resampled to 16 kHz)");
-    c.input("vad", "event", "detector.vad's `events`: speech_start {t_s} opens a segment, speech_end {t_s} closes it");
+    vita::audio::declare_segment_contract(c, "decoded");
     c.output("text", "text",
              "Partial (final = false) and final transcripts per segment, confidence, start_ns/end_ns in stream time");
     c.output("transcripts", "record",
@@ -86,16 +85,10 @@ class PocketsphinxStt final : public vita::Node {
     c.param("language_model", vita::ParamType::path, "N-gram language model (ARPA text or binary)")
         .def("/usr/share/pocketsphinx/model/en-us/en-us.lm.bin");
     c.param("grammar", vita::ParamType::path, "A JSGF grammar to decode with instead of the language model").def("");
-    c.param("pre_roll_ms", vita::ParamType::integer, "Audio before the VAD's onset that is decoded too").def(200).range(0, 1000);
-    c.param("post_roll_ms", vita::ParamType::integer, "Audio after the VAD's end of speech that is decoded too")
-        .def(150)
-        .range(0, 1000);
     c.param("partial_interval_ms", vita::ParamType::integer,
             "Audio between partial transcripts (0: finals only)")
         .def(300)
         .range(0, 10000);
-    c.param("max_segment_s", vita::ParamType::number, "A longer segment is cut into finals of this length").def(30.0).range(1, 600);
-    c.param("buffer_s", vita::ParamType::number, "Audio kept for segments whose events come late").def(30.0).range(1, 600);
     c.param("language", vita::ParamType::string, "Language tag of the transcripts").def("en");
     return c;
   }
@@ -112,11 +105,12 @@ class PocketsphinxStt final : public vita::Node {
     } else {
       require_exists("grammar", grammar, false);
     }
-    pre_roll_s_ = static_cast<double>(p.get<long long>("pre_roll_ms")) / 1000.0;
-    post_roll_s_ = static_cast<double>(p.get<long long>("post_roll_ms")) / 1000.0;
+    const auto segments = vita::audio::read_segment_settings(p);
+    pre_roll_s_ = segments.pre_roll_s;
+    post_roll_s_ = segments.post_roll_s;
     partial_interval_ = p.get<long long>("partial_interval_ms") * kModelRate / 1000;
-    max_segment_ = static_cast<std::int64_t>(p.get<double>("max_segment_s") * kModelRate);
-    audio_ = vita::audio::SpeechAudio(kModelRate, p.get<double>("buffer_s"));
+    max_segment_ = static_cast<std::int64_t>(segments.max_segment_s * kModelRate);
+    audio_ = vita::audio::SpeechAudio(kModelRate, segments.buffer_s);
     language_ = p.get<std::string>("language");
 
     // pocketsphinx logs every step of loading to stderr; VITA's log says what matters.

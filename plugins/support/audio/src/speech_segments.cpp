@@ -87,4 +87,28 @@ void SegmentQueue::pop(double end_s) {
   decoded_until_s_ = end_s;
 }
 
+void declare_segment_contract(vita::Contract& c, const std::string& verb) {
+  c.input("audio", "audio", "The coachee's audio, the same stream detector.vad reads (any rate; resampled)");
+  c.input("vad", "event", "detector.vad's `events`: speech_start {t_s} opens a segment, speech_end {t_s} closes it");
+  c.param("pre_roll_ms", vita::ParamType::integer, "Audio before the VAD's onset that is " + verb + " too")
+      .def(200)
+      .range(0, 1000);
+  c.param("post_roll_ms", vita::ParamType::integer, "Audio after the VAD's end of speech that is " + verb + " too")
+      .def(150)
+      .range(0, 1000);
+  c.param("max_segment_s", vita::ParamType::number, "A longer segment is " + verb + " in pieces of this length")
+      .def(30.0)
+      .range(1, 600);
+  c.param("buffer_s", vita::ParamType::number, "Audio kept for segments whose events come late").def(30.0).range(1, 600);
+}
+
+SegmentSettings read_segment_settings(const vita::Params& p) {
+  SegmentSettings s;
+  s.pre_roll_s = static_cast<double>(p.get<long long>("pre_roll_ms")) / 1000.0;
+  s.post_roll_s = static_cast<double>(p.get<long long>("post_roll_ms")) / 1000.0;
+  s.max_segment_s = p.get<double>("max_segment_s");
+  s.buffer_s = p.get<double>("buffer_s");
+  return s;
+}
+
 }  // namespace vita::audio

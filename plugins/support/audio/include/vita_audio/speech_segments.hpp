@@ -9,6 +9,8 @@
 
 #include <vita_audio/resampler.hpp>
 
+#include <vita/contract.hpp>
+
 #include <cstdint>
 #include <deque>
 #include <optional>
@@ -73,5 +75,14 @@ class SegmentQueue {
   bool stream_ended_ = false;
   double decoded_until_s_ = -1;
 };
+
+// What every recogniser of VAD segments declares: the inputs `audio` and `vad`, and the
+// parameters pre_roll_ms, post_roll_ms, max_segment_s and buffer_s. `verb` says what is done
+// with a segment's audio ("decoded", "sent").
+void declare_segment_contract(vita::Contract& c, const std::string& verb);
+struct SegmentSettings {
+  double pre_roll_s = 0.2, post_roll_s = 0.15, max_segment_s = 30, buffer_s = 30;
+};
+SegmentSettings read_segment_settings(const vita::Params& p);
 
 }  // namespace vita::audio
