@@ -1,0 +1,35 @@
+# vita_face_action: the geometric action-unit estimator and the OpenFace CSV reader, a static
+# library that the plugin, the tests and vita_bench link.
+add_library(vita_face_action STATIC action_units.cpp openface_csv.cpp)
+target_include_directories(vita_face_action PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_compile_options(vita_face_action PRIVATE ${VITA_WARNINGS})
+# Linked into a plugin, whose only exported symbol is the entry point.
+set_target_properties(vita_face_action PROPERTIES
+  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON POSITION_INDEPENDENT_CODE ON)
+
+vita_add_plugin(NAME detector.face_action SOURCES face_action.cpp LIBRARIES vita_face_action)
+
+# tests/face_action/*.cpp become test_face_action, which tests/ defines after plugins/: once
+# the whole tree is read, give it the estimator, dlib (68 landmarks of real faces, from
+# libdlib-data's shape predictor) and OpenCV (to read face-api's demo photos).
+set(VITA_DLIB_SHAPE_PREDICTOR /usr/share/dlib/shape_predictor_68_face_landmarks.dat CACHE FILEPATH
+    "dlib's 68-point shape predictor (Debian: libdlib-data), for the face_action tests and vita_bench")
+function(vita_face_action_attach_tests)
+  if(TARGET test_face_action)
+    find_package(dlib REQUIRED)
+    find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+    target_link_libraries(test_face_action PRIVATE vita_face_action dlib::dlib ${OpenCV_LIBS})
+    target_include_directories(test_face_action SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+    target_compile_definitions(test_face_action PRIVATE
+      VITA_FACE_API_DIR="${VITA_FACE_API_DIR}"
+      VITA_DLIB_SHAPE_PREDICTOR="${VITA_DLIB_SHAPE_PREDICTOR}")
+    add_dependencies(test_face_action vita_plugin_detector_face_action)
+    foreach(plugin vita_plugin_utility_recorder vita_plugin_sensor_image_sequence vita_plugin_detector_face_expression
+                   vita_plugin_utility_session)
+      if(TARGET ${plugin})
+        add_dependencies(test_face_action ${plugin})
+      endif()
+    endforeach()
+  endif()
+endfunction()
+cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL vita_face_action_attach_tests)
