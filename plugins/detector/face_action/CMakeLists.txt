@@ -18,14 +18,17 @@ function(vita_face_action_attach_tests)
   if(TARGET test_face_action)
     find_package(dlib REQUIRED)
     find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
-    target_link_libraries(test_face_action PRIVATE vita_face_action dlib::dlib ${OpenCV_LIBS})
+    # The session test cuts face crops as tests/face does (its support header needs the network's).
+    target_link_libraries(test_face_action PRIVATE vita_face_action vita_face_expression_net dlib::dlib ${OpenCV_LIBS})
     target_include_directories(test_face_action SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
     target_compile_definitions(test_face_action PRIVATE
       VITA_FACE_API_DIR="${VITA_FACE_API_DIR}"
       VITA_DLIB_SHAPE_PREDICTOR="${VITA_DLIB_SHAPE_PREDICTOR}")
     add_dependencies(test_face_action vita_plugin_detector_face_action)
+    # The session test runs the shipped session parts with a camera stand-in.
     foreach(plugin vita_plugin_utility_recorder vita_plugin_sensor_image_sequence vita_plugin_detector_face_expression
-                   vita_plugin_utility_session)
+                   vita_plugin_utility_session vita_plugin_language_template vita_plugin_moderation_local
+                   vita_plugin_policy_scripted vita_plugin_actuator_console vita_plugin_sensor_console)
       if(TARGET ${plugin})
         add_dependencies(test_face_action ${plugin})
       endif()

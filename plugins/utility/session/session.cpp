@@ -138,6 +138,8 @@ class Session final : public vita::Node {
     c.optional_input("rupture", "event", "One event per detected interaction rupture");
     c.optional_input("log", "any", "Anything else to keep in events.jsonl");
     c.output("alert", "event", "label alert: flagged coachee input, for the researcher");
+    c.output("baseline", "event",
+             "label valence_baseline, once per session when the baseline span is over: {min, max, samples, span_s}");
     c.offer("begin", "record", "record", "Starts the session: {coachee, week, vita} -> {exercise, turns, ...}");
     c.offer("observe", "record", "record", "An end of turn {text, speech_s, silence_s, measured} -> {state, reward, forced}");
     c.offer("record_turn", "record", "record", "Appends the finished turn (action, line, moderation, latencies)");
@@ -162,13 +164,14 @@ class Session final : public vita::Node {
     clock_follows_inputs_ = p.get<std::string>("clock") == "inputs";
   }
 
-  void on_message(vita::Context&, const vita::Input& in) override {
+  void on_message(vita::Context& ctx, const vita::Input& in) override {
     if (!started_) return;
     latest_input_ns_ = std::max(latest_input_ns_, in.message.header.steady_ns);
     if (in.port == "valence") {
       const auto f = vita::msg::FeatureVector::from_message(in.message);
       for (std::size_t i = 0; i < f.names.size(); ++i)
         if (f.names[i] == "valence") add_valence(f.values[static_cast<Eigen::Index>(i)], in.message.header.steady_ns);
+      announce_baseline(ctx, in.message.header.steady_ns);
     } else if (in.port == "rupture") {
       ++ruptures_;
       ++ruptures_since_repair_;
@@ -181,7 +184,10 @@ class Session final : public vita::Node {
     const json fields = vita::msg::Record::from_message(request).fields;
     json reply;
     if (service == "begin") reply = begin(fields);
-    else if (service == "observe") reply = observe(fields);
+    else if (service == "observe") {
+      announce_baseline(ctx, session_now());
+      reply = observe(fields);
+    }
     else if (service == "record_turn") reply = record_turn(fields);
     else if (service == "end") reply = end(ctx, fields);
     else throw std::runtime_error("unknown service " + std::string(service));
@@ -243,11 +249,10 @@ class Session final : public vita::Node {
     std::optional<double> valence;
     if (turn_valence_n_ > 0) valence = turn_valence_sum_ / turn_valence_n_;
     double fv = 0.0;
-    if (valence) {
-      double lo = -10.0, hi = 10.0;
-      if (baseline_ready(now) && vmax_ > vmin_) lo = vmin_, hi = vmax_;
-      fv = std::clamp(20.0 * (*valence - lo) / (hi - lo) - 10.0, -10.0, 10.0);
-    }
+    // The range FV is scaled by: the session's baseline once it exists and spans something.
+    const bool from_baseline = baseline_ready(now) && vmax_ > vmin_;
+    const double lo = from_baseline ? vmin_ : -10.0, hi = from_baseline ? vmax_ : 10.0;
+    if (valence) fv = std::clamp(20.0 * (*valence - lo) / (hi - lo) - 10.0, -10.0, 10.0);
     json reward = last_action_.empty() ? json() : json(sd + fv);
 
     std::vector<double> state(11, 0.0);
@@ -269,9 +274,16 @@ class Session final : public vita::Node {
                 {"speech_s", speech_s},
                 {"silence_s", silence_s},
                 {"valence", valence ? json(*valence) : json()},
+                {"valence_samples", turn_valence_n_},
                 {"state", state},
                 {"reward", reward},
-                {"reward_terms", {{"sd", sd}, {"fv", fv}, {"fv_from_valence", valence.has_value()}}},
+                {"reward_terms",
+                 {{"sd", sd},
+                  {"fv", fv},
+                  {"fv_from_valence", valence.has_value()},
+                  {"vmin", lo},
+                  {"vmax", hi},
+                  {"range", from_baseline ? "baseline" : "default"}}},
                 {"reward_for", last_action_.empty() ? json() : json(last_action_)},
                 {"ruptures", ruptures_}};
     turn_valence_sum_ = 0;
@@ -319,6 +331,12 @@ class Session final : public vita::Node {
     meta_["end_reason"] = reason;
     meta_["turns_recorded"] = turn_;
     meta_["ruptures"] = ruptures_;
+    if (!baseline_announced_)  // the session ended inside the span, or without valence
+      meta_["valence_baseline"] = {{"ready", false},
+                                   {"min", baseline_n_ ? json(vmin_) : json()},
+                                   {"max", baseline_n_ ? json(vmax_) : json()},
+                                   {"samples", baseline_n_},
+                                   {"span_s", study_.baseline_s}};
     meta_["action_counts"] = counts_;
     write_atomically(dir_ / "session.json", meta_.dump(2) + "\n");
     ended_ = true;
@@ -332,6 +350,28 @@ class Session final : public vita::Node {
     // Flushed by the kernel's page cache; turns.jsonl is the file that is fsynced per turn.
     if (::write(events_fd_, text.data(), text.size()) < 0)
       throw std::runtime_error("writing events.jsonl failed: " + std::string(std::strerror(errno)));
+  }
+
+  // Once the baseline span is over: publishes the baseline and keeps it in session.json, so the
+  // record says which range scaled the FV term of every later turn.
+  void announce_baseline(vita::Context& ctx, std::int64_t t_ns) {
+    if (baseline_announced_ || !baseline_ready(t_ns)) return;
+    baseline_announced_ = true;
+    const json baseline = {{"ready", true},
+                           {"min", vmin_},
+                           {"max", vmax_},
+                           {"samples", baseline_n_},
+                           {"span_s", study_.baseline_s},
+                           {"used", vmax_ > vmin_},
+                           {"ready_at_s", static_cast<double>(t_ns - start_ns_) / 1e9}};
+    meta_["valence_baseline"] = baseline;
+    write_atomically(dir_ / "session.json", meta_.dump(2) + "\n");
+    vita::msg::Event e;
+    e.label = "valence_baseline";
+    e.data = baseline;
+    e.data["coachee"] = coachee_;
+    e.data["week"] = week_;
+    ctx.publish("baseline", e.to_message());
   }
 
   void add_valence(double v, std::int64_t t_ns) {
@@ -396,6 +436,7 @@ class Session final : public vita::Node {
   std::set<long long> rupture_windows_;
   double turn_valence_sum_ = 0, vmin_ = 0, vmax_ = 0;
   int turn_valence_n_ = 0, baseline_n_ = 0;
+  bool baseline_announced_ = false;
 };
 
 }  // namespace
