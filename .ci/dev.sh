@@ -19,6 +19,7 @@ packages=(
   catch2 libspdlog-dev nlohmann-json3-dev libcurl4-openssl-dev
   python3 python3-msgpack python3-zmq graphviz
   libsndfile1-dev libasound2-dev flite flite1-dev
+  libdlib-dev libdlib-data
 )
 
 missing=()
