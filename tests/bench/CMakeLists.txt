@@ -7,7 +7,7 @@ foreach(name source sink relay)
 endforeach()
 
 add_executable(vita_bench main.cpp common.cpp bus_latency.cpp tree_lateness.cpp cold_start.cpp face_expression.cpp
-                          audio_dsp.cpp audio_tts.cpp)
+                          face_action.cpp audio_dsp.cpp audio_tts.cpp)
 target_compile_options(vita_bench PRIVATE ${VITA_WARNINGS})
 target_link_libraries(vita_bench PRIVATE vita_core vita_audio)
 # The face expression section runs detector.face_expression's network on crops of face-api's
@@ -16,6 +16,12 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 target_link_libraries(vita_bench PRIVATE vita_face_expression_net ${OpenCV_LIBS})
 target_include_directories(vita_bench SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_compile_definitions(vita_bench PRIVATE VITA_FACE_API_DIR="${VITA_FACE_API_DIR}")
+# The action section: dlib's landmarks of those photos into detector.face_action's estimator
+# and the real plugin.
+find_package(dlib REQUIRED)
+target_link_libraries(vita_bench PRIVATE vita_face_action dlib::dlib)
+target_compile_definitions(vita_bench PRIVATE VITA_DLIB_SHAPE_PREDICTOR="${VITA_DLIB_SHAPE_PREDICTOR}")
+add_dependencies(vita_bench vita_plugin_detector_face_action)
 target_compile_definitions(vita_bench PRIVATE VITA_BENCH_PLUGIN_DIR="${VITA_BENCH_PLUGIN_DIR}"
                                               VITA_PLUGIN_DIR="${VITA_PLUGIN_OUTPUT_DIR}")
 add_dependencies(vita_bench ${VITA_BENCH_PLUGIN_TARGETS})

@@ -1,9 +1,9 @@
 // vita_bench: latency of the bus against raw ZeroMQ, behaviour-tree tick lateness under
-// load, cold start, face expression inference, the per-turn cost of the policy (policy.dqn
+// load, cold start, face expression inference, facial action features, the per-turn cost of the policy (policy.dqn
 // decide) and of line generation (language.template), and the real-time factors of the audio
 // stages (VAD, resampler, flite). Prints tables and writes every figure to a JSON file.
 //
-//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face,policy,language,audio,tts] [--plugins DIR]
+//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face,action,policy,language,audio,tts] [--plugins DIR]
 #include "bench.hpp"
 #include "node_bench.hpp"
 
@@ -32,7 +32,7 @@ void usage(std::FILE* to) {
                "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--transports LIST] [--plugins DIR]\n"
                "  --quick        short run (smoke test; figures are not meaningful)\n"
                "  --out FILE     where to write the JSON results (default bench.json)\n"
-               "  --only LIST    comma-separated subset of: bus,tree,cold,face,policy,language,audio,tts (default all)\n"
+               "  --only LIST    comma-separated subset of: bus,tree,cold,face,action,policy,language,audio,tts (default all)\n"
                "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
                "  --plugins DIR  directory of the bench.* plugins (default: the build's)\n");
 }
@@ -141,7 +141,7 @@ int main(int argc, char** argv) {
   Settings settings;
   settings.plugin_dir = VITA_BENCH_PLUGIN_DIR;
   std::string out = "bench.json";
-  const std::set<std::string> sections{"bus", "tree", "cold", "face", "policy", "language", "audio", "tts"};
+  const std::set<std::string> sections{"bus", "tree", "cold", "face", "action", "policy", "language", "audio", "tts"};
   std::set<std::string> only = sections;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -217,6 +217,7 @@ int main(int argc, char** argv) {
     section("tree", "tree", run_tree_lateness);
     section("cold", "cold_start", run_cold_start);
     section("face", "face_expression", run_face_expression);
+    section("action", "face_action", run_face_action);
     section("policy", "policy", run_policy_decide);
     section("language", "language", run_template_generate);
     section("audio", "audio_dsp", run_audio_dsp);
