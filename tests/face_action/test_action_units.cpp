@@ -242,3 +242,22 @@ TEST_CASE("real faces: dlib's landmarks of different people measure plausibly", 
     CHECK(m[brow_height] > 0.0);
   }
 }
+
+TEST_CASE("a head pitched down is not an expression when the pose comes with the landmarks", "[face_action]") {
+  auto e = trained(neutral());
+  // Pitch of 0.4 rad seen from the front: every vertical distance of the face shrinks by cos(0.4).
+  Landmarks pitched = neutral();
+  const double cy = (neutral()[36].y + neutral()[45].y) / 2, squeeze = std::cos(0.4);
+  for (auto& p : pitched) p.y = cy + (p.y - cy) * squeeze;
+  const auto without_pose = e.estimate(pitched, {}, 2.0);
+  CHECK(au(without_pose, "AU10_r") > 0.5);  // the shorter upper lip reads as a raised one
+  HeadPose pose;
+  pose.pitch = 0.4;
+  pose.known = true;
+  const auto with_pose = e.estimate(pitched, pose, 2.1);
+  for (auto au_name : kIntensityAus) {
+    INFO(au_name);
+    // The roll of the neutral face makes the squeeze not exactly vertical in its own axes.
+    CHECK(au(with_pose, std::string(au_name) + "_r") < 0.3);
+  }
+}

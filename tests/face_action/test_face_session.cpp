@@ -76,11 +76,12 @@ double fv_of(double v, double lo, double hi) { return std::clamp(20.0 * (v - lo)
 TEST_CASE("a session on an image sequence: baseline and per-turn valence reach the record and the reward",
           "[face_action][session][runtime]") {
   vita::test::TempDir dir;
-  // 3 s of unsmiling faces at 10 fps (the 1 s baseline lies inside them), then 40 s of smiles.
+  // 5 s of unsmiling faces at 10 fps (the 1 s baseline lies inside them even when the session
+  // begins seconds after the camera starts on a busy machine), then 40 s of smiles.
   const auto folder = dir.path() / "frames";
   fs::create_directories(folder);
-  auto files = write_crops(folder, "downcast", 30, 0);
-  const auto smiles = write_crops(folder, "smiling", 400, 30);
+  auto files = write_crops(folder, "downcast", 50, 0);
+  const auto smiles = write_crops(folder, "smiling", 400, 50);
   files.insert(files.end(), smiles.begin(), smiles.end());
   json file_list = files;
 
