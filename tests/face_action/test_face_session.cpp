@@ -165,7 +165,10 @@ valence = { from = "expression/affect", queue = 4096 }
 
   // The baseline is announced once its second is over; then the answers wait for the smiles,
   // so that every turn after the first sees smiling faces only.
-  const bool baseline_written = wait_until([&] { return session_meta().contains("valence_baseline"); });
+  const bool baseline_written = wait_until([&] {
+    session_meta();  // finds the record directory
+    return !complete_lines(dir.path() / "baseline.jsonl").empty();
+  });
   bool smiling = baseline_written && wait_until([&] { return latest_valence().second > 0.3; });
   for (std::size_t turn = 0; smiling && turn < 4; ++turn) {
     // A few more frames for this turn, after the previous turn was recorded.

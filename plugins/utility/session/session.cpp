@@ -352,8 +352,10 @@ class Session final : public vita::Node {
       throw std::runtime_error("writing events.jsonl failed: " + std::string(std::strerror(errno)));
   }
 
-  // Once the baseline span is over: publishes the baseline and keeps it in session.json, so the
-  // record says which range scaled the FV term of every later turn.
+  // Once the baseline span is over: publishes the baseline and keeps it for session.json (written
+  // at the end; every turn line has the range too), so the record says which range scaled the
+  // FV term of every later turn. No file is written here: this runs between a session's inputs
+  // and its requests, whose order a slow fsync would change.
   void announce_baseline(vita::Context& ctx, std::int64_t t_ns) {
     if (baseline_announced_ || !baseline_ready(t_ns)) return;
     baseline_announced_ = true;
@@ -365,7 +367,6 @@ class Session final : public vita::Node {
                            {"used", vmax_ > vmin_},
                            {"ready_at_s", static_cast<double>(t_ns - start_ns_) / 1e9}};
     meta_["valence_baseline"] = baseline;
-    write_atomically(dir_ / "session.json", meta_.dump(2) + "\n");
     vita::msg::Event e;
     e.label = "valence_baseline";
     e.data = baseline;
