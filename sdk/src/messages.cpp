@@ -101,8 +101,9 @@ class Field {
     const std::int64_t index = read("a blob reference {blob: index}", [](mp::Reader& r) {
       std::int64_t found = -1;
       for (std::uint32_t n = r.map_header(), i = 0; i < n; ++i) {
-        if (r.is_str() && r.str() == "blob") found = r.integer();
-        else r.skip();
+        const bool is_index = r.is_str() ? r.str() == "blob" : (r.skip(), false);  // the key
+        if (is_index) found = r.integer();
+        else r.skip();  // the value
       }
       if (found < 0) throw std::runtime_error("no blob index");
       return found;

@@ -293,4 +293,11 @@ TEST_CASE("typed views read bodies given as JSON, and name the field a wrong val
   CHECK_THROWS_WITH(msg::AudioChunk::from_message(m), Contains("audio message body lacks 'samples'"));
   m.body = {{"rate", 16000}, {"channels", 1}, {"samples", 0}};
   CHECK_THROWS_WITH(msg::AudioChunk::from_message(m), Contains("field 'samples' is not a blob reference"));
+  // A blob reference with a key that is not a string (another writer's): skipped whole.
+  const std::vector<std::uint8_t> odd_ref = {0x83, 0xa4, 'r', 'a', 't', 'e', 0xcd, 0x3e, 0x80, 0xa8, 'c', 'h', 'a',
+                                             'n', 'n', 'e', 'l', 's', 0x01, 0xa7, 's', 'a', 'm', 'p', 'l', 'e', 's',
+                                             0x82, 0x07, 0xa1, 'x', 0xa4, 'b', 'l', 'o', 'b', 0x00};
+  m.body = Body::from_msgpack(odd_ref);
+  m.blobs = {Blob::copy_of("abcd", 4)};
+  CHECK(msg::AudioChunk::from_message(m).samples.size() == 1);
 }
