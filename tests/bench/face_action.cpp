@@ -16,7 +16,7 @@ namespace vita_bench {
 
 namespace {
 
-constexpr double kFps = 15;  // the camera rate of configs/vision/vision-demo.toml
+constexpr double kFps = 15;  // the camera rate of configs/pipelines/vision-demo.toml
 
 struct Box {
   int x, y, width, height;
