@@ -20,6 +20,7 @@ packages=(
   python3 python3-msgpack python3-zmq graphviz
   libsndfile1-dev libasound2-dev flite flite1-dev
   libdlib-dev libdlib-data
+  libpocketsphinx-dev libsphinxbase-dev pocketsphinx-en-us
 )
 
 missing=()

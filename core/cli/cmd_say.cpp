@@ -3,10 +3,6 @@
 // file is exactly what a headless session would leave.
 #include "common.hpp"
 
-#include <vita/core/runtime.hpp>
-
-#include <unistd.h>
-
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -29,19 +25,6 @@ actuator.speaker, as a headless session would.
 
 Exit codes: 0 written, 1 synthesis or writing failed, 2 usage.
 )";
-
-std::string toml_string(const std::string& s) {
-  std::string q = "\"";
-  for (char ch : s) {
-    if (ch == '"' || ch == '\\') q += '\\';
-    if (ch == '\n') {
-      q += "\\n";
-      continue;
-    }
-    q += ch;
-  }
-  return q + "\"";
-}
 
 int cmd_say(const Args& args) {
   std::string text, out, voice = "slt", rate = "0", speed = "1.0";
@@ -71,15 +54,8 @@ int cmd_say(const Args& args) {
     return usage_error("--speed takes a number, got '" + speed + "'", kSayHelp);
   }
 
-  const fs::path scratch = fs::temp_directory_path() / ("vita-say-" + std::to_string(::getpid()));
-  fs::create_directories(scratch);
-  struct Cleanup {
-    fs::path dir;
-    ~Cleanup() {
-      std::error_code ec;
-      fs::remove_all(dir, ec);
-    }
-  } cleanup{scratch};
+  const ScratchDir scratch_dir("vita-say");
+  const fs::path& scratch = scratch_dir.path;
   const fs::path pipeline = scratch / "say.toml";
   std::ofstream(pipeline) << "[pipeline]\nname = \"say\"\nlog_level = \"warn\"\ntick_hz = 50\n\n"
                           << "[[node]]\nid = \"tts\"\nplugin = \"actuator.tts_flite\"\n"
@@ -94,22 +70,7 @@ int cmd_say(const Args& args) {
                           << toml_string(text) << " } },\n"
                           << "  { type = \"WaitMessage\", topic = \"speaker/spoken\", since = \"start\", timeout_ms = 600000 },\n]\n";
 
-  Checked c = check(pipeline, {});
-  if (!c.ok()) {
-    print_errors(c.all_errors());
-    return kInvalid;
-  }
-  Runtime runtime(std::move(c.loaded.spec), std::move(c.validated), RuntimeOptions{});
-  try {
-    runtime.start();
-  } catch (const std::exception& e) {
-    std::cerr << "vita say: " << e.what() << "\n";
-    return kInvalid;
-  }
-  if (runtime.wait() != RunOutcome::tree_success) {
-    std::cerr << "vita say: synthesis failed: " << runtime.stop_reason() << "\n";
-    return kInvalid;
-  }
+  if (const int status = run_generated_pipeline(pipeline, "vita say: synthesis failed"); status != kOk) return status;
   std::error_code ec;
   fs::copy_file(scratch / "utterance-0001.wav", out, fs::copy_options::overwrite_existing, ec);
   if (ec) {

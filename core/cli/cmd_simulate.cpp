@@ -121,16 +121,6 @@ SimulationStudy read_study(const fs::path& file) {
   return s;
 }
 
-// A TOML basic string.
-std::string toml_string(const std::string& text) {
-  std::string out = "\"";
-  for (char c : text) {
-    if (c == '"' || c == '\\') out += '\\';
-    out += c;
-  }
-  return out + "\"";
-}
-
 // splitmix64: independent, reproducible seeds per coachee and week from the study's seed.
 std::int64_t derive_seed(std::int64_t seed, int coachee, int week, int stream) {
   std::uint64_t z = static_cast<std::uint64_t>(seed) * 0x9E3779B97F4A7C15ULL + static_cast<std::uint64_t>(coachee) * 1000003ULL +

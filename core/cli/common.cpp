@@ -1,6 +1,9 @@
 #include "common.hpp"
 
+#include <unistd.h>
+
 #include <vita/core/plugin_registry.hpp>
+#include <vita/core/runtime.hpp>
 
 #include <algorithm>
 #include <charconv>
@@ -46,6 +49,51 @@ Checked check(const std::filesystem::path& file, const std::vector<std::string>&
   core::PluginRegistry registry(c.loaded.spec.plugin_paths);
   c.validated = core::validate(c.loaded.spec, registry);
   return c;
+}
+
+std::string toml_string(const std::string& text) {
+  std::string out = "\"";
+  for (char c : text) {
+    if (c == '\n') {
+      out += "\\n";
+      continue;
+    }
+    if (c == '"' || c == '\\') out += '\\';
+    out += c;
+  }
+  return out + "\"";
+}
+
+ScratchDir::ScratchDir(const std::string& prefix)
+    : path(std::filesystem::temp_directory_path() / (prefix + "-" + std::to_string(::getpid()))) {
+  std::filesystem::create_directories(path);
+}
+
+ScratchDir::~ScratchDir() {
+  std::error_code ec;
+  std::filesystem::remove_all(path, ec);
+}
+
+int run_generated_pipeline(const std::filesystem::path& file, const std::string& failure_prefix) {
+  Checked c = check(file, {});
+  if (!c.ok()) {
+    print_errors(c.all_errors());
+    return kInvalid;
+  }
+  core::Runtime runtime(std::move(c.loaded.spec), std::move(c.validated), core::RuntimeOptions{});
+  try {
+    runtime.start();
+  } catch (const std::exception& e) {
+    std::cerr << failure_prefix << ": " << e.what() << "\n";
+    return kInvalid;
+  }
+  const bool ok = runtime.wait() == core::RunOutcome::tree_success;
+  runtime.stop();  // what the nodes write (a recorder's file, a speaker's WAV) is complete now
+  if (!ok) {
+    std::cerr << failure_prefix << ": " << runtime.stop_reason() << "\n";
+    return kInvalid;
+  }
+  return kOk;
 }
 
 bool parse_int(const std::string& text, long long& out) {

@@ -46,6 +46,25 @@ struct Checked {
 // A whole decimal integer ("12", "-3"); false for anything else, including "12x" and "".
 bool parse_int(const std::string& text, long long& out);
 
+// A TOML basic string: quoted, with quotes, backslashes and line ends escaped (for pipeline
+// files that commands write).
+std::string toml_string(const std::string& text);
+
+// A fresh directory under the system's temporary directory, removed with everything in it
+// when the object goes.
+struct ScratchDir {
+  explicit ScratchDir(const std::string& prefix);
+  ~ScratchDir();
+  ScratchDir(const ScratchDir&) = delete;
+  ScratchDir& operator=(const ScratchDir&) = delete;
+  std::filesystem::path path;
+};
+
+// Runs a pipeline file a command wrote (vita say, vita transcribe) until its tree finishes and
+// every node has stopped. kOk on the tree's success; otherwise prints why, after
+// `failure_prefix` (e.g. "vita say: synthesis failed"), and returns kInvalid.
+int run_generated_pipeline(const std::filesystem::path& file, const std::string& failure_prefix);
+
 // Loads and validates; structural errors and contract errors are reported together.
 Checked check(const std::filesystem::path& file, const std::vector<std::string>& overrides);
 

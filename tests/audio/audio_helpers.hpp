@@ -11,6 +11,8 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -114,6 +116,61 @@ inline std::vector<json> with_label(const std::vector<json>& records, const std:
   for (const auto& r : records)
     if (r["type"] == "event" && r["body"]["label"] == label) out.push_back(r);
   return out;
+}
+
+// A recogniser behind detector.vad on a file: sensor.audio_file "mic" (as fast as possible,
+// not stopping at the file's end) -> `recogniser` (its plugin and params; id "stt", inputs
+// audio and vad wired here) and detector.vad "coachee" (with `vad_params`, and the
+// recogniser's words on `text` when `words_to_vad`); a recorder of the turns, the texts and the
+// transcripts into `out`. The run ends on the VAD's end_of_input, after the last turn's words.
+inline std::string recogniser_pipeline(const fs::path& wav, const fs::path& out, const std::string& recogniser,
+                                       const std::string& vad_params, bool words_to_vad) {
+  return pipeline_header("recogniser") + "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" +
+         wav.string() + "\", realtime = false, stop_at_end = false }\n\n[[node]]\nid = \"stt\"\n" + recogniser +
+         "\ninputs = { audio = { from = \"mic/audio\", queue = 4096, policy = \"block\" }, "
+         "vad = { from = \"coachee/events\", queue = 256, policy = \"block\" } }\n\n"
+         "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\nparams = { " + vad_params +
+         " }\ninputs = { audio = { from = \"mic/audio\", queue = 16, policy = \"block\" }" +
+         (words_to_vad ? ", text = \"stt/text\"" : "") +
+         " }\n\n[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + out.string() +
+         "\" }\ninputs = { in = [{ from = \"coachee/end_of_turn\", policy = \"block\" }, "
+         "{ from = \"stt/text\", queue = 4096, policy = \"block\" }, "
+         "{ from = \"stt/transcripts\", queue = 256, policy = \"block\" }] }\n\n"
+         "[tree]\nroot = \"listen\"\n\n[tree.nodes.listen]\ntype = \"WaitMessage\"\ntopic = \"coachee/end_of_turn\"\n"
+         "match = { label = \"end_of_input\" }\ntimeout_ms = 600000\n";
+}
+
+// Lower-case words without punctuation ("Thank you, this was nice." -> thank you this was
+// nice), the form recognisers' transcripts are scored in.
+inline std::vector<std::string> normalised_words(const std::string& text) {
+  std::vector<std::string> words;
+  std::string w;
+  for (char ch : text + " ") {
+    const auto c = static_cast<unsigned char>(ch);
+    if (std::isalnum(c) || ch == '\'') {
+      w += static_cast<char>(std::tolower(c));
+    } else if (!w.empty()) {
+      words.push_back(w);
+      w.clear();
+    }
+  }
+  return words;
+}
+
+// Word-level edit distance (substitutions, insertions, deletions) of `hypothesis` to
+// `reference`: the numerator of the word error rate.
+inline std::size_t word_errors(const std::vector<std::string>& reference, const std::vector<std::string>& hypothesis) {
+  std::vector<std::size_t> row(hypothesis.size() + 1), next(hypothesis.size() + 1);
+  for (std::size_t j = 0; j <= hypothesis.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= reference.size(); ++i) {
+    next[0] = i;
+    for (std::size_t j = 1; j <= hypothesis.size(); ++j) {
+      const std::size_t substitute = row[j - 1] + (reference[i - 1] == hypothesis[j - 1] ? 0 : 1);
+      next[j] = std::min({substitute, row[j] + 1, next[j - 1] + 1});
+    }
+    std::swap(row, next);
+  }
+  return row[hypothesis.size()];
 }
 
 }  // namespace audio_test

@@ -99,3 +99,70 @@ TEST_CASE("the end of the stream ends an open turn, even mid-speech", "[audio][t
   CHECK(turn->at_end_of_stream);
   CHECK_FALSE(t.finish(3.0));
 }
+
+TEST_CASE("with a recogniser, the turn waits for the final transcript of its last segment", "[audio][turn]") {
+  TurnOptions opt{1.0, 2.0, 0.25};
+  opt.await_transcript = true;
+  TurnTracker t(opt);
+  t.speech_start(1.0);
+  t.speech_end(2.0, 1.0);
+  CHECK_FALSE(t.waiting_for_transcript(2.5));  // the silence is not long enough yet
+  CHECK(t.transcript_pending());
+  CHECK_FALSE(t.advance(3.5));
+  CHECK(t.waiting_for_transcript(3.5));
+  t.transcript("i went to the market", 2.0);
+  CHECK_FALSE(t.transcript_pending());
+  const auto turn = t.advance(3.5);
+  REQUIRE(turn);
+  CHECK(turn->text == "i went to the market");
+  CHECK_FALSE(turn->mid_sentence);
+}
+
+TEST_CASE("a final transcript in mid-sentence after the wait still gets the longer threshold", "[audio][turn]") {
+  TurnOptions opt{1.0, 2.0, 0.25};
+  opt.await_transcript = true;
+  TurnTracker t(opt);
+  t.speech_start(1.0);
+  t.speech_end(2.0, 1.0);
+  CHECK_FALSE(t.advance(3.2));
+  t.transcript("i went to the market and", 2.0);
+  CHECK_FALSE(t.advance(3.2));  // 1.2 s: the sentence goes on
+  const auto turn = t.advance(4.0);
+  REQUIRE(turn);
+  CHECK(turn->mid_sentence);
+}
+
+TEST_CASE("a transcript of a segment that ended before the turn began is dropped", "[audio][turn]") {
+  TurnOptions opt{1.0, 2.0, 0.25};
+  opt.await_transcript = true;
+  TurnTracker t(opt);
+  t.speech_start(1.0);
+  t.speech_end(2.0, 1.0);
+  t.stop_waiting();  // the recogniser was too slow
+  REQUIRE(t.advance(3.0));
+  t.transcript("late words", 2.0);  // after the turn: not the next turn's
+  t.speech_start(5.0);
+  t.transcript("still late", 2.0);
+  t.speech_end(6.0, 1.0);
+  t.transcript("the new answer", 6.0);
+  const auto turn = t.advance(7.0);
+  REQUIRE(turn);
+  CHECK(turn->text == "the new answer");
+}
+
+TEST_CASE("without the final, a partial transcript in mid-sentence extends the silence", "[audio][turn]") {
+  TurnTracker t(TurnOptions{1.0, 2.0, 0.25});
+  t.speech_start(1.0);
+  t.partial("i was thinking about my");
+  t.speech_end(2.0, 1.0);
+  CHECK_FALSE(t.advance(3.5));
+  const auto turn = t.advance(4.0);
+  REQUIRE(turn);
+  CHECK(turn->mid_sentence);
+  // The final replaces the partial: a complete sentence ends at the ordinary threshold.
+  t.speech_start(5.0);
+  t.partial("i was thinking about my");
+  t.speech_end(6.0, 1.0);
+  t.transcript("i was thinking about my mother", 6.0);
+  REQUIRE(t.advance(7.0));
+}

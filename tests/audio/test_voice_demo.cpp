@@ -48,15 +48,29 @@ TEST_CASE("the voice demo runs a whole spoken session of 8 turns with durations 
   // Each answer the coachee spoke is one WAV in the room's recording and one turn.
   const auto answers = files_in(dir / "coachee");
   REQUIRE(answers.size() == 8);
+  // The coachee's script (answers.lines in voice-demo.toml); the session gets what the
+  // recogniser heard of it.
   const std::vector<std::string> script = {
       "I went for a long walk by the river with my sister on Sunday.",
       "It was sunny, and we talked for hours about our childhood.",
+      "I felt calm and really happy.",
+      "My colleague brought me coffee on Monday.",
+      "We laughed a lot at lunch.",
+      "I finished a painting I had started months ago.",
+      "I am proud of it.",
+      "Thank you, this was nice.",
   };
+  std::size_t errors = 0, words = 0;
   for (std::size_t i = 0; i < turns.size(); ++i) {
-    INFO("turn " << i);
+    INFO("turn " << i << ": " << turns[i].dump());
     const json& t = turns[i];
     CHECK(t["measured"] == "audio");
-    if (i < script.size()) CHECK(t["coachee_text"] == script[i]);
+    // The recogniser's form (lower case, no punctuation), not the script's.
+    const std::string heard = t["coachee_text"].get<std::string>();
+    CHECK(heard.find_first_of("ABCDEFGHIJKLMNOPQRSTUVWXYZ.,") == std::string::npos);
+    const auto reference = audio_test::normalised_words(script[i]);
+    errors += audio_test::word_errors(reference, audio_test::normalised_words(heard));
+    words += reference.size();
     const auto said = vita::audio::read_sound_file(answers[i]);
     const auto span = audio_test::loud_span(said.samples, said.rate);
     CHECK(t["speech_s"].get<double>() == Approx(span.end_s - span.start_s).epsilon(0.10));
@@ -64,6 +78,28 @@ TEST_CASE("the voice demo runs a whole spoken session of 8 turns with durations 
     // long that takes depends on the machine's load, so there is no upper bound).
     CHECK(t["silence_s"].get<double>() > 0.0);
   }
+  CHECK(static_cast<double>(errors) / static_cast<double>(words) <= 0.25);
   // Every robot line is a WAV: greeting, introduction, explanation, first question, 7 replies, closing.
   CHECK(files_in(dir / "robot").size() == 12);
+}
+
+TEST_CASE("voice.toml, the adaptive session by voice on a laptop, is a valid pipeline of the real audio plugins",
+          "[audio][session]") {
+  const fs::path pipeline = fs::path(VITA_SOURCE_DIR) / "configs" / "pipelines" / "voice.toml";
+  const std::string vita = "env VITA_PLUGIN_PATH=" + vita::test::shell_quote(VITA_PLUGIN_DIR) + " " +
+                           vita::test::shell_quote(VITA_EXE);
+  const auto valid = vita::test::run_command(vita + " validate " + vita::test::shell_quote(pipeline.string()));
+  INFO(valid.out);
+  REQUIRE(valid.status == 0);
+  // Microphone -> VAD and recogniser, the recogniser's words to the VAD, its turns to the
+  // session tree; flite -> the sound card, whose `spoken` the VAD counts silence from.
+  const auto graph = vita::test::run_command(vita + " graph " + vita::test::shell_quote(pipeline.string()));
+  REQUIRE(graph.status == 0);
+  for (const std::string edge : {"\"mic\":\"o_audio\" -> \"stt\":\"i_audio\"", "\"mic\":\"o_audio\" -> \"coachee\":\"i_audio\"",
+                                 "\"coachee\":\"o_events\" -> \"stt\":\"i_vad\"", "\"stt\":\"o_text\" -> \"coachee\":\"i_text\"",
+                                 "\"robot\":\"o_spoken\" -> \"coachee\":\"i_spoken\"", "\"voice\":\"o_audio\" -> \"robot\":\"i_audio\"",
+                                 "\"coachee\":\"o_end_of_turn\" -> \"tree\"", "sensor.microphone", "policy.dqn"}) {
+    INFO(edge);
+    CHECK(graph.out.find(edge) != std::string::npos);
+  }
 }

@@ -8,7 +8,7 @@ endforeach()
 
 add_executable(vita_bench main.cpp common.cpp bus_latency.cpp tree_lateness.cpp cold_start.cpp face_expression.cpp face_chain.cpp
                           face_action.cpp
-                          audio_dsp.cpp audio_tts.cpp)
+                          audio_dsp.cpp audio_tts.cpp audio_stt.cpp)
 target_compile_options(vita_bench PRIVATE ${VITA_WARNINGS})
 target_link_libraries(vita_bench PRIVATE vita_core vita_audio vita_speech_features)
 # The face expression section runs detector.face_expression's network on crops of face-api's
@@ -27,8 +27,10 @@ add_dependencies(vita_bench vita_plugin_detector_face_action)
 target_compile_definitions(vita_bench PRIVATE VITA_BENCH_PLUGIN_DIR="${VITA_BENCH_PLUGIN_DIR}"
                                               VITA_PLUGIN_DIR="${VITA_PLUGIN_OUTPUT_DIR}")
 add_dependencies(vita_bench ${VITA_BENCH_PLUGIN_TARGETS})
-# The tts section runs the real actuator.tts_flite, actuator.speaker and utility.recorder.
-foreach(plugin vita_plugin_actuator_tts_flite vita_plugin_actuator_speaker vita_plugin_utility_recorder)
+# The tts section runs the real actuator.tts_flite, actuator.speaker and utility.recorder; the
+# stt section sensor.audio_file, detector.vad and detector.stt_pocketsphinx.
+foreach(plugin vita_plugin_actuator_tts_flite vita_plugin_actuator_speaker vita_plugin_utility_recorder
+               vita_plugin_sensor_audio_file vita_plugin_detector_vad vita_plugin_detector_stt_pocketsphinx)
   if(TARGET ${plugin})
     add_dependencies(vita_bench ${plugin})
   endif()

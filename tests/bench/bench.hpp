@@ -105,6 +105,7 @@ nlohmann::json run_face_chain(const Settings& settings);
 nlohmann::json run_face_action(const Settings& settings);
 nlohmann::json run_audio_dsp(const Settings& settings);
 nlohmann::json run_tts(const Settings& settings);
+nlohmann::json run_stt(const Settings& settings);
 
 // The hidden child mode of the cold-start benchmark: one measured start in this process.
 int cold_start_child(const fs::path& pipeline, const fs::path& sink_file, const fs::path& result_file,

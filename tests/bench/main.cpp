@@ -3,7 +3,7 @@
 // decide) and of line generation (language.template), and the real-time factors of the audio
 // stages (VAD, resampler, flite). Prints tables and writes every figure to a JSON file.
 //
-//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face,vision,action,policy,language,audio,tts] [--plugins DIR]
+//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face,vision,action,policy,language,audio,tts,stt] [--plugins DIR]
 #include "bench.hpp"
 #include "node_bench.hpp"
 
@@ -32,7 +32,7 @@ void usage(std::FILE* to) {
                "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--transports LIST] [--plugins DIR]\n"
                "  --quick        short run (smoke test; figures are not meaningful)\n"
                "  --out FILE     where to write the JSON results (default bench.json)\n"
-               "  --only LIST    comma-separated subset of: bus,tree,cold,face,vision,action,policy,language,audio,tts (default all)\n"
+               "  --only LIST    comma-separated subset of: bus,tree,cold,face,vision,action,policy,language,audio,tts,stt (default all)\n"
                "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
                "  --plugins DIR  directory of the bench.* plugins (default: the build's)\n");
 }
@@ -134,6 +134,10 @@ json evaluate_goals(const json& results) {
       goals.push_back(goal("tts_flite " + v["voice"].get<std::string>() + " real-time factor, median", "< 1", rtf, rtf < 1.0));
     }
   }
+  if (results.contains("stt")) {
+    const double rtf = results["stt"]["rtf_cpu"].get<double>();
+    goals.push_back(goal("stt_pocketsphinx real-time factor on one core (CPU)", "< 1", rtf, rtf < 1.0));
+  }
   return goals;
 }
 
@@ -153,7 +157,7 @@ int main(int argc, char** argv) {
   Settings settings;
   settings.plugin_dir = VITA_BENCH_PLUGIN_DIR;
   std::string out = "bench.json";
-  const std::set<std::string> sections{"bus", "tree", "cold", "face", "vision", "action", "policy", "language", "audio", "tts"};
+  const std::set<std::string> sections{"bus", "tree", "cold", "face", "vision", "action", "policy", "language", "audio", "tts", "stt"};
   std::set<std::string> only = sections;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -235,6 +239,7 @@ int main(int argc, char** argv) {
     section("language", "language", run_template_generate);
     section("audio", "audio_dsp", run_audio_dsp);
     section("tts", "tts", run_tts);
+    section("stt", "stt", run_stt);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "vita_bench: %s\n", e.what());
     return 1;

@@ -17,6 +17,8 @@
 
 #include <spdlog/spdlog.h>
 
+#include <chrono>
+#include <deque>
 #include <optional>
 
 namespace {
@@ -58,6 +60,11 @@ class Vad final : public vita::Node {
     c.param("min_turn_speech_ms", vita::ParamType::integer, "A turn with less speech is dropped (coughs, clicks)")
         .def(250)
         .range(0, 10000);
+    c.param("wait_for_transcript_ms", vita::ParamType::integer,
+            "With a recogniser on `text`: how long (wall clock) a turn may wait for its last segment's final "
+            "transcript (0: do not wait)")
+        .def(0)
+        .range(0, 60000);
     c.param("end_of_input_at_end", vita::ParamType::boolean,
             "At the audio's end mark, end the open turn and publish end_of_input (as sensor.console at EOF)")
         .def(true);
@@ -83,6 +90,8 @@ class Vad final : public vita::Node {
     turn_opt_.mid_sentence_silence_s =
         std::max(turn_opt_.silence_s, static_cast<double>(p.get<long long>("mid_sentence_silence_ms")) / 1000.0);
     turn_opt_.min_speech_s = static_cast<double>(p.get<long long>("min_turn_speech_ms")) / 1000.0;
+    wait_for_transcript_ = std::chrono::milliseconds(p.get<long long>("wait_for_transcript_ms"));
+    turn_opt_.await_transcript = wait_for_transcript_.count() > 0;
     end_of_turns_ = turn_opt_.silence_s > 0;
     end_of_input_ = p.get<bool>("end_of_input_at_end");
     publish_frames_ = p.get<bool>("publish_frames");
@@ -92,16 +101,60 @@ class Vad final : public vita::Node {
   void on_message(vita::Context& ctx, const vita::Input& in) override {
     if (in.port == "text") {
       const auto text = vita::msg::Text::from_message(in.message);
-      if (text.is_final) turns_->transcript(text.text);
+      if (!text.is_final) {
+        turns_->partial(text.text);
+        return;
+      }
+      // A recogniser dates its transcripts in stream time; a script or keyboard does not.
+      const double end_s = text.end_ns > 0 ? static_cast<double>(text.end_ns) / 1e9 : -1.0;
+      turns_->transcript(text.text, end_s);
+      if (holding_ && !turns_->waiting_for_transcript(now_s())) release(ctx);
       return;
     }
     if (in.port == "spoken") {
       turns_->robot_done(now_s());
       return;
     }
+    // While a turn waits for its transcript the audio after it waits too, so that the turn is
+    // decided at the same point of the stream however fast the audio comes.
+    if (holding_) {
+      held_.push_back(in.message);
+      return;
+    }
+    process_audio(ctx, in.message);
+  }
+
+  void on_timer(vita::Context& ctx, int timer_id) override {
+    if (!holding_ || timer_id != hold_timer_) return;
+    ctx.log().warn("no final transcript {} ms after the end of speech at {:.2f} s; the turn ends without it",
+                   wait_for_transcript_.count(), now_s());
+    turns_->stop_waiting();
+    release(ctx);
+  }
+
+  // The pipeline stops: speech still open ends where it is, and so does an open turn.
+  void stop(vita::Context& ctx) override {
+    if (holding_) {
+      // In a cycle (recogniser <-> VAD) the runtime stops the node listed first first: list the
+      // recogniser before detector.vad, or end the run on end_of_input (see the README).
+      ctx.log().warn("stopped while the turn ending at {:.2f} s waited for its transcript; it ends without", now_s());
+    }
+    while (holding_) {
+      turns_->stop_waiting();
+      release(ctx);
+    }
+    if (ended_) return;
+    flush_vad(ctx);
+    if (end_of_turns_) {
+      if (auto turn = turns_->finish(now_s())) publish_turn(ctx, *turn);
+    }
+  }
+
+ private:
+  void process_audio(vita::Context& ctx, const vita::Message& message) {
     if (ended_) return;  // audio after the end mark (a looping source restarted, say) is ignored
-    const auto chunk = vita::msg::AudioChunk::from_message(in.message);
-    const auto mark = vita::audio::read_mark(in.message);
+    const auto chunk = vita::msg::AudioChunk::from_message(message);
+    const auto mark = vita::audio::read_mark(message);
     if (chunk.frames() > 0) {
       if (!vad_ || vad_->rate() != chunk.rate) {
         if (vad_) {
@@ -111,7 +164,7 @@ class Vad final : public vita::Node {
         try {
           vad_.emplace(chunk.rate, opt_);
         } catch (const std::exception& e) {
-          throw std::runtime_error(std::string("audio from ") + in.message.header.source + ": " + e.what());
+          throw std::runtime_error(std::string("audio from ") + message.header.source + ": " + e.what());
         }
       }
       vita::audio::downmix(chunk.samples.data(), chunk.frames(), chunk.channels, mono_);
@@ -121,34 +174,69 @@ class Vad final : public vita::Node {
       for (const auto& e : events_) handle(ctx, e);
       for (const auto& f : frames_) publish_frame(ctx, f);
       if (end_of_turns_) {
-        if (auto turn = turns_->advance(now_s())) publish_turn(ctx, *turn);
+        if (auto turn = turns_->advance(now_s())) {
+          publish_turn(ctx, *turn);
+        } else if (turns_->waiting_for_transcript(now_s())) {
+          hold(ctx);
+          if (!mark.end) return;
+        }
       }
     }
     // An end mark naming an utterance ends only that line (a TTS stream goes on); without one
     // it ends the stream.
     if (mark.end && mark.utterance.empty() && end_of_input_) {
-      ended_ = true;
-      flush_vad(ctx);
-      if (end_of_turns_) {
-        if (auto turn = turns_->finish(now_s())) publish_turn(ctx, *turn);
+      if (holding_) {
+        // The stream ends while the last turn waits for its words: the end follows the turn.
+        end_after_release_ = true;
+        return;
       }
-      vita::msg::Event end;
-      end.label = "end_of_input";
-      end.data = {{"reason", "end of audio"}, {"t_s", now_s()}};
-      ctx.publish("end_of_turn", end.to_message());
+      end_stream(ctx);
     }
   }
 
-  // The pipeline stops: speech still open ends where it is, and so does an open turn.
-  void stop(vita::Context& ctx) override {
-    if (ended_) return;
-    flush_vad(ctx);
+  void end_stream(vita::Context& ctx) {
+    if (!flushed_) {
+      flush_vad(ctx);
+      flushed_ = true;
+    }
+    // Speech that ran to the end of the audio still gets its words before the turn ends.
+    if (end_of_turns_ && turns_->transcript_pending()) {
+      if (!holding_) hold(ctx);
+      end_after_release_ = true;
+      return;
+    }
+    ended_ = true;
     if (end_of_turns_) {
       if (auto turn = turns_->finish(now_s())) publish_turn(ctx, *turn);
     }
+    vita::msg::Event end;
+    end.label = "end_of_input";
+    end.data = {{"reason", "end of audio"}, {"t_s", now_s()}};
+    ctx.publish("end_of_turn", end.to_message());
   }
 
- private:
+  void hold(vita::Context& ctx) {
+    holding_ = true;
+    hold_timer_ = ctx.add_timer(wait_for_transcript_);
+  }
+
+  // The transcript came (or will not): decide the turn, then go on with the audio held back.
+  void release(vita::Context& ctx) {
+    holding_ = false;
+    ctx.cancel_timer(hold_timer_);
+    if (auto turn = turns_->advance(now_s())) publish_turn(ctx, *turn);
+    if (end_after_release_) {
+      end_after_release_ = false;
+      end_stream(ctx);  // may wait again, for the words of speech the end of the audio cut off
+      if (holding_) return;
+    }
+    while (!held_.empty() && !holding_) {
+      const vita::Message next = std::move(held_.front());
+      held_.pop_front();
+      process_audio(ctx, next);
+    }
+  }
+
   double now_s() const { return offset_s_ + (vad_ ? vad_->now_s() : 0.0); }
 
   void flush_vad(vita::Context& ctx) {
@@ -209,6 +297,10 @@ class Vad final : public vita::Node {
   std::vector<vita::audio::VadEvent> events_;
   double offset_s_ = 0;
   bool end_of_turns_ = true, end_of_input_ = true, publish_frames_ = false, ended_ = false;
+  std::chrono::milliseconds wait_for_transcript_{0};
+  bool holding_ = false, end_after_release_ = false, flushed_ = false;
+  int hold_timer_ = -1;
+  std::deque<vita::Message> held_;
 };
 
 }  // namespace

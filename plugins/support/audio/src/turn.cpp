@@ -50,10 +50,28 @@ void TurnTracker::speech_end(double t_s, double duration_s) {
   ++segments_;
 }
 
-void TurnTracker::transcript(const std::string& text) {
+void TurnTracker::transcript(const std::string& text, double end_s) {
+  constexpr double kSlack = 1e-3;  // times cross the bus as whole nanoseconds
+  if (end_s >= 0) {
+    if (!open_ || end_s + kSlack < onset_s_) return;
+    transcribed_until_s_ = std::max(transcribed_until_s_, end_s + kSlack);
+    partial_.clear();
+  }
   if (text.find_first_not_of(" \t\r\n") == std::string::npos) return;
   if (!text_.empty()) text_ += ' ';
   text_ += text;
+}
+
+void TurnTracker::partial(const std::string& text) {
+  if (open_) partial_ = text;
+}
+
+bool TurnTracker::transcript_pending() const {
+  return opt_.await_transcript && open_ && !speaking_ && segments_ > 0 && transcribed_until_s_ < last_end_s_;
+}
+
+bool TurnTracker::waiting_for_transcript(double now_s) const {
+  return transcript_pending() && now_s - last_end_s_ >= opt_.silence_s;
 }
 
 void TurnTracker::robot_done(double t_s) {
@@ -64,8 +82,10 @@ void TurnTracker::robot_done(double t_s) {
 std::optional<Turn> TurnTracker::advance(double now_s) {
   if (!open_ || speaking_) return std::nullopt;
   const double waited = now_s - last_end_s_;
-  if (waited < opt_.silence_s) return std::nullopt;
-  if (!text_.empty() && ends_mid_sentence(text_) && waited < opt_.mid_sentence_silence_s) return std::nullopt;
+  if (waited < opt_.silence_s || waiting_for_transcript(now_s)) return std::nullopt;
+  // Without the final yet, the words recognised so far say whether the sentence goes on.
+  const std::string latest = partial_.empty() ? text_ : text_ + " " + partial_;
+  if (ends_mid_sentence(latest) && waited < opt_.mid_sentence_silence_s) return std::nullopt;
   return close(now_s, false);
 }
 
@@ -84,11 +104,12 @@ std::optional<Turn> TurnTracker::close(double now_s, bool at_end) {
   t.end_s = last_end_s_;
   t.ended_at_s = now_s;
   t.segments = segments_;
-  t.mid_sentence = !text_.empty() && ends_mid_sentence(text_);
+  t.mid_sentence = ends_mid_sentence(partial_.empty() ? text_ : text_ + " " + partial_);
   t.at_end_of_stream = at_end;
   open_ = false;
   speaking_ = false;
   text_.clear();
+  partial_.clear();
   // A dropped blip leaves the reference where it was: the silence before the answer goes on.
   if (speech_sum_s_ < opt_.min_speech_s) return std::nullopt;
   reference_s_ = now_s;

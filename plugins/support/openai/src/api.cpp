@@ -1,6 +1,7 @@
 #include <vita_openai/api.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <cctype>
 #include <cstdlib>
 
@@ -271,6 +272,66 @@ ModerationScores parse_moderation_reply(std::string_view text) {
     }
   }
   return out;
+}
+
+MultipartForm multipart_form(const std::vector<FormField>& fields) {
+  std::string boundary = "vita-form-boundary";
+  auto occurs = [&] {
+    for (const auto& f : fields)
+      if (f.value.find(boundary) != std::string::npos) return true;
+    return false;
+  };
+  for (int n = 0; occurs(); ++n) boundary = "vita-form-boundary-" + std::to_string(n) + "-" + std::to_string(fields.size());
+  MultipartForm form;
+  form.content_type = "multipart/form-data; boundary=" + boundary;
+  for (const auto& f : fields) {
+    form.body += "--" + boundary + "\r\nContent-Disposition: form-data; name=\"" + f.name + "\"";
+    if (!f.filename.empty()) form.body += "; filename=\"" + f.filename + "\"";
+    form.body += "\r\n";
+    if (!f.content_type.empty()) form.body += "Content-Type: " + f.content_type + "\r\n";
+    form.body += "\r\n" + f.value + "\r\n";
+  }
+  form.body += "--" + boundary + "--\r\n";
+  return form;
+}
+
+Transcription parse_transcription_reply(std::string_view body) {
+  json j;
+  try {
+    j = json::parse(body);
+  } catch (const json::exception&) {
+    throw std::runtime_error("transcription reply is not JSON: " + excerpt(std::string(body)));
+  }
+  if (!j.is_object() || !j.contains("text") || !j["text"].is_string())
+    throw std::runtime_error("transcription reply has no text: " + excerpt(j.dump()));
+  Transcription t;
+  t.text = j["text"].get<std::string>();
+  const auto first = t.text.find_first_not_of(" \t\r\n");
+  const auto last = t.text.find_last_not_of(" \t\r\n");
+  t.text = first == std::string::npos ? "" : t.text.substr(first, last - first + 1);
+  if (j.contains("segments") && j["segments"].is_array()) {
+    double sum = 0;
+    int n = 0;
+    for (const auto& seg : j["segments"]) {
+      if (seg.is_object() && seg.contains("avg_logprob") && seg["avg_logprob"].is_number()) {
+        sum += seg["avg_logprob"].get<double>();
+        ++n;
+      }
+    }
+    if (n > 0) t.confidence = std::clamp(std::exp(sum / n), 0.0, 1.0);
+  }
+  if (j.contains("words") && j["words"].is_array()) {
+    for (const auto& w : j["words"]) {
+      if (!w.is_object() || !w.contains("word") || !w["word"].is_string())
+        throw std::runtime_error("transcription reply has a word without text: " + excerpt(w.dump()));
+      TranscriptionWord word;
+      word.word = w["word"].get<std::string>();
+      word.start_s = w.value("start", 0.0);
+      word.end_s = w.value("end", word.start_s);
+      t.words.push_back(std::move(word));
+    }
+  }
+  return t;
 }
 
 }  // namespace vita::openai

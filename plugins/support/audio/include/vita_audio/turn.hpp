@@ -15,6 +15,9 @@ struct TurnOptions {
   double silence_s = 1.0;
   double mid_sentence_silence_s = 2.0;
   double min_speech_s = 0.25;  // a turn with less speech (a cough, a click) is dropped
+  // A recogniser transcribes every speech segment: the turn does not end before the final
+  // transcript of its last segment has arrived, so that the mid-sentence rule sees its words.
+  bool await_transcript = false;
 };
 
 struct Turn {
@@ -39,7 +42,19 @@ class TurnTracker {
 
   void speech_start(double t_s);
   void speech_end(double t_s, double duration_s);
-  void transcript(const std::string& text);
+  // A final transcript; `end_s` is the end of the speech it covers (stream seconds), or
+  // negative when unknown (a script, a keyboard). One whose speech ended before the open turn
+  // began belongs to a turn already ended and is dropped.
+  void transcript(const std::string& text, double end_s = -1);
+  // A recogniser's partial transcript of the speech still being decoded: the mid-sentence rule
+  // reads it until the final arrives.
+  void partial(const std::string& text);
+  // The silence has lasted long enough but the last segment's final transcript is still out.
+  bool waiting_for_transcript(double now_s) const;
+  // The last segment's final transcript is still out, however long the silence.
+  bool transcript_pending() const;
+  // The transcript is not coming (the recogniser is stuck or slow): decide without it.
+  void stop_waiting() { transcribed_until_s_ = last_end_s_; }
   // The robot finished speaking at stream time t_s: the silence before the answer counts from here.
   void robot_done(double t_s);
   // Called as audio time passes; returns the turn when its silence has lasted long enough.
@@ -58,7 +73,8 @@ class TurnTracker {
   double reference_s_ = 0;
   double onset_s_ = 0, speech_start_s_ = 0, last_end_s_ = 0, speech_sum_s_ = 0;
   int segments_ = 0;
-  std::string text_;
+  std::string text_, partial_;
+  double transcribed_until_s_ = -1;  // end of the speech the last final transcript covered
 };
 
 }  // namespace vita::audio

@@ -115,4 +115,31 @@ ModerationScores parse_moderation_reply(std::string_view body);
 // "self-harm/intent" -> "self_harm", "hate/threatening" -> "harassment_hate"; "" if unmapped.
 std::string our_category(std::string_view openai_category);
 
+// multipart/form-data (RFC 7578) for /audio/transcriptions: text fields and one file.
+struct FormField {
+  std::string name, value;
+  std::string filename;      // set for a file part
+  std::string content_type;  // e.g. audio/wav; for a file part
+};
+struct MultipartForm {
+  std::string content_type;  // multipart/form-data; boundary=...
+  std::string body;
+};
+// The boundary is chosen so that it occurs in none of the values.
+MultipartForm multipart_form(const std::vector<FormField>& fields);
+
+// A /audio/transcriptions reply: `json` ({text}) or `verbose_json` ({text, language, duration,
+// segments [{start, end, text, avg_logprob, no_speech_prob}], words [{word, start, end}]}).
+// Throws std::runtime_error saying what is missing when the body is neither.
+struct TranscriptionWord {
+  std::string word;
+  double start_s = 0, end_s = 0;
+};
+struct Transcription {
+  std::string text;                   // leading and trailing spaces removed
+  std::optional<double> confidence;   // exp(mean of the segments' avg_logprob), when given
+  std::vector<TranscriptionWord> words;
+};
+Transcription parse_transcription_reply(std::string_view body);
+
 }  // namespace vita::openai

@@ -1,0 +1,242 @@
+// detector.stt_openai: speech recognition by any OpenAI-compatible POST /v1/audio/transcriptions
+// (OpenAI, whisper.cpp's server, faster-whisper servers). Like detector.stt_pocketsphinx it
+// transcribes exactly the segments detector.vad finds, in stream time (vita_audio's
+// SpeechAudio and SegmentQueue): each finished segment goes to the server as one WAV file.
+// The API is not streaming, so there are finals only.
+//
+// Failures (deadline, HTTP status, network, a reply that is not a transcription) are handled
+// as language.openai handles them: one redacted line in the log and in the record, and the
+// session goes on: the segment's final is published with empty text, so a VAD waiting for it
+// ends the turn rather than waiting out its own deadline.
+#include <vita/vita.hpp>
+
+#include <vita_audio/speech_segments.hpp>
+#include <vita_audio/stream_marks.hpp>
+#include <vita_openai/api.hpp>
+#include <vita_openai/http.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace {
+
+namespace oa = vita::openai;
+
+// A 16-bit PCM mono WAV file in memory: what every transcription server accepts.
+std::string wav_file(const std::vector<std::int16_t>& samples, int rate) {
+  auto u32 = [](std::string& s, std::uint32_t v) {
+    for (int i = 0; i < 4; ++i) s += static_cast<char>((v >> (8 * i)) & 0xff);
+  };
+  auto u16 = [](std::string& s, std::uint16_t v) {
+    s += static_cast<char>(v & 0xff);
+    s += static_cast<char>(v >> 8);
+  };
+  const auto data_bytes = static_cast<std::uint32_t>(samples.size() * 2);
+  std::string w = "RIFF";
+  u32(w, 36 + data_bytes);
+  w += "WAVEfmt ";
+  u32(w, 16);
+  u16(w, 1);  // PCM
+  u16(w, 1);  // mono
+  u32(w, static_cast<std::uint32_t>(rate));
+  u32(w, static_cast<std::uint32_t>(rate) * 2);
+  u16(w, 2);
+  u16(w, 16);
+  w += "data";
+  u32(w, data_bytes);
+  for (std::int16_t s : samples) u16(w, static_cast<std::uint16_t>(s));
+  return w;
+}
+
+class OpenAiStt final : public vita::Node {
+ public:
+  static vita::Contract contract() {
+    vita::Contract c("detector.stt_openai", vita::Kind::detector,
+                     "Speech recognition of the VAD's segments by an OpenAI-compatible /audio/transcriptions server");
+    c.version = "0.1.0";
+    vita::audio::declare_segment_contract(c, "sent");
+    c.output("text", "text", "One final transcript per segment, start_ns/end_ns in stream time (\"\" when it failed)");
+    c.output("transcripts", "record",
+             "Per final: {text, confidence, start_s, end_s, audio_s, request_s, words [{word, start_s, end_s}], "
+             "error}");
+    c.param("base_url", vita::ParamType::string, "API root, e.g. https://api.openai.com/v1 or http://127.0.0.1:8080/v1")
+        .def("https://api.openai.com/v1");
+    c.param("model", vita::ParamType::string, "Transcription model (whisper-1, a local server's model name)")
+        .def("whisper-1");
+    c.param("response_format", vita::ParamType::string,
+            "json (text only) or verbose_json (confidence from the segments' log-probabilities, word times)")
+        .def("verbose_json")
+        .one_of({"json", "verbose_json"});
+    c.param("language", vita::ParamType::string, "ISO-639-1 language of the speech; \"\" lets the server detect it")
+        .def("en");
+    c.param("prompt", vita::ParamType::string, "Text that guides the model's style or vocabulary; \"\" for none").def("");
+    c.param("api_key_env", vita::ParamType::string,
+            "NAME of the environment variable holding the API key (never the key itself); \"\" for no key")
+        .def("OPENAI_API_KEY");
+    c.param("auth", vita::ParamType::string, "How the key is sent: bearer (Authorization: Bearer), api-key (Azure), none")
+        .def("bearer")
+        .one_of({"bearer", "api-key", "none"});
+    c.param("api_version", vita::ParamType::string, "Azure: appended to every URL as ?api-version=...").def("");
+    c.param("timeout_ms", vita::ParamType::integer, "Deadline for one segment's request, connection included")
+        .def(10000)
+        .range(50, 600000);
+    c.param("rate", vita::ParamType::integer, "Rate of the WAV sent (16000 is what Whisper works at)")
+        .def(16000)
+        .range(8000, 48000);
+    return c;
+  }
+
+  void configure(const vita::Params& p) override {
+    try {
+      endpoint_ = std::make_unique<oa::Endpoint>(oa::EndpointSettings{p.get<std::string>("base_url"), p.get<std::string>("auth"),
+                                                                      p.get<std::string>("api_key_env"),
+                                                                      p.get<std::string>("api_version")});
+    } catch (const oa::SettingError& e) {
+      throw vita::ConfigError(e.key(), e.what());
+    }
+    model_ = p.get<std::string>("model");
+    if (model_.empty()) throw vita::ConfigError("model", "model must not be empty");
+    response_format_ = p.get<std::string>("response_format");
+    language_ = p.get<std::string>("language");
+    prompt_ = p.get<std::string>("prompt");
+    timeout_ = std::chrono::milliseconds(p.get<long long>("timeout_ms"));
+    const int rate = p.get<int>("rate");
+    const auto segments = vita::audio::read_segment_settings(p);
+    audio_ = vita::audio::SpeechAudio(rate, segments.buffer_s);
+    pre_roll_s_ = segments.pre_roll_s;
+    post_roll_s_ = segments.post_roll_s;
+    max_segment_s_ = segments.max_segment_s;
+    http_ = std::make_unique<oa::HttpClient>();
+  }
+
+  void on_message(vita::Context& ctx, const vita::Input& in) override {
+    if (in.port == "vad") {
+      const auto e = vita::msg::Event::from_message(in.message);
+      const double t = e.data.value("t_s", 0.0);
+      segments_.on_vad_event(e.label, t, e.data.value("start_s", t), audio_.end_s());
+    } else {
+      const auto chunk = vita::msg::AudioChunk::from_message(in.message);
+      try {
+        audio_.add(chunk.samples.data(), chunk.frames(), chunk.channels, chunk.rate);
+      } catch (const std::exception& e) {
+        throw std::runtime_error("audio from " + in.message.header.source + ": " + e.what());
+      }
+      const auto mark = vita::audio::read_mark(in.message);
+      if (mark.end && mark.utterance.empty()) end_of_stream();
+    }
+    pump(ctx);
+  }
+
+  void stop(vita::Context& ctx) override {
+    end_of_stream();
+    pump(ctx);
+  }
+
+ private:
+  void end_of_stream() {
+    audio_.flush();
+    segments_.end_of_stream(audio_.end_s());
+  }
+
+  void pump(vita::Context& ctx) {
+    while (!segments_.empty()) {
+      auto& seg = segments_.front();
+      const double available_s = audio_.end_s();
+      if (seg.end_s && available_s >= *seg.end_s + post_roll_s_ - 1e-9) {
+        transcribe(ctx, seg.start_s, *seg.end_s);
+        segments_.pop(*seg.end_s);
+      } else if (seg.end_s && segments_.stream_ended()) {
+        transcribe(ctx, seg.start_s, *seg.end_s);
+        segments_.pop(*seg.end_s);
+      } else if (available_s - seg.start_s >= max_segment_s_) {
+        // An endless segment (a noisy room the VAD never leaves) goes in pieces.
+        const double cut = seg.start_s + max_segment_s_;
+        transcribe(ctx, seg.start_s, cut);
+        seg.start_s = cut;
+      } else {
+        break;
+      }
+    }
+    double needed = audio_.end_s();
+    if (!segments_.empty()) needed = std::max(0.0, segments_.front().start_s - pre_roll_s_);
+    audio_.trim(audio_.sample_at(needed));
+  }
+
+  void transcribe(vita::Context& ctx, double start_s, double end_s) {
+    audio_.copy(audio_.sample_at(std::max(0.0, start_s - pre_roll_s_)), audio_.sample_at(end_s + post_roll_s_), pcm_);
+    std::vector<oa::FormField> fields = {{"file", wav_file(pcm_, audio_.rate()), "speech.wav", "audio/wav"},
+                                         {"model", model_, "", ""},
+                                         {"response_format", response_format_, "", ""}};
+    if (!language_.empty()) fields.push_back({"language", language_, "", ""});
+    if (!prompt_.empty()) fields.push_back({"prompt", prompt_, "", ""});
+    if (response_format_ == "verbose_json") fields.push_back({"timestamp_granularities[]", "word", "", ""});
+    const oa::MultipartForm form = oa::multipart_form(fields);
+
+    oa::HttpRequest request;
+    request.url = endpoint_->url("/audio/transcriptions");
+    for (auto& h : endpoint_->headers())
+      if (h.first != "Content-Type") request.headers.push_back(h);
+    request.headers.emplace_back("Content-Type", form.content_type);
+    request.body = form.body;
+    request.timeout = timeout_;
+    const auto t0 = std::chrono::steady_clock::now();
+    const oa::HttpResponse response = http_->post(request);
+    const double request_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+    oa::Transcription t;
+    std::string error = oa::describe_failure(response, *endpoint_);
+    if (error.empty()) {
+      try {
+        t = oa::parse_transcription_reply(response.body);
+      } catch (const std::exception& e) {
+        error = endpoint_->redact(e.what());
+      }
+    }
+    if (!error.empty()) {
+      ctx.log().warn("transcription of the speech at {:.2f}-{:.2f} s failed: {}", start_s, end_s, error);
+      t = {};
+    }
+
+    vita::msg::Text text;
+    text.text = t.text;
+    text.is_final = true;
+    // json replies carry no confidence: the message's default (1) says "not given".
+    text.confidence = !error.empty() ? 0.0 : t.confidence.value_or(1.0);
+    text.language = language_;
+    text.start_ns = static_cast<std::int64_t>(std::llround(start_s * 1e9));
+    text.end_ns = static_cast<std::int64_t>(std::llround(end_s * 1e9));
+    ctx.publish("text", text.to_message());
+
+    // Word times come relative to the file sent, which starts pre_roll before the segment.
+    const double file_start_s = static_cast<double>(audio_.sample_at(std::max(0.0, start_s - pre_roll_s_))) / audio_.rate();
+    nlohmann::json words = nlohmann::json::array();
+    for (const auto& w : t.words)
+      words.push_back({{"word", w.word}, {"start_s", file_start_s + w.start_s}, {"end_s", file_start_s + w.end_s}});
+    vita::msg::Record r;
+    r.fields = {{"text", t.text},
+                {"confidence", t.confidence ? nlohmann::json(*t.confidence) : nlohmann::json(nullptr)},
+                {"start_s", start_s},
+                {"end_s", end_s},
+                {"audio_s", static_cast<double>(pcm_.size()) / audio_.rate()},
+                {"request_s", request_s},
+                {"words", std::move(words)}};
+    if (!error.empty()) r.fields["error"] = error;
+    ctx.publish("transcripts", r.to_message());
+  }
+
+  std::unique_ptr<oa::Endpoint> endpoint_;
+  std::unique_ptr<oa::HttpClient> http_;
+  std::string model_, response_format_, language_, prompt_;
+  std::chrono::milliseconds timeout_{10000};
+  vita::audio::SpeechAudio audio_{16000, 30.0};
+  vita::audio::SegmentQueue segments_;
+  std::vector<std::int16_t> pcm_;
+  double pre_roll_s_ = 0.2, post_roll_s_ = 0.15, max_segment_s_ = 30;
+};
+
+}  // namespace
+
+VITA_PLUGIN(OpenAiStt)
