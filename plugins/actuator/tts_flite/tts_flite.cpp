@@ -116,19 +116,32 @@ class TtsFlite final : public vita::Node {
       const auto text = vita::msg::Text::from_message(in.message);
       if (text.is_final) speak(ctx, text.text);
     } else {
-      speak(ctx, vita::msg::Utterance::from_message(in.message).text);
+      // A line streamed in pieces (utility.speech_stream) names itself in meta.line and says
+      // whether more follows with meta.final: its pieces become one utterance.
+      const auto u = vita::msg::Utterance::from_message(in.message);
+      std::string line;
+      bool final = true;
+      if (auto it = u.meta.find("line"); it != u.meta.end() && it->is_string()) line = it->get<std::string>();
+      if (auto it = u.meta.find("final"); it != u.meta.end() && it->is_boolean()) final = it->get<bool>();
+      speak(ctx, u.text, line, final);
     }
   }
 
  private:
-  void speak(vita::Context& ctx, const std::string& text) {
-    const std::string id = "tts-" + std::to_string(++count_);
-    const auto parts = by_sentence_ ? sentences_of(text) : std::vector<std::string>{text};
-    double offset_s = 0;
-    for (std::size_t i = 0; i < parts.size(); ++i) {
-      offset_s += say(ctx, id, static_cast<int>(i), parts[i], offset_s, i + 1 == parts.size());
+  void speak(vita::Context& ctx, const std::string& text, const std::string& line = "", bool final = true) {
+    if (line.empty() || line != open_line_) {
+      open_line_ = line;
+      line_id_ = line.empty() ? "tts-" + std::to_string(++count_) : line;
+      line_offset_s_ = 0;
+      line_sentences_ = 0;
     }
-    if (parts.empty()) publish_chunk(ctx, id, {}, vita_rate_or(16000), true);  // nothing to say: just the end
+    const std::string id = line_id_;
+    const auto parts = by_sentence_ ? sentences_of(text) : std::vector<std::string>{text};
+    for (std::size_t i = 0; i < parts.size(); ++i) {
+      line_offset_s_ += say(ctx, id, line_sentences_++, parts[i], line_offset_s_, final && i + 1 == parts.size());
+    }
+    if (parts.empty() && final) publish_chunk(ctx, id, {}, last_rate_ > 0 ? last_rate_ : vita_rate_or(16000), true);  // just the end
+    if (final) open_line_.clear();
   }
 
   int vita_rate_or(int native) const { return rate_ > 0 ? rate_ : native; }
@@ -165,6 +178,7 @@ class TtsFlite final : public vita::Node {
     guard.unlock();
 
     const int out_rate = vita_rate_or(native);
+    last_rate_ = out_rate;
     std::vector<float> out;
     if (out_rate != native) {
       vita::audio::Resampler r(native, out_rate, channels);
@@ -203,6 +217,9 @@ class TtsFlite final : public vita::Node {
   }
 
   std::string voice_name_;
+  std::string open_line_, line_id_;  // the streamed line still being said, and its utterance id
+  double line_offset_s_ = 0;
+  int line_sentences_ = 0, last_rate_ = 0;
   cst_voice* voice_ = nullptr;
   int rate_ = 0, chunk_ms_ = 50, count_ = 0;
   double speed_ = 1.0;

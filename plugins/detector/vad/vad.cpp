@@ -11,6 +11,7 @@
 // silence is still going on. The turn logic itself is vita_audio/turn.hpp, tested on its own.
 #include <vita/vita.hpp>
 
+#include <vita_audio/echo_gate.hpp>
 #include <vita_audio/stream_marks.hpp>
 #include <vita_audio/turn.hpp>
 #include <vita_audio/vad.hpp>
@@ -29,11 +30,18 @@ class Vad final : public vita::Node {
     c.input("audio", "audio", "The coachee's audio (any rate >= 8 kHz; channels are averaged)");
     c.optional_input("text", "text", "Transcripts of the coachee's speech: the turn's text and the mid-sentence rule");
     c.optional_input("spoken", "event", "The robot finished a line: the silence before an answer starts here");
+    c.optional_input("playback", "event",
+                     "The speaker's playback_start / playback_end: the robot is speaking (barge-in; the echo gate "
+                     "without a reference)");
+    c.optional_input("reference", "audio", "The robot's audio as played (actuator.speaker's `played`): the echo gate");
     c.output("events", "event", "speech_start {t_s} and speech_end {t_s, start_s, duration_s}, stream seconds");
     c.output("end_of_turn", "event",
              "end_of_turn, data {text, speech_s, silence_s, measured: \"audio\", start_s, end_s, segments, "
              "mid_sentence}; end_of_input after the audio's end mark");
-    c.output("frames", "features", "Per frame: energy_db, floor_db, band_ratio, speech (with publish_frames)");
+    c.output("frames", "features", "Per frame: energy_db, floor_db, band_ratio, speech, gate_db (with publish_frames)");
+    c.output("barge_in", "event",
+             "barge_in when the coachee starts speaking while the robot can be heard, data {t_s (onset), "
+             "detected_s, gate_db, coupling_db}: wire it to the speaker's `control`");
     c.param("frame_ms", vita::ParamType::integer, "Analysis frame").def(20).range(10, 30);
     c.param("band_low_hz", vita::ParamType::number, "Lower edge of the speech band").def(80.0).range(20, 1000);
     c.param("band_high_hz", vita::ParamType::number, "Upper edge of the speech band (at most 0.45 x rate is used)")
@@ -62,6 +70,27 @@ class Vad final : public vita::Node {
             "At the audio's end mark, end the open turn and publish end_of_input (as sensor.console at EOF)")
         .def(true);
     c.param("publish_frames", vita::ParamType::boolean, "Publish every frame's measurements on `frames`").def(false);
+    c.param("barge_in", vita::ParamType::boolean, "Publish barge_in when speech starts while the robot can be heard")
+        .def(true);
+    c.param("echo_gate", vita::ParamType::boolean,
+            "While the robot can be heard, speech must be louder than its echo (see README)")
+        .def(true);
+    c.param("echo_gain_db", vita::ParamType::number,
+            "The loudest the echo can be relative to the played signal: the coupling's start value and ceiling")
+        .def(0.0)
+        .range(-60, 20);
+    c.param("echo_margin_db", vita::ParamType::number, "How far above the echo speech must be").def(6.0).range(0, 40);
+    c.param("echo_window_ms", vita::ParamType::integer,
+            "The played audio's loudest frame over this window sets the gate (covers the speaker-to-microphone delay)")
+        .def(300)
+        .range(10, 5000);
+    c.param("playback_margin_db", vita::ParamType::number,
+            "Without `reference`: extra margin above the noise floor while the robot plays")
+        .def(20.0)
+        .range(0, 60);
+    c.param("echo_tail_ms", vita::ParamType::integer, "Without `reference`: the gate stays this long after playback_end")
+        .def(300)
+        .range(0, 5000);
     return c;
   }
 
@@ -87,6 +116,15 @@ class Vad final : public vita::Node {
     end_of_input_ = p.get<bool>("end_of_input_at_end");
     publish_frames_ = p.get<bool>("publish_frames");
     turns_.emplace(turn_opt_);
+    barge_in_ = p.get<bool>("barge_in");
+    echo_gate_on_ = p.get<bool>("echo_gate");
+    vita::audio::EchoGateOptions eg;
+    eg.coupling_ceiling_db = p.get<double>("echo_gain_db");
+    eg.margin_db = p.get<double>("echo_margin_db");
+    eg.window_ns = p.get<long long>("echo_window_ms") * 1'000'000;
+    eg.playback_margin_db = p.get<double>("playback_margin_db");
+    eg.tail_ns = p.get<long long>("echo_tail_ms") * 1'000'000;
+    echo_.emplace(eg);
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
@@ -97,6 +135,18 @@ class Vad final : public vita::Node {
     }
     if (in.port == "spoken") {
       turns_->robot_done(now_s());
+      return;
+    }
+    if (in.port == "playback") {
+      const auto e = vita::msg::Event::from_message(in.message);
+      if (e.label == "playback_start") echo_->playback_started(vita::steady_now_ns());
+      if (e.label == "playback_end") echo_->playback_ended(vita::steady_now_ns());
+      return;
+    }
+    if (in.port == "reference") {
+      const auto chunk = vita::msg::AudioChunk::from_message(in.message);
+      vita::audio::downmix(chunk.samples.data(), chunk.frames(), chunk.channels, reference_mono_);
+      echo_->reference(vita::steady_now_ns(), reference_mono_.data(), reference_mono_.size());
       return;
     }
     if (ended_) return;  // audio after the end mark (a looping source restarted, say) is ignored
@@ -117,9 +167,16 @@ class Vad final : public vita::Node {
       vita::audio::downmix(chunk.samples.data(), chunk.frames(), chunk.channels, mono_);
       frames_.clear();
       events_.clear();
-      vad_->process(mono_.data(), mono_.size(), publish_frames_ ? &frames_ : nullptr, events_);
+      // The gate is set per chunk from what the robot has played lately; the frames judged
+      // under it teach the echo's coupling.
+      const std::int64_t now_ns = vita::steady_now_ns();
+      if (echo_gate_on_) vad_->set_gate_db(echo_->gate_db(now_ns, vad_->floor_db()));
+      vad_->process(mono_.data(), mono_.size(), &frames_, events_);
+      if (echo_gate_on_)
+        for (const auto& f : frames_) echo_->learn(now_ns, f.energy_db, f.speech_frame);
       for (const auto& e : events_) handle(ctx, e);
-      for (const auto& f : frames_) publish_frame(ctx, f);
+      if (publish_frames_)
+        for (const auto& f : frames_) publish_frame(ctx, f);
       if (end_of_turns_) {
         if (auto turn = turns_->advance(now_s())) publish_turn(ctx, *turn);
       }
@@ -166,6 +223,7 @@ class Vad final : public vita::Node {
       out.label = "speech_start";
       out.data = {{"t_s", base + e.t_s}};
       turns_->speech_start(base + e.t_s);
+      if (barge_in_ && echo_->robot_audible(vita::steady_now_ns())) publish_barge_in(ctx, base + e.t_s);
     } else {
       out.label = "speech_end";
       out.data = {{"t_s", base + e.t_s}, {"start_s", base + e.start_s}, {"duration_s", e.duration_s}};
@@ -174,11 +232,27 @@ class Vad final : public vita::Node {
     ctx.publish("events", out.to_message());
   }
 
+  // The coachee started speaking over the robot: the speaker stops (or ducks), and the turn
+  // that this speech opens is marked as a barge-in.
+  void publish_barge_in(vita::Context& ctx, double onset_s) {
+    barged_in_turn_ = true;
+    vita::msg::Event e;
+    e.label = "barge_in";
+    e.data = {{"t_s", onset_s},
+              {"detected_s", now_s()},
+              {"gate_db", vad_->gate_db()},
+              {"coupling_db", echo_->coupling_db()},
+              {"reference", echo_->has_reference()}};
+    ctx.publish("barge_in", e.to_message());
+    ctx.log().info("barge-in: speech from {:.2f} s while the robot speaks", onset_s);
+  }
+
   void publish_frame(vita::Context& ctx, const vita::audio::VadFrame& f) {
     vita::msg::FeatureVector v;
-    v.names = {"t_s", "energy_db", "floor_db", "band_ratio", "speech"};
-    v.values.resize(5);
-    v.values << offset_s_ + f.start_s, f.energy_db, f.floor_db, f.band_ratio, f.in_speech ? 1.0 : 0.0;
+    v.names = {"t_s", "energy_db", "floor_db", "band_ratio", "speech", "gate_db"};
+    v.values.resize(6);
+    v.values << offset_s_ + f.start_s, f.energy_db, f.floor_db, f.band_ratio, f.in_speech ? 1.0 : 0.0,
+        std::max(-200.0, vad_->gate_db());
     ctx.publish("frames", v.to_message());
   }
 
@@ -194,7 +268,9 @@ class Vad final : public vita::Node {
                 {"waited_s", t.ended_at_s - t.end_s},
                 {"segments", t.segments},
                 {"mid_sentence", t.mid_sentence},
-                {"at_end_of_audio", t.at_end_of_stream}};
+                {"at_end_of_audio", t.at_end_of_stream},
+                {"barge_in", barged_in_turn_}};
+    barged_in_turn_ = false;
     ctx.publish("end_of_turn", eot.to_message());
     ctx.log().info("end of turn: {:.2f} s of speech in {} segment(s) after {:.2f} s of silence", t.speech_s,
                    t.segments, t.silence_s);
@@ -204,11 +280,13 @@ class Vad final : public vita::Node {
   vita::audio::TurnOptions turn_opt_;
   std::optional<vita::audio::VoiceActivityDetector> vad_;
   std::optional<vita::audio::TurnTracker> turns_;
-  std::vector<float> mono_;
+  std::optional<vita::audio::EchoGate> echo_;
+  std::vector<float> mono_, reference_mono_;
   std::vector<vita::audio::VadFrame> frames_;
   std::vector<vita::audio::VadEvent> events_;
   double offset_s_ = 0;
   bool end_of_turns_ = true, end_of_input_ = true, publish_frames_ = false, ended_ = false;
+  bool barge_in_ = true, echo_gate_on_ = true, barged_in_turn_ = false;
 };
 
 }  // namespace

@@ -1,7 +1,7 @@
 // sensor.simulated_microphone: a microphone in a simulated room. It delivers audio as a live
 // microphone does, one chunk per chunk duration, made of the room's noise plus whatever sound
-// is played into the room on `in` (a simulated coachee's synthesised voice; later the robot's
-// own voice, for echo). A headless voice session thus hears silence between answers, which
+// is played into the room on `in` (a simulated coachee's synthesised voice) and, on `echo`, the
+// robot's own voice as its speaker plays it, at the level the room carries it back. A headless voice session thus hears silence between answers, which
 // end-of-turn detection needs, and runs without a sound card.
 //
 // `speedup` runs the room's clock faster than the wall clock: durations measured from the
@@ -27,11 +27,16 @@ class SimulatedMicrophone final : public vita::Node {
     vita::Contract c("sensor.simulated_microphone", vita::Kind::sensor,
                      "A microphone in a simulated room: room noise plus the sound played into it, paced like a live one");
     c.optional_input("in", "audio", "Sound played into the room (any rate, mixed to mono); several sources mix");
+    c.optional_input("echo", "audio",
+                     "The robot's voice as played (actuator.speaker's `played`), heard back at echo_gain_db");
     c.output("audio", "audio", "Mono f32 chunks of chunk_ms at `rate`, one per chunk duration / speedup");
     c.param("rate", vita::ParamType::integer, "Samples per second").def(16000).range(8000, 96000);
     c.param("chunk_ms", vita::ParamType::integer, "Duration of each chunk").def(20).range(5, 1000);
     c.param("noise_db", vita::ParamType::number, "Room noise level, dBFS mean square (-120: none)").def(-60.0).range(-120, 0);
     c.param("gain_db", vita::ParamType::number, "Gain applied to the sound played into the room").def(0.0).range(-60, 20);
+    c.param("echo_gain_db", vita::ParamType::number, "Level of the robot's voice at the microphone, relative to the played signal")
+        .def(-20.0)
+        .range(-80, 20);
     c.param("speedup", vita::ParamType::number, "How much faster than the wall clock the room's time runs").def(1.0).range(0.1, 100);
     c.param("seed", vita::ParamType::integer, "Seed of the noise").def(1).at_least(0);
     return c;
@@ -44,6 +49,7 @@ class SimulatedMicrophone final : public vita::Node {
     const double noise_db = p.get<double>("noise_db");
     noise_sigma_ = noise_db <= -120.0 ? 0.0 : std::pow(10.0, noise_db / 20.0);
     gain_ = static_cast<float>(std::pow(10.0, p.get<double>("gain_db") / 20.0));
+    echo_gain_ = static_cast<float>(std::pow(10.0, p.get<double>("echo_gain_db") / 20.0));
     speedup_ = p.get<double>("speedup");
     gen_.seed(static_cast<std::mt19937::result_type>(p.get<long long>("seed")));
   }
@@ -57,12 +63,13 @@ class SimulatedMicrophone final : public vita::Node {
   void on_message(vita::Context&, const vita::Input& in) override {
     const auto chunk = vita::msg::AudioChunk::from_message(in.message);
     if (chunk.frames() == 0) return;
-    Source& s = sources_[in.message.header.source];
+    Source& s = sources_[std::string(in.port) + ":" + in.message.header.source];
+    const float gain = in.port == "echo" ? echo_gain_ : gain_;
     if (!s.resampler || s.resampler->in_rate() != chunk.rate) s.resampler.emplace(chunk.rate, rate_, 1);
     std::vector<float> mono, out;
     vita::audio::downmix(chunk.samples.data(), chunk.frames(), chunk.channels, mono);
     s.resampler->process(mono.data(), mono.size(), out);
-    for (float x : out) s.queue.push_back(x * gain_);
+    for (float x : out) s.queue.push_back(x * gain);
   }
 
   void on_timer(vita::Context& ctx, int) override {
@@ -95,7 +102,7 @@ class SimulatedMicrophone final : public vita::Node {
   int rate_ = 16000, chunk_ms_ = 20;
   std::size_t chunk_frames_ = 320;
   double noise_sigma_ = 0.001, speedup_ = 1.0;
-  float gain_ = 1.0f;
+  float gain_ = 1.0f, echo_gain_ = 0.1f;
   std::mt19937 gen_;
   std::map<std::string, Source> sources_;
   std::int64_t started_ns_ = 0, period_ns_ = 20'000'000, published_ = 0;

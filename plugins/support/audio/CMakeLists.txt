@@ -20,7 +20,10 @@ set_target_properties(vita_audio PROPERTIES
 function(vita_audio_attach_tests)
   if(TARGET test_audio)
     target_link_libraries(test_audio PRIVATE vita_audio)
-    foreach(plugin sensor_audio_file sensor_microphone actuator_speaker detector_vad actuator_tts_flite utility_recorder)
+    # The voice-loop tests (barge-in, streamed replies) also run the session's plugins.
+    foreach(plugin sensor_audio_file sensor_microphone actuator_speaker detector_vad actuator_tts_flite utility_recorder
+                   sensor_simulated_microphone sensor_text_script utility_speech_stream language_openai
+                   language_template moderation_local utility_session policy_scripted)
       if(TARGET vita_plugin_${plugin})
         add_dependencies(test_audio vita_plugin_${plugin})
       endif()

@@ -2,6 +2,7 @@
 
 #include <alsa/asoundlib.h>
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace vita::audio {
@@ -54,6 +55,43 @@ void AlsaStream::write(const float* interleaved, std::size_t frames) {
 
 void AlsaStream::drain() {
   snd_pcm_drain(pcm(pcm_));
+  snd_pcm_prepare(pcm(pcm_));
+}
+
+std::size_t AlsaStream::write_some(const float* interleaved, std::size_t frames) {
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    snd_pcm_sframes_t room = snd_pcm_avail_update(pcm(pcm_));
+    if (room < 0) {
+      // An underrun (the line's next sentence came late): recover and write again.
+      if (snd_pcm_recover(pcm(pcm_), static_cast<int>(room), 1) < 0) {
+        throw std::runtime_error("ALSA playback on '" + device_ + "' failed: " + snd_strerror(static_cast<int>(room)));
+      }
+      continue;
+    }
+    const auto n = std::min(frames, static_cast<std::size_t>(room));
+    if (n == 0) return 0;
+    const snd_pcm_sframes_t written = snd_pcm_writei(pcm(pcm_), interleaved, n);
+    if (written >= 0) {
+      // A line shorter than ALSA's start threshold would otherwise wait silently for more.
+      if (snd_pcm_state(pcm(pcm_)) == SND_PCM_STATE_PREPARED) snd_pcm_start(pcm(pcm_));
+      return static_cast<std::size_t>(written);
+    }
+    if (snd_pcm_recover(pcm(pcm_), static_cast<int>(written), 1) < 0) {
+      throw std::runtime_error("ALSA write on '" + device_ + "' failed: " + snd_strerror(static_cast<int>(written)));
+    }
+  }
+  return 0;
+}
+
+std::size_t AlsaStream::pending_frames() {
+  snd_pcm_sframes_t delay = 0;
+  if (snd_pcm_state(pcm(pcm_)) != SND_PCM_STATE_RUNNING) return 0;
+  if (snd_pcm_delay(pcm(pcm_), &delay) < 0 || delay < 0) return 0;
+  return static_cast<std::size_t>(delay);
+}
+
+void AlsaStream::drop() {
+  snd_pcm_drop(pcm(pcm_));
   snd_pcm_prepare(pcm(pcm_));
 }
 

@@ -53,7 +53,7 @@ void VoiceActivityDetector::end_frame(std::vector<VadFrame>* frames, std::vector
   ++frame_index_;
   floor_db_ = minima_.front().second;
 
-  const bool speech_frame = energy_db > std::max(floor_db_ + opt_.margin_db, opt_.min_energy_db) &&
+  const bool speech_frame = energy_db > std::max({floor_db_ + opt_.margin_db, opt_.min_energy_db, gate_db_}) &&
                             ratio >= opt_.min_band_ratio;
 
   if (!in_speech_) {

@@ -27,6 +27,14 @@ class AlsaStream {
   // Playback: waits until everything written has been heard, then readies the next line.
   void drain();
 
+  // Non-blocking playback, for a speaker that must stop mid-line (barge-in): writes what fits
+  // in the buffer now and returns the frames written (0 when it is full).
+  std::size_t write_some(const float* interleaved, std::size_t frames);
+  // Frames written but not yet heard (ALSA's delay); 0 when the stream has run dry.
+  std::size_t pending_frames();
+  // Stops at once, discarding what has not been heard, and readies the next line.
+  void drop();
+
   // Capture: starts the stream; then read() returns what has arrived, without waiting.
   void start();
   std::size_t read_available(float* interleaved, std::size_t max_frames);

@@ -11,6 +11,7 @@
 
 #include <cstdint>
 #include <deque>
+#include <limits>
 #include <utility>
 #include <vector>
 
@@ -60,6 +61,13 @@ class VoiceActivityDetector {
   // Ends the stream: an open speech segment ends at its last speech frame.
   void finish(std::vector<VadEvent>& events);
 
+  // An extra floor for the frames processed from now on (dBFS; frames not above it are never
+  // speech): the echo gate, raised while the robot's own voice may reach the microphone.
+  // -infinity (the default) turns it off.
+  void set_gate_db(double gate_db) { gate_db_ = gate_db; }
+  double gate_db() const { return gate_db_; }
+  double floor_db() const { return floor_db_; }
+
   double now_s() const { return static_cast<double>(samples_seen_) / rate_; }
   bool in_speech() const { return in_speech_; }
   int rate() const { return rate_; }
@@ -76,6 +84,7 @@ class VoiceActivityDetector {
   std::size_t in_frame_ = 0;
   std::int64_t samples_seen_ = 0;
   double floor_db_ = 0;
+  double gate_db_ = -std::numeric_limits<double>::infinity();
   std::size_t window_frames_ = 1;
   std::int64_t frame_index_ = 0;
   std::deque<std::pair<std::int64_t, double>> minima_;  // (frame, energy), energies increasing

@@ -1,0 +1,73 @@
+// The echo gate: keeps the robot's own voice, coming back from its speaker into the
+// microphone, from being taken for the coachee (and so from triggering barge-in or opening a
+// turn). While the robot may be heard, a microphone frame can be speech only when it is louder
+// than the echo can be.
+//
+// With the played signal as a reference (actuator.speaker's `played`), the gate is the
+// loudest reference frame of the last `window` (which covers the delay from the speaker's
+// output to the microphone's input) plus the echo path's coupling plus a margin. The coupling
+// (microphone level minus reference level while only the echo is heard) starts at the
+// configured ceiling and is then learnt: the loudest coupling seen over the window on frames
+// that did not pass the gate, never above the ceiling. A quieter room or speaker thus lowers
+// the gate, and the coachee can interrupt a robot that is louder than they are at the
+// microphone.
+//
+// Without a reference, the gate follows the speaker's playback events: from playback_start to
+// `tail` after playback_end, speech must stand `playback_margin_db` further above the noise
+// floor than usual.
+//
+// Times are steady-clock nanoseconds: the reference and the microphone meet in wall time,
+// whatever the audio's own stream time.
+#pragma once
+
+#include <cstdint>
+#include <deque>
+#include <limits>
+#include <utility>
+
+namespace vita::audio {
+
+struct EchoGateOptions {
+  double coupling_ceiling_db = 0.0;  // the loudest the echo can be, relative to the played signal
+  double margin_db = 6.0;            // how far above the echo speech must be
+  std::int64_t window_ns = 300'000'000;
+  double playback_margin_db = 20.0;  // without a reference: extra margin above the noise floor
+  std::int64_t tail_ns = 300'000'000;
+  // Reference frames quieter than this are silence (the robot's pauses) and set no gate.
+  double reference_quiet_db = -60.0;
+};
+
+class EchoGate {
+ public:
+  explicit EchoGate(EchoGateOptions options = {}) : opt_(options), coupling_db_(options.coupling_ceiling_db) {}
+
+  // The robot's played audio (mono), as it is played.
+  void reference(std::int64_t now_ns, const float* mono, std::size_t count);
+  void playback_started(std::int64_t now_ns);
+  void playback_ended(std::int64_t now_ns);
+
+  // The gate for microphone frames arriving now, given the detector's noise floor; -infinity
+  // when the robot cannot be heard.
+  double gate_db(std::int64_t now_ns, double floor_db);
+  // A microphone frame judged under the gate: not speech, so its level teaches the coupling.
+  void learn(std::int64_t now_ns, double frame_db, bool speech_frame);
+
+  // The robot may be heard now: it is playing, or its reference was loud within the window.
+  bool robot_audible(std::int64_t now_ns);
+  bool has_reference() const { return has_reference_; }
+  double coupling_db() const { return coupling_db_; }
+
+ private:
+  double reference_max_db(std::int64_t now_ns);
+
+  EchoGateOptions opt_;
+  bool has_reference_ = false;
+  int playing_ = 0;
+  std::int64_t ended_ns_ = std::numeric_limits<std::int64_t>::min() / 2;
+  std::deque<std::pair<std::int64_t, double>> reference_;  // (time, level), levels decreasing
+  std::deque<std::pair<std::int64_t, double>> couplings_;  // (time, coupling), decreasing
+  double coupling_db_;
+  double last_reference_max_db_ = -std::numeric_limits<double>::infinity();
+};
+
+}  // namespace vita::audio

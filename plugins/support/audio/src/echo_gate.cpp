@@ -1,0 +1,65 @@
+#include <vita_audio/echo_gate.hpp>
+
+#include <algorithm>
+#include <cmath>
+
+namespace vita::audio {
+
+namespace {
+constexpr double kNone = -std::numeric_limits<double>::infinity();
+
+// A sliding maximum: candidates kept in decreasing order, the oldest dropped past the window.
+void push_max(std::deque<std::pair<std::int64_t, double>>& d, std::int64_t t, double v) {
+  while (!d.empty() && d.back().second <= v) d.pop_back();
+  d.emplace_back(t, v);
+}
+void expire(std::deque<std::pair<std::int64_t, double>>& d, std::int64_t oldest) {
+  while (!d.empty() && d.front().first < oldest) d.pop_front();
+}
+}  // namespace
+
+void EchoGate::reference(std::int64_t now_ns, const float* mono, std::size_t count) {
+  if (count == 0) return;
+  has_reference_ = true;
+  double sum = 0;
+  for (std::size_t i = 0; i < count; ++i) sum += static_cast<double>(mono[i]) * mono[i];
+  push_max(reference_, now_ns, 10.0 * std::log10(sum / static_cast<double>(count) + 1e-12));
+}
+
+void EchoGate::playback_started(std::int64_t) { ++playing_; }
+
+void EchoGate::playback_ended(std::int64_t now_ns) {
+  playing_ = std::max(0, playing_ - 1);
+  ended_ns_ = now_ns;
+}
+
+double EchoGate::reference_max_db(std::int64_t now_ns) {
+  expire(reference_, now_ns - opt_.window_ns);
+  return reference_.empty() ? kNone : reference_.front().second;
+}
+
+bool EchoGate::robot_audible(std::int64_t now_ns) {
+  if (playing_ > 0 || now_ns - ended_ns_ < opt_.tail_ns) return true;
+  return has_reference_ && reference_max_db(now_ns) > opt_.reference_quiet_db;
+}
+
+double EchoGate::gate_db(std::int64_t now_ns, double floor_db) {
+  if (has_reference_) {
+    last_reference_max_db_ = reference_max_db(now_ns);
+    if (last_reference_max_db_ <= opt_.reference_quiet_db) return kNone;
+    expire(couplings_, now_ns - opt_.window_ns);
+    // Learnt over the window, so the estimate follows a volume change within it.
+    coupling_db_ = couplings_.empty() ? opt_.coupling_ceiling_db
+                                      : std::min(opt_.coupling_ceiling_db, couplings_.front().second);
+    return last_reference_max_db_ + coupling_db_ + opt_.margin_db;
+  }
+  if (playing_ > 0 || now_ns - ended_ns_ < opt_.tail_ns) return floor_db + opt_.playback_margin_db;
+  return kNone;
+}
+
+void EchoGate::learn(std::int64_t now_ns, double frame_db, bool speech_frame) {
+  if (!has_reference_ || speech_frame || last_reference_max_db_ <= opt_.reference_quiet_db) return;
+  push_max(couplings_, now_ns, frame_db - last_reference_max_db_);
+}
+
+}  // namespace vita::audio
