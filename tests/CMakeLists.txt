@@ -21,6 +21,13 @@ target_compile_definitions(vita_test_main PUBLIC
   VITA_PLUGIN_DIR="${VITA_PLUGIN_OUTPUT_DIR}"
   VITA_EXE="$<TARGET_FILE:vita>")
 
+# A real HTTP server speaking the OpenAI API's wire format (chat completions as JSON or as
+# server-sent events, moderations), for the language and speech tests and vita_bench.
+add_library(vita_test_fake_openai STATIC support/vita_test/fake_openai_server.cpp)
+target_include_directories(vita_test_fake_openai PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_compile_options(vita_test_fake_openai PRIVATE ${VITA_WARNINGS})
+target_link_libraries(vita_test_fake_openai PUBLIC vita_core)
+
 # One test program per area: tests/<area>/*.cpp -> test_<area>.
 file(GLOB test_areas LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*)
 foreach(area_dir ${test_areas})
@@ -34,7 +41,7 @@ foreach(area_dir ${test_areas})
   endif()
   add_executable(test_${area} ${area_sources})
   target_compile_options(test_${area} PRIVATE ${VITA_WARNINGS})
-  target_link_libraries(test_${area} PRIVATE vita_test_main)
+  target_link_libraries(test_${area} PRIVATE vita_test_main vita_test_fake_openai)
   add_dependencies(test_${area} vita)
   catch_discover_tests(test_${area} WORKING_DIRECTORY ${PROJECT_BINARY_DIR}
     PROPERTIES ENVIRONMENT "VITA_PLUGIN_PATH=")

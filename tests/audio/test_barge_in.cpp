@@ -39,7 +39,9 @@ std::string barge_in_pipeline(const fs::path& dir, const Room& room) {
        std::to_string(room.echo_gain_db) +
        " }\ninputs = { in = { from = \"coachee_voice/audio\", queue = 512, policy = \"block\" }, echo = { from = "
        "\"robot/played\", queue = 4096, policy = \"block\" } }\n\n";
-  p += "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\nparams = { end_of_turn_silence_ms = 800" + room.vad_extra +
+  // The detector knows the room's coupling as a lab would measure it: within 4 dB.
+  p += "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\nparams = { end_of_turn_silence_ms = 800, echo_gain_db = " +
+       std::to_string(room.echo_gain_db + 4.0) + room.vad_extra +
        " }\ninputs = { audio = { from = \"mic/audio\", queue = 256, policy = \"block\" }, playback = \"robot/events\", "
        "reference = { from = \"robot/played\", queue = 4096, policy = \"block\" }, spoken = \"robot/spoken\" }\n\n";
   p += "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + (dir / "rec.jsonl").string() +

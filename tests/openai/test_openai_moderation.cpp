@@ -1,5 +1,5 @@
 // moderation.openai against a real local HTTP server speaking the OpenAI protocol.
-#include "fake_openai_server.hpp"
+#include <vita_test/fake_openai_server.hpp>
 #include "openai_test_helpers.hpp"
 
 using nlohmann::json;

@@ -1,6 +1,6 @@
 // language.openai and moderation.openai in a real pipeline: the tree asks for a line, checks
 // it and says it, while a recorder keeps the sentences streamed on the way.
-#include "fake_openai_server.hpp"
+#include <vita_test/fake_openai_server.hpp>
 #include "openai_test_helpers.hpp"
 
 #include "../runtime/runtime_helpers.hpp"

@@ -76,8 +76,8 @@ class Vad final : public vita::Node {
             "While the robot can be heard, speech must be louder than its echo (see README)")
         .def(true);
     c.param("echo_gain_db", vita::ParamType::number,
-            "The loudest the echo can be relative to the played signal: the coupling's start value and ceiling")
-        .def(0.0)
+            "How loud the robot's echo is at the microphone relative to the played signal (measure it: README)")
+        .def(-10.0)
         .range(-60, 20);
     c.param("echo_margin_db", vita::ParamType::number, "How far above the echo speech must be").def(6.0).range(0, 40);
     c.param("echo_window_ms", vita::ParamType::integer,
@@ -119,7 +119,7 @@ class Vad final : public vita::Node {
     barge_in_ = p.get<bool>("barge_in");
     echo_gate_on_ = p.get<bool>("echo_gate");
     vita::audio::EchoGateOptions eg;
-    eg.coupling_ceiling_db = p.get<double>("echo_gain_db");
+    eg.coupling_db = p.get<double>("echo_gain_db");
     eg.margin_db = p.get<double>("echo_margin_db");
     eg.window_ns = p.get<long long>("echo_window_ms") * 1'000'000;
     eg.playback_margin_db = p.get<double>("playback_margin_db");
@@ -167,13 +167,10 @@ class Vad final : public vita::Node {
       vita::audio::downmix(chunk.samples.data(), chunk.frames(), chunk.channels, mono_);
       frames_.clear();
       events_.clear();
-      // The gate is set per chunk from what the robot has played lately; the frames judged
-      // under it teach the echo's coupling.
+      // The gate is set per chunk from what the robot has played lately.
       const std::int64_t now_ns = vita::steady_now_ns();
       if (echo_gate_on_) vad_->set_gate_db(echo_->gate_db(now_ns, vad_->floor_db()));
       vad_->process(mono_.data(), mono_.size(), &frames_, events_);
-      if (echo_gate_on_)
-        for (const auto& f : frames_) echo_->learn(now_ns, f.energy_db, f.speech_frame);
       for (const auto& e : events_) handle(ctx, e);
       if (publish_frames_)
         for (const auto& f : frames_) publish_frame(ctx, f);

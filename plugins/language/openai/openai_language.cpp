@@ -204,7 +204,8 @@ class OpenAiLanguage final : public vita::Node {
     sentence_index_ = 0;
 
     vita::msg::Utterance u;
-    u.meta = {{"backend", "openai"}, {"kind", r.action}};
+    // `request` matches the reply to the sentences published for it (utility.speech_stream).
+    u.meta = {{"backend", "openai"}, {"kind", r.action}, {"request", request_count_}};
     if (r.action == "repair" || (r.action == "new_episode" && scripted_new_episode_)) {
       u.text = scripted(r.action == "repair" ? ex.repair : ex.new_episode, r, "");
       u.meta["scripted"] = true;

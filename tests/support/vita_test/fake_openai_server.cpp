@@ -1,4 +1,4 @@
-#include "fake_openai_server.hpp"
+#include <vita_test/fake_openai_server.hpp>
 
 #include <boost/asio.hpp>
 #include <boost/beast/core.hpp>

@@ -45,21 +45,12 @@ bool EchoGate::robot_audible(std::int64_t now_ns) {
 
 double EchoGate::gate_db(std::int64_t now_ns, double floor_db) {
   if (has_reference_) {
-    last_reference_max_db_ = reference_max_db(now_ns);
-    if (last_reference_max_db_ <= opt_.reference_quiet_db) return kNone;
-    expire(couplings_, now_ns - opt_.window_ns);
-    // Learnt over the window, so the estimate follows a volume change within it.
-    coupling_db_ = couplings_.empty() ? opt_.coupling_ceiling_db
-                                      : std::min(opt_.coupling_ceiling_db, couplings_.front().second);
-    return last_reference_max_db_ + coupling_db_ + opt_.margin_db;
+    const double reference_db = reference_max_db(now_ns);
+    if (reference_db <= opt_.reference_quiet_db) return kNone;
+    return reference_db + opt_.coupling_db + opt_.margin_db;
   }
   if (playing_ > 0 || now_ns - ended_ns_ < opt_.tail_ns) return floor_db + opt_.playback_margin_db;
   return kNone;
-}
-
-void EchoGate::learn(std::int64_t now_ns, double frame_db, bool speech_frame) {
-  if (!has_reference_ || speech_frame || last_reference_max_db_ <= opt_.reference_quiet_db) return;
-  push_max(couplings_, now_ns, frame_db - last_reference_max_db_);
 }
 
 }  // namespace vita::audio

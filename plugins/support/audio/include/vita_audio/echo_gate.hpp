@@ -5,12 +5,11 @@
 //
 // With the played signal as a reference (actuator.speaker's `played`), the gate is the
 // loudest reference frame of the last `window` (which covers the delay from the speaker's
-// output to the microphone's input) plus the echo path's coupling plus a margin. The coupling
-// (microphone level minus reference level while only the echo is heard) starts at the
-// configured ceiling and is then learnt: the loudest coupling seen over the window on frames
-// that did not pass the gate, never above the ceiling. A quieter room or speaker thus lowers
-// the gate, and the coachee can interrupt a robot that is louder than they are at the
-// microphone.
+// output to the microphone's input) plus the echo path's coupling (how loud the echo is at the
+// microphone relative to the played signal: a property of the robot and the room, measured
+// once, see detector.vad's README) plus a margin. The coupling is configured, not learnt: a
+// learnt one was tried and rejected, because the coachee's first syllables, still under the
+// gate, look exactly like a louder echo and raised the gate against the rest of their words.
 //
 // Without a reference, the gate follows the speaker's playback events: from playback_start to
 // `tail` after playback_end, speech must stand `playback_margin_db` further above the noise
@@ -28,7 +27,7 @@
 namespace vita::audio {
 
 struct EchoGateOptions {
-  double coupling_ceiling_db = 0.0;  // the loudest the echo can be, relative to the played signal
+  double coupling_db = -10.0;  // the loudest the echo is at the microphone, relative to the played signal
   double margin_db = 6.0;            // how far above the echo speech must be
   std::int64_t window_ns = 300'000'000;
   double playback_margin_db = 20.0;  // without a reference: extra margin above the noise floor
@@ -39,7 +38,7 @@ struct EchoGateOptions {
 
 class EchoGate {
  public:
-  explicit EchoGate(EchoGateOptions options = {}) : opt_(options), coupling_db_(options.coupling_ceiling_db) {}
+  explicit EchoGate(EchoGateOptions options = {}) : opt_(options) {}
 
   // The robot's played audio (mono), as it is played.
   void reference(std::int64_t now_ns, const float* mono, std::size_t count);
@@ -49,13 +48,11 @@ class EchoGate {
   // The gate for microphone frames arriving now, given the detector's noise floor; -infinity
   // when the robot cannot be heard.
   double gate_db(std::int64_t now_ns, double floor_db);
-  // A microphone frame judged under the gate: not speech, so its level teaches the coupling.
-  void learn(std::int64_t now_ns, double frame_db, bool speech_frame);
 
   // The robot may be heard now: it is playing, or its reference was loud within the window.
   bool robot_audible(std::int64_t now_ns);
   bool has_reference() const { return has_reference_; }
-  double coupling_db() const { return coupling_db_; }
+  double coupling_db() const { return opt_.coupling_db; }
 
  private:
   double reference_max_db(std::int64_t now_ns);
@@ -65,9 +62,6 @@ class EchoGate {
   int playing_ = 0;
   std::int64_t ended_ns_ = std::numeric_limits<std::int64_t>::min() / 2;
   std::deque<std::pair<std::int64_t, double>> reference_;  // (time, level), levels decreasing
-  std::deque<std::pair<std::int64_t, double>> couplings_;  // (time, coupling), decreasing
-  double coupling_db_;
-  double last_reference_max_db_ = -std::numeric_limits<double>::infinity();
 };
 
 }  // namespace vita::audio
