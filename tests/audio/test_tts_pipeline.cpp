@@ -81,7 +81,10 @@ TEST_CASE("tts_flite speaks each line into one WAV, with timings that match the 
       for (const auto& t : timings) {
         const json& d = t["body"]["data"];
         if (d["utterance"] != id) continue;
-        CHECK(d["offset_s"].get<double>() == Approx(seconds).margin(1e-9));  // sentences follow each other
+        // Sentences follow each other. `seconds` is announced before the audio (flite streams
+        // it), from the wave flite sized for the sentence, whose last frame (5 ms at 16 kHz,
+        // 10 ms for kal) it may trim at the end: at most one such frame per sentence.
+        CHECK(d["offset_s"].get<double>() == Approx(seconds).margin(0.0101 * sentences + 1e-9));
         seconds += d["seconds"].get<double>();
         ++sentences;
         // Phones tile the sentence from its start to (about) its end; visemes too.
@@ -100,7 +103,7 @@ TEST_CASE("tts_flite speaks each line into one WAV, with timings that match the 
       }
       // "Hello! It is good to see you again." is two sentences, synthesised one after the other.
       CHECK(sentences == (line == 1 ? 1 : 2));
-      CHECK(static_cast<double>(wav.frames()) / wav.rate == Approx(seconds).margin(1e-6));
+      CHECK(static_cast<double>(wav.frames()) / wav.rate == Approx(seconds).margin(0.0101 * sentences + 1e-6));
     }
 
     // The VAD hears as much speech as was synthesised, within 10%.

@@ -36,6 +36,15 @@ target_compile_definitions(vita_bench PRIVATE VITA_BENCH_REAL_PLUGIN_DIR="${VITA
                                               VITA_BENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(vita_bench vita_plugin_policy_dqn vita_plugin_language_template)
 
+# Section `turn`: the spoken session, a streamed reply from a local server speaking the OpenAI
+# protocol (the tests' fake server), and barge-in, all with the real plugins.
+target_sources(vita_bench PRIVATE turn_latency.cpp)
+target_link_libraries(vita_bench PRIVATE vita_test_fake_openai)
+foreach(plugin sensor_simulated_microphone sensor_text_script detector_vad utility_speech_stream language_openai
+               moderation_local utility_session policy_scripted)
+  add_dependencies(vita_bench vita_plugin_${plugin})
+endforeach()
+
 # Only that it runs and writes valid JSON: timings on a shared CI machine prove nothing.
 add_test(NAME bench_smoke
          COMMAND ${CMAKE_COMMAND} -DBENCH=$<TARGET_FILE:vita_bench> -DOUT=${CMAKE_CURRENT_BINARY_DIR}/bench_smoke.json

@@ -39,7 +39,8 @@ class ScratchDir {
 };
 
 // Loads and validates a pipeline file; throws std::runtime_error listing every diagnostic.
-std::unique_ptr<vita::core::Runtime> make_runtime(const fs::path& file);
+// `overrides` are --set style "node.param=value" strings.
+std::unique_ptr<vita::core::Runtime> make_runtime(const fs::path& file, const std::vector<std::string>& overrides = {});
 
 std::string pipeline_header(const std::string& name, const std::string& transport, const fs::path& plugin_dir,
                             const std::string& extra = "");
@@ -100,6 +101,7 @@ nlohmann::json run_cold_start(const Settings& settings);
 nlohmann::json run_face_expression(const Settings& settings);
 nlohmann::json run_audio_dsp(const Settings& settings);
 nlohmann::json run_tts(const Settings& settings);
+nlohmann::json run_turn_latency(const Settings& settings);
 
 // The hidden child mode of the cold-start benchmark: one measured start in this process.
 int cold_start_child(const fs::path& pipeline, const fs::path& sink_file, const fs::path& result_file,

@@ -65,8 +65,8 @@ fs::path ScratchDir::write(const std::string& name, const std::string& text) con
   return p;
 }
 
-std::unique_ptr<vita::core::Runtime> make_runtime(const fs::path& file) {
-  auto loaded = vita::core::load_pipeline(file);
+std::unique_ptr<vita::core::Runtime> make_runtime(const fs::path& file, const std::vector<std::string>& overrides) {
+  auto loaded = vita::core::load_pipeline(file, overrides);
   auto fail = [&](const vita::core::Diagnostics& errors) {
     std::string text = "pipeline " + file.string() + " was refused:";
     for (const auto& e : errors) text += "\n  " + e.str();

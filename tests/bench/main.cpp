@@ -122,6 +122,21 @@ json evaluate_goals(const json& results) {
       goals.push_back(goal("tts_flite " + v["voice"].get<std::string>() + " real-time factor, median", "< 1", rtf, rtf < 1.0));
     }
   }
+  if (results.contains("turn_latency")) {
+    const auto& t = results["turn_latency"];
+    auto p = [](const nlohmann::json& stats, const char* key) {
+      return stats.is_object() && stats.contains(key) ? stats[key].get<double>() : 1e9;
+    };
+    const double beyond = p(t["offline"]["stages"].value("beyond_threshold_ms", nlohmann::json()), "p50");
+    goals.push_back(goal("offline turn latency beyond the silence threshold, median (ms)", "< 300 ms", beyond,
+                         beyond < 300.0));
+    const double first =
+        p(t["streaming"]["stages"].value("first_audio_after_first_sentence_ms", nlohmann::json()), "p50");
+    goals.push_back(goal("streamed reply: first audio after the first sentence, median (ms)", "< 150 ms", first,
+                         first < 150.0));
+    const double stop = p(t["barge_in"].value("onset_to_stop_ms", nlohmann::json()), "max");
+    goals.push_back(goal("barge-in: speech onset to the robot stopped, worst (ms)", "< 150 ms", stop, stop < 150.0));
+  }
   return goals;
 }
 
@@ -141,7 +156,7 @@ int main(int argc, char** argv) {
   Settings settings;
   settings.plugin_dir = VITA_BENCH_PLUGIN_DIR;
   std::string out = "bench.json";
-  const std::set<std::string> sections{"bus", "tree", "cold", "face", "policy", "language", "audio", "tts"};
+  const std::set<std::string> sections{"bus", "tree", "cold", "face", "policy", "language", "audio", "tts", "turn"};
   std::set<std::string> only = sections;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -221,6 +236,7 @@ int main(int argc, char** argv) {
     section("language", "language", run_template_generate);
     section("audio", "audio_dsp", run_audio_dsp);
     section("tts", "tts", run_tts);
+    section("turn", "turn_latency", run_turn_latency);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "vita_bench: %s\n", e.what());
     return 1;

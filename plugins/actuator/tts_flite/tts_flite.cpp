@@ -95,6 +95,9 @@ class TtsFlite final : public vita::Node {
     c.param("rate", vita::ParamType::integer, "Output rate (0: the voice's own, 16 kHz; kal 8 kHz)").def(0).range(0, 96000);
     c.param("chunk_ms", vita::ParamType::integer, "Duration of each audio chunk").def(50).range(5, 1000);
     c.param("speed", vita::ParamType::number, "Speaking rate relative to the voice's own").def(1.0).range(0.5, 2.0);
+    c.param("stream_synthesis", vita::ParamType::boolean,
+            "Publish a sentence's audio while flite synthesises it (flite's audio streaming), not after")
+        .def(true);
     c.param("by_sentence", vita::ParamType::boolean,
             "Synthesise and send one sentence at a time (false: the whole line at once)")
         .def(true);
@@ -109,6 +112,7 @@ class TtsFlite final : public vita::Node {
     chunk_ms_ = static_cast<int>(p.get<long long>("chunk_ms"));
     speed_ = p.get<double>("speed");
     by_sentence_ = p.get<bool>("by_sentence");
+    stream_synthesis_ = p.get<bool>("stream_synthesis");
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
@@ -146,20 +150,79 @@ class TtsFlite final : public vita::Node {
 
   int vita_rate_or(int native) const { return rate_ > 0 ? rate_ : native; }
 
-  // Synthesises one sentence, publishes its timings and audio; returns its duration.
-  double say(vita::Context& ctx, const std::string& id, int index, const std::string& text, double offset_s, bool last) {
-    std::unique_lock<std::mutex> guard(flite_lock());
-    feat_set_float(voice_->features, "duration_stretch", static_cast<float>(1.0 / speed_));
-    cst_utterance* u = flite_synth_text(text.c_str(), voice_);
-    if (!u) throw std::runtime_error("flite could not synthesise: " + text);
-    const cst_wave* w = utt_wave(u);
-    const int native = w->sample_rate;
-    std::vector<float> samples(static_cast<std::size_t>(w->num_samples) * static_cast<std::size_t>(w->num_channels));
-    for (std::size_t i = 0; i < samples.size(); ++i) samples[i] = static_cast<float>(w->samples[i]) / 32768.0f;
-    const int channels = w->num_channels;
+  // One sentence on its way out: the samples flite has made so far, resampled and cut into
+  // chunks of chunk_ms as they come.
+  struct Outgoing {
+    TtsFlite* self = nullptr;
+    vita::Context* ctx = nullptr;
+    std::string id, text;
+    int index = 0, native = 0, channels = 1, out_rate = 0;
+    double offset_s = 0;
+    bool last = false, timings_sent = false;
+    std::optional<vita::audio::Resampler> resampler;
+    std::vector<float> pending;  // interleaved, at out_rate, not yet published
+    std::size_t frames_out = 0;
+    std::size_t samples_in = 0;  // from flite, interleaved, at the voice's rate
+    std::size_t phones = 0;
 
-    vita::msg::Event timings;
-    timings.label = "phonemes";
+    void start(const cst_utterance* u, const cst_wave* w) {
+      const int rate = w->sample_rate, chans = w->num_channels;
+      native = rate;
+      channels = chans;
+      out_rate = self->vita_rate_or(native);
+      if (out_rate != native) resampler.emplace(native, out_rate, channels);
+      self->last_rate_ = out_rate;
+      // flite sizes the wave for the whole sentence before it fills it in, so its length is
+      // known from the first part on.
+      const double seconds = static_cast<double>(w->num_samples) / native;
+      phones = self->publish_timings(*ctx, u, id, index, text, offset_s, seconds);
+      timings_sent = true;
+    }
+    void add(const short* samples, std::size_t count) {
+      samples_in += count;
+      std::vector<float> in(count);
+      for (std::size_t i = 0; i < count; ++i) in[i] = static_cast<float>(samples[i]) / 32768.0f;
+      if (resampler) {
+        resampler->process(in.data(), count / static_cast<std::size_t>(channels), pending);
+      } else {
+        pending.insert(pending.end(), in.begin(), in.end());
+      }
+      publish(false);
+    }
+    // Publishes whole chunks; at the end, the rest, with the end mark on the line's last one.
+    void publish(bool at_end) {
+      if (at_end && resampler) resampler->flush(pending);
+      const std::size_t per_chunk = static_cast<std::size_t>(std::max(1L, std::lround(out_rate * self->chunk_ms_ / 1000.0))) *
+                                    static_cast<std::size_t>(channels);
+      std::size_t at = 0;
+      while (pending.size() - at >= per_chunk || (at_end && at < pending.size())) {
+        const std::size_t n = std::min(per_chunk, pending.size() - at);
+        const bool final_chunk = at_end && at + n >= pending.size();
+        self->publish_chunk(*ctx, id, std::vector<float>(pending.begin() + static_cast<std::ptrdiff_t>(at),
+                                                         pending.begin() + static_cast<std::ptrdiff_t>(at + n)),
+                            out_rate, last && final_chunk, channels);
+        frames_out += n / static_cast<std::size_t>(channels);
+        at += n;
+      }
+      pending.erase(pending.begin(), pending.begin() + static_cast<std::ptrdiff_t>(at));
+      if (at_end && last && at == 0) self->publish_chunk(*ctx, id, {}, out_rate, true, channels);  // no audio: the mark
+    }
+  };
+
+  // flite calls this while it synthesises (the voice's `streaming_info`): the first chunk of a
+  // sentence leaves after its first part has been synthesised, not the whole sentence.
+  static int on_flite_audio(const cst_wave* w, int start, int size, int, cst_audio_streaming_info* asi) {
+    auto* out = static_cast<Outgoing*>(asi->userdata);
+    if (!out->timings_sent) out->start(asi->utt, w);
+    out->add(w->samples + static_cast<std::ptrdiff_t>(start) * w->num_channels,
+             static_cast<std::size_t>(size) * static_cast<std::size_t>(w->num_channels));
+    return CST_AUDIO_STREAM_CONT;
+  }
+
+  // The sentence's phones and visemes (durations are known before the waveform), published
+  // before its audio; returns the number of phones.
+  std::size_t publish_timings(vita::Context& ctx, const cst_utterance* u, const std::string& id, int index,
+                              const std::string& text, double offset_s, double seconds) {
     nlohmann::json phonemes = nlohmann::json::array(), visemes = nlohmann::json::array();
     double start = 0;
     for (cst_item* s = relation_head(utt_relation(u, "Segment")); s; s = item_next(s)) {
@@ -174,34 +237,47 @@ class TtsFlite final : public vita::Node {
       }
       start = end;
     }
-    delete_utterance(u);
-    guard.unlock();
-
-    const int out_rate = vita_rate_or(native);
-    last_rate_ = out_rate;
-    std::vector<float> out;
-    if (out_rate != native) {
-      vita::audio::Resampler r(native, out_rate, channels);
-      r.process(samples.data(), samples.size() / static_cast<std::size_t>(channels), out);
-      r.flush(out);
-    } else {
-      out = std::move(samples);
-    }
-    const double seconds = static_cast<double>(out.size() / static_cast<std::size_t>(channels)) / out_rate;
-    timings.data = {{"utterance", id},  {"sentence", index},       {"text", text},      {"voice", voice_name_},
+    vita::msg::Event timings;
+    timings.label = "phonemes";
+    timings.data = {{"utterance", id},  {"sentence", index},   {"text", text},          {"voice", voice_name_},
                     {"offset_s", offset_s}, {"seconds", seconds}, {"phonemes", phonemes}, {"visemes", visemes}};
     ctx.publish("timings", timings.to_message());
+    return phonemes.size();
+  }
 
-    const std::size_t per_chunk =
-        static_cast<std::size_t>(std::max(1L, std::lround(out_rate * chunk_ms_ / 1000.0))) * static_cast<std::size_t>(channels);
-    for (std::size_t at = 0; at < out.size() || (at == 0 && out.empty()); at += per_chunk) {
-      const std::size_t n = std::min(per_chunk, out.size() - at);
-      publish_chunk(ctx, id, std::vector<float>(out.begin() + static_cast<std::ptrdiff_t>(at),
-                                                out.begin() + static_cast<std::ptrdiff_t>(at + n)),
-                    out_rate, last && at + n >= out.size(), channels);
-      if (out.empty()) break;
+  // Synthesises one sentence, publishing its timings and then its audio as flite makes it;
+  // returns its duration.
+  double say(vita::Context& ctx, const std::string& id, int index, const std::string& text, double offset_s, bool last) {
+    Outgoing out;
+    out.self = this;
+    out.ctx = &ctx;
+    out.id = id;
+    out.text = text;
+    out.index = index;
+    out.offset_s = offset_s;
+    out.last = last;
+    std::unique_lock<std::mutex> guard(flite_lock());
+    feat_set_float(voice_->features, "duration_stretch", static_cast<float>(1.0 / speed_));
+    if (stream_synthesis_) {
+      cst_audio_streaming_info* asi = new_audio_streaming_info();
+      asi->asc = &TtsFlite::on_flite_audio;
+      asi->userdata = &out;
+      feat_set(voice_->features, "streaming_info", audio_streaming_info_val(asi));
     }
-    ctx.log().info("{} sentence {}: {:.2f} s, {} phones: {}", id, index, seconds, phonemes.size(), text);
+    cst_utterance* u = flite_synth_text(text.c_str(), voice_);
+    if (stream_synthesis_) feat_remove(voice_->features, "streaming_info");
+    if (!u) throw std::runtime_error("flite could not synthesise: " + text);
+    // Not streamed (or a voice that does not stream): the whole wave at once. Streamed: what
+    // the last callback left out (flite's final frame).
+    const cst_wave* w = utt_wave(u);
+    if (!out.timings_sent) out.start(u, w);
+    const std::size_t total = static_cast<std::size_t>(w->num_samples) * static_cast<std::size_t>(w->num_channels);
+    if (out.samples_in < total) out.add(w->samples + out.samples_in, total - out.samples_in);
+    delete_utterance(u);
+    out.publish(true);
+    guard.unlock();
+    const double seconds = static_cast<double>(out.frames_out) / out.out_rate;
+    ctx.log().info("{} sentence {}: {:.2f} s, {} phones: {}", id, index, seconds, out.phones, text);
     return seconds;
   }
 
@@ -223,7 +299,7 @@ class TtsFlite final : public vita::Node {
   cst_voice* voice_ = nullptr;
   int rate_ = 0, chunk_ms_ = 50, count_ = 0;
   double speed_ = 1.0;
-  bool by_sentence_ = true;
+  bool by_sentence_ = true, stream_synthesis_ = true;
 };
 
 }  // namespace
