@@ -144,3 +144,66 @@ TEST_CASE("barge-in: the robot's own voice coming back from the room is not the 
     CHECK(o.spoken["interrupted"] == true);
   }
 }
+
+// The whole spoken session (configs/parts/session-*.toml), the robot speaking in real time
+// (4x) with its echo in the room, and a coachee who speaks over the robot's first decided
+// reply: the turn's record says the line was interrupted, and the speech that interrupted it
+// is the next turn's answer.
+TEST_CASE("barge-in: the session record shows the interrupted line, and the interruption is the coachee's turn",
+          "[audio][barge_in][session][flite]") {
+  TempDir dir;
+  const fs::path configs = fs::path(VITA_SOURCE_DIR) / "configs";
+  std::string p = "include = [\"" + (configs / "parts" / "session-nodes.toml").string() + "\", \"" +
+                  (configs / "parts" / "session-tree.toml").string() + "\", \"" +
+                  (configs / "policies" / "scripted.toml").string() + "\"]\n\n" +
+                  audio_test::pipeline_header("barge-in-session");
+  p += "[[node]]\nid = \"voice\"\nplugin = \"actuator.tts_flite\"\ninputs = { utterance = \"tree/say\" }\n\n";
+  p += "[[node]]\nid = \"robot\"\nplugin = \"actuator.speaker\"\nparams = { directory = \"" +
+       (dir.path() / "robot").string() +
+       "\", realtime = true, speedup = 4.0 }\ninputs = { audio = { from = \"voice/audio\", queue = 512, policy = "
+       "\"block\" }, control = \"coachee/barge_in\" }\n\n";
+  p += "[[node]]\nid = \"answers\"\nplugin = \"sensor.text_script\"\ninputs = { next = \"tree/listen\" }\n"
+       "[node.params]\ntriggered = true\nlines = [\"I went for a long walk by the river with my sister on Sunday.\", "
+       "\"It was sunny, and we talked for hours.\", \"I felt calm.\", \"My colleague brought me coffee.\", "
+       "\"We laughed a lot.\", \"I finished a painting.\", \"I am proud of it.\", \"Thank you, this was nice.\"]\n\n";
+  // Each robot line triggers twice (playback_start, playback_end): greeting, explanation,
+  // first question, then the first decided reply, whose start is the 7th trigger.
+  p += "[[node]]\nid = \"interrupter\"\nplugin = \"sensor.text_script\"\ninputs = { next = \"robot/events\" }\n"
+       "[node.params]\ntriggered = true\nlines = [\"\", \"\", \"\", \"\", \"\", \"\", \"Sorry, can I add "
+       "something? It was my birthday that day.\"]\n\n";
+  p += "[[node]]\nid = \"coachee_voice\"\nplugin = \"actuator.tts_flite\"\nparams = { voice = \"rms\" }\n"
+       "inputs = { text = [\"answers/text\", \"interrupter/text\"] }\n\n";
+  p += "[[node]]\nid = \"mic\"\nplugin = \"sensor.simulated_microphone\"\nparams = { noise_db = -60.0, echo_gain_db = "
+       "-20.0, speedup = 4.0 }\ninputs = { in = { from = \"coachee_voice/audio\", queue = 512, policy = \"block\" }, "
+       "echo = { from = \"robot/played\", queue = 4096, policy = \"block\" } }\n\n";
+  p += "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\nparams = { echo_gain_db = -16.0 }\n"
+       "inputs = { audio = { from = \"mic/audio\", queue = 256, policy = \"block\" }, text = \"answers/text\", "
+       "spoken = \"robot/spoken\", playback = \"robot/events\", reference = { from = \"robot/played\", queue = 4096, "
+       "policy = \"block\" } }\n";
+  const fs::path pipeline = dir.path() / "session.toml";
+  std::ofstream(pipeline) << p;
+  const auto r = audio_test::vita_run(pipeline, "--coachee B01 --week 2 --set " +
+                                                    vita::test::shell_quote("session.records=\"" +
+                                                                            (dir.path() / "records").string() + "\""));
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  std::vector<fs::path> sessions;
+  for (const auto& e : fs::directory_iterator(dir.path() / "records" / "B01")) sessions.push_back(e.path());
+  REQUIRE(sessions.size() == 1);
+  const auto turns = audio_test::read_records(sessions[0] / "turns.jsonl");
+  REQUIRE(turns.size() == 8);
+  INFO(turns[0].dump());
+  // The first decided reply was cut short, and its record says so, beside the whole line.
+  const json& spoken = turns[0]["spoken"];
+  CHECK(spoken["interrupted"] == true);
+  CHECK(spoken["seconds"].get<double>() < spoken["received_s"].get<double>());
+  CHECK(!turns[0]["line"]["text"].get<std::string>().empty());
+  // The next answer began over the robot's line.
+  CHECK(turns[1]["barge_in"] == true);
+  // No other line was interrupted: the robot's echo never counted as the coachee.
+  for (std::size_t i = 1; i + 1 < turns.size(); ++i) {
+    INFO("turn " << i << ": " << turns[i].dump());
+    CHECK(turns[i]["spoken"]["interrupted"] == false);
+    CHECK(turns[i]["measured"] == "audio");
+  }
+}

@@ -274,6 +274,8 @@ class Session final : public vita::Node {
                 {"reward_terms", {{"sd", sd}, {"fv", fv}, {"fv_from_valence", valence.has_value()}}},
                 {"reward_for", last_action_.empty() ? json() : json(last_action_)},
                 {"ruptures", ruptures_}};
+    // An answer that began over the robot's line (detector.vad's barge-in) is recorded as such.
+    if (auto it = f.find("barge_in"); it != f.end() && it->is_boolean()) pending_["barge_in"] = *it;
     turn_valence_sum_ = 0;
     turn_valence_n_ = 0;
     return {{"state", state}, {"reward", reward}, {"forced", forced}, {"turn", turn_}, {"ruptures", ruptures_},
