@@ -12,7 +12,6 @@
 #include <vita_audio/sound_file.hpp>
 
 #include <chrono>
-#include <sstream>
 #include <thread>
 
 using nlohmann::json;
@@ -21,12 +20,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::vector<std::string> words_of(const std::string& text) {
-  std::vector<std::string> out;
-  std::istringstream in(text);
-  for (std::string w; in >> w;) out.push_back(w + " ");
-  return out;
-}
 
 const std::string kFirst = "That sounds like a lovely afternoon by the river.";
 const std::string kSecond = "What made it feel so special for you, and who else was there with you?";
@@ -95,7 +88,7 @@ struct Run {
 Run run_streamed(const std::string& reply, std::size_t hold_after_words, const std::string& tree_line,
                  const std::string& tree_meta = "\"{line.meta}\"") {
   FakeOpenAiServer server;
-  auto stream = FakeOpenAiServer::chat_stream(words_of(reply));
+  auto stream = FakeOpenAiServer::chat_stream(FakeOpenAiServer::word_deltas(reply));
   stream.piece_delay = std::chrono::milliseconds(40);
   stream.hold_at = 1 + hold_after_words;  // pieces[0] is the role
   server.enqueue("/v1/chat/completions", stream);
@@ -137,7 +130,7 @@ TEST_CASE("a streamed reply is spoken from its first sentence while the rest is 
           "[audio][streaming][openai][flite]") {
   const std::string reply = kFirst + " " + kSecond;
   // Held two words into the second sentence: the first is complete, the reply is not.
-  const Run run = run_streamed(reply, words_of(kFirst).size() + 2, "{line.text}");
+  const Run run = run_streamed(reply, FakeOpenAiServer::word_deltas(kFirst).size() + 2, "{line.text}");
   CHECK(run.audio_while_held);
 
   // One utterance for the whole reply, both sentences moderated and spoken, in order.
@@ -172,7 +165,7 @@ TEST_CASE("a streamed sentence that moderation flags is not spoken", "[audio][st
   const std::string reply = kFirst + " " + flagged + " " + kSecond;
   // The tree keeps the line (as if its own check had passed): the stream says its replacement
   // instead of the flagged sentence and what follows it.
-  const Run run = run_streamed(reply, words_of(kFirst).size() + 2, "{line.text}");
+  const Run run = run_streamed(reply, FakeOpenAiServer::word_deltas(kFirst).size() + 2, "{line.text}");
   const auto flags = from(run.records, "stream/events", "sentence_flagged");
   REQUIRE(flags.size() == 1);
   CHECK(flags[0]["body"]["data"]["index"] == 1);
@@ -189,7 +182,7 @@ TEST_CASE("when the tree replaces a streamed reply, the replacement ends the lin
   const std::string reply = kFirst + " " + kSecond;
   const std::string safe = "Thank you for sharing that with me.";
   // As the session tree's safe_line_instead does: the line's meta no longer names the reply.
-  const Run run = run_streamed(reply, words_of(kFirst).size() + 2, safe, "{ kind = \"safe\" }");
+  const Run run = run_streamed(reply, FakeOpenAiServer::word_deltas(kFirst).size() + 2, safe, "{ kind = \"safe\" }");
   std::vector<std::string> synthesised;
   for (const auto& t : from(run.records, "voice/timings")) synthesised.push_back(t["body"]["data"]["text"]);
   // The first sentence was already being said; what had not been said is the tree's line.

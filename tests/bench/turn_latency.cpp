@@ -17,6 +17,7 @@
 #include "bench.hpp"
 
 #include <vita_test/fake_openai_server.hpp>
+#include <vita_test/records.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -34,13 +35,6 @@ using nlohmann::json;
 constexpr int kTokenMs = 40;           // the streaming stand-in: 25 words per second
 constexpr double kSilenceMs = 1000.0;  // detector.vad's end_of_turn_silence_ms default
 
-std::vector<json> read_jsonl(const fs::path& file) {
-  std::vector<json> out;
-  std::ifstream in(file);
-  for (std::string line; std::getline(in, line);)
-    if (!line.empty()) out.push_back(json::parse(line));
-  return out;
-}
 
 std::string src(const std::string& rel) { return std::string(VITA_BENCH_SOURCE_DIR) + "/" + rel; }
 
@@ -57,7 +51,9 @@ class MicClock {
     }
   }
   std::optional<std::int64_t> published_at(double stream_s) const {
-    auto it = std::lower_bound(chunks_.begin(), chunks_.end(), std::make_pair(stream_s, std::int64_t{0}));
+    // A sample at a chunk's very end belongs to that chunk (the sums of chunk lengths carry
+    // rounding errors of far less than a microsecond).
+    auto it = std::lower_bound(chunks_.begin(), chunks_.end(), std::make_pair(stream_s - 1e-6, std::int64_t{0}));
     if (it == chunks_.end()) return std::nullopt;
     return it->second;
   }
@@ -123,11 +119,11 @@ json run_offline(const Settings& settings) {
   runtime->start();
   if (runtime->wait() != vita::core::RunOutcome::tree_success) throw std::runtime_error("offline turn pipeline failed");
 
-  const auto records = read_jsonl(dir.path() / "rec.jsonl");
+  const auto records = vita::test::read_json_lines(dir.path() / "rec.jsonl");
   const MicClock mic(records, "mic/audio");
   std::vector<json> turns;
   for (const auto& entry : fs::recursive_directory_iterator(dir.path() / "records"))
-    if (entry.path().filename() == "turns.jsonl") turns = read_jsonl(entry.path());
+    if (entry.path().filename() == "turns.jsonl") turns = vita::test::read_json_lines(entry.path());
 
   std::map<std::string, std::vector<double>> stage;
   json per_turn = json::array();
@@ -186,12 +182,6 @@ json run_offline(const Settings& settings) {
   return out;
 }
 
-std::vector<std::string> words_of(const std::string& text) {
-  std::vector<std::string> out;
-  std::istringstream in(text);
-  for (std::string w; in >> w;) out.push_back(w + " ");
-  return out;
-}
 
 std::string streaming_pipeline(const fs::path& dir, const std::string& base_url, int replies) {
   std::ostringstream p;
@@ -225,7 +215,7 @@ json run_streaming(const Settings& settings) {
       "there with you on that day?";
   vita_test::FakeOpenAiServer server;
   server.on("/v1/chat/completions", [&](const vita_test::RecordedRequest&) {
-    auto r = vita_test::FakeOpenAiServer::chat_stream(words_of(reply));
+    auto r = vita_test::FakeOpenAiServer::chat_stream(vita_test::FakeOpenAiServer::word_deltas(reply));
     r.piece_delay = std::chrono::milliseconds(kTokenMs);
     return r;
   });
@@ -234,7 +224,7 @@ json run_streaming(const Settings& settings) {
   runtime->start();
   if (runtime->wait() != vita::core::RunOutcome::tree_success) throw std::runtime_error("streaming turn pipeline failed");
 
-  const auto records = read_jsonl(dir.path() / "rec.jsonl");
+  const auto records = vita::test::read_json_lines(dir.path() / "rec.jsonl");
   std::map<std::string, std::vector<double>> stage;
   for (std::size_t i = 0; i < records.size(); ++i) {
     const auto& r = records[i];
@@ -262,7 +252,7 @@ json run_streaming(const Settings& settings) {
   }
   json stages = json::object();
   for (auto& [key, values] : stage) stages[key] = stats_of(values);
-  return {{"token_ms", kTokenMs}, {"words", words_of(reply).size()}, {"replies", replies}, {"stages", stages}};
+  return {{"token_ms", kTokenMs}, {"words", vita_test::FakeOpenAiServer::word_deltas(reply).size()}, {"replies", replies}, {"stages", stages}};
 }
 
 std::string barge_in_pipeline(const fs::path& dir) {
@@ -303,7 +293,7 @@ json run_barge_in(const Settings& settings) {
     auto runtime = make_runtime(dir.write("barge-in.toml", barge_in_pipeline(dir.path())));
     runtime->start();
     if (runtime->wait() != vita::core::RunOutcome::tree_success) throw std::runtime_error("barge-in pipeline failed");
-    const auto records = read_jsonl(dir.path() / "rec.jsonl");
+    const auto records = vita::test::read_json_lines(dir.path() / "rec.jsonl");
     const MicClock mic(records, "mic/audio");
     std::optional<std::int64_t> onset;
     std::int64_t t_detect = 0, t_stop = 0;

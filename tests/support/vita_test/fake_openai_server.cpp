@@ -221,6 +221,10 @@ FakeReply FakeOpenAiServer::default_chat(const RecordedRequest& r) const {
   }
   const std::string model = body["model"].get<std::string>();
   if (!body.value("stream", false)) return chat_json(text, model);
+  return chat_stream(word_deltas(text), model);
+}
+
+std::vector<std::string> FakeOpenAiServer::word_deltas(const std::string& text) {
   std::vector<std::string> deltas;
   for (std::size_t b = 0; b < text.size();) {
     std::size_t e = text.find(' ', b + 1);
@@ -228,7 +232,7 @@ FakeReply FakeOpenAiServer::default_chat(const RecordedRequest& r) const {
     deltas.push_back(text.substr(b, e - b));
     b = e;
   }
-  return chat_stream(deltas, model);
+  return deltas;
 }
 
 FakeReply FakeOpenAiServer::chat_json(const std::string& text, const std::string& model) {

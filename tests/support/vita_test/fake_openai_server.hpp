@@ -76,6 +76,8 @@ class FakeOpenAiServer {
   static FakeReply chat_stream(const std::vector<std::string>& deltas, const std::string& model = "fake-model",
                                const std::string& finish_reason = "stop");
   static std::string sse_event(const nlohmann::json& data);  // "data: {...}\n\n"
+  // Word-sized deltas as a model streams them: "Hello", " there", "."-ended words keep their dot.
+  static std::vector<std::string> word_deltas(const std::string& text);
   static FakeReply moderation(bool flagged, const std::map<std::string, double>& scores,
                               const std::map<std::string, bool>& categories = {});
   static FakeReply error(int status, const std::string& type, const std::string& message,
