@@ -18,6 +18,7 @@
 #include <spdlog/spdlog.h>
 
 #include <chrono>
+#include <cmath>
 #include <deque>
 #include <optional>
 
@@ -25,9 +26,13 @@ namespace {
 
 using nlohmann::json;
 
+// Any number counts: a counter may come back from the wire, or from the tree's blackboard, as
+// a floating-point value.
 long long meta_int(const json& meta, const char* key, long long otherwise) {
+  if (!meta.is_object()) return otherwise;
   auto it = meta.find(key);
-  return it != meta.end() && it->is_number_integer() ? it->get<long long>() : otherwise;
+  if (it == meta.end() || !it->is_number()) return otherwise;
+  return it->is_number_float() ? std::llround(it->get<double>()) : it->get<long long>();
 }
 
 class SpeechStream final : public vita::Node {
