@@ -3,7 +3,7 @@
 // decide) and of line generation (language.template), and the real-time factors of the audio
 // stages (VAD, resampler, flite). Prints tables and writes every figure to a JSON file.
 //
-//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face,vision,action,policy,language,audio,tts,stt] [--plugins DIR]
+//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face,vision,action,policy,language,audio,tts,stt,turn] [--plugins DIR]
 #include "bench.hpp"
 #include "node_bench.hpp"
 
@@ -32,7 +32,7 @@ void usage(std::FILE* to) {
                "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--transports LIST] [--plugins DIR]\n"
                "  --quick        short run (smoke test; figures are not meaningful)\n"
                "  --out FILE     where to write the JSON results (default bench.json)\n"
-               "  --only LIST    comma-separated subset of: bus,tree,cold,face,vision,action,policy,language,audio,tts,stt (default all)\n"
+               "  --only LIST    comma-separated subset of: bus,tree,cold,face,vision,action,policy,language,audio,tts,stt,turn (default all)\n"
                "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
                "  --plugins DIR  directory of the bench.* plugins (default: the build's)\n");
 }
@@ -137,6 +137,20 @@ json evaluate_goals(const json& results) {
   if (results.contains("stt")) {
     const double rtf = results["stt"]["rtf_cpu"].get<double>();
     goals.push_back(goal("stt_pocketsphinx real-time factor on one core (CPU)", "< 1", rtf, rtf < 1.0));
+  if (results.contains("turn_latency")) {
+    const auto& t = results["turn_latency"];
+    auto p = [](const nlohmann::json& stats, const char* key) {
+      return stats.is_object() && stats.contains(key) ? stats[key].get<double>() : 1e9;
+    };
+    const double beyond = p(t["offline"]["stages"].value("beyond_threshold_ms", nlohmann::json()), "p50");
+    goals.push_back(goal("offline turn latency beyond the silence threshold, median (ms)", "< 300 ms", beyond,
+                         beyond < 300.0));
+    const double first =
+        p(t["streaming"]["stages"].value("first_audio_after_first_sentence_ms", nlohmann::json()), "p50");
+    goals.push_back(goal("streamed reply: first audio after the first sentence, median (ms)", "< 150 ms", first,
+                         first < 150.0));
+    const double stop = p(t["barge_in"].value("onset_to_stop_ms", nlohmann::json()), "max");
+    goals.push_back(goal("barge-in: speech onset to the robot stopped, worst (ms)", "< 150 ms", stop, stop < 150.0));
   }
   return goals;
 }
@@ -157,7 +171,7 @@ int main(int argc, char** argv) {
   Settings settings;
   settings.plugin_dir = VITA_BENCH_PLUGIN_DIR;
   std::string out = "bench.json";
-  const std::set<std::string> sections{"bus", "tree", "cold", "face", "vision", "action", "policy", "language", "audio", "tts", "stt"};
+  const std::set<std::string> sections{"bus", "tree", "cold", "face", "vision", "action", "policy", "language", "audio", "tts", "stt", "turn"};
   std::set<std::string> only = sections;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -240,6 +254,7 @@ int main(int argc, char** argv) {
     section("audio", "audio_dsp", run_audio_dsp);
     section("tts", "tts", run_tts);
     section("stt", "stt", run_stt);
+    section("turn", "turn_latency", run_turn_latency);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "vita_bench: %s\n", e.what());
     return 1;
