@@ -3,7 +3,7 @@
 // /v1/audio/transcriptions protocol: what is sent (multipart form, a WAV of the segment, the
 // key from the environment), what is published, and every way the server can fail.
 #include "../audio/audio_helpers.hpp"
-#include "fake_openai_server.hpp"
+#include <vita_test/fake_openai_server.hpp>
 #include "openai_test_helpers.hpp"
 
 #include <map>
