@@ -137,6 +137,7 @@ json evaluate_goals(const json& results) {
   if (results.contains("stt")) {
     const double rtf = results["stt"]["rtf_cpu"].get<double>();
     goals.push_back(goal("stt_pocketsphinx real-time factor on one core (CPU)", "< 1", rtf, rtf < 1.0));
+  }
   if (results.contains("turn_latency")) {
     const auto& t = results["turn_latency"];
     auto p = [](const nlohmann::json& stats, const char* key) {
