@@ -5,7 +5,7 @@
 // for a robot face to move its mouth in step.
 #include <vita/vita.hpp>
 
-#include <vita_audio/resampler.hpp>
+#include <vita_audio/speech_out.hpp>
 #include <vita_audio/stream_marks.hpp>
 
 #include <flite/flite.h>
@@ -108,8 +108,7 @@ class TtsFlite final : public vita::Node {
     voice_name_ = p.get<std::string>("voice");
     voice_ = voice_named(voice_name_);
     if (!voice_) throw vita::ConfigError("voice", "flite has no voice '" + voice_name_ + "'");
-    rate_ = static_cast<int>(p.get<long long>("rate"));
-    chunk_ms_ = static_cast<int>(p.get<long long>("chunk_ms"));
+    out_.emplace(static_cast<int>(p.get<long long>("rate")), static_cast<int>(p.get<long long>("chunk_ms")));
     speed_ = p.get<double>("speed");
     by_sentence_ = p.get<bool>("by_sentence");
     stream_synthesis_ = p.get<bool>("stream_synthesis");
@@ -118,63 +117,53 @@ class TtsFlite final : public vita::Node {
   void on_message(vita::Context& ctx, const vita::Input& in) override {
     if (in.port == "text") {
       const auto text = vita::msg::Text::from_message(in.message);
-      if (text.is_final) speak(ctx, text.text);
+      if (text.is_final) speak(ctx, text.text, "", true);
     } else {
-      // A line streamed in pieces (utility.speech_stream) names itself in meta.line and says
-      // whether more follows with meta.final: its pieces become one utterance.
       const auto u = vita::msg::Utterance::from_message(in.message);
-      std::string line;
-      bool final = true;
-      if (auto it = u.meta.find("line"); it != u.meta.end() && it->is_string()) line = it->get<std::string>();
-      if (auto it = u.meta.find("final"); it != u.meta.end() && it->is_boolean()) final = it->get<bool>();
+      const auto [line, final] = vita::audio::LineJoiner::line_of(u);
       speak(ctx, u.text, line, final);
     }
   }
 
  private:
-  void speak(vita::Context& ctx, const std::string& text, const std::string& line = "", bool final = true) {
-    if (line.empty() || line != open_line_) {
-      open_line_ = line;
-      line_id_ = line.empty() ? "tts-" + std::to_string(++count_) : line;
-      line_offset_s_ = 0;
-      line_sentences_ = 0;
-    }
-    const std::string id = line_id_;
+  void speak(vita::Context& ctx, const std::string& text, const std::string& line_name, bool final) {
+    auto& line = lines_.piece(line_name, final);
     const auto parts = by_sentence_ ? sentences_of(text) : std::vector<std::string>{text};
     for (std::size_t i = 0; i < parts.size(); ++i) {
-      line_offset_s_ += say(ctx, id, line_sentences_++, parts[i], line_offset_s_, final && i + 1 == parts.size());
+      line.offset_s += say(ctx, line.utterance, line.sentences++, parts[i], line.offset_s, final && i + 1 == parts.size());
     }
-    if (parts.empty() && final) publish_chunk(ctx, id, {}, last_rate_ > 0 ? last_rate_ : vita_rate_or(16000), true);  // just the end
-    if (final) open_line_.clear();
+    if (parts.empty() && final) out_->end_without_audio(publisher(ctx, line.utterance), 16000);  // just the end
   }
 
-  int vita_rate_or(int native) const { return rate_ > 0 ? rate_ : native; }
+  vita::audio::ChunkedAudioOut::Publish publisher(vita::Context& ctx, const std::string& utterance) {
+    return [&ctx, utterance](std::vector<float> samples, int rate, int channels, bool end) {
+      vita::msg::AudioChunk chunk;
+      chunk.rate = rate;
+      chunk.channels = channels;
+      chunk.samples = std::move(samples);
+      auto m = chunk.to_message();
+      vita::audio::write_mark(m, {end, utterance});
+      ctx.publish("audio", std::move(m));
+    };
+  }
 
-  // One sentence on its way out: the samples flite has made so far, resampled and cut into
-  // chunks of chunk_ms as they come.
+  // One sentence on its way out: its timings once flite has them, then its samples as they come.
   struct Outgoing {
     TtsFlite* self = nullptr;
     vita::Context* ctx = nullptr;
     std::string id, text;
-    int index = 0, native = 0, channels = 1, out_rate = 0;
+    int index = 0;
     double offset_s = 0;
-    bool last = false, timings_sent = false;
-    std::optional<vita::audio::Resampler> resampler;
-    std::vector<float> pending;  // interleaved, at out_rate, not yet published
-    std::size_t frames_out = 0;
+    bool timings_sent = false;
+    vita::audio::ChunkedAudioOut::Publish publish;
     std::size_t samples_in = 0;  // from flite, interleaved, at the voice's rate
     std::size_t phones = 0;
 
     void start(const cst_utterance* u, const cst_wave* w) {
-      const int rate = w->sample_rate, chans = w->num_channels;
-      native = rate;
-      channels = chans;
-      out_rate = self->vita_rate_or(native);
-      if (out_rate != native) resampler.emplace(native, out_rate, channels);
-      self->last_rate_ = out_rate;
+      self->out_->begin(w->sample_rate, w->num_channels);
       // flite sizes the wave for the whole sentence before it fills it in, so its length is
       // known from the first part on.
-      const double seconds = static_cast<double>(w->num_samples) / native;
+      const double seconds = static_cast<double>(w->num_samples) / w->sample_rate;
       phones = self->publish_timings(*ctx, u, id, index, text, offset_s, seconds);
       timings_sent = true;
     }
@@ -182,30 +171,7 @@ class TtsFlite final : public vita::Node {
       samples_in += count;
       std::vector<float> in(count);
       for (std::size_t i = 0; i < count; ++i) in[i] = static_cast<float>(samples[i]) / 32768.0f;
-      if (resampler) {
-        resampler->process(in.data(), count / static_cast<std::size_t>(channels), pending);
-      } else {
-        pending.insert(pending.end(), in.begin(), in.end());
-      }
-      publish(false);
-    }
-    // Publishes whole chunks; at the end, the rest, with the end mark on the line's last one.
-    void publish(bool at_end) {
-      if (at_end && resampler) resampler->flush(pending);
-      const std::size_t per_chunk = static_cast<std::size_t>(std::max(1L, std::lround(out_rate * self->chunk_ms_ / 1000.0))) *
-                                    static_cast<std::size_t>(channels);
-      std::size_t at = 0;
-      while (pending.size() - at >= per_chunk || (at_end && at < pending.size())) {
-        const std::size_t n = std::min(per_chunk, pending.size() - at);
-        const bool final_chunk = at_end && at + n >= pending.size();
-        self->publish_chunk(*ctx, id, std::vector<float>(pending.begin() + static_cast<std::ptrdiff_t>(at),
-                                                         pending.begin() + static_cast<std::ptrdiff_t>(at + n)),
-                            out_rate, last && final_chunk, channels);
-        frames_out += n / static_cast<std::size_t>(channels);
-        at += n;
-      }
-      pending.erase(pending.begin(), pending.begin() + static_cast<std::ptrdiff_t>(at));
-      if (at_end && last && at == 0) self->publish_chunk(*ctx, id, {}, out_rate, true, channels);  // no audio: the mark
+      self->out_->add(in.data(), count, publish);
     }
   };
 
@@ -255,7 +221,7 @@ class TtsFlite final : public vita::Node {
     out.text = text;
     out.index = index;
     out.offset_s = offset_s;
-    out.last = last;
+    out.publish = publisher(ctx, id);
     std::unique_lock<std::mutex> guard(flite_lock());
     feat_set_float(voice_->features, "duration_stretch", static_cast<float>(1.0 / speed_));
     if (stream_synthesis_) {
@@ -274,30 +240,16 @@ class TtsFlite final : public vita::Node {
     const std::size_t total = static_cast<std::size_t>(w->num_samples) * static_cast<std::size_t>(w->num_channels);
     if (out.samples_in < total) out.add(w->samples + out.samples_in, total - out.samples_in);
     delete_utterance(u);
-    out.publish(true);
+    const double seconds = out_->finish(last, out.publish);
     guard.unlock();
-    const double seconds = static_cast<double>(out.frames_out) / out.out_rate;
     ctx.log().info("{} sentence {}: {:.2f} s, {} phones: {}", id, index, seconds, out.phones, text);
     return seconds;
   }
 
-  void publish_chunk(vita::Context& ctx, const std::string& id, std::vector<float> samples, int rate, bool end,
-                     int channels = 1) {
-    vita::msg::AudioChunk chunk;
-    chunk.rate = rate;
-    chunk.channels = channels;
-    chunk.samples = std::move(samples);
-    auto m = chunk.to_message();
-    vita::audio::write_mark(m, {end, id});
-    ctx.publish("audio", std::move(m));
-  }
-
   std::string voice_name_;
-  std::string open_line_, line_id_;  // the streamed line still being said, and its utterance id
-  double line_offset_s_ = 0;
-  int line_sentences_ = 0, last_rate_ = 0;
+  vita::audio::LineJoiner lines_{"tts-"};
+  std::optional<vita::audio::ChunkedAudioOut> out_;
   cst_voice* voice_ = nullptr;
-  int rate_ = 0, chunk_ms_ = 50, count_ = 0;
   double speed_ = 1.0;
   bool by_sentence_ = true, stream_synthesis_ = true;
 };

@@ -10,6 +10,7 @@
 // ends the turn rather than waiting out its own deadline.
 #include <vita/vita.hpp>
 
+#include <vita_audio/encoded_audio.hpp>
 #include <vita_audio/speech_segments.hpp>
 #include <vita_audio/stream_marks.hpp>
 #include <vita_openai/api.hpp>
@@ -24,32 +25,6 @@
 namespace {
 
 namespace oa = vita::openai;
-
-// A 16-bit PCM mono WAV file in memory: what every transcription server accepts.
-std::string wav_file(const std::vector<std::int16_t>& samples, int rate) {
-  auto u32 = [](std::string& s, std::uint32_t v) {
-    for (int i = 0; i < 4; ++i) s += static_cast<char>((v >> (8 * i)) & 0xff);
-  };
-  auto u16 = [](std::string& s, std::uint16_t v) {
-    s += static_cast<char>(v & 0xff);
-    s += static_cast<char>(v >> 8);
-  };
-  const auto data_bytes = static_cast<std::uint32_t>(samples.size() * 2);
-  std::string w = "RIFF";
-  u32(w, 36 + data_bytes);
-  w += "WAVEfmt ";
-  u32(w, 16);
-  u16(w, 1);  // PCM
-  u16(w, 1);  // mono
-  u32(w, static_cast<std::uint32_t>(rate));
-  u32(w, static_cast<std::uint32_t>(rate) * 2);
-  u16(w, 2);
-  u16(w, 16);
-  w += "data";
-  u32(w, data_bytes);
-  for (std::int16_t s : samples) u16(w, static_cast<std::uint16_t>(s));
-  return w;
-}
 
 class OpenAiStt final : public vita::Node {
  public:
@@ -167,7 +142,7 @@ class OpenAiStt final : public vita::Node {
 
   void transcribe(vita::Context& ctx, double start_s, double end_s) {
     audio_.copy(audio_.sample_at(std::max(0.0, start_s - pre_roll_s_)), audio_.sample_at(end_s + post_roll_s_), pcm_);
-    std::vector<oa::FormField> fields = {{"file", wav_file(pcm_, audio_.rate()), "speech.wav", "audio/wav"},
+    std::vector<oa::FormField> fields = {{"file", vita::audio::wav_bytes(pcm_, audio_.rate()), "speech.wav", "audio/wav"},
                                          {"model", model_, "", ""},
                                          {"response_format", response_format_, "", ""}};
     if (!language_.empty()) fields.push_back({"language", language_, "", ""});

@@ -29,10 +29,12 @@ function(vita_audio_attach_tests)
       endif()
     endforeach()
   endif()
-  # test_openai runs detector.stt_openai behind the VAD on flite speech (tests/openai).
+  # test_openai runs detector.stt_openai behind the VAD on flite speech, and actuator.tts_openai
+  # into the speaker (tests/openai).
   if(TARGET test_openai)
     target_link_libraries(test_openai PRIVATE vita_audio)
-    foreach(plugin sensor_audio_file detector_vad detector_stt_openai utility_recorder)
+    foreach(plugin sensor_audio_file detector_vad detector_stt_openai utility_recorder actuator_tts_openai actuator_speaker
+                   sensor_text_script)
       if(TARGET vita_plugin_${plugin})
         add_dependencies(test_openai vita_plugin_${plugin})
       endif()

@@ -298,4 +298,39 @@ FakeReply FakeOpenAiServer::raw(int status, const std::string& content_type, std
   return r;
 }
 
+FakeReply FakeOpenAiServer::speech(const std::string& audio, std::size_t piece_bytes) {
+  std::vector<std::string> pieces;
+  for (std::size_t at = 0; at < audio.size(); at += piece_bytes) pieces.push_back(audio.substr(at, piece_bytes));
+  return raw(200, "application/octet-stream", std::move(pieces));
+}
+
+FakeReply FakeOpenAiServer::speech_sse(const std::string& audio, std::size_t piece_bytes) {
+  std::vector<std::string> pieces;
+  for (std::size_t at = 0; at < audio.size(); at += piece_bytes)
+    pieces.push_back(sse_event({{"type", "speech.audio.delta"}, {"audio", base64(audio.substr(at, piece_bytes))}}));
+  pieces.push_back(sse_event({{"type", "speech.audio.done"},
+                              {"usage", {{"input_tokens", 12}, {"output_tokens", 340}, {"total_tokens", 352}}}}));
+  return raw(200, "text/event-stream", std::move(pieces));
+}
+
+std::string FakeOpenAiServer::base64(std::string_view bytes) {
+  static const char* alphabet = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  std::size_t i = 0;
+  for (; i + 2 < bytes.size(); i += 3) {
+    const auto v = (static_cast<unsigned char>(bytes[i]) << 16) | (static_cast<unsigned char>(bytes[i + 1]) << 8) |
+                   static_cast<unsigned char>(bytes[i + 2]);
+    for (int k = 3; k >= 0; --k) out += alphabet[(v >> (6 * k)) & 63];
+  }
+  if (i < bytes.size()) {
+    const bool two = i + 1 < bytes.size();
+    const auto v = (static_cast<unsigned char>(bytes[i]) << 16) | (two ? static_cast<unsigned char>(bytes[i + 1]) << 8 : 0);
+    out += alphabet[(v >> 18) & 63];
+    out += alphabet[(v >> 12) & 63];
+    out += two ? alphabet[(v >> 6) & 63] : '=';
+    out += '=';
+  }
+  return out;
+}
+
 }  // namespace vita_test

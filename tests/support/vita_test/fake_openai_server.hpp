@@ -1,7 +1,8 @@
 // A real HTTP server on 127.0.0.1 that speaks the OpenAI API's wire format (docs:
 // /work/shared/reference/formats.md section 6), for testing clients without the network:
 // POST /v1/chat/completions as JSON or, with "stream": true, as server-sent events ending in
-// `data: [DONE]`; POST /v1/moderations. Tests replace any answer (errors, delays, broken
+// `data: [DONE]`; POST /v1/moderations; POST /v1/audio/speech (audio bytes, or base64 deltas as
+// server-sent events). Tests replace any answer (errors, delays, broken
 // bodies, streams cut short) and read back every request it received.
 #pragma once
 
@@ -15,6 +16,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -83,6 +85,12 @@ class FakeOpenAiServer {
   static FakeReply error(int status, const std::string& type, const std::string& message,
                          const std::string& code = "");
   static FakeReply raw(int status, const std::string& content_type, std::vector<std::string> pieces);
+  // /audio/speech: the audio bytes in pieces of `piece_bytes` (the API sends
+  // application/octet-stream, chunked), or as speech.audio.delta events of that many bytes
+  // each, then speech.audio.done.
+  static FakeReply speech(const std::string& audio, std::size_t piece_bytes);
+  static FakeReply speech_sse(const std::string& audio, std::size_t piece_bytes);
+  static std::string base64(std::string_view bytes);
 
  private:
   void accept_loop();

@@ -334,4 +334,64 @@ Transcription parse_transcription_reply(std::string_view body) {
   return t;
 }
 
+json speech_request(const SpeechSettings& s, const std::string& input) {
+  json body = {{"model", s.model}, {"input", input}, {"voice", s.voice}, {"response_format", s.response_format}, {"speed", s.speed}};
+  if (!s.instructions.empty()) body["instructions"] = s.instructions;
+  if (s.stream_format != "audio") body["stream_format"] = s.stream_format;
+  return body;
+}
+
+void SpeechStream::event(const std::string& data, const std::function<void(std::string_view)>& on_audio) {
+  if (done_) return;
+  json e;
+  try {
+    e = json::parse(data);
+  } catch (const json::exception&) {
+    throw std::runtime_error("malformed speech stream: event is not JSON: " + excerpt(data, 80));
+  }
+  if (!e.is_object()) throw std::runtime_error("malformed speech stream: event is not a JSON object");
+  if (e.contains("error"))
+    throw std::runtime_error("server error in speech stream: " + excerpt(json_string(e["error"], "message")));
+  const std::string type = json_string(e, "type");
+  if (type == "speech.audio.done") {
+    done_ = true;
+  } else if (type == "speech.audio.delta") {
+    const auto audio = e.find("audio");
+    if (audio == e.end() || !audio->is_string()) throw std::runtime_error("malformed speech stream: a delta without audio");
+    const std::string bytes = base64_decode(audio->get_ref<const std::string&>());
+    if (!bytes.empty()) on_audio(bytes);
+  }
+  // Other event types may appear as the API grows: ignored, as clients must.
+}
+
+std::string base64_decode(std::string_view text) {
+  std::string out;
+  out.reserve(text.size() / 4 * 3);
+  std::uint32_t bits = 0;
+  int have = 0;
+  bool padding = false;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    int v;
+    if (c >= 'A' && c <= 'Z') v = c - 'A';
+    else if (c >= 'a' && c <= 'z') v = c - 'a' + 26;
+    else if (c >= '0' && c <= '9') v = c - '0' + 52;
+    else if (c == '+') v = 62;
+    else if (c == '/') v = 63;
+    else if (c == '=') { padding = true; continue; }
+    else if (c == ' ' || c == '\n' || c == '\r' || c == '\t') continue;
+    else throw std::runtime_error("not base64: character " + std::to_string(static_cast<unsigned char>(c)) + " at offset " + std::to_string(i));
+    if (padding) throw std::runtime_error("not base64: data after '=' padding at offset " + std::to_string(i));
+    bits = (bits << 6) | static_cast<std::uint32_t>(v);
+    have += 6;
+    if (have >= 8) {
+      have -= 8;
+      out += static_cast<char>((bits >> have) & 0xff);
+    }
+  }
+  // 6 leftover bits cannot be a byte: a truncated quantum.
+  if (have >= 6) throw std::runtime_error("not base64: the text ends inside a byte");
+  return out;
+}
+
 }  // namespace vita::openai

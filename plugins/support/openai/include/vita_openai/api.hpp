@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <functional>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -141,5 +142,34 @@ struct Transcription {
   std::vector<TranscriptionWord> words;
 };
 Transcription parse_transcription_reply(std::string_view body);
+
+// /audio/speech: the request body (CreateSpeechRequest). `instructions` and stream_format
+// "sse" are sent only when set, since tts-1 and tts-1-hd refuse them.
+struct SpeechSettings {
+  std::string model = "tts-1";
+  std::string voice = "alloy";
+  std::string response_format = "pcm";  // pcm (24 kHz, 16-bit, mono) or wav
+  double speed = 1.0;
+  std::string instructions;
+  std::string stream_format = "audio";  // audio (the bytes as they are) or sse (base64 deltas)
+};
+nlohmann::json speech_request(const SpeechSettings& settings, const std::string& input);
+
+// Follows a /audio/speech reply sent as server-sent events: speech.audio.delta events carry
+// base64 audio, speech.audio.done ends it. `on_audio` receives each delta's decoded bytes.
+// Throws std::runtime_error for an event that is not JSON, carries an error, or whose audio
+// is not base64.
+class SpeechStream {
+ public:
+  void event(const std::string& data, const std::function<void(std::string_view)>& on_audio);
+  bool done() const { return done_; }
+
+ private:
+  bool done_ = false;
+};
+
+// RFC 4648 base64 (with or without padding; white space ignored). Throws std::runtime_error
+// naming the first character that is not base64.
+std::string base64_decode(std::string_view text);
 
 }  // namespace vita::openai
