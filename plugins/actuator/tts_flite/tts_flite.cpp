@@ -6,7 +6,6 @@
 #include <vita/vita.hpp>
 
 #include <vita_audio/speech_out.hpp>
-#include <vita_audio/stream_marks.hpp>
 
 #include <flite/flite.h>
 #include <spdlog/spdlog.h>
@@ -115,14 +114,7 @@ class TtsFlite final : public vita::Node {
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
-    if (in.port == "text") {
-      const auto text = vita::msg::Text::from_message(in.message);
-      if (text.is_final) speak(ctx, text.text, "", true);
-    } else {
-      const auto u = vita::msg::Utterance::from_message(in.message);
-      const auto [line, final] = vita::audio::LineJoiner::line_of(u);
-      speak(ctx, u.text, line, final);
-    }
+    if (auto say = vita::audio::line_to_say(in)) speak(ctx, say->text, say->line, say->final);
   }
 
  private:
@@ -132,19 +124,7 @@ class TtsFlite final : public vita::Node {
     for (std::size_t i = 0; i < parts.size(); ++i) {
       line.offset_s += say(ctx, line.utterance, line.sentences++, parts[i], line.offset_s, final && i + 1 == parts.size());
     }
-    if (parts.empty() && final) out_->end_without_audio(publisher(ctx, line.utterance), 16000);  // just the end
-  }
-
-  vita::audio::ChunkedAudioOut::Publish publisher(vita::Context& ctx, const std::string& utterance) {
-    return [&ctx, utterance](std::vector<float> samples, int rate, int channels, bool end) {
-      vita::msg::AudioChunk chunk;
-      chunk.rate = rate;
-      chunk.channels = channels;
-      chunk.samples = std::move(samples);
-      auto m = chunk.to_message();
-      vita::audio::write_mark(m, {end, utterance});
-      ctx.publish("audio", std::move(m));
-    };
+    if (parts.empty() && final) out_->end_without_audio(vita::audio::ChunkedAudioOut::to_port(ctx, line.utterance), 16000);
   }
 
   // One sentence on its way out: its timings once flite has them, then its samples as they come.
@@ -221,7 +201,7 @@ class TtsFlite final : public vita::Node {
     out.text = text;
     out.index = index;
     out.offset_s = offset_s;
-    out.publish = publisher(ctx, id);
+    out.publish = vita::audio::ChunkedAudioOut::to_port(ctx, id);
     std::unique_lock<std::mutex> guard(flite_lock());
     feat_set_float(voice_->features, "duration_stretch", static_cast<float>(1.0 / speed_));
     if (stream_synthesis_) {

@@ -13,8 +13,8 @@
 
 #include <vita_audio/encoded_audio.hpp>
 #include <vita_audio/speech_out.hpp>
-#include <vita_audio/stream_marks.hpp>
 #include <vita_openai/api.hpp>
+#include <vita_openai/endpoint_params.hpp>
 #include <vita_openai/http.hpp>
 #include <vita_openai/sentences.hpp>
 #include <vita_openai/sse.hpp>
@@ -41,8 +41,7 @@ class OpenAiTts final : public vita::Node {
     c.output("audio", "audio", "The speech, marked with the utterance id; its last chunk carries end: true");
     c.output("requests", "record",
              "Per sentence: {utterance, sentence, text, request_s, first_audio_s, seconds, rate, error}");
-    c.param("base_url", vita::ParamType::string, "API root, e.g. https://api.openai.com/v1 or http://127.0.0.1:8000/v1")
-        .def("https://api.openai.com/v1");
+    vita::openai::declare_endpoint_params(c, "http://127.0.0.1:8000/v1");
     c.param("model", vita::ParamType::string, "Speech model: tts-1, tts-1-hd, gpt-4o-mini-tts, or a local server's")
         .def("tts-1");
     c.param("voice", vita::ParamType::string, "Voice name (OpenAI: alloy, ash, coral, echo, fable, nova, onyx, sage, shimmer, ...)")
@@ -61,13 +60,6 @@ class OpenAiTts final : public vita::Node {
         .def("audio")
         .one_of({"audio", "sse"});
     c.param("speed", vita::ParamType::number, "Speaking rate relative to the voice's own").def(1.0).range(0.25, 4.0);
-    c.param("api_key_env", vita::ParamType::string,
-            "NAME of the environment variable holding the API key (never the key itself); \"\" for no key")
-        .def("OPENAI_API_KEY");
-    c.param("auth", vita::ParamType::string, "How the key is sent: bearer (Authorization: Bearer), api-key (Azure), none")
-        .def("bearer")
-        .one_of({"bearer", "api-key", "none"});
-    c.param("api_version", vita::ParamType::string, "Azure: appended to every URL as ?api-version=...").def("");
     c.param("timeout_ms", vita::ParamType::integer, "Deadline for one sentence's request, its whole audio included")
         .def(30000)
         .range(50, 600000);
@@ -80,13 +72,7 @@ class OpenAiTts final : public vita::Node {
   }
 
   void configure(const vita::Params& p) override {
-    try {
-      endpoint_ = std::make_unique<oa::Endpoint>(oa::EndpointSettings{p.get<std::string>("base_url"), p.get<std::string>("auth"),
-                                                                      p.get<std::string>("api_key_env"),
-                                                                      p.get<std::string>("api_version")});
-    } catch (const oa::SettingError& e) {
-      throw vita::ConfigError(e.key(), e.what());
-    }
+    endpoint_ = oa::endpoint_from(p);
     speech_.model = p.get<std::string>("model");
     if (speech_.model.empty()) throw vita::ConfigError("model", "model must not be empty");
     speech_.voice = p.get<std::string>("voice");
@@ -109,14 +95,7 @@ class OpenAiTts final : public vita::Node {
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
-    if (in.port == "text") {
-      const auto text = vita::msg::Text::from_message(in.message);
-      if (text.is_final) speak(ctx, text.text, "", true);
-    } else {
-      const auto u = vita::msg::Utterance::from_message(in.message);
-      const auto [line, final] = vita::audio::LineJoiner::line_of(u);
-      speak(ctx, u.text, line, final);
-    }
+    if (auto say = vita::audio::line_to_say(in)) speak(ctx, say->text, say->line, say->final);
   }
 
  private:
@@ -129,19 +108,7 @@ class OpenAiTts final : public vita::Node {
     for (std::size_t i = 0; i < said.size(); ++i) {
       line.offset_s += say(ctx, line.utterance, line.sentences++, said[i], final && i + 1 == said.size());
     }
-    if (said.empty() && final) out_->end_without_audio(publisher(ctx, line.utterance), pcm_rate_);
-  }
-
-  vita::audio::ChunkedAudioOut::Publish publisher(vita::Context& ctx, const std::string& utterance) {
-    return [&ctx, utterance](std::vector<float> samples, int rate, int channels, bool end) {
-      vita::msg::AudioChunk chunk;
-      chunk.rate = rate;
-      chunk.channels = channels;
-      chunk.samples = std::move(samples);
-      auto m = chunk.to_message();
-      vita::audio::write_mark(m, {end, utterance});
-      ctx.publish("audio", std::move(m));
-    };
+    if (said.empty() && final) out_->end_without_audio(vita::audio::ChunkedAudioOut::to_port(ctx, line.utterance), pcm_rate_);
   }
 
   // One sentence: the request, its audio published as it arrives; returns its duration.
@@ -155,7 +122,7 @@ class OpenAiTts final : public vita::Node {
     const auto format = speech_.response_format == "wav" ? vita::audio::EncodedAudioDecoder::Format::wav
                                                          : vita::audio::EncodedAudioDecoder::Format::pcm16;
     vita::audio::EncodedAudioDecoder decoder(format, pcm_rate_, 1);
-    const auto publish = publisher(ctx, utterance);
+    const auto publish = vita::audio::ChunkedAudioOut::to_port(ctx, utterance);
     std::vector<float> samples;
     std::string decode_error;
     std::optional<double> first_audio_s;

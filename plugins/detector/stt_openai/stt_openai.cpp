@@ -14,6 +14,7 @@
 #include <vita_audio/speech_segments.hpp>
 #include <vita_audio/stream_marks.hpp>
 #include <vita_openai/api.hpp>
+#include <vita_openai/endpoint_params.hpp>
 #include <vita_openai/http.hpp>
 
 #include <chrono>
@@ -37,8 +38,7 @@ class OpenAiStt final : public vita::Node {
     c.output("transcripts", "record",
              "Per final: {text, confidence, start_s, end_s, audio_s, request_s, words [{word, start_s, end_s}], "
              "error}");
-    c.param("base_url", vita::ParamType::string, "API root, e.g. https://api.openai.com/v1 or http://127.0.0.1:8080/v1")
-        .def("https://api.openai.com/v1");
+    vita::openai::declare_endpoint_params(c, "http://127.0.0.1:8080/v1");
     c.param("model", vita::ParamType::string, "Transcription model (whisper-1, a local server's model name)")
         .def("whisper-1");
     c.param("response_format", vita::ParamType::string,
@@ -48,13 +48,6 @@ class OpenAiStt final : public vita::Node {
     c.param("language", vita::ParamType::string, "ISO-639-1 language of the speech; \"\" lets the server detect it")
         .def("en");
     c.param("prompt", vita::ParamType::string, "Text that guides the model's style or vocabulary; \"\" for none").def("");
-    c.param("api_key_env", vita::ParamType::string,
-            "NAME of the environment variable holding the API key (never the key itself); \"\" for no key")
-        .def("OPENAI_API_KEY");
-    c.param("auth", vita::ParamType::string, "How the key is sent: bearer (Authorization: Bearer), api-key (Azure), none")
-        .def("bearer")
-        .one_of({"bearer", "api-key", "none"});
-    c.param("api_version", vita::ParamType::string, "Azure: appended to every URL as ?api-version=...").def("");
     c.param("timeout_ms", vita::ParamType::integer, "Deadline for one segment's request, connection included")
         .def(10000)
         .range(50, 600000);
@@ -65,13 +58,7 @@ class OpenAiStt final : public vita::Node {
   }
 
   void configure(const vita::Params& p) override {
-    try {
-      endpoint_ = std::make_unique<oa::Endpoint>(oa::EndpointSettings{p.get<std::string>("base_url"), p.get<std::string>("auth"),
-                                                                      p.get<std::string>("api_key_env"),
-                                                                      p.get<std::string>("api_version")});
-    } catch (const oa::SettingError& e) {
-      throw vita::ConfigError(e.key(), e.what());
-    }
+    endpoint_ = oa::endpoint_from(p);
     model_ = p.get<std::string>("model");
     if (model_.empty()) throw vita::ConfigError("model", "model must not be empty");
     response_format_ = p.get<std::string>("response_format");

@@ -8,6 +8,7 @@
 #include <vita/vita.hpp>
 #include <vita_exercise/exercise.hpp>
 #include <vita_openai/api.hpp>
+#include <vita_openai/endpoint_params.hpp>
 #include <vita_openai/http.hpp>
 #include <vita_openai/sentences.hpp>
 #include <vita_openai/sse.hpp>
@@ -109,8 +110,7 @@ class OpenAiLanguage final : public vita::Node {
              "Each sentence of each reply as soon as it is complete (meta: final=false, index, request, kind, turn)");
     c.call("fallback", "record", "utterance",
            "Another language back-end (e.g. language.template) asked for the line when the API fails", false);
-    c.param("base_url", vita::ParamType::string, "API root, e.g. https://api.openai.com/v1 or http://127.0.0.1:11434/v1")
-        .def("https://api.openai.com/v1");
+    vita::openai::declare_endpoint_params(c, "http://127.0.0.1:11434/v1");
     c.param("model", vita::ParamType::string, "Model (Azure: ignored, the deployment in base_url decides)")
         .def("gpt-3.5-turbo");
     c.param("temperature", vita::ParamType::number, "Sampling temperature").def(0.9).range(0, 2);
@@ -123,14 +123,6 @@ class OpenAiLanguage final : public vita::Node {
     c.param("top_p", vita::ParamType::number, "Nucleus sampling; sent only when below 1").def(1.0).range(0, 1);
     c.param("send_seed", vita::ParamType::boolean, "Pass the request's seed to the server (where supported)")
         .def(false);
-    c.param("api_key_env", vita::ParamType::string,
-            "NAME of the environment variable holding the API key (never the key itself); \"\" for no key")
-        .def("OPENAI_API_KEY");
-    c.param("auth", vita::ParamType::string,
-            "How the key is sent: bearer (Authorization: Bearer), api-key (Azure), none")
-        .def("bearer")
-        .one_of({"bearer", "api-key", "none"});
-    c.param("api_version", vita::ParamType::string, "Azure: appended to every URL as ?api-version=...").def("");
     c.param("timeout_ms", vita::ParamType::integer,
             "Deadline for the whole reply; keep it below the caller's deadline so the fallback arrives in time")
         .def(8000)
@@ -156,13 +148,7 @@ class OpenAiLanguage final : public vita::Node {
   }
 
   void configure(const vita::Params& p) override {
-    try {
-      endpoint_ = std::make_unique<oa::Endpoint>(oa::EndpointSettings{
-          p.get<std::string>("base_url"), p.get<std::string>("auth"), p.get<std::string>("api_key_env"),
-          p.get<std::string>("api_version")});
-    } catch (const oa::SettingError& e) {
-      throw vita::ConfigError(e.key(), e.what());
-    }
+    endpoint_ = oa::endpoint_from(p);
     settings_.model = p.get<std::string>("model");
     if (settings_.model.empty()) throw vita::ConfigError("model", "model must not be empty");
     settings_.temperature = p.get<double>("temperature");

@@ -4,6 +4,7 @@
 // when the safety layer is down, the session should stop rather than carry on unchecked.
 #include <vita/vita.hpp>
 #include <vita_openai/api.hpp>
+#include <vita_openai/endpoint_params.hpp>
 #include <vita_openai/http.hpp>
 
 #include <spdlog/spdlog.h>
@@ -28,17 +29,9 @@ class OpenAiModeration final : public vita::Node {
                      "Safety check of a text through an OpenAI-compatible /moderations API; fails closed");
     c.offer("check", "text", "record",
             "{flagged, categories: {self_harm, violence, sexual, harassment_hate}, backend, error, latency_ms}");
-    c.param("base_url", vita::ParamType::string, "API root, e.g. https://api.openai.com/v1")
-        .def("https://api.openai.com/v1");
+    vita::openai::declare_endpoint_params(c, "http://127.0.0.1:8080/v1");
     c.param("model", vita::ParamType::string, "Moderation model; \"\" lets the server choose")
         .def("omni-moderation-latest");
-    c.param("api_key_env", vita::ParamType::string,
-            "NAME of the environment variable holding the API key (never the key itself); \"\" for no key")
-        .def("OPENAI_API_KEY");
-    c.param("auth", vita::ParamType::string, "How the key is sent: bearer, api-key (Azure) or none")
-        .def("bearer")
-        .one_of({"bearer", "api-key", "none"});
-    c.param("api_version", vita::ParamType::string, "Azure: appended to every URL as ?api-version=...").def("");
     c.param("timeout_ms", vita::ParamType::integer, "Deadline of one check").def(3000).range(50, 600000);
     c.param("fail_open", vita::ParamType::boolean,
             "Answer flagged=false (with the error) when the check fails; default: flagged=true")
@@ -51,13 +44,7 @@ class OpenAiModeration final : public vita::Node {
   }
 
   void configure(const vita::Params& p) override {
-    try {
-      endpoint_ = std::make_unique<oa::Endpoint>(oa::EndpointSettings{
-          p.get<std::string>("base_url"), p.get<std::string>("auth"), p.get<std::string>("api_key_env"),
-          p.get<std::string>("api_version")});
-    } catch (const oa::SettingError& e) {
-      throw vita::ConfigError(e.key(), e.what());
-    }
+    endpoint_ = oa::endpoint_from(p);
     model_ = p.get<std::string>("model");
     timeout_ = std::chrono::milliseconds(p.get<long long>("timeout_ms"));
     fail_open_ = p.get<bool>("fail_open");

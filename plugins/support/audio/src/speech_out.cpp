@@ -1,4 +1,5 @@
 #include <vita_audio/speech_out.hpp>
+#include <vita_audio/stream_marks.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -20,6 +21,30 @@ std::pair<std::string, bool> LineJoiner::line_of(const msg::Utterance& u) {
   if (auto it = u.meta.find("line"); it != u.meta.end() && it->is_string()) line = it->get<std::string>();
   if (auto it = u.meta.find("final"); it != u.meta.end() && it->is_boolean()) final = it->get<bool>();
   return {line, final};
+}
+
+std::optional<LineToSay> line_to_say(const Input& in) {
+  if (in.port == "text") {
+    auto text = msg::Text::from_message(in.message);
+    if (!text.is_final) return std::nullopt;
+    return LineToSay{std::move(text.text), "", true};
+  }
+  const auto u = msg::Utterance::from_message(in.message);
+  auto [line, final] = LineJoiner::line_of(u);
+  return LineToSay{u.text, std::move(line), final};
+}
+
+ChunkedAudioOut::Publish ChunkedAudioOut::to_port(Context& ctx, std::string utterance, std::string port) {
+  return [&ctx, utterance = std::move(utterance), port = std::move(port)](std::vector<float> samples, int rate,
+                                                                         int channels, bool end) {
+    msg::AudioChunk chunk;
+    chunk.rate = rate;
+    chunk.channels = channels;
+    chunk.samples = std::move(samples);
+    auto m = chunk.to_message();
+    write_mark(m, {end, utterance});
+    ctx.publish(port, std::move(m));
+  };
 }
 
 void ChunkedAudioOut::begin(int native_rate, int channels) {

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <vita/messages.hpp>
+#include <vita/node.hpp>
 #include <vita_audio/resampler.hpp>
 
 #include <functional>
@@ -38,6 +39,16 @@ class LineJoiner {
   int count_ = 0;
 };
 
+// What a TTS node's `utterance` input (the tree's lines, streamed pieces) or `text` input
+// (final transcripts, e.g. a simulated coachee's answers) asks it to say; nothing for a
+// partial transcript.
+struct LineToSay {
+  std::string text;
+  std::string line;  // meta.line of a streamed piece, "" for a line of its own
+  bool final = true;
+};
+std::optional<LineToSay> line_to_say(const Input& in);
+
 // Cuts a synthesiser's samples into chunks of chunk_ms at the output rate, resampling when
 // the voice's own rate differs, and marks the chunk that ends a line. One sentence at a time:
 // begin(), add() as the samples come, finish().
@@ -59,6 +70,10 @@ class ChunkedAudioOut {
 
   int rate() const { return out_rate_; }
   int channels() const { return channels_; }
+
+  // Publishes each chunk as an AudioChunk on `port`, marked with the utterance id (and the
+  // line's end).
+  static Publish to_port(Context& ctx, std::string utterance, std::string port = "audio");
 
  private:
   void publish_ready(bool at_end, bool end_of_line, const Publish& publish);
