@@ -103,10 +103,17 @@ class SpeechStream final : public vita::Node {
 
   void sentence(vita::Context& ctx, const vita::msg::Utterance& u) {
     const long long request = meta_int(u.meta, "request", -1);
-    if (!current_ || current_->request != request || current_->have_say) {
+    // The reply's sentences and the tree's line come on different sockets, in either order:
+    // a sentence of the line being said belongs to it even after the tree's line came.
+    if (!current_ || !current_->streamed || current_->request != request) {
       if (current_ && !current_->speaker_done)
         ctx.log().warn("{}: abandoned for a new reply before its line arrived", current_->id);
       start_line(true, request);
+    } else if (current_->closed || current_->speaker_done) {
+      // The tree replaced the reply, or the line was stopped: the rest of it is not said.
+      ctx.log().debug("{}: sentence {} of a line that has ended is not said", current_->id,
+                      meta_int(u.meta, "index", -1));
+      return;
     }
     ++current_->received;
     current_->to_check.push_back(u);
@@ -190,8 +197,9 @@ class SpeechStream final : public vita::Node {
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       json verdict = r.ok() ? vita::msg::Record::from_message(r.reply).fields : json::object();
       const bool flagged = !r.ok() || verdict.value("flagged", true);
-      if (l.speaker_done) {
-        // Stopped meanwhile: nothing more is said.
+      if (l.speaker_done || l.closed) {
+        // Stopped meanwhile, or the tree's own line replaced the reply and ended the
+        // utterance while this sentence was being checked: nothing more is said.
       } else if (flagged) {
         l.flagged_at = meta_int(u.meta, "index", l.handled - 1);
         vita::msg::Event e;
