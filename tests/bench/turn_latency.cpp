@@ -109,6 +109,18 @@ std::string offline_pipeline(const fs::path& dir, double speedup) {
   return p.str();
 }
 
+// The recorder writes messages in the order it takes them from its inputs, which is not the
+// order they were published in: it takes one message per input per round, and a recorder
+// busy with audio chunks holds several inputs' messages at once. Stages are measured between
+// publications, so the scans below go through the records by publication time.
+std::vector<json> records_by_publication(const fs::path& file) {
+  auto records = vita::test::read_json_lines(file);
+  std::stable_sort(records.begin(), records.end(), [](const json& a, const json& b) {
+    return a["t_steady_ns"].get<std::int64_t>() < b["t_steady_ns"].get<std::int64_t>();
+  });
+  return records;
+}
+
 json run_offline(const Settings& settings) {
   // Quick runs (the smoke test) let the room run 4x faster: the shape of the result, not its
   // figures.
@@ -119,7 +131,7 @@ json run_offline(const Settings& settings) {
   runtime->start();
   if (runtime->wait() != vita::core::RunOutcome::tree_success) throw std::runtime_error("offline turn pipeline failed");
 
-  const auto records = vita::test::read_json_lines(dir.path() / "rec.jsonl");
+  const auto records = records_by_publication(dir.path() / "rec.jsonl");
   const MicClock mic(records, "mic/audio");
   std::vector<json> turns;
   for (const auto& entry : fs::recursive_directory_iterator(dir.path() / "records"))
@@ -224,7 +236,7 @@ json run_streaming(const Settings& settings) {
   runtime->start();
   if (runtime->wait() != vita::core::RunOutcome::tree_success) throw std::runtime_error("streaming turn pipeline failed");
 
-  const auto records = vita::test::read_json_lines(dir.path() / "rec.jsonl");
+  const auto records = records_by_publication(dir.path() / "rec.jsonl");
   std::map<std::string, std::vector<double>> stage;
   for (std::size_t i = 0; i < records.size(); ++i) {
     const auto& r = records[i];
@@ -293,7 +305,7 @@ json run_barge_in(const Settings& settings) {
     auto runtime = make_runtime(dir.write("barge-in.toml", barge_in_pipeline(dir.path())));
     runtime->start();
     if (runtime->wait() != vita::core::RunOutcome::tree_success) throw std::runtime_error("barge-in pipeline failed");
-    const auto records = vita::test::read_json_lines(dir.path() / "rec.jsonl");
+    const auto records = records_by_publication(dir.path() / "rec.jsonl");
     const MicClock mic(records, "mic/audio");
     std::optional<std::int64_t> onset;
     std::int64_t t_detect = 0, t_stop = 0;
