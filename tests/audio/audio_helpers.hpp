@@ -123,14 +123,21 @@ inline std::vector<json> with_label(const std::vector<json>& records, const std:
 // audio and vad wired here) and detector.vad "coachee" (with `vad_params`, and the
 // recogniser's words on `text` when `words_to_vad`); a recorder of the turns, the texts and the
 // transcripts into `out`. The run ends on the VAD's end_of_input, after the last turn's words.
+// With `vad_in_real_time` the VAD reads the same file from a second sensor.audio_file "live" in
+// real time (in other chunks), so the recogniser's audio runs seconds ahead of the VAD's events.
 inline std::string recogniser_pipeline(const fs::path& wav, const fs::path& out, const std::string& recogniser,
-                                       const std::string& vad_params, bool words_to_vad) {
+                                       const std::string& vad_params, bool words_to_vad, bool vad_in_real_time = false) {
+  const std::string vad_audio = vad_in_real_time ? "live/audio" : "mic/audio";
+  const std::string live =
+      vad_in_real_time ? "[[node]]\nid = \"live\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" + wav.string() +
+                             "\", realtime = true, chunk_ms = 30, stop_at_end = false }\n\n"
+                       : "";
   return pipeline_header("recogniser") + "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" +
-         wav.string() + "\", realtime = false, stop_at_end = false }\n\n[[node]]\nid = \"stt\"\n" + recogniser +
+         wav.string() + "\", realtime = false, stop_at_end = false }\n\n" + live + "[[node]]\nid = \"stt\"\n" + recogniser +
          "\ninputs = { audio = { from = \"mic/audio\", queue = 4096, policy = \"block\" }, "
          "vad = { from = \"coachee/events\", queue = 256, policy = \"block\" } }\n\n"
          "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\nparams = { " + vad_params +
-         " }\ninputs = { audio = { from = \"mic/audio\", queue = 16, policy = \"block\" }" +
+         " }\ninputs = { audio = { from = \"" + vad_audio + "\", queue = 16, policy = \"block\" }" +
          (words_to_vad ? ", text = \"stt/text\"" : "") +
          " }\n\n[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + out.string() +
          "\" }\ninputs = { in = [{ from = \"coachee/end_of_turn\", policy = \"block\" }, "

@@ -66,14 +66,17 @@ Recording speak(const TempDir& dir, const std::string& name, const std::vector<s
 
 // The wait is wall-clock time for the recogniser to catch up with a file read at full speed;
 // generous, because a busy test machine may decode slowly.
-std::string pipeline(const fs::path& wav, const fs::path& out, bool recogniser_to_vad) {
+std::string pipeline(const fs::path& wav, const fs::path& out, bool recogniser_to_vad, bool vad_in_real_time) {
   return audio_test::recogniser_pipeline(wav, out, "plugin = \"detector.stt_pocketsphinx\"",
-                                         recogniser_to_vad ? "wait_for_transcript_ms = 60000" : "", recogniser_to_vad);
+                                         recogniser_to_vad ? "wait_for_transcript_ms = 60000" : "", recogniser_to_vad,
+                                         vad_in_real_time);
 }
 
-std::vector<json> run(const TempDir& dir, const Recording& rec, const std::string& name, bool recogniser_to_vad) {
+std::vector<json> run(const TempDir& dir, const Recording& rec, const std::string& name, bool recogniser_to_vad,
+                      bool vad_in_real_time = false) {
   const auto out = dir / (name + ".jsonl");
-  const auto r = audio_test::vita_run(dir.write(name + ".toml", pipeline(rec.file, out, recogniser_to_vad)));
+  const auto r =
+      audio_test::vita_run(dir.write(name + ".toml", pipeline(rec.file, out, recogniser_to_vad, vad_in_real_time)));
   INFO(r.out);
   REQUIRE(r.status == 0);
   return read_records(out);
@@ -256,4 +259,45 @@ TEST_CASE("vita transcribe prints the transcript, and with --json words and dura
   const auto backend = vita::test::run_command(vita + " transcribe " + file + " --backend vosk");
   CHECK(backend.status == 2);
   CHECK(backend.out.find("--backend is pocketsphinx or openai, got 'vosk'") != std::string::npos);
+}
+
+// The race this guards against: the recogniser decoded an open segment up to all the audio it
+// had, so when its audio ran ahead of the VAD's events (a file read at full speed, a busy VAD,
+// a VAD holding its audio for a turn's words), it decoded past the end of the speech into the
+// next answer, and the next segment's final came out empty. Here the VAD reads the file in
+// real time while the recogniser has all of it within milliseconds: the race at its worst,
+// every time. The segments and their words must be those of a run where both read at full
+// speed, and each answer's words must be in its own final.
+TEST_CASE("the recogniser decodes the same segments however far its audio runs ahead of the VAD",
+          "[audio][stt][flite]") {
+  TempDir dir;
+  const auto lines = coaching_answers();
+  REQUIRE(lines.size() >= 3);
+  const std::vector<std::vector<std::string>> answers = {{lines[0]}, {lines[1]}, {lines[2]}};
+  const auto rec = speak(dir, "three", answers, 0.0, 1.5);
+
+  const auto finals_of = [](const std::vector<json>& records) {
+    std::vector<json> finals;
+    for (const auto& t : of_type(records, "text"))
+      if (t["body"]["final"].get<bool>()) finals.push_back(t["body"]);
+    return finals;
+  };
+  const auto fast = finals_of(run(dir, rec, "fast", true));
+  const auto ahead_records = run(dir, rec, "ahead", true, true);
+  const auto ahead = finals_of(ahead_records);
+  REQUIRE(fast.size() == answers.size());
+  REQUIRE(ahead.size() == answers.size());
+  const auto turns = with_label(ahead_records, "end_of_turn");
+  REQUIRE(turns.size() == answers.size());
+  for (std::size_t i = 0; i < answers.size(); ++i) {
+    INFO("answer " << i + 1 << " \"" << rec.said[i] << "\": at full speed \"" << fast[i]["text"].get<std::string>()
+                   << "\", with the audio ahead of the VAD \"" << ahead[i]["text"].get<std::string>() << "\"");
+    const auto reference = audio_test::normalised_words(rec.said[i]);
+    CHECK(audio_test::word_errors(reference, audio_test::normalised_words(ahead[i]["text"].get<std::string>())) * 3 <=
+          reference.size());
+    CHECK(ahead[i]["text"] == fast[i]["text"]);
+    CHECK(ahead[i]["start_ns"] == fast[i]["start_ns"]);
+    CHECK(ahead[i]["end_ns"] == fast[i]["end_ns"]);
+    CHECK(turns[i]["body"]["data"]["text"] == ahead[i]["text"]);
+  }
 }

@@ -3,6 +3,7 @@
 // steps up, and flite's synthesised speech.
 #include "audio_helpers.hpp"
 
+#include <vita_audio/speech_segments.hpp>
 #include <vita_audio/vad.hpp>
 
 using audio_test::append;
@@ -149,4 +150,48 @@ TEST_CASE("the VAD finds flite's speech and measures its duration", "[audio][vad
       CHECK(found[0].start_s == Approx(1.0 + truth.start_s).margin(0.1));
     }
   }
+}
+
+TEST_CASE("settled_s never passes an event still to come, and never goes back", "[audio][vad]") {
+  // Bursts with gaps shorter and longer than the hang-over, fed in uneven chunks: after each
+  // chunk, every event that follows must be dated at or after the settled time reported then.
+  const auto x = bursts({{1.0, 1.6}, {1.75, 2.4}, {3.5, 4.0}, {5.0, 5.03}}, 6.5);
+  VoiceActivityDetector vad(kRate);
+  std::vector<VadEvent> events;
+  std::vector<std::pair<std::size_t, double>> settled;  // (events seen so far, settled_s then)
+  double previous = -1, in_speech_advance = 0;
+  for (std::size_t i = 0, chunk = 37; i < x.size(); i += chunk, chunk = chunk * 7 % 613 + 1) {
+    const bool was_speaking = vad.in_speech();
+    const double before = vad.settled_s();
+    vad.process(x.data() + i, std::min(chunk, x.size() - i), nullptr, events);
+    CHECK(vad.settled_s() >= previous);
+    CHECK(vad.settled_s() <= vad.now_s());
+    if (was_speaking && vad.in_speech()) in_speech_advance += vad.settled_s() - before;
+    previous = vad.settled_s();
+    settled.emplace_back(events.size(), previous);
+  }
+  vad.finish(events);
+  REQUIRE(events.size() == 4);  // the 150 ms gap is inside the hang-over, the 30 ms blip is no onset
+  for (const auto& [seen, t] : settled)
+    for (std::size_t k = seen; k < events.size(); ++k) CHECK(events[k].t_s >= t - 1e-9);
+  // While speech goes on the settled time keeps up with it (not stuck at the onset).
+  CHECK(in_speech_advance > 1.0);
+}
+
+TEST_CASE("a segment queue learns from settled marks how far an open segment may be decoded", "[audio][vad][stt]") {
+  vita::audio::SegmentQueue q;
+  CHECK_FALSE(q.vad_settles());
+  q.on_vad_event("speech_start", 1.0, 1.0, 9.0);
+  q.on_vad_event("settled", 1.8, 1.8, 9.0);
+  q.on_vad_event("settled", 1.5, 1.5, 9.0);  // never back
+  CHECK(q.vad_settles());
+  CHECK(q.settled_s() == Approx(1.8));
+  REQUIRE(!q.empty());
+  CHECK_FALSE(q.front().end_s);  // the audio received (9 s) does not end it
+  q.on_vad_event("speech_end", 2.2, 1.0, 9.0);
+  REQUIRE(q.front().end_s);
+  CHECK(*q.front().end_s == Approx(2.2));
+  CHECK_FALSE(q.vad_ended());
+  q.on_vad_event("settled", 9.0, 9.0, 9.0, true);
+  CHECK(q.vad_ended());
 }

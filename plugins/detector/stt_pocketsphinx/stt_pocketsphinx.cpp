@@ -12,6 +12,16 @@
 // rate, the VAD's own clock): the audio is kept for `buffer_s`, a segment starts at the sample
 // its event names even when that audio came long ago, and a segment ends only once the audio up
 // to its end has arrived.
+//
+// What is decoded must not depend on which port's messages came first either. An open segment
+// (speech_start seen, speech_end not yet) is decoded only up to the VAD's latest `settled` mark
+// plus the post-roll: the segment cannot end before that mark, so no audio past its end is
+// ever decoded into it, however far ahead of the VAD the audio runs (a file read at full speed,
+// or the VAD holding its audio while a turn waits for these words). The decoder is fed in
+// fixed 100 ms steps from the utterance's first sample, so the same audio gives the same
+// calls and the same words on a quiet machine and a busy one. At the audio's end an open
+// segment waits for the VAD's final mark, which follows its last speech_end (a VAD that sends
+// no such mark leaves it open until the pipeline stops).
 #include <vita/vita.hpp>
 
 #include <vita_audio/speech_segments.hpp>
@@ -43,6 +53,9 @@ double thread_cpu_s() {
 
 constexpr int kModelRate = 16000;   // the en-us acoustic model's rate
 constexpr int kFramesPerSecond = 100;  // pocketsphinx's default feature frame rate (-frate)
+// An open segment is fed in steps of this many samples from its first one (100 ms): where the
+// steps fall depends only on the segment, never on how the audio was chunked or timed.
+constexpr std::int64_t kFeedStep = kModelRate / 10;
 
 struct Word {
   std::string word;
@@ -136,7 +149,8 @@ class PocketsphinxStt final : public vita::Node {
     if (in.port == "vad") {
       const auto e = vita::msg::Event::from_message(in.message);
       const double t = e.data.value("t_s", 0.0);
-      segments_.on_vad_event(e.label, t, e.data.value("start_s", t), audio_.end_s());
+      segments_.on_vad_event(e.label, t, e.data.value("start_s", t), audio_.end_s(), e.data.value("end", false));
+      if (audio_ended_ && segments_.vad_ended()) end_of_stream();
     } else {
       on_audio(in.message);
     }
@@ -169,11 +183,24 @@ class PocketsphinxStt final : public vita::Node {
       throw std::runtime_error("audio from " + m.header.source + ": " + e.what());
     }
     const auto mark = vita::audio::read_mark(m);
-    if (mark.end && mark.utterance.empty()) end_of_stream();
+    if (mark.end && mark.utterance.empty()) {
+      audio_ended_ = true;
+      flush_audio();
+      // The VAD sends its last speech_end after the audio's end, and its audio may be far
+      // behind this node's: an open segment ends at the VAD's final mark (or when the pipeline
+      // stops), not where this port's audio ended.
+      if (segments_.vad_ended()) end_of_stream();
+    }
+  }
+
+  void flush_audio() {
+    if (flushed_) return;
+    audio_.flush();
+    flushed_ = true;
   }
 
   void end_of_stream() {
-    audio_.flush();
+    flush_audio();
     segments_.end_of_stream(audio_.end_s());
   }
 
@@ -185,10 +212,19 @@ class PocketsphinxStt final : public vita::Node {
         begin_utterance(ctx);
       }
       auto& seg = segments_.front();
-      std::int64_t limit = audio_.end();
       std::optional<std::int64_t> end;
       if (seg.end_s) end = std::max(utt_begin_, audio_.sample_at(*seg.end_s + post_roll_s_));
-      if (end) limit = std::min(limit, *end);
+      std::int64_t limit = audio_.end();
+      if (end) {
+        limit = std::min(limit, *end);
+      } else {
+        // Open: up to what the VAD has settled (nothing without its marks), in whole steps.
+        const std::int64_t settled = segments_.vad_settles()
+                                         ? audio_.sample_at(segments_.settled_s() + post_roll_s_)
+                                         : utt_begin_;
+        limit = std::min(limit, settled);
+      }
+      if (!end || limit < *end) limit = std::max(fed_, utt_begin_ + (limit - utt_begin_) / kFeedStep * kFeedStep);
       // An endless segment (a noisy room the VAD never leaves) is cut into finals.
       const bool cut = limit - utt_begin_ >= max_segment_;
       if (cut) limit = utt_begin_ + max_segment_;
@@ -353,7 +389,7 @@ class PocketsphinxStt final : public vita::Node {
   vita::audio::SpeechAudio audio_{kModelRate, 30.0};
   vita::audio::SegmentQueue segments_;
   std::vector<int16_t> scratch_;
-  bool in_utterance_ = false;
+  bool in_utterance_ = false, audio_ended_ = false, flushed_ = false;
   std::int64_t utt_begin_ = 0, fed_ = 0, next_partial_ = 0, last_fed_end_ = 0;
   std::optional<std::int64_t> continue_from_;
   double segment_start_s_ = 0;

@@ -36,7 +36,9 @@ class Vad final : public vita::Node {
                      "The speaker's playback_start / playback_end: the robot is speaking (barge-in; the echo gate "
                      "without a reference)");
     c.optional_input("reference", "audio", "The robot's audio as played (actuator.speaker's `played`): the echo gate");
-    c.output("events", "event", "speech_start {t_s} and speech_end {t_s, start_s, duration_s}, stream seconds");
+    c.output("events", "event",
+             "speech_start {t_s} and speech_end {t_s, start_s, duration_s}, stream seconds; settled {t_s} while speech "
+             "is open (no event to come is dated before t_s) and settled {t_s, end: true} after the audio's end mark");
     c.output("end_of_turn", "event",
              "end_of_turn, data {text, speech_s, silence_s, measured: \"audio\", start_s, end_s, segments, "
              "mid_sentence}; end_of_input after the audio's end mark");
@@ -76,6 +78,11 @@ class Vad final : public vita::Node {
     c.param("end_of_input_at_end", vita::ParamType::boolean,
             "At the audio's end mark, end the open turn and publish end_of_input (as sensor.console at EOF)")
         .def(true);
+    c.param("settled_interval_ms", vita::ParamType::integer,
+            "While speech is open, a `settled` mark on `events` each time the settled stream time has moved on by "
+            "this much: how far a recogniser may decode the open segment (0: no marks while speaking)")
+        .def(100)
+        .range(0, 10000);
     c.param("publish_frames", vita::ParamType::boolean, "Publish every frame's measurements on `frames`").def(false);
     c.param("barge_in", vita::ParamType::boolean, "Publish barge_in when speech starts while the robot can be heard")
         .def(true);
@@ -124,6 +131,7 @@ class Vad final : public vita::Node {
     end_of_turns_ = turn_opt_.silence_s > 0;
     end_of_input_ = p.get<bool>("end_of_input_at_end");
     publish_frames_ = p.get<bool>("publish_frames");
+    settled_interval_s_ = static_cast<double>(p.get<long long>("settled_interval_ms")) / 1000.0;
     turns_.emplace(turn_opt_);
     barge_in_ = p.get<bool>("barge_in");
     echo_gate_on_ = p.get<bool>("echo_gate");
@@ -225,6 +233,7 @@ class Vad final : public vita::Node {
       if (echo_gate_on_) vad_->set_gate_db(echo_->gate_db(now_ns, vad_->floor_db()));
       vad_->process(mono_.data(), mono_.size(), &frames_, events_);
       for (const auto& e : events_) handle(ctx, e);
+      publish_settled(ctx);
       if (publish_frames_)
         for (const auto& f : frames_) publish_frame(ctx, f);
       if (end_of_turns_) {
@@ -252,6 +261,9 @@ class Vad final : public vita::Node {
     if (!flushed_) {
       flush_vad(ctx);
       flushed_ = true;
+      // After the last speech_end: a recogniser waiting at the audio's end may end its segments.
+      // Before any wait for their words, which would otherwise never come.
+      publish_mark(ctx, now_s(), true);
     }
     // Speech that ran to the end of the audio still gets its words before the turn ends.
     if (end_of_turns_ && turns_->transcript_pending()) {
@@ -292,6 +304,25 @@ class Vad final : public vita::Node {
   }
 
   double now_s() const { return offset_s_ + (vad_ ? vad_->now_s() : 0.0); }
+
+  // In speech, how far the open segment is settled, at most every settled_interval_ms of stream
+  // time (a recogniser decodes in 100 ms steps; a mark per chunk would only load the bus).
+  // Outside speech no recogniser has an open segment, so no marks are needed.
+  void publish_settled(vita::Context& ctx) {
+    if (settled_interval_s_ <= 0 || !vad_ || !vad_->in_speech()) return;
+    const double settled = offset_s_ + vad_->settled_s();
+    if (settled < last_mark_s_ + settled_interval_s_) return;
+    publish_mark(ctx, settled, false);
+  }
+
+  void publish_mark(vita::Context& ctx, double t_s, bool end) {
+    vita::msg::Event mark;
+    mark.label = "settled";
+    mark.data = {{"t_s", t_s}};
+    if (end) mark.data["end"] = true;
+    last_mark_s_ = t_s;
+    ctx.publish("events", mark.to_message());
+  }
 
   void flush_vad(vita::Context& ctx) {
     if (!vad_) return;
@@ -371,6 +402,7 @@ class Vad final : public vita::Node {
   std::vector<vita::audio::VadEvent> events_;
   double offset_s_ = 0;
   bool end_of_turns_ = true, end_of_input_ = true, publish_frames_ = false, ended_ = false;
+  double settled_interval_s_ = 0.1, last_mark_s_ = -1e9;
   std::chrono::milliseconds wait_for_transcript_{0};
   bool holding_ = false, end_after_release_ = false, flushed_ = false;
   int hold_timer_ = -1;

@@ -54,8 +54,12 @@ void SpeechAudio::trim(std::int64_t needed_from) {
   start_ += static_cast<std::int64_t>(drop);
 }
 
-void SegmentQueue::on_vad_event(const std::string& label, double t_s, double start_s, double audio_end_s) {
-  if (label == "speech_start") {
+void SegmentQueue::on_vad_event(const std::string& label, double t_s, double start_s, double audio_end_s,
+                                bool final_mark) {
+  if (label == "settled") {
+    settled_s_ = std::max(settled_s_, t_s);
+    vad_ended_ = vad_ended_ || final_mark;
+  } else if (label == "speech_start") {
     // After the audio's end there is no more audio to wait for: the segment ends there.
     std::optional<double> end;
     if (stream_ended_) end = std::max(t_s, audio_end_s);
@@ -89,7 +93,9 @@ void SegmentQueue::pop(double end_s) {
 
 void declare_segment_contract(vita::Contract& c, const std::string& verb) {
   c.input("audio", "audio", "The coachee's audio, the same stream detector.vad reads (any rate; resampled)");
-  c.input("vad", "event", "detector.vad's `events`: speech_start {t_s} opens a segment, speech_end {t_s} closes it");
+  c.input("vad", "event",
+          "detector.vad's `events`: speech_start {t_s} opens a segment, speech_end {t_s} closes it, settled {t_s} says "
+          "how far an open segment may be " + verb);
   c.param("pre_roll_ms", vita::ParamType::integer, "Audio before the VAD's onset that is " + verb + " too")
       .def(200)
       .range(0, 1000);

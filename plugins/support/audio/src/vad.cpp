@@ -81,6 +81,12 @@ void VoiceActivityDetector::end_frame(std::vector<VadFrame>* frames, std::vector
   if (frames) frames->push_back({start_s, energy_db, floor_db_, ratio, speech_frame, in_speech_});
 }
 
+double VoiceActivityDetector::settled_s() const {
+  if (in_speech_) return last_speech_end_s_;
+  if (speech_run_ > 0) return run_start_s_;
+  return static_cast<double>(samples_seen_ - static_cast<std::int64_t>(in_frame_)) / rate_;
+}
+
 void VoiceActivityDetector::finish(std::vector<VadEvent>& events) {
   if (in_speech_) {
     in_speech_ = false;

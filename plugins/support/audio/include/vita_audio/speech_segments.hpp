@@ -56,13 +56,29 @@ struct SpeechSegment {
   bool cut_by_stream_end = false;  // end_s is where the audio ended, not the VAD's end of speech
 };
 
+// The segments detector.vad's events name, and how far its decisions are settled.
+//
+// The VAD's `settled {t_s}` marks come in-band on the same port as its speech events, so a mark
+// arrives after every event dated before it: once a mark has come, an open segment cannot end
+// before its t_s. A recogniser that decodes an open segment only up to settled_s() (plus its
+// post-roll) never decodes past the segment's end, however far ahead of the VAD its audio is,
+// and its segmentation is a function of the audio alone, not of which port's messages came first.
 class SegmentQueue {
  public:
-  // detector.vad's speech_start {t_s} and speech_end {t_s, start_s}; other labels are ignored.
-  // `audio_end_s` is the end of the audio received so far (used after the stream's end).
-  void on_vad_event(const std::string& label, double t_s, double start_s, double audio_end_s);
+  // detector.vad's speech_start {t_s}, speech_end {t_s, start_s} and settled {t_s, end}; other
+  // labels are ignored. `final_mark` (a settled mark's `end`): the VAD has seen the end of the
+  // stream and sent every event it will. `audio_end_s` is the end of the audio received so far (used after
+  // the stream's end).
+  void on_vad_event(const std::string& label, double t_s, double start_s, double audio_end_s, bool final_mark = false);
   // No more audio: every open segment ends at `audio_end_s`.
   void end_of_stream(double audio_end_s);
+
+  // Every speech event still to come is dated at or after this (-1 before the first mark).
+  double settled_s() const { return settled_s_; }
+  // The VAD sends settled marks: the end of the audio alone does not end its open segment, its
+  // final mark does.
+  bool vad_settles() const { return settled_s_ >= 0; }
+  bool vad_ended() const { return vad_ended_; }
 
   bool empty() const { return pending_.empty(); }
   SpeechSegment& front() { return pending_.front(); }
@@ -72,8 +88,8 @@ class SegmentQueue {
 
  private:
   std::deque<SpeechSegment> pending_;
-  bool stream_ended_ = false;
-  double decoded_until_s_ = -1;
+  bool stream_ended_ = false, vad_ended_ = false;
+  double decoded_until_s_ = -1, settled_s_ = -1;
 };
 
 // What every recogniser of VAD segments declares: the inputs `audio` and `vad`, and the

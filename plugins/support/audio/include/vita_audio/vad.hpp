@@ -69,6 +69,11 @@ class VoiceActivityDetector {
   double floor_db() const { return floor_db_; }
 
   double now_s() const { return static_cast<double>(samples_seen_) / rate_; }
+  // How far the detector's decisions are final: every speech_start or speech_end still to come
+  // is dated at or after this (stream seconds). In speech it is the end of the last speech frame
+  // (the end the hang-over may yet confirm); outside, the first frame of a run that may yet
+  // become an onset, or the end of the last whole frame. Never decreases.
+  double settled_s() const;
   bool in_speech() const { return in_speech_; }
   int rate() const { return rate_; }
   const VadOptions& options() const { return opt_; }
