@@ -6,9 +6,16 @@
 //
 // `speedup` runs the room's clock faster than the wall clock: durations measured from the
 // audio (stream time) stay right, and a session runs that many times faster.
+//
+// A synthesiser streams its audio as it goes, and on a busy machine it may go slower than the
+// room's clock: played as it comes, the coachee's answer would have pauses the script never
+// had, and the VAD would cut it into turns. With `whole_utterances`, sound that names its
+// utterance (a TTS stream's marks) starts playing only once the utterance's end mark has come,
+// so every answer is spoken into the room as it was synthesised, however slowly that was.
 #include <vita/vita.hpp>
 
 #include <vita_audio/resampler.hpp>
+#include <vita_audio/stream_marks.hpp>
 #include <vita_audio/vad.hpp>
 
 #include <spdlog/spdlog.h>
@@ -39,6 +46,10 @@ class SimulatedMicrophone final : public vita::Node {
         .range(-80, 20);
     c.param("speedup", vita::ParamType::number, "How much faster than the wall clock the room's time runs").def(1.0).range(0.1, 100);
     c.param("seed", vita::ParamType::integer, "Seed of the noise").def(1).at_least(0);
+    c.param("whole_utterances", vita::ParamType::boolean,
+            "Sound on `in` marked with an utterance id is played only once that utterance's end mark has come "
+            "(a slow synthesiser does not put pauses into it)")
+        .def(true);
     return c;
   }
 
@@ -52,6 +63,7 @@ class SimulatedMicrophone final : public vita::Node {
     echo_gain_ = static_cast<float>(std::pow(10.0, p.get<double>("echo_gain_db") / 20.0));
     speedup_ = p.get<double>("speedup");
     gen_.seed(static_cast<std::mt19937::result_type>(p.get<long long>("seed")));
+    whole_utterances_ = p.get<bool>("whole_utterances");
   }
 
   void start(vita::Context& ctx) override {
@@ -62,14 +74,23 @@ class SimulatedMicrophone final : public vita::Node {
 
   void on_message(vita::Context&, const vita::Input& in) override {
     const auto chunk = vita::msg::AudioChunk::from_message(in.message);
-    if (chunk.frames() == 0) return;
+    const auto mark = vita::audio::read_mark(in.message);
     Source& s = sources_[std::string(in.port) + ":" + in.message.header.source];
-    const float gain = in.port == "echo" ? echo_gain_ : gain_;
-    if (!s.resampler || s.resampler->in_rate() != chunk.rate) s.resampler.emplace(chunk.rate, rate_, 1);
-    std::vector<float> mono, out;
-    vita::audio::downmix(chunk.samples.data(), chunk.frames(), chunk.channels, mono);
-    s.resampler->process(mono.data(), mono.size(), out);
-    for (float x : out) s.queue.push_back(x * gain);
+    // The robot's echo is heard as it plays; only what is spoken into the room waits.
+    const bool hold = whole_utterances_ && in.port == "in" && !mark.utterance.empty();
+    if (chunk.frames() > 0) {
+      const float gain = in.port == "echo" ? echo_gain_ : gain_;
+      if (!s.resampler || s.resampler->in_rate() != chunk.rate) s.resampler.emplace(chunk.rate, rate_, 1);
+      std::vector<float> mono, out;
+      vita::audio::downmix(chunk.samples.data(), chunk.frames(), chunk.channels, mono);
+      s.resampler->process(mono.data(), mono.size(), out);
+      auto& to = hold ? s.held : s.queue;
+      for (float x : out) to.push_back(x * gain);
+    }
+    if (hold && mark.end) {
+      s.queue.insert(s.queue.end(), s.held.begin(), s.held.end());
+      s.held.clear();
+    }
   }
 
   void on_timer(vita::Context& ctx, int) override {
@@ -81,7 +102,8 @@ class SimulatedMicrophone final : public vita::Node {
  private:
   struct Source {
     std::optional<vita::audio::Resampler> resampler;
-    std::deque<float> queue;
+    std::deque<float> queue;  // playing
+    std::deque<float> held;   // an utterance waiting for its end mark (whole_utterances)
   };
 
   void publish_chunk(vita::Context& ctx) {
@@ -103,6 +125,7 @@ class SimulatedMicrophone final : public vita::Node {
   std::size_t chunk_frames_ = 320;
   double noise_sigma_ = 0.001, speedup_ = 1.0;
   float gain_ = 1.0f, echo_gain_ = 0.1f;
+  bool whole_utterances_ = true;
   std::mt19937 gen_;
   std::map<std::string, Source> sources_;
   std::int64_t started_ns_ = 0, period_ns_ = 20'000'000, published_ = 0;
