@@ -77,6 +77,23 @@ TEST_CASE("the voice demo runs a whole spoken session of 8 turns with durations 
     // The answer starts after the robot's line (after synthesis and flite's own lead-in; how
     // long that takes depends on the machine's load, so there is no upper bound).
     CHECK(t["silence_s"].get<double>() > 0.0);
+
+    // The turn's speech features (detector.speech_features over the turn's span of the room's
+    // audio): the span of the answer, mostly voiced, at the pitch of a male voice (flite's rms,
+    // about 100-130 Hz: 22-27 semitones above 27.5 Hz), audible.
+    REQUIRE(t.contains("speech_features"));
+    const json& sf = t["speech_features"];
+    REQUIRE(sf.is_object());
+    const double span_s = sf["end_s"].get<double>() - sf["start_s"].get<double>();
+    CHECK(span_s >= t["speech_s"].get<double>() - 1e-6);
+    CHECK(sf["speech_s"].get<double>() == Approx(t["speech_s"].get<double>()).margin(1e-9));
+    CHECK(sf["frames"].get<double>() == Approx(span_s * 100.0).margin(4.0));
+    CHECK(sf["voiced_frames"].get<double>() > 0.3 * sf["frames"].get<double>());
+    const json& f = sf["features"];
+    CHECK(f["F0semitoneFrom27.5Hz_sma3nz_amean"].get<double>() > 18.0);
+    CHECK(f["F0semitoneFrom27.5Hz_sma3nz_amean"].get<double>() < 30.0);
+    CHECK(f["Loudness_sma3_amean"].get<double>() > 0.1);
+    CHECK(f["duration_s"].get<double>() == Approx(span_s).margin(0.02));
   }
   CHECK(static_cast<double>(errors) / static_cast<double>(words) <= 0.25);
   // Every robot line is a WAV: greeting, introduction, explanation, first question, 7 replies, closing.

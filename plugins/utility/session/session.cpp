@@ -17,6 +17,7 @@
 #include <cstdio>
 #include <cstring>
 #include <ctime>
+#include <deque>
 #include <filesystem>
 #include <optional>
 #include <set>
@@ -137,6 +138,9 @@ class Session final : public vita::Node {
     c.optional_input("valence", "features", "Facial valence per frame (a feature named \"valence\")");
     c.optional_input("rupture", "event", "One event per detected interaction rupture");
     c.optional_input("log", "any", "Anything else to keep in events.jsonl");
+    c.optional_input("speech_features", "event",
+                     "detector.speech_features' `turn` events (speech_features per end of turn): each goes into its "
+                     "turn's line of turns.jsonl, matched by the turn's start_s and end_s");
     c.output("alert", "event", "label alert: flagged coachee input, for the researcher");
     c.output("baseline", "event",
              "label valence_baseline, once per session when the baseline span is over: {min, max, samples, span_s}");
@@ -152,6 +156,11 @@ class Session final : public vita::Node {
             "(simulated or replayed sessions that run faster than real time)")
         .def("steady")
         .one_of({"steady", "inputs"});
+    c.param("speech_features_wait_ms", vita::ParamType::integer,
+            "How long (wall clock) the line of a turn measured from audio waits for the turn's speech features when "
+            "they have not come by record_turn, once a features node has sent any (0: never wait)")
+        .def(3000)
+        .range(0, 60000);
     return c;
   }
 
@@ -162,9 +171,12 @@ class Session final : public vita::Node {
     if (!records.empty()) study_.records = records;
     window_s_ = p.get<double>("window_s");
     clock_follows_inputs_ = p.get<std::string>("clock") == "inputs";
+    features_wait_ = std::chrono::milliseconds(p.get<long long>("speech_features_wait_ms"));
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
+    // A features node is wired: from now on a turn's line waits for its features.
+    if (in.port == "speech_features") features_wired_ = true;
     if (!started_) return;
     latest_input_ns_ = std::max(latest_input_ns_, in.message.header.steady_ns);
     if (in.port == "valence") {
@@ -176,8 +188,18 @@ class Session final : public vita::Node {
       ++ruptures_;
       ++ruptures_since_repair_;
       rupture_windows_.insert(window_of(in.message.header.steady_ns));
+    } else if (in.port == "speech_features") {
+      const auto e = vita::msg::Event::from_message(in.message);
+      if (e.label == "speech_features") take_speech_features(ctx, e.data);
     }
     log_event(in.message);
+  }
+
+  void on_timer(vita::Context& ctx, int timer_id) override {
+    if (timer_id != held_timer_ || held_line_.is_null()) return;
+    ctx.log().warn("no speech features for turn {} within {} ms; its line is written without them",
+                   held_line_.value("turn", -1), features_wait_.count());
+    write_held_line(ctx);
   }
 
   vita::Message on_request(vita::Context& ctx, std::string_view service, const vita::Message& request) override {
@@ -188,7 +210,7 @@ class Session final : public vita::Node {
       announce_baseline(ctx, session_now());
       reply = observe(fields);
     }
-    else if (service == "record_turn") reply = record_turn(fields);
+    else if (service == "record_turn") reply = record_turn(ctx, fields);
     else if (service == "end") reply = end(ctx, fields);
     else throw std::runtime_error("unknown service " + std::string(service));
     vita::msg::Record r;
@@ -196,8 +218,8 @@ class Session final : public vita::Node {
     return r.to_message();
   }
 
-  void stop(vita::Context&) override {
-    if (started_ && !ended_) finish("stopped before the session ended");
+  void stop(vita::Context& ctx) override {
+    if (started_ && !ended_) finish(ctx, "stopped before the session ended");
     close_files();
   }
 
@@ -288,14 +310,19 @@ class Session final : public vita::Node {
                 {"ruptures", ruptures_}};
     // An answer that began over the robot's line (detector.vad's barge-in) is recorded as such.
     if (auto it = f.find("barge_in"); it != f.end() && it->is_boolean()) pending_["barge_in"] = *it;
+    // A turn measured from audio has a span in stream seconds: its speech features name the same.
+    pending_span_.reset();
+    if (f.contains("start_s") && f["start_s"].is_number() && f.contains("end_s") && f["end_s"].is_number())
+      pending_span_ = Span{f["start_s"].get<double>(), f["end_s"].get<double>()};
     turn_valence_sum_ = 0;
     turn_valence_n_ = 0;
     return {{"state", state}, {"reward", reward}, {"forced", forced}, {"turn", turn_}, {"ruptures", ruptures_},
             {"valence", pending_["valence"]}};
   }
 
-  json record_turn(const json& f) {
+  json record_turn(vita::Context& ctx, const json& f) {
     require_started("record_turn");
+    write_held_line(ctx);  // the previous turn's line goes first, with or without its features
     json line = pending_.is_null() ? json::object() : pending_;
     line["t_wall_ns"] = vita::wall_now_ns();
     for (auto it = f.begin(); it != f.end(); ++it) line[it.key()] = it.value();
@@ -308,10 +335,67 @@ class Session final : public vita::Node {
       if (action == "repair") ruptures_since_repair_ = 0;
       last_action_ = action;
     }
-    append_synced(turns_fd_, line.dump(-1, ' ', false, json::error_handler_t::replace) + "\n", dir_ / "turns.jsonl");
+    std::optional<Span> span = pending_span_;
     pending_ = nullptr;
+    pending_span_.reset();
     ++turn_;
+    if (span && attach_speech_features(line, *span)) {
+      write_line(line);
+    } else if (span && features_wired_ && features_wait_.count() > 0) {
+      // The features node is still summarising this turn (it needs the audio past its end):
+      // the line waits for them, bounded, and goes before any later line in any case.
+      held_line_ = std::move(line);
+      held_span_ = *span;
+      held_timer_ = ctx.add_timer(features_wait_);
+    } else {
+      write_line(line);
+    }
     return {{"turn", turn_}, {"counts", counts_}};
+  }
+
+  struct Span {
+    double start_s = 0, end_s = 0;
+    bool matches(const json& data) const {
+      constexpr double kSlack = 1e-6;  // the same doubles, through MessagePack and the blackboard
+      return std::abs(data.value("start_s", -1.0) - start_s) < kSlack && std::abs(data.value("end_s", -1.0) - end_s) < kSlack;
+    }
+  };
+
+  void write_line(const json& line) {
+    append_synced(turns_fd_, line.dump(-1, ' ', false, json::error_handler_t::replace) + "\n", dir_ / "turns.jsonl");
+  }
+
+  // Moves the features of the turn spanning `span` (if they came) into `line`.
+  bool attach_speech_features(json& line, const Span& span) {
+    for (auto it = features_.begin(); it != features_.end(); ++it) {
+      if (!span.matches(*it)) continue;
+      json features = std::move(*it);
+      features_.erase(it);
+      features.erase("turn");  // the features node's own count, not the session's turn
+      line["speech_features"] = std::move(features);
+      return true;
+    }
+    return false;
+  }
+
+  void take_speech_features(vita::Context& ctx, const json& data) {
+    features_.push_back(data);
+    if (!held_line_.is_null() && attach_speech_features(held_line_, held_span_)) {
+      write_held_line(ctx);
+      return;
+    }
+    // Features of turns the session never records (a turn dropped by the tree) are not kept
+    // for ever; events.jsonl has every one of them anyway.
+    constexpr std::size_t kKept = 16;
+    if (features_.size() > kKept) features_.pop_front();
+  }
+
+  void write_held_line(vita::Context& ctx) {
+    if (held_line_.is_null()) return;
+    ctx.cancel_timer(held_timer_);
+    if (!held_line_.contains("speech_features")) held_line_["speech_features"] = nullptr;
+    write_line(held_line_);
+    held_line_ = nullptr;
   }
 
   json end(vita::Context& ctx, const json& f) {
@@ -324,11 +408,12 @@ class Session final : public vita::Node {
                     {"categories", f.value("categories", json::object())}, {"record_dir", dir_.string()}};
       ctx.publish("alert", alert.to_message());
     }
-    finish(reason);
+    finish(ctx, reason);
     return {{"turns", turn_}, {"record_dir", dir_.string()}, {"reason", reason}};
   }
 
-  void finish(const std::string& reason) {
+  void finish(vita::Context& ctx, const std::string& reason) {
+    write_held_line(ctx);
     meta_["ended_utc"] = utc_stamp();
     meta_["end_reason"] = reason;
     meta_["turns_recorded"] = turn_;
@@ -434,6 +519,13 @@ class Session final : public vita::Node {
   fs::path dir_;
   int turns_fd_ = -1, events_fd_ = -1;
   json meta_, pending_;
+  std::optional<Span> pending_span_;          // the observed turn's speech, stream seconds
+  std::deque<json> features_;                 // speech_features data not yet in a line
+  std::chrono::milliseconds features_wait_{0};
+  json held_line_;                            // a recorded turn's line waiting for its features
+  Span held_span_;
+  int held_timer_ = -1;
+  bool features_wired_ = false;
   std::vector<int> counts_ = {0, 0, 0};
   int ruptures_ = 0, ruptures_since_repair_ = 0;
   std::set<long long> rupture_windows_;
