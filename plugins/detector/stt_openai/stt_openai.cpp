@@ -78,7 +78,8 @@ class OpenAiStt final : public vita::Node {
     if (in.port == "vad") {
       const auto e = vita::msg::Event::from_message(in.message);
       const double t = e.data.value("t_s", 0.0);
-      segments_.on_vad_event(e.label, t, e.data.value("start_s", t), audio_.end_s());
+      segments_.on_vad_event(e.label, t, e.data.value("start_s", t), audio_.end_s(), e.data.value("end", false));
+      if (audio_ended_ && segments_.vad_ended()) end_of_stream();
     } else {
       const auto chunk = vita::msg::AudioChunk::from_message(in.message);
       try {
@@ -87,7 +88,13 @@ class OpenAiStt final : public vita::Node {
         throw std::runtime_error("audio from " + in.message.header.source + ": " + e.what());
       }
       const auto mark = vita::audio::read_mark(in.message);
-      if (mark.end && mark.utterance.empty()) end_of_stream();
+      if (mark.end && mark.utterance.empty()) {
+        // As in detector.stt_pocketsphinx: the VAD may be far behind this port's audio, so an
+        // open segment ends at its final mark (or when the pipeline stops), not here.
+        audio_ended_ = true;
+        flush_audio();
+        if (segments_.vad_ended()) end_of_stream();
+      }
     }
     pump(ctx);
   }
@@ -98,8 +105,14 @@ class OpenAiStt final : public vita::Node {
   }
 
  private:
-  void end_of_stream() {
+  void flush_audio() {
+    if (flushed_) return;
     audio_.flush();
+    flushed_ = true;
+  }
+
+  void end_of_stream() {
+    flush_audio();
     segments_.end_of_stream(audio_.end_s());
   }
 
@@ -113,8 +126,10 @@ class OpenAiStt final : public vita::Node {
       } else if (seg.end_s && segments_.stream_ended()) {
         transcribe(ctx, seg.start_s, *seg.end_s);
         segments_.pop(*seg.end_s);
-      } else if (available_s - seg.start_s >= max_segment_s_) {
-        // An endless segment (a noisy room the VAD never leaves) goes in pieces.
+      } else if ((seg.end_s ? available_s : std::min(available_s, segments_.settled_s())) - seg.start_s >=
+                 max_segment_s_) {
+        // An endless segment (a noisy room the VAD never leaves) goes in pieces, once the VAD
+        // has settled that it goes on that long (its end may merely be late).
         const double cut = seg.start_s + max_segment_s_;
         transcribe(ctx, seg.start_s, cut);
         seg.start_s = cut;
@@ -195,6 +210,7 @@ class OpenAiStt final : public vita::Node {
   std::chrono::milliseconds timeout_{10000};
   vita::audio::SpeechAudio audio_{16000, 30.0};
   vita::audio::SegmentQueue segments_;
+  bool audio_ended_ = false, flushed_ = false;
   std::vector<std::int16_t> pcm_;
   double pre_roll_s_ = 0.2, post_roll_s_ = 0.15, max_segment_s_ = 30;
 };
