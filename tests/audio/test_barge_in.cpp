@@ -35,7 +35,7 @@ std::string barge_in_pipeline(const fs::path& dir, const Room& room) {
        "\"coachee/barge_in\" }\n\n";
   p += "[[node]]\nid = \"coachee_voice\"\nplugin = \"actuator.tts_flite\"\nparams = { voice = \"rms\" }\n"
        "inputs = { text = \"tree/interrupt\" }\n\n";
-  p += "[[node]]\nid = \"mic\"\nplugin = \"sensor.simulated_microphone\"\nparams = { noise_db = -60.0, echo_gain_db = " +
+  p += "[[node]]\nid = \"mic\"\nplugin = \"sensor.simulated_microphone\"\nparams = { whole_utterances = false, noise_db = -60.0, echo_gain_db = " +
        std::to_string(room.echo_gain_db) +
        " }\ninputs = { in = { from = \"coachee_voice/audio\", queue = 512, policy = \"block\" }, echo = { from = "
        "\"robot/played\", queue = 4096, policy = \"block\" } }\n\n";
@@ -88,6 +88,8 @@ Outcome run_room(const Room& room) {
 
 }  // namespace
 
+// The room plays the coachee's voice as flite streams it (whole_utterances = false): an
+// interruption should start as soon as its first words exist, not after the whole of it.
 TEST_CASE("barge-in: the coachee speaking over the robot stops the line, and the turn is theirs",
           "[audio][barge_in][flite]") {
   const Outcome o = run_room({});
@@ -173,7 +175,7 @@ TEST_CASE("barge-in: the session record shows the interrupted line, and the inte
        "something? It was my birthday that day.\"]\n\n";
   p += "[[node]]\nid = \"coachee_voice\"\nplugin = \"actuator.tts_flite\"\nparams = { voice = \"rms\" }\n"
        "inputs = { text = [\"answers/text\", \"interrupter/text\"] }\n\n";
-  p += "[[node]]\nid = \"mic\"\nplugin = \"sensor.simulated_microphone\"\nparams = { noise_db = -60.0, echo_gain_db = "
+  p += "[[node]]\nid = \"mic\"\nplugin = \"sensor.simulated_microphone\"\nparams = { whole_utterances = false, noise_db = -60.0, echo_gain_db = "
        "-20.0, speedup = 4.0 }\ninputs = { in = { from = \"coachee_voice/audio\", queue = 512, policy = \"block\" }, "
        "echo = { from = \"robot/played\", queue = 4096, policy = \"block\" } }\n\n";
   p += "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\nparams = { echo_gain_db = -16.0 }\n"
