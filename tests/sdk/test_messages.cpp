@@ -325,3 +325,78 @@ TEST_CASE("the body is written in the bytes nlohmann's to_msgpack writes, every 
   back_without_nan["floats"].erase(back_without_nan["floats"].size() - 1);
   CHECK(back_without_nan == without_nan);
 }
+
+namespace {
+
+// The envelope as its format says, assembled from nlohmann's MessagePack of each key and
+// value: a map of 8 in the writer's order (v, type, seq, t_steady, t_wall, src, blobs, body).
+std::vector<std::uint8_t> reference_envelope(const Message& m) {
+  std::vector<std::uint8_t> out{0x88};
+  auto add = [&](const char* key, const json& value) {
+    for (const json& part : {json(key), value}) {
+      const auto bytes = json::to_msgpack(part);
+      out.insert(out.end(), bytes.begin(), bytes.end());
+    }
+  };
+  add("v", kEnvelopeVersion);
+  add("type", m.type);
+  add("seq", m.header.seq);
+  add("t_steady", m.header.steady_ns);
+  add("t_wall", m.header.wall_ns);
+  add("src", m.header.source);
+  add("blobs", m.blobs.size());
+  add("body", m.body.json());
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("the envelope's bytes are those of its format, every header field at its edges", "[sdk][codec]") {
+  // Other-language nodes read the envelope with msgpack alone, and recorded sessions keep it:
+  // the writer's shortcuts must not change a byte. Every integer form of the header, and the
+  // string forms of type and source.
+  const std::int64_t ints[] = {0, 1, 127, 128, 255, 256, 65535, 65536, 4294967295LL, 4294967296LL, -1, -32, -33,
+                               -128, -129, -32768, -32769, -2147483648LL, -2147483649LL,
+                               std::numeric_limits<std::int64_t>::min(), std::numeric_limits<std::int64_t>::max()};
+  const std::string texts[] = {"", "record", std::string(31, 't'), std::string(32, 'u'), std::string(256, 'v'),
+                               std::string(65536, 'w')};
+  int checked = 0;
+  for (const std::int64_t v : ints) {
+    for (const std::string& text : texts) {
+      Message m;
+      m.type = text;
+      m.header.seq = static_cast<std::uint64_t>(v < 0 ? -(v + 1) : v);
+      m.header.steady_ns = v;
+      m.header.wall_ns = -v - 1;
+      m.header.source = text + "/out";
+      for (std::size_t b = 0; b < static_cast<std::size_t>(checked % 3); ++b) m.blobs.push_back(Blob::copy_of("ab", 2));
+      // Bodies of both kinds: bytes from a typed view, and an edited JSON tree.
+      if (checked % 2) m.body = {{"fields", {{"n", v}}}, {"payload", {{"blob", 0}}}};
+      else m = [&] {
+        msg::Text t;
+        t.text = text;
+        Message typed = t.to_message();
+        typed.header = m.header;
+        typed.blobs = m.blobs;
+        return typed;
+      }();
+      const std::vector<std::uint8_t> want = reference_envelope(m);
+      std::vector<std::uint8_t> got;
+      encode_envelope(m, got);
+      INFO("integer " << v << ", text of " << text.size() << " bytes");
+      REQUIRE(got == want);
+      CHECK(encode(m).envelope == want);
+      // And back: the decoder reads every field as written.
+      std::vector<Blob> blobs(m.blobs);
+      const Message back = decode(std::as_bytes(std::span(got)), std::move(blobs));
+      CHECK(back.type == m.type);
+      CHECK(back.header.seq == m.header.seq);
+      CHECK(back.header.steady_ns == m.header.steady_ns);
+      CHECK(back.header.wall_ns == m.header.wall_ns);
+      CHECK(back.header.source == m.header.source);
+      CHECK(back.body == m.body);
+      ++checked;
+    }
+  }
+  CHECK(checked == 126);
+}
