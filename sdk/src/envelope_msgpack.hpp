@@ -21,9 +21,111 @@
 
 namespace vita::detail::mp {
 
+// The MessagePack forms, each written at a raw position that has room for its largest size:
+// the writers below check for room once per value (or once per envelope header), not once
+// per byte. Each returns the position after what it wrote.
+namespace form {
+
+inline constexpr std::size_t kMaxScalar = 9;     // a type byte and 8 bytes of integer or float
+inline constexpr std::size_t kMaxStrHeader = 5;  // also the largest array and map header
+
+[[gnu::always_inline]] inline std::uint8_t* big_endian(std::uint8_t* at, std::uint64_t v, int bytes) {
+  for (int i = bytes - 1; i >= 0; --i, v >>= 8) at[i] = static_cast<std::uint8_t>(v);
+  return at + bytes;
+}
+
+[[gnu::always_inline]] inline std::uint8_t* bytes(std::uint8_t* at, const void* data, std::size_t n) {
+  if (n) std::memcpy(at, data, n);
+  return at + n;
+}
+
+// The smallest form, as nlohmann::json::to_msgpack writes it.
+inline std::uint8_t* uint(std::uint8_t* p, std::uint64_t v) {
+  if (v < 128) {
+    *p = static_cast<std::uint8_t>(v);
+    return p + 1;
+  }
+  if (v <= 0xff) {
+    p[0] = 0xcc;
+    p[1] = static_cast<std::uint8_t>(v);
+    return p + 2;
+  }
+  if (v <= 0xffff) {
+    *p = 0xcd;
+    return big_endian(p + 1, v, 2);
+  }
+  if (v <= 0xffffffffu) {
+    *p = 0xce;
+    return big_endian(p + 1, v, 4);
+  }
+  *p = 0xcf;
+  return big_endian(p + 1, v, 8);
+}
+
+// The smallest form, as nlohmann::json::to_msgpack writes a signed integer.
+inline std::uint8_t* sint(std::uint8_t* p, std::int64_t v) {
+  if (v >= 0) return uint(p, static_cast<std::uint64_t>(v));
+  if (v >= -32) {
+    *p = static_cast<std::uint8_t>(static_cast<std::int8_t>(v));
+    return p + 1;
+  }
+  if (v >= INT8_MIN) {
+    p[0] = 0xd0;
+    p[1] = static_cast<std::uint8_t>(static_cast<std::int8_t>(v));
+    return p + 2;
+  }
+  if (v >= INT16_MIN) {
+    *p = 0xd1;
+    return big_endian(p + 1, static_cast<std::uint16_t>(static_cast<std::int16_t>(v)), 2);
+  }
+  if (v >= INT32_MIN) {
+    *p = 0xd2;
+    return big_endian(p + 1, static_cast<std::uint32_t>(static_cast<std::int32_t>(v)), 4);
+  }
+  *p = 0xd3;
+  return big_endian(p + 1, static_cast<std::uint64_t>(v), 8);
+}
+
+inline std::uint8_t* str_header(std::uint8_t* p, std::size_t n) {
+  if (n < 32) {
+    *p = static_cast<std::uint8_t>(0xa0 | n);
+    return p + 1;
+  }
+  if (n < 256) {
+    p[0] = 0xd9;
+    p[1] = static_cast<std::uint8_t>(n);
+    return p + 2;
+  }
+  if (n < 65536) {
+    *p = 0xda;
+    return big_endian(p + 1, n, 2);
+  }
+  *p = 0xdb;
+  return big_endian(p + 1, n, 4);
+}
+
+// Needs room for kMaxStrHeader + s.size() bytes.
+inline std::uint8_t* str(std::uint8_t* p, std::string_view s) { return bytes(str_header(p, s.size()), s.data(), s.size()); }
+
+// fixarray/fixmap up to 15 entries, then the 16- and 32-bit forms (fix | 0x0c, ... + 1).
+inline std::uint8_t* container_header(std::uint8_t* p, std::size_t n, std::uint8_t fix, std::uint8_t form16) {
+  if (n < 16) {
+    *p = static_cast<std::uint8_t>(fix | n);
+    return p + 1;
+  }
+  if (n <= 0xffff) {
+    *p = form16;
+    return big_endian(p + 1, n, 2);
+  }
+  *p = static_cast<std::uint8_t>(form16 + 1);
+  return big_endian(p + 1, n, 4);
+}
+
+}  // namespace form
+
 // Appends to `out` (a std::vector<std::uint8_t> or a std::string). It writes into room it
-// makes ahead and trims `out` to what was written when it goes out of scope: a byte costs a
-// compare and a store, not a push_back call.
+// makes ahead and trims `out` to what was written when it goes out of scope: a value costs
+// one check for room and its stores, not a push_back call per byte.
 template <typename Bytes>
 class BasicWriter {
  public:
@@ -32,79 +134,36 @@ class BasicWriter {
   BasicWriter(const BasicWriter&) = delete;
   BasicWriter& operator=(const BasicWriter&) = delete;
 
-  void map_header(std::size_t n) { container_header(n, 0x80, 0xde); }
-  void array_header(std::size_t n) { container_header(n, 0x90, 0xdc); }
+  void map_header(std::size_t n) { commit(form::container_header(room(form::kMaxStrHeader), n, 0x80, 0xde)); }
+  void array_header(std::size_t n) { commit(form::container_header(room(form::kMaxStrHeader), n, 0x90, 0xdc)); }
   void nil() { byte(0xc0); }
   void boolean(bool b) { byte(b ? 0xc3 : 0xc2); }
   // Raw MessagePack bytes of complete values, written as they are.
-  void raw(const void* data, std::size_t n) { put(data, n); }
-  void str(std::string_view s) {
-    const auto n = s.size();
-    if (n < 32) {
-      byte(static_cast<std::uint8_t>(0xa0 | n));
-    } else if (n < 256) {
-      byte(0xd9);
-      byte(static_cast<std::uint8_t>(n));
-    } else if (n < 65536) {
-      byte(0xda);
-      be16(static_cast<std::uint16_t>(n));
-    } else {
-      byte(0xdb);
-      be32(static_cast<std::uint32_t>(n));
-    }
-    put(s.data(), n);
-  }
-  // The smallest form, as nlohmann::json::to_msgpack writes it.
-  void uint(std::uint64_t v) {
-    if (v < 128) {
-      byte(static_cast<std::uint8_t>(v));
-    } else if (v <= 0xff) {
-      byte(0xcc);
-      byte(static_cast<std::uint8_t>(v));
-    } else if (v <= 0xffff) {
-      byte(0xcd);
-      be16(static_cast<std::uint16_t>(v));
-    } else if (v <= 0xffffffffu) {
-      byte(0xce);
-      be32(static_cast<std::uint32_t>(v));
-    } else {
-      byte(0xcf);
-      be64(v);
-    }
-  }
-  // The smallest form, as nlohmann::json::to_msgpack writes a signed integer.
-  void sint(std::int64_t v) {
-    if (v >= 0) return uint(static_cast<std::uint64_t>(v));
-    if (v >= -32) return byte(static_cast<std::uint8_t>(static_cast<std::int8_t>(v)));
-    if (v >= INT8_MIN) {
-      byte(0xd0);
-      return byte(static_cast<std::uint8_t>(static_cast<std::int8_t>(v)));
-    }
-    if (v >= INT16_MIN) {
-      byte(0xd1);
-      return be16(static_cast<std::uint16_t>(static_cast<std::int16_t>(v)));
-    }
-    if (v >= INT32_MIN) {
-      byte(0xd2);
-      return be32(static_cast<std::uint32_t>(static_cast<std::int32_t>(v)));
-    }
-    byte(0xd3);
-    be64(static_cast<std::uint64_t>(v));
+  void raw(const void* data, std::size_t n) { commit(form::bytes(room(n), data, n)); }
+  void str(std::string_view s) { commit(form::str(room(form::kMaxStrHeader + s.size()), s)); }
+  void uint(std::uint64_t v) { commit(form::uint(room(form::kMaxScalar), v)); }
+  void sint(std::int64_t v) { commit(form::sint(room(form::kMaxScalar), v)); }
+  // Several values at once: `write` gets a position with room for `at_most` bytes and
+  // returns the position after what it wrote (the form:: functions chain so).
+  template <typename Write>
+  void direct(std::size_t at_most, Write&& write) {
+    commit(write(room(at_most)));
   }
   // float32 when that keeps the value exactly, as nlohmann::json::to_msgpack does, else float64.
   void real(double d) {
+    std::uint8_t* p = room(form::kMaxScalar);
     const auto f = static_cast<float>(d);
     if (d >= static_cast<double>(std::numeric_limits<float>::lowest()) &&
         d <= static_cast<double>(std::numeric_limits<float>::max()) && static_cast<double>(f) == d) {
       std::uint32_t bits;
       std::memcpy(&bits, &f, sizeof bits);
-      byte(0xca);
-      return be32(bits);
+      *p = 0xca;
+      return commit(form::big_endian(p + 1, bits, 4));
     }
     std::uint64_t bits;
     std::memcpy(&bits, &d, sizeof bits);
-    byte(0xcb);
-    be64(bits);
+    *p = 0xcb;
+    commit(form::big_endian(p + 1, bits, 8));
   }
   // One JSON value, in the same bytes as nlohmann::json::to_msgpack (the smallest integer
   // and float forms), several times faster for the small bodies messages carry.
@@ -135,43 +194,27 @@ class BasicWriter {
       }
       case T::binary: {  // rare: nlohmann's own writer, for its choice among the ext forms
         const std::vector<std::uint8_t> bytes = nlohmann::json::to_msgpack(j);
-        return put(bytes.data(), bytes.size());
+        return raw(bytes.data(), bytes.size());
       }
       case T::discarded: return;
     }
   }
 
  private:
-  // fixarray/fixmap up to 15 entries, then the 16- and 32-bit forms (fix | 0x0c, ... + 1).
-  void container_header(std::size_t n, std::uint8_t fix, std::uint8_t form16) {
-    if (n < 16) {
-      byte(static_cast<std::uint8_t>(fix | n));
-    } else if (n <= 0xffff) {
-      byte(form16);
-      be16(static_cast<std::uint16_t>(n));
-    } else {
-      byte(static_cast<std::uint8_t>(form16 + 1));
-      be32(static_cast<std::uint32_t>(n));
-    }
-  }
+  // A position with room for `n` more bytes; commit() then says how far was written.
   [[gnu::always_inline]] std::uint8_t* room(std::size_t n) {
     if (used_ + n > out_.size()) [[unlikely]]
       grow(n);
-    std::uint8_t* at = reinterpret_cast<std::uint8_t*>(out_.data()) + used_;
-    used_ += n;
-    return at;
+    return reinterpret_cast<std::uint8_t*>(out_.data()) + used_;
+  }
+  [[gnu::always_inline]] void commit(std::uint8_t* end) {
+    used_ = static_cast<std::size_t>(end - reinterpret_cast<std::uint8_t*>(out_.data()));
   }
   [[gnu::noinline]] void grow(std::size_t n) { out_.resize(std::max(2 * out_.size(), used_ + n)); }
-  void put(const void* data, std::size_t n) {
-    if (n) std::memcpy(room(n), data, n);
-  }
-  void byte(std::uint8_t b) { *room(1) = b; }
-  void be16(std::uint16_t v) { big_endian(v, 2); }
-  void be32(std::uint32_t v) { big_endian(v, 4); }
-  void be64(std::uint64_t v) { big_endian(v, 8); }
-  void big_endian(std::uint64_t v, int bytes) {
-    std::uint8_t* at = room(static_cast<std::size_t>(bytes));
-    for (int i = bytes - 1; i >= 0; --i, v >>= 8) at[i] = static_cast<std::uint8_t>(v);
+  void byte(std::uint8_t b) {
+    std::uint8_t* p = room(1);
+    *p = b;
+    commit(p + 1);
   }
   Bytes& out_;
   std::size_t used_;
@@ -243,6 +286,12 @@ class Reader {
     double d;
     std::memcpy(&d, &bits, sizeof d);
     return d;
+  }
+  // Consumes `n` bytes if they are next, exactly as given (a key the reader expects there).
+  bool take(const std::uint8_t* expected, std::size_t n) {
+    if (static_cast<std::size_t>(end_ - p_) < n || std::memcmp(p_, expected, n) != 0) return false;
+    p_ += n;
+    return true;
   }
   bool is_str() const { return p_ < end_ && ((*p_ & 0xe0) == 0xa0 || *p_ == 0xd9 || *p_ == 0xda || *p_ == 0xdb); }
   std::string_view str() {

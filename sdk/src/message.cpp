@@ -102,24 +102,44 @@ void to_json(nlohmann::json& j, const Body& body) { j = body.json(); }
 
 // ---- Envelope ---------------------------------------------------------------------------
 
+namespace {
+
+// The envelope's keys as encode_envelope writes them (fixstr: 0xa0 | length, then the
+// letters). The map header, "v" and its value come first: the version is part of the layout.
+static_assert(kEnvelopeVersion >= 0 && kEnvelopeVersion < 128, "the version is a positive fixint");
+constexpr std::uint8_t kHeadKeys[] = {0x88, 0xa1, 'v', kEnvelopeVersion, 0xa4, 't', 'y', 'p', 'e'};
+constexpr std::uint8_t kSeqKey[] = {0xa3, 's', 'e', 'q'};
+constexpr std::uint8_t kSteadyKey[] = {0xa8, 't', '_', 's', 't', 'e', 'a', 'd', 'y'};
+constexpr std::uint8_t kWallKey[] = {0xa6, 't', '_', 'w', 'a', 'l', 'l'};
+constexpr std::uint8_t kSourceKey[] = {0xa3, 's', 'r', 'c'};
+constexpr std::uint8_t kBlobsKey[] = {0xa5, 'b', 'l', 'o', 'b', 's'};
+constexpr std::uint8_t kBodyKey[] = {0xa4, 'b', 'o', 'd', 'y'};
+
+}  // namespace
+
 void encode_envelope(const Message& m, std::vector<std::uint8_t>& out) {
-  detail::mp::Writer w(out, 80 + m.type.size() + m.header.source.size() + detail::BodyAccess::size_hint(m.body));
-  w.map_header(8);
-  w.str("v");
-  w.uint(kEnvelopeVersion);
-  w.str("type");
-  w.str(m.type);
-  w.str("seq");
-  w.uint(m.header.seq);
-  w.str("t_steady");
-  w.sint(m.header.steady_ns);
-  w.str("t_wall");
-  w.sint(m.header.wall_ns);
-  w.str("src");
-  w.str(m.header.source);
-  w.str("blobs");
-  w.uint(m.blobs.size());
-  w.str("body");
+  namespace form = detail::mp::form;
+  // Everything before the body in one go: one check for room, the keys as constant bytes.
+  const std::size_t header_bytes = sizeof kHeadKeys + form::kMaxStrHeader + m.type.size() + sizeof kSeqKey +
+                                   sizeof kSteadyKey + sizeof kWallKey + sizeof kSourceKey + form::kMaxStrHeader +
+                                   m.header.source.size() + sizeof kBlobsKey + 4 * form::kMaxScalar +
+                                   sizeof kBodyKey;
+  detail::mp::Writer w(out, header_bytes + detail::BodyAccess::size_hint(m.body));
+  w.direct(header_bytes, [&](std::uint8_t* p) {
+    p = form::bytes(p, kHeadKeys, sizeof kHeadKeys);
+    p = form::str(p, m.type);
+    p = form::bytes(p, kSeqKey, sizeof kSeqKey);
+    p = form::uint(p, m.header.seq);
+    p = form::bytes(p, kSteadyKey, sizeof kSteadyKey);
+    p = form::sint(p, m.header.steady_ns);
+    p = form::bytes(p, kWallKey, sizeof kWallKey);
+    p = form::sint(p, m.header.wall_ns);
+    p = form::bytes(p, kSourceKey, sizeof kSourceKey);
+    p = form::str(p, m.header.source);
+    p = form::bytes(p, kBlobsKey, sizeof kBlobsKey);
+    p = form::uint(p, m.blobs.size());
+    return form::bytes(p, kBodyKey, sizeof kBodyKey);
+  });
   detail::BodyAccess::write(w, m.body);
 }
 
@@ -153,8 +173,55 @@ struct FieldBytes {
 
 }  // namespace
 
+namespace {
+
+// The layout encode_envelope writes, read by position: the keys in its order, each value of
+// its field's type, the body a readable value that ends the envelope, and as many blobs as
+// it says. Anything else (another writer's key order, an unknown key, a field that is wrong)
+// returns false having changed nothing, and decode's general reader below takes over and
+// names what is wrong.
+bool decode_own_layout(const std::uint8_t* base, std::size_t size, std::vector<Blob>& blobs, Message& out) {
+  try {
+    detail::mp::Reader r(base, size);
+    if (!r.take(kHeadKeys, sizeof kHeadKeys) || !r.is_str()) return false;
+    const std::string_view type = r.str();
+    if (!r.take(kSeqKey, sizeof kSeqKey)) return false;
+    const std::int64_t seq = r.integer();
+    if (seq < 0 || !r.take(kSteadyKey, sizeof kSteadyKey)) return false;
+    const std::int64_t steady = r.integer();
+    if (!r.take(kWallKey, sizeof kWallKey)) return false;
+    const std::int64_t wall = r.integer();
+    if (!r.take(kSourceKey, sizeof kSourceKey) || !r.is_str()) return false;
+    const std::string_view source = r.str();
+    if (!r.take(kBlobsKey, sizeof kBlobsKey)) return false;
+    const std::int64_t count = r.integer();
+    if (count < 0 || static_cast<std::size_t>(count) != blobs.size() || !r.take(kBodyKey, sizeof kBodyKey))
+      return false;
+    const std::uint8_t* body = r.position();
+    r.skip(/*readable=*/true);  // checked as a JSON tree would read it, and kept as bytes
+    if (!r.at_end()) return false;
+    out.type.assign(type);
+    out.header.seq = static_cast<std::uint64_t>(seq);
+    out.header.steady_ns = steady;
+    out.header.wall_ns = wall;
+    out.header.source.assign(source);
+    out.body = detail::BodyAccess::adopt(
+        std::string(reinterpret_cast<const char*>(body), static_cast<std::size_t>(base + size - body)));
+    out.blobs = std::move(blobs);
+    return true;
+  } catch (const std::runtime_error&) {
+    return false;  // malformed: the general reader says how
+  }
+}
+
+}  // namespace
+
 Message decode(std::span<const std::byte> bytes, std::vector<Blob> blobs) {
   const auto* base = reinterpret_cast<const std::uint8_t*>(bytes.data());
+  {
+    Message own;
+    if (decode_own_layout(base, bytes.size(), blobs, own)) return own;
+  }
   // The envelope's fields by position in kKeys; unknown keys (a newer writer's) are skipped.
   static constexpr std::string_view kKeys[] = {"v", "type", "seq", "t_steady", "t_wall", "src", "body", "blobs"};
   enum Field : std::size_t { kVersion, kType, kSeq, kSteady, kWall, kSource, kBody, kBlobs, kUnknown };

@@ -4,6 +4,9 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+#include <iterator>
+
 using namespace vita;
 using Catch::Matchers::Contains;
 using nlohmann::json;
@@ -107,5 +110,63 @@ TEST_CASE("typed views refuse bodies that do not fit", "[sdk][codec]") {
     e["blobs"] = 1;
     CHECK_THROWS_WITH(msg::FeatureVector::from_message(decode_json(e, {Blob::copy_of("abcde", 5)})),
                       Contains("multiple of 8"));
+  }
+}
+
+TEST_CASE("an envelope in the writer's own layout that is wrong gets the same errors", "[sdk][codec]") {
+  // decode reads its own writer's layout by position and hands anything unexpected to the
+  // general reader, which names the fault: a damaged envelope must never decode by accident.
+  Message m;
+  m.type = "text";
+  m.header = {7, 10, 20, "asr/text"};
+  m.body = {{"text", "hello"}};
+  m.blobs.push_back(Blob::copy_of("x", 1));
+  std::vector<std::uint8_t> good;
+  encode_envelope(m, good);
+  auto decode_bytes = [](const std::vector<std::uint8_t>& bytes, std::vector<Blob> blobs) {
+    return decode(std::as_bytes(std::span(bytes)), std::move(blobs));
+  };
+  const Message back = decode_bytes(good, {Blob::copy_of("x", 1)});
+  CHECK(back.header.seq == 7);
+  CHECK(msg::Text::from_message(back).text == "hello");
+
+  SECTION("every truncation is refused") {
+    for (std::size_t n = 0; n < good.size(); ++n) {
+      INFO("first " << n << " bytes");
+      CHECK_THROWS_AS(decode_bytes({good.begin(), good.begin() + static_cast<long>(n)}, {Blob::copy_of("x", 1)}),
+                      std::runtime_error);
+    }
+  }
+  SECTION("a byte after the body") {
+    auto longer = good;
+    longer.push_back(0xc0);
+    CHECK_THROWS_WITH(decode_bytes(longer, {Blob::copy_of("x", 1)}), Contains("trailing bytes"));
+  }
+  SECTION("another version") {
+    auto other = good;
+    other[3] = 2;  // 0x88, "v", then the version
+    CHECK_THROWS_WITH(decode_bytes(other, {Blob::copy_of("x", 1)}), Contains("envelope version 2 is not 1"));
+  }
+  SECTION("blob count differs from the parts that arrived") {
+    CHECK_THROWS_WITH(decode_bytes(good, {}), Contains("announces 1 blobs, 0 arrived"));
+  }
+  SECTION("a negative sequence number") {
+    Message negative = m;
+    std::vector<std::uint8_t> bytes;
+    encode_envelope(negative, bytes);
+    // seq 7 is the fixint after "seq"; 0xff is the fixint -1.
+    const std::uint8_t seq_key[] = {0xa3, 's', 'e', 'q', 0x07};
+    auto at = std::search(bytes.begin(), bytes.end(), std::begin(seq_key), std::end(seq_key));
+    REQUIRE(at != bytes.end());
+    *(at + 4) = 0xff;
+    CHECK_THROWS_WITH(decode_bytes(bytes, {Blob::copy_of("x", 1)}), Contains("'seq' has the wrong type"));
+  }
+  SECTION("a body that is not readable") {
+    auto bad = good;
+    const std::uint8_t body_key[] = {0xa4, 'b', 'o', 'd', 'y', 0x81};
+    auto at = std::search(bad.begin(), bad.end(), std::begin(body_key), std::end(body_key));
+    REQUIRE(at != bad.end());
+    *(at + 5) = 0xc1;  // the body's map header becomes a byte MessagePack never uses
+    CHECK_THROWS_WITH(decode_bytes(bad, {Blob::copy_of("x", 1)}), Contains("not MessagePack"));
   }
 }
