@@ -35,6 +35,8 @@ foreach(area_dir ${test_areas})
   add_executable(test_${area} ${area_sources})
   target_compile_options(test_${area} PRIVATE ${VITA_WARNINGS})
   target_link_libraries(test_${area} PRIVATE vita_test_main)
+  # Tests of the core's own parts (the bus's wire format) include its private headers.
+  target_include_directories(test_${area} PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
   add_dependencies(test_${area} vita)
   catch_discover_tests(test_${area} WORKING_DIRECTORY ${PROJECT_BINARY_DIR}
     PROPERTIES ENVIRONMENT "VITA_PLUGIN_PATH=")

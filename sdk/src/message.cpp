@@ -178,37 +178,32 @@ namespace {
 // The layout encode_envelope writes, read by position: the keys in its order, each value of
 // its field's type, the body a readable value that ends the envelope, and as many blobs as
 // it says. Anything else (another writer's key order, an unknown key, a field that is wrong)
-// returns false having changed nothing, and decode's general reader below takes over and
-// names what is wrong.
-bool decode_own_layout(const std::uint8_t* base, std::size_t size, std::vector<Blob>& blobs, Message& out) {
+// returns false, and decode's general reader below takes over and names what is wrong.
+struct OwnLayout {
+  std::string_view type, source;
+  std::int64_t seq = 0, steady = 0, wall = 0;
+  const std::uint8_t* body = nullptr;
+};
+
+bool read_own_layout(const std::uint8_t* base, std::size_t size, std::size_t blobs, OwnLayout& out) {
   try {
     detail::mp::Reader r(base, size);
     if (!r.take(kHeadKeys, sizeof kHeadKeys) || !r.is_str()) return false;
-    const std::string_view type = r.str();
+    out.type = r.str();
     if (!r.take(kSeqKey, sizeof kSeqKey)) return false;
-    const std::int64_t seq = r.integer();
-    if (seq < 0 || !r.take(kSteadyKey, sizeof kSteadyKey)) return false;
-    const std::int64_t steady = r.integer();
+    out.seq = r.integer();
+    if (out.seq < 0 || !r.take(kSteadyKey, sizeof kSteadyKey)) return false;
+    out.steady = r.integer();
     if (!r.take(kWallKey, sizeof kWallKey)) return false;
-    const std::int64_t wall = r.integer();
+    out.wall = r.integer();
     if (!r.take(kSourceKey, sizeof kSourceKey) || !r.is_str()) return false;
-    const std::string_view source = r.str();
+    out.source = r.str();
     if (!r.take(kBlobsKey, sizeof kBlobsKey)) return false;
     const std::int64_t count = r.integer();
-    if (count < 0 || static_cast<std::size_t>(count) != blobs.size() || !r.take(kBodyKey, sizeof kBodyKey))
-      return false;
-    const std::uint8_t* body = r.position();
+    if (count < 0 || static_cast<std::size_t>(count) != blobs || !r.take(kBodyKey, sizeof kBodyKey)) return false;
+    out.body = r.position();
     r.skip(/*readable=*/true);  // checked as a JSON tree would read it, and kept as bytes
-    if (!r.at_end()) return false;
-    out.type.assign(type);
-    out.header.seq = static_cast<std::uint64_t>(seq);
-    out.header.steady_ns = steady;
-    out.header.wall_ns = wall;
-    out.header.source.assign(source);
-    out.body = detail::BodyAccess::adopt(
-        std::string(reinterpret_cast<const char*>(body), static_cast<std::size_t>(base + size - body)));
-    out.blobs = std::move(blobs);
-    return true;
+    return r.at_end();
   } catch (const std::runtime_error&) {
     return false;  // malformed: the general reader says how
   }
@@ -218,9 +213,12 @@ bool decode_own_layout(const std::uint8_t* base, std::size_t size, std::vector<B
 
 Message decode(std::span<const std::byte> bytes, std::vector<Blob> blobs) {
   const auto* base = reinterpret_cast<const std::uint8_t*>(bytes.data());
-  {
-    Message own;
-    if (decode_own_layout(base, bytes.size(), blobs, own)) return own;
+  if (OwnLayout own; read_own_layout(base, bytes.size(), blobs.size(), own)) {
+    const auto* body = reinterpret_cast<const char*>(own.body);
+    return Message{std::string(own.type),
+                   Header{static_cast<std::uint64_t>(own.seq), own.steady, own.wall, std::string(own.source)},
+                   detail::BodyAccess::adopt(std::string(body, reinterpret_cast<const char*>(base) + bytes.size())),
+                   std::move(blobs)};
   }
   // The envelope's fields by position in kKeys; unknown keys (a newer writer's) are skipped.
   static constexpr std::string_view kKeys[] = {"v", "type", "seq", "t_steady", "t_wall", "src", "body", "blobs"};

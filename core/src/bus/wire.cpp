@@ -19,8 +19,10 @@ void append_frames(std::vector<zmq::message_t>& frames, const Message& message) 
   frames.reserve(frames.size() + 1 + message.blobs.size());
   frames.emplace_back(envelope.data(), envelope.size());
   for (const Blob& blob : message.blobs) {
-    if (blob.size() == 0) {
-      frames.emplace_back();
+    if (blob.size() < kCopiedBlobBytes) {
+      // Copied: cheaper than lending it (see kCopiedBlobBytes), and the sender's buffer is
+      // free again at once. ZeroMQ keeps up to 33 bytes inside the frame, allocating nothing.
+      frames.emplace_back(blob.data(), blob.size());
       continue;
     }
     auto* keep = new std::shared_ptr<const void>(blob.owner());

@@ -15,6 +15,14 @@ namespace vita::core::wire {
 // The envelope type that marks the end of a stream; never handed to node code.
 inline constexpr const char* kEndOfStream = "vita.eos";
 
+// Blobs smaller than this are copied into their frame; larger ones are lent to ZeroMQ (no
+// copy; the frame keeps the blob's owner alive until it is sent or, inproc, until the
+// receiver drops it). Lending costs a second allocation (ZeroMQ's record of the lent
+// buffer), a heap-held reference to the owner, an atomic count on the owner shared by both
+// threads, and on the receiver a call back and two frees of memory the sender allocated;
+// copying a kilobyte costs less than that (callgrind figures in docs/PERFORMANCE.md).
+inline constexpr std::size_t kCopiedBlobBytes = 1024;
+
 // Appends the frames of `message` to `frames`.
 void append_frames(std::vector<zmq::message_t>& frames, const Message& message);
 
