@@ -470,7 +470,25 @@ class Reader {
     return o;
   }
   void skip_n(std::uint64_t values, bool readable, int depth) {
-    for (std::uint64_t i = 0; i < values; ++i) skip(readable, depth + 1);
+    // Most of a body's values are small integers, nil, booleans and short strings (its
+    // keys): stepped over here without a call. Only where skip() would not refuse them as
+    // too deep, so that the two ways agree.
+    const bool inline_scalars = depth + 1 <= kMaxDepth;
+    for (std::uint64_t i = 0; i < values; ++i) {
+      if (inline_scalars && p_ < end_) {
+        const std::uint8_t b = *p_;
+        if (b < 0x80 || b >= 0xe0 || b == 0xc0 || b == 0xc2 || b == 0xc3) {
+          ++p_;
+          continue;
+        }
+        if ((b & 0xe0) == 0xa0) {
+          ++p_;
+          advance(b & 0x1f);
+          continue;
+        }
+      }
+      skip(readable, depth + 1);
+    }
   }
   const std::uint8_t* p_;
   const std::uint8_t* end_;

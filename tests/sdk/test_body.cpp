@@ -301,3 +301,16 @@ TEST_CASE("typed views read bodies given as JSON, and name the field a wrong val
   m.blobs = {Blob::copy_of("abcd", 4)};
   CHECK(msg::AudioChunk::from_message(m).samples.size() == 1);
 }
+
+TEST_CASE("a body nested 256 levels deep is read, one level more is refused", "[sdk][body]") {
+  // The check steps over scalars inside containers without a call; the limit must stay where
+  // the reader's is, for a scalar, a string and a container at the innermost level.
+  for (const json& innermost : {json(1), json("s"), json::object()}) {
+    json at_limit = innermost;
+    for (int i = 0; i < 256; ++i) at_limit = json::array({at_limit});
+    const auto ok = json::to_msgpack(at_limit);
+    CHECK(Body::from_msgpack(ok).json() == at_limit);
+    const auto too_deep = json::to_msgpack(json::array({at_limit}));
+    CHECK_THROWS_WITH(Body::from_msgpack(too_deep), Contains("nesting too deep"));
+  }
+}
