@@ -377,39 +377,65 @@ class Reader {
   }
 
   // Steps over one complete value of any type. With `readable`, only over one that value()
-  // reads (no ext types), as a check that costs no allocation.
+  // reads (no ext types), as a check that costs no allocation. Iterative: a container
+  // pushes what is left of its parent and the loop goes on with its elements, so a body
+  // costs a few instructions per value, not a call. A value nested deeper than kMaxDepth
+  // (counting from `depth`) is refused, as value() refuses it.
   void skip(bool readable = false, int depth = 0) {
-    if (depth > kMaxDepth) throw std::runtime_error("nesting too deep");
-    const std::uint8_t b = byte();
-    if (b < 0x80 || b >= 0xe0 || b == 0xc0 || b == 0xc2 || b == 0xc3) return;
-    if ((b & 0xf0) == 0x80) return skip_n(2ull * (b & 0x0f), readable, depth);
-    if ((b & 0xf0) == 0x90) return skip_n(b & 0x0f, readable, depth);
-    if ((b & 0xe0) == 0xa0) return advance(b & 0x1f);
-    if (readable && ((b >= 0xc7 && b <= 0xc9) || (b >= 0xd4 && b <= 0xd8)))
-      throw std::runtime_error("unsupported MessagePack type byte " + std::to_string(b));
-    switch (b) {
-      case 0xc4: case 0xd9: return advance(be(1));
-      case 0xc5: case 0xda: return advance(be(2));
-      case 0xc6: case 0xdb: return advance(be(4));
-      case 0xc7: return advance(be(1) + 1);
-      case 0xc8: return advance(be(2) + 1);
-      case 0xc9: return advance(be(4) + 1);
-      case 0xca: return advance(4);
-      case 0xcb: return advance(8);
-      case 0xcc: case 0xd0: return advance(1);
-      case 0xcd: case 0xd1: return advance(2);
-      case 0xce: case 0xd2: return advance(4);
-      case 0xcf: case 0xd3: return advance(8);
-      case 0xd4: return advance(2);
-      case 0xd5: return advance(3);
-      case 0xd6: return advance(5);
-      case 0xd7: return advance(9);
-      case 0xd8: return advance(17);
-      case 0xdc: return skip_n(be(2), readable, depth);
-      case 0xdd: return skip_n(be(4), readable, depth);
-      case 0xde: return skip_n(2 * be(2), readable, depth);
-      case 0xdf: return skip_n(2 * be(4), readable, depth);
-      default: throw std::runtime_error("invalid MessagePack byte " + std::to_string(b));
+    std::uint64_t left = 1;                     // values still to step over at this level
+    std::uint64_t parents[kMaxDepth + 1];       // what was left at each enclosing level
+    int open = 0;                               // how many of them there are
+    while (true) {
+      if (left == 0) {
+        if (open == 0) return;
+        left = parents[--open];
+        --depth;
+        continue;
+      }
+      --left;
+      if (depth > kMaxDepth) throw std::runtime_error("nesting too deep");
+      const std::uint8_t b = byte();
+      if (b < 0x80 || b >= 0xe0 || b == 0xc0 || b == 0xc2 || b == 0xc3) continue;
+      std::uint64_t elements = 0;  // of a container that starts here
+      if ((b & 0xf0) == 0x80) {
+        elements = 2ull * (b & 0x0f);
+      } else if ((b & 0xf0) == 0x90) {
+        elements = b & 0x0f;
+      } else if ((b & 0xe0) == 0xa0) {
+        advance(b & 0x1f);
+        continue;
+      } else {
+        if (readable && ((b >= 0xc7 && b <= 0xc9) || (b >= 0xd4 && b <= 0xd8)))
+          throw std::runtime_error("unsupported MessagePack type byte " + std::to_string(b));
+        switch (b) {
+          case 0xc4: case 0xd9: advance(be(1)); continue;
+          case 0xc5: case 0xda: advance(be(2)); continue;
+          case 0xc6: case 0xdb: advance(be(4)); continue;
+          case 0xc7: advance(be(1) + 1); continue;
+          case 0xc8: advance(be(2) + 1); continue;
+          case 0xc9: advance(be(4) + 1); continue;
+          case 0xca: advance(4); continue;
+          case 0xcb: advance(8); continue;
+          case 0xcc: case 0xd0: advance(1); continue;
+          case 0xcd: case 0xd1: advance(2); continue;
+          case 0xce: case 0xd2: advance(4); continue;
+          case 0xcf: case 0xd3: advance(8); continue;
+          case 0xd4: advance(2); continue;
+          case 0xd5: advance(3); continue;
+          case 0xd6: advance(5); continue;
+          case 0xd7: advance(9); continue;
+          case 0xd8: advance(17); continue;
+          case 0xdc: elements = be(2); break;
+          case 0xdd: elements = be(4); break;
+          case 0xde: elements = 2 * be(2); break;
+          case 0xdf: elements = 2 * be(4); break;
+          default: throw std::runtime_error("invalid MessagePack byte " + std::to_string(b));
+        }
+      }
+      if (elements == 0) continue;
+      parents[open++] = left;  // open <= depth - (the caller's depth) + 1 <= kMaxDepth + 1
+      left = elements;
+      ++depth;
     }
   }
 
@@ -468,27 +494,6 @@ class Reader {
         entries[std::move(name)] = value(depth + 1);
     }
     return o;
-  }
-  void skip_n(std::uint64_t values, bool readable, int depth) {
-    // Most of a body's values are small integers, nil, booleans and short strings (its
-    // keys): stepped over here without a call. Only where skip() would not refuse them as
-    // too deep, so that the two ways agree.
-    const bool inline_scalars = depth + 1 <= kMaxDepth;
-    for (std::uint64_t i = 0; i < values; ++i) {
-      if (inline_scalars && p_ < end_) {
-        const std::uint8_t b = *p_;
-        if (b < 0x80 || b >= 0xe0 || b == 0xc0 || b == 0xc2 || b == 0xc3) {
-          ++p_;
-          continue;
-        }
-        if ((b & 0xe0) == 0xa0) {
-          ++p_;
-          advance(b & 0x1f);
-          continue;
-        }
-      }
-      skip(readable, depth + 1);
-    }
   }
   const std::uint8_t* p_;
   const std::uint8_t* end_;
