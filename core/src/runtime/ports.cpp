@@ -65,6 +65,11 @@ void Ports::publish(OutputPort& out, Message message, const std::atomic<bool>& g
     wire::send_frames(out.pub, frames_, true);
   }
   if (out.pub_block) send_blocking(*out.pub_block, message, give_up);
+  // The sender's buffers are free when publish returns, as a node expects; the rest waits
+  // for the next wake-up (a burst beyond kMaxRetired is destroyed here).
+  message.blobs.clear();
+  if (retired_.size() >= kMaxRetired) retired_.clear();
+  retired_.push_back(std::move(message));
 }
 
 void Ports::publish_end_of_stream(const std::atomic<bool>& give_up) {
@@ -348,9 +353,12 @@ bool Ports::wait(std::optional<Clock::duration> timeout, zmq::socket_t* control)
       wait_for.tv_nsec = static_cast<long>(ns % 1'000'000'000);
     }
   }
-  if (::ppoll(pollfds_.data(), pollfds_.size(), limit, nullptr) < 0) {
-    if (errno == EINTR) return false;
-    throw std::system_error(errno, std::generic_category(), "ppoll");
+  const int polled = ::ppoll(pollfds_.data(), pollfds_.size(), limit, nullptr);
+  const int poll_error = errno;
+  retired_.clear();  // after the block: messages sent before it are no one's latency now
+  if (polled < 0) {
+    if (poll_error == EINTR) return false;
+    throw std::system_error(poll_error, std::generic_category(), "ppoll");
   }
   for (std::size_t k = 0; k < watched_.size(); ++k)
     if ((pollfds_[k].revents & (POLLIN | POLLERR)) && *watched_[k] == Readiness::idle) *watched_[k] = Readiness::woken;

@@ -102,7 +102,15 @@ class Ports {
   ClientPort* find_client(std::string_view name);
 
   // Stamps and sends. Waits while a block consumer is full, unless `give_up` becomes true.
+  // The message's blobs are released before it returns; the rest of the message (its body,
+  // a JSON tree if the node edited one) is destroyed when this participant next wakes up in
+  // wait(), not before it blocks: a consumer woken on this CPU runs only once the sender
+  // blocks, so what the sender does after the send is on the hop's latency path (see
+  // docs/PERFORMANCE.md, "busy machine").
   void publish(OutputPort& out, Message message, const std::atomic<bool>& give_up);
+  // How many sent messages wait to be destroyed (at most kMaxRetired).
+  std::size_t retired() const { return retired_.size(); }
+  static constexpr std::size_t kMaxRetired = 16;
   void publish_end_of_stream(const std::atomic<bool>& give_up);
 
   // Moves what arrived on input sockets into their queues, applying each queue's policy.
@@ -150,6 +158,7 @@ class Ports {
   // per message). A handler that calls or publishes reuses it too, so each use is done with
   // it before it runs node code.
   std::vector<zmq::message_t> frames_;
+  std::vector<Message> retired_;       // sent, destroyed by the next wait()
   std::vector<pollfd> pollfds_;        // reused by wait()
   std::vector<Readiness*> watched_;  // the state behind each of pollfds_
   zmq::socket_t* control_ = nullptr;
