@@ -1,6 +1,6 @@
 # vita_face_expression_net: face-api's expression network in C++ (Eigen), a static library
 # that the plugin, the tests and vita_bench link.
-add_library(vita_face_expression_net STATIC expression_net.cpp circumplex.cpp)
+add_library(vita_face_expression_net STATIC expression_net.cpp conv_ops.cpp ssd_mobilenet.cpp circumplex.cpp)
 target_include_directories(vita_face_expression_net PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(vita_face_expression_net PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json)
 target_compile_options(vita_face_expression_net PRIVATE ${VITA_WARNINGS})

@@ -1,5 +1,7 @@
 #include "vita_face/expression_net.hpp"
 
+#include "vita_face/conv_ops.hpp"
+
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
@@ -92,51 +94,7 @@ std::size_t bytes_per_value(const nlohmann::json* quant) {
   return quant->value("dtype", "") == "uint8" ? 1 : 2;
 }
 
-// TensorFlow's 'same' padding: how many zero rows (or columns) go before the input.
-int same_pad_before(int in, int out, int stride, int kernel) {
-  const int total = std::max((out - 1) * stride + kernel - in, 0);
-  return total / 2;
-}
-
-int same_out(int in, int stride) { return (in + stride - 1) / stride; }
-
 using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-
-// 3x3 depthwise convolution (multiplier 1), HWC layout, 'same' padding.
-void depthwise3x3(const float* in, int h, int w, int c, const float* filter, int stride, float* out) {
-  const int oh = same_out(h, stride), ow = same_out(w, stride);
-  const int pad_y = same_pad_before(h, oh, stride, 3), pad_x = same_pad_before(w, ow, stride, 3);
-  std::fill(out, out + static_cast<std::size_t>(oh) * ow * c, 0.0f);
-  for (int oy = 0; oy < oh; ++oy) {
-    for (int ox = 0; ox < ow; ++ox) {
-      float* o = out + (static_cast<std::size_t>(oy) * ow + ox) * c;
-      for (int ky = 0; ky < 3; ++ky) {
-        const int iy = oy * stride + ky - pad_y;
-        if (iy < 0 || iy >= h) continue;
-        for (int kx = 0; kx < 3; ++kx) {
-          const int ix = ox * stride + kx - pad_x;
-          if (ix < 0 || ix >= w) continue;
-          // An Eigen array, so the channel loop is vectorised whatever the optimisation level.
-          Eigen::Map<Eigen::ArrayXf> acc(o, c);
-          acc += Eigen::Map<const Eigen::ArrayXf>(in + (static_cast<std::size_t>(iy) * w + ix) * c, c) *
-                 Eigen::Map<const Eigen::ArrayXf>(filter + (ky * 3 + kx) * c, c);
-        }
-      }
-    }
-  }
-}
-
-// out (pixels x Cout) = in (pixels x Cin) * W (Cin x Cout) + bias.
-void matmul_bias(const float* in, int pixels, int cin, const Tensor& weights, const Tensor& bias, float* out) {
-  const int cout = static_cast<int>(bias.values.size());
-  Eigen::Map<const RowMatrix> a(in, pixels, cin);
-  Eigen::Map<const RowMatrix> b(weights.values.data(), cin, cout);
-  Eigen::Map<const Eigen::RowVectorXf> bv(bias.values.data(), cout);
-  Eigen::Map<RowMatrix> o(out, pixels, cout);
-  o.noalias() = a * b;
-  o.rowwise() += bv;
-}
-
 
 }  // namespace
 
@@ -203,76 +161,37 @@ std::vector<float> preprocess(const RgbImage& crop) {
       crop.pixels.size() != static_cast<std::size_t>(crop.width) * crop.height * 3)
     throw std::invalid_argument("preprocess: a " + std::to_string(crop.width) + "x" + std::to_string(crop.height) +
                                 " crop needs width*height*3 pixel values, got " + std::to_string(crop.pixels.size()));
-  // Pad to a square: the short side gets d zero rows or columns, Math.round(d / 2) after the
-  // image and the rest before it.
-  const int side = std::max(crop.width, crop.height);
-  const int d = std::abs(crop.width - crop.height);
-  const int before = d - (d + 1) / 2;
-  const int x0 = crop.width < crop.height ? before : 0;
-  const int y0 = crop.height < crop.width ? before : 0;
-  auto padded = [&](int y, int x, int c) -> float {
-    const int sx = x - x0, sy = y - y0;
-    if (sx < 0 || sy < 0 || sx >= crop.width || sy >= crop.height) return 0.0f;
-    return crop.pixels[(static_cast<std::size_t>(sy) * crop.width + sx) * 3 + c];
-  };
-
   static constexpr std::array<float, 3> kMean = {122.782f, 117.001f, 104.298f};
-  std::vector<float> input(static_cast<std::size_t>(kInputSide) * kInputSide * 3);
-  // tf.image.resizeBilinear without align_corners or half-pixel centres: source = dst * ratio,
-  // interpolated horizontally first, in double precision as the JS kernel does.
-  const double ratio = static_cast<double>(side) / kInputSide;
-  for (int r = 0; r < kInputSide; ++r) {
-    const double sy = ratio * r;
-    const int y_lo = std::max(0, static_cast<int>(std::floor(sy)));
-    const int y_hi = std::min(side - 1, static_cast<int>(std::ceil(sy)));
-    const double fy = sy - y_lo;
-    for (int col = 0; col < kInputSide; ++col) {
-      const double sx = ratio * col;
-      const int x_lo = std::max(0, static_cast<int>(std::floor(sx)));
-      const int x_hi = std::min(side - 1, static_cast<int>(std::ceil(sx)));
-      const double fx = sx - x_lo;
-      for (int c = 0; c < 3; ++c) {
-        const double top_left = padded(y_lo, x_lo, c), top_right = padded(y_lo, x_hi, c);
-        const double bottom_left = padded(y_hi, x_lo, c), bottom_right = padded(y_hi, x_hi, c);
-        const double top = top_left + (top_right - top_left) * fx;
-        const double bottom = bottom_left + (bottom_right - bottom_left) * fx;
-        const float value = static_cast<float>(top + (bottom - top) * fy);
-        input[(static_cast<std::size_t>(r) * kInputSide + col) * 3 + c] = (value - kMean[c]) / 255.0f;
-      }
-    }
-  }
+  std::vector<float> input = square_resize(crop, kInputSide, /*centre=*/true);
+  for (std::size_t i = 0; i < input.size(); ++i) input[i] = (input[i] - kMean[i % 3]) / 255.0f;
   return input;
 }
 
-ExpressionNet ExpressionNet::load(const fs::path& model_dir) {
-  const fs::path manifest = model_dir / "face_expression_model-weights_manifest.json";
-  std::error_code ec;
-  if (!fs::is_regular_file(manifest, ec))
-    throw ModelError(manifest.string() + ": not found (model_dir should hold face-api's face expression model)");
-  try {
-    return from_weights(load_weights_manifest(manifest));
-  } catch (const ModelError& e) {
-    const std::string what = e.what();
-    if (what.rfind(manifest.string(), 0) == 0) throw;
-    throw ModelError(manifest.string() + ": " + what);
+const Tensor& require_weight(const std::map<std::string, Tensor>& weights, const std::string& name,
+                             const std::vector<int>& shape) {
+  auto it = weights.find(name);
+  if (it == weights.end()) throw ModelError("weight '" + name + "' is missing");
+  if (it->second.shape != shape) {
+    auto str = [](const std::vector<int>& s) {
+      std::string out = "[";
+      for (std::size_t i = 0; i < s.size(); ++i) out += (i ? "," : "") + std::to_string(s[i]);
+      return out + "]";
+    };
+    throw ModelError("weight '" + name + "' has shape " + str(it->second.shape) + ", expected " + str(shape));
   }
+  return it->second;
+}
+
+ExpressionNet ExpressionNet::load(const fs::path& model_dir) {
+  return load_model<ExpressionNet>(model_dir, "face_expression_model-weights_manifest.json", "face expression",
+                                   [](std::map<std::string, Tensor> w) { return from_weights(std::move(w)); });
 }
 
 ExpressionNet ExpressionNet::from_weights(std::map<std::string, Tensor> weights) {
   ExpressionNet net;
   net.weights_ = std::move(weights);
-  auto need = [&](const std::string& name, std::vector<int> shape) -> const Tensor* {
-    auto it = net.weights_.find(name);
-    if (it == net.weights_.end()) throw ModelError("weight '" + name + "' is missing");
-    if (it->second.shape != shape) {
-      auto str = [](const std::vector<int>& s) {
-        std::string out = "[";
-        for (std::size_t i = 0; i < s.size(); ++i) out += (i ? "," : "") + std::to_string(s[i]);
-        return out + "]";
-      };
-      throw ModelError("weight '" + name + "' has shape " + str(it->second.shape) + ", expected " + str(shape));
-    }
-    return &it->second;
+  auto need = [&](const std::string& name, const std::vector<int>& shape) {
+    return &require_weight(net.weights_, name, shape);
   };
   static constexpr std::array<int, 5> kChannels = {3, 32, 64, 128, 256};
   for (int b = 0; b < 4; ++b) {
@@ -319,18 +238,7 @@ Expressions ExpressionNet::predict_input(const std::vector<float>& input, std::v
     // out1 = relu(conv0(x, stride 2)): a regular 3x3 convolution in the first block (as a
     // matrix product of 3x3x3 patches), a separable one in the others.
     if (block.first_filters) {
-      const int pad = same_pad_before(side, out_side, 2, 3);
-      depthwise_.assign(static_cast<std::size_t>(pixels) * 27, 0.0f);
-      for (int oy = 0; oy < out_side; ++oy)
-        for (int ox = 0; ox < out_side; ++ox)
-          for (int ky = 0; ky < 3; ++ky)
-            for (int kx = 0; kx < 3; ++kx) {
-              const int iy = oy * 2 + ky - pad, ix = ox * 2 + kx - pad;
-              if (iy < 0 || iy >= side || ix < 0 || ix >= side) continue;
-              const float* src = &x_[(static_cast<std::size_t>(iy) * side + ix) * 3];
-              float* dst = &depthwise_[(static_cast<std::size_t>(oy) * out_side + ox) * 27 + (ky * 3 + kx) * 3];
-              std::copy(src, src + 3, dst);
-            }
+      patches3x3(x_.data(), side, side, 3, 2, depthwise_);
       matmul_bias(depthwise_.data(), pixels, 27, *block.first_filters, *block.first_bias, out1_.data());
     } else {
       depthwise_.resize(static_cast<std::size_t>(pixels) * block.in_channels);

@@ -1,12 +1,16 @@
-// Reference probabilities from face-api's own JavaScript (the npm package this plugin reads
-// its weights from), for the C++ network to be checked against.
+// Reference results from face-api's own JavaScript (the npm package this plugin reads its
+// weights from), for the C++ networks to be checked against.
 //
 //   node reference.js [--model DIR] CROP.ppm...
+//   node reference.js [--model DIR] --detect [--min-confidence C] [--max-results N] IMAGE.ppm...
 //
-// Each CROP is a binary PPM (P6, maxval 255, RGB), so the reference and the C++ side read
-// exactly the same pixels (no JPEG decoder in between). Prints one JSON object per line:
-//   {"file": "...", "width": W, "height": H, "probabilities": [neutral, happy, sad, angry,
-//    fearful, disgusted, surprised]}
+// Each CROP or IMAGE is a binary PPM (P6, maxval 255, RGB), so the reference and the C++ side
+// read exactly the same pixels (no JPEG decoder in between). Prints one JSON object per line:
+//   expressions: {"file": "...", "width": W, "height": H, "probabilities": [neutral, happy,
+//     sad, angry, fearful, disgusted, surprised]}
+//   --detect (SSD MobileNet v1, faceapi.detectAllFaces with SsdMobilenetv1Options):
+//     {"file": "...", "width": W, "height": H, "faces": [{"x", "y", "width", "height",
+//      "score"}...], "scores": [the face score of each of the 5118 anchors]}
 // The tf backend is 'cpu' (float32, deterministic); the wasm backend needs its .wasm files
 // located at run time, which this fixture does not need.
 'use strict';
@@ -45,28 +49,65 @@ function readPpm(file) {
   return { width, height, rgb: bytes.subarray(pos, pos + size) };
 }
 
+// A model's weights as tfjs decodes them from its manifest and shards.
+function readWeightMap(modelDir, manifestName) {
+  const manifest = JSON.parse(fs.readFileSync(path.join(modelDir, manifestName), 'utf8'));
+  const specs = manifest.flatMap((group) => group.weights);
+  const shards = manifest.flatMap((group) => group.paths.map((p) => fs.readFileSync(path.join(modelDir, p))));
+  const joined = Buffer.concat(shards);
+  const buffer = joined.buffer.slice(joined.byteOffset, joined.byteOffset + joined.byteLength);
+  return tf.io.decodeWeights(buffer, specs);
+}
+
 async function main() {
   const args = process.argv.slice(2);
   let modelDir = path.join(path.dirname(require.resolve('@vladmandic/face-api/package.json')), 'model');
   const files = [];
+  let detect = false;
+  const ssdOptions = {};
   for (let i = 0; i < args.length; i++) {
     if (args[i] === '--model') modelDir = args[++i];
+    else if (args[i] === '--detect') detect = true;
+    else if (args[i] === '--min-confidence') ssdOptions.minConfidence = Number(args[++i]);
+    else if (args[i] === '--max-results') ssdOptions.maxResults = Number(args[++i]);
     else files.push(args[i]);
   }
   if (files.length === 0) {
-    process.stderr.write('usage: node reference.js [--model DIR] CROP.ppm...\n');
+    process.stderr.write('usage: node reference.js [--model DIR] [--detect [--min-confidence C] [--max-results N]] FILE.ppm...\n');
     process.exit(2);
   }
 
   await tf.setBackend('cpu');
   await tf.ready();
 
-  const manifest = JSON.parse(fs.readFileSync(path.join(modelDir, 'face_expression_model-weights_manifest.json'), 'utf8'));
-  const specs = manifest.flatMap((group) => group.weights);
-  const shards = manifest.flatMap((group) => group.paths.map((p) => fs.readFileSync(path.join(modelDir, p))));
-  const joined = Buffer.concat(shards);
-  const buffer = joined.buffer.slice(joined.byteOffset, joined.byteOffset + joined.byteLength);
-  faceapi.nets.faceExpressionNet.loadFromWeightMap(tf.io.decodeWeights(buffer, specs));
+  if (detect) {
+    faceapi.nets.ssdMobilenetv1.loadFromWeightMap(readWeightMap(modelDir, 'ssd_mobilenetv1_model-weights_manifest.json'));
+    const options = new faceapi.SsdMobilenetv1Options(ssdOptions);
+    // The scores of every anchor before suppression (what locateFaces thresholds), taken from
+    // the forward pass detectAllFaces runs, so that each image goes through the network once.
+    const net = faceapi.nets.ssdMobilenetv1;
+    const forwardInput = net.forwardInput.bind(net);
+    let scores = null;
+    net.forwardInput = (netInput) => {
+      const out = forwardInput(netInput);
+      scores = Array.from(out.scores[0].dataSync());
+      return out;
+    };
+    for (const file of files) {
+      const image = readPpm(file);
+      const input = tf.tensor3d(Float32Array.from(image.rgb), [image.height, image.width, 3], 'float32');
+      scores = null;
+      const detections = await faceapi.detectAllFaces(input, options);
+      if (!scores) throw new Error('detectAllFaces did not run SsdMobilenetv1.forwardInput');
+      const faces = detections.map((d) => ({ x: d.box.x, y: d.box.y, width: d.box.width, height: d.box.height, score: d.score }));
+      input.dispose();
+      process.stdout.write(JSON.stringify({ file, width: image.width, height: image.height, faces, scores }) + '\n');
+    }
+    process.stdout.write(JSON.stringify({ backend: tf.getBackend(), minConfidence: options.minConfidence, maxResults: options.maxResults }) + '\n');
+    return;
+  }
+
+  faceapi.nets.faceExpressionNet.loadFromWeightMap(readWeightMap(modelDir, 'face_expression_model-weights_manifest.json'));
 
   for (const file of files) {
     const crop = readPpm(file);

@@ -48,6 +48,30 @@ struct Tensor {
 // (value = q * scale + min, tf.io.decodeWeights' rule) or float16. Throws ModelError.
 std::map<std::string, Tensor> load_weights_manifest(const std::filesystem::path& manifest_file);
 
+// The entry `name` of decoded weights, checked to have `shape`; throws ModelError naming the
+// entry and both shapes (or that it is missing).
+const Tensor& require_weight(const std::map<std::string, Tensor>& weights, const std::string& name,
+                             const std::vector<int>& shape);
+
+// A network read from `model_dir`/`manifest_name` by `build` (its from_weights): a missing
+// manifest is reported as such ("model_dir should hold face-api's <what> model"), and every
+// ModelError is prefixed with the manifest's path.
+template <typename Net, typename Build>
+Net load_model(const std::filesystem::path& model_dir, const std::string& manifest_name, const std::string& what,
+               Build build) {
+  const std::filesystem::path manifest = model_dir / manifest_name;
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(manifest, ec))
+    throw ModelError(manifest.string() + ": not found (model_dir should hold face-api's " + what + " model)");
+  try {
+    return build(load_weights_manifest(manifest));
+  } catch (const ModelError& e) {
+    const std::string message = e.what();
+    if (message.rfind(manifest.string(), 0) == 0) throw;
+    throw ModelError(manifest.string() + ": " + message);
+  }
+}
+
 // An RGB image of floats in 0..255, rows top to bottom, pixels interleaved R, G, B.
 struct RgbImage {
   int width = 0;
