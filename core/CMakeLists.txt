@@ -15,9 +15,10 @@ target_compile_options(vita PRIVATE ${VITA_WARNINGS})
 target_link_libraries(vita PRIVATE vita_core)
 target_link_libraries(vita PRIVATE vita_dqn)  # vita train-policy (plugins/policy/dqn)
 install(TARGETS vita RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-# vita face (plugins/support/vision): the face chain in process; the expression weights are
-# found beside the plugins or, in a build tree without that copy, in the npm package.
+# vita face (plugins/support/vision): the face chain in process; the expression and SSD
+# weights are found beside the plugins or, in a build tree without that copy, in the npm package.
 find_package(OpenCV REQUIRED COMPONENTS imgcodecs videoio)
 target_link_libraries(vita PRIVATE vita_face_chain opencv_imgcodecs opencv_videoio)
 target_compile_definitions(vita PRIVATE
-  VITA_FACE_EXPRESSION_MODEL_FALLBACK="${PROJECT_SOURCE_DIR}/plugins/detector/face_expression/node_modules/@vladmandic/face-api/model")
+  VITA_FACE_EXPRESSION_MODEL_FALLBACK="${PROJECT_SOURCE_DIR}/plugins/detector/face_expression/node_modules/@vladmandic/face-api/model"
+  VITA_FACE_SSD_MODEL_FALLBACK="${PROJECT_SOURCE_DIR}/plugins/detector/face_expression/node_modules/@vladmandic/face-api/model")

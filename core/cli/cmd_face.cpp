@@ -24,7 +24,8 @@ using nlohmann::json;
 const char* kFaceHelp = R"(vita face IMAGE... [--json] [options]
 vita face --video FILE [--json] [options]
 
-Finds every face in each image with dlib's HOG frontal face detector, fits dlib's 68
+Finds every face in each image with detector.face's detector (dlib's HOG frontal face
+detector, or face-api's SSD MobileNet v1 with --detector ssd_mobilenet), fits dlib's 68
 landmarks and the head pose, and runs face-api's expression network on the face box:
 per face, the box (pixels), the detector's confidence, the number of landmarks, the seven
 expression probabilities (neutral happy sad angry fearful disgusted surprised), and
@@ -38,9 +39,15 @@ arousal and head pose (yaw = pose_Ry, pitch = pose_Rx, roll = pose_Rz, degrees).
 
 Options:
   --json                one JSON object per image (or per second of video) on stdout
-  --upsample N          0, 1 or 2 image doublings before detection (default 0: faces from
-                        about 80 px; 1: from 40 px)
-  --threshold T         detector SVM margin (default 0.2, detector.face's default)
+  --detector B          hog (default, detector.face's default) or ssd_mobilenet: face-api's
+                        SSD MobileNet v1, which also finds turned and bowed faces, at about
+                        20x the time (detector.face's README: the choice)
+  --min-confidence C    faces below this confidence are dropped (default 0.5, detector.face's)
+  --ssd-model D         folder of face-api's ssd_mobilenetv1_model files (default: the copy
+                        beside the plugins)
+  --upsample N          hog: 0, 1 or 2 image doublings before detection (default 0: faces
+                        from about 80 px; 1: from 40 px)
+  --threshold T         hog: detector SVM margin (default 0.2, detector.face's default)
   --landmarks-model F   dlib shape predictor (default /usr/share/dlib/shape_predictor_68_face_landmarks.dat)
   --expression-model D  folder of face-api's face_expression_model files (default: the
                         copy beside the plugins)
@@ -214,7 +221,7 @@ int cmd_face(const Args& args) {
   std::string video;
   bool as_json = false;
   vita_vision::FaceChainOptions options;
-  fs::path expression_dir;
+  fs::path expression_dir, ssd_dir;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
     // The option's value, the next argument; none when the option is last.
@@ -234,6 +241,24 @@ int cmd_face(const Args& args) {
       if (!v || !parse_int(*v, n) || n < 0 || n > 2)
         return usage_error("--upsample needs 0, 1 or 2, got " + (v ? "'" + *v + "'" : std::string("nothing")), kFaceHelp);
       options.detector.upsample = static_cast<int>(n);
+    } else if (a == "--detector") {
+      auto v = value();
+      if (!v || (*v != "hog" && *v != "ssd_mobilenet"))
+        return usage_error("--detector needs hog or ssd_mobilenet, got " + (v ? "'" + *v + "'" : std::string("nothing")),
+                           kFaceHelp);
+      options.detector.backend = vita_vision::parse_detector_backend(*v);
+    } else if (a == "--min-confidence") {
+      auto v = value();
+      double c = -1;
+      if (!v || !parse_number(*v, c) || !(c > 0 && c < 1))
+        return usage_error("--min-confidence needs a number between 0 and 1, got " +
+                               (v ? "'" + *v + "'" : std::string("nothing")),
+                           kFaceHelp);
+      options.detector.min_confidence = c;
+    } else if (a == "--ssd-model") {
+      auto v = value();
+      if (!v) return usage_error("--ssd-model needs a folder", kFaceHelp);
+      ssd_dir = *v;
     } else if (a == "--threshold") {
       auto v = value();
       double t = 0;
@@ -259,6 +284,10 @@ int cmd_face(const Args& args) {
 
   std::optional<vita_vision::FaceChain> chain;
   try {
+    if (options.detector.backend == vita_vision::DetectorBackend::ssd_mobilenet)
+      options.detector.ssd_model_dir = vita_vision::find_face_api_model(
+          ssd_dir, {self_directory() / "../lib/vita/plugins/detector.face", fs::path(VITA_FACE_SSD_MODEL_FALLBACK)},
+          vita_vision::kSsdModelManifest);
     options.expression_model_dir = vita_vision::find_expression_model(
         expression_dir, {self_directory() / "../lib/vita/plugins/detector.face_expression",
                          fs::path(VITA_FACE_EXPRESSION_MODEL_FALLBACK)});

@@ -2,7 +2,8 @@
 // the tracked region that detector.face scans with search_margin), the 68 landmarks and head
 // pose, the expression network on the coachee's box, and the whole chain as the pipeline wires
 // it (detector.face -> face_landmarks -> face_expression on the coachee: vita_vision::FaceChain
-// with coachee_only). Frames: three 640x480 views of face-api's demo photos, each a 960x720
+// with coachee_only); then the same detection and whole chain with detector.face's
+// ssd_mobilenet backend (face-api's SSD MobileNet v1), fewer runs as each takes ~20x longer. Frames: three 640x480 views of face-api's demo photos, each a 960x720
 // region around a frontal face (faces about 145 px wide, a person at a laptop camera).
 #include "bench.hpp"
 
@@ -66,8 +67,9 @@ nlohmann::json run_face_chain(const Settings& settings) {
   }
   // The coachee box of each frame, for the per-stage rows.
   std::vector<cv::Rect2d> boxes;
-  for (const auto& g : grays) {
-    const auto found = chain.detect(g);
+  for (std::size_t k = 0; k < grays.size(); ++k) {
+    const auto& g = grays[k];
+    const auto found = chain.detect(messages[k]);
     if (found.empty()) throw std::runtime_error("face chain benchmark: no face found in a benchmark frame");
     vita_vision::CoacheeTracker pick;
     boxes.push_back(found[*pick.update(found, g.size())].box);
@@ -81,14 +83,14 @@ nlohmann::json run_face_chain(const Settings& settings) {
   for (int i = 0; i < warmup; ++i) sink = sink + static_cast<double>(chain.run(messages[static_cast<std::size_t>(i) % messages.size()]).size());
 
   std::vector<double> detect_w, detect_c, region_w, region_c, marks_w, marks_c, expr_w, expr_c, chain_w, chain_c;
-  vita_vision::HogFaceDetector detector;
+  vita_vision::FaceDetector& detector = chain.detector();
   for (int i = 0; i < runs; ++i) {
     const std::size_t k = static_cast<std::size_t>(i) % frames.size();
     const cv::Rect2d& b = boxes[k];
-    timed(detect_w, detect_c, [&] { sink = sink + static_cast<double>(detector.detect(grays[k]).size()); });
+    timed(detect_w, detect_c, [&] { sink = sink + static_cast<double>(detector.detect(messages[k]).size()); });
     // detector.face with search_margin = 0.5: the box grown by half its size on every side.
     const cv::Rect region(cv::Rect2d(b.x - b.width / 2, b.y - b.height / 2, 2 * b.width, 2 * b.height));
-    timed(region_w, region_c, [&] { sink = sink + static_cast<double>(detector.detect_in(grays[k], region).size()); });
+    timed(region_w, region_c, [&] { sink = sink + static_cast<double>(detector.detect_in(messages[k], region).size()); });
     timed(marks_w, marks_c, [&] {
       const auto p = chain.landmarks(grays[k], b);
       sink = sink + vita_vision::estimate_head_pose(p, grays[k].size()).ry;
@@ -99,13 +101,32 @@ nlohmann::json run_face_chain(const Settings& settings) {
   }
   // The whole chain as on a video: each scene for a run of consecutive frames (as a still
   // camera view), tracking reset at each scene change, so the region scans follow one face.
-  constexpr int kSceneFrames = 30;
-  std::size_t coachee_frames = 0;
-  for (int i = 0; i < runs; ++i) {
-    const std::size_t k = static_cast<std::size_t>(i / kSceneFrames) % frames.size();
-    if (i % kSceneFrames == 0) chain.reset_tracking();
-    timed(chain_w, chain_c, [&] { coachee_frames += chain.run(messages[k]).size(); });
+  auto whole_chain = [&](vita_vision::FaceChain& c, int count, int scene_frames, std::vector<double>& wall,
+                         std::vector<double>& cpu) {
+    std::size_t seen = 0;
+    for (int i = 0; i < count; ++i) {
+      const std::size_t k = static_cast<std::size_t>(i / scene_frames) % frames.size();
+      if (i % scene_frames == 0) c.reset_tracking();
+      timed(wall, cpu, [&] { seen += c.run(messages[k]).size(); });
+    }
+    return seen;
+  };
+  const std::size_t coachee_frames = whole_chain(chain, runs, 30, chain_w, chain_c);
+
+  // The SSD backend: whole-frame detection and the whole chain (region scans between full
+  // scans cost as much as a full scan: the region is scaled to the same 512x512 input).
+  vita_vision::FaceChainOptions ssd_options = options;
+  ssd_options.detector.backend = vita_vision::DetectorBackend::ssd_mobilenet;
+  ssd_options.detector.ssd_model_dir = face_api / "model";
+  vita_vision::FaceChain ssd_chain(ssd_options);
+  const int ssd_runs = settings.quick ? 3 : 30;
+  std::vector<double> ssd_detect_w, ssd_detect_c, ssd_chain_w, ssd_chain_c;
+  sink = sink + static_cast<double>(ssd_chain.run(messages[0]).size());  // warm-up
+  for (int i = 0; i < ssd_runs; ++i) {
+    const std::size_t k = static_cast<std::size_t>(i) % frames.size();
+    timed(ssd_detect_w, ssd_detect_c, [&] { sink = sink + static_cast<double>(ssd_chain.detect(messages[k]).size()); });
   }
+  const std::size_t ssd_coachee_frames = whole_chain(ssd_chain, ssd_runs, 10, ssd_chain_w, ssd_chain_c);
   struct Row {
     const char* key;
     const char* name;
@@ -117,6 +138,8 @@ nlohmann::json run_face_chain(const Settings& settings) {
       {"landmarks_pose", "68 landmarks + head pose", summarize(marks_w), summarize(marks_c)},
       {"expression", "expression net on the box", summarize(expr_w), summarize(expr_c)},
       {"whole_chain", "whole chain (coachee)", summarize(chain_w), summarize(chain_c)},
+      {"ssd_detection", "SSD detection, whole frame", summarize(ssd_detect_w), summarize(ssd_detect_c)},
+      {"ssd_whole_chain", "whole chain with SSD (coachee)", summarize(ssd_chain_w), summarize(ssd_chain_c)},
   };
   std::printf("  %-32s %9s %9s %9s %9s %11s %11s\n", "per frame", "p50 ms", "p90 ms", "p99 ms", "max ms", "CPU p50 ms",
               "CPU mean ms");
@@ -128,14 +151,24 @@ nlohmann::json run_face_chain(const Settings& settings) {
   }
   // Frames per second from the means: one full scan in `full_scan_every` frames costs more
   // than the region scans, and the mean counts it in its share.
-  const double fps_wall = 1e6 / rows.back().wall.mean, fps_cpu = 1e6 / rows.back().cpu.mean;
+  const Row& hog_chain = rows[4];
+  const Row& ssd_chain_row = rows[6];
+  const double fps_wall = 1e6 / hog_chain.wall.mean, fps_cpu = 1e6 / hog_chain.cpu.mean;
+  const double ssd_fps_wall = 1e6 / ssd_chain_row.wall.mean, ssd_fps_cpu = 1e6 / ssd_chain_row.cpu.mean;
   std::printf("  whole chain: %.1f frames/s from the mean wall time, %.1f per second of CPU (goal: 15); "
               "coachee measured in %zu of %d frames\n",
               fps_wall, fps_cpu, coachee_frames, runs);
+  std::printf("  whole chain with SSD: %.2f frames/s from the mean wall time, %.2f per second of CPU; "
+              "coachee measured in %zu of %d frames\n",
+              ssd_fps_wall, ssd_fps_cpu, ssd_coachee_frames, ssd_runs);
   std::fflush(stdout);
   out["whole_chain_fps_wall"] = fps_wall;
   out["whole_chain_fps_cpu"] = fps_cpu;
   out["coachee_frames"] = coachee_frames;
+  out["ssd_runs"] = ssd_runs;
+  out["ssd_whole_chain_fps_wall"] = ssd_fps_wall;
+  out["ssd_whole_chain_fps_cpu"] = ssd_fps_cpu;
+  out["ssd_coachee_frames"] = ssd_coachee_frames;
   return out;
 }
 

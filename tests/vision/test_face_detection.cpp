@@ -1,8 +1,12 @@
-// dlib's HOG face detector (vita_vision::HogFaceDetector) on face-api's demo photos against
-// faces marked by hand, and the coachee tracker on made-up detections.
+// dlib's HOG face detector (vita_vision::HogFaceDetector) and the SSD MobileNet v1 backend
+// (vita_vision::FaceDetector) on face-api's demo photos against faces marked by hand, and the
+// coachee tracker on made-up detections.
 #include "vision_test_support.hpp"
 
 #include "vita_vision/face_detector.hpp"
+#include "vita_vision/mat_frame.hpp"
+
+#include <map>
 
 #include <catch2/catch.hpp>
 
@@ -160,4 +164,88 @@ TEST_CASE("iou and the confidence squash", "[vision][tracker]") {
   CHECK(vita_vision::squash_score(0.0) == Approx(0.5));
   CHECK(vita_vision::squash_score(1.0) == Approx(1.0 / (1.0 + std::exp(-2.0))));
   CHECK(vita_vision::squash_score(-1.0) < 0.5);
+}
+
+TEST_CASE("the SSD backend finds every visible face of the demo photos, turned ones too, and no background",
+          "[vision][detector][ssd]") {
+  vita_vision::DetectorOptions options;  // detector.face's defaults (min_confidence 0.5, max_results 100)
+  options.backend = vita_vision::DetectorBackend::ssd_mobilenet;
+  options.ssd_model_dir = std::filesystem::path(VITA_FACE_API_DIR) / "model";
+  vita_vision::FaceDetector detector(options);
+  // Every visible face of each photo (vision_test::marked_photos: 3, 3, 3, 4, 5, 4), found
+  // once each: sample2's bowed middle face and profile on the left, and sample4's face turned
+  // away over her shoulder, which the HOG detector misses, included.
+  const std::map<int, std::size_t> expected = {{1, 3}, {2, 3}, {3, 3}, {4, 4}, {5, 5}, {6, 4}};
+  std::size_t found_total = 0;
+  for (const auto& photo : vision_test::marked_photos()) {
+    CAPTURE(photo.sample);
+    const cv::Mat image = vision_test::read_photo(photo.sample);
+    const auto found = detector.detect(vita_vision::frame_of(image, vita::msg::PixelFormat::bgr8));
+    CHECK(found.size() == expected.at(photo.sample));
+    std::vector<int> hits(photo.faces.size(), 0);
+    for (const auto& d : found) {
+      CAPTURE(d.box.x, d.box.y, d.box.width, d.box.height, d.score);
+      std::size_t nearest = 0;
+      for (std::size_t i = 1; i < photo.faces.size(); ++i)
+        if (centre_distance(d.box, photo.faces[i]) < centre_distance(d.box, photo.faces[nearest])) nearest = i;
+      CHECK(centre_distance(d.box, photo.faces[nearest]) < vision_test::kOnFacePixels);
+      ++hits[nearest];
+      CHECK(d.confidence == d.score);
+      CHECK(d.confidence > 0.5);
+      CHECK(d.confidence < 1.0);
+      CHECK(d.box.width > 100);
+      CHECK(d.box.width < 300);
+    }
+    for (std::size_t i = 0; i < photo.faces.size(); ++i) {
+      CAPTURE(photo.faces[i].what);
+      CHECK(hits[i] == 1);
+    }
+    for (std::size_t i = 1; i < found.size(); ++i) CHECK(found[i - 1].score >= found[i].score);
+    found_total += found.size();
+  }
+  CHECK(found_total == 22);
+}
+
+TEST_CASE("the SSD backend: a region returns frame pixels, limits apply, a bad model is named", "[vision][detector][ssd]") {
+  vita_vision::DetectorOptions options;
+  options.backend = vita_vision::DetectorBackend::ssd_mobilenet;
+  options.ssd_model_dir = std::filesystem::path(VITA_FACE_API_DIR) / "model";
+  const cv::Mat image = vision_test::read_photo(3);
+  const auto frame = vita_vision::frame_of(image, vita::msg::PixelFormat::bgr8);
+
+  SECTION("a region around one face finds it at the same place") {
+    vita_vision::FaceDetector detector(options);
+    const auto all = detector.detect(frame);
+    REQUIRE(all.size() == 3);
+    const cv::Rect2d face = all[0].box;
+    const cv::Rect region(static_cast<int>(face.x - face.width / 2), static_cast<int>(face.y - face.height / 2),
+                          static_cast<int>(2 * face.width), static_cast<int>(2 * face.height));
+    const auto local = detector.detect_in(frame, region);
+    REQUIRE(local.size() == 1);
+    CHECK(vita_vision::iou(local[0].box, face) > 0.7);
+    CHECK((local[0].box & cv::Rect2d(region)).area() == Approx(local[0].box.area()));
+  }
+  SECTION("max_results keeps the best, a higher min_confidence drops the weaker faces") {
+    options.max_results = 2;
+    vita_vision::FaceDetector two(options);
+    const auto best = two.detect(frame);
+    REQUIRE(best.size() == 2);
+    options.max_results = 100;
+    options.min_confidence = 0.9;
+    vita_vision::FaceDetector strict(options);
+    for (const auto& d : strict.detect(frame)) CHECK(d.confidence >= 0.9);
+    CHECK(strict.detect(frame).size() < 3);  // sample3's middle face scores about 0.62
+  }
+  SECTION("min_confidence 0 is refused for the SSD, a missing model names its file") {
+    options.min_confidence = 0;
+    CHECK_THROWS_AS(vita_vision::FaceDetector(options), std::invalid_argument);
+    options.min_confidence = 0.5;
+    options.ssd_model_dir = "/nonexistent/face-api";
+    CHECK_THROWS_WITH(vita_vision::FaceDetector(options), Catch::Matchers::Contains("/nonexistent/face-api/ssd_mobilenetv1_model-weights_manifest.json"));
+  }
+  SECTION("the backend names") {
+    CHECK(vita_vision::parse_detector_backend("hog") == vita_vision::DetectorBackend::hog);
+    CHECK(vita_vision::parse_detector_backend("ssd_mobilenet") == vita_vision::DetectorBackend::ssd_mobilenet);
+    CHECK_THROWS_WITH(vita_vision::parse_detector_backend("yolo"), Catch::Matchers::Contains("\"yolo\""));
+  }
 }

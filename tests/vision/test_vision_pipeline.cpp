@@ -230,3 +230,74 @@ TEST_CASE("sensor.camera refuses a missing device, file or stream at configure t
   CHECK_THAT(start_error(pipeline("device = 0, file = \"x.avi\"")), Contains("exactly one of") && Contains("got 2"));
   CHECK_THAT(start_error(pipeline("url = \"rtsp://127.0.0.1:9/none\"")), Contains("rtsp://127.0.0.1:9/none"));
 }
+
+TEST_CASE("detector.face with backend ssd_mobilenet: the coachee in every frame of a camera file",
+          "[vision][pipeline][ssd]") {
+  vita_test::TempDir dir;
+  const fs::path video = dir.path() / "coachee.avi";
+  constexpr int kFps = 3;  // the SSD takes about half a second a frame on this machine
+  vision_test::write_video(video, vision_test::test_scenes(), kFps, 640, 480);
+  const auto file = dir.write("ssd.toml", real_plugins_header("vision_ssd") + R"(
+[[node]]
+id = "camera"
+plugin = "sensor.camera"
+params = { file = ")" + video.string() + R"(", stop_at_end = true, fps = 3 }
+
+[[node]]
+id = "face"
+plugin = "detector.face"
+params = { backend = "ssd_mobilenet", search_margin = 0.0 }
+inputs = { frames = "camera/frames" }
+)" + recorder("frames", "camera/frames") + recorder("faces", "face/faces") +
+                                              recorder("coachee", "face/coachee"));
+  auto rt = vita_test::make_runtime(file);
+  rt->start();
+  rt->wait();
+
+  const auto frames = recorded(dir, "frames");
+  REQUIRE(frames.size() == 2 * kFps);
+  const auto coachee = recorded(dir, "coachee");
+  REQUIRE(coachee.size() == frames.size());
+  for (const auto& c : coachee) {
+    const auto& d = c["body"]["data"];
+    CHECK(d["track_id"] == 1);
+    CHECK(d["full_scan"] == true);  // search_margin 0: the whole frame every time
+    CHECK(c["body"]["probability"].get<double>() > 0.5);
+    CHECK(c["body"]["probability"] == d["score"]);
+    const double cx = d["x"].get<double>() + d["width"].get<double>() / 2;
+    CHECK(std::abs(cx - 320) < 80);
+    CHECK(d["width"].get<double>() > 100);
+  }
+  // sample6's scene shows the face beside the coachee too, in every frame (whole-frame scans).
+  std::map<std::uint64_t, int> per_frame;
+  for (const auto& f : recorded(dir, "faces")) ++per_frame[f["body"]["data"]["frame_seq"].get<std::uint64_t>()];
+  int two_face_frames = 0;
+  for (const auto& [seq, n] : per_frame) two_face_frames += n >= 2 ? 1 : 0;
+  CHECK(two_face_frames >= kFps);
+}
+
+TEST_CASE("detector.face refuses min_confidence 0 with the SSD and a model_dir without the model",
+          "[vision][pipeline][ssd]") {
+  vita_test::TempDir dir;
+  const fs::path video = dir.path() / "one.avi";
+  vision_test::write_video(video, {vision_test::test_scenes()[0]}, 1, 640, 480);
+  auto pipeline = [&](const std::string& params) {
+    return dir.write("bad.toml", real_plugins_header("vision_bad") + R"(
+[[node]]
+id = "camera"
+plugin = "sensor.camera"
+params = { file = ")" + video.string() + R"(" }
+
+[[node]]
+id = "face"
+plugin = "detector.face"
+params = { )" + params + R"( }
+inputs = { frames = "camera/frames" }
+)");
+  };
+  CHECK_THAT(start_error(pipeline("backend = \"ssd_mobilenet\", min_confidence = 0.0")),
+             Contains("min_confidence") && Contains("ssd_mobilenet"));
+  CHECK_THAT(start_error(pipeline("backend = \"ssd_mobilenet\", model_dir = \"" + dir.path().string() + "\"")),
+             Contains("model_dir") && Contains((dir.path() / "ssd_mobilenetv1_model-weights_manifest.json").string()));
+  CHECK_THAT(start_error(pipeline("backend = \"yolo\"")), Contains("backend") && Contains("yolo"));
+}

@@ -142,3 +142,40 @@ TEST_CASE("vita face: bad files are named, exit codes", "[vision][cli]") {
     CHECK(vita_face("--video a.avi b.jpg").status == 2);
   }
 }
+
+TEST_CASE("vita face --detector ssd_mobilenet: every visible face, turned ones too", "[vision][cli][ssd]") {
+  int status = -1;
+  const auto lines = json_lines("--json --detector ssd_mobilenet " + photo(2) + " " + photo(4), &status);
+  CHECK(status == 0);
+  REQUIRE(lines.size() == 2);
+  // sample2: three faces (HOG: one); sample4: four (HOG: three).
+  CHECK(lines[0]["faces"].size() == 3);
+  CHECK(lines[1]["faces"].size() == 4);
+  for (const auto& l : lines) {
+    int coachees = 0;
+    for (const auto& f : l["faces"]) {
+      CHECK(f["landmarks"] == 68);
+      CHECK(f["confidence"].get<double>() > 0.5);
+      CHECK(f["confidence"] == f["score"]);
+      coachees += f["coachee"].get<bool>() ? 1 : 0;
+    }
+    CHECK(coachees == 1);
+  }
+  // A stricter confidence drops sample2's weaker faces (the profile scores about 0.76).
+  const auto strict = json_lines("--json --detector ssd_mobilenet --min-confidence 0.9 " + photo(2), &status);
+  CHECK(status == 0);
+  REQUIRE(strict.size() == 1);
+  CHECK(strict[0]["faces"].size() < 3);
+}
+
+TEST_CASE("vita face refuses an unknown detector, a bad confidence and a missing SSD model", "[vision][cli][ssd]") {
+  auto r = vita_face("--detector yolo " + photo(1));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.out, Contains("--detector") && Contains("'yolo'"));
+  r = vita_face("--detector ssd_mobilenet --min-confidence 0 " + photo(1));
+  CHECK(r.status == 2);
+  CHECK_THAT(r.out, Contains("--min-confidence"));
+  r = vita_face("--detector ssd_mobilenet --ssd-model /nonexistent/ssd " + photo(1));
+  CHECK(r.status == 1);
+  CHECK_THAT(r.out, Contains("/nonexistent/ssd/ssd_mobilenetv1_model-weights_manifest.json"));
+}

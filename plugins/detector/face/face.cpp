@@ -1,42 +1,72 @@
-// detector.face: every face in each frame (dlib's HOG frontal detector), with a box and a
-// confidence, and the coachee: the largest, most central face, followed across frames by
-// overlap. README.md documents ports, parameters and the tracking rules.
+// detector.face: every face in each frame (dlib's HOG frontal detector, or face-api's SSD
+// MobileNet v1), with a box and a confidence, and the coachee: the largest, most central face,
+// followed across frames by overlap. README.md documents ports, parameters, the backends and
+// the tracking rules.
+#include "vita_face/expression_net.hpp"
 #include "vita_vision/face_box.hpp"
 #include "vita_vision/face_detector.hpp"
 
 #include <vita/vita.hpp>
 
+#include <dlfcn.h>
+
+#include <filesystem>
 #include <optional>
+#include <stdexcept>
 
 namespace {
 
+namespace fs = std::filesystem;
+
 using vita_vision::Detection;
+
+fs::path own_directory() {
+  static const int anchor = 0;
+  Dl_info info{};
+  if (dladdr(&anchor, &info) && info.dli_fname) return fs::absolute(info.dli_fname).parent_path();
+  return {};
+}
 
 class FaceDetector final : public vita::Node {
  public:
   static vita::Contract contract() {
     vita::Contract c("detector.face", vita::Kind::detector,
-                     "Face boxes with confidence (dlib HOG) and the tracked coachee (largest, most central face)");
+                     "Face boxes with confidence (dlib HOG or face-api's SSD MobileNet v1) and the tracked coachee "
+                     "(largest, most central face)");
     c.version = "0.1.0";
     c.input("frames", "video", "Camera or image-sequence frames (gray8, rgb8, bgr8, rgba8, bgra8)");
     c.output("faces", "event",
              "One event per face per frame: label \"face\", probability = confidence, "
              "data {x, y, width, height, frame_seq, score, full_scan, coachee, track_id (the coachee only)}");
     c.output("coachee", "event", "The tracked coachee's box, one event per frame in which it is seen (same data)");
+    c.param("backend", vita::ParamType::string,
+            "\"hog\": dlib's HOG frontal detector (fast, frontal faces); \"ssd_mobilenet\": face-api's SSD MobileNet v1 "
+            "(also turned and bowed faces, about 20x the time; README: the choice)")
+        .def("hog")
+        .one_of({"hog", "ssd_mobilenet"});
+    c.param("model_dir", vita::ParamType::path,
+            "ssd_mobilenet: folder with ssd_mobilenetv1_model-weights_manifest.json and its .bin; empty: the copy "
+            "installed beside the plugin")
+        .def("");
+    c.param("max_results", vita::ParamType::integer, "At most this many faces per frame, best first")
+        .def(100)
+        .range(1, 1000);
     c.param("upsample", vita::ParamType::integer,
-            "Image doublings before the scan: 0 finds faces from about 80 px, 1 from 40 px, 2 from 20 px (each ~4x slower)")
+            "hog: image doublings before the scan: 0 finds faces from about 80 px, 1 from 40 px, 2 from 20 px (each ~4x slower)")
         .def(0)
         .range(0, 2);
-    c.param("max_width", vita::ParamType::integer, "Frames wider than this are scaled down for the scan (0: never)")
+    c.param("max_width", vita::ParamType::integer, "hog: frames wider than this are scaled down for the scan (0: never)")
         .def(0)
         .range(0, 16384);
     c.param("threshold", vita::ParamType::number,
-            "SVM margin a window must exceed to be a face (dlib's own default is 0; README: why 0.2)")
+            "hog: SVM margin a window must exceed to be a face (dlib's own default is 0; README: why 0.2)")
         .def(0.2)
         .range(-2.0, 5.0);
-    c.param("min_confidence", vita::ParamType::number, "Faces with a lower confidence are not published")
-        .def(0.0)
-        .range(0.0, 1.0);
+    c.param("min_confidence", vita::ParamType::number,
+            "Faces with a lower confidence are not published (the SSD's score threshold, face-api's default 0.5; "
+            "every HOG face above threshold 0.2 has confidence > 0.6)")
+        .def(0.5)
+        .range(0.0, 0.999);
     c.param("track_min_iou", vita::ParamType::number, "Overlap with the last coachee box that continues the track")
         .def(0.3)
         .range(0.01, 1.0);
@@ -61,6 +91,12 @@ class FaceDetector final : public vita::Node {
 
   void configure(const vita::Params& p) override {
     vita_vision::DetectorOptions d;
+    d.backend = vita_vision::parse_detector_backend(p.get<std::string>("backend"));
+    d.min_confidence = p.get<double>("min_confidence");
+    d.max_results = p.get<int>("max_results");
+    if (d.backend == vita_vision::DetectorBackend::ssd_mobilenet && d.min_confidence <= 0)
+      throw vita::ConfigError("min_confidence", "must be above 0 with backend \"ssd_mobilenet\", got " +
+                                                    std::to_string(d.min_confidence));
     d.upsample = p.get<int>("upsample");
     d.max_width = p.get<int>("max_width");
     d.threshold = p.get<double>("threshold");
@@ -69,15 +105,34 @@ class FaceDetector final : public vita::Node {
     t.max_missed = p.get<int>("track_max_missed");
     t.centre_weight = p.get<double>("centre_weight");
     vita_vision::FinderOptions f;
-    f.min_confidence = p.get<double>("min_confidence");
     f.search_margin = p.get<double>("search_margin");
     f.full_scan_every = p.get<int>("full_scan_every");
-    finder_.emplace(d, t, f);
+    if (d.backend == vita_vision::DetectorBackend::ssd_mobilenet) {
+      try {
+        d.ssd_model_dir = vita_vision::find_face_api_model(
+            p.get<std::string>("model_dir"),
+            {own_directory() / "detector.face", fs::path(VITA_FACE_SSD_MODEL_FALLBACK)}, vita_vision::kSsdModelManifest);
+        finder_.emplace(d, t, f);
+      } catch (const vita_face::ModelError& e) {
+        throw vita::ConfigError("model_dir", e.what());
+      }
+    } else {
+      finder_.emplace(d, t, f);
+    }
+    backend_ = d.backend;
+    model_dir_ = d.ssd_model_dir;
+  }
+
+  void start(vita::Context& ctx) override {
+    if (backend_ == vita_vision::DetectorBackend::ssd_mobilenet)
+      ctx.log().info("backend ssd_mobilenet, model from {}", model_dir_.string());
+    else
+      ctx.log().info("backend hog");
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
     const auto frame = vita::msg::VideoFrame::from_message(in.message);
-    const auto found = finder_->find(vita_vision::frame_gray(frame));
+    const auto found = finder_->find(frame);
     for (std::size_t i = 0; i < found.faces.size(); ++i) {
       const auto& face = found.faces[i];
       vita_vision::FaceBox box;
@@ -105,6 +160,8 @@ class FaceDetector final : public vita::Node {
 
  private:
   std::optional<vita_vision::CoacheeFinder> finder_;
+  vita_vision::DetectorBackend backend_ = vita_vision::DetectorBackend::hog;
+  fs::path model_dir_;
   std::size_t frames_ = 0, faces_ = 0, coachee_frames_ = 0;
 };
 

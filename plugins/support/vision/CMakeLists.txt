@@ -1,6 +1,7 @@
 # vita_vision: the face pieces the vision plugins, `vita face` and vita_bench share: face boxes
-# on the bus and matching them to frames, dlib's HOG face detector, the coachee tracker, dlib's
-# 68-point shape predictor and head pose by solvePnP. A static library, linked into each plugin
+# on the bus and matching them to frames, the face detector (dlib's HOG, or face-api's SSD
+# MobileNet v1 from vita_face_expression_net, the library of face-api's networks in C++), the
+# coachee tracker, dlib's 68-point shape predictor and head pose by solvePnP. A static library, linked into each plugin
 # (every plugin stays one self-contained .so) and into the CLI and the tests.
 find_package(OpenCV REQUIRED COMPONENTS core imgproc calib3d)
 # Debian's dlib: headers in /usr/include/dlib, libdlib.so, and a dlib/config.h that turns on
@@ -23,7 +24,8 @@ target_include_directories(vita_vision PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/includ
 target_include_directories(vita_vision SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_compile_options(vita_vision PRIVATE ${VITA_WARNINGS})
 target_include_directories(vita_vision SYSTEM PRIVATE ${DLIB_INCLUDE_DIR})
-target_link_libraries(vita_vision PUBLIC vita::sdk ${OpenCV_LIBS} PRIVATE ${DLIB_LIBRARY} ${LAPACK_LIBRARIES})
+target_link_libraries(vita_vision PUBLIC vita::sdk ${OpenCV_LIBS} vita_face_expression_net
+                      PRIVATE ${DLIB_LIBRARY} ${LAPACK_LIBRARIES})
 # Hidden symbols keep the copies inside several plugins from interposing on each other.
 set_target_properties(vita_vision PROPERTIES
   CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON POSITION_INDEPENDENT_CODE ON)
@@ -33,7 +35,7 @@ set_target_properties(vita_vision PROPERTIES
 # and vita_bench.
 add_library(vita_face_chain STATIC chain/face_chain.cpp)
 target_compile_options(vita_face_chain PRIVATE ${VITA_WARNINGS})
-target_link_libraries(vita_face_chain PUBLIC vita_vision vita_face_expression_net)
+target_link_libraries(vita_face_chain PUBLIC vita_vision)
 set_target_properties(vita_face_chain PROPERTIES
   CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON POSITION_INDEPENDENT_CODE ON)
 

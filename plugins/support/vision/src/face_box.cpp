@@ -2,6 +2,8 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 namespace vita_vision {
@@ -92,6 +94,39 @@ void FrameMatcher::hold(const FaceBox& box) {
     pending_.pop_front();
     ++dropped_;
   }
+}
+
+vita_face::RgbImage crop_rgb(const vita::msg::VideoFrame& frame, const FaceBox& box) {
+  const int x0 = std::clamp(static_cast<int>(std::floor(box.x)), 0, frame.width);
+  const int y0 = std::clamp(static_cast<int>(std::floor(box.y)), 0, frame.height);
+  const int x1 = std::clamp(static_cast<int>(std::floor(box.x + box.width)), 0, frame.width);
+  const int y1 = std::clamp(static_cast<int>(std::floor(box.y + box.height)), 0, frame.height);
+  vita_face::RgbImage crop;
+  if (x1 <= x0 || y1 <= y0) return crop;
+  crop.width = x1 - x0;
+  crop.height = y1 - y0;
+  crop.pixels.resize(static_cast<std::size_t>(crop.width) * crop.height * 3);
+  const int bpp = vita::msg::bytes_per_pixel(frame.format);
+  // Channel offsets of R, G, B within a pixel; gray repeats its one channel.
+  int r = 0, g = 1, b = 2;
+  switch (frame.format) {
+    case vita::msg::PixelFormat::gray8: r = g = b = 0; break;
+    case vita::msg::PixelFormat::bgr8:
+    case vita::msg::PixelFormat::bgra8: r = 2, b = 0; break;
+    default: break;
+  }
+  const auto* pixels = reinterpret_cast<const unsigned char*>(frame.pixels.data());
+  float* out = crop.pixels.data();
+  for (int y = y0; y < y1; ++y) {
+    const unsigned char* row = pixels + static_cast<std::size_t>(y) * frame.stride;
+    for (int x = x0; x < x1; ++x) {
+      const unsigned char* p = row + static_cast<std::size_t>(x) * bpp;
+      *out++ = p[r];
+      *out++ = p[g];
+      *out++ = p[b];
+    }
+  }
+  return crop;
 }
 
 }  // namespace vita_vision

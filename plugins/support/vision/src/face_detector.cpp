@@ -1,5 +1,9 @@
 #include "vita_vision/face_detector.hpp"
 
+#include "vita_vision/face_box.hpp"
+
+#include "vita_face/ssd_mobilenet.hpp"
+
 #include <dlib/image_processing/frontal_face_detector.h>
 #include <dlib/opencv/cv_image.h>
 #include <dlib/image_transforms/interpolation.h>
@@ -11,6 +15,8 @@
 #include <stdexcept>
 
 namespace vita_vision {
+
+namespace fs = std::filesystem;
 
 double squash_score(double score) { return 1.0 / (1.0 + std::exp(-score / 0.5)); }
 
@@ -62,6 +68,88 @@ std::vector<Detection> HogFaceDetector::detect_in(const cv::Mat& gray, cv::Rect 
   }
   std::sort(out.begin(), out.end(), [](const Detection& a, const Detection& b) { return a.score > b.score; });
   return out;
+}
+
+DetectorBackend parse_detector_backend(const std::string& name) {
+  if (name == "hog") return DetectorBackend::hog;
+  if (name == "ssd_mobilenet") return DetectorBackend::ssd_mobilenet;
+  throw std::invalid_argument("detector backend must be \"hog\" or \"ssd_mobilenet\", got \"" + name + "\"");
+}
+
+const char* detector_backend_name(DetectorBackend backend) {
+  return backend == DetectorBackend::hog ? "hog" : "ssd_mobilenet";
+}
+
+struct FaceDetector::Impl {
+  std::optional<HogFaceDetector> hog;
+  std::optional<vita_face::SsdMobilenetV1> ssd;
+};
+
+FaceDetector::FaceDetector(DetectorOptions options) : options_(std::move(options)), impl_(std::make_unique<Impl>()) {
+  if (!(options_.min_confidence >= 0 && options_.min_confidence < 1))
+    throw std::invalid_argument("min_confidence must be in 0..1 (below 1), got " + std::to_string(options_.min_confidence));
+  if (options_.max_results < 1)
+    throw std::invalid_argument("max_results must be at least 1, got " + std::to_string(options_.max_results));
+  if (options_.backend == DetectorBackend::hog) {
+    impl_->hog.emplace(options_);
+  } else {
+    // face-api's SSD options refuse a threshold of 0 (every one of the 5118 anchors would
+    // then go through suppression).
+    if (options_.min_confidence <= 0)
+      throw std::invalid_argument("min_confidence must be above 0 for the ssd_mobilenet backend, got " +
+                                  std::to_string(options_.min_confidence));
+    impl_->ssd.emplace(vita_face::SsdMobilenetV1::load(options_.ssd_model_dir));
+  }
+}
+FaceDetector::~FaceDetector() = default;
+FaceDetector::FaceDetector(FaceDetector&&) noexcept = default;
+FaceDetector& FaceDetector::operator=(FaceDetector&&) noexcept = default;
+
+std::vector<Detection> FaceDetector::detect(const vita::msg::VideoFrame& frame) {
+  return detect_in(frame, cv::Rect(0, 0, frame.width, frame.height));
+}
+
+std::vector<Detection> FaceDetector::detect_in(const vita::msg::VideoFrame& frame, cv::Rect region) {
+  region &= cv::Rect(0, 0, frame.width, frame.height);
+  std::vector<Detection> out;
+  if (impl_->hog) {
+    out = impl_->hog->detect_in(frame_gray(frame), region);
+    std::erase_if(out, [&](const Detection& d) { return d.confidence < options_.min_confidence; });
+  } else {
+    if (region.width < 1 || region.height < 1) return {};
+    FaceBox cut;
+    cut.x = region.x;
+    cut.y = region.y;
+    cut.width = region.width;
+    cut.height = region.height;
+    vita_face::SsdOptions ssd;
+    ssd.min_confidence = options_.min_confidence;
+    ssd.max_results = options_.max_results;
+    const cv::Rect2d bounds(region);
+    for (const auto& face : impl_->ssd->detect(crop_rgb(frame, cut), ssd)) {
+      Detection d;
+      // face-api clips a box to the padded square, not to the image: clip it to the region.
+      d.box = cv::Rect2d(region.x + face.x, region.y + face.y, face.width, face.height) & bounds;
+      d.score = face.score;
+      d.confidence = face.score;
+      if (d.box.width > 0 && d.box.height > 0) out.push_back(d);
+    }
+  }
+  if (out.size() > static_cast<std::size_t>(options_.max_results)) out.resize(options_.max_results);
+  return out;
+}
+
+fs::path find_face_api_model(const fs::path& explicit_dir, const std::vector<fs::path>& candidates,
+                             const std::string& manifest) {
+  if (!explicit_dir.empty()) return explicit_dir;  // loading it names what is wrong with it
+  std::error_code ec;
+  std::string looked;
+  for (const auto& dir : candidates) {
+    if (fs::is_regular_file(dir / manifest, ec)) return dir;
+    looked += (looked.empty() ? "" : ", ") + dir.string();
+  }
+  throw vita_face::ModelError("face-api's " + manifest + " is missing (looked in " + looked +
+                              "); run `npm ci` in plugins/detector/face_expression and rebuild");
 }
 
 double iou(const cv::Rect2d& a, const cv::Rect2d& b) {
@@ -119,21 +207,20 @@ void CoacheeTracker::reset() {
   missed_ = 0;
 }
 
-CoacheeFinder::Result CoacheeFinder::find(const cv::Mat& gray) {
+CoacheeFinder::Result CoacheeFinder::find(const vita::msg::VideoFrame& frame) {
   Result r;
   r.full_scan = !(options_.search_margin > 0 && tracker_.tracking() && since_full_scan_ + 1 < options_.full_scan_every);
   if (r.full_scan) {
-    r.faces = detector_.detect(gray);
+    r.faces = detector_.detect(frame);
     since_full_scan_ = 0;
   } else {
     const cv::Rect2d& b = *tracker_.last_box();
     const double m = options_.search_margin;
     const cv::Rect2d grown(b.x - m * b.width, b.y - m * b.height, b.width * (1 + 2 * m), b.height * (1 + 2 * m));
-    r.faces = detector_.detect_in(gray, cv::Rect(grown));
+    r.faces = detector_.detect_in(frame, cv::Rect(grown));
     ++since_full_scan_;
   }
-  std::erase_if(r.faces, [&](const Detection& d) { return d.confidence < options_.min_confidence; });
-  r.coachee = tracker_.update(r.faces, gray.size());
+  r.coachee = tracker_.update(r.faces, cv::Size(frame.width, frame.height));
   return r;
 }
 

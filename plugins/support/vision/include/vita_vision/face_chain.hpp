@@ -19,10 +19,6 @@
 
 namespace vita_vision {
 
-// The RGB pixels of `frame` inside the box, cut as face-api cuts a detection: the box floored
-// to whole pixels and clipped to the frame. Empty when nothing of the box is inside.
-vita_face::RgbImage crop_rgb(const vita::msg::VideoFrame& frame, const FaceBox& box);
-
 // Where the face-api expression model is: `explicit_dir` if given (unchecked: loading it names
 // what is wrong), else the first of `candidates` that holds the manifest. Throws
 // vita_face::ModelError naming every place looked.
@@ -50,7 +46,8 @@ struct FaceChainOptions {
 
 class FaceChain {
  public:
-  // Loads both models; throws ModelFileError or vita_face::ModelError naming the file.
+  // Loads the models (the SSD's too with that backend); throws ModelFileError or
+  // vita_face::ModelError naming the file.
   explicit FaceChain(const FaceChainOptions& options);
 
   // Every face of the frame (or the coachee only, by the options), best detection first,
@@ -61,15 +58,14 @@ class FaceChain {
   void reset_tracking() { finder_.reset(); }
 
   // The stages alone, for the benchmark.
-  std::vector<Detection> detect(const cv::Mat& gray) { return detector_.detect(gray); }
-  HogFaceDetector& detector() { return detector_; }
+  std::vector<Detection> detect(const vita::msg::VideoFrame& frame) { return finder_.detector().detect(frame); }
+  FaceDetector& detector() { return finder_.detector(); }
   Landmarks landmarks(const cv::Mat& gray, const cv::Rect2d& box) const { return predictor_.predict(gray, box); }
   vita_face::Expressions expressions(const vita::msg::VideoFrame& frame, const FaceBox& box);
 
  private:
   FaceChainOptions options_;
-  HogFaceDetector detector_;  // the stages alone
-  CoacheeFinder finder_;      // what run() uses: detection and tracking as detector.face does
+  CoacheeFinder finder_;  // what run() uses: detection and tracking as detector.face does
   LandmarkPredictor predictor_;
   vita_face::ExpressionNet net_;
 };

@@ -1,24 +1,47 @@
-// Face detection with dlib's HOG frontal face detector (a linear SVM on HOG features over an
-// image pyramid, trained on frontal and slightly turned faces; Debian's libdlib-dev), and the
-// tracker that keeps one face, the coachee, across frames.
+// Face detection with one of two backends: dlib's HOG frontal face detector (a linear SVM on
+// HOG features over an image pyramid, trained on frontal and slightly turned faces; Debian's
+// libdlib-dev) or face-api's SSD MobileNet v1 (a convolutional network, in C++ in
+// vita_face::SsdMobilenetV1, which also finds turned and bowed faces, at many times the cost);
+// and the tracker that keeps one face, the coachee, across frames.
 #pragma once
+
+#include <vita/messages.hpp>
 
 #include <opencv2/core.hpp>
 
 #include <cstdint>
+#include <filesystem>
 #include <memory>
 #include <optional>
+#include <string>
 #include <vector>
 
 namespace vita_vision {
 
 struct Detection {
   cv::Rect2d box;           // frame pixels
-  double score = 0;         // the SVM's margin; > threshold counts as a face
-  double confidence = 0;    // score squashed into (0, 1): 1 / (1 + exp(-score / 0.5)) (README)
+  double score = 0;         // HOG: the SVM's margin (> threshold counts as a face); SSD: the face score
+  double confidence = 0;    // HOG: score squashed into (0, 1), 1 / (1 + exp(-score / 0.5)) (README); SSD: = score
 };
 
+enum class DetectorBackend { hog, ssd_mobilenet };
+// "hog" or "ssd_mobilenet"; throws std::invalid_argument naming the value otherwise.
+DetectorBackend parse_detector_backend(const std::string& name);
+const char* detector_backend_name(DetectorBackend backend);
+
+// The file name of face-api's SSD model manifest (its .bin sits beside it).
+inline constexpr const char* kSsdModelManifest = "ssd_mobilenetv1_model-weights_manifest.json";
+
 struct DetectorOptions {
+  DetectorBackend backend = DetectorBackend::hog;
+  // Both backends: faces with a lower confidence are dropped (the SSD's score threshold, whose
+  // default 0.5 is face-api's; every HOG box above threshold 0.2 has confidence > 0.6), and at
+  // most max_results faces are kept, best first.
+  double min_confidence = 0.5;
+  int max_results = 100;
+  // ssd_mobilenet: the folder of face-api's ssd_mobilenetv1_model files.
+  std::filesystem::path ssd_model_dir;
+  // The rest is the HOG backend's.
   // Upsampling of the image before the scan (0..2): each step doubles the side, finding faces
   // down to about 40 (1) or 20 (2) pixels instead of 80, at about 4x the time.
   int upsample = 0;
@@ -52,6 +75,37 @@ class HogFaceDetector {
   DetectorOptions options_;
   std::unique_ptr<Impl> impl_;
 };
+
+// The detector of detector.face: HOG or SSD by options.backend, on a video frame (any pixel
+// format detector.face accepts), boxes in frame pixels, best first, at most max_results, none
+// below min_confidence. The SSD model is loaded by the constructor (throws
+// vita_face::ModelError naming the file). Not thread-safe (one per node).
+class FaceDetector {
+ public:
+  explicit FaceDetector(DetectorOptions options = {});
+  ~FaceDetector();
+  FaceDetector(FaceDetector&&) noexcept;
+  FaceDetector& operator=(FaceDetector&&) noexcept;
+
+  std::vector<Detection> detect(const vita::msg::VideoFrame& frame);
+  // Faces inside `region` (clipped to the frame) only, boxes still in frame pixels. For the
+  // SSD the region is cut out and scaled to the network's 512x512 input as a whole frame is.
+  std::vector<Detection> detect_in(const vita::msg::VideoFrame& frame, cv::Rect region);
+
+  const DetectorOptions& options() const { return options_; }
+
+ private:
+  struct Impl;
+  DetectorOptions options_;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Where a face-api model is: `explicit_dir` if given (unchecked: loading it names what is
+// wrong), else the first of `candidates` that holds `manifest`. Throws vita_face::ModelError
+// naming every place looked.
+std::filesystem::path find_face_api_model(const std::filesystem::path& explicit_dir,
+                                          const std::vector<std::filesystem::path>& candidates,
+                                          const std::string& manifest);
 
 // Intersection over union of two boxes, 0 when they do not overlap.
 double iou(const cv::Rect2d& a, const cv::Rect2d& b);
@@ -100,7 +154,6 @@ class CoacheeTracker {
 struct FinderOptions {
   double search_margin = 0.5;
   int full_scan_every = 10;
-  double min_confidence = 0.0;
 };
 
 class CoacheeFinder {
@@ -113,16 +166,17 @@ class CoacheeFinder {
     std::optional<std::size_t> coachee;  // index into faces
     bool full_scan = true;
   };
-  Result find(const cv::Mat& gray);
+  Result find(const vita::msg::VideoFrame& frame);
 
   const CoacheeTracker& tracker() const { return tracker_; }
+  FaceDetector& detector() { return detector_; }
   void reset() {
     tracker_.reset();
     since_full_scan_ = 0;
   }
 
  private:
-  HogFaceDetector detector_;
+  FaceDetector detector_;
   CoacheeTracker tracker_;
   FinderOptions options_;
   int since_full_scan_ = 0;
