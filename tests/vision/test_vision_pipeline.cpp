@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include <map>
+#include <chrono>
 #include <thread>
 
 namespace fs = std::filesystem;
@@ -235,24 +236,35 @@ TEST_CASE("detector.face with backend ssd_mobilenet: the coachee in every frame 
           "[vision][pipeline][ssd]") {
   vita_test::TempDir dir;
   const fs::path video = dir.path() / "coachee.avi";
-  constexpr int kFps = 3;  // the SSD takes about half a second a frame on this machine
+  // The SSD takes about half a second of CPU a frame, longer than the camera's frame time:
+  // a blocking queue keeps every frame, and the pipeline runs until detector.face has
+  // published the coachee of each (stop_at_end would stop it with frames still queued).
+  constexpr int kFps = 3;
   vision_test::write_video(video, vision_test::test_scenes(), kFps, 640, 480);
   const auto file = dir.write("ssd.toml", real_plugins_header("vision_ssd") + R"(
 [[node]]
 id = "camera"
 plugin = "sensor.camera"
-params = { file = ")" + video.string() + R"(", stop_at_end = true, fps = 3 }
+params = { file = ")" + video.string() + R"(", stop_at_end = false, fps = 3 }
 
 [[node]]
 id = "face"
 plugin = "detector.face"
 params = { backend = "ssd_mobilenet", search_margin = 0.0 }
-inputs = { frames = "camera/frames" }
+inputs = { frames = { from = "camera/frames", queue = 16, policy = "block" } }
 )" + recorder("frames", "camera/frames") + recorder("faces", "face/faces") +
                                               recorder("coachee", "face/coachee"));
   auto rt = vita_test::make_runtime(file);
   rt->start();
-  rt->wait();
+  // A deadline for a hung pipeline only, far beyond the ~10 s this takes on a busy machine.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::minutes(5);
+  auto lines = [&](const char* id) {
+    const fs::path f = dir.path() / (std::string(id) + ".jsonl");
+    return fs::exists(f) ? vita_test::read_lines(f).size() : std::size_t{0};
+  };
+  while ((lines("frames") < 2 * kFps || lines("coachee") < 2 * kFps) && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  rt->stop();
 
   const auto frames = recorded(dir, "frames");
   REQUIRE(frames.size() == 2 * kFps);
@@ -276,6 +288,8 @@ inputs = { frames = "camera/frames" }
   CHECK(two_face_frames >= kFps);
 }
 
+// (An unknown backend is refused by the validator from the contract's one_of, with file,
+// line and the allowed values.)
 TEST_CASE("detector.face refuses min_confidence 0 with the SSD and a model_dir without the model",
           "[vision][pipeline][ssd]") {
   vita_test::TempDir dir;
@@ -299,5 +313,4 @@ inputs = { frames = "camera/frames" }
              Contains("min_confidence") && Contains("ssd_mobilenet"));
   CHECK_THAT(start_error(pipeline("backend = \"ssd_mobilenet\", model_dir = \"" + dir.path().string() + "\"")),
              Contains("model_dir") && Contains((dir.path() / "ssd_mobilenetv1_model-weights_manifest.json").string()));
-  CHECK_THAT(start_error(pipeline("backend = \"yolo\"")), Contains("backend") && Contains("yolo"));
 }
