@@ -27,6 +27,31 @@ double centre_distance(const cv::Rect2d& box, const vision_test::MarkedFace& fac
   return std::hypot(box.x + box.width / 2 - face.cx, box.y + box.height / 2 - face.cy);
 }
 
+// The marked face of `photo` whose centre is nearest the box's.
+std::size_t nearest_face(const cv::Rect2d& box, const vision_test::MarkedPhoto& photo) {
+  std::size_t nearest = 0;
+  for (std::size_t i = 1; i < photo.faces.size(); ++i)
+    if (centre_distance(box, photo.faces[i]) < centre_distance(box, photo.faces[nearest])) nearest = i;
+  return nearest;
+}
+
+// Checks that every box is on a marked face (not the background, clothes, a badge), with a
+// confidence in (0.5, 1) and a face's width (the faces here are 180 to 260 px wide); returns
+// how many boxes each marked face got.
+std::vector<int> boxes_on_faces(const std::vector<Detection>& found, const vision_test::MarkedPhoto& photo) {
+  std::vector<int> hits(photo.faces.size(), 0);
+  for (const auto& d : found) {
+    CAPTURE(d.box.x, d.box.y, d.box.width, d.box.height, d.score);
+    const std::size_t nearest = nearest_face(d.box, photo);
+    CHECK(centre_distance(d.box, photo.faces[nearest]) < vision_test::kOnFacePixels);
+    ++hits[nearest];
+    CHECK(d.confidence > 0.5);
+    CHECK(d.confidence < 1.0);
+    CHECK(d.box.width > 100);
+  }
+  return hits;
+}
+
 Detection at(double x, double y, double side) {
   Detection d;
   d.box = cv::Rect2d(x, y, side, side);
@@ -43,19 +68,8 @@ TEST_CASE("the HOG detector finds the frontal faces of the demo photos and no ba
   for (const auto& photo : vision_test::marked_photos()) {
     CAPTURE(photo.sample);
     const auto found = detector.detect(gray_photo(photo.sample));
-    // No box off a marked face (the background, clothes, a badge), and at most one per face.
-    std::vector<int> hits(photo.faces.size(), 0);
-    for (const auto& d : found) {
-      CAPTURE(d.box.x, d.box.y, d.box.width, d.box.height, d.score);
-      std::size_t nearest = 0;
-      for (std::size_t i = 1; i < photo.faces.size(); ++i)
-        if (centre_distance(d.box, photo.faces[i]) < centre_distance(d.box, photo.faces[nearest])) nearest = i;
-      CHECK(centre_distance(d.box, photo.faces[nearest]) < vision_test::kOnFacePixels);
-      ++hits[nearest];
-      CHECK(d.confidence > 0.5);
-      CHECK(d.confidence < 1.0);
-      CHECK(d.box.width > 100);  // the faces here are 180 to 260 px wide
-    }
+    // No box off a marked face, and at most one per face.
+    const auto hits = boxes_on_faces(found, photo);
     for (std::size_t i = 0; i < photo.faces.size(); ++i) {
       CAPTURE(photo.faces[i].what);
       CHECK(hits[i] <= 1);
@@ -182,18 +196,9 @@ TEST_CASE("the SSD backend finds every visible face of the demo photos, turned o
     const cv::Mat image = vision_test::read_photo(photo.sample);
     const auto found = detector.detect(vita_vision::frame_of(image, vita::msg::PixelFormat::bgr8));
     CHECK(found.size() == expected.at(photo.sample));
-    std::vector<int> hits(photo.faces.size(), 0);
+    const auto hits = boxes_on_faces(found, photo);
     for (const auto& d : found) {
-      CAPTURE(d.box.x, d.box.y, d.box.width, d.box.height, d.score);
-      std::size_t nearest = 0;
-      for (std::size_t i = 1; i < photo.faces.size(); ++i)
-        if (centre_distance(d.box, photo.faces[i]) < centre_distance(d.box, photo.faces[nearest])) nearest = i;
-      CHECK(centre_distance(d.box, photo.faces[nearest]) < vision_test::kOnFacePixels);
-      ++hits[nearest];
       CHECK(d.confidence == d.score);
-      CHECK(d.confidence > 0.5);
-      CHECK(d.confidence < 1.0);
-      CHECK(d.box.width > 100);
       CHECK(d.box.width < 300);
     }
     for (std::size_t i = 0; i < photo.faces.size(); ++i) {

@@ -10,7 +10,25 @@
 namespace vita_face {
 
 namespace {
+
 using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+// Calls visit(tap, iy, ix) for each of the nine taps of the 3x3 window of output pixel
+// (oy, ox) that falls inside the h x w input ('same' padding; taps in the padding are zeros
+// and skipped). tap = ky * 3 + kx, the filter's row-major order.
+template <typename Visit>
+void for_each_tap(int h, int w, int stride, int pad_y, int pad_x, int oy, int ox, Visit&& visit) {
+  for (int ky = 0; ky < 3; ++ky) {
+    const int iy = oy * stride + ky - pad_y;
+    if (iy < 0 || iy >= h) continue;
+    for (int kx = 0; kx < 3; ++kx) {
+      const int ix = ox * stride + kx - pad_x;
+      if (ix < 0 || ix >= w) continue;
+      visit(ky * 3 + kx, iy, ix);
+    }
+  }
+}
+
 }  // namespace
 
 int same_pad_before(int in, int out, int stride, int kernel) {
@@ -27,17 +45,11 @@ void depthwise3x3(const float* in, int h, int w, int c, const float* filter, int
   for (int oy = 0; oy < oh; ++oy) {
     for (int ox = 0; ox < ow; ++ox) {
       Eigen::Map<Eigen::ArrayXf> acc(out + (static_cast<std::size_t>(oy) * ow + ox) * c, c);
-      for (int ky = 0; ky < 3; ++ky) {
-        const int iy = oy * stride + ky - pad_y;
-        if (iy < 0 || iy >= h) continue;
-        for (int kx = 0; kx < 3; ++kx) {
-          const int ix = ox * stride + kx - pad_x;
-          if (ix < 0 || ix >= w) continue;
-          // An Eigen array, so the channel loop is vectorised whatever the optimisation level.
-          acc += Eigen::Map<const Eigen::ArrayXf>(in + (static_cast<std::size_t>(iy) * w + ix) * c, c) *
-                 Eigen::Map<const Eigen::ArrayXf>(filter + (ky * 3 + kx) * c, c);
-        }
-      }
+      for_each_tap(h, w, stride, pad_y, pad_x, oy, ox, [&](int tap, int iy, int ix) {
+        // An Eigen array, so the channel loop is vectorised whatever the optimisation level.
+        acc += Eigen::Map<const Eigen::ArrayXf>(in + (static_cast<std::size_t>(iy) * w + ix) * c, c) *
+               Eigen::Map<const Eigen::ArrayXf>(filter + tap * c, c);
+      });
     }
   }
 }
@@ -50,16 +62,10 @@ void patches3x3(const float* in, int h, int w, int c, int stride, std::vector<fl
   for (int oy = 0; oy < oh; ++oy)
     for (int ox = 0; ox < ow; ++ox) {
       float* row = &rows[(static_cast<std::size_t>(oy) * ow + ox) * row_size];
-      for (int ky = 0; ky < 3; ++ky) {
-        const int iy = oy * stride + ky - pad_y;
-        if (iy < 0 || iy >= h) continue;
-        for (int kx = 0; kx < 3; ++kx) {
-          const int ix = ox * stride + kx - pad_x;
-          if (ix < 0 || ix >= w) continue;
-          const float* src = in + (static_cast<std::size_t>(iy) * w + ix) * c;
-          std::copy(src, src + c, row + (ky * 3 + kx) * c);
-        }
-      }
+      for_each_tap(h, w, stride, pad_y, pad_x, oy, ox, [&](int tap, int iy, int ix) {
+        const float* src = in + (static_cast<std::size_t>(iy) * w + ix) * c;
+        std::copy(src, src + c, row + tap * c);
+      });
     }
 }
 
