@@ -3,10 +3,9 @@
 //
 // 1. offline: the whole spoken session (configs/parts/session-*.toml with the scripted policy
 //    and language.template), a simulated coachee speaking with flite into a simulated room at
-//    real-time pace, detector.vad's end of turn, flite and the speaker. The transcript is the
-//    script's (no recogniser yet): the STT stage is reported as not measured, and a recogniser
-//    plugs in between the VAD's `text` input and the microphone without changing the analysis
-//    (its final transcript's publication becomes the STT stage's end).
+//    real-time pace, detector.stt_pocketsphinx on the room's audio, detector.vad's end of turn
+//    (which waits for the recogniser's final, as in voice-demo.toml), flite and the speaker.
+//    The STT stage runs from the end of speech to the publication of the turn's last final.
 // 2. streaming: language.openai against a local server speaking the OpenAI protocol
 //    (server-sent events) that emits one word every kTokenMs, utility.speech_stream, flite and
 //    the speaker: from the first complete sentence's publication to the first sample played.
@@ -101,11 +100,16 @@ std::string offline_pipeline(const fs::path& dir, double speedup) {
     << "[[node]]\nid = \"mic\"\nplugin = \"sensor.simulated_microphone\"\nparams = { rate = 16000, noise_db = -60.0, "
        "speedup = "
     << speedup << " }\ninputs = { in = { from = \"coachee_voice/audio\", queue = 512, policy = \"block\" } }\n\n"
-    << "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\ninputs = { audio = { from = \"mic/audio\", queue = 256, "
-       "policy = \"block\" }, text = \"answers/text\", spoken = \"robot/spoken\" }\n\n"
+    // The recogniser before the VAD: the two form a cycle, and the recogniser must stop first.
+    << "[[node]]\nid = \"stt\"\nplugin = \"detector.stt_pocketsphinx\"\ninputs = { audio = { from = \"mic/audio\", "
+       "queue = 4096, policy = \"block\" }, vad = { from = \"coachee/events\", queue = 256, policy = \"block\" } }\n\n"
+    << "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\nparams = { wait_for_transcript_ms = 10000 }\n"
+       "inputs = { audio = { from = \"mic/audio\", queue = 256, policy = \"block\" }, text = { from = \"stt/text\", "
+       "queue = 256 }, spoken = \"robot/spoken\" }\n\n"
     << "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" << (dir / "rec.jsonl").string()
     << "\" }\ninputs = { in = [{ from = \"mic/audio\", queue = 4096, policy = \"block\" }, \"coachee/end_of_turn\", "
-       "\"tree/say\", { from = \"voice/audio\", queue = 4096, policy = \"block\" }, \"robot/events\"] }\n";
+       "\"tree/say\", { from = \"voice/audio\", queue = 4096, policy = \"block\" }, \"robot/events\", "
+       "{ from = \"stt/text\", queue = 4096, policy = \"block\" }] }\n";
   return p.str();
 }
 
@@ -140,11 +144,16 @@ json run_offline(const Settings& settings) {
   std::map<std::string, std::vector<double>> stage;
   json per_turn = json::array();
   std::size_t turn_index = 0;
+  std::int64_t t_last_final = 0;  // the recogniser's latest final so far
+  std::int64_t t_turn_final = 0;  // ... of the turn being ended
   for (std::size_t i = 0; i < records.size(); ++i) {
     const auto& r = records[i];
+    if (r["source"] == "stt/text" && r["body"].value("final", true)) t_last_final = r["t_steady_ns"].get<std::int64_t>();
     if (r["source"] != "coachee/end_of_turn" || r["body"]["label"] != "end_of_turn") continue;
     const std::size_t k = turn_index++;
     const auto t_eot = r["t_steady_ns"].get<std::int64_t>();
+    t_turn_final = t_last_final;
+    t_last_final = 0;
     const auto speech_end = mic.published_at(r["body"]["data"]["end_s"].get<double>());
     // The robot's reply: the next line said, its first audio chunk, its first sample played.
     std::int64_t t_say = 0, t_tts = 0, t_play = 0;
@@ -168,7 +177,7 @@ json run_offline(const Settings& settings) {
     json t = {{"turn", k},
               {"end_of_turn_wait_ms", wait},
               {"end_of_turn_beyond_threshold_ms", wait - kSilenceMs},
-              {"stt_final_ms", nullptr},
+              {"stt_final_ms", t_turn_final ? json(ms(*speech_end, t_turn_final)) : json(nullptr)},
               {"observe_ms", call("observe")},
               {"policy_ms", call("decide")},
               {"generation_ms", call("generate")},
@@ -187,7 +196,7 @@ json run_offline(const Settings& settings) {
       if (value.is_number_float()) stage[key].push_back(value.get<double>());
   }
   json out = {{"speedup", speedup}, {"silence_threshold_ms", kSilenceMs}, {"turns", per_turn},
-              {"stt", "not measured: the transcript is the script's (no recogniser in main yet)"}};
+              {"stt", "detector.stt_pocketsphinx; stt_final_ms: end of speech to the turn's last final"}};
   json stages = json::object();
   for (auto& [key, values] : stage) stages[key] = stats_of(values);
   out["stages"] = stages;
