@@ -12,7 +12,6 @@
 
 #include <vita_audio/encoded_audio.hpp>
 #include <vita_audio/speech_segments.hpp>
-#include <vita_audio/stream_marks.hpp>
 #include <vita_openai/api.hpp>
 #include <vita_openai/endpoint_params.hpp>
 #include <vita_openai/http.hpp>
@@ -67,7 +66,7 @@ class OpenAiStt final : public vita::Node {
     timeout_ = std::chrono::milliseconds(p.get<long long>("timeout_ms"));
     const int rate = p.get<int>("rate");
     const auto segments = vita::audio::read_segment_settings(p);
-    audio_ = vita::audio::SpeechAudio(rate, segments.buffer_s);
+    input_.audio = vita::audio::SpeechAudio(rate, segments.buffer_s);
     pre_roll_s_ = segments.pre_roll_s;
     post_roll_s_ = segments.post_roll_s;
     max_segment_s_ = segments.max_segment_s;
@@ -75,58 +74,27 @@ class OpenAiStt final : public vita::Node {
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
-    if (in.port == "vad") {
-      const auto e = vita::msg::Event::from_message(in.message);
-      const double t = e.data.value("t_s", 0.0);
-      segments_.on_vad_event(e.label, t, e.data.value("start_s", t), audio_.end_s(), e.data.value("end", false));
-      if (audio_ended_ && segments_.vad_ended()) end_of_stream();
-    } else {
-      const auto chunk = vita::msg::AudioChunk::from_message(in.message);
-      try {
-        audio_.add(chunk.samples.data(), chunk.frames(), chunk.channels, chunk.rate);
-      } catch (const std::exception& e) {
-        throw std::runtime_error("audio from " + in.message.header.source + ": " + e.what());
-      }
-      const auto mark = vita::audio::read_mark(in.message);
-      if (mark.end && mark.utterance.empty()) {
-        // As in detector.stt_pocketsphinx: the VAD may be far behind this port's audio, so an
-        // open segment ends at its final mark (or when the pipeline stops), not here.
-        audio_ended_ = true;
-        flush_audio();
-        if (segments_.vad_ended()) end_of_stream();
-      }
-    }
+    input_.take(in);
     pump(ctx);
   }
 
   void stop(vita::Context& ctx) override {
-    end_of_stream();
+    input_.end_of_stream();
     pump(ctx);
   }
 
  private:
-  void flush_audio() {
-    if (flushed_) return;
-    audio_.flush();
-    flushed_ = true;
-  }
-
-  void end_of_stream() {
-    flush_audio();
-    segments_.end_of_stream(audio_.end_s());
-  }
-
   void pump(vita::Context& ctx) {
-    while (!segments_.empty()) {
-      auto& seg = segments_.front();
-      const double available_s = audio_.end_s();
+    while (!input_.segments.empty()) {
+      auto& seg = input_.segments.front();
+      const double available_s = input_.audio.end_s();
       if (seg.end_s && available_s >= *seg.end_s + post_roll_s_ - 1e-9) {
         transcribe(ctx, seg.start_s, *seg.end_s);
-        segments_.pop(*seg.end_s);
-      } else if (seg.end_s && segments_.stream_ended()) {
+        input_.segments.pop(*seg.end_s);
+      } else if (seg.end_s && input_.segments.stream_ended()) {
         transcribe(ctx, seg.start_s, *seg.end_s);
-        segments_.pop(*seg.end_s);
-      } else if ((seg.end_s ? available_s : std::min(available_s, segments_.settled_s())) - seg.start_s >=
+        input_.segments.pop(*seg.end_s);
+      } else if ((seg.end_s ? available_s : std::min(available_s, input_.segments.settled_s())) - seg.start_s >=
                  max_segment_s_) {
         // An endless segment (a noisy room the VAD never leaves) goes in pieces, once the VAD
         // has settled that it goes on that long (its end may merely be late).
@@ -137,14 +105,14 @@ class OpenAiStt final : public vita::Node {
         break;
       }
     }
-    double needed = audio_.end_s();
-    if (!segments_.empty()) needed = std::max(0.0, segments_.front().start_s - pre_roll_s_);
-    audio_.trim(audio_.sample_at(needed));
+    double needed = input_.audio.end_s();
+    if (!input_.segments.empty()) needed = std::max(0.0, input_.segments.front().start_s - pre_roll_s_);
+    input_.audio.trim(input_.audio.sample_at(needed));
   }
 
   void transcribe(vita::Context& ctx, double start_s, double end_s) {
-    audio_.copy(audio_.sample_at(std::max(0.0, start_s - pre_roll_s_)), audio_.sample_at(end_s + post_roll_s_), pcm_);
-    std::vector<oa::FormField> fields = {{"file", vita::audio::wav_bytes(pcm_, audio_.rate()), "speech.wav", "audio/wav"},
+    input_.audio.copy(input_.audio.sample_at(std::max(0.0, start_s - pre_roll_s_)), input_.audio.sample_at(end_s + post_roll_s_), pcm_);
+    std::vector<oa::FormField> fields = {{"file", vita::audio::wav_bytes(pcm_, input_.audio.rate()), "speech.wav", "audio/wav"},
                                          {"model", model_, "", ""},
                                          {"response_format", response_format_, "", ""}};
     if (!language_.empty()) fields.push_back({"language", language_, "", ""});
@@ -188,7 +156,7 @@ class OpenAiStt final : public vita::Node {
     ctx.publish("text", text.to_message());
 
     // Word times come relative to the file sent, which starts pre_roll before the segment.
-    const double file_start_s = static_cast<double>(audio_.sample_at(std::max(0.0, start_s - pre_roll_s_))) / audio_.rate();
+    const double file_start_s = static_cast<double>(input_.audio.sample_at(std::max(0.0, start_s - pre_roll_s_))) / input_.audio.rate();
     nlohmann::json words = nlohmann::json::array();
     for (const auto& w : t.words)
       words.push_back({{"word", w.word}, {"start_s", file_start_s + w.start_s}, {"end_s", file_start_s + w.end_s}});
@@ -197,7 +165,7 @@ class OpenAiStt final : public vita::Node {
                 {"confidence", t.confidence ? nlohmann::json(*t.confidence) : nlohmann::json(nullptr)},
                 {"start_s", start_s},
                 {"end_s", end_s},
-                {"audio_s", static_cast<double>(pcm_.size()) / audio_.rate()},
+                {"audio_s", static_cast<double>(pcm_.size()) / input_.audio.rate()},
                 {"request_s", request_s},
                 {"words", std::move(words)}};
     if (!error.empty()) r.fields["error"] = error;
@@ -208,9 +176,7 @@ class OpenAiStt final : public vita::Node {
   std::unique_ptr<oa::HttpClient> http_;
   std::string model_, response_format_, language_, prompt_;
   std::chrono::milliseconds timeout_{10000};
-  vita::audio::SpeechAudio audio_{16000, 30.0};
-  vita::audio::SegmentQueue segments_;
-  bool audio_ended_ = false, flushed_ = false;
+  vita::audio::RecogniserInput input_;
   std::vector<std::int16_t> pcm_;
   double pre_roll_s_ = 0.2, post_roll_s_ = 0.15, max_segment_s_ = 30;
 };

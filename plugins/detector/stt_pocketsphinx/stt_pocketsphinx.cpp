@@ -25,7 +25,6 @@
 #include <vita/vita.hpp>
 
 #include <vita_audio/speech_segments.hpp>
-#include <vita_audio/stream_marks.hpp>
 
 #include <pocketsphinx.h>
 
@@ -123,7 +122,7 @@ class PocketsphinxStt final : public vita::Node {
     post_roll_s_ = segments.post_roll_s;
     partial_interval_ = p.get<long long>("partial_interval_ms") * kModelRate / 1000;
     max_segment_ = static_cast<std::int64_t>(segments.max_segment_s * kModelRate);
-    audio_ = vita::audio::SpeechAudio(kModelRate, segments.buffer_s);
+    input_.audio = vita::audio::SpeechAudio(kModelRate, segments.buffer_s);
     language_ = p.get<std::string>("language");
 
     // pocketsphinx logs every step of loading to stderr; VITA's log says what matters.
@@ -146,20 +145,13 @@ class PocketsphinxStt final : public vita::Node {
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
-    if (in.port == "vad") {
-      const auto e = vita::msg::Event::from_message(in.message);
-      const double t = e.data.value("t_s", 0.0);
-      segments_.on_vad_event(e.label, t, e.data.value("start_s", t), audio_.end_s(), e.data.value("end", false));
-      if (audio_ended_ && segments_.vad_ended()) end_of_stream();
-    } else {
-      on_audio(in.message);
-    }
+    input_.take(in);
     pump(ctx);
   }
 
   void stop(vita::Context& ctx) override {
     // The pipeline stops: what audio there is ends every open segment.
-    end_of_stream();
+    input_.end_of_stream();
     pump(ctx);
   }
 
@@ -175,52 +167,23 @@ class PocketsphinxStt final : public vita::Node {
     }
   }
 
-  void on_audio(const vita::Message& m) {
-    const auto chunk = vita::msg::AudioChunk::from_message(m);
-    try {
-      audio_.add(chunk.samples.data(), chunk.frames(), chunk.channels, chunk.rate);
-    } catch (const std::exception& e) {
-      throw std::runtime_error("audio from " + m.header.source + ": " + e.what());
-    }
-    const auto mark = vita::audio::read_mark(m);
-    if (mark.end && mark.utterance.empty()) {
-      audio_ended_ = true;
-      flush_audio();
-      // The VAD sends its last speech_end after the audio's end, and its audio may be far
-      // behind this node's: an open segment ends at the VAD's final mark (or when the pipeline
-      // stops), not where this port's audio ended.
-      if (segments_.vad_ended()) end_of_stream();
-    }
-  }
-
-  void flush_audio() {
-    if (flushed_) return;
-    audio_.flush();
-    flushed_ = true;
-  }
-
-  void end_of_stream() {
-    flush_audio();
-    segments_.end_of_stream(audio_.end_s());
-  }
-
   // Decodes whatever the audio and the events allow, in stream order.
   void pump(vita::Context& ctx) {
     while (true) {
       if (!in_utterance_) {
-        if (segments_.empty()) break;
+        if (input_.segments.empty()) break;
         begin_utterance(ctx);
       }
-      auto& seg = segments_.front();
+      auto& seg = input_.segments.front();
       std::optional<std::int64_t> end;
-      if (seg.end_s) end = std::max(utt_begin_, audio_.sample_at(*seg.end_s + post_roll_s_));
-      std::int64_t limit = audio_.end();
+      if (seg.end_s) end = std::max(utt_begin_, input_.audio.sample_at(*seg.end_s + post_roll_s_));
+      std::int64_t limit = input_.audio.end();
       if (end) {
         limit = std::min(limit, *end);
       } else {
         // Open: up to what the VAD has settled (nothing without its marks), in whole steps.
-        const std::int64_t settled = segments_.vad_settles()
-                                         ? audio_.sample_at(segments_.settled_s() + post_roll_s_)
+        const std::int64_t settled = input_.segments.vad_settles()
+                                         ? input_.audio.sample_at(input_.segments.settled_s() + post_roll_s_)
                                          : utt_begin_;
         limit = std::min(limit, settled);
       }
@@ -229,13 +192,13 @@ class PocketsphinxStt final : public vita::Node {
       const bool cut = limit - utt_begin_ >= max_segment_;
       if (cut) limit = utt_begin_ + max_segment_;
       feed(ctx, limit);
-      const bool complete = (end && fed_ >= *end) || (segments_.stream_ended() && fed_ >= audio_.end());
+      const bool complete = (end && fed_ >= *end) || (input_.segments.stream_ended() && fed_ >= input_.audio.end());
       if (complete || cut) {
         const double fed_s = static_cast<double>(fed_) / kModelRate;
         const double end_s = complete ? seg.end_s.value_or(fed_s) : fed_s;
         finish_utterance(ctx, end_s);
         if (complete) {
-          segments_.pop(end_s);
+          input_.segments.pop(end_s);
         } else {
           seg.start_s = fed_s;  // the rest of it goes on
           continue_from_ = fed_;
@@ -245,21 +208,21 @@ class PocketsphinxStt final : public vita::Node {
       break;
     }
     // Audio no segment can need any more goes; `buffer_s` is kept for late events.
-    std::int64_t needed = audio_.end();
+    std::int64_t needed = input_.audio.end();
     if (in_utterance_) needed = fed_;
-    else if (!segments_.empty())
-      needed = audio_.sample_at(std::max(0.0, segments_.front().start_s - pre_roll_s_));
-    audio_.trim(needed);
+    else if (!input_.segments.empty())
+      needed = input_.audio.sample_at(std::max(0.0, input_.segments.front().start_s - pre_roll_s_));
+    input_.audio.trim(needed);
   }
 
   void begin_utterance(vita::Context& ctx) {
-    const auto& seg = segments_.front();
-    std::int64_t begin = continue_from_ ? *continue_from_ : audio_.sample_at(std::max(0.0, seg.start_s - pre_roll_s_));
+    const auto& seg = input_.segments.front();
+    std::int64_t begin = continue_from_ ? *continue_from_ : input_.audio.sample_at(std::max(0.0, seg.start_s - pre_roll_s_));
     continue_from_.reset();
-    if (begin < audio_.begin()) {
+    if (begin < input_.audio.begin()) {
       ctx.log().warn("speech from {:.2f} s is no longer buffered (buffer_s); decoding from {:.2f} s", seg.start_s,
-                     static_cast<double>(audio_.begin()) / kModelRate);
-      begin = audio_.begin();
+                     static_cast<double>(input_.audio.begin()) / kModelRate);
+      begin = input_.audio.begin();
     }
     // A segment that starts where the previous one's post-roll ended must not decode it twice.
     begin = std::max(begin, last_fed_end_);
@@ -278,7 +241,7 @@ class PocketsphinxStt final : public vita::Node {
       std::int64_t upto = limit;
       if (partial_interval_ > 0) upto = std::min(upto, next_partial_);
       if (upto > fed_) {
-        audio_.copy(fed_, upto, scratch_);
+        input_.audio.copy(fed_, upto, scratch_);
         const auto t0 = std::chrono::steady_clock::now();
         const double c0 = thread_cpu_s();
         if (ps_process_raw(decoder_.get(), scratch_.data(), scratch_.size(), FALSE, FALSE) < 0)
@@ -386,10 +349,9 @@ class PocketsphinxStt final : public vita::Node {
   static std::int64_t to_ns(double s) { return static_cast<std::int64_t>(std::llround(s * 1e9)); }
 
   std::unique_ptr<ps_decoder_t, DecoderDeleter> decoder_;
-  vita::audio::SpeechAudio audio_{kModelRate, 30.0};
-  vita::audio::SegmentQueue segments_;
+  vita::audio::RecogniserInput input_;
   std::vector<int16_t> scratch_;
-  bool in_utterance_ = false, audio_ended_ = false, flushed_ = false;
+  bool in_utterance_ = false;
   std::int64_t utt_begin_ = 0, fed_ = 0, next_partial_ = 0, last_fed_end_ = 0;
   std::optional<std::int64_t> continue_from_;
   double segment_start_s_ = 0;

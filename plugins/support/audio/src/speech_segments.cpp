@@ -1,4 +1,7 @@
 #include <vita_audio/speech_segments.hpp>
+#include <vita_audio/stream_marks.hpp>
+
+#include <vita/messages.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -115,6 +118,39 @@ SegmentSettings read_segment_settings(const vita::Params& p) {
   s.max_segment_s = p.get<double>("max_segment_s");
   s.buffer_s = p.get<double>("buffer_s");
   return s;
+}
+
+void RecogniserInput::take(const Input& in) {
+  if (in.port == "vad") {
+    const auto e = msg::Event::from_message(in.message);
+    const double t = e.data.value("t_s", 0.0);
+    segments.on_vad_event(e.label, t, e.data.value("start_s", t), audio.end_s(), e.data.value("end", false));
+    if (audio_ended_ && segments.vad_ended()) end_of_stream();
+    return;
+  }
+  const auto chunk = msg::AudioChunk::from_message(in.message);
+  try {
+    audio.add(chunk.samples.data(), chunk.frames(), chunk.channels, chunk.rate);
+  } catch (const std::exception& e) {
+    throw std::runtime_error("audio from " + in.message.header.source + ": " + e.what());
+  }
+  const auto mark = read_mark(in.message);
+  if (mark.end && mark.utterance.empty()) {
+    audio_ended_ = true;
+    if (!flushed_) {
+      audio.flush();
+      flushed_ = true;
+    }
+    if (segments.vad_ended()) end_of_stream();
+  }
+}
+
+void RecogniserInput::end_of_stream() {
+  if (!flushed_) {
+    audio.flush();
+    flushed_ = true;
+  }
+  segments.end_of_stream(audio.end_s());
 }
 
 }  // namespace vita::audio

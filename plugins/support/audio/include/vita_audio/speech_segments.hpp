@@ -10,6 +10,7 @@
 #include <vita_audio/resampler.hpp>
 
 #include <vita/contract.hpp>
+#include <vita/node.hpp>
 
 #include <cstdint>
 #include <deque>
@@ -100,5 +101,24 @@ struct SegmentSettings {
   double pre_roll_s = 0.2, post_roll_s = 0.15, max_segment_s = 30, buffer_s = 30;
 };
 SegmentSettings read_segment_settings(const vita::Params& p);
+
+// A recogniser's two inputs, as both recognisers take them: the audio into SpeechAudio, the
+// VAD's events into SegmentQueue, and the end of the stream. The VAD may be far behind the
+// audio, so an open segment ends at the VAD's final mark after the audio's end mark (or when
+// the pipeline stops: end_of_stream()), not where the audio port's stream ended.
+struct RecogniserInput {
+  SpeechAudio audio{16000, 30.0};
+  SegmentQueue segments;
+
+  // An `audio` chunk or a `vad` event. Throws std::runtime_error naming the sender for audio
+  // the buffer cannot take (rate or channels changed).
+  void take(const Input& in);
+  // No more audio will come (the audio's end mark with the VAD's final mark, or the stop).
+  void end_of_stream();
+  bool audio_ended() const { return audio_ended_; }
+
+ private:
+  bool audio_ended_ = false, flushed_ = false;
+};
 
 }  // namespace vita::audio
