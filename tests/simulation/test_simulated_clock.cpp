@@ -1,0 +1,119 @@
+// A simulated session measures simulated time only: how long the host takes (here a robot
+// that is slow to say its first line, as a busy machine or a slow fsync makes any step) must
+// not change a single state, reward or baseline in the records.
+#include <vita_test/process.hpp>
+#include <vita_test/records.hpp>
+#include <vita_test/temp_dir.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <map>
+
+using vita::test::read_json;
+using vita::test::run_command;
+using vita::test::shell_quote;
+using vita::test::TempDir;
+using vita::test::turns_of;
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kConfigs = fs::path(VITA_SOURCE_DIR) / "configs";
+
+std::string quoted(const fs::path& p) { return json(p.string()).dump(); }
+
+void replace_all(std::string& s, const std::string& from, const std::string& to) {
+  for (auto at = s.find(from); at != std::string::npos; at = s.find(from, at + to.size())) s.replace(at, from.size(), to);
+}
+
+// The pre-training study's session with test.slow_robot in place of the console robot: the
+// shipped configs/robots/simulated.toml (its coachee and wiring as they are), with the robot's
+// plugin swapped and its relative paths made absolute.
+fs::path write_study(const TempDir& dir) {
+  std::ifstream in(kConfigs / "robots" / "simulated.toml");
+  REQUIRE(in);
+  std::string robot((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string console = "plugin = \"actuator.console\"\nparams = { stream = \"none\" }\n";
+  REQUIRE(robot.find(console) != std::string::npos);
+  replace_all(robot, console, "plugin = \"test.slow_robot\"\n");
+  replace_all(robot, "\"../", "\"" + kConfigs.string() + "/");
+  dir.write("slow-robot.toml", robot);
+  dir.write("session.toml", "include = [" + quoted(kConfigs / "parts" / "session-nodes.toml") + ", " +
+                                quoted(kConfigs / "parts" / "session-tree.toml") +
+                                ", \"slow-robot.toml\"]\n\n[pipeline]\nname = \"slow-robot-session\"\n"
+                                "log_level = \"warn\"\ntick_hz = 1000\n");
+  // The storyteller has ruptures, whose stamps fall anywhere in a 10 s window.
+  return dir.write("study.toml",
+                   "[study]\nname = \"slow robot\"\n"
+                   "weeks = [\"savouring\", \"gratitude\", \"accomplishment\", \"optimism\"]\n"
+                   "turns = 12\nrupture_threshold = 3\nbaseline_s = 60\n\n"
+                   "[study.policies]\nrandom = " + quoted(kConfigs / "policies" / "random.toml") + "\n\n"
+                   "[study.simulation]\nsession = \"session.toml\"\npersonas = " +
+                       quoted(kConfigs / "simulation" / "personas.toml") +
+                       "\ncoachee_personas = [\"population\", \"storyteller\"]\n");
+}
+
+// What a session's record says about the coachee and the policy: everything but the host's
+// clock readings (when a line was written, how long each call took).
+json measured(json j) {
+  if (j.is_object()) {
+    j.erase("t_wall_ns");
+    j.erase("latency_ms");
+  }
+  if (j.is_structured())
+    for (auto& value : j) value = measured(value);
+  return j;
+}
+
+struct Session {
+  std::vector<json> turns;
+  json baseline;
+};
+
+std::map<std::string, Session> simulate(const TempDir& dir, const fs::path& study, const std::string& name, int delay_ms) {
+  const fs::path out = dir / name;
+  // test.slow_robot is a test plugin: found through VITA_PLUGIN_PATH.
+  const auto r = run_command("env VITA_PLUGIN_PATH=" + shell_quote(VITA_TEST_PLUGIN_DIR) + " " + shell_quote(VITA_EXE) + " simulate --study " +
+                             shell_quote(study.string()) + " --policy random --coachees 2 --weeks 1 --seed 2 --quiet --out " +
+                             shell_quote(out.string()) + " --set robot.first_line_delay_ms=" + std::to_string(delay_ms));
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  const json summary = read_json(out / "summary.json");
+  CHECK(summary.value("warnings", json::array()).empty());
+  std::map<std::string, Session> sessions;
+  for (const auto& s : summary["sessions"]) {
+    const fs::path record = s["record_dir"].get<std::string>();
+    Session& session = sessions[s["coachee"].get<std::string>()];
+    for (const auto& t : turns_of(record)) session.turns.push_back(measured(t));
+    session.baseline = read_json(record / "session.json")["valence_baseline"];
+  }
+  REQUIRE(sessions.size() == 2);
+  return sessions;
+}
+
+}  // namespace
+
+TEST_CASE("a robot slow to start speaking changes nothing in a simulated session's records", "[simulation][clock]") {
+  TempDir dir;
+  const fs::path study = write_study(dir);
+  // 600 ms is more than the half period (250 ms) the coachee's valence samples keep from the
+  // end of the 60 s baseline: a clock that counted it would move a sample out of the baseline.
+  const auto instant = simulate(dir, study, "instant", 0);
+  const auto slow = simulate(dir, study, "slow", 600);
+  for (const auto& [coachee, a] : instant) {
+    INFO("coachee " << coachee);
+    const Session& b = slow.at(coachee);
+    CHECK(a.baseline == b.baseline);
+    REQUIRE(a.turns.size() == b.turns.size());
+    for (std::size_t i = 0; i < a.turns.size(); ++i) {
+      INFO("turn " << i);
+      CHECK(a.turns[i] == b.turns[i]);
+    }
+  }
+}
