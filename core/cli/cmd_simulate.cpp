@@ -54,6 +54,9 @@ Options:
   --set KEY=VALUE      passed to every session, as for vita run
   --quiet              only the summary table
 
+A session whose pipeline dropped input messages (a queue overflowed) is named in a warning,
+on stderr and in summary.json's "warnings": its data would depend on the host's speed.
+
 Exit codes: 0 every session completed, 1 a bad study or pipeline, or a session that did not
 complete (it is named), 2 usage.
 )";
@@ -157,6 +160,9 @@ struct SessionResult {
   fs::path record_dir;
   std::vector<double> rewards;
   std::map<std::string, int> actions;
+  // Messages an input queue dropped ("node.port"): the session's data then depends on how
+  // fast the host ran, which a simulation must not; each is a warning in the summary.
+  std::map<std::string, std::uint64_t> dropped;
   double seconds = 0;
 };
 
@@ -332,6 +338,8 @@ int cmd_simulate(const Args& args) {
       const RunOutcome outcome = runtime.wait();
       bool failed_node = false;
       for (const auto& state : runtime.node_states()) failed_node = failed_node || state.failed;
+      for (const auto& in : runtime.input_stats())
+        if (in.dropped > 0) r.dropped[in.node + "." + in.port] += in.dropped;
       if (outcome != RunOutcome::tree_success || failed_node)
         r.problem = std::string(to_string(outcome)) + (runtime.stop_reason().empty() ? "" : ": " + runtime.stop_reason());
     } catch (const std::exception& e) {
@@ -358,6 +366,7 @@ int cmd_simulate(const Args& args) {
               << std::flush;
   const auto started = std::chrono::steady_clock::now();
   std::vector<SessionResult> results;
+  std::vector<std::string> warnings;
   std::mutex mutex;
   bool failed = false;
   for (int week = 1; week <= weeks && !failed; ++week) {
@@ -380,6 +389,11 @@ int cmd_simulate(const Args& args) {
     for (long long j = 0; j < std::min(jobs, coachees); ++j) threads.emplace_back(worker);
     for (auto& t : threads) t.join();
     for (auto& r : this_week) {
+      for (const auto& [input, n] : r.dropped) {
+        warnings.push_back("simulated session " + r.coachee + " week " + std::to_string(r.week) + ": input " + input +
+                           " dropped " + std::to_string(n) + " messages, so its record depends on the host's speed");
+        std::cerr << "vita: warning: " << warnings.back() << "\n";
+      }
       if (!r.completed) {
         std::cerr << "vita: simulated session " << r.coachee << " week " << r.week << " did not complete: " << r.problem
                   << (r.record_dir.empty() ? "" : " (record " + r.record_dir.string() + ")") << "\n";
@@ -396,7 +410,7 @@ int cmd_simulate(const Args& args) {
     if (std::find(personas.begin(), personas.end(), p) == personas.end()) personas.push_back(p);
   json summary = {{"study", study.name},   {"study_file", study.file.string()}, {"policy", policy},
                   {"seed", seed},          {"coachees", coachees},              {"weeks", weeks},
-                  {"out", out_dir.string()}, {"elapsed_s", elapsed},
+                  {"out", out_dir.string()}, {"elapsed_s", elapsed}, {"warnings", warnings},
                   {"sessions_per_s", elapsed > 0 ? static_cast<double>(results.size()) / elapsed : 0.0}};
   for (std::size_t c = 0; c < ids.size(); ++c) summary["personas"][ids[c]] = persona_of[c];
   std::printf("\n%-11s %4s %8s %8s %8s %7s", "policy", "week", "sessions", "rewards", "mean", "sd");
@@ -432,7 +446,7 @@ int cmd_simulate(const Args& args) {
     const Stats s = stats_of(r.rewards);
     summary["sessions"].push_back({{"coachee", r.coachee}, {"persona", r.persona}, {"week", r.week},
                                    {"completed", r.completed}, {"problem", r.problem}, {"rewards", r.rewards},
-                                   {"mean_reward", s.mean}, {"actions", r.actions},
+                                   {"mean_reward", s.mean}, {"actions", r.actions}, {"dropped_messages", r.dropped},
                                    {"record_dir", r.record_dir.string()}, {"seconds", r.seconds}});
   }
   {

@@ -7,10 +7,11 @@
 // and the record cannot tell a simulated study from a typed one except by `measured`.
 //
 // Simulated time: a session of ten minutes runs in a fraction of a second, so every message
-// is stamped on a simulated clock that starts at the robot's first line and moves on only by
-// the speaking and listening time simulated. How fast the host runs never changes a stamp
-// (beyond the few milliseconds before the first line), so a seed gives the same session on
-// any machine. utility.session with clock = "inputs" measures the session on it.
+// is stamped on a simulated clock that starts where the session started (the stamp of
+// utility.session's `started` event) and moves on only by the speaking and listening time
+// simulated. How fast the host runs never changes a stamp, so a seed gives the same session
+// on any machine, idle or busy. utility.session with clock = "inputs" measures the session on
+// it.
 #include "persona.hpp"
 
 #include <vita/vita.hpp>
@@ -52,6 +53,9 @@ class SimulatedCoachee final : public vita::Node {
                      "A simulated coachee: answers the robot as a persona would, on a simulated clock");
     c.version = "0.1.0";
     c.input("spoken", "event", "The robot finished a line (actuator events with data {text, kind})");
+    c.input("session", "event",
+            "utility.session's `started` event: the simulated clock starts at its stamp; lines that come before it "
+            "are answered once it has come");
     c.output("text", "text", "The answer as a final transcript");
     c.output("end_of_turn", "event", "label end_of_turn, data {text, speech_s, silence_s, measured: \"simulated\"}");
     c.output("valence", "features", "Facial valence samples (one feature named \"valence\", -1..1)");
@@ -83,17 +87,38 @@ class SimulatedCoachee final : public vita::Node {
                                           exercise_of_week(p.get<std::string>("study"), week_));
     rng_.seed(static_cast<std::uint64_t>(p.get<std::int64_t>("seed")));
     // Samples fall halfway between whole periods, never on a boundary such as the end of
-    // the 60 s valence baseline, where a millisecond of start-up delay could move them.
+    // the 60 s valence baseline or of a 10 s rupture window, where the rounding of a
+    // nanosecond could decide on which side they are.
     phase_s_ = 0.5 / persona_.valence_hz;
     answer_kinds_ = p.get<std::vector<std::string>>("answer_kinds");
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
-    const auto spoken = vita::msg::Event::from_message(in.message);
-    if (spoken.label != "spoken") return;
+    const auto event = vita::msg::Event::from_message(in.message);
+    if (in.port == "session") {
+      if (event.label != "session_started" || clock_started_) return;
+      origin_ns_ = in.message.header.steady_ns;
+      clock_started_ = true;
+      for (const auto& line : early_lines_) answer(ctx, line);
+      early_lines_.clear();
+      return;
+    }
+    if (event.label != "spoken") return;
+    // The two inputs are separate queues, so the robot's first line may be delivered before
+    // the session's start although it was sent after it: it waits, rather than starting the
+    // clock at whatever moment it was handled.
+    if (!clock_started_) {
+      early_lines_.push_back(event);
+      return;
+    }
+    answer(ctx, event);
+  }
+
+ private:
+  // Listens to one line of the robot and, if it asks something, answers it.
+  void answer(vita::Context& ctx, const vita::msg::Event& spoken) {
     const std::string text = spoken.data.value("text", std::string());
     const std::string kind = spoken.data.value("kind", std::string());
-    if (origin_ns_ == 0) origin_ns_ = vita::steady_now_ns();
 
     // Listening to the line: the face rests.
     const double line_s = static_cast<double>(vita::sim::count_words(text)) / persona_.robot_words_per_second;
@@ -140,10 +165,9 @@ class SimulatedCoachee final : public vita::Node {
     ctx.publish("end_of_turn", eot.to_message());
   }
 
- private:
   static std::int64_t seconds_ns(double s) { return static_cast<std::int64_t>(std::llround(s * 1e9)); }
 
-  // The simulated clock: the first line's steady time plus the simulated time since.
+  // The simulated clock: the session's start plus the simulated time since.
   std::int64_t now_ns() const { return origin_ns_ + offset_ns_; }
   std::int64_t wall_at(std::int64_t steady) const { return vita::wall_now_ns() + (steady - vita::steady_now_ns()); }
   void stamp(vita::Header& h, std::int64_t steady) const {
@@ -177,6 +201,8 @@ class SimulatedCoachee final : public vita::Node {
   int week_ = 1;
   std::mt19937_64 rng_;
   std::int64_t origin_ns_ = 0;
+  bool clock_started_ = false;
+  std::vector<vita::msg::Event> early_lines_;  // spoken before the session's start was delivered
   std::int64_t offset_ns_ = 0;
   double phase_s_ = 0;
 };

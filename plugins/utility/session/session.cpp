@@ -144,6 +144,9 @@ class Session final : public vita::Node {
     c.output("alert", "event", "label alert: flagged coachee input, for the researcher");
     c.output("baseline", "event",
              "label valence_baseline, once per session when the baseline span is over: {min, max, samples, span_s}");
+    c.output("started", "event",
+             "label session_started, once, from begin: {coachee, week, exercise}; stamped with the session's start, "
+             "where a simulated coachee starts its clock");
     c.offer("begin", "record", "record", "Starts the session: {coachee, week, vita} -> {exercise, turns, ...}");
     c.offer("observe", "record", "record", "An end of turn {text, speech_s, silence_s, measured} -> {state, reward, forced}");
     c.offer("record_turn", "record", "record", "Appends the finished turn (action, line, moderation, latencies)");
@@ -152,8 +155,8 @@ class Session final : public vita::Node {
     c.param("records", vita::ParamType::path, "Where session records go (default: the study's)").def("");
     c.param("window_s", vita::ParamType::number, "Rupture window length for the state").def(10.0).range(1, 600);
     c.param("clock", vita::ParamType::string,
-            "steady: session time is the steady clock; inputs: also moved on by input messages stamped later "
-            "(simulated or replayed sessions that run faster than real time)")
+            "steady: session time is the steady clock; inputs: session time is the stamps of the input messages "
+            "only, from the start on (simulated or replayed sessions that run faster than real time)")
         .def("steady")
         .one_of({"steady", "inputs"});
     c.param("speech_features_wait_ms", vita::ParamType::integer,
@@ -205,7 +208,7 @@ class Session final : public vita::Node {
   vita::Message on_request(vita::Context& ctx, std::string_view service, const vita::Message& request) override {
     const json fields = vita::msg::Record::from_message(request).fields;
     json reply;
-    if (service == "begin") reply = begin(fields);
+    if (service == "begin") reply = begin(ctx, fields);
     else if (service == "observe") {
       announce_baseline(ctx, session_now());
       reply = observe(fields);
@@ -224,7 +227,7 @@ class Session final : public vita::Node {
   }
 
  private:
-  json begin(const json& f) {
+  json begin(vita::Context& ctx, const json& f) {
     if (started_) throw std::runtime_error("the session has already begun");
     coachee_ = f.value("coachee", std::string());
     if (coachee_.empty() || coachee_.find_first_of("/\\") != std::string::npos || coachee_ == "." || coachee_ == "..")
@@ -253,6 +256,15 @@ class Session final : public vita::Node {
     if (study_.store_names && f.contains("name")) meta_["name"] = f["name"];
     write_atomically(dir_ / "session.json", meta_.dump(2) + "\n");
     started_ = true;
+    // Stamped with start_ns_ itself: a simulated coachee counts its simulated time from this
+    // stamp, so both clocks have one origin whatever the time between here and the robot's
+    // first line (a record's fsync, a busy machine).
+    vita::msg::Event e;
+    e.label = "session_started";
+    e.data = {{"coachee", coachee_}, {"week", week_}, {"exercise", exercise_}};
+    e.header.steady_ns = start_ns_;
+    e.header.wall_ns = vita::wall_now_ns() - (vita::steady_now_ns() - start_ns_);
+    ctx.publish("started", e.to_message());
     return {{"coachee", coachee_},        {"week", week_},
             {"exercise", exercise_},      {"exercise_index", exercise_index_},
             {"turns", study_.turns},      {"first_week", week_ == 1},
@@ -472,11 +484,11 @@ class Session final : public vita::Node {
     }
   }
 
-  // The session's clock; with clock = "inputs" a sensor that simulates or replays time faster
-  // than real time moves it on by the stamps of its messages.
+  // The session's clock; with clock = "inputs" it is the stamps of the inputs alone (a sensor
+  // that simulates or replays time faster than real time), never the steady clock: how long
+  // the host took to get there must not change a simulated session's state or reward.
   std::int64_t session_now() const {
-    const std::int64_t steady = vita::steady_now_ns();
-    return clock_follows_inputs_ ? std::max(steady, latest_input_ns_) : steady;
+    return clock_follows_inputs_ ? std::max(start_ns_, latest_input_ns_) : vita::steady_now_ns();
   }
 
   bool baseline_ready(std::int64_t t_ns) const {
