@@ -35,7 +35,8 @@ void replace_all(std::string& s, const std::string& from, const std::string& to)
 // The pre-training study's session with test.slow_robot in place of the console robot: the
 // shipped configs/robots/simulated.toml (its coachee and wiring as they are), with the robot's
 // plugin swapped and its relative paths made absolute.
-fs::path write_study(const TempDir& dir) {
+// `valence_queue` replaces the session's valence queue (4096 in the shipped file) when given.
+fs::path write_study(const TempDir& dir, const std::string& valence_queue = "") {
   std::ifstream in(kConfigs / "robots" / "simulated.toml");
   REQUIRE(in);
   std::string robot((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -43,6 +44,11 @@ fs::path write_study(const TempDir& dir) {
   REQUIRE(robot.find(console) != std::string::npos);
   replace_all(robot, console, "plugin = \"test.slow_robot\"\n");
   replace_all(robot, "\"../", "\"" + kConfigs.string() + "/");
+  if (!valence_queue.empty()) {
+    const std::string shipped = "valence = { from = \"coachee/valence\", queue = 4096 }";
+    REQUIRE(robot.find(shipped) != std::string::npos);
+    replace_all(robot, shipped, "valence = { from = \"coachee/valence\", queue = " + valence_queue + " }");
+  }
   dir.write("slow-robot.toml", robot);
   dir.write("session.toml", "include = [" + quoted(kConfigs / "parts" / "session-nodes.toml") + ", " +
                                 quoted(kConfigs / "parts" / "session-tree.toml") +
@@ -76,12 +82,16 @@ struct Session {
   json baseline;
 };
 
-std::map<std::string, Session> simulate(const TempDir& dir, const fs::path& study, const std::string& name, int delay_ms) {
-  const fs::path out = dir / name;
+vita::test::CommandResult run_simulate(const fs::path& study, const fs::path& out, int delay_ms) {
   // test.slow_robot is a test plugin: found through VITA_PLUGIN_PATH.
-  const auto r = run_command("env VITA_PLUGIN_PATH=" + shell_quote(VITA_TEST_PLUGIN_DIR) + " " + shell_quote(VITA_EXE) + " simulate --study " +
+  return run_command("env VITA_PLUGIN_PATH=" + shell_quote(VITA_TEST_PLUGIN_DIR) + " " + shell_quote(VITA_EXE) + " simulate --study " +
                              shell_quote(study.string()) + " --policy random --coachees 2 --weeks 1 --seed 2 --quiet --out " +
                              shell_quote(out.string()) + " --set robot.first_line_delay_ms=" + std::to_string(delay_ms));
+}
+
+std::map<std::string, Session> simulate(const TempDir& dir, const fs::path& study, const std::string& name, int delay_ms) {
+  const fs::path out = dir / name;
+  const auto r = run_simulate(study, out, delay_ms);
   INFO(r.out);
   REQUIRE(r.status == 0);
   const json summary = read_json(out / "summary.json");
@@ -115,5 +125,24 @@ TEST_CASE("a robot slow to start speaking changes nothing in a simulated session
       INFO("turn " << i);
       CHECK(a.turns[i] == b.turns[i]);
     }
+  }
+}
+
+TEST_CASE("a queue that drops messages in a simulated session is a warning, with the count", "[simulation][clock]") {
+  // A valence queue of one message cannot hold the samples of an answer, which the coachee
+  // publishes at once: the session sees only some of them, so the record is not what the
+  // persona drew, and the summary must say so.
+  TempDir dir;
+  const fs::path out = dir / "tiny-queue";
+  const auto r = run_simulate(write_study(dir, "1"), out, 0);
+  INFO(r.out);
+  REQUIRE(r.status == 0);  // the sessions completed; their data are suspect
+  CHECK_THAT(r.out, Catch::Contains("warning") && Catch::Contains("session.valence"));
+  const json summary = read_json(out / "summary.json");
+  REQUIRE(summary["warnings"].is_array());
+  CHECK(summary["warnings"].size() >= 1);
+  for (const auto& s : summary["sessions"]) {
+    INFO(s.dump());
+    CHECK(s["dropped_messages"].value("session.valence", 0) > 0);
   }
 }
