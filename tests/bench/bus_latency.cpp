@@ -209,7 +209,11 @@ std::string size_label(std::size_t bytes) {
 }  // namespace
 
 nlohmann::json run_bus_latency(const Settings& settings) {
-  const int rounds = settings.quick ? 1 : 2;
+  // Many short rounds in alternating order rather than two long ones: the machine's state
+  // (load, which vCPU a wake-up lands on) drifts on a scale of seconds, and raw ipc and tcp
+  // moved by tens of microseconds between back-to-back runs; short interleaved rounds spread
+  // that drift over every configuration alike, and the per-round ratios show its size.
+  const int rounds = settings.quick ? 1 : 6;
   std::vector<Case> cases;
   // First as the scheduler places threads, then all on one CPU: on a small VM a wake-up on
   // an idle vCPU costs far more than the work, and the one-CPU runs show the work alone.
@@ -219,8 +223,8 @@ nlohmann::json run_bus_latency(const Settings& settings) {
         cases.push_back({one_cpu, transport, 64, 500.0, 50, 200});
         cases.push_back({one_cpu, transport, 1u << 20, 200.0, 20, 60});
       } else {
-        cases.push_back({one_cpu, transport, 64, 500.0, 200, 1500});
-        cases.push_back({one_cpu, transport, 1u << 20, 200.0, 50, 750});
+        cases.push_back({one_cpu, transport, 64, 500.0, 200, 500});
+        cases.push_back({one_cpu, transport, 1u << 20, 200.0, 50, 250});
       }
     }
 
@@ -237,7 +241,9 @@ nlohmann::json run_bus_latency(const Settings& settings) {
     std::uint64_t bus_dropped = 0;
     std::vector<double> publish_us;
     std::map<Mode, std::vector<double>> raw_send_us;
+    std::vector<double> round_ratio_p50, round_ratio_p99;
     for (int round = 0; round < rounds; ++round) {
+      std::map<Mode, Stats> this_round;
       std::vector<Mode> order{Mode::raw, Mode::raw_zero_copy, Mode::bus};
       if (round % 2 == 1) std::reverse(order.begin(), order.end());
       for (Mode m : order) {
@@ -253,8 +259,13 @@ nlohmann::json run_bus_latency(const Settings& settings) {
           auto& sends = raw_send_us[m];
           sends.insert(sends.end(), r.send_us.begin(), r.send_us.end());
         }
+        this_round[m] = summarize(got);
         auto& all = samples[m];
         all.insert(all.end(), got.begin(), got.end());
+      }
+      if (this_round.count(Mode::bus) && this_round.count(Mode::raw)) {
+        round_ratio_p50.push_back(this_round[Mode::bus].p50 / this_round[Mode::raw].p50);
+        round_ratio_p99.push_back(this_round[Mode::bus].p99 / this_round[Mode::raw].p99);
       }
     }
     std::map<Mode, Stats> stats;
@@ -282,6 +293,20 @@ nlohmann::json run_bus_latency(const Settings& settings) {
                              std::round(stats[Mode::bus].p50 / stats[Mode::raw_zero_copy].p50 * 1000.0) / 1000.0},
                             {"ratio_bus_raw_zero_copy_p99",
                              std::round(stats[Mode::bus].p99 / stats[Mode::raw_zero_copy].p99 * 1000.0) / 1000.0}};
+    auto rounded = [](const std::vector<double>& v) {
+      nlohmann::json a = nlohmann::json::array();
+      for (double x : v) a.push_back(std::round(x * 1000.0) / 1000.0);
+      return a;
+    };
+    entry["round_ratios_p50"] = rounded(round_ratio_p50);
+    entry["round_ratios_p99"] = rounded(round_ratio_p99);
+    if (round_ratio_p50.size() > 1) {
+      const auto [lo50, hi50] = std::minmax_element(round_ratio_p50.begin(), round_ratio_p50.end());
+      const auto [lo99, hi99] = std::minmax_element(round_ratio_p99.begin(), round_ratio_p99.end());
+      std::printf("%-30s per round (%zu): x p50 %.2f..%.2f, x p99 %.2f..%.2f\n", "", round_ratio_p50.size(), *lo50, *hi50,
+                  *lo99, *hi99);
+      std::fflush(stdout);
+    }
     for (auto& [m, s] : stats) entry[mode_name(m)] = to_json(s);
     entry["bus_publish_call"] = to_json(publish);
     for (auto& [m, v] : raw_send_us) entry[std::string(mode_name(m)) + "_send_call"] = to_json(summarize(v));
