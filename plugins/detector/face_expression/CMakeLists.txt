@@ -7,6 +7,15 @@ target_compile_options(vita_face_expression_net PRIVATE ${VITA_WARNINGS})
 # Linked into a plugin, whose only exported symbol is the entry point.
 set_target_properties(vita_face_expression_net PROPERTIES
   CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON POSITION_INDEPENDENT_CODE ON)
+# The AVX2+FMA and AVX-512 convolution kernels, chosen at run time on CPUs that have them. No
+# ISA flag on any file: the kernels carry __attribute__((target(...))) on each function and
+# use no Eigen, so no weak symbol compiled for AVX can replace a baseline one (conv_kernels.hpp).
+# conv_kernels.cpp (baseline) picks them.
+target_sources(vita_face_expression_net PRIVATE conv_kernels.cpp)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+  target_sources(vita_face_expression_net PRIVATE conv_kernels_avx2.cpp conv_kernels_avx512.cpp)
+  target_compile_definitions(vita_face_expression_net PRIVATE VITA_FACE_AVX2_KERNELS)
+endif()
 
 vita_add_plugin(NAME detector.face_expression SOURCES face_expression.cpp
                 LIBRARIES vita_face_chain ${CMAKE_DL_LIBS})
@@ -74,6 +83,18 @@ function(vita_face_expression_attach_tests)
         add_dependencies(test_face ${plugin})
       endif()
     endforeach()
+  endif()
+  # Every binary that links the network runs AVX instructions only inside the AVX kernels
+  # (conv_kernels.hpp): no baseline function was replaced by an AVX copy at link time.
+  if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_OBJDUMP)
+    set(binaries)
+    foreach(target vita_plugin_detector_face_expression vita_plugin_detector_face test_face vita_bench)
+      if(TARGET ${target})
+        list(APPEND binaries $<TARGET_FILE:${target}>)
+      endif()
+    endforeach()
+    add_test(NAME face_kernels_isa_confined
+             COMMAND sh ${VITA_FACE_EXPRESSION_SOURCE_DIR}/tests/check_isa_confined.sh ${CMAKE_OBJDUMP} ${binaries})
   endif()
 endfunction()
 cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL vita_face_expression_attach_tests)

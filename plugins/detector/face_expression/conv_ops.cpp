@@ -1,5 +1,7 @@
 #include "vita_face/conv_ops.hpp"
 
+#include "vita_face/conv_kernels.hpp"
+
 #include <Eigen/Core>
 
 #include <algorithm>
@@ -41,6 +43,10 @@ int same_out(int in, int stride) { return (in + stride - 1) / stride; }
 void depthwise3x3(const float* in, int h, int w, int c, const float* filter, int stride, float* out) {
   const int oh = same_out(h, stride), ow = same_out(w, stride);
   const int pad_y = same_pad_before(h, oh, stride, 3), pad_x = same_pad_before(w, ow, stride, 3);
+  if (kernels::active_isa() >= kernels::Isa::avx2_fma) {
+    kernels::avx2::depthwise3x3(in, h, w, c, filter, stride, pad_y, pad_x, oh, ow, out);
+    return;
+  }
   std::fill(out, out + static_cast<std::size_t>(oh) * ow * c, 0.0f);
   for (int oy = 0; oy < oh; ++oy) {
     for (int ox = 0; ox < ow; ++ox) {
@@ -62,6 +68,18 @@ void patches3x3(const float* in, int h, int w, int c, int stride, std::vector<fl
   for (int oy = 0; oy < oh; ++oy)
     for (int ox = 0; ox < ow; ++ox) {
       float* row = &rows[(static_cast<std::size_t>(oy) * ow + ox) * row_size];
+      const int ix0 = ox * stride - pad_x;
+      if (ix0 >= 0 && ix0 + 3 <= w) {
+        // The window's three columns are inside: each of its rows is 3 * c contiguous floats
+        // of the HWC input, one copy instead of three.
+        for (int ky = 0; ky < 3; ++ky) {
+          const int iy = oy * stride + ky - pad_y;
+          if (iy < 0 || iy >= h) continue;
+          const float* src = in + (static_cast<std::size_t>(iy) * w + ix0) * c;
+          std::copy(src, src + 3 * c, row + ky * 3 * c);
+        }
+        continue;
+      }
       for_each_tap(h, w, stride, pad_y, pad_x, oy, ox, [&](int tap, int iy, int ix) {
         const float* src = in + (static_cast<std::size_t>(iy) * w + ix) * c;
         std::copy(src, src + c, row + tap * c);
@@ -71,6 +89,20 @@ void patches3x3(const float* in, int h, int w, int c, int stride, std::vector<fl
 
 void matmul_bias(const float* in, int pixels, int k, const Tensor& weights, const Tensor& bias, float* out) {
   const int cout = static_cast<int>(bias.values.size());
+  // The packed panels of `weights`, per thread: the networks run on their caller's thread.
+  thread_local std::vector<float> scratch;
+  switch (kernels::active_isa()) {
+    case kernels::Isa::avx512:
+      scratch.resize(kernels::avx512::gemm_scratch_floats(cout));
+      kernels::avx512::gemm_bias(in, pixels, k, weights.values.data(), cout, bias.values.data(), out, scratch.data());
+      return;
+    case kernels::Isa::avx2_fma:
+      scratch.resize(kernels::avx2::gemm_scratch_floats(cout));
+      kernels::avx2::gemm_bias(in, pixels, k, weights.values.data(), cout, bias.values.data(), out, scratch.data());
+      return;
+    case kernels::Isa::generic:
+      break;
+  }
   Eigen::Map<const RowMatrix> a(in, pixels, k);
   Eigen::Map<const RowMatrix> b(weights.values.data(), k, cout);
   Eigen::Map<const Eigen::RowVectorXf> bv(bias.values.data(), cout);
