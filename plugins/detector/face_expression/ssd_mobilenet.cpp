@@ -190,9 +190,11 @@ SsdMobilenetV1::Output SsdMobilenetV1::forward(const std::vector<float>& input) 
   if (input.size() != static_cast<std::size_t>(kSsdInputSide) * kSsdInputSide * 3)
     throw std::invalid_argument("SsdMobilenetV1::forward: expected 512*512*3 values, got " +
                                 std::to_string(input.size()));
-  Map x{input, kSsdInputSide, 3};
-  Map a, b, conv11;
-  conv(conv0_, x, a, true);
+  input_.values.assign(input.begin(), input.end());
+  input_.side = kSsdInputSide;
+  input_.channels = 3;
+  Map &a = a_, &b = b_, &conv11 = conv11_;
+  conv(conv0_, input_, a, true);
   for (int i = 1; i <= 13; ++i) {
     pair(pairs_[i - 1], a, b);
     std::swap(a, b);
@@ -200,7 +202,7 @@ SsdMobilenetV1::Output SsdMobilenetV1::forward(const std::vector<float>& input) 
   }
   // a: the backbone's 16x16x1024 output. The extra layers: 1x1 then 3x3 stride 2, four times;
   // the stride-2 outputs feed predictors 2..5.
-  std::array<Map, 8> extra;
+  std::array<Map, 8>& extra = extra_maps_;
   conv(extra_[0], a, extra[0], true);
   for (int i = 1; i < 8; ++i) conv(extra_[i], extra[i - 1], extra[i], true);
   const std::array<const Map*, 6> sources = {&conv11, &a, &extra[1], &extra[3], &extra[5], &extra[7]};
@@ -211,7 +213,7 @@ SsdMobilenetV1::Output SsdMobilenetV1::forward(const std::vector<float>& input) 
   for (int k = 0; k < 6; ++k) {
     const BoxPredictor& predictor = predictors_[k];
     const Map& source = *sources[k];
-    Map encodings, classes;
+    Map &encodings = encodings_, &classes = classes_;
     conv(predictor.box, source, encodings, false);
     conv(predictor.cls, source, classes, false);
     const int cells = source.side * source.side, n = predictor.anchors_per_cell;

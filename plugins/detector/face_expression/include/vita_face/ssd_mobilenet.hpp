@@ -18,7 +18,9 @@
 #include <cstddef>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace vita_face {
@@ -86,9 +88,28 @@ class SsdMobilenetV1 {
     Conv box, cls;
     int anchors_per_cell = 0;
   };
+  // A vector of floats whose resize leaves new elements uninitialised: every buffer of the
+  // forward pass is written whole by the layer that resizes it, and zeroing the growth of each
+  // one on every frame cost a tenth of the SSD's time with the AVX kernels.
+  template <typename T>
+  struct UninitialisedAllocator : std::allocator<T> {
+    UninitialisedAllocator() = default;
+    template <typename U>
+    UninitialisedAllocator(const UninitialisedAllocator<U>&) noexcept {}
+    template <typename U>
+    void construct(U* p) noexcept {
+      ::new (static_cast<void*>(p)) U;
+    }
+    template <typename U, typename... Args>
+    void construct(U* p, Args&&... args) {
+      ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+    }
+  };
+  using Buffer = std::vector<float, UninitialisedAllocator<float>>;
+
   // A feature map: side x side x channels, HWC.
   struct Map {
-    std::vector<float> values;
+    Buffer values;
     int side = 0, channels = 0;
   };
 
@@ -100,7 +121,12 @@ class SsdMobilenetV1 {
   std::array<Conv, 8> extra_;
   std::array<BoxPredictor, 6> predictors_;
   std::vector<std::array<float, 4>> anchors_;  // [ymin, xmin, ymax, xmax]
-  std::vector<float> patches_, depthwise_, encodings_, classes_;
+  std::vector<float> patches_;  // patches3x3 zeroes it anyway
+  Buffer depthwise_;
+  // The feature maps of a forward pass, members so that each frame reuses their memory rather
+  // than allocating (and the kernel zeroing) some 100 MB of fresh pages.
+  Map input_, a_, b_, conv11_, encodings_, classes_;
+  std::array<Map, 8> extra_maps_;
 };
 
 }  // namespace vita_face
