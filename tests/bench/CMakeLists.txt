@@ -7,7 +7,7 @@ foreach(name source sink relay)
 endforeach()
 
 add_executable(vita_bench main.cpp common.cpp bus_latency.cpp tree_lateness.cpp cold_start.cpp face_expression.cpp face_chain.cpp
-                          face_action.cpp
+                          conv_kernels.cpp face_action.cpp
                           audio_dsp.cpp audio_tts.cpp audio_stt.cpp)
 target_compile_options(vita_bench PRIVATE ${VITA_WARNINGS})
 target_link_libraries(vita_bench PRIVATE vita_core vita_audio vita_speech_features)

@@ -103,6 +103,7 @@ nlohmann::json run_tree_lateness(const Settings& settings);
 nlohmann::json run_cold_start(const Settings& settings);
 nlohmann::json run_face_expression(const Settings& settings);
 nlohmann::json run_face_chain(const Settings& settings);
+nlohmann::json run_conv_kernels(const Settings& settings);
 nlohmann::json run_face_action(const Settings& settings);
 nlohmann::json run_audio_dsp(const Settings& settings);
 nlohmann::json run_tts(const Settings& settings);

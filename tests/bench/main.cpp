@@ -3,7 +3,7 @@
 // decide) and of line generation (language.template), and the real-time factors of the audio
 // stages (VAD, resampler, flite). Prints tables and writes every figure to a JSON file.
 //
-//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face,vision,action,policy,language,audio,tts,stt,turn] [--plugins DIR]
+//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face,vision,kernels,action,policy,language,audio,tts,stt,turn] [--plugins DIR]
 #include "bench.hpp"
 #include "node_bench.hpp"
 
@@ -32,7 +32,7 @@ void usage(std::FILE* to) {
                "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--transports LIST] [--plugins DIR]\n"
                "  --quick        short run (smoke test; figures are not meaningful)\n"
                "  --out FILE     where to write the JSON results (default bench.json)\n"
-               "  --only LIST    comma-separated subset of: bus,tree,cold,face,vision,action,policy,language,audio,tts,stt,turn (default all)\n"
+               "  --only LIST    comma-separated subset of: bus,tree,cold,face,vision,kernels,action,policy,language,audio,tts,stt,turn (default all)\n"
                "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
                "  --plugins DIR  directory of the bench.* plugins (default: the build's)\n");
 }
@@ -172,7 +172,7 @@ int main(int argc, char** argv) {
   Settings settings;
   settings.plugin_dir = VITA_BENCH_PLUGIN_DIR;
   std::string out = "bench.json";
-  const std::set<std::string> sections{"bus", "tree", "cold", "face", "vision", "action", "policy", "language", "audio", "tts", "stt", "turn"};
+  const std::set<std::string> sections{"bus", "tree", "cold", "face", "vision", "kernels", "action", "policy", "language", "audio", "tts", "stt", "turn"};
   std::set<std::string> only = sections;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -249,6 +249,7 @@ int main(int argc, char** argv) {
     section("cold", "cold_start", run_cold_start);
     section("face", "face_expression", run_face_expression);
     section("vision", "face_chain", run_face_chain);
+    section("kernels", "conv_kernels", run_conv_kernels);
     section("action", "face_action", run_face_action);
     section("policy", "policy", run_policy_decide);
     section("language", "language", run_template_generate);
