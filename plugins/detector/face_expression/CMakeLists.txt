@@ -1,6 +1,7 @@
 # vita_face_expression_net: face-api's expression network in C++ (Eigen), a static library
 # that the plugin, the tests and vita_bench link.
-add_library(vita_face_expression_net STATIC expression_net.cpp conv_ops.cpp ssd_mobilenet.cpp circumplex.cpp)
+add_library(vita_face_expression_net STATIC expression_net.cpp conv_ops.cpp ssd_mobilenet.cpp
+            tiny_face_detector.cpp circumplex.cpp)
 target_include_directories(vita_face_expression_net PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(vita_face_expression_net PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json)
 target_compile_options(vita_face_expression_net PRIVATE ${VITA_WARNINGS})
@@ -15,8 +16,9 @@ vita_add_plugin(NAME detector.face_expression SOURCES face_expression.cpp
 # runs one of face-api's networks reads its files from <plugin name>/ beside its own library,
 # the same relative place in the build tree and after `cmake --install`; the package's model
 # folder in node_modules is the fallback compiled in for a build tree whose copy is missing.
-# This plugin's expression model, and the SSD MobileNet v1 of detector.face's ssd_mobilenet
-# backend (that plugin's folder comes before this one, so its target exists here).
+# This plugin's expression model, and the SSD MobileNet v1 and the tiny face detector of
+# detector.face's ssd_mobilenet and tiny_face backends (that plugin's folder comes before this
+# one, so its target exists here).
 # Cached: the deferred function below runs in the top directory's scope.
 set(VITA_FACE_API_DIR ${CMAKE_CURRENT_SOURCE_DIR}/node_modules/@vladmandic/face-api CACHE INTERNAL "")
 set(VITA_FACE_EXPRESSION_SOURCE_DIR ${CMAKE_CURRENT_SOURCE_DIR} CACHE INTERNAL "")
@@ -54,7 +56,8 @@ vita_face_api_model(${VITA_LAST_PLUGIN_TARGET} detector.face_expression VITA_FAC
                     face_expression_model-weights_manifest.json face_expression_model.bin)
 if(TARGET vita_plugin_detector_face)
   vita_face_api_model(vita_plugin_detector_face detector.face VITA_FACE_SSD_MODEL_FALLBACK
-                      ssd_mobilenetv1_model-weights_manifest.json ssd_mobilenetv1_model.bin)
+                      ssd_mobilenetv1_model-weights_manifest.json ssd_mobilenetv1_model.bin
+                      tiny_face_detector_model-weights_manifest.json tiny_face_detector_model.bin)
 endif()
 
 # tests/face/*.cpp become test_face, which tests/ defines after plugins/: once the whole tree

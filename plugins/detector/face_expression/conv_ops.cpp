@@ -123,4 +123,27 @@ std::vector<float> square_resize(const RgbImage& image, int side_out, bool centr
   return out;
 }
 
+void max_pool2x2(const float* in, int h, int w, int c, int stride, float* out) {
+  const int oh = same_out(h, stride), ow = same_out(w, stride);
+  for (int oy = 0; oy < oh; ++oy) {
+    const int y0 = oy * stride, y1 = std::min(y0 + 1, h - 1);
+    for (int ox = 0; ox < ow; ++ox) {
+      const int x0 = ox * stride, x1 = std::min(x0 + 1, w - 1);
+      auto at = [&](int y, int x) {
+        return Eigen::Map<const Eigen::ArrayXf>(in + (static_cast<std::size_t>(y) * w + x) * c, c);
+      };
+      // A clipped window repeats its edge pixel, which leaves the maximum unchanged.
+      Eigen::Map<Eigen::ArrayXf>(out + (static_cast<std::size_t>(oy) * ow + ox) * c, c) =
+          at(y0, x0).max(at(y0, x1)).max(at(y1, x0).max(at(y1, x1)));
+    }
+  }
+}
+
+void leaky_relu(float* values, std::size_t count) {
+  Eigen::Map<Eigen::ArrayXf> x(values, static_cast<Eigen::Index>(count));
+  // float32 of 0.1, the scalar face-api multiplies by.
+  constexpr float kSlope = 0.10000000149011612f;
+  x = (x - x * kSlope).max(0.0f) + x * kSlope;
+}
+
 }  // namespace vita_face

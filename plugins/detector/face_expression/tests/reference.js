@@ -3,6 +3,7 @@
 //
 //   node reference.js [--model DIR] CROP.ppm...
 //   node reference.js [--model DIR] --detect [--min-confidence C] [--max-results N] IMAGE.ppm...
+//   node reference.js [--model DIR] --tiny [--input-size S] [--score-threshold T] IMAGE.ppm...
 //
 // Each CROP or IMAGE is a binary PPM (P6, maxval 255, RGB), so the reference and the C++ side
 // read exactly the same pixels (no JPEG decoder in between). Prints one JSON object per line:
@@ -11,6 +12,9 @@
 //   --detect (SSD MobileNet v1, faceapi.detectAllFaces with SsdMobilenetv1Options):
 //     {"file": "...", "width": W, "height": H, "faces": [{"x", "y", "width", "height",
 //      "score"}...], "scores": [the face score of each of the 5118 anchors]}
+//   --tiny (TinyFaceDetector, faceapi.detectAllFaces with TinyFaceDetectorOptions):
+//     {"file", "width", "height", "faces": [...as above], "cells": N, "grid": [the network's
+//      raw N x N x 25 output, row-major HWC]}
 // The tf backend is 'cpu' (float32, deterministic); the wasm backend needs its .wasm files
 // located at run time, which this fixture does not need.
 'use strict';
@@ -64,21 +68,55 @@ async function main() {
   let modelDir = path.join(path.dirname(require.resolve('@vladmandic/face-api/package.json')), 'model');
   const files = [];
   let detect = false;
+  let tiny = false;
   const ssdOptions = {};
+  const tinyOptions = {};
   for (let i = 0; i < args.length; i++) {
     if (args[i] === '--model') modelDir = args[++i];
     else if (args[i] === '--detect') detect = true;
     else if (args[i] === '--min-confidence') ssdOptions.minConfidence = Number(args[++i]);
     else if (args[i] === '--max-results') ssdOptions.maxResults = Number(args[++i]);
+    else if (args[i] === '--tiny') tiny = true;
+    else if (args[i] === '--input-size') tinyOptions.inputSize = Number(args[++i]);
+    else if (args[i] === '--score-threshold') tinyOptions.scoreThreshold = Number(args[++i]);
     else files.push(args[i]);
   }
   if (files.length === 0) {
-    process.stderr.write('usage: node reference.js [--model DIR] [--detect [--min-confidence C] [--max-results N]] FILE.ppm...\n');
+    process.stderr.write('usage: node reference.js [--model DIR] [--detect [--min-confidence C] [--max-results N] | '
+      + '--tiny [--input-size S] [--score-threshold T]] FILE.ppm...\n');
     process.exit(2);
   }
 
   await tf.setBackend('cpu');
   await tf.ready();
+
+  if (tiny) {
+    faceapi.nets.tinyFaceDetector.loadFromWeightMap(readWeightMap(modelDir, 'tiny_face_detector_model-weights_manifest.json'));
+    const options = new faceapi.TinyFaceDetectorOptions(tinyOptions);
+    // The raw output grid, taken from the forward pass detectAllFaces runs (as for --detect).
+    const net = faceapi.nets.tinyFaceDetector;
+    const forwardInput = net.forwardInput.bind(net);
+    let grid = null;
+    let cells = 0;
+    net.forwardInput = (netInput, inputSize) => {
+      const out = forwardInput(netInput, inputSize);
+      cells = out.shape[1];
+      grid = Array.from(out.dataSync());
+      return out;
+    };
+    for (const file of files) {
+      const image = readPpm(file);
+      const input = tf.tensor3d(Float32Array.from(image.rgb), [image.height, image.width, 3], 'float32');
+      grid = null;
+      const detections = await faceapi.detectAllFaces(input, options);
+      if (!grid) throw new Error('detectAllFaces did not run TinyFaceDetector.forwardInput');
+      const faces = detections.map((d) => ({ x: d.box.x, y: d.box.y, width: d.box.width, height: d.box.height, score: d.score }));
+      input.dispose();
+      process.stdout.write(JSON.stringify({ file, width: image.width, height: image.height, faces, cells, grid }) + '\n');
+    }
+    process.stdout.write(JSON.stringify({ backend: tf.getBackend(), inputSize: options.inputSize, scoreThreshold: options.scoreThreshold }) + '\n');
+    return;
+  }
 
   if (detect) {
     faceapi.nets.ssdMobilenetv1.loadFromWeightMap(readWeightMap(modelDir, 'ssd_mobilenetv1_model-weights_manifest.json'));

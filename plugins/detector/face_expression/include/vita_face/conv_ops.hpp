@@ -5,6 +5,7 @@
 
 #include "vita_face/expression_net.hpp"
 
+#include <cstddef>
 #include <vector>
 
 namespace vita_face {
@@ -31,5 +32,14 @@ void matmul_bias(const float* in, int pixels, int k, const Tensor& weights, cons
 // the odd row or column after the image, or all of the padding after it when `centre` is
 // false), then resized to side x side. Returns side * side * 3 floats in 0..255, HWC.
 std::vector<float> square_resize(const RgbImage& image, int side, bool centre);
+
+// TensorFlow's 2x2 max-pool with 'same' padding, where the padding never wins: stride 2 gives
+// same_out(h, 2) x same_out(w, 2), stride 1 keeps the size (each window reaches one pixel right
+// and down, clipped at the far edges). `out` receives that many pixels * c values.
+void max_pool2x2(const float* in, int h, int w, int c, int stride, float* out);
+
+// face-api's leaky ReLU (slope 0.1 below zero), in place, computed the way face-api writes it
+// (min = 0.1 x; relu(x - min) + min) so that float rounding matches the reference.
+void leaky_relu(float* values, std::size_t count);
 
 }  // namespace vita_face

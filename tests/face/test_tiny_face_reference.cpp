@@ -1,0 +1,157 @@
+// The C++ tiny face detector against face-api's own JavaScript: the same images (face-api's demo
+// photos, a 640x480 camera-sized frame cut from one, and regions cut around single faces as the
+// tracker scans them, written as PPM so both sides read identical pixels) go through
+// reference.js --tiny in Node (faceapi.detectAllFaces with TinyFaceDetectorOptions, tfjs cpu
+// backend) and through vita_face::TinyFaceDetector, at the input sizes detector.face uses (512
+// for whole frames, 160 for tracked regions) and face-api's default 416. Tolerances: every value
+// of the raw output grid within 1e-3, the same boxes after suppression, each edge within 1 px
+// and each score within 1e-3.
+#include "face_test_support.hpp"
+
+#include "vita_face/tiny_face_detector.hpp"
+
+#include <vita_test/process.hpp>
+#include <vita_test/temp_dir.hpp>
+
+#include <catch2/catch.hpp>
+#include <nlohmann/json.hpp>
+
+#include <sstream>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+cv::Mat demo_rgb(int sample) {
+  const auto file = face_test::face_api_dir() / "demo" / ("sample" + std::to_string(sample) + ".jpg");
+  const cv::Mat bgr = cv::imread(file.string(), cv::IMREAD_COLOR);
+  if (bgr.empty()) throw std::runtime_error(file.string() + ": cannot read (run npm ci in the plugin folder)");
+  cv::Mat rgb;
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  return rgb;
+}
+
+// Runs reference.js --tiny on the images and compares each with the C++ detector; returns the
+// number of faces compared.
+std::size_t compare_with_node(const std::vector<cv::Mat>& images, int input_size, double score_threshold,
+                              vita_face::TinyFaceDetector& net) {
+  vita::test::TempDir dir;
+  std::string command =
+      "node " + vita::test::shell_quote((fs::path(VITA_FACE_EXPRESSION_DIR) / "tests" / "reference.js").string()) +
+      " --tiny --input-size " + std::to_string(input_size) + " --score-threshold " + std::to_string(score_threshold);
+  std::vector<fs::path> files;
+  for (std::size_t i = 0; i < images.size(); ++i) {
+    const auto file = dir.path() / ("image" + std::to_string(i) + ".ppm");
+    face_test::write_ppm(file, images[i]);
+    files.push_back(file);
+    command += " " + vita::test::shell_quote(file.string());
+  }
+  const auto result = vita::test::run_command(command + " 2>" + vita::test::shell_quote((dir.path() / "err").string()));
+  INFO("node output (first 2000 characters):\n" << result.out.substr(0, 2000));
+  REQUIRE(result.status == 0);
+
+  std::map<std::string, nlohmann::json> reference;
+  std::istringstream lines(result.out);
+  for (std::string line; std::getline(lines, line);) {
+    if (line.empty() || line[0] != '{') continue;
+    auto j = nlohmann::json::parse(line);
+    if (j.contains("backend")) {
+      CHECK(j["backend"] == "cpu");
+      CHECK(j["inputSize"] == input_size);
+      continue;
+    }
+    const std::string name = j["file"].get<std::string>();
+    reference[name] = std::move(j);
+  }
+  REQUIRE(reference.size() == images.size());
+
+  vita_face::TinyFaceOptions options;
+  options.input_size = input_size;
+  options.score_threshold = score_threshold;
+  std::size_t faces_compared = 0;
+  for (std::size_t i = 0; i < images.size(); ++i) {
+    CAPTURE(input_size, files[i].filename().string(), images[i].cols, images[i].rows);
+    const auto& want = reference.at(files[i].string());
+    const auto image = face_test::to_rgb_image(images[i]);
+
+    const auto raw = net.forward(vita_face::tiny_face_preprocess(image, input_size), input_size);
+    const auto want_grid = want["grid"].get<std::vector<double>>();
+    REQUIRE(want["cells"].get<int>() == vita_face::tiny_face_cells(input_size));
+    REQUIRE(raw.cells == vita_face::tiny_face_cells(input_size));
+    REQUIRE(raw.grid.size() == want_grid.size());
+    double worst = 0;
+    std::size_t worst_at = 0;
+    for (std::size_t k = 0; k < want_grid.size(); ++k) {
+      const double d = std::abs(raw.grid[k] - want_grid[k]);
+      if (d > worst) worst = d, worst_at = k;
+    }
+    INFO("largest output difference " << worst << " at value " << worst_at);
+    CHECK(worst <= 1e-3);
+
+    const auto got = net.detect(image, options);
+    const auto& faces = want["faces"];
+    REQUIRE(got.size() == faces.size());
+    for (std::size_t f = 0; f < got.size(); ++f) {
+      const auto& w = faces[f];
+      INFO("face " << f << ": C++ (" << got[f].x << ", " << got[f].y << ") " << got[f].width << "x" << got[f].height
+                   << " score " << got[f].score << "; JavaScript " << w.dump());
+      CHECK(std::abs(got[f].x - w["x"].get<double>()) <= 1.0);
+      CHECK(std::abs(got[f].y - w["y"].get<double>()) <= 1.0);
+      CHECK(std::abs(got[f].x + got[f].width - w["x"].get<double>() - w["width"].get<double>()) <= 1.0);
+      CHECK(std::abs(got[f].y + got[f].height - w["y"].get<double>() - w["height"].get<double>()) <= 1.0);
+      CHECK(std::abs(got[f].score - w["score"].get<double>()) <= 1e-3);
+      ++faces_compared;
+    }
+  }
+  return faces_compared;
+}
+
+}  // namespace
+
+TEST_CASE("the C++ tiny face detector matches face-api's detectAllFaces: output 1e-3, boxes 1 px",
+          "[face][tiny][node]") {
+  auto net = vita_face::TinyFaceDetector::load(face_test::model_dir());
+
+  SECTION("whole photos and a camera frame at 512 (detector.face's input_size) and 416 (face-api's)") {
+    // Two photos with turned and bowed faces, a taller one (other padding), and a 640x480
+    // frame as a camera gives (sample3's middle face, a 960x720 region scaled down).
+    std::vector<cv::Mat> images = {demo_rgb(2), demo_rgb(4), demo_rgb(6)};
+    cv::Mat frame;
+    cv::resize(demo_rgb(3)(cv::Rect(1154 - 480, 380 - 360, 960, 720)), frame, cv::Size(640, 480), 0, 0, cv::INTER_AREA);
+    images.push_back(frame);
+    // 3 + 4 + 4 faces in the photos at 512 and 0.3, and at least the coachee in the frame.
+    CHECK(compare_with_node(images, 512, 0.3, net) >= 12);
+    CHECK(compare_with_node(images, 416, 0.5, net) >= 8);
+  }
+  SECTION("regions around single faces at 160 (detector.face's region_input_size)") {
+    // The tracker's regions: a face box grown by half its size on every side (one at the
+    // photo's top edge, clipped), taller than wide and wider than tall.
+    const std::vector<cv::Mat> images = {demo_rgb(2)(cv::Rect(1300, 0, 560, 520)).clone(),
+                                         demo_rgb(4)(cv::Rect(120, 110, 480, 470)).clone(),
+                                         demo_rgb(5)(cv::Rect(620, 0, 520, 460)).clone()};
+    CHECK(compare_with_node(images, 160, 0.3, net) >= 3);
+  }
+}
+
+TEST_CASE("the tiny face detector refuses bad input sizes and thresholds and names a bad model", "[face][tiny]") {
+  CHECK(vita_face::tiny_face_cells(416) == 13);
+  CHECK(vita_face::tiny_face_cells(512) == 16);
+  CHECK(vita_face::tiny_face_cells(160) == 5);
+  vita_face::RgbImage image;
+  image.width = image.height = 64;
+  image.pixels.assign(64 * 64 * 3, 128.0f);
+  CHECK_THROWS_WITH(vita_face::tiny_face_preprocess(image, 100), Catch::Matchers::Contains("100"));
+  auto net = vita_face::TinyFaceDetector::load(face_test::model_dir());
+  vita_face::TinyFaceOptions options;
+  options.score_threshold = 0;
+  CHECK_THROWS_WITH(net.detect(image, options), Catch::Matchers::Contains("score_threshold"));
+  options.score_threshold = 0.5;
+  options.input_size = 0;
+  CHECK_THROWS_WITH(net.detect(image, options), Catch::Matchers::Contains("input_size"));
+  CHECK_THROWS_WITH(vita_face::TinyFaceDetector::load("/nonexistent/face-api"),
+                    Catch::Matchers::Contains("/nonexistent/face-api/tiny_face_detector_model-weights_manifest.json"));
+  // A manifest of another network (the SSD's) names the first weight the tiny detector misses.
+  std::map<std::string, vita_face::Tensor> wrong;
+  wrong["conv0/filters"] = {{3, 3, 3, 32}, std::vector<float>(3 * 3 * 3 * 32)};
+  CHECK_THROWS_WITH(vita_face::TinyFaceDetector::from_weights(wrong), Catch::Matchers::Contains("conv0/filters"));
+}
