@@ -2,6 +2,8 @@
 
 #include "vita_face/conv_ops.hpp"
 
+#include <Eigen/Core>
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -20,20 +22,15 @@ constexpr int kOutputChannels = kTinyFaceAnchors * kTinyFaceBoxEncoding;
 
 double sigmoid(double x) { return 1.0 / (1.0 + std::exp(-x)); }
 
-// The 3x3 patches of a 'valid' convolution (stride 1) as rows of 9 * c values, ordered
-// (ky, kx, channel) like the flattened HWIO filter: (h - 2) * (w - 2) rows.
-void valid_patches3x3(const float* in, int h, int w, int c, std::vector<float>& rows) {
-  const int oh = h - 2, ow = w - 2;
+// The 3x3 patches of one output row of a 'valid' convolution (stride 1) as rows of 9 * c values,
+// ordered (ky, kx, channel) like the flattened HWIO filter: w - 2 rows for output row `oy`.
+void valid_patch_row(const float* in, int w, int c, int oy, float* rows) {
   const std::size_t row_size = static_cast<std::size_t>(9) * c;
-  rows.resize(static_cast<std::size_t>(oh) * ow * row_size);
-  for (int oy = 0; oy < oh; ++oy)
-    for (int ox = 0; ox < ow; ++ox) {
-      float* row = &rows[(static_cast<std::size_t>(oy) * ow + ox) * row_size];
-      for (int ky = 0; ky < 3; ++ky) {
-        // The three taps of a filter row are adjacent pixels, so one copy of 3 * c values.
-        const float* src = in + (static_cast<std::size_t>(oy + ky) * w + ox) * c;
-        std::copy(src, src + 3 * c, row + ky * 3 * c);
-      }
+  for (int ox = 0; ox < w - 2; ++ox)
+    for (int ky = 0; ky < 3; ++ky) {
+      // The three taps of a filter row are adjacent pixels, so one copy of 3 * c values.
+      const float* src = in + (static_cast<std::size_t>(oy + ky) * w + ox) * c;
+      std::copy(src, src + 3 * c, rows + ox * row_size + ky * 3 * c);
     }
 }
 
@@ -89,12 +86,37 @@ TinyFaceDetector::Output TinyFaceDetector::forward(const std::vector<float>& inp
   if (input.size() != static_cast<std::size_t>(input_size) * input_size * 3)
     throw std::invalid_argument("TinyFaceDetector::forward: expected " + std::to_string(input_size) + "*" +
                                 std::to_string(input_size) + "*3 values, got " + std::to_string(input.size()));
-  // conv0: 3x3 'valid', bias, leaky ReLU, then a 2x2 max-pool with stride 2.
-  int side = input_size - 2, channels = kChannels[1];
-  valid_patches3x3(input.data(), input_size, input_size, 3, b_);
+  // conv0: 3x3 'valid', bias, leaky ReLU, then a 2x2 max-pool with stride 2, two convolution
+  // rows at a time: its output at 512 (510 x 510 x 16 floats, 16 MB) then never leaves the
+  // cache. Measured at 512 against a patch matrix for the whole image followed by a separate
+  // leaky ReLU and pool: about half the time (the layer is still ~40% of the forward pass:
+  // 112 M of its 320 M multiply-adds).
+  constexpr int kConv0Out = kChannels[1];
+  using Pixel0 = Eigen::Array<float, kConv0Out, 1>;
+  const int conv_side = input_size - 2;
+  int side = same_out(conv_side, 2), channels = kConv0Out;
   a_.resize(static_cast<std::size_t>(side) * side * channels);
-  matmul_bias(b_.data(), side * side, 27, conv0_weights_, conv0_bias_, a_.data());
-  leaky_relu(a_.data(), a_.size());
+  b_.resize(static_cast<std::size_t>(conv_side) * 27);
+  depthwise_.resize(static_cast<std::size_t>(2) * conv_side * kConv0Out);
+  for (int py = 0; py < side; ++py) {
+    // The pool's window is clipped at the far edge: an odd side leaves one row for the last.
+    const int rows = std::min(2, conv_side - 2 * py);
+    for (int r = 0; r < rows; ++r) {
+      float* conv_row = depthwise_.data() + static_cast<std::size_t>(r) * conv_side * kConv0Out;
+      valid_patch_row(input.data(), input_size, 3, 2 * py + r, b_.data());
+      matmul_bias(b_.data(), conv_side, 27, conv0_weights_, conv0_bias_, conv_row);
+      leaky_relu(conv_row, static_cast<std::size_t>(conv_side) * kConv0Out);
+    }
+    for (int px = 0; px < side; ++px) {
+      const int x0 = 2 * px, x1 = std::min(x0 + 1, conv_side - 1);
+      auto at = [&](int r, int x) {
+        return Eigen::Map<const Pixel0>(depthwise_.data() + (static_cast<std::size_t>(r) * conv_side + x) * kConv0Out);
+      };
+      Eigen::Map<Pixel0> out(a_.data() + (static_cast<std::size_t>(py) * side + px) * kConv0Out);
+      out = at(0, x0).max(at(0, x1));
+      if (rows == 2) out = out.max(at(1, x0).max(at(1, x1)));
+    }
+  }
   auto pool = [&](int stride) {
     const int pooled = same_out(side, stride);
     b_.resize(static_cast<std::size_t>(pooled) * pooled * channels);
@@ -102,7 +124,6 @@ TinyFaceDetector::Output TinyFaceDetector::forward(const std::vector<float>& inp
     side = pooled;
     std::swap(a_, b_);
   };
-  pool(2);
   // conv1..conv5: tf.pad by 1 then a 'valid' separable convolution is a 'same' one with
   // stride 1; bias, leaky ReLU, max-pool (stride 1 after conv5, which keeps the grid).
   for (int i = 0; i < 5; ++i) {
