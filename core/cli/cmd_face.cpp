@@ -25,7 +25,8 @@ const char* kFaceHelp = R"(vita face IMAGE... [--json] [options]
 vita face --video FILE [--json] [options]
 
 Finds every face in each image with detector.face's detector (dlib's HOG frontal face
-detector, or face-api's SSD MobileNet v1 with --detector ssd_mobilenet), fits dlib's 68
+detector, face-api's SSD MobileNet v1 with --detector ssd_mobilenet, or face-api's tiny
+face detector with --detector tiny_face), fits dlib's 68
 landmarks and the head pose, and runs face-api's expression network on the face box:
 per face, the box (pixels), the detector's confidence, the number of landmarks, the seven
 expression probabilities (neutral happy sad angry fearful disgusted surprised), and
@@ -39,12 +40,19 @@ arousal and head pose (yaw = pose_Ry, pitch = pose_Rx, roll = pose_Rz, degrees).
 
 Options:
   --json                one JSON object per image (or per second of video) on stdout
-  --detector B          hog (default, detector.face's default) or ssd_mobilenet: face-api's
+  --detector B          hog (default, detector.face's default), ssd_mobilenet: face-api's
                         SSD MobileNet v1, which also finds turned and bowed faces, at about
-                        20x the time (detector.face's README: the choice)
-  --min-confidence C    faces below this confidence are dropped (default 0.5, detector.face's)
-  --ssd-model D         folder of face-api's ssd_mobilenetv1_model files (default: the copy
-                        beside the plugins)
+                        20x the time, or tiny_face: face-api's tiny face detector, which
+                        finds them too at about the HOG's cost (detector.face's README: the
+                        choice)
+  --min-confidence C    hog, ssd_mobilenet: faces below this confidence are dropped (default
+                        0.5, detector.face's)
+  --ssd-model D         folder of face-api's ssd_mobilenetv1_model files, or with tiny_face
+                        its tiny_face_detector_model files (default: the copy beside the plugins)
+  --input-size N        tiny_face: the network's input side, a multiple of 32 (default 512,
+                        detector.face's input_size)
+  --score-threshold T   tiny_face: faces scoring at or below T are dropped (default 0.3,
+                        detector.face's score_threshold)
   --upsample N          hog: 0, 1 or 2 image doublings before detection (default 0: faces
                         from about 80 px; 1: from 40 px)
   --threshold T         hog: detector SVM margin (default 0.2, detector.face's default)
@@ -243,10 +251,27 @@ int cmd_face(const Args& args) {
       options.detector.upsample = static_cast<int>(n);
     } else if (a == "--detector") {
       auto v = value();
-      if (!v || (*v != "hog" && *v != "ssd_mobilenet"))
-        return usage_error("--detector needs hog or ssd_mobilenet, got " + (v ? "'" + *v + "'" : std::string("nothing")),
+      if (!v || (*v != "hog" && *v != "ssd_mobilenet" && *v != "tiny_face"))
+        return usage_error("--detector needs hog, ssd_mobilenet or tiny_face, got " +
+                               (v ? "'" + *v + "'" : std::string("nothing")),
                            kFaceHelp);
       options.detector.backend = vita_vision::parse_detector_backend(*v);
+    } else if (a == "--input-size") {
+      auto v = value();
+      long long n = -1;
+      if (!v || !parse_int(*v, n) || n < 32 || n > 2048 || n % 32 != 0)
+        return usage_error("--input-size needs a multiple of 32 from 32 to 2048, got " +
+                               (v ? "'" + *v + "'" : std::string("nothing")),
+                           kFaceHelp);
+      options.detector.tiny_input_size = static_cast<int>(n);
+    } else if (a == "--score-threshold") {
+      auto v = value();
+      double t = -1;
+      if (!v || !parse_number(*v, t) || !(t > 0 && t < 1))
+        return usage_error("--score-threshold needs a number between 0 and 1, got " +
+                               (v ? "'" + *v + "'" : std::string("nothing")),
+                           kFaceHelp);
+      options.detector.tiny_score_threshold = t;
     } else if (a == "--min-confidence") {
       auto v = value();
       double c = -1;
@@ -288,6 +313,10 @@ int cmd_face(const Args& args) {
       options.detector.ssd_model_dir = vita_vision::find_face_api_model(
           ssd_dir, {self_directory() / "../lib/vita/plugins/detector.face", fs::path(VITA_FACE_SSD_MODEL_FALLBACK)},
           vita_vision::kSsdModelManifest);
+    if (options.detector.backend == vita_vision::DetectorBackend::tiny_face)
+      options.detector.tiny_model_dir = vita_vision::find_face_api_model(
+          ssd_dir, {self_directory() / "../lib/vita/plugins/detector.face", fs::path(VITA_FACE_SSD_MODEL_FALLBACK)},
+          vita_vision::kTinyFaceModelManifest);
     options.expression_model_dir = vita_vision::find_expression_model(
         expression_dir, {self_directory() / "../lib/vita/plugins/detector.face_expression",
                          fs::path(VITA_FACE_EXPRESSION_MODEL_FALLBACK)});

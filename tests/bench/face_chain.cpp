@@ -3,8 +3,11 @@
 // pose, the expression network on the coachee's box, and the whole chain as the pipeline wires
 // it (detector.face -> face_landmarks -> face_expression on the coachee: vita_vision::FaceChain
 // with coachee_only); then the same detection and whole chain with detector.face's
-// ssd_mobilenet backend (face-api's SSD MobileNet v1), fewer runs as each takes ~20x longer. Frames: three 640x480 views of face-api's demo photos, each a 960x720
-// region around a frontal face (faces about 145 px wide, a person at a laptop camera).
+// ssd_mobilenet backend (face-api's SSD MobileNet v1), fewer runs as each takes ~20x longer;
+// then detection (whole frame at input 512, tracked region at 160) and the whole chain with
+// the tiny_face backend (face-api's tiny face detector). Frames: three 640x480 views of
+// face-api's demo photos, each a 960x720 region around a frontal face (faces about 145 px
+// wide, a person at a laptop camera).
 #include "bench.hpp"
 
 #include "vita_vision/face_chain.hpp"
@@ -127,6 +130,32 @@ nlohmann::json run_face_chain(const Settings& settings) {
     timed(ssd_detect_w, ssd_detect_c, [&] { sink = sink + static_cast<double>(ssd_chain.detect(messages[k]).size()); });
   }
   const std::size_t ssd_coachee_frames = whole_chain(ssd_chain, ssd_runs, 10, ssd_chain_w, ssd_chain_c);
+
+  // The tiny face backend with detector.face's defaults: whole frames at input 512, and the
+  // tracked region (its own coachee box grown by half on every side) at 160.
+  vita_vision::FaceChainOptions tiny_options = options;
+  tiny_options.detector.backend = vita_vision::DetectorBackend::tiny_face;
+  tiny_options.detector.tiny_model_dir = face_api / "model";
+  vita_vision::FaceChain tiny_chain(tiny_options);
+  std::vector<cv::Rect2d> tiny_boxes;
+  for (std::size_t k = 0; k < messages.size(); ++k) {
+    const auto found = tiny_chain.detect(messages[k]);
+    if (found.empty()) throw std::runtime_error("face chain benchmark: the tiny face detector found no face in a frame");
+    vita_vision::CoacheeTracker pick;
+    tiny_boxes.push_back(found[*pick.update(found, grays[k].size())].box);
+  }
+  std::vector<double> tiny_detect_w, tiny_detect_c, tiny_region_w, tiny_region_c, tiny_chain_w, tiny_chain_c;
+  vita_vision::FaceDetector& tiny_detector = tiny_chain.detector();
+  for (int i = 0; i < warmup; ++i) sink = sink + static_cast<double>(tiny_chain.run(messages[static_cast<std::size_t>(i) % messages.size()]).size());
+  for (int i = 0; i < runs; ++i) {
+    const std::size_t k = static_cast<std::size_t>(i) % frames.size();
+    const cv::Rect2d& b = tiny_boxes[k];
+    timed(tiny_detect_w, tiny_detect_c, [&] { sink = sink + static_cast<double>(tiny_detector.detect(messages[k]).size()); });
+    const cv::Rect region(cv::Rect2d(b.x - b.width / 2, b.y - b.height / 2, 2 * b.width, 2 * b.height));
+    timed(tiny_region_w, tiny_region_c,
+          [&] { sink = sink + static_cast<double>(tiny_detector.detect_around(messages[k], region).size()); });
+  }
+  const std::size_t tiny_coachee_frames = whole_chain(tiny_chain, runs, 30, tiny_chain_w, tiny_chain_c);
   struct Row {
     const char* key;
     const char* name;
@@ -140,6 +169,10 @@ nlohmann::json run_face_chain(const Settings& settings) {
       {"whole_chain", "whole chain (coachee)", summarize(chain_w), summarize(chain_c)},
       {"ssd_detection", "SSD detection, whole frame", summarize(ssd_detect_w), summarize(ssd_detect_c)},
       {"ssd_whole_chain", "whole chain with SSD (coachee)", summarize(ssd_chain_w), summarize(ssd_chain_c)},
+      {"tiny_detection", "tiny face detection, whole frame", summarize(tiny_detect_w), summarize(tiny_detect_c)},
+      {"tiny_detection_tracked_region", "tiny face detection, region", summarize(tiny_region_w),
+       summarize(tiny_region_c)},
+      {"tiny_whole_chain", "whole chain with tiny face", summarize(tiny_chain_w), summarize(tiny_chain_c)},
   };
   std::printf("  %-32s %9s %9s %9s %9s %11s %11s\n", "per frame", "p50 ms", "p90 ms", "p99 ms", "max ms", "CPU p50 ms",
               "CPU mean ms");
@@ -155,12 +188,17 @@ nlohmann::json run_face_chain(const Settings& settings) {
   const Row& ssd_chain_row = rows[6];
   const double fps_wall = 1e6 / hog_chain.wall.mean, fps_cpu = 1e6 / hog_chain.cpu.mean;
   const double ssd_fps_wall = 1e6 / ssd_chain_row.wall.mean, ssd_fps_cpu = 1e6 / ssd_chain_row.cpu.mean;
+  const Row& tiny_chain_row = rows[9];
+  const double tiny_fps_wall = 1e6 / tiny_chain_row.wall.mean, tiny_fps_cpu = 1e6 / tiny_chain_row.cpu.mean;
   std::printf("  whole chain: %.1f frames/s from the mean wall time, %.1f per second of CPU (goal: 15); "
               "coachee measured in %zu of %d frames\n",
               fps_wall, fps_cpu, coachee_frames, runs);
   std::printf("  whole chain with SSD: %.2f frames/s from the mean wall time, %.2f per second of CPU; "
               "coachee measured in %zu of %d frames\n",
               ssd_fps_wall, ssd_fps_cpu, ssd_coachee_frames, ssd_runs);
+  std::printf("  whole chain with tiny face: %.1f frames/s from the mean wall time, %.1f per second of CPU (goal: 15); "
+              "coachee measured in %zu of %d frames\n",
+              tiny_fps_wall, tiny_fps_cpu, tiny_coachee_frames, runs);
   std::fflush(stdout);
   out["whole_chain_fps_wall"] = fps_wall;
   out["whole_chain_fps_cpu"] = fps_cpu;
@@ -169,6 +207,9 @@ nlohmann::json run_face_chain(const Settings& settings) {
   out["ssd_whole_chain_fps_wall"] = ssd_fps_wall;
   out["ssd_whole_chain_fps_cpu"] = ssd_fps_cpu;
   out["ssd_coachee_frames"] = ssd_coachee_frames;
+  out["tiny_whole_chain_fps_wall"] = tiny_fps_wall;
+  out["tiny_whole_chain_fps_cpu"] = tiny_fps_cpu;
+  out["tiny_coachee_frames"] = tiny_coachee_frames;
   return out;
 }
 

@@ -1,5 +1,5 @@
-// dlib's HOG face detector (vita_vision::HogFaceDetector) and the SSD MobileNet v1 backend
-// (vita_vision::FaceDetector) on face-api's demo photos against faces marked by hand, and the
+// dlib's HOG face detector (vita_vision::HogFaceDetector), the SSD MobileNet v1 and the tiny
+// face detector backends (vita_vision::FaceDetector) on face-api's demo photos against faces marked by hand, and the
 // coachee tracker on made-up detections.
 #include "vision_test_support.hpp"
 
@@ -252,5 +252,93 @@ TEST_CASE("the SSD backend: a region returns frame pixels, limits apply, a bad m
     CHECK(vita_vision::parse_detector_backend("hog") == vita_vision::DetectorBackend::hog);
     CHECK(vita_vision::parse_detector_backend("ssd_mobilenet") == vita_vision::DetectorBackend::ssd_mobilenet);
     CHECK_THROWS_WITH(vita_vision::parse_detector_backend("yolo"), Catch::Matchers::Contains("\"yolo\""));
+  }
+}
+
+namespace {
+
+vita_vision::DetectorOptions tiny_options() {
+  vita_vision::DetectorOptions options;  // detector.face's defaults: input 512, region 160, score 0.3
+  options.backend = vita_vision::DetectorBackend::tiny_face;
+  options.tiny_model_dir = std::filesystem::path(VITA_FACE_API_DIR) / "model";
+  return options;
+}
+
+}  // namespace
+
+TEST_CASE("the tiny face backend finds every visible face of the demo photos, turned ones too, and no background",
+          "[vision][detector][tiny]") {
+  vita_vision::FaceDetector detector(tiny_options());
+  // The same counts as the SSD's (vision_test::marked_photos: 3, 3, 3, 4, 5, 4), found once
+  // each, sample2's bowed middle face and profile and sample4's face turned away included. Its
+  // boxes are wider than the SSD's (about 1.5x) and reach lower, below the chin: 200 to 310 px.
+  const std::map<int, std::size_t> expected = {{1, 3}, {2, 3}, {3, 3}, {4, 4}, {5, 5}, {6, 4}};
+  std::size_t found_total = 0;
+  for (const auto& photo : vision_test::marked_photos()) {
+    CAPTURE(photo.sample);
+    const cv::Mat image = vision_test::read_photo(photo.sample);
+    const auto found = detector.detect(vita_vision::frame_of(image, vita::msg::PixelFormat::bgr8));
+    CHECK(found.size() == expected.at(photo.sample));
+    std::vector<int> hits(photo.faces.size(), 0);
+    for (const auto& d : found) {
+      CAPTURE(d.box.x, d.box.y, d.box.width, d.box.height, d.score);
+      const std::size_t nearest = nearest_face(d.box, photo);
+      CHECK(centre_distance(d.box, photo.faces[nearest]) < vision_test::kOnFacePixels);
+      ++hits[nearest];
+      CHECK(d.confidence == d.score);
+      CHECK(d.score > 0.3);
+      CHECK(d.box.width > 150);
+      CHECK(d.box.width < 350);
+    }
+    for (std::size_t i = 0; i < photo.faces.size(); ++i) {
+      CAPTURE(photo.faces[i].what);
+      CHECK(hits[i] == 1);
+    }
+    for (std::size_t i = 1; i < found.size(); ++i) CHECK(found[i - 1].score >= found[i].score);
+    found_total += found.size();
+  }
+  CHECK(found_total == 22);
+}
+
+TEST_CASE("the tiny face backend: tracked regions at 160 find their face, bad settings are named",
+          "[vision][detector][tiny]") {
+  SECTION("each face's tracked region (its box grown by half on every side) finds it again") {
+    vita_vision::FaceDetector detector(tiny_options());
+    std::size_t regions = 0;
+    for (const auto& photo : vision_test::marked_photos()) {
+      CAPTURE(photo.sample);
+      const cv::Mat image = vision_test::read_photo(photo.sample);
+      const auto frame = vita_vision::frame_of(image, vita::msg::PixelFormat::bgr8);
+      for (const auto& face : detector.detect(frame)) {
+        const cv::Rect2d& b = face.box;
+        const cv::Rect region(cv::Rect2d(b.x - b.width / 2, b.y - b.height / 2, 2 * b.width, 2 * b.height));
+        const auto local = detector.detect_around(frame, region);
+        CAPTURE(b.x, b.y, b.width, b.height);
+        REQUIRE(!local.empty());
+        // The tracker continues the track with IoU >= 0.3; the best region box is well above.
+        CHECK(vita_vision::iou(local[0].box, b) > 0.5);
+        CHECK((local[0].box & cv::Rect2d(region)).area() == Approx(local[0].box.area()));
+        ++regions;
+      }
+    }
+    CHECK(regions == 22);
+  }
+  SECTION("input sizes must be multiples of 32, the threshold in (0, 1), the model is named") {
+    auto options = tiny_options();
+    options.tiny_input_size = 500;
+    CHECK_THROWS_WITH(vita_vision::FaceDetector(options), Catch::Matchers::Contains("tiny_input_size") &&
+                                                              Catch::Matchers::Contains("500"));
+    options = tiny_options();
+    options.tiny_region_input_size = 0;
+    CHECK_THROWS_WITH(vita_vision::FaceDetector(options), Catch::Matchers::Contains("tiny_region_input_size"));
+    options = tiny_options();
+    options.tiny_score_threshold = 1.0;
+    CHECK_THROWS_WITH(vita_vision::FaceDetector(options), Catch::Matchers::Contains("tiny_score_threshold"));
+    options = tiny_options();
+    options.tiny_model_dir = "/nonexistent/face-api";
+    CHECK_THROWS_WITH(vita_vision::FaceDetector(options),
+                      Catch::Matchers::Contains("/nonexistent/face-api/tiny_face_detector_model-weights_manifest.json"));
+    CHECK(vita_vision::parse_detector_backend("tiny_face") == vita_vision::DetectorBackend::tiny_face);
+    CHECK(std::string(vita_vision::detector_backend_name(vita_vision::DetectorBackend::tiny_face)) == "tiny_face");
   }
 }

@@ -314,3 +314,87 @@ inputs = { frames = "camera/frames" }
   CHECK_THAT(start_error(pipeline("backend = \"ssd_mobilenet\", model_dir = \"" + dir.path().string() + "\"")),
              Contains("model_dir") && Contains((dir.path() / "ssd_mobilenetv1_model-weights_manifest.json").string()));
 }
+
+TEST_CASE("detector.face with backend tiny_face: the coachee in every frame, tracked between full scans",
+          "[vision][pipeline][tiny]") {
+  vita_test::TempDir dir;
+  const fs::path video = dir.path() / "coachee.avi";
+  // The whole frame every 10th frame, the tracked region (at input 160) in between. A
+  // blocking queue keeps every frame on a busy machine. input_size 416, not the default 512:
+  // these views of the demo photos are a laptop camera's, with the face a third of the frame
+  // wide, and at 512 the network misses sample6's centre face at the scene change (too large
+  // for its anchors at that scale: README, "input size"), where 416 and 320 find it.
+  constexpr int kFps = 10;
+  vision_test::write_video(video, vision_test::test_scenes(), kFps, 640, 480);
+  const auto file = dir.write("tiny.toml", real_plugins_header("vision_tiny") + R"(
+[[node]]
+id = "camera"
+plugin = "sensor.camera"
+params = { file = ")" + video.string() + R"(", stop_at_end = false, fps = 10 }
+
+[[node]]
+id = "face"
+plugin = "detector.face"
+params = { backend = "tiny_face", input_size = 416 }
+inputs = { frames = { from = "camera/frames", queue = 32, policy = "block" } }
+)" + recorder("frames", "camera/frames") + recorder("faces", "face/faces") +
+                                              recorder("coachee", "face/coachee"));
+  auto rt = vita_test::make_runtime(file);
+  rt->start();
+  // A deadline for a hung pipeline (or a frame without the coachee) only: the 20 frames take
+  // under 2 s of CPU.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::minutes(1);
+  auto lines = [&](const char* id) {
+    const fs::path f = dir.path() / (std::string(id) + ".jsonl");
+    return fs::exists(f) ? vita_test::read_lines(f).size() : std::size_t{0};
+  };
+  while ((lines("frames") < 2 * kFps || lines("coachee") < 2 * kFps) && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  rt->stop();
+
+  const auto frames = recorded(dir, "frames");
+  REQUIRE(frames.size() == 2 * kFps);
+  const auto coachee = recorded(dir, "coachee");
+  REQUIRE(coachee.size() == frames.size());
+  int region_scans = 0;
+  for (const auto& c : coachee) {
+    const auto& d = c["body"]["data"];
+    CHECK(c["body"]["probability"].get<double>() > 0.3);
+    CHECK(c["body"]["probability"] == d["score"]);
+    const double cx = d["x"].get<double>() + d["width"].get<double>() / 2;
+    CHECK(std::abs(cx - 320) < 80);
+    CHECK(d["width"].get<double>() > 100);
+    region_scans += d["full_scan"].get<bool>() ? 0 : 1;
+  }
+  // At most one full scan in 10 frames while the track holds (one more where sample6's scene
+  // starts, if the track moves to its face through a new choice).
+  CHECK(region_scans >= 2 * kFps - 4);
+}
+
+TEST_CASE("detector.face refuses a tiny_face input size that is not a multiple of 32 and a model_dir without the model",
+          "[vision][pipeline][tiny]") {
+  vita_test::TempDir dir;
+  const fs::path video = dir.path() / "one.avi";
+  vision_test::write_video(video, {vision_test::test_scenes()[0]}, 1, 640, 480);
+  auto pipeline = [&](const std::string& params) {
+    return dir.write("bad.toml", real_plugins_header("vision_bad_tiny") + R"(
+[[node]]
+id = "camera"
+plugin = "sensor.camera"
+params = { file = ")" + video.string() + R"(" }
+
+[[node]]
+id = "face"
+plugin = "detector.face"
+params = { )" + params + R"( }
+inputs = { frames = "camera/frames" }
+)");
+  };
+  CHECK_THAT(start_error(pipeline("backend = \"tiny_face\", input_size = 500")),
+             Contains("input_size") && Contains("500"));
+  CHECK_THAT(start_error(pipeline("backend = \"tiny_face\", region_input_size = 100")),
+             Contains("region_input_size") && Contains("100"));
+  CHECK_THAT(start_error(pipeline("backend = \"tiny_face\", model_dir = \"" + dir.path().string() + "\"")),
+             Contains("model_dir") &&
+                 Contains((dir.path() / "tiny_face_detector_model-weights_manifest.json").string()));
+}

@@ -179,3 +179,33 @@ TEST_CASE("vita face refuses an unknown detector, a bad confidence and a missing
   CHECK(r.status == 1);
   CHECK_THAT(r.out, Contains("/nonexistent/ssd/ssd_mobilenetv1_model-weights_manifest.json"));
 }
+
+TEST_CASE("vita face --detector tiny_face: every visible face, turned ones too", "[vision][cli][tiny]") {
+  int status = -1;
+  const auto lines = json_lines("--json --detector tiny_face " + photo(2) + " " + photo(4), &status);
+  CHECK(status == 0);
+  REQUIRE(lines.size() == 2);
+  // sample2: three faces (HOG: one); sample4: four (HOG: three), at input 512 and score 0.3.
+  CHECK(lines[0]["faces"].size() == 3);
+  CHECK(lines[1]["faces"].size() == 4);
+  for (const auto& l : lines) {
+    int coachees = 0;
+    for (const auto& f : l["faces"]) {
+      CHECK(f["landmarks"] == 68);
+      CHECK(f["confidence"].get<double>() > 0.3);
+      CHECK(f["confidence"] == f["score"]);
+      coachees += f["coachee"].get<bool>() ? 1 : 0;
+    }
+    CHECK(coachees == 1);
+  }
+  // face-api's default threshold 0.5 drops sample2's profile (0.31); input 416 finds fewer.
+  const auto strict = json_lines("--json --detector tiny_face --score-threshold 0.5 " + photo(2), &status);
+  CHECK(status == 0);
+  REQUIRE(strict.size() == 1);
+  CHECK(strict[0]["faces"].size() == 2);
+  CHECK(vita_face("--detector tiny_face --input-size 500 " + photo(2)).status == 2);
+  CHECK(vita_face("--detector tiny_face --score-threshold 1 " + photo(2)).status == 2);
+  const auto r = vita_face("--detector tiny_face --ssd-model /nonexistent/tiny " + photo(1));
+  CHECK(r.status == 1);
+  CHECK_THAT(r.out, Contains("/nonexistent/tiny/tiny_face_detector_model-weights_manifest.json"));
+}

@@ -1,5 +1,5 @@
-// detector.face: every face in each frame (dlib's HOG frontal detector, or face-api's SSD
-// MobileNet v1), with a box and a confidence, and the coachee: the largest, most central face,
+// detector.face: every face in each frame (dlib's HOG frontal detector, face-api's SSD
+// MobileNet v1 or face-api's tiny face detector), with a box and a confidence, and the coachee: the largest, most central face,
 // followed across frames by overlap. README.md documents ports, parameters, the backends and
 // the tracking rules.
 #include "vita_face/expression_net.hpp"
@@ -31,7 +31,8 @@ class FaceDetector final : public vita::Node {
  public:
   static vita::Contract contract() {
     vita::Contract c("detector.face", vita::Kind::detector,
-                     "Face boxes with confidence (dlib HOG or face-api's SSD MobileNet v1) and the tracked coachee "
+                     "Face boxes with confidence (dlib HOG, face-api's SSD MobileNet v1 or tiny face detector) and the "
+                     "tracked coachee "
                      "(largest, most central face)");
     c.version = "0.1.0";
     c.input("frames", "video", "Camera or image-sequence frames (gray8, rgb8, bgr8, rgba8, bgra8)");
@@ -41,13 +42,29 @@ class FaceDetector final : public vita::Node {
     c.output("coachee", "event", "The tracked coachee's box, one event per frame in which it is seen (same data)");
     c.param("backend", vita::ParamType::string,
             "\"hog\": dlib's HOG frontal detector (fast, frontal faces); \"ssd_mobilenet\": face-api's SSD MobileNet v1 "
-            "(also turned and bowed faces, about 20x the time; README: the choice)")
+            "(also turned and bowed faces, about 20x the time); \"tiny_face\": face-api's tiny face detector (turned "
+            "and bowed faces too, at about the HOG's cost; README: the choice)")
         .def("hog")
-        .one_of({"hog", "ssd_mobilenet"});
+        .one_of({"hog", "ssd_mobilenet", "tiny_face"});
     c.param("model_dir", vita::ParamType::path,
-            "ssd_mobilenet: folder with ssd_mobilenetv1_model-weights_manifest.json and its .bin; empty: the copy "
-            "installed beside the plugin")
+            "ssd_mobilenet, tiny_face: folder with the model's weights manifest (ssd_mobilenetv1_model- or "
+            "tiny_face_detector_model-weights_manifest.json) and its .bin; empty: the copy installed beside the plugin")
         .def("");
+    c.param("input_size", vita::ParamType::integer,
+            "tiny_face: the network's input side for a whole frame, a multiple of 32 (512: the smallest of face-api's "
+            "sizes that finds every face of its demo photos)")
+        .def(512)
+        .range(32, 2048);
+    c.param("region_input_size", vita::ParamType::integer,
+            "tiny_face: the input side for the tracked region scanned between whole-frame scans, a multiple of 32 "
+            "(README: why 160)")
+        .def(160)
+        .range(32, 2048);
+    c.param("score_threshold", vita::ParamType::number,
+            "tiny_face: faces scoring at or below this are dropped (face-api's scoreThreshold; 0.3 keeps the demo "
+            "photos' profile face, which scores 0.31; min_confidence does not apply to tiny_face)")
+        .def(0.3)
+        .range(0.01, 0.99);
     c.param("max_results", vita::ParamType::integer, "At most this many faces per frame, best first")
         .def(100)
         .range(1, 1000);
@@ -100,6 +117,12 @@ class FaceDetector final : public vita::Node {
     d.upsample = p.get<int>("upsample");
     d.max_width = p.get<int>("max_width");
     d.threshold = p.get<double>("threshold");
+    d.tiny_input_size = p.get<int>("input_size");
+    d.tiny_region_input_size = p.get<int>("region_input_size");
+    d.tiny_score_threshold = p.get<double>("score_threshold");
+    for (const char* key : {"input_size", "region_input_size"})
+      if (p.get<int>(key) % 32 != 0)
+        throw vita::ConfigError(key, "must be a multiple of 32, got " + std::to_string(p.get<int>(key)));
     vita_vision::TrackerOptions t;
     t.min_iou = p.get<double>("track_min_iou");
     t.max_missed = p.get<int>("track_max_missed");
@@ -107,11 +130,15 @@ class FaceDetector final : public vita::Node {
     vita_vision::FinderOptions f;
     f.search_margin = p.get<double>("search_margin");
     f.full_scan_every = p.get<int>("full_scan_every");
-    if (d.backend == vita_vision::DetectorBackend::ssd_mobilenet) {
+    if (d.backend != vita_vision::DetectorBackend::hog) {
+      const bool ssd = d.backend == vita_vision::DetectorBackend::ssd_mobilenet;
       try {
-        d.ssd_model_dir = vita_vision::find_face_api_model(
-            p.get<std::string>("model_dir"),
-            {own_directory() / "detector.face", fs::path(VITA_FACE_SSD_MODEL_FALLBACK)}, vita_vision::kSsdModelManifest);
+        // Both networks' files sit in the same folder (face-api's model/ and its copy here).
+        const fs::path dir = vita_vision::find_face_api_model(
+            p.get<std::string>("model_dir"), {own_directory() / "detector.face", fs::path(VITA_FACE_SSD_MODEL_FALLBACK)},
+            ssd ? vita_vision::kSsdModelManifest : vita_vision::kTinyFaceModelManifest);
+        (ssd ? d.ssd_model_dir : d.tiny_model_dir) = dir;
+        model_dir_ = dir;
         finder_.emplace(d, t, f);
       } catch (const vita_face::ModelError& e) {
         throw vita::ConfigError("model_dir", e.what());
@@ -120,12 +147,11 @@ class FaceDetector final : public vita::Node {
       finder_.emplace(d, t, f);
     }
     backend_ = d.backend;
-    model_dir_ = d.ssd_model_dir;
   }
 
   void start(vita::Context& ctx) override {
-    if (backend_ == vita_vision::DetectorBackend::ssd_mobilenet)
-      ctx.log().info("backend ssd_mobilenet, model from {}", model_dir_.string());
+    if (backend_ != vita_vision::DetectorBackend::hog)
+      ctx.log().info("backend {}, model from {}", vita_vision::detector_backend_name(backend_), model_dir_.string());
     else
       ctx.log().info("backend hog");
   }

@@ -3,6 +3,7 @@
 #include "vita_vision/face_box.hpp"
 
 #include "vita_face/ssd_mobilenet.hpp"
+#include "vita_face/tiny_face_detector.hpp"
 
 #include <dlib/image_processing/frontal_face_detector.h>
 #include <dlib/opencv/cv_image.h>
@@ -73,16 +74,24 @@ std::vector<Detection> HogFaceDetector::detect_in(const cv::Mat& gray, cv::Rect 
 DetectorBackend parse_detector_backend(const std::string& name) {
   if (name == "hog") return DetectorBackend::hog;
   if (name == "ssd_mobilenet") return DetectorBackend::ssd_mobilenet;
-  throw std::invalid_argument("detector backend must be \"hog\" or \"ssd_mobilenet\", got \"" + name + "\"");
+  if (name == "tiny_face") return DetectorBackend::tiny_face;
+  throw std::invalid_argument("detector backend must be \"hog\", \"ssd_mobilenet\" or \"tiny_face\", got \"" + name +
+                              "\"");
 }
 
 const char* detector_backend_name(DetectorBackend backend) {
-  return backend == DetectorBackend::hog ? "hog" : "ssd_mobilenet";
+  switch (backend) {
+    case DetectorBackend::hog: return "hog";
+    case DetectorBackend::ssd_mobilenet: return "ssd_mobilenet";
+    case DetectorBackend::tiny_face: return "tiny_face";
+  }
+  return "?";
 }
 
 struct FaceDetector::Impl {
   std::optional<HogFaceDetector> hog;
   std::optional<vita_face::SsdMobilenetV1> ssd;
+  std::optional<vita_face::TinyFaceDetector> tiny;
 };
 
 FaceDetector::FaceDetector(DetectorOptions options) : options_(std::move(options)), impl_(std::make_unique<Impl>()) {
@@ -92,6 +101,18 @@ FaceDetector::FaceDetector(DetectorOptions options) : options_(std::move(options
     throw std::invalid_argument("max_results must be at least 1, got " + std::to_string(options_.max_results));
   if (options_.backend == DetectorBackend::hog) {
     impl_->hog.emplace(options_);
+  } else if (options_.backend == DetectorBackend::tiny_face) {
+    auto check_size = [](const char* key, int size) {
+      if (size < 32 || size % 32 != 0)
+        throw std::invalid_argument(std::string(key) + " must be a multiple of 32 (at least 32), got " +
+                                    std::to_string(size));
+    };
+    check_size("tiny_input_size", options_.tiny_input_size);
+    check_size("tiny_region_input_size", options_.tiny_region_input_size);
+    if (!(options_.tiny_score_threshold > 0 && options_.tiny_score_threshold < 1))
+      throw std::invalid_argument("tiny_score_threshold must be between 0 and 1 (exclusive), got " +
+                                  std::to_string(options_.tiny_score_threshold));
+    impl_->tiny.emplace(vita_face::TinyFaceDetector::load(options_.tiny_model_dir));
   } else {
     // face-api's SSD options refuse a threshold of 0 (every one of the 5118 anchors would
     // then go through suppression).
@@ -110,11 +131,38 @@ std::vector<Detection> FaceDetector::detect(const vita::msg::VideoFrame& frame) 
 }
 
 std::vector<Detection> FaceDetector::detect_in(const vita::msg::VideoFrame& frame, cv::Rect region) {
+  return scan(frame, region, options_.tiny_input_size);
+}
+
+std::vector<Detection> FaceDetector::detect_around(const vita::msg::VideoFrame& frame, cv::Rect region) {
+  return scan(frame, region, options_.tiny_region_input_size);
+}
+
+std::vector<Detection> FaceDetector::scan(const vita::msg::VideoFrame& frame, cv::Rect region, int tiny_input_size) {
   region &= cv::Rect(0, 0, frame.width, frame.height);
   std::vector<Detection> out;
   if (impl_->hog) {
     out = impl_->hog->detect_in(frame_gray(frame), region);
     std::erase_if(out, [&](const Detection& d) { return d.confidence < options_.min_confidence; });
+  } else if (impl_->tiny) {
+    if (region.width < 1 || region.height < 1) return {};
+    FaceBox cut;
+    cut.x = region.x;
+    cut.y = region.y;
+    cut.width = region.width;
+    cut.height = region.height;
+    vita_face::TinyFaceOptions tiny;
+    tiny.input_size = tiny_input_size;
+    tiny.score_threshold = options_.tiny_score_threshold;
+    const cv::Rect2d bounds(region);
+    for (const auto& face : impl_->tiny->detect(crop_rgb(frame, cut), tiny)) {
+      Detection d;
+      // face-api does not clip the tiny detector's boxes: clip them to the region.
+      d.box = cv::Rect2d(region.x + face.x, region.y + face.y, face.width, face.height) & bounds;
+      d.score = face.score;
+      d.confidence = face.score;
+      if (d.box.width > 0 && d.box.height > 0) out.push_back(d);
+    }
   } else {
     if (region.width < 1 || region.height < 1) return {};
     FaceBox cut;
@@ -217,7 +265,7 @@ CoacheeFinder::Result CoacheeFinder::find(const vita::msg::VideoFrame& frame) {
     const cv::Rect2d& b = *tracker_.last_box();
     const double m = options_.search_margin;
     const cv::Rect2d grown(b.x - m * b.width, b.y - m * b.height, b.width * (1 + 2 * m), b.height * (1 + 2 * m));
-    r.faces = detector_.detect_in(frame, cv::Rect(grown));
+    r.faces = detector_.detect_around(frame, cv::Rect(grown));
     ++since_full_scan_;
   }
   r.coachee = tracker_.update(r.faces, cv::Size(frame.width, frame.height));

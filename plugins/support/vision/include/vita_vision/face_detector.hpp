@@ -1,8 +1,10 @@
-// Face detection with one of two backends: dlib's HOG frontal face detector (a linear SVM on
+// Face detection with one of three backends: dlib's HOG frontal face detector (a linear SVM on
 // HOG features over an image pyramid, trained on frontal and slightly turned faces; Debian's
-// libdlib-dev) or face-api's SSD MobileNet v1 (a convolutional network, in C++ in
-// vita_face::SsdMobilenetV1, which also finds turned and bowed faces, at many times the cost);
-// and the tracker that keeps one face, the coachee, across frames.
+// libdlib-dev), face-api's SSD MobileNet v1 (a convolutional network, in C++ in
+// vita_face::SsdMobilenetV1, which also finds turned and bowed faces, at many times the cost)
+// or face-api's tiny face detector (a small TinyYolov2, vita_face::TinyFaceDetector, which
+// finds the turned faces too at about the HOG's cost); and the tracker that keeps one face,
+// the coachee, across frames.
 #pragma once
 
 #include <vita/messages.hpp>
@@ -20,27 +22,47 @@ namespace vita_vision {
 
 struct Detection {
   cv::Rect2d box;           // frame pixels
-  double score = 0;         // HOG: the SVM's margin (> threshold counts as a face); SSD: the face score
-  double confidence = 0;    // HOG: score squashed into (0, 1), 1 / (1 + exp(-score / 0.5)) (README); SSD: = score
+  double score = 0;         // HOG: the SVM's margin (> threshold counts as a face); SSD, tiny_face: the face score
+  double confidence = 0;    // HOG: score squashed into (0, 1), 1 / (1 + exp(-score / 0.5)) (README); SSD, tiny_face: = score
 };
 
-enum class DetectorBackend { hog, ssd_mobilenet };
-// "hog" or "ssd_mobilenet"; throws std::invalid_argument naming the value otherwise.
+enum class DetectorBackend { hog, ssd_mobilenet, tiny_face };
+// "hog", "ssd_mobilenet" or "tiny_face"; throws std::invalid_argument naming the value otherwise.
 DetectorBackend parse_detector_backend(const std::string& name);
 const char* detector_backend_name(DetectorBackend backend);
 
 // The file name of face-api's SSD model manifest (its .bin sits beside it).
 inline constexpr const char* kSsdModelManifest = "ssd_mobilenetv1_model-weights_manifest.json";
+inline constexpr const char* kTinyFaceModelManifest = "tiny_face_detector_model-weights_manifest.json";
 
 struct DetectorOptions {
   DetectorBackend backend = DetectorBackend::hog;
-  // Both backends: faces with a lower confidence are dropped (the SSD's score threshold, whose
-  // default 0.5 is face-api's; every HOG box above threshold 0.2 has confidence > 0.6), and at
-  // most max_results faces are kept, best first.
+  // hog and ssd_mobilenet: faces with a lower confidence are dropped (the SSD's score threshold,
+  // whose default 0.5 is face-api's; every HOG box above threshold 0.2 has confidence > 0.6).
+  // tiny_face has its own threshold, tiny_score_threshold. Every backend: at most max_results
+  // faces are kept, best first.
   double min_confidence = 0.5;
   int max_results = 100;
   // ssd_mobilenet: the folder of face-api's ssd_mobilenetv1_model files.
   std::filesystem::path ssd_model_dir;
+  // tiny_face: the folder of face-api's tiny_face_detector_model files.
+  std::filesystem::path tiny_model_dir;
+  // tiny_face: the network's input side for a whole frame (a multiple of 32). 512 is the
+  // smallest of face-api's 320, 416, 512, 608 that finds all 22 faces of its demo photos with
+  // no background box (at 416 sample2's profile scores below 0.3 and two boxes between faces
+  // above it; at 608 the profile is lost again).
+  int tiny_input_size = 512;
+  // tiny_face: the input side for a tracked region (detect_around). The region the finder
+  // cuts is the coachee's box grown by half its size on every side, so the face fills about
+  // half of it; measured on the 22 faces of the demo photos (each region cut around the face's
+  // box at 512), 160 finds every one (the weakest at 0.43; IoU > 0.5 with the whole-frame
+  // box), 128, 192, 224 miss one each, 256 and 320 miss three (the face is then too large for
+  // the network's anchors), at a tenth of the cost of 512.
+  int tiny_region_input_size = 160;
+  // tiny_face: face-api's scoreThreshold. 0.3 keeps every face of the demo photos at 512 (the
+  // weakest, sample2's profile, scores 0.31) and no background box (the strongest there is
+  // 0.23); face-api's own default 0.5 loses that profile.
+  double tiny_score_threshold = 0.3;
   // The rest is the HOG backend's.
   // Upsampling of the image before the scan (0..2): each step doubles the side, finding faces
   // down to about 40 (1) or 20 (2) pixels instead of 80, at about 4x the time.
@@ -76,10 +98,11 @@ class HogFaceDetector {
   std::unique_ptr<Impl> impl_;
 };
 
-// The detector of detector.face: HOG or SSD by options.backend, on a video frame (any pixel
-// format detector.face accepts), boxes in frame pixels, best first, at most max_results, none
-// below min_confidence. The SSD model is loaded by the constructor (throws
-// vita_face::ModelError naming the file). Not thread-safe (one per node).
+// The detector of detector.face: HOG, SSD or tiny face by options.backend, on a video frame
+// (any pixel format detector.face accepts), boxes in frame pixels, best first, at most
+// max_results, none below min_confidence (tiny_face: none at or below tiny_score_threshold).
+// A network's model is loaded by the constructor (throws vita_face::ModelError naming the
+// file). Not thread-safe (one per node).
 class FaceDetector {
  public:
   explicit FaceDetector(DetectorOptions options = {});
@@ -89,12 +112,19 @@ class FaceDetector {
 
   std::vector<Detection> detect(const vita::msg::VideoFrame& frame);
   // Faces inside `region` (clipped to the frame) only, boxes still in frame pixels. For the
-  // SSD the region is cut out and scaled to the network's 512x512 input as a whole frame is.
+  // networks the region is cut out and scaled to the network's input as a whole frame is
+  // (SSD 512x512, tiny face tiny_input_size).
   std::vector<Detection> detect_in(const vita::msg::VideoFrame& frame, cv::Rect region);
+  // The same for a region cut around one tracked face (CoacheeFinder's scans between full
+  // ones), where the face fills a good part of the region: the tiny face detector then runs
+  // at tiny_region_input_size; the other backends as detect_in.
+  std::vector<Detection> detect_around(const vita::msg::VideoFrame& frame, cv::Rect region);
 
   const DetectorOptions& options() const { return options_; }
 
  private:
+  std::vector<Detection> scan(const vita::msg::VideoFrame& frame, cv::Rect region, int tiny_input_size);
+
   struct Impl;
   DetectorOptions options_;
   std::unique_ptr<Impl> impl_;
