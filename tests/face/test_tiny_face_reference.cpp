@@ -6,64 +6,28 @@
 // for whole frames, 160 for tracked regions) and face-api's default 416. Tolerances: every value
 // of the raw output grid within 1e-3, the same boxes after suppression, each edge within 1 px
 // and each score within 1e-3.
-#include "face_test_support.hpp"
+#include "node_reference.hpp"
 
 #include "vita_face/tiny_face_detector.hpp"
 
-#include <vita_test/process.hpp>
 #include <vita_test/temp_dir.hpp>
 
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
-#include <sstream>
-
-namespace fs = std::filesystem;
-
 namespace {
-
-cv::Mat demo_rgb(int sample) {
-  const auto file = face_test::face_api_dir() / "demo" / ("sample" + std::to_string(sample) + ".jpg");
-  const cv::Mat bgr = cv::imread(file.string(), cv::IMREAD_COLOR);
-  if (bgr.empty()) throw std::runtime_error(file.string() + ": cannot read (run npm ci in the plugin folder)");
-  cv::Mat rgb;
-  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
-  return rgb;
-}
 
 // Runs reference.js --tiny on the images and compares each with the C++ detector; returns the
 // number of faces compared.
 std::size_t compare_with_node(const std::vector<cv::Mat>& images, int input_size, double score_threshold,
                               vita_face::TinyFaceDetector& net) {
   vita::test::TempDir dir;
-  std::string command =
-      "node " + vita::test::shell_quote((fs::path(VITA_FACE_EXPRESSION_DIR) / "tests" / "reference.js").string()) +
-      " --tiny --input-size " + std::to_string(input_size) + " --score-threshold " + std::to_string(score_threshold);
-  std::vector<fs::path> files;
-  for (std::size_t i = 0; i < images.size(); ++i) {
-    const auto file = dir.path() / ("image" + std::to_string(i) + ".ppm");
-    face_test::write_ppm(file, images[i]);
-    files.push_back(file);
-    command += " " + vita::test::shell_quote(file.string());
-  }
-  const auto result = vita::test::run_command(command + " 2>" + vita::test::shell_quote((dir.path() / "err").string()));
-  INFO("node output (first 2000 characters):\n" << result.out.substr(0, 2000));
-  REQUIRE(result.status == 0);
-
-  std::map<std::string, nlohmann::json> reference;
-  std::istringstream lines(result.out);
-  for (std::string line; std::getline(lines, line);) {
-    if (line.empty() || line[0] != '{') continue;
-    auto j = nlohmann::json::parse(line);
-    if (j.contains("backend")) {
-      CHECK(j["backend"] == "cpu");
-      CHECK(j["inputSize"] == input_size);
-      continue;
-    }
-    const std::string name = j["file"].get<std::string>();
-    reference[name] = std::move(j);
-  }
-  REQUIRE(reference.size() == images.size());
+  const auto node = face_test::run_reference_js("--tiny --input-size " + std::to_string(input_size) +
+                                                    " --score-threshold " + std::to_string(score_threshold),
+                                                images, dir.path());
+  CHECK(node.settings["backend"] == "cpu");
+  CHECK(node.settings["inputSize"] == input_size);
+  const auto& files = node.files;
 
   vita_face::TinyFaceOptions options;
   options.input_size = input_size;
@@ -71,7 +35,7 @@ std::size_t compare_with_node(const std::vector<cv::Mat>& images, int input_size
   std::size_t faces_compared = 0;
   for (std::size_t i = 0; i < images.size(); ++i) {
     CAPTURE(input_size, files[i].filename().string(), images[i].cols, images[i].rows);
-    const auto& want = reference.at(files[i].string());
+    const auto& want = node.images[i];
     const auto image = face_test::to_rgb_image(images[i]);
 
     const auto raw = net.forward(vita_face::tiny_face_preprocess(image, input_size), input_size);
@@ -115,9 +79,9 @@ TEST_CASE("the C++ tiny face detector matches face-api's detectAllFaces: output 
   SECTION("whole photos and a camera frame at 512 (detector.face's input_size) and 416 (face-api's)") {
     // Two photos with turned and bowed faces, a taller one (other padding), and a 640x480
     // frame as a camera gives (sample3's middle face, a 960x720 region scaled down).
-    std::vector<cv::Mat> images = {demo_rgb(2), demo_rgb(4), demo_rgb(6)};
+    std::vector<cv::Mat> images = {face_test::demo_rgb(2), face_test::demo_rgb(4), face_test::demo_rgb(6)};
     cv::Mat frame;
-    cv::resize(demo_rgb(3)(cv::Rect(1154 - 480, 380 - 360, 960, 720)), frame, cv::Size(640, 480), 0, 0, cv::INTER_AREA);
+    cv::resize(face_test::demo_rgb(3)(cv::Rect(1154 - 480, 380 - 360, 960, 720)), frame, cv::Size(640, 480), 0, 0, cv::INTER_AREA);
     images.push_back(frame);
     // 3 + 4 + 4 faces in the photos at 512 and 0.3, and at least the coachee in the frame.
     CHECK(compare_with_node(images, 512, 0.3, net) >= 12);
@@ -126,9 +90,9 @@ TEST_CASE("the C++ tiny face detector matches face-api's detectAllFaces: output 
   SECTION("regions around single faces at 160 (detector.face's region_input_size)") {
     // The tracker's regions: a face box grown by half its size on every side (one at the
     // photo's top edge, clipped), taller than wide and wider than tall.
-    const std::vector<cv::Mat> images = {demo_rgb(2)(cv::Rect(1300, 0, 560, 520)).clone(),
-                                         demo_rgb(4)(cv::Rect(120, 110, 480, 470)).clone(),
-                                         demo_rgb(5)(cv::Rect(620, 0, 520, 460)).clone()};
+    const std::vector<cv::Mat> images = {face_test::demo_rgb(2)(cv::Rect(1300, 0, 560, 520)).clone(),
+                                         face_test::demo_rgb(4)(cv::Rect(120, 110, 480, 470)).clone(),
+                                         face_test::demo_rgb(5)(cv::Rect(620, 0, 520, 460)).clone()};
     CHECK(compare_with_node(images, 160, 0.3, net) >= 3);
   }
 }

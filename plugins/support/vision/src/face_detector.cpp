@@ -126,6 +126,37 @@ FaceDetector::~FaceDetector() = default;
 FaceDetector::FaceDetector(FaceDetector&&) noexcept = default;
 FaceDetector& FaceDetector::operator=(FaceDetector&&) noexcept = default;
 
+namespace {
+
+// The region of the frame as the RGB image face-api's networks read.
+vita_face::RgbImage region_rgb(const vita::msg::VideoFrame& frame, cv::Rect region) {
+  FaceBox cut;
+  cut.x = region.x;
+  cut.y = region.y;
+  cut.width = region.width;
+  cut.height = region.height;
+  return crop_rgb(frame, cut);
+}
+
+// A network's faces, found in `region`, as detections in frame pixels. face-api clips neither
+// the SSD's boxes (only to its padded square) nor the tiny detector's: here they are clipped
+// to the region, and a box left empty is dropped.
+template <typename NetworkFace>
+std::vector<Detection> region_faces(cv::Rect region, const std::vector<NetworkFace>& faces) {
+  const cv::Rect2d bounds(region);
+  std::vector<Detection> out;
+  for (const auto& face : faces) {
+    Detection d;
+    d.box = cv::Rect2d(region.x + face.x, region.y + face.y, face.width, face.height) & bounds;
+    d.score = face.score;
+    d.confidence = face.score;
+    if (d.box.width > 0 && d.box.height > 0) out.push_back(d);
+  }
+  return out;
+}
+
+}  // namespace
+
 std::vector<Detection> FaceDetector::detect(const vita::msg::VideoFrame& frame) {
   return detect_in(frame, cv::Rect(0, 0, frame.width, frame.height));
 }
@@ -144,44 +175,18 @@ std::vector<Detection> FaceDetector::scan(const vita::msg::VideoFrame& frame, cv
   if (impl_->hog) {
     out = impl_->hog->detect_in(frame_gray(frame), region);
     std::erase_if(out, [&](const Detection& d) { return d.confidence < options_.min_confidence; });
+  } else if (region.width < 1 || region.height < 1) {
+    return {};
   } else if (impl_->tiny) {
-    if (region.width < 1 || region.height < 1) return {};
-    FaceBox cut;
-    cut.x = region.x;
-    cut.y = region.y;
-    cut.width = region.width;
-    cut.height = region.height;
     vita_face::TinyFaceOptions tiny;
     tiny.input_size = tiny_input_size;
     tiny.score_threshold = options_.tiny_score_threshold;
-    const cv::Rect2d bounds(region);
-    for (const auto& face : impl_->tiny->detect(crop_rgb(frame, cut), tiny)) {
-      Detection d;
-      // face-api does not clip the tiny detector's boxes: clip them to the region.
-      d.box = cv::Rect2d(region.x + face.x, region.y + face.y, face.width, face.height) & bounds;
-      d.score = face.score;
-      d.confidence = face.score;
-      if (d.box.width > 0 && d.box.height > 0) out.push_back(d);
-    }
+    out = region_faces(region, impl_->tiny->detect(region_rgb(frame, region), tiny));
   } else {
-    if (region.width < 1 || region.height < 1) return {};
-    FaceBox cut;
-    cut.x = region.x;
-    cut.y = region.y;
-    cut.width = region.width;
-    cut.height = region.height;
     vita_face::SsdOptions ssd;
     ssd.min_confidence = options_.min_confidence;
     ssd.max_results = options_.max_results;
-    const cv::Rect2d bounds(region);
-    for (const auto& face : impl_->ssd->detect(crop_rgb(frame, cut), ssd)) {
-      Detection d;
-      // face-api clips a box to the padded square, not to the image: clip it to the region.
-      d.box = cv::Rect2d(region.x + face.x, region.y + face.y, face.width, face.height) & bounds;
-      d.score = face.score;
-      d.confidence = face.score;
-      if (d.box.width > 0 && d.box.height > 0) out.push_back(d);
-    }
+    out = region_faces(region, impl_->ssd->detect(region_rgb(frame, region), ssd));
   }
   if (out.size() > static_cast<std::size_t>(options_.max_results)) out.resize(options_.max_results);
   return out;
