@@ -42,6 +42,49 @@ std::string start_error(const fs::path& file) {
   return "";
 }
 
+
+// sensor.camera playing `video` (with `camera_params` added) into detector.face (with
+// `face_params` and the frames input `frames_input`), and `extra` (recorders) after them.
+fs::path camera_face_pipeline(const vita_test::TempDir& dir, const std::string& name, const fs::path& video,
+                              const std::string& camera_params, const std::string& face_params,
+                              const std::string& frames_input, const std::string& extra = "") {
+  return dir.write(name + ".toml", real_plugins_header(name) + R"(
+[[node]]
+id = "camera"
+plugin = "sensor.camera"
+params = { file = ")" + video.string() + "\"" + camera_params + R"( }
+
+[[node]]
+id = "face"
+plugin = "detector.face"
+params = { )" + face_params + R"( }
+inputs = { frames = )" + frames_input + R"( }
+)" + extra);
+}
+
+// Runs the camera pipeline with recorders of its frames, faces and coachee until `frames`
+// frames and as many coachee events are recorded, or the deadline (a hung pipeline, or a
+// frame without the coachee) has passed; the recorded frames and coachee events.
+std::pair<std::vector<json>, std::vector<json>> run_until_coachee_per_frame(
+    const vita_test::TempDir& dir, const std::string& name, const fs::path& video, const std::string& camera_params,
+    const std::string& face_params, const std::string& frames_input, std::size_t frames,
+    std::chrono::steady_clock::duration deadline_after) {
+  const auto file = camera_face_pipeline(dir, name, video, camera_params, face_params, frames_input,
+                                         recorder("frames", "camera/frames") + recorder("faces", "face/faces") +
+                                             recorder("coachee", "face/coachee"));
+  auto rt = vita_test::make_runtime(file);
+  rt->start();
+  const auto deadline = std::chrono::steady_clock::now() + deadline_after;
+  auto lines = [&](const char* id) {
+    const fs::path f = dir.path() / (std::string(id) + ".jsonl");
+    return fs::exists(f) ? vita_test::read_lines(f).size() : std::size_t{0};
+  };
+  while ((lines("frames") < frames || lines("coachee") < frames) && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  rt->stop();
+  return {recorded(dir, "frames"), recorded(dir, "coachee")};
+}
+
 }  // namespace
 
 TEST_CASE("camera file -> face -> landmarks -> expression: the coachee measured in every frame", "[vision][pipeline]") {
@@ -241,34 +284,11 @@ TEST_CASE("detector.face with backend ssd_mobilenet: the coachee in every frame 
   // published the coachee of each (stop_at_end would stop it with frames still queued).
   constexpr int kFps = 3;
   vision_test::write_video(video, vision_test::test_scenes(), kFps, 640, 480);
-  const auto file = dir.write("ssd.toml", real_plugins_header("vision_ssd") + R"(
-[[node]]
-id = "camera"
-plugin = "sensor.camera"
-params = { file = ")" + video.string() + R"(", stop_at_end = false, fps = 3 }
-
-[[node]]
-id = "face"
-plugin = "detector.face"
-params = { backend = "ssd_mobilenet", search_margin = 0.0 }
-inputs = { frames = { from = "camera/frames", queue = 16, policy = "block" } }
-)" + recorder("frames", "camera/frames") + recorder("faces", "face/faces") +
-                                              recorder("coachee", "face/coachee"));
-  auto rt = vita_test::make_runtime(file);
-  rt->start();
   // A deadline for a hung pipeline only, far beyond the ~10 s this takes on a busy machine.
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::minutes(5);
-  auto lines = [&](const char* id) {
-    const fs::path f = dir.path() / (std::string(id) + ".jsonl");
-    return fs::exists(f) ? vita_test::read_lines(f).size() : std::size_t{0};
-  };
-  while ((lines("frames") < 2 * kFps || lines("coachee") < 2 * kFps) && std::chrono::steady_clock::now() < deadline)
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  rt->stop();
-
-  const auto frames = recorded(dir, "frames");
+  const auto [frames, coachee] = run_until_coachee_per_frame(
+      dir, "vision_ssd", video, ", stop_at_end = false, fps = 3", "backend = \"ssd_mobilenet\", search_margin = 0.0",
+      "{ from = \"camera/frames\", queue = 16, policy = \"block\" }", 2 * kFps, std::chrono::minutes(5));
   REQUIRE(frames.size() == 2 * kFps);
-  const auto coachee = recorded(dir, "coachee");
   REQUIRE(coachee.size() == frames.size());
   for (const auto& c : coachee) {
     const auto& d = c["body"]["data"];
@@ -296,18 +316,7 @@ TEST_CASE("detector.face refuses min_confidence 0 with the SSD and a model_dir w
   const fs::path video = dir.path() / "one.avi";
   vision_test::write_video(video, {vision_test::test_scenes()[0]}, 1, 640, 480);
   auto pipeline = [&](const std::string& params) {
-    return dir.write("bad.toml", real_plugins_header("vision_bad") + R"(
-[[node]]
-id = "camera"
-plugin = "sensor.camera"
-params = { file = ")" + video.string() + R"(" }
-
-[[node]]
-id = "face"
-plugin = "detector.face"
-params = { )" + params + R"( }
-inputs = { frames = "camera/frames" }
-)");
+    return camera_face_pipeline(dir, "vision_bad", video, "", params, "\"camera/frames\"");
   };
   CHECK_THAT(start_error(pipeline("backend = \"ssd_mobilenet\", min_confidence = 0.0")),
              Contains("min_confidence") && Contains("ssd_mobilenet"));
@@ -326,35 +335,12 @@ TEST_CASE("detector.face with backend tiny_face: the coachee in every frame, tra
   // for its anchors at that scale: README, "input size"), where 416 and 320 find it.
   constexpr int kFps = 10;
   vision_test::write_video(video, vision_test::test_scenes(), kFps, 640, 480);
-  const auto file = dir.write("tiny.toml", real_plugins_header("vision_tiny") + R"(
-[[node]]
-id = "camera"
-plugin = "sensor.camera"
-params = { file = ")" + video.string() + R"(", stop_at_end = false, fps = 10 }
-
-[[node]]
-id = "face"
-plugin = "detector.face"
-params = { backend = "tiny_face", input_size = 416 }
-inputs = { frames = { from = "camera/frames", queue = 32, policy = "block" } }
-)" + recorder("frames", "camera/frames") + recorder("faces", "face/faces") +
-                                              recorder("coachee", "face/coachee"));
-  auto rt = vita_test::make_runtime(file);
-  rt->start();
   // A deadline for a hung pipeline (or a frame without the coachee) only: the 20 frames take
   // under 2 s of CPU.
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::minutes(1);
-  auto lines = [&](const char* id) {
-    const fs::path f = dir.path() / (std::string(id) + ".jsonl");
-    return fs::exists(f) ? vita_test::read_lines(f).size() : std::size_t{0};
-  };
-  while ((lines("frames") < 2 * kFps || lines("coachee") < 2 * kFps) && std::chrono::steady_clock::now() < deadline)
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  rt->stop();
-
-  const auto frames = recorded(dir, "frames");
+  const auto [frames, coachee] = run_until_coachee_per_frame(
+      dir, "vision_tiny", video, ", stop_at_end = false, fps = 10", "backend = \"tiny_face\", input_size = 416",
+      "{ from = \"camera/frames\", queue = 32, policy = \"block\" }", 2 * kFps, std::chrono::minutes(1));
   REQUIRE(frames.size() == 2 * kFps);
-  const auto coachee = recorded(dir, "coachee");
   REQUIRE(coachee.size() == frames.size());
   int region_scans = 0;
   for (const auto& c : coachee) {
@@ -377,18 +363,7 @@ TEST_CASE("detector.face refuses a tiny_face input size that is not a multiple o
   const fs::path video = dir.path() / "one.avi";
   vision_test::write_video(video, {vision_test::test_scenes()[0]}, 1, 640, 480);
   auto pipeline = [&](const std::string& params) {
-    return dir.write("bad.toml", real_plugins_header("vision_bad_tiny") + R"(
-[[node]]
-id = "camera"
-plugin = "sensor.camera"
-params = { file = ")" + video.string() + R"(" }
-
-[[node]]
-id = "face"
-plugin = "detector.face"
-params = { )" + params + R"( }
-inputs = { frames = "camera/frames" }
-)");
+    return camera_face_pipeline(dir, "vision_bad_tiny", video, "", params, "\"camera/frames\"");
   };
   CHECK_THAT(start_error(pipeline("backend = \"tiny_face\", input_size = 500")),
              Contains("input_size") && Contains("500"));
