@@ -6,6 +6,7 @@
 #include "vita_vision/face_detector.hpp"
 #include "vita_vision/mat_frame.hpp"
 
+#include <functional>
 #include <map>
 
 #include <catch2/catch.hpp>
@@ -50,6 +51,35 @@ std::vector<int> boxes_on_faces(const std::vector<Detection>& found, const visio
     CHECK(d.box.width > 100);
   }
   return hits;
+}
+
+// Runs `detector` on each marked demo photo: `expected` faces each, every box on a marked
+// face (checked by `check_box` too), every marked face found exactly once, the best first.
+// The number of faces found in all.
+std::size_t count_each_face_found_once(vita_vision::FaceDetector& detector, const std::map<int, std::size_t>& expected,
+                                       const std::function<void(const Detection&)>& check_box) {
+  std::size_t found_total = 0;
+  for (const auto& photo : vision_test::marked_photos()) {
+    CAPTURE(photo.sample);
+    const cv::Mat image = vision_test::read_photo(photo.sample);
+    const auto found = detector.detect(vita_vision::frame_of(image, vita::msg::PixelFormat::bgr8));
+    CHECK(found.size() == expected.at(photo.sample));
+    std::vector<int> hits(photo.faces.size(), 0);
+    for (const auto& d : found) {
+      CAPTURE(d.box.x, d.box.y, d.box.width, d.box.height, d.score);
+      const std::size_t nearest = nearest_face(d.box, photo);
+      CHECK(centre_distance(d.box, photo.faces[nearest]) < vision_test::kOnFacePixels);
+      ++hits[nearest];
+      check_box(d);
+    }
+    for (std::size_t i = 0; i < photo.faces.size(); ++i) {
+      CAPTURE(photo.faces[i].what);
+      CHECK(hits[i] == 1);
+    }
+    for (std::size_t i = 1; i < found.size(); ++i) CHECK(found[i - 1].score >= found[i].score);
+    found_total += found.size();
+  }
+  return found_total;
 }
 
 Detection at(double x, double y, double side) {
@@ -190,24 +220,13 @@ TEST_CASE("the SSD backend finds every visible face of the demo photos, turned o
   // once each: sample2's bowed middle face and profile on the left, and sample4's face turned
   // away over her shoulder, which the HOG detector misses, included.
   const std::map<int, std::size_t> expected = {{1, 3}, {2, 3}, {3, 3}, {4, 4}, {5, 5}, {6, 4}};
-  std::size_t found_total = 0;
-  for (const auto& photo : vision_test::marked_photos()) {
-    CAPTURE(photo.sample);
-    const cv::Mat image = vision_test::read_photo(photo.sample);
-    const auto found = detector.detect(vita_vision::frame_of(image, vita::msg::PixelFormat::bgr8));
-    CHECK(found.size() == expected.at(photo.sample));
-    const auto hits = boxes_on_faces(found, photo);
-    for (const auto& d : found) {
-      CHECK(d.confidence == d.score);
-      CHECK(d.box.width < 300);
-    }
-    for (std::size_t i = 0; i < photo.faces.size(); ++i) {
-      CAPTURE(photo.faces[i].what);
-      CHECK(hits[i] == 1);
-    }
-    for (std::size_t i = 1; i < found.size(); ++i) CHECK(found[i - 1].score >= found[i].score);
-    found_total += found.size();
-  }
+  const std::size_t found_total = count_each_face_found_once(detector, expected, [](const Detection& d) {
+    CHECK(d.confidence > 0.5);
+    CHECK(d.confidence < 1.0);
+    CHECK(d.box.width > 100);
+    CHECK(d.confidence == d.score);
+    CHECK(d.box.width < 300);
+  });
   CHECK(found_total == 22);
 }
 
@@ -273,30 +292,12 @@ TEST_CASE("the tiny face backend finds every visible face of the demo photos, tu
   // each, sample2's bowed middle face and profile and sample4's face turned away included. Its
   // boxes are wider than the SSD's (about 1.5x) and reach lower, below the chin: 200 to 310 px.
   const std::map<int, std::size_t> expected = {{1, 3}, {2, 3}, {3, 3}, {4, 4}, {5, 5}, {6, 4}};
-  std::size_t found_total = 0;
-  for (const auto& photo : vision_test::marked_photos()) {
-    CAPTURE(photo.sample);
-    const cv::Mat image = vision_test::read_photo(photo.sample);
-    const auto found = detector.detect(vita_vision::frame_of(image, vita::msg::PixelFormat::bgr8));
-    CHECK(found.size() == expected.at(photo.sample));
-    std::vector<int> hits(photo.faces.size(), 0);
-    for (const auto& d : found) {
-      CAPTURE(d.box.x, d.box.y, d.box.width, d.box.height, d.score);
-      const std::size_t nearest = nearest_face(d.box, photo);
-      CHECK(centre_distance(d.box, photo.faces[nearest]) < vision_test::kOnFacePixels);
-      ++hits[nearest];
-      CHECK(d.confidence == d.score);
-      CHECK(d.score > 0.3);
-      CHECK(d.box.width > 150);
-      CHECK(d.box.width < 350);
-    }
-    for (std::size_t i = 0; i < photo.faces.size(); ++i) {
-      CAPTURE(photo.faces[i].what);
-      CHECK(hits[i] == 1);
-    }
-    for (std::size_t i = 1; i < found.size(); ++i) CHECK(found[i - 1].score >= found[i].score);
-    found_total += found.size();
-  }
+  const std::size_t found_total = count_each_face_found_once(detector, expected, [](const Detection& d) {
+    CHECK(d.confidence == d.score);
+    CHECK(d.score > 0.3);
+    CHECK(d.box.width > 150);
+    CHECK(d.box.width < 350);
+  });
   CHECK(found_total == 22);
 }
 

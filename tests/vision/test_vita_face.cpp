@@ -143,6 +143,26 @@ TEST_CASE("vita face: bad files are named, exit codes", "[vision][cli]") {
   }
 }
 
+namespace {
+
+// The faces `vita face --json` printed for photos with a network detector (SSD or tiny face):
+// landmarks on each, confidence above the detector's threshold and equal to its score, one
+// coachee per photo.
+void check_network_faces(const std::vector<json>& lines, double threshold) {
+  for (const auto& l : lines) {
+    int coachees = 0;
+    for (const auto& f : l["faces"]) {
+      CHECK(f["landmarks"] == 68);
+      CHECK(f["confidence"].get<double>() > threshold);
+      CHECK(f["confidence"] == f["score"]);
+      coachees += f["coachee"].get<bool>() ? 1 : 0;
+    }
+    CHECK(coachees == 1);
+  }
+}
+
+}  // namespace
+
 TEST_CASE("vita face --detector ssd_mobilenet: every visible face, turned ones too", "[vision][cli][ssd]") {
   int status = -1;
   const auto lines = json_lines("--json --detector ssd_mobilenet " + photo(2) + " " + photo(4), &status);
@@ -151,16 +171,7 @@ TEST_CASE("vita face --detector ssd_mobilenet: every visible face, turned ones t
   // sample2: three faces (HOG: one); sample4: four (HOG: three).
   CHECK(lines[0]["faces"].size() == 3);
   CHECK(lines[1]["faces"].size() == 4);
-  for (const auto& l : lines) {
-    int coachees = 0;
-    for (const auto& f : l["faces"]) {
-      CHECK(f["landmarks"] == 68);
-      CHECK(f["confidence"].get<double>() > 0.5);
-      CHECK(f["confidence"] == f["score"]);
-      coachees += f["coachee"].get<bool>() ? 1 : 0;
-    }
-    CHECK(coachees == 1);
-  }
+  check_network_faces(lines, 0.5);
   // A stricter confidence drops sample2's weaker faces (the profile scores about 0.76).
   const auto strict = json_lines("--json --detector ssd_mobilenet --min-confidence 0.9 " + photo(2), &status);
   CHECK(status == 0);
@@ -188,16 +199,7 @@ TEST_CASE("vita face --detector tiny_face: every visible face, turned ones too",
   // sample2: three faces (HOG: one); sample4: four (HOG: three), at input 512 and score 0.3.
   CHECK(lines[0]["faces"].size() == 3);
   CHECK(lines[1]["faces"].size() == 4);
-  for (const auto& l : lines) {
-    int coachees = 0;
-    for (const auto& f : l["faces"]) {
-      CHECK(f["landmarks"] == 68);
-      CHECK(f["confidence"].get<double>() > 0.3);
-      CHECK(f["confidence"] == f["score"]);
-      coachees += f["coachee"].get<bool>() ? 1 : 0;
-    }
-    CHECK(coachees == 1);
-  }
+  check_network_faces(lines, 0.3);
   // face-api's default threshold 0.5 drops sample2's profile (0.31); input 416 finds fewer.
   const auto strict = json_lines("--json --detector tiny_face --score-threshold 0.5 " + photo(2), &status);
   CHECK(status == 0);
