@@ -1,5 +1,5 @@
 // Shared by the detector tests that compare with face-api's own JavaScript: the demo photos as
-// RGB, and one run of plugins/detector/face_expression/tests/reference.js in Node over images
+// RGB, one run of plugins/detector/face_expression/tests/reference.js in Node over images
 // written as PPM, so that both sides read identical pixels.
 #pragma once
 
@@ -7,8 +7,11 @@
 
 #include <vita_test/process.hpp>
 
+#include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <sstream>
 #include <stdexcept>
@@ -73,6 +76,23 @@ inline NodeRun run_reference_js(const std::string& flags, const std::vector<cv::
     run.images.push_back(std::move(found->second));
   }
   return run;
+}
+
+// The detector's faces against reference.js's for one image, in order: each edge within
+// 1 px and the score within 1e-3. The number of faces compared.
+template <typename Face>
+std::size_t check_boxes_match_node(const std::vector<Face>& got, const nlohmann::json& faces) {
+  for (std::size_t f = 0; f < got.size() && f < faces.size(); ++f) {
+    const auto& w = faces[f];
+    INFO("face " << f << ": C++ (" << got[f].x << ", " << got[f].y << ") " << got[f].width << "x" << got[f].height
+                 << " score " << got[f].score << "; JavaScript " << w.dump());
+    CHECK(std::abs(got[f].x - w["x"].get<double>()) <= 1.0);
+    CHECK(std::abs(got[f].y - w["y"].get<double>()) <= 1.0);
+    CHECK(std::abs(got[f].x + got[f].width - w["x"].get<double>() - w["width"].get<double>()) <= 1.0);
+    CHECK(std::abs(got[f].y + got[f].height - w["y"].get<double>() - w["height"].get<double>()) <= 1.0);
+    CHECK(std::abs(got[f].score - w["score"].get<double>()) <= 1e-3);
+  }
+  return std::min(got.size(), faces.size());
 }
 
 }  // namespace face_test

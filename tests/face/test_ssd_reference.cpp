@@ -55,17 +55,7 @@ TEST_CASE("the C++ SSD MobileNet v1 matches face-api's detectAllFaces: scores 1e
     const auto& faces = want["faces"];
     REQUIRE(got.size() == faces.size());
     CHECK(!got.empty());
-    for (std::size_t f = 0; f < got.size(); ++f) {
-      const auto& w = faces[f];
-      INFO("face " << f << ": C++ (" << got[f].x << ", " << got[f].y << ") " << got[f].width << "x" << got[f].height
-                   << " score " << got[f].score << "; JavaScript " << w.dump());
-      CHECK(std::abs(got[f].x - w["x"].get<double>()) <= 1.0);
-      CHECK(std::abs(got[f].y - w["y"].get<double>()) <= 1.0);
-      CHECK(std::abs(got[f].x + got[f].width - w["x"].get<double>() - w["width"].get<double>()) <= 1.0);
-      CHECK(std::abs(got[f].y + got[f].height - w["y"].get<double>() - w["height"].get<double>()) <= 1.0);
-      CHECK(std::abs(got[f].score - w["score"].get<double>()) <= 1e-3);
-      ++faces_compared;
-    }
+    faces_compared += face_test::check_boxes_match_node(got, faces);
   }
   // 3 + 4 + 4 faces in the photos, and at least the coachee in the frame.
   CHECK(faces_compared >= 12);
