@@ -1,6 +1,6 @@
 // Shared by the detector tests that compare with face-api's own JavaScript: the demo photos as
 // RGB, one run of plugins/detector/face_expression/tests/reference.js in Node over images
-// written as PPM, so that both sides read identical pixels.
+// written as PPM, so that both sides read identical pixels, and the comparison of boxes.
 #pragma once
 
 #include "face_test_support.hpp"
