@@ -19,7 +19,7 @@ namespace fs = std::filesystem;
 
 struct Stats {
   std::size_t n = 0;
-  double p50 = 0, p90 = 0, p99 = 0, min = 0, max = 0, mean = 0;
+  double p50 = 0, p90 = 0, p99 = 0, p999 = 0, min = 0, max = 0, mean = 0;
 };
 // Nearest-rank percentiles of `values` (sorted in place).
 Stats summarize(std::vector<double>& values);
@@ -95,6 +95,10 @@ struct Settings {
   fs::path plugin_dir;
   fs::path self_exe;
   std::vector<std::string> transports{"inproc", "ipc", "tcp"};
+  // Bus benchmark: 64 B samples per round and rounds per case (0: the defaults). The p99 of a
+  // case rests on its slowest 1%, so a tighter p99 needs more samples, not a quieter run.
+  int bus_samples = 0;
+  int bus_rounds = 0;
 };
 
 // Each returns its section of bench.json and prints its table as it goes.

@@ -17,6 +17,7 @@
 #include <cstring>
 #include <fstream>
 #include <map>
+#include <random>
 #include <thread>
 
 #include <sched.h>
@@ -202,6 +203,34 @@ class OneCpu {
   cpu_set_t saved_{};
 };
 
+// A 95% percentile-bootstrap interval for quantile(bus, q) / quantile(raw, q): how far the
+// pooled ratio moves between runs of this length from sampling alone (a p99 rests on the
+// slowest 1% of samples). Drift of the machine between rounds is not in it; the per-round
+// ratios show that. A fixed seed makes the interval a function of the samples.
+std::pair<double, double> ratio_interval(const std::vector<double>& bus, const std::vector<double>& raw, double q) {
+  if (bus.empty() || raw.empty()) return {0.0, 0.0};
+  std::mt19937_64 rng(20261218);
+  std::vector<double> draw;
+  auto resampled_quantile = [&](const std::vector<double>& v) {
+    std::uniform_int_distribution<std::size_t> pick(0, v.size() - 1);
+    draw.resize(v.size());
+    for (auto& x : draw) x = v[pick(rng)];
+    const auto k = std::clamp<std::size_t>(static_cast<std::size_t>(std::ceil(q * static_cast<double>(v.size()))), 1,
+                                           v.size()) - 1;
+    std::nth_element(draw.begin(), draw.begin() + static_cast<std::ptrdiff_t>(k), draw.end());
+    return draw[k];
+  };
+  constexpr int kResamples = 400;
+  std::vector<double> ratios;
+  ratios.reserve(kResamples);
+  for (int i = 0; i < kResamples; ++i) {
+    const double b = resampled_quantile(bus);
+    ratios.push_back(b / resampled_quantile(raw));
+  }
+  std::sort(ratios.begin(), ratios.end());
+  return {ratios[static_cast<std::size_t>(0.025 * kResamples)], ratios[static_cast<std::size_t>(0.975 * kResamples) - 1]};
+}
+
 std::string size_label(std::size_t bytes) {
   return bytes >= (1u << 20) ? std::to_string(bytes >> 20) + " MiB" : std::to_string(bytes) + " B";
 }
@@ -213,17 +242,20 @@ nlohmann::json run_bus_latency(const Settings& settings) {
   // (load, which vCPU a wake-up lands on) drifts on a scale of seconds, and raw ipc and tcp
   // moved by tens of microseconds between back-to-back runs; short interleaved rounds spread
   // that drift over every configuration alike, and the per-round ratios show its size.
-  const int rounds = settings.quick ? 1 : 6;
+  const int rounds = settings.bus_rounds > 0 ? settings.bus_rounds : settings.quick ? 1 : 6;
+  // 64 B: the p99 is set by the slowest 1% of samples, so it needs many of them; 1 MiB
+  // hops are slower and far from their goal, and keep fewer.
+  const int small_samples = settings.bus_samples > 0 ? settings.bus_samples : settings.quick ? 200 : 3500;
   std::vector<Case> cases;
   // First as the scheduler places threads, then all on one CPU: on a small VM a wake-up on
   // an idle vCPU costs far more than the work, and the one-CPU runs show the work alone.
   for (const bool one_cpu : {false, true})
     for (const std::string& transport : settings.transports) {
       if (settings.quick) {
-        cases.push_back({one_cpu, transport, 64, 500.0, 50, 200});
+        cases.push_back({one_cpu, transport, 64, 500.0, 50, small_samples});
         cases.push_back({one_cpu, transport, 1u << 20, 200.0, 20, 60});
       } else {
-        cases.push_back({one_cpu, transport, 64, 500.0, 200, 500});
+        cases.push_back({one_cpu, transport, 64, 500.0, 200, small_samples});
         cases.push_back({one_cpu, transport, 1u << 20, 200.0, 50, 250});
       }
     }
@@ -268,6 +300,8 @@ nlohmann::json run_bus_latency(const Settings& settings) {
         round_ratio_p99.push_back(this_round[Mode::bus].p99 / this_round[Mode::raw].p99);
       }
     }
+    const auto interval50 = ratio_interval(samples[Mode::bus], samples[Mode::raw], 0.50);
+    const auto interval99 = ratio_interval(samples[Mode::bus], samples[Mode::raw], 0.99);
     std::map<Mode, Stats> stats;
     for (auto& [m, v] : samples) stats[m] = summarize(v);
     Stats publish = summarize(publish_us);
@@ -298,13 +332,16 @@ nlohmann::json run_bus_latency(const Settings& settings) {
       for (double x : v) a.push_back(std::round(x * 1000.0) / 1000.0);
       return a;
     };
+    entry["ratio_bus_raw_p50_interval95"] = rounded({interval50.first, interval50.second});
+    entry["ratio_bus_raw_p99_interval95"] = rounded({interval99.first, interval99.second});
     entry["round_ratios_p50"] = rounded(round_ratio_p50);
     entry["round_ratios_p99"] = rounded(round_ratio_p99);
     if (round_ratio_p50.size() > 1) {
       const auto [lo50, hi50] = std::minmax_element(round_ratio_p50.begin(), round_ratio_p50.end());
       const auto [lo99, hi99] = std::minmax_element(round_ratio_p99.begin(), round_ratio_p99.end());
-      std::printf("%-30s per round (%zu): x p50 %.2f..%.2f, x p99 %.2f..%.2f\n", "", round_ratio_p50.size(), *lo50, *hi50,
-                  *lo99, *hi99);
+      std::printf("%-30s per round (%zu): x p50 %.2f..%.2f, x p99 %.2f..%.2f; pooled, 95%% interval: x p50 %.2f..%.2f, x p99 %.2f..%.2f\n",
+                  "", round_ratio_p50.size(), *lo50, *hi50, *lo99, *hi99, interval50.first, interval50.second,
+                  interval99.first, interval99.second);
       std::fflush(stdout);
     }
     for (auto& [m, s] : stats) entry[mode_name(m)] = to_json(s);

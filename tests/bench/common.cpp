@@ -34,6 +34,7 @@ Stats summarize(std::vector<double>& values) {
   s.p50 = rank(0.50);
   s.p90 = rank(0.90);
   s.p99 = rank(0.99);
+  s.p999 = rank(0.999);
   s.min = values.front();
   s.max = values.back();
   s.mean = std::accumulate(values.begin(), values.end(), 0.0) / static_cast<double>(values.size());
@@ -43,7 +44,7 @@ Stats summarize(std::vector<double>& values) {
 nlohmann::json to_json(const Stats& s) {
   auto r = [](double v) { return std::round(v * 10.0) / 10.0; };
   return {{"n", s.n},         {"p50_us", r(s.p50)}, {"p90_us", r(s.p90)}, {"p99_us", r(s.p99)},
-          {"min_us", r(s.min)}, {"max_us", r(s.max)}, {"mean_us", r(s.mean)}};
+          {"p99_9_us", r(s.p999)}, {"min_us", r(s.min)}, {"max_us", r(s.max)}, {"mean_us", r(s.mean)}};
 }
 
 ScratchDir::ScratchDir() {

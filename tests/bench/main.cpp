@@ -34,6 +34,8 @@ void usage(std::FILE* to) {
                "  --out FILE     where to write the JSON results (default bench.json)\n"
                "  --only LIST    comma-separated subset of: bus,tree,cold,face,vision,kernels,action,policy,language,audio,tts,stt,turn (default all)\n"
                "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
+               "  --bus-samples N    bus benchmark: 64 B samples per mode and round (default 3500)\n"
+               "  --bus-rounds N     bus benchmark: rounds per case (default 6)\n"
                "  --plugins DIR  directory of the bench.* plugins (default: the build's)\n");
 }
 
@@ -74,6 +76,12 @@ json machine_info() {
           {"load_average_start", load_average()}};
 }
 
+std::string fmt_fixed(double v, int decimals) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.*f", decimals, v);
+  return text;
+}
+
 json goal(const std::string& name, const std::string& target, double measured, bool met) {
   return {{"goal", name}, {"target", target}, {"measured", std::round(measured * 1000.0) / 1000.0}, {"met", met}};
 }
@@ -87,8 +95,11 @@ json evaluate_goals(const json& results) {
                                 c["transport"].get<std::string>() + " " +
                                 (bytes >= (1 << 20) ? std::to_string(bytes >> 20) + " MiB" : std::to_string(bytes) + " B");
       for (const char* q : {"p50", "p99"}) {
-        const double x = c[std::string("ratio_bus_raw_") + q].get<double>();
-        goals.push_back(goal(label + " " + q, "<= 1.15x", x, x <= 1.15));
+        const std::string key = std::string("ratio_bus_raw_") + q;
+        const double x = c[key].get<double>();
+        json g = goal(label + " " + q, "<= 1.15x", x, x <= 1.15);
+        if (c.contains(key + "_interval95")) g["interval95"] = c[key + "_interval95"];
+        goals.push_back(std::move(g));
       }
     }
   }
@@ -209,6 +220,21 @@ int main(int argc, char** argv) {
         }
         settings.transports.push_back(item);
       }
+    } else if (a == "--bus-samples" || a == "--bus-rounds") {
+      const std::string text = value();
+      int n = 0;
+      try {
+        std::size_t used = 0;
+        n = std::stoi(text, &used);
+        if (used != text.size()) n = 0;
+      } catch (const std::exception&) {
+        n = 0;
+      }
+      if (n < 1 || n > 1000000) {
+        std::fprintf(stderr, "vita_bench: %s needs a whole number from 1 to 1000000, not '%s'\n", a.c_str(), text.c_str());
+        return 2;
+      }
+      (a == "--bus-samples" ? settings.bus_samples : settings.bus_rounds) = n;
     } else if (a == "-h" || a == "--help") {
       usage(stdout);
       return 0;
@@ -265,10 +291,15 @@ int main(int argc, char** argv) {
   results["goals"] = evaluate_goals(results);
 
   std::printf("\n== Goals ==\n");
-  for (const auto& g : results["goals"])
-    std::printf("  [%s] %-44s %10.3f  (target %s)\n", g["met"].get<bool>() ? " met " : "MISSED",
+  for (const auto& g : results["goals"]) {
+    std::string interval;
+    if (g.contains("interval95"))
+      interval = "; 95% interval " + fmt_fixed(g["interval95"][0].get<double>(), 2) + ".." +
+                 fmt_fixed(g["interval95"][1].get<double>(), 2);
+    std::printf("  [%s] %-44s %10.3f  (target %s%s)\n", g["met"].get<bool>() ? " met " : "MISSED",
                 g["goal"].get<std::string>().c_str(), g["measured"].get<double>(),
-                g["target"].get<std::string>().c_str());
+                g["target"].get<std::string>().c_str(), interval.c_str());
+  }
 
   std::ofstream file(out, std::ios::trunc);
   file << results.dump(2) << '\n';

@@ -19,6 +19,20 @@ string(JSON n LENGTH "${text}" bus)
 if(NOT n EQUAL 12)
   message(FATAL_ERROR "${OUT}: expected 12 bus cases (2 placements x 3 transports x 2 sizes), got ${n}")
 endif()
+# Each bus case carries a bootstrap interval for its ratios: two positive bounds, in order.
+math(EXPR last "${n} - 1")
+foreach(i RANGE ${last})
+  foreach(q p50 p99)
+    string(JSON lo ERROR_VARIABLE err GET "${text}" bus ${i} ratio_bus_raw_${q}_interval95 0)
+    string(JSON hi ERROR_VARIABLE err2 GET "${text}" bus ${i} ratio_bus_raw_${q}_interval95 1)
+    if(err OR err2)
+      message(FATAL_ERROR "${OUT}: bus case ${i}: ${err}${err2}")
+    endif()
+    if(NOT lo GREATER 0 OR lo GREATER hi)
+      message(FATAL_ERROR "${OUT}: bus case ${i}: ${q} interval ${lo}..${hi} is not two positive bounds in order")
+    endif()
+  endforeach()
+endforeach()
 # The per-turn sections: policy.dqn adaptive and frozen decide, language.template per action.
 foreach(path "policy;adaptive;rewarded_decision;p99_us" "policy;frozen;decision;p50_us"
              "policy;adaptive_breakdown;write_fsync_rename;p50_us" "language;actions;summarise;p99_us"
