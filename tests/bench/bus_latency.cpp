@@ -203,32 +203,46 @@ class OneCpu {
   cpu_set_t saved_{};
 };
 
-// A 95% percentile-bootstrap interval for quantile(bus, q) / quantile(raw, q): how far the
-// pooled ratio moves between runs of this length from sampling alone (a p99 rests on the
-// slowest 1% of samples). Drift of the machine between rounds is not in it; the per-round
-// ratios show that. A fixed seed makes the interval a function of the samples.
-std::pair<double, double> ratio_interval(const std::vector<double>& bus, const std::vector<double>& raw, double q) {
-  if (bus.empty() || raw.empty()) return {0.0, 0.0};
+// A 95% interval for quantile(bus, q) / quantile(raw, q), from a paired bootstrap over
+// rounds: draw as many rounds as were run, with replacement, pool the bus and the raw samples
+// of the drawn rounds, take the ratio; repeat. Resampling whole rounds rather than single
+// samples keeps what the machine did during a round together (a p99 rests on the slowest 1%,
+// and how many slow wake-ups a round meets drifts with the host), and drawing the same
+// rounds for both keeps each pair that ran side by side. With a handful of rounds the
+// interval is coarse; it says how much the pooled ratio could move in another run like this
+// one. A fixed seed makes it a function of the samples.
+std::pair<double, double> ratio_interval(const std::vector<std::vector<double>>& bus_rounds,
+                                         const std::vector<std::vector<double>>& raw_rounds, double q) {
+  const std::size_t rounds = std::min(bus_rounds.size(), raw_rounds.size());
+  if (rounds == 0) return {0.0, 0.0};
   std::mt19937_64 rng(20261218);
-  std::vector<double> draw;
-  auto resampled_quantile = [&](const std::vector<double>& v) {
-    std::uniform_int_distribution<std::size_t> pick(0, v.size() - 1);
-    draw.resize(v.size());
-    for (auto& x : draw) x = v[pick(rng)];
-    const auto k = std::clamp<std::size_t>(static_cast<std::size_t>(std::ceil(q * static_cast<double>(v.size()))), 1,
-                                           v.size()) - 1;
-    std::nth_element(draw.begin(), draw.begin() + static_cast<std::ptrdiff_t>(k), draw.end());
-    return draw[k];
+  std::uniform_int_distribution<std::size_t> pick(0, rounds - 1);
+  std::vector<std::size_t> drawn(rounds);
+  std::vector<double> pooled;
+  auto pooled_quantile = [&](const std::vector<std::vector<double>>& by_round) {
+    pooled.clear();
+    for (std::size_t r : drawn) pooled.insert(pooled.end(), by_round[r].begin(), by_round[r].end());
+    if (pooled.empty()) return 0.0;
+    const auto k = std::clamp<std::size_t>(static_cast<std::size_t>(std::ceil(q * static_cast<double>(pooled.size()))),
+                                           1, pooled.size()) - 1;
+    std::nth_element(pooled.begin(), pooled.begin() + static_cast<std::ptrdiff_t>(k), pooled.end());
+    return pooled[k];
   };
-  constexpr int kResamples = 400;
+  constexpr int kResamples = 1000;
   std::vector<double> ratios;
   ratios.reserve(kResamples);
   for (int i = 0; i < kResamples; ++i) {
-    const double b = resampled_quantile(bus);
-    ratios.push_back(b / resampled_quantile(raw));
+    for (auto& r : drawn) r = pick(rng);
+    const double bus = pooled_quantile(bus_rounds);
+    const double raw = pooled_quantile(raw_rounds);
+    if (raw > 0) ratios.push_back(bus / raw);
   }
+  if (ratios.empty()) return {0.0, 0.0};
   std::sort(ratios.begin(), ratios.end());
-  return {ratios[static_cast<std::size_t>(0.025 * kResamples)], ratios[static_cast<std::size_t>(0.975 * kResamples) - 1]};
+  auto at = [&](double p) {
+    return ratios[std::min(ratios.size() - 1, static_cast<std::size_t>(p * static_cast<double>(ratios.size())))];
+  };
+  return {at(0.025), at(0.975)};
 }
 
 std::string size_label(std::size_t bytes) {
@@ -270,6 +284,7 @@ nlohmann::json run_bus_latency(const Settings& settings) {
     ScratchDir scratch;
     OneCpu pinned(c.one_cpu);
     std::map<Mode, std::vector<double>> samples;
+    std::map<Mode, std::vector<std::vector<double>>> by_round;
     std::uint64_t bus_dropped = 0;
     std::vector<double> publish_us;
     std::map<Mode, std::vector<double>> raw_send_us;
@@ -292,6 +307,7 @@ nlohmann::json run_bus_latency(const Settings& settings) {
           sends.insert(sends.end(), r.send_us.begin(), r.send_us.end());
         }
         this_round[m] = summarize(got);
+        by_round[m].push_back(got);
         auto& all = samples[m];
         all.insert(all.end(), got.begin(), got.end());
       }
@@ -300,8 +316,8 @@ nlohmann::json run_bus_latency(const Settings& settings) {
         round_ratio_p99.push_back(this_round[Mode::bus].p99 / this_round[Mode::raw].p99);
       }
     }
-    const auto interval50 = ratio_interval(samples[Mode::bus], samples[Mode::raw], 0.50);
-    const auto interval99 = ratio_interval(samples[Mode::bus], samples[Mode::raw], 0.99);
+    const auto interval50 = ratio_interval(by_round[Mode::bus], by_round[Mode::raw], 0.50);
+    const auto interval99 = ratio_interval(by_round[Mode::bus], by_round[Mode::raw], 0.99);
     std::map<Mode, Stats> stats;
     for (auto& [m, v] : samples) stats[m] = summarize(v);
     Stats publish = summarize(publish_us);
@@ -339,7 +355,7 @@ nlohmann::json run_bus_latency(const Settings& settings) {
     if (round_ratio_p50.size() > 1) {
       const auto [lo50, hi50] = std::minmax_element(round_ratio_p50.begin(), round_ratio_p50.end());
       const auto [lo99, hi99] = std::minmax_element(round_ratio_p99.begin(), round_ratio_p99.end());
-      std::printf("%-30s per round (%zu): x p50 %.2f..%.2f, x p99 %.2f..%.2f; pooled, 95%% interval: x p50 %.2f..%.2f, x p99 %.2f..%.2f\n",
+      std::printf("%-30s per round (%zu): x p50 %.2f..%.2f, x p99 %.2f..%.2f; pooled, 95%% interval over rounds: x p50 %.2f..%.2f, x p99 %.2f..%.2f\n",
                   "", round_ratio_p50.size(), *lo50, *hi50, *lo99, *hi99, interval50.first, interval50.second,
                   interval99.first, interval99.second);
       std::fflush(stdout);
