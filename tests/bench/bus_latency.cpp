@@ -3,8 +3,8 @@
 // Both sides use the same model: one sender thread on a fixed-rate grid, one receiver thread
 // blocked in zmq::poll, a ZeroMQ context with one I/O thread, high-water marks of 1000, and
 // the latency taken on the receiver as steady_clock now minus the timestamp the sender took
-// immediately before handing the message over. Configurations alternate between rounds so
-// that a change in machine load hits all of them alike.
+// immediately before handing the message over. The three modes take turns in short rounds so
+// that a change in the machine's state hits all of them alike (see run_bus_latency).
 #include "bench.hpp"
 
 #include <vita/message.hpp>
@@ -252,14 +252,16 @@ std::string size_label(std::size_t bytes) {
 }  // namespace
 
 nlohmann::json run_bus_latency(const Settings& settings) {
-  // Many short rounds in alternating order rather than two long ones: the machine's state
-  // (load, which vCPU a wake-up lands on) drifts on a scale of seconds, and raw ipc and tcp
-  // moved by tens of microseconds between back-to-back runs; short interleaved rounds spread
-  // that drift over every configuration alike, and the per-round ratios show its size.
-  const int rounds = settings.bus_rounds > 0 ? settings.bus_rounds : settings.quick ? 1 : 6;
-  // 64 B: the p99 is set by the slowest 1% of samples, so it needs many of them; 1 MiB
-  // hops are slower and far from their goal, and keep fewer.
-  const int small_samples = settings.bus_samples > 0 ? settings.bus_samples : settings.quick ? 200 : 3500;
+  // Many short rounds in alternating order, not a few long ones. This VM's state drifts on a
+  // scale of seconds: for ten seconds or so, 5 to 10% of hops in whichever mode is running
+  // take 35 to 45 µs instead of 20 (seen in per-sample dumps, in bus and raw rounds alike).
+  // A round of seven seconds per mode let such a spell land on one mode only and move the
+  // pooled p99 ratio from 0.8x to 1.7x between runs; rounds of under a second per mode, the
+  // order reversed every round, spread a spell over all three modes.
+  const int rounds = settings.bus_rounds > 0 ? settings.bus_rounds : settings.quick ? 1 : 60;
+  // 64 B: the p99 rests on the slowest 1% of samples and needs many of them (21,000 per mode
+  // by default); 1 MiB hops are slower and far from the goal, and keep fewer (1,500).
+  const int small_samples = settings.bus_samples > 0 ? settings.bus_samples : settings.quick ? 200 : 350;
   std::vector<Case> cases;
   // First as the scheduler places threads, then all on one CPU: on a small VM a wake-up on
   // an idle vCPU costs far more than the work, and the one-CPU runs show the work alone.
@@ -269,8 +271,8 @@ nlohmann::json run_bus_latency(const Settings& settings) {
         cases.push_back({one_cpu, transport, 64, 500.0, 50, small_samples});
         cases.push_back({one_cpu, transport, 1u << 20, 200.0, 20, 60});
       } else {
-        cases.push_back({one_cpu, transport, 64, 500.0, 200, small_samples});
-        cases.push_back({one_cpu, transport, 1u << 20, 200.0, 50, 250});
+        cases.push_back({one_cpu, transport, 64, 500.0, 50, small_samples});
+        cases.push_back({one_cpu, transport, 1u << 20, 200.0, 20, 25});
       }
     }
 
@@ -353,11 +355,16 @@ nlohmann::json run_bus_latency(const Settings& settings) {
     entry["round_ratios_p50"] = rounded(round_ratio_p50);
     entry["round_ratios_p99"] = rounded(round_ratio_p99);
     if (round_ratio_p50.size() > 1) {
-      const auto [lo50, hi50] = std::minmax_element(round_ratio_p50.begin(), round_ratio_p50.end());
-      const auto [lo99, hi99] = std::minmax_element(round_ratio_p99.begin(), round_ratio_p99.end());
-      std::printf("%-30s per round (%zu): x p50 %.2f..%.2f, x p99 %.2f..%.2f; pooled, 95%% interval over rounds: x p50 %.2f..%.2f, x p99 %.2f..%.2f\n",
-                  "", round_ratio_p50.size(), *lo50, *hi50, *lo99, *hi99, interval50.first, interval50.second,
-                  interval99.first, interval99.second);
+      auto spread = [](std::vector<double> v) {
+        std::sort(v.begin(), v.end());
+        char text[64];
+        std::snprintf(text, sizeof text, "%.2f (%.2f..%.2f)", v[v.size() / 2], v.front(), v.back());
+        return std::string(text);
+      };
+      std::printf("%-30s per round (%zu), median (range): x p50 %s, x p99 %s; pooled, 95%% interval over rounds: x p50 "
+                  "%.2f..%.2f, x p99 %.2f..%.2f\n",
+                  "", round_ratio_p50.size(), spread(round_ratio_p50).c_str(), spread(round_ratio_p99).c_str(),
+                  interval50.first, interval50.second, interval99.first, interval99.second);
       std::fflush(stdout);
     }
     for (auto& [m, s] : stats) entry[mode_name(m)] = to_json(s);

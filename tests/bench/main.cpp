@@ -34,8 +34,8 @@ void usage(std::FILE* to) {
                "  --out FILE     where to write the JSON results (default bench.json)\n"
                "  --only LIST    comma-separated subset of: bus,tree,cold,face,vision,kernels,action,policy,language,audio,tts,stt,turn (default all)\n"
                "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
-               "  --bus-samples N    bus benchmark: 64 B samples per mode and round (default 3500)\n"
-               "  --bus-rounds N     bus benchmark: rounds per case (default 6)\n"
+               "  --bus-samples N    bus benchmark: 64 B samples per mode and round (default 350)\n"
+               "  --bus-rounds N     bus benchmark: rounds per case (default 60)\n"
                "  --plugins DIR  directory of the bench.* plugins (default: the build's)\n");
 }
 
