@@ -1,10 +1,11 @@
 // One hop through the VITA bus against raw cppzmq on the same transport, in the same run.
 //
-// Both sides use the same model: one sender thread on a fixed-rate grid, one receiver thread
+// Both sides use the same model: one sender thread at a mean rate, one receiver thread
 // blocked in zmq::poll, a ZeroMQ context with one I/O thread, high-water marks of 1000, and
 // the latency taken on the receiver as steady_clock now minus the timestamp the sender took
-// immediately before handing the message over. The three modes take turns in short rounds so
-// that a change in the machine's state hits all of them alike (see run_bus_latency).
+// immediately before handing the message over, at irregular intervals around the rate (see
+// kJitter). The three modes take turns in short rounds so that a change in the machine's
+// state hits all of them alike (see run_bus_latency).
 #include "bench.hpp"
 
 #include <vita/message.hpp>
@@ -36,6 +37,14 @@ const char* mode_name(Mode m) {
   }
   return "?";
 }
+
+// Both senders draw each interval uniformly from period x [1 - kJitter, 1 + kJitter]. On a
+// fixed grid the sends keep one phase to the kernel's tick (4 ms at HZ=250, restarted when
+// an idle CPU wakes) for a whole run: per-sample dumps showed runs, bus and raw alike, where
+// 50 to 70% of the hops met the tick and took 35 to 45 µs instead of 20, and others where
+// none did. One such run among sixty moved a pooled p99 ratio from 1.0x to 1.7x. Irregular
+// intervals give every message the same chance of meeting the tick, whichever mode sends it.
+constexpr double kJitter = 0.5;
 
 struct Case {
   bool one_cpu;  // every thread of the run confined to one CPU
@@ -107,11 +116,14 @@ RawRun run_raw(const Case& c, bool zero_copy, const fs::path& scratch) {
     }
   });
   std::thread sender([&, p = std::move(pub)]() mutable {
-    const auto period = std::chrono::nanoseconds(static_cast<long long>(1e9 / c.rate_hz));
-    auto next = std::chrono::steady_clock::now() + period;
+    const double period_ns = 1e9 / c.rate_hz;
+    std::mt19937_64 rng(1);
+    std::uniform_real_distribution<double> factor(1.0 - kJitter, 1.0 + kJitter);
+    auto interval = [&] { return std::chrono::nanoseconds(static_cast<long long>(period_ns * factor(rng))); };
+    auto next = std::chrono::steady_clock::now() + interval();
     while (!done.load()) {
       std::this_thread::sleep_until(next);
-      next += period;
+      next += interval();
       const std::int64_t now = vita::steady_now_ns();
       zmq::message_t stamp(&now, sizeof now);
       zmq::message_t body;
@@ -148,7 +160,8 @@ BusRun run_bus(const Case& c, const Settings& settings, const fs::path& scratch)
   {
     std::ofstream toml(file, std::ios::trunc);
     toml << pipeline_header("bench-bus", c.transport, settings.plugin_dir) << "[[node]]\nid = \"src\"\n"
-         << "plugin = \"bench.source\"\nparams = { rate_hz = " << c.rate_hz << ", payload_bytes = " << c.bytes
+         << "plugin = \"bench.source\"\nparams = { rate_hz = " << c.rate_hz << ", jitter = " << kJitter
+         << ", payload_bytes = " << c.bytes
          << ", publish_times_file = \"" << times.string() << "\" }\n\n[[node]]\nid = \"sink\"\nplugin = \"bench.sink\"\nparams = { warmup = " << c.warmup
          << ", count = " << c.samples << ", out_file = \"" << out.string()
          << "\" }\ninputs = { in = { from = \"src/out\", queue = 16 } }\n";
@@ -252,12 +265,9 @@ std::string size_label(std::size_t bytes) {
 }  // namespace
 
 nlohmann::json run_bus_latency(const Settings& settings) {
-  // Many short rounds in alternating order, not a few long ones. This VM's state drifts on a
-  // scale of seconds: for ten seconds or so, 5 to 10% of hops in whichever mode is running
-  // take 35 to 45 µs instead of 20 (seen in per-sample dumps, in bus and raw rounds alike).
-  // A round of seven seconds per mode let such a spell land on one mode only and move the
-  // pooled p99 ratio from 0.8x to 1.7x between runs; rounds of under a second per mode, the
-  // order reversed every round, spread a spell over all three modes.
+  // Many short rounds in alternating order, not a few long ones: whatever state a run of
+  // threads and sockets starts in (and the tick's phase did, before kJitter) then lands on
+  // all three modes alike, and the per-round ratios show how far single runs scatter.
   const int rounds = settings.bus_rounds > 0 ? settings.bus_rounds : settings.quick ? 1 : 60;
   // 64 B: the p99 rests on the slowest 1% of samples and needs many of them (21,000 per mode
   // by default); 1 MiB hops are slower and far from the goal, and keep fewer (1,500).

@@ -171,6 +171,9 @@ void NodeRunner::fire_due_timers(Clock::time_point now) {
     }
     node_->on_timer(*this, timer_id);
   }
+  // Cancelled timers go, so that a node re-arming a timer on every tick (cancel, then add
+  // with the next interval: irregular intervals) does not lengthen the list scanned here.
+  std::erase_if(timers_, [](const TimerSlot& t) { return !t.active; });
 }
 
 void NodeRunner::deliver_queued(std::size_t at_most) {

@@ -5,6 +5,7 @@
 
 #include <fstream>
 #include <memory>
+#include <random>
 #include <vector>
 
 namespace {
@@ -16,6 +17,11 @@ class Source final : public vita::Node {
     c.output("out", "record", "{n}, payload as blob 0");
     c.param("rate_hz", vita::ParamType::number, "Messages per second").def(500.0).range(0.001, 1e6);
     c.param("payload_bytes", vita::ParamType::integer, "Blob size per message").def(64).range(0, 256 << 20);
+    c.param("jitter", vita::ParamType::number,
+            "Each interval drawn uniformly from period x [1 - jitter, 1 + jitter] (0: a fixed grid)")
+        .def(0.0)
+        .range(0.0, 0.9);
+    c.param("seed", vita::ParamType::integer, "Seed of the intervals' random draws").def(1).at_least(0);
     c.param("publish_at_start", vita::ParamType::boolean, "Publish one message from start()").def(false);
     c.param("publish_times_file", vita::ParamType::string, "Where stop() writes how long each publish() took, ns")
         .def("");
@@ -29,6 +35,8 @@ class Source final : public vita::Node {
     // this plugin's memcpy.
     const auto bytes = static_cast<std::size_t>(p.get<long long>("payload_bytes"));
     if (bytes > 0) payload_ = vita::Blob::from_vector(std::vector<std::byte>(bytes, std::byte{0x5a}));
+    jitter_ = p.get<double>("jitter");
+    rng_.seed(static_cast<std::uint64_t>(p.get<long long>("seed")));
     at_start_ = p.get<bool>("publish_at_start");
     times_file_ = p.get<std::string>("publish_times_file");
     if (!times_file_.empty()) publish_ns_.reserve(100000);
@@ -36,10 +44,19 @@ class Source final : public vita::Node {
 
   void start(vita::Context& ctx) override {
     if (at_start_) send(ctx);
-    ctx.add_timer(period_);
+    timer_ = ctx.add_timer(jitter_ > 0 ? next_interval() : period_);
   }
 
-  void on_timer(vita::Context& ctx, int) override { send(ctx); }
+  void on_timer(vita::Context& ctx, int) override {
+    // A fixed grid keeps a fixed phase to the kernel's periodic tick for the whole run, so a
+    // run either meets the tick on every hop or never does; irregular intervals give every
+    // message the same chance. The timer is re-armed with the next interval on each tick.
+    if (jitter_ > 0) {
+      ctx.cancel_timer(timer_);
+      timer_ = ctx.add_timer(next_interval());
+    }
+    send(ctx);
+  }
 
   void stop(vita::Context&) override {
     if (times_file_.empty()) return;
@@ -63,7 +80,15 @@ class Source final : public vita::Node {
     if (!times_file_.empty()) publish_ns_.push_back(vita::steady_now_ns() - t);
   }
 
+  std::chrono::nanoseconds next_interval() {
+    std::uniform_real_distribution<double> factor(1.0 - jitter_, 1.0 + jitter_);
+    return std::chrono::nanoseconds(static_cast<long long>(static_cast<double>(period_.count()) * factor(rng_)));
+  }
+
   std::chrono::nanoseconds period_{};
+  double jitter_ = 0;
+  std::mt19937_64 rng_;
+  int timer_ = -1;
   vita::Blob payload_;
   bool at_start_ = false;
   long long n_ = 0;
