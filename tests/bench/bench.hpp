@@ -21,6 +21,8 @@ struct Stats {
   std::size_t n = 0;
   double p50 = 0, p90 = 0, p99 = 0, p999 = 0, min = 0, max = 0, mean = 0;
 };
+// Where the nearest-rank p-quantile of n sorted values lies (0-based; n > 0).
+std::size_t nearest_rank_index(std::size_t n, double p);
 // Nearest-rank percentiles of `values` (sorted in place).
 Stats summarize(std::vector<double>& values);
 // CPU time of the calling thread (CLOCK_THREAD_CPUTIME_ID), microseconds: the work itself,

@@ -7,6 +7,7 @@
 // kJitter). The three modes take turns in short rounds so that a change in the machine's
 // state hits all of them alike (see run_bus_latency).
 #include "bench.hpp"
+#include "plugins/source/send_intervals.hpp"
 
 #include <vita/message.hpp>
 
@@ -38,7 +39,8 @@ const char* mode_name(Mode m) {
   return "?";
 }
 
-// Both senders draw each interval uniformly from period x [1 - kJitter, 1 + kJitter]. On a
+// Both senders draw each interval uniformly from period x [1 - kJitter, 1 + kJitter]
+// (SendIntervals). On a
 // fixed grid the sends keep one phase to the kernel's tick (4 ms at HZ=250, restarted when
 // an idle CPU wakes) for a whole run: per-sample dumps showed runs, bus and raw alike, where
 // 50 to 70% of the hops met the tick and took 35 to 45 µs instead of 20, and others where
@@ -116,14 +118,11 @@ RawRun run_raw(const Case& c, bool zero_copy, const fs::path& scratch) {
     }
   });
   std::thread sender([&, p = std::move(pub)]() mutable {
-    const double period_ns = 1e9 / c.rate_hz;
-    std::mt19937_64 rng(1);
-    std::uniform_real_distribution<double> factor(1.0 - kJitter, 1.0 + kJitter);
-    auto interval = [&] { return std::chrono::nanoseconds(static_cast<long long>(period_ns * factor(rng))); };
-    auto next = std::chrono::steady_clock::now() + interval();
+    SendIntervals intervals(std::chrono::nanoseconds(static_cast<long long>(1e9 / c.rate_hz)), kJitter);
+    auto next = std::chrono::steady_clock::now() + intervals.next();
     while (!done.load()) {
       std::this_thread::sleep_until(next);
-      next += interval();
+      next += intervals.next();
       const std::int64_t now = vita::steady_now_ns();
       zmq::message_t stamp(&now, sizeof now);
       zmq::message_t body;
@@ -236,8 +235,7 @@ std::pair<double, double> ratio_interval(const std::vector<std::vector<double>>&
     pooled.clear();
     for (std::size_t r : drawn) pooled.insert(pooled.end(), by_round[r].begin(), by_round[r].end());
     if (pooled.empty()) return 0.0;
-    const auto k = std::clamp<std::size_t>(static_cast<std::size_t>(std::ceil(q * static_cast<double>(pooled.size()))),
-                                           1, pooled.size()) - 1;
+    const auto k = nearest_rank_index(pooled.size(), q);
     std::nth_element(pooled.begin(), pooled.begin() + static_cast<std::ptrdiff_t>(k), pooled.end());
     return pooled[k];
   };
@@ -295,7 +293,6 @@ nlohmann::json run_bus_latency(const Settings& settings) {
   for (const auto& c : cases) {
     ScratchDir scratch;
     OneCpu pinned(c.one_cpu);
-    std::map<Mode, std::vector<double>> samples;
     std::map<Mode, std::vector<std::vector<double>>> by_round;
     std::uint64_t bus_dropped = 0;
     std::vector<double> publish_us;
@@ -319,9 +316,7 @@ nlohmann::json run_bus_latency(const Settings& settings) {
           sends.insert(sends.end(), r.send_us.begin(), r.send_us.end());
         }
         this_round[m] = summarize(got);
-        by_round[m].push_back(got);
-        auto& all = samples[m];
-        all.insert(all.end(), got.begin(), got.end());
+        by_round[m].push_back(std::move(got));
       }
       if (this_round.count(Mode::bus) && this_round.count(Mode::raw)) {
         round_ratio_p50.push_back(this_round[Mode::bus].p50 / this_round[Mode::raw].p50);
@@ -331,7 +326,11 @@ nlohmann::json run_bus_latency(const Settings& settings) {
     const auto interval50 = ratio_interval(by_round[Mode::bus], by_round[Mode::raw], 0.50);
     const auto interval99 = ratio_interval(by_round[Mode::bus], by_round[Mode::raw], 0.99);
     std::map<Mode, Stats> stats;
-    for (auto& [m, v] : samples) stats[m] = summarize(v);
+    for (const auto& [m, rounds_of_mode] : by_round) {
+      std::vector<double> pooled;
+      for (const auto& r : rounds_of_mode) pooled.insert(pooled.end(), r.begin(), r.end());
+      stats[m] = summarize(pooled);
+    }
     Stats publish = summarize(publish_us);
     const double x50 = stats[Mode::bus].p50 / stats[Mode::raw].p50;
     const double x99 = stats[Mode::bus].p99 / stats[Mode::raw].p99;

@@ -21,16 +21,18 @@
 
 namespace vita_bench {
 
+std::size_t nearest_rank_index(std::size_t n, double p) {
+  // Nearest rank: the smallest value with at least p of the samples at or below it.
+  const auto k = static_cast<std::size_t>(std::ceil(p * static_cast<double>(n)));
+  return std::clamp<std::size_t>(k, 1, n) - 1;
+}
+
 Stats summarize(std::vector<double>& values) {
   Stats s;
   s.n = values.size();
   if (values.empty()) return s;
   std::sort(values.begin(), values.end());
-  auto rank = [&](double p) {
-    // Nearest rank: the smallest value with at least p of the samples at or below it.
-    auto k = static_cast<std::size_t>(std::ceil(p * static_cast<double>(values.size())));
-    return values[std::clamp<std::size_t>(k, 1, values.size()) - 1];
-  };
+  auto rank = [&](double p) { return values[nearest_rank_index(values.size(), p)]; };
   s.p50 = rank(0.50);
   s.p90 = rank(0.90);
   s.p99 = rank(0.99);

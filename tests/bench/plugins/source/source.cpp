@@ -1,11 +1,13 @@
 // bench.source: publishes records carrying a payload blob at a fixed rate, stamping the
 // header's steady clock immediately before publish() so that a consumer's now - steady_ns
 // is the one-way latency through the bus (envelope encoding, send, receive, decoding).
+#include "send_intervals.hpp"
+
 #include <vita/vita.hpp>
 
 #include <fstream>
 #include <memory>
-#include <random>
+#include <optional>
 #include <vector>
 
 namespace {
@@ -21,7 +23,6 @@ class Source final : public vita::Node {
             "Each interval drawn uniformly from period x [1 - jitter, 1 + jitter] (0: a fixed grid)")
         .def(0.0)
         .range(0.0, 0.9);
-    c.param("seed", vita::ParamType::integer, "Seed of the intervals' random draws").def(1).at_least(0);
     c.param("publish_at_start", vita::ParamType::boolean, "Publish one message from start()").def(false);
     c.param("publish_times_file", vita::ParamType::string, "Where stop() writes how long each publish() took, ns")
         .def("");
@@ -36,7 +37,7 @@ class Source final : public vita::Node {
     const auto bytes = static_cast<std::size_t>(p.get<long long>("payload_bytes"));
     if (bytes > 0) payload_ = vita::Blob::from_vector(std::vector<std::byte>(bytes, std::byte{0x5a}));
     jitter_ = p.get<double>("jitter");
-    rng_.seed(static_cast<std::uint64_t>(p.get<long long>("seed")));
+    intervals_.emplace(period_, jitter_);
     at_start_ = p.get<bool>("publish_at_start");
     times_file_ = p.get<std::string>("publish_times_file");
     if (!times_file_.empty()) publish_ns_.reserve(100000);
@@ -44,7 +45,7 @@ class Source final : public vita::Node {
 
   void start(vita::Context& ctx) override {
     if (at_start_) send(ctx);
-    timer_ = ctx.add_timer(jitter_ > 0 ? next_interval() : period_);
+    timer_ = ctx.add_timer(intervals_->next());
   }
 
   void on_timer(vita::Context& ctx, int) override {
@@ -53,7 +54,7 @@ class Source final : public vita::Node {
     // message the same chance. The timer is re-armed with the next interval on each tick.
     if (jitter_ > 0) {
       ctx.cancel_timer(timer_);
-      timer_ = ctx.add_timer(next_interval());
+      timer_ = ctx.add_timer(intervals_->next());
     }
     send(ctx);
   }
@@ -80,14 +81,9 @@ class Source final : public vita::Node {
     if (!times_file_.empty()) publish_ns_.push_back(vita::steady_now_ns() - t);
   }
 
-  std::chrono::nanoseconds next_interval() {
-    std::uniform_real_distribution<double> factor(1.0 - jitter_, 1.0 + jitter_);
-    return std::chrono::nanoseconds(static_cast<long long>(static_cast<double>(period_.count()) * factor(rng_)));
-  }
-
   std::chrono::nanoseconds period_{};
   double jitter_ = 0;
-  std::mt19937_64 rng_;
+  std::optional<vita_bench::SendIntervals> intervals_;
   int timer_ = -1;
   vita::Blob payload_;
   bool at_start_ = false;
