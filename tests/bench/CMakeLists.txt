@@ -60,3 +60,9 @@ add_test(NAME bench_smoke
          COMMAND ${CMAKE_COMMAND} -DBENCH=$<TARGET_FILE:vita_bench> -DOUT=${CMAKE_CURRENT_BINARY_DIR}/bench_smoke.json
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/smoke.cmake)
 set_tests_properties(bench_smoke PROPERTIES TIMEOUT 120 ENVIRONMENT "VITA_PLUGIN_PATH=" RUN_SERIAL TRUE)
+
+# The send timeline the bus section's senders share (plugins/source/send_schedule.hpp).
+add_executable(test_bench_schedule send_schedule_test.cpp)
+target_compile_options(test_bench_schedule PRIVATE ${VITA_WARNINGS})
+target_link_libraries(test_bench_schedule PRIVATE vita_test_main)
+catch_discover_tests(test_bench_schedule)

@@ -4,10 +4,11 @@
 // blocked in zmq::poll, a ZeroMQ context with one I/O thread, high-water marks of 1000, and
 // the latency taken on the receiver as steady_clock now minus the timestamp the sender took
 // immediately before handing the message over, at irregular intervals around the rate (see
-// kJitter). The three modes take turns in short rounds so that a change in the machine's
-// state hits all of them alike (see run_bus_latency).
+// kJitter). The three modes run side by side and take turns message by message on one
+// timeline (SendSchedule), in many short rounds, so that whatever the machine does hits all
+// of them alike (see run_bus_latency).
 #include "bench.hpp"
-#include "plugins/source/send_intervals.hpp"
+#include "plugins/source/send_schedule.hpp"
 
 #include <vita/message.hpp>
 
@@ -18,6 +19,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <future>
 #include <map>
 #include <random>
 #include <thread>
@@ -39,14 +41,25 @@ const char* mode_name(Mode m) {
   return "?";
 }
 
-// Both senders draw each interval uniformly from period x [1 - kJitter, 1 + kJitter]
-// (SendIntervals). On a
-// fixed grid the sends keep one phase to the kernel's tick (4 ms at HZ=250, restarted when
-// an idle CPU wakes) for a whole run: per-sample dumps showed runs, bus and raw alike, where
-// 50 to 70% of the hops met the tick and took 35 to 45 µs instead of 20, and others where
-// none did. One such run among sixty moved a pooled p99 ratio from 1.0x to 1.7x. Irregular
-// intervals give every message the same chance of meeting the tick, whichever mode sends it.
+// The gaps between sends are irregular, drawn uniformly from [1 - kJitter, 1 + kJitter] times
+// the mean (SendSchedule). On a fixed grid the sends keep one phase to the kernel's tick
+// (4 ms at HZ=250, restarted when an idle CPU wakes) for a whole run: per-sample dumps showed
+// runs, bus and raw alike, where 50 to 70% of the hops met the tick and took 35 to 45 µs
+// instead of 20, and others where none did. One such run among sixty moved a pooled p99
+// ratio from 1.0x to 1.7x. Irregular gaps give every message the same chance of meeting the
+// tick, whichever mode sends it.
 constexpr double kJitter = 0.5;
+
+// Where one mode's sender sits on a round's shared timeline (SendSchedule's arguments).
+struct Turn {
+  std::int64_t start_ns;
+  int sender;
+  std::uint64_t seed;
+};
+constexpr int kModes = 3;
+// From a round's start to its timeline's first slot: the bus pipeline loads its two plugins
+// and connects in a few milliseconds.
+constexpr std::chrono::milliseconds kRoundLead{100};
 
 struct Case {
   bool one_cpu;  // every thread of the run confined to one CPU
@@ -64,7 +77,7 @@ struct RawRun {
 
 // Raw cppzmq: PUB in one thread, SUB in another, the payload copied into a zmq::message_t as
 // ordinary code would (or, for raw_zero_copy, handed over by reference as the bus does).
-RawRun run_raw(const Case& c, bool zero_copy, const fs::path& scratch) {
+RawRun run_raw(const Case& c, bool zero_copy, const Turn& turn, const fs::path& scratch) {
   zmq::context_t ctx(1);
   zmq::socket_t pub(ctx, zmq::socket_type::pub);
   pub.set(zmq::sockopt::sndhwm, 1000);
@@ -74,7 +87,7 @@ RawRun run_raw(const Case& c, bool zero_copy, const fs::path& scratch) {
     endpoint = "inproc://raw-bench";
     pub.bind(endpoint);
   } else if (c.transport == "ipc") {
-    endpoint = "ipc://" + (scratch / "raw.sock").string();
+    endpoint = "ipc://" + (scratch / (zero_copy ? "raw-zero-copy.sock" : "raw.sock")).string();
     pub.bind(endpoint);
   } else {
     pub.bind("tcp://127.0.0.1:*");
@@ -118,11 +131,12 @@ RawRun run_raw(const Case& c, bool zero_copy, const fs::path& scratch) {
     }
   });
   std::thread sender([&, p = std::move(pub)]() mutable {
-    SendIntervals intervals(std::chrono::nanoseconds(static_cast<long long>(1e9 / c.rate_hz)), kJitter);
-    auto next = std::chrono::steady_clock::now() + intervals.next();
+    SendSchedule schedule(turn.start_ns, std::chrono::nanoseconds(static_cast<long long>(1e9 / c.rate_hz)), kJitter,
+                          kModes, turn.sender, turn.seed);
     while (!done.load()) {
-      std::this_thread::sleep_until(next);
-      next += intervals.next();
+      // The same clock and the same skipping of missed slots as bench.source.
+      const std::int64_t at = schedule.next_after(vita::steady_now_ns());
+      std::this_thread::sleep_until(std::chrono::steady_clock::time_point(std::chrono::nanoseconds(at)));
       const std::int64_t now = vita::steady_now_ns();
       zmq::message_t stamp(&now, sizeof now);
       zmq::message_t body;
@@ -152,7 +166,7 @@ struct BusRun {
   std::uint64_t dropped = 0;
 };
 
-BusRun run_bus(const Case& c, const Settings& settings, const fs::path& scratch) {
+BusRun run_bus(const Case& c, const Settings& settings, const Turn& turn, const fs::path& scratch) {
   const auto out = scratch / "bus-sink.txt";
   const auto times = scratch / "bus-publish.txt";
   const auto file = scratch / "bus.toml";
@@ -160,7 +174,9 @@ BusRun run_bus(const Case& c, const Settings& settings, const fs::path& scratch)
     std::ofstream toml(file, std::ios::trunc);
     toml << pipeline_header("bench-bus", c.transport, settings.plugin_dir) << "[[node]]\nid = \"src\"\n"
          << "plugin = \"bench.source\"\nparams = { rate_hz = " << c.rate_hz << ", jitter = " << kJitter
-         << ", payload_bytes = " << c.bytes
+         << ", payload_bytes = " << c.bytes << ", schedule_start_ns = " << turn.start_ns
+         << ", schedule_senders = " << kModes << ", schedule_sender = " << turn.sender
+         << ", schedule_seed = " << turn.seed
          << ", publish_times_file = \"" << times.string() << "\" }\n\n[[node]]\nid = \"sink\"\nplugin = \"bench.sink\"\nparams = { warmup = " << c.warmup
          << ", count = " << c.samples << ", out_file = \"" << out.string()
          << "\" }\ninputs = { in = { from = \"src/out\", queue = 16 } }\n";
@@ -263,9 +279,8 @@ std::string size_label(std::size_t bytes) {
 }  // namespace
 
 nlohmann::json run_bus_latency(const Settings& settings) {
-  // Many short rounds in alternating order, not a few long ones: whatever state a run of
-  // threads and sockets starts in (and the tick's phase did, before kJitter) then lands on
-  // all three modes alike, and the per-round ratios show how far single runs scatter.
+  // Many short rounds, not a few long ones: each starts every mode's threads and sockets
+  // afresh, and the per-round ratios show how far single runs scatter.
   const int rounds = settings.bus_rounds > 0 ? settings.bus_rounds : settings.quick ? 1 : 60;
   // 64 B: the p99 rests on the slowest 1% of samples and needs many of them (21,000 per mode
   // by default); 1 MiB hops are slower and far from the goal, and keep fewer (1,500).
@@ -299,24 +314,35 @@ nlohmann::json run_bus_latency(const Settings& settings) {
     std::map<Mode, std::vector<double>> raw_send_us;
     std::vector<double> round_ratio_p50, round_ratio_p99;
     for (int round = 0; round < rounds; ++round) {
+      // The three modes run at once, each on its own threads, sockets and ZeroMQ context,
+      // and take turns on one timeline: each block of three send slots is dealt to them in
+      // a random order (SendSchedule), so no two hops overlap unless the machine stalls, and
+      // a stall lands on every mode alike. The timeline starts once the bus pipeline has
+      // had time to start; slots missed before then are skipped and the warm-up absorbs the
+      // rest. Each round draws a new timeline.
+      const std::int64_t start_ns = vita::steady_now_ns() + std::chrono::nanoseconds(kRoundLead).count();
+      const auto seed = static_cast<std::uint64_t>(round + 1);
+      auto raw = std::async(std::launch::async, [&] {
+        return run_raw(c, false, {start_ns, 0, seed}, scratch.path());
+      });
+      auto raw_zero_copy = std::async(std::launch::async, [&] {
+        return run_raw(c, true, {start_ns, 1, seed}, scratch.path());
+      });
+      auto bus = run_bus(c, settings, {start_ns, 2, seed}, scratch.path());
+      std::map<Mode, RawRun> raws;
+      raws.emplace(Mode::raw, raw.get());
+      raws.emplace(Mode::raw_zero_copy, raw_zero_copy.get());
+
       std::map<Mode, Stats> this_round;
-      std::vector<Mode> order{Mode::raw, Mode::raw_zero_copy, Mode::bus};
-      if (round % 2 == 1) std::reverse(order.begin(), order.end());
-      for (Mode m : order) {
-        std::vector<double> got;
-        if (m == Mode::bus) {
-          auto r = run_bus(c, settings, scratch.path());
-          bus_dropped += r.dropped;
-          publish_us.insert(publish_us.end(), r.publish_us.begin(), r.publish_us.end());
-          got = std::move(r.latencies);
-        } else {
-          auto r = run_raw(c, m == Mode::raw_zero_copy, scratch.path());
-          got = std::move(r.latencies);
-          auto& sends = raw_send_us[m];
-          sends.insert(sends.end(), r.send_us.begin(), r.send_us.end());
-        }
-        this_round[m] = summarize(got);
-        by_round[m].push_back(std::move(got));
+      bus_dropped += bus.dropped;
+      publish_us.insert(publish_us.end(), bus.publish_us.begin(), bus.publish_us.end());
+      this_round[Mode::bus] = summarize(bus.latencies);
+      by_round[Mode::bus].push_back(std::move(bus.latencies));
+      for (auto& [m, r] : raws) {
+        auto& sends = raw_send_us[m];
+        sends.insert(sends.end(), r.send_us.begin(), r.send_us.end());
+        this_round[m] = summarize(r.latencies);
+        by_round[m].push_back(std::move(r.latencies));
       }
       if (this_round.count(Mode::bus) && this_round.count(Mode::raw)) {
         round_ratio_p50.push_back(this_round[Mode::bus].p50 / this_round[Mode::raw].p50);
