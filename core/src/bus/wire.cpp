@@ -1,6 +1,8 @@
 #include "bus/wire.hpp"
 
 #include <memory>
+#include <stdexcept>
+#include <string>
 
 namespace vita::core::wire {
 
@@ -69,6 +71,25 @@ Message decode_frames(std::vector<zmq::message_t>& frames, std::size_t first) {
   }
   const zmq::message_t& env = frames[first];
   return decode({static_cast<const std::byte*>(env.data()), env.size()}, std::move(blobs));
+}
+
+zmq::message_t in_process_frame(Message message) {
+  // The bytes stand for the body from here on: a copy of a Body that is not edited copies
+  // only its bytes, never its tree.
+  (void)message.body.msgpack();
+  for (Blob& blob : message.blobs)
+    if (blob.size() < kCopiedBlobBytes)
+      blob = Blob::from_vector(std::vector<std::byte>(blob.data(), blob.data() + blob.size()));
+  auto* held = new Message(std::move(message));
+  return zmq::message_t(held, sizeof(Message), [](void* data, void*) { delete static_cast<Message*>(data); }, nullptr);
+}
+
+Message read_in_process(const std::vector<zmq::message_t>& frames) {
+  if (frames.size() != 1 || frames[0].size() != sizeof(Message))
+    throw std::runtime_error("a frame on an inproc stream is not an in-process message (" +
+                             std::to_string(frames.size()) + " frames, " +
+                             std::to_string(frames.empty() ? 0 : frames[0].size()) + " bytes)");
+  return *static_cast<const Message*>(frames[0].data());
 }
 
 }  // namespace vita::core::wire

@@ -37,4 +37,17 @@ bool recv_frames(zmq::socket_t& socket, std::vector<zmq::message_t>& frames);
 // Decodes frames[first..] as a Message; blob frames are adopted without copying.
 Message decode_frames(std::vector<zmq::message_t>& frames, std::size_t first = 0);
 
+// Streams between nodes of one process (inproc) need no envelope: the Message itself crosses,
+// moved into one heap object that a single zero-copy frame owns. ZeroMQ shares that frame's
+// content among the subscribers (and the block socket), so each reads it as const and copies
+// the Message out; the object goes when the last of them drops its frame. Encoding and
+// decoding the envelope and a second frame each way were most of the bus's own work on an
+// inproc hop (callgrind figures in docs/PERFORMANCE.md). As with the envelope, blobs below
+// kCopiedBlobBytes are copied so that the sender's buffers are free when this returns.
+zmq::message_t in_process_frame(Message message);
+
+// The Message that in_process_frame put in frames (one frame), copied for this receiver.
+// Throws std::runtime_error for frames that are not one in-process message.
+Message read_in_process(const std::vector<zmq::message_t>& frames);
+
 }  // namespace vita::core::wire

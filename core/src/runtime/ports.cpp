@@ -31,9 +31,7 @@ void stamp(OutputPort& out, Message& m) {
 }
 
 // Sends to a NODROP publisher, waiting for room in the slowest consumer's queue.
-void send_blocking(zmq::socket_t& socket, const Message& m, const std::atomic<bool>& give_up) {
-  std::vector<zmq::message_t> frames;
-  wire::append_frames(frames, m);
+void send_blocking(zmq::socket_t& socket, std::vector<zmq::message_t>& frames, const std::atomic<bool>& give_up) {
   while (!wire::send_frames(socket, frames, true)) {
     if (give_up.load()) return;
     zmq::pollitem_t item{socket.handle(), 0, ZMQ_POLLOUT, 0};
@@ -57,14 +55,34 @@ ClientPort* Ports::find_client(std::string_view name) {
 
 void Ports::publish(OutputPort& out, Message message, const std::atomic<bool>& give_up) {
   stamp(out, message);
-  if (out.expected_subscribers > 0 || !out.pub_block) {
+  const bool to_plain = out.expected_subscribers > 0 || !out.pub_block;
+  if (out.in_process) {
+    // The frame owns the message from here: nothing is left to retire.
+    frames_.clear();
+    frames_.push_back(wire::in_process_frame(std::move(message)));
+    if (out.pub_block) {
+      std::vector<zmq::message_t> shared(1);
+      shared[0].copy(frames_[0]);  // the same content, counted once more
+      if (to_plain) wire::send_frames(out.pub, frames_, true);
+      send_blocking(*out.pub_block, shared, give_up);
+    } else {
+      wire::send_frames(out.pub, frames_, true);
+    }
+    frames_.clear();
+    return;
+  }
+  if (to_plain) {
     frames_.clear();
     wire::append_frames(frames_, message);
     // A plain PUB never blocks: at its high-water mark it drops, and the consumer sees the
     // gap in sequence numbers.
     wire::send_frames(out.pub, frames_, true);
   }
-  if (out.pub_block) send_blocking(*out.pub_block, message, give_up);
+  if (out.pub_block) {
+    std::vector<zmq::message_t> frames;
+    wire::append_frames(frames, message);
+    send_blocking(*out.pub_block, frames, give_up);
+  }
   // The sender's buffers are free when publish returns, as a node expects; the rest waits
   // for the next wake-up (a burst beyond kMaxRetired is destroyed here).
   message.blobs.clear();
@@ -98,7 +116,7 @@ std::size_t Ports::drain_inputs() {
         in.readiness = Readiness::idle;
         break;
       }
-      Message m = wire::decode_frames(frames_);
+      Message m = in.in_process ? wire::read_in_process(frames_) : wire::decode_frames(frames_);
       ++arrived;
       if (m.header.seq > in.last_seq + 1 && in.last_seq != 0) {
         const std::uint64_t lost = m.header.seq - in.last_seq - 1;

@@ -40,6 +40,7 @@ enum class Readiness {
 struct OutputPort {
   std::string port;
   std::string source;  // "owner/port", stamped into headers
+  bool in_process = false;  // inproc: the Message itself crosses (wire::in_process_frame)
   // drop_oldest consumers share `pub`; block consumers share `pub_block`, which refuses to
   // drop (ZMQ_XPUB_NODROP) so a full consumer queue holds the publisher back.
   zmq::socket_t pub;
@@ -54,6 +55,7 @@ struct OutputPort {
 struct InputPort {
   std::string port;
   std::string from;  // "node/port"
+  bool in_process = false;  // the producer sends wire::in_process_frame, not an envelope
   int producer = -1;  // index of the producing participant, for the stop protocol
   QueuePolicy policy = QueuePolicy::drop_oldest;
   std::size_t capacity = 16;

@@ -208,6 +208,7 @@ void Runtime::Impl::create_sockets() {
     rt::OutputPort out;
     out.port = port;
     out.source = owner.id() + "/" + port;
+    out.in_process = spec.transport == Transport::inproc;
     const auto& c = consumers[out.source];
     out.pub = zmq::socket_t(ctx, zmq::socket_type::xpub);
     out.pub.set(zmq::sockopt::xpub_verbose, 1);  // count every subscriber, not every topic
@@ -261,6 +262,7 @@ void Runtime::Impl::create_sockets() {
     rt::InputPort in;
     in.port = port;
     in.from = from_node + "/" + from_port;
+    in.in_process = out->in_process;
     in.producer = index_of(from_node);
     in.policy = policy;
     in.capacity = capacity;
