@@ -1,6 +1,7 @@
 // In one process (inproc) a stream's message crosses as one frame that owns the Message
 // itself: no envelope is written or read. What each subscriber gets, and who keeps what alive.
 #include "bus/wire.hpp"
+#include "bus_test_support.hpp"
 #include "runtime/ports.hpp"
 
 #include <catch2/catch.hpp>
@@ -11,19 +12,9 @@
 using namespace vita;
 namespace wire = vita::core::wire;
 namespace rt = vita::core::rt;
+using vita::bus_test::with_blob;
 
 namespace {
-
-Message with_blob(std::size_t bytes) {
-  std::vector<std::byte> payload(bytes);
-  for (std::size_t i = 0; i < bytes; ++i) payload[i] = static_cast<std::byte>(i * 7 + 1);
-  Message m;
-  m.type = "record";
-  m.header = {3, 100, 200, "src/out"};
-  m.body = {{"fields", {{"n", 1}}}, {"payload", {{"blob", 0}}}};
-  m.blobs.push_back(Blob::from_vector(std::move(payload)));
-  return m;
-}
 
 // A PUB and two SUBs on one inproc address, subscriptions in place.
 struct TwoSubscribers {
@@ -111,14 +102,7 @@ TEST_CASE("an in-process output keeps nothing of a sent message and its input qu
           "[bus][in_process][ports]") {
   zmq::context_t ctx(1);
   rt::Ports sender;
-  rt::OutputPort out;
-  out.port = "out";
-  out.source = "src/out";
-  out.in_process = true;
-  out.pub = zmq::socket_t(ctx, zmq::socket_type::xpub);
-  out.pub.bind("inproc://in-process-ports");
-  out.expected_subscribers = 1;
-  sender.outputs.push_back(std::move(out));
+  sender.outputs.push_back(vita::bus_test::bound_output(ctx, "inproc://in-process-ports", true));
   rt::Ports receiver;
   rt::InputPort in;
   in.port = "in";

@@ -2,6 +2,7 @@
 // returns, and when the rest of a sent message is destroyed.
 #include "bus/wire.hpp"
 #include "runtime/ports.hpp"
+#include "bus_test_support.hpp"
 
 #include <catch2/catch.hpp>
 
@@ -15,13 +16,7 @@ TEST_CASE("publish releases the blobs at once and destroys the rest of a message
           "[bus][ports]") {
   zmq::context_t ctx(1);
   rt::Ports ports;
-  rt::OutputPort out;
-  out.port = "out";
-  out.source = "src/out";
-  out.pub = zmq::socket_t(ctx, zmq::socket_type::xpub);
-  out.pub.bind("inproc://ports-test");
-  out.expected_subscribers = 1;
-  ports.outputs.push_back(std::move(out));
+  ports.outputs.push_back(vita::bus_test::bound_output(ctx, "inproc://ports-test", false));
   zmq::socket_t sub(ctx, zmq::socket_type::sub);
   sub.set(zmq::sockopt::subscribe, "");
   sub.connect("inproc://ports-test");

@@ -1,6 +1,7 @@
 // The bus's frames on real ZeroMQ sockets: what a sender hands over and what a receiver gets
 // back, for small blobs (copied into their frame) and large ones (lent without a copy).
 #include "bus/wire.hpp"
+#include "bus_test_support.hpp"
 
 #include <catch2/catch.hpp>
 
@@ -10,19 +11,9 @@
 
 using namespace vita;
 namespace wire = vita::core::wire;
+using vita::bus_test::with_blob;
 
 namespace {
-
-Message with_blob(std::size_t bytes) {
-  std::vector<std::byte> payload(bytes);
-  for (std::size_t i = 0; i < bytes; ++i) payload[i] = static_cast<std::byte>(i * 7 + 1);
-  Message m;
-  m.type = "record";
-  m.header = {3, 100, 200, "src/out"};
-  m.body = {{"payload", {{"blob", 0}}}};
-  m.blobs.push_back(Blob::from_vector(std::move(payload)));
-  return m;
-}
 
 bool same_bytes(const Blob& a, const Blob& b) {
   return a.size() == b.size() && (a.size() == 0 || std::memcmp(a.data(), b.data(), a.size()) == 0);
