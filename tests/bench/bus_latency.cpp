@@ -344,10 +344,8 @@ nlohmann::json run_bus_latency(const Settings& settings) {
         this_round[m] = summarize(r.latencies);
         by_round[m].push_back(std::move(r.latencies));
       }
-      if (this_round.count(Mode::bus) && this_round.count(Mode::raw)) {
-        round_ratio_p50.push_back(this_round[Mode::bus].p50 / this_round[Mode::raw].p50);
-        round_ratio_p99.push_back(this_round[Mode::bus].p99 / this_round[Mode::raw].p99);
-      }
+      round_ratio_p50.push_back(this_round[Mode::bus].p50 / this_round[Mode::raw].p50);
+      round_ratio_p99.push_back(this_round[Mode::bus].p99 / this_round[Mode::raw].p99);
     }
     const auto interval50 = ratio_interval(by_round[Mode::bus], by_round[Mode::raw], 0.50);
     const auto interval99 = ratio_interval(by_round[Mode::bus], by_round[Mode::raw], 0.99);

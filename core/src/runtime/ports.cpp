@@ -55,34 +55,29 @@ ClientPort* Ports::find_client(std::string_view name) {
 
 void Ports::publish(OutputPort& out, Message message, const std::atomic<bool>& give_up) {
   stamp(out, message);
+  // Built once for both sockets: inproc, one frame that owns the message; else the envelope
+  // and its blobs' frames.
+  frames_.clear();
+  if (out.in_process) frames_.push_back(wire::in_process_frame(std::move(message)));
+  else wire::append_frames(frames_, message);
   const bool to_plain = out.expected_subscribers > 0 || !out.pub_block;
-  if (out.in_process) {
-    // The frame owns the message from here: nothing is left to retire.
-    frames_.clear();
-    frames_.push_back(wire::in_process_frame(std::move(message)));
-    if (out.pub_block) {
-      std::vector<zmq::message_t> shared(1);
-      shared[0].copy(frames_[0]);  // the same content, counted once more
-      if (to_plain) wire::send_frames(out.pub, frames_, true);
-      send_blocking(*out.pub_block, shared, give_up);
-    } else {
+  if (out.pub_block) {
+    // A second handle on the same frames for the block socket (the content is shared, not
+    // copied), unless the plain socket has no consumer to take the first.
+    std::vector<zmq::message_t> for_block;
+    if (to_plain) {
+      for_block.resize(frames_.size());
+      for (std::size_t i = 0; i < frames_.size(); ++i) for_block[i].copy(frames_[i]);
       wire::send_frames(out.pub, frames_, true);
     }
-    frames_.clear();
-    return;
-  }
-  if (to_plain) {
-    frames_.clear();
-    wire::append_frames(frames_, message);
+    send_blocking(*out.pub_block, to_plain ? for_block : frames_, give_up);
+  } else {
     // A plain PUB never blocks: at its high-water mark it drops, and the consumer sees the
     // gap in sequence numbers.
     wire::send_frames(out.pub, frames_, true);
   }
-  if (out.pub_block) {
-    std::vector<zmq::message_t> frames;
-    wire::append_frames(frames, message);
-    send_blocking(*out.pub_block, frames, give_up);
-  }
+  frames_.clear();
+  if (out.in_process) return;  // the frame owns the message: nothing is left to retire
   // The sender's buffers are free when publish returns, as a node expects; the rest waits
   // for the next wake-up (a burst beyond kMaxRetired is destroyed here).
   message.blobs.clear();
