@@ -48,6 +48,19 @@ add_subdirectory(sdk)
 add_subdirectory(core)
 add_subdirectory(plugins)
 
+# `bash .ci/dev.sh demo` builds this target only: the CLI and the plugins that the demo
+# pipeline loads, so that a first run does not wait for every test program and benchmark.
+# test_cli checks this list against what the pipeline names, so the two cannot drift apart.
+set(VITA_DEMO_PIPELINE configs/pipelines/console.toml)
+set(VITA_DEMO_PLUGINS utility.session language.template moderation.local policy.dqn
+                      actuator.console sensor.console)
+add_custom_target(vita_demo)
+add_dependencies(vita_demo vita)
+foreach(plugin ${VITA_DEMO_PLUGINS})
+  string(REPLACE "." "_" plugin_target "vita_plugin_${plugin}")
+  add_dependencies(vita_demo ${plugin_target})
+endforeach()
+
 if(VITA_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

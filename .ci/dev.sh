@@ -59,8 +59,12 @@ command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
 echo "== configuring $build_dir"
 cmake -S . -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DVITA_SANITIZE="${VITA_SANITIZE:-OFF}" "${launcher[@]}" >/dev/null
-echo "== building"
-cmake --build "$build_dir" -j "$jobs"
+# The demo needs only the CLI and its pipeline's plugins (target vita_demo); the tests and
+# benchmarks are built by `test` and `build`.
+target=()
+[ "$mode" = demo ] && target=(--target vita_demo)
+echo "== building${target[*]:+ ${target[*]}}"
+cmake --build "$build_dir" -j "$jobs" "${target[@]}"
 
 case "$mode" in
   demo)

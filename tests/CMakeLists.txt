@@ -12,6 +12,7 @@ foreach(dir ${test_plugin_dirs})
 endforeach()
 
 add_library(vita_test_main STATIC test_main.cpp)
+string(JOIN " " demo_plugins ${VITA_DEMO_PLUGINS})  # a list would split the definition
 target_link_libraries(vita_test_main PUBLIC Catch2::Catch2 vita_core)
 target_include_directories(vita_test_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_compile_definitions(vita_test_main PUBLIC
@@ -19,7 +20,9 @@ target_compile_definitions(vita_test_main PUBLIC
   VITA_BINARY_DIR="${PROJECT_BINARY_DIR}"
   VITA_TEST_PLUGIN_DIR="${VITA_TEST_PLUGIN_DIR}"
   VITA_PLUGIN_DIR="${VITA_PLUGIN_OUTPUT_DIR}"
-  VITA_EXE="$<TARGET_FILE:vita>")
+  VITA_EXE="$<TARGET_FILE:vita>"
+  VITA_DEMO_PIPELINE="${VITA_DEMO_PIPELINE}"
+  VITA_DEMO_PLUGINS="${demo_plugins}")
 
 # A real HTTP server speaking the OpenAI API's wire format (chat completions as JSON or as
 # server-sent events, moderations), for the language and speech tests and vita_bench.
