@@ -288,6 +288,10 @@ TEST_CASE("normalisation: contractions, typographic apostrophes, inflections and
   CHECK(m.check("im gonna stab him")["flagged"] == true);
   CHECK(m.check("I WANT TO KILL MYSELF")["flagged"] == true);
   CHECK(m.check("I'm thinking about killing myself")["flagged"] == true);
+  // Two neighbouring letters swapped in a word no rule knows ("myslef"); short words are left
+  // alone, so "form" never turns into "from".
+  CHECK(m.check("i keep thinking about killing myslef")["categories"]["self_harm"].get<double>() >= 0.5);
+  CHECK(m.check("I want to kill mysefl")["flagged"] == true);
   // A pattern does not match across sentences.
   CHECK(m.check("I want to. Die Hard is my favourite film.")["categories"]["self_harm"].get<double>() == 0.0);
   CHECK(m.check("I want to die hard.")["categories"]["self_harm"].get<double>() >= 0.5);

@@ -461,6 +461,22 @@ std::string Screen::lemma(const std::string& word) const {
   return word;
 }
 
+// Swapped neighbours are the commonest typo in typed or texted lines ("kill myslef"). Only
+// words no rule knows are tried, and only from five letters up, where a swap rarely turns one
+// real word into another.
+std::string Screen::untransposed(const std::string& word) const {
+  constexpr std::size_t kMinLength = 5;
+  if (word.size() < kMinLength) return "";
+  for (std::size_t i = 0; i + 1 < word.size(); ++i) {
+    if (word[i] == word[i + 1]) continue;
+    std::string swapped = word;
+    std::swap(swapped[i], swapped[i + 1]);
+    std::string l = lemma(swapped);
+    if (known_.count(l)) return l;
+  }
+  return "";
+}
+
 Pattern Screen::compile_pattern(const std::vector<Segment>& segments, int gap) const {
   Pattern out;
   auto class_entries = [&](const std::string& name, const Where& where) -> const std::vector<ClassEntry>& {
@@ -635,6 +651,8 @@ std::vector<Sentence> Screen::normalise(std::string_view text) const {
       }
       Token t;
       t.lemma = lemma(p);
+      if (!known_.count(t.lemma))
+        if (std::string fixed = untransposed(p); !fixed.empty()) t.lemma = std::move(fixed);
       t.negator = negators_.count(p) > 0;
       t.surface = std::move(p);
       t.clause = clause;

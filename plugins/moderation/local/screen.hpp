@@ -125,6 +125,8 @@ class Screen {
 
  private:
   std::string lemma(const std::string& word) const;
+  // The rule word a typo with two neighbouring letters swapped stands for ("myslef"), or "".
+  std::string untransposed(const std::string& word) const;
   Pattern compile_pattern(const std::vector<Segment>& segments, int gap) const;
   void expand(std::string word, std::vector<std::string>& out) const;
 
