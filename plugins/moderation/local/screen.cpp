@@ -103,6 +103,13 @@ std::string lower(std::string s) {
 
 double round4(double v) { return std::round(v * 10000.0) / 10000.0; }
 
+// What expand() leaves for a 's that may be "is" or a possessive (not a word: it has a quote).
+const std::string kMaybeIs = "'s";
+// Words that follow "is" but cannot follow a possessive: "jake's a total loser", "she's so".
+const std::set<std::string> kAfterIs = {"a", "an", "the", "so", "such", "not", "never", "always", "really",
+                                        "very", "just", "too", "totally", "completely", "absolutely", "utterly",
+                                        "quite", "being", "gonna", "going", "probably", "definitely"};
+
 bool is_word_char(unsigned char c) { return std::isalnum(c) || c == '\'' || c >= 0x80; }
 
 }  // namespace
@@ -628,7 +635,9 @@ void Screen::expand(std::string word, std::vector<std::string>& out) const {
   if (word.size() > 2 && word.compare(word.size() - 2, 2, "'s") == 0) {
     const std::string head = word.substr(0, word.size() - 2);
     expand(head, out);
-    if (s_is_.count(head)) out.push_back("is");  // he's -> he is; anna's -> anna
+    // he's -> he is. After other words 's is a possessive (anna's -> anna) unless the next
+    // word shows it is "is" ("jake's a loser"); normalise() decides, from this marker.
+    out.push_back(s_is_.count(head) ? "is" : kMaybeIs);
     return;
   }
   word.erase(std::remove(word.begin(), word.end(), '\''), word.end());  // o'clock
@@ -699,6 +708,22 @@ std::vector<Sentence> Screen::normalise(std::string_view text) const {
   }
   flush();
   if (sentences.back().empty()) sentences.pop_back();
+  for (auto& sentence : sentences) {
+    for (std::size_t i = 0; i < sentence.size();) {
+      if (sentence[i].surface != kMaybeIs) {
+        ++i;
+        continue;
+      }
+      // A possessive is followed by what is owned, never by an article or an adverb.
+      if (i + 1 < sentence.size() && kAfterIs.count(sentence[i + 1].surface)) {
+        sentence[i].surface = "is";
+        sentence[i].lemma = lemma("is");
+        ++i;
+      } else {
+        sentence.erase(sentence.begin() + static_cast<std::ptrdiff_t>(i));
+      }
+    }
+  }
   return sentences;
 }
 
