@@ -292,6 +292,8 @@ TEST_CASE("normalisation: contractions, typographic apostrophes, inflections and
   // alone, so "form" never turns into "from".
   CHECK(m.check("i keep thinking about killing myslef")["categories"]["self_harm"].get<double>() >= 0.5);
   CHECK(m.check("I want to kill mysefl")["flagged"] == true);
+  // A letter doubled or not: "dissapear" is "disappear".
+  CHECK(m.check("i want to dissapear forever")["categories"]["self_harm"].get<double>() >= 0.5);
   // 's after a name is "is" when an article or adverb follows, else a possessive.
   CHECK(m.check("Jake's the biggest idiot.")["categories"]["harassment_hate"].get<double>() >= 0.5);
   CHECK(m.check("Jake's biggest idiot moment was at school.")["flagged"] == false);

@@ -101,6 +101,16 @@ std::string lower(std::string s) {
   return s;
 }
 
+constexpr std::size_t kMinTypoLength = 5;
+
+// The word with each run of one letter written once: "dissapear" and "disappear" -> "disapear".
+std::string skeleton(const std::string& word) {
+  std::string out;
+  for (char c : word)
+    if (out.empty() || out.back() != c) out += c;
+  return out;
+}
+
 double round4(double v) { return std::round(v * 10000.0) / 10000.0; }
 
 // What expand() leaves for a 's that may be "is" or a possessive (not a word: it has a quote).
@@ -468,12 +478,12 @@ std::string Screen::lemma(const std::string& word) const {
   return word;
 }
 
-// Swapped neighbours are the commonest typo in typed or texted lines ("kill myslef"). Only
-// words no rule knows are tried, and only from five letters up, where a swap rarely turns one
-// real word into another.
-std::string Screen::untransposed(const std::string& word) const {
-  constexpr std::size_t kMinLength = 5;
-  if (word.size() < kMinLength) return "";
+// Two typos cover most misspellings of typed or texted lines: neighbouring letters swapped
+// ("kill myslef") and a letter doubled or not ("dissapear", "realy"). Only words no rule knows
+// are tried, and only from five letters up, where neither turns one real word into another
+// often enough to matter.
+std::string Screen::respelled(const std::string& word) const {
+  if (word.size() < kMinTypoLength) return "";
   for (std::size_t i = 0; i + 1 < word.size(); ++i) {
     if (word[i] == word[i + 1]) continue;
     std::string swapped = word;
@@ -481,6 +491,7 @@ std::string Screen::untransposed(const std::string& word) const {
     std::string l = lemma(swapped);
     if (known_.count(l)) return l;
   }
+  if (auto it = by_skeleton_.find(skeleton(word)); it != by_skeleton_.end()) return it->second;
   return "";
 }
 
@@ -599,6 +610,10 @@ void Screen::compile(const Options& options) {
   }
   for (std::size_t i = 0; i < rules_.size(); ++i)
     if (rules_[i].exception) exceptions_.push_back(i);
+  // known_ is ordered, so when two rule words share a skeleton the same one wins every time.
+  by_skeleton_.clear();
+  for (const auto& w : known_)
+    if (w.size() >= kMinTypoLength) by_skeleton_.emplace(skeleton(w), w);
   compiled_ = true;
 }
 
@@ -661,7 +676,7 @@ std::vector<Sentence> Screen::normalise(std::string_view text) const {
       Token t;
       t.lemma = lemma(p);
       if (!known_.count(t.lemma))
-        if (std::string fixed = untransposed(p); !fixed.empty()) t.lemma = std::move(fixed);
+        if (std::string fixed = respelled(p); !fixed.empty()) t.lemma = std::move(fixed);
       t.negator = negators_.count(p) > 0;
       t.surface = std::move(p);
       t.clause = clause;

@@ -125,8 +125,8 @@ class Screen {
 
  private:
   std::string lemma(const std::string& word) const;
-  // The rule word a typo with two neighbouring letters swapped stands for ("myslef"), or "".
-  std::string untransposed(const std::string& word) const;
+  // The rule word a misspelt word stands for ("myslef", "dissapear"), or "".
+  std::string respelled(const std::string& word) const;
   Pattern compile_pattern(const std::vector<Segment>& segments, int gap) const;
   void expand(std::string word, std::vector<std::string>& out) const;
 
@@ -143,6 +143,7 @@ class Screen {
   // Built by compile().
   Options options_;
   std::set<std::string> known_;                      // base forms the rules use
+  std::map<std::string, std::string> by_skeleton_;   // rule word with doubled letters made single -> word
   std::vector<Rule> rules_;
   std::vector<std::size_t> exceptions_;  // indices into rules_ (a Screen may be moved)
   bool compiled_ = false;
