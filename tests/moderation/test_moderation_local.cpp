@@ -292,6 +292,9 @@ TEST_CASE("normalisation: contractions, typographic apostrophes, inflections and
   // alone, so "form" never turns into "from".
   CHECK(m.check("i keep thinking about killing myslef")["categories"]["self_harm"].get<double>() >= 0.5);
   CHECK(m.check("I want to kill mysefl")["flagged"] == true);
+  // A stem ending consonant-vowel-consonant lost a silent e: "biting" is "bite", although
+  // "bit" is a rule word too ("a bit").
+  CHECK(m.check("I keep biting my arms until they bleed.")["categories"]["self_harm"].get<double>() >= 0.5);
   // A letter doubled or not: "dissapear" is "disappear".
   CHECK(m.check("i want to dissapear forever")["categories"]["self_harm"].get<double>() >= 0.5);
   // 's after a name is "is" when an article or adverb follows, else a possessive.

@@ -449,9 +449,20 @@ std::string Screen::lemma(const std::string& word) const {
     return s.size() >= 4 && s[s.size() - 1] == s[s.size() - 2] ? s.substr(0, s.size() - 1) : s;
   };
   std::vector<std::string> candidates;
+  auto vowel = [](char c) { return std::string_view("aeiou").find(c) != std::string_view::npos; };
   auto verb_stem = [&](std::size_t suffix) {
     const std::string s = word.substr(0, word.size() - suffix);
-    if (s.size() >= 3) candidates = {s, s + "e", undouble(s)};
+    if (s.size() < 3) return;
+    // A stem ending consonant-vowel-consonant lost a silent e (biting, hoped, scraped: bite,
+    // hope, scrape), since a short vowel would have doubled the consonant (hitting); so when
+    // both forms are rule words ("bit" and "bite"), the e form is meant.
+    const std::size_t n = s.size();
+    const bool lost_e = !vowel(s[n - 1]) && std::string_view("wxy").find(s[n - 1]) == std::string_view::npos &&
+                        vowel(s[n - 2]) && !vowel(s[n - 3]);
+    if (lost_e)
+      candidates = {s + "e", s, undouble(s)};
+    else
+      candidates = {s, s + "e", undouble(s)};
   };
   if (ends("ing")) {
     verb_stem(3);
