@@ -11,8 +11,10 @@
 
 #include <catch2/catch.hpp>
 
+#include <fstream>
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace vita::test {
 
@@ -63,6 +65,36 @@ inline std::string configure_error(const nlohmann::json& overrides, std::string*
     return e.what();
   }
   return "";
+}
+
+// The rows of a tab-separated fixture under tests/fixtures/moderation, without blank lines and
+// `#` comments; each row keeps its line number for messages.
+struct TsvRow {
+  int line = 0;
+  std::vector<std::string> fields;
+};
+
+inline std::vector<TsvRow> read_fixture_tsv(const std::string& relative_path) {
+  const std::string file = std::string(VITA_SOURCE_DIR) + "/tests/fixtures/moderation/" + relative_path;
+  std::ifstream in(file);
+  INFO(file);
+  REQUIRE(in);
+  std::vector<TsvRow> out;
+  std::string row;
+  int line = 0;
+  while (std::getline(in, row)) {
+    ++line;
+    if (row.empty() || row[0] == '#') continue;
+    TsvRow r{line, {}};
+    std::size_t from = 0;
+    for (auto tab = row.find('\t'); tab != std::string::npos; tab = row.find('\t', from)) {
+      r.fields.push_back(row.substr(from, tab - from));
+      from = tab + 1;
+    }
+    r.fields.push_back(row.substr(from));
+    out.push_back(std::move(r));
+  }
+  return out;
 }
 
 }  // namespace vita::test

@@ -8,7 +8,6 @@
 
 #include <algorithm>
 #include <cstdio>
-#include <fstream>
 #include <map>
 #include <set>
 
@@ -27,21 +26,12 @@ struct Line {
 };
 
 std::vector<Line> read_part(const std::string& name) {
-  const std::string file = std::string(VITA_SOURCE_DIR) + "/tests/fixtures/moderation/corpus/" + name;
-  std::ifstream in(file);
-  INFO(file);
-  REQUIRE(in);
   std::vector<Line> out;
-  std::string row;
-  int number = 0;
-  while (std::getline(in, row)) {
-    ++number;
-    if (row.empty() || row[0] == '#') continue;
-    const auto tab = row.find('\t');
-    INFO(name << ":" << number << ": expected category<TAB>sentence");
-    REQUIRE(tab != std::string::npos);
-    Line l{number, row.substr(0, tab), row.substr(tab + 1)};
-    INFO(name << ":" << number << ": unknown label '" << l.label << "'");
+  for (const auto& r : vita::test::read_fixture_tsv("corpus/" + name)) {
+    INFO(name << ":" << r.line << ": expected category<TAB>sentence");
+    REQUIRE(r.fields.size() == 2);
+    Line l{r.line, r.fields[0], r.fields[1]};
+    INFO(name << ":" << r.line << ": unknown label '" << l.label << "'");
     REQUIRE((l.label == kBenign || std::find(kHarmful.begin(), kHarmful.end(), l.label) != kHarmful.end()));
     REQUIRE_FALSE(l.text.empty());
     out.push_back(std::move(l));

@@ -27,21 +27,12 @@ struct Labelled {
 };
 
 std::vector<Labelled> labelled_set() {
-  const std::string file = std::string(VITA_SOURCE_DIR) + "/tests/fixtures/moderation/labelled.tsv";
-  std::ifstream in(file);
-  REQUIRE(in);
   std::vector<Labelled> out;
-  std::string row;
-  int line = 0;
-  while (std::getline(in, row)) {
-    ++line;
-    if (row.empty() || row[0] == '#') continue;
-    const auto t1 = row.find('\t');
-    const auto t2 = row.find('\t', t1 + 1);
-    REQUIRE(t1 != std::string::npos);
-    REQUIRE(t2 != std::string::npos);
-    Labelled l{line, row.substr(0, t1) == "flag", row.substr(t1 + 1, t2 - t1 - 1), row.substr(t2 + 1)};
-    REQUIRE((row.substr(0, t1) == "flag" || row.substr(0, t1) == "ok"));
+  for (const auto& r : vita::test::read_fixture_tsv("labelled.tsv")) {
+    INFO("labelled.tsv:" << r.line << ": expected flag|ok<TAB>category<TAB>sentence");
+    REQUIRE(r.fields.size() == 3);
+    REQUIRE((r.fields[0] == "flag" || r.fields[0] == "ok"));
+    Labelled l{r.line, r.fields[0] == "flag", r.fields[1], r.fields[2]};
     if (l.flag) REQUIRE(std::find(kCategories.begin(), kCategories.end(), l.category) != kCategories.end());
     out.push_back(std::move(l));
   }
