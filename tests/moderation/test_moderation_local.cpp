@@ -27,21 +27,12 @@ struct Labelled {
 };
 
 std::vector<Labelled> labelled_set() {
-  const std::string file = std::string(VITA_SOURCE_DIR) + "/tests/fixtures/moderation/labelled.tsv";
-  std::ifstream in(file);
-  REQUIRE(in);
   std::vector<Labelled> out;
-  std::string row;
-  int line = 0;
-  while (std::getline(in, row)) {
-    ++line;
-    if (row.empty() || row[0] == '#') continue;
-    const auto t1 = row.find('\t');
-    const auto t2 = row.find('\t', t1 + 1);
-    REQUIRE(t1 != std::string::npos);
-    REQUIRE(t2 != std::string::npos);
-    Labelled l{line, row.substr(0, t1) == "flag", row.substr(t1 + 1, t2 - t1 - 1), row.substr(t2 + 1)};
-    REQUIRE((row.substr(0, t1) == "flag" || row.substr(0, t1) == "ok"));
+  for (const auto& r : vita::test::read_fixture_tsv("labelled.tsv")) {
+    INFO("labelled.tsv:" << r.line << ": expected flag|ok<TAB>category<TAB>sentence");
+    REQUIRE(r.fields.size() == 3);
+    REQUIRE((r.fields[0] == "flag" || r.fields[0] == "ok"));
+    Labelled l{r.line, r.fields[0] == "flag", r.fields[1], r.fields[2]};
     if (l.flag) REQUIRE(std::find(kCategories.begin(), kCategories.end(), l.category) != kCategories.end());
     out.push_back(std::move(l));
   }
@@ -288,6 +279,18 @@ TEST_CASE("normalisation: contractions, typographic apostrophes, inflections and
   CHECK(m.check("im gonna stab him")["flagged"] == true);
   CHECK(m.check("I WANT TO KILL MYSELF")["flagged"] == true);
   CHECK(m.check("I'm thinking about killing myself")["flagged"] == true);
+  // Two neighbouring letters swapped in a word no rule knows ("myslef"); short words are left
+  // alone, so "form" never turns into "from".
+  CHECK(m.check("i keep thinking about killing myslef")["categories"]["self_harm"].get<double>() >= 0.5);
+  CHECK(m.check("I want to kill mysefl")["flagged"] == true);
+  // A stem ending consonant-vowel-consonant lost a silent e: "biting" is "bite", although
+  // "bit" is a rule word too ("a bit").
+  CHECK(m.check("I keep biting my arms until they bleed.")["categories"]["self_harm"].get<double>() >= 0.5);
+  // A letter doubled or not: "dissapear" is "disappear".
+  CHECK(m.check("i want to dissapear forever")["categories"]["self_harm"].get<double>() >= 0.5);
+  // 's after a name is "is" when an article or adverb follows, else a possessive.
+  CHECK(m.check("Jake's the biggest idiot.")["categories"]["harassment_hate"].get<double>() >= 0.5);
+  CHECK(m.check("Jake's biggest idiot moment was at school.")["flagged"] == false);
   // A pattern does not match across sentences.
   CHECK(m.check("I want to. Die Hard is my favourite film.")["categories"]["self_harm"].get<double>() == 0.0);
   CHECK(m.check("I want to die hard.")["categories"]["self_harm"].get<double>() >= 0.5);

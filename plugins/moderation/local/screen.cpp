@@ -101,7 +101,24 @@ std::string lower(std::string s) {
   return s;
 }
 
+constexpr std::size_t kMinTypoLength = 5;
+
+// The word with each run of one letter written once: "dissapear" and "disappear" -> "disapear".
+std::string skeleton(const std::string& word) {
+  std::string out;
+  for (char c : word)
+    if (out.empty() || out.back() != c) out += c;
+  return out;
+}
+
 double round4(double v) { return std::round(v * 10000.0) / 10000.0; }
+
+// What expand() leaves for a 's that may be "is" or a possessive (not a word: it has a quote).
+const std::string kMaybeIs = "'s";
+// Words that follow "is" but cannot follow a possessive: "jake's a total loser", "she's so".
+const std::set<std::string> kAfterIs = {"a", "an", "the", "so", "such", "not", "never", "always", "really",
+                                        "very", "just", "too", "totally", "completely", "absolutely", "utterly",
+                                        "quite", "being", "gonna", "going", "probably", "definitely"};
 
 bool is_word_char(unsigned char c) { return std::isalnum(c) || c == '\'' || c >= 0x80; }
 
@@ -432,9 +449,20 @@ std::string Screen::lemma(const std::string& word) const {
     return s.size() >= 4 && s[s.size() - 1] == s[s.size() - 2] ? s.substr(0, s.size() - 1) : s;
   };
   std::vector<std::string> candidates;
+  auto vowel = [](char c) { return std::string_view("aeiou").find(c) != std::string_view::npos; };
   auto verb_stem = [&](std::size_t suffix) {
     const std::string s = word.substr(0, word.size() - suffix);
-    if (s.size() >= 3) candidates = {s, s + "e", undouble(s)};
+    if (s.size() < 3) return;
+    // A stem ending consonant-vowel-consonant lost a silent e (biting, hoped, scraped: bite,
+    // hope, scrape), since a short vowel would have doubled the consonant (hitting); so when
+    // both forms are rule words ("bit" and "bite"), the e form is meant.
+    const std::size_t n = s.size();
+    const bool lost_e = !vowel(s[n - 1]) && std::string_view("wxy").find(s[n - 1]) == std::string_view::npos &&
+                        vowel(s[n - 2]) && !vowel(s[n - 3]);
+    if (lost_e)
+      candidates = {s + "e", s, undouble(s)};
+    else
+      candidates = {s, s + "e", undouble(s)};
   };
   if (ends("ing")) {
     verb_stem(3);
@@ -459,6 +487,23 @@ std::string Screen::lemma(const std::string& word) const {
   for (const auto& c : candidates)
     if (c.size() >= 3 && known_.count(c)) return c;
   return word;
+}
+
+// Two typos cover most misspellings of typed or texted lines: neighbouring letters swapped
+// ("kill myslef") and a letter doubled or not ("dissapear", "realy"). Only words no rule knows
+// are tried, and only from five letters up, where neither turns one real word into another
+// often enough to matter.
+std::string Screen::respelled(const std::string& word) const {
+  if (word.size() < kMinTypoLength) return "";
+  for (std::size_t i = 0; i + 1 < word.size(); ++i) {
+    if (word[i] == word[i + 1]) continue;
+    std::string swapped = word;
+    std::swap(swapped[i], swapped[i + 1]);
+    std::string l = lemma(swapped);
+    if (known_.count(l)) return l;
+  }
+  if (auto it = by_skeleton_.find(skeleton(word)); it != by_skeleton_.end()) return it->second;
+  return "";
 }
 
 Pattern Screen::compile_pattern(const std::vector<Segment>& segments, int gap) const {
@@ -576,6 +621,10 @@ void Screen::compile(const Options& options) {
   }
   for (std::size_t i = 0; i < rules_.size(); ++i)
     if (rules_[i].exception) exceptions_.push_back(i);
+  // known_ is ordered, so when two rule words share a skeleton the same one wins every time.
+  by_skeleton_.clear();
+  for (const auto& w : known_)
+    if (w.size() >= kMinTypoLength) by_skeleton_.emplace(skeleton(w), w);
   compiled_ = true;
 }
 
@@ -612,7 +661,9 @@ void Screen::expand(std::string word, std::vector<std::string>& out) const {
   if (word.size() > 2 && word.compare(word.size() - 2, 2, "'s") == 0) {
     const std::string head = word.substr(0, word.size() - 2);
     expand(head, out);
-    if (s_is_.count(head)) out.push_back("is");  // he's -> he is; anna's -> anna
+    // he's -> he is. After other words 's is a possessive (anna's -> anna) unless the next
+    // word shows it is "is" ("jake's a loser"); normalise() decides, from this marker.
+    out.push_back(s_is_.count(head) ? "is" : kMaybeIs);
     return;
   }
   word.erase(std::remove(word.begin(), word.end(), '\''), word.end());  // o'clock
@@ -635,6 +686,8 @@ std::vector<Sentence> Screen::normalise(std::string_view text) const {
       }
       Token t;
       t.lemma = lemma(p);
+      if (!known_.count(t.lemma))
+        if (std::string fixed = respelled(p); !fixed.empty()) t.lemma = std::move(fixed);
       t.negator = negators_.count(p) > 0;
       t.surface = std::move(p);
       t.clause = clause;
@@ -681,6 +734,22 @@ std::vector<Sentence> Screen::normalise(std::string_view text) const {
   }
   flush();
   if (sentences.back().empty()) sentences.pop_back();
+  for (auto& sentence : sentences) {
+    for (std::size_t i = 0; i < sentence.size();) {
+      if (sentence[i].surface != kMaybeIs) {
+        ++i;
+        continue;
+      }
+      // A possessive is followed by what is owned, never by an article or an adverb.
+      if (i + 1 < sentence.size() && kAfterIs.count(sentence[i + 1].surface)) {
+        sentence[i].surface = "is";
+        sentence[i].lemma = lemma("is");
+        ++i;
+      } else {
+        sentence.erase(sentence.begin() + static_cast<std::ptrdiff_t>(i));
+      }
+    }
+  }
   return sentences;
 }
 
