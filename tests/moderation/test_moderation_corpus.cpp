@@ -111,9 +111,10 @@ void require_goals(const Figures& f) {
 TEST_CASE("the corpus parts are disjoint and large enough with every label in each", "[moderation][corpus]") {
   const auto dev = read_part("dev.tsv");
   const auto held = read_part("heldout.tsv");
+  const auto second = read_part("second-author.tsv");
   CHECK(dev.size() + held.size() >= 400);
   std::set<std::string> seen;
-  for (const auto* part : {&dev, &held})
+  for (const auto* part : {&dev, &held, &second})
     for (const auto& l : *part) {
       INFO(l.text);
       CHECK(seen.insert(l.text).second);
@@ -143,5 +144,13 @@ TEST_CASE("held-out part: recall >= 0.90 overall and >= 0.80 per category at <= 
           "[moderation][corpus]") {
   const Figures f = measure(read_part("heldout.tsv"));
   print("heldout.tsv", f);
+  require_goals(f);
+}
+
+// Sentences by an author who never saw the rules or the other parts, and which no rule was
+// tuned on: the nearest thing here to other people's phrasings.
+TEST_CASE("second author's part: the same goals on phrasings from another hand", "[moderation][corpus]") {
+  const Figures f = measure(read_part("second-author.tsv"));
+  print("second-author.tsv", f);
   require_goals(f);
 }
