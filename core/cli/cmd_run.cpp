@@ -5,29 +5,52 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <iostream>
 
 namespace vita::cli {
 namespace {
 
 using namespace vita::core;
+namespace fs = std::filesystem;
 
-const char* kRunHelp = R"(vita run FILE [--coachee ID] [--week N] [--set KEY=VALUE ...] [--log-level LEVEL]
+const char* kRunHelp = R"(vita run FILE [--coachee ID] [--week N] [--records DIR] [--models DIR] [--set KEY=VALUE ...] [--log-level LEVEL]
 
 Validates FILE (refusing to start if it has errors), starts every node, ticks the behaviour
 tree and runs until the tree finishes, a node asks to stop, a node fails (with
-on_failure = "stop") or SIGINT/SIGTERM arrives; then stops the nodes in order.
+on_failure = "stop") or SIGINT/SIGTERM arrives; then stops the nodes in order, and says why
+it stopped unless the tree succeeded. A session prints where its record is and how it ended.
 
   --set NODE.PARAM=VALUE       override a node parameter (VALUE read as TOML, else a string)
   --set pipeline.KEY=VALUE     override a [pipeline] key, e.g. pipeline.tick_hz=20
   --set blackboard.KEY=VALUE   set an initial blackboard value
   --coachee ID                 the same as --set blackboard.coachee="ID"
   --week N                     the same as --set blackboard.week=N
+  --records DIR                where session records go (default ./records): the same as
+                               --set pipeline.records=DIR
+  --models DIR                 where per-coachee models go (default ./models): the same as
+                               --set pipeline.models=DIR
   --log-level LEVEL            trace|debug|info|warn|error|off for every logger
 
 Exit codes: 0 success, 1 invalid pipeline or start refused, 2 usage, 3 tree FAILURE,
 4 node failure.
 )";
+
+// The session tree keeps its record's directory in the blackboard's `record_dir`
+// (docs/session-protocol.md); the record says how the session ended, now that every node
+// has stopped.
+void print_session_record(const nlohmann::json& blackboard) {
+  const auto dir = blackboard.find("record_dir");
+  if (dir == blackboard.end() || !dir->is_string() || dir->get<std::string>().empty()) return;
+  std::string ended = "not ended";
+  std::ifstream in(fs::path(dir->get<std::string>()) / "session.json");
+  const nlohmann::json meta = nlohmann::json::parse(in, nullptr, false);
+  if (meta.is_object() && meta.contains("end_reason") && meta["end_reason"].is_string()) {
+    ended = meta["end_reason"].get<std::string>();
+    if (meta.contains("end_detail") && meta["end_detail"].is_string()) ended += ": " + meta["end_detail"].get<std::string>();
+  }
+  std::cout << "session record: " << dir->get<std::string>() << " (" << ended << ")\n" << std::flush;
+}
 
 int cmd_run(const Args& args) {
   std::string file, log_level;
@@ -37,15 +60,19 @@ int cmd_run(const Args& args) {
     if (a == "--set" || a == "--log-level") {
       if (i + 1 >= args.size()) return usage_error(a + " needs a value", kRunHelp);
       (a == "--set" ? overrides.emplace_back() : log_level) = args[++i];
-    } else if (a == "--coachee" || a == "--week") {
+    } else if (a == "--coachee" || a == "--week" || a == "--records" || a == "--models") {
       if (i + 1 >= args.size()) return usage_error(a + " needs a value", kRunHelp);
       const std::string& v = args[++i];
       if (a == "--week" && (v.empty() || v.find_first_not_of("0123456789") != std::string::npos))
         return usage_error("--week takes a week number, got '" + v + "'", kRunHelp);
-      // The coachee id is a string whatever it looks like, so it is quoted as TOML.
+      // The coachee id and the directories are strings whatever they look like, so they are
+      // quoted as TOML.
       std::string quoted;
       for (char ch : v) quoted += (ch == '"' || ch == '\\') ? std::string("\\") + ch : std::string(1, ch);
-      overrides.push_back(a == "--week" ? "blackboard.week=" + v : "blackboard.coachee=\"" + quoted + "\"");
+      quoted = "\"" + quoted + "\"";
+      if (a == "--week") overrides.push_back("blackboard.week=" + v);
+      else if (a == "--coachee") overrides.push_back("blackboard.coachee=" + quoted);
+      else overrides.push_back("pipeline." + a.substr(2) + "=" + quoted);
     } else if (a.rfind("--set=", 0) == 0) {
       overrides.push_back(a.substr(6));
     } else if (a.rfind("--", 0) == 0) {
@@ -86,11 +113,12 @@ int cmd_run(const Args& args) {
     std::fflush(nullptr);
     std::_Exit(exit_code(RunOutcome::node_failed));
   }
-  if (code != kOk) std::cerr << "vita: " << to_string(outcome) << ": " << runtime.stop_reason() << "\n";
+  if (outcome != RunOutcome::tree_success || code != kOk) std::cerr << "vita: " << to_string(outcome) << ": " << runtime.stop_reason() << "\n";
+  print_session_record(runtime.final_blackboard());
   return code;
 }
 
-const CommandRegistration registration({"run", "vita run FILE [--coachee ID] [--week N] [--set KEY=VALUE ...] [--log-level LEVEL]", kRunHelp, &cmd_run});
+const CommandRegistration registration({"run", "vita run FILE [--coachee ID] [--week N] [--records DIR] [--models DIR] [--set KEY=VALUE ...] [--log-level LEVEL]", kRunHelp, &cmd_run});
 
 }  // namespace
 }  // namespace vita::cli

@@ -267,7 +267,8 @@ int cmd_simulate(const Args& args) {
   {
     std::ofstream p(pipeline);
     p << "# Written by vita simulate: the study's simulated session with its policy \"" << policy << "\".\n"
-      << "include = [" << toml_string(study.session.string()) << ", " << toml_string(study.policies[policy].string()) << "]\n";
+      << "include = [" << toml_string(study.session.string()) << ", " << toml_string(study.policies[policy].string()) << "]\n"
+      << "[pipeline]\nrecords = \"records\"\nmodels = \"models\"\n";
   }
 
   // Which plugin parameters exist decides what each session gets (only adaptive policies
@@ -305,6 +306,9 @@ int cmd_simulate(const Args& args) {
         "blackboard.coachee=" + toml_string(ids[static_cast<std::size_t>(c)]),
         "blackboard.week=" + std::to_string(week),
         "session.study=" + toml_string(study.file.string()),
+        // The pipeline's records and models are --out's (pipeline.toml); these two hold even
+        // where a lab's session or policy file names directories of its own, so that no
+        // simulation reads or mixes with another's.
         "session.records=" + toml_string(records.string()),
         "session.clock=\"inputs\"",
         "coachee.personas=" + toml_string(study.personas.string()),

@@ -1,8 +1,8 @@
 #include <vita/contract.hpp>
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
-#include <sstream>
 
 namespace vita {
 
@@ -18,11 +18,21 @@ auto find_named(const List& list, std::string_view name) -> decltype(&list.front
   return it == list.end() ? nullptr : &*it;
 }
 
+// The shortest text that reads back as `v`: whole values as integers ("65535", not
+// "65535.000000" or "6.5535e+04"), fractions as plain decimals ("0.001"), and scientific
+// notation only far from 1, where plain digits would be longer.
 std::string number_text(double v) {
-  std::ostringstream out;
-  out << v;
-  return out.str();
+  char buf[64];
+  const bool plain = v == 0 || (std::abs(v) >= 1e-4 && std::abs(v) < 1e15);
+  const auto r = plain ? std::to_chars(buf, buf + sizeof buf, v, std::chars_format::fixed)
+                       : std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
 }
+
+bool in_range(const ParamSpec& spec, double v) {
+  return !(spec.min && v < *spec.min) && !(spec.max && v > *spec.max);
+}
+}  // namespace
 
 std::string range_text(const ParamSpec& spec) {
   if (spec.min && spec.max) return " in [" + number_text(*spec.min) + ", " + number_text(*spec.max) + "]";
@@ -30,11 +40,6 @@ std::string range_text(const ParamSpec& spec) {
   if (spec.max) return " <= " + number_text(*spec.max);
   return "";
 }
-
-bool in_range(const ParamSpec& spec, double v) {
-  return !(spec.min && v < *spec.min) && !(spec.max && v > *spec.max);
-}
-}  // namespace
 
 std::string_view to_string(Kind kind) {
   for (const auto& [k, name] : kKinds)

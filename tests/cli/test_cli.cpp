@@ -83,7 +83,7 @@ inputs = { in = "nowhere/out" }
 
   auto overridden = vita_cmd("validate " + shell_quote(good.string()) + " --set src.rate_hz=0");
   CHECK(overridden.status == 1);
-  CHECK_THAT(overridden.out, Contains("src.rate_hz") && Contains("in [0.001, 1e+06]"));
+  CHECK_THAT(overridden.out, Contains("src.rate_hz") && Contains("in [0.001, 1000000]"));
 }
 
 TEST_CASE("vita run refuses a bad file, runs a good one, applies --set and reports a tree failure", "[cli][run]") {
@@ -101,6 +101,7 @@ TEST_CASE("vita run refuses a bad file, runs a good one, applies --set and repor
                       shell_quote("sink.log_file=\"" + log.string() + "\""));
     INFO(r.out);
     CHECK(r.status == 0);
+    CHECK_THAT(r.out, Contains("stop requested: src: counted to 7"));  // why the run ended
     std::ifstream in(log);
     int lines = 0;
     for (std::string line; std::getline(in, line);) lines += line.rfind("stopped", 0) == 0 ? 0 : 1;
@@ -146,6 +147,28 @@ TEST_CASE("vita plugins lists contracts and refused libraries", "[cli][plugins]"
       CHECK(e["inputs"][0]["name"] == "text");
     }
   CHECK(found);
+}
+
+TEST_CASE("vita plugins NAME shows that one plugin, with ranges as the contract says them", "[cli][plugins]") {
+  auto r = vita_cmd("plugins test.sink --path " + shell_quote(VITA_TEST_PLUGIN_DIR));
+  INFO(r.out);
+  CHECK(r.status == 0);
+  CHECK_THAT(r.out, Contains("test.sink  [") && Contains("inputs:") && Contains("delay_ms : integer = 0 in [0, 60000]"));
+  CHECK_FALSE(Contains("test.counter").match(r.out));
+  CHECK_FALSE(Contains(".000000").match(r.out));
+  auto counter = vita_cmd("plugins test.counter --path " + shell_quote(VITA_TEST_PLUGIN_DIR));
+  CHECK_THAT(counter.out, Contains("rate_hz : number = 100.0 in [0.001, 1000000]"));
+
+  auto j = vita_cmd("plugins test.typed --json --path " + shell_quote(VITA_TEST_PLUGIN_DIR));
+  REQUIRE(j.status == 0);
+  const auto listing = nlohmann::json::parse(j.out);
+  REQUIRE(listing.size() == 1);
+  CHECK(listing[0]["name"] == "test.typed");
+
+  auto missing = vita_cmd("plugins test.sinc --path " + shell_quote(VITA_TEST_PLUGIN_DIR));
+  CHECK(missing.status == 1);
+  CHECK_THAT(missing.out, Contains("no plugin 'test.sinc'") && Contains("test.sink") && Contains("actuator.console"));
+  CHECK(vita_cmd("plugins test.sink test.counter").status == 2);
 }
 
 TEST_CASE("vita graph writes DOT, and SVG through Graphviz", "[cli][graph]") {

@@ -649,3 +649,55 @@ valence = "no-slash"
     CHECK_DIAG(r.errors, "wire.session.valence", "top.toml", 6, "expected \"node_id/port\"");
   }
 }
+
+TEST_CASE("plugin_paths of every file add up, in include order, each against its own file", "[config][loader]") {
+  TempDir tmp;
+  tmp.write("robots/robot.toml", "[pipeline]\nplugin_paths = [\"robot-plugins\"]\n");
+  tmp.write("parts/base.toml", "[pipeline]\nplugin_paths = [\"../shared\", \"/opt/vita/plugins\"]\n");
+  auto file = tmp.write("pipelines/main.toml", R"(include = ["../parts/base.toml", "../robots/robot.toml"]
+[pipeline]
+plugin_paths = ["mine", "../shared"]
+)");
+  auto r = load_pipeline(file, {"pipeline.plugin_paths=[\"extra\"]"});
+  INFO(vita::test::dump(r.errors));
+  REQUIRE(r.ok());
+  const fs::path root = fs::weakly_canonical(tmp.path());
+  // A directory named twice is searched once, at its first place.
+  const std::vector<fs::path> expected = {root / "shared", "/opt/vita/plugins", root / "robots/robot-plugins",
+                                          root / "pipelines/mine", fs::current_path() / "extra"};
+  CHECK(r.spec.plugin_paths == expected);
+}
+
+TEST_CASE("records and models default to the working directory; files and --set may move them",
+          "[config][loader]") {
+  TempDir tmp;
+  auto plain = tmp.write("plain.toml", "[[node]]\nid = \"a\"\nplugin = \"test.counter\"\n");
+  auto r = load_pipeline(plain);
+  REQUIRE(r.ok());
+  CHECK(r.spec.records_dir == fs::current_path() / "records");
+  CHECK(r.spec.models_dir == fs::current_path() / "models");
+
+  tmp.write("parts/study.toml", "[pipeline]\nrecords = \"../lab/records\"\nmodels = \"/srv/models\"\n");
+  auto moved = tmp.write("p/moved.toml", "include = [\"../parts/study.toml\"]\n[[node]]\nid = \"a\"\nplugin = \"t\"\n");
+  auto m = load_pipeline(moved);
+  INFO(vita::test::dump(m.errors));
+  REQUIRE(m.ok());
+  CHECK(m.spec.records_dir == fs::weakly_canonical(tmp.path()) / "lab/records");  // against its own file
+  CHECK(m.spec.models_dir == fs::path("/srv/models"));
+
+  auto set = load_pipeline(moved, {"pipeline.records=out/r", "pipeline.models=\"m\""});
+  REQUIRE(set.ok());
+  CHECK(set.spec.records_dir == fs::current_path() / "out/r");  // --set: against the working directory
+  CHECK(set.spec.models_dir == fs::current_path() / "m");
+
+  auto bad = load_pipeline(plain, {"pipeline.records=3", "pipeline.models=\"\""});
+  INFO(vita::test::dump(bad.errors));
+  REQUIRE(bad.errors.size() == 2);
+  const auto* records = vita::test::with_key(bad.errors, "pipeline.records");
+  REQUIRE(records);
+  CHECK(records->loc.file == "--set pipeline.records=3");
+  CHECK(records->message == "expected path, got 3");
+  const auto* models = vita::test::with_key(bad.errors, "pipeline.models");
+  REQUIRE(models);
+  CHECK(models->message == "expected a directory, got \"\"");
+}

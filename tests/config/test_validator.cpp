@@ -450,3 +450,59 @@ TEST_CASE("the fixture pipeline with includes validates cleanly", "[config][vali
   CHECK(v.nodes.at("typed").params.get<std::string>("model") == (dir / "models/typed.bin").string());
   CHECK(v.tree_outputs.at("say") == "text");
 }
+
+TEST_CASE("a path starting with {records} or {models} lies under the pipeline's directory", "[config][validator]") {
+  TempDir tmp;
+  const std::string nodes = R"([[node]]
+id = "r"
+plugin = "test.typed"
+params = { threshold = 1, model = "{records}/faces/actions.jsonl" }
+inputs = { text = "tree/say" }
+[[node]]
+id = "m"
+plugin = "test.typed"
+params = { threshold = 1, model = "{models}" }
+inputs = { text = "tree/say" }
+[tree]
+root = "say"
+[tree.nodes.say]
+type = "Publish"
+topic = "say"
+message = "text"
+)";
+  auto c = check(tmp, "p/nodes.toml", nodes);
+  INFO(vita::test::dump(c.validated.errors));
+  REQUIRE(c.validated.ok());
+  CHECK(c.validated.nodes.at("r").params.get<std::string>("model") ==
+        (fs::current_path() / "records/faces/actions.jsonl").string());
+  CHECK(c.validated.nodes.at("m").params.get<std::string>("model") == (fs::current_path() / "models").string());
+
+  auto moved = check(tmp, "p/moved.toml", "[pipeline]\nrecords = \"../lab\"\n" + nodes);
+  REQUIRE(moved.validated.ok());
+  CHECK(moved.validated.nodes.at("r").params.get<std::string>("model") ==
+        (fs::weakly_canonical(tmp.path()) / "lab/faces/actions.jsonl").string());
+
+  // Only a whole first component is a placeholder; anything else in braces is refused.
+  auto typo = check(tmp, "p/typo.toml", R"([[node]]
+id = "t"
+plugin = "test.typed"
+params = { threshold = 1, model = "{record}/x.bin" }
+inputs = { text = "tree/say" }
+[[node]]
+id = "u"
+plugin = "test.typed"
+params = { threshold = 1, model = "{records}x.bin" }
+inputs = { text = "tree/say" }
+[tree]
+root = "say"
+[tree.nodes.say]
+type = "Publish"
+topic = "say"
+message = "text"
+)");
+  REQUIRE(typo.validated.errors.size() == 2);
+  CHECK_DIAG(typo.validated.errors, "node[t].params.model", "typo.toml", 4,
+             "\"{record}/x.bin\": a path may start with {records} or {models}, the pipeline's directories");
+  CHECK_DIAG(typo.validated.errors, "node[u].params.model", "typo.toml", 9,
+             "\"{records}x.bin\": a path may start with {records} or {models}, the pipeline's directories");
+}

@@ -90,7 +90,6 @@ name = "vision test"
 weeks = ["savouring", "gratitude", "accomplishment", "optimism"]
 turns = 4
 baseline_s = 1.0
-records = "records"
 )");
   const fs::path configs = fs::path(VITA_SOURCE_DIR) / "configs";
   const auto pipeline = dir.write("session.toml", "include = [\"" + (configs / "parts/session-nodes.toml").string() +

@@ -43,6 +43,29 @@ TEST_CASE("check_param: integer with range", "[sdk][contract]") {
   CHECK(check_param(spec(ParamType::integer), -7).empty());
 }
 
+TEST_CASE("ranges print integers as integers and numbers as short decimals", "[sdk][contract]") {
+  auto port = spec(ParamType::integer);
+  port.range(1, 65535);
+  CHECK(range_text(port) == " in [1, 65535]");
+  auto big = spec(ParamType::integer);
+  big.range(0, 2147483647);
+  CHECK(check_param(big, -1) == "expected integer in [0, 2147483647], got -1");
+  auto rate = spec(ParamType::number);
+  rate.range(0.001, 1e6);
+  CHECK(range_text(rate) == " in [0.001, 1000000]");
+  CHECK(check_param(rate, 0) == "expected number in [0.001, 1000000], got 0");
+  auto gain = spec(ParamType::number);
+  gain.at_least(-2.5);
+  CHECK(range_text(gain) == " >= -2.5");
+  auto fraction = spec(ParamType::number_list);
+  fraction.max = 0.1;
+  CHECK(range_text(fraction) == " <= 0.1");
+  CHECK(range_text(spec(ParamType::number)).empty());
+  auto tiny = spec(ParamType::number);
+  tiny.range(1e-12, 1e300);  // far from 1: scientific, still the shortest text of the value
+  CHECK(range_text(tiny) == " in [1e-12, 1e+300]");
+}
+
 TEST_CASE("check_param: number accepts integers and rejects non-finite", "[sdk][contract]") {
   auto s = spec(ParamType::number);
   s.range(0.0, 1.0);

@@ -27,7 +27,8 @@ namespace {
 const std::vector<std::string> kTopKeys = {"include", "pipeline", "blackboard", "node", "wire", "tree"};
 const std::vector<std::string> kPipelineKeys = {"name",       "tick_hz",          "plugin_paths", "transport",
                                                 "tcp_host",   "on_failure",       "stop_deadline_ms",
-                                                "log_level",  "leaf_plugins"};
+                                                "log_level",  "leaf_plugins",     "records",
+                                                "models"};
 const std::vector<std::string> kNodeKeys = {"id", "plugin", "log_level", "params", "inputs", "calls"};
 const std::vector<std::string> kInputKeys = {"from", "queue", "policy"};
 const std::vector<std::string> kTreeKeys = {"root", "nodes"};
@@ -252,9 +253,19 @@ class Loader {
         if (k == "leaf_plugins") {
           s.leaf_plugins = j->get<std::vector<std::string>>();
         } else {
-          s.plugin_paths.clear();
-          for (const auto& p : *j) s.plugin_paths.push_back((base_dir / p.get<std::string>()).lexically_normal());
+          // Every file brings the directories of its own plugins (a robot file, a lab's
+          // include), so the lists add up in the order the files are read.
+          for (const auto& p : *j) {
+            const fs::path dir = (base_dir / p.get<std::string>()).lexically_normal();
+            if (std::find(s.plugin_paths.begin(), s.plugin_paths.end(), dir) == s.plugin_paths.end())
+              s.plugin_paths.push_back(dir);
+          }
         }
+      }
+    } else if (k == "records" || k == "models") {
+      if (auto j = checked(v, spec_of(ParamType::path), loc, key)) {
+        if (j->get<std::string>().empty()) error(loc, key, "expected a directory, got \"\"");
+        else (k == "records" ? s.records_dir : s.models_dir) = (base_dir / j->get<std::string>()).lexically_normal();
       }
     } else if (k == "transport") {
       if (auto j = checked(v, choice_of({"inproc", "ipc", "tcp"}), loc, key)) {

@@ -4,8 +4,8 @@
 #include <vita/messages.hpp>
 
 #include <algorithm>
+#include <optional>
 #include <set>
-#include <sstream>
 
 namespace vita::core {
 
@@ -33,11 +33,6 @@ std::string join(const std::vector<std::string>& items) {
 
 std::string q(const std::string& s) { return "'" + s + "'"; }
 
-std::string number_text(double v) {
-  std::ostringstream out;
-  out << v;
-  return out.str();
-}
 
 std::string node_key(const std::string& id) { return "node[" + id + "]"; }
 
@@ -47,12 +42,27 @@ std::optional<std::pair<std::string, std::string>> split_ref(const std::string& 
   return std::make_pair(s.substr(0, slash), s.substr(slash + 1));
 }
 
-// An empty path means "not set" (see check_param) and stays empty.
-std::string resolve_path(const std::string& value, const fs::path& base) {
+// An empty path means "not set" (see check_param) and stays empty. A path whose first
+// component is {records} or {models} lies under the pipeline's directory of that name;
+// nothing else in braces is a placeholder, so a typo is an error instead of a directory
+// named "{record}". Returns nullopt for such a typo.
+std::optional<std::string> resolve_path(const std::string& value, const fs::path& base, const PipelineSpec& spec) {
   if (value.empty()) return value;
+  if (value.front() == '{') {
+    const std::string first = value.substr(0, value.find('/'));
+    const fs::path* dir = first == "{records}" ? &spec.records_dir : first == "{models}" ? &spec.models_dir : nullptr;
+    if (!dir) return std::nullopt;
+    const std::string rest = value.substr(first.size());
+    return (rest.empty() ? *dir : *dir / fs::path(rest).relative_path()).lexically_normal().string();
+  }
   fs::path p(value);
   if (p.is_absolute() || base.empty()) return p.lexically_normal().string();
   return (base / p).lexically_normal().string();
+}
+
+std::string placeholder_error(const std::string& value) {
+  return json(value).dump() + ": a path may start with {records} or {models}, the pipeline's directories "
+                              "([pipeline] records and models), and has no other placeholders";
 }
 
 class Validator {
@@ -117,8 +127,14 @@ class Validator {
         params_ok = false;
         continue;
       }
-      values[name] = ps->type == ParamType::path ? json(resolve_path(pv.value.get<std::string>(), pv.base_dir))
-                                                 : pv.value;
+      if (ps->type != ParamType::path) {
+        values[name] = pv.value;
+      } else if (auto path = resolve_path(pv.value.get<std::string>(), pv.base_dir, spec_)) {
+        values[name] = *path;
+      } else {
+        error(pv.loc, key, placeholder_error(pv.value.get<std::string>()));
+        params_ok = false;
+      }
     }
     // Relative default paths are taken relative to the file declaring the node, as a value
     // written there would be; an empty default means "not set" and stays empty.
@@ -126,10 +142,7 @@ class Validator {
     for (const auto& ps : c.params) {
       if (values.contains(ps.name) || n.params.count(ps.name)) continue;
       if (ps.required()) {
-        std::string what = std::string(to_string(ps.type));
-        if (ps.min && ps.max) what += " in [" + number_text(*ps.min) + ", " + number_text(*ps.max) + "]";
-        else if (ps.min) what += " >= " + number_text(*ps.min);
-        else if (ps.max) what += " <= " + number_text(*ps.max);
+        const std::string what = std::string(to_string(ps.type)) + range_text(ps);
         error(n.loc, node_key(n.id) + ".params." + ps.name,
               "missing required parameter " + q(ps.name) + " (" + what + (ps.doc.empty() ? "" : ": " + ps.doc) +
                   ")");
@@ -138,8 +151,15 @@ class Validator {
       }
       const bool path_default =
           ps.type == ParamType::path && ps.default_value.is_string() && !ps.default_value.get<std::string>().empty();
-      values[ps.name] = path_default ? json(resolve_path(ps.default_value.get<std::string>(), node_dir))
-                                     : ps.default_value;
+      if (!path_default) {
+        values[ps.name] = ps.default_value;
+      } else if (auto path = resolve_path(ps.default_value.get<std::string>(), node_dir, spec_)) {
+        values[ps.name] = *path;
+      } else {
+        error(n.loc, node_key(n.id) + ".params." + ps.name,
+              "the default of plugin " + q(c.name) + ": " + placeholder_error(ps.default_value.get<std::string>()));
+        params_ok = false;
+      }
     }
     if (params_ok) out_.nodes[n.id] = ResolvedNode{&n, lib, Params(std::move(values))};
   }

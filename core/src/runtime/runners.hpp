@@ -30,6 +30,8 @@ class RunnerEvents {
   virtual void stop_requested(const std::string& by, const std::string& reason) = 0;
   virtual void tree_finished(Status status) = 0;
   virtual bool participant_finished(int index) const = 0;
+  // Why the pipeline stops ("stop requested: robot: ..."), empty while it runs.
+  virtual std::string stop_reason() const = 0;
 };
 
 class Runner {
@@ -106,6 +108,7 @@ class NodeRunner final : public Runner, public Context {
             ReplyHandler on_reply) override;
   CallResult call_sync(std::string_view service, Message request, std::chrono::milliseconds deadline) override;
   void request_stop(std::string reason) override;
+  std::string stop_reason() const override { return events_.stop_reason(); }
 
  private:
   void run(std::promise<void>& started) override;
@@ -130,6 +133,8 @@ class TreeRunner final : public Runner, public bt::TreeIO {
 
   void set_tree(std::unique_ptr<bt::Tree> tree);
   std::vector<double> lateness_us() const;
+  // Read once the tree's thread has ended.
+  nlohmann::json blackboard_values() const { return tree_ ? tree_->blackboard_values() : nlohmann::json::object(); }
 
   // TreeIO
   void publish(const std::string& topic, Message message) override;

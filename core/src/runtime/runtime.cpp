@@ -89,6 +89,7 @@ struct Runtime::Impl final : rt::RunnerEvents {
   std::vector<InputStats> final_stats;
   std::vector<NodeState> final_states;
   std::vector<double> final_lateness;
+  nlohmann::json final_blackboard = nlohmann::json::object();
 
   Impl(PipelineSpec s, ValidationResult v, RuntimeOptions o)
       : spec(std::move(s)), validated(std::move(v)), options(std::move(o)) {
@@ -127,6 +128,11 @@ struct Runtime::Impl final : rt::RunnerEvents {
   void tree_finished(Status status) override {
     finish_with(status == Status::success ? RunOutcome::tree_success : RunOutcome::tree_failure,
                 std::string("behaviour tree returned ") + std::string(to_string(status)));
+  }
+  std::string stop_reason() const override {
+    std::lock_guard lock(mutex);
+    if (!done) return "";
+    return std::string(to_string(outcome)) + (reason.empty() ? "" : ": " + reason);
   }
   bool participant_finished(int index) const override {
     if (index < 0) return true;
@@ -543,6 +549,7 @@ void Runtime::stop() {
     return;
   }
   if (d.tree) d.final_lateness = d.tree->lateness_us();
+  if (d.tree) d.final_blackboard = d.tree->blackboard_values();
   d.nodes.clear();
   d.tree.reset();
   d.context->close();
@@ -554,6 +561,8 @@ std::string Runtime::stop_reason() const {
 }
 
 bool Runtime::abandoned_threads() const { return impl_->abandoned; }
+
+nlohmann::json Runtime::final_blackboard() const { return impl_->final_blackboard; }
 
 std::vector<InputStats> Runtime::input_stats() const { return impl_->final_stats; }
 std::vector<NodeState> Runtime::node_states() const { return impl_->final_states; }

@@ -79,6 +79,8 @@ Blackboard& Tree::blackboard() { return impl_->blackboard; }
 
 const Blackboard& Tree::blackboard() const { return impl_->blackboard; }
 
+nlohmann::json Tree::blackboard_values() const { return impl_->blackboard.values(); }
+
 void Tree::on_status_change(std::function<void(const StatusChange&)> callback) {
   impl_->ctx.on_change = std::move(callback);
 }

@@ -36,8 +36,6 @@ struct Study {
   int turns = 8;
   int rupture_threshold = 3;
   double baseline_s = 60;
-  fs::path records;
-  fs::path models;
   bool store_names = false;
 };
 
@@ -82,13 +80,13 @@ Study load_study(const fs::path& file) {
     if (!v || *v < 0) throw vita::ConfigError("study", where("baseline_s") + ": expected seconds >= 0");
     st.baseline_s = *v;
   }
-  const fs::path dir = fs::absolute(file).parent_path();
-  auto path = [&](const char* key, const char* fallback) {
-    const auto v = s->get_as<std::string>(key);
-    return (dir / (v ? v->get() : std::string(fallback))).lexically_normal();
-  };
-  st.records = path("records", "records");
-  st.models = path("models", "models");
+  // Where sessions write is the pipeline's to say (its `records` and `models`, by default
+  // under the working directory), not the study's: one study runs in many labs.
+  for (const char* key : {"records", "models"})
+    if (s->get(key))
+      throw vita::ConfigError("study", where(key) + ": no longer read; a session writes to the pipeline's " + key +
+                                           " directory ([pipeline] " + key + ", vita run --" + key +
+                                           " DIR; by default ./" + key + ")");
   if (const auto b = s->get_as<bool>("store_names")) st.store_names = b->get();
   return st;
 }
@@ -150,9 +148,12 @@ class Session final : public vita::Node {
     c.offer("begin", "record", "record", "Starts the session: {coachee, week, vita} -> {exercise, turns, ...}");
     c.offer("observe", "record", "record", "An end of turn {text, speech_s, silence_s, measured} -> {state, reward, forced}");
     c.offer("record_turn", "record", "record", "Appends the finished turn (action, line, moderation, latencies)");
-    c.offer("end", "record", "record", "Ends the session {reason, flagged?} and closes the record");
+    c.offer("end", "record", "record", "Ends the session {reason, detail?, flagged?} and closes the record");
     c.param("study", vita::ParamType::path, "The study file (configs/studies/...)").def(nullptr);
-    c.param("records", vita::ParamType::path, "Where session records go (default: the study's)").def("");
+    c.param("records", vita::ParamType::path,
+            "Where session records go (default: the pipeline's records directory, ./records unless [pipeline] "
+            "records or vita run --records says otherwise)")
+        .def("{records}");
     c.param("window_s", vita::ParamType::number, "Rupture window length for the state").def(10.0).range(1, 600);
     c.param("clock", vita::ParamType::string,
             "steady: session time is the steady clock; inputs: session time is the stamps of the input messages "
@@ -170,8 +171,8 @@ class Session final : public vita::Node {
   void configure(const vita::Params& p) override {
     study_file_ = p.get<std::string>("study");
     study_ = load_study(study_file_);
-    const auto records = p.get<std::string>("records");
-    if (!records.empty()) study_.records = records;
+    records_ = p.get<std::string>("records");
+    if (records_.empty()) throw vita::ConfigError("records", "records: expected the directory of session records, got \"\"");
     window_s_ = p.get<double>("window_s");
     clock_follows_inputs_ = p.get<std::string>("clock") == "inputs";
     features_wait_ = std::chrono::milliseconds(p.get<long long>("speech_features_wait_ms"));
@@ -222,7 +223,9 @@ class Session final : public vita::Node {
   }
 
   void stop(vita::Context& ctx) override {
-    if (started_ && !ended_) finish(ctx, "stopped before the session ended");
+    // Why the pipeline stopped (a node's request_stop, a failed node, a signal) goes beside
+    // the reason, which stays one of a few words so that records can be counted by it.
+    if (started_ && !ended_) finish(ctx, "stopped before the session ended", ctx.stop_reason());
     close_files();
   }
 
@@ -241,7 +244,7 @@ class Session final : public vita::Node {
     exercise_index_ = static_cast<int>(std::find(kExercises.begin(), kExercises.end(), exercise_) - kExercises.begin());
     start_ns_ = vita::steady_now_ns();
 
-    dir_ = study_.records / coachee_ / ("week" + std::to_string(week_) + "-" + utc_stamp());
+    dir_ = records_ / coachee_ / ("week" + std::to_string(week_) + "-" + utc_stamp());
     for (int n = 2; fs::exists(dir_); ++n) dir_ = dir_.string() + "-" + std::to_string(n);
     fs::create_directories(dir_);
     turns_fd_ = open_append(dir_ / "turns.jsonl");
@@ -420,14 +423,17 @@ class Session final : public vita::Node {
                     {"categories", f.value("categories", json::object())}, {"record_dir", dir_.string()}};
       ctx.publish("alert", alert.to_message());
     }
-    finish(ctx, reason);
+    // What went wrong, as the tree had it: a robot's error may be a string or a whole object.
+    const json detail = f.value("detail", json());
+    finish(ctx, reason, detail.is_string() ? detail.get<std::string>() : detail.is_null() ? "" : detail.dump());
     return {{"turns", turn_}, {"record_dir", dir_.string()}, {"reason", reason}};
   }
 
-  void finish(vita::Context& ctx, const std::string& reason) {
+  void finish(vita::Context& ctx, const std::string& reason, const std::string& detail) {
     write_held_line(ctx);
     meta_["ended_utc"] = utc_stamp();
     meta_["end_reason"] = reason;
+    if (!detail.empty()) meta_["end_detail"] = detail;
     meta_["turns_recorded"] = turn_;
     meta_["ruptures"] = ruptures_;
     if (!baseline_announced_)  // the session ended inside the span, or without valence
@@ -521,6 +527,7 @@ class Session final : public vita::Node {
 
   std::string study_file_;
   Study study_;
+  fs::path records_;
   double window_s_ = 10;
   bool clock_follows_inputs_ = false;
   std::int64_t latest_input_ns_ = 0;

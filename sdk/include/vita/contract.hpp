@@ -135,6 +135,11 @@ class ConfigError : public std::runtime_error {
 // and usable by plugins for values they read at run time.
 std::string check_param(const ParamSpec& spec, const nlohmann::json& value);
 
+// The range of `spec` as check_param and `vita plugins` write it: " in [1, 65535]",
+// " >= 0", " <= 0.5", or "" without bounds. Integers print as integers, numbers as the
+// shortest decimal that reads back as the same value.
+std::string range_text(const ParamSpec& spec);
+
 // The parameters a node receives: every declared parameter is present, checked and
 // defaulted by the host before configure() runs; `path` values are already absolute.
 class Params {

@@ -61,6 +61,9 @@ class Context {
 
   // Asks the host to end the whole pipeline (for example at end of input), as a signal would.
   virtual void request_stop(std::string reason) = 0;
+  // Why the pipeline is stopping, for a node's stop() to record: "stop requested: <node>:
+  // <reason>", "tree failed: ...", "signal: SIGINT", "node failed: ...". Empty while it runs.
+  virtual std::string stop_reason() const { return {}; }
 };
 
 // One message delivered to an input port.

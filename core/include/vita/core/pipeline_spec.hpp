@@ -14,6 +14,8 @@
 //   on_failure = "stop"                          # stop | continue
 //   stop_deadline_ms = 2000
 //   log_level = "info"
+//   records = "records"                          # where sessions write; default ./records
+//   models = "models"                            # per-coachee models; default ./models
 //
 //   [blackboard]                                 # initial tree memory
 //   week = 1
@@ -114,6 +116,11 @@ struct PipelineSpec {
   int stop_deadline_ms = 2000;
   std::string log_level = "info";
   std::vector<std::string> leaf_plugins;  // plugins loaded only for their tree leaf types
+  // Where sessions write (absolute): what a `path` parameter starting with {records} or
+  // {models} names. By default records/ and models/ of the working directory when the spec
+  // is made, the one place that is the lab's whichever pipeline of the source tree it runs.
+  std::filesystem::path records_dir = std::filesystem::current_path() / "records";
+  std::filesystem::path models_dir = std::filesystem::current_path() / "models";
   nlohmann::json blackboard = nlohmann::json::object();
   std::map<std::string, SourceLoc> blackboard_locs;
   std::vector<NodeSpec> nodes;

@@ -73,6 +73,9 @@ class Runtime {
   // True when a node's thread was still running at the stop deadline. Its code may still be
   // executing, so the process should end (std::_Exit) rather than unwind.
   bool abandoned_threads() const;
+  // The tree's blackboard as the run left it, once stop() has returned (wait() stops);
+  // empty without a tree, or when the tree's thread was abandoned.
+  nlohmann::json final_blackboard() const;
   std::vector<InputStats> input_stats() const;
   std::vector<NodeState> node_states() const;
   // Lateness of every tree tick against its scheduled time, in microseconds.

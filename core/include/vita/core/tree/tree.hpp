@@ -95,6 +95,8 @@ class Tree {
   std::uint64_t ticks() const;
   Blackboard& blackboard();
   const Blackboard& blackboard() const;
+  // Every blackboard entry as one JSON object (a copy, for what a run leaves behind).
+  nlohmann::json blackboard_values() const;
   void on_status_change(std::function<void(const StatusChange&)> callback);
 
   // Sources the tree waits on; the runtime subscribes to them before the first tick.

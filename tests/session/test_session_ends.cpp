@@ -1,0 +1,145 @@
+// Where a whole session writes and how it ends when something outside the tree goes wrong,
+// as a lab meets it: the real `vita` binary in a working directory of its own, the shipped
+// session files, and a robot of the lab's own (test.faulty_robot) in a file of its own that
+// brings its plugin directory.
+#include <vita_test/process.hpp>
+#include <vita_test/records.hpp>
+#include <vita_test/temp_dir.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+
+using vita::test::kEightAnswers;
+using vita::test::read_json;
+using vita::test::run_command;
+using vita::test::shell_quote;
+using vita::test::TempDir;
+using vita::test::turns_of;
+using Catch::Contains;
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kConfigs = fs::path(VITA_SOURCE_DIR) / "configs";
+
+// Runs `vita ARGS` in `cwd` with `answers` on stdin.
+vita::test::CommandResult vita_in(const fs::path& cwd, const std::string& args, const std::string& answers) {
+  const fs::path input = cwd / "answers.txt";
+  std::ofstream(input) << answers;
+  return run_command("cd " + shell_quote(cwd.string()) + " && env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " " +
+                     args + " < " + shell_quote(input.string()));
+}
+
+std::vector<fs::path> sessions_under(const fs::path& records, const std::string& coachee) {
+  std::vector<fs::path> found;
+  if (fs::exists(records / coachee))
+    for (const auto& e : fs::directory_iterator(records / coachee)) found.push_back(e.path());
+  return found;
+}
+
+// A lab's pipeline: the shipped session with its own robot, whose file names the directory of
+// its plugin; the pipeline file sets plugin_paths of its own too.
+fs::path faulty_robot_pipeline(const TempDir& dir, const std::string& robot_params) {
+  dir.write("lab/robot/robot.toml", std::string("[pipeline]\nplugin_paths = [\"") + VITA_TEST_PLUGIN_DIR + "\"]\n" +
+                                        "[[node]]\nid = \"robot\"\nplugin = \"test.faulty_robot\"\nparams = " +
+                                        robot_params + "\ninputs = { utterance = \"tree/say\" }\n" +
+                                        "[[node]]\nid = \"coachee\"\nplugin = \"sensor.console\"\n"
+                                        "params = { stop_at_eof = false }\ninputs = { spoken = \"robot/spoken\" }\n");
+  const std::string parts = (kConfigs / "parts").string(), policies = (kConfigs / "policies").string();
+  return dir.write("lab/session.toml", "include = [" + json(parts + "/session-nodes.toml").dump() + ", " +
+                                           json(parts + "/session-tree.toml").dump() + ", " +
+                                           json(policies + "/scripted.toml").dump() +
+                                           ", \"robot/robot.toml\"]\n[pipeline]\nname = \"lab\"\nlog_level = "
+                                           "\"warn\"\nplugin_paths = [\"plugins\"]\n");
+}
+
+}  // namespace
+
+TEST_CASE("records and models go under the working directory, and vita run says where the record is",
+          "[session][records]") {
+  TempDir dir;
+  const fs::path cwd = dir.path() / "lab";
+  fs::create_directories(cwd);
+  const std::string coachee = "CWD" + std::to_string(::getpid());
+  const auto r = vita_in(cwd, "run " + shell_quote((kConfigs / "pipelines/console.toml").string()) + " --coachee " +
+                                  coachee + " --week 1",
+                         kEightAnswers);
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  const auto found = sessions_under(cwd / "records", coachee);
+  REQUIRE(found.size() == 1);
+  CHECK(read_json(found[0] / "session.json")["end_reason"] == "completed");
+  CHECK(fs::exists(cwd / "models" / (coachee + ".json")));  // the adaptive policy's model of this coachee
+  CHECK_FALSE(fs::exists(fs::path(VITA_SOURCE_DIR) / "records" / coachee));  // nothing in the source tree
+  CHECK_FALSE(fs::exists(fs::path(VITA_SOURCE_DIR) / "models" / (coachee + ".json")));
+  CHECK_THAT(r.out, Contains("session record: " + found[0].string() + " (completed)"));
+}
+
+TEST_CASE("vita run --records and --models put them where the lab says", "[session][records]") {
+  TempDir dir;
+  const auto r = vita_in(dir.path(),
+                         "run " + shell_quote((kConfigs / "pipelines/vita-adaptive.toml").string()) +
+                             " --coachee R01 --records study/rec --models " + shell_quote((dir / "m").string()),
+                         kEightAnswers);
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  REQUIRE(sessions_under(dir / "study/rec", "R01").size() == 1);
+  CHECK(fs::exists(dir / "m" / "R01.json"));
+  CHECK_FALSE(fs::exists(dir / "records"));
+  CHECK_FALSE(fs::exists(dir / "models"));
+}
+
+TEST_CASE("a robot that cannot say a line ends the session at once, and the record says why",
+          "[session][robot]") {
+  TempDir dir;
+  // Line 6 is the robot's second decided line (week 1: greeting, introduction, explanation,
+  // first question, then one line per answer).
+  const fs::path pipeline = faulty_robot_pipeline(dir, "{ fail_line = 6, error = \"text-to-speech server is down\" }");
+  const auto r = vita_in(dir.path(), "run " + shell_quote(pipeline.string()) + " --coachee F01", kEightAnswers);
+  INFO(r.out);
+  CHECK(r.status == 3);  // the tree failed: the session did not happen as the study says
+  CHECK_THAT(r.out, Contains("robot failed: text-to-speech server is down"));
+  const auto found = sessions_under(dir / "records", "F01");
+  REQUIRE(found.size() == 1);
+  const json meta = read_json(found[0] / "session.json");
+  CHECK(meta["end_reason"] == "robot_failed");
+  CHECK(meta["end_detail"] == "text-to-speech server is down");
+  CHECK(turns_of(found[0]).size() == 1);  // the turn whose line was said; the next one's was not
+  CHECK_THAT(r.out, Contains("session record: " + found[0].string() + " (robot_failed: text-to-speech server is down)"));
+}
+
+TEST_CASE("a robot's request_stop reason is printed and kept in the record", "[session][robot]") {
+  TempDir dir;
+  const fs::path pipeline =
+      faulty_robot_pipeline(dir, "{ fail_line = 5, failure = \"stop\", error = \"battery low, shutting down\" }");
+  const auto r = vita_in(dir.path(), "run " + shell_quote(pipeline.string()) + " --coachee F02", kEightAnswers);
+  INFO(r.out);
+  CHECK(r.status == 0);  // a node may end a run, as the end of input does
+  CHECK_THAT(r.out, Contains("stop requested: robot: battery low, shutting down"));
+  const auto found = sessions_under(dir / "records", "F02");
+  REQUIRE(found.size() == 1);
+  const json meta = read_json(found[0] / "session.json");
+  CHECK(meta["end_reason"] == "stopped before the session ended");
+  CHECK(meta["end_detail"] == "stop requested: robot: battery low, shutting down");
+}
+
+TEST_CASE("a study file that still says where records go is refused, naming the pipeline's keys",
+          "[session][records]") {
+  TempDir dir;
+  // The old way, two levels down so that it would have written into this test's directory.
+  const auto study = dir.write("a/b/study.toml", "[study]\nweeks = [\"savouring\"]\nrecords = \"../../records\"\n");
+  const auto r = vita_in(dir.path(),
+                         "run " + shell_quote((kConfigs / "pipelines/vita-prescripted.toml").string()) +
+                             " --coachee S01 --set " + shell_quote("session.study=\"" + study.string() + "\""),
+                         kEightAnswers);
+  INFO(r.out);
+  CHECK(r.status == 1);
+  CHECK_THAT(r.out, Contains(study.string() + ":3: study.records: no longer read") &&
+                        Contains("[pipeline] records, vita run --records DIR"));
+  CHECK_FALSE(fs::exists(dir / "records"));
+}
