@@ -453,56 +453,32 @@ TEST_CASE("the fixture pipeline with includes validates cleanly", "[config][vali
 
 TEST_CASE("a path starting with {records} or {models} lies under the pipeline's directory", "[config][validator]") {
   TempDir tmp;
-  const std::string nodes = R"([[node]]
-id = "r"
-plugin = "test.typed"
-params = { threshold = 1, model = "{records}/faces/actions.jsonl" }
-inputs = { text = "tree/say" }
-[[node]]
-id = "m"
-plugin = "test.typed"
-params = { threshold = 1, model = "{models}" }
-inputs = { text = "tree/say" }
-[tree]
-root = "say"
-[tree.nodes.say]
-type = "Publish"
-topic = "say"
-message = "text"
-)";
+  // Two test.typed nodes, "a" and "b", with these `model` paths, fed by the tree.
+  auto two_models = [](const std::string& a, const std::string& b) {
+    std::string text;
+    for (const auto& [id, model] : {std::pair{"a", a}, std::pair{"b", b}})
+      text += std::string("[[node]]\nid = \"") + id + "\"\nplugin = \"test.typed\"\nparams = { threshold = 1, model = \"" +
+              model + "\" }\ninputs = { text = \"tree/say\" }\n";
+    return text + "[tree]\nroot = \"say\"\n[tree.nodes.say]\ntype = \"Publish\"\ntopic = \"say\"\nmessage = \"text\"\n";
+  };
+  const std::string nodes = two_models("{records}/faces/actions.jsonl", "{models}");
   auto c = check(tmp, "p/nodes.toml", nodes);
   INFO(vita::test::dump(c.validated.errors));
   REQUIRE(c.validated.ok());
-  CHECK(c.validated.nodes.at("r").params.get<std::string>("model") ==
+  CHECK(c.validated.nodes.at("a").params.get<std::string>("model") ==
         (fs::current_path() / "records/faces/actions.jsonl").string());
-  CHECK(c.validated.nodes.at("m").params.get<std::string>("model") == (fs::current_path() / "models").string());
+  CHECK(c.validated.nodes.at("b").params.get<std::string>("model") == (fs::current_path() / "models").string());
 
   auto moved = check(tmp, "p/moved.toml", "[pipeline]\nrecords = \"../lab\"\n" + nodes);
   REQUIRE(moved.validated.ok());
-  CHECK(moved.validated.nodes.at("r").params.get<std::string>("model") ==
+  CHECK(moved.validated.nodes.at("a").params.get<std::string>("model") ==
         (fs::weakly_canonical(tmp.path()) / "lab/faces/actions.jsonl").string());
 
   // Only a whole first component is a placeholder; anything else in braces is refused.
-  auto typo = check(tmp, "p/typo.toml", R"([[node]]
-id = "t"
-plugin = "test.typed"
-params = { threshold = 1, model = "{record}/x.bin" }
-inputs = { text = "tree/say" }
-[[node]]
-id = "u"
-plugin = "test.typed"
-params = { threshold = 1, model = "{records}x.bin" }
-inputs = { text = "tree/say" }
-[tree]
-root = "say"
-[tree.nodes.say]
-type = "Publish"
-topic = "say"
-message = "text"
-)");
+  auto typo = check(tmp, "p/typo.toml", two_models("{record}/x.bin", "{records}x.bin"));
   REQUIRE(typo.validated.errors.size() == 2);
-  CHECK_DIAG(typo.validated.errors, "node[t].params.model", "typo.toml", 4,
+  CHECK_DIAG(typo.validated.errors, "node[a].params.model", "typo.toml", 4,
              "\"{record}/x.bin\": a path may start with {records} or {models}, the pipeline's directories");
-  CHECK_DIAG(typo.validated.errors, "node[u].params.model", "typo.toml", 9,
+  CHECK_DIAG(typo.validated.errors, "node[b].params.model", "typo.toml", 9,
              "\"{records}x.bin\": a path may start with {records} or {models}, the pipeline's directories");
 }
