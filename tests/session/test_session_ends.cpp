@@ -13,15 +13,12 @@
 #include <filesystem>
 #include <fstream>
 
-using vita::test::kEightAnswers;
-using vita::test::read_json;
-using vita::test::run_command;
-using vita::test::shell_quote;
-using vita::test::TempDir;
-using vita::test::turns_of;
+namespace fs = std::filesystem;
+namespace vt = vita::test;
 using Catch::Contains;
 using nlohmann::json;
-namespace fs = std::filesystem;
+using vt::shell_quote;
+using vt::TempDir;
 
 namespace {
 
@@ -31,7 +28,7 @@ const fs::path kConfigs = fs::path(VITA_SOURCE_DIR) / "configs";
 vita::test::CommandResult vita_in(const fs::path& cwd, const std::string& args, const std::string& answers) {
   const fs::path input = cwd / "answers.txt";
   std::ofstream(input) << answers;
-  return run_command("cd " + shell_quote(cwd.string()) + " && env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " " +
+  return vt::run_command("cd " + shell_quote(cwd.string()) + " && env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " " +
                      args + " < " + shell_quote(input.string()));
 }
 
@@ -58,6 +55,26 @@ fs::path faulty_robot_pipeline(const TempDir& dir, const std::string& robot_para
                                            "\"warn\"\nplugin_paths = [\"plugins\"]\n");
 }
 
+// The session of `coachee` with test.faulty_robot (`robot_params`), run to its end: what vita
+// printed, and the one record it left (empty when there is not exactly one).
+struct Ended {
+  vt::CommandResult run;
+  fs::path record;
+  json meta;
+};
+
+Ended session_with_faulty_robot(const TempDir& dir, const std::string& coachee, const std::string& robot_params) {
+  Ended e;
+  const fs::path pipeline = faulty_robot_pipeline(dir, robot_params);
+  e.run = vita_in(dir.path(), "run " + shell_quote(pipeline.string()) + " --coachee " + coachee, vt::kEightAnswers);
+  const auto found = sessions_under(dir.path() / "records", coachee);
+  if (found.size() == 1) {
+    e.record = found[0];
+    e.meta = vt::read_json(e.record / "session.json");
+  }
+  return e;
+}
+
 }  // namespace
 
 TEST_CASE("records and models go under the working directory, and vita run says where the record is",
@@ -68,12 +85,12 @@ TEST_CASE("records and models go under the working directory, and vita run says 
   const std::string coachee = "CWD" + std::to_string(::getpid());
   const auto r = vita_in(cwd, "run " + shell_quote((kConfigs / "pipelines/console.toml").string()) + " --coachee " +
                                   coachee + " --week 1",
-                         kEightAnswers);
+                         vt::kEightAnswers);
   INFO(r.out);
   REQUIRE(r.status == 0);
   const auto found = sessions_under(cwd / "records", coachee);
   REQUIRE(found.size() == 1);
-  CHECK(read_json(found[0] / "session.json")["end_reason"] == "completed");
+  CHECK(vt::read_json(found[0] / "session.json")["end_reason"] == "completed");
   CHECK(fs::exists(cwd / "models" / (coachee + ".json")));  // the adaptive policy's model of this coachee
   CHECK_FALSE(fs::exists(fs::path(VITA_SOURCE_DIR) / "records" / coachee));  // nothing in the source tree
   CHECK_FALSE(fs::exists(fs::path(VITA_SOURCE_DIR) / "models" / (coachee + ".json")));
@@ -85,7 +102,7 @@ TEST_CASE("vita run --records and --models put them where the lab says", "[sessi
   const auto r = vita_in(dir.path(),
                          "run " + shell_quote((kConfigs / "pipelines/vita-adaptive.toml").string()) +
                              " --coachee R01 --records study/rec --models " + shell_quote((dir / "m").string()),
-                         kEightAnswers);
+                         vt::kEightAnswers);
   INFO(r.out);
   REQUIRE(r.status == 0);
   REQUIRE(sessions_under(dir / "study/rec", "R01").size() == 1);
@@ -99,33 +116,27 @@ TEST_CASE("a robot that cannot say a line ends the session at once, and the reco
   TempDir dir;
   // Line 6 is the robot's second decided line (week 1: greeting, introduction, explanation,
   // first question, then one line per answer).
-  const fs::path pipeline = faulty_robot_pipeline(dir, "{ fail_line = 6, error = \"text-to-speech server is down\" }");
-  const auto r = vita_in(dir.path(), "run " + shell_quote(pipeline.string()) + " --coachee F01", kEightAnswers);
-  INFO(r.out);
-  CHECK(r.status == 3);  // the tree failed: the session did not happen as the study says
-  CHECK_THAT(r.out, Contains("robot failed: text-to-speech server is down"));
-  const auto found = sessions_under(dir / "records", "F01");
-  REQUIRE(found.size() == 1);
-  const json meta = read_json(found[0] / "session.json");
-  CHECK(meta["end_reason"] == "robot_failed");
-  CHECK(meta["end_detail"] == "text-to-speech server is down");
-  CHECK(turns_of(found[0]).size() == 1);  // the turn whose line was said; the next one's was not
-  CHECK_THAT(r.out, Contains("session record: " + found[0].string() + " (robot_failed: text-to-speech server is down)"));
+  const auto e = session_with_faulty_robot(dir, "F01", "{ fail_line = 6, error = \"text-to-speech server is down\" }");
+  INFO(e.run.out);
+  CHECK(e.run.status == 3);  // the tree failed: the session did not happen as the study says
+  CHECK_THAT(e.run.out, Contains("robot failed: text-to-speech server is down"));
+  REQUIRE_FALSE(e.record.empty());
+  CHECK(e.meta["end_reason"] == "robot_failed");
+  CHECK(e.meta["end_detail"] == "text-to-speech server is down");
+  CHECK(vt::turns_of(e.record).size() == 1);  // the turn whose line was said; the next one's was not
+  CHECK_THAT(e.run.out, Contains("session record: " + e.record.string() + " (robot_failed: text-to-speech server is down)"));
 }
 
 TEST_CASE("a robot's request_stop reason is printed and kept in the record", "[session][robot]") {
   TempDir dir;
-  const fs::path pipeline =
-      faulty_robot_pipeline(dir, "{ fail_line = 5, failure = \"stop\", error = \"battery low, shutting down\" }");
-  const auto r = vita_in(dir.path(), "run " + shell_quote(pipeline.string()) + " --coachee F02", kEightAnswers);
-  INFO(r.out);
-  CHECK(r.status == 0);  // a node may end a run, as the end of input does
-  CHECK_THAT(r.out, Contains("stop requested: robot: battery low, shutting down"));
-  const auto found = sessions_under(dir / "records", "F02");
-  REQUIRE(found.size() == 1);
-  const json meta = read_json(found[0] / "session.json");
-  CHECK(meta["end_reason"] == "stopped before the session ended");
-  CHECK(meta["end_detail"] == "stop requested: robot: battery low, shutting down");
+  const auto e =
+      session_with_faulty_robot(dir, "F02", "{ fail_line = 5, failure = \"stop\", error = \"battery low, shutting down\" }");
+  INFO(e.run.out);
+  CHECK(e.run.status == 0);  // a node may end a run, as the end of input does
+  CHECK_THAT(e.run.out, Contains("stop requested: robot: battery low, shutting down"));
+  REQUIRE_FALSE(e.record.empty());
+  CHECK(e.meta["end_reason"] == "stopped before the session ended");
+  CHECK(e.meta["end_detail"] == "stop requested: robot: battery low, shutting down");
 }
 
 TEST_CASE("a study file that still says where records go is refused, naming the pipeline's keys",
@@ -136,7 +147,7 @@ TEST_CASE("a study file that still says where records go is refused, naming the 
   const auto r = vita_in(dir.path(),
                          "run " + shell_quote((kConfigs / "pipelines/vita-prescripted.toml").string()) +
                              " --coachee S01 --set " + shell_quote("session.study=\"" + study.string() + "\""),
-                         kEightAnswers);
+                         vt::kEightAnswers);
   INFO(r.out);
   CHECK(r.status == 1);
   CHECK_THAT(r.out, Contains(study.string() + ":3: study.records: no longer read") &&
