@@ -24,10 +24,11 @@ using nlohmann::json;
 const char* kFaceHelp = R"(vita face IMAGE... [--json] [options]
 vita face --video FILE [--json] [options]
 
-Finds every face in each image with detector.face's detector (dlib's HOG frontal face
-detector, face-api's SSD MobileNet v1 with --detector ssd_mobilenet, or face-api's tiny
-face detector with --detector tiny_face), fits dlib's 68
-landmarks and the head pose, and runs face-api's expression network on the face box:
+Finds every face in each image with detector.face's detector (face-api's tiny face
+detector, or dlib's HOG frontal face detector with --detector hog, or face-api's SSD
+MobileNet v1 with --detector ssd_mobilenet), fits dlib's 68 landmarks (from the box
+calibrated for that detector, as detector.face_landmarks does) and the head pose, and runs
+face-api's expression network on the face box:
 per face, the box (pixels), the detector's confidence, the number of landmarks, the seven
 expression probabilities (neutral happy sad angry fearful disgusted surprised), and
 valence and arousal on the circumplex (detector.face_expression's README). The coachee is
@@ -40,17 +41,20 @@ arousal and head pose (yaw = pose_Ry, pitch = pose_Rx, roll = pose_Rz, degrees).
 
 Options:
   --json                one JSON object per image (or per second of video) on stdout
-  --detector B          hog (default, detector.face's default), ssd_mobilenet: face-api's
-                        SSD MobileNet v1, which also finds turned and bowed faces, at about
-                        20x the time, or tiny_face: face-api's tiny face detector, which
-                        finds them too at about the HOG's cost (detector.face's README: the
-                        choice)
+  --detector B          tiny_face (default, detector.face's default): face-api's tiny face
+                        detector, which finds frontal, turned and bowed faces, the fastest;
+                        hog: dlib's HOG detector, frontal faces only; ssd_mobilenet:
+                        face-api's SSD MobileNet v1, turned and bowed faces too, at several
+                        times the tiny detector's cost (detector.face's README: the choice)
   --min-confidence C    hog, ssd_mobilenet: faces below this confidence are dropped (default
                         0.5, detector.face's)
   --ssd-model D         folder of face-api's ssd_mobilenetv1_model files, or with tiny_face
                         its tiny_face_detector_model files (default: the copy beside the plugins)
   --input-size N        tiny_face: the network's input side, a multiple of 32 (default 512,
                         detector.face's input_size)
+  --close-input-size N  tiny_face: the second scan's input side for faces too large for N
+                        above, a multiple of 32, 0: none (default 160, detector.face's
+                        close_input_size)
   --score-threshold T   tiny_face: faces scoring at or below T are dropped (default 0.3,
                         detector.face's score_threshold)
   --upsample N          hog: 0, 1 or 2 image doublings before detection (default 0: faces
@@ -264,6 +268,14 @@ int cmd_face(const Args& args) {
                                (v ? "'" + *v + "'" : std::string("nothing")),
                            kFaceHelp);
       options.detector.tiny_input_size = static_cast<int>(n);
+    } else if (a == "--close-input-size") {
+      auto v = value();
+      long long n = -1;
+      if (!v || !parse_int(*v, n) || n < 0 || n > 2048 || n % 32 != 0)
+        return usage_error("--close-input-size needs 0 or a multiple of 32 up to 2048, got " +
+                               (v ? "'" + *v + "'" : std::string("nothing")),
+                           kFaceHelp);
+      options.detector.tiny_close_input_size = static_cast<int>(n);
     } else if (a == "--score-threshold") {
       auto v = value();
       double t = -1;

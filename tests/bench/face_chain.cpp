@@ -4,9 +4,9 @@
 // it (detector.face -> face_landmarks -> face_expression on the coachee: vita_vision::FaceChain
 // with coachee_only); then the same detection and whole chain with detector.face's
 // ssd_mobilenet backend (face-api's SSD MobileNet v1), fewer runs as each takes ~20x longer;
-// then detection (whole frame at input 512, tracked region at 160) and the whole chain with
-// the tiny_face backend (face-api's tiny face detector). Frames: three 640x480 views of
-// face-api's demo photos, each a 960x720 region around a frontal face (faces about 145 px
+// then detection (whole frame at input 512 and 160, tracked region at 160) and the whole chain
+// with the tiny_face backend (face-api's tiny face detector), detector.face's default. Frames:
+// three 640x480 views of face-api's demo photos, each a 960x720 region around a frontal face (faces about 145 px
 // wide, a person at a laptop camera).
 #include "bench.hpp"
 
@@ -58,6 +58,7 @@ void timed(std::vector<double>& wall, std::vector<double>& cpu, Work&& work) {
 nlohmann::json run_face_chain(const Settings& settings) {
   const fs::path face_api = VITA_FACE_API_DIR;
   vita_vision::FaceChainOptions options;
+  options.detector.backend = vita_vision::DetectorBackend::hog;
   options.expression_model_dir = face_api / "model";
   options.coachee_only = true;
   vita_vision::FaceChain chain(options);
@@ -131,8 +132,9 @@ nlohmann::json run_face_chain(const Settings& settings) {
   }
   const std::size_t ssd_coachee_frames = whole_chain(ssd_chain, ssd_runs, 10, ssd_chain_w, ssd_chain_c);
 
-  // The tiny face backend with detector.face's defaults: whole frames at input 512, and the
-  // tracked region (its own coachee box grown by half on every side) at 160.
+  // The tiny face backend with detector.face's defaults (the default backend): whole frames at
+  // input 512 and again at 160 (close_input_size), and the tracked region (its own coachee box
+  // grown by half on every side) at 160.
   vita_vision::FaceChainOptions tiny_options = options;
   tiny_options.detector.backend = vita_vision::DetectorBackend::tiny_face;
   tiny_options.detector.tiny_model_dir = face_api / "model";
@@ -196,9 +198,12 @@ nlohmann::json run_face_chain(const Settings& settings) {
   std::printf("  whole chain with SSD: %.2f frames/s from the mean wall time, %.2f per second of CPU; "
               "coachee measured in %zu of %d frames\n",
               ssd_fps_wall, ssd_fps_cpu, ssd_coachee_frames, ssd_runs);
-  std::printf("  whole chain with tiny face: %.1f frames/s from the mean wall time, %.1f per second of CPU (goal: 15); "
-              "coachee measured in %zu of %d frames\n",
+  std::printf("  whole chain with tiny face (the default): %.1f frames/s from the mean wall time, %.1f per second of "
+              "CPU (goal: 15); coachee measured in %zu of %d frames\n",
               tiny_fps_wall, tiny_fps_cpu, tiny_coachee_frames, runs);
+  // Ratios within this run, which a busy machine slows alike.
+  std::printf("  whole chain, mean CPU time over the tiny face chain's: HOG %.2f, SSD %.2f\n",
+              hog_chain.cpu.mean / tiny_chain_row.cpu.mean, ssd_chain_row.cpu.mean / tiny_chain_row.cpu.mean);
   std::fflush(stdout);
   out["whole_chain_fps_wall"] = fps_wall;
   out["whole_chain_fps_cpu"] = fps_cpu;

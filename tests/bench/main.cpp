@@ -121,9 +121,11 @@ json evaluate_goals(const json& results) {
     goals.push_back(goal("face expression per crop p99 (ms)", "< 22 ms", p99, p99 < 22.0));
   }
   if (results.contains("face_chain")) {
-    // Issue 5: the whole chain at 15 fps or better on one core at 640x480.
-    const double fps = results["face_chain"]["whole_chain_fps_wall"].get<double>();
-    goals.push_back(goal("face chain at 640x480, frames/s (mean wall time)", ">= 15", fps, fps >= 15.0));
+    // Issue 5: the whole chain at 15 fps or better on one core at 640x480, with detector.face's
+    // default detector (issue 14: the tiny face detector).
+    const double fps = results["face_chain"]["tiny_whole_chain_fps_wall"].get<double>();
+    goals.push_back(goal("face chain at 640x480 with the default detector (tiny_face), frames/s (mean wall time)",
+                         ">= 15", fps, fps >= 15.0));
   }
   if (results.contains("audio_dsp")) {
     for (const auto& v : results["audio_dsp"]["vad"]) {

@@ -6,6 +6,8 @@
 #include "vita_vision/face_detector.hpp"
 #include "vita_vision/mat_frame.hpp"
 
+#include <algorithm>
+#include <cstdio>
 #include <functional>
 #include <map>
 
@@ -341,5 +343,94 @@ TEST_CASE("the tiny face backend: tracked regions at 160 find their face, bad se
                       Catch::Matchers::Contains("/nonexistent/face-api/tiny_face_detector_model-weights_manifest.json"));
     CHECK(vita_vision::parse_detector_backend("tiny_face") == vita_vision::DetectorBackend::tiny_face);
     CHECK(std::string(vita_vision::detector_backend_name(vita_vision::DetectorBackend::tiny_face)) == "tiny_face");
+  }
+}
+
+namespace {
+
+// A 640x480 frame of `photo` with the point `centre` at its centre, scaled by `scale`: a face
+// close to a laptop camera.
+cv::Mat camera_view(const cv::Mat& photo, cv::Point2d centre, double scale) {
+  const cv::Mat warp = (cv::Mat_<double>(2, 3) << scale, 0, 320 - scale * centre.x, 0, scale, 240 - scale * centre.y);
+  cv::Mat frame;
+  cv::warpAffine(photo, frame, warp, cv::Size(640, 480), scale < 1 ? cv::INTER_AREA : cv::INTER_LINEAR,
+                 cv::BORDER_REPLICATE);
+  return frame;
+}
+
+// Whether a box of `found` has its centre within `within` px of the frame centre.
+bool centre_face_found(const std::vector<Detection>& found, double within) {
+  return std::any_of(found.begin(), found.end(), [&](const Detection& d) {
+    return std::hypot(d.box.x + d.box.width / 2 - 320, d.box.y + d.box.height / 2 - 240) < within;
+  });
+}
+
+}  // namespace
+
+TEST_CASE("the tiny face backend's second scan at 160 finds faces close to the camera that 512 alone misses",
+          "[vision][detector][tiny]") {
+  auto close_scan = tiny_options();  // detector.face's defaults: input 512, close_input_size 160
+  auto single = tiny_options();
+  single.tiny_close_input_size = 0;
+  vita_vision::FaceDetector with_close(close_scan), without(single);
+  // Faces of face-api's demo photos and of dlib's example photos (Debian's libdlib19.1: the
+  // faces dlib marked at 60 px or more in examples/faces/*.xml, which nothing here was tuned
+  // on), each at the centre of a 640x480 frame, its HOG-sized box (dlib's marks; the SSD's box
+  // x 1.18 on the demo photos, the calibration of vita_vision::landmark_box_calibration) 240,
+  // 300 and 360 px wide: a coachee half a metre from a laptop camera, and closer.
+  struct Source {
+    cv::Mat photo;
+    cv::Point2d centre;
+    double width;
+  };
+  std::vector<Source> demo, dlib;
+  {
+    auto ssd = tiny_options();
+    ssd.backend = vita_vision::DetectorBackend::ssd_mobilenet;
+    ssd.ssd_model_dir = ssd.tiny_model_dir;
+    vita_vision::FaceDetector widths(ssd);
+    for (const auto& photo : vision_test::marked_photos()) {
+      const cv::Mat image = vision_test::read_photo(photo.sample);
+      const auto found = widths.detect(vita_vision::frame_of(image, vita::msg::PixelFormat::bgr8));
+      for (const auto& face : photo.faces)
+        for (const auto& d : found)
+          if (centre_distance(d.box, face) < vision_test::kOnFacePixels)
+            demo.push_back({image, {face.cx, face.cy}, 1.18 * d.box.width});
+    }
+  }
+  REQUIRE(demo.size() == 22);
+  struct Mark {
+    const char* file;
+    double left, top, width;
+  };
+  const Mark marks[] = {{"2008_001009.jpg", 145, 79, 76},  {"2008_001009.jpg", 125, 214, 90},
+                        {"2008_001322.jpg", 104, 162, 76}, {"2008_001322.jpg", 232, 218, 63},
+                        {"2008_001322.jpg", 344, 155, 90}, {"2008_002506.jpg", 329, 78, 109},
+                        {"2008_002506.jpg", 224, 95, 91},  {"2008_002506.jpg", 125, 65, 90},
+                        {"2009_004587.jpg", 154, 46, 75},  {"2009_004587.jpg", 266, 280, 63}};
+  for (const auto& m : marks) {
+    const auto file = std::filesystem::path("/usr/share/doc/libdlib19.1/examples/faces") / m.file;
+    const cv::Mat image = cv::imread(file.string(), cv::IMREAD_COLOR);
+    INFO(file.string() << ": Debian's libdlib19.1 (dlib's example photos)");
+    REQUIRE_FALSE(image.empty());
+    dlib.push_back({image, {m.left + m.width / 2, m.top + m.width / 2}, m.width});
+  }
+  for (const auto* set : {&demo, &dlib}) {
+    for (const double width : {240.0, 300.0, 360.0}) {
+      int found_with = 0, found_without = 0;
+      for (const auto& source : *set) {
+        const auto frame = vita_vision::frame_of(camera_view(source.photo, source.centre, width / source.width),
+                                                 vita::msg::PixelFormat::bgr8);
+        found_with += centre_face_found(with_close.detect(frame), width / 2) ? 1 : 0;
+        found_without += centre_face_found(without.detect(frame), width / 2) ? 1 : 0;
+      }
+      std::printf("%s, faces %.0f px wide: %d of %zu found with the scan at 160, %d without\n",
+                  set == &demo ? "demo photos" : "dlib's photos", width, found_with, set->size(), found_without);
+      CAPTURE(width, found_with, found_without);
+      // 512 alone loses a third to half of them; with the scan at 160 at most the three demo
+      // faces turned furthest are missed at the largest size (22, 21, 19 of 22; 10 of 10).
+      CHECK(found_with > found_without);
+      CHECK(found_with + 3 >= static_cast<int>(set->size()));
+    }
   }
 }

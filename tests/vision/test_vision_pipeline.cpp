@@ -140,6 +140,8 @@ inputs = { frames = "camera/frames", faces = "landmarks/faces" }
     CHECK(c["body"]["label"] == "face");
     CHECK(d["coachee"] == true);
     CHECK(d["track_id"] == 1);
+    // detector.face's default backend, named for detector.face_landmarks' box calibration.
+    CHECK(d["detector"] == "tiny_face");
     const double cx = d["x"].get<double>() + d["width"].get<double>() / 2;
     const double cy = d["y"].get<double>() + d["height"].get<double>() / 2;
     CHECK(std::abs(cx - 320) < 80);

@@ -37,9 +37,10 @@ std::string photo(int n) { return shell_quote(vision_test::demo_photo(n).string(
 
 }  // namespace
 
-TEST_CASE("vita face --json: every face of each photo with box, landmarks, expressions, valence", "[vision][cli]") {
+TEST_CASE("vita face --detector hog --json: every face of each photo with box, landmarks, expressions, valence",
+          "[vision][cli]") {
   int status = -1;
-  std::string args = "--json";
+  std::string args = "--json --detector hog";
   for (int n = 1; n <= 6; ++n) args += " " + photo(n);
   const auto lines = json_lines(args, &status);
   CHECK(status == 0);
@@ -210,4 +211,24 @@ TEST_CASE("vita face --detector tiny_face: every visible face, turned ones too",
   const auto r = vita_face("--detector tiny_face --ssd-model /nonexistent/tiny " + photo(1));
   CHECK(r.status == 1);
   CHECK_THAT(r.out, Contains("/nonexistent/tiny/tiny_face_detector_model-weights_manifest.json"));
+}
+
+TEST_CASE("vita face without --detector runs detector.face's default, the tiny face detector", "[vision][cli][tiny]") {
+  int status = -1;
+  std::string photos;
+  for (int n = 1; n <= 6; ++n) photos += " " + photo(n);
+  const auto lines = json_lines("--json" + photos, &status);
+  CHECK(status == 0);
+  REQUIRE(lines.size() == 6);
+  // Every visible face of the six photos, 22 (HOG: 19), as with --detector tiny_face.
+  const std::vector<std::size_t> expected = {3, 3, 3, 4, 5, 4};
+  const auto tiny = json_lines("--json --detector tiny_face" + photos, &status);
+  REQUIRE(tiny.size() == 6);
+  for (std::size_t i = 0; i < lines.size(); ++i) {
+    CAPTURE(i);
+    CHECK(lines[i]["faces"].size() == expected[i]);
+    CHECK(lines[i] == tiny[i]);
+  }
+  check_network_faces(lines, 0.3);
+  CHECK(vita_face("--close-input-size 100 " + photo(2)).status == 2);
 }

@@ -1,5 +1,5 @@
-// detector.face: every face in each frame (dlib's HOG frontal detector, face-api's SSD
-// MobileNet v1 or face-api's tiny face detector), with a box and a confidence, and the coachee: the largest, most central face,
+// detector.face: every face in each frame (face-api's tiny face detector by default, dlib's HOG
+// frontal detector or face-api's SSD MobileNet v1), with a box and a confidence, and the coachee: the largest, most central face,
 // followed across frames by overlap. README.md documents ports, parameters, the backends and
 // the tracking rules.
 #include "vita_face/expression_net.hpp"
@@ -41,10 +41,11 @@ class FaceDetector final : public vita::Node {
              "data {x, y, width, height, frame_seq, score, full_scan, coachee, track_id (the coachee only)}");
     c.output("coachee", "event", "The tracked coachee's box, one event per frame in which it is seen (same data)");
     c.param("backend", vita::ParamType::string,
-            "\"hog\": dlib's HOG frontal detector (fast, frontal faces); \"ssd_mobilenet\": face-api's SSD MobileNet v1 "
-            "(also turned and bowed faces, about 20x the time); \"tiny_face\": face-api's tiny face detector (turned "
-            "and bowed faces too, at about the HOG's cost; README: the choice)")
-        .def("hog")
+            "\"tiny_face\": face-api's tiny face detector (frontal, turned and bowed faces, the fastest; boxes "
+            "calibrated for the landmarks); \"hog\": dlib's HOG frontal detector (frontal faces only); "
+            "\"ssd_mobilenet\": face-api's SSD MobileNet v1 (turned and bowed faces too, at several times the tiny "
+            "detector's cost; README: the choice)")
+        .def("tiny_face")
         .one_of({"hog", "ssd_mobilenet", "tiny_face"});
     c.param("model_dir", vita::ParamType::path,
             "ssd_mobilenet, tiny_face: folder with the model's weights manifest (ssd_mobilenetv1_model- or "
@@ -60,6 +61,11 @@ class FaceDetector final : public vita::Node {
             "(README: why 160)")
         .def(160)
         .range(32, 2048);
+    c.param("close_input_size", vita::ParamType::integer,
+            "tiny_face: whole frames are scanned again at this input side, a multiple of 32, for faces too large for "
+            "input_size (a coachee close to the camera); 0: not (README: input size and face size)")
+        .def(160)
+        .range(0, 2048);
     c.param("score_threshold", vita::ParamType::number,
             "tiny_face: faces scoring at or below this are dropped (face-api's scoreThreshold; 0.3 keeps the demo "
             "photos' profile face, which scores 0.31; min_confidence does not apply to tiny_face)")
@@ -119,8 +125,9 @@ class FaceDetector final : public vita::Node {
     d.threshold = p.get<double>("threshold");
     d.tiny_input_size = p.get<int>("input_size");
     d.tiny_region_input_size = p.get<int>("region_input_size");
+    d.tiny_close_input_size = p.get<int>("close_input_size");
     d.tiny_score_threshold = p.get<double>("score_threshold");
-    for (const char* key : {"input_size", "region_input_size"})
+    for (const char* key : {"input_size", "region_input_size", "close_input_size"})
       if (p.get<int>(key) % 32 != 0)
         throw vita::ConfigError(key, "must be a multiple of 32, got " + std::to_string(p.get<int>(key)));
     vita_vision::TrackerOptions t;
@@ -169,6 +176,8 @@ class FaceDetector final : public vita::Node {
       box.confidence = face.confidence;
       box.frame_seq = frame.header.seq;
       box.coachee = found.coachee && *found.coachee == i;
+      // detector.face_landmarks calibrates the box by the backend that drew it.
+      box.detector = vita_vision::detector_backend_name(backend_);
       if (box.coachee) box.track_id = finder_->tracker().track_id();
       const auto event = vita_vision::face_box_event(box, {{"score", face.score}, {"full_scan", found.full_scan}});
       ctx.publish("faces", event.to_message());
@@ -186,7 +195,7 @@ class FaceDetector final : public vita::Node {
 
  private:
   std::optional<vita_vision::CoacheeFinder> finder_;
-  vita_vision::DetectorBackend backend_ = vita_vision::DetectorBackend::hog;
+  vita_vision::DetectorBackend backend_ = vita_vision::DetectorBackend::tiny_face;
   fs::path model_dir_;
   std::size_t frames_ = 0, faces_ = 0, coachee_frames_ = 0;
 };

@@ -75,7 +75,9 @@ class FaceLandmarks final : public vita::Node {
   void measure(vita::Context& ctx, const vita::msg::VideoFrame& frame, const vita_vision::FaceBox& box) {
     if (box.width < min_face_pixels_ || box.height < min_face_pixels_) return;
     const cv::Mat gray = vita_vision::frame_gray(frame);
-    const auto points = predictor_->predict(gray, box.rect());
+    // The predictor was trained on HOG boxes: another backend's box is first moved and scaled
+    // to where HOG would have put it (README: box calibration).
+    const auto points = predictor_->predict(gray, calibration(ctx, box.detector).apply(box.rect()));
     const auto pose = vita_vision::estimate_head_pose(points, gray.size(), focal_px_);
     ++measured_;
 
@@ -93,8 +95,24 @@ class FaceLandmarks final : public vita::Node {
     ctx.publish("faces", out.to_message());
   }
 
+  // The calibration of boxes from `detector`; an unknown detector's boxes are taken as they
+  // come, with one warning.
+  vita_vision::BoxCalibration calibration(vita::Context& ctx, const std::string& detector) {
+    if (detector == last_detector_) return last_calibration_;
+    try {
+      last_calibration_ = vita_vision::landmark_box_calibration(detector);
+    } catch (const std::invalid_argument& e) {
+      ctx.log().warn("{}; its boxes are used uncalibrated", e.what());
+      last_calibration_ = {};
+    }
+    last_detector_ = detector;
+    return last_calibration_;
+  }
+
   std::string model_;
   std::optional<vita_vision::LandmarkPredictor> predictor_;
+  std::string last_detector_;
+  vita_vision::BoxCalibration last_calibration_;
   double focal_px_ = 0;
   vita_vision::FrameMatcher matcher_;
   int min_face_pixels_ = 20;

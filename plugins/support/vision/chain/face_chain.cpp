@@ -15,6 +15,7 @@ FaceChain::FaceChain(const FaceChainOptions& options)
     : options_(options),
       finder_(options.detector, options.tracker, options.finder),
       predictor_(options.shape_model),
+      calibration_(landmark_box_calibration(options.detector.backend)),
       net_(vita_face::ExpressionNet::load(options.expression_model_dir)) {}
 
 vita_face::Expressions FaceChain::expressions(const vita::msg::VideoFrame& frame, const FaceBox& box) {
@@ -35,7 +36,7 @@ std::vector<FaceResult> FaceChain::run(const vita::msg::VideoFrame& frame) {
     FaceResult r;
     r.detection = found[i];
     r.coachee = is_coachee;
-    r.landmarks = predictor_.predict(gray, found[i].box);
+    r.landmarks = landmarks(gray, found[i].box);
     r.pose = estimate_head_pose(r.landmarks, gray.size(), options_.focal_px);
     FaceBox box;
     box.x = found[i].box.x;

@@ -31,6 +31,12 @@ FaceBox parse_face_box(const vita::msg::Event& e) {
   if (e.data.contains("track_id") && e.data["track_id"].is_number_integer())
     b.track_id = e.data["track_id"].get<std::int64_t>();
   if (e.data.contains("coachee") && e.data["coachee"].is_boolean()) b.coachee = e.data["coachee"].get<bool>();
+  if (e.data.contains("detector") && !e.data["detector"].is_null()) {
+    if (!e.data["detector"].is_string())
+      throw std::runtime_error("face box event: data.detector must be a string (the detector's backend), got " +
+                               e.data["detector"].dump());
+    b.detector = e.data["detector"].get<std::string>();
+  }
   return b;
 }
 
@@ -41,6 +47,7 @@ vita::msg::Event face_box_event(const FaceBox& box, const nlohmann::json& extra)
   e.data = {{"x", box.x}, {"y", box.y}, {"width", box.width}, {"height", box.height}, {"coachee", box.coachee}};
   e.data["frame_seq"] = box.frame_seq ? nlohmann::json(*box.frame_seq) : nlohmann::json();
   if (box.track_id) e.data["track_id"] = *box.track_id;
+  if (!box.detector.empty()) e.data["detector"] = box.detector;
   for (const auto& [key, value] : extra.items()) e.data[key] = value;
   return e;
 }

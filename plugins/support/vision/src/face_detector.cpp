@@ -109,6 +109,7 @@ FaceDetector::FaceDetector(DetectorOptions options) : options_(std::move(options
     };
     check_size("tiny_input_size", options_.tiny_input_size);
     check_size("tiny_region_input_size", options_.tiny_region_input_size);
+    if (options_.tiny_close_input_size != 0) check_size("tiny_close_input_size", options_.tiny_close_input_size);
     if (!(options_.tiny_score_threshold > 0 && options_.tiny_score_threshold < 1))
       throw std::invalid_argument("tiny_score_threshold must be between 0 and 1 (exclusive), got " +
                                   std::to_string(options_.tiny_score_threshold));
@@ -162,14 +163,15 @@ std::vector<Detection> FaceDetector::detect(const vita::msg::VideoFrame& frame) 
 }
 
 std::vector<Detection> FaceDetector::detect_in(const vita::msg::VideoFrame& frame, cv::Rect region) {
-  return scan(frame, region, options_.tiny_input_size);
+  return scan(frame, region, {options_.tiny_input_size, options_.tiny_close_input_size});
 }
 
 std::vector<Detection> FaceDetector::detect_around(const vita::msg::VideoFrame& frame, cv::Rect region) {
-  return scan(frame, region, options_.tiny_region_input_size);
+  return scan(frame, region, {options_.tiny_region_input_size});
 }
 
-std::vector<Detection> FaceDetector::scan(const vita::msg::VideoFrame& frame, cv::Rect region, int tiny_input_size) {
+std::vector<Detection> FaceDetector::scan(const vita::msg::VideoFrame& frame, cv::Rect region,
+                                          std::initializer_list<int> tiny_sizes) {
   region &= cv::Rect(0, 0, frame.width, frame.height);
   std::vector<Detection> out;
   if (impl_->hog) {
@@ -178,10 +180,22 @@ std::vector<Detection> FaceDetector::scan(const vita::msg::VideoFrame& frame, cv
   } else if (region.width < 1 || region.height < 1) {
     return {};
   } else if (impl_->tiny) {
-    vita_face::TinyFaceOptions tiny;
-    tiny.input_size = tiny_input_size;
-    tiny.score_threshold = options_.tiny_score_threshold;
-    out = region_faces(region, impl_->tiny->detect(region_rgb(frame, region), tiny));
+    const auto rgb = region_rgb(frame, region);
+    std::vector<Detection> all;
+    for (const int size : tiny_sizes) {
+      if (size == 0) continue;
+      vita_face::TinyFaceOptions tiny;
+      tiny.input_size = size;
+      tiny.score_threshold = options_.tiny_score_threshold;
+      const auto found = region_faces(region, impl_->tiny->detect(rgb, tiny));
+      all.insert(all.end(), found.begin(), found.end());
+    }
+    // A face seen at both sizes: the better box stays, as within one scan.
+    std::stable_sort(all.begin(), all.end(), [](const Detection& a, const Detection& b) { return a.score > b.score; });
+    for (const auto& d : all)
+      if (std::none_of(out.begin(), out.end(),
+                       [&](const Detection& kept) { return iou(kept.box, d.box) > vita_face::kTinyFaceIouThreshold; }))
+        out.push_back(d);
   } else {
     vita_face::SsdOptions ssd;
     ssd.min_confidence = options_.min_confidence;

@@ -51,6 +51,58 @@ Landmarks LandmarkPredictor::predict(const cv::Mat& gray, const cv::Rect2d& box)
   return points;
 }
 
+cv::Rect2d BoxCalibration::apply(const cv::Rect2d& box) const {
+  const double w = scale_x * box.width, h = scale_y * box.height;
+  const double cx = box.x + box.width * (0.5 + offset_x), cy = box.y + box.height * (0.5 + offset_y);
+  return {cx - w / 2, cy - h / 2, w, h};
+}
+
+BoxCalibration landmark_box_calibration(DetectorBackend backend) {
+  switch (backend) {
+    case DetectorBackend::hog: return {};
+    // Fitted on the 19 faces HOG finds in face-api's demo photos (detector.face's defaults for
+    // each network): the tiny detector's box is about 1.3 times HOG's in width and 1.2 in
+    // height, its centre 5% of its height lower; the SSD's is narrower (0.85) and taller (1.2)
+    // than HOG's, its centre 9% of its height higher.
+    case DetectorBackend::ssd_mobilenet: return {-0.029, 0.089, 1.183, 0.818};
+    case DetectorBackend::tiny_face: return {-0.012, -0.048, 0.783, 0.843};
+  }
+  return {};
+}
+
+BoxCalibration landmark_box_calibration(const std::string& detector) {
+  if (detector.empty()) return {};
+  try {
+    return landmark_box_calibration(parse_detector_backend(detector));
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("face box from an unknown detector: ") + e.what());
+  }
+}
+
+BoxCalibration fit_box_calibration(const std::vector<BoxPair>& pairs) {
+  if (pairs.empty()) throw std::invalid_argument("fit_box_calibration: no box pairs to fit on");
+  BoxCalibration c{0, 0, 0, 0};
+  for (const auto& [d, h] : pairs) {
+    c.offset_x += (h.x + h.width / 2 - d.x - d.width / 2) / d.width;
+    c.offset_y += (h.y + h.height / 2 - d.y - d.height / 2) / d.height;
+    c.scale_x += h.width / d.width;
+    c.scale_y += h.height / d.height;
+  }
+  const double n = static_cast<double>(pairs.size());
+  c.offset_x /= n;
+  c.offset_y /= n;
+  c.scale_x /= n;
+  c.scale_y /= n;
+  return c;
+}
+
+double landmark_error(const Landmarks& points, const Landmarks& reference) {
+  double sum = 0;
+  for (std::size_t i = 0; i < points.size(); ++i) sum += cv::norm(points[i] - reference[i]);
+  const double inter_ocular = cv::norm(reference[36] - reference[45]);
+  return sum / static_cast<double>(points.size()) / inter_ocular;
+}
+
 namespace {
 
 // A generic adult face in millimetres, camera-style axes (x towards the image right, y down,

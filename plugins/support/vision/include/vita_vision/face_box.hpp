@@ -24,12 +24,14 @@ struct FaceBox {
   std::optional<std::uint64_t> frame_seq;      // the frame it was found in; none: the latest
   std::optional<std::int64_t> track_id;        // detector.face's track, when it tracks
   bool coachee = false;                        // detector.face's choice of the coachee
+  std::string detector;                        // detector.face's backend ("hog", "tiny_face", ...); empty: not said
+
 
   cv::Rect2d rect() const { return {x, y, width, height}; }
 };
 
-// Reads data {x, y, width, height, frame_seq?, track_id?, coachee?}; throws std::runtime_error
-// naming the key and the value when one is missing or not a number.
+// Reads data {x, y, width, height, frame_seq?, track_id?, coachee?, detector?}; throws
+// std::runtime_error naming the key and the value when one is missing or of the wrong type.
 FaceBox parse_face_box(const vita::msg::Event& event);
 // The event detector.face publishes: label "face", probability = confidence; `extra` entries are
 // added to data (e.g. the detector's raw score).

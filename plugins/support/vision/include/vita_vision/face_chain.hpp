@@ -60,13 +60,18 @@ class FaceChain {
   // The stages alone, for the benchmark.
   std::vector<Detection> detect(const vita::msg::VideoFrame& frame) { return finder_.detector().detect(frame); }
   FaceDetector& detector() { return finder_.detector(); }
-  Landmarks landmarks(const cv::Mat& gray, const cv::Rect2d& box) const { return predictor_.predict(gray, box); }
+  // The landmarks of a box of this chain's detector (calibrated as detector.face_landmarks
+  // calibrates that backend's boxes).
+  Landmarks landmarks(const cv::Mat& gray, const cv::Rect2d& box) const {
+    return predictor_.predict(gray, calibration_.apply(box));
+  }
   vita_face::Expressions expressions(const vita::msg::VideoFrame& frame, const FaceBox& box);
 
  private:
   FaceChainOptions options_;
   CoacheeFinder finder_;  // what run() uses: detection and tracking as detector.face does
   LandmarkPredictor predictor_;
+  BoxCalibration calibration_;  // the detector's boxes to the predictor's
   vita_face::ExpressionNet net_;
 };
 

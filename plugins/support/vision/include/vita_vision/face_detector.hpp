@@ -13,6 +13,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <initializer_list>
 #include <memory>
 #include <optional>
 #include <string>
@@ -36,7 +37,9 @@ inline constexpr const char* kSsdModelManifest = "ssd_mobilenetv1_model-weights_
 inline constexpr const char* kTinyFaceModelManifest = "tiny_face_detector_model-weights_manifest.json";
 
 struct DetectorOptions {
-  DetectorBackend backend = DetectorBackend::hog;
+  // tiny_face: of the three, it finds the most faces (all 22 of face-api's demo photos, where
+  // HOG finds the 19 frontal ones) at the least cost per frame (plugins/detector/face/README.md).
+  DetectorBackend backend = DetectorBackend::tiny_face;
   // hog and ssd_mobilenet: faces with a lower confidence are dropped (the SSD's score threshold,
   // whose default 0.5 is face-api's; every HOG box above threshold 0.2 has confidence > 0.6).
   // tiny_face has its own threshold, tiny_score_threshold. Every backend: at most max_results
@@ -59,6 +62,15 @@ struct DetectorOptions {
   // box), 128, 192, 224 miss one each, 256 and 320 miss three (the face is then too large for
   // the network's anchors), at a tenth of the cost of 512.
   int tiny_region_input_size = 160;
+  // tiny_face: whole frames are scanned a second time at this input side (0: not), for faces
+  // too large for tiny_input_size: a coachee at arm's length from a 640x480 camera (a face a
+  // third of the frame wide and more) becomes larger than the network's largest anchor at 512
+  // and is missed, as the tracked region's face would be. The same face filling about half of
+  // the image is what 160 finds in the tracked region, and on 640x480 views of the 22 faces
+  // of the demo photos, 512 alone finds 19, 15 and 12 of them at 200, 250 and 300 px wide,
+  // 512 with a second scan at 160 22, 21 and 20 (README: input size and face size), for about
+  // a tenth more per whole-frame scan. The two scans' boxes go through one suppression.
+  int tiny_close_input_size = 160;
   // tiny_face: face-api's scoreThreshold. 0.3 keeps every face of the demo photos at 512 (the
   // weakest, sample2's profile, scores 0.31) and no background box (the strongest there is
   // 0.23); face-api's own default 0.5 loses that profile.
@@ -123,7 +135,9 @@ class FaceDetector {
   const DetectorOptions& options() const { return options_; }
 
  private:
-  std::vector<Detection> scan(const vita::msg::VideoFrame& frame, cv::Rect region, int tiny_input_size);
+  // The faces of the region, the tiny face detector run at each of `tiny_sizes` (0: skipped)
+  // and the boxes of all of them through face-api's suppression.
+  std::vector<Detection> scan(const vita::msg::VideoFrame& frame, cv::Rect region, std::initializer_list<int> tiny_sizes);
 
   struct Impl;
   DetectorOptions options_;
