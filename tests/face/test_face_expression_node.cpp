@@ -8,10 +8,9 @@
 #include <vita/core/plugin_registry.hpp>
 #include <vita/messages.hpp>
 #include <vita/node.hpp>
+#include <vita_test/keeping_context.hpp>
 
 #include <catch2/catch.hpp>
-#include <spdlog/logger.h>
-#include <spdlog/sinks/null_sink.h>
 
 #include <cmath>
 
@@ -20,32 +19,6 @@ using Catch::Matchers::Contains;
 using nlohmann::json;
 
 namespace {
-
-class KeepingContext : public vita::Context {
- public:
-  const std::string& node_id() const override { return id_; }
-  spdlog::logger& log() override { return logger_; }
-  void publish(std::string_view port, vita::Message m) override {
-    published.emplace_back(std::string(port), vita::msg::FeatureVector::from_message(m));
-  }
-  int add_timer(std::chrono::nanoseconds) override { return 1; }
-  void cancel_timer(int) override {}
-  void call(std::string_view, vita::Message, std::chrono::milliseconds, vita::ReplyHandler) override {}
-  vita::CallResult call_sync(std::string_view, vita::Message, std::chrono::milliseconds) override { return {}; }
-  void request_stop(std::string) override {}
-
-  std::vector<vita::msg::FeatureVector> on(const std::string& port) const {
-    std::vector<vita::msg::FeatureVector> out;
-    for (const auto& [p, f] : published)
-      if (p == port) out.push_back(f);
-    return out;
-  }
-  std::vector<std::pair<std::string, vita::msg::FeatureVector>> published;
-
- private:
-  std::string id_ = "expression";
-  spdlog::logger logger_{"expression", std::make_shared<spdlog::sinks::null_sink_mt>()};
-};
 
 std::shared_ptr<const vita::core::PluginLibrary> library() {
   static vita::core::PluginRegistry registry({VITA_PLUGIN_DIR});
@@ -91,7 +64,7 @@ class ExpressionNode {
     send("faces", e.to_message());
   }
 
-  KeepingContext ctx;
+  vita::test::KeepingContext ctx{"expression"};
 
  private:
   std::shared_ptr<const vita::core::PluginLibrary> lib_;
@@ -135,10 +108,10 @@ TEST_CASE("face boxes are cut from their own frame, in RGB order, and give the n
   node.frame(sample_bgr(2), 2, 1'100'000'000);
   node.box(smiling, 1);
   node.box(downcast, 3);
-  CHECK(node.ctx.on("expressions").size() == 1);
+  CHECK(node.ctx.on<vita::msg::FeatureVector>("expressions").size() == 1);
   node.frame(sample_bgr(2), 3, 1'200'000'000);
 
-  const auto out = node.ctx.on("expressions");
+  const auto out = node.ctx.on<vita::msg::FeatureVector>("expressions");
   REQUIRE(out.size() == 2);
   const std::vector<std::string> names = {"neutral", "happy",     "sad",     "angry",  "fearful",
                                           "disgusted", "surprised", "valence", "arousal"};
@@ -150,7 +123,7 @@ TEST_CASE("face boxes are cut from their own frame, in RGB order, and give the n
   CHECK(at(out[0], "valence") == Approx(vita_face::to_affect(want_smiling).valence).margin(1e-12));
   CHECK(at(out[0], "valence") > 0.5);
   CHECK(at(out[1], "valence") < -0.5);
-  REQUIRE(node.ctx.on("affect").size() == 2);
+  REQUIRE(node.ctx.on<vita::msg::FeatureVector>("affect").size() == 2);
 }
 
 TEST_CASE("a box without frame_seq uses the latest frame; one whose frame is gone is dropped", "[face][expression][plugin]") {
@@ -158,10 +131,10 @@ TEST_CASE("a box without frame_seq uses the latest frame; one whose frame is gon
   const auto& smiling = crop_looking(1, "smiling");
   for (std::uint64_t seq = 1; seq <= 4; ++seq) node.frame(sample_bgr(1), seq, static_cast<std::int64_t>(seq) * 100'000'000);
   node.box(smiling, 1);  // only frames 3 and 4 are kept
-  CHECK(node.ctx.on("expressions").empty());
+  CHECK(node.ctx.on<vita::msg::FeatureVector>("expressions").empty());
   node.box(smiling, std::nullopt);
-  REQUIRE(node.ctx.on("expressions").size() == 1);
-  CHECK(at(node.ctx.on("expressions")[0], "happy") > 0.5);
+  REQUIRE(node.ctx.on<vita::msg::FeatureVector>("expressions").size() == 1);
+  CHECK(at(node.ctx.on<vita::msg::FeatureVector>("expressions")[0], "happy") > 0.5);
 }
 
 TEST_CASE("valence and arousal are smoothed with the configured time constant", "[face][expression][plugin]") {
@@ -176,8 +149,8 @@ TEST_CASE("valence and arousal are smoothed with the configured time constant", 
     node.frame(sample_bgr(2), seq, static_cast<std::int64_t>(seq - 1) * 500'000'000);
     node.box(downcast, seq);
   }
-  const auto raw = node.ctx.on("expressions");
-  const auto smooth = node.ctx.on("affect");
+  const auto raw = node.ctx.on<vita::msg::FeatureVector>("expressions");
+  const auto smooth = node.ctx.on<vita::msg::FeatureVector>("affect");
   REQUIRE(raw.size() == 4);
   REQUIRE(smooth.size() == 4);
   CHECK(smooth[0].names == std::vector<std::string>{"valence", "arousal"});
@@ -196,7 +169,7 @@ TEST_CASE("valence and arousal are smoothed with the configured time constant", 
   raw_node.box(smiling, 1);
   raw_node.frame(sample_bgr(2), 2, 1);
   raw_node.box(downcast, 2);
-  CHECK(at(raw_node.ctx.on("affect")[1], "valence") == Approx(at(raw_node.ctx.on("expressions")[1], "valence")));
+  CHECK(at(raw_node.ctx.on<vita::msg::FeatureVector>("affect")[1], "valence") == Approx(at(raw_node.ctx.on<vita::msg::FeatureVector>("expressions")[1], "valence")));
 }
 
 TEST_CASE("whole_frame treats each frame as the face", "[face][expression][plugin]") {
@@ -206,7 +179,7 @@ TEST_CASE("whole_frame treats each frame as the face", "[face][expression][plugi
   cv::cvtColor(face_test::crop_mat(smiling), bgr, cv::COLOR_RGB2BGR);
   node.frame(bgr, 1, 0);
   node.box(smiling, 1);  // ignored in this mode
-  const auto out = node.ctx.on("expressions");
+  const auto out = node.ctx.on<vita::msg::FeatureVector>("expressions");
   REQUIRE(out.size() == 1);
   auto net = vita_face::ExpressionNet::load(face_test::model_dir());
   CHECK(at(out[0], "happy") == Approx(net.predict(face_test::crop(smiling))[1]).margin(1e-9));

@@ -2,13 +2,18 @@
 // against those fitted from dlib's HOG boxes, which the shape predictor was trained on: the
 // box calibration (vita_vision::BoxCalibration) is fitted on face-api's demo photos and checked
 // here on photos it was not fitted on (dlib's own example photos, Debian's libdlib19.1), against
-// what HOG itself gives when the same photo is scaled a little.
+// what HOG itself gives when the same photo is scaled a little; and detector.face_landmarks
+// applying it by the detector a box names.
 #include "vision_test_support.hpp"
 
 #include "vita_vision/face_box.hpp"
 #include "vita_vision/face_detector.hpp"
 #include "vita_vision/face_landmarks.hpp"
 #include "vita_vision/mat_frame.hpp"
+
+#include <vita/core/plugin_registry.hpp>
+#include <vita_test/keeping_context.hpp>
+#include <vita_test/plugin_node.hpp>
 
 #include <catch2/catch.hpp>
 
@@ -269,4 +274,53 @@ TEST_CASE("landmarks from calibrated tiny_face and SSD boxes agree with HOG's as
     }
     std::fflush(stdout);
   }
+}
+
+TEST_CASE("detector.face_landmarks fits each box calibrated for the detector it names", "[vision][landmarks][calibration]") {
+  vita::core::PluginRegistry registry({VITA_PLUGIN_DIR});
+  auto node = vita::test::configured_node(registry, "detector.face_landmarks", nlohmann::json::object());
+  vita::test::KeepingContext ctx("landmarks");
+  node->start(ctx);
+  const cv::Mat image = vision_test::read_photo(3);
+  auto frame = vita_vision::frame_of(image, vita::msg::PixelFormat::bgr8);
+  frame.header.seq = 7;
+  node->on_message(ctx, vita::Input{"frames", frame.to_message(), 0});
+  cv::Mat gray;
+  cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
+
+  // sample3's middle face, boxed as the tiny face detector boxes it (about 1.3 x HOG's).
+  vita_vision::FaceBox box;
+  box.x = 1030, box.y = 250, box.width = 250, box.height = 270;
+  box.frame_seq = 7;
+  const std::vector<std::pair<std::string, BoxCalibration>> cases = {
+      {"tiny_face", vita_vision::landmark_box_calibration(DetectorBackend::tiny_face)},
+      {"ssd_mobilenet", vita_vision::landmark_box_calibration(DetectorBackend::ssd_mobilenet)},
+      {"hog", BoxCalibration{}},
+      {"", BoxCalibration{}},      // a box that does not say: as it is
+      {"yolo", BoxCalibration{}},  // an unknown detector: as it is (with a warning)
+  };
+  for (const auto& [detector, calibration] : cases) {
+    CAPTURE(detector);
+    box.detector = detector;
+    ctx.published.clear();
+    node->on_message(ctx, vita::Input{"faces", vita_vision::face_box_event(box).to_message(), 0});
+    const auto points = ctx.on<vita::msg::FeatureVector>("landmarks");
+    REQUIRE(points.size() == 1);
+    const Landmarks want = predictor().predict(gray, calibration.apply(box.rect()));
+    for (int i = 0; i < vita_vision::kLandmarkCount; ++i) {
+      CHECK(points[0].values[i] == want[static_cast<std::size_t>(i)].x);
+      CHECK(points[0].values[vita_vision::kLandmarkCount + i] == want[static_cast<std::size_t>(i)].y);
+    }
+    // The box goes on as it came, for the expression net.
+    const auto passed = ctx.on<vita::msg::Event>("faces");
+    REQUIRE(passed.size() == 1);
+    CHECK(passed[0].data["width"] == box.width);
+    CHECK(passed[0].data["x"] == box.x);
+  }
+  // The calibration moves the tiny box's landmarks: they differ from the raw box's.
+  const Landmarks raw = predictor().predict(gray, box.rect());
+  const Landmarks calibrated =
+      predictor().predict(gray, vita_vision::landmark_box_calibration(DetectorBackend::tiny_face).apply(box.rect()));
+  CHECK(vita_vision::landmark_error(raw, calibrated) > 0.01);
+  node->stop(ctx);
 }
