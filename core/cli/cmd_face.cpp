@@ -260,22 +260,16 @@ int cmd_face(const Args& args) {
                                (v ? "'" + *v + "'" : std::string("nothing")),
                            kFaceHelp);
       options.detector.backend = vita_vision::parse_detector_backend(*v);
-    } else if (a == "--input-size") {
+    } else if (a == "--input-size" || a == "--close-input-size") {
+      // The tiny detector's input sides: multiples of 32; the second scan's may be 0 (none).
+      const bool close = a == "--close-input-size";
       auto v = value();
       long long n = -1;
-      if (!v || !parse_int(*v, n) || n < 32 || n > 2048 || n % 32 != 0)
-        return usage_error("--input-size needs a multiple of 32 from 32 to 2048, got " +
-                               (v ? "'" + *v + "'" : std::string("nothing")),
+      if (!v || !parse_int(*v, n) || n < (close ? 0 : 32) || n > 2048 || n % 32 != 0)
+        return usage_error(a + (close ? " needs 0 or a multiple of 32 up to 2048" : " needs a multiple of 32 from 32 to 2048") +
+                               ", got " + (v ? "'" + *v + "'" : std::string("nothing")),
                            kFaceHelp);
-      options.detector.tiny_input_size = static_cast<int>(n);
-    } else if (a == "--close-input-size") {
-      auto v = value();
-      long long n = -1;
-      if (!v || !parse_int(*v, n) || n < 0 || n > 2048 || n % 32 != 0)
-        return usage_error("--close-input-size needs 0 or a multiple of 32 up to 2048, got " +
-                               (v ? "'" + *v + "'" : std::string("nothing")),
-                           kFaceHelp);
-      options.detector.tiny_close_input_size = static_cast<int>(n);
+      (close ? options.detector.tiny_close_input_size : options.detector.tiny_input_size) = static_cast<int>(n);
     } else if (a == "--score-threshold") {
       auto v = value();
       double t = -1;

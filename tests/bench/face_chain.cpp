@@ -15,6 +15,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <stdexcept>
@@ -147,12 +148,18 @@ nlohmann::json run_face_chain(const Settings& settings) {
     tiny_boxes.push_back(found[*pick.update(found, grays[k].size())].box);
   }
   std::vector<double> tiny_detect_w, tiny_detect_c, tiny_region_w, tiny_region_c, tiny_chain_w, tiny_chain_c;
+  std::vector<double> tiny_single_w, tiny_single_c;
   vita_vision::FaceDetector& tiny_detector = tiny_chain.detector();
+  // What the second whole-frame scan (close_input_size) adds: the whole frame at 512 alone.
+  vita_vision::DetectorOptions single_scan = tiny_options.detector;
+  single_scan.tiny_close_input_size = 0;
+  vita_vision::FaceDetector tiny_single(single_scan);
   for (int i = 0; i < warmup; ++i) sink = sink + static_cast<double>(tiny_chain.run(messages[static_cast<std::size_t>(i) % messages.size()]).size());
   for (int i = 0; i < runs; ++i) {
     const std::size_t k = static_cast<std::size_t>(i) % frames.size();
     const cv::Rect2d& b = tiny_boxes[k];
     timed(tiny_detect_w, tiny_detect_c, [&] { sink = sink + static_cast<double>(tiny_detector.detect(messages[k]).size()); });
+    timed(tiny_single_w, tiny_single_c, [&] { sink = sink + static_cast<double>(tiny_single.detect(messages[k]).size()); });
     const cv::Rect region(cv::Rect2d(b.x - b.width / 2, b.y - b.height / 2, 2 * b.width, 2 * b.height));
     timed(tiny_region_w, tiny_region_c,
           [&] { sink = sink + static_cast<double>(tiny_detector.detect_around(messages[k], region).size()); });
@@ -172,6 +179,8 @@ nlohmann::json run_face_chain(const Settings& settings) {
       {"ssd_detection", "SSD detection, whole frame", summarize(ssd_detect_w), summarize(ssd_detect_c)},
       {"ssd_whole_chain", "whole chain with SSD (coachee)", summarize(ssd_chain_w), summarize(ssd_chain_c)},
       {"tiny_detection", "tiny face detection, whole frame", summarize(tiny_detect_w), summarize(tiny_detect_c)},
+      {"tiny_detection_single_scan", "tiny face, whole frame, 512 only", summarize(tiny_single_w),
+       summarize(tiny_single_c)},
       {"tiny_detection_tracked_region", "tiny face detection, region", summarize(tiny_region_w),
        summarize(tiny_region_c)},
       {"tiny_whole_chain", "whole chain with tiny face", summarize(tiny_chain_w), summarize(tiny_chain_c)},
@@ -186,11 +195,14 @@ nlohmann::json run_face_chain(const Settings& settings) {
   }
   // Frames per second from the means: one full scan in `full_scan_every` frames costs more
   // than the region scans, and the mean counts it in its share.
-  const Row& hog_chain = rows[4];
-  const Row& ssd_chain_row = rows[6];
+  auto row = [&](const char* key) -> const Row& {
+    return *std::find_if(rows.begin(), rows.end(), [&](const Row& r) { return std::string(r.key) == key; });
+  };
+  const Row& hog_chain = row("whole_chain");
+  const Row& ssd_chain_row = row("ssd_whole_chain");
   const double fps_wall = 1e6 / hog_chain.wall.mean, fps_cpu = 1e6 / hog_chain.cpu.mean;
   const double ssd_fps_wall = 1e6 / ssd_chain_row.wall.mean, ssd_fps_cpu = 1e6 / ssd_chain_row.cpu.mean;
-  const Row& tiny_chain_row = rows[9];
+  const Row& tiny_chain_row = row("tiny_whole_chain");
   const double tiny_fps_wall = 1e6 / tiny_chain_row.wall.mean, tiny_fps_cpu = 1e6 / tiny_chain_row.cpu.mean;
   std::printf("  whole chain: %.1f frames/s from the mean wall time, %.1f per second of CPU (goal: 15); "
               "coachee measured in %zu of %d frames\n",

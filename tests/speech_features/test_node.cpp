@@ -6,41 +6,16 @@
 #include <vita/core/plugin_registry.hpp>
 #include <vita/messages.hpp>
 #include <vita/node.hpp>
+#include <vita_test/keeping_context.hpp>
 
 #include <vita_audio/stream_marks.hpp>
 #include <vita_speech/egemaps.hpp>
 
 #include <catch2/catch.hpp>
-#include <spdlog/logger.h>
-#include <spdlog/sinks/null_sink.h>
 
 using nlohmann::json;
 
 namespace {
-
-class KeepingContext : public vita::Context {
- public:
-  const std::string& node_id() const override { return id_; }
-  spdlog::logger& log() override { return logger_; }
-  void publish(std::string_view port, vita::Message m) override { published.emplace_back(std::string(port), std::move(m)); }
-  int add_timer(std::chrono::nanoseconds) override { return 1; }
-  void cancel_timer(int) override {}
-  void call(std::string_view, vita::Message, std::chrono::milliseconds, vita::ReplyHandler) override {}
-  vita::CallResult call_sync(std::string_view, vita::Message, std::chrono::milliseconds) override { return {}; }
-  void request_stop(std::string) override {}
-
-  std::vector<vita::Message> on(const std::string& port) const {
-    std::vector<vita::Message> out;
-    for (const auto& [p, m] : published)
-      if (p == port) out.push_back(m);
-    return out;
-  }
-  std::vector<std::pair<std::string, vita::Message>> published;
-
- private:
-  std::string id_ = "features";
-  spdlog::logger logger_{"features", std::make_shared<spdlog::sinks::null_sink_mt>()};
-};
 
 class FeaturesNode {
  public:
@@ -74,7 +49,7 @@ class FeaturesNode {
     for (const auto& m : ctx.on("turn")) out.push_back(vita::msg::Event::from_message(m).data);
     return out;
   }
-  KeepingContext ctx;
+  vita::test::KeepingContext ctx{"features"};
 
  private:
   std::shared_ptr<const vita::core::PluginLibrary> lib_;

@@ -69,7 +69,7 @@ struct DetectorOptions {
   // the image is what 160 finds in the tracked region, and on 640x480 views of the 22 faces
   // of the demo photos, 512 alone finds 19, 15 and 12 of them at 200, 250 and 300 px wide,
   // 512 with a second scan at 160 22, 21 and 20 (README: input size and face size), for about
-  // a tenth more per whole-frame scan. The two scans' boxes go through one suppression.
+  // 8% more per whole-frame scan. The two scans' boxes go through one suppression.
   int tiny_close_input_size = 160;
   // tiny_face: face-api's scoreThreshold. 0.3 keeps every face of the demo photos at 512 (the
   // weakest, sample2's profile, scores 0.31) and no background box (the strongest there is
