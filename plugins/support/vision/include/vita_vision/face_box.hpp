@@ -26,7 +26,6 @@ struct FaceBox {
   bool coachee = false;                        // detector.face's choice of the coachee
   std::string detector;                        // detector.face's backend ("hog", "tiny_face", ...); empty: not said
 
-
   cv::Rect2d rect() const { return {x, y, width, height}; }
 };
 
