@@ -21,12 +21,16 @@ const char* kTranscribeHelp = R"(vita transcribe FILE.wav [--backend pocketsphin
 Transcribes a recording (WAV, FLAC, anything libsndfile reads) offline with PocketSphinx, or
 with an OpenAI-compatible /v1/audio/transcriptions server. The speech is found by detector.vad
 and each speech segment is transcribed, as in a spoken session; the file is read as fast as
-the recogniser goes.
+the recogniser goes. The end of the file ends the last segment, however little silence
+follows the speech (none at all, or a file cut in the middle of a word): its words come as
+soon as the file has been read.
 
   --backend NAME    pocketsphinx (default: offline, detector.stt_pocketsphinx) or openai
                     (detector.stt_openai)
   --json            print JSON: text, confidence, words [{word, start_s, end_s, confidence}],
-                    segments [{text, start_s, end_s, confidence}], speech_s, silence_s, audio_s
+                    segments [{text, start_s, end_s, confidence, end_of_stream}], speech_s,
+                    silence_s, audio_s (end_of_stream: the file ended before the segment's
+                    speech and post-roll did, and its end flushed the recogniser)
   --silence-ms MS   silence that ends a speech segment's turn (default 1000, detector.vad)
   --url URL         openai: the server's base URL (default https://api.openai.com/v1)
   --model NAME      openai: the model (default whisper-1)
@@ -98,7 +102,8 @@ json summarise(const fs::path& record) {
       segments.push_back({{"text", t},
                           {"start_s", f.value("start_s", 0.0)},
                           {"end_s", f.value("end_s", 0.0)},
-                          {"confidence", f.value("confidence", 0.0)}});
+                          {"confidence", f.value("confidence", 0.0)},
+                          {"end_of_stream", f.value("end_of_stream", false)}});
       for (const auto& w : f.value("words", json::array())) {
         words.push_back(w);
         if (w.contains("confidence")) {

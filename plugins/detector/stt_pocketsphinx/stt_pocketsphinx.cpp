@@ -21,10 +21,13 @@
 // fixed 100 ms steps from the utterance's first sample, so the same audio gives the same
 // calls and the same words on a quiet machine and a busy one. At the audio's end an open
 // segment waits for the VAD's final mark, which follows its last speech_end (a VAD that sends
-// no such mark leaves it open until the pipeline stops).
+// no such mark leaves it open until the pipeline stops); then it is decoded to its end at once,
+// whatever the audio lacks of its post-roll fed as silence, and its final carries the stream's
+// end mark, so that a turn waiting for these words ends on it.
 #include <vita/vita.hpp>
 
 #include <vita_audio/speech_segments.hpp>
+#include <vita_audio/stream_marks.hpp>
 
 #include <pocketsphinx.h>
 
@@ -86,10 +89,11 @@ class PocketsphinxStt final : public vita::Node {
     c.version = "0.1.0";
     vita::audio::declare_segment_contract(c, "decoded");
     c.output("text", "text",
-             "Partial (final = false) and final transcripts per segment, confidence, start_ns/end_ns in stream time");
+             "Partial (final = false) and final transcripts per segment, confidence, start_ns/end_ns in stream time; "
+             "the final that the stream's end completes carries end: true");
     c.output("transcripts", "record",
-             "Per final: {text, confidence, start_s, end_s, audio_s, decode_s, decode_cpu_s, words: [{word, start_s, end_s, "
-             "confidence}]}");
+             "Per final: {text, confidence, start_s, end_s, audio_s, decode_s, decode_cpu_s, end_of_stream (the audio "
+             "ended before the segment's end and post-roll), words: [{word, start_s, end_s, confidence}]}");
     c.param("model", vita::ParamType::path, "Acoustic model directory")
         .def("/usr/share/pocketsphinx/model/en-us/en-us");
     c.param("dictionary", vita::ParamType::path, "Pronunciation dictionary")
@@ -177,9 +181,13 @@ class PocketsphinxStt final : public vita::Node {
       auto& seg = input_.segments.front();
       std::optional<std::int64_t> end;
       if (seg.end_s) end = std::max(utt_begin_, input_.audio.sample_at(*seg.end_s + post_roll_s_));
+      const bool stream_ended = input_.segments.stream_ended();
       std::int64_t limit = input_.audio.end();
       if (end) {
-        limit = std::min(limit, *end);
+        // After the stream's end, the post-roll that the audio lacks is fed as silence: nothing
+        // more was said, and the decoder hears the last word end as it would before a pause
+        // (the words are those of the same audio with silence after it).
+        limit = stream_ended ? *end : std::min(limit, *end);
       } else {
         // Open: up to what the VAD has settled (nothing without its marks), in whole steps.
         const std::int64_t settled = input_.segments.vad_settles()
@@ -187,16 +195,19 @@ class PocketsphinxStt final : public vita::Node {
                                          : utt_begin_;
         limit = std::min(limit, settled);
       }
-      if (!end || limit < *end) limit = std::max(fed_, utt_begin_ + (limit - utt_begin_) / kFeedStep * kFeedStep);
+      if (!stream_ended && (!end || limit < *end))
+        limit = std::max(fed_, utt_begin_ + (limit - utt_begin_) / kFeedStep * kFeedStep);
       // An endless segment (a noisy room the VAD never leaves) is cut into finals.
       const bool cut = limit - utt_begin_ >= max_segment_;
       if (cut) limit = utt_begin_ + max_segment_;
       feed(ctx, limit);
-      const bool complete = (end && fed_ >= *end) || (input_.segments.stream_ended() && fed_ >= input_.audio.end());
+      const bool complete = (end && fed_ >= *end) || (stream_ended && fed_ >= input_.audio.end());
       if (complete || cut) {
         const double fed_s = static_cast<double>(fed_) / kModelRate;
         const double end_s = complete ? seg.end_s.value_or(fed_s) : fed_s;
-        finish_utterance(ctx, end_s);
+        // Ended by the stream: the audio ran out before the segment's end and post-roll did.
+        const bool by_stream_end = complete && (!end || fed_ > input_.audio.end());
+        finish_utterance(ctx, end_s, by_stream_end, complete && stream_ended && input_.segments.size() == 1);
         if (complete) {
           input_.segments.pop(end_s);
         } else {
@@ -242,6 +253,7 @@ class PocketsphinxStt final : public vita::Node {
       if (partial_interval_ > 0) upto = std::min(upto, next_partial_);
       if (upto > fed_) {
         input_.audio.copy(fed_, upto, scratch_);
+        scratch_.resize(static_cast<std::size_t>(upto - fed_), 0);  // past the stream's end: silence
         const auto t0 = std::chrono::steady_clock::now();
         const double c0 = thread_cpu_s();
         if (ps_process_raw(decoder_.get(), scratch_.data(), scratch_.size(), FALSE, FALSE) < 0)
@@ -273,7 +285,8 @@ class PocketsphinxStt final : public vita::Node {
     ctx.publish("text", t.to_message());
   }
 
-  void finish_utterance(vita::Context& ctx, double end_s) {
+  // `last`: no segment is left and no audio will come; the final carries the stream's end mark.
+  void finish_utterance(vita::Context& ctx, double end_s, bool by_stream_end, bool last) {
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = thread_cpu_s();
     if (ps_end_utt(decoder_.get()) < 0) throw std::runtime_error("pocketsphinx could not end an utterance");
@@ -301,7 +314,9 @@ class PocketsphinxStt final : public vita::Node {
     t.language = language_;
     t.start_ns = to_ns(segment_start_s_);
     t.end_ns = to_ns(end_s);
-    ctx.publish("text", t.to_message());
+    vita::Message final_text = t.to_message();
+    vita::audio::write_mark(final_text, vita::audio::StreamMark{last, ""});
+    ctx.publish("text", std::move(final_text));
 
     nlohmann::json list = nlohmann::json::array();
     for (const auto& w : words)
@@ -314,6 +329,7 @@ class PocketsphinxStt final : public vita::Node {
                 {"audio_s", static_cast<double>(fed_ - utt_begin_) / kModelRate},
                 {"decode_s", std::chrono::duration<double>(decode_time_).count()},
                 {"decode_cpu_s", decode_cpu_s_},
+                {"end_of_stream", by_stream_end},
                 {"words", std::move(list)}};
     ctx.publish("transcripts", r.to_message());
   }

@@ -30,7 +30,9 @@ class Vad final : public vita::Node {
     vita::Contract c("detector.vad", vita::Kind::detector,
                      "Voice activity (energy, speech-band ratio, hang-over, adaptive floor) and end of turn");
     c.input("audio", "audio", "The coachee's audio (any rate >= 8 kHz; channels are averaged)");
-    c.optional_input("text", "text", "Transcripts of the coachee's speech: the turn's text and the mid-sentence rule");
+    c.optional_input("text", "text",
+                     "Transcripts of the coachee's speech: the turn's text and the mid-sentence rule; a final with "
+                     "end: true (the recogniser's end of stream) ends a wait for words at once");
     c.optional_input("spoken", "event", "The robot finished a line: the silence before an answer starts here");
     c.optional_input("playback", "event",
                      "The speaker's playback_start / playback_end: the robot is speaking (barge-in; the echo gate "
@@ -154,6 +156,13 @@ class Vad final : public vita::Node {
       // A recogniser dates its transcripts in stream time; a script or keyboard does not.
       const double end_s = text.end_ns > 0 ? static_cast<double>(text.end_ns) / 1e9 : -1.0;
       turns_->transcript(text.text, end_s);
+      // The recogniser's end mark: it has ended every segment at the audio's end, so no
+      // other words are coming for the turn, whatever they cover.
+      const auto mark = vita::audio::read_mark(in.message);
+      if (mark.end && mark.utterance.empty()) {
+        recogniser_ended_ = true;
+        turns_->stop_waiting();
+      }
       if (holding_ && !turns_->waiting_for_transcript(now_s())) release(ctx);
       return;
     }
@@ -266,7 +275,7 @@ class Vad final : public vita::Node {
       publish_mark(ctx, now_s(), true);
     }
     // Speech that ran to the end of the audio still gets its words before the turn ends.
-    if (end_of_turns_ && turns_->transcript_pending()) {
+    if (end_of_turns_ && turns_->transcript_pending() && !recogniser_ended_) {
       if (!holding_) hold(ctx);
       end_after_release_ = true;
       return;
@@ -404,7 +413,7 @@ class Vad final : public vita::Node {
   bool end_of_turns_ = true, end_of_input_ = true, publish_frames_ = false, ended_ = false;
   double settled_interval_s_ = 0.1, last_mark_s_ = -1e9;
   std::chrono::milliseconds wait_for_transcript_{0};
-  bool holding_ = false, end_after_release_ = false, flushed_ = false;
+  bool holding_ = false, end_after_release_ = false, flushed_ = false, recogniser_ended_ = false;
   int hold_timer_ = -1;
   std::deque<vita::Message> held_;
   bool barge_in_ = true, echo_gate_on_ = true, barged_in_turn_ = false;

@@ -82,6 +82,7 @@ class SegmentQueue {
   bool vad_ended() const { return vad_ended_; }
 
   bool empty() const { return pending_.empty(); }
+  std::size_t size() const { return pending_.size(); }
   SpeechSegment& front() { return pending_.front(); }
   // The front segment has been transcribed up to `end_s`.
   void pop(double end_s);
