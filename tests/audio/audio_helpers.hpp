@@ -93,6 +93,20 @@ inline Span loud_span(const std::vector<float>& samples, int rate, double thresh
   return span;
 }
 
+// `x` up to `trailing_s` after its last sample louder than -60 dBFS (under the quietest speech
+// flite makes): a recording trimmed right after the speech. Silence is added when the
+// recording has less than that after its last sound.
+inline std::vector<float> trim_after_speech(const std::vector<float>& x, int rate, double trailing_s) {
+  constexpr float kSilent = 0.001f;
+  std::size_t last = x.size();
+  while (last > 0 && std::abs(x[last - 1]) <= kSilent) --last;
+  REQUIRE(last > 0);
+  const std::size_t keep = std::min(x.size(), last + static_cast<std::size_t>(std::lround(trailing_s * rate)));
+  std::vector<float> out(x.begin(), x.begin() + static_cast<std::ptrdiff_t>(keep));
+  append(out, silence(rate, trailing_s - static_cast<double>(keep - last) / rate));
+  return out;
+}
+
 inline std::string pipeline_header(const std::string& name) {
   return "[pipeline]\nname = \"" + name + "\"\nplugin_paths = [\"" + std::string(VITA_PLUGIN_DIR) +
          "\"]\nlog_level = \"warn\"\n\n";

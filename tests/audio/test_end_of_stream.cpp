@@ -20,23 +20,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// |sample| at or below this is silence: about -60 dBFS, under the quietest speech flite makes
-// and above the dither a resampler leaves.
-constexpr float kSilent = 0.001f;
 // detector.stt_pocketsphinx's default post_roll_ms: the audio decoded after the end of speech.
 constexpr double kPostRollS = 0.15;
-
-// The samples up to `trailing_s` after the last one louder than kSilent.
-std::vector<float> trim_after_speech(const std::vector<float>& x, int rate, double trailing_s) {
-  std::size_t last = x.size();
-  while (last > 0 && std::abs(x[last - 1]) <= kSilent) --last;
-  REQUIRE(last > 0);
-  const std::size_t keep = std::min(x.size(), last + static_cast<std::size_t>(std::lround(trailing_s * rate)));
-  std::vector<float> out(x.begin(), x.begin() + static_cast<std::ptrdiff_t>(keep));
-  // flite pads its output with silence; a trim longer than that still ends `trailing_s` after.
-  audio_test::append(out, audio_test::silence(rate, trailing_s - static_cast<double>(keep - last) / rate));
-  return out;
-}
 
 std::vector<float> padded(std::vector<float> x, int rate) {
   audio_test::append(x, audio_test::silence(rate, 1.0));
@@ -85,7 +70,7 @@ TEST_CASE("speech that runs to the end of the file, or nearly, is transcribed at
     const auto said = audio_test::flite_say(dir / (voice + ".wav"), sentence, voice);
     for (const double trailing_s : {0.0, 0.1, 0.3}) {
       INFO("voice " << voice << ", " << trailing_s << " s after the speech: \"" << sentence << "\"");
-      const auto trimmed = trim_after_speech(said.samples, said.rate, trailing_s);
+      const auto trimmed = audio_test::trim_after_speech(said.samples, said.rate, trailing_s);
       const std::string name = voice + "-" + std::to_string(static_cast<int>(trailing_s * 10));
       const json cut = transcribe(audio_test::write_wav(dir / (name + ".wav"), said.rate, trimmed));
       const json reference = transcribe(audio_test::write_wav(dir / (name + "-padded.wav"), said.rate, padded(trimmed, said.rate)));

@@ -101,6 +101,8 @@ std::vector<json> run(const TempDir& dir, const FakeOpenAiServer& server, const 
   INFO(r.out);
   REQUIRE(r.status == 0);
   CHECK(r.out.find(kKey) == std::string::npos);  // never in the logs
+  // Every turn got its final; none ended because the VAD's wait for it ran out.
+  CHECK(r.out.find("no final transcript") == std::string::npos);
   return audio_test::read_records(out);
 }
 
@@ -244,4 +246,51 @@ TEST_CASE("vita transcribe --backend openai asks the server named by --url", "[o
   CHECK(out["speech_s"].get<double>() == Approx(spoken.speech_s[0]).epsilon(0.10));
   REQUIRE(server.requests().size() == 1);
   CHECK(form_parts(server.requests()[0]).at("model").value == "whisper-large");
+}
+
+// The end of the stream flushes this recogniser too: speech that runs to the end of the file,
+// or nearly, is sent with what audio there is, and its words end the turn at once.
+TEST_CASE("detector.stt_openai sends the speech buffered when the stream ends and its words end the turn",
+          "[openai][stt][end_of_stream][flite]") {
+  FakeOpenAiServer server;
+  server.require_key(kKey);
+  EnvVar key("VITA_TEST_STT_KEY", kKey);
+  TempDir dir;
+  std::size_t sent = 0;
+  for (const std::string voice : {"rms", "slt", "awb", "kal"}) {
+    const auto said = audio_test::flite_say(dir / "said.wav", "Last week I planted tomatoes in the garden.", voice);
+    for (const double trailing_s : {0.0, 0.1, 0.3}) {
+      INFO("voice " << voice << ", " << trailing_s << " s after the speech");
+      const auto trimmed = audio_test::trim_after_speech(said.samples, said.rate, trailing_s);
+      const double audio_s = static_cast<double>(trimmed.size()) / said.rate;
+      const std::string reply = voice + " planted tomatoes " + std::to_string(static_cast<int>(trailing_s * 10));
+      server.enqueue("/v1/audio/transcriptions", verbose(reply, -0.2));
+      const auto records = run(dir, server, audio_test::write_wav(dir / "trimmed.wav", said.rate, trimmed), "");
+
+      const auto requests = server.requests();
+      REQUIRE(requests.size() == sent + 1);  // the one segment, sent once
+      ++sent;
+      const auto turns = audio_test::with_label(records, "end_of_turn");
+      REQUIRE(turns.size() == 1);
+      const json& turn = turns[0]["body"]["data"];
+      CHECK(turn["text"] == reply);
+      CHECK(turn["at_end_of_audio"] == true);
+      const auto texts = of_type(records, "text");
+      REQUIRE(texts.size() == 1);
+      const auto details = of_type(records, "record");
+      REQUIRE(details.size() == 1);
+      const json& f = details[0]["body"]["fields"];
+      // Sent from the pre-roll before the onset; up to the post-roll after the speech, or to the
+      // end of the audio when that comes first, which is then the stream's end doing.
+      const double from_s = std::max(0.0, turn["start_s"].get<double>() - 0.2);
+      const double to_s = std::min(audio_s, turn["end_s"].get<double>() + 0.15);
+      const std::string& wav = form_parts(requests.back()).at("file").value;
+      CHECK(static_cast<double>(wav.size() - 44) / 2.0 / 16000.0 == Approx(to_s - from_s).margin(0.002));
+      const bool past_end = turn["end_s"].get<double>() + 0.15 > audio_s + 0.002;
+      if (past_end || turn["end_s"].get<double>() + 0.15 < audio_s - 0.002) CHECK(f["end_of_stream"] == past_end);
+      if (trailing_s == 0.0) CHECK(f["end_of_stream"] == true);
+      // A segment the stream's end completed: its final passes the end on, for a turn waiting.
+      if (f["end_of_stream"] == true) CHECK(texts[0]["body"].value("end", false));
+    }
+  }
 }

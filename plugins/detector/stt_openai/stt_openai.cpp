@@ -12,6 +12,7 @@
 
 #include <vita_audio/encoded_audio.hpp>
 #include <vita_audio/speech_segments.hpp>
+#include <vita_audio/stream_marks.hpp>
 #include <vita_openai/api.hpp>
 #include <vita_openai/endpoint_params.hpp>
 #include <vita_openai/http.hpp>
@@ -33,10 +34,12 @@ class OpenAiStt final : public vita::Node {
                      "Speech recognition of the VAD's segments by an OpenAI-compatible /audio/transcriptions server");
     c.version = "0.1.0";
     vita::audio::declare_segment_contract(c, "sent");
-    c.output("text", "text", "One final transcript per segment, start_ns/end_ns in stream time (\"\" when it failed)");
+    c.output("text", "text",
+             "One final transcript per segment, start_ns/end_ns in stream time (\"\" when it failed); the last one of "
+             "an ended stream carries end: true");
     c.output("transcripts", "record",
-             "Per final: {text, confidence, start_s, end_s, audio_s, request_s, words [{word, start_s, end_s}], "
-             "error}");
+             "Per final: {text, confidence, start_s, end_s, audio_s, request_s, end_of_stream (the audio ended before "
+             "the segment's end and post-roll), words [{word, start_s, end_s}], error}");
     vita::openai::declare_endpoint_params(c, "http://127.0.0.1:8080/v1");
     c.param("model", vita::ParamType::string, "Transcription model (whisper-1, a local server's model name)")
         .def("whisper-1");
@@ -88,18 +91,21 @@ class OpenAiStt final : public vita::Node {
     while (!input_.segments.empty()) {
       auto& seg = input_.segments.front();
       const double available_s = input_.audio.end_s();
+      // The last segment of an ended stream: its final carries the stream's end mark.
+      const bool last = input_.segments.stream_ended() && input_.segments.size() == 1;
       if (seg.end_s && available_s >= *seg.end_s + post_roll_s_ - 1e-9) {
-        transcribe(ctx, seg.start_s, *seg.end_s);
+        transcribe(ctx, seg.start_s, *seg.end_s, false, last);
         input_.segments.pop(*seg.end_s);
       } else if (seg.end_s && input_.segments.stream_ended()) {
-        transcribe(ctx, seg.start_s, *seg.end_s);
+        // The stream ended before the segment's end and post-roll: what audio there is goes.
+        transcribe(ctx, seg.start_s, *seg.end_s, true, last);
         input_.segments.pop(*seg.end_s);
       } else if ((seg.end_s ? available_s : std::min(available_s, input_.segments.settled_s())) - seg.start_s >=
                  max_segment_s_) {
         // An endless segment (a noisy room the VAD never leaves) goes in pieces, once the VAD
         // has settled that it goes on that long (its end may merely be late).
         const double cut = seg.start_s + max_segment_s_;
-        transcribe(ctx, seg.start_s, cut);
+        transcribe(ctx, seg.start_s, cut, false, false);
         seg.start_s = cut;
       } else {
         break;
@@ -110,7 +116,7 @@ class OpenAiStt final : public vita::Node {
     input_.audio.trim(input_.audio.sample_at(needed));
   }
 
-  void transcribe(vita::Context& ctx, double start_s, double end_s) {
+  void transcribe(vita::Context& ctx, double start_s, double end_s, bool by_stream_end, bool last) {
     input_.audio.copy(input_.audio.sample_at(std::max(0.0, start_s - pre_roll_s_)), input_.audio.sample_at(end_s + post_roll_s_), pcm_);
     std::vector<oa::FormField> fields = {{"file", vita::audio::wav_bytes(pcm_, input_.audio.rate()), "speech.wav", "audio/wav"},
                                          {"model", model_, "", ""},
@@ -153,7 +159,9 @@ class OpenAiStt final : public vita::Node {
     text.language = language_;
     text.start_ns = static_cast<std::int64_t>(std::llround(start_s * 1e9));
     text.end_ns = static_cast<std::int64_t>(std::llround(end_s * 1e9));
-    ctx.publish("text", text.to_message());
+    vita::Message final_text = text.to_message();
+    vita::audio::write_mark(final_text, vita::audio::StreamMark{last, ""});
+    ctx.publish("text", std::move(final_text));
 
     // Word times come relative to the file sent, which starts pre_roll before the segment.
     const double file_start_s = static_cast<double>(input_.audio.sample_at(std::max(0.0, start_s - pre_roll_s_))) / input_.audio.rate();
@@ -167,6 +175,7 @@ class OpenAiStt final : public vita::Node {
                 {"end_s", end_s},
                 {"audio_s", static_cast<double>(pcm_.size()) / input_.audio.rate()},
                 {"request_s", request_s},
+                {"end_of_stream", by_stream_end},
                 {"words", std::move(words)}};
     if (!error.empty()) r.fields["error"] = error;
     ctx.publish("transcripts", r.to_message());
