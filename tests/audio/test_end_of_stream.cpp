@@ -205,3 +205,92 @@ TEST_CASE("detector.vad ends the turn waiting for its words on the recogniser's 
       }
   }
 }
+
+// A spoken session driven by a recording (sensor.audio_file -> detector.vad and the recogniser
+// -> the session's coachee/end_of_turn, with detector.speech_features for each turn), whose
+// last answer stops right after its speech: the session still records that answer, its words
+// and its features, and then ends at the end of the input.
+TEST_CASE("an audio-driven session whose last answer is trimmed right after the speech records that answer",
+          "[audio][session][end_of_stream][flite]") {
+  TempDir dir;
+  const std::vector<std::string> answers = {"I went to the lake with my parents on Saturday.",
+                                            "We had a picnic and the weather was lovely."};
+  std::vector<float> x;
+  int rate = 16000;
+  for (std::size_t i = 0; i < answers.size(); ++i) {
+    const auto said = audio_test::flite_say(dir / "answer.wav", answers[i], "rms");
+    rate = said.rate;
+    audio_test::append(x, audio_test::silence(rate, 1.5));
+    audio_test::append(x, i + 1 < answers.size() ? said.samples : audio_test::trim_after_speech(said.samples, rate, 0.0));
+  }
+  const auto wav = audio_test::write_wav(dir / "answers.wav", rate, x);
+  // What PocketSphinx hears in the same answers with a second of silence after the last.
+  const json reference = transcribe(audio_test::write_wav(dir / "answers-padded.wav", rate, padded(x, rate)));
+  REQUIRE(reference["segments"].size() == answers.size());
+
+  const fs::path configs = fs::path(VITA_SOURCE_DIR) / "configs";
+  const auto robot = dir.write(
+      "robot.toml",
+      "[[node]]\nid = \"robot\"\nplugin = \"actuator.console\"\ninputs = { utterance = \"tree/say\" }\n\n"
+      "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" + wav.string() +
+          "\", realtime = false, stop_at_end = false }\n\n"
+          "[[node]]\nid = \"stt\"\nplugin = \"detector.stt_pocketsphinx\"\n"
+          "inputs = { audio = { from = \"mic/audio\", queue = 4096, policy = \"block\" }, "
+          "vad = { from = \"coachee/events\", queue = 256, policy = \"block\" } }\n\n"
+          "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\nparams = { wait_for_transcript_ms = 60000 }\n"
+          "inputs = { audio = { from = \"mic/audio\", queue = 64, policy = \"block\" }, "
+          "text = { from = \"stt/text\", queue = 256 } }\n\n"
+          "[[node]]\nid = \"features\"\nplugin = \"detector.speech_features\"\nparams = { publish_frames = false }\n"
+          "inputs = { audio = { from = \"mic/audio\", queue = 4096, policy = \"block\" }, "
+          "turns = { from = \"coachee/end_of_turn\", queue = 64, policy = \"block\" } }\n\n"
+          "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + (dir / "rec.jsonl").string() +
+          "\" }\ninputs = { in = [{ from = \"features/turn\", queue = 64, policy = \"block\" }, "
+          "{ from = \"coachee/end_of_turn\", queue = 64, policy = \"block\" }] }\n\n"
+          "[wire.session]\nspeech_features = { from = \"features/turn\", queue = 64, policy = \"block\" }\n");
+  const auto pipeline = dir.write(
+      "session.toml", "include = [\"" + (configs / "parts/session-nodes.toml").string() + "\", \"" +
+                          (configs / "parts/session-tree.toml").string() + "\", \"" +
+                          (configs / "policies/scripted.toml").string() + "\", \"" + robot.string() +
+                          "\"]\n\n[pipeline]\nname = \"recorded-answers\"\nlog_level = \"warn\"\nplugin_paths = [\"" +
+                          std::string(VITA_PLUGIN_DIR) + "\"]\n");
+  const auto r = audio_test::vita_run(pipeline, "--coachee A01 --week 1 --set " +
+                                                    vita::test::shell_quote("session.records=\"" + (dir / "records").string() + "\""));
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  CHECK(r.out.find("no final transcript") == std::string::npos);
+
+  std::vector<fs::path> sessions;
+  for (const auto& e : fs::directory_iterator(dir / "records" / "A01")) sessions.push_back(e.path());
+  REQUIRE(sessions.size() == 1);
+  std::ifstream meta_in(sessions[0] / "session.json");
+  CHECK(json::parse(meta_in)["end_reason"] == "end_of_input");
+  std::vector<json> turns;
+  std::ifstream in(sessions[0] / "turns.jsonl");
+  for (std::string line; std::getline(in, line);) turns.push_back(json::parse(line));
+  REQUIRE(turns.size() == answers.size());  // the last answer too
+  for (std::size_t i = 0; i < turns.size(); ++i) {
+    INFO("answer " << i + 1 << ": \"" << answers[i] << "\", recorded \"" << turns[i]["coachee_text"].get<std::string>()
+                   << "\", padded \"" << reference["segments"][i]["text"].get<std::string>() << "\"");
+    CHECK(turns[i]["measured"] == "audio");
+    const auto heard = audio_test::normalised_words(turns[i]["coachee_text"].get<std::string>());
+    REQUIRE_FALSE(heard.empty());
+    CHECK(wer(audio_test::normalised_words(reference["segments"][i]["text"].get<std::string>()), heard) <= 0.25);
+  }
+  // One turn each in the VAD's end_of_turn and in the features' functionals, the last ones
+  // flushed by the end of the audio. (Whether a turn's features reach its line of turns.jsonl
+  // is a race here: this robot says its lines at once, and the session writes a line without
+  // them when the next turn or the end comes first.)
+  const auto records = audio_test::read_records(dir / "rec.jsonl");
+  const auto ends = audio_test::with_label(records, "end_of_turn");
+  REQUIRE(ends.size() == answers.size());
+  CHECK(ends.back()["body"]["data"]["at_end_of_audio"] == true);
+  const auto features = audio_test::with_label(records, "speech_features");
+  REQUIRE(features.size() == answers.size());
+  for (std::size_t i = 0; i < features.size(); ++i) {
+    const json& f = features[i]["body"]["data"];
+    CHECK(f["end_s"] == ends[i]["body"]["data"]["end_s"]);
+    CHECK(f["frames"].get<int>() > 100);
+    if (turns[i]["speech_features"].is_object()) CHECK(turns[i]["speech_features"]["end_s"] == f["end_s"]);
+  }
+  CHECK(audio_test::with_label(records, "end_of_input").size() == 1);
+}
