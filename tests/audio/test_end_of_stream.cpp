@@ -12,6 +12,7 @@
 #include <vita_audio/stream_marks.hpp>
 #include <vita_test/plugin_node.hpp>
 
+#include <algorithm>
 #include <iostream>
 
 using audio_test::json;
@@ -292,5 +293,10 @@ TEST_CASE("an audio-driven session whose last answer is trimmed right after the 
     CHECK(f["frames"].get<int>() > 100);
     if (turns[i]["speech_features"].is_object()) CHECK(turns[i]["speech_features"]["end_s"] == f["end_s"]);
   }
-  CHECK(audio_test::with_label(records, "end_of_input").size() == 1);
+  // Each passed the end on once, after its last turn.
+  std::vector<std::string> ended_by;
+  for (const auto& e : audio_test::with_label(records, "end_of_input")) ended_by.push_back(e["source"].get<std::string>());
+  std::sort(ended_by.begin(), ended_by.end());
+  CHECK(ended_by == std::vector<std::string>{"coachee/end_of_turn", "features/turn"});
+  CHECK(records.back()["body"]["label"] == "end_of_input");
 }

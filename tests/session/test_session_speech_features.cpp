@@ -57,6 +57,14 @@ struct SessionUnderTest {
     node->on_message(ctx, vita::Input{"speech_features", m});
   }
 
+  // detector.speech_features' end_of_input, after its last turn.
+  void features_ended() {
+    vita::msg::Event e;
+    e.label = "end_of_input";
+    const vita::Message m = e.to_message();
+    node->on_message(ctx, vita::Input{"speech_features", m});
+  }
+
   std::vector<json> lines() const { return vita::test::turns_of(record); }
 };
 
@@ -136,4 +144,25 @@ TEST_CASE("without a features node a turn measured from audio is written at once
   const auto lines = s.lines();
   REQUIRE(lines.size() == 1);
   CHECK_FALSE(lines[0].contains("speech_features"));
+}
+
+TEST_CASE("after the features node's end_of_input no line waits for features", "[session][speech_features][end_of_stream]") {
+  TempDir dir;
+  SessionUnderTest s(dir.path() / "records");
+  s.features(1, 1.0, 3.0, 0.5);
+  s.observe(std::make_pair(1.0, 3.0));
+  s.call("record_turn", {{"action", {{"action", "follow_up"}}}});
+  // The last answer's features never come (the audio ended before it could be summarised):
+  // its line waits, until the end of the features says no more will come.
+  s.observe(std::make_pair(5.0, 7.5));
+  s.call("record_turn", {{"action", {{"action", "summarise"}}}});
+  REQUIRE(s.lines().size() == 1);
+  s.features_ended();
+  auto lines = s.lines();
+  REQUIRE(lines.size() == 2);
+  CHECK(lines[1]["speech_features"].is_null());
+  // A turn recorded after it is written at once.
+  s.observe(std::make_pair(9.0, 10.0));
+  s.call("record_turn", {{"action", {{"action", "summarise"}}}});
+  CHECK(s.lines().size() == 3);
 }

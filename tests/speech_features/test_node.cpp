@@ -68,10 +68,25 @@ class FeaturesNode {
     e.data = {{"start_s", start_s}, {"end_s", end_s}, {"speech_s", end_s - start_s}};
     node_->on_message(ctx, vita::Input{"turns", e.to_message(), 0});
   }
+  // detector.vad's end_of_input, which follows its last turn.
+  void end_of_input() {
+    vita::msg::Event e;
+    e.label = "end_of_input";
+    node_->on_message(ctx, vita::Input{"turns", e.to_message(), 0});
+  }
   void stop() { node_->stop(ctx); }
-  std::vector<json> turns() const {
+  std::vector<json> turns() const { return labelled("speech_features"); }
+  std::vector<json> labelled(const std::string& label) const {
     std::vector<json> out;
-    for (const auto& m : ctx.on("turn")) out.push_back(vita::msg::Event::from_message(m).data);
+    for (const auto& m : ctx.on("turn")) {
+      const auto e = vita::msg::Event::from_message(m);
+      if (e.label == label) out.push_back(e.data);
+    }
+    return out;
+  }
+  std::vector<std::string> turn_labels() const {
+    std::vector<std::string> out;
+    for (const auto& m : ctx.on("turn")) out.push_back(vita::msg::Event::from_message(m).label);
     return out;
   }
   KeepingContext ctx;
@@ -160,4 +175,29 @@ TEST_CASE("detector.speech_features: at stop, the last frame, second and waiting
   CHECK(node.ctx.on("frames").empty());
   CHECK(node.ctx.on("seconds").size() == 2);
   REQUIRE(node.turns().size() == 1);
+}
+
+TEST_CASE("detector.speech_features: after the audio's end and the VAD's end_of_input, end_of_input follows the last turn",
+          "[speech_features][node][end_of_stream]") {
+  SECTION("the VAD's end comes after the audio's") {
+    FeaturesNode node(json{{"publish_frames", false}});
+    node.audio(speech_test::tone(200.0, 1.5, 0.3), 16000, 1, true);
+    CHECK(node.ctx.on("seconds").size() == 2);  // the last, partial second at the end mark
+    node.turn(0.5, 1.5);  // a turn ending at the audio's end
+    CHECK(node.turn_labels() == std::vector<std::string>{"speech_features"});
+    node.end_of_input();
+    CHECK(node.turn_labels() == std::vector<std::string>{"speech_features", "end_of_input"});
+    CHECK(node.labelled("end_of_input")[0]["turns"] == 1);
+    node.stop();
+    CHECK(node.turn_labels().size() == 2);  // passed on once
+  }
+  SECTION("the VAD's end comes before the audio has been analysed: the turn and the end wait for it") {
+    FeaturesNode node(json{{"publish_frames", false}});
+    node.audio(speech_test::tone(200.0, 1.0, 0.3), 16000, 1);
+    node.turn(0.5, 1.5);
+    node.end_of_input();
+    CHECK(node.turn_labels().empty());
+    node.audio(speech_test::tone(200.0, 0.5, 0.3), 16000, 1, true);
+    CHECK(node.turn_labels() == std::vector<std::string>{"speech_features", "end_of_input"});
+  }
 }

@@ -73,13 +73,19 @@ TEST_CASE("sensor.audio_file -> detector.vad -> detector.speech_features on flit
   for (std::size_t i = 0; i < seconds.size(); ++i) CHECK(seconds[i]["body"]["values"]["t_s"] == static_cast<double>(i));
   CHECK(seconds[0]["body"]["values"]["frames"] == 100.0);
 
-  // One functional summary per end of turn, over the span the VAD measured.
-  const auto turns = from_source(records, "features/turn");
-  std::vector<json> ends;
+  // One functional summary per end of turn, over the span the VAD measured, and the VAD's
+  // end_of_input passed on after the last.
+  const auto on_turn = from_source(records, "features/turn");
+  REQUIRE(!on_turn.empty());
+  CHECK(on_turn.back()["body"]["label"] == "end_of_input");
+  std::vector<json> turns, ends;
+  for (const auto& e : on_turn)
+    if (e["body"]["label"] == "speech_features") turns.push_back(e);
   for (const auto& e : from_source(records, "vad/end_of_turn"))
     if (e["body"]["label"] == "end_of_turn") ends.push_back(e);
   REQUIRE(ends.size() == 2);
   REQUIRE(turns.size() == 2);
+  CHECK(on_turn.size() == 3);
   std::vector<double> f0;
   for (std::size_t i = 0; i < 2; ++i) {
     INFO("turn " << i + 1);

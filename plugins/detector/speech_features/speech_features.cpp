@@ -38,7 +38,7 @@ class SpeechFeatures final : public vita::Node {
     c.input("audio", "audio", "The coachee's audio (any rate; channels are averaged; resampled to 16 kHz)");
     c.optional_input("turns", "event",
                      "end_of_turn events of detector.vad ({start_s, end_s} in stream seconds): one functional "
-                     "summary per turn");
+                     "summary per turn; its end_of_input is passed on");
     c.output("frames", "features",
              "Per 10 ms frame: frameTime (s) and the 25 LLDs named as openSMILE's LLD CSV (Loudness_sma3, ...)");
     c.output("seconds", "features",
@@ -46,7 +46,8 @@ class SpeechFeatures final : public vita::Node {
              "voiced-only ones, <LLD>_stddev");
     c.output("turn", "event",
              "speech_features per turn: data {turn, start_s, end_s, frames, voiced_frames, features: {name: "
-             "value}} (openSMILE functional names)");
+             "value}} (openSMILE functional names); end_of_input {turns} after the last, once the audio and the "
+             "VAD's turns have ended");
     c.param("publish_frames", vita::ParamType::boolean, "Publish every 10 ms frame on `frames`").def(true);
     c.param("publish_seconds", vita::ParamType::boolean, "Publish the per-second summaries on `seconds`").def(true);
     c.param("voicing_threshold", vita::ParamType::number,
@@ -90,6 +91,12 @@ class SpeechFeatures final : public vita::Node {
   void on_message(vita::Context& ctx, const vita::Input& in) override {
     if (in.port == "turns") {
       const auto e = vita::msg::Event::from_message(in.message);
+      if (e.label == "end_of_input") {
+        // No turn follows: once the audio has ended and every turn is summarised, say so.
+        turns_ended_ = true;
+        pass_end(ctx);
+        return;
+      }
       if (e.label != "end_of_turn") return;
       PendingTurn t;
       t.start_s = e.data.value("start_s", 0.0);
@@ -151,6 +158,20 @@ class SpeechFeatures final : public vita::Node {
     seconds_.finish(seconds_out_);
     publish_seconds(ctx);
     summarise_ready(ctx, true);
+    pass_end(ctx);
+  }
+
+  // After the VAD's end_of_input and the audio's end, with every turn summarised: end_of_input
+  // on `turn`, behind the last functionals, so that a consumer waiting for a turn's features
+  // (utility.session) knows that no more are coming.
+  void pass_end(vita::Context& ctx) {
+    if (!turns_ended_ || !ended_ || end_passed_) return;
+    summarise_ready(ctx, true);
+    end_passed_ = true;
+    vita::msg::Event e;
+    e.label = "end_of_input";
+    e.data = {{"turns", turns_}};
+    ctx.publish("turn", e.to_message());
   }
 
   void handle_frames(vita::Context& ctx) {
@@ -224,7 +245,7 @@ class SpeechFeatures final : public vita::Node {
   std::size_t history_frames_ = 30000;
   std::deque<PendingTurn> pending_;
   long long turns_ = 0;
-  bool publish_frames_ = true, publish_seconds_ = true, ended_ = false;
+  bool publish_frames_ = true, publish_seconds_ = true, ended_ = false, turns_ended_ = false, end_passed_ = false;
 };
 
 }  // namespace

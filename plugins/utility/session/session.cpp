@@ -140,7 +140,8 @@ class Session final : public vita::Node {
     c.optional_input("log", "any", "Anything else to keep in events.jsonl");
     c.optional_input("speech_features", "event",
                      "detector.speech_features' `turn` events (speech_features per end of turn): each goes into its "
-                     "turn's line of turns.jsonl, matched by the turn's start_s and end_s");
+                     "turn's line of turns.jsonl, matched by the turn's start_s and end_s; after its end_of_input no "
+                     "line waits for them");
     c.output("alert", "event", "label alert: flagged coachee input, for the researcher");
     c.output("baseline", "event",
              "label valence_baseline, once per session when the baseline span is over: {min, max, samples, span_s}");
@@ -194,6 +195,11 @@ class Session final : public vita::Node {
     } else if (in.port == "speech_features") {
       const auto e = vita::msg::Event::from_message(in.message);
       if (e.label == "speech_features") take_speech_features(ctx, e.data);
+      if (e.label == "end_of_input") {
+        // The features node has summarised its last turn: a line still waiting goes now.
+        features_ended_ = true;
+        write_held_line(ctx);
+      }
     }
     log_event(in.message);
   }
@@ -353,7 +359,7 @@ class Session final : public vita::Node {
     ++turn_;
     if (span && attach_speech_features(line, *span)) {
       write_line(line);
-    } else if (span && features_wired_ && features_wait_.count() > 0) {
+    } else if (span && features_wired_ && !features_ended_ && features_wait_.count() > 0) {
       // The features node is still summarising this turn (it needs the audio past its end):
       // the line waits for them, bounded, and goes before any later line in any case.
       held_line_ = std::move(line);
@@ -537,6 +543,7 @@ class Session final : public vita::Node {
   json held_line_;                            // a recorded turn's line waiting for its features
   Span held_span_;
   int held_timer_ = -1;
+  bool features_ended_ = false;               // the features node's end_of_input came
   bool features_wired_ = false;
   std::vector<int> counts_ = {0, 0, 0};
   int ruptures_ = 0, ruptures_since_repair_ = 0;
