@@ -149,20 +149,21 @@ TEST_CASE("without a features node a turn measured from audio is written at once
 TEST_CASE("after the features node's end_of_input no line waits for features", "[session][speech_features][end_of_stream]") {
   TempDir dir;
   SessionUnderTest s(dir.path() / "records");
+  const auto answer = [&](double start_s, double end_s) {
+    s.observe(std::make_pair(start_s, end_s));
+    s.call("record_turn", {{"action", {{"action", "summarise"}}}});
+  };
   s.features(1, 1.0, 3.0, 0.5);
-  s.observe(std::make_pair(1.0, 3.0));
-  s.call("record_turn", {{"action", {{"action", "follow_up"}}}});
+  answer(1.0, 3.0);
   // The last answer's features never come (the audio ended before it could be summarised):
   // its line waits, until the end of the features says no more will come.
-  s.observe(std::make_pair(5.0, 7.5));
-  s.call("record_turn", {{"action", {{"action", "summarise"}}}});
+  answer(5.0, 7.5);
   REQUIRE(s.lines().size() == 1);
   s.features_ended();
-  auto lines = s.lines();
+  const auto lines = s.lines();
   REQUIRE(lines.size() == 2);
   CHECK(lines[1]["speech_features"].is_null());
   // A turn recorded after it is written at once.
-  s.observe(std::make_pair(9.0, 10.0));
-  s.call("record_turn", {{"action", {{"action", "summarise"}}}});
+  answer(9.0, 10.0);
   CHECK(s.lines().size() == 3);
 }
