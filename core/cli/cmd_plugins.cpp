@@ -56,7 +56,17 @@ int cmd_plugins(const Args& args) {
            << "    file: " << lib->path().string() << "\n";
       if (!c.inputs.empty()) text << "    inputs:\n" << describe_ports(c.inputs, true);
       if (!c.outputs.empty()) text << "    outputs:\n" << describe_ports(c.outputs, false);
-      for (const auto& s : c.offers) text << "    offers " << s.name << "(" << s.request_type << ") -> " << s.reply_type << "\n";
+      for (const auto& s : c.offers) {
+        text << "    offers " << s.name << "(" << s.request_type << ") -> " << s.reply_type << "\n";
+        auto values = [&](const char* what, const vita::FieldValues& v) {
+          if (!v.declared()) return;
+          text << "      " << what << " " << v.field << ":";
+          for (const auto& x : v.values) text << " " << x;
+          text << "\n";
+        };
+        values("accepts", s.accepts);
+        values("returns", s.returns);
+      }
       for (const auto& s : c.calls) text << "    calls  " << s.name << "(" << s.request_type << ") -> " << s.reply_type << "\n";
       if (!c.params.empty()) text << "    params:\n";
       for (const auto& p : c.params) {

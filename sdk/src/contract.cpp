@@ -62,6 +62,10 @@ std::string_view to_string(ParamType type) {
   return "unknown";
 }
 
+bool FieldValues::allows(std::string_view value) const {
+  return !declared() || std::find(values.begin(), values.end(), value) != values.end();
+}
+
 const PortSpec* Contract::find_input(std::string_view port) const { return find_named(inputs, port); }
 const PortSpec* Contract::find_output(std::string_view port) const { return find_named(outputs, port); }
 const ServiceSpec* Contract::find_offer(std::string_view s) const { return find_named(offers, s); }
@@ -81,9 +85,14 @@ nlohmann::json to_json(const Contract& c) {
   };
   auto services = [](const std::vector<ServiceSpec>& list) {
     json out = json::array();
-    for (const auto& s : list)
-      out.push_back({{"name", s.name}, {"request", s.request_type}, {"reply", s.reply_type},
-                     {"doc", s.doc}, {"required", s.required}});
+    auto values = [](const FieldValues& v) { return json{{"field", v.field}, {"values", v.values}}; };
+    for (const auto& s : list) {
+      json e = {{"name", s.name}, {"request", s.request_type}, {"reply", s.reply_type},
+                {"doc", s.doc}, {"required", s.required}};
+      if (s.accepts.declared()) e["accepts"] = values(s.accepts);
+      if (s.returns.declared()) e["returns"] = values(s.returns);
+      out.push_back(e);
+    }
     return out;
   };
   json params = json::array();

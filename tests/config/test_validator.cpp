@@ -450,3 +450,110 @@ TEST_CASE("the fixture pipeline with includes validates cleanly", "[config][vali
   CHECK(v.nodes.at("typed").params.get<std::string>("model") == (dir / "models/typed.bin").string());
   CHECK(v.tree_outputs.at("say") == "text");
 }
+
+TEST_CASE("a service's accepted values are checked against every value the tree can send it",
+          "[config][validator][accepts]") {
+  // test.decided_language accepts action summarise, follow_up, new_episode or repair;
+  // test.chooser says its decisions carry summarise, follow_up or celebrate.
+  TempDir tmp;
+  auto c = check(tmp, "kinds.toml", R"([blackboard]
+start_kind = "first_question"
+
+[[node]]
+id = "language"
+plugin = "test.decided_language"
+
+[[node]]
+id = "policy"
+plugin = "test.chooser"
+
+[tree]
+root = "flow"
+
+[tree.nodes.flow]
+type = "Sequence"
+children = ["literal_ok", "literal_bad", "set_ok", "set_bad", "by_key", "decide", "by_decision",
+            "by_initial", "set_line", "by_nested", "in_text"]
+
+[tree.nodes.literal_ok]
+type = "CallService"
+service = "language/generate"
+body = { fields = { action = "summarise" } }
+
+[tree.nodes.literal_bad]
+type = "CallService"
+service = "language/generate"
+body = { fields = { action = "introduction" } }
+
+[tree.nodes.set_ok]
+type = "SetBlackboard"
+key = "kind"
+value = "repair"
+
+[tree.nodes.set_bad]
+type = "SetBlackboard"
+key = "kind"
+value = "explanation"
+
+[tree.nodes.by_key]
+type = "CallService"
+service = "language/generate"
+body = { fields = { action = "{kind}" } }
+
+[tree.nodes.decide]
+type = "CallService"
+service = "policy/decide"
+store = "decision"
+
+[tree.nodes.by_decision]
+type = "CallService"
+service = "language/generate"
+body = { fields = { action = "{decision.action}" } }
+
+[tree.nodes.by_initial]
+type = "CallService"
+service = "language/generate"
+body = { fields = { action = "{start_kind}" } }
+
+[tree.nodes.set_line]
+type = "SetBlackboard"
+key = "line"
+value = { meta = { kind = "closing" } }
+
+[tree.nodes.by_nested]
+type = "CallService"
+service = "language/generate"
+body = { fields = { action = "{line.meta.kind}" } }
+
+[tree.nodes.in_text]
+type = "CallService"
+service = "language/generate"
+body = { fields = { action = "x{kind}" } }
+)");
+  const auto& errors = c.validated.errors;
+  INFO(vita::test::dump(errors));
+  CHECK(errors.size() == 5);
+  CHECK_DIAG(errors, "tree.nodes.literal_bad.body.fields.action", "kinds.toml", 27,
+             "node 'language' (test.decided_language) cannot serve action \"introduction\", which the tree asks "
+             "'language/generate' for here (tree node literal_bad); 'generate' accepts action: summarise, follow_up, "
+             "new_episode, repair");
+  CHECK_DIAG(errors, "tree.nodes.by_key.body.fields.action", "kinds.toml", 42,
+             "cannot serve action \"explanation\"");
+  CHECK_DIAG(errors, "tree.nodes.by_key.body.fields.action", "kinds.toml", 42,
+             "{kind} is set to \"explanation\" at kinds.toml:38 (tree node set_bad)");
+  CHECK_DIAG(errors, "tree.nodes.by_decision.body.fields.action", "kinds.toml", 52,
+             "cannot serve action \"celebrate\"");
+  CHECK_DIAG(errors, "tree.nodes.by_decision.body.fields.action", "kinds.toml", 52,
+             "'policy/decide' (test.chooser) returns, stored at kinds.toml:47 (tree node decide)");
+  CHECK_DIAG(errors, "tree.nodes.by_initial.body.fields.action", "kinds.toml", 57,
+             "cannot serve action \"first_question\"");
+  CHECK_DIAG(errors, "tree.nodes.by_initial.body.fields.action", "kinds.toml", 57, "[blackboard]");
+  CHECK_DIAG(errors, "tree.nodes.by_nested.body.fields.action", "kinds.toml", 67, "cannot serve action \"closing\"");
+  // Accepted values (summarise, repair, follow_up) and values the tree builds from text are not
+  // reported.
+  for (const auto& e : errors) {
+    CHECK(e.message.find("\"repair\"") == std::string::npos);
+    CHECK(e.message.find("\"follow_up\"") == std::string::npos);
+    CHECK(e.key.find("in_text") == std::string::npos);
+  }
+}

@@ -55,6 +55,19 @@ std::string resolve_path(const std::string& value, const fs::path& base) {
   return (base / p).lexically_normal().string();
 }
 
+// The value at dotted `path` ("fields.action") inside `value`; `value` itself for "".
+const json* at_path(const json& value, const std::string& path) {
+  const json* at = &value;
+  for (std::size_t from = 0; at && !path.empty();) {
+    const std::size_t dot = path.find('.', from);
+    const std::string part = path.substr(from, dot == std::string::npos ? std::string::npos : dot - from);
+    at = at->is_object() && at->contains(part) ? &(*at)[part] : nullptr;
+    if (dot == std::string::npos) break;
+    from = dot + 1;
+  }
+  return at;
+}
+
 class Validator {
  public:
   Validator(const PipelineSpec& spec, PluginRegistry& registry, ValidationResult& out)
@@ -305,6 +318,7 @@ class Validator {
 
       for (const auto& [source, loc] : req.subscriptions) check_subscription(source, loc, topics);
       for (const auto& use : req.services) check_service_use(use);
+      for (const auto& call : req.calls) check_accepted_values(call, req);
     }
 
     for (const auto& ti : tree_inputs_) {
@@ -374,6 +388,89 @@ class Validator {
     if (!msg::types_compatible(use.request_type, offer->request_type))
       error(use.loc, key, what + "request type mismatch: the tree sends " + q(use.request_type) + " but " + q(use.service) +
                               " takes " + q(offer->request_type));
+  }
+
+  // A value the tree can put into a request, and how it gets there ("" for a literal in the
+  // request itself).
+  struct Sent {
+    std::string value;
+    std::string how;
+  };
+
+  static std::string loc_text(const SourceLoc& loc) {
+    const std::string file = loc.file.empty() ? "" : fs::path(loc.file).filename().string();
+    return file + (loc.line > 0 ? ":" + std::to_string(loc.line) : "");
+  }
+
+  // The string values `v` can take when the tree sends it: itself when it is a literal, and
+  // for a whole "{key}" reference whatever the tree writes to that key where it can be known:
+  // SetBlackboard values (followed on when they are references themselves), the values a
+  // stored reply's field can take by its service's contract (`returns`), and [blackboard].
+  // Unknown sources (text with references inside, plugin leaves, stored messages) add
+  // nothing: this finds values that can be sent, it does not prove others cannot.
+  void sent_values(const json& v, const bt::TreeRequirements& req, const std::string& how, int depth,
+                   std::vector<Sent>& out) const {
+    if (!v.is_string() || depth > 8) return;
+    const std::string& s = v.get_ref<const std::string&>();
+    if (s.find_first_of("{}") == std::string::npos) {
+      out.push_back({s, how});
+      return;
+    }
+    if (s.size() < 3 || s.front() != '{' || s.back() != '}') return;
+    const std::string key = s.substr(1, s.size() - 2);
+    if (key.find_first_of("{}") != std::string::npos) return;
+    // The part of `key` below `prefix` ("" for the key itself), if `key` is at or below it.
+    auto below = [&](const std::string& prefix) -> std::optional<std::string> {
+      if (key == prefix) return std::string();
+      if (key.size() > prefix.size() && key.compare(0, prefix.size(), prefix) == 0 && key[prefix.size()] == '.')
+        return key.substr(prefix.size() + 1);
+      return std::nullopt;
+    };
+    for (const auto& w : req.writes) {
+      if (w.op != "set") continue;
+      const auto rest = below(w.key);
+      if (!rest) continue;
+      if (const json* value = at_path(w.value, *rest))
+        sent_values(*value, req, "{" + key + "} is set to " + value->dump() + " at " + loc_text(w.loc) + " (tree node " +
+                                     w.node_id + ")", depth + 1, out);
+    }
+    for (const auto& c : req.calls) {
+      if (c.store.empty()) continue;
+      const auto rest = below(c.store);
+      if (!rest || rest->empty()) continue;
+      const auto ref = split_ref(c.service);
+      const Contract* pc = ref ? contract_of(ref->first) : nullptr;
+      const ServiceSpec* offer = pc ? pc->find_offer(ref->second) : nullptr;
+      if (!offer || offer->returns.field != *rest) continue;
+      for (const auto& r : offer->returns.values)
+        out.push_back({r, "{" + key + "} can be \"" + r + "\", which " + q(c.service) + " (" + pc->name +
+                              ") returns, stored at " + loc_text(c.loc) + " (tree node " + c.node_id + ")"});
+    }
+    if (const json* initial = at_path(spec_.blackboard, key); initial && initial != &spec_.blackboard)
+      sent_values(*initial, req, "{" + key + "} starts as " + initial->dump() + " ([blackboard])", depth + 1, out);
+  }
+
+  void check_accepted_values(const bt::TreeRequirements::Call& call, const bt::TreeRequirements& req) {
+    auto ref = split_ref(call.service);
+    if (!ref) return;  // reported by check_service_use
+    const Contract* c = contract_of(ref->first);
+    const ServiceSpec* offer = c ? c->find_offer(ref->second) : nullptr;
+    if (!offer || !offer->accepts.declared()) return;
+    const std::string& path = offer->accepts.field;
+    const json* value = at_path(call.body, path);
+    if (!value) return;  // the request leaves the field out; the service decides what that means
+    std::vector<Sent> sent;
+    sent_values(*value, req, "", 0, sent);
+    const std::string field = path.substr(path.rfind('.') == std::string::npos ? 0 : path.rfind('.') + 1);
+    std::set<std::string> reported;
+    for (const auto& s : sent) {
+      if (offer->accepts.allows(s.value) || !reported.insert(s.value).second) continue;
+      error(call.loc, "tree.nodes." + call.node_id + ".body." + path,
+            "node " + q(ref->first) + " (" + c->name + ") cannot serve " + field + " \"" + s.value +
+                "\", which the tree asks " + q(call.service) + " for here (tree node " + call.node_id +
+                (s.how.empty() ? "" : "; " + s.how) + "); " + q(ref->second) + " accepts " + field + ": " +
+                join(offer->accepts.values));
+    }
   }
 
   struct TreeInput {

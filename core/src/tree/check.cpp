@@ -200,8 +200,14 @@ class Checker {
       }
     } else if (kind.name == "WaitMessage") {
       if (req_) req_->subscriptions.emplace(args["topic"].get<std::string>(), loc_of(n, "topic"));
+    } else if (kind.name == "SetBlackboard") {
+      if (req_)
+        req_->writes.push_back({n.id, args["key"].get<std::string>(), args["op"].get<std::string>(),
+                                args.value("value", nlohmann::json()), loc_of(n, "value")});
     } else if (kind.name == "CallService") {
       if (!req_) return;
+      req_->calls.push_back({n.id, args["service"].get<std::string>(), args["body"], args.value("store", std::string()),
+                             loc_of(n, "service")});
       TreeRequirements::ServiceUse use{args["service"].get<std::string>(), args["message"].get<std::string>(),
                                        loc_of(n, "service")};
       const bool known = std::any_of(req_->services.begin(), req_->services.end(), [&](const auto& u) {

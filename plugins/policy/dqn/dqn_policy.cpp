@@ -116,7 +116,8 @@ class DqnPolicy final : public vita::Node {
                      "Q-network dialogue policy: frozen (GEN-RL) or learning online per coachee (ADAPT-RL)");
     c.version = "0.1.0";
     c.offer("decide", "record", "action",
-            "{coachee, week, turn, state[11], reward|null, forced|null, end} -> the next dialogue action");
+            "{coachee, week, turn, state[11], reward|null, forced|null, end} -> the next dialogue action")
+        .returning("action", std::vector<std::string>(std::begin(kActionNames), std::end(kActionNames)));
     c.param("mode", vita::ParamType::string, "frozen: greedy on `model`, no learning; adaptive: one learning model per coachee")
         .def("frozen")
         .one_of({"frozen", "adaptive"});

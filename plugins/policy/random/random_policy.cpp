@@ -19,7 +19,8 @@ class RandomPolicy final : public vita::Node {
     vita::Contract c("policy.random", vita::Kind::policy,
                      "Random dialogue policy: each action with a fixed probability (data collection, baseline)");
     c.version = "0.1.0";
-    c.offer("decide", "record", "action", "{coachee, week, turn, state[11], reward|null, forced|null, end} -> a random action");
+    c.offer("decide", "record", "action", "{coachee, week, turn, state[11], reward|null, forced|null, end} -> a random action")
+        .returning("action", std::vector<std::string>(std::begin(kActionNames), std::end(kActionNames)));
     c.param("weights", vita::ParamType::number_list, "Relative weights of summarise, follow_up, new_episode")
         .def(json::array({1.0, 1.0, 1.0}));
     c.param("seed", vita::ParamType::integer, "Seeds the draws; the same seed and requests give the same actions")

@@ -23,7 +23,8 @@ class ScriptedPolicy final : public vita::Node {
                      "Pre-scripted dialogue policy (PS): a fixed action sequence, whatever the coachee says");
     c.version = "0.1.0";
     c.offer("decide", "record", "action",
-            "{coachee, week, turn, state[11], reward|null, forced|null, end} -> the next action of the script");
+            "{coachee, week, turn, state[11], reward|null, forced|null, end} -> the next action of the script")
+        .returning("action", std::vector<std::string>(std::begin(kActionNames), std::end(kActionNames)));
     c.param("sequence", vita::ParamType::string_list,
             "Actions in order (summarise, follow_up, new_episode), one per decided turn")
         .def(json::array({"follow_up", "summarise", "new_episode"}))

@@ -10,7 +10,9 @@
 // Bump when any type that crosses the boundary (Contract, Node, Context, Message, TreeLeaf,
 // PluginDescriptor) changes layout or virtual table.
 // 2: Message::body is a vita::Body (MessagePack bytes, JSON on request), not a nlohmann::json.
-#define VITA_ABI_VERSION 2u
+// 3: ServiceSpec gains `accepts` and `returns` (FieldValues): the values of one request field
+//    a service serves, and of one reply field it can return.
+#define VITA_ABI_VERSION 3u
 #define VITA_PLUGIN_MAGIC 0x41544956u  // "VITA" little-endian
 #define VITA_ENTRY_SYMBOL "vita_plugin_entry"
 #define VITA_SDK_VERSION "0.1.0"

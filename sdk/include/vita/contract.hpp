@@ -56,12 +56,38 @@ struct PortSpec {
   bool required = true;  // inputs only: a required input must be wired
 };
 
+// The values one field of a message can take, where a contract can name them. `field` is a
+// dotted path into the message body: "fields.action" for a record's field `action`, "action"
+// for a DialogueAction's. An empty `field` declares nothing: any value.
+struct FieldValues {
+  std::string field;
+  std::vector<std::string> values;
+
+  bool declared() const { return !field.empty(); }
+  bool allows(std::string_view value) const;  // also true when nothing is declared
+};
+
 struct ServiceSpec {
   std::string name;
   std::string request_type;
   std::string reply_type;
   std::string doc;
   bool required = true;  // called services only: a required call must be wired
+  // Offers only. `accepts`: the service serves only requests whose field has one of these
+  // values (others are errors), so `vita validate` refuses a tree that can send another.
+  // `returns`: the values the reply's field can carry, so the validator can follow a value
+  // the tree stores from this reply into a request to another service.
+  FieldValues accepts;
+  FieldValues returns;
+
+  ServiceSpec& accepting(std::string field, std::vector<std::string> values) {
+    accepts = {std::move(field), std::move(values)};
+    return *this;
+  }
+  ServiceSpec& returning(std::string field, std::vector<std::string> values) {
+    returns = {std::move(field), std::move(values)};
+    return *this;
+  }
 };
 
 struct Contract {
@@ -90,13 +116,14 @@ struct Contract {
     outputs.push_back({std::move(port), std::move(type), std::move(doc), false});
     return *this;
   }
-  Contract& offer(std::string service, std::string request, std::string reply, std::string doc) {
-    offers.push_back({std::move(service), std::move(request), std::move(reply), std::move(doc), false});
-    return *this;
+  // Returns the new service so that accepted and returned values can be chained onto it.
+  ServiceSpec& offer(std::string service, std::string request, std::string reply, std::string doc) {
+    offers.push_back({std::move(service), std::move(request), std::move(reply), std::move(doc), false, {}, {}});
+    return offers.back();
   }
   Contract& call(std::string service, std::string request, std::string reply, std::string doc,
                  bool required = true) {
-    calls.push_back({std::move(service), std::move(request), std::move(reply), std::move(doc), required});
+    calls.push_back({std::move(service), std::move(request), std::move(reply), std::move(doc), required, {}, {}});
     return *this;
   }
   // Returns the new parameter so that defaults and ranges can be chained onto it.

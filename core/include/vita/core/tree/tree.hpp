@@ -62,6 +62,25 @@ struct TreeRequirements {
     SourceLoc loc;
   };
   std::vector<ServiceUse> services;
+  // Every CallService and SetBlackboard reachable from the root, in the order written, so the
+  // validator can follow the values a request can carry: literals in the body, and "{key}"
+  // references through what the tree writes to `key` (SetBlackboard values, stored replies).
+  struct Call {
+    std::string node_id;
+    std::string service;  // "node/service"
+    nlohmann::json body;  // as written, "{key}" references unresolved
+    std::string store;    // the blackboard key of the reply; "" when not kept
+    SourceLoc loc;        // the node's `service`
+  };
+  std::vector<Call> calls;
+  struct Write {
+    std::string node_id;
+    std::string key;
+    std::string op;  // set, add, append, erase
+    nlohmann::json value;
+    SourceLoc loc;   // the node's `value`, else the node
+  };
+  std::vector<Write> writes;
 };
 
 // Checks node types, arguments (against each type's parameter specs), child references,
