@@ -502,3 +502,62 @@ TEST_CASE("language.openai reads the shipped exercise files", "[openai][language
     CHECK_FALSE(generate(n, ctx, request).text.empty());
   }
 }
+
+TEST_CASE("language.openai says the exercise's scripted lines as language.template does, without the API",
+          "[openai][language][scripted]") {
+  // The session tree asks the language back-end for the introduction, explanation, first
+  // question and closing by name; an LLM coach must say them from the same exercise files.
+  FakeOpenAiServer server;
+  const std::string exercises = std::string(VITA_SOURCE_DIR) + "/configs/exercises";
+  PluginNode llm("language.openai", params_for(server, {{"api_key_env", ""}, {"exercises_dir", exercises}}));
+  PluginNode offline("language.template", {{"exercises_dir", exercises}});
+  for (const char* id : {"savouring", "gratitude", "accomplishment", "optimism"}) {
+    for (const char* kind : {"introduction", "explanation", "first_question", "closing"}) {
+      INFO(id << " " << kind);
+      RecordingContext ctx, other;
+      const json request = {{"action", kind}, {"exercise", id}, {"week", 1}, {"turn", 0},
+                            {"coachee", "P01"}, {"history", json::array()}};
+      const auto u = generate(llm, ctx, request);
+      const auto expected = generate(offline, other, request);
+      CHECK_FALSE(u.text.empty());
+      CHECK(u.text == expected.text);
+      CHECK(u.emotion == expected.emotion);
+      CHECK(u.gesture == expected.gesture);
+      CHECK(u.meta["kind"] == kind);
+      CHECK(u.meta["scripted"] == true);
+      CHECK(u.meta["backend"] == "openai");
+      // Said sentence by sentence too, so a streaming speaker needs no special case.
+      std::string joined;
+      for (const auto& s : texts(ctx.sentences())) joined += (joined.empty() ? "" : " ") + s;
+      CHECK(joined == u.text);
+    }
+  }
+  CHECK(server.requests().empty());
+}
+
+TEST_CASE("language.openai fills {name} and {next_exercise} in scripted lines", "[openai][language][scripted]") {
+  vita::test::TempDir dir;
+  const std::string shipped = std::string(VITA_SOURCE_DIR) + "/configs/exercises/";
+  auto read = [](const std::string& file) {
+    std::ifstream in(file);
+    std::stringstream text;
+    text << in.rdbuf();
+    return text.str();
+  };
+  std::string gratitude = read(shipped + "gratitude.toml");
+  const auto at = gratitude.find("closing = \"\"\"");
+  REQUIRE(at != std::string::npos);
+  const auto end = gratitude.find("\"\"\"", at + 13);
+  gratitude.replace(at, end + 3 - at, "closing = \"Goodbye, {name}. Next week: {next_exercise}.\"");
+  dir.write("gratitude.toml", gratitude);
+  dir.write("accomplishment.toml", read(shipped + "accomplishment.toml"));
+  FakeOpenAiServer server;
+  PluginNode n("language.openai", params_for(server, {{"api_key_env", ""}, {"exercises_dir", dir.path().string()}}));
+  RecordingContext ctx;
+  json request = {{"action", "closing"}, {"exercise", "gratitude"}, {"week", 2}, {"name", "Sam"}};
+  CHECK(generate(n, ctx, request).text == "Goodbye, Sam. Next week: Accomplishment.");
+  request.erase("name");
+  request["next_exercise"] = "gratitude";
+  CHECK(generate(n, ctx, request).text == "Goodbye. Next week: Gratitude.");
+  CHECK(server.requests().empty());
+}

@@ -1,7 +1,9 @@
-// language.openai: the coach's summarise and follow-up lines from an OpenAI-compatible chat
-// completions API (OpenAI, Azure OpenAI, Ollama, llama.cpp's server, vLLM). The prompt is
-// the paper's: the exercise description as system context, the whole dialogue, then the
-// action's request as the last user message. Replies are streamed and cut into sentences as
+// language.openai: the coach's summarise, follow-up and new-episode lines from an
+// OpenAI-compatible chat completions API (OpenAI, Azure OpenAI, Ollama, llama.cpp's server,
+// vLLM). The prompt is the paper's: the exercise description as system context, the whole
+// dialogue, then the action's request as the last user message. The exercise's scripted
+// lines (introduction, explanation, first question, closing, repair) are said from the
+// exercise files as written, the same as language.template says them. Replies are streamed and cut into sentences as
 // they arrive, so a speaker downstream can start at the first sentence. Whatever goes wrong
 // (deadline, HTTP status, network, malformed reply) the caller still gets a line: the
 // fallback back-end's or a scripted one, marked as such.
@@ -40,7 +42,8 @@ struct Request {
   long long turn = 0;
   std::optional<long long> seed;
   std::string coachee_text;
-  std::string name;  // the coachee's name for {name}, when the study keeps one
+  std::string name;           // the coachee's name for {name}, when the study keeps one
+  std::string next_exercise;  // the exercise id {next_exercise} names, when not the next in order
   std::vector<std::pair<std::string, std::string>> history;  // (coach|coachee, text)
 };
 
@@ -73,6 +76,7 @@ Request parse_request(const vita::Message& m) {
   if (auto it = f.find("seed"); it != f.end() && !it->is_null()) r.seed = field_int(f, "seed");
   r.coachee_text = field_string(f, "coachee_text", false);
   r.name = field_string(f, "name", false);
+  r.next_exercise = field_string(f, "next_exercise", false);
   if (auto it = f.find("history"); it != f.end() && !it->is_null()) {
     if (!it->is_array()) throw std::runtime_error("generate: request field 'history' must be an array");
     for (std::size_t i = 0; i < it->size(); ++i) {
@@ -102,10 +106,14 @@ class OpenAiLanguage final : public vita::Node {
  public:
   static vita::Contract contract() {
     vita::Contract c("language.openai", vita::Kind::language,
-                     "Summarise and follow-up lines from an OpenAI-compatible chat API (OpenAI, Azure, Ollama, "
-                     "llama.cpp, vLLM), streamed by sentence, with a marked fallback line on any failure");
+                     "Coach lines from an OpenAI-compatible chat API (OpenAI, Azure, Ollama, llama.cpp, vLLM), "
+                     "streamed by sentence, with a marked fallback line on any failure; the exercise's scripted "
+                     "lines from its file");
     c.offer("generate", "record", "utterance",
-            "A line for a dialogue action (docs/session-protocol.md); meta: backend, kind, latency_ms, fallback, error");
+            "A line of any kind the session asks for: summarise, follow_up, new_episode from the model; repair, "
+            "introduction, explanation, first_question, closing from the exercise file "
+            "(docs/session-protocol.md); meta: backend, kind, latency_ms, scripted, fallback, error")
+        .accepting("fields.action", exf::generated_kinds());
     c.output("sentences", "utterance",
              "Each sentence of each reply as soon as it is complete (meta: final=false, index, request, kind, turn)");
     c.call("fallback", "record", "utterance",
@@ -192,13 +200,18 @@ class OpenAiLanguage final : public vita::Node {
     vita::msg::Utterance u;
     // `request` matches the reply to the sentences published for it (utility.speech_stream).
     u.meta = {{"backend", "openai"}, {"kind", r.action}, {"request", request_count_}};
-    if (r.action == "repair" || (r.action == "new_episode" && scripted_new_episode_)) {
-      u.text = scripted(r.action == "repair" ? ex.repair : ex.new_episode, r, "");
+    if (exf::is_scripted_kind(r.action)) {
+      u.text = fill(ex.scripted(r.action), r, ex);
+      u.meta["scripted"] = true;
+      publish_all(ctx, u.text, r);
+    } else if (r.action == "repair" || (r.action == "new_episode" && scripted_new_episode_)) {
+      u.text = scripted(r.action == "repair" ? ex.repair : ex.new_episode, r, ex, "");
       u.meta["scripted"] = true;
       publish_all(ctx, u.text, r);
     } else if (!kPrompts.count(r.action)) {
-      throw std::runtime_error("generate: unknown action \"" + r.action +
-                               "\" (expected summarise, follow_up, new_episode or repair)");
+      std::string kinds;
+      for (const auto& k : exf::generated_kinds()) kinds += (kinds.empty() ? "" : ", ") + k;
+      throw std::runtime_error("generate: unknown action \"" + r.action + "\" (expected one of " + kinds + ")");
     } else {
       generate(ctx, r, ex, request, u);
     }
@@ -219,7 +232,8 @@ class OpenAiLanguage final : public vita::Node {
 
   // Varies the scripted lines: by the session's seed and turn when given (reproducible runs),
   // otherwise in rotation.
-  std::string scripted(const std::vector<std::string>& lines, const Request& r, const std::string& otherwise) {
+  std::string scripted(const std::vector<std::string>& lines, const Request& r, const exf::Exercise& ex,
+                       const std::string& otherwise) {
     if (lines.empty()) return otherwise;
     std::size_t i = 0;
     if (r.seed)
@@ -227,7 +241,11 @@ class OpenAiLanguage final : public vita::Node {
                                    lines.size());
     else
       i = rotation_++ % lines.size();
-    return exf::fill_placeholders(lines[i], r.name, "");
+    return fill(lines[i], r, ex);
+  }
+
+  std::string fill(const std::string& line, const Request& r, const exf::Exercise& ex) const {
+    return exf::fill_placeholders(line, r.name, exf::next_exercise_name(exercises_, ex.id, r.next_exercise));
   }
 
   std::vector<oa::ChatMessage> messages(const Request& r, const exf::Exercise& ex) const {
@@ -390,7 +408,7 @@ class OpenAiLanguage final : public vita::Node {
     else if (r.action == "follow_up")
       u.text = fallback_follow_up_;
     else
-      u.text = scripted(ex.new_episode, r, fallback_follow_up_);
+      u.text = scripted(ex.new_episode, r, ex, fallback_follow_up_);
     u.meta["fallback_backend"] = "scripted";
     publish_all(ctx, u.text, r);
   }
@@ -412,7 +430,7 @@ class OpenAiLanguage final : public vita::Node {
   std::chrono::milliseconds timeout_{8000};
   std::chrono::milliseconds fallback_timeout_{1000};
   std::string fallback_summarise_, fallback_follow_up_;
-  std::map<std::string, exf::Exercise, std::less<>> exercises_;
+  exf::Exercises exercises_;
   std::string exercises_dir_;
   std::size_t rotation_ = 0;
   long long request_count_ = 0;

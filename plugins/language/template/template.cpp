@@ -67,8 +67,6 @@ fs::path own_directory() {
   return {};
 }
 
-constexpr std::array<std::string_view, 8> kActions = {"summarise", "follow_up", "new_episode", "repair",
-                                                      "introduction", "explanation", "first_question", "closing"};
 constexpr std::array<std::string_view, 5> kSlotTypes = {"person", "place", "activity", "feeling_positive",
                                                         "feeling_negative"};
 
@@ -114,7 +112,8 @@ class TemplateLanguage final : public vita::Node {
     c.version = "0.1.0";
     c.offer("generate", "record", "utterance",
             "A line for summarise, follow_up, new_episode or repair (and the exercise's scripted "
-            "introduction, explanation, first_question, closing); see docs/session-protocol.md");
+            "introduction, explanation, first_question, closing); see docs/session-protocol.md")
+        .accepting("fields.action", vita::exercise::generated_kinds());
     c.param("exercises_dir", vita::ParamType::path, "Directory of the exercise files <id>.toml");
     c.param("lexicon", vita::ParamType::path,
             "AFINN-style JSON of word -> valence; empty: the AFINN-165 copy installed beside the plugin")
@@ -250,7 +249,8 @@ class TemplateLanguage final : public vita::Node {
     }
 
     vita::msg::Utterance u;
-    u.text = vita::exercise::fill_placeholders(line, r.name, next_exercise_name(ex.id, r.next_exercise));
+    u.text = vita::exercise::fill_placeholders(line, r.name,
+                                               vita::exercise::next_exercise_name(exercises_, ex.id, r.next_exercise));
     session.said.insert(line);
     session.said.insert(u.text);  // history holds lines as said, placeholders filled
     const auto& expr = ex.expression_for(r.action);
@@ -287,8 +287,9 @@ class TemplateLanguage final : public vita::Node {
     };
     Request r;
     r.action = str("action", true);
-    if (std::find(kActions.begin(), kActions.end(), r.action) == kActions.end())
-      throw std::runtime_error("generate: unknown action '" + r.action + "' (actions: " + joined(kActions) + ")");
+    if (const auto kinds = vita::exercise::generated_kinds();
+        std::find(kinds.begin(), kinds.end(), r.action) == kinds.end())
+      throw std::runtime_error("generate: unknown action '" + r.action + "' (actions: " + joined(kinds) + ")");
     r.exercise = str("exercise", true);
     r.coachee_text = str("coachee_text", false);
     r.coachee = str("coachee", false);
@@ -368,21 +369,9 @@ class TemplateLanguage final : public vita::Node {
     return out;
   }
 
-  std::string next_exercise_name(const std::string& id, const std::string& requested) const {
-    if (!requested.empty()) {
-      auto it = exercises_.find(requested);
-      return it == exercises_.end() ? requested : it->second.name;
-    }
-    const auto& order = vita::exercise::kStandardOrder;
-    auto pos = std::find(order.begin(), order.end(), id);
-    if (pos == order.end() || pos + 1 == order.end()) return "";
-    auto it = exercises_.find(*(pos + 1));
-    return it == exercises_.end() ? "" : it->second.name;
-  }
-
   fs::path exercises_dir_;
   fs::path lexicon_path_;
-  std::map<std::string, vita::exercise::Exercise, std::less<>> exercises_;
+  vita::exercise::Exercises exercises_;
   vita_template::Lexicon lexicon_;
   std::int64_t seed_ = 0;
   std::size_t max_words_ = 18;

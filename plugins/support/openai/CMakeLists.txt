@@ -1,7 +1,7 @@
 # vita_openai: what language.openai and moderation.openai share — the libcurl client, the
 # server-sent-events parser, request building, reply parsing and error texts, sentence
-# splitting. (Exercise files are read with vita_exercise, from plugins/language/template.) A static library, linked into each plugin, so the
-# plugins stay single self-contained .so files.
+# splitting. (Exercise files are read with vita_exercise, plugins/support/exercise.) A static
+# library, linked into each plugin, so the plugins stay single self-contained .so files.
 find_package(CURL REQUIRED)
 
 add_library(vita_openai STATIC

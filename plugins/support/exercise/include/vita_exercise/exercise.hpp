@@ -1,7 +1,8 @@
 // Exercise files (configs/exercises/<id>.toml, format in docs/session-protocol.md), read into
 // a checked struct. Every language back-end needs the same texts (the LLM's system context,
-// the scripted lines, the robot's expression per kind of line), so the loader is a static
-// library of its own, `vita_exercise`, that any plugin can link:
+// the scripted lines, the robot's expression per kind of line) and must say the scripted
+// lines the same way, so the loader is a support library, `vita_exercise`
+// (plugins/support/exercise), that any plugin can link:
 //
 //   vita_add_plugin(NAME language.mine SOURCES mine.cpp LIBRARIES vita_exercise)
 //   #include <vita_exercise/exercise.hpp>
@@ -21,6 +22,17 @@ namespace vita::exercise {
 inline constexpr std::array<std::string_view, 11> kLineKinds = {
     "greeting", "introduction", "explanation", "first_question", "summarise", "follow_up",
     "new_episode", "repair", "closing", "stop", "safe"};
+
+// The kinds a language back-end's `generate` writes (its request's `action`): the policy's
+// decided actions, and the exercise's single scripted lines, which the session tree asks for
+// by name. Every back-end serves all of them (docs/session-protocol.md).
+inline constexpr std::array<std::string_view, 4> kDecidedKinds = {"summarise", "follow_up", "new_episode",
+                                                                  "repair"};
+inline constexpr std::array<std::string_view, 4> kScriptedKinds = {"introduction", "explanation",
+                                                                   "first_question", "closing"};
+bool is_scripted_kind(std::string_view kind);
+// Both lists, decided first: what a language plugin's contract says `generate` accepts.
+std::vector<std::string> generated_kinds();
 
 // The exercise ids in the order of the four weekly sessions.
 inline constexpr std::array<std::string_view, 4> kStandardOrder = {"savouring", "gratitude",
@@ -71,8 +83,10 @@ Exercise parse_exercise(std::string_view toml_text, const std::filesystem::path&
 Exercise load_exercise(const std::filesystem::path& file);
 // `<dir>/<id>.toml`; an unknown id is an ExerciseError listing the ids that exist.
 Exercise load_exercise(const std::filesystem::path& dir, std::string_view id);
+using Exercises = std::map<std::string, Exercise, std::less<>>;
+
 // Every `*.toml` in `dir`, by id; a directory without any is an error.
-std::map<std::string, Exercise, std::less<>> load_exercises(const std::filesystem::path& dir);
+Exercises load_exercises(const std::filesystem::path& dir);
 // The ids of the `*.toml` files in `dir`, sorted (nothing is parsed).
 std::vector<std::string> exercise_ids(const std::filesystem::path& dir);
 
@@ -80,5 +94,10 @@ std::vector<std::string> exercise_ids(const std::filesystem::path& dir);
 // before the placeholder, so "Well done, {name}." reads "Well done." without a name.
 std::string fill_placeholders(std::string_view text, std::string_view name,
                               std::string_view next_exercise);
+
+// What `{next_exercise}` says after exercise `id`: the name of `requested` (an exercise id;
+// said as given when `all` has no such exercise), or without a request the name of the next
+// exercise of kStandardOrder; "" after the last or for an exercise outside that order.
+std::string next_exercise_name(const Exercises& all, std::string_view id, std::string_view requested);
 
 }  // namespace vita::exercise

@@ -121,6 +121,16 @@ const char* text_doc(std::string_view key) {
 
 }  // namespace
 
+bool is_scripted_kind(std::string_view kind) {
+  return std::find(kScriptedKinds.begin(), kScriptedKinds.end(), kind) != kScriptedKinds.end();
+}
+
+std::vector<std::string> generated_kinds() {
+  std::vector<std::string> out(kDecidedKinds.begin(), kDecidedKinds.end());
+  out.insert(out.end(), kScriptedKinds.begin(), kScriptedKinds.end());
+  return out;
+}
+
 const Expression& Exercise::expression_for(std::string_view kind) const {
   auto it = expression.find(kind);
   if (it == expression.end())
@@ -232,11 +242,11 @@ Exercise load_exercise(const fs::path& dir, std::string_view id) {
   return load_exercise(file);
 }
 
-std::map<std::string, Exercise, std::less<>> load_exercises(const fs::path& dir) {
+Exercises load_exercises(const fs::path& dir) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec))
     throw ExerciseError(dir, "", dir.string() + ": exercises directory not found");
-  std::map<std::string, Exercise, std::less<>> out;
+  Exercises out;
   for (const auto& id : exercise_ids(dir)) {
     Exercise ex = load_exercise(dir / (id + ".toml"));
     out.emplace(ex.id, std::move(ex));
@@ -269,6 +279,17 @@ std::string fill_placeholders(std::string_view text, std::string_view name, std:
     out += text[i];
   }
   return out;
+}
+
+std::string next_exercise_name(const Exercises& all, std::string_view id, std::string_view requested) {
+  if (!requested.empty()) {
+    auto it = all.find(requested);
+    return it == all.end() ? std::string(requested) : it->second.name;
+  }
+  auto pos = std::find(kStandardOrder.begin(), kStandardOrder.end(), id);
+  if (pos == kStandardOrder.end() || pos + 1 == kStandardOrder.end()) return "";
+  auto it = all.find(*(pos + 1));
+  return it == all.end() ? "" : it->second.name;
 }
 
 }  // namespace vita::exercise

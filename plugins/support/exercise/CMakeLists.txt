@@ -1,0 +1,20 @@
+# vita_exercise: the exercise-file loader and the scripted lines every language back-end says
+# the same way. A static library, linked into each language plugin (LIBRARIES vita_exercise),
+# so the plugins stay single self-contained .so files.
+add_library(vita_exercise STATIC src/exercise.cpp)
+target_include_directories(vita_exercise PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(vita_exercise PRIVATE tomlplusplus::tomlplusplus)
+target_compile_options(vita_exercise PRIVATE ${VITA_WARNINGS})
+# Linked into plugins, whose only exported symbol is the entry point; hidden symbols keep the
+# copies in two plugins loaded into one host from interposing on each other.
+set_target_properties(vita_exercise PROPERTIES
+  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON POSITION_INDEPENDENT_CODE ON)
+
+# tests/language/*.cpp become test_language, which tests/ defines after plugins/: give it the
+# loader for its unit tests once the whole tree has been read.
+function(vita_exercise_attach_tests)
+  if(TARGET test_language)
+    target_link_libraries(test_language PRIVATE vita_exercise)
+  endif()
+endfunction()
+cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL vita_exercise_attach_tests)
