@@ -157,6 +157,8 @@ TEST_CASE("barge-in: the session record shows the interrupted line, and the inte
   const fs::path configs = fs::path(VITA_SOURCE_DIR) / "configs";
   std::string p = "include = [\"" + (configs / "parts" / "session-nodes.toml").string() + "\", \"" +
                   (configs / "parts" / "session-tree.toml").string() + "\", \"" +
+                  (configs / "language" / "template.toml").string() + "\", \"" +
+                  (configs / "safety" / "local.toml").string() + "\", \"" +
                   (configs / "policies" / "scripted.toml").string() + "\"]\n\n" +
                   audio_test::pipeline_header("barge-in-session");
   p += "[[node]]\nid = \"voice\"\nplugin = \"actuator.tts_flite\"\ninputs = { utterance = \"tree/say\" }\n\n";

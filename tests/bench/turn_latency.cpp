@@ -85,6 +85,7 @@ const std::vector<std::string> kAnswers = {
 std::string offline_pipeline(const fs::path& dir, double speedup) {
   std::ostringstream p;
   p << "include = [\"" << src("configs/parts/session-nodes.toml") << "\", \"" << src("configs/parts/session-tree.toml")
+    << "\", \"" << src("configs/language/template.toml") << "\", \"" << src("configs/safety/local.toml")
     << "\", \"" << src("configs/policies/scripted.toml") << "\"]\n\n"
     << pipeline_header("bench-turn-offline", "inproc", VITA_PLUGIN_DIR)
     << "[[node]]\nid = \"voice\"\nplugin = \"actuator.tts_flite\"\nparams = { voice = \"slt\" }\n"

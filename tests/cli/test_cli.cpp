@@ -162,3 +162,58 @@ TEST_CASE("vita graph writes DOT, and SVG through Graphviz", "[cli][graph]") {
   std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   CHECK_THAT(text, Contains("<svg") && Contains("sink"));
 }
+
+TEST_CASE("vita validate refuses a language back-end that cannot say the lines the session tree asks for",
+          "[cli][validate][accepts]") {
+  // The shipped session tree with a back-end whose contract serves only the decided actions
+  // (as language.openai once did): the session would die after its greeting, so validation
+  // must say so, naming the node, the kind and where the tree asks for it.
+  const std::filesystem::path configs = std::filesystem::path(VITA_SOURCE_DIR) / "configs";
+  auto q = [](const std::filesystem::path& p) { return "\"" + p.string() + "\""; };
+  TempDir dir;
+  const auto file = dir.write(
+      "decided-only.toml",
+      "include = [" + q(configs / "parts/session-nodes.toml") + ", " + q(configs / "parts/session-tree.toml") + ", " +
+          q(configs / "policies/adaptive.toml") + ", " + q(configs / "robots/console.toml") + ", " +
+          q(configs / "safety/local.toml") + "]\n\n[pipeline]\nname = \"decided-only\"\nplugin_paths = [\"" +
+          VITA_PLUGIN_DIR + "\", \"" + VITA_TEST_PLUGIN_DIR +
+          "\"]\n\n[[node]]\nid = \"language\"\nplugin = \"test.decided_language\"\n");
+  // Where the tree asks for its scripted lines: the `service` of generate_scripted.
+  int line = 0, at = 0;
+  bool in_node = false;
+  std::ifstream tree(configs / "parts/session-tree.toml");
+  for (std::string text; std::getline(tree, text) && !at;) {
+    ++line;
+    if (text.rfind("[tree.nodes.", 0) == 0) in_node = text == "[tree.nodes.generate_scripted]";
+    if (in_node && text.rfind("service = ", 0) == 0) at = line;
+  }
+  REQUIRE(at > 0);
+  auto r = vita_cmd("validate " + shell_quote(file.string()));
+  INFO(r.out);
+  CHECK(r.status == 1);
+  for (const char* kind : {"introduction", "explanation", "first_question", "closing"})
+    CHECK_THAT(r.out, Contains("session-tree.toml:" + std::to_string(at)) &&
+                          Contains(std::string("node 'language' (test.decided_language) cannot serve action \"") + kind +
+                                   "\", which the tree asks 'language/generate' for here"));
+  // The decided ones come from the policy's contract, and the back-end serves them all.
+  CHECK_FALSE(Contains("\"summarise\"").match(r.out));
+  CHECK_FALSE(Contains("\"repair\"").match(r.out));
+
+  // The same tree with either shipped back-end validates.
+  for (const char* language : {"template", "openai"}) {
+    const auto good = dir.write(
+        std::string(language) + ".toml",
+        "include = [" + q(configs / "parts/session-nodes.toml") + ", " + q(configs / "parts/session-tree.toml") + ", " +
+            q(configs / "policies/adaptive.toml") + ", " + q(configs / "robots/console.toml") + ", " +
+            q(configs / "safety/local.toml") + ", " + q(configs / "language" / (std::string(language) + ".toml")) +
+            "]\n");
+    auto ok = vita_cmd("validate " + shell_quote(good.string()));
+    INFO(ok.out);
+    CHECK(ok.status == 0);
+  }
+
+  auto listing = vita_cmd("plugins --path " + shell_quote(VITA_TEST_PLUGIN_DIR));
+  CHECK_THAT(listing.out, Contains("offers generate(record) -> utterance\n      accepts fields.action: summarise "
+                                   "follow_up new_episode repair"));
+  CHECK_THAT(listing.out, Contains("returns action: summarise follow_up celebrate"));
+}

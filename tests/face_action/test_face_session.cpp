@@ -95,6 +95,8 @@ records = "records"
   const fs::path configs = fs::path(VITA_SOURCE_DIR) / "configs";
   const auto pipeline = dir.write("session.toml", "include = [\"" + (configs / "parts/session-nodes.toml").string() +
                                                       "\", \"" + (configs / "parts/session-tree.toml").string() +
+                                                      "\", \"" + (configs / "language/template.toml").string() +
+                                                      "\", \"" + (configs / "safety/local.toml").string() +
                                                       "\", \"" + (configs / "policies/scripted.toml").string() +
                                                       "\", \"" + (configs / "robots/console.toml").string() + "\"]\n" +
                                                       R"(

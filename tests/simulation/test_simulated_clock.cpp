@@ -51,7 +51,9 @@ fs::path write_study(const TempDir& dir, const std::string& valence_queue = "") 
   }
   dir.write("slow-robot.toml", robot);
   dir.write("session.toml", "include = [" + quoted(kConfigs / "parts" / "session-nodes.toml") + ", " +
-                                quoted(kConfigs / "parts" / "session-tree.toml") +
+                                quoted(kConfigs / "parts" / "session-tree.toml") + ", " +
+                                quoted(kConfigs / "language" / "template.toml") + ", " +
+                                quoted(kConfigs / "safety" / "local.toml") +
                                 ", \"slow-robot.toml\"]\n\n[pipeline]\nname = \"slow-robot-session\"\n"
                                 "log_level = \"warn\"\ntick_hz = 1000\n");
   // The storyteller has ruptures, whose stamps fall anywhere in a 10 s window.
