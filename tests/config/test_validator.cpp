@@ -472,88 +472,42 @@ root = "flow"
 
 [tree.nodes.flow]
 type = "Sequence"
-children = ["literal_ok", "literal_bad", "set_ok", "set_bad", "by_key", "decide", "by_decision",
-            "by_initial", "set_line", "by_nested", "in_text"]
-
-[tree.nodes.literal_ok]
-type = "CallService"
-service = "language/generate"
-body = { fields = { action = "summarise" } }
-
-[tree.nodes.literal_bad]
-type = "CallService"
-service = "language/generate"
-body = { fields = { action = "introduction" } }
-
-[tree.nodes.set_ok]
-type = "SetBlackboard"
-key = "kind"
-value = "repair"
-
-[tree.nodes.set_bad]
-type = "SetBlackboard"
-key = "kind"
-value = "explanation"
-
-[tree.nodes.by_key]
-type = "CallService"
-service = "language/generate"
-body = { fields = { action = "{kind}" } }
-
-[tree.nodes.decide]
-type = "CallService"
-service = "policy/decide"
-store = "decision"
-
-[tree.nodes.by_decision]
-type = "CallService"
-service = "language/generate"
-body = { fields = { action = "{decision.action}" } }
-
-[tree.nodes.by_initial]
-type = "CallService"
-service = "language/generate"
-body = { fields = { action = "{start_kind}" } }
-
-[tree.nodes.set_line]
-type = "SetBlackboard"
-key = "line"
-value = { meta = { kind = "closing" } }
-
-[tree.nodes.by_nested]
-type = "CallService"
-service = "language/generate"
-body = { fields = { action = "{line.meta.kind}" } }
-
-[tree.nodes.in_text]
-type = "CallService"
-service = "language/generate"
-body = { fields = { action = "x{kind}" } }
+children = [
+  { type = "CallService", service = "language/generate", body = { fields = { action = "summarise" } } },
+  { type = "CallService", service = "language/generate", body = { fields = { action = "introduction" } } },
+  { type = "SetBlackboard", key = "kind", value = "repair" },
+  { type = "SetBlackboard", key = "kind", value = "explanation" },
+  { type = "CallService", service = "language/generate", body = { fields = { action = "{kind}" } } },
+  { type = "CallService", service = "policy/decide", store = "decision" },
+  { type = "CallService", service = "language/generate", body = { fields = { action = "{decision.action}" } } },
+  { type = "CallService", service = "language/generate", body = { fields = { action = "{start_kind}" } } },
+  { type = "SetBlackboard", key = "line", value = { meta = { kind = "closing" } } },
+  { type = "CallService", service = "language/generate", body = { fields = { action = "{line.meta.kind}" } } },
+  { type = "CallService", service = "language/generate", body = { fields = { action = "x{kind}" } } },
+]
 )");
   const auto& errors = c.validated.errors;
   INFO(vita::test::dump(errors));
   CHECK(errors.size() == 5);
-  CHECK_DIAG(errors, "tree.nodes.literal_bad.body.fields.action", "kinds.toml", 27,
+  CHECK_DIAG(errors, "tree.nodes.flow[1].body.fields.action", "kinds.toml", 19,
              "node 'language' (test.decided_language) cannot serve action \"introduction\", which the tree asks "
-             "'language/generate' for here (tree node literal_bad); 'generate' accepts action: summarise, follow_up, "
+             "'language/generate' for here (tree node flow[1]); 'generate' accepts action: summarise, follow_up, "
              "new_episode, repair");
-  CHECK_DIAG(errors, "tree.nodes.by_key.body.fields.action", "kinds.toml", 42,
-             "cannot serve action \"explanation\"");
-  CHECK_DIAG(errors, "tree.nodes.by_key.body.fields.action", "kinds.toml", 42,
-             "{kind} is set to \"explanation\" at kinds.toml:38 (tree node set_bad)");
-  CHECK_DIAG(errors, "tree.nodes.by_decision.body.fields.action", "kinds.toml", 52,
-             "cannot serve action \"celebrate\"");
-  CHECK_DIAG(errors, "tree.nodes.by_decision.body.fields.action", "kinds.toml", 52,
-             "'policy/decide' (test.chooser) returns, stored at kinds.toml:47 (tree node decide)");
-  CHECK_DIAG(errors, "tree.nodes.by_initial.body.fields.action", "kinds.toml", 57,
+  CHECK_DIAG(errors, "tree.nodes.flow[4].body.fields.action", "kinds.toml", 22, "cannot serve action \"explanation\"");
+  CHECK_DIAG(errors, "tree.nodes.flow[4].body.fields.action", "kinds.toml", 22,
+             "{kind} is set to \"explanation\" at kinds.toml:21 (tree node flow[3])");
+  CHECK_DIAG(errors, "tree.nodes.flow[6].body.fields.action", "kinds.toml", 24, "cannot serve action \"celebrate\"");
+  CHECK_DIAG(errors, "tree.nodes.flow[6].body.fields.action", "kinds.toml", 24,
+             "'policy/decide' (test.chooser) returns, stored at kinds.toml:23 (tree node flow[5])");
+  CHECK_DIAG(errors, "tree.nodes.flow[7].body.fields.action", "kinds.toml", 25,
              "cannot serve action \"first_question\"");
-  CHECK_DIAG(errors, "tree.nodes.by_initial.body.fields.action", "kinds.toml", 57, "[blackboard]");
-  CHECK_DIAG(errors, "tree.nodes.by_nested.body.fields.action", "kinds.toml", 67, "cannot serve action \"closing\"");
+  CHECK_DIAG(errors, "tree.nodes.flow[7].body.fields.action", "kinds.toml", 25, "[blackboard]");
+  CHECK_DIAG(errors, "tree.nodes.flow[9].body.fields.action", "kinds.toml", 27, "cannot serve action \"closing\"");
   // Accepted values (summarise, repair, follow_up) and values the tree builds from text are not
   // reported.
   for (const auto& e : errors) {
     CHECK(e.message.find("\"repair\"") == std::string::npos);
     CHECK(e.message.find("\"follow_up\"") == std::string::npos);
-    CHECK(e.key.find("in_text") == std::string::npos);
+    CHECK(e.key.find("flow[10]") == std::string::npos);
   }
 }
