@@ -198,6 +198,10 @@ TEST_CASE("vita validate refuses a language back-end that cannot say the lines t
   // The decided ones come from the policy's contract, and the back-end serves them all.
   CHECK_FALSE(Contains("\"summarise\"").match(r.out));
   CHECK_FALSE(Contains("\"repair\"").match(r.out));
+  // vita run checks the same way before it starts anything.
+  auto run = vita_cmd("run " + shell_quote(file.string()) + " < /dev/null");
+  CHECK(run.status == 1);
+  CHECK_THAT(run.out, Contains("cannot serve action \"introduction\""));
 
   // The same tree with either shipped back-end validates.
   for (const char* language : {"template", "openai"}) {
