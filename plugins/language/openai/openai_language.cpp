@@ -3,10 +3,10 @@
 // vLLM). The prompt is the paper's: the exercise description as system context, the whole
 // dialogue, then the action's request as the last user message. The exercise's scripted
 // lines (introduction, explanation, first question, closing, repair) are said from the
-// exercise files as written, the same as language.template says them. Replies are streamed and cut into sentences as
-// they arrive, so a speaker downstream can start at the first sentence. Whatever goes wrong
-// (deadline, HTTP status, network, malformed reply) the caller still gets a line: the
-// fallback back-end's or a scripted one, marked as such.
+// exercise files as written, the same as language.template says them. Replies are streamed
+// and cut into sentences as they arrive, so a speaker downstream can start at the first
+// sentence. Whatever goes wrong (deadline, HTTP status, network, malformed reply) the caller
+// still gets a line: the fallback back-end's or a scripted one, marked as such.
 #include <vita/vita.hpp>
 #include <vita_exercise/exercise.hpp>
 #include <vita_openai/api.hpp>
