@@ -166,3 +166,24 @@ TEST_CASE("contract to_json describes everything a tool shows", "[sdk][contract]
   CHECK(model.at("type") == "path");
   CHECK(j.at("params")[2].at("choices") == json({"en", "de"}));
 }
+
+TEST_CASE("a service's accepted and returned values are declared on the offer and listed in the JSON",
+          "[sdk][contract]") {
+  Contract c("language.mine", Kind::language, "lines");
+  c.offer("generate", "record", "utterance", "a line").accepting("fields.action", {"summarise", "closing"});
+  c.offer("decide", "record", "action", "an action").returning("action", {"follow_up"});
+  c.offer("free", "record", "record", "anything");
+
+  const auto& accepts = c.find_offer("generate")->accepts;
+  CHECK(accepts.declared());
+  CHECK(accepts.allows("closing"));
+  CHECK_FALSE(accepts.allows("introduction"));
+  CHECK_FALSE(c.find_offer("free")->accepts.declared());
+  CHECK(c.find_offer("free")->accepts.allows("anything at all"));
+
+  const json j = to_json(c);
+  CHECK(j.at("offers")[0].at("accepts") == json({{"field", "fields.action"}, {"values", {"summarise", "closing"}}}));
+  CHECK_FALSE(j.at("offers")[0].contains("returns"));
+  CHECK(j.at("offers")[1].at("returns") == json({{"field", "action"}, {"values", {"follow_up"}}}));
+  CHECK_FALSE(j.at("offers")[2].contains("accepts"));
+}
