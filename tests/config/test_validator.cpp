@@ -482,3 +482,64 @@ TEST_CASE("a path starting with {records} or {models} lies under the pipeline's 
   CHECK_DIAG(typo.validated.errors, "node[b].params.model", "typo.toml", 9,
              "\"{records}x.bin\": a path may start with {records} or {models}, the pipeline's directories");
 }
+
+TEST_CASE("a service's accepted values are checked against every value the tree can send it",
+          "[config][validator][accepts]") {
+  // test.decided_language accepts action summarise, follow_up, new_episode or repair;
+  // test.chooser says its decisions carry summarise, follow_up or celebrate.
+  TempDir tmp;
+  auto c = check(tmp, "kinds.toml", R"([blackboard]
+start_kind = "first_question"
+
+[[node]]
+id = "language"
+plugin = "test.decided_language"
+
+[[node]]
+id = "policy"
+plugin = "test.chooser"
+
+[tree]
+root = "flow"
+
+[tree.nodes.flow]
+type = "Sequence"
+children = [
+  { type = "CallService", service = "language/generate", body = { fields = { action = "summarise" } } },
+  { type = "CallService", service = "language/generate", body = { fields = { action = "introduction" } } },
+  { type = "SetBlackboard", key = "kind", value = "repair" },
+  { type = "SetBlackboard", key = "kind", value = "explanation" },
+  { type = "CallService", service = "language/generate", body = { fields = { action = "{kind}" } } },
+  { type = "CallService", service = "policy/decide", store = "decision" },
+  { type = "CallService", service = "language/generate", body = { fields = { action = "{decision.action}" } } },
+  { type = "CallService", service = "language/generate", body = { fields = { action = "{start_kind}" } } },
+  { type = "SetBlackboard", key = "line", value = { meta = { kind = "closing" } } },
+  { type = "CallService", service = "language/generate", body = { fields = { action = "{line.meta.kind}" } } },
+  { type = "CallService", service = "language/generate", body = { fields = { action = "x{kind}" } } },
+]
+)");
+  const auto& errors = c.validated.errors;
+  INFO(vita::test::dump(errors));
+  CHECK(errors.size() == 5);
+  CHECK_DIAG(errors, "tree.nodes.flow[1].body.fields.action", "kinds.toml", 19,
+             "node 'language' (test.decided_language) cannot serve action \"introduction\", which the tree asks "
+             "'language/generate' for here (tree node flow[1]); 'generate' accepts action: summarise, follow_up, "
+             "new_episode, repair");
+  CHECK_DIAG(errors, "tree.nodes.flow[4].body.fields.action", "kinds.toml", 22, "cannot serve action \"explanation\"");
+  CHECK_DIAG(errors, "tree.nodes.flow[4].body.fields.action", "kinds.toml", 22,
+             "{kind} is set to \"explanation\" at kinds.toml:21 (tree node flow[3])");
+  CHECK_DIAG(errors, "tree.nodes.flow[6].body.fields.action", "kinds.toml", 24, "cannot serve action \"celebrate\"");
+  CHECK_DIAG(errors, "tree.nodes.flow[6].body.fields.action", "kinds.toml", 24,
+             "'policy/decide' (test.chooser) returns, stored at kinds.toml:23 (tree node flow[5])");
+  CHECK_DIAG(errors, "tree.nodes.flow[7].body.fields.action", "kinds.toml", 25,
+             "cannot serve action \"first_question\"");
+  CHECK_DIAG(errors, "tree.nodes.flow[7].body.fields.action", "kinds.toml", 25, "[blackboard]");
+  CHECK_DIAG(errors, "tree.nodes.flow[9].body.fields.action", "kinds.toml", 27, "cannot serve action \"closing\"");
+  // Accepted values (summarise, repair, follow_up) and values the tree builds from text are not
+  // reported.
+  for (const auto& e : errors) {
+    CHECK(e.message.find("\"repair\"") == std::string::npos);
+    CHECK(e.message.find("\"follow_up\"") == std::string::npos);
+    CHECK(e.key.find("flow[10]") == std::string::npos);
+  }
+}
