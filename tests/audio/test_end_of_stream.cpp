@@ -251,7 +251,9 @@ TEST_CASE("an audio-driven session whose last answer is trimmed right after the 
   const auto pipeline = dir.write(
       "session.toml", "include = [\"" + (configs / "parts/session-nodes.toml").string() + "\", \"" +
                           (configs / "parts/session-tree.toml").string() + "\", \"" +
-                          (configs / "policies/scripted.toml").string() + "\", \"" + robot.string() +
+                          (configs / "policies/scripted.toml").string() + "\", \"" +
+                          (configs / "language/template.toml").string() + "\", \"" +
+                          (configs / "safety/local.toml").string() + "\", \"" + robot.string() +
                           "\"]\n\n[pipeline]\nname = \"recorded-answers\"\nlog_level = \"warn\"\nplugin_paths = [\"" +
                           std::string(VITA_PLUGIN_DIR) + "\"]\n");
   const auto r = audio_test::vita_run(pipeline, "--coachee A01 --week 1 --set " +

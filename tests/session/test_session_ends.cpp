@@ -50,7 +50,9 @@ fs::path faulty_robot_pipeline(const TempDir& dir, const std::string& robot_para
   const std::string parts = (kConfigs / "parts").string(), policies = (kConfigs / "policies").string();
   return dir.write("lab/session.toml", "include = [" + json(parts + "/session-nodes.toml").dump() + ", " +
                                            json(parts + "/session-tree.toml").dump() + ", " +
-                                           json(policies + "/scripted.toml").dump() +
+                                           json(policies + "/scripted.toml").dump() + ", " +
+                                           json((kConfigs / "language/template.toml").string()).dump() + ", " +
+                                           json((kConfigs / "safety/local.toml").string()).dump() +
                                            ", \"robot/robot.toml\"]\n[pipeline]\nname = \"lab\"\nlog_level = "
                                            "\"warn\"\nplugin_paths = [\"plugins\"]\n");
 }
