@@ -3,6 +3,8 @@
 #include <vita/core/tree/tree.hpp>
 #include <vita/messages.hpp>
 
+#include "tree/tree_node.hpp"
+
 #include <algorithm>
 #include <optional>
 #include <set>
@@ -33,7 +35,6 @@ std::string join(const std::vector<std::string>& items) {
 
 std::string q(const std::string& s) { return "'" + s + "'"; }
 
-
 std::string node_key(const std::string& id) { return "node[" + id + "]"; }
 
 std::optional<std::pair<std::string, std::string>> split_ref(const std::string& s) {
@@ -63,19 +64,6 @@ std::optional<std::string> resolve_path(const std::string& value, const fs::path
 std::string placeholder_error(const std::string& value) {
   return json(value).dump() + ": a path may start with {records} or {models}, the pipeline's directories "
                               "([pipeline] records and models), and has no other placeholders";
-}
-
-// The value at dotted `path` ("fields.action") inside `value`; `value` itself for "".
-const json* at_path(const json& value, const std::string& path) {
-  const json* at = &value;
-  for (std::size_t from = 0; at && !path.empty();) {
-    const std::size_t dot = path.find('.', from);
-    const std::string part = path.substr(from, dot == std::string::npos ? std::string::npos : dot - from);
-    at = at->is_object() && at->contains(part) ? &(*at)[part] : nullptr;
-    if (dot == std::string::npos) break;
-    from = dot + 1;
-  }
-  return at;
 }
 
 class Validator {
@@ -450,7 +438,7 @@ class Validator {
       if (w.op != "set") continue;
       const auto rest = below(w.key);
       if (!rest) continue;
-      if (const json* value = at_path(w.value, *rest))
+      if (const json* value = bt::walk(w.value, *rest))
         sent_values(*value, req, "{" + key + "} is set to " + value->dump() + " at " + loc_text(w.loc) + " (tree node " +
                                      w.node_id + ")", depth + 1, out);
     }
@@ -466,7 +454,7 @@ class Validator {
         out.push_back({r, "{" + key + "} can be \"" + r + "\", which " + q(c.service) + " (" + pc->name +
                               ") returns, stored at " + loc_text(c.loc) + " (tree node " + c.node_id + ")"});
     }
-    if (const json* initial = at_path(spec_.blackboard, key); initial && initial != &spec_.blackboard)
+    if (const json* initial = bt::walk(spec_.blackboard, key); initial && initial != &spec_.blackboard)
       sent_values(*initial, req, "{" + key + "} starts as " + initial->dump() + " ([blackboard])", depth + 1, out);
   }
 
@@ -477,7 +465,7 @@ class Validator {
     const ServiceSpec* offer = c ? c->find_offer(ref->second) : nullptr;
     if (!offer || !offer->accepts.declared()) return;
     const std::string& path = offer->accepts.field;
-    const json* value = at_path(call.body, path);
+    const json* value = bt::walk(call.body, path);
     if (!value) return;  // the request leaves the field out; the service decides what that means
     std::vector<Sent> sent;
     sent_values(*value, req, "", 0, sent);

@@ -15,14 +15,11 @@ void MapBlackboard::set(std::string_view key, nlohmann::json value) { values_[st
 
 void MapBlackboard::erase(std::string_view key) { values_.erase(std::string(key)); }
 
-const nlohmann::json* resolve(const Blackboard& bb, std::string_view key) {
-  if (const nlohmann::json* exact = bb.find(key)) return exact;
-  std::size_t dot = key.find('.');
-  if (dot == std::string_view::npos) return nullptr;
-  const nlohmann::json* v = bb.find(key.substr(0, dot));
-  while (v && dot != std::string_view::npos) {
-    const std::size_t next = key.find('.', dot + 1);
-    const std::string part(key.substr(dot + 1, next == std::string_view::npos ? std::string_view::npos : next - dot - 1));
+const nlohmann::json* walk(const nlohmann::json& value, std::string_view path) {
+  const nlohmann::json* v = &value;
+  for (std::size_t from = 0; v && !path.empty();) {
+    const std::size_t dot = path.find('.', from);
+    const std::string part(path.substr(from, dot == std::string_view::npos ? std::string_view::npos : dot - from));
     if (v->is_object()) {
       auto it = v->find(part);
       v = it == v->end() ? nullptr : &*it;
@@ -32,9 +29,19 @@ const nlohmann::json* resolve(const Blackboard& bb, std::string_view key) {
     } else {
       v = nullptr;
     }
-    dot = next;
+    if (dot == std::string_view::npos) break;
+    from = dot + 1;
   }
   return v;
+}
+
+const nlohmann::json* resolve(const Blackboard& bb, std::string_view key) {
+  if (const nlohmann::json* exact = bb.find(key)) return exact;
+  const std::size_t dot = key.find('.');
+  if (dot == std::string_view::npos) return nullptr;
+  const nlohmann::json* v = bb.find(key.substr(0, dot));
+  const std::string_view rest = key.substr(dot + 1);
+  return v && !rest.empty() ? walk(*v, rest) : nullptr;  // "answer." names no part of answer
 }
 
 std::string value_text(const nlohmann::json& value) {

@@ -199,6 +199,10 @@ class MapBlackboard : public Blackboard {
   nlohmann::json values_;
 };
 
+// The value at dotted `path` inside `value` ("body.text", "list.0" into arrays); `value`
+// itself for "". Null when absent.
+const nlohmann::json* walk(const nlohmann::json& value, std::string_view path);
+
 // A blackboard value by key, where "answer.body.text" or "list.0" walks into objects and
 // arrays of the value stored under the first part (a key that itself contains dots is found
 // first as written). Null when absent.
