@@ -20,7 +20,7 @@ inline constexpr const char* kEndOfStream = "vita.eos";
 // receiver drops it). Lending costs a second allocation (ZeroMQ's record of the lent
 // buffer), a heap-held reference to the owner, an atomic count on the owner shared by both
 // threads, and on the receiver a call back and two frees of memory the sender allocated;
-// copying a kilobyte costs less than that (callgrind figures in docs/PERFORMANCE.md).
+// copying a kilobyte costs less than that (callgrind, 2026-12-16: bench/results/HISTORY.md).
 inline constexpr std::size_t kCopiedBlobBytes = 1024;
 
 // Appends the frames of `message` to `frames`.
@@ -42,8 +42,9 @@ Message decode_frames(std::vector<zmq::message_t>& frames, std::size_t first = 0
 // content among the subscribers (and the block socket), so each reads it as const and copies
 // the Message out; the object goes when the last of them drops its frame. Encoding and
 // decoding the envelope and a second frame each way were most of the bus's own work on an
-// inproc hop (callgrind figures in docs/PERFORMANCE.md). As with the envelope, blobs below
-// kCopiedBlobBytes are copied so that the sender's buffers are free when this returns.
+// inproc hop (callgrind: without them a 64 B hop runs about 2,400 fewer instructions). As
+// with the envelope, blobs below kCopiedBlobBytes are copied so that the sender's buffers are
+// free when this returns.
 zmq::message_t in_process_frame(Message message);
 
 // The Message that in_process_frame put in frames (one frame), copied for this receiver.

@@ -107,8 +107,8 @@ class Ports {
   // The message's blobs are released before it returns; the rest of the message (its body,
   // a JSON tree if the node edited one) is destroyed when this participant next wakes up in
   // wait(), not before it blocks: a consumer woken on this CPU runs only once the sender
-  // blocks, so what the sender does after the send is on the hop's latency path (see
-  // docs/PERFORMANCE.md, "busy machine").
+  // blocks, so what the sender does after the send is on the hop's latency path (on a
+  // 2-vCPU VM the receiver woke only after its sender had blocked for 95 to 99% of messages).
   void publish(OutputPort& out, Message message, const std::atomic<bool>& give_up);
   // How many sent messages wait to be destroyed (at most kMaxRetired).
   std::size_t retired() const { return retired_.size(); }
