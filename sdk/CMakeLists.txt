@@ -3,7 +3,8 @@ add_library(vita_sdk SHARED
   src/contract.cpp
   src/message.cpp
   src/messages.cpp
-  src/node.cpp)
+  src/node.cpp
+  src/session_record.cpp)
 add_library(vita::sdk ALIAS vita_sdk)
 set_target_properties(vita_sdk PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION 0 EXPORT_NAME sdk)

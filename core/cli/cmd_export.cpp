@@ -2,6 +2,8 @@
 // for pandas or R.
 #include "common.hpp"
 
+#include <vita/session_record.hpp>
+
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -22,8 +24,11 @@ Finds every session record under the given directories (a directory holding sess
 and turns.jsonl, as utility.session writes them) and writes OUT with one row per turn:
 coachee, week, exercise, session, turn, measured, speech_s, silence_s, valence, reward,
 reward_for, action, action_index, forced, reason, q0..q2, s0..s10, ruptures, flagged_in,
-flagged_out, latency_<stage>_ms, coachee_text, line. Sessions come in path order, turns in
-order. Empty cells mean "not there" (no valence, no action after the last answer).
+flagged_out, latency_<stage>_ms, coachee_text, line, end_reason. Sessions come in path
+order, turns in order. Empty cells mean "not there" (no valence, no action after the last
+answer). end_reason is how the session ended (session.json's end_reason), "interrupted"
+for a session that never ended (its process was killed, or the disk was too full to record
+the end). A last line of turns.jsonl cut off by a crash is left out with a warning.
 
 Exit codes: 0 written, 1 a record is unreadable (the file and line are named) or OUT cannot
 be written, 2 usage.
@@ -60,6 +65,7 @@ std::vector<std::string> header() {
   for (const auto& s : kStages) h.push_back("latency_" + s + "_ms");
   h.push_back("coachee_text");
   h.push_back("line");
+  h.push_back("end_reason");  // last, so that the columns before keep their places
   return h;
 }
 
@@ -81,6 +87,7 @@ std::vector<json> row(const json& meta, const fs::path& session, const json& t) 
   for (const auto& s : kStages) r.push_back(at_path(t, {"latency_ms", s.c_str()}));
   r.push_back(t.value("coachee_text", json()));
   r.push_back(at_path(t, {"line", "text"}));
+  r.push_back(record::end_reason(meta));
   return r;
 }
 
@@ -112,29 +119,25 @@ int cmd_export(const Args& args) {
   const auto h = header();
   for (std::size_t i = 0; i < h.size(); ++i) csv << (i ? "," : "") << h[i];
   csv << "\n";
-  std::size_t rows = 0;
+  std::size_t rows = 0, interrupted = 0;
   for (const auto& session : sessions) {
     json meta;
+    record::JsonLines turns;
     try {
-      std::ifstream in(session / "session.json");
-      meta = json::parse(in);
-    } catch (const std::exception& e) {
-      std::cerr << "vita: " << (session / "session.json").string() << ": " << e.what() << "\n";
+      meta = record::read_meta(session / "session.json");
+      turns = record::read_json_lines(session / "turns.jsonl");
+    } catch (const record::ReadError& e) {
+      std::cerr << "vita: " << e.what() << "\n";
       return kInvalid;
     }
-    std::ifstream turns(session / "turns.jsonl");
-    int line_no = 0;
-    for (std::string line; std::getline(turns, line);) {
-      ++line_no;
-      if (line.empty()) continue;
-      json t;
-      try {
-        t = json::parse(line);
-      } catch (const std::exception& e) {
-        std::cerr << "vita: " << (session / "turns.jsonl").string() << ":" << line_no << ": " << e.what() << "\n";
+    if (!turns.torn.empty()) std::cerr << "vita: warning: " << turns.torn << "\n";
+    if (record::end_reason(meta) == record::kInterrupted) ++interrupted;
+    for (const auto& t : turns.lines) {
+      if (!t.value.is_object()) {
+        std::cerr << "vita: " << (session / "turns.jsonl").string() << ":" << t.number << ": expected a JSON object\n";
         return kInvalid;
       }
-      const auto cells = row(meta, session, t);
+      const auto cells = row(meta, session, t.value);
       for (std::size_t i = 0; i < cells.size(); ++i) csv << (i ? "," : "") << csv_cell(cells[i]);
       csv << "\n";
       ++rows;
@@ -146,7 +149,9 @@ int cmd_export(const Args& args) {
     std::cerr << "vita: cannot write " << out.string() << "\n";
     return kInvalid;
   }
-  std::cerr << "vita: " << rows << " turns from " << sessions.size() << " sessions written to " << out.string() << "\n";
+  std::cerr << "vita: " << rows << " turns from " << sessions.size() << " sessions";
+  if (interrupted) std::cerr << " (" << interrupted << " interrupted)";
+  std::cerr << " written to " << out.string() << "\n";
   return kOk;
 }
 

@@ -5,6 +5,7 @@
 #include "common.hpp"
 
 #include <vita/core/runtime.hpp>
+#include <vita/session_record.hpp>
 
 #include <nlohmann/json.hpp>
 #include <toml++/toml.h>
@@ -174,19 +175,13 @@ fs::path find_record(const fs::path& records, const std::string& coachee, int we
   return {};
 }
 
+// A simulated session's record must be whole: a torn last line is a problem of the session.
 void read_turns(const fs::path& record, SessionResult& r) {
-  std::ifstream in(record / "turns.jsonl");
-  std::string line;
-  int n = 0;
-  while (std::getline(in, line)) {
-    ++n;
-    if (line.empty()) continue;
-    json turn;
-    try {
-      turn = json::parse(line);
-    } catch (const json::exception& e) {
-      throw std::runtime_error((record / "turns.jsonl").string() + ":" + std::to_string(n) + ": " + e.what());
-    }
+  const auto turns = vita::record::read_json_lines(record / "turns.jsonl");  // ReadError names file and line
+  if (!turns.torn.empty()) throw std::runtime_error(turns.torn);
+  for (const auto& line : turns.lines) {
+    const json& turn = line.value;
+    if (!turn.is_object()) continue;
     if (turn.contains("reward") && turn["reward"].is_number()) r.rewards.push_back(turn["reward"].get<double>());
     if (turn.contains("action") && turn["action"].is_object())
       ++r.actions[turn["action"].value("action", std::string("?"))];

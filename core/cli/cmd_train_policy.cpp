@@ -31,8 +31,10 @@ DATA is one of:
     (session.json + turns.jsonl), or one turns.jsonl. Consecutive turns of a session become
     the transitions (state, action, reward of the next turn, next state); the last one is
     terminal when the session reached its last answer. Sessions cut short (end of input,
-    flagged input, stopped, killed) keep their transitions, none terminal. Forced repairs
-    and turns without a decision give no transition. Sessions are never paired together.
+    flagged input, stopped, killed) keep their transitions, none terminal; a record without
+    an end reason (killed) counts as "interrupted", and a last line a crash cut off is left
+    out with a warning. Forced repairs and turns without a decision give no transition.
+    Sessions are never paired together.
   - a CSV file with the header s0..s10,action,reward,n0..n10,done (state, action index
     0-2, reward, next state, done as 0/1);
   - JSON lines of explicit transitions: state, action, reward, next_state, done per line
@@ -172,6 +174,7 @@ int cmd_train_policy(const Args& args) {
     std::cerr << "vita train-policy: " << e.what() << "\n";
     return kInvalid;
   }
+  for (const auto& warning : set.warnings) std::cerr << "vita train-policy: warning: " << warning << "\n";
   if (set.transitions.size() < 2) {
     std::cerr << "vita train-policy: " << data << ": needs at least 2 transitions, found " << set.transitions.size() << "\n";
     return kInvalid;

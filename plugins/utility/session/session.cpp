@@ -9,6 +9,7 @@
 #include <toml++/toml.h>
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -29,6 +30,9 @@ using nlohmann::json;
 
 const std::vector<std::string> kExercises = {"savouring", "gratitude", "accomplishment", "optimism"};
 const std::vector<std::string> kActions = {"summarise", "follow_up", "new_episode", "repair"};
+// The end reason of a session whose record could not be written, and what its services answer then.
+const char* const kRecordsUnwritable = "records_unwritable";
+const char* const kCannotGoOn = "the session record cannot be written, so the session ends: ";
 
 struct Study {
   std::string name;
@@ -91,27 +95,60 @@ Study load_study(const fs::path& file) {
   return st;
 }
 
-// Writes `text` to `file` durably: a kill -9 right after this call loses nothing.
-void append_synced(int fd, const std::string& text, const fs::path& file) {
+// A file of the record could not be written (a full disk, a read-only one, a file size
+// limit): the session cannot go on, and ends as "records_unwritable" with this as the detail.
+class RecordError : public std::runtime_error {
+ public:
+  RecordError(const std::string& doing, const fs::path& file, int error)
+      : std::runtime_error(doing + " " + file.string() + ": " + std::strerror(error)) {}
+};
+
+// Appends `text` (whole lines) to `file` whole or not at all: a write that fails part-way is
+// taken back, so that a full disk leaves no torn line. With `sync`, durably: a kill -9 right
+// after this call loses nothing.
+void append_whole(int fd, const std::string& text, const fs::path& file, bool sync) {
+  struct stat before {};
+  if (::fstat(fd, &before) != 0) throw RecordError("writing", file, errno);
   const char* p = text.data();
   std::size_t left = text.size();
-  while (left > 0) {
+  int error = 0;
+  while (left > 0 && error == 0) {
     const ssize_t n = ::write(fd, p, left);
     if (n < 0 && errno == EINTR) continue;
-    if (n < 0) throw std::runtime_error("writing " + file.string() + " failed: " + std::strerror(errno));
+    if (n <= 0) {
+      error = n < 0 ? errno : ENOSPC;  // a write of nothing is a full disk by another name
+      break;
+    }
     p += n;
     left -= static_cast<std::size_t>(n);
   }
-  if (::fsync(fd) != 0) throw std::runtime_error("fsync of " + file.string() + " failed: " + std::strerror(errno));
+  if (error == 0 && sync && ::fsync(fd) != 0) error = errno;
+  if (error != 0) {
+    // Shrinking a file needs no space, so this works on a full disk too.
+    if (::ftruncate(fd, before.st_size) == 0 && sync) ::fsync(fd);
+    throw RecordError("writing", file, error);
+  }
 }
 
+// Replaces `file` with `text` atomically (a temporary file, fsynced, then renamed over it); a
+// failure leaves `file` as it was and no temporary file behind.
 void write_atomically(const fs::path& file, const std::string& text) {
   const fs::path tmp = file.string() + ".tmp";
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  if (fd < 0) throw std::runtime_error("cannot write " + tmp.string() + ": " + std::strerror(errno));
-  append_synced(fd, text, tmp);
+  if (fd < 0) throw RecordError("writing", tmp, errno);
+  try {
+    append_whole(fd, text, tmp, true);
+  } catch (...) {
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    throw;
+  }
   ::close(fd);
-  fs::rename(tmp, file);
+  if (::rename(tmp.c_str(), file.c_str()) != 0) {
+    const int error = errno;
+    ::unlink(tmp.c_str());
+    throw RecordError("replacing", file, error);
+  }
 }
 
 std::string utc_stamp() {
@@ -182,7 +219,16 @@ class Session final : public vita::Node {
   void on_message(vita::Context& ctx, const vita::Input& in) override {
     // A features node is wired: from now on a turn's line waits for its features.
     if (in.port == "speech_features") features_wired_ = true;
-    if (!started_) return;
+    if (!started_ || records_failed_) return;
+    try {
+      take_input(ctx, in);
+    } catch (const RecordError& e) {
+      records_unwritable(ctx, e.what());
+      throw std::runtime_error(kCannotGoOn + std::string(e.what()));
+    }
+  }
+
+  void take_input(vita::Context& ctx, const vita::Input& in) {
     latest_input_ns_ = std::max(latest_input_ns_, in.message.header.steady_ns);
     if (in.port == "valence") {
       const auto f = vita::msg::FeatureVector::from_message(in.message);
@@ -209,20 +255,30 @@ class Session final : public vita::Node {
     if (timer_id != held_timer_ || held_line_.is_null()) return;
     ctx.log().warn("no speech features for turn {} within {} ms; its line is written without them",
                    held_line_.value("turn", -1), features_wait_.count());
-    write_held_line(ctx);
+    try {
+      write_held_line(ctx);
+    } catch (const RecordError& e) {
+      records_unwritable(ctx, e.what());
+      throw std::runtime_error(kCannotGoOn + std::string(e.what()));
+    }
   }
 
   vita::Message on_request(vita::Context& ctx, std::string_view service, const vita::Message& request) override {
     const json fields = vita::msg::Record::from_message(request).fields;
     json reply;
-    if (service == "begin") reply = begin(ctx, fields);
-    else if (service == "observe") {
-      announce_baseline(ctx, session_now());
-      reply = observe(fields);
+    try {
+      if (service == "begin") reply = begin(ctx, fields);
+      else if (service == "observe") {
+        announce_baseline(ctx, session_now());
+        reply = observe(fields);
+      }
+      else if (service == "record_turn") reply = record_turn(ctx, fields);
+      else if (service == "end") reply = end(ctx, fields);
+      else throw std::runtime_error("unknown service " + std::string(service));
+    } catch (const RecordError& e) {
+      records_unwritable(ctx, e.what());
+      throw std::runtime_error(kCannotGoOn + std::string(e.what()));
     }
-    else if (service == "record_turn") reply = record_turn(ctx, fields);
-    else if (service == "end") reply = end(ctx, fields);
-    else throw std::runtime_error("unknown service " + std::string(service));
     vita::msg::Record r;
     r.fields = std::move(reply);
     return r.to_message();
@@ -231,7 +287,13 @@ class Session final : public vita::Node {
   void stop(vita::Context& ctx) override {
     // Why the pipeline stopped (a node's request_stop, a failed node, a signal) goes beside
     // the reason, which stays one of a few words so that records can be counted by it.
-    if (started_ && !ended_) finish(ctx, "stopped before the session ended", ctx.stop_reason());
+    if (started_ && !ended_) {
+      try {
+        finish(ctx, "stopped before the session ended", ctx.stop_reason());
+      } catch (const RecordError& e) {
+        records_unwritable(ctx, e.what());
+      }
+    }
     close_files();
   }
 
@@ -253,17 +315,18 @@ class Session final : public vita::Node {
     dir_ = records_ / coachee_ / ("week" + std::to_string(week_) + "-" + utc_stamp());
     for (int n = 2; fs::exists(dir_); ++n) dir_ = dir_.string() + "-" + std::to_string(n);
     fs::create_directories(dir_);
-    turns_fd_ = open_append(dir_ / "turns.jsonl");
-    events_fd_ = open_append(dir_ / "events.jsonl");
-    meta_ = {{"coachee", coachee_},
-             {"week", week_},
-             {"exercise", exercise_},
-             {"study", {{"name", study_.name}, {"file", study_file_}, {"turns", study_.turns}}},
-             {"started_utc", utc_stamp()},
-             {"vita", f.value("vita", json::object())},
-             {"record_format", 1}};
-    if (study_.store_names && f.contains("name")) meta_["name"] = f["name"];
-    write_atomically(dir_ / "session.json", meta_.dump(2) + "\n");
+    try {
+      turns_fd_ = open_append(dir_ / "turns.jsonl");
+      events_fd_ = open_append(dir_ / "events.jsonl");
+      write_atomically(dir_ / "session.json", begin_meta(f).dump(2) + "\n");
+    } catch (const RecordError&) {
+      // No session began: a directory without its session.json would only be clutter.
+      close_files();
+      std::error_code ec;
+      for (const char* part : {"turns.jsonl", "events.jsonl"}) fs::remove(dir_ / part, ec);
+      fs::remove(dir_, ec);
+      throw;
+    }
     started_ = true;
     // Stamped with start_ns_ itself: a simulated coachee counts its simulated time from this
     // stamp, so both clocks have one origin whatever the time between here and the robot's
@@ -279,6 +342,18 @@ class Session final : public vita::Node {
             {"turns", study_.turns},      {"first_week", week_ == 1},
             {"next_exercise", week_ < static_cast<int>(study_.weeks.size()) ? study_.weeks[static_cast<std::size_t>(week_)] : ""},
             {"record_dir", dir_.string()}};
+  }
+
+  const json& begin_meta(const json& f) {
+    meta_ = {{"coachee", coachee_},
+             {"week", week_},
+             {"exercise", exercise_},
+             {"study", {{"name", study_.name}, {"file", study_file_}, {"turns", study_.turns}}},
+             {"started_utc", utc_stamp()},
+             {"vita", f.value("vita", json::object())},
+             {"record_format", 1}};
+    if (study_.store_names && f.contains("name")) meta_["name"] = f["name"];
+    return meta_;
   }
 
   json observe(const json& f) {
@@ -383,7 +458,9 @@ class Session final : public vita::Node {
   };
 
   void write_line(const json& line) {
-    append_synced(turns_fd_, line.dump(-1, ' ', false, json::error_handler_t::replace) + "\n", dir_ / "turns.jsonl");
+    append_whole(turns_fd_, line.dump(-1, ' ', false, json::error_handler_t::replace) + "\n", dir_ / "turns.jsonl",
+                 true);
+    ++lines_written_;
   }
 
   // Moves the features of the turn spanning `span` (if they came) into `line`.
@@ -414,9 +491,10 @@ class Session final : public vita::Node {
   void write_held_line(vita::Context& ctx) {
     if (held_line_.is_null()) return;
     ctx.cancel_timer(held_timer_);
-    if (!held_line_.contains("speech_features")) held_line_["speech_features"] = nullptr;
-    write_line(held_line_);
-    held_line_ = nullptr;
+    json line = std::move(held_line_);
+    held_line_ = nullptr;  // written now or, if the record cannot take it, never
+    if (!line.contains("speech_features")) line["speech_features"] = nullptr;
+    write_line(line);
   }
 
   json end(vita::Context& ctx, const json& f) {
@@ -437,10 +515,38 @@ class Session final : public vita::Node {
 
   void finish(vita::Context& ctx, const std::string& reason, const std::string& detail) {
     write_held_line(ctx);
+    close_meta(reason, detail);
+    write_atomically(dir_ / "session.json", meta_.dump(2) + "\n");
+    ended_ = true;
+  }
+
+  // A file of the record could not be written: the session ends here, as "records_unwritable",
+  // and session.json says so if it still can; if it cannot either, it keeps the session's
+  // beginning (no end reason), which readers take for an interrupted session.
+  void records_unwritable(vita::Context& ctx, const std::string& what) {
+    ctx.log().error("{}: {}; the session ends", kRecordsUnwritable, what);
+    records_failed_ = true;
+    if (!started_ || ended_) return;
+    ended_ = true;
+    try {
+      write_held_line(ctx);  // a line waiting for its features may still fit if events.jsonl was the file
+    } catch (const RecordError& e) {
+      ctx.log().error("{}: a line waiting for its speech features is lost: {}", kRecordsUnwritable, e.what());
+    }
+    close_meta(kRecordsUnwritable, what);
+    try {
+      write_atomically(dir_ / "session.json", meta_.dump(2) + "\n");
+    } catch (const RecordError& e) {
+      ctx.log().error("{}: {}; session.json keeps the session's beginning, and readers take it for interrupted",
+                      kRecordsUnwritable, e.what());
+    }
+  }
+
+  void close_meta(const std::string& reason, const std::string& detail) {
     meta_["ended_utc"] = utc_stamp();
     meta_["end_reason"] = reason;
     if (!detail.empty()) meta_["end_detail"] = detail;
-    meta_["turns_recorded"] = turn_;
+    meta_["turns_recorded"] = lines_written_;  // the lines of turns.jsonl
     meta_["ruptures"] = ruptures_;
     if (!baseline_announced_)  // the session ended inside the span, or without valence
       meta_["valence_baseline"] = {{"ready", false},
@@ -449,18 +555,15 @@ class Session final : public vita::Node {
                                    {"samples", baseline_n_},
                                    {"span_s", study_.baseline_s}};
     meta_["action_counts"] = counts_;
-    write_atomically(dir_ / "session.json", meta_.dump(2) + "\n");
-    ended_ = true;
   }
 
   void log_event(const vita::Message& m) {
     if (events_fd_ < 0) return;
     json line = {{"t_wall_ns", m.header.wall_ns}, {"source", m.header.source}, {"type", m.type}, {"body", m.body.json()}};
     if (m.type == vita::msg::FeatureVector::type_name) line.erase("body");  // values are in blobs
-    const std::string text = line.dump(-1, ' ', false, json::error_handler_t::replace) + "\n";
     // Flushed by the kernel's page cache; turns.jsonl is the file that is fsynced per turn.
-    if (::write(events_fd_, text.data(), text.size()) < 0)
-      throw std::runtime_error("writing events.jsonl failed: " + std::string(std::strerror(errno)));
+    append_whole(events_fd_, line.dump(-1, ' ', false, json::error_handler_t::replace) + "\n", dir_ / "events.jsonl",
+                 false);
   }
 
   // Once the baseline span is over: publishes the baseline and keeps it for session.json (written
@@ -518,7 +621,7 @@ class Session final : public vita::Node {
 
   static int open_append(const fs::path& file) {
     const int fd = ::open(file.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-    if (fd < 0) throw std::runtime_error("cannot write " + file.string() + ": " + std::strerror(errno));
+    if (fd < 0) throw RecordError("opening", file, errno);
     return fd;
   }
 
@@ -538,8 +641,10 @@ class Session final : public vita::Node {
   bool clock_follows_inputs_ = false;
   std::int64_t latest_input_ns_ = 0;
   bool started_ = false, ended_ = false;
+  bool records_failed_ = false;  // a file of the record could not be written: nothing more is written
   std::string coachee_, exercise_, last_action_;
   int week_ = 0, exercise_index_ = 0, turn_ = 0;
+  int lines_written_ = 0;
   std::int64_t start_ns_ = 0;
   fs::path dir_;
   int turns_fd_ = -1, events_fd_ = -1;

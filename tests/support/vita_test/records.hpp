@@ -2,10 +2,13 @@
 // answers tests type into whole sessions.
 #pragma once
 
+#include <vita/session_record.hpp>
+
 #include <nlohmann/json.hpp>
 
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -18,13 +21,13 @@ inline nlohmann::json read_json(const std::filesystem::path& file) {
   return nlohmann::json::parse(in);
 }
 
-// One JSON value per line of a JSON-lines file.
+// One JSON value per line of a JSON-lines file, read as every reader of records reads them:
+// a last line cut off by a crash is left out, with a warning on stderr.
 inline std::vector<nlohmann::json> read_json_lines(const std::filesystem::path& file) {
-  std::ifstream in(file);
-  if (!in) throw std::runtime_error("cannot read " + file.string());
+  const auto read = vita::record::read_json_lines(file);
+  if (!read.torn.empty()) std::cerr << "warning: " << read.torn << "\n";
   std::vector<nlohmann::json> lines;
-  for (std::string line; std::getline(in, line);)
-    if (!line.empty()) lines.push_back(nlohmann::json::parse(line));
+  for (const auto& line : read.lines) lines.push_back(line.value);
   return lines;
 }
 

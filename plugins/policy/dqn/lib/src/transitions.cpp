@@ -1,6 +1,7 @@
 #include <vita/dqn/transitions.hpp>
 
 #include <vita/dqn/model_file.hpp>
+#include <vita/session_record.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -134,17 +135,6 @@ struct LineAt {
   }
 };
 
-json parse_object(const std::string& text, const LineAt& at) {
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::exception& e) {
-    at.fail(std::string("not valid JSON: ") + e.what());
-  }
-  if (!j.is_object()) at.fail("expected a JSON object");
-  return j;
-}
-
 // Lines with a "type" other than "turn" (session headers, events) carry no transition.
 bool is_turn(const json& j) { return !j.contains("type") || j["type"] == "turn"; }
 
@@ -177,57 +167,58 @@ int action_by_name(const json& name) {
   return name == "repair" ? kRepair : -1;
 }
 
-// True when the file's first turn line names its next state (explicit transitions); a line
-// that does not parse leaves the choice to the explicit reader, which reports it.
-bool holds_explicit_transitions(const fs::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  for (std::string line; std::getline(in, line);) {
-    if (blank(line)) continue;
-    const json j = json::parse(line, nullptr, false);
-    if (j.is_discarded() || !j.is_object()) return true;
-    if (is_turn(j)) return j.contains("next_state");
+// The JSON lines of `file` (a torn last line, which a crash leaves, becomes a warning of `out`).
+record::JsonLines read_lines(const fs::path& file, Dataset& out) {
+  open(file);  // the same errors for a missing file or a directory as the other readers
+  try {
+    record::JsonLines lines = record::read_json_lines(file);
+    if (!lines.torn.empty()) out.warnings.push_back(lines.torn);
+    return lines;
+  } catch (const record::ReadError& e) {
+    throw DataError(e.what());
+  }
+}
+
+// True when the first turn line names its next state (explicit transitions); a line that is
+// not an object leaves the choice to the explicit reader, which reports it.
+bool holds_explicit_transitions(const record::JsonLines& lines) {
+  for (const auto& line : lines.lines) {
+    if (!line.value.is_object()) return true;
+    if (is_turn(line.value)) return line.value.contains("next_state");
   }
   return true;
 }
 
-// session.json's end_reason: "unrecorded" when the session never ended (killed).
+// session.json's end_reason, record::kInterrupted when the session never ended (killed).
 std::string end_reason_of(const fs::path& meta_file) {
-  std::ifstream in(meta_file, std::ios::binary);
-  if (!in) throw DataError(meta_file.string() + ": cannot be read");
   json meta;
   try {
-    meta = json::parse(in);
-  } catch (const json::exception& e) {
-    throw DataError(meta_file.string() + ": not valid JSON: " + e.what());
+    meta = record::read_meta(meta_file);
+  } catch (const record::ReadError& e) {
+    throw DataError(e.what());
   }
-  if (!meta.is_object()) throw DataError(meta_file.string() + ": expected a JSON object");
-  if (!meta.contains("end_reason") || meta["end_reason"].is_null()) return "unrecorded";
-  if (!meta["end_reason"].is_string())
+  if (meta.contains("end_reason") && !meta["end_reason"].is_null() && !meta["end_reason"].is_string())
     throw DataError(meta_file.string() + ": 'end_reason' must be a string, got " + meta["end_reason"].dump());
-  return meta["end_reason"].get<std::string>();
+  return record::end_reason(meta);
 }
 
-// Calls `on_turn(line, at)` for every turn line of a JSON-lines file, in order; blank lines
-// are passed over and other lines counted in `out.skipped`.
+// Calls `on_turn(line, at)` for every turn line of `lines` (read from `file`), in order;
+// other lines are counted in `out.skipped`.
 template <class OnTurn>
-void for_each_turn_line(const fs::path& file, Dataset& out, OnTurn&& on_turn) {
-  auto in = open(file);
+void for_each_turn_line(const fs::path& file, const record::JsonLines& lines, Dataset& out, OnTurn&& on_turn) {
   const std::string name = file.string();
-  LineAt at{name};
-  for (std::string text; std::getline(in, text);) {
-    ++at.line;
-    if (blank(text)) continue;
-    const json j = parse_object(text, at);
-    if (is_turn(j))
-      on_turn(j, at);
+  for (const auto& line : lines.lines) {
+    const LineAt at{name, line.number};
+    if (!line.value.is_object()) at.fail("expected a JSON object");
+    if (is_turn(line.value))
+      on_turn(line.value, at);
     else
       ++out.skipped;
   }
 }
 
-Dataset load_explicit_jsonl(const fs::path& file, int actions) {
-  Dataset out;
-  for_each_turn_line(file, out, [&](const json& j, const LineAt& at) {
+Dataset load_explicit_jsonl(const fs::path& file, const record::JsonLines& lines, Dataset out, int actions) {
+  for_each_turn_line(file, lines, out, [&](const json& j, const LineAt& at) {
     if (!j.contains("action")) at.fail("missing 'action'");
     const json& a = j["action"];
     int action = -1;
@@ -275,16 +266,12 @@ void Dataset::append(Dataset&& other, const std::string& source) {
   terminal_sessions += other.terminal_sessions;
   repairs += other.repairs;
   for (const auto& [reason, n] : other.end_reasons) end_reasons[reason] += n;
+  warnings.insert(warnings.end(), other.warnings.begin(), other.warnings.end());
 }
 
-Dataset load_jsonl(const fs::path& file, int actions) {
-  open(file);  // the same errors for a missing file or a directory, whichever reader follows
-  return holds_explicit_transitions(file) ? load_explicit_jsonl(file, actions) : load_session_turns(file, actions);
-}
+namespace {
 
-Dataset load_session_turns(const fs::path& file, int actions) {
-  open(file);  // a missing file is named before its session.json is looked at
-  Dataset out;
+Dataset load_session_turns(const fs::path& file, const record::JsonLines& lines, Dataset out, int actions) {
 
   // A turns.jsonl with its session.json is one session record, ended for a known reason.
   const fs::path meta_file = file.parent_path() / "session.json";
@@ -317,7 +304,7 @@ Dataset load_session_turns(const fs::path& file, int actions) {
     pair_ends_at_prev = false;
   };
 
-  for_each_turn_line(file, out, [&](const json& j, const LineAt& at) {
+  for_each_turn_line(file, lines, out, [&](const json& j, const LineAt& at) {
     if (j.contains("next_state"))
       at.fail("has 'next_state', but the file's first turn line had none: explicit transitions and "
               "session-record turns cannot be mixed in one file");
@@ -368,7 +355,26 @@ Dataset load_session_turns(const fs::path& file, int actions) {
     prev = Previous{true, turn, at.line, std::move(state), action, std::move(action_name)};
   });
   close_session();
+  if (record && out.sessions == 0) {  // a record of a session that ended (or died) before its first turn
+    ++out.sessions;
+    ++out.end_reasons[end_reason];
+  }
   return out;
+}
+
+}  // namespace
+
+Dataset load_jsonl(const fs::path& file, int actions) {
+  Dataset out;
+  const record::JsonLines lines = read_lines(file, out);
+  return holds_explicit_transitions(lines) ? load_explicit_jsonl(file, lines, std::move(out), actions)
+                                           : load_session_turns(file, lines, std::move(out), actions);
+}
+
+Dataset load_session_turns(const fs::path& file, int actions) {
+  Dataset out;
+  const record::JsonLines lines = read_lines(file, out);  // a missing file is named before its session.json
+  return load_session_turns(file, lines, std::move(out), actions);
 }
 
 Dataset load_session_record(const fs::path& dir, int actions) {

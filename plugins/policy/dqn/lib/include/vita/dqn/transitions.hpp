@@ -28,7 +28,9 @@ struct Dataset {
   std::size_t turns = 0;
   std::size_t terminal_sessions = 0;  // sessions whose last transition is terminal (done)
   std::size_t repairs = 0;            // forced repairs, which give no transition (no Q output)
-  std::map<std::string, std::size_t> end_reasons;  // session.json's end_reason -> sessions
+  std::map<std::string, std::size_t> end_reasons;  // session.json's end_reason ("interrupted": none) -> sessions
+  // What was read past, as "FILE:LINE: why": a last line cut off by a crash (vita::record).
+  std::vector<std::string> warnings;
 
   // Adds `other` (read from `source`); the state sizes must agree, else DataError.
   void append(Dataset&& other, const std::string& source);
@@ -49,7 +51,8 @@ Dataset load_jsonl(const std::filesystem::path& file, int actions = 3);
 // is a turn without a decision (the last answer, which closed the policy's episode). Forced
 // repairs give no transition. A `turn` of 0 after other lines starts another session
 // (concatenated records), unless a session.json lies next to the file, which makes it one
-// record. Sessions are never paired with each other.
+// record; a record without an end reason counts as "interrupted". Sessions are never paired
+// with each other. A torn last line (a crash while it was written) is left out, with a warning.
 Dataset load_session_turns(const std::filesystem::path& file, int actions = 3);
 // A session record directory: session.json and turns.jsonl.
 Dataset load_session_record(const std::filesystem::path& dir, int actions = 3);
