@@ -119,6 +119,35 @@ TEST_CASE("sessions cut short keep their transitions, none of them terminal", "[
   }
 }
 
+TEST_CASE("a killed session's record reads as interrupted, its torn last line left out with a warning",
+          "[policy][records]") {
+  // The end_of_input record as a kill -9 leaves it: session.json as the session began (no
+  // end), and a line cut off in the middle of its writing after the last whole one.
+  TempDir dir;
+  const fs::path record = dir.path() / "P01" / "week2-killed";
+  fs::create_directories(record);
+  json meta = vita::test::read_json(kEndOfInput / "session.json");
+  for (const char* key : {"end_reason", "end_detail", "ended_utc"}) meta.erase(key);
+  std::ofstream(record / "session.json") << meta.dump(2);
+  std::ifstream whole(kEndOfInput / "turns.jsonl");
+  const std::string turns((std::istreambuf_iterator<char>(whole)), std::istreambuf_iterator<char>());
+  const std::string first = turns.substr(0, turns.find('\n'));
+  std::ofstream(record / "turns.jsonl", std::ios::binary) << turns << first.substr(0, first.size() / 3);
+
+  const auto set = dqn::load_session_record(record);
+  check_pairs(set, kEndOfInput, {{0, 1, 0, -9, false}, {1, 2, 1, -5, false}});
+  CHECK(set.end_reasons == std::map<std::string, std::size_t>{{"interrupted", 1}});
+  REQUIRE(set.warnings.size() == 1);
+  CHECK_THAT(set.warnings[0], Contains((record / "turns.jsonl").string() + ":4: the last line is cut off"));
+
+  // Killed before its first turn: a session all the same, with nothing to learn from.
+  std::ofstream(record / "turns.jsonl", std::ios::trunc);
+  const auto empty = dqn::load_session_record(record);
+  CHECK(empty.sessions == 1);
+  CHECK(empty.transitions.empty());
+  CHECK(empty.end_reasons == std::map<std::string, std::size_t>{{"interrupted", 1}});
+}
+
 TEST_CASE("concatenated turns of several sessions are never paired across sessions", "[policy][records]") {
   TempDir dir;
   std::string text;

@@ -220,12 +220,7 @@ class Session final : public vita::Node {
     // A features node is wired: from now on a turn's line waits for its features.
     if (in.port == "speech_features") features_wired_ = true;
     if (!started_ || records_failed_) return;
-    try {
-      take_input(ctx, in);
-    } catch (const RecordError& e) {
-      records_unwritable(ctx, e.what());
-      throw std::runtime_error(kCannotGoOn + std::string(e.what()));
-    }
+    guarded(ctx, [&] { take_input(ctx, in); });
   }
 
   void take_input(vita::Context& ctx, const vita::Input& in) {
@@ -255,18 +250,13 @@ class Session final : public vita::Node {
     if (timer_id != held_timer_ || held_line_.is_null()) return;
     ctx.log().warn("no speech features for turn {} within {} ms; its line is written without them",
                    held_line_.value("turn", -1), features_wait_.count());
-    try {
-      write_held_line(ctx);
-    } catch (const RecordError& e) {
-      records_unwritable(ctx, e.what());
-      throw std::runtime_error(kCannotGoOn + std::string(e.what()));
-    }
+    guarded(ctx, [&] { write_held_line(ctx); });
   }
 
   vita::Message on_request(vita::Context& ctx, std::string_view service, const vita::Message& request) override {
     const json fields = vita::msg::Record::from_message(request).fields;
     json reply;
-    try {
+    guarded(ctx, [&] {
       if (service == "begin") reply = begin(ctx, fields);
       else if (service == "observe") {
         announce_baseline(ctx, session_now());
@@ -275,10 +265,7 @@ class Session final : public vita::Node {
       else if (service == "record_turn") reply = record_turn(ctx, fields);
       else if (service == "end") reply = end(ctx, fields);
       else throw std::runtime_error("unknown service " + std::string(service));
-    } catch (const RecordError& e) {
-      records_unwritable(ctx, e.what());
-      throw std::runtime_error(kCannotGoOn + std::string(e.what()));
-    }
+    });
     vita::msg::Record r;
     r.fields = std::move(reply);
     return r.to_message();
@@ -518,6 +505,18 @@ class Session final : public vita::Node {
     close_meta(reason, detail);
     write_atomically(dir_ / "session.json", meta_.dump(2) + "\n");
     ended_ = true;
+  }
+
+  // Runs `f`; when a file of the record cannot be written, the session ends (records_unwritable)
+  // and the caller fails: the service call, or the node for an input or a timer.
+  template <class F>
+  void guarded(vita::Context& ctx, F&& f) {
+    try {
+      f();
+    } catch (const RecordError& e) {
+      records_unwritable(ctx, e.what());
+      throw std::runtime_error(kCannotGoOn + std::string(e.what()));
+    }
   }
 
   // A file of the record could not be written: the session ends here, as "records_unwritable",
