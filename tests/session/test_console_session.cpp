@@ -136,23 +136,10 @@ TEST_CASE("a session killed with SIGKILL mid-way leaves a readable record of eve
           "[session][records]") {
   TempDir dir;
   const auto records = dir.path() / "records";
-  int to_child[2];
-  REQUIRE(::pipe(to_child) == 0);
-  const pid_t child = ::fork();
-  REQUIRE(child >= 0);
-  if (child == 0) {
-    ::dup2(to_child[0], 0);
-    ::close(to_child[1]);
-    const std::string set = "session.records=\"" + records.string() + "\"";
-    const int devnull = ::open("/dev/null", O_WRONLY);
-    ::dup2(devnull, 1);
-    ::execl(VITA_EXE, VITA_EXE, "run", kPipeline.c_str(), "--coachee", "K01", "--set", set.c_str(),
-            static_cast<char*>(nullptr));
-    ::_exit(127);
-  }
-  ::close(to_child[0]);
+  const auto child = vita::test::spawn_with_input_pipe(
+      {VITA_EXE, "run", kPipeline.string(), "--coachee", "K01", "--set", "session.records=\"" + records.string() + "\""});
   const std::string answers = "I planted tomatoes with my daughter.\nThey are already growing.\nI felt proud.\n";
-  REQUIRE(::write(to_child[1], answers.data(), answers.size()) == static_cast<ssize_t>(answers.size()));
+  REQUIRE(::write(child.input, answers.data(), answers.size()) == static_cast<ssize_t>(answers.size()));
 
   // Wait until three turns are on disk, then kill without warning (the pipe stays open, so
   // the session is waiting for a fourth answer).
@@ -164,10 +151,10 @@ TEST_CASE("a session killed with SIGKILL mid-way leaves a readable record of eve
     ::usleep(20000);
   }
   REQUIRE(!session.empty());
-  ::kill(child, SIGKILL);
+  ::kill(child.pid, SIGKILL);
   int status = 0;
-  ::waitpid(child, &status, 0);
-  ::close(to_child[1]);
+  ::waitpid(child.pid, &status, 0);
+  ::close(child.input);
   CHECK(WIFSIGNALED(status));
 
   const auto turns = turns_of(session);  // every line parses

@@ -27,8 +27,6 @@ namespace fs = std::filesystem;
 namespace vt = vita::test;
 using Catch::Contains;
 using nlohmann::json;
-using vt::shell_quote;
-using vt::TempDir;
 
 namespace {
 
@@ -111,7 +109,7 @@ std::vector<fs::path> sessions_of(const fs::path& records, const std::string& co
 }
 
 // One whole session without limits, to measure what its record holds.
-fs::path reference_session(const TempDir& dir, const fs::path& records, const std::string& coachee) {
+fs::path reference_session(const vt::TempDir& dir, const fs::path& records, const std::string& coachee) {
   const auto input = dir.write("answers.txt", vt::kEightAnswers);
   const auto r = run_limited(records, coachee, input, 0);
   INFO(r.out);
@@ -133,7 +131,7 @@ std::vector<fs::path> files_named_like(const fs::path& root, const std::string& 
 }
 
 vt::CommandResult vita_cli(const std::string& args) {
-  return vt::run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " " + args);
+  return vt::run_command("env VITA_PLUGIN_PATH= " + vt::shell_quote(VITA_EXE) + " " + args);
 }
 
 // The CSV `vita export` wrote: the header's cells and each row's cells (no quoted commas in
@@ -198,7 +196,7 @@ std::vector<std::vector<std::string>> rows_of(const Csv& csv, const std::string&
 
 TEST_CASE("a disk that fills up mid-session: turn lines are whole, the record says why it ended, no temporary file",
           "[session][records][full_disk]") {
-  TempDir dir;
+  vt::TempDir dir;
   const fs::path records = dir / "records";
   const fs::path ref = reference_session(dir, records, "REF");
   const auto lines = raw_lines(ref / "turns.jsonl");
@@ -224,7 +222,7 @@ TEST_CASE("a disk that fills up mid-session: turn lines are whole, the record sa
   CHECK_THAT(r.out, Contains("session record: " + found[0].string() + " (records_unwritable: "));
 
   // The other session in the tree still exports, and so does this one, as it ended.
-  const auto e = vita_cli("export " + shell_quote(records.string()) + " --csv " + shell_quote((dir / "t.csv").string()));
+  const auto e = vita_cli("export " + vt::shell_quote(records.string()) + " --csv " + vt::shell_quote((dir / "t.csv").string()));
   INFO(e.out);
   REQUIRE(e.status == 0);
   const Csv csv = read_csv(dir / "t.csv");
@@ -237,7 +235,7 @@ TEST_CASE("a disk that fills up mid-session: turn lines are whole, the record sa
 
 TEST_CASE("a disk too full for the end of the session: no session.json.tmp is left, and readers call it interrupted",
           "[session][records][full_disk]") {
-  TempDir dir;
+  vt::TempDir dir;
   const fs::path ref = reference_session(dir, dir / "ref", "REF");
   const auto lines = raw_lines(ref / "turns.jsonl");
   const auto final_meta_size = fs::file_size(ref / "session.json");
@@ -264,8 +262,8 @@ TEST_CASE("a disk too full for the end of the session: no session.json.tmp is le
   CHECK_THAT(r.out, Contains("records_unwritable") && Contains((found[0] / "turns.jsonl").string()) &&
                         Contains((found[0] / "session.json").string()));
 
-  const auto e = vita_cli("export " + shell_quote(records.string()) + " " + shell_quote((dir / "ref").string()) +
-                      " --csv " + shell_quote((dir / "t.csv").string()));
+  const auto e = vita_cli("export " + vt::shell_quote(records.string()) + " " + vt::shell_quote((dir / "ref").string()) +
+                      " --csv " + vt::shell_quote((dir / "t.csv").string()));
   INFO(e.out);
   REQUIRE(e.status == 0);
   const Csv csv = read_csv(dir / "t.csv");
@@ -278,29 +276,14 @@ TEST_CASE("a disk too full for the end of the session: no session.json.tmp is le
 
 TEST_CASE("a session killed with SIGKILL is read as interrupted, and the rest of the records tree still reads",
           "[session][records][crash]") {
-  TempDir dir;
+  vt::TempDir dir;
   const fs::path records = dir / "records";
   reference_session(dir, records, "REF");
 
-  int to_child[2];
-  REQUIRE(::pipe(to_child) == 0);
-  const pid_t child = ::fork();
-  REQUIRE(child >= 0);
-  if (child == 0) {
-    ::dup2(to_child[0], 0);
-    ::close(to_child[1]);
-    const int devnull = ::open("/dev/null", O_WRONLY);
-    ::dup2(devnull, 1);
-    ::dup2(devnull, 2);
-    ::setenv("VITA_PLUGIN_PATH", "", 1);
-    const std::string set = "session.records=\"" + records.string() + "\"";
-    ::execl(VITA_EXE, VITA_EXE, "run", kPipeline.c_str(), "--coachee", "KILLED", "--set", set.c_str(),
-            static_cast<char*>(nullptr));
-    ::_exit(127);
-  }
-  ::close(to_child[0]);
+  const auto child = vt::spawn_with_input_pipe(
+      {VITA_EXE, "run", kPipeline.string(), "--coachee", "KILLED", "--set", "session.records=\"" + records.string() + "\""});
   const std::string answers = "We cooked dinner together on Friday.\nThe kitchen smelled of basil.\nI laughed a lot.\n";
-  REQUIRE(::write(to_child[1], answers.data(), answers.size()) == static_cast<ssize_t>(answers.size()));
+  REQUIRE(::write(child.input, answers.data(), answers.size()) == static_cast<ssize_t>(answers.size()));
   // Three turns on disk (polled; the bound is for a stuck run), then SIGKILL while the session
   // waits for a fourth answer (the pipe stays open).
   fs::path session;
@@ -309,16 +292,16 @@ TEST_CASE("a session killed with SIGKILL is read as interrupted, and the rest of
     if (!found.empty()) session = found[0];
     ::usleep(20000);
   }
-  ::kill(child, SIGKILL);
+  ::kill(child.pid, SIGKILL);
   int status = 0;
-  ::waitpid(child, &status, 0);
-  ::close(to_child[1]);
+  ::waitpid(child.pid, &status, 0);
+  ::close(child.input);
   REQUIRE(!session.empty());
   REQUIRE(WIFSIGNALED(status));
   check_whole_lines(session / "turns.jsonl");
   REQUIRE(raw_lines(session / "turns.jsonl").size() == 3);
 
-  const auto e = vita_cli("export " + shell_quote(records.string()) + " --csv " + shell_quote((dir / "t.csv").string()));
+  const auto e = vita_cli("export " + vt::shell_quote(records.string()) + " --csv " + vt::shell_quote((dir / "t.csv").string()));
   INFO(e.out);
   REQUIRE(e.status == 0);
   CHECK_THAT(e.out, Contains("11 turns from 2 sessions (1 interrupted)"));
@@ -328,8 +311,8 @@ TEST_CASE("a session killed with SIGKILL is read as interrupted, and the rest of
   for (const auto& row : killed) CHECK(row.at(csv.column("end_reason")) == "interrupted");
   for (const auto& row : rows_of(csv, "REF")) CHECK(row.at(csv.column("end_reason")) == "completed");
 
-  const auto t = vita_cli("train-policy " + shell_quote(records.string()) + " --out " +
-                      shell_quote((dir / "model.json").string()) + " --epochs 2 --quiet");
+  const auto t = vita_cli("train-policy " + vt::shell_quote(records.string()) + " --out " +
+                      vt::shell_quote((dir / "model.json").string()) + " --epochs 2 --quiet");
   INFO(t.out);
   REQUIRE(t.status == 0);
   CHECK_THAT(t.out, Contains("2 session(s), 11 turns") && Contains("ended: completed 1 interrupted 1"));
@@ -337,7 +320,7 @@ TEST_CASE("a session killed with SIGKILL is read as interrupted, and the rest of
 
 TEST_CASE("readers skip a torn last line of turns.jsonl with a warning; a torn line before others is an error",
           "[session][records][torn]") {
-  TempDir dir;
+  vt::TempDir dir;
   const fs::path ref = reference_session(dir, dir / "records", "REF");
   const auto lines = raw_lines(ref / "turns.jsonl");
   json meta = vt::read_json(ref / "session.json");
@@ -353,8 +336,8 @@ TEST_CASE("readers skip a torn last line of turns.jsonl with a warning; a torn l
     out << lines[3].substr(0, lines[3].size() / 2);
   }
   const fs::path torn_turns = torn / "turns.jsonl";
-  auto e = vita_cli("export " + shell_quote((dir / "torn").string()) + " " + shell_quote((dir / "records").string()) +
-                " --csv " + shell_quote((dir / "t.csv").string()));
+  auto e = vita_cli("export " + vt::shell_quote((dir / "torn").string()) + " " + vt::shell_quote((dir / "records").string()) +
+                " --csv " + vt::shell_quote((dir / "t.csv").string()));
   INFO(e.out);
   REQUIRE(e.status == 0);
   CHECK_THAT(e.out, Contains("warning") && Contains(torn_turns.string() + ":9:"));
@@ -362,8 +345,8 @@ TEST_CASE("readers skip a torn last line of turns.jsonl with a warning; a torn l
   CHECK(rows_of(csv, "TORN").size() == 8);
   CHECK(rows_of(csv, "REF").size() == 8);
 
-  auto t = vita_cli("train-policy " + shell_quote((dir / "torn").string()) + " --out " +
-                shell_quote((dir / "model.json").string()) + " --epochs 2 --quiet");
+  auto t = vita_cli("train-policy " + vt::shell_quote((dir / "torn").string()) + " --out " +
+                vt::shell_quote((dir / "model.json").string()) + " --epochs 2 --quiet");
   INFO(t.out);
   REQUIRE(t.status == 0);
   CHECK_THAT(t.out, Contains("warning") && Contains(torn_turns.string() + ":9:") && Contains("8 turns"));
@@ -376,14 +359,27 @@ TEST_CASE("readers skip a torn last line of turns.jsonl with a warning; a torn l
       out << lines[i];
     }
   }
-  e = vita_cli("export " + shell_quote((dir / "torn").string()) + " --csv " + shell_quote((dir / "t2.csv").string()));
+  e = vita_cli("export " + vt::shell_quote((dir / "torn").string()) + " --csv " + vt::shell_quote((dir / "t2.csv").string()));
   INFO(e.out);
   CHECK(e.status == 1);
   CHECK_THAT(e.out, Contains(torn_turns.string() + ":6:"));
-  t = vita_cli("train-policy " + shell_quote((dir / "torn").string()) + " --out " +
-           shell_quote((dir / "model2.json").string()) + " --epochs 2 --quiet");
+  t = vita_cli("train-policy " + vt::shell_quote((dir / "torn").string()) + " --out " +
+           vt::shell_quote((dir / "model2.json").string()) + " --epochs 2 --quiet");
   INFO(t.out);
   CHECK(t.status == 1);
   CHECK_THAT(t.out, Contains(torn_turns.string() + ":6:"));
   CHECK_FALSE(fs::exists(dir / "model2.json"));
+}
+
+TEST_CASE("a disk too full to begin a session leaves no record directory and no temporary file",
+          "[session][records][full_disk]") {
+  vt::TempDir dir;
+  const auto input = dir.write("answers.txt", vt::kEightAnswers);
+  // Less than any session.json: nothing of the record can be written.
+  const auto r = run_limited(dir / "records", "NONE", input, 64);
+  INFO(r.out);
+  CHECK(r.status != 0);
+  CHECK(sessions_of(dir / "records", "NONE").empty());
+  CHECK(files_named_like(dir.path(), ".tmp").empty());
+  CHECK_THAT(r.out, Contains("records_unwritable") && Contains("session.json"));
 }
