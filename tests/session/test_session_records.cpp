@@ -219,6 +219,7 @@ TEST_CASE("a disk that fills up mid-session: turn lines are whole, the record sa
   CHECK_THAT(meta.value("end_detail", ""), Contains(turns.string()) && Contains(std::strerror(EFBIG)));
   CHECK(meta["turns_recorded"] == 2);
   CHECK(files_named_like(records, ".tmp").empty());
+  CHECK(files_named_like(records, "-reserve").empty());  // ended sessions keep no reserve
   CHECK_THAT(r.out, Contains("session record: " + found[0].string() + " (records_unwritable: "));
 
   // The other session in the tree still exports, and so does this one, as it ended.
@@ -298,6 +299,8 @@ TEST_CASE("a session killed with SIGKILL is read as interrupted, and the rest of
   ::close(child.input);
   REQUIRE(!session.empty());
   REQUIRE(WIFSIGNALED(status));
+  // The room kept for the end's session.json on a full disk is left behind, and ignored.
+  CHECK(fs::file_size(session / ".end-reserve") >= 64 * 1024);
   check_whole_lines(session / "turns.jsonl");
   REQUIRE(raw_lines(session / "turns.jsonl").size() == 3);
 
@@ -382,4 +385,55 @@ TEST_CASE("a disk too full to begin a session leaves no record directory and no 
   CHECK(sessions_of(dir / "records", "NONE").empty());
   CHECK(files_named_like(dir.path(), ".tmp").empty());
   CHECK_THAT(r.out, Contains("records_unwritable") && Contains("session.json"));
+}
+
+// A real full disk: a tmpfs of 1 MiB that the test fills up, to the last byte, once the
+// session has written its first turn. Mounting needs root, so this runs only when asked for
+// ([.tmpfs]); the RLIMIT_FSIZE tests above cover the same writes unprivileged. What only a
+// full disk shows: the end's session.json, a new file, still finds room.
+TEST_CASE("a tmpfs that fills up mid-session: whole lines, and the end is still recorded as records_unwritable",
+          "[.tmpfs][session][records][full_disk]") {
+  vt::TempDir dir;
+  const fs::path disk = dir / "disk";
+  fs::create_directories(disk);
+  const auto m = vt::run_command("mount -t tmpfs -o size=1m tmpfs " + vt::shell_quote(disk.string()));
+  INFO(m.out);
+  REQUIRE(m.status == 0);
+  struct Unmount {
+    fs::path at;
+    ~Unmount() { vt::run_command("umount " + vt::shell_quote(at.string())); }
+  } unmount{disk};
+  const fs::path records = disk / "records";
+  const auto child = vt::spawn_with_input_pipe(
+      {VITA_EXE, "run", kPipeline.string(), "--coachee", "FULL", "--set", "session.records=\"" + records.string() + "\""});
+  auto answer = [&](const std::string& text) {
+    REQUIRE(::write(child.input, text.data(), text.size()) == static_cast<ssize_t>(text.size()));
+  };
+  answer("We cooked dinner together on Friday.\n");
+  fs::path session;
+  for (int i = 0; i < 3000 && (session.empty() || raw_lines(session / "turns.jsonl").empty()); ++i) {
+    const auto found = sessions_of(records, "FULL");
+    if (!found.empty()) session = found[0];
+    ::usleep(20000);
+  }
+  REQUIRE(!session.empty());
+  {
+    std::ofstream fill(disk / "fill", std::ios::binary);
+    const std::string block(4096, 'x');
+    while (fill.write(block.data(), block.size()) && fill.flush()) {
+    }
+  }
+  answer("The kitchen smelled of basil.\nI laughed a lot.\nWe ate outside.\nIt was warm.\n");
+  ::close(child.input);  // the end of the answers ends the session, if the disk has not
+  int status = 0;
+  ::waitpid(child.pid, &status, 0);
+  CHECK(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) != 0);
+  check_whole_lines(session / "turns.jsonl");
+  CHECK(raw_lines(session / "turns.jsonl").size() < 5);
+  const json meta = vt::read_json(session / "session.json");
+  CHECK(meta["end_reason"] == "records_unwritable");
+  CHECK_THAT(meta.value("end_detail", ""), Contains("turns.jsonl") && Contains(std::strerror(ENOSPC)));
+  CHECK(files_named_like(disk, ".tmp").empty());
+  CHECK(files_named_like(disk, "-reserve").empty());
 }

@@ -32,6 +32,7 @@ const std::vector<std::string> kExercises = {"savouring", "gratitude", "accompli
 const std::vector<std::string> kActions = {"summarise", "follow_up", "new_episode", "repair"};
 // The end reason of a session whose record could not be written, and what its services answer then.
 const char* const kRecordsUnwritable = "records_unwritable";
+const char* const kReserveName = ".end-reserve";  // see Session::reserve_space
 const char* const kCannotGoOn = "the session record cannot be written, so the session ends: ";
 
 struct Study {
@@ -281,6 +282,7 @@ class Session final : public vita::Node {
         records_unwritable(ctx, e.what());
       }
     }
+    release_reserve();  // however the session went, no reserve outlives it
     close_files();
   }
 
@@ -306,6 +308,7 @@ class Session final : public vita::Node {
       turns_fd_ = open_append(dir_ / "turns.jsonl");
       events_fd_ = open_append(dir_ / "events.jsonl");
       write_atomically(dir_ / "session.json", begin_meta(f).dump(2) + "\n");
+      reserve_space(ctx);
     } catch (const RecordError&) {
       // No session began: a directory without its session.json would only be clutter.
       close_files();
@@ -503,6 +506,7 @@ class Session final : public vita::Node {
   void finish(vita::Context& ctx, const std::string& reason, const std::string& detail) {
     write_held_line(ctx);
     close_meta(reason, detail);
+    release_reserve();
     write_atomically(dir_ / "session.json", meta_.dump(2) + "\n");
     ended_ = true;
   }
@@ -527,6 +531,7 @@ class Session final : public vita::Node {
     records_failed_ = true;
     if (!started_ || ended_) return;
     ended_ = true;
+    release_reserve();  // on a full disk, the room for the lines below
     try {
       write_held_line(ctx);  // a line waiting for its features may still fit if events.jsonl was the file
     } catch (const RecordError& e) {
@@ -539,6 +544,26 @@ class Session final : public vita::Node {
       ctx.log().error("{}: {}; session.json keeps the session's beginning, and readers take it for interrupted",
                       kRecordsUnwritable, e.what());
     }
+  }
+
+  // The end's session.json is a new file (replaced atomically), so on a disk that turns.jsonl
+  // has filled it would find no room. A file allocated at begin keeps that room, and is
+  // removed just before the end is written. A kill -9 leaves it behind; readers ignore it.
+  static constexpr off_t kReserveBytes = 64 * 1024;
+
+  void reserve_space(vita::Context& ctx) {
+    const fs::path file = dir_ / kReserveName;
+    const int fd = ::open(file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    const int error = fd < 0 ? errno : ::posix_fallocate(fd, 0, kReserveBytes);
+    if (fd >= 0) ::close(fd);
+    if (error == 0) return;
+    ::unlink(file.c_str());
+    ctx.log().warn("no room kept for the end of the session record ({}: {}); a disk that fills up may leave it "
+                   "without its end", file.string(), std::strerror(error));
+  }
+
+  void release_reserve() {
+    if (!dir_.empty()) ::unlink((dir_ / kReserveName).c_str());
   }
 
   void close_meta(const std::string& reason, const std::string& detail) {
