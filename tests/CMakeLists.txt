@@ -52,6 +52,16 @@ foreach(area_dir ${test_areas})
     PROPERTIES ENVIRONMENT "VITA_PLUGIN_PATH=")
 endforeach()
 
+# The full-disk test on a real tmpfs needs root to mount one. CI runs as root, so it runs
+# there; elsewhere ctest lists it as skipped (exit 77), never as passed.
+if(TARGET test_session)
+  add_test(NAME "session records: a real tmpfs that fills up mid-session"
+    COMMAND sh -c "[ \"$(id -u)\" = 0 ] || exit 77; exec \"$0\" \"[.tmpfs]\"" $<TARGET_FILE:test_session>
+    WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+  set_tests_properties("session records: a real tmpfs that fills up mid-session" PROPERTIES
+    SKIP_RETURN_CODE 77 ENVIRONMENT "VITA_PLUGIN_PATH=")
+endif()
+
 if(VITA_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
   add_subdirectory(bench)
 endif()

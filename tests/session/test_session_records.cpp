@@ -388,8 +388,9 @@ TEST_CASE("a disk too full to begin a session leaves no record directory and no 
 }
 
 // A real full disk: a tmpfs of 1 MiB that the test fills up, to the last byte, once the
-// session has written its first turn. Mounting needs root, so this runs only when asked for
-// ([.tmpfs]); the RLIMIT_FSIZE tests above cover the same writes unprivileged. What only a
+// session has written its first turn. Mounting needs root, so Catch runs it only when asked for
+// ([.tmpfs]): tests/CMakeLists.txt registers it with ctest, run as root and skipped (not passed)
+// otherwise. The RLIMIT_FSIZE tests above cover the same writes unprivileged. What only a
 // full disk shows: the end's session.json, a new file, still finds room.
 TEST_CASE("a tmpfs that fills up mid-session: whole lines, and the end is still recorded as records_unwritable",
           "[.tmpfs][session][records][full_disk]") {
