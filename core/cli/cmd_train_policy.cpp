@@ -37,7 +37,9 @@ DATA is one of:
     0-2, reward, next state, done as 0/1);
   - JSON lines of explicit transitions: state, action, reward, next_state, done per line
     (lines of another "type" are skipped, and so are forced repairs).
-The state size is taken from the data; policy.dqn needs 11. See
+The state size is taken from the data; policy.dqn needs 11. 11-value states are clipped to
+the dialogue state's bounds when read (how many is printed), and MODEL records the range of
+states it was trained from, which policy.dqn clips its inputs to. See
 docs/policy-model-format.md ("Training data") for the rules.
 
 Options:
@@ -188,6 +190,8 @@ int cmd_train_policy(const Args& args) {
   layers.insert(layers.end(), hidden.begin(), hidden.end());
   layers.push_back(3);
   dqn::Agent agent(config, layers, static_cast<std::uint64_t>(seed));
+  // The model records the box of states it was trained from; policy.dqn clips its inputs to it.
+  agent.set_input_ranges(dqn::InputRanges::covering(set.transitions));
 
   // The split is drawn from the agent's seeded generator, so a seed fixes the whole run.
   std::vector<std::size_t> order(set.transitions.size());
@@ -207,6 +211,9 @@ int cmd_train_policy(const Args& args) {
   std::cout << "\n";
   if (set.state_dim != 11)
     std::cout << "train-policy: note: policy.dqn expects 11 state values; this model has " << set.state_dim << "\n";
+  if (set.clipped)
+    std::cout << "train-policy: note: " << set.clipped << " state value(s) beyond the dialogue state's bounds were "
+              << "clipped to them (docs/policy-model-format.md); the first: " << set.clipped_example << "\n";
 
   char line[160];
   for (long long e = 1; e <= epochs; ++e) {

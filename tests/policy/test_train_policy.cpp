@@ -6,7 +6,9 @@
 #include <vita_test/process.hpp>
 #include <vita_test/temp_dir.hpp>
 
+#include <algorithm>
 #include <fstream>
+#include <sstream>
 
 namespace fs = std::filesystem;
 using vita::test::run_command;
@@ -150,4 +152,51 @@ TEST_CASE("a model trained by vita train-policy picks each exercise's best actio
     INFO("exercise " << ex << " Q " << agent.q_values(s).transpose());
     CHECK(agent.greedy(s) == best[ex]);
   }
+}
+
+TEST_CASE("vita train-policy records the input ranges of its data, clipped to the state's bounds", "[policy][cli][ranges]") {
+  // The fixture's transitions, with one next state of a pasted answer (state[5] = 73000 s).
+  std::ifstream in(kFixtures / "transitions.csv");
+  std::string text, line;
+  std::getline(in, line);
+  text = line + "\n";
+  std::vector<double> lo(11, 1e300), hi(11, -1e300);
+  bool first = true;
+  for (; std::getline(in, line);) {
+    if (line.empty() || line[0] == '#') continue;
+    std::vector<double> cells;
+    std::stringstream row(line);
+    for (std::string c; std::getline(row, c, ',');) cells.push_back(std::stod(c));
+    REQUIRE(cells.size() == 25);
+    if (first) {
+      cells[13 + 5] = 73000;  // n5
+      first = false;
+    }
+    std::string out;
+    for (std::size_t i = 0; i < cells.size(); ++i) {
+      const bool whole = i == 11 || i == 24;  // the action index and done
+      out += (i ? "," : "") + (whole ? std::to_string(static_cast<int>(cells[i])) : std::to_string(cells[i]));
+    }
+    text += out + "\n";
+    for (std::size_t i = 0; i < 11; ++i)
+      for (double v : {cells[i], std::min(cells[13 + i], 120.0)}) {  // 120 s: the documented speech bound
+        lo[i] = std::min(lo[i], v);
+        hi[i] = std::max(hi[i], v);
+      }
+  }
+  TempDir dir;
+  const auto data = dir.write("pasted.csv", text);
+  const auto r = train(shell_quote(data.string()) + " --out " + shell_quote((dir / "m.json").string()) +
+                       " --epochs 2 --hidden 8 --quiet");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Catch::Contains("1 state value") && Catch::Contains("state[5]") && Catch::Contains("73000"));
+  const auto model = vita::dqn::load_model(dir / "m.json", {}, true, 0);
+  const auto& ranges = model.agent.input_ranges();
+  REQUIRE(ranges.size() == 11);
+  for (int i = 0; i < 11; ++i) {
+    CHECK(ranges.min[i] == Approx(lo[static_cast<std::size_t>(i)]));
+    CHECK(ranges.max[i] == Approx(hi[static_cast<std::size_t>(i)]));
+  }
+  CHECK(ranges.max[5] == 120);
 }

@@ -85,4 +85,7 @@ TEST_CASE("configs/models/generic.json is what the documented commands make", "[
   }
   INFO("largest weight difference " << worst);
   CHECK(worst < 1e-9);
+  // The box of states the data covered, which policy.dqn clips its inputs to.
+  REQUIRE(committed.contains("input_ranges"));
+  CHECK(made["input_ranges"] == committed["input_ranges"]);
 }

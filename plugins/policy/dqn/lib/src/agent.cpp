@@ -47,6 +47,57 @@ double Exploration::at(std::int64_t decisions) const {
   return epsilon;
 }
 
+std::vector<InputRanges::Clipped> InputRanges::clip(Eigen::Ref<Eigen::VectorXd> x) const {
+  std::vector<Clipped> out;
+  if (empty()) return out;
+  if (x.size() != size()) throw std::invalid_argument("a state of " + std::to_string(x.size()) +
+                                                      " values, the input ranges have " + std::to_string(size()));
+  for (Eigen::Index i = 0; i < x.size(); ++i) {
+    const double v = std::clamp(x[i], min[i], max[i]);
+    if (v != x[i]) out.push_back({static_cast<int>(i), x[i], v});
+    x[i] = v;
+  }
+  return out;
+}
+
+Eigen::VectorXd InputRanges::clipped(const Eigen::Ref<const Eigen::VectorXd>& x) const {
+  Eigen::VectorXd y = x;
+  clip(y);
+  return y;
+}
+
+InputRanges InputRanges::covering(const std::vector<Transition>& data) {
+  InputRanges r;
+  if (data.empty()) return r;
+  r.min = r.max = data.front().state;
+  for (const Transition& t : data)
+    for (const Eigen::VectorXd* s : {&t.state, &t.next_state}) {
+      r.min = r.min.cwiseMin(*s);
+      r.max = r.max.cwiseMax(*s);
+    }
+  return r;
+}
+
+const InputRanges& dialogue_state_bounds() {
+  static const InputRanges bounds = [] {
+    InputRanges b;
+    b.min = Eigen::VectorXd::Zero(11);
+    b.max.resize(11);
+    b.max << 1, 1, 1, 1, 12, 120, 50, 50, 50, 360, 360;
+    return b;
+  }();
+  return bounds;
+}
+
+const std::vector<std::string>& dialogue_state_names() {
+  static const std::vector<std::string> names = {
+      "exercise savouring",      "exercise gratitude",   "exercise accomplishment",
+      "exercise optimism",       "silence / 10 s",       "speech duration (s)",
+      "summarise count",         "follow_up count",      "new_episode count",
+      "windows without rupture", "windows with rupture"};
+  return names;
+}
+
 ReplayBuffer::ReplayBuffer(std::size_t capacity) : capacity_(capacity) {
   if (capacity_ == 0) throw std::invalid_argument("replay capacity must be at least 1");
 }
@@ -106,8 +157,18 @@ void Agent::set_config(const AgentConfig& config) {
   if (replay_.capacity() != config.replay_capacity) replay_.set_capacity(config.replay_capacity);
 }
 
+void Agent::set_input_ranges(InputRanges ranges) {
+  if (!ranges.empty()) {
+    if (ranges.size() != state_dim() || ranges.max.size() != state_dim())
+      throw std::invalid_argument("input ranges of " + std::to_string(ranges.size()) + " values for a network of " +
+                                  std::to_string(state_dim()) + " inputs");
+    if ((ranges.min.array() > ranges.max.array()).any()) throw std::invalid_argument("input ranges with min > max");
+  }
+  ranges_ = std::move(ranges);
+}
+
 Eigen::VectorXd Agent::q_values(const Eigen::Ref<const Eigen::VectorXd>& state) const {
-  return online_.predict(state);
+  return online_.predict(ranges_.clipped(state));
 }
 
 int Agent::greedy(const Eigen::Ref<const Eigen::VectorXd>& state) const {
@@ -138,6 +199,8 @@ void Agent::remember(Transition t) {
   if (t.state.size() != state_dim() || t.next_state.size() != state_dim())
     throw std::invalid_argument("transition state size differs from the network's input");
   if (t.action < 0 || t.action >= actions()) throw std::invalid_argument("transition action out of range");
+  ranges_.clip(t.state);
+  ranges_.clip(t.next_state);
   replay_.push(std::move(t));
 }
 

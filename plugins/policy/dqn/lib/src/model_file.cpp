@@ -109,6 +109,8 @@ json model_to_json(const Agent& agent, const json& metadata) {
                             {"batch", c.batch},           {"replay_capacity", c.replay_capacity},
                             {"target_update", c.target_update}, {"target_tau", c.target_tau},
                             {"huber_delta", c.huber_delta}, {"nfq_epochs", c.nfq_epochs}};
+  if (!agent.input_ranges().empty())
+    doc["input_ranges"] = {{"min", vector_json(agent.input_ranges().min)}, {"max", vector_json(agent.input_ranges().max)}};
   doc["weights"] = layers_json(net);
   doc["target_weights"] = layers_json(agent.target());
   const Adam& adam = agent.adam();
@@ -166,6 +168,21 @@ LoadedModel model_from_json(const json& doc, const std::string& source, const Ag
   AgentConfig fresh_config = config;
   out.agent = Agent(fresh_config, sizes, seed);
   Agent& agent = out.agent;
+  if (doc.contains("input_ranges")) {
+    const json& r = doc["input_ranges"];
+    if (!r.is_object()) rd.fail("'input_ranges' must be an object {\"min\": [...], \"max\": [...]}");
+    InputRanges ranges;
+    ranges.min = rd.vector(rd.field(r, "min", "input_ranges."), sizes.front(), "input_ranges.min");
+    ranges.max = rd.vector(rd.field(r, "max", "input_ranges."), sizes.front(), "input_ranges.max");
+    for (Eigen::Index i = 0; i < ranges.size(); ++i)
+      if (ranges.min[i] > ranges.max[i])
+        rd.fail("'input_ranges.max[" + std::to_string(i) + "]' (" + json(ranges.max[i]).dump() +
+                ") is below 'input_ranges.min[" + std::to_string(i) + "]' (" + json(ranges.min[i]).dump() + ")");
+    agent.set_input_ranges(std::move(ranges));
+  } else if (sizes.front() == dialogue_state_bounds().size()) {
+    // Written before models carried their ranges: the dialogue state's own bounds.
+    agent.set_input_ranges(dialogue_state_bounds());
+  }
   rd.layers(rd.field(doc, "weights", ""), agent.online(), "weights");
   if (doc.contains("target_weights"))
     rd.layers(doc["target_weights"], agent.target(), "target_weights");
@@ -206,7 +223,9 @@ LoadedModel model_from_json(const json& doc, const std::string& source, const Ag
       const json& done = rd.field(list[i], "done", at + ".");
       if (!done.is_boolean()) rd.fail("'" + at + ".done' must be true or false");
       t.done = done.get<bool>();
-      agent.replay().push(std::move(t));
+      // Clipped like a new transition: a buffer saved before models had ranges may hold a
+      // state far outside them, which would go on feeding every minibatch.
+      agent.remember(std::move(t));
     }
   }
   if (doc.contains("decisions")) agent.set_decisions(rd.integer(doc["decisions"], "decisions"));
@@ -248,31 +267,34 @@ void write_file_atomically(const fs::path& file, std::string_view content) {
   const fs::path dir = file.has_parent_path() ? file.parent_path() : fs::path(".");
   const fs::path tmp = dir / ("." + file.filename().string() + ".tmp." + std::to_string(::getpid()) + "." +
                               std::to_string(counter++));
-  auto fail = [&](const std::string& what) {
-    const std::string reason = std::strerror(errno);
+  // The reason is taken before close() and unlink() can change errno.
+  auto fail = [&](const std::string& what, int err) {
+    const std::string reason = std::strerror(err);
     ::unlink(tmp.c_str());
     throw std::runtime_error("cannot write '" + file.string() + "': " + what + ": " + reason);
   };
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
-  if (fd < 0) fail("creating " + tmp.string());
+  if (fd < 0) fail("creating " + tmp.string(), errno);
   const char* p = content.data();
   std::size_t left = content.size();
   while (left > 0) {
     const ssize_t n = ::write(fd, p, left);
     if (n < 0) {
       if (errno == EINTR) continue;
+      const int err = errno;
       ::close(fd);
-      fail("writing");
+      fail("writing", err);
     }
     p += n;
     left -= static_cast<std::size_t>(n);
   }
   if (::fsync(fd) != 0) {
+    const int err = errno;
     ::close(fd);
-    fail("fsync");
+    fail("fsync", err);
   }
-  if (::close(fd) != 0) fail("close");
-  if (::rename(tmp.c_str(), file.c_str()) != 0) fail("rename");
+  if (::close(fd) != 0) fail("close", errno);
+  if (::rename(tmp.c_str(), file.c_str()) != 0) fail("rename", errno);
   // The rename is durable only once the directory entry is on disk.
   const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (dfd >= 0) {

@@ -44,6 +44,22 @@ std::ifstream open(const fs::path& file) {
 
 bool blank(const std::string& line) { return trim(line).empty(); }
 
+// Data of the dialogue state are clipped to its bounds, as policy.dqn clips its inputs, so
+// that one absurd value (a pasted answer "lasting" hours) neither trains the network nor
+// stretches the input ranges the trained model records.
+Dataset clipped_to_state_bounds(Dataset out, const fs::path& file) {
+  const InputRanges& bounds = dialogue_state_bounds();
+  if (out.state_dim != bounds.size()) return out;
+  for (Transition& t : out.transitions)
+    for (Eigen::VectorXd* s : {&t.state, &t.next_state})
+      for (const auto& c : bounds.clip(*s))
+        if (out.clipped++ == 0)
+          out.clipped_example = file.string() + ": state[" + std::to_string(c.index) + "] (" +
+                                dialogue_state_names()[static_cast<std::size_t>(c.index)] + ") " +
+                                nlohmann::json(c.value).dump() + " clipped to " + nlohmann::json(c.to).dump();
+  return out;
+}
+
 }  // namespace
 
 Dataset load_csv(const fs::path& file, int actions) {
@@ -118,7 +134,7 @@ Dataset load_csv(const fs::path& file, int actions) {
       fail(lineno, "column done: '" + d + "' must be 0, 1, true or false");
     out.transitions.push_back(std::move(t));
   }
-  return out;
+  return clipped_to_state_bounds(std::move(out), file);
 }
 
 namespace {
@@ -257,7 +273,7 @@ Dataset load_explicit_jsonl(const fs::path& file, int actions) {
     t.done = j["done"].get<bool>();
     out.transitions.push_back(std::move(t));
   });
-  return out;
+  return clipped_to_state_bounds(std::move(out), file);
 }
 
 }  // namespace
@@ -274,6 +290,8 @@ void Dataset::append(Dataset&& other, const std::string& source) {
   turns += other.turns;
   terminal_sessions += other.terminal_sessions;
   repairs += other.repairs;
+  if (clipped == 0) clipped_example = std::move(other.clipped_example);
+  clipped += other.clipped;
   for (const auto& [reason, n] : other.end_reasons) end_reasons[reason] += n;
 }
 
@@ -368,7 +386,7 @@ Dataset load_session_turns(const fs::path& file, int actions) {
     prev = Previous{true, turn, at.line, std::move(state), action, std::move(action_name)};
   });
   close_session();
-  return out;
+  return clipped_to_state_bounds(std::move(out), file);
 }
 
 Dataset load_session_record(const fs::path& dir, int actions) {

@@ -23,6 +23,36 @@ struct Transition {
   bool done = false;
 };
 
+// The box of inputs a Q-network was trained on. A ReLU network extrapolates linearly outside
+// the data it saw, so one absurd input (a pasted 1 MB answer "lasting" 73,000 s) gives
+// absurd Q-values; clipping to the box keeps every decision and every stored transition
+// where the network knows something. Empty: no bounds (nothing is clipped).
+struct InputRanges {
+  Eigen::VectorXd min, max;
+
+  bool empty() const { return min.size() == 0; }
+  Eigen::Index size() const { return min.size(); }
+
+  struct Clipped {
+    int index = 0;
+    double value = 0;  // what came in
+    double to = 0;     // the bound it was clipped to
+  };
+  // Clips x in place and returns the entries that were outside. x has size() entries.
+  std::vector<Clipped> clip(Eigen::Ref<Eigen::VectorXd> x) const;
+  Eigen::VectorXd clipped(const Eigen::Ref<const Eigen::VectorXd>& x) const;
+  // The smallest box holding every state and next state of `data` (empty for no data).
+  static InputRanges covering(const std::vector<Transition>& data);
+};
+
+// The dialogue policy's 11 state entries (docs/session-protocol.md, "Observation state") and
+// the bounds their definition allows: the exercise one-hot in [0, 1]; silence / 10 up to 12
+// (two minutes), speech up to 120 s, action counts up to 50, rupture windows up to 360 (an
+// hour of 10 s windows), all >= 0. Model files without `input_ranges` are clipped to these,
+// and so are training data when read.
+const InputRanges& dialogue_state_bounds();
+const std::vector<std::string>& dialogue_state_names();
+
 // A fixed-capacity ring of transitions; the oldest is overwritten when full.
 class ReplayBuffer {
  public:
@@ -116,12 +146,17 @@ class Agent {
   std::int64_t updates() const { return updates_; }
   void set_updates(std::int64_t u) { updates_ = u; }
 
+  // Every state the network is asked about or learns from is clipped to these first.
+  const InputRanges& input_ranges() const { return ranges_; }
+  // std::invalid_argument unless empty or of the network's input size with min <= max.
+  void set_input_ranges(InputRanges ranges);
+
   Eigen::VectorXd q_values(const Eigen::Ref<const Eigen::VectorXd>& state) const;
   int greedy(const Eigen::Ref<const Eigen::VectorXd>& state) const;
   // Epsilon-greedy with the agent's RNG; counts the decision for the epsilon schedule.
   Choice choose(const Eigen::Ref<const Eigen::VectorXd>& state, const Exploration& exploration);
 
-  // Online learning: store a transition, then learn from the replay buffer. DQN/DDQN take
+  // Online learning: store a transition (clipped to the input ranges), then learn from the replay buffer. DQN/DDQN take
   // `steps` minibatch gradient steps; NFQ runs `steps` fitted Q iterations over the buffer.
   void remember(Transition t);
   LossStats learn(int steps);
@@ -149,6 +184,7 @@ class Agent {
   Adam adam_;
   Rprop rprop_;
   ReplayBuffer replay_;
+  InputRanges ranges_;
   Rng rng_;
   std::int64_t decisions_ = 0;
   std::int64_t updates_ = 0;

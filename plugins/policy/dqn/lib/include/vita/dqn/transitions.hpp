@@ -22,6 +22,10 @@ struct Dataset {
   std::vector<Transition> transitions;
   int state_dim = 0;
   std::size_t skipped = 0;  // JSONL lines that are not turns, or explicit forced-repair lines
+  // State values outside the dialogue state's bounds (dialogue_state_bounds), clipped to them
+  // when read; the first one as "FILE: state[5] (speech duration (s)) 73000 clipped to 120".
+  std::size_t clipped = 0;
+  std::string clipped_example;
 
   // Filled when the data are session-record turns.
   std::size_t sessions = 0;
