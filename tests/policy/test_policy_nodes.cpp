@@ -12,9 +12,15 @@
 #include <vita_test/records.hpp>
 #include <vita_test/temp_dir.hpp>
 
+#include <algorithm>
 #include <fstream>
 #include <optional>
 #include <sstream>
+
+#include <csignal>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -272,27 +278,40 @@ TEST_CASE("policy.dqn: missing, corrupt and unknown-version model files are erro
     CHECK(std::filesystem::is_directory(models));
   }
 
-  SECTION("a coachee's corrupt or unknown-version file: the decide fails naming it") {
+  SECTION("a coachee's corrupt or unknown-version file stops the node at configure, naming it") {
+    // Found before the session begins, not at the coachee's first decision after four lines.
     const auto params = adaptive_params(dir, generic);
     const auto corrupt = dir.write("coachees/P05.json", "{\"format\": \"vita-dqn\", \"vers");
-    auto node = make_node("policy.dqn", params);
-    const std::string m = message_of([&] { decide(*node, request("P05", 1, state(0), std::nullopt)); });
+    std::string m = message_of([&] { make_node("policy.dqn", params); });
     CHECK_THAT(m, Catch::Contains(corrupt.string()) && Catch::Contains("not valid JSON"));
+    CHECK_THROWS_AS(make_node("policy.dqn", params), vita::ConfigError);
     CHECK(read_text(corrupt) == "{\"format\": \"vita-dqn\", \"vers");  // never overwritten by a fresh start
+    fs::remove(corrupt);
 
     json doc = read_json(generic);
     doc["version"] = 7;
     const auto future = dir.write("coachees/P06.json", doc.dump());
-    CHECK_THAT(message_of([&] { decide(*node, request("P06", 1, state(0), std::nullopt)); }),
+    CHECK_THAT(message_of([&] { make_node("policy.dqn", params); }),
                Catch::Contains(future.string()) && Catch::Contains("unknown format version 7"));
+    fs::remove(future);
     doc["version"] = 1;
     doc["format"] = "something-else";
     const auto other = dir.write("coachees/P08.json", doc.dump());
-    CHECK_THAT(message_of([&] { decide(*node, request("P08", 1, state(0), std::nullopt)); }),
+    CHECK_THAT(message_of([&] { make_node("policy.dqn", params); }),
                Catch::Contains(other.string()) && Catch::Contains("format"));
+    fs::remove(other);
+    vita::dqn::Agent small({}, {4, 3}, 1);
+    vita::dqn::save_model(dir / "coachees" / "P10.json", small, {});
+    CHECK_THAT(message_of([&] { make_node("policy.dqn", params); }),
+               Catch::Contains((dir / "coachees" / "P10.json").string()) && Catch::Contains("needs 11 and 3"));
+    fs::remove(dir / "coachees" / "P10.json");
+    // Files that are not coachee models are left alone.
+    dir.write("coachees/notes.txt", "not a model");
+    dir.write("coachees/.hidden.json", "{");
+    make_node("policy.dqn", params);
   }
 
-  SECTION("a coachee listed in the index whose file is gone is not started afresh") {
+  SECTION("a coachee listed in the index whose file is gone stops the node at configure") {
     const auto params = adaptive_params(dir, generic);
     {
       auto node = make_node("policy.dqn", params);
@@ -301,10 +320,18 @@ TEST_CASE("policy.dqn: missing, corrupt and unknown-version model files are erro
     const fs::path file = dir / "coachees" / "P09.json";
     REQUIRE(fs::exists(file));
     fs::remove(file);
-    auto node = make_node("policy.dqn", params);
-    CHECK_THAT(message_of([&] { decide(*node, request("P09", 1, state(0), std::nullopt)); }),
-               Catch::Contains(file.string()) && Catch::Contains("missing"));
+    const std::string m = message_of([&] { make_node("policy.dqn", params); });
+    CHECK_THAT(m, Catch::Contains(file.string()) && Catch::Contains("missing") &&
+                      Catch::Contains((dir / "coachees" / "index.json").string()));
     CHECK_FALSE(fs::exists(file));
+  }
+
+  SECTION("an index entry that does not name the coachee's file is a configuration error") {
+    auto params = adaptive_params(dir, generic);
+    const auto idx = dir.write("coachees/index.json",
+                               R"({"format": "vita-dqn-index", "version": 1, "coachees": {"P01": 7}})");
+    CHECK_THAT(message_of([&] { make_node("policy.dqn", params); }),
+               Catch::Contains(idx.string()) && Catch::Contains("'coachees.P01'") && Catch::Contains("P01.json"));
   }
 
   SECTION("a corrupt index is a configuration error") {
@@ -357,4 +384,68 @@ TEST_CASE("policy.scripted plays its sequence, honours forced, restarts per sess
   CHECK_THAT(message_of([&] { make_node("policy.scripted", {{"sequence", {"summarise", "hug"}}}); }),
              Catch::Contains("sequence[1]") && Catch::Contains("hug"));
   CHECK_THROWS_AS(make_node("policy.scripted", {{"sequence", {"repair"}}}), vita::ConfigError);
+}
+
+namespace {
+
+// Replaces `file` with `content` in a child process whose files may not grow beyond
+// `limit` bytes (RLIMIT_FSIZE), as a full disk or a quota would stop it. With SIGXFSZ
+// ignored the write fails with EFBIG; otherwise the signal kills the child mid-write.
+// Returns the child's exit code (0: the writer threw naming the file), or -signal.
+int write_with_size_limit(const fs::path& file, const std::string& content, rlim_t limit, bool survive) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    if (survive) std::signal(SIGXFSZ, SIG_IGN);
+    const rlimit lim{limit, limit};
+    ::setrlimit(RLIMIT_FSIZE, &lim);
+    try {
+      vita::dqn::write_file_atomically(file, content);
+    } catch (const std::exception& e) {
+      const std::string m = e.what();
+      ::_exit(m.find(file.string()) != std::string::npos && m.find("File too large") != std::string::npos ? 0 : 3);
+    }
+    ::_exit(1);
+  }
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -WTERMSIG(status);
+}
+
+std::vector<std::string> names_in(const fs::path& dir) {
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+}  // namespace
+
+TEST_CASE("a model write that fails part-way leaves the old file whole and no partial file", "[policy][model-file]") {
+  TempDir dir;
+  const fs::path generic = write_generic(dir);
+  const fs::path models = dir / "coachees", file = models / "P01.json";
+  fs::create_directories(models);
+  {
+    auto node = make_node("policy.dqn", adaptive_params(dir, generic));
+    decide(*node, request("P01", 1, state(0), std::nullopt));
+  }
+  const std::string before = read_text(file);
+  REQUIRE(before.size() > 4096);
+  const std::string bigger = before + std::string(before.size(), ' ');
+
+  SECTION("the write fails (EFBIG): an error naming the file, the temporary file removed") {
+    CHECK(write_with_size_limit(file, bigger, 4096, true) == 0);
+    CHECK(read_text(file) == before);
+    CHECK(names_in(models) == std::vector<std::string>{"P01.json", "index.json"});
+  }
+
+  SECTION("the writer is killed mid-write: the model is intact and the next node clears the leftover") {
+    CHECK(write_with_size_limit(file, bigger, 4096, false) == -SIGXFSZ);
+    CHECK(read_text(file) == before);
+    REQUIRE(names_in(models).size() == 3);  // the killed writer's temporary file
+    auto node = make_node("policy.dqn", adaptive_params(dir, generic));
+    CHECK(names_in(models) == std::vector<std::string>{"P01.json", "index.json"});
+    CHECK(decide(*node, request("P01", 1, state(0), std::nullopt)).q_values.size() == 3);
+    CHECK(load(file).decisions() == 2);  // continued from the intact file
+  }
 }

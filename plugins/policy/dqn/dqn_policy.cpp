@@ -7,11 +7,16 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <csignal>
+#include <cstdlib>
 #include <ctime>
 #include <fstream>
 #include <map>
 #include <optional>
+#include <set>
 #include <unistd.h>
 
 namespace {
@@ -222,17 +227,30 @@ class DqnPolicy final : public vita::Node {
           throw std::runtime_error("unknown version " + idx.value("version", json()).dump() + " (this build reads 1)");
         if (!idx.contains("coachees") || !idx["coachees"].is_object())
           throw std::runtime_error("'coachees' must be an object");
+        for (const auto& [id, file] : idx["coachees"].items())
+          if (!names_a_coachee(id))
+            throw std::runtime_error("'coachees' lists " + json(id).dump() + ", which is not a coachee id");
+          else if (file != id + ".json")
+            throw std::runtime_error("'coachees." + id + "' must be \"" + id + ".json\", the coachee's model file; got " +
+                                     file.dump());
         index_ = idx["coachees"];
       } catch (const std::exception& e) {
         throw vita::ConfigError("coachee_models", "index file '" + index_file_.string() + "': " + e.what());
       }
     }
+    check_coachee_models();
+  }
+
+  void start(vita::Context& ctx) override {
+    for (const auto& note : start_notes_) ctx.log().warn("{}", note);
+    start_notes_.clear();
   }
 
   vita::Message on_request(vita::Context& ctx, std::string_view service, const vita::Message& request) override {
     if (service != "decide") throw std::invalid_argument("policy.dqn offers only 'decide'");
-    const DecideRequest req = parse_request(request);
+    DecideRequest req = parse_request(request);
     if (!adaptive_) {
+      clip_state(ctx, generic_, req);
       const Eigen::VectorXd q = generic_.q_values(req.state);
       if (req.forced >= 0) return reply(req.forced, q, true, "forced");
       return reply(generic_.greedy(req.state), q, false, "greedy");
@@ -250,7 +268,77 @@ class DqnPolicy final : public vita::Node {
     int prev_action = -1;
   };
 
-  vita::Message decide_adaptive(vita::Context& ctx, const DecideRequest& req) {
+  // Every model in the directory is read and checked now, before the session begins: a
+  // corrupt, truncated or foreign file, or one the index lists that is gone, stops the
+  // pipeline before the robot's first line instead of failing the coachee's first decision
+  // four lines in. (The node does not know the coachee before that decision, so it checks
+  // them all.) Temporary files that a killed write left behind are removed first.
+  void check_coachee_models() {
+    std::error_code ec;
+    std::vector<fs::path> models;
+    for (const auto& e : fs::directory_iterator(dir_, ec)) {
+      const std::string name = e.path().filename().string();
+      if (remove_if_stale_temporary(e.path())) continue;
+      if (e.path().extension() != ".json" || name == index_file_.filename().string()) continue;
+      if (names_a_coachee(e.path().stem().string())) models.push_back(e.path());
+    }
+    if (ec) throw vita::ConfigError("coachee_models", "cannot list '" + dir_.string() + "': " + ec.message());
+    std::sort(models.begin(), models.end());
+    for (const auto& file : models) {
+      try {
+        auto loaded = dqn::load_model(file, config_, true, seed_);
+        check_shape(loaded.agent, file.string());
+      } catch (const std::exception& e) {
+        throw vita::ConfigError("coachee_models", e.what());
+      }
+    }
+    for (const auto& [id, name] : index_.items())
+      if (!fs::exists(dir_ / (id + ".json"), ec)) throw vita::ConfigError("coachee_models", missing_model(id));
+  }
+
+  std::string missing_model(const std::string& id) const {
+    return "coachee '" + id + "': model file '" + (dir_ / (id + ".json")).string() + "' is missing although '" +
+           index_file_.string() + "' lists it; not starting them afresh";
+  }
+
+  // `.<coachee>.json.tmp.<pid>.<n>` of a process that no longer runs: a save killed before its
+  // rename (SIGKILL, SIGXFSZ, power loss). The model beside it is whole, old or new.
+  bool remove_if_stale_temporary(const fs::path& file) {
+    const std::string name = file.filename().string();
+    const auto at = name.find(".json.tmp.");
+    if (name.front() != '.' || at == std::string::npos) return false;
+    const long pid = std::strtol(name.c_str() + at + 10, nullptr, 10);
+    if (pid <= 0 || pid == ::getpid() || ::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) return false;
+    std::error_code ec;
+    if (!fs::remove(file, ec)) return false;
+    start_notes_.push_back("removed '" + file.string() + "', left by an interrupted save of process " +
+                           std::to_string(pid) + "; the model beside it is whole");
+    return true;
+  }
+
+  static bool names_a_coachee(const std::string& id) {
+    return !id.empty() && id.size() <= 128 && id.front() != '.' && id != "index" &&
+           id.find_first_not_of("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_.-") == std::string::npos;
+  }
+
+  // The state as the model may see it: clipped to the ranges it was trained on, so that the
+  // decision, the reply's Q-values and the transitions stored all use the same state. Each
+  // entry clipped is logged once per session of a coachee (a new session starts with a
+  // request without a reward), not once per turn.
+  void clip_state(vita::Context& ctx, const dqn::Agent& agent, DecideRequest& req) {
+    std::set<int>& warned = clip_warned_[req.coachee];
+    if (!req.reward) warned.clear();
+    for (const auto& c : agent.input_ranges().clip(req.state)) {
+      if (!warned.insert(c.index).second) continue;
+      const auto& r = agent.input_ranges();
+      ctx.log().warn("coachee {}, turn {}: state[{}] ({}) = {} is outside the range the model was trained on [{}, {}]; "
+                     "the policy uses {} (said once per session)",
+                     req.coachee, req.turn, c.index, dqn::dialogue_state_names()[static_cast<std::size_t>(c.index)],
+                     c.value, r.min[c.index], r.max[c.index], c.to);
+    }
+  }
+
+  vita::Message decide_adaptive(vita::Context& ctx, DecideRequest& req) {
     auto it = sessions_.find(req.coachee);
     if (it == sessions_.end()) {
       it = sessions_.emplace(req.coachee, open_session(ctx, req)).first;
@@ -261,6 +349,7 @@ class DqnPolicy final : public vita::Node {
     }
     Session& s = it->second;
     dqn::Agent& agent = s.agent;
+    clip_state(ctx, agent, req);
 
     if (req.reward && s.has_prev && s.prev_action < kPolicyActions) {
       // After a forced repair (index 3) there is no Q output to credit, so nothing is stored.
@@ -301,14 +390,11 @@ class DqnPolicy final : public vita::Node {
   Session open_session(vita::Context& ctx, const DecideRequest& req) {
     const std::string& id = req.coachee;
     if (id.empty()) throw std::invalid_argument("decide: adaptive mode needs the 'coachee' of the request");
-    const bool safe = id.size() <= 128 && id.front() != '.' &&
-                      id.find_first_not_of("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_.-") ==
-                          std::string::npos;
-    if (!safe)
-      throw std::invalid_argument("decide: coachee id '" + id +
-                                  "' cannot name a model file (letters, digits, '_', '-', '.'; not starting with '.')");
     if (id == "index")
       throw std::invalid_argument("decide: coachee id 'index' is reserved (index.json lists the coachees)");
+    if (!names_a_coachee(id))
+      throw std::invalid_argument("decide: coachee id '" + id +
+                                  "' cannot name a model file (letters, digits, '_', '-', '.'; not starting with '.')");
     Session s;
     s.file = dir_ / (id + ".json");
     std::error_code ec;
@@ -319,8 +405,7 @@ class DqnPolicy final : public vita::Node {
       s.metadata = std::move(loaded.metadata);
       ctx.log().info("coachee {}: continuing from {} ({} decisions so far)", id, s.file.string(), s.agent.decisions());
     } else if (index_.contains(id)) {
-      throw std::runtime_error("coachee '" + id + "': model file '" + s.file.string() + "' is missing although '" +
-                               index_file_.string() + "' lists it; not starting them afresh");
+      throw std::runtime_error(missing_model(id));
     } else {
       auto fresh = dqn::model_from_json(generic_doc_, model_path_, config_, false, seed_ ^ fnv1a(id));
       s.agent = std::move(fresh.agent);
@@ -364,6 +449,8 @@ class DqnPolicy final : public vita::Node {
   fs::path dir_, index_file_;
   json index_ = json::object();
   std::map<std::string, Session> sessions_;
+  std::map<std::string, std::set<int>> clip_warned_;
+  std::vector<std::string> start_notes_;  // found at configure, logged at start  // per coachee: state entries already reported
 };
 
 }  // namespace
