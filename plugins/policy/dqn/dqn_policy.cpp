@@ -15,6 +15,7 @@
 #include <ctime>
 #include <fstream>
 #include <map>
+#include <mutex>
 #include <optional>
 #include <set>
 #include <unistd.h>
@@ -112,6 +113,41 @@ void check_shape(const dqn::Agent& a, const std::string& file) {
     throw dqn::ModelError("model file '" + file + "': has " + std::to_string(a.state_dim()) + " inputs and " +
                           std::to_string(a.actions()) + " outputs; the dialogue policy needs " +
                           std::to_string(kStateDim) + " and " + std::to_string(kPolicyActions));
+}
+
+// Model files this process has checked or written, by size and modification time. `vita
+// simulate` configures a node for every session of a study, and reading every coachee's
+// model again each time would double its cost; a file changed since (by size or time) is
+// read again. Shared by the nodes of the process, which run on threads of their own.
+class KnownModels {
+ public:
+  bool unchanged(const fs::path& file) {
+    const auto stamp = stamp_of(file);
+    const std::lock_guard lock(mutex_);
+    const auto it = files_.find(file.string());
+    return stamp && it != files_.end() && it->second == *stamp;
+  }
+  void remember(const fs::path& file) {
+    const auto stamp = stamp_of(file);
+    const std::lock_guard lock(mutex_);
+    if (stamp) files_[file.string()] = *stamp;
+  }
+
+ private:
+  using Stamp = std::pair<std::uintmax_t, fs::file_time_type>;
+  static std::optional<Stamp> stamp_of(const fs::path& file) {
+    std::error_code ec, ec2;
+    Stamp s{fs::file_size(file, ec), fs::last_write_time(file, ec2)};
+    if (ec || ec2) return std::nullopt;
+    return s;
+  }
+  std::mutex mutex_;
+  std::map<std::string, Stamp> files_;
+};
+
+KnownModels& known_models() {
+  static KnownModels known;
+  return known;
 }
 
 class DqnPolicy final : public vita::Node {
@@ -285,12 +321,14 @@ class DqnPolicy final : public vita::Node {
     if (ec) throw vita::ConfigError("coachee_models", "cannot list '" + dir_.string() + "': " + ec.message());
     std::sort(models.begin(), models.end());
     for (const auto& file : models) {
+      if (known_models().unchanged(file)) continue;
       try {
         auto loaded = dqn::load_model(file, config_, true, seed_);
         check_shape(loaded.agent, file.string());
       } catch (const std::exception& e) {
         throw vita::ConfigError("coachee_models", e.what());
       }
+      known_models().remember(file);
     }
     for (const auto& [id, name] : index_.items())
       if (!fs::exists(dir_ / (id + ".json"), ec)) throw vita::ConfigError("coachee_models", missing_model(id));
@@ -428,6 +466,7 @@ class DqnPolicy final : public vita::Node {
     s.metadata["turn"] = req.turn;
     s.metadata["algorithm"] = dqn::to_string(config_.algorithm);
     dqn::save_model(s.file, s.agent, s.metadata);
+    known_models().remember(s.file);
     if (!index_.contains(req.coachee)) {
       json coachees = index_;
       coachees[req.coachee] = s.file.filename().string();
