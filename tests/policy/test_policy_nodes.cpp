@@ -326,6 +326,22 @@ TEST_CASE("policy.dqn: missing, corrupt and unknown-version model files are erro
     CHECK_FALSE(fs::exists(file));
   }
 
+  SECTION("a model this process wrote is checked again once it has changed") {
+    // Nodes of one process skip files they checked or wrote (vita simulate configures one
+    // per session), but not once the file has changed since.
+    const auto params = adaptive_params(dir, generic);
+    {
+      auto node = make_node("policy.dqn", params);
+      decide(*node, request("P12", 1, state(0), std::nullopt));
+    }
+    make_node("policy.dqn", params);
+    const fs::path file = dir / "coachees" / "P12.json";
+    const std::string text = read_text(file);
+    std::ofstream(file, std::ios::binary | std::ios::trunc) << text.substr(0, text.size() / 3);
+    CHECK_THAT(message_of([&] { make_node("policy.dqn", params); }),
+               Catch::Contains(file.string()) && Catch::Contains("not valid JSON"));
+  }
+
   SECTION("an index entry that does not name the coachee's file is a configuration error") {
     auto params = adaptive_params(dir, generic);
     const auto idx = dir.write("coachees/index.json",
