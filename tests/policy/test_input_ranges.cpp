@@ -33,15 +33,6 @@ dqn::InputRanges box(Eigen::VectorXd lo, Eigen::VectorXd hi) {
   return r;
 }
 
-std::string message_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "(no exception)";
-}
-
 }  // namespace
 
 TEST_CASE("clipping moves only the values outside the range to its nearer bound and says which", "[policy][ranges]") {
@@ -145,21 +136,20 @@ TEST_CASE("model files carry their input ranges; old files get the dialogue stat
   SECTION("bad ranges are errors naming the file and the field") {
     json doc = read_json(dir / "m.json");
     doc["input_ranges"]["max"][5] = -1;
-    CHECK_THAT(message_of([&] { dqn::model_from_json(doc, "m.json", {}, true, 0); }),
-               Catch::Contains("model file 'm.json'") && Catch::Contains("input_ranges") &&
-                   Catch::Contains("[5]"));
+    CHECK_THROWS_WITH(dqn::model_from_json(doc, "m.json", {}, true, 0),
+                      Catch::Contains("model file 'm.json'") && Catch::Contains("input_ranges") && Catch::Contains("[5]"));
     doc = read_json(dir / "m.json");
     doc["input_ranges"]["min"] = {0, 0};
-    CHECK_THAT(message_of([&] { dqn::model_from_json(doc, "m.json", {}, true, 0); }),
-               Catch::Contains("'input_ranges.min' must be an array of 11 numbers"));
+    CHECK_THROWS_WITH(dqn::model_from_json(doc, "m.json", {}, true, 0),
+                      Catch::Contains("'input_ranges.min' must be an array of 11 numbers"));
     doc = read_json(dir / "m.json");
     doc["input_ranges"]["max"][2] = "x";
-    CHECK_THAT(message_of([&] { dqn::model_from_json(doc, "m.json", {}, true, 0); }),
-               Catch::Contains("'input_ranges.max[2]' must be a number"));
+    CHECK_THROWS_WITH(dqn::model_from_json(doc, "m.json", {}, true, 0),
+                      Catch::Contains("'input_ranges.max[2]' must be a number"));
     doc = read_json(dir / "m.json");
     doc["input_ranges"].erase("min");
-    CHECK_THAT(message_of([&] { dqn::model_from_json(doc, "m.json", {}, true, 0); }),
-               Catch::Contains("missing 'input_ranges.min'"));
+    CHECK_THROWS_WITH(dqn::model_from_json(doc, "m.json", {}, true, 0),
+                      Catch::Contains("missing 'input_ranges.min'"));
   }
 }
 

@@ -54,6 +54,14 @@ std::string answers_with_pasted() {
   return out;
 }
 
+// A whole session of `pipeline` with the pasted answers; it must complete.
+std::string pasted_session(const TempDir& dir, const std::string& pipeline) {
+  const auto r = run_session(dir, pipeline, answers_with_pasted());
+  INFO(r.out.substr(0, 4000));
+  REQUIRE(r.status == 0);
+  return r.out;
+}
+
 fs::path only_record(const TempDir& dir) {
   std::vector<fs::path> found;
   for (const auto& e : fs::directory_iterator(dir / "records" / "P01")) found.push_back(e.path());
@@ -83,9 +91,7 @@ constexpr double kQBound = 200;
 
 TEST_CASE("a pasted answer reaches the frozen policy clipped to the model's trained range", "[policy][ranges][session]") {
   TempDir dir;
-  const auto r = run_session(dir, "vita-generic.toml", answers_with_pasted());
-  INFO(r.out.substr(0, 4000));
-  REQUIRE(r.status == 0);
+  const std::string out = pasted_session(dir, "vita-generic.toml");
   const json generic = read_json(kConfigs / "models" / "generic.json");
   REQUIRE(generic.contains("input_ranges"));
   const auto model = vita::dqn::load_model(kConfigs / "models" / "generic.json", {}, false, 0);
@@ -105,15 +111,13 @@ TEST_CASE("a pasted answer reaches the frozen policy clipped to the model's trai
     CHECK(std::abs(q) < kQBound);
   }
   // One warning per session for the entry, though two answers were clipped.
-  CHECK(count(r.out, "state[5]") == 1);
-  CHECK_THAT(r.out, Contains("speech"));
+  CHECK(count(out, "state[5]") == 1);
+  CHECK_THAT(out, Contains("speech"));
 }
 
 TEST_CASE("a pasted answer is stored clipped in the adaptive coachee's replay buffer", "[policy][ranges][session]") {
   TempDir dir;
-  const auto r = run_session(dir, "console.toml", answers_with_pasted());
-  INFO(r.out.substr(0, 4000));
-  REQUIRE(r.status == 0);
+  const std::string out = pasted_session(dir, "console.toml");
   const json saved = read_json(dir / "models" / "P01.json");
   const json generic = read_json(kConfigs / "models" / "generic.json");
   REQUIRE(saved.contains("input_ranges"));
@@ -137,7 +141,7 @@ TEST_CASE("a pasted answer is stored clipped in the adaptive coachee's replay bu
         CHECK(t[key][i].get<double>() >= saved["input_ranges"]["min"][i].get<double>());
         CHECK(t[key][i].get<double>() <= saved["input_ranges"]["max"][i].get<double>());
       }
-  CHECK(count(r.out, "state[5]") == 1);
+  CHECK(count(out, "state[5]") == 1);
 }
 
 TEST_CASE("a corrupt coachee model, index or generic model stops vita run before the robot says a line",
