@@ -313,9 +313,8 @@ class DqnPolicy final : public vita::Node {
     std::error_code ec;
     std::vector<fs::path> models;
     for (const auto& e : fs::directory_iterator(dir_, ec)) {
-      const std::string name = e.path().filename().string();
       if (remove_if_stale_temporary(e.path())) continue;
-      if (e.path().extension() != ".json" || name == index_file_.filename().string()) continue;
+      if (e.path().extension() != ".json" || e.path() == index_file_) continue;
       if (names_a_coachee(e.path().stem().string())) models.push_back(e.path());
     }
     if (ec) throw vita::ConfigError("coachee_models", "cannot list '" + dir_.string() + "': " + ec.message());
@@ -488,8 +487,8 @@ class DqnPolicy final : public vita::Node {
   fs::path dir_, index_file_;
   json index_ = json::object();
   std::map<std::string, Session> sessions_;
-  std::map<std::string, std::set<int>> clip_warned_;
-  std::vector<std::string> start_notes_;  // found at configure, logged at start  // per coachee: state entries already reported
+  std::map<std::string, std::set<int>> clip_warned_;  // per coachee: state entries already reported
+  std::vector<std::string> start_notes_;              // found at configure, logged at start
 };
 
 }  // namespace
