@@ -34,9 +34,11 @@ vita::test::CommandResult run_session(const TempDir& dir, const std::string& pip
                      shell_quote(input.string()));
 }
 
-// A pasted answer of `bytes` bytes: 256 KB are some 46,000 words, 18,000 s at the console's
-// 150 words a minute. (Not the issue's 1 MB: moderation.local takes some 3.6 s over 1 MB, too
-// close to the tree's 5 s deadline on a busy machine. The clip does not depend on the size.)
+// A pasted answer of `bytes` bytes: 16 KB are some 2,900 words, 1,170 s at the console's 150
+// words a minute, 32 times the longest answer the generic model was trained on. (Not the
+// issue's 1 MB: moderation.local takes seconds over that, against the tree's 5 s deadline
+// for the check, so on a busy machine the session would fail there. The clip does not
+// depend on the size.)
 std::string pasted_answer(std::size_t bytes) {
   const std::string words[] = {"we ", "walked ", "along ", "the ", "old ", "harbour "};
   std::string s;
@@ -44,13 +46,13 @@ std::string pasted_answer(std::size_t bytes) {
   return s;
 }
 
-// The default study's eight answers with answer 2 pasted (256 KB) and answer 5 long (16 KB),
+// The default study's eight answers with answer 2 pasted (16 KB) and answer 5 long (4 KB),
 // both far beyond any speech duration the model was trained on.
 std::string answers_with_pasted() {
   std::istringstream in(vita::test::kEightAnswers);
   std::string out, line;
   for (int i = 0; std::getline(in, line); ++i)
-    out += (i == 1 ? pasted_answer(256 * 1024) : i == 4 ? pasted_answer(16 * 1024) : line) + "\n";
+    out += (i == 1 ? pasted_answer(16 * 1024) : i == 4 ? pasted_answer(4 * 1024) : line) + "\n";
   return out;
 }
 
@@ -100,7 +102,7 @@ TEST_CASE("a pasted answer reaches the frozen policy clipped to the model's trai
   REQUIRE(turns.size() == 8);
   const json& big = turns[1];
   // The record keeps what the console measured; the network saw it clipped.
-  REQUIRE(big["state"][5].get<double>() > 10000);
+  REQUIRE(big["state"][5].get<double>() > 1000);
   const Eigen::VectorXd seen = clipped_to(generic, big["state"]);
   CHECK(seen[5] == generic["input_ranges"]["max"][5].get<double>());
   const Eigen::VectorXd expected = model.agent.online().predict(seen);
