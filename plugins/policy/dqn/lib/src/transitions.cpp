@@ -45,6 +45,22 @@ std::ifstream open(const fs::path& file) {
 
 bool blank(const std::string& line) { return trim(line).empty(); }
 
+// Data of the dialogue state are clipped to its bounds, as policy.dqn clips its inputs, so
+// that one absurd value (a pasted answer "lasting" hours) neither trains the network nor
+// stretches the input ranges the trained model records.
+Dataset clipped_to_state_bounds(Dataset out, const fs::path& file) {
+  const InputRanges& bounds = dialogue_state_bounds();
+  if (out.state_dim != bounds.size()) return out;
+  for (Transition& t : out.transitions)
+    for (Eigen::VectorXd* s : {&t.state, &t.next_state})
+      for (const auto& c : bounds.clip(*s))
+        if (out.clipped++ == 0)
+          out.clipped_example = file.string() + ": state[" + std::to_string(c.index) + "] (" +
+                                dialogue_state_names()[static_cast<std::size_t>(c.index)] + ") " +
+                                nlohmann::json(c.value).dump() + " clipped to " + nlohmann::json(c.to).dump();
+  return out;
+}
+
 }  // namespace
 
 Dataset load_csv(const fs::path& file, int actions) {
@@ -119,7 +135,7 @@ Dataset load_csv(const fs::path& file, int actions) {
       fail(lineno, "column done: '" + d + "' must be 0, 1, true or false");
     out.transitions.push_back(std::move(t));
   }
-  return out;
+  return clipped_to_state_bounds(std::move(out), file);
 }
 
 namespace {
@@ -248,7 +264,7 @@ Dataset load_explicit_jsonl(const fs::path& file, const record::JsonLines& lines
     t.done = j["done"].get<bool>();
     out.transitions.push_back(std::move(t));
   });
-  return out;
+  return clipped_to_state_bounds(std::move(out), file);
 }
 
 }  // namespace
@@ -265,6 +281,8 @@ void Dataset::append(Dataset&& other, const std::string& source) {
   turns += other.turns;
   terminal_sessions += other.terminal_sessions;
   repairs += other.repairs;
+  if (clipped == 0) clipped_example = std::move(other.clipped_example);
+  clipped += other.clipped;
   for (const auto& [reason, n] : other.end_reasons) end_reasons[reason] += n;
   warnings.insert(warnings.end(), other.warnings.begin(), other.warnings.end());
 }
@@ -359,7 +377,7 @@ Dataset load_session_turns(const fs::path& file, const record::JsonLines& lines,
     ++out.sessions;
     ++out.end_reasons[end_reason];
   }
-  return out;
+  return clipped_to_state_bounds(std::move(out), file);
 }
 
 }  // namespace
