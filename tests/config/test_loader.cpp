@@ -159,14 +159,14 @@ log_level = 1
   auto r = load_pipeline(file);
   INFO(vita::test::dump(r.errors));
   CHECK(r.errors.size() == 11);
-  CHECK_DIAG(r.errors, "pipeline.tick_hz", "types.toml", 2, R"(expected a positive number, got "fast")");
+  CHECK_DIAG(r.errors, "pipeline.tick_hz", "types.toml", 2, R"(expected number in [0.1, 10000], got "fast")");
   CHECK_DIAG(r.errors, "pipeline.transport", "types.toml", 3, R"(expected one of "inproc", "ipc", "tcp", got "udp")");
   CHECK_DIAG(r.errors, "pipeline.on_failure", "types.toml", 4, R"(expected one of "stop", "continue", got "retry")");
-  CHECK_DIAG(r.errors, "pipeline.stop_deadline_ms", "types.toml", 5, "expected integer >= 0, got -1");
+  CHECK_DIAG(r.errors, "pipeline.stop_deadline_ms", "types.toml", 5, "expected integer in [0, 600000], got -1");
   CHECK_DIAG(r.errors, "pipeline.plugin_paths", "types.toml", 6, R"(expected list of strings, got "lib")");
   CHECK_DIAG(r.errors, "pipeline.log_level", "types.toml", 7, R"(expected one of "trace", "debug", "info")");
   CHECK_DIAG(r.errors, "pipeline.name", "types.toml", 8, "expected string, got 3");
-  CHECK_DIAG(r.errors, "node[a].inputs.x.queue", "types.toml", 12, "expected integer >= 1, got 0");
+  CHECK_DIAG(r.errors, "node[a].inputs.x.queue", "types.toml", 12, "expected integer in [1, 1000000], got 0");
   CHECK_DIAG(r.errors, "node[a].inputs.x.policy", "types.toml", 12, R"(expected one of "drop_oldest", "block", got "fifo")");
   CHECK_DIAG(r.errors, "node[a].inputs.z.size", "types.toml", 12, "unknown key; allowed: from, queue, policy");
   CHECK_DIAG(r.errors, "node[a].log_level", "types.toml", 13, "expected string, got 1");
@@ -181,11 +181,11 @@ log_level = 1
   }
 }
 
-TEST_CASE("tick_hz must be positive", "[config][loader]") {
+TEST_CASE("tick_hz must be positive (and in range: test_limits.cpp)", "[config][loader]") {
   TempDir tmp;
   auto file = tmp.write("hz.toml", "[pipeline]\ntick_hz = 0\n");
   auto r = load_pipeline(file);
-  CHECK_DIAG(r.errors, "pipeline.tick_hz", "hz.toml", 2, "expected a positive number, got 0");
+  CHECK_DIAG(r.errors, "pipeline.tick_hz", "hz.toml", 2, "expected number in [0.1, 10000], got 0");
   auto ok = load_pipeline(tmp.write("hz2.toml", "[pipeline]\ntick_hz = 2.5\n"));
   REQUIRE(ok.ok());
   CHECK(ok.spec.tick_hz == 2.5);

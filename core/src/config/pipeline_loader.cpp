@@ -5,9 +5,8 @@
 #include <vita/contract.hpp>
 
 #include <algorithm>
-#include <climits>
 #include <cstdint>
-#include <cmath>
+#include <fstream>
 #include <map>
 #include <optional>
 #include <set>
@@ -35,6 +34,9 @@ const std::vector<std::string> kTreeKeys = {"root", "nodes"};
 const std::vector<std::string> kLogLevels = {"trace", "debug", "info", "warn", "error", "critical", "off"};
 // Words with a meaning of their own in wiring ("tree/topic") and in --set keys.
 const std::vector<std::string> kReservedIds = {"tree", "pipeline", "blackboard"};
+
+// Each include is read by a recursive call; real pipelines include 3 or 4 deep.
+constexpr std::size_t kMaxIncludeDepth = 32;
 
 std::string join(const std::vector<std::string>& items) {
   std::string out;
@@ -104,15 +106,51 @@ class Loader {
                                      : "cannot read pipeline file: no such file");
       return;
     }
-    toml::table doc;
-    try {
-      doc = toml::parse_file(path.string());
-    } catch (const toml::parse_error& e) {
-      error(loc_of(e.source(), path.string()), "", "TOML syntax error: " + std::string(e.description()));
-      return;
-    }
+    std::optional<toml::table> doc = parse(path, included_at);
+    if (!doc) return;
     stack_.push_back(path);
     Origin origin{path.string(), path.parent_path()};
+    try {
+      read_document(*doc, origin);
+    } catch (const config::TooDeep& e) {  // find_too_deep lets no such file through
+      error(SourceLoc{path.string(), 0, 0}, "", e.what());
+    }
+    stack_.pop_back();
+    done_.insert(path);
+    r_.spec.files.push_back(path);
+  }
+
+  // The file's text within the format's limits, parsed; nullopt after reporting why not.
+  std::optional<toml::table> parse(const fs::path& path, const SourceLoc* included_at) {
+    const std::string file = path.string();
+    const std::string from = included_at ? " (included from " + loc_text(*included_at) + ")" : "";
+    std::error_code ec;
+    const std::uintmax_t size = fs::file_size(path, ec);
+    if (!ec && size > config::kMaxFileBytes) {
+      error(SourceLoc{file, 0, 0}, "",
+            "the file is " + std::to_string(size) + " bytes; a pipeline file may be at most " +
+                std::to_string(config::kMaxFileBytes) + " bytes" + from);
+      return std::nullopt;
+    }
+    std::ifstream in(path, std::ios::binary);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (!in.good() && !in.eof()) {
+      error(SourceLoc{file, 0, 0}, "", "cannot read pipeline file" + from);
+      return std::nullopt;
+    }
+    if (auto deep = config::find_too_deep(text)) {
+      error(SourceLoc{file, deep->line, deep->column}, "", config::too_deep_message());
+      return std::nullopt;
+    }
+    try {
+      return toml::parse(text, file);
+    } catch (const toml::parse_error& e) {
+      error(loc_of(e.source(), file), "", "TOML syntax error: " + std::string(e.description()));
+      return std::nullopt;
+    }
+  }
+
+  void read_document(const toml::table& doc, const Origin& origin) {
 
     if (const toml::node* inc = doc.get("include")) read_includes(*inc, origin);
 
@@ -136,10 +174,6 @@ class Loader {
         error(origin.at(key), k, "unknown top-level key; allowed: " + join(kTopKeys));
       }
     }
-
-    stack_.pop_back();
-    done_.insert(path);
-    r_.spec.files.push_back(path);
   }
 
   // Checks that need every file: the root may come from any of them.
@@ -224,6 +258,13 @@ class Loader {
       // A file reached twice without a cycle (a diamond) is read once: reading it again
       // would only turn its nodes into duplicates of themselves.
       if (done_.count(target)) continue;
+      if (stack_.size() > kMaxIncludeDepth) {
+        error(at, key,
+              "includes nested more than " + std::to_string(kMaxIncludeDepth) + " deep: " +
+                  stack_.front().filename().string() + " -> ... -> " + stack_.back().filename().string() + " -> " +
+                  target.filename().string());
+        continue;
+      }
       SourceLoc from = at;
       if (!fs::is_regular_file(target)) {
         error(at, key,
@@ -243,11 +284,10 @@ class Loader {
     if (k == "name") {
       if (auto j = checked(v, spec_of(ParamType::string), loc, key)) s.name = j->get<std::string>();
     } else if (k == "tick_hz") {
-      const auto d = v.value<double>();
-      if (!v.is_number() || !d || !(*d > 0) || !std::isfinite(*d))
-        error(loc, key, "expected a positive number, got " + shown(v));
-      else
-        s.tick_hz = *d;
+      // See docs/pipeline-format.md for why these bounds.
+      ParamSpec spec = spec_of(ParamType::number);
+      spec.range(0.1, 10000);
+      if (auto j = checked(v, spec, loc, key)) s.tick_hz = j->get<double>();
     } else if (k == "plugin_paths" || k == "leaf_plugins") {
       if (auto j = checked(v, spec_of(ParamType::string_list), loc, key)) {
         if (k == "leaf_plugins") {
@@ -279,11 +319,8 @@ class Loader {
         s.on_failure = j->get<std::string>() == "stop" ? FailurePolicy::stop : FailurePolicy::continue_running;
     } else if (k == "stop_deadline_ms") {
       ParamSpec spec = spec_of(ParamType::integer);
-      spec.at_least(0);
-      if (auto j = checked(v, spec, loc, key)) {
-        if (j->get<std::int64_t>() > INT_MAX) error(loc, key, "expected integer >= 0 and <= 2147483647, got " + j->dump());
-        else s.stop_deadline_ms = j->get<int>();
-      }
+      spec.range(0, 600000);
+      if (auto j = checked(v, spec, loc, key)) s.stop_deadline_ms = j->get<int>();
     } else if (k == "log_level") {
       if (auto j = checked(v, choice_of(kLogLevels), loc, key)) s.log_level = j->get<std::string>();
     } else {
@@ -440,7 +477,7 @@ class Loader {
         if (o == "from") continue;
         if (o == "queue") {
           ParamSpec q = spec_of(ParamType::integer);
-          q.at_least(1);
+          q.range(1, 1000000);
           if (auto j = checked(ov, q, origin.at(ov), ikey + ".queue")) in.queue_size = j->get<std::size_t>();
         } else if (o == "policy") {
           if (auto j = checked(ov, choice_of({"drop_oldest", "block"}), origin.at(ov), ikey + ".policy"))
@@ -595,6 +632,10 @@ class Loader {
     // "--set coach.voice=slt" must work without shell-escaped quotes, so whatever is not a
     // single TOML value is taken as the string it reads as.
     toml::table holder;
+    if (config::find_too_deep("v = " + text)) {
+      error(at, lhs, config::too_deep_message());
+      return;
+    }
     try {
       holder = toml::parse("v = " + text, std::string_view("--set"));
       if (holder.size() != 1 || !holder.contains("v")) holder = toml::table{{"v", text}};

@@ -72,6 +72,16 @@ class Validator {
       : spec_(spec), registry_(registry), out_(out) {}
 
   void run() {
+    if (spec_.nodes.empty() && !spec_.tree.present) {
+      // A run of it would start nothing and wait for a signal; most often an include that
+      // should have brought the nodes and the tree was cut off or left out.
+      std::string files;
+      for (const auto& f : spec_.files) files += (files.empty() ? "" : ", ") + f.string();
+      error(SourceLoc{spec_.file.string(), 0, 0}, "",
+            "nothing to run: the pipeline has no [[node]] and no [tree] (files read: " +
+                (files.empty() ? spec_.file.string() : files) + "); is an include missing or cut off?");
+      return;
+    }
     std::set<std::string> seen;
     for (const auto& n : spec_.nodes) {
       // The loader reports duplicates and keeps only the first; a spec built otherwise

@@ -2,9 +2,24 @@
 
 #include <vita/messages.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <thread>
 
 namespace vita::core::rt {
+
+namespace {
+
+// The loader keeps tick_hz in [0.1, 10000]; a spec built otherwise still gets a period the
+// loop can divide by (above 1e9 Hz it used to round to 0 ns) and add to now without overflow.
+Clock::duration tick_period(double hz) {
+  using Seconds = std::chrono::duration<double>;
+  const double seconds = std::isfinite(hz) && hz > 0 ? 1.0 / hz : 1.0;
+  const double bounded = std::clamp(seconds, 1e-6, 3600.0);
+  return std::max(std::chrono::duration_cast<Clock::duration>(Seconds(bounded)), Clock::duration(1));
+}
+
+}  // namespace
 
 void TreeRunner::set_tree(std::unique_ptr<bt::Tree> tree) {
   tree_ = std::move(tree);
@@ -107,7 +122,7 @@ bool TreeRunner::pump(Clock::time_point until, bool wake_on_input) {
 void TreeRunner::run(std::promise<void>& started) {
   started.set_value();
   drain_control();  // Ports::wait watches it from an empty state
-  const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / tick_hz_));
+  const auto period = tick_period(tick_hz_);
   auto next_tick = Clock::now() + period;
   bool done = false;
   try {

@@ -1,7 +1,6 @@
 #include "tree_node.hpp"
 
 #include <algorithm>
-#include <functional>
 #include <map>
 #include <set>
 
@@ -52,7 +51,8 @@ class Checker {
 
   Diagnostics run() {
     for (const auto& [id, node] : spec_.nodes) check_node(node);
-    check_cycles();
+    const bool acyclic = check_cycles();
+    if (acyclic && spec_.nodes.count(spec_.root)) check_size();
     check_root();
     return std::move(out_);
   }
@@ -130,31 +130,113 @@ class Checker {
     if (args_ok) valid_.insert(n.id);
   }
 
-  // Depth-first over child links; a child that is still on the stack closes a cycle.
-  void check_cycles() {
+  // The defined children of `id`, in order.
+  std::vector<const std::string*> children_of(const std::string& id) const {
+    std::vector<const std::string*> out;
+    for (const auto& c : spec_.nodes.at(id).children)
+      if (spec_.nodes.count(c)) out.push_back(&c);
+    return out;
+  }
+
+  // Depth-first over child links; a child that is still on the stack closes a cycle. With an
+  // explicit stack: a chain of named nodes is as long as the file makes it. True when there
+  // is no cycle.
+  bool check_cycles() {
     std::map<std::string, int> state;  // 0 unseen, 1 on the stack, 2 done
-    std::vector<std::string> stack;
-    std::function<void(const std::string&)> visit = [&](const std::string& id) {
+    struct Visit {
+      const std::string* id;
+      std::vector<const std::string*> children;
+      std::size_t next = 0;
+    };
+    std::vector<Visit> stack;
+    bool acyclic = true;
+    auto enter = [&](const std::string& id) {
       state[id] = 1;
-      stack.push_back(id);
-      const TreeNodeSpec& n = spec_.nodes.at(id);
-      for (const auto& c : n.children) {
-        if (!spec_.nodes.count(c)) continue;
+      stack.push_back(Visit{&id, children_of(id)});
+    };
+    auto visit = [&](const std::string& start) {
+      enter(start);
+      while (!stack.empty()) {
+        Visit& top = stack.back();
+        if (top.next == top.children.size()) {
+          state[*top.id] = 2;
+          stack.pop_back();
+          continue;
+        }
+        const std::string& c = *top.children[top.next++];
         if (state[c] == 1) {
           std::string path;
-          for (auto it = std::find(stack.begin(), stack.end(), c); it != stack.end(); ++it) path += *it + " -> ";
-          error(children_loc(n), node_key(id, "children"), "cycle in the tree: " + path + c);
+          bool on = false;
+          for (const auto& v : stack) {
+            on = on || *v.id == c;
+            if (on) path += *v.id + " -> ";
+          }
+          error(children_loc(spec_.nodes.at(*top.id)), node_key(*top.id, "children"), "cycle in the tree: " + path + c);
+          acyclic = false;
         } else if (state[c] == 0) {
-          visit(c);
+          enter(spec_.nodes.find(c)->first);
         }
       }
-      stack.pop_back();
-      state[id] = 2;
     };
     // From the root first, so a cycle reads in the order the tree is written.
-    if (spec_.nodes.count(spec_.root)) visit(spec_.root);
+    if (spec_.nodes.count(spec_.root)) visit(spec_.nodes.find(spec_.root)->first);
     for (const auto& [id, n] : spec_.nodes)
       if (state[id] == 0) visit(id);
+    return acyclic;
+  }
+
+  // Levels and node count of the tree built from the root, where a node used twice is built
+  // twice. Counted per node id, children before parents, so shared nodes cost nothing here.
+  void check_size() {
+    struct Size {
+      std::size_t depth = 0;
+      std::size_t nodes = 0;  // saturates just above the limit
+      const std::string* deepest = nullptr;  // the child on a deepest path
+    };
+    std::map<std::string, Size> sizes;
+    std::vector<std::pair<const std::string*, bool>> work{{&spec_.nodes.find(spec_.root)->first, false}};
+    while (!work.empty()) {
+      auto [id, children_done] = work.back();
+      work.pop_back();
+      if (sizes.count(*id)) continue;
+      const auto children = children_of(*id);
+      if (!children_done) {
+        work.emplace_back(id, true);
+        for (const std::string* c : children)
+          if (!sizes.count(*c)) work.emplace_back(c, false);
+        continue;
+      }
+      Size s{1, 1, nullptr};
+      for (const std::string* c : children) {
+        const Size& cs = sizes.at(*c);
+        if (cs.depth + 1 > s.depth) {
+          s.depth = cs.depth + 1;
+          s.deepest = c;
+        }
+        s.nodes = std::min(s.nodes + cs.nodes, kMaxTreeNodes + 1);
+      }
+      sizes[*id] = s;
+    }
+    const Size& root = sizes.at(spec_.root);
+    if (root.depth > kMaxTreeDepth) {
+      // Named at the first node past the limit on a deepest path from the root.
+      const std::string* at = &spec_.nodes.find(spec_.root)->first;
+      std::string path = *at;
+      for (std::size_t level = 1; level <= kMaxTreeDepth; ++level) {
+        at = sizes.at(*at).deepest;
+        if (level < 4) path += " -> " + *at;
+      }
+      error(spec_.nodes.at(*at).loc, node_key(*at),
+            "the tree is more than " + std::to_string(kMaxTreeDepth) + " levels deep here (" + path +
+                " -> ... -> " + *at + ", level " + std::to_string(kMaxTreeDepth + 1) + " of " +
+                std::to_string(root.depth) + "); a behaviour tree may be at most " + std::to_string(kMaxTreeDepth) +
+                " levels deep");
+    }
+    if (root.nodes > kMaxTreeNodes)
+      error(spec_.loc, "tree.root",
+            "the tree built from root '" + spec_.root + "' would have more than " + std::to_string(kMaxTreeNodes) +
+                " nodes (a named node is built once for every parent that lists it, at every level); "
+                "share less, or split the tree");
   }
 
   void check_root() {
@@ -169,14 +251,16 @@ class Checker {
     // Requirements come only from what gets built: the nodes reachable from the root, in
     // the order they are written (a conflict is reported at the later use).
     std::set<std::string> seen;
-    std::function<void(const std::string&)> walk = [&](const std::string& id) {
-      if (!seen.insert(id).second) return;
+    std::vector<const std::string*> work{&spec_.root};  // pre-order, children in order
+    while (!work.empty()) {
+      const std::string& id = *work.back();
+      work.pop_back();
+      if (!seen.insert(id).second) continue;
       const TreeNodeSpec& n = spec_.nodes.at(id);
       require(n);
-      for (const auto& c : n.children)
-        if (spec_.nodes.count(c)) walk(c);
-    };
-    walk(spec_.root);
+      for (auto it = n.children.rbegin(); it != n.children.rend(); ++it)
+        if (spec_.nodes.count(*it)) work.push_back(&*it);
+    }
   }
 
   void require(const TreeNodeSpec& n) {

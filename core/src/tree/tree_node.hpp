@@ -123,6 +123,10 @@ ArgSpec arg(std::string name, ParamType type, nlohmann::json def, std::string do
 ArgSpec optional_arg(std::string name, ParamType type, std::string doc);
 ArgSpec any_arg(std::string name, bool optional, std::string doc);
 
+// The longest time an argument in milliseconds may name: a day. A session lasts minutes; a
+// longer value is a typo, and values near INT64_MAX overflow the clock when added to now.
+constexpr double kMaxDurationMs = 24.0 * 60 * 60 * 1000;
+
 struct NodeInit {
   const TreeNodeSpec& spec;
   nlohmann::json args;  // every declared argument that is set, defaults filled in

@@ -82,7 +82,7 @@ const NodeKind& call_service_kind() {
           arg("body", ParamType::table, nlohmann::json::object(), "request body ({key} allowed)"),
           [] {
             ArgSpec a = arg("deadline_ms", ParamType::integer, 1000, "fail when no reply came in this long");
-            a.spec.at_least(1);
+            a.spec.range(1, kMaxDurationMs);
             return a;
           }(),
           optional_arg("store", ParamType::string, "blackboard key for the reply body (errors: <store>_error)"),

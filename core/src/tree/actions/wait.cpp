@@ -29,7 +29,7 @@ const NodeKind& wait_kind() {
                           "runs for `ms` milliseconds, then succeeds",
                           {[] {
                             ArgSpec a = arg("ms", ParamType::integer, "duration in milliseconds");
-                            a.spec.at_least(0);
+                            a.spec.range(0, kMaxDurationMs);
                             return a;
                           }()},
                           &create};

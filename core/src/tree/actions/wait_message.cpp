@@ -72,7 +72,7 @@ const NodeKind& wait_message_kind() {
           arg("topic", ParamType::string, "\"node_id/port\" to read"),
           [] {
             ArgSpec a = arg("timeout_ms", ParamType::integer, 0, "fail after this long; 0 waits forever");
-            a.spec.at_least(0);
+            a.spec.range(0, kMaxDurationMs);
             return a;
           }(),
           optional_arg("store", ParamType::string, "blackboard key for {type, body, seq, source}"),

@@ -41,7 +41,7 @@ const NodeKind& timeout_kind() {
                           "fails and halts its child when it is still running after `ms`",
                           {[] {
                             ArgSpec a = arg("ms", ParamType::integer, "time limit in milliseconds");
-                            a.spec.at_least(0);
+                            a.spec.range(0, kMaxDurationMs);
                             return a;
                           }()},
                           &create};

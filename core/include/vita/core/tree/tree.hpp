@@ -83,8 +83,16 @@ struct TreeRequirements {
   std::vector<Write> writes;
 };
 
+// How deep and how big a built tree may be. Ticking, halting and building recurse once per
+// level; a named node used under several parents is built once per use, so a few lines of
+// TOML sharing nodes level by level would ask for 2^40 nodes. Shipped trees are under 15
+// levels and 200 nodes.
+constexpr std::size_t kMaxTreeDepth = 100;
+constexpr std::size_t kMaxTreeNodes = 10000;
+
 // Checks node types, arguments (against each type's parameter specs), child references,
-// cycles and arity. Fills `requirements` when given.
+// cycles, arity, and the depth and size of the tree built from the root. Fills
+// `requirements` when given.
 Diagnostics check_tree(const TreeSpec& spec, const LeafRegistry& leaves, TreeRequirements* requirements);
 
 struct StatusChange {
