@@ -53,6 +53,15 @@ foreach(area_dir ${test_areas})
     PROPERTIES ENVIRONMENT "VITA_PLUGIN_PATH=")
 endforeach()
 
+# A libFuzzer harness of the pipeline loader, for runs by hand with Debian's clang
+# (libclang-rt-14-dev); CI builds with GCC and runs tests/fuzz's seeded loop instead.
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  add_executable(fuzz_pipeline_loader fuzz/libfuzzer/pipeline_loader.cpp)
+  target_compile_options(fuzz_pipeline_loader PRIVATE -fsanitize=fuzzer)
+  target_link_options(fuzz_pipeline_loader PRIVATE -fsanitize=fuzzer)
+  target_link_libraries(fuzz_pipeline_loader PRIVATE vita_core)
+endif()
+
 if(VITA_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
   add_subdirectory(bench)
 endif()

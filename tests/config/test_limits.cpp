@@ -159,33 +159,17 @@ TEST_CASE("tick_hz is a rate the tree runner can keep: 0.1 to 10000", "[config][
 
 TEST_CASE("stop_deadline_ms and queue sizes have ranges", "[config][limits]") {
   TempDir tmp;
-  auto r = load_pipeline(tmp.write("ranges.toml", R"([pipeline]
-stop_deadline_ms = 9000000000000
-
-[[node]]
-id = "a"
-plugin = "test.counter"
-
-[[node]]
-id = "b"
-plugin = "test.sink"
-inputs = { in = { from = "a/out", queue = 1000001 } }
-)"));
+  auto file = [&](const std::string& name, const std::string& deadline, const std::string& queue) {
+    return tmp.write(name, "[pipeline]\nstop_deadline_ms = " + deadline +
+                               "\n\n[[node]]\nid = \"a\"\nplugin = \"test.counter\"\n\n[[node]]\nid = \"b\"\n"
+                               "plugin = \"test.sink\"\ninputs = { in = { from = \"a/out\", queue = " +
+                               queue + " } }\n");
+  };
+  auto r = load_pipeline(file("ranges.toml", "9000000000000", "1000001"));
   CHECK_DIAG(r.errors, "pipeline.stop_deadline_ms", "ranges.toml", 2,
              "expected integer in [0, 600000], got 9000000000000");
   CHECK_DIAG(r.errors, "node[b].inputs.in.queue", "ranges.toml", 11, "expected integer in [1, 1000000], got 1000001");
-  auto ok = load_pipeline(tmp.write("ok.toml", R"([pipeline]
-stop_deadline_ms = 600000
-
-[[node]]
-id = "a"
-plugin = "test.counter"
-
-[[node]]
-id = "b"
-plugin = "test.sink"
-inputs = { in = { from = "a/out", queue = 1000000 } }
-)"));
+  auto ok = load_pipeline(file("ok.toml", "600000", "1000000"));
   INFO(vita::test::dump(ok.errors));
   CHECK(ok.ok());
 }
