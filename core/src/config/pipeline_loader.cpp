@@ -151,7 +151,6 @@ class Loader {
   }
 
   void read_document(const toml::table& doc, const Origin& origin) {
-
     if (const toml::node* inc = doc.get("include")) read_includes(*inc, origin);
 
     for (auto&& [key, value] : doc) {
@@ -194,7 +193,13 @@ class Loader {
   }
 
   void apply_overrides(const std::vector<std::string>& overrides) {
-    for (const auto& o : overrides) apply_override(o);
+    for (const auto& o : overrides) {
+      try {
+        apply_override(o);
+      } catch (const config::TooDeep& e) {  // find_too_deep lets no such value through
+        error(SourceLoc{"--set " + o, 0, 0}, "", e.what());
+      }
+    }
   }
 
  private:
