@@ -1,7 +1,14 @@
 // libFuzzer harness for the pipeline loader and validator, built only with clang (see
 // tests/CMakeLists.txt) and run by hand; the seeded loop in tests/fuzz is the one CTest runs.
 //
-//   build-clang/bin/fuzz_pipeline_loader -max_len=200000 -timeout=20 CORPUS_DIR configs/pipelines
+//   cmake -S . -B build-clang -G Ninja -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_C_COMPILER=clang-14 \
+//     -DCMAKE_CXX_FLAGS="-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined" \
+//     -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined"
+//   cmake --build build-clang --target fuzz_pipeline_loader
+//   mkdir corpus && cp configs/pipelines/*.toml configs/parts/*.toml tests/fixtures/fuzz/pipeline/*.toml corpus/
+//   build-clang/bin/fuzz_pipeline_loader -max_len=100000 -timeout=20 -max_total_time=300 corpus
+//
+// (fuzzer-no-link instruments the core too, so libFuzzer sees the loader's coverage.)
 //
 // An input is one pipeline file in the temporary directory; its includes resolve from there.
 #include <vita/core/pipeline_loader.hpp>
