@@ -76,7 +76,14 @@ TEST_CASE("nesting up to the limit loads, and dots in strings and values are not
                                                     "s = \"" + repeated("x", 500, ".") + "\"\n" +
                                                     "m = '''\n" + repeated("[{", 300, "") + "'''\n" +
                                                     "f = [" + repeated("1.5", 500, ", ") + "]\n" +
-                                                    "# [" + repeated("c", 500, ".") + "]\n"));
+                                                    "# [" + repeated("c", 500, ".") + "]\n" +
+                                                    "t = \"\"\"x \\\"\"\" " + repeated("[{.", 200, "") + "\"\"\"\"\n" +
+                                                    "u = 'C:\\dir\\' \n" + "d = 1979-05-27 07:32:00Z\n" +
+                                                    "i = { a.b.c = [1, { d = 2 }], \"e.f\" = [] }\n"));
+  if (r.ok()) {
+    CHECK(r.spec.blackboard["t"] == "x \"\"\" " + repeated("[{.", 200, "") + "\"");
+    CHECK(r.spec.blackboard["i"]["a"]["b"]["c"][1]["d"] == 2);
+  }
   INFO(vita::test::dump(r.errors));
   CHECK(r.ok());
   auto over = load_pipeline(tmp.write("over.toml", "[blackboard]\n" + repeated("b", 101, ".") + " = 1\n"));
