@@ -11,7 +11,8 @@ foreach(dir ${test_plugin_dirs})
   endif()
 endforeach()
 
-add_library(vita_test_main STATIC test_main.cpp)
+# fuzz.cpp: the mutation loop shared by the fuzz tests of every area.
+add_library(vita_test_main STATIC test_main.cpp support/vita_test/fuzz.cpp)
 string(JOIN " " demo_plugins ${VITA_DEMO_PLUGINS})  # a list would split the definition
 target_link_libraries(vita_test_main PUBLIC Catch2::Catch2 vita_core)
 target_include_directories(vita_test_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
@@ -60,6 +61,15 @@ if(TARGET test_session)
     WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
   set_tests_properties("session records: a real tmpfs that fills up mid-session" PROPERTIES
     SKIP_RETURN_CODE 77 ENVIRONMENT "VITA_PLUGIN_PATH=")
+endif()
+
+# A libFuzzer harness of the pipeline loader, for runs by hand with Debian's clang
+# (libclang-rt-14-dev); CI builds with GCC and runs tests/fuzz's seeded loop instead.
+if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  add_executable(fuzz_pipeline_loader fuzz/libfuzzer/pipeline_loader.cpp)
+  target_compile_options(fuzz_pipeline_loader PRIVATE -fsanitize=fuzzer)
+  target_link_options(fuzz_pipeline_loader PRIVATE -fsanitize=fuzzer)
+  target_link_libraries(fuzz_pipeline_loader PRIVATE vita_core)
 endif()
 
 if(VITA_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
