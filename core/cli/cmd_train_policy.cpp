@@ -193,8 +193,14 @@ int cmd_train_policy(const Args& args) {
   layers.insert(layers.end(), hidden.begin(), hidden.end());
   layers.push_back(3);
   dqn::Agent agent(config, layers, static_cast<std::uint64_t>(seed));
-  // The model records the box of states it was trained from; policy.dqn clips its inputs to it.
-  agent.set_input_ranges(dqn::InputRanges::covering(set.transitions));
+  // The model records the ranges of state it accepts; policy.dqn clips its inputs to them. For
+  // the dialogue state they are the bounds of its definition (the data were clipped to those when
+  // read): the box of one simulated data set alone would clip a coachee's ordinary minute of
+  // speech, and would pin the rupture entries of a model trained without ruptures at 0 for
+  // good, so that online learning could never use them. Other state sizes get the data's box.
+  dqn::InputRanges ranges = dqn::InputRanges::covering(set.transitions);
+  if (ranges.size() == dqn::dialogue_state_bounds().size()) ranges = ranges.united(dqn::dialogue_state_bounds());
+  agent.set_input_ranges(std::move(ranges));
 
   // The split is drawn from the agent's seeded generator, so a seed fixes the whole run.
   std::vector<std::size_t> order(set.transitions.size());

@@ -154,7 +154,7 @@ TEST_CASE("a model trained by vita train-policy picks each exercise's best actio
   }
 }
 
-TEST_CASE("vita train-policy records the input ranges of its data, clipped to the state's bounds", "[policy][cli][ranges]") {
+TEST_CASE("vita train-policy records the input ranges of its data, clipped to and widened to the state's bounds", "[policy][cli][ranges]") {
   // The fixture's transitions, with one next state of a pasted answer (state[5] = 73000 s).
   std::ifstream in(kFixtures / "transitions.csv");
   std::string text, line;
@@ -194,9 +194,13 @@ TEST_CASE("vita train-policy records the input ranges of its data, clipped to th
   const auto model = vita::dqn::load_model(dir / "m.json", {}, true, 0);
   const auto& ranges = model.agent.input_ranges();
   REQUIRE(ranges.size() == 11);
+  // The data's box, widened to the state's documented bounds: a model trained on short answers
+  // and no ruptures still takes a minute of speech and a rupture count as they are.
+  const auto& bounds = vita::dqn::dialogue_state_bounds();
   for (int i = 0; i < 11; ++i) {
-    CHECK(ranges.min[i] == Approx(lo[static_cast<std::size_t>(i)]));
-    CHECK(ranges.max[i] == Approx(hi[static_cast<std::size_t>(i)]));
+    CHECK(ranges.min[i] == Approx(std::min(lo[static_cast<std::size_t>(i)], bounds.min[i])));
+    CHECK(ranges.max[i] == Approx(std::max(hi[static_cast<std::size_t>(i)], bounds.max[i])));
   }
   CHECK(ranges.max[5] == 120);
+  CHECK(ranges.max[10] == 360);
 }

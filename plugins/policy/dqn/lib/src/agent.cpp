@@ -78,6 +78,16 @@ InputRanges InputRanges::covering(const std::vector<Transition>& data) {
   return r;
 }
 
+InputRanges InputRanges::united(const InputRanges& other) const {
+  if (empty()) return other;
+  if (other.empty()) return *this;
+  if (other.size() != size()) throw std::invalid_argument("input ranges of different sizes cannot be united");
+  InputRanges r;
+  r.min = min.cwiseMin(other.min);
+  r.max = max.cwiseMax(other.max);
+  return r;
+}
+
 const InputRanges& dialogue_state_bounds() {
   static const InputRanges bounds = [] {
     InputRanges b;

@@ -43,6 +43,8 @@ struct InputRanges {
   Eigen::VectorXd clipped(const Eigen::Ref<const Eigen::VectorXd>& x) const;
   // The smallest box holding every state and next state of `data` (empty for no data).
   static InputRanges covering(const std::vector<Transition>& data);
+  // The smallest box holding both this one and `other` (of the same size; either may be empty).
+  InputRanges united(const InputRanges& other) const;
 };
 
 // The dialogue policy's 11 state entries (docs/session-protocol.md, "Observation state") and
