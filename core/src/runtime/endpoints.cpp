@@ -1,6 +1,7 @@
 #include "runtime/endpoints.hpp"
 
 #include <atomic>
+#include <stdexcept>
 #include <system_error>
 #include <unistd.h>
 
@@ -13,8 +14,9 @@ std::string next_run_tag() {
 }
 }  // namespace
 
-Endpoints::Endpoints(Transport transport, std::string tcp_host)
-    : transport_(transport), tcp_host_(std::move(tcp_host)), run_tag_(next_run_tag()) {
+Endpoints::Endpoints(Transport transport, std::string tcp_host, BusGuard* guard)
+    : transport_(transport), tcp_host_(std::move(tcp_host)), guard_(guard), run_tag_(next_run_tag()) {
+  if (transport_ == Transport::tcp && !guard_) throw std::logic_error("tcp endpoints need a BusGuard");
   if (transport_ == Transport::ipc) {
     // Unix socket paths are limited to ~107 bytes, so the directory name stays short.
     const char* runtime_dir = std::getenv("XDG_RUNTIME_DIR");
@@ -44,11 +46,17 @@ std::string Endpoints::bind(zmq::socket_t& socket, const std::string& owner, con
       return address;
     }
     case Transport::tcp: {
+      guard_->serve(socket);
       socket.bind("tcp://" + tcp_host_ + ":*");
       return socket.get(zmq::sockopt::last_endpoint);
     }
   }
   throw std::logic_error("unknown transport");
+}
+
+void Endpoints::connect(zmq::socket_t& socket, const std::string& address) {
+  if (transport_ == Transport::tcp) guard_->join(socket);
+  socket.connect(address);
 }
 
 std::string Endpoints::control_address(const std::string& owner) const {

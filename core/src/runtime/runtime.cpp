@@ -70,6 +70,7 @@ struct Runtime::Impl final : rt::RunnerEvents {
   std::shared_ptr<spdlog::logger> log;
 
   std::unique_ptr<zmq::context_t> context;
+  std::unique_ptr<rt::BusGuard> bus_guard;  // tcp only; after the context, before the sockets
   std::unique_ptr<rt::Endpoints> endpoints;
   std::vector<std::unique_ptr<rt::NodeRunner>> nodes;  // index = participant index
   std::unique_ptr<rt::TreeRunner> tree;                // index = nodes.size()
@@ -84,6 +85,7 @@ struct Runtime::Impl final : rt::RunnerEvents {
   bool started = false;
   bool stopped = false;
   bool abandoned = false;
+  std::uint64_t refused_connections = 0;
   sigset_t signals{};
 
   std::vector<InputStats> final_stats;
@@ -150,6 +152,15 @@ struct Runtime::Impl final : rt::RunnerEvents {
   rt::Runner* runner(int index) {
     if (index == tree_index()) return tree.get();
     return index >= 0 && static_cast<std::size_t>(index) < nodes.size() ? nodes[index].get() : nullptr;
+  }
+
+  void report_refused() {
+    if (!bus_guard) return;
+    refused_connections = bus_guard->refused();
+    if (refused_connections > 0)
+      log->warn("bus: refused {} connection attempts from outside the pipeline to its tcp sockets",
+                refused_connections);
+    log->flush();
   }
 
   void create_nodes();
@@ -276,7 +287,7 @@ void Runtime::Impl::create_sockets() {
     in.sub.set(zmq::sockopt::linger, 0);
     in.sub.set(zmq::sockopt::rcvhwm, policy == QueuePolicy::block ? 1 : 1000);
     in.sub.set(zmq::sockopt::subscribe, "");
-    in.sub.connect(policy == QueuePolicy::block ? out->endpoint_block : out->endpoint);
+    endpoints->connect(in.sub, policy == QueuePolicy::block ? out->endpoint_block : out->endpoint);
     owner.ports().inputs.push_back(std::move(in));
   };
 
@@ -292,7 +303,7 @@ void Runtime::Impl::create_sockets() {
       client.target = call.to_node + "/" + call.to_service;
       client.dealer = zmq::socket_t(ctx, zmq::socket_type::dealer);
       client.dealer.set(zmq::sockopt::linger, 0);
-      client.dealer.connect(svc->endpoint);
+      endpoints->connect(client.dealer, svc->endpoint);
       nodes[i]->ports().clients.push_back(std::move(client));
     }
   }
@@ -312,7 +323,7 @@ void Runtime::Impl::create_sockets() {
       client.target = use.service;
       client.dealer = zmq::socket_t(ctx, zmq::socket_type::dealer);
       client.dealer.set(zmq::sockopt::linger, 0);
-      client.dealer.connect(svc->endpoint);
+      endpoints->connect(client.dealer, svc->endpoint);
       tree->ports().clients.push_back(std::move(client));
     }
   }
@@ -436,7 +447,8 @@ void Runtime::start() {
   }
   const auto t0 = Clock::now();
   d.context = std::make_unique<zmq::context_t>(1);
-  d.endpoints = std::make_unique<rt::Endpoints>(d.spec.transport, d.spec.tcp_host);
+  if (d.spec.transport == Transport::tcp) d.bus_guard = std::make_unique<rt::BusGuard>(*d.context, d.log);
+  d.endpoints = std::make_unique<rt::Endpoints>(d.spec.transport, d.spec.tcp_host, d.bus_guard.get());
   d.create_nodes();
   if (d.spec.tree.present)
     d.tree = std::make_unique<rt::TreeRunner>(d.tree_index(), d.make_logger("tree", ""), d, d.spec.tick_hz);
@@ -541,17 +553,21 @@ void Runtime::stop() {
   }
   d.log->flush();
   if (!all_joined) {
+    d.report_refused();  // the guard's thread runs on: an abandoned thread's sockets stay guarded
     // A thread still runs inside node code: its runner, sockets and context must outlive us.
     for (auto& n : d.nodes)
       if (!n->finished()) (void)n.release();
     if (d.tree && !d.tree->finished()) (void)d.tree.release();
     (void)d.context.release();
+    (void)d.bus_guard.release();
     return;
   }
   if (d.tree) d.final_lateness = d.tree->lateness_us();
   if (d.tree) d.final_blackboard = d.tree->blackboard_values();
   d.nodes.clear();
   d.tree.reset();
+  if (d.bus_guard) d.bus_guard->stop();  // once no socket it guards is left
+  d.report_refused();
   d.context->close();
 }
 
@@ -561,6 +577,11 @@ std::string Runtime::stop_reason() const {
 }
 
 bool Runtime::abandoned_threads() const { return impl_->abandoned; }
+
+std::uint64_t Runtime::refused_connections() const {
+  const Impl& d = *impl_;
+  return d.bus_guard ? d.bus_guard->refused() : d.refused_connections;
+}
 
 nlohmann::json Runtime::final_blackboard() const { return impl_->final_blackboard; }
 

@@ -80,6 +80,9 @@ class Runtime {
   std::vector<NodeState> node_states() const;
   // Lateness of every tree tick against its scheduled time, in microseconds.
   std::vector<double> tick_lateness_us() const;
+  // With transport = "tcp": how many connections from outside the pipeline its sockets have
+  // refused (peers without the run's CurveZMQ keys); also logged, as a warning, at stop.
+  std::uint64_t refused_connections() const;
   // Endpoint each output ("node/port") is bound to, for monitors on ipc/tcp.
   std::vector<std::pair<std::string, std::string>> output_endpoints() const;
 
