@@ -11,7 +11,8 @@ foreach(dir ${test_plugin_dirs})
   endif()
 endforeach()
 
-add_library(vita_test_main STATIC test_main.cpp)
+# test_main, and the mutation helpers the decoders' fuzz loops share.
+add_library(vita_test_main STATIC test_main.cpp support/vita_test/fuzz.cpp)
 string(JOIN " " demo_plugins ${VITA_DEMO_PLUGINS})  # a list would split the definition
 target_link_libraries(vita_test_main PUBLIC Catch2::Catch2 vita_core)
 target_include_directories(vita_test_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)

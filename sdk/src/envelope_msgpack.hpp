@@ -235,21 +235,30 @@ class Reader {
   const std::uint8_t* position() const { return p_; }
   bool at_end() const { return p_ == end_; }
 
+  // The count a container header declares, checked against the bytes left (every entry
+  // takes one at least), so that a caller may size a buffer by it: a header claiming 4 G
+  // entries in a short message is refused here, before anything is allocated for them.
   std::uint32_t map_header() {
     const std::uint8_t b = byte();
-    if ((b & 0xf0) == 0x80) return b & 0x0f;
-    if (b == 0xde) return static_cast<std::uint32_t>(be(2));
-    if (b == 0xdf) return static_cast<std::uint32_t>(be(4));
-    throw std::runtime_error("message envelope is not a map");
+    std::uint32_t n;
+    if ((b & 0xf0) == 0x80) n = b & 0x0f;
+    else if (b == 0xde) n = static_cast<std::uint32_t>(be(2));
+    else if (b == 0xdf) n = static_cast<std::uint32_t>(be(4));
+    else throw std::runtime_error("message envelope is not a map");
+    need(2 * static_cast<std::size_t>(n));  // a key and a value each
+    return n;
   }
   bool is_map() const { return p_ < end_ && ((*p_ & 0xf0) == 0x80 || *p_ == 0xde || *p_ == 0xdf); }
   bool is_array() const { return p_ < end_ && ((*p_ & 0xf0) == 0x90 || *p_ == 0xdc || *p_ == 0xdd); }
   std::uint32_t array_header() {
     const std::uint8_t b = byte();
-    if ((b & 0xf0) == 0x90) return b & 0x0f;
-    if (b == 0xdc) return static_cast<std::uint32_t>(be(2));
-    if (b == 0xdd) return static_cast<std::uint32_t>(be(4));
-    throw std::runtime_error("expected an array");
+    std::uint32_t n;
+    if ((b & 0xf0) == 0x90) n = b & 0x0f;
+    else if (b == 0xdc) n = static_cast<std::uint32_t>(be(2));
+    else if (b == 0xdd) n = static_cast<std::uint32_t>(be(4));
+    else throw std::runtime_error("expected an array");
+    need(n);
+    return n;
   }
   // Consumes a nil if one is next.
   bool nil() {
@@ -482,8 +491,11 @@ class Reader {
       if (is_str()) {
         name = std::string(str());
       } else {
+        // Shown as JSON text; bytes that are not UTF-8 (a string inside the key) are
+        // replaced, as dump() would otherwise throw its own error for them.
         const nlohmann::json key = value(depth + 1);
-        name = key.is_string() ? key.get<std::string>() : key.dump();
+        name = key.is_string() ? key.get<std::string>()
+                               : key.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
       }
       // Writers from a std::map (nlohmann's included) give keys in order, and an insertion
       // at the end with that hint takes constant time. Out of order or repeated (the last

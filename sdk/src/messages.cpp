@@ -153,7 +153,9 @@ void read_fields(const Message& m, const char* type, OnField on_field) {
   expect_type(m, type);
   const std::span<const std::uint8_t> bytes = m.body.msgpack();
   mp::Reader r(bytes.data(), bytes.size());
-  if (!r.is_map()) throw std::invalid_argument(std::string(type) + " message body is not a map: " + m.body.dump());
+  if (!r.is_map())  // shown with U+FFFD for bytes that are not UTF-8, which dump() would refuse
+    throw std::invalid_argument(std::string(type) + " message body is not a map: " +
+                                m.body.json().dump(-1, ' ', false, json::error_handler_t::replace));
   for (std::uint32_t n = r.map_header(), i = 0; i < n; ++i) {
     if (!r.is_str()) {  // a key that is not a string names no field
       r.skip();
