@@ -37,6 +37,24 @@ inline std::string real_plugins_header(const std::string& name) {
          std::string(VITA_PLUGIN_DIR) + "\"]\nlog_level = \"warn\"\n";
 }
 
+// test.counter "src" (with `counter_params`, TOML inline-table contents) feeding test.sink
+// "sink", which logs to `sink_log`.
+inline std::string counter_to_sink(const std::string& header, const std::string& counter_params,
+                                   const fs::path& sink_log) {
+  return header + R"(
+[[node]]
+id = "src"
+plugin = "test.counter"
+params = { )" + counter_params + R"( }
+
+[[node]]
+id = "sink"
+plugin = "test.sink"
+params = { log_file = ")" + sink_log.string() + R"(" }
+inputs = { in = { from = "src/out", queue = 1000 } }
+)";
+}
+
 inline std::unique_ptr<vita::core::Runtime> make_runtime(const fs::path& file,
                                                          const std::vector<std::string>& overrides = {}) {
   auto loaded = vita::core::load_pipeline(file, overrides);

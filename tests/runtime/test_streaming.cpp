@@ -9,18 +9,9 @@ TEST_CASE("a stream arrives complete and in order over every transport", "[runti
   const std::string transport = GENERATE(as<std::string>{}, "inproc", "ipc", "tcp");
   TempDir dir;
   const auto log = dir / "sink.log";
-  const auto file = dir.write("p.toml", pipeline_header("stream", transport) + R"(
-[[node]]
-id = "src"
-plugin = "test.counter"
-params = { rate_hz = 2000.0, count = 300, burst = 3, payload_bytes = 1024, stop_when_done = true }
-
-[[node]]
-id = "sink"
-plugin = "test.sink"
-params = { log_file = ")" + log.string() + R"(" }
-inputs = { in = { from = "src/out", queue = 1000 } }
-)");
+  const auto file = dir.write(
+      "p.toml", counter_to_sink(pipeline_header("stream", transport),
+                                "rate_hz = 2000.0, count = 300, burst = 3, payload_bytes = 1024, stop_when_done = true", log));
   auto runtime = make_runtime(file);
   runtime->start();
   CHECK(runtime->wait() == RunOutcome::stop_requested);

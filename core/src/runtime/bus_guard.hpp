@@ -52,6 +52,10 @@ class BusGuard {
   // Before connect: makes `socket` a CURVE client with the run's client key.
   void join(zmq::socket_t& socket) const;
 
+  // The run's server key is public by nature (a client needs it, and it proves nothing);
+  // the secret keys never leave this object.
+  const std::string& server_public_key() const { return server_.public_key; }
+
   // Handshakes refused so far: peers without CURVE, with another server key, or with a
   // client key that is not the run's.
   std::uint64_t refused() const { return refused_.load(); }

@@ -23,6 +23,10 @@ Endpoints::Endpoints(Transport transport, std::string tcp_host, BusGuard* guard)
     std::filesystem::path base = runtime_dir && *runtime_dir ? runtime_dir : "/tmp";
     ipc_dir_ = base / ("vita-" + run_tag_);
     std::filesystem::create_directories(ipc_dir_);
+    // Connecting to a Unix socket needs write access to its file, which the umask may give
+    // others: the directory keeps every other user out (the run's own keep ipc sockets
+    // unguarded otherwise; docs/architecture.md, "Who can reach the bus").
+    std::filesystem::permissions(ipc_dir_, std::filesystem::perms::owner_all, std::filesystem::perm_options::replace);
   }
 }
 
