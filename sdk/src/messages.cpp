@@ -282,8 +282,12 @@ VideoFrame VideoFrame::from_message(const Message& m) {
   if (!has_stride) missing(type_name, "stride");
   if (!has_format) missing(type_name, "format");
   if (!has_pixels) missing(type_name, "pixels");
-  if (v.stride < v.width * bytes_per_pixel(v.format) ||
-      v.pixels.size() < static_cast<std::size_t>(v.stride) * static_cast<std::size_t>(v.height))
+  if (v.width < 0 || v.height < 0 || v.stride < 0)
+    throw std::invalid_argument("video frame geometry is negative: " + std::to_string(v.width) + "x" +
+                                std::to_string(v.height) + ", stride " + std::to_string(v.stride));
+  // In 64 bits: a row of 2^30 four-byte pixels is 2^32 bytes, which an int would wrap to 0.
+  if (v.stride < static_cast<std::int64_t>(v.width) * bytes_per_pixel(v.format) ||
+      v.pixels.size() < static_cast<std::uint64_t>(v.stride) * static_cast<std::uint64_t>(v.height))
     throw std::invalid_argument("video frame pixels do not cover width x height at the stated stride");
   return v;
 }

@@ -19,6 +19,7 @@
 #include <zmq.hpp>
 
 #include <atomic>
+#include <climits>
 #include <cstdlib>
 #include <cstring>
 #include <iostream>
@@ -248,11 +249,25 @@ void expect_sdk_errors(Outcome& out, const char* decoder, Decode&& decode) {
   }
 }
 
+// What a view that accepts a message promises its reader, beyond not crashing.
+void check_promises(Outcome& out, const msg::VideoFrame& v) {
+  const std::int64_t row = static_cast<std::int64_t>(v.width) * msg::bytes_per_pixel(v.format);
+  if (v.width < 0 || v.height < 0 || v.stride < row ||
+      v.pixels.size() < static_cast<std::uint64_t>(v.stride) * static_cast<std::uint64_t>(v.height))
+    out = {false, "a video frame of " + std::to_string(v.width) + "x" + std::to_string(v.height) + ", stride " +
+                      std::to_string(v.stride) + " was accepted with " + std::to_string(v.pixels.size()) +
+                      " bytes of pixels"};
+}
+template <typename View>
+void check_promises(Outcome&, const View&) {}
+
 template <typename View>
 void read_as(Outcome& out, const Message& m) {
   Message typed = m;
   typed.type = View::type_name;
-  expect_sdk_errors(out, View::type_name, [&] { (void)View::from_message(typed); });
+  std::optional<View> view;
+  expect_sdk_errors(out, View::type_name, [&] { view = View::from_message(typed); });
+  if (out.ok && view) check_promises(out, *view);
 }
 
 Outcome try_input(const Bytes& input) {
@@ -295,6 +310,27 @@ Outcome try_input(const Bytes& input) {
 }
 
 }  // namespace
+
+TEST_CASE("a video frame whose row size overflows an int is refused", "[bus][fuzz]") {
+  // width x 4 bytes is 2^32: in 32-bit arithmetic 0, which any stride and blob would pass.
+  for (const int width : {1 << 30, INT32_MAX}) {
+    msg::VideoFrame v;
+    v.width = width;
+    v.height = 1;
+    v.stride = 0;
+    v.format = msg::PixelFormat::bgra8;
+    v.pixels = Blob::from_vector(std::vector<std::byte>(16));
+    Message m = v.to_message();
+    INFO("width " << width);
+    CHECK_THROWS_AS(msg::VideoFrame::from_message(m), std::invalid_argument);
+  }
+  msg::VideoFrame negative;
+  negative.width = -4;
+  negative.height = 0;
+  negative.stride = -16;
+  negative.pixels = Blob::from_vector(std::vector<std::byte>(16));
+  CHECK_THROWS_AS(msg::VideoFrame::from_message(negative.to_message()), std::invalid_argument);
+}
 
 TEST_CASE("the bus's decoders return or throw their errors on any input", "[bus][fuzz]") {
   fuzz::CrashKeeper keeper(kRegressions);
