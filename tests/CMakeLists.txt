@@ -11,7 +11,7 @@ foreach(dir ${test_plugin_dirs})
   endif()
 endforeach()
 
-# fuzz.cpp: the mutation loop shared by the fuzz tests of every area.
+# test_main, and the mutation loop's parts that the fuzz tests of every area share.
 add_library(vita_test_main STATIC test_main.cpp support/vita_test/fuzz.cpp)
 string(JOIN " " demo_plugins ${VITA_DEMO_PLUGINS})  # a list would split the definition
 target_link_libraries(vita_test_main PUBLIC Catch2::Catch2 vita_core)

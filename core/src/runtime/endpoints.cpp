@@ -1,6 +1,7 @@
 #include "runtime/endpoints.hpp"
 
 #include <atomic>
+#include <stdexcept>
 #include <system_error>
 #include <unistd.h>
 
@@ -13,14 +14,19 @@ std::string next_run_tag() {
 }
 }  // namespace
 
-Endpoints::Endpoints(Transport transport, std::string tcp_host)
-    : transport_(transport), tcp_host_(std::move(tcp_host)), run_tag_(next_run_tag()) {
+Endpoints::Endpoints(Transport transport, std::string tcp_host, BusGuard* guard)
+    : transport_(transport), tcp_host_(std::move(tcp_host)), guard_(guard), run_tag_(next_run_tag()) {
+  if (transport_ == Transport::tcp && !guard_) throw std::logic_error("tcp endpoints need a BusGuard");
   if (transport_ == Transport::ipc) {
     // Unix socket paths are limited to ~107 bytes, so the directory name stays short.
     const char* runtime_dir = std::getenv("XDG_RUNTIME_DIR");
     std::filesystem::path base = runtime_dir && *runtime_dir ? runtime_dir : "/tmp";
     ipc_dir_ = base / ("vita-" + run_tag_);
     std::filesystem::create_directories(ipc_dir_);
+    // Connecting to a Unix socket needs write access to its file, which the umask may give
+    // others: the directory keeps every other user out (the run's own keep ipc sockets
+    // unguarded otherwise; docs/architecture.md, "Who can reach the bus").
+    std::filesystem::permissions(ipc_dir_, std::filesystem::perms::owner_all, std::filesystem::perm_options::replace);
   }
 }
 
@@ -44,11 +50,17 @@ std::string Endpoints::bind(zmq::socket_t& socket, const std::string& owner, con
       return address;
     }
     case Transport::tcp: {
+      guard_->serve(socket);
       socket.bind("tcp://" + tcp_host_ + ":*");
       return socket.get(zmq::sockopt::last_endpoint);
     }
   }
   throw std::logic_error("unknown transport");
+}
+
+void Endpoints::connect(zmq::socket_t& socket, const std::string& address) {
+  if (transport_ == Transport::tcp) guard_->join(socket);
+  socket.connect(address);
 }
 
 std::string Endpoints::control_address(const std::string& owner) const {

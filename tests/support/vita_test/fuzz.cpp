@@ -3,13 +3,18 @@
 #include <algorithm>
 #include <cerrno>
 #include <csignal>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <fcntl.h>
 #include <fstream>
 #include <iterator>
-#include <sstream>
 #include <sys/wait.h>
 #include <unistd.h>
+
+#if defined(__SANITIZE_ADDRESS__)
+extern "C" void __sanitizer_set_death_callback(void (*callback)(void));
+#endif
 
 namespace vita::test::fuzz {
 
@@ -23,14 +28,105 @@ std::uint64_t env_number(const char* name, std::uint64_t fallback) {
   return end && *end == '\0' ? n : fallback;
 }
 
-// Bytes that change the structure of text formats rather than one value.
-constexpr char kInteresting[] = {'[', ']', '{', '}', '"', '\'', '.', '=', ',', '\n', '#', '\\',
-                                 '\0', '\x7f', '\xff', '\xc3', ' ', '0', '9', '-', '+', 'e', ':', '/'};
+// Bytes that change the structure of an input rather than one value: those of text formats,
+// then MessagePack's nil, reserved byte, 32-bit length forms and fixmap/fixarray edges.
+constexpr unsigned char kInteresting[] = {
+    '[', ']', '{', '}', '"', '\'', '.', '=', ',', '\n', '#', '\\', ' ', '0', '9', '-', '+', 'e', ':', '/',
+    0x00, 0x01, 0x7f, 0x80, 0xff, 0xc3, 0xc0, 0xc1, 0xc6, 0xdb, 0xdd, 0xdf, 0xd9, 0x9f, 0x8f, 0xbf, 0xcf};
 
-char random_byte(Rng& rng) {
-  if (pick(rng, 0, 2) == 0) return static_cast<char>(pick(rng, 0, 255));
+unsigned char random_byte(Rng& rng) {
+  if (pick(rng, 0, 2) == 0) return static_cast<unsigned char>(pick(rng, 0, 255));
   return kInteresting[pick(rng, 0, sizeof kInteresting - 1)];
 }
+
+// One implementation for text and binary inputs: Buf is std::string or Bytes.
+template <class Buf, class Donor>
+void mutate_buffer(Buf& bytes, Rng& rng, const Donor& donor) {
+  using T = typename Buf::value_type;
+  const std::size_t size = bytes.size();
+  auto at = [&] { return size ? pick(rng, 0, size - 1) : 0; };
+  auto span = [&](std::size_t from, std::size_t total) {
+    return total > from ? pick(rng, 1, std::min<std::size_t>(total - from, 64)) : 0;
+  };
+  auto it = [&](std::size_t i) { return bytes.begin() + static_cast<std::ptrdiff_t>(i); };
+  switch (pick(rng, 0, 6)) {
+    case 0:  // flip a bit
+      if (size) bytes[at()] ^= static_cast<T>(1u << pick(rng, 0, 7));
+      break;
+    case 1: {  // insert a few bytes
+      Buf ins(pick(rng, 1, 8), T{});
+      for (auto& c : ins) c = static_cast<T>(random_byte(rng));
+      bytes.insert(it(size ? pick(rng, 0, size) : 0), ins.begin(), ins.end());
+      break;
+    }
+    case 2: {  // delete a span
+      if (!size) break;
+      const std::size_t pos = at();
+      bytes.erase(it(pos), it(pos + span(pos, size)));
+      break;
+    }
+    case 3:  // overwrite a byte
+      if (size) bytes[at()] = static_cast<T>(random_byte(rng));
+      break;
+    case 4: {  // splice in a span of the donor (or of itself)
+      const Buf from = donor.empty() ? bytes : Buf(donor.begin(), donor.end());
+      if (from.empty()) break;
+      const std::size_t src = pick(rng, 0, from.size() - 1);
+      const std::size_t n = span(src, from.size());
+      const auto first = from.begin() + static_cast<std::ptrdiff_t>(src);
+      bytes.insert(it(size ? pick(rng, 0, size) : 0), first, first + static_cast<std::ptrdiff_t>(n));
+      break;
+    }
+    case 5: {  // duplicate a span in place
+      if (!size) break;
+      const std::size_t pos = at();
+      const Buf piece(it(pos), it(pos + span(pos, size)));
+      bytes.insert(it(pos), piece.begin(), piece.end());
+      break;
+    }
+    case 6:  // truncate
+      if (size) bytes.resize(at());
+      break;
+  }
+}
+
+std::string hashed_name(const std::string& prefix, const unsigned char* data, std::size_t n, const std::string& ext) {
+  // FNV-1a: stable across runs and standard libraries, unlike std::hash.
+  std::uint64_t h = 1469598103934665603ull;
+  for (std::size_t i = 0; i < n; ++i) h = (h ^ data[i]) * 1099511628211ull;
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
+  return prefix + "-" + hex + ext;
+}
+
+// What the fatal-signal handler reaches: the name is made before each input, so that the
+// handler itself only opens, writes and closes (async-signal-safe).
+const Bytes* g_current = nullptr;
+char g_path[4096 + 64] = {};
+constexpr int kSignals[] = {SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGABRT};
+
+void write_current() {
+  const Bytes* input = g_current;
+  if (!input || !g_path[0]) return;
+  const int fd = ::open(g_path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (fd < 0) return;
+  for (std::size_t done = 0; done < input->size();) {
+    const ssize_t n = ::write(fd, input->data() + done, input->size() - done);
+    if (n <= 0) break;
+    done += static_cast<std::size_t>(n);
+  }
+  ::close(fd);
+  const char note[] = "fuzz: the input that crashed was written to the regression files\n";
+  (void)!::write(2, note, sizeof note - 1);
+}
+
+void on_fatal_signal(int sig) {
+  write_current();
+  std::signal(sig, SIG_DFL);
+  std::raise(sig);
+}
+
+std::string g_dir;
 
 }  // namespace
 
@@ -44,52 +140,11 @@ std::size_t pick(Rng& rng, std::size_t lo, std::size_t hi) {
   return std::uniform_int_distribution<std::size_t>(lo, hi)(rng);
 }
 
-void mutate(std::string& bytes, Rng& rng, const std::string& donor) {
-  const std::size_t size = bytes.size();
-  auto at = [&] { return size ? pick(rng, 0, size - 1) : 0; };
-  auto span = [&](std::size_t from, std::size_t total) {
-    return total > from ? pick(rng, 1, std::min<std::size_t>(total - from, 64)) : 0;
-  };
-  switch (pick(rng, 0, 6)) {
-    case 0:  // flip a bit
-      if (size) bytes[at()] ^= static_cast<char>(1u << pick(rng, 0, 7));
-      break;
-    case 1: {  // insert a few bytes
-      const std::size_t pos = size ? pick(rng, 0, size) : 0;
-      std::string ins(pick(rng, 1, 8), '\0');
-      for (auto& c : ins) c = random_byte(rng);
-      bytes.insert(pos, ins);
-      break;
-    }
-    case 2: {  // delete a span
-      if (!size) break;
-      const std::size_t pos = at();
-      bytes.erase(pos, span(pos, size));
-      break;
-    }
-    case 3: {  // overwrite a byte
-      if (size) bytes[at()] = random_byte(rng);
-      break;
-    }
-    case 4: {  // splice in a span of the donor (or of itself)
-      const std::string& from = donor.empty() ? bytes : donor;
-      if (from.empty()) break;
-      const std::size_t src = pick(rng, 0, from.size() - 1);
-      const std::string piece = from.substr(src, span(src, from.size()));
-      bytes.insert(size ? pick(rng, 0, size) : 0, piece);
-      break;
-    }
-    case 5: {  // duplicate a span in place
-      if (!size) break;
-      const std::size_t pos = at();
-      const std::string piece = bytes.substr(pos, span(pos, size));
-      bytes.insert(pos, piece);
-      break;
-    }
-    case 6:  // truncate
-      if (size) bytes.resize(at());
-      break;
-  }
+void mutate(std::string& bytes, Rng& rng, const std::string& donor) { mutate_buffer(bytes, rng, donor); }
+
+void mutate(Bytes& bytes, Rng& rng, std::span<const std::uint8_t> donor, std::size_t max_size) {
+  mutate_buffer(bytes, rng, donor);
+  if (bytes.size() > max_size) bytes.resize(max_size);
 }
 
 void mutate_some(std::string& bytes, Rng& rng, const std::string& donor, int count) {
@@ -155,17 +210,18 @@ Outcome run_isolated(const std::function<int(std::string& report)>& check, unsig
   return Outcome{code == 0 ? Outcome::Kind::passed : Outcome::Kind::failed, code, detail};
 }
 
-std::filesystem::path keep(const std::filesystem::path& dir, const std::string& prefix, const std::string& bytes,
+std::filesystem::path keep(const std::filesystem::path& dir, const std::string& prefix, std::string_view bytes,
                            const std::string& ext) {
-  // FNV-1a: stable across runs and standard libraries, unlike std::hash.
-  std::uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : bytes) h = (h ^ c) * 1099511628211ull;
-  std::ostringstream name;
-  name << prefix << "-" << std::hex << h << ext;
   std::filesystem::create_directories(dir);
-  const auto file = dir / name.str();
+  const auto file =
+      dir / hashed_name(prefix, reinterpret_cast<const unsigned char*>(bytes.data()), bytes.size(), ext);
   write_file(file, bytes);
   return file;
+}
+
+std::filesystem::path keep(const std::filesystem::path& dir, const std::string& prefix, const Bytes& bytes,
+                           const std::string& ext) {
+  return keep(dir, prefix, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()), ext);
 }
 
 std::vector<std::filesystem::path> kept(const std::filesystem::path& dir, const std::string& prefix) {
@@ -182,8 +238,40 @@ std::string read_file(const std::filesystem::path& file) {
   return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
 }
 
-void write_file(const std::filesystem::path& file, const std::string& bytes) {
+Bytes read_bytes(const std::filesystem::path& file) {
+  const std::string text = read_file(file);
+  return Bytes(text.begin(), text.end());
+}
+
+void write_file(const std::filesystem::path& file, std::string_view bytes) {
   std::ofstream(file, std::ios::binary | std::ios::trunc) << bytes;
 }
+
+CrashKeeper::CrashKeeper(const std::filesystem::path& dir) : dir_(dir) {
+  std::filesystem::create_directories(dir_);
+  g_dir = dir_.string();
+  for (const int sig : kSignals) std::signal(sig, on_fatal_signal);
+#if defined(__SANITIZE_ADDRESS__)
+  __sanitizer_set_death_callback(write_current);
+#endif
+}
+
+CrashKeeper::~CrashKeeper() {
+  for (const int sig : kSignals) std::signal(sig, SIG_DFL);
+#if defined(__SANITIZE_ADDRESS__)
+  __sanitizer_set_death_callback(nullptr);
+#endif
+  g_current = nullptr;
+  g_path[0] = 0;
+}
+
+void CrashKeeper::set(const Bytes& input) {
+  // The name is made here, outside the signal handler, which may not allocate.
+  const std::string path = g_dir + "/" + hashed_name("crash", input.data(), input.size(), ".bin");
+  std::snprintf(g_path, sizeof g_path, "%s", path.c_str());
+  g_current = &input;
+}
+
+std::filesystem::path CrashKeeper::keep(const Bytes& input) const { return fuzz::keep(dir_, "crash", input, ".bin"); }
 
 }  // namespace vita::test::fuzz

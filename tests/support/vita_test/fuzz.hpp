@@ -1,34 +1,41 @@
-// A seeded mutation loop's parts, for the fuzz tests of parsers: byte mutations, inputs
-// kept as regression files, and running one input in a child process so that a crash or a
-// hang is a result to report instead of the end of the test program.
+// A seeded mutation loop's parts, for the fuzz tests of parsers and decoders: byte mutations,
+// a seed that is the same every run unless one is given back, inputs kept as regression
+// files, and two ways to survive a crash long enough to report it: running one input in a
+// child process (slow, but a hang is caught too), or a fatal-signal handler that writes the
+// input being tried before the process dies (fast enough for a million inputs).
 #pragma once
 
 #include <cstdint>
 #include <filesystem>
 #include <functional>
 #include <random>
+#include <span>
 #include <string>
 #include <vector>
 
 namespace vita::test::fuzz {
 
 using Rng = std::mt19937_64;
+using Bytes = std::vector<std::uint8_t>;
 
 // VITA_FUZZ_SEED when set (to replay a run), else `fallback`: the same inputs every run.
 std::uint64_t seed(std::uint64_t fallback);
 // VITA_FUZZ_ITERATIONS when set, else `fallback`.
 std::size_t iterations(std::size_t fallback);
 
+// A uniform integer in [lo, hi].
+std::size_t pick(Rng& rng, std::size_t lo, std::size_t hi);
+
 // One random change: flip a bit, insert, delete or overwrite bytes, splice in a span of
-// `donor`, duplicate a span, or truncate. Interesting bytes (brackets, quotes, dots, '=',
-// newlines, 0xff, NUL) are inserted more often than chance would.
+// `donor` (of the input itself without one), duplicate a span, or truncate. Bytes that
+// change structure (brackets, quotes, '=', newlines; MessagePack's nil and 32-bit length
+// forms; 0x00, 0xff) are written more often than chance would.
 void mutate(std::string& bytes, Rng& rng, const std::string& donor = {});
+// The same on binary input, never leaving it longer than `max_size`.
+void mutate(Bytes& bytes, Rng& rng, std::span<const std::uint8_t> donor = {}, std::size_t max_size = 1 << 16);
 
 // `count` (1 to 4 by default) mutations in a row.
 void mutate_some(std::string& bytes, Rng& rng, const std::string& donor = {}, int count = 0);
-
-// A uniform integer in [lo, hi].
-std::size_t pick(Rng& rng, std::size_t lo, std::size_t hi);
 
 struct Outcome {
   enum class Kind { passed, failed, crashed, hung };
@@ -47,13 +54,34 @@ Outcome run_isolated(const std::function<int(std::string& report)>& check, unsig
 
 // Writes `bytes` to `dir`/<prefix>-<hash of bytes><ext> (the same input, the same name) and
 // returns the path.
-std::filesystem::path keep(const std::filesystem::path& dir, const std::string& prefix, const std::string& bytes,
+std::filesystem::path keep(const std::filesystem::path& dir, const std::string& prefix, std::string_view bytes,
+                           const std::string& ext);
+std::filesystem::path keep(const std::filesystem::path& dir, const std::string& prefix, const Bytes& bytes,
                            const std::string& ext);
 
 // Every regular file in `dir` whose name starts with `prefix`, sorted; none if no dir.
 std::vector<std::filesystem::path> kept(const std::filesystem::path& dir, const std::string& prefix);
 
 std::string read_file(const std::filesystem::path& file);
-void write_file(const std::filesystem::path& file, const std::string& bytes);
+Bytes read_bytes(const std::filesystem::path& file);
+void write_file(const std::filesystem::path& file, std::string_view bytes);
+
+// While one exists, an input that kills the process (a signal, or a sanitizer's report) is
+// written to `dir`/crash-<hash>.bin first, the name keep() gives it, to be committed as a
+// regression. set() names the input about to be tried (kept by reference: it must stay alive
+// until the next set()).
+class CrashKeeper {
+ public:
+  explicit CrashKeeper(const std::filesystem::path& dir);
+  ~CrashKeeper();
+  CrashKeeper(const CrashKeeper&) = delete;
+  CrashKeeper& operator=(const CrashKeeper&) = delete;
+  void set(const Bytes& input);
+  // Writes `input` as a regression file now (for a failure that is not a crash).
+  std::filesystem::path keep(const Bytes& input) const;
+
+ private:
+  std::filesystem::path dir_;
+};
 
 }  // namespace vita::test::fuzz
