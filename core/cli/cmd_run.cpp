@@ -3,8 +3,6 @@
 
 #include <vita/core/runtime.hpp>
 
-#include <cstdio>
-#include <cstdlib>
 #include <fstream>
 #include <iostream>
 
@@ -18,8 +16,11 @@ const char* kRunHelp = R"(vita run FILE [--coachee ID] [--week N] [--records DIR
 
 Validates FILE (refusing to start if it has errors), starts every node, ticks the behaviour
 tree and runs until the tree finishes, a node asks to stop, a node fails (with
-on_failure = "stop") or SIGINT/SIGTERM arrives; then stops the nodes in order, and says why
-it stopped unless the tree succeeded. A session prints where its record is and how it ended.
+on_failure = "stop") or SIGINT, SIGTERM or SIGHUP arrives; then stops the nodes in order,
+and says why it stopped unless the tree succeeded. A session prints where its record is and
+how it ended (a signal is named in its end_detail). A signal that comes before the pipeline
+has started (while it loads, validates or starts) ends vita at once, with 128 + its number.
+A closed stdout is not fatal: the console robot asks the pipeline to stop ("stdout closed").
 
   --set NODE.PARAM=VALUE       override a node parameter (VALUE read as TOML, else a string)
   --set pipeline.KEY=VALUE     override a [pipeline] key, e.g. pipeline.tick_hz=20
@@ -32,8 +33,9 @@ it stopped unless the tree succeeded. A session prints where its record is and h
                                --set pipeline.models=DIR
   --log-level LEVEL            trace|debug|info|warn|error|off for every logger
 
-Exit codes: 0 success, 1 invalid pipeline or start refused, 2 usage, 3 tree FAILURE,
-4 node failure.
+Exit codes: 0 success (a signal mid-run included), 1 invalid pipeline or start refused,
+2 usage, 3 tree FAILURE, 4 node failure or a node abandoned at stop_deadline_ms,
+128+N signal N before the pipeline started (SIGHUP 129, SIGINT 130, SIGTERM 143).
 )";
 
 // The session tree keeps its record's directory in the blackboard's `record_dir`
@@ -92,13 +94,17 @@ int cmd_run(const Args& args) {
     std::cerr << "vita: " << file << " is invalid; nothing was started\n";
     return kInvalid;
   }
+  if (const int code = interrupted_so_far(); code >= 0) return code;
   if (!log_level.empty())
     for (auto& n : c.loaded.spec.nodes) n.log_level = log_level;
+  const int stop_deadline_ms = c.loaded.spec.stop_deadline_ms;
   RuntimeOptions options;
   options.handle_signals = true;
   Runtime runtime(std::move(c.loaded.spec), std::move(c.validated), options);
   try {
     runtime.start();
+  } catch (const Interrupted& e) {
+    return interrupted(e);
   } catch (const std::exception& e) {
     std::cerr << "vita: could not start " << file << ":\n" << e.what() << "\n";
     return kInvalid;
@@ -108,17 +114,16 @@ int cmd_run(const Args& args) {
   for (const auto& state : runtime.node_states())
     if (state.failed && code == kOk) code = exit_code(RunOutcome::node_failed);
   if (runtime.abandoned_threads()) {
-    // A node is still inside its own code: unwinding would destroy what it uses.
-    std::cerr << "vita: a node did not stop within stop_deadline_ms; exiting\n" << std::flush;
-    std::fflush(nullptr);
-    std::_Exit(exit_code(RunOutcome::node_failed));
+    // Its thread keeps what it uses; main ends the process without unwinding statics.
+    std::cerr << "vita: " << describe_abandoned(runtime.abandoned_nodes(), stop_deadline_ms) << "\n";
+    code = exit_code(RunOutcome::node_failed);
   }
   if (outcome != RunOutcome::tree_success || code != kOk) std::cerr << "vita: " << to_string(outcome) << ": " << runtime.stop_reason() << "\n";
   print_session_record(runtime.final_blackboard());
   return code;
 }
 
-const CommandRegistration registration({"run", "vita run FILE [--coachee ID] [--week N] [--records DIR] [--models DIR] [--set KEY=VALUE ...] [--log-level LEVEL]", kRunHelp, &cmd_run});
+const CommandRegistration registration({"run", "vita run FILE [--coachee ID] [--week N] [--records DIR] [--models DIR] [--set KEY=VALUE ...] [--log-level LEVEL]", kRunHelp, &cmd_run, true});
 
 }  // namespace
 }  // namespace vita::cli

@@ -81,7 +81,7 @@ int cmd_say(const Args& args) {
 }
 
 const CommandRegistration registration({"say", "vita say TEXT --out FILE.wav [--voice slt|rms|awb|kal]", kSayHelp,
-                                        &cmd_say});
+                                        &cmd_say, true});
 
 }  // namespace
 }  // namespace vita::cli

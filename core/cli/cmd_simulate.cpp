@@ -5,6 +5,7 @@
 #include "common.hpp"
 
 #include <vita/core/runtime.hpp>
+#include <vita/core/signals.hpp>
 
 #include <nlohmann/json.hpp>
 #include <toml++/toml.h>
@@ -279,6 +280,7 @@ int cmd_simulate(const Args& args) {
     std::cerr << "vita: the simulated session of " << study.file.string() << " is invalid; nothing was run\n";
     return kInvalid;
   }
+  if (const int code = interrupted_so_far(); code >= 0) return code;
   auto has_param = [&](const std::string& node, const std::string& param) {
     auto it = base.validated.nodes.find(node);
     return it != base.validated.nodes.end() && it->second.params.has(param);
@@ -337,15 +339,23 @@ int cmd_simulate(const Args& args) {
       return r;
     }
     try {
-      Runtime runtime(std::move(checked.loaded.spec), std::move(checked.validated), RuntimeOptions{});
+      const int stop_deadline_ms = checked.loaded.spec.stop_deadline_ms;
+      RuntimeOptions options;
+      options.handle_signals = true;  // a stop signal ends every session running, and the study
+      Runtime runtime(std::move(checked.loaded.spec), std::move(checked.validated), options);
       runtime.start();
       const RunOutcome outcome = runtime.wait();
-      bool failed_node = false;
-      for (const auto& state : runtime.node_states()) failed_node = failed_node || state.failed;
+      std::string failed_nodes;
+      for (const auto& state : runtime.node_states())
+        if (state.failed) failed_nodes += (failed_nodes.empty() ? "" : "; ") + ("node '" + state.id + "': " + state.error);
       for (const auto& in : runtime.input_stats())
         if (in.dropped > 0) r.dropped[in.node + "." + in.port] += in.dropped;
-      if (outcome != RunOutcome::tree_success || failed_node)
-        r.problem = std::string(to_string(outcome)) + (runtime.stop_reason().empty() ? "" : ": " + runtime.stop_reason());
+      if (runtime.abandoned_threads())
+        // This process runs on (other sessions): the abandoned thread keeps what it uses.
+        r.problem = describe_abandoned(runtime.abandoned_nodes(), stop_deadline_ms);
+      else if (outcome != RunOutcome::tree_success || !failed_nodes.empty())
+        r.problem = std::string(to_string(outcome)) + (runtime.stop_reason().empty() ? "" : ": " + runtime.stop_reason()) +
+                    (failed_nodes.empty() ? "" : " (" + failed_nodes + ")");
     } catch (const std::exception& e) {
       r.problem = std::string("could not run: ") + e.what();
     }
@@ -377,7 +387,7 @@ int cmd_simulate(const Args& args) {
     std::atomic<int> next{0};
     std::vector<SessionResult> this_week(static_cast<std::size_t>(coachees));
     auto worker = [&] {
-      for (int c = next++; c < coachees; c = next++) {
+      for (int c = next++; c < coachees && !take_stop_signal(); c = next++) {
         this_week[static_cast<std::size_t>(c)] = run_session(c, week);
         const auto& r = this_week[static_cast<std::size_t>(c)];
         std::lock_guard lock(mutex);
@@ -392,6 +402,11 @@ int cmd_simulate(const Args& args) {
     std::vector<std::thread> threads;
     for (long long j = 0; j < std::min(jobs, coachees); ++j) threads.emplace_back(worker);
     for (auto& t : threads) t.join();
+    if (take_stop_signal()) {
+      // Sessions never begun are not failures; the summary holds those that ran.
+      std::erase_if(this_week, [](const SessionResult& r) { return r.coachee.empty(); });
+      failed = true;
+    }
     for (auto& r : this_week) {
       for (const auto& [input, n] : r.dropped) {
         warnings.push_back("simulated session " + r.coachee + " week " + std::to_string(r.week) + ": input " + input +
@@ -464,12 +479,16 @@ int cmd_simulate(const Args& args) {
               elapsed > 0 ? static_cast<double>(results.size()) / elapsed : 0.0, records.string().c_str(),
               (out_dir / "summary.json").string().c_str());
   std::fflush(stdout);
+  if (const int sig = take_stop_signal()) {
+    std::cerr << "vita: simulate: stopped by " << signal_name(sig) << "; the summary holds the sessions that ran\n";
+    return 128 + sig;
+  }
   return failed ? kInvalid : kOk;
 }
 
 const CommandRegistration registration({"simulate",
                                         "vita simulate --study FILE --policy NAME [--coachees N] [--weeks N] [--seed N] [--out DIR]",
-                                        kSimulateHelp, &cmd_simulate});
+                                        kSimulateHelp, &cmd_simulate, true});
 
 }  // namespace
 }  // namespace vita::cli

@@ -186,7 +186,7 @@ int cmd_transcribe(const Args& args) {
 }
 
 const CommandRegistration registration({"transcribe", "vita transcribe FILE.wav [--backend pocketsphinx|openai] [--json]",
-                                        kTranscribeHelp, &cmd_transcribe});
+                                        kTranscribeHelp, &cmd_transcribe, true});
 
 }  // namespace
 }  // namespace vita::cli

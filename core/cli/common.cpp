@@ -74,22 +74,54 @@ ScratchDir::~ScratchDir() {
   std::filesystem::remove_all(path, ec);
 }
 
+int interrupted(const core::Interrupted& e) {
+  std::cerr << "vita: " << e.what() << "\n";
+  return e.exit_code();
+}
+
+int interrupted_so_far() {
+  const int sig = core::take_stop_signal();
+  return sig ? interrupted(core::Interrupted(sig)) : -1;
+}
+
+std::string describe_abandoned(const std::vector<std::string>& nodes, int stop_deadline_ms) {
+  std::string names;
+  for (const auto& n : nodes) names += (names.empty() ? "" : ", ") + ("node '" + n + "'");
+  return names + " did not stop within stop_deadline_ms (" + std::to_string(stop_deadline_ms) + " ms) and " +
+         (nodes.size() == 1 ? "was" : "were") + " abandoned";
+}
+
 int run_generated_pipeline(const std::filesystem::path& file, const std::string& failure_prefix) {
   Checked c = check(file, {});
   if (!c.ok()) {
     print_errors(c.all_errors());
     return kInvalid;
   }
-  core::Runtime runtime(std::move(c.loaded.spec), std::move(c.validated), core::RuntimeOptions{});
+  if (const int code = interrupted_so_far(); code >= 0) return code;
+  const int stop_deadline_ms = c.loaded.spec.stop_deadline_ms;
+  core::RuntimeOptions options;
+  options.handle_signals = true;
+  core::Runtime runtime(std::move(c.loaded.spec), std::move(c.validated), options);
   try {
     runtime.start();
+  } catch (const core::Interrupted& e) {
+    return interrupted(e);
   } catch (const std::exception& e) {
     std::cerr << failure_prefix << ": " << e.what() << "\n";
     return kInvalid;
   }
-  const bool ok = runtime.wait() == core::RunOutcome::tree_success;
+  const core::RunOutcome outcome = runtime.wait();
   runtime.stop();  // what the nodes write (a recorder's file, a speaker's WAV) is complete now
-  if (!ok) {
+  if (runtime.abandoned_threads()) {
+    // Its output may be incomplete: what it writes is finished in stop().
+    std::cerr << failure_prefix << ": " << describe_abandoned(runtime.abandoned_nodes(), stop_deadline_ms) << "\n";
+    return kInvalid;
+  }
+  if (outcome == core::RunOutcome::signal) {
+    std::cerr << failure_prefix << ": stopped by " << runtime.stop_reason() << "\n";
+    return 128 + core::take_stop_signal();
+  }
+  if (outcome != core::RunOutcome::tree_success) {
     std::cerr << failure_prefix << ": " << runtime.stop_reason() << "\n";
     return kInvalid;
   }

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <vita/core/pipeline_loader.hpp>
+#include <vita/core/signals.hpp>
 #include <vita/core/validator.hpp>
 
 #include <filesystem>
@@ -23,6 +24,9 @@ struct Command {
   const char* synopsis;  // one usage line for `vita --help`
   const char* help;      // the full `vita NAME --help` text
   int (*run)(const Args& args);
+  // Runs pipelines: SIGINT, SIGTERM and SIGHUP stay blocked from the first instant of main
+  // and stop it cleanly (core/signals.hpp); other commands keep the signals' default actions.
+  bool runs_pipelines = false;
 };
 
 // Each command's source file registers itself with a static CommandRegistration, so a new
@@ -59,6 +63,14 @@ struct ScratchDir {
   ScratchDir& operator=(const ScratchDir&) = delete;
   std::filesystem::path path;
 };
+
+// What a command that runs pipelines says and returns when a stop signal came before its
+// pipeline ran (while loading, validating or starting it): 128 + the signal, nothing ran.
+int interrupted(const core::Interrupted& e);
+// The same for a stop signal taken so far, if any (after loading and validating); -1 if none.
+int interrupted_so_far();
+// "node 'a', node 'b' did not stop within ...": what the runtime abandoned, for a message.
+std::string describe_abandoned(const std::vector<std::string>& nodes, int stop_deadline_ms);
 
 // Runs a pipeline file a command wrote (vita say, vita transcribe) until its tree finishes and
 // every node has stopped. kOk on the tree's success; otherwise prints why, after

@@ -5,8 +5,16 @@
 
 namespace vita::core::rt {
 
+namespace {
+std::atomic<int> threads_running{0};
+}  // namespace
+
+int running_threads() { return threads_running.load(); }
+
 Runner::~Runner() {
-  if (thread_.joinable()) thread_.detach();  // only after an abandoned stop; see Runtime::stop
+  // Joinable only when the last owner is the runner's own thread, ending after an abandoned
+  // stop (see Runtime::stop).
+  if (thread_.joinable()) thread_.detach();
 }
 
 void Runner::set_control(zmq::socket_t own_end, zmq::socket_t runtime_end) {
@@ -18,9 +26,12 @@ std::future<void> Runner::launch() {
   auto started = std::make_shared<std::promise<void>>();
   auto started_future = started->get_future();
   done_future_ = done_.get_future();
-  thread_ = std::thread([this, started] {
-    run(*started);
-    finish();
+  threads_running.fetch_add(1);
+  thread_ = std::thread([self = shared_from_this(), started]() mutable {
+    self->run(*started);
+    self->finish();
+    self.reset();  // the runner and all it holds may go here, on this thread
+    threads_running.fetch_sub(1);
   });
   return started_future;
 }
@@ -58,7 +69,7 @@ void Runner::mark_failed(const std::string& error) {
   }
   failed_ = true;
   log_->error("{}", error);
-  events_.node_failed(id_, error);
+  events_->node_failed(id_, error);
 }
 
 void Runner::finish() {
@@ -104,7 +115,7 @@ void NodeRunner::call(std::string_view service, Message request, std::chrono::mi
                       ReplyHandler on_reply) {
   ClientPort* client = ports_.find_client(service);
   if (!client) {
-    if (!contract_.find_call(service))
+    if (!contract().find_call(service))
       throw std::invalid_argument("node '" + id_ + "' does not declare a call to '" + std::string(service) + "'");
     on_reply({CallResult::Status::not_connected, {}, "service '" + std::string(service) + "' is not wired"});
     return;
@@ -115,14 +126,14 @@ void NodeRunner::call(std::string_view service, Message request, std::chrono::mi
 CallResult NodeRunner::call_sync(std::string_view service, Message request, std::chrono::milliseconds deadline) {
   ClientPort* client = ports_.find_client(service);
   if (!client) {
-    if (!contract_.find_call(service))
+    if (!contract().find_call(service))
       throw std::invalid_argument("node '" + id_ + "' does not declare a call to '" + std::string(service) + "'");
     return {CallResult::Status::not_connected, {}, "service '" + std::string(service) + "' is not wired"};
   }
   return ports_.call_sync(*client, std::move(request), deadline);
 }
 
-void NodeRunner::request_stop(std::string reason) { events_.stop_requested(id_, reason); }
+void NodeRunner::request_stop(std::string reason) { events_->stop_requested(id_, reason); }
 
 // ---- NodeRunner: the thread ------------------------------------------------------------
 
@@ -143,7 +154,7 @@ bool NodeRunner::inputs_done() const {
   for (const auto& in : ports_.inputs) {
     if (!in.open || in.eos) continue;
     // A producer still running (a cycle in the graph) is not waited for.
-    if (events_.participant_finished(in.producer)) return false;
+    if (events_->participant_finished(in.producer)) return false;
   }
   return !ports_.has_queued();
 }

@@ -1,10 +1,16 @@
 // The threads of a running pipeline: one NodeRunner per node and one TreeRunner for the
 // behaviour tree. Each owns its Ports and a control socket through which the runtime asks
 // it to stop; everything else it does on its own thread.
+//
+// A runner's thread holds the runner itself (shared_from_this), and the runner holds all its
+// thread can reach: the node (which keeps its plugin library loaded), the leaf libraries,
+// the ZeroMQ context its sockets belong to, the logger and its sink, and the RunnerEvents.
+// So a thread abandoned at the stop deadline runs on safely after the Runtime is gone.
 #pragma once
 
 #include "runtime/ports.hpp"
 
+#include <vita/core/plugin_registry.hpp>
 #include <vita/core/tree/tree.hpp>
 #include <vita/node.hpp>
 
@@ -34,10 +40,14 @@ class RunnerEvents {
   virtual std::string stop_reason() const = 0;
 };
 
-class Runner {
+// Runner threads still running in this process (any runtime's).
+int running_threads();
+
+class Runner : public std::enable_shared_from_this<Runner> {
  public:
-  Runner(std::string id, int index, std::shared_ptr<spdlog::logger> log, RunnerEvents& events)
-      : id_(std::move(id)), index_(index), log_(std::move(log)), events_(events) {}
+  Runner(std::string id, int index, std::shared_ptr<spdlog::logger> log, std::shared_ptr<RunnerEvents> events,
+         std::shared_ptr<zmq::context_t> context)
+      : context_(std::move(context)), id_(std::move(id)), index_(index), log_(std::move(log)), events_(std::move(events)) {}
   virtual ~Runner();
 
   const std::string& id() const { return id_; }
@@ -47,7 +57,8 @@ class Runner {
 
   // Wires the control pair; call before launch().
   void set_control(zmq::socket_t own_end, zmq::socket_t runtime_end);
-  // Starts the thread; the future is ready once the participant's start() returned.
+  // Starts the thread, which keeps this runner alive until it ends; the future is ready once
+  // the participant's start() returned. The runner must be owned by a shared_ptr.
   std::future<void> launch();
   void post_stop();
   // Waits for the thread to end; false if it did not within `timeout` (then give_up is set).
@@ -64,10 +75,12 @@ class Runner {
   void mark_failed(const std::string& error);
   void finish();
 
+  // First, so that it goes last: every socket below must be closed before the context ends.
+  std::shared_ptr<zmq::context_t> context_;
   std::string id_;
   int index_;
   std::shared_ptr<spdlog::logger> log_;
-  RunnerEvents& events_;
+  std::shared_ptr<RunnerEvents> events_;
   Ports ports_;
   zmq::socket_t control_;
   zmq::socket_t control_peer_;
@@ -94,9 +107,12 @@ struct TimerSlot {
 
 class NodeRunner final : public Runner, public Context {
  public:
-  NodeRunner(std::string id, int index, std::shared_ptr<spdlog::logger> log, RunnerEvents& events,
-             std::shared_ptr<Node> node, const Contract& contract)
-      : Runner(std::move(id), index, std::move(log), events), node_(std::move(node)), contract_(contract) {}
+  NodeRunner(std::string id, int index, std::shared_ptr<spdlog::logger> log, std::shared_ptr<RunnerEvents> events,
+             std::shared_ptr<zmq::context_t> context, std::shared_ptr<Node> node,
+             std::shared_ptr<const PluginLibrary> library)
+      : Runner(std::move(id), index, std::move(log), std::move(events), std::move(context)),
+        library_(std::move(library)),
+        node_(std::move(node)) {}
 
   // Context
   const std::string& node_id() const override { return id_; }
@@ -108,7 +124,7 @@ class NodeRunner final : public Runner, public Context {
             ReplyHandler on_reply) override;
   CallResult call_sync(std::string_view service, Message request, std::chrono::milliseconds deadline) override;
   void request_stop(std::string reason) override;
-  std::string stop_reason() const override { return events_.stop_reason(); }
+  std::string stop_reason() const override { return events_->stop_reason(); }
 
  private:
   void run(std::promise<void>& started) override;
@@ -119,8 +135,10 @@ class NodeRunner final : public Runner, public Context {
   void fire_due_timers(Clock::time_point now);
   std::optional<Clock::time_point> next_wakeup() const;
 
+  const Contract& contract() const { return library_->contract(); }
+
+  std::shared_ptr<const PluginLibrary> library_;  // before node_, which its code destroys
   std::shared_ptr<Node> node_;
-  const Contract& contract_;
   std::vector<TimerSlot> timers_;
   int next_timer_id_ = 1;
   bool stopping_ = false;
@@ -128,10 +146,12 @@ class NodeRunner final : public Runner, public Context {
 
 class TreeRunner final : public Runner, public bt::TreeIO {
  public:
-  TreeRunner(int index, std::shared_ptr<spdlog::logger> log, RunnerEvents& events, double tick_hz)
-      : Runner("tree", index, std::move(log), events), tick_hz_(tick_hz) {}
+  TreeRunner(int index, std::shared_ptr<spdlog::logger> log, std::shared_ptr<RunnerEvents> events,
+             std::shared_ptr<zmq::context_t> context, double tick_hz)
+      : Runner("tree", index, std::move(log), std::move(events), std::move(context)), tick_hz_(tick_hz) {}
 
-  void set_tree(std::unique_ptr<bt::Tree> tree);
+  // `leaf_libraries` hold the code of the tree's plugin leaves.
+  void set_tree(std::unique_ptr<bt::Tree> tree, std::vector<std::shared_ptr<const PluginLibrary>> leaf_libraries);
   std::vector<double> lateness_us() const;
   // Read once the tree's thread has ended.
   nlohmann::json blackboard_values() const { return tree_ ? tree_->blackboard_values() : nlohmann::json::object(); }
@@ -149,6 +169,7 @@ class TreeRunner final : public Runner, public bt::TreeIO {
   InputPort* find_input(const std::string& source);
   bool pump(Clock::time_point until, bool wake_on_input);
 
+  std::vector<std::shared_ptr<const PluginLibrary>> leaf_libraries_;  // before tree_, whose leaves they hold
   std::unique_ptr<bt::Tree> tree_;
   double tick_hz_;
   std::map<std::uint64_t, std::shared_ptr<std::optional<CallResult>>> calls_;

@@ -1,4 +1,5 @@
 #include <vita/core/runtime.hpp>
+#include <vita/core/signals.hpp>
 #include <vita/abi.hpp>
 
 #include "runtime/endpoints.hpp"
@@ -9,7 +10,6 @@
 
 #include <algorithm>
 #include <condition_variable>
-#include <csignal>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -62,29 +62,98 @@ nlohmann::json describe_run(const PipelineSpec& spec) {
 }
 }  // namespace
 
-struct Runtime::Impl final : rt::RunnerEvents {
+// How the run ends, shared by the runtime and every runner: a runner abandoned at the stop
+// deadline keeps it, so that its thread can still report after the Runtime is gone.
+class RunState final : public rt::RunnerEvents {
+ public:
+  RunState(FailurePolicy on_failure, std::shared_ptr<spdlog::logger> log)
+      : on_failure_(on_failure), log_(std::move(log)) {}
+
+  // Set once, before any runner starts: nodes by index, then the tree.
+  void set_participants(std::vector<std::weak_ptr<const rt::Runner>> participants) {
+    participants_ = std::move(participants);
+  }
+
+  void finish_with(RunOutcome o, const std::string& why) {
+    {
+      std::lock_guard lock(mutex_);
+      if (done_) return;
+      done_ = true;
+      outcome_ = o;
+      reason_ = why;
+    }
+    done_cv_.notify_all();
+  }
+  bool done() const {
+    std::lock_guard lock(mutex_);
+    return done_;
+  }
+  void wait_done() const {
+    std::unique_lock lock(mutex_);
+    done_cv_.wait(lock, [&] { return done_; });
+  }
+  RunOutcome outcome() const {
+    std::lock_guard lock(mutex_);
+    return outcome_;
+  }
+  std::string reason() const {
+    std::lock_guard lock(mutex_);
+    return reason_;
+  }
+
+  // RunnerEvents
+  void node_failed(const std::string& node_id, const std::string& error) override {
+    if (on_failure_ == FailurePolicy::stop) finish_with(RunOutcome::node_failed, error);
+    else log_->warn("node '{}' failed; on_failure = continue keeps the pipeline running", node_id);
+  }
+  void stop_requested(const std::string& by, const std::string& why) override {
+    finish_with(RunOutcome::stop_requested, by + ": " + why);
+  }
+  void tree_finished(Status status) override {
+    finish_with(status == Status::success ? RunOutcome::tree_success : RunOutcome::tree_failure,
+                std::string("behaviour tree returned ") + std::string(to_string(status)));
+  }
+  std::string stop_reason() const override {
+    std::lock_guard lock(mutex_);
+    if (!done_) return "";
+    return std::string(to_string(outcome_)) + (reason_.empty() ? "" : ": " + reason_);
+  }
+  bool participant_finished(int index) const override {
+    if (index < 0 || static_cast<std::size_t>(index) >= participants_.size()) return true;
+    const auto runner = participants_[static_cast<std::size_t>(index)].lock();
+    return !runner || runner->finished();
+  }
+
+ private:
+  const FailurePolicy on_failure_;
+  const std::shared_ptr<spdlog::logger> log_;
+  std::vector<std::weak_ptr<const rt::Runner>> participants_;
+  mutable std::mutex mutex_;
+  mutable std::condition_variable done_cv_;
+  bool done_ = false;
+  RunOutcome outcome_ = RunOutcome::stop_requested;
+  std::string reason_;
+};
+
+struct Runtime::Impl {
   PipelineSpec spec;
   ValidationResult validated;
   RuntimeOptions options;
   std::shared_ptr<spdlog::sinks::sink> sink;
   std::shared_ptr<spdlog::logger> log;
+  std::shared_ptr<RunState> state;
 
-  std::unique_ptr<zmq::context_t> context;
+  // Shared with the runners (see runners.hpp): an abandoned one keeps what it uses.
+  std::shared_ptr<zmq::context_t> context;
   std::unique_ptr<rt::Endpoints> endpoints;
-  std::vector<std::unique_ptr<rt::NodeRunner>> nodes;  // index = participant index
-  std::unique_ptr<rt::TreeRunner> tree;                // index = nodes.size()
+  std::vector<std::shared_ptr<rt::NodeRunner>> nodes;  // index = participant index
+  std::shared_ptr<rt::TreeRunner> tree;                // index = nodes.size()
   std::vector<int> start_order;                        // node indices, downstream first
   std::vector<std::pair<std::string, std::string>> endpoints_by_output;
 
-  mutable std::mutex mutex;
-  std::condition_variable done_cv;
-  bool done = false;
-  RunOutcome outcome = RunOutcome::stop_requested;
-  std::string reason;
   bool started = false;
   bool stopped = false;
-  bool abandoned = false;
-  sigset_t signals{};
+  std::vector<std::string> abandoned;  // ids of runners whose threads missed the stop deadline
 
   std::vector<InputStats> final_stats;
   std::vector<NodeState> final_states;
@@ -95,6 +164,7 @@ struct Runtime::Impl final : rt::RunnerEvents {
       : spec(std::move(s)), validated(std::move(v)), options(std::move(o)) {
     sink = options.log_sink ? options.log_sink : std::make_shared<spdlog::sinks::stderr_color_sink_mt>();
     log = make_logger("vita", "");
+    state = std::make_shared<RunState>(spec.on_failure, log);
   }
 
   std::shared_ptr<spdlog::logger> make_logger(const std::string& name, const std::string& level) {
@@ -106,38 +176,20 @@ struct Runtime::Impl final : rt::RunnerEvents {
     return logger;
   }
 
-  void finish_with(RunOutcome o, const std::string& why) {
-    {
-      std::lock_guard lock(mutex);
-      if (done) return;
-      done = true;
-      outcome = o;
-      reason = why;
-    }
-    done_cv.notify_all();
+  // With handle_signals, a stop signal taken before the pipeline runs ends start().
+  void refuse_if_signalled() const {
+    if (!options.handle_signals) return;
+    if (const int sig = take_stop_signal()) throw Interrupted(sig);
   }
-
-  // RunnerEvents
-  void node_failed(const std::string& node_id, const std::string& error) override {
-    if (spec.on_failure == FailurePolicy::stop) finish_with(RunOutcome::node_failed, error);
-    else log->warn("node '{}' failed; on_failure = continue keeps the pipeline running", node_id);
-  }
-  void stop_requested(const std::string& by, const std::string& why) override {
-    finish_with(RunOutcome::stop_requested, by + ": " + why);
-  }
-  void tree_finished(Status status) override {
-    finish_with(status == Status::success ? RunOutcome::tree_success : RunOutcome::tree_failure,
-                std::string("behaviour tree returned ") + std::string(to_string(status)));
-  }
-  std::string stop_reason() const override {
-    std::lock_guard lock(mutex);
-    if (!done) return "";
-    return std::string(to_string(outcome)) + (reason.empty() ? "" : ": " + reason);
-  }
-  bool participant_finished(int index) const override {
-    if (index < 0) return true;
-    if (static_cast<std::size_t>(index) < nodes.size()) return nodes[index]->finished();
-    return tree ? tree->finished() : true;
+  // Asks `r` to stop and waits up to `timeout`; a runner that does not end is abandoned (its
+  // thread keeps it and all it uses; see runners.hpp).
+  bool stop_runner(rt::Runner& r, std::chrono::milliseconds timeout) {
+    r.post_stop();
+    if (r.join_within(timeout)) return true;
+    abandoned.push_back(r.id());
+    log->error("node '{}' did not stop within the stop deadline of {} ms; abandoned, its thread still runs", r.id(),
+               spec.stop_deadline_ms);
+    return false;
   }
 
   int tree_index() const { return static_cast<int>(nodes.size()); }
@@ -182,9 +234,9 @@ void Runtime::Impl::create_nodes() {
       } catch (...) {
         throw Error(where + ": configure failed with a non-standard exception");
       }
-      nodes.push_back(std::make_unique<rt::NodeRunner>(node_spec.id, index++,
-                                                       make_logger(node_spec.id, node_spec.log_level), *this,
-                                                       std::move(node), resolved.library->contract()));
+      nodes.push_back(std::make_shared<rt::NodeRunner>(node_spec.id, index++,
+                                                       make_logger(node_spec.id, node_spec.log_level), state,
+                                                       context, std::move(node), resolved.library));
     } catch (const Error& e) {
       errors.push_back(e.what());
     } catch (const std::exception& e) {
@@ -427,19 +479,20 @@ void Runtime::start() {
   Impl& d = *impl_;
   if (d.started) throw Error("runtime already started");
   d.started = true;
-  if (d.options.handle_signals) {
-    sigemptyset(&d.signals);
-    sigaddset(&d.signals, SIGINT);
-    sigaddset(&d.signals, SIGTERM);
-    // Blocked here, inherited by every thread started below; wait() takes them synchronously.
-    pthread_sigmask(SIG_BLOCK, &d.signals, nullptr);
-  }
+  // Inherited by every thread started below; wait() takes them synchronously. The CLI has
+  // blocked them already, first thing in main.
+  if (d.options.handle_signals) block_stop_signals();
+  d.refuse_if_signalled();
   const auto t0 = Clock::now();
-  d.context = std::make_unique<zmq::context_t>(1);
+  d.context = std::make_shared<zmq::context_t>(1);
   d.endpoints = std::make_unique<rt::Endpoints>(d.spec.transport, d.spec.tcp_host);
   d.create_nodes();
   if (d.spec.tree.present)
-    d.tree = std::make_unique<rt::TreeRunner>(d.tree_index(), d.make_logger("tree", ""), d, d.spec.tick_hz);
+    d.tree = std::make_shared<rt::TreeRunner>(d.tree_index(), d.make_logger("tree", ""), d.state, d.context,
+                                              d.spec.tick_hz);
+  std::vector<std::weak_ptr<const rt::Runner>> participants(d.nodes.begin(), d.nodes.end());
+  if (d.tree) participants.push_back(d.tree);
+  d.state->set_participants(std::move(participants));
   d.create_sockets();
   for (auto& n : d.nodes) d.connect_control(*n);
   if (d.tree) {
@@ -449,12 +502,20 @@ void Runtime::start() {
     // with one hash over their contents.
     if (!blackboard.contains("vita")) blackboard["vita"] = describe_run(d.spec);
     d.tree->set_tree(bt::Tree::build(d.spec.tree, d.validated.leaves, *d.tree, d.make_logger("tree", ""),
-                                     std::move(blackboard)));
+                                     std::move(blackboard)),
+                     d.validated.leaf_libraries);
   }
+  d.refuse_if_signalled();
   d.wait_for_subscribers();
   d.compute_start_order();
 
   std::vector<int> launched;
+  auto stop_launched = [&] {
+    // What already runs stops in reverse, each within the stop deadline.
+    for (auto it = launched.rbegin(); it != launched.rend(); ++it)
+      d.stop_runner(*d.nodes[*it], std::chrono::milliseconds(d.spec.stop_deadline_ms));
+    d.stopped = true;
+  };
   for (int index : d.start_order) {
     auto& r = *d.nodes[index];
     auto started = r.launch();
@@ -462,14 +523,15 @@ void Runtime::start() {
     try {
       started.get();
     } catch (const std::exception& e) {
-      // Stop what already runs, in reverse, then report.
-      for (auto it = launched.rbegin(); it != launched.rend(); ++it) {
-        d.nodes[*it]->post_stop();
-        d.nodes[*it]->join_within(std::chrono::milliseconds(d.spec.stop_deadline_ms));
-      }
-      d.stopped = true;
+      stop_launched();
       throw Error(e.what());
     }
+  }
+  try {
+    d.refuse_if_signalled();
+  } catch (const Interrupted&) {
+    stop_launched();
+    throw;
   }
   if (d.tree) d.tree->launch().get();
   d.log->debug("pipeline '{}' started: {} nodes in {:.1f} ms", d.spec.name, d.nodes.size(),
@@ -479,29 +541,18 @@ void Runtime::start() {
 RunOutcome Runtime::wait() {
   Impl& d = *impl_;
   if (d.options.handle_signals) {
-    timespec poll_interval{0, 50'000'000};
-    while (true) {
-      {
-        std::lock_guard lock(d.mutex);
-        if (d.done) break;
-      }
-      siginfo_t info{};
-      const int sig = sigtimedwait(&d.signals, &info, &poll_interval);
-      if (sig == SIGINT || sig == SIGTERM) {
-        d.finish_with(RunOutcome::signal, sig == SIGINT ? "SIGINT" : "SIGTERM");
-        break;
-      }
-    }
+    // Whichever runtime of the process takes a stop signal, every one of them stops.
+    while (!d.state->done())
+      if (const int sig = take_stop_signal(std::chrono::milliseconds(50)))
+        d.state->finish_with(RunOutcome::signal, signal_name(sig));
   } else {
-    std::unique_lock lock(d.mutex);
-    d.done_cv.wait(lock, [&] { return d.done; });
+    d.state->wait_done();
   }
   stop();
-  std::lock_guard lock(d.mutex);
-  return d.outcome;
+  return d.state->outcome();
 }
 
-void Runtime::request_stop(const std::string& reason) { impl_->finish_with(RunOutcome::stop_requested, reason); }
+void Runtime::request_stop(const std::string& reason) { impl_->state->finish_with(RunOutcome::stop_requested, reason); }
 
 void Runtime::stop() {
   Impl& d = *impl_;
@@ -512,23 +563,16 @@ void Runtime::stop() {
     return std::max(std::chrono::milliseconds(1),
                     std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()));
   };
-  bool all_joined = true;
   std::vector<rt::Runner*> order;
   if (d.tree) order.push_back(d.tree.get());
   for (auto it = d.start_order.rbegin(); it != d.start_order.rend(); ++it) order.push_back(d.nodes[*it].get());
-  for (rt::Runner* r : order) {
-    r->post_stop();
-    if (!r->join_within(remaining())) {
-      all_joined = false;
-      d.abandoned = true;
-      d.log->error("node '{}' did not stop within the stop deadline of {} ms; abandoned", r->id(),
-                   d.spec.stop_deadline_ms);
-    }
-  }
+  for (rt::Runner* r : order) d.stop_runner(*r, remaining());
   for (auto& n : d.nodes) {
     // An abandoned runner's thread still runs: its counters are not ours to read.
     if (!n->finished()) {
-      d.final_states.push_back({n->id(), true, "did not stop within the stop deadline"});
+      d.final_states.push_back({n->id(), true,
+                                "did not stop within the stop deadline of " + std::to_string(d.spec.stop_deadline_ms) +
+                                    " ms; abandoned"});
       continue;
     }
     for (const auto& in : n->ports().inputs) {
@@ -540,27 +584,23 @@ void Runtime::stop() {
     d.final_states.push_back({n->id(), n->failed(), n->error()});
   }
   d.log->flush();
-  if (!all_joined) {
-    // A thread still runs inside node code: its runner, sockets and context must outlive us.
-    for (auto& n : d.nodes)
-      if (!n->finished()) (void)n.release();
-    if (d.tree && !d.tree->finished()) (void)d.tree.release();
-    (void)d.context.release();
-    return;
+  if (d.tree && d.tree->finished()) {
+    d.final_lateness = d.tree->lateness_us();
+    d.final_blackboard = d.tree->blackboard_values();
   }
-  if (d.tree) d.final_lateness = d.tree->lateness_us();
-  if (d.tree) d.final_blackboard = d.tree->blackboard_values();
+  // A runner still running keeps itself, its sockets and the context alive (runners.hpp);
+  // the rest goes now, the context with the last socket.
   d.nodes.clear();
   d.tree.reset();
-  d.context->close();
+  d.context.reset();
 }
 
-std::string Runtime::stop_reason() const {
-  std::lock_guard lock(impl_->mutex);
-  return impl_->reason;
-}
+std::string Runtime::stop_reason() const { return impl_->state->reason(); }
 
-bool Runtime::abandoned_threads() const { return impl_->abandoned; }
+bool Runtime::abandoned_threads() const { return !impl_->abandoned.empty(); }
+std::vector<std::string> Runtime::abandoned_nodes() const { return impl_->abandoned; }
+
+int running_node_threads() { return rt::running_threads(); }
 
 nlohmann::json Runtime::final_blackboard() const { return impl_->final_blackboard; }
 

@@ -6,7 +6,9 @@
 
 namespace vita::core::rt {
 
-void TreeRunner::set_tree(std::unique_ptr<bt::Tree> tree) {
+void TreeRunner::set_tree(std::unique_ptr<bt::Tree> tree,
+                          std::vector<std::shared_ptr<const PluginLibrary>> leaf_libraries) {
+  leaf_libraries_ = std::move(leaf_libraries);
   tree_ = std::move(tree);
   tree_->on_status_change([this](const bt::StatusChange& change) {
     msg::Record record;
@@ -119,7 +121,7 @@ void TreeRunner::run(std::promise<void>& started) {
         const Status status = tree_->tick();
         if (status == Status::success || status == Status::failure) {
           done = true;
-          events_.tree_finished(status);
+          events_->tree_finished(status);
         }
         continue;
       }
@@ -132,7 +134,7 @@ void TreeRunner::run(std::promise<void>& started) {
         const Status status = tree_->tick();
         if (status == Status::success || status == Status::failure) {
           done = true;
-          events_.tree_finished(status);
+          events_->tree_finished(status);
         }
       }
       next_tick += period;

@@ -2,7 +2,9 @@
 // and gesture, so a session can be followed (and scripted) without hardware.
 #include <vita/vita.hpp>
 
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 
 namespace {
 
@@ -27,24 +29,21 @@ class Console final : public vita::Node {
     listener_ = p.get<std::string>("listener");
     const auto stream = p.get<std::string>("stream");
     out_ = stream == "none" ? nullptr : stream == "stderr" ? stderr : stdout;
+    stream_ = stream;
     show_expression_ = p.get<bool>("show_expression");
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
     if (in.port == "text") {
       if (!out_) return;
-      std::fprintf(out_, "%s: %s\n", listener_.c_str(), vita::msg::Text::from_message(in.message).text.c_str());
-      std::fflush(out_);
+      print(ctx, listener_ + ": " + vita::msg::Text::from_message(in.message).text);
       return;
     }
     const auto u = vita::msg::Utterance::from_message(in.message);
     std::string expression;
     if (show_expression_ && (!u.emotion.empty() || !u.gesture.empty()))
       expression = "  [" + u.emotion + (u.emotion.empty() || u.gesture.empty() ? "" : ", ") + u.gesture + "]";
-    if (out_) {
-      std::fprintf(out_, "%s: %s%s\n", speaker_.c_str(), u.text.c_str(), expression.c_str());
-      std::fflush(out_);
-    }
+    if (out_ && !print(ctx, speaker_ + ": " + u.text + expression)) return;
     vita::msg::Event done;
     done.label = "spoken";
     // The kind of line (greeting, follow_up, closing...) tells listeners such as a simulated
@@ -54,7 +53,21 @@ class Console final : public vita::Node {
   }
 
  private:
-  std::string speaker_, listener_;
+  // Prints one line; false once the stream is gone. A reader that went away (vita run | head,
+  // a closed terminal) leaves no one to coach, so the pipeline is asked to stop, once: the
+  // host ignores SIGPIPE, and the failed write (EPIPE) is how the node learns of it.
+  bool print(vita::Context& ctx, const std::string& line) {
+    if (closed_) return false;
+    errno = 0;
+    if (std::fprintf(out_, "%s\n", line.c_str()) >= 0 && std::fflush(out_) == 0) return true;
+    closed_ = true;
+    const int error = errno;
+    ctx.request_stop(stream_ + (error == EPIPE ? std::string(" closed") : " failed: " + std::string(std::strerror(error))));
+    return false;
+  }
+
+  std::string speaker_, listener_, stream_ = "stdout";
+  bool closed_ = false;
   std::FILE* out_ = stdout;
   bool show_expression_ = true;
 };

@@ -23,8 +23,11 @@ class sink;
 namespace vita::core {
 
 struct RuntimeOptions {
-  // Wait for SIGINT/SIGTERM in wait() (the CLI); the signals must be blocked in every
-  // thread, which Runtime does for the threads it starts when this is set.
+  // Take the stop signals, SIGINT, SIGTERM and SIGHUP (signals.hpp), in start() and wait()
+  // (the CLI). They must be blocked in every thread: start() blocks them, and ignores SIGPIPE,
+  // for the threads it starts, and the CLI blocks them first thing in main. One taken before
+  // the tree starts makes start() throw Interrupted; one taken later ends the run with
+  // RunOutcome::signal, in every runtime of the process.
   bool handle_signals = false;
   // Where node and core loggers write; stderr when null.
   std::shared_ptr<spdlog::sinks::sink> log_sink;
@@ -62,7 +65,7 @@ class Runtime {
   // its plugin file and the reason when a node cannot be created, configured or started.
   void start();
   // Blocks until the tree finishes, a node asks to stop, a node fails (on_failure = stop)
-  // or, with handle_signals, SIGINT/SIGTERM arrives. Then stops everything.
+  // or, with handle_signals, a stop signal arrives. Then stops everything.
   RunOutcome wait();
   // Asks wait() to return (thread-safe).
   void request_stop(const std::string& reason);
@@ -70,9 +73,12 @@ class Runtime {
   void stop();
 
   std::string stop_reason() const;
-  // True when a node's thread was still running at the stop deadline. Its code may still be
-  // executing, so the process should end (std::_Exit) rather than unwind.
+  // True when a node's thread was still running at the stop deadline; abandoned_nodes() names
+  // them (the tree is "tree"). The thread keeps what it uses (its node, the plugin library,
+  // its sockets and their context, its logger), so the Runtime may be destroyed and the
+  // process go on; running_node_threads() says whether such a thread still runs.
   bool abandoned_threads() const;
+  std::vector<std::string> abandoned_nodes() const;
   // The tree's blackboard as the run left it, once stop() has returned (wait() stops);
   // empty without a tree, or when the tree's thread was abandoned.
   nlohmann::json final_blackboard() const;
@@ -88,5 +94,11 @@ class Runtime {
  private:
   std::unique_ptr<Impl> impl_;
 };
+
+// Node and tree threads still running in this process, of any runtime: once every Runtime
+// has stopped, those of abandoned nodes. A program should not return from main while one
+// runs: exit() would destroy static objects, its plugin's among them, under it; std::_Exit,
+// after flushing, ends the process without that.
+int running_node_threads();
 
 }  // namespace vita::core
