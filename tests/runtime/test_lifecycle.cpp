@@ -298,3 +298,86 @@ children = [
   REQUIRE(wall >= 1.4);  // the Wait ran its course while the messages were queued
   CHECK(cpu < 0.1 * wall);  // spinning took 0.55 s of 1.8 s on a saturated machine, idling 0.005
 }
+
+namespace {
+// `vita run FILE` with $XDG_RUNTIME_DIR (where ipc directories go) set to `runtime_dir`.
+pid_t spawn_vita_run_in(const fs::path& file, const fs::path& runtime_dir) {
+  const pid_t child = fork();
+  if (child == 0) {
+    ::setenv("XDG_RUNTIME_DIR", runtime_dir.c_str(), 1);
+    ::unsetenv("VITA_PLUGIN_PATH");
+    execl(VITA_EXE, VITA_EXE, "run", file.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  return child;
+}
+
+// The ipc directory of the run with process id `pid`, once it holds sockets (empty if it
+// does not within ~10 s).
+fs::path ipc_dir_of(const fs::path& runtime_dir, pid_t pid) {
+  const std::string prefix = "vita-" + std::to_string(pid) + "-";
+  for (int i = 0; i < 500; ++i) {
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(runtime_dir, ec))
+      if (e.path().filename().string().rfind(prefix, 0) == 0 && !fs::is_empty(e.path(), ec)) return e.path();
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return {};
+}
+}  // namespace
+
+TEST_CASE("an ipc run removes the socket directory a killed run left, and leaves a live run's alone",
+          "[runtime][shutdown][ipc]") {
+  TempDir dir;
+  const fs::path runtime_dir = dir.path() / "run";
+  fs::create_directories(runtime_dir);
+  const auto endless = dir.write("endless.toml", pipeline_header("endless", "ipc") + R"(
+[[node]]
+id = "src"
+plugin = "test.counter"
+params = { rate_hz = 100.0 }
+
+[[node]]
+id = "sink"
+plugin = "test.sink"
+inputs = { in = "src/out" }
+)");
+  const pid_t killed = spawn_vita_run_in(endless, runtime_dir);
+  REQUIRE(killed > 0);
+  const fs::path stale = ipc_dir_of(runtime_dir, killed);
+  REQUIRE(!stale.empty());
+  ::kill(killed, SIGKILL);
+  int status = 0;
+  REQUIRE(::waitpid(killed, &status, 0) == killed);
+  REQUIRE(WIFSIGNALED(status));
+  REQUIRE(fs::exists(stale));  // nothing ran to remove it
+
+  const pid_t live = spawn_vita_run_in(endless, runtime_dir);
+  REQUIRE(live > 0);
+  const fs::path live_dir = ipc_dir_of(runtime_dir, live);
+  REQUIRE(!live_dir.empty());
+
+  // A run that ends by itself: its tree calls a service once.
+  const auto once = dir.write("once.toml", pipeline_header("once", "ipc") + R"(
+[[node]]
+id = "echo"
+plugin = "test.echo"
+
+[tree]
+root = "main"
+[tree.nodes.main]
+type = "CallService"
+service = "echo/echo"
+)");
+  const pid_t next = spawn_vita_run_in(once, runtime_dir);
+  REQUIRE(next > 0);
+  REQUIRE(::waitpid(next, &status, 0) == next);
+  CHECK((WIFEXITED(status) && WEXITSTATUS(status) == 0));
+  CHECK_FALSE(fs::exists(stale));
+  CHECK(fs::exists(live_dir));
+
+  ::kill(live, SIGTERM);
+  REQUIRE(::waitpid(live, &status, 0) == live);
+  CHECK((WIFEXITED(status) && WEXITSTATUS(status) == 0));
+  CHECK_FALSE(fs::exists(live_dir));  // the live run still removes its own at the end
+}

@@ -1,6 +1,8 @@
 #include "runtime/endpoints.hpp"
 
 #include <atomic>
+#include <cerrno>
+#include <csignal>
 #include <system_error>
 #include <unistd.h>
 
@@ -11,6 +13,33 @@ std::string next_run_tag() {
   static std::atomic<int> counter{0};
   return std::to_string(::getpid()) + "-" + std::to_string(counter.fetch_add(1));
 }
+
+// The pid in an ipc directory's name, vita-<pid>-<n> (0 for any other name).
+pid_t pid_of_ipc_dir(const std::string& name) {
+  if (name.rfind("vita-", 0) != 0) return 0;
+  const auto dash = name.find('-', 5);
+  if (dash == std::string::npos || dash == 5 || dash + 1 == name.size()) return 0;
+  const std::string pid = name.substr(5, dash - 5), n = name.substr(dash + 1);
+  if (pid.find_first_not_of("0123456789") != std::string::npos || n.find_first_not_of("0123456789") != std::string::npos ||
+      pid.size() > 9)
+    return 0;
+  return static_cast<pid_t>(std::stol(pid));
+}
+
+// A run killed with SIGKILL leaves its directory behind. One is stale when the process that
+// made it is gone (ESRCH); a live run's, or another user's (EPERM), stays.
+void remove_stale_ipc_dirs(const std::filesystem::path& base) {
+  std::error_code ec;
+  for (auto it = std::filesystem::directory_iterator(base, ec); !ec && it != std::filesystem::directory_iterator();
+       it.increment(ec)) {
+    const pid_t pid = pid_of_ipc_dir(it->path().filename().string());
+    if (pid <= 0 || pid == ::getpid() || !it->is_directory(ec) || it->is_symlink(ec)) continue;
+    if (::kill(pid, 0) == -1 && errno == ESRCH) {
+      std::error_code ignored;
+      std::filesystem::remove_all(it->path(), ignored);
+    }
+  }
+}
 }  // namespace
 
 Endpoints::Endpoints(Transport transport, std::string tcp_host)
@@ -19,6 +48,7 @@ Endpoints::Endpoints(Transport transport, std::string tcp_host)
     // Unix socket paths are limited to ~107 bytes, so the directory name stays short.
     const char* runtime_dir = std::getenv("XDG_RUNTIME_DIR");
     std::filesystem::path base = runtime_dir && *runtime_dir ? runtime_dir : "/tmp";
+    remove_stale_ipc_dirs(base);
     ipc_dir_ = base / ("vita-" + run_tag_);
     std::filesystem::create_directories(ipc_dir_);
   }

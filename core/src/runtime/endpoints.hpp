@@ -1,6 +1,8 @@
 // Socket addresses for one run of a pipeline. inproc names are unique per run, so several
-// runtimes can share a process (tests); ipc sockets live in a private directory removed at
-// the end; tcp binds to an ephemeral port on the configured host (127.0.0.1 by default).
+// runtimes can share a process (tests); ipc sockets live in a private directory,
+// vita-<pid>-<n> under $XDG_RUNTIME_DIR or /tmp, removed at the end, and removed by the next
+// ipc run once <pid> is gone (after a kill -9); tcp binds to an ephemeral port on the
+// configured host (127.0.0.1 by default).
 #pragma once
 
 #include <vita/core/pipeline_spec.hpp>
