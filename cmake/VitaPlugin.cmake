@@ -1,10 +1,11 @@
-# vita_add_plugin(NAME <kind.name> SOURCES <files...> [LIBRARIES <targets...>] [NO_INSTALL])
+# vita_add_plugin(NAME <kind.name> SOURCES <files...> [LIBRARIES <targets...>] [NO_INSTALL]
+#                 [TARGET <target>])   (TARGET: for a test stand-in that shares a real plugin's NAME)
 #
 # Builds the shared library vita-<kind.name>.so that `vita` loads for `plugin = "<kind.name>"`.
 # In the VITA tree the library goes to <build>/lib/vita/plugins; elsewhere to the caller's
 # CMAKE_LIBRARY_OUTPUT_DIRECTORY (or its binary dir). Installs to lib/vita/plugins.
 function(vita_add_plugin)
-  cmake_parse_arguments(ARG "NO_INSTALL" "NAME;OUTPUT_DIRECTORY" "SOURCES;LIBRARIES" ${ARGN})
+  cmake_parse_arguments(ARG "NO_INSTALL" "NAME;OUTPUT_DIRECTORY;TARGET" "SOURCES;LIBRARIES" ${ARGN})
   if(NOT ARG_NAME OR NOT ARG_SOURCES)
     message(FATAL_ERROR "vita_add_plugin needs NAME and SOURCES")
   endif()
@@ -12,6 +13,9 @@ function(vita_add_plugin)
     message(FATAL_ERROR "vita_add_plugin: NAME '${ARG_NAME}' must look like kind.name")
   endif()
   string(REPLACE "." "_" target "vita_plugin_${ARG_NAME}")
+  if(ARG_TARGET)  # a test stand-in for a real plugin of the same NAME
+    set(target ${ARG_TARGET})
+  endif()
   add_library(${target} MODULE ${ARG_SOURCES})
   target_link_libraries(${target} PRIVATE vita::sdk ${ARG_LIBRARIES})
   set_target_properties(${target} PROPERTIES
