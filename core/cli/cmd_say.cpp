@@ -23,7 +23,8 @@ actuator.speaker, as a headless session would.
   --rate HZ        output rate (default: the voice's own, 16000; kal 8000)
   --speed X        speaking rate relative to the voice's own, 0.5 to 2 (default 1)
 
-Exit codes: 0 written, 1 synthesis or writing failed, 2 usage.
+Exit codes: 0 written, 1 synthesis or writing failed (a node abandoned at its stop deadline
+included: it is named), 2 usage, 128+N stopped by signal N (SIGINT 130, SIGTERM 143, SIGHUP 129).
 )";
 
 int cmd_say(const Args& args) {

@@ -58,8 +58,12 @@ Options:
 A session whose pipeline dropped input messages (a queue overflowed) is named in a warning,
 on stderr and in summary.json's "warnings": its data would depend on the host's speed.
 
+A node that does not stop within stop_deadline_ms is abandoned and named; its session did not
+complete, and the others go on.
+
 Exit codes: 0 every session completed, 1 a bad study or pipeline, or a session that did not
-complete (it is named), 2 usage.
+complete (it is named), 2 usage, 128+N signal N (SIGINT 130, SIGTERM 143, SIGHUP 129): the
+sessions running stop cleanly, no more start, and the summary holds those that ran.
 )";
 
 struct SimulationStudy {

@@ -39,7 +39,9 @@ soon as the file has been read.
 Without --json it prints the transcript, then one line with the speech and silence measured
 from the audio. Times are seconds from the start of the file.
 
-Exit codes: 0 transcribed, 1 the file or the recogniser failed, 2 usage.
+Exit codes: 0 transcribed, 1 the file or the recogniser failed (a node abandoned at its stop
+deadline included: it is named), 2 usage, 128+N stopped by signal N (SIGINT 130, SIGTERM 143,
+SIGHUP 129).
 )";
 
 struct Options {
