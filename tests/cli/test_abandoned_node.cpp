@@ -2,6 +2,7 @@
 // 3 s, then still logs, reads the stop reason and publishes) run through every command that
 // runs pipelines: none may crash, and each names the node it abandoned.
 #include <vita_test/process.hpp>
+#include <vita_test/simulated_session.hpp>
 #include <vita_test/temp_dir.hpp>
 
 #include <nlohmann/json.hpp>
@@ -10,7 +11,6 @@
 
 #include <filesystem>
 #include <fstream>
-#include <iterator>
 
 using vita::test::run_command;
 using vita::test::shell_quote;
@@ -25,34 +25,14 @@ const fs::path kConfigs = fs::path(VITA_SOURCE_DIR) / "configs";
 const std::string kStandIns = std::string(VITA_TEST_PLUGIN_DIR) + "/stand-ins";
 const std::string kAbandoned = "did not stop within stop_deadline_ms (2000 ms) and was abandoned";
 
-std::string quoted(const fs::path& p) { return json(p.string()).dump(); }
-
-void replace_all(std::string& s, const std::string& from, const std::string& to) {
-  for (auto at = s.find(from); at != std::string::npos; at = s.find(from, at + to.size())) s.replace(at, from.size(), to);
-}
-
-// A study whose simulated session has test.stubborn for its robot: the shipped
-// configs/robots/simulated.toml with the robot's plugin swapped and its paths made absolute.
+// A study whose simulated session has test.stubborn for its robot.
 fs::path stubborn_robot_study(const TempDir& dir) {
-  std::ifstream in(kConfigs / "robots" / "simulated.toml");
-  REQUIRE(in);
-  std::string robot((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const std::string console = "plugin = \"actuator.console\"\nparams = { stream = \"none\" }\n";
-  REQUIRE(robot.find(console) != std::string::npos);
-  replace_all(robot, console, "plugin = \"test.stubborn\"\n");
-  replace_all(robot, "\"../", "\"" + kConfigs.string() + "/");
-  dir.write("stubborn-robot.toml", robot);
-  dir.write("session.toml", "include = [" + quoted(kConfigs / "parts" / "session-nodes.toml") + ", " +
-                                quoted(kConfigs / "parts" / "session-tree.toml") + ", " +
-                                quoted(kConfigs / "language" / "template.toml") + ", " +
-                                quoted(kConfigs / "safety" / "local.toml") +
-                                ", \"stubborn-robot.toml\"]\n\n[pipeline]\nname = \"stubborn-robot-session\"\n"
-                                "log_level = \"warn\"\ntick_hz = 1000\n");
+  vita::test::write_session_with_robot(dir, "test.stubborn", "stubborn");
   return dir.write("study.toml",
                    "[study]\nname = \"stubborn robot\"\nweeks = [\"savouring\"]\nturns = 3\nrupture_threshold = 3\n"
-                   "baseline_s = 60\n\n[study.policies]\nrandom = " + quoted(kConfigs / "policies" / "random.toml") +
+                   "baseline_s = 60\n\n[study.policies]\nrandom = " + vita::test::toml_path(kConfigs / "policies" / "random.toml") +
                        "\n\n[study.simulation]\nsession = \"session.toml\"\npersonas = " +
-                       quoted(kConfigs / "simulation" / "personas.toml") + "\ncoachee_personas = [\"storyteller\"]\n");
+                       vita::test::toml_path(kConfigs / "simulation" / "personas.toml") + "\ncoachee_personas = [\"storyteller\"]\n");
 }
 
 vita::test::CommandResult simulate(const TempDir& dir, int coachees, int jobs) {

@@ -3,6 +3,7 @@
 // not change a single state, reward or baseline in the records.
 #include <vita_test/process.hpp>
 #include <vita_test/records.hpp>
+#include <vita_test/simulated_session.hpp>
 #include <vita_test/temp_dir.hpp>
 
 #include <nlohmann/json.hpp>
@@ -18,6 +19,9 @@ using vita::test::read_json;
 using vita::test::run_command;
 using vita::test::shell_quote;
 using vita::test::TempDir;
+using vita::test::replace_all;
+using vita::test::toml_path;
+using vita::test::write_session_with_robot;
 using vita::test::turns_of;
 using nlohmann::json;
 namespace fs = std::filesystem;
@@ -26,44 +30,23 @@ namespace {
 
 const fs::path kConfigs = fs::path(VITA_SOURCE_DIR) / "configs";
 
-std::string quoted(const fs::path& p) { return json(p.string()).dump(); }
-
-void replace_all(std::string& s, const std::string& from, const std::string& to) {
-  for (auto at = s.find(from); at != std::string::npos; at = s.find(from, at + to.size())) s.replace(at, from.size(), to);
-}
-
-// The pre-training study's session with test.slow_robot in place of the console robot: the
-// shipped configs/robots/simulated.toml (its coachee and wiring as they are), with the robot's
-// plugin swapped and its relative paths made absolute.
+// The pre-training study's session with test.slow_robot in place of the console robot.
 // `valence_queue` replaces the session's valence queue (4096 in the shipped file) when given.
 fs::path write_study(const TempDir& dir, const std::string& valence_queue = "") {
-  std::ifstream in(kConfigs / "robots" / "simulated.toml");
-  REQUIRE(in);
-  std::string robot((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const std::string console = "plugin = \"actuator.console\"\nparams = { stream = \"none\" }\n";
-  REQUIRE(robot.find(console) != std::string::npos);
-  replace_all(robot, console, "plugin = \"test.slow_robot\"\n");
-  replace_all(robot, "\"../", "\"" + kConfigs.string() + "/");
-  if (!valence_queue.empty()) {
+  write_session_with_robot(dir, "test.slow_robot", "slow", [&](std::string& robot) {
+    if (valence_queue.empty()) return;
     const std::string shipped = "valence = { from = \"coachee/valence\", queue = 4096 }";
     REQUIRE(robot.find(shipped) != std::string::npos);
     replace_all(robot, shipped, "valence = { from = \"coachee/valence\", queue = " + valence_queue + " }");
-  }
-  dir.write("slow-robot.toml", robot);
-  dir.write("session.toml", "include = [" + quoted(kConfigs / "parts" / "session-nodes.toml") + ", " +
-                                quoted(kConfigs / "parts" / "session-tree.toml") + ", " +
-                                quoted(kConfigs / "language" / "template.toml") + ", " +
-                                quoted(kConfigs / "safety" / "local.toml") +
-                                ", \"slow-robot.toml\"]\n\n[pipeline]\nname = \"slow-robot-session\"\n"
-                                "log_level = \"warn\"\ntick_hz = 1000\n");
+  });
   // The storyteller has ruptures, whose stamps fall anywhere in a 10 s window.
   return dir.write("study.toml",
                    "[study]\nname = \"slow robot\"\n"
                    "weeks = [\"savouring\", \"gratitude\", \"accomplishment\", \"optimism\"]\n"
                    "turns = 12\nrupture_threshold = 3\nbaseline_s = 60\n\n"
-                   "[study.policies]\nrandom = " + quoted(kConfigs / "policies" / "random.toml") + "\n\n"
+                   "[study.policies]\nrandom = " + toml_path(kConfigs / "policies" / "random.toml") + "\n\n"
                    "[study.simulation]\nsession = \"session.toml\"\npersonas = " +
-                       quoted(kConfigs / "simulation" / "personas.toml") +
+                       toml_path(kConfigs / "simulation" / "personas.toml") +
                        "\ncoachee_personas = [\"population\", \"storyteller\"]\n");
 }
 
