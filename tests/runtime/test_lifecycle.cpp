@@ -159,9 +159,12 @@ inputs = { in = "src/out" }
 }
 
 namespace {
-pid_t spawn_vita_run(const fs::path& file) {
+// `vita run FILE`; with `runtime_dir`, $XDG_RUNTIME_DIR (where ipc directories go) set to it.
+pid_t spawn_vita_run(const fs::path& file, const fs::path& runtime_dir = {}) {
   const pid_t child = fork();
   if (child == 0) {
+    if (!runtime_dir.empty()) ::setenv("XDG_RUNTIME_DIR", runtime_dir.c_str(), 1);
+    ::unsetenv("VITA_PLUGIN_PATH");
     execl(VITA_EXE, VITA_EXE, "run", file.c_str(), static_cast<char*>(nullptr));
     _exit(127);
   }
@@ -300,18 +303,6 @@ children = [
 }
 
 namespace {
-// `vita run FILE` with $XDG_RUNTIME_DIR (where ipc directories go) set to `runtime_dir`.
-pid_t spawn_vita_run_in(const fs::path& file, const fs::path& runtime_dir) {
-  const pid_t child = fork();
-  if (child == 0) {
-    ::setenv("XDG_RUNTIME_DIR", runtime_dir.c_str(), 1);
-    ::unsetenv("VITA_PLUGIN_PATH");
-    execl(VITA_EXE, VITA_EXE, "run", file.c_str(), static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  return child;
-}
-
 // The ipc directory of the run with process id `pid`, once it holds sockets (empty if it
 // does not within ~10 s).
 fs::path ipc_dir_of(const fs::path& runtime_dir, pid_t pid) {
@@ -342,7 +333,7 @@ id = "sink"
 plugin = "test.sink"
 inputs = { in = "src/out" }
 )");
-  const pid_t killed = spawn_vita_run_in(endless, runtime_dir);
+  const pid_t killed = spawn_vita_run(endless, runtime_dir);
   REQUIRE(killed > 0);
   const fs::path stale = ipc_dir_of(runtime_dir, killed);
   REQUIRE(!stale.empty());
@@ -352,7 +343,7 @@ inputs = { in = "src/out" }
   REQUIRE(WIFSIGNALED(status));
   REQUIRE(fs::exists(stale));  // nothing ran to remove it
 
-  const pid_t live = spawn_vita_run_in(endless, runtime_dir);
+  const pid_t live = spawn_vita_run(endless, runtime_dir);
   REQUIRE(live > 0);
   const fs::path live_dir = ipc_dir_of(runtime_dir, live);
   REQUIRE(!live_dir.empty());
@@ -369,7 +360,7 @@ root = "main"
 type = "CallService"
 service = "echo/echo"
 )");
-  const pid_t next = spawn_vita_run_in(once, runtime_dir);
+  const pid_t next = spawn_vita_run(once, runtime_dir);
   REQUIRE(next > 0);
   REQUIRE(::waitpid(next, &status, 0) == next);
   CHECK((WIFEXITED(status) && WEXITSTATUS(status) == 0));
