@@ -118,8 +118,9 @@ int run_generated_pipeline(const std::filesystem::path& file, const std::string&
     return kInvalid;
   }
   if (outcome == core::RunOutcome::signal) {
-    std::cerr << failure_prefix << ": stopped by " << runtime.stop_reason() << "\n";
-    return 128 + core::take_stop_signal();
+    const int sig = core::take_stop_signal();
+    std::cerr << failure_prefix << ": stopped by " << core::signal_name(sig) << "\n";
+    return 128 + sig;
   }
   if (outcome != core::RunOutcome::tree_success) {
     std::cerr << failure_prefix << ": " << runtime.stop_reason() << "\n";

@@ -38,8 +38,6 @@ std::string main_help() {
   return text + kExitCodes;
 }
 
-}  // namespace
-
 // A node abandoned at its stop deadline may still run: returning from main would destroy
 // static objects (its plugin's too) under it, so the process ends without that.
 int end_process(int code) {
@@ -49,6 +47,8 @@ int end_process(int code) {
   std::fflush(nullptr);
   std::_Exit(code);
 }
+
+}  // namespace
 
 int main(int argc, char** argv) {
   // Before anything else, so that no thread ever has them unblocked: commands that run
