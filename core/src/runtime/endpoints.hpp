@@ -1,7 +1,9 @@
 // Socket addresses for one run of a pipeline. inproc names are unique per run, so several
-// runtimes can share a process (tests); ipc sockets live in a private directory removed at
-// the end; tcp binds to an ephemeral port on the configured host (127.0.0.1 by default),
-// with every socket made a CurveZMQ server or client of the run's BusGuard.
+// runtimes can share a process (tests); ipc sockets live in a private directory,
+// vita-<pid>-<n> under $XDG_RUNTIME_DIR or /tmp, removed at the end, and removed by the next
+// ipc run once <pid> is gone (after a kill -9); tcp binds to an ephemeral port on the
+// configured host (127.0.0.1 by default), with every socket made a CurveZMQ server or client
+// of the run's BusGuard.
 #pragma once
 
 #include "runtime/bus_guard.hpp"
