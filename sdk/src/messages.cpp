@@ -153,7 +153,9 @@ void read_fields(const Message& m, const char* type, OnField on_field) {
   expect_type(m, type);
   const std::span<const std::uint8_t> bytes = m.body.msgpack();
   mp::Reader r(bytes.data(), bytes.size());
-  if (!r.is_map()) throw std::invalid_argument(std::string(type) + " message body is not a map: " + m.body.dump());
+  if (!r.is_map())  // shown with U+FFFD for bytes that are not UTF-8, which dump() would refuse
+    throw std::invalid_argument(std::string(type) + " message body is not a map: " +
+                                m.body.json().dump(-1, ' ', false, json::error_handler_t::replace));
   for (std::uint32_t n = r.map_header(), i = 0; i < n; ++i) {
     if (!r.is_str()) {  // a key that is not a string names no field
       r.skip();
@@ -280,8 +282,12 @@ VideoFrame VideoFrame::from_message(const Message& m) {
   if (!has_stride) missing(type_name, "stride");
   if (!has_format) missing(type_name, "format");
   if (!has_pixels) missing(type_name, "pixels");
-  if (v.stride < v.width * bytes_per_pixel(v.format) ||
-      v.pixels.size() < static_cast<std::size_t>(v.stride) * static_cast<std::size_t>(v.height))
+  if (v.width < 0 || v.height < 0 || v.stride < 0)
+    throw std::invalid_argument("video frame geometry is negative: " + std::to_string(v.width) + "x" +
+                                std::to_string(v.height) + ", stride " + std::to_string(v.stride));
+  // In 64 bits: a row of 2^30 four-byte pixels is 2^32 bytes, which an int would wrap to 0.
+  if (v.stride < static_cast<std::int64_t>(v.width) * bytes_per_pixel(v.format) ||
+      v.pixels.size() < static_cast<std::uint64_t>(v.stride) * static_cast<std::uint64_t>(v.height))
     throw std::invalid_argument("video frame pixels do not cover width x height at the stated stride");
   return v;
 }

@@ -21,7 +21,9 @@ Clock::duration tick_period(double hz) {
 
 }  // namespace
 
-void TreeRunner::set_tree(std::unique_ptr<bt::Tree> tree) {
+void TreeRunner::set_tree(std::unique_ptr<bt::Tree> tree,
+                          std::vector<std::shared_ptr<const PluginLibrary>> leaf_libraries) {
+  leaf_libraries_ = std::move(leaf_libraries);
   tree_ = std::move(tree);
   tree_->on_status_change([this](const bt::StatusChange& change) {
     msg::Record record;
@@ -134,7 +136,7 @@ void TreeRunner::run(std::promise<void>& started) {
         const Status status = tree_->tick();
         if (status == Status::success || status == Status::failure) {
           done = true;
-          events_.tree_finished(status);
+          events_->tree_finished(status);
         }
         continue;
       }
@@ -147,7 +149,7 @@ void TreeRunner::run(std::promise<void>& started) {
         const Status status = tree_->tick();
         if (status == Status::success || status == Status::failure) {
           done = true;
-          events_.tree_finished(status);
+          events_->tree_finished(status);
         }
       }
       next_tick += period;
