@@ -152,6 +152,7 @@ struct Outsider {
   bool settled = false;   // its handshake succeeded or failed
   bool admitted = false;  // it succeeded
   int received = 0;       // messages (replies or published ones) that reached it
+  bool sent = false;      // a REQ's request was queued: only then may it read
 };
 
 // A valid request of the kind every service of the session reads: an envelope with a
@@ -202,7 +203,9 @@ void make_outsiders(zmq::context_t& ctx, int port, const char* keys, std::vector
         (void)o.socket.send(frames[1], zmq::send_flags::dontwait);
     } else if (type == zmq::socket_type::req) {
       auto frames = valid_request();
-      (void)o.socket.send(frames[1], zmq::send_flags::dontwait);
+      // With no connection yet the REQ has no pipe to queue on (EAGAIN), and a REQ that has
+      // not sent must not read.
+      o.sent = o.socket.send(frames[1], zmq::send_flags::dontwait).has_value();
     }
     out.push_back(std::move(o));
   }
@@ -221,6 +224,7 @@ void poll_outsiders(std::vector<Outsider>& outsiders) {
     }
     // A REQ takes one reply, then refuses to read until it sends again.
     const bool req = o.socket.get(zmq::sockopt::type) == ZMQ_REQ;
+    if (req && !o.sent) continue;
     while ((!req || o.received == 0) && o.socket.recv(m, zmq::recv_flags::dontwait))
       if (!m.more()) ++o.received;
   }
