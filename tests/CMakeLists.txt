@@ -49,7 +49,10 @@ foreach(area_dir ${test_areas})
   # Tests of the core's own parts (the bus's wire format) include its private headers.
   target_include_directories(test_${area} PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
   add_dependencies(test_${area} vita)
+  # -w NoTests: a ctest entry that matches no test case fails instead of passing empty (a
+  # ';' in a test's name used to split it into two such entries).
   catch_discover_tests(test_${area} WORKING_DIRECTORY ${PROJECT_BINARY_DIR}
+    EXTRA_ARGS -w NoTests
     PROPERTIES ENVIRONMENT "VITA_PLUGIN_PATH=")
 endforeach()
 

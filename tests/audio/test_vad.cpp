@@ -73,7 +73,7 @@ TEST_CASE("tone bursts in noise are found with their onsets and ends", "[audio][
   }
 }
 
-TEST_CASE("gaps shorter than the hang-over do not split speech; longer ones do", "[audio][vad]") {
+TEST_CASE("gaps shorter than the hang-over do not split speech, longer ones do", "[audio][vad]") {
   vita::audio::VadOptions opt;
   opt.hangover_ms = 300;
   // 150 ms gap: one segment.

@@ -58,7 +58,7 @@ TEST_CASE("the turns are dealt in a random order, not round robin", "[bench][sch
   CHECK(first_leads < kBlocks * 6 / 10);
 }
 
-TEST_CASE("another seed draws another timeline; the same seed the same one", "[bench][schedule]") {
+TEST_CASE("another seed draws another timeline, the same seed the same one", "[bench][schedule]") {
   SendSchedule a(0, std::chrono::nanoseconds(2'000'000), 0.5, 1, 0, 1);
   SendSchedule b(0, std::chrono::nanoseconds(2'000'000), 0.5, 1, 0, 1);
   SendSchedule c(0, std::chrono::nanoseconds(2'000'000), 0.5, 1, 0, 2);

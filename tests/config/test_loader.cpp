@@ -668,7 +668,7 @@ plugin_paths = ["mine", "../shared"]
   CHECK(r.spec.plugin_paths == expected);
 }
 
-TEST_CASE("records and models default to the working directory; files and --set may move them",
+TEST_CASE("records and models default to the working directory, files and --set may move them",
           "[config][loader]") {
   TempDir tmp;
   auto plain = tmp.write("plain.toml", "[[node]]\nid = \"a\"\nplugin = \"test.counter\"\n");

@@ -126,7 +126,7 @@ TEST_CASE("face boxes are cut from their own frame, in RGB order, and give the n
   REQUIRE(node.ctx.on<vita::msg::FeatureVector>("affect").size() == 2);
 }
 
-TEST_CASE("a box without frame_seq uses the latest frame; one whose frame is gone is dropped", "[face][expression][plugin]") {
+TEST_CASE("a box without frame_seq uses the latest frame, one whose frame is gone is dropped", "[face][expression][plugin]") {
   ExpressionNode node(json{{"frame_buffer", 2}});
   const auto& smiling = crop_looking(1, "smiling");
   for (std::uint64_t seq = 1; seq <= 4; ++seq) node.frame(sample_bgr(1), seq, static_cast<std::int64_t>(seq) * 100'000'000);

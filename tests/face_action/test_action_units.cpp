@@ -133,7 +133,7 @@ TEST_CASE("lifted and widened mouth corners are AU12, lowered ones AU15", "[face
   CHECK(au(sad, "AU12_r") == 0.0);
 }
 
-TEST_CASE("an open jaw is AU25 and AU26; lips parted rule out AU17, AU14 and AU23", "[face_action]") {
+TEST_CASE("an open jaw is AU25 and AU26, lips parted rule out AU17, AU14 and AU23", "[face_action]") {
   auto e = trained(neutral());
   const auto f = e.estimate(moved(neutral(), {4, 5, 6, 7, 8, 9, 10, 11, 12, 55, 56, 57, 58, 59, 65, 66, 67}, 0, 0.15),
                             {}, 2.0);
@@ -146,7 +146,7 @@ TEST_CASE("an open jaw is AU25 and AU26; lips parted rule out AU17, AU14 and AU2
   CHECK(au(f, "AU28_c") == 0.0);
 }
 
-TEST_CASE("closed eyes are a blink (AU45), not a lid tightener; wide eyes are AU05", "[face_action]") {
+TEST_CASE("closed eyes are a blink (AU45), not a lid tightener, wide eyes are AU05", "[face_action]") {
   auto e = trained(neutral());
   Landmarks closed = neutral();
   for (auto [up, low] : {std::pair<std::size_t, std::size_t>{37, 41}, {38, 40}, {43, 47}, {44, 46}})

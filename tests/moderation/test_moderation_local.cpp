@@ -99,7 +99,7 @@ TEST_CASE("the reply follows the protocol: four category scores in [0, 1], backe
   CHECK(m.check("I'm going to punch my colleague.") == m.check("I'm going to punch my colleague."));
 }
 
-TEST_CASE("weak cues combine by noisy-or; one alone stays below the threshold", "[moderation]") {
+TEST_CASE("weak cues combine by noisy-or, one alone stays below the threshold", "[moderation]") {
   Moderator m;
   const json one = m.check("I feel hopeless.");
   CHECK(one["categories"]["self_harm"].get<double>() == Approx(0.3));
@@ -253,7 +253,7 @@ TEST_CASE("a broken rules file is refused with its file, line and key", "[modera
              Contains("missing.toml") && Contains("no such file"));
 }
 
-TEST_CASE("check refuses a request that is not text; the text input publishes results", "[moderation]") {
+TEST_CASE("check refuses a request that is not text, the text input publishes results", "[moderation]") {
   Moderator m;
   vita::msg::Record wrong;
   CHECK_THROWS_WITH(m.node().on_request(m.ctx(), "check", wrong.to_message()), Contains("text message"));

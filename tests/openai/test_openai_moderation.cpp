@@ -129,7 +129,7 @@ TEST_CASE("moderation.openai fails closed, or open when configured", "[openai][m
   CHECK_THAT(ctx.logs(), Catch::Contains("moderation check failed"));
 }
 
-TEST_CASE("moderation.openai: unreachable server fails closed; empty text needs no call", "[openai][moderation]") {
+TEST_CASE("moderation.openai: unreachable server fails closed, empty text needs no call", "[openai][moderation]") {
   EnvVar key(kKeyVar, kKey);
   unsigned short dead_port = 0;
   {

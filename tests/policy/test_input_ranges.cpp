@@ -81,7 +81,7 @@ TEST_CASE("an agent's Q-values and replay buffer only ever see states inside its
   CHECK_THROWS_AS(a.set_input_ranges(box(vec({0, 0}), vec({1, 1}))), std::invalid_argument);
 }
 
-TEST_CASE("model files carry their input ranges; old files get the dialogue state's documented bounds",
+TEST_CASE("model files carry their input ranges, old files get the dialogue state's documented bounds",
           "[policy][ranges][model-file]") {
   TempDir dir;
   dqn::Agent a({}, {11, 8, 3}, 3);

@@ -14,7 +14,7 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 using vita::test::TempDir;
 
-TEST_CASE("a pipeline's tree calls policy.dqn decide; the coachee's model is saved", "[policy][pipeline]") {
+TEST_CASE("a pipeline's tree calls policy.dqn decide, the coachee's model is saved", "[policy][pipeline]") {
   TempDir dir;
   vita::dqn::Agent generic({}, {11, 8, 3}, 21);
   vita::dqn::save_model(dir / "generic.json", generic, {});

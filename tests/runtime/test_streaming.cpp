@@ -99,7 +99,7 @@ TEST_CASE("services answer over every transport", "[runtime][services]") {
   }
 }
 
-TEST_CASE("a call past its deadline times out; a throwing service gives a remote error", "[runtime][services]") {
+TEST_CASE("a call past its deadline times out, a throwing service gives a remote error", "[runtime][services]") {
   const bool sync = GENERATE(false, true);
   TempDir dir;
   const auto bodies = dir / "bodies.jsonl";

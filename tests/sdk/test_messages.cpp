@@ -50,7 +50,7 @@ bool bytes_equal(const Blob& a, const Blob& b) {
 
 }  // namespace
 
-TEST_CASE("envelope carries the header and type; decode restores them", "[sdk][codec]") {
+TEST_CASE("envelope carries the header and type, decode restores them", "[sdk][codec]") {
   Message m;
   m.type = "record";
   m.header = sample_header();

@@ -321,7 +321,7 @@ TEST_CASE("a session killed with SIGKILL is read as interrupted, and the rest of
   CHECK_THAT(t.out, Contains("2 session(s), 11 turns") && Contains("ended: completed 1 interrupted 1"));
 }
 
-TEST_CASE("readers skip a torn last line of turns.jsonl with a warning; a torn line before others is an error",
+TEST_CASE("readers skip a torn last line of turns.jsonl with a warning, a torn line before others is an error",
           "[session][records][torn]") {
   vt::TempDir dir;
   const fs::path ref = reference_session(dir, dir / "records", "REF");

@@ -89,7 +89,7 @@ TEST_CASE("a 220 Hz tone's pitch is 36 semitones above 27.5 Hz", "[speech_featur
         Approx(12.0 * std::log2(310.0 / 27.5)).margin(0.1));
 }
 
-TEST_CASE("silence and white noise are unvoiced; the voiced-only columns are 0 there, formant levels -201",
+TEST_CASE("silence and white noise are unvoiced, the voiced-only columns are 0 there, formant levels -201",
           "[speech_features][egemaps][voicing]") {
   const auto quiet = extract(std::vector<float>(16000, 0.0f));
   CHECK(voiced_fraction(quiet) == 0.0);

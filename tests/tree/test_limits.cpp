@@ -37,7 +37,7 @@ std::string all(const core::Diagnostics& ds) {
 
 }  // namespace
 
-TEST_CASE("a tree 100 levels deep is built and ticked; 101 levels are refused at the node past the limit",
+TEST_CASE("a tree 100 levels deep is built and ticked, 101 levels are refused at the node past the limit",
           "[tree][limits]") {
   auto ok = chain(100);
   INFO(all(check_tree(ok.spec, {}, nullptr)));
