@@ -24,6 +24,7 @@ set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib)
 set(VITA_PLUGIN_OUTPUT_DIR ${PROJECT_BINARY_DIR}/lib/vita/plugins)
 set(VITA_PLUGIN_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/vita/plugins)
 set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+set(VITA_CMAKE_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/vita)
 
 set(VITA_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wconversion-null)
 if(VITA_WERROR)
@@ -45,6 +46,7 @@ find_package(Threads REQUIRED)
 include(cmake/VitaPlugin.cmake)
 
 add_subdirectory(sdk)
+add_subdirectory(libs)  # below core and plugins: see docs/architecture.md
 add_subdirectory(core)
 add_subdirectory(plugins)
 

@@ -8,11 +8,12 @@ target_compile_definitions(vita_core PUBLIC BOOST_DLL_USE_STD_FS)
 target_compile_options(vita_core PRIVATE ${VITA_WARNINGS})
 target_link_libraries(vita_core PUBLIC vita::sdk tomlplusplus::tomlplusplus cppzmq Boost::headers
                                        Threads::Threads ${CMAKE_DL_LIBS})
+target_link_libraries(vita_core PRIVATE vita_toml_read)
 
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 add_executable(vita ${cli_sources})
 target_compile_options(vita PRIVATE ${VITA_WARNINGS})
-target_link_libraries(vita PRIVATE vita_core)
+target_link_libraries(vita PRIVATE vita_core vita_toml_read)
 target_link_libraries(vita PRIVATE vita_dqn)  # vita train-policy (plugins/policy/dqn)
 install(TARGETS vita RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 # vita face (plugins/support/vision): the face chain in process; the expression and SSD

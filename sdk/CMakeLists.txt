@@ -21,7 +21,6 @@ install(TARGETS vita_sdk EXPORT vitaTargets
 install(DIRECTORY include/vita DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 
 include(CMakePackageConfigHelpers)
-set(VITA_CMAKE_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/vita)
 install(EXPORT vitaTargets NAMESPACE vita:: DESTINATION ${VITA_CMAKE_INSTALL_DIR})
 configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/vitaConfig.cmake.in
   ${PROJECT_BINARY_DIR}/vitaConfig.cmake INSTALL_DESTINATION ${VITA_CMAKE_INSTALL_DIR}

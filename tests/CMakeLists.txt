@@ -53,6 +53,11 @@ foreach(area_dir ${test_areas})
     PROPERTIES ENVIRONMENT "VITA_PLUGIN_PATH=")
 endforeach()
 
+# The library below core and plugins is tested on its own too, not only through its readers.
+if(TARGET test_toml_read)
+  target_link_libraries(test_toml_read PRIVATE vita_toml_read)
+endif()
+
 # The full-disk test on a real tmpfs needs root to mount one. CI runs as root, so it runs
 # there; elsewhere ctest lists it as skipped (exit 77), never as passed.
 if(TARGET test_session)

@@ -112,7 +112,7 @@ class Loader {
     Origin origin{path.string(), path.parent_path()};
     try {
       read_document(*doc, origin);
-    } catch (const config::TooDeep& e) {  // find_too_deep lets no such file through
+    } catch (const toml_read::TooDeep& e) {  // find_too_deep lets no such file through
       error(SourceLoc{path.string(), 0, 0}, "", e.what());
     }
     stack_.pop_back();
@@ -120,32 +120,14 @@ class Loader {
     r_.spec.files.push_back(path);
   }
 
-  // The file's text within the format's limits, parsed; nullopt after reporting why not.
+  // The file within the limits of every TOML file, parsed; nullopt after reporting why not.
   std::optional<toml::table> parse(const fs::path& path, const SourceLoc* included_at) {
-    const std::string file = path.string();
-    const std::string from = included_at ? " (included from " + loc_text(*included_at) + ")" : "";
-    std::error_code ec;
-    const std::uintmax_t size = fs::file_size(path, ec);
-    if (!ec && size > config::kMaxFileBytes) {
-      error(SourceLoc{file, 0, 0}, "",
-            "the file is " + std::to_string(size) + " bytes; a pipeline file may be at most " +
-                std::to_string(config::kMaxFileBytes) + " bytes" + from);
-      return std::nullopt;
-    }
-    std::ifstream in(path, std::ios::binary);
-    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (!in.good() && !in.eof()) {
-      error(SourceLoc{file, 0, 0}, "", "cannot read pipeline file" + from);
-      return std::nullopt;
-    }
-    if (auto deep = config::find_too_deep(text)) {
-      error(SourceLoc{file, deep->line, deep->column}, "", config::too_deep_message());
-      return std::nullopt;
-    }
     try {
-      return toml::parse(text, file);
-    } catch (const toml::parse_error& e) {
-      error(loc_of(e.source(), file), "", "TOML syntax error: " + std::string(e.description()));
+      return toml_read::parse_file(path, "pipeline file");
+    } catch (const toml_read::Error& e) {
+      const bool in_file = e.kind == toml_read::Error::Kind::syntax;  // the line says where it is
+      const std::string from = included_at && !in_file ? " (included from " + loc_text(*included_at) + ")" : "";
+      error(SourceLoc{e.file, e.line, e.column}, "", e.message + from);
       return std::nullopt;
     }
   }
@@ -196,7 +178,7 @@ class Loader {
     for (const auto& o : overrides) {
       try {
         apply_override(o);
-      } catch (const config::TooDeep& e) {  // find_too_deep lets no such value through
+      } catch (const toml_read::TooDeep& e) {  // find_too_deep lets no such value through
         error(SourceLoc{"--set " + o, 0, 0}, "", e.what());
       }
     }
@@ -637,8 +619,8 @@ class Loader {
     // "--set coach.voice=slt" must work without shell-escaped quotes, so whatever is not a
     // single TOML value is taken as the string it reads as.
     toml::table holder;
-    if (config::find_too_deep("v = " + text)) {
-      error(at, lhs, config::too_deep_message());
+    if (toml_read::find_too_deep("v = " + text)) {
+      error(at, lhs, toml_read::too_deep_message());
       return;
     }
     try {

@@ -233,6 +233,34 @@ std::vector<std::filesystem::path> kept(const std::filesystem::path& dir, const 
   return out;
 }
 
+std::string deeply_nested_toml(Nesting how, std::size_t levels) {
+  std::string path;
+  for (std::size_t i = 0; i < levels; ++i) path += i ? ".a" : "a";
+  switch (how) {
+    case Nesting::dotted_keys: return path + " = 1\n";
+    case Nesting::headers: return "[" + path + "]\nx = 1\n";
+    case Nesting::inline_arrays: break;
+  }
+  return "v = " + std::string(levels, '[') + "1" + std::string(levels, ']') + "\n";
+}
+
+const char* name_of(Nesting how) {
+  switch (how) {
+    case Nesting::dotted_keys: return "dotted keys";
+    case Nesting::headers: return "[a.a.a] headers";
+    case Nesting::inline_arrays: break;
+  }
+  return "inline arrays";
+}
+
+std::string padded_toml(std::size_t bytes) {
+  const std::string line = "# " + std::string(1021, 'x') + "\n";
+  std::string out;
+  out.reserve(bytes + line.size());
+  while (out.size() < bytes) out += line;
+  return out;
+}
+
 std::string read_file(const std::filesystem::path& file) {
   std::ifstream in(file, std::ios::binary);
   return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());

@@ -62,6 +62,17 @@ std::filesystem::path keep(const std::filesystem::path& dir, const std::string& 
 // Every regular file in `dir` whose name starts with `prefix`, sorted; none if no dir.
 std::vector<std::filesystem::path> kept(const std::filesystem::path& dir, const std::string& prefix);
 
+// TOML that nests `levels` deep in one of the ways that overflowed the stack of TOML++ or of
+// a walk of its values (issue 15): `a.a.a... = 1`, `[a.a.a...]`, or `v = [[[...1...]]]`.
+// Each is one line, the first of the text.
+enum class Nesting { dotted_keys, headers, inline_arrays };
+std::string deeply_nested_toml(Nesting how, std::size_t levels);
+inline constexpr Nesting kEveryNesting[] = {Nesting::dotted_keys, Nesting::headers, Nesting::inline_arrays};
+const char* name_of(Nesting how);
+
+// Valid TOML, comment lines only, of at least `bytes` bytes.
+std::string padded_toml(std::size_t bytes);
+
 std::string read_file(const std::filesystem::path& file);
 Bytes read_bytes(const std::filesystem::path& file);
 void write_file(const std::filesystem::path& file, std::string_view bytes);
