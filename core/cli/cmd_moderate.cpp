@@ -17,6 +17,7 @@
 #include <spdlog/logger.h>
 #include <spdlog/sinks/stdout_sinks.h>
 #include <toml++/toml.h>
+#include <vita_toml_read/read.hpp>
 
 #include <iostream>
 #include <set>
@@ -129,9 +130,9 @@ ModerationConfig read_config(const std::string& file) {
     }
     toml::table doc;
     try {
-      doc = toml::parse_file(name);
-    } catch (const toml::parse_error& e) {
-      error(config::loc_of(e.source(), name), "", "TOML syntax error: " + std::string(e.description()));
+      doc = toml_read::parse_file(path, "config file");
+    } catch (const toml_read::Error& e) {
+      error(SourceLoc{e.file, e.line, e.column}, "", e.message);
       return c;
     }
     for (auto&& [k, v] : doc)

@@ -10,6 +10,7 @@
 
 #include <nlohmann/json.hpp>
 #include <toml++/toml.h>
+#include <vita_toml_read/read.hpp>
 
 #include <algorithm>
 #include <atomic>
@@ -78,19 +79,13 @@ struct SimulationStudy {
 };
 
 std::string at_line(const fs::path& file, const toml::node* n) {
-  return file.string() + (n ? ":" + std::to_string(n->source().begin.line) : std::string());
+  return toml_read::where(file.string(), n ? static_cast<int>(n->source().begin.line) : 0);
 }
 
 SimulationStudy read_study(const fs::path& file) {
   SimulationStudy s;
   s.file = fs::absolute(file).lexically_normal();
-  toml::table t;
-  try {
-    t = toml::parse_file(s.file.string());
-  } catch (const toml::parse_error& e) {
-    throw std::runtime_error(s.file.string() + ":" + std::to_string(e.source().begin.line) + ":" +
-                             std::to_string(e.source().begin.column) + ": " + std::string(e.description()));
-  }
+  const toml::table t = toml_read::parse_file(s.file, "study file");  // its Error says file:line:column
   const fs::path dir = s.file.parent_path();
   const toml::table* study = t["study"].as_table();
   if (!study) throw std::runtime_error(s.file.string() + ": missing [study] table");

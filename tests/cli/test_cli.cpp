@@ -1,4 +1,6 @@
 // The `vita` command line as a user runs it: real processes, exit codes and messages.
+#include "vita_cmd.hpp"
+
 #include <vita_test/process.hpp>
 #include <vita_test/temp_dir.hpp>
 
@@ -9,18 +11,12 @@
 #include <fstream>
 
 using vita::test::run_command;
+using vita::test::vita_cmd;
 using vita::test::shell_quote;
 using vita::test::TempDir;
 using Catch::Contains;
 
 namespace {
-
-// With `kill_after_s`, `timeout` ends a run that would otherwise wait forever; tests then
-// assert on the exit status and the message, not on how long it took.
-vita::test::CommandResult vita_cmd(const std::string& args, unsigned kill_after_s = 0) {
-  const std::string guard = kill_after_s ? "timeout -s KILL " + std::to_string(kill_after_s) + " " : "";
-  return run_command("env VITA_PLUGIN_PATH= " + guard + shell_quote(VITA_EXE) + " " + args);
-}
 
 const std::string kHeader =
     std::string("[pipeline]\nname = \"cli\"\nlog_level = \"warn\"\nplugin_paths = [\"") + VITA_TEST_PLUGIN_DIR + "\"]\n";

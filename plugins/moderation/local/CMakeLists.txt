@@ -7,5 +7,5 @@ configure_file(builtin_rules.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/builtin_rules.cp
 
 vita_add_plugin(NAME moderation.local
   SOURCES moderation_local.cpp screen.cpp ${CMAKE_CURRENT_BINARY_DIR}/builtin_rules.cpp
-  LIBRARIES tomlplusplus::tomlplusplus)
+  LIBRARIES vita_toml_read)
 target_include_directories(${VITA_LAST_PLUGIN_TARGET} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

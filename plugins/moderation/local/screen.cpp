@@ -1,11 +1,11 @@
 #include "screen.hpp"
 
 #include <toml++/toml.h>
+#include <vita_toml_read/read.hpp>
 
 #include <algorithm>
 #include <cctype>
 #include <cmath>
-#include <fstream>
 #include <sstream>
 
 namespace vita_moderation {
@@ -30,9 +30,7 @@ std::string join(const std::set<std::string>& items) {
 std::string quote(std::string_view s) { return "\"" + std::string(s) + "\""; }
 
 std::string where_text(const Where& w) {
-  std::string out = w.file;
-  if (w.line > 0) out += ":" + std::to_string(w.line) + ":" + std::to_string(w.column);
-  out += ": ";
+  std::string out = vita::toml_read::where(w.file, w.line, w.column) + ": ";
   if (!w.key.empty()) out += w.key + ": ";
   return out;
 }
@@ -140,27 +138,20 @@ std::string category_list() {
 // Reading rule documents
 
 void Screen::add_file(const std::filesystem::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  if (!in) {
-    const char* why = std::filesystem::is_directory(file) ? "it is a directory"
-                      : std::filesystem::exists(file)     ? "it cannot be read"
-                                                          : "no such file";
-    throw RuleError(file.string() + ": cannot read rules file: " + why);
-  }
-  std::ostringstream text;
-  text << in.rdbuf();
-  add_document(text.str(), file.string());
+  add_parsed(file.string(), [&] { return vita::toml_read::parse_file(file, "rules file"); });
 }
 
 void Screen::add_document(std::string_view text, const std::string& file) {
+  add_parsed(file, [&] { return vita::toml_read::parse_text(text, file); });
+}
+
+void Screen::add_parsed(const std::string& file, const std::function<toml::table()>& read) {
   compiled_ = false;
   toml::table doc;
   try {
-    doc = toml::parse(text, file);
-  } catch (const toml::parse_error& e) {
-    const auto& b = e.source().begin;
-    fail(Where{file, static_cast<int>(b.line), static_cast<int>(b.column), ""},
-         "TOML syntax error: " + std::string(e.description()));
+    doc = read();
+  } catch (const vita::toml_read::Error& e) {
+    fail(Where{e.file, e.line, e.column, ""}, e.message);
   }
   check_keys(doc, kTopKeys, file, "");
 

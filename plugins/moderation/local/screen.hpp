@@ -3,8 +3,11 @@
 // the plugin source stays a thin adapter.
 #pragma once
 
+#include <toml++/toml.h>
+
 #include <array>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <set>
 #include <stdexcept>
@@ -124,6 +127,8 @@ class Screen {
   std::size_t rule_count() const { return rules_.size(); }
 
  private:
+  // The document `read` parses (within the limits of every TOML file), merged as above.
+  void add_parsed(const std::string& source, const std::function<toml::table()>& read);
   std::string lemma(const std::string& word) const;
   // The rule word a misspelt word stands for ("myslef", "dissapear"), or "".
   std::string respelled(const std::string& word) const;

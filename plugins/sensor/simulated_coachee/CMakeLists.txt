@@ -1,2 +1,2 @@
 vita_add_plugin(NAME sensor.simulated_coachee SOURCES simulated_coachee.cpp persona.cpp
-                LIBRARIES tomlplusplus::tomlplusplus)
+                LIBRARIES vita_toml_read)

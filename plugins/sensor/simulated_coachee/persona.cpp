@@ -3,6 +3,7 @@
 #include <vita/contract.hpp>
 
 #include <toml++/toml.h>
+#include <vita_toml_read/read.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -19,17 +20,15 @@ const std::vector<std::string> kScalarKeys = {"words_per_second", "robot_words_p
                                               "resting_valence", "valence_noise", "silence_s"};
 
 [[noreturn]] void fail(const fs::path& file, const toml::node* at, const std::string& key, const std::string& what) {
-  std::string where = file.string();
-  if (at) where += ":" + std::to_string(at->source().begin.line);
+  const std::string where = toml_read::where(file.string(), at ? static_cast<int>(at->source().begin.line) : 0);
   throw ConfigError(key, where + ": " + key + ": " + what);
 }
 
 toml::table parse(const fs::path& file) {
   try {
-    return toml::parse_file(file.string());
-  } catch (const toml::parse_error& e) {
-    throw ConfigError("file", file.string() + ":" + std::to_string(e.source().begin.line) + ":" +
-                                  std::to_string(e.source().begin.column) + ": " + std::string(e.description()));
+    return toml_read::parse_file(file);
+  } catch (const toml_read::Error& e) {
+    throw ConfigError("file", e.what());
   }
 }
 

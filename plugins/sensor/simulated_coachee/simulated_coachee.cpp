@@ -17,6 +17,7 @@
 #include <vita/vita.hpp>
 
 #include <toml++/toml.h>
+#include <vita_toml_read/read.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -31,10 +32,9 @@ using nlohmann::json;
 std::string exercise_of_week(const fs::path& study, int week) {
   toml::table t;
   try {
-    t = toml::parse_file(study.string());
-  } catch (const toml::parse_error& e) {
-    throw vita::ConfigError("study", study.string() + ":" + std::to_string(e.source().begin.line) + ": " +
-                                         std::string(e.description()));
+    t = vita::toml_read::parse_file(study, "study file");
+  } catch (const vita::toml_read::Error& e) {
+    throw vita::ConfigError("study", e.what());
   }
   const toml::array* weeks = t["study"]["weeks"].as_array();
   if (!weeks || weeks->empty()) throw vita::ConfigError("study", study.string() + ": missing study.weeks");

@@ -3,7 +3,7 @@
 # so the plugins stay single self-contained .so files.
 add_library(vita_exercise STATIC src/exercise.cpp)
 target_include_directories(vita_exercise PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(vita_exercise PRIVATE tomlplusplus::tomlplusplus)
+target_link_libraries(vita_exercise PRIVATE vita_toml_read)
 target_compile_options(vita_exercise PRIVATE ${VITA_WARNINGS})
 # Linked into plugins, whose only exported symbol is the entry point; hidden symbols keep the
 # copies in two plugins loaded into one host from interposing on each other.

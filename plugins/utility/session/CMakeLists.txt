@@ -1,1 +1,1 @@
-vita_add_plugin(NAME utility.session SOURCES session.cpp LIBRARIES tomlplusplus::tomlplusplus)
+vita_add_plugin(NAME utility.session SOURCES session.cpp LIBRARIES vita_toml_read)

@@ -7,6 +7,7 @@
 #include <vita/vita.hpp>
 
 #include <toml++/toml.h>
+#include <vita_toml_read/read.hpp>
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -47,18 +48,16 @@ struct Study {
 Study load_study(const fs::path& file) {
   toml::table t;
   try {
-    t = toml::parse_file(file.string());
-  } catch (const toml::parse_error& e) {
-    throw vita::ConfigError("study", file.string() + ":" + std::to_string(e.source().begin.line) + ":" +
-                                         std::to_string(e.source().begin.column) + ": " +
-                                         std::string(e.description()));
+    t = vita::toml_read::parse_file(file, "study file");
+  } catch (const vita::toml_read::Error& e) {
+    throw vita::ConfigError("study", e.what());
   }
   const toml::table* s = t["study"].as_table();
   if (!s) throw vita::ConfigError("study", file.string() + ": missing [study] table");
   auto where = [&](const char* key) {
     const auto* n = s->get(key);
     const auto line = n ? n->source().begin.line : s->source().begin.line;
-    return file.string() + ":" + std::to_string(line) + ": study." + key;
+    return vita::toml_read::where(file.string(), static_cast<int>(line)) + ": study." + key;
   };
   Study st;
   st.name = s->get_as<std::string>("name") ? s->get_as<std::string>("name")->get() : file.stem().string();

@@ -1,12 +1,12 @@
 #include <vita_exercise/exercise.hpp>
 
 #include <toml++/toml.h>
+#include <vita_toml_read/read.hpp>
 
 #include <algorithm>
 #include <cctype>
-#include <fstream>
+#include <functional>
 #include <set>
-#include <sstream>
 
 namespace vita::exercise {
 namespace {
@@ -32,16 +32,9 @@ std::string type_name(const toml::node& n) {
   }
 }
 
-std::string where(const fs::path& file, const toml::source_region& at) {
-  std::string s = file.string();
-  if (at.begin.line > 0)
-    s += ":" + std::to_string(at.begin.line) + ":" + std::to_string(at.begin.column);
-  return s;
-}
-
 [[noreturn]] void fail_at(const fs::path& file, const toml::node& n, const std::string& key,
                           const std::string& problem) {
-  throw ExerciseError(file, key, where(file, n.source()) + ": " + key + ": " + problem);
+  throw ExerciseError(file, key, vita::toml_read::where(file.string(), n.source()) + ": " + key + ": " + problem);
 }
 
 [[noreturn]] void fail_missing(const fs::path& file, const std::string& key, const std::string& what) {
@@ -146,12 +139,15 @@ const std::string& Exercise::scripted(std::string_view kind) const {
   throw std::out_of_range("'" + std::string(kind) + "' is not a single scripted line of an exercise");
 }
 
-Exercise parse_exercise(std::string_view toml_text, const fs::path& file) {
+namespace {
+
+// `read` parses the file within the limits of every TOML file; its errors become ExerciseErrors.
+Exercise exercise_from(const fs::path& file, const std::function<toml::table()>& read) {
   toml::table doc;
   try {
-    doc = toml::parse(toml_text, file.string());
-  } catch (const toml::parse_error& e) {
-    throw ExerciseError(file, "", where(file, e.source()) + ": " + std::string(e.description()));
+    doc = read();
+  } catch (const vita::toml_read::Error& e) {
+    throw ExerciseError(file, "", e.what());
   }
 
   Exercise ex;
@@ -202,15 +198,17 @@ Exercise parse_exercise(std::string_view toml_text, const fs::path& file) {
   return ex;
 }
 
+}  // namespace
+
+Exercise parse_exercise(std::string_view toml_text, const fs::path& file) {
+  return exercise_from(file, [&] { return vita::toml_read::parse_text(toml_text, file.string()); });
+}
+
 Exercise load_exercise(const fs::path& file) {
   std::error_code ec;
   if (!fs::is_regular_file(file, ec))
     throw ExerciseError(file, "", file.string() + ": exercise file not found");
-  std::ifstream in(file, std::ios::binary);
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (!in && !in.eof()) throw ExerciseError(file, "", file.string() + ": cannot read the file");
-  Exercise ex = parse_exercise(text.str(), file);
+  Exercise ex = exercise_from(file, [&] { return vita::toml_read::parse_file(file, "exercise file"); });
   if (ex.id != file.stem().string()) {
     throw ExerciseError(file, "id", file.string() + ": id: \"" + ex.id +
                                         "\" differs from the file name; the exercise is looked up as \"" +
