@@ -84,23 +84,25 @@ TEST_CASE("an out-of-tree plugin builds against the installed SDK, loads and run
   // Test fixtures are never installed.
   CHECK_FALSE(fs::exists(prefix / "lib" / "vita" / "plugins" / "vita-test.leaves.so"));
 
+  CHECK(fs::exists(prefix / "include" / "vita_toml_read" / "read.hpp"));
+  CHECK(fs::exists(prefix / "lib" / "libvita_toml_read.a"));
+
   // 2. Configure and build the example with nothing but the installed prefix.
-  {
-    std::string configure = shell_quote(cmake) + " -S " + shell_quote((kSource / "examples" / "third_party_plugin").string()) +
-                            " -B " + shell_quote(build.string()) + " -DCMAKE_PREFIX_PATH=" + shell_quote(prefix.string());
+  auto configure_and_build = [&](const fs::path& source, const fs::path& into) {
+    std::string configure = shell_quote(cmake) + " -S " + shell_quote(source.string()) + " -B " +
+                            shell_quote(into.string()) + " -DCMAKE_PREFIX_PATH=" + shell_quote(prefix.string());
     for (const char* key : {"CMAKE_GENERATOR", "CMAKE_MAKE_PROGRAM", "CMAKE_CXX_COMPILER", "CMAKE_CXX_COMPILER_LAUNCHER"})
       if (cache.count(key) && !cache[key].empty())
         configure += std::string(key == std::string("CMAKE_GENERATOR") ? " -G " : " -D" + std::string(key) + "=") +
                      shell_quote(cache[key]);
-    const Run r = run_command(configure);
-    INFO(r.out);
-    REQUIRE(r.status == 0);
-  }
-  {
-    const Run r = run_command(shell_quote(cmake) + " --build " + shell_quote(build.string()));
-    INFO(r.out);
-    REQUIRE(r.status == 0);
-  }
+    const Run c = run_command(configure);
+    INFO(c.out);
+    REQUIRE(c.status == 0);
+    const Run b = run_command(shell_quote(cmake) + " --build " + shell_quote(into.string()));
+    INFO(b.out);
+    REQUIRE(b.status == 0);
+  };
+  configure_and_build(kSource / "examples" / "third_party_plugin", build);
   const fs::path so = build / "vita-example.word_counter.so";
   REQUIRE(fs::exists(so));
 
@@ -180,4 +182,23 @@ TEST_CASE("an out-of-tree plugin builds against the installed SDK, loads and run
   std::vector<std::string> words;
   for (const auto& e : mentions) words.push_back(e.at("body").at("data").at("word").get<std::string>());
   CHECK(words == std::vector<std::string>{"sleep", "tired", "tired"});
+
+  // 5. A third party that reads TOML files of its own links the installed vita::toml_read
+  // and gets VITA's limits and errors.
+  const fs::path reader = tmp / "toml_reader";
+  fs::create_directories(reader);
+  std::ofstream(reader / "CMakeLists.txt") << "cmake_minimum_required(VERSION 3.20)\nproject(reader CXX)\n"
+                                              "find_package(vita REQUIRED COMPONENTS toml_read)\n"
+                                              "add_executable(reader main.cpp)\n"
+                                              "target_link_libraries(reader PRIVATE vita::toml_read)\n";
+  std::ofstream(reader / "main.cpp") << "#include <vita_toml_read/read.hpp>\n#include <iostream>\n"
+                                        "int main(int, char** argv) {\n"
+                                        "  try { vita::toml_read::parse_file(argv[1]); } catch (const vita::toml_read::Error& e) {\n"
+                                        "    std::cout << e.what() << '\\n'; return 1; }\n  return 0;\n}\n";
+  configure_and_build(reader, tmp / "toml_reader_build");
+  std::ofstream(tmp / "deep.toml") << "v = " << std::string(200, '[') << "\n";
+  const Run deep = run_command(shell_quote((tmp / "toml_reader_build" / "reader").string()) + " " +
+                               shell_quote((tmp / "deep.toml").string()));
+  CHECK(deep.status == 1);
+  CHECK_THAT(deep.out, Contains((tmp / "deep.toml").string() + ":1:") && Contains("nested more than 100 deep"));
 }
