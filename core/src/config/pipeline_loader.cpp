@@ -5,8 +5,6 @@
 #include <vita/contract.hpp>
 
 #include <algorithm>
-#include <cstdint>
-#include <fstream>
 #include <map>
 #include <optional>
 #include <set>
