@@ -245,12 +245,8 @@ std::string deeply_nested_toml(Nesting how, std::size_t levels) {
 }
 
 const char* name_of(Nesting how) {
-  switch (how) {
-    case Nesting::dotted_keys: return "dotted keys";
-    case Nesting::headers: return "[a.a.a] headers";
-    case Nesting::inline_arrays: break;
-  }
-  return "inline arrays";
+  static const char* const kNames[] = {"dotted keys", "[a.a.a] headers", "inline arrays"};  // in enum order
+  return kNames[static_cast<std::size_t>(how)];
 }
 
 std::string padded_toml(std::size_t bytes) {
