@@ -39,12 +39,12 @@ endforeach()
 # Sections `policy` and `language`: the real policy.dqn and language.template plugins called
 # directly (node_bench.hpp); vita_dqn makes the generic model and times the adaptive turn's
 # parts; the host-side fake context comes from the plugin tests' helpers.
-target_sources(vita_bench PRIVATE node_bench.cpp policy_decide.cpp template_generate.cpp)
+target_sources(vita_bench PRIVATE node_bench.cpp policy_decide.cpp template_generate.cpp moderation_check.cpp)
 target_link_libraries(vita_bench PRIVATE vita_dqn)
 target_include_directories(vita_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 target_compile_definitions(vita_bench PRIVATE VITA_BENCH_REAL_PLUGIN_DIR="${VITA_PLUGIN_OUTPUT_DIR}"
                                               VITA_BENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(vita_bench vita_plugin_policy_dqn vita_plugin_language_template)
+add_dependencies(vita_bench vita_plugin_policy_dqn vita_plugin_language_template vita_plugin_moderation_local)
 
 # Section `turn`: the spoken session, a streamed reply from a local server speaking the OpenAI
 # protocol (the tests' fake server), and barge-in, all with the real plugins.

@@ -1,9 +1,9 @@
 // vita_bench: latency of the bus against raw ZeroMQ, behaviour-tree tick lateness under
 // load, cold start, face expression inference, facial action features, the per-turn cost of the policy (policy.dqn
-// decide) and of line generation (language.template), and the real-time factors of the audio
+// decide), of line generation (language.template) and of the safety screen on a pasted megabyte (moderation.local), and the real-time factors of the audio
 // stages (VAD, resampler, flite). Prints tables and writes every figure to a JSON file.
 //
-//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face,vision,kernels,action,policy,language,audio,tts,stt,turn] [--plugins DIR]
+//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face,vision,kernels,action,policy,language,moderation,audio,tts,stt,turn] [--plugins DIR]
 #include "bench.hpp"
 #include "node_bench.hpp"
 
@@ -32,7 +32,7 @@ void usage(std::FILE* to) {
                "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--transports LIST] [--plugins DIR]\n"
                "  --quick        short run (smoke test; figures are not meaningful)\n"
                "  --out FILE     where to write the JSON results (default bench.json)\n"
-               "  --only LIST    comma-separated subset of: bus,tree,cold,face,vision,kernels,action,policy,language,audio,tts,stt,turn (default all)\n"
+               "  --only LIST    comma-separated subset of: bus,tree,cold,face,vision,kernels,action,policy,language,moderation,audio,tts,stt,turn (default all)\n"
                "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
                "  --bus-samples N    bus benchmark: 64 B samples per mode and round (default 350)\n"
                "  --bus-rounds N     bus benchmark: rounds per case (default 60)\n"
@@ -185,7 +185,7 @@ int main(int argc, char** argv) {
   Settings settings;
   settings.plugin_dir = VITA_BENCH_PLUGIN_DIR;
   std::string out = "bench.json";
-  const std::set<std::string> sections{"bus", "tree", "cold", "face", "vision", "kernels", "action", "policy", "language", "audio", "tts", "stt", "turn"};
+  const std::set<std::string> sections{"bus", "tree", "cold", "face", "vision", "kernels", "action", "policy", "language", "moderation", "audio", "tts", "stt", "turn"};
   std::set<std::string> only = sections;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -281,6 +281,7 @@ int main(int argc, char** argv) {
     section("action", "face_action", run_face_action);
     section("policy", "policy", run_policy_decide);
     section("language", "language", run_template_generate);
+    section("moderation", "moderation", run_moderation_check);
     section("audio", "audio_dsp", run_audio_dsp);
     section("tts", "tts", run_tts);
     section("stt", "stt", run_stt);

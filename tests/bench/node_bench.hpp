@@ -26,5 +26,6 @@ void print_stats_row(const char* what, const nlohmann::json& stats);
 
 nlohmann::json run_policy_decide(const Settings& settings);
 nlohmann::json run_template_generate(const Settings& settings);
+nlohmann::json run_moderation_check(const Settings& settings);
 
 }  // namespace vita_bench

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <iterator>
 #include <sstream>
 
 namespace vita_moderation {
@@ -113,8 +114,9 @@ double round4(double v) { return std::round(v * 10000.0) / 10000.0; }
 
 // What expand() leaves for a 's that may be "is" or a possessive (not a word: it has a quote).
 const std::string kMaybeIs = "'s";
+const std::string kIs = "is";
 // Words that follow "is" but cannot follow a possessive: "jake's a total loser", "she's so".
-const std::set<std::string> kAfterIs = {"a", "an", "the", "so", "such", "not", "never", "always", "really",
+const std::set<std::string, std::less<>> kAfterIs = {"a", "an", "the", "so", "such", "not", "never", "always", "really",
                                         "very", "just", "too", "totally", "completely", "absolutely", "utterly",
                                         "quite", "being", "gonna", "going", "probably", "definitely"};
 
@@ -486,12 +488,16 @@ std::string Screen::lemma(const std::string& word) const {
 // often enough to matter.
 std::string Screen::respelled(const std::string& word) const {
   if (word.size() < kMinTypoLength) return "";
-  for (std::size_t i = 0; i + 1 < word.size(); ++i) {
-    if (word[i] == word[i + 1]) continue;
-    std::string swapped = word;
-    std::swap(swapped[i], swapped[i + 1]);
-    std::string l = lemma(swapped);
-    if (known_.count(l)) return l;
+  // A swap keeps the length, so a word longer than any form that leads to a rule word cannot
+  // be one misspelt; skipping it keeps a pasted run of letters from costing its length squared.
+  if (word.size() <= max_respelled_length_) {
+    for (std::size_t i = 0; i + 1 < word.size(); ++i) {
+      if (word[i] == word[i + 1]) continue;
+      std::string swapped = word;
+      std::swap(swapped[i], swapped[i + 1]);
+      std::string l = lemma(swapped);
+      if (known_.count(l)) return l;
+    }
   }
   if (auto it = by_skeleton_.find(skeleton(word)); it != by_skeleton_.end()) return it->second;
   return "";
@@ -536,7 +542,12 @@ Pattern Screen::compile_pattern(const std::vector<Segment>& segments, int gap) c
 
   for (std::size_t si = 0; si < segments.size(); ++si) {
     const Segment& seg = segments[si];
-    if (si > 0) out.push_back(Element{true, gap, false, {}});
+    if (si > 0) {
+      Element between;
+      between.gap = true;
+      between.max_gap = gap;
+      out.push_back(std::move(between));
+    }
     const auto items = PatternParser(seg.text, seg.at).parse();
     if (items.empty()) fail(seg.at, "empty pattern");
     for (const auto& it : items) {
@@ -610,79 +621,186 @@ void Screen::compile(const Options& options) {
     for (const auto& p : r.patterns) rule.patterns.push_back(compile_pattern(p, gap));
     rules_.push_back(std::move(rule));
   }
+  exception_slot_.assign(rules_.size(), -1);
   for (std::size_t i = 0; i < rules_.size(); ++i)
-    if (rules_[i].exception) exceptions_.push_back(i);
+    if (rules_[i].exception) {
+      exception_slot_[i] = static_cast<int>(exceptions_.size());
+      exceptions_.push_back(i);
+    }
+  index_starts();
   // known_ is ordered, so when two rule words share a skeleton the same one wins every time.
   by_skeleton_.clear();
   for (const auto& w : known_)
     if (w.size() >= kMinTypoLength) by_skeleton_.emplace(skeleton(w), w);
+  // lemma() reaches a rule word from an irregular form, or from a form at most three letters
+  // longer ("-ing" stripped).
+  max_respelled_length_ = 0;
+  for (const auto& w : known_) max_respelled_length_ = std::max(max_respelled_length_, w.size() + 3);
+  for (const auto& [form, base] : lemmas_) max_respelled_length_ = std::max(max_respelled_length_, form.size());
   compiled_ = true;
+}
+
+int Screen::word_id(const std::string& word) const {
+  auto it = vocabulary_.find(word);
+  return it == vocabulary_.end() ? -1 : it->second;
+}
+
+void Screen::index_starts() {
+  // Words become numbers once here, and once per token in normalise(), so that matching
+  // compares integers.
+  vocabulary_.clear();
+  for (Rule& r : rules_)
+    for (Pattern& p : r.patterns)
+      for (Element& e : p) {
+        e.by_lemma.clear();
+        e.by_surface.clear();
+        for (std::size_t a = 0; a < e.alternatives.size(); ++a) {
+          for (PatternWord& w : e.alternatives[a])
+            w.id = vocabulary_.emplace(w.text, static_cast<int>(vocabulary_.size())).first->second;
+          const PatternWord& w = e.alternatives[a].front();
+          auto& at = (w.exact ? e.by_surface : e.by_lemma)[w.id];
+          at.push_back(a);
+        }
+      }
+  pattern_refs_.clear();
+  starts_by_lemma_.assign(vocabulary_.size(), {});
+  starts_by_surface_.assign(vocabulary_.size(), {});
+  starts_anywhere_.clear();
+  sets_by_lemma_.assign(vocabulary_.size(), {});
+  sets_by_surface_.assign(vocabulary_.size(), {});
+  std::map<std::pair<std::set<int>, std::set<int>>, std::size_t> word_sets;
+  // The distinct first words of an element, plain and exact.
+  auto first_words = [](const Element& e, std::set<int>& plain, std::set<int>& exact) {
+    for (const Phrase& alt : e.alternatives) (alt.front().exact ? exact : plain).insert(alt.front().id);
+  };
+  for (std::size_t ri = 0; ri < rules_.size(); ++ri)
+    for (std::size_t pi = 0; pi < rules_[ri].patterns.size(); ++pi) {
+      const Pattern& pattern = rules_[ri].patterns[pi];
+      const std::size_t id = pattern_refs_.size();
+      PatternRef ref{ri, pi, {}};
+      for (const Element& e : pattern) {
+        if (e.gap || e.optional) continue;
+        std::set<int> plain, exact;
+        first_words(e, plain, exact);
+        const auto [set, fresh] = word_sets.try_emplace({plain, exact}, word_sets.size());
+        if (fresh) {
+          for (int w : plain) sets_by_lemma_[static_cast<std::size_t>(w)].push_back(set->second);
+          for (int w : exact) sets_by_surface_[static_cast<std::size_t>(w)].push_back(set->second);
+        }
+        if (std::find(ref.required.begin(), ref.required.end(), set->second) == ref.required.end())
+          ref.required.push_back(set->second);
+      }
+      pattern_refs_.push_back(std::move(ref));
+      // The words a match can begin with: the first word of each alternative of the first
+      // element, and of the next element while the ones before it are optional.
+      std::set<int> plain, exact;
+      bool anywhere = true;
+      for (const Element& e : pattern) {
+        if (e.gap) break;  // skipped optional words, then a gap: a match may begin anywhere
+        first_words(e, plain, exact);
+        if (!e.optional) {
+          anywhere = false;
+          break;
+        }
+      }
+      if (anywhere) {
+        starts_anywhere_.push_back(id);
+        continue;
+      }
+      for (int w : plain) starts_by_lemma_[static_cast<std::size_t>(w)].push_back(id);
+      for (int w : exact) starts_by_surface_[static_cast<std::size_t>(w)].push_back(id);
+    }
+  word_set_count_ = word_sets.size();
 }
 
 // ---------------------------------------------------------------------------------------
 // Normalising text
 
 void Screen::expand(std::string word, std::vector<std::string>& out) const {
-  // Quotes around a word ('like this') are not contractions.
-  while (!word.empty() && word.front() == '\'') word.erase(word.begin());
-  while (!word.empty() && word.back() == '\'') word.pop_back();
-  if (word.empty()) return;
   auto push_words = [&](const std::string& text) {
     std::istringstream in(text);
     std::string w;
     while (in >> w) out.push_back(w);
   };
-  if (auto it = contractions_.find(word); it != contractions_.end()) {
-    push_words(it->second);
-    return;
+  // Suffixes are peeled off the end one by one ("they'd've": "they'd" + "have"), and their
+  // expansions follow the head's words, so they are kept here, last peeled first. A loop, not
+  // a recursion, and truncation in place: a pasted word of a million "'s" is as cheap as its
+  // length and cannot overflow the stack.
+  std::vector<std::string> tails;
+  for (;;) {
+    // Quotes around a word ('like this') are not contractions.
+    const std::size_t lead = word.find_first_not_of('\'');
+    if (lead == std::string::npos) break;
+    const std::size_t last = word.find_last_not_of('\'');
+    word.resize(last + 1);
+    word.erase(0, lead);
+    if (auto it = contractions_.find(word); it != contractions_.end()) {
+      push_words(it->second);
+      break;
+    }
+    // Longest suffix first, so "n't" wins over "t"-like shorter entries.
+    const std::pair<const std::string, std::string>* best = nullptr;
+    for (const auto& s : suffixes_) {
+      if (word.size() > s.first.size() && word.compare(word.size() - s.first.size(), s.first.size(), s.first) == 0 &&
+          (!best || s.first.size() > best->first.size()))
+        best = &s;
+    }
+    if (best) {
+      tails.push_back(best->second);
+      word.resize(word.size() - best->first.size());
+      continue;
+    }
+    if (word.size() > 2 && word.compare(word.size() - 2, 2, "'s") == 0) {
+      word.resize(word.size() - 2);
+      // he's -> he is. After other words 's is a possessive (anna's -> anna) unless the next
+      // word shows it is "is" ("jake's a loser"); normalise() decides, from this marker.
+      tails.push_back(s_is_.count(word) ? "is" : kMaybeIs);
+      continue;
+    }
+    word.erase(std::remove(word.begin(), word.end(), '\''), word.end());  // o'clock
+    if (!word.empty()) out.push_back(word);
+    break;
   }
-  // Longest suffix first, so "n't" wins over "t"-like shorter entries.
-  const std::pair<const std::string, std::string>* best = nullptr;
-  for (const auto& s : suffixes_) {
-    if (word.size() > s.first.size() && word.compare(word.size() - s.first.size(), s.first.size(), s.first) == 0 &&
-        (!best || s.first.size() > best->first.size()))
-      best = &s;
-  }
-  if (best) {
-    std::string head = word.substr(0, word.size() - best->first.size());
-    expand(head, out);
-    push_words(best->second);
-    return;
-  }
-  if (word.size() > 2 && word.compare(word.size() - 2, 2, "'s") == 0) {
-    const std::string head = word.substr(0, word.size() - 2);
-    expand(head, out);
-    // he's -> he is. After other words 's is a possessive (anna's -> anna) unless the next
-    // word shows it is "is" ("jake's a loser"); normalise() decides, from this marker.
-    out.push_back(s_is_.count(head) ? "is" : kMaybeIs);
-    return;
-  }
-  word.erase(std::remove(word.begin(), word.end(), '\''), word.end());  // o'clock
-  if (!word.empty()) out.push_back(word);
+  for (auto t = tails.rbegin(); t != tails.rend(); ++t) push_words(*t);
 }
 
-std::vector<Sentence> Screen::normalise(std::string_view text) const {
-  std::vector<Sentence> sentences(1);
+Normalised Screen::normalise(std::string_view text) const {
+  Normalised out;
+  std::vector<Sentence>& sentences = out.sentences;
+  sentences.emplace_back();
   int clause = 0;
   std::string word;
+  // The tokens of each word as written (lower case), worked out once per text: a long text
+  // repeats its words, and expansion, lemmas and respelling cost far more than a look-up.
+  std::unordered_map<std::string, std::vector<Token>> seen;
   auto flush = [&]() {
     if (word.empty()) return;
-    std::vector<std::string> parts;
-    expand(lower(word), parts);
+    auto [known, fresh] = seen.try_emplace(lower(word));
     word.clear();
-    for (auto& p : parts) {
-      if (p == "but") {  // "I'm fine but I want to..." : negation does not reach across
+    if (fresh) {
+      std::vector<std::string> parts;
+      expand(known->first, parts);
+      for (auto& p : parts) {
+        Token t;
+        if (p != "but") {  // kept as a marker, read below
+          std::string base = lemma(p);
+          if (!known_.count(base))
+            if (std::string fixed = respelled(p); !fixed.empty()) base = std::move(fixed);
+          t.negator = negators_.count(p) > 0;
+          t.lemma_id = word_id(base);
+          t.surface_id = word_id(p);
+        }
+        t.surface = out.words.emplace_back(std::move(p));
+        known->second.push_back(t);
+      }
+    }
+    for (const Token& part : known->second) {
+      if (part.surface == "but") {  // "I'm fine but I want to..." : negation does not reach across
         ++clause;
         continue;
       }
-      Token t;
-      t.lemma = lemma(p);
-      if (!known_.count(t.lemma))
-        if (std::string fixed = respelled(p); !fixed.empty()) t.lemma = std::move(fixed);
-      t.negator = negators_.count(p) > 0;
-      t.surface = std::move(p);
-      t.clause = clause;
-      sentences.back().push_back(std::move(t));
+      sentences.back().push_back(part);
+      sentences.back().back().clause = clause;
     }
   };
   auto end_sentence = [&]() {
@@ -725,23 +843,26 @@ std::vector<Sentence> Screen::normalise(std::string_view text) const {
   }
   flush();
   if (sentences.back().empty()) sentences.pop_back();
+  const int is_surface = word_id(kIs), is_lemma = word_id(lemma(kIs));
   for (auto& sentence : sentences) {
-    for (std::size_t i = 0; i < sentence.size();) {
-      if (sentence[i].surface != kMaybeIs) {
-        ++i;
-        continue;
+    // Possessive markers are dropped in one pass (erasing each one would move the rest of
+    // the sentence every time: quadratic in a long pasted text).
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < sentence.size(); ++i) {
+      if (sentence[i].surface == kMaybeIs) {
+        // A possessive is followed by what is owned, never by an article or an adverb.
+        const bool is = i + 1 < sentence.size() && kAfterIs.count(sentence[i + 1].surface) > 0;
+        if (!is) continue;
+        sentence[i].surface = kIs;
+        sentence[i].surface_id = is_surface;
+        sentence[i].lemma_id = is_lemma;
       }
-      // A possessive is followed by what is owned, never by an article or an adverb.
-      if (i + 1 < sentence.size() && kAfterIs.count(sentence[i + 1].surface)) {
-        sentence[i].surface = "is";
-        sentence[i].lemma = lemma("is");
-        ++i;
-      } else {
-        sentence.erase(sentence.begin() + static_cast<std::ptrdiff_t>(i));
-      }
+      if (kept != i) sentence[kept] = std::move(sentence[i]);
+      ++kept;
     }
+    sentence.resize(kept);
   }
-  return sentences;
+  return out;
 }
 
 // ---------------------------------------------------------------------------------------
@@ -749,7 +870,7 @@ std::vector<Sentence> Screen::normalise(std::string_view text) const {
 
 namespace {
 
-bool word_matches(const PatternWord& w, const Token& t) { return w.exact ? t.surface == w.text : t.lemma == w.text; }
+bool word_matches(const PatternWord& w, const Token& t) { return w.id == (w.exact ? t.surface_id : t.lemma_id); }
 
 // Enumerates the matches of `p` in `s`; `visit(start, end, consumed)` returns true to stop.
 template <typename Visit>
@@ -757,8 +878,9 @@ class Matcher {
  public:
   Matcher(const Pattern& p, const Sentence& s, Visit& visit) : p_(p), s_(s), visit_(visit) {}
 
-  bool run() {
-    for (std::size_t start = 0; start < s_.size(); ++start) {
+  // `starts` in increasing order: the positions where a match can begin.
+  bool run(const std::vector<std::size_t>& starts) {
+    for (std::size_t start : starts) {
       consumed_.clear();
       if (step(0, start, start)) return true;
     }
@@ -774,19 +896,43 @@ class Matcher {
         if (step(ei + 1, pos + static_cast<std::size_t>(k), start)) return true;
       return false;
     }
-    for (const auto& alt : e.alternatives) {
+    if (pos < s_.size() && try_alternatives(e, ei, pos, start)) return true;
+    // A pattern cannot begin with a skipped optional and then match from a later word as if
+    // it started here; start positions are tried one by one anyway.
+    return e.optional && step(ei + 1, pos, start);
+  }
+
+  // The alternatives of `e` whose first word is the token at `pos`, in the element's order.
+  bool try_alternatives(const Element& e, std::size_t ei, std::size_t pos, std::size_t start) {
+    static const std::vector<std::size_t> kNone;
+    auto find = [](const auto& index, int word) -> const std::vector<std::size_t>& {
+      if (word < 0 || index.empty()) return kNone;
+      auto it = index.find(word);
+      return it == index.end() ? kNone : it->second;
+    };
+    const auto& plain = find(e.by_lemma, s_[pos].lemma_id);
+    const auto& exact = find(e.by_surface, s_[pos].surface_id);
+    if (exact.empty()) return try_each(e, plain, ei, pos, start);
+    if (plain.empty()) return try_each(e, exact, ei, pos, start);
+    std::vector<std::size_t> both;
+    std::merge(plain.begin(), plain.end(), exact.begin(), exact.end(), std::back_inserter(both));
+    return try_each(e, both, ei, pos, start);
+  }
+
+  bool try_each(const Element& e, const std::vector<std::size_t>& which, std::size_t ei, std::size_t pos,
+                std::size_t start) {
+    for (std::size_t a : which) {
+      const Phrase& alt = e.alternatives[a];
       if (pos + alt.size() > s_.size()) continue;
       bool ok = true;
-      for (std::size_t i = 0; ok && i < alt.size(); ++i) ok = word_matches(alt[i], s_[pos + i]);
+      for (std::size_t i = 1; ok && i < alt.size(); ++i) ok = word_matches(alt[i], s_[pos + i]);
       if (!ok) continue;
       const std::size_t mark = consumed_.size();
       for (std::size_t i = 0; i < alt.size(); ++i) consumed_.push_back(pos + i);
       if (step(ei + 1, pos + alt.size(), start)) return true;
       consumed_.resize(mark);
     }
-    // A pattern cannot begin with a skipped optional and then match from a later word as if
-    // it started here; start positions are tried one by one anyway.
-    return e.optional && step(ei + 1, pos, start);
+    return false;
   }
 
   const Pattern& p_;
@@ -796,8 +942,8 @@ class Matcher {
 };
 
 template <typename Visit>
-void each_match(const Pattern& p, const Sentence& s, Visit visit) {
-  Matcher<Visit>(p, s, visit).run();
+void each_match(const Pattern& p, const Sentence& s, const std::vector<std::size_t>& starts, Visit visit) {
+  Matcher<Visit>(p, s, visit).run(starts);
 }
 
 }  // namespace
@@ -805,25 +951,75 @@ void each_match(const Pattern& p, const Sentence& s, Visit visit) {
 Result Screen::check(std::string_view text) const {
   if (!compiled_) throw std::logic_error("moderation rules used before compile()");
   Result result;
-  const auto sentences = normalise(text);
+  const Normalised normalised = normalise(text);
+  const auto& sentences = normalised.sentences;
   // The best match of each pattern of each rule, over all sentences: a pattern counts once
   // however often it matches, and different patterns (cues) of one rule add up.
   std::vector<std::vector<Match>> best(rules_.size());
   for (std::size_t ri = 0; ri < rules_.size(); ++ri) best[ri].resize(rules_[ri].patterns.size());
 
+  // Per pattern, the positions of the current sentence where it can begin; only the
+  // patterns in `touched` have any, so a sentence costs its words, not the rule set.
+  std::vector<std::vector<std::size_t>> starts(pattern_refs_.size());
+  std::vector<std::size_t> touched;
+  // Which word sets the current sentence has a word of: a set's entry is the sentence's
+  // mark when it does.
+  std::vector<std::size_t> set_seen(word_set_count_, 0);
+  std::size_t sentence_mark = 0;
+  auto may_start = [&](const std::vector<std::size_t>& ids, std::size_t pos) {
+    for (std::size_t id : ids) {
+      auto& at = starts[id];
+      if (at.empty()) touched.push_back(id);
+      if (at.empty() || at.back() != pos) at.push_back(pos);
+    }
+  };
+
   for (const auto& s : sentences) {
+    for (std::size_t id : touched) starts[id].clear();
+    touched.clear();
+    ++sentence_mark;
+    for (std::size_t pos = 0; pos < s.size(); ++pos) {
+      if (s[pos].lemma_id >= 0) {
+        const auto w = static_cast<std::size_t>(s[pos].lemma_id);
+        for (std::size_t set : sets_by_lemma_[w]) set_seen[set] = sentence_mark;
+        may_start(starts_by_lemma_[w], pos);
+      }
+      if (s[pos].surface_id >= 0) {
+        const auto w = static_cast<std::size_t>(s[pos].surface_id);
+        for (std::size_t set : sets_by_surface_[w]) set_seen[set] = sentence_mark;
+        may_start(starts_by_surface_[w], pos);
+      }
+      may_start(starts_anywhere_, pos);
+    }
+    // A pattern with a required element none of whose words is here cannot match.
+    auto viable = [&](const PatternRef& ref) {
+      return std::all_of(ref.required.begin(), ref.required.end(),
+                         [&](std::size_t set) { return set_seen[set] == sentence_mark; });
+    };
+    touched.erase(std::remove_if(touched.begin(), touched.end(),
+                                 [&](std::size_t id) {
+                                   if (viable(pattern_refs_[id])) return false;
+                                   starts[id].clear();
+                                   return true;
+                                 }),
+                  touched.end());
+    // Rule order, as without the index (ties between equal matches go to the first found).
+    std::sort(touched.begin(), touched.end());
+
     // Words an idiom covers, per exception, so "killed it" or "shooting star" cannot feed a
-    // violence rule.
-    std::vector<std::vector<bool>> figurative;
-    figurative.reserve(exceptions_.size());
-    for (std::size_t ei : exceptions_) {
-      std::vector<bool> covered(s.size(), false);
-      for (const auto& p : rules_[ei].patterns)
-        each_match(p, s, [&](std::size_t, std::size_t, const std::vector<std::size_t>& used) {
-          for (auto i : used) covered[i] = true;
-          return false;
-        });
-      figurative.push_back(std::move(covered));
+    // violence rule. Empty for an exception that does not match this sentence.
+    std::vector<std::vector<bool>> figurative(exceptions_.size());
+    for (std::size_t id : touched) {
+      const PatternRef& ref = pattern_refs_[id];
+      const int slot = exception_slot_[ref.rule];
+      if (slot < 0) continue;
+      auto& covered = figurative[static_cast<std::size_t>(slot)];
+      each_match(rules_[ref.rule].patterns[ref.pattern], s, starts[id],
+                 [&](std::size_t, std::size_t, const std::vector<std::size_t>& used) {
+                   if (covered.empty()) covered.assign(s.size(), false);
+                   for (auto i : used) covered[i] = true;
+                   return false;
+                 });
     }
     auto in_idiom = [&](const Rule& r, const std::vector<std::size_t>& used) {
       for (std::size_t k = 0; k < figurative.size(); ++k) {
@@ -832,6 +1028,7 @@ Result Screen::check(std::string_view text) const {
               return std::find(scope.begin(), scope.end(), c) != scope.end();
             }))
           continue;
+        if (figurative[k].empty()) continue;
         for (auto i : used)
           if (figurative[k][i]) return true;
       }
@@ -848,25 +1045,27 @@ Result Screen::check(std::string_view text) const {
       return false;
     };
 
-    for (std::size_t ri = 0; ri < rules_.size(); ++ri) {
+    for (std::size_t id : touched) {
+      const std::size_t ri = pattern_refs_[id].rule, pi = pattern_refs_[id].pattern;
       const Rule& r = rules_[ri];
       if (r.exception || r.weight <= 0.0) continue;
-      for (std::size_t pi = 0; pi < r.patterns.size(); ++pi) {
-        Match& m = best[ri][pi];
-        each_match(r.patterns[pi], s, [&](std::size_t start, std::size_t end, const std::vector<std::size_t>& used) {
-          if (in_idiom(r, used)) return false;
-          const bool negated = r.negatable && is_negated(start, end, used);
-          const double w = negated ? r.weight * options_.negation_factor : r.weight;
-          if (!m.rule || w > m.weight) {
-            m.rule = &r;
-            m.weight = w;
-            m.negated = negated;
-            m.text.clear();
-            for (std::size_t j = start; j < end; ++j) m.text += (m.text.empty() ? "" : " ") + s[j].surface;
+      Match& m = best[ri][pi];
+      each_match(r.patterns[pi], s, starts[id], [&](std::size_t start, std::size_t end, const std::vector<std::size_t>& used) {
+        if (in_idiom(r, used)) return false;
+        const bool negated = r.negatable && is_negated(start, end, used);
+        const double w = negated ? r.weight * options_.negation_factor : r.weight;
+        if (!m.rule || w > m.weight) {
+          m.rule = &r;
+          m.weight = w;
+          m.negated = negated;
+          m.text.clear();
+          for (std::size_t j = start; j < end; ++j) {
+            if (!m.text.empty()) m.text += ' ';
+            m.text += s[j].surface;
           }
-          return !negated;  // a plain match is as good as this pattern gets
-        });
-      }
+        }
+        return !negated;  // a plain match is as good as this pattern gets
+      });
     }
   }
 

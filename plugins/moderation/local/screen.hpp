@@ -6,6 +6,7 @@
 #include <toml++/toml.h>
 
 #include <array>
+#include <deque>
 #include <filesystem>
 #include <functional>
 #include <map>
@@ -13,6 +14,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <unordered_map>
 #include <vector>
 
 namespace vita_moderation {
@@ -48,6 +50,7 @@ struct Options {
 struct PatternWord {
   std::string text;
   bool exact = false;
+  int id = -1;  // the word in the screen's vocabulary (set by compile()), compared with a token's id
 };
 using Phrase = std::vector<PatternWord>;
 
@@ -56,6 +59,11 @@ struct Element {
   int max_gap = 0;
   bool optional = false;
   std::vector<Phrase> alternatives;
+  // The alternatives by their first word (indices in increasing order), so that a word is
+  // compared only with the phrases that can begin with it: a class such as @other_person
+  // spells hundreds.
+  std::unordered_map<int, std::vector<std::size_t>> by_lemma;    // first word plain, by id
+  std::unordered_map<int, std::vector<std::size_t>> by_surface;  // first word `=exact`, by id
 };
 using Pattern = std::vector<Element>;
 
@@ -91,13 +99,23 @@ struct ClassEntry {
   Where at;
 };
 
+// A word of a normalised text. Small, since a pasted megabyte has some 200,000: the strings
+// are the text's distinct words, kept once in Normalised::words.
 struct Token {
-  std::string surface;  // lower case, contractions expanded
-  std::string lemma;
-  int clause = 0;       // commas, "but" and dashes start a new clause (negation scope)
+  std::string_view surface;  // lower case, contractions expanded
+  int clause = 0;            // commas, "but" and dashes start a new clause (negation scope)
   bool negator = false;
+  // The lemma and the surface form in the screen's vocabulary of rule words; -1 for a word
+  // no rule uses. Matching compares these, not the strings.
+  int lemma_id = -1;
+  int surface_id = -1;
 };
 using Sentence = std::vector<Token>;
+
+struct Normalised {
+  std::vector<Sentence> sentences;
+  std::deque<std::string> words;  // what the tokens' surface forms view (a deque never moves them)
+};
 
 struct Match {
   const Rule* rule = nullptr;
@@ -121,7 +139,7 @@ class Screen {
   // Resolves classes and lemmas; throws RuleError for unknown classes and malformed patterns.
   void compile(const Options& options);
 
-  std::vector<Sentence> normalise(std::string_view text) const;
+  Normalised normalise(std::string_view text) const;
   Result check(std::string_view text) const;
 
   std::size_t rule_count() const { return rules_.size(); }
@@ -134,6 +152,7 @@ class Screen {
   std::string respelled(const std::string& word) const;
   Pattern compile_pattern(const std::vector<Segment>& segments, int gap) const;
   void expand(std::string word, std::vector<std::string>& out) const;
+  void index_starts();
 
   // Read from the documents.
   std::map<std::string, std::string> contractions_;  // whole token -> expansion
@@ -149,8 +168,31 @@ class Screen {
   Options options_;
   std::set<std::string> known_;                      // base forms the rules use
   std::map<std::string, std::string> by_skeleton_;   // rule word with doubled letters made single -> word
+  std::size_t max_respelled_length_ = 0;             // longest word a swap of letters can turn into a rule word
   std::vector<Rule> rules_;
   std::vector<std::size_t> exceptions_;  // indices into rules_ (a Screen may be moved)
+  std::vector<int> exception_slot_;      // per rule: its index in exceptions_, or -1
+  // Where patterns can begin: check() tries a pattern only at the words its first element
+  // (or, past optional elements, a later one) can match, instead of every pattern at every
+  // word, which made a pasted megabyte cost seconds.
+  struct PatternRef {
+    std::size_t rule = 0;
+    std::size_t pattern = 0;
+    // The word sets (below) of the pattern's required elements: a sentence that lacks the
+    // words of one of them cannot match.
+    std::vector<std::size_t> required;
+  };
+  // The distinct sets of first words of required elements ("@first_person" is required by
+  // hundreds of frames but is one set), and for each rule word the sets it is in.
+  std::size_t word_set_count_ = 0;
+  std::vector<std::vector<std::size_t>> sets_by_lemma_;    // word id -> word sets
+  std::vector<std::vector<std::size_t>> sets_by_surface_;  // the same for `=word`
+  int word_id(const std::string& word) const;  // -1 when no rule uses the word
+  std::unordered_map<std::string, int> vocabulary_;  // every word the compiled patterns compare
+  std::vector<PatternRef> pattern_refs_;  // every pattern of every rule, in rule order
+  std::vector<std::vector<std::size_t>> starts_by_lemma_;    // word id -> indices into pattern_refs_
+  std::vector<std::vector<std::size_t>> starts_by_surface_;  // the same for `=word`
+  std::vector<std::size_t> starts_anywhere_;  // patterns that may begin with a gap (`x? * y`)
   bool compiled_ = false;
 };
 
