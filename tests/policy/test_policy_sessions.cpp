@@ -35,10 +35,8 @@ vita::test::CommandResult run_session(const TempDir& dir, const std::string& pip
 }
 
 // A pasted answer of `bytes` bytes: 16 KB are some 2,900 words, 1,170 s at the console's 150
-// words a minute, 32 times the longest answer the generic model was trained on. (Not the
-// issue's 1 MB: moderation.local takes seconds over that, against the tree's 5 s deadline
-// for the check, so on a busy machine the session would fail there. The clip does not
-// depend on the size.)
+// words a minute, 32 times the longest answer the generic model was trained on. (The clip does
+// not depend on the size; the issue's 1 MB has a test of its own below.)
 std::string pasted_answer(std::size_t bytes) {
   const std::string words[] = {"we ", "walked ", "along ", "the ", "old ", "harbour "};
   std::string s;
@@ -144,6 +142,28 @@ TEST_CASE("a pasted answer is stored clipped in the adaptive coachee's replay bu
         CHECK(t[key][i].get<double>() <= saved["input_ranges"]["max"][i].get<double>());
       }
   CHECK(count(out, "state[5]") == 1);
+}
+
+TEST_CASE("a typed session with two answers of a megabyte runs to its closing line and records both whole",
+          "[policy][session][long]") {
+  // The issue's size: a coachee who pastes a long text twice. Every stage the answer goes
+  // through (the console, the record, the screen of the answer and of the line quoting it,
+  // the summary, the policy's state) must keep within its deadline.
+  TempDir dir;
+  const std::string first = pasted_answer(1024 * 1024), second = pasted_answer(1024 * 1024 + 7);
+  std::istringstream in(vita::test::kEightAnswers);
+  std::string answers, line;
+  for (int i = 0; std::getline(in, line); ++i) answers += (i == 1 ? first : i == 4 ? second : line) + "\n";
+  const auto r = run_session(dir, "console.toml", answers);
+  INFO(r.out.substr(0, 4000));
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Contains("see you next week"));
+  const fs::path record = only_record(dir);
+  CHECK(read_json(record / "session.json")["end_reason"] == "completed");
+  const auto turns = turns_of(record);
+  REQUIRE(turns.size() == 8);
+  CHECK(turns[1]["coachee_text"] == first);
+  CHECK(turns[4]["coachee_text"] == second);
 }
 
 TEST_CASE("a corrupt coachee model, index or generic model stops vita run before the robot says a line",
