@@ -7,7 +7,7 @@
 
 #include <catch2/catch.hpp>
 #include <spdlog/logger.h>
-#include <spdlog/sinks/null_sink.h>
+#include <spdlog/sinks/ostream_sink.h>
 #include <toml++/toml.h>
 
 #include <fstream>
@@ -33,10 +33,12 @@ class QuietContext : public vita::Context {
   void call(std::string_view, vita::Message, std::chrono::milliseconds, vita::ReplyHandler) override {}
   vita::CallResult call_sync(std::string_view, vita::Message, std::chrono::milliseconds) override { return {}; }
   void request_stop(std::string) override {}
+  std::string logged() const { return log_text_.str(); }
 
  private:
   std::string id_ = "language";
-  spdlog::logger logger_{"language", std::make_shared<spdlog::sinks::null_sink_mt>()};
+  std::ostringstream log_text_;  // what the plugin logged, for the tests that read it
+  spdlog::logger logger_{"language", std::make_shared<spdlog::sinks::ostream_sink_mt>(log_text_)};
 };
 
 // Loaded once for the whole program: an exception thrown by the plugin (a ConfigError from
@@ -72,6 +74,7 @@ class Language {
                      {"coachee", coachee}, {"coachee_text", text}, {"history", json::array()}, {"seed", 17}});
   }
 
+  std::string logged() const { return ctx_.logged(); }
   std::string error_of(json fields) {
     try {
       generate(std::move(fields));
@@ -253,6 +256,50 @@ TEST_CASE("summaries turn the coachee's first person into the second person", "[
     CHECK_THAT(u.text, Contains(turned));
     CHECK(u.meta.at("kind") == "summarise");
   }
+}
+
+TEST_CASE("a pasted answer is read up to max_answer_bytes, with a warning, and made into the same line as that part",
+          "[language][long]") {
+  // A megabyte of sentences, with a salient clause only past the bound: the summary cannot
+  // come from there, and the line is the one the first 16 KB give.
+  std::string pasted;
+  while (pasted.size() < 1024 * 1024) pasted += "We walked along the old harbour and then had tea. ";
+  pasted += "I finally finished the enormous painting of my grandmother's garden.";
+  for (const char* action : {"summarise", "follow_up", "new_episode", "repair"}) {
+    INFO(action);
+    Language lang, reference;
+    const auto u = lang.say(action, pasted);
+    REQUIRE(u.meta.contains("answer_read"));
+    const std::size_t read = u.meta["answer_read"]["bytes"].get<std::size_t>();
+    CHECK(u.meta["answer_read"]["of"] == pasted.size());
+    CHECK(read <= 16 * 1024);
+    CHECK(read > 15 * 1024);
+    CHECK(pasted[read] == ' ');  // cut between words
+    const auto expected = reference.say(action, pasted.substr(0, read));
+    CHECK(u.text == expected.text);
+    CHECK_FALSE(expected.meta.contains("answer_read"));
+    CHECK_THAT(lang.logged(), Contains(std::to_string(pasted.size())) && Contains("max_answer_bytes") &&
+                                  Contains("record keeps it whole"));
+    CHECK(reference.logged().find("max_answer_bytes") == std::string::npos);
+  }
+  // 0 reads all of it: the summary may come from the end.
+  Language whole(json{{"max_answer_bytes", 0}});
+  const auto u = whole.say("summarise", pasted);
+  CHECK_FALSE(u.meta.contains("answer_read"));
+  CHECK_THAT(u.meta["clause"].get<std::string>(), Contains("painting"));
+}
+
+TEST_CASE("a pasted text with no space is cut without splitting a character", "[language][long]") {
+  // Two-byte letters past the bound: the cut falls inside none of them.
+  std::string letters;
+  for (int i = 0; i < 9000; ++i) letters += "\xC3\xA9";  // e acute
+  Language lang;
+  const auto u = lang.say("summarise", letters);
+  REQUIRE(u.meta.contains("answer_read"));
+  const std::size_t read = u.meta["answer_read"]["bytes"].get<std::size_t>();
+  CHECK(read % 2 == 0);
+  CHECK(read <= 16 * 1024);
+  CHECK(read >= 16 * 1024 - 1);
 }
 
 TEST_CASE("a summary keeps the salient clause of a long answer", "[language]") {

@@ -7,6 +7,7 @@
 #include "text.hpp"
 
 #include <vita/vita.hpp>
+#include <vita_exercise/answer.hpp>
 #include <vita_exercise/exercise.hpp>
 
 #include <dlfcn.h>
@@ -123,6 +124,11 @@ class TemplateLanguage final : public vita::Node {
     c.param("max_summary_words", vita::ParamType::integer, "Longest clause a summary repeats")
         .def(18)
         .range(5, 60);
+    c.param("max_answer_bytes", vita::ParamType::integer,
+            "How much of the coachee's answer a line is made from (a pasted text beyond it is read up to here, "
+            "with a warning; the session record keeps it whole); 0 reads all of it")
+        .def(static_cast<std::int64_t>(vita::exercise::kMaxAnswerBytes))
+        .at_least(0);
     c.param("acknowledge", vita::ParamType::boolean,
             "Start summaries, follow-ups and new-episode prompts with an acknowledgement fitting the answer's valence")
         .def(true);
@@ -157,6 +163,7 @@ class TemplateLanguage final : public vita::Node {
     seed_ = p.get<std::int64_t>("seed");
     max_words_ = p.get<std::size_t>("max_summary_words");
     acknowledge_ = p.get<bool>("acknowledge");
+    max_answer_bytes_ = p.get<std::size_t>("max_answer_bytes");
   }
 
   void start(vita::Context& ctx) override {
@@ -164,7 +171,7 @@ class TemplateLanguage final : public vita::Node {
                    lexicon_path_.string(), lexicon_.size());
   }
 
-  vita::Message on_request(vita::Context&, std::string_view service, const vita::Message& request) override {
+  vita::Message on_request(vita::Context& ctx, std::string_view service, const vita::Message& request) override {
     const auto t0 = std::chrono::steady_clock::now();
     if (service != "generate") throw std::runtime_error("unknown service '" + std::string(service) + "'");
     const nlohmann::json& request_body = request.body.json();
@@ -175,7 +182,15 @@ class TemplateLanguage final : public vita::Node {
       throw std::runtime_error("generate: a record request carries its values in body.fields, got body keys: " +
                                joined(keys));
     }
-    const Request r = parse(vita::msg::Record::from_message(request).fields);
+    Request r = parse(vita::msg::Record::from_message(request).fields);
+    // A summary of a few words and the sentiment of its acknowledgement need the start of a
+    // pasted text, not all of it: reading a megabyte took a second.
+    const std::size_t answer_length = r.coachee_text.size();
+    r.coachee_text.resize(vita::exercise::answer_prefix(r.coachee_text, max_answer_bytes_));
+    if (r.coachee_text.size() < answer_length)
+      ctx.log().warn("{}", vita::exercise::answer_cut_warning(r.action + " for turn " + std::to_string(r.turn),
+                                                              r.coachee_text.size(), answer_length,
+                                                              "max_answer_bytes"));
 
     auto ex_it = exercises_.find(r.exercise);
     if (ex_it == exercises_.end()) {
@@ -195,6 +210,8 @@ class TemplateLanguage final : public vita::Node {
 
     const auto sentiment = lexicon_.score(r.coachee_text);
     nlohmann::json meta = {{"backend", "template"}, {"kind", r.action}, {"exercise", ex.id}};
+    if (r.coachee_text.size() < answer_length)
+      meta["answer_read"] = {{"bytes", r.coachee_text.size()}, {"of", answer_length}};
     meta["sentiment"] = {{"score", sentiment.score},     {"mean", sentiment.mean},
                          {"comparative", sentiment.comparative}, {"scored", sentiment.scored},
                          {"valence", sentiment.valence()}, {"sign", sentiment.sign()}};
@@ -375,6 +392,7 @@ class TemplateLanguage final : public vita::Node {
   vita_template::Lexicon lexicon_;
   std::int64_t seed_ = 0;
   std::size_t max_words_ = 18;
+  std::size_t max_answer_bytes_ = vita::exercise::kMaxAnswerBytes;
   bool acknowledge_ = true;
   std::map<std::string, Session> sessions_;
 };
