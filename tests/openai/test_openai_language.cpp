@@ -129,6 +129,50 @@ TEST_CASE("language.openai says the coachee's latest answer once and honours the
   CHECK(body["messages"][2]["content"] == "Can you please summarise what the Human has just shared?");
 }
 
+TEST_CASE("language.openai puts at most max_answer_bytes of a pasted answer in the prompt, with a warning",
+          "[openai][language][long]") {
+  FakeOpenAiServer server;
+  EnvVar key(kKeyVar, kKey);
+  PluginNode n("language.openai", params_for(server));
+  RecordingContext ctx;
+  std::string pasted, earlier;
+  while (pasted.size() < 1024 * 1024) pasted += "We walked along the old harbour and then had tea. ";
+  while (earlier.size() < 300 * 1024) earlier += "My sister called me on Sunday. ";
+  json request = generate_request("summarise");
+  request["coachee_text"] = pasted;
+  request["history"][1]["text"] = earlier;
+  request["history"].push_back({{"role", "coachee"}, {"text", pasted}});
+  generate(n, ctx, request);
+  REQUIRE_FALSE(server.requests().empty());
+  const json body = server.requests().back().json();
+  // The system context, three history entries, the answer once (it ends the history), the prompt.
+  REQUIRE(body["messages"].size() == 6);
+  const auto& m = body["messages"];
+  CHECK(m[1]["content"] == "What are you grateful for this week?");
+  for (std::size_t i : {2, 4}) {
+    const std::string sent = m[i]["content"];
+    const std::string& whole = i == 2 ? earlier : pasted;
+    CHECK(sent.size() <= 16 * 1024);
+    CHECK(sent.size() > 15 * 1024);
+    CHECK(whole.compare(0, sent.size(), sent) == 0);
+    CHECK(whole[sent.size()] == ' ');
+  }
+  CHECK(m[5]["content"] == "Can you please summarise what the Human has just shared?");
+  const std::string logs = ctx.logs();
+  CHECK_THAT(logs, Catch::Contains(std::to_string(pasted.size())) && Catch::Contains("max_answer_bytes") &&
+                       Catch::Contains("3 texts of the prompt"));
+
+  // 0 sends the answer whole.
+  FakeOpenAiServer open_server;
+  PluginNode whole("language.openai", params_for(open_server, {{"max_answer_bytes", 0}}));
+  RecordingContext quiet;
+  json small = generate_request("summarise");
+  small["coachee_text"] = earlier;
+  generate(whole, quiet, small);
+  CHECK(open_server.requests().back().json()["messages"][4]["content"] == earlier);
+  CHECK(quiet.logs().find("max_answer_bytes") == std::string::npos);
+}
+
 TEST_CASE("language.openai assembles a stream cut at arbitrary bytes and publishes each sentence in order",
           "[openai][language][stream]") {
   FakeOpenAiServer server;

@@ -8,6 +8,7 @@
 // sentence. Whatever goes wrong (deadline, HTTP status, network, malformed reply) the caller
 // still gets a line: the fallback back-end's or a scripted one, marked as such.
 #include <vita/vita.hpp>
+#include <vita_exercise/answer.hpp>
 #include <vita_exercise/exercise.hpp>
 #include <vita_openai/api.hpp>
 #include <vita_openai/endpoint_params.hpp>
@@ -145,6 +146,11 @@ class OpenAiLanguage final : public vita::Node {
     c.param("max_history", vita::ParamType::integer, "Most recent history entries sent; 0 sends the whole dialogue")
         .def(0)
         .at_least(0);
+    c.param("max_answer_bytes", vita::ParamType::integer,
+            "Longest answer (and history entry) put in the prompt: a pasted text is cut there, with a warning, "
+            "so that it costs neither its length in tokens nor a refused request; 0 sends all of it")
+        .def(static_cast<std::int64_t>(exf::kMaxAnswerBytes))
+        .at_least(0);
     c.param("fallback_timeout_ms", vita::ParamType::integer, "Deadline of the fallback service call")
         .def(1000)
         .range(10, 60000);
@@ -170,6 +176,7 @@ class OpenAiLanguage final : public vita::Node {
     fallback_timeout_ = std::chrono::milliseconds(p.get<long long>("fallback_timeout_ms"));
     scripted_new_episode_ = p.get<std::string>("new_episode") == "scripted";
     max_history_ = p.get<std::size_t>("max_history");
+    max_answer_bytes_ = p.get<std::size_t>("max_answer_bytes");
     fallback_summarise_ = p.get<std::string>("fallback_summarise");
     fallback_follow_up_ = p.get<std::string>("fallback_follow_up");
     const std::string dir = p.get<std::string>("exercises_dir");
@@ -192,7 +199,8 @@ class OpenAiLanguage final : public vita::Node {
   vita::Message on_request(vita::Context& ctx, std::string_view service, const vita::Message& request) override {
     if (service != "generate") throw std::runtime_error("language.openai offers only 'generate'");
     const auto t0 = std::chrono::steady_clock::now();
-    const Request r = parse_request(request);
+    Request r = parse_request(request);
+    bound_answers(ctx, r);
     const exf::Exercise& ex = exercise(r.exercise);
     ++request_count_;
     sentence_index_ = 0;
@@ -246,6 +254,23 @@ class OpenAiLanguage final : public vita::Node {
 
   std::string fill(const std::string& line, const Request& r, const exf::Exercise& ex) const {
     return exf::fill_placeholders(line, r.name, exf::next_exercise_name(exercises_, ex.id, r.next_exercise));
+  }
+
+  // The answer and every history entry cut to max_answer_bytes; the same cut of the same text
+  // keeps the latest answer recognisable in the history (messages() says it once).
+  void bound_answers(vita::Context& ctx, Request& r) const {
+    std::size_t cut = 0;
+    auto bound = [&](std::string& text) {
+      const std::size_t length = text.size();
+      text.resize(exf::answer_prefix(text, max_answer_bytes_));
+      if (text.size() == length) return;
+      if (cut++ == 0)
+        ctx.log().warn("{}", exf::answer_cut_warning(r.action + " for turn " + std::to_string(r.turn), text.size(),
+                                                     length, "max_answer_bytes"));
+    };
+    bound(r.coachee_text);
+    for (auto& entry : r.history) bound(entry.second);
+    if (cut > 1) ctx.log().warn("{} for turn {}: {} texts of the prompt cut to max_answer_bytes", r.action, r.turn, cut);
   }
 
   std::vector<oa::ChatMessage> messages(const Request& r, const exf::Exercise& ex) const {
@@ -427,6 +452,7 @@ class OpenAiLanguage final : public vita::Node {
   bool send_seed_ = false;
   bool scripted_new_episode_ = false;
   std::size_t max_history_ = 0;
+  std::size_t max_answer_bytes_ = exf::kMaxAnswerBytes;
   std::chrono::milliseconds timeout_{8000};
   std::chrono::milliseconds fallback_timeout_{1000};
   std::string fallback_summarise_, fallback_follow_up_;
