@@ -74,13 +74,18 @@ class ConsoleInput final : public vita::Node {
         finish(ctx, n < 0 ? std::string("read failed: ") + std::strerror(errno) : "end of input");
         return;
       }
+      // Only the new bytes are searched for the end of a line: searching a pasted line of
+      // megabytes from its start again after each read of 4 KB cost its length squared.
+      std::size_t from = pending_.size();
       pending_.append(buf, static_cast<std::size_t>(n));
-      for (std::size_t nl; (nl = pending_.find('\n')) != std::string::npos;) {
-        std::string line = pending_.substr(0, nl);
-        pending_.erase(0, nl + 1);
+      std::size_t begin = 0;
+      for (std::size_t nl; (nl = pending_.find('\n', from)) != std::string::npos; from = begin) {
+        std::string line = pending_.substr(begin, nl - begin);
+        begin = nl + 1;
         if (!line.empty() && line.back() == '\r') line.pop_back();
         emit(ctx, line);
       }
+      pending_.erase(0, begin);
     }
   }
 
