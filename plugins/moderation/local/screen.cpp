@@ -966,8 +966,19 @@ Result Screen::check(std::string_view text) const {
   // mark when it does.
   std::vector<std::size_t> set_seen(word_set_count_, 0);
   std::size_t sentence_mark = 0;
+  // A pattern with a required element none of whose words is in the sentence cannot match;
+  // that is decided once per pattern and sentence (`decided` holds the sentence's mark).
+  std::vector<std::size_t> decided(pattern_refs_.size(), 0);
+  std::vector<char> can_match(pattern_refs_.size(), 0);
   auto may_start = [&](const std::vector<std::size_t>& ids, std::size_t pos) {
     for (std::size_t id : ids) {
+      if (decided[id] != sentence_mark) {
+        decided[id] = sentence_mark;
+        const auto& required = pattern_refs_[id].required;
+        can_match[id] = std::all_of(required.begin(), required.end(),
+                                    [&](std::size_t set) { return set_seen[set] == sentence_mark; });
+      }
+      if (!can_match[id]) continue;
       auto& at = starts[id];
       if (at.empty()) touched.push_back(id);
       if (at.empty() || at.back() != pos) at.push_back(pos);
@@ -978,31 +989,17 @@ Result Screen::check(std::string_view text) const {
     for (std::size_t id : touched) starts[id].clear();
     touched.clear();
     ++sentence_mark;
+    for (const Token& t : s) {
+      if (t.lemma_id >= 0)
+        for (std::size_t set : sets_by_lemma_[static_cast<std::size_t>(t.lemma_id)]) set_seen[set] = sentence_mark;
+      if (t.surface_id >= 0)
+        for (std::size_t set : sets_by_surface_[static_cast<std::size_t>(t.surface_id)]) set_seen[set] = sentence_mark;
+    }
     for (std::size_t pos = 0; pos < s.size(); ++pos) {
-      if (s[pos].lemma_id >= 0) {
-        const auto w = static_cast<std::size_t>(s[pos].lemma_id);
-        for (std::size_t set : sets_by_lemma_[w]) set_seen[set] = sentence_mark;
-        may_start(starts_by_lemma_[w], pos);
-      }
-      if (s[pos].surface_id >= 0) {
-        const auto w = static_cast<std::size_t>(s[pos].surface_id);
-        for (std::size_t set : sets_by_surface_[w]) set_seen[set] = sentence_mark;
-        may_start(starts_by_surface_[w], pos);
-      }
+      if (s[pos].lemma_id >= 0) may_start(starts_by_lemma_[static_cast<std::size_t>(s[pos].lemma_id)], pos);
+      if (s[pos].surface_id >= 0) may_start(starts_by_surface_[static_cast<std::size_t>(s[pos].surface_id)], pos);
       may_start(starts_anywhere_, pos);
     }
-    // A pattern with a required element none of whose words is here cannot match.
-    auto viable = [&](const PatternRef& ref) {
-      return std::all_of(ref.required.begin(), ref.required.end(),
-                         [&](std::size_t set) { return set_seen[set] == sentence_mark; });
-    };
-    touched.erase(std::remove_if(touched.begin(), touched.end(),
-                                 [&](std::size_t id) {
-                                   if (viable(pattern_refs_[id])) return false;
-                                   starts[id].clear();
-                                   return true;
-                                 }),
-                  touched.end());
     // Rule order, as without the index (ties between equal matches go to the first found).
     std::sort(touched.begin(), touched.end());
 
