@@ -632,10 +632,10 @@ void Screen::compile(const Options& options) {
   by_skeleton_.clear();
   for (const auto& w : known_)
     if (w.size() >= kMinTypoLength) by_skeleton_.emplace(skeleton(w), w);
-  // lemma() reaches a rule word from an irregular form, or from a form at most three letters
-  // longer ("-ing" stripped).
+  // lemma() reaches a rule word from an irregular form, or from a form at most four letters
+  // longer ("-ing" stripped and a doubled consonant made single: hitting, hit).
   max_respelled_length_ = 0;
-  for (const auto& w : known_) max_respelled_length_ = std::max(max_respelled_length_, w.size() + 3);
+  for (const auto& w : known_) max_respelled_length_ = std::max(max_respelled_length_, w.size() + 4);
   for (const auto& [form, base] : lemmas_) max_respelled_length_ = std::max(max_respelled_length_, form.size());
   compiled_ = true;
 }
