@@ -112,7 +112,14 @@ struct Token {
 };
 using Sentence = std::vector<Token>;
 
+// Moved, never copied: a copy's tokens would still view the original's words.
 struct Normalised {
+  Normalised() = default;
+  Normalised(Normalised&&) = default;
+  Normalised& operator=(Normalised&&) = default;
+  Normalised(const Normalised&) = delete;
+  Normalised& operator=(const Normalised&) = delete;
+
   std::vector<Sentence> sentences;
   std::deque<std::string> words;  // what the tokens' surface forms view (a deque never moves them)
 };
