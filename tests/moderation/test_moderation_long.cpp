@@ -3,7 +3,8 @@
 // sentences, one sentence with no end, one word with no space, a run of possessives or of
 // "'s"). A typed session screens each answer whole against the tree's 5 s deadline, so these
 // shapes once cost seconds (every pattern tried at every word) or far more (a quadratic
-// respelling of one long word, a recursion per "'s" that overflowed the stack).
+// respelling of one long word, a run of possessives erased one by one, a recursion per "'s"
+// that copied the rest of the word each time: minutes).
 #include "moderation_support.hpp"
 
 #include <catch2/catch.hpp>
