@@ -45,7 +45,7 @@ TEST_CASE("where names a file, a line and a column, leaving out what is not know
   CHECK(tr::where("b.toml", t.get("y")->source()) == "b.toml:2:7");
 }
 
-TEST_CASE("nesting up to the limit parses; one level more is refused at its line and column", "[toml_read]") {
+TEST_CASE("nesting up to the limit parses, one level more is refused at its line and column", "[toml_read]") {
   // The value lies in kMaxNesting tables: the key's parts but its last.
   const auto ok = tr::parse_text("# fine\n" + keys(tr::kMaxNesting + 1) + " = 1\n", "ok.toml");
   CHECK(ok.size() == 1);
