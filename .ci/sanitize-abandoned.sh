@@ -2,8 +2,8 @@
 # Issue 15, part 2, under ASan and UBSan: `vita simulate` (one job, then --jobs 2) with a robot
 # that misses the stop deadline must not crash, and must name the node it abandoned. Builds
 # only what that needs into its own folder (BUILD_DIR, default build-asan), after
-# `.ci/dev.sh` has installed the packages. Not yet called by .ci/run: its cold build took 15 min
-# wall (28 min of CPU) from a fresh clone on 2 quiet cores, which CI's 90 minutes can take.
+# `.ci/dev.sh` has installed the packages. .ci/run calls it after the test suite; its cold build
+# took 15 min wall (28 min of CPU) from a fresh clone on 2 quiet cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build_dir=${BUILD_DIR:-build-asan}
