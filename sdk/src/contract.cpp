@@ -10,6 +10,7 @@ namespace {
 constexpr std::pair<Kind, std::string_view> kKinds[] = {
     {Kind::sensor, "sensor"},     {Kind::detector, "detector"}, {Kind::policy, "policy"},
     {Kind::language, "language"}, {Kind::actuator, "actuator"}, {Kind::utility, "utility"},
+    {Kind::moderation, "moderation"},
 };
 
 template <typename List>

@@ -2,6 +2,7 @@
 // thresholds, negation, lab rule files and their errors.
 #include "moderation_support.hpp"
 
+#include <vita_test/process.hpp>
 #include <vita_test/temp_dir.hpp>
 
 #include <catch2/catch.hpp>
@@ -297,4 +298,14 @@ TEST_CASE("normalisation: contractions, typographic apostrophes, inflections and
   CHECK(m.check("I will. Kill him is what the villain said.")["categories"]["violence"].get<double>() < 0.5);
   // An ellipsis is a pause, not a sentence end.
   CHECK(m.check("I'm going to... kill him.")["flagged"] == true);
+}
+
+TEST_CASE("moderation plugins declare the moderation kind, not detector", "[moderation][contract]") {
+  CHECK(vita::test::moderation_library()->contract().kind == vita::Kind::moderation);
+  CHECK(vita::to_string(vita::Kind::moderation) == "moderation");
+  CHECK(vita::kind_from_string("moderation") == vita::Kind::moderation);
+  // `vita plugins` shows the kind in brackets; moderation.openai is listed the same way.
+  const auto listed = vita::test::run_command(vita::test::shell_quote(VITA_EXE) + " plugins");
+  CHECK_THAT(listed.out, Catch::Contains("moderation.local  [moderation]"));
+  CHECK_THAT(listed.out, Catch::Contains("moderation.openai  [moderation]"));
 }

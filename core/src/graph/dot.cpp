@@ -25,6 +25,7 @@ const char* colour(Kind kind) {
     case Kind::language: return "#efe0f5";
     case Kind::actuator: return "#f8dada";
     case Kind::utility: return "#eeeeee";
+    case Kind::moderation: return "#fff3c4";
   }
   return "#ffffff";
 }

@@ -22,7 +22,7 @@ constexpr const char* kBuiltinName = "rules.toml (built into moderation.local)";
 class LocalModeration final : public vita::Node {
  public:
   static vita::Contract contract() {
-    vita::Contract c("moderation.local", vita::Kind::detector,
+    vita::Contract c("moderation.local", vita::Kind::moderation,
                      "Offline, deterministic safety screen: weighted patterns for self-harm, violence, "
                      "sexual content and harassment/hate");
     c.version = "0.1.0";

@@ -25,7 +25,7 @@ constexpr std::array<const char*, 4> kCategories = {"self_harm", "violence", "se
 class OpenAiModeration final : public vita::Node {
  public:
   static vita::Contract contract() {
-    vita::Contract c("moderation.openai", vita::Kind::detector,
+    vita::Contract c("moderation.openai", vita::Kind::moderation,
                      "Safety check of a text through an OpenAI-compatible /moderations API; fails closed");
     c.offer("check", "text", "record",
             "{flagged, categories: {self_harm, violence, sexual, harassment_hate}, backend, error, latency_ms}");

@@ -12,7 +12,8 @@
 // 2: Message::body is a vita::Body (MessagePack bytes, JSON on request), not a nlohmann::json.
 // 3: Context::stop_reason(); ServiceSpec gains `accepts` and `returns` (FieldValues): the
 //    values of one request field a service serves, and of one reply field it can return.
-#define VITA_ABI_VERSION 3u
+// 4: Context::stop_token(); Params carries data_dir(); Kind::moderation.
+#define VITA_ABI_VERSION 4u
 #define VITA_PLUGIN_MAGIC 0x41544956u  // "VITA" little-endian
 #define VITA_ENTRY_SYMBOL "vita_plugin_entry"
 #define VITA_SDK_VERSION "0.1.0"

@@ -5,6 +5,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <filesystem>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -13,7 +14,9 @@
 
 namespace vita {
 
-enum class Kind { sensor, detector, policy, language, actuator, utility };
+// moderation: a safety screen that answers whether a line may be said (moderation.local,
+// moderation.openai); it was listed as a detector before ABI 4.
+enum class Kind { sensor, detector, policy, language, actuator, utility, moderation };
 
 std::string_view to_string(Kind kind);
 std::optional<Kind> kind_from_string(std::string_view name);
@@ -172,11 +175,17 @@ std::string range_text(const ParamSpec& spec);
 class Params {
  public:
   Params() = default;
-  explicit Params(nlohmann::json values) : values_(std::move(values)) {}
+  explicit Params(nlohmann::json values, std::filesystem::path data_dir = {})
+      : values_(std::move(values)), data_dir_(std::move(data_dir)) {}
 
   bool has(std::string_view key) const { return values_.contains(std::string(key)); }
   const nlohmann::json& raw() const { return values_; }
   const nlohmann::json& at(std::string_view key) const;
+  // This plugin's installed data folder, <prefix>/share/vita/<plugin name>/ beside the
+  // lib/vita/plugins/ it was loaded from (the build tree has the same layout), as OBS gives a
+  // module its data path. The host sets it; it is empty where there is none (a Params made by
+  // hand), and the folder need not exist for a plugin that installs no data.
+  const std::filesystem::path& data_dir() const { return data_dir_; }
 
   template <typename T>
   T get(std::string_view key) const {
@@ -189,6 +198,7 @@ class Params {
 
  private:
   nlohmann::json values_ = nlohmann::json::object();
+  std::filesystem::path data_dir_;
 };
 
 }  // namespace vita

@@ -11,6 +11,7 @@
 #include <chrono>
 #include <functional>
 #include <memory>
+#include <stop_token>
 #include <string>
 #include <string_view>
 
@@ -64,6 +65,12 @@ class Context {
   // Why the pipeline is stopping, for a node's stop() to record: "stop requested: <node>:
   // <reason>", "tree failed: ...", "signal: SIGINT", "node failed: ...". Empty while it runs.
   virtual std::string stop_reason() const { return {}; }
+  // Set once the pipeline begins to stop, before any node's stop() is called. A node blocked in
+  // a call of its own (an HTTP request to a robot, a model load) polls stopping() or hands the
+  // token on (a std::stop_callback, libcurl's progress callback) so that the call ends cleanly
+  // at Ctrl-C instead of being abandoned at the stop deadline. The default token never stops.
+  virtual std::stop_token stop_token() const { return {}; }
+  bool stopping() const { return stop_token().stop_requested(); }
 };
 
 // One message delivered to an input port.
