@@ -1,7 +1,26 @@
-# Every plugins/<kind>/<name>/ with a CMakeLists.txt is one plugin.
+# plugins/support/<lib>/: the static libraries that several plugins (and the tests, the bench
+# and the tools) share. They come first, one by one, each after the libraries it links, so
+# that every plugin below finds its libraries already defined. None of them is a plugin.
+add_subdirectory(support/audio)
+add_subdirectory(support/exercise)
+add_subdirectory(support/openai)
+add_subdirectory(support/face_net)
+add_subdirectory(support/vision)     # links vita_face_net
+
+# A support folder left out of the list above would be silently missing.
+get_property(support_added DIRECTORY PROPERTY SUBDIRECTORIES)
+file(GLOB support_dirs LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/support/*)
+foreach(dir ${support_dirs})
+  if(EXISTS ${dir}/CMakeLists.txt AND NOT dir IN_LIST support_added)
+    message(FATAL_ERROR "${dir} is not added in ${CMAKE_CURRENT_LIST_FILE}: add it among the support libraries")
+  endif()
+endforeach()
+
+# Every other plugins/<kind>/<name>/ with a CMakeLists.txt is one plugin. A plugin links only
+# the SDK and libraries of support/, never another plugin's folder (tests/layout checks it).
 file(GLOB plugin_dirs LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*/*)
 foreach(dir ${plugin_dirs})
-  if(EXISTS ${dir}/CMakeLists.txt)
+  if(EXISTS ${dir}/CMakeLists.txt AND NOT dir MATCHES "/support/[^/]+$")
     add_subdirectory(${dir})
   endif()
 endforeach()

@@ -84,9 +84,9 @@ json box_json(const cv::Rect2d& b) {
   return {{"x", b.x}, {"y", b.y}, {"width", b.width}, {"height", b.height}};
 }
 
-json expressions_json(const vita_face::Expressions& p) {
+json expressions_json(const vita::face_net::Expressions& p) {
   json out = json::object();
-  for (std::size_t k = 0; k < p.size(); ++k) out[std::string(vita_face::kExpressionLabels[k])] = p[k];
+  for (std::size_t k = 0; k < p.size(); ++k) out[std::string(vita::face_net::kExpressionLabels[k])] = p[k];
   return out;
 }
 
@@ -104,12 +104,12 @@ json face_json(const vita_vision::FaceResult& f) {
           {"arousal", f.affect.arousal}};
 }
 
-std::string top_expression(const vita_face::Expressions& p) {
+std::string top_expression(const vita::face_net::Expressions& p) {
   std::size_t best = 0;
   for (std::size_t k = 1; k < p.size(); ++k)
     if (p[k] > p[best]) best = k;
   char text[48];
-  std::snprintf(text, sizeof text, "%s %.2f", std::string(vita_face::kExpressionLabels[best]).c_str(), p[best]);
+  std::snprintf(text, sizeof text, "%s %.2f", std::string(vita::face_net::kExpressionLabels[best]).c_str(), p[best]);
   return text;
 }
 
@@ -123,7 +123,7 @@ void print_image_text(const std::string& file, const cv::Mat& image, const std::
                 vita_vision::kLandmarkCount, f.affect.valence, f.affect.arousal);
     std::printf("    ");
     for (std::size_t k = 0; k < f.expressions.size(); ++k)
-      std::printf("%s%s %.3f", k ? "  " : "", std::string(vita_face::kExpressionLabels[k]).c_str(), f.expressions[k]);
+      std::printf("%s%s %.3f", k ? "  " : "", std::string(vita::face_net::kExpressionLabels[k]).c_str(), f.expressions[k]);
     std::printf("\n    pose yaw %+.1f pitch %+.1f roll %+.1f deg\n", f.pose.ry * kDegrees, f.pose.rx * kDegrees,
                 f.pose.rz * kDegrees);
   }
@@ -134,7 +134,7 @@ void print_image_text(const std::string& file, const cv::Mat& image, const std::
 struct SecondSummary {
   long second = 0;
   int frames = 0, coachee_frames = 0, faces = 0;
-  vita_face::Expressions expressions{};
+  vita::face_net::Expressions expressions{};
   double valence = 0, arousal = 0, yaw = 0, pitch = 0, roll = 0;
 
   void add(const std::vector<vita_vision::FaceResult>& found) {
@@ -154,7 +154,7 @@ struct SecondSummary {
 
   void print(bool as_json) const {
     const double n = coachee_frames > 0 ? coachee_frames : 1;
-    vita_face::Expressions mean{};
+    vita::face_net::Expressions mean{};
     for (std::size_t k = 0; k < mean.size(); ++k) mean[k] = expressions[k] / n;
     if (as_json) {
       json line = {{"second", second},

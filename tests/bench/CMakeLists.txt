@@ -15,7 +15,7 @@ target_link_libraries(vita_bench PRIVATE vita_core vita_audio vita_speech_featur
 # demo photos (OpenCV decodes them).
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 # Section `vision`: the whole face chain (vita_vision: dlib detection and landmarks, the net).
-target_link_libraries(vita_bench PRIVATE vita_face_expression_net vita_face_chain ${OpenCV_LIBS})
+target_link_libraries(vita_bench PRIVATE vita_face_net vita_face_chain ${OpenCV_LIBS})
 target_include_directories(vita_bench SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_compile_definitions(vita_bench PRIVATE VITA_FACE_API_DIR="${VITA_FACE_API_DIR}")
 # The action section: dlib's landmarks of those photos into detector.face_action's estimator

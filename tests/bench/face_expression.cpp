@@ -4,7 +4,7 @@
 // and that thread's CPU time per crop; preprocessing alone as a second row.
 #include "bench.hpp"
 
-#include "vita_face/expression_net.hpp"
+#include "vita_face_net/expression_net.hpp"
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -24,15 +24,15 @@ struct Box {
 };
 constexpr Box kBoxes[] = {{1476, 199, 203, 241}, {414, 355, 177, 240}, {838, 421, 186, 228}, {1530, 260, 90, 101}};
 
-std::vector<vita_face::RgbImage> load_crops(const fs::path& face_api_dir) {
+std::vector<vita::face_net::RgbImage> load_crops(const fs::path& face_api_dir) {
   const auto file = face_api_dir / "demo" / "sample1.jpg";
   const cv::Mat bgr = cv::imread(file.string(), cv::IMREAD_COLOR);
   if (bgr.empty()) throw std::runtime_error(file.string() + ": cannot read (run npm ci in plugins/detector/face_expression)");
-  std::vector<vita_face::RgbImage> crops;
+  std::vector<vita::face_net::RgbImage> crops;
   for (const Box& b : kBoxes) {
     cv::Mat rgb;
     cv::cvtColor(bgr(cv::Rect(b.x, b.y, b.width, b.height)), rgb, cv::COLOR_BGR2RGB);
-    vita_face::RgbImage im;
+    vita::face_net::RgbImage im;
     im.width = rgb.cols;
     im.height = rgb.rows;
     for (int y = 0; y < rgb.rows; ++y)
@@ -46,7 +46,7 @@ std::vector<vita_face::RgbImage> load_crops(const fs::path& face_api_dir) {
 
 nlohmann::json run_face_expression(const Settings& settings) {
   const fs::path face_api = VITA_FACE_API_DIR;
-  auto net = vita_face::ExpressionNet::load(face_api / "model");
+  auto net = vita::face_net::ExpressionNet::load(face_api / "model");
   const auto crops = load_crops(face_api);
   const int warmup = settings.quick ? 3 : 20;
   const int runs = settings.quick ? 20 : 400;
@@ -67,7 +67,7 @@ nlohmann::json run_face_expression(const Settings& settings) {
     wall_us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
     cpu_us.push_back(c1 - c0);
     const auto p0 = std::chrono::steady_clock::now();
-    sink = sink + vita_face::preprocess(crop)[0];
+    sink = sink + vita::face_net::preprocess(crop)[0];
     pre_us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - p0).count());
   }
   const Stats wall = summarize(wall_us), cpu = summarize(cpu_us), pre = summarize(pre_us);
@@ -83,7 +83,7 @@ nlohmann::json run_face_expression(const Settings& settings) {
   std::fflush(stdout);
   return {{"runs", wall.n},
           {"crops", crops.size()},
-          {"input_side", vita_face::kInputSide},
+          {"input_side", vita::face_net::kInputSide},
           {"per_crop_wall", to_json(wall)},
           {"per_crop_thread_cpu", to_json(cpu)},
           {"preprocess_wall", to_json(pre)}};

@@ -2,7 +2,7 @@
 // photos it ships (demo/sample1-6.jpg) with fixed boxes.
 #pragma once
 
-#include "vita_face/expression_net.hpp"
+#include "vita_face_net/expression_net.hpp"
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -54,8 +54,8 @@ inline cv::Mat crop_mat(const SampleCrop& c) {
   return rgb;
 }
 
-inline vita_face::RgbImage to_rgb_image(const cv::Mat& rgb) {
-  vita_face::RgbImage im;
+inline vita::face_net::RgbImage to_rgb_image(const cv::Mat& rgb) {
+  vita::face_net::RgbImage im;
   im.width = rgb.cols;
   im.height = rgb.rows;
   im.pixels.reserve(static_cast<std::size_t>(rgb.cols) * rgb.rows * 3);
@@ -66,7 +66,7 @@ inline vita_face::RgbImage to_rgb_image(const cv::Mat& rgb) {
   return im;
 }
 
-inline vita_face::RgbImage crop(const SampleCrop& c) { return to_rgb_image(crop_mat(c)); }
+inline vita::face_net::RgbImage crop(const SampleCrop& c) { return to_rgb_image(crop_mat(c)); }
 
 // Binary PPM (P6), the format the Node reference reads.
 inline void write_ppm(const std::filesystem::path& file, const cv::Mat& rgb) {

@@ -6,9 +6,9 @@
 // outputs.
 #include "face_test_support.hpp"
 
-#include "vita_face/conv_kernels.hpp"
-#include "vita_face/conv_ops.hpp"
-#include "vita_face/ssd_mobilenet.hpp"
+#include "vita_face_net/conv_kernels.hpp"
+#include "vita_face_net/conv_ops.hpp"
+#include "vita_face_net/ssd_mobilenet.hpp"
 
 #include <catch2/catch.hpp>
 
@@ -20,20 +20,20 @@
 
 namespace {
 
-using vita_face::kernels::Isa;
+using vita::face_net::kernels::Isa;
 
 // The kernel sets this machine can run.
 std::vector<Isa> runnable_isas() {
   std::vector<Isa> isas;
   for (Isa isa : {Isa::generic, Isa::avx2_fma, Isa::avx512})
-    if (isa <= vita_face::kernels::detected_isa()) isas.push_back(isa);
+    if (isa <= vita::face_net::kernels::detected_isa()) isas.push_back(isa);
   return isas;
 }
 
 // Puts the kernel choice back as the other tests expect it (the detected one).
 struct IsaGuard {
-  explicit IsaGuard(Isa isa) { vita_face::kernels::set_active_isa(isa); }
-  ~IsaGuard() { vita_face::kernels::set_active_isa(vita_face::kernels::detected_isa()); }
+  explicit IsaGuard(Isa isa) { vita::face_net::kernels::set_active_isa(isa); }
+  ~IsaGuard() { vita::face_net::kernels::set_active_isa(vita::face_net::kernels::detected_isa()); }
   IsaGuard(const IsaGuard&) = delete;
   IsaGuard& operator=(const IsaGuard&) = delete;
 };
@@ -58,8 +58,8 @@ struct Reference {
 
 Reference reference_depthwise(const std::vector<float>& in, int h, int w, int c, const std::vector<float>& filter,
                               int stride) {
-  const int oh = vita_face::same_out(h, stride), ow = vita_face::same_out(w, stride);
-  const int pad_y = vita_face::same_pad_before(h, oh, stride, 3), pad_x = vita_face::same_pad_before(w, ow, stride, 3);
+  const int oh = vita::face_net::same_out(h, stride), ow = vita::face_net::same_out(w, stride);
+  const int pad_y = vita::face_net::same_pad_before(h, oh, stride, 3), pad_x = vita::face_net::same_pad_before(w, ow, stride, 3);
   Reference r;
   for (int oy = 0; oy < oh; ++oy)
     for (int ox = 0; ox < ow; ++ox)
@@ -125,13 +125,13 @@ TEST_CASE("depthwise3x3 matches the scalar definition on every kernel set", "[fa
     std::mt19937 rng(7);
     for (const MapShape& s : kMapShapes)
       for (const int stride : {1, 2}) {
-        INFO(vita_face::kernels::isa_name(isa) << ": " << s.h << "x" << s.w << "x" << s.c << " stride " << stride);
+        INFO(vita::face_net::kernels::isa_name(isa) << ": " << s.h << "x" << s.w << "x" << s.c << " stride " << stride);
         const auto in = random_values(static_cast<std::size_t>(s.h) * s.w * s.c, rng);
         const auto filter = random_values(static_cast<std::size_t>(9) * s.c, rng);
-        const int oh = vita_face::same_out(s.h, stride), ow = vita_face::same_out(s.w, stride);
+        const int oh = vita::face_net::same_out(s.h, stride), ow = vita::face_net::same_out(s.w, stride);
         // Garbage in the output first: the kernel must write every value, not add to it.
         std::vector<float> out(static_cast<std::size_t>(oh) * ow * s.c, 1e6f);
-        vita_face::depthwise3x3(in.data(), s.h, s.w, s.c, filter.data(), stride, out.data());
+        vita::face_net::depthwise3x3(in.data(), s.h, s.w, s.c, filter.data(), stride, out.data());
         check_close(out, reference_depthwise(in, s.h, s.w, s.c, filter, stride));
       }
   }
@@ -152,12 +152,12 @@ TEST_CASE("matmul_bias matches the scalar definition on every kernel set", "[fac
     IsaGuard guard(isa);
     std::mt19937 rng(11);
     for (const Shape& s : shapes) {
-      INFO(vita_face::kernels::isa_name(isa) << ": " << s.m << "x" << s.k << " times " << s.k << "x" << s.n);
+      INFO(vita::face_net::kernels::isa_name(isa) << ": " << s.m << "x" << s.k << " times " << s.k << "x" << s.n);
       const auto a = random_values(static_cast<std::size_t>(s.m) * s.k, rng);
-      vita_face::Tensor weights{{s.k, s.n}, random_values(static_cast<std::size_t>(s.k) * s.n, rng)};
-      vita_face::Tensor bias{{s.n}, random_values(static_cast<std::size_t>(s.n), rng)};
+      vita::face_net::Tensor weights{{s.k, s.n}, random_values(static_cast<std::size_t>(s.k) * s.n, rng)};
+      vita::face_net::Tensor bias{{s.n}, random_values(static_cast<std::size_t>(s.n), rng)};
       std::vector<float> out(static_cast<std::size_t>(s.m) * s.n, 1e6f);
-      vita_face::matmul_bias(a.data(), s.m, s.k, weights, bias, out.data());
+      vita::face_net::matmul_bias(a.data(), s.m, s.k, weights, bias, out.data());
       check_close(out, reference_matmul_bias(a, s.m, s.k, weights.values, bias.values));
     }
   }
@@ -169,11 +169,11 @@ TEST_CASE("patches3x3 lays out each output pixel's 3x3 window, zeros outside", "
     for (const int stride : {1, 2}) {
       INFO(s.h << "x" << s.w << "x" << s.c << " stride " << stride);
       const auto in = random_values(static_cast<std::size_t>(s.h) * s.w * s.c, rng);
-      const int oh = vita_face::same_out(s.h, stride), ow = vita_face::same_out(s.w, stride);
-      const int pad_y = vita_face::same_pad_before(s.h, oh, stride, 3);
-      const int pad_x = vita_face::same_pad_before(s.w, ow, stride, 3);
+      const int oh = vita::face_net::same_out(s.h, stride), ow = vita::face_net::same_out(s.w, stride);
+      const int pad_y = vita::face_net::same_pad_before(s.h, oh, stride, 3);
+      const int pad_x = vita::face_net::same_pad_before(s.w, ow, stride, 3);
       std::vector<float> rows(5, 1e6f);  // the function sizes it
-      vita_face::patches3x3(in.data(), s.h, s.w, s.c, stride, rows);
+      vita::face_net::patches3x3(in.data(), s.h, s.w, s.c, stride, rows);
       std::vector<float> want;
       for (int oy = 0; oy < oh; ++oy)
         for (int ox = 0; ox < ow; ++ox)
@@ -186,8 +186,8 @@ TEST_CASE("patches3x3 lays out each output pixel's 3x3 window, zeros outside", "
 }
 
 TEST_CASE("the kernel choice: VITA_FACE_KERNELS values and what the CPU allows", "[face][kernels]") {
-  using vita_face::kernels::isa_from_setting;
-  const Isa detected = vita_face::kernels::detected_isa();
+  using vita::face_net::kernels::isa_from_setting;
+  const Isa detected = vita::face_net::kernels::detected_isa();
   CHECK(isa_from_setting("generic") == Isa::generic);
   CHECK(isa_from_setting("auto") == detected);
   CHECK(isa_from_setting("") == detected);
@@ -198,11 +198,11 @@ TEST_CASE("the kernel choice: VITA_FACE_KERNELS values and what the CPU allows",
                                                   Catch::Matchers::Contains("'sse4'"));
   {
     IsaGuard guard(Isa::generic);
-    CHECK(vita_face::kernels::active_isa() == Isa::generic);
+    CHECK(vita::face_net::kernels::active_isa() == Isa::generic);
   }
-  CHECK(vita_face::kernels::active_isa() == detected);
+  CHECK(vita::face_net::kernels::active_isa() == detected);
   if (detected < Isa::avx512)
-    CHECK_THROWS_WITH(vita_face::kernels::set_active_isa(Isa::avx512), Catch::Matchers::Contains("avx512"));
+    CHECK_THROWS_WITH(vita::face_net::kernels::set_active_isa(Isa::avx512), Catch::Matchers::Contains("avx512"));
 }
 
 TEST_CASE("every kernel set gives the networks the generic kernels' outputs", "[face][kernels]") {
@@ -212,17 +212,17 @@ TEST_CASE("every kernel set gives the networks the generic kernels' outputs", "[
     return;
   }
   SECTION("expression probabilities") {
-    auto net = vita_face::ExpressionNet::load(face_test::model_dir());
+    auto net = vita::face_net::ExpressionNet::load(face_test::model_dir());
     for (const auto& crop : face_test::sample_crops()) {
       INFO(face_test::describe(crop));
       const auto image = face_test::crop(crop);
-      vita_face::Expressions generic{};
+      vita::face_net::Expressions generic{};
       {
         IsaGuard guard(Isa::generic);
         generic = net.predict(image);
       }
       for (std::size_t i = 1; i < isas.size(); ++i) {
-        INFO(vita_face::kernels::isa_name(isas[i]));
+        INFO(vita::face_net::kernels::isa_name(isas[i]));
         IsaGuard guard(isas[i]);
         const auto fast = net.predict(image);
         for (std::size_t k = 0; k < generic.size(); ++k) CHECK(std::abs(fast[k] - generic[k]) <= 1e-5);
@@ -230,15 +230,15 @@ TEST_CASE("every kernel set gives the networks the generic kernels' outputs", "[
     }
   }
   SECTION("SSD anchor scores and boxes on a demo photo") {
-    auto net = vita_face::SsdMobilenetV1::load(face_test::model_dir());
-    const auto input = vita_face::ssd_preprocess(face_test::crop({1, 0, 0, 1920, 1280, "other"}));
-    vita_face::SsdMobilenetV1::Output generic;
+    auto net = vita::face_net::SsdMobilenetV1::load(face_test::model_dir());
+    const auto input = vita::face_net::ssd_preprocess(face_test::crop({1, 0, 0, 1920, 1280, "other"}));
+    vita::face_net::SsdMobilenetV1::Output generic;
     {
       IsaGuard guard(Isa::generic);
       generic = net.forward(input);
     }
     for (std::size_t i = 1; i < isas.size(); ++i) {
-      INFO(vita_face::kernels::isa_name(isas[i]));
+      INFO(vita::face_net::kernels::isa_name(isas[i]));
       IsaGuard guard(isas[i]);
       const auto fast = net.forward(input);
       REQUIRE(fast.scores.size() == generic.scores.size());

@@ -13,13 +13,13 @@
 
 namespace fs = std::filesystem;
 using Catch::Matchers::Contains;
-using vita_face::Expressions;
+using vita::face_net::Expressions;
 
 namespace {
 
 // Pattern image P(H, W): pixel (y, x, c) = (3x + 5y + 7c) mod 256.
-vita_face::RgbImage pattern(int height, int width) {
-  vita_face::RgbImage im;
+vita::face_net::RgbImage pattern(int height, int width) {
+  vita::face_net::RgbImage im;
   im.width = width;
   im.height = height;
   im.pixels.resize(static_cast<std::size_t>(width) * height * 3);
@@ -32,20 +32,20 @@ vita_face::RgbImage pattern(int height, int width) {
 
 void require_close(const Expressions& got, const Expressions& want, double tolerance) {
   for (std::size_t k = 0; k < want.size(); ++k) {
-    INFO(vita_face::kExpressionLabels[k] << ": got " << got[k] << ", want " << want[k]);
+    INFO(vita::face_net::kExpressionLabels[k] << ": got " << got[k] << ", want " << want[k]);
     CHECK(std::abs(got[k] - want[k]) <= tolerance);
   }
 }
 
-vita_face::ExpressionNet& shared_net() {
-  static vita_face::ExpressionNet net = vita_face::ExpressionNet::load(face_test::model_dir());
+vita::face_net::ExpressionNet& shared_net() {
+  static vita::face_net::ExpressionNet net = vita::face_net::ExpressionNet::load(face_test::model_dir());
   return net;
 }
 
 }  // namespace
 
 TEST_CASE("the weight loader dequantises uint8 weights as q * scale + min", "[face][expression]") {
-  const auto w = vita_face::load_weights_manifest(face_test::model_dir() /
+  const auto w = vita::face_net::load_weights_manifest(face_test::model_dir() /
                                                   "face_expression_model-weights_manifest.json");
   REQUIRE(w.size() == 49);
   const auto& filters = w.at("dense0/conv0/filters");
@@ -88,13 +88,13 @@ TEST_CASE("the network reproduces face-api's test vectors", "[face][expression]"
   for (const auto& v : vectors) {
     INFO("P(" << v.height << "," << v.width << ")");
     std::vector<float> features;
-    const auto p = net.predict_input(vita_face::preprocess(pattern(v.height, v.width)), &features);
+    const auto p = net.predict_input(vita::face_net::preprocess(pattern(v.height, v.width)), &features);
     REQUIRE(features.size() == 256);
     for (int i = 0; i < 4; ++i) CHECK(features[i] == Approx(v.features[i]).margin(1e-5));
     require_close(p, v.probabilities, 2e-6);
   }
 
-  vita_face::RgbImage gray;
+  vita::face_net::RgbImage gray;
   gray.width = gray.height = 112;
   gray.pixels.assign(112 * 112 * 3, 128.0f);
   require_close(net.predict(gray), {0.770530, 0.109715, 0.026733, 0.044478, 0.000432, 0.036720, 0.011392}, 2e-6);
@@ -102,11 +102,11 @@ TEST_CASE("the network reproduces face-api's test vectors", "[face][expression]"
 
 TEST_CASE("preprocessing pads to a centred square, the odd pixel after, then normalises", "[face][expression]") {
   // 112 wide, 111 high: one zero row, after the image (Math.round(0.5) = 1), no resize.
-  vita_face::RgbImage im;
+  vita::face_net::RgbImage im;
   im.width = 112;
   im.height = 111;
   im.pixels.assign(112 * 111 * 3, 255.0f);
-  const auto input = vita_face::preprocess(im);
+  const auto input = vita::face_net::preprocess(im);
   REQUIRE(input.size() == 112 * 112 * 3);
   CHECK(input[0] == Approx((255.0 - 122.782) / 255.0).margin(1e-6));
   const std::size_t last_row = 111 * 112 * 3;
@@ -114,11 +114,11 @@ TEST_CASE("preprocessing pads to a centred square, the odd pixel after, then nor
   CHECK(input[last_row + 1] == Approx(-117.001 / 255.0).margin(1e-6));
   CHECK(input[last_row + 2] == Approx(-104.298 / 255.0).margin(1e-6));
 
-  vita_face::RgbImage bad;
+  vita::face_net::RgbImage bad;
   bad.width = 4;
   bad.height = 4;
   bad.pixels.resize(10);
-  CHECK_THROWS_WITH(vita_face::preprocess(bad), Contains("4x4") && Contains("got 10"));
+  CHECK_THROWS_WITH(vita::face_net::preprocess(bad), Contains("4x4") && Contains("got 10"));
 }
 
 TEST_CASE("an off-by-one dequantisation of one tensor moves the probabilities beyond 1e-3", "[face][expression]") {
@@ -126,14 +126,14 @@ TEST_CASE("an off-by-one dequantisation of one tensor moves the probabilities be
   // in a single pointwise tensor of the third block (one quantisation step on each of its
   // weights) must already exceed that on real faces, or that tolerance could hide a wrong layer.
   const auto manifest_file = face_test::model_dir() / "face_expression_model-weights_manifest.json";
-  auto weights = vita_face::load_weights_manifest(manifest_file);
+  auto weights = vita::face_net::load_weights_manifest(manifest_file);
   double scale = 0;
   const auto manifest = nlohmann::json::parse(std::ifstream(manifest_file));
   for (const auto& w : manifest[0]["weights"])
     if (w["name"] == "dense2/conv2/pointwise_filter") scale = w["quantization"]["scale"].get<double>();
   REQUIRE(scale > 0);
   for (float& v : weights.at("dense2/conv2/pointwise_filter").values) v += static_cast<float>(scale);
-  auto perturbed = vita_face::ExpressionNet::from_weights(std::move(weights));
+  auto perturbed = vita::face_net::ExpressionNet::from_weights(std::move(weights));
   auto& net = shared_net();
   double worst = 0;
   for (const auto& c : face_test::sample_crops()) {
@@ -157,29 +157,29 @@ TEST_CASE("bad model files are refused with the file and the entry at fault", "[
   fs::copy_file(source / "face_expression_model.bin", dir.path() / "face_expression_model.bin");
 
   SECTION("missing folder") {
-    CHECK_THROWS_WITH(vita_face::ExpressionNet::load(dir.path() / "nowhere"),
+    CHECK_THROWS_WITH(vita::face_net::ExpressionNet::load(dir.path() / "nowhere"),
                       Contains("nowhere") && Contains("not found"));
   }
   SECTION("not JSON") {
     std::ofstream(dir.path() / manifest_name) << "[{\"paths\": ";
-    CHECK_THROWS_WITH(vita_face::ExpressionNet::load(dir.path()), Contains(manifest_name.string()) && Contains("not JSON"));
+    CHECK_THROWS_WITH(vita::face_net::ExpressionNet::load(dir.path()), Contains(manifest_name.string()) && Contains("not JSON"));
   }
   SECTION("truncated shard") {
     write(manifest);
     fs::resize_file(dir.path() / "face_expression_model.bin", 1000);
-    CHECK_THROWS_WITH(vita_face::ExpressionNet::load(dir.path()),
+    CHECK_THROWS_WITH(vita::face_net::ExpressionNet::load(dir.path()),
                       Contains("weight 'dense0/conv1/depthwise_filter'") && Contains("needs bytes 992..1280") &&
                           Contains("hold 1000"));
   }
   SECTION("missing shard") {
     manifest[0]["paths"][0] = "elsewhere.bin";
     write(manifest);
-    CHECK_THROWS_WITH(vita_face::ExpressionNet::load(dir.path()), Contains("elsewhere.bin") && Contains("cannot open"));
+    CHECK_THROWS_WITH(vita::face_net::ExpressionNet::load(dir.path()), Contains("elsewhere.bin") && Contains("cannot open"));
   }
   SECTION("unknown quantisation") {
     manifest[0]["weights"][0]["quantization"]["dtype"] = "int4";
     write(manifest);
-    CHECK_THROWS_WITH(vita_face::ExpressionNet::load(dir.path()),
+    CHECK_THROWS_WITH(vita::face_net::ExpressionNet::load(dir.path()),
                       Contains("weight 'dense0/conv0/filters'") && Contains("\"int4\""));
   }
   SECTION("a shape the network does not have") {
@@ -187,14 +187,14 @@ TEST_CASE("bad model files are refused with the file and the entry at fault", "[
     for (auto& w : manifest[0]["weights"])
       if (w["name"] == "fc/weights") w["shape"] = {7, 256};
     write(manifest);
-    CHECK_THROWS_WITH(vita_face::ExpressionNet::load(dir.path()),
+    CHECK_THROWS_WITH(vita::face_net::ExpressionNet::load(dir.path()),
                       Contains(manifest_name.string()) && Contains("'fc/weights' has shape [7,256], expected [256,7]"));
   }
   SECTION("a missing entry") {
     auto& weights = manifest[0]["weights"];
     weights.erase(weights.end() - 1);  // fc/bias; its 28 bytes are then left over
     write(manifest);
-    CHECK_THROWS_WITH(vita_face::ExpressionNet::load(dir.path()),
+    CHECK_THROWS_WITH(vita::face_net::ExpressionNet::load(dir.path()),
                       Contains("hold 329468 bytes but the entries describe 329440"));
   }
 }

@@ -1,7 +1,7 @@
 // The C++ expression network against face-api's own JavaScript: the same crops (cut from the
 // package's demo photos, written as PPM so both sides read identical pixels) go through
 // plugins/detector/face_expression/tests/reference.js in Node (tfjs, cpu backend) and through
-// vita_face::ExpressionNet; every probability must agree within 1e-3.
+// vita::face_net::ExpressionNet; every probability must agree within 1e-3.
 #include "face_test_support.hpp"
 
 #include <vita_test/process.hpp>
@@ -40,15 +40,15 @@ TEST_CASE("the C++ expression probabilities match face-api's JavaScript within 1
     const auto j = nlohmann::json::parse(line);
     if (j.contains("backend")) {
       CHECK(j["backend"] == "cpu");
-      CHECK(j["labels"] == nlohmann::json(std::vector<std::string>(vita_face::kExpressionLabels.begin(),
-                                                                    vita_face::kExpressionLabels.end())));
+      CHECK(j["labels"] == nlohmann::json(std::vector<std::string>(vita::face_net::kExpressionLabels.begin(),
+                                                                    vita::face_net::kExpressionLabels.end())));
       continue;
     }
     reference[j["file"].get<std::string>()] = j["probabilities"].get<std::vector<double>>();
   }
   REQUIRE(reference.size() == crops.size());
 
-  auto net = vita_face::ExpressionNet::load(face_test::model_dir());
+  auto net = vita::face_net::ExpressionNet::load(face_test::model_dir());
   double worst = 0;
   for (std::size_t i = 0; i < crops.size(); ++i) {
     INFO(face_test::describe(crops[i]));
@@ -56,7 +56,7 @@ TEST_CASE("the C++ expression probabilities match face-api's JavaScript within 1
     REQUIRE(want.size() == 7);
     const auto got = net.predict(face_test::crop(crops[i]));
     for (std::size_t k = 0; k < 7; ++k) {
-      INFO(vita_face::kExpressionLabels[k] << ": C++ " << got[k] << ", JavaScript " << want[k]);
+      INFO(vita::face_net::kExpressionLabels[k] << ": C++ " << got[k] << ", JavaScript " << want[k]);
       CHECK(std::abs(got[k] - want[k]) <= 1e-3);
       worst = std::max(worst, std::abs(got[k] - want[k]));
     }

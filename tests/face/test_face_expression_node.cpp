@@ -3,7 +3,7 @@
 // to their frames, crops cut in the right colour order, smoothing over frame time stamps.
 #include "face_test_support.hpp"
 
-#include "vita_face/circumplex.hpp"
+#include "vita_face_net/circumplex.hpp"
 
 #include <vita/core/plugin_registry.hpp>
 #include <vita/messages.hpp>
@@ -96,7 +96,7 @@ const face_test::SampleCrop& crop_looking(int sample, const char* look) {
 TEST_CASE("face boxes are cut from their own frame, in RGB order, and give the network's probabilities",
           "[face][expression][plugin]") {
   ExpressionNode node;
-  auto net = vita_face::ExpressionNet::load(face_test::model_dir());
+  auto net = vita::face_net::ExpressionNet::load(face_test::model_dir());
   const auto& smiling = crop_looking(1, "smiling");
   const auto& downcast = crop_looking(2, "downcast");
   const auto want_smiling = net.predict(face_test::crop(smiling));
@@ -120,7 +120,7 @@ TEST_CASE("face boxes are cut from their own frame, in RGB order, and give the n
     CHECK(out[0].values[static_cast<Eigen::Index>(k)] == Approx(want_smiling[k]).margin(1e-9));
     CHECK(out[1].values[static_cast<Eigen::Index>(k)] == Approx(want_downcast[k]).margin(1e-9));
   }
-  CHECK(at(out[0], "valence") == Approx(vita_face::to_affect(want_smiling).valence).margin(1e-12));
+  CHECK(at(out[0], "valence") == Approx(vita::face_net::to_affect(want_smiling).valence).margin(1e-12));
   CHECK(at(out[0], "valence") > 0.5);
   CHECK(at(out[1], "valence") < -0.5);
   REQUIRE(node.ctx.on<vita::msg::FeatureVector>("affect").size() == 2);
@@ -181,7 +181,7 @@ TEST_CASE("whole_frame treats each frame as the face", "[face][expression][plugi
   node.box(smiling, 1);  // ignored in this mode
   const auto out = node.ctx.on<vita::msg::FeatureVector>("expressions");
   REQUIRE(out.size() == 1);
-  auto net = vita_face::ExpressionNet::load(face_test::model_dir());
+  auto net = vita::face_net::ExpressionNet::load(face_test::model_dir());
   CHECK(at(out[0], "happy") == Approx(net.predict(face_test::crop(smiling))[1]).margin(1e-9));
 }
 

@@ -2,11 +2,11 @@
 // (face-api's demo photos, and a 640x480 camera-sized frame cut from one, written as PPM so
 // both sides read identical pixels) go through reference.js --detect in Node
 // (faceapi.detectAllFaces with SsdMobilenetv1Options, tfjs cpu backend) and through
-// vita_face::SsdMobilenetV1. Tolerances: every anchor's score within 1e-3, the same boxes after
+// vita::face_net::SsdMobilenetV1. Tolerances: every anchor's score within 1e-3, the same boxes after
 // suppression, each edge within 1 px and each score within 1e-3.
 #include "node_reference.hpp"
 
-#include "vita_face/ssd_mobilenet.hpp"
+#include "vita_face_net/ssd_mobilenet.hpp"
 
 #include <vita_test/temp_dir.hpp>
 
@@ -31,16 +31,16 @@ TEST_CASE("the C++ SSD MobileNet v1 matches face-api's detectAllFaces: scores 1e
   CHECK(node.settings["maxResults"] == 100);
   const auto& files = node.files;
 
-  auto net = vita_face::SsdMobilenetV1::load(face_test::model_dir());
+  auto net = vita::face_net::SsdMobilenetV1::load(face_test::model_dir());
   std::size_t faces_compared = 0;
   for (std::size_t i = 0; i < images.size(); ++i) {
     CAPTURE(files[i].filename().string(), images[i].cols, images[i].rows);
     const auto& want = node.images[i];
     const auto image = face_test::to_rgb_image(images[i]);
 
-    const auto raw = net.forward(vita_face::ssd_preprocess(image));
+    const auto raw = net.forward(vita::face_net::ssd_preprocess(image));
     const auto want_scores = want["scores"].get<std::vector<double>>();
-    REQUIRE(want_scores.size() == static_cast<std::size_t>(vita_face::kSsdAnchorCount));
+    REQUIRE(want_scores.size() == static_cast<std::size_t>(vita::face_net::kSsdAnchorCount));
     REQUIRE(raw.scores.size() == want_scores.size());
     double worst = 0;
     std::size_t worst_at = 0;

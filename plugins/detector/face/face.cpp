@@ -2,7 +2,7 @@
 // frontal detector or face-api's SSD MobileNet v1), with a box and a confidence, and the coachee: the largest, most central face,
 // followed across frames by overlap. README.md documents ports, parameters, the backends and
 // the tracking rules.
-#include "vita_face/expression_net.hpp"
+#include "vita_face_net/expression_net.hpp"
 #include "vita_vision/face_box.hpp"
 #include "vita_vision/face_detector.hpp"
 
@@ -147,7 +147,7 @@ class FaceDetector final : public vita::Node {
         (ssd ? d.ssd_model_dir : d.tiny_model_dir) = dir;
         model_dir_ = dir;
         finder_.emplace(d, t, f);
-      } catch (const vita_face::ModelError& e) {
+      } catch (const vita::face_net::ModelError& e) {
         throw vita::ConfigError("model_dir", e.what());
       }
     } else {

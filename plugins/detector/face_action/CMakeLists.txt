@@ -19,7 +19,7 @@ function(vita_face_action_attach_tests)
     find_package(dlib REQUIRED)
     find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
     # The session test cuts face crops as tests/face does (its support header needs the network's).
-    target_link_libraries(test_face_action PRIVATE vita_face_action vita_face_expression_net dlib::dlib ${OpenCV_LIBS})
+    target_link_libraries(test_face_action PRIVATE vita_face_action vita_face_net dlib::dlib ${OpenCV_LIBS})
     target_include_directories(test_face_action SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
     target_compile_definitions(test_face_action PRIVATE
       VITA_FACE_API_DIR="${VITA_FACE_API_DIR}"

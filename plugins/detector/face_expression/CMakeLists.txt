@@ -1,23 +1,3 @@
-# vita_face_expression_net: face-api's expression network in C++ (Eigen), a static library
-# that the plugin, the tests and vita_bench link.
-add_library(vita_face_expression_net STATIC expression_net.cpp conv_ops.cpp ssd_mobilenet.cpp
-            tiny_face_detector.cpp circumplex.cpp)
-target_include_directories(vita_face_expression_net PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(vita_face_expression_net PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json)
-target_compile_options(vita_face_expression_net PRIVATE ${VITA_WARNINGS})
-# Linked into a plugin, whose only exported symbol is the entry point.
-set_target_properties(vita_face_expression_net PROPERTIES
-  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON POSITION_INDEPENDENT_CODE ON)
-# The AVX2+FMA and AVX-512 convolution kernels, chosen at run time on CPUs that have them. No
-# ISA flag on any file: the kernels carry __attribute__((target(...))) on each function and
-# use no Eigen, so no weak symbol compiled for AVX can replace a baseline one (conv_kernels.hpp).
-# conv_kernels.cpp (baseline) picks them.
-target_sources(vita_face_expression_net PRIVATE conv_kernels.cpp)
-if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
-  target_sources(vita_face_expression_net PRIVATE conv_kernels_avx2.cpp conv_kernels_avx512.cpp)
-  target_compile_definitions(vita_face_expression_net PRIVATE VITA_FACE_AVX2_KERNELS)
-endif()
-
 vita_add_plugin(NAME detector.face_expression SOURCES face_expression.cpp
                 LIBRARIES vita_face_chain ${CMAKE_DL_LIBS})
 
@@ -75,7 +55,7 @@ endif()
 function(vita_face_expression_attach_tests)
   if(TARGET test_face)
     find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
-    target_link_libraries(test_face PRIVATE vita_face_expression_net ${OpenCV_LIBS})
+    target_link_libraries(test_face PRIVATE vita_face_net ${OpenCV_LIBS})
     target_include_directories(test_face SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
     target_compile_definitions(test_face PRIVATE
       VITA_FACE_API_DIR="${VITA_FACE_API_DIR}"
@@ -97,7 +77,7 @@ function(vita_face_expression_attach_tests)
       endif()
     endforeach()
     add_test(NAME face_kernels_isa_confined
-             COMMAND sh ${VITA_FACE_EXPRESSION_SOURCE_DIR}/tests/check_isa_confined.sh ${CMAKE_OBJDUMP} ${binaries})
+             COMMAND sh ${PROJECT_SOURCE_DIR}/plugins/support/face_net/tests/check_isa_confined.sh ${CMAKE_OBJDUMP} ${binaries})
   endif()
 endfunction()
 cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL vita_face_expression_attach_tests)

@@ -2,8 +2,8 @@
 // expression network for each face box (or each whole frame), and valence and arousal from
 // them on Russell's circumplex, smoothed over time. README.md documents ports, parameters,
 // the box message and the circumplex table.
-#include "vita_face/circumplex.hpp"
-#include "vita_face/expression_net.hpp"
+#include "vita_face_net/circumplex.hpp"
+#include "vita_face_net/expression_net.hpp"
 #include "vita_vision/face_chain.hpp"
 
 #include <vita/vita.hpp>
@@ -70,16 +70,16 @@ class FaceExpression final : public vita::Node {
       dir = vita_vision::find_expression_model(
           p.get<std::string>("model_dir"),
           {own_directory() / "detector.face_expression", fs::path(VITA_FACE_EXPRESSION_MODEL_FALLBACK)});
-    } catch (const vita_face::ModelError& e) {
+    } catch (const vita::face_net::ModelError& e) {
       throw vita::ConfigError("model_dir", e.what());
     }
     try {
-      net_ = vita_face::ExpressionNet::load(dir);
-    } catch (const vita_face::ModelError& e) {
+      net_ = vita::face_net::ExpressionNet::load(dir);
+    } catch (const vita::face_net::ModelError& e) {
       throw vita::ConfigError("model_dir", e.what());
     }
     model_dir_ = dir;
-    smoother_ = vita_face::AffectSmoother(p.get<double>("smoothing_s"));
+    smoother_ = vita::face_net::AffectSmoother(p.get<double>("smoothing_s"));
     matcher_.set_capacity(p.get<std::size_t>("frame_buffer"));
     min_face_pixels_ = p.get<int>("min_face_pixels");
   }
@@ -129,11 +129,11 @@ class FaceExpression final : public vita::Node {
     const auto crop = crop_rgb(frame, box);
     if (crop.width < min_face_pixels_ || crop.height < min_face_pixels_) return;
     const auto p = net_.predict(crop);
-    const auto affect = vita_face::to_affect(p);
+    const auto affect = vita::face_net::to_affect(p);
     ++analysed_;
 
     vita::msg::FeatureVector expressions;
-    for (auto label : vita_face::kExpressionLabels) expressions.names.emplace_back(label);
+    for (auto label : vita::face_net::kExpressionLabels) expressions.names.emplace_back(label);
     expressions.names.insert(expressions.names.end(), {"valence", "arousal"});
     expressions.values.resize(static_cast<Eigen::Index>(expressions.names.size()));
     for (std::size_t k = 0; k < p.size(); ++k) expressions.values[static_cast<Eigen::Index>(k)] = p[k];
@@ -153,8 +153,8 @@ class FaceExpression final : public vita::Node {
 
   bool whole_frame_ = false;
   fs::path model_dir_;
-  vita_face::ExpressionNet net_;
-  vita_face::AffectSmoother smoother_{1.0};
+  vita::face_net::ExpressionNet net_;
+  vita::face_net::AffectSmoother smoother_{1.0};
   int min_face_pixels_ = 8;
   vita_vision::FrameMatcher matcher_;
   std::size_t analysed_ = 0;

@@ -1,6 +1,6 @@
 # vita_vision: the face pieces the vision plugins, `vita face` and vita_bench share: face boxes
 # on the bus and matching them to frames, the face detector (dlib's HOG, or face-api's SSD
-# MobileNet v1 from vita_face_expression_net, the library of face-api's networks in C++), the
+# MobileNet v1 from vita_face_net, the library of face-api's networks in C++), the
 # coachee tracker, dlib's 68-point shape predictor and head pose by solvePnP. A static library, linked into each plugin
 # (every plugin stays one self-contained .so) and into the CLI and the tests.
 find_package(OpenCV REQUIRED COMPONENTS core imgproc calib3d)
@@ -24,7 +24,7 @@ target_include_directories(vita_vision PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/includ
 target_include_directories(vita_vision SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_compile_options(vita_vision PRIVATE ${VITA_WARNINGS})
 target_include_directories(vita_vision SYSTEM PRIVATE ${DLIB_INCLUDE_DIR})
-target_link_libraries(vita_vision PUBLIC vita::sdk ${OpenCV_LIBS} vita_face_expression_net
+target_link_libraries(vita_vision PUBLIC vita::sdk ${OpenCV_LIBS} vita_face_net
                       PRIVATE ${DLIB_LIBRARY} ${LAPACK_LIBRARIES})
 # Hidden symbols keep the copies inside several plugins from interposing on each other.
 set_target_properties(vita_vision PROPERTIES

@@ -16,9 +16,9 @@ FaceChain::FaceChain(const FaceChainOptions& options)
       finder_(options.detector, options.tracker, options.finder),
       predictor_(options.shape_model),
       calibration_(landmark_box_calibration(options.detector.backend)),
-      net_(vita_face::ExpressionNet::load(options.expression_model_dir)) {}
+      net_(vita::face_net::ExpressionNet::load(options.expression_model_dir)) {}
 
-vita_face::Expressions FaceChain::expressions(const vita::msg::VideoFrame& frame, const FaceBox& box) {
+vita::face_net::Expressions FaceChain::expressions(const vita::msg::VideoFrame& frame, const FaceBox& box) {
   const auto crop = crop_rgb(frame, box);
   if (crop.width < 1 || crop.height < 1) return {};
   return net_.predict(crop);
@@ -44,7 +44,7 @@ std::vector<FaceResult> FaceChain::run(const vita::msg::VideoFrame& frame) {
     box.width = found[i].box.width;
     box.height = found[i].box.height;
     r.expressions = expressions(frame, box);
-    r.affect = vita_face::to_affect(r.expressions);
+    r.affect = vita::face_net::to_affect(r.expressions);
     out.push_back(r);
   }
   return out;

@@ -103,12 +103,12 @@ void FrameMatcher::hold(const FaceBox& box) {
   }
 }
 
-vita_face::RgbImage crop_rgb(const vita::msg::VideoFrame& frame, const FaceBox& box) {
+vita::face_net::RgbImage crop_rgb(const vita::msg::VideoFrame& frame, const FaceBox& box) {
   const int x0 = std::clamp(static_cast<int>(std::floor(box.x)), 0, frame.width);
   const int y0 = std::clamp(static_cast<int>(std::floor(box.y)), 0, frame.height);
   const int x1 = std::clamp(static_cast<int>(std::floor(box.x + box.width)), 0, frame.width);
   const int y1 = std::clamp(static_cast<int>(std::floor(box.y + box.height)), 0, frame.height);
-  vita_face::RgbImage crop;
+  vita::face_net::RgbImage crop;
   if (x1 <= x0 || y1 <= y0) return crop;
   crop.width = x1 - x0;
   crop.height = y1 - y0;

@@ -2,8 +2,8 @@
 
 #include "vita_vision/face_box.hpp"
 
-#include "vita_face/ssd_mobilenet.hpp"
-#include "vita_face/tiny_face_detector.hpp"
+#include "vita_face_net/ssd_mobilenet.hpp"
+#include "vita_face_net/tiny_face_detector.hpp"
 
 #include <dlib/image_processing/frontal_face_detector.h>
 #include <dlib/opencv/cv_image.h>
@@ -90,8 +90,8 @@ const char* detector_backend_name(DetectorBackend backend) {
 
 struct FaceDetector::Impl {
   std::optional<HogFaceDetector> hog;
-  std::optional<vita_face::SsdMobilenetV1> ssd;
-  std::optional<vita_face::TinyFaceDetector> tiny;
+  std::optional<vita::face_net::SsdMobilenetV1> ssd;
+  std::optional<vita::face_net::TinyFaceDetector> tiny;
 };
 
 FaceDetector::FaceDetector(DetectorOptions options) : options_(std::move(options)), impl_(std::make_unique<Impl>()) {
@@ -113,14 +113,14 @@ FaceDetector::FaceDetector(DetectorOptions options) : options_(std::move(options
     if (!(options_.tiny_score_threshold > 0 && options_.tiny_score_threshold < 1))
       throw std::invalid_argument("tiny_score_threshold must be between 0 and 1 (exclusive), got " +
                                   std::to_string(options_.tiny_score_threshold));
-    impl_->tiny.emplace(vita_face::TinyFaceDetector::load(options_.tiny_model_dir));
+    impl_->tiny.emplace(vita::face_net::TinyFaceDetector::load(options_.tiny_model_dir));
   } else {
     // face-api's SSD options refuse a threshold of 0 (every one of the 5118 anchors would
     // then go through suppression).
     if (options_.min_confidence <= 0)
       throw std::invalid_argument("min_confidence must be above 0 for the ssd_mobilenet backend, got " +
                                   std::to_string(options_.min_confidence));
-    impl_->ssd.emplace(vita_face::SsdMobilenetV1::load(options_.ssd_model_dir));
+    impl_->ssd.emplace(vita::face_net::SsdMobilenetV1::load(options_.ssd_model_dir));
   }
 }
 FaceDetector::~FaceDetector() = default;
@@ -130,7 +130,7 @@ FaceDetector& FaceDetector::operator=(FaceDetector&&) noexcept = default;
 namespace {
 
 // The region of the frame as the RGB image face-api's networks read.
-vita_face::RgbImage region_rgb(const vita::msg::VideoFrame& frame, cv::Rect region) {
+vita::face_net::RgbImage region_rgb(const vita::msg::VideoFrame& frame, cv::Rect region) {
   FaceBox cut;
   cut.x = region.x;
   cut.y = region.y;
@@ -184,7 +184,7 @@ std::vector<Detection> FaceDetector::scan(const vita::msg::VideoFrame& frame, cv
     std::vector<Detection> all;
     for (const int size : tiny_sizes) {
       if (size == 0) continue;
-      vita_face::TinyFaceOptions tiny;
+      vita::face_net::TinyFaceOptions tiny;
       tiny.input_size = size;
       tiny.score_threshold = options_.tiny_score_threshold;
       const auto found = region_faces(region, impl_->tiny->detect(rgb, tiny));
@@ -194,10 +194,10 @@ std::vector<Detection> FaceDetector::scan(const vita::msg::VideoFrame& frame, cv
     std::stable_sort(all.begin(), all.end(), [](const Detection& a, const Detection& b) { return a.score > b.score; });
     for (const auto& d : all)
       if (std::none_of(out.begin(), out.end(),
-                       [&](const Detection& kept) { return iou(kept.box, d.box) > vita_face::kTinyFaceIouThreshold; }))
+                       [&](const Detection& kept) { return iou(kept.box, d.box) > vita::face_net::kTinyFaceIouThreshold; }))
         out.push_back(d);
   } else {
-    vita_face::SsdOptions ssd;
+    vita::face_net::SsdOptions ssd;
     ssd.min_confidence = options_.min_confidence;
     ssd.max_results = options_.max_results;
     out = region_faces(region, impl_->ssd->detect(region_rgb(frame, region), ssd));
@@ -215,7 +215,7 @@ fs::path find_face_api_model(const fs::path& explicit_dir, const std::vector<fs:
     if (fs::is_regular_file(dir / manifest, ec)) return dir;
     looked += (looked.empty() ? "" : ", ") + dir.string();
   }
-  throw vita_face::ModelError("face-api's " + manifest + " is missing (looked in " + looked +
+  throw vita::face_net::ModelError("face-api's " + manifest + " is missing (looked in " + looked +
                               "); run `npm ci` in plugins/detector/face_expression and rebuild");
 }
 

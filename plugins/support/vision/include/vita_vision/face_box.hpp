@@ -4,7 +4,7 @@
 
 #include "vita_vision/mat_frame.hpp"
 
-#include "vita_face/expression_net.hpp"
+#include "vita_face_net/expression_net.hpp"
 
 #include <vita/messages.hpp>
 
@@ -41,7 +41,7 @@ cv::Mat frame_gray(const vita::msg::VideoFrame& frame);
 
 // The RGB pixels of `frame` inside the box, cut as face-api cuts a detection: the box floored
 // to whole pixels and clipped to the frame. Empty when nothing of the box is inside.
-vita_face::RgbImage crop_rgb(const vita::msg::VideoFrame& frame, const FaceBox& box);
+vita::face_net::RgbImage crop_rgb(const vita::msg::VideoFrame& frame, const FaceBox& box);
 
 // Matches boxes to the frames they were found in: keeps the last `capacity` frames, lets boxes
 // that arrive before their frame wait (at most `capacity` of them), and counts the boxes whose

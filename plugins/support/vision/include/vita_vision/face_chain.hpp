@@ -5,8 +5,8 @@
 // benchmark measures exactly what the pipeline computes.
 #pragma once
 
-#include "vita_face/circumplex.hpp"
-#include "vita_face/expression_net.hpp"
+#include "vita_face_net/circumplex.hpp"
+#include "vita_face_net/expression_net.hpp"
 #include "vita_vision/face_box.hpp"
 #include "vita_vision/face_detector.hpp"
 #include "vita_vision/face_landmarks.hpp"
@@ -21,7 +21,7 @@ namespace vita_vision {
 
 // Where the face-api expression model is: `explicit_dir` if given (unchecked: loading it names
 // what is wrong), else the first of `candidates` that holds the manifest. Throws
-// vita_face::ModelError naming every place looked.
+// vita::face_net::ModelError naming every place looked.
 std::filesystem::path find_expression_model(const std::filesystem::path& explicit_dir,
                                             const std::vector<std::filesystem::path>& candidates);
 
@@ -30,8 +30,8 @@ struct FaceResult {
   bool coachee = false;
   Landmarks landmarks;
   HeadPose pose;
-  vita_face::Expressions expressions{};
-  vita_face::Affect affect;
+  vita::face_net::Expressions expressions{};
+  vita::face_net::Affect affect;
 };
 
 struct FaceChainOptions {
@@ -47,7 +47,7 @@ struct FaceChainOptions {
 class FaceChain {
  public:
   // Loads the models (the SSD's too with that backend); throws ModelFileError or
-  // vita_face::ModelError naming the file.
+  // vita::face_net::ModelError naming the file.
   explicit FaceChain(const FaceChainOptions& options);
 
   // Every face of the frame (or the coachee only, by the options), best detection first,
@@ -65,14 +65,14 @@ class FaceChain {
   Landmarks landmarks(const cv::Mat& gray, const cv::Rect2d& box) const {
     return predictor_.predict(gray, calibration_.apply(box));
   }
-  vita_face::Expressions expressions(const vita::msg::VideoFrame& frame, const FaceBox& box);
+  vita::face_net::Expressions expressions(const vita::msg::VideoFrame& frame, const FaceBox& box);
 
  private:
   FaceChainOptions options_;
   CoacheeFinder finder_;  // what run() uses: detection and tracking as detector.face does
   LandmarkPredictor predictor_;
   BoxCalibration calibration_;  // the detector's boxes to the predictor's
-  vita_face::ExpressionNet net_;
+  vita::face_net::ExpressionNet net_;
 };
 
 }  // namespace vita_vision

@@ -1,8 +1,8 @@
 // Face detection with one of three backends: dlib's HOG frontal face detector (a linear SVM on
 // HOG features over an image pyramid, trained on frontal and slightly turned faces; Debian's
 // libdlib-dev), face-api's SSD MobileNet v1 (a convolutional network, in C++ in
-// vita_face::SsdMobilenetV1, which also finds turned and bowed faces, at many times the cost)
-// or face-api's tiny face detector (a small TinyYolov2, vita_face::TinyFaceDetector, which
+// vita::face_net::SsdMobilenetV1, which also finds turned and bowed faces, at many times the cost)
+// or face-api's tiny face detector (a small TinyYolov2, vita::face_net::TinyFaceDetector, which
 // finds the turned faces too at about the HOG's cost); and the tracker that keeps one face,
 // the coachee, across frames.
 #pragma once
@@ -113,7 +113,7 @@ class HogFaceDetector {
 // The detector of detector.face: HOG, SSD or tiny face by options.backend, on a video frame
 // (any pixel format detector.face accepts), boxes in frame pixels, best first, at most
 // max_results, none below min_confidence (tiny_face: none at or below tiny_score_threshold).
-// A network's model is loaded by the constructor (throws vita_face::ModelError naming the
+// A network's model is loaded by the constructor (throws vita::face_net::ModelError naming the
 // file). Not thread-safe (one per node).
 class FaceDetector {
  public:
@@ -145,7 +145,7 @@ class FaceDetector {
 };
 
 // Where a face-api model is: `explicit_dir` if given (unchecked: loading it names what is
-// wrong), else the first of `candidates` that holds `manifest`. Throws vita_face::ModelError
+// wrong), else the first of `candidates` that holds `manifest`. Throws vita::face_net::ModelError
 // naming every place looked.
 std::filesystem::path find_face_api_model(const std::filesystem::path& explicit_dir,
                                           const std::vector<std::filesystem::path>& candidates,

@@ -18,7 +18,7 @@
 #include <string_view>
 #include <vector>
 
-namespace vita_face {
+namespace vita::face_net {
 
 // The label order of face-api's FACE_EXPRESSION_LABELS, which is the order of the outputs.
 inline constexpr std::array<std::string_view, 7> kExpressionLabels = {
@@ -129,4 +129,4 @@ class ExpressionNet {
   std::vector<float> x_, out1_, out2_, out3_, out4_, sum_, depthwise_;
 };
 
-}  // namespace vita_face
+}  // namespace vita::face_net

@@ -17,7 +17,7 @@
 #include <cstddef>
 #include <string>
 
-namespace vita_face::kernels {
+namespace vita::face_net::kernels {
 
 // Ordered: each set needs what the one before it needs, and more.
 enum class Isa {
@@ -80,4 +80,4 @@ void gemm_bias(const float* a, int m, int k, const float* b, int n, const float*
 
 }  // namespace avx512
 
-}  // namespace vita_face::kernels
+}  // namespace vita::face_net::kernels

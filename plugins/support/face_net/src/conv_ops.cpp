@@ -1,6 +1,6 @@
-#include "vita_face/conv_ops.hpp"
+#include "vita_face_net/conv_ops.hpp"
 
-#include "vita_face/conv_kernels.hpp"
+#include "vita_face_net/conv_kernels.hpp"
 
 #include <Eigen/Core>
 
@@ -9,7 +9,7 @@
 #include <stdexcept>
 #include <string>
 
-namespace vita_face {
+namespace vita::face_net {
 
 namespace {
 
@@ -178,4 +178,4 @@ void leaky_relu(float* values, std::size_t count) {
   x = (x - x * kSlope).max(0.0f) + x * kSlope;
 }
 
-}  // namespace vita_face
+}  // namespace vita::face_net

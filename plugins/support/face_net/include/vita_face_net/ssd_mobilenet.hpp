@@ -12,7 +12,7 @@
 // README.md (detector.face uses it as its `ssd_mobilenet` backend).
 #pragma once
 
-#include "vita_face/expression_net.hpp"
+#include "vita_face_net/expression_net.hpp"
 
 #include <array>
 #include <cstddef>
@@ -23,7 +23,7 @@
 #include <utility>
 #include <vector>
 
-namespace vita_face {
+namespace vita::face_net {
 
 inline constexpr int kSsdInputSide = 512;
 inline constexpr int kSsdAnchorCount = 5118;
@@ -129,4 +129,4 @@ class SsdMobilenetV1 {
   std::array<Map, 8> extra_maps_;
 };
 
-}  // namespace vita_face
+}  // namespace vita::face_net

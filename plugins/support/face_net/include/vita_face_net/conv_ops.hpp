@@ -3,12 +3,12 @@
 // and the SSD MobileNet v1 face detector. Padding is TensorFlow's 'same'.
 #pragma once
 
-#include "vita_face/expression_net.hpp"
+#include "vita_face_net/expression_net.hpp"
 
 #include <cstddef>
 #include <vector>
 
-namespace vita_face {
+namespace vita::face_net {
 
 // TensorFlow's 'same' padding: the output side for a stride, and how many zero rows (or
 // columns) go before the input (the odd one goes after).
@@ -42,4 +42,4 @@ void max_pool2x2(const float* in, int h, int w, int c, int stride, float* out);
 // (min = 0.1 x; relu(x - min) + min) so that float rounding matches the reference.
 void leaky_relu(float* values, std::size_t count);
 
-}  // namespace vita_face
+}  // namespace vita::face_net

@@ -15,7 +15,7 @@
 // (detector.face uses it as its `tiny_face` backend).
 #pragma once
 
-#include "vita_face/expression_net.hpp"
+#include "vita_face_net/expression_net.hpp"
 
 #include <array>
 #include <cstddef>
@@ -24,7 +24,7 @@
 #include <string>
 #include <vector>
 
-namespace vita_face {
+namespace vita::face_net {
 
 inline constexpr const char* kTinyFaceManifest = "tiny_face_detector_model-weights_manifest.json";
 inline constexpr double kTinyFaceIouThreshold = 0.4;  // face-api's IOU_THRESHOLD, fixed there too
@@ -86,4 +86,4 @@ class TinyFaceDetector {
   std::vector<float> a_, b_, depthwise_;
 };
 
-}  // namespace vita_face
+}  // namespace vita::face_net

@@ -1,6 +1,6 @@
-#include "vita_face/expression_net.hpp"
+#include "vita_face_net/expression_net.hpp"
 
-#include "vita_face/conv_ops.hpp"
+#include "vita_face_net/conv_ops.hpp"
 
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
@@ -12,7 +12,7 @@
 #include <fstream>
 #include <iterator>
 
-namespace vita_face {
+namespace vita::face_net {
 
 namespace fs = std::filesystem;
 
@@ -283,4 +283,4 @@ Expressions ExpressionNet::predict_input(const std::vector<float>& input, std::v
   return p;
 }
 
-}  // namespace vita_face
+}  // namespace vita::face_net

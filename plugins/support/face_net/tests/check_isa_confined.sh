@@ -1,7 +1,7 @@
 #!/bin/sh
 # Checks that a linked binary runs AVX instructions only inside the AVX kernels: every
 # VEX/EVEX-encoded instruction (mnemonics starting with v) and every use of a ymm, zmm or mask
-# register must sit in a function of vita_face::kernels::avx2 or ::avx512. Anything else would
+# register must sit in a function of vita::face_net::kernels::avx2 or ::avx512. Anything else would
 # be baseline code that the linker replaced by an AVX copy (conv_kernels.hpp), and would crash
 # with SIGILL on a CPU without AVX.
 #   check_isa_confined.sh OBJDUMP BINARY...
@@ -17,7 +17,7 @@ for binary in "$@"; do
       instruction = fields[2]
       if (instruction ~ /^v/ || instruction ~ /%[yz]mm[0-9]|%k[0-7]/) {
         avx += 1
-        if (function_name !~ /vita_face::kernels::avx(2|512)::/) outside[function_name] += 1
+        if (function_name !~ /vita::face_net::kernels::avx(2|512)::/) outside[function_name] += 1
         else inside += 1
       }
     }
@@ -25,7 +25,7 @@ for binary in "$@"; do
       n = 0
       for (f in outside) { print binary ": AVX outside the kernels in " f " (" outside[f] " instructions)"; n += 1 }
       if (inside == 0) { print binary ": no AVX kernel found (is it the right binary?)"; n += 1 }
-      if (n == 0) print binary ": " inside " AVX instructions, all inside vita_face::kernels::avx2/avx512"
+      if (n == 0) print binary ": " inside " AVX instructions, all inside vita::face_net::kernels::avx2/avx512"
       exit n > 0
     }'; then
     status=1

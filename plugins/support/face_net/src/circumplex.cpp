@@ -1,9 +1,9 @@
-#include "vita_face/circumplex.hpp"
+#include "vita_face_net/circumplex.hpp"
 
 #include <cmath>
 #include <numbers>
 
-namespace vita_face {
+namespace vita::face_net {
 
 Affect CircumplexPoint::point() const {
   const double a = angle_deg * std::numbers::pi / 180.0;
@@ -54,4 +54,4 @@ Affect AffectSmoother::update(const Affect& sample, std::int64_t t_ns) {
   return value_;
 }
 
-}  // namespace vita_face
+}  // namespace vita::face_net

@@ -6,7 +6,7 @@
 // instantiated here (only <immintrin.h>'s intrinsics, which GCC provides for target-attributed
 // functions without -mavx2); no lambdas (GCC does not give a lambda its enclosing function's
 // target, so one would silently be compiled for the baseline or refuse to inline intrinsics).
-#include "vita_face/conv_kernels.hpp"
+#include "vita_face_net/conv_kernels.hpp"
 
 #include <cstdint>
 #include <cstring>
@@ -14,7 +14,7 @@
 
 #define VITA_AVX2 __attribute__((target("avx2,fma")))
 
-namespace vita_face::kernels::avx2 {
+namespace vita::face_net::kernels::avx2 {
 
 namespace {
 
@@ -241,4 +241,4 @@ VITA_AVX2 void depthwise3x3(const float* in, int h, int w, int c, const float* f
   }
 }
 
-}  // namespace vita_face::kernels::avx2
+}  // namespace vita::face_net::kernels::avx2

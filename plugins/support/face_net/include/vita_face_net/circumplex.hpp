@@ -3,13 +3,13 @@
 // exponential smoother over time.
 #pragma once
 
-#include "vita_face/expression_net.hpp"
+#include "vita_face_net/expression_net.hpp"
 
 #include <array>
 #include <cstdint>
 #include <string_view>
 
-namespace vita_face {
+namespace vita::face_net {
 
 struct Affect {
   double valence = 0;  // -1 unpleasant .. +1 pleasant
@@ -50,4 +50,4 @@ class AffectSmoother {
   Affect value_;
 };
 
-}  // namespace vita_face
+}  // namespace vita::face_net

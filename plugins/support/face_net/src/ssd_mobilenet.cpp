@@ -1,6 +1,6 @@
-#include "vita_face/ssd_mobilenet.hpp"
+#include "vita_face_net/ssd_mobilenet.hpp"
 
-#include "vita_face/conv_ops.hpp"
+#include "vita_face_net/conv_ops.hpp"
 
 #include <Eigen/Core>
 
@@ -9,7 +9,7 @@
 #include <numeric>
 #include <stdexcept>
 
-namespace vita_face {
+namespace vita::face_net {
 
 namespace {
 
@@ -270,4 +270,4 @@ std::vector<SsdDetection> SsdMobilenetV1::detect(const RgbImage& image, const Ss
   return faces;
 }
 
-}  // namespace vita_face
+}  // namespace vita::face_net

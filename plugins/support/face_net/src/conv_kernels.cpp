@@ -1,6 +1,6 @@
 // The runtime choice of convolution kernels (conv_kernels.hpp). Baseline ISA, like the rest
 // of the library: only conv_kernels_avx2.cpp holds AVX code.
-#include "vita_face/conv_kernels.hpp"
+#include "vita_face_net/conv_kernels.hpp"
 
 #include <atomic>
 #include <cstdlib>
@@ -8,7 +8,7 @@
 #include <stdexcept>
 #include <string>
 
-namespace vita_face::kernels {
+namespace vita::face_net::kernels {
 
 namespace {
 
@@ -85,4 +85,4 @@ void set_active_isa(Isa isa) {
   g_active.store(static_cast<int>(isa), std::memory_order_relaxed);
 }
 
-}  // namespace vita_face::kernels
+}  // namespace vita::face_net::kernels

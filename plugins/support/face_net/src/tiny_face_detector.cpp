@@ -1,6 +1,6 @@
-#include "vita_face/tiny_face_detector.hpp"
+#include "vita_face_net/tiny_face_detector.hpp"
 
-#include "vita_face/conv_ops.hpp"
+#include "vita_face_net/conv_ops.hpp"
 
 #include <Eigen/Core>
 
@@ -9,7 +9,7 @@
 #include <numeric>
 #include <stdexcept>
 
-namespace vita_face {
+namespace vita::face_net {
 
 namespace {
 
@@ -207,4 +207,4 @@ std::vector<TinyFaceDetection> TinyFaceDetector::detect(const RgbImage& image, c
   return faces;
 }
 
-}  // namespace vita_face
+}  // namespace vita::face_net

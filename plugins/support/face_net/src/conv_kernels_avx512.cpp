@@ -7,7 +7,7 @@
 // the 1x1 convolutions of the SSD run at about 1.6 times the AVX2 speed (vita_bench --only
 // kernels). The depthwise convolution stays on the AVX2 kernel: it is bound by memory, not by
 // the width of the FMAs.
-#include "vita_face/conv_kernels.hpp"
+#include "vita_face_net/conv_kernels.hpp"
 
 #include <cstdint>
 #include <cstring>
@@ -15,7 +15,7 @@
 
 #define VITA_AVX512 __attribute__((target("avx512f,avx2,fma")))
 
-namespace vita_face::kernels::avx512 {
+namespace vita::face_net::kernels::avx512 {
 
 namespace {
 
@@ -119,4 +119,4 @@ VITA_AVX512 void gemm_bias(const float* a, int m, int k, const float* b, int n, 
   }
 }
 
-}  // namespace vita_face::kernels::avx512
+}  // namespace vita::face_net::kernels::avx512
