@@ -6,6 +6,7 @@ add_subdirectory(support/exercise)
 add_subdirectory(support/openai)
 add_subdirectory(support/face_net)
 add_subdirectory(support/vision)     # links vita_face_net
+add_subdirectory(support/dqn)
 
 # A support folder left out of the list above would be silently missing.
 get_property(support_added DIRECTORY PROPERTY SUBDIRECTORIES)

@@ -2,9 +2,9 @@
 // logged transitions; writes the model file policy.dqn loads.
 #include "common.hpp"
 
-#include <vita/dqn/agent.hpp>
-#include <vita/dqn/model_file.hpp>
-#include <vita/dqn/transitions.hpp>
+#include <vita_dqn/agent.hpp>
+#include <vita_dqn/model_file.hpp>
+#include <vita_dqn/transitions.hpp>
 
 #include <algorithm>
 #include <charconv>

@@ -7,7 +7,7 @@
 #include "node_bench.hpp"
 #include "../plugin/test_helpers.hpp"
 
-#include <vita/dqn/model_file.hpp>
+#include <vita_dqn/model_file.hpp>
 #include <vita/vita.hpp>
 
 #include <cstdio>

@@ -1,8 +1,8 @@
 // The Q-network's input ranges: the box of states a model was trained on, stored in its
 // file, and the clip that keeps every state the network sees or learns from inside it.
-#include <vita/dqn/agent.hpp>
-#include <vita/dqn/model_file.hpp>
-#include <vita/dqn/transitions.hpp>
+#include <vita_dqn/agent.hpp>
+#include <vita_dqn/model_file.hpp>
+#include <vita_dqn/transitions.hpp>
 
 #include <catch2/catch.hpp>
 #include <vita_test/records.hpp>

@@ -1,7 +1,7 @@
 // DQN, Double DQN and NFQ learn small problems whose right answers are known: a contextual
 // bandit (the best action depends on the state) and a two-step chain in which the greedy
 // immediate reward is the wrong choice, so only bootstrapping finds the optimum.
-#include <vita/dqn/agent.hpp>
+#include <vita_dqn/agent.hpp>
 
 #include <catch2/catch.hpp>
 

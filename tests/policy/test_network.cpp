@@ -1,7 +1,7 @@
 // The building blocks of policy.dqn: network gradients, Adam, Rprop, the Huber loss, the
 // replay buffer and the epsilon schedules.
-#include <vita/dqn/agent.hpp>
-#include <vita/dqn/network.hpp>
+#include <vita_dqn/agent.hpp>
+#include <vita_dqn/network.hpp>
 
 #include <catch2/catch.hpp>
 

@@ -3,8 +3,8 @@
 #include "../plugin/test_helpers.hpp"
 
 #include <vita/core/plugin_registry.hpp>
-#include <vita/dqn/agent.hpp>
-#include <vita/dqn/model_file.hpp>
+#include <vita_dqn/agent.hpp>
+#include <vita_dqn/model_file.hpp>
 #include <vita/vita.hpp>
 
 #include <catch2/catch.hpp>

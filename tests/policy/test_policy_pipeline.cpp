@@ -1,8 +1,8 @@
 // policy.dqn in a real pipeline run by `vita run`: the tree calls `decide` as a session
 // does (the first request without a reward, as TOML has no null), and the coachee's model
 // file is written by the node.
-#include <vita/dqn/agent.hpp>
-#include <vita/dqn/model_file.hpp>
+#include <vita_dqn/agent.hpp>
+#include <vita_dqn/model_file.hpp>
 
 #include <catch2/catch.hpp>
 #include <vita_test/process.hpp>

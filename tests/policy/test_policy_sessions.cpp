@@ -1,7 +1,7 @@
 // policy.dqn's inputs and files in whole sessions as a lab runs them: the real `vita run` of
 // the shipped pipelines, typed answers on stdin, the record and the coachee's model read back.
-#include <vita/dqn/agent.hpp>
-#include <vita/dqn/model_file.hpp>
+#include <vita_dqn/agent.hpp>
+#include <vita_dqn/model_file.hpp>
 
 #include <catch2/catch.hpp>
 #include <vita_test/process.hpp>

@@ -2,7 +2,7 @@
 // (s_t, a_t, r_{t+1}, s_{t+1}, done), read by the vita_dqn library and by `vita train-policy`
 // from a turns.jsonl, a record directory or a records root; hand-written records with known
 // pairs, records of real `vita run` sessions, and errors naming file and line.
-#include <vita/dqn/transitions.hpp>
+#include <vita_dqn/transitions.hpp>
 
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>

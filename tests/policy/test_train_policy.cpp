@@ -1,6 +1,6 @@
 // `vita train-policy` through the real binary: trains from the CSV fixture, reports the
 // held-out TD error, writes a model that policy.dqn loads; bad data names file and line.
-#include <vita/dqn/model_file.hpp>
+#include <vita_dqn/model_file.hpp>
 
 #include <catch2/catch.hpp>
 #include <vita_test/process.hpp>

@@ -1,8 +1,8 @@
 // policy.dqn: the paper's GEN-RL (a frozen Q-network trained offline) and ADAPT-RL (the same
 // network, copied per coachee and learning online after every turn, saved after every turn
 // and reloaded at the coachee's next session).
-#include <vita/dqn/agent.hpp>
-#include <vita/dqn/model_file.hpp>
+#include <vita_dqn/agent.hpp>
+#include <vita_dqn/model_file.hpp>
 #include <vita/vita.hpp>
 
 #include <spdlog/spdlog.h>

@@ -2,7 +2,7 @@
 // steps, NFQ fitted Q iteration, epsilon-greedy choice, and offline training over a data set.
 #pragma once
 
-#include <vita/dqn/network.hpp>
+#include <vita_dqn/network.hpp>
 
 #include <functional>
 #include <optional>

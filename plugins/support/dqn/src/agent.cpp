@@ -1,4 +1,4 @@
-#include <vita/dqn/agent.hpp>
+#include <vita_dqn/agent.hpp>
 
 #include <algorithm>
 #include <cmath>

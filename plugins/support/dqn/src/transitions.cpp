@@ -1,6 +1,6 @@
-#include <vita/dqn/transitions.hpp>
+#include <vita_dqn/transitions.hpp>
 
-#include <vita/dqn/model_file.hpp>
+#include <vita_dqn/model_file.hpp>
 #include <vita/session_record.hpp>
 
 #include <nlohmann/json.hpp>

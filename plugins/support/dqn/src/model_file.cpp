@@ -1,4 +1,4 @@
-#include <vita/dqn/model_file.hpp>
+#include <vita_dqn/model_file.hpp>
 
 #include <atomic>
 #include <cerrno>

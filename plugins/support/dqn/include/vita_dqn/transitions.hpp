@@ -2,7 +2,7 @@
 // session records utility.session writes (all described in docs/policy-model-format.md).
 #pragma once
 
-#include <vita/dqn/agent.hpp>
+#include <vita_dqn/agent.hpp>
 
 #include <filesystem>
 #include <map>

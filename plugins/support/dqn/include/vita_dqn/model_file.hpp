@@ -1,7 +1,7 @@
 // The versioned model file (docs/policy-model-format.md) and atomic file replacement.
 #pragma once
 
-#include <vita/dqn/agent.hpp>
+#include <vita_dqn/agent.hpp>
 
 #include <nlohmann/json.hpp>
 

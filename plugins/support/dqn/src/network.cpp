@@ -1,4 +1,4 @@
-#include <vita/dqn/network.hpp>
+#include <vita_dqn/network.hpp>
 
 #include <cmath>
 #include <stdexcept>
