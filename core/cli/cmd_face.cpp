@@ -92,12 +92,12 @@ json expressions_json(const vita::face_net::Expressions& p) {
 
 constexpr double kDegrees = 180.0 / 3.14159265358979323846;
 
-json face_json(const vita_vision::FaceResult& f) {
+json face_json(const vita::vision::FaceResult& f) {
   return {{"box", box_json(f.detection.box)},
           {"confidence", f.detection.confidence},
           {"score", f.detection.score},
           {"coachee", f.coachee},
-          {"landmarks", vita_vision::kLandmarkCount},
+          {"landmarks", vita::vision::kLandmarkCount},
           {"pose", {{"pose_Rx", f.pose.rx}, {"pose_Ry", f.pose.ry}, {"pose_Rz", f.pose.rz}}},
           {"expressions", expressions_json(f.expressions)},
           {"valence", f.affect.valence},
@@ -113,14 +113,14 @@ std::string top_expression(const vita::face_net::Expressions& p) {
   return text;
 }
 
-void print_image_text(const std::string& file, const cv::Mat& image, const std::vector<vita_vision::FaceResult>& faces) {
+void print_image_text(const std::string& file, const cv::Mat& image, const std::vector<vita::vision::FaceResult>& faces) {
   std::cout << file << ": " << image.cols << "x" << image.rows << ", " << faces.size() << " face(s)\n";
   for (std::size_t i = 0; i < faces.size(); ++i) {
     const auto& f = faces[i];
     const auto& b = f.detection.box;
     std::printf("  face %zu%s: box %.0f,%.0f %.0fx%.0f  confidence %.3f  landmarks %d  valence %+.3f  arousal %+.3f\n",
                 i + 1, f.coachee ? " (coachee)" : "", b.x, b.y, b.width, b.height, f.detection.confidence,
-                vita_vision::kLandmarkCount, f.affect.valence, f.affect.arousal);
+                vita::vision::kLandmarkCount, f.affect.valence, f.affect.arousal);
     std::printf("    ");
     for (std::size_t k = 0; k < f.expressions.size(); ++k)
       std::printf("%s%s %.3f", k ? "  " : "", std::string(vita::face_net::kExpressionLabels[k]).c_str(), f.expressions[k]);
@@ -137,7 +137,7 @@ struct SecondSummary {
   vita::face_net::Expressions expressions{};
   double valence = 0, arousal = 0, yaw = 0, pitch = 0, roll = 0;
 
-  void add(const std::vector<vita_vision::FaceResult>& found) {
+  void add(const std::vector<vita::vision::FaceResult>& found) {
     ++frames;
     faces += static_cast<int>(found.size());
     for (const auto& f : found) {
@@ -181,7 +181,7 @@ struct SecondSummary {
   }
 };
 
-int run_video(vita_vision::FaceChain& chain, const std::string& file, bool as_json) {
+int run_video(vita::vision::FaceChain& chain, const std::string& file, bool as_json) {
   std::error_code ec;
   if (!fs::is_regular_file(file, ec)) {
     std::cerr << "vita face: " << file << ": no such file\n";
@@ -208,7 +208,7 @@ int run_video(vita_vision::FaceChain& chain, const std::string& file, bool as_js
       current->second = second;
     }
     if (image.channels() != 3) continue;
-    current->add(chain.run(vita_vision::frame_of(image, vita::msg::PixelFormat::bgr8)));
+    current->add(chain.run(vita::vision::frame_of(image, vita::msg::PixelFormat::bgr8)));
   }
   if (frame_index == 0) {
     std::cerr << "vita face: " << file << ": the video has no frame that could be decoded\n";
@@ -232,7 +232,7 @@ int cmd_face(const Args& args) {
   std::vector<std::string> images;
   std::string video;
   bool as_json = false;
-  vita_vision::FaceChainOptions options;
+  vita::vision::FaceChainOptions options;
   fs::path expression_dir, ssd_dir;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
@@ -259,7 +259,7 @@ int cmd_face(const Args& args) {
         return usage_error("--detector needs hog, ssd_mobilenet or tiny_face, got " +
                                (v ? "'" + *v + "'" : std::string("nothing")),
                            kFaceHelp);
-      options.detector.backend = vita_vision::parse_detector_backend(*v);
+      options.detector.backend = vita::vision::parse_detector_backend(*v);
     } else if (a == "--input-size" || a == "--close-input-size") {
       // The tiny detector's input sides: multiples of 32; the second scan's may be 0 (none).
       const bool close = a == "--close-input-size";
@@ -313,17 +313,17 @@ int cmd_face(const Args& args) {
   if (images.empty() && video.empty()) return usage_error("vita face needs IMAGE... or --video FILE", kFaceHelp);
   if (!images.empty() && !video.empty()) return usage_error("give images or --video, not both", kFaceHelp);
 
-  std::optional<vita_vision::FaceChain> chain;
+  std::optional<vita::vision::FaceChain> chain;
   try {
-    if (options.detector.backend == vita_vision::DetectorBackend::ssd_mobilenet)
-      options.detector.ssd_model_dir = vita_vision::find_face_api_model(
+    if (options.detector.backend == vita::vision::DetectorBackend::ssd_mobilenet)
+      options.detector.ssd_model_dir = vita::vision::find_face_api_model(
           ssd_dir, {self_directory() / "../lib/vita/plugins/detector.face", fs::path(VITA_FACE_SSD_MODEL_FALLBACK)},
-          vita_vision::kSsdModelManifest);
-    if (options.detector.backend == vita_vision::DetectorBackend::tiny_face)
-      options.detector.tiny_model_dir = vita_vision::find_face_api_model(
+          vita::vision::kSsdModelManifest);
+    if (options.detector.backend == vita::vision::DetectorBackend::tiny_face)
+      options.detector.tiny_model_dir = vita::vision::find_face_api_model(
           ssd_dir, {self_directory() / "../lib/vita/plugins/detector.face", fs::path(VITA_FACE_SSD_MODEL_FALLBACK)},
-          vita_vision::kTinyFaceModelManifest);
-    options.expression_model_dir = vita_vision::find_expression_model(
+          vita::vision::kTinyFaceModelManifest);
+    options.expression_model_dir = vita::vision::find_expression_model(
         expression_dir, {self_directory() / "../lib/vita/plugins/detector.face_expression",
                          fs::path(VITA_FACE_EXPRESSION_MODEL_FALLBACK)});
     chain.emplace(options);
@@ -349,9 +349,9 @@ int cmd_face(const Args& args) {
       continue;
     }
     // Each photo is its own scene: the coachee is chosen afresh, not tracked from the last one.
-    vita_vision::FaceChain& c = *chain;
+    vita::vision::FaceChain& c = *chain;
     c.reset_tracking();
-    const auto faces = c.run(vita_vision::frame_of(image, vita::msg::PixelFormat::bgr8));
+    const auto faces = c.run(vita::vision::frame_of(image, vita::msg::PixelFormat::bgr8));
     if (as_json) {
       json line = {{"file", file}, {"width", image.cols}, {"height", image.rows}, {"faces", json::array()}};
       for (const auto& f : faces) line["faces"].push_back(face_json(f));

@@ -1,7 +1,7 @@
 // The face chain per 640x480 frame on one thread: dlib's HOG detection (the whole frame, and
 // the tracked region that detector.face scans with search_margin), the 68 landmarks and head
 // pose, the expression network on the coachee's box, and the whole chain as the pipeline wires
-// it (detector.face -> face_landmarks -> face_expression on the coachee: vita_vision::FaceChain
+// it (detector.face -> face_landmarks -> face_expression on the coachee: vita::vision::FaceChain
 // with coachee_only); then the same detection and whole chain with detector.face's
 // ssd_mobilenet backend (face-api's SSD MobileNet v1), fewer runs as each takes ~20x longer;
 // then detection (whole frame at input 512 and 160, tracked region at 160) and the whole chain
@@ -58,17 +58,17 @@ void timed(std::vector<double>& wall, std::vector<double>& cpu, Work&& work) {
 
 nlohmann::json run_face_chain(const Settings& settings) {
   const fs::path face_api = VITA_FACE_API_DIR;
-  vita_vision::FaceChainOptions options;
-  options.detector.backend = vita_vision::DetectorBackend::hog;
+  vita::vision::FaceChainOptions options;
+  options.detector.backend = vita::vision::DetectorBackend::hog;
   options.expression_model_dir = face_api / "model";
   options.coachee_only = true;
-  vita_vision::FaceChain chain(options);
+  vita::vision::FaceChain chain(options);
   const auto frames = load_frames(face_api);
   std::vector<vita::msg::VideoFrame> messages;
   std::vector<cv::Mat> grays;
   for (const auto& f : frames) {
-    messages.push_back(vita_vision::frame_of(f, vita::msg::PixelFormat::bgr8));
-    grays.push_back(vita_vision::frame_gray(messages.back()));
+    messages.push_back(vita::vision::frame_of(f, vita::msg::PixelFormat::bgr8));
+    grays.push_back(vita::vision::frame_gray(messages.back()));
   }
   // The coachee box of each frame, for the per-stage rows.
   std::vector<cv::Rect2d> boxes;
@@ -76,7 +76,7 @@ nlohmann::json run_face_chain(const Settings& settings) {
     const auto& g = grays[k];
     const auto found = chain.detect(messages[k]);
     if (found.empty()) throw std::runtime_error("face chain benchmark: no face found in a benchmark frame");
-    vita_vision::CoacheeTracker pick;
+    vita::vision::CoacheeTracker pick;
     boxes.push_back(found[*pick.update(found, g.size())].box);
   }
   const int warmup = settings.quick ? 2 : 10;
@@ -88,7 +88,7 @@ nlohmann::json run_face_chain(const Settings& settings) {
   for (int i = 0; i < warmup; ++i) sink = sink + static_cast<double>(chain.run(messages[static_cast<std::size_t>(i) % messages.size()]).size());
 
   std::vector<double> detect_w, detect_c, region_w, region_c, marks_w, marks_c, expr_w, expr_c, chain_w, chain_c;
-  vita_vision::FaceDetector& detector = chain.detector();
+  vita::vision::FaceDetector& detector = chain.detector();
   for (int i = 0; i < runs; ++i) {
     const std::size_t k = static_cast<std::size_t>(i) % frames.size();
     const cv::Rect2d& b = boxes[k];
@@ -98,15 +98,15 @@ nlohmann::json run_face_chain(const Settings& settings) {
     timed(region_w, region_c, [&] { sink = sink + static_cast<double>(detector.detect_in(messages[k], region).size()); });
     timed(marks_w, marks_c, [&] {
       const auto p = chain.landmarks(grays[k], b);
-      sink = sink + vita_vision::estimate_head_pose(p, grays[k].size()).ry;
+      sink = sink + vita::vision::estimate_head_pose(p, grays[k].size()).ry;
     });
-    vita_vision::FaceBox box;
+    vita::vision::FaceBox box;
     box.x = b.x, box.y = b.y, box.width = b.width, box.height = b.height;
     timed(expr_w, expr_c, [&] { sink = sink + chain.expressions(messages[k], box)[1]; });
   }
   // The whole chain as on a video: each scene for a run of consecutive frames (as a still
   // camera view), tracking reset at each scene change, so the region scans follow one face.
-  auto whole_chain = [&](vita_vision::FaceChain& c, int count, int scene_frames, std::vector<double>& wall,
+  auto whole_chain = [&](vita::vision::FaceChain& c, int count, int scene_frames, std::vector<double>& wall,
                          std::vector<double>& cpu) {
     std::size_t seen = 0;
     for (int i = 0; i < count; ++i) {
@@ -120,10 +120,10 @@ nlohmann::json run_face_chain(const Settings& settings) {
 
   // The SSD backend: whole-frame detection and the whole chain (region scans between full
   // scans cost as much as a full scan: the region is scaled to the same 512x512 input).
-  vita_vision::FaceChainOptions ssd_options = options;
-  ssd_options.detector.backend = vita_vision::DetectorBackend::ssd_mobilenet;
+  vita::vision::FaceChainOptions ssd_options = options;
+  ssd_options.detector.backend = vita::vision::DetectorBackend::ssd_mobilenet;
   ssd_options.detector.ssd_model_dir = face_api / "model";
-  vita_vision::FaceChain ssd_chain(ssd_options);
+  vita::vision::FaceChain ssd_chain(ssd_options);
   const int ssd_runs = settings.quick ? 3 : 30;
   std::vector<double> ssd_detect_w, ssd_detect_c, ssd_chain_w, ssd_chain_c;
   sink = sink + static_cast<double>(ssd_chain.run(messages[0]).size());  // warm-up
@@ -136,24 +136,24 @@ nlohmann::json run_face_chain(const Settings& settings) {
   // The tiny face backend with detector.face's defaults (the default backend): whole frames at
   // input 512 and again at 160 (close_input_size), and the tracked region (its own coachee box
   // grown by half on every side) at 160.
-  vita_vision::FaceChainOptions tiny_options = options;
-  tiny_options.detector.backend = vita_vision::DetectorBackend::tiny_face;
+  vita::vision::FaceChainOptions tiny_options = options;
+  tiny_options.detector.backend = vita::vision::DetectorBackend::tiny_face;
   tiny_options.detector.tiny_model_dir = face_api / "model";
-  vita_vision::FaceChain tiny_chain(tiny_options);
+  vita::vision::FaceChain tiny_chain(tiny_options);
   std::vector<cv::Rect2d> tiny_boxes;
   for (std::size_t k = 0; k < messages.size(); ++k) {
     const auto found = tiny_chain.detect(messages[k]);
     if (found.empty()) throw std::runtime_error("face chain benchmark: the tiny face detector found no face in a frame");
-    vita_vision::CoacheeTracker pick;
+    vita::vision::CoacheeTracker pick;
     tiny_boxes.push_back(found[*pick.update(found, grays[k].size())].box);
   }
   std::vector<double> tiny_detect_w, tiny_detect_c, tiny_region_w, tiny_region_c, tiny_chain_w, tiny_chain_c;
   std::vector<double> tiny_single_w, tiny_single_c;
-  vita_vision::FaceDetector& tiny_detector = tiny_chain.detector();
+  vita::vision::FaceDetector& tiny_detector = tiny_chain.detector();
   // What the second whole-frame scan (close_input_size) adds: the whole frame at 512 alone.
-  vita_vision::DetectorOptions single_scan = tiny_options.detector;
+  vita::vision::DetectorOptions single_scan = tiny_options.detector;
   single_scan.tiny_close_input_size = 0;
-  vita_vision::FaceDetector tiny_single(single_scan);
+  vita::vision::FaceDetector tiny_single(single_scan);
   for (int i = 0; i < warmup; ++i) sink = sink + static_cast<double>(tiny_chain.run(messages[static_cast<std::size_t>(i) % messages.size()]).size());
   for (int i = 0; i < runs; ++i) {
     const std::size_t k = static_cast<std::size_t>(i) % frames.size();

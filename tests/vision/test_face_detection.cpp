@@ -1,5 +1,5 @@
-// dlib's HOG face detector (vita_vision::HogFaceDetector), the SSD MobileNet v1 and the tiny
-// face detector backends (vita_vision::FaceDetector) on face-api's demo photos against faces marked by hand, and the
+// dlib's HOG face detector (vita::vision::HogFaceDetector), the SSD MobileNet v1 and the tiny
+// face detector backends (vita::vision::FaceDetector) on face-api's demo photos against faces marked by hand, and the
 // coachee tracker on made-up detections.
 #include "vision_test_support.hpp"
 
@@ -15,8 +15,8 @@
 
 #include <cmath>
 
-using vita_vision::CoacheeTracker;
-using vita_vision::Detection;
+using vita::vision::CoacheeTracker;
+using vita::vision::Detection;
 
 namespace {
 
@@ -58,13 +58,13 @@ std::vector<int> boxes_on_faces(const std::vector<Detection>& found, const visio
 // Runs `detector` on each marked demo photo: `expected` faces each, every box on a marked
 // face (checked by `check_box` too), every marked face found exactly once, the best first.
 // The number of faces found in all.
-std::size_t count_each_face_found_once(vita_vision::FaceDetector& detector, const std::map<int, std::size_t>& expected,
+std::size_t count_each_face_found_once(vita::vision::FaceDetector& detector, const std::map<int, std::size_t>& expected,
                                        const std::function<void(const Detection&)>& check_box) {
   std::size_t found_total = 0;
   for (const auto& photo : vision_test::marked_photos()) {
     CAPTURE(photo.sample);
     const cv::Mat image = vision_test::read_photo(photo.sample);
-    const auto found = detector.detect(vita_vision::frame_of(image, vita::msg::PixelFormat::bgr8));
+    const auto found = detector.detect(vita::vision::frame_of(image, vita::msg::PixelFormat::bgr8));
     CHECK(found.size() == expected.at(photo.sample));
     std::vector<int> hits(photo.faces.size(), 0);
     for (const auto& d : found) {
@@ -88,14 +88,14 @@ Detection at(double x, double y, double side) {
   Detection d;
   d.box = cv::Rect2d(x, y, side, side);
   d.score = 1.0;
-  d.confidence = vita_vision::squash_score(1.0);
+  d.confidence = vita::vision::squash_score(1.0);
   return d;
 }
 
 }  // namespace
 
 TEST_CASE("the HOG detector finds the frontal faces of the demo photos and no background", "[vision][detector]") {
-  vita_vision::HogFaceDetector detector;  // the defaults detector.face uses
+  vita::vision::HogFaceDetector detector;  // the defaults detector.face uses
   std::size_t visible = 0, found_visible = 0;
   for (const auto& photo : vision_test::marked_photos()) {
     CAPTURE(photo.sample);
@@ -120,21 +120,21 @@ TEST_CASE("the HOG detector finds the frontal faces of the demo photos and no ba
 }
 
 TEST_CASE("dlib's own threshold 0 boxes a badge in sample1, which detector.face's 0.2 drops", "[vision][detector]") {
-  vita_vision::DetectorOptions zero;
+  vita::vision::DetectorOptions zero;
   zero.threshold = 0.0;
-  vita_vision::HogFaceDetector detector(zero);
+  vita::vision::HogFaceDetector detector(zero);
   const auto found = detector.detect(gray_photo(1));
   REQUIRE(found.size() == 4);
   // The weakest box is the round badge on the right-hand woman's shirt, far from any face.
   const auto& badge = found.back();
   for (const auto& face : vision_test::marked_photos()[0].faces) CHECK(centre_distance(badge.box, face) > 150);
   CHECK(badge.score < 0.2);
-  CHECK(vita_vision::HogFaceDetector().detect(gray_photo(1)).size() == 3);
+  CHECK(vita::vision::HogFaceDetector().detect(gray_photo(1)).size() == 3);
 }
 
 TEST_CASE("detection in a region and on a scaled-down frame returns boxes in frame pixels", "[vision][detector]") {
   const cv::Mat gray = gray_photo(3);
-  vita_vision::HogFaceDetector full;
+  vita::vision::HogFaceDetector full;
   const auto all = full.detect(gray);
   REQUIRE(all.size() == 3);
 
@@ -145,17 +145,17 @@ TEST_CASE("detection in a region and on a scaled-down frame returns boxes in fra
     const auto local = full.detect_in(gray, region);
     REQUIRE(local.size() == 1);
     // The region's own pyramid lands the scan windows on a slightly different grid.
-    CHECK(vita_vision::iou(local[0].box, face) > 0.8);
+    CHECK(vita::vision::iou(local[0].box, face) > 0.8);
   }
   SECTION("max_width scales the scan, not the boxes") {
-    vita_vision::DetectorOptions o;
+    vita::vision::DetectorOptions o;
     o.max_width = 960;
-    vita_vision::HogFaceDetector half(o);
+    vita::vision::HogFaceDetector half(o);
     const auto scaled = half.detect(gray);
     REQUIRE(scaled.size() == 3);
     for (const auto& s : scaled) {
       double best = 0;
-      for (const auto& a : all) best = std::max(best, vita_vision::iou(s.box, a.box));
+      for (const auto& a : all) best = std::max(best, vita::vision::iou(s.box, a.box));
       CHECK(best > 0.5);
     }
   }
@@ -204,20 +204,20 @@ TEST_CASE("the tracker chooses the largest, most central face and keeps it", "[v
 }
 
 TEST_CASE("iou and the confidence squash", "[vision][tracker]") {
-  CHECK(vita_vision::iou({0, 0, 10, 10}, {0, 0, 10, 10}) == Approx(1.0));
-  CHECK(vita_vision::iou({0, 0, 10, 10}, {5, 0, 10, 10}) == Approx(50.0 / 150.0));
-  CHECK(vita_vision::iou({0, 0, 10, 10}, {20, 20, 5, 5}) == 0.0);
-  CHECK(vita_vision::squash_score(0.0) == Approx(0.5));
-  CHECK(vita_vision::squash_score(1.0) == Approx(1.0 / (1.0 + std::exp(-2.0))));
-  CHECK(vita_vision::squash_score(-1.0) < 0.5);
+  CHECK(vita::vision::iou({0, 0, 10, 10}, {0, 0, 10, 10}) == Approx(1.0));
+  CHECK(vita::vision::iou({0, 0, 10, 10}, {5, 0, 10, 10}) == Approx(50.0 / 150.0));
+  CHECK(vita::vision::iou({0, 0, 10, 10}, {20, 20, 5, 5}) == 0.0);
+  CHECK(vita::vision::squash_score(0.0) == Approx(0.5));
+  CHECK(vita::vision::squash_score(1.0) == Approx(1.0 / (1.0 + std::exp(-2.0))));
+  CHECK(vita::vision::squash_score(-1.0) < 0.5);
 }
 
 TEST_CASE("the SSD backend finds every visible face of the demo photos, turned ones too, and no background",
           "[vision][detector][ssd]") {
-  vita_vision::DetectorOptions options;  // detector.face's defaults (min_confidence 0.5, max_results 100)
-  options.backend = vita_vision::DetectorBackend::ssd_mobilenet;
+  vita::vision::DetectorOptions options;  // detector.face's defaults (min_confidence 0.5, max_results 100)
+  options.backend = vita::vision::DetectorBackend::ssd_mobilenet;
   options.ssd_model_dir = std::filesystem::path(VITA_FACE_API_DIR) / "model";
-  vita_vision::FaceDetector detector(options);
+  vita::vision::FaceDetector detector(options);
   // Every visible face of each photo (vision_test::marked_photos: 3, 3, 3, 4, 5, 4), found
   // once each: sample2's bowed middle face and profile on the left, and sample4's face turned
   // away over her shoulder, which the HOG detector misses, included.
@@ -233,14 +233,14 @@ TEST_CASE("the SSD backend finds every visible face of the demo photos, turned o
 }
 
 TEST_CASE("the SSD backend: a region returns frame pixels, limits apply, a bad model is named", "[vision][detector][ssd]") {
-  vita_vision::DetectorOptions options;
-  options.backend = vita_vision::DetectorBackend::ssd_mobilenet;
+  vita::vision::DetectorOptions options;
+  options.backend = vita::vision::DetectorBackend::ssd_mobilenet;
   options.ssd_model_dir = std::filesystem::path(VITA_FACE_API_DIR) / "model";
   const cv::Mat image = vision_test::read_photo(3);
-  const auto frame = vita_vision::frame_of(image, vita::msg::PixelFormat::bgr8);
+  const auto frame = vita::vision::frame_of(image, vita::msg::PixelFormat::bgr8);
 
   SECTION("a region around one face finds it at the same place") {
-    vita_vision::FaceDetector detector(options);
+    vita::vision::FaceDetector detector(options);
     const auto all = detector.detect(frame);
     REQUIRE(all.size() == 3);
     const cv::Rect2d face = all[0].box;
@@ -248,39 +248,39 @@ TEST_CASE("the SSD backend: a region returns frame pixels, limits apply, a bad m
                           static_cast<int>(2 * face.width), static_cast<int>(2 * face.height));
     const auto local = detector.detect_in(frame, region);
     REQUIRE(local.size() == 1);
-    CHECK(vita_vision::iou(local[0].box, face) > 0.7);
+    CHECK(vita::vision::iou(local[0].box, face) > 0.7);
     CHECK((local[0].box & cv::Rect2d(region)).area() == Approx(local[0].box.area()));
   }
   SECTION("max_results keeps the best, a higher min_confidence drops the weaker faces") {
     options.max_results = 2;
-    vita_vision::FaceDetector two(options);
+    vita::vision::FaceDetector two(options);
     const auto best = two.detect(frame);
     REQUIRE(best.size() == 2);
     options.max_results = 100;
     options.min_confidence = 0.9;
-    vita_vision::FaceDetector strict(options);
+    vita::vision::FaceDetector strict(options);
     for (const auto& d : strict.detect(frame)) CHECK(d.confidence >= 0.9);
     CHECK(strict.detect(frame).size() < 3);  // sample3's middle face scores about 0.62
   }
   SECTION("min_confidence 0 is refused for the SSD, a missing model names its file") {
     options.min_confidence = 0;
-    CHECK_THROWS_AS(vita_vision::FaceDetector(options), std::invalid_argument);
+    CHECK_THROWS_AS(vita::vision::FaceDetector(options), std::invalid_argument);
     options.min_confidence = 0.5;
     options.ssd_model_dir = "/nonexistent/face-api";
-    CHECK_THROWS_WITH(vita_vision::FaceDetector(options), Catch::Matchers::Contains("/nonexistent/face-api/ssd_mobilenetv1_model-weights_manifest.json"));
+    CHECK_THROWS_WITH(vita::vision::FaceDetector(options), Catch::Matchers::Contains("/nonexistent/face-api/ssd_mobilenetv1_model-weights_manifest.json"));
   }
   SECTION("the backend names") {
-    CHECK(vita_vision::parse_detector_backend("hog") == vita_vision::DetectorBackend::hog);
-    CHECK(vita_vision::parse_detector_backend("ssd_mobilenet") == vita_vision::DetectorBackend::ssd_mobilenet);
-    CHECK_THROWS_WITH(vita_vision::parse_detector_backend("yolo"), Catch::Matchers::Contains("\"yolo\""));
+    CHECK(vita::vision::parse_detector_backend("hog") == vita::vision::DetectorBackend::hog);
+    CHECK(vita::vision::parse_detector_backend("ssd_mobilenet") == vita::vision::DetectorBackend::ssd_mobilenet);
+    CHECK_THROWS_WITH(vita::vision::parse_detector_backend("yolo"), Catch::Matchers::Contains("\"yolo\""));
   }
 }
 
 namespace {
 
-vita_vision::DetectorOptions tiny_options() {
-  vita_vision::DetectorOptions options;  // detector.face's defaults: input 512, region 160, score 0.3
-  options.backend = vita_vision::DetectorBackend::tiny_face;
+vita::vision::DetectorOptions tiny_options() {
+  vita::vision::DetectorOptions options;  // detector.face's defaults: input 512, region 160, score 0.3
+  options.backend = vita::vision::DetectorBackend::tiny_face;
   options.tiny_model_dir = std::filesystem::path(VITA_FACE_API_DIR) / "model";
   return options;
 }
@@ -289,7 +289,7 @@ vita_vision::DetectorOptions tiny_options() {
 
 TEST_CASE("the tiny face backend finds every visible face of the demo photos, turned ones too, and no background",
           "[vision][detector][tiny]") {
-  vita_vision::FaceDetector detector(tiny_options());
+  vita::vision::FaceDetector detector(tiny_options());
   // The same counts as the SSD's (vision_test::marked_photos: 3, 3, 3, 4, 5, 4), found once
   // each, sample2's bowed middle face and profile and sample4's face turned away included. Its
   // boxes are wider than the SSD's (about 1.5x) and reach lower, below the chin: 200 to 310 px.
@@ -306,12 +306,12 @@ TEST_CASE("the tiny face backend finds every visible face of the demo photos, tu
 TEST_CASE("the tiny face backend: tracked regions at 160 find their face, bad settings are named",
           "[vision][detector][tiny]") {
   SECTION("each face's tracked region (its box grown by half on every side) finds it again") {
-    vita_vision::FaceDetector detector(tiny_options());
+    vita::vision::FaceDetector detector(tiny_options());
     std::size_t regions = 0;
     for (const auto& photo : vision_test::marked_photos()) {
       CAPTURE(photo.sample);
       const cv::Mat image = vision_test::read_photo(photo.sample);
-      const auto frame = vita_vision::frame_of(image, vita::msg::PixelFormat::bgr8);
+      const auto frame = vita::vision::frame_of(image, vita::msg::PixelFormat::bgr8);
       for (const auto& face : detector.detect(frame)) {
         const cv::Rect2d& b = face.box;
         const cv::Rect region(cv::Rect2d(b.x - b.width / 2, b.y - b.height / 2, 2 * b.width, 2 * b.height));
@@ -319,7 +319,7 @@ TEST_CASE("the tiny face backend: tracked regions at 160 find their face, bad se
         CAPTURE(b.x, b.y, b.width, b.height);
         REQUIRE(!local.empty());
         // The tracker continues the track with IoU >= 0.3; the best region box is well above.
-        CHECK(vita_vision::iou(local[0].box, b) > 0.5);
+        CHECK(vita::vision::iou(local[0].box, b) > 0.5);
         CHECK((local[0].box & cv::Rect2d(region)).area() == Approx(local[0].box.area()));
         ++regions;
       }
@@ -329,20 +329,20 @@ TEST_CASE("the tiny face backend: tracked regions at 160 find their face, bad se
   SECTION("input sizes must be multiples of 32, the threshold in (0, 1), the model is named") {
     auto options = tiny_options();
     options.tiny_input_size = 500;
-    CHECK_THROWS_WITH(vita_vision::FaceDetector(options), Catch::Matchers::Contains("tiny_input_size") &&
+    CHECK_THROWS_WITH(vita::vision::FaceDetector(options), Catch::Matchers::Contains("tiny_input_size") &&
                                                               Catch::Matchers::Contains("500"));
     options = tiny_options();
     options.tiny_region_input_size = 0;
-    CHECK_THROWS_WITH(vita_vision::FaceDetector(options), Catch::Matchers::Contains("tiny_region_input_size"));
+    CHECK_THROWS_WITH(vita::vision::FaceDetector(options), Catch::Matchers::Contains("tiny_region_input_size"));
     options = tiny_options();
     options.tiny_score_threshold = 1.0;
-    CHECK_THROWS_WITH(vita_vision::FaceDetector(options), Catch::Matchers::Contains("tiny_score_threshold"));
+    CHECK_THROWS_WITH(vita::vision::FaceDetector(options), Catch::Matchers::Contains("tiny_score_threshold"));
     options = tiny_options();
     options.tiny_model_dir = "/nonexistent/face-api";
-    CHECK_THROWS_WITH(vita_vision::FaceDetector(options),
+    CHECK_THROWS_WITH(vita::vision::FaceDetector(options),
                       Catch::Matchers::Contains("/nonexistent/face-api/tiny_face_detector_model-weights_manifest.json"));
-    CHECK(vita_vision::parse_detector_backend("tiny_face") == vita_vision::DetectorBackend::tiny_face);
-    CHECK(std::string(vita_vision::detector_backend_name(vita_vision::DetectorBackend::tiny_face)) == "tiny_face");
+    CHECK(vita::vision::parse_detector_backend("tiny_face") == vita::vision::DetectorBackend::tiny_face);
+    CHECK(std::string(vita::vision::detector_backend_name(vita::vision::DetectorBackend::tiny_face)) == "tiny_face");
   }
 }
 
@@ -372,11 +372,11 @@ TEST_CASE("the tiny face backend's second scan at 160 finds faces close to the c
   auto close_scan = tiny_options();  // detector.face's defaults: input 512, close_input_size 160
   auto single = tiny_options();
   single.tiny_close_input_size = 0;
-  vita_vision::FaceDetector with_close(close_scan), without(single);
+  vita::vision::FaceDetector with_close(close_scan), without(single);
   // Faces of face-api's demo photos and of dlib's example photos (Debian's libdlib19.1: the
   // faces dlib marked at 60 px or more in examples/faces/*.xml, which nothing here was tuned
   // on), each at the centre of a 640x480 frame, its HOG-sized box (dlib's marks; the SSD's box
-  // x 1.18 on the demo photos, the calibration of vita_vision::landmark_box_calibration) 240,
+  // x 1.18 on the demo photos, the calibration of vita::vision::landmark_box_calibration) 240,
   // 300 and 360 px wide: a coachee half a metre from a laptop camera, and closer.
   struct Source {
     cv::Mat photo;
@@ -386,12 +386,12 @@ TEST_CASE("the tiny face backend's second scan at 160 finds faces close to the c
   std::vector<Source> demo, dlib;
   {
     auto ssd = tiny_options();
-    ssd.backend = vita_vision::DetectorBackend::ssd_mobilenet;
+    ssd.backend = vita::vision::DetectorBackend::ssd_mobilenet;
     ssd.ssd_model_dir = ssd.tiny_model_dir;
-    vita_vision::FaceDetector widths(ssd);
+    vita::vision::FaceDetector widths(ssd);
     for (const auto& photo : vision_test::marked_photos()) {
       const cv::Mat image = vision_test::read_photo(photo.sample);
-      const auto found = widths.detect(vita_vision::frame_of(image, vita::msg::PixelFormat::bgr8));
+      const auto found = widths.detect(vita::vision::frame_of(image, vita::msg::PixelFormat::bgr8));
       for (const auto& face : photo.faces)
         for (const auto& d : found)
           if (centre_distance(d.box, face) < vision_test::kOnFacePixels)
@@ -419,7 +419,7 @@ TEST_CASE("the tiny face backend's second scan at 160 finds faces close to the c
     for (const double width : {240.0, 300.0, 360.0}) {
       int found_with = 0, found_without = 0;
       for (const auto& source : *set) {
-        const auto frame = vita_vision::frame_of(camera_view(source.photo, source.centre, width / source.width),
+        const auto frame = vita::vision::frame_of(camera_view(source.photo, source.centre, width / source.width),
                                                  vita::msg::PixelFormat::bgr8);
         found_with += centre_face_found(with_close.detect(frame), width / 2) ? 1 : 0;
         found_without += centre_face_found(without.detect(frame), width / 2) ? 1 : 0;

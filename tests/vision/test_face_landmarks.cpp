@@ -12,30 +12,30 @@
 #include <optional>
 
 using Catch::Matchers::Contains;
-using vita_vision::Landmarks;
+using vita::vision::Landmarks;
 
 namespace {
 
-const vita_vision::LandmarkPredictor& predictor() {
-  static const vita_vision::LandmarkPredictor p(vita_vision::kDefaultShapeModel);
+const vita::vision::LandmarkPredictor& predictor() {
+  static const vita::vision::LandmarkPredictor p(vita::vision::kDefaultShapeModel);
   return p;
 }
 
 struct Measured {
   cv::Rect2d box;
   Landmarks points;
-  vita_vision::HeadPose pose;
+  vita::vision::HeadPose pose;
 };
 
 // The face of a gray image whose box centre is nearest `near` (the best-scoring face when
 // `near` is not given), measured.
 Measured measure(const cv::Mat& gray, std::optional<cv::Point2d> near = std::nullopt) {
-  vita_vision::HogFaceDetector detector;
+  vita::vision::HogFaceDetector detector;
   const auto found = detector.detect(gray);
   REQUIRE_FALSE(found.empty());
   std::size_t chosen = 0;
   if (near) {
-    auto distance = [&](const vita_vision::Detection& d) {
+    auto distance = [&](const vita::vision::Detection& d) {
       return cv::norm(cv::Point2d(d.box.x + d.box.width / 2, d.box.y + d.box.height / 2) - *near);
     };
     for (std::size_t i = 1; i < found.size(); ++i)
@@ -45,7 +45,7 @@ Measured measure(const cv::Mat& gray, std::optional<cv::Point2d> near = std::nul
   Measured m;
   m.box = found[chosen].box;
   m.points = predictor().predict(gray, m.box);
-  m.pose = vita_vision::estimate_head_pose(m.points, gray.size());
+  m.pose = vita::vision::estimate_head_pose(m.points, gray.size());
   return m;
 }
 
@@ -66,7 +66,7 @@ constexpr double kDeg = 3.14159265358979323846 / 180.0;
 }  // namespace
 
 TEST_CASE("68 landmarks fall on the face in the iBUG layout", "[vision][landmarks]") {
-  vita_vision::HogFaceDetector detector;
+  vita::vision::HogFaceDetector detector;
   int faces = 0;
   for (int sample : {3, 5, 6}) {
     const cv::Mat gray = gray_photo(sample);
@@ -138,7 +138,7 @@ TEST_CASE("head pose: mirrored faces turn the other way, turned images roll by t
 }
 
 TEST_CASE("the landmark feature names are OpenFace's CSV names", "[vision][landmarks]") {
-  const auto& names = vita_vision::landmark_feature_names();
+  const auto& names = vita::vision::landmark_feature_names();
   REQUIRE(names.size() == 139);
   CHECK(names[0] == "x_0");
   CHECK(names[67] == "x_67");
@@ -149,9 +149,9 @@ TEST_CASE("the landmark feature names are OpenFace's CSV names", "[vision][landm
   CHECK(names[138] == "pose_Rz");
   Landmarks p;
   for (int i = 0; i < 68; ++i) p[static_cast<std::size_t>(i)] = cv::Point2d(i, 100 + i);
-  vita_vision::HeadPose pose;
+  vita::vision::HeadPose pose;
   pose.rx = 0.1, pose.ry = 0.2, pose.rz = 0.3;
-  const auto v = vita_vision::landmark_feature_values(p, pose);
+  const auto v = vita::vision::landmark_feature_values(p, pose);
   REQUIRE(v.size() == 139);
   CHECK(v[5] == 5);
   CHECK(v[68 + 5] == 105);
@@ -161,7 +161,7 @@ TEST_CASE("the landmark feature names are OpenFace's CSV names", "[vision][landm
 }
 
 TEST_CASE("a missing or wrong shape predictor file is named", "[vision][landmarks]") {
-  CHECK_THROWS_WITH(vita_vision::LandmarkPredictor("/nonexistent/sp.dat"),
+  CHECK_THROWS_WITH(vita::vision::LandmarkPredictor("/nonexistent/sp.dat"),
                     Contains("/nonexistent/sp.dat") && Contains("does not exist"));
   const auto not_a_model = std::filesystem::temp_directory_path() / "vita_not_a_shape_predictor.dat";
   {
@@ -170,6 +170,6 @@ TEST_CASE("a missing or wrong shape predictor file is named", "[vision][landmark
     std::fputs("this is not a dlib model", f);
     std::fclose(f);
   }
-  CHECK_THROWS_WITH(vita_vision::LandmarkPredictor(not_a_model), Contains(not_a_model.string()) && Contains("not a dlib shape predictor"));
+  CHECK_THROWS_WITH(vita::vision::LandmarkPredictor(not_a_model), Contains(not_a_model.string()) && Contains("not a dlib shape predictor"));
   std::filesystem::remove(not_a_model);
 }

@@ -18,7 +18,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-using vita_vision::Detection;
+using vita::vision::Detection;
 
 fs::path own_directory() {
   static const int anchor = 0;
@@ -113,11 +113,11 @@ class FaceDetector final : public vita::Node {
   }
 
   void configure(const vita::Params& p) override {
-    vita_vision::DetectorOptions d;
-    d.backend = vita_vision::parse_detector_backend(p.get<std::string>("backend"));
+    vita::vision::DetectorOptions d;
+    d.backend = vita::vision::parse_detector_backend(p.get<std::string>("backend"));
     d.min_confidence = p.get<double>("min_confidence");
     d.max_results = p.get<int>("max_results");
-    if (d.backend == vita_vision::DetectorBackend::ssd_mobilenet && d.min_confidence <= 0)
+    if (d.backend == vita::vision::DetectorBackend::ssd_mobilenet && d.min_confidence <= 0)
       throw vita::ConfigError("min_confidence", "must be above 0 with backend \"ssd_mobilenet\", got " +
                                                     std::to_string(d.min_confidence));
     d.upsample = p.get<int>("upsample");
@@ -130,20 +130,20 @@ class FaceDetector final : public vita::Node {
     for (const char* key : {"input_size", "region_input_size", "close_input_size"})
       if (p.get<int>(key) % 32 != 0)
         throw vita::ConfigError(key, "must be a multiple of 32, got " + std::to_string(p.get<int>(key)));
-    vita_vision::TrackerOptions t;
+    vita::vision::TrackerOptions t;
     t.min_iou = p.get<double>("track_min_iou");
     t.max_missed = p.get<int>("track_max_missed");
     t.centre_weight = p.get<double>("centre_weight");
-    vita_vision::FinderOptions f;
+    vita::vision::FinderOptions f;
     f.search_margin = p.get<double>("search_margin");
     f.full_scan_every = p.get<int>("full_scan_every");
-    if (d.backend != vita_vision::DetectorBackend::hog) {
-      const bool ssd = d.backend == vita_vision::DetectorBackend::ssd_mobilenet;
+    if (d.backend != vita::vision::DetectorBackend::hog) {
+      const bool ssd = d.backend == vita::vision::DetectorBackend::ssd_mobilenet;
       try {
         // Both networks' files sit in the same folder (face-api's model/ and its copy here).
-        const fs::path dir = vita_vision::find_face_api_model(
+        const fs::path dir = vita::vision::find_face_api_model(
             p.get<std::string>("model_dir"), {own_directory() / "detector.face", fs::path(VITA_FACE_SSD_MODEL_FALLBACK)},
-            ssd ? vita_vision::kSsdModelManifest : vita_vision::kTinyFaceModelManifest);
+            ssd ? vita::vision::kSsdModelManifest : vita::vision::kTinyFaceModelManifest);
         (ssd ? d.ssd_model_dir : d.tiny_model_dir) = dir;
         model_dir_ = dir;
         finder_.emplace(d, t, f);
@@ -157,8 +157,8 @@ class FaceDetector final : public vita::Node {
   }
 
   void start(vita::Context& ctx) override {
-    if (backend_ != vita_vision::DetectorBackend::hog)
-      ctx.log().info("backend {}, model from {}", vita_vision::detector_backend_name(backend_), model_dir_.string());
+    if (backend_ != vita::vision::DetectorBackend::hog)
+      ctx.log().info("backend {}, model from {}", vita::vision::detector_backend_name(backend_), model_dir_.string());
     else
       ctx.log().info("backend hog");
   }
@@ -168,7 +168,7 @@ class FaceDetector final : public vita::Node {
     const auto found = finder_->find(frame);
     for (std::size_t i = 0; i < found.faces.size(); ++i) {
       const auto& face = found.faces[i];
-      vita_vision::FaceBox box;
+      vita::vision::FaceBox box;
       box.x = face.box.x;
       box.y = face.box.y;
       box.width = face.box.width;
@@ -177,9 +177,9 @@ class FaceDetector final : public vita::Node {
       box.frame_seq = frame.header.seq;
       box.coachee = found.coachee && *found.coachee == i;
       // detector.face_landmarks calibrates the box by the backend that drew it.
-      box.detector = vita_vision::detector_backend_name(backend_);
+      box.detector = vita::vision::detector_backend_name(backend_);
       if (box.coachee) box.track_id = finder_->tracker().track_id();
-      const auto event = vita_vision::face_box_event(box, {{"score", face.score}, {"full_scan", found.full_scan}});
+      const auto event = vita::vision::face_box_event(box, {{"score", face.score}, {"full_scan", found.full_scan}});
       ctx.publish("faces", event.to_message());
       if (box.coachee) ctx.publish("coachee", event.to_message());
     }
@@ -194,8 +194,8 @@ class FaceDetector final : public vita::Node {
   }
 
  private:
-  std::optional<vita_vision::CoacheeFinder> finder_;
-  vita_vision::DetectorBackend backend_ = vita_vision::DetectorBackend::tiny_face;
+  std::optional<vita::vision::CoacheeFinder> finder_;
+  vita::vision::DetectorBackend backend_ = vita::vision::DetectorBackend::tiny_face;
   fs::path model_dir_;
   std::size_t frames_ = 0, faces_ = 0, coachee_frames_ = 0;
 };

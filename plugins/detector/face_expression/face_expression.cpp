@@ -26,9 +26,9 @@ fs::path own_directory() {
   return {};
 }
 
-using vita_vision::FaceBox;
+using vita::vision::FaceBox;
 
-using vita_vision::crop_rgb;
+using vita::vision::crop_rgb;
 
 class FaceExpression final : public vita::Node {
  public:
@@ -67,7 +67,7 @@ class FaceExpression final : public vita::Node {
     whole_frame_ = p.get<std::string>("face_source") == "whole_frame";
     fs::path dir;
     try {
-      dir = vita_vision::find_expression_model(
+      dir = vita::vision::find_expression_model(
           p.get<std::string>("model_dir"),
           {own_directory() / "detector.face_expression", fs::path(VITA_FACE_EXPRESSION_MODEL_FALLBACK)});
     } catch (const vita::face_net::ModelError& e) {
@@ -110,7 +110,7 @@ class FaceExpression final : public vita::Node {
       return;
     }
     if (event.label != "face") return;  // a detector may publish other events on the same port
-    matcher_.add_box(vita_vision::parse_face_box(event), analyser(ctx));
+    matcher_.add_box(vita::vision::parse_face_box(event), analyser(ctx));
   }
 
   void stop(vita::Context& ctx) override {
@@ -121,7 +121,7 @@ class FaceExpression final : public vita::Node {
   }
 
  private:
-  vita_vision::FrameMatcher::Handler analyser(vita::Context& ctx) {
+  vita::vision::FrameMatcher::Handler analyser(vita::Context& ctx) {
     return [this, &ctx](const vita::msg::VideoFrame& frame, const FaceBox& box) { analyse(ctx, frame, box); };
   }
 
@@ -156,7 +156,7 @@ class FaceExpression final : public vita::Node {
   vita::face_net::ExpressionNet net_;
   vita::face_net::AffectSmoother smoother_{1.0};
   int min_face_pixels_ = 8;
-  vita_vision::FrameMatcher matcher_;
+  vita::vision::FrameMatcher matcher_;
   std::size_t analysed_ = 0;
   bool warned_boxes_ignored_ = false;
 };

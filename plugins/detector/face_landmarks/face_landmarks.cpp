@@ -24,7 +24,7 @@ class FaceLandmarks final : public vita::Node {
     c.output("faces", "event",
              "Each box that was measured, as it came, with data.landmarks = 68 and data.reprojection_error_px");
     c.param("model", vita::ParamType::path, "dlib 68-point shape predictor file (Debian: libdlib-data)")
-        .def(vita_vision::kDefaultShapeModel);
+        .def(vita::vision::kDefaultShapeModel);
     c.param("focal_length_px", vita::ParamType::number,
             "Camera focal length in pixels for the pose (0: the frame width, a usual webcam guess)")
         .def(0.0)
@@ -43,7 +43,7 @@ class FaceLandmarks final : public vita::Node {
     model_ = p.get<std::string>("model");
     try {
       predictor_.emplace(model_);
-    } catch (const vita_vision::ModelFileError& e) {
+    } catch (const vita::vision::ModelFileError& e) {
       throw vita::ConfigError("model", e.what());
     }
     focal_px_ = p.get<double>("focal_length_px");
@@ -54,14 +54,14 @@ class FaceLandmarks final : public vita::Node {
   void start(vita::Context& ctx) override { ctx.log().info("shape predictor {}", model_); }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
-    auto handle = [&](const vita::msg::VideoFrame& frame, const vita_vision::FaceBox& box) { measure(ctx, frame, box); };
+    auto handle = [&](const vita::msg::VideoFrame& frame, const vita::vision::FaceBox& box) { measure(ctx, frame, box); };
     if (in.port == "frames") {
       matcher_.add_frame(vita::msg::VideoFrame::from_message(in.message), handle);
       return;
     }
     const auto event = vita::msg::Event::from_message(in.message);
     if (event.label != "face") return;
-    matcher_.add_box(vita_vision::parse_face_box(event), handle);
+    matcher_.add_box(vita::vision::parse_face_box(event), handle);
   }
 
   void stop(vita::Context& ctx) override {
@@ -72,24 +72,24 @@ class FaceLandmarks final : public vita::Node {
   }
 
  private:
-  void measure(vita::Context& ctx, const vita::msg::VideoFrame& frame, const vita_vision::FaceBox& box) {
+  void measure(vita::Context& ctx, const vita::msg::VideoFrame& frame, const vita::vision::FaceBox& box) {
     if (box.width < min_face_pixels_ || box.height < min_face_pixels_) return;
-    const cv::Mat gray = vita_vision::frame_gray(frame);
+    const cv::Mat gray = vita::vision::frame_gray(frame);
     // The predictor was trained on HOG boxes: another backend's box is first moved and scaled
     // to where HOG would have put it (README: box calibration).
     const auto points = predictor_->predict(gray, calibration(ctx, box.detector).apply(box.rect()));
-    const auto pose = vita_vision::estimate_head_pose(points, gray.size(), focal_px_);
+    const auto pose = vita::vision::estimate_head_pose(points, gray.size(), focal_px_);
     ++measured_;
 
     vita::msg::FeatureVector features;
-    features.names = vita_vision::landmark_feature_names();
-    const auto values = vita_vision::landmark_feature_values(points, pose);
+    features.names = vita::vision::landmark_feature_names();
+    const auto values = vita::vision::landmark_feature_values(points, pose);
     features.values = Eigen::Map<const Eigen::VectorXd>(values.data(), static_cast<Eigen::Index>(values.size()));
     ctx.publish("landmarks", features.to_message());
 
     // The box goes on as it came (face-api's expression net was trained on detector boxes),
     // after its landmarks, so a consumer of both sees them in that order.
-    auto out = vita_vision::face_box_event(box, {{"landmarks", vita_vision::kLandmarkCount},
+    auto out = vita::vision::face_box_event(box, {{"landmarks", vita::vision::kLandmarkCount},
                                                  {"reprojection_error_px", pose.reprojection_error_px}});
     out.data["frame_seq"] = frame.header.seq;
     ctx.publish("faces", out.to_message());
@@ -97,10 +97,10 @@ class FaceLandmarks final : public vita::Node {
 
   // The calibration of boxes from `detector`; an unknown detector's boxes are taken as they
   // come, with one warning.
-  vita_vision::BoxCalibration calibration(vita::Context& ctx, const std::string& detector) {
+  vita::vision::BoxCalibration calibration(vita::Context& ctx, const std::string& detector) {
     if (detector == last_detector_) return last_calibration_;
     try {
-      last_calibration_ = vita_vision::landmark_box_calibration(detector);
+      last_calibration_ = vita::vision::landmark_box_calibration(detector);
     } catch (const std::invalid_argument& e) {
       ctx.log().warn("{}; its boxes are used uncalibrated", e.what());
       last_calibration_ = {};
@@ -110,11 +110,11 @@ class FaceLandmarks final : public vita::Node {
   }
 
   std::string model_;
-  std::optional<vita_vision::LandmarkPredictor> predictor_;
+  std::optional<vita::vision::LandmarkPredictor> predictor_;
   std::string last_detector_;
-  vita_vision::BoxCalibration last_calibration_;
+  vita::vision::BoxCalibration last_calibration_;
   double focal_px_ = 0;
-  vita_vision::FrameMatcher matcher_;
+  vita::vision::FrameMatcher matcher_;
   int min_face_pixels_ = 20;
   std::size_t measured_ = 0;
 };

@@ -203,7 +203,7 @@ class Camera final : public vita::Node {
       cv::resize(*image, resized, cv::Size(w, h), 0, 0, cv::INTER_AREA);
       *image = std::move(resized);
     }
-    ctx.publish("frames", vita_vision::frame_of(std::move(image), format_).to_message());
+    ctx.publish("frames", vita::vision::frame_of(std::move(image), format_).to_message());
     ++published_;
   }
 

@@ -111,7 +111,7 @@ class ImageSequence final : public vita::Node {
     if (image->empty()) throw std::runtime_error("image " + file.string() + ": OpenCV could not decode it");
     if (format_ == vita::msg::PixelFormat::rgb8) cv::cvtColor(*image, *image, cv::COLOR_BGR2RGB);
     // The frame's pixels are the decoded image itself; the Blob keeps it alive.
-    ctx.publish("frames", vita_vision::frame_of(std::move(image), format_).to_message());
+    ctx.publish("frames", vita::vision::frame_of(std::move(image), format_).to_message());
   }
 
  private:

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-namespace vita_vision {
+namespace vita::vision {
 
 namespace fs = std::filesystem;
 
@@ -50,4 +50,4 @@ std::vector<FaceResult> FaceChain::run(const vita::msg::VideoFrame& frame) {
   return out;
 }
 
-}  // namespace vita_vision
+}  // namespace vita::vision

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <stdexcept>
 
-namespace vita_vision {
+namespace vita::vision {
 
 FaceBox parse_face_box(const vita::msg::Event& e) {
   FaceBox b;
@@ -136,4 +136,4 @@ vita::face_net::RgbImage crop_rgb(const vita::msg::VideoFrame& frame, const Face
   return crop;
 }
 
-}  // namespace vita_vision
+}  // namespace vita::vision

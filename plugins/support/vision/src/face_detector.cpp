@@ -15,7 +15,7 @@
 #include <cmath>
 #include <stdexcept>
 
-namespace vita_vision {
+namespace vita::vision {
 
 namespace fs = std::filesystem;
 
@@ -291,4 +291,4 @@ CoacheeFinder::Result CoacheeFinder::find(const vita::msg::VideoFrame& frame) {
   return r;
 }
 
-}  // namespace vita_vision
+}  // namespace vita::vision

@@ -9,7 +9,7 @@
 #include <cmath>
 #include <fstream>
 
-namespace vita_vision {
+namespace vita::vision {
 
 namespace fs = std::filesystem;
 
@@ -191,4 +191,4 @@ std::vector<double> landmark_feature_values(const Landmarks& points, const HeadP
   return v;
 }
 
-}  // namespace vita_vision
+}  // namespace vita::vision

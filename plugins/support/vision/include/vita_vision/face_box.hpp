@@ -16,7 +16,7 @@
 #include <optional>
 #include <string>
 
-namespace vita_vision {
+namespace vita::vision {
 
 struct FaceBox {
   double x = 0, y = 0, width = 0, height = 0;  // frame pixels, may be fractional
@@ -69,4 +69,4 @@ class FrameMatcher {
   std::size_t dropped_ = 0;
 };
 
-}  // namespace vita_vision
+}  // namespace vita::vision

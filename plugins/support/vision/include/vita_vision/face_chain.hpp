@@ -17,7 +17,7 @@
 #include <optional>
 #include <vector>
 
-namespace vita_vision {
+namespace vita::vision {
 
 // Where the face-api expression model is: `explicit_dir` if given (unchecked: loading it names
 // what is wrong), else the first of `candidates` that holds the manifest. Throws
@@ -75,4 +75,4 @@ class FaceChain {
   vita::face_net::ExpressionNet net_;
 };
 
-}  // namespace vita_vision
+}  // namespace vita::vision

@@ -19,7 +19,7 @@
 #include <string>
 #include <vector>
 
-namespace vita_vision {
+namespace vita::vision {
 
 struct Detection {
   cv::Rect2d box;           // frame pixels
@@ -226,4 +226,4 @@ class CoacheeFinder {
   int since_full_scan_ = 0;
 };
 
-}  // namespace vita_vision
+}  // namespace vita::vision

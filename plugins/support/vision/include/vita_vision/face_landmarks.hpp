@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-namespace vita_vision {
+namespace vita::vision {
 
 inline constexpr int kLandmarkCount = 68;
 using Landmarks = std::array<cv::Point2d, kLandmarkCount>;  // iBUG order, frame pixels
@@ -98,4 +98,4 @@ HeadPose estimate_head_pose(const Landmarks& points, cv::Size image_size, double
 const std::vector<std::string>& landmark_feature_names();
 std::vector<double> landmark_feature_values(const Landmarks& points, const HeadPose& pose);
 
-}  // namespace vita_vision
+}  // namespace vita::vision

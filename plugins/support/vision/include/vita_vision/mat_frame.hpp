@@ -8,7 +8,7 @@
 
 #include <memory>
 
-namespace vita_vision {
+namespace vita::vision {
 
 // A video frame whose pixels are `image` itself (8-bit, 1, 3 or 4 channels as `format` says):
 // the Blob shares ownership of the Mat, so the frame keeps it alive and crosses the inproc bus
@@ -43,4 +43,4 @@ inline cv::Mat frame_mat(const vita::msg::VideoFrame& frame) {
   return cv::Mat(frame.height, frame.width, type, data, static_cast<std::size_t>(frame.stride));
 }
 
-}  // namespace vita_vision
+}  // namespace vita::vision
