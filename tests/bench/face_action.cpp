@@ -47,7 +47,7 @@ nlohmann::json run_face_action(const Settings& settings) {
 
   std::printf("\n== Facial action features per frame, 640x480 (one thread) ==\n");
   std::fflush(stdout);
-  std::vector<vita_face_action::Landmarks> landmarks;
+  std::vector<vita::face_action::Landmarks> landmarks;
   std::vector<double> landmark_us;
   for (int i = 0; i < runs; ++i) {
     const std::size_t k = static_cast<std::size_t>(i) % frames.size();
@@ -56,7 +56,7 @@ nlohmann::json run_face_action(const Settings& settings) {
     const auto shape = predictor(image, boxes[k]);
     landmark_us.push_back(us_since(t0));
     if (landmarks.size() < frames.size()) {
-      vita_face_action::Landmarks l;
+      vita::face_action::Landmarks l;
       for (std::size_t p = 0; p < 68; ++p)
         l[p] = {static_cast<double>(shape.part(static_cast<unsigned long>(p)).x()),
                 static_cast<double>(shape.part(static_cast<unsigned long>(p)).y())};
@@ -65,9 +65,9 @@ nlohmann::json run_face_action(const Settings& settings) {
   }
 
   // The estimator alone: the neutral span (frames 0..span-1), then after it.
-  vita_face_action::EstimatorOptions options;
+  vita::face_action::EstimatorOptions options;
   options.baseline_s = span_frames / kFps;
-  vita_face_action::ActionUnitEstimator estimator(options);
+  vita::face_action::ActionUnitEstimator estimator(options);
   std::vector<double> span_us, after_us;
   volatile double sink = 0;
   for (int i = 0; i < span_frames + runs; ++i) {

@@ -22,7 +22,7 @@
 namespace face_action_test {
 
 namespace fs = std::filesystem;
-using vita_face_action::Landmarks;
+using vita::face_action::Landmarks;
 
 // A face box in demo/sample<N>.jpg (the boxes tests/face uses).
 struct FaceBox {
@@ -94,7 +94,7 @@ struct CsvRow {
   double timestamp;
   bool success;
   Landmarks landmarks;
-  vita_face_action::ActionFeatures aus;
+  vita::face_action::ActionFeatures aus;
 };
 
 // An OpenFace 2.2 FeatureExtraction CSV with all 714 columns in its order (formats.md 2.1);
@@ -110,7 +110,7 @@ inline std::string openface_csv(const std::vector<CsvRow>& rows, const std::stri
     for (int i = 0; i < 68; ++i) names.push_back(std::string(c) + "_" + std::to_string(i));
   for (const char* p : {"p_scale", "p_rx", "p_ry", "p_rz", "p_tx", "p_ty"}) names.push_back(p);
   for (int i = 0; i < 34; ++i) names.push_back("p_" + std::to_string(i));
-  for (const auto& n : vita_face_action::feature_names()) names.push_back(n);
+  for (const auto& n : vita::face_action::feature_names()) names.push_back(n);
   if (names.size() != 714) throw std::logic_error("the OpenFace layout has 714 columns, made " + std::to_string(names.size()));
 
   std::string out;

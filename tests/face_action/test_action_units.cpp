@@ -9,7 +9,7 @@
 #include <algorithm>
 #include <cmath>
 
-using namespace vita_face_action;
+using namespace vita::face_action;
 using Catch::Matchers::Contains;
 
 namespace {

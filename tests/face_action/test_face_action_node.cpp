@@ -48,8 +48,8 @@ std::vector<CsvRow> fixture_rows() {
     r.timestamp = 0.1 * i;
     r.success = i != 7;
     r.landmarks = face_action_test::landmarks_of(boxes[static_cast<std::size_t>(i < 6 ? 1 : i - 4)]);
-    for (std::size_t k = 0; k < vita_face_action::kFeatureCount; ++k)
-      r.aus[k] = k < vita_face_action::kIntensityCount ? std::round((0.37 * (i + 1) + 0.11 * k) * 100) / 100 * (r.success ? 1 : 0)
+    for (std::size_t k = 0; k < vita::face_action::kFeatureCount; ++k)
+      r.aus[k] = k < vita::face_action::kIntensityCount ? std::round((0.37 * (i + 1) + 0.11 * k) * 100) / 100 * (r.success ? 1 : 0)
                                                         : ((i + k) % 2 == 0 && r.success ? 1.0 : 0.0);
     rows.push_back(r);
   }
@@ -68,7 +68,7 @@ vita::test::FakeContext play_csv(const json& params) {
 
 void check_same_schema(const vita::msg::FeatureVector& a, const vita::msg::FeatureVector& b) {
   CHECK(a.names == b.names);
-  CHECK(a.names == vita_face_action::feature_names());
+  CHECK(a.names == vita::face_action::feature_names());
   CHECK(a.values.size() == b.values.size());
   CHECK(a.values.size() == 35);
 }
@@ -93,7 +93,7 @@ TEST_CASE("landmark messages in, 35 OpenFace features per frame and per second o
   n->stop(ctx);
   const auto actions = published(ctx, "actions");
   REQUIRE(actions.size() == rows.size());
-  for (const auto& a : actions) CHECK(a.names == vita_face_action::feature_names());
+  for (const auto& a : actions) CHECK(a.names == vita::face_action::feature_names());
   // The neutral span: the same face, no action.
   for (int i = 0; i < 6; ++i) CHECK(actions[static_cast<std::size_t>(i)].values.cwiseAbs().maxCoeff() == 0.0);
   // Another person against the first one's neutral face moves something; the untracked frame is zeros.

@@ -1,12 +1,4 @@
-# vita_face_action: the geometric action-unit estimator and the OpenFace CSV reader, a static
-# library that the plugin, the tests and vita_bench link.
-add_library(vita_face_action STATIC action_units.cpp openface_csv.cpp)
-target_include_directories(vita_face_action PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_compile_options(vita_face_action PRIVATE ${VITA_WARNINGS})
-# Linked into a plugin, whose only exported symbol is the entry point.
-set_target_properties(vita_face_action PROPERTIES
-  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON POSITION_INDEPENDENT_CODE ON)
-
+# The estimator and the OpenFace CSV reader are vita_face_action (plugins/support/face_action).
 vita_add_plugin(NAME detector.face_action SOURCES face_action.cpp LIBRARIES vita_face_action)
 
 # tests/face_action/*.cpp become test_face_action, which tests/ defines after plugins/: once

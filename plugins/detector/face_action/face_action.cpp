@@ -17,11 +17,11 @@
 namespace {
 
 namespace fs = std::filesystem;
-using vita_face_action::ActionFeatures;
+using vita::face_action::ActionFeatures;
 
 vita::msg::FeatureVector to_features(const ActionFeatures& f) {
   vita::msg::FeatureVector v;
-  v.names = vita_face_action::feature_names();
+  v.names = vita::face_action::feature_names();
   v.values.resize(static_cast<Eigen::Index>(f.size()));
   for (std::size_t i = 0; i < f.size(); ++i) v.values[static_cast<Eigen::Index>(i)] = f[i];
   return v;
@@ -30,7 +30,7 @@ vita::msg::FeatureVector to_features(const ActionFeatures& f) {
 // Where the landmark names sit in a feature vector, found once per distinct name list.
 struct LandmarkLayout {
   std::vector<std::string> names;
-  std::array<Eigen::Index, vita_face_action::kLandmarkCount> x{}, y{};
+  std::array<Eigen::Index, vita::face_action::kLandmarkCount> x{}, y{};
   std::optional<Eigen::Index> pitch, yaw, roll, success, timestamp;
 
   static LandmarkLayout of(const std::vector<std::string>& names) {
@@ -47,7 +47,7 @@ struct LandmarkLayout {
                                  (names.empty() ? std::string() : ", the first '" + names.front() + "'") + ")");
       return it->second;
     };
-    for (std::size_t i = 0; i < vita_face_action::kLandmarkCount; ++i) {
+    for (std::size_t i = 0; i < vita::face_action::kLandmarkCount; ++i) {
       l.x[i] = index("x_" + std::to_string(i));
       l.y[i] = index("y_" + std::to_string(i));
     }
@@ -123,7 +123,7 @@ class FaceAction final : public vita::Node {
 
   void configure(const vita::Params& p) override {
     source_ = p.get<std::string>("source");
-    vita_face_action::EstimatorOptions options;
+    vita::face_action::EstimatorOptions options;
     options.baseline_s = p.get<double>("baseline_s");
     options.noise_margin = p.get<double>("noise_margin");
     options.presence_threshold = p.get<double>("presence_threshold");
@@ -145,7 +145,7 @@ class FaceAction final : public vita::Node {
     fs::path csv = p.get<std::string>("csv");
     if (source_ == "openface_binary") {
       const auto exe_name = p.get<std::string>("executable");
-      const fs::path exe = vita_face_action::find_executable(exe_name);
+      const fs::path exe = vita::face_action::find_executable(exe_name);
       if (exe.empty())
         throw vita::ConfigError("executable", "OpenFace's " + exe_name +
                                                   " is not on PATH (PATH=" + (getenv("PATH") ? getenv("PATH") : "") +
@@ -158,7 +158,7 @@ class FaceAction final : public vita::Node {
       fs::path out = p.get<std::string>("out_dir");
       if (out.empty()) out = fs::temp_directory_path() / ("vita-openface-" + std::to_string(::getpid()));
       try {
-        csv = vita_face_action::run_feature_extraction(exe, video, out, p.get<std::vector<std::string>>("openface_args"));
+        csv = vita::face_action::run_feature_extraction(exe, video, out, p.get<std::vector<std::string>>("openface_args"));
       } catch (const std::exception& e) {
         throw vita::ConfigError("executable", e.what());
       }
@@ -166,8 +166,8 @@ class FaceAction final : public vita::Node {
       throw vita::ConfigError("csv", "source = openface_csv needs the CSV file");
     }
     try {
-      csv_ = vita_face_action::read_openface_csv(csv, p.get<long long>("face_id"));
-    } catch (const vita_face_action::CsvError& e) {
+      csv_ = vita::face_action::read_openface_csv(csv, p.get<long long>("face_id"));
+    } catch (const vita::face_action::CsvError& e) {
       throw vita::ConfigError(source_ == "openface_csv" ? "csv" : "executable", e.what());
     }
     if (from_landmarks_ && !csv_.has_landmarks)
@@ -222,9 +222,9 @@ class FaceAction final : public vita::Node {
     ActionFeatures f{};
     // A frame the landmark fit failed on is all zeros, as OpenFace writes it.
     if (!l.success || v.values[*l.success] >= 0.5) {
-      vita_face_action::Landmarks points;
+      vita::face_action::Landmarks points;
       for (std::size_t i = 0; i < points.size(); ++i) points[i] = {v.values[l.x[i]], v.values[l.y[i]]};
-      vita_face_action::HeadPose pose;
+      vita::face_action::HeadPose pose;
       if (l.pitch && l.yaw && l.roll) pose = {v.values[*l.pitch], v.values[*l.yaw], v.values[*l.roll], true};
       try {
         f = estimator_->estimate(points, pose, t);
@@ -257,17 +257,17 @@ class FaceAction final : public vita::Node {
     for (const auto& s : summary_.flush()) publish_second(ctx, s);
   }
 
-  void publish_second(vita::Context& ctx, const vita_face_action::PerSecondSummary::Second& s) {
+  void publish_second(vita::Context& ctx, const vita::face_action::PerSecondSummary::Second& s) {
     ++seconds_;
     ctx.publish("per_second", to_features(s.mean).to_message());
   }
 
   std::string source_;
-  std::optional<vita_face_action::ActionUnitEstimator> estimator_;
-  vita_face_action::PerSecondSummary summary_;
+  std::optional<vita::face_action::ActionUnitEstimator> estimator_;
+  vita::face_action::PerSecondSummary summary_;
   bool from_landmarks_ = true, stop_at_end_ = false, warned_input_ = false;
   double speed_ = 1.0;
-  vita_face_action::OpenFaceCsv csv_;
+  vita::face_action::OpenFaceCsv csv_;
   std::size_t next_row_ = 0, frames_ = 0, seconds_ = 0, degenerate_ = 0;
   std::int64_t start_ns_ = 0;
   std::optional<LandmarkLayout> layout_;

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <stdexcept>
 
-namespace vita_face_action {
+namespace vita::face_action {
 
 const std::vector<std::string>& feature_names() {
   static const std::vector<std::string> names = [] {
@@ -260,4 +260,4 @@ PerSecondSummary::Second PerSecondSummary::close_current() {
   return s;
 }
 
-}  // namespace vita_face_action
+}  // namespace vita::face_action

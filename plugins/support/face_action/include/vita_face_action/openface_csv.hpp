@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-namespace vita_face_action {
+namespace vita::face_action {
 
 // Thrown for a file that is not a usable OpenFace CSV; the message names the file, the line
 // and the column or value.
@@ -57,4 +57,4 @@ std::filesystem::path run_feature_extraction(const std::filesystem::path& execut
                                              const std::filesystem::path& out_dir,
                                              const std::vector<std::string>& extra_args);
 
-}  // namespace vita_face_action
+}  // namespace vita::face_action

@@ -13,7 +13,7 @@
 #include <map>
 #include <sstream>
 
-namespace vita_face_action {
+namespace vita::face_action {
 
 namespace fs = std::filesystem;
 
@@ -198,4 +198,4 @@ fs::path run_feature_extraction(const fs::path& executable, const fs::path& vide
   return csv;
 }
 
-}  // namespace vita_face_action
+}  // namespace vita::face_action

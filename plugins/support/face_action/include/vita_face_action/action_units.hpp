@@ -12,7 +12,7 @@
 #include <string_view>
 #include <vector>
 
-namespace vita_face_action {
+namespace vita::face_action {
 
 inline constexpr std::size_t kLandmarkCount = 68;
 inline constexpr std::size_t kIntensityCount = 17;  // AUxx_r
@@ -151,4 +151,4 @@ class PerSecondSummary {
   ActionFeatures sum_{};
 };
 
-}  // namespace vita_face_action
+}  // namespace vita::face_action
