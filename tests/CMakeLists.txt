@@ -56,10 +56,83 @@ foreach(area_dir ${test_areas})
     PROPERTIES ENVIRONMENT "VITA_PLUGIN_PATH=")
 endforeach()
 
-# The library below core and plugins is tested on its own too, not only through its readers.
-if(TARGET test_toml_read)
-  target_link_libraries(test_toml_read PRIVATE vita_toml_read)
-endif()
+# What each test program needs beyond vita_core and the test helpers, now that every plugin
+# and support library exists: LIBRARIES it links (support libraries for unit tests of their
+# code, OpenCV, dlib), DEFINITIONS it is compiled with, and the PLUGINS (kind.name, fixture
+# plugins as test.name) and other TARGETS its tests load at run time, which building the test
+# program builds first.
+set(VITA_DLIB_SHAPE_PREDICTOR /usr/share/dlib/shape_predictor_68_face_landmarks.dat CACHE FILEPATH
+    "dlib's 68-point shape predictor (Debian: libdlib-data), for the face_action tests and vita_bench")
+function(vita_test_needs area)
+  cmake_parse_arguments(ARG "" "" "LIBRARIES;DEFINITIONS;PLUGINS;TARGETS" ${ARGN})
+  if(NOT TARGET test_${area})
+    message(FATAL_ERROR "vita_test_needs: no test program test_${area} (no tests/${area}/*.cpp)")
+  endif()
+  target_link_libraries(test_${area} PRIVATE ${ARG_LIBRARIES})
+  target_compile_definitions(test_${area} PRIVATE ${ARG_DEFINITIONS})
+  foreach(plugin ${ARG_PLUGINS})
+    string(REPLACE "." "_" plugin_target "vita_plugin_${plugin}")
+    list(APPEND ARG_TARGETS ${plugin_target})
+  endforeach()
+  foreach(target ${ARG_TARGETS})
+    if(NOT TARGET ${target})
+      message(FATAL_ERROR "vita_test_needs(${area}): no target ${target}")
+    endif()
+    add_dependencies(test_${area} ${target})
+  endforeach()
+endfunction()
+
+# OpenCV reads the demo photos and videos. Its imported targets carry no include folder, so
+# vita_test_opencv carries both; found in a function, so OpenCV_LIBS does not leak into bench/.
+function(vita_test_find_opencv)
+  find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d)
+  add_library(vita_test_opencv INTERFACE)
+  target_link_libraries(vita_test_opencv INTERFACE opencv_core opencv_imgproc opencv_imgcodecs)
+  target_include_directories(vita_test_opencv SYSTEM INTERFACE ${OpenCV_INCLUDE_DIRS})
+endfunction()
+vita_test_find_opencv()
+find_package(dlib REQUIRED)
+set(face_api_dir VITA_FACE_API_DIR="${VITA_FACE_API_DIR}")  # face-api's package: demo photos, weights
+
+# Unit tests of a support library link it; pipeline tests name the plugins they load.
+vita_test_needs(toml_read LIBRARIES vita_toml_read)  # the library below core and plugins, on its own too
+vita_test_needs(language LIBRARIES vita_exercise
+  PLUGINS language.template utility.recorder)
+vita_test_needs(audio LIBRARIES vita_audio
+  # the audio plugins, and the voice loop's (barge-in, streamed replies) session plugins
+  PLUGINS sensor.audio_file sensor.microphone actuator.speaker detector.vad actuator.tts_flite utility.recorder
+          sensor.simulated_microphone sensor.text_script utility.speech_stream language.openai
+          language.template moderation.local utility.session policy.scripted detector.stt_pocketsphinx)
+vita_test_needs(openai LIBRARIES vita_openai vita_audio
+  # detector.stt_openai behind the VAD on flite speech, actuator.tts_openai into the speaker;
+  # the pipeline tests record and fall back to language.template
+  PLUGINS language.openai moderation.openai sensor.audio_file detector.vad detector.stt_openai utility.recorder
+          actuator.tts_openai actuator.speaker sensor.text_script language.template)
+vita_test_needs(speech_features LIBRARIES vita_speech vita_audio
+  PLUGINS detector.speech_features sensor.audio_file detector.vad utility.recorder)
+vita_test_needs(policy LIBRARIES vita_dqn
+  # test_session_transitions trains from records of real `vita run` sessions of
+  # configs/pipelines/vita-prescripted.toml
+  PLUGINS policy.dqn policy.scripted utility.session language.template moderation.local sensor.console
+          actuator.console)
+vita_test_needs(face LIBRARIES vita_face_net vita_test_opencv
+  DEFINITIONS ${face_api_dir} VITA_FACE_EXPRESSION_DIR="${VITA_FACE_EXPRESSION_SOURCE_DIR}"  # tests/reference.js
+  PLUGINS detector.face_expression utility.recorder sensor.image_sequence)
+vita_test_needs(vision LIBRARIES vita_face_chain vita_test_opencv opencv_videoio opencv_calib3d
+  DEFINITIONS ${face_api_dir}
+  PLUGINS sensor.camera sensor.image_sequence detector.face detector.face_landmarks detector.face_expression
+          utility.recorder)
+vita_test_needs(face_action LIBRARIES vita_face_action vita_face_net dlib::dlib vita_test_opencv
+  DEFINITIONS ${face_api_dir} VITA_DLIB_SHAPE_PREDICTOR="${VITA_DLIB_SHAPE_PREDICTOR}"
+  # the session test runs the shipped session parts with a camera stand-in
+  PLUGINS detector.face_action utility.recorder sensor.image_sequence detector.face_expression utility.session
+          language.template moderation.local policy.scripted actuator.console sensor.console)
+# The fixture plugins of tests/plugins that test_plugin and test_config load.
+vita_test_needs(plugin PLUGINS test.bad_abi test.leaves test.not_vita test.throws_configure test.throws_ctor
+                               test.wrong_name
+                       TARGETS vita_test_no_entry)
+vita_test_needs(config PLUGINS test.typed test.counter test.sink test.echo test.caller test.leaves test.wrong_name
+                               test.decided_language test.chooser)
 
 # The full-disk test on a real tmpfs needs root to mount one. CI runs as root, so it runs
 # there; elsewhere ctest lists it as skipped (exit 77), never as passed.
@@ -82,4 +155,18 @@ endif()
 
 if(VITA_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
   add_subdirectory(bench)
+endif()
+
+# Every binary that links face-api's networks runs AVX instructions only inside the AVX
+# kernels (plugins/support/face_net/include/vita_face_net/conv_kernels.hpp): no baseline
+# function was replaced by an AVX copy at link time.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_OBJDUMP)
+  set(binaries)
+  foreach(target vita_plugin_detector_face_expression vita_plugin_detector_face test_face vita_bench)
+    if(TARGET ${target})
+      list(APPEND binaries $<TARGET_FILE:${target}>)
+    endif()
+  endforeach()
+  add_test(NAME face_kernels_isa_confined
+           COMMAND sh ${PROJECT_SOURCE_DIR}/plugins/support/face_net/tests/check_isa_confined.sh ${CMAKE_OBJDUMP} ${binaries})
 endif()

@@ -8,7 +8,7 @@ vita_add_plugin(NAME detector.face_expression SOURCES face_expression.cpp
 # This plugin's expression model, and the SSD MobileNet v1 and the tiny face detector of
 # detector.face's ssd_mobilenet and tiny_face backends (that plugin's folder comes before this
 # one, so its target exists here).
-# Cached: the deferred function below runs in the top directory's scope.
+# Cached: tests/CMakeLists.txt reads them too (the demo photos, the Node reference script).
 set(VITA_FACE_API_DIR ${CMAKE_CURRENT_SOURCE_DIR}/node_modules/@vladmandic/face-api CACHE INTERNAL "")
 set(VITA_FACE_EXPRESSION_SOURCE_DIR ${CMAKE_CURRENT_SOURCE_DIR} CACHE INTERNAL "")
 set(face_model_source ${VITA_FACE_API_DIR}/model)
@@ -48,36 +48,3 @@ if(TARGET vita_plugin_detector_face)
                       ssd_mobilenetv1_model-weights_manifest.json ssd_mobilenetv1_model.bin
                       tiny_face_detector_model-weights_manifest.json tiny_face_detector_model.bin)
 endif()
-
-# tests/face/*.cpp become test_face, which tests/ defines after plugins/: once the whole tree
-# is read, give it the network, OpenCV (to cut crops from the package's demo photos) and the
-# places of the reference script and the package.
-function(vita_face_expression_attach_tests)
-  if(TARGET test_face)
-    find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
-    target_link_libraries(test_face PRIVATE vita_face_net ${OpenCV_LIBS})
-    target_include_directories(test_face SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
-    target_compile_definitions(test_face PRIVATE
-      VITA_FACE_API_DIR="${VITA_FACE_API_DIR}"
-      VITA_FACE_EXPRESSION_DIR="${VITA_FACE_EXPRESSION_SOURCE_DIR}")
-    add_dependencies(test_face vita_plugin_detector_face_expression)
-    foreach(plugin vita_plugin_utility_recorder vita_plugin_sensor_image_sequence)
-      if(TARGET ${plugin})
-        add_dependencies(test_face ${plugin})
-      endif()
-    endforeach()
-  endif()
-  # Every binary that links the network runs AVX instructions only inside the AVX kernels
-  # (conv_kernels.hpp): no baseline function was replaced by an AVX copy at link time.
-  if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_OBJDUMP)
-    set(binaries)
-    foreach(target vita_plugin_detector_face_expression vita_plugin_detector_face test_face vita_bench)
-      if(TARGET ${target})
-        list(APPEND binaries $<TARGET_FILE:${target}>)
-      endif()
-    endforeach()
-    add_test(NAME face_kernels_isa_confined
-             COMMAND sh ${PROJECT_SOURCE_DIR}/plugins/support/face_net/tests/check_isa_confined.sh ${CMAKE_OBJDUMP} ${binaries})
-  endif()
-endfunction()
-cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL vita_face_expression_attach_tests)

@@ -23,15 +23,3 @@ else()
                   "${CMAKE_CURRENT_SOURCE_DIR} (or bash .ci/dev.sh build) and re-run cmake, "
                   "or give the plugin a `lexicon` path")
 endif()
-
-# tests/language/*.cpp become test_language, which tests/ defines after plugins/: once the
-# whole tree is read, make it build this plugin.
-function(vita_template_attach_tests)
-  if(TARGET test_language)
-    add_dependencies(test_language vita_plugin_language_template)
-    if(TARGET vita_plugin_utility_recorder)  # the pipeline test records with it
-      add_dependencies(test_language vita_plugin_utility_recorder)
-    endif()
-  endif()
-endfunction()
-cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL vita_template_attach_tests)

@@ -9,12 +9,3 @@ target_compile_options(vita_exercise PRIVATE ${VITA_WARNINGS})
 # copies in two plugins loaded into one host from interposing on each other.
 set_target_properties(vita_exercise PROPERTIES
   CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON POSITION_INDEPENDENT_CODE ON)
-
-# tests/language/*.cpp become test_language, which tests/ defines after plugins/: give it the
-# loader for its unit tests once the whole tree has been read.
-function(vita_exercise_attach_tests)
-  if(TARGET test_language)
-    target_link_libraries(test_language PRIVATE vita_exercise)
-  endif()
-endfunction()
-cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL vita_exercise_attach_tests)

@@ -18,20 +18,3 @@ target_link_libraries(vita_openai
 # when the host loads both libraries into one process.
 set_target_properties(vita_openai PROPERTIES
   CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON POSITION_INDEPENDENT_CODE ON)
-
-# tests/openai/*.cpp become test_openai, which tests/ defines after plugins/. Its unit tests
-# of the parser and splitter need this library, and its plugin tests need the plugins
-# built, so attach both once the whole tree has been read.
-function(vita_openai_attach_tests)
-  if(TARGET test_openai)
-    target_link_libraries(test_openai PRIVATE vita_openai)
-    add_dependencies(test_openai vita_plugin_language_openai vita_plugin_moderation_openai)
-    # The pipeline tests record with utility.recorder and fall back to language.template.
-    foreach(other vita_plugin_utility_recorder vita_plugin_language_template)
-      if(TARGET ${other})
-        add_dependencies(test_openai ${other})
-      endif()
-    endforeach()
-  endif()
-endfunction()
-cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL vita_openai_attach_tests)

@@ -38,21 +38,3 @@ target_compile_options(vita_face_chain PRIVATE ${VITA_WARNINGS})
 target_link_libraries(vita_face_chain PUBLIC vita_vision)
 set_target_properties(vita_face_chain PROPERTIES
   CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON POSITION_INDEPENDENT_CODE ON)
-
-# tests/vision/*.cpp become test_vision, which tests/ defines after plugins/: give it the
-# libraries, OpenCV (photos, video files), face-api's package (its demo photos) and the plugins
-# its pipelines run.
-function(vita_vision_attach_tests)
-  if(TARGET test_vision)
-    find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d)
-    target_link_libraries(test_vision PRIVATE vita_face_chain ${OpenCV_LIBS})
-    target_compile_definitions(test_vision PRIVATE VITA_FACE_API_DIR="${VITA_FACE_API_DIR}")
-    foreach(plugin sensor_camera sensor_image_sequence detector_face detector_face_landmarks
-                   detector_face_expression utility_recorder)
-      if(TARGET vita_plugin_${plugin})
-        add_dependencies(test_vision vita_plugin_${plugin})
-      endif()
-    endforeach()
-  endif()
-endfunction()
-cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL vita_vision_attach_tests)

@@ -5,8 +5,3 @@ set_target_properties(vita_test_no_entry PROPERTIES
   PREFIX "" OUTPUT_NAME "vita-test.no_entry"
   LIBRARY_OUTPUT_DIRECTORY ${VITA_TEST_PLUGIN_DIR})
 target_compile_options(vita_test_no_entry PRIVATE ${VITA_WARNINGS})
-# test_plugin is defined after this folder; the check runs once tests/ is fully read.
-cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR}/tests CALL cmake_language EVAL CODE
-  "if(TARGET test_plugin)
- add_dependencies(test_plugin vita_test_no_entry)
-endif()")
