@@ -134,6 +134,15 @@ vita_test_needs(plugin PLUGINS test.bad_abi test.leaves test.not_vita test.throw
 vita_test_needs(config PLUGINS test.typed test.counter test.sink test.echo test.caller test.leaves test.wrong_name
                                test.decided_language test.chooser)
 
+# Dependencies point down: no plugin folder includes another's files or links its libraries,
+# and core/ nothing of plugins/ (tests/layout/check_includes.sh). The second test proves the
+# check itself on small trees with one violation each.
+add_test(NAME layout_dependencies_point_down
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layout/check_includes.sh ${PROJECT_SOURCE_DIR}
+          ${CMAKE_CURRENT_SOURCE_DIR}/layout/known_violations.txt)
+add_test(NAME layout_check_catches_violations
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layout/check_includes_test.sh ${CMAKE_CURRENT_SOURCE_DIR}/layout/check_includes.sh)
+
 # The full-disk test on a real tmpfs needs root to mount one. CI runs as root, so it runs
 # there; elsewhere ctest lists it as skipped (exit 77), never as passed.
 if(TARGET test_session)
