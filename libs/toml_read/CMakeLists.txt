@@ -2,7 +2,7 @@
 # "file:line:column: message". Core (pipelines, vita moderate, vita simulate) and plugins
 # (exercises, moderation rules, personas, studies) both read TOML, and neither may depend on
 # the other, so it lives here. A static library: a plugin stays one self-contained .so.
-add_library(vita_toml_read STATIC src/read.cpp)
+add_library(vita_toml_read STATIC src/read.cpp src/value.cpp)
 add_library(vita::toml_read ALIAS vita_toml_read)
 target_include_directories(vita_toml_read PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
