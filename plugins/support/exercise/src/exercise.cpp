@@ -2,6 +2,7 @@
 
 #include <toml++/toml.h>
 #include <vita_toml_read/read.hpp>
+#include <vita_toml_read/value.hpp>
 
 #include <algorithm>
 #include <cctype>
@@ -17,24 +18,12 @@ constexpr std::array<std::string_view, 7> kTextKeys = {
     "id", "name", "description", "introduction", "explanation", "first_question", "closing"};
 constexpr std::array<std::string_view, 2> kListKeys = {"new_episode", "repair"};
 
-std::string type_name(const toml::node& n) {
-  switch (n.type()) {
-    case toml::node_type::string: return "a string";
-    case toml::node_type::integer: return "an integer";
-    case toml::node_type::floating_point: return "a number";
-    case toml::node_type::boolean: return "a boolean";
-    case toml::node_type::array: return "an array";
-    case toml::node_type::table: return "a table";
-    case toml::node_type::date: return "a date";
-    case toml::node_type::time: return "a time";
-    case toml::node_type::date_time: return "a date-time";
-    default: return "nothing";
-  }
-}
+using vita::toml_read::type_name;
 
+// Thrown as a toml_read::ValueError; exercise_from makes it an ExerciseError naming the key.
 [[noreturn]] void fail_at(const fs::path& file, const toml::node& n, const std::string& key,
                           const std::string& problem) {
-  throw ExerciseError(file, key, vita::toml_read::where(file.string(), n.source()) + ": " + key + ": " + problem);
+  vita::toml_read::fail(file.string(), &n, key, problem);
 }
 
 [[noreturn]] void fail_missing(const fs::path& file, const std::string& key, const std::string& what) {
@@ -73,11 +62,10 @@ std::string read_text(const fs::path& file, const toml::table& t, std::string_vi
   const std::string full = prefix + std::string(key);
   const toml::node* n = t.get(key);
   if (!n) fail_missing(file, full, what);
-  const auto* s = n->as_string();
-  if (!s) fail_at(file, *n, full, "expected a string, got " + type_name(*n));
-  if (blank(s->get())) fail_at(file, *n, full, "must not be empty");
-  check_placeholders(file, *n, full, s->get());
-  return s->get();
+  const std::string& s = vita::toml_read::expect_string(file.string(), *n, full);
+  if (blank(s)) fail_at(file, *n, full, "must not be empty");
+  check_placeholders(file, *n, full, s);
+  return s;
 }
 
 std::vector<std::string> read_list(const fs::path& file, const toml::table& t, std::string_view key,
@@ -86,17 +74,16 @@ std::vector<std::string> read_list(const fs::path& file, const toml::table& t, s
   const toml::node* n = t.get(key);
   if (!n) fail_missing(file, k, what);
   const auto* a = n->as_array();
-  if (!a) fail_at(file, *n, k, "expected an array of strings, got " + type_name(*n));
+  if (!a) fail_at(file, *n, k, "expected an array of strings, got " + std::string(type_name(*n)));
   if (a->empty()) fail_at(file, *n, k, "needs at least one line");
   std::vector<std::string> out;
   for (std::size_t i = 0; i < a->size(); ++i) {
     const toml::node& item = *a->get(i);
     const std::string ik = k + "[" + std::to_string(i) + "]";
-    const auto* s = item.as_string();
-    if (!s) fail_at(file, item, ik, "expected a string, got " + type_name(item));
-    if (blank(s->get())) fail_at(file, item, ik, "must not be empty");
-    check_placeholders(file, item, ik, s->get());
-    out.push_back(s->get());
+    const std::string& s = vita::toml_read::expect_string(file.string(), item, ik);
+    if (blank(s)) fail_at(file, item, ik, "must not be empty");
+    check_placeholders(file, item, ik, s);
+    out.push_back(s);
   }
   return out;
 }
@@ -141,15 +128,7 @@ const std::string& Exercise::scripted(std::string_view kind) const {
 
 namespace {
 
-// `read` parses the file within the limits of every TOML file; its errors become ExerciseErrors.
-Exercise exercise_from(const fs::path& file, const std::function<toml::table()>& read) {
-  toml::table doc;
-  try {
-    doc = read();
-  } catch (const vita::toml_read::Error& e) {
-    throw ExerciseError(file, "", e.what());
-  }
-
+Exercise read_exercise(const fs::path& file, const toml::table& doc) {
   Exercise ex;
   ex.file = file;
   ex.id = read_text(file, doc, "id", "", text_doc("id"));
@@ -173,19 +152,18 @@ Exercise exercise_from(const fs::path& file, const std::function<toml::table()>&
 
   const toml::node* en = doc.get("expression");
   if (!en) fail_missing(file, "expression", "a table [expression.<kind>] per kind of line: " + joined(kLineKinds));
-  const auto* et = en->as_table();
-  if (!et) fail_at(file, *en, "expression", "expected a table, got " + type_name(*en));
-  for (const auto& [k, v] : *et) {
+  const toml::table& et = vita::toml_read::expect_table(file.string(), *en, "expression");
+  for (const auto& [k, v] : et) {
     const auto kind = k.str();
     if (std::find(kLineKinds.begin(), kLineKinds.end(), kind) == kLineKinds.end())
       fail_at(file, v, "expression." + std::string(kind), "unknown kind of line (kinds: " + joined(kLineKinds) + ")");
   }
   for (const auto kind : kLineKinds) {
     const std::string key = "expression." + std::string(kind);
-    const toml::node* kn = et->get(kind);
+    const toml::node* kn = et.get(kind);
     if (!kn) fail_missing(file, key, "the emotion and gesture for " + std::string(kind) + " lines");
     const auto* kt = kn->as_table();
-    if (!kt) fail_at(file, *kn, key, "expected a table with emotion and gesture, got " + type_name(*kn));
+    if (!kt) fail_at(file, *kn, key, "expected a table with emotion and gesture, got " + std::string(type_name(*kn)));
     for (const auto& [f, fv] : *kt) {
       if (f.str() != "emotion" && f.str() != "gesture")
         fail_at(file, fv, key + "." + std::string(f.str()), "unknown key (known: emotion, gesture)");
@@ -196,6 +174,22 @@ Exercise exercise_from(const fs::path& file, const std::function<toml::table()>&
     ex.expression.emplace(std::string(kind), std::move(e));
   }
   return ex;
+}
+
+// `read` parses the file within the limits of every TOML file; its errors, and the values
+// read_exercise refuses, become ExerciseErrors.
+Exercise exercise_from(const fs::path& file, const std::function<toml::table()>& read) {
+  toml::table doc;
+  try {
+    doc = read();
+  } catch (const vita::toml_read::Error& e) {
+    throw ExerciseError(file, "", e.what());
+  }
+  try {
+    return read_exercise(file, doc);
+  } catch (const vita::toml_read::ValueError& e) {
+    throw ExerciseError(file, e.place.key, e.what());
+  }
 }
 
 }  // namespace
