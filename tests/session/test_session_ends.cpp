@@ -156,3 +156,32 @@ TEST_CASE("a study file that still says where records go is refused, naming the 
                         Contains("[pipeline] records, vita run --records DIR"));
   CHECK_FALSE(fs::exists(dir / "records"));
 }
+
+TEST_CASE("a study value of the wrong type or out of range is refused, naming file, line and key",
+          "[session][records]") {
+  TempDir dir;
+  struct Case {
+    const char* value;  // the line that makes the study wrong, the file's third
+    const char* expect;
+  };
+  const std::vector<Case> cases = {
+      {"turns = \"eight\"", ":3: study.turns: expected an integer >= 1"},
+      {"turns = 0", ":3: study.turns: expected an integer >= 1"},
+      // More than an int holds once was taken, wrapped round to a negative count.
+      {"turns = 4294967304", ":3: study.turns: expected an integer >= 1"},
+      {"rupture_threshold = -1", ":3: study.rupture_threshold: expected an integer >= 0"},
+      {"baseline_s = \"a minute\"", ":3: study.baseline_s: expected seconds >= 0"},
+      // NaN is not less than 0, and was taken as a baseline that never ends.
+      {"baseline_s = nan", ":3: study.baseline_s: expected seconds >= 0"},
+  };
+  for (const auto& c : cases) {
+    const auto study = dir.write("study.toml", std::string("[study]\nweeks = [\"savouring\"]\n") + c.value + "\n");
+    const auto r = vita_in(dir.path(),
+                           "run " + shell_quote((kConfigs / "pipelines/vita-prescripted.toml").string()) +
+                               " --coachee S01 --set " + shell_quote("session.study=\"" + study.string() + "\""),
+                           vt::kEightAnswers);
+    INFO(c.value << "\n" << r.out);
+    CHECK(r.status != 0);
+    CHECK_THAT(r.out, Contains(study.string() + c.expect));
+  }
+}

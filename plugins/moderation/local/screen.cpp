@@ -2,6 +2,7 @@
 
 #include <toml++/toml.h>
 #include <vita_toml_read/read.hpp>
+#include <vita_toml_read/value.hpp>
 
 #include <algorithm>
 #include <cctype>
@@ -30,40 +31,15 @@ std::string join(const std::set<std::string>& items) {
 
 std::string quote(std::string_view s) { return "\"" + std::string(s) + "\""; }
 
-std::string where_text(const Where& w) {
-  std::string out = vita::toml_read::where(w.file, w.line, w.column) + ": ";
-  if (!w.key.empty()) out += w.key + ": ";
-  return out;
-}
+namespace tr = vita::toml_read;
 
-[[noreturn]] void fail(const Where& w, const std::string& message) { throw RuleError(where_text(w) + message); }
+[[noreturn]] void refuse(const Where& w, const std::string& message) { throw RuleError(tr::message(w, message)); }
 
 Where at(const toml::node& node, const std::string& file, std::string key) {
-  const auto& b = node.source().begin;
-  return Where{file, static_cast<int>(b.line), static_cast<int>(b.column), std::move(key)};
+  return tr::place(file, &node, std::move(key));
 }
 
-std::string type_of(const toml::node& n) {
-  switch (n.type()) {
-    case toml::node_type::table: return "a table";
-    case toml::node_type::array: return "an array";
-    case toml::node_type::string: return "a string";
-    case toml::node_type::integer: return "an integer";
-    case toml::node_type::floating_point: return "a number";
-    case toml::node_type::boolean: return "a boolean";
-    default: return "a date or time";
-  }
-}
-
-const toml::table& as_table(const toml::node& n, const std::string& file, const std::string& key) {
-  if (const auto* t = n.as_table()) return *t;
-  fail(at(n, file, key), "expected a table, got " + type_of(n));
-}
-
-std::string as_string(const toml::node& n, const std::string& file, const std::string& key) {
-  if (const auto* s = n.as_string()) return s->get();
-  fail(at(n, file, key), "expected a string, got " + type_of(n));
-}
+// The tr::expect_ getters used below throw toml_read::ValueError; add_parsed makes it a RuleError.
 
 // A string or an array of strings, each with its own position.
 std::vector<std::pair<std::string, Where>> strings(const toml::node& n, const std::string& file,
@@ -74,11 +50,11 @@ std::vector<std::pair<std::string, Where>> strings(const toml::node& n, const st
     return out;
   }
   const auto* a = n.as_array();
-  if (!a) fail(at(n, file, key), "expected a string or an array of strings, got " + type_of(n));
+  if (!a) refuse(at(n, file, key), "expected a string or an array of strings, got " + std::string(tr::type_name(n)));
   std::size_t i = 0;
   for (const auto& e : *a) {
     const std::string k = key + "[" + std::to_string(i++) + "]";
-    out.emplace_back(as_string(e, file, k), at(e, file, k));
+    out.emplace_back(tr::expect_string(file, e, k), at(e, file, k));
   }
   return out;
 }
@@ -87,11 +63,7 @@ void check_keys(const toml::table& t, const std::set<std::string>& allowed, cons
                 const std::string& prefix) {
   for (const auto& [k, v] : t) {
     const std::string name(k.str());
-    if (!allowed.count(name)) {
-      const auto& b = k.source().begin;
-      fail(Where{file, static_cast<int>(b.line), static_cast<int>(b.column), prefix + name},
-           "unknown key; allowed: " + join(allowed));
-    }
+    if (!allowed.count(name)) refuse(tr::place(file, k, prefix + name), "unknown key; allowed: " + join(allowed));
   }
 }
 
@@ -153,21 +125,29 @@ void Screen::add_parsed(const std::string& file, const std::function<toml::table
   try {
     doc = read();
   } catch (const vita::toml_read::Error& e) {
-    fail(Where{e.file, e.line, e.column, ""}, e.message);
+    refuse(Where{e.file, e.line, e.column, ""}, e.message);
   }
+  try {
+    read_document(doc, file);
+  } catch (const tr::ValueError& e) {
+    throw RuleError(e.what());
+  }
+}
+
+void Screen::read_document(const toml::table& doc, const std::string& file) {
   check_keys(doc, kTopKeys, file, "");
 
   if (const toml::node* n = doc.get("normalise")) {
-    const auto& t = as_table(*n, file, "normalise");
+    const auto& t = tr::expect_table(file, *n, "normalise");
     check_keys(t, kNormaliseKeys, file, "normalise.");
     for (const char* map_key : {"contractions", "suffixes"}) {
       const toml::node* m = t.get(map_key);
       if (!m) continue;
       const std::string prefix = std::string("normalise.") + map_key;
       auto& target = std::string(map_key) == "contractions" ? contractions_ : suffixes_;
-      for (const auto& [k, v] : as_table(*m, file, prefix)) {
+      for (const auto& [k, v] : tr::expect_table(file, *m, prefix)) {
         const std::string from = lower(std::string(k.str()));
-        target[from] = lower(as_string(v, file, prefix + "." + from));
+        target[from] = lower(tr::expect_string(file, v, prefix + "." + from));
       }
     }
     if (const toml::node* s = t.get("s_is"))
@@ -177,14 +157,14 @@ void Screen::add_parsed(const std::string& file, const std::function<toml::table
   }
 
   if (const toml::node* n = doc.get("lemmas")) {
-    for (const auto& [k, v] : as_table(*n, file, "lemmas")) {
+    for (const auto& [k, v] : tr::expect_table(file, *n, "lemmas")) {
       const std::string from = lower(std::string(k.str()));
-      lemmas_[from] = lower(as_string(v, file, "lemmas." + from));
+      lemmas_[from] = lower(tr::expect_string(file, v, "lemmas." + from));
     }
   }
 
   if (const toml::node* n = doc.get("classes")) {
-    for (const auto& [k, v] : as_table(*n, file, "classes")) {
+    for (const auto& [k, v] : tr::expect_table(file, *n, "classes")) {
       const std::string name(k.str());
       const std::string key = "classes." + name;
       auto& entries = classes_[name];
@@ -197,41 +177,34 @@ void Screen::add_parsed(const std::string& file, const std::function<toml::table
     const toml::node* n = doc.get(section);
     if (!n) return;
     const auto* arr = n->as_array();
-    if (!arr) fail(at(*n, file, section), std::string("expected an array of tables [[") + section + "]], got " + type_of(*n));
+    if (!arr) refuse(at(*n, file, section), std::string("expected an array of tables [[") + section + "]], got " + std::string(tr::type_name(*n)));
     std::size_t i = 0;
     for (const auto& e : *arr) {
       const std::string prefix = std::string(section) + "[" + std::to_string(i++) + "]";
-      const auto& t = as_table(e, file, prefix);
+      const auto& t = tr::expect_table(file, e, prefix);
       check_keys(t, allowed, file, prefix + ".");
       RawRule r;
       r.at = at(t, file, prefix);
       const toml::node* id = t.get("id");
-      if (!id) fail(r.at, "missing key 'id' (a unique name such as \"violence.my_rule\")");
-      r.id = as_string(*id, file, prefix + ".id");
-      if (r.id.empty()) fail(at(*id, file, prefix + ".id"), "must not be empty");
+      if (!id) refuse(r.at, "missing key 'id' (a unique name such as \"violence.my_rule\")");
+      r.id = tr::expect_string(file, *id, prefix + ".id");
+      if (r.id.empty()) refuse(at(*id, file, prefix + ".id"), "must not be empty");
       if (!ids_here.insert(r.id).second)
-        fail(at(*id, file, prefix + ".id"), "id " + quote(r.id) + " is defined twice in this file");
+        refuse(at(*id, file, prefix + ".id"), "id " + quote(r.id) + " is defined twice in this file");
       const std::string named = prefix + " (" + r.id + ")";
       r.at.key = named;
       if (std::string(section) != "exception") {
         const toml::node* c = t.get("category");
-        if (!c) fail(r.at, "missing key 'category' (one of, or a list of: " + category_list() + ")");
+        if (!c) refuse(r.at, "missing key 'category' (one of, or a list of: " + category_list() + ")");
         for (auto& [name, where] : strings(*c, file, named + ".category")) {
           const int idx = category_index(name);
-          if (idx < 0) fail(where, "unknown category " + quote(name) + "; categories: " + category_list());
+          if (idx < 0) refuse(where, "unknown category " + quote(name) + "; categories: " + category_list());
           r.categories.push_back(idx);
         }
         const toml::node* w = t.get("weight");
-        if (!w) fail(r.at, "missing key 'weight' (a number in [0, 1])");
-        const auto weight = w->value<double>();
-        if (!weight || !(*weight >= 0.0 && *weight <= 1.0))
-          fail(at(*w, file, named + ".weight"), "expected a number in [0, 1], got " +
-                                                    (weight ? std::to_string(*weight) : type_of(*w)));
-        r.weight = *weight;
-        if (const toml::node* neg = t.get("negatable")) {
-          if (!neg->is_boolean()) fail(at(*neg, file, named + ".negatable"), "expected true or false, got " + type_of(*neg));
-          r.negatable = neg->as_boolean()->get();
-        }
+        if (!w) refuse(r.at, "missing key 'weight' (a number in [0, 1])");
+        r.weight = tr::expect_number(file, *w, named + ".weight", 0, 1);
+        if (const toml::node* neg = t.get("negatable")) r.negatable = tr::expect_boolean(file, *neg, named + ".negatable");
       } else {
         r.exception = true;
         r.negatable = false;
@@ -239,24 +212,21 @@ void Screen::add_parsed(const std::string& file, const std::function<toml::table
         if (const toml::node* c = t.get("categories"))
           for (auto& [name, where] : strings(*c, file, named + ".categories")) {
             const int idx = category_index(name);
-            if (idx < 0) fail(where, "unknown category " + quote(name) + "; categories: " + category_list());
+            if (idx < 0) refuse(where, "unknown category " + quote(name) + "; categories: " + category_list());
             r.categories.push_back(idx);
           }
       }
       if (const toml::node* g = t.get("gap")) {
-        const auto gap = g->is_integer() ? g->value<std::int64_t>() : std::nullopt;
-        if (!gap || *gap < 0 || *gap > 10)
-          fail(at(*g, file, named + ".gap"), "expected an integer in [0, 10], got " + type_of(*g));
-        r.gap = static_cast<int>(*gap);
+        r.gap = static_cast<int>(tr::expect_integer(file, *g, named + ".gap", 0, 10));
       }
       read_one(t, named, r);
-      if (r.patterns.empty()) fail(r.at, "has no pattern");
+      if (r.patterns.empty()) refuse(r.at, "has no pattern");
       // A later document replaces a rule of the same id; that is how a lab re-weights or
       // (weight = 0) switches off a built-in rule.
       auto same = std::find_if(raw_.begin(), raw_.end(), [&](const RawRule& o) { return o.id == r.id; });
       if (same != raw_.end()) {
         if (same->exception != r.exception)
-          fail(r.at, "id " + quote(r.id) + " already names " + (same->exception ? "an exception" : "a rule") +
+          refuse(r.at, "id " + quote(r.id) + " already names " + (same->exception ? "an exception" : "a rule") +
                          " in " + same->at.file + "; ids are shared by rules, frames and exceptions");
         *same = std::move(r);
       } else {
@@ -268,9 +238,9 @@ void Screen::add_parsed(const std::string& file, const std::function<toml::table
   auto read_patterns = [&](const toml::table& t, const std::string& named, RawRule& r) {
     const toml::node* p = t.get("pattern");
     const toml::node* ps = t.get("patterns");
-    if (p && ps) fail(r.at, "give either 'pattern' or 'patterns', not both");
-    if (!p && !ps) fail(r.at, "missing key 'pattern' (or 'patterns', a list)");
-    if (p) r.patterns.push_back({Segment{as_string(*p, file, named + ".pattern"), at(*p, file, named + ".pattern")}});
+    if (p && ps) refuse(r.at, "give either 'pattern' or 'patterns', not both");
+    if (!p && !ps) refuse(r.at, "missing key 'pattern' (or 'patterns', a list)");
+    if (p) r.patterns.push_back({Segment{tr::expect_string(file, *p, named + ".pattern"), at(*p, file, named + ".pattern")}});
     if (ps)
       for (auto& [text_, where] : strings(*ps, file, named + ".patterns")) r.patterns.push_back({Segment{text_, where}});
   };
@@ -282,10 +252,10 @@ void Screen::add_parsed(const std::string& file, const std::function<toml::table
       const toml::node* s = t.get(slot);
       if (!s) {
         if (std::string(slot) == "target") continue;  // "I want to die" has no target
-        fail(r.at, std::string("missing slot '") + slot + "' (frames need subject, intent and act; target is optional)");
+        refuse(r.at, std::string("missing slot '") + slot + "' (frames need subject, intent and act; target is optional)");
       }
       const std::string key = named + "." + slot;
-      segments.push_back(Segment{as_string(*s, file, key), at(*s, file, key)});
+      segments.push_back(Segment{tr::expect_string(file, *s, key), at(*s, file, key)});
     }
     r.patterns.push_back(std::move(segments));
   });
@@ -324,7 +294,7 @@ class PatternParser {
 
  private:
   [[noreturn]] void error(const std::string& what) const {
-    fail(where_, "in pattern " + quote(s_) + " at character " + std::to_string(pos_ + 1) + ": " + what);
+    refuse(where_, "in pattern " + quote(s_) + " at character " + std::to_string(pos_ + 1) + ": " + what);
   }
   void skip_space() {
     while (pos_ < s_.size() && std::isspace(static_cast<unsigned char>(s_[pos_]))) ++pos_;
@@ -418,13 +388,13 @@ std::vector<Item> entry_words(const ClassEntry& e) {
     if (lw.empty() || std::any_of(lw.begin(), lw.end(), [](unsigned char c) {
           return !(std::isalnum(c) || c == '_' || c >= 0x80);
         }))
-      fail(e.at, "class entry " + quote(e.text) +
+      refuse(e.at, "class entry " + quote(e.text) +
                      ": words only (letters and digits, '=' for an exact form); write contractions expanded "
                      "and hyphenated words as separate words");
     it.text = lw;
     out.push_back(std::move(it));
   }
-  if (out.empty()) fail(e.at, "empty class entry");
+  if (out.empty()) refuse(e.at, "empty class entry");
   return out;
 }
 
@@ -510,7 +480,7 @@ Pattern Screen::compile_pattern(const std::vector<Segment>& segments, int gap) c
     if (it == classes_.end()) {
       std::set<std::string> names;
       for (const auto& [n, e] : classes_) names.insert(n);
-      fail(where, "unknown class @" + name + "; classes: " + (names.empty() ? "(none)" : join(names)));
+      refuse(where, "unknown class @" + name + "; classes: " + (names.empty() ? "(none)" : join(names)));
     }
     return it->second;
   };
@@ -520,7 +490,7 @@ Pattern Screen::compile_pattern(const std::vector<Segment>& segments, int gap) c
     std::vector<Phrase> phrases(1);
     for (const auto& i : items) {
       if (i.optional || (i.kind != Item::kWord && i.kind != Item::kClass))
-        fail(where, "inside ( ), an alternative is a phrase of words and @classes, without '?'");
+        refuse(where, "inside ( ), an alternative is a phrase of words and @classes, without '?'");
       if (i.kind == Item::kWord) {
         for (auto& p : phrases) p.push_back(PatternWord{i.exact ? i.text : lemma(i.text), i.exact});
         continue;
@@ -549,7 +519,7 @@ Pattern Screen::compile_pattern(const std::vector<Segment>& segments, int gap) c
       out.push_back(std::move(between));
     }
     const auto items = PatternParser(seg.text, seg.at).parse();
-    if (items.empty()) fail(seg.at, "empty pattern");
+    if (items.empty()) refuse(seg.at, "empty pattern");
     for (const auto& it : items) {
       Element e;
       e.optional = it.optional;
@@ -578,9 +548,9 @@ Pattern Screen::compile_pattern(const std::vector<Segment>& segments, int gap) c
       out.push_back(std::move(e));
     }
   }
-  if (out.front().gap || out.back().gap) fail(segments.front().at, "a pattern cannot start or end with a gap (*)");
+  if (out.front().gap || out.back().gap) refuse(segments.front().at, "a pattern cannot start or end with a gap (*)");
   if (std::all_of(out.begin(), out.end(), [](const Element& e) { return e.gap || e.optional; }))
-    fail(segments.front().at, "a pattern needs at least one word that is not optional");
+    refuse(segments.front().at, "a pattern needs at least one word that is not optional");
   return out;
 }
 

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <toml++/toml.h>
+#include <vita_toml_read/value.hpp>
 
 #include <array>
 #include <deque>
@@ -32,12 +33,9 @@ class RuleError : public std::runtime_error {
   explicit RuleError(const std::string& what) : std::runtime_error(what) {}
 };
 
-struct Where {
-  std::string file;
-  int line = 0;
-  int column = 0;
-  std::string key;  // e.g. "rule[3].pattern"
-};
+// Where a rule, a pattern or a class entry was written, for the messages of its problems,
+// which come when the patterns are compiled, after the document was read.
+using Where = vita::toml_read::Place;
 
 struct Options {
   int default_gap = 3;          // how many words a bare `*` may skip
@@ -154,6 +152,7 @@ class Screen {
  private:
   // The document `read` parses (within the limits of every TOML file), merged as above.
   void add_parsed(const std::string& source, const std::function<toml::table()>& read);
+  void read_document(const toml::table& doc, const std::string& source);
   std::string lemma(const std::string& word) const;
   // The rule word a misspelt word stands for ("myslef", "dissapear"), or "".
   std::string respelled(const std::string& word) const;

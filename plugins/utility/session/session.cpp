@@ -8,6 +8,7 @@
 
 #include <toml++/toml.h>
 #include <vita_toml_read/read.hpp>
+#include <vita_toml_read/value.hpp>
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -21,6 +22,7 @@
 #include <ctime>
 #include <deque>
 #include <filesystem>
+#include <limits>
 #include <optional>
 #include <set>
 
@@ -54,43 +56,49 @@ Study load_study(const fs::path& file) {
   }
   const toml::table* s = t["study"].as_table();
   if (!s) throw vita::ConfigError("study", file.string() + ": missing [study] table");
+  // At the key's value, or at [study] for a key it lacks. A study's messages name the line
+  // alone, as they always have (scripts and the tests read "study.toml:3: study.records").
   auto where = [&](const char* key) {
     const auto* n = s->get(key);
-    const auto line = n ? n->source().begin.line : s->source().begin.line;
-    return vita::toml_read::where(file.string(), static_cast<int>(line)) + ": study." + key;
+    vita::toml_read::Place at = vita::toml_read::place(file.string(), n ? n : s, std::string("study.") + key);
+    at.column = 0;
+    return at;
+  };
+  auto fail = [&](const char* key, const std::string& text) {
+    throw vita::ConfigError("study", vita::toml_read::message(where(key), text));
   };
   Study st;
   st.name = s->get_as<std::string>("name") ? s->get_as<std::string>("name")->get() : file.stem().string();
   const toml::array* weeks = s->get_as<toml::array>("weeks");
-  if (!weeks || weeks->empty()) throw vita::ConfigError("study", where("weeks") + ": expected a list of exercise ids");
+  if (!weeks || weeks->empty()) fail("weeks", "expected a list of exercise ids");
   for (const auto& w : *weeks) {
     const auto* id = w.as_string();
     if (!id || std::find(kExercises.begin(), kExercises.end(), id->get()) == kExercises.end())
-      throw vita::ConfigError("study", where("weeks") + ": unknown exercise; expected one of savouring, gratitude, "
-                                                        "accomplishment, optimism");
+      fail("weeks", "unknown exercise; expected one of savouring, gratitude, accomplishment, optimism");
     st.weeks.push_back(id->get());
   }
   auto integer = [&](const char* key, int fallback, int lo) {
     const auto* n = s->get(key);
     if (!n) return fallback;
     const auto v = n->value<int64_t>();
-    if (!v || *v < lo) throw vita::ConfigError("study", where(key) + ": expected an integer >= " + std::to_string(lo));
+    // Above an int's range it would wrap round to a negative count.
+    if (!v || *v < lo || *v > std::numeric_limits<int>::max()) fail(key, "expected an integer >= " + std::to_string(lo));
     return static_cast<int>(*v);
   };
   st.turns = integer("turns", 8, 1);
   st.rupture_threshold = integer("rupture_threshold", 3, 0);
   if (const auto* n = s->get("baseline_s")) {
     const auto v = n->value<double>();
-    if (!v || *v < 0) throw vita::ConfigError("study", where("baseline_s") + ": expected seconds >= 0");
+    // NaN compares false with 0 and was taken as a baseline that never ends.
+    if (!v || !std::isfinite(*v) || *v < 0) fail("baseline_s", "expected seconds >= 0");
     st.baseline_s = *v;
   }
   // Where sessions write is the pipeline's to say (its `records` and `models`, by default
   // under the working directory), not the study's: one study runs in many labs.
   for (const char* key : {"records", "models"})
     if (s->get(key))
-      throw vita::ConfigError("study", where(key) + ": no longer read; a session writes to the pipeline's " + key +
-                                           " directory ([pipeline] " + key + ", vita run --" + key +
-                                           " DIR; by default ./" + key + ")");
+      fail(key, std::string("no longer read; a session writes to the pipeline's ") + key + " directory ([pipeline] " +
+                    key + ", vita run --" + key + " DIR; by default ./" + key + ")");
   if (const auto b = s->get_as<bool>("store_names")) st.store_names = b->get();
   return st;
 }
