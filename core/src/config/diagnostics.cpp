@@ -1,18 +1,13 @@
 #include <vita/core/diagnostics.hpp>
 #include <vita/core/pipeline_spec.hpp>
 
+#include <vita_toml_read/read.hpp>
+
 namespace vita::core {
 
 std::string Diagnostic::str() const {
   std::string out;
-  if (!loc.file.empty()) {
-    out += loc.file;
-    if (loc.line > 0) {
-      out += ":" + std::to_string(loc.line);
-      if (loc.column > 0) out += ":" + std::to_string(loc.column);
-    }
-    out += ": ";
-  }
+  if (!loc.file.empty()) out += toml_read::where(loc.file, loc.line, loc.column) + ": ";
   out += "error: ";
   if (!key.empty()) out += key + ": ";
   out += message;

@@ -65,12 +65,7 @@ std::optional<std::pair<std::string, std::string>> split_wiring(const std::strin
   return std::make_pair(s.substr(0, slash), s.substr(slash + 1));
 }
 
-std::string loc_text(const SourceLoc& loc) {
-  std::string out = loc.file;
-  if (loc.line > 0) out += ":" + std::to_string(loc.line);
-  if (loc.line > 0 && loc.column > 0) out += ":" + std::to_string(loc.column);
-  return out;
-}
+std::string loc_text(const SourceLoc& loc) { return toml_read::where(loc.file, loc.line, loc.column); }
 
 fs::path normal_absolute(const fs::path& p) {
   std::error_code ec;

@@ -1,5 +1,7 @@
 #include "config/toml_util.hpp"
 
+#include <vita_toml_read/value.hpp>
+
 #include <sstream>
 
 namespace vita::core::config {
@@ -44,7 +46,8 @@ nlohmann::json to_json_at(const toml::node& node, std::size_t depth) {
 nlohmann::json to_json(const toml::node& node) { return to_json_at(node, 0); }
 
 SourceLoc loc_of(const toml::source_region& region, const std::string& file) {
-  return SourceLoc{file, static_cast<int>(region.begin.line), static_cast<int>(region.begin.column)};
+  toml_read::Place at = toml_read::place(file, region);
+  return SourceLoc{std::move(at.file), at.line, at.column};
 }
 
 std::string shown(const toml::node& node) { return to_json(node).dump(); }

@@ -8,11 +8,6 @@ namespace vita::toml_read {
 
 namespace {
 
-Place place_at(std::string_view file, const toml::source_region& region, std::string key) {
-  return Place{std::string(file), static_cast<int>(region.begin.line), static_cast<int>(region.begin.column),
-               std::move(key)};
-}
-
 template <typename T>
 std::string text_of(T v) {
   std::ostringstream out;
@@ -40,13 +35,18 @@ std::string wanted(std::string_view what, T lo, T hi) {
 
 }  // namespace
 
+Place place(std::string_view file, const toml::source_region& region, std::string key) {
+  return Place{std::string(file), static_cast<int>(region.begin.line), static_cast<int>(region.begin.column),
+               std::move(key)};
+}
+
 Place place(std::string_view file, const toml::node* node, std::string key) {
   if (!node) return Place{std::string(file), 0, 0, std::move(key)};
-  return place_at(file, node->source(), std::move(key));
+  return place(file, node->source(), std::move(key));
 }
 
 Place place(std::string_view file, const toml::key& written, std::string key) {
-  return place_at(file, written.source(), std::move(key));
+  return place(file, written.source(), std::move(key));
 }
 
 std::string message(const Place& at, std::string_view text) {

@@ -26,6 +26,8 @@ struct Place {
 
 // Where `node` starts; a null node is the file as a whole.
 Place place(std::string_view file, const toml::node* node, std::string key);
+// Where a region starts (a node's or a key's source()).
+Place place(std::string_view file, const toml::source_region& region, std::string key = "");
 // Where a key is written (not its value): for a key that is not allowed.
 Place place(std::string_view file, const toml::key& written, std::string key);
 
