@@ -4,10 +4,9 @@
 
 #include <toml++/toml.h>
 #include <vita_toml_read/read.hpp>
+#include <vita_toml_read/value.hpp>
 
 #include <algorithm>
-#include <cmath>
-#include <sstream>
 
 namespace vita::sim {
 namespace {
@@ -19,9 +18,19 @@ const std::vector<std::string> kRequiredResponses = {"first_question", "summaris
 const std::vector<std::string> kScalarKeys = {"words_per_second", "robot_words_per_second", "valence_hz",
                                               "resting_valence", "valence_noise", "silence_s"};
 
+// Thrown as a toml_read::ValueError (as the typed getters do); the loaders below make it a
+// ConfigError naming the key.
 [[noreturn]] void fail(const fs::path& file, const toml::node* at, const std::string& key, const std::string& what) {
-  const std::string where = toml_read::where(file.string(), at ? static_cast<int>(at->source().begin.line) : 0);
-  throw ConfigError(key, where + ": " + key + ": " + what);
+  toml_read::fail(file.string(), at, key, what);
+}
+
+template <typename Read>
+auto config_errors(Read&& read) {
+  try {
+    return read();
+  } catch (const toml_read::ValueError& e) {
+    throw ConfigError(e.place.key, e.what());
+  }
 }
 
 toml::table parse(const fs::path& file) {
@@ -33,13 +42,7 @@ toml::table parse(const fs::path& file) {
 }
 
 double number(const fs::path& file, const toml::node& n, const std::string& key, double lo, double hi) {
-  const auto v = n.value<double>();
-  if (!n.is_number() || !v || !std::isfinite(*v) || *v < lo || *v > hi) {
-    std::ostringstream range;
-    range << "expected a number in [" << lo << ", " << hi << "]";
-    fail(file, &n, key, range.str());
-  }
-  return *v;
+  return toml_read::expect_number(file.string(), n, key, lo, hi);
 }
 
 Normal normal(const fs::path& file, const toml::node& n, const std::string& key, double lo, double hi) {
@@ -82,26 +85,19 @@ Response read_response(const fs::path& file, const toml::table& t, const std::st
 }
 
 std::vector<std::string> strings(const fs::path& file, const toml::node& n, const std::string& key) {
-  const toml::array* a = n.as_array();
-  if (!a) fail(file, &n, key, "expected a list of strings");
+  const toml::array& a = toml_read::expect_array(file.string(), n, key);
   std::vector<std::string> out;
-  for (std::size_t i = 0; i < a->size(); ++i) {
-    const auto* s = a->get(i)->as_string();
-    if (!s || s->get().empty()) fail(file, a->get(i), key + "[" + std::to_string(i) + "]", "expected a non-empty string");
-    out.push_back(s->get());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    const std::string item_key = key + "[" + std::to_string(i) + "]";
+    const std::string& s = toml_read::expect_string(file.string(), *a.get(i), item_key);
+    if (s.empty()) fail(file, a.get(i), item_key, "must not be empty");
+    out.push_back(s);
   }
   return out;
 }
 
-}  // namespace
 
-const Response& Persona::response(const std::string& kind) const {
-  if (auto it = responses.find(kind); it != responses.end()) return it->second;
-  if (auto it = responses.find("other"); it != responses.end()) return it->second;
-  return responses.at("first_question");
-}
-
-std::map<std::string, Persona> load_personas(const fs::path& file) {
+std::map<std::string, Persona> read_personas(const fs::path& file) {
   const toml::table t = parse(file);
   Persona defaults;
   for (const auto& [k, v] : t) {
@@ -122,19 +118,16 @@ std::map<std::string, Persona> load_personas(const fs::path& file) {
   std::map<std::string, Persona> out;
   for (const auto& [id, node] : *all) {
     const std::string key = "persona." + std::string(id.str());
-    const toml::table* pt = node.as_table();
-    if (!pt) fail(file, &node, key, "expected a table");
+    const toml::table* pt = &toml_read::expect_table(file.string(), node, key);
     Persona p = defaults;
     p.id = std::string(id.str());
     for (const auto& [k, v] : *pt) {
       const std::string name(k.str());
       const std::string sub = key + "." + name;
       if (name == "description") {
-        if (!v.is_string()) fail(file, &v, sub, "expected a string");
-        p.description = v.as_string()->get();
+        p.description = toml_read::expect_string(file.string(), v, sub);
       } else if (name == "pretraining") {
-        if (!v.is_boolean()) fail(file, &v, sub, "expected true or false");
-        p.pretraining = v.as_boolean()->get();
+        p.pretraining = toml_read::expect_boolean(file.string(), v, sub);
       } else if (std::find(kScalarKeys.begin(), kScalarKeys.end(), name) != kScalarKeys.end()) {
         read_scalar(file, v, name, sub, p);
       } else if (v.is_table() && (name == "other" || std::find(kRequiredResponses.begin(), kRequiredResponses.end(),
@@ -153,7 +146,7 @@ std::map<std::string, Persona> load_personas(const fs::path& file) {
   return out;
 }
 
-SentenceBank load_sentence_bank(const fs::path& dir, const std::string& exercise) {
+SentenceBank read_sentence_bank(const fs::path& dir, const std::string& exercise) {
   SentenceBank bank;
   const fs::path file = dir / (exercise + ".toml");
   if (!fs::exists(file)) throw ConfigError("answers_dir", file.string() + ": no sentence bank for exercise " + exercise);
@@ -195,6 +188,22 @@ SentenceBank load_sentence_bank(const fs::path& dir, const std::string& exercise
   }
   if (bank.filler.empty()) fail(file, nullptr, "filler", "no filler sentences (in common.toml or the exercise's file)");
   return bank;
+}
+
+}  // namespace
+
+std::map<std::string, Persona> load_personas(const fs::path& file) {
+  return config_errors([&] { return read_personas(file); });
+}
+
+SentenceBank load_sentence_bank(const fs::path& dir, const std::string& exercise) {
+  return config_errors([&] { return read_sentence_bank(dir, exercise); });
+}
+
+const Response& Persona::response(const std::string& kind) const {
+  if (auto it = responses.find(kind); it != responses.end()) return it->second;
+  if (auto it = responses.find("other"); it != responses.end()) return it->second;
+  return responses.at("first_question");
 }
 
 std::size_t count_words(const std::string& text) {
