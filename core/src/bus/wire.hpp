@@ -1,5 +1,9 @@
 // Moving Messages through ZeroMQ sockets: one multipart message per Message (envelope, then
-// one frame per blob), without copying blob bytes in either direction.
+// one frame per blob). A blob of kCopiedBlobBytes or more is lent to ZeroMQ on the way out
+// and a received frame becomes the blob as it is, so VITA copies none of its bytes (over
+// ipc and tcp the socket itself still carries them through the kernel); a smaller blob is
+// copied into its frame, and on an inproc stream into a buffer of its own, because that
+// costs less than lending it.
 #pragma once
 
 #include <vita/message.hpp>
