@@ -3,6 +3,8 @@
 // in tests/cli/test_file_limits.cpp; the scan's counting of levels in tests/config/test_limits.cpp.
 #include <vita_toml_read/read.hpp>
 
+#include "thrown.hpp"
+
 #include <vita_test/fuzz.hpp>
 #include <vita_test/temp_dir.hpp>
 
@@ -18,16 +20,7 @@ using Catch::StartsWith;
 
 namespace {
 
-// The Error that `read` throws; fails the test if it throws none.
-tr::Error error_of(const std::function<void()>& read) {
-  try {
-    read();
-  } catch (const tr::Error& e) {
-    return e;
-  }
-  FAIL("no toml_read::Error thrown");
-  throw std::logic_error("unreachable");
-}
+tr::Error error_of(const std::function<void()>& read) { return vita::test::thrown<tr::Error>(read); }
 
 std::string keys(std::size_t parts) {
   std::string out;

@@ -6,6 +6,8 @@
 #include <vita_toml_read/read.hpp>
 #include <vita_toml_read/value.hpp>
 
+#include "thrown.hpp"
+
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -16,15 +18,7 @@ using Catch::Contains;
 
 namespace {
 
-tr::ValueError value_error_of(const std::function<void()>& read) {
-  try {
-    read();
-  } catch (const tr::ValueError& e) {
-    return e;
-  }
-  FAIL("no toml_read::ValueError thrown");
-  throw std::logic_error("unreachable");
-}
+tr::ValueError value_error_of(const std::function<void()>& read) { return vita::test::thrown<tr::ValueError>(read); }
 
 // One of each TOML type, each on a line of its own, its value starting at column 5.
 const char* const kDoc =
