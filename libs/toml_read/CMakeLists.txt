@@ -1,5 +1,6 @@
 # vita_toml_read: every TOML file VITA reads, read within the same limits and with errors as
-# "file:line:column: message". Core (pipelines, vita moderate, vita simulate) and plugins
+# "file:line:column: message" (read.hpp), and the one form in which its readers refuse a
+# value, "file:line:column: key: expected X, got Y" (value.hpp). Core (pipelines, vita moderate, vita simulate) and plugins
 # (exercises, moderation rules, personas, studies) both read TOML, and neither may depend on
 # the other, so it lives here. A static library: a plugin stays one self-contained .so.
 add_library(vita_toml_read STATIC src/read.cpp src/value.cpp)
