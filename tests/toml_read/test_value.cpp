@@ -137,6 +137,8 @@ TEST_CASE("a number or integer out of its range names the range and the value", 
   // NaN and infinity are in no range, not even an unbounded one.
   CHECK_THAT(what([&] { tr::expect_number("r.toml", *doc.get("nan"), "nan"); }),
              Contains("nan: expected a number, got") && Contains("nan"));
+  CHECK(what([&] { tr::expect_number("r.toml", *doc.get("inf"), "inf"); }) ==
+        "r.toml:6:7: inf: expected a number, got inf");
   CHECK_THAT(what([&] { tr::expect_number("r.toml", *doc.get("inf"), "inf", 0, 1e9); }),
              Contains("inf: expected a number in [0, 1e+09], got inf"));
   // A wrong type names the range it would have had to be in.
