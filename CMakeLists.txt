@@ -18,11 +18,20 @@ option(VITA_WERROR "Treat warnings as errors" OFF)
 include(GNUInstallDirs)
 
 # Build-tree layout mirrors the install layout, so the `vita` binary finds its plugins in
-# <exe>/../lib/vita/plugins in both.
-set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
-set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib)
-set(VITA_PLUGIN_OUTPUT_DIR ${PROJECT_BINARY_DIR}/lib/vita/plugins)
+# <exe>/../<libdir>/vita/plugins, a plugin its data in <prefix>/<datadir>/vita/<plugin name>/
+# and a pipeline the shipped configs in <prefix>/<datadir>/vita/configs/ in both (Debian's
+# multiarch libdir, lib/<triplet>, included).
 set(VITA_PLUGIN_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/vita/plugins)
+set(VITA_DATA_INSTALL_DIR ${CMAKE_INSTALL_DATADIR}/vita)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/${CMAKE_INSTALL_BINDIR})
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/${CMAKE_INSTALL_LIBDIR})
+set(VITA_PLUGIN_OUTPUT_DIR ${PROJECT_BINARY_DIR}/${VITA_PLUGIN_INSTALL_DIR})
+set(VITA_DATA_OUTPUT_DIR ${PROJECT_BINARY_DIR}/${VITA_DATA_INSTALL_DIR})
+# The host finds these from where it runs and where it loaded a plugin from, so an install
+# can be moved as a whole (core/src/plugin/plugin_registry.cpp).
+file(RELATIVE_PATH VITA_BIN_TO_PLUGIN_DIR /p/${CMAKE_INSTALL_BINDIR} /p/${VITA_PLUGIN_INSTALL_DIR})
+file(RELATIVE_PATH VITA_BIN_TO_DATA_DIR /p/${CMAKE_INSTALL_BINDIR} /p/${VITA_DATA_INSTALL_DIR})
+file(RELATIVE_PATH VITA_PLUGIN_TO_DATA_DIR /p/${VITA_PLUGIN_INSTALL_DIR} /p/${VITA_DATA_INSTALL_DIR})
 set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 set(VITA_CMAKE_INSTALL_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/vita)
 
@@ -49,6 +58,24 @@ add_subdirectory(sdk)
 add_subdirectory(libs)  # below core and plugins: see docs/architecture.md
 add_subdirectory(core)
 add_subdirectory(plugins)
+
+# The shipped configs go to share/vita/configs, where `include = ["vita:..."]` finds them
+# (docs/pipeline-format.md#includes); the build tree gets a copy at the same place, made
+# with `vita`. Their relative paths to each other hold in both.
+file(GLOB_RECURSE vita_config_files CONFIGURE_DEPENDS RELATIVE ${PROJECT_SOURCE_DIR}/configs
+     ${PROJECT_SOURCE_DIR}/configs/*)
+set(vita_config_copies)
+foreach(file ${vita_config_files})
+  set(copy ${VITA_DATA_OUTPUT_DIR}/configs/${file})
+  add_custom_command(OUTPUT ${copy}
+    COMMAND ${CMAKE_COMMAND} -E copy_if_different ${PROJECT_SOURCE_DIR}/configs/${file} ${copy}
+    DEPENDS ${PROJECT_SOURCE_DIR}/configs/${file})
+  list(APPEND vita_config_copies ${copy})
+endforeach()
+add_custom_target(vita_configs ALL DEPENDS ${vita_config_copies}
+                  COMMENT "configs/ to ${VITA_DATA_OUTPUT_DIR}/configs")
+add_dependencies(vita vita_configs)
+install(DIRECTORY configs/ DESTINATION ${VITA_DATA_INSTALL_DIR}/configs)
 
 # `bash .ci/dev.sh demo` builds this target only: the CLI and the plugins that the demo
 # pipeline loads, so that a first run does not wait for every test program and benchmark.

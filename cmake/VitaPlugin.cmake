@@ -39,3 +39,47 @@ function(vita_add_plugin)
   endif()
   set(VITA_LAST_PLUGIN_TARGET ${target} PARENT_SCOPE)
 endfunction()
+
+# vita_add_plugin_data(NAME <kind.name> FILES <files...> [RENAME <file name>] [TARGET <plugin target>])
+#
+# Installs data files of plugin <kind.name> to <prefix>/share/vita/<kind.name>/, the folder
+# the host passes to its nodes as Params::data_dir(). In the VITA tree they are also copied to
+# <build>/share/vita/<kind.name>/ when TARGET builds, so the build tree works the same way.
+# RENAME names the copy of a single file.
+function(vita_add_plugin_data)
+  cmake_parse_arguments(ARG "" "NAME;RENAME;TARGET" "FILES" ${ARGN})
+  if(NOT ARG_NAME OR NOT ARG_FILES)
+    message(FATAL_ERROR "vita_add_plugin_data needs NAME and FILES")
+  endif()
+  list(LENGTH ARG_FILES file_count)
+  if(ARG_RENAME AND NOT file_count EQUAL 1)
+    message(FATAL_ERROR "vita_add_plugin_data: RENAME needs exactly one file")
+  endif()
+  if(NOT DEFINED VITA_DATA_INSTALL_DIR)
+    set(VITA_DATA_INSTALL_DIR share/vita)
+  endif()
+  if(ARG_RENAME)
+    install(FILES ${ARG_FILES} DESTINATION ${VITA_DATA_INSTALL_DIR}/${ARG_NAME} RENAME ${ARG_RENAME})
+  else()
+    install(FILES ${ARG_FILES} DESTINATION ${VITA_DATA_INSTALL_DIR}/${ARG_NAME})
+  endif()
+  if(NOT DEFINED VITA_DATA_OUTPUT_DIR OR NOT ARG_TARGET)
+    return()
+  endif()
+  set(dir ${VITA_DATA_OUTPUT_DIR}/${ARG_NAME})
+  set(outputs)
+  foreach(file ${ARG_FILES})
+    get_filename_component(file_name ${file} NAME)
+    if(ARG_RENAME)
+      set(file_name ${ARG_RENAME})
+    endif()
+    list(APPEND outputs ${dir}/${file_name})
+    list(APPEND copies COMMAND ${CMAKE_COMMAND} -E copy_if_different ${file} ${dir}/${file_name})
+  endforeach()
+  add_custom_command(OUTPUT ${outputs}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${dir} ${copies}
+    DEPENDS ${ARG_FILES}
+    COMMENT "${ARG_NAME}: data files to ${dir}")
+  add_custom_target(${ARG_TARGET}_data ALL DEPENDS ${outputs})
+  add_dependencies(${ARG_TARGET} ${ARG_TARGET}_data)
+endfunction()

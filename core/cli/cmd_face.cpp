@@ -5,6 +5,8 @@
 
 #include "vita_vision/face_chain.hpp"
 
+#include <vita/core/plugin_registry.hpp>
+
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
@@ -49,7 +51,8 @@ Options:
   --min-confidence C    hog, ssd_mobilenet: faces below this confidence are dropped (default
                         0.5, detector.face's)
   --ssd-model D         folder of face-api's ssd_mobilenetv1_model files, or with tiny_face
-                        its tiny_face_detector_model files (default: the copy beside the plugins)
+                        its tiny_face_detector_model files (default: detector.face's data
+                        folder, share/vita/detector.face of this install)
   --input-size N        tiny_face: the network's input side, a multiple of 32 (default 512,
                         detector.face's input_size)
   --close-input-size N  tiny_face: the second scan's input side for faces too large for N
@@ -61,8 +64,8 @@ Options:
                         from about 80 px; 1: from 40 px)
   --threshold T         hog: detector SVM margin (default 0.2, detector.face's default)
   --landmarks-model F   dlib shape predictor (default /usr/share/dlib/shape_predictor_68_face_landmarks.dat)
-  --expression-model D  folder of face-api's face_expression_model files (default: the
-                        copy beside the plugins)
+  --expression-model D  folder of face-api's face_expression_model files (default:
+                        share/vita/detector.face_expression of this install)
 
 Exit codes:
   0  every image (or the video) was read; finding no face is not an error
@@ -74,11 +77,8 @@ Exit codes:
 
 constexpr int kUnreadable = 3;
 
-fs::path self_directory() {
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  return ec ? fs::path() : exe.parent_path();
-}
+// The plugins' data folders of the install (or build tree) this `vita` runs from.
+fs::path plugin_data(const std::string& plugin) { return vita::core::PluginRegistry::installed_data_dir() / plugin; }
 
 json box_json(const cv::Rect2d& b) {
   return {{"x", b.x}, {"y", b.y}, {"width", b.width}, {"height", b.height}};
@@ -317,15 +317,14 @@ int cmd_face(const Args& args) {
   try {
     if (options.detector.backend == vita_vision::DetectorBackend::ssd_mobilenet)
       options.detector.ssd_model_dir = vita_vision::find_face_api_model(
-          ssd_dir, {self_directory() / "../lib/vita/plugins/detector.face", fs::path(VITA_FACE_SSD_MODEL_FALLBACK)},
+          ssd_dir, {plugin_data("detector.face")},
           vita_vision::kSsdModelManifest);
     if (options.detector.backend == vita_vision::DetectorBackend::tiny_face)
       options.detector.tiny_model_dir = vita_vision::find_face_api_model(
-          ssd_dir, {self_directory() / "../lib/vita/plugins/detector.face", fs::path(VITA_FACE_SSD_MODEL_FALLBACK)},
+          ssd_dir, {plugin_data("detector.face")},
           vita_vision::kTinyFaceModelManifest);
     options.expression_model_dir = vita_vision::find_expression_model(
-        expression_dir, {self_directory() / "../lib/vita/plugins/detector.face_expression",
-                         fs::path(VITA_FACE_EXPRESSION_MODEL_FALLBACK)});
+        expression_dir, {plugin_data("detector.face_expression")});
     chain.emplace(options);
   } catch (const std::exception& e) {
     std::cerr << "vita face: " << e.what() << "\n";

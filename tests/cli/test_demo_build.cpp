@@ -45,7 +45,7 @@ TEST_CASE("the vita_demo target builds exactly the plugins the demo pipeline loa
 
 TEST_CASE("the demo session runs to its closing line with only the vita_demo target's files", "[cli][demo]") {
   // An install-shaped copy: bin/vita finds plugins only in ../lib/vita/plugins, which holds
-  // the demo target's plugins and their data folders, and nothing else.
+  // the demo target's plugins, and ../share/vita their data folders, and nothing else.
   TempDir dir;
   const fs::path build(VITA_BINARY_DIR);
   const fs::path plugins_out = dir.path() / "lib" / "vita" / "plugins";
@@ -58,8 +58,11 @@ TEST_CASE("the demo session runs to its closing line with only the vita_demo tar
     INFO(library.string());
     REQUIRE(fs::exists(library));
     fs::copy_file(library, plugins_out / library.filename());
-    const fs::path data = fs::path(VITA_PLUGIN_DIR) / name;  // e.g. language.template/afinn-165.json
-    if (fs::is_directory(data)) fs::copy(data, plugins_out / name, fs::copy_options::recursive);
+    const fs::path data = build / "share" / "vita" / name;  // e.g. language.template/afinn-165.json
+    if (fs::is_directory(data)) {
+      fs::create_directories(dir.path() / "share" / "vita");
+      fs::copy(data, dir.path() / "share" / "vita" / name, fs::copy_options::recursive);
+    }
   }
   for (const auto& entry : fs::directory_iterator(build / "lib")) {
     if (entry.path().filename().string().rfind("libvita_sdk.so", 0) == 0)

@@ -9,6 +9,7 @@
 #include <vita/messages.hpp>
 #include <vita/node.hpp>
 #include <vita_test/keeping_context.hpp>
+#include <vita_test/temp_dir.hpp>
 
 #include <catch2/catch.hpp>
 
@@ -33,7 +34,7 @@ class ExpressionNode {
     for (const auto& spec : lib_->contract().params)
       if (!params.contains(spec.name) && !spec.required()) params[spec.name] = spec.default_value;
     node_ = lib_->create_node();
-    node_->configure(vita::Params(params));
+    node_->configure(vita::Params(params, lib_->data_dir()));
     node_->start(ctx);
   }
   ~ExpressionNode() {
@@ -206,5 +207,27 @@ TEST_CASE("bad face input is refused with what is wrong", "[face][expression][pl
   } catch (const vita::ConfigError& err) {
     CHECK(err.key() == "model_dir");
     CHECK_THAT(err.what(), Contains("/nonexistent/model") && Contains("not found"));
+  }
+}
+
+TEST_CASE("the model comes from the plugin's data folder; a missing one names it and model_dir", "[face][expression][plugin]") {
+  CHECK(fs::is_regular_file(library()->data_dir() / "face_expression_model-weights_manifest.json"));
+  // A copy installed without its data: the source tree's npm package must not stand in.
+  vita::test::TempDir dir;
+  const fs::path plugins = dir / "lib" / "vita" / "plugins";
+  fs::create_directories(plugins);
+  fs::copy_file(library()->path(), plugins / library()->path().filename());
+  static vita::core::PluginRegistry registry;  // outlives the error thrown by the library's code
+  const auto copy = registry.load_file(plugins / library()->path().filename());
+  json params = json::object();
+  for (const auto& spec : copy->contract().params)
+    if (!spec.required()) params[spec.name] = spec.default_value;
+  auto node = copy->create_node();
+  try {
+    node->configure(vita::Params(params, copy->data_dir()));
+    FAIL("configure accepted a missing model");
+  } catch (const vita::ConfigError& e) {
+    CHECK(e.key() == "model_dir");
+    CHECK_THAT(e.what(), Contains(copy->data_dir().string()) && Contains("set model_dir"));
   }
 }

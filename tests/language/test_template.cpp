@@ -58,7 +58,7 @@ class Language {
     for (const auto& spec : lib_->contract().params)
       if (!params.contains(spec.name) && !spec.required()) params[spec.name] = spec.default_value;
     node_ = lib_->create_node();
-    node_->configure(vita::Params(params));
+    node_->configure(vita::Params(params, lib_->data_dir()));
     node_->start(ctx_);
   }
 
@@ -501,28 +501,54 @@ TEST_CASE("bad requests are refused naming what is wrong", "[language]") {
              Contains("'turn'") && Contains("integer"));
 }
 
-TEST_CASE("without a lexicon parameter the plugin reads the lexicon installed beside its library", "[language]") {
-  // The layout `cmake --install` makes: <dir>/vita-language.template.so and
-  // <dir>/language.template/afinn-165.json. A one-word lexicon shows which file was read.
+// language.template copied into <prefix>/lib/vita/plugins, as `cmake --install` lays it out,
+// loaded with the host's data folder for it: <prefix>/share/vita/language.template.
+struct InstalledCopy {
+  InstalledCopy() {
+    const fs::path plugins = dir / "lib" / "vita" / "plugins";
+    fs::create_directories(plugins);
+    fs::copy_file(fs::path(VITA_PLUGIN_DIR) / "vita-language.template.so", plugins / "vita-language.template.so");
+    lib = registry().load_file(plugins / "vita-language.template.so");
+    params = {{"exercises_dir", kExercises.string()}};
+    for (const auto& spec : lib->contract().params)
+      if (!params.contains(spec.name) && !spec.required()) params[spec.name] = spec.default_value;
+  }
+  static vita::core::PluginRegistry& registry() {
+    static vita::core::PluginRegistry r;  // outlives the library's nodes and their errors
+    return r;
+  }
   vita::test::TempDir dir;
-  const auto built = fs::path(VITA_PLUGIN_DIR) / "vita-language.template.so";
-  REQUIRE(fs::exists(fs::path(VITA_PLUGIN_DIR) / "language.template" / "afinn-165.json"));
-  fs::copy_file(built, dir / "vita-language.template.so");
-  dir.write("language.template/afinn-165.json", "{\"hiking\": -2}");
+  std::shared_ptr<const vita::core::PluginLibrary> lib;
+  json params;
+};
 
-  static vita::core::PluginRegistry registry({dir.path()});  // outlives the library's nodes
-  const auto lib = registry.load("language.template");
-  REQUIRE(lib->path().parent_path() == dir.path());
-  json params = {{"exercises_dir", kExercises.string()}};
-  for (const auto& spec : lib->contract().params)
-    if (!params.contains(spec.name) && !spec.required()) params[spec.name] = spec.default_value;
-  CHECK(params["lexicon"] == "");
-  auto node = lib->create_node();
-  node->configure(vita::Params(params));
+TEST_CASE("without a lexicon parameter the plugin reads the lexicon in its data folder", "[language]") {
+  // A one-word lexicon shows which file was read.
+  REQUIRE(fs::exists(library()->data_dir() / "afinn-165.json"));
+  InstalledCopy copy;
+  copy.dir.write("share/vita/language.template/afinn-165.json", "{\"hiking\": -2}");
+  CHECK(copy.lib->data_dir() == fs::canonical(copy.dir.path()) / "share" / "vita" / "language.template");
+  CHECK(copy.params["lexicon"] == "");
+  auto node = copy.lib->create_node();
+  node->configure(vita::Params(copy.params, copy.lib->data_dir()));
   QuietContext ctx;
   vita::msg::Record r;
   r.fields = {{"action", "summarise"}, {"exercise", "savouring"}, {"coachee_text", "I went hiking, it was wonderful."}};
   const auto u = vita::msg::Utterance::from_message(node->on_request(ctx, "generate", r.to_message()));
   CHECK(u.meta.at("sentiment").at("score") == -2);  // AFINN-165 would say +4 ("wonderful")
   CHECK(u.meta.at("sentiment").at("scored") == 1);
+}
+
+TEST_CASE("a lexicon missing from the data folder is an error naming the path and the parameter", "[language]") {
+  // No share/vita/language.template beside this copy: nothing else may stand in for it (the
+  // source tree's npm package is not where an installed plugin looks).
+  InstalledCopy copy;
+  auto node = copy.lib->create_node();
+  try {
+    node->configure(vita::Params(copy.params, copy.lib->data_dir()));
+    FAIL("configure accepted a missing lexicon");
+  } catch (const vita::ConfigError& e) {
+    CHECK(e.key() == "lexicon");
+    CHECK_THAT(e.what(), Contains((copy.lib->data_dir() / "afinn-165.json").string()) && Contains("set lexicon"));
+  }
 }

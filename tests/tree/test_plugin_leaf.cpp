@@ -110,3 +110,24 @@ TEST_CASE("a plugin leaf's bad arguments are refused and its exceptions fail the
   REQUIRE_FALSE(h.log_lines().empty());
   CHECK_THAT(h.log_lines()[0], Catch::Contains("sensor unplugged"));
 }
+
+TEST_CASE("a plugin leaf is created with its library's data dir") {
+  LeafType probe;
+  probe.name = "DataDir";
+  // A leaf that writes what it was given, so the tree's blackboard shows it.
+  struct WritesDataDir : TreeLeaf {
+    explicit WritesDataDir(const Params& p) : dir(p.data_dir().string()) {}
+    Status tick(LeafContext& ctx) override {
+      ctx.blackboard().set("data_dir", dir);
+      return Status::success;
+    }
+    std::string dir;
+  };
+  probe.create = [](const Params& p) -> std::unique_ptr<TreeLeaf> { return std::make_unique<WritesDataDir>(p); };
+  const core::bt::LeafRegistry leaves{{"DataDir", core::bt::PluginLeafType(&probe, "/opt/lab/share/vita/lab.leaves")}};
+  SpecBuilder b;
+  b.node("main", "DataDir");
+  Harness h(b.spec, leaves);
+  CHECK(h.tick() == Status::success);
+  CHECK(h.bb("data_dir") == "/opt/lab/share/vita/lab.leaves");
+}

@@ -172,7 +172,7 @@ class Validator {
         params_ok = false;
       }
     }
-    if (params_ok) out_.nodes[n.id] = ResolvedNode{&n, lib, Params(std::move(values))};
+    if (params_ok) out_.nodes[n.id] = ResolvedNode{&n, lib, Params(std::move(values), lib->data_dir())};
   }
 
   const Contract* contract_of(const std::string& id) const {
@@ -285,10 +285,10 @@ class Validator {
       // Leaf code lives in the library: the runtime must keep it loaded while the tree runs.
       if (!lib.leaf_types().empty()) out_.leaf_libraries.push_back(library);
       for (const LeafType* t : lib.leaf_types()) {
-        auto [it, fresh] = leaves.emplace(t->name, t);
+        auto [it, fresh] = leaves.emplace(t->name, bt::PluginLeafType(t, lib.data_dir()));
         if (fresh) {
           owner[t->name] = lib.contract().name;
-        } else if (it->second != t) {
+        } else if (it->second.type != t) {
           error(loc, key, "tree leaf type " + q(t->name) + " is provided by both " + q(owner[t->name]) + " and " +
                               q(lib.contract().name));
         }

@@ -77,6 +77,24 @@ std::string plugin_file_name(const std::string& plugin) {
   return std::string(kPrefix) + plugin + std::string(kSuffix);
 }
 
+std::vector<fs::path> paths_from_env(const char* variable) {
+  std::vector<fs::path> out;
+  const char* env = std::getenv(variable);
+  if (env == nullptr) return out;
+  std::string_view rest = env;
+  while (true) {
+    const auto colon = rest.find(':');
+    if (colon != 0 && !rest.empty()) out.emplace_back(std::string(rest.substr(0, colon)));
+    if (colon == std::string_view::npos) break;
+    rest.remove_prefix(colon + 1);
+  }
+  return out;
+}
+
+fs::path plugin_data_dir(const fs::path& library, const std::string& plugin) {
+  return (library.parent_path() / VITA_PLUGIN_TO_DATA_DIR / plugin).lexically_normal();
+}
+
 std::vector<const LeafType*> PluginLibrary::leaf_types() const {
   std::vector<const LeafType*> out;
   if (descriptor_->leaves == nullptr) return out;
@@ -120,25 +138,27 @@ PluginRegistry::PluginRegistry(std::vector<fs::path> extra_paths) {
     paths_.push_back(std::move(p));
   };
   for (auto& p : extra_paths) add(std::move(p));
-  if (const char* env = std::getenv("VITA_PLUGIN_PATH")) {
-    std::string_view rest = env;
-    while (true) {
-      const auto colon = rest.find(':');
-      add(fs::path(std::string(rest.substr(0, colon))));
-      if (colon == std::string_view::npos) break;
-      rest.remove_prefix(colon + 1);
-    }
-  }
+  for (auto& p : paths_from_env("VITA_PLUGIN_PATH")) add(std::move(p));
   const fs::path installed = install_dir();
   if (!installed.empty()) add(installed);
 }
 
-fs::path PluginRegistry::install_dir() {
+namespace {
+
+// A folder of the install `vita` runs from, by its path relative to bin/ (CMake's install
+// dirs, so lib/<triplet> on Debian); empty when the program's location is unknown.
+fs::path beside_program(const char* relative) {
   std::error_code ec;
   const fs::path exe = boost::dll::program_location(ec);
   if (ec || exe.empty()) return {};
-  return exe.parent_path().parent_path() / "lib" / "vita" / "plugins";
+  return (exe.parent_path() / relative).lexically_normal();
 }
+
+}  // namespace
+
+fs::path PluginRegistry::install_dir() { return beside_program(VITA_BIN_TO_PLUGIN_DIR); }
+
+fs::path PluginRegistry::installed_data_dir() { return beside_program(VITA_BIN_TO_DATA_DIR); }
 
 std::vector<std::string> PluginRegistry::available() const {
   std::set<std::string> names;
@@ -254,6 +274,7 @@ std::shared_ptr<const PluginLibrary> PluginRegistry::load_file(const fs::path& f
 
   auto result = std::make_shared<PluginLibrary>();
   result->path_ = canonical;
+  result->data_dir_ = plugin_data_dir(canonical, d->contract->name);
   result->handle_ = std::static_pointer_cast<void>(lib);
   result->descriptor_ = d;
   loaded_.emplace(key, result);

@@ -35,8 +35,8 @@ std::string known_types_text(const LeafRegistry& leaves) {
   if (!leaves.empty()) {
     out += "; plugin leaves: ";
     bool first = true;
-    for (const auto& [name, type] : leaves) {
-      if (!type) continue;
+    for (const auto& [name, leaf] : leaves) {
+      if (!leaf.type) continue;
       out += (first ? "" : ", ") + name;
       first = false;
     }

@@ -33,9 +33,9 @@ class PluginLeaf final : public TreeNode {
 
 }  // namespace
 
-std::unique_ptr<TreeNode> make_plugin_leaf(NodeInit& init, const LeafType& type) {
+std::unique_ptr<TreeNode> make_plugin_leaf(NodeInit& init, const LeafType& type, const std::filesystem::path& data_dir) {
   if (!type.create) throw std::runtime_error("leaf type '" + type.name + "' has no create function");
-  std::unique_ptr<TreeLeaf> leaf = type.create(Params(init.args));
+  std::unique_ptr<TreeLeaf> leaf = type.create(Params(init.args, data_dir));
   if (!leaf) throw std::runtime_error("leaf type '" + type.name + "' created no leaf for '" + init.spec.id + "'");
   return std::make_unique<PluginLeaf>(init, std::move(leaf));
 }

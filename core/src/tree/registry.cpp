@@ -54,13 +54,15 @@ std::optional<NodeKind> find_kind(const std::string& type, const LeafRegistry& l
   for (const NodeKind* k : builtin_kinds())
     if (k->name == type) return *k;
   auto it = leaves.find(type);
-  if (it == leaves.end() || it->second == nullptr) return std::nullopt;
+  if (it == leaves.end() || it->second.type == nullptr) return std::nullopt;
+  const LeafType& leaf = *it->second.type;
   NodeKind k;
-  k.name = it->second->name.empty() ? type : it->second->name;
+  k.name = leaf.name.empty() ? type : leaf.name;
   k.category = Category::action;
-  k.summary = it->second->summary;
-  for (const auto& p : it->second->params) k.args.push_back(ArgSpec{p, false, false});
-  k.leaf = it->second;
+  k.summary = leaf.summary;
+  for (const auto& p : leaf.params) k.args.push_back(ArgSpec{p, false, false});
+  k.leaf = &leaf;
+  k.leaf_data_dir = it->second.data_dir;
   return k;
 }
 

@@ -29,7 +29,7 @@ std::unique_ptr<TreeNode> build_node(const TreeSpec& spec, const std::string& id
   std::vector<std::unique_ptr<TreeNode>> children;
   for (const auto& c : n.children) children.push_back(build_node(spec, c, leaves, ctx));
   NodeInit init{n, args_with_defaults(*kind, n), std::move(children), ctx};
-  if (kind->leaf) return make_plugin_leaf(init, *kind->leaf);
+  if (kind->leaf) return make_plugin_leaf(init, *kind->leaf, kind->leaf_data_dir);
   return kind->create(init);
 }
 

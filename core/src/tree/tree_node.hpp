@@ -153,6 +153,7 @@ struct NodeKind {
   std::unique_ptr<TreeNode> (*create)(NodeInit& init) = nullptr;
   void (*check)(const KindCheck& c) = nullptr;
   const LeafType* leaf = nullptr;  // plugin leaf types: built through this instead of create
+  std::filesystem::path leaf_data_dir;  // its library's data folder (Params::data_dir())
 
   const ArgSpec* find_arg(std::string_view arg_name) const;
 };
@@ -183,7 +184,7 @@ std::optional<NodeKind> find_kind(const std::string& type, const LeafRegistry& l
 // The declared arguments of `node` with defaults filled in (unknown ones left out).
 nlohmann::json args_with_defaults(const NodeKind& kind, const TreeNodeSpec& node);
 
-std::unique_ptr<TreeNode> make_plugin_leaf(NodeInit& init, const LeafType& type);
+std::unique_ptr<TreeNode> make_plugin_leaf(NodeInit& init, const LeafType& type, const std::filesystem::path& data_dir);
 
 // Shared argument checks for the kinds' check functions.
 bool is_endpoint(const std::string& s);  // "node/name" with both parts non-empty

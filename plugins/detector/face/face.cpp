@@ -8,8 +8,6 @@
 
 #include <vita/vita.hpp>
 
-#include <dlfcn.h>
-
 #include <filesystem>
 #include <optional>
 #include <stdexcept>
@@ -19,13 +17,6 @@ namespace {
 namespace fs = std::filesystem;
 
 using vita_vision::Detection;
-
-fs::path own_directory() {
-  static const int anchor = 0;
-  Dl_info info{};
-  if (dladdr(&anchor, &info) && info.dli_fname) return fs::absolute(info.dli_fname).parent_path();
-  return {};
-}
 
 class FaceDetector final : public vita::Node {
  public:
@@ -49,7 +40,7 @@ class FaceDetector final : public vita::Node {
         .one_of({"hog", "ssd_mobilenet", "tiny_face"});
     c.param("model_dir", vita::ParamType::path,
             "ssd_mobilenet, tiny_face: folder with the model's weights manifest (ssd_mobilenetv1_model- or "
-            "tiny_face_detector_model-weights_manifest.json) and its .bin; empty: the copy installed beside the plugin")
+            "tiny_face_detector_model-weights_manifest.json) and its .bin; empty: the plugin's data folder (share/vita/detector.face)")
         .def("");
     c.param("input_size", vita::ParamType::integer,
             "tiny_face: the network's input side for a whole frame, a multiple of 32 (512: the smallest of face-api's "
@@ -142,13 +133,13 @@ class FaceDetector final : public vita::Node {
       try {
         // Both networks' files sit in the same folder (face-api's model/ and its copy here).
         const fs::path dir = vita_vision::find_face_api_model(
-            p.get<std::string>("model_dir"), {own_directory() / "detector.face", fs::path(VITA_FACE_SSD_MODEL_FALLBACK)},
+            p.get<std::string>("model_dir"), {p.data_dir()},
             ssd ? vita_vision::kSsdModelManifest : vita_vision::kTinyFaceModelManifest);
         (ssd ? d.ssd_model_dir : d.tiny_model_dir) = dir;
         model_dir_ = dir;
         finder_.emplace(d, t, f);
       } catch (const vita_face::ModelError& e) {
-        throw vita::ConfigError("model_dir", e.what());
+        throw vita::ConfigError("model_dir", std::string(e.what()) + "; or set model_dir to a folder that holds it");
       }
     } else {
       finder_.emplace(d, t, f);

@@ -8,8 +8,6 @@
 
 #include <vita/vita.hpp>
 
-#include <dlfcn.h>
-
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -18,13 +16,6 @@
 namespace {
 
 namespace fs = std::filesystem;
-
-fs::path own_directory() {
-  static const int anchor = 0;
-  Dl_info info{};
-  if (dladdr(&anchor, &info) && info.dli_fname) return fs::absolute(info.dli_fname).parent_path();
-  return {};
-}
 
 using vita_vision::FaceBox;
 
@@ -47,7 +38,8 @@ class FaceExpression final : public vita::Node {
         .def("boxes")
         .one_of({"boxes", "whole_frame"});
     c.param("model_dir", vita::ParamType::path,
-            "Folder with face_expression_model-weights_manifest.json and its .bin; empty: the copy installed beside the plugin")
+            "Folder with face_expression_model-weights_manifest.json and its .bin; empty: the plugin's data folder "
+            "(share/vita/detector.face_expression)")
         .def("");
     c.param("smoothing_s", vita::ParamType::number,
             "Time constant of the exponential smoothing of valence and arousal, seconds (0: none)")
@@ -67,11 +59,9 @@ class FaceExpression final : public vita::Node {
     whole_frame_ = p.get<std::string>("face_source") == "whole_frame";
     fs::path dir;
     try {
-      dir = vita_vision::find_expression_model(
-          p.get<std::string>("model_dir"),
-          {own_directory() / "detector.face_expression", fs::path(VITA_FACE_EXPRESSION_MODEL_FALLBACK)});
+      dir = vita_vision::find_expression_model(p.get<std::string>("model_dir"), {p.data_dir()});
     } catch (const vita_face::ModelError& e) {
-      throw vita::ConfigError("model_dir", e.what());
+      throw vita::ConfigError("model_dir", std::string(e.what()) + "; or set model_dir to a folder that holds it");
     }
     try {
       net_ = vita_face::ExpressionNet::load(dir);

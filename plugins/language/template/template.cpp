@@ -10,8 +10,6 @@
 #include <vita_exercise/answer.hpp>
 #include <vita_exercise/exercise.hpp>
 
-#include <dlfcn.h>
-
 #include <chrono>
 #include <cstdint>
 #include <set>
@@ -57,15 +55,6 @@ std::string replace_all(std::string s, std::string_view key, std::string_view va
   for (std::size_t pos = 0; (pos = s.find(key, pos)) != std::string::npos; pos += value.size())
     s.replace(pos, key.size(), value);
   return s;
-}
-
-// Where this library was loaded from: the bundled lexicon sits beside it, in the build tree
-// and after installation alike.
-fs::path own_directory() {
-  static const int anchor = 0;
-  Dl_info info{};
-  if (dladdr(&anchor, &info) && info.dli_fname) return fs::absolute(info.dli_fname).parent_path();
-  return {};
 }
 
 constexpr std::array<std::string_view, 5> kSlotTypes = {"person", "place", "activity", "feeling_positive",
@@ -117,7 +106,7 @@ class TemplateLanguage final : public vita::Node {
         .accepting("fields.action", vita::exercise::generated_kinds());
     c.param("exercises_dir", vita::ParamType::path, "Directory of the exercise files <id>.toml");
     c.param("lexicon", vita::ParamType::path,
-            "AFINN-style JSON of word -> valence; empty: the AFINN-165 copy installed beside the plugin")
+            "AFINN-style JSON of word -> valence; empty: afinn-165.json in the plugin's data folder (share/vita/language.template)")
         .def("");
     c.param("seed", vita::ParamType::integer, "Mixed with each request's seed and turn; same seed, same lines")
         .def(0);
@@ -145,14 +134,15 @@ class TemplateLanguage final : public vita::Node {
     }
     fs::path lexicon = p.get<std::string>("lexicon");
     if (lexicon.empty()) {
-      const fs::path beside = own_directory() / "language.template" / "afinn-165.json";
-      const fs::path fallback = VITA_TEMPLATE_LEXICON_FALLBACK;
+      // The host's data folder only: a path into the source tree would break once installed.
+      lexicon = p.data_dir() / "afinn-165.json";
       std::error_code ec;
-      lexicon = fs::is_regular_file(beside, ec) ? beside : fallback;
-      if (!fs::is_regular_file(lexicon, ec))
-        throw vita::ConfigError("lexicon", "the bundled AFINN-165 lexicon is missing (looked for " + beside.string() +
-                                               " and " + fallback.string() +
-                                               "); run `npm ci` in plugins/language/template and rebuild, or set lexicon");
+      if (p.data_dir().empty() || !fs::is_regular_file(lexicon, ec))
+        throw vita::ConfigError(
+            "lexicon", "the bundled AFINN-165 lexicon is missing (looked for " +
+                           (p.data_dir().empty() ? std::string("it, but the host gave no data folder") : lexicon.string()) +
+                           "; a build copies it there from npm: `npm ci` in plugins/language/template); "
+                           "set lexicon to an AFINN-style JSON file");
     }
     try {
       lexicon_ = vita_template::Lexicon::load(lexicon);

@@ -1,5 +1,5 @@
 // A node of a real plugin library, configured as the node host does it: every default of
-// the plugin's contract, overlaid by the given parameters. For tests and benchmarks that
+// the plugin's contract, overlaid by the given parameters, and the library's data folder. For tests and benchmarks that
 // call a node's handlers directly, without the runtime and the bus.
 #pragma once
 
@@ -21,7 +21,7 @@ inline std::shared_ptr<vita::Node> configured_node(vita::core::PluginRegistry& r
     if (!p.default_value.is_null()) full[p.name] = p.default_value;
   full.update(params);
   auto node = library->create_node();  // keeps the library loaded
-  node->configure(vita::Params(full));
+  node->configure(vita::Params(full, library->data_dir()));
   return node;
 }
 

@@ -216,7 +216,7 @@ fs::path find_face_api_model(const fs::path& explicit_dir, const std::vector<fs:
     looked += (looked.empty() ? "" : ", ") + dir.string();
   }
   throw vita_face::ModelError("face-api's " + manifest + " is missing (looked in " + looked +
-                              "); run `npm ci` in plugins/detector/face_expression and rebuild");
+                              "; a build copies it there from npm: `npm ci` in plugins/detector/face_expression)");
 }
 
 double iou(const cv::Rect2d& a, const cv::Rect2d& b) {

@@ -17,6 +17,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <filesystem>
 #include <functional>
 #include <map>
 #include <memory>
@@ -48,8 +49,17 @@ class TreeIO {
   virtual void cancel(std::uint64_t call_id) = 0;
 };
 
+// A leaf type from a plugin, with the data folder of the library that provides it (what its
+// leaves get as Params::data_dir()).
+struct PluginLeafType {
+  PluginLeafType(const LeafType* leaf_type = nullptr, std::filesystem::path library_data_dir = {})
+      : type(leaf_type), data_dir(std::move(library_data_dir)) {}
+  const LeafType* type;
+  std::filesystem::path data_dir;
+};
+
 // Leaf types from plugins, by name.
-using LeafRegistry = std::map<std::string, const LeafType*>;
+using LeafRegistry = std::map<std::string, PluginLeafType>;
 
 // What a tree reads and writes, so the validator can check it against the pipeline's nodes.
 struct TreeRequirements {
