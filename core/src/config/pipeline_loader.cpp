@@ -3,6 +3,7 @@
 #include "config/toml_util.hpp"
 
 #include <vita/contract.hpp>
+#include <vita/core/plugin_registry.hpp>
 
 #include <algorithm>
 #include <map>
@@ -77,6 +78,22 @@ fs::path normal_absolute(const fs::path& p) {
   fs::path abs = fs::weakly_canonical(fs::absolute(p, ec), ec);
   if (ec) abs = fs::absolute(p).lexically_normal();
   return abs;
+}
+
+// `include = ["vita:robots/console.toml"]` names a shipped config: the file under the first
+// folder of installed_config_dirs() that has it. A prefix, not a search path, so a relative
+// include means one file only, and a lab's missing file never turns into a shipped one.
+constexpr std::string_view kShippedPrefix = "vita:";
+
+bool names_shipped_config(const std::string& include) { return include.rfind(kShippedPrefix, 0) == 0; }
+
+// Where "vita:" includes are found, the problem with `relative` when it may not be one.
+std::string shipped_name_problem(const fs::path& relative) {
+  if (relative.empty()) return "expected a file after \"vita:\", e.g. \"vita:robots/console.toml\"";
+  if (relative.is_absolute()) return "expected a path relative to the installed configs folder after \"vita:\"";
+  for (const auto& part : relative)
+    if (part == "..") return "a \"vita:\" include may not leave the configs folder (\"..\")";
+  return {};
 }
 
 // Where a value was written: the file (for messages) and its directory (for relative paths).
@@ -228,7 +245,28 @@ class Loader {
         error(at, key, "expected a file name, got " + shown(e));
         continue;
       }
-      const fs::path target = normal_absolute(origin.dir / fs::path(e.as_string()->get()));
+      const std::string name = e.as_string()->get();
+      fs::path target;
+      if (names_shipped_config(name)) {
+        const fs::path relative = fs::path(name.substr(kShippedPrefix.size())).lexically_normal();
+        if (const std::string problem = shipped_name_problem(relative); !problem.empty()) {
+          error(at, key, problem + ", got " + qt(name));
+          continue;
+        }
+        std::string looked;
+        for (const auto& dir : installed_config_dirs()) {
+          if (target.empty() && fs::is_regular_file(dir / relative)) target = normal_absolute(dir / relative);
+          looked += (looked.empty() ? "" : ", ") + dir.string();
+        }
+        if (target.empty()) {
+          error(at, key,
+                "included file " + qt(name) + " not found in the installed configs (looked in " +
+                    (looked.empty() ? std::string("no folder") : looked) + "; VITA_CONFIG_PATH adds folders)");
+          continue;
+        }
+      } else {
+        target = normal_absolute(origin.dir / fs::path(name));
+      }
       auto cyc = std::find(stack_.begin(), stack_.end(), target);
       if (cyc != stack_.end()) {
         if (cyc + 1 == stack_.end()) {
@@ -664,6 +702,13 @@ class Loader {
 };
 
 }  // namespace
+
+std::vector<fs::path> installed_config_dirs() {
+  std::vector<fs::path> dirs = paths_from_env("VITA_CONFIG_PATH");
+  const fs::path data = PluginRegistry::installed_data_dir();
+  if (!data.empty()) dirs.push_back(data / "configs");
+  return dirs;
+}
 
 LoadResult load_pipeline(const fs::path& file, const std::vector<std::string>& overrides) {
   LoadResult result;

@@ -23,4 +23,9 @@ struct LoadResult {
 // not one ("--set coach.voice=slt").
 LoadResult load_pipeline(const std::filesystem::path& file, const std::vector<std::string>& overrides = {});
 
+// Where `include = ["vita:<path>"]` looks for <path>, in order: the folders of
+// VITA_CONFIG_PATH (colon-separated), then the shipped configs installed with this program
+// (<exe>/../share/vita/configs; the build tree has a copy at the same place).
+std::vector<std::filesystem::path> installed_config_dirs();
+
 }  // namespace vita::core
