@@ -71,6 +71,18 @@ if(TARGET test_session)
     SKIP_RETURN_CODE 77 ENVIRONMENT "VITA_PLUGIN_PATH=")
 endif()
 
+# The installed tree with the source and build trees hidden needs root for its mounts (CI
+# runs as root); elsewhere ctest lists it as skipped (exit 77), never as passed. It installs
+# the whole build, so it needs everything built.
+if(TARGET test_install)
+  add_test(NAME "install: vita face, run and moderate with the source and build trees out of reach"
+    COMMAND sh -c "[ \"$(id -u)\" = 0 ] && command -v unshare >/dev/null || exit 77; exec \"$0\" \"[.installed]\""
+            $<TARGET_FILE:test_install>
+    WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+  set_tests_properties("install: vita face, run and moderate with the source and build trees out of reach" PROPERTIES
+    SKIP_RETURN_CODE 77 ENVIRONMENT "VITA_PLUGIN_PATH=")
+endif()
+
 # A libFuzzer harness of the pipeline loader, for runs by hand with Debian's clang
 # (libclang-rt-14-dev); CI builds with GCC and runs tests/fuzz's seeded loop instead.
 if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
