@@ -15,7 +15,17 @@ target_compile_features(vita_sdk PUBLIC cxx_std_20)
 target_compile_options(vita_sdk PRIVATE ${VITA_WARNINGS})
 target_link_libraries(vita_sdk PUBLIC nlohmann_json::nlohmann_json Eigen3::Eigen spdlog::spdlog)
 
-install(TARGETS vita_sdk EXPORT vitaTargets
+# vita::testing (vita/testing.hpp): a recording Context, the host's parameter check and
+# run_node, for a plugin's own tests. A library of its own, not part of libvita_sdk, so that
+# nothing of it is loaded into a running host or plugin; static, since only test programs
+# link it (position-independent, for a test that is itself a shared library).
+add_library(vita_testing STATIC src/testing.cpp)
+add_library(vita::testing ALIAS vita_testing)
+set_target_properties(vita_testing PROPERTIES EXPORT_NAME testing POSITION_INDEPENDENT_CODE ON)
+target_compile_options(vita_testing PRIVATE ${VITA_WARNINGS})
+target_link_libraries(vita_testing PUBLIC vita_sdk)
+
+install(TARGETS vita_sdk vita_testing EXPORT vitaTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/vita DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -14,7 +14,7 @@ endforeach()
 # test_main, and the mutation loop's parts that the fuzz tests of every area share.
 add_library(vita_test_main STATIC test_main.cpp support/vita_test/fuzz.cpp)
 string(JOIN " " demo_plugins ${VITA_DEMO_PLUGINS})  # a list would split the definition
-target_link_libraries(vita_test_main PUBLIC Catch2::Catch2 vita_core)
+target_link_libraries(vita_test_main PUBLIC Catch2::Catch2 vita_core vita::testing)
 target_include_directories(vita_test_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_compile_definitions(vita_test_main PUBLIC
   VITA_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -163,6 +163,54 @@ std::string check_param(const ParamSpec& spec, const nlohmann::json& value) {
   return "unknown parameter type";
 }
 
+ResolvedParams resolve_params(const Contract& c, const nlohmann::json& given, const PathResolver& resolve_path) {
+  if (!given.is_object() && !given.is_null())
+    throw std::invalid_argument("parameters must be a JSON object, got " + given.dump());
+  ResolvedParams out;
+  auto q = [](const std::string& s) { return "'" + s + "'"; };
+  auto path_value = [&](const ParamSpec& spec, const std::string& value, bool is_default) {
+    if (value.empty() || !resolve_path) return value;
+    return resolve_path(spec, value, is_default);
+  };
+  for (const auto& [name, value] : given.items()) {
+    const ParamSpec* spec = c.find_param(name);
+    if (!spec) {
+      std::string declared;
+      for (const auto& p : c.params) declared += (declared.empty() ? "" : ", ") + p.name;
+      out.errors.push_back({name, "unknown parameter " + q(name) + " for plugin " + q(c.name) + "; declared: " +
+                                      (declared.empty() ? "(none)" : declared), true});
+      continue;
+    }
+    if (std::string problem = check_param(*spec, value); !problem.empty()) {
+      out.errors.push_back({name, std::move(problem), true});
+      continue;
+    }
+    try {
+      out.values[name] = spec->type == ParamType::path ? nlohmann::json(path_value(*spec, value.get<std::string>(), false))
+                                                       : value;
+    } catch (const ConfigError& e) {
+      out.errors.push_back({name, e.what(), true});
+    }
+  }
+  for (const auto& spec : c.params) {
+    if (given.contains(spec.name)) continue;
+    if (spec.required()) {
+      const std::string what = std::string(to_string(spec.type)) + range_text(spec);
+      out.errors.push_back({spec.name, "missing required parameter " + q(spec.name) + " (" + what +
+                                           (spec.doc.empty() ? "" : ": " + spec.doc) + ")", false});
+      continue;
+    }
+    try {
+      const bool path_default = spec.type == ParamType::path && spec.default_value.is_string();
+      out.values[spec.name] = path_default ? nlohmann::json(path_value(spec, spec.default_value.get<std::string>(), true))
+                                           : spec.default_value;
+    } catch (const ConfigError& e) {
+      out.errors.push_back({spec.name, e.what(), false});
+    }
+  }
+  return out;
+}
+
 const nlohmann::json& Params::at(std::string_view key) const {
   auto it = values_.find(std::string(key));
   if (it == values_.end())

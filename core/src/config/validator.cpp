@@ -121,57 +121,21 @@ class Validator {
     libraries_[n.id] = lib;
 
     const Contract& c = lib->contract();
-    bool params_ok = true;
-    json values = json::object();
-    for (const auto& [name, pv] : n.params) {
-      const std::string key = node_key(n.id) + ".params." + name;
-      const ParamSpec* ps = c.find_param(name);
-      if (!ps) {
-        error(pv.loc, key,
-              "unknown parameter " + q(name) + " for plugin " + q(c.name) + "; declared: " + names_of(c.params));
-        params_ok = false;
-        continue;
-      }
-      const std::string problem = check_param(*ps, pv.value);
-      if (!problem.empty()) {
-        error(pv.loc, key, problem);
-        params_ok = false;
-        continue;
-      }
-      if (ps->type != ParamType::path) {
-        values[name] = pv.value;
-      } else if (auto path = resolve_path(pv.value.get<std::string>(), pv.base_dir, spec_)) {
-        values[name] = *path;
-      } else {
-        error(pv.loc, key, placeholder_error(pv.value.get<std::string>()));
-        params_ok = false;
-      }
-    }
+    json given = json::object();
+    for (const auto& [name, pv] : n.params) given[name] = pv.value;
     // Relative default paths are taken relative to the file declaring the node, as a value
-    // written there would be; an empty default means "not set" and stays empty.
+    // written there would be; an empty path means "not set" and stays empty.
     const fs::path node_dir = n.loc.file.empty() ? fs::path() : fs::path(n.loc.file).parent_path();
-    for (const auto& ps : c.params) {
-      if (values.contains(ps.name) || n.params.count(ps.name)) continue;
-      if (ps.required()) {
-        const std::string what = std::string(to_string(ps.type)) + range_text(ps);
-        error(n.loc, node_key(n.id) + ".params." + ps.name,
-              "missing required parameter " + q(ps.name) + " (" + what + (ps.doc.empty() ? "" : ": " + ps.doc) +
-                  ")");
-        params_ok = false;
-        continue;
-      }
-      const bool path_default =
-          ps.type == ParamType::path && ps.default_value.is_string() && !ps.default_value.get<std::string>().empty();
-      if (!path_default) {
-        values[ps.name] = ps.default_value;
-      } else if (auto path = resolve_path(ps.default_value.get<std::string>(), node_dir, spec_)) {
-        values[ps.name] = *path;
-      } else {
-        error(n.loc, node_key(n.id) + ".params." + ps.name,
-              "the default of plugin " + q(c.name) + ": " + placeholder_error(ps.default_value.get<std::string>()));
-        params_ok = false;
-      }
-    }
+    ResolvedParams resolved = resolve_params(c, given, [&](const ParamSpec& ps, const std::string& value, bool is_default) {
+      const fs::path& base = is_default ? node_dir : n.params.at(ps.name).base_dir;
+      if (auto path = resolve_path(value, base, spec_)) return *path;
+      throw ConfigError(ps.name, (is_default ? "the default of plugin " + q(c.name) + ": " : std::string()) +
+                                     placeholder_error(value));
+    });
+    for (auto& e : resolved.errors)
+      error(e.given ? n.params.at(e.name).loc : n.loc, node_key(n.id) + ".params." + e.name, std::move(e.message));
+    const bool params_ok = resolved.ok();
+    json values = std::move(resolved.values);
     if (params_ok) out_.nodes[n.id] = ResolvedNode{&n, lib, Params(std::move(values))};
   }
 

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -169,6 +170,31 @@ std::string check_param(const ParamSpec& spec, const nlohmann::json& value);
 // " >= 0", " <= 0.5", or "" without bounds. Integers print as integers, numbers as the
 // shortest decimal that reads back as the same value.
 std::string range_text(const ParamSpec& spec);
+
+// One parameter refused by resolve_params: its name, what is wrong, and whether the pipeline
+// file gave it (so the host can point at the value; otherwise at the node).
+struct ParamError {
+  std::string name;
+  std::string message;
+  bool given = false;
+};
+
+// The values a node receives, and what was refused on the way.
+struct ResolvedParams {
+  nlohmann::json values = nlohmann::json::object();
+  std::vector<ParamError> errors;  // given values in key order, then missing ones in contract order
+  bool ok() const { return errors.empty(); }
+};
+
+// Turns a non-empty `path` value (given, or the contract's default) into the one the node
+// receives; throws ConfigError to refuse it. Without one, paths are taken as written.
+using PathResolver = std::function<std::string(const ParamSpec& spec, const std::string& value, bool is_default)>;
+
+// The host's parameter check, in one place for the host's validator and vita/testing.hpp:
+// every given value must be declared and pass check_param; every declared parameter not
+// given takes its default, and a required one missing is an error.
+ResolvedParams resolve_params(const Contract& contract, const nlohmann::json& given,
+                              const PathResolver& resolve_path = {});
 
 // The parameters a node receives: every declared parameter is present, checked and
 // defaulted by the host before configure() runs; `path` values are already absolute.
