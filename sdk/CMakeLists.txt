@@ -1,4 +1,7 @@
-# libvita_sdk: the only library a plugin links. Headers in include/vita/.
+# libvita_sdk: the only library a plugin links. Headers in include/vita/, and vita/version.hpp
+# generated from project(VERSION) into the build tree's include/ (installed beside them).
+set(VITA_SDK_GENERATED_INCLUDE ${CMAKE_CURRENT_BINARY_DIR}/include)
+configure_file(version.hpp.in ${VITA_SDK_GENERATED_INCLUDE}/vita/version.hpp @ONLY)
 add_library(vita_sdk SHARED
   src/contract.cpp
   src/message.cpp
@@ -10,6 +13,7 @@ set_target_properties(vita_sdk PROPERTIES
   VERSION ${PROJECT_VERSION} SOVERSION 0 EXPORT_NAME sdk)
 target_include_directories(vita_sdk PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${VITA_SDK_GENERATED_INCLUDE}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(vita_sdk PUBLIC cxx_std_20)
 target_compile_options(vita_sdk PRIVATE ${VITA_WARNINGS})
@@ -29,6 +33,7 @@ install(TARGETS vita_sdk vita_testing EXPORT vitaTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/vita DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(FILES ${VITA_SDK_GENERATED_INCLUDE}/vita/version.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/vita)
 
 include(CMakePackageConfigHelpers)
 install(EXPORT vitaTargets NAMESPACE vita:: DESTINATION ${VITA_CMAKE_INSTALL_DIR})

@@ -45,7 +45,7 @@ void host_still_works() {
   PluginRegistry registry({kFixtures});
   auto lib = registry.load("test.leaves");
   auto node = lib->create_node();
-  vita::test::FakeContext ctx;
+  vita::testing::RecordingContext ctx;
   vita::msg::Record r;
   r.fields["x"] = 1;
   const auto m = r.to_message();
@@ -127,7 +127,7 @@ TEST_CASE("a library is loaded once and stays loaded while a node of it lives", 
   }
   // Registry and library object are gone; the node's code must still be there.
   CHECK(is_mapped(file));
-  vita::test::FakeContext ctx;
+  vita::testing::RecordingContext ctx;
   vita::msg::Record r;
   const auto m = r.to_message();
   node->on_message(ctx, vita::Input{"in", m});
@@ -142,6 +142,42 @@ TEST_CASE("a library with another ABI version is refused without crashing", "[pl
   CHECK_THAT(what, Contains(fixture("test.bad_abi").string()));
   CHECK_THAT(what, Contains("built for VITA ABI 999, this host speaks " + std::to_string(VITA_ABI_VERSION)));
   host_still_works();
+}
+
+TEST_CASE("a library built with another nlohmann-json version is refused, naming both build ids", "[plugin][abi]") {
+  // The fixture's build id is the host's with nlohmann-json's minor version changed
+  // (tests/plugins/other_json): the same toolchain, only the library's number differs.
+  const std::string host = VITA_BUILD_ID;
+  const std::string json_version = "nlohmann_json=" + std::to_string(NLOHMANN_JSON_VERSION_MAJOR) + "." +
+                                   std::to_string(NLOHMANN_JSON_VERSION_MINOR) + ".";
+  REQUIRE(host.find(json_version) != std::string::npos);
+  std::string plugin = host;
+  plugin.replace(plugin.find(json_version), json_version.size(),
+                 "nlohmann_json=" + std::to_string(NLOHMANN_JSON_VERSION_MAJOR) + "." +
+                     std::to_string(NLOHMANN_JSON_VERSION_MINOR == 10 ? 9 : 10) + ".");
+  const std::string what = refusal("test.other_json");
+  CHECK_THAT(what, Contains(fixture("test.other_json").string()));
+  CHECK_THAT(what, Contains("was built as '" + plugin + "', this host as '" + host + "'"));
+  host_still_works();
+}
+
+TEST_CASE("the build id names the C++ library and the versions of nlohmann-json, spdlog and Eigen", "[plugin][abi]") {
+  const std::string id = VITA_BUILD_ID;
+  auto version = [](int a, int b, int c) { return std::to_string(a) + "." + std::to_string(b) + "." + std::to_string(c); };
+  CHECK_THAT(id, Contains(" nlohmann_json=" + version(NLOHMANN_JSON_VERSION_MAJOR, NLOHMANN_JSON_VERSION_MINOR,
+                                                       NLOHMANN_JSON_VERSION_PATCH)));
+  CHECK_THAT(id, Contains(" spdlog=" + version(SPDLOG_VER_MAJOR, SPDLOG_VER_MINOR, SPDLOG_VER_PATCH)));
+  CHECK_THAT(id, Contains(" eigen=" + version(EIGEN_WORLD_VERSION, EIGEN_MAJOR_VERSION, EIGEN_MINOR_VERSION)));
+}
+
+TEST_CASE("VITA_SDK_VERSION is the project's version from the top CMakeLists.txt", "[plugin][abi]") {
+  std::ifstream in(fs::path(VITA_SOURCE_DIR) / "CMakeLists.txt");
+  const std::string text((std::istreambuf_iterator<char>(in)), {});
+  const std::string key = "project(vita VERSION ";
+  const auto at = text.find(key);
+  REQUIRE(at != std::string::npos);
+  const auto from = at + key.size();
+  CHECK(text.substr(from, text.find_first_of(" )", from) - from) == VITA_SDK_VERSION);
 }
 
 TEST_CASE("a library with the entry symbol but a foreign descriptor is refused", "[plugin]") {

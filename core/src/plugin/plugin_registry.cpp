@@ -226,8 +226,8 @@ std::shared_ptr<const PluginLibrary> PluginRegistry::load_file(const fs::path& f
   }
   const char* build_id = d->build_id ? d->build_id : "(none)";
   if (std::strcmp(build_id, VITA_BUILD_ID) != 0) {
-    throw Error("plugin library " + quoted(file) + " was built with C++ library '" + build_id +
-                "', this host uses '" VITA_BUILD_ID "'; rebuild it with the host's toolchain");
+    throw Error("plugin library " + quoted(file) + " was built as '" + build_id + "', this host as '" VITA_BUILD_ID
+                "' (C++ library, nlohmann_json, spdlog, Eigen); rebuild it with the host's toolchain and libraries");
   }
   if (d->contract == nullptr) {
     throw Error("plugin library " + quoted(file) + " has no contract (descriptor.contract is null)");

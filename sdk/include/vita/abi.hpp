@@ -4,6 +4,15 @@
 // against another SDK is refused with a message instead of crashing the host.
 #pragma once
 
+#include <vita/version.hpp>  // VITA_SDK_VERSION, generated from the project's version
+
+// The libraries whose types cross the boundary (nlohmann::json in Contract and Params,
+// spdlog::logger from Context::log(), Eigen vectors in messages): their versions are part of
+// VITA_BUILD_ID, read here from their own headers.
+#include <Eigen/Core>
+#include <nlohmann/json_fwd.hpp>
+#include <spdlog/version.h>
+
 #include <cstddef>
 #include <cstdint>
 
@@ -16,7 +25,6 @@
 #define VITA_ABI_VERSION 4u
 #define VITA_PLUGIN_MAGIC 0x41544956u  // "VITA" little-endian
 #define VITA_ENTRY_SYMBOL "vita_plugin_entry"
-#define VITA_SDK_VERSION "0.1.0"
 
 #if defined(_WIN32)
 #define VITA_EXPORT __declspec(dllexport)
@@ -24,14 +32,22 @@
 #define VITA_EXPORT __attribute__((visibility("default")))
 #endif
 
-// C++ types cross the boundary, so host and plugin must agree on the C++ standard library ABI.
+// C++ types cross the boundary, so host and plugin must agree on the C++ standard library ABI
+// and on the version of every library whose types they hand each other. A host refuses a
+// plugin whose build id differs from its own and names both.
 #if defined(__GLIBCXX__)
-#define VITA_BUILD_ID "libstdc++/cxx11abi=" VITA_STR2(_GLIBCXX_USE_CXX11_ABI)
+#define VITA_BUILD_ID_STDLIB "libstdc++/cxx11abi=" VITA_STR2(_GLIBCXX_USE_CXX11_ABI)
 #elif defined(_LIBCPP_VERSION)
-#define VITA_BUILD_ID "libc++/" VITA_STR2(_LIBCPP_ABI_VERSION)
+#define VITA_BUILD_ID_STDLIB "libc++/" VITA_STR2(_LIBCPP_ABI_VERSION)
 #else
-#define VITA_BUILD_ID "unknown"
+#define VITA_BUILD_ID_STDLIB "unknown"
 #endif
+#define VITA_BUILD_ID                                                                                     \
+  VITA_BUILD_ID_STDLIB                                                                                    \
+  " nlohmann_json=" VITA_STR2(NLOHMANN_JSON_VERSION_MAJOR) "." VITA_STR2(NLOHMANN_JSON_VERSION_MINOR) "." \
+      VITA_STR2(NLOHMANN_JSON_VERSION_PATCH)                                                              \
+  " spdlog=" VITA_STR2(SPDLOG_VER_MAJOR) "." VITA_STR2(SPDLOG_VER_MINOR) "." VITA_STR2(SPDLOG_VER_PATCH)  \
+  " eigen=" VITA_STR2(EIGEN_WORLD_VERSION) "." VITA_STR2(EIGEN_MAJOR_VERSION) "." VITA_STR2(EIGEN_MINOR_VERSION)
 #define VITA_STR1(x) #x
 #define VITA_STR2(x) VITA_STR1(x)
 
