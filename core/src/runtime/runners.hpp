@@ -22,6 +22,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <stop_token>
 #include <string>
 #include <thread>
 #include <vector>
@@ -38,6 +39,8 @@ class RunnerEvents {
   virtual bool participant_finished(int index) const = 0;
   // Why the pipeline stops ("stop requested: robot: ..."), empty while it runs.
   virtual std::string stop_reason() const = 0;
+  // Requested once the pipeline begins to stop, before any node's stop() (Context::stop_token).
+  virtual std::stop_token stop_token() const = 0;
 };
 
 // Runner threads still running in this process (any runtime's).
@@ -125,6 +128,7 @@ class NodeRunner final : public Runner, public Context {
   CallResult call_sync(std::string_view service, Message request, std::chrono::milliseconds deadline) override;
   void request_stop(std::string reason) override;
   std::string stop_reason() const override { return events_->stop_reason(); }
+  std::stop_token stop_token() const override { return events_->stop_token(); }
 
  private:
   void run(std::promise<void>& started) override;

@@ -82,8 +82,14 @@ class RunState final : public rt::RunnerEvents {
       outcome_ = o;
       reason_ = why;
     }
+    // A node blocked in a call of its own learns it now, while the runtime's thread is still
+    // on its way to stop(): the sooner it returns, the sooner its runner sees the stop.
+    stop_source_.request_stop();
     done_cv_.notify_all();
   }
+  // The pipeline begins to stop (also when stop() comes without an outcome: a failed start, a
+  // Runtime destroyed while running). Thread-safe; only the first call counts.
+  void begin_stop() { stop_source_.request_stop(); }
   bool done() const {
     std::lock_guard lock(mutex_);
     return done_;
@@ -118,6 +124,7 @@ class RunState final : public rt::RunnerEvents {
     if (!done_) return "";
     return std::string(to_string(outcome_)) + (reason_.empty() ? "" : ": " + reason_);
   }
+  std::stop_token stop_token() const override { return stop_source_.get_token(); }
   bool participant_finished(int index) const override {
     if (index < 0 || static_cast<std::size_t>(index) >= participants_.size()) return true;
     const auto runner = participants_[static_cast<std::size_t>(index)].lock();
@@ -133,6 +140,7 @@ class RunState final : public rt::RunnerEvents {
   bool done_ = false;
   RunOutcome outcome_ = RunOutcome::stop_requested;
   std::string reason_;
+  std::stop_source stop_source_;
 };
 
 // The run's ZeroMQ context and, with tcp, the guard of its sockets. The runners share it
@@ -541,6 +549,7 @@ void Runtime::start() {
   std::vector<int> launched;
   auto stop_launched = [&] {
     // What already runs stops in reverse, each within the stop deadline.
+    d.state->begin_stop();
     for (auto it = launched.rbegin(); it != launched.rend(); ++it)
       d.stop_runner(*d.nodes[*it], std::chrono::milliseconds(d.spec.stop_deadline_ms));
     d.stopped = true;
@@ -587,6 +596,7 @@ void Runtime::stop() {
   Impl& d = *impl_;
   if (!d.started || d.stopped) return;
   d.stopped = true;
+  d.state->begin_stop();  // before any runner is asked to stop, so none waits in a call of its own
   const auto deadline = Clock::now() + std::chrono::milliseconds(d.spec.stop_deadline_ms);
   auto remaining = [&] {
     return std::max(std::chrono::milliseconds(1),
