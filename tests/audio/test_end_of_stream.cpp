@@ -139,7 +139,7 @@ namespace {
 // detector.vad of the plugin library, its handlers called directly.
 struct VadUnderTest {
   std::shared_ptr<vita::Node> node;
-  vita::test::FakeContext ctx;
+  vita::testing::RecordingContext ctx;
 
   explicit VadUnderTest(const json& params) {
     static vita::core::PluginRegistry registry({VITA_PLUGIN_DIR});

@@ -18,31 +18,21 @@ using nlohmann::json;
 
 namespace {
 
-// Holds every moderation call until the test answers it.
-class HeldCalls : public vita::test::FakeContext {
+// The kit's context holds every moderation call (a call with a handler) until the test
+// answers it.
+class HeldCalls : public vita::testing::RecordingContext {
  public:
-  struct Held {
-    std::string text;
-    vita::ReplyHandler handler;
-  };
-
-  void call(std::string_view service, vita::Message request, std::chrono::milliseconds,
-            vita::ReplyHandler on_reply) override {
-    REQUIRE(service == "check");
-    held.push_back({vita::msg::Text::from_message(request).text, std::move(on_reply)});
-  }
-
   // Answers the oldest call still held; returns the text it was about.
   std::string answer(bool flagged) {
-    REQUIRE(!held.empty());
-    Held h = std::move(held.front());
-    held.pop_front();
+    REQUIRE(held_calls() > 0);
+    REQUIRE(next_held_call().service == "check");
+    const std::string text = vita::msg::Text::from_message(next_held_call().request).text;
     vita::msg::Record verdict;
     verdict.fields = {{"flagged", flagged}, {"categories", json::object()}};
     vita::CallResult r;
     r.reply = verdict.to_message();
-    h.handler(std::move(r));
-    return h.text;
+    reply_next(std::move(r));
+    return text;
   }
 
   // What went to the TTS on `utterance`, in order, as "text|final".
@@ -68,8 +58,6 @@ class HeldCalls : public vita::test::FakeContext {
       if (port == "utterance") return vita::msg::Utterance::from_message(m).meta.value("line", "");
     return {};
   }
-
-  std::deque<Held> held;
 };
 
 const std::string kFirst = "That sounds like a lovely afternoon by the river.";
@@ -128,7 +116,7 @@ TEST_CASE("speech_stream: a sentence still being checked when the tree replaces 
   s.sentence(0, kFirst);
   CHECK(s.ctx.answer(false) == kFirst);
   s.sentence(1, kSecond);
-  REQUIRE(s.ctx.held.size() == 1);  // the second sentence is in moderation...
+  REQUIRE(s.ctx.held_calls() == 1);  // the second sentence is in moderation...
   s.say_instead(kSafe);             // ...when the tree's own line arrives
   s.ctx.answer(false);              // and then the check passes
   // The replacement ended the line: nothing reaches the TTS after its final piece.
@@ -147,7 +135,7 @@ TEST_CASE("speech_stream: a sentence of a replaced reply that comes after the tr
   s.ctx.answer(false);
   s.say_instead(kSafe);
   s.sentence(1, kSecond);  // the reply's last sentence, overtaken by the tree's line
-  CHECK(s.ctx.held.empty());  // not even checked: it will not be said
+  CHECK(s.ctx.held_calls() == 0);  // not even checked: it will not be said
   CHECK(s.ctx.pieces() == std::vector<std::string>{kFirst + "|more", kSafe + "|final"});
   s.speaker_done();
   const auto spoken = s.ctx.spoken();

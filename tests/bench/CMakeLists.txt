@@ -10,7 +10,7 @@ add_executable(vita_bench main.cpp common.cpp bus_latency.cpp tree_lateness.cpp 
                           conv_kernels.cpp face_action.cpp
                           audio_dsp.cpp audio_tts.cpp audio_stt.cpp)
 target_compile_options(vita_bench PRIVATE ${VITA_WARNINGS})
-target_link_libraries(vita_bench PRIVATE vita_core vita_audio vita_speech_features)
+target_link_libraries(vita_bench PRIVATE vita_core vita::testing vita_audio vita_speech_features)
 # The face expression section runs detector.face_expression's network on crops of face-api's
 # demo photos (OpenCV decodes them).
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)

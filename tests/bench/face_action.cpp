@@ -80,7 +80,7 @@ nlohmann::json run_face_action(const Settings& settings) {
 
   // The real plugin as the node host calls it: a landmark message in, the features out.
   auto node = configured_node("detector.face_action", {{"baseline_s", span_frames / kFps}});
-  vita::test::FakeContext ctx;
+  vita::testing::RecordingContext ctx;
   node->start(ctx);
   std::vector<vita::Message> messages;
   for (int i = 0; i < span_frames + runs; ++i)

@@ -36,7 +36,7 @@ json run_moderation_check(const Settings& settings) {
   const std::size_t bytes = 1024 * 1024;
   const int rounds = settings.quick ? 1 : 5;
   auto node = configured_node("moderation.local", json::object());
-  vita::test::FakeContext ctx;
+  vita::testing::RecordingContext ctx;
   // Shapes of a pasted megabyte: prose; one sentence with no end (every pattern may span it);
   // one "word" with no space at all; and a run of possessives ("anna's anna's ...").
   const std::vector<std::pair<std::string, std::string>> texts = {

@@ -88,7 +88,7 @@ json run_policy_decide(const Settings& settings) {
 
   auto adaptive = configured_node("policy.dqn",
                                   {{"mode", "adaptive"}, {"model", generic.string()}, {"coachee_models", models.string()}});
-  vita::test::FakeContext ctx;
+  vita::testing::RecordingContext ctx;
   std::mt19937_64 rng(11);
   std::vector<double> learned, first, end;
   for (int week = 1; week <= weeks; ++week) {

@@ -52,7 +52,7 @@ json run_template_generate(const Settings& settings) {
   const int sessions = settings.quick ? 2 : 60;  // per action
   const int turns = 8;
   auto node = configured_node("language.template", {{"exercises_dir", VITA_BENCH_SOURCE_DIR "/configs/exercises"}});
-  vita::test::FakeContext ctx;
+  vita::testing::RecordingContext ctx;
 
   std::printf("\n== language.template generate per line (the plugin, %d sessions of %d answers per action) ==\n",
               sessions, turns);

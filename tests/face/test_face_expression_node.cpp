@@ -8,7 +8,7 @@
 #include <vita/core/plugin_registry.hpp>
 #include <vita/messages.hpp>
 #include <vita/node.hpp>
-#include <vita_test/keeping_context.hpp>
+#include <vita/testing.hpp>
 
 #include <catch2/catch.hpp>
 
@@ -64,7 +64,7 @@ class ExpressionNode {
     send("faces", e.to_message());
   }
 
-  vita::test::KeepingContext ctx{"expression"};
+  vita::testing::RecordingContext ctx{"expression"};
 
  private:
   std::shared_ptr<const vita::core::PluginLibrary> lib_;

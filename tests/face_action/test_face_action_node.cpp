@@ -27,7 +27,7 @@ std::shared_ptr<vita::Node> node(const json& params) {
   return vita::test::configured_node(registry(), "detector.face_action", params);
 }
 
-std::vector<vita::msg::FeatureVector> published(const vita::test::FakeContext& ctx, const std::string& port) {
+std::vector<vita::msg::FeatureVector> published(const vita::testing::RecordingContext& ctx, const std::string& port) {
   std::vector<vita::msg::FeatureVector> out;
   for (const auto& [p, m] : ctx.published) {
     if (p != port) continue;
@@ -57,9 +57,9 @@ std::vector<CsvRow> fixture_rows() {
 }
 
 // What a node publishes from the CSV at `file` when all rows play at once.
-vita::test::FakeContext play_csv(const json& params) {
+vita::testing::RecordingContext play_csv(const json& params) {
   auto n = node(params);
-  vita::test::FakeContext ctx;
+  vita::testing::RecordingContext ctx;
   n->start(ctx);
   n->on_timer(ctx, 1);
   n->stop(ctx);
@@ -77,7 +77,7 @@ void check_same_schema(const vita::msg::FeatureVector& a, const vita::msg::Featu
 
 TEST_CASE("landmark messages in, 35 OpenFace features per frame and per second out", "[face_action][plugin]") {
   auto n = node({{"baseline_s", 0.5}});
-  vita::test::FakeContext ctx;
+  vita::testing::RecordingContext ctx;
   n->start(ctx);
   const auto rows = fixture_rows();
   for (const auto& r : rows) {
@@ -110,7 +110,7 @@ TEST_CASE("landmark messages in, 35 OpenFace features per frame and per second o
 
 TEST_CASE("a landmark message without the OpenFace names fails naming the missing one", "[face_action][plugin]") {
   auto n = node(json::object());
-  vita::test::FakeContext ctx;
+  vita::testing::RecordingContext ctx;
   auto v = face_action_test::landmark_features(face_action_test::landmarks_of(face_action_test::face_boxes()[0]), 0);
   v.names[68 + 5] = "why_5";
   const auto message = v.to_message();
@@ -135,7 +135,7 @@ TEST_CASE("OpenFace CSV input: the same message as the geometric estimator, Open
 
     // The geometric estimator on the same landmarks, as messages: the same schema.
     auto geometric = node({{"baseline_s", 0.5}});
-    vita::test::FakeContext ctx;
+    vita::testing::RecordingContext ctx;
     for (const auto& r : rows) {
       if (!r.success) continue;
       const auto message = face_action_test::landmark_features(r.landmarks, r.timestamp).to_message();

@@ -126,7 +126,7 @@ TEST_CASE("an out-of-tree plugin builds against the installed SDK, loads and run
 
     auto node = lib->create_node();
     node->configure(defaults_with(c, {{"watch", {"tired"}}, {"top_n", 2}}));
-    vita::test::FakeContext ctx;
+    vita::testing::RecordingContext ctx;
     node->start(ctx);
     vita::msg::Text t;
     t.text = "Tired, so tired. The day was long";

@@ -3,11 +3,10 @@
 #include <vita/core/plugin_registry.hpp>
 #include <vita/messages.hpp>
 #include <vita/node.hpp>
+#include <vita/testing.hpp>
 #include <vita_test/temp_dir.hpp>
 
 #include <catch2/catch.hpp>
-#include <spdlog/logger.h>
-#include <spdlog/sinks/ostream_sink.h>
 #include <toml++/toml.h>
 
 #include <fstream>
@@ -22,24 +21,6 @@ namespace {
 
 const fs::path kExercises = fs::path(VITA_SOURCE_DIR) / "configs" / "exercises";
 const fs::path kFixtures = fs::path(VITA_SOURCE_DIR) / "tests" / "fixtures" / "language";
-
-class QuietContext : public vita::Context {
- public:
-  const std::string& node_id() const override { return id_; }
-  spdlog::logger& log() override { return logger_; }
-  void publish(std::string_view, vita::Message) override {}
-  int add_timer(std::chrono::nanoseconds) override { return 1; }
-  void cancel_timer(int) override {}
-  void call(std::string_view, vita::Message, std::chrono::milliseconds, vita::ReplyHandler) override {}
-  vita::CallResult call_sync(std::string_view, vita::Message, std::chrono::milliseconds) override { return {}; }
-  void request_stop(std::string) override {}
-  std::string logged() const { return log_text_.str(); }
-
- private:
-  std::string id_ = "language";
-  std::ostringstream log_text_;  // what the plugin logged, for the tests that read it
-  spdlog::logger logger_{"language", std::make_shared<spdlog::sinks::ostream_sink_mt>(log_text_)};
-};
 
 // Loaded once for the whole program: an exception thrown by the plugin (a ConfigError from
 // configure) must not outlive the library that holds its code.
@@ -74,7 +55,7 @@ class Language {
                      {"coachee", coachee}, {"coachee_text", text}, {"history", json::array()}, {"seed", 17}});
   }
 
-  std::string logged() const { return ctx_.logged(); }
+  std::string logged() const { return ctx_.logs(); }
   std::string error_of(json fields) {
     try {
       generate(std::move(fields));
@@ -88,7 +69,7 @@ class Language {
  private:
   std::shared_ptr<const vita::core::PluginLibrary> lib_;
   std::shared_ptr<vita::Node> node_;
-  QuietContext ctx_;
+  vita::testing::RecordingContext ctx_{"language"};
 };
 
 std::string configure_error(json params) {
@@ -519,7 +500,7 @@ TEST_CASE("without a lexicon parameter the plugin reads the lexicon installed be
   CHECK(params["lexicon"] == "");
   auto node = lib->create_node();
   node->configure(vita::Params(params));
-  QuietContext ctx;
+  vita::testing::RecordingContext ctx("language");
   vita::msg::Record r;
   r.fields = {{"action", "summarise"}, {"exercise", "savouring"}, {"coachee_text", "I went hiking, it was wonderful."}};
   const auto u = vita::msg::Utterance::from_message(node->on_request(ctx, "generate", r.to_message()));

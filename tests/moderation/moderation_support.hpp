@@ -48,11 +48,11 @@ class Moderator {
   }
 
   Node& node() { return *node_; }
-  FakeContext& ctx() { return ctx_; }
+  vita::testing::RecordingContext& ctx() { return ctx_; }
 
  private:
   std::shared_ptr<Node> node_;
-  FakeContext ctx_;
+  vita::testing::RecordingContext ctx_;
 };
 
 // The message configure() threw, or "" when it succeeded; `key` receives the ConfigError key.

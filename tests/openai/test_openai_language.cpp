@@ -198,13 +198,13 @@ TEST_CASE("language.openai assembles a stream cut at arbitrary bytes and publish
   const auto u = generate(n, ctx, generate_request("follow_up"));
   const std::vector<std::string> expected = {"It sounds like your neighbour was kind.", "Dr. Lee would agree!",
                                              "How did it feel?", "Tell me."};
-  CHECK(texts(ctx.sentences()) == expected);
+  CHECK(texts(ctx.on<vita::msg::Utterance>("sentences")) == expected);
   CHECK(u.text == "It sounds like your neighbour was kind. Dr. Lee would agree! How did it feel? Tell me.");
   CHECK(u.meta["fallback"] == false);
   CHECK(u.meta["streamed"] == true);
   CHECK(u.meta["sentences"] == 4);
   CHECK(u.meta["finish_reason"] == "stop");
-  const auto sentences = ctx.sentences();
+  const auto sentences = ctx.on<vita::msg::Utterance>("sentences");
   for (std::size_t i = 0; i < sentences.size(); ++i) {
     CHECK(sentences[i].meta["index"] == i);
     CHECK(sentences[i].meta["final"] == false);
@@ -250,7 +250,7 @@ TEST_CASE("language.openai reads a whole JSON reply when not streaming, or when 
   CHECK(u.text == "One sentence. And another one?");
   CHECK(u.meta["fallback"] == false);
   CHECK(u.meta["streamed"] == false);
-  CHECK(texts(ctx.sentences()) == std::vector<std::string>{"One sentence.", "And another one?"});
+  CHECK(texts(ctx.on<vita::msg::Utterance>("sentences")) == std::vector<std::string>{"One sentence.", "And another one?"});
   CHECK(server.requests().back().json()["stream"] == stream);
 }
 
@@ -270,9 +270,9 @@ TEST_CASE("language.openai falls back to a scripted line when the reply misses t
   CHECK_THAT(u.meta["error"].get<std::string>(), Catch::Contains("timeout"));
   CHECK(u.emotion == "curious");  // the fallback line keeps the kind's expression
   CHECK_THAT(ctx.logs(), Catch::Contains("scripted fallback line") && Catch::Contains("timeout"));
-  CHECK(texts(ctx.sentences()) == std::vector<std::string>{"Can you tell me a little more about that?"});
+  CHECK(texts(ctx.on<vita::msg::Utterance>("sentences")) == std::vector<std::string>{"Can you tell me a little more about that?"});
   // The fallback service was asked first; nothing was wired.
-  CHECK(ctx.calls == std::vector<std::string>{"fallback"});
+  CHECK(ctx.called_services() == std::vector<std::string>{"fallback"});
 }
 
 TEST_CASE("language.openai falls back on HTTP errors, naming the status and never the key", "[openai][language][fallback]") {
@@ -368,7 +368,7 @@ TEST_CASE("language.openai: a stream that breaks off keeps the sentences already
     CHECK(u.meta["fallback"] == false);
     CHECK(u.meta["truncated"] == true);
     CHECK(u.meta["error"].is_string());
-    CHECK(texts(ctx.sentences()) == std::vector<std::string>{"First sentence here."});
+    CHECK(texts(ctx.on<vita::msg::Utterance>("sentences")) == std::vector<std::string>{"First sentence here."});
   }
   SECTION("before any sentence: the fallback line") {
     whole.pieces.resize(1);
@@ -381,7 +381,7 @@ TEST_CASE("language.openai: a stream that breaks off keeps the sentences already
     const auto u = generate(n, ctx, generate_request("follow_up"));
     CHECK(u.meta["fallback"] == true);
     CHECK(u.text == "Can you tell me a little more about that?");
-    CHECK(texts(ctx.sentences()) == std::vector<std::string>{"Can you tell me a little more about that?"});
+    CHECK(texts(ctx.on<vita::msg::Utterance>("sentences")) == std::vector<std::string>{"Can you tell me a little more about that?"});
   }
 }
 
@@ -426,7 +426,7 @@ TEST_CASE("language.openai uses the wired fallback service's line when the API f
   PluginNode n("language.openai", params_for(server));
   RecordingContext ctx;
   json asked;
-  ctx.answer = [&](const std::string& service, const vita::Message& m) {
+  ctx.answer = [&](std::string_view service, const vita::Message& m) {
     asked = vita::msg::Record::from_message(m).fields;
     vita::msg::Utterance t;
     t.text = "It sounds like your neighbour made your day easier.";
@@ -572,7 +572,7 @@ TEST_CASE("language.openai says the exercise's scripted lines as language.templa
       CHECK(u.meta["backend"] == "openai");
       // Said sentence by sentence too, so a streaming speaker needs no special case.
       std::string joined;
-      for (const auto& s : texts(ctx.sentences())) joined += (joined.empty() ? "" : " ") + s;
+      for (const auto& s : texts(ctx.on<vita::msg::Utterance>("sentences"))) joined += (joined.empty() ? "" : " ") + s;
       CHECK(joined == u.text);
     }
   }

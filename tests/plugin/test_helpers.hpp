@@ -3,6 +3,7 @@
 #pragma once
 
 #include <vita/node.hpp>
+#include <vita/testing.hpp>
 #include <vita/tree_leaf.hpp>
 #include <vita_test/temp_dir.hpp>
 
@@ -71,35 +72,6 @@ class FakeLeafContext : public LeafContext {
   spdlog::logger& log() override { return *null_logger(); }
   std::chrono::steady_clock::time_point now() const override { return std::chrono::steady_clock::now(); }
   MapBlackboard board;
-};
-
-// Records what a node publishes; everything else is inert.
-class FakeContext : public Context {
- public:
-  const std::string& node_id() const override { return id_; }
-  spdlog::logger& log() override { return *null_logger(); }
-  void publish(std::string_view port, Message message) override {
-    published.emplace_back(std::string(port), std::move(message));
-  }
-  int add_timer(std::chrono::nanoseconds) override { return 1; }
-  void cancel_timer(int) override {}
-  void call(std::string_view, Message, std::chrono::milliseconds, ReplyHandler on_reply) override {
-    CallResult r;
-    r.status = CallResult::Status::not_connected;
-    on_reply(std::move(r));
-  }
-  CallResult call_sync(std::string_view, Message, std::chrono::milliseconds) override {
-    CallResult r;
-    r.status = CallResult::Status::not_connected;
-    return r;
-  }
-  void request_stop(std::string reason) override { stop_reason = std::move(reason); }
-
-  std::vector<std::pair<std::string, Message>> published;
-  std::string stop_reason;
-
- private:
-  std::string id_ = "under_test";
 };
 
 }  // namespace vita::test

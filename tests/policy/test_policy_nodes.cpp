@@ -55,7 +55,7 @@ vita::Message request(const std::string& coachee, int turn, const std::vector<do
 }
 
 vita::msg::DialogueAction decide(vita::Node& node, const vita::Message& req) {
-  vita::test::FakeContext ctx;
+  vita::testing::RecordingContext ctx;
   return vita::msg::DialogueAction::from_message(node.on_request(ctx, "decide", req));
 }
 

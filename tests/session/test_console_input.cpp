@@ -31,7 +31,7 @@ TEST_CASE("sensor.console passes a pasted line of 16 MB on whole, and the lines 
   values["prompt"] = "";
   auto node = lib->create_node();
   node->configure(vita::Params(values));
-  vita::test::FakeContext ctx;
+  vita::testing::RecordingContext ctx;
   node->start(ctx);
   node->on_timer(ctx, 1);
   ::close(fd);
@@ -43,5 +43,6 @@ TEST_CASE("sensor.console passes a pasted line of 16 MB on whole, and the lines 
   CHECK(texts[0] == "Hello there.");
   CHECK(texts[1] == pasted);
   CHECK(texts[2] == "Thank you.");
-  CHECK(ctx.stop_reason == "end of input");
+  REQUIRE_FALSE(ctx.stop_requests.empty());
+  CHECK(ctx.stop_requests.back() == "end of input");
 }

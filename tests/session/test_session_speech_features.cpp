@@ -20,7 +20,7 @@ namespace {
 
 struct SessionUnderTest {
   std::shared_ptr<vita::Node> node;
-  vita::test::FakeContext ctx;
+  vita::testing::RecordingContext ctx;
   fs::path record;
 
   explicit SessionUnderTest(const fs::path& records) {
@@ -103,7 +103,9 @@ TEST_CASE("each turn's speech features go into its line of turns.jsonl, early or
   s.observe(std::make_pair(10.0, 11.0));
   s.call("record_turn", {{"action", {{"action", "summarise"}}}});
   CHECK(s.lines().size() == 2);
-  s.node->on_timer(s.ctx, 1);  // FakeContext's timer id
+  // The wait's timer comes due, as the host would fire it.
+  REQUIRE_FALSE(s.ctx.active_timers().empty());
+  s.ctx.fire_timer(*s.node, s.ctx.active_timers().back());
   lines = s.lines();
   REQUIRE(lines.size() == 3);
   CHECK(lines[2]["speech_features"].is_null());

@@ -6,7 +6,7 @@
 #include <vita/core/plugin_registry.hpp>
 #include <vita/messages.hpp>
 #include <vita/node.hpp>
-#include <vita_test/keeping_context.hpp>
+#include <vita/testing.hpp>
 
 #include <vita_audio/stream_marks.hpp>
 #include <vita_speech/egemaps.hpp>
@@ -64,7 +64,7 @@ class FeaturesNode {
     for (const auto& m : ctx.on("turn")) out.push_back(vita::msg::Event::from_message(m).label);
     return out;
   }
-  vita::test::KeepingContext ctx{"features"};
+  vita::testing::RecordingContext ctx{"features"};
 
  private:
   std::shared_ptr<const vita::core::PluginLibrary> lib_;

@@ -12,7 +12,7 @@
 #include "vita_vision/mat_frame.hpp"
 
 #include <vita/core/plugin_registry.hpp>
-#include <vita_test/keeping_context.hpp>
+#include <vita/testing.hpp>
 #include <vita_test/plugin_node.hpp>
 
 #include <catch2/catch.hpp>
@@ -279,7 +279,7 @@ TEST_CASE("landmarks from calibrated tiny_face and SSD boxes agree with HOG's as
 TEST_CASE("detector.face_landmarks fits each box calibrated for the detector it names", "[vision][landmarks][calibration]") {
   vita::core::PluginRegistry registry({VITA_PLUGIN_DIR});
   auto node = vita::test::configured_node(registry, "detector.face_landmarks", nlohmann::json::object());
-  vita::test::KeepingContext ctx("landmarks");
+  vita::testing::RecordingContext ctx("landmarks");
   node->start(ctx);
   const cv::Mat image = vision_test::read_photo(3);
   auto frame = vita_vision::frame_of(image, vita::msg::PixelFormat::bgr8);
