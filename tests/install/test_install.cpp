@@ -78,6 +78,8 @@ TEST_CASE("an out-of-tree plugin builds against the installed SDK, loads and run
   }
   CHECK(fs::exists(prefix / "bin" / "vita"));
   CHECK(fs::exists(prefix / "include" / "vita" / "vita.hpp"));
+  CHECK(fs::exists(prefix / "include" / "vita" / "testing.hpp"));
+  CHECK(fs::exists(prefix / "include" / "vita" / "version.hpp"));  // generated from project(VERSION)
   CHECK(fs::exists(prefix / "lib" / "cmake" / "vita" / "vitaConfig.cmake"));
   CHECK(fs::exists(prefix / "lib" / "cmake" / "vita" / "VitaPlugin.cmake"));
   CHECK(fs::exists(prefix / "lib" / "vita" / "plugins" / "vita-utility.recorder.so"));
@@ -105,6 +107,13 @@ TEST_CASE("an out-of-tree plugin builds against the installed SDK, loads and run
   configure_and_build(kSource / "examples" / "third_party_plugin", build);
   const fs::path so = build / "vita-example.word_counter.so";
   REQUIRE(fs::exists(so));
+  // Its own unit test, built with the installed test kit (vita::testing) only, passes.
+  {
+    const Run t = run_command(shell_quote((build / "word_counter_test").string()));
+    INFO(t.out);
+    CHECK(t.status == 0);
+    CHECK_THAT(t.out, Contains("All tests passed (") && Contains("2 test cases"));
+  }
 
   // 3. Load it through the registry like the host does, and drive the node directly.
   {

@@ -2,8 +2,11 @@
 // raises an event when the coachee mentions one of the watched words (for example the sleep
 // and energy words a coach would want to follow up on).
 //
-// A complete, small third-party plugin: contract, parameters, lifecycle and registration.
-// docs/writing-a-plugin.md walks through it.
+// A complete, small third-party plugin: contract, parameters, lifecycle (this header),
+// registration (plugin.cpp) and a unit test (test_word_counter.cpp), which includes this
+// header to drive the node directly. docs/writing-a-plugin.md walks through it.
+#pragma once
+
 #include <vita/vita.hpp>
 
 #include <algorithm>
@@ -12,12 +15,12 @@
 #include <string>
 #include <vector>
 
-namespace {
+namespace example {
 
 // Splits UTF-8 text into words: letters, digits and apostrophes inside a word. Bytes of
 // multi-byte characters count as letters so "Müdigkeit" stays one word; case folding is
 // ASCII-only, which is enough for a counter and needs no locale.
-std::vector<std::string> split_words(const std::string& text, bool fold_case) {
+inline std::vector<std::string> split_words(const std::string& text, bool fold_case) {
   std::vector<std::string> words;
   std::string current;
   auto flush = [&] {
@@ -39,7 +42,7 @@ std::vector<std::string> split_words(const std::string& text, bool fold_case) {
 }
 
 // Character count of a UTF-8 word (continuation bytes are not characters).
-std::size_t length_of(const std::string& word) {
+inline std::size_t length_of(const std::string& word) {
   return static_cast<std::size_t>(std::count_if(word.begin(), word.end(), [](char c) {
     return (static_cast<unsigned char>(c) & 0xC0) != 0x80;
   }));
@@ -151,6 +154,4 @@ class WordCounter final : public vita::Node {
   int turn_ = 0;
 };
 
-}  // namespace
-
-VITA_PLUGIN(WordCounter)
+}  // namespace example
