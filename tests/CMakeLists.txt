@@ -14,7 +14,7 @@ endforeach()
 # test_main, and the mutation loop's parts that the fuzz tests of every area share.
 add_library(vita_test_main STATIC test_main.cpp support/vita_test/fuzz.cpp)
 string(JOIN " " demo_plugins ${VITA_DEMO_PLUGINS})  # a list would split the definition
-target_link_libraries(vita_test_main PUBLIC Catch2::Catch2 vita_core)
+target_link_libraries(vita_test_main PUBLIC Catch2::Catch2 vita_core vita::testing)
 target_include_directories(vita_test_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_compile_definitions(vita_test_main PUBLIC
   VITA_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -129,8 +129,9 @@ vita_test_needs(face_action LIBRARIES vita_face_action vita_face_net dlib::dlib 
           language.template moderation.local policy.scripted actuator.console sensor.console)
 # The fixture plugins of tests/plugins that test_plugin and test_config load.
 vita_test_needs(plugin PLUGINS test.bad_abi test.leaves test.not_vita test.throws_configure test.throws_ctor
-                               test.wrong_name
+                               test.wrong_name test.other_json
                        TARGETS vita_test_no_entry)
+vita_test_needs(runtime PLUGINS test.polling_robot test.counter)
 vita_test_needs(config PLUGINS test.typed test.counter test.sink test.echo test.caller test.leaves test.wrong_name
                                test.decided_language test.chooser)
 
