@@ -10,10 +10,18 @@ target_link_libraries(vita_core PUBLIC vita::sdk tomlplusplus::tomlplusplus cppz
                                        Threads::Threads ${CMAKE_DL_LIBS})
 target_link_libraries(vita_core PRIVATE vita_toml_read)
 
+# vita_cli: what every command shares, vita's own and the vita-<command> tools of tools/
+# (registration, running one command, usage errors, checking and running a pipeline file).
+add_library(vita_cli STATIC cli/common.cpp)
+target_include_directories(vita_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cli)
+target_compile_options(vita_cli PRIVATE ${VITA_WARNINGS})
+target_link_libraries(vita_cli PUBLIC vita_core)
+
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
+list(REMOVE_ITEM cli_sources ${CMAKE_CURRENT_SOURCE_DIR}/cli/common.cpp)
 add_executable(vita ${cli_sources})
 target_compile_options(vita PRIVATE ${VITA_WARNINGS})
-target_link_libraries(vita PRIVATE vita_core vita_toml_read)
+target_link_libraries(vita PRIVATE vita_cli vita_toml_read)
 target_link_libraries(vita PRIVATE vita_dqn)  # vita train-policy (plugins/policy/dqn)
 install(TARGETS vita RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 # vita face (plugins/support/vision): the face chain in process; the expression and SSD

@@ -7,6 +7,8 @@
 
 #include <algorithm>
 #include <charconv>
+#include <cstdio>
+#include <cstdlib>
 #include <iostream>
 
 namespace vita::cli {
@@ -21,6 +23,34 @@ std::vector<Command>& registry() {
 const std::vector<Command>& commands() { return registry(); }
 
 CommandRegistration::CommandRegistration(Command command) { registry().push_back(command); }
+
+namespace {
+// A node abandoned at its stop deadline may still run: returning from main would destroy
+// static objects (its plugin's too) under it, so the process ends without that.
+int end_process(int code) {
+  if (core::running_node_threads() == 0) return code;
+  std::cout << std::flush;
+  std::cerr << std::flush;
+  std::fflush(nullptr);
+  std::_Exit(code);
+}
+}  // namespace
+
+int run_command(const Command& command, const Args& args) {
+  if (!command.runs_pipelines) core::unblock_stop_signals();
+  if (wants_help(args)) {
+    std::cout << command.help;
+    return kOk;
+  }
+  try {
+    return end_process(command.run(args));
+  } catch (const core::Interrupted& e) {
+    return end_process(interrupted(e));
+  } catch (const std::exception& e) {
+    std::cerr << "vita: " << e.what() << "\n";
+    return end_process(kInvalid);
+  }
+}
 
 bool wants_help(const Args& args) {
   for (const auto& a : args)

@@ -1,5 +1,6 @@
-// What the `vita` subcommands share: registration, usage errors, and loading + validating
-// a pipeline file with all its diagnostics.
+// What the `vita` commands share, the core's own (core/cli/) and the vita-<command> tools
+// (tools/): registration, running one command, usage errors, and loading + validating a
+// pipeline file with all its diagnostics.
 #pragma once
 
 #include <vita/core/pipeline_loader.hpp>
@@ -30,11 +31,18 @@ struct Command {
 };
 
 // Each command's source file registers itself with a static CommandRegistration, so a new
-// command is a new file (they are compiled into the executable, so none is dropped).
+// command is a new file (they are compiled into the executable, so none is dropped). `vita`
+// registers its own commands; each vita-<command> tool registers the one it runs.
 const std::vector<Command>& commands();
 struct CommandRegistration {
   explicit CommandRegistration(Command command);
 };
+
+// Runs a registered command on its arguments as `vita` always has: its --help, its signals
+// (Command::runs_pipelines), "vita: WHAT" and exit 1 for an exception it lets out, and 128+N
+// for a stop signal that came first. Returns the exit code, or ends the process with it when
+// a node abandoned at its stop deadline still runs.
+int run_command(const Command& command, const Args& args);
 
 bool wants_help(const Args& args);
 int usage_error(const std::string& message, const char* help);

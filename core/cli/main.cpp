@@ -1,12 +1,13 @@
-// vita: run, check, list and draw VITA pipelines. Each command lives in cmd_<name>.cpp.
+// vita: run, check, list and draw VITA pipelines. Each of its own commands lives in
+// cmd_<name>.cpp; any other command NAME is the executable vita-NAME, found beside this one or
+// on PATH and run in its place (tool_dispatch.cpp; docs/architecture.md: Commands).
 #include "common.hpp"
+#include "tool_dispatch.hpp"
 
 #include <vita/abi.hpp>
-#include <vita/core/runtime.hpp>
 #include <vita/core/signals.hpp>
 
-#include <cstdio>
-#include <cstdlib>
+#include <algorithm>
 #include <iostream>
 #include <string>
 
@@ -35,17 +36,15 @@ std::string main_help() {
   std::string text = "vita - run VITA coaching pipelines\n\nUsage:\n";
   for (const auto& c : commands()) text += std::string("  ") + c.synopsis + "\n";
   text += "  vita COMMAND --help\n  vita --version\n";
+  const auto tools = find_tools();
+  if (!tools.empty()) {
+    text += "\nCommands of their own executables (vita COMMAND runs vita-COMMAND):\n";
+    std::size_t width = 0;
+    for (const auto& t : tools) width = std::max(width, t.name.size());
+    for (const auto& t : tools)
+      text += "  vita " + t.name + std::string(width - t.name.size() + 2, ' ') + t.path.string() + "\n";
+  }
   return text + kExitCodes;
-}
-
-// A node abandoned at its stop deadline may still run: returning from main would destroy
-// static objects (its plugin's too) under it, so the process ends without that.
-int end_process(int code) {
-  if (vita::core::running_node_threads() == 0) return code;
-  std::cout << std::flush;
-  std::cerr << std::flush;
-  std::fflush(nullptr);
-  std::_Exit(code);
 }
 
 }  // namespace
@@ -69,22 +68,10 @@ int main(int argc, char** argv) {
     std::cout << "vita " << VITA_SDK_VERSION << " (plugin ABI " << VITA_ABI_VERSION << ")\n";
     return kOk;
   }
-  for (const auto& c : commands()) {
-    if (name != c.name) continue;
-    if (!c.runs_pipelines) vita::core::unblock_stop_signals();
-    if (wants_help(args)) {
-      std::cout << c.help;
-      return kOk;
-    }
-    try {
-      return end_process(c.run(args));
-    } catch (const vita::core::Interrupted& e) {
-      return end_process(interrupted(e));
-    } catch (const std::exception& e) {
-      std::cerr << "vita: " << e.what() << "\n";
-      return end_process(kInvalid);
-    }
-  }
-  std::cerr << "vita: unknown command '" << name << "'\n\n" << main_help();
+  for (const auto& c : commands())
+    if (name == c.name) return run_command(c, args);
+  if (const auto tool = find_tool(name)) return exec_tool(*tool, args);  // returns only if exec failed
+  std::cerr << "vita: unknown command '" << name << "': " << where_tools_are_looked_for(name) << "\n\n"
+            << main_help();
   return kUsage;
 }
