@@ -14,6 +14,13 @@ option(VITA_BUILD_TESTS "Build the tests" ON)
 option(VITA_BUILD_BENCHMARKS "Build the benchmarks" ON)
 option(VITA_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(VITA_WERROR "Treat warnings as errors" OFF)
+# Off: vita_core and `vita` alone, with no plugin, no OpenCV, dlib, PocketSphinx, flite or npm
+# package (.ci/core-only.sh builds and tests that way); the tests of areas that need plugins
+# are left out.
+option(VITA_BUILD_PLUGINS "Build the plugins (and the libraries only they use)" ON)
+include(CMakeDependentOption)
+cmake_dependent_option(VITA_BUILD_TOOLS "Build the vita-<command> tools of tools/ (they need the plugins)" ON
+                       VITA_BUILD_PLUGINS OFF)
 
 include(GNUInstallDirs)
 
@@ -48,7 +55,12 @@ include(cmake/VitaPlugin.cmake)
 add_subdirectory(sdk)
 add_subdirectory(libs)  # below core and plugins: see docs/architecture.md
 add_subdirectory(core)
-add_subdirectory(plugins)
+if(VITA_BUILD_PLUGINS)
+  add_subdirectory(plugins)
+endif()
+if(VITA_BUILD_TOOLS)
+  add_subdirectory(tools)  # above the plugins: see docs/architecture.md, Commands
+endif()
 
 # `bash .ci/dev.sh demo` builds this target only: the CLI and the plugins that the demo
 # pipeline loads, so that a first run does not wait for every test program and benchmark.
@@ -58,10 +70,12 @@ set(VITA_DEMO_PLUGINS utility.session language.template moderation.local policy.
                       actuator.console sensor.console)
 add_custom_target(vita_demo)
 add_dependencies(vita_demo vita)
-foreach(plugin ${VITA_DEMO_PLUGINS})
-  string(REPLACE "." "_" plugin_target "vita_plugin_${plugin}")
-  add_dependencies(vita_demo ${plugin_target})
-endforeach()
+if(VITA_BUILD_PLUGINS)
+  foreach(plugin ${VITA_DEMO_PLUGINS})
+    string(REPLACE "." "_" plugin_target "vita_plugin_${plugin}")
+    add_dependencies(vita_demo ${plugin_target})
+  endforeach()
+endif()
 
 if(VITA_BUILD_TESTS)
   enable_testing()

@@ -33,6 +33,10 @@ target_compile_options(vita_test_fake_openai PRIVATE ${VITA_WARNINGS})
 target_link_libraries(vita_test_fake_openai PUBLIC vita_core)
 
 # One test program per area: tests/<area>/*.cpp -> test_<area>.
+# --- tools helper (issue 16 part 1): the areas that test the core alone, with the fixture
+# plugins of tests/plugins only (no real plugin, OpenCV, dlib, PocketSphinx or npm package).
+set(VITA_CORE_TEST_AREAS bus cli config plugin runtime sdk toml_read tree)
+# --- end of the tools helper's block
 file(GLOB test_areas LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*)
 foreach(area_dir ${test_areas})
   get_filename_component(area ${area_dir} NAME)
@@ -43,18 +47,31 @@ foreach(area_dir ${test_areas})
   if(NOT area_sources)
     continue()
   endif()
+  # --- tools helper (issue 16 part 1): the areas that load plugins or run vita-<command> are
+  # left out when the plugins are not built (.ci/core-only.sh); the rest run the tools.
+  if(NOT VITA_BUILD_PLUGINS AND NOT area IN_LIST VITA_CORE_TEST_AREAS)
+    continue()
+  endif()
+  # --- end of the tools helper's block
   add_executable(test_${area} ${area_sources})
   target_compile_options(test_${area} PRIVATE ${VITA_WARNINGS})
   target_link_libraries(test_${area} PRIVATE vita_test_main vita_test_fake_openai)
   # Tests of the core's own parts (the bus's wire format) include its private headers.
   target_include_directories(test_${area} PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
   add_dependencies(test_${area} vita)
+  if(TARGET vita_tools)  # tools helper (issue 16 part 1): `vita face` etc. run vita-face etc.
+    add_dependencies(test_${area} vita_tools)
+  endif()
   # -w NoTests: a ctest entry that matches no test case fails instead of passing empty (a
   # ';' in a test's name used to split it into two such entries).
   catch_discover_tests(test_${area} WORKING_DIRECTORY ${PROJECT_BINARY_DIR}
     EXTRA_ARGS -w NoTests
     PROPERTIES ENVIRONMENT "VITA_PLUGIN_PATH=")
 endforeach()
+
+if(TARGET vita_tools AND TARGET test_cli)  # tools helper (issue 16 part 1): vita help lists them
+  target_compile_definitions(test_cli PRIVATE VITA_TOOLS_BUILT)
+endif()
 
 # The library below core and plugins is tested on its own too, not only through its readers.
 if(TARGET test_toml_read)

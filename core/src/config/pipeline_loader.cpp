@@ -1,6 +1,6 @@
 #include <vita/core/pipeline_loader.hpp>
 
-#include "config/toml_util.hpp"
+#include <vita/core/toml_util.hpp>
 
 #include <vita/contract.hpp>
 

@@ -1,4 +1,4 @@
-#include "config/toml_util.hpp"
+#include <vita/core/toml_util.hpp>
 
 #include <sstream>
 

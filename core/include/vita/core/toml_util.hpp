@@ -1,4 +1,5 @@
-// Helpers shared by the pipeline loader: TOML values as JSON and TOML positions as SourceLocs.
+// TOML values as JSON and TOML positions as SourceLocs: for the pipeline loader, and public
+// for the readers of other TOML files in the form of its diagnostics (vita moderate's config).
 // Reading a file within the limits every TOML file is held to is vita_toml_read's.
 #pragma once
 

@@ -8,7 +8,7 @@
 // and the same parameter checks (the pipeline validator's, below).
 #include "common.hpp"
 
-#include "../src/config/toml_util.hpp"
+#include <vita/core/toml_util.hpp>
 
 #include <vita/core/plugin_registry.hpp>
 #include <vita/core/validator.hpp>
