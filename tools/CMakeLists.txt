@@ -28,10 +28,7 @@ vita_tool(simulate)
 vita_tool(transcribe)
 vita_tool(train-policy vita_dqn)
 
-# vita face (plugins/support/vision): the face chain in process; the expression and SSD
-# weights are found beside the plugins or, in a build tree without that copy, in the npm package.
-find_package(OpenCV REQUIRED COMPONENTS imgcodecs videoio)
-vita_tool(face vita_face_chain opencv_imgcodecs opencv_videoio)
-target_compile_definitions(vita_tool_face PRIVATE
-  VITA_FACE_EXPRESSION_MODEL_FALLBACK="${PROJECT_SOURCE_DIR}/plugins/detector/face_expression/node_modules/@vladmandic/face-api/model"
-  VITA_FACE_SSD_MODEL_FALLBACK="${PROJECT_SOURCE_DIR}/plugins/detector/face_expression/node_modules/@vladmandic/face-api/model")
+# vita face: the chain of plugins in a pipeline; OpenCV's video reader only for a video's frame
+# rate, which no message carries.
+find_package(OpenCV REQUIRED COMPONENTS videoio)
+vita_tool(face opencv_videoio)

@@ -127,6 +127,10 @@ int run_generated_pipeline(const std::filesystem::path& file, const std::string&
     print_errors(c.all_errors());
     return kInvalid;
   }
+  return run_checked_pipeline(std::move(c), failure_prefix);
+}
+
+int run_checked_pipeline(Checked c, const std::string& failure_prefix, const RunJudge& judge) {
   if (const int code = interrupted_so_far(); code >= 0) return code;
   const int stop_deadline_ms = c.loaded.spec.stop_deadline_ms;
   core::RuntimeOptions options;
@@ -137,6 +141,8 @@ int run_generated_pipeline(const std::filesystem::path& file, const std::string&
   } catch (const core::Interrupted& e) {
     return interrupted(e);
   } catch (const std::exception& e) {
+    if (judge)
+      if (const auto code = judge(runtime, core::RunOutcome::node_failed, e.what())) return *code;
     std::cerr << failure_prefix << ": " << e.what() << "\n";
     return kInvalid;
   }
@@ -152,6 +158,8 @@ int run_generated_pipeline(const std::filesystem::path& file, const std::string&
     std::cerr << failure_prefix << ": stopped by " << core::signal_name(sig) << "\n";
     return 128 + sig;
   }
+  if (judge)
+    if (const auto code = judge(runtime, outcome, "")) return *code;
   if (outcome != core::RunOutcome::tree_success) {
     std::cerr << failure_prefix << ": " << runtime.stop_reason() << "\n";
     return kInvalid;

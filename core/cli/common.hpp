@@ -4,10 +4,13 @@
 #pragma once
 
 #include <vita/core/pipeline_loader.hpp>
+#include <vita/core/runtime.hpp>
 #include <vita/core/signals.hpp>
 #include <vita/core/validator.hpp>
 
 #include <filesystem>
+#include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -84,6 +87,15 @@ std::string describe_abandoned(const std::vector<std::string>& nodes, int stop_d
 // every node has stopped. kOk on the tree's success; otherwise prints why, after
 // `failure_prefix` (e.g. "vita say: synthesis failed"), and returns kInvalid.
 int run_generated_pipeline(const std::filesystem::path& file, const std::string& failure_prefix);
+
+// How a command judges how its pipeline ended, after every node has stopped (none abandoned,
+// no stop signal), or why it did not start (`start_error`, then not empty): an exit code,
+// having said why if it is not kOk, or nullopt for run_generated_pipeline's own rule (kOk on
+// the tree's success, else kInvalid and the reason).
+using RunJudge = std::function<std::optional<int>(const core::Runtime& runtime, core::RunOutcome outcome,
+                                                  const std::string& start_error)>;
+// run_generated_pipeline for a file that has been checked and passed (`checked.ok()`).
+int run_checked_pipeline(Checked checked, const std::string& failure_prefix, const RunJudge& judge = {});
 
 // Loads and validates; structural errors and contract errors are reported together.
 Checked check(const std::filesystem::path& file, const std::vector<std::string>& overrides);

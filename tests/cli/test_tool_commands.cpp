@@ -95,3 +95,21 @@ TEST_CASE("vita help lists the tools beside vita and on PATH", "[cli][tools]") {
   CHECK(listed >= 7);
 #endif
 }
+
+#ifdef VITA_TOOLS_BUILT
+TEST_CASE("vita face loads its plugins at run time: without a plugin folder it names the missing plugin", "[cli][tools]") {
+  // vita and vita-face alone in a bin/ with no lib/vita/plugins beside it: the chain is the
+  // plugins of a pipeline, not code linked into the tool.
+  TempDir dir;
+  const fs::path bin = dir.path() / "bin";
+  fs::create_directories(bin);
+  const fs::path built = fs::path(VITA_EXE).parent_path();
+  fs::copy_file(VITA_EXE, bin / "vita");
+  fs::copy_file(built / "vita-face", bin / "vita-face");
+  const auto photo = dir.write("photo.jpg", "any bytes: no plugin gets to read them\n");
+  const auto r = run_command("env VITA_PLUGIN_PATH= " + shell_quote((bin / "vita").string()) + " face " +
+                             shell_quote(photo.string()));
+  CHECK(r.status == 1);
+  CHECK_THAT(r.out, Contains("unknown plugin 'sensor.image_sequence'") && Contains("unknown plugin 'detector.face'"));
+}
+#endif
