@@ -10,15 +10,18 @@ target_compile_definitions(vita_core PRIVATE VITA_BIN_TO_PLUGIN_DIR="${VITA_BIN_
 target_compile_options(vita_core PRIVATE ${VITA_WARNINGS})
 target_link_libraries(vita_core PUBLIC vita::sdk tomlplusplus::tomlplusplus cppzmq Boost::headers
                                        Threads::Threads ${CMAKE_DL_LIBS})
-target_link_libraries(vita_core PRIVATE vita_toml_read)
+target_link_libraries(vita_core PUBLIC vita_toml_read)  # vita/core/toml_util.hpp includes it
+
+# vita_cli: what every command shares, vita's own and the vita-<command> tools of tools/
+# (registration, running one command, usage errors, checking and running a pipeline file).
+add_library(vita_cli STATIC cli/common.cpp)
+target_include_directories(vita_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cli)
+target_compile_options(vita_cli PRIVATE ${VITA_WARNINGS})
+target_link_libraries(vita_cli PUBLIC vita_core)
 
 file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
+list(REMOVE_ITEM cli_sources ${CMAKE_CURRENT_SOURCE_DIR}/cli/common.cpp)
 add_executable(vita ${cli_sources})
 target_compile_options(vita PRIVATE ${VITA_WARNINGS})
-target_link_libraries(vita PRIVATE vita_core vita_toml_read)
-target_link_libraries(vita PRIVATE vita_dqn)  # vita train-policy (plugins/policy/dqn)
+target_link_libraries(vita PRIVATE vita_cli vita_toml_read)
 install(TARGETS vita RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-# vita face (plugins/support/vision): the face chain in process; the expression and SSD
-# weights are found in the data folders of detector.face_expression and detector.face.
-find_package(OpenCV REQUIRED COMPONENTS imgcodecs videoio)
-target_link_libraries(vita PRIVATE vita_face_chain opencv_imgcodecs opencv_videoio)

@@ -33,6 +33,9 @@ target_compile_options(vita_test_fake_openai PRIVATE ${VITA_WARNINGS})
 target_link_libraries(vita_test_fake_openai PUBLIC vita_core)
 
 # One test program per area: tests/<area>/*.cpp -> test_<area>.
+# The areas that test the core alone, with the fixture plugins of tests/plugins only (no real
+# plugin, OpenCV, dlib, PocketSphinx or npm package): all a core-only build (.ci/core-only.sh) has.
+set(VITA_CORE_TEST_AREAS bus cli config plugin runtime sdk toml_read tree)
 file(GLOB test_areas LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*)
 foreach(area_dir ${test_areas})
   get_filename_component(area ${area_dir} NAME)
@@ -43,12 +46,18 @@ foreach(area_dir ${test_areas})
   if(NOT area_sources)
     continue()
   endif()
+  if(NOT VITA_BUILD_PLUGINS AND NOT area IN_LIST VITA_CORE_TEST_AREAS)
+    continue()
+  endif()
   add_executable(test_${area} ${area_sources})
   target_compile_options(test_${area} PRIVATE ${VITA_WARNINGS})
   target_link_libraries(test_${area} PRIVATE vita_test_main vita_test_fake_openai)
   # Tests of the core's own parts (the bus's wire format) include its private headers.
   target_include_directories(test_${area} PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
   add_dependencies(test_${area} vita)
+  if(TARGET vita_tools)  # `vita face` etc. run vita-face etc.
+    add_dependencies(test_${area} vita_tools)
+  endif()
   # -w NoTests: a ctest entry that matches no test case fails instead of passing empty (a
   # ';' in a test's name used to split it into two such entries).
   catch_discover_tests(test_${area} WORKING_DIRECTORY ${PROJECT_BINARY_DIR}
@@ -82,6 +91,8 @@ function(vita_test_needs area)
   endforeach()
 endfunction()
 
+# The real plugins' areas (not in a core-only build).
+if(VITA_BUILD_PLUGINS)
 # OpenCV reads the demo photos and videos. Its imported targets carry no include folder, so
 # vita_test_opencv carries both; found in a function, so OpenCV_LIBS does not leak into bench/.
 function(vita_test_find_opencv)
@@ -127,6 +138,8 @@ vita_test_needs(face_action LIBRARIES vita_face_action vita_face_net dlib::dlib 
   # the session test runs the shipped session parts with a camera stand-in
   PLUGINS detector.face_action utility.recorder sensor.image_sequence detector.face_expression utility.session
           language.template moderation.local policy.scripted actuator.console sensor.console)
+endif()
+
 # The fixture plugins of tests/plugins that test_plugin and test_config load.
 vita_test_needs(plugin PLUGINS test.bad_abi test.leaves test.not_vita test.throws_configure test.throws_ctor
                                test.wrong_name test.other_json
@@ -143,6 +156,11 @@ add_test(NAME layout_dependencies_point_down
           ${CMAKE_CURRENT_SOURCE_DIR}/layout/known_violations.txt)
 add_test(NAME layout_check_catches_violations
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layout/check_includes_test.sh ${CMAKE_CURRENT_SOURCE_DIR}/layout/check_includes.sh)
+
+if(TARGET vita_tools AND TARGET test_cli)  # vita help lists them
+  target_compile_definitions(test_cli PRIVATE VITA_TOOLS_BUILT)
+endif()
+
 
 # The full-disk test on a real tmpfs needs root to mount one. CI runs as root, so it runs
 # there; elsewhere ctest lists it as skipped (exit 77), never as passed.

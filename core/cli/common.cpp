@@ -7,6 +7,8 @@
 
 #include <algorithm>
 #include <charconv>
+#include <cstdio>
+#include <cstdlib>
 #include <iostream>
 
 namespace vita::cli {
@@ -21,6 +23,34 @@ std::vector<Command>& registry() {
 const std::vector<Command>& commands() { return registry(); }
 
 CommandRegistration::CommandRegistration(Command command) { registry().push_back(command); }
+
+namespace {
+// A node abandoned at its stop deadline may still run: returning from main would destroy
+// static objects (its plugin's too) under it, so the process ends without that.
+int end_process(int code) {
+  if (core::running_node_threads() == 0) return code;
+  std::cout << std::flush;
+  std::cerr << std::flush;
+  std::fflush(nullptr);
+  std::_Exit(code);
+}
+}  // namespace
+
+int run_command(const Command& command, const Args& args) {
+  if (!command.runs_pipelines) core::unblock_stop_signals();
+  if (wants_help(args)) {
+    std::cout << command.help;
+    return kOk;
+  }
+  try {
+    return end_process(command.run(args));
+  } catch (const core::Interrupted& e) {
+    return end_process(interrupted(e));
+  } catch (const std::exception& e) {
+    std::cerr << "vita: " << e.what() << "\n";
+    return end_process(kInvalid);
+  }
+}
 
 bool wants_help(const Args& args) {
   for (const auto& a : args)
@@ -97,6 +127,10 @@ int run_generated_pipeline(const std::filesystem::path& file, const std::string&
     print_errors(c.all_errors());
     return kInvalid;
   }
+  return run_checked_pipeline(std::move(c), failure_prefix);
+}
+
+int run_checked_pipeline(Checked c, const std::string& failure_prefix, const RunJudge& judge) {
   if (const int code = interrupted_so_far(); code >= 0) return code;
   const int stop_deadline_ms = c.loaded.spec.stop_deadline_ms;
   core::RuntimeOptions options;
@@ -107,6 +141,8 @@ int run_generated_pipeline(const std::filesystem::path& file, const std::string&
   } catch (const core::Interrupted& e) {
     return interrupted(e);
   } catch (const std::exception& e) {
+    if (judge)
+      if (const auto code = judge(runtime, core::RunOutcome::node_failed, e.what())) return *code;
     std::cerr << failure_prefix << ": " << e.what() << "\n";
     return kInvalid;
   }
@@ -122,6 +158,8 @@ int run_generated_pipeline(const std::filesystem::path& file, const std::string&
     std::cerr << failure_prefix << ": stopped by " << core::signal_name(sig) << "\n";
     return 128 + sig;
   }
+  if (judge)
+    if (const auto code = judge(runtime, outcome, "")) return *code;
   if (outcome != core::RunOutcome::tree_success) {
     std::cerr << failure_prefix << ": " << runtime.stop_reason() << "\n";
     return kInvalid;

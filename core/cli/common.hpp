@@ -1,12 +1,16 @@
-// What the `vita` subcommands share: registration, usage errors, and loading + validating
-// a pipeline file with all its diagnostics.
+// What the `vita` commands share, the core's own (core/cli/) and the vita-<command> tools
+// (tools/): registration, running one command, usage errors, and loading + validating a
+// pipeline file with all its diagnostics.
 #pragma once
 
 #include <vita/core/pipeline_loader.hpp>
+#include <vita/core/runtime.hpp>
 #include <vita/core/signals.hpp>
 #include <vita/core/validator.hpp>
 
 #include <filesystem>
+#include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -30,11 +34,18 @@ struct Command {
 };
 
 // Each command's source file registers itself with a static CommandRegistration, so a new
-// command is a new file (they are compiled into the executable, so none is dropped).
+// command is a new file (they are compiled into the executable, so none is dropped). `vita`
+// registers its own commands; each vita-<command> tool registers the one it runs.
 const std::vector<Command>& commands();
 struct CommandRegistration {
   explicit CommandRegistration(Command command);
 };
+
+// Runs a registered command on its arguments as `vita` always has: its --help, its signals
+// (Command::runs_pipelines), "vita: WHAT" and exit 1 for an exception it lets out, and 128+N
+// for a stop signal that came first. Returns the exit code, or ends the process with it when
+// a node abandoned at its stop deadline still runs.
+int run_command(const Command& command, const Args& args);
 
 bool wants_help(const Args& args);
 int usage_error(const std::string& message, const char* help);
@@ -76,6 +87,15 @@ std::string describe_abandoned(const std::vector<std::string>& nodes, int stop_d
 // every node has stopped. kOk on the tree's success; otherwise prints why, after
 // `failure_prefix` (e.g. "vita say: synthesis failed"), and returns kInvalid.
 int run_generated_pipeline(const std::filesystem::path& file, const std::string& failure_prefix);
+
+// How a command judges how its pipeline ended, after every node has stopped (none abandoned,
+// no stop signal), or why it did not start (`start_error`, then not empty): an exit code,
+// having said why if it is not kOk, or nullopt for run_generated_pipeline's own rule (kOk on
+// the tree's success, else kInvalid and the reason).
+using RunJudge = std::function<std::optional<int>(const core::Runtime& runtime, core::RunOutcome outcome,
+                                                  const std::string& start_error)>;
+// run_generated_pipeline for a file that has been checked and passed (`checked.ok()`).
+int run_checked_pipeline(Checked checked, const std::string& failure_prefix, const RunJudge& judge = {});
 
 // Loads and validates; structural errors and contract errors are reported together.
 Checked check(const std::filesystem::path& file, const std::vector<std::string>& overrides);
