@@ -5,7 +5,7 @@
 # fail, builds everything that leaves (sdk, libs, core, vita, the fixture plugins of
 # tests/plugins and the test programs of the core's areas), runs those tests, and checks that
 # bin/vita links none of those libraries and that no compile command names node_modules.
-# Not called by .ci/run yet.
+# .ci/run calls it last.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build_dir=${BUILD_DIR:-build-core}
