@@ -210,7 +210,7 @@ TEST_CASE("bad face input is refused with what is wrong", "[face][expression][pl
   }
 }
 
-TEST_CASE("the model comes from the plugin's data folder; a missing one names it and model_dir", "[face][expression][plugin]") {
+TEST_CASE("the model comes from the plugin's data folder, and a missing one names it and model_dir", "[face][expression][plugin]") {
   CHECK(fs::is_regular_file(library()->data_dir() / "face_expression_model-weights_manifest.json"));
   // A copy installed without its data: the source tree's npm package must not stand in.
   vita::test::TempDir dir;

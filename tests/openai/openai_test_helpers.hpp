@@ -49,7 +49,7 @@ struct PluginNode {
       if (all.contains(spec.name)) REQUIRE(vita::check_param(spec, all[spec.name]).empty());
     }
     node = library->create_node();
-    node->configure(vita::Params(all));
+    node->configure(vita::Params(all, library->data_dir()));  // the host gives its data folder too
   }
 };
 

@@ -148,7 +148,7 @@ TEST_CASE("the recording context keeps log lines, timers and stop requests", "[s
   CHECK(ctx.stopping());
 }
 
-TEST_CASE("calls with a handler wait for the test's reply; call_sync is answered at once", "[sdk][testing]") {
+TEST_CASE("calls with a handler wait for the test's reply, and call_sync is answered at once", "[sdk][testing]") {
   RecordingContext ctx(Probe::contract());
   Probe node;
   node.configure(vita::testing::configure_with_defaults(Probe::contract(), {{"rate", 1}}));
