@@ -70,8 +70,6 @@ endforeach()
 # code, OpenCV, dlib), DEFINITIONS it is compiled with, and the PLUGINS (kind.name, fixture
 # plugins as test.name) and other TARGETS its tests load at run time, which building the test
 # program builds first.
-set(VITA_DLIB_SHAPE_PREDICTOR /usr/share/dlib/shape_predictor_68_face_landmarks.dat CACHE FILEPATH
-    "dlib's 68-point shape predictor (Debian: libdlib-data), for the face_action tests and vita_bench")
 function(vita_test_needs area)
   cmake_parse_arguments(ARG "" "" "LIBRARIES;DEFINITIONS;PLUGINS;TARGETS" ${ARGN})
   if(NOT TARGET test_${area})
@@ -93,6 +91,8 @@ endfunction()
 
 # The real plugins' areas (not in a core-only build).
 if(VITA_BUILD_PLUGINS)
+set(VITA_DLIB_SHAPE_PREDICTOR /usr/share/dlib/shape_predictor_68_face_landmarks.dat CACHE FILEPATH
+    "dlib's 68-point shape predictor (Debian: libdlib-data), for the face_action tests and vita_bench")
 # OpenCV reads the demo photos and videos. Its imported targets carry no include folder, so
 # vita_test_opencv carries both; found in a function, so OpenCV_LIBS does not leak into bench/.
 function(vita_test_find_opencv)
