@@ -200,7 +200,8 @@ endif()
 # Every binary that links face-api's networks runs AVX instructions only inside the AVX
 # kernels (plugins/support/face_net/include/vita_face_net/conv_kernels.hpp): no baseline
 # function was replaced by an AVX copy at link time.
-if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_OBJDUMP)
+# Only with the plugins: without a binary that links the networks the check would pass empty.
+if(VITA_BUILD_PLUGINS AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_OBJDUMP)
   set(binaries)
   foreach(target vita_plugin_detector_face_expression vita_plugin_detector_face test_face vita_bench)
     if(TARGET ${target})
