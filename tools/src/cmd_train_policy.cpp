@@ -92,14 +92,6 @@ void print_sessions(const dqn::Dataset& set) {
   std::cout << "\n";
 }
 
-std::string utc_now() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  ::gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
 
 int cmd_train_policy(const Args& args) {
   std::string data, out, algo = "dqn";
@@ -246,7 +238,7 @@ int cmd_train_policy(const Args& args) {
     std::cout << line << "\n";
   }
 
-  nlohmann::json meta = {{"created_by", "vita train-policy"}, {"created", utc_now()}, {"data", data},
+  nlohmann::json meta = {{"created_by", "vita train-policy"}, {"created", vita::dqn::utc_timestamp()}, {"data", data},
                          {"transitions", set.transitions.size()}, {"holdout", held.size()},
                          {"epochs", epochs}, {"seed", seed}};
   if (set.sessions) meta["sessions"] = set.sessions;

@@ -99,14 +99,6 @@ std::uint64_t fnv1a(const std::string& s) {
   return h;
 }
 
-std::string utc_now() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  ::gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
 
 void check_shape(const dqn::Agent& a, const std::string& file) {
   if (a.state_dim() != kStateDim || a.actions() != kPolicyActions)
@@ -446,7 +438,7 @@ class DqnPolicy final : public vita::Node {
     } else {
       auto fresh = dqn::model_from_json(generic_doc_, model_path_, config_, false, seed_ ^ fnv1a(id));
       s.agent = std::move(fresh.agent);
-      s.metadata = {{"coachee", id}, {"started_from", model_path_}, {"created", utc_now()}, {"sessions", 0}};
+      s.metadata = {{"coachee", id}, {"started_from", model_path_}, {"created", vita::dqn::utc_timestamp()}, {"sessions", 0}};
       ctx.log().info("coachee {}: first session, starting from the generic model {}", id, model_path_);
     }
     begin_session(s, req);
@@ -461,7 +453,7 @@ class DqnPolicy final : public vita::Node {
   }
 
   void save(vita::Context& ctx, Session& s, const DecideRequest& req) {
-    s.metadata["updated"] = utc_now();
+    s.metadata["updated"] = vita::dqn::utc_timestamp();
     s.metadata["turn"] = req.turn;
     s.metadata["algorithm"] = dqn::to_string(config_.algorithm);
     dqn::save_model(s.file, s.agent, s.metadata);
