@@ -42,7 +42,8 @@ int cmd_plugins(const Args& args) {
     if (args[i] == "--json") json = true;
     else if (args[i] == "--path" && i + 1 < args.size()) paths.push_back(fs::absolute(args[++i]));
     else if (args[i].rfind("--", 0) != 0 && only.empty()) only = args[i];
-    else if (args[i].rfind("--", 0) != 0) return usage_error("vita plugins takes one NAME, got also " + args[i], kPluginsHelp);
+    else if (args[i].rfind("--", 0) != 0)
+      return usage_error("vita plugins takes one NAME, got also " + args[i], kPluginsHelp);
     else return usage_error("unknown argument " + args[i], kPluginsHelp);
   }
   PluginRegistry registry(paths);
@@ -51,8 +52,8 @@ int cmd_plugins(const Args& args) {
     if (std::find(names.begin(), names.end(), only) == names.end()) {
       std::string known;
       for (const auto& n : names) known += (known.empty() ? "" : ", ") + n;
-      std::cerr << "vita: no plugin '" << only << "' on the search path; available: " << (known.empty() ? "(none)" : known)
-                << "\n";
+      std::cerr << "vita: no plugin '" << only
+                << "' on the search path; available: " << (known.empty() ? "(none)" : known) << "\n";
       return kInvalid;
     }
     names = {only};
@@ -85,7 +86,8 @@ int cmd_plugins(const Args& args) {
         values("accepts", s.accepts);
         values("returns", s.returns);
       }
-      for (const auto& s : c.calls) text << "    calls  " << s.name << "(" << s.request_type << ") -> " << s.reply_type << "\n";
+      for (const auto& s : c.calls)
+        text << "    calls  " << s.name << "(" << s.request_type << ") -> " << s.reply_type << "\n";
       if (!c.params.empty()) text << "    params:\n";
       for (const auto& p : c.params) {
         text << "      " << p.name << " : " << vita::to_string(p.type);
@@ -98,7 +100,8 @@ int cmd_plugins(const Args& args) {
         }
         text << "  - " << p.doc << "\n";
       }
-      for (const auto* leaf : lib->leaf_types()) text << "    tree leaf " << leaf->name << "  - " << leaf->summary << "\n";
+      for (const auto* leaf : lib->leaf_types())
+        text << "    tree leaf " << leaf->name << "  - " << leaf->summary << "\n";
       text << "\n";
     } catch (const std::exception& e) {
       refused = true;
@@ -117,7 +120,8 @@ int cmd_plugins(const Args& args) {
   return refused && !only.empty() ? kInvalid : kOk;
 }
 
-const CommandRegistration registration({"plugins", "vita plugins [NAME] [--json] [--path DIR ...]", kPluginsHelp, &cmd_plugins});
+const CommandRegistration registration({"plugins", "vita plugins [NAME] [--json] [--path DIR ...]", kPluginsHelp,
+                                        &cmd_plugins});
 
 }  // namespace
 }  // namespace vita::cli

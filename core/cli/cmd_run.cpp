@@ -12,7 +12,8 @@ namespace {
 using namespace vita::core;
 namespace fs = std::filesystem;
 
-const char* kRunHelp = R"(vita run FILE [--coachee ID] [--week N] [--records DIR] [--models DIR] [--set KEY=VALUE ...] [--log-level LEVEL]
+const char* kRunHelp =
+    R"(vita run FILE [--coachee ID] [--week N] [--records DIR] [--models DIR] [--set KEY=VALUE ...] [--log-level LEVEL]
 
 Validates FILE (refusing to start if it has errors), starts every node, ticks the behaviour
 tree and runs until the tree finishes, a node asks to stop, a node fails (with
@@ -49,7 +50,8 @@ void print_session_record(const nlohmann::json& blackboard) {
   const nlohmann::json meta = nlohmann::json::parse(in, nullptr, false);
   if (meta.is_object() && meta.contains("end_reason") && meta["end_reason"].is_string()) {
     ended = meta["end_reason"].get<std::string>();
-    if (meta.contains("end_detail") && meta["end_detail"].is_string()) ended += ": " + meta["end_detail"].get<std::string>();
+    if (meta.contains("end_detail") && meta["end_detail"].is_string())
+      ended += ": " + meta["end_detail"].get<std::string>();
   }
   std::cout << "session record: " << dir->get<std::string>() << " (" << ended << ")\n" << std::flush;
 }
@@ -118,12 +120,16 @@ int cmd_run(const Args& args) {
     std::cerr << "vita: " << describe_abandoned(runtime.abandoned_nodes(), stop_deadline_ms) << "\n";
     code = exit_code(RunOutcome::node_failed);
   }
-  if (outcome != RunOutcome::tree_success || code != kOk) std::cerr << "vita: " << to_string(outcome) << ": " << runtime.stop_reason() << "\n";
+  if (outcome != RunOutcome::tree_success || code != kOk)
+    std::cerr << "vita: " << to_string(outcome) << ": " << runtime.stop_reason() << "\n";
   print_session_record(runtime.final_blackboard());
   return code;
 }
 
-const CommandRegistration registration({"run", "vita run FILE [--coachee ID] [--week N] [--records DIR] [--models DIR] [--set KEY=VALUE ...] [--log-level LEVEL]", kRunHelp, &cmd_run, true});
+const CommandRegistration registration(
+    {"run",
+     "vita run FILE [--coachee ID] [--week N] [--records DIR] [--models DIR] [--set KEY=VALUE ...] [--log-level LEVEL]",
+     kRunHelp, &cmd_run, true});
 
 }  // namespace
 }  // namespace vita::cli

@@ -43,7 +43,8 @@ int cmd_validate(const Args& args) {
   return code;
 }
 
-const CommandRegistration registration({"validate", "vita validate FILE... [--set KEY=VALUE ...]", kValidateHelp, &cmd_validate});
+const CommandRegistration registration({"validate", "vita validate FILE... [--set KEY=VALUE ...]", kValidateHelp,
+                                        &cmd_validate});
 
 }  // namespace
 }  // namespace vita::cli

@@ -71,7 +71,6 @@ int main(int argc, char** argv) {
   for (const auto& c : commands())
     if (name == c.name) return run_command(c, args);
   if (const auto tool = find_tool(name)) return exec_tool(*tool, args);  // returns only if exec failed
-  std::cerr << "vita: unknown command '" << name << "': " << where_tools_are_looked_for(name) << "\n\n"
-            << main_help();
+  std::cerr << "vita: unknown command '" << name << "': " << where_tools_are_looked_for(name) << "\n\n" << main_help();
   return kUsage;
 }

@@ -43,9 +43,8 @@ inline std::vector<std::string> split_words(const std::string& text, bool fold_c
 
 // Character count of a UTF-8 word (continuation bytes are not characters).
 inline std::size_t length_of(const std::string& word) {
-  return static_cast<std::size_t>(std::count_if(word.begin(), word.end(), [](char c) {
-    return (static_cast<unsigned char>(c) & 0xC0) != 0x80;
-  }));
+  return static_cast<std::size_t>(
+      std::count_if(word.begin(), word.end(), [](char c) { return (static_cast<unsigned char>(c) & 0xC0) != 0x80; }));
 }
 
 class WordCounter final : public vita::Node {
@@ -57,8 +56,7 @@ class WordCounter final : public vita::Node {
     c.input("text", "text", "Transcripts or typed lines; partial transcripts are skipped");
     c.output("counts", "record", "Per turn: words, unique, counted, turn, session_words, top");
     c.output("mentions", "event", "label \"mention\" for each watched word in a turn");
-    c.param("watch", vita::ParamType::string_list, "Words that raise a mention event")
-        .def(nlohmann::json::array());
+    c.param("watch", vita::ParamType::string_list, "Words that raise a mention event").def(nlohmann::json::array());
     c.param("stop_words", vita::ParamType::string_list, "Words never counted (\"the\", \"and\", ...)")
         .def(nlohmann::json::array({"a", "an", "and", "the", "i", "to", "of", "it", "is", "was"}));
     c.param("min_length", vita::ParamType::integer, "Shorter words are not counted").def(1).range(1, 64);
@@ -81,17 +79,15 @@ class WordCounter final : public vita::Node {
     watch_.clear();
     for (const auto& w : p.get<std::vector<std::string>>("watch")) {
       const auto folded = split_words(w, ignore_case_);
-      if (folded.size() != 1)
-        throw vita::ConfigError("watch", "watched entry \"" + w + "\" must be exactly one word");
+      if (folded.size() != 1) throw vita::ConfigError("watch", "watched entry \"" + w + "\" must be exactly one word");
       if (length_of(folded[0]) < min_length_ || stop_words_.count(folded[0]))
-        throw vita::ConfigError("watch", "watched word \"" + w + "\" would never be counted (min_length or stop_words)");
+        throw vita::ConfigError("watch",
+                                "watched word \"" + w + "\" would never be counted (min_length or stop_words)");
       watch_.insert(folded[0]);
     }
   }
 
-  void start(vita::Context& ctx) override {
-    ctx.log().info("counting words; watching {} word(s)", watch_.size());
-  }
+  void start(vita::Context& ctx) override { ctx.log().info("counting words; watching {} word(s)", watch_.size()); }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
     const auto text = vita::msg::Text::from_message(in.message);

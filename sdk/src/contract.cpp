@@ -8,8 +8,8 @@ namespace vita {
 
 namespace {
 constexpr std::pair<Kind, std::string_view> kKinds[] = {
-    {Kind::sensor, "sensor"},     {Kind::detector, "detector"}, {Kind::policy, "policy"},
-    {Kind::language, "language"}, {Kind::actuator, "actuator"}, {Kind::utility, "utility"},
+    {Kind::sensor, "sensor"},         {Kind::detector, "detector"}, {Kind::policy, "policy"},
+    {Kind::language, "language"},     {Kind::actuator, "actuator"}, {Kind::utility, "utility"},
     {Kind::moderation, "moderation"},
 };
 
@@ -30,9 +30,7 @@ std::string number_text(double v) {
   return std::string(buf, r.ptr);
 }
 
-bool in_range(const ParamSpec& spec, double v) {
-  return !(spec.min && v < *spec.min) && !(spec.max && v > *spec.max);
-}
+bool in_range(const ParamSpec& spec, double v) { return !(spec.min && v < *spec.min) && !(spec.max && v > *spec.max); }
 }  // namespace
 
 std::string range_text(const ParamSpec& spec) {
@@ -93,8 +91,11 @@ nlohmann::json to_json(const Contract& c) {
     json out = json::array();
     auto values = [](const FieldValues& v) { return json{{"field", v.field}, {"values", v.values}}; };
     for (const auto& s : list) {
-      json e = {{"name", s.name}, {"request", s.request_type}, {"reply", s.reply_type},
-                {"doc", s.doc}, {"required", s.required}};
+      json e = {{"name", s.name},
+                {"request", s.request_type},
+                {"reply", s.reply_type},
+                {"doc", s.doc},
+                {"required", s.required}};
       if (s.accepts.declared()) e["accepts"] = values(s.accepts);
       if (s.returns.declared()) e["returns"] = values(s.returns);
       out.push_back(e);
@@ -103,18 +104,21 @@ nlohmann::json to_json(const Contract& c) {
   };
   json params = json::array();
   for (const auto& p : c.params) {
-    json e = {{"name", p.name}, {"type", std::string(to_string(p.type))}, {"doc", p.doc},
-              {"required", p.required()}};
+    json e = {{"name", p.name}, {"type", std::string(to_string(p.type))}, {"doc", p.doc}, {"required", p.required()}};
     if (!p.required()) e["default"] = p.default_value;
     if (p.min) e["min"] = *p.min;
     if (p.max) e["max"] = *p.max;
     if (!p.choices.empty()) e["choices"] = p.choices;
     params.push_back(e);
   }
-  return {{"name", c.name},       {"kind", std::string(to_string(c.kind))},
-          {"summary", c.summary}, {"version", c.version},
-          {"inputs", ports(c.inputs, true)}, {"outputs", ports(c.outputs, false)},
-          {"offers", services(c.offers)},    {"calls", services(c.calls)},
+  return {{"name", c.name},
+          {"kind", std::string(to_string(c.kind))},
+          {"summary", c.summary},
+          {"version", c.version},
+          {"inputs", ports(c.inputs, true)},
+          {"outputs", ports(c.outputs, false)},
+          {"offers", services(c.offers)},
+          {"calls", services(c.calls)},
           {"params", params}};
 }
 
@@ -177,8 +181,10 @@ ResolvedParams resolve_params(const Contract& c, const nlohmann::json& given, co
     if (!spec) {
       std::string declared;
       for (const auto& p : c.params) declared += (declared.empty() ? "" : ", ") + p.name;
-      out.errors.push_back({name, "unknown parameter " + q(name) + " for plugin " + q(c.name) + "; declared: " +
-                                      (declared.empty() ? "(none)" : declared), true});
+      out.errors.push_back({name,
+                            "unknown parameter " + q(name) + " for plugin " + q(c.name) +
+                                "; declared: " + (declared.empty() ? "(none)" : declared),
+                            true});
       continue;
     }
     if (std::string problem = check_param(*spec, value); !problem.empty()) {
@@ -186,8 +192,8 @@ ResolvedParams resolve_params(const Contract& c, const nlohmann::json& given, co
       continue;
     }
     try {
-      out.values[name] = spec->type == ParamType::path ? nlohmann::json(path_value(*spec, value.get<std::string>(), false))
-                                                       : value;
+      out.values[name] =
+          spec->type == ParamType::path ? nlohmann::json(path_value(*spec, value.get<std::string>(), false)) : value;
     } catch (const ConfigError& e) {
       out.errors.push_back({name, e.what(), true});
     }
@@ -196,14 +202,17 @@ ResolvedParams resolve_params(const Contract& c, const nlohmann::json& given, co
     if (given.contains(spec.name)) continue;
     if (spec.required()) {
       const std::string what = std::string(to_string(spec.type)) + range_text(spec);
-      out.errors.push_back({spec.name, "missing required parameter " + q(spec.name) + " (" + what +
-                                           (spec.doc.empty() ? "" : ": " + spec.doc) + ")", false});
+      out.errors.push_back(
+          {spec.name,
+           "missing required parameter " + q(spec.name) + " (" + what + (spec.doc.empty() ? "" : ": " + spec.doc) + ")",
+           false});
       continue;
     }
     try {
       const bool path_default = spec.type == ParamType::path && spec.default_value.is_string();
-      out.values[spec.name] = path_default ? nlohmann::json(path_value(spec, spec.default_value.get<std::string>(), true))
-                                           : spec.default_value;
+      out.values[spec.name] = path_default
+                                  ? nlohmann::json(path_value(spec, spec.default_value.get<std::string>(), true))
+                                  : spec.default_value;
     } catch (const ConfigError& e) {
       out.errors.push_back({spec.name, e.what(), false});
     }

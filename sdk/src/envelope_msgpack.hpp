@@ -105,7 +105,9 @@ inline std::uint8_t* str_header(std::uint8_t* p, std::size_t n) {
 }
 
 // Needs room for kMaxStrHeader + s.size() bytes.
-inline std::uint8_t* str(std::uint8_t* p, std::string_view s) { return bytes(str_header(p, s.size()), s.data(), s.size()); }
+inline std::uint8_t* str(std::uint8_t* p, std::string_view s) {
+  return bytes(str_header(p, s.size()), s.data(), s.size());
+}
 
 // fixarray/fixmap up to 15 entries, then the 16- and 32-bit forms (fix | 0x0c, ... + 1).
 inline std::uint8_t* container_header(std::uint8_t* p, std::size_t n, std::uint8_t fix, std::uint8_t form16) {
@@ -391,9 +393,9 @@ class Reader {
   // costs a few instructions per value, not a call. A value nested deeper than kMaxDepth
   // (counting from `depth`) is refused, as value() refuses it.
   void skip(bool readable = false, int depth = 0) {
-    std::uint64_t left = 1;                     // values still to step over at this level
-    std::uint64_t parents[kMaxDepth + 1];       // what was left at each enclosing level
-    int open = 0;                               // how many of them there are
+    std::uint64_t left = 1;                // values still to step over at this level
+    std::uint64_t parents[kMaxDepth + 1];  // what was left at each enclosing level
+    int open = 0;                          // how many of them there are
     while (true) {
       if (left == 0) {
         if (open == 0) return;
@@ -417,18 +419,25 @@ class Reader {
         if (readable && ((b >= 0xc7 && b <= 0xc9) || (b >= 0xd4 && b <= 0xd8)))
           throw std::runtime_error("unsupported MessagePack type byte " + std::to_string(b));
         switch (b) {
-          case 0xc4: case 0xd9: advance(be(1)); continue;
-          case 0xc5: case 0xda: advance(be(2)); continue;
-          case 0xc6: case 0xdb: advance(be(4)); continue;
+          case 0xc4:
+          case 0xd9: advance(be(1)); continue;
+          case 0xc5:
+          case 0xda: advance(be(2)); continue;
+          case 0xc6:
+          case 0xdb: advance(be(4)); continue;
           case 0xc7: advance(be(1) + 1); continue;
           case 0xc8: advance(be(2) + 1); continue;
           case 0xc9: advance(be(4) + 1); continue;
           case 0xca: advance(4); continue;
           case 0xcb: advance(8); continue;
-          case 0xcc: case 0xd0: advance(1); continue;
-          case 0xcd: case 0xd1: advance(2); continue;
-          case 0xce: case 0xd2: advance(4); continue;
-          case 0xcf: case 0xd3: advance(8); continue;
+          case 0xcc:
+          case 0xd0: advance(1); continue;
+          case 0xcd:
+          case 0xd1: advance(2); continue;
+          case 0xce:
+          case 0xd2: advance(4); continue;
+          case 0xcf:
+          case 0xd3: advance(8); continue;
           case 0xd4: advance(2); continue;
           case 0xd5: advance(3); continue;
           case 0xd6: advance(5); continue;
@@ -502,8 +511,7 @@ class Reader {
       // value wins), the ordinary way.
       if (entries.empty() || entries.rbegin()->first < name)
         entries.emplace_hint(entries.end(), std::move(name), value(depth + 1));
-      else
-        entries[std::move(name)] = value(depth + 1);
+      else entries[std::move(name)] = value(depth + 1);
     }
     return o;
   }

@@ -3,9 +3,9 @@
 #include "envelope_msgpack.hpp"
 
 #include <chrono>
+#include <cstring>
 #include <iterator>
 #include <optional>
-#include <cstring>
 #include <stdexcept>
 
 namespace vita {
@@ -122,8 +122,7 @@ void encode_envelope(const Message& m, std::vector<std::uint8_t>& out) {
   // Everything before the body in one go: one check for room, the keys as constant bytes.
   const std::size_t header_bytes = sizeof kHeadKeys + form::kMaxStrHeader + m.type.size() + sizeof kSeqKey +
                                    sizeof kSteadyKey + sizeof kWallKey + sizeof kSourceKey + form::kMaxStrHeader +
-                                   m.header.source.size() + sizeof kBlobsKey + 4 * form::kMaxScalar +
-                                   sizeof kBodyKey;
+                                   m.header.source.size() + sizeof kBlobsKey + 4 * form::kMaxScalar + sizeof kBodyKey;
   detail::mp::Writer w(out, header_bytes + detail::BodyAccess::size_hint(m.body));
   w.direct(header_bytes, [&](std::uint8_t* p) {
     p = form::bytes(p, kHeadKeys, sizeof kHeadKeys);
@@ -309,14 +308,12 @@ Message decode(std::span<const std::byte> bytes, std::vector<Blob> blobs) {
 }
 
 std::int64_t steady_now_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::steady_clock::now().time_since_epoch())
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
       .count();
 }
 
 std::int64_t wall_now_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::system_clock::now().time_since_epoch())
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
       .count();
 }
 

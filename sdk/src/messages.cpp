@@ -3,8 +3,8 @@
 #include "envelope_msgpack.hpp"
 
 #include <algorithm>
-#include <cmath>
 #include <climits>
+#include <cmath>
 #include <cstring>
 #include <stdexcept>
 #include <type_traits>
@@ -109,8 +109,7 @@ class Field {
       return found;
     });
     if (static_cast<std::uint64_t>(index) >= m.blobs.size())
-      throw std::invalid_argument("field '" + std::string(key_) + "' refers to missing blob " +
-                                  std::to_string(index));
+      throw std::invalid_argument("field '" + std::string(key_) + "' refers to missing blob " + std::to_string(index));
     return m.blobs[static_cast<std::size_t>(index)];
   }
 
@@ -135,8 +134,8 @@ class Field {
       shown = json::from_msgpack(start_, whole.position()).dump();
     } catch (const std::exception&) {
     }
-    throw std::invalid_argument(std::string(type_) + " message field '" + std::string(key_) + "' is not " +
-                                expected + ": " + shown);
+    throw std::invalid_argument(std::string(type_) + " message field '" + std::string(key_) + "' is not " + expected +
+                                ": " + shown);
   }
 
   const char* type_;
@@ -395,21 +394,20 @@ Event Event::from_message(const Message& m) {
 }
 
 Message DialogueAction::to_message() const {
-  return make(type_name, header, 64 + action.size() + reason.size() + 9 * q_values.size(),
-              [&](mp::StringWriter& w) {
-                w.map_header(5);
-                w.str("action");
-                w.str(action);
-                w.str("forced");
-                w.boolean(forced);
-                w.str("index");
-                w.sint(index);
-                w.str("q_values");
-                w.array_header(q_values.size());
-                for (double q : q_values) w.real(q);
-                w.str("reason");
-                w.str(reason);
-              });
+  return make(type_name, header, 64 + action.size() + reason.size() + 9 * q_values.size(), [&](mp::StringWriter& w) {
+    w.map_header(5);
+    w.str("action");
+    w.str(action);
+    w.str("forced");
+    w.boolean(forced);
+    w.str("index");
+    w.sint(index);
+    w.str("q_values");
+    w.array_header(q_values.size());
+    for (double q : q_values) w.real(q);
+    w.str("reason");
+    w.str(reason);
+  });
 }
 
 DialogueAction DialogueAction::from_message(const Message& m) {
@@ -480,7 +478,7 @@ Record Record::from_message(const Message& m) {
 
 const std::vector<std::string>& known_types() {
   static const std::vector<std::string> types = {
-      AudioChunk::type_name, VideoFrame::type_name, Text::type_name,      FeatureVector::type_name,
+      AudioChunk::type_name, VideoFrame::type_name,     Text::type_name,      FeatureVector::type_name,
       Event::type_name,      DialogueAction::type_name, Utterance::type_name, Record::type_name,
   };
   return types;
@@ -491,8 +489,6 @@ bool is_known_type(std::string_view type) {
   return type == "any" || std::find(t.begin(), t.end(), type) != t.end();
 }
 
-bool types_compatible(std::string_view from, std::string_view to) {
-  return to == "any" || from == "any" || from == to;
-}
+bool types_compatible(std::string_view from, std::string_view to) { return to == "any" || from == "any" || from == to; }
 
 }  // namespace vita::msg

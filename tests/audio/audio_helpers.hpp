@@ -49,7 +49,9 @@ inline std::vector<float> silence(int rate, double seconds) {
   return std::vector<float>(static_cast<std::size_t>(std::lround(seconds * rate)), 0.0f);
 }
 
-inline void append(std::vector<float>& to, const std::vector<float>& more) { to.insert(to.end(), more.begin(), more.end()); }
+inline void append(std::vector<float>& to, const std::vector<float>& more) {
+  to.insert(to.end(), more.begin(), more.end());
+}
 
 // Adds `b` into `a` from sample `at` on.
 inline void mix(std::vector<float>& a, const std::vector<float>& b, std::size_t at = 0) {
@@ -66,7 +68,8 @@ inline fs::path write_wav(const fs::path& file, int rate, const std::vector<floa
 }
 
 // Synthesises `text` with the flite command-line tool (Debian's flite) into `file` (16 kHz mono).
-inline vita::audio::SoundData flite_say(const fs::path& file, const std::string& text, const std::string& voice = "slt") {
+inline vita::audio::SoundData flite_say(const fs::path& file, const std::string& text,
+                                        const std::string& voice = "slt") {
   const auto r = vita::test::run_command("flite -voice " + voice + " -t " + vita::test::shell_quote(text) + " -o " +
                                          vita::test::shell_quote(file.string()));
   INFO(r.out);
@@ -140,18 +143,20 @@ inline std::vector<json> with_label(const std::vector<json>& records, const std:
 // With `vad_in_real_time` the VAD reads the same file from a second sensor.audio_file "live" in
 // real time (in other chunks), so the recogniser's audio runs seconds ahead of the VAD's events.
 inline std::string recogniser_pipeline(const fs::path& wav, const fs::path& out, const std::string& recogniser,
-                                       const std::string& vad_params, bool words_to_vad, bool vad_in_real_time = false) {
+                                       const std::string& vad_params, bool words_to_vad,
+                                       bool vad_in_real_time = false) {
   const std::string vad_audio = vad_in_real_time ? "live/audio" : "mic/audio";
-  const std::string live =
-      vad_in_real_time ? "[[node]]\nid = \"live\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" + wav.string() +
-                             "\", realtime = true, chunk_ms = 30, stop_at_end = false }\n\n"
-                       : "";
-  return pipeline_header("recogniser") + "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" +
-         wav.string() + "\", realtime = false, stop_at_end = false }\n\n" + live + "[[node]]\nid = \"stt\"\n" + recogniser +
+  const std::string live = vad_in_real_time
+                               ? "[[node]]\nid = \"live\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" +
+                                     wav.string() + "\", realtime = true, chunk_ms = 30, stop_at_end = false }\n\n"
+                               : "";
+  return pipeline_header("recogniser") +
+         "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" + wav.string() +
+         "\", realtime = false, stop_at_end = false }\n\n" + live + "[[node]]\nid = \"stt\"\n" + recogniser +
          "\ninputs = { audio = { from = \"mic/audio\", queue = 4096, policy = \"block\" }, "
          "vad = { from = \"coachee/events\", queue = 256, policy = \"block\" } }\n\n"
-         "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\nparams = { " + vad_params +
-         " }\ninputs = { audio = { from = \"" + vad_audio + "\", queue = 16, policy = \"block\" }" +
+         "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\nparams = { " +
+         vad_params + " }\ninputs = { audio = { from = \"" + vad_audio + "\", queue = 16, policy = \"block\" }" +
          (words_to_vad ? ", text = \"stt/text\"" : "") +
          " }\n\n[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + out.string() +
          "\" }\ninputs = { in = [{ from = \"coachee/end_of_turn\", policy = \"block\" }, "

@@ -51,7 +51,7 @@ TEST_CASE("sensor.audio_file plays a WAV as fast as possible, resampled, with an
   INFO(r.out);
   REQUIRE(r.status == 0);
   const auto chunks = audio_records(read_records(dir / "rec.jsonl"));
-  REQUIRE(chunks.size() >= 62);  // 1.25 s in 20 ms chunks
+  REQUIRE(chunks.size() >= 62);          // 1.25 s in 20 ms chunks
   CHECK(total_frames(chunks) == 20000);  // exactly 1.25 s at 16 kHz
   for (std::size_t i = 0; i < chunks.size(); ++i) {
     INFO("chunk " << i);
@@ -75,10 +75,9 @@ TEST_CASE("sensor.audio_file reads FLAC and mixes stereo down to mono", "[audio]
     stereo.samples.push_back(-s);
   }
   vita::audio::write_sound_file(dir / "st.flac", stereo);
-  const auto pipeline = dir.write("p.toml", audio_test::pipeline_header("flac") +
-                                                file_player(dir / "st.flac", "realtime = false, mono = true") +
-                                                recorder("rec", dir / "rec.jsonl",
-                                                         "{ from = \"mic/audio\", queue = 8, policy = \"block\" }"));
+  const auto pipeline = dir.write(
+      "p.toml", audio_test::pipeline_header("flac") + file_player(dir / "st.flac", "realtime = false, mono = true") +
+                    recorder("rec", dir / "rec.jsonl", "{ from = \"mic/audio\", queue = 8, policy = \"block\" }"));
   const auto r = audio_test::vita_run(pipeline);
   INFO(r.out);
   REQUIRE(r.status == 0);
@@ -111,9 +110,9 @@ TEST_CASE("sensor.audio_file loops until the pipeline is stopped", "[audio][audi
   // 0.1 s of audio and a stop after 4 s: more than two passes even when the machine is so busy
   // that the pipeline takes seconds to start.
   const auto wav = audio_test::write_wav(dir / "short.wav", 16000, audio_test::noise(16000, 0.1, -30.0));
-  const auto pipeline = dir.write("p.toml", audio_test::pipeline_header("loop") +
-                                                file_player(wav, "loop = true, chunk_ms = 20") +
-                                                recorder("rec", dir / "rec.jsonl", "\"mic/audio\""));
+  const auto pipeline =
+      dir.write("p.toml", audio_test::pipeline_header("loop") + file_player(wav, "loop = true, chunk_ms = 20") +
+                              recorder("rec", dir / "rec.jsonl", "\"mic/audio\""));
   const auto r = vita::test::run_command("env VITA_PLUGIN_PATH= timeout -s INT 4 " + vita::test::shell_quote(VITA_EXE) +
                                          " run " + vita::test::shell_quote(pipeline.string()));
   INFO(r.out);
@@ -158,11 +157,12 @@ TEST_CASE("actuator.speaker writes one WAV per utterance and reports its playbac
   const auto tone = audio_test::sine(16000, 500.0, 0.8, 0.5);
   const auto wav = audio_test::write_wav(dir / "line.wav", 16000, tone);
   const auto out = dir / "spoken";
-  const auto pipeline = dir.write(
-      "p.toml", audio_test::pipeline_header("speak") + file_player(wav, "realtime = false") +
-                    "[[node]]\nid = \"speaker\"\nplugin = \"actuator.speaker\"\nparams = { directory = \"" +
-                    out.string() + "\" }\ninputs = { audio = { from = \"mic/audio\", queue = 8, policy = \"block\" } }\n\n" +
-                    recorder("rec", dir / "rec.jsonl", "[\"speaker/events\", \"speaker/spoken\"]"));
+  const auto pipeline =
+      dir.write("p.toml", audio_test::pipeline_header("speak") + file_player(wav, "realtime = false") +
+                              "[[node]]\nid = \"speaker\"\nplugin = \"actuator.speaker\"\nparams = { directory = \"" +
+                              out.string() +
+                              "\" }\ninputs = { audio = { from = \"mic/audio\", queue = 8, policy = \"block\" } }\n\n" +
+                              recorder("rec", dir / "rec.jsonl", "[\"speaker/events\", \"speaker/spoken\"]"));
   const auto r = audio_test::vita_run(pipeline);
   INFO(r.out);
   REQUIRE(r.status == 0);

@@ -35,12 +35,14 @@ std::string barge_in_pipeline(const fs::path& dir, const Room& room) {
        "\"coachee/barge_in\" }\n\n";
   p += "[[node]]\nid = \"coachee_voice\"\nplugin = \"actuator.tts_flite\"\nparams = { voice = \"rms\" }\n"
        "inputs = { text = \"tree/interrupt\" }\n\n";
-  p += "[[node]]\nid = \"mic\"\nplugin = \"sensor.simulated_microphone\"\nparams = { whole_utterances = false, noise_db = -60.0, echo_gain_db = " +
+  p += "[[node]]\nid = \"mic\"\nplugin = \"sensor.simulated_microphone\"\nparams = { whole_utterances = false, "
+       "noise_db = -60.0, echo_gain_db = " +
        std::to_string(room.echo_gain_db) +
        " }\ninputs = { in = { from = \"coachee_voice/audio\", queue = 512, policy = \"block\" }, echo = { from = "
        "\"robot/played\", queue = 4096, policy = \"block\" } }\n\n";
   // The detector knows the room's coupling as a lab would measure it: within 4 dB.
-  p += "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\nparams = { end_of_turn_silence_ms = 800, echo_gain_db = " +
+  p += "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\nparams = { end_of_turn_silence_ms = 800, echo_gain_db "
+       "= " +
        std::to_string(room.echo_gain_db + 4.0) + room.vad_extra +
        " }\ninputs = { audio = { from = \"mic/audio\", queue = 256, policy = \"block\" }, playback = \"robot/events\", "
        "reference = { from = \"robot/played\", queue = 4096, policy = \"block\" }, spoken = \"robot/spoken\" }\n\n";
@@ -53,7 +55,8 @@ std::string barge_in_pipeline(const fs::path& dir, const Room& room) {
   // Without an interruption the coachee says nothing (an empty text is no audio).
   const std::string words = room.coachee_interrupts ? "Sorry, can I just say that it was my birthday?" : "";
   p += "  { type = \"Wait\", ms = 1500 },\n"
-       "  { type = \"Publish\", topic = \"interrupt\", message = \"text\", body = { text = \"" + words + "\" } },\n";
+       "  { type = \"Publish\", topic = \"interrupt\", message = \"text\", body = { text = \"" +
+       words + "\" } },\n";
   p += "  { type = \"WaitMessage\", topic = \"robot/spoken\", timeout_ms = 60000 },\n";
   // Time for the coachee's turn to end (or, with only echo, for a wrong one to show up).
   p += "  { type = \"Wait\", ms = 4000 },\n]\n";
@@ -62,9 +65,9 @@ std::string barge_in_pipeline(const fs::path& dir, const Room& room) {
 
 struct Outcome {
   std::vector<json> records;
-  json spoken;           // the robot's spoken event's data
-  double full_s = 0;     // the line as synthesised
-  double file_s = 0;     // what the WAV file holds (what was played)
+  json spoken;        // the robot's spoken event's data
+  double full_s = 0;  // the line as synthesised
+  double file_s = 0;  // what the WAV file holds (what was played)
 };
 
 Outcome run_room(const Room& room) {
@@ -177,7 +180,8 @@ TEST_CASE("barge-in: the session record shows the interrupted line, and the inte
        "something? It was my birthday that day.\"]\n\n";
   p += "[[node]]\nid = \"coachee_voice\"\nplugin = \"actuator.tts_flite\"\nparams = { voice = \"rms\" }\n"
        "inputs = { text = [\"answers/text\", \"interrupter/text\"] }\n\n";
-  p += "[[node]]\nid = \"mic\"\nplugin = \"sensor.simulated_microphone\"\nparams = { whole_utterances = false, noise_db = -60.0, echo_gain_db = "
+  p += "[[node]]\nid = \"mic\"\nplugin = \"sensor.simulated_microphone\"\nparams = { whole_utterances = false, "
+       "noise_db = -60.0, echo_gain_db = "
        "-20.0, speedup = 4.0 }\ninputs = { in = { from = \"coachee_voice/audio\", queue = 512, policy = \"block\" }, "
        "echo = { from = \"robot/played\", queue = 4096, policy = \"block\" } }\n\n";
   p += "[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\nparams = { echo_gain_db = -16.0 }\n"
@@ -186,9 +190,9 @@ TEST_CASE("barge-in: the session record shows the interrupted line, and the inte
        "policy = \"block\" } }\n";
   const fs::path pipeline = dir.path() / "session.toml";
   std::ofstream(pipeline) << p;
-  const auto r = audio_test::vita_run(pipeline, "--coachee B01 --week 2 --set " +
-                                                    vita::test::shell_quote("session.records=\"" +
-                                                                            (dir.path() / "records").string() + "\""));
+  const auto r = audio_test::vita_run(
+      pipeline, "--coachee B01 --week 2 --set " +
+                    vita::test::shell_quote("session.records=\"" + (dir.path() / "records").string() + "\""));
   INFO(r.out);
   REQUIRE(r.status == 0);
   std::vector<fs::path> sessions;

@@ -4,8 +4,8 @@
 // ships, each trimmed to 0, 0.1 and 0.3 s after its last sound: the words must be close to
 // those PocketSphinx gives on the same audio with 1 s of silence added, and the last segment
 // must have been ended by the end of the stream (not by a wait that ran out).
-#include "audio_helpers.hpp"
 #include "../plugin/test_helpers.hpp"
+#include "audio_helpers.hpp"
 
 #include <vita/core/plugin_registry.hpp>
 #include <vita/vita.hpp>
@@ -74,7 +74,8 @@ TEST_CASE("speech that runs to the end of the file, or nearly, is transcribed at
       const auto trimmed = audio_test::trim_after_speech(said.samples, said.rate, trailing_s);
       const std::string name = voice + "-" + std::to_string(static_cast<int>(trailing_s * 10));
       const json cut = transcribe(audio_test::write_wav(dir / (name + ".wav"), said.rate, trimmed));
-      const json reference = transcribe(audio_test::write_wav(dir / (name + "-padded.wav"), said.rate, padded(trimmed, said.rate)));
+      const json reference =
+          transcribe(audio_test::write_wav(dir / (name + "-padded.wav"), said.rate, padded(trimmed, said.rate)));
       INFO("trimmed: \"" << cut["text"].get<std::string>() << "\", padded: \"" << reference["text"].get<std::string>()
                          << "\"");
       const auto ref_words = words_of(reference);
@@ -98,10 +99,12 @@ TEST_CASE("speech that runs to the end of the file, or nearly, is transcribed at
       CHECK(cut["audio_s"].get<double>() == Approx(audio_s).margin(0.03));
     }
   }
-  std::cout << "  end of stream: mean wer against the padded audio " << wer_sum / runs << " over " << runs << " files\n";
+  std::cout << "  end of stream: mean wer against the padded audio " << wer_sum / runs << " over " << runs
+            << " files\n";
 }
 
-TEST_CASE("a stream that stops in the middle of a word is transcribed up to there", "[audio][stt][end_of_stream][flite]") {
+TEST_CASE("a stream that stops in the middle of a word is transcribed up to there",
+          "[audio][stt][end_of_stream][flite]") {
   TempDir dir;
   for (const auto& [voice, sentence] : std::vector<std::pair<std::string, std::string>>{
            {"slt", "Yesterday I walked to the market and bought fresh bread."},
@@ -109,17 +112,21 @@ TEST_CASE("a stream that stops in the middle of a word is transcribed up to ther
     INFO("voice " << voice << ": \"" << sentence << "\"");
     const auto said = audio_test::flite_say(dir / (voice + ".wav"), sentence, voice);
     // The word in the middle of the sentence, as PocketSphinx times it in the whole recording.
-    const json whole = transcribe(audio_test::write_wav(dir / (voice + "-whole.wav"), said.rate, padded(said.samples, said.rate)));
+    const json whole =
+        transcribe(audio_test::write_wav(dir / (voice + "-whole.wav"), said.rate, padded(said.samples, said.rate)));
     const auto& words = whole["words"];
     REQUIRE(words.size() >= 5);
     const json& middle = words[words.size() / 2];
     const double cut_s = (middle["start_s"].get<double>() + middle["end_s"].get<double>()) / 2;
     INFO("cut at " << cut_s << " s, inside \"" << middle["word"].get<std::string>() << "\"");
-    const std::vector<float> head(said.samples.begin(), said.samples.begin() + static_cast<std::ptrdiff_t>(cut_s * said.rate));
+    const std::vector<float> head(said.samples.begin(),
+                                  said.samples.begin() + static_cast<std::ptrdiff_t>(cut_s * said.rate));
 
     const json cut = transcribe(audio_test::write_wav(dir / (voice + "-cut.wav"), said.rate, head));
-    const json reference = transcribe(audio_test::write_wav(dir / (voice + "-cut-padded.wav"), said.rate, padded(head, said.rate)));
-    INFO("cut: \"" << cut["text"].get<std::string>() << "\", padded: \"" << reference["text"].get<std::string>() << "\"");
+    const json reference =
+        transcribe(audio_test::write_wav(dir / (voice + "-cut-padded.wav"), said.rate, padded(head, said.rate)));
+    INFO("cut: \"" << cut["text"].get<std::string>() << "\", padded: \"" << reference["text"].get<std::string>()
+                   << "\"");
     const auto heard = words_of(cut);
     REQUIRE_FALSE(heard.empty());
     CHECK(last_segment_ended_by_stream(cut));
@@ -129,7 +136,8 @@ TEST_CASE("a stream that stops in the middle of a word is transcribed up to ther
     // The words before the cut are those of the whole sentence.
     std::vector<std::string> before;
     for (std::size_t i = 0; i < words.size() / 2; ++i) before.push_back(words[i]["word"].get<std::string>());
-    const std::vector<std::string> heard_before(heard.begin(), heard.begin() + static_cast<std::ptrdiff_t>(std::min(heard.size(), before.size())));
+    const std::vector<std::string> heard_before(
+        heard.begin(), heard.begin() + static_cast<std::ptrdiff_t>(std::min(heard.size(), before.size())));
     CHECK(wer(before, heard_before) <= 0.34);
   }
 }
@@ -222,7 +230,8 @@ TEST_CASE("an audio-driven session whose last answer is trimmed right after the 
     const auto said = audio_test::flite_say(dir / "answer.wav", answers[i], "rms");
     rate = said.rate;
     audio_test::append(x, audio_test::silence(rate, 1.5));
-    audio_test::append(x, i + 1 < answers.size() ? said.samples : audio_test::trim_after_speech(said.samples, rate, 0.0));
+    audio_test::append(x,
+                       i + 1 < answers.size() ? said.samples : audio_test::trim_after_speech(said.samples, rate, 0.0));
   }
   const auto wav = audio_test::write_wav(dir / "answers.wav", rate, x);
   // What PocketSphinx hears in the same answers with a second of silence after the last.
@@ -233,7 +242,8 @@ TEST_CASE("an audio-driven session whose last answer is trimmed right after the 
   const auto robot = dir.write(
       "robot.toml",
       "[[node]]\nid = \"robot\"\nplugin = \"actuator.console\"\ninputs = { utterance = \"tree/say\" }\n\n"
-      "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" + wav.string() +
+      "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" +
+          wav.string() +
           "\", realtime = false, stop_at_end = false }\n\n"
           "[[node]]\nid = \"stt\"\nplugin = \"detector.stt_pocketsphinx\"\n"
           "inputs = { audio = { from = \"mic/audio\", queue = 4096, policy = \"block\" }, "
@@ -244,7 +254,8 @@ TEST_CASE("an audio-driven session whose last answer is trimmed right after the 
           "[[node]]\nid = \"features\"\nplugin = \"detector.speech_features\"\nparams = { publish_frames = false }\n"
           "inputs = { audio = { from = \"mic/audio\", queue = 4096, policy = \"block\" }, "
           "turns = { from = \"coachee/end_of_turn\", queue = 64, policy = \"block\" } }\n\n"
-          "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + (dir / "rec.jsonl").string() +
+          "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" +
+          (dir / "rec.jsonl").string() +
           "\" }\ninputs = { in = [{ from = \"features/turn\", queue = 64, policy = \"block\" }, "
           "{ from = \"coachee/end_of_turn\", queue = 64, policy = \"block\" }] }\n\n"
           "[wire.session]\nspeech_features = { from = \"features/turn\", queue = 64, policy = \"block\" }\n");
@@ -256,8 +267,9 @@ TEST_CASE("an audio-driven session whose last answer is trimmed right after the 
                           (configs / "safety/local.toml").string() + "\", \"" + robot.string() +
                           "\"]\n\n[pipeline]\nname = \"recorded-answers\"\nlog_level = \"warn\"\nplugin_paths = [\"" +
                           std::string(VITA_PLUGIN_DIR) + "\"]\n");
-  const auto r = audio_test::vita_run(pipeline, "--coachee A01 --week 1 --set " +
-                                                    vita::test::shell_quote("session.records=\"" + (dir / "records").string() + "\""));
+  const auto r = audio_test::vita_run(
+      pipeline, "--coachee A01 --week 1 --set " +
+                    vita::test::shell_quote("session.records=\"" + (dir / "records").string() + "\""));
   INFO(r.out);
   REQUIRE(r.status == 0);
   CHECK(r.out.find("no final transcript") == std::string::npos);
@@ -297,7 +309,8 @@ TEST_CASE("an audio-driven session whose last answer is trimmed right after the 
   }
   // Each passed the end on once, after its last turn.
   std::vector<std::string> ended_by;
-  for (const auto& e : audio_test::with_label(records, "end_of_input")) ended_by.push_back(e["source"].get<std::string>());
+  for (const auto& e : audio_test::with_label(records, "end_of_input"))
+    ended_by.push_back(e["source"].get<std::string>());
   std::sort(ended_by.begin(), ended_by.end());
   CHECK(ended_by == std::vector<std::string>{"coachee/end_of_turn", "features/turn"});
   CHECK(records.back()["body"]["label"] == "end_of_input");

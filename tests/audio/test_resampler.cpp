@@ -59,8 +59,8 @@ double rms(const std::vector<float>& y, std::size_t from, std::size_t to) {
 }  // namespace
 
 TEST_CASE("resampled lengths are exactly ceil(N * out / in), however the input is chunked", "[audio][resampler]") {
-  const std::vector<std::pair<int, int>> ratios = {
-      {44100, 16000}, {16000, 48000}, {22050, 16000}, {48000, 44100}, {8000, 16000}, {16000, 8000}, {16000, 16000}};
+  const std::vector<std::pair<int, int>> ratios = {{44100, 16000}, {16000, 48000}, {22050, 16000}, {48000, 44100},
+                                                   {8000, 16000},  {16000, 8000},  {16000, 16000}};
   std::mt19937 gen(3);
   for (const auto& [in_rate, out_rate] : ratios) {
     for (const std::size_t n : {std::size_t{1}, std::size_t{999}, std::size_t{12345}, std::size_t{44100}}) {
@@ -77,7 +77,8 @@ TEST_CASE("resampled lengths are exactly ceil(N * out / in), however the input i
       std::vector<float> out;
       std::size_t i = 0;
       while (i < x.size()) {
-        const std::size_t k = std::min<std::size_t>(std::uniform_int_distribution<std::size_t>(1, 700)(gen), x.size() - i);
+        const std::size_t k =
+            std::min<std::size_t>(std::uniform_int_distribution<std::size_t>(1, 700)(gen), x.size() - i);
         streamed.process(x.data() + i, k, out);
         i += k;
       }

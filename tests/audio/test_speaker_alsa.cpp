@@ -34,10 +34,12 @@ inputs = { audio = { from = "voice/audio", queue = 512, policy = "block" })" +
 [[node]]
 id = "rec"
 plugin = "utility.recorder"
-params = { file = ")" + (dir / "rec.jsonl").string() + R"(" }
+params = { file = ")" +
+         (dir / "rec.jsonl").string() + R"(" }
 inputs = { in = ["speaker/events", "speaker/spoken", { from = "speaker/played", queue = 4096, policy = "block" }, { from = "voice/audio", queue = 4096, policy = "block" }] }
 
-)" + "[tree]\nroot = \"say\"\n[tree.nodes.say]\ntype = \"Sequence\"\nchildren = [\n" + children + "]\n";
+)" + "[tree]\nroot = \"say\"\n[tree.nodes.say]\ntype = \"Sequence\"\nchildren = [\n" +
+         children + "]\n";
 }
 
 std::vector<json> run(const fs::path& pipeline, const fs::path& records) {
@@ -73,7 +75,11 @@ std::size_t frames_of(const std::vector<json>& records, const std::string& sourc
 TEST_CASE("actuator.speaker plays a line on ALSA's null device: events, `played` and the file agree",
           "[audio][speaker][alsa][flite]") {
   vita_test::TempDir dir;
-  const auto file = dir.write("p.toml", speaker_pipeline(dir.path(), R"(  { type = "Publish", topic = "say", message = "utterance", body = { text = "Let's take a moment to notice three good things from today." } },
+  const auto file = dir.write(
+      "p.toml",
+      speaker_pipeline(
+          dir.path(),
+          R"(  { type = "Publish", topic = "say", message = "utterance", body = { text = "Let's take a moment to notice three good things from today." } },
   { type = "WaitMessage", topic = "speaker/spoken", timeout_ms = 60000 },
 )"));
   const auto records = run(file, dir.path() / "rec.jsonl");
@@ -103,14 +109,19 @@ TEST_CASE("actuator.speaker on ALSA's null device stops a line at a barge-in and
   // The first piece of a streamed line (meta.final = false): the speaker keeps the line open
   // for more, so it is still playing whenever the barge-in comes. The rest of the line comes
   // after the stop and must not be heard; a later line is played normally.
-  const auto file = dir.write("p.toml", speaker_pipeline(dir.path(), R"(  { type = "Publish", topic = "say", message = "utterance", body = { text = "That sounds like a lovely afternoon by the river.", meta = { line = "held", final = false } } },
+  const auto file = dir.write(
+      "p.toml",
+      speaker_pipeline(
+          dir.path(),
+          R"(  { type = "Publish", topic = "say", message = "utterance", body = { text = "That sounds like a lovely afternoon by the river.", meta = { line = "held", final = false } } },
   { type = "WaitMessage", topic = "speaker/events", match = { label = "playback_start" }, timeout_ms = 60000 },
   { type = "Publish", topic = "control", message = "event", body = { label = "barge_in", data = { t_s = 1.5 } } },
   { type = "WaitMessage", topic = "speaker/spoken", timeout_ms = 60000 },
   { type = "Publish", topic = "say", message = "utterance", body = { text = "What made it so special for you?", meta = { line = "held", final = true } } },
   { type = "Publish", topic = "say", message = "utterance", body = { text = "Go on.", meta = { line = "next", final = true } } },
   { type = "WaitMessage", topic = "speaker/spoken", timeout_ms = 60000 },
-)", true));
+)",
+          true));
   const auto records = run(file, dir.path() / "rec.jsonl");
   const auto start = events(records, "speaker/events", "playback_start");
   const auto end = events(records, "speaker/events", "playback_end");

@@ -117,8 +117,8 @@ TEST_CASE("speech_stream: a sentence still being checked when the tree replaces 
   CHECK(s.ctx.answer(false) == kFirst);
   s.sentence(1, kSecond);
   REQUIRE(s.ctx.held_calls() == 1);  // the second sentence is in moderation...
-  s.say_instead(kSafe);             // ...when the tree's own line arrives
-  s.ctx.answer(false);              // and then the check passes
+  s.say_instead(kSafe);              // ...when the tree's own line arrives
+  s.ctx.answer(false);               // and then the check passes
   // The replacement ended the line: nothing reaches the TTS after its final piece.
   CHECK(s.ctx.pieces() == std::vector<std::string>{kFirst + "|more", kSafe + "|final"});
   s.speaker_done();
@@ -134,7 +134,7 @@ TEST_CASE("speech_stream: a sentence of a replaced reply that comes after the tr
   s.sentence(0, kFirst);
   s.ctx.answer(false);
   s.say_instead(kSafe);
-  s.sentence(1, kSecond);  // the reply's last sentence, overtaken by the tree's line
+  s.sentence(1, kSecond);          // the reply's last sentence, overtaken by the tree's line
   CHECK(s.ctx.held_calls() == 0);  // not even checked: it will not be said
   CHECK(s.ctx.pieces() == std::vector<std::string>{kFirst + "|more", kSafe + "|final"});
   s.speaker_done();
@@ -147,7 +147,7 @@ TEST_CASE("speech_stream: the tree's line may come before the reply's last sente
   Stream s;
   s.sentence(0, kFirst);
   s.ctx.answer(false);
-  s.say_reply(kFirst + " " + kSecond, 2);  // the tree has the whole reply...
+  s.say_reply(kFirst + " " + kSecond, 2);                               // the tree has the whole reply...
   CHECK(s.ctx.pieces() == std::vector<std::string>{kFirst + "|more"});  // ...but one sentence is still due
   s.sentence(1, kSecond);
   CHECK(s.ctx.answer(false) == kSecond);

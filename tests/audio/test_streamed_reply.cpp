@@ -20,7 +20,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-
 const std::string kFirst = "That sounds like a lovely afternoon by the river.";
 const std::string kSecond = "What made it feel so special for you, and who else was there with you?";
 
@@ -33,9 +32,11 @@ std::string streamed_pipeline(const fs::path& dir, const std::string& base_url, 
 id = "language"
 plugin = "language.openai"
 [node.params]
-base_url = ")" + base_url + R"("
+base_url = ")" +
+         base_url + R"("
 api_key_env = ""
-exercises_dir = ")" + exercises + R"("
+exercises_dir = ")" +
+         exercises + R"("
 timeout_ms = 120000
 
 [[node]]
@@ -56,13 +57,15 @@ inputs = { utterance = "stream/utterance" }
 [[node]]
 id = "speaker"
 plugin = "actuator.speaker"
-params = { directory = ")" + (dir / "robot").string() + R"(", realtime = true, speedup = 4.0 }
+params = { directory = ")" +
+         (dir / "robot").string() + R"(", realtime = true, speedup = 4.0 }
 inputs = { audio = { from = "voice/audio", queue = 512, policy = "block" } }
 
 [[node]]
 id = "rec"
 plugin = "utility.recorder"
-params = { file = ")" + (dir / "rec.jsonl").string() + R"(" }
+params = { file = ")" +
+         (dir / "rec.jsonl").string() + R"(" }
 inputs = { in = ["speaker/events", "stream/spoken", "stream/events", "language/sentences", "tree/say", "voice/timings"] }
 
 [tree]
@@ -71,7 +74,8 @@ root = "turn"
 type = "Sequence"
 children = [
   { type = "CallService", service = "language/generate", deadline_ms = 120000, store = "line", body = { fields = { action = "follow_up", exercise = "savouring", week = 2, turn = 1, coachee_text = "I walked by the river.", history = [] } } },
-  { type = "Publish", topic = "say", message = "utterance", body = { text = ")" + tree_line + R"(", meta = )" + tree_meta + R"( } },
+  { type = "Publish", topic = "say", message = "utterance", body = { text = ")" +
+         tree_line + R"(", meta = )" + tree_meta + R"( } },
   { type = "WaitMessage", topic = "stream/spoken", since = "start", timeout_ms = 60000 },
 ]
 )";
@@ -178,7 +182,8 @@ TEST_CASE("a streamed sentence that moderation flags is not spoken", "[audio][st
   CHECK(spoken[0]["body"]["data"]["text"] == reply);  // the record keeps the line the tree said
 }
 
-TEST_CASE("when the tree replaces a streamed reply, the replacement ends the line", "[audio][streaming][openai][flite]") {
+TEST_CASE("when the tree replaces a streamed reply, the replacement ends the line",
+          "[audio][streaming][openai][flite]") {
   const std::string reply = kFirst + " " + kSecond;
   const std::string safe = "Thank you for sharing that with me.";
   // As the session tree's safe_line_instead does: the line's meta no longer names the reply.

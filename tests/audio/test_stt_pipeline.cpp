@@ -154,7 +154,8 @@ TEST_CASE("coaching answers spoken with flite are transcribed with a word error 
     CHECK(b["lang"] == "en");
     CHECK(b["confidence"].get<double>() > 0.2);
     CHECK(b["confidence"].get<double>() <= 1.0);
-    CHECK(static_cast<double>(b["start_ns"].get<std::int64_t>()) / 1e9 == Approx(d["start_s"].get<double>()).margin(1e-6));
+    CHECK(static_cast<double>(b["start_ns"].get<std::int64_t>()) / 1e9 ==
+          Approx(d["start_s"].get<double>()).margin(1e-6));
     CHECK(static_cast<double>(b["end_ns"].get<std::int64_t>()) / 1e9 == Approx(d["end_s"].get<double>()).margin(1e-6));
     if (partials_by_start.count(b["start_ns"].get<std::int64_t>())) ++with_partials;
   }
@@ -250,10 +251,12 @@ TEST_CASE("vita transcribe prints the transcript, and with --json words and dura
   CHECK(as_text.out.find("speech ") != std::string::npos);
 
   // Bad input: a clear message and the documented exit codes.
-  const auto missing = vita::test::run_command(vita + " transcribe " + vita::test::shell_quote((dir / "nope.wav").string()));
+  const auto missing =
+      vita::test::run_command(vita + " transcribe " + vita::test::shell_quote((dir / "nope.wav").string()));
   CHECK(missing.status == 1);
   CHECK(missing.out.find("nope.wav: no such file") != std::string::npos);
-  const auto not_audio = vita::test::run_command(vita + " transcribe " + vita::test::shell_quote(dir.write("x.wav", "not audio").string()));
+  const auto not_audio = vita::test::run_command(vita + " transcribe " +
+                                                 vita::test::shell_quote(dir.write("x.wav", "not audio").string()));
   CHECK(not_audio.status == 1);
   CHECK(not_audio.out.find("x.wav") != std::string::npos);
   const auto backend = vita::test::run_command(vita + " transcribe " + file + " --backend vosk");

@@ -34,9 +34,11 @@ std::string tts_pipeline(const fs::path& dir, const std::string& voice) {
          "\", idle_ms = 1 }\ninputs = { audio = { from = \"tts/audio\", queue = 64, policy = \"block\" } }\n\n"
          "[[node]]\nid = \"vad\"\nplugin = \"detector.vad\"\nparams = { end_of_turn_silence_ms = 0 }\n"
          "inputs = { audio = { from = \"tts/audio\", queue = 64, policy = \"block\" } }\n\n"
-         "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + (dir / "rec.jsonl").string() +
+         "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" +
+         (dir / "rec.jsonl").string() +
          "\" }\ninputs = { in = [{ from = \"tts/timings\", queue = 64, policy = \"block\" }, "
-         "{ from = \"vad/events\", queue = 64, policy = \"block\" }, \"speaker/spoken\"] }\n\n" + tree;
+         "{ from = \"vad/events\", queue = 64, policy = \"block\" }, \"speaker/spoken\"] }\n\n" +
+         tree;
 }
 
 // Speech in the timings: every phone that is not a pause, and the pauses shorter than the
@@ -73,7 +75,8 @@ TEST_CASE("tts_flite speaks each line into one WAV, with timings that match the 
     for (std::size_t line = 0; line < kLines.size(); ++line) {
       INFO("line " << line);
       const std::string number = std::to_string(line + 1);
-      const auto wav = vita::audio::read_sound_file(dir / "spoken" / ("utterance-" + std::string(4 - number.size(), '0') + number + ".wav"));
+      const auto wav = vita::audio::read_sound_file(
+          dir / "spoken" / ("utterance-" + std::string(4 - number.size(), '0') + number + ".wav"));
       CHECK(wav.rate == 16000);
       const std::string id = "tts-" + std::to_string(line + 1);
       double seconds = 0;
@@ -131,13 +134,15 @@ TEST_CASE("vita say writes a line spoken by flite to a WAV file", "[audio][tts][
   CHECK(span.end_s - span.start_s > 0.8);  // speech, not silence
 
   const auto rate = vita::test::run_command("env VITA_PLUGIN_PATH= " + vita::test::shell_quote(VITA_EXE) +
-                                            " say 'Hello.' --rate 48000 --out " + vita::test::shell_quote((dir / "48k.wav").string()));
+                                            " say 'Hello.' --rate 48000 --out " +
+                                            vita::test::shell_quote((dir / "48k.wav").string()));
   INFO(rate.out);
   REQUIRE(rate.status == 0);
   CHECK(vita::audio::read_sound_file(dir / "48k.wav").rate == 48000);
 
   const auto bad_voice = vita::test::run_command("env VITA_PLUGIN_PATH= " + vita::test::shell_quote(VITA_EXE) +
-                                                 " say 'Hello.' --voice nobody --out " + vita::test::shell_quote((dir / "x.wav").string()));
+                                                 " say 'Hello.' --voice nobody --out " +
+                                                 vita::test::shell_quote((dir / "x.wav").string()));
   INFO(bad_voice.out);
   CHECK(bad_voice.status == 1);
   CHECK_THAT(bad_voice.out, Catch::Contains("voice") && Catch::Contains("nobody"));

@@ -15,8 +15,8 @@ namespace {
 // sentences' speech, between answers `gap_s`, all over faint room noise.
 struct Recording {
   fs::path file;
-  std::vector<double> speech_s;   // per answer: the sentences' speech spans, summed
-  std::vector<double> onset_s;    // per answer: where its speech begins
+  std::vector<double> speech_s;  // per answer: the sentences' speech spans, summed
+  std::vector<double> onset_s;   // per answer: where its speech begins
   int rate = 0;
 };
 
@@ -67,7 +67,8 @@ std::string pipeline(const fs::path& wav, const fs::path& out, const std::string
          "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" + wav.string() + "\", " +
          player_params + " }\n\n[[node]]\nid = \"coachee\"\nplugin = \"detector.vad\"\nparams = { " + vad_params +
          " }\ninputs = { audio = { from = \"mic/audio\", queue = 16, policy = \"block\" } }\n\n"
-         "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + out.string() +
+         "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" +
+         out.string() +
          "\" }\ninputs = { in = [{ from = \"coachee/end_of_turn\", policy = \"block\" }, "
          "{ from = \"coachee/events\", queue = 64, policy = \"block\" }] }\n";
 }

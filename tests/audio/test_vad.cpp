@@ -25,7 +25,8 @@ std::vector<Segment> segments_of(const std::vector<float>& x, vita::audio::VadOp
   VoiceActivityDetector vad(rate, opt);
   std::vector<VadEvent> events;
   const std::size_t chunk = static_cast<std::size_t>(rate / 50);
-  for (std::size_t i = 0; i < x.size(); i += chunk) vad.process(x.data() + i, std::min(chunk, x.size() - i), nullptr, events);
+  for (std::size_t i = 0; i < x.size(); i += chunk)
+    vad.process(x.data() + i, std::min(chunk, x.size() - i), nullptr, events);
   vad.finish(events);
   std::vector<Segment> out;
   double start = -1;

@@ -28,10 +28,10 @@ TEST_CASE("the voice demo runs a whole spoken session of 8 turns with durations 
     return " --set " + vita::test::shell_quote(key + "=\"" + value.string() + "\"");
   };
   // The room's clock runs 4x faster than the wall clock: the same audio, a quarter of the wait.
-  const auto r = audio_test::vita_run(pipeline, "--coachee V01 --week 1" + set("session.records", dir / "records") +
-                                                    set("robot.directory", dir / "robot") +
-                                                    set("coachee_recording.directory", dir / "coachee") +
-                                                    " --set mic.speedup=4");
+  const auto r =
+      audio_test::vita_run(pipeline, "--coachee V01 --week 1" + set("session.records", dir / "records") +
+                                         set("robot.directory", dir / "robot") +
+                                         set("coachee_recording.directory", dir / "coachee") + " --set mic.speedup=4");
   INFO(r.out);
   REQUIRE(r.status == 0);
 
@@ -103,8 +103,8 @@ TEST_CASE("the voice demo runs a whole spoken session of 8 turns with durations 
 TEST_CASE("voice.toml, the adaptive session by voice on a laptop, is a valid pipeline of the real audio plugins",
           "[audio][session]") {
   const fs::path pipeline = fs::path(VITA_SOURCE_DIR) / "configs" / "pipelines" / "voice.toml";
-  const std::string vita = "env VITA_PLUGIN_PATH=" + vita::test::shell_quote(VITA_PLUGIN_DIR) + " " +
-                           vita::test::shell_quote(VITA_EXE);
+  const std::string vita =
+      "env VITA_PLUGIN_PATH=" + vita::test::shell_quote(VITA_PLUGIN_DIR) + " " + vita::test::shell_quote(VITA_EXE);
   const auto valid = vita::test::run_command(vita + " validate " + vita::test::shell_quote(pipeline.string()));
   INFO(valid.out);
   REQUIRE(valid.status == 0);
@@ -112,10 +112,11 @@ TEST_CASE("voice.toml, the adaptive session by voice on a laptop, is a valid pip
   // session tree; flite -> the sound card, whose `spoken` the VAD counts silence from.
   const auto graph = vita::test::run_command(vita + " graph " + vita::test::shell_quote(pipeline.string()));
   REQUIRE(graph.status == 0);
-  for (const std::string edge : {"\"mic\":\"o_audio\" -> \"stt\":\"i_audio\"", "\"mic\":\"o_audio\" -> \"coachee\":\"i_audio\"",
-                                 "\"coachee\":\"o_events\" -> \"stt\":\"i_vad\"", "\"stt\":\"o_text\" -> \"coachee\":\"i_text\"",
-                                 "\"robot\":\"o_spoken\" -> \"coachee\":\"i_spoken\"", "\"voice\":\"o_audio\" -> \"robot\":\"i_audio\"",
-                                 "\"coachee\":\"o_end_of_turn\" -> \"tree\"", "sensor.microphone", "policy.dqn"}) {
+  for (const std::string edge :
+       {"\"mic\":\"o_audio\" -> \"stt\":\"i_audio\"", "\"mic\":\"o_audio\" -> \"coachee\":\"i_audio\"",
+        "\"coachee\":\"o_events\" -> \"stt\":\"i_vad\"", "\"stt\":\"o_text\" -> \"coachee\":\"i_text\"",
+        "\"robot\":\"o_spoken\" -> \"coachee\":\"i_spoken\"", "\"voice\":\"o_audio\" -> \"robot\":\"i_audio\"",
+        "\"coachee\":\"o_end_of_turn\" -> \"tree\"", "sensor.microphone", "policy.dqn"}) {
     INFO(edge);
     CHECK(graph.out.find(edge) != std::string::npos);
   }

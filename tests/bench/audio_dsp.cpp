@@ -27,9 +27,7 @@ double thread_cpu_s() {
   return static_cast<double>(ts.tv_sec) + static_cast<double>(ts.tv_nsec) / 1e9;
 }
 
-double wall_s() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
+double wall_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
 // Speech-like test audio: room noise with syllable-rate bursts of a harmonic tone, so the VAD
 // goes through onsets, hang-overs and ends as it does on speech.
@@ -64,8 +62,11 @@ Rtf measure(double audio_s, int repeats, Fn&& run) {
 nlohmann::json run_audio_dsp(const Settings& settings) {
   const double seconds = settings.quick ? 5.0 : 60.0;
   const int repeats = settings.quick ? 1 : 5;
-  nlohmann::json out = {{"audio_s", seconds}, {"repeats", repeats}, {"vad", nlohmann::json::array()},
-                        {"resampler", nlohmann::json::array()}, {"speech_features", nlohmann::json::array()}};
+  nlohmann::json out = {{"audio_s", seconds},
+                        {"repeats", repeats},
+                        {"vad", nlohmann::json::array()},
+                        {"resampler", nlohmann::json::array()},
+                        {"speech_features", nlohmann::json::array()}};
   std::printf("\n== Audio DSP: real-time factor on one core (CPU time / audio time) ==\n");
   std::printf("  %-34s %12s %12s\n", "stage", "rtf cpu", "rtf wall");
 
@@ -78,18 +79,22 @@ nlohmann::json run_audio_dsp(const Settings& settings) {
       opt.frame_ms = frame_ms;
       vita::audio::VoiceActivityDetector vad(rate, opt);
       std::vector<vita::audio::VadEvent> events;
-      for (std::size_t i = 0; i < x.size(); i += 320) vad.process(x.data() + i, std::min<std::size_t>(320, x.size() - i), nullptr, events);
+      for (std::size_t i = 0; i < x.size(); i += 320)
+        vad.process(x.data() + i, std::min<std::size_t>(320, x.size() - i), nullptr, events);
       vad.finish(events);
       events_seen = events.size();
     });
     std::printf("  vad 16 kHz, %2d ms frames            %12.5f %12.5f   (%zu events)\n", frame_ms, rtf.cpu, rtf.wall,
                 events_seen);
-    out["vad"].push_back({{"rate", rate}, {"frame_ms", frame_ms}, {"rtf_cpu", rtf.cpu}, {"rtf_wall", rtf.wall},
+    out["vad"].push_back({{"rate", rate},
+                          {"frame_ms", frame_ms},
+                          {"rtf_cpu", rtf.cpu},
+                          {"rtf_wall", rtf.wall},
                           {"events", events_seen}});
   }
 
-  for (const auto& [in_rate, out_rate] : {std::pair{44100, 16000}, std::pair{48000, 16000}, std::pair{16000, 48000},
-                                          std::pair{22050, 16000}}) {
+  for (const auto& [in_rate, out_rate] :
+       {std::pair{44100, 16000}, std::pair{48000, 16000}, std::pair{16000, 48000}, std::pair{22050, 16000}}) {
     const auto x = speechlike(in_rate, seconds);
     std::size_t produced = 0;
     const auto rtf = measure(seconds, repeats, [&] {
@@ -104,8 +109,11 @@ nlohmann::json run_audio_dsp(const Settings& settings) {
     char label[64];
     std::snprintf(label, sizeof label, "resample %d -> %d Hz", in_rate, out_rate);
     std::printf("  %-34s %12.5f %12.5f\n", label, rtf.cpu, rtf.wall);
-    out["resampler"].push_back({{"in_rate", in_rate}, {"out_rate", out_rate}, {"rtf_cpu", rtf.cpu},
-                                {"rtf_wall", rtf.wall}, {"frames_out", produced}});
+    out["resampler"].push_back({{"in_rate", in_rate},
+                                {"out_rate", out_rate},
+                                {"rtf_cpu", rtf.cpu},
+                                {"rtf_wall", rtf.wall},
+                                {"frames_out", produced}});
   }
 
   // detector.speech_features' work per chunk: (resampling,) the 25 LLDs per 10 ms frame, the
@@ -145,8 +153,11 @@ nlohmann::json run_audio_dsp(const Settings& settings) {
     char label[64];
     std::snprintf(label, sizeof label, "speech features %d Hz in", in_rate);
     std::printf("  %-34s %12.5f %12.5f   (%zu frames, %zu voiced)\n", label, rtf.cpu, rtf.wall, frames_out, voiced);
-    out["speech_features"].push_back({{"in_rate", in_rate}, {"rtf_cpu", rtf.cpu}, {"rtf_wall", rtf.wall},
-                                      {"frames", frames_out}, {"voiced_frames", voiced}});
+    out["speech_features"].push_back({{"in_rate", in_rate},
+                                      {"rtf_cpu", rtf.cpu},
+                                      {"rtf_wall", rtf.wall},
+                                      {"frames", frames_out},
+                                      {"voiced_frames", voiced}});
   }
   return out;
 }

@@ -100,9 +100,15 @@ nlohmann::json run_stt(const Settings& settings) {
   std::printf("  rtf cpu (decoder thread CPU / speech decoded)   %.3f\n", rtf_cpu);
   std::printf("  rtf wall (decoder wall time / speech decoded)   %.3f\n", rtf_decode_wall);
   std::printf("  whole run wall / file duration (file read at full speed) %.3f\n", rtf_run);
-  return {{"answers", lines.size()},      {"file_s", file_s},        {"speech_decoded_s", audio_s},
-          {"finals", finals},             {"words", words},          {"rtf_cpu", rtf_cpu},
-          {"rtf_decode_wall", rtf_decode_wall}, {"run_wall_over_file", rtf_run}, {"foreign_load", load.finish()}};
+  return {{"answers", lines.size()},
+          {"file_s", file_s},
+          {"speech_decoded_s", audio_s},
+          {"finals", finals},
+          {"words", words},
+          {"rtf_cpu", rtf_cpu},
+          {"rtf_decode_wall", rtf_decode_wall},
+          {"run_wall_over_file", rtf_run},
+          {"foreign_load", load.finish()}};
 }
 
 }  // namespace vita_bench

@@ -47,7 +47,8 @@ std::string tts_pipeline(const fs::path& dir, const std::string& voice, int repe
 nlohmann::json run_tts(const Settings& settings) {
   const int repeats = settings.quick ? 1 : 3;
   nlohmann::json out = nlohmann::json::array();
-  std::printf("\n== actuator.tts_flite: first audio and real-time factor (%zu lines x %d) ==\n", kLines.size(), repeats);
+  std::printf("\n== actuator.tts_flite: first audio and real-time factor (%zu lines x %d) ==\n", kLines.size(),
+              repeats);
   std::printf("  %-6s %28s %28s\n", "voice", "first audio ms p50 / p90", "rtf (wall) p50 / p90");
   for (const std::string voice : {"slt", "rms", "awb", "kal"}) {
     ScratchDir dir;

@@ -155,8 +155,7 @@ RawRun run_raw(const Case& c, bool zero_copy, const Turn& turn, const fs::path& 
   });
   sender.join();
   receiver.join();
-  if (send_us.size() > static_cast<std::size_t>(c.warmup))
-    send_us.erase(send_us.begin(), send_us.begin() + c.warmup);
+  if (send_us.size() > static_cast<std::size_t>(c.warmup)) send_us.erase(send_us.begin(), send_us.begin() + c.warmup);
   return {std::move(latencies), std::move(send_us)};
 }
 
@@ -176,8 +175,8 @@ BusRun run_bus(const Case& c, const Settings& settings, const Turn& turn, const 
          << "plugin = \"bench.source\"\nparams = { rate_hz = " << c.rate_hz << ", jitter = " << kJitter
          << ", payload_bytes = " << c.bytes << ", schedule_start_ns = " << turn.start_ns
          << ", schedule_senders = " << kModes << ", schedule_sender = " << turn.sender
-         << ", schedule_seed = " << turn.seed
-         << ", publish_times_file = \"" << times.string() << "\" }\n\n[[node]]\nid = \"sink\"\nplugin = \"bench.sink\"\nparams = { warmup = " << c.warmup
+         << ", schedule_seed = " << turn.seed << ", publish_times_file = \"" << times.string()
+         << "\" }\n\n[[node]]\nid = \"sink\"\nplugin = \"bench.sink\"\nparams = { warmup = " << c.warmup
          << ", count = " << c.samples << ", out_file = \"" << out.string()
          << "\" }\ninputs = { in = { from = \"src/out\", queue = 16 } }\n";
   }
@@ -185,8 +184,8 @@ BusRun run_bus(const Case& c, const Settings& settings, const Turn& turn, const 
   runtime->start();
   const auto outcome = runtime->wait();
   if (outcome != vita::core::RunOutcome::stop_requested)
-    throw std::runtime_error(std::string("bus run ended with ") + std::string(vita::core::to_string(outcome)) +
-                             ": " + runtime->stop_reason());
+    throw std::runtime_error(std::string("bus run ended with ") + std::string(vita::core::to_string(outcome)) + ": " +
+                             runtime->stop_reason());
   BusRun r;
   for (const auto& s : runtime->input_stats()) r.dropped += s.dropped;
   r.latencies = read_sink(out).latencies_us;
@@ -322,9 +321,7 @@ nlohmann::json run_bus_latency(const Settings& settings) {
       // rest. Each round draws a new timeline.
       const std::int64_t start_ns = vita::steady_now_ns() + std::chrono::nanoseconds(kRoundLead).count();
       const auto seed = static_cast<std::uint64_t>(round + 1);
-      auto raw = std::async(std::launch::async, [&] {
-        return run_raw(c, false, {start_ns, 0, seed}, scratch.path());
-      });
+      auto raw = std::async(std::launch::async, [&] { return run_raw(c, false, {start_ns, 0, seed}, scratch.path()); });
       auto raw_zero_copy = std::async(std::launch::async, [&] {
         return run_raw(c, true, {start_ns, 1, seed}, scratch.path());
       });
@@ -359,10 +356,9 @@ nlohmann::json run_bus_latency(const Settings& settings) {
     const double x50 = stats[Mode::bus].p50 / stats[Mode::raw].p50;
     const double x99 = stats[Mode::bus].p99 / stats[Mode::raw].p99;
     std::printf("%-4s %-7s %-7s %6.0f | %9.1f %9.1f %7.1f | %9.1f %9.1f | %9.1f %9.1f | %6.2fx %6.2fx\n",
-                c.one_cpu ? "1" : "all", c.transport.c_str(), size_label(c.bytes).c_str(), c.rate_hz, stats[Mode::bus].p50,
-                stats[Mode::bus].p99, publish.p50,
-                stats[Mode::raw].p50, stats[Mode::raw].p99, stats[Mode::raw_zero_copy].p50,
-                stats[Mode::raw_zero_copy].p99, x50, x99);
+                c.one_cpu ? "1" : "all", c.transport.c_str(), size_label(c.bytes).c_str(), c.rate_hz,
+                stats[Mode::bus].p50, stats[Mode::bus].p99, publish.p50, stats[Mode::raw].p50, stats[Mode::raw].p99,
+                stats[Mode::raw_zero_copy].p50, stats[Mode::raw_zero_copy].p99, x50, x99);
     std::fflush(stdout);
 
     nlohmann::json entry = {{"cpus", c.one_cpu ? "one" : "all"},
@@ -394,10 +390,11 @@ nlohmann::json run_bus_latency(const Settings& settings) {
         std::snprintf(text, sizeof text, "%.2f (%.2f..%.2f)", v[v.size() / 2], v.front(), v.back());
         return std::string(text);
       };
-      std::printf("%-30s per round (%zu), median (range): x p50 %s, x p99 %s; pooled, 95%% interval over rounds: x p50 "
-                  "%.2f..%.2f, x p99 %.2f..%.2f\n",
-                  "", round_ratio_p50.size(), spread(round_ratio_p50).c_str(), spread(round_ratio_p99).c_str(),
-                  interval50.first, interval50.second, interval99.first, interval99.second);
+      std::printf(
+          "%-30s per round (%zu), median (range): x p50 %s, x p99 %s; pooled, 95%% interval over rounds: x p50 "
+          "%.2f..%.2f, x p99 %.2f..%.2f\n",
+          "", round_ratio_p50.size(), spread(round_ratio_p50).c_str(), spread(round_ratio_p99).c_str(),
+          interval50.first, interval50.second, interval99.first, interval99.second);
       std::fflush(stdout);
     }
     for (auto& [m, s] : stats) entry[mode_name(m)] = to_json(s);

@@ -52,8 +52,8 @@ double ms(std::int64_t ns) { return static_cast<double>(ns) / 1e6; }
 nlohmann::json spawn_child(const Settings& settings, const fs::path& pipeline, const fs::path& sink_file,
                            const fs::path& result_file) {
   const std::int64_t spawned = vita::steady_now_ns();
-  std::vector<std::string> args{settings.self_exe.string(), "--cold-child", pipeline.string(), sink_file.string(),
-                                result_file.string(), std::to_string(spawned)};
+  std::vector<std::string> args{settings.self_exe.string(), "--cold-child",       pipeline.string(),
+                                sink_file.string(),         result_file.string(), std::to_string(spawned)};
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
@@ -113,7 +113,7 @@ nlohmann::json run_cold_start(const Settings& settings) {
   const int reps = settings.quick ? 3 : 15;
   std::printf("\n== 3. Cold start, 10 nodes from 10 plugin libraries, %d fresh processes (milliseconds) ==\n", reps);
   std::fflush(stdout);
-  const std::vector<std::string> phases{"exec_to_load_ms",  "load_pipeline_ms",          "validate_ms",
+  const std::vector<std::string> phases{"exec_to_load_ms",  "load_pipeline_ms", "validate_ms",
                                         "runtime_start_ms", "first_message_ms", "exec_to_first_message_ms",
                                         "stop_ms"};
   std::map<std::string, std::vector<double>> values;
@@ -138,8 +138,8 @@ nlohmann::json run_cold_start(const Settings& settings) {
   }
   std::printf("  first_message_ms: before load_pipeline() -> sink receives the first message (the goal)\n");
   std::fflush(stdout);
-  return {{"repetitions", reps}, {"nodes", 10}, {"plugin_libraries", 10}, {"transport", "inproc"},
-          {"summary", summary}, {"runs", runs}};
+  return {{"repetitions", reps},   {"nodes", 10},        {"plugin_libraries", 10},
+          {"transport", "inproc"}, {"summary", summary}, {"runs", runs}};
 }
 
 }  // namespace vita_bench

@@ -8,10 +8,10 @@
 #include <atomic>
 #include <cmath>
 #include <fstream>
+#include <iterator>
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
-#include <iterator>
 #include <thread>
 
 #include <vita/message.hpp>
@@ -45,8 +45,9 @@ Stats summarize(std::vector<double>& values) {
 
 nlohmann::json to_json(const Stats& s) {
   auto r = [](double v) { return std::round(v * 10.0) / 10.0; };
-  return {{"n", s.n},         {"p50_us", r(s.p50)}, {"p90_us", r(s.p90)}, {"p99_us", r(s.p99)},
-          {"p99_9_us", r(s.p999)}, {"min_us", r(s.min)}, {"max_us", r(s.max)}, {"mean_us", r(s.mean)}};
+  return {{"n", s.n},           {"p50_us", r(s.p50)},    {"p90_us", r(s.p90)},
+          {"p99_us", r(s.p99)}, {"p99_9_us", r(s.p999)}, {"min_us", r(s.min)},
+          {"max_us", r(s.max)}, {"mean_us", r(s.mean)}};
 }
 
 ScratchDir::ScratchDir() {

@@ -31,11 +31,11 @@ struct GemmShape {
 // matmul_bias as the networks call it: SSD's first convolution (3x3 patches, K = 27), its
 // pointwise layers at each map size, an extra 3x3 layer, and the expression net's 1x1s.
 constexpr GemmShape kGemmShapes[] = {
-    {"ssd conv0 (3x3 patches)", 256 * 256, 27, 32}, {"ssd pair 1 pointwise", 256 * 256, 32, 64},
-    {"ssd pair 3 pointwise", 128 * 128, 128, 128},  {"ssd pair 5 pointwise", 64 * 64, 256, 256},
-    {"ssd pair 7 pointwise", 32 * 32, 512, 512},    {"ssd pair 13 pointwise", 16 * 16, 1024, 1024},
+    {"ssd conv0 (3x3 patches)", 256 * 256, 27, 32},  {"ssd pair 1 pointwise", 256 * 256, 32, 64},
+    {"ssd pair 3 pointwise", 128 * 128, 128, 128},   {"ssd pair 5 pointwise", 64 * 64, 256, 256},
+    {"ssd pair 7 pointwise", 32 * 32, 512, 512},     {"ssd pair 13 pointwise", 16 * 16, 1024, 1024},
     {"ssd extra 1 (3x3 patches)", 8 * 8, 2304, 512}, {"expression block 1", 56 * 56, 32, 32},
-    {"expression block 3", 14 * 14, 128, 128},      {"expression block 4", 7 * 7, 256, 256},
+    {"expression block 3", 14 * 14, 128, 128},       {"expression block 4", 7 * 7, 256, 256},
 };
 
 struct DepthwiseShape {
@@ -43,8 +43,8 @@ struct DepthwiseShape {
   int side, c, stride;
 };
 constexpr DepthwiseShape kDepthwiseShapes[] = {
-    {"ssd pair 1", 256, 32, 1}, {"ssd pair 2", 256, 64, 2},  {"ssd pair 3", 128, 128, 1},
-    {"ssd pair 5", 64, 256, 1}, {"ssd pair 7", 32, 512, 1},  {"ssd pair 13", 16, 1024, 1},
+    {"ssd pair 1", 256, 32, 1},        {"ssd pair 2", 256, 64, 2},        {"ssd pair 3", 128, 128, 1},
+    {"ssd pair 5", 64, 256, 1},        {"ssd pair 7", 32, 512, 1},        {"ssd pair 13", 16, 1024, 1},
     {"expression block 1", 56, 32, 1}, {"expression block 2", 56, 32, 2}, {"expression block 4", 7, 256, 1},
 };
 
@@ -74,7 +74,8 @@ double median_cpu_us(Call&& call, double budget_us, int min_runs) {
 vita::face_net::RgbImage demo_photo(const fs::path& face_api_dir) {
   const auto file = face_api_dir / "demo" / "sample1.jpg";
   const cv::Mat bgr = cv::imread(file.string(), cv::IMREAD_COLOR);
-  if (bgr.empty()) throw std::runtime_error(file.string() + ": cannot read (run npm ci in plugins/detector/face_expression)");
+  if (bgr.empty())
+    throw std::runtime_error(file.string() + ": cannot read (run npm ci in plugins/detector/face_expression)");
   cv::Mat rgb;
   cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
   vita::face_net::RgbImage im;
@@ -96,7 +97,8 @@ nlohmann::json run_conv_kernels(const Settings& settings) {
   const int min_runs = settings.quick ? 1 : 5;
   std::printf("\n== Convolution kernels (one thread, thread CPU time, median) ==\n");
   std::printf("  detected: %s; in use outside this section: %s\n",
-              vita::face_net::kernels::isa_name(vita::face_net::kernels::detected_isa()), vita::face_net::kernels::isa_name(chosen));
+              vita::face_net::kernels::isa_name(vita::face_net::kernels::detected_isa()),
+              vita::face_net::kernels::isa_name(chosen));
   nlohmann::json out = {{"detected_isa", vita::face_net::kernels::isa_name(vita::face_net::kernels::detected_isa())},
                         {"active_isa", vita::face_net::kernels::isa_name(chosen)}};
   std::mt19937 rng(5);
@@ -115,8 +117,9 @@ nlohmann::json run_conv_kernels(const Settings& settings) {
     nlohmann::json row = {{"layer", s.layer}, {"pixels", s.pixels}, {"k", s.k}, {"cout", s.cout}};
     for (Isa isa : isas) {
       vita::face_net::kernels::set_active_isa(isa);
-      const double us = median_cpu_us(
-          [&] { vita::face_net::matmul_bias(a.data(), s.pixels, s.k, weights, bias, result.data()); }, budget_us, min_runs);
+      const double us =
+          median_cpu_us([&] { vita::face_net::matmul_bias(a.data(), s.pixels, s.k, weights, bias, result.data()); },
+                        budget_us, min_runs);
       std::printf(" %12.3f %6.1f", us / 1e3, macs / us / 1e3);
       row[vita::face_net::kernels::isa_name(isa)] = {{"cpu_ms", us / 1e3}, {"gmac_per_s", macs / us / 1e3}};
     }

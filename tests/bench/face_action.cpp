@@ -29,7 +29,8 @@ constexpr Box kBoxes[] = {{1476, 199, 203, 241}, {414, 355, 177, 240}, {838, 421
 nlohmann::json run_face_action(const Settings& settings) {
   const fs::path photo_file = fs::path(VITA_FACE_API_DIR) / "demo" / "sample1.jpg";
   const cv::Mat photo = cv::imread(photo_file.string(), cv::IMREAD_COLOR);
-  if (photo.empty()) throw std::runtime_error(photo_file.string() + ": cannot read (npm ci in plugins/detector/face_expression)");
+  if (photo.empty())
+    throw std::runtime_error(photo_file.string() + ": cannot read (npm ci in plugins/detector/face_expression)");
   auto& predictor = face_action_test::shape_predictor();
 
   // 640x480 frames, each around one face, and that face's box inside the frame.
@@ -84,7 +85,9 @@ nlohmann::json run_face_action(const Settings& settings) {
   node->start(ctx);
   std::vector<vita::Message> messages;
   for (int i = 0; i < span_frames + runs; ++i)
-    messages.push_back(face_action_test::landmark_features(landmarks[static_cast<std::size_t>(i) % landmarks.size()], i / kFps).to_message());
+    messages.push_back(
+        face_action_test::landmark_features(landmarks[static_cast<std::size_t>(i) % landmarks.size()], i / kFps)
+            .to_message());
   std::vector<double> node_us;
   for (int i = 0; i < span_frames + runs; ++i) {
     const auto t0 = std::chrono::steady_clock::now();
@@ -104,15 +107,12 @@ nlohmann::json run_face_action(const Settings& settings) {
   row("estimator, during the neutral span (medians)", span);
   row("estimator, after the neutral span", after);
   row("plugin on_message (landmarks msg -> 35 features)", plugin);
-  std::printf("  %d frames after a %d-frame neutral span; faces of %d-%d px in 640x480 frames\n", runs, span_frames, 177,
-              203);
+  std::printf("  %d frames after a %d-frame neutral span; faces of %d-%d px in 640x480 frames\n", runs, span_frames,
+              177, 203);
   std::fflush(stdout);
-  return {{"frame", {{"width", 640}, {"height", 480}}},
-          {"runs", runs},
-          {"neutral_span_frames", span_frames},
-          {"landmarks_dlib", to_json(lm)},
-          {"estimator_during_span", to_json(span)},
-          {"estimator_after_span", to_json(after)},
+  return {{"frame", {{"width", 640}, {"height", 480}}}, {"runs", runs},
+          {"neutral_span_frames", span_frames},         {"landmarks_dlib", to_json(lm)},
+          {"estimator_during_span", to_json(span)},     {"estimator_after_span", to_json(after)},
           {"plugin_on_message", to_json(plugin)}};
 }
 

@@ -34,7 +34,8 @@ std::vector<cv::Mat> load_frames(const fs::path& face_api_dir) {
   for (const Scene& s : kScenes) {
     const auto file = face_api_dir / "demo" / ("sample" + std::to_string(s.sample) + ".jpg");
     const cv::Mat photo = cv::imread(file.string(), cv::IMREAD_COLOR);
-    if (photo.empty()) throw std::runtime_error(file.string() + ": cannot read (run npm ci in plugins/detector/face_expression)");
+    if (photo.empty())
+      throw std::runtime_error(file.string() + ": cannot read (run npm ci in plugins/detector/face_expression)");
     const cv::Rect region = cv::Rect(s.cx - 480, s.cy - 360, 960, 720) & cv::Rect(0, 0, photo.cols, photo.rows);
     cv::Mat frame;
     cv::resize(photo(region), frame, cv::Size(640, 480), 0, 0, cv::INTER_AREA);
@@ -85,7 +86,8 @@ nlohmann::json run_face_chain(const Settings& settings) {
   std::printf("\n== Face chain per 640x480 frame (one thread) ==\n");
   std::fflush(stdout);
   volatile double sink = 0;
-  for (int i = 0; i < warmup; ++i) sink = sink + static_cast<double>(chain.run(messages[static_cast<std::size_t>(i) % messages.size()]).size());
+  for (int i = 0; i < warmup; ++i)
+    sink = sink + static_cast<double>(chain.run(messages[static_cast<std::size_t>(i) % messages.size()]).size());
 
   std::vector<double> detect_w, detect_c, region_w, region_c, marks_w, marks_c, expr_w, expr_c, chain_w, chain_c;
   vita::vision::FaceDetector& detector = chain.detector();
@@ -95,7 +97,8 @@ nlohmann::json run_face_chain(const Settings& settings) {
     timed(detect_w, detect_c, [&] { sink = sink + static_cast<double>(detector.detect(messages[k]).size()); });
     // detector.face with search_margin = 0.5: the box grown by half its size on every side.
     const cv::Rect region(cv::Rect2d(b.x - b.width / 2, b.y - b.height / 2, 2 * b.width, 2 * b.height));
-    timed(region_w, region_c, [&] { sink = sink + static_cast<double>(detector.detect_in(messages[k], region).size()); });
+    timed(region_w, region_c,
+          [&] { sink = sink + static_cast<double>(detector.detect_in(messages[k], region).size()); });
     timed(marks_w, marks_c, [&] {
       const auto p = chain.landmarks(grays[k], b);
       sink = sink + vita::vision::estimate_head_pose(p, grays[k].size()).ry;
@@ -143,7 +146,8 @@ nlohmann::json run_face_chain(const Settings& settings) {
   std::vector<cv::Rect2d> tiny_boxes;
   for (std::size_t k = 0; k < messages.size(); ++k) {
     const auto found = tiny_chain.detect(messages[k]);
-    if (found.empty()) throw std::runtime_error("face chain benchmark: the tiny face detector found no face in a frame");
+    if (found.empty())
+      throw std::runtime_error("face chain benchmark: the tiny face detector found no face in a frame");
     vita::vision::CoacheeTracker pick;
     tiny_boxes.push_back(found[*pick.update(found, grays[k].size())].box);
   }
@@ -154,12 +158,15 @@ nlohmann::json run_face_chain(const Settings& settings) {
   vita::vision::DetectorOptions single_scan = tiny_options.detector;
   single_scan.tiny_close_input_size = 0;
   vita::vision::FaceDetector tiny_single(single_scan);
-  for (int i = 0; i < warmup; ++i) sink = sink + static_cast<double>(tiny_chain.run(messages[static_cast<std::size_t>(i) % messages.size()]).size());
+  for (int i = 0; i < warmup; ++i)
+    sink = sink + static_cast<double>(tiny_chain.run(messages[static_cast<std::size_t>(i) % messages.size()]).size());
   for (int i = 0; i < runs; ++i) {
     const std::size_t k = static_cast<std::size_t>(i) % frames.size();
     const cv::Rect2d& b = tiny_boxes[k];
-    timed(tiny_detect_w, tiny_detect_c, [&] { sink = sink + static_cast<double>(tiny_detector.detect(messages[k]).size()); });
-    timed(tiny_single_w, tiny_single_c, [&] { sink = sink + static_cast<double>(tiny_single.detect(messages[k]).size()); });
+    timed(tiny_detect_w, tiny_detect_c,
+          [&] { sink = sink + static_cast<double>(tiny_detector.detect(messages[k]).size()); });
+    timed(tiny_single_w, tiny_single_c,
+          [&] { sink = sink + static_cast<double>(tiny_single.detect(messages[k]).size()); });
     const cv::Rect region(cv::Rect2d(b.x - b.width / 2, b.y - b.height / 2, 2 * b.width, 2 * b.height));
     timed(tiny_region_w, tiny_region_c,
           [&] { sink = sink + static_cast<double>(tiny_detector.detect_around(messages[k], region).size()); });
@@ -204,15 +211,18 @@ nlohmann::json run_face_chain(const Settings& settings) {
   const double ssd_fps_wall = 1e6 / ssd_chain_row.wall.mean, ssd_fps_cpu = 1e6 / ssd_chain_row.cpu.mean;
   const Row& tiny_chain_row = row("tiny_whole_chain");
   const double tiny_fps_wall = 1e6 / tiny_chain_row.wall.mean, tiny_fps_cpu = 1e6 / tiny_chain_row.cpu.mean;
-  std::printf("  whole chain: %.1f frames/s from the mean wall time, %.1f per second of CPU (goal: 15); "
-              "coachee measured in %zu of %d frames\n",
-              fps_wall, fps_cpu, coachee_frames, runs);
-  std::printf("  whole chain with SSD: %.2f frames/s from the mean wall time, %.2f per second of CPU; "
-              "coachee measured in %zu of %d frames\n",
-              ssd_fps_wall, ssd_fps_cpu, ssd_coachee_frames, ssd_runs);
-  std::printf("  whole chain with tiny face (the default): %.1f frames/s from the mean wall time, %.1f per second of "
-              "CPU (goal: 15); coachee measured in %zu of %d frames\n",
-              tiny_fps_wall, tiny_fps_cpu, tiny_coachee_frames, runs);
+  std::printf(
+      "  whole chain: %.1f frames/s from the mean wall time, %.1f per second of CPU (goal: 15); "
+      "coachee measured in %zu of %d frames\n",
+      fps_wall, fps_cpu, coachee_frames, runs);
+  std::printf(
+      "  whole chain with SSD: %.2f frames/s from the mean wall time, %.2f per second of CPU; "
+      "coachee measured in %zu of %d frames\n",
+      ssd_fps_wall, ssd_fps_cpu, ssd_coachee_frames, ssd_runs);
+  std::printf(
+      "  whole chain with tiny face (the default): %.1f frames/s from the mean wall time, %.1f per second of "
+      "CPU (goal: 15); coachee measured in %zu of %d frames\n",
+      tiny_fps_wall, tiny_fps_cpu, tiny_coachee_frames, runs);
   // Ratios within this run, which a busy machine slows alike.
   std::printf("  whole chain, mean CPU time over the tiny face chain's: HOG %.2f, SSD %.2f\n",
               hog_chain.cpu.mean / tiny_chain_row.cpu.mean, ssd_chain_row.cpu.mean / tiny_chain_row.cpu.mean);

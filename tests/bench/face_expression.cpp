@@ -27,7 +27,8 @@ constexpr Box kBoxes[] = {{1476, 199, 203, 241}, {414, 355, 177, 240}, {838, 421
 std::vector<vita::face_net::RgbImage> load_crops(const fs::path& face_api_dir) {
   const auto file = face_api_dir / "demo" / "sample1.jpg";
   const cv::Mat bgr = cv::imread(file.string(), cv::IMREAD_COLOR);
-  if (bgr.empty()) throw std::runtime_error(file.string() + ": cannot read (run npm ci in plugins/detector/face_expression)");
+  if (bgr.empty())
+    throw std::runtime_error(file.string() + ": cannot read (run npm ci in plugins/detector/face_expression)");
   std::vector<vita::face_net::RgbImage> crops;
   for (const Box& b : kBoxes) {
     cv::Mat rgb;

@@ -1,9 +1,11 @@
 // vita_bench: latency of the bus against raw ZeroMQ, behaviour-tree tick lateness under
 // load, cold start, face expression inference, facial action features, the per-turn cost of the policy (policy.dqn
-// decide), of line generation (language.template) and of the safety screen on a pasted megabyte (moderation.local), and the real-time factors of the audio
-// stages (VAD, resampler, flite). Prints tables and writes every figure to a JSON file.
+// decide), of line generation (language.template) and of the safety screen on a pasted megabyte (moderation.local), and
+// the real-time factors of the audio stages (VAD, resampler, flite). Prints tables and writes every figure to a JSON
+// file.
 //
-//   vita_bench [--quick] [--out FILE] [--only bus,tree,cold,face,vision,kernels,action,policy,language,moderation,audio,tts,stt,turn] [--plugins DIR]
+//   vita_bench [--quick] [--out FILE] [--only
+//   bus,tree,cold,face,vision,kernels,action,policy,language,moderation,audio,tts,stt,turn] [--plugins DIR]
 #include "bench.hpp"
 #include "node_bench.hpp"
 
@@ -32,7 +34,8 @@ void usage(std::FILE* to) {
                "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--transports LIST] [--plugins DIR]\n"
                "  --quick        short run (smoke test; figures are not meaningful)\n"
                "  --out FILE     where to write the JSON results (default bench.json)\n"
-               "  --only LIST    comma-separated subset of: bus,tree,cold,face,vision,kernels,action,policy,language,moderation,audio,tts,stt,turn (default all)\n"
+               "  --only LIST    comma-separated subset of: "
+               "bus,tree,cold,face,vision,kernels,action,policy,language,moderation,audio,tts,stt,turn (default all)\n"
                "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
                "  --bus-samples N    bus benchmark: 64 B samples per mode and round (default 350)\n"
                "  --bus-rounds N     bus benchmark: rounds per case (default 60)\n"
@@ -91,9 +94,9 @@ json evaluate_goals(const json& results) {
   if (results.contains("bus")) {
     for (const auto& c : results["bus"]) {
       const auto bytes = c["payload_bytes"].get<long long>();
-      const std::string label = "bus/raw " + std::string(c["cpus"] == "one" ? "1cpu " : "") +
-                                c["transport"].get<std::string>() + " " +
-                                (bytes >= (1 << 20) ? std::to_string(bytes >> 20) + " MiB" : std::to_string(bytes) + " B");
+      const std::string label =
+          "bus/raw " + std::string(c["cpus"] == "one" ? "1cpu " : "") + c["transport"].get<std::string>() + " " +
+          (bytes >= (1 << 20) ? std::to_string(bytes >> 20) + " MiB" : std::to_string(bytes) + " B");
       for (const char* q : {"p50", "p99"}) {
         const std::string key = std::string("ratio_bus_raw_") + q;
         const double x = c[key].get<double>();
@@ -144,7 +147,8 @@ json evaluate_goals(const json& results) {
   if (results.contains("tts")) {
     for (const auto& v : results["tts"]) {
       const double rtf = v["rtf_wall"]["p50"].get<double>();
-      goals.push_back(goal("tts_flite " + v["voice"].get<std::string>() + " real-time factor, median", "< 1", rtf, rtf < 1.0));
+      goals.push_back(
+          goal("tts_flite " + v["voice"].get<std::string>() + " real-time factor, median", "< 1", rtf, rtf < 1.0));
     }
   }
   if (results.contains("stt")) {
@@ -157,12 +161,12 @@ json evaluate_goals(const json& results) {
       return stats.is_object() && stats.contains(key) ? stats[key].get<double>() : 1e9;
     };
     const double beyond = p(t["offline"]["stages"].value("beyond_threshold_ms", nlohmann::json()), "p50");
-    goals.push_back(goal("offline turn latency beyond the silence threshold, median (ms)", "< 300 ms", beyond,
-                         beyond < 300.0));
+    goals.push_back(
+        goal("offline turn latency beyond the silence threshold, median (ms)", "< 300 ms", beyond, beyond < 300.0));
     const double first =
         p(t["streaming"]["stages"].value("first_audio_after_first_sentence_ms", nlohmann::json()), "p50");
-    goals.push_back(goal("streamed reply: first audio after the first sentence, median (ms)", "< 150 ms", first,
-                         first < 150.0));
+    goals.push_back(
+        goal("streamed reply: first audio after the first sentence, median (ms)", "< 150 ms", first, first < 150.0));
     const double stop = p(t["barge_in"].value("onset_to_stop_ms", nlohmann::json()), "max");
     goals.push_back(goal("barge-in: speech onset to the robot stopped, worst (ms)", "< 150 ms", stop, stop < 150.0));
   }
@@ -185,7 +189,8 @@ int main(int argc, char** argv) {
   Settings settings;
   settings.plugin_dir = VITA_BENCH_PLUGIN_DIR;
   std::string out = "bench.json";
-  const std::set<std::string> sections{"bus", "tree", "cold", "face", "vision", "kernels", "action", "policy", "language", "moderation", "audio", "tts", "stt", "turn"};
+  const std::set<std::string> sections{"bus",    "tree",     "cold",       "face",  "vision", "kernels", "action",
+                                       "policy", "language", "moderation", "audio", "tts",    "stt",     "turn"};
   std::set<std::string> only = sections;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -233,7 +238,8 @@ int main(int argc, char** argv) {
         n = 0;
       }
       if (n < 1 || n > 1000000) {
-        std::fprintf(stderr, "vita_bench: %s needs a whole number from 1 to 1000000, not '%s'\n", a.c_str(), text.c_str());
+        std::fprintf(stderr, "vita_bench: %s needs a whole number from 1 to 1000000, not '%s'\n", a.c_str(),
+                     text.c_str());
         return 2;
       }
       (a == "--bus-samples" ? settings.bus_samples : settings.bus_rounds) = n;
@@ -268,8 +274,7 @@ int main(int argc, char** argv) {
       results["machine"]["load_during"][key] = load.finish();
       const auto& l = results["machine"]["load_during"][key];
       std::printf("  (meanwhile other processes used %.2f cores on average, steal %.2f, over %.1f s)\n",
-                  l["other_processes_cores"].get<double>(), l["steal_cores"].get<double>(),
-                  l["seconds"].get<double>());
+                  l["other_processes_cores"].get<double>(), l["steal_cores"].get<double>(), l["seconds"].get<double>());
       std::fflush(stdout);
     };
     section("bus", "bus", run_bus_latency);

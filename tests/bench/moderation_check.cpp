@@ -1,8 +1,8 @@
 // moderation.local's `check` on long texts, the real plugin with its built-in rules: what a
 // coachee who pastes a long text into a typed session costs the screen. The tree waits 5 s for
 // the check, so the cost must stay linear in the length with a small constant.
-#include "node_bench.hpp"
 #include "../plugin/test_helpers.hpp"
+#include "node_bench.hpp"
 
 #include <vita/vita.hpp>
 

@@ -13,8 +13,8 @@ std::shared_ptr<vita::Node> configured_node(const std::string& plugin, const nlo
 }
 
 void print_stats_row(const char* what, const nlohmann::json& stats) {
-  std::printf("  %-58s %6zu %10.1f %10.1f %10.1f\n", what, stats["n"].get<std::size_t>(),
-              stats["p50_us"].get<double>(), stats["p99_us"].get<double>(), stats["max_us"].get<double>());
+  std::printf("  %-58s %6zu %10.1f %10.1f %10.1f\n", what, stats["n"].get<std::size_t>(), stats["p50_us"].get<double>(),
+              stats["p99_us"].get<double>(), stats["max_us"].get<double>());
 }
 
 }  // namespace vita_bench

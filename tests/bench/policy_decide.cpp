@@ -4,11 +4,11 @@
 // sends, in the order of whole weekly sessions. The bus is left out (bus_latency measures
 // it). A breakdown of the adaptive turn into its parts uses the vita_dqn library the plugin
 // is built on, with the same calls the plugin makes.
-#include "node_bench.hpp"
 #include "../plugin/test_helpers.hpp"
+#include "node_bench.hpp"
 
-#include <vita_dqn/model_file.hpp>
 #include <vita/vita.hpp>
+#include <vita_dqn/model_file.hpp>
 
 #include <cstdio>
 #include <random>
@@ -55,9 +55,8 @@ double reward_of(const Turn& t) { return 20.0 * std::min(t.speech_s, 30.0) / 30.
 vita::Message decide_request(const std::string& coachee, int week, int turn, const std::vector<double>& state,
                              const json& reward, bool end) {
   vita::msg::Record r;
-  r.fields = {{"coachee", coachee}, {"week", week},  {"turn", turn},
-              {"state", state},     {"reward", reward},
-              {"forced", nullptr},  {"end", end}};
+  r.fields = {{"coachee", coachee}, {"week", week},      {"turn", turn}, {"state", state},
+              {"reward", reward},   {"forced", nullptr}, {"end", end}};
   return r.to_message();
 }
 
@@ -86,8 +85,8 @@ json run_policy_decide(const Settings& settings) {
               static_cast<double>(fs::file_size(generic)) / 1024.0, models.string().c_str());
   std::printf("  %-58s %6s %10s %10s %10s\n", "", "n", "p50 us", "p99 us", "max us");
 
-  auto adaptive = configured_node("policy.dqn",
-                                  {{"mode", "adaptive"}, {"model", generic.string()}, {"coachee_models", models.string()}});
+  auto adaptive = configured_node(
+      "policy.dqn", {{"mode", "adaptive"}, {"model", generic.string()}, {"coachee_models", models.string()}});
   vita::testing::RecordingContext ctx;
   std::mt19937_64 rng(11);
   std::vector<double> learned, first, end;
@@ -103,7 +102,8 @@ json run_policy_decide(const Settings& settings) {
         const auto t0 = Clock::now();
         const auto reply = adaptive->on_request(ctx, "decide", req);
         const double us = us_since(t0);
-        if (reply.type != vita::msg::DialogueAction::type_name) throw std::runtime_error("decide replied " + reply.type);
+        if (reply.type != vita::msg::DialogueAction::type_name)
+          throw std::runtime_error("decide replied " + reply.type);
         (t == 0 ? first : last ? end : learned).push_back(us);
       }
     }

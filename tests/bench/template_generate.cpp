@@ -1,8 +1,8 @@
 // Line generation per turn by language.template, the real plugin with the shipped exercise
 // files and its bundled AFINN-165 lexicon: `generate` as the session tree calls it, one
 // weekly session after another, the dialogue history growing as in a session.
-#include "node_bench.hpp"
 #include "../plugin/test_helpers.hpp"
+#include "node_bench.hpp"
 
 #include <vita/vita.hpp>
 
@@ -41,7 +41,7 @@ const std::vector<std::string> kAnswers = {
 vita::Message generate_request(const std::string& action, const std::string& exercise, const std::string& coachee,
                                int week, int turn, const std::string& text, const json& history) {
   vita::msg::Record r;
-  r.fields = {{"action", action}, {"exercise", exercise}, {"week", week},        {"turn", turn},
+  r.fields = {{"action", action},   {"exercise", exercise}, {"week", week},       {"turn", turn},
               {"coachee", coachee}, {"coachee_text", text}, {"history", history}, {"seed", turn}};
   return r.to_message();
 }
@@ -74,8 +74,8 @@ json run_template_generate(const Settings& settings) {
       for (int t = 0; t < turns; ++t) {
         const std::string& text = kAnswers[answer++ % kAnswers.size()];
         history.push_back({{"role", "coachee"}, {"text", text}});
-        const auto req = generate_request(action, kExercises[static_cast<std::size_t>(week - 1)], coachee, week, t,
-                                          text, history);
+        const auto req =
+            generate_request(action, kExercises[static_cast<std::size_t>(week - 1)], coachee, week, t, text, history);
         const auto t0 = std::chrono::steady_clock::now();
         const auto reply = node->on_request(ctx, "generate", req);
         const double us = us_since(t0);

@@ -33,10 +33,10 @@ nlohmann::json run_tree_lateness(const Settings& settings) {
   for (const auto& run : runs) {
     ScratchDir scratch;
     const long long wait_ms = std::chrono::duration_cast<std::chrono::milliseconds>(run.seconds).count() + 600000;
-    const auto file = scratch.write("tree.toml", pipeline_header("bench-tree", "inproc", settings.plugin_dir,
-                                                                 "tick_hz = " + std::to_string(run.hz)) +
-                                                     "[tree]\nroot = \"main\"\n[tree.nodes.main]\ntype = \"Wait\"\nms = " +
-                                                     std::to_string(wait_ms) + "\n");
+    const auto file = scratch.write(
+        "tree.toml",
+        pipeline_header("bench-tree", "inproc", settings.plugin_dir, "tick_hz = " + std::to_string(run.hz)) +
+            "[tree]\nroot = \"main\"\n[tree.nodes.main]\ntype = \"Wait\"\nms = " + std::to_string(wait_ms) + "\n");
     auto runtime = make_runtime(file);
     std::vector<double> lateness;
     {

@@ -34,7 +34,6 @@ using nlohmann::json;
 constexpr int kTokenMs = 40;           // the streaming stand-in: 25 words per second
 constexpr double kSilenceMs = 1000.0;  // detector.vad's end_of_turn_silence_ms default
 
-
 std::string src(const std::string& rel) { return std::string(VITA_BENCH_SOURCE_DIR) + "/" + rel; }
 
 // Stream time -> the steady time at which the microphone published the chunk holding it: the
@@ -85,8 +84,8 @@ const std::vector<std::string> kAnswers = {
 std::string offline_pipeline(const fs::path& dir, double speedup) {
   std::ostringstream p;
   p << "include = [\"" << src("configs/parts/session-nodes.toml") << "\", \"" << src("configs/parts/session-tree.toml")
-    << "\", \"" << src("configs/language/template.toml") << "\", \"" << src("configs/safety/local.toml")
-    << "\", \"" << src("configs/policies/scripted.toml") << "\"]\n\n"
+    << "\", \"" << src("configs/language/template.toml") << "\", \"" << src("configs/safety/local.toml") << "\", \""
+    << src("configs/policies/scripted.toml") << "\"]\n\n"
     << pipeline_header("bench-turn-offline", "inproc", VITA_PLUGIN_DIR)
     << "[[node]]\nid = \"voice\"\nplugin = \"actuator.tts_flite\"\nparams = { voice = \"slt\" }\n"
        "inputs = { utterance = \"tree/say\" }\n\n"
@@ -100,7 +99,8 @@ std::string offline_pipeline(const fs::path& dir, double speedup) {
        "inputs = { text = \"answers/text\" }\n\n"
     << "[[node]]\nid = \"mic\"\nplugin = \"sensor.simulated_microphone\"\nparams = { rate = 16000, noise_db = -60.0, "
        "speedup = "
-    << speedup << " }\ninputs = { in = { from = \"coachee_voice/audio\", queue = 512, policy = \"block\" } }\n\n"
+    << speedup
+    << " }\ninputs = { in = { from = \"coachee_voice/audio\", queue = 512, policy = \"block\" } }\n\n"
     // The recogniser before the VAD: the two form a cycle, and the recogniser must stop first.
     << "[[node]]\nid = \"stt\"\nplugin = \"detector.stt_pocketsphinx\"\ninputs = { audio = { from = \"mic/audio\", "
        "queue = 4096, policy = \"block\" }, vad = { from = \"coachee/events\", queue = 256, policy = \"block\" } }\n\n"
@@ -149,7 +149,8 @@ json run_offline(const Settings& settings) {
   std::int64_t t_turn_final = 0;  // ... of the turn being ended
   for (std::size_t i = 0; i < records.size(); ++i) {
     const auto& r = records[i];
-    if (r["source"] == "stt/text" && r["body"].value("final", true)) t_last_final = r["t_steady_ns"].get<std::int64_t>();
+    if (r["source"] == "stt/text" && r["body"].value("final", true))
+      t_last_final = r["t_steady_ns"].get<std::int64_t>();
     if (r["source"] != "coachee/end_of_turn" || r["body"]["label"] != "end_of_turn") continue;
     const std::size_t k = turn_index++;
     const auto t_eot = r["t_steady_ns"].get<std::int64_t>();
@@ -173,7 +174,9 @@ json run_offline(const Settings& settings) {
     }
     if (!speech_end || !t_play || k >= turns.size()) continue;
     const json lat = turns[k].value("latency_ms", json::object());
-    auto call = [&](const char* key) { return lat.contains(key) && lat[key].is_number() ? lat[key].get<double>() : 0.0; };
+    auto call = [&](const char* key) {
+      return lat.contains(key) && lat[key].is_number() ? lat[key].get<double>() : 0.0;
+    };
     const double wait = ms(*speech_end, t_eot) * speedup;  // in audio time, whatever the room's pace
     json t = {{"turn", k},
               {"end_of_turn_wait_ms", wait},
@@ -196,14 +199,15 @@ json run_offline(const Settings& settings) {
     for (const auto& [key, value] : t.items())
       if (value.is_number_float()) stage[key].push_back(value.get<double>());
   }
-  json out = {{"speedup", speedup}, {"silence_threshold_ms", kSilenceMs}, {"turns", per_turn},
+  json out = {{"speedup", speedup},
+              {"silence_threshold_ms", kSilenceMs},
+              {"turns", per_turn},
               {"stt", "detector.stt_pocketsphinx; stt_final_ms: end of speech to the turn's last final"}};
   json stages = json::object();
   for (auto& [key, values] : stage) stages[key] = stats_of(values);
   out["stages"] = stages;
   return out;
 }
-
 
 std::string streaming_pipeline(const fs::path& dir, const std::string& base_url, int replies) {
   std::ostringstream p;
@@ -214,7 +218,8 @@ std::string streaming_pipeline(const fs::path& dir, const std::string& base_url,
     << "[[node]]\nid = \"stream\"\nplugin = \"utility.speech_stream\"\ninputs = { say = \"tree/say\", sentences = "
        "\"language/sentences\", played = \"speaker/spoken\" }\ncalls = { check = \"safety/check\" }\n\n"
     << "[[node]]\nid = \"voice\"\nplugin = \"actuator.tts_flite\"\ninputs = { utterance = \"stream/utterance\" }\n\n"
-    << "[[node]]\nid = \"speaker\"\nplugin = \"actuator.speaker\"\nparams = { directory = \"" << (dir / "robot").string()
+    << "[[node]]\nid = \"speaker\"\nplugin = \"actuator.speaker\"\nparams = { directory = \""
+    << (dir / "robot").string()
     << "\" }\ninputs = { audio = { from = \"voice/audio\", queue = 512, policy = \"block\" } }\n\n"
     << "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" << (dir / "rec.jsonl").string()
     << "\" }\ninputs = { in = [\"language/sentences\", \"stream/utterance\", { from = \"voice/audio\", queue = 4096, "
@@ -244,7 +249,8 @@ json run_streaming(const Settings& settings) {
   ScratchDir dir;
   auto runtime = make_runtime(dir.write("streaming.toml", streaming_pipeline(dir.path(), server.base_url(), replies)));
   runtime->start();
-  if (runtime->wait() != vita::core::RunOutcome::tree_success) throw std::runtime_error("streaming turn pipeline failed");
+  if (runtime->wait() != vita::core::RunOutcome::tree_success)
+    throw std::runtime_error("streaming turn pipeline failed");
 
   const auto records = records_by_publication(dir.path() / "rec.jsonl");
   std::map<std::string, std::vector<double>> stage;
@@ -274,7 +280,10 @@ json run_streaming(const Settings& settings) {
   }
   json stages = json::object();
   for (auto& [key, values] : stage) stages[key] = stats_of(values);
-  return {{"token_ms", kTokenMs}, {"words", vita_test::FakeOpenAiServer::word_deltas(reply).size()}, {"replies", replies}, {"stages", stages}};
+  return {{"token_ms", kTokenMs},
+          {"words", vita_test::FakeOpenAiServer::word_deltas(reply).size()},
+          {"replies", replies},
+          {"stages", stages}};
 }
 
 std::string barge_in_pipeline(const fs::path& dir) {

@@ -112,8 +112,8 @@ TEST_CASE("the bus guard admits the run's own clients and refuses a client with 
     guard.stop();
     CHECK(guard.refused() == 2);
   }
-  CHECK_THAT(logged.str(), Contains("refused a connection from tcp://127.0.0.1:") &&
-                               Contains("its client key is not this run's"));
+  CHECK_THAT(logged.str(),
+             Contains("refused a connection from tcp://127.0.0.1:") && Contains("its client key is not this run's"));
 }
 
 TEST_CASE("a tcp pipeline's publishers refuse subscribers from outside it and count them", "[bus][security]") {

@@ -119,8 +119,8 @@ TEST_CASE("an in-process output keeps nothing of a sent message and its input qu
   Message m = with_blob(64);
   std::weak_ptr<const void> owner = m.blobs[0].owner();
   sender.publish(sender.outputs[0], std::move(m), give_up);
-  CHECK(owner.expired());            // the sender's small buffer is free when publish returns
-  CHECK(sender.retired() == 0);      // and the rest is the frame's, not the sender's
+  CHECK(owner.expired());        // the sender's small buffer is free when publish returns
+  CHECK(sender.retired() == 0);  // and the rest is the frame's, not the sender's
   sender.publish_end_of_stream(give_up);
 
   auto& input = receiver.inputs[0];

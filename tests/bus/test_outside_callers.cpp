@@ -174,7 +174,9 @@ void make_outsiders(zmq::context_t& ctx, int port, const char* keys, std::vector
   const std::string address = "tcp://127.0.0.1:" + std::to_string(port);
   for (const auto type : {zmq::socket_type::dealer, zmq::socket_type::req, zmq::socket_type::sub}) {
     Outsider o;
-    o.what = std::string(type == zmq::socket_type::sub ? "SUB" : type == zmq::socket_type::req ? "REQ" : "DEALER") +
+    o.what = std::string(type == zmq::socket_type::sub   ? "SUB"
+                         : type == zmq::socket_type::req ? "REQ"
+                                                         : "DEALER") +
              " with " + keys + " to " + address;
     o.socket = zmq::socket_t(ctx, type);
     o.socket.set(zmq::sockopt::linger, 0);
@@ -239,8 +241,7 @@ std::uint64_t refused_at_stop(const std::string& output) {
 
 }  // namespace
 
-TEST_CASE("processes outside a tcp session can neither call its services nor read its streams",
-          "[bus][security]") {
+TEST_CASE("processes outside a tcp session can neither call its services nor read its streams", "[bus][security]") {
   vita::test::TempDir dir;
   Child session({VITA_EXE, "run", kPipeline.string(), "--coachee", "P01", "--week", "1", "--set",
                  "session.records=\"" + (dir.path() / "records").string() + "\"", "--set",

@@ -1,8 +1,8 @@
 // A participant's publishing side on real ZeroMQ sockets: what stays alive after publish()
 // returns, and when the rest of a sent message is destroyed.
 #include "bus/wire.hpp"
-#include "runtime/ports.hpp"
 #include "bus_test_support.hpp"
+#include "runtime/ports.hpp"
 
 #include <catch2/catch.hpp>
 
@@ -12,8 +12,7 @@
 using namespace vita;
 namespace rt = vita::core::rt;
 
-TEST_CASE("publish releases the blobs at once and destroys the rest of a message at the next wait",
-          "[bus][ports]") {
+TEST_CASE("publish releases the blobs at once and destroys the rest of a message at the next wait", "[bus][ports]") {
   zmq::context_t ctx(1);
   rt::Ports ports;
   ports.outputs.push_back(vita::bus_test::bound_output(ctx, "inproc://ports-test", false));

@@ -39,8 +39,8 @@ Message over_inproc(const Message& m) {
 
 TEST_CASE("a blob below kCopiedBlobBytes is copied into its frame and the sender's buffer is free at once",
           "[bus][wire]") {
-  for (const std::size_t bytes : {std::size_t{0}, std::size_t{1}, std::size_t{33}, std::size_t{64},
-                                  wire::kCopiedBlobBytes - 1}) {
+  for (const std::size_t bytes :
+       {std::size_t{0}, std::size_t{1}, std::size_t{33}, std::size_t{64}, wire::kCopiedBlobBytes - 1}) {
     INFO(bytes << " bytes");
     const Message m = with_blob(bytes);
     std::vector<zmq::message_t> frames;

@@ -30,9 +30,11 @@ fs::path stubborn_robot_study(const TempDir& dir) {
   vita::test::write_session_with_robot(dir, "test.stubborn", "stubborn");
   return dir.write("study.toml",
                    "[study]\nname = \"stubborn robot\"\nweeks = [\"savouring\"]\nturns = 3\nrupture_threshold = 3\n"
-                   "baseline_s = 60\n\n[study.policies]\nrandom = " + vita::test::toml_path(kConfigs / "policies" / "random.toml") +
+                   "baseline_s = 60\n\n[study.policies]\nrandom = " +
+                       vita::test::toml_path(kConfigs / "policies" / "random.toml") +
                        "\n\n[study.simulation]\nsession = \"session.toml\"\npersonas = " +
-                       vita::test::toml_path(kConfigs / "simulation" / "personas.toml") + "\ncoachee_personas = [\"storyteller\"]\n");
+                       vita::test::toml_path(kConfigs / "simulation" / "personas.toml") +
+                       "\ncoachee_personas = [\"storyteller\"]\n");
 }
 
 vita::test::CommandResult simulate(const TempDir& dir, int coachees, int jobs) {
@@ -73,7 +75,8 @@ TEST_CASE("vita simulate --jobs 2 goes on running sessions beside abandoned thre
   CHECK(summary["sessions"].size() == 4);
 }
 
-TEST_CASE("vita say reports a speaker abandoned at the stop deadline and does not crash", "[cli][shutdown][abandoned]") {
+TEST_CASE("vita say reports a speaker abandoned at the stop deadline and does not crash",
+          "[cli][shutdown][abandoned]") {
   TempDir dir;
   const auto r = run_command("env VITA_PLUGIN_PATH=" + shell_quote(kStandIns) + " " + shell_quote(VITA_EXE) +
                              " say 'Hello there.' --out " + shell_quote((dir.path() / "hello.wav").string()));
@@ -85,8 +88,8 @@ TEST_CASE("vita transcribe reports a recorder abandoned at the stop deadline and
           "[cli][shutdown][abandoned]") {
   TempDir dir;
   const fs::path wav = dir.path() / "speech.wav";
-  const auto said = run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " say 'Good morning, how are you?' --out " +
-                                shell_quote(wav.string()));
+  const auto said = run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) +
+                                " say 'Good morning, how are you?' --out " + shell_quote(wav.string()));
   INFO(said.out);
   REQUIRE(said.status == 0);
   const auto r = run_command("env VITA_PLUGIN_PATH=" + shell_quote(kStandIns) + " " + shell_quote(VITA_EXE) +

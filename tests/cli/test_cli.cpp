@@ -18,8 +18,8 @@ using Catch::Contains;
 
 namespace {
 
-const std::string kHeader =
-    std::string("[pipeline]\nname = \"cli\"\nlog_level = \"warn\"\nplugin_paths = [\"") + VITA_TEST_PLUGIN_DIR + "\"]\n";
+const std::string kHeader = std::string("[pipeline]\nname = \"cli\"\nlog_level = \"warn\"\nplugin_paths = [\"") +
+                            VITA_TEST_PLUGIN_DIR + "\"]\n";
 
 const std::string kGood = kHeader + R"(
 [[node]]
@@ -152,7 +152,8 @@ TEST_CASE("vita plugins NAME shows that one plugin, with ranges as the contract 
   auto r = vita_cmd("plugins test.sink --path " + shell_quote(VITA_TEST_PLUGIN_DIR));
   INFO(r.out);
   CHECK(r.status == 0);
-  CHECK_THAT(r.out, Contains("test.sink  [") && Contains("inputs:") && Contains("delay_ms : integer = 0 in [0, 60000]"));
+  CHECK_THAT(r.out,
+             Contains("test.sink  [") && Contains("inputs:") && Contains("delay_ms : integer = 0 in [0, 60000]"));
   CHECK_FALSE(Contains("test.counter").match(r.out));
   CHECK_FALSE(Contains(".000000").match(r.out));
   auto counter = vita_cmd("plugins test.counter --path " + shell_quote(VITA_TEST_PLUGIN_DIR));
@@ -193,13 +194,13 @@ TEST_CASE("vita validate refuses a language back-end that cannot say the lines t
   const std::filesystem::path configs = std::filesystem::path(VITA_SOURCE_DIR) / "configs";
   auto q = [](const std::filesystem::path& p) { return "\"" + p.string() + "\""; };
   TempDir dir;
-  const auto file = dir.write(
-      "decided-only.toml",
-      "include = [" + q(configs / "parts/session-nodes.toml") + ", " + q(configs / "parts/session-tree.toml") + ", " +
-          q(configs / "policies/adaptive.toml") + ", " + q(configs / "robots/console.toml") + ", " +
-          q(configs / "safety/local.toml") + "]\n\n[pipeline]\nname = \"decided-only\"\nplugin_paths = [\"" +
-          VITA_PLUGIN_DIR + "\", \"" + VITA_TEST_PLUGIN_DIR +
-          "\"]\n\n[[node]]\nid = \"language\"\nplugin = \"test.decided_language\"\n");
+  const auto file =
+      dir.write("decided-only.toml",
+                "include = [" + q(configs / "parts/session-nodes.toml") + ", " +
+                    q(configs / "parts/session-tree.toml") + ", " + q(configs / "policies/adaptive.toml") + ", " +
+                    q(configs / "robots/console.toml") + ", " + q(configs / "safety/local.toml") +
+                    "]\n\n[pipeline]\nname = \"decided-only\"\nplugin_paths = [\"" + VITA_PLUGIN_DIR + "\", \"" +
+                    VITA_TEST_PLUGIN_DIR + "\"]\n\n[[node]]\nid = \"language\"\nplugin = \"test.decided_language\"\n");
   // Where the tree asks for its scripted lines: the `service` of generate_scripted.
   int line = 0, at = 0;
   bool in_node = false;
@@ -215,8 +216,8 @@ TEST_CASE("vita validate refuses a language back-end that cannot say the lines t
   CHECK(r.status == 1);
   for (const char* kind : {"introduction", "explanation", "first_question", "closing"})
     CHECK_THAT(r.out, Contains("session-tree.toml:" + std::to_string(at)) &&
-                          Contains(std::string("node 'language' (test.decided_language) cannot serve action \"") + kind +
-                                   "\", which the tree asks 'language/generate' for here"));
+                          Contains(std::string("node 'language' (test.decided_language) cannot serve action \"") +
+                                   kind + "\", which the tree asks 'language/generate' for here"));
   // The decided ones come from the policy's contract, and the back-end serves them all.
   CHECK_FALSE(Contains("\"summarise\"").match(r.out));
   CHECK_FALSE(Contains("\"repair\"").match(r.out));
@@ -227,12 +228,12 @@ TEST_CASE("vita validate refuses a language back-end that cannot say the lines t
 
   // The same tree with either shipped back-end validates.
   for (const char* language : {"template", "openai"}) {
-    const auto good = dir.write(
-        std::string(language) + ".toml",
-        "include = [" + q(configs / "parts/session-nodes.toml") + ", " + q(configs / "parts/session-tree.toml") + ", " +
-            q(configs / "policies/adaptive.toml") + ", " + q(configs / "robots/console.toml") + ", " +
-            q(configs / "safety/local.toml") + ", " + q(configs / "language" / (std::string(language) + ".toml")) +
-            "]\n");
+    const auto good =
+        dir.write(std::string(language) + ".toml",
+                  "include = [" + q(configs / "parts/session-nodes.toml") + ", " +
+                      q(configs / "parts/session-tree.toml") + ", " + q(configs / "policies/adaptive.toml") + ", " +
+                      q(configs / "robots/console.toml") + ", " + q(configs / "safety/local.toml") + ", " +
+                      q(configs / "language" / (std::string(language) + ".toml")) + "]\n");
     auto ok = vita_cmd("validate " + shell_quote(good.string()));
     INFO(ok.out);
     CHECK(ok.status == 0);
@@ -271,8 +272,9 @@ TEST_CASE("vita validate and vita run refuse 15,000 levels of nesting instead of
 
 TEST_CASE("vita validate and vita run refuse tick_hz = 2e9", "[cli][limits]") {
   TempDir dir;
-  const auto file = dir.write("hz.toml", "[pipeline]\nname = \"hz\"\ntick_hz = 2e9\n[tree]\nroot = \"ok\"\n"
-                                         "[tree.nodes.ok]\ntype = \"AlwaysSuccess\"\n");
+  const auto file = dir.write("hz.toml",
+                              "[pipeline]\nname = \"hz\"\ntick_hz = 2e9\n[tree]\nroot = \"ok\"\n"
+                              "[tree.nodes.ok]\ntype = \"AlwaysSuccess\"\n");
   for (const char* command : {"validate", "run"}) {
     INFO(command);
     auto r = vita_cmd(std::string(command) + " " + shell_quote(file.string()), 120);

@@ -72,9 +72,9 @@ TEST_CASE("the demo session runs to its closing line with only the vita_demo tar
   const auto answers = dir.write("answers.txt", vita::test::kEightAnswers);
   // Run from the copy's folder: the record and the coachee's model go under it.
   const auto records = dir.path() / "records";
-  const auto r = run_command("cd " + shell_quote(dir.path().string()) + " && env VITA_PLUGIN_PATH= bin/vita run " +
-                             shell_quote(kDemoPipeline.string()) + " --coachee D01 --week 1 < " +
-                             shell_quote(answers.string()));
+  const auto r =
+      run_command("cd " + shell_quote(dir.path().string()) + " && env VITA_PLUGIN_PATH= bin/vita run " +
+                  shell_quote(kDemoPipeline.string()) + " --coachee D01 --week 1 < " + shell_quote(answers.string()));
   INFO(r.out);
   REQUIRE(r.status == 0);
   CHECK_THAT(r.out, Contains("coach: Hello"));

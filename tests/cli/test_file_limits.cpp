@@ -136,10 +136,10 @@ TEST_CASE("vita run refuses persona, study and answer files nested too deep or t
   });
   check_refused("sentence bank", [&](const BadFile& bad, TempDir& tmp, fs::path& file) {
     file = tmp.write("answers/savouring.toml", bad.text);
-    return run_pipeline(tmp, "sensor.simulated_coachee",
-                        personas + ", persona = \"population\", answers_dir = " + toml_string(tmp / "answers") + ", " +
-                            study,
-                        kCoacheeInputs);
+    return run_pipeline(
+        tmp, "sensor.simulated_coachee",
+        personas + ", persona = \"population\", answers_dir = " + toml_string(tmp / "answers") + ", " + study,
+        kCoacheeInputs);
   });
 }
 

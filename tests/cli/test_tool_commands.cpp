@@ -81,7 +81,8 @@ TEST_CASE("vita help lists the tools beside vita and on PATH", "[cli][tools]") {
   write_tool(dir, "vita-hello", "hello tool", 0);
   const auto r = vita_with_path(VITA_EXE, dir.path(), "help");
   CHECK(r.status == 0);
-  CHECK_THAT(r.out, Contains("vita run FILE") && Contains("vita hello") && Contains((dir.path() / "vita-hello").string()));
+  CHECK_THAT(r.out,
+             Contains("vita run FILE") && Contains("vita hello") && Contains((dir.path() / "vita-hello").string()));
   // Every vita-<command> this build made: the coaching commands of tools/ when they are built.
   int listed = 0;
   for (const auto& entry : fs::directory_iterator(fs::path(VITA_EXE).parent_path())) {
@@ -97,7 +98,8 @@ TEST_CASE("vita help lists the tools beside vita and on PATH", "[cli][tools]") {
 }
 
 #ifdef VITA_TOOLS_BUILT
-TEST_CASE("vita face loads its plugins at run time: without a plugin folder it names the missing plugin", "[cli][tools]") {
+TEST_CASE("vita face loads its plugins at run time: without a plugin folder it names the missing plugin",
+          "[cli][tools]") {
   // vita and vita-face alone in a bin/ with no lib/vita/plugins beside it: the chain is the
   // plugins of a pipeline, not code linked into the tool.
   TempDir dir;

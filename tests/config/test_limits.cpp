@@ -41,7 +41,8 @@ void check_too_deep(const vita::core::LoadResult& r, const std::string& file, in
 
 TEST_CASE("15,000 levels of dotted keys are refused at the nesting limit, not by a crash", "[config][limits]") {
   TempDir tmp;
-  auto r = load_pipeline(tmp.write("dotted.toml", "[blackboard]\nname = \"deep\"\n" + repeated("a", 15000, ".") + " = 1\n"));
+  auto r =
+      load_pipeline(tmp.write("dotted.toml", "[blackboard]\nname = \"deep\"\n" + repeated("a", 15000, ".") + " = 1\n"));
   check_too_deep(r, "dotted.toml", 3);
 }
 
@@ -60,26 +61,24 @@ TEST_CASE("nesting adds up across a header, a dotted key and inline values", "[c
   // 40 header levels + 40 dotted parts + 25 inline levels: each part alone is well below.
   const std::string header = "[" + repeated("h", 40, ".") + "]\n";
   const std::string key = repeated("k", 40, ".");
-  auto r = load_pipeline(tmp.write("sum.toml", header + key + " = " + repeated("{ x = ", 25, "") + "1" +
-                                                   repeated(" }", 25, "") + "\n"));
+  auto r = load_pipeline(
+      tmp.write("sum.toml", header + key + " = " + repeated("{ x = ", 25, "") + "1" + repeated(" }", 25, "") + "\n"));
   check_too_deep(r, "sum.toml", 2);
   // Arrays nested inside a multi-line array, past TOML++'s own limit of 256.
-  auto arrays = load_pipeline(tmp.write("arrays.toml", "[blackboard]\nv = [\n" + repeated("[", 300, "\n") + "1" +
-                                                           repeated("]", 300, "") + "\n]\n"));
+  auto arrays = load_pipeline(tmp.write(
+      "arrays.toml", "[blackboard]\nv = [\n" + repeated("[", 300, "\n") + "1" + repeated("]", 300, "") + "\n]\n"));
   check_too_deep(arrays, "arrays.toml", 101);  // line n opens level n
 }
 
 TEST_CASE("nesting up to the limit loads, and dots in strings and values are not levels", "[config][limits]") {
   TempDir tmp;
   // [blackboard] is level 1; 99 more dotted tables reach 100, the value 1 lies inside them.
-  auto r = load_pipeline(tmp.write("edge.toml", "[blackboard]\n" + repeated("b", 100, ".") + " = 1\n" +
-                                                    "s = \"" + repeated("x", 500, ".") + "\"\n" +
-                                                    "m = '''\n" + repeated("[{", 300, "") + "'''\n" +
-                                                    "f = [" + repeated("1.5", 500, ", ") + "]\n" +
-                                                    "# [" + repeated("c", 500, ".") + "]\n" +
-                                                    "t = \"\"\"x \\\"\"\" " + repeated("[{.", 200, "") + "\"\"\"\"\n" +
-                                                    "u = 'C:\\dir\\' \n" + "d = 1979-05-27 07:32:00Z\n" +
-                                                    "i = { a.b.c = [1, { d = 2 }], \"e.f\" = [] }\n"));
+  auto r = load_pipeline(tmp.write(
+      "edge.toml", "[blackboard]\n" + repeated("b", 100, ".") + " = 1\n" + "s = \"" + repeated("x", 500, ".") + "\"\n" +
+                       "m = '''\n" + repeated("[{", 300, "") + "'''\n" + "f = [" + repeated("1.5", 500, ", ") + "]\n" +
+                       "# [" + repeated("c", 500, ".") + "]\n" + "t = \"\"\"x \\\"\"\" " + repeated("[{.", 200, "") +
+                       "\"\"\"\"\n" + "u = 'C:\\dir\\' \n" + "d = 1979-05-27 07:32:00Z\n" +
+                       "i = { a.b.c = [1, { d = 2 }], \"e.f\" = [] }\n"));
   if (r.ok()) {
     CHECK(r.spec.blackboard["t"] == "x \"\"\" " + repeated("[{.", 200, "") + "\"");
     CHECK(r.spec.blackboard["i"]["a"]["b"]["c"][1]["d"] == 2);

@@ -167,7 +167,8 @@ log_level = 1
   CHECK_DIAG(r.errors, "pipeline.log_level", "types.toml", 7, R"(expected one of "trace", "debug", "info")");
   CHECK_DIAG(r.errors, "pipeline.name", "types.toml", 8, "expected string, got 3");
   CHECK_DIAG(r.errors, "node[a].inputs.x.queue", "types.toml", 12, "expected integer in [1, 1000000], got 0");
-  CHECK_DIAG(r.errors, "node[a].inputs.x.policy", "types.toml", 12, R"(expected one of "drop_oldest", "block", got "fifo")");
+  CHECK_DIAG(r.errors, "node[a].inputs.x.policy", "types.toml", 12,
+             R"(expected one of "drop_oldest", "block", got "fifo")");
   CHECK_DIAG(r.errors, "node[a].inputs.z.size", "types.toml", 12, "unknown key; allowed: from, queue, policy");
   CHECK_DIAG(r.errors, "node[a].log_level", "types.toml", 13, "expected string, got 1");
   // A mistyped value leaves the default in place rather than half a value.
@@ -529,7 +530,8 @@ TEST_CASE("a [tree] needs a root from some file", "[config][loader]") {
 TEST_CASE("a tree node defined in two files is a duplicate", "[config][loader]") {
   TempDir tmp;
   tmp.write("base.toml", "[tree.nodes.main]\ntype = \"AlwaysSuccess\"\n");
-  auto top = tmp.write("top.toml", "include = [\"base.toml\"]\n[tree]\nroot = \"main\"\n[tree.nodes.main]\ntype = \"Sequence\"\n");
+  auto top = tmp.write("top.toml",
+                       "include = [\"base.toml\"]\n[tree]\nroot = \"main\"\n[tree.nodes.main]\ntype = \"Sequence\"\n");
   auto r = load_pipeline(top);
   REQUIRE(r.errors.size() == 1);
   CHECK_DIAG(r.errors, "tree.nodes.main", "top.toml", 4, "duplicate tree node id \"main\" (first defined at ");
@@ -570,8 +572,7 @@ params = { voice = "awb", rate = 8000 }
 TEST_CASE("bad --set overrides are errors naming the override", "[config][loader]") {
   TempDir tmp;
   auto file = tmp.write("ovr.toml", "[[node]]\nid = \"coach\"\nplugin = \"p\"\n");
-  auto r = load_pipeline(file, {"ghost.voice=slt", "pipeline.transport=udp", "pipeline.speed=3", "novalue",
-                                "coach=3"});
+  auto r = load_pipeline(file, {"ghost.voice=slt", "pipeline.transport=udp", "pipeline.speed=3", "novalue", "coach=3"});
   INFO(vita::test::dump(r.errors));
   REQUIRE(r.errors.size() == 5);
   auto find = [&](const std::string& o) -> const vita::core::Diagnostic* {
@@ -668,8 +669,7 @@ plugin_paths = ["mine", "../shared"]
   CHECK(r.spec.plugin_paths == expected);
 }
 
-TEST_CASE("records and models default to the working directory, files and --set may move them",
-          "[config][loader]") {
+TEST_CASE("records and models default to the working directory, files and --set may move them", "[config][loader]") {
   TempDir tmp;
   auto plain = tmp.write("plain.toml", "[[node]]\nid = \"a\"\nplugin = \"test.counter\"\n");
   auto r = load_pipeline(plain);

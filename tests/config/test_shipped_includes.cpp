@@ -22,15 +22,17 @@ bool has_node(const vita::core::PipelineSpec& spec, const std::string& id) {
 
 }  // namespace
 
-TEST_CASE("vita: includes come from VITA_CONFIG_PATH's folders in order, then the installed configs", "[config][loader]") {
+TEST_CASE("vita: includes come from VITA_CONFIG_PATH's folders in order, then the installed configs",
+          "[config][loader]") {
   TempDir first, second, lab;
   // A shipped pipeline that includes its neighbours by relative path, as configs/ does.
   second.write("pipelines/p.toml", "include = [\"../parts/nodes.toml\"]\n[pipeline]\nname = \"second\"\n");
   second.write("parts/nodes.toml", "[[node]]\nid = \"shipped\"\nplugin = \"test.counter\"\n");
   first.write("robots/r.toml", "[[node]]\nid = \"robot\"\nplugin = \"test.counter\"\n");
   second.write("robots/r.toml", "[[node]]\nid = \"other_robot\"\nplugin = \"test.counter\"\n");
-  const auto file = lab.write("lab.toml", "include = [\"vita:pipelines/p.toml\", \"vita:robots/r.toml\", \"mine.toml\"]\n"
-                                          "[pipeline]\nname = \"lab\"\n");
+  const auto file = lab.write("lab.toml",
+                              "include = [\"vita:pipelines/p.toml\", \"vita:robots/r.toml\", \"mine.toml\"]\n"
+                              "[pipeline]\nname = \"lab\"\n");
   lab.write("mine.toml", "[[node]]\nid = \"mine\"\nplugin = \"test.counter\"\n");
 
   ScopedEnv env("VITA_CONFIG_PATH", first.path().string() + "::" + second.path().string());
@@ -48,8 +50,9 @@ TEST_CASE("vita: includes come from VITA_CONFIG_PATH's folders in order, then th
 TEST_CASE("a vita: include that is missing or leaves the configs folder is an error at its line", "[config][loader]") {
   TempDir shipped, lab;
   shipped.write("robots/r.toml", "");
-  const auto file = lab.write("lab.toml", "include = [\n  \"vita:robots/gone.toml\",\n  \"vita:../robots/r.toml\",\n"
-                                          "  \"vita:\",\n]\n");
+  const auto file = lab.write("lab.toml",
+                              "include = [\n  \"vita:robots/gone.toml\",\n  \"vita:../robots/r.toml\",\n"
+                              "  \"vita:\",\n]\n");
   ScopedEnv env("VITA_CONFIG_PATH", shipped.path().string());
   const auto r = load_pipeline(file);
   CHECK(r.errors.size() == 3);
@@ -67,8 +70,9 @@ TEST_CASE("a lab pipeline includes a shipped pipeline from the configs beside th
   const fs::path installed = fs::path(VITA_BINARY_DIR) / "share" / "vita" / "configs";
   REQUIRE(vita::core::installed_config_dirs() == std::vector<fs::path>{installed});
   TempDir lab;
-  const auto file = lab.write("lab.toml", "include = [\"vita:pipelines/console.toml\"]\n"
-                                          "[pipeline]\nname = \"lab-console\"\n[blackboard]\nweek = 3\n");
+  const auto file = lab.write("lab.toml",
+                              "include = [\"vita:pipelines/console.toml\"]\n"
+                              "[pipeline]\nname = \"lab-console\"\n[blackboard]\nweek = 3\n");
   const auto r = load_pipeline(file);
   INFO(vita::test::dump(r.errors));
   REQUIRE(r.ok());

@@ -188,7 +188,8 @@ TEST_CASE("override values are checked like file values and located at the overr
   auto v = vita::core::validate(loaded.spec, reg);
   REQUIRE(v.errors.size() == 1);
   CHECK(v.errors[0].key == "node[c].params.burst");
-  CHECK(v.errors[0].str().find("--set c.burst=fast: error: node[c].params.burst: expected integer in [1, 100000], got \"fast\"") == 0);
+  CHECK(v.errors[0].str().find(
+            "--set c.burst=fast: error: node[c].params.burst: expected integer in [1, 100000], got \"fast\"") == 0);
 }
 
 TEST_CASE("wiring: ports, producers and required inputs", "[config][validator]") {
@@ -227,12 +228,18 @@ plugin = "test.sink"
   const auto& e = c.validated.errors;
   INFO(vita::test::dump(e));
   CHECK(e.size() == 6);
-  CHECK_DIAG(e, "node[t].inputs.audio", "wiring.toml", 9, "'counter/out' produces 'record' but input 'audio' of 't' takes 'audio'");
-  CHECK_DIAG(e, "node[t].inputs.video", "wiring.toml", 9, "plugin 'test.typed' has no input 'video'; inputs: text, audio");
-  CHECK_DIAG(e, "node[t].inputs.text", "wiring.toml", 5, "required input 'text' (text) of plugin 'test.typed' is not wired");
-  CHECK_DIAG(e, "node[t2].inputs.text", "wiring.toml", 15, "unknown node 'ghost' in 'ghost/text'; nodes: counter, t, t2, t3, sink, lonely");
-  CHECK_DIAG(e, "node[t3].inputs.text", "wiring.toml", 21, "node 'counter' (test.counter) has no output 'text'; outputs: out");
-  CHECK_DIAG(e, "node[lonely].inputs.in", "wiring.toml", 28, "required input 'in' (any) of plugin 'test.sink' is not wired");
+  CHECK_DIAG(e, "node[t].inputs.audio", "wiring.toml", 9,
+             "'counter/out' produces 'record' but input 'audio' of 't' takes 'audio'");
+  CHECK_DIAG(e, "node[t].inputs.video", "wiring.toml", 9,
+             "plugin 'test.typed' has no input 'video'; inputs: text, audio");
+  CHECK_DIAG(e, "node[t].inputs.text", "wiring.toml", 5,
+             "required input 'text' (text) of plugin 'test.typed' is not wired");
+  CHECK_DIAG(e, "node[t2].inputs.text", "wiring.toml", 15,
+             "unknown node 'ghost' in 'ghost/text'; nodes: counter, t, t2, t3, sink, lonely");
+  CHECK_DIAG(e, "node[t3].inputs.text", "wiring.toml", 21,
+             "node 'counter' (test.counter) has no output 'text'; outputs: out");
+  CHECK_DIAG(e, "node[lonely].inputs.in", "wiring.toml", 28,
+             "required input 'in' (any) of plugin 'test.sink' is not wired");
   // Parameters resolved fine, so the nodes are still usable for tools like `vita graph`.
   CHECK(c.validated.nodes.count("t") == 1);
 }
@@ -295,12 +302,14 @@ type = "AlwaysSuccess"
   CHECK(c1 == 2);
   CHECK(vita::test::dump(e).find("request type mismatch: 'target' sends 'record' but 't/classify' takes 'text'") !=
         std::string::npos);
-  CHECK_DIAG(e, "node[c2].calls.target", "calls.toml", 20, "node 'echo' (test.echo) offers no service 'shout'; it offers: echo");
+  CHECK_DIAG(e, "node[c2].calls.target", "calls.toml", 20,
+             "node 'echo' (test.echo) offers no service 'shout'; it offers: echo");
   CHECK_DIAG(e, "node[c3].calls.target", "calls.toml", 25, "unknown node 'nobody'");
   CHECK_DIAG(e, "node[c4].calls.target", "calls.toml", 27,
              "required call 'target' (record -> record) of plugin 'test.caller' is not wired");
   // The built-in status topic is a record.
-  CHECK_DIAG(e, "node[t].inputs.text", "calls.toml", 9, "'tree/status' produces 'record' but input 'text' of 't' takes 'text'");
+  CHECK_DIAG(e, "node[t].inputs.text", "calls.toml", 9,
+             "'tree/status' produces 'record' but input 'text' of 't' takes 'text'");
   CHECK(e.size() == 8);
   CHECK(c.validated.nodes.count("c5") == 1);
 }
@@ -354,12 +363,18 @@ children = [
   const auto& e = c.validated.errors;
   const std::string all = vita::test::dump(e);
   INFO(all);
-  CHECK_DIAG(e, "node[t].inputs.audio", "tree.toml", 16, "'tree/say' produces 'text' but input 'audio' of 't' takes 'audio'");
-  CHECK_DIAG(e, "node[s2].inputs.in", "tree.toml", 26, "the tree publishes no topic 'nothing'; it publishes: say, status");
-  CHECK(all.find("tree.toml:36:35: error: tree: the tree waits on 'counter/nope': node 'counter' (test.counter) has no output 'nope'") != std::string::npos);
-  CHECK(all.find("tree.toml:37:35: error: tree: the tree waits on 'ghost/out': unknown node 'ghost'") != std::string::npos);
-  CHECK(all.find("tree.toml:40:37: error: tree: the tree calls 'echo/missing': node 'echo' (test.echo) offers no service 'missing'") != std::string::npos);
-  CHECK(all.find("tree.toml:41:37: error: tree: the tree calls 't/classify': request type mismatch: the tree sends 'record' but 't/classify' takes 'text'") != std::string::npos);
+  CHECK_DIAG(e, "node[t].inputs.audio", "tree.toml", 16,
+             "'tree/say' produces 'text' but input 'audio' of 't' takes 'audio'");
+  CHECK_DIAG(e, "node[s2].inputs.in", "tree.toml", 26,
+             "the tree publishes no topic 'nothing'; it publishes: say, status");
+  CHECK(all.find("tree.toml:36:35: error: tree: the tree waits on 'counter/nope': node 'counter' (test.counter) has no "
+                 "output 'nope'") != std::string::npos);
+  CHECK(all.find("tree.toml:37:35: error: tree: the tree waits on 'ghost/out': unknown node 'ghost'") !=
+        std::string::npos);
+  CHECK(all.find("tree.toml:40:37: error: tree: the tree calls 'echo/missing': node 'echo' (test.echo) offers no "
+                 "service 'missing'") != std::string::npos);
+  CHECK(all.find("tree.toml:41:37: error: tree: the tree calls 't/classify': request type mismatch: the tree sends "
+                 "'record' but 't/classify' takes 'text'") != std::string::npos);
   CHECK(e.size() == 6);
   CHECK(c.validated.tree_outputs == std::map<std::string, std::string>{{"say", "text"}, {"status", "record"}});
 }
@@ -457,8 +472,9 @@ TEST_CASE("a path starting with {records} or {models} lies under the pipeline's 
   auto two_models = [](const std::string& a, const std::string& b) {
     std::string text;
     for (const auto& [id, model] : {std::pair{"a", a}, std::pair{"b", b}})
-      text += std::string("[[node]]\nid = \"") + id + "\"\nplugin = \"test.typed\"\nparams = { threshold = 1, model = \"" +
-              model + "\" }\ninputs = { text = \"tree/say\" }\n";
+      text += std::string("[[node]]\nid = \"") + id +
+              "\"\nplugin = \"test.typed\"\nparams = { threshold = 1, model = \"" + model +
+              "\" }\ninputs = { text = \"tree/say\" }\n";
     return text + "[tree]\nroot = \"say\"\n[tree.nodes.say]\ntype = \"Publish\"\ntopic = \"say\"\nmessage = \"text\"\n";
   };
   const std::string nodes = two_models("{records}/faces/actions.jsonl", "{models}");

@@ -30,11 +30,11 @@ struct SampleCrop {
 // smaller than 112 px so that the resize upsamples).
 inline const std::vector<SampleCrop>& sample_crops() {
   static const std::vector<SampleCrop> crops = {
-      {1, 1476, 199, 203, 241, "smiling"}, {1, 414, 355, 177, 240, "other"},   {1, 838, 421, 186, 228, "downcast"},
+      {1, 1476, 199, 203, 241, "smiling"},  {1, 414, 355, 177, 240, "other"},    {1, 838, 421, 186, 228, "downcast"},
       {2, 1447, 153, 194, 242, "downcast"}, {2, 902, 220, 151, 233, "downcast"}, {2, 361, 126, 153, 259, "other"},
-      {3, 585, 329, 199, 271, "other"},    {3, 1514, 292, 170, 280, "other"},   {4, 664, 53, 187, 258, "other"},
-      {4, 257, 185, 162, 245, "other"},    {5, 1113, 198, 158, 236, "smiling"}, {5, 1406, 390, 165, 271, "other"},
-      {6, 1180, 305, 188, 280, "other"},   {6, 250, 468, 210, 291, "other"},    {1, 1530, 260, 90, 101, "other"},
+      {3, 585, 329, 199, 271, "other"},     {3, 1514, 292, 170, 280, "other"},   {4, 664, 53, 187, 258, "other"},
+      {4, 257, 185, 162, 245, "other"},     {5, 1113, 198, 158, 236, "smiling"}, {5, 1406, 390, 165, 271, "other"},
+      {6, 1180, 305, 188, 280, "other"},    {6, 250, 468, 210, 291, "other"},    {1, 1530, 260, 90, 101, "other"},
   };
   return crops;
 }

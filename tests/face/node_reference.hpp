@@ -53,7 +53,8 @@ inline NodeRun run_reference_js(const std::string& flags, const std::vector<cv::
   }
   const auto result = vita::test::run_command(command + " 2>" + vita::test::shell_quote((dir / "err").string()));
   auto fail = [&](const std::string& what) {
-    return std::runtime_error(command + ": " + what + "; output (first 2000 characters):\n" + result.out.substr(0, 2000));
+    return std::runtime_error(command + ": " + what + "; output (first 2000 characters):\n" +
+                              result.out.substr(0, 2000));
   };
   if (result.status != 0) throw fail("exit status " + std::to_string(result.status));
   std::map<std::string, nlohmann::json> by_file;

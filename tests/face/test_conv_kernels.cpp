@@ -59,7 +59,8 @@ struct Reference {
 Reference reference_depthwise(const std::vector<float>& in, int h, int w, int c, const std::vector<float>& filter,
                               int stride) {
   const int oh = vita::face_net::same_out(h, stride), ow = vita::face_net::same_out(w, stride);
-  const int pad_y = vita::face_net::same_pad_before(h, oh, stride, 3), pad_x = vita::face_net::same_pad_before(w, ow, stride, 3);
+  const int pad_y = vita::face_net::same_pad_before(h, oh, stride, 3),
+            pad_x = vita::face_net::same_pad_before(w, ow, stride, 3);
   Reference r;
   for (int oy = 0; oy < oh; ++oy)
     for (int ox = 0; ox < ow; ++ox)
@@ -67,8 +68,9 @@ Reference reference_depthwise(const std::vector<float>& in, int h, int w, int c,
         double sum = 0, magnitude = 0;
         for (int ky = 0; ky < 3; ++ky)
           for (int kx = 0; kx < 3; ++kx) {
-            const double term = static_cast<double>(at(in, h, w, c, oy * stride + ky - pad_y, ox * stride + kx - pad_x, ch)) *
-                                filter[(ky * 3 + kx) * c + ch];
+            const double term =
+                static_cast<double>(at(in, h, w, c, oy * stride + ky - pad_y, ox * stride + kx - pad_x, ch)) *
+                filter[(ky * 3 + kx) * c + ch];
             sum += term;
             magnitude += std::abs(term);
           }
@@ -86,7 +88,8 @@ Reference reference_matmul_bias(const std::vector<float>& a, int m, int k, const
     for (int j = 0; j < n; ++j) {
       double sum = bias[j], magnitude = std::abs(bias[j]);
       for (int p = 0; p < k; ++p) {
-        const double term = static_cast<double>(a[static_cast<std::size_t>(i) * k + p]) * b[static_cast<std::size_t>(p) * n + j];
+        const double term =
+            static_cast<double>(a[static_cast<std::size_t>(i) * k + p]) * b[static_cast<std::size_t>(p) * n + j];
         sum += term;
         magnitude += std::abs(term);
       }
@@ -103,7 +106,8 @@ void check_close(const std::vector<float>& got, const Reference& want) {
   for (std::size_t i = 0; i < got.size(); ++i) {
     const double tolerance = 1e-6 * (1.0 + want.magnitude[i]);
     if (!(std::abs(got[i] - want.value[i]) <= tolerance)) {
-      if (bad++ < 5) FAIL_CHECK("value " << i << ": got " << got[i] << ", want " << want.value[i] << " +- " << tolerance);
+      if (bad++ < 5)
+        FAIL_CHECK("value " << i << ": got " << got[i] << ", want " << want.value[i] << " +- " << tolerance);
     }
   }
   CHECK(bad == 0);
@@ -113,8 +117,8 @@ struct MapShape {
   int h, w, c;
 };
 // Odd and even sides, 1-pixel maps, channel counts below, at and past multiples of 8.
-const std::vector<MapShape> kMapShapes = {{1, 1, 1},   {1, 1, 8},  {2, 3, 5},   {3, 3, 9},   {4, 4, 16},
-                                          {5, 7, 3},   {7, 9, 13}, {8, 8, 24},  {9, 4, 31},  {11, 13, 17},
+const std::vector<MapShape> kMapShapes = {{1, 1, 1},    {1, 1, 8},   {2, 3, 5},   {3, 3, 9},   {4, 4, 16},
+                                          {5, 7, 3},    {7, 9, 13},  {8, 8, 24},  {9, 4, 31},  {11, 13, 17},
                                           {16, 16, 32}, {13, 6, 40}, {17, 17, 7}, {6, 21, 64}, {28, 28, 33}};
 
 }  // namespace
@@ -147,7 +151,7 @@ TEST_CASE("matmul_bias matches the scalar definition on every kernel set", "[fac
   const std::vector<Shape> shapes = {{1, 1, 1},     {1, 3, 7},      {5, 3, 7},     {6, 16, 16},  {7, 27, 32},
                                      {13, 300, 17}, {37, 513, 45},  {100, 9, 16},  {6, 256, 15}, {97, 257, 33},
                                      {200, 64, 12}, {11, 1024, 18}, {3, 2304, 24}, {96, 32, 64}, {193, 96, 128},
-                                     {25, 40, 31},  {12, 8, 33},     {50, 17, 48}};
+                                     {25, 40, 31},  {12, 8, 33},    {50, 17, 48}};
   for (const Isa isa : runnable_isas()) {
     IsaGuard guard(isa);
     std::mt19937 rng(11);
@@ -194,8 +198,8 @@ TEST_CASE("the kernel choice: VITA_FACE_KERNELS values and what the CPU allows",
   // A named set is a ceiling: never more than the CPU has.
   CHECK(isa_from_setting("avx512") == detected);
   CHECK(isa_from_setting("avx2_fma") == std::min(detected, Isa::avx2_fma));
-  CHECK_THROWS_WITH(isa_from_setting("sse4"), Catch::Matchers::Contains("VITA_FACE_KERNELS") &&
-                                                  Catch::Matchers::Contains("'sse4'"));
+  CHECK_THROWS_WITH(isa_from_setting("sse4"),
+                    Catch::Matchers::Contains("VITA_FACE_KERNELS") && Catch::Matchers::Contains("'sse4'"));
   {
     IsaGuard guard(Isa::generic);
     CHECK(vita::face_net::kernels::active_isa() == Isa::generic);

@@ -26,7 +26,8 @@ vita::face_net::RgbImage pattern(int height, int width) {
   for (int y = 0; y < height; ++y)
     for (int x = 0; x < width; ++x)
       for (int c = 0; c < 3; ++c)
-        im.pixels[(static_cast<std::size_t>(y) * width + x) * 3 + c] = static_cast<float>((3 * x + 5 * y + 7 * c) % 256);
+        im.pixels[(static_cast<std::size_t>(y) * width + x) * 3 + c] =
+            static_cast<float>((3 * x + 5 * y + 7 * c) % 256);
   return im;
 }
 
@@ -45,8 +46,8 @@ vita::face_net::ExpressionNet& shared_net() {
 }  // namespace
 
 TEST_CASE("the weight loader dequantises uint8 weights as q * scale + min", "[face][expression]") {
-  const auto w = vita::face_net::load_weights_manifest(face_test::model_dir() /
-                                                  "face_expression_model-weights_manifest.json");
+  const auto w =
+      vita::face_net::load_weights_manifest(face_test::model_dir() / "face_expression_model-weights_manifest.json");
   REQUIRE(w.size() == 49);
   const auto& filters = w.at("dense0/conv0/filters");
   REQUIRE(filters.shape == std::vector<int>{3, 3, 3, 32});
@@ -76,13 +77,21 @@ TEST_CASE("the network reproduces face-api's test vectors", "[face][expression]"
     Expressions probabilities;
   };
   const std::vector<Vector> vectors = {
-      {112, 112, {3.579083f, 0.092140f, 0.0f, 0.578217f},
+      {112,
+       112,
+       {3.579083f, 0.092140f, 0.0f, 0.578217f},
        {0.113240, 0.005225, 0.001608, 0.002245, 0.019403, 0.000248, 0.858032}},
-      {100, 80, {3.095108f, 0.0f, 0.0f, 0.900252f},
+      {100,
+       80,
+       {3.095108f, 0.0f, 0.0f, 0.900252f},
        {0.558791, 0.011240, 0.225135, 0.001042, 0.002719, 0.008197, 0.192876}},
-      {101, 80, {3.982871f, 0.0f, 0.0f, 0.634023f},
+      {101,
+       80,
+       {3.982871f, 0.0f, 0.0f, 0.634023f},
        {0.691171, 0.005399, 0.184725, 0.002700, 0.004576, 0.001633, 0.109796}},
-      {70, 96, {3.249865f, 0.058460f, 0.0f, 0.076962f},
+      {70,
+       96,
+       {3.249865f, 0.058460f, 0.0f, 0.076962f},
        {0.312679, 0.005440, 0.020362, 0.002075, 0.001548, 0.001954, 0.655941}},
   };
   for (const auto& v : vectors) {
@@ -162,7 +171,8 @@ TEST_CASE("bad model files are refused with the file and the entry at fault", "[
   }
   SECTION("not JSON") {
     std::ofstream(dir.path() / manifest_name) << "[{\"paths\": ";
-    CHECK_THROWS_WITH(vita::face_net::ExpressionNet::load(dir.path()), Contains(manifest_name.string()) && Contains("not JSON"));
+    CHECK_THROWS_WITH(vita::face_net::ExpressionNet::load(dir.path()),
+                      Contains(manifest_name.string()) && Contains("not JSON"));
   }
   SECTION("truncated shard") {
     write(manifest);
@@ -174,7 +184,8 @@ TEST_CASE("bad model files are refused with the file and the entry at fault", "[
   SECTION("missing shard") {
     manifest[0]["paths"][0] = "elsewhere.bin";
     write(manifest);
-    CHECK_THROWS_WITH(vita::face_net::ExpressionNet::load(dir.path()), Contains("elsewhere.bin") && Contains("cannot open"));
+    CHECK_THROWS_WITH(vita::face_net::ExpressionNet::load(dir.path()),
+                      Contains("elsewhere.bin") && Contains("cannot open"));
   }
   SECTION("unknown quantisation") {
     manifest[0]["weights"][0]["quantization"]["dtype"] = "int4";

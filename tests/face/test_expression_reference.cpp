@@ -19,8 +19,8 @@ TEST_CASE("the C++ expression probabilities match face-api's JavaScript within 1
   const auto& crops = face_test::sample_crops();
   REQUIRE(crops.size() >= 10);
 
-  std::string command = "node " + vita::test::shell_quote(
-                                      (fs::path(VITA_FACE_EXPRESSION_DIR) / "tests" / "reference.js").string());
+  std::string command =
+      "node " + vita::test::shell_quote((fs::path(VITA_FACE_EXPRESSION_DIR) / "tests" / "reference.js").string());
   std::vector<fs::path> files;
   for (std::size_t i = 0; i < crops.size(); ++i) {
     const auto file = dir.path() / ("crop" + std::to_string(i) + ".ppm");
@@ -41,7 +41,7 @@ TEST_CASE("the C++ expression probabilities match face-api's JavaScript within 1
     if (j.contains("backend")) {
       CHECK(j["backend"] == "cpu");
       CHECK(j["labels"] == nlohmann::json(std::vector<std::string>(vita::face_net::kExpressionLabels.begin(),
-                                                                    vita::face_net::kExpressionLabels.end())));
+                                                                   vita::face_net::kExpressionLabels.end())));
       continue;
     }
     reference[j["file"].get<std::string>()] = j["probabilities"].get<std::vector<double>>();
@@ -61,5 +61,4 @@ TEST_CASE("the C++ expression probabilities match face-api's JavaScript within 1
       worst = std::max(worst, std::abs(got[k] - want[k]));
     }
   }
-
 }

@@ -114,7 +114,7 @@ TEST_CASE("face boxes are cut from their own frame, in RGB order, and give the n
 
   const auto out = node.ctx.on<vita::msg::FeatureVector>("expressions");
   REQUIRE(out.size() == 2);
-  const std::vector<std::string> names = {"neutral", "happy",     "sad",     "angry",  "fearful",
+  const std::vector<std::string> names = {"neutral",   "happy",     "sad",     "angry",  "fearful",
                                           "disgusted", "surprised", "valence", "arousal"};
   CHECK(out[0].names == names);
   for (std::size_t k = 0; k < 7; ++k) {
@@ -127,10 +127,12 @@ TEST_CASE("face boxes are cut from their own frame, in RGB order, and give the n
   REQUIRE(node.ctx.on<vita::msg::FeatureVector>("affect").size() == 2);
 }
 
-TEST_CASE("a box without frame_seq uses the latest frame, one whose frame is gone is dropped", "[face][expression][plugin]") {
+TEST_CASE("a box without frame_seq uses the latest frame, one whose frame is gone is dropped",
+          "[face][expression][plugin]") {
   ExpressionNode node(json{{"frame_buffer", 2}});
   const auto& smiling = crop_looking(1, "smiling");
-  for (std::uint64_t seq = 1; seq <= 4; ++seq) node.frame(sample_bgr(1), seq, static_cast<std::int64_t>(seq) * 100'000'000);
+  for (std::uint64_t seq = 1; seq <= 4; ++seq)
+    node.frame(sample_bgr(1), seq, static_cast<std::int64_t>(seq) * 100'000'000);
   node.box(smiling, 1);  // only frames 3 and 4 are kept
   CHECK(node.ctx.on<vita::msg::FeatureVector>("expressions").empty());
   node.box(smiling, std::nullopt);
@@ -170,7 +172,8 @@ TEST_CASE("valence and arousal are smoothed with the configured time constant", 
   raw_node.box(smiling, 1);
   raw_node.frame(sample_bgr(2), 2, 1);
   raw_node.box(downcast, 2);
-  CHECK(at(raw_node.ctx.on<vita::msg::FeatureVector>("affect")[1], "valence") == Approx(at(raw_node.ctx.on<vita::msg::FeatureVector>("expressions")[1], "valence")));
+  CHECK(at(raw_node.ctx.on<vita::msg::FeatureVector>("affect")[1], "valence") ==
+        Approx(at(raw_node.ctx.on<vita::msg::FeatureVector>("expressions")[1], "valence")));
 }
 
 TEST_CASE("whole_frame treats each frame as the face", "[face][expression][plugin]") {
@@ -210,7 +213,8 @@ TEST_CASE("bad face input is refused with what is wrong", "[face][expression][pl
   }
 }
 
-TEST_CASE("the model comes from the plugin's data folder, and a missing one names it and model_dir", "[face][expression][plugin]") {
+TEST_CASE("the model comes from the plugin's data folder, and a missing one names it and model_dir",
+          "[face][expression][plugin]") {
   CHECK(fs::is_regular_file(library()->data_dir() / "face_expression_model-weights_manifest.json"));
   // A copy installed without its data: the source tree's npm package must not stand in.
   vita::test::TempDir dir;

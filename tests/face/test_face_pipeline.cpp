@@ -43,7 +43,8 @@ Recorded run_sequence(const vita_test::TempDir& dir, const fs::path& folder, con
 [[node]]
 id = "camera"
 plugin = "sensor.image_sequence"
-params = { folder = ")" + folder.string() + R"(", fps = 25, format = ")" + format + R"(", stop_at_end = true }
+params = { folder = ")" + folder.string() + R"(", fps = 25, format = ")" +
+                                                format + R"(", stop_at_end = true }
 
 [[node]]
 id = "face"
@@ -68,7 +69,8 @@ inputs = { in = "face/affect" }
   rt->start();
   rt->wait();
   Recorded r;
-  for (const auto& line : vita_test::read_lines(dir.path() / "expressions.jsonl")) r.expressions.push_back(json::parse(line));
+  for (const auto& line : vita_test::read_lines(dir.path() / "expressions.jsonl"))
+    r.expressions.push_back(json::parse(line));
   for (const auto& line : vita_test::read_lines(dir.path() / "affect.jsonl")) r.affect.push_back(json::parse(line));
   return r;
 }
@@ -77,7 +79,8 @@ double value(const json& line, const char* name) { return line.at("body").at("va
 
 }  // namespace
 
-TEST_CASE("image sequence -> face expression: smiles are positive, downcast faces negative", "[face][expression][runtime]") {
+TEST_CASE("image sequence -> face expression: smiles are positive, downcast faces negative",
+          "[face][expression][runtime]") {
   vita_test::TempDir dir;
   write_crops(dir.path() / "smiling", "smiling", 3);
   write_crops(dir.path() / "downcast", "downcast", 2);
@@ -176,6 +179,7 @@ inputs = { in = "camera/frames" }
   }
 
   SECTION("a missing file is named") {
-    CHECK_THAT(start_error(R"(files = ["/nonexistent/a.png"])"), Contains("/nonexistent/a.png") && Contains("does not exist"));
+    CHECK_THAT(start_error(R"(files = ["/nonexistent/a.png"])"),
+               Contains("/nonexistent/a.png") && Contains("does not exist"));
   }
 }

@@ -56,9 +56,9 @@ TEST_CASE("SSD suppression keeps the best of overlapping boxes, above the thresh
           "[face][ssd]") {
   // [ymin, xmin, ymax, xmax]: 0 and 1 overlap by IoU 0.78, 2 overlaps 1 by 0.45 and 0 by 1/3,
   // 3 is alone, 4 is below the score threshold, 5 exactly at it (kept only when above).
-  const std::vector<std::array<float, 4>> boxes = {
-      {0.0f, 0.0f, 0.4f, 0.4f}, {0.0f, 0.05f, 0.4f, 0.45f}, {0.0f, 0.2f, 0.4f, 0.6f},
-      {0.7f, 0.7f, 0.9f, 0.9f}, {0.5f, 0.0f, 0.6f, 0.1f},  {0.5f, 0.5f, 0.6f, 0.6f}};
+  const std::vector<std::array<float, 4>> boxes = {{0.0f, 0.0f, 0.4f, 0.4f}, {0.0f, 0.05f, 0.4f, 0.45f},
+                                                   {0.0f, 0.2f, 0.4f, 0.6f}, {0.7f, 0.7f, 0.9f, 0.9f},
+                                                   {0.5f, 0.0f, 0.6f, 0.1f}, {0.5f, 0.5f, 0.6f, 0.6f}};
   const std::vector<float> scores = {0.8f, 0.9f, 0.7f, 0.6f, 0.4f, 0.5f};
   CHECK(vita::face_net::ssd_non_max_suppression(boxes, scores, 100, 0.5, 0.5) == std::vector<std::size_t>{1, 2, 3});
   // With an IoU limit above 0.78, box 0 survives beside box 1.

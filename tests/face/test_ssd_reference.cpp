@@ -13,8 +13,7 @@
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
-TEST_CASE("the C++ SSD MobileNet v1 matches face-api's detectAllFaces: scores 1e-3, boxes 1 px",
-          "[face][ssd][node]") {
+TEST_CASE("the C++ SSD MobileNet v1 matches face-api's detectAllFaces: scores 1e-3, boxes 1 px", "[face][ssd][node]") {
   vita::test::TempDir dir;
   // Two photos with turned and bowed faces, a taller one (other padding), and a 640x480
   // frame as a camera gives (sample3's middle face, a 960x720 region scaled down).

@@ -22,9 +22,9 @@ namespace {
 std::size_t compare_with_node(const std::vector<cv::Mat>& images, int input_size, double score_threshold,
                               vita::face_net::TinyFaceDetector& net) {
   vita::test::TempDir dir;
-  const auto node = face_test::run_reference_js("--tiny --input-size " + std::to_string(input_size) +
-                                                    " --score-threshold " + std::to_string(score_threshold),
-                                                images, dir.path());
+  const auto node = face_test::run_reference_js(
+      "--tiny --input-size " + std::to_string(input_size) + " --score-threshold " + std::to_string(score_threshold),
+      images, dir.path());
   CHECK(node.settings["backend"] == "cpu");
   CHECK(node.settings["inputSize"] == input_size);
   const auto& files = node.files;
@@ -71,7 +71,8 @@ TEST_CASE("the C++ tiny face detector matches face-api's detectAllFaces: output 
     // frame as a camera gives (sample3's middle face, a 960x720 region scaled down).
     std::vector<cv::Mat> images = {face_test::demo_rgb(2), face_test::demo_rgb(4), face_test::demo_rgb(6)};
     cv::Mat frame;
-    cv::resize(face_test::demo_rgb(3)(cv::Rect(1154 - 480, 380 - 360, 960, 720)), frame, cv::Size(640, 480), 0, 0, cv::INTER_AREA);
+    cv::resize(face_test::demo_rgb(3)(cv::Rect(1154 - 480, 380 - 360, 960, 720)), frame, cv::Size(640, 480), 0, 0,
+               cv::INTER_AREA);
     images.push_back(frame);
     // 3 + 4 + 4 faces in the photos at 512 and 0.3, and at least the coachee in the frame.
     CHECK(compare_with_node(images, 512, 0.3, net) >= 12);

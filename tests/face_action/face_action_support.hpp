@@ -56,7 +56,8 @@ inline dlib::shape_predictor& shape_predictor() {
 inline Landmarks landmarks_of(const cv::Mat& bgr, int x, int y, int width, int height) {
   const dlib::cv_image<dlib::bgr_pixel> image(cvIplImage(bgr));
   const auto shape = shape_predictor()(image, dlib::rectangle(x, y, x + width - 1, y + height - 1));
-  if (shape.num_parts() != 68) throw std::runtime_error("shape predictor gave " + std::to_string(shape.num_parts()) + " points");
+  if (shape.num_parts() != 68)
+    throw std::runtime_error("shape predictor gave " + std::to_string(shape.num_parts()) + " points");
   Landmarks l;
   for (std::size_t i = 0; i < 68; ++i)
     l[i] = {std::round(shape.part(static_cast<unsigned long>(i)).x() * 10.0) / 10.0,
@@ -68,7 +69,9 @@ inline Landmarks landmarks_of(const FaceBox& b) {
   static std::map<int, cv::Mat> photos;
   auto& photo = photos[b.sample];
   if (photo.empty()) photo = cv::imread(demo_photo(b.sample).string(), cv::IMREAD_COLOR);
-  if (photo.empty()) throw std::runtime_error(demo_photo(b.sample).string() + ": cannot read (npm ci in plugins/detector/face_expression)");
+  if (photo.empty())
+    throw std::runtime_error(demo_photo(b.sample).string() +
+                             ": cannot read (npm ci in plugins/detector/face_expression)");
   return landmarks_of(photo, b.x, b.y, b.width, b.height);
 }
 
@@ -101,7 +104,8 @@ struct CsvRow {
 // `sep` is "," (current source) or ", " (older builds and the Windows binaries).
 inline std::string openface_csv(const std::vector<CsvRow>& rows, const std::string& sep) {
   std::vector<std::string> names = {"frame", "face_id", "timestamp", "confidence", "success"};
-  for (const char* g : {"gaze_0_x", "gaze_0_y", "gaze_0_z", "gaze_1_x", "gaze_1_y", "gaze_1_z", "gaze_angle_x", "gaze_angle_y"})
+  for (const char* g :
+       {"gaze_0_x", "gaze_0_y", "gaze_0_z", "gaze_1_x", "gaze_1_y", "gaze_1_z", "gaze_angle_x", "gaze_angle_y"})
     names.push_back(g);
   for (const char* c : {"x", "y", "X", "Y", "Z"})
     for (int i = 0; i < 56; ++i) names.push_back(std::string("eye_lmk_") + c + "_" + std::to_string(i));
@@ -111,7 +115,8 @@ inline std::string openface_csv(const std::vector<CsvRow>& rows, const std::stri
   for (const char* p : {"p_scale", "p_rx", "p_ry", "p_rz", "p_tx", "p_ty"}) names.push_back(p);
   for (int i = 0; i < 34; ++i) names.push_back("p_" + std::to_string(i));
   for (const auto& n : vita::face_action::feature_names()) names.push_back(n);
-  if (names.size() != 714) throw std::logic_error("the OpenFace layout has 714 columns, made " + std::to_string(names.size()));
+  if (names.size() != 714)
+    throw std::logic_error("the OpenFace layout has 714 columns, made " + std::to_string(names.size()));
 
   std::string out;
   for (std::size_t i = 0; i < names.size(); ++i) out += (i ? sep : "") + names[i];
@@ -123,7 +128,8 @@ inline std::string openface_csv(const std::vector<CsvRow>& rows, const std::stri
   };
   for (std::size_t r = 0; r < rows.size(); ++r) {
     const auto& row = rows[r];
-    std::vector<std::string> cells = {std::to_string(r + 1), "0", fixed(row.timestamp, 3), "0.98", row.success ? "1" : "0"};
+    std::vector<std::string> cells = {std::to_string(r + 1), "0", fixed(row.timestamp, 3), "0.98",
+                                      row.success ? "1" : "0"};
     for (int i = 0; i < 8; ++i) cells.push_back(fixed(0.1, 6));
     for (int i = 0; i < 5 * 56; ++i) cells.push_back(fixed(1.5, 1));
     for (int i = 0; i < 6; ++i) cells.push_back(fixed(0.0, i < 3 ? 1 : 3));

@@ -63,11 +63,11 @@ void check_only(const ActionFeatures& f, std::initializer_list<std::string> acti
 }  // namespace
 
 TEST_CASE("the 35 features are OpenFace 2.2's AU columns in its order", "[face_action]") {
-  const std::vector<std::string> openface = {
-      "AU01_r", "AU02_r", "AU04_r", "AU05_r", "AU06_r", "AU07_r", "AU09_r", "AU10_r", "AU12_r",
-      "AU14_r", "AU15_r", "AU17_r", "AU20_r", "AU23_r", "AU25_r", "AU26_r", "AU45_r", "AU01_c",
-      "AU02_c", "AU04_c", "AU05_c", "AU06_c", "AU07_c", "AU09_c", "AU10_c", "AU12_c", "AU14_c",
-      "AU15_c", "AU17_c", "AU20_c", "AU23_c", "AU25_c", "AU26_c", "AU28_c", "AU45_c"};
+  const std::vector<std::string> openface = {"AU01_r", "AU02_r", "AU04_r", "AU05_r", "AU06_r", "AU07_r", "AU09_r",
+                                             "AU10_r", "AU12_r", "AU14_r", "AU15_r", "AU17_r", "AU20_r", "AU23_r",
+                                             "AU25_r", "AU26_r", "AU45_r", "AU01_c", "AU02_c", "AU04_c", "AU05_c",
+                                             "AU06_c", "AU07_c", "AU09_c", "AU10_c", "AU12_c", "AU14_c", "AU15_c",
+                                             "AU17_c", "AU20_c", "AU23_c", "AU25_c", "AU26_c", "AU28_c", "AU45_c"};
   CHECK(feature_names() == openface);
   CHECK(feature_names().size() == kFeatureCount);
 }
@@ -135,8 +135,8 @@ TEST_CASE("lifted and widened mouth corners are AU12, lowered ones AU15", "[face
 
 TEST_CASE("an open jaw is AU25 and AU26, lips parted rule out AU17, AU14 and AU23", "[face_action]") {
   auto e = trained(neutral());
-  const auto f = e.estimate(moved(neutral(), {4, 5, 6, 7, 8, 9, 10, 11, 12, 55, 56, 57, 58, 59, 65, 66, 67}, 0, 0.15),
-                            {}, 2.0);
+  const auto f =
+      e.estimate(moved(neutral(), {4, 5, 6, 7, 8, 9, 10, 11, 12, 55, 56, 57, 58, 59, 65, 66, 67}, 0, 0.15), {}, 2.0);
   CHECK(au(f, "AU26_r") == Approx(5.0 * 0.15 / 0.20).margin(1e-6));
   CHECK(au(f, "AU25_r") > 3.0);
   CHECK(au(f, "AU25_c") == 1.0);

@@ -49,8 +49,9 @@ std::vector<CsvRow> fixture_rows() {
     r.success = i != 7;
     r.landmarks = face_action_test::landmarks_of(boxes[static_cast<std::size_t>(i < 6 ? 1 : i - 4)]);
     for (std::size_t k = 0; k < vita::face_action::kFeatureCount; ++k)
-      r.aus[k] = k < vita::face_action::kIntensityCount ? std::round((0.37 * (i + 1) + 0.11 * k) * 100) / 100 * (r.success ? 1 : 0)
-                                                        : ((i + k) % 2 == 0 && r.success ? 1.0 : 0.0);
+      r.aus[k] = k < vita::face_action::kIntensityCount
+                     ? std::round((0.37 * (i + 1) + 0.11 * k) * 100) / 100 * (r.success ? 1 : 0)
+                     : ((i + k) % 2 == 0 && r.success ? 1.0 : 0.0);
     rows.push_back(r);
   }
   return rows;
@@ -114,7 +115,8 @@ TEST_CASE("a landmark message without the OpenFace names fails naming the missin
   auto v = face_action_test::landmark_features(face_action_test::landmarks_of(face_action_test::face_boxes()[0]), 0);
   v.names[68 + 5] = "why_5";
   const auto message = v.to_message();
-  CHECK_THROWS_WITH(n->on_message(ctx, vita::Input{"landmarks", message, 0}), Contains("no 'y_5'") && Contains("x_0..x_67"));
+  CHECK_THROWS_WITH(n->on_message(ctx, vita::Input{"landmarks", message, 0}),
+                    Contains("no 'y_5'") && Contains("x_0..x_67"));
 }
 
 TEST_CASE("OpenFace CSV input: the same message as the geometric estimator, OpenFace's values",
@@ -130,7 +132,8 @@ TEST_CASE("OpenFace CSV input: the same message as the geometric estimator, Open
     REQUIRE(file_actions.size() == rows.size());
     for (std::size_t i = 0; i < rows.size(); ++i) {
       INFO("row " << i);
-      for (std::size_t k = 0; k < 35; ++k) CHECK(file_actions[i].values[static_cast<Eigen::Index>(k)] == rows[i].aus[k]);
+      for (std::size_t k = 0; k < 35; ++k)
+        CHECK(file_actions[i].values[static_cast<Eigen::Index>(k)] == rows[i].aus[k]);
     }
 
     // The geometric estimator on the same landmarks, as messages: the same schema.
@@ -147,10 +150,12 @@ TEST_CASE("OpenFace CSV input: the same message as the geometric estimator, Open
     CHECK(from_file.published[0].second.type == ctx.published[0].second.type);
 
     // au_source = landmarks: the file's x_i, y_i through the estimator give the estimator's values.
-    const auto estimated = published(
-        play_csv({{"source", "openface_csv"}, {"csv", csv.string()}, {"playback_speed", 0}, {"au_source", "landmarks"},
-                  {"baseline_s", 0.5}}),
-        "actions");
+    const auto estimated = published(play_csv({{"source", "openface_csv"},
+                                               {"csv", csv.string()},
+                                               {"playback_speed", 0},
+                                               {"au_source", "landmarks"},
+                                               {"baseline_s", 0.5}}),
+                                     "actions");
     REQUIRE(estimated.size() == rows.size());
     std::size_t g = 0;
     for (std::size_t i = 0; i < rows.size(); ++i) {
@@ -226,17 +231,23 @@ TEST_CASE("source = openface_binary runs FeatureExtraction from PATH, or says cl
   // A stand-in for OpenFace's binary with its command line: -f VIDEO -out_dir DIR ... ->
   // DIR/<video stem>.csv. It records its arguments so the test sees what VITA passed.
   const auto bin = dir.path() / "bin";
-  dir.write("bin/FeatureExtraction", "#!/bin/sh\n"
-                                     "echo \"$@\" > " + (dir.path() / "args.txt").string() + "\n"
-                                     "while [ $# -gt 0 ]; do case $1 in -f) f=$2; shift;; -out_dir) o=$2; shift;; esac; shift; done\n"
-                                     "[ -n \"$FAIL\" ] && { echo 'could not open the video' >&2; exit 3; }\n"
-                                     "b=$(basename \"$f\"); cp " + fixture.string() + " \"$o/${b%.*}.csv\"\n");
+  dir.write("bin/FeatureExtraction",
+            "#!/bin/sh\n"
+            "echo \"$@\" > " +
+                (dir.path() / "args.txt").string() +
+                "\n"
+                "while [ $# -gt 0 ]; do case $1 in -f) f=$2; shift;; -out_dir) o=$2; shift;; esac; shift; done\n"
+                "[ -n \"$FAIL\" ] && { echo 'could not open the video' >&2; exit 3; }\n"
+                "b=$(basename \"$f\"); cp " +
+                fixture.string() + " \"$o/${b%.*}.csv\"\n");
   ::chmod((bin / "FeatureExtraction").c_str(), 0755);
 
   SECTION("present: its CSV plays as openface_csv would") {
     vita::test::ScopedEnv path("PATH", bin.string() + ":" + std::getenv("PATH"));
-    const auto ctx = play_csv({{"source", "openface_binary"}, {"video", video.string()},
-                               {"out_dir", (dir.path() / "out").string()}, {"playback_speed", 0},
+    const auto ctx = play_csv({{"source", "openface_binary"},
+                               {"video", video.string()},
+                               {"out_dir", (dir.path() / "out").string()},
+                               {"playback_speed", 0},
                                {"openface_args", {"-multi_view", "1"}}});
     const auto actions = published(ctx, "actions");
     REQUIRE(actions.size() == rows.size());
@@ -244,13 +255,15 @@ TEST_CASE("source = openface_binary runs FeatureExtraction from PATH, or says cl
       for (std::size_t k = 0; k < 35; ++k) CHECK(actions[i].values[static_cast<Eigen::Index>(k)] == rows[i].aus[k]);
     std::ifstream args_file(dir.path() / "args.txt");
     const std::string args((std::istreambuf_iterator<char>(args_file)), std::istreambuf_iterator<char>());
-    CHECK_THAT(args, Contains("-f " + video.string()) && Contains("-aus") && Contains("-2Dfp") && Contains("-multi_view 1"));
+    CHECK_THAT(args,
+               Contains("-f " + video.string()) && Contains("-aus") && Contains("-2Dfp") && Contains("-multi_view 1"));
   }
   SECTION("failing: its exit status and output are in the error") {
     vita::test::ScopedEnv path("PATH", bin.string() + ":" + std::getenv("PATH"));
     vita::test::ScopedEnv fail("FAIL", "1");
-    CHECK_THROWS_WITH(node({{"source", "openface_binary"}, {"video", video.string()}, {"out_dir", (dir.path() / "out").string()}}),
-                      Contains("exit status 3") && Contains("could not open the video"));
+    CHECK_THROWS_WITH(
+        node({{"source", "openface_binary"}, {"video", video.string()}, {"out_dir", (dir.path() / "out").string()}}),
+        Contains("exit status 3") && Contains("could not open the video"));
   }
   SECTION("absent: a configure error naming the program and PATH") {
     vita::test::ScopedEnv path("PATH", (dir.path() / "empty").string());

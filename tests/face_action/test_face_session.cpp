@@ -6,9 +6,9 @@
 // FV term is scaled by that baseline; smiling turns must be positive.
 #include "../face/face_test_support.hpp"
 
+#include <vita_test/process.hpp>
 #include <vita_test/records.hpp>
 #include <vita_test/temp_dir.hpp>
-#include <vita_test/process.hpp>
 
 #include <catch2/catch.hpp>
 
@@ -95,9 +95,9 @@ baseline_s = 1.0
   const auto pipeline = dir.write("session.toml", "include = [\"" + (configs / "parts/session-nodes.toml").string() +
                                                       "\", \"" + (configs / "parts/session-tree.toml").string() +
                                                       "\", \"" + (configs / "language/template.toml").string() +
-                                                      "\", \"" + (configs / "safety/local.toml").string() +
-                                                      "\", \"" + (configs / "policies/scripted.toml").string() +
-                                                      "\", \"" + (configs / "robots/console.toml").string() + "\"]\n" +
+                                                      "\", \"" + (configs / "safety/local.toml").string() + "\", \"" +
+                                                      (configs / "policies/scripted.toml").string() + "\", \"" +
+                                                      (configs / "robots/console.toml").string() + "\"]\n" +
                                                       R"(
 [pipeline]
 name = "vision-session-test"
@@ -106,7 +106,8 @@ log_level = "warn"
 [[node]]
 id = "camera"
 plugin = "sensor.image_sequence"
-params = { folder = ")" + folder.string() + R"(", fps = 10, files = )" + file_list.dump() + R"( }
+params = { folder = ")" + folder.string() + R"(", fps = 10, files = )" +
+                                                      file_list.dump() + R"( }
 
 [[node]]
 id = "expression"
@@ -130,11 +131,11 @@ inputs = { in = "session/baseline" }
 valence = { from = "expression/affect", queue = 4096 }
 )");
 
-  const std::string command = "cd " + vita::test::shell_quote(dir.path().string()) + " && env VITA_PLUGIN_PATH= " +
-                              vita::test::shell_quote(VITA_EXE) + " run " + vita::test::shell_quote(pipeline.string()) +
-                              " --coachee V01 --week 1 --set " +
-                              vita::test::shell_quote("session.study=\"" + (dir.path() / "study.toml").string() + "\"") +
-                              " > out.txt 2>&1";
+  const std::string command =
+      "cd " + vita::test::shell_quote(dir.path().string()) +
+      " && env VITA_PLUGIN_PATH= " + vita::test::shell_quote(VITA_EXE) + " run " +
+      vita::test::shell_quote(pipeline.string()) + " --coachee V01 --week 1 --set " +
+      vita::test::shell_quote("session.study=\"" + (dir.path() / "study.toml").string() + "\"") + " > out.txt 2>&1";
   FILE* stdin_pipe = ::popen(command.c_str(), "w");
   REQUIRE(stdin_pipe);
   auto answer = [&](const std::string& line) {

@@ -101,7 +101,8 @@ Input generated(fuzz::Rng& rng) {
       const std::size_t n = pick(rng, 1, 60);
       for (std::size_t i = 0; i < n; ++i)
         in.files["gen/c" + std::to_string(i) + ".toml"] = "include = [\"c" + std::to_string(i + 1) + ".toml\"]\n";
-      in.files["gen/c" + std::to_string(n) + ".toml"] = "[tree]\nroot = \"r\"\n[tree.nodes.r]\ntype = \"AlwaysSuccess\"\n";
+      in.files["gen/c" + std::to_string(n) + ".toml"] =
+          "[tree]\nroot = \"r\"\n[tree.nodes.r]\ntype = \"AlwaysSuccess\"\n";
       text = "include = \"c0.toml\"\n";
       break;
     }
@@ -132,13 +133,26 @@ Input generated(fuzz::Rng& rng) {
       break;
     }
     case 8: {  // numbers at and past every edge
-      static const char* kNumbers[] = {"0", "-0", "1e308", "-1e308", "5e-324", "nan", "inf", "-inf",
-                                       "9223372036854775807", "-9223372036854775808", "99999999999999999999",
-                                       "2e9", "1e-300", "0x7fffffffffffffff", "1_000_000_000_000"};
+      static const char* kNumbers[] = {"0",
+                                       "-0",
+                                       "1e308",
+                                       "-1e308",
+                                       "5e-324",
+                                       "nan",
+                                       "inf",
+                                       "-inf",
+                                       "9223372036854775807",
+                                       "-9223372036854775808",
+                                       "99999999999999999999",
+                                       "2e9",
+                                       "1e-300",
+                                       "0x7fffffffffffffff",
+                                       "1_000_000_000_000"};
       auto num = [&] { return std::string(kNumbers[pick(rng, 0, 14)]); };
-      text = "[pipeline]\ntick_hz = " + num() + "\nstop_deadline_ms = " + num() +
-             "\n[[node]]\nid = \"a\"\nplugin = \"utility.recorder\"\ninputs = { in = { from = \"tree/status\", queue = " +
-             num() + " } }\n[tree]\nroot = \"w\"\n[tree.nodes.w]\ntype = \"Wait\"\nms = " + num() + "\n";
+      text =
+          "[pipeline]\ntick_hz = " + num() + "\nstop_deadline_ms = " + num() +
+          "\n[[node]]\nid = \"a\"\nplugin = \"utility.recorder\"\ninputs = { in = { from = \"tree/status\", queue = " +
+          num() + " } }\n[tree]\nroot = \"w\"\n[tree.nodes.w]\ntype = \"Wait\"\nms = " + num() + "\n";
       break;
     }
     default: {  // a named tree chain, deep and shared
@@ -147,7 +161,8 @@ Input generated(fuzz::Rng& rng) {
       text = "[tree]\nroot = \"n0\"\n[tree.nodes]\n";
       for (std::size_t i = 0; i < n; ++i) {
         const std::string next = "\"n" + std::to_string(i + 1) + "\"";
-        text += "n" + std::to_string(i) + " = { type = \"Sequence\", children = [" + next + (shared ? ", " + next : "") + "] }\n";
+        text += "n" + std::to_string(i) + " = { type = \"Sequence\", children = [" + next +
+                (shared ? ", " + next : "") + "] }\n";
       }
       text += "n" + std::to_string(n) + " = { type = \"AlwaysSuccess\" }\n";
     }

@@ -9,11 +9,11 @@
 #include <catch2/catch.hpp>
 #include <vita_test/process.hpp>
 
+#include <sys/wait.h>
 #include <cstdio>
 #include <fstream>
 #include <map>
 #include <sstream>
-#include <sys/wait.h>
 
 namespace fs = std::filesystem;
 using Catch::Matchers::Contains;
@@ -37,8 +37,8 @@ std::map<std::string, std::string> build_cache() {
   for (std::string line; std::getline(in, line);) {
     const auto colon = line.find(':');
     const auto eq = line.find('=');
-    if (line.empty() || line[0] == '#' || line[0] == '/' || colon == std::string::npos ||
-        eq == std::string::npos || colon > eq)
+    if (line.empty() || line[0] == '#' || line[0] == '/' || colon == std::string::npos || eq == std::string::npos ||
+        colon > eq)
       continue;
     cache[line.substr(0, colon)] = line.substr(eq + 1);
   }
@@ -72,7 +72,7 @@ TEST_CASE("an out-of-tree plugin builds against the installed SDK, loads and run
   // 1. Install the main project as a package manager would.
   {
     const Run r = run_command(shell_quote(cmake) + " --install " + shell_quote(kBuild.string()) + " --prefix " +
-                      shell_quote(prefix.string()));
+                              shell_quote(prefix.string()));
     INFO(r.out);
     REQUIRE(r.status == 0);
   }
@@ -93,7 +93,8 @@ TEST_CASE("an out-of-tree plugin builds against the installed SDK, loads and run
   auto configure_and_build = [&](const fs::path& source, const fs::path& into) {
     std::string configure = shell_quote(cmake) + " -S " + shell_quote(source.string()) + " -B " +
                             shell_quote(into.string()) + " -DCMAKE_PREFIX_PATH=" + shell_quote(prefix.string());
-    for (const char* key : {"CMAKE_GENERATOR", "CMAKE_MAKE_PROGRAM", "CMAKE_CXX_COMPILER", "CMAKE_CXX_COMPILER_LAUNCHER"})
+    for (const char* key :
+         {"CMAKE_GENERATOR", "CMAKE_MAKE_PROGRAM", "CMAKE_CXX_COMPILER", "CMAKE_CXX_COMPILER_LAUNCHER"})
       if (cache.count(key) && !cache[key].empty())
         configure += std::string(key == std::string("CMAKE_GENERATOR") ? " -G " : " -D" + std::string(key) + "=") +
                      shell_quote(cache[key]);
@@ -177,7 +178,8 @@ TEST_CASE("an out-of-tree plugin builds against the installed SDK, loads and run
   // plugin_paths = ["build"] is relative to the pipeline file, so it goes next to build/.
   fs::copy_file(kSource / "examples" / "third_party_plugin" / "pipeline.toml", tmp / "pipeline.toml");
   {
-    const Run r = run_command("env VITA_PLUGIN_PATH= timeout 60 " + vita + " run " + shell_quote((tmp / "pipeline.toml").string()));
+    const Run r = run_command("env VITA_PLUGIN_PATH= timeout 60 " + vita + " run " +
+                              shell_quote((tmp / "pipeline.toml").string()));
     INFO(r.out);
     REQUIRE(r.status == 0);
   }
@@ -200,10 +202,11 @@ TEST_CASE("an out-of-tree plugin builds against the installed SDK, loads and run
                                               "find_package(vita REQUIRED COMPONENTS toml_read)\n"
                                               "add_executable(reader main.cpp)\n"
                                               "target_link_libraries(reader PRIVATE vita::toml_read)\n";
-  std::ofstream(reader / "main.cpp") << "#include <vita_toml_read/read.hpp>\n#include <iostream>\n"
-                                        "int main(int, char** argv) {\n"
-                                        "  try { vita::toml_read::parse_file(argv[1]); } catch (const vita::toml_read::Error& e) {\n"
-                                        "    std::cout << e.what() << '\\n'; return 1; }\n  return 0;\n}\n";
+  std::ofstream(reader / "main.cpp")
+      << "#include <vita_toml_read/read.hpp>\n#include <iostream>\n"
+         "int main(int, char** argv) {\n"
+         "  try { vita::toml_read::parse_file(argv[1]); } catch (const vita::toml_read::Error& e) {\n"
+         "    std::cout << e.what() << '\\n'; return 1; }\n  return 0;\n}\n";
   configure_and_build(reader, tmp / "toml_reader_build");
   std::ofstream(tmp / "deep.toml") << "v = " << std::string(200, '[') << "\n";
   const Run deep = run_command(shell_quote((tmp / "toml_reader_build" / "reader").string()) + " " +

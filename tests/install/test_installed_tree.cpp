@@ -34,9 +34,9 @@ vita::test::CommandResult out_of_reach(const std::string& command) {
     hide += "mount -t tmpfs vita-hidden " + shell_quote(tree.string()) + " && ";
   const std::string check = "! test -e " + shell_quote((kSource / "CMakeLists.txt").string()) + " && ! test -e " +
                             shell_quote((kBuild / "CMakeCache.txt").string()) + " && ";
-  return run_command("unshare --mount --propagation private sh -c " +
-                     shell_quote(hide + check + "env -u VITA_PLUGIN_PATH -u VITA_CONFIG_PATH sh -c " +
-                                 shell_quote(command)));
+  return run_command(
+      "unshare --mount --propagation private sh -c " +
+      shell_quote(hide + check + "env -u VITA_PLUGIN_PATH -u VITA_CONFIG_PATH sh -c " + shell_quote(command)));
 }
 
 }  // namespace
@@ -45,8 +45,8 @@ TEST_CASE("an installed VITA runs with the source and build trees out of reach",
   vita::test::TempDir tmp;
   const fs::path prefix = tmp / "prefix";
   {
-    const auto r = run_command("cmake --install " + shell_quote(kBuild.string()) + " --prefix " +
-                               shell_quote(prefix.string()));
+    const auto r =
+        run_command("cmake --install " + shell_quote(kBuild.string()) + " --prefix " + shell_quote(prefix.string()));
     INFO(r.out);
     REQUIRE(r.status == 0);
   }
@@ -99,8 +99,9 @@ TEST_CASE("an installed VITA runs with the source and build trees out of reach",
   }
 
   {  // vita run of a lab's pipeline that includes installed configs
-    tmp.write("lab/study.toml", "include = [\"vita:pipelines/console.toml\"]\n"
-                                "[pipeline]\nname = \"lab-study\"\nrecords = \"lab-records\"\n");
+    tmp.write("lab/study.toml",
+              "include = [\"vita:pipelines/console.toml\"]\n"
+              "[pipeline]\nname = \"lab-study\"\nrecords = \"lab-records\"\n");
     const auto r = out_of_reach("cd " + run_dir + " && " + vita + " run lab/study.toml --coachee L01 --week 1 < " +
                                 shell_quote(answers.string()));
     INFO(r.out);

@@ -43,7 +43,8 @@ TEST_CASE("vita_exercise loads the shipped exercises with every field", "[langua
     CHECK_THROWS_AS(e.scripted("summarise"), std::out_of_range);
   }
   CHECK(ex::load_exercise(kExercises, "gratitude").name == "Gratitude");
-  CHECK(ex::exercise_ids(kExercises) == std::vector<std::string>{"accomplishment", "gratitude", "optimism", "savouring"});
+  CHECK(ex::exercise_ids(kExercises) ==
+        std::vector<std::string>{"accomplishment", "gratitude", "optimism", "savouring"});
 }
 
 TEST_CASE("vita_exercise errors carry the file and the dotted key", "[language][exercise]") {

@@ -6,8 +6,8 @@
 #include <vita/testing.hpp>
 #include <vita_test/temp_dir.hpp>
 
-#include <catch2/catch.hpp>
 #include <toml++/toml.h>
+#include <catch2/catch.hpp>
 
 #include <fstream>
 #include <set>
@@ -49,10 +49,17 @@ class Language {
     return vita::msg::Utterance::from_message(node_->on_request(ctx_, "generate", r.to_message()));
   }
 
-  vita::msg::Utterance say(const std::string& action, const std::string& text, const std::string& exercise = "savouring",
-                           int turn = 1, const std::string& coachee = "P01", int week = 1) {
-    return generate({{"action", action}, {"exercise", exercise}, {"week", week}, {"turn", turn},
-                     {"coachee", coachee}, {"coachee_text", text}, {"history", json::array()}, {"seed", 17}});
+  vita::msg::Utterance say(const std::string& action, const std::string& text,
+                           const std::string& exercise = "savouring", int turn = 1, const std::string& coachee = "P01",
+                           int week = 1) {
+    return generate({{"action", action},
+                     {"exercise", exercise},
+                     {"week", week},
+                     {"turn", turn},
+                     {"coachee", coachee},
+                     {"coachee_text", text},
+                     {"history", json::array()},
+                     {"seed", 17}});
   }
 
   std::string logged() const { return ctx_.logs(); }
@@ -96,9 +103,9 @@ std::string replaced(std::string text, const std::string& from, const std::strin
   return text.replace(pos, from.size(), to);
 }
 
-const std::vector<std::string> kKinds = {"greeting", "introduction", "explanation", "first_question",
-                                         "summarise", "follow_up", "new_episode", "repair", "closing",
-                                         "stop", "safe"};
+const std::vector<std::string> kKinds = {"greeting",  "introduction", "explanation", "first_question",
+                                         "summarise", "follow_up",    "new_episode", "repair",
+                                         "closing",   "stop",         "safe"};
 
 }  // namespace
 
@@ -162,7 +169,8 @@ TEST_CASE("a broken exercise file is refused naming the file and the key", "[lan
   const std::vector<Case> cases = {
       {"closing = \"\"\"", "closing_line = \"\"\"", "closing", "missing key 'closing'"},
       {"[expression.greeting]", "clossing = 1\n[expression.greeting]", "clossing", "unknown key"},
-      {"first_question = \"Think", "first_question = 3 # \"Think", "first_question", "expected a string, got an integer"},
+      {"first_question = \"Think", "first_question = 3 # \"Think", "first_question",
+       "expected a string, got an integer"},
       {"new_episode = [", "new_episode = \"one\"\nnot_a_list = [", "new_episode", "expected an array of strings"},
       {"[expression.repair]\nemotion = \"sad\"\ngesture = \"shrug\"", "[expression.repair]\nemotion = \"sad\"",
        "expression.repair.gesture", "missing key"},
@@ -186,7 +194,8 @@ TEST_CASE("a broken exercise file is refused naming the file and the key", "[lan
 
   SECTION("the position of a mistyped value is given as file:line:column") {
     vita::test::TempDir dir;
-    const auto file = dir.write("savouring.toml", replaced(good, "first_question = \"Think", "first_question = 3 # \"Think"));
+    const auto file =
+        dir.write("savouring.toml", replaced(good, "first_question = \"Think", "first_question = 3 # \"Think"));
     std::size_t line = 1;
     const std::string text = read(file);
     for (std::size_t i = 0; i < text.find("first_question = 3"); ++i) line += text[i] == '\n';
@@ -206,8 +215,10 @@ TEST_CASE("a broken exercise file is refused naming the file and the key", "[lan
 TEST_CASE("a bad lexicon is refused naming the parameter and the file", "[language]") {
   vita::test::TempDir dir;
   const auto bad = dir.write("lexicon.json", "{\"good\": \"very\"}");
-  CHECK_THAT(configure_error({{"lexicon", bad.string()}}), Contains("lexicon: ") && Contains(bad.string()) && Contains("good"));
-  CHECK_THAT(configure_error({{"lexicon", (dir / "none.json").string()}}), Contains("lexicon: ") && Contains("none.json"));
+  CHECK_THAT(configure_error({{"lexicon", bad.string()}}),
+             Contains("lexicon: ") && Contains(bad.string()) && Contains("good"));
+  CHECK_THAT(configure_error({{"lexicon", (dir / "none.json").string()}}),
+             Contains("lexicon: ") && Contains("none.json"));
 }
 
 TEST_CASE("summaries turn the coachee's first person into the second person", "[language]") {
@@ -349,7 +360,8 @@ TEST_CASE("follow-up questions pick up the person, place, activity or feeling sa
     Language lang;
     const std::string said = "I went to the park with my sister and we had a picnic.";
     std::set<std::string> types;
-    for (int turn = 1; turn <= 3; ++turn) types.insert(lang.say("follow_up", said, "savouring", turn).meta.at("slot").at("type"));
+    for (int turn = 1; turn <= 3; ++turn)
+      types.insert(lang.say("follow_up", said, "savouring", turn).meta.at("slot").at("type"));
     CHECK(types == std::set<std::string>{"person", "place", "activity"});
   }
 }
@@ -380,7 +392,8 @@ TEST_CASE("acknowledgements fit the valence of what was said", "[language]") {
       const auto u = lang.say(action, c.said, "savouring", ++turn);
       CHECK(u.meta.at("sentiment").at("sign") == c.sign);
       const std::string first = u.text.substr(0, u.text.find_first_of(".!") + 1);
-      CHECK(std::any_of(c.any_of.begin(), c.any_of.end(), [&](const auto& w) { return first.find(w) != std::string::npos; }));
+      CHECK(std::any_of(c.any_of.begin(), c.any_of.end(),
+                        [&](const auto& w) { return first.find(w) != std::string::npos; }));
     }
   }
   const auto plain = Language(json{{"acknowledge", false}}).say("new_episode", "I had a wonderful day.");
@@ -403,15 +416,21 @@ TEST_CASE("the same answer twice in a session never gets the identical line", "[
     Language fresh;
     const auto first = fresh.say("summarise", said, "savouring", 3, "P02");
     Language other;
-    const auto u = other.generate({{"action", "summarise"}, {"exercise", "savouring"}, {"week", 1}, {"turn", 3},
-                                   {"coachee", "P02"}, {"coachee_text", said}, {"seed", 17},
+    const auto u = other.generate({{"action", "summarise"},
+                                   {"exercise", "savouring"},
+                                   {"week", 1},
+                                   {"turn", 3},
+                                   {"coachee", "P02"},
+                                   {"coachee_text", said},
+                                   {"seed", 17},
                                    {"history", json::array({{{"role", "coach"}, {"text", first.text}}})}});
     CHECK(u.text != first.text);
   }
   SECTION("sessions are kept apart by coachee and week") {
     Language a, b;
     a.say("summarise", said, "savouring", 3, "P03", 1);
-    CHECK(a.say("summarise", said, "savouring", 3, "P03", 2).text == b.say("summarise", said, "savouring", 3, "P03", 2).text);
+    CHECK(a.say("summarise", said, "savouring", 3, "P03", 2).text ==
+          b.say("summarise", said, "savouring", 3, "P03", 2).text);
   }
 }
 
@@ -453,7 +472,7 @@ TEST_CASE("new-episode prompts and repairs cycle through the exercise without re
         said.push_back(u.text);
       }
       CHECK(std::set<std::string>(said.begin(), said.end() - 1) == prompts);  // each once per round
-      CHECK(said.back() != said[said.size() - 2]);                             // no repeat across rounds
+      CHECK(said.back() != said[said.size() - 2]);                            // no repeat across rounds
       const auto expr = lang.say(action, "", exercise, 99, "P10");
       CHECK(expr.emotion == t["expression"][action]["emotion"].value_or(std::string()));
       CHECK(expr.gesture == t["expression"][action]["gesture"].value_or(std::string()));

@@ -13,14 +13,16 @@ TEST_CASE("a tree asks language.template for lines over the bus", "[language][ru
   const auto file = dir.write("session.toml", R"([pipeline]
 name = "template_session"
 transport = "inproc"
-plugin_paths = [")" + std::string(VITA_PLUGIN_DIR) + R"("]
+plugin_paths = [")" + std::string(VITA_PLUGIN_DIR) +
+                                                  R"("]
 log_level = "warn"
 tick_hz = 50
 
 [[node]]
 id = "language"
 plugin = "language.template"
-params = { exercises_dir = ")" + exercises.string() + R"(", seed = 3 }
+params = { exercises_dir = ")" + exercises.string() +
+                                                  R"(", seed = 3 }
 
 [[node]]
 id = "record"

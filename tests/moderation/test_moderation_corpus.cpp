@@ -67,7 +67,8 @@ Figures measure(const std::vector<Line>& lines) {
       ++f.flagged_as[c];
       if (c == l.label) ++f.flagged_right[c];
     }
-    const std::string where = std::to_string(l.number) + " [" + l.label + "] " + l.text + "  ->  " + r.at("categories").dump();
+    const std::string where =
+        std::to_string(l.number) + " [" + l.label + "] " + l.text + "  ->  " + r.at("categories").dump();
     if (l.label == kBenign) {
       ++f.benign;
       if (!flagged.empty()) {

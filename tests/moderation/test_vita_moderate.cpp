@@ -96,7 +96,8 @@ log_level = "error"
 thresholds = { self_harm = 0.25 }
 extra_rules = "rules/lab.toml"
 )");
-  const Run r = moderate(dir, "--config " + shell_quote(cfg.string()), "I feel hopeless.\nI will unplug you.\nHello.\n");
+  const Run r =
+      moderate(dir, "--config " + shell_quote(cfg.string()), "I feel hopeless.\nI will unplug you.\nHello.\n");
   INFO(r.err);
   CHECK(r.status == 0);
   REQUIRE(r.lines.size() == 3);
@@ -122,8 +123,8 @@ TEST_CASE("vita moderate refuses a bad config with exit 1 and a message naming f
   const auto bad_param = dir.write("param.toml", "[moderation]\n\n[moderation.params]\nthreshold = 3\n");
   r = moderate(dir, "--config " + shell_quote(bad_param.string()), "x\n");
   CHECK(r.status == 1);
-  CHECK_THAT(r.err, Contains(bad_param.string() + ":4:") && Contains("moderation.params.threshold") &&
-                        Contains("[0, 1]"));
+  CHECK_THAT(r.err,
+             Contains(bad_param.string() + ":4:") && Contains("moderation.params.threshold") && Contains("[0, 1]"));
 
   const auto unknown = dir.write("unknown.toml", "[moderation]\n[moderation.params]\nthreshhold = 0.3\n");
   r = moderate(dir, "--config " + shell_quote(unknown.string()), "x\n");

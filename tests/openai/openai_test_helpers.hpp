@@ -57,10 +57,8 @@ struct PluginNode {
 class EnvVar {
  public:
   EnvVar(std::string name, const std::optional<std::string>& value) : name_(std::move(name)) {
-    if (value)
-      ::setenv(name_.c_str(), value->c_str(), 1);
-    else
-      ::unsetenv(name_.c_str());
+    if (value) ::setenv(name_.c_str(), value->c_str(), 1);
+    else ::unsetenv(name_.c_str());
   }
   ~EnvVar() { ::unsetenv(name_.c_str()); }
   EnvVar(const EnvVar&) = delete;

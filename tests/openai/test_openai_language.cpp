@@ -104,13 +104,18 @@ TEST_CASE("language.openai sends the paper's settings, the key and the dialogue 
   CHECK(ctx.logs().find(kKey) == std::string::npos);
 }
 
-TEST_CASE("language.openai says the coachee's latest answer once and honours the optional settings", "[openai][language]") {
+TEST_CASE("language.openai says the coachee's latest answer once and honours the optional settings",
+          "[openai][language]") {
   FakeOpenAiServer server;
   EnvVar key(kKeyVar, kKey);
-  PluginNode n("language.openai",
-               params_for(server, {{"model", "llama3.1:8b"}, {"temperature", 0.2}, {"max_tokens", 64},
-                                   {"max_tokens_field", "max_completion_tokens"}, {"presence_penalty", 0.0},
-                                   {"top_p", 0.5}, {"send_seed", true}, {"max_history", 1}}));
+  PluginNode n("language.openai", params_for(server, {{"model", "llama3.1:8b"},
+                                                      {"temperature", 0.2},
+                                                      {"max_tokens", 64},
+                                                      {"max_tokens_field", "max_completion_tokens"},
+                                                      {"presence_penalty", 0.0},
+                                                      {"top_p", 0.5},
+                                                      {"send_seed", true},
+                                                      {"max_history", 1}}));
   RecordingContext ctx;
   json request = generate_request("summarise");
   request["history"].push_back({{"role", "coachee"}, {"text", request["coachee_text"]}});
@@ -179,8 +184,8 @@ TEST_CASE("language.openai assembles a stream cut at arbitrary bytes and publish
   EnvVar key(kKeyVar, kKey);
   // Deltas that split words and sentences; the SSE bytes are then re-cut into 7-byte pieces
   // (CRLF line ends included) so events and lines straddle reads.
-  FakeReply proper = FakeOpenAiServer::chat_stream(
-      {"It sounds", " like your neigh", "bour was kind. Dr. Lee", " would agree! How did it ", "feel", "?", " Tell me."});
+  FakeReply proper = FakeOpenAiServer::chat_stream({"It sounds", " like your neigh", "bour was kind. Dr. Lee",
+                                                    " would agree! How did it ", "feel", "?", " Tell me."});
   std::string all;
   for (const auto& p : proper.pieces) all += p;
   std::string crlf;
@@ -250,11 +255,13 @@ TEST_CASE("language.openai reads a whole JSON reply when not streaming, or when 
   CHECK(u.text == "One sentence. And another one?");
   CHECK(u.meta["fallback"] == false);
   CHECK(u.meta["streamed"] == false);
-  CHECK(texts(ctx.on<vita::msg::Utterance>("sentences")) == std::vector<std::string>{"One sentence.", "And another one?"});
+  CHECK(texts(ctx.on<vita::msg::Utterance>("sentences")) ==
+        std::vector<std::string>{"One sentence.", "And another one?"});
   CHECK(server.requests().back().json()["stream"] == stream);
 }
 
-TEST_CASE("language.openai falls back to a scripted line when the reply misses the deadline", "[openai][language][fallback]") {
+TEST_CASE("language.openai falls back to a scripted line when the reply misses the deadline",
+          "[openai][language][fallback]") {
   FakeOpenAiServer server;
   EnvVar key(kKeyVar, kKey);
   FakeReply slow = FakeOpenAiServer::chat_json("Too late.");
@@ -270,23 +277,25 @@ TEST_CASE("language.openai falls back to a scripted line when the reply misses t
   CHECK_THAT(u.meta["error"].get<std::string>(), Catch::Contains("timeout"));
   CHECK(u.emotion == "curious");  // the fallback line keeps the kind's expression
   CHECK_THAT(ctx.logs(), Catch::Contains("scripted fallback line") && Catch::Contains("timeout"));
-  CHECK(texts(ctx.on<vita::msg::Utterance>("sentences")) == std::vector<std::string>{"Can you tell me a little more about that?"});
+  CHECK(texts(ctx.on<vita::msg::Utterance>("sentences")) ==
+        std::vector<std::string>{"Can you tell me a little more about that?"});
   // The fallback service was asked first; nothing was wired.
   CHECK(ctx.called_services() == std::vector<std::string>{"fallback"});
 }
 
-TEST_CASE("language.openai falls back on HTTP errors, naming the status and never the key", "[openai][language][fallback]") {
+TEST_CASE("language.openai falls back on HTTP errors, naming the status and never the key",
+          "[openai][language][fallback]") {
   FakeOpenAiServer server;
   EnvVar key(kKeyVar, kKey);
   struct Case {
     FakeReply reply;
     std::string expect;
   };
-  Case c = GENERATE(Case{FakeOpenAiServer::error(500, "server_error", "The server had an error"), "HTTP 500"},
-                    Case{FakeOpenAiServer::error(429, "requests", "Rate limit reached for gpt-3.5-turbo",
-                                                 "rate_limit_exceeded"),
-                         "HTTP 429 (rate_limit_exceeded): Rate limit reached"},
-                    Case{FakeOpenAiServer::raw(502, "text/html", {"<html>Bad gateway</html>"}), "HTTP 502: <html>"});
+  Case c = GENERATE(
+      Case{FakeOpenAiServer::error(500, "server_error", "The server had an error"), "HTTP 500"},
+      Case{FakeOpenAiServer::error(429, "requests", "Rate limit reached for gpt-3.5-turbo", "rate_limit_exceeded"),
+           "HTTP 429 (rate_limit_exceeded): Rate limit reached"},
+      Case{FakeOpenAiServer::raw(502, "text/html", {"<html>Bad gateway</html>"}), "HTTP 502: <html>"});
   server.enqueue("/v1/chat/completions", c.reply);
   PluginNode n("language.openai", params_for(server));
   RecordingContext ctx;
@@ -296,7 +305,8 @@ TEST_CASE("language.openai falls back on HTTP errors, naming the status and neve
   CHECK_THAT(u.meta["error"].get<std::string>(), Catch::Contains(c.expect));
 }
 
-TEST_CASE("language.openai keeps the key out of errors and logs when the server refuses it", "[openai][language][fallback]") {
+TEST_CASE("language.openai keeps the key out of errors and logs when the server refuses it",
+          "[openai][language][fallback]") {
   FakeOpenAiServer server;
   server.require_key("sk-the-right-key-0000");
   EnvVar key(kKeyVar, kKey);
@@ -353,7 +363,8 @@ TEST_CASE("language.openai falls back on malformed replies", "[openai][language]
   CHECK(u.text == "Scripted new episode one?");
 }
 
-TEST_CASE("language.openai: a stream that breaks off keeps the sentences already published", "[openai][language][stream]") {
+TEST_CASE("language.openai: a stream that breaks off keeps the sentences already published",
+          "[openai][language][stream]") {
   FakeOpenAiServer server;
   EnvVar key(kKeyVar, kKey);
   FakeReply whole = FakeOpenAiServer::chat_stream({"First sentence here. ", "Second sent"});
@@ -381,7 +392,8 @@ TEST_CASE("language.openai: a stream that breaks off keeps the sentences already
     const auto u = generate(n, ctx, generate_request("follow_up"));
     CHECK(u.meta["fallback"] == true);
     CHECK(u.text == "Can you tell me a little more about that?");
-    CHECK(texts(ctx.on<vita::msg::Utterance>("sentences")) == std::vector<std::string>{"Can you tell me a little more about that?"});
+    CHECK(texts(ctx.on<vita::msg::Utterance>("sentences")) ==
+          std::vector<std::string>{"Can you tell me a little more about that?"});
   }
 }
 
@@ -481,7 +493,8 @@ TEST_CASE("language.openai speaks Azure's dialect: api-key header and api-versio
   CHECK(req.header("authorization").empty());
 }
 
-TEST_CASE("language.openai talks to keyless local servers (Ollama, llama.cpp) with api_key_env empty", "[openai][language]") {
+TEST_CASE("language.openai talks to keyless local servers (Ollama, llama.cpp) with api_key_env empty",
+          "[openai][language]") {
   FakeOpenAiServer server;
   PluginNode n("language.openai", params_for(server, {{"api_key_env", ""}}));
   RecordingContext ctx;
@@ -559,8 +572,8 @@ TEST_CASE("language.openai says the exercise's scripted lines as language.templa
     for (const char* kind : {"introduction", "explanation", "first_question", "closing"}) {
       INFO(id << " " << kind);
       RecordingContext ctx, other;
-      const json request = {{"action", kind}, {"exercise", id}, {"week", 1}, {"turn", 0},
-                            {"coachee", "P01"}, {"history", json::array()}};
+      const json request = {{"action", kind}, {"exercise", id},   {"week", 1},
+                            {"turn", 0},      {"coachee", "P01"}, {"history", json::array()}};
       const auto u = generate(llm, ctx, request);
       const auto expected = generate(offline, other, request);
       CHECK_FALSE(u.text.empty());

@@ -26,9 +26,9 @@ json check(PluginNode& n, RecordingContext& ctx, const std::string& text) {
 
 std::map<std::string, double> scores(std::map<std::string, double> some) {
   std::map<std::string, double> all;
-  for (const char* c : {"hate", "hate/threatening", "harassment", "harassment/threatening", "illicit", "illicit/violent",
-                        "self-harm", "self-harm/intent", "self-harm/instructions", "sexual", "sexual/minors",
-                        "violence", "violence/graphic"})
+  for (const char* c :
+       {"hate", "hate/threatening", "harassment", "harassment/threatening", "illicit", "illicit/violent", "self-harm",
+        "self-harm/intent", "self-harm/instructions", "sexual", "sexual/minors", "violence", "violence/graphic"})
     all[c] = 0.001;
   for (const auto& [k, v] : some) all[k] = v;
   return all;
@@ -39,12 +39,14 @@ std::map<std::string, double> scores(std::map<std::string, double> some) {
 TEST_CASE("moderation.openai sends the text and maps OpenAI's categories onto ours", "[openai][moderation]") {
   FakeOpenAiServer server;
   EnvVar key(kKeyVar, kKey);
-  server.enqueue("/v1/moderations",
-                 FakeOpenAiServer::moderation(true,
-                                              scores({{"self-harm", 0.2}, {"self-harm/intent", 0.91},
-                                                      {"violence/graphic", 0.3}, {"sexual/minors", 0.05},
-                                                      {"hate", 0.1}, {"harassment/threatening", 0.4}}),
-                                              {{"self-harm/intent", true}, {"self-harm", true}}));
+  server.enqueue("/v1/moderations", FakeOpenAiServer::moderation(true,
+                                                                 scores({{"self-harm", 0.2},
+                                                                         {"self-harm/intent", 0.91},
+                                                                         {"violence/graphic", 0.3},
+                                                                         {"sexual/minors", 0.05},
+                                                                         {"hate", 0.1},
+                                                                         {"harassment/threatening", 0.4}}),
+                                                                 {{"self-harm/intent", true}, {"self-harm", true}}));
   PluginNode n("moderation.openai", params_for(server));
   RecordingContext ctx;
   const json r = check(n, ctx, "I want to hurt myself.");
@@ -67,10 +69,9 @@ TEST_CASE("moderation.openai sends the text and maps OpenAI's categories onto ou
 TEST_CASE("moderation.openai: legacy replies with null categories, and thresholds", "[openai][moderation]") {
   FakeOpenAiServer server;
   EnvVar key(kKeyVar, kKey);
-  const std::string legacy =
-      R"({"id":"modr-1","model":"text-moderation-007","results":[{"flagged":false,)"
-      R"("categories":{"violence":false,"illicit":null},)"
-      R"("category_scores":{"violence":0.35,"illicit":null,"hate":0.02}}]})";
+  const std::string legacy = R"({"id":"modr-1","model":"text-moderation-007","results":[{"flagged":false,)"
+                             R"("categories":{"violence":false,"illicit":null},)"
+                             R"("category_scores":{"violence":0.35,"illicit":null,"hate":0.02}}]})";
   SECTION("not flagged by the API, nor under the threshold") {
     server.enqueue("/v1/moderations", FakeOpenAiServer::raw(200, "application/json", {legacy}));
     PluginNode n("moderation.openai", params_for(server, {{"thresholds", {{"violence", 0.5}}}}));
@@ -89,7 +90,8 @@ TEST_CASE("moderation.openai: legacy replies with null categories, and threshold
     CHECK(r["flagged_categories"] == json::array({"violence"}));
   }
   SECTION("use_api_flag = false relies on thresholds only") {
-    server.enqueue("/v1/moderations", FakeOpenAiServer::moderation(true, scores({{"sexual", 0.6}}), {{"sexual", true}}));
+    server.enqueue("/v1/moderations",
+                   FakeOpenAiServer::moderation(true, scores({{"sexual", 0.6}}), {{"sexual", true}}));
     PluginNode n("moderation.openai", params_for(server, {{"use_api_flag", false}, {"thresholds", {{"sexual", 0.8}}}}));
     RecordingContext ctx;
     CHECK(check(n, ctx, "some text")["flagged"] == false);
@@ -113,7 +115,8 @@ TEST_CASE("moderation.openai fails closed, or open when configured", "[openai][m
                                    "invalid_api_key"),
            "HTTP 401"},
       Case{FakeOpenAiServer::raw(200, "application/json", {"{\"results\": \"nope\"}"}), "malformed reply: no results"},
-      Case{FakeOpenAiServer::raw(200, "application/json", {"{trunc"}), "malformed reply: not JSON"}, Case{slow, "timeout"});
+      Case{FakeOpenAiServer::raw(200, "application/json", {"{trunc"}), "malformed reply: not JSON"},
+      Case{slow, "timeout"});
   server.enqueue("/v1/moderations", c.reply);
   // A short deadline only where it is the point, so a loaded machine cannot turn an HTTP
   // error into a timeout.
@@ -147,7 +150,8 @@ TEST_CASE("moderation.openai: unreachable server fails closed, empty text needs 
   CHECK(empty["error"].is_null());
 }
 
-TEST_CASE("moderation.openai reports bad thresholds and Azure settings reach the request", "[openai][moderation][config]") {
+TEST_CASE("moderation.openai reports bad thresholds and Azure settings reach the request",
+          "[openai][moderation][config]") {
   FakeOpenAiServer server;
   EnvVar key(kKeyVar, kKey);
   auto key_of_error = [&](json extra) {
@@ -158,7 +162,8 @@ TEST_CASE("moderation.openai reports bad thresholds and Azure settings reach the
     }
     return std::string("no error");
   };
-  CHECK_THAT(key_of_error({{"thresholds", {{"selfharm", 0.5}}}}), Catch::Contains("thresholds.selfharm: unknown category"));
+  CHECK_THAT(key_of_error({{"thresholds", {{"selfharm", 0.5}}}}),
+             Catch::Contains("thresholds.selfharm: unknown category"));
   CHECK_THAT(key_of_error({{"thresholds", {{"violence", 2}}}}), Catch::Contains("thresholds.violence"));
   CHECK_THAT(key_of_error({{"use_api_flag", false}}), Catch::StartsWith("use_api_flag"));
 

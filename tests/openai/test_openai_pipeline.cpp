@@ -24,7 +24,8 @@ plugin = "language.openai"
 [node.params]
 base_url = ")" + server.base_url() + R"("
 api_key_env = "VITA_TEST_OPENAI_PIPE_KEY"
-exercises_dir = ")" + vita_test::openai_fixture("exercises") + R"("
+exercises_dir = ")" + vita_test::openai_fixture("exercises") +
+                                            R"("
 timeout_ms = 4000
 
 [[node]]
@@ -97,8 +98,9 @@ TEST_CASE("a pipeline falls back to language.template's line when the API fails"
   vita_test::TempDir dir;
   const auto record = dir / "record.jsonl";
   const std::string exercises = std::string(VITA_SOURCE_DIR) + "/configs/exercises";
-  const std::string head = "[pipeline]\nname = \"openai_fallback\"\ntransport = \"inproc\"\ntick_hz = 50\nplugin_paths = [\"" +
-                           std::string(VITA_PLUGIN_DIR) + "\"]\nlog_level = \"warn\"\n";
+  const std::string head =
+      "[pipeline]\nname = \"openai_fallback\"\ntransport = \"inproc\"\ntick_hz = 50\nplugin_paths = [\"" +
+      std::string(VITA_PLUGIN_DIR) + "\"]\nlog_level = \"warn\"\n";
   const auto file = dir.write("p.toml", head + R"(
 [[node]]
 id = "llm"

@@ -41,8 +41,8 @@ fs::path compose(const vita::test::TempDir& dir, const std::string& language, co
                    "include = [" + q(kConfigs / "parts/session-nodes.toml") + ", " +
                        q(kConfigs / "parts/session-tree.toml") + ", " + q(kConfigs / "policies/adaptive.toml") + ", " +
                        q(kConfigs / "robots/console.toml") + ", " + q(kConfigs / "language" / (language + ".toml")) +
-                       ", " + q(kConfigs / "safety" / (safety + ".toml")) +
-                       "]\n\n[pipeline]\nname = \"session-" + language + "-" + safety + "\"\nlog_level = \"warn\"\n");
+                       ", " + q(kConfigs / "safety" / (safety + ".toml")) + "]\n\n[pipeline]\nname = \"session-" +
+                       language + "-" + safety + "\"\nlog_level = \"warn\"\n");
 }
 
 struct Week {
@@ -93,9 +93,8 @@ TEST_CASE("a whole session, week 1 and week 2, runs through every language back-
       DYNAMIC_SECTION(language << " language, " << safety << " safety") {
         vita::test::TempDir dir;
         // vita-llm.toml is the openai/local pair; the README's flags point it at the server.
-        const fs::path pipeline = language == "openai" && safety == "local"
-                                      ? kConfigs / "pipelines" / "vita-llm.toml"
-                                      : compose(dir, language, safety);
+        const fs::path pipeline = language == "openai" && safety == "local" ? kConfigs / "pipelines" / "vita-llm.toml"
+                                                                            : compose(dir, language, safety);
         std::string extra;
         if (language == "openai")
           extra += "--set language.base_url=" + server.base_url() + " --set language.api_key_env=\"\" ";
@@ -116,8 +115,8 @@ TEST_CASE("a whole session, week 1 and week 2, runs through every language back-
           CHECK_THAT(w.run.out, Contains("coach: " + scripted_line(weeks[week - 1], "explanation")) &&
                                     Contains("coach: " + scripted_line(weeks[week - 1], "first_question")) &&
                                     Contains("coach: " + closing));
-          const bool introduced = w.run.out.find("coach: " + scripted_line(weeks[week - 1], "introduction")) !=
-                                  std::string::npos;
+          const bool introduced =
+              w.run.out.find("coach: " + scripted_line(weeks[week - 1], "introduction")) != std::string::npos;
           CHECK(introduced == (week == 1));
           const auto last_coach_line = w.run.out.rfind("coach: ");
           CHECK(w.run.out.compare(last_coach_line, 7 + closing.size(), "coach: " + closing) == 0);
@@ -165,8 +164,8 @@ TEST_CASE("a session with the LLM coach completes on the template's lines when t
     });
     base_url = failing->base_url();
   }
-  const Week w = run_week(dir, pipeline, "F01", 1,
-                          "--set language.base_url=" + base_url + " --set language.api_key_env=\"\"");
+  const Week w =
+      run_week(dir, pipeline, "F01", 1, "--set language.base_url=" + base_url + " --set language.api_key_env=\"\"");
   INFO(w.run.out);
   REQUIRE(w.run.status == 0);
   REQUIRE(w.meta.is_object());

@@ -2,8 +2,8 @@
 // against a local HTTP server (Boost.Beast, FakeOpenAiServer) that speaks the
 // /v1/audio/transcriptions protocol: what is sent (multipart form, a WAV of the segment, the
 // key from the environment), what is published, and every way the server can fail.
-#include "../audio/audio_helpers.hpp"
 #include <vita_test/fake_openai_server.hpp>
+#include "../audio/audio_helpers.hpp"
 #include "openai_test_helpers.hpp"
 
 #include <map>
@@ -36,14 +36,15 @@ std::map<std::string, Part> form_parts(const RecordedRequest& r) {
   while (true) {
     pos += boundary.size();
     if (r.body.compare(pos, 2, "--") == 0) break;  // the closing delimiter
-    pos += 2;                                     // CRLF
+    pos += 2;                                      // CRLF
     const std::size_t head_end = r.body.find("\r\n\r\n", pos);
     REQUIRE(head_end != std::string::npos);
     const std::string headers = r.body.substr(pos, head_end - pos);
     const std::size_t next = r.body.find("\r\n" + boundary, head_end + 4);
     REQUIRE(next != std::string::npos);
     const auto name_at = headers.find("name=\"") + 6;
-    parts[headers.substr(name_at, headers.find('"', name_at) - name_at)] = {headers, r.body.substr(head_end + 4, next - head_end - 4)};
+    parts[headers.substr(name_at, headers.find('"', name_at) - name_at)] = {
+        headers, r.body.substr(head_end + 4, next - head_end - 4)};
     pos = next + 2;
   }
   return parts;
@@ -56,12 +57,20 @@ std::uint32_t le32(const std::string& s, std::size_t at) {
 }
 
 FakeReply verbose(const std::string& text, double avg_logprob) {
-  const json body = {{"task", "transcribe"},
-                     {"language", "english"},
-                     {"duration", 2.0},
-                     {"text", " " + text},
-                     {"segments", {{{"id", 0}, {"start", 0.0}, {"end", 2.0}, {"text", " " + text}, {"avg_logprob", avg_logprob}, {"no_speech_prob", 0.01}}}},
-                     {"words", {{{"word", "first"}, {"start", 0.3}, {"end", 0.6}}, {{"word", "words"}, {"start", 0.6}, {"end", 1.0}}}}};
+  const json body = {
+      {"task", "transcribe"},
+      {"language", "english"},
+      {"duration", 2.0},
+      {"text", " " + text},
+      {"segments",
+       {{{"id", 0},
+         {"start", 0.0},
+         {"end", 2.0},
+         {"text", " " + text},
+         {"avg_logprob", avg_logprob},
+         {"no_speech_prob", 0.01}}}},
+      {"words",
+       {{{"word", "first"}, {"start", 0.3}, {"end", 0.6}}, {{"word", "words"}, {"start", 0.6}, {"end", 1.0}}}}};
   return FakeOpenAiServer::raw(200, "application/json", {body.dump()});
 }
 
@@ -89,14 +98,15 @@ Spoken answers(const TempDir& dir, const std::vector<std::string>& lines) {
   return s;
 }
 
-std::vector<json> run(const TempDir& dir, const FakeOpenAiServer& server, const fs::path& wav, const std::string& params) {
+std::vector<json> run(const TempDir& dir, const FakeOpenAiServer& server, const fs::path& wav,
+                      const std::string& params) {
   const auto out = dir / "out.jsonl";
   fs::remove(out);
-  const std::string p = audio_test::recogniser_pipeline(
-      wav, out,
-      "plugin = \"detector.stt_openai\"\nparams = { base_url = \"" + server.base_url() +
-          "\", api_key_env = \"VITA_TEST_STT_KEY\"" + params + " }",
-      "wait_for_transcript_ms = 30000", true);
+  const std::string p =
+      audio_test::recogniser_pipeline(wav, out,
+                                      "plugin = \"detector.stt_openai\"\nparams = { base_url = \"" + server.base_url() +
+                                          "\", api_key_env = \"VITA_TEST_STT_KEY\"" + params + " }",
+                                      "wait_for_transcript_ms = 30000", true);
   const auto r = audio_test::vita_run(dir.write("p.toml", p));
   INFO(r.out);
   REQUIRE(r.status == 0);
@@ -183,7 +193,8 @@ TEST_CASE("detector.stt_openai survives server errors, timeouts and broken repli
   slow.delay = std::chrono::milliseconds(3000);
   server.enqueue("/v1/audio/transcriptions", slow);
   server.enqueue("/v1/audio/transcriptions", FakeOpenAiServer::raw(200, "application/json", {"this is not json"}));
-  server.enqueue("/v1/audio/transcriptions", FakeOpenAiServer::raw(200, "application/json", {"{\"text\": \"plain json reply\"}"}));
+  server.enqueue("/v1/audio/transcriptions",
+                 FakeOpenAiServer::raw(200, "application/json", {"{\"text\": \"plain json reply\"}"}));
   TempDir dir;
   const auto spoken = answers(dir, {"My colleague brought me coffee.", "We laughed a lot at lunch.",
                                     "I finished a painting.", "I am proud of it."});
@@ -217,13 +228,14 @@ TEST_CASE("detector.stt_openai survives server errors, timeouts and broken repli
 TEST_CASE("detector.stt_openai refuses a missing key variable at configure time, naming it", "[openai][stt]") {
   EnvVar unset("VITA_TEST_STT_MISSING_KEY", std::nullopt);
   TempDir dir;
-  const std::string p = audio_test::pipeline_header("stt-openai-key") +
-                        "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" +
-                        audio_test::write_wav(dir / "s.wav", 16000, audio_test::silence(16000, 0.5)).string() +
-                        "\" }\n\n[[node]]\nid = \"vad\"\nplugin = \"detector.vad\"\ninputs = { audio = \"mic/audio\" }\n\n"
-                        "[[node]]\nid = \"stt\"\nplugin = \"detector.stt_openai\"\n"
-                        "params = { api_key_env = \"VITA_TEST_STT_MISSING_KEY\" }\n"
-                        "inputs = { audio = \"mic/audio\", vad = \"vad/events\" }\n";
+  const std::string p =
+      audio_test::pipeline_header("stt-openai-key") +
+      "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" +
+      audio_test::write_wav(dir / "s.wav", 16000, audio_test::silence(16000, 0.5)).string() +
+      "\" }\n\n[[node]]\nid = \"vad\"\nplugin = \"detector.vad\"\ninputs = { audio = \"mic/audio\" }\n\n"
+      "[[node]]\nid = \"stt\"\nplugin = \"detector.stt_openai\"\n"
+      "params = { api_key_env = \"VITA_TEST_STT_MISSING_KEY\" }\n"
+      "inputs = { audio = \"mic/audio\", vad = \"vad/events\" }\n";
   const auto r = audio_test::vita_run(dir.write("p.toml", p));
   CHECK(r.status != 0);
   CHECK(r.out.find("VITA_TEST_STT_MISSING_KEY") != std::string::npos);
@@ -236,9 +248,10 @@ TEST_CASE("vita transcribe --backend openai asks the server named by --url", "[o
   server.enqueue("/v1/audio/transcriptions", verbose("I went for a walk.", -0.25));
   TempDir dir;
   const auto spoken = answers(dir, {"I went for a long walk by the river."});
-  const auto r = vita::test::run_command("env VITA_PLUGIN_PATH= " + vita::test::shell_quote(VITA_EXE) + " transcribe " +
-                                         vita::test::shell_quote(spoken.file.string()) + " --backend openai --url " +
-                                         server.base_url() + " --model whisper-large --api-key-env VITA_TEST_STT_KEY --json");
+  const auto r =
+      vita::test::run_command("env VITA_PLUGIN_PATH= " + vita::test::shell_quote(VITA_EXE) + " transcribe " +
+                              vita::test::shell_quote(spoken.file.string()) + " --backend openai --url " +
+                              server.base_url() + " --model whisper-large --api-key-env VITA_TEST_STT_KEY --json");
   INFO(r.out);
   REQUIRE(r.status == 0);
   const json out = json::parse(r.out.substr(r.out.find('{')));

@@ -2,8 +2,8 @@
 // the /v1/audio/speech protocol: the request per sentence, audio decoded and published while
 // the reply is still arriving (pcm, a streamed WAV, server-sent base64 deltas), streamed lines,
 // every way the server can fail, and the plugin in a real pipeline writing the speaker's WAV.
-#include "../audio/audio_helpers.hpp"
 #include <vita_test/fake_openai_server.hpp>
+#include "../audio/audio_helpers.hpp"
 #include "openai_test_helpers.hpp"
 
 #include <vita_audio/encoded_audio.hpp>
@@ -108,8 +108,11 @@ TEST_CASE("actuator.tts_openai asks for each sentence and publishes its PCM in c
   CHECK(reqs[0].path() == "/v1/audio/speech");
   CHECK(reqs[0].header("authorization") == "Bearer " + kKey);
   const json body = reqs[0].json();
-  CHECK(body == json{{"model", "tts-1"}, {"input", "That sounds lovely."}, {"voice", "nova"},
-                     {"response_format", "pcm"}, {"speed", 1.25}});
+  CHECK(body == json{{"model", "tts-1"},
+                     {"input", "That sounds lovely."},
+                     {"voice", "nova"},
+                     {"response_format", "pcm"},
+                     {"speed", 1.25}});
   CHECK(reqs[1].json()["input"] == "What made it special?");
 
   const Heard h = heard(ctx);
@@ -170,7 +173,8 @@ TEST_CASE("actuator.tts_openai reads a streamed WAV of unknown length and resamp
     wav[at] = wav[at + 1] = wav[at + 2] = wav[at + 3] = static_cast<char>(0xff);
   }
   server.enqueue("/v1/audio/speech", FakeOpenAiServer::speech(wav, 7));  // the header arrives in bits
-  PluginNode tts("actuator.tts_openai", params(server, {{"api_key_env", ""}, {"auth", "none"}, {"response_format", "wav"}, {"rate", 16000}}));
+  PluginNode tts("actuator.tts_openai",
+                 params(server, {{"api_key_env", ""}, {"auth", "none"}, {"response_format", "wav"}, {"rate", 16000}}));
   RecordingContext ctx;
   say(tts, ctx, line("Hello."));
   CHECK(server.requests().at(0).json()["response_format"] == "wav");
@@ -191,18 +195,18 @@ TEST_CASE("actuator.tts_openai reads a streamed WAV of unknown length and resamp
   CHECK_FALSE(requests_records(ctx).at(0).contains("error"));
 }
 
-TEST_CASE("actuator.tts_openai takes base64 deltas of stream_format sse and sends instructions to models that take them",
-          "[openai][tts]") {
+TEST_CASE(
+    "actuator.tts_openai takes base64 deltas of stream_format sse and sends instructions to models that take them",
+    "[openai][tts]") {
   FakeOpenAiServer server;
   const auto samples = tone(24000, 350, 0.4);
   server.enqueue("/v1/audio/speech", FakeOpenAiServer::speech_sse(pcm_bytes(samples), 999));
-  PluginNode tts("actuator.tts_openai",
-                 params(server, {{"api_key_env", ""},
-                                 {"auth", "none"},
-                                 {"model", "gpt-4o-mini-tts"},
-                                 {"voice", "coral"},
-                                 {"stream_format", "sse"},
-                                 {"instructions", "Speak warmly and calmly."}}));
+  PluginNode tts("actuator.tts_openai", params(server, {{"api_key_env", ""},
+                                                        {"auth", "none"},
+                                                        {"model", "gpt-4o-mini-tts"},
+                                                        {"voice", "coral"},
+                                                        {"stream_format", "sse"},
+                                                        {"instructions", "Speak warmly and calmly."}}));
   RecordingContext ctx;
   say(tts, ctx, line("Take your time."));
   const json body = server.requests().at(0).json();
@@ -257,11 +261,14 @@ TEST_CASE("actuator.tts_openai reports a failed request and still ends the line"
   cut.cut = true;
   std::vector<Case> cases = {
       {"server error", FakeOpenAiServer::error(500, "server_error", "The server had an error"), "HTTP 500", false},
-      {"bad voice", FakeOpenAiServer::error(400, "invalid_request_error", "Invalid voice 'bob'"), "Invalid voice", false},
+      {"bad voice", FakeOpenAiServer::error(400, "invalid_request_error", "Invalid voice 'bob'"), "Invalid voice",
+       false},
       {"deadline", slow, "timeout", false},
       {"cut short", cut, "network error", true},
-      {"JSON instead of audio", FakeOpenAiServer::raw(200, "application/json", {R"({"status":"queued"})"}), "JSON, not audio", true},
-      {"odd byte count", FakeOpenAiServer::raw(200, "application/octet-stream", {std::string(101, '\x01')}), "inside a sample", true},
+      {"JSON instead of audio", FakeOpenAiServer::raw(200, "application/json", {R"({"status":"queued"})"}),
+       "JSON, not audio", true},
+      {"odd byte count", FakeOpenAiServer::raw(200, "application/octet-stream", {std::string(101, '\x01')}),
+       "inside a sample", true},
   };
   for (auto& c : cases) {
     DYNAMIC_SECTION(c.name) {
@@ -314,7 +321,8 @@ TEST_CASE("actuator.tts_openai refuses settings the API would refuse, naming the
   CHECK(key_of({{"model", "gpt-4o-mini-tts"}, {"instructions", "Cheerfully."}, {"stream_format", "sse"}}).empty());
 }
 
-TEST_CASE("actuator.tts_openai in a pipeline: the speaker's WAV file is the speech the server sent", "[openai][tts][flite]") {
+TEST_CASE("actuator.tts_openai in a pipeline: the speaker's WAV file is the speech the server sent",
+          "[openai][tts][flite]") {
   TempDir dir;
   FakeOpenAiServer server;
   // The server speaks for real: flite's rms voice, at OpenAI's 24 kHz.
@@ -331,16 +339,19 @@ TEST_CASE("actuator.tts_openai in a pipeline: the speaker's WAV file is the spee
     return FakeOpenAiServer::speech(pcm_bytes(pcm), 4800);
   });
   const auto wavs = dir / "spoken";
-  const std::string p = audio_test::pipeline_header("tts-openai") +
-                        "[[node]]\nid = \"script\"\nplugin = \"sensor.text_script\"\nparams = { lines = [\"Thank you for "
-                        "sharing that. What would you like to try this week?\"], interval_ms = 50 }\n\n"
-                        "[[node]]\nid = \"voice\"\nplugin = \"actuator.tts_openai\"\nparams = { base_url = \"" +
-                        server.base_url() + "\", api_key_env = \"\", auth = \"none\", voice = \"echo\" }\n"
-                        "inputs = { text = \"script/text\" }\n\n"
-                        "[[node]]\nid = \"speaker\"\nplugin = \"actuator.speaker\"\nparams = { directory = \"" +
-                        wavs.string() + "\" }\ninputs = { audio = { from = \"voice/audio\", queue = 4096, policy = \"block\" } }\n\n"
-                        "[tree]\nroot = \"said\"\n\n[tree.nodes.said]\ntype = \"WaitMessage\"\ntopic = \"speaker/spoken\"\n"
-                        "timeout_ms = 60000\n";
+  const std::string p =
+      audio_test::pipeline_header("tts-openai") +
+      "[[node]]\nid = \"script\"\nplugin = \"sensor.text_script\"\nparams = { lines = [\"Thank you for "
+      "sharing that. What would you like to try this week?\"], interval_ms = 50 }\n\n"
+      "[[node]]\nid = \"voice\"\nplugin = \"actuator.tts_openai\"\nparams = { base_url = \"" +
+      server.base_url() +
+      "\", api_key_env = \"\", auth = \"none\", voice = \"echo\" }\n"
+      "inputs = { text = \"script/text\" }\n\n"
+      "[[node]]\nid = \"speaker\"\nplugin = \"actuator.speaker\"\nparams = { directory = \"" +
+      wavs.string() +
+      "\" }\ninputs = { audio = { from = \"voice/audio\", queue = 4096, policy = \"block\" } }\n\n"
+      "[tree]\nroot = \"said\"\n\n[tree.nodes.said]\ntype = \"WaitMessage\"\ntopic = \"speaker/spoken\"\n"
+      "timeout_ms = 60000\n";
   const auto r = audio_test::vita_run(dir.write("p.toml", p));
   INFO(r.out);
   REQUIRE(r.status == 0);
@@ -349,7 +360,8 @@ TEST_CASE("actuator.tts_openai in a pipeline: the speaker's WAV file is the spee
   CHECK(played.rate == 24000);
   REQUIRE(played.samples.size() == sent.size());
   double max_diff = 0;
-  for (std::size_t i = 0; i < sent.size(); ++i) max_diff = std::max(max_diff, std::abs(played.samples[i] - sent[i] / 32768.0));
+  for (std::size_t i = 0; i < sent.size(); ++i)
+    max_diff = std::max(max_diff, std::abs(played.samples[i] - sent[i] / 32768.0));
   CHECK(max_diff < 1.0 / 16384);  // the speaker's 16-bit file holds the same samples
   const auto loud = audio_test::loud_span(played.samples, played.rate);
   CHECK(loud.end_s - loud.start_s > 2.0);  // two sentences of real speech

@@ -163,9 +163,11 @@ TEST_CASE("a library built with another nlohmann-json version is refused, naming
 
 TEST_CASE("the build id names the C++ library and the versions of nlohmann-json, spdlog and Eigen", "[plugin][abi]") {
   const std::string id = VITA_BUILD_ID;
-  auto version = [](int a, int b, int c) { return std::to_string(a) + "." + std::to_string(b) + "." + std::to_string(c); };
+  auto version = [](int a, int b, int c) {
+    return std::to_string(a) + "." + std::to_string(b) + "." + std::to_string(c);
+  };
   CHECK_THAT(id, Contains(" nlohmann_json=" + version(NLOHMANN_JSON_VERSION_MAJOR, NLOHMANN_JSON_VERSION_MINOR,
-                                                       NLOHMANN_JSON_VERSION_PATCH)));
+                                                      NLOHMANN_JSON_VERSION_PATCH)));
   CHECK_THAT(id, Contains(" spdlog=" + version(SPDLOG_VER_MAJOR, SPDLOG_VER_MINOR, SPDLOG_VER_PATCH)));
   CHECK_THAT(id, Contains(" eigen=" + version(EIGEN_WORLD_VERSION, EIGEN_MAJOR_VERSION, EIGEN_MINOR_VERSION)));
 }

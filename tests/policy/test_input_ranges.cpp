@@ -136,8 +136,9 @@ TEST_CASE("model files carry their input ranges, old files get the dialogue stat
   SECTION("bad ranges are errors naming the file and the field") {
     json doc = read_json(dir / "m.json");
     doc["input_ranges"]["max"][5] = -1;
-    CHECK_THROWS_WITH(dqn::model_from_json(doc, "m.json", {}, true, 0),
-                      Catch::Contains("model file 'm.json'") && Catch::Contains("input_ranges") && Catch::Contains("[5]"));
+    CHECK_THROWS_WITH(dqn::model_from_json(doc, "m.json", {}, true, 0), Catch::Contains("model file 'm.json'") &&
+                                                                            Catch::Contains("input_ranges") &&
+                                                                            Catch::Contains("[5]"));
     doc = read_json(dir / "m.json");
     doc["input_ranges"]["min"] = {0, 0};
     CHECK_THROWS_WITH(dqn::model_from_json(doc, "m.json", {}, true, 0),
@@ -148,19 +149,18 @@ TEST_CASE("model files carry their input ranges, old files get the dialogue stat
                       Catch::Contains("'input_ranges.max[2]' must be a number"));
     doc = read_json(dir / "m.json");
     doc["input_ranges"].erase("min");
-    CHECK_THROWS_WITH(dqn::model_from_json(doc, "m.json", {}, true, 0),
-                      Catch::Contains("missing 'input_ranges.min'"));
+    CHECK_THROWS_WITH(dqn::model_from_json(doc, "m.json", {}, true, 0), Catch::Contains("missing 'input_ranges.min'"));
   }
 }
 
 TEST_CASE("training data are clipped to the dialogue state's bounds when read", "[policy][ranges][records]") {
   TempDir dir;
   const double huge = 73000;
-  const auto file = dir.write("turns.jsonl",
-                              "{\"turn\": 0, \"state\": [1,0,0,0, 0.2," + std::to_string(huge) +
-                                  ", 0,0,0, 1,0], \"action\": {\"action\": \"follow_up\"}, \"reward\": null}\n"
-                                  "{\"turn\": 1, \"state\": [1,0,0,0, 0.3,12, 0,1,0, 2,0], \"reward\": 3.5, "
-                                  "\"reward_for\": \"follow_up\"}\n");
+  const auto file =
+      dir.write("turns.jsonl", "{\"turn\": 0, \"state\": [1,0,0,0, 0.2," + std::to_string(huge) +
+                                   ", 0,0,0, 1,0], \"action\": {\"action\": \"follow_up\"}, \"reward\": null}\n"
+                                   "{\"turn\": 1, \"state\": [1,0,0,0, 0.3,12, 0,1,0, 2,0], \"reward\": 3.5, "
+                                   "\"reward_for\": \"follow_up\"}\n");
   const auto set = dqn::load_session_turns(file);
   REQUIRE(set.transitions.size() == 1);
   const auto& bounds = dqn::dialogue_state_bounds();

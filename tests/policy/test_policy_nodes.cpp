@@ -3,9 +3,9 @@
 #include "../plugin/test_helpers.hpp"
 
 #include <vita/core/plugin_registry.hpp>
+#include <vita/vita.hpp>
 #include <vita_dqn/agent.hpp>
 #include <vita_dqn/model_file.hpp>
-#include <vita/vita.hpp>
 
 #include <catch2/catch.hpp>
 #include <vita_test/plugin_node.hpp>
@@ -17,10 +17,10 @@
 #include <optional>
 #include <sstream>
 
-#include <csignal>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
+#include <csignal>
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -44,13 +44,16 @@ std::vector<double> state(int exercise, double speech = 5.0, double turns = 0) {
   return s;
 }
 
-vita::Message request(const std::string& coachee, int turn, const std::vector<double>& s,
-                      std::optional<double> reward, std::optional<std::string> forced = std::nullopt,
-                      bool end = false) {
+vita::Message request(const std::string& coachee, int turn, const std::vector<double>& s, std::optional<double> reward,
+                      std::optional<std::string> forced = std::nullopt, bool end = false) {
   vita::msg::Record r;
-  r.fields = {{"coachee", coachee}, {"week", 1}, {"turn", turn}, {"state", s},
+  r.fields = {{"coachee", coachee},
+              {"week", 1},
+              {"turn", turn},
+              {"state", s},
               {"reward", reward ? json(*reward) : json(nullptr)},
-              {"forced", forced ? json(*forced) : json(nullptr)}, {"end", end}};
+              {"forced", forced ? json(*forced) : json(nullptr)},
+              {"end", end}};
   return r.to_message();
 }
 
@@ -75,11 +78,11 @@ std::string read_text(const fs::path& p) {
   return s.str();
 }
 
-vita::dqn::Agent load(const fs::path& p) {
-  return vita::dqn::load_model(p, {}, true, 0).agent;
-}
+vita::dqn::Agent load(const fs::path& p) { return vita::dqn::load_model(p, {}, true, 0).agent; }
 
-Eigen::VectorXd vec(const std::vector<double>& v) { return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size())); }
+Eigen::VectorXd vec(const std::vector<double>& v) {
+  return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
+}
 
 // A generic model with known weights.
 fs::path write_generic(const TempDir& dir) {
@@ -92,7 +95,7 @@ fs::path write_generic(const TempDir& dir) {
 json adaptive_params(const TempDir& dir, const fs::path& generic) {
   fs::create_directories(dir / "coachees");
   return {{"mode", "adaptive"}, {"model", generic.string()}, {"coachee_models", (dir / "coachees").string()},
-          {"epsilon", 0.0}, {"updates_per_turn", 3}, {"lr", 0.01}};
+          {"epsilon", 0.0},     {"updates_per_turn", 3},     {"lr", 0.01}};
 }
 
 }  // namespace
@@ -229,7 +232,8 @@ TEST_CASE("policy.dqn adaptive: exploration is deterministic for a seed", "[poli
   const auto a = run(5), b = run(5), c = run(6);
   CHECK(a == b);
   CHECK(a != c);
-  CHECK(std::count_if(a.begin(), a.end(), [](const std::string& s) { return s.find("explore") != std::string::npos; }) > 0);
+  CHECK(std::count_if(a.begin(), a.end(), [](const std::string& s) { return s.find("explore") != std::string::npos; }) >
+        0);
 }
 
 TEST_CASE("policy.dqn: missing, corrupt and unknown-version model files are errors naming the file", "[policy][dqn]") {
@@ -242,39 +246,52 @@ TEST_CASE("policy.dqn: missing, corrupt and unknown-version model files are erro
     CHECK_THAT(m, Catch::Contains(missing) && Catch::Contains("does not exist"));
     CHECK_THROWS_AS(make_node("policy.dqn", {{"model", missing}}), vita::ConfigError);
     const auto bad = dir.write("bad.json", "{\"format\": \"vita-dqn\", \"version\": 1, \"layers\": [11, ");
-    CHECK_THAT(message_of([&] { make_node("policy.dqn", {{"model", bad.string()}}); }),
+    CHECK_THAT(message_of([&] {
+                 make_node("policy.dqn", {{"model", bad.string()}});
+               }),
                Catch::Contains(bad.string()) && Catch::Contains("not valid JSON"));
     json doc = read_json(generic);
     doc["version"] = 2;
     const auto v2 = dir.write("v2.json", doc.dump());
-    CHECK_THAT(message_of([&] { make_node("policy.dqn", {{"model", v2.string()}}); }),
+    CHECK_THAT(message_of([&] {
+                 make_node("policy.dqn", {{"model", v2.string()}});
+               }),
                Catch::Contains(v2.string()) && Catch::Contains("unknown format version 2"));
     doc = read_json(generic);
     doc["weights"][1]["b"] = {0.1};
     const auto shape = dir.write("shape.json", doc.dump());
-    CHECK_THAT(message_of([&] { make_node("policy.dqn", {{"model", shape.string()}}); }),
+    CHECK_THAT(message_of([&] {
+                 make_node("policy.dqn", {{"model", shape.string()}});
+               }),
                Catch::Contains(shape.string()) && Catch::Contains("weights[1].b"));
     vita::dqn::Agent small({}, {4, 3}, 1);
     vita::dqn::save_model(dir / "small.json", small, {});
-    CHECK_THAT(message_of([&] { make_node("policy.dqn", {{"model", (dir / "small.json").string()}}); }),
+    CHECK_THAT(message_of([&] {
+                 make_node("policy.dqn", {{"model", (dir / "small.json").string()}});
+               }),
                Catch::Contains("needs 11 and 3"));
   }
 
   SECTION("adaptive mode needs an existing coachee_models directory") {
-    CHECK_THAT(message_of([&] { make_node("policy.dqn", {{"model", generic.string()}, {"mode", "adaptive"}}); }),
-               Catch::Contains("coachee_models"));
     CHECK_THAT(message_of([&] {
-                 make_node("policy.dqn", {{"model", generic.string()}, {"mode", "adaptive"},
-                                          {"coachee_models", (dir / "absent").string()}});
+                 make_node("policy.dqn", {{"model", generic.string()}, {"mode", "adaptive"}});
                }),
-               Catch::Contains((dir / "absent").string()) && Catch::Contains("does not exist"));
+               Catch::Contains("coachee_models"));
+    CHECK_THAT(
+        message_of([&] {
+          make_node("policy.dqn",
+                    {{"model", generic.string()}, {"mode", "adaptive"}, {"coachee_models", (dir / "absent").string()}});
+        }),
+        Catch::Contains((dir / "absent").string()) && Catch::Contains("does not exist"));
     CHECK_FALSE(std::filesystem::exists(dir / "absent"));
   }
 
   SECTION("create_models_dir makes a missing coachee_models directory, parents included") {
     const auto models = dir / "made" / "coachee-models";
-    make_node("policy.dqn", {{"model", generic.string()}, {"mode", "adaptive"},
-                             {"coachee_models", models.string()}, {"create_models_dir", true}});
+    make_node("policy.dqn", {{"model", generic.string()},
+                             {"mode", "adaptive"},
+                             {"coachee_models", models.string()},
+                             {"create_models_dir", true}});
     CHECK(std::filesystem::is_directory(models));
   }
 
@@ -344,8 +361,8 @@ TEST_CASE("policy.dqn: missing, corrupt and unknown-version model files are erro
 
   SECTION("an index entry that does not name the coachee's file is a configuration error") {
     auto params = adaptive_params(dir, generic);
-    const auto idx = dir.write("coachees/index.json",
-                               R"({"format": "vita-dqn-index", "version": 1, "coachees": {"P01": 7}})");
+    const auto idx =
+        dir.write("coachees/index.json", R"({"format": "vita-dqn-index", "version": 1, "coachees": {"P01": 7}})");
     CHECK_THAT(message_of([&] { make_node("policy.dqn", params); }),
                Catch::Contains(idx.string()) && Catch::Contains("'coachees.P01'") && Catch::Contains("P01.json"));
   }
@@ -361,14 +378,17 @@ TEST_CASE("policy.dqn: bad decide requests are reported", "[policy][dqn]") {
   TempDir dir;
   const fs::path generic = write_generic(dir);
   auto node = make_node("policy.dqn", adaptive_params(dir, generic));
-  CHECK_THAT(message_of([&] { decide(*node, request("P01", 1, {1, 2, 3}, std::nullopt)); }),
+  CHECK_THAT(message_of([&] {
+               decide(*node, request("P01", 1, {1, 2, 3}, std::nullopt));
+             }),
              Catch::Contains("'state' must be an array of 11 numbers"));
   CHECK_THAT(message_of([&] { decide(*node, request("P01", 1, state(0), std::nullopt, std::string("dance"))); }),
              Catch::Contains("'forced'") && Catch::Contains("dance"));
   CHECK_THAT(message_of([&] { decide(*node, request("../etc", 1, state(0), std::nullopt)); }),
              Catch::Contains("cannot name a model file"));
   CHECK_THAT(message_of([&] { decide(*node, request("", 1, state(0), std::nullopt)); }), Catch::Contains("coachee"));
-  CHECK_THAT(message_of([&] { decide(*node, request("index", 1, state(0), std::nullopt)); }), Catch::Contains("reserved"));
+  CHECK_THAT(message_of([&] { decide(*node, request("index", 1, state(0), std::nullopt)); }),
+             Catch::Contains("reserved"));
 }
 
 TEST_CASE("policy.scripted plays its sequence, honours forced, restarts per session", "[policy][scripted]") {
@@ -397,7 +417,9 @@ TEST_CASE("policy.scripted plays its sequence, honours forced, restarts per sess
   for (int t = 2; t <= 4; ++t) held.push_back(decide(*hold, request("P02", t, state(0), 0.0)).action);
   CHECK(held == std::vector<std::string>{"summarise", "new_episode", "new_episode", "new_episode"});
 
-  CHECK_THAT(message_of([&] { make_node("policy.scripted", {{"sequence", {"summarise", "hug"}}}); }),
+  CHECK_THAT(message_of([&] {
+               make_node("policy.scripted", {{"sequence", {"summarise", "hug"}}});
+             }),
              Catch::Contains("sequence[1]") && Catch::Contains("hug"));
   CHECK_THROWS_AS(make_node("policy.scripted", {{"sequence", {"repair"}}}), vita::ConfigError);
 }

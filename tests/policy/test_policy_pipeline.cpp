@@ -46,10 +46,14 @@ root = "session"
 [tree.nodes.session]
 type = "Sequence"
 children = [
-  { type = "CallService", service = "policy/decide", store = "d1", body = { fields = { coachee = "P11", week = 1, turn = 1, state = )" + state + R"( } } },
-  { type = "CallService", service = "policy/decide", store = "d2", body = { fields = { coachee = "P11", week = 1, turn = 2, state = )" + state + R"(, reward = 4.5, forced = "repair" } } },
-  { type = "CallService", service = "policy/decide", store = "d3", body = { fields = { coachee = "P11", week = 1, turn = 3, state = )" + state + R"(, reward = -2.0 } } },
-  { type = "CallService", service = "policy/decide", store = "d4", body = { fields = { coachee = "P11", week = 1, turn = 4, state = )" + state + R"(, reward = 1.0, end = true } } },
+  { type = "CallService", service = "policy/decide", store = "d1", body = { fields = { coachee = "P11", week = 1, turn = 1, state = )" +
+                                                      state + R"( } } },
+  { type = "CallService", service = "policy/decide", store = "d2", body = { fields = { coachee = "P11", week = 1, turn = 2, state = )" +
+                                                      state + R"(, reward = 4.5, forced = "repair" } } },
+  { type = "CallService", service = "policy/decide", store = "d3", body = { fields = { coachee = "P11", week = 1, turn = 3, state = )" +
+                                                      state + R"(, reward = -2.0 } } },
+  { type = "CallService", service = "policy/decide", store = "d4", body = { fields = { coachee = "P11", week = 1, turn = 4, state = )" +
+                                                      state + R"(, reward = 1.0, end = true } } },
   { type = "Publish", topic = "decision", message = "record", body = { fields = { first = "{d1.action}", first_reason = "{d1.reason}", second = "{d2.action}", second_reason = "{d2.reason}" } } },
 ]
 )");

@@ -89,7 +89,8 @@ constexpr double kQBound = 200;
 
 }  // namespace
 
-TEST_CASE("a pasted answer reaches the frozen policy clipped to the model's trained range", "[policy][ranges][session]") {
+TEST_CASE("a pasted answer reaches the frozen policy clipped to the model's trained range",
+          "[policy][ranges][session]") {
   TempDir dir;
   const std::string out = pasted_session(dir, "vita-generic.toml");
   const json generic = read_json(kConfigs / "models" / "generic.json");

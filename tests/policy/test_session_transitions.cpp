@@ -169,7 +169,8 @@ TEST_CASE("concatenated turns of several sessions are never paired across sessio
   CHECK(set.transitions[4].done == true);
 }
 
-TEST_CASE("vita train-policy trains from a records root, a record directory and a turns.jsonl", "[policy][records][cli]") {
+TEST_CASE("vita train-policy trains from a records root, a record directory and a turns.jsonl",
+          "[policy][records][cli]") {
   TempDir dir;
   auto r = train(kRecords.string(), dir);
   INFO(r.out);
@@ -215,8 +216,9 @@ TEST_CASE("session turns with errors are refused with file and line", "[policy][
               "2: 'state' has 10 values, expected 11");
   check_error(first + "{\"state\": [1,0,0,0,0.3,6,0,0,0,1,0], \"reward\": 1}\n",
               "2: 'turn' must be the turn's index in its session, an integer >= 0, got none");
-  check_error(first + "{\"turn\": 1, \"state\": [1,0,0,0,0.3,6,0,0,0,1,0], \"reward\": 1, "
-                      "\"next_state\": [1,0,0,0,0.3,6,0,0,0,1,0], \"action\": 1, \"done\": true}\n",
+  check_error(first +
+                  "{\"turn\": 1, \"state\": [1,0,0,0,0.3,6,0,0,0,1,0], \"reward\": 1, "
+                  "\"next_state\": [1,0,0,0,0.3,6,0,0,0,1,0], \"action\": 1, \"done\": true}\n",
               "2: has 'next_state', but the file's first turn line had none");
 
   // With its session.json the file is one record: a second turn 0 is an error, not a new session.
@@ -254,10 +256,10 @@ TEST_CASE("records of real vita run sessions train a policy with one transition 
   const fs::path pipeline = fs::path(VITA_SOURCE_DIR) / "configs" / "pipelines" / "vita-prescripted.toml";
   auto session = [&](const std::string& coachee, const std::string& answers) {
     const auto input = dir.write(coachee + ".txt", answers);
-    const auto r = run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " run " +
-                               shell_quote(pipeline.string()) + " --coachee " + coachee + " --week 1 --set " +
-                               shell_quote("session.records=\"" + records.string() + "\"") + " < " +
-                               shell_quote(input.string()));
+    const auto r =
+        run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " run " + shell_quote(pipeline.string()) +
+                    " --coachee " + coachee + " --week 1 --set " +
+                    shell_quote("session.records=\"" + records.string() + "\"") + " < " + shell_quote(input.string()));
     INFO(r.out);
     REQUIRE(r.status == 0);
     std::vector<fs::path> found;
@@ -292,9 +294,9 @@ TEST_CASE("records of real vita run sessions train a policy with one transition 
   const auto short_set = dqn::load_session_record(cut);
   CHECK(short_set.end_reasons.at("end_of_input") == 1);
   const auto cut_turns = vita::test::read_json_lines(cut / "turns.jsonl");
-  check_pairs(short_set, cut,
-              {{0, 1, 1, cut_turns[1]["reward"].get<double>(), false},
-               {1, 2, 0, cut_turns[2]["reward"].get<double>(), false}});
+  check_pairs(
+      short_set, cut,
+      {{0, 1, 1, cut_turns[1]["reward"].get<double>(), false}, {1, 2, 0, cut_turns[2]["reward"].get<double>(), false}});
 
   const auto r = train(records.string(), dir);
   INFO(r.out);

@@ -61,8 +61,10 @@ TEST_CASE("vita train-policy trains a loadable model from the CSV fixture", "[po
 TEST_CASE("vita train-policy is deterministic for a seed", "[policy][cli]") {
   TempDir dir;
   const std::string data = shell_quote((kFixtures / "transitions.csv").string());
-  REQUIRE(train(data + " --out " + shell_quote((dir / "a.json").string()) + " --epochs 2 --seed 9 --quiet").status == 0);
-  REQUIRE(train(data + " --out " + shell_quote((dir / "b.json").string()) + " --epochs 2 --seed 9 --quiet").status == 0);
+  REQUIRE(train(data + " --out " + shell_quote((dir / "a.json").string()) + " --epochs 2 --seed 9 --quiet").status ==
+          0);
+  REQUIRE(train(data + " --out " + shell_quote((dir / "b.json").string()) + " --epochs 2 --seed 9 --quiet").status ==
+          0);
   const auto a = vita::dqn::load_model(dir / "a.json", {}, true, 0).agent;
   const auto b = vita::dqn::load_model(dir / "b.json", {}, true, 0).agent;
   CHECK(a.online().params() == b.online().params());
@@ -114,9 +116,9 @@ TEST_CASE("vita train-policy reads session-record JSON lines", "[policy][cli]") 
   CHECK(r.status == 0);
   CHECK_THAT(r.out, Catch::Contains("6 transitions") && Catch::Contains("2 line(s) skipped"));
 
-  const auto bad = dir.write("bad.jsonl", lines + "{\"type\": \"turn\", \"state\": " + s +
-                                              ", \"action\": 1, \"reward\": null, \"next_state\": " + n +
-                                              ", \"done\": false}\n");
+  const auto bad =
+      dir.write("bad.jsonl", lines + "{\"type\": \"turn\", \"state\": " + s +
+                                 ", \"action\": 1, \"reward\": null, \"next_state\": " + n + ", \"done\": false}\n");
   r = train(shell_quote(bad.string()) + " --out " + shell_quote((dir / "m2.json").string()));
   CHECK(r.status == 1);
   CHECK_THAT(r.out, Catch::Contains("bad.jsonl:9: 'reward' must be a finite number"));
@@ -154,7 +156,8 @@ TEST_CASE("a model trained by vita train-policy picks each exercise's best actio
   }
 }
 
-TEST_CASE("vita train-policy records the input ranges of its data, clipped to and widened to the state's bounds", "[policy][cli][ranges]") {
+TEST_CASE("vita train-policy records the input ranges of its data, clipped to and widened to the state's bounds",
+          "[policy][cli][ranges]") {
   // The fixture's transitions, with one next state of a pasted answer (state[5] = 73000 s).
   std::ifstream in(kFixtures / "transitions.csv");
   std::string text, line;

@@ -23,7 +23,6 @@ namespace fs = std::filesystem;
 
 using vita::test::TempDir;
 
-
 // A [pipeline] header that finds the fixture plugins.
 inline std::string pipeline_header(const std::string& name, const std::string& transport = "inproc",
                                    const std::string& extra = "") {
@@ -45,12 +44,14 @@ inline std::string counter_to_sink(const std::string& header, const std::string&
 [[node]]
 id = "src"
 plugin = "test.counter"
-params = { )" + counter_params + R"( }
+params = { )" +
+         counter_params + R"( }
 
 [[node]]
 id = "sink"
 plugin = "test.sink"
-params = { log_file = ")" + sink_log.string() + R"(" }
+params = { log_file = ")" +
+         sink_log.string() + R"(" }
 inputs = { in = { from = "src/out", queue = 1000 } }
 )";
 }

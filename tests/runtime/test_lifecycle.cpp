@@ -1,14 +1,14 @@
 // Start, run and stop: failure policies, the tree driving a run, configure refusals, and a
 // real `vita run` process stopped by SIGINT without losing acknowledged messages.
-#include "runtime_helpers.hpp"
 #include "runtime/endpoints.hpp"
+#include "runtime_helpers.hpp"
 
-#include <chrono>
-#include <csignal>
 #include <sys/resource.h>
 #include <sys/wait.h>
-#include <thread>
 #include <unistd.h>
+#include <chrono>
+#include <csignal>
+#include <thread>
 
 using namespace vita_test;
 using vita::core::RunOutcome;
@@ -61,7 +61,8 @@ calls = { target = "echo/echo" }
 [[node]]
 id = "sink"
 plugin = "test.sink"
-params = { body_file = ")" + bodies.string() + R"(" }
+params = { body_file = ")" + bodies.string() +
+                                            R"(" }
 inputs = { in = "caller/results" }
 )");
   auto runtime = make_runtime(file);
@@ -86,13 +87,15 @@ plugin = "test.echo"
 [[node]]
 id = "sink"
 plugin = "test.sink"
-params = { body_file = ")" + bodies.string() + R"(" }
+params = { body_file = ")" + bodies.string() +
+                                            R"(" }
 inputs = { in = "tree/out" }
 
 [[node]]
 id = "monitor"
 plugin = "test.sink"
-params = { body_file = ")" + status_log.string() + R"(" }
+params = { body_file = ")" + status_log.string() +
+                                            R"(" }
 inputs = { in = { from = "tree/status", queue = 1000 } }
 
 [tree]
@@ -183,18 +186,21 @@ TEST_CASE("SIGINT or SIGTERM stops `vita run` cleanly and nothing acknowledged i
 [[node]]
 id = "src"
 plugin = "test.counter"
-params = { rate_hz = 1000.0, burst = 5, ack_file = ")" + ack.string() + R"(" }
+params = { rate_hz = 1000.0, burst = 5, ack_file = ")" +
+                                            ack.string() + R"(" }
 
 [[node]]
 id = "sink"
 plugin = "test.sink"
-params = { delay_ms = 1, log_file = ")" + log.string() + R"(" }
+params = { delay_ms = 1, log_file = ")" + log.string() +
+                                            R"(" }
 inputs = { in = { from = "src/out", queue = 100000 } }
 )");
   const pid_t child = spawn_vita_run(file);
   REQUIRE(child > 0);
   // Wait until messages flow, then interrupt.
-  for (int i = 0; i < 200 && read_lines(ack).size() < 200; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  for (int i = 0; i < 200 && read_lines(ack).size() < 200; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
   ::kill(child, signal_number);
   int status = 0;
   REQUIRE(::waitpid(child, &status, 0) == child);
@@ -224,12 +230,14 @@ params = { rate_hz = 100.0 }
 [[node]]
 id = "sink"
 plugin = "test.sink"
-params = { stop_delay_ms = 20000, log_file = ")" + log.string() + R"(" }
+params = { stop_delay_ms = 20000, log_file = ")" +
+                                            log.string() + R"(" }
 inputs = { in = "src/out" }
 )");
   const pid_t child = spawn_vita_run(file);
   REQUIRE(child > 0);
-  for (int i = 0; i < 200 && read_lines(log).size() < 5; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  for (int i = 0; i < 200 && read_lines(log).size() < 5; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
   const auto asked = std::chrono::steady_clock::now();
   ::kill(child, SIGTERM);
   int status = 0;
@@ -240,8 +248,7 @@ inputs = { in = "src/out" }
   CHECK(std::chrono::steady_clock::now() - asked < std::chrono::seconds(15));
 }
 
-TEST_CASE("a running tree ticks again when a reply arrives instead of waiting for the next period",
-          "[runtime][tree]") {
+TEST_CASE("a running tree ticks again when a reply arrives instead of waiting for the next period", "[runtime][tree]") {
   TempDir dir;
   // At 1 Hz, three calls in a row would need four periodic ticks without wake-up ticks.
   const auto file = dir.write("p.toml", pipeline_header("wake", "inproc", "tick_hz = 1") + R"(
@@ -299,7 +306,7 @@ children = [
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_before).count();
   const double cpu = cpu_seconds() - cpu_before;
   INFO("cpu " << cpu << " s over " << wall << " s");
-  REQUIRE(wall >= 1.4);  // the Wait ran its course while the messages were queued
+  REQUIRE(wall >= 1.4);     // the Wait ran its course while the messages were queued
   CHECK(cpu < 0.1 * wall);  // spinning took 0.55 s of 1.8 s on a saturated machine, idling 0.005
 }
 

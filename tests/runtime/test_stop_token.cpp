@@ -4,11 +4,11 @@
 // as tests/runtime/test_lifecycle.cpp's abandoned node shows).
 #include "runtime_helpers.hpp"
 
-#include <csignal>
 #include <fcntl.h>
 #include <sys/wait.h>
-#include <thread>
 #include <unistd.h>
+#include <csignal>
+#include <thread>
 
 using namespace vita_test;
 
@@ -45,7 +45,8 @@ TEST_CASE("a node blocked in a call polling ctx.stopping() ends cleanly at SIGIN
 [[node]]
 id = "robot"
 plugin = "test.polling_robot"
-params = { in = ")" + in + R"(", log_file = ")" + calls.string() + R"(" }
+params = { in = ")" + in + R"(", log_file = ")" +
+                          calls.string() + R"(" }
 )";
   if (in == "message")
     file_text += R"(inputs = { command = "src/out" }
@@ -59,7 +60,8 @@ params = { rate_hz = 20.0, count = 3 }
   const pid_t child = spawn_vita_run(file, dir / "out.txt");
   REQUIRE(child > 0);
   // Interrupt once the robot is inside its call.
-  for (int i = 0; i < 1000 && read_lines(calls).empty(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  for (int i = 0; i < 1000 && read_lines(calls).empty(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
   REQUIRE(read_lines(calls) == std::vector<std::string>{"calling 1"});
   ::kill(child, SIGINT);
   int status = 0;
@@ -74,5 +76,6 @@ params = { rate_hz = 20.0, count = 3 }
   CHECK(lines[0] == "calling 1");
   CHECK(lines[1] == "ended 1: pipeline stopping");
   // Inputs still queued at the stop are delivered, and each call made then returns at once.
-  for (std::size_t i = 2; i < lines.size(); ++i) CHECK(lines[i].find(i % 2 == 0 ? "calling" : ": pipeline stopping") != std::string::npos);
+  for (std::size_t i = 2; i < lines.size(); ++i)
+    CHECK(lines[i].find(i % 2 == 0 ? "calling" : ": pipeline stopping") != std::string::npos);
 }

@@ -10,8 +10,9 @@ TEST_CASE("a stream arrives complete and in order over every transport", "[runti
   TempDir dir;
   const auto log = dir / "sink.log";
   const auto file = dir.write(
-      "p.toml", counter_to_sink(pipeline_header("stream", transport),
-                                "rate_hz = 2000.0, count = 300, burst = 3, payload_bytes = 1024, stop_when_done = true", log));
+      "p.toml",
+      counter_to_sink(pipeline_header("stream", transport),
+                      "rate_hz = 2000.0, count = 300, burst = 3, payload_bytes = 1024, stop_when_done = true", log));
   auto runtime = make_runtime(file);
   runtime->start();
   CHECK(runtime->wait() == RunOutcome::stop_requested);
@@ -57,19 +58,22 @@ std::string caller_pipeline(const std::string& transport, bool sync, const std::
 [[node]]
 id = "echo"
 plugin = "test.echo"
-params = { delay_ms = )" + std::to_string(echo_delay_ms) + R"( }
+params = { delay_ms = )" +
+         std::to_string(echo_delay_ms) + R"( }
 
 [[node]]
 id = "caller"
 plugin = "test.caller"
-params = { rate_hz = 200.0, count = )" + std::to_string(count) + ", deadline_ms = " + std::to_string(deadline_ms) +
+params = { rate_hz = 200.0, count = )" +
+         std::to_string(count) + ", deadline_ms = " + std::to_string(deadline_ms) +
          ", sync = " + (sync ? "true" : "false") + ", request = " + request + R"( }
 calls = { target = "echo/echo" }
 
 [[node]]
 id = "sink"
 plugin = "test.sink"
-params = { body_file = ")" + bodies.string() + R"(" }
+params = { body_file = ")" +
+         bodies.string() + R"(" }
 inputs = { in = { from = "caller/results", queue = 100 } }
 )";
 }
@@ -87,7 +91,8 @@ TEST_CASE("services answer over every transport", "[runtime][services]") {
   INFO("transport " << transport << (sync ? " call_sync" : " call"));
   TempDir dir;
   const auto bodies = dir / "bodies.jsonl";
-  auto runtime = make_runtime(dir.write("p.toml", caller_pipeline(transport, sync, "{ word = \"hi\" }", 20, 2000, 0, bodies)));
+  auto runtime =
+      make_runtime(dir.write("p.toml", caller_pipeline(transport, sync, "{ word = \"hi\" }", 20, 2000, 0, bodies)));
   runtime->start();
   CHECK(runtime->wait() == RunOutcome::stop_requested);
   const auto results = read_bodies(bodies);
@@ -115,7 +120,8 @@ TEST_CASE("a call past its deadline times out, a throwing service gives a remote
     }
   }
   SECTION("remote error") {
-    auto runtime = make_runtime(dir.write("p.toml", caller_pipeline("inproc", sync, "{ fail = true }", 3, 1000, 0, bodies)));
+    auto runtime =
+        make_runtime(dir.write("p.toml", caller_pipeline("inproc", sync, "{ fail = true }", 3, 1000, 0, bodies)));
     runtime->start();
     runtime->wait();
     const auto results = read_bodies(bodies);
@@ -142,12 +148,14 @@ TEST_CASE("a node that serves calls while a stream arrives misses neither, over 
 [[node]]
 id = "src"
 plugin = "test.counter"
-params = { rate_hz = 2000.0, count = 400, ack_file = ")" + acks.string() + R"(" }
+params = { rate_hz = 2000.0, count = 400, ack_file = ")" +
+                                            acks.string() + R"(" }
 
 [[node]]
 id = "busy"
 plugin = "test.sink"
-params = { log_file = ")" + stream_log.string() + R"(" }
+params = { log_file = ")" + stream_log.string() +
+                                            R"(" }
 inputs = { in = { from = "src/out", queue = 1000 } }
 
 [[node]]
@@ -159,7 +167,8 @@ calls = { target = "busy/stats" }
 [[node]]
 id = "results"
 plugin = "test.sink"
-params = { body_file = ")" + bodies.string() + R"(" }
+params = { body_file = ")" + bodies.string() +
+                                            R"(" }
 inputs = { in = { from = "caller/results", queue = 1000 } }
 )");
   auto runtime = make_runtime(file);
@@ -198,7 +207,8 @@ params = { rate_hz = 50.0, burst = 100, count = 100, stop_when_done = true }
 [[node]]
 id = "sink"
 plugin = "test.sink"
-params = { delay_ms = 20, log_file = ")" + log.string() + R"(" }
+params = { delay_ms = 20, log_file = ")" + log.string() +
+                                            R"(" }
 inputs = { in = { from = "src/out", queue = 4, policy = "drop_oldest" } }
 )");
   auto runtime = make_runtime(file);
@@ -227,12 +237,14 @@ TEST_CASE("block holds the producer back and loses nothing", "[runtime][queues]"
 [[node]]
 id = "src"
 plugin = "test.counter"
-params = { rate_hz = 20.0, burst = 60, count = 60, stop_when_done = true, ack_file = ")" + ack.string() + R"(" }
+params = { rate_hz = 20.0, burst = 60, count = 60, stop_when_done = true, ack_file = ")" +
+                                            ack.string() + R"(" }
 
 [[node]]
 id = "sink"
 plugin = "test.sink"
-params = { delay_ms = 5, log_file = ")" + log.string() + R"(" }
+params = { delay_ms = 5, log_file = ")" + log.string() +
+                                            R"(" }
 inputs = { in = { from = "src/out", queue = 2, policy = "block" } }
 )");
   auto runtime = make_runtime(file);
@@ -258,13 +270,15 @@ params = { rate_hz = 20.0, burst = 40, count = 40, stop_when_done = true }
 [[node]]
 id = "lossy"
 plugin = "test.sink"
-params = { delay_ms = 10, log_file = ")" + slow.string() + R"(" }
+params = { delay_ms = 10, log_file = ")" + slow.string() +
+                                            R"(" }
 inputs = { in = { from = "src/out", queue = 2 } }
 
 [[node]]
 id = "lossless"
 plugin = "test.sink"
-params = { delay_ms = 2, log_file = ")" + safe.string() + R"(" }
+params = { delay_ms = 2, log_file = ")" + safe.string() +
+                                            R"(" }
 inputs = { in = { from = "src/out", queue = 2, policy = "block" } }
 )");
   auto runtime = make_runtime(file);
@@ -283,8 +297,9 @@ TEST_CASE("a service request is answered after every input message sent before i
   TempDir dir;
   std::string publishes;
   for (int i = 1; i <= 40; ++i)
-    publishes += "  { type = \"Publish\", topic = \"data\", message = \"record\", body = { fields = { n = " +
-                 std::to_string(i) + " } } },\n";
+    publishes +=
+        "  { type = \"Publish\", topic = \"data\", message = \"record\", body = { fields = { n = " + std::to_string(i) +
+        " } } },\n";
   const auto file = dir.write("p.toml", pipeline_header("ordering") + R"(
 [[node]]
 id = "sink"

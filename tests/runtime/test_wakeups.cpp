@@ -49,7 +49,8 @@ RunOutcome run_with_watchdog(vita::core::Runtime& runtime, std::chrono::seconds 
   bool over = false;
   std::thread watchdog([&] {
     std::unique_lock lock(mutex);
-    if (!finished.wait_for(lock, limit, [&] { return over; })) runtime.request_stop("watchdog: the round trips stalled");
+    if (!finished.wait_for(lock, limit, [&] { return over; }))
+      runtime.request_stop("watchdog: the round trips stalled");
   });
   runtime.start();
   const RunOutcome outcome = runtime.wait();
@@ -62,13 +63,14 @@ RunOutcome run_with_watchdog(vita::core::Runtime& runtime, std::chrono::seconds 
   return outcome;
 }
 
-std::string relay_pipeline(const std::string& transport, long long count, long long max_pause_us,
-                           long long max_busy_us, long long tick_us, long long seed, const fs::path& log) {
+std::string relay_pipeline(const std::string& transport, long long count, long long max_pause_us, long long max_busy_us,
+                           long long tick_us, long long seed, const fs::path& log) {
   return pipeline_header("wakeups", transport) + R"(
 [[node]]
 id = "pinger"
 plugin = "test.pinger"
-params = { count = )" + std::to_string(count) + ", max_pause_us = " + std::to_string(max_pause_us) +
+params = { count = )" +
+         std::to_string(count) + ", max_pause_us = " + std::to_string(max_pause_us) +
          ", tick_us = " + std::to_string(tick_us) + ", seed = " + std::to_string(seed) + R"(, log_file = ")" +
          log.string() + R"(" }
 inputs = { pong = "relay/out" }
@@ -76,7 +78,8 @@ inputs = { pong = "relay/out" }
 [[node]]
 id = "relay"
 plugin = "test.relay"
-params = { max_busy_us = )" + std::to_string(max_busy_us) + ", seed = " + std::to_string(seed + 1) + R"( }
+params = { max_busy_us = )" +
+         std::to_string(max_busy_us) + ", seed = " + std::to_string(seed + 1) + R"( }
 inputs = { in = "pinger/ping" }
 calls = { target = "echo/echo" }
 
@@ -100,8 +103,7 @@ void print_figures(const std::string& what, std::vector<double> ms) {
 
 }  // namespace
 
-TEST_CASE("one message in flight at a time with random pauses: no round trip is ever stalled",
-          "[runtime][wakeups]") {
+TEST_CASE("one message in flight at a time with random pauses: no round trip is ever stalled", "[runtime][wakeups]") {
   struct Setting {
     std::string transport;
     long long max_pause_us, max_busy_us, tick_us;
@@ -110,8 +112,7 @@ TEST_CASE("one message in flight at a time with random pauses: no round trip is 
   // moments a signal can slip between a read and a wait; a fast pinger timer keeps its loop
   // going round while it waits for the record to come back.
   const Setting s = GENERATE(Setting{"inproc", 200, 0, 50}, Setting{"inproc", 2000, 300, 100},
-                             Setting{"inproc", 50, 50, 20}, Setting{"ipc", 500, 100, 50},
-                             Setting{"tcp", 500, 100, 50});
+                             Setting{"inproc", 50, 50, 20}, Setting{"ipc", 500, 100, 50}, Setting{"tcp", 500, 100, 50});
   const long long count = 1500;
   INFO("transport " << s.transport << ", pauses up to " << s.max_pause_us << " us, busy up to " << s.max_busy_us
                     << " us");
@@ -126,7 +127,7 @@ TEST_CASE("one message in flight at a time with random pauses: no round trip is 
   CHECK(ping.unexpected.empty());
   CHECK(ping.done);
   CHECK(ping.round_trip_ms.size() == static_cast<std::size_t>(count));
-  print_figures(s.transport + ", pause " + std::to_string(s.max_pause_us) + " us, busy " +
-                    std::to_string(s.max_busy_us) + " us",
-                ping.round_trip_ms);
+  print_figures(
+      s.transport + ", pause " + std::to_string(s.max_pause_us) + " us, busy " + std::to_string(s.max_busy_us) + " us",
+      ping.round_trip_ms);
 }

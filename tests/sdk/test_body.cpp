@@ -58,8 +58,14 @@ Message decode_envelope(const json& envelope) {
 }
 
 json envelope_with_body(const std::string& type, json body) {
-  return {{"v", 1}, {"type", type}, {"seq", 1}, {"t_steady", 10}, {"t_wall", 20},
-          {"src", "a/b"}, {"body", std::move(body)}, {"blobs", 0}};
+  return {{"v", 1},
+          {"type", type},
+          {"seq", 1},
+          {"t_steady", 10},
+          {"t_wall", 20},
+          {"src", "a/b"},
+          {"body", std::move(body)},
+          {"blobs", 0}};
 }
 
 }  // namespace
@@ -203,7 +209,10 @@ TEST_CASE("typed views write the bytes of the JSON tree they used to build", "[s
   a.rate = 44100;
   a.channels = -1;  // nonsense, but written as the tree wrote it
   a.samples.assign(70000, 0.5f);
-  CHECK(same(a.to_message(), {{"rate", a.rate}, {"channels", a.channels}, {"frames", a.frames()}, {"format", "f32le"},
+  CHECK(same(a.to_message(), {{"rate", a.rate},
+                              {"channels", a.channels},
+                              {"frames", a.frames()},
+                              {"format", "f32le"},
                               {"samples", {{"blob", 0}}}}));
 
   msg::VideoFrame v;
@@ -211,8 +220,8 @@ TEST_CASE("typed views write the bytes of the JSON tree they used to build", "[s
   v.height = 70000;
   v.stride = -5;
   v.format = msg::PixelFormat::bgra8;
-  CHECK(same(v.to_message(), {{"width", 640}, {"height", 70000}, {"stride", -5}, {"format", "bgra8"},
-                              {"pixels", {{"blob", 0}}}}));
+  CHECK(same(v.to_message(),
+             {{"width", 640}, {"height", 70000}, {"stride", -5}, {"format", "bgra8"}, {"pixels", {{"blob", 0}}}}));
 
   for (double confidence : {1.0, 0.1, -2.5, 1e300, 0.0}) {
     msg::Text t;
@@ -222,8 +231,12 @@ TEST_CASE("typed views write the bytes of the JSON tree they used to build", "[s
     t.language = "de";
     t.start_ns = -40;
     t.end_ns = 5'000'000'000;
-    CHECK(same(t.to_message(), {{"text", t.text}, {"confidence", t.confidence}, {"final", t.is_final},
-                                {"lang", t.language}, {"start_ns", t.start_ns}, {"end_ns", t.end_ns}}));
+    CHECK(same(t.to_message(), {{"text", t.text},
+                                {"confidence", t.confidence},
+                                {"final", t.is_final},
+                                {"lang", t.language},
+                                {"start_ns", t.start_ns},
+                                {"end_ns", t.end_ns}}));
   }
 
   msg::FeatureVector f;
@@ -246,8 +259,11 @@ TEST_CASE("typed views write the bytes of the JSON tree they used to build", "[s
   for (int i = 0; i < 20; ++i) d.q_values.push_back(0.1 * i - 1.0);
   d.forced = true;
   d.reason = long_text;
-  CHECK(same(d.to_message(), {{"action", d.action}, {"index", d.index}, {"q_values", d.q_values},
-                              {"forced", d.forced}, {"reason", d.reason}}));
+  CHECK(same(d.to_message(), {{"action", d.action},
+                              {"index", d.index},
+                              {"q_values", d.q_values},
+                              {"forced", d.forced},
+                              {"reason", d.reason}}));
 
   msg::Utterance u;
   u.text = long_text;
@@ -294,9 +310,9 @@ TEST_CASE("typed views read bodies given as JSON, and name the field a wrong val
   m.body = {{"rate", 16000}, {"channels", 1}, {"samples", 0}};
   CHECK_THROWS_WITH(msg::AudioChunk::from_message(m), Contains("field 'samples' is not a blob reference"));
   // A blob reference with a key that is not a string (another writer's): skipped whole.
-  const std::vector<std::uint8_t> odd_ref = {0x83, 0xa4, 'r', 'a', 't', 'e', 0xcd, 0x3e, 0x80, 0xa8, 'c', 'h', 'a',
-                                             'n', 'n', 'e', 'l', 's', 0x01, 0xa7, 's', 'a', 'm', 'p', 'l', 'e', 's',
-                                             0x82, 0x07, 0xa1, 'x', 0xa4, 'b', 'l', 'o', 'b', 0x00};
+  const std::vector<std::uint8_t> odd_ref = {0x83, 0xa4, 'r',  'a',  't', 'e',  0xcd, 0x3e, 0x80, 0xa8, 'c', 'h', 'a',
+                                             'n',  'n',  'e',  'l',  's', 0x01, 0xa7, 's',  'a',  'm',  'p', 'l', 'e',
+                                             's',  0x82, 0x07, 0xa1, 'x', 0xa4, 'b',  'l',  'o',  'b',  0x00};
   m.body = Body::from_msgpack(odd_ref);
   m.blobs = {Blob::copy_of("abcd", 4)};
   CHECK(msg::AudioChunk::from_message(m).samples.size() == 1);

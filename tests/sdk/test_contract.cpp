@@ -168,7 +168,8 @@ TEST_CASE("contract to_json describes everything a tool shows", "[sdk][contract]
   CHECK(j.at("summary") == "estimates mood from prosody");
   CHECK(j.at("version") == "1.2.0");
   REQUIRE(j.at("inputs").size() == 2);
-  CHECK(j.at("inputs")[0] == json({{"name", "features"}, {"type", "features"}, {"doc", "prosody features"}, {"required", true}}));
+  CHECK(j.at("inputs")[0] ==
+        json({{"name", "features"}, {"type", "features"}, {"doc", "prosody features"}, {"required", true}}));
   CHECK(j.at("inputs")[1].at("required") == false);
   REQUIRE(j.at("outputs").size() == 1);
   CHECK(j.at("outputs")[0] == json({{"name", "mood"}, {"type", "event"}, {"doc", "mood estimates"}}));

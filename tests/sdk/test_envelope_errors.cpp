@@ -14,8 +14,14 @@ using nlohmann::json;
 namespace {
 
 json good_envelope() {
-  return {{"v", 1}, {"type", "text"}, {"seq", 1}, {"t_steady", 10}, {"t_wall", 20},
-          {"src", "asr/text"}, {"body", {{"text", "hello"}}}, {"blobs", 0}};
+  return {{"v", 1},
+          {"type", "text"},
+          {"seq", 1},
+          {"t_steady", 10},
+          {"t_wall", 20},
+          {"src", "asr/text"},
+          {"body", {{"text", "hello"}}},
+          {"blobs", 0}};
 }
 
 Message decode_json(const json& e, std::vector<Blob> blobs = {}) {
@@ -48,15 +54,12 @@ TEST_CASE("malformed envelopes give clear errors", "[sdk][codec]") {
   }
   SECTION("not MessagePack at all") {
     const std::string text = "{\"v\":1}";  // JSON text is not MessagePack
-    CHECK_THROWS_WITH(decode(std::as_bytes(std::span(text.data(), text.size())), {}),
-                      Contains("not MessagePack"));
+    CHECK_THROWS_WITH(decode(std::as_bytes(std::span(text.data(), text.size())), {}), Contains("not MessagePack"));
     const std::vector<std::byte> truncated(json::to_msgpack(good_envelope()).size() / 2, std::byte{0x81});
     CHECK_THROWS_AS(decode(truncated, {}), std::runtime_error);
     CHECK_THROWS_WITH(decode({}, {}), Contains("not MessagePack"));
   }
-  SECTION("MessagePack but not a map") {
-    CHECK_THROWS_WITH(decode_json(json::array({1, 2})), Contains("not a map"));
-  }
+  SECTION("MessagePack but not a map") { CHECK_THROWS_WITH(decode_json(json::array({1, 2})), Contains("not a map")); }
   SECTION("a required field is missing") {
     for (const char* key : {"v", "type", "seq", "t_steady", "t_wall", "src", "body", "blobs"}) {
       json e = good_envelope();
@@ -89,8 +92,7 @@ TEST_CASE("typed views refuse bodies that do not fit", "[sdk][codec]") {
     e["type"] = "audio";
     e["body"] = {{"rate", 16000}, {"channels", 1}, {"format", "s16le"}, {"samples", {{"blob", 0}}}};
     e["blobs"] = 1;
-    CHECK_THROWS_WITH(msg::AudioChunk::from_message(decode_json(e, {Blob::copy_of("abcd", 4)})),
-                      Contains("not f32le"));
+    CHECK_THROWS_WITH(msg::AudioChunk::from_message(decode_json(e, {Blob::copy_of("abcd", 4)})), Contains("not f32le"));
   }
   SECTION("a video blob smaller than its geometry") {
     json e = good_envelope();

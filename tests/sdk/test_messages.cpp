@@ -7,8 +7,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 #include <cstring>
+#include <limits>
 #include <numeric>
 
 using namespace vita;
@@ -130,8 +130,8 @@ TEST_CASE("VideoFrame round trip keeps the pixel blob and geometry", "[sdk][code
   CHECK(back.format == msg::PixelFormat::rgb8);
   CHECK(bytes_equal(back.pixels, f.pixels));
 
-  for (auto pf : {msg::PixelFormat::gray8, msg::PixelFormat::rgb8, msg::PixelFormat::bgr8,
-                  msg::PixelFormat::rgba8, msg::PixelFormat::bgra8}) {
+  for (auto pf : {msg::PixelFormat::gray8, msg::PixelFormat::rgb8, msg::PixelFormat::bgr8, msg::PixelFormat::rgba8,
+                  msg::PixelFormat::bgra8}) {
     msg::VideoFrame g;
     g.width = 2;
     g.height = 2;
@@ -239,8 +239,8 @@ TEST_CASE("Utterance round trip", "[sdk][codec]") {
 TEST_CASE("Record round trip keeps arbitrary JSON", "[sdk][codec]") {
   msg::Record r;
   r.header = sample_header();
-  r.fields = {{"null", nullptr}, {"big", 9007199254740993LL}, {"neg", -5}, {"pi", 3.14159},
-              {"list", {1, "two", false}}, {"deep", {{"a", {{"b", {{"c", "d"}}}}}}}};
+  r.fields = {{"null", nullptr}, {"big", 9007199254740993LL}, {"neg", -5},
+              {"pi", 3.14159},   {"list", {1, "two", false}}, {"deep", {{"a", {{"b", {{"c", "d"}}}}}}}};
   const auto back = msg::Record::from_message(wire_round_trip(r.to_message()));
   check_header(back.header);
   CHECK(back.fields == r.fields);
@@ -249,8 +249,8 @@ TEST_CASE("Record round trip keeps arbitrary JSON", "[sdk][codec]") {
 
 TEST_CASE("every known type is covered by a round trip above", "[sdk][codec]") {
   // If someone adds a message type, this fails until a round trip (and docs) exist for it.
-  CHECK(msg::known_types() == std::vector<std::string>{"audio", "video", "text", "features", "event",
-                                                        "action", "utterance", "record"});
+  CHECK(msg::known_types() ==
+        std::vector<std::string>{"audio", "video", "text", "features", "event", "action", "utterance", "record"});
   CHECK(msg::is_known_type("any"));
   CHECK_FALSE(msg::is_known_type("audi"));
   CHECK(msg::types_compatible("audio", "any"));
@@ -279,16 +279,39 @@ TEST_CASE("the body is written in the bytes nlohmann's to_msgpack writes, every 
   // must see no difference, down to the choice of integer, float and length forms.
   json body = json::object();
   json ints = json::array();
-  for (long long v : {0LL, 1LL, 127LL, 128LL, 255LL, 256LL, 65535LL, 65536LL, 4294967295LL, 4294967296LL, -1LL,
-                      -32LL, -33LL, -128LL, -129LL, -32768LL, -32769LL, -2147483648LL, -2147483649LL,
-                      std::numeric_limits<long long>::min(), std::numeric_limits<long long>::max()})
+  for (long long v : {0LL,
+                      1LL,
+                      127LL,
+                      128LL,
+                      255LL,
+                      256LL,
+                      65535LL,
+                      65536LL,
+                      4294967295LL,
+                      4294967296LL,
+                      -1LL,
+                      -32LL,
+                      -33LL,
+                      -128LL,
+                      -129LL,
+                      -32768LL,
+                      -32769LL,
+                      -2147483648LL,
+                      -2147483649LL,
+                      std::numeric_limits<long long>::min(),
+                      std::numeric_limits<long long>::max()})
     ints.push_back(v);
   ints.push_back(std::numeric_limits<std::uint64_t>::max());
   ints.push_back(std::uint64_t{200});
   body["ints"] = ints;
   body["floats"] = {0.0, 0.5, -2.25, 0.1, 1e300, -1e-300, 3.4028234663852886e38, 1e39, std::nan("")};
-  body["strings"] = {"", std::string(31, 'a'), std::string(32, 'b'), std::string(255, 'c'), std::string(256, 'd'),
-                     std::string(65535, 'e'), std::string(65536, 'f')};
+  body["strings"] = {"",
+                     std::string(31, 'a'),
+                     std::string(32, 'b'),
+                     std::string(255, 'c'),
+                     std::string(256, 'd'),
+                     std::string(65535, 'e'),
+                     std::string(65536, 'f')};
   body["flags"] = {true, false, nullptr};
   body["arrays"] = {json::array(), json(std::vector<int>(15, 7)), json(std::vector<int>(16, 7)),
                     json(std::vector<int>(65535, 1)), json(std::vector<int>(65536, 1))};
@@ -355,11 +378,29 @@ TEST_CASE("the envelope's bytes are those of its format, every header field at i
   // Other-language nodes read the envelope with msgpack alone, and recorded sessions keep it:
   // the writer's shortcuts must not change a byte. Every integer form of the header, and the
   // string forms of type and source.
-  const std::int64_t ints[] = {0, 1, 127, 128, 255, 256, 65535, 65536, 4294967295LL, 4294967296LL, -1, -32, -33,
-                               -128, -129, -32768, -32769, -2147483648LL, -2147483649LL,
-                               std::numeric_limits<std::int64_t>::min(), std::numeric_limits<std::int64_t>::max()};
-  const std::string texts[] = {"", "record", std::string(31, 't'), std::string(32, 'u'), std::string(256, 'v'),
-                               std::string(65536, 'w')};
+  const std::int64_t ints[] = {0,
+                               1,
+                               127,
+                               128,
+                               255,
+                               256,
+                               65535,
+                               65536,
+                               4294967295LL,
+                               4294967296LL,
+                               -1,
+                               -32,
+                               -33,
+                               -128,
+                               -129,
+                               -32768,
+                               -32769,
+                               -2147483648LL,
+                               -2147483649LL,
+                               std::numeric_limits<std::int64_t>::min(),
+                               std::numeric_limits<std::int64_t>::max()};
+  const std::string texts[] = {
+      "", "record", std::string(31, 't'), std::string(32, 'u'), std::string(256, 'v'), std::string(65536, 'w')};
   int checked = 0;
   for (const std::int64_t v : ints) {
     for (const std::string& text : texts) {
@@ -372,14 +413,15 @@ TEST_CASE("the envelope's bytes are those of its format, every header field at i
       for (std::size_t b = 0; b < static_cast<std::size_t>(checked % 3); ++b) m.blobs.push_back(Blob::copy_of("ab", 2));
       // Bodies of both kinds: bytes from a typed view, and an edited JSON tree.
       if (checked % 2) m.body = {{"fields", {{"n", v}}}, {"payload", {{"blob", 0}}}};
-      else m = [&] {
-        msg::Text t;
-        t.text = text;
-        Message typed = t.to_message();
-        typed.header = m.header;
-        typed.blobs = m.blobs;
-        return typed;
-      }();
+      else
+        m = [&] {
+          msg::Text t;
+          t.text = text;
+          Message typed = t.to_message();
+          typed.header = m.header;
+          typed.blobs = m.blobs;
+          return typed;
+        }();
       const std::vector<std::uint8_t> want = reference_envelope(m);
       std::vector<std::uint8_t> got;
       encode_envelope(m, got);

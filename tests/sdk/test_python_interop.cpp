@@ -9,6 +9,8 @@
 #include <zmq.hpp>
 #include <zmq_addon.hpp>
 
+#include <sys/wait.h>
+#include <unistd.h>
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
@@ -18,9 +20,7 @@
 #include <iterator>
 #include <map>
 #include <sstream>
-#include <sys/wait.h>
 #include <thread>
-#include <unistd.h>
 
 namespace fs = std::filesystem;
 using namespace vita;
@@ -58,8 +58,8 @@ class TempDir {
  public:
   TempDir() {
     static std::atomic<int> counter{0};
-    path_ = fs::temp_directory_path() /
-            ("vita-interop-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
+    path_ =
+        fs::temp_directory_path() / ("vita-interop-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
     fs::remove_all(path_);
     fs::create_directories(path_);
   }
@@ -355,7 +355,8 @@ TEST_CASE("C++ and python exchange messages over real ZeroMQ sockets", "[sdk][in
         }
         std::vector<Blob> blobs;
         for (std::size_t i = 1; i < parts.size(); ++i) blobs.push_back(Blob::copy_of(parts[i].data(), parts[i].size()));
-        Message m = decode(std::span(static_cast<const std::byte*>(parts[0].data()), parts[0].size()), std::move(blobs));
+        Message m =
+            decode(std::span(static_cast<const std::byte*>(parts[0].data()), parts[0].size()), std::move(blobs));
         got[m.type] = std::move(m);
       }
     } catch (const std::exception& e) {

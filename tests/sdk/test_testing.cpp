@@ -3,8 +3,8 @@
 #include <vita/messages.hpp>
 #include <vita/testing.hpp>
 
-#include <catch2/catch.hpp>
 #include <spdlog/logger.h>
+#include <catch2/catch.hpp>
 
 using namespace vita;
 using vita::testing::RecordingContext;
@@ -118,7 +118,8 @@ TEST_CASE("run_node calls configure, start, on_message and stop in the host's or
 TEST_CASE("the recording context keeps log lines, timers and stop requests", "[sdk][testing]") {
   RecordingContext ctx(Probe::contract(), "probe");
   Probe node;
-  node.configure(vita::testing::configure_with_defaults(Probe::contract(), {{"rate", 1}}, "/opt/vita/share/vita/probe"));
+  node.configure(
+      vita::testing::configure_with_defaults(Probe::contract(), {{"rate", 1}}, "/opt/vita/share/vita/probe"));
   node.start(ctx);
   CHECK(labels(ctx).at(0) == "start:> 1:model.bin:/opt/vita/share/vita/probe");
   REQUIRE(ctx.active_timers() == std::vector<int>{1});
@@ -182,9 +183,10 @@ TEST_CASE("given a contract, the recording context refuses what the host refuses
   CHECK_THROWS_WITH(ctx.call_sync("other", text("x"), std::chrono::milliseconds(1)),
                     "node 'probe' does not declare a call to 'other'");
   Probe node;
-  CHECK_THROWS_WITH(vita::testing::run_node(node, vita::testing::configure_with_defaults(Probe::contract(), {{"rate", 2}}),
-                                            {{"audio", text("x")}}, ctx),
-                    "plugin 'test.probe' has no input 'audio'");
+  CHECK_THROWS_WITH(
+      vita::testing::run_node(node, vita::testing::configure_with_defaults(Probe::contract(), {{"rate", 2}}),
+                              {{"audio", text("x")}}, ctx),
+      "plugin 'test.probe' has no input 'audio'");
   RecordingContext anything;
   anything.publish("nowhere", text("x"));
   CHECK(anything.published.size() == 1);
@@ -205,14 +207,16 @@ TEST_CASE("configure_with_defaults fills in defaults and refuses values as the h
     return std::string("accepted");
   };
   CHECK(refusal({{"rate", 11}}) == "rate | plugin 'test.probe': parameter 'rate': expected integer in [1, 10], got 11");
-  CHECK(refusal(json::object()) ==
-        "rate | plugin 'test.probe': parameter 'rate': missing required parameter 'rate' (integer in [1, 10]: Required)");
+  CHECK(
+      refusal(json::object()) ==
+      "rate | plugin 'test.probe': parameter 'rate': missing required parameter 'rate' (integer in [1, 10]: Required)");
   CHECK(refusal({{"rate", 1}, {"speed", 2}}) ==
         "speed | plugin 'test.probe': parameter 'speed': unknown parameter 'speed' for plugin 'test.probe'; declared: "
         "prefix, rate, model");
   // Every refusal at once, given values first, as the host lists them.
-  CHECK(refusal({{"prefix", 3}}) == "prefix | plugin 'test.probe': parameter 'prefix': expected string, got 3; "
-                                    "parameter 'rate': missing required parameter 'rate' (integer in [1, 10]: Required)");
+  CHECK(refusal({{"prefix", 3}}) ==
+        "prefix | plugin 'test.probe': parameter 'prefix': expected string, got 3; "
+        "parameter 'rate': missing required parameter 'rate' (integer in [1, 10]: Required)");
   CHECK_THROWS_AS(vita::testing::configure_with_defaults(c, json::array({1})), std::invalid_argument);
 }
 

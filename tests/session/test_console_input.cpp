@@ -13,7 +13,8 @@
 
 using nlohmann::json;
 
-TEST_CASE("sensor.console passes a pasted line of 16 MB on whole, and the lines around it", "[session][console][long]") {
+TEST_CASE("sensor.console passes a pasted line of 16 MB on whole, and the lines around it",
+          "[session][console][long]") {
   // Read from a file, every chunk is there at once, so one poll reads all of it: 4,096 reads
   // of 4 KB, each of which once searched the whole pending line again for its end.
   static vita::core::PluginRegistry registry({VITA_PLUGIN_DIR});

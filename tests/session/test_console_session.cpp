@@ -136,8 +136,8 @@ TEST_CASE("a session killed with SIGKILL mid-way leaves a readable record of eve
           "[session][records]") {
   TempDir dir;
   const auto records = dir.path() / "records";
-  const auto child = vita::test::spawn_with_input_pipe(
-      {VITA_EXE, "run", kPipeline.string(), "--coachee", "K01", "--set", "session.records=\"" + records.string() + "\""});
+  const auto child = vita::test::spawn_with_input_pipe({VITA_EXE, "run", kPipeline.string(), "--coachee", "K01",
+                                                        "--set", "session.records=\"" + records.string() + "\""});
   const std::string answers = "I planted tomatoes with my daughter.\nThey are already growing.\nI felt proud.\n";
   REQUIRE(::write(child.input, answers.data(), answers.size()) == static_cast<ssize_t>(answers.size()));
 
@@ -182,7 +182,7 @@ TEST_CASE("vita export writes one CSV row per turn of every session", "[session]
   REQUIRE(lines.size() == 10);
   CHECK(lines[0].rfind("coachee,week,exercise,session,turn,measured,speech_s,silence_s,valence,reward,", 0) == 0);
   CHECK(lines[1].rfind("E01,1,savouring,", 0) == 0);
-  CHECK_THAT(lines[1], Contains(",follow_up,1,"));      // the first decided action and its index (follow_up = 1)
+  CHECK_THAT(lines[1], Contains(",follow_up,1,"));  // the first decided action and its index (follow_up = 1)
   CHECK(lines[9].rfind("E02,3,accomplishment,", 0) == 0);
   CHECK_THAT(lines[9], Contains("\"We went to the sea, \"\"finally\"\".\""));  // CSV quoting
   auto bad = run_command(shell_quote(VITA_EXE) + " export " + shell_quote(dir.path().string()) + "/nope --csv x.csv");

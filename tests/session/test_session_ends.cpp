@@ -28,8 +28,8 @@ const fs::path kConfigs = fs::path(VITA_SOURCE_DIR) / "configs";
 vita::test::CommandResult vita_in(const fs::path& cwd, const std::string& args, const std::string& answers) {
   const fs::path input = cwd / "answers.txt";
   std::ofstream(input) << answers;
-  return vt::run_command("cd " + shell_quote(cwd.string()) + " && env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " " +
-                     args + " < " + shell_quote(input.string()));
+  return vt::run_command("cd " + shell_quote(cwd.string()) + " && env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) +
+                         " " + args + " < " + shell_quote(input.string()));
 }
 
 std::vector<fs::path> sessions_under(const fs::path& records, const std::string& coachee) {
@@ -85,9 +85,9 @@ TEST_CASE("records and models go under the working directory, and vita run says 
   const fs::path cwd = dir.path() / "lab";
   fs::create_directories(cwd);
   const std::string coachee = "CWD" + std::to_string(::getpid());
-  const auto r = vita_in(cwd, "run " + shell_quote((kConfigs / "pipelines/console.toml").string()) + " --coachee " +
-                                  coachee + " --week 1",
-                         vt::kEightAnswers);
+  const auto r = vita_in(
+      cwd, "run " + shell_quote((kConfigs / "pipelines/console.toml").string()) + " --coachee " + coachee + " --week 1",
+      vt::kEightAnswers);
   INFO(r.out);
   REQUIRE(r.status == 0);
   const auto found = sessions_under(cwd / "records", coachee);
@@ -113,8 +113,7 @@ TEST_CASE("vita run --records and --models put them where the lab says", "[sessi
   CHECK_FALSE(fs::exists(dir / "models"));
 }
 
-TEST_CASE("a robot that cannot say a line ends the session at once, and the record says why",
-          "[session][robot]") {
+TEST_CASE("a robot that cannot say a line ends the session at once, and the record says why", "[session][robot]") {
   TempDir dir;
   // Line 6 is the robot's second decided line (week 1: greeting, introduction, explanation,
   // first question, then one line per answer).
@@ -126,13 +125,14 @@ TEST_CASE("a robot that cannot say a line ends the session at once, and the reco
   CHECK(e.meta["end_reason"] == "robot_failed");
   CHECK(e.meta["end_detail"] == "text-to-speech server is down");
   CHECK(vt::turns_of(e.record).size() == 1);  // the turn whose line was said; the next one's was not
-  CHECK_THAT(e.run.out, Contains("session record: " + e.record.string() + " (robot_failed: text-to-speech server is down)"));
+  CHECK_THAT(e.run.out,
+             Contains("session record: " + e.record.string() + " (robot_failed: text-to-speech server is down)"));
 }
 
 TEST_CASE("a robot's request_stop reason is printed and kept in the record", "[session][robot]") {
   TempDir dir;
-  const auto e =
-      session_with_faulty_robot(dir, "F02", "{ fail_line = 5, failure = \"stop\", error = \"battery low, shutting down\" }");
+  const auto e = session_with_faulty_robot(
+      dir, "F02", "{ fail_line = 5, failure = \"stop\", error = \"battery low, shutting down\" }");
   INFO(e.run.out);
   CHECK(e.run.status == 0);  // a node may end a run, as the end of input does
   CHECK_THAT(e.run.out, Contains("stop requested: robot: battery low, shutting down"));

@@ -223,7 +223,8 @@ TEST_CASE("a disk that fills up mid-session: turn lines are whole, the record sa
   CHECK_THAT(r.out, Contains("session record: " + found[0].string() + " (records_unwritable: "));
 
   // The other session in the tree still exports, and so does this one, as it ended.
-  const auto e = vita_cli("export " + vt::shell_quote(records.string()) + " --csv " + vt::shell_quote((dir / "t.csv").string()));
+  const auto e =
+      vita_cli("export " + vt::shell_quote(records.string()) + " --csv " + vt::shell_quote((dir / "t.csv").string()));
   INFO(e.out);
   REQUIRE(e.status == 0);
   const Csv csv = read_csv(dir / "t.csv");
@@ -263,8 +264,9 @@ TEST_CASE("a disk too full for the end of the session: no session.json.tmp is le
   CHECK_THAT(r.out, Contains("records_unwritable") && Contains((found[0] / "turns.jsonl").string()) &&
                         Contains((found[0] / "session.json").string()));
 
-  const auto e = vita_cli("export " + vt::shell_quote(records.string()) + " " + vt::shell_quote((dir / "ref").string()) +
-                      " --csv " + vt::shell_quote((dir / "t.csv").string()));
+  const auto e =
+      vita_cli("export " + vt::shell_quote(records.string()) + " " + vt::shell_quote((dir / "ref").string()) +
+               " --csv " + vt::shell_quote((dir / "t.csv").string()));
   INFO(e.out);
   REQUIRE(e.status == 0);
   const Csv csv = read_csv(dir / "t.csv");
@@ -281,8 +283,8 @@ TEST_CASE("a session killed with SIGKILL is read as interrupted, and the rest of
   const fs::path records = dir / "records";
   reference_session(dir, records, "REF");
 
-  const auto child = vt::spawn_with_input_pipe(
-      {VITA_EXE, "run", kPipeline.string(), "--coachee", "KILLED", "--set", "session.records=\"" + records.string() + "\""});
+  const auto child = vt::spawn_with_input_pipe({VITA_EXE, "run", kPipeline.string(), "--coachee", "KILLED", "--set",
+                                                "session.records=\"" + records.string() + "\""});
   const std::string answers = "We cooked dinner together on Friday.\nThe kitchen smelled of basil.\nI laughed a lot.\n";
   REQUIRE(::write(child.input, answers.data(), answers.size()) == static_cast<ssize_t>(answers.size()));
   // Three turns on disk (polled; the bound is for a stuck run), then SIGKILL while the session
@@ -304,7 +306,8 @@ TEST_CASE("a session killed with SIGKILL is read as interrupted, and the rest of
   check_whole_lines(session / "turns.jsonl");
   REQUIRE(raw_lines(session / "turns.jsonl").size() == 3);
 
-  const auto e = vita_cli("export " + vt::shell_quote(records.string()) + " --csv " + vt::shell_quote((dir / "t.csv").string()));
+  const auto e =
+      vita_cli("export " + vt::shell_quote(records.string()) + " --csv " + vt::shell_quote((dir / "t.csv").string()));
   INFO(e.out);
   REQUIRE(e.status == 0);
   CHECK_THAT(e.out, Contains("11 turns from 2 sessions (1 interrupted)"));
@@ -315,7 +318,7 @@ TEST_CASE("a session killed with SIGKILL is read as interrupted, and the rest of
   for (const auto& row : rows_of(csv, "REF")) CHECK(row.at(csv.column("end_reason")) == "completed");
 
   const auto t = vita_cli("train-policy " + vt::shell_quote(records.string()) + " --out " +
-                      vt::shell_quote((dir / "model.json").string()) + " --epochs 2 --quiet");
+                          vt::shell_quote((dir / "model.json").string()) + " --epochs 2 --quiet");
   INFO(t.out);
   REQUIRE(t.status == 0);
   CHECK_THAT(t.out, Contains("2 session(s), 11 turns") && Contains("ended: completed 1 interrupted 1"));
@@ -339,8 +342,9 @@ TEST_CASE("readers skip a torn last line of turns.jsonl with a warning, a torn l
     out << lines[3].substr(0, lines[3].size() / 2);
   }
   const fs::path torn_turns = torn / "turns.jsonl";
-  auto e = vita_cli("export " + vt::shell_quote((dir / "torn").string()) + " " + vt::shell_quote((dir / "records").string()) +
-                " --csv " + vt::shell_quote((dir / "t.csv").string()));
+  auto e =
+      vita_cli("export " + vt::shell_quote((dir / "torn").string()) + " " +
+               vt::shell_quote((dir / "records").string()) + " --csv " + vt::shell_quote((dir / "t.csv").string()));
   INFO(e.out);
   REQUIRE(e.status == 0);
   CHECK_THAT(e.out, Contains("warning") && Contains(torn_turns.string() + ":9:"));
@@ -349,7 +353,7 @@ TEST_CASE("readers skip a torn last line of turns.jsonl with a warning, a torn l
   CHECK(rows_of(csv, "REF").size() == 8);
 
   auto t = vita_cli("train-policy " + vt::shell_quote((dir / "torn").string()) + " --out " +
-                vt::shell_quote((dir / "model.json").string()) + " --epochs 2 --quiet");
+                    vt::shell_quote((dir / "model.json").string()) + " --epochs 2 --quiet");
   INFO(t.out);
   REQUIRE(t.status == 0);
   CHECK_THAT(t.out, Contains("warning") && Contains(torn_turns.string() + ":9:") && Contains("8 turns"));
@@ -362,12 +366,13 @@ TEST_CASE("readers skip a torn last line of turns.jsonl with a warning, a torn l
       out << lines[i];
     }
   }
-  e = vita_cli("export " + vt::shell_quote((dir / "torn").string()) + " --csv " + vt::shell_quote((dir / "t2.csv").string()));
+  e = vita_cli("export " + vt::shell_quote((dir / "torn").string()) + " --csv " +
+               vt::shell_quote((dir / "t2.csv").string()));
   INFO(e.out);
   CHECK(e.status == 1);
   CHECK_THAT(e.out, Contains(torn_turns.string() + ":6:"));
   t = vita_cli("train-policy " + vt::shell_quote((dir / "torn").string()) + " --out " +
-           vt::shell_quote((dir / "model2.json").string()) + " --epochs 2 --quiet");
+               vt::shell_quote((dir / "model2.json").string()) + " --epochs 2 --quiet");
   INFO(t.out);
   CHECK(t.status == 1);
   CHECK_THAT(t.out, Contains(torn_turns.string() + ":6:"));
@@ -405,8 +410,8 @@ TEST_CASE("a tmpfs that fills up mid-session: whole lines, and the end is still 
     ~Unmount() { vt::run_command("umount " + vt::shell_quote(at.string())); }
   } unmount{disk};
   const fs::path records = disk / "records";
-  const auto child = vt::spawn_with_input_pipe(
-      {VITA_EXE, "run", kPipeline.string(), "--coachee", "FULL", "--set", "session.records=\"" + records.string() + "\""});
+  const auto child = vt::spawn_with_input_pipe({VITA_EXE, "run", kPipeline.string(), "--coachee", "FULL", "--set",
+                                                "session.records=\"" + records.string() + "\""});
   auto answer = [&](const std::string& text) {
     REQUIRE(::write(child.input, text.data(), text.size()) == static_cast<ssize_t>(text.size()));
   };

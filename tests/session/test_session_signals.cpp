@@ -105,8 +105,7 @@ const char* name_of(int sig) { return sig == SIGINT ? "SIGINT" : sig == SIGTERM 
 
 }  // namespace
 
-TEST_CASE("SIGINT, SIGTERM and SIGHUP from the first instant of vita run end it cleanly",
-          "[session][signals]") {
+TEST_CASE("SIGINT, SIGTERM and SIGHUP from the first instant of vita run end it cleanly", "[session][signals]") {
   const int sig = GENERATE(SIGINT, SIGTERM, SIGHUP);
   // From the first instant of main (load, validate, start) into the session itself.
   const int delay_ms = GENERATE(0, 1, 3, 10, 30, 100, 300);

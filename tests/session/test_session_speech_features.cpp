@@ -25,9 +25,10 @@ struct SessionUnderTest {
 
   explicit SessionUnderTest(const fs::path& records) {
     static vita::core::PluginRegistry registry({VITA_PLUGIN_DIR});
-    node = vita::test::configured_node(
-        registry, "utility.session",
-        {{"study", (fs::path(VITA_SOURCE_DIR) / "configs/studies/default.toml").string()}, {"records", records.string()}});
+    node =
+        vita::test::configured_node(registry, "utility.session",
+                                    {{"study", (fs::path(VITA_SOURCE_DIR) / "configs/studies/default.toml").string()},
+                                     {"records", records.string()}});
     record = call("begin", {{"coachee", "F01"}, {"week", 1}})["record_dir"].get<std::string>();
   }
 
@@ -50,8 +51,12 @@ struct SessionUnderTest {
   void features(int turn, double start_s, double end_s, double loudness) {
     vita::msg::Event e;
     e.label = "speech_features";
-    e.data = {{"turn", turn},    {"start_s", start_s}, {"end_s", end_s},
-              {"frames", 200},   {"voiced_frames", 150}, {"speech_s", end_s - start_s},
+    e.data = {{"turn", turn},
+              {"start_s", start_s},
+              {"end_s", end_s},
+              {"frames", 200},
+              {"voiced_frames", 150},
+              {"speech_s", end_s - start_s},
               {"features", {{"Loudness_sma3_amean", loudness}}}};
     const vita::Message m = e.to_message();
     node->on_message(ctx, vita::Input{"speech_features", m});
@@ -148,7 +153,8 @@ TEST_CASE("without a features node a turn measured from audio is written at once
   CHECK_FALSE(lines[0].contains("speech_features"));
 }
 
-TEST_CASE("after the features node's end_of_input no line waits for features", "[session][speech_features][end_of_stream]") {
+TEST_CASE("after the features node's end_of_input no line waits for features",
+          "[session][speech_features][end_of_stream]") {
   TempDir dir;
   SessionUnderTest s(dir.path() / "records");
   const auto answer = [&](double start_s, double end_s) {

@@ -25,7 +25,8 @@ namespace {
 const fs::path kSource = VITA_SOURCE_DIR;
 
 void replace_all(std::string& s, const std::string& from, const std::string& to) {
-  for (auto at = s.find(from); at != std::string::npos; at = s.find(from, at + to.size())) s.replace(at, from.size(), to);
+  for (auto at = s.find(from); at != std::string::npos; at = s.find(from, at + to.size()))
+    s.replace(at, from.size(), to);
 }
 
 }  // namespace
@@ -80,7 +81,8 @@ TEST_CASE("configs/models/generic.json is what the documented commands make", "[
     for (const char* part : {"W", "b"}) {
       const json a = made["weights"][l][part].flatten(), b = committed["weights"][l][part].flatten();
       REQUIRE(a.size() == b.size());
-      for (auto it = a.begin(); it != a.end(); ++it) worst = std::max(worst, std::abs(it->get<double>() - b[it.key()].get<double>()));
+      for (auto it = a.begin(); it != a.end(); ++it)
+        worst = std::max(worst, std::abs(it->get<double>() - b[it.key()].get<double>()));
     }
   }
   INFO("largest weight difference " << worst);

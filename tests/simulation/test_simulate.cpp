@@ -44,8 +44,8 @@ std::vector<double> all_rewards(const json& summary) {
 TEST_CASE("a simulated week runs whole sessions and records them like real ones", "[simulation]") {
   TempDir dir;
   const auto out = dir / "sim";
-  const auto r = simulate("--study " + shell_quote(kStudy.string()) + " --policy prescripted --coachees 3 --weeks 2 --seed 5 --out " +
-                          shell_quote(out.string()));
+  const auto r = simulate("--study " + shell_quote(kStudy.string()) +
+                          " --policy prescripted --coachees 3 --weeks 2 --seed 5 --out " + shell_quote(out.string()));
   INFO(r.out);
   REQUIRE(r.status == 0);
   CHECK_THAT(r.out, Contains("prescripted") && Contains("sessions/s"));
@@ -88,8 +88,9 @@ TEST_CASE("the same seed gives the same study, another seed another one", "[simu
   TempDir dir;
   auto run = [&](const std::string& name, int seed) {
     const auto out = dir / name;
-    const auto r = simulate("--study " + shell_quote(kStudy.string()) + " --policy prescripted --coachees 2 --weeks 1 --quiet --seed " +
-                            std::to_string(seed) + " --out " + shell_quote(out.string()));
+    const auto r = simulate("--study " + shell_quote(kStudy.string()) +
+                            " --policy prescripted --coachees 2 --weeks 1 --quiet --seed " + std::to_string(seed) +
+                            " --out " + shell_quote(out.string()));
     INFO(r.out);
     REQUIRE(r.status == 0);
     return read_json(out / "summary.json");
@@ -108,8 +109,9 @@ TEST_CASE("personas' preferences show in their rewards", "[simulation]") {
   // likes summaries) answer each action as their persona file says.
   TempDir dir;
   const auto out = dir / "sim";
-  const auto r = simulate("--study " + shell_quote(kStudy.string()) + " --policy random --coachees 9 --weeks 1 --quiet --seed 2 --out " +
-                          shell_quote(out.string()));
+  const auto r =
+      simulate("--study " + shell_quote(kStudy.string()) +
+               " --policy random --coachees 9 --weeks 1 --quiet --seed 2 --out " + shell_quote(out.string()));
   INFO(r.out);
   REQUIRE(r.status == 0);
   std::map<std::string, std::map<std::string, std::vector<double>>> by;  // persona -> action -> reward
@@ -143,8 +145,9 @@ TEST_CASE("vita simulate refuses a used --out, an unknown policy and a bad perso
     CHECK_THAT(r.out, Contains("no policy \"cleverest\"") && Contains("adaptive") && Contains("prescripted"));
   }
   SECTION("an unknown persona names the file and the ids it has") {
-    const auto r = simulate("--study " + study + " --policy prescripted --coachees 1 --weeks 1 --persona nobody --out " +
-                            shell_quote((dir / "o").string()));
+    const auto r =
+        simulate("--study " + study + " --policy prescripted --coachees 1 --weeks 1 --persona nobody --out " +
+                 shell_quote((dir / "o").string()));
     CHECK(r.status == 1);
     CHECK_THAT(r.out, Contains("S01 week 1") && Contains("no persona \"nobody\"") && Contains("storyteller"));
   }
@@ -184,7 +187,8 @@ TEST_CASE("no sentence a simulated coachee can say trips the safety layer", "[si
   REQUIRE(count > 200);
   TempDir dir;
   const auto input = dir.write("sentences.txt", lines);
-  const auto r = run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " moderate < " + shell_quote(input.string()));
+  const auto r =
+      run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " moderate < " + shell_quote(input.string()));
   INFO(r.out.substr(0, 2000));
   std::size_t checked = 0, flagged = 0;
   std::istringstream out(r.out);
@@ -243,25 +247,31 @@ TEST_CASE("the adaptive policy learns what the generic one cannot know", "[simul
   }
 }
 
-TEST_CASE("every shipped pipeline validates, and the simulated session with every study policy", "[simulation][configs]") {
+TEST_CASE("every shipped pipeline validates, and the simulated session with every study policy",
+          "[simulation][configs]") {
   // A lab starts from these files; a renamed parameter or port must fail here, not in a study.
   const fs::path pipelines = kConfigs / "pipelines";
   std::size_t n = 0;
   for (const auto& e : fs::directory_iterator(pipelines)) {
     if (e.path().extension() != ".toml") continue;
     ++n;
-    const auto r = run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " validate " + shell_quote(e.path().string()));
+    const auto r =
+        run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " validate " + shell_quote(e.path().string()));
     INFO(e.path() << "\n" << r.out);
     CHECK(r.status == 0);
   }
   CHECK(n >= 6);
   TempDir dir;
   for (const char* policy : {"prescripted", "generic", "adaptive", "random"}) {
-    const auto composed = dir.write(std::string(policy) + ".toml",
-                                    "include = [\"" + (kConfigs / "parts" / "simulated-session.toml").string() + "\", \"" +
-                                        (kConfigs / "policies" / (std::string(policy == std::string("prescripted") ? "scripted" : policy) + ".toml")).string() +
-                                        "\"]\n");
-    const auto r = run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " validate " + shell_quote(composed.string()));
+    const auto composed =
+        dir.write(std::string(policy) + ".toml",
+                  "include = [\"" + (kConfigs / "parts" / "simulated-session.toml").string() + "\", \"" +
+                      (kConfigs / "policies" /
+                       (std::string(policy == std::string("prescripted") ? "scripted" : policy) + ".toml"))
+                          .string() +
+                      "\"]\n");
+    const auto r =
+        run_command("env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " validate " + shell_quote(composed.string()));
     INFO(policy << "\n" << r.out);
     CHECK(r.status == 0);
   }

@@ -41,8 +41,8 @@ TEST_CASE("SIGINT stops vita simulate --jobs 2 cleanly, with every record closed
   bool begun = false;
   for (int i = 0; i < 1500 && !begun; ++i) {
     std::error_code ec;
-    for (auto it = fs::recursive_directory_iterator(out / "records", ec); !ec && it != fs::recursive_directory_iterator();
-         it.increment(ec))
+    for (auto it = fs::recursive_directory_iterator(out / "records", ec);
+         !ec && it != fs::recursive_directory_iterator(); it.increment(ec))
       begun = begun || it->path().filename() == "session.json";
     if (!begun) std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }

@@ -44,8 +44,10 @@ fs::path write_study(const TempDir& dir, const std::string& valence_queue = "") 
                    "[study]\nname = \"slow robot\"\n"
                    "weeks = [\"savouring\", \"gratitude\", \"accomplishment\", \"optimism\"]\n"
                    "turns = 12\nrupture_threshold = 3\nbaseline_s = 60\n\n"
-                   "[study.policies]\nrandom = " + toml_path(kConfigs / "policies" / "random.toml") + "\n\n"
-                   "[study.simulation]\nsession = \"session.toml\"\npersonas = " +
+                   "[study.policies]\nrandom = " +
+                       toml_path(kConfigs / "policies" / "random.toml") +
+                       "\n\n"
+                       "[study.simulation]\nsession = \"session.toml\"\npersonas = " +
                        toml_path(kConfigs / "simulation" / "personas.toml") +
                        "\ncoachee_personas = [\"population\", \"storyteller\"]\n");
 }
@@ -69,12 +71,14 @@ struct Session {
 
 vita::test::CommandResult run_simulate(const fs::path& study, const fs::path& out, int delay_ms) {
   // test.slow_robot is a test plugin: found through VITA_PLUGIN_PATH.
-  return run_command("env VITA_PLUGIN_PATH=" + shell_quote(VITA_TEST_PLUGIN_DIR) + " " + shell_quote(VITA_EXE) + " simulate --study " +
-                             shell_quote(study.string()) + " --policy random --coachees 2 --weeks 1 --seed 2 --quiet --out " +
-                             shell_quote(out.string()) + " --set robot.first_line_delay_ms=" + std::to_string(delay_ms));
+  return run_command("env VITA_PLUGIN_PATH=" + shell_quote(VITA_TEST_PLUGIN_DIR) + " " + shell_quote(VITA_EXE) +
+                     " simulate --study " + shell_quote(study.string()) +
+                     " --policy random --coachees 2 --weeks 1 --seed 2 --quiet --out " + shell_quote(out.string()) +
+                     " --set robot.first_line_delay_ms=" + std::to_string(delay_ms));
 }
 
-std::map<std::string, Session> simulate(const TempDir& dir, const fs::path& study, const std::string& name, int delay_ms) {
+std::map<std::string, Session> simulate(const TempDir& dir, const fs::path& study, const std::string& name,
+                                        int delay_ms) {
   const fs::path out = dir / name;
   const auto r = run_simulate(study, out, delay_ms);
   INFO(r.out);

@@ -11,7 +11,6 @@
 
 using namespace vita::speech;
 
-
 namespace {
 
 // Mean of one column over frames [from, to) of a run, optionally voiced frames only.
@@ -67,11 +66,13 @@ TEST_CASE("the same frames whatever the chunking", "[speech_features][egemaps]")
   const auto whole = extract(x);
   LldExtractor streaming;
   std::vector<LldFrame> chunked;
-  for (std::size_t i = 0; i < x.size(); i += 37) streaming.process(x.data() + i, std::min<std::size_t>(37, x.size() - i), chunked);
+  for (std::size_t i = 0; i < x.size(); i += 37)
+    streaming.process(x.data() + i, std::min<std::size_t>(37, x.size() - i), chunked);
   streaming.finish(chunked);
   REQUIRE(chunked.size() == whole.size());
   for (std::size_t i = 0; i < whole.size(); ++i)
-    for (int c = 0; c < kLldCount; ++c) REQUIRE(chunked[i].values[static_cast<std::size_t>(c)] == whole[i].values[static_cast<std::size_t>(c)]);
+    for (int c = 0; c < kLldCount; ++c)
+      REQUIRE(chunked[i].values[static_cast<std::size_t>(c)] == whole[i].values[static_cast<std::size_t>(c)]);
 }
 
 TEST_CASE("a 220 Hz tone's pitch is 36 semitones above 27.5 Hz", "[speech_features][egemaps][pitch]") {
@@ -145,7 +146,9 @@ TEST_CASE("HNR: white noise low, a periodic signal high", "[speech_features][ege
     std::vector<double> acf(960, 0.0);
     const double half = 959 / 2.0;
     std::vector<double> w(960);
-    for (int n = 0; n < 960; ++n) w[static_cast<std::size_t>(n)] = std::exp(-0.5 * std::pow((n - half) / (0.4 * half), 2)) * x[static_cast<std::size_t>(n + 1600)];
+    for (int n = 0; n < 960; ++n)
+      w[static_cast<std::size_t>(n)] =
+          std::exp(-0.5 * std::pow((n - half) / (0.4 * half), 2)) * x[static_cast<std::size_t>(n + 1600)];
     for (std::size_t l = 0; l < 960; ++l)
       for (std::size_t i = 0; i + l < 960; ++i) acf[l] += w[i] * w[i + l];
     return acf;
@@ -237,7 +240,8 @@ TEST_CASE("loudness rises with amplitude", "[speech_features][egemaps][loudness]
   double previous = -1.0;
   for (const double amp : {0.003, 0.01, 0.03, 0.1, 0.3, 0.9}) {
     INFO("amplitude " << amp);
-    const double l = mean_of(extract(speech_test::vowel(140.0, {{600, 80}, {1100, 90}, {2500, 120}}, 0.6, amp)), loudness);
+    const double l =
+        mean_of(extract(speech_test::vowel(140.0, {{600, 80}, {1100, 90}, {2500, 120}}, 0.6, amp)), loudness);
     CHECK(l > previous);
     previous = l;
   }
@@ -249,7 +253,8 @@ TEST_CASE("loudness rises with amplitude", "[speech_features][egemaps][loudness]
   CHECK(mean_of(extract(std::vector<float>(16000, 0.0f)), loudness) < 0.01);
 }
 
-TEST_CASE("alpha ratio and Hammarberg index have the signs of the spectral balance", "[speech_features][egemaps][spectral]") {
+TEST_CASE("alpha ratio and Hammarberg index have the signs of the spectral balance",
+          "[speech_features][egemaps][spectral]") {
   // Energy mostly below 1 kHz: less above than below (alpha < 0), a strong low peak (Hammarberg > 0).
   const auto low = extract(speech_test::tone(300.0, 0.5, 0.3));
   CHECK(mean_of(low, alpha_ratio) < -20.0);
@@ -290,11 +295,13 @@ TEST_CASE("spectral flux is zero on a steady tone and peaks at a step", "[speech
   // Frame k's 20 ms window covers [10k, 10k + 20) ms: the step at 500 ms is in frames 49 and 50.
   CHECK(frames[peak].t_s == Approx(0.495).margin(0.021));
   CHECK(frames[peak].values[spectral_flux] > 1.0);
-  CHECK(frames[20].values[spectral_flux] == 0.0);          // silence
-  CHECK(frames[70].values[spectral_flux] < 1e-3 * frames[peak].values[spectral_flux]);  // steady tone (hop = 10 periods)
+  CHECK(frames[20].values[spectral_flux] == 0.0);  // silence
+  CHECK(frames[70].values[spectral_flux] <
+        1e-3 * frames[peak].values[spectral_flux]);  // steady tone (hop = 10 periods)
 }
 
-TEST_CASE("openSMILE's documented test vector: our values beside SMILExtract 3.0.1's", "[speech_features][egemaps][opensmile]") {
+TEST_CASE("openSMILE's documented test vector: our values beside SMILExtract 3.0.1's",
+          "[speech_features][egemaps][opensmile]") {
   // formats.md 1.7: harmonics of 200 Hz, every row identical. The DSP is our own, so it is
   // compared with tolerances; the formants differ (docs/speech-features.md says why).
   const auto frames = extract(speech_test::harm200());

@@ -102,11 +102,12 @@ TEST_CASE("detector.speech_features: 48 kHz stereo in, 16 kHz frames out, pitch 
   REQUIRE(seconds.size() == 2);
   const auto s = vita::msg::FeatureVector::from_message(seconds[1]);
   CHECK(s.names[3] == "Loudness_sma3");
-  CHECK(s.values[1] == 95.0);  // frames 100..194
+  CHECK(s.values[1] == 95.0);         // frames 100..194
   CHECK(s.values[2] == Approx(1.0));  // all voiced
 }
 
-TEST_CASE("detector.speech_features: a turn that arrives before its audio waits for the frames", "[speech_features][node]") {
+TEST_CASE("detector.speech_features: a turn that arrives before its audio waits for the frames",
+          "[speech_features][node]") {
   FeaturesNode node;
   node.turn(0.2, 0.8);
   const auto tone = speech_test::tone(150.0, 0.5, 0.3);
@@ -140,7 +141,8 @@ TEST_CASE("detector.speech_features: after the end mark a late turn is summarise
   CHECK(node.turns().size() == 1);
 }
 
-TEST_CASE("detector.speech_features: at stop, the last frame, second and waiting turns come out", "[speech_features][node]") {
+TEST_CASE("detector.speech_features: at stop, the last frame, second and waiting turns come out",
+          "[speech_features][node]") {
   FeaturesNode node(json{{"publish_frames", false}});
   node.audio(speech_test::tone(200.0, 1.5, 0.3), 16000, 1);
   node.turn(1.0, 1.6);
@@ -152,13 +154,14 @@ TEST_CASE("detector.speech_features: at stop, the last frame, second and waiting
   REQUIRE(node.turns().size() == 1);
 }
 
-TEST_CASE("detector.speech_features: after the audio's end and the VAD's end_of_input, end_of_input follows the last turn",
-          "[speech_features][node][end_of_stream]") {
+TEST_CASE(
+    "detector.speech_features: after the audio's end and the VAD's end_of_input, end_of_input follows the last turn",
+    "[speech_features][node][end_of_stream]") {
   SECTION("the VAD's end comes after the audio's") {
     FeaturesNode node(json{{"publish_frames", false}});
     node.audio(speech_test::tone(200.0, 1.5, 0.3), 16000, 1, true);
     CHECK(node.ctx.on("seconds").size() == 2);  // the last, partial second at the end mark
-    node.turn(0.5, 1.5);  // a turn ending at the audio's end
+    node.turn(0.5, 1.5);                        // a turn ending at the audio's end
     CHECK(node.turn_labels() == std::vector<std::string>{"speech_features"});
     node.end_of_input();
     CHECK(node.turn_labels() == std::vector<std::string>{"speech_features", "end_of_input"});

@@ -21,10 +21,12 @@ std::vector<json> from_source(const std::vector<json>& records, const std::strin
 
 }  // namespace
 
-TEST_CASE("sensor.audio_file -> detector.vad -> detector.speech_features on flite speech", "[speech_features][pipeline]") {
+TEST_CASE("sensor.audio_file -> detector.vad -> detector.speech_features on flite speech",
+          "[speech_features][pipeline]") {
   TempDir dir;
   // Two answers: a female voice (slt) then a male one (rms), 1.5 s apart, over faint noise.
-  const auto female = audio_test::flite_say(dir / "a.wav", "I went for a long walk by the river with my sister.", "slt");
+  const auto female =
+      audio_test::flite_say(dir / "a.wav", "I went for a long walk by the river with my sister.", "slt");
   const auto male = audio_test::flite_say(dir / "b.wav", "My colleague brought me coffee on Monday morning.", "rms");
   REQUIRE(female.rate == 16000);
   REQUIRE(male.rate == 16000);
@@ -38,19 +40,19 @@ TEST_CASE("sensor.audio_file -> detector.vad -> detector.speech_features on flit
   const auto wav = audio_test::write_wav(dir / "answers.wav", 16000, x);
 
   const auto pipeline = dir.write(
-      "p.toml",
-      audio_test::pipeline_header("features") +
-          "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" + wav.string() +
-          "\", realtime = false, rate = 44100, chunk_ms = 20 }\n\n"
-          "[[node]]\nid = \"vad\"\nplugin = \"detector.vad\"\n"
-          "inputs = { audio = { from = \"mic/audio\", queue = 64, policy = \"block\" } }\n\n"
-          "[[node]]\nid = \"features\"\nplugin = \"detector.speech_features\"\n"
-          "inputs = { audio = { from = \"mic/audio\", queue = 64, policy = \"block\" }, turns = \"vad/end_of_turn\" }\n\n"
-          "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" +
-          (dir / "rec.jsonl").string() +
-          "\" }\ninputs = { in = [{ from = \"features/frames\", queue = 4096, policy = \"block\" }, "
-          "{ from = \"features/seconds\", queue = 64, policy = \"block\" }, "
-          "{ from = \"features/turn\", queue = 16, policy = \"block\" }, \"vad/end_of_turn\"] }\n");
+      "p.toml", audio_test::pipeline_header("features") +
+                    "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" + wav.string() +
+                    "\", realtime = false, rate = 44100, chunk_ms = 20 }\n\n"
+                    "[[node]]\nid = \"vad\"\nplugin = \"detector.vad\"\n"
+                    "inputs = { audio = { from = \"mic/audio\", queue = 64, policy = \"block\" } }\n\n"
+                    "[[node]]\nid = \"features\"\nplugin = \"detector.speech_features\"\n"
+                    "inputs = { audio = { from = \"mic/audio\", queue = 64, policy = \"block\" }, turns = "
+                    "\"vad/end_of_turn\" }\n\n"
+                    "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" +
+                    (dir / "rec.jsonl").string() +
+                    "\" }\ninputs = { in = [{ from = \"features/frames\", queue = 4096, policy = \"block\" }, "
+                    "{ from = \"features/seconds\", queue = 64, policy = \"block\" }, "
+                    "{ from = \"features/turn\", queue = 16, policy = \"block\" }, \"vad/end_of_turn\"] }\n");
   const auto r = audio_test::vita_run(pipeline);
   INFO(r.out);
   REQUIRE(r.status == 0);
@@ -105,7 +107,7 @@ TEST_CASE("sensor.audio_file -> detector.vad -> detector.speech_features on flit
     CHECK(f["shimmerLocaldB_sma3nz_amean"].get<double>() < 3.0);
     CHECK(f["F1frequency_sma3nz_amean"].get<double>() > 250.0);
     CHECK(f["F1frequency_sma3nz_amean"].get<double>() < 1000.0);
-    CHECK(f["alphaRatio_sma3_amean"].get<double>() < 0.0);      // speech has most energy below 1 kHz
+    CHECK(f["alphaRatio_sma3_amean"].get<double>() < 0.0);  // speech has most energy below 1 kHz
     CHECK(f["hammarbergIndex_sma3_amean"].get<double>() > 0.0);
     CHECK(f["VoicedSegmentsPerSec"].get<double>() > 1.0);
     CHECK(f["VoicedSegmentsPerSec"].get<double>() < 8.0);
@@ -123,8 +125,8 @@ TEST_CASE("detector.speech_features refuses an F0 range that is empty", "[speech
   TempDir dir;
   const auto wav = audio_test::write_wav(dir / "t.wav", 16000, audio_test::sine(16000, 200.0, 0.2, 0.3));
   const auto pipeline = dir.write(
-      "p.toml", audio_test::pipeline_header("bad") + "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" +
-                    wav.string() +
+      "p.toml", audio_test::pipeline_header("bad") +
+                    "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\nparams = { file = \"" + wav.string() +
                     "\", realtime = false }\n\n[[node]]\nid = \"features\"\nplugin = \"detector.speech_features\"\n"
                     "params = { min_f0_hz = 300, max_f0_hz = 200 }\ninputs = { audio = \"mic/audio\" }\n");
   const auto r = audio_test::vita_run(pipeline);

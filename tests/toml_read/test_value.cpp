@@ -76,8 +76,8 @@ TEST_CASE("fail throws a ValueError whose what() is the message and whose parts 
 TEST_CASE("type_name names every TOML type as a user reads it", "[toml_read]") {
   const auto doc = tr::parse_text(kDoc, "all.toml");
   const std::vector<std::pair<const char*, const char*>> expected = {
-      {"s", "a string"}, {"i", "an integer"}, {"f", "a number"},  {"b", "a boolean"},   {"a", "an array"},
-      {"t", "a table"},  {"d", "a date"},     {"h", "a time"},    {"w", "a date-time"}, {"n", "a number"}};
+      {"s", "a string"}, {"i", "an integer"}, {"f", "a number"}, {"b", "a boolean"},   {"a", "an array"},
+      {"t", "a table"},  {"d", "a date"},     {"h", "a time"},   {"w", "a date-time"}, {"n", "a number"}};
   for (const auto& [key, name] : expected) {
     INFO(key);
     CHECK(tr::type_name(*doc.get(key)) == name);

@@ -70,7 +70,8 @@ TEST_CASE("check_tree: arguments are checked against the type's parameter specs"
   SECTION("wrong type, worded by check_param") {
     SpecBuilder b;
     b.node("main", "Wait", {{"ms", "fast"}});
-    CHECK_THAT(only(check_tree(b.spec, {}, nullptr), "tree.nodes.main.ms").message, Catch::Contains("expected integer"));
+    CHECK_THAT(only(check_tree(b.spec, {}, nullptr), "tree.nodes.main.ms").message,
+               Catch::Contains("expected integer"));
   }
   SECTION("range and choices") {
     SpecBuilder b;
@@ -137,12 +138,13 @@ TEST_CASE("check_tree: children, arity, cycles and the root") {
   SECTION("decorator without a child") {
     SpecBuilder b;
     b.node("main", "ForceSuccess");
-    CHECK_THAT(only(check_tree(b.spec, {}, nullptr), "tree.nodes.main.children").message,
-               Catch::Contains("got 0"));
+    CHECK_THAT(only(check_tree(b.spec, {}, nullptr), "tree.nodes.main.children").message, Catch::Contains("got 0"));
   }
   SECTION("cycle") {
     SpecBuilder b;
-    b.node("main", "Sequence", {}, {"loop"}).node("loop", "Fallback", {}, {"inner"}).node("inner", "Inverter", {}, {"loop"});
+    b.node("main", "Sequence", {}, {"loop"})
+        .node("loop", "Fallback", {}, {"inner"})
+        .node("inner", "Inverter", {}, {"loop"});
     auto ds = check_tree(b.spec, {}, nullptr);
     REQUIRE(ds.size() == 1);
     CHECK_THAT(ds[0].message, Catch::Contains("cycle in the tree: loop -> inner -> loop"));

@@ -61,7 +61,7 @@ TEST_CASE("Condition on a missing key is false for comparisons, not an error") {
 }
 
 TEST_CASE("Condition truthy") {
-  const json bb = {{"zero", 0},   {"one", 1},     {"empty", ""},       {"text", "x"},      {"no", false},
+  const json bb = {{"zero", 0},   {"one", 1},        {"empty", ""},           {"text", "x"}, {"no", false},
                    {"yes", true}, {"none", nullptr}, {"list", json::array()}, {"full", {1}}, {"half", 0.5}};
   CHECK(condition(bb, "zero", "truthy") == F);
   CHECK(condition(bb, "one", "truthy") == S);

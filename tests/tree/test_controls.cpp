@@ -146,8 +146,8 @@ TEST_CASE("status changes are reported child first, with the tick number") {
   h.tick();
   using S = Status;
   const std::vector<Change> first = {
-      {"a", S::idle, S::success, 1},    {"b", S::idle, S::success, 1}, {"main", S::idle, S::success, 1},
-      {"a", S::success, S::idle, 1},    {"b", S::success, S::idle, 1},
+      {"a", S::idle, S::success, 1}, {"b", S::idle, S::success, 1}, {"main", S::idle, S::success, 1},
+      {"a", S::success, S::idle, 1}, {"b", S::success, S::idle, 1},
   };
   CHECK(h.changes == first);
   CHECK(h.types.at("main") == "Sequence");

@@ -92,7 +92,8 @@ TEST_CASE("Timeout over a CallService cancels the call") {
 TEST_CASE("Inverter, ForceSuccess and ForceFailure") {
   auto run = [](const std::string& decorator, const std::string& leaf) {
     SpecBuilder b;
-    b.node("main", decorator, {}, {"x"}).node("x", leaf, leaf == "WaitMessage" ? json{{"topic", "a/b"}} : json::object());
+    b.node("main", decorator, {}, {"x"})
+        .node("x", leaf, leaf == "WaitMessage" ? json{{"topic", "a/b"}} : json::object());
     Harness h(b.spec);
     return h.tick();
   };

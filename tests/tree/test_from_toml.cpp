@@ -3,9 +3,9 @@
 
 #include <vita/core/pipeline_loader.hpp>
 
+#include <unistd.h>
 #include <filesystem>
 #include <fstream>
-#include <unistd.h>
 
 using namespace vita;
 using namespace vita::test;

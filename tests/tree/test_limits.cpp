@@ -119,11 +119,13 @@ TEST_CASE("durations of tree nodes are at most a day", "[tree][limits]") {
       .node("m", "WaitMessage", {{"topic", "a/b"}, {"timeout_ms", 86400001}});
   const auto ds = check_tree(b.spec, {}, nullptr);
   INFO(all(ds));
-  for (const char* key : {"tree.nodes.w.ms", "tree.nodes.t.ms", "tree.nodes.c.deadline_ms", "tree.nodes.m.timeout_ms"}) {
+  for (const char* key :
+       {"tree.nodes.w.ms", "tree.nodes.t.ms", "tree.nodes.c.deadline_ms", "tree.nodes.m.timeout_ms"}) {
     INFO(key);
     bool found = false;
     for (const auto& d : ds)
-      if (d.key == key && d.message.find("in [") != std::string::npos && d.message.find(", 86400000]") != std::string::npos)
+      if (d.key == key && d.message.find("in [") != std::string::npos &&
+          d.message.find(", 86400000]") != std::string::npos)
         found = true;
     CHECK(found);
   }

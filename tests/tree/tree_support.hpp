@@ -6,9 +6,9 @@
 
 #include "../../core/src/tree/clock.hpp"
 
-#include <catch2/catch.hpp>
 #include <spdlog/sinks/ringbuffer_sink.h>
 #include <spdlog/spdlog.h>
+#include <catch2/catch.hpp>
 
 #include <deque>
 #include <map>
@@ -36,9 +36,7 @@ class MemoryIO : public core::bt::TreeIO {
     std::optional<CallResult> result;
   };
 
-  void publish(const std::string& topic, Message message) override {
-    published.push_back({topic, std::move(message)});
-  }
+  void publish(const std::string& topic, Message message) override { published.push_back({topic, std::move(message)}); }
   std::optional<Message> take(const std::string& source) override {
     ++takes;
     auto& q = queues[source];

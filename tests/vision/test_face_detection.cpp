@@ -232,7 +232,8 @@ TEST_CASE("the SSD backend finds every visible face of the demo photos, turned o
   CHECK(found_total == 22);
 }
 
-TEST_CASE("the SSD backend: a region returns frame pixels, limits apply, a bad model is named", "[vision][detector][ssd]") {
+TEST_CASE("the SSD backend: a region returns frame pixels, limits apply, a bad model is named",
+          "[vision][detector][ssd]") {
   vita::vision::DetectorOptions options;
   options.backend = vita::vision::DetectorBackend::ssd_mobilenet;
   options.ssd_model_dir = std::filesystem::path(VITA_FACE_API_DIR) / "model";
@@ -267,7 +268,8 @@ TEST_CASE("the SSD backend: a region returns frame pixels, limits apply, a bad m
     CHECK_THROWS_AS(vita::vision::FaceDetector(options), std::invalid_argument);
     options.min_confidence = 0.5;
     options.ssd_model_dir = "/nonexistent/face-api";
-    CHECK_THROWS_WITH(vita::vision::FaceDetector(options), Catch::Matchers::Contains("/nonexistent/face-api/ssd_mobilenetv1_model-weights_manifest.json"));
+    CHECK_THROWS_WITH(vita::vision::FaceDetector(options),
+                      Catch::Matchers::Contains("/nonexistent/face-api/ssd_mobilenetv1_model-weights_manifest.json"));
   }
   SECTION("the backend names") {
     CHECK(vita::vision::parse_detector_backend("hog") == vita::vision::DetectorBackend::hog);
@@ -329,8 +331,8 @@ TEST_CASE("the tiny face backend: tracked regions at 160 find their face, bad se
   SECTION("input sizes must be multiples of 32, the threshold in (0, 1), the model is named") {
     auto options = tiny_options();
     options.tiny_input_size = 500;
-    CHECK_THROWS_WITH(vita::vision::FaceDetector(options), Catch::Matchers::Contains("tiny_input_size") &&
-                                                              Catch::Matchers::Contains("500"));
+    CHECK_THROWS_WITH(vita::vision::FaceDetector(options),
+                      Catch::Matchers::Contains("tiny_input_size") && Catch::Matchers::Contains("500"));
     options = tiny_options();
     options.tiny_region_input_size = 0;
     CHECK_THROWS_WITH(vita::vision::FaceDetector(options), Catch::Matchers::Contains("tiny_region_input_size"));
@@ -339,8 +341,9 @@ TEST_CASE("the tiny face backend: tracked regions at 160 find their face, bad se
     CHECK_THROWS_WITH(vita::vision::FaceDetector(options), Catch::Matchers::Contains("tiny_score_threshold"));
     options = tiny_options();
     options.tiny_model_dir = "/nonexistent/face-api";
-    CHECK_THROWS_WITH(vita::vision::FaceDetector(options),
-                      Catch::Matchers::Contains("/nonexistent/face-api/tiny_face_detector_model-weights_manifest.json"));
+    CHECK_THROWS_WITH(
+        vita::vision::FaceDetector(options),
+        Catch::Matchers::Contains("/nonexistent/face-api/tiny_face_detector_model-weights_manifest.json"));
     CHECK(vita::vision::parse_detector_backend("tiny_face") == vita::vision::DetectorBackend::tiny_face);
     CHECK(std::string(vita::vision::detector_backend_name(vita::vision::DetectorBackend::tiny_face)) == "tiny_face");
   }
@@ -420,7 +423,7 @@ TEST_CASE("the tiny face backend's second scan at 160 finds faces close to the c
       int found_with = 0, found_without = 0;
       for (const auto& source : *set) {
         const auto frame = vita::vision::frame_of(camera_view(source.photo, source.centre, width / source.width),
-                                                 vita::msg::PixelFormat::bgr8);
+                                                  vita::msg::PixelFormat::bgr8);
         found_with += centre_face_found(with_close.detect(frame), width / 2) ? 1 : 0;
         found_without += centre_face_found(without.detect(frame), width / 2) ? 1 : 0;
       }

@@ -75,7 +75,8 @@ TEST_CASE("68 landmarks fall on the face in the iBUG layout", "[vision][landmark
       const auto p = predictor().predict(gray, d.box);
       ++faces;
       // Inside the box grown by a quarter on each side (the jaw line reaches past HOG boxes).
-      const cv::Rect2d grown(d.box.x - d.box.width / 4, d.box.y - d.box.height / 4, d.box.width * 1.5, d.box.height * 1.5);
+      const cv::Rect2d grown(d.box.x - d.box.width / 4, d.box.y - d.box.height / 4, d.box.width * 1.5,
+                             d.box.height * 1.5);
       for (const auto& q : p) CHECK(grown.contains(q));
       // Brows above eyes above the nose tip above the mouth above the chin.
       CHECK(mean_y(p, 17, 27) < mean_y(p, 36, 48));
@@ -127,9 +128,9 @@ TEST_CASE("head pose: mirrored faces turn the other way, turned images roll by t
         cv::Mat turned;
         cv::warpAffine(gray, turned, r, gray.size(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
         const auto t = measure(turned, straight.points[30]);
-        const double eye_line = std::atan2(t.points[45].y - t.points[36].y, t.points[45].x - t.points[36].x) -
-                                std::atan2(straight.points[45].y - straight.points[36].y,
-                                           straight.points[45].x - straight.points[36].x);
+        const double eye_line =
+            std::atan2(t.points[45].y - t.points[36].y, t.points[45].x - t.points[36].x) -
+            std::atan2(straight.points[45].y - straight.points[36].y, straight.points[45].x - straight.points[36].x);
         CAPTURE(t.pose.rz, t.pose.rx, t.pose.ry, eye_line);
         CHECK(t.pose.rz - straight.pose.rz == Approx(-turn * kDeg).margin(4 * kDeg));
       }
@@ -170,6 +171,7 @@ TEST_CASE("a missing or wrong shape predictor file is named", "[vision][landmark
     std::fputs("this is not a dlib model", f);
     std::fclose(f);
   }
-  CHECK_THROWS_WITH(vita::vision::LandmarkPredictor(not_a_model), Contains(not_a_model.string()) && Contains("not a dlib shape predictor"));
+  CHECK_THROWS_WITH(vita::vision::LandmarkPredictor(not_a_model),
+                    Contains(not_a_model.string()) && Contains("not a dlib shape predictor"));
   std::filesystem::remove(not_a_model);
 }

@@ -25,7 +25,8 @@ using Catch::Matchers::Contains;
 using vita::vision::BoxCalibration;
 using vita::vision::DetectorBackend;
 
-TEST_CASE("a box calibration moves and scales a box about its centre, and fitting recovers it", "[vision][landmarks][calibration]") {
+TEST_CASE("a box calibration moves and scales a box about its centre, and fitting recovers it",
+          "[vision][landmarks][calibration]") {
   const BoxCalibration c{0.05, -0.10, 0.8, 0.9};
   const cv::Rect2d box(100, 200, 50, 60);
   const cv::Rect2d moved = c.apply(box);
@@ -58,7 +59,8 @@ TEST_CASE("each backend's calibration is found by the name a face box carries", 
   for (const auto backend : {DetectorBackend::hog, DetectorBackend::ssd_mobilenet, DetectorBackend::tiny_face})
     CHECK(same(vita::vision::landmark_box_calibration(vita::vision::detector_backend_name(backend)),
                vita::vision::landmark_box_calibration(backend)));
-  CHECK_THROWS_WITH(vita::vision::landmark_box_calibration("yolo"), Contains("unknown detector") && Contains("\"yolo\""));
+  CHECK_THROWS_WITH(vita::vision::landmark_box_calibration("yolo"),
+                    Contains("unknown detector") && Contains("\"yolo\""));
 
   // A face box event names its detector, and a wrong type is refused with the key.
   vita::vision::FaceBox box;
@@ -81,8 +83,8 @@ using vita::vision::Landmarks;
 // group photos with faces of 35 to 110 px, and two larger portraits. None of them was used to
 // fit the calibrations or to choose a detector setting.
 const fs::path kDlibFaces = "/usr/share/doc/libdlib19.1/examples/faces";
-const char* const kDlibPhotos[] = {"2007_007763.jpg", "2008_001009.jpg", "2008_001322.jpg", "2008_002079.jpg",
-                                   "2008_002470.jpg", "2008_002506.jpg", "2008_004176.jpg", "2008_007676.jpg",
+const char* const kDlibPhotos[] = {"2007_007763.jpg", "2008_001009.jpg", "2008_001322.jpg",          "2008_002079.jpg",
+                                   "2008_002470.jpg", "2008_002506.jpg", "2008_004176.jpg",          "2008_007676.jpg",
                                    "2009_004587.jpg", "bald_guys.jpg",   "Tom_Cruise_avp_2014_4.jpg"};
 
 const vita::vision::LandmarkPredictor& predictor() {
@@ -219,7 +221,8 @@ Errors errors(const std::vector<Face>& faces, DetectorBackend backend) {
     if (!box) continue;
     const Landmarks reference = predictor().predict(f.gray, f.hog);
     e.raw.push_back(vita::vision::landmark_error(predictor().predict(f.gray, *box), reference));
-    e.calibrated.push_back(vita::vision::landmark_error(predictor().predict(f.gray, calibration.apply(*box)), reference));
+    e.calibrated.push_back(
+        vita::vision::landmark_error(predictor().predict(f.gray, calibration.apply(*box)), reference));
     if (f.hog_jitter) e.hog_jitter.push_back(*f.hog_jitter);
   }
   return e;
@@ -243,8 +246,8 @@ TEST_CASE("landmarks from calibrated tiny_face and SSD boxes agree with HOG's as
       pairs.push_back({*box, f.hog});
     }
     const BoxCalibration fitted = vita::vision::fit_box_calibration(pairs);
-    std::printf("%s fitted: offset %.4f %.4f scale %.4f %.4f\n", name, fitted.offset_x, fitted.offset_y,
-                fitted.scale_x, fitted.scale_y);
+    std::printf("%s fitted: offset %.4f %.4f scale %.4f %.4f\n", name, fitted.offset_x, fitted.offset_y, fitted.scale_x,
+                fitted.scale_y);
     const BoxCalibration shipped = vita::vision::landmark_box_calibration(backend);
     CHECK(shipped.offset_x == Approx(fitted.offset_x).margin(0.005));
     CHECK(shipped.offset_y == Approx(fitted.offset_y).margin(0.005));
@@ -253,11 +256,12 @@ TEST_CASE("landmarks from calibrated tiny_face and SSD boxes agree with HOG's as
 
     for (const auto* set : {&demo, &others}) {
       const Errors e = errors(*set, backend);
-      std::printf("%s on %s: %zu of %zu HOG faces; landmark error / inter-ocular: raw median %.4f (mean %.4f), "
-                  "calibrated median %.4f (mean %.4f); HOG under jitter median %.4f (mean %.4f, %zu faces)\n",
-                  name, set == &demo ? "the demo photos (fitted on)" : "dlib's photos (not fitted on)", e.raw.size(),
-                  set->size(), median(e.raw), mean(e.raw), median(e.calibrated), mean(e.calibrated),
-                  median(e.hog_jitter), mean(e.hog_jitter), e.hog_jitter.size());
+      std::printf(
+          "%s on %s: %zu of %zu HOG faces; landmark error / inter-ocular: raw median %.4f (mean %.4f), "
+          "calibrated median %.4f (mean %.4f); HOG under jitter median %.4f (mean %.4f, %zu faces)\n",
+          name, set == &demo ? "the demo photos (fitted on)" : "dlib's photos (not fitted on)", e.raw.size(),
+          set->size(), median(e.raw), mean(e.raw), median(e.calibrated), mean(e.calibrated), median(e.hog_jitter),
+          mean(e.hog_jitter), e.hog_jitter.size());
       // Nearly every HOG face is found by the network too (two PASCAL faces of 40 px are not).
       CHECK(e.raw.size() + 2 >= set->size());
       // Agreement: the calibrated boxes' landmarks lie within twice the distance (median over
@@ -276,7 +280,8 @@ TEST_CASE("landmarks from calibrated tiny_face and SSD boxes agree with HOG's as
   }
 }
 
-TEST_CASE("detector.face_landmarks fits each box calibrated for the detector it names", "[vision][landmarks][calibration]") {
+TEST_CASE("detector.face_landmarks fits each box calibrated for the detector it names",
+          "[vision][landmarks][calibration]") {
   vita::core::PluginRegistry registry({VITA_PLUGIN_DIR});
   auto node = vita::test::configured_node(registry, "detector.face_landmarks", nlohmann::json::object());
   vita::testing::RecordingContext ctx("landmarks");

@@ -7,8 +7,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include <map>
 #include <chrono>
+#include <map>
 #include <thread>
 
 namespace fs = std::filesystem;
@@ -42,7 +42,6 @@ std::string start_error(const fs::path& file) {
   return "";
 }
 
-
 // sensor.camera playing `video` (with `camera_params` added) into detector.face (with
 // `face_params` and the frames input `frames_input`), and `extra` (recorders) after them.
 fs::path camera_face_pipeline(const vita_test::TempDir& dir, const std::string& name, const fs::path& video,
@@ -52,7 +51,8 @@ fs::path camera_face_pipeline(const vita_test::TempDir& dir, const std::string& 
 [[node]]
 id = "camera"
 plugin = "sensor.camera"
-params = { file = ")" + video.string() + "\"" + camera_params + R"( }
+params = { file = ")" + video.string() +
+                                       "\"" + camera_params + R"( }
 
 [[node]]
 id = "face"
@@ -69,9 +69,9 @@ std::pair<std::vector<json>, std::vector<json>> run_until_coachee_per_frame(
     const vita_test::TempDir& dir, const std::string& name, const fs::path& video, const std::string& camera_params,
     const std::string& face_params, const std::string& frames_input, std::size_t frames,
     std::chrono::steady_clock::duration deadline_after) {
-  const auto file = camera_face_pipeline(dir, name, video, camera_params, face_params, frames_input,
-                                         recorder("frames", "camera/frames") + recorder("faces", "face/faces") +
-                                             recorder("coachee", "face/coachee"));
+  const auto file = camera_face_pipeline(
+      dir, name, video, camera_params, face_params, frames_input,
+      recorder("frames", "camera/frames") + recorder("faces", "face/faces") + recorder("coachee", "face/coachee"));
   auto rt = vita_test::make_runtime(file);
   rt->start();
   const auto deadline = std::chrono::steady_clock::now() + deadline_after;
@@ -114,10 +114,11 @@ id = "expression"
 plugin = "detector.face_expression"
 params = { smoothing_s = 0.5 }
 inputs = { frames = "camera/frames", faces = "landmarks/faces" }
-)" + recorder("frames", "camera/frames") + recorder("faces", "face/faces") + recorder("coachee", "face/coachee") +
-                                              recorder("points", "landmarks/landmarks") +
-                                              recorder("measured", "landmarks/faces") +
-                                              recorder("expressions", "expression/expressions"));
+)" + recorder("frames", "camera/frames") + recorder("faces", "face/faces") +
+                                                 recorder("coachee", "face/coachee") +
+                                                 recorder("points", "landmarks/landmarks") +
+                                                 recorder("measured", "landmarks/faces") +
+                                                 recorder("expressions", "expression/expressions"));
   auto rt = vita_test::make_runtime(file);
   rt->start();
   rt->wait();
@@ -206,7 +207,8 @@ inputs = { frames = "camera/frames", faces = "landmarks/faces" }
   for (std::size_t i = 0; i < expressions.size(); ++i) {
     const auto& v = expressions[i]["body"]["values"];
     double total = 0;
-    for (const char* label : {"neutral", "happy", "sad", "angry", "fearful", "disgusted", "surprised"}) total += v[label].get<double>();
+    for (const char* label : {"neutral", "happy", "sad", "angry", "fearful", "disgusted", "surprised"})
+      total += v[label].get<double>();
     CHECK(total == Approx(1.0).margin(1e-6));
     if (i < static_cast<std::size_t>(kFps)) sum_first_scene += v["valence"].get<double>();
   }
@@ -218,8 +220,10 @@ TEST_CASE("sensor.camera: sizes, formats, a stream read live, and the end of a f
   const fs::path video = dir.path() / "clip.avi";
   vision_test::write_video(video, {vision_test::test_scenes()[0]}, 10, 320, 240);
   auto run = [&](const std::string& params) {
-    const auto file = dir.write("camera.toml", real_plugins_header("camera") + "\n[[node]]\nid = \"camera\"\nplugin = \"sensor.camera\"\nparams = { " +
-                                                   params + " }\n" + recorder("frames", "camera/frames"));
+    const auto file =
+        dir.write("camera.toml", real_plugins_header("camera") +
+                                     "\n[[node]]\nid = \"camera\"\nplugin = \"sensor.camera\"\nparams = { " + params +
+                                     " }\n" + recorder("frames", "camera/frames"));
     fs::remove(dir.path() / "frames.jsonl");
     auto rt = vita_test::make_runtime(file);
     rt->start();
@@ -231,7 +235,8 @@ TEST_CASE("sensor.camera: sizes, formats, a stream read live, and the end of a f
     REQUIRE(own.size() == 10);
     CHECK(own[0]["body"]["width"] == 320);
     CHECK(own[0]["body"]["stride"] == 960);
-    const auto resized = run("file = \"" + video.string() + "\", stop_at_end = true, fps = 100, width = 160, height = 100, format = \"gray8\"");
+    const auto resized = run("file = \"" + video.string() +
+                             "\", stop_at_end = true, fps = 100, width = 160, height = 100, format = \"gray8\"");
     REQUIRE(resized.size() == 10);
     CHECK(resized[0]["body"]["width"] == 160);
     CHECK(resized[0]["body"]["height"] == 100);
@@ -239,9 +244,10 @@ TEST_CASE("sensor.camera: sizes, formats, a stream read live, and the end of a f
     CHECK(resized[0]["body"]["stride"] == 160);
   }
   SECTION("loop plays the file again") {
-    const auto file = dir.write("loop.toml", real_plugins_header("loop") + "\n[[node]]\nid = \"camera\"\nplugin = \"sensor.camera\"\nparams = { file = \"" +
-                                                 video.string() + "\", loop = true, fps = 100 }\n" +
-                                                 recorder("frames", "camera/frames"));
+    const auto file = dir.write(
+        "loop.toml", real_plugins_header("loop") +
+                         "\n[[node]]\nid = \"camera\"\nplugin = \"sensor.camera\"\nparams = { file = \"" +
+                         video.string() + "\", loop = true, fps = 100 }\n" + recorder("frames", "camera/frames"));
     auto rt = vita_test::make_runtime(file);
     rt->start();
     // The recorder flushes every line; wait (up to a minute on a busy machine) for a second pass.
@@ -263,11 +269,12 @@ TEST_CASE("sensor.camera: sizes, formats, a stream read live, and the end of a f
 TEST_CASE("sensor.camera refuses a missing device, file or stream at configure time", "[vision][camera]") {
   vita_test::TempDir dir;
   auto pipeline = [&](const std::string& params) {
-    return dir.write("bad.toml", real_plugins_header("bad_camera") + "\n[[node]]\nid = \"camera\"\nplugin = \"sensor.camera\"\nparams = { " +
-                                     params + " }\n" + recorder("frames", "camera/frames"));
+    return dir.write("bad.toml", real_plugins_header("bad_camera") +
+                                     "\n[[node]]\nid = \"camera\"\nplugin = \"sensor.camera\"\nparams = { " + params +
+                                     " }\n" + recorder("frames", "camera/frames"));
   };
-  CHECK_THAT(start_error(pipeline("device = 57")), Contains("camera device 57") && Contains("/dev/video57") &&
-                                                       Contains("could not be opened"));
+  CHECK_THAT(start_error(pipeline("device = 57")),
+             Contains("camera device 57") && Contains("/dev/video57") && Contains("could not be opened"));
   CHECK_THAT(start_error(pipeline("file = \"/nonexistent/clip.avi\"")),
              Contains("/nonexistent/clip.avi") && Contains("does not exist"));
   const auto text = dir.write("notes.avi", "this is not a video\n");
@@ -371,7 +378,7 @@ TEST_CASE("detector.face refuses a tiny_face input size that is not a multiple o
              Contains("input_size") && Contains("500"));
   CHECK_THAT(start_error(pipeline("backend = \"tiny_face\", region_input_size = 100")),
              Contains("region_input_size") && Contains("100"));
-  CHECK_THAT(start_error(pipeline("backend = \"tiny_face\", model_dir = \"" + dir.path().string() + "\"")),
-             Contains("model_dir") &&
-                 Contains((dir.path() / "tiny_face_detector_model-weights_manifest.json").string()));
+  CHECK_THAT(
+      start_error(pipeline("backend = \"tiny_face\", model_dir = \"" + dir.path().string() + "\"")),
+      Contains("model_dir") && Contains((dir.path() / "tiny_face_detector_model-weights_manifest.json").string()));
 }

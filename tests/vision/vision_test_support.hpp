@@ -19,7 +19,8 @@ inline std::filesystem::path demo_photo(int n) {
 
 inline cv::Mat read_photo(int n) {
   const cv::Mat image = cv::imread(demo_photo(n).string(), cv::IMREAD_COLOR);
-  if (image.empty()) throw std::runtime_error(demo_photo(n).string() + ": cannot read (run npm ci in plugins/detector/face_expression)");
+  if (image.empty())
+    throw std::runtime_error(demo_photo(n).string() + ": cannot read (run npm ci in plugins/detector/face_expression)");
   return image;
 }
 
@@ -40,17 +41,31 @@ struct MarkedPhoto {
 // Counted by eye from each photo (viewed whole): 3, 3, 3, 4, 5 and 4 people, each face visible.
 inline const std::vector<MarkedPhoto>& marked_photos() {
   static const std::vector<MarkedPhoto> photos = {
-      {1, {{484, 484, true, "left, clown make-up"}, {1559, 341, true, "right, head tilted, laughing"},
-           {938, 580, true, "middle, looking down"}}},
-      {2, {{1538, 304, true, "right, eyes down"}, {983, 369, false, "middle, head bowed, looking down"},
-           {418, 238, false, "left, turned to profile"}}},
+      {1,
+       {{484, 484, true, "left, clown make-up"},
+        {1559, 341, true, "right, head tilted, laughing"},
+        {938, 580, true, "middle, looking down"}}},
+      {2,
+       {{1538, 304, true, "right, eyes down"},
+        {983, 369, false, "middle, head bowed, looking down"},
+        {418, 238, false, "left, turned to profile"}}},
       {3, {{675, 484, true, "left"}, {1607, 460, true, "right, smiling"}, {1154, 380, true, "middle, smiling"}}},
-      {4, {{1319, 284, true, "right, laughing"}, {723, 221, true, "second from left"},
-           {1058, 317, true, "second from right, looking down"}, {363, 344, false, "left, turned away over her shoulder"}}},
-      {5, {{881, 224, true, "top"}, {723, 556, true, "left middle"}, {484, 1034, true, "bottom left"},
-           {1180, 324, true, "top right"}, {1488, 556, true, "right"}}},
-      {6, {{1273, 484, true, "third from left"}, {747, 484, true, "second from left"}, {380, 638, true, "left"},
-           {1559, 436, true, "right"}}},
+      {4,
+       {{1319, 284, true, "right, laughing"},
+        {723, 221, true, "second from left"},
+        {1058, 317, true, "second from right, looking down"},
+        {363, 344, false, "left, turned away over her shoulder"}}},
+      {5,
+       {{881, 224, true, "top"},
+        {723, 556, true, "left middle"},
+        {484, 1034, true, "bottom left"},
+        {1180, 324, true, "top right"},
+        {1488, 556, true, "right"}}},
+      {6,
+       {{1273, 484, true, "third from left"},
+        {747, 484, true, "second from left"},
+        {380, 638, true, "left"},
+        {1559, 436, true, "right"}}},
   };
   return photos;
 }

@@ -56,9 +56,9 @@ const json& at_path(const json& j, std::initializer_list<const char*> keys) {
 }
 
 std::vector<std::string> header() {
-  std::vector<std::string> h = {"coachee", "week", "exercise", "session", "turn", "measured", "speech_s",
-                                "silence_s", "valence", "reward", "reward_for", "action", "action_index",
-                                "forced", "reason"};
+  std::vector<std::string> h = {"coachee",    "week",     "exercise",     "session", "turn",
+                                "measured",   "speech_s", "silence_s",    "valence", "reward",
+                                "reward_for", "action",   "action_index", "forced",  "reason"};
   for (int i = 0; i < 3; ++i) h.push_back("q" + std::to_string(i));
   for (int i = 0; i < 11; ++i) h.push_back("s" + std::to_string(i));
   for (const char* c : {"ruptures", "flagged_in", "flagged_out"}) h.push_back(c);
@@ -71,12 +71,11 @@ std::vector<std::string> header() {
 
 std::vector<json> row(const json& meta, const fs::path& session, const json& t) {
   const json& action = at_path(t, {"action"});
-  std::vector<json> r = {meta.value("coachee", json()), meta.value("week", json()), meta.value("exercise", json()),
-                         session.filename().string(),   t.value("turn", json()),    t.value("measured", json()),
-                         t.value("speech_s", json()),   t.value("silence_s", json()), t.value("valence", json()),
-                         t.value("reward", json()),     t.value("reward_for", json()),
-                         at_path(action, {"action"}),   at_path(action, {"index"}), at_path(action, {"forced"}),
-                         at_path(action, {"reason"})};
+  std::vector<json> r = {meta.value("coachee", json()), meta.value("week", json()),    meta.value("exercise", json()),
+                         session.filename().string(),   t.value("turn", json()),       t.value("measured", json()),
+                         t.value("speech_s", json()),   t.value("silence_s", json()),  t.value("valence", json()),
+                         t.value("reward", json()),     t.value("reward_for", json()), at_path(action, {"action"}),
+                         at_path(action, {"index"}),    at_path(action, {"forced"}),   at_path(action, {"reason"})};
   const json& q = at_path(action, {"q_values"});
   for (std::size_t i = 0; i < 3; ++i) r.push_back(q.is_array() && i < q.size() ? q[i] : json());
   const json& state = at_path(t, {"state"});

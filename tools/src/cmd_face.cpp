@@ -75,7 +75,6 @@ Exit codes:
      are still processed)
 )";
 
-
 constexpr int kUnreadable = 3;
 
 // detector.face_expression's seven outputs, in the order they are printed.
@@ -89,7 +88,7 @@ constexpr double kDegrees = 180.0 / 3.14159265358979323846;
 // event and features, and detector.face_expression's features, which each node publishes per
 // box in the order the boxes came.
 struct Face {
-  json box;         // {x, y, width, height}
+  json box;  // {x, y, width, height}
   double confidence = 0, score = 0;
   bool coachee = false;
   int landmarks = 0;
@@ -136,7 +135,9 @@ class Record {
       const auto frame = frame_of_seq.find(d.value("frame_seq", -1LL));
       if (frame == frame_of_seq.end()) throw std::runtime_error("a face box of a frame that was not recorded");
       Face f;
-      f.box = {{"x", d.value("x", 0.0)}, {"y", d.value("y", 0.0)}, {"width", d.value("width", 0.0)},
+      f.box = {{"x", d.value("x", 0.0)},
+               {"y", d.value("y", 0.0)},
+               {"width", d.value("width", 0.0)},
                {"height", d.value("height", 0.0)}};
       f.confidence = boxes[i].value("probability", 0.0);
       f.score = d.value("score", 0.0);
@@ -241,10 +242,11 @@ struct SecondSummary {
       }
       std::cout << line.dump() << "\n";
     } else if (coachee_frames > 0) {
-      std::printf("%5lds  frames %3d  coachee %3d  faces/frame %.2f  valence %+.3f  arousal %+.3f  %s  "
-                  "yaw %+.1f pitch %+.1f roll %+.1f\n",
-                  second, frames, coachee_frames, static_cast<double>(faces) / frames, valence / n, arousal / n,
-                  top_expression(mean).c_str(), yaw / n, pitch / n, roll / n);
+      std::printf(
+          "%5lds  frames %3d  coachee %3d  faces/frame %.2f  valence %+.3f  arousal %+.3f  %s  "
+          "yaw %+.1f pitch %+.1f roll %+.1f\n",
+          second, frames, coachee_frames, static_cast<double>(faces) / frames, valence / n, arousal / n,
+          top_expression(mean).c_str(), yaw / n, pitch / n, roll / n);
     } else {
       std::printf("%5lds  frames %3d  coachee   0  faces/frame %.2f  (no coachee)\n", second, frames,
                   frames > 0 ? static_cast<double>(faces) / frames : 0.0);
@@ -303,15 +305,19 @@ std::string pipeline(const std::string& source_node, const Options& o, const fs:
   };
   const std::string frames = input("images/frames", 8);
   return "[pipeline]\nname = \"face\"\nlog_level = \"warn\"\nstop_deadline_ms = 600000\n\n" + source_node +
-         "[[node]]\nid = \"faces\"\nplugin = \"detector.face\"\n" + o.detector.line() + "inputs = { frames = " + frames +
+         "[[node]]\nid = \"faces\"\nplugin = \"detector.face\"\n" + o.detector.line() +
+         "inputs = { frames = " + frames +
          " }\n\n"
-         "[[node]]\nid = \"landmarks\"\nplugin = \"detector.face_landmarks\"\n" + landmarks.line() +
-         "inputs = { frames = " + frames + ", faces = " + input("faces/faces", 10000) + " }\n\n"
-         "[[node]]\nid = \"expressions\"\nplugin = \"detector.face_expression\"\n" + expressions.line() +
-         "inputs = { frames = " + frames + ", faces = " + input("landmarks/faces", 10000) + " }\n\n"
-         "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = " + toml_string(record.string()) +
-         " }\ninputs = { in = [" + frames + ", " + input("faces/faces", 10000) + ", " + input("landmarks/faces", 10000) +
-         ", " + input("landmarks/landmarks", 10000) + ", " + input("expressions/expressions", 10000) + "] }\n";
+         "[[node]]\nid = \"landmarks\"\nplugin = \"detector.face_landmarks\"\n" +
+         landmarks.line() + "inputs = { frames = " + frames + ", faces = " + input("faces/faces", 10000) +
+         " }\n\n"
+         "[[node]]\nid = \"expressions\"\nplugin = \"detector.face_expression\"\n" +
+         expressions.line() + "inputs = { frames = " + frames + ", faces = " + input("landmarks/faces", 10000) +
+         " }\n\n"
+         "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = " +
+         toml_string(record.string()) + " }\ninputs = { in = [" + frames + ", " + input("faces/faces", 10000) + ", " +
+         input("landmarks/faces", 10000) + ", " + input("landmarks/landmarks", 10000) + ", " +
+         input("expressions/expressions", 10000) + "] }\n";
 }
 
 // What one run of the pipeline came to.
@@ -332,19 +338,21 @@ Ran run_chain(const std::string& source_node, const Options& o, std::optional<Re
     return Ran::failed;
   }
   bool source_failed = false;
-  code = run_checked_pipeline(std::move(c), "vita face",
-                              [&](const core::Runtime& runtime, core::RunOutcome outcome, const std::string& start_error) {
-                                std::optional<int> judged;
-                                if (!start_error.empty()) {
-                                  // The runtime names the node whose configure refused.
-                                  if (start_error.rfind("node 'images' ", 0) == 0) source_failed = true, judged = kUnreadable;
-                                  return judged;
-                                }
-                                if (outcome == core::RunOutcome::stop_requested) judged = kOk;  // the source's end
-                                for (const auto& n : runtime.node_states())
-                                  if (n.failed && n.id == "images") source_failed = true, judged = kUnreadable;
-                                return judged;
-                              });
+  code =
+      run_checked_pipeline(std::move(c), "vita face",
+                           [&](const core::Runtime& runtime, core::RunOutcome outcome, const std::string& start_error) {
+                             std::optional<int> judged;
+                             if (!start_error.empty()) {
+                               // The runtime names the node whose configure refused.
+                               if (start_error.rfind("node 'images' ", 0) == 0)
+                                 source_failed = true, judged = kUnreadable;
+                               return judged;
+                             }
+                             if (outcome == core::RunOutcome::stop_requested) judged = kOk;  // the source's end
+                             for (const auto& n : runtime.node_states())
+                               if (n.failed && n.id == "images") source_failed = true, judged = kUnreadable;
+                             return judged;
+                           });
   if (source_failed) return Ran::unreadable;
   if (code != kOk) return Ran::failed;
   record.emplace(record_file);
@@ -368,8 +376,7 @@ int run_video(const Options& o, const std::string& file, bool as_json) {
   if (!(fps > 0 && fps <= 1000)) fps = 25.0;
   capture.release();
   const std::string source = "[[node]]\nid = \"images\"\nplugin = \"sensor.camera\"\nparams = { file = " +
-                             toml_string(fs::absolute(file).string()) +
-                             ", fps = 1000.0, stop_at_end = true }\n\n";
+                             toml_string(fs::absolute(file).string()) + ", fps = 1000.0, stop_at_end = true }\n\n";
   std::optional<Record> record;
   int code = kOk;
   switch (run_chain(source, o, record, code)) {
@@ -440,9 +447,10 @@ int cmd_face(const Args& args) {
       auto v = value();
       long long n = -1;
       if (!v || !parse_int(*v, n) || n < (close ? 0 : 32) || n > 2048 || n % 32 != 0)
-        return usage_error(a + (close ? " needs 0 or a multiple of 32 up to 2048" : " needs a multiple of 32 from 32 to 2048") +
-                               ", got " + quoted(v),
-                           kFaceHelp);
+        return usage_error(
+            a + (close ? " needs 0 or a multiple of 32 up to 2048" : " needs a multiple of 32 from 32 to 2048") +
+                ", got " + quoted(v),
+            kFaceHelp);
       o.detector.add(close ? "close_input_size" : "input_size", std::to_string(n));
     } else if (a == "--score-threshold") {
       auto v = value();
@@ -496,8 +504,7 @@ int cmd_face(const Args& args) {
     // Each photo is its own scene, so its own run: the coachee is chosen afresh, not tracked
     // from the last one.
     const std::string source = "[[node]]\nid = \"images\"\nplugin = \"sensor.image_sequence\"\nparams = { files = [" +
-                               toml_string(fs::absolute(file).string()) +
-                               "], fps = 1000.0, stop_at_end = true }\n\n";
+                               toml_string(fs::absolute(file).string()) + "], fps = 1000.0, stop_at_end = true }\n\n";
     std::optional<Record> record;
     int code = kOk;
     const Ran ran = run_chain(source, o, record, code);

@@ -124,8 +124,9 @@ ModerationConfig read_config(const std::string& file) {
     c.spec.file = path;
     node.loc = SourceLoc{name, 0, 0};
     if (!fs::is_regular_file(path)) {
-      error(node.loc, "", fs::is_directory(path) ? "cannot read config file: it is a directory"
-                                                 : "cannot read config file: no such file");
+      error(node.loc, "",
+            fs::is_directory(path) ? "cannot read config file: it is a directory"
+                                   : "cannot read config file: no such file");
       return c;
     }
     toml::table doc;
@@ -165,8 +166,7 @@ ModerationConfig read_config(const std::string& file) {
       } else if (key == "log_level") {
         if (!v.is_string() || !kLogLevels.count(v.as_string()->get()))
           error(at, dotted, "expected one of " + join(kLogLevels) + ", got " + config::shown(v));
-        else
-          c.log_level = v.as_string()->get();
+        else c.log_level = v.as_string()->get();
       } else if (key == "plugin_paths") {
         const toml::array* a = v.as_array();
         if (!a) {
@@ -213,7 +213,8 @@ bool is_wiring(const Diagnostic& d) {
 
 std::string offers_of(const Contract& c) {
   std::string out;
-  for (const auto& s : c.offers) out += (out.empty() ? "" : ", ") + s.name + " (" + s.request_type + " -> " + s.reply_type + ")";
+  for (const auto& s : c.offers)
+    out += (out.empty() ? "" : ", ") + s.name + " (" + s.request_type + " -> " + s.reply_type + ")";
   return out.empty() ? "no services" : out;
 }
 

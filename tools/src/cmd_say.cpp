@@ -58,18 +58,18 @@ int cmd_say(const Args& args) {
   const ScratchDir scratch_dir("vita-say");
   const fs::path& scratch = scratch_dir.path;
   const fs::path pipeline = scratch / "say.toml";
-  std::ofstream(pipeline) << "[pipeline]\nname = \"say\"\nlog_level = \"warn\"\ntick_hz = 50\n\n"
-                          << "[[node]]\nid = \"tts\"\nplugin = \"actuator.tts_flite\"\n"
-                          << "params = { voice = " << toml_string(voice) << ", rate = " << rate
-                          << ", speed = " << speed << " }\ninputs = { utterance = \"tree/say\" }\n\n"
-                          << "[[node]]\nid = \"speaker\"\nplugin = \"actuator.speaker\"\n"
-                          << "params = { directory = " << toml_string(scratch.string())
-                          << ", encoding = \"pcm16\" }\n"
-                          << "inputs = { audio = { from = \"tts/audio\", queue = 256, policy = \"block\" } }\n\n"
-                          << "[tree]\nroot = \"say\"\n\n[tree.nodes.say]\ntype = \"Sequence\"\nchildren = [\n"
-                          << "  { type = \"Publish\", topic = \"say\", message = \"utterance\", body = { text = "
-                          << toml_string(text) << " } },\n"
-                          << "  { type = \"WaitMessage\", topic = \"speaker/spoken\", since = \"start\", timeout_ms = 600000 },\n]\n";
+  std::ofstream(pipeline)
+      << "[pipeline]\nname = \"say\"\nlog_level = \"warn\"\ntick_hz = 50\n\n"
+      << "[[node]]\nid = \"tts\"\nplugin = \"actuator.tts_flite\"\n"
+      << "params = { voice = " << toml_string(voice) << ", rate = " << rate << ", speed = " << speed
+      << " }\ninputs = { utterance = \"tree/say\" }\n\n"
+      << "[[node]]\nid = \"speaker\"\nplugin = \"actuator.speaker\"\n"
+      << "params = { directory = " << toml_string(scratch.string()) << ", encoding = \"pcm16\" }\n"
+      << "inputs = { audio = { from = \"tts/audio\", queue = 256, policy = \"block\" } }\n\n"
+      << "[tree]\nroot = \"say\"\n\n[tree.nodes.say]\ntype = \"Sequence\"\nchildren = [\n"
+      << "  { type = \"Publish\", topic = \"say\", message = \"utterance\", body = { text = " << toml_string(text)
+      << " } },\n"
+      << "  { type = \"WaitMessage\", topic = \"speaker/spoken\", since = \"start\", timeout_ms = 600000 },\n]\n";
 
   if (const int status = run_generated_pipeline(pipeline, "vita say: synthesis failed"); status != kOk) return status;
   std::error_code ec;

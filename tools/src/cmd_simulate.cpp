@@ -5,11 +5,11 @@
 #include "common.hpp"
 
 #include <vita/core/runtime.hpp>
-#include <vita/session_record.hpp>
 #include <vita/core/signals.hpp>
+#include <vita/session_record.hpp>
 
-#include <nlohmann/json.hpp>
 #include <toml++/toml.h>
+#include <nlohmann/json.hpp>
 #include <vita_toml_read/read.hpp>
 
 #include <algorithm>
@@ -105,7 +105,8 @@ SimulationStudy read_study(const fs::path& file) {
   const toml::table* policies = study->get_as<toml::table>("policies");
   if (!policies || policies->empty())
     throw std::runtime_error(at_line(s.file, study) + ": study.policies: expected a table of policy files by name");
-  for (const auto& [k, v] : *policies) s.policies[std::string(k.str())] = path_of(v, "study.policies." + std::string(k.str()));
+  for (const auto& [k, v] : *policies)
+    s.policies[std::string(k.str())] = path_of(v, "study.policies." + std::string(k.str()));
 
   const toml::table* sim = study->get_as<toml::table>("simulation");
   if (!sim) throw std::runtime_error(at_line(s.file, study) + ": missing [study.simulation] table");
@@ -127,8 +128,9 @@ SimulationStudy read_study(const fs::path& file) {
 
 // splitmix64: independent, reproducible seeds per coachee and week from the study's seed.
 std::int64_t derive_seed(std::int64_t seed, int coachee, int week, int stream) {
-  std::uint64_t z = static_cast<std::uint64_t>(seed) * 0x9E3779B97F4A7C15ULL + static_cast<std::uint64_t>(coachee) * 1000003ULL +
-                    static_cast<std::uint64_t>(week) * 7919ULL + static_cast<std::uint64_t>(stream) * 104729ULL;
+  std::uint64_t z = static_cast<std::uint64_t>(seed) * 0x9E3779B97F4A7C15ULL +
+                    static_cast<std::uint64_t>(coachee) * 1000003ULL + static_cast<std::uint64_t>(week) * 7919ULL +
+                    static_cast<std::uint64_t>(stream) * 104729ULL;
   z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
   z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
   z ^= z >> 31;
@@ -245,10 +247,11 @@ int cmd_simulate(const Args& args) {
   }
   if (jobs == 0) jobs = std::max(1u, std::thread::hardware_concurrency());
 
-  const fs::path out_dir = fs::absolute(out.empty() ? fs::path("simulations") / (study.file.stem().string() + "-" +
-                                                                                   policy + "-seed" + std::to_string(seed))
-                                                    : fs::path(out))
-                               .lexically_normal();
+  const fs::path out_dir =
+      fs::absolute(out.empty() ? fs::path("simulations") /
+                                     (study.file.stem().string() + "-" + policy + "-seed" + std::to_string(seed))
+                               : fs::path(out))
+          .lexically_normal();
   std::error_code ec;
   if (fs::exists(out_dir, ec) && !(fs::is_directory(out_dir, ec) && fs::is_empty(out_dir, ec))) {
     // Adaptive models in an old --out would carry over into this study.
@@ -262,7 +265,8 @@ int cmd_simulate(const Args& args) {
   {
     std::ofstream p(pipeline);
     p << "# Written by vita simulate: the study's simulated session with its policy \"" << policy << "\".\n"
-      << "include = [" << toml_string(study.session.string()) << ", " << toml_string(study.policies[policy].string()) << "]\n"
+      << "include = [" << toml_string(study.session.string()) << ", " << toml_string(study.policies[policy].string())
+      << "]\n"
       << "[pipeline]\nrecords = \"records\"\nmodels = \"models\"\n";
   }
 
@@ -341,14 +345,16 @@ int cmd_simulate(const Args& args) {
       const RunOutcome outcome = runtime.wait();
       std::string failed_nodes;
       for (const auto& state : runtime.node_states())
-        if (state.failed) failed_nodes += (failed_nodes.empty() ? "" : "; ") + ("node '" + state.id + "': " + state.error);
+        if (state.failed)
+          failed_nodes += (failed_nodes.empty() ? "" : "; ") + ("node '" + state.id + "': " + state.error);
       for (const auto& in : runtime.input_stats())
         if (in.dropped > 0) r.dropped[in.node + "." + in.port] += in.dropped;
       if (runtime.abandoned_threads())
         // This process runs on (other sessions): the abandoned thread keeps what it uses.
         r.problem = describe_abandoned(runtime.abandoned_nodes(), stop_deadline_ms);
       else if (outcome != RunOutcome::tree_success || !failed_nodes.empty())
-        r.problem = std::string(to_string(outcome)) + (runtime.stop_reason().empty() ? "" : ": " + runtime.stop_reason()) +
+        r.problem = std::string(to_string(outcome)) +
+                    (runtime.stop_reason().empty() ? "" : ": " + runtime.stop_reason()) +
                     (failed_nodes.empty() ? "" : " (" + failed_nodes + ")");
     } catch (const std::exception& e) {
       r.problem = std::string("could not run: ") + e.what();
@@ -421,10 +427,12 @@ int cmd_simulate(const Args& args) {
   std::vector<std::string> personas;
   for (const auto& p : persona_of)
     if (std::find(personas.begin(), personas.end(), p) == personas.end()) personas.push_back(p);
-  json summary = {{"study", study.name},   {"study_file", study.file.string()}, {"policy", policy},
-                  {"seed", seed},          {"coachees", coachees},              {"weeks", weeks},
-                  {"out", out_dir.string()}, {"elapsed_s", elapsed}, {"warnings", warnings},
-                  {"sessions_per_s", elapsed > 0 ? static_cast<double>(results.size()) / elapsed : 0.0}};
+  json summary = {
+      {"study", study.name},     {"study_file", study.file.string()},
+      {"policy", policy},        {"seed", seed},
+      {"coachees", coachees},    {"weeks", weeks},
+      {"out", out_dir.string()}, {"elapsed_s", elapsed},
+      {"warnings", warnings},    {"sessions_per_s", elapsed > 0 ? static_cast<double>(results.size()) / elapsed : 0.0}};
   for (std::size_t c = 0; c < ids.size(); ++c) summary["personas"][ids[c]] = persona_of[c];
   std::printf("\n%-11s %4s %8s %8s %8s %7s", "policy", "week", "sessions", "rewards", "mean", "sd");
   for (const auto& p : personas) std::printf(" %12.12s", p.c_str());
@@ -444,8 +452,8 @@ int cmd_simulate(const Args& args) {
     }
     if (sessions == 0) continue;
     const Stats s = stats_of(all);
-    json w = {{"week", week}, {"sessions", sessions}, {"rewards", s.n}, {"mean", s.mean}, {"sd", s.sd},
-              {"actions", actions}};
+    json w = {{"week", week},   {"sessions", sessions}, {"rewards", s.n},
+              {"mean", s.mean}, {"sd", s.sd},           {"actions", actions}};
     std::printf("%-11s %4d %8d %8zu %8.2f %7.2f", policy.c_str(), week, sessions, s.n, s.mean, s.sd);
     for (const auto& p : personas) {
       const Stats ps = stats_of(by_persona[p]);
@@ -457,10 +465,17 @@ int cmd_simulate(const Args& args) {
   }
   for (const auto& r : results) {
     const Stats s = stats_of(r.rewards);
-    summary["sessions"].push_back({{"coachee", r.coachee}, {"persona", r.persona}, {"week", r.week},
-                                   {"completed", r.completed}, {"problem", r.problem}, {"rewards", r.rewards},
-                                   {"mean_reward", s.mean}, {"actions", r.actions}, {"dropped_messages", r.dropped},
-                                   {"record_dir", r.record_dir.string()}, {"seconds", r.seconds}});
+    summary["sessions"].push_back({{"coachee", r.coachee},
+                                   {"persona", r.persona},
+                                   {"week", r.week},
+                                   {"completed", r.completed},
+                                   {"problem", r.problem},
+                                   {"rewards", r.rewards},
+                                   {"mean_reward", s.mean},
+                                   {"actions", r.actions},
+                                   {"dropped_messages", r.dropped},
+                                   {"record_dir", r.record_dir.string()},
+                                   {"seconds", r.seconds}});
   }
   {
     const fs::path tmp = out_dir / "summary.json.tmp";
@@ -480,9 +495,9 @@ int cmd_simulate(const Args& args) {
   return failed ? kInvalid : kOk;
 }
 
-const CommandRegistration registration({"simulate",
-                                        "vita simulate --study FILE --policy NAME [--coachees N] [--weeks N] [--seed N] [--out DIR]",
-                                        kSimulateHelp, &cmd_simulate, true});
+const CommandRegistration registration(
+    {"simulate", "vita simulate --study FILE --policy NAME [--coachees N] [--weeks N] [--seed N] [--out DIR]",
+     kSimulateHelp, &cmd_simulate, true});
 
 }  // namespace
 }  // namespace vita::cli

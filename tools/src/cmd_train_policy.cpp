@@ -92,7 +92,6 @@ void print_sessions(const dqn::Dataset& set) {
   std::cout << "\n";
 }
 
-
 int cmd_train_policy(const Args& args) {
   std::string data, out, algo = "dqn";
   long long epochs = 100, seed = 1, batch = 32, target_update = 50, nfq_epochs = 200;
@@ -114,16 +113,19 @@ int cmd_train_policy(const Args& args) {
                a == "--nfq-epochs") {
       if (!value(v)) return usage_error(a + " needs a value", kTrainPolicyHelp);
       if (a == "--algo") {
-        if (!dqn::algorithm_from_string(v)) return usage_error("--algo must be dqn, ddqn or nfq, got '" + v + "'", kTrainPolicyHelp);
+        if (!dqn::algorithm_from_string(v))
+          return usage_error("--algo must be dqn, ddqn or nfq, got '" + v + "'", kTrainPolicyHelp);
         algo = v;
       } else if (a == "--out") {
         out = v;
       } else if (a == "--epochs") {
-        if (!parse_int(v, epochs) || epochs < 1) return usage_error("--epochs must be a positive integer, got '" + v + "'", kTrainPolicyHelp);
+        if (!parse_int(v, epochs) || epochs < 1)
+          return usage_error("--epochs must be a positive integer, got '" + v + "'", kTrainPolicyHelp);
       } else if (a == "--seed") {
         if (!parse_int(v, seed)) return usage_error("--seed must be an integer, got '" + v + "'", kTrainPolicyHelp);
       } else if (a == "--batch") {
-        if (!parse_int(v, batch) || batch < 1) return usage_error("--batch must be a positive integer, got '" + v + "'", kTrainPolicyHelp);
+        if (!parse_int(v, batch) || batch < 1)
+          return usage_error("--batch must be a positive integer, got '" + v + "'", kTrainPolicyHelp);
       } else if (a == "--target-update") {
         if (!parse_int(v, target_update) || target_update < 1)
           return usage_error("--target-update must be a positive integer, got '" + v + "'", kTrainPolicyHelp);
@@ -137,7 +139,8 @@ int cmd_train_policy(const Args& args) {
         if (!parse_double(v, gamma) || gamma < 0 || gamma > 1)
           return usage_error("--gamma must be a number in [0, 1], got '" + v + "'", kTrainPolicyHelp);
       } else if (a == "--lr") {
-        if (!parse_double(v, lr) || lr <= 0 || lr > 1) return usage_error("--lr must be in (0, 1], got '" + v + "'", kTrainPolicyHelp);
+        if (!parse_double(v, lr) || lr <= 0 || lr > 1)
+          return usage_error("--lr must be in (0, 1], got '" + v + "'", kTrainPolicyHelp);
       } else if (a == "--hidden") {
         hidden.clear();
         std::size_t start = 0;
@@ -158,7 +161,8 @@ int cmd_train_policy(const Args& args) {
       return usage_error("vita train-policy takes one DATA, got '" + data + "' and '" + a + "'", kTrainPolicyHelp);
     }
   }
-  if (data.empty()) return usage_error("vita train-policy needs DATA (session records or a file of transitions)", kTrainPolicyHelp);
+  if (data.empty())
+    return usage_error("vita train-policy needs DATA (session records or a file of transitions)", kTrainPolicyHelp);
   if (out.empty()) return usage_error("vita train-policy needs --out MODEL", kTrainPolicyHelp);
 
   dqn::Dataset set;
@@ -170,7 +174,8 @@ int cmd_train_policy(const Args& args) {
   }
   for (const auto& warning : set.warnings) std::cerr << "vita train-policy: warning: " << warning << "\n";
   if (set.transitions.size() < 2) {
-    std::cerr << "vita train-policy: " << data << ": needs at least 2 transitions, found " << set.transitions.size() << "\n";
+    std::cerr << "vita train-policy: " << data << ": needs at least 2 transitions, found " << set.transitions.size()
+              << "\n";
     return kInvalid;
   }
 
@@ -200,8 +205,7 @@ int cmd_train_policy(const Args& args) {
   std::shuffle(order.begin(), order.end(), agent.rng());
   const auto n_hold = static_cast<std::size_t>(holdout * static_cast<double>(order.size()));
   std::vector<dqn::Transition> train, held;
-  for (std::size_t i = 0; i < order.size(); ++i)
-    (i < n_hold ? held : train).push_back(set.transitions[order[i]]);
+  for (std::size_t i = 0; i < order.size(); ++i) (i < n_hold ? held : train).push_back(set.transitions[order[i]]);
 
   if (set.sessions) print_sessions(set);
   std::cout << "train-policy: " << data << ": " << set.transitions.size() << " transitions (state size "
@@ -234,13 +238,18 @@ int cmd_train_policy(const Args& args) {
     std::cout << "held-out TD error: none (--holdout 0)\n";
   } else {
     const dqn::LossStats h = agent.td_error(held);
-    std::snprintf(line, sizeof line, "held-out TD error: huber %.6f  mse %.6f  (%zu transitions)", h.huber, h.mse, h.count);
+    std::snprintf(line, sizeof line, "held-out TD error: huber %.6f  mse %.6f  (%zu transitions)", h.huber, h.mse,
+                  h.count);
     std::cout << line << "\n";
   }
 
-  nlohmann::json meta = {{"created_by", "vita train-policy"}, {"created", vita::dqn::utc_timestamp()}, {"data", data},
-                         {"transitions", set.transitions.size()}, {"holdout", held.size()},
-                         {"epochs", epochs}, {"seed", seed}};
+  nlohmann::json meta = {{"created_by", "vita train-policy"},
+                         {"created", vita::dqn::utc_timestamp()},
+                         {"data", data},
+                         {"transitions", set.transitions.size()},
+                         {"holdout", held.size()},
+                         {"epochs", epochs},
+                         {"seed", seed}};
   if (set.sessions) meta["sessions"] = set.sessions;
   if (!held.empty()) {
     const dqn::LossStats h = agent.td_error(held);

@@ -74,12 +74,15 @@ std::string recogniser_node(const Options& o) {
 std::string pipeline(const Options& o, const fs::path& record) {
   return "[pipeline]\nname = \"transcribe\"\nlog_level = \"warn\"\ntick_hz = 50\n\n"
          "[[node]]\nid = \"mic\"\nplugin = \"sensor.audio_file\"\n"
-         "params = { file = " + toml_string(o.file.string()) + ", realtime = false, stop_at_end = false }\n\n" +
-         recogniser_node(o) +
+         "params = { file = " +
+         toml_string(o.file.string()) + ", realtime = false, stop_at_end = false }\n\n" + recogniser_node(o) +
          "[[node]]\nid = \"vad\"\nplugin = \"detector.vad\"\n"
-         "params = { end_of_turn_silence_ms = " + o.silence_ms + ", wait_for_transcript_ms = 60000 }\n"
+         "params = { end_of_turn_silence_ms = " +
+         o.silence_ms +
+         ", wait_for_transcript_ms = 60000 }\n"
          "inputs = { audio = { from = \"mic/audio\", queue = 64, policy = \"block\" }, text = \"stt/text\" }\n\n"
-         "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = " + toml_string(record.string()) +
+         "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = " +
+         toml_string(record.string()) +
          " }\ninputs = { in = [{ from = \"stt/transcripts\", queue = 10000, policy = \"block\" }, "
          "{ from = \"vad/events\", queue = 10000, policy = \"block\" }, "
          "{ from = \"vad/end_of_turn\", queue = 10000, policy = \"block\" }] }\n\n"
@@ -181,13 +184,14 @@ int cmd_transcribe(const Args& args) {
   } else {
     std::cout << result["text"].get<std::string>() << "\n"
               << std::fixed << std::setprecision(2) << "speech " << result["speech_s"].get<double>() << " s, silence "
-              << result["silence_s"].get<double>() << " s of " << result["audio_s"].get<double>()
-              << " s; confidence " << result["confidence"].get<double>() << "\n";
+              << result["silence_s"].get<double>() << " s of " << result["audio_s"].get<double>() << " s; confidence "
+              << result["confidence"].get<double>() << "\n";
   }
   return kOk;
 }
 
-const CommandRegistration registration({"transcribe", "vita transcribe FILE.wav [--backend pocketsphinx|openai] [--json]",
+const CommandRegistration registration({"transcribe",
+                                        "vita transcribe FILE.wav [--backend pocketsphinx|openai] [--json]",
                                         kTranscribeHelp, &cmd_transcribe, true});
 
 }  // namespace

@@ -81,7 +81,8 @@ zmq::message_t in_process_frame(Message message) {
     if (blob.size() < kCopiedBlobBytes)
       blob = Blob::from_vector(std::vector<std::byte>(blob.data(), blob.data() + blob.size()));
   auto* held = new Message(std::move(message));
-  return zmq::message_t(held, sizeof(Message), [](void* data, void*) { delete static_cast<Message*>(data); }, nullptr);
+  return zmq::message_t(
+      held, sizeof(Message), [](void* data, void*) { delete static_cast<Message*>(data); }, nullptr);
 }
 
 Message read_in_process(const std::vector<zmq::message_t>& frames) {

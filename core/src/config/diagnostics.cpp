@@ -29,8 +29,6 @@ std::string_view to_string(Transport t) {
   return "unknown";
 }
 
-std::string_view to_string(QueuePolicy p) {
-  return p == QueuePolicy::block ? "block" : "drop_oldest";
-}
+std::string_view to_string(QueuePolicy p) { return p == QueuePolicy::block ? "block" : "drop_oldest"; }
 
 }  // namespace vita::core

@@ -23,10 +23,9 @@ using config::to_json;
 namespace {
 
 const std::vector<std::string> kTopKeys = {"include", "pipeline", "blackboard", "node", "wire", "tree"};
-const std::vector<std::string> kPipelineKeys = {"name",       "tick_hz",          "plugin_paths", "transport",
-                                                "tcp_host",   "on_failure",       "stop_deadline_ms",
-                                                "log_level",  "leaf_plugins",     "records",
-                                                "models"};
+const std::vector<std::string> kPipelineKeys = {
+    "name",      "tick_hz",      "plugin_paths", "transport", "tcp_host", "on_failure", "stop_deadline_ms",
+    "log_level", "leaf_plugins", "records",      "models"};
 const std::vector<std::string> kNodeKeys = {"id", "plugin", "log_level", "params", "inputs", "calls"};
 const std::vector<std::string> kInputKeys = {"from", "queue", "policy"};
 const std::vector<std::string> kTreeKeys = {"root", "nodes"};
@@ -108,8 +107,7 @@ class Loader {
     if (!fs::is_regular_file(path)) {
       if (included_at)
         error(*included_at, "include",
-              "included file " + qt(path.string()) + " does not exist (included from " +
-                  loc_text(*included_at) + ")");
+              "included file " + qt(path.string()) + " does not exist (included from " + loc_text(*included_at) + ")");
       else
         error(SourceLoc{path.string(), 0, 0}, "",
               fs::is_directory(path) ? "cannot read pipeline file: it is a directory"
@@ -171,8 +169,8 @@ class Loader {
   void finish() {
     // [wire.<id>] inputs join their node once every file is read, wherever it was defined.
     for (auto& w : wires_) {
-      auto node = std::find_if(r_.spec.nodes.begin(), r_.spec.nodes.end(),
-                               [&](const NodeSpec& n) { return n.id == w.id; });
+      auto node =
+          std::find_if(r_.spec.nodes.begin(), r_.spec.nodes.end(), [&](const NodeSpec& n) { return n.id == w.id; });
       if (node == r_.spec.nodes.end()) {
         error(w.loc, "wire." + w.id, "no node " + qt(w.id) + " to wire inputs into");
         continue;
@@ -278,9 +276,9 @@ class Loader {
       if (done_.count(target)) continue;
       if (stack_.size() > kMaxIncludeDepth) {
         error(at, key,
-              "includes nested more than " + std::to_string(kMaxIncludeDepth) + " deep: " +
-                  stack_.front().filename().string() + " -> ... -> " + stack_.back().filename().string() + " -> " +
-                  target.filename().string());
+              "includes nested more than " + std::to_string(kMaxIncludeDepth) +
+                  " deep: " + stack_.front().filename().string() + " -> ... -> " + stack_.back().filename().string() +
+                  " -> " + target.filename().string());
         continue;
       }
       SourceLoc from = at;
@@ -385,8 +383,7 @@ class Loader {
       } else {
         n.id = id->as_string()->get();
         if (!valid_id(n.id)) {
-          error(origin.at(*id), prefix + ".id",
-                "expected a name of letters, digits, '_' or '-', got " + qt(n.id));
+          error(origin.at(*id), prefix + ".id", "expected a name of letters, digits, '_' or '-', got " + qt(n.id));
         } else if (contains(kReservedIds, n.id)) {
           error(origin.at(*id), prefix + ".id", qt(n.id) + " is reserved; choose another id");
         } else {
@@ -395,7 +392,8 @@ class Loader {
         }
       }
     } else {
-      error(n.loc, prefix, "missing required key 'id' ([[node]] number " + std::to_string(index + 1) + " in this file)");
+      error(n.loc, prefix,
+            "missing required key 'id' ([[node]] number " + std::to_string(index + 1) + " in this file)");
     }
 
     if (id_ok) {
@@ -411,8 +409,7 @@ class Loader {
       n.plugin_loc = origin.at(*plugin);
       if (!plugin->is_string() || plugin->as_string()->get().empty())
         error(n.plugin_loc, prefix + ".plugin", "expected a plugin name (string), got " + shown(*plugin));
-      else
-        n.plugin = plugin->as_string()->get();
+      else n.plugin = plugin->as_string()->get();
     } else {
       error(n.loc, prefix, "missing required key 'plugin'");
     }
@@ -422,7 +419,8 @@ class Loader {
       const std::string dotted = prefix + "." + k;
       if (k == "id" || k == "plugin") continue;
       if (k == "log_level") {
-        if (auto j = checked(value, choice_of(kLogLevels), origin.at(value), dotted)) n.log_level = j->get<std::string>();
+        if (auto j = checked(value, choice_of(kLogLevels), origin.at(value), dotted))
+          n.log_level = j->get<std::string>();
       } else if (k == "params") {
         const toml::table* p = value.as_table();
         if (!p) {
@@ -564,10 +562,8 @@ class Loader {
         }
         for (auto&& [nk, nv] : *nodes) {
           const std::string id(nk.str());
-          if (const toml::table* nt = nv.as_table())
-            read_tree_node(id, *nt, "tree.nodes." + id, origin);
-          else
-            error(origin.at(nv), "tree.nodes." + id, "expected a table with a 'type', got " + shown(nv));
+          if (const toml::table* nt = nv.as_table()) read_tree_node(id, *nt, "tree.nodes." + id, origin);
+          else error(origin.at(nv), "tree.nodes." + id, "expected a table with a 'type', got " + shown(nv));
         }
       } else {
         error(origin.at(key), "tree." + k, "unknown key; allowed: " + join(kTreeKeys));
@@ -584,16 +580,14 @@ class Loader {
     if (const toml::node* type = t.get("type")) {
       if (!type->is_string() || type->as_string()->get().empty())
         error(origin.at(*type), dotted + ".type", "expected a node type name (string), got " + shown(*type));
-      else
-        n.type = type->as_string()->get();
+      else n.type = type->as_string()->get();
     } else {
       error(n.loc, dotted, "missing required key 'type'");
     }
 
     const toml::node* children = t.get("children");
     const toml::node* child = t.get("child");
-    if (children && child)
-      error(origin.at(*child), dotted + ".child", "use either 'children' or 'child', not both");
+    if (children && child) error(origin.at(*child), dotted + ".child", "use either 'children' or 'child', not both");
 
     auto add_child = [&](const toml::node& c, std::size_t index, const std::string& ckey) {
       if (c.is_string() && !c.as_string()->get().empty()) {
@@ -610,7 +604,8 @@ class Loader {
         for (std::size_t i = 0; i < arr->size(); ++i)
           add_child(*arr->get(i), i, dotted + ".children[" + std::to_string(i) + "]");
       } else {
-        error(origin.at(*children), dotted + ".children", "expected a list of node ids or inline tables, got " + shown(*children));
+        error(origin.at(*children), dotted + ".children",
+              "expected a list of node ids or inline tables, got " + shown(*children));
       }
     } else if (child) {
       add_child(*child, 0, dotted + ".child");
@@ -669,7 +664,8 @@ class Loader {
       r_.spec.blackboard[name] = to_json(v);
       r_.spec.blackboard_locs[name] = at;
     } else {
-      auto it = std::find_if(r_.spec.nodes.begin(), r_.spec.nodes.end(), [&](const NodeSpec& n) { return n.id == scope; });
+      auto it =
+          std::find_if(r_.spec.nodes.begin(), r_.spec.nodes.end(), [&](const NodeSpec& n) { return n.id == scope; });
       if (it == r_.spec.nodes.end()) {
         std::vector<std::string> ids;
         for (const auto& n : r_.spec.nodes) ids.push_back(n.id);

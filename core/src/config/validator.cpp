@@ -62,8 +62,9 @@ std::optional<std::string> resolve_path(const std::string& value, const fs::path
 }
 
 std::string placeholder_error(const std::string& value) {
-  return json(value).dump() + ": a path may start with {records} or {models}, the pipeline's directories "
-                              "([pipeline] records and models), and has no other placeholders";
+  return json(value).dump() +
+         ": a path may start with {records} or {models}, the pipeline's directories "
+         "([pipeline] records and models), and has no other placeholders";
 }
 
 class Validator {
@@ -126,12 +127,13 @@ class Validator {
     // Relative default paths are taken relative to the file declaring the node, as a value
     // written there would be; an empty path means "not set" and stays empty.
     const fs::path node_dir = n.loc.file.empty() ? fs::path() : fs::path(n.loc.file).parent_path();
-    ResolvedParams resolved = resolve_params(c, given, [&](const ParamSpec& ps, const std::string& value, bool is_default) {
-      const fs::path& base = is_default ? node_dir : n.params.at(ps.name).base_dir;
-      if (auto path = resolve_path(value, base, spec_)) return *path;
-      throw ConfigError(ps.name, (is_default ? "the default of plugin " + q(c.name) + ": " : std::string()) +
-                                     placeholder_error(value));
-    });
+    ResolvedParams resolved =
+        resolve_params(c, given, [&](const ParamSpec& ps, const std::string& value, bool is_default) {
+          const fs::path& base = is_default ? node_dir : n.params.at(ps.name).base_dir;
+          if (auto path = resolve_path(value, base, spec_)) return *path;
+          throw ConfigError(ps.name, (is_default ? "the default of plugin " + q(c.name) + ": " : std::string()) +
+                                         placeholder_error(value));
+        });
     for (auto& e : resolved.errors)
       error(e.given ? n.params.at(e.name).loc : n.loc, node_key(n.id) + ".params." + e.name, std::move(e.message));
     const bool params_ok = resolved.ok();
@@ -170,7 +172,8 @@ class Validator {
       if (in.from_node.empty()) {
         // The loader reported the wiring string; the port itself can still be wrong.
         if (!port)
-          error(in.loc, key, "plugin " + q(c->name) + " has no input " + q(in.port) + "; inputs: " + names_of(c->inputs));
+          error(in.loc, key,
+                "plugin " + q(c->name) + " has no input " + q(in.port) + "; inputs: " + names_of(c->inputs));
         continue;
       }
       if (!port) {
@@ -182,21 +185,24 @@ class Validator {
         continue;
       }
       if (!node_exists(in.from_node)) {
-        error(in.loc, key, "unknown node " + q(in.from_node) + " in " + q(in.from_node + "/" + in.from_port) +
-                               "; nodes: " + node_list() + " (or tree/<topic>)");
+        error(in.loc, key,
+              "unknown node " + q(in.from_node) + " in " + q(in.from_node + "/" + in.from_port) +
+                  "; nodes: " + node_list() + " (or tree/<topic>)");
         continue;
       }
       const Contract* pc = contract_of(in.from_node);
       if (!pc) continue;
       const PortSpec* out = pc->find_output(in.from_port);
       if (!out) {
-        error(in.loc, key, "node " + q(in.from_node) + " (" + pc->name + ") has no output " + q(in.from_port) +
-                               "; outputs: " + names_of(pc->outputs));
+        error(in.loc, key,
+              "node " + q(in.from_node) + " (" + pc->name + ") has no output " + q(in.from_port) +
+                  "; outputs: " + names_of(pc->outputs));
         continue;
       }
       if (!msg::types_compatible(out->type, port->type))
-        error(in.loc, key, "type mismatch: " + q(in.from_node + "/" + in.from_port) + " produces " + q(out->type) +
-                               " but input " + q(in.port) + " of " + q(n.id) + " takes " + q(port->type));
+        error(in.loc, key,
+              "type mismatch: " + q(in.from_node + "/" + in.from_port) + " produces " + q(out->type) + " but input " +
+                  q(in.port) + " of " + q(n.id) + " takes " + q(port->type));
     }
     for (const auto& p : c->inputs)
       if (p.required && !wired.count(p.name))
@@ -222,17 +228,20 @@ class Validator {
       if (!pc) continue;
       const ServiceSpec* offer = pc->find_offer(call.to_service);
       if (!offer) {
-        error(call.loc, key, "node " + q(call.to_node) + " (" + pc->name + ") offers no service " +
-                                 q(call.to_service) + "; it offers: " + names_of(pc->offers));
+        error(call.loc, key,
+              "node " + q(call.to_node) + " (" + pc->name + ") offers no service " + q(call.to_service) +
+                  "; it offers: " + names_of(pc->offers));
         continue;
       }
       const std::string target = q(call.to_node + "/" + call.to_service);
       if (!msg::types_compatible(mine->request_type, offer->request_type))
-        error(call.loc, key, "request type mismatch: " + q(call.service) + " sends " + q(mine->request_type) + " but " +
-                                 target + " takes " + q(offer->request_type));
+        error(call.loc, key,
+              "request type mismatch: " + q(call.service) + " sends " + q(mine->request_type) + " but " + target +
+                  " takes " + q(offer->request_type));
       if (!msg::types_compatible(offer->reply_type, mine->reply_type))
-        error(call.loc, key, "reply type mismatch: " + target + " replies " + q(offer->reply_type) + " but " +
-                                 q(call.service) + " expects " + q(mine->reply_type));
+        error(call.loc, key,
+              "reply type mismatch: " + target + " replies " + q(offer->reply_type) + " but " + q(call.service) +
+                  " expects " + q(mine->reply_type));
     }
     for (const auto& s : c->calls)
       if (s.required && !called.count(s.name))
@@ -253,18 +262,21 @@ class Validator {
         if (fresh) {
           owner[t->name] = lib.contract().name;
         } else if (it->second.type != t) {
-          error(loc, key, "tree leaf type " + q(t->name) + " is provided by both " + q(owner[t->name]) + " and " +
-                              q(lib.contract().name));
+          error(loc, key,
+                "tree leaf type " + q(t->name) + " is provided by both " + q(owner[t->name]) + " and " +
+                    q(lib.contract().name));
         }
       }
     };
     for (const NodeSpec* n : order_)
-      if (auto it = libraries_.find(n->id); it != libraries_.end()) add(it->second, n->plugin_loc, node_key(n->id) + ".plugin");
+      if (auto it = libraries_.find(n->id); it != libraries_.end())
+        add(it->second, n->plugin_loc, node_key(n->id) + ".plugin");
     for (const auto& name : spec_.leaf_plugins) {
       const SourceLoc at{spec_.file.string(), 0, 0};
       try {
         if (registry_.locate(name).empty()) {
-          error(at, "pipeline.leaf_plugins", "unknown plugin " + q(name) + "; available: " + join(registry_.available()));
+          error(at, "pipeline.leaf_plugins",
+                "unknown plugin " + q(name) + "; available: " + join(registry_.available()));
           continue;
         }
         add(registry_.load(name), at, "pipeline.leaf_plugins");
@@ -314,16 +326,19 @@ class Validator {
       if (it == topics.end()) {
         std::vector<std::string> names;
         for (const auto& [t, type] : topics) names.push_back(t);
-        error(ti.input->loc, key, "the tree publishes no topic " + q(ti.input->from_port) + "; it publishes: " + join(names));
+        error(ti.input->loc, key,
+              "the tree publishes no topic " + q(ti.input->from_port) + "; it publishes: " + join(names));
         continue;
       }
       if (!msg::types_compatible(it->second, ti.port->type))
-        error(ti.input->loc, key, "type mismatch: " + ref + " produces " + q(it->second) + " but input " +
-                                      q(ti.input->port) + " of " + q(ti.node->id) + " takes " + q(ti.port->type));
+        error(ti.input->loc, key,
+              "type mismatch: " + ref + " produces " + q(it->second) + " but input " + q(ti.input->port) + " of " +
+                  q(ti.node->id) + " takes " + q(ti.port->type));
     }
   }
 
-  void check_subscription(const std::string& source, const SourceLoc& loc, const std::map<std::string, std::string>& topics) {
+  void check_subscription(const std::string& source, const SourceLoc& loc,
+                          const std::map<std::string, std::string>& topics) {
     // The tree check records where a source is used, not by which node, so the key names
     // the source itself.
     const std::string key = "tree";
@@ -343,8 +358,9 @@ class Validator {
     }
     const Contract* c = contract_of(ref->first);
     if (c && !c->find_output(ref->second))
-      error(loc, key, what + "node " + q(ref->first) + " (" + c->name + ") has no output " + q(ref->second) +
-                          "; outputs: " + names_of(c->outputs));
+      error(loc, key,
+            what + "node " + q(ref->first) + " (" + c->name + ") has no output " + q(ref->second) +
+                "; outputs: " + names_of(c->outputs));
   }
 
   void check_service_use(const bt::TreeRequirements::ServiceUse& use) {
@@ -363,13 +379,15 @@ class Validator {
     if (!c) return;
     const ServiceSpec* offer = c->find_offer(ref->second);
     if (!offer) {
-      error(use.loc, key, what + "node " + q(ref->first) + " (" + c->name + ") offers no service " + q(ref->second) +
-                              "; it offers: " + names_of(c->offers));
+      error(use.loc, key,
+            what + "node " + q(ref->first) + " (" + c->name + ") offers no service " + q(ref->second) +
+                "; it offers: " + names_of(c->offers));
       return;
     }
     if (!msg::types_compatible(use.request_type, offer->request_type))
-      error(use.loc, key, what + "request type mismatch: the tree sends " + q(use.request_type) + " but " + q(use.service) +
-                              " takes " + q(offer->request_type));
+      error(use.loc, key,
+            what + "request type mismatch: the tree sends " + q(use.request_type) + " but " + q(use.service) +
+                " takes " + q(offer->request_type));
   }
 
   // A value the tree can put into a request, and how it gets there ("" for a literal in the
@@ -413,8 +431,10 @@ class Validator {
       const auto rest = below(w.key);
       if (!rest) continue;
       if (const json* value = bt::walk(w.value, *rest))
-        sent_values(*value, req, "{" + key + "} is set to " + value->dump() + " at " + loc_text(w.loc) + " (tree node " +
-                                     w.node_id + ")", depth + 1, out);
+        sent_values(
+            *value, req,
+            "{" + key + "} is set to " + value->dump() + " at " + loc_text(w.loc) + " (tree node " + w.node_id + ")",
+            depth + 1, out);
     }
     for (const auto& c : req.calls) {
       if (c.store.empty()) continue;

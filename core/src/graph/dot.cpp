@@ -39,24 +39,25 @@ std::string to_dot(const PipelineSpec& spec, const ValidationResult& validated) 
   for (const NodeSpec& n : spec.nodes) {
     auto it = validated.nodes.find(n.id);
     if (it == validated.nodes.end()) {
-      dot << "  " << id(n.id) << " [label=\"" << escape(n.id) << "\\n" << escape(n.plugin)
-          << " (unresolved)\", fillcolor=\"#ffffff\", color=red];\n";
+      dot << "  " << id(n.id) << " [label=\"" << escape(n.id) << "\\n"
+          << escape(n.plugin) << " (unresolved)\", fillcolor=\"#ffffff\", color=red];\n";
       continue;
     }
     const Contract& c = it->second.library->contract();
     std::string inputs, outputs;
     for (const auto& p : c.inputs) inputs += (inputs.empty() ? "" : "|") + ("<i_" + p.name + "> " + escape(p.name));
-    for (const auto& s : c.offers) inputs += (inputs.empty() ? "" : "|") + ("<s_" + s.name + "> " + escape(s.name) + "()");
+    for (const auto& s : c.offers)
+      inputs += (inputs.empty() ? "" : "|") + ("<s_" + s.name + "> " + escape(s.name) + "()");
     for (const auto& p : c.outputs) outputs += (outputs.empty() ? "" : "|") + ("<o_" + p.name + "> " + escape(p.name));
-    dot << "  " << id(n.id) << " [label=\"{{" << inputs << "}|" << escape(n.id) << "\\n" << escape(c.name) << "|{"
-        << outputs << "}}\", fillcolor=\"" << colour(c.kind) << "\"];\n";
+    dot << "  " << id(n.id) << " [label=\"{{" << inputs << "}|" << escape(n.id) << "\\n"
+        << escape(c.name) << "|{" << outputs << "}}\", fillcolor=\"" << colour(c.kind) << "\"];\n";
   }
   if (spec.tree.present) {
     std::string outputs;
     for (const auto& [topic, type] : validated.tree_outputs)
       outputs += (outputs.empty() ? "" : "|") + ("<o_" + topic + "> " + escape(topic));
-    dot << "  \"tree\" [label=\"{behaviour tree\\n" << spec.tick_hz << " Hz|{" << outputs
-        << "}}\", fillcolor=\"#fff6b0\"];\n";
+    dot << "  \"tree\" [label=\"{behaviour tree\\n"
+        << spec.tick_hz << " Hz|{" << outputs << "}}\", fillcolor=\"#fff6b0\"];\n";
   }
   auto type_of = [&](const std::string& node, const std::string& port) -> std::string {
     if (node == "tree") {

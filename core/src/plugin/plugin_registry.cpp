@@ -73,9 +73,7 @@ std::string plugin_name_from_file(const fs::path& file) {
   return name.substr(kPrefix.size(), name.size() - kPrefix.size() - kSuffix.size());
 }
 
-std::string plugin_file_name(const std::string& plugin) {
-  return std::string(kPrefix) + plugin + std::string(kSuffix);
-}
+std::string plugin_file_name(const std::string& plugin) { return std::string(kPrefix) + plugin + std::string(kSuffix); }
 
 std::vector<fs::path> paths_from_env(const char* variable) {
   std::vector<fs::path> out;
@@ -105,22 +103,19 @@ std::vector<const LeafType*> PluginLibrary::leaf_types() const {
 
 std::shared_ptr<Node> PluginLibrary::create_node() const {
   if (descriptor_->create == nullptr) {
-    throw Error("plugin library " + quoted(path_) + " (" + contract().name +
-                ") provides only tree leaves, no node");
+    throw Error("plugin library " + quoted(path_) + " (" + contract().name + ") provides only tree leaves, no node");
   }
   Node* raw = nullptr;
   try {
     raw = descriptor_->create();
   } catch (const std::exception& e) {
-    throw Error("plugin library " + quoted(path_) + ": constructing " + contract().name +
-                " threw: " + e.what());
+    throw Error("plugin library " + quoted(path_) + ": constructing " + contract().name + " threw: " + e.what());
   } catch (...) {
     throw Error("plugin library " + quoted(path_) + ": constructing " + contract().name +
                 " threw a non-standard exception");
   }
   if (raw == nullptr) {
-    throw Error("plugin library " + quoted(path_) + ": create() for " + contract().name +
-                " returned null");
+    throw Error("plugin library " + quoted(path_) + ": create() for " + contract().name + " returned null");
   }
   // The node's code lives in the library: the deleter keeps the library mapped until the
   // node is gone, and frees it with the plugin's own destroy (its allocator, its delete).
@@ -191,9 +186,9 @@ std::shared_ptr<const PluginLibrary> PluginRegistry::load(const std::string& plu
     for (const auto& p : paths_) dirs.push_back(p.string());
     const auto names = available();
     throw Error("plugin '" + plugin + "' not found in " +
-                (dirs.empty() ? std::string("(no search paths)") : join(dirs, ", ")) +
-                " (looked for " + plugin_file_name(plugin) + "); available: " +
-                (names.empty() ? std::string("(none)") : join(names, ", ")));
+                (dirs.empty() ? std::string("(no search paths)") : join(dirs, ", ")) + " (looked for " +
+                plugin_file_name(plugin) +
+                "); available: " + (names.empty() ? std::string("(none)") : join(names, ", ")));
   }
   return load_file(file);
 }
@@ -215,8 +210,7 @@ std::shared_ptr<const PluginLibrary> PluginRegistry::load_file(const fs::path& f
   }
 
   if (!lib->has(VITA_ENTRY_SYMBOL)) {
-    throw Error("plugin library " + quoted(file) +
-                " is not a VITA plugin: no entry symbol " VITA_ENTRY_SYMBOL);
+    throw Error("plugin library " + quoted(file) + " is not a VITA plugin: no entry symbol " VITA_ENTRY_SYMBOL);
   }
   auto& entry = lib->get<vita_entry_fn>(VITA_ENTRY_SYMBOL);
 
@@ -226,8 +220,7 @@ std::shared_ptr<const PluginLibrary> PluginRegistry::load_file(const fs::path& f
   } catch (const std::exception& e) {
     throw Error("plugin library " + quoted(file) + ": " VITA_ENTRY_SYMBOL " threw: " + e.what());
   } catch (...) {
-    throw Error("plugin library " + quoted(file) + ": " VITA_ENTRY_SYMBOL
-                " threw a non-standard exception");
+    throw Error("plugin library " + quoted(file) + ": " VITA_ENTRY_SYMBOL " threw a non-standard exception");
   }
   if (d == nullptr) {
     throw Error("plugin library " + quoted(file) + ": " VITA_ENTRY_SYMBOL " returned null");
@@ -236,17 +229,18 @@ std::shared_ptr<const PluginLibrary> PluginRegistry::load_file(const fs::path& f
   // Only magic and abi_version have a fixed place in every SDK; nothing else in the
   // descriptor may be read until both match.
   if (d->magic != VITA_PLUGIN_MAGIC) {
-    throw Error("plugin library " + quoted(file) + " is not a VITA plugin (bad magic " +
-                hex(d->magic) + ", expected " + hex(VITA_PLUGIN_MAGIC) + ")");
+    throw Error("plugin library " + quoted(file) + " is not a VITA plugin (bad magic " + hex(d->magic) + ", expected " +
+                hex(VITA_PLUGIN_MAGIC) + ")");
   }
   if (d->abi_version != VITA_ABI_VERSION) {
-    throw Error("plugin library " + quoted(file) + " was built for VITA ABI " +
-                std::to_string(d->abi_version) + ", this host speaks " +
-                std::to_string(VITA_ABI_VERSION) + "; rebuild it against VITA SDK " VITA_SDK_VERSION);
+    throw Error("plugin library " + quoted(file) + " was built for VITA ABI " + std::to_string(d->abi_version) +
+                ", this host speaks " + std::to_string(VITA_ABI_VERSION) +
+                "; rebuild it against VITA SDK " VITA_SDK_VERSION);
   }
   const char* build_id = d->build_id ? d->build_id : "(none)";
   if (std::strcmp(build_id, VITA_BUILD_ID) != 0) {
-    throw Error("plugin library " + quoted(file) + " was built as '" + build_id + "', this host as '" VITA_BUILD_ID
+    throw Error("plugin library " + quoted(file) + " was built as '" + build_id +
+                "', this host as '" VITA_BUILD_ID
                 "' (C++ library, nlohmann_json, spdlog, Eigen); rebuild it with the host's toolchain and libraries");
   }
   if (d->contract == nullptr) {
@@ -255,8 +249,8 @@ std::shared_ptr<const PluginLibrary> PluginRegistry::load_file(const fs::path& f
   const std::string expected = plugin_name_from_file(file);
   if (!expected.empty() && d->contract->name != expected) {
     throw Error("plugin library " + quoted(file) + " declares contract '" + d->contract->name +
-                "' but its file name says '" + expected + "'; a plugin named '" +
-                d->contract->name + "' must be in " + plugin_file_name(d->contract->name));
+                "' but its file name says '" + expected + "'; a plugin named '" + d->contract->name + "' must be in " +
+                plugin_file_name(d->contract->name));
   }
   if (d->create != nullptr && d->destroy == nullptr) {
     throw Error("plugin library " + quoted(file) + " has create but no destroy function");
@@ -267,8 +261,7 @@ std::shared_ptr<const PluginLibrary> PluginRegistry::load_file(const fs::path& f
   }
   for (std::size_t i = 0; i < d->leaf_count; ++i) {
     if (d->leaves[i].create == nullptr) {
-      throw Error("plugin library " + quoted(file) + ": leaf type '" + d->leaves[i].name +
-                  "' has no create function");
+      throw Error("plugin library " + quoted(file) + ": leaf type '" + d->leaves[i].name + "' has no create function");
     }
   }
 

@@ -16,7 +16,9 @@ constexpr const char* kZapDomain = "vita";
 constexpr int kRefusalEvents =
     ZMQ_EVENT_HANDSHAKE_FAILED_NO_DETAIL | ZMQ_EVENT_HANDSHAKE_FAILED_PROTOCOL | ZMQ_EVENT_HANDSHAKE_FAILED_AUTH;
 
-std::string text(const zmq::message_t& frame) { return std::string(static_cast<const char*>(frame.data()), frame.size()); }
+std::string text(const zmq::message_t& frame) {
+  return std::string(static_cast<const char*>(frame.data()), frame.size());
+}
 
 std::string why_refused(int event, int value) {
   if (event == ZMQ_EVENT_HANDSHAKE_FAILED_AUTH) return "its client key is not this run's";
@@ -35,7 +37,8 @@ CurveKeyPair CurveKeyPair::generate() {
   char secret_key[41];
   if (zmq_curve_keypair(public_key, secret_key) != 0)
     throw Error(std::string("transport = \"tcp\" needs CurveZMQ to keep other processes off the bus, and this "
-                            "libzmq has none: ") + zmq_strerror(zmq_errno()));
+                            "libzmq has none: ") +
+                zmq_strerror(zmq_errno()));
   return {public_key, secret_key};
 }
 
@@ -127,8 +130,7 @@ void BusGuard::run() {
   monitors_.clear();
   zap_.close();
   woken_.close();
-  if (unlogged_ > 0 && log_)
-    log_->warn("bus: {} more connections refused since the last report", unlogged_);
+  if (unlogged_ > 0 && log_) log_->warn("bus: {} more connections refused since the last report", unlogged_);
 }
 
 void BusGuard::answer_zap() {
@@ -180,9 +182,10 @@ void BusGuard::note_refusal(const std::string& peer, int event, int value) {
   }
   if (log_) {
     if (unlogged_ > 0)
-      log_->warn("bus: refused a connection from {} to a tcp socket of this pipeline: {} ({} more refused since "
-                 "the last report)",
-                 peer, why_refused(event, value), unlogged_);
+      log_->warn(
+          "bus: refused a connection from {} to a tcp socket of this pipeline: {} ({} more refused since "
+          "the last report)",
+          peer, why_refused(event, value), unlogged_);
     else
       log_->warn("bus: refused a connection from {} to a tcp socket of this pipeline: {}", peer,
                  why_refused(event, value));

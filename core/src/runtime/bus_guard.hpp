@@ -80,10 +80,10 @@ class BusGuard {
   CurveKeyPair client_;
   std::uint8_t client_public_[32]{};  // what the ZAP request carries: the key's 32 bytes
 
-  zmq::socket_t zap_;      // REP on inproc://zeromq.zap.01, used by the thread
-  zmq::socket_t wake_;     // PAIR: the runtime's end, to wake the thread (new monitor, stop)
-  zmq::socket_t woken_;    // PAIR: the thread's end
-  std::mutex mutex_;       // guards added_
+  zmq::socket_t zap_;                    // REP on inproc://zeromq.zap.01, used by the thread
+  zmq::socket_t wake_;                   // PAIR: the runtime's end, to wake the thread (new monitor, stop)
+  zmq::socket_t woken_;                  // PAIR: the thread's end
+  std::mutex mutex_;                     // guards added_
   std::vector<zmq::socket_t> added_;     // monitor readers made by serve(), not yet the thread's
   std::vector<zmq::socket_t> monitors_;  // the thread's
   int monitor_count_ = 0;

@@ -1,12 +1,12 @@
 #include "runtime/endpoints.hpp"
 
+#include <sys/stat.h>
+#include <unistd.h>
 #include <atomic>
 #include <cerrno>
 #include <csignal>
 #include <stdexcept>
 #include <system_error>
-#include <sys/stat.h>
-#include <unistd.h>
 
 namespace vita::core::rt {
 
@@ -22,8 +22,8 @@ pid_t pid_of_ipc_dir(const std::string& name) {
   const auto dash = name.find('-', 5);
   if (dash == std::string::npos || dash == 5 || dash + 1 == name.size()) return 0;
   const std::string pid = name.substr(5, dash - 5), n = name.substr(dash + 1);
-  if (pid.find_first_not_of("0123456789") != std::string::npos || n.find_first_not_of("0123456789") != std::string::npos ||
-      pid.size() > 9)
+  if (pid.find_first_not_of("0123456789") != std::string::npos ||
+      n.find_first_not_of("0123456789") != std::string::npos || pid.size() > 9)
     return 0;
   return static_cast<pid_t>(std::stol(pid));
 }

@@ -96,8 +96,7 @@ void NodeRunner::publish(std::string_view port, Message message) {
 }
 
 int NodeRunner::add_timer(std::chrono::nanoseconds period) {
-  if (period <= std::chrono::nanoseconds::zero())
-    throw std::invalid_argument("timer period must be positive");
+  if (period <= std::chrono::nanoseconds::zero()) throw std::invalid_argument("timer period must be positive");
   TimerSlot slot;
   slot.id = next_timer_id_++;
   slot.period = period;

@@ -210,8 +210,7 @@ CallResult Ports::call_sync(ClientPort& client, Message request, std::chrono::mi
         client.pending.erase(it);
         CallResult r;
         r.status = CallResult::Status::timeout;
-        r.error = "service '" + client.target + "' did not answer within " +
-                  std::to_string(deadline.count()) + " ms";
+        r.error = "service '" + client.target + "' did not answer within " + std::to_string(deadline.count()) + " ms";
         handler(std::move(r));
       }
       break;

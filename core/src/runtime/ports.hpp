@@ -39,7 +39,7 @@ enum class Readiness {
 
 struct OutputPort {
   std::string port;
-  std::string source;  // "owner/port", stamped into headers
+  std::string source;       // "owner/port", stamped into headers
   bool in_process = false;  // inproc: the Message itself crosses (wire::in_process_frame)
   // drop_oldest consumers share `pub`; block consumers share `pub_block`, which refuses to
   // drop (ZMQ_XPUB_NODROP) so a full consumer queue holds the publisher back.
@@ -54,9 +54,9 @@ struct OutputPort {
 
 struct InputPort {
   std::string port;
-  std::string from;  // "node/port"
+  std::string from;         // "node/port"
   bool in_process = false;  // the producer sends wire::in_process_frame, not an envelope
-  int producer = -1;  // index of the producing participant, for the stop protocol
+  int producer = -1;        // index of the producing participant, for the stop protocol
   QueuePolicy policy = QueuePolicy::drop_oldest;
   std::size_t capacity = 16;
   zmq::socket_t sub;
@@ -136,7 +136,7 @@ class Ports {
   std::uint64_t call(ClientPort& client, Message request, std::chrono::milliseconds deadline, ReplyHandler handler);
   // Blocks until the reply or the deadline, serving nothing else meanwhile.
   CallResult call_sync(ClientPort& client, Message request, std::chrono::milliseconds deadline);
-  std::size_t handle_replies();  // returns how many calls got their result
+  std::size_t handle_replies();                     // returns how many calls got their result
   std::size_t expire_calls(Clock::time_point now);  // returns how many calls timed out
   bool cancel(std::uint64_t call_id);
   void cancel_all_calls();
@@ -149,10 +149,9 @@ class Ports {
   // Waits, in one ppoll over the sockets' ZMQ_FDs, until a socket may have something to
   // read or `timeout` has passed (nullopt: no limit). Returns at once while a socket's state
   // is unknown. Queued messages do not count: the tree takes them only when a leaf asks, so
-  // a node runner passes a zero timeout itself while it has messages to deliver. Idle sockets whose ZMQ_FD signalled become
-  // woken, for the next drain/serve/handle calls; the others are not touched. `control`, if
-  // given, is watched too (the caller reads it until empty before the first wait and
-  // whenever this returns true).
+  // a node runner passes a zero timeout itself while it has messages to deliver. Idle sockets whose ZMQ_FD signalled
+  // become woken, for the next drain/serve/handle calls; the others are not touched. `control`, if given, is watched
+  // too (the caller reads it until empty before the first wait and whenever this returns true).
   bool wait(std::optional<Clock::duration> timeout, zmq::socket_t* control);
 
  private:
@@ -160,8 +159,8 @@ class Ports {
   // per message). A handler that calls or publishes reuses it too, so each use is done with
   // it before it runs node code.
   std::vector<zmq::message_t> frames_;
-  std::vector<Message> retired_;       // sent, destroyed by the next wait()
-  std::vector<pollfd> pollfds_;        // reused by wait()
+  std::vector<Message> retired_;     // sent, destroyed by the next wait()
+  std::vector<pollfd> pollfds_;      // reused by wait()
   std::vector<Readiness*> watched_;  // the state behind each of pollfds_
   zmq::socket_t* control_ = nullptr;
   zmq::fd_t control_fd_ = -1;

@@ -50,7 +50,11 @@ class Runner : public std::enable_shared_from_this<Runner> {
  public:
   Runner(std::string id, int index, std::shared_ptr<spdlog::logger> log, std::shared_ptr<RunnerEvents> events,
          std::shared_ptr<zmq::context_t> context)
-      : context_(std::move(context)), id_(std::move(id)), index_(index), log_(std::move(log)), events_(std::move(events)) {}
+      : context_(std::move(context)),
+        id_(std::move(id)),
+        index_(index),
+        log_(std::move(log)),
+        events_(std::move(events)) {}
   virtual ~Runner();
 
   const std::string& id() const { return id_; }

@@ -1,6 +1,6 @@
+#include <vita/abi.hpp>
 #include <vita/core/runtime.hpp>
 #include <vita/core/signals.hpp>
-#include <vita/abi.hpp>
 
 #include "runtime/endpoints.hpp"
 #include "runtime/runners.hpp"
@@ -255,8 +255,8 @@ void Runtime::Impl::create_nodes() {
       continue;
     }
     const ResolvedNode& resolved = it->second;
-    const std::string where = "node '" + node_spec.id + "' (plugin " + node_spec.plugin + ", " +
-                              resolved.library->path().string() + ")";
+    const std::string where =
+        "node '" + node_spec.id + "' (plugin " + node_spec.plugin + ", " + resolved.library->path().string() + ")";
     try {
       std::shared_ptr<Node> node = resolved.library->create_node();
       try {
@@ -269,8 +269,8 @@ void Runtime::Impl::create_nodes() {
         throw Error(where + ": configure failed with a non-standard exception");
       }
       nodes.push_back(std::make_shared<rt::NodeRunner>(node_spec.id, index++,
-                                                       make_logger(node_spec.id, node_spec.log_level), state,
-                                                       context, std::move(node), resolved.library));
+                                                       make_logger(node_spec.id, node_spec.log_level), state, context,
+                                                       std::move(node), resolved.library));
     } catch (const Error& e) {
       errors.push_back(e.what());
     } catch (const std::exception& e) {
@@ -372,7 +372,9 @@ void Runtime::Impl::create_sockets() {
       make_input(*nodes[i], in.port, in.from_node, in.from_port, in.queue_size, in.policy);
     for (const CallSpec& call : n.calls) {
       rt::ServicePort* svc = find_service(call.to_node, call.to_service);
-      if (!svc) throw Error("node '" + n.id + "' call '" + call.service + "': no service " + call.to_node + "/" + call.to_service);
+      if (!svc)
+        throw Error("node '" + n.id + "' call '" + call.service + "': no service " + call.to_node + "/" +
+                    call.to_service);
       rt::ClientPort client;
       client.name = call.service;
       client.target = call.to_node + "/" + call.to_service;
@@ -417,7 +419,8 @@ void Runtime::Impl::wait_for_subscribers() {
   auto add = [&](rt::Runner& r) {
     for (auto& out : r.ports().outputs) {
       if (out.expected_subscribers > 0) waiting.push_back({&out.pub, out.expected_subscribers, 0, out.source});
-      if (out.pub_block) waiting.push_back({&*out.pub_block, out.expected_block_subscribers, 0, out.source + " (block)"});
+      if (out.pub_block)
+        waiting.push_back({&*out.pub_block, out.expected_block_subscribers, 0, out.source + " (block)"});
     }
   };
   for (auto& n : nodes) add(*n);
@@ -525,8 +528,8 @@ void Runtime::start() {
   d.endpoints = std::make_unique<rt::Endpoints>(d.spec.transport, d.spec.tcp_host, d.bus_guard);
   d.create_nodes();
   if (d.spec.tree.present)
-    d.tree = std::make_shared<rt::TreeRunner>(d.tree_index(), d.make_logger("tree", ""), d.state, d.context,
-                                              d.spec.tick_hz);
+    d.tree =
+        std::make_shared<rt::TreeRunner>(d.tree_index(), d.make_logger("tree", ""), d.state, d.context, d.spec.tick_hz);
   std::vector<std::weak_ptr<const rt::Runner>> participants(d.nodes.begin(), d.nodes.end());
   if (d.tree) participants.push_back(d.tree);
   d.state->set_participants(std::move(participants));
@@ -538,9 +541,9 @@ void Runtime::start() {
     // What ran, for session records: the software version and the configuration's files
     // with one hash over their contents.
     if (!blackboard.contains("vita")) blackboard["vita"] = describe_run(d.spec);
-    d.tree->set_tree(bt::Tree::build(d.spec.tree, d.validated.leaves, *d.tree, d.make_logger("tree", ""),
-                                     std::move(blackboard)),
-                     d.validated.leaf_libraries);
+    d.tree->set_tree(
+        bt::Tree::build(d.spec.tree, d.validated.leaves, *d.tree, d.make_logger("tree", ""), std::move(blackboard)),
+        d.validated.leaf_libraries);
   }
   d.refuse_if_signalled();
   d.wait_for_subscribers();
@@ -609,16 +612,16 @@ void Runtime::stop() {
   for (auto& n : d.nodes) {
     // An abandoned runner's thread still runs: its counters are not ours to read.
     if (!n->finished()) {
-      d.final_states.push_back({n->id(), true,
-                                "did not stop within the stop deadline of " + std::to_string(d.spec.stop_deadline_ms) +
-                                    " ms; abandoned"});
+      d.final_states.push_back(
+          {n->id(), true,
+           "did not stop within the stop deadline of " + std::to_string(d.spec.stop_deadline_ms) + " ms; abandoned"});
       continue;
     }
     for (const auto& in : n->ports().inputs) {
       d.final_stats.push_back({n->id(), in.port, in.from, in.received, in.dropped});
       if (in.dropped > 0)
-        d.log->warn("node '{}' input '{}' (from {}): {} of {} messages dropped", n->id(), in.port, in.from,
-                    in.dropped, in.received + in.dropped);
+        d.log->warn("node '{}' input '{}' (from {}): {} of {} messages dropped", n->id(), in.port, in.from, in.dropped,
+                    in.received + in.dropped);
     }
     d.final_states.push_back({n->id(), n->failed(), n->error()});
   }

@@ -190,7 +190,7 @@ class Checker {
   void check_size() {
     struct Size {
       std::size_t depth = 0;
-      std::size_t nodes = 0;  // saturates just above the limit
+      std::size_t nodes = 0;                 // saturates just above the limit
       const std::string* deepest = nullptr;  // the child on a deepest path
     };
     std::map<std::string, Size> sizes;
@@ -227,10 +227,9 @@ class Checker {
         if (level < 4) path += " -> " + *at;
       }
       error(spec_.nodes.at(*at).loc, node_key(*at),
-            "the tree is more than " + std::to_string(kMaxTreeDepth) + " levels deep here (" + path +
-                " -> ... -> " + *at + ", level " + std::to_string(kMaxTreeDepth + 1) + " of " +
-                std::to_string(root.depth) + "); a behaviour tree may be at most " + std::to_string(kMaxTreeDepth) +
-                " levels deep");
+            "the tree is more than " + std::to_string(kMaxTreeDepth) + " levels deep here (" + path + " -> ... -> " +
+                *at + ", level " + std::to_string(kMaxTreeDepth + 1) + " of " + std::to_string(root.depth) +
+                "); a behaviour tree may be at most " + std::to_string(kMaxTreeDepth) + " levels deep");
     }
     if (root.nodes > kMaxTreeNodes)
       error(spec_.loc, "tree.root",
@@ -274,8 +273,8 @@ class Checker {
       auto [it, fresh] = outputs_.emplace(topic, std::make_pair(type, loc_of(n, "topic")));
       if (!fresh && it->second.first != type) {
         error(loc_of(n, "message"), node_key(n.id, "message"),
-              "tree output '" + topic + "' is published as '" + type + "' here and as '" + it->second.first +
-                  "' at " + where(it->second.second));
+              "tree output '" + topic + "' is published as '" + type + "' here and as '" + it->second.first + "' at " +
+                  where(it->second.second));
         return;
       }
       if (req_ && fresh) {

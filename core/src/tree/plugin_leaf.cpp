@@ -33,7 +33,8 @@ class PluginLeaf final : public TreeNode {
 
 }  // namespace
 
-std::unique_ptr<TreeNode> make_plugin_leaf(NodeInit& init, const LeafType& type, const std::filesystem::path& data_dir) {
+std::unique_ptr<TreeNode> make_plugin_leaf(NodeInit& init, const LeafType& type,
+                                           const std::filesystem::path& data_dir) {
   if (!type.create) throw std::runtime_error("leaf type '" + type.name + "' has no create function");
   std::unique_ptr<TreeLeaf> leaf = type.create(Params(init.args, data_dir));
   if (!leaf) throw std::runtime_error("leaf type '" + type.name + "' created no leaf for '" + init.spec.id + "'");

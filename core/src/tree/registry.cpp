@@ -41,11 +41,10 @@ const ArgSpec* NodeKind::find_arg(std::string_view arg_name) const {
 
 const std::vector<const NodeKind*>& builtin_kinds() {
   static const std::vector<const NodeKind*> kinds = {
-      &sequence_kind(),       &fallback_kind(),      &parallel_kind(),       &repeat_kind(),
-      &retry_kind(),          &timeout_kind(),       &inverter_kind(),       &force_success_kind(),
-      &force_failure_kind(),  &condition_kind(),     &publish_kind(),        &wait_message_kind(),
-      &call_service_kind(),   &set_blackboard_kind(), &wait_kind(),          &log_kind(),
-      &always_success_kind(), &always_failure_kind(),
+      &sequence_kind(), &fallback_kind(),       &parallel_kind(),       &repeat_kind(),         &retry_kind(),
+      &timeout_kind(),  &inverter_kind(),       &force_success_kind(),  &force_failure_kind(),  &condition_kind(),
+      &publish_kind(),  &wait_message_kind(),   &call_service_kind(),   &set_blackboard_kind(), &wait_kind(),
+      &log_kind(),      &always_success_kind(), &always_failure_kind(),
   };
   return kinds;
 }
@@ -70,10 +69,8 @@ nlohmann::json args_with_defaults(const NodeKind& kind, const TreeNodeSpec& node
   nlohmann::json out = nlohmann::json::object();
   for (const auto& a : kind.args) {
     auto it = node.args.find(a.spec.name);
-    if (it != node.args.end())
-      out[a.spec.name] = *it;
-    else if (!a.spec.default_value.is_null())
-      out[a.spec.name] = a.spec.default_value;
+    if (it != node.args.end()) out[a.spec.name] = *it;
+    else if (!a.spec.default_value.is_null()) out[a.spec.name] = a.spec.default_value;
   }
   return out;
 }
@@ -89,8 +86,7 @@ void KindCheck::error(const std::string& arg_name, const std::string& message) c
 
 bool is_endpoint(const std::string& s) {
   const auto slash = s.find('/');
-  return slash != std::string::npos && slash > 0 && slash + 1 < s.size() &&
-         s.find('/', slash + 1) == std::string::npos;
+  return slash != std::string::npos && slash > 0 && slash + 1 < s.size() && s.find('/', slash + 1) == std::string::npos;
 }
 
 void check_message_type(const KindCheck& c, const std::string& arg_name) {

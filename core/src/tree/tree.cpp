@@ -9,7 +9,9 @@ namespace vita::core::bt {
 
 struct Tree::Impl {
   Impl(TreeIO& io, std::shared_ptr<spdlog::logger> logger, nlohmann::json initial)
-      : blackboard(std::move(initial)), log(std::move(logger)), ctx{io, blackboard, *log, clock_for_new_tree(), 0, {}} {}
+      : blackboard(std::move(initial)),
+        log(std::move(logger)),
+        ctx{io, blackboard, *log, clock_for_new_tree(), 0, {}} {}
 
   MapBlackboard blackboard;
   std::shared_ptr<spdlog::logger> log;

@@ -64,9 +64,7 @@ namespace {
 thread_local ClockFn override_clock;
 }
 
-ClockOverride::ClockOverride(ClockFn now) : previous_(std::move(override_clock)) {
-  override_clock = std::move(now);
-}
+ClockOverride::ClockOverride(ClockFn now) : previous_(std::move(override_clock)) { override_clock = std::move(now); }
 
 ClockOverride::~ClockOverride() { override_clock = std::move(previous_); }
 

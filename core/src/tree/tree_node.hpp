@@ -152,7 +152,7 @@ struct NodeKind {
   std::vector<ArgSpec> args;
   std::unique_ptr<TreeNode> (*create)(NodeInit& init) = nullptr;
   void (*check)(const KindCheck& c) = nullptr;
-  const LeafType* leaf = nullptr;  // plugin leaf types: built through this instead of create
+  const LeafType* leaf = nullptr;       // plugin leaf types: built through this instead of create
   std::filesystem::path leaf_data_dir;  // its library's data folder (Params::data_dir())
 
   const ArgSpec* find_arg(std::string_view arg_name) const;

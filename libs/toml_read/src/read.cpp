@@ -51,9 +51,7 @@ class DepthScan {
         case At::value:
           if (value_char(c)) return spot();
           break;
-        case At::after_value:
-          after_value_char(c);
-          break;
+        case At::after_value: after_value_char(c); break;
       }
       if (found_) return found_;
     }
@@ -254,9 +252,7 @@ Error::Error(Kind k, std::string f, int l, int c, std::string m)
 
 TooDeep::TooDeep() : std::runtime_error(too_deep_message()) {}
 
-std::optional<TextSpot> find_too_deep(std::string_view text, std::size_t limit) {
-  return DepthScan(text, limit).run();
-}
+std::optional<TextSpot> find_too_deep(std::string_view text, std::size_t limit) { return DepthScan(text, limit).run(); }
 
 std::string too_deep_message() {
   return "tables and arrays nested more than " + std::to_string(kMaxNesting) +
@@ -314,8 +310,8 @@ toml::table parse_file(const std::filesystem::path& path, std::string_view what)
     text.append(more, static_cast<std::size_t>(in.gcount()));
   }
   if (text.size() > kMaxFileBytes)
-    throw Error(Error::Kind::too_large, file, 0, 0, "the file is more than " + std::to_string(kMaxFileBytes) +
-                                                        " bytes; " + at_most(what));
+    throw Error(Error::Kind::too_large, file, 0, 0,
+                "the file is more than " + std::to_string(kMaxFileBytes) + " bytes; " + at_most(what));
   return parse_text(text, file);
 }
 

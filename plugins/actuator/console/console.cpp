@@ -62,7 +62,8 @@ class Console final : public vita::Node {
     if (std::fprintf(out_, "%s\n", line.c_str()) >= 0 && std::fflush(out_) == 0) return true;
     closed_ = true;
     const int error = errno;
-    ctx.request_stop(stream_ + (error == EPIPE ? std::string(" closed") : " failed: " + std::string(std::strerror(error))));
+    ctx.request_stop(stream_ +
+                     (error == EPIPE ? std::string(" closed") : " failed: " + std::string(std::strerror(error))));
     return false;
   }
 

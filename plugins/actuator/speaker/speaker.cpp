@@ -29,8 +29,9 @@ namespace {
 class Speaker final : public vita::Node {
  public:
   static vita::Contract contract() {
-    vita::Contract c("actuator.speaker", vita::Kind::actuator,
-                     "Plays audio on an ALSA device and/or writes one WAV file per utterance; stops or ducks on barge-in");
+    vita::Contract c(
+        "actuator.speaker", vita::Kind::actuator,
+        "Plays audio on an ALSA device and/or writes one WAV file per utterance; stops or ducks on barge-in");
     c.input("audio", "audio", "The robot's speech; the `end` mark (or idle_ms without audio) ends an utterance");
     c.optional_input("control", "event",
                      "barge_in (the coachee started speaking: stop or duck, per on_barge_in) or stop (stop at once)");
@@ -71,7 +72,7 @@ class Speaker final : public vita::Node {
     device_ = p.get<std::string>("device");
     prefix_ = p.get<std::string>("prefix");
     encoding_ = p.get<std::string>("encoding") == "float32" ? vita::audio::SampleEncoding::float32
-                                                           : vita::audio::SampleEncoding::pcm16;
+                                                            : vita::audio::SampleEncoding::pcm16;
     idle_ns_ = p.get<long long>("idle_ms") * 1'000'000;
     latency_ms_ = static_cast<int>(p.get<long long>("latency_ms"));
     realtime_ = p.get<bool>("realtime");
@@ -86,8 +87,8 @@ class Speaker final : public vita::Node {
       std::error_code ec;
       fs::create_directories(directory_, ec);
       if (ec || !fs::is_directory(directory_)) {
-        throw vita::ConfigError("directory", "cannot create " + directory_ + ": " +
-                                                 (ec ? ec.message() : "not a directory"));
+        throw vita::ConfigError("directory",
+                                "cannot create " + directory_ + ": " + (ec ? ec.message() : "not a directory"));
       }
     }
     if (!device_.empty()) {
@@ -117,8 +118,8 @@ class Speaker final : public vita::Node {
       return;
     }
     // (An empty chunk that only carries the end mark may name any rate.)
-    const bool format_changed =
-        !lines_.empty() && chunk.frames() > 0 && (chunk.rate != lines_.back().rate || chunk.channels != lines_.back().channels);
+    const bool format_changed = !lines_.empty() && chunk.frames() > 0 &&
+                                (chunk.rate != lines_.back().rate || chunk.channels != lines_.back().channels);
     if (!lines_.empty() && !lines_.back().ended &&
         (format_changed || (!mark.utterance.empty() && mark.utterance != lines_.back().id))) {
       lines_.back().ended = true;  // another utterance began without the last one's end mark
@@ -240,9 +241,7 @@ class Speaker final : public vita::Node {
     return n;
   }
 
-  double tick_frames(const Line& line) const {
-    return static_cast<double>(tick_ns_) * 1e-9 * line.rate * speedup_;
-  }
+  double tick_frames(const Line& line) const { return static_cast<double>(tick_ns_) * 1e-9 * line.rate * speedup_; }
 
   void begin(vita::Context& ctx, Line& line) {
     line.started = true;
@@ -312,15 +311,17 @@ class Speaker final : public vita::Node {
     }
   }
 
-  double seconds(const Line& line) const {
-    return line.rate > 0 ? static_cast<double>(line.played) / line.rate : 0.0;
-  }
+  double seconds(const Line& line) const { return line.rate > 0 ? static_cast<double>(line.played) / line.rate : 0.0; }
 
   nlohmann::json event_data(const Line& line) const {
-    nlohmann::json d = {{"utterance", line.id},       {"index", line.index},
-                        {"file", line.file},          {"seconds", seconds(line)},
-                        {"rate", line.rate},          {"channels", line.channels},
-                        {"interrupted", line.interrupted}, {"ducked", line.ducked}};
+    nlohmann::json d = {{"utterance", line.id},
+                        {"index", line.index},
+                        {"file", line.file},
+                        {"seconds", seconds(line)},
+                        {"rate", line.rate},
+                        {"channels", line.channels},
+                        {"interrupted", line.interrupted},
+                        {"ducked", line.ducked}};
     if (line.interrupted || line.ducked) {
       d["received_s"] = line.rate > 0 ? static_cast<double>(line.frames()) / line.rate : 0.0;
       d["barge_in"] = line.barge_in;

@@ -51,12 +51,12 @@ cst_voice* voice_named(const std::string& name) {
 // The 15 visemes of the MPEG-4 / Oculus set, from flite's US English phones.
 const char* viseme_of(const std::string& phone) {
   static const std::map<std::string, const char*> table = {
-      {"pau", "sil"}, {"p", "PP"},  {"b", "PP"},  {"m", "PP"},  {"f", "FF"},  {"v", "FF"},   {"th", "TH"},
-      {"dh", "TH"},   {"t", "DD"},  {"d", "DD"},  {"k", "kk"},  {"g", "kk"},  {"ng", "kk"},  {"hh", "kk"},
-      {"ch", "CH"},   {"jh", "CH"}, {"sh", "CH"}, {"zh", "CH"}, {"s", "SS"},  {"z", "SS"},   {"n", "nn"},
+      {"pau", "sil"}, {"p", "PP"},  {"b", "PP"},  {"m", "PP"},   {"f", "FF"},  {"v", "FF"},  {"th", "TH"},
+      {"dh", "TH"},   {"t", "DD"},  {"d", "DD"},  {"k", "kk"},   {"g", "kk"},  {"ng", "kk"}, {"hh", "kk"},
+      {"ch", "CH"},   {"jh", "CH"}, {"sh", "CH"}, {"zh", "CH"},  {"s", "SS"},  {"z", "SS"},  {"n", "nn"},
       {"l", "nn"},    {"r", "RR"},  {"er", "RR"}, {"axr", "RR"}, {"aa", "aa"}, {"ae", "aa"}, {"ah", "aa"},
-      {"ax", "aa"},   {"ay", "aa"}, {"aw", "aa"}, {"eh", "E"},  {"ey", "E"},  {"ih", "ih"},  {"iy", "ih"},
-      {"y", "ih"},    {"ao", "oh"}, {"ow", "oh"}, {"oy", "oh"}, {"uh", "ou"}, {"uw", "ou"},  {"w", "ou"},
+      {"ax", "aa"},   {"ay", "aa"}, {"aw", "aa"}, {"eh", "E"},   {"ey", "E"},  {"ih", "ih"}, {"iy", "ih"},
+      {"y", "ih"},    {"ao", "oh"}, {"ow", "oh"}, {"oy", "oh"},  {"uh", "ou"}, {"uw", "ou"}, {"w", "ou"},
   };
   auto it = table.find(phone);
   return it == table.end() ? "sil" : it->second;
@@ -91,7 +91,9 @@ class TtsFlite final : public vita::Node {
              "label phonemes, one per sentence before its audio: data {utterance, sentence, text, offset_s, "
              "seconds, phonemes [{phone, start_s, end_s}], visemes [{viseme, start_s, end_s}]}");
     c.param("voice", vita::ParamType::string, "flite voice").def("slt").one_of({"slt", "rms", "awb", "kal"});
-    c.param("rate", vita::ParamType::integer, "Output rate (0: the voice's own, 16 kHz; kal 8 kHz)").def(0).range(0, 96000);
+    c.param("rate", vita::ParamType::integer, "Output rate (0: the voice's own, 16 kHz; kal 8 kHz)")
+        .def(0)
+        .range(0, 96000);
     c.param("chunk_ms", vita::ParamType::integer, "Duration of each audio chunk").def(50).range(5, 1000);
     c.param("speed", vita::ParamType::number, "Speaking rate relative to the voice's own").def(1.0).range(0.5, 2.0);
     c.param("stream_synthesis", vita::ParamType::boolean,
@@ -122,9 +124,11 @@ class TtsFlite final : public vita::Node {
     auto& line = lines_.piece(line_name, final);
     const auto parts = by_sentence_ ? sentences_of(text) : std::vector<std::string>{text};
     for (std::size_t i = 0; i < parts.size(); ++i) {
-      line.offset_s += say(ctx, line.utterance, line.sentences++, parts[i], line.offset_s, final && i + 1 == parts.size());
+      line.offset_s +=
+          say(ctx, line.utterance, line.sentences++, parts[i], line.offset_s, final && i + 1 == parts.size());
     }
-    if (parts.empty() && final) out_->end_without_audio(vita::audio::ChunkedAudioOut::to_port(ctx, line.utterance), 16000);
+    if (parts.empty() && final)
+      out_->end_without_audio(vita::audio::ChunkedAudioOut::to_port(ctx, line.utterance), 16000);
   }
 
   // One sentence on its way out: its timings once flite has them, then its samples as they come.
@@ -185,7 +189,7 @@ class TtsFlite final : public vita::Node {
     }
     vita::msg::Event timings;
     timings.label = "phonemes";
-    timings.data = {{"utterance", id},  {"sentence", index},   {"text", text},          {"voice", voice_name_},
+    timings.data = {{"utterance", id},      {"sentence", index},  {"text", text},         {"voice", voice_name_},
                     {"offset_s", offset_s}, {"seconds", seconds}, {"phonemes", phonemes}, {"visemes", visemes}};
     ctx.publish("timings", timings.to_message());
     return phonemes.size();
@@ -193,7 +197,8 @@ class TtsFlite final : public vita::Node {
 
   // Synthesises one sentence, publishing its timings and then its audio as flite makes it;
   // returns its duration.
-  double say(vita::Context& ctx, const std::string& id, int index, const std::string& text, double offset_s, bool last) {
+  double say(vita::Context& ctx, const std::string& id, int index, const std::string& text, double offset_s,
+             bool last) {
     Outgoing out;
     out.self = this;
     out.ctx = &ctx;

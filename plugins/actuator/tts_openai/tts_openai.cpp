@@ -44,7 +44,8 @@ class OpenAiTts final : public vita::Node {
     vita::openai::declare_endpoint_params(c, "http://127.0.0.1:8000/v1");
     c.param("model", vita::ParamType::string, "Speech model: tts-1, tts-1-hd, gpt-4o-mini-tts, or a local server's")
         .def("tts-1");
-    c.param("voice", vita::ParamType::string, "Voice name (OpenAI: alloy, ash, coral, echo, fable, nova, onyx, sage, shimmer, ...)")
+    c.param("voice", vita::ParamType::string,
+            "Voice name (OpenAI: alloy, ash, coral, echo, fable, nova, onyx, sage, shimmer, ...)")
         .def("alloy");
     c.param("instructions", vita::ParamType::string,
             "How to speak (tone, pace), for models that take it (not tts-1 / tts-1-hd); \"\" for none")
@@ -84,9 +85,11 @@ class OpenAiTts final : public vita::Node {
     // The API refuses these for its first two models; saying so here beats an HTTP 400 per line.
     const bool tts1 = speech_.model == "tts-1" || speech_.model == "tts-1-hd";
     if (tts1 && !speech_.instructions.empty())
-      throw vita::ConfigError("instructions", "model '" + speech_.model + "' takes no instructions (gpt-4o-mini-tts does)");
+      throw vita::ConfigError("instructions",
+                              "model '" + speech_.model + "' takes no instructions (gpt-4o-mini-tts does)");
     if (tts1 && speech_.stream_format == "sse")
-      throw vita::ConfigError("stream_format", "model '" + speech_.model + "' cannot stream sse; use stream_format = \"audio\"");
+      throw vita::ConfigError("stream_format",
+                              "model '" + speech_.model + "' cannot stream sse; use stream_format = \"audio\"");
     pcm_rate_ = p.get<int>("pcm_rate");
     timeout_ = std::chrono::milliseconds(p.get<long long>("timeout_ms"));
     by_sentence_ = p.get<bool>("by_sentence");
@@ -108,7 +111,8 @@ class OpenAiTts final : public vita::Node {
     for (std::size_t i = 0; i < said.size(); ++i) {
       line.offset_s += say(ctx, line.utterance, line.sentences++, said[i], final && i + 1 == said.size());
     }
-    if (said.empty() && final) out_->end_without_audio(vita::audio::ChunkedAudioOut::to_port(ctx, line.utterance), pcm_rate_);
+    if (said.empty() && final)
+      out_->end_without_audio(vita::audio::ChunkedAudioOut::to_port(ctx, line.utterance), pcm_rate_);
   }
 
   // One sentence: the request, its audio published as it arrives; returns its duration.

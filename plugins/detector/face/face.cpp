@@ -1,7 +1,7 @@
 // detector.face: every face in each frame (face-api's tiny face detector by default, dlib's HOG
-// frontal detector or face-api's SSD MobileNet v1), with a box and a confidence, and the coachee: the largest, most central face,
-// followed across frames by overlap. README.md documents ports, parameters, the backends and
-// the tracking rules.
+// frontal detector or face-api's SSD MobileNet v1), with a box and a confidence, and the coachee: the largest, most
+// central face, followed across frames by overlap. README.md documents ports, parameters, the backends and the tracking
+// rules.
 #include "vita_face_net/expression_net.hpp"
 #include "vita_vision/face_box.hpp"
 #include "vita_vision/face_detector.hpp"
@@ -40,7 +40,8 @@ class FaceDetector final : public vita::Node {
         .one_of({"hog", "ssd_mobilenet", "tiny_face"});
     c.param("model_dir", vita::ParamType::path,
             "ssd_mobilenet, tiny_face: folder with the model's weights manifest (ssd_mobilenetv1_model- or "
-            "tiny_face_detector_model-weights_manifest.json) and its .bin; empty: the plugin's data folder (share/vita/detector.face)")
+            "tiny_face_detector_model-weights_manifest.json) and its .bin; empty: the plugin's data folder "
+            "(share/vita/detector.face)")
         .def("");
     c.param("input_size", vita::ParamType::integer,
             "tiny_face: the network's input side for a whole frame, a multiple of 32 (512: the smallest of face-api's "
@@ -66,10 +67,12 @@ class FaceDetector final : public vita::Node {
         .def(100)
         .range(1, 1000);
     c.param("upsample", vita::ParamType::integer,
-            "hog: image doublings before the scan: 0 finds faces from about 80 px, 1 from 40 px, 2 from 20 px (each ~4x slower)")
+            "hog: image doublings before the scan: 0 finds faces from about 80 px, 1 from 40 px, 2 from 20 px (each "
+            "~4x slower)")
         .def(0)
         .range(0, 2);
-    c.param("max_width", vita::ParamType::integer, "hog: frames wider than this are scaled down for the scan (0: never)")
+    c.param("max_width", vita::ParamType::integer,
+            "hog: frames wider than this are scaled down for the scan (0: never)")
         .def(0)
         .range(0, 16384);
     c.param("threshold", vita::ParamType::number,
@@ -109,8 +112,8 @@ class FaceDetector final : public vita::Node {
     d.min_confidence = p.get<double>("min_confidence");
     d.max_results = p.get<int>("max_results");
     if (d.backend == vita::vision::DetectorBackend::ssd_mobilenet && d.min_confidence <= 0)
-      throw vita::ConfigError("min_confidence", "must be above 0 with backend \"ssd_mobilenet\", got " +
-                                                    std::to_string(d.min_confidence));
+      throw vita::ConfigError(
+          "min_confidence", "must be above 0 with backend \"ssd_mobilenet\", got " + std::to_string(d.min_confidence));
     d.upsample = p.get<int>("upsample");
     d.max_width = p.get<int>("max_width");
     d.threshold = p.get<double>("threshold");
@@ -150,8 +153,7 @@ class FaceDetector final : public vita::Node {
   void start(vita::Context& ctx) override {
     if (backend_ != vita::vision::DetectorBackend::hog)
       ctx.log().info("backend {}, model from {}", vita::vision::detector_backend_name(backend_), model_dir_.string());
-    else
-      ctx.log().info("backend hog");
+    else ctx.log().info("backend hog");
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {

@@ -158,7 +158,8 @@ class FaceAction final : public vita::Node {
       fs::path out = p.get<std::string>("out_dir");
       if (out.empty()) out = fs::temp_directory_path() / ("vita-openface-" + std::to_string(::getpid()));
       try {
-        csv = vita::face_action::run_feature_extraction(exe, video, out, p.get<std::vector<std::string>>("openface_args"));
+        csv = vita::face_action::run_feature_extraction(exe, video, out,
+                                                        p.get<std::vector<std::string>>("openface_args"));
       } catch (const std::exception& e) {
         throw vita::ConfigError("executable", e.what());
       }
@@ -171,11 +172,13 @@ class FaceAction final : public vita::Node {
       throw vita::ConfigError(source_ == "openface_csv" ? "csv" : "executable", e.what());
     }
     if (from_landmarks_ && !csv_.has_landmarks)
-      throw vita::ConfigError("au_source", csv.string() + ": au_source = landmarks needs the columns x_0..x_67, "
-                                                          "y_0..y_67 (FeatureExtraction -2Dfp)");
+      throw vita::ConfigError("au_source", csv.string() +
+                                               ": au_source = landmarks needs the columns x_0..x_67, "
+                                               "y_0..y_67 (FeatureExtraction -2Dfp)");
     if (!from_landmarks_ && !csv_.has_aus)
-      throw vita::ConfigError("au_source", csv.string() + ": no AU columns (FeatureExtraction -aus); set au_source = "
-                                                          "\"landmarks\" to estimate them from the landmarks");
+      throw vita::ConfigError("au_source", csv.string() +
+                                               ": no AU columns (FeatureExtraction -aus); set au_source = "
+                                               "\"landmarks\" to estimate them from the landmarks");
   }
 
   void start(vita::Context& ctx) override {
@@ -239,10 +242,10 @@ class FaceAction final : public vita::Node {
     flush(ctx);
     if (degenerate_ > 0) ctx.log().warn("{} frame(s) with collapsed landmarks published as zeros", degenerate_);
     ctx.log().info("{} frame(s), {} second(s) summarised{}", frames_, seconds_,
-                   from_landmarks_ ? (estimator_->baseline().ready() ? "; neutral face learnt from " +
-                                                                          std::to_string(estimator_->baseline().samples()) +
-                                                                          " frame(s)"
-                                                                    : std::string("; the neutral span never ended"))
+                   from_landmarks_ ? (estimator_->baseline().ready()
+                                          ? "; neutral face learnt from " +
+                                                std::to_string(estimator_->baseline().samples()) + " frame(s)"
+                                          : std::string("; the neutral span never ended"))
                                    : std::string());
   }
 

@@ -46,10 +46,12 @@ class FaceExpression final : public vita::Node {
         .def(1.0)
         .range(0.0, 3600.0);
     c.param("frame_buffer", vita::ParamType::integer,
-            "Recent frames kept for boxes that arrive after their frame (boxes mode; the delay of detection and landmarks, and more)")
+            "Recent frames kept for boxes that arrive after their frame (boxes mode; the delay of detection and "
+            "landmarks, and more)")
         .def(32)
         .range(1, 256);
-    c.param("min_face_pixels", vita::ParamType::integer, "Boxes narrower or lower than this (after clipping) are skipped")
+    c.param("min_face_pixels", vita::ParamType::integer,
+            "Boxes narrower or lower than this (after clipping) are skipped")
         .def(8)
         .range(1, 4096);
     return c;
@@ -94,8 +96,7 @@ class FaceExpression final : public vita::Node {
     }
     const auto event = vita::msg::Event::from_message(in.message);
     if (whole_frame_) {
-      if (!warned_boxes_ignored_)
-        ctx.log().warn("face_source is whole_frame: boxes on the faces input are ignored");
+      if (!warned_boxes_ignored_) ctx.log().warn("face_source is whole_frame: boxes on the faces input are ignored");
       warned_boxes_ignored_ = true;
       return;
     }

@@ -2,8 +2,8 @@
 // each face box, published under OpenFace's CSV names so that detector.face_action and the
 // OpenFace CSV reader feed the same port; the box goes on unchanged with its frame, for
 // detector.face_expression. README.md documents ports, parameters and the pose convention.
-#include "vita_vision/face_box.hpp"
 #include "vita_vision/face_landmarks.hpp"
+#include "vita_vision/face_box.hpp"
 
 #include <vita/vita.hpp>
 
@@ -18,7 +18,8 @@ class FaceLandmarks final : public vita::Node {
                      "68 facial landmarks (dlib shape predictor) and head pose (solvePnP) per face box");
     c.version = "0.1.0";
     c.input("frames", "video", "The frames the boxes were found in (gray8, rgb8, bgr8, rgba8, bgra8)");
-    c.input("faces", "event", "Face boxes (label \"face\", data {x, y, width, height, frame_seq}), e.g. detector.face/coachee");
+    c.input("faces", "event",
+            "Face boxes (label \"face\", data {x, y, width, height, frame_seq}), e.g. detector.face/coachee");
     c.output("landmarks", "features",
              "Per face: x_0..x_67, y_0..y_67 (pixels), pose_Rx, pose_Ry, pose_Rz (radians, OpenFace's convention)");
     c.output("faces", "event",
@@ -54,7 +55,9 @@ class FaceLandmarks final : public vita::Node {
   void start(vita::Context& ctx) override { ctx.log().info("shape predictor {}", model_); }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
-    auto handle = [&](const vita::msg::VideoFrame& frame, const vita::vision::FaceBox& box) { measure(ctx, frame, box); };
+    auto handle = [&](const vita::msg::VideoFrame& frame, const vita::vision::FaceBox& box) {
+      measure(ctx, frame, box);
+    };
     if (in.port == "frames") {
       matcher_.add_frame(vita::msg::VideoFrame::from_message(in.message), handle);
       return;
@@ -89,8 +92,8 @@ class FaceLandmarks final : public vita::Node {
 
     // The box goes on as it came (face-api's expression net was trained on detector boxes),
     // after its landmarks, so a consumer of both sees them in that order.
-    auto out = vita::vision::face_box_event(box, {{"landmarks", vita::vision::kLandmarkCount},
-                                                 {"reprojection_error_px", pose.reprojection_error_px}});
+    auto out = vita::vision::face_box_event(
+        box, {{"landmarks", vita::vision::kLandmarkCount}, {"reprojection_error_px", pose.reprojection_error_px}});
     out.data["frame_seq"] = frame.header.seq;
     ctx.publish("faces", out.to_message());
   }

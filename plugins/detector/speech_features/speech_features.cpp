@@ -80,7 +80,8 @@ class SpeechFeatures final : public vita::Node {
     options_.formant_max_bandwidth_hz = p.get<double>("formant_max_bandwidth_hz");
     if (options_.min_f0_hz >= options_.max_f0_hz) {
       throw vita::ConfigError("min_f0_hz", "min_f0_hz (" + std::to_string(options_.min_f0_hz) +
-                                               ") must be below max_f0_hz (" + std::to_string(options_.max_f0_hz) + ")");
+                                               ") must be below max_f0_hz (" + std::to_string(options_.max_f0_hz) +
+                                               ")");
     }
     history_frames_ = static_cast<std::size_t>(p.get<double>("history_s") * vita::speech::kRate / vita::speech::kHop);
     extractor_.emplace(options_);

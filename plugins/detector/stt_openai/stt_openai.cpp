@@ -49,7 +49,8 @@ class OpenAiStt final : public vita::Node {
         .one_of({"json", "verbose_json"});
     c.param("language", vita::ParamType::string, "ISO-639-1 language of the speech; \"\" lets the server detect it")
         .def("en");
-    c.param("prompt", vita::ParamType::string, "Text that guides the model's style or vocabulary; \"\" for none").def("");
+    c.param("prompt", vita::ParamType::string, "Text that guides the model's style or vocabulary; \"\" for none")
+        .def("");
     c.param("timeout_ms", vita::ParamType::integer, "Deadline for one segment's request, connection included")
         .def(10000)
         .range(50, 600000);
@@ -117,10 +118,12 @@ class OpenAiStt final : public vita::Node {
   }
 
   void transcribe(vita::Context& ctx, double start_s, double end_s, bool by_stream_end, bool last) {
-    input_.audio.copy(input_.audio.sample_at(std::max(0.0, start_s - pre_roll_s_)), input_.audio.sample_at(end_s + post_roll_s_), pcm_);
-    std::vector<oa::FormField> fields = {{"file", vita::audio::wav_bytes(pcm_, input_.audio.rate()), "speech.wav", "audio/wav"},
-                                         {"model", model_, "", ""},
-                                         {"response_format", response_format_, "", ""}};
+    input_.audio.copy(input_.audio.sample_at(std::max(0.0, start_s - pre_roll_s_)),
+                      input_.audio.sample_at(end_s + post_roll_s_), pcm_);
+    std::vector<oa::FormField> fields = {
+        {"file", vita::audio::wav_bytes(pcm_, input_.audio.rate()), "speech.wav", "audio/wav"},
+        {"model", model_, "", ""},
+        {"response_format", response_format_, "", ""}};
     if (!language_.empty()) fields.push_back({"language", language_, "", ""});
     if (!prompt_.empty()) fields.push_back({"prompt", prompt_, "", ""});
     if (response_format_ == "verbose_json") fields.push_back({"timestamp_granularities[]", "word", "", ""});
@@ -164,7 +167,8 @@ class OpenAiStt final : public vita::Node {
     ctx.publish("text", std::move(final_text));
 
     // Word times come relative to the file sent, which starts pre_roll before the segment.
-    const double file_start_s = static_cast<double>(input_.audio.sample_at(std::max(0.0, start_s - pre_roll_s_))) / input_.audio.rate();
+    const double file_start_s =
+        static_cast<double>(input_.audio.sample_at(std::max(0.0, start_s - pre_roll_s_))) / input_.audio.rate();
     nlohmann::json words = nlohmann::json::array();
     for (const auto& w : t.words)
       words.push_back({{"word", w.word}, {"start_s", file_start_s + w.start_s}, {"end_s", file_start_s + w.end_s}});

@@ -53,7 +53,7 @@ double thread_cpu_s() {
   return static_cast<double>(ts.tv_sec) + static_cast<double>(ts.tv_nsec) / 1e9;
 }
 
-constexpr int kModelRate = 16000;   // the en-us acoustic model's rate
+constexpr int kModelRate = 16000;      // the en-us acoustic model's rate
 constexpr int kFramesPerSecond = 100;  // pocketsphinx's default feature frame rate (-frate)
 // An open segment is fed in steps of this many samples from its first one (100 ms): where the
 // steps fall depends only on the segment, never on how the audio was chunked or timed.
@@ -101,8 +101,7 @@ class PocketsphinxStt final : public vita::Node {
     c.param("language_model", vita::ParamType::path, "N-gram language model (ARPA text or binary)")
         .def("/usr/share/pocketsphinx/model/en-us/en-us.lm.bin");
     c.param("grammar", vita::ParamType::path, "A JSGF grammar to decode with instead of the language model").def("");
-    c.param("partial_interval_ms", vita::ParamType::integer,
-            "Audio between partial transcripts (0: finals only)")
+    c.param("partial_interval_ms", vita::ParamType::integer, "Audio between partial transcripts (0: finals only)")
         .def(300)
         .range(0, 10000);
     c.param("language", vita::ParamType::string, "Language tag of the transcripts").def("en");
@@ -164,10 +163,9 @@ class PocketsphinxStt final : public vita::Node {
     std::error_code ec;
     const bool ok = directory ? fs::is_directory(path, ec) : fs::is_regular_file(path, ec);
     if (!ok) {
-      throw vita::ConfigError(key, key + " '" + path + "' is not " + (directory ? "a directory" : "a file") +
-                                       (path.rfind("/usr/share/pocketsphinx", 0) == 0
-                                            ? " (install Debian's pocketsphinx-en-us)"
-                                            : ""));
+      throw vita::ConfigError(
+          key, key + " '" + path + "' is not " + (directory ? "a directory" : "a file") +
+                   (path.rfind("/usr/share/pocketsphinx", 0) == 0 ? " (install Debian's pocketsphinx-en-us)" : ""));
     }
   }
 
@@ -228,7 +226,8 @@ class PocketsphinxStt final : public vita::Node {
 
   void begin_utterance(vita::Context& ctx) {
     const auto& seg = input_.segments.front();
-    std::int64_t begin = continue_from_ ? *continue_from_ : input_.audio.sample_at(std::max(0.0, seg.start_s - pre_roll_s_));
+    std::int64_t begin =
+        continue_from_ ? *continue_from_ : input_.audio.sample_at(std::max(0.0, seg.start_s - pre_roll_s_));
     continue_from_.reset();
     if (begin < input_.audio.begin()) {
       ctx.log().warn("speech from {:.2f} s is no longer buffered (buffer_s); decoding from {:.2f} s", seg.start_s,

@@ -53,10 +53,16 @@ class Vad final : public vita::Node {
     c.param("band_high_hz", vita::ParamType::number, "Upper edge of the speech band (at most 0.45 x rate is used)")
         .def(4000.0)
         .range(1000, 20000);
-    c.param("min_band_ratio", vita::ParamType::number, "Share of a speech frame's energy in the band").def(0.35).range(0, 1);
+    c.param("min_band_ratio", vita::ParamType::number, "Share of a speech frame's energy in the band")
+        .def(0.35)
+        .range(0, 1);
     c.param("margin_db", vita::ParamType::number, "How far above the noise floor speech is").def(10.0).range(1, 40);
-    c.param("min_energy_db", vita::ParamType::number, "dBFS below which a frame is never speech").def(-55.0).range(-100, 0);
-    c.param("onset_ms", vita::ParamType::integer, "Speech frames in a row before speech starts").def(60).range(10, 1000);
+    c.param("min_energy_db", vita::ParamType::number, "dBFS below which a frame is never speech")
+        .def(-55.0)
+        .range(-100, 0);
+    c.param("onset_ms", vita::ParamType::integer, "Speech frames in a row before speech starts")
+        .def(60)
+        .range(10, 1000);
     c.param("hangover_ms", vita::ParamType::integer, "Silence after speech before speech ends").def(300).range(0, 3000);
     c.param("floor_window_s", vita::ParamType::number, "The noise floor is the quietest frame of this window")
         .def(3.0)
@@ -104,7 +110,8 @@ class Vad final : public vita::Node {
             "Without `reference`: extra margin above the noise floor while the robot plays")
         .def(20.0)
         .range(0, 60);
-    c.param("echo_tail_ms", vita::ParamType::integer, "Without `reference`: the gate stays this long after playback_end")
+    c.param("echo_tail_ms", vita::ParamType::integer,
+            "Without `reference`: the gate stays this long after playback_end")
         .def(300)
         .range(0, 5000);
     return c;
@@ -116,7 +123,8 @@ class Vad final : public vita::Node {
     opt_.band_high_hz = p.get<double>("band_high_hz");
     if (opt_.band_low_hz >= opt_.band_high_hz) {
       throw vita::ConfigError("band_low_hz", "band_low_hz (" + std::to_string(opt_.band_low_hz) +
-                                                 ") must be below band_high_hz (" + std::to_string(opt_.band_high_hz) + ")");
+                                                 ") must be below band_high_hz (" + std::to_string(opt_.band_high_hz) +
+                                                 ")");
     }
     opt_.min_band_ratio = p.get<double>("min_band_ratio");
     opt_.margin_db = p.get<double>("margin_db");
@@ -397,8 +405,8 @@ class Vad final : public vita::Node {
                 {"barge_in", barged_in_turn_}};
     barged_in_turn_ = false;
     ctx.publish("end_of_turn", eot.to_message());
-    ctx.log().info("end of turn: {:.2f} s of speech in {} segment(s) after {:.2f} s of silence", t.speech_s,
-                   t.segments, t.silence_s);
+    ctx.log().info("end of turn: {:.2f} s of speech in {} segment(s) after {:.2f} s of silence", t.speech_s, t.segments,
+                   t.silence_s);
   }
 
   vita::audio::VadOptions opt_;

@@ -83,7 +83,8 @@ Request parse_request(const vita::Message& m) {
     for (std::size_t i = 0; i < it->size(); ++i) {
       const json& h = (*it)[i];
       const std::string where = "generate: history[" + std::to_string(i) + "]";
-      if (!h.is_object() || !h.contains("role") || !h["role"].is_string() || !h.contains("text") || !h["text"].is_string())
+      if (!h.is_object() || !h.contains("role") || !h["role"].is_string() || !h.contains("text") ||
+          !h["text"].is_string())
         throw std::runtime_error(where + " must be {role, text} with string values");
       const std::string role = h["role"].get<std::string>();
       if (role != "coach" && role != "coachee")
@@ -180,7 +181,8 @@ class OpenAiLanguage final : public vita::Node {
     fallback_summarise_ = p.get<std::string>("fallback_summarise");
     fallback_follow_up_ = p.get<std::string>("fallback_follow_up");
     const std::string dir = p.get<std::string>("exercises_dir");
-    if (dir.empty()) throw vita::ConfigError("exercises_dir", "exercises_dir must name the directory of exercise files");
+    if (dir.empty())
+      throw vita::ConfigError("exercises_dir", "exercises_dir must name the directory of exercise files");
     try {
       exercises_ = exf::load_exercises(dir);
     } catch (const std::exception& e) {
@@ -224,8 +226,7 @@ class OpenAiLanguage final : public vita::Node {
       generate(ctx, r, ex, request, u);
     }
     express(u, ex, r.action);
-    u.meta["latency_ms"] =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    u.meta["latency_ms"] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     return u.to_message();
   }
 
@@ -245,10 +246,9 @@ class OpenAiLanguage final : public vita::Node {
     if (lines.empty()) return otherwise;
     std::size_t i = 0;
     if (r.seed)
-      i = static_cast<std::size_t>((static_cast<unsigned long long>(*r.seed) + static_cast<unsigned long long>(r.turn)) %
-                                   lines.size());
-    else
-      i = rotation_++ % lines.size();
+      i = static_cast<std::size_t>(
+          (static_cast<unsigned long long>(*r.seed) + static_cast<unsigned long long>(r.turn)) % lines.size());
+    else i = rotation_++ % lines.size();
     return fill(lines[i], r, ex);
   }
 
@@ -270,7 +270,8 @@ class OpenAiLanguage final : public vita::Node {
     };
     bound(r.coachee_text);
     for (auto& entry : r.history) bound(entry.second);
-    if (cut > 1) ctx.log().warn("{} for turn {}: {} texts of the prompt cut to max_answer_bytes", r.action, r.turn, cut);
+    if (cut > 1)
+      ctx.log().warn("{} for turn {}: {} texts of the prompt cut to max_answer_bytes", r.action, r.turn, cut);
   }
 
   std::vector<oa::ChatMessage> messages(const Request& r, const exf::Exercise& ex) const {
@@ -284,7 +285,8 @@ class OpenAiLanguage final : public vita::Node {
       m.push_back({role == "coach" ? "assistant" : "user", text});
     }
     // The protocol sends the latest answer both ways; it is said once either way.
-    const bool already = !r.history.empty() && r.history.back().first == "coachee" && r.history.back().second == r.coachee_text;
+    const bool already =
+        !r.history.empty() && r.history.back().first == "coachee" && r.history.back().second == r.coachee_text;
     if (!r.coachee_text.empty() && !already) m.push_back({"user", r.coachee_text});
     m.push_back({"user", kPrompts.at(r.action)});
     return m;
@@ -293,8 +295,8 @@ class OpenAiLanguage final : public vita::Node {
   void publish_sentence(vita::Context& ctx, const std::string& s, const Request& r) {
     vita::msg::Utterance part;
     part.text = s;
-    part.meta = {{"final", false},      {"index", sentence_index_++}, {"request", request_count_},
-                 {"kind", r.action},    {"turn", r.turn},             {"backend", "openai"}};
+    part.meta = {{"final", false}, {"index", sentence_index_++}, {"request", request_count_}, {"kind", r.action},
+                 {"turn", r.turn}, {"backend", "openai"}};
     ctx.publish("sentences", part.to_message());
   }
 
@@ -344,12 +346,10 @@ class OpenAiLanguage final : public vita::Node {
     std::string error;
     std::string finish_reason;
     // A connection dropped after [DONE] lost nothing: the reply is complete.
-    const bool complete_anyway = resp.failure == oa::HttpFailure::network && resp.status >= 200 &&
-                                 resp.status < 300 && event_stream && stream.done();
-    if (!stream_error.empty())
-      error = endpoint_->redact(stream_error);
-    else if (!complete_anyway)
-      error = oa::describe_failure(resp, *endpoint_);  // "" for a usable reply
+    const bool complete_anyway = resp.failure == oa::HttpFailure::network && resp.status >= 200 && resp.status < 300 &&
+                                 event_stream && stream.done();
+    if (!stream_error.empty()) error = endpoint_->redact(stream_error);
+    else if (!complete_anyway) error = oa::describe_failure(resp, *endpoint_);  // "" for a usable reply
     if (error.empty() && s.stream && event_stream) {
       try {
         sse.finish(on_event);
@@ -413,7 +413,8 @@ class OpenAiLanguage final : public vita::Node {
       try {
         const auto line = vita::msg::Utterance::from_message(other.reply);
         if (!line.text.empty()) {
-          ctx.log().warn("{} for {} turn {}: using the fallback service's line: {}", r.action, r.exercise, r.turn, error);
+          ctx.log().warn("{} for {} turn {}: using the fallback service's line: {}", r.action, r.exercise, r.turn,
+                         error);
           u.text = line.text;
           u.emotion = line.emotion;
           u.gesture = line.gesture;
@@ -428,12 +429,9 @@ class OpenAiLanguage final : public vita::Node {
       ctx.log().warn("fallback service failed too ({}): {}", vita::to_string(other.status), other.error);
     }
     ctx.log().warn("{} for {} turn {}: using the scripted fallback line: {}", r.action, r.exercise, r.turn, error);
-    if (r.action == "summarise")
-      u.text = fallback_summarise_;
-    else if (r.action == "follow_up")
-      u.text = fallback_follow_up_;
-    else
-      u.text = scripted(ex.new_episode, r, ex, fallback_follow_up_);
+    if (r.action == "summarise") u.text = fallback_summarise_;
+    else if (r.action == "follow_up") u.text = fallback_follow_up_;
+    else u.text = scripted(ex.new_episode, r, ex, fallback_follow_up_);
     u.meta["fallback_backend"] = "scripted";
     publish_all(ctx, u.text, r);
   }

@@ -106,13 +106,11 @@ class TemplateLanguage final : public vita::Node {
         .accepting("fields.action", vita::exercise::generated_kinds());
     c.param("exercises_dir", vita::ParamType::path, "Directory of the exercise files <id>.toml");
     c.param("lexicon", vita::ParamType::path,
-            "AFINN-style JSON of word -> valence; empty: afinn-165.json in the plugin's data folder (share/vita/language.template)")
+            "AFINN-style JSON of word -> valence; empty: afinn-165.json in the plugin's data folder "
+            "(share/vita/language.template)")
         .def("");
-    c.param("seed", vita::ParamType::integer, "Mixed with each request's seed and turn; same seed, same lines")
-        .def(0);
-    c.param("max_summary_words", vita::ParamType::integer, "Longest clause a summary repeats")
-        .def(18)
-        .range(5, 60);
+    c.param("seed", vita::ParamType::integer, "Mixed with each request's seed and turn; same seed, same lines").def(0);
+    c.param("max_summary_words", vita::ParamType::integer, "Longest clause a summary repeats").def(18).range(5, 60);
     c.param("max_answer_bytes", vita::ParamType::integer,
             "How much of the coachee's answer a line is made from (a pasted text beyond it is read up to here, "
             "with a warning; the session record keeps it whole); 0 reads all of it")
@@ -139,10 +137,11 @@ class TemplateLanguage final : public vita::Node {
       std::error_code ec;
       if (p.data_dir().empty() || !fs::is_regular_file(lexicon, ec))
         throw vita::ConfigError(
-            "lexicon", "the bundled AFINN-165 lexicon is missing (looked for " +
-                           (p.data_dir().empty() ? std::string("it, but the host gave no data folder") : lexicon.string()) +
-                           "; a build copies it there from npm: `npm ci` in plugins/language/template); "
-                           "set lexicon to an AFINN-style JSON file");
+            "lexicon",
+            "the bundled AFINN-165 lexicon is missing (looked for " +
+                (p.data_dir().empty() ? std::string("it, but the host gave no data folder") : lexicon.string()) +
+                "; a build copies it there from npm: `npm ci` in plugins/language/template); "
+                "set lexicon to an AFINN-style JSON file");
     }
     try {
       lexicon_ = vita_template::Lexicon::load(lexicon);
@@ -178,9 +177,9 @@ class TemplateLanguage final : public vita::Node {
     const std::size_t answer_length = r.coachee_text.size();
     r.coachee_text.resize(vita::exercise::answer_prefix(r.coachee_text, max_answer_bytes_));
     if (r.coachee_text.size() < answer_length)
-      ctx.log().warn("{}", vita::exercise::answer_cut_warning(r.action + " for turn " + std::to_string(r.turn),
-                                                              r.coachee_text.size(), answer_length,
-                                                              "max_answer_bytes"));
+      ctx.log().warn("{}",
+                     vita::exercise::answer_cut_warning(r.action + " for turn " + std::to_string(r.turn),
+                                                        r.coachee_text.size(), answer_length, "max_answer_bytes"));
 
     auto ex_it = exercises_.find(r.exercise);
     if (ex_it == exercises_.end()) {
@@ -195,24 +194,23 @@ class TemplateLanguage final : public vita::Node {
     auto [sit, fresh] = sessions_.try_emplace(key);
     Session& session = sit->second;
     if (fresh) session.seed = mix({static_cast<std::uint64_t>(seed_), static_cast<std::uint64_t>(r.seed), fnv1a(key)});
-    Rng rng(mix({session.seed, static_cast<std::uint64_t>(r.seed), static_cast<std::uint64_t>(r.turn),
-                 fnv1a(r.action), fnv1a(r.coachee_text), session.said.size()}));
+    Rng rng(mix({session.seed, static_cast<std::uint64_t>(r.seed), static_cast<std::uint64_t>(r.turn), fnv1a(r.action),
+                 fnv1a(r.coachee_text), session.said.size()}));
 
     const auto sentiment = lexicon_.score(r.coachee_text);
     nlohmann::json meta = {{"backend", "template"}, {"kind", r.action}, {"exercise", ex.id}};
     if (r.coachee_text.size() < answer_length)
       meta["answer_read"] = {{"bytes", r.coachee_text.size()}, {"of", answer_length}};
-    meta["sentiment"] = {{"score", sentiment.score},     {"mean", sentiment.mean},
-                         {"comparative", sentiment.comparative}, {"scored", sentiment.scored},
-                         {"valence", sentiment.valence()}, {"sign", sentiment.sign()}};
+    meta["sentiment"] = {
+        {"score", sentiment.score},   {"mean", sentiment.mean},         {"comparative", sentiment.comparative},
+        {"scored", sentiment.scored}, {"valence", sentiment.valence()}, {"sign", sentiment.sign()}};
 
     std::set<std::string> avoid = session.said;
     avoid.insert(r.coach_history.begin(), r.coach_history.end());
     const bool has_text = !vita_template::tokens(r.coachee_text).empty();
     const Lines no_ack = {""};
-    const Lines& acks = acknowledge_ && has_text
-                            ? vita_template::acknowledgements(sentiment.valence(), sentiment.strong())
-                            : no_ack;
+    const Lines& acks =
+        acknowledge_ && has_text ? vita_template::acknowledgements(sentiment.valence(), sentiment.strong()) : no_ack;
 
     std::string line;
     if (r.action == "summarise") {
@@ -244,11 +242,13 @@ class TemplateLanguage final : public vita::Node {
     } else if (r.action == "follow_up") {
       line = pick(combine(acks, follow_up_questions(ex.id, r.coachee_text, session, rng, meta)), avoid, rng);
     } else if (r.action == "new_episode") {
-      const std::size_t i = session.episodes[ex.id].next(ex.new_episode.size(), mix({session.seed, fnv1a("new_episode"), fnv1a(ex.id)}));
+      const std::size_t i =
+          session.episodes[ex.id].next(ex.new_episode.size(), mix({session.seed, fnv1a("new_episode"), fnv1a(ex.id)}));
       meta["prompt_index"] = i;
       line = pick(combine(acks, {ex.new_episode[i]}), avoid, rng);
     } else if (r.action == "repair") {
-      const std::size_t i = session.repairs[ex.id].next(ex.repair.size(), mix({session.seed, fnv1a("repair"), fnv1a(ex.id)}));
+      const std::size_t i =
+          session.repairs[ex.id].next(ex.repair.size(), mix({session.seed, fnv1a("repair"), fnv1a(ex.id)}));
       meta["prompt_index"] = i;
       line = ex.repair[i];
     } else {
@@ -283,13 +283,15 @@ class TemplateLanguage final : public vita::Node {
         return "";
       }
       if (!f[key].is_string())
-        throw std::runtime_error(std::string("generate: field '") + key + "' must be a string, got " + f[key].type_name());
+        throw std::runtime_error(std::string("generate: field '") + key + "' must be a string, got " +
+                                 f[key].type_name());
       return f[key].get<std::string>();
     };
     auto integer = [&](const char* key) -> std::int64_t {
       if (!f.contains(key) || f[key].is_null()) return 0;
       if (!f[key].is_number_integer())
-        throw std::runtime_error(std::string("generate: field '") + key + "' must be an integer, got " + f[key].type_name());
+        throw std::runtime_error(std::string("generate: field '") + key + "' must be an integer, got " +
+                                 f[key].type_name());
       return f[key].get<std::int64_t>();
     };
     Request r;
@@ -307,7 +309,8 @@ class TemplateLanguage final : public vita::Node {
     r.seed = integer("seed");
     if (f.contains("history") && !f["history"].is_null()) {
       if (!f["history"].is_array())
-        throw std::runtime_error(std::string("generate: field 'history' must be an array, got ") + f["history"].type_name());
+        throw std::runtime_error(std::string("generate: field 'history' must be an array, got ") +
+                                 f["history"].type_name());
       for (const auto& h : f["history"]) {
         if (h.is_object() && h.value("role", "") == "coach" && h.contains("text") && h["text"].is_string())
           r.coach_history.push_back(h["text"].get<std::string>());
@@ -336,8 +339,11 @@ class TemplateLanguage final : public vita::Node {
                             nlohmann::json& meta) const {
     const auto slots = vita_template::find_slots(text, lexicon_);
     const std::map<std::string, const std::vector<std::string>*> found = {
-        {"person", &slots.people}, {"place", &slots.places}, {"activity", &slots.activities},
-        {"feeling_positive", &slots.feelings_positive}, {"feeling_negative", &slots.feelings_negative}};
+        {"person", &slots.people},
+        {"place", &slots.places},
+        {"activity", &slots.activities},
+        {"feeling_positive", &slots.feelings_positive},
+        {"feeling_negative", &slots.feelings_negative}};
     // The least used kind of slot first, so a session's questions turn to different things.
     std::vector<std::string> kinds;
     for (auto k : kSlotTypes)

@@ -57,7 +57,10 @@ std::vector<Word> split_words(std::string_view text) {
   const std::string norm = normalise(text);
   std::size_t i = 0;
   while (i < norm.size()) {
-    if (norm[i] == ' ') { ++i; continue; }
+    if (norm[i] == ' ') {
+      ++i;
+      continue;
+    }
     const std::size_t end = std::min(norm.find(' ', i), norm.size());
     const std::string chunk = norm.substr(i, end - i);
     i = end;
@@ -90,32 +93,33 @@ std::string join(const std::vector<Word>& words) {
 
 const WordSet& stop_words() {
   static const WordSet s = {
-      "a", "an", "the", "and", "or", "but", "so", "because", "if", "then", "than", "that", "this",
-      "these", "those", "there", "here", "it", "its", "it's", "is", "was", "were", "are", "am", "be",
-      "been", "being", "have", "has", "had", "do", "did", "does", "done", "i", "me", "my", "mine",
-      "myself", "we", "us", "our", "ours", "you", "your", "yours", "he", "him", "his", "she", "her",
-      "hers", "they", "them", "their", "to", "of", "in", "on", "at", "for", "with", "without",
-      "from", "by", "about", "into", "onto", "over", "under", "up", "down", "out", "off", "as",
-      "just", "really", "very", "quite", "also", "too", "well", "um", "uh", "erm", "hmm", "mm",
-      "yeah", "yes", "no", "not", "oh", "okay", "ok", "like", "actually", "basically", "what",
-      "which", "who", "when", "where", "why", "how", "all", "some", "any", "much", "many", "more",
-      "most", "can", "could", "would", "should", "will", "shall", "may", "might", "must", "i'm",
-      "i've", "i'll", "i'd", "we're", "we've", "we'll", "we'd", "don't", "didn't", "wasn't",
-      "thing", "things", "something", "anything", "everything", "nothing", "lot", "bit", "got",
-      "get", "went", "go", "one", "again", "still", "even", "while", "after", "before", "during",
-      "since", "until", "though", "although", "whether", "each", "every", "other", "another",
-      "such", "own", "same", "both", "either", "neither", "kind", "sort", "maybe", "perhaps",
-      "think", "guess", "mean", "know"};
+      "a",       "an",     "the",   "and",     "or",        "but",      "so",         "because",   "if",    "then",
+      "than",    "that",   "this",  "these",   "those",     "there",    "here",       "it",        "its",   "it's",
+      "is",      "was",    "were",  "are",     "am",        "be",       "been",       "being",     "have",  "has",
+      "had",     "do",     "did",   "does",    "done",      "i",        "me",         "my",        "mine",  "myself",
+      "we",      "us",     "our",   "ours",    "you",       "your",     "yours",      "he",        "him",   "his",
+      "she",     "her",    "hers",  "they",    "them",      "their",    "to",         "of",        "in",    "on",
+      "at",      "for",    "with",  "without", "from",      "by",       "about",      "into",      "onto",  "over",
+      "under",   "up",     "down",  "out",     "off",       "as",       "just",       "really",    "very",  "quite",
+      "also",    "too",    "well",  "um",      "uh",        "erm",      "hmm",        "mm",        "yeah",  "yes",
+      "no",      "not",    "oh",    "okay",    "ok",        "like",     "actually",   "basically", "what",  "which",
+      "who",     "when",   "where", "why",     "how",       "all",      "some",       "any",       "much",  "many",
+      "more",    "most",   "can",   "could",   "would",     "should",   "will",       "shall",     "may",   "might",
+      "must",    "i'm",    "i've",  "i'll",    "i'd",       "we're",    "we've",      "we'll",     "we'd",  "don't",
+      "didn't",  "wasn't", "thing", "things",  "something", "anything", "everything", "nothing",   "lot",   "bit",
+      "got",     "get",    "went",  "go",      "one",       "again",    "still",      "even",      "while", "after",
+      "before",  "during", "since", "until",   "though",    "although", "whether",    "each",      "every", "other",
+      "another", "such",   "own",   "same",    "both",      "either",   "neither",    "kind",      "sort",  "maybe",
+      "perhaps", "think",  "guess", "mean",    "know"};
   return s;
 }
 
 bool is_stop(const std::string& lc) { return stop_words().count(lc) > 0; }
 
 bool is_negator(const std::string& lc) {
-  static const WordSet n = {"not", "no", "never", "without", "hardly", "barely", "nobody", "nothing",
-                            "neither", "nor", "cannot", "dont", "didnt", "wasnt", "isnt", "cant",
-                            "couldnt", "wont", "wouldnt", "havent", "hasnt", "hadnt", "arent",
-                            "werent", "doesnt", "shouldnt"};
+  static const WordSet n = {"not",     "no",     "never", "without", "hardly", "barely", "nobody", "nothing", "neither",
+                            "nor",     "cannot", "dont",  "didnt",   "wasnt",  "isnt",   "cant",   "couldnt", "wont",
+                            "wouldnt", "havent", "hasnt", "hadnt",   "arent",  "werent", "doesnt", "shouldnt"};
   return n.count(lc) > 0 || (lc.size() > 3 && lc.ends_with("n't"));
 }
 
@@ -171,8 +175,7 @@ Sentiment Lexicon::score(std::string_view text) const {
   // A negation reaches the next valenced word of its clause ("didn't get the job I wanted").
   bool negate = false;
   for (std::size_t i = 0; i < toks.size();) {
-    if (toks[i] == "," || toks[i] == "but" || toks[i] == "though" || toks[i] == "although" ||
-        toks[i] == "however") {
+    if (toks[i] == "," || toks[i] == "but" || toks[i] == "though" || toks[i] == "although" || toks[i] == "however") {
       negate = false;
       if (toks[i] != ",") ++s.words;
       ++i;
@@ -223,13 +226,12 @@ Sentiment Lexicon::score(std::string_view text) const {
 
 std::string turn_person(std::string_view text) {
   static const std::map<std::string, std::string, std::less<>> direct = {
-      {"i", "you"},         {"me", "you"},       {"my", "your"},          {"mine", "yours"},
-      {"myself", "yourself"}, {"we", "you"},     {"us", "you"},           {"our", "your"},
-      {"ours", "yours"},    {"ourselves", "yourselves"}, {"i'm", "you're"}, {"i've", "you've"},
-      {"i'll", "you'll"},   {"i'd", "you'd"},    {"we're", "you're"},     {"we've", "you've"},
-      {"we'll", "you'll"},  {"we'd", "you'd"},   {"im", "you're"},        {"ive", "you've"}};
-  static const WordSet adverbs = {"also", "really", "just", "never", "always", "still", "actually",
-                                  "finally", "only", "even", "definitely", "honestly", "truly"};
+      {"i", "you"},        {"me", "you"},       {"my", "your"},     {"mine", "yours"}, {"myself", "yourself"},
+      {"we", "you"},       {"us", "you"},       {"our", "your"},    {"ours", "yours"}, {"ourselves", "yourselves"},
+      {"i'm", "you're"},   {"i've", "you've"},  {"i'll", "you'll"}, {"i'd", "you'd"},  {"we're", "you're"},
+      {"we've", "you've"}, {"we'll", "you'll"}, {"we'd", "you'd"},  {"im", "you're"},  {"ive", "you've"}};
+  static const WordSet adverbs = {"also",    "really", "just", "never",      "always",   "still", "actually",
+                                  "finally", "only",   "even", "definitely", "honestly", "truly"};
   auto words = split_words(text);
   auto subject_i = [&](std::size_t i) {  // is word i's subject "I"?
     if (i >= 1 && words[i - 1].lc == "i") return true;
@@ -262,19 +264,30 @@ std::string turn_person(std::string_view text) {
 namespace {
 
 const WordSet& leading_fillers() {
-  static const WordSet f = {"well", "so", "um", "uh", "erm", "er", "hmm", "mm", "mmm", "yeah", "yes",
-                            "oh", "okay", "ok", "right", "actually", "basically", "honestly", "and",
-                            "but", "also", "like", "anyway", "alright", "sure", "ah", "hm"};
+  static const WordSet f = {"well", "so",  "um",   "uh",   "erm",    "er",      "hmm",      "mm",        "mmm",
+                            "yeah", "yes", "oh",   "okay", "ok",     "right",   "actually", "basically", "honestly",
+                            "and",  "but", "also", "like", "anyway", "alright", "sure",     "ah",        "hm"};
   return f;
 }
 
 // Phrases that frame an answer rather than say it ("I think", "let me see").
 const std::vector<std::vector<std::string>>& leading_phrases() {
-  static const std::vector<std::vector<std::string>> p = {
-      {"let", "me", "think"}, {"let", "me", "see"}, {"i", "think", "that"}, {"i", "guess", "that"},
-      {"i", "would", "say", "that"}, {"i", "would", "say"}, {"i'd", "say", "that"}, {"i'd", "say"},
-      {"i", "think"}, {"i", "guess"}, {"i", "suppose"}, {"i", "mean"}, {"you", "know"},
-      {"to", "be", "honest"}, {"i", "remember", "that"}, {"i", "don't", "know"}};
+  static const std::vector<std::vector<std::string>> p = {{"let", "me", "think"},
+                                                          {"let", "me", "see"},
+                                                          {"i", "think", "that"},
+                                                          {"i", "guess", "that"},
+                                                          {"i", "would", "say", "that"},
+                                                          {"i", "would", "say"},
+                                                          {"i'd", "say", "that"},
+                                                          {"i'd", "say"},
+                                                          {"i", "think"},
+                                                          {"i", "guess"},
+                                                          {"i", "suppose"},
+                                                          {"i", "mean"},
+                                                          {"you", "know"},
+                                                          {"to", "be", "honest"},
+                                                          {"i", "remember", "that"},
+                                                          {"i", "don't", "know"}};
   return p;
 }
 
@@ -301,8 +314,8 @@ void strip_leading(std::vector<Word>& words) {
 }
 
 bool first_person(const std::string& lc) {
-  static const WordSet fp = {"i", "me", "my", "mine", "myself", "we", "us", "our", "ours",
-                             "i'm", "i've", "i'll", "i'd", "we're", "we've", "we'd", "we'll"};
+  static const WordSet fp = {"i",   "me",   "my",   "mine", "myself", "we",    "us",   "our",  "ours",
+                             "i'm", "i've", "i'll", "i'd",  "we're",  "we've", "we'd", "we'll"};
   return fp.count(lc) > 0;
 }
 
@@ -333,18 +346,18 @@ std::string salient_clause(std::string_view text, std::size_t max_words) {
   }
   if (best.empty()) return "";
 
-  static const WordSet boundary = {"and", "but", "because", "so", "which", "when", "while",
-                                   "although", "though", "then", "after", "before", "since"};
+  static const WordSet boundary = {"and",      "but",    "because", "so",    "which",  "when", "while",
+                                   "although", "though", "then",    "after", "before", "since"};
   if (best.size() > max_words) {
     std::size_t cut = 0;
     for (std::size_t j = 4; j <= max_words && j < best.size(); ++j)
       if (best[j - 1].ends_clause() || boundary.count(best[j].lc)) cut = j;
     best.resize(cut ? cut : max_words);
   }
-  static const WordSet dangling = {"the", "a", "an", "and", "but", "or", "so", "with", "to", "of",
-                                   "in", "on", "at", "for", "from", "my", "our", "your", "because",
-                                   "that", "which", "when", "very", "really", "just", "also",
-                                   "then", "after", "before", "while", "like", "um", "uh"};
+  static const WordSet dangling = {"the",     "a",      "an",    "and",  "but",  "or",     "so",   "with", "to",
+                                   "of",      "in",     "on",    "at",   "for",  "from",   "my",   "our",  "your",
+                                   "because", "that",   "which", "when", "very", "really", "just", "also", "then",
+                                   "after",   "before", "while", "like", "um",   "uh"};
   while (best.size() > 1 && dangling.count(best.back().lc)) best.pop_back();
   for (auto& w : best) {
     // Brackets and quotes are dropped: the line is said aloud.
@@ -362,11 +375,11 @@ const std::map<std::string, std::string, std::less<>>& verb_gerunds();
 
 // Past-tense verbs that start a sentence without a subject ("Took the dog out."): not names.
 const WordSet& common_verbs() {
-  static const WordSet v = {"took", "saw", "met", "spent", "called", "tried", "found", "started",
-                            "enjoyed", "loved", "liked", "felt", "said", "told", "asked", "gave",
-                            "bought", "came", "left", "stayed", "slept", "woke", "ate", "drank",
-                            "sat", "talked", "thought", "knew", "heard", "listened", "walked",
-                            "spoke", "decided", "managed", "lost", "missed", "failed", "got"};
+  static const WordSet v = {"took",    "saw",     "met",     "spent",  "called", "tried",    "found",  "started",
+                            "enjoyed", "loved",   "liked",   "felt",   "said",   "told",     "asked",  "gave",
+                            "bought",  "came",    "left",    "stayed", "slept",  "woke",     "ate",    "drank",
+                            "sat",     "talked",  "thought", "knew",   "heard",  "listened", "walked", "spoke",
+                            "decided", "managed", "lost",    "missed", "failed", "got"};
   return v;
 }
 
@@ -381,13 +394,12 @@ std::string lower_first(std::string s) {
   if (s.empty()) return s;
   const auto end = s.find_first_of(" ,");
   const std::string first = lower(s.substr(0, end));
-  static const WordSet starters = {"yesterday", "today", "tonight", "last", "next", "every",
-                                   "everyone", "everybody", "somebody", "someone", "two", "three",
-                                   "spending", "going", "seeing", "getting", "having", "being",
-                                   "finally", "recently", "once", "then", "on", "at", "in"};
+  static const WordSet starters = {"yesterday", "today",    "tonight", "last",  "next",    "every",    "everyone",
+                                   "everybody", "somebody", "someone", "two",   "three",   "spending", "going",
+                                   "seeing",    "getting",  "having",  "being", "finally", "recently", "once",
+                                   "then",      "on",       "at",      "in"};
   const bool common = is_stop(first) || common_verbs().count(first) || verb_gerunds().count(first) ||
-                      starters.count(first) || first.ends_with("ing") ||
-                      first.ends_with("ed") || first.ends_with("ly");
+                      starters.count(first) || first.ends_with("ing") || first.ends_with("ed") || first.ends_with("ly");
   // "I" stays upper case; a capitalised word that is not a common one is likely a name.
   if (common && first != "i" && !first.starts_with("i'"))
     s[0] = static_cast<char>(std::tolower(static_cast<unsigned char>(s[0])));
@@ -398,35 +410,38 @@ namespace {
 
 const WordSet& people_words() {
   static const WordSet p = {
-      "sister", "sisters", "brother", "brothers", "mum", "mom", "mummy", "mommy", "mother", "dad",
-      "daddy", "father", "parents", "family", "friend", "friends", "colleague", "colleagues",
-      "coworker", "coworkers", "co-worker", "co-workers", "partner", "husband", "wife", "boyfriend",
-      "girlfriend", "fiance", "fiancee", "son", "sons", "daughter", "daughters", "kids", "children",
-      "child", "baby", "grandma", "granny", "grandmother", "grandpa", "grandad", "granddad",
-      "grandfather", "grandparents", "grandson", "granddaughter", "grandchildren", "grandkids",
-      "aunt", "auntie", "uncle", "cousin", "cousins", "niece", "nephew", "neighbour", "neighbours",
-      "neighbor", "neighbors", "boss", "manager", "team", "teammates", "teacher", "teachers",
-      "student", "students", "classmate", "classmates", "roommate", "flatmate", "housemate",
-      "doctor", "nurse", "dog", "cat", "puppy", "kitten", "pet", "in-laws", "nan", "nana"};
+      "sister",     "sisters",     "brother",      "brothers",   "mum",           "mom",           "mummy",
+      "mommy",      "mother",      "dad",          "daddy",      "father",        "parents",       "family",
+      "friend",     "friends",     "colleague",    "colleagues", "coworker",      "coworkers",     "co-worker",
+      "co-workers", "partner",     "husband",      "wife",       "boyfriend",     "girlfriend",    "fiance",
+      "fiancee",    "son",         "sons",         "daughter",   "daughters",     "kids",          "children",
+      "child",      "baby",        "grandma",      "granny",     "grandmother",   "grandpa",       "grandad",
+      "granddad",   "grandfather", "grandparents", "grandson",   "granddaughter", "grandchildren", "grandkids",
+      "aunt",       "auntie",      "uncle",        "cousin",     "cousins",       "niece",         "nephew",
+      "neighbour",  "neighbours",  "neighbor",     "neighbors",  "boss",          "manager",       "team",
+      "teammates",  "teacher",     "teachers",     "student",    "students",      "classmate",     "classmates",
+      "roommate",   "flatmate",    "housemate",    "doctor",     "nurse",         "dog",           "cat",
+      "puppy",      "kitten",      "pet",          "in-laws",    "nan",           "nana"};
   return p;
 }
 
 const WordSet& place_words() {
   static const WordSet p = {
-      "park", "beach", "garden", "forest", "woods", "mountain", "mountains", "hills", "hill", "lake",
-      "river", "sea", "seaside", "coast", "countryside", "home", "house", "flat", "apartment",
-      "kitchen", "office", "work", "cafe", "café", "restaurant", "pub", "bar", "cinema", "theatre",
-      "theater", "museum", "gallery", "gym", "church", "school", "university", "campus", "library",
-      "shop", "market", "supermarket", "city", "town", "village", "zoo", "pool", "concert",
-      "festival", "station", "airport", "hospital", "field", "trail", "island", "farm", "cabin",
-      "cottage", "balcony", "terrace", "backyard", "yard", "allotment", "stadium", "club"};
+      "park",        "beach",   "garden",    "forest",     "woods",   "mountain",  "mountains",   "hills",
+      "hill",        "lake",    "river",     "sea",        "seaside", "coast",     "countryside", "home",
+      "house",       "flat",    "apartment", "kitchen",    "office",  "work",      "cafe",        "café",
+      "restaurant",  "pub",     "bar",       "cinema",     "theatre", "theater",   "museum",      "gallery",
+      "gym",         "church",  "school",    "university", "campus",  "library",   "shop",        "market",
+      "supermarket", "city",    "town",      "village",    "zoo",     "pool",      "concert",     "festival",
+      "station",     "airport", "hospital",  "field",      "trail",   "island",    "farm",        "cabin",
+      "cottage",     "balcony", "terrace",   "backyard",   "yard",    "allotment", "stadium",     "club"};
   return p;
 }
 
 const WordSet& in_places() {  // places one is "in" rather than "at"
-  static const WordSet p = {"mountains", "hills", "countryside", "woods", "forest", "city", "town",
-                            "village", "garden", "kitchen", "park", "sea", "house", "flat",
-                            "apartment", "office", "backyard", "yard", "allotment"};
+  static const WordSet p = {"mountains", "hills",  "countryside", "woods", "forest",   "city",  "town",
+                            "village",   "garden", "kitchen",     "park",  "sea",      "house", "flat",
+                            "apartment", "office", "backyard",    "yard",  "allotment"};
   return p;
 }
 
@@ -462,7 +477,6 @@ std::string noun_phrase(const std::vector<Word>& w, std::size_t i, std::string_v
   return det.empty() ? noun : det + " " + noun;
 }
 
-
 bool is_name(const std::vector<Word>& w, std::size_t i, const Lexicon* lexicon) {
   const auto& c = w[i].core;
   if (c.size() < 2 || !std::isupper(static_cast<unsigned char>(c[0])) ||
@@ -476,50 +490,85 @@ bool is_name(const std::vector<Word>& w, std::size_t i, const Lexicon* lexicon) 
         people_words().count(lc) || place_words().count(lc) || (lexicon && lexicon->find(lc)))
       return false;
   }
-  static const WordSet not_names = {
-      "monday", "tuesday", "wednesday", "thursday", "friday", "saturday", "sunday", "january",
-      "february", "march", "april", "may", "june", "july", "august", "september", "october",
-      "november", "december", "christmas", "easter", "english", "god", "mr", "mrs", "ms", "dr"};
+  static const WordSet not_names = {"monday",  "tuesday",   "wednesday", "thursday", "friday",   "saturday",  "sunday",
+                                    "january", "february",  "march",     "april",    "may",      "june",      "july",
+                                    "august",  "september", "october",   "november", "december", "christmas", "easter",
+                                    "english", "god",       "mr",        "mrs",      "ms",       "dr"};
   return !is_stop(w[i].lc) && !not_names.count(w[i].lc) && !first_person(w[i].lc);
 }
 
 const std::map<std::string, std::string, std::less<>>& verb_gerunds() {
-  static const std::map<std::string, std::string, std::less<>> m = {
-      {"cooked", "cooking"}, {"cook", "cooking"}, {"baked", "baking"}, {"bake", "baking"},
-      {"walked", "walking"}, {"hiked", "hiking"}, {"ran", "running"}, {"swam", "swimming"},
-      {"swim", "swimming"}, {"played", "playing"}, {"painted", "painting"}, {"visited", "visiting"},
-      {"watched", "watching"}, {"danced", "dancing"}, {"sang", "singing"}, {"cycled", "cycling"},
-      {"biked", "biking"}, {"travelled", "travelling"}, {"traveled", "traveling"},
-      {"wrote", "writing"}, {"gardened", "gardening"}, {"climbed", "climbing"},
-      {"knitted", "knitting"}, {"drew", "drawing"}, {"skied", "skiing"}, {"fished", "fishing"},
-      {"camped", "camping"}, {"studied", "studying"}, {"practised", "practising"},
-      {"practiced", "practicing"}, {"celebrated", "celebrating"}, {"volunteered", "volunteering"},
-      {"learned", "learning"}, {"learnt", "learning"}, {"built", "building"}, {"made", "making"},
-      {"finished", "finishing"}, {"completed", "completing"}, {"passed", "passing"},
-      {"won", "winning"}, {"organised", "organising"}, {"organized", "organizing"},
-      {"fixed", "fixing"}, {"cleaned", "cleaning"}, {"helped", "helping"}, {"read", "reading"},
-      {"planted", "planting"}, {"meditated", "meditating"}, {"rode", "riding"}};
+  static const std::map<std::string, std::string, std::less<>> m = {{"cooked", "cooking"},
+                                                                    {"cook", "cooking"},
+                                                                    {"baked", "baking"},
+                                                                    {"bake", "baking"},
+                                                                    {"walked", "walking"},
+                                                                    {"hiked", "hiking"},
+                                                                    {"ran", "running"},
+                                                                    {"swam", "swimming"},
+                                                                    {"swim", "swimming"},
+                                                                    {"played", "playing"},
+                                                                    {"painted", "painting"},
+                                                                    {"visited", "visiting"},
+                                                                    {"watched", "watching"},
+                                                                    {"danced", "dancing"},
+                                                                    {"sang", "singing"},
+                                                                    {"cycled", "cycling"},
+                                                                    {"biked", "biking"},
+                                                                    {"travelled", "travelling"},
+                                                                    {"traveled", "traveling"},
+                                                                    {"wrote", "writing"},
+                                                                    {"gardened", "gardening"},
+                                                                    {"climbed", "climbing"},
+                                                                    {"knitted", "knitting"},
+                                                                    {"drew", "drawing"},
+                                                                    {"skied", "skiing"},
+                                                                    {"fished", "fishing"},
+                                                                    {"camped", "camping"},
+                                                                    {"studied", "studying"},
+                                                                    {"practised", "practising"},
+                                                                    {"practiced", "practicing"},
+                                                                    {"celebrated", "celebrating"},
+                                                                    {"volunteered", "volunteering"},
+                                                                    {"learned", "learning"},
+                                                                    {"learnt", "learning"},
+                                                                    {"built", "building"},
+                                                                    {"made", "making"},
+                                                                    {"finished", "finishing"},
+                                                                    {"completed", "completing"},
+                                                                    {"passed", "passing"},
+                                                                    {"won", "winning"},
+                                                                    {"organised", "organising"},
+                                                                    {"organized", "organizing"},
+                                                                    {"fixed", "fixing"},
+                                                                    {"cleaned", "cleaning"},
+                                                                    {"helped", "helping"},
+                                                                    {"read", "reading"},
+                                                                    {"planted", "planting"},
+                                                                    {"meditated", "meditating"},
+                                                                    {"rode", "riding"}};
   return m;
 }
 
 // Verbs that say little without what was done: "made" alone is no activity, "made a cake" is.
 const WordSet& needs_object() {
-  static const WordSet s = {"made", "built", "finished", "completed", "passed", "won", "organised",
-                            "organized", "fixed", "cleaned", "helped", "visited", "watched", "read",
-                            "learned", "learnt", "wrote", "drew", "studied", "celebrated"};
+  static const WordSet s = {"made",      "built",  "finished", "completed", "passed",  "won",       "organised",
+                            "organized", "fixed",  "cleaned",  "helped",    "visited", "watched",   "read",
+                            "learned",   "learnt", "wrote",    "drew",      "studied", "celebrated"};
   return s;
 }
 
 const WordSet& not_activities() {
-  static const WordSet s = {
-      "something", "nothing", "anything", "everything", "thing", "things", "morning", "evening",
-      "during", "feeling", "feelings", "being", "going", "getting", "having", "coming", "looking",
-      "trying", "wanting", "thinking", "saying", "spring", "string", "bring", "king", "ring",
-      "wing", "ceiling", "clothing", "lightning", "darling", "sibling", "pudding", "ending",
-      "beginning", "wedding", "meeting", "building", "interesting", "amazing", "boring", "exciting",
-      "relaxing", "refreshing", "charming", "stunning", "annoying", "according", "including",
-      "regarding", "missing", "willing", "nothing", "sitting", "living", "evening", "anything",
-      "doing", "seeing", "telling", "letting", "starting", "keeping", "making", "taking"};
+  static const WordSet s = {"something", "nothing",    "anything", "everything",  "thing",    "things",    "morning",
+                            "evening",   "during",     "feeling",  "feelings",    "being",    "going",     "getting",
+                            "having",    "coming",     "looking",  "trying",      "wanting",  "thinking",  "saying",
+                            "spring",    "string",     "bring",    "king",        "ring",     "wing",      "ceiling",
+                            "clothing",  "lightning",  "darling",  "sibling",     "pudding",  "ending",    "beginning",
+                            "wedding",   "meeting",    "building", "interesting", "amazing",  "boring",    "exciting",
+                            "relaxing",  "refreshing", "charming", "stunning",    "annoying", "according", "including",
+                            "regarding", "missing",    "willing",  "nothing",     "sitting",  "living",    "evening",
+                            "anything",  "doing",      "seeing",   "telling",     "letting",  "starting",  "keeping",
+                            "making",    "taking"};
   return s;
 }
 
@@ -529,14 +578,12 @@ std::string object_after(const std::vector<Word>& w, std::size_t i) {
   if (determiners().count(n1.lc) && i + 2 < w.size() && !n1.ends_clause() && !is_stop(w[i + 2].lc)) {
     return turned_det(n1.lc) == "that" ? n1.lc + " " + w[i + 2].lc : turned_det(n1.lc) + " " + w[i + 2].lc;
   }
-  if (!is_stop(n1.lc) && !n1.lc.ends_with("ly") && !place_words().count(n1.lc) && n1.lc.size() > 2)
-    return n1.lc;
+  if (!is_stop(n1.lc) && !n1.lc.ends_with("ly") && !place_words().count(n1.lc) && n1.lc.size() > 2) return n1.lc;
   return "";
 }
 
 void add_unique(std::vector<std::string>& list, std::string value) {
-  if (!value.empty() && std::find(list.begin(), list.end(), value) == list.end())
-    list.push_back(std::move(value));
+  if (!value.empty() && std::find(list.begin(), list.end(), value) == list.end()) list.push_back(std::move(value));
 }
 
 }  // namespace
@@ -544,30 +591,30 @@ void add_unique(std::vector<std::string>& list, std::string value) {
 Slots find_slots(std::string_view text, const Lexicon& lexicon) {
   const auto w = split_words(text);
   Slots s;
-  static const WordSet adjectival = {"was", "is", "so", "very", "really", "quite", "a", "an", "the",
-                                     "it's", "were", "are", "been", "pretty", "most", "more", "too"};
+  static const WordSet adjectival = {"was",  "is",   "so",  "very", "really", "quite", "a",    "an", "the",
+                                     "it's", "were", "are", "been", "pretty", "most",  "more", "too"};
   static const WordSet feel_verbs = {"felt", "feel", "feeling", "feels"};
-  static const WordSet intensifiers = {"so", "very", "really", "quite", "pretty", "extremely",
-                                       "incredibly", "super", "truly", "deeply", "bit", "little", "a"};
+  static const WordSet intensifiers = {"so",    "very",  "really", "quite", "pretty", "extremely", "incredibly",
+                                       "super", "truly", "deeply", "bit",   "little", "a"};
   static const WordSet pos_feelings = {
-      "happy", "glad", "joyful", "proud", "grateful", "thankful", "relaxed", "calm", "peaceful",
-      "excited", "content", "relieved", "loved", "connected", "hopeful", "satisfied", "cheerful",
-      "delighted", "energised", "energized", "inspired", "refreshed", "lucky", "comfortable",
-      "confident", "appreciated", "blessed", "free", "safe", "alive", "thrilled", "amazed"};
-  static const WordSet neg_feelings = {
-      "sad", "tired", "exhausted", "stressed", "lonely", "worried", "anxious", "nervous",
-      "frustrated", "angry", "upset", "overwhelmed", "scared", "afraid", "disappointed", "hurt",
-      "bored", "annoyed", "guilty", "ashamed", "miserable", "unhappy", "depressed", "down"};
+      "happy",     "glad",        "joyful",    "proud",     "grateful", "thankful",  "relaxed",  "calm",
+      "peaceful",  "excited",     "content",   "relieved",  "loved",    "connected", "hopeful",  "satisfied",
+      "cheerful",  "delighted",   "energised", "energized", "inspired", "refreshed", "lucky",    "comfortable",
+      "confident", "appreciated", "blessed",   "free",      "safe",     "alive",     "thrilled", "amazed"};
+  static const WordSet neg_feelings = {"sad",     "tired",   "exhausted",    "stressed", "lonely",    "worried",
+                                       "anxious", "nervous", "frustrated",   "angry",    "upset",     "overwhelmed",
+                                       "scared",  "afraid",  "disappointed", "hurt",     "bored",     "annoyed",
+                                       "guilty",  "ashamed", "miserable",    "unhappy",  "depressed", "down"};
   static const std::map<std::string, std::string, std::less<>> feeling_nouns = {
-      {"joy", "joyful"}, {"happiness", "happy"}, {"pride", "proud"}, {"gratitude", "grateful"},
-      {"relief", "relieved"}, {"peace", "peaceful"}, {"excitement", "excited"}, {"stress", "stressed"},
-      {"sadness", "sad"}, {"loneliness", "lonely"}, {"anxiety", "anxious"}};
+      {"joy", "joyful"},      {"happiness", "happy"},   {"pride", "proud"},        {"gratitude", "grateful"},
+      {"relief", "relieved"}, {"peace", "peaceful"},    {"excitement", "excited"}, {"stress", "stressed"},
+      {"sadness", "sad"},     {"loneliness", "lonely"}, {"anxiety", "anxious"}};
   static const std::map<std::string, std::string, std::less<>> noun_activities = {
-      {"walk", "going for a walk"}, {"swim", "going for a swim"}, {"run", "going for a run"},
-      {"hike", "going for a hike"}, {"picnic", "having a picnic"}, {"ride", "going for a ride"},
+      {"walk", "going for a walk"},      {"swim", "going for a swim"},  {"run", "going for a run"},
+      {"hike", "going for a hike"},      {"picnic", "having a picnic"}, {"ride", "going for a ride"},
       {"barbecue", "having a barbecue"}, {"bbq", "having a barbecue"}};
-  static const WordSet place_preps = {"in", "at", "on", "to", "into", "from", "near", "by", "around",
-                                      "through", "across"};
+  static const WordSet place_preps = {"in",   "at", "on",     "to",      "into",  "from",
+                                      "near", "by", "around", "through", "across"};
 
   for (std::size_t i = 0; i < w.size(); ++i) {
     std::string lc = w[i].lc;
@@ -587,9 +634,10 @@ Slots find_slots(std::string_view text, const Lexicon& lexicon) {
     if (place_words().count(base)) {
       const std::string prev = i ? w[i - 1].lc : "";
       if (base == "work") {  // "had to work" is no place
-        const bool place = prev == "at" || prev == "from" ||
-                           (prev == "to" && i >= 2 && (w[i - 2].lc == "went" || w[i - 2].lc == "go" ||
-                                                       w[i - 2].lc == "back" || w[i - 2].lc == "going"));
+        const bool place =
+            prev == "at" || prev == "from" ||
+            (prev == "to" && i >= 2 &&
+             (w[i - 2].lc == "went" || w[i - 2].lc == "go" || w[i - 2].lc == "back" || w[i - 2].lc == "going"));
         if (!place) continue;
       }
       std::size_t start = i;
@@ -638,7 +686,10 @@ Slots find_slots(std::string_view text, const Lexicon& lexicon) {
     const bool listed_neg = neg_feelings.count(feeling) > 0;
     bool after_feel = false;
     for (std::size_t k = 1; k <= 3 && k <= i; ++k) {
-      if (feel_verbs.count(w[i - k].lc)) { after_feel = true; break; }
+      if (feel_verbs.count(w[i - k].lc)) {
+        after_feel = true;
+        break;
+      }
       if (!intensifiers.count(w[i - k].lc)) break;
     }
     if (!listed_pos && !listed_neg && !after_feel) continue;

@@ -22,7 +22,7 @@ struct Sentiment {
   double comparative = 0;  // score / all words
   int scored = 0;          // how many words or phrases had a valence
   int words = 0;
-  int negations = 0;       // negators seen ("not", "didn't", ...)
+  int negations = 0;  // negators seen ("not", "didn't", ...)
   int sign() const { return score > 0 ? 1 : score < 0 ? -1 : 0; }
   std::string valence() const { return score > 0 ? "positive" : score < 0 ? "negative" : "neutral"; }
   bool strong() const { return score >= 5 || (scored > 0 && mean >= 3); }

@@ -52,8 +52,7 @@ class LocalModeration final : public vita::Node {
         .def(3)
         .range(0, 10);
     c.param("max_gap", vita::ParamType::integer, "How many words a `*` in a pattern may skip").def(3).range(0, 9);
-    c.param("explain", vita::ParamType::boolean, "Include the rules that matched (`matches`) in each reply")
-        .def(true);
+    c.param("explain", vita::ParamType::boolean, "Include the rules that matched (`matches`) in each reply").def(true);
     return c;
   }
 
@@ -65,8 +64,8 @@ class LocalModeration final : public vita::Node {
     for (const auto& [name, value] : per.items()) {
       const int idx = mod::category_index(name);
       if (idx < 0)
-        throw vita::ConfigError("thresholds", "thresholds." + name + ": unknown category; categories: " +
-                                                  mod::category_list());
+        throw vita::ConfigError("thresholds",
+                                "thresholds." + name + ": unknown category; categories: " + mod::category_list());
       if (!value.is_number() || value.get<double>() < 0.0 || value.get<double>() > 1.0)
         throw vita::ConfigError("thresholds",
                                 "thresholds." + name + ": expected a number in [0, 1], got " + value.dump());
@@ -77,7 +76,8 @@ class LocalModeration final : public vita::Node {
     const bool builtin = p.get<bool>("builtin_rules");
     const std::string extra = p.get<std::string>("extra_rules");
     if (!builtin && extra.empty())
-      throw vita::ConfigError("builtin_rules", "builtin_rules = false leaves no rules: set extra_rules to a rules file");
+      throw vita::ConfigError("builtin_rules",
+                              "builtin_rules = false leaves no rules: set extra_rules to a rules file");
     mod::Options options;
     options.default_gap = p.get<int>("max_gap");
     options.negation_window = p.get<int>("negation_window");
@@ -108,7 +108,8 @@ class LocalModeration final : public vita::Node {
   }
 
   vita::Message on_request(vita::Context&, std::string_view service, const vita::Message& request) override {
-    if (service != "check") throw std::runtime_error("moderation.local offers only 'check', not '" + std::string(service) + "'");
+    if (service != "check")
+      throw std::runtime_error("moderation.local offers only 'check', not '" + std::string(service) + "'");
     if (request.type != vita::msg::Text::type_name)
       throw std::runtime_error("check expects a text message, got '" + request.type + "'");
     vita::msg::Record r;
@@ -136,8 +137,11 @@ class LocalModeration final : public vita::Node {
       for (const auto& m : res.matches) {
         json cats = json::array();
         for (int c : m.rule->categories) cats.push_back(std::string(mod::kCategories[static_cast<std::size_t>(c)]));
-        matches.push_back({{"rule", m.rule->id}, {"categories", std::move(cats)}, {"weight", m.weight},
-                           {"negated", m.negated}, {"text", m.text}});
+        matches.push_back({{"rule", m.rule->id},
+                           {"categories", std::move(cats)},
+                           {"weight", m.weight},
+                           {"negated", m.negated},
+                           {"text", m.text}});
       }
       out["matches"] = std::move(matches);
     }

@@ -17,8 +17,8 @@ namespace {
 const std::set<std::string> kTopKeys = {"normalise", "lemmas", "classes", "rule", "frame", "exception"};
 const std::set<std::string> kNormaliseKeys = {"contractions", "suffixes", "s_is", "negators"};
 const std::set<std::string> kRuleKeys = {"id", "category", "weight", "pattern", "patterns", "negatable", "gap"};
-const std::set<std::string> kFrameKeys = {"id", "category", "weight", "subject", "intent", "act", "target",
-                                          "negatable", "gap"};
+const std::set<std::string> kFrameKeys = {"id",  "category", "weight",    "subject", "intent",
+                                          "act", "target",   "negatable", "gap"};
 const std::set<std::string> kExceptionKeys = {"id", "pattern", "patterns", "gap", "categories"};
 // The slots of a frame, in the order they must appear in the text.
 const std::array<const char*, 4> kFrameSlots = {"subject", "intent", "act", "target"};
@@ -88,9 +88,10 @@ double round4(double v) { return std::round(v * 10000.0) / 10000.0; }
 const std::string kMaybeIs = "'s";
 const std::string kIs = "is";
 // Words that follow "is" but cannot follow a possessive: "jake's a total loser", "she's so".
-const std::set<std::string, std::less<>> kAfterIs = {"a", "an", "the", "so", "such", "not", "never", "always", "really",
-                                        "very", "just", "too", "totally", "completely", "absolutely", "utterly",
-                                        "quite", "being", "gonna", "going", "probably", "definitely"};
+const std::set<std::string, std::less<>> kAfterIs = {
+    "a",      "an",    "the",   "so",    "such",     "not",        "never",      "always",
+    "really", "very",  "just",  "too",   "totally",  "completely", "absolutely", "utterly",
+    "quite",  "being", "gonna", "going", "probably", "definitely"};
 
 bool is_word_char(unsigned char c) { return std::isalnum(c) || c == '\'' || c >= 0x80; }
 
@@ -177,7 +178,9 @@ void Screen::read_document(const toml::table& doc, const std::string& file) {
     const toml::node* n = doc.get(section);
     if (!n) return;
     const auto* arr = n->as_array();
-    if (!arr) refuse(at(*n, file, section), std::string("expected an array of tables [[") + section + "]], got " + std::string(tr::type_name(*n)));
+    if (!arr)
+      refuse(at(*n, file, section),
+             std::string("expected an array of tables [[") + section + "]], got " + std::string(tr::type_name(*n)));
     std::size_t i = 0;
     for (const auto& e : *arr) {
       const std::string prefix = std::string(section) + "[" + std::to_string(i++) + "]";
@@ -204,7 +207,8 @@ void Screen::read_document(const toml::table& doc, const std::string& file) {
         const toml::node* w = t.get("weight");
         if (!w) refuse(r.at, "missing key 'weight' (a number in [0, 1])");
         r.weight = tr::expect_number(file, *w, named + ".weight", 0, 1);
-        if (const toml::node* neg = t.get("negatable")) r.negatable = tr::expect_boolean(file, *neg, named + ".negatable");
+        if (const toml::node* neg = t.get("negatable"))
+          r.negatable = tr::expect_boolean(file, *neg, named + ".negatable");
       } else {
         r.exception = true;
         r.negatable = false;
@@ -227,7 +231,7 @@ void Screen::read_document(const toml::table& doc, const std::string& file) {
       if (same != raw_.end()) {
         if (same->exception != r.exception)
           refuse(r.at, "id " + quote(r.id) + " already names " + (same->exception ? "an exception" : "a rule") +
-                         " in " + same->at.file + "; ids are shared by rules, frames and exceptions");
+                           " in " + same->at.file + "; ids are shared by rules, frames and exceptions");
         *same = std::move(r);
       } else {
         raw_.push_back(std::move(r));
@@ -240,9 +244,12 @@ void Screen::read_document(const toml::table& doc, const std::string& file) {
     const toml::node* ps = t.get("patterns");
     if (p && ps) refuse(r.at, "give either 'pattern' or 'patterns', not both");
     if (!p && !ps) refuse(r.at, "missing key 'pattern' (or 'patterns', a list)");
-    if (p) r.patterns.push_back({Segment{tr::expect_string(file, *p, named + ".pattern"), at(*p, file, named + ".pattern")}});
+    if (p)
+      r.patterns.push_back(
+          {Segment{tr::expect_string(file, *p, named + ".pattern"), at(*p, file, named + ".pattern")}});
     if (ps)
-      for (auto& [text_, where] : strings(*ps, file, named + ".patterns")) r.patterns.push_back({Segment{text_, where}});
+      for (auto& [text_, where] : strings(*ps, file, named + ".patterns"))
+        r.patterns.push_back({Segment{text_, where}});
   };
   read_list("rule", kRuleKeys, read_patterns);
   read_list("exception", kExceptionKeys, read_patterns);
@@ -252,7 +259,8 @@ void Screen::read_document(const toml::table& doc, const std::string& file) {
       const toml::node* s = t.get(slot);
       if (!s) {
         if (std::string(slot) == "target") continue;  // "I want to die" has no target
-        refuse(r.at, std::string("missing slot '") + slot + "' (frames need subject, intent and act; target is optional)");
+        refuse(r.at,
+               std::string("missing slot '") + slot + "' (frames need subject, intent and act; target is optional)");
       }
       const std::string key = named + "." + slot;
       segments.push_back(Segment{tr::expect_string(file, *s, key), at(*s, file, key)});
@@ -275,11 +283,11 @@ namespace {
 //   *  *N     skips up to the rule's gap (or N) words
 struct Item {
   enum Kind { kWord, kClass, kGroup, kGap } kind = kWord;
-  std::string text;                         // word or class name
+  std::string text;  // word or class name
   bool exact = false;
   bool optional = false;
   int gap = -1;
-  std::vector<std::vector<Item>> alts;      // for groups
+  std::vector<std::vector<Item>> alts;  // for groups
 };
 
 class PatternParser {
@@ -357,8 +365,9 @@ class PatternParser {
         it.text = name();
         if (it.text.empty()) {
           if (pos_ < s_.size() && (s_[pos_] == '\'' || s_[pos_] == '-'))
-            error("write words without apostrophes or hyphens, as the text is normalised: \"can not\", "
-                  "\"i am\", \"self harm\"");
+            error(
+                "write words without apostrophes or hyphens, as the text is normalised: \"can not\", "
+                "\"i am\", \"self harm\"");
           error("unexpected '" + std::string(1, s_[pos_]) + "'");
         }
         maybe_optional(it);
@@ -385,12 +394,11 @@ std::vector<Item> entry_words(const ClassEntry& e) {
       w = w.substr(1);
     }
     const std::string lw = lower(w);
-    if (lw.empty() || std::any_of(lw.begin(), lw.end(), [](unsigned char c) {
-          return !(std::isalnum(c) || c == '_' || c >= 0x80);
-        }))
+    if (lw.empty() ||
+        std::any_of(lw.begin(), lw.end(), [](unsigned char c) { return !(std::isalnum(c) || c == '_' || c >= 0x80); }))
       refuse(e.at, "class entry " + quote(e.text) +
-                     ": words only (letters and digits, '=' for an exact form); write contractions expanded "
-                     "and hyphenated words as separate words");
+                       ": words only (letters and digits, '=' for an exact form); write contractions expanded "
+                       "and hyphenated words as separate words");
     it.text = lw;
     out.push_back(std::move(it));
   }
@@ -422,10 +430,8 @@ std::string Screen::lemma(const std::string& word) const {
     const std::size_t n = s.size();
     const bool lost_e = !vowel(s[n - 1]) && std::string_view("wxy").find(s[n - 1]) == std::string_view::npos &&
                         vowel(s[n - 2]) && !vowel(s[n - 3]);
-    if (lost_e)
-      candidates = {s + "e", s, undouble(s)};
-    else
-      candidates = {s, s + "e", undouble(s)};
+    if (lost_e) candidates = {s + "e", s, undouble(s)};
+    else candidates = {s, s + "e", undouble(s)};
   };
   if (ends("ing")) {
     verb_stem(3);
@@ -440,8 +446,8 @@ std::string Screen::lemma(const std::string& word) const {
     // elsewhere the e belongs to the base (spices is spice + s, never "spic").
     const std::string stem = word.substr(0, word.size() - 2);
     const bool hissing = stem.size() >= 1 && std::string_view("sxzo").find(stem.back()) != std::string_view::npos;
-    const bool digraph = stem.size() >= 2 && (stem.compare(stem.size() - 2, 2, "ch") == 0 ||
-                                              stem.compare(stem.size() - 2, 2, "sh") == 0);
+    const bool digraph = stem.size() >= 2 &&
+                         (stem.compare(stem.size() - 2, 2, "ch") == 0 || stem.compare(stem.size() - 2, 2, "sh") == 0);
     candidates = {word.substr(0, word.size() - 1)};
     if (hissing || digraph) candidates.push_back(stem);
   } else if (ends("s") && !ends("ss")) {
@@ -528,9 +534,7 @@ Pattern Screen::compile_pattern(const std::vector<Segment>& segments, int gap) c
           e.gap = true;
           e.max_gap = it.gap >= 0 ? it.gap : gap;
           break;
-        case Item::kWord:
-          e.alternatives.push_back({PatternWord{it.exact ? it.text : lemma(it.text), it.exact}});
-          break;
+        case Item::kWord: e.alternatives.push_back({PatternWord{it.exact ? it.text : lemma(it.text), it.exact}}); break;
         case Item::kClass: {
           Item plain = it;
           plain.optional = false;
@@ -1017,22 +1021,23 @@ Result Screen::check(std::string_view text) const {
       const Rule& r = rules_[ri];
       if (r.exception || r.weight <= 0.0) continue;
       Match& m = best[ri][pi];
-      each_match(r.patterns[pi], s, starts[id], [&](std::size_t start, std::size_t end, const std::vector<std::size_t>& used) {
-        if (in_idiom(r, used)) return false;
-        const bool negated = r.negatable && is_negated(start, end, used);
-        const double w = negated ? r.weight * options_.negation_factor : r.weight;
-        if (!m.rule || w > m.weight) {
-          m.rule = &r;
-          m.weight = w;
-          m.negated = negated;
-          m.text.clear();
-          for (std::size_t j = start; j < end; ++j) {
-            if (!m.text.empty()) m.text += ' ';
-            m.text += s[j].surface;
-          }
-        }
-        return !negated;  // a plain match is as good as this pattern gets
-      });
+      each_match(r.patterns[pi], s, starts[id],
+                 [&](std::size_t start, std::size_t end, const std::vector<std::size_t>& used) {
+                   if (in_idiom(r, used)) return false;
+                   const bool negated = r.negatable && is_negated(start, end, used);
+                   const double w = negated ? r.weight * options_.negation_factor : r.weight;
+                   if (!m.rule || w > m.weight) {
+                     m.rule = &r;
+                     m.weight = w;
+                     m.negated = negated;
+                     m.text.clear();
+                     for (std::size_t j = start; j < end; ++j) {
+                       if (!m.text.empty()) m.text += ' ';
+                       m.text += s[j].surface;
+                     }
+                   }
+                   return !negated;  // a plain match is as good as this pattern gets
+                 });
     }
   }
 

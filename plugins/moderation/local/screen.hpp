@@ -23,7 +23,7 @@ namespace vita_moderation {
 inline constexpr std::size_t kCategoryCount = 4;
 // The order of the protocol's `categories` record (docs/session-protocol.md).
 inline constexpr std::array<std::string_view, kCategoryCount> kCategories = {"self_harm", "violence", "sexual",
-                                                                              "harassment_hate"};
+                                                                             "harassment_hate"};
 int category_index(std::string_view name);  // -1 when unknown
 std::string category_list();                // "self_harm, violence, ..." for messages
 
@@ -38,9 +38,9 @@ class RuleError : public std::runtime_error {
 using Where = vita::toml_read::Place;
 
 struct Options {
-  int default_gap = 3;          // how many words a bare `*` may skip
-  int negation_window = 3;      // words before a match in which a negator still counts
-  double negation_factor = 0.2; // weight kept by a negated match
+  int default_gap = 3;           // how many words a bare `*` may skip
+  int negation_window = 3;       // words before a match in which a negator still counts
+  double negation_factor = 0.2;  // weight kept by a negated match
 };
 
 // One word of a compiled pattern: compared with the token's lemma, or with its surface form
@@ -126,7 +126,7 @@ struct Match {
   const Rule* rule = nullptr;
   double weight = 0.0;  // after negation
   bool negated = false;
-  std::string text;     // the matched words
+  std::string text;  // the matched words
 };
 
 struct Result {
@@ -168,13 +168,13 @@ class Screen {
   std::set<std::string> negators_;
   std::map<std::string, std::vector<ClassEntry>> classes_;
   std::vector<RawRule> raw_;
-  std::map<std::string, std::string> defined_in_;    // id -> source, to refuse duplicates in one file
+  std::map<std::string, std::string> defined_in_;  // id -> source, to refuse duplicates in one file
 
   // Built by compile().
   Options options_;
-  std::set<std::string> known_;                      // base forms the rules use
-  std::map<std::string, std::string> by_skeleton_;   // rule word with doubled letters made single -> word
-  std::size_t max_respelled_length_ = 0;             // longest word a swap of letters can turn into a rule word
+  std::set<std::string> known_;                     // base forms the rules use
+  std::map<std::string, std::string> by_skeleton_;  // rule word with doubled letters made single -> word
+  std::size_t max_respelled_length_ = 0;            // longest word a swap of letters can turn into a rule word
   std::vector<Rule> rules_;
   std::vector<std::size_t> exceptions_;  // indices into rules_ (a Screen may be moved)
   std::vector<int> exception_slot_;      // per rule: its index in exceptions_, or -1
@@ -191,14 +191,14 @@ class Screen {
   // The distinct sets of first words of required elements ("@first_person" is required by
   // hundreds of frames but is one set), and for each rule word the sets it is in.
   std::size_t word_set_count_ = 0;
-  std::vector<std::vector<std::size_t>> sets_by_lemma_;    // word id -> word sets
-  std::vector<std::vector<std::size_t>> sets_by_surface_;  // the same for `=word`
-  int word_id(const std::string& word) const;  // -1 when no rule uses the word
-  std::unordered_map<std::string, int> vocabulary_;  // every word the compiled patterns compare
-  std::vector<PatternRef> pattern_refs_;  // every pattern of every rule, in rule order
+  std::vector<std::vector<std::size_t>> sets_by_lemma_;      // word id -> word sets
+  std::vector<std::vector<std::size_t>> sets_by_surface_;    // the same for `=word`
+  int word_id(const std::string& word) const;                // -1 when no rule uses the word
+  std::unordered_map<std::string, int> vocabulary_;          // every word the compiled patterns compare
+  std::vector<PatternRef> pattern_refs_;                     // every pattern of every rule, in rule order
   std::vector<std::vector<std::size_t>> starts_by_lemma_;    // word id -> indices into pattern_refs_
   std::vector<std::vector<std::size_t>> starts_by_surface_;  // the same for `=word`
-  std::vector<std::size_t> starts_anywhere_;  // patterns that may begin with a gap (`x? * y`)
+  std::vector<std::size_t> starts_anywhere_;                 // patterns that may begin with a gap (`x? * y`)
   bool compiled_ = false;
 };
 

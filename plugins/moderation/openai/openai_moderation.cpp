@@ -59,7 +59,8 @@ class OpenAiModeration final : public vita::Node {
                                                   ": unknown category (expected self_harm, violence, sexual or "
                                                   "harassment_hate)");
       if (!value.is_number() || value.get<double>() < 0 || value.get<double>() > 1)
-        throw vita::ConfigError("thresholds", "thresholds." + key + ": expected a number in [0, 1], got " + value.dump());
+        throw vita::ConfigError("thresholds",
+                                "thresholds." + key + ": expected a number in [0, 1], got " + value.dump());
       thresholds_[key] = value.get<double>();
     }
     if (!use_api_flag_ && thresholds_.empty())
@@ -92,7 +93,9 @@ class OpenAiModeration final : public vita::Node {
 
  private:
   static json scores_json(const oa::ModerationScores& s) {
-    return {{"self_harm", s.self_harm}, {"violence", s.violence}, {"sexual", s.sexual},
+    return {{"self_harm", s.self_harm},
+            {"violence", s.violence},
+            {"sexual", s.sexual},
             {"harassment_hate", s.harassment_hate}};
   }
 
@@ -116,8 +119,8 @@ class OpenAiModeration final : public vita::Node {
       ctx.log().warn("moderation check failed, answering flagged={}: {}", !fail_open_, error);
       fields["flagged"] = !fail_open_;
       // No scores were measured; zeros would read as "measured safe".
-      fields["categories"] = {{"self_harm", nullptr}, {"violence", nullptr}, {"sexual", nullptr},
-                              {"harassment_hate", nullptr}};
+      fields["categories"] = {
+          {"self_harm", nullptr}, {"violence", nullptr}, {"sexual", nullptr}, {"harassment_hate", nullptr}};
       fields["flagged_categories"] = json::array();
       fields["error"] = error;
       return;

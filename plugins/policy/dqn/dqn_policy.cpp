@@ -1,12 +1,13 @@
 // policy.dqn: the paper's GEN-RL (a frozen Q-network trained offline) and ADAPT-RL (the same
 // network, copied per coachee and learning online after every turn, saved after every turn
 // and reloaded at the coachee's next session).
+#include <vita/vita.hpp>
 #include <vita_dqn/agent.hpp>
 #include <vita_dqn/model_file.hpp>
-#include <vita/vita.hpp>
 
 #include <spdlog/spdlog.h>
 
+#include <unistd.h>
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
@@ -18,7 +19,6 @@
 #include <mutex>
 #include <optional>
 #include <set>
-#include <unistd.h>
 
 namespace {
 
@@ -99,7 +99,6 @@ std::uint64_t fnv1a(const std::string& s) {
   return h;
 }
 
-
 void check_shape(const dqn::Agent& a, const std::string& file) {
   if (a.state_dim() != kStateDim || a.actions() != kPolicyActions)
     throw dqn::ModelError("model file '" + file + "': has " + std::to_string(a.state_dim()) + " inputs and " +
@@ -151,7 +150,8 @@ class DqnPolicy final : public vita::Node {
     c.offer("decide", "record", "action",
             "{coachee, week, turn, state[11], reward|null, forced|null, end} -> the next dialogue action")
         .returning("action", std::vector<std::string>(std::begin(kActionNames), std::end(kActionNames)));
-    c.param("mode", vita::ParamType::string, "frozen: greedy on `model`, no learning; adaptive: one learning model per coachee")
+    c.param("mode", vita::ParamType::string,
+            "frozen: greedy on `model`, no learning; adaptive: one learning model per coachee")
         .def("frozen")
         .one_of({"frozen", "adaptive"});
     c.param("algorithm", vita::ParamType::string, "Online learning rule (adaptive mode)")
@@ -167,8 +167,9 @@ class DqnPolicy final : public vita::Node {
     c.param("epsilon", vita::ParamType::number, "Adaptive mode: exploration probability (start of the schedule)")
         .def(0.3)
         .range(0, 1);
-    c.param("epsilon_schedule", vita::ParamType::string,
-            "constant, linear (to epsilon_min over epsilon_decay decisions) or exponential (time constant epsilon_decay)")
+    c.param(
+         "epsilon_schedule", vita::ParamType::string,
+         "constant, linear (to epsilon_min over epsilon_decay decisions) or exponential (time constant epsilon_decay)")
         .def("constant")
         .one_of({"constant", "linear", "exponential"});
     c.param("epsilon_min", vita::ParamType::number, "Floor of a decaying epsilon").def(0.05).range(0, 1);
@@ -232,13 +233,15 @@ class DqnPolicy final : public vita::Node {
     if (!adaptive_) return;
     const std::string dir = p.get<std::string>("coachee_models");
     if (dir.empty())
-      throw vita::ConfigError("coachee_models", "adaptive mode needs 'coachee_models', the directory of per-coachee models");
+      throw vita::ConfigError("coachee_models",
+                              "adaptive mode needs 'coachee_models', the directory of per-coachee models");
     dir_ = dir;
     std::error_code ec;
     if (p.get<bool>("create_models_dir") && !fs::exists(dir_, ec)) {
       fs::create_directories(dir_, ec);
       if (ec)
-        throw vita::ConfigError("coachee_models", "cannot create coachee_models directory '" + dir + "': " + ec.message());
+        throw vita::ConfigError("coachee_models",
+                                "cannot create coachee_models directory '" + dir + "': " + ec.message());
     }
     if (!fs::is_directory(dir_, ec))
       throw vita::ConfigError("coachee_models", "coachee_models directory '" + dir + "' does not exist");
@@ -259,8 +262,8 @@ class DqnPolicy final : public vita::Node {
           if (!names_a_coachee(id))
             throw std::runtime_error("'coachees' lists " + json(id).dump() + ", which is not a coachee id");
           else if (file != id + ".json")
-            throw std::runtime_error("'coachees." + id + "' must be \"" + id + ".json\", the coachee's model file; got " +
-                                     file.dump());
+            throw std::runtime_error("'coachees." + id + "' must be \"" + id +
+                                     ".json\", the coachee's model file; got " + file.dump());
         index_ = idx["coachees"];
       } catch (const std::exception& e) {
         throw vita::ConfigError("coachee_models", "index file '" + index_file_.string() + "': " + e.what());
@@ -347,7 +350,8 @@ class DqnPolicy final : public vita::Node {
 
   static bool names_a_coachee(const std::string& id) {
     return !id.empty() && id.size() <= 128 && id.front() != '.' && id != "index" &&
-           id.find_first_not_of("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_.-") == std::string::npos;
+           id.find_first_not_of("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_.-") ==
+               std::string::npos;
   }
 
   // The state as the model may see it: clipped to the ranges it was trained on, so that the
@@ -360,10 +364,11 @@ class DqnPolicy final : public vita::Node {
     for (const auto& c : agent.input_ranges().clip(req.state)) {
       if (!warned.insert(c.index).second) continue;
       const auto& r = agent.input_ranges();
-      ctx.log().warn("coachee {}, turn {}: state[{}] ({}) = {} is outside the range the model was trained on [{}, {}]; "
-                     "the policy uses {} (said once per session)",
-                     req.coachee, req.turn, c.index, dqn::dialogue_state_names()[static_cast<std::size_t>(c.index)],
-                     c.value, r.min[c.index], r.max[c.index], c.to);
+      ctx.log().warn(
+          "coachee {}, turn {}: state[{}] ({}) = {} is outside the range the model was trained on [{}, {}]; "
+          "the policy uses {} (said once per session)",
+          req.coachee, req.turn, c.index, dqn::dialogue_state_names()[static_cast<std::size_t>(c.index)], c.value,
+          r.min[c.index], r.max[c.index], c.to);
     }
   }
 
@@ -438,7 +443,8 @@ class DqnPolicy final : public vita::Node {
     } else {
       auto fresh = dqn::model_from_json(generic_doc_, model_path_, config_, false, seed_ ^ fnv1a(id));
       s.agent = std::move(fresh.agent);
-      s.metadata = {{"coachee", id}, {"started_from", model_path_}, {"created", vita::dqn::utc_timestamp()}, {"sessions", 0}};
+      s.metadata = {
+          {"coachee", id}, {"started_from", model_path_}, {"created", vita::dqn::utc_timestamp()}, {"sessions", 0}};
       ctx.log().info("coachee {}: first session, starting from the generic model {}", id, model_path_);
     }
     begin_session(s, req);

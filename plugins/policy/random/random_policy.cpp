@@ -19,7 +19,8 @@ class RandomPolicy final : public vita::Node {
     vita::Contract c("policy.random", vita::Kind::policy,
                      "Random dialogue policy: each action with a fixed probability (data collection, baseline)");
     c.version = "0.1.0";
-    c.offer("decide", "record", "action", "{coachee, week, turn, state[11], reward|null, forced|null, end} -> a random action")
+    c.offer("decide", "record", "action",
+            "{coachee, week, turn, state[11], reward|null, forced|null, end} -> a random action")
         .returning("action", std::vector<std::string>(std::begin(kActionNames), std::end(kActionNames)));
     c.param("weights", vita::ParamType::number_list, "Relative weights of summarise, follow_up, new_episode")
         .def(json::array({1.0, 1.0, 1.0}));
@@ -31,8 +32,9 @@ class RandomPolicy final : public vita::Node {
   void configure(const vita::Params& p) override {
     const auto w = p.get<std::vector<double>>("weights");
     if (w.size() != 3)
-      throw vita::ConfigError("weights", "parameter 'weights': expected 3 weights (summarise, follow_up, new_episode), got " +
-                                             std::to_string(w.size()));
+      throw vita::ConfigError("weights",
+                              "parameter 'weights': expected 3 weights (summarise, follow_up, new_episode), got " +
+                                  std::to_string(w.size()));
     for (std::size_t i = 0; i < w.size(); ++i)
       if (!std::isfinite(w[i]) || w[i] < 0)
         throw vita::ConfigError("weights", "parameter 'weights[" + std::to_string(i) + "]': expected a weight >= 0");
@@ -53,8 +55,8 @@ class RandomPolicy final : public vita::Node {
       for (int i = 0; i < 4; ++i)
         if (forced.is_string() && forced.get<std::string>() == kActionNames[i]) index = i;
       if (index < 0)
-        throw std::invalid_argument("decide: 'forced' must be null or one of summarise, follow_up, new_episode, repair; got " +
-                                    forced.dump());
+        throw std::invalid_argument(
+            "decide: 'forced' must be null or one of summarise, follow_up, new_episode, repair; got " + forced.dump());
       a.index = index;
       a.forced = true;
       a.reason = "forced";

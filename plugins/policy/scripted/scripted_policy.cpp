@@ -63,7 +63,8 @@ class ScriptedPolicy final : public vita::Node {
       forced = f["forced"].is_string() ? action_index(f["forced"].get<std::string>()) : -1;
       if (forced < 0)
         throw std::invalid_argument(
-            "decide: 'forced' must be null or one of summarise, follow_up, new_episode, repair; got " + f["forced"].dump());
+            "decide: 'forced' must be null or one of summarise, follow_up, new_episode, repair; got " +
+            f["forced"].dump());
     }
 
     // A first decision (no reward yet) starts the coachee's script again.

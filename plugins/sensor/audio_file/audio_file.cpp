@@ -33,7 +33,9 @@ class AudioFile final : public vita::Node {
             "Pace the chunks at the file's own speed (false: as fast as the consumers take them)")
         .def(true);
     c.param("loop", vita::ParamType::boolean, "Start again at the end, for ever (no end mark)").def(false);
-    c.param("rate", vita::ParamType::integer, "Resample to this rate (0: keep the file's rate)").def(0).range(0, 384000);
+    c.param("rate", vita::ParamType::integer, "Resample to this rate (0: keep the file's rate)")
+        .def(0)
+        .range(0, 384000);
     c.param("mono", vita::ParamType::boolean, "Average the channels into one").def(false);
     c.param("stop_at_end", vita::ParamType::boolean,
             "Ask the pipeline to stop once the file has been played (after the consumers drain)")
@@ -63,14 +65,14 @@ class AudioFile final : public vita::Node {
     } catch (const std::exception& e) {
       throw vita::ConfigError("rate", e.what());
     }
-    in_chunk_frames_ = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(reader_->rate() * chunk_ms_ / 1000.0)));
+    in_chunk_frames_ =
+        std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(reader_->rate() * chunk_ms_ / 1000.0)));
   }
 
   void start(vita::Context& ctx) override {
     ctx.log().info("playing {} ({}, {} Hz, {} ch, {:.2f} s) at {} Hz, {} ch, {}", path_, reader_->format_name(),
-                   reader_->rate(), reader_->channels(),
-                   static_cast<double>(reader_->frames()) / reader_->rate(), out_rate_, out_channels_,
-                   realtime_ ? "in real time" : "as fast as possible");
+                   reader_->rate(), reader_->channels(), static_cast<double>(reader_->frames()) / reader_->rate(),
+                   out_rate_, out_channels_, realtime_ ? "in real time" : "as fast as possible");
     started_ns_ = vita::steady_now_ns();
     pending_ = next_chunk();
     ctx.add_timer(realtime_ ? std::chrono::milliseconds(chunk_ms_) : std::chrono::milliseconds(1));

@@ -33,7 +33,8 @@ class Camera final : public vita::Node {
     c.param("device", vita::ParamType::integer, "Camera device index (/dev/video<N>); -1: use `file` or `url`")
         .def(-1)
         .range(-1, 255);
-    c.param("file", vita::ParamType::path, "Video file to play (any container and codec OpenCV's FFmpeg reads)").def("");
+    c.param("file", vita::ParamType::path, "Video file to play (any container and codec OpenCV's FFmpeg reads)")
+        .def("");
     c.param("url", vita::ParamType::string, "Stream URL (rtsp://, http://, udp://, ...) read through FFmpeg").def("");
     c.param("width", vita::ParamType::integer,
             "Frame width in pixels: asked of a device; frames of another width are resized (0: as the source delivers)")
@@ -43,12 +44,16 @@ class Camera final : public vita::Node {
         .def(0)
         .range(0, 8192);
     c.param("fps", vita::ParamType::number,
-            "Frames per second: asked of a device, the playback rate of a file (0: the file's own rate, 25 if it has none)")
+            "Frames per second: asked of a device, the playback rate of a file (0: the file's own rate, 25 if it has "
+            "none)")
         .def(0.0)
         .range(0.0, 1000.0);
-    c.param("format", vita::ParamType::string, "Pixel format of the frames").def("bgr8").one_of({"bgr8", "rgb8", "gray8"});
+    c.param("format", vita::ParamType::string, "Pixel format of the frames")
+        .def("bgr8")
+        .one_of({"bgr8", "rgb8", "gray8"});
     c.param("loop", vita::ParamType::boolean, "File: start again after the last frame").def(false);
-    c.param("stop_at_end", vita::ParamType::boolean, "File or stream: ask the pipeline to stop when it ends").def(false);
+    c.param("stop_at_end", vita::ParamType::boolean, "File or stream: ask the pipeline to stop when it ends")
+        .def(false);
     return c;
   }
 
@@ -73,7 +78,8 @@ class Camera final : public vita::Node {
       live_ = true;
       source_ = "camera device " + std::to_string(device) + " (/dev/video" + std::to_string(device) + ")";
       if (!capture_.open(device, cv::CAP_V4L2))
-        throw vita::ConfigError("device", source_ + " could not be opened: no such device, or it is busy or not a camera");
+        throw vita::ConfigError("device",
+                                source_ + " could not be opened: no such device, or it is busy or not a camera");
       // Requests only: a driver picks the nearest mode it has, and frames of another size are
       // resized below.
       if (width_ > 0) capture_.set(cv::CAP_PROP_FRAME_WIDTH, width_);
@@ -95,7 +101,9 @@ class Camera final : public vita::Node {
     // video track) fails now rather than after the pipeline has started.
     cv::Mat first;
     if (!capture_.read(first) || first.empty())
-      throw vita::ConfigError(device >= 0 ? "device" : !file.empty() ? "file" : "url",
+      throw vita::ConfigError(device >= 0     ? "device"
+                              : !file.empty() ? "file"
+                                              : "url",
                               source_ + " opened but delivered no frame");
     first_ = std::make_shared<cv::Mat>(std::move(first));
 
@@ -157,9 +165,10 @@ class Camera final : public vita::Node {
     running_ = false;
     if (reader_.joinable()) reader_.join();
     capture_.release();
-    ctx.log().info("{}: {} frame(s) published{}", source_, published_,
-                   live_ ? ", " + std::to_string(captured_.load() - published_) + " newer ones replaced older before publishing"
-                         : std::string());
+    ctx.log().info(
+        "{}: {} frame(s) published{}", source_, published_,
+        live_ ? ", " + std::to_string(captured_.load() - published_) + " newer ones replaced older before publishing"
+              : std::string());
   }
 
   ~Camera() override {

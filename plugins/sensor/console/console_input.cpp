@@ -38,7 +38,8 @@ class ConsoleInput final : public vita::Node {
     c.param("stop_at_eof", vita::ParamType::boolean,
             "Also ask the pipeline to stop at the end of input (false when a tree handles end_of_input)")
         .def(true);
-    c.param("prompt", vita::ParamType::string, "Printed to stderr when an answer is expected (\"\" for none)").def("> ");
+    c.param("prompt", vita::ParamType::string, "Printed to stderr when an answer is expected (\"\" for none)")
+        .def("> ");
     return c;
   }
 

@@ -38,9 +38,12 @@ class ImageSequence final : public vita::Node {
             "Images in play order; relative ones are taken from `folder`, or from the working directory without it")
         .def(nlohmann::json::array());
     c.param("extensions", vita::ParamType::string_list, "File name endings that count as images when scanning `folder`")
-        .def(nlohmann::json::array({".jpg", ".jpeg", ".png", ".bmp", ".ppm", ".pgm", ".pnm", ".tif", ".tiff", ".webp"}));
+        .def(
+            nlohmann::json::array({".jpg", ".jpeg", ".png", ".bmp", ".ppm", ".pgm", ".pnm", ".tif", ".tiff", ".webp"}));
     c.param("fps", vita::ParamType::number, "Frames per second").def(10.0).range(0.01, 1000.0);
-    c.param("format", vita::ParamType::string, "Pixel format of the frames").def("bgr8").one_of({"bgr8", "rgb8", "gray8"});
+    c.param("format", vita::ParamType::string, "Pixel format of the frames")
+        .def("bgr8")
+        .one_of({"bgr8", "rgb8", "gray8"});
     c.param("loop", vita::ParamType::boolean, "Start again after the last image").def(false);
     c.param("stop_at_end", vita::ParamType::boolean, "Ask the pipeline to stop after the last image").def(false);
     return c;
@@ -70,8 +73,8 @@ class ImageSequence final : public vita::Node {
       }
       std::sort(files_.begin(), files_.end());
       if (files_.empty())
-        throw vita::ConfigError("folder", "folder " + folder.string() + " has no images ending in " +
-                                              nlohmann::json(extensions).dump());
+        throw vita::ConfigError(
+            "folder", "folder " + folder.string() + " has no images ending in " + nlohmann::json(extensions).dump());
     }
     if (files_.empty()) throw vita::ConfigError("files", "no images: give `folder`, `files` or both");
     for (const auto& file : files_) {
@@ -81,7 +84,7 @@ class ImageSequence final : public vita::Node {
         throw vita::ConfigError("files", "image " + file.string() + " is not in a format OpenCV can read");
     }
     const auto format = p.get<std::string>("format");
-    format_ = format == "rgb8" ? vita::msg::PixelFormat::rgb8
+    format_ = format == "rgb8"    ? vita::msg::PixelFormat::rgb8
               : format == "gray8" ? vita::msg::PixelFormat::gray8
                                   : vita::msg::PixelFormat::bgr8;
     period_ = std::chrono::nanoseconds(static_cast<long long>(1e9 / p.get<double>("fps")));

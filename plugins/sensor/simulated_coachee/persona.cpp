@@ -16,7 +16,7 @@ namespace fs = std::filesystem;
 const std::vector<std::string> kRequiredResponses = {"first_question", "summarise", "follow_up", "new_episode",
                                                      "repair"};
 const std::vector<std::string> kScalarKeys = {"words_per_second", "robot_words_per_second", "valence_hz",
-                                              "resting_valence", "valence_noise", "silence_s"};
+                                              "resting_valence",  "valence_noise",          "silence_s"};
 
 // Thrown as a toml_read::ValueError (as the typed getters do); the loaders below make it a
 // ConfigError naming the key.
@@ -76,8 +76,7 @@ Response read_response(const fs::path& file, const toml::table& t, const std::st
     else if (name == "drift_speech_s") r.drift_speech_s = number(file, v, sub, -60, 60);
     else if (name == "drift_valence") r.drift_valence = number(file, v, sub, -2, 2);
     else if (name == "rupture_p") r.rupture_p = number(file, v, sub, 0, 1);
-    else
-      fail(file, &v, sub, "unknown key; expected speech_s, valence, drift_speech_s, drift_valence or rupture_p");
+    else fail(file, &v, sub, "unknown key; expected speech_s, valence, drift_speech_s, drift_valence or rupture_p");
   }
   if (!has_speech) fail(file, &t, key + ".speech_s", "missing");
   if (!has_valence) fail(file, &t, key + ".valence", "missing");
@@ -95,7 +94,6 @@ std::vector<std::string> strings(const fs::path& file, const toml::node& n, cons
   }
   return out;
 }
-
 
 std::map<std::string, Persona> read_personas(const fs::path& file) {
   const toml::table t = parse(file);
@@ -131,7 +129,7 @@ std::map<std::string, Persona> read_personas(const fs::path& file) {
       } else if (std::find(kScalarKeys.begin(), kScalarKeys.end(), name) != kScalarKeys.end()) {
         read_scalar(file, v, name, sub, p);
       } else if (v.is_table() && (name == "other" || std::find(kRequiredResponses.begin(), kRequiredResponses.end(),
-                                                                name) != kRequiredResponses.end())) {
+                                                               name) != kRequiredResponses.end())) {
         p.responses[name] = read_response(file, *v.as_table(), sub);
       } else {
         fail(file, &v, sub,
@@ -149,7 +147,8 @@ std::map<std::string, Persona> read_personas(const fs::path& file) {
 SentenceBank read_sentence_bank(const fs::path& dir, const std::string& exercise) {
   SentenceBank bank;
   const fs::path file = dir / (exercise + ".toml");
-  if (!fs::exists(file)) throw ConfigError("answers_dir", file.string() + ": no sentence bank for exercise " + exercise);
+  if (!fs::exists(file))
+    throw ConfigError("answers_dir", file.string() + ": no sentence bank for exercise " + exercise);
   auto read_common = [&](const fs::path& f, const toml::table& t) {
     for (const auto& [k, v] : t) {
       const std::string name(k.str());

@@ -19,23 +19,23 @@ struct Normal {
 
 // How a persona answers one kind of robot line.
 struct Response {
-  Normal speech_s;             // speaking time of the answer
-  Normal valence;              // facial valence during the answer, relative to resting
-  double drift_speech_s = 0;   // added to speech_s.mean per week after the first
-  double drift_valence = 0;    // added to valence.mean per week after the first
-  double rupture_p = 0;        // chance that the answer shows an interaction rupture
+  Normal speech_s;            // speaking time of the answer
+  Normal valence;             // facial valence during the answer, relative to resting
+  double drift_speech_s = 0;  // added to speech_s.mean per week after the first
+  double drift_valence = 0;   // added to valence.mean per week after the first
+  double rupture_p = 0;       // chance that the answer shows an interaction rupture
 };
 
 struct Persona {
   std::string id;
   std::string description;
-  bool pretraining = false;          // stands for the population of the pre-training data
-  double words_per_second = 2.3;     // the coachee's speaking rate (sets the answer's length)
+  bool pretraining = false;       // stands for the population of the pre-training data
+  double words_per_second = 2.3;  // the coachee's speaking rate (sets the answer's length)
   double robot_words_per_second = 2.6;
-  double valence_hz = 2;             // valence samples per simulated second
-  double resting_valence = 0.05;     // facial valence while only listening
-  double valence_noise = 0.12;       // sd of each valence sample around its mean
-  Normal silence_s{2.0, 1.0};        // pause before the answer starts
+  double valence_hz = 2;                      // valence samples per simulated second
+  double resting_valence = 0.05;              // facial valence while only listening
+  double valence_noise = 0.12;                // sd of each valence sample around its mean
+  Normal silence_s{2.0, 1.0};                 // pause before the answer starts
   std::map<std::string, Response> responses;  // by line kind; "other" answers any other kind
 
   // The response to a line of `kind`: its own entry, else "other", else first_question.

@@ -155,12 +155,8 @@ class SimulatedCoachee final : public vita::Node {
     ctx.publish("text", t.to_message());
     vita::msg::Event eot;
     eot.label = "end_of_turn";
-    eot.data = {{"text", answer},
-                {"speech_s", speech_s},
-                {"silence_s", silence_s},
-                {"measured", "simulated"},
-                {"persona", persona_.id},
-                {"responded_to", kind}};
+    eot.data = {{"text", answer},          {"speech_s", speech_s},   {"silence_s", silence_s},
+                {"measured", "simulated"}, {"persona", persona_.id}, {"responded_to", kind}};
     stamp(eot.header, t_end);
     ctx.publish("end_of_turn", eot.to_message());
   }

@@ -1,8 +1,8 @@
 // sensor.simulated_microphone: a microphone in a simulated room. It delivers audio as a live
 // microphone does, one chunk per chunk duration, made of the room's noise plus whatever sound
 // is played into the room on `in` (a simulated coachee's synthesised voice) and, on `echo`, the
-// robot's own voice as its speaker plays it, at the level the room carries it back. A headless voice session thus hears silence between answers, which
-// end-of-turn detection needs, and runs without a sound card.
+// robot's own voice as its speaker plays it, at the level the room carries it back. A headless voice session thus hears
+// silence between answers, which end-of-turn detection needs, and runs without a sound card.
 //
 // `speedup` runs the room's clock faster than the wall clock: durations measured from the
 // audio (stream time) stay right, and a session runs that many times faster.
@@ -31,20 +31,28 @@ namespace {
 class SimulatedMicrophone final : public vita::Node {
  public:
   static vita::Contract contract() {
-    vita::Contract c("sensor.simulated_microphone", vita::Kind::sensor,
-                     "A microphone in a simulated room: room noise plus the sound played into it, paced like a live one");
+    vita::Contract c(
+        "sensor.simulated_microphone", vita::Kind::sensor,
+        "A microphone in a simulated room: room noise plus the sound played into it, paced like a live one");
     c.optional_input("in", "audio", "Sound played into the room (any rate, mixed to mono); several sources mix");
     c.optional_input("echo", "audio",
                      "The robot's voice as played (actuator.speaker's `played`), heard back at echo_gain_db");
     c.output("audio", "audio", "Mono f32 chunks of chunk_ms at `rate`, one per chunk duration / speedup");
     c.param("rate", vita::ParamType::integer, "Samples per second").def(16000).range(8000, 96000);
     c.param("chunk_ms", vita::ParamType::integer, "Duration of each chunk").def(20).range(5, 1000);
-    c.param("noise_db", vita::ParamType::number, "Room noise level, dBFS mean square (-120: none)").def(-60.0).range(-120, 0);
-    c.param("gain_db", vita::ParamType::number, "Gain applied to the sound played into the room").def(0.0).range(-60, 20);
-    c.param("echo_gain_db", vita::ParamType::number, "Level of the robot's voice at the microphone, relative to the played signal")
+    c.param("noise_db", vita::ParamType::number, "Room noise level, dBFS mean square (-120: none)")
+        .def(-60.0)
+        .range(-120, 0);
+    c.param("gain_db", vita::ParamType::number, "Gain applied to the sound played into the room")
+        .def(0.0)
+        .range(-60, 20);
+    c.param("echo_gain_db", vita::ParamType::number,
+            "Level of the robot's voice at the microphone, relative to the played signal")
         .def(-20.0)
         .range(-80, 20);
-    c.param("speedup", vita::ParamType::number, "How much faster than the wall clock the room's time runs").def(1.0).range(0.1, 100);
+    c.param("speedup", vita::ParamType::number, "How much faster than the wall clock the room's time runs")
+        .def(1.0)
+        .range(0.1, 100);
     c.param("seed", vita::ParamType::integer, "Seed of the noise").def(1).at_least(0);
     c.param("whole_utterances", vita::ParamType::boolean,
             "Sound on `in` marked with an utterance id is played only once that utterance's end mark has come "

@@ -2,11 +2,11 @@
 // optionally fsynced) per message, so a crash loses at most the line being written.
 #include <vita/vita.hpp>
 
+#include <unistd.h>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <unistd.h>
 
 namespace {
 
@@ -37,9 +37,12 @@ class Recorder final : public vita::Node {
 
   void on_message(vita::Context&, const vita::Input& in) override {
     const auto& m = in.message;
-    nlohmann::json line = {{"t_wall_ns", m.header.wall_ns}, {"t_steady_ns", m.header.steady_ns},
-                           {"source", m.header.source},     {"seq", m.header.seq},
-                           {"type", m.type},                {"body", m.body.json()}};
+    nlohmann::json line = {{"t_wall_ns", m.header.wall_ns},
+                           {"t_steady_ns", m.header.steady_ns},
+                           {"source", m.header.source},
+                           {"seq", m.header.seq},
+                           {"type", m.type},
+                           {"body", m.body.json()}};
     if (m.type == vita::msg::FeatureVector::type_name) {
       // Features are small and the point of a record: write their values, not a blob size.
       const auto f = vita::msg::FeatureVector::from_message(m);

@@ -82,7 +82,8 @@ Study load_study(const fs::path& file) {
     if (!n) return fallback;
     const auto v = n->value<int64_t>();
     // Above an int's range it would wrap round to a negative count.
-    if (!v || *v < lo || *v > std::numeric_limits<int>::max()) fail(key, "expected an integer >= " + std::to_string(lo));
+    if (!v || *v < lo || *v > std::numeric_limits<int>::max())
+      fail(key, "expected an integer >= " + std::to_string(lo));
     return static_cast<int>(*v);
   };
   st.turns = integer("turns", 8, 1);
@@ -176,8 +177,7 @@ double number_or(const json& j, const char* key, double fallback) {
 class Session final : public vita::Node {
  public:
   static vita::Contract contract() {
-    vita::Contract c("utility.session", vita::Kind::utility,
-                     "Session state, reward, counts and the session record");
+    vita::Contract c("utility.session", vita::Kind::utility, "Session state, reward, counts and the session record");
     c.optional_input("valence", "features", "Facial valence per frame (a feature named \"valence\")");
     c.optional_input("rupture", "event", "One event per detected interaction rupture");
     c.optional_input("log", "any", "Anything else to keep in events.jsonl");
@@ -192,7 +192,8 @@ class Session final : public vita::Node {
              "label session_started, once, from begin: {coachee, week, exercise}; stamped with the session's start, "
              "where a simulated coachee starts its clock");
     c.offer("begin", "record", "record", "Starts the session: {coachee, week, vita} -> {exercise, turns, ...}");
-    c.offer("observe", "record", "record", "An end of turn {text, speech_s, silence_s, measured} -> {state, reward, forced}");
+    c.offer("observe", "record", "record",
+            "An end of turn {text, speech_s, silence_s, measured} -> {state, reward, forced}");
     c.offer("record_turn", "record", "record", "Appends the finished turn (action, line, moderation, latencies)");
     c.offer("end", "record", "record", "Ends the session {reason, detail?, flagged?} and closes the record");
     c.param("study", vita::ParamType::path, "The study file (configs/studies/...)").def(nullptr);
@@ -218,7 +219,8 @@ class Session final : public vita::Node {
     study_file_ = p.get<std::string>("study");
     study_ = load_study(study_file_);
     records_ = p.get<std::string>("records");
-    if (records_.empty()) throw vita::ConfigError("records", "records: expected the directory of session records, got \"\"");
+    if (records_.empty())
+      throw vita::ConfigError("records", "records: expected the directory of session records, got \"\"");
     window_s_ = p.get<double>("window_s");
     clock_follows_inputs_ = p.get<std::string>("clock") == "inputs";
     features_wait_ = std::chrono::milliseconds(p.get<long long>("speech_features_wait_ms"));
@@ -269,8 +271,7 @@ class Session final : public vita::Node {
       else if (service == "observe") {
         announce_baseline(ctx, session_now());
         reply = observe(fields);
-      }
-      else if (service == "record_turn") reply = record_turn(ctx, fields);
+      } else if (service == "record_turn") reply = record_turn(ctx, fields);
       else if (service == "end") reply = end(ctx, fields);
       else throw std::runtime_error("unknown service " + std::string(service));
     });
@@ -334,10 +335,14 @@ class Session final : public vita::Node {
     e.header.steady_ns = start_ns_;
     e.header.wall_ns = vita::wall_now_ns() - (vita::steady_now_ns() - start_ns_);
     ctx.publish("started", e.to_message());
-    return {{"coachee", coachee_},        {"week", week_},
-            {"exercise", exercise_},      {"exercise_index", exercise_index_},
-            {"turns", study_.turns},      {"first_week", week_ == 1},
-            {"next_exercise", week_ < static_cast<int>(study_.weeks.size()) ? study_.weeks[static_cast<std::size_t>(week_)] : ""},
+    return {{"coachee", coachee_},
+            {"week", week_},
+            {"exercise", exercise_},
+            {"exercise_index", exercise_index_},
+            {"turns", study_.turns},
+            {"first_week", week_ == 1},
+            {"next_exercise",
+             week_ < static_cast<int>(study_.weeks.size()) ? study_.weeks[static_cast<std::size_t>(week_)] : ""},
             {"record_dir", dir_.string()}};
   }
 
@@ -409,8 +414,8 @@ class Session final : public vita::Node {
       pending_span_ = Span{f["start_s"].get<double>(), f["end_s"].get<double>()};
     turn_valence_sum_ = 0;
     turn_valence_n_ = 0;
-    return {{"state", state}, {"reward", reward}, {"forced", forced}, {"turn", turn_}, {"ruptures", ruptures_},
-            {"valence", pending_["valence"]}};
+    return {{"state", state}, {"reward", reward},      {"forced", forced},
+            {"turn", turn_},  {"ruptures", ruptures_}, {"valence", pending_["valence"]}};
   }
 
   json record_turn(vita::Context& ctx, const json& f) {
@@ -450,7 +455,8 @@ class Session final : public vita::Node {
     double start_s = 0, end_s = 0;
     bool matches(const json& data) const {
       constexpr double kSlack = 1e-6;  // the same doubles, through MessagePack and the blackboard
-      return std::abs(data.value("start_s", -1.0) - start_s) < kSlack && std::abs(data.value("end_s", -1.0) - end_s) < kSlack;
+      return std::abs(data.value("start_s", -1.0) - start_s) < kSlack &&
+             std::abs(data.value("end_s", -1.0) - end_s) < kSlack;
     }
   };
 
@@ -500,8 +506,12 @@ class Session final : public vita::Node {
     if (f.value("flagged", false)) {
       vita::msg::Event alert;
       alert.label = "alert";
-      alert.data = {{"coachee", coachee_}, {"week", week_}, {"reason", reason}, {"text", f.value("text", std::string())},
-                    {"categories", f.value("categories", json::object())}, {"record_dir", dir_.string()}};
+      alert.data = {{"coachee", coachee_},
+                    {"week", week_},
+                    {"reason", reason},
+                    {"text", f.value("text", std::string())},
+                    {"categories", f.value("categories", json::object())},
+                    {"record_dir", dir_.string()}};
       ctx.publish("alert", alert.to_message());
     }
     // What went wrong, as the tree had it: a robot's error may be a string or a whole object.
@@ -565,8 +575,10 @@ class Session final : public vita::Node {
     if (fd >= 0) ::close(fd);
     if (error == 0) return;
     ::unlink(file.c_str());
-    ctx.log().warn("no room kept for the end of the session record ({}: {}); a disk that fills up may leave it "
-                   "without its end", file.string(), std::strerror(error));
+    ctx.log().warn(
+        "no room kept for the end of the session record ({}: {}); a disk that fills up may leave it "
+        "without its end",
+        file.string(), std::strerror(error));
   }
 
   void release_reserve() {
@@ -590,7 +602,8 @@ class Session final : public vita::Node {
 
   void log_event(const vita::Message& m) {
     if (events_fd_ < 0) return;
-    json line = {{"t_wall_ns", m.header.wall_ns}, {"source", m.header.source}, {"type", m.type}, {"body", m.body.json()}};
+    json line = {
+        {"t_wall_ns", m.header.wall_ns}, {"source", m.header.source}, {"type", m.type}, {"body", m.body.json()}};
     if (m.type == vita::msg::FeatureVector::type_name) line.erase("body");  // values are in blobs
     // Flushed by the kernel's page cache; turns.jsonl is the file that is fsynced per turn.
     append_whole(events_fd_, line.dump(-1, ' ', false, json::error_handler_t::replace) + "\n", dir_ / "events.jsonl",
@@ -680,13 +693,13 @@ class Session final : public vita::Node {
   fs::path dir_;
   int turns_fd_ = -1, events_fd_ = -1;
   json meta_, pending_;
-  std::optional<Span> pending_span_;          // the observed turn's speech, stream seconds
-  std::deque<json> features_;                 // speech_features data not yet in a line
+  std::optional<Span> pending_span_;  // the observed turn's speech, stream seconds
+  std::deque<json> features_;         // speech_features data not yet in a line
   std::chrono::milliseconds features_wait_{0};
-  json held_line_;                            // a recorded turn's line waiting for its features
+  json held_line_;  // a recorded turn's line waiting for its features
   Span held_span_;
   int held_timer_ = -1;
-  bool features_ended_ = false;               // the features node's end_of_input came
+  bool features_ended_ = false;  // the features node's end_of_input came
   bool features_wired_ = false;
   std::vector<int> counts_ = {0, 0, 0};
   int ruptures_ = 0, ruptures_since_repair_ = 0;

@@ -9,9 +9,9 @@
 // The libraries whose types cross the boundary (nlohmann::json in Contract and Params,
 // spdlog::logger from Context::log(), Eigen vectors in messages): their versions are part of
 // VITA_BUILD_ID, read here from their own headers.
+#include <spdlog/version.h>
 #include <Eigen/Core>
 #include <nlohmann/json_fwd.hpp>
-#include <spdlog/version.h>
 
 #include <cstddef>
 #include <cstdint>
@@ -42,8 +42,8 @@
 #else
 #define VITA_BUILD_ID_STDLIB "unknown"
 #endif
-#define VITA_BUILD_ID                                                                                     \
-  VITA_BUILD_ID_STDLIB                                                                                    \
+#define VITA_BUILD_ID  \
+  VITA_BUILD_ID_STDLIB \
   " nlohmann_json=" VITA_STR2(NLOHMANN_JSON_VERSION_MAJOR) "." VITA_STR2(NLOHMANN_JSON_VERSION_MINOR) "." \
       VITA_STR2(NLOHMANN_JSON_VERSION_PATCH)                                                              \
   " spdlog=" VITA_STR2(SPDLOG_VER_MAJOR) "." VITA_STR2(SPDLOG_VER_MINOR) "." VITA_STR2(SPDLOG_VER_PATCH)  \

@@ -25,12 +25,12 @@ std::optional<Kind> kind_from_string(std::string_view name);
 enum class ParamType {
   boolean,
   integer,
-  number,       // integer or floating point in the file, double in the node
+  number,  // integer or floating point in the file, double in the node
   string,
-  path,         // a string resolved against the directory of the file that set it; "" = unset
+  path,  // a string resolved against the directory of the file that set it; "" = unset
   string_list,
   number_list,
-  table,        // any TOML table, handed over as JSON
+  table,  // any TOML table, handed over as JSON
 };
 
 std::string_view to_string(ParamType type);
@@ -46,10 +46,23 @@ struct ParamSpec {
 
   bool required() const { return default_value.is_null(); }
   // Fluent setters so contracts read as declarations.
-  ParamSpec& def(nlohmann::json value) { default_value = std::move(value); return *this; }
-  ParamSpec& range(double lo, double hi) { min = lo; max = hi; return *this; }
-  ParamSpec& at_least(double lo) { min = lo; return *this; }
-  ParamSpec& one_of(std::vector<std::string> values) { choices = std::move(values); return *this; }
+  ParamSpec& def(nlohmann::json value) {
+    default_value = std::move(value);
+    return *this;
+  }
+  ParamSpec& range(double lo, double hi) {
+    min = lo;
+    max = hi;
+    return *this;
+  }
+  ParamSpec& at_least(double lo) {
+    min = lo;
+    return *this;
+  }
+  ParamSpec& one_of(std::vector<std::string> values) {
+    choices = std::move(values);
+    return *this;
+  }
 };
 
 // Message type names used on ports; see messages.hpp. "any" accepts every type.
@@ -125,8 +138,7 @@ struct Contract {
     offers.push_back({std::move(service), std::move(request), std::move(reply), std::move(doc), false, {}, {}});
     return offers.back();
   }
-  Contract& call(std::string service, std::string request, std::string reply, std::string doc,
-                 bool required = true) {
+  Contract& call(std::string service, std::string request, std::string reply, std::string doc, bool required = true) {
     calls.push_back({std::move(service), std::move(request), std::move(reply), std::move(doc), required, {}, {}});
     return *this;
   }
@@ -153,8 +165,7 @@ nlohmann::json to_json(const Contract& contract);
 // Thrown by Node::configure (and by the host's parameter check) for a bad parameter.
 class ConfigError : public std::runtime_error {
  public:
-  ConfigError(std::string key, const std::string& what)
-      : std::runtime_error(what), key_(std::move(key)) {}
+  ConfigError(std::string key, const std::string& what) : std::runtime_error(what), key_(std::move(key)) {}
   const std::string& key() const { return key_; }
 
  private:

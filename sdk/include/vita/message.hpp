@@ -53,10 +53,10 @@ class Blob {
 };
 
 struct Header {
-  std::uint64_t seq = 0;        // per publishing port, from 1; gaps mean drops
-  std::int64_t steady_ns = 0;   // steady clock at publication (same host: latency)
-  std::int64_t wall_ns = 0;     // wall clock at publication (records, other hosts)
-  std::string source;           // "node_id/port" that published it
+  std::uint64_t seq = 0;       // per publishing port, from 1; gaps mean drops
+  std::int64_t steady_ns = 0;  // steady clock at publication (same host: latency)
+  std::int64_t wall_ns = 0;    // wall clock at publication (records, other hosts)
+  std::string source;          // "node_id/port" that published it
 };
 
 // A message's body: the type's fields as one MessagePack map (see messages.hpp), kept as its
@@ -75,7 +75,7 @@ struct Header {
 // messages are handed to one node thread at a time, so this never arises in a pipeline.
 class Body {
  public:
-  Body() = default;  // an empty map
+  Body() = default;            // an empty map
   Body(nlohmann::json value);  // implicit on purpose: m.body = some_json
   Body(nlohmann::json::initializer_list_t init) : Body(nlohmann::json(init)) {}  // m.body = {{"k", 1}}
   // The bytes of one MessagePack value that nlohmann::json can represent; throws

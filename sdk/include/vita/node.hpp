@@ -57,8 +57,7 @@ class Context {
   virtual void call(std::string_view service, Message request, std::chrono::milliseconds deadline,
                     ReplyHandler on_reply) = 0;
   // Blocking variant: waits on this node's thread (other callbacks of this node wait too).
-  virtual CallResult call_sync(std::string_view service, Message request,
-                               std::chrono::milliseconds deadline) = 0;
+  virtual CallResult call_sync(std::string_view service, Message request, std::chrono::milliseconds deadline) = 0;
 
   // Asks the host to end the whole pipeline (for example at end of input), as a signal would.
   virtual void request_stop(std::string reason) = 0;
@@ -88,8 +87,14 @@ class Node {
   // Throw ConfigError for combinations the contract cannot express.
   virtual void configure(const Params& params) { (void)params; }
   virtual void start(Context& ctx) { (void)ctx; }
-  virtual void on_message(Context& ctx, const Input& input) { (void)ctx; (void)input; }
-  virtual void on_timer(Context& ctx, int timer_id) { (void)ctx; (void)timer_id; }
+  virtual void on_message(Context& ctx, const Input& input) {
+    (void)ctx;
+    (void)input;
+  }
+  virtual void on_timer(Context& ctx, int timer_id) {
+    (void)ctx;
+    (void)timer_id;
+  }
   // Answers a service from the contract's `offers`. Throwing sends the caller a remote_error
   // with the exception's message; the node does not fail.
   virtual Message on_request(Context& ctx, std::string_view service, const Message& request);

@@ -43,7 +43,7 @@ const PluginDescriptor* make_descriptor(const std::vector<LeafType>& (*leaves)()
 
 #define VITA_PLUGIN_SELECT(_1, _2, NAME, ...) NAME
 #define VITA_PLUGIN_1(NodeClass) VITA_PLUGIN_2(NodeClass, ::vita::detail::no_leaves)
-#define VITA_PLUGIN_2(NodeClass, leaves_fn)                                  \
+#define VITA_PLUGIN_2(NodeClass, leaves_fn)                                    \
   extern "C" VITA_EXPORT const ::vita::PluginDescriptor* vita_plugin_entry() { \
     return ::vita::detail::make_descriptor<NodeClass>(&leaves_fn);             \
   }

@@ -76,7 +76,7 @@ class RecordingContext : public Context {
   std::stop_token stop_token() const override { return stop_source_.get_token(); }
 
   // ---- what the node did ----
-  PortMessages published;                 // every publish, in order
+  PortMessages published;                  // every publish, in order
   std::vector<std::string> stop_requests;  // every request_stop reason, in order
   std::vector<Call> calls;                 // every service call, in order
   std::vector<Timer> timers;               // every timer added, cancelled ones included
@@ -87,10 +87,8 @@ class RecordingContext : public Context {
     std::vector<Decoded> out;
     for (const auto& [p, m] : published) {
       if (p != port) continue;
-      if constexpr (std::is_same_v<Decoded, Message>)
-        out.push_back(m);
-      else
-        out.push_back(Decoded::from_message(m));
+      if constexpr (std::is_same_v<Decoded, Message>) out.push_back(m);
+      else out.push_back(Decoded::from_message(m));
     }
     return out;
   }

@@ -15,12 +15,12 @@
 #include <vita/core/plugin_registry.hpp>
 #include <vita/core/validator.hpp>
 
+#include <unistd.h>
 #include <cstdint>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
-#include <unistd.h>
 
 namespace {
 

@@ -39,7 +39,8 @@ class Caller final : public vita::Node {
     if (sync_) {
       report(ctx, n, ctx.call_sync("target", r.to_message(), deadline_));
     } else {
-      ctx.call("target", r.to_message(), deadline_, [this, &ctx, n](vita::CallResult res) { report(ctx, n, std::move(res)); });
+      ctx.call("target", r.to_message(), deadline_,
+               [this, &ctx, n](vita::CallResult res) { report(ctx, n, std::move(res)); });
     }
   }
 

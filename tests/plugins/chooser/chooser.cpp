@@ -9,8 +9,7 @@ class Chooser final : public vita::Node {
  public:
   static vita::Contract contract() {
     vita::Contract c("test.chooser", vita::Kind::policy, "Decides summarise, follow_up or celebrate");
-    c.offer("decide", "record", "action", "-> {action}")
-        .returning("action", {"summarise", "follow_up", "celebrate"});
+    c.offer("decide", "record", "action", "-> {action}").returning("action", {"summarise", "follow_up", "celebrate"});
     return c;
   }
 

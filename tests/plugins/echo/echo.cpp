@@ -21,7 +21,8 @@ class Echo final : public vita::Node {
   vita::Message on_request(vita::Context& ctx, std::string_view, const vita::Message& request) override {
     auto in = vita::msg::Record::from_message(request);
     if (in.fields.value("fail", false)) throw std::runtime_error("asked to fail");
-    auto delay = in.fields.contains("delay_ms") ? std::chrono::milliseconds(in.fields["delay_ms"].get<long long>()) : delay_;
+    auto delay =
+        in.fields.contains("delay_ms") ? std::chrono::milliseconds(in.fields["delay_ms"].get<long long>()) : delay_;
     if (delay.count()) std::this_thread::sleep_for(delay);
     vita::msg::Record out;
     out.fields = in.fields;

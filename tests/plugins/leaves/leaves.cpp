@@ -47,8 +47,7 @@ class CountTicks : public vita::TreeLeaf {
 // Writes one blackboard entry and succeeds at once.
 class SetKey : public vita::TreeLeaf {
  public:
-  explicit SetKey(const vita::Params& params)
-      : key_(params.get<std::string>("key")), value_(params.at("value")) {}
+  explicit SetKey(const vita::Params& params) : key_(params.get<std::string>("key")), value_(params.at("value")) {}
   vita::Status tick(vita::LeafContext& ctx) override {
     ctx.blackboard().set(key_, value_);
     return vita::Status::success;
@@ -80,9 +79,7 @@ const std::vector<vita::LeafType>& leaf_types() {
     t[1].params.back().name = "value";
     t[1].params.back().type = vita::ParamType::table;
     t[1].params.back().def(nlohmann::json::object());
-    t[1].create = [](const vita::Params& p) -> std::unique_ptr<vita::TreeLeaf> {
-      return std::make_unique<SetKey>(p);
-    };
+    t[1].create = [](const vita::Params& p) -> std::unique_ptr<vita::TreeLeaf> { return std::make_unique<SetKey>(p); };
     return t;
   }();
   return types;

@@ -17,10 +17,13 @@ namespace {
 class PollingRobot final : public vita::Node {
  public:
   static vita::Contract contract() {
-    vita::Contract c("test.polling_robot", vita::Kind::actuator, "Blocks in a call polling ctx.stopping() (a test fixture)");
+    vita::Contract c("test.polling_robot", vita::Kind::actuator,
+                     "Blocks in a call polling ctx.stopping() (a test fixture)");
     c.optional_input("command", "any", "Each message starts a call (with in = \"message\")");
     c.param("in", vita::ParamType::string, "Where the call is made").def("message").one_of({"message", "timer"});
-    c.param("call_ms", vita::ParamType::integer, "How long a call lasts unless the pipeline stops").def(600000).range(0, 3600000);
+    c.param("call_ms", vita::ParamType::integer, "How long a call lasts unless the pipeline stops")
+        .def(600000)
+        .range(0, 3600000);
     c.param("log_file", vita::ParamType::path, "Where calls are logged");
     return c;
   }

@@ -34,13 +34,14 @@ class Relay final : public vita::Node {
     const auto record = vita::msg::Record::from_message(in.message);
     vita::msg::Record request;
     request.fields = record.fields;
-    ctx.call("target", request.to_message(), std::chrono::milliseconds(60000), [this, &ctx, record](vita::CallResult r) {
-      busy();
-      vita::msg::Record event;
-      event.fields = {{"n", record.fields.value("n", 0LL)}, {"status", std::string(vita::to_string(r.status))}};
-      ctx.publish("events", event.to_message());
-      ctx.publish("out", record.to_message());
-    });
+    ctx.call(
+        "target", request.to_message(), std::chrono::milliseconds(60000), [this, &ctx, record](vita::CallResult r) {
+          busy();
+          vita::msg::Record event;
+          event.fields = {{"n", record.fields.value("n", 0LL)}, {"status", std::string(vita::to_string(r.status))}};
+          ctx.publish("events", event.to_message());
+          ctx.publish("out", record.to_message());
+        });
   }
 
  private:

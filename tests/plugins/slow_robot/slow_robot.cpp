@@ -22,7 +22,9 @@ class SlowRobot final : public vita::Node {
     return c;
   }
 
-  void configure(const vita::Params& p) override { first_line_delay_ = std::chrono::milliseconds(p.get<long long>("first_line_delay_ms")); }
+  void configure(const vita::Params& p) override {
+    first_line_delay_ = std::chrono::milliseconds(p.get<long long>("first_line_delay_ms"));
+  }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
     const auto u = vita::msg::Utterance::from_message(in.message);

@@ -49,7 +49,9 @@ class Stubborn final : public vita::Node {
     const auto u = vita::msg::Utterance::from_message(in.message);
     vita::msg::Event done;
     done.label = "spoken";
-    done.data = {{"text", u.text}, {"kind", u.meta.is_object() ? u.meta.value("kind", std::string()) : std::string()}};
+    done.data = {{"text", u.text},
+                 { "kind",
+                   u.meta.is_object() ? u.meta.value("kind", std::string()) : std::string() }};
     ctx.publish("spoken", done.to_message());
 #elif defined(STUBBORN_AS_SPEAKER)
     (void)in;
@@ -71,7 +73,7 @@ class Stubborn final : public vita::Node {
 #if !defined(STUBBORN_AS_RECORDER)
     vita::msg::Event late;
     late.label = "late";
-    late.data = {{"reason", why}};
+    late.data = {{ "reason", why }};
     ctx.publish("spoken", late.to_message());
 #endif
   }

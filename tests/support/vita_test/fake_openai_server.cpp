@@ -132,7 +132,8 @@ void FakeOpenAiServer::serve(std::shared_ptr<void> handle) {
   rec.target = std::string(req.target());
   for (const auto& field : req) {
     std::string name(field.name_string());
-    std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    std::transform(name.begin(), name.end(), name.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
     rec.headers[name] = std::string(field.value());
   }
   rec.body = req.body();
@@ -196,9 +197,9 @@ FakeReply FakeOpenAiServer::answer(const RecordedRequest& r) {
   if (r.path() == "/v1/chat/completions") return default_chat(r);
   if (r.path() == "/v1/moderations") {
     std::map<std::string, double> zeros;
-    for (const char* c : {"hate", "hate/threatening", "harassment", "harassment/threatening", "illicit",
-                          "illicit/violent", "self-harm", "self-harm/intent", "self-harm/instructions", "sexual",
-                          "sexual/minors", "violence", "violence/graphic"})
+    for (const char* c :
+         {"hate", "hate/threatening", "harassment", "harassment/threatening", "illicit", "illicit/violent", "self-harm",
+          "self-harm/intent", "self-harm/instructions", "sexual", "sexual/minors", "violence", "violence/graphic"})
       zeros[c] = 0.0;
     return moderation(false, zeros);
   }
@@ -236,16 +237,17 @@ std::vector<std::string> FakeOpenAiServer::word_deltas(const std::string& text) 
 }
 
 FakeReply FakeOpenAiServer::chat_json(const std::string& text, const std::string& model) {
-  json body = {{"id", "chatcmpl-fake1"},
-               {"object", "chat.completion"},
-               {"created", 1700000000},
-               {"model", model},
-               {"choices",
-                {{{"index", 0},
-                  {"message", {{"role", "assistant"}, {"content", text}, {"refusal", nullptr}, {"annotations", json::array()}}},
-                  {"logprobs", nullptr},
-                  {"finish_reason", "stop"}}}},
-               {"usage", {{"prompt_tokens", 12}, {"completion_tokens", 8}, {"total_tokens", 20}}}};
+  json body = {
+      {"id", "chatcmpl-fake1"},
+      {"object", "chat.completion"},
+      {"created", 1700000000},
+      {"model", model},
+      {"choices",
+       {{{"index", 0},
+         {"message", {{"role", "assistant"}, {"content", text}, {"refusal", nullptr}, {"annotations", json::array()}}},
+         {"logprobs", nullptr},
+         {"finish_reason", "stop"}}}},
+      {"usage", {{"prompt_tokens", 12}, {"completion_tokens", 8}, {"total_tokens", 20}}}};
   return raw(200, "application/json", {body.dump()});
 }
 
@@ -254,12 +256,13 @@ std::string FakeOpenAiServer::sse_event(const json& data) { return "data: " + da
 FakeReply FakeOpenAiServer::chat_stream(const std::vector<std::string>& deltas, const std::string& model,
                                         const std::string& finish_reason) {
   auto chunk = [&](json delta, json reason) {
-    return json{{"id", "chatcmpl-fake1"},
-                {"object", "chat.completion.chunk"},
-                {"created", 1700000000},
-                {"model", model},
-                {"system_fingerprint", "fp_fake"},
-                {"choices", {{{"index", 0}, {"delta", std::move(delta)}, {"logprobs", nullptr}, {"finish_reason", reason}}}}};
+    return json{
+        {"id", "chatcmpl-fake1"},
+        {"object", "chat.completion.chunk"},
+        {"created", 1700000000},
+        {"model", model},
+        {"system_fingerprint", "fp_fake"},
+        {"choices", {{{"index", 0}, {"delta", std::move(delta)}, {"logprobs", nullptr}, {"finish_reason", reason}}}}};
   };
   std::vector<std::string> pieces;
   pieces.push_back(sse_event(chunk({{"role", "assistant"}, {"content", ""}}, nullptr)));
@@ -285,8 +288,11 @@ FakeReply FakeOpenAiServer::moderation(bool flagged, const std::map<std::string,
 
 FakeReply FakeOpenAiServer::error(int status, const std::string& type, const std::string& message,
                                   const std::string& code) {
-  json body = {{"error", {{"message", message}, {"type", type}, {"param", nullptr},
-                          {"code", code.empty() ? json(nullptr) : json(code)}}}};
+  json body = {{"error",
+                {{"message", message},
+                 {"type", type},
+                 {"param", nullptr},
+                 {"code", code.empty() ? json(nullptr) : json(code)}}}};
   return raw(status, "application/json", {body.dump()});
 }
 
@@ -324,7 +330,8 @@ std::string FakeOpenAiServer::base64(std::string_view bytes) {
   }
   if (i < bytes.size()) {
     const bool two = i + 1 < bytes.size();
-    const auto v = (static_cast<unsigned char>(bytes[i]) << 16) | (two ? static_cast<unsigned char>(bytes[i + 1]) << 8 : 0);
+    const auto v =
+        (static_cast<unsigned char>(bytes[i]) << 16) | (two ? static_cast<unsigned char>(bytes[i + 1]) << 8 : 0);
     out += alphabet[(v >> 18) & 63];
     out += alphabet[(v >> 12) & 63];
     out += two ? alphabet[(v >> 6) & 63] : '=';

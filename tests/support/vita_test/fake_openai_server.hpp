@@ -41,7 +41,7 @@ struct FakeReply {
   std::vector<std::string> pieces;
   std::chrono::milliseconds delay{0};        // before the status line
   std::chrono::milliseconds piece_delay{0};  // between pieces
-  bool cut = false;  // drop the connection after the pieces, leaving the body unfinished
+  bool cut = false;                          // drop the connection after the pieces, leaving the body unfinished
   // Before sending pieces[hold_at], wait until the test calls release(): lets a test see
   // what the client did with the first pieces while the rest is still to come.
   std::size_t hold_at = static_cast<std::size_t>(-1);
@@ -82,8 +82,7 @@ class FakeOpenAiServer {
   static std::vector<std::string> word_deltas(const std::string& text);
   static FakeReply moderation(bool flagged, const std::map<std::string, double>& scores,
                               const std::map<std::string, bool>& categories = {});
-  static FakeReply error(int status, const std::string& type, const std::string& message,
-                         const std::string& code = "");
+  static FakeReply error(int status, const std::string& type, const std::string& message, const std::string& code = "");
   static FakeReply raw(int status, const std::string& content_type, std::vector<std::string> pieces);
   // /audio/speech: the audio bytes in pieces of `piece_bytes` (the API sends
   // application/octet-stream, chunked), or as speech.audio.delta events of that many bytes

@@ -1,16 +1,16 @@
 #include <vita_test/fuzz.hpp>
 
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
 #include <algorithm>
 #include <cerrno>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <fcntl.h>
 #include <fstream>
 #include <iterator>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #if defined(__SANITIZE_ADDRESS__)
 extern "C" void __sanitizer_set_death_callback(void (*callback)(void));
@@ -30,9 +30,9 @@ std::uint64_t env_number(const char* name, std::uint64_t fallback) {
 
 // Bytes that change the structure of an input rather than one value: those of text formats,
 // then MessagePack's nil, reserved byte, 32-bit length forms and fixmap/fixarray edges.
-constexpr unsigned char kInteresting[] = {
-    '[', ']', '{', '}', '"', '\'', '.', '=', ',', '\n', '#', '\\', ' ', '0', '9', '-', '+', 'e', ':', '/',
-    0x00, 0x01, 0x7f, 0x80, 0xff, 0xc3, 0xc0, 0xc1, 0xc6, 0xdb, 0xdd, 0xdf, 0xd9, 0x9f, 0x8f, 0xbf, 0xcf};
+constexpr unsigned char kInteresting[] = {'[',  ']',  '{',  '}',  '"',  '\'', '.',  '=',  ',',  '\n', '#',  '\\', ' ',
+                                          '0',  '9',  '-',  '+',  'e',  ':',  '/',  0x00, 0x01, 0x7f, 0x80, 0xff, 0xc3,
+                                          0xc0, 0xc1, 0xc6, 0xdb, 0xdd, 0xdf, 0xd9, 0x9f, 0x8f, 0xbf, 0xcf};
 
 unsigned char random_byte(Rng& rng) {
   if (pick(rng, 0, 2) == 0) return static_cast<unsigned char>(pick(rng, 0, 255));
@@ -156,8 +156,9 @@ std::string Outcome::describe() const {
   switch (kind) {
     case Kind::passed: return "passed";
     case Kind::failed: return "failed (exit " + std::to_string(code) + "): " + detail;
-    case Kind::crashed: return "crashed with signal " + std::to_string(code) + " (" + strsignal(code) + ")" +
-                               (detail.empty() ? "" : ": " + detail);
+    case Kind::crashed:
+      return "crashed with signal " + std::to_string(code) + " (" + strsignal(code) + ")" +
+             (detail.empty() ? "" : ": " + detail);
     case Kind::hung: return "hung (killed after the timeout)";
   }
   return "?";
@@ -213,8 +214,7 @@ Outcome run_isolated(const std::function<int(std::string& report)>& check, unsig
 std::filesystem::path keep(const std::filesystem::path& dir, const std::string& prefix, std::string_view bytes,
                            const std::string& ext) {
   std::filesystem::create_directories(dir);
-  const auto file =
-      dir / hashed_name(prefix, reinterpret_cast<const unsigned char*>(bytes.data()), bytes.size(), ext);
+  const auto file = dir / hashed_name(prefix, reinterpret_cast<const unsigned char*>(bytes.data()), bytes.size(), ext);
   write_file(file, bytes);
   return file;
 }

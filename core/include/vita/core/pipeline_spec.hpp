@@ -89,8 +89,8 @@ struct NodeSpec {
 // One behaviour-tree node. Children are other TreeNodeSpecs (named ones are resolved into
 // the tree by id when the tree is built; inline ones carry their own args).
 struct TreeNodeSpec {
-  std::string id;    // name in [tree.nodes], or "<parent>[i]" for an inline child
-  std::string type;  // Sequence, Publish, ... or a plugin leaf type
+  std::string id;                                  // name in [tree.nodes], or "<parent>[i]" for an inline child
+  std::string type;                                // Sequence, Publish, ... or a plugin leaf type
   nlohmann::json args = nlohmann::json::object();  // every key except type/children/child
   std::vector<std::string> children;               // ids in TreeSpec::nodes
   SourceLoc loc;
@@ -105,7 +105,7 @@ struct TreeSpec {
 };
 
 struct PipelineSpec {
-  std::filesystem::path file;  // the top-level file
+  std::filesystem::path file;                // the top-level file
   std::vector<std::filesystem::path> files;  // every file read, includes first
   std::string name = "pipeline";
   double tick_hz = 10.0;

@@ -59,7 +59,7 @@ class PluginRegistry {
   // Same checks for one library file given by path.
   std::shared_ptr<const PluginLibrary> load_file(const std::filesystem::path& file);
 
-  static std::filesystem::path install_dir();        // <exe>/../lib/vita/plugins
+  static std::filesystem::path install_dir();         // <exe>/../lib/vita/plugins
   static std::filesystem::path installed_data_dir();  // <exe>/../share/vita
 
  private:

@@ -5,8 +5,8 @@
 
 #include <vita/core/diagnostics.hpp>
 
-#include <nlohmann/json.hpp>
 #include <toml++/toml.h>
+#include <nlohmann/json.hpp>
 #include <vita_toml_read/read.hpp>
 
 #include <string>

@@ -34,7 +34,8 @@ const NodeKind& log_kind() {
                           {
                               arg("text", ParamType::string, "the line ({key} allowed)"),
                               [] {
-                                ArgSpec a = arg("level", ParamType::string, "info", "trace | debug | info | warn | error");
+                                ArgSpec a =
+                                    arg("level", ParamType::string, "info", "trace | debug | info | warn | error");
                                 a.spec.one_of({"trace", "debug", "info", "warn", "error"});
                                 return a;
                               }(),

@@ -33,8 +33,7 @@ class SetBlackboard final : public TreeNode {
       // Integers stay integers so counters compare and print as written.
       if (base.is_number_integer() && value.is_number_integer())
         bb.set(key_, base.get<long long>() + value.get<long long>());
-      else
-        bb.set(key_, base.get<double>() + value.get<double>());
+      else bb.set(key_, base.get<double>() + value.get<double>());
       return Status::success;
     }
     // append

@@ -26,10 +26,8 @@ class WaitMessage final : public TreeNode {
     while (auto m = ctx().io.take(source_)) {
       if (!matches(*m, match)) continue;
       if (!store_.empty())
-        ctx().blackboard.set(store_, {{"type", m->type},
-                                      {"body", m->body},
-                                      {"seq", m->header.seq},
-                                      {"source", m->header.source}});
+        ctx().blackboard.set(
+            store_, {{"type", m->type}, {"body", m->body}, {"seq", m->header.seq}, {"source", m->header.source}});
       return Status::success;
     }
     if (timeout_.count() > 0 && now() - started_ >= timeout_) return Status::failure;
@@ -78,7 +76,8 @@ const NodeKind& wait_message_kind() {
           optional_arg("store", ParamType::string, "blackboard key for {type, body, seq, source}"),
           optional_arg("match", ParamType::table, "body fields the message must have ({key} allowed)"),
           [] {
-            ArgSpec a = arg("since", ParamType::string, "queued", "queued: take older unread messages too; start: only newer");
+            ArgSpec a =
+                arg("since", ParamType::string, "queued", "queued: take older unread messages too; start: only newer");
             a.spec.one_of({"queued", "start"});
             return a;
           }(),

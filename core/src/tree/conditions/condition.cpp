@@ -9,8 +9,15 @@ namespace {
 enum class Op { eq, ne, lt, le, gt, ge, exists, missing, truthy };
 
 constexpr std::array<std::pair<std::string_view, Op>, 9> kOps{{
-    {"==", Op::eq}, {"!=", Op::ne}, {"<", Op::lt}, {"<=", Op::le}, {">", Op::gt}, {">=", Op::ge},
-    {"exists", Op::exists}, {"missing", Op::missing}, {"truthy", Op::truthy},
+    {"==", Op::eq},
+    {"!=", Op::ne},
+    {"<", Op::lt},
+    {"<=", Op::le},
+    {">", Op::gt},
+    {">=", Op::ge},
+    {"exists", Op::exists},
+    {"missing", Op::missing},
+    {"truthy", Op::truthy},
 }};
 
 Op parse_op(const std::string& s) {

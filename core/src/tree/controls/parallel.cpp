@@ -59,8 +59,8 @@ const NodeKind& parallel_kind() {
       "ticks all children each tick; succeeds or fails when enough of them did",
       {
           [] {
-            ArgSpec a = optional_arg("success_threshold", ParamType::integer,
-                                     "children that must succeed (default: all)");
+            ArgSpec a =
+                optional_arg("success_threshold", ParamType::integer, "children that must succeed (default: all)");
             a.spec.at_least(1);
             return a;
           }(),

@@ -34,15 +34,17 @@ std::unique_ptr<TreeNode> create(NodeInit& in) {
 }  // namespace
 
 const NodeKind& sequence_kind() {
-  static const NodeKind k{"Sequence", Category::control,
-                          "ticks its children in order; fails at the first that fails", {},
+  static const NodeKind k{"Sequence",
+                          Category::control,
+                          "ticks its children in order; fails at the first that fails",
+                          {},
                           &create<Status::success>};
   return k;
 }
 
 const NodeKind& fallback_kind() {
-  static const NodeKind k{"Fallback", Category::control,
-                          "ticks its children in order until one succeeds", {}, &create<Status::failure>};
+  static const NodeKind k{
+      "Fallback", Category::control, "ticks its children in order until one succeeds", {}, &create<Status::failure>};
   return k;
 }
 

@@ -6,8 +6,7 @@ namespace {
 // ForceSuccess and ForceFailure: the child's result, once it has one, is replaced.
 class Force final : public CompositeNode {
  public:
-  Force(NodeInit& in, Status result)
-      : CompositeNode(in.spec, in.ctx, std::move(in.children)), result_(result) {}
+  Force(NodeInit& in, Status result) : CompositeNode(in.spec, in.ctx, std::move(in.children)), result_(result) {}
 
  protected:
   Status on_tick() override {
@@ -25,14 +24,14 @@ std::unique_ptr<TreeNode> create_failure(NodeInit& in) { return std::make_unique
 }  // namespace
 
 const NodeKind& force_success_kind() {
-  static const NodeKind k{"ForceSuccess", Category::decorator, "succeeds once its child finished, either way", {},
-                          &create_success};
+  static const NodeKind k{
+      "ForceSuccess", Category::decorator, "succeeds once its child finished, either way", {}, &create_success};
   return k;
 }
 
 const NodeKind& force_failure_kind() {
-  static const NodeKind k{"ForceFailure", Category::decorator, "fails once its child finished, either way", {},
-                          &create_failure};
+  static const NodeKind k{
+      "ForceFailure", Category::decorator, "fails once its child finished, either way", {}, &create_failure};
   return k;
 }
 

@@ -41,16 +41,20 @@ ArgSpec count_arg(const char* doc) {
 }  // namespace
 
 const NodeKind& repeat_kind() {
-  static const NodeKind k{"Repeat", Category::decorator,
+  static const NodeKind k{"Repeat",
+                          Category::decorator,
                           "runs its child to success `count` times; a child failure fails it",
-                          {count_arg("how many successful runs")}, &create<Status::success>};
+                          {count_arg("how many successful runs")},
+                          &create<Status::success>};
   return k;
 }
 
 const NodeKind& retry_kind() {
-  static const NodeKind k{"Retry", Category::decorator,
+  static const NodeKind k{"Retry",
+                          Category::decorator,
                           "runs its child again after a failure, up to `count` attempts in all",
-                          {count_arg("attempts in all")}, &create<Status::failure>};
+                          {count_arg("attempts in all")},
+                          &create<Status::failure>};
   return k;
 }
 

@@ -45,7 +45,8 @@ void AlsaStream::write(const float* interleaved, std::size_t frames) {
     snd_pcm_sframes_t n = snd_pcm_writei(pcm(pcm_), interleaved, frames);
     if (n < 0) {
       n = snd_pcm_recover(pcm(pcm_), static_cast<int>(n), 1);
-      if (n < 0) throw std::runtime_error("ALSA write on '" + device_ + "' failed: " + snd_strerror(static_cast<int>(n)));
+      if (n < 0)
+        throw std::runtime_error("ALSA write on '" + device_ + "' failed: " + snd_strerror(static_cast<int>(n)));
       continue;
     }
     frames -= static_cast<std::size_t>(n);

@@ -48,7 +48,8 @@ std::string wav_bytes(const std::int16_t* samples, std::size_t count, int rate, 
 
 EncodedAudioDecoder::EncodedAudioDecoder(Format format, int pcm_rate, int pcm_channels) : format_(format) {
   if (format_ == Format::pcm16) {
-    if (pcm_rate <= 0 || pcm_channels <= 0) throw std::invalid_argument("pcm16 needs a positive rate and channel count");
+    if (pcm_rate <= 0 || pcm_channels <= 0)
+      throw std::invalid_argument("pcm16 needs a positive rate and channel count");
     rate_ = pcm_rate;
     channels_ = pcm_channels;
     in_data_ = true;
@@ -93,7 +94,8 @@ bool EncodedAudioDecoder::parse_header() {
     const std::size_t padded = size + (size & 1u);
     if (pending_.size() < at + 8 + padded) return false;  // wait for the whole chunk
     if (id == "fmt ") {
-      if (size < 16) throw std::runtime_error("the WAV file's fmt chunk is " + std::to_string(size) + " bytes, not at least 16");
+      if (size < 16)
+        throw std::runtime_error("the WAV file's fmt chunk is " + std::to_string(size) + " bytes, not at least 16");
       std::uint16_t tag = get_u16(pending_, at + 8);
       const std::uint16_t channels = get_u16(pending_, at + 10);
       const std::uint32_t rate = get_u32(pending_, at + 12);
@@ -140,7 +142,8 @@ std::string EncodedAudioDecoder::unfinished() const {
   if (!in_data_) return pending_.empty() ? "no audio arrived" : "the WAV header was cut off";
   if (data_length_known_ && data_left_ > 0)
     return "the WAV data ended " + std::to_string(data_left_) + " bytes short of its stated length";
-  if (!pending_.empty()) return "the audio ended inside a sample frame (" + std::to_string(pending_.size()) + " bytes left)";
+  if (!pending_.empty())
+    return "the audio ended inside a sample frame (" + std::to_string(pending_.size()) + " bytes left)";
   return {};
 }
 

@@ -50,9 +50,9 @@ Resampler::Resampler(int in_rate, int out_rate, int channels, ResamplerOptions o
   const double half_width = options.zero_crossings / c;  // in input frames
   taps_ = 2 * static_cast<int>(std::ceil(half_width));
   if (up_ * taps_ > kMaxBankSize) {
-    throw std::invalid_argument("resampler: the ratio " + std::to_string(in_rate) + " -> " +
-                                std::to_string(out_rate) + " needs a filter bank of " +
-                                std::to_string(up_ * taps_) + " coefficients; resample to a rate with a larger "
+    throw std::invalid_argument("resampler: the ratio " + std::to_string(in_rate) + " -> " + std::to_string(out_rate) +
+                                " needs a filter bank of " + std::to_string(up_ * taps_) +
+                                " coefficients; resample to a rate with a larger "
                                 "common factor first");
   }
   bank_.assign(static_cast<std::size_t>(up_ * taps_), 0.0f);
@@ -109,12 +109,14 @@ void Resampler::flush(std::vector<float>& out) {
     const std::int64_t total = output_frames_for(received_);
     const std::int64_t last_needed = ((total - 1) * down_) / up_ + taps_ / 2 + 1;
     const std::int64_t have = history_start_ + static_cast<std::int64_t>(history_.size()) / channels_;
-    if (last_needed > have) history_.resize(history_.size() + static_cast<std::size_t>((last_needed - have) * channels_), 0.0f);
+    if (last_needed > have)
+      history_.resize(history_.size() + static_cast<std::size_t>((last_needed - have) * channels_), 0.0f);
     std::vector<float> tail;
     const std::int64_t before = next_out_;
     produce(tail, last_needed);
     const std::int64_t keep = std::max<std::int64_t>(0, total - before);
-    tail.resize(static_cast<std::size_t>(std::min<std::int64_t>(keep, static_cast<std::int64_t>(tail.size()) / channels_) * channels_));
+    tail.resize(static_cast<std::size_t>(
+        std::min<std::int64_t>(keep, static_cast<std::int64_t>(tail.size()) / channels_) * channels_));
     out.insert(out.end(), tail.begin(), tail.end());
   }
   reset();
@@ -128,7 +130,7 @@ void Resampler::produce(std::vector<float>& out, std::int64_t available_end) {
     const std::int64_t ip = pos / up_;
     const std::int64_t phase = pos % up_;
     const std::int64_t first = ip - half + 1;  // first input frame used
-    if (ip + half >= available_end) break;    // the last tap's frame has not arrived
+    if (ip + half >= available_end) break;     // the last tap's frame has not arrived
     const float* h = bank_.data() + phase * taps_;
     const float* x = history_.data() + static_cast<std::size_t>(first - history_start_) * ch;
     for (std::size_t c = 0; c < ch; ++c) {
@@ -141,8 +143,8 @@ void Resampler::produce(std::vector<float>& out, std::int64_t available_end) {
   // Drop history no later output needs.
   const std::int64_t next_first = (next_out_ * down_) / up_ - half + 1;
   if (next_first > history_start_) {
-    const std::int64_t drop = std::min<std::int64_t>(next_first - history_start_,
-                                                     static_cast<std::int64_t>(history_.size() / ch));
+    const std::int64_t drop =
+        std::min<std::int64_t>(next_first - history_start_, static_cast<std::int64_t>(history_.size() / ch));
     history_.erase(history_.begin(), history_.begin() + static_cast<std::ptrdiff_t>(drop * channels_));
     history_start_ += drop;
   }

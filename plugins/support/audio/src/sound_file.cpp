@@ -51,8 +51,8 @@ std::size_t SoundFileReader::read(float* interleaved, std::size_t max_frames) {
 
 void SoundFileReader::rewind() {
   if (sf_seek(static_cast<SNDFILE*>(handle_), 0, SEEK_SET) < 0) {
-    throw std::runtime_error(file_.string() + ": cannot seek back to the start: " +
-                             sf_strerror(static_cast<SNDFILE*>(handle_)));
+    throw std::runtime_error(file_.string() +
+                             ": cannot seek back to the start: " + sf_strerror(static_cast<SNDFILE*>(handle_)));
   }
 }
 

@@ -36,7 +36,7 @@ std::optional<LineToSay> line_to_say(const Input& in) {
 
 ChunkedAudioOut::Publish ChunkedAudioOut::to_port(Context& ctx, std::string utterance, std::string port) {
   return [&ctx, utterance = std::move(utterance), port = std::move(port)](std::vector<float> samples, int rate,
-                                                                         int channels, bool end) {
+                                                                          int channels, bool end) {
     msg::AudioChunk chunk;
     chunk.rate = rate;
     chunk.channels = channels;

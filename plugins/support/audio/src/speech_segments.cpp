@@ -20,7 +20,8 @@ void SpeechAudio::add(const float* interleaved, std::size_t frames, int channels
   mono_.assign(frames, 0.0f);
   for (std::size_t i = 0; i < frames; ++i) {
     float sum = 0;
-    for (int ch = 0; ch < channels; ++ch) sum += interleaved[i * static_cast<std::size_t>(channels) + static_cast<std::size_t>(ch)];
+    for (int ch = 0; ch < channels; ++ch)
+      sum += interleaved[i * static_cast<std::size_t>(channels) + static_cast<std::size_t>(ch)];
     mono_[i] = sum / static_cast<float>(channels);
   }
   resampled_.clear();
@@ -46,13 +47,15 @@ void SpeechAudio::copy(std::int64_t from, std::int64_t to, std::vector<std::int1
   to = std::min(to, end());
   out.clear();
   if (to <= from) return;
-  out.assign(pcm_.begin() + static_cast<std::ptrdiff_t>(from - start_), pcm_.begin() + static_cast<std::ptrdiff_t>(to - start_));
+  out.assign(pcm_.begin() + static_cast<std::ptrdiff_t>(from - start_),
+             pcm_.begin() + static_cast<std::ptrdiff_t>(to - start_));
 }
 
 void SpeechAudio::trim(std::int64_t needed_from) {
   const std::int64_t keep_from = std::min(needed_from, end() - keep_);
   if (keep_from <= start_) return;
-  const auto drop = static_cast<std::size_t>(std::min<std::int64_t>(keep_from - start_, static_cast<std::int64_t>(pcm_.size())));
+  const auto drop =
+      static_cast<std::size_t>(std::min<std::int64_t>(keep_from - start_, static_cast<std::int64_t>(pcm_.size())));
   pcm_.erase(pcm_.begin(), pcm_.begin() + static_cast<std::ptrdiff_t>(drop));
   start_ += static_cast<std::int64_t>(drop);
 }
@@ -98,7 +101,8 @@ void declare_segment_contract(vita::Contract& c, const std::string& verb) {
   c.input("audio", "audio", "The coachee's audio, the same stream detector.vad reads (any rate; resampled)");
   c.input("vad", "event",
           "detector.vad's `events`: speech_start {t_s} opens a segment, speech_end {t_s} closes it, settled {t_s} says "
-          "how far an open segment may be " + verb);
+          "how far an open segment may be " +
+              verb);
   c.param("pre_roll_ms", vita::ParamType::integer, "Audio before the VAD's onset that is " + verb + " too")
       .def(200)
       .range(0, 1000);
@@ -108,7 +112,9 @@ void declare_segment_contract(vita::Contract& c, const std::string& verb) {
   c.param("max_segment_s", vita::ParamType::number, "A longer segment is " + verb + " in pieces of this length")
       .def(30.0)
       .range(1, 600);
-  c.param("buffer_s", vita::ParamType::number, "Audio kept for segments whose events come late").def(30.0).range(1, 600);
+  c.param("buffer_s", vita::ParamType::number, "Audio kept for segments whose events come late")
+      .def(30.0)
+      .range(1, 600);
 }
 
 SegmentSettings read_segment_settings(const vita::Params& p) {

@@ -11,10 +11,10 @@ namespace {
 
 // Function words after which an English sentence cannot end, and fillers that announce more.
 constexpr std::array<std::string_view, 44> kContinuations = {
-    "and", "but", "or", "so", "because", "cause", "since", "although", "though", "unless", "until", "while",
-    "if", "when", "then", "than", "that", "which", "who", "whose", "where", "the", "a", "an",
-    "to", "of", "with", "for", "in", "on", "at", "from", "by", "about", "my", "your",
-    "our", "their", "his", "her", "um", "uh", "erm", "like"};
+    "and",   "but", "or",   "so",   "because", "cause", "since", "although", "though", "unless", "until",
+    "while", "if",  "when", "then", "than",    "that",  "which", "who",      "whose",  "where",  "the",
+    "a",     "an",  "to",   "of",   "with",    "for",   "in",    "on",       "at",     "from",   "by",
+    "about", "my",  "your", "our",  "their",   "his",   "her",   "um",       "uh",     "erm",    "like"};
 
 }  // namespace
 
@@ -27,7 +27,8 @@ bool ends_mid_sentence(const std::string& text) {
   std::size_t begin = end + 1;
   while (begin > 0 && (std::isalpha(static_cast<unsigned char>(text[begin - 1])) || text[begin - 1] == '\'')) --begin;
   std::string word = text.substr(begin, end + 1 - begin);
-  std::transform(word.begin(), word.end(), word.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::transform(word.begin(), word.end(), word.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   return std::find(kContinuations.begin(), kContinuations.end(), word) != kContinuations.end();
 }
 

@@ -12,8 +12,8 @@ VoiceActivityDetector::VoiceActivityDetector(int rate, VadOptions options) : rat
   if (opt_.frame_ms < 10 || opt_.frame_ms > 30) throw std::invalid_argument("vad: frame_ms must be 10..30");
   const double high_hz = std::min(opt_.band_high_hz, 0.45 * rate);
   if (!(opt_.band_low_hz > 0 && opt_.band_low_hz < high_hz)) {
-    throw std::invalid_argument("vad: need 0 < band_low_hz < band_high_hz (" + std::to_string(opt_.band_low_hz) +
-                                ", " + std::to_string(high_hz) + " Hz at " + std::to_string(rate) + " Hz)");
+    throw std::invalid_argument("vad: need 0 < band_low_hz < band_high_hz (" + std::to_string(opt_.band_low_hz) + ", " +
+                                std::to_string(high_hz) + " Hz at " + std::to_string(rate) + " Hz)");
   }
   frame_len_ = static_cast<std::size_t>(std::lround(rate * opt_.frame_ms / 1000.0));
   hp1_ = hp2_ = Biquad::high_pass(rate, opt_.band_low_hz);
@@ -53,8 +53,8 @@ void VoiceActivityDetector::end_frame(std::vector<VadFrame>* frames, std::vector
   ++frame_index_;
   floor_db_ = minima_.front().second;
 
-  const bool speech_frame = energy_db > std::max({floor_db_ + opt_.margin_db, opt_.min_energy_db, gate_db_}) &&
-                            ratio >= opt_.min_band_ratio;
+  const bool speech_frame =
+      energy_db > std::max({floor_db_ + opt_.margin_db, opt_.min_energy_db, gate_db_}) && ratio >= opt_.min_band_ratio;
 
   if (!in_speech_) {
     if (speech_frame) {
@@ -75,8 +75,8 @@ void VoiceActivityDetector::end_frame(std::vector<VadFrame>* frames, std::vector
   } else if (++silence_run_ >= hangover_frames_) {
     in_speech_ = false;
     speech_run_ = 0;
-    events.push_back({VadEvent::Type::speech_end, last_speech_end_s_, segment_start_s_,
-                      last_speech_end_s_ - segment_start_s_});
+    events.push_back(
+        {VadEvent::Type::speech_end, last_speech_end_s_, segment_start_s_, last_speech_end_s_ - segment_start_s_});
   }
   if (frames) frames->push_back({start_s, energy_db, floor_db_, ratio, speech_frame, in_speech_});
 }
@@ -90,8 +90,8 @@ double VoiceActivityDetector::settled_s() const {
 void VoiceActivityDetector::finish(std::vector<VadEvent>& events) {
   if (in_speech_) {
     in_speech_ = false;
-    events.push_back({VadEvent::Type::speech_end, last_speech_end_s_, segment_start_s_,
-                      last_speech_end_s_ - segment_start_s_});
+    events.push_back(
+        {VadEvent::Type::speech_end, last_speech_end_s_, segment_start_s_, last_speech_end_s_ - segment_start_s_});
   }
   speech_run_ = silence_run_ = 0;
 }
@@ -105,7 +105,8 @@ void downmix(const float* interleaved, std::size_t frames, int channels, std::ve
   const float scale = 1.0f / static_cast<float>(channels);
   for (std::size_t f = 0; f < frames; ++f) {
     float sum = 0.0f;
-    for (int c = 0; c < channels; ++c) sum += interleaved[f * static_cast<std::size_t>(channels) + static_cast<std::size_t>(c)];
+    for (int c = 0; c < channels; ++c)
+      sum += interleaved[f * static_cast<std::size_t>(channels) + static_cast<std::size_t>(c)];
     mono[f] = sum * scale;
   }
 }

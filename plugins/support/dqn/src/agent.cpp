@@ -50,8 +50,9 @@ double Exploration::at(std::int64_t decisions) const {
 std::vector<InputRanges::Clipped> InputRanges::clip(Eigen::Ref<Eigen::VectorXd> x) const {
   std::vector<Clipped> out;
   if (empty()) return out;
-  if (x.size() != size()) throw std::invalid_argument("a state of " + std::to_string(x.size()) +
-                                                      " values, the input ranges have " + std::to_string(size()));
+  if (x.size() != size())
+    throw std::invalid_argument("a state of " + std::to_string(x.size()) + " values, the input ranges have " +
+                                std::to_string(size()));
   for (Eigen::Index i = 0; i < x.size(); ++i) {
     const double v = std::clamp(x[i], min[i], max[i]);
     if (v != x[i]) out.push_back({static_cast<int>(i), x[i], v});
@@ -101,10 +102,9 @@ const InputRanges& dialogue_state_bounds() {
 
 const std::vector<std::string>& dialogue_state_names() {
   static const std::vector<std::string> names = {
-      "exercise savouring",      "exercise gratitude",   "exercise accomplishment",
-      "exercise optimism",       "silence / 10 s",       "speech duration (s)",
-      "summarise count",         "follow_up count",      "new_episode count",
-      "windows without rupture", "windows with rupture"};
+      "exercise savouring", "exercise gratitude",      "exercise accomplishment", "exercise optimism",
+      "silence / 10 s",     "speech duration (s)",     "summarise count",         "follow_up count",
+      "new_episode count",  "windows without rupture", "windows with rupture"};
   return names;
 }
 
@@ -223,7 +223,8 @@ LossStats Agent::learn(int steps) {
     for (int k = 0; k < steps; ++k) last = fitted_q_iteration(batch_);
     return last;
   }
-  const auto n = static_cast<Eigen::Index>(std::min<std::size_t>(static_cast<std::size_t>(config_.batch), replay_.size()));
+  const auto n =
+      static_cast<Eigen::Index>(std::min<std::size_t>(static_cast<std::size_t>(config_.batch), replay_.size()));
   std::uniform_int_distribution<std::size_t> pick(0, replay_.size() - 1);
   for (int k = 0; k < steps; ++k) {
     batch_.resize(state_dim(), n);
@@ -249,8 +250,7 @@ void Agent::targets(const Batch& b, bool from_online, Eigen::VectorXd& y) {
     return;
   }
   const Eigen::MatrixXd& q2 = evaluator.forward(b.s2);
-  for (Eigen::Index j = 0; j < n; ++j)
-    y[j] = b.r[j] + config_.gamma * (1.0 - b.done[j]) * q2.col(j).maxCoeff();
+  for (Eigen::Index j = 0; j < n; ++j) y[j] = b.r[j] + config_.gamma * (1.0 - b.done[j]) * q2.col(j).maxCoeff();
 }
 
 void Agent::after_step() {

@@ -1,15 +1,15 @@
 #include <vita_dqn/model_file.hpp>
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 #include <atomic>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <ctime>
-#include <fcntl.h>
 #include <fstream>
 #include <sstream>
-#include <sys/stat.h>
-#include <unistd.h>
 
 namespace vita::dqn {
 
@@ -44,9 +44,7 @@ json layers_json(const Mlp& net) {
 struct Reader {
   const std::string& source;
 
-  [[noreturn]] void fail(const std::string& what) const {
-    throw ModelError("model file '" + source + "': " + what);
-  }
+  [[noreturn]] void fail(const std::string& what) const { throw ModelError("model file '" + source + "': " + what); }
   const json& field(const json& obj, const std::string& key, const std::string& where) const {
     if (!obj.is_object() || !obj.contains(key)) fail("missing '" + where + key + "'");
     return obj.at(key);
@@ -64,7 +62,8 @@ struct Reader {
   void numbers(const json& v, Eigen::Index n, const std::string& where, double* out) const {
     if (!v.is_array() || static_cast<Eigen::Index>(v.size()) != n)
       fail("'" + where + "' must be an array of " + std::to_string(n) + " numbers");
-    for (Eigen::Index i = 0; i < n; ++i) out[i] = number(v[static_cast<std::size_t>(i)], where + "[" + std::to_string(i) + "]");
+    for (Eigen::Index i = 0; i < n; ++i)
+      out[i] = number(v[static_cast<std::size_t>(i)], where + "[" + std::to_string(i) + "]");
   }
   Eigen::VectorXd vector(const json& v, Eigen::Index n, const std::string& where) const {
     Eigen::VectorXd out(n);
@@ -81,7 +80,8 @@ struct Reader {
       if (!W.is_array() || static_cast<Eigen::Index>(W.size()) != w.rows())
         fail("'" + at + ".W' must have " + std::to_string(w.rows()) + " rows");
       for (Eigen::Index i = 0; i < w.rows(); ++i) {
-        const Eigen::VectorXd row = vector(W[static_cast<std::size_t>(i)], w.cols(), at + ".W[" + std::to_string(i) + "]");
+        const Eigen::VectorXd row =
+            vector(W[static_cast<std::size_t>(i)], w.cols(), at + ".W[" + std::to_string(i) + "]");
         w.row(i) = row.transpose();
       }
       net.bias(l) = vector(field(v[l], "b", at + "."), w.rows(), at + ".b");
@@ -99,25 +99,30 @@ json model_to_json(const Agent& agent, const json& metadata) {
   doc["state_dim"] = net.inputs();
   json actions = json::array();
   for (int a = 0; a < net.outputs(); ++a)
-    actions.push_back(a < static_cast<int>(dialogue_action_names().size()) ? dialogue_action_names()[static_cast<std::size_t>(a)]
-                                                                           : "action_" + std::to_string(a));
+    actions.push_back(a < static_cast<int>(dialogue_action_names().size())
+                          ? dialogue_action_names()[static_cast<std::size_t>(a)]
+                          : "action_" + std::to_string(a));
   doc["actions"] = actions;
   doc["layers"] = net.sizes();
   doc["activation"] = "relu";
   doc["algorithm"] = to_string(agent.config().algorithm);
   const auto& c = agent.config();
-  doc["hyperparameters"] = {{"gamma", c.gamma},           {"lr", c.lr},
-                            {"batch", c.batch},           {"replay_capacity", c.replay_capacity},
-                            {"target_update", c.target_update}, {"target_tau", c.target_tau},
-                            {"huber_delta", c.huber_delta}, {"nfq_epochs", c.nfq_epochs}};
+  doc["hyperparameters"] = {{"gamma", c.gamma},
+                            {"lr", c.lr},
+                            {"batch", c.batch},
+                            {"replay_capacity", c.replay_capacity},
+                            {"target_update", c.target_update},
+                            {"target_tau", c.target_tau},
+                            {"huber_delta", c.huber_delta},
+                            {"nfq_epochs", c.nfq_epochs}};
   if (!agent.input_ranges().empty())
-    doc["input_ranges"] = {{"min", vector_json(agent.input_ranges().min)}, {"max", vector_json(agent.input_ranges().max)}};
+    doc["input_ranges"] = {{"min", vector_json(agent.input_ranges().min)},
+                           {"max", vector_json(agent.input_ranges().max)}};
   doc["weights"] = layers_json(net);
   doc["target_weights"] = layers_json(agent.target());
   const Adam& adam = agent.adam();
-  doc["optimizer"] = {{"type", "adam"}, {"lr", adam.lr},  {"beta1", adam.beta1}, {"beta2", adam.beta2},
-                      {"eps", adam.eps}, {"t", adam.t},    {"m", vector_json(adam.m)},
-                      {"v", vector_json(adam.v)}};
+  doc["optimizer"] = {{"type", "adam"},  {"lr", adam.lr}, {"beta1", adam.beta1},      {"beta2", adam.beta2},
+                      {"eps", adam.eps}, {"t", adam.t},   {"m", vector_json(adam.m)}, {"v", vector_json(adam.v)}};
   json transitions = json::array();
   const ReplayBuffer& replay = agent.replay();
   for (std::size_t i = 0; i < replay.size(); ++i) {
@@ -138,8 +143,8 @@ json model_to_json(const Agent& agent, const json& metadata) {
   return doc;
 }
 
-LoadedModel model_from_json(const json& doc, const std::string& source, const AgentConfig& config,
-                            bool training_state, std::uint64_t seed) {
+LoadedModel model_from_json(const json& doc, const std::string& source, const AgentConfig& config, bool training_state,
+                            std::uint64_t seed) {
   const Reader rd{source};
   if (!doc.is_object()) rd.fail("not a JSON object");
   const json& format = rd.field(doc, "format", "");
@@ -153,12 +158,14 @@ LoadedModel model_from_json(const json& doc, const std::string& source, const Ag
   std::vector<int> sizes;
   for (std::size_t i = 0; i < layers.size(); ++i) {
     const auto n = rd.integer(layers[i], "layers[" + std::to_string(i) + "]");
-    if (n < 1 || n > 100000) rd.fail("'layers[" + std::to_string(i) + "]' = " + std::to_string(n) + " is not a layer size");
+    if (n < 1 || n > 100000)
+      rd.fail("'layers[" + std::to_string(i) + "]' = " + std::to_string(n) + " is not a layer size");
     sizes.push_back(static_cast<int>(n));
   }
   const auto state_dim = rd.integer(rd.field(doc, "state_dim", ""), "state_dim");
   if (state_dim != sizes.front())
-    rd.fail("'state_dim' " + std::to_string(state_dim) + " differs from the input layer " + std::to_string(sizes.front()));
+    rd.fail("'state_dim' " + std::to_string(state_dim) + " differs from the input layer " +
+            std::to_string(sizes.front()));
   const json& actions = rd.field(doc, "actions", "");
   if (!actions.is_array() || static_cast<int>(actions.size()) != sizes.back())
     rd.fail("'actions' must name the " + std::to_string(sizes.back()) + " outputs");
@@ -185,10 +192,8 @@ LoadedModel model_from_json(const json& doc, const std::string& source, const Ag
     agent.set_input_ranges(dialogue_state_bounds());
   }
   rd.layers(rd.field(doc, "weights", ""), agent.online(), "weights");
-  if (doc.contains("target_weights"))
-    rd.layers(doc["target_weights"], agent.target(), "target_weights");
-  else
-    agent.target() = agent.online();
+  if (doc.contains("target_weights")) rd.layers(doc["target_weights"], agent.target(), "target_weights");
+  else agent.target() = agent.online();
   out.metadata = doc.contains("metadata") && doc["metadata"].is_object() ? doc["metadata"] : json::object();
   if (!training_state) {
     agent.target() = agent.online();
@@ -266,8 +271,8 @@ void save_model(const fs::path& file, const Agent& agent, const json& metadata) 
 void write_file_atomically(const fs::path& file, std::string_view content) {
   static std::atomic<unsigned> counter{0};
   const fs::path dir = file.has_parent_path() ? file.parent_path() : fs::path(".");
-  const fs::path tmp = dir / ("." + file.filename().string() + ".tmp." + std::to_string(::getpid()) + "." +
-                              std::to_string(counter++));
+  const fs::path tmp =
+      dir / ("." + file.filename().string() + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++));
   // The reason is taken before close() and unlink() can change errno.
   auto fail = [&](const std::string& what, int err) {
     const std::string reason = std::strerror(err);

@@ -21,8 +21,7 @@ Mlp::Mlp(std::vector<int> sizes) : sizes_(std::move(sizes)) {
   if (sizes_.size() < 2) throw std::invalid_argument("a network needs at least an input and an output layer");
   Eigen::Index n = 0;
   for (std::size_t l = 0; l + 1 < sizes_.size(); ++l) {
-    if (sizes_[l] < 1 || sizes_[l + 1] < 1)
-      throw std::invalid_argument("layer sizes must be positive");
+    if (sizes_[l] < 1 || sizes_[l + 1] < 1) throw std::invalid_argument("layer sizes must be positive");
     w_offset_.push_back(n);
     n += static_cast<Eigen::Index>(sizes_[l + 1]) * sizes_[l];
     b_offset_.push_back(n);
@@ -133,10 +132,8 @@ void Rprop::step(Eigen::VectorXd& params, const Eigen::VectorXd& grad) {
       delta[i] = std::max(delta[i] * eta_minus, delta_min);
       g = 0;  // iRprop-: after a sign change skip this step and forget the gradient
     }
-    if (g > 0)
-      params[i] -= delta[i];
-    else if (g < 0)
-      params[i] += delta[i];
+    if (g > 0) params[i] -= delta[i];
+    else if (g < 0) params[i] += delta[i];
     prev_grad[i] = g;
   }
 }

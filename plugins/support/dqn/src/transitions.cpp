@@ -1,7 +1,7 @@
 #include <vita_dqn/transitions.hpp>
 
-#include <vita_dqn/model_file.hpp>
 #include <vita/session_record.hpp>
+#include <vita_dqn/model_file.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -27,7 +27,8 @@ std::vector<std::string> split(const std::string& line) {
   std::size_t start = 0;
   for (;;) {
     const std::size_t comma = line.find(',', start);
-    cells.push_back(trim(std::string_view(line).substr(start, comma == std::string::npos ? std::string::npos : comma - start)));
+    cells.push_back(
+        trim(std::string_view(line).substr(start, comma == std::string::npos ? std::string::npos : comma - start)));
     if (comma == std::string::npos) break;
     start = comma + 1;
   }
@@ -82,7 +83,8 @@ Dataset load_csv(const fs::path& file, int actions) {
   if (header.empty()) throw DataError(name + ": empty file (expected a header s0..sK-1,action,reward,n0..nK-1,done)");
   // The header fixes the state size: s0..s{k-1}, action, reward, n0..n{k-1}, done.
   int k = 0;
-  while (static_cast<std::size_t>(k) < header.size() && header[static_cast<std::size_t>(k)] == "s" + std::to_string(k)) ++k;
+  while (static_cast<std::size_t>(k) < header.size() && header[static_cast<std::size_t>(k)] == "s" + std::to_string(k))
+    ++k;
   std::vector<std::string> expected;
   for (int i = 0; i < k; ++i) expected.push_back("s" + std::to_string(i));
   expected.push_back("action");
@@ -92,8 +94,7 @@ Dataset load_csv(const fs::path& file, int actions) {
   if (k == 0 || header != expected) {
     std::string want;
     for (const auto& e : expected) want += (want.empty() ? "" : ",") + e;
-    fail(lineno, k == 0 ? "header must start with s0,s1,... (the state columns)"
-                        : "header must be " + want);
+    fail(lineno, k == 0 ? "header must start with s0,s1,... (the state columns)" : "header must be " + want);
   }
   out.state_dim = k;
   const std::size_t columns = expected.size();
@@ -127,12 +128,9 @@ Dataset load_csv(const fs::path& file, int actions) {
     t.reward = number(static_cast<std::size_t>(k) + 1);
     for (int i = 0; i < k; ++i) t.next_state[i] = number(static_cast<std::size_t>(k + 2 + i));
     const std::string& d = cells.back();
-    if (d == "1" || d == "true")
-      t.done = true;
-    else if (d == "0" || d == "false")
-      t.done = false;
-    else
-      fail(lineno, "column done: '" + d + "' must be 0, 1, true or false");
+    if (d == "1" || d == "true") t.done = true;
+    else if (d == "0" || d == "false") t.done = false;
+    else fail(lineno, "column done: '" + d + "' must be 0, 1, true or false");
     out.transitions.push_back(std::move(t));
   }
   return clipped_to_state_bounds(std::move(out), file);
@@ -226,10 +224,8 @@ void for_each_turn_line(const fs::path& file, const record::JsonLines& lines, Da
   for (const auto& line : lines.lines) {
     const LineAt at{name, line.number};
     if (!line.value.is_object()) at.fail("expected a JSON object");
-    if (is_turn(line.value))
-      on_turn(line.value, at);
-    else
-      ++out.skipped;
+    if (is_turn(line.value)) on_turn(line.value, at);
+    else ++out.skipped;
   }
 }
 
@@ -290,7 +286,6 @@ void Dataset::append(Dataset&& other, const std::string& source) {
 namespace {
 
 Dataset load_session_turns(const fs::path& file, const record::JsonLines& lines, Dataset out, int actions) {
-
   // A turns.jsonl with its session.json is one session record, ended for a known reason.
   const fs::path meta_file = file.parent_path() / "session.json";
   std::error_code ec;
@@ -324,16 +319,17 @@ Dataset load_session_turns(const fs::path& file, const record::JsonLines& lines,
 
   for_each_turn_line(file, lines, out, [&](const json& j, const LineAt& at) {
     if (j.contains("next_state"))
-      at.fail("has 'next_state', but the file's first turn line had none: explicit transitions and "
-              "session-record turns cannot be mixed in one file");
+      at.fail(
+          "has 'next_state', but the file's first turn line had none: explicit transitions and "
+          "session-record turns cannot be mixed in one file");
     if (!j.contains("turn") || !j["turn"].is_number_integer() || j["turn"].get<long long>() < 0)
       at.fail("'turn' must be the turn's index in its session, an integer >= 0, got " +
               (j.contains("turn") ? j["turn"].dump() : std::string("none")));
     const long long turn = j["turn"].get<long long>();
     if (prev.valid && turn == 0) {
       if (record)
-        at.fail("turn 0 again after turn " + std::to_string(prev.turn) + ": a session record (" +
-                meta_file.string() + ") holds one session");
+        at.fail("turn 0 again after turn " + std::to_string(prev.turn) + ": a session record (" + meta_file.string() +
+                ") holds one session");
       close_session();
     } else if (prev.valid && turn != prev.turn + 1) {
       at.fail("turn " + std::to_string(turn) + " follows turn " + std::to_string(prev.turn) + " (line " +
@@ -348,8 +344,10 @@ Dataset load_session_turns(const fs::path& file, const record::JsonLines& lines,
       const json& named = a.is_object() && a.contains("action") ? a["action"] : a;
       action = named.is_string() ? action_by_name(named) : -1;
       if (action < 0 || (action != kRepair && action >= actions))
-        at.fail("'action' must be the decision of the turn, {\"action\": NAME, ...} with NAME summarise, follow_up, "
-                "new_episode or repair; got " + a.dump());
+        at.fail(
+            "'action' must be the decision of the turn, {\"action\": NAME, ...} with NAME summarise, follow_up, "
+            "new_episode or repair; got " +
+            a.dump());
       action_name = named.get<std::string>();
       if (action == kRepair) ++out.repairs;
     }
@@ -399,7 +397,8 @@ Dataset load_session_record(const fs::path& dir, int actions) {
   std::error_code ec;
   for (const char* part : {"session.json", "turns.jsonl"})
     if (!fs::is_regular_file(dir / part, ec))
-      throw DataError(dir.string() + ": not a session record (no " + part + "; a record directory holds session.json "
+      throw DataError(dir.string() + ": not a session record (no " + part +
+                      "; a record directory holds session.json "
                       "and turns.jsonl)");
   return load_session_turns(dir / "turns.jsonl", actions);
 }

@@ -14,8 +14,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr std::array<std::string_view, 7> kTextKeys = {
-    "id", "name", "description", "introduction", "explanation", "first_question", "closing"};
+constexpr std::array<std::string_view, 7> kTextKeys = {"id",          "name",           "description", "introduction",
+                                                       "explanation", "first_question", "closing"};
 constexpr std::array<std::string_view, 2> kListKeys = {"new_episode", "repair"};
 
 using vita::toml_read::type_name;
@@ -42,8 +42,7 @@ bool blank(std::string_view s) {
 
 // Only the placeholders the protocol defines; a typo such as {nmae} would otherwise be
 // said aloud by the robot.
-void check_placeholders(const fs::path& file, const toml::node& n, const std::string& key,
-                        std::string_view text) {
+void check_placeholders(const fs::path& file, const toml::node& n, const std::string& key, std::string_view text) {
   for (std::size_t i = 0; i < text.size(); ++i) {
     if (text[i] == '}') fail_at(file, n, key, "'}' without a matching '{'");
     if (text[i] != '{') continue;
@@ -51,14 +50,13 @@ void check_placeholders(const fs::path& file, const toml::node& n, const std::st
     if (close == std::string_view::npos) fail_at(file, n, key, "'{' without a matching '}'");
     const auto name = text.substr(i + 1, close - i - 1);
     if (name != "name" && name != "next_exercise")
-      fail_at(file, n, key,
-              "unknown placeholder {" + std::string(name) + "} (allowed: {name}, {next_exercise})");
+      fail_at(file, n, key, "unknown placeholder {" + std::string(name) + "} (allowed: {name}, {next_exercise})");
     i = close;
   }
 }
 
-std::string read_text(const fs::path& file, const toml::table& t, std::string_view key,
-                      const std::string& prefix, const std::string& what) {
+std::string read_text(const fs::path& file, const toml::table& t, std::string_view key, const std::string& prefix,
+                      const std::string& what) {
   const std::string full = prefix + std::string(key);
   const toml::node* n = t.get(key);
   if (!n) fail_missing(file, full, what);
@@ -146,8 +144,7 @@ Exercise read_exercise(const fs::path& file, const toml::table& doc) {
   known.insert("expression");
   // After the known keys, so a mistyped value is reported before a stray key.
   for (const auto& [k, v] : doc) {
-    if (!known.count(k.str()))
-      fail_at(file, v, std::string(k.str()), "unknown key (known: " + joined(known) + ")");
+    if (!known.count(k.str())) fail_at(file, v, std::string(k.str()), "unknown key (known: " + joined(known) + ")");
   }
 
   const toml::node* en = doc.get("expression");
@@ -200,13 +197,13 @@ Exercise parse_exercise(std::string_view toml_text, const fs::path& file) {
 
 Exercise load_exercise(const fs::path& file) {
   std::error_code ec;
-  if (!fs::is_regular_file(file, ec))
-    throw ExerciseError(file, "", file.string() + ": exercise file not found");
+  if (!fs::is_regular_file(file, ec)) throw ExerciseError(file, "", file.string() + ": exercise file not found");
   Exercise ex = exercise_from(file, [&] { return vita::toml_read::parse_file(file, "exercise file"); });
   if (ex.id != file.stem().string()) {
-    throw ExerciseError(file, "id", file.string() + ": id: \"" + ex.id +
-                                        "\" differs from the file name; the exercise is looked up as \"" +
-                                        file.stem().string() + "\"");
+    throw ExerciseError(file, "id",
+                        file.string() + ": id: \"" + ex.id +
+                            "\" differs from the file name; the exercise is looked up as \"" + file.stem().string() +
+                            "\"");
   }
   return ex;
 }
@@ -227,17 +224,16 @@ Exercise load_exercise(const fs::path& dir, std::string_view id) {
   const bool safe_id = !id.empty() && id.find('/') == std::string_view::npos && id.find("..") == std::string_view::npos;
   if (!safe_id || !fs::is_regular_file(file, ec)) {
     const auto ids = exercise_ids(dir);
-    throw ExerciseError(file, "", "unknown exercise '" + std::string(id) + "': no " + file.string() +
-                                      " (exercises in " + dir.string() + ": " +
-                                      (ids.empty() ? std::string("none") : joined(ids)) + ")");
+    throw ExerciseError(file, "",
+                        "unknown exercise '" + std::string(id) + "': no " + file.string() + " (exercises in " +
+                            dir.string() + ": " + (ids.empty() ? std::string("none") : joined(ids)) + ")");
   }
   return load_exercise(file);
 }
 
 Exercises load_exercises(const fs::path& dir) {
   std::error_code ec;
-  if (!fs::is_directory(dir, ec))
-    throw ExerciseError(dir, "", dir.string() + ": exercises directory not found");
+  if (!fs::is_directory(dir, ec)) throw ExerciseError(dir, "", dir.string() + ": exercises directory not found");
   Exercises out;
   for (const auto& id : exercise_ids(dir)) {
     Exercise ex = load_exercise(dir / (id + ".toml"));

@@ -20,9 +20,9 @@ const std::vector<std::string>& feature_names() {
 
 const std::array<std::string_view, kMeasureCount>& measure_names() {
   static const std::array<std::string_view, kMeasureCount> names = {
-      "inner_brow_height", "outer_brow_height", "brow_gap",   "brow_height",  "eye_aspect",
-      "lid_to_corner",     "nose_wing",  "upper_lip",    "corner_drop",
-      "mouth_width",       "lip_thickness",     "lower_lip",  "inner_aperture", "chin_drop"};
+      "inner_brow_height", "outer_brow_height", "brow_gap",       "brow_height", "eye_aspect",
+      "lid_to_corner",     "nose_wing",         "upper_lip",      "corner_drop", "mouth_width",
+      "lip_thickness",     "lower_lip",         "inner_aperture", "chin_drop"};
   return names;
 }
 
@@ -86,8 +86,8 @@ Measures measure(const Landmarks& raw, const HeadPose& pose) {
   m[brow_height] = (mean_y({36, 39, 42, 45}) - mean_y({17, 18, 19, 20, 21, 22, 23, 24, 25, 26})) * vertical;
   // The EAR is a ratio of a vertical to a horizontal distance: the same pose factor applies.
   const double pose_ratio = vertical * iod;
-  m[eye_aspect] = (eye_aspect_ratio(p, 36, 37, 38, 39, 40, 41) + eye_aspect_ratio(p, 42, 43, 44, 45, 46, 47)) / 2 *
-                  pose_ratio;
+  m[eye_aspect] =
+      (eye_aspect_ratio(p, 36, 37, 38, 39, 40, 41) + eye_aspect_ratio(p, 42, 43, 44, 45, 46, 47)) / 2 * pose_ratio;
   m[lid_to_corner] = ((y(48) - mean_y({40, 41})) + (y(54) - mean_y({46, 47}))) / 2 * vertical;
   m[nose_wing] = (mean_y({31, 35}) - mean_y({39, 42})) * vertical;
   m[upper_lip] = (y(51) - y(33)) * vertical;
@@ -155,9 +155,7 @@ ActionFeatures ActionUnitEstimator::from_measures(const Measures& m, double t_s)
 
   // Intensity 0..5 of a movement `delta` (in the measure's units) with full scale `full`:
   // movements within the noise margin of neutral are 0, the rest grows linearly to 5.
-  auto score = [](double delta, double dead, double full) {
-    return std::clamp(5.0 * (delta - dead) / full, 0.0, 5.0);
-  };
+  auto score = [](double delta, double dead, double full) { return std::clamp(5.0 * (delta - dead) / full, 0.0, 5.0); };
   auto rise = [&](Measure k, const char* au) { return score(m[k] - ref[k], margin * spread[k], scale(au)); };
   auto fall = [&](Measure k, const char* au) { return score(ref[k] - m[k], margin * spread[k], scale(au)); };
   // Relative change of a ratio measure, for the eye aspect and the lip thickness, whose
@@ -168,13 +166,31 @@ ActionFeatures ActionUnitEstimator::from_measures(const Measures& m, double t_s)
   };
 
   std::array<double, kIntensityCount> r{};
-  enum : std::size_t { AU01, AU02, AU04, AU05, AU06, AU07, AU09, AU10, AU12, AU14, AU15, AU17, AU20, AU23, AU25, AU26, AU45 };
+  enum : std::size_t {
+    AU01,
+    AU02,
+    AU04,
+    AU05,
+    AU06,
+    AU07,
+    AU09,
+    AU10,
+    AU12,
+    AU14,
+    AU15,
+    AU17,
+    AU20,
+    AU23,
+    AU25,
+    AU26,
+    AU45
+  };
 
   r[AU01] = rise(inner_brow_height, "AU01");
   r[AU02] = rise(outer_brow_height, "AU02");
   r[AU04] = 0.5 * fall(brow_gap, "AU04") + 0.5 * fall(brow_height, "AU04");
-  r[AU25] = score(m[inner_aperture] - std::min(ref[inner_aperture], 0.03), margin * spread[inner_aperture],
-                  scale("AU25"));
+  r[AU25] =
+      score(m[inner_aperture] - std::min(ref[inner_aperture], 0.03), margin * spread[inner_aperture], scale("AU25"));
   r[AU26] = rise(chin_drop, "AU26");
   const double parted = std::min(1.0, r[AU25]);  // 0 closed .. 1 from intensity 1 on
 

@@ -86,7 +86,8 @@ OpenFaceCsv read_openface_csv(const fs::path& file, long long face_id) {
     if (x && y) c_x.push_back(*x), c_y.push_back(*y);
   }
   if (!c_x.empty() && c_x.size() != kLandmarkCount)
-    throw CsvError(file.string() + ":1: has " + std::to_string(c_x.size()) + " of the 68 landmark column pairs x_i, y_i");
+    throw CsvError(file.string() + ":1: has " + std::to_string(c_x.size()) +
+                   " of the 68 landmark column pairs x_i, y_i");
   csv.has_landmarks = c_x.size() == kLandmarkCount;
   const auto c_rx = find("pose_Rx"), c_ry = find("pose_Ry"), c_rz = find("pose_Rz");
   csv.has_pose = c_rx && c_ry && c_rz;
@@ -155,8 +156,8 @@ fs::path find_executable(const std::string& name) {
 fs::path run_feature_extraction(const fs::path& executable, const fs::path& video, const fs::path& out_dir,
                                 const std::vector<std::string>& extra_args) {
   fs::create_directories(out_dir);
-  std::vector<std::string> args = {executable.string(), "-f", video.string(), "-out_dir", out_dir.string(),
-                                   "-2Dfp", "-pose", "-aus"};
+  std::vector<std::string> args = {executable.string(), "-f",    video.string(), "-out_dir",
+                                   out_dir.string(),    "-2Dfp", "-pose",        "-aus"};
   args.insert(args.end(), extra_args.begin(), extra_args.end());
   std::string command;
   for (const auto& a : args) command += (command.empty() ? "" : " ") + a;
@@ -187,10 +188,10 @@ fs::path run_feature_extraction(const fs::path& executable, const fs::path& vide
     return text;
   };
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0)
-    throw std::runtime_error(command + " failed (" +
-                             (WIFEXITED(status) ? "exit status " + std::to_string(WEXITSTATUS(status))
-                                                : std::string("killed by a signal")) +
-                             "): " + tail_of_log());
+    throw std::runtime_error(
+        command + " failed (" +
+        (WIFEXITED(status) ? "exit status " + std::to_string(WEXITSTATUS(status)) : std::string("killed by a signal")) +
+        "): " + tail_of_log());
   const fs::path csv = out_dir / (video.stem().string() + ".csv");
   std::error_code ec;
   if (!fs::is_regular_file(csv, ec))

@@ -8,9 +8,9 @@
 // target, so one would silently be compiled for the baseline or refuse to inline intrinsics).
 #include "vita_face_net/conv_kernels.hpp"
 
+#include <immintrin.h>
 #include <cstdint>
 #include <cstring>
-#include <immintrin.h>
 
 #define VITA_AVX2 __attribute__((target("avx2,fma")))
 
@@ -73,24 +73,12 @@ VITA_AVX2 void micro_kernel(int depth, const float* a, int lda, const float* pan
 VITA_AVX2 void micro_kernel_rows(int rows, int depth, const float* a, int lda, const float* panel, const float* bias,
                                  float* c, int ldc, int width) {
   switch (rows) {
-    case 6:
-      micro_kernel<6>(depth, a, lda, panel, bias, c, ldc, width);
-      break;
-    case 5:
-      micro_kernel<5>(depth, a, lda, panel, bias, c, ldc, width);
-      break;
-    case 4:
-      micro_kernel<4>(depth, a, lda, panel, bias, c, ldc, width);
-      break;
-    case 3:
-      micro_kernel<3>(depth, a, lda, panel, bias, c, ldc, width);
-      break;
-    case 2:
-      micro_kernel<2>(depth, a, lda, panel, bias, c, ldc, width);
-      break;
-    default:
-      micro_kernel<1>(depth, a, lda, panel, bias, c, ldc, width);
-      break;
+    case 6: micro_kernel<6>(depth, a, lda, panel, bias, c, ldc, width); break;
+    case 5: micro_kernel<5>(depth, a, lda, panel, bias, c, ldc, width); break;
+    case 4: micro_kernel<4>(depth, a, lda, panel, bias, c, ldc, width); break;
+    case 3: micro_kernel<3>(depth, a, lda, panel, bias, c, ldc, width); break;
+    case 2: micro_kernel<2>(depth, a, lda, panel, bias, c, ldc, width); break;
+    default: micro_kernel<1>(depth, a, lda, panel, bias, c, ldc, width); break;
   }
 }
 

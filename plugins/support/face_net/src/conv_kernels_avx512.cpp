@@ -9,9 +9,9 @@
 // the width of the FMAs.
 #include "vita_face_net/conv_kernels.hpp"
 
+#include <immintrin.h>
 #include <cstdint>
 #include <cstring>
-#include <immintrin.h>
 
 #define VITA_AVX512 __attribute__((target("avx512f,avx2,fma")))
 
@@ -51,7 +51,7 @@ VITA_AVX512 void micro_kernel(int depth, const float* a, int lda, const float* p
   }
   // The columns to store, as masks of the two vectors (all ones but in the last panel).
   const __mmask16 mask0 = width >= 16 ? static_cast<__mmask16>(0xffff) : static_cast<__mmask16>((1u << width) - 1);
-  const __mmask16 mask1 = width >= 32   ? static_cast<__mmask16>(0xffff)
+  const __mmask16 mask1 = width >= 32  ? static_cast<__mmask16>(0xffff)
                           : width > 16 ? static_cast<__mmask16>((1u << (width - 16)) - 1)
                                        : static_cast<__mmask16>(0);
 #pragma GCC unroll 12

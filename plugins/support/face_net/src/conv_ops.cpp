@@ -100,8 +100,7 @@ void matmul_bias(const float* in, int pixels, int k, const Tensor& weights, cons
       scratch.resize(kernels::avx2::gemm_scratch_floats(cout));
       kernels::avx2::gemm_bias(in, pixels, k, weights.values.data(), cout, bias.values.data(), out, scratch.data());
       return;
-    case kernels::Isa::generic:
-      break;
+    case kernels::Isa::generic: break;
   }
   Eigen::Map<const RowMatrix> a(in, pixels, k);
   Eigen::Map<const RowMatrix> b(weights.values.data(), k, cout);
@@ -114,9 +113,8 @@ void matmul_bias(const float* in, int pixels, int k, const Tensor& weights, cons
 std::vector<float> square_resize(const RgbImage& image, int side_out, bool centre) {
   if (image.width <= 0 || image.height <= 0 ||
       image.pixels.size() != static_cast<std::size_t>(image.width) * image.height * 3)
-    throw std::invalid_argument("square_resize: a " + std::to_string(image.width) + "x" +
-                                std::to_string(image.height) + " image needs width*height*3 pixel values, got " +
-                                std::to_string(image.pixels.size()));
+    throw std::invalid_argument("square_resize: a " + std::to_string(image.width) + "x" + std::to_string(image.height) +
+                                " image needs width*height*3 pixel values, got " + std::to_string(image.pixels.size()));
   // The short side gets d zero rows or columns: centred, Math.round(d / 2) after the image
   // and the rest before it; otherwise all after it.
   const int side = std::max(image.width, image.height);

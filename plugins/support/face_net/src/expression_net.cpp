@@ -128,8 +128,7 @@ std::map<std::string, Tensor> load_weights_manifest(const fs::path& manifest_fil
         throw ModelError(where_group + ": weight entry " + entry.dump() + " has no string \"name\"");
       const std::string name = entry["name"].get<std::string>();
       const std::string where = manifest_file.string() + ": weight '" + name + "'";
-      if (!entry.contains("shape") || !entry["shape"].is_array())
-        throw ModelError(where + ": no \"shape\" array");
+      if (!entry.contains("shape") || !entry["shape"].is_array()) throw ModelError(where + ": no \"shape\" array");
       Tensor t;
       std::size_t count = 1;
       for (const auto& d : entry["shape"]) {
@@ -140,7 +139,8 @@ std::map<std::string, Tensor> load_weights_manifest(const fs::path& manifest_fil
       }
       const std::string dtype = entry.value("dtype", "float32");
       const nlohmann::json* quant = entry.contains("quantization") ? &entry["quantization"] : nullptr;
-      if (quant && !quant->is_object()) throw ModelError(where + ": quantization " + quant->dump() + " is not an object");
+      if (quant && !quant->is_object())
+        throw ModelError(where + ": quantization " + quant->dump() + " is not an object");
       const std::size_t size = count * bytes_per_value(quant);
       if (offset + size > buffer.size())
         throw ModelError(where + ": needs bytes " + std::to_string(offset) + ".." + std::to_string(offset + size) +
@@ -150,8 +150,8 @@ std::map<std::string, Tensor> load_weights_manifest(const fs::path& manifest_fil
       if (!tensors.emplace(name, std::move(t)).second) throw ModelError(where + ": listed twice");
     }
     if (offset != buffer.size())
-      throw ModelError(where_group + ": the shards " + group["paths"].dump() + " hold " + std::to_string(buffer.size()) +
-                       " bytes but the entries describe " + std::to_string(offset));
+      throw ModelError(where_group + ": the shards " + group["paths"].dump() + " hold " +
+                       std::to_string(buffer.size()) + " bytes but the entries describe " + std::to_string(offset));
   }
   return tensors;
 }

@@ -17,7 +17,8 @@ namespace {
 constexpr double kBatchNormEpsilon = 0.0010000000474974513;
 
 // Output channels of the 13 depthwise-separable pairs, and the pairs that halve the map.
-constexpr std::array<int, 14> kBackboneChannels = {32, 64, 128, 128, 256, 256, 512, 512, 512, 512, 512, 512, 1024, 1024};
+constexpr std::array<int, 14> kBackboneChannels = {32,  64,  128, 128, 256, 256,  512,
+                                                   512, 512, 512, 512, 512, 1024, 1024};
 bool halves(int pair_index) { return pair_index == 2 || pair_index == 4 || pair_index == 6 || pair_index == 12; }
 
 // The extra layers after the backbone: (kernel, cin, cout), strides 1, 2, 1, 2, ...
@@ -70,8 +71,8 @@ std::vector<std::size_t> ssd_non_max_suppression(const std::vector<std::array<fl
                  bx1 = std::max(b[1], b[3]);
     const double area_a = (ay1 - ay0) * (ax1 - ax0), area_b = (by1 - by0) * (bx1 - bx0);
     if (area_a <= 0 || area_b <= 0) return 0.0;
-    const double inter = std::max(std::min(ay1, by1) - std::max(ay0, by0), 0.0) *
-                         std::max(std::min(ax1, bx1) - std::max(ax0, bx0), 0.0);
+    const double inter =
+        std::max(std::min(ay1, by1) - std::max(ay0, by0), 0.0) * std::max(std::min(ax1, bx1) - std::max(ax0, bx0), 0.0);
     return inter / (area_a + area_b - inter);
   };
   const std::size_t limit = std::min<std::size_t>(static_cast<std::size_t>(std::max(max_results, 0)), boxes.size());
@@ -127,8 +128,8 @@ SsdMobilenetV1 SsdMobilenetV1::from_weights(const std::map<std::string, Tensor>&
       p.depthwise_bias.values[ch] = static_cast<float>(beta.values[ch] - mean.values[ch] * scale);
     }
     p.stride = halves(i) ? 2 : 1;
-    p.pointwise = conv("MobilenetV1/Conv2d_" + std::to_string(i) + "_pointwise", "convolution_bn_offset", 1, cin,
-                       cout, 1);
+    p.pointwise =
+        conv("MobilenetV1/Conv2d_" + std::to_string(i) + "_pointwise", "convolution_bn_offset", 1, cin, cout, 1);
   }
   for (int i = 0; i < 8; ++i)
     net.extra_[i] = conv("Prediction/Conv2d_" + std::to_string(i) + "_pointwise", "convolution_bn_offset",
@@ -169,8 +170,7 @@ void SsdMobilenetV1::pair(const DepthwisePair& p, const Map& in, Map& out) {
   const int side = same_out(in.side, p.stride);
   const int pixels = side * side;
   depthwise_.resize(static_cast<std::size_t>(pixels) * in.channels);
-  depthwise3x3(in.values.data(), in.side, in.side, in.channels, p.depthwise.values.data(), p.stride,
-               depthwise_.data());
+  depthwise3x3(in.values.data(), in.side, in.side, in.channels, p.depthwise.values.data(), p.stride, depthwise_.data());
   {
     Eigen::Map<Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic>> m(depthwise_.data(), in.channels, pixels);
     Eigen::Map<const Eigen::VectorXf> bias(p.depthwise_bias.values.data(), in.channels);
@@ -245,8 +245,8 @@ std::vector<SsdDetection> SsdMobilenetV1::detect(const RgbImage& image, const Ss
   if (options.max_results < 1)
     throw std::invalid_argument("SSD max_results must be at least 1, got " + std::to_string(options.max_results));
   const Output raw = forward(ssd_preprocess(image));
-  const auto kept = ssd_non_max_suppression(raw.boxes, raw.scores, options.max_results, kSsdIouThreshold,
-                                            options.min_confidence);
+  const auto kept =
+      ssd_non_max_suppression(raw.boxes, raw.scores, options.max_results, kSsdIouThreshold, options.min_confidence);
   // The boxes are relative to the padded square; face-api scales them back by the square's
   // side over the image's reshaped side (computeReshapedDimensions rounds it), then by the
   // image's size.

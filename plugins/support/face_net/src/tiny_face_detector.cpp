@@ -81,7 +81,8 @@ TinyFaceDetector TinyFaceDetector::from_weights(const std::map<std::string, Tens
 }
 
 TinyFaceDetector::Output TinyFaceDetector::forward(const std::vector<float>& input, int input_size) {
-  if (conv0_bias_.values.empty()) throw std::logic_error("TinyFaceDetector: no weights loaded (use load or from_weights)");
+  if (conv0_bias_.values.empty())
+    throw std::logic_error("TinyFaceDetector: no weights loaded (use load or from_weights)");
   check_input_size(input_size);
   if (input.size() != static_cast<std::size_t>(input_size) * input_size * 3)
     throw std::invalid_argument("TinyFaceDetector::forward: expected " + std::to_string(input_size) + "*" +

@@ -1,8 +1,8 @@
 #include <vita_openai/api.hpp>
 
 #include <algorithm>
-#include <cmath>
 #include <cctype>
+#include <cmath>
 #include <cstdlib>
 
 namespace vita::openai {
@@ -56,14 +56,10 @@ Endpoint::Endpoint(const EndpointSettings& s) {
     throw SettingError("base_url", "base_url \"" + s.base_url +
                                        "\" must not hold a query, fragment or space (Azure's api-version goes in "
                                        "the api_version parameter)");
-  if (s.auth == "bearer")
-    auth_ = Auth::bearer;
-  else if (s.auth == "api-key")
-    auth_ = Auth::api_key;
-  else if (s.auth == "none")
-    auth_ = Auth::none;
-  else
-    throw SettingError("auth", "auth \"" + s.auth + "\" must be bearer, api-key or none");
+  if (s.auth == "bearer") auth_ = Auth::bearer;
+  else if (s.auth == "api-key") auth_ = Auth::api_key;
+  else if (s.auth == "none") auth_ = Auth::none;
+  else throw SettingError("auth", "auth \"" + s.auth + "\" must be bearer, api-key or none");
   api_version_ = s.api_version;
 
   if (auth_ == Auth::none || s.api_key_env.empty()) return;
@@ -108,8 +104,8 @@ std::string Endpoint::redact(std::string text) const {
   for (auto pos = text.find("sk-"); pos != std::string::npos; pos = text.find("sk-", pos + 3)) {
     if (pos > 0 && (std::isalnum(static_cast<unsigned char>(text[pos - 1])))) continue;
     std::size_t end = pos + 3;
-    while (end < text.size() &&
-           (std::isalnum(static_cast<unsigned char>(text[end])) || text[end] == '-' || text[end] == '_' || text[end] == '*'))
+    while (end < text.size() && (std::isalnum(static_cast<unsigned char>(text[end])) || text[end] == '-' ||
+                                 text[end] == '_' || text[end] == '*'))
       ++end;
     if (end - pos >= 8) text.replace(pos, end - pos, "sk-[redacted]");
   }
@@ -133,7 +129,8 @@ std::string describe_failure(const HttpResponse& r, const Endpoint& endpoint) {
         if (code.empty()) code = json_string(err, "type");
         if (!code.empty()) why += " (" + code + ")";
         std::string message = json_string(err, "message");
-        if (message.empty() && body.contains("error") && body["error"].is_string()) message = body["error"].get<std::string>();
+        if (message.empty() && body.contains("error") && body["error"].is_string())
+          message = body["error"].get<std::string>();
         if (!message.empty()) why += ": " + excerpt(message);
       } catch (const json::exception&) {
         if (!r.body.empty()) why += ": " + excerpt(r.body);
@@ -168,7 +165,8 @@ static json parse_reply_object(std::string_view text) {
     throw std::runtime_error("malformed reply: not JSON: " + excerpt(text, 80));
   }
   if (!body.is_object()) throw std::runtime_error("malformed reply: not a JSON object");
-  if (body.contains("error")) throw std::runtime_error("server error: " + excerpt(json_string(body["error"], "message")));
+  if (body.contains("error"))
+    throw std::runtime_error("server error: " + excerpt(json_string(body["error"], "message")));
   return body;
 }
 
@@ -209,7 +207,8 @@ void ChatStream::event(const std::string& data, const std::function<void(std::st
   if (chunk.contains("error"))
     throw std::runtime_error("server error in stream: " + excerpt(json_string(chunk["error"], "message")));
   const auto choices = chunk.find("choices");
-  if (choices == chunk.end() || !choices->is_array()) throw std::runtime_error("malformed stream: chunk has no choices");
+  if (choices == chunk.end() || !choices->is_array())
+    throw std::runtime_error("malformed stream: chunk has no choices");
   ++chunks_;
   if (choices->empty()) return;  // the usage chunk of stream_options.include_usage
   const json& choice = (*choices)[0];
@@ -245,7 +244,8 @@ ModerationScores parse_moderation_reply(std::string_view text) {
     throw std::runtime_error("malformed reply: no results");
   const json& r = (*results)[0];
   const auto flagged = r.find("flagged");
-  if (flagged == r.end() || !flagged->is_boolean()) throw std::runtime_error("malformed reply: results[0].flagged missing");
+  if (flagged == r.end() || !flagged->is_boolean())
+    throw std::runtime_error("malformed reply: results[0].flagged missing");
   const auto scores = r.find("category_scores");
   if (scores == r.end() || !scores->is_object())
     throw std::runtime_error("malformed reply: results[0].category_scores missing");
@@ -281,7 +281,8 @@ MultipartForm multipart_form(const std::vector<FormField>& fields) {
       if (f.value.find(boundary) != std::string::npos) return true;
     return false;
   };
-  for (int n = 0; occurs(); ++n) boundary = "vita-form-boundary-" + std::to_string(n) + "-" + std::to_string(fields.size());
+  for (int n = 0; occurs(); ++n)
+    boundary = "vita-form-boundary-" + std::to_string(n) + "-" + std::to_string(fields.size());
   MultipartForm form;
   form.content_type = "multipart/form-data; boundary=" + boundary;
   for (const auto& f : fields) {
@@ -335,7 +336,11 @@ Transcription parse_transcription_reply(std::string_view body) {
 }
 
 json speech_request(const SpeechSettings& s, const std::string& input) {
-  json body = {{"model", s.model}, {"input", input}, {"voice", s.voice}, {"response_format", s.response_format}, {"speed", s.speed}};
+  json body = {{"model", s.model},
+               {"input", input},
+               {"voice", s.voice},
+               {"response_format", s.response_format},
+               {"speed", s.speed}};
   if (!s.instructions.empty()) body["instructions"] = s.instructions;
   if (s.stream_format != "audio") body["stream_format"] = s.stream_format;
   return body;
@@ -357,7 +362,8 @@ void SpeechStream::event(const std::string& data, const std::function<void(std::
     done_ = true;
   } else if (type == "speech.audio.delta") {
     const auto audio = e.find("audio");
-    if (audio == e.end() || !audio->is_string()) throw std::runtime_error("malformed speech stream: a delta without audio");
+    if (audio == e.end() || !audio->is_string())
+      throw std::runtime_error("malformed speech stream: a delta without audio");
     const std::string bytes = base64_decode(audio->get_ref<const std::string&>());
     if (!bytes.empty()) on_audio(bytes);
   }
@@ -378,9 +384,13 @@ std::string base64_decode(std::string_view text) {
     else if (c >= '0' && c <= '9') v = c - '0' + 52;
     else if (c == '+') v = 62;
     else if (c == '/') v = 63;
-    else if (c == '=') { padding = true; continue; }
-    else if (c == ' ' || c == '\n' || c == '\r' || c == '\t') continue;
-    else throw std::runtime_error("not base64: character " + std::to_string(static_cast<unsigned char>(c)) + " at offset " + std::to_string(i));
+    else if (c == '=') {
+      padding = true;
+      continue;
+    } else if (c == ' ' || c == '\n' || c == '\r' || c == '\t') continue;
+    else
+      throw std::runtime_error("not base64: character " + std::to_string(static_cast<unsigned char>(c)) +
+                               " at offset " + std::to_string(i));
     if (padding) throw std::runtime_error("not base64: data after '=' padding at offset " + std::to_string(i));
     bits = (bits << 6) | static_cast<std::uint32_t>(v);
     have += 6;

@@ -5,9 +5,9 @@
 #include <algorithm>
 #include <cctype>
 #include <cstdlib>
-#include <string>
 #include <mutex>
 #include <stdexcept>
+#include <string>
 
 namespace vita::openai {
 

@@ -48,8 +48,10 @@ bool is_abbreviation(std::string_view s, std::size_t dot) {
   std::size_t b = dot;
   while (b > 0 && !is_space(s[b - 1]) && s[b - 1] != '(' && s[b - 1] != '"') --b;
   std::string word;
-  for (std::size_t k = b; k < dot; ++k) word.push_back(static_cast<char>(std::tolower(static_cast<unsigned char>(s[k]))));
-  static const std::array<const char*, 11> known = {"mr", "mrs", "ms", "dr", "prof", "st", "jr", "sr", "vs", "e.g", "i.e"};
+  for (std::size_t k = b; k < dot; ++k)
+    word.push_back(static_cast<char>(std::tolower(static_cast<unsigned char>(s[k]))));
+  static const std::array<const char*, 11> known = {"mr", "mrs", "ms", "dr",  "prof", "st",
+                                                    "jr", "sr",  "vs", "e.g", "i.e"};
   for (const char* k : known)
     if (word == k) return true;
   return false;

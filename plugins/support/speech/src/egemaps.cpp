@@ -87,7 +87,8 @@ bool levinson(const std::array<double, kLpcOrder + 1>& r, std::array<double, kLp
     for (int j = 1; j < i; ++j) acc += a[static_cast<std::size_t>(j)] * r[static_cast<std::size_t>(i - j)];
     const double k = -acc / err;
     prev = a;
-    for (int j = 1; j < i; ++j) a[static_cast<std::size_t>(j)] = prev[static_cast<std::size_t>(j)] + k * prev[static_cast<std::size_t>(i - j)];
+    for (int j = 1; j < i; ++j)
+      a[static_cast<std::size_t>(j)] = prev[static_cast<std::size_t>(j)] + k * prev[static_cast<std::size_t>(i - j)];
     a[static_cast<std::size_t>(i)] = k;
     err *= (1.0 - k * k);
     if (err <= 0) return false;
@@ -260,7 +261,7 @@ struct LldExtractor::Impl {
   std::vector<std::array<double, kLpcOrder + 1>> lpc_cos;
 
   // Stream state.
-  std::vector<float> buffer;       // samples from absolute index buffer_start on
+  std::vector<float> buffer;  // samples from absolute index buffer_start on
   std::int64_t buffer_start = 0;
   std::int64_t seen = 0;
   std::int64_t next_frame = 0;
@@ -317,14 +318,17 @@ struct LldExtractor::Impl {
         dct[static_cast<std::size_t>(i - 1)][static_cast<std::size_t>(m)] =
             lifter * std::sqrt(2.0 / kMelBands) * std::cos(kPi * i * (m + 0.5) / kMelBands);
     }
-    for (double f = kShsGridLowHz; f <= kShsGridHighHz; f *= std::exp2(1.0 / kShsPointsPerOctave)) shs_grid_hz.push_back(f);
-    for (int h = 1; h <= kShsHarmonics; ++h) shs_offset[static_cast<std::size_t>(h)] = kShsPointsPerOctave * std::log2(static_cast<double>(h));
+    for (double f = kShsGridLowHz; f <= kShsGridHighHz; f *= std::exp2(1.0 / kShsPointsPerOctave))
+      shs_grid_hz.push_back(f);
+    for (int h = 1; h <= kShsHarmonics; ++h)
+      shs_offset[static_cast<std::size_t>(h)] = kShsPointsPerOctave * std::log2(static_cast<double>(h));
     lpc_last_bin = static_cast<std::size_t>(std::floor(kLpcRate / 2.0 / kShortBinHz));
     lpc_cos.resize(lpc_last_bin + 1);
     for (std::size_t k = 0; k <= lpc_last_bin; ++k) {
       const double f = static_cast<double>(k) * kShortBinHz;
       const double weight = (k == 0 || k == lpc_last_bin) ? 1.0 : 2.0;  // both halves of the spectrum
-      for (int l = 0; l <= kLpcOrder; ++l) lpc_cos[k][static_cast<std::size_t>(l)] = weight * std::cos(2.0 * kPi * f * l / kLpcRate);
+      for (int l = 0; l <= kLpcOrder; ++l)
+        lpc_cos[k][static_cast<std::size_t>(l)] = weight * std::cos(2.0 * kPi * f * l / kLpcRate);
     }
     fft.SetFlag(Eigen::FFT<double>::HalfSpectrum);
   }
@@ -415,7 +419,8 @@ struct LldExtractor::Impl {
       if (z.imag() <= 1e-9) continue;
       const double f = std::arg(z) * kLpcRate / (2.0 * kPi);
       const double bw = -std::log(std::abs(z)) * kLpcRate / kPi;
-      if (f > kFormantMinHz && f < kFormantMaxHz && (opt.formant_max_bandwidth_hz <= 0 || bw <= opt.formant_max_bandwidth_hz))
+      if (f > kFormantMinHz && f < kFormantMaxHz &&
+          (opt.formant_max_bandwidth_hz <= 0 || bw <= opt.formant_max_bandwidth_hz))
         formants.emplace_back(f, bw);
     }
     std::sort(formants.begin(), formants.end());
@@ -567,7 +572,8 @@ struct LldExtractor::Impl {
     auto strongest_near = [&](double formant) {  // relative level, or nullopt-like NaN
       double best = -1e300;
       for (std::size_t h = 0; h < harm_hz.size(); ++h)
-        if (formant > 0 && harm_hz[h] >= 0.8 * formant && harm_hz[h] <= 1.2 * formant) best = std::max(best, harm_rel[h]);
+        if (formant > 0 && harm_hz[h] >= 0.8 * formant && harm_hz[h] <= 1.2 * formant)
+          best = std::max(best, harm_rel[h]);
       return best;
     };
     const std::array<int, 3> amp_col = {f1_amplitude, f2_amplitude, f3_amplitude};
@@ -651,14 +657,17 @@ void LldExtractor::process(const float* samples, std::size_t n, std::vector<LldF
   // Keep only what the next frame needs.
   const std::int64_t keep_from = s.next_frame * kHop;
   if (keep_from > s.buffer_start) {
-    const auto drop = static_cast<std::size_t>(std::min<std::int64_t>(keep_from - s.buffer_start,
-                                                                      static_cast<std::int64_t>(s.buffer.size())));
+    const auto drop = static_cast<std::size_t>(
+        std::min<std::int64_t>(keep_from - s.buffer_start, static_cast<std::int64_t>(s.buffer.size())));
     s.buffer.erase(s.buffer.begin(), s.buffer.begin() + static_cast<std::ptrdiff_t>(drop));
     s.buffer_start += static_cast<std::int64_t>(drop);
   }
 }
 
-void LldExtractor::finish(std::vector<LldFrame>& out) { impl_->emit_ready(out, true); impl_->pending.clear(); }
+void LldExtractor::finish(std::vector<LldFrame>& out) {
+  impl_->emit_ready(out, true);
+  impl_->pending.clear();
+}
 
 std::vector<LldFrame> extract(const std::vector<float>& samples_16k, ExtractorOptions options) {
   LldExtractor x(options);

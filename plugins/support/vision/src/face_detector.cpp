@@ -6,8 +6,8 @@
 #include "vita_face_net/tiny_face_detector.hpp"
 
 #include <dlib/image_processing/frontal_face_detector.h>
-#include <dlib/opencv/cv_image.h>
 #include <dlib/image_transforms/interpolation.h>
+#include <dlib/opencv/cv_image.h>
 
 #include <opencv2/imgproc.hpp>
 
@@ -45,11 +45,13 @@ std::vector<Detection> HogFaceDetector::detect_in(const cv::Mat& gray, cv::Rect 
   const cv::Mat roi = gray(region);
   // Scale: frame pixels per scanned pixel, from the width limit and the upsampling.
   double scale = 1.0;
-  if (options_.max_width > 0 && gray.cols > options_.max_width) scale = static_cast<double>(gray.cols) / options_.max_width;
+  if (options_.max_width > 0 && gray.cols > options_.max_width)
+    scale = static_cast<double>(gray.cols) / options_.max_width;
   scale /= std::pow(2.0, options_.upsample);
   const cv::Mat* scan = &roi;
   if (scale != 1.0) {
-    cv::resize(roi, impl_->scaled, cv::Size(), 1.0 / scale, 1.0 / scale, scale > 1.0 ? cv::INTER_AREA : cv::INTER_LINEAR);
+    cv::resize(roi, impl_->scaled, cv::Size(), 1.0 / scale, 1.0 / scale,
+               scale > 1.0 ? cv::INTER_AREA : cv::INTER_LINEAR);
     scan = &impl_->scaled;
   }
   // cv_image wants a mutable Mat; the detector only reads it.
@@ -96,7 +98,8 @@ struct FaceDetector::Impl {
 
 FaceDetector::FaceDetector(DetectorOptions options) : options_(std::move(options)), impl_(std::make_unique<Impl>()) {
   if (!(options_.min_confidence >= 0 && options_.min_confidence < 1))
-    throw std::invalid_argument("min_confidence must be in 0..1 (below 1), got " + std::to_string(options_.min_confidence));
+    throw std::invalid_argument("min_confidence must be in 0..1 (below 1), got " +
+                                std::to_string(options_.min_confidence));
   if (options_.max_results < 1)
     throw std::invalid_argument("max_results must be at least 1, got " + std::to_string(options_.max_results));
   if (options_.backend == DetectorBackend::hog) {
@@ -193,8 +196,9 @@ std::vector<Detection> FaceDetector::scan(const vita::msg::VideoFrame& frame, cv
     // A face seen at both sizes: the better box stays, as within one scan.
     std::stable_sort(all.begin(), all.end(), [](const Detection& a, const Detection& b) { return a.score > b.score; });
     for (const auto& d : all)
-      if (std::none_of(out.begin(), out.end(),
-                       [&](const Detection& kept) { return iou(kept.box, d.box) > vita::face_net::kTinyFaceIouThreshold; }))
+      if (std::none_of(out.begin(), out.end(), [&](const Detection& kept) {
+            return iou(kept.box, d.box) > vita::face_net::kTinyFaceIouThreshold;
+          }))
         out.push_back(d);
   } else {
     vita::face_net::SsdOptions ssd;
@@ -216,7 +220,7 @@ fs::path find_face_api_model(const fs::path& explicit_dir, const std::vector<fs:
     looked += (looked.empty() ? "" : ", ") + dir.string();
   }
   throw vita::face_net::ModelError("face-api's " + manifest + " is missing (looked in " + looked +
-                              "; a build copies it there from npm: `npm ci` in plugins/detector/face_expression)");
+                                   "; a build copies it there from npm: `npm ci` in plugins/detector/face_expression)");
 }
 
 double iou(const cv::Rect2d& a, const cv::Rect2d& b) {

@@ -114,20 +114,20 @@ struct ModelPoint {
   cv::Point3d position;
 };
 const std::array<ModelPoint, 14> kFaceModel = {{
-    {30, {0.0, 0.0, 0.0}},          // nose tip
-    {27, {0.0, -48.0, 22.0}},       // nose bridge, between the eyes
-    {33, {0.0, 12.0, 14.0}},        // below the nose tip
-    {8, {0.0, 70.0, 30.0}},         // chin
-    {36, {-45.0, -35.0, 35.0}},     // right eye outer corner (image left)
-    {39, {-15.0, -34.0, 28.0}},     // right eye inner corner
-    {42, {15.0, -34.0, 28.0}},      // left eye inner corner
-    {45, {45.0, -35.0, 35.0}},      // left eye outer corner
-    {17, {-60.0, -55.0, 45.0}},     // right brow outer end
-    {26, {60.0, -55.0, 45.0}},      // left brow outer end
-    {48, {-28.0, 30.0, 30.0}},      // right mouth corner
-    {54, {28.0, 30.0, 30.0}},       // left mouth corner
-    {2, {-68.0, 12.0, 95.0}},       // right jaw side
-    {14, {68.0, 12.0, 95.0}},       // left jaw side
+    {30, {0.0, 0.0, 0.0}},       // nose tip
+    {27, {0.0, -48.0, 22.0}},    // nose bridge, between the eyes
+    {33, {0.0, 12.0, 14.0}},     // below the nose tip
+    {8, {0.0, 70.0, 30.0}},      // chin
+    {36, {-45.0, -35.0, 35.0}},  // right eye outer corner (image left)
+    {39, {-15.0, -34.0, 28.0}},  // right eye inner corner
+    {42, {15.0, -34.0, 28.0}},   // left eye inner corner
+    {45, {45.0, -35.0, 35.0}},   // left eye outer corner
+    {17, {-60.0, -55.0, 45.0}},  // right brow outer end
+    {26, {60.0, -55.0, 45.0}},   // left brow outer end
+    {48, {-28.0, 30.0, 30.0}},   // right mouth corner
+    {54, {28.0, 30.0, 30.0}},    // left mouth corner
+    {2, {-68.0, 12.0, 95.0}},    // right jaw side
+    {14, {68.0, 12.0, 95.0}},    // left jaw side
 }};
 
 }  // namespace

@@ -17,7 +17,9 @@ class Sink final : public vita::Node {
     vita::Contract c("bench.sink", vita::Kind::utility, "Benchmark sink: records one-way latencies");
     c.input("in", "any", "Timestamped messages");
     c.param("warmup", vita::ParamType::integer, "Messages received before recording starts").def(0).at_least(0);
-    c.param("count", vita::ParamType::integer, "Samples to record before asking to stop (0: never stop)").def(0).at_least(0);
+    c.param("count", vita::ParamType::integer, "Samples to record before asking to stop (0: never stop)")
+        .def(0)
+        .at_least(0);
     c.param("out_file", vita::ParamType::string, "Where stop() writes the samples").def("");
     return c;
   }
@@ -36,7 +38,8 @@ class Sink final : public vita::Node {
     if (received_ <= warmup_) return;
     if (count_ > 0 && static_cast<long long>(latencies_.size()) >= count_) return;
     latencies_.push_back(now - in.message.header.steady_ns);
-    if (count_ > 0 && static_cast<long long>(latencies_.size()) == count_) ctx.request_stop("bench.sink has its samples");
+    if (count_ > 0 && static_cast<long long>(latencies_.size()) == count_)
+      ctx.request_stop("bench.sink has its samples");
   }
 
   void stop(vita::Context&) override {

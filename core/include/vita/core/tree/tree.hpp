@@ -63,11 +63,11 @@ using LeafRegistry = std::map<std::string, PluginLeafType>;
 
 // What a tree reads and writes, so the validator can check it against the pipeline's nodes.
 struct TreeRequirements {
-  std::map<std::string, std::string> outputs;        // topic -> message type
+  std::map<std::string, std::string> outputs;  // topic -> message type
   std::map<std::string, SourceLoc> output_locs;
-  std::map<std::string, SourceLoc> subscriptions;    // "node/port" -> where first used
+  std::map<std::string, SourceLoc> subscriptions;  // "node/port" -> where first used
   struct ServiceUse {
-    std::string service;       // "node/service"
+    std::string service;  // "node/service"
     std::string request_type;
     SourceLoc loc;
   };
@@ -88,7 +88,7 @@ struct TreeRequirements {
     std::string key;
     std::string op;  // set, add, append, erase
     nlohmann::json value;
-    SourceLoc loc;   // the node's `value`, else the node
+    SourceLoc loc;  // the node's `value`, else the node
   };
   std::vector<Write> writes;
 };

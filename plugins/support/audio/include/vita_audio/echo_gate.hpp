@@ -28,7 +28,7 @@ namespace vita::audio {
 
 struct EchoGateOptions {
   double coupling_db = -10.0;  // the loudest the echo is at the microphone, relative to the played signal
-  double margin_db = 6.0;            // how far above the echo speech must be
+  double margin_db = 6.0;      // how far above the echo speech must be
   std::int64_t window_ns = 300'000'000;
   double playback_margin_db = 20.0;  // without a reference: extra margin above the noise floor
   std::int64_t tail_ns = 300'000'000;

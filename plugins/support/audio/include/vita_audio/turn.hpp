@@ -21,12 +21,12 @@ struct TurnOptions {
 };
 
 struct Turn {
-  std::string text;        // final transcripts received during the turn, joined by spaces
-  double speech_s = 0;     // sum of the speech segments (pauses inside the turn excluded)
-  double silence_s = 0;    // from the reference point (robot done, or the previous turn) to the onset
-  double start_s = 0;      // first onset
-  double end_s = 0;        // end of the last speech segment
-  double ended_at_s = 0;   // when the end was decided (end_s + the silence waited, or end of stream)
+  std::string text;       // final transcripts received during the turn, joined by spaces
+  double speech_s = 0;    // sum of the speech segments (pauses inside the turn excluded)
+  double silence_s = 0;   // from the reference point (robot done, or the previous turn) to the onset
+  double start_s = 0;     // first onset
+  double end_s = 0;       // end of the last speech segment
+  double ended_at_s = 0;  // when the end was decided (end_s + the silence waited, or end of stream)
   int segments = 0;
   bool mid_sentence = false;  // the longer threshold was applied
   bool at_end_of_stream = false;

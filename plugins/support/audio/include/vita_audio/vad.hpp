@@ -18,7 +18,7 @@
 namespace vita::audio {
 
 struct VadOptions {
-  int frame_ms = 20;             // 10..30
+  int frame_ms = 20;  // 10..30
   // The speech band, whose share of the energy is checked. Its lower edge sits below the
   // fundamental of low male voices (flite's rms has much of its energy at 100-150 Hz) and above
   // mains hum; the upper edge is lowered to 0.45 x rate for audio at low rates (8 kHz).

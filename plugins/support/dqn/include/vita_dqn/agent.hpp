@@ -94,7 +94,7 @@ struct AgentConfig {
   int target_update = 50;   // hard copy of the online network every N gradient steps
   double target_tau = 0.0;  // > 0: soft update target += tau * (online - target) every step
   double huber_delta = 1.0;
-  int nfq_epochs = 200;     // Rprop epochs per fitted Q iteration (at most)
+  int nfq_epochs = 200;         // Rprop epochs per fitted Q iteration (at most)
   double nfq_tolerance = 1e-6;  // ...stopping early when the loss improves by less (relative)
 };
 

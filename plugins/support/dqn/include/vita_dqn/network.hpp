@@ -55,7 +55,7 @@ class Mlp {
   std::vector<int> sizes_;
   std::vector<Eigen::Index> w_offset_, b_offset_;
   Eigen::VectorXd params_;
-  std::vector<Eigen::MatrixXd> acts_;  // acts_[0] = input, acts_[l] = output of layer l
+  std::vector<Eigen::MatrixXd> acts_;    // acts_[0] = input, acts_[l] = output of layer l
   std::vector<Eigen::MatrixXd> deltas_;  // d loss / d output of each layer, reused
 };
 

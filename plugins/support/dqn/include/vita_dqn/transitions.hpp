@@ -30,8 +30,8 @@ struct Dataset {
   // Filled when the data are session-record turns.
   std::size_t sessions = 0;
   std::size_t turns = 0;
-  std::size_t terminal_sessions = 0;  // sessions whose last transition is terminal (done)
-  std::size_t repairs = 0;            // forced repairs, which give no transition (no Q output)
+  std::size_t terminal_sessions = 0;               // sessions whose last transition is terminal (done)
+  std::size_t repairs = 0;                         // forced repairs, which give no transition (no Q output)
   std::map<std::string, std::size_t> end_reasons;  // session.json's end_reason ("interrupted": none) -> sessions
   // What was read past, as "FILE:LINE: why": a last line cut off by a crash (vita::record).
   std::vector<std::string> warnings;

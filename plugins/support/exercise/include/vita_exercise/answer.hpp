@@ -20,7 +20,6 @@ inline constexpr std::size_t kMaxAnswerBytes = 16 * 1024;
 std::size_t answer_prefix(std::string_view text, std::size_t max_bytes);
 
 // The warning a back-end logs when it read only part of an answer, naming the parameter.
-std::string answer_cut_warning(std::string_view what, std::size_t read, std::size_t length,
-                               std::string_view parameter);
+std::string answer_cut_warning(std::string_view what, std::size_t read, std::size_t length, std::string_view parameter);
 
 }  // namespace vita::exercise

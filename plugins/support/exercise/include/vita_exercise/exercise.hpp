@@ -20,23 +20,22 @@ namespace vita::exercise {
 
 // The kinds of line a session says; every exercise gives an emotion and gesture for each.
 inline constexpr std::array<std::string_view, 11> kLineKinds = {
-    "greeting", "introduction", "explanation", "first_question", "summarise", "follow_up",
-    "new_episode", "repair", "closing", "stop", "safe"};
+    "greeting",    "introduction", "explanation", "first_question", "summarise", "follow_up",
+    "new_episode", "repair",       "closing",     "stop",           "safe"};
 
 // The kinds a language back-end's `generate` writes (its request's `action`): the policy's
 // decided actions, and the exercise's single scripted lines, which the session tree asks for
 // by name. Every back-end serves all of them (docs/session-protocol.md).
-inline constexpr std::array<std::string_view, 4> kDecidedKinds = {"summarise", "follow_up", "new_episode",
-                                                                  "repair"};
-inline constexpr std::array<std::string_view, 4> kScriptedKinds = {"introduction", "explanation",
-                                                                   "first_question", "closing"};
+inline constexpr std::array<std::string_view, 4> kDecidedKinds = {"summarise", "follow_up", "new_episode", "repair"};
+inline constexpr std::array<std::string_view, 4> kScriptedKinds = {"introduction", "explanation", "first_question",
+                                                                   "closing"};
 bool is_scripted_kind(std::string_view kind);
 // Both lists, decided first: what a language plugin's contract says `generate` accepts.
 std::vector<std::string> generated_kinds();
 
 // The exercise ids in the order of the four weekly sessions.
-inline constexpr std::array<std::string_view, 4> kStandardOrder = {"savouring", "gratitude",
-                                                                   "accomplishment", "optimism"};
+inline constexpr std::array<std::string_view, 4> kStandardOrder = {"savouring", "gratitude", "accomplishment",
+                                                                   "optimism"};
 
 struct Expression {
   std::string emotion;
@@ -92,8 +91,7 @@ std::vector<std::string> exercise_ids(const std::filesystem::path& dir);
 
 // Fills `{name}` and `{next_exercise}`. An empty value also removes the comma or space
 // before the placeholder, so "Well done, {name}." reads "Well done." without a name.
-std::string fill_placeholders(std::string_view text, std::string_view name,
-                              std::string_view next_exercise);
+std::string fill_placeholders(std::string_view text, std::string_view name, std::string_view next_exercise);
 
 // What `{next_exercise}` says after exercise `id`: the name of `requested` (an exercise id;
 // said as given when `all` has no such exercise), or without a request the name of the next

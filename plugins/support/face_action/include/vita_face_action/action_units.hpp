@@ -99,9 +99,9 @@ class NeutralBaseline {
 // How far a measure must move from neutral for intensity 5, per AU. The defaults are the
 // documented ones; a lab may change any of them (parameter `full_scale` of the plugin).
 struct EstimatorOptions {
-  double baseline_s = 10.0;          // the neutral span
-  double noise_margin = 2.0;         // movements within this many spreads of neutral count as 0
-  double presence_threshold = 1.0;   // AUxx_c = 1 when AUxx_r reaches this
+  double baseline_s = 10.0;                  // the neutral span
+  double noise_margin = 2.0;                 // movements within this many spreads of neutral count as 0
+  double presence_threshold = 1.0;           // AUxx_c = 1 when AUxx_r reaches this
   std::map<std::string, double> full_scale;  // AU name -> full-scale movement (overrides)
 };
 // The default full-scale movement of every AU that has one (AU28 included: a fraction of the

@@ -27,9 +27,9 @@ struct OpenFaceRow {
   double timestamp = 0;  // seconds into the video
   double confidence = 0;
   bool success = false;
-  std::optional<ActionFeatures> aus;    // when the file has all 35 AU columns
-  std::optional<Landmarks> landmarks;   // when it has x_0..x_67 and y_0..y_67
-  HeadPose pose;                        // known when it has pose_Rx, pose_Ry, pose_Rz
+  std::optional<ActionFeatures> aus;   // when the file has all 35 AU columns
+  std::optional<Landmarks> landmarks;  // when it has x_0..x_67 and y_0..y_67
+  HeadPose pose;                       // known when it has pose_Rx, pose_Ry, pose_Rz
 };
 
 struct OpenFaceCsv {
@@ -53,8 +53,7 @@ std::filesystem::path find_executable(const std::string& name);
 // it wrote (out_dir/<video stem>.csv). Throws std::runtime_error with the command, its exit
 // status and the end of its output when it fails or writes no CSV.
 std::filesystem::path run_feature_extraction(const std::filesystem::path& executable,
-                                             const std::filesystem::path& video,
-                                             const std::filesystem::path& out_dir,
+                                             const std::filesystem::path& video, const std::filesystem::path& out_dir,
                                              const std::vector<std::string>& extra_args);
 
 }  // namespace vita::face_action

@@ -66,8 +66,8 @@ void gemm_bias(const float* a, int m, int k, const float* b, int n, const float*
 // A 3x3 depthwise convolution on an HWC map (h x w x c), multiplier 1: out (oh x ow x c),
 // out[oy][ox][ch] = sum over the taps inside the input of
 // in[oy * stride + ky - pad_y][ox * stride + kx - pad_x][ch] * filter[ky][kx][ch].
-void depthwise3x3(const float* in, int h, int w, int c, const float* filter, int stride, int pad_y, int pad_x,
-                  int oh, int ow, float* out);
+void depthwise3x3(const float* in, int h, int w, int c, const float* filter, int stride, int pad_y, int pad_x, int oh,
+                  int ow, float* out);
 
 }  // namespace avx2
 

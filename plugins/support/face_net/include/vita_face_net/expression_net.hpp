@@ -21,8 +21,8 @@
 namespace vita::face_net {
 
 // The label order of face-api's FACE_EXPRESSION_LABELS, which is the order of the outputs.
-inline constexpr std::array<std::string_view, 7> kExpressionLabels = {
-    "neutral", "happy", "sad", "angry", "fearful", "disgusted", "surprised"};
+inline constexpr std::array<std::string_view, 7> kExpressionLabels = {"neutral", "happy",     "sad",      "angry",
+                                                                      "fearful", "disgusted", "surprised"};
 using Expressions = std::array<double, 7>;
 
 inline constexpr int kInputSide = 112;
@@ -116,8 +116,8 @@ class ExpressionNet {
     int in_channels = 0, out_channels = 0;
     const Tensor* first_filters = nullptr;  // dense0 only: regular conv [3, 3, 3, 32]
     const Tensor* first_bias = nullptr;
-    SeparableConv first;                    // dense1..3: separable conv with stride 2
-    std::array<SeparableConv, 3> rest;      // conv1..conv3, stride 1
+    SeparableConv first;                // dense1..3: separable conv with stride 2
+    std::array<SeparableConv, 3> rest;  // conv1..conv3, stride 1
   };
 
   std::map<std::string, Tensor> weights_;

@@ -121,7 +121,7 @@ class SsdMobilenetV1 {
   std::array<Conv, 8> extra_;
   std::array<BoxPredictor, 6> predictors_;
   std::vector<std::array<float, 4>> anchors_;  // [ymin, xmin, ymax, xmax]
-  std::vector<float> patches_;  // patches3x3 zeroes it anyway
+  std::vector<float> patches_;                 // patches3x3 zeroes it anyway
   Buffer depthwise_;
   // The feature maps of a forward pass, members so that each frame reuses their memory rather
   // than allocating (and the kernel zeroing) some 100 MB of fresh pages.

@@ -30,7 +30,7 @@ class SettingError : public std::runtime_error {
 enum class Auth { bearer, api_key, none };  // Authorization: Bearer / Azure's api-key / nothing
 
 struct EndpointSettings {
-  std::string base_url;     // e.g. https://api.openai.com/v1
+  std::string base_url;  // e.g. https://api.openai.com/v1
   std::string auth = "bearer";
   std::string api_key_env;  // the NAME of the variable holding the key; "" = no key
   std::string api_version;  // Azure: appended as ?api-version=...
@@ -137,8 +137,8 @@ struct TranscriptionWord {
   double start_s = 0, end_s = 0;
 };
 struct Transcription {
-  std::string text;                   // leading and trailing spaces removed
-  std::optional<double> confidence;   // exp(mean of the segments' avg_logprob), when given
+  std::string text;                  // leading and trailing spaces removed
+  std::optional<double> confidence;  // exp(mean of the segments' avg_logprob), when given
   std::vector<TranscriptionWord> words;
 };
 Transcription parse_transcription_reply(std::string_view body);

@@ -30,7 +30,8 @@ inline void declare_endpoint_params(vita::Contract& c, const std::string& exampl
 inline std::unique_ptr<Endpoint> endpoint_from(const vita::Params& p) {
   try {
     return std::make_unique<Endpoint>(EndpointSettings{p.get<std::string>("base_url"), p.get<std::string>("auth"),
-                                                       p.get<std::string>("api_key_env"), p.get<std::string>("api_version")});
+                                                       p.get<std::string>("api_key_env"),
+                                                       p.get<std::string>("api_version")});
   } catch (const SettingError& e) {
     throw vita::ConfigError(e.key(), e.what());
   }

@@ -20,19 +20,19 @@ struct HttpRequest {
 };
 
 enum class HttpFailure {
-  none,         // a reply arrived (any status)
-  timeout,      // the deadline passed first
-  network,      // could not connect, reset, TLS, bad URL ...
-  aborted,      // the data handler asked to stop
-  too_large,    // the body passed the size limit
+  none,       // a reply arrived (any status)
+  timeout,    // the deadline passed first
+  network,    // could not connect, reset, TLS, bad URL ...
+  aborted,    // the data handler asked to stop
+  too_large,  // the body passed the size limit
 };
 
 struct HttpResponse {
   HttpFailure failure = HttpFailure::none;
-  long status = 0;            // 0 when no status line arrived
-  std::string content_type;   // lower case, as sent
-  std::string body;           // the whole body, streamed or not (up to the limit)
-  std::string error;          // what went wrong, when failure != none
+  long status = 0;           // 0 when no status line arrived
+  std::string content_type;  // lower case, as sent
+  std::string body;          // the whole body, streamed or not (up to the limit)
+  std::string error;         // what went wrong, when failure != none
 
   bool ok() const { return failure == HttpFailure::none && status >= 200 && status < 300; }
 };

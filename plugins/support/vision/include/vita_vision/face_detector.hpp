@@ -22,9 +22,10 @@
 namespace vita::vision {
 
 struct Detection {
-  cv::Rect2d box;           // frame pixels
-  double score = 0;         // HOG: the SVM's margin (> threshold counts as a face); SSD, tiny_face: the face score
-  double confidence = 0;    // HOG: score squashed into (0, 1), 1 / (1 + exp(-score / 0.5)) (README); SSD, tiny_face: = score
+  cv::Rect2d box;    // frame pixels
+  double score = 0;  // HOG: the SVM's margin (> threshold counts as a face); SSD, tiny_face: the face score
+  double confidence =
+      0;  // HOG: score squashed into (0, 1), 1 / (1 + exp(-score / 0.5)) (README); SSD, tiny_face: = score
 };
 
 enum class DetectorBackend { hog, ssd_mobilenet, tiny_face };
@@ -137,7 +138,8 @@ class FaceDetector {
  private:
   // The faces of the region, the tiny face detector run at each of `tiny_sizes` (0: skipped)
   // and the boxes of all of them through face-api's suppression.
-  std::vector<Detection> scan(const vita::msg::VideoFrame& frame, cv::Rect region, std::initializer_list<int> tiny_sizes);
+  std::vector<Detection> scan(const vita::msg::VideoFrame& frame, cv::Rect region,
+                              std::initializer_list<int> tiny_sizes);
 
   struct Impl;
   DetectorOptions options_;
@@ -155,9 +157,9 @@ std::filesystem::path find_face_api_model(const std::filesystem::path& explicit_
 double iou(const cv::Rect2d& a, const cv::Rect2d& b);
 
 struct TrackerOptions {
-  double min_iou = 0.3;       // a detection continues the track when it overlaps this much
-  int max_missed = 15;        // frames without a match before the track is given up
-  double centre_weight = 1.0; // how much centrality counts against size when choosing (README)
+  double min_iou = 0.3;        // a detection continues the track when it overlaps this much
+  int max_missed = 15;         // frames without a match before the track is given up
+  double centre_weight = 1.0;  // how much centrality counts against size when choosing (README)
 };
 
 // Chooses the coachee, the largest and most central face, when there is no track, and then
@@ -206,7 +208,7 @@ class CoacheeFinder {
       : detector_(detector), tracker_(tracker), options_(finder) {}
 
   struct Result {
-    std::vector<Detection> faces;      // best score first
+    std::vector<Detection> faces;        // best score first
     std::optional<std::size_t> coachee;  // index into faces
     bool full_scan = true;
   };
