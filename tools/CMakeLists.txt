@@ -22,13 +22,11 @@ function(vita_tool command)
 endfunction()
 
 vita_tool(export)
-vita_tool(moderate)
+vita_tool(moderate vita::testing)
 vita_tool(say)
 vita_tool(simulate)
 vita_tool(transcribe)
 vita_tool(train-policy vita_dqn)
 
-# vita face: the chain of plugins in a pipeline; OpenCV's video reader only for a video's frame
-# rate, which no message carries.
-find_package(OpenCV REQUIRED COMPONENTS videoio)
-vita_tool(face opencv_videoio)
+# vita face: the chain of plugins in a pipeline; sensor.camera times a video's frames.
+vita_tool(face)

@@ -135,6 +135,11 @@ std::string RecordingContext::logs() const {
   return out;
 }
 
+void RecordingContext::forward_logs(spdlog::sink_ptr sink, spdlog::level::level_enum level) {
+  sink->set_level(level);
+  logger_->sinks().push_back(std::move(sink));
+}
+
 Params configure_with_defaults(const Contract& contract, const nlohmann::json& values, std::filesystem::path data_dir) {
   ResolvedParams r = resolve_params(contract, values, [](const ParamSpec&, const std::string& value, bool) {
     return std::filesystem::path(value).lexically_normal().string();

@@ -4,7 +4,10 @@
 #include <vita/testing.hpp>
 
 #include <spdlog/logger.h>
+#include <spdlog/sinks/ostream_sink.h>
 #include <catch2/catch.hpp>
+
+#include <sstream>
 
 using namespace vita;
 using vita::testing::RecordingContext;
@@ -244,4 +247,19 @@ TEST_CASE("resolve_params hands path values to the host's resolver and reports w
   CHECK(d.ok());
   CHECK(seen == std::vector<std::string>{"models/../model.bin (default)"});
   CHECK(d.values.at("model") == "/base/models/../model.bin");
+}
+
+TEST_CASE("RecordingContext forwards log lines at or above a level to a sink and still records them all",
+          "[sdk][testing]") {
+  std::ostringstream out;
+  auto sink = std::make_shared<spdlog::sinks::ostream_sink_mt>(out);
+  sink->set_pattern("%l: %v");
+  vita::testing::RecordingContext ctx("moderation");
+  ctx.forward_logs(sink, spdlog::level::warn);
+  ctx.log().info("loaded {} rules", 12);
+  ctx.log().warn("rule {} never matches", "r7");
+  ctx.log().error("cannot read {}", "x.toml");
+  ctx.log().flush();
+  CHECK(out.str() == "warning: rule r7 never matches\nerror: cannot read x.toml\n");
+  CHECK(ctx.logs() == "loaded 12 rules\nrule r7 never matches\ncannot read x.toml\n");
 }

@@ -243,6 +243,36 @@ TEST_CASE("sensor.camera: sizes, formats, a stream read live, and the end of a f
     CHECK(resized[0]["body"]["format"] == "gray8");
     CHECK(resized[0]["body"]["stride"] == 160);
   }
+  SECTION("`source` says once, before the first frame, what was opened and the file's own rate") {
+    // 10 frames/s in the file, played at 100: the file's own rate is what times its frames.
+    const auto file =
+        dir.write("source.toml", real_plugins_header("source") +
+                                     "\n[[node]]\nid = \"camera\"\nplugin = \"sensor.camera\"\nparams = { "
+                                     "file = \"" +
+                                     video.string() + "\", stop_at_end = true, fps = 100 }\n" +
+                                     "\n[[node]]\nid = \"both\"\nplugin = \"utility.recorder\"\n"
+                                     "params = { file = \"both.jsonl\" }\n"
+                                     "inputs = { in = [\"camera/frames\", \"camera/source\"] }\n");
+    auto rt = vita_test::make_runtime(file);
+    rt->start();
+    rt->wait();
+    const auto lines = recorded(dir, "both");
+    REQUIRE(lines.size() == 11);
+    std::size_t opened = 0;
+    for (const auto& l : lines)
+      if (l["source"] == "camera/source") ++opened;
+    REQUIRE(opened == 1);
+    const json& event = lines.front()["source"] == "camera/source" ? lines.front() : lines.back();
+    CHECK(event["body"]["label"] == "opened");
+    const json& d = event["body"]["data"];
+    CHECK(d["own_fps"].get<double>() == Approx(10.0));
+    CHECK(d["own_fps_stated"] == true);
+    CHECK(d["fps"].get<double>() == Approx(100.0));
+    CHECK(d["width"] == 320);
+    CHECK(d["height"] == 240);
+    CHECK(d["live"] == false);
+    CHECK_THAT(d["source"].get<std::string>(), Contains("clip.avi"));
+  }
   SECTION("loop plays the file again") {
     const auto file = dir.write(
         "loop.toml", real_plugins_header("loop") +

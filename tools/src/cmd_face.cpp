@@ -7,11 +7,11 @@
 #include "common.hpp"
 
 #include <nlohmann/json.hpp>
-#include <opencv2/videoio.hpp>
 
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -115,6 +115,8 @@ class Record {
       if (source == "images/frames") {
         frame_of_seq[r["seq"].get<long long>()] = frames_.size();
         frames_.push_back({r["body"].value("width", 0), r["body"].value("height", 0), {}});
+      } else if (source == "images/source") {
+        own_fps_ = r["body"]["data"].value("own_fps", 0.0);
       } else if (source == "faces/faces") {
         boxes.push_back(std::move(r["body"]));
       } else if (source == "landmarks/faces") {
@@ -154,9 +156,12 @@ class Record {
     }
   }
   const std::vector<Frame>& frames() const { return frames_; }
+  // A video's own frame rate, from sensor.camera's `opened` event; 0 for images.
+  double own_fps() const { return own_fps_; }
 
  private:
   std::vector<Frame> frames_;
+  double own_fps_ = 0;
 };
 
 json expressions_json(const Expressions& p) {
@@ -294,7 +299,9 @@ struct Options {
 // video ahead of it (the landmarks' and expressions' frame_buffer of 32 holds more than 8).
 // The source asks the pipeline to stop at its end, and the chain then works off what is
 // queued: the stop deadline is the longest there is, for a slow first model load.
-std::string pipeline(const std::string& source_node, const Options& o, const fs::path& record) {
+// A source node that has `source` events (sensor.camera) sets `source_events`: the record
+// keeps them too.
+std::string pipeline(const std::string& source_node, bool source_events, const Options& o, const fs::path& record) {
   Params landmarks = o.landmarks, expressions = o.expressions;
   // Every box measured and analysed however small, as the chain in `vita face` always did.
   landmarks.add("min_face_pixels", "1");
@@ -317,7 +324,7 @@ std::string pipeline(const std::string& source_node, const Options& o, const fs:
          "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = " +
          toml_string(record.string()) + " }\ninputs = { in = [" + frames + ", " + input("faces/faces", 10000) + ", " +
          input("landmarks/faces", 10000) + ", " + input("landmarks/landmarks", 10000) + ", " +
-         input("expressions/expressions", 10000) + "] }\n";
+         input("expressions/expressions", 10000) + (source_events ? ", " + input("images/source", 8) : "") + "] }\n";
 }
 
 // What one run of the pipeline came to.
@@ -326,11 +333,12 @@ enum class Ran { ok, unreadable, failed };
 // Runs the pipeline of `source_node` and reads its record. The source refusing its file or
 // failing on it (it cannot be decoded) is `unreadable`, said by the caller; any other error
 // (a model file, a plugin not found) is said here, as `vita face: WHAT`.
-Ran run_chain(const std::string& source_node, const Options& o, std::optional<Record>& record, int& code) {
+Ran run_chain(const std::string& source_node, bool source_events, const Options& o, std::optional<Record>& record,
+              int& code) {
   const ScratchDir scratch("vita-face");
   const fs::path record_file = scratch.path / "faces.jsonl";
   const fs::path file = scratch.path / "face.toml";
-  std::ofstream(file) << pipeline(source_node, o, record_file);
+  std::ofstream(file) << pipeline(source_node, source_events, o, record_file);
   Checked c = check(file, {});
   if (!c.ok()) {
     for (const auto& d : c.all_errors()) std::cerr << "vita face: " << d.message << "\n";
@@ -365,21 +373,13 @@ int run_video(const Options& o, const std::string& file, bool as_json) {
     std::cerr << "vita face: " << file << ": no such file\n";
     return kUnreadable;
   }
-  // The video's frame rate, which sets its seconds, is the one thing no message carries:
-  // sensor.camera is asked to play the file as fast as the chain goes.
-  cv::VideoCapture capture(file, cv::CAP_FFMPEG);
-  if (!capture.isOpened()) {
-    std::cerr << "vita face: " << file << ": cannot be opened as a video\n";
-    return kUnreadable;
-  }
-  double fps = capture.get(cv::CAP_PROP_FPS);
-  if (!(fps > 0 && fps <= 1000)) fps = 25.0;
-  capture.release();
+  // sensor.camera plays the file as fast as the chain goes; its `opened` event gives the
+  // file's own frame rate, which sets the seconds below.
   const std::string source = "[[node]]\nid = \"images\"\nplugin = \"sensor.camera\"\nparams = { file = " +
                              toml_string(fs::absolute(file).string()) + ", fps = 1000.0, stop_at_end = true }\n\n";
   std::optional<Record> record;
   int code = kOk;
-  switch (run_chain(source, o, record, code)) {
+  switch (run_chain(source, true, o, record, code)) {
     case Ran::failed: return code;
     case Ran::unreadable:
       std::cerr << "vita face: " << file << ": the video has no frame that could be decoded\n";
@@ -388,6 +388,11 @@ int run_video(const Options& o, const std::string& file, bool as_json) {
   }
   std::optional<SecondSummary> current;
   long frame_index = 0;
+  const double fps = record->own_fps();
+  if (!(fps > 0) && !record->frames().empty()) {
+    std::cerr << "vita face: " << file << ": sensor.camera did not say the video's frame rate\n";
+    return kInvalid;
+  }
   for (const auto& frame : record->frames()) {
     // Video time from the frame count: container time stamps are not always filled in.
     const long second = static_cast<long>(std::floor(static_cast<double>(frame_index++) / fps));
@@ -507,7 +512,7 @@ int cmd_face(const Args& args) {
                                toml_string(fs::absolute(file).string()) + "], fps = 1000.0, stop_at_end = true }\n\n";
     std::optional<Record> record;
     int code = kOk;
-    const Ran ran = run_chain(source, o, record, code);
+    const Ran ran = run_chain(source, false, o, record, code);
     if (ran == Ran::failed) return code;
     if (ran == Ran::unreadable || record->frames().size() != 1) {
       std::cerr << "vita face: " << file << ": not an image OpenCV can decode\n";

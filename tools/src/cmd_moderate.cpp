@@ -1,7 +1,7 @@
 // `vita moderate`: screens lines from stdin with a moderation plugin, one JSON line each.
 //
-// The node is driven directly (create, configure, start, on_request per line, stop) with a
-// small Context of our own rather than through a pipeline. A pipeline would need a stdin
+// The node is driven directly (create, configure, start, on_request per line, stop) with the
+// SDK's recording Context (vita/testing.hpp) rather than through a pipeline. A pipeline would need a stdin
 // sensor and a caller node, threads and sockets, and would make it hard to keep one output
 // line per input line in order and to map failures to exit codes; calling the service in
 // process gives exactly the request/reply the session makes, with the same plugin library
@@ -13,6 +13,7 @@
 #include <vita/core/plugin_registry.hpp>
 #include <vita/core/validator.hpp>
 #include <vita/messages.hpp>
+#include <vita/testing.hpp>
 
 #include <spdlog/logger.h>
 #include <spdlog/sinks/stdout_sinks.h>
@@ -68,41 +69,16 @@ std::string join(const std::set<std::string>& items) {
   return out;
 }
 
-// What the plugin sees of the host. There is no bus here: publications are dropped and
-// service calls answer not_connected, so a moderation plugin that needs other nodes says so.
-class CliContext final : public Context {
- public:
-  explicit CliContext(spdlog::level::level_enum level)
-      : log_(std::make_shared<spdlog::logger>(kNodeId, std::make_shared<spdlog::sinks::stderr_sink_mt>())) {
-    log_->set_level(level);
-  }
-  const std::string& node_id() const override { return id_; }
-  spdlog::logger& log() override { return *log_; }
-  void publish(std::string_view, Message) override {}
-  // Timers never fire: requests are answered synchronously, one line at a time.
-  int add_timer(std::chrono::nanoseconds) override { return ++timers_; }
-  void cancel_timer(int) override {}
-  void call(std::string_view service, Message, std::chrono::milliseconds, ReplyHandler on_reply) override {
-    on_reply(not_connected(service));
-  }
-  CallResult call_sync(std::string_view service, Message, std::chrono::milliseconds) override {
-    return not_connected(service);
-  }
-  void request_stop(std::string reason) override { stop_reason = std::move(reason); }
-
-  std::string stop_reason;
-
- private:
-  static CallResult not_connected(std::string_view service) {
-    CallResult r;
-    r.status = CallResult::Status::not_connected;
-    r.error = "vita moderate runs the plugin alone; service '" + std::string(service) + "' is not wired";
-    return r;
-  }
-  std::string id_ = kNodeId;
-  std::shared_ptr<spdlog::logger> log_;
-  int timers_ = 0;
-};
+// What the plugin sees of the host: the SDK's recording Context, with the plugin's log
+// forwarded to stderr at the config's level. There is no bus here: what the node publishes is
+// dropped after each line, and service calls answer not_connected, so a moderation plugin that
+// needs other nodes says so.
+CallResult not_connected(std::string_view service) {
+  CallResult r;
+  r.status = CallResult::Status::not_connected;
+  r.error = "vita moderate runs the plugin alone; service '" + std::string(service) + "' is not wired";
+  return r;
+}
 
 struct ModerationConfig {
   PipelineSpec spec;  // one node, so the pipeline validator checks plugin and parameters
@@ -278,7 +254,9 @@ int cmd_moderate(const Args& args) {
   }
 
   std::shared_ptr<Node> node;
-  CliContext ctx(spdlog::level::from_str(cfg.log_level));
+  vita::testing::RecordingContext ctx(contract, kNodeId);
+  ctx.forward_logs(std::make_shared<spdlog::sinks::stderr_sink_mt>(), spdlog::level::from_str(cfg.log_level));
+  ctx.answer = [](std::string_view service, const Message&) { return not_connected(service); };
   try {
     node = resolved.library->create_node();
   } catch (const std::exception& e) {
@@ -306,7 +284,7 @@ int cmd_moderate(const Args& args) {
 
   int code = kOk;
   std::string text;
-  while (ctx.stop_reason.empty() && std::getline(std::cin, text)) {
+  while (ctx.stop_requests.empty() && std::getline(std::cin, text)) {
     if (!text.empty() && text.back() == '\r') text.pop_back();
     nlohmann::ordered_json line;  // text first, as a reader expects
     line["text"] = text;
@@ -315,6 +293,7 @@ int cmd_moderate(const Args& args) {
       msg::Text request;
       request.text = text;
       failure = fill_line(node->on_request(ctx, "check", request.to_message()), line);
+      ctx.reply_all();  // a call the check made is answered after it, as on the host
     } catch (const std::exception& e) {
       failure = std::string("check failed: ") + e.what();
     }
@@ -326,8 +305,11 @@ int cmd_moderate(const Args& args) {
     if (line.contains("error")) code = kCheckFailed;
     // Invalid UTF-8 in the input must not end the run; it is shown replaced.
     std::cout << line.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace) << "\n" << std::flush;
+    ctx.published.clear();  // nothing reads them; a long input must not grow the process
   }
-  if (!ctx.stop_reason.empty()) ctx.log().info("plugin asked to stop: {}", ctx.stop_reason);
+  if (!ctx.stop_requests.empty()) ctx.log().info("plugin asked to stop: {}", ctx.stop_requests.front());
+  ctx.begin_stop();
+  ctx.cancel_held();
   try {
     node->stop(ctx);
   } catch (const std::exception& e) {

@@ -30,6 +30,8 @@ class Camera final : public vita::Node {
                      "Video frames from a camera device, a video file or a stream URL (OpenCV VideoCapture)");
     c.version = "0.1.0";
     c.output("frames", "video", "One message per captured frame, in the chosen pixel format");
+    c.output("source", "event",
+             "Once, before the first frame: `opened` with the source, its frame size and its own frame rate");
     c.param("device", vita::ParamType::integer, "Camera device index (/dev/video<N>); -1: use `file` or `url`")
         .def(-1)
         .range(-1, 255);
@@ -106,9 +108,13 @@ class Camera final : public vita::Node {
                                               : "url",
                               source_ + " opened but delivered no frame");
     first_ = std::make_shared<cv::Mat>(std::move(first));
+    // A file's own rate times its frames (a reader of `source` counts frames over it), whatever
+    // `fps` plays it at.
+    own_rate_ = capture_.get(cv::CAP_PROP_FPS);
+    if (!(own_rate_ > 0 && own_rate_ <= 1000)) own_rate_ = 0;
 
     double rate = fps;
-    if (rate <= 0) rate = capture_.get(cv::CAP_PROP_FPS);
+    if (rate <= 0) rate = own_rate_;
     if (!(rate > 0 && rate <= 1000)) rate = 25.0;
     rate_ = rate;
     period_ = std::chrono::nanoseconds(static_cast<long long>(1e9 / rate));
@@ -117,6 +123,16 @@ class Camera final : public vita::Node {
   void start(vita::Context& ctx) override {
     ctx.log().info("{}: {}x{} at {:.2f} fps{}", source_, first_->cols, first_->rows, rate_,
                    live_ ? " (live: newest frame kept)" : "");
+    vita::msg::Event opened;
+    opened.label = "opened";
+    opened.data = {{"source", source_},
+                   {"live", live_},
+                   {"width", first_->cols},
+                   {"height", first_->rows},
+                   {"own_fps", own_rate_ > 0 ? own_rate_ : 25.0},
+                   {"own_fps_stated", own_rate_ > 0},
+                   {"fps", rate_}};
+    ctx.publish("source", opened.to_message());
     if (live_) {
       {
         std::lock_guard lock(mutex_);
@@ -224,6 +240,7 @@ class Camera final : public vita::Node {
   PixelFormat format_ = PixelFormat::bgr8;
   std::chrono::nanoseconds period_{40'000'000};
   std::shared_ptr<cv::Mat> first_;  // read at configure; published first
+  double own_rate_ = 0;             // the source's own frame rate; 0 when it states none
 
   // Live sources: the capture thread's newest frame.
   std::thread reader_;

@@ -96,6 +96,10 @@ class RecordingContext : public Context {
   // Every line logged through log(), at any level (the logger records from trace up).
   std::vector<LogLine> log_lines() const;
   std::string logs() const;  // the lines' texts, one per line
+  // Also writes every line at `level` or above to `sink` (a tool's stderr, a test's stream),
+  // formatted by the sink's own pattern; the recording keeps every line as before. Call it
+  // before the node starts: spdlog's list of sinks is not guarded.
+  void forward_logs(spdlog::sink_ptr sink, spdlog::level::level_enum level);
 
   // Called for every publish as it happens, after it is recorded.
   std::function<void(const std::string& port, const Message& message)> on_publish;
