@@ -21,6 +21,7 @@ packages=(
   libsndfile1-dev libasound2-dev flite flite1-dev
   libdlib-dev libdlib-data
   libpocketsphinx-dev libsphinxbase-dev pocketsphinx-en-us
+  libroscpp-dev libstd-msgs-dev libsensor-msgs-dev python3-gencpp python3-genpy ros-core python3-rospy python3-std-msgs python3-sensor-msgs
 )
 
 missing=()
