@@ -1,0 +1,202 @@
+// Whole sessions through actuator.qtrobot against a real ROS master (roscore on loopback, on
+// a port of its own) and the rospy fake QTrobot: the lines reach the robot as its calls, in
+// order; a master that is not there is a clear error; a master killed and restarted
+// mid-session is survived, and the record says so.
+#include "ros_fixture.hpp"
+
+#include <vita_test/records.hpp>
+
+#include <toml++/toml.h>
+
+#include <map>
+
+using namespace ros_test;
+using vita::test::shell_quote;
+using vita::test::TempDir;
+using Catch::Contains;
+
+namespace {
+
+const fs::path kConfigs = fs::path(VITA_SOURCE_DIR) / "configs";
+
+// The session files, the QTrobot's speak file, and a coachee who types the answers (stdin).
+fs::path write_pipeline(const TempDir& dir) {
+  std::string p = "include = [";
+  for (const char* f : {"parts/session-nodes.toml", "parts/session-tree.toml", "policies/scripted.toml",
+                        "robots/speak/qtrobot.toml", "language/template.toml", "safety/local.toml"})
+    p += "\"" + (kConfigs / f).string() + "\", ";
+  p += "]\n[pipeline]\nname = \"qtrobot-session\"\nlog_level = \"warn\"\n\n"
+       "[[node]]\nid = \"coachee\"\nplugin = \"sensor.console\"\nparams = { stop_at_eof = false }\n"
+       "inputs = { spoken = \"robot/spoken\" }\n";
+  return dir.write("session.toml", p);
+}
+
+std::string vita_run_command(const TempDir& dir, const std::string& extra = "") {
+  const auto answers = dir.write("answers.txt", vita::test::kEightAnswers);
+  return "env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " run " + shell_quote(write_pipeline(dir).string()) +
+         " --coachee Q01 --week 1 --set " + shell_quote("session.records=\"" + (dir.path() / "records").string() + "\"") +
+         " " + extra + " < " + shell_quote(answers.string());
+}
+
+fs::path only_session(const TempDir& dir) {
+  std::vector<fs::path> found;
+  for (const auto& e : fs::directory_iterator(dir.path() / "records" / "Q01")) found.push_back(e.path());
+  REQUIRE(found.size() == 1);
+  return found[0];
+}
+
+// The speak file's VITA name -> QT name tables, as the robot file maps them.
+std::map<std::string, std::string> speak_file_table(const std::string& key) {
+  const auto file = toml::parse_file((kConfigs / "robots" / "speak" / "qtrobot.toml").string());
+  std::map<std::string, std::string> out;
+  const auto* nodes = file["node"].as_array();
+  REQUIRE(nodes);
+  for (const auto& n : *nodes) {
+    const auto* table = n.as_table()->at_path("params." + key).as_table();
+    if (!table) continue;
+    for (const auto& [k, v] : *table) out[std::string(k.str())] = v.value_or(std::string());
+  }
+  REQUIRE(!out.empty());
+  return out;
+}
+
+std::vector<json> with(const std::vector<json>& log, const std::string& key, const std::string& value) {
+  std::vector<json> out;
+  for (const auto& e : log)
+    if (e.value(key, std::string()) == value) out.push_back(e);
+  return out;
+}
+
+// events.jsonl's status events of the robot (the session's `log` input), by label.
+std::vector<std::string> status_labels(const fs::path& session) {
+  std::vector<std::string> labels;
+  for (const auto& e : json_lines(session / "events.jsonl")) {
+    const std::string text = e.dump();
+    for (const char* label : {"ros_master_lost", "ros_master_back", "robot_unavailable", "robot_back", "gesture_unknown"})
+      if (text.find(std::string("\"") + label + "\"") != std::string::npos) labels.push_back(label);
+  }
+  return labels;
+}
+
+}  // namespace
+
+TEST_CASE("qtrobot: a whole session's lines reach the robot as emotion, gesture, then talkText, in order",
+          "[ros][qtrobot][session]") {
+  TempDir dir;
+  const int port = free_port();
+  auto core = start_roscore(port, dir.path());
+  auto fake = start_fake(dir.path(), {"--ms-per-char", "3"});
+  const auto r = vita::test::run_command("timeout -s KILL 300 " + vita_run_command(dir));
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  const auto session = only_session(dir);
+  CHECK(vita::test::read_json(session / "session.json")["end_reason"] == "completed");
+
+  const auto log = json_lines(dir / "fake.jsonl");
+  // speech/config from the robot file, and the gesture list, at start.
+  const auto config = with(log, "call", "speech_config");
+  REQUIRE(config.size() == 1);
+  CHECK(config[0]["language"] == "en-US");
+  CHECK(with(log, "call", "gesture_list").size() == 1);
+
+  // Every line: its emotion and gesture arrive after the previous line was said, and before
+  // this line's talkText has answered; the talkText calls come one at a time.
+  const auto emotions = speak_file_table("emotions");
+  const auto gestures = speak_file_table("gestures");
+  std::vector<json> lines;
+  for (const auto& t : vita::test::turns_of(session))
+    if (t.contains("line") && t["line"].is_object()) lines.push_back(t["line"]);  // the closing turn has none
+  REQUIRE(lines.size() >= 5);
+  const auto talks_done = [&] {
+    std::vector<json> done;
+    for (const auto& e : with(log, "call", "talkText"))
+      if (e["phase"] == "done") done.push_back(e);
+    return done;
+  }();
+  CHECK(with(log, "call", "say").empty());
+  for (const auto& line : lines) {
+    const std::string text = line["text"];
+    INFO(text);
+    std::size_t i = 0;
+    while (i < talks_done.size() && talks_done[i]["message"] != text) ++i;
+    REQUIRE(i < talks_done.size());
+    const double after = i == 0 ? 0.0 : talks_done[i - 1]["t"].get<double>();
+    const double before = talks_done[i]["t"];
+    const auto arrived = [&](const std::string& topic, const std::string& data) {
+      for (const auto& e : with(log, "topic", topic))
+        if (e["data"] == data && e["t"].get<double>() >= after && e["t"].get<double>() <= before) return true;
+      return false;
+    };
+    CHECK(arrived("emotion", emotions.at(line["emotion"])));
+    CHECK(arrived("gesture", gestures.at(line["gesture"])));
+  }
+  // The greeting is the first line: happy, waving.
+  const auto first_emotion = with(log, "topic", "emotion");
+  REQUIRE(!first_emotion.empty());
+  CHECK(first_emotion[0]["data"] == emotions.at("happy"));
+  CHECK(with(log, "topic", "gesture")[0]["data"] == gestures.at("wave"));
+  // Nothing went wrong, so the record holds no status event.
+  CHECK(status_labels(session).empty());
+}
+
+TEST_CASE("qtrobot: a mapped gesture the robot does not have is a warning at start, kept in the record",
+          "[ros][qtrobot][session]") {
+  TempDir dir;
+  const int port = free_port();
+  auto core = start_roscore(port, dir.path());
+  // The robot's list lacks QT/show_right (the speak file's "explain").
+  auto fake = start_fake(dir.path(), {"--ms-per-char", "1", "--gestures", "QT/hi,QT/bye,QT/nod,QT/yes,QT/happy,QT/sad,QT/neutral"});
+  const auto r = vita::test::run_command("timeout -s KILL 300 " + vita_run_command(dir));
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(r.out, Contains("QT/show_right") && Contains("gesture_list"));
+  const auto labels = status_labels(only_session(dir));
+  CHECK(std::count(labels.begin(), labels.end(), "gesture_unknown") == 1);
+}
+
+TEST_CASE("qtrobot: no ROS master at start is a clear error naming the URI, within master_wait_s",
+          "[ros][qtrobot][session]") {
+  TempDir dir;
+  const int port = free_port();  // nothing listens there
+  set_ros_env(port);
+  const auto r = vita::test::run_command("timeout -s KILL 120 " +
+                                         vita_run_command(dir, "--set robot.master_wait_s=1.5"));
+  INFO(r.out);
+  CHECK(r.status != 0);
+  CHECK(r.status != 137);  // ended by itself, not by the guard
+  CHECK_THAT(r.out, Contains("no ROS master answers at http://127.0.0.1:" + std::to_string(port)) &&
+                        Contains("waited 1.5 s") && Contains("master_uri"));
+}
+
+TEST_CASE("qtrobot: roscore killed and restarted mid-session: the session holds, completes, and the record says so",
+          "[ros][qtrobot][session]") {
+  TempDir dir;
+  const int port = free_port();
+  auto core = start_roscore(port, dir.path());
+  // 40 ms per character: the session lasts long enough to lose the master in the middle.
+  auto fake = start_fake(dir.path(), {"--ms-per-char", "40"});
+  Child run({"sh", "-c", "exec " + vita_run_command(dir)}, dir / "vita.out");
+  // Wait for the third line to be under way, then kill the master with all of roscore.
+  const auto talks = [&] { return with(json_lines(dir / "fake.jsonl"), "call", "talkText").size(); };
+  for (int i = 0; i < 1200 && talks() < 6; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  REQUIRE(talks() >= 6);
+  core.stop(SIGKILL);
+  std::this_thread::sleep_for(std::chrono::seconds(3));  // several watchdog rounds without a master
+  core = start_roscore(port, dir.path());
+  const int status = run.wait(std::chrono::seconds(400));
+  INFO(vita::test::run_command("cat " + shell_quote((dir / "vita.out").string())).out);
+  REQUIRE(status == 0);
+  const auto session = only_session(dir);
+  CHECK(vita::test::read_json(session / "session.json")["end_reason"] == "completed");
+  const auto labels = status_labels(session);
+  CHECK(std::count(labels.begin(), labels.end(), "ros_master_lost") >= 1);
+  CHECK(std::count(labels.begin(), labels.end(), "ros_master_back") >= 1);
+  // Every decided line was said by the robot (none lost to the restart).
+  const auto log = json_lines(dir / "fake.jsonl");
+  for (const auto& t : vita::test::turns_of(session)) {
+    if (!t.contains("line") || !t["line"].is_object()) continue;
+    bool said = false;
+    for (const auto& e : with(log, "call", "talkText")) said = said || (e["phase"] == "done" && e["message"] == t["line"]["text"]);
+    CHECK(said);
+  }
+}
