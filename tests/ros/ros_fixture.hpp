@@ -161,11 +161,16 @@ inline fs::path fake_qtrobot_script() {
 }
 
 // Starts the fake robot and waits for its port file (it is registered and serving then).
-inline Child start_fake(const fs::path& dir, const std::vector<std::string>& options, const std::string& name = "fake") {
+inline Child start_fake(const fs::path& dir, const std::vector<std::string>& options,
+                        const std::string& name = "fake") {
   const fs::path port_file = dir / (name + ".port");
   fs::remove(port_file);
-  std::vector<std::string> argv = {"/usr/bin/python3", fake_qtrobot_script().string(), "--port-file",
-                                   port_file.string(), "--log", (dir / (name + ".jsonl")).string()};
+  std::vector<std::string> argv = {"/usr/bin/python3",
+                                   fake_qtrobot_script().string(),
+                                   "--port-file",
+                                   port_file.string(),
+                                   "--log",
+                                   (dir / (name + ".jsonl")).string()};
   argv.insert(argv.end(), options.begin(), options.end());
   Child fake(argv, dir / (name + ".out"));
   for (int i = 0; i < 600 && !fs::exists(port_file); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));

@@ -34,8 +34,9 @@ fs::path write_pipeline(const TempDir& dir) {
 std::string vita_run_command(const TempDir& dir, const std::string& extra = "") {
   const auto answers = dir.write("answers.txt", vita::test::kEightAnswers);
   return "env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " run " + shell_quote(write_pipeline(dir).string()) +
-         " --coachee Q01 --week 1 --set " + shell_quote("session.records=\"" + (dir.path() / "records").string() + "\"") +
-         " " + extra + " < " + shell_quote(answers.string());
+         " --coachee Q01 --week 1 --set " +
+         shell_quote("session.records=\"" + (dir.path() / "records").string() + "\"") + " " + extra + " < " +
+         shell_quote(answers.string());
 }
 
 fs::path only_session(const TempDir& dir) {
@@ -72,7 +73,8 @@ std::vector<std::string> status_labels(const fs::path& session) {
   std::vector<std::string> labels;
   for (const auto& e : json_lines(session / "events.jsonl")) {
     const std::string text = e.dump();
-    for (const char* label : {"ros_master_lost", "ros_master_back", "robot_unavailable", "robot_back", "gesture_unknown"})
+    for (const char* label :
+         {"ros_master_lost", "ros_master_back", "robot_unavailable", "robot_back", "gesture_unknown"})
       if (text.find(std::string("\"") + label + "\"") != std::string::npos) labels.push_back(label);
   }
   return labels;
@@ -145,7 +147,8 @@ TEST_CASE("qtrobot: a mapped gesture the robot does not have is a warning at sta
   const int port = free_port();
   auto core = start_roscore(port, dir.path());
   // The robot's list lacks QT/show_right (the speak file's "explain").
-  auto fake = start_fake(dir.path(), {"--ms-per-char", "1", "--gestures", "QT/hi,QT/bye,QT/nod,QT/yes,QT/happy,QT/sad,QT/neutral"});
+  auto fake = start_fake(dir.path(),
+                         {"--ms-per-char", "1", "--gestures", "QT/hi,QT/bye,QT/nod,QT/yes,QT/happy,QT/sad,QT/neutral"});
   const auto r = vita::test::run_command("timeout -s KILL 300 " + vita_run_command(dir));
   INFO(r.out);
   REQUIRE(r.status == 0);
@@ -159,8 +162,8 @@ TEST_CASE("qtrobot: no ROS master at start is a clear error naming the URI, with
   TempDir dir;
   const int port = free_port();  // nothing listens there
   set_ros_env(port);
-  const auto r = vita::test::run_command("timeout -s KILL 120 " +
-                                         vita_run_command(dir, "--set robot.master_wait_s=1.5"));
+  const auto r =
+      vita::test::run_command("timeout -s KILL 120 " + vita_run_command(dir, "--set robot.master_wait_s=1.5"));
   INFO(r.out);
   CHECK(r.status != 0);
   CHECK(r.status != 137);  // ended by itself, not by the guard
@@ -196,7 +199,8 @@ TEST_CASE("qtrobot: roscore killed and restarted mid-session: the session holds,
   for (const auto& t : vita::test::turns_of(session)) {
     if (!t.contains("line") || !t["line"].is_object()) continue;
     bool said = false;
-    for (const auto& e : with(log, "call", "talkText")) said = said || (e["phase"] == "done" && e["message"] == t["line"]["text"]);
+    for (const auto& e : with(log, "call", "talkText"))
+      said = said || (e["phase"] == "done" && e["message"] == t["line"]["text"]);
     CHECK(said);
   }
 }

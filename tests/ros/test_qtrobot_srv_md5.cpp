@@ -66,14 +66,16 @@ TEST_CASE("the QTrobot's service types have the robot's MD5 sums", "[ros][qtrobo
 TEST_CASE("srv_md5.py tells a changed declaration apart (the comparison above can fail)", "[ros][qtrobot]") {
   vita::test::TempDir dir;
   // One field's type changed (int16 -> int32), as a typo in srv/ would.
-  const auto changed = dir.write("speech_config.srv", "string language\nint32  pitch\nint16  speed\n---\nbool status\n");
+  const auto changed =
+      dir.write("speech_config.srv", "string language\nint32  pitch\nint16  speed\n---\nbool status\n");
   const auto r = vita::test::run_command(
       "python3 " + vita::test::shell_quote((fs::path(VITA_SOURCE_DIR) / "tests" / "ros" / "srv_md5.py").string()) +
       " " + vita::test::shell_quote(changed.string()));
   REQUIRE(r.status == 0);
   CHECK(r.out.substr(0, 32) != "bb0832ad049396f7ac17944e2242235c");
   // Comments and spacing do not change a sum.
-  const auto commented = dir.write("c.srv", "# the voice\nstring   language  # e.g. en-US\nint16 pitch\nint16 speed\n\n---\nbool status\n");
+  const auto commented = dir.write(
+      "c.srv", "# the voice\nstring   language  # e.g. en-US\nint16 pitch\nint16 speed\n\n---\nbool status\n");
   const auto same = vita::test::run_command(
       "python3 " + vita::test::shell_quote((fs::path(VITA_SOURCE_DIR) / "tests" / "ros" / "srv_md5.py").string()) +
       " " + vita::test::shell_quote(commented.string()));

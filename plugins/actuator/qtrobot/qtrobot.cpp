@@ -7,9 +7,9 @@
 #include <algorithm>
 #include <chrono>
 #include <future>
-#include <optional>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <thread>
 #include <vector>
@@ -58,8 +58,9 @@ class QTrobot final : public vita::Node {
     c.param("ros_ip", vita::ParamType::string,
             "This PC's address as the robot's PC reaches it (ROS_IP); \"\": $ROS_IP or roscpp's guess")
         .def("");
-    c.param("master_wait_s", vita::ParamType::number, "How long to wait for the master at start").def(10.0).range(0.1,
-                                                                                                               600.0);
+    c.param("master_wait_s", vita::ParamType::number, "How long to wait for the master at start")
+        .def(10.0)
+        .range(0.1, 600.0);
     c.param("speech", vita::ParamType::string,
             "talk_text: /qt_robot/behavior/talkText (speech with the talking face); say: /qt_robot/speech/say")
         .def("talk_text")
@@ -185,8 +186,8 @@ class QTrobot final : public vita::Node {
         ctx.log().warn("the ROS master at {} answers again (away {:.1f} s)", c.master_uri, c.down_s);
         publish_event(ctx, "status", "ros_master_back", {{"master_uri", c.master_uri}, {"down_s", c.down_s}});
       } else {
-        ctx.log().warn("lost the ROS master at {}; lines wait for it (at most {} s each) and are retried",
-                       c.master_uri, hold_s_);
+        ctx.log().warn("lost the ROS master at {}; lines wait for it (at most {} s each) and are retried", c.master_uri,
+                       hold_s_);
         publish_event(ctx, "status", "ros_master_lost", {{"master_uri", c.master_uri}});
       }
     }
@@ -225,8 +226,8 @@ class QTrobot final : public vita::Node {
       }
       if (!reported) {
         reported = true;
-        ctx.log().warn("the robot's {} is not answering ({}); the line waits for it at most {} s", speech_service_,
-                       why, hold_s_);
+        ctx.log().warn("the robot's {} is not answering ({}); the line waits for it at most {} s", speech_service_, why,
+                       hold_s_);
         publish_event(ctx, "status", "robot_unavailable",
                       {{"service", speech_service_}, {"master_uri", node_->master_uri()}, {"error", why}});
       }

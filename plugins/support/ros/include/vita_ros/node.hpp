@@ -38,10 +38,10 @@ class MasterUnreachable : public std::runtime_error {
 
 // One change of the master's state, as the watchdog saw it.
 struct MasterChange {
-  bool up = false;            // false: the master stopped answering; true: it answers again
+  bool up = false;  // false: the master stopped answering; true: it answers again
   std::string master_uri;
-  double down_s = 0.0;        // with up: how long it was away
-  std::int64_t wall_ns = 0;   // when the watchdog saw it
+  double down_s = 0.0;       // with up: how long it was away
+  std::int64_t wall_ns = 0;  // when the watchdog saw it
 };
 
 // The master URI a plugin's `master_uri` param stands for ("" : $ROS_MASTER_URI or the default).
