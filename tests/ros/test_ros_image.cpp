@@ -1,0 +1,109 @@
+// sensor.ros_image against a real ROS master and the fake QTrobot's camera: a real photo
+// published as sensor_msgs/Image in rgb8, bgr8 (rows padded) and mono8 reaches detector.face
+// as frames, and a face box comes out where a face is; an encoding VITA's frames cannot carry
+// is a warning naming it, once.
+#include "../vision/vision_test_support.hpp"
+#include "ros_fixture.hpp"
+
+using namespace ros_test;
+using vita::test::shell_quote;
+using vita::test::TempDir;
+using Catch::Contains;
+
+namespace {
+
+constexpr double kScale = 0.5;  // the photo at half size: 6 MB images would only slow the test
+
+// face-api's demo photo 3 (three frontal faces, marked by hand) as a binary PPM.
+fs::path write_photo(const TempDir& dir, int sample) {
+  cv::Mat photo = vision_test::read_photo(sample), small, rgb;
+  cv::resize(photo, small, cv::Size(), kScale, kScale, cv::INTER_AREA);
+  const auto file = dir / "photo.ppm";
+  REQUIRE(cv::imwrite(file.string(), small));  // OpenCV writes PPM as binary P6, RGB order
+  return file;
+}
+
+fs::path camera_pipeline(const TempDir& dir, int frames) {
+  return dir.write("camera.toml", "[pipeline]\nname = \"ros-camera\"\nlog_level = \"warn\"\n\n"
+                                  "[[node]]\nid = \"camera\"\nplugin = \"sensor.ros_image\"\nparams = { frames = " +
+                                      std::to_string(frames) +
+                                      " }\n\n"
+                                      "[[node]]\nid = \"face\"\nplugin = \"detector.face\"\n"
+                                      "inputs = { frames = { from = \"camera/frames\", queue = 8, policy = \"block\" } }\n\n"
+                                      "[[node]]\nid = \"record\"\nplugin = \"utility.recorder\"\nparams = { file = \"" +
+                                      (dir / "record.jsonl").string() +
+                                      "\" }\n"
+                                      "inputs = { in = [\"camera/frames\", \"face/faces\", \"camera/status\"] }\n");
+}
+
+std::string vita_run(const fs::path& pipeline) {
+  return "env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " run " + shell_quote(pipeline.string());
+}
+
+}  // namespace
+
+TEST_CASE("ros_image: a photo on /camera/color/image_raw reaches detector.face, in rgb8, padded bgr8 and mono8",
+          "[ros][ros_image][vision]") {
+  TempDir dir;
+  const int port = free_port();
+  auto core = start_roscore(port, dir.path());
+  const auto photo = write_photo(dir, 3);
+  const cv::Mat decoded = cv::imread(photo.string(), cv::IMREAD_COLOR);
+  for (const auto& [encoding, padding, format, bpp] :
+       {std::tuple{"rgb8", 0, "rgb8", 3}, std::tuple{"bgr8", 13, "bgr8", 3}, std::tuple{"mono8", 5, "gray8", 1}}) {
+    INFO(encoding);
+    auto fake = start_fake(dir.path(), {"--camera", photo.string(), "--encoding", encoding, "--padding",
+                                        std::to_string(padding), "--camera-hz", "10"},
+                           std::string("fake-") + encoding);
+    fs::remove(dir / "record.jsonl");
+    const auto r = vita::test::run_command("timeout -s KILL 300 " + vita_run(camera_pipeline(dir, 3)));
+    INFO(r.out);
+    REQUIRE(r.status == 0);
+    std::vector<json> frames, faces;
+    for (const auto& e : json_lines(dir / "record.jsonl")) {
+      if (e["source"] == "camera/frames") frames.push_back(e["body"]);
+      if (e["source"] == "face/faces") faces.push_back(e["body"]);
+    }
+    REQUIRE(frames.size() == 3);
+    CHECK(frames[0]["width"] == decoded.cols);
+    CHECK(frames[0]["height"] == decoded.rows);
+    CHECK(frames[0]["format"] == format);
+    CHECK(frames[0]["stride"] == decoded.cols * bpp + padding);
+    // Each box lies on one of the faces marked in the photo (scaled as the photo was).
+    REQUIRE(!faces.empty());
+    for (const auto& f : faces) {
+      const auto& d = f["data"];
+      const double cx = d["x"].get<double>() + d["width"].get<double>() / 2;
+      const double cy = d["y"].get<double>() + d["height"].get<double>() / 2;
+      bool on_a_face = false;
+      for (const auto& m : vision_test::marked_photos()[2].faces)
+        on_a_face = on_a_face || std::hypot(cx - m.cx * kScale, cy - m.cy * kScale) < d["width"].get<double>() / 2;
+      INFO(d.dump());
+      CHECK(on_a_face);
+    }
+  }
+}
+
+TEST_CASE("ros_image: an encoding VITA's frames cannot carry is a warning naming it, once, and no frame",
+          "[ros][ros_image]") {
+  TempDir dir;
+  const int port = free_port();
+  auto core = start_roscore(port, dir.path());
+  const auto photo = write_photo(dir, 3);
+  auto fake = start_fake(dir.path(), {"--camera", photo.string(), "--encoding", "yuv422", "--camera-hz", "10"});
+  // No frame will ever come, so the run is ended as a user ends it, with SIGINT after a while.
+  const auto r = vita::test::run_command("timeout -s INT 6 " + vita_run(camera_pipeline(dir, 1)));
+  INFO(r.out);
+  CHECK_THAT(r.out, Contains("encoding \"yuv422\" is not one of rgb8, bgr8, mono8"));
+  std::size_t warnings = 0;
+  for (std::size_t at = r.out.find("yuv422\" is not"); at != std::string::npos; at = r.out.find("yuv422\" is not", at + 1))
+    ++warnings;
+  CHECK(warnings == 1);
+  std::size_t frames = 0, bad = 0;
+  for (const auto& e : json_lines(dir / "record.jsonl")) {
+    frames += e["source"] == "camera/frames";
+    bad += e["source"] == "camera/status" && e["body"]["label"] == "bad_image";
+  }
+  CHECK(frames == 0);
+  CHECK(bad == 1);
+}
