@@ -55,6 +55,11 @@ foreach(plugin sensor_simulated_microphone sensor_text_script detector_vad utili
   add_dependencies(vita_bench vita_plugin_${plugin})
 endforeach()
 
+# Section `ros`: actuator.qtrobot and sensor.ros_image into detector.face, against roscore and
+# the rospy fake QTrobot.
+target_sources(vita_bench PRIVATE ros_qtrobot.cpp)
+add_dependencies(vita_bench vita_plugin_actuator_qtrobot vita_plugin_sensor_ros_image vita_plugin_detector_face)
+
 # Only that it runs and writes valid JSON: timings on a shared CI machine prove nothing.
 add_test(NAME bench_smoke
          COMMAND ${CMAKE_COMMAND} -DBENCH=$<TARGET_FILE:vita_bench> -DOUT=${CMAKE_CURRENT_BINARY_DIR}/bench_smoke.json

@@ -27,5 +27,7 @@ void print_stats_row(const char* what, const nlohmann::json& stats);
 nlohmann::json run_policy_decide(const Settings& settings);
 nlohmann::json run_template_generate(const Settings& settings);
 nlohmann::json run_moderation_check(const Settings& settings);
+// actuator.qtrobot and sensor.ros_image against roscore and the fake QTrobot (ros_qtrobot.cpp).
+nlohmann::json run_ros_qtrobot(const Settings& settings);
 
 }  // namespace vita_bench

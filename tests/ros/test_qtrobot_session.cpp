@@ -2,7 +2,9 @@
 // a port of its own) and the rospy fake QTrobot: the lines reach the robot as its calls, in
 // order; a master that is not there is a clear error; a master killed and restarted
 // mid-session is survived, and the record says so.
-#include "ros_fixture.hpp"
+#include <vita_test/ros_peers.hpp>
+
+#include <catch2/catch.hpp>
 
 #include <vita_test/records.hpp>
 
@@ -87,7 +89,7 @@ TEST_CASE("qtrobot: a whole session's lines reach the robot as emotion, gesture,
   TempDir dir;
   const int port = free_port();
   auto core = start_roscore(port, dir.path());
-  auto fake = start_fake(dir.path(), {"--ms-per-char", "3"});
+  auto fake = start_fake(VITA_SOURCE_DIR, dir.path(), {"--ms-per-char", "3"});
   const auto r = vita::test::run_command("timeout -s KILL 300 " + vita_run_command(dir));
   INFO(r.out);
   REQUIRE(r.status == 0);
@@ -147,7 +149,7 @@ TEST_CASE("qtrobot: a mapped gesture the robot does not have is a warning at sta
   const int port = free_port();
   auto core = start_roscore(port, dir.path());
   // The robot's list lacks QT/show_right (the speak file's "explain").
-  auto fake = start_fake(dir.path(),
+  auto fake = start_fake(VITA_SOURCE_DIR, dir.path(),
                          {"--ms-per-char", "1", "--gestures", "QT/hi,QT/bye,QT/nod,QT/yes,QT/happy,QT/sad,QT/neutral"});
   const auto r = vita::test::run_command("timeout -s KILL 300 " + vita_run_command(dir));
   INFO(r.out);
@@ -177,7 +179,7 @@ TEST_CASE("qtrobot: roscore killed and restarted mid-session: the session holds,
   const int port = free_port();
   auto core = start_roscore(port, dir.path());
   // 40 ms per character: the session lasts long enough to lose the master in the middle.
-  auto fake = start_fake(dir.path(), {"--ms-per-char", "40"});
+  auto fake = start_fake(VITA_SOURCE_DIR, dir.path(), {"--ms-per-char", "40"});
   Child run({"sh", "-c", "exec " + vita_run_command(dir)}, dir / "vita.out");
   // Wait for the third line to be under way, then kill the master with all of roscore.
   const auto talks = [&] { return with(json_lines(dir / "fake.jsonl"), "call", "talkText").size(); };

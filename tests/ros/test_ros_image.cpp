@@ -2,8 +2,10 @@
 // published as sensor_msgs/Image in rgb8, bgr8 (rows padded) and mono8 reaches detector.face
 // as frames, and a face box comes out where a face is; an encoding VITA's frames cannot carry
 // is a warning naming it, once.
+#include <vita_test/ros_peers.hpp>
 #include "../vision/vision_test_support.hpp"
-#include "ros_fixture.hpp"
+
+#include <catch2/catch.hpp>
 
 using namespace ros_test;
 using vita::test::shell_quote;
@@ -24,16 +26,17 @@ fs::path write_photo(const TempDir& dir, int sample) {
 }
 
 fs::path camera_pipeline(const TempDir& dir, int frames) {
-  return dir.write("camera.toml", "[pipeline]\nname = \"ros-camera\"\nlog_level = \"warn\"\n\n"
-                                  "[[node]]\nid = \"camera\"\nplugin = \"sensor.ros_image\"\nparams = { frames = " +
-                                      std::to_string(frames) +
-                                      " }\n\n"
-                                      "[[node]]\nid = \"face\"\nplugin = \"detector.face\"\n"
-                                      "inputs = { frames = { from = \"camera/frames\", queue = 8, policy = \"block\" } }\n\n"
-                                      "[[node]]\nid = \"record\"\nplugin = \"utility.recorder\"\nparams = { file = \"" +
-                                      (dir / "record.jsonl").string() +
-                                      "\" }\n"
-                                      "inputs = { in = [\"camera/frames\", \"face/faces\", \"camera/status\"] }\n");
+  return dir.write("camera.toml",
+                   "[pipeline]\nname = \"ros-camera\"\nlog_level = \"warn\"\n\n"
+                   "[[node]]\nid = \"camera\"\nplugin = \"sensor.ros_image\"\nparams = { frames = " +
+                       std::to_string(frames) +
+                       " }\n\n"
+                       "[[node]]\nid = \"face\"\nplugin = \"detector.face\"\n"
+                       "inputs = { frames = { from = \"camera/frames\", queue = 8, policy = \"block\" } }\n\n"
+                       "[[node]]\nid = \"record\"\nplugin = \"utility.recorder\"\nparams = { file = \"" +
+                       (dir / "record.jsonl").string() +
+                       "\" }\n"
+                       "inputs = { in = [\"camera/frames\", \"face/faces\", \"camera/status\"] }\n");
 }
 
 std::string vita_run(const fs::path& pipeline) {
@@ -52,9 +55,10 @@ TEST_CASE("ros_image: a photo on /camera/color/image_raw reaches detector.face, 
   for (const auto& [encoding, padding, format, bpp] :
        {std::tuple{"rgb8", 0, "rgb8", 3}, std::tuple{"bgr8", 13, "bgr8", 3}, std::tuple{"mono8", 5, "gray8", 1}}) {
     INFO(encoding);
-    auto fake = start_fake(dir.path(), {"--camera", photo.string(), "--encoding", encoding, "--padding",
-                                        std::to_string(padding), "--camera-hz", "10"},
-                           std::string("fake-") + encoding);
+    auto fake = start_fake(
+        VITA_SOURCE_DIR, dir.path(),
+        {"--camera", photo.string(), "--encoding", encoding, "--padding", std::to_string(padding), "--camera-hz", "10"},
+        std::string("fake-") + encoding);
     fs::remove(dir / "record.jsonl");
     const auto r = vita::test::run_command("timeout -s KILL 300 " + vita_run(camera_pipeline(dir, 3)));
     INFO(r.out);
@@ -69,6 +73,9 @@ TEST_CASE("ros_image: a photo on /camera/color/image_raw reaches detector.face, 
     CHECK(frames[0]["height"] == decoded.rows);
     CHECK(frames[0]["format"] == format);
     CHECK(frames[0]["stride"] == decoded.cols * bpp + padding);
+    // The camera's seq and stamp come along: the fake counts from 1 and stamps with ROS's clock.
+    CHECK(frames[0]["ros"]["seq"].get<int>() >= 1);
+    CHECK(frames[0]["ros"]["stamp_ns"].get<std::int64_t>() > 0);
     // Each box lies on one of the faces marked in the photo (scaled as the photo was).
     REQUIRE(!faces.empty());
     for (const auto& f : faces) {
@@ -90,13 +97,15 @@ TEST_CASE("ros_image: an encoding VITA's frames cannot carry is a warning naming
   const int port = free_port();
   auto core = start_roscore(port, dir.path());
   const auto photo = write_photo(dir, 3);
-  auto fake = start_fake(dir.path(), {"--camera", photo.string(), "--encoding", "yuv422", "--camera-hz", "10"});
+  auto fake = start_fake(VITA_SOURCE_DIR, dir.path(),
+                         {"--camera", photo.string(), "--encoding", "yuv422", "--camera-hz", "10"});
   // No frame will ever come, so the run is ended as a user ends it, with SIGINT after a while.
   const auto r = vita::test::run_command("timeout -s INT 6 " + vita_run(camera_pipeline(dir, 1)));
   INFO(r.out);
   CHECK_THAT(r.out, Contains("encoding \"yuv422\" is not one of rgb8, bgr8, mono8"));
   std::size_t warnings = 0;
-  for (std::size_t at = r.out.find("yuv422\" is not"); at != std::string::npos; at = r.out.find("yuv422\" is not", at + 1))
+  for (std::size_t at = r.out.find("yuv422\" is not"); at != std::string::npos;
+       at = r.out.find("yuv422\" is not", at + 1))
     ++warnings;
   CHECK(warnings == 1);
   std::size_t frames = 0, bad = 0;

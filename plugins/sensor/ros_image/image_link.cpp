@@ -36,8 +36,8 @@ struct ImageLink::Impl {
     std::lock_guard lock(mutex);
     subscriber.shutdown();
     // A queue of 2: a frame that waits is stale; the node keeps only the newest anyway.
-    subscriber = node.handle().subscribe<sensor_msgs::Image>(topic, 2, &Impl::take, this,
-                                                             ros::TransportHints().tcpNoDelay());
+    subscriber =
+        node.handle().subscribe<sensor_msgs::Image>(topic, 2, &Impl::take, this, ros::TransportHints().tcpNoDelay());
   }
 };
 

@@ -17,10 +17,10 @@ using ros_image::RawImage;
 std::optional<vita::msg::PixelFormat> format_of(const std::string& encoding) {
   // sensor_msgs::image_encodings' names of the 8-bit formats VITA's frames carry.
   static const std::map<std::string, vita::msg::PixelFormat> formats = {{"rgb8", vita::msg::PixelFormat::rgb8},
-                                                                   {"bgr8", vita::msg::PixelFormat::bgr8},
-                                                                   {"mono8", vita::msg::PixelFormat::gray8},
-                                                                   {"rgba8", vita::msg::PixelFormat::rgba8},
-                                                                   {"bgra8", vita::msg::PixelFormat::bgra8}};
+                                                                        {"bgr8", vita::msg::PixelFormat::bgr8},
+                                                                        {"mono8", vita::msg::PixelFormat::gray8},
+                                                                        {"rgba8", vita::msg::PixelFormat::rgba8},
+                                                                        {"bgra8", vita::msg::PixelFormat::bgra8}};
   const auto f = formats.find(encoding);
   if (f == formats.end()) return std::nullopt;
   return f->second;
@@ -32,9 +32,10 @@ std::string check(const RawImage& image, std::optional<vita::msg::PixelFormat> f
     return "encoding \"" + image.encoding +
            "\" is not one of rgb8, bgr8, mono8, rgba8, bgra8 (a Bayer, YUV, 16-bit or float camera needs a "
            "conversion to one of them first, such as image_proc's debayer)";
-  if (image.width == 0 || image.height == 0) return "an empty image (" + std::to_string(image.width) + " x " +
-                                                    std::to_string(image.height) + ")";
-  const std::uint64_t row = std::uint64_t{image.width} * static_cast<std::uint64_t>(vita::msg::bytes_per_pixel(*format));
+  if (image.width == 0 || image.height == 0)
+    return "an empty image (" + std::to_string(image.width) + " x " + std::to_string(image.height) + ")";
+  const std::uint64_t row =
+      std::uint64_t{image.width} * static_cast<std::uint64_t>(vita::msg::bytes_per_pixel(*format));
   if (image.step < row)
     return "step " + std::to_string(image.step) + " is less than width x bytes per pixel = " + std::to_string(row);
   const std::uint64_t needed = std::uint64_t{image.step} * image.height;
@@ -104,10 +105,8 @@ class RosImage final : public vita::Node {
       changes.swap(changes_);
     }
     for (const auto& c : changes) {
-      if (c.up)
-        ctx.log().warn("the ROS master at {} answers again; subscribed to {} again", c.master_uri, topic_);
-      else
-        ctx.log().warn("lost the ROS master at {}; frames wait for it", c.master_uri);
+      if (c.up) ctx.log().warn("the ROS master at {} answers again; subscribed to {} again", c.master_uri, topic_);
+      else ctx.log().warn("lost the ROS master at {}; frames wait for it", c.master_uri);
       publish_status(ctx, c.up ? "ros_master_back" : "ros_master_lost", {{"master_uri", c.master_uri}});
     }
     if (!image || stopped_) return;
@@ -127,7 +126,11 @@ class RosImage final : public vita::Node {
     frame.stride = static_cast<int>(image->step);
     frame.format = *format;
     frame.pixels = vita::Blob(image->owner, image->data, std::size_t{image->step} * image->height);
-    ctx.publish("frames", frame.to_message());
+    auto message = frame.to_message();
+    // The camera's own seq and stamp (the acquisition time, ROS's clock): what a record lines
+    // the frame up with, and where a latency from the camera starts. Readers skip unknown keys.
+    message.body.edit()["ros"] = {{"seq", image->seq}, {"stamp_ns", image->stamp_ns}};
+    ctx.publish("frames", std::move(message));
     if (stop_after_ > 0 && ++published_ >= stop_after_) {
       stopped_ = true;
       ctx.request_stop("published " + std::to_string(published_) + " frames");

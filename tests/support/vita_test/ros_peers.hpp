@@ -1,13 +1,12 @@
 // A real ROS 1 master on loopback (roscore on a port of its own) and the rospy fake QTrobot
-// (tests/robots/peers/fake_qtrobot.py), for the tests of tests/ros/.
+// (tests/robots/peers/fake_qtrobot.py), for the tests of tests/ros/ and vita_bench's ros
+// section. A peer that does not come up throws, with its output.
 #pragma once
 
 #include <vita_test/process.hpp>
 #include <vita_test/temp_dir.hpp>
 
 #include <nlohmann/json.hpp>
-
-#include <catch2/catch.hpp>
 
 #include <fcntl.h>
 #include <netinet/in.h>
@@ -20,6 +19,7 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
@@ -152,21 +152,24 @@ inline Child start_roscore(int port, const fs::path& dir) {
   // roscore is a Python program; Debian's modules are /usr/bin/python3's.
   Child core({"/usr/bin/python3", "/usr/bin/roscore", "-p", std::to_string(port)}, dir / "roscore.log");
   for (int i = 0; i < 600 && !port_open(port); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  REQUIRE(port_open(port));
+  if (!port_open(port))
+    throw std::runtime_error(
+        "roscore -p " + std::to_string(port) + " did not start: " +
+        vita::test::run_command("cat " + vita::test::shell_quote((dir / "roscore.log").string())).out);
   return core;
 }
 
-inline fs::path fake_qtrobot_script() {
-  return fs::path(VITA_SOURCE_DIR) / "tests" / "robots" / "peers" / "fake_qtrobot.py";
+inline fs::path fake_qtrobot_script(const fs::path& source_dir) {
+  return source_dir / "tests" / "robots" / "peers" / "fake_qtrobot.py";
 }
 
 // Starts the fake robot and waits for its port file (it is registered and serving then).
-inline Child start_fake(const fs::path& dir, const std::vector<std::string>& options,
+inline Child start_fake(const fs::path& source_dir, const fs::path& dir, const std::vector<std::string>& options,
                         const std::string& name = "fake") {
   const fs::path port_file = dir / (name + ".port");
   fs::remove(port_file);
   std::vector<std::string> argv = {"/usr/bin/python3",
-                                   fake_qtrobot_script().string(),
+                                   fake_qtrobot_script(source_dir).string(),
                                    "--port-file",
                                    port_file.string(),
                                    "--log",
@@ -174,8 +177,10 @@ inline Child start_fake(const fs::path& dir, const std::vector<std::string>& opt
   argv.insert(argv.end(), options.begin(), options.end());
   Child fake(argv, dir / (name + ".out"));
   for (int i = 0; i < 600 && !fs::exists(port_file); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  INFO(vita::test::run_command("cat " + vita::test::shell_quote((dir / (name + ".out")).string())).out);
-  REQUIRE(fs::exists(port_file));
+  if (!fs::exists(port_file))
+    throw std::runtime_error(
+        "the fake QTrobot did not start: " +
+        vita::test::run_command("cat " + vita::test::shell_quote((dir / (name + ".out")).string())).out);
   return fake;
 }
 
