@@ -52,9 +52,9 @@ json run_ros_qtrobot(const Settings& settings) {
   cv::resize(photo, camera_image, cv::Size(640, photo.rows * 640 / photo.cols), 0, 0, cv::INTER_AREA);
   const auto ppm = dir.path() / "camera.ppm";
   cv::imwrite(ppm.string(), camera_image);
-  auto fake = ros_test::start_fake(VITA_BENCH_SOURCE_DIR, dir.path(),
-                                   {"--ms-per-char", "0", "--camera", ppm.string(), "--encoding", "bgr8",
-                                    "--camera-hz", "15"});
+  auto fake =
+      ros_test::start_fake(VITA_BENCH_SOURCE_DIR, dir.path(),
+                           {"--ms-per-char", "0", "--camera", ppm.string(), "--encoding", "bgr8", "--camera-hz", "15"});
 
   std::printf("\n== ros: QTrobot over ROS 1 (roscore on loopback, the rospy fake robot) ==\n");
   std::printf("  %-58s %6s %10s %10s %10s\n", "", "n", "p50 us", "p99 us", "max us");
@@ -63,9 +63,9 @@ json run_ros_qtrobot(const Settings& settings) {
 
   // Utterance to the robot's service call.
   {
-    auto robot = configured_node("actuator.qtrobot", {{"master_uri", uri},
-                                                      {"emotions", {{"happy", "QT/happy"}}},
-                                                      {"gestures", {{"wave", "QT/hi"}}}});
+    auto robot = configured_node(
+        "actuator.qtrobot",
+        {{"master_uri", uri}, {"emotions", {{"happy", "QT/happy"}}}, {"gestures", {{"wave", "QT/hi"}}}});
     vita::testing::RecordingContext ctx;
     robot->start(ctx);
     std::map<std::string, std::int64_t> taken_ns;
@@ -86,7 +86,8 @@ json run_ros_qtrobot(const Settings& settings) {
     for (const auto& e : ros_test::json_lines(dir.path() / "fake.jsonl")) {
       if (e.value("call", std::string()) != "talkText" || e["phase"] != "start") continue;
       const auto taken = taken_ns.find(e["message"].get<std::string>());
-      if (taken != taken_ns.end()) call_us.push_back(e["t"].get<double>() * 1e6 - static_cast<double>(taken->second) / 1e3);
+      if (taken != taken_ns.end())
+        call_us.push_back(e["t"].get<double>() * 1e6 - static_cast<double>(taken->second) / 1e3);
     }
     result["utterance_to_talk_text"] = stats_us(call_us);
     result["utterance_to_spoken"] = stats_us(whole_us);

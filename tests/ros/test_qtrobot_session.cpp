@@ -206,3 +206,76 @@ TEST_CASE("qtrobot: roscore killed and restarted mid-session: the session holds,
     CHECK(said);
   }
 }
+
+TEST_CASE("qtrobot: the robot's node killed mid-line and started again: the line is held, said, and the record says so",
+          "[ros][qtrobot][session]") {
+  TempDir dir;
+  const int port = free_port();
+  auto core = start_roscore(port, dir.path());
+  auto fake = start_fake(VITA_SOURCE_DIR, dir.path(), {"--ms-per-char", "40"});
+  Child run({"sh", "-c", "exec " + vita_run_command(dir, "--set robot.retry_interval_s=0.2")}, dir / "vita.out");
+  const auto talk_starts = [&](const fs::path& log) {
+    std::vector<json> out;
+    for (const auto& e : with(json_lines(log), "call", "talkText"))
+      if (e["phase"] == "start") out.push_back(e);
+    return out;
+  };
+  // Kill the robot while it says the third line, and start another after a pause.
+  for (int i = 0; i < 1200 && talk_starts(dir / "fake.jsonl").size() < 3; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  REQUIRE(talk_starts(dir / "fake.jsonl").size() >= 3);
+  const std::string cut_line = talk_starts(dir / "fake.jsonl")[2]["message"];
+  fake.stop(SIGKILL);
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  auto second = start_fake(VITA_SOURCE_DIR, dir.path(), {"--ms-per-char", "40"}, "fake2");
+  const int status = run.wait(std::chrono::seconds(400));
+  const auto out = vita::test::run_command("cat " + shell_quote((dir / "vita.out").string())).out;
+  INFO(out);
+  REQUIRE(status == 0);
+  const auto session = only_session(dir);
+  CHECK(vita::test::read_json(session / "session.json")["end_reason"] == "completed");
+  const auto labels = status_labels(session);
+  CHECK(std::count(labels.begin(), labels.end(), "robot_unavailable") >= 1);
+  CHECK(std::count(labels.begin(), labels.end(), "robot_back") >= 1);
+  // The line cut off is said again, in full, by the robot that came back, which says the rest.
+  const auto again = with(json_lines(dir / "fake2.jsonl"), "call", "talkText");
+  REQUIRE(!again.empty());
+  CHECK(again[0]["message"] == cut_line);
+  bool said_in_full = false;
+  for (const auto& e : again) said_in_full = said_in_full || (e["phase"] == "done" && e["message"] == cut_line);
+  CHECK(said_in_full);
+  CHECK_THAT(out, Contains("is not answering") && Contains("answers again"));
+}
+
+TEST_CASE("qtrobot: roscore and the robot both restarted mid-session: the new robot gets the emotions and the lines",
+          "[ros][qtrobot][session]") {
+  TempDir dir;
+  const int port = free_port();
+  auto core = start_roscore(port, dir.path());
+  auto fake = start_fake(VITA_SOURCE_DIR, dir.path(), {"--ms-per-char", "40"});
+  Child run({"sh", "-c", "exec " + vita_run_command(dir, "--set robot.retry_interval_s=0.2")}, dir / "vita.out");
+  const auto talks = [&] { return with(json_lines(dir / "fake.jsonl"), "call", "talkText").size(); };
+  for (int i = 0; i < 1200 && talks() < 4; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  REQUIRE(talks() >= 4);
+  // A robot rebooted: its master and its nodes are new, and know nothing of VITA's node.
+  fake.stop(SIGKILL);
+  core.stop(SIGKILL);
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  core = start_roscore(port, dir.path());
+  auto second = start_fake(VITA_SOURCE_DIR, dir.path(), {"--ms-per-char", "40"}, "fake2");
+  const int status = run.wait(std::chrono::seconds(400));
+  INFO(vita::test::run_command("cat " + shell_quote((dir / "vita.out").string())).out);
+  REQUIRE(status == 0);
+  CHECK(vita::test::read_json(only_session(dir) / "session.json")["end_reason"] == "completed");
+  // The new robot's subscribers found VITA's publishers only because they were registered
+  // with the new master again: every line it said came with its emotion.
+  const auto log = json_lines(dir / "fake2.jsonl");
+  const auto done = [&] {
+    std::size_t n = 0;
+    for (const auto& e : with(log, "call", "talkText")) n += e["phase"] == "done";
+    return n;
+  }();
+  CHECK(done >= 2);
+  CHECK(with(log, "topic", "emotion").size() >= done - 1);
+  CHECK(!with(log, "topic", "gesture").empty());
+}

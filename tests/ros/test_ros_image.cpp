@@ -116,3 +116,54 @@ TEST_CASE("ros_image: an encoding VITA's frames cannot carry is a warning naming
   CHECK(frames == 0);
   CHECK(bad == 1);
 }
+
+TEST_CASE("ros_image: after roscore and the camera restart, frames come again from the new camera",
+          "[ros][ros_image]") {
+  TempDir dir;
+  const int port = free_port();
+  auto core = start_roscore(port, dir.path());
+  const auto photo = write_photo(dir, 3);
+  const std::vector<std::string> camera = {"--camera", photo.string(), "--encoding", "rgb8", "--camera-hz", "10"};
+  auto fake = start_fake(VITA_SOURCE_DIR, dir.path(), camera);
+  const auto pipeline = dir.write("frames.toml",
+                                  "[pipeline]\nname = \"ros-frames\"\nlog_level = \"warn\"\n\n"
+                                  "[[node]]\nid = \"camera\"\nplugin = \"sensor.ros_image\"\n\n"
+                                  "[[node]]\nid = \"record\"\nplugin = \"utility.recorder\"\nparams = { file = \"" +
+                                      (dir / "record.jsonl").string() +
+                                      "\" }\ninputs = { in = [\"camera/frames\", \"camera/status\"] }\n");
+  Child run({"sh", "-c", "exec " + vita_run(pipeline)}, dir / "vita.out");
+  const auto camera_seqs = [&] {
+    std::vector<int> seqs;
+    for (const auto& e : json_lines(dir / "record.jsonl"))
+      if (e["source"] == "camera/frames") seqs.push_back(e["body"]["ros"]["seq"]);
+    return seqs;
+  };
+  for (int i = 0; i < 600 && camera_seqs().size() < 3; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  REQUIRE(camera_seqs().size() >= 3);
+  // Master and camera both gone, then both back: the new camera counts its images from 1, and
+  // only a subscriber registered with the new master is told about it.
+  fake.stop(SIGKILL);
+  core.stop(SIGKILL);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  core = start_roscore(port, dir.path());
+  auto second = start_fake(VITA_SOURCE_DIR, dir.path(), camera, "fake2");
+  const auto before = camera_seqs().size();
+  const auto restarted = [&] {
+    const auto seqs = camera_seqs();
+    for (auto i = before; i < seqs.size(); ++i)
+      if (seqs[i] < seqs[before - 1]) return true;
+    return false;
+  };
+  for (int i = 0; i < 600 && !restarted(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  run.stop(SIGINT);
+  INFO(vita::test::run_command("cat " + shell_quote((dir / "vita.out").string())).out);
+  CHECK(restarted());
+  std::size_t lost = 0, back = 0;
+  for (const auto& e : json_lines(dir / "record.jsonl")) {
+    if (e["source"] != "camera/status") continue;
+    lost += e["body"]["label"] == "ros_master_lost";
+    back += e["body"]["label"] == "ros_master_back";
+  }
+  CHECK(lost >= 1);
+  CHECK(back >= 1);
+}

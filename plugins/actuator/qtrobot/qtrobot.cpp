@@ -11,6 +11,7 @@
 #include <mutex>
 #include <optional>
 #include <set>
+#include <sstream>
 #include <thread>
 #include <vector>
 
@@ -23,6 +24,12 @@ using namespace qtrobot;
 
 Clock::time_point after(double seconds) {
   return Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
+}
+
+std::string seconds_text(double s) {
+  std::ostringstream out;
+  out << s;
+  return out.str();
 }
 
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
@@ -233,7 +240,7 @@ class QTrobot final : public vita::Node {
       }
       const auto next = after(retry_interval_s_);
       if (next > deadline)
-        return speech_service_ + " did not answer within hold_s = " + std::to_string(hold_s_) + " s: " + why;
+        return speech_service_ + " did not answer within hold_s = " + seconds_text(hold_s_) + " s: " + why;
       while (Clock::now() < next) {
         publish_master_changes(ctx);
         if (ctx.stopping()) return "the pipeline stopped while the line waited for the robot";
