@@ -82,6 +82,35 @@ std::vector<std::string> status_labels(const fs::path& session) {
   return labels;
 }
 
+// roscore, the fake robot (40 ms per character: the session lasts long enough to break things
+// in the middle) and a whole session running in the background.
+struct SessionUnderWay {
+  const TempDir& dir;
+  int port = free_port();
+  Child core = start_roscore(port, dir.path());
+  Child robot = start_fake(VITA_SOURCE_DIR, dir.path(), {"--ms-per-char", "40"});
+  Child run{{"sh", "-c", "exec " + vita_run_command(dir, "--set robot.retry_interval_s=0.2")}, dir / "vita.out"};
+
+  explicit SessionUnderWay(const TempDir& d) : dir(d) {}
+
+  std::vector<json> talk_entries(const std::string& log = "fake.jsonl") const {
+    return with(json_lines(dir / log), "call", "talkText");
+  }
+  // Returns once the robot has logged `n` talkText starts and ends.
+  void wait_for_talk_entries(std::size_t n) const {
+    for (int i = 0; i < 1200 && talk_entries().size() < n; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    REQUIRE(talk_entries().size() >= n);
+  }
+  void restart_roscore() { core = start_roscore(port, dir.path()); }
+  // Waits for the session's end: its exit code, and its output in `out`.
+  int finish(std::string& out) {
+    const int status = run.wait(std::chrono::seconds(400));
+    out = vita::test::run_command("cat " + shell_quote((dir / "vita.out").string())).out;
+    return status;
+  }
+};
+
 }  // namespace
 
 TEST_CASE("qtrobot: a whole session's lines reach the robot as emotion, gesture, then talkText, in order",
@@ -176,33 +205,27 @@ TEST_CASE("qtrobot: no ROS master at start is a clear error naming the URI, with
 TEST_CASE("qtrobot: roscore killed and restarted mid-session: the session holds, completes, and the record says so",
           "[ros][qtrobot][session]") {
   TempDir dir;
-  const int port = free_port();
-  auto core = start_roscore(port, dir.path());
-  // 40 ms per character: the session lasts long enough to lose the master in the middle.
-  auto fake = start_fake(VITA_SOURCE_DIR, dir.path(), {"--ms-per-char", "40"});
-  Child run({"sh", "-c", "exec " + vita_run_command(dir)}, dir / "vita.out");
-  // Wait for the third line to be under way, then kill the master with all of roscore.
-  const auto talks = [&] { return with(json_lines(dir / "fake.jsonl"), "call", "talkText").size(); };
-  for (int i = 0; i < 1200 && talks() < 6; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  REQUIRE(talks() >= 6);
-  core.stop(SIGKILL);
+  SessionUnderWay session(dir);
+  // The third line under way, the master goes with all of roscore.
+  session.wait_for_talk_entries(6);
+  session.core.stop(SIGKILL);
   std::this_thread::sleep_for(std::chrono::seconds(3));  // several watchdog rounds without a master
-  core = start_roscore(port, dir.path());
-  const int status = run.wait(std::chrono::seconds(400));
-  INFO(vita::test::run_command("cat " + shell_quote((dir / "vita.out").string())).out);
+  session.restart_roscore();
+  std::string out;
+  const int status = session.finish(out);
+  INFO(out);
   REQUIRE(status == 0);
-  const auto session = only_session(dir);
-  CHECK(vita::test::read_json(session / "session.json")["end_reason"] == "completed");
-  const auto labels = status_labels(session);
+  const auto record = only_session(dir);
+  CHECK(vita::test::read_json(record / "session.json")["end_reason"] == "completed");
+  const auto labels = status_labels(record);
   CHECK(std::count(labels.begin(), labels.end(), "ros_master_lost") >= 1);
   CHECK(std::count(labels.begin(), labels.end(), "ros_master_back") >= 1);
   // Every decided line was said by the robot (none lost to the restart).
-  const auto log = json_lines(dir / "fake.jsonl");
-  for (const auto& t : vita::test::turns_of(session)) {
+  const auto talks = session.talk_entries();
+  for (const auto& t : vita::test::turns_of(record)) {
     if (!t.contains("line") || !t["line"].is_object()) continue;
     bool said = false;
-    for (const auto& e : with(log, "call", "talkText"))
-      said = said || (e["phase"] == "done" && e["message"] == t["line"]["text"]);
+    for (const auto& e : talks) said = said || (e["phase"] == "done" && e["message"] == t["line"]["text"]);
     CHECK(said);
   }
 }
@@ -210,35 +233,24 @@ TEST_CASE("qtrobot: roscore killed and restarted mid-session: the session holds,
 TEST_CASE("qtrobot: the robot's node killed mid-line and started again: the line is held, said, and the record says so",
           "[ros][qtrobot][session]") {
   TempDir dir;
-  const int port = free_port();
-  auto core = start_roscore(port, dir.path());
-  auto fake = start_fake(VITA_SOURCE_DIR, dir.path(), {"--ms-per-char", "40"});
-  Child run({"sh", "-c", "exec " + vita_run_command(dir, "--set robot.retry_interval_s=0.2")}, dir / "vita.out");
-  const auto talk_starts = [&](const fs::path& log) {
-    std::vector<json> out;
-    for (const auto& e : with(json_lines(log), "call", "talkText"))
-      if (e["phase"] == "start") out.push_back(e);
-    return out;
-  };
-  // Kill the robot while it says the third line, and start another after a pause.
-  for (int i = 0; i < 1200 && talk_starts(dir / "fake.jsonl").size() < 3; ++i)
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  REQUIRE(talk_starts(dir / "fake.jsonl").size() >= 3);
-  const std::string cut_line = talk_starts(dir / "fake.jsonl")[2]["message"];
-  fake.stop(SIGKILL);
+  SessionUnderWay session(dir);
+  // Kill the robot while it says the second line, and start another after a pause.
+  session.wait_for_talk_entries(3);
+  const std::string cut_line = session.talk_entries()[2]["message"];
+  session.robot.stop(SIGKILL);
   std::this_thread::sleep_for(std::chrono::seconds(2));
   auto second = start_fake(VITA_SOURCE_DIR, dir.path(), {"--ms-per-char", "40"}, "fake2");
-  const int status = run.wait(std::chrono::seconds(400));
-  const auto out = vita::test::run_command("cat " + shell_quote((dir / "vita.out").string())).out;
+  std::string out;
+  const int status = session.finish(out);
   INFO(out);
   REQUIRE(status == 0);
-  const auto session = only_session(dir);
-  CHECK(vita::test::read_json(session / "session.json")["end_reason"] == "completed");
-  const auto labels = status_labels(session);
+  const auto record = only_session(dir);
+  CHECK(vita::test::read_json(record / "session.json")["end_reason"] == "completed");
+  const auto labels = status_labels(record);
   CHECK(std::count(labels.begin(), labels.end(), "robot_unavailable") >= 1);
   CHECK(std::count(labels.begin(), labels.end(), "robot_back") >= 1);
   // The line cut off is said again, in full, by the robot that came back, which says the rest.
-  const auto again = with(json_lines(dir / "fake2.jsonl"), "call", "talkText");
+  const auto again = session.talk_entries("fake2.jsonl");
   REQUIRE(!again.empty());
   CHECK(again[0]["message"] == cut_line);
   bool said_in_full = false;
@@ -250,31 +262,25 @@ TEST_CASE("qtrobot: the robot's node killed mid-line and started again: the line
 TEST_CASE("qtrobot: roscore and the robot both restarted mid-session: the new robot gets the emotions and the lines",
           "[ros][qtrobot][session]") {
   TempDir dir;
-  const int port = free_port();
-  auto core = start_roscore(port, dir.path());
-  auto fake = start_fake(VITA_SOURCE_DIR, dir.path(), {"--ms-per-char", "40"});
-  Child run({"sh", "-c", "exec " + vita_run_command(dir, "--set robot.retry_interval_s=0.2")}, dir / "vita.out");
-  const auto talks = [&] { return with(json_lines(dir / "fake.jsonl"), "call", "talkText").size(); };
-  for (int i = 0; i < 1200 && talks() < 4; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  REQUIRE(talks() >= 4);
+  SessionUnderWay session(dir);
+  session.wait_for_talk_entries(4);
   // A robot rebooted: its master and its nodes are new, and know nothing of VITA's node.
-  fake.stop(SIGKILL);
-  core.stop(SIGKILL);
+  session.robot.stop(SIGKILL);
+  session.core.stop(SIGKILL);
   std::this_thread::sleep_for(std::chrono::seconds(2));
-  core = start_roscore(port, dir.path());
+  session.restart_roscore();
   auto second = start_fake(VITA_SOURCE_DIR, dir.path(), {"--ms-per-char", "40"}, "fake2");
-  const int status = run.wait(std::chrono::seconds(400));
-  INFO(vita::test::run_command("cat " + shell_quote((dir / "vita.out").string())).out);
+  std::string out;
+  const int status = session.finish(out);
+  INFO(out);
   REQUIRE(status == 0);
   CHECK(vita::test::read_json(only_session(dir) / "session.json")["end_reason"] == "completed");
   // The new robot's subscribers found VITA's publishers only because they were registered
-  // with the new master again: every line it said came with its emotion.
+  // with the new master again: every line it said came with its emotion (but the line cut off,
+  // whose emotion went to the robot before).
   const auto log = json_lines(dir / "fake2.jsonl");
-  const auto done = [&] {
-    std::size_t n = 0;
-    for (const auto& e : with(log, "call", "talkText")) n += e["phase"] == "done";
-    return n;
-  }();
+  std::size_t done = 0;
+  for (const auto& e : session.talk_entries("fake2.jsonl")) done += e["phase"] == "done";
   CHECK(done >= 2);
   CHECK(with(log, "topic", "emotion").size() >= done - 1);
   CHECK(!with(log, "topic", "gesture").empty());
