@@ -103,11 +103,14 @@ struct SessionUnderWay {
     REQUIRE(talk_entries().size() >= n);
   }
   void restart_roscore() { core = start_roscore(port, dir.path()); }
-  // Waits for the session's end: its exit code, and its output in `out`.
-  int finish(std::string& out) {
+  // Waits for the session's end, which must be its closing line; its output.
+  std::string finish_completed() {
     const int status = run.wait(std::chrono::seconds(400));
-    out = vita::test::run_command("cat " + shell_quote((dir / "vita.out").string())).out;
-    return status;
+    const auto out = vita::test::run_command("cat " + shell_quote((dir / "vita.out").string())).out;
+    INFO(out);
+    REQUIRE(status == 0);
+    CHECK(vita::test::read_json(only_session(dir) / "session.json")["end_reason"] == "completed");
+    return out;
   }
 };
 
@@ -211,12 +214,9 @@ TEST_CASE("qtrobot: roscore killed and restarted mid-session: the session holds,
   session.core.stop(SIGKILL);
   std::this_thread::sleep_for(std::chrono::seconds(3));  // several watchdog rounds without a master
   session.restart_roscore();
-  std::string out;
-  const int status = session.finish(out);
+  const std::string out = session.finish_completed();
   INFO(out);
-  REQUIRE(status == 0);
   const auto record = only_session(dir);
-  CHECK(vita::test::read_json(record / "session.json")["end_reason"] == "completed");
   const auto labels = status_labels(record);
   CHECK(std::count(labels.begin(), labels.end(), "ros_master_lost") >= 1);
   CHECK(std::count(labels.begin(), labels.end(), "ros_master_back") >= 1);
@@ -240,12 +240,9 @@ TEST_CASE("qtrobot: the robot's node killed mid-line and started again: the line
   session.robot.stop(SIGKILL);
   std::this_thread::sleep_for(std::chrono::seconds(2));
   auto second = start_fake(VITA_SOURCE_DIR, dir.path(), {"--ms-per-char", "40"}, "fake2");
-  std::string out;
-  const int status = session.finish(out);
+  const std::string out = session.finish_completed();
   INFO(out);
-  REQUIRE(status == 0);
   const auto record = only_session(dir);
-  CHECK(vita::test::read_json(record / "session.json")["end_reason"] == "completed");
   const auto labels = status_labels(record);
   CHECK(std::count(labels.begin(), labels.end(), "robot_unavailable") >= 1);
   CHECK(std::count(labels.begin(), labels.end(), "robot_back") >= 1);
@@ -270,11 +267,8 @@ TEST_CASE("qtrobot: roscore and the robot both restarted mid-session: the new ro
   std::this_thread::sleep_for(std::chrono::seconds(2));
   session.restart_roscore();
   auto second = start_fake(VITA_SOURCE_DIR, dir.path(), {"--ms-per-char", "40"}, "fake2");
-  std::string out;
-  const int status = session.finish(out);
+  const std::string out = session.finish_completed();
   INFO(out);
-  REQUIRE(status == 0);
-  CHECK(vita::test::read_json(only_session(dir) / "session.json")["end_reason"] == "completed");
   // The new robot's subscribers found VITA's publishers only because they were registered
   // with the new master again: every line it said came with its emotion (but the line cut off,
   // whose emotion went to the robot before).

@@ -39,6 +39,14 @@ fs::path camera_pipeline(const TempDir& dir, int frames) {
                        "inputs = { in = [\"camera/frames\", \"face/faces\", \"camera/status\"] }\n");
 }
 
+// A master on a port of its own and face-api's demo photo 3 as the camera's image.
+struct CameraRig {
+  TempDir dir;
+  int port = free_port();
+  Child core = start_roscore(port, dir.path());
+  fs::path photo = write_photo(dir, 3);
+};
+
 std::string vita_run(const fs::path& pipeline) {
   return "env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " run " + shell_quote(pipeline.string());
 }
@@ -47,10 +55,9 @@ std::string vita_run(const fs::path& pipeline) {
 
 TEST_CASE("ros_image: a photo on /camera/color/image_raw reaches detector.face, in rgb8, padded bgr8 and mono8",
           "[ros][ros_image][vision]") {
-  TempDir dir;
-  const int port = free_port();
-  auto core = start_roscore(port, dir.path());
-  const auto photo = write_photo(dir, 3);
+  CameraRig rig;
+  const TempDir& dir = rig.dir;
+  const fs::path& photo = rig.photo;
   const cv::Mat decoded = cv::imread(photo.string(), cv::IMREAD_COLOR);
   for (const auto& [encoding, padding, format, bpp] :
        {std::tuple{"rgb8", 0, "rgb8", 3}, std::tuple{"bgr8", 13, "bgr8", 3}, std::tuple{"mono8", 5, "gray8", 1}}) {
@@ -93,10 +100,9 @@ TEST_CASE("ros_image: a photo on /camera/color/image_raw reaches detector.face, 
 
 TEST_CASE("ros_image: an encoding VITA's frames cannot carry is a warning naming it, once, and no frame",
           "[ros][ros_image]") {
-  TempDir dir;
-  const int port = free_port();
-  auto core = start_roscore(port, dir.path());
-  const auto photo = write_photo(dir, 3);
+  CameraRig rig;
+  const TempDir& dir = rig.dir;
+  const fs::path& photo = rig.photo;
   auto fake = start_fake(VITA_SOURCE_DIR, dir.path(),
                          {"--camera", photo.string(), "--encoding", "yuv422", "--camera-hz", "10"});
   // No frame will ever come, so the run is ended as a user ends it, with SIGINT after a while.
@@ -119,10 +125,9 @@ TEST_CASE("ros_image: an encoding VITA's frames cannot carry is a warning naming
 
 TEST_CASE("ros_image: after roscore and the camera restart, frames come again from the new camera",
           "[ros][ros_image]") {
-  TempDir dir;
-  const int port = free_port();
-  auto core = start_roscore(port, dir.path());
-  const auto photo = write_photo(dir, 3);
+  CameraRig rig;
+  const TempDir& dir = rig.dir;
+  const fs::path& photo = rig.photo;
   const std::vector<std::string> camera = {"--camera", photo.string(), "--encoding", "rgb8", "--camera-hz", "10"};
   auto fake = start_fake(VITA_SOURCE_DIR, dir.path(), camera);
   const auto pipeline = dir.write("frames.toml",
@@ -143,9 +148,9 @@ TEST_CASE("ros_image: after roscore and the camera restart, frames come again fr
   // Master and camera both gone, then both back: the new camera counts its images from 1, and
   // only a subscriber registered with the new master is told about it.
   fake.stop(SIGKILL);
-  core.stop(SIGKILL);
+  rig.core.stop(SIGKILL);
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
-  core = start_roscore(port, dir.path());
+  rig.core = start_roscore(rig.port, dir.path());
   auto second = start_fake(VITA_SOURCE_DIR, dir.path(), camera, "fake2");
   const auto before = camera_seqs().size();
   const auto restarted = [&] {
