@@ -279,3 +279,33 @@ TEST_CASE("qtrobot: roscore and the robot both restarted mid-session: the new ro
   CHECK(with(log, "topic", "emotion").size() >= done - 1);
   CHECK(!with(log, "topic", "gesture").empty());
 }
+
+TEST_CASE(
+    "qtrobot: the fake with a roscore of its own, as the swap test starts peers: the session gets its address by --set",
+    "[ros][qtrobot][session]") {
+  TempDir dir;
+  // No master in the environment: the address comes from the port file alone.
+  ::unsetenv("ROS_MASTER_URI");
+  ::unsetenv("ROS_IP");
+  auto fake = start_fake(VITA_SOURCE_DIR, dir.path(), {"--roscore", "--ms-per-char", "1"});
+  std::ifstream port_file(dir / "fake.port");
+  std::string uri;
+  std::getline(port_file, uri);
+  REQUIRE(uri.rfind("http://127.0.0.1:", 0) == 0);
+  const auto r = vita::test::run_command(
+      "timeout -s KILL 300 " + vita_run_command(dir, "--set " + shell_quote("robot.master_uri=\"" + uri + "\"") +
+                                                         " --set robot.ros_ip=127.0.0.1"));
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  CHECK(vita::test::read_json(only_session(dir) / "session.json")["end_reason"] == "completed");
+  CHECK(!with(json_lines(dir / "fake.jsonl"), "call", "talkText").empty());
+  // Stopping the fake stops its roscore too: nothing answers at the URI afterwards.
+  fake.stop(SIGTERM);
+  const int port = std::stoi(uri.substr(uri.rfind(':') + 1));
+  bool still_open = true;
+  for (int i = 0; i < 200 && still_open; ++i) {
+    still_open = port_open(port);
+    if (still_open) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  CHECK(!still_open);
+}

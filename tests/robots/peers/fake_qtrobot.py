@@ -8,8 +8,11 @@ milliseconds per character of the text, as a robot answers when it has said the 
 /qt_robot/speech/config and /qt_gesture_controller/gesture_list; records what arrives on
 /qt_robot/emotion/show and /qt_robot/gesture/play; publishes --camera (a binary PPM or PGM
 file) on /camera/color/image_raw as sensor_msgs/Image in --encoding. The master is
-$ROS_MASTER_URI (or --master). When the node is registered and serving, it writes the master's
-URI to FILE. Every call and message it gets is one JSON line on stdout (or --log).
+$ROS_MASTER_URI (or --master); with --roscore the fake starts its own `roscore -p PORT` on a
+free loopback port first, and stops it when it is stopped (SIGTERM or SIGINT). When the node
+is registered and serving, it writes the master's URI to FILE (for
+`--set robot.master_uri=URI`). Every call and message it gets is one JSON line on stdout (or
+--log).
 
 A restarted master knows no node: the fake watches the master and registers its services,
 subscriptions and publications again when it comes back, as a robot's nodes would have to.
@@ -22,6 +25,9 @@ Runs under /usr/bin/python3, whose modules are Debian's rospy.
 import argparse
 import json
 import os
+import signal
+import socket
+import subprocess
 import sys
 import tempfile
 import threading
@@ -30,6 +36,27 @@ import xmlrpc.client
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT_SRV_DIR = os.path.join(HERE, "..", "..", "..", "plugins", "actuator", "qtrobot", "srv")
+
+
+def start_roscore(log_dir):
+    """roscore on a free loopback port; (process, URI) once the master accepts connections."""
+    probe = socket.socket()
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    env = dict(os.environ, ROS_IP="127.0.0.1", ROS_HOME=os.path.join(log_dir, "ros_home"))
+    env.pop("ROS_HOSTNAME", None)
+    core = subprocess.Popen(["/usr/bin/python3", "/usr/bin/roscore", "-p", str(port)], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    for _ in range(600):
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return core, "http://127.0.0.1:%d" % port
+        if core.poll() is not None:
+            break
+        time.sleep(0.05)
+    core.kill()
+    raise SystemExit("roscore -p %d did not start" % port)
 
 
 def generate_services(srv_dir, out_dir):
@@ -207,6 +234,7 @@ def main():
     parser.add_argument("--port-file", required=True, help="written with the master's URI when serving")
     parser.add_argument("--log", help="JSON lines of calls and messages (default: stdout)")
     parser.add_argument("--master", help="the ROS master (default: $ROS_MASTER_URI)")
+    parser.add_argument("--roscore", action="store_true", help="start a roscore of its own on a free port")
     parser.add_argument("--srv-dir", default=DEFAULT_SRV_DIR, help="actuator.qtrobot's srv folder")
     parser.add_argument("--ms-per-char", type=float, default=10.0, help="speech takes this long per character")
     parser.add_argument("--gestures", default="QT/hi,QT/bye,QT/nod,QT/yes,QT/happy,QT/show_right,QT/sad,QT/neutral",
@@ -221,6 +249,19 @@ def main():
         os.environ["ROS_MASTER_URI"] = args.master
     out = open(args.log, "a") if args.log else sys.stdout
     with tempfile.TemporaryDirectory(prefix="fake-qtrobot-") as generated:
+        if args.roscore:
+            core, uri = start_roscore(generated)
+            os.environ.update(ROS_MASTER_URI=uri, ROS_IP="127.0.0.1")
+
+            def stop(signum, frame):  # roscore ends rosmaster and rosout on SIGINT
+                core.send_signal(signal.SIGINT)
+                try:
+                    core.wait(10)
+                except subprocess.TimeoutExpired:
+                    core.kill()
+                os._exit(0)
+            signal.signal(signal.SIGTERM, stop)
+            signal.signal(signal.SIGINT, stop)
         generate_services(os.path.abspath(args.srv_dir), generated)
         robot = FakeQTrobot(args, out)
         threading.Thread(target=robot.watch_master, daemon=True).start()
