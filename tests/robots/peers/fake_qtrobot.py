@@ -251,7 +251,8 @@ def main():
     with tempfile.TemporaryDirectory(prefix="fake-qtrobot-") as generated:
         if args.roscore:
             core, uri = start_roscore(generated)
-            os.environ.update(ROS_MASTER_URI=uri, ROS_IP="127.0.0.1")
+            # rospy's log files go with the roscore's, into the fake's temporary folder.
+            os.environ.update(ROS_MASTER_URI=uri, ROS_IP="127.0.0.1", ROS_HOME=os.path.join(generated, "ros_home"))
 
             def stop(signum, frame):  # roscore ends rosmaster and rosout on SIGINT
                 core.send_signal(signal.SIGINT)
