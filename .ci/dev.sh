@@ -21,6 +21,7 @@ packages=(
   libsndfile1-dev libasound2-dev flite flite1-dev
   libdlib-dev libdlib-data
   libpocketsphinx-dev libsphinxbase-dev pocketsphinx-en-us
+  chromium
 )
 
 missing=()
@@ -43,7 +44,7 @@ if ! command -v npm >/dev/null; then
   export DEBIAN_FRONTEND=noninteractive
   apt-get update -qq && apt-get install -y -qq --no-install-recommends nodejs npm
 fi
-for manifest in plugins/*/*/package.json; do
+for manifest in plugins/*/*/package.json tests/*/package.json; do
   [ -f "$manifest" ] || continue
   dir=$(dirname "$manifest")
   if [ ! -d "$dir/node_modules" ] || [ "$manifest" -nt "$dir/node_modules" ]; then
