@@ -133,8 +133,10 @@ vita_test_needs(vision LIBRARIES vita_face_chain vita_test_opencv opencv_videoio
   DEFINITIONS ${face_api_dir}
   PLUGINS sensor.camera sensor.image_sequence detector.face detector.face_landmarks detector.face_expression
           utility.recorder)
-# The web face in headless chromium (tests/web_face/driver.mjs), with flite's real visemes.
-vita_test_needs(web_face PLUGINS actuator.web_face actuator.tts_flite)
+# The web face in headless chromium (tests/web_face/driver.mjs), with flite's real visemes, and
+# a whole session through configs/robots/speak/webface.toml
+vita_test_needs(web_face PLUGINS actuator.web_face actuator.tts_flite actuator.speaker utility.session
+                                 language.template moderation.local policy.scripted sensor.console)
 vita_test_needs(face_action LIBRARIES vita_face_action vita_face_net dlib::dlib vita_test_opencv
   DEFINITIONS ${face_api_dir} VITA_DLIB_SHAPE_PREDICTOR="${VITA_DLIB_SHAPE_PREDICTOR}"
   # the session test runs the shipped session parts with a camera stand-in

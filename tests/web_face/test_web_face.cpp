@@ -118,8 +118,8 @@ int open_face(const Face& face) {
 
 // Waits until the page's snapshot satisfies the JavaScript condition on `s`; returns it.
 json wait_for(int page, const std::string& condition, int timeout_ms = 15000) {
-  return browser().wait(page, "(() => { const s = window.vitaFace.snapshot(); return (" + condition + ") ? s : null; })()",
-                        timeout_ms);
+  return browser().wait(
+      page, "(() => { const s = window.vitaFace.snapshot(); return (" + condition + ") ? s : null; })()", timeout_ms);
 }
 
 // The server sends its messages in order: once the page looks where it was told last, it

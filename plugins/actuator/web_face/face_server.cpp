@@ -177,7 +177,8 @@ class FaceServer::Impl::HttpSession : public std::enable_shared_from_this<HttpSe
       if (request_.method() == http::verb::get) response->body() = file->second.body;
     }
     response->prepare_payload();
-    if (request_.method() == http::verb::head) response->content_length(file == server_.files.end() ? 0 : file->second.body.size());
+    if (request_.method() == http::verb::head)
+      response->content_length(file == server_.files.end() ? 0 : file->second.body.size());
     http::async_write(stream_, *response, [self = shared_from_this(), response](beast::error_code ec, std::size_t) {
       if (ec) return;
       if (response->keep_alive()) {

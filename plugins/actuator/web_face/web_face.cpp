@@ -93,8 +93,7 @@ class WebFace final : public vita::Node {
     c.param("port", vita::ParamType::integer, "TCP port (0: a free one, logged and published on `status`)")
         .def(8090)
         .range(0, 65535);
-    c.param("url_file", vita::ParamType::path, "Write the page's URL to this file once listening (\"\": none)")
-        .def("");
+    c.param("url_file", vita::ParamType::path, "Write the page's URL to this file once listening (\"\": none)").def("");
     c.param("page_dir", vita::ParamType::path,
             "Folder with index.html, face.js and face.css (\"\": the page installed with the plugin)")
         .def("");
@@ -137,8 +136,9 @@ class WebFace final : public vita::Node {
     emotions_ = default_emotions();
     for (const auto& [word, face] : p.at("emotions").items()) {
       if (!face.is_string() || std::find(kFaces.begin(), kFaces.end(), face.get<std::string>()) == kFaces.end())
-        throw vita::ConfigError("emotions", "emotions." + word + ": expected one of neutral, happy, sad, surprised, "
-                                                                 "thinking, listening, got " +
+        throw vita::ConfigError("emotions", "emotions." + word +
+                                                ": expected one of neutral, happy, sad, surprised, "
+                                                "thinking, listening, got " +
                                                 face.dump());
       emotions_[word] = face;
     }
@@ -152,11 +152,11 @@ class WebFace final : public vita::Node {
       std::ifstream in(path, std::ios::binary);
       if (dir.empty() || !in)
         throw vita::ConfigError(
-            "page_dir", std::string("the page's ") + f.file + " is missing (looked for " +
-                            (dir.empty() ? std::string("it, but the host gave no data folder") : path.string()) +
-                            (installed ? "; the build copies it to the plugin's data folder, share/vita/actuator.web_face/"
-                                       : "") +
-                            "); set page_dir to a folder with index.html, face.js and face.css");
+            "page_dir",
+            std::string("the page's ") + f.file + " is missing (looked for " +
+                (dir.empty() ? std::string("it, but the host gave no data folder") : path.string()) +
+                (installed ? "; the build copies it to the plugin's data folder, share/vita/actuator.web_face/" : "") +
+                "); set page_dir to a folder with index.html, face.js and face.css");
       std::ostringstream body;
       body << in.rdbuf();
       files[f.request_path] = {f.content_type, body.str()};
@@ -232,10 +232,13 @@ class WebFace final : public vita::Node {
     line.arrived_steady_ns = steady_now_ns();
     const auto face = face_for(u.emotion);
     ++line_count_;
-    line_ = {{"type", "line"},          {"n", line_count_},
-             {"text", u.text},          {"emotion", face},
-             {"from", u.emotion},       {"caption", caption_},
-             {"utterance_wall_ms", double(u.header.wall_ns) / 1e6}};
+    // The session's kind of line (greeting, closing, ...), for a page that styles by it.
+    std::string kind;
+    if (const auto k = u.meta.find("kind"); u.meta.is_object() && k != u.meta.end() && k->is_string()) kind = *k;
+    line_ = {{"type", "line"},    {"n", line_count_},
+             {"text", u.text},    {"emotion", face},
+             {"from", u.emotion}, {"caption", caption_},
+             {"kind", kind},      {"utterance_wall_ms", double(u.header.wall_ns) / 1e6}};
     lines_.push_back(std::move(line));
     // With audio the speaker's events retire lines; a line it never plays (an empty one) must
     // not be kept for ever.
@@ -330,8 +333,7 @@ class WebFace final : public vita::Node {
 
   void play(const std::string& speech, double utterance_wall_ms) {
     playing_ = {{"speech", speech}, {"started_steady_ns", steady_now_ns()}};
-    publish_state(
-        {{"type", "play"}, {"speech", speech}, {"elapsed_s", 0.0}, {"utterance_wall_ms", utterance_wall_ms}});
+    publish_state({{"type", "play"}, {"speech", speech}, {"elapsed_s", 0.0}, {"utterance_wall_ms", utterance_wall_ms}});
   }
 
   void end_speech(const std::string& speech, bool interrupted) {

@@ -44,6 +44,7 @@
     connects: 0,
     lines: 0,
     metrics: [],    // per speech: when its mouth first moved (bench, tests)
+    history: [],    // the lines shown, in order (tests)
     settled: false, // the drawing has reached its target and the mouth is closed
   };
   const drawn = { brow: 0, tilt: 0, eye: 1, smile: 4, width: 86, rest: 0, open: 0, wide: 0, round: 0,
@@ -61,6 +62,11 @@
   function show_line(line) {
     face.line = line;
     if (!line) return;
+    // Each line once, also when a reconnection's state repeats the last one.
+    if (!face.history.length || face.history[face.history.length - 1].n !== line.n) {
+      face.history.push({ n: line.n, text: line.text, emotion: line.emotion, from: line.from, kind: line.kind || "" });
+      if (face.history.length > 500) face.history.shift();
+    }
     set_emotion(line.emotion, line.from);
     const show = !!line.caption && !!line.text;
     caption.hidden = !show;
@@ -225,7 +231,7 @@
       // The playing speech's clock (s) and how many visemes the page has of it.
       clock_s: face.playing ? (performance.now() - face.playing.t0) / 1000 : null,
       visemes: face.playing ? (face.speeches[face.playing.speech] || []).length : 0,
-      metrics: face.metrics.slice(), settled: face.settled, gaze: face.gaze,
+      metrics: face.metrics.slice(), history: face.history.slice(), settled: face.settled, gaze: face.gaze,
       // What is drawn, in one string: two faces that look alike have the same.
       geometry: ["mouth", "brow-left", "brow-right", "head"].map((id) => el(id).getAttribute(id === "mouth" ? "d" : "transform"))
         .concat([...document.querySelectorAll(".lid, .pupil")].map((e) => e.getAttribute("transform"))).join(" | "),
