@@ -55,6 +55,22 @@ foreach(plugin sensor_simulated_microphone sensor_text_script detector_vad utili
   add_dependencies(vita_bench vita_plugin_${plugin})
 endforeach()
 
+# The web face: a line to the mouth moving in headless chromium (a program of its own: it needs
+# the browser driver of tests/web_face). Built when the plugin is.
+if(TARGET vita_plugin_actuator_web_face)
+  add_executable(vita_bench_web_face web_face.cpp common.cpp)
+  target_compile_options(vita_bench_web_face PRIVATE ${VITA_WARNINGS})
+  target_link_libraries(vita_bench_web_face PRIVATE vita_core vita::testing)
+  target_include_directories(vita_bench_web_face PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+  target_compile_definitions(vita_bench_web_face PRIVATE VITA_BENCH_REAL_PLUGIN_DIR="${VITA_PLUGIN_OUTPUT_DIR}"
+                                                         VITA_BENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_dependencies(vita_bench_web_face vita_plugin_actuator_web_face vita_plugin_actuator_tts_flite)
+  # That it runs, in chromium, and writes its JSON; the figures come from runs by hand.
+  add_test(NAME bench_web_face_smoke
+           COMMAND vita_bench_web_face --quick --out ${CMAKE_CURRENT_BINARY_DIR}/bench_web_face_smoke.json)
+  set_tests_properties(bench_web_face_smoke PROPERTIES TIMEOUT 120 ENVIRONMENT "VITA_PLUGIN_PATH=" RUN_SERIAL TRUE)
+endif()
+
 # Only that it runs and writes valid JSON: timings on a shared CI machine prove nothing.
 add_test(NAME bench_smoke
          COMMAND ${CMAKE_COMMAND} -DBENCH=$<TARGET_FILE:vita_bench> -DOUT=${CMAKE_CURRENT_BINARY_DIR}/bench_smoke.json

@@ -192,7 +192,7 @@ TEST_CASE("web_face: with the host's audio the mouth waits for the speaker's pla
   CHECK(face.spoken().empty());  // the speaker reports it, not the face
 }
 
-TEST_CASE("web_face: each emotion changes the face; VITA's words map onto the six faces", "[web_face]") {
+TEST_CASE("web_face: each emotion changes the face, and VITA's words map onto the six faces", "[web_face]") {
   Face face(json{{"caption", "never"}});
   const int page = open_face(face);
   const fs::path shots = fs::path(VITA_SOURCE_DIR) / "docs" / "robots";

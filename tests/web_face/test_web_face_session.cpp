@@ -51,22 +51,22 @@ TEST_CASE("web_face: a whole session through speak/webface.toml runs to its clos
           "[web_face][session]") {
   vita::test::TempDir dir;
   const std::string src = VITA_SOURCE_DIR;
-  const auto pipeline = dir.write("pipeline.toml", "include = [\"" + src + "/configs/parts/session-nodes.toml\", \"" +
-                                                       src + "/configs/parts/session-tree.toml\", \"" + src +
-                                                       "/configs/policies/scripted.toml\", \"" + src +
-                                                       "/configs/robots/speak/webface.toml\", \"" + src +
-                                                       "/configs/language/template.toml\", \"" + src +
-                                                       "/configs/safety/local.toml\"]\n"
-                                                       "[pipeline]\nname = \"webface-session\"\nlog_level = \"warn\"\n"
-                                                       "[[node]]\nid = \"coachee\"\nplugin = \"sensor.console\"\n"
-                                                       "params = { stop_at_eof = false }\n"
-                                                       "inputs = { spoken = \"robot/spoken\" }\n");
+  const auto pipeline =
+      dir.write("pipeline.toml",
+                "include = [\"" + src + "/configs/parts/session-nodes.toml\", \"" + src +
+                    "/configs/parts/session-tree.toml\", \"" + src + "/configs/policies/scripted.toml\", \"" + src +
+                    "/configs/robots/speak/webface.toml\", \"" + src + "/configs/language/template.toml\", \"" + src +
+                    "/configs/safety/local.toml\"]\n"
+                    "[pipeline]\nname = \"webface-session\"\nlog_level = \"warn\"\n"
+                    "[[node]]\nid = \"coachee\"\nplugin = \"sensor.console\"\n"
+                    "params = { stop_at_eof = false }\n"
+                    "inputs = { spoken = \"robot/spoken\" }\n");
   const fs::path records = dir / "records", url_file = dir / "url.txt", log = dir / "vita.log";
   // No sound card here: the speaker writes each line's WAV file, as fast as it comes.
   const std::string command =
       "exec env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " run " + shell_quote(pipeline.string()) +
-      " --coachee W01 --week 1 --records " + shell_quote(records.string()) +
-      " --set face.port=0 --set " + shell_quote("face.url_file=\"" + url_file.string() + "\"") +
+      " --coachee W01 --week 1 --records " + shell_quote(records.string()) + " --set face.port=0 --set " +
+      shell_quote("face.url_file=\"" + url_file.string() + "\"") +
       " --set face.caption='\"always\"' --set face.idle_motion=false --set robot.device='\"\"' > " +
       shell_quote(log.string()) + " 2>&1";
   auto child = vita::test::spawn_with_input_pipe({"/bin/sh", "-c", command});

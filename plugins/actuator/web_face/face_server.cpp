@@ -12,6 +12,8 @@
 #include <stdexcept>
 #include <thread>
 
+#include <fcntl.h>
+
 namespace vita_web_face {
 
 namespace asio = boost::asio;
@@ -235,6 +237,10 @@ FaceServer::FaceServer(const std::string& host, unsigned short port, std::map<st
   a.open(endpoint.protocol(), ec);
   // A restarted face takes its port back at once, so the pages find it again at their URL.
   if (!ec) a.set_option(asio::socket_base::reuse_address(true), ec);
+  // Not inherited by programs the process starts (a node running a tool): a child holding
+  // the socket would keep the port after the face has stopped.
+  if (!ec && ::fcntl(a.native_handle(), F_SETFD, FD_CLOEXEC) != 0)
+    ec = beast::error_code(errno, boost::system::generic_category());
   if (!ec) a.bind(endpoint, ec);
   if (!ec) a.listen(asio::socket_base::max_listen_connections, ec);
   if (ec) throw std::runtime_error("cannot listen on " + host + ":" + std::to_string(port) + ": " + ec.message());

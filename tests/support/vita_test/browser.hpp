@@ -26,8 +26,8 @@ class Browser {
     if (pid_ == 0) {
       ::dup2(to_child[0], 0);
       ::dup2(from_child[1], 1);
-      ::close(to_child[1]);
-      ::close(from_child[0]);
+      // Nothing else of the test's: an inherited listening socket would keep its port.
+      for (int fd = 3; fd < 1024; ++fd) ::close(fd);
       if (::chdir(driver_dir.c_str()) != 0) ::_exit(126);
       ::execlp("node", "node", "driver.mjs", static_cast<char*>(nullptr));
       ::_exit(127);

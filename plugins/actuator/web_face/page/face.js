@@ -64,7 +64,9 @@
     if (!line) return;
     // Each line once, also when a reconnection's state repeats the last one.
     if (!face.history.length || face.history[face.history.length - 1].n !== line.n) {
-      face.history.push({ n: line.n, text: line.text, emotion: line.emotion, from: line.from, kind: line.kind || "" });
+      face.history.push({ n: line.n, text: line.text, emotion: line.emotion, from: line.from, kind: line.kind || "",
+                          utterance_wall_ms: line.utterance_wall_ms,
+                          shown_wall_ms: performance.timeOrigin + performance.now() });
       if (face.history.length > 500) face.history.shift();
     }
     set_emotion(line.emotion, line.from);
@@ -103,15 +105,15 @@
     }
   }
 
-  // The viseme under the playing speech's clock; sil before, between and after.
+  // The viseme under the playing speech's clock, and when it began (s); sil before, between
+  // and after.
   function current_viseme(now) {
     const p = face.playing;
-    if (!p) return "sil";
-    const list = face.speeches[p.speech];
-    if (!list) return "sil";
+    const list = p && face.speeches[p.speech];
+    if (!list) return ["sil", 0];
     const t = (now - p.t0) / 1000;
-    for (const [v, start, end] of list) if (t >= start && t < end) return v;
-    return "sil";
+    for (const [v, start, end] of list) if (t >= start && t < end) return [v, start];
+    return ["sil", 0];
   }
 
   // Reconnects with a growing, jittered delay (0.25 s doubling to 5 s), so that a restarted
@@ -148,7 +150,7 @@
 
   function frame(now) {
     const target = FACES[face.emotion];
-    const v = current_viseme(now);
+    const [v, v_start_s] = current_viseme(now);
     face.viseme = v;
     const [open, wide, round] = VISEMES[v] || VISEMES.sil;
 
@@ -187,7 +189,10 @@
     const p = face.playing;
     if (p && !p.moved && v !== "sil") {
       p.moved = true;
-      face.metrics.push({ speech: p.speech, viseme: v, utterance_wall_ms: p.utterance_wall_ms,
+      // Wall clock (ms): when the line was published, when its speech's clock started here,
+      // and this frame; viseme_start_s is when the speech meant the mouth to move.
+      face.metrics.push({ speech: p.speech, viseme: v, viseme_start_s: v_start_s,
+                          utterance_wall_ms: p.utterance_wall_ms, speech_start_wall_ms: performance.timeOrigin + p.t0,
                           mouth_wall_ms: performance.timeOrigin + now });
       if (face.metrics.length > 1000) face.metrics.shift();
     }
