@@ -139,9 +139,10 @@ int main(int argc, char** argv) {
           browser.wait(page, "(() => { const m = window.vitaFace.snapshot().metrics; return m.length > " +
                                  std::to_string(i) + " ? m[" + std::to_string(i) + "] : null; })()");
       face->on_message(face_ctx, vita::Input{"playback", event("playback_end", {{"utterance", voice.speech()}})});
-      const auto shown = browser.eval(page, "window.vitaFace.snapshot().history.find(h => h.n === " +
-                                                std::to_string(i + 1) + ")");
-      caption.push_back(1000.0 * (shown.at("shown_wall_ms").get<double>() - shown.at("utterance_wall_ms").get<double>()));
+      const auto shown =
+          browser.eval(page, "window.vitaFace.snapshot().history.find(h => h.n === " + std::to_string(i + 1) + ")");
+      caption.push_back(1000.0 *
+                        (shown.at("shown_wall_ms").get<double>() - shown.at("utterance_wall_ms").get<double>()));
       const double utterance = metrics.at("utterance_wall_ms").get<double>();
       const double start = metrics.at("speech_start_wall_ms").get<double>();
       const double mouth = metrics.at("mouth_wall_ms").get<double>();

@@ -192,6 +192,26 @@ TEST_CASE("web_face: with the host's audio the mouth waits for the speaker's pla
   CHECK(face.spoken().empty());  // the speaker reports it, not the face
 }
 
+TEST_CASE("web_face: audio_delay_ms starts the mouth's clock that much after playback_start", "[web_face]") {
+  // A minute, so that the clock is still behind its start whatever the machine's load.
+  Face face(json{{"audio", "host"}, {"audio_delay_ms", 60000}});
+  const int page = open_face(face);
+  const std::string line = "That sounds like a lovely afternoon.";
+  face.say(line, "calm");
+  for (const auto& m : flite_timings(line)) face.deliver("timings", m);
+  face.deliver("playback", event("playback_start", {{"utterance", "tts-1"}}));
+  sync(face, page);
+  auto s = browser().snapshot(page);
+  CHECK(s.at("playing") == "tts-1");
+  CHECK(s.at("clock_s").get<double>() < -50);  // the sound card has not played it yet
+  CHECK(s.at("viseme") == "sil");
+  // A page that connects now joins the same clock.
+  const int two = open_face(face);
+  const auto b = wait_for(two, "s.playing !== null");
+  CHECK(b.at("clock_s").get<double>() < -50);
+  CHECK(b.at("clock_s").get<double>() >= s.at("clock_s").get<double>() - 0.05);
+}
+
 TEST_CASE("web_face: each emotion changes the face, and VITA's words map onto the six faces", "[web_face]") {
   Face face(json{{"caption", "never"}});
   const int page = open_face(face);

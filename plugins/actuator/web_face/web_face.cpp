@@ -102,6 +102,11 @@ class WebFace final : public vita::Node {
             "the mouth; none: no audio, the mouth starts with the timings and this node reports `spoken`")
         .def("none")
         .one_of({"host", "none"});
+    c.param("audio_delay_ms", vita::ParamType::integer,
+            "With audio = host: how long after playback_start the sound is heard (the sound card's own latency); "
+            "the mouth's clock starts that much later")
+        .def(0)
+        .range(0, 60000);
     c.param("caption", vita::ParamType::string, "Show the line as text: auto (when audio = none), always, never")
         .def("auto")
         .one_of({"auto", "always", "never"});
@@ -127,6 +132,7 @@ class WebFace final : public vita::Node {
     const auto port = p.get<int>("port");
     url_file_ = p.get<std::string>("url_file");
     audio_host_ = p.get<std::string>("audio") == "host";
+    audio_delay_ns_ = p.get<std::int64_t>("audio_delay_ms") * 1'000'000;
     const auto caption = p.get<std::string>("caption");
     caption_ = caption == "always" || (caption == "auto" && !audio_host_);
     idle_motion_ = p.get<bool>("idle_motion");
@@ -293,7 +299,7 @@ class WebFace final : public vita::Node {
       double wall_ms = 0;
       for (const auto& l : lines_)
         if (l.speech == speech) wall_ms = double(l.utterance_wall_ns) / 1e6;
-      play(speech, wall_ms);
+      play(speech, wall_ms, audio_delay_ns_);
     } else if (e.label == "playback_end") {
       end_speech(speech, e.data.value("interrupted", false));
       lines_.erase(std::remove_if(lines_.begin(), lines_.end(), [&](const Line& l) { return l.speech == speech; }),
@@ -317,7 +323,7 @@ class WebFace final : public vita::Node {
           const auto n = std::distance(std::istream_iterator<std::string>(words), std::istream_iterator<std::string>());
           line.end_s = double(n) * 60.0 / words_per_minute_;
         } else {
-          play(line.speech, double(line.utterance_wall_ns) / 1e6);
+          play(line.speech, double(line.utterance_wall_ns) / 1e6, 0);
         }
       }
       const double elapsed_s = double(now - line.start_steady_ns) / 1e9;
@@ -331,9 +337,13 @@ class WebFace final : public vita::Node {
     }
   }
 
-  void play(const std::string& speech, double utterance_wall_ms) {
-    playing_ = {{"speech", speech}, {"started_steady_ns", steady_now_ns()}};
-    publish_state({{"type", "play"}, {"speech", speech}, {"elapsed_s", 0.0}, {"utterance_wall_ms", utterance_wall_ms}});
+  // The speech's clock starts `delay_ns` from now: a page's clock reads negative until then.
+  void play(const std::string& speech, double utterance_wall_ms, std::int64_t delay_ns) {
+    playing_ = {{"speech", speech}, {"started_steady_ns", steady_now_ns() + delay_ns}};
+    publish_state({{"type", "play"},
+                   {"speech", speech},
+                   {"elapsed_s", -double(delay_ns) / 1e9},
+                   {"utterance_wall_ms", utterance_wall_ms}});
   }
 
   void end_speech(const std::string& speech, bool interrupted) {
@@ -369,7 +379,7 @@ class WebFace final : public vita::Node {
 
   std::string host_, url_file_, url_;
   bool audio_host_ = false, caption_ = true, idle_motion_ = true;
-  std::int64_t timings_wait_ns_ = 0;
+  std::int64_t timings_wait_ns_ = 0, audio_delay_ns_ = 0;
   double words_per_minute_ = 160;
   json emotions_;
   std::set<std::string> warned_;
