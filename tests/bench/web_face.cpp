@@ -22,6 +22,7 @@
 #include <vita/vita.hpp>
 
 #include <vita_test/browser.hpp>
+#include <vita_test/event.hpp>
 #include <vita_test/plugin_node.hpp>
 
 #include <chrono>
@@ -48,18 +49,6 @@ const char* const kLines[] = {
     "See you next week, and take care.",
 };
 
-std::int64_t wall_now_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
-      .count();
-}
-
-vita::Message event(const std::string& label, json data) {
-  vita::msg::Event e;
-  e.label = label;
-  e.data = std::move(data);
-  return e.to_message();
-}
-
 // flite's context: hands its timings to the face as they are published, and its first audio
 // chunk of each line as the speaker's playback_start.
 class ToFace final : public vita::testing::RecordingContext {
@@ -72,7 +61,8 @@ class ToFace final : public vita::testing::RecordingContext {
       const auto id = message.body.json().value("utterance", std::string());
       if (!id.empty() && id != started_) {
         started_ = id;
-        face_.on_message(face_ctx_, vita::Input{"playback", event("playback_start", {{"utterance", id}})});
+        face_.on_message(face_ctx_,
+                         vita::Input{"playback", vita::test::event_message("playback_start", {{"utterance", id}})});
       }
     }
   }
@@ -131,14 +121,15 @@ int main(int argc, char** argv) {
       vita::msg::Utterance u;
       u.text = kLines[i % (sizeof kLines / sizeof *kLines)];
       u.emotion = "calm";
-      u.header.wall_ns = wall_now_ns();
+      u.header.wall_ns = vita::wall_now_ns();
       const auto m = u.to_message();
       face->on_message(face_ctx, vita::Input{"utterance", m});
       tts->on_message(voice, vita::Input{"utterance", m});
       const auto metrics =
           browser.wait(page, "(() => { const m = window.vitaFace.snapshot().metrics; return m.length > " +
                                  std::to_string(i) + " ? m[" + std::to_string(i) + "] : null; })()");
-      face->on_message(face_ctx, vita::Input{"playback", event("playback_end", {{"utterance", voice.speech()}})});
+      face->on_message(face_ctx, vita::Input{"playback", vita::test::event_message("playback_end",
+                                                                                   {{"utterance", voice.speech()}})});
       const auto shown =
           browser.eval(page, "window.vitaFace.snapshot().history.find(h => h.n === " + std::to_string(i + 1) + ")");
       caption.push_back(1000.0 *

@@ -9,6 +9,7 @@
 
 #include <catch2/catch.hpp>
 #include <vita_test/browser.hpp>
+#include <vita_test/event.hpp>
 #include <vita_test/plugin_node.hpp>
 #include <vita_test/temp_dir.hpp>
 
@@ -24,18 +25,6 @@ namespace {
 vita::core::PluginRegistry& registry() {
   static vita::core::PluginRegistry r({VITA_PLUGIN_DIR});
   return r;
-}
-
-std::int64_t wall_now_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
-      .count();
-}
-
-vita::Message event(const std::string& label, json data) {
-  vita::msg::Event e;
-  e.label = label;
-  e.data = std::move(data);
-  return e.to_message();
 }
 
 // The web face's node, started on a free port (unless `params` names one).
@@ -66,7 +55,7 @@ struct Face {
     vita::msg::Utterance u;
     u.text = text;
     u.emotion = emotion;
-    u.header.wall_ns = wall_now_ns();
+    u.header.wall_ns = vita::wall_now_ns();
     node->on_message(ctx, vita::Input{"utterance", u.to_message()});
   }
   void deliver(const std::string& port_name, const vita::Message& m) {
@@ -127,7 +116,7 @@ json wait_for(int page, const std::string& condition, int timeout_ms = 15000) {
 void sync(Face& face, int page) {
   static int n = 0;
   const double x = 0.01 * ++n;
-  face.deliver("gaze", event("gaze", {{"x", x}, {"y", 0}}));
+  face.deliver("gaze", vita::test::event_message("gaze", {{"x", x}, {"y", 0}}));
   (void)wait_for(page, "s.gaze && Math.abs(s.gaze.x - " + std::to_string(x) + ") < 1e-6");
 }
 
@@ -184,10 +173,10 @@ TEST_CASE("web_face: with the host's audio the mouth waits for the speaker's pla
   CHECK(s.at("viseme") == "sil");
   CHECK(s.at("caption").is_null());  // audio: no caption unless caption = "always"
 
-  face.deliver("playback", event("playback_start", {{"utterance", "tts-1"}}));
+  face.deliver("playback", vita::test::event_message("playback_start", {{"utterance", "tts-1"}}));
   s = wait_for(page, "s.viseme !== 'sil'");
   CHECK(s.at("playing") == "tts-1");
-  face.deliver("playback", event("playback_end", {{"utterance", "tts-1"}, {"interrupted", true}}));
+  face.deliver("playback", vita::test::event_message("playback_end", {{"utterance", "tts-1"}, {"interrupted", true}}));
   s = wait_for(page, "s.playing === null && s.settled");
   CHECK(face.spoken().empty());  // the speaker reports it, not the face
 }
@@ -199,7 +188,7 @@ TEST_CASE("web_face: audio_delay_ms starts the mouth's clock that much after pla
   const std::string line = "That sounds like a lovely afternoon.";
   face.say(line, "calm");
   for (const auto& m : flite_timings(line)) face.deliver("timings", m);
-  face.deliver("playback", event("playback_start", {{"utterance", "tts-1"}}));
+  face.deliver("playback", vita::test::event_message("playback_start", {{"utterance", "tts-1"}}));
   sync(face, page);
   auto s = browser().snapshot(page);
   CHECK(s.at("playing") == "tts-1");
@@ -248,6 +237,36 @@ TEST_CASE("web_face: each emotion changes the face, and VITA's words map onto th
   CHECK(warnings == 1);
 }
 
+TEST_CASE("web_face: a line without visemes shows for its reading time, then is spoken", "[web_face]") {
+  // No TTS wired: the caption is the robot's voice.
+  Face face(json{{"timings_wait_ms", 0}, {"words_per_minute", 1000}});
+  const int page = open_face(face);
+  face.say("Welcome back to our weekly session.", "happy");
+  face.tick_until([&] { return !face.spoken().empty(); });
+  const auto spoken = face.spoken();
+  REQUIRE(spoken.size() == 1);
+  CHECK(spoken[0].data.at("utterance") == "");
+  CHECK(spoken[0].data.at("text") == "Welcome back to our weekly session.");
+  CHECK(spoken[0].data.at("seconds").get<double>() >= 6 * 60.0 / 1000);  // six words at 1000 a minute
+  const auto s = wait_for(page, "s.caption === 'Welcome back to our weekly session.'");
+  CHECK(s.at("emotion") == "happy");
+  CHECK(s.at("viseme") == "sil");  // nothing to move the lips with
+}
+
+TEST_CASE("web_face: the gaze input moves the eyes", "[web_face]") {
+  Face face;
+  const int page = open_face(face);
+  face.deliver("gaze", vita::test::event_message("gaze", {{"x", -1.0}, {"y", 0.0}}));
+  const auto left = wait_for(page, "s.gaze && s.gaze.x === -1 && s.settled");
+  face.deliver("gaze", vita::test::event_message("gaze", {{"x", 1.0}, {"y", 0.5}}));
+  const auto right = wait_for(page, "s.gaze && s.gaze.x === 1 && s.settled");
+  CHECK(left.at("geometry") != right.at("geometry"));
+  // Out of range is held at the edge.
+  face.deliver("gaze", vita::test::event_message("gaze", {{"x", 7.0}, {"y", -0.5}}));
+  const auto held = wait_for(page, "s.gaze && s.gaze.y === -0.5 && s.settled");
+  CHECK(held.at("gaze").at("x") == 1);
+}
+
 TEST_CASE("web_face: a robot file's emotions table overrides the map", "[web_face]") {
   Face face(json{{"emotions", {{"curious", "surprised"}, {"proud", "happy"}}}});
   const int page = open_face(face);
@@ -280,7 +299,7 @@ TEST_CASE("web_face: a second page gets the same face, mid-line", "[web_face]") 
   const std::string line = "What made that moment special for you?";
   face.say(line, "curious");
   for (const auto& m : flite_timings(line)) face.deliver("timings", m);
-  face.deliver("playback", event("playback_start", {{"utterance", "tts-1"}}));
+  face.deliver("playback", vita::test::event_message("playback_start", {{"utterance", "tts-1"}}));
   const auto a = wait_for(one, "s.viseme !== 'sil'");
 
   const int two = open_face(face);  // connects while the line is being said
@@ -295,7 +314,7 @@ TEST_CASE("web_face: a second page gets the same face, mid-line", "[web_face]") 
   CHECK(b.at("visemes") == a.at("visemes"));
   CHECK(b.at("clock_s").get<double>() >= a.at("clock_s").get<double>() - 0.05);
 
-  face.deliver("playback", event("playback_end", {{"utterance", "tts-1"}}));
+  face.deliver("playback", vita::test::event_message("playback_end", {{"utterance", "tts-1"}}));
   wait_for(one, "s.playing === null");
   wait_for(two, "s.playing === null");
 }

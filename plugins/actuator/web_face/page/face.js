@@ -26,6 +26,10 @@
   const MOUTH = { x: 200, y: 228, open_px: 30 };
 
   const el = (id) => document.getElementById(id);
+  const right_eye = el("eye-left").cloneNode(true);
+  right_eye.id = "eye-right";
+  right_eye.setAttribute("transform", "translate(270 125)");
+  el("eye-left").after(right_eye);
   const mouth = el("mouth");
   const caption = el("caption");
   const root = document.documentElement;
@@ -92,6 +96,7 @@
   }
 
   function on_message(m) {
+    face.settled = false;  // whatever it changes, the next frame says whether the drawing is at rest
     switch (m.type) {
       case "state": apply_state(m); break;
       case "line": face.lines = m.n; show_line(m); break;
