@@ -14,6 +14,11 @@
 #include <vita_test/temp_dir.hpp>
 
 #include <filesystem>
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 #include <set>
 #include <thread>
 
@@ -118,6 +123,32 @@ void sync(Face& face, int page) {
   const double x = 0.01 * ++n;
   face.deliver("gaze", vita::test::event_message("gaze", {{"x", x}, {"y", 0}}));
   (void)wait_for(page, "s.gaze && Math.abs(s.gaze.x - " + std::to_string(x) + ") < 1e-6");
+}
+
+// The status line the face's server answers a WebSocket upgrade with, sent by hand with the
+// given Host and (unless empty) Origin.
+std::string upgrade_status(int port, const std::string& host, const std::string& origin) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  REQUIRE(fd >= 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<std::uint16_t>(port));
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  REQUIRE(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
+  const std::string request = "GET /ws HTTP/1.1\r\nHost: " + host +
+                              "\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                              "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n" +
+                              (origin.empty() ? "" : "Origin: " + origin + "\r\n") + "\r\n";
+  REQUIRE(::write(fd, request.data(), request.size()) == static_cast<ssize_t>(request.size()));
+  std::string reply;
+  char buf[512];
+  while (reply.find("\r\n") == std::string::npos) {
+    const auto n = ::read(fd, buf, sizeof buf);
+    if (n <= 0) break;
+    reply.append(buf, static_cast<std::size_t>(n));
+  }
+  ::close(fd);
+  return reply.substr(0, reply.find("\r\n"));
 }
 
 }  // namespace
@@ -351,4 +382,25 @@ TEST_CASE("web_face: bad parameters are configure errors naming the parameter", 
     CHECK(e.key() == "page_dir");
     CHECK_THAT(e.what(), Catch::Contains((empty.path() / "index.html").string()));
   }
+}
+
+TEST_CASE("web_face: only the face's own pages get the lines (no other site, no other host name)", "[web_face]") {
+  Face face;
+  const std::string here = "127.0.0.1:" + std::to_string(face.port);
+  CHECK_THAT(upgrade_status(face.port, here, "http://" + here), Catch::Contains("101"));
+  CHECK_THAT(upgrade_status(face.port, "localhost:" + std::to_string(face.port), ""), Catch::Contains("101"));
+  // A page of another site open in the same browser would read the coachee's lines.
+  CHECK_THAT(upgrade_status(face.port, here, "http://evil.example"), Catch::Contains("403"));
+  // DNS rebinding: another site's name pointed at 127.0.0.1, so Origin and Host agree.
+  CHECK_THAT(upgrade_status(face.port, "evil.example:" + std::to_string(face.port),
+                            "http://evil.example:" + std::to_string(face.port)),
+             Catch::Contains("403"));
+
+  // In a browser: a page served by another face (another origin) cannot connect to this one.
+  Face other;
+  const int page = open_face(other);
+  const auto result =
+      browser().eval(page, "new Promise(r => { const ws = new WebSocket('ws://" + here +
+                               "/ws'); ws.onopen = () => r('open'); ws.onclose = () => r('refused'); })");
+  CHECK(result == "refused");
 }

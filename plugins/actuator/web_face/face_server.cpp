@@ -33,6 +33,20 @@ std::int64_t steady_now_ns() {
       .count();
 }
 
+// Whether a Host header ("127.0.0.1:8090", "localhost", "[::1]:8090") names this machine's
+// loopback interface.
+bool is_loopback_host(std::string host) {
+  if (!host.empty() && host.front() == '[') {
+    host = host.substr(1, host.find(']') == std::string::npos ? std::string::npos : host.find(']') - 1);
+  } else if (const auto colon = host.rfind(':'); colon != std::string::npos) {
+    host.resize(colon);
+  }
+  if (host == "localhost") return true;
+  beast::error_code ec;
+  const auto address = asio::ip::make_address(host, ec);
+  return !ec && address.is_loopback();
+}
+
 }  // namespace
 
 struct FaceServer::Impl {
@@ -47,6 +61,7 @@ struct FaceServer::Impl {
   std::function<void(const std::string&)> log;
   std::thread thread;
   std::atomic<int> connected{0};
+  bool loopback = true;  // listening on a loopback address only
   // On the server's thread only.
   nlohmann::json state = nlohmann::json::object();
   std::set<std::shared_ptr<Page>> pages;
@@ -147,13 +162,39 @@ class FaceServer::Impl::HttpSession : public std::enable_shared_from_this<HttpSe
 
  private:
   void answer() {
-    if (websocket::is_upgrade(request_)) {
-      if (request_.target() == "/ws") {
+    if (websocket::is_upgrade(request_) && request_.target() == "/ws") {
+      // The lines quote what the coachee said: only the face's own page may read them. A page
+      // of another site in the same browser sends its own Origin; one that reaches us by DNS
+      // rebinding (its name pointed at 127.0.0.1) sends a Host that is not ours.
+      const std::string host(request_[http::field::host]), origin(request_[http::field::origin]);
+      std::string refused;
+      if (!origin.empty() && origin != "http://" + host && origin != "https://" + host)
+        refused = "a page of " + origin + " may not connect";
+      else if (server_.loopback && !is_loopback_host(host))
+        refused = "host " + host + " is not this machine's loopback address";
+      if (refused.empty()) {
         stream_.expires_never();
         std::make_shared<Page>(stream_.release_socket(), server_)->accept(std::move(request_));
         return;
       }
+      server_.log("refused a connection: " + refused);
+      respond(http::status::forbidden, refused + "\n");
+      return;
     }
+    serve_file();
+  }
+
+  void respond(http::status status, std::string text) {
+    auto response = std::make_shared<http::response<http::string_body>>(status, request_.version());
+    response->set(http::field::server, "vita actuator.web_face");
+    response->set(http::field::content_type, "text/plain");
+    response->keep_alive(false);
+    response->body() = std::move(text);
+    response->prepare_payload();
+    send(response);
+  }
+
+  void serve_file() {
     auto response = std::make_shared<http::response<http::string_body>>();
     response->version(request_.version());
     response->keep_alive(request_.keep_alive());
@@ -181,6 +222,10 @@ class FaceServer::Impl::HttpSession : public std::enable_shared_from_this<HttpSe
     response->prepare_payload();
     if (request_.method() == http::verb::head)
       response->content_length(file == server_.files.end() ? 0 : file->second.body.size());
+    send(response);
+  }
+
+  void send(const std::shared_ptr<http::response<http::string_body>>& response) {
     http::async_write(stream_, *response, [self = shared_from_this(), response](beast::error_code ec, std::size_t) {
       if (ec) return;
       if (response->keep_alive()) {
@@ -232,6 +277,7 @@ FaceServer::FaceServer(const std::string& host, unsigned short port, std::map<st
   beast::error_code ec;
   const auto address = asio::ip::make_address(host, ec);
   if (ec) throw std::invalid_argument("\"" + host + "\" is not an IP address (" + ec.message() + ")");
+  impl_->loopback = address.is_loopback();
   const tcp::endpoint endpoint(address, port);
   auto& a = impl_->acceptor;
   a.open(endpoint.protocol(), ec);
