@@ -350,6 +350,23 @@ TEST_CASE("web_face: a second page gets the same face, mid-line", "[web_face]") 
   wait_for(two, "s.playing === null");
 }
 
+TEST_CASE("web_face: speeches whose playback never ends are not kept for ever", "[web_face]") {
+  Face face(json{{"audio", "host"}});
+  for (int i = 1; i <= 40; ++i) {
+    face.say("Line " + std::to_string(i) + ".", "calm");
+    face.deliver("timings",
+                 vita::test::event_message(
+                     "phonemes", {{"utterance", "tts-" + std::to_string(i)},
+                                  {"visemes", json::array({{{"viseme", "aa"}, {"start_s", 0.0}, {"end_s", 0.2}}})}}));
+  }
+  // The speaker never said any of them (no playback events): a page connecting now gets the
+  // last few, not all forty.
+  const int page = open_face(face);
+  const auto s = wait_for(page, "s.lines === 40");
+  CHECK(s.at("speeches").get<int>() > 0);
+  CHECK(s.at("speeches").get<int>() <= 16);
+}
+
 TEST_CASE("web_face: bad parameters are configure errors naming the parameter", "[web_face]") {
   Face face;
   auto configure = [](json p) { vita::test::configured_node(registry(), "actuator.web_face", p); };

@@ -287,6 +287,14 @@ class WebFace final : public vita::Node {
     }
     line->speech = speech;
     line->end_s = std::max(line->end_s, end_s);
+    if (!speeches_.count(speech)) {
+      // A speech whose end never came (a speaker that failed) must not be kept for ever.
+      speech_order_.push_back(speech);
+      while (speech_order_.size() > kMaxLinesKept) {
+        speeches_.erase(speech_order_.front());
+        speech_order_.pop_front();
+      }
+    }
     auto& known = speeches_[speech];
     for (auto& v : visemes) known.push_back(v);
     publish_state({{"type", "visemes"}, {"speech", speech}, {"visemes", std::move(visemes)}});
@@ -349,6 +357,7 @@ class WebFace final : public vita::Node {
   void end_speech(const std::string& speech, bool interrupted) {
     if (playing_.is_object() && playing_.value("speech", std::string()) == speech) playing_ = nullptr;
     speeches_.erase(speech);
+    speech_order_.erase(std::remove(speech_order_.begin(), speech_order_.end(), speech), speech_order_.end());
     publish_state({{"type", "end"}, {"speech", speech}, {"interrupted", interrupted}});
   }
 
@@ -388,6 +397,7 @@ class WebFace final : public vita::Node {
 
   std::deque<Line> lines_;
   std::map<std::string, json> speeches_;  // visemes of speeches not yet ended
+  std::deque<std::string> speech_order_;  // their ids, oldest first
   json line_ = nullptr;                   // the last line's message
   json playing_ = nullptr;
   json gaze_ = nullptr;

@@ -241,6 +241,7 @@
       // The playing speech's clock (s) and how many visemes the page has of it.
       clock_s: face.playing ? (performance.now() - face.playing.t0) / 1000 : null,
       visemes: face.playing ? (face.speeches[face.playing.speech] || []).length : 0,
+      speeches: Object.keys(face.speeches).length,
       metrics: face.metrics.slice(), history: face.history.slice(), settled: face.settled, gaze: face.gaze,
       // What is drawn, in one string: two faces that look alike have the same.
       geometry: ["mouth", "brow-left", "brow-right", "head"].map((id) => el(id).getAttribute(id === "mouth" ? "d" : "transform"))
