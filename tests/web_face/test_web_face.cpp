@@ -242,7 +242,13 @@ TEST_CASE("web_face: each emotion changes the face, and VITA's words map onto th
     face.say("", emotion);
     const auto s = wait_for(page, "s.emotion === " + quoted(emotion) + " && s.settled");
     geometry[emotion] = s.at("geometry").get<std::string>();
-    browser().screenshot(page, (shots / ("web-face-" + emotion + ".png")).string());
+    // The picture from a page that connects now and draws this face at once: one that eased
+    // into it keeps a few edge pixels of the faces before (chromium re-rasters only what
+    // changed), so the files would differ from run to run.
+    const int fresh = open_face(face);
+    CHECK(wait_for(fresh, "s.settled").at("geometry") == geometry[emotion]);
+    browser().screenshot(fresh, (shots / ("web-face-" + emotion + ".png")).string());
+    browser().command({{"op", "close"}, {"page", fresh}});
   }
   std::set<std::string> distinct;
   for (const auto& [emotion, g] : geometry) distinct.insert(g);

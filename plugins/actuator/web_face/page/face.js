@@ -53,6 +53,7 @@
   };
   const drawn = { brow: 0, tilt: 0, eye: 1, smile: 4, width: 86, rest: 0, open: 0, wide: 0, round: 0,
                   gx: 0, gy: 0, brow_skew: 0, head: 0 };
+  let snap = false;
   let blink_until = 0, next_blink = performance.now() + 2500;
   let wander = [0, 0], next_wander = performance.now() + 1500;
 
@@ -84,6 +85,7 @@
   }
 
   function apply_state(s) {
+    snap = true;  // a page that (re)connects shows the face at once, not easing into it
     face.config = Object.assign({ idle_motion: true, caption: true }, s.config || {});
     face.speeches = s.speeches || {};
     face.gaze = s.gaze || null;
@@ -177,14 +179,15 @@
     const gy = Math.max(-1, Math.min(1, gaze.y + target.look[1]));
 
     // Faces change over ~150 ms; the mouth follows a viseme within ~40 ms, as lips do.
-    const k_face = 0.18, k_mouth = 0.55;
+    const k_face = snap ? 1 : 0.18, k_mouth = snap ? 1 : 0.55, k_gaze = snap ? 1 : 0.25;
+    snap = false;
     for (const key of ["brow", "tilt", "eye", "smile", "width", "rest", "brow_skew", "head"])
       drawn[key] = ease(drawn[key], target[key], k_face);
     drawn.open = ease(drawn.open, open, k_mouth);
     drawn.wide = ease(drawn.wide, wide, k_mouth);
     drawn.round = ease(drawn.round, round, k_mouth);
-    drawn.gx = ease(drawn.gx, gx, 0.25);
-    drawn.gy = ease(drawn.gy, gy, 0.25);
+    drawn.gx = ease(drawn.gx, gx, k_gaze);
+    drawn.gy = ease(drawn.gy, gy, k_gaze);
 
     draw(now < blink_until);
     face.settled = Math.max(...["brow", "tilt", "eye", "smile", "width", "rest", "brow_skew", "head"].map(
