@@ -53,7 +53,7 @@
   };
   const drawn = { brow: 0, tilt: 0, eye: 1, smile: 4, width: 86, rest: 0, open: 0, wide: 0, round: 0,
                   gx: 0, gy: 0, brow_skew: 0, head: 0 };
-  let snap = false;
+  let snap = false, state_seen = false, connect_failed = false;
   let blink_until = 0, next_blink = performance.now() + 2500;
   let wander = [0, 0], next_wander = performance.now() + 1500;
 
@@ -85,6 +85,7 @@
   }
 
   function apply_state(s) {
+    state_seen = true;
     snap = true;  // a page that (re)connects shows the face at once, not easing into it
     face.config = Object.assign({ idle_motion: true, caption: true }, s.config || {});
     face.speeches = s.speeches || {};
@@ -142,6 +143,7 @@
       }
     };
     ws.onclose = () => {
+      connect_failed = true;
       face.connected = false;
       root.dataset.connected = "false";
       const delay = backoff_ms * (0.75 + 0.5 * Math.random());
@@ -190,6 +192,9 @@
     drawn.gy = ease(drawn.gy, gy, k_gaze);
 
     draw(now < blink_until);
+    // The face appears with the robot's state, so that it does not change the moment the page
+    // connects; a page that cannot reach the robot shows the neutral face.
+    if (!root.dataset.drawn && (state_seen || connect_failed)) root.dataset.drawn = "true";
     face.settled = Math.max(...["brow", "tilt", "eye", "smile", "width", "rest", "brow_skew", "head"].map(
       (key) => Math.abs(drawn[key] - target[key]))) === 0 && drawn.open === 0 && v === "sil" && drawn.gx === gx &&
       drawn.gy === gy;
