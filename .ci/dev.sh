@@ -22,6 +22,7 @@ packages=(
   libdlib-dev libdlib-data
   libpocketsphinx-dev libsphinxbase-dev pocketsphinx-en-us
   libroscpp-dev libstd-msgs-dev libsensor-msgs-dev python3-gencpp python3-genpy ros-core python3-rospy python3-std-msgs python3-sensor-msgs
+  chromium
 )
 
 missing=()
@@ -44,7 +45,7 @@ if ! command -v npm >/dev/null; then
   export DEBIAN_FRONTEND=noninteractive
   apt-get update -qq && apt-get install -y -qq --no-install-recommends nodejs npm
 fi
-for manifest in plugins/*/*/package.json; do
+for manifest in plugins/*/*/package.json tests/*/package.json; do
   [ -f "$manifest" ] || continue
   dir=$(dirname "$manifest")
   if [ ! -d "$dir/node_modules" ] || [ "$manifest" -nt "$dir/node_modules" ]; then
