@@ -114,6 +114,12 @@ vita_test_needs(audio LIBRARIES vita_audio
   PLUGINS sensor.audio_file sensor.microphone actuator.speaker detector.vad actuator.tts_flite utility.recorder
           sensor.simulated_microphone sensor.text_script utility.speech_stream language.openai
           language.template moderation.local utility.session policy.scripted detector.stt_pocketsphinx)
+vita_test_needs(echo LIBRARIES vita_audio
+  # the simulated room, and whole spoken sessions in it through configs/robots/speak/voice.toml
+  # and configs/robots/listen/parts/
+  PLUGINS sensor.audio_file sensor.simulated_microphone sensor.microphone actuator.speaker actuator.tts_flite
+          detector.vad detector.stt_pocketsphinx detector.speech_features sensor.text_script utility.recorder utility.session
+          policy.scripted policy.dqn language.template moderation.local)
 vita_test_needs(openai LIBRARIES vita_openai vita_audio
   # detector.stt_openai behind the VAD on flite speech, actuator.tts_openai into the speaker;
   # the pipeline tests record and fall back to language.template

@@ -1,8 +1,10 @@
 // sensor.simulated_microphone: a microphone in a simulated room. It delivers audio as a live
 // microphone does, one chunk per chunk duration, made of the room's noise plus whatever sound
 // is played into the room on `in` (a simulated coachee's synthesised voice) and, on `echo`, the
-// robot's own voice as its speaker plays it, at the level the room carries it back. A headless voice session thus hears
-// silence between answers, which end-of-turn detection needs, and runs without a sound card.
+// robot's own voice as its speaker plays it, as the room carries it back: later (the sound
+// card's buffers and the air), at another level, with the room's reverberation. A headless
+// voice session thus hears silence between answers, which end-of-turn detection needs, and runs
+// without a sound card.
 //
 // `speedup` runs the room's clock faster than the wall clock: durations measured from the
 // audio (stream time) stay right, and a session runs that many times faster.
@@ -20,6 +22,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <array>
 #include <cmath>
 #include <deque>
 #include <map>
@@ -27,6 +30,67 @@
 #include <random>
 
 namespace {
+
+// The room's reverberation of the robot's voice: Schroeder's reverberator, four parallel
+// feedback combs (their delays mutually prime-ish, 30-44 ms, so their echoes do not line up)
+// and two all-passes that smear each echo into many. Each comb's feedback loses 60 dB in rt60,
+// so the tail decays as a room's does; the output is scaled so that its energy, for a
+// noise-like input, is `level_db` below the direct sound. A few operations per sample, where
+// convolving with a measured room response would take thousands.
+class Reverb {
+ public:
+  Reverb(int rate, double rt60_s, double level_db) {
+    if (rt60_s <= 0) return;
+    constexpr std::array<double, 4> comb_s = {0.0297, 0.0371, 0.0411, 0.0437};
+    constexpr std::array<double, 2> allpass_s = {0.0050, 0.0017};
+    double energy = 0;
+    for (std::size_t i = 0; i < comb_s.size(); ++i) {
+      const double g = std::pow(10.0, -3.0 * comb_s[i] / rt60_s);
+      combs_[i] = Line(static_cast<std::size_t>(std::lround(comb_s[i] * rate)), g);
+      energy += 1.0 / (1.0 - g * g);  // the comb's impulse response: 1, g, g^2, ...
+    }
+    for (std::size_t i = 0; i < allpass_s.size(); ++i)
+      allpasses_[i] = Line(static_cast<std::size_t>(std::lround(allpass_s[i] * rate)), 0.7);
+    scale_ = std::pow(10.0, level_db / 20.0) / std::sqrt(energy);
+    on_ = true;
+  }
+
+  // The reverberation (without the direct sound) of the next input sample.
+  float process(float x) {
+    if (!on_) return 0.0f;
+    double sum = 0;
+    for (auto& c : combs_) {
+      const double y = c.read();  // x delayed by the comb's length, plus its feedback
+      c.write(x + c.gain * y);
+      sum += y;
+    }
+    for (auto& a : allpasses_) {
+      const double delayed = a.read();
+      const double v = sum + a.gain * delayed;
+      a.write(v);
+      sum = delayed - a.gain * v;
+    }
+    return static_cast<float>(scale_ * sum);
+  }
+
+ private:
+  struct Line {
+    Line() = default;
+    Line(std::size_t length, double g) : buffer(std::max<std::size_t>(length, 1), 0.0), gain(g) {}
+    double read() const { return buffer[at]; }
+    void write(double v) {
+      buffer[at] = v;
+      at = (at + 1) % buffer.size();
+    }
+    std::vector<double> buffer = std::vector<double>(1, 0.0);
+    std::size_t at = 0;
+    double gain = 0;
+  };
+  std::array<Line, 4> combs_;
+  std::array<Line, 2> allpasses_;
+  double scale_ = 0;
+  bool on_ = false;
+};
 
 class SimulatedMicrophone final : public vita::Node {
  public:
@@ -50,6 +114,19 @@ class SimulatedMicrophone final : public vita::Node {
             "Level of the robot's voice at the microphone, relative to the played signal")
         .def(-20.0)
         .range(-80, 20);
+    c.param("echo_delay_ms", vita::ParamType::number,
+            "How long after the speaker's `played` the robot's voice reaches the microphone: the sound card's "
+            "buffer, the sound server, the air")
+        .def(120.0)
+        .range(0, 2000);
+    c.param("echo_rt60_ms", vita::ParamType::number,
+            "Reverberation time of the room (60 dB of decay) for the robot's voice; 0: no reverberation")
+        .def(400.0)
+        .range(0, 5000);
+    c.param("echo_reverb_db", vita::ParamType::number,
+            "Energy of the reverberation of the robot's voice relative to its direct sound at the microphone")
+        .def(-10.0)
+        .range(-60, 20);
     c.param("speedup", vita::ParamType::number, "How much faster than the wall clock the room's time runs")
         .def(1.0)
         .range(0.1, 100);
@@ -69,6 +146,8 @@ class SimulatedMicrophone final : public vita::Node {
     noise_sigma_ = noise_db <= -120.0 ? 0.0 : std::pow(10.0, noise_db / 20.0);
     gain_ = static_cast<float>(std::pow(10.0, p.get<double>("gain_db") / 20.0));
     echo_gain_ = static_cast<float>(std::pow(10.0, p.get<double>("echo_gain_db") / 20.0));
+    echo_delay_frames_ = std::llround(p.get<double>("echo_delay_ms") * rate_ / 1000.0);
+    reverb_.emplace(rate_, p.get<double>("echo_rt60_ms") / 1000.0, p.get<double>("echo_reverb_db"));
     speedup_ = p.get<double>("speedup");
     gen_.seed(static_cast<std::mt19937::result_type>(p.get<long long>("seed")));
     whole_utterances_ = p.get<bool>("whole_utterances");
@@ -84,16 +163,15 @@ class SimulatedMicrophone final : public vita::Node {
     const auto chunk = vita::msg::AudioChunk::from_message(in.message);
     const auto mark = vita::audio::read_mark(in.message);
     Source& s = sources_[std::string(in.port) + ":" + in.message.header.source];
-    // The robot's echo is heard as it plays; only what is spoken into the room waits.
-    const bool hold = whole_utterances_ && in.port == "in" && !mark.utterance.empty();
+    if (in.port == "echo") {
+      if (chunk.frames() > 0) echo(s, chunk);
+      return;
+    }
+    // What is spoken into the room waits for its end mark; the robot's echo is heard as it plays.
+    const bool hold = whole_utterances_ && !mark.utterance.empty();
     if (chunk.frames() > 0) {
-      const float gain = in.port == "echo" ? echo_gain_ : gain_;
-      if (!s.resampler || s.resampler->in_rate() != chunk.rate) s.resampler.emplace(chunk.rate, rate_, 1);
-      std::vector<float> mono, out;
-      vita::audio::downmix(chunk.samples.data(), chunk.frames(), chunk.channels, mono);
-      s.resampler->process(mono.data(), mono.size(), out);
       auto& to = hold ? s.held : s.queue;
-      for (float x : out) to.push_back(x * gain);
+      for (float x : resample(s, chunk)) to.push_back(x * gain_);
     }
     if (hold && mark.end) {
       s.queue.insert(s.queue.end(), s.held.begin(), s.held.end());
@@ -110,9 +188,40 @@ class SimulatedMicrophone final : public vita::Node {
  private:
   struct Source {
     std::optional<vita::audio::Resampler> resampler;
-    std::deque<float> queue;  // playing
-    std::deque<float> held;   // an utterance waiting for its end mark (whole_utterances)
+    std::deque<float> queue;               // playing
+    std::deque<float> held;                // an utterance waiting for its end mark (whole_utterances)
+    std::optional<std::int64_t> echo_end;  // `echo`: the room's sample just after this source's last
   };
+
+  std::vector<float> resample(Source& s, const vita::msg::AudioChunk& chunk) {
+    if (!s.resampler || s.resampler->in_rate() != chunk.rate) s.resampler.emplace(chunk.rate, rate_, 1);
+    std::vector<float> mono, out;
+    vita::audio::downmix(chunk.samples.data(), chunk.frames(), chunk.channels, mono);
+    s.resampler->process(mono.data(), mono.size(), out);
+    return out;
+  }
+
+  // The speaker publishes `played` as it plays (a chunk ends with the sample just played), so
+  // the chunk's last sample reaches the microphone echo_delay_ms after now, on the room's
+  // clock. Chunks of one line that come a little early or late (the bus, a busy machine) follow
+  // on from the previous one, as a loudspeaker plays them, rather than with clicks or overlaps;
+  // after a longer silence (the next line) the delay is measured afresh.
+  void echo(Source& s, const vita::msg::AudioChunk& chunk) {
+    const std::vector<float> out = resample(s, chunk);
+    const auto n = static_cast<std::int64_t>(out.size());
+    const std::int64_t now =
+        static_cast<std::int64_t>(static_cast<double>(vita::steady_now_ns() - started_ns_) * 1e-9 * speedup_ * rate_);
+    std::int64_t at = now - n + echo_delay_frames_;
+    // Lateness is the bus's and the scheduler's, so it is measured on the wall clock: 50 ms.
+    const auto continuous = static_cast<std::int64_t>(0.05 * speedup_ * rate_);
+    if (s.echo_end && at < *s.echo_end + continuous) at = *s.echo_end;
+    const std::int64_t next = published_ * static_cast<std::int64_t>(chunk_frames_);  // echo_.front()'s sample
+    at = std::max(at, next);
+    const auto offset = static_cast<std::size_t>(at - next);
+    if (echo_.size() < offset + out.size()) echo_.resize(offset + out.size(), 0.0f);
+    for (std::size_t i = 0; i < out.size(); ++i) echo_[offset + i] += out[i] * echo_gain_;
+    s.echo_end = at + n;
+  }
 
   void publish_chunk(vita::Context& ctx) {
     vita::msg::AudioChunk chunk;
@@ -126,6 +235,16 @@ class SimulatedMicrophone final : public vita::Node {
       for (std::size_t i = 0; i < n; ++i) chunk.samples[i] += s.queue[i];
       s.queue.erase(s.queue.begin(), s.queue.begin() + static_cast<std::ptrdiff_t>(n));
     }
+    // The robot's voice: its direct sound and the room's reverberation of it, which rings on
+    // after the line (the reverberator runs on the silence too).
+    for (std::size_t i = 0; i < chunk_frames_; ++i) {
+      float direct = 0.0f;
+      if (!echo_.empty()) {
+        direct = echo_.front();
+        echo_.pop_front();
+      }
+      chunk.samples[i] += direct + reverb_->process(direct);
+    }
     ctx.publish("audio", chunk.to_message());
   }
 
@@ -133,6 +252,9 @@ class SimulatedMicrophone final : public vita::Node {
   std::size_t chunk_frames_ = 320;
   double noise_sigma_ = 0.001, speedup_ = 1.0;
   float gain_ = 1.0f, echo_gain_ = 0.1f;
+  std::int64_t echo_delay_frames_ = 0;
+  std::deque<float> echo_;  // the robot's direct sound, from the next sample to be published on
+  std::optional<Reverb> reverb_;
   bool whole_utterances_ = true;
   std::mt19937 gen_;
   std::map<std::string, Source> sources_;
