@@ -6,12 +6,14 @@
 
 #include <vita_audio/sound_file.hpp>
 
+using audio_test::json;
 using audio_test::TempDir;
 namespace fs = std::filesystem;
 
 namespace {
 
 constexpr int kRate = 16000;
+std::vector<json> last_stamps;  // record_room's: robot/played and mic/audio, with their stamps
 
 // `sound` played by the robot's speaker (actuator.speaker in real time, at the room's speed)
 // into the room (`echo`) and, when `dry_too`, the same samples into the room directly (`in`,
@@ -34,17 +36,49 @@ std::vector<float> record_room(const TempDir& dir, const std::vector<float>& sou
        "whole_utterances = false, " +
        pace + ", " + room + " }\ninputs = { " + (dry_too ? "in = " + played + ", " : std::string()) +
        "echo = " + played + " }\n\n";
+  p += "[[node]]\nid = \"stamps\"\nplugin = \"utility.recorder\"\nparams = { file = \"" +
+       (dir.path() / (name + "-stamps.jsonl")).string() +
+       "\" }\ninputs = { in = [{ from = \"robot/played\", queue = 100000 }, { from = \"mic/audio\", queue = 100000 }] "
+       "}\n\n";
   p += "[[node]]\nid = \"rec\"\nplugin = \"actuator.speaker\"\nparams = { directory = \"" +
        (dir.path() / name).string() +
        "\", idle_ms = 0 }\ninputs = { audio = { from = \"mic/audio\", queue = 4096, policy = \"block\" } }\n\n";
   p += "[tree]\nroot = \"wait\"\n\n[tree.nodes.wait]\ntype = \"Wait\"\nms = " +
-       std::to_string(static_cast<int>(2000 / speedup) + 300) + "\n";
+       std::to_string(static_cast<int>((static_cast<double>(sound.size()) / kRate + 0.8) * 1000 / speedup) + 300) +
+       "\n";
   const auto r = audio_test::vita_run(dir.write(name + ".toml", p));
   INFO(r.out);
   REQUIRE(r.status == 0);
   const auto recorded = vita::audio::read_sound_file(dir.path() / name / "utterance-0001.wav");
   REQUIRE(recorded.rate == kRate);
+  last_stamps = audio_test::read_records(dir.path() / (name + "-stamps.jsonl"));
   return recorded.samples;
+}
+
+// The room's delay of the played sample `played_sample` (of the speaker's stream) to the
+// recording's sample `heard_sample`, in room seconds, from the messages' stamps: when the
+// speaker published the chunk that held the sample (it ends with the sample just played), and
+// the room's clock, whose chunk k is due at start + k chunk durations (the earliest stamp
+// minus its due time: a chunk is never published before it is due).
+double measured_delay(std::size_t played_sample, std::size_t heard_sample, double speedup) {
+  std::int64_t played_ns = -1, start_ns = std::numeric_limits<std::int64_t>::max();
+  std::size_t played = 0, chunk = 0;
+  const double sample_ns = 1e9 / kRate / speedup;
+  for (const auto& r : last_stamps) {
+    const auto frames = r["body"]["frames"].get<std::size_t>();
+    const auto stamp = r["t_steady_ns"].get<std::int64_t>();
+    if (r["source"] == "robot/played") {
+      if (played_ns < 0 && played + frames > played_sample)
+        played_ns = stamp - static_cast<std::int64_t>(static_cast<double>(played + frames - played_sample) * sample_ns);
+      played += frames;
+    } else {
+      start_ns = std::min(start_ns, stamp - static_cast<std::int64_t>(static_cast<double>(chunk + frames) * sample_ns));
+      chunk += frames;
+    }
+  }
+  REQUIRE(played_ns >= 0);
+  const double heard_ns = static_cast<double>(start_ns) + static_cast<double>(heard_sample) * sample_ns;
+  return (heard_ns - static_cast<double>(played_ns)) * 1e-9 * speedup;
 }
 
 // Start times (s) of the sounds in `x`: runs of 1 ms windows louder than -40 dBFS, separated by
@@ -72,41 +106,37 @@ double energy(const std::vector<float>& x, double from_s, double to_s) {
   return sum;
 }
 
-std::vector<float> click_at(double at_s) {
-  auto s = audio_test::silence(kRate, 1.2);
-  audio_test::mix(s, audio_test::sine(kRate, 1000.0, 0.02, 0.5), static_cast<std::size_t>(at_s * kRate));
-  return s;
-}
-
 }  // namespace
 
 TEST_CASE("the room: the robot's voice reaches the microphone echo_delay_ms after the speaker played it",
           "[echo][room]") {
   TempDir dir;
-  // A click played by the robot's speaker, and the same samples played into the room at once:
-  // two clicks at the microphone, the echo's later by the delay (within the room's 20 ms
-  // chunk and the speaker's 5 ms tick: the dry sound starts at the next chunk, the echo ends
-  // its chunk there).
+  // Clicks from the speaker every 400 ms over 8 s: each is heard the delay after it was played
+  // (within the room's 20 ms chunk and the bus's latency), at the end of the line as at its
+  // start, and on the room's clock however fast it runs.
+  auto sound = audio_test::silence(kRate, 8.5);
+  std::vector<std::size_t> clicks;
+  for (int i = 0; i < 20; ++i) {
+    clicks.push_back(static_cast<std::size_t>((0.2 + 0.4 * i) * kRate));
+    audio_test::mix(sound, audio_test::sine(kRate, 1000.0, 0.02, 0.5), clicks.back());
+  }
   struct Case {
     std::string params;
     double delay_s;
     double speedup;
   };
-  for (const Case& c : {Case{"echo_rt60_ms = 0", 0.120, 1.0},  // the default delay
-                        Case{"echo_rt60_ms = 0, echo_delay_ms = 300", 0.300, 1.0},
-                        Case{"echo_rt60_ms = 0, echo_delay_ms = 0", 0.0, 1.0},
-                        // On the room's clock, however fast it runs (the room's time magnifies the
-                        // wall clock's jitter as much).
-                        Case{"echo_rt60_ms = 0, echo_delay_ms = 300", 0.300, 2.0}}) {
-    INFO(c.params << ", speedup " << c.speedup);
-    const auto at = onsets(record_room(dir, click_at(0.3), c.params + ", echo_gain_db = 0", true, c.speedup));
-    INFO("clicks at " << ::Catch::Detail::stringify(at));
-    if (c.delay_s == 0.0) {
-      REQUIRE(at.size() == 1);  // dry and echo at once
-      continue;
+  for (const Case& c : {Case{"", 0.120, 1.0},  // the default delay
+                        Case{"echo_delay_ms = 300, ", 0.300, 1.0}, Case{"echo_delay_ms = 40, ", 0.040, 1.0},
+                        Case{"echo_delay_ms = 300, ", 0.300, 2.0}}) {
+    INFO(c.params << "speedup " << c.speedup);
+    const auto at = onsets(record_room(dir, sound, c.params + "echo_rt60_ms = 0, echo_gain_db = -6", false, c.speedup));
+    INFO("clicks heard at " << ::Catch::Detail::stringify(at));
+    REQUIRE(at.size() == clicks.size());
+    for (std::size_t i = 0; i < clicks.size(); ++i) {
+      INFO("click " << i);
+      CHECK(measured_delay(clicks[i], static_cast<std::size_t>(at[i] * kRate), c.speedup) ==
+            Approx(c.delay_s).margin(0.025 + 0.01 * c.speedup));
     }
-    REQUIRE(at.size() == 2);
-    CHECK(at[1] - at[0] == Approx(c.delay_s).margin(0.02 + 0.02 * c.speedup));
   }
 }
 

@@ -164,7 +164,11 @@ class SimulatedMicrophone final : public vita::Node {
     const auto mark = vita::audio::read_mark(in.message);
     Source& s = sources_[std::string(in.port) + ":" + in.message.header.source];
     if (in.port == "echo") {
-      if (chunk.frames() > 0) echo(s, chunk);
+      // Dated when the speaker played it, not when this node got to it: behind a consumer
+      // that blocks the room's output, the echo would come later and later.
+      const std::int64_t played_ns =
+          in.message.header.steady_ns > 0 ? in.message.header.steady_ns : vita::steady_now_ns();
+      if (chunk.frames() > 0) echo(s, chunk, played_ns);
       return;
     }
     // What is spoken into the room waits for its end mark; the robot's echo is heard as it plays.
@@ -202,19 +206,19 @@ class SimulatedMicrophone final : public vita::Node {
   }
 
   // The speaker publishes `played` as it plays (a chunk ends with the sample just played), so
-  // the chunk's last sample reaches the microphone echo_delay_ms after now, on the room's
-  // clock. Chunks of one line that come a little early or late (the bus, a busy machine) follow
-  // on from the previous one, as a loudspeaker plays them, rather than with clicks or overlaps;
-  // after a longer silence (the next line) the delay is measured afresh.
-  void echo(Source& s, const vita::msg::AudioChunk& chunk) {
+  // the chunk's last sample reaches the microphone echo_delay_ms after `played_ns`, on the
+  // room's clock. A chunk that comes a little early or late (the bus, a busy machine) follows
+  // on from the previous one, as a loudspeaker plays them, rather than with a click or an
+  // overlap; one further off (the next line, a speaker that underran) goes where its stamp
+  // says, so that the delay never drifts by more than that slack (20 ms).
+  void echo(Source& s, const vita::msg::AudioChunk& chunk, std::int64_t played_ns) {
     const std::vector<float> out = resample(s, chunk);
     const auto n = static_cast<std::int64_t>(out.size());
-    const std::int64_t now =
-        static_cast<std::int64_t>(static_cast<double>(vita::steady_now_ns() - started_ns_) * 1e-9 * speedup_ * rate_);
-    std::int64_t at = now - n + echo_delay_frames_;
-    // Lateness is the bus's and the scheduler's, so it is measured on the wall clock: 50 ms.
-    const auto continuous = static_cast<std::int64_t>(0.05 * speedup_ * rate_);
-    if (s.echo_end && at < *s.echo_end + continuous) at = *s.echo_end;
+    const auto played =
+        static_cast<std::int64_t>(static_cast<double>(played_ns - started_ns_) * 1e-9 * speedup_ * rate_);
+    std::int64_t at = played - n + echo_delay_frames_;
+    const std::int64_t slack = rate_ / 50;
+    if (s.echo_end && at > *s.echo_end - slack && at < *s.echo_end + slack) at = *s.echo_end;
     const std::int64_t next = published_ * static_cast<std::int64_t>(chunk_frames_);  // echo_.front()'s sample
     at = std::max(at, next);
     const auto offset = static_cast<std::size_t>(at - next);
