@@ -178,28 +178,39 @@ class Vad final : public vita::Node {
       turns_->robot_done(now_s());
       return;
     }
+    // The echo gate works on the stamps of the messages (when the speaker played, when the
+    // microphone heard), not on when this node gets to them: the reference's many small
+    // chunks can queue up here behind the microphone's on a busy machine.
     if (in.port == "playback") {
       const auto e = vita::msg::Event::from_message(in.message);
-      if (e.label == "playback_start") echo_->playback_started(vita::steady_now_ns());
-      if (e.label == "playback_end") echo_->playback_ended(vita::steady_now_ns());
+      if (e.label == "playback_start") echo_->playback_started(stamp_ns(in.message));
+      if (e.label == "playback_end") echo_->playback_ended(stamp_ns(in.message));
+      release_echo_waits(ctx);
       return;
     }
     if (in.port == "reference") {
       const auto chunk = vita::msg::AudioChunk::from_message(in.message);
       vita::audio::downmix(chunk.samples.data(), chunk.frames(), chunk.channels, reference_mono_);
-      echo_->reference(vita::steady_now_ns(), reference_mono_.data(), reference_mono_.size());
+      echo_->reference(stamp_ns(in.message), reference_mono_.data(), reference_mono_.size());
+      reference_lag_ns_ = vita::steady_now_ns() - stamp_ns(in.message);
+      release_echo_waits(ctx);
       return;
     }
-    // While a turn waits for its transcript the audio after it waits too, so that the turn is
-    // decided at the same point of the stream however fast the audio comes.
-    if (holding_) {
-      held_.push_back(in.message);
+    // Audio heard while the robot speaks waits until the reference has come up to it, so
+    // that the gate knows what had been played when it was heard.
+    if (!echo_waits_.empty() || echo_->reference_behind(stamp_ns(in.message))) {
+      if (echo_waits_.empty()) echo_wait_timer_ = ctx.add_timer(std::chrono::milliseconds(10));
+      echo_waits_.emplace_back(vita::steady_now_ns(), in.message);
       return;
     }
-    process_audio(ctx, in.message);
+    take_audio(ctx, in.message);
   }
 
   void on_timer(vita::Context& ctx, int timer_id) override {
+    if (timer_id == echo_wait_timer_) {
+      release_echo_waits(ctx);
+      return;
+    }
     if (!holding_ || timer_id != hold_timer_) return;
     ctx.log().warn("no final transcript {} ms after the end of speech at {:.2f} s; the turn ends without it",
                    wait_for_transcript_.count(), now_s());
@@ -209,6 +220,7 @@ class Vad final : public vita::Node {
 
   // The pipeline stops: speech still open ends where it is, and so does an open turn.
   void stop(vita::Context& ctx) override {
+    release_echo_waits(ctx, true);
     if (holding_) {
       // In a cycle (recogniser <-> VAD) the runtime stops the node listed first first: list the
       // recogniser before detector.vad, or end the run on end_of_input (see the README).
@@ -226,10 +238,47 @@ class Vad final : public vita::Node {
   }
 
  private:
+  static std::int64_t stamp_ns(const vita::Message& m) {
+    return m.header.steady_ns > 0 ? m.header.steady_ns : vita::steady_now_ns();
+  }
+
+  // While a turn waits for its transcript the audio after it waits too, so that the turn is
+  // decided at the same point of the stream however fast the audio comes.
+  void take_audio(vita::Context& ctx, const vita::Message& message) {
+    if (holding_) {
+      held_.push_back(message);
+      return;
+    }
+    process_audio(ctx, message);
+  }
+
+  // The audio that waited for the reference, as far as the reference has come (all of it when
+  // `all`). The speaker may also have paused (a TTS still synthesising its next sentence), so
+  // audio goes on without the reference once it has waited longer than the reference has
+  // lately taken to come, and a margin: on a quiet machine 50 ms, on a busy one more.
+  void release_echo_waits(vita::Context& ctx, bool all = false) {
+    if (echo_waits_.empty()) return;
+    const std::int64_t now = vita::steady_now_ns();
+    const std::int64_t patience =
+        std::min<std::int64_t>(50'000'000 + 2 * std::max<std::int64_t>(0, reference_lag_ns_), 2'000'000'000);
+    while (!echo_waits_.empty()) {
+      auto& [arrived_ns, message] = echo_waits_.front();
+      if (!all && echo_->reference_behind(stamp_ns(message)) && now - arrived_ns < patience) break;
+      const vita::Message next = std::move(message);
+      echo_waits_.pop_front();
+      take_audio(ctx, next);
+    }
+    if (echo_waits_.empty() && echo_wait_timer_ >= 0) {
+      ctx.cancel_timer(echo_wait_timer_);
+      echo_wait_timer_ = -1;
+    }
+  }
+
   void process_audio(vita::Context& ctx, const vita::Message& message) {
     if (ended_) return;  // audio after the end mark (a looping source restarted, say) is ignored
     const auto chunk = vita::msg::AudioChunk::from_message(message);
     const auto mark = vita::audio::read_mark(message);
+    heard_ns_ = stamp_ns(message);
     if (chunk.frames() > 0) {
       if (!vad_ || vad_->rate() != chunk.rate) {
         if (vad_) {
@@ -245,9 +294,8 @@ class Vad final : public vita::Node {
       vita::audio::downmix(chunk.samples.data(), chunk.frames(), chunk.channels, mono_);
       frames_.clear();
       events_.clear();
-      // The gate is set per chunk from what the robot has played lately.
-      const std::int64_t now_ns = vita::steady_now_ns();
-      if (echo_gate_on_) vad_->set_gate_db(echo_->gate_db(now_ns, vad_->floor_db()));
+      // The gate is set per chunk from what the robot had played lately when it was heard.
+      if (echo_gate_on_) vad_->set_gate_db(echo_->gate_db(heard_ns_, vad_->floor_db()));
       vad_->process(mono_.data(), mono_.size(), &frames_, events_);
       for (const auto& e : events_) handle(ctx, e);
       publish_settled(ctx);
@@ -256,6 +304,8 @@ class Vad final : public vita::Node {
       if (end_of_turns_) {
         if (auto turn = turns_->advance(now_s())) {
           publish_turn(ctx, *turn);
+        } else if (!turns_->turn_open()) {
+          barged_in_turn_ = false;  // the speech that barged in was too short to be a turn
         } else if (turns_->waiting_for_transcript(now_s())) {
           hold(ctx);
           if (!mark.end) return;
@@ -356,7 +406,7 @@ class Vad final : public vita::Node {
       out.label = "speech_start";
       out.data = {{"t_s", base + e.t_s}};
       turns_->speech_start(base + e.t_s);
-      if (barge_in_ && echo_->robot_audible(vita::steady_now_ns())) publish_barge_in(ctx, base + e.t_s);
+      if (barge_in_ && echo_->robot_audible(heard_ns_)) publish_barge_in(ctx, base + e.t_s);
     } else {
       out.label = "speech_end";
       out.data = {{"t_s", base + e.t_s}, {"start_s", base + e.start_s}, {"duration_s", e.duration_s}};
@@ -424,6 +474,11 @@ class Vad final : public vita::Node {
   bool holding_ = false, end_after_release_ = false, flushed_ = false, recogniser_ended_ = false;
   int hold_timer_ = -1;
   std::deque<vita::Message> held_;
+  // Audio heard after the last reference that has come, with when it arrived here.
+  std::deque<std::pair<std::int64_t, vita::Message>> echo_waits_;
+  std::int64_t reference_lag_ns_ = 0;  // how long the last reference took to come
+  int echo_wait_timer_ = -1;
+  std::int64_t heard_ns_ = 0;  // when the audio being processed was heard
   bool barge_in_ = true, echo_gate_on_ = true, barged_in_turn_ = false;
 };
 

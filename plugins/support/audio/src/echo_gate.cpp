@@ -21,6 +21,7 @@ void expire(std::deque<std::pair<std::int64_t, double>>& d, std::int64_t oldest)
 void EchoGate::reference(std::int64_t now_ns, const float* mono, std::size_t count) {
   if (count == 0) return;
   has_reference_ = true;
+  latest_reference_ns_ = std::max(latest_reference_ns_, now_ns);
   double sum = 0;
   for (std::size_t i = 0; i < count; ++i) sum += static_cast<double>(mono[i]) * mono[i];
   push_max(reference_, now_ns, 10.0 * std::log10(sum / static_cast<double>(count) + 1e-12));
@@ -36,6 +37,14 @@ void EchoGate::playback_ended(std::int64_t now_ns) {
 double EchoGate::reference_max_db(std::int64_t now_ns) {
   expire(reference_, now_ns - opt_.window_ns);
   return reference_.empty() ? kNone : reference_.front().second;
+}
+
+bool EchoGate::reference_behind(std::int64_t heard_ns) const {
+  if (!has_reference_ || heard_ns <= latest_reference_ns_) return false;
+  if (playing_ > 0) return true;
+  // Without playback events, or after the line's end: only while the last reference may still
+  // be followed by more, unless the line was seen to end after it.
+  return ended_ns_ < latest_reference_ns_ && heard_ns - latest_reference_ns_ < opt_.window_ns;
 }
 
 bool EchoGate::robot_audible(std::int64_t now_ns) {

@@ -16,7 +16,10 @@
 // floor than usual.
 //
 // Times are steady-clock nanoseconds: the reference and the microphone meet in wall time,
-// whatever the audio's own stream time.
+// whatever the audio's own stream time. They are the moments the audio was played and heard
+// (the stamps of the messages), not the moments they reach the detector, which may take the
+// reference's many small chunks later than the microphone's: audio heard after the last
+// reference that has come waits for it (`reference_behind`).
 #pragma once
 
 #include <cstdint>
@@ -52,6 +55,10 @@ class EchoGate {
   // The robot may be heard now: it is playing, or its reference was loud within the window.
   bool robot_audible(std::int64_t now_ns);
   bool has_reference() const { return has_reference_; }
+  // Audio heard at `heard_ns` may be the echo of reference that has not come yet: the robot is
+  // speaking (its line has not been seen to end after the last reference), or was within the
+  // window, and the last reference is older than the audio.
+  bool reference_behind(std::int64_t heard_ns) const;
   double coupling_db() const { return opt_.coupling_db; }
 
  private:
@@ -59,6 +66,7 @@ class EchoGate {
 
   EchoGateOptions opt_;
   bool has_reference_ = false;
+  std::int64_t latest_reference_ns_ = std::numeric_limits<std::int64_t>::min() / 2;
   int playing_ = 0;
   std::int64_t ended_ns_ = std::numeric_limits<std::int64_t>::min() / 2;
   std::deque<std::pair<std::int64_t, double>> reference_;  // (time, level), levels decreasing

@@ -1,0 +1,149 @@
+// detector.vad's echo gate when the robot's played signal (the reference) and the microphone
+// reach the detector out of step, as they do on a busy machine: the reference is a stream of
+// small chunks (one per speaker tick), and behind the microphone's chunks in the detector's
+// queue it can fall hundreds of milliseconds behind the audio it is the echo of. The gate
+// must judge each microphone chunk against what had been played when the chunk was heard.
+// The node's handlers are called directly, with the stamps the bus would give the messages.
+#include "../audio/audio_helpers.hpp"
+
+#include <vita_audio/stream_marks.hpp>
+#include <vita_test/plugin_node.hpp>
+
+#include <vita/core/plugin_registry.hpp>
+#include <vita/testing.hpp>
+#include <vita/vita.hpp>
+
+using audio_test::json;
+using audio_test::TempDir;
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr int kRate = 16000;
+constexpr std::size_t kChunk = kRate / 50;           // 20 ms, the microphone's and the speaker's
+constexpr std::int64_t kChunkNs = 20'000'000;
+constexpr std::size_t kDelay = kRate * 120 / 1000;  // loudspeaker to microphone
+
+struct Gate {
+  std::shared_ptr<vita::Node> node;
+  vita::testing::RecordingContext ctx;
+  std::int64_t t0 = vita::steady_now_ns();
+  double echo_db;
+
+  // A room whose echo comes back at `room_echo_db` relative to what was played; the detector
+  // has the coupling as a lab measures it, within 3 dB.
+  explicit Gate(double room_echo_db) : echo_db(room_echo_db) {
+    static vita::core::PluginRegistry registry({VITA_PLUGIN_DIR});
+    node = vita::test::configured_node(registry, "detector.vad", json{{"echo_gain_db", room_echo_db + 3.0}});
+    node->start(ctx);
+  }
+  void send(const std::string& port, vita::Message m, std::int64_t stamp_ns) {
+    m.header.steady_ns = stamp_ns;
+    m.header.source = port == "audio" ? "mic/audio" : port == "reference" ? "robot/played" : "robot/events";
+    node->on_message(ctx, vita::Input{port, m});
+  }
+  void event(const std::string& label, std::int64_t stamp_ns) {
+    vita::msg::Event e;
+    e.label = label;
+    send("playback", e.to_message(), stamp_ns);
+  }
+  // Chunk `k` of `x` (zeros past its end), published when its last sample was heard/played.
+  void chunk(const std::string& port, const std::vector<float>& x, std::size_t k) {
+    vita::msg::AudioChunk c;
+    c.rate = kRate;
+    c.channels = 1;
+    c.samples.assign(kChunk, 0.0f);
+    for (std::size_t i = 0; i < kChunk && k * kChunk + i < x.size(); ++i) c.samples[i] = x[k * kChunk + i];
+    send(port, c.to_message(), t0 + static_cast<std::int64_t>(k + 1) * kChunkNs);
+  }
+  std::vector<json> published(const std::string& port, const std::string& label) const {
+    std::vector<json> out;
+    for (const auto& [p, m] : ctx.published)
+      if (p == port && vita::msg::Event::from_message(m).label == label)
+        out.push_back(vita::msg::Event::from_message(m).data);
+    return out;
+  }
+};
+
+// The robot says `played` (from the room's start); the microphone hears its echo, 120 ms later
+// at the room's level, plus `coachee` and the room's noise. The reference reaches the detector `lag`
+// chunks behind the microphone's chunks; the robot's playback_end after its last sample.
+void play_room(Gate& g, const std::vector<float>& played, const std::vector<float>& coachee, std::size_t lag) {
+  const std::size_t heard = std::max(played.size() + kDelay, coachee.size());
+  auto mic = audio_test::noise(kRate, static_cast<double>(heard) / kRate + 3.0, -60.0);
+  audio_test::mix(mic, coachee);
+  std::vector<float> echo(played.size());
+  const double gain = std::pow(10.0, g.echo_db / 20.0);
+  for (std::size_t i = 0; i < played.size(); ++i) echo[i] = static_cast<float>(played[i] * gain);
+  audio_test::mix(mic, echo, kDelay);
+  const std::size_t played_chunks = (played.size() + kChunk - 1) / kChunk, mic_chunks = mic.size() / kChunk;
+  g.event("playback_start", g.t0);
+  std::size_t sent = 0;  // reference chunks
+  bool ended = false;
+  for (std::size_t k = 0; k < mic_chunks; ++k) {
+    g.chunk("audio", mic, k);
+    for (; sent < played_chunks && sent + lag <= k; ++sent) g.chunk("reference", played, sent);
+    if (sent == played_chunks && !ended) {
+      g.event("playback_end", g.t0 + static_cast<std::int64_t>(played_chunks) * kChunkNs);
+      ended = true;
+    }
+  }
+}
+
+TempDir& speech_dir() {
+  static TempDir dir;
+  return dir;
+}
+std::vector<float> say(const std::string& name, const std::string& text, const std::string& voice) {
+  const auto s = audio_test::flite_say(speech_dir().path() / (name + ".wav"), text, voice);
+  REQUIRE(s.rate == kRate);
+  return s.samples;
+}
+
+}  // namespace
+
+// A loud echo, -10 dB (a robot whose microphones are not cancelling its loudspeaker well).
+TEST_CASE("echo gate: the robot's echo is no speech when the reference comes 300 ms behind the microphone",
+          "[echo][vad]") {
+  const auto line = say("line", "It is good to see you again. Tell me about something nice from your week.", "slt");
+  for (std::size_t lag : {0, 5, 15}) {
+    INFO("reference " << lag * 20 << " ms behind");
+    Gate g(-10.0);
+    play_room(g, line, {}, lag);
+    CHECK(g.published("barge_in", "barge_in").empty());
+    CHECK(g.published("events", "speech_start").empty());
+  }
+}
+
+TEST_CASE("echo gate: a coachee speaking over the robot is heard when the reference comes 300 ms behind",
+          "[echo][vad]") {
+  const auto line = say("line", "It is good to see you again. Tell me about something nice from your week.", "slt");
+  auto coachee = audio_test::silence(kRate, 1.5);
+  audio_test::append(coachee, say("interruption", "Sorry, can I say something first?", "awb"));
+  const double onset_s = audio_test::loud_span(coachee, kRate).start_s;
+  for (std::size_t lag : {0, 15}) {
+    INFO("reference " << lag * 20 << " ms behind");
+    Gate g(-20.0);  // sensor.simulated_microphone's default room
+    play_room(g, line, coachee, lag);
+    // (The robot here goes on speaking: each phrase of the coachee's is a barge-in.)
+    const auto barge_ins = g.published("barge_in", "barge_in");
+    REQUIRE(!barge_ins.empty());
+    CHECK(barge_ins[0]["t_s"].get<double>() == Approx(onset_s).margin(0.3));
+  }
+}
+
+TEST_CASE("echo gate: a barge-in too short to be a turn does not mark the next turn as a barge-in", "[echo][vad]") {
+  const auto line = say("line", "It is good to see you again. Tell me about something nice from your week.", "slt");
+  // A cough over the robot (120 ms, loud), then, after the line, the coachee's answer.
+  auto coachee = audio_test::silence(kRate, 1.0);
+  audio_test::append(coachee, audio_test::sine(kRate, 400.0, 0.12, 0.6));
+  audio_test::append(coachee, audio_test::silence(kRate, static_cast<double>(line.size()) / kRate + 0.5));
+  audio_test::append(coachee, say("answer", "I went to the lake with my friends.", "awb"));
+  Gate g(-20.0);
+  play_room(g, line, coachee, 0);
+  REQUIRE(g.published("barge_in", "barge_in").size() == 1);  // the cough, over the robot
+  const auto turns = g.published("end_of_turn", "end_of_turn");
+  REQUIRE(turns.size() == 1);  // the cough was too short to be one
+  CHECK(turns[0]["barge_in"] == false);
+  CHECK(turns[0]["speech_s"].get<double>() > 1.0);
+}
