@@ -1,0 +1,274 @@
+// The robot's own voice stays out of the coachee's turns, over a whole spoken session.
+//
+// The shipped speaking half (configs/robots/speak/voice.toml: flite's slt voice into
+// actuator.speaker, here without a sound card, playing in real time) and the shipped ears and
+// echo gate (configs/robots/listen/parts/: pocketsphinx, detector.vad as `coachee`, gated by
+// robot/played, barge-in to the speaker's control), listening in a simulated room
+// (sensor.simulated_microphone) instead of an ALSA device. Everything the speaker plays comes
+// back into the room at a loudspeaker's level and delay, with the room's reverberation. The
+// coachee answers aloud with flite's awb voice (the echo gate and barge-in were tuned on rms),
+// and once speaks over the robot's first decided reply. The pre-scripted session runs to its
+// closing line with `vita run`.
+#include "../audio/audio_helpers.hpp"
+
+#include <algorithm>
+
+using audio_test::json;
+using audio_test::TempDir;
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kConfigs = fs::path(VITA_SOURCE_DIR) / "configs";
+
+// What the coachee says, one utterance per turn, in order. The second is said over the robot's
+// first decided reply (the interruption), so the script has nothing to say when the tree then
+// listens for it.
+const std::vector<std::string> kSaid = {
+    "On Saturday I helped my neighbour plant tomatoes in her garden.",
+    "Sorry to cut in, but the garden was full of bees that day.",
+    "She gave me a jar of honey to say thank you.",
+    "I felt useful and a little tired.",
+    "On Tuesday my daughter phoned me from abroad.",
+    "We planned a trip for the summer.",
+    "I am looking forward to it.",
+    "Thank you, that was a good talk.",
+};
+constexpr std::size_t kInterruption = 1;
+struct Room {
+  double echo_db = -20.0;  // the robot's voice at the microphone, relative to what it played
+  bool gate = true;
+  std::string extra_sets;
+  // The room runs twice as fast as the wall clock (a session takes about a minute, not two).
+  // The echo gate's windows are wall-clock times (the reference and the microphone meet in
+  // wall time), so they are divided by it to cover the same stretch of the room's audio.
+  double speedup = 2.0;
+};
+
+std::string toml_list(const std::vector<std::string>& items) {
+  std::string out = "[";
+  for (std::size_t i = 0; i < items.size(); ++i) out += (i ? ", \"" : "\"") + items[i] + "\"";
+  return out + "]";
+}
+
+std::string session_pipeline(const fs::path& dir) {
+  std::string p = "include = [";
+  for (const char* f : {"parts/session-nodes.toml", "parts/session-tree.toml", "policies/scripted.toml",
+                        "language/template.toml", "safety/local.toml", "robots/speak/voice.toml",
+                        "robots/listen/parts/hearing.toml", "robots/listen/parts/echo-gate.toml"})
+    p += "\"" + (kConfigs / f).string() + "\", ";
+  p += "]\n\n" + audio_test::pipeline_header("echo-session");
+  p += "[[node]]\nid = \"answers\"\nplugin = \"sensor.text_script\"\ninputs = { next = \"tree/listen\" }\n";
+  std::vector<std::string> answers = kSaid;
+  answers[kInterruption] = "";  // an empty text is no audio: the interruption was the answer
+  p += "[node.params]\ntriggered = true\nlines = " + toml_list(answers) + "\n\n";
+  // Two events per robot line (playback_start, playback_end): greeting, explanation, first
+  // question, then the first decided reply, whose start is the seventh.
+  std::vector<std::string> interrupt(6, "");
+  interrupt.push_back(kSaid[kInterruption]);
+  p += "[[node]]\nid = \"interrupter\"\nplugin = \"sensor.text_script\"\ninputs = { next = \"robot/events\" }\n"
+       "[node.params]\ntriggered = true\nlines = " +
+       toml_list(interrupt) + "\n\n";
+  p += "[[node]]\nid = \"coachee_voice\"\nplugin = \"actuator.tts_flite\"\nparams = { voice = \"awb\" }\n"
+       "inputs = { text = [\"answers/text\", \"interrupter/text\"] }\n\n";
+  p += "[[node]]\nid = \"mic\"\nplugin = \"sensor.simulated_microphone\"\nparams = { noise_db = -60.0 }\n"
+       "inputs = { in = { from = \"coachee_voice/audio\", queue = 512, policy = \"block\" }, echo = { from = "
+       "\"robot/played\", queue = 4096, policy = \"block\" } }\n\n";
+  p += "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + (dir / "rec.jsonl").string() +
+       "\" }\ninputs = { in = [{ from = \"tree/say\", queue = 64 }, { from = \"robot/spoken\", queue = 64 }, "
+       "{ from = \"coachee/barge_in\", queue = 64 }, { from = \"coachee/end_of_turn\", queue = 64 }] }\n";
+  return p;
+}
+
+struct Session {
+  std::vector<json> records;  // the recorder's: robot lines, spoken, barge-ins, ends of turn
+  std::vector<json> turns;    // the session record's turns.jsonl
+  json meta;                  // its session.json
+  bool completed = false;     // vita run exited 0
+};
+
+Session run_session(const TempDir& dir, const Room& room, bool must_complete = true) {
+  const fs::path pipeline = dir.write("session.toml", session_pipeline(dir.path()));
+  auto set = [](const std::string& kv) { return " --set " + vita::test::shell_quote(kv); };
+  const std::string wall_ms = std::to_string(static_cast<int>(300 / room.speedup));
+  std::string sets = set("session.records=\"" + (dir.path() / "records").string() + "\"") +
+                     set("robot.directory=\"" + (dir.path() / "robot").string() + "\"") +
+                     set("robot.device=\"\"") + set("robot.realtime=true") +
+                     set("robot.speedup=" + std::to_string(room.speedup)) +
+                     set("mic.speedup=" + std::to_string(room.speedup)) +
+                     set("mic.echo_gain_db=" + std::to_string(room.echo_db)) +
+                     // The coupling as a lab measures it: within 3 dB, on the safe side.
+                     set("coachee.echo_gain_db=" + std::to_string(room.echo_db + 3.0)) +
+                     set("coachee.echo_window_ms=" + wall_ms) + set("coachee.echo_tail_ms=" + wall_ms) +
+                     // A busy machine with the room sped up: the words may take longer than 3 s.
+                     set("coachee.wait_for_transcript_ms=10000") + set("pipeline.stop_deadline_ms=20000") +
+                     set(std::string("coachee.echo_gate=") + (room.gate ? "true" : "false")) + room.extra_sets;
+  const auto r = audio_test::vita_run(pipeline, "--coachee E01 --week 2" + sets);
+  Session s;
+  s.records = audio_test::read_records(dir.path() / "rec.jsonl");
+  s.completed = r.status == 0;
+  if (!must_complete && !s.completed) return s;
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  std::vector<fs::path> sessions;
+  for (const auto& e : fs::directory_iterator(dir.path() / "records" / "E01")) sessions.push_back(e.path());
+  REQUIRE(sessions.size() == 1);
+  s.turns = audio_test::read_records(sessions[0] / "turns.jsonl");
+  std::ifstream meta(sessions[0] / "session.json");
+  s.meta = json::parse(meta);
+  return s;
+}
+
+// Word errors of `heard` against `said`, per word said.
+double error_rate(const std::string& said, const std::string& heard) {
+  const auto reference = audio_test::normalised_words(said);
+  return static_cast<double>(audio_test::word_errors(reference, audio_test::normalised_words(heard))) /
+         static_cast<double>(std::max<std::size_t>(1, reference.size()));
+}
+
+// Everything in the session that says the robot's voice was taken for the coachee, or the
+// coachee was not heard; empty when the robot's voice stayed out of the coachee's turns.
+std::vector<std::string> echo_problems(const Session& s) {
+  std::vector<std::string> problems;
+  // The robot's lines said before each turn ended (later ones may quote the turn: "In other
+  // words, ...").
+  std::vector<std::vector<std::string>> lines_before;
+  std::vector<std::string> said_so_far;
+  for (const auto& r : s.records) {
+    if (r["type"] == "utterance") said_so_far.push_back(r["body"]["text"].get<std::string>());
+    if (r["type"] == "event" && r["body"]["label"] == "end_of_turn") lines_before.push_back(said_so_far);
+  }
+  const auto turns = audio_test::with_label(s.records, "end_of_turn");
+  const auto barge_ins = audio_test::with_label(s.records, "barge_in");
+  const auto spoken = audio_test::with_label(s.records, "spoken");
+
+  // One turn per utterance the coachee said, and one barge-in: theirs.
+  if (turns.size() != kSaid.size())
+    problems.push_back(std::to_string(turns.size()) + " coachee turns for " + std::to_string(kSaid.size()) +
+                       " utterances");
+  if (barge_ins.size() != 1) problems.push_back(std::to_string(barge_ins.size()) + " barge-ins for 1");
+  // Only the line the coachee spoke over was stopped (the fourth: greeting, explanation, first
+  // question, first decided reply), and most of it was never played.
+  for (std::size_t i = 0; i < spoken.size(); ++i) {
+    const json& d = spoken[i]["body"]["data"];
+    const bool interrupted = d.value("interrupted", false);
+    if (interrupted != (i == 3))
+      problems.push_back("robot line " + std::to_string(i + 1) + (interrupted ? " was stopped" : " was not stopped") +
+                         ": " + d.dump());
+    if (i == 3 && interrupted && d["seconds"].get<double>() > d["received_s"].get<double>() - 1.0)
+      problems.push_back("the interrupted line played to its end: " + d.dump());
+  }
+  // Each turn is what the coachee said, not what the robot said: nearer in words to the
+  // utterance than to any robot line, and most of its words right.
+  for (std::size_t i = 0; i < turns.size(); ++i) {
+    const json& d = turns[i]["body"]["data"];
+    const std::string heard = d["text"].get<std::string>();
+    const double own = i < kSaid.size() ? error_rate(kSaid[i], heard) : 1.0;
+    double robot = 1e9;
+    std::string nearest;
+    for (const auto& line : lines_before[i]) {
+      // Against the robot line's words as far as the turn has words (an echo is a fragment).
+      const auto words = audio_test::normalised_words(line);
+      const auto heard_n = std::max<std::size_t>(1, audio_test::normalised_words(heard).size());
+      for (std::size_t from = 0; from < words.size(); ++from) {
+        std::string piece;
+        for (std::size_t k = from; k < std::min(words.size(), from + heard_n); ++k) piece += words[k] + " ";
+        const double e = error_rate(piece, heard);
+        if (e < robot) {
+          robot = e;
+          nearest = line;
+        }
+      }
+    }
+    if (!(own < robot) || own > 0.5)
+      problems.push_back("turn " + std::to_string(i + 1) + " heard \"" + heard + "\": " + std::to_string(own) +
+                         " errors per word against \"" + (i < kSaid.size() ? kSaid[i] : "") + "\", " +
+                         std::to_string(robot) + " against the robot's \"" + nearest + "\"");
+    // Only the interruption began while the robot spoke; every other answer after its line.
+    const bool barged = d.value("barge_in", false);
+    if (barged != (i == kInterruption))
+      problems.push_back("turn " + std::to_string(i + 1) + (barged ? " is" : " is not") + " a barge-in: " + d.dump());
+    if (i != kInterruption && d["silence_s"].get<double>() <= 0.0)
+      problems.push_back("turn " + std::to_string(i + 1) + " began before the robot's line ended: " + d.dump());
+  }
+  // The session record has the same: every answer measured from the audio, the barge-in on the
+  // answer to the line it cut short.
+  if (!s.completed || !s.meta.is_object() || s.meta.value("end_reason", std::string()) != "completed")
+    problems.push_back("the session did not complete: " + s.meta.dump());
+  if (s.turns.size() != kSaid.size())
+    problems.push_back(std::to_string(s.turns.size()) + " turns in the record for " + std::to_string(kSaid.size()));
+  for (std::size_t i = 0; i < s.turns.size(); ++i) {
+    const bool barged = s.turns[i].value("barge_in", false);
+    if (barged != (i == kInterruption))
+      problems.push_back("recorded turn " + std::to_string(i) + " barge_in " + (barged ? "true" : "false"));
+  }
+  if (!s.turns.empty() && !s.turns[0]["spoken"].value("interrupted", false))
+    problems.push_back("the record does not show the first decided reply as interrupted: " + s.turns[0].dump());
+  return problems;
+}
+
+}  // namespace
+
+TEST_CASE("echo: voice.toml is a speaking and a listening half with the echo gate wired", "[echo][config]") {
+  const std::string vita =
+      "env VITA_PLUGIN_PATH=" + vita::test::shell_quote(VITA_PLUGIN_DIR) + " " + vita::test::shell_quote(VITA_EXE);
+  const fs::path pipeline = kConfigs / "pipelines" / "voice.toml";
+  const auto valid = vita::test::run_command(vita + " validate " + vita::test::shell_quote(pipeline.string()));
+  INFO(valid.out);
+  REQUIRE(valid.status == 0);
+  const auto graph = vita::test::run_command(vita + " graph " + vita::test::shell_quote(pipeline.string()));
+  REQUIRE(graph.status == 0);
+  // The gate: what the speaker plays and when, into the VAD; the VAD's barge-in stops the speaker.
+  for (const std::string edge :
+       {"\"robot\":\"o_played\" -> \"coachee\":\"i_reference\"", "\"robot\":\"o_events\" -> \"coachee\":\"i_playback\"",
+        "\"coachee\":\"o_barge_in\" -> \"robot\":\"i_control\"", "\"mic\":\"o_audio\" -> \"coachee\":\"i_audio\"",
+        "\"robot\":\"o_spoken\" -> \"coachee\":\"i_spoken\"", "sensor.microphone"}) {
+    INFO(edge);
+    CHECK(graph.out.find(edge) != std::string::npos);
+  }
+  // The listening half for robots with their own TTS: gated by the playback events alone.
+  TempDir dir;
+  std::string events = "include = [";
+  for (const char* f : {"parts/session-nodes.toml", "parts/session-tree.toml", "policies/scripted.toml",
+                        "language/template.toml", "safety/local.toml", "robots/speak/voice.toml",
+                        "robots/listen/microphone-events.toml"})
+    events += "\"" + (kConfigs / f).string() + "\", ";
+  events += "]\n";
+  const fs::path file = dir.write("events.toml", events);
+  const auto events_graph = vita::test::run_command(vita + " graph " + vita::test::shell_quote(file.string()));
+  INFO(events_graph.out);
+  REQUIRE(events_graph.status == 0);
+  CHECK(events_graph.out.find("\"robot\":\"o_events\" -> \"coachee\":\"i_playback\"") != std::string::npos);
+  CHECK(events_graph.out.find("i_reference\"") == std::string::npos);
+}
+
+TEST_CASE("echo: over a whole spoken session no robot line becomes a coachee turn and a barge-in is still heard",
+          "[echo][session][flite]") {
+  TempDir dir;
+  const Session s = run_session(dir, {});
+  const auto problems = echo_problems(s);
+  for (const auto& p : problems) UNSCOPED_INFO(p);
+  CHECK(problems.empty());
+}
+
+// The same session with the gate off: the robot's voice comes back loud enough to be taken for
+// the coachee, so the checks above can fail. The speaker ignores barge-ins, so the robot says
+// every line to its end and its echo has the time to become turns.
+TEST_CASE("echo: without the echo gate the same session takes the robot's voice for the coachee",
+          "[echo][session][flite]") {
+  TempDir dir;
+  Room room;
+  room.gate = false;
+  room.extra_sets = " --set robot.on_barge_in=ignore";
+  // Every word the robot says is then speech to decode: at the room's own pace, so that the
+  // recogniser keeps up on a busy machine. The session need not get to its end.
+  room.speedup = 1.0;
+  const Session s = run_session(dir, room, false);
+  const auto problems = echo_problems(s);
+  for (const auto& p : problems) UNSCOPED_INFO(p);
+  CHECK(!problems.empty());
+  // The robot's words among the coachee's: some turn is nearer a robot line than what was said.
+  bool robot_words = false;
+  for (const auto& p : problems) robot_words = robot_words || p.find("against the robot's") != std::string::npos;
+  CHECK(robot_words);
+}
