@@ -20,7 +20,7 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr int kRate = 16000;
-constexpr std::size_t kChunk = kRate / 50;           // 20 ms, the microphone's and the speaker's
+constexpr std::size_t kChunk = kRate / 50;  // 20 ms, the microphone's and the speaker's
 constexpr std::int64_t kChunkNs = 20'000'000;
 constexpr std::size_t kDelay = kRate * 120 / 1000;  // loudspeaker to microphone
 
