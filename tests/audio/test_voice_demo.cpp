@@ -109,14 +109,19 @@ TEST_CASE("voice.toml, the adaptive session by voice on a laptop, is a valid pip
   INFO(valid.out);
   REQUIRE(valid.status == 0);
   // Microphone -> VAD and recogniser, the recogniser's words to the VAD, its turns to the
-  // session tree; flite -> the sound card, whose `spoken` the VAD counts silence from.
+  // session tree; flite -> the sound card, whose `spoken` the VAD counts silence from, and
+  // whose played signal gates the microphone.
   const auto graph = vita::test::run_command(vita + " graph " + vita::test::shell_quote(pipeline.string()));
   REQUIRE(graph.status == 0);
   for (const std::string edge :
        {"\"mic\":\"o_audio\" -> \"stt\":\"i_audio\"", "\"mic\":\"o_audio\" -> \"coachee\":\"i_audio\"",
         "\"coachee\":\"o_events\" -> \"stt\":\"i_vad\"", "\"stt\":\"o_text\" -> \"coachee\":\"i_text\"",
         "\"robot\":\"o_spoken\" -> \"coachee\":\"i_spoken\"", "\"voice\":\"o_audio\" -> \"robot\":\"i_audio\"",
-        "\"coachee\":\"o_end_of_turn\" -> \"tree\"", "sensor.microphone", "policy.dqn"}) {
+        "\"coachee\":\"o_end_of_turn\" -> \"tree\"", "sensor.microphone", "policy.dqn",
+        // The echo gate (configs/robots/listen/parts/echo-gate.toml): what the speaker plays and
+        // when, into the VAD; the VAD's barge-in stops the speaker.
+        "\"robot\":\"o_played\" -> \"coachee\":\"i_reference\"", "\"robot\":\"o_events\" -> \"coachee\":\"i_playback\"",
+        "\"coachee\":\"o_barge_in\" -> \"robot\":\"i_control\""}) {
     INFO(edge);
     CHECK(graph.out.find(edge) != std::string::npos);
   }

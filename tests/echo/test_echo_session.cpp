@@ -40,8 +40,10 @@ struct Room {
   bool gate = true;
   std::string extra_sets;
   // The room runs twice as fast as the wall clock (a session takes about a minute, not two).
-  // The echo gate's windows are wall-clock times (the reference and the microphone meet in
-  // wall time), so they are divided by it to cover the same stretch of the room's audio.
+  // The echo gate's window is wall-clock time (the reference and the microphone meet in wall
+  // time): of its default 300 ms, the 120 ms that cover the loudspeaker's delay are room time
+  // and shrink with the speedup; the rest covers the bus's and the scheduler's lateness, which
+  // do not.
   double speedup = 2.0;
 };
 
@@ -90,16 +92,16 @@ struct Session {
 Session run_session(const TempDir& dir, const Room& room, bool must_complete = true) {
   const fs::path pipeline = dir.write("session.toml", session_pipeline(dir.path()));
   auto set = [](const std::string& kv) { return " --set " + vita::test::shell_quote(kv); };
-  const std::string wall_ms = std::to_string(static_cast<int>(300 / room.speedup));
+  const std::string window_ms = std::to_string(static_cast<int>(180 + 120 / room.speedup));
+  const std::string tail_ms = std::to_string(static_cast<int>(300 / room.speedup));  // delay and reverberation
   std::string sets = set("session.records=\"" + (dir.path() / "records").string() + "\"") +
-                     set("robot.directory=\"" + (dir.path() / "robot").string() + "\"") +
-                     set("robot.device=\"\"") + set("robot.realtime=true") +
-                     set("robot.speedup=" + std::to_string(room.speedup)) +
+                     set("robot.directory=\"" + (dir.path() / "robot").string() + "\"") + set("robot.device=\"\"") +
+                     set("robot.realtime=true") + set("robot.speedup=" + std::to_string(room.speedup)) +
                      set("mic.speedup=" + std::to_string(room.speedup)) +
                      set("mic.echo_gain_db=" + std::to_string(room.echo_db)) +
                      // The coupling as a lab measures it: within 3 dB, on the safe side.
                      set("coachee.echo_gain_db=" + std::to_string(room.echo_db + 3.0)) +
-                     set("coachee.echo_window_ms=" + wall_ms) + set("coachee.echo_tail_ms=" + wall_ms) +
+                     set("coachee.echo_window_ms=" + window_ms) + set("coachee.echo_tail_ms=" + tail_ms) +
                      // A busy machine with the room sped up: the words may take longer than 3 s.
                      set("coachee.wait_for_transcript_ms=10000") + set("pipeline.stop_deadline_ms=20000") +
                      set(std::string("coachee.echo_gate=") + (room.gate ? "true" : "false")) + room.extra_sets;
@@ -209,37 +211,24 @@ std::vector<std::string> echo_problems(const Session& s) {
 
 }  // namespace
 
-TEST_CASE("echo: voice.toml is a speaking and a listening half with the echo gate wired", "[echo][config]") {
-  const std::string vita =
-      "env VITA_PLUGIN_PATH=" + vita::test::shell_quote(VITA_PLUGIN_DIR) + " " + vita::test::shell_quote(VITA_EXE);
-  const fs::path pipeline = kConfigs / "pipelines" / "voice.toml";
-  const auto valid = vita::test::run_command(vita + " validate " + vita::test::shell_quote(pipeline.string()));
-  INFO(valid.out);
-  REQUIRE(valid.status == 0);
-  const auto graph = vita::test::run_command(vita + " graph " + vita::test::shell_quote(pipeline.string()));
-  REQUIRE(graph.status == 0);
-  // The gate: what the speaker plays and when, into the VAD; the VAD's barge-in stops the speaker.
-  for (const std::string edge :
-       {"\"robot\":\"o_played\" -> \"coachee\":\"i_reference\"", "\"robot\":\"o_events\" -> \"coachee\":\"i_playback\"",
-        "\"coachee\":\"o_barge_in\" -> \"robot\":\"i_control\"", "\"mic\":\"o_audio\" -> \"coachee\":\"i_audio\"",
-        "\"robot\":\"o_spoken\" -> \"coachee\":\"i_spoken\"", "sensor.microphone"}) {
-    INFO(edge);
-    CHECK(graph.out.find(edge) != std::string::npos);
-  }
-  // The listening half for robots with their own TTS: gated by the playback events alone.
+// voice.toml's gate is checked with its graph in tests/audio/test_voice_demo.cpp.
+TEST_CASE("echo: the listening half for robots with their own TTS is gated by their playback events",
+          "[echo][config]") {
   TempDir dir;
   std::string events = "include = [";
-  for (const char* f : {"parts/session-nodes.toml", "parts/session-tree.toml", "policies/scripted.toml",
-                        "language/template.toml", "safety/local.toml", "robots/speak/voice.toml",
-                        "robots/listen/microphone-events.toml"})
+  for (const char* f :
+       {"parts/session-nodes.toml", "parts/session-tree.toml", "policies/scripted.toml", "language/template.toml",
+        "safety/local.toml", "robots/speak/voice.toml", "robots/listen/microphone-events.toml"})
     events += "\"" + (kConfigs / f).string() + "\", ";
-  events += "]\n";
-  const fs::path file = dir.write("events.toml", events);
-  const auto events_graph = vita::test::run_command(vita + " graph " + vita::test::shell_quote(file.string()));
-  INFO(events_graph.out);
-  REQUIRE(events_graph.status == 0);
-  CHECK(events_graph.out.find("\"robot\":\"o_events\" -> \"coachee\":\"i_playback\"") != std::string::npos);
-  CHECK(events_graph.out.find("i_reference\"") == std::string::npos);
+  const fs::path file = dir.write("events.toml", events + "]\n");
+  const auto graph =
+      vita::test::run_command("env VITA_PLUGIN_PATH=" + vita::test::shell_quote(VITA_PLUGIN_DIR) + " " +
+                              vita::test::shell_quote(VITA_EXE) + " graph " + vita::test::shell_quote(file.string()));
+  INFO(graph.out);
+  REQUIRE(graph.status == 0);
+  CHECK(graph.out.find("\"robot\":\"o_events\" -> \"coachee\":\"i_playback\"") != std::string::npos);
+  CHECK(graph.out.find("\"mic\":\"o_audio\" -> \"coachee\":\"i_audio\"") != std::string::npos);
+  CHECK(graph.out.find("i_reference\"") == std::string::npos);
 }
 
 TEST_CASE("echo: over a whole spoken session no robot line becomes a coachee turn and a barge-in is still heard",
