@@ -9,6 +9,7 @@ add_subdirectory(support/vision)     # links vita_face_net
 add_subdirectory(support/dqn)
 add_subdirectory(support/face_action)
 add_subdirectory(support/speech)
+add_subdirectory(support/robot_http)
 
 # A support folder left out of the list above would be silently missing.
 get_property(support_added DIRECTORY PROPERTY SUBDIRECTORIES)
