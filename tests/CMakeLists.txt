@@ -133,8 +133,10 @@ vita_test_needs(vision LIBRARIES vita_face_chain vita_test_opencv opencv_videoio
   DEFINITIONS ${face_api_dir}
   PLUGINS sensor.camera sensor.image_sequence detector.face detector.face_landmarks detector.face_expression
           utility.recorder)
-# Misty and Furhat against fake robots (tests/support/peers/fake_*.py).
-vita_test_needs(http_robots PLUGINS actuator.misty actuator.furhat)
+# Misty and Furhat against fake robots (tests/support/peers/fake_*.py), and whole sessions
+# through their speak files with a typed coachee.
+vita_test_needs(http_robots PLUGINS actuator.misty actuator.furhat utility.session language.template
+                                   moderation.local policy.scripted sensor.console)
 vita_test_needs(face_action LIBRARIES vita_face_action vita_face_net dlib::dlib vita_test_opencv
   DEFINITIONS ${face_api_dir} VITA_DLIB_SHAPE_PREDICTOR="${VITA_DLIB_SHAPE_PREDICTOR}"
   # the session test runs the shipped session parts with a camera stand-in
