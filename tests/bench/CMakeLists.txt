@@ -55,6 +55,10 @@ foreach(plugin sensor_simulated_microphone sensor_text_script detector_vad utili
   add_dependencies(vita_bench vita_plugin_${plugin})
 endforeach()
 
+# Section `robots`: actuator.misty and actuator.furhat against the tests' fake robots.
+target_sources(vita_bench PRIVATE robot_http.cpp)
+add_dependencies(vita_bench vita_plugin_actuator_misty vita_plugin_actuator_furhat)
+
 # Only that it runs and writes valid JSON: timings on a shared CI machine prove nothing.
 add_test(NAME bench_smoke
          COMMAND ${CMAKE_COMMAND} -DBENCH=$<TARGET_FILE:vita_bench> -DOUT=${CMAKE_CURRENT_BINARY_DIR}/bench_smoke.json

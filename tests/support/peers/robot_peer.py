@@ -104,6 +104,12 @@ class Handler(http.server.BaseHTTPRequestHandler):
     protocol_version = "HTTP/1.1"
     peer = None
 
+    def setup(self):
+        super().setup()
+        # The headers and the body go out as two writes: with Nagle's algorithm the second
+        # waits for the client's delayed ACK of the first, 40 ms a call, a robot's figure no more.
+        self.connection.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+
     def log_message(self, *args):  # the JSON log says it all
         pass
 
