@@ -51,7 +51,7 @@ TEST_CASE("actuator.furhat: a line's attention, gestures and text arrive as the 
   CHECK(calls[6]["query"]["text"] == "Take your time.");
 
   // Each line is spoken once the blocking say has answered, after the robot said it.
-  const auto spoken = robot.spoken();
+  auto spoken = robot.spoken();  // not const: data["key"] of a key not there is null, not UB
   REQUIRE(spoken.size() == 2);
   CHECK(robot.spoken_at[0] >= calls[3]["t"].get<double>() + calls[3]["delay_s"].get<double>());
   CHECK(robot.spoken_at[1] >= calls[6]["t"].get<double>() + calls[6]["delay_s"].get<double>());
@@ -59,7 +59,7 @@ TEST_CASE("actuator.furhat: a line's attention, gestures and text arrive as the 
   CHECK(spoken[0].data["text"] == text);
   CHECK(spoken[0].data["kind"] == "follow_up");
   CHECK_FALSE(spoken[0].data.contains("error"));
-  const auto events = robot.events();
+  auto events = robot.events();
   REQUIRE(events.size() == 4);
   CHECK(events[0].label == "playback_start");
   CHECK(events[1].label == "playback_end");
@@ -77,7 +77,7 @@ TEST_CASE("actuator.furhat: a gesture the robot does not have is a warning; the 
   REQUIRE(calls.size() == 3);
   CHECK(calls[0]["path"] == "/furhat/gesture");
   CHECK(calls[0]["status"] == 400);
-  const auto spoken = robot.spoken();
+  auto spoken = robot.spoken();  // not const: data["key"] of a key not there is null, not UB
   REQUIRE(spoken.size() == 2);
   CHECK_FALSE(spoken[0].data.contains("error"));
   CHECK_THAT(spoken[0].data["warnings"][0].get<std::string>(), Contains("HTTP 400") && Contains("Shrug not found"));
@@ -106,7 +106,7 @@ TEST_CASE("actuator.furhat: a robot that does not answer, answers 500 or drops t
       const bool second = c.peer[1].find("@2") != std::string::npos;
       if (second) robot.say("First.", "happy", "nod");
       robot.say("Hello.", "happy", "nod");
-      const auto events = robot.events();
+      auto events = robot.events();
       REQUIRE(events.size() == (second ? 4u : 2u));
       CHECK(events.back().label == "playback_end");
       CHECK_THAT(events.back().data.value("error", ""), Contains(c.error));

@@ -68,7 +68,7 @@ TEST_CASE("actuator.misty: a line's emotion, gesture and text arrive as the docu
     if (r.value("ws", "") == "event") completed_at.push_back(r["t"]);
   }
   CHECK(subscribed);
-  const auto spoken = robot.spoken();
+  auto spoken = robot.spoken();  // not const: data["key"] of a key not there is null, not UB
   REQUIRE(spoken.size() == 2);
   REQUIRE(completed_at.size() == 2);
   for (std::size_t i = 0; i < 2; ++i) {
@@ -83,7 +83,7 @@ TEST_CASE("actuator.misty: a line's emotion, gesture and text arrive as the docu
   CHECK(spoken[1].data["kind"] == "closing");
 
   // The echo gate's signal brackets each line.
-  const auto events = robot.events();
+  auto events = robot.events();
   REQUIRE(events.size() == 4);
   CHECK(events[0].label == "playback_start");
   CHECK(events[0].data["utterance"] == first_id);
@@ -110,7 +110,7 @@ TEST_CASE("actuator.misty: without Misty's events, a line ends after its estimat
   Peer misty("fake_misty.py", {"--no-websocket", "--chars-per-second", "500"});
   RobotNode robot("actuator.misty", params(misty, {{"chars_per_second", 100}}));
   robot.say("A line of about forty characters, said.");
-  const auto spoken = robot.spoken();
+  auto spoken = robot.spoken();  // not const: data["key"] of a key not there is null, not UB
   REQUIRE(spoken.size() == 1);
   CHECK(spoken[0].data["completion"] == "estimate");
   CHECK_FALSE(spoken[0].data.contains("error"));
@@ -137,7 +137,7 @@ TEST_CASE("actuator.misty: a robot that does not answer, answers 500 or drops th
       Peer misty("fake_misty.py", c.peer);
       RobotNode robot("actuator.misty", params(misty, {{"timeout_ms", 500}, {"on_failure", on_failure}}));
       robot.say("Hello.", "happy", "nod");
-      const auto events = robot.events();
+      auto events = robot.events();
       REQUIRE(events.size() == 2);
       CHECK(events[1].label == "playback_end");  // the echo gate opens again
       CHECK_THAT(events[1].data.value("error", ""), Contains(c.error));
@@ -161,7 +161,7 @@ TEST_CASE("actuator.misty: a refused connection fails the line; the robot is tri
   RobotNode robot("actuator.misty", {{"url", "http://127.0.0.1:" + std::to_string(port)}, {"timeout_ms", 500}});
   robot.say("Hello.");
   robot.say("Still there?");
-  const auto spoken = robot.spoken();
+  auto spoken = robot.spoken();  // not const: data["key"] of a key not there is null, not UB
   REQUIRE(spoken.size() == 2);
   for (const auto& s : spoken) CHECK_THAT(s.data["error"].get<std::string>(), Contains("/api/tts/speak: "));
   CHECK_THAT(robot.ctx.logs(), Contains("Misty's events at ws://127.0.0.1:" + std::to_string(port) + "/pubsub"));
@@ -171,7 +171,7 @@ TEST_CASE("actuator.misty: an expression Misty refuses is a warning; the line is
   Peer misty("fake_misty.py", {"--fail", "/api/images/display=500", "--chars-per-second", "500"});
   RobotNode robot("actuator.misty", params(misty));
   robot.say("Hello.", "happy", "nod");
-  const auto spoken = robot.spoken();
+  auto spoken = robot.spoken();  // not const: data["key"] of a key not there is null, not UB
   REQUIRE(spoken.size() == 1);
   CHECK_FALSE(spoken[0].data.contains("error"));
   REQUIRE(spoken[0].data["warnings"].size() == 1);

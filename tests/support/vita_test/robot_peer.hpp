@@ -17,6 +17,7 @@
 #include <vector>
 
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -39,6 +40,9 @@ class RobotPeer {
     pid_ = ::fork();
     if (pid_ < 0) throw std::runtime_error("fork failed");
     if (pid_ == 0) {
+      // Dies with the test, even one that crashed: an orphan would keep the test's stdout
+      // open (and a pipe reading it waiting) for ever.
+      ::prctl(PR_SET_PDEATHSIG, SIGKILL);
       std::vector<char*> args;
       for (auto& a : argv) args.push_back(a.data());
       args.push_back(nullptr);
