@@ -205,3 +205,33 @@ TEST_CASE("actuator.misty refuses a mapping Misty's API would refuse, naming the
   CHECK_THAT(error_of({{"events_url", "http://x/pubsub"}}), Contains("events_url | events_url:"));
   CHECK(error_of({{"gestures", kGestures}, {"emotions", kEmotions}}).empty());
 }
+
+TEST_CASE("actuator.misty and actuator.furhat: a pipeline stop ends a line that waits on the robot",
+          "[http_robots][misty][furhat]") {
+  struct Case {
+    const char* plugin;
+    const char* script;
+    std::vector<std::string> peer;
+    const char* call;
+  };
+  // Misty takes the line and never says it is done; Furhat never answers the blocking say.
+  // Both deadlines are a minute away: the stop, not a timeout, must end the line.
+  for (const auto& c : {Case{"actuator.misty", "fake_misty.py", {"--no-events"}, "/api/tts/speak"},
+                        Case{"actuator.furhat", "fake_furhat.py", {"--stall", "/furhat/say"}, "/furhat/say"}}) {
+    INFO(c.plugin);
+    Peer robot_peer(c.script, c.peer);
+    RobotNode robot(c.plugin, {{"url", robot_peer.url()}, {"timeout_ms", 60000}});
+    std::thread stopper([&] {
+      robot_peer.wait_for([&](const json& r) { return r.value("path", "") == c.call; }, std::chrono::seconds(60));
+      robot.ctx.begin_stop();  // as the host does when the pipeline begins to stop
+    });
+    robot.say("Hello.");
+    stopper.join();
+    auto spoken = robot.spoken();
+    REQUIRE(spoken.size() == 1);
+    CHECK(spoken[0].data["stopped"] == true);
+    CHECK(spoken[0].data["interrupted"] == true);
+    CHECK_FALSE(spoken[0].data.contains("error"));
+    CHECK(robot.ctx.stop_requests.empty());
+  }
+}
