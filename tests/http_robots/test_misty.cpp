@@ -57,7 +57,10 @@ TEST_CASE("actuator.misty: a line's emotion, gesture and text arrive as the docu
   CHECK(first_id != second_id);
 
   // The subscription is the documented one, and each line was spoken only once Misty's
-  // TextToSpeechComplete for its own id had been sent.
+  // TextToSpeechComplete for its own id had been sent. The fake logs an event just after
+  // sending it, so the last one may reach its log after the line's spoken.
+  REQUIRE(misty.wait_for(
+      [&](const json& r) { return r.value("ws", "") == "event" && r["message"]["utteranceId"] == second_id; }));
   bool subscribed = false;
   std::vector<double> completed_at;
   for (const auto& r : misty.log()) {
