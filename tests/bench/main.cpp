@@ -5,7 +5,7 @@
 // file.
 //
 //   vita_bench [--quick] [--out FILE] [--only
-//   bus,tree,cold,face,vision,kernels,action,policy,language,moderation,audio,tts,stt,turn,ros] [--plugins DIR]
+//   bus,tree,cold,face,vision,kernels,action,policy,language,moderation,audio,tts,stt,turn,ros,robots] [--plugins DIR]
 #include "bench.hpp"
 #include "node_bench.hpp"
 
@@ -36,7 +36,7 @@ void usage(std::FILE* to) {
       "  --quick        short run (smoke test; figures are not meaningful)\n"
       "  --out FILE     where to write the JSON results (default bench.json)\n"
       "  --only LIST    comma-separated subset of: "
-      "bus,tree,cold,face,vision,kernels,action,policy,language,moderation,audio,tts,stt,turn,ros (default all)\n"
+      "bus,tree,cold,face,vision,kernels,action,policy,language,moderation,audio,tts,stt,turn,ros,robots (default all)\n"
       "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
       "  --bus-samples N    bus benchmark: 64 B samples per mode and round (default 350)\n"
       "  --bus-rounds N     bus benchmark: rounds per case (default 60)\n"
@@ -192,7 +192,8 @@ int main(int argc, char** argv) {
   std::string out = "bench.json";
   const std::set<std::string> sections{"bus",     "tree",   "cold",   "face",     "vision",
                                        "kernels", "action", "policy", "language", "moderation",
-                                       "audio",   "tts",    "stt",    "turn",     "ros"};
+                                       "audio",   "tts",    "stt",    "turn",     "ros",
+                                       "robots"};
   std::set<std::string> only = sections;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -294,6 +295,7 @@ int main(int argc, char** argv) {
     section("stt", "stt", run_stt);
     section("turn", "turn_latency", run_turn_latency);
     section("ros", "ros", run_ros_qtrobot);
+    section("robots", "robot_http", run_robot_http);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "vita_bench: %s\n", e.what());
     return 1;
