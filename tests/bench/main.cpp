@@ -30,17 +30,17 @@ using nlohmann::json;
 using namespace vita_bench;
 
 void usage(std::FILE* to) {
-  std::fprintf(
-      to,
-      "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--transports LIST] [--plugins DIR]\n"
-      "  --quick        short run (smoke test; figures are not meaningful)\n"
-      "  --out FILE     where to write the JSON results (default bench.json)\n"
-      "  --only LIST    comma-separated subset of: "
-      "bus,tree,cold,face,vision,kernels,action,policy,language,moderation,audio,tts,stt,turn,ros,robots (default all)\n"
-      "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
-      "  --bus-samples N    bus benchmark: 64 B samples per mode and round (default 350)\n"
-      "  --bus-rounds N     bus benchmark: rounds per case (default 60)\n"
-      "  --plugins DIR  directory of the bench.* plugins (default: the build's)\n");
+  std::fprintf(to,
+               "usage: vita_bench [--quick] [--out FILE] [--only LIST] [--transports LIST] [--plugins DIR]\n"
+               "  --quick        short run (smoke test; figures are not meaningful)\n"
+               "  --out FILE     where to write the JSON results (default bench.json)\n"
+               "  --only LIST    comma-separated subset of: "
+               "bus,tree,cold,face,vision,kernels,action,policy,language,moderation,audio,tts,stt,turn,ros,robots "
+               "(default all)\n"
+               "  --transports LIST  bus benchmark on a subset of: inproc,ipc,tcp (default all)\n"
+               "  --bus-samples N    bus benchmark: 64 B samples per mode and round (default 350)\n"
+               "  --bus-rounds N     bus benchmark: rounds per case (default 60)\n"
+               "  --plugins DIR  directory of the bench.* plugins (default: the build's)\n");
 }
 
 std::string read_first(const std::string& file, const std::string& key) {
@@ -190,10 +190,9 @@ int main(int argc, char** argv) {
   Settings settings;
   settings.plugin_dir = VITA_BENCH_PLUGIN_DIR;
   std::string out = "bench.json";
-  const std::set<std::string> sections{"bus",     "tree",   "cold",   "face",     "vision",
-                                       "kernels", "action", "policy", "language", "moderation",
-                                       "audio",   "tts",    "stt",    "turn",     "ros",
-                                       "robots"};
+  const std::set<std::string> sections{"bus",    "tree",   "cold",     "face",       "vision", "kernels",
+                                       "action", "policy", "language", "moderation", "audio",  "tts",
+                                       "stt",    "turn",   "ros",      "robots"};
   std::set<std::string> only = sections;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
