@@ -13,7 +13,7 @@ using namespace vita::core;
 namespace fs = std::filesystem;
 
 const char* kRunHelp =
-    R"(vita run FILE [--coachee ID] [--week N] [--records DIR] [--models DIR] [--set KEY=VALUE ...] [--log-level LEVEL]
+    R"(vita run FILE [--robot NAME] [--coachee ID] [--week N] [--records DIR] [--models DIR] [--set KEY=VALUE ...] [--log-level LEVEL]
 
 Validates FILE (refusing to start if it has errors), starts every node, ticks the behaviour
 tree and runs until the tree finishes, a node asks to stop, a node fails (with
@@ -26,6 +26,8 @@ A closed stdout is not fatal: the console robot asks the pipeline to stop ("stdo
   --set NODE.PARAM=VALUE       override a node parameter (VALUE read as TOML, else a string)
   --set pipeline.KEY=VALUE     override a [pipeline] key, e.g. pipeline.tick_hz=20
   --set blackboard.KEY=VALUE   set an initial blackboard value
+  --robot NAME                 the robot an include names as {robot} (configs/robots/NAME.toml
+                               for the shipped pipelines): the same as --set pipeline.robot=NAME
   --coachee ID                 the same as --set blackboard.coachee="ID"
   --week N                     the same as --set blackboard.week=N
   --records DIR                where session records go (default ./records): the same as
@@ -64,13 +66,13 @@ int cmd_run(const Args& args) {
     if (a == "--set" || a == "--log-level") {
       if (i + 1 >= args.size()) return usage_error(a + " needs a value", kRunHelp);
       (a == "--set" ? overrides.emplace_back() : log_level) = args[++i];
-    } else if (a == "--coachee" || a == "--week" || a == "--records" || a == "--models") {
+    } else if (a == "--robot" || a == "--coachee" || a == "--week" || a == "--records" || a == "--models") {
       if (i + 1 >= args.size()) return usage_error(a + " needs a value", kRunHelp);
       const std::string& v = args[++i];
       if (a == "--week" && (v.empty() || v.find_first_not_of("0123456789") != std::string::npos))
         return usage_error("--week takes a week number, got '" + v + "'", kRunHelp);
-      // The coachee id and the directories are strings whatever they look like, so they are
-      // quoted as TOML.
+      // The robot, the coachee id and the directories are strings whatever they look like, so
+      // they are quoted as TOML.
       std::string quoted;
       for (char ch : v) quoted += (ch == '"' || ch == '\\') ? std::string("\\") + ch : std::string(1, ch);
       quoted = "\"" + quoted + "\"";
@@ -126,10 +128,10 @@ int cmd_run(const Args& args) {
   return code;
 }
 
-const CommandRegistration registration(
-    {"run",
-     "vita run FILE [--coachee ID] [--week N] [--records DIR] [--models DIR] [--set KEY=VALUE ...] [--log-level LEVEL]",
-     kRunHelp, &cmd_run, true});
+const CommandRegistration registration({"run",
+                                        "vita run FILE [--robot NAME] [--coachee ID] [--week N] [--records DIR] "
+                                        "[--models DIR] [--set KEY=VALUE ...] [--log-level LEVEL]",
+                                        kRunHelp, &cmd_run, true});
 
 }  // namespace
 }  // namespace vita::cli

@@ -8,11 +8,12 @@ namespace {
 
 using namespace vita::core;
 
-const char* kValidateHelp = R"(vita validate FILE... [--set KEY=VALUE ...]
+const char* kValidateHelp = R"(vita validate FILE... [--robot NAME] [--set KEY=VALUE ...]
 
 Checks each pipeline file and the plugins it names without starting anything, and prints
 every problem as FILE:LINE:COLUMN: error: KEY: MESSAGE. Prints "FILE: ok" for a good file.
---set overrides apply to every file, as with `vita run`.
+--set overrides and --robot (the same as --set pipeline.robot=NAME) apply to every file, as
+with `vita run`.
 
 Exit codes: 0 all files are valid, 1 at least one is not, 2 usage.
 )";
@@ -20,9 +21,10 @@ Exit codes: 0 all files are valid, 1 at least one is not, 2 usage.
 int cmd_validate(const Args& args) {
   std::vector<std::string> files, overrides;
   for (std::size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--set") {
-      if (i + 1 >= args.size()) return usage_error("--set needs a value", kValidateHelp);
-      overrides.push_back(args[++i]);
+    if (args[i] == "--set" || args[i] == "--robot") {
+      if (i + 1 >= args.size()) return usage_error(args[i] + " needs a value", kValidateHelp);
+      ++i;
+      overrides.push_back(args[i - 1] == "--set" ? args[i] : "pipeline.robot=" + toml_string(args[i]));
     } else if (args[i].rfind("--", 0) == 0) {
       return usage_error("unknown option " + args[i], kValidateHelp);
     } else {
@@ -43,8 +45,8 @@ int cmd_validate(const Args& args) {
   return code;
 }
 
-const CommandRegistration registration({"validate", "vita validate FILE... [--set KEY=VALUE ...]", kValidateHelp,
-                                        &cmd_validate});
+const CommandRegistration registration({"validate", "vita validate FILE... [--robot NAME] [--set KEY=VALUE ...]",
+                                        kValidateHelp, &cmd_validate});
 
 }  // namespace
 }  // namespace vita::cli

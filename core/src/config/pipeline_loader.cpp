@@ -23,9 +23,9 @@ using config::to_json;
 namespace {
 
 const std::vector<std::string> kTopKeys = {"include", "pipeline", "blackboard", "node", "wire", "tree"};
-const std::vector<std::string> kPipelineKeys = {
-    "name",      "tick_hz",      "plugin_paths", "transport", "tcp_host", "on_failure", "stop_deadline_ms",
-    "log_level", "leaf_plugins", "records",      "models"};
+const std::vector<std::string> kPipelineKeys = {"name",         "tick_hz",    "plugin_paths",     "transport",
+                                                "tcp_host",     "on_failure", "stop_deadline_ms", "log_level",
+                                                "leaf_plugins", "records",    "models",           "robot"};
 const std::vector<std::string> kNodeKeys = {"id", "plugin", "log_level", "params", "inputs", "calls"};
 const std::vector<std::string> kInputKeys = {"from", "queue", "policy"};
 const std::vector<std::string> kTreeKeys = {"root", "nodes"};
@@ -90,6 +90,59 @@ std::string shipped_name_problem(const fs::path& relative) {
   return {};
 }
 
+// `include = ["../robots/{robot}.toml"]` takes the robot's name from `[pipeline] robot` or
+// `--set pipeline.robot=NAME`. A name, not a path: it picks one file of the folder the
+// include names, so a typo is reported with the names there, and no value reaches another
+// folder.
+constexpr std::string_view kRobotPlaceholder = "{robot}";
+
+// The first "{...}" (or a lone brace) of an include name that is not {robot}; "" if none.
+std::string unknown_placeholder(const std::string& name) {
+  for (std::size_t at = name.find_first_of("{}"); at != std::string::npos; at = name.find_first_of("{}", at)) {
+    if (name.compare(at, kRobotPlaceholder.size(), kRobotPlaceholder) == 0) {
+      at += kRobotPlaceholder.size();
+      continue;
+    }
+    const auto close = name.find('}', at);
+    return name[at] == '{' && close != std::string::npos ? name.substr(at, close - at + 1) : name.substr(at, 1);
+  }
+  return {};
+}
+
+std::string with_robot(std::string name, const std::string& robot) {
+  for (auto at = name.find(kRobotPlaceholder); at != std::string::npos; at = name.find(kRobotPlaceholder, at))
+    name.replace(at, kRobotPlaceholder.size(), robot);
+  return name;
+}
+
+// The robots an include pattern can name: the files of `dirs` whose names fit `file_pattern`
+// ("{robot}.toml") around a valid name, sorted.
+std::string robots_in(const std::vector<fs::path>& dirs, const std::string& file_pattern) {
+  const auto first = file_pattern.find(kRobotPlaceholder);
+  const auto last = file_pattern.rfind(kRobotPlaceholder);
+  const std::string prefix = file_pattern.substr(0, first);
+  const std::string suffix = file_pattern.substr(last + kRobotPlaceholder.size());
+  std::set<std::string> names;
+  for (const auto& dir : dirs) {
+    std::error_code ec;
+    for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+      const std::string f = it->path().filename().string();
+      if (f.size() <= prefix.size() + suffix.size() || f.compare(0, prefix.size(), prefix) != 0 ||
+          f.compare(f.size() - suffix.size(), suffix.size(), suffix) != 0 || !it->is_regular_file(ec))
+        continue;
+      const std::string name = f.substr(prefix.size(), f.size() - prefix.size() - suffix.size());
+      if (valid_id(name)) names.insert(name);
+    }
+  }
+  std::string out;
+  for (const auto& n : names) out += (out.empty() ? "" : ", ") + n;
+  if (out.empty()) {
+    out = "none in ";
+    for (std::size_t i = 0; i < dirs.size(); ++i) out += (i ? ", " : "") + dirs[i].string();
+  }
+  return "robots: " + out;
+}
+
 // Where a value was written: the file (for messages) and its directory (for relative paths).
 struct Origin {
   std::string file;
@@ -101,6 +154,19 @@ struct Origin {
 class Loader {
  public:
   explicit Loader(LoadResult& result) : r_(result) {}
+
+  // --set pipeline.robot=NAME, which {robot} takes before any file's [pipeline] robot: the
+  // includes are resolved while the files are read, before the overrides are applied.
+  void choose_robot(const std::vector<std::string>& overrides) {
+    for (const auto& o : overrides) {
+      const auto eq = o.find('=');
+      if (eq == std::string::npos || o.substr(0, eq) != "pipeline.robot") continue;
+      const toml::table holder = override_value(o.substr(eq + 1));
+      const toml::node& v = *holder.get("v");
+      robot_override_ = RobotChoice{v.is_string() ? v.as_string()->get() : "", SourceLoc{"--set " + o, 0, 0}};
+      robot_override_->valid = v.is_string() && valid_id(robot_override_->name);
+    }
+  }
 
   void load(const fs::path& file, const SourceLoc* included_at) {
     const fs::path path = normal_absolute(file);
@@ -118,11 +184,17 @@ class Loader {
     if (!doc) return;
     stack_.push_back(path);
     Origin origin{path.string(), path.parent_path()};
+    robot_frames_.push_back(RobotFrame{robot_set_in(*doc, origin)});
     try {
       read_document(*doc, origin);
     } catch (const toml_read::TooDeep& e) {  // find_too_deep lets no such file through
       error(SourceLoc{path.string(), 0, 0}, "", e.what());
     }
+    // A robot chosen where nothing uses it would look as if it had swapped the robot.
+    const RobotFrame& frame = robot_frames_.back();
+    if (frame.robot && frame.robot->valid && !frame.uses_robot)
+      error(frame.robot->loc, "pipeline.robot", robot_unused(frame.robot->name));
+    robot_frames_.pop_back();
     stack_.pop_back();
     done_.insert(path);
     r_.spec.files.push_back(path);
@@ -182,6 +254,11 @@ class Loader {
       error(tree.loc, "tree.root", "missing required key 'root' (the id of a node in [tree.nodes])");
   }
 
+  void check_robot_override() {
+    if (robot_override_ && robot_override_->valid && !robot_override_->used)
+      error(robot_override_->loc, "pipeline.robot", robot_unused(robot_override_->name));
+  }
+
   void apply_overrides(const std::vector<std::string>& overrides) {
     for (const auto& o : overrides) {
       try {
@@ -195,6 +272,100 @@ class Loader {
  private:
   void error(SourceLoc loc, std::string key, std::string message) {
     r_.errors.push_back(Diagnostic{std::move(loc), std::move(key), std::move(message)});
+  }
+
+  // A --set value as the table {v = value}. "--set coach.voice=slt" must work without
+  // shell-escaped quotes, so whatever is not a single TOML value is taken as the string it
+  // reads as. The caller checks the nesting first where it reports it.
+  static toml::table override_value(const std::string& text) {
+    if (toml_read::find_too_deep("v = " + text)) return toml::table{{"v", text}};
+    try {
+      toml::table holder = toml::parse("v = " + text, std::string_view("--set"));
+      if (holder.size() == 1 && holder.contains("v")) return holder;
+    } catch (const toml::parse_error&) {
+    }
+    return toml::table{{"v", text}};
+  }
+
+  // Where {robot} gets its name: --set pipeline.robot, else the outermost file being read that
+  // sets [pipeline] robot (an including file overrides its includes, as for every [pipeline]
+  // key). A file beside this one (another include of the same parent) does not count.
+  struct RobotChoice {
+    std::string name;
+    SourceLoc loc;
+    bool valid = true;  // an invalid name is reported where [pipeline] is read, and not used
+    bool used = false;
+  };
+  struct RobotFrame {
+    std::optional<RobotChoice> robot;  // this file's own [pipeline] robot
+    bool uses_robot = false;           // an include of this file or below it names {robot}
+  };
+
+  // A file's [pipeline] robot, read before its includes are.
+  static std::optional<RobotChoice> robot_set_in(const toml::table& doc, const Origin& origin) {
+    const toml::table* p = doc.get_as<toml::table>("pipeline");
+    const toml::node* v = p ? p->get("robot") : nullptr;
+    if (!v) return std::nullopt;
+    RobotChoice c{v->is_string() ? v->as_string()->get() : "", origin.at(*v)};
+    c.valid = v->is_string() && valid_id(c.name);
+    return c;
+  }
+
+  static std::string robot_unused(const std::string& name) {
+    return "robot " + qt(name) +
+           " is chosen, but no include uses {robot}, so it would change nothing: this pipeline names its robot "
+           "file directly (choose the robot by name with include = [\"../robots/{robot}.toml\"])";
+  }
+
+  // The robot `written` ("../robots/{robot}.toml") takes; null after reporting why there is
+  // none (or when its name is invalid, which [pipeline] reports).
+  const RobotChoice* robot_for(const std::string& written, const SourceLoc& at, const std::string& key,
+                               const Origin& origin) {
+    if (const std::string other = unknown_placeholder(written); !other.empty()) {
+      error(at, key,
+            "unknown placeholder " + qt(other) + " in " + qt(written) +
+                "; the one an include may use is {robot}, the robot's name ([pipeline] robot)");
+      return nullptr;
+    }
+    for (auto& f : robot_frames_) f.uses_robot = true;
+    if (const auto slash = written.find_last_of('/');
+        slash != std::string::npos && written.find(kRobotPlaceholder) < slash) {
+      error(at, key,
+            "{robot} may only stand in the file name of an include (\"../robots/{robot}.toml\"), got " + qt(written));
+      return nullptr;
+    }
+    RobotChoice* chosen = robot_override_ ? &*robot_override_ : nullptr;
+    for (auto f = robot_frames_.begin(); !chosen && f != robot_frames_.end(); ++f)
+      if (f->robot) chosen = &*f->robot;
+    if (!chosen) {
+      error(at, key,
+            qt(written) + " needs a robot: set [pipeline] robot = \"NAME\" in this file or in one that includes it, " +
+                "or --set pipeline.robot=NAME (vita run --robot NAME); " +
+                robots_in(robot_dirs(written, origin), file_pattern(written)));
+      return nullptr;
+    }
+    chosen->used = true;
+    return chosen->valid ? chosen : nullptr;
+  }
+
+  // The folders an include with {robot} picks its file from.
+  static std::vector<fs::path> robot_dirs(const std::string& written, const Origin& origin) {
+    if (!names_shipped_config(written)) return {(origin.dir / fs::path(written).parent_path()).lexically_normal()};
+    std::vector<fs::path> dirs;
+    const fs::path sub = fs::path(written.substr(kShippedPrefix.size())).parent_path();
+    for (const auto& dir : installed_config_dirs()) dirs.push_back((dir / sub).lexically_normal());
+    return dirs;
+  }
+  static std::string file_pattern(const std::string& written) {
+    const auto slash = written.find_last_of("/:");
+    return slash == std::string::npos ? written : written.substr(slash + 1);
+  }
+
+  void unknown_robot(const RobotChoice& robot, const std::string& written, const SourceLoc& at,
+                     const std::string& looked, const Origin& origin) {
+    error(robot.loc, "pipeline.robot",
+          "unknown robot " + qt(robot.name) + ": " + looked + " (included at " + loc_text(at) + " as " + qt(written) +
+              "); " + robots_in(robot_dirs(written, origin), file_pattern(written)));
   }
 
   // Checks a format value against a ParamSpec so the texts match those of node parameters.
@@ -238,7 +409,14 @@ class Loader {
         error(at, key, "expected a file name, got " + shown(e));
         continue;
       }
-      const std::string name = e.as_string()->get();
+      const std::string written = e.as_string()->get();
+      std::string name = written;
+      const RobotChoice* robot = nullptr;
+      if (written.find_first_of("{}") != std::string::npos) {
+        robot = robot_for(written, at, key, origin);
+        if (!robot) continue;
+        name = with_robot(written, robot->name);
+      }
       fs::path target;
       if (names_shipped_config(name)) {
         const fs::path relative = fs::path(name.substr(kShippedPrefix.size())).lexically_normal();
@@ -252,9 +430,11 @@ class Loader {
           looked += (looked.empty() ? "" : ", ") + dir.string();
         }
         if (target.empty()) {
-          error(at, key,
-                "included file " + qt(name) + " not found in the installed configs (looked in " +
-                    (looked.empty() ? std::string("no folder") : looked) + "; VITA_CONFIG_PATH adds folders)");
+          if (robot) unknown_robot(*robot, written, at, "looked for " + qt(name) + " in " + looked, origin);
+          else
+            error(at, key,
+                  "included file " + qt(name) + " not found in the installed configs (looked in " +
+                      (looked.empty() ? std::string("no folder") : looked) + "; VITA_CONFIG_PATH adds folders)");
           continue;
         }
       } else {
@@ -282,6 +462,10 @@ class Loader {
         continue;
       }
       SourceLoc from = at;
+      if (!fs::is_regular_file(target) && robot) {
+        unknown_robot(*robot, written, at, "no file " + target.string(), origin);
+        continue;
+      }
       if (!fs::is_regular_file(target)) {
         error(at, key,
               "included file " + qt(e.as_string()->get()) + " not found (resolved to " + target.string() +
@@ -339,6 +523,13 @@ class Loader {
       if (auto j = checked(v, spec, loc, key)) s.stop_deadline_ms = j->get<int>();
     } else if (k == "log_level") {
       if (auto j = checked(v, choice_of(kLogLevels), loc, key)) s.log_level = j->get<std::string>();
+    } else if (k == "robot") {
+      // Used while the includes are read (robot_set_in, choose_robot); here only checked.
+      if (auto j = checked(v, spec_of(ParamType::string), loc, key); j && !valid_id(j->get<std::string>()))
+        error(loc, key,
+              "expected a robot name (letters, digits, '_' or '-': a robot file of the folder an include names with "
+              "{robot}, e.g. \"console\"), got " +
+                  qt(j->get<std::string>()));
     } else {
       return false;
     }
@@ -642,19 +833,11 @@ class Loader {
     const std::string name = lhs.substr(dot + 1);
     const std::string text = o.substr(eq + 1);
 
-    // "--set coach.voice=slt" must work without shell-escaped quotes, so whatever is not a
-    // single TOML value is taken as the string it reads as.
-    toml::table holder;
     if (toml_read::find_too_deep("v = " + text)) {
       error(at, lhs, toml_read::too_deep_message());
       return;
     }
-    try {
-      holder = toml::parse("v = " + text, std::string_view("--set"));
-      if (holder.size() != 1 || !holder.contains("v")) holder = toml::table{{"v", text}};
-    } catch (const toml::parse_error&) {
-      holder = toml::table{{"v", text}};
-    }
+    const toml::table holder = override_value(text);
     const toml::node& v = *holder.get("v");
 
     if (scope == "pipeline") {
@@ -680,6 +863,8 @@ class Loader {
 
   LoadResult& r_;
   std::vector<fs::path> stack_;
+  std::vector<RobotFrame> robot_frames_;  // one per file in stack_
+  std::optional<RobotChoice> robot_override_;
   std::set<fs::path> done_;
   std::map<std::string, SourceLoc> node_defs_;
   std::map<std::string, SourceLoc> tree_defs_;
@@ -705,8 +890,10 @@ LoadResult load_pipeline(const fs::path& file, const std::vector<std::string>& o
   LoadResult result;
   result.spec.file = normal_absolute(file);
   Loader loader(result);
+  loader.choose_robot(overrides);
   loader.load(file, nullptr);
   loader.finish();
+  loader.check_robot_override();
   // toml++ tables keep keys sorted, not in file order; users read errors top to bottom.
   auto rank = [&](const Diagnostic& d) {
     const auto& files = result.spec.files;
