@@ -133,8 +133,8 @@ vita_test_needs(vision LIBRARIES vita_face_chain vita_test_opencv opencv_videoio
   DEFINITIONS ${face_api_dir}
   PLUGINS sensor.camera sensor.image_sequence detector.face detector.face_landmarks detector.face_expression
           utility.recorder)
-# every robot file's halves; shipped sessions on another robot
-vita_test_needs(robots PLUGINS utility.session language.template moderation.local policy.dqn
+# the swap test runs one session through every speak file, examples/robot_actuator's robot too
+vita_test_needs(robots PLUGINS example.line_robot utility.session language.template moderation.local policy.dqn
                                actuator.console sensor.console sensor.simulated_coachee)
 vita_test_needs(face_action LIBRARIES vita_face_action vita_face_net dlib::dlib vita_test_opencv
   DEFINITIONS ${face_api_dir} VITA_DLIB_SHAPE_PREDICTOR="${VITA_DLIB_SHAPE_PREDICTOR}"
