@@ -2,6 +2,7 @@
 // the installed CMake package only, load the result, and run it in a pipeline with the
 // installed `vita`.
 #include "../plugin/test_helpers.hpp"
+#include "install_helpers.hpp"
 
 #include <vita/core/plugin_registry.hpp>
 #include <vita/messages.hpp>
@@ -12,7 +13,6 @@
 #include <sys/wait.h>
 #include <cstdio>
 #include <fstream>
-#include <map>
 #include <sstream>
 
 namespace fs = std::filesystem;
@@ -22,28 +22,10 @@ using nlohmann::json;
 namespace {
 
 const fs::path kSource = VITA_SOURCE_DIR;
-const fs::path kBuild = VITA_BINARY_DIR;
 
 using Run = vita::test::CommandResult;
 using vita::test::run_command;
 using vita::test::shell_quote;
-
-// The main build's own tools, so the example is built with the same compiler (the plugin
-// must match the host's C++ library) and the same generator.
-std::map<std::string, std::string> build_cache() {
-  std::map<std::string, std::string> cache;
-  std::ifstream in(kBuild / "CMakeCache.txt");
-  REQUIRE(in.good());
-  for (std::string line; std::getline(in, line);) {
-    const auto colon = line.find(':');
-    const auto eq = line.find('=');
-    if (line.empty() || line[0] == '#' || line[0] == '/' || colon == std::string::npos || eq == std::string::npos ||
-        colon > eq)
-      continue;
-    cache[line.substr(0, colon)] = line.substr(eq + 1);
-  }
-  return cache;
-}
 
 std::vector<json> read_jsonl(const fs::path& file) {
   std::vector<json> out;
@@ -63,19 +45,12 @@ vita::Params defaults_with(const vita::Contract& c, const json& overrides) {
 }  // namespace
 
 TEST_CASE("an out-of-tree plugin builds against the installed SDK, loads and runs", "[install]") {
-  auto cache = build_cache();
-  const std::string cmake = cache.count("CMAKE_COMMAND") ? cache["CMAKE_COMMAND"] : "cmake";
   vita::test::TempDir tmp;
   const fs::path prefix = tmp / "prefix";
   const fs::path build = tmp / "build";
 
   // 1. Install the main project as a package manager would.
-  {
-    const Run r = run_command(shell_quote(cmake) + " --install " + shell_quote(kBuild.string()) + " --prefix " +
-                              shell_quote(prefix.string()));
-    INFO(r.out);
-    REQUIRE(r.status == 0);
-  }
+  vita::test::install::install_to(prefix);
   CHECK(fs::exists(prefix / "bin" / "vita"));
   CHECK(fs::exists(prefix / "include" / "vita" / "vita.hpp"));
   CHECK(fs::exists(prefix / "include" / "vita" / "testing.hpp"));
@@ -91,19 +66,7 @@ TEST_CASE("an out-of-tree plugin builds against the installed SDK, loads and run
 
   // 2. Configure and build the example with nothing but the installed prefix.
   auto configure_and_build = [&](const fs::path& source, const fs::path& into) {
-    std::string configure = shell_quote(cmake) + " -S " + shell_quote(source.string()) + " -B " +
-                            shell_quote(into.string()) + " -DCMAKE_PREFIX_PATH=" + shell_quote(prefix.string());
-    for (const char* key :
-         {"CMAKE_GENERATOR", "CMAKE_MAKE_PROGRAM", "CMAKE_CXX_COMPILER", "CMAKE_CXX_COMPILER_LAUNCHER"})
-      if (cache.count(key) && !cache[key].empty())
-        configure += std::string(key == std::string("CMAKE_GENERATOR") ? " -G " : " -D" + std::string(key) + "=") +
-                     shell_quote(cache[key]);
-    const Run c = run_command(configure);
-    INFO(c.out);
-    REQUIRE(c.status == 0);
-    const Run b = run_command(shell_quote(cmake) + " --build " + shell_quote(into.string()));
-    INFO(b.out);
-    REQUIRE(b.status == 0);
+    vita::test::install::configure_and_build(source, into, prefix);
   };
   configure_and_build(kSource / "examples" / "third_party_plugin", build);
   const fs::path so = build / "vita-example.word_counter.so";
