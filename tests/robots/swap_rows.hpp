@@ -41,9 +41,13 @@ inline std::string expanded(std::string s) {
 
 // What the record says the robot said, and what the session made of the answers.
 struct Said {
-  std::vector<json> lines;  // robot/spoken as the robot reported it: {kind, text}, in order
-  std::vector<json> turns;  // turns.jsonl, without the host's clock readings
-  json session;             // session.json
+  // robot/spoken as the robot reported it, in order: {kind, text}, and error when it had one
+  // (the rest, such as a speaker's file and seconds, is the robot's own).
+  std::vector<json> lines;
+  // turns.jsonl without the host's clock readings and without the robot's own report of the
+  // line (`spoken`, whose text and kind are in `lines`).
+  std::vector<json> turns;
+  json session;  // session.json
   std::vector<json> peer_calls;
   std::string out;  // vita run's output
   int status = -1;
@@ -64,18 +68,6 @@ inline fs::path write_session(const TempDir& dir, const fs::path& speak) {
                    "include = [\n  " + includes +
                        ",\n]\n\n[pipeline]\nname = \"swap\"\nlog_level = \"warn\"\ntick_hz = 1000\n\n"
                        "[wire.session]\nlog = { from = \"robot/spoken\", queue = 256, policy = \"block\" }\n");
-}
-
-// Strips what the host's clock measured (when a line was written, how long a call took):
-// everything else in a turn follows from the coachee, the seed and the lines.
-inline json measured(json j) {
-  if (j.is_object()) {
-    j.erase("t_wall_ns");
-    j.erase("latency_ms");
-  }
-  if (j.is_structured())
-    for (auto& v : j) v = measured(v);
-  return j;
 }
 
 inline Said run_row(const Row& row, const TempDir& dir, int seed, const std::string& persona) {
@@ -110,8 +102,16 @@ inline Said run_row(const Row& row, const TempDir& dir, int seed, const std::str
   for (const auto& record : fs::directory_iterator(coachee)) {
     said.session = read_json(record.path() / "session.json");
     for (const auto& e : read_json_lines(record.path() / "events.jsonl"))
-      if (e.value("source", "") == "robot/spoken") said.lines.push_back(e.at("body").at("data"));
-    for (const auto& t : turns_of(record.path())) said.turns.push_back(measured(t));
+      if (e.value("source", "") == "robot/spoken") {
+        const json& data = e.at("body").at("data");
+        json line = {{"kind", data.value("kind", "")}, {"text", data.value("text", "")}};
+        if (data.contains("error")) line["error"] = data["error"];
+        said.lines.push_back(line);
+      }
+    for (auto t : turns_of(record.path())) {
+      t.erase("spoken");
+      said.turns.push_back(measured(t));
+    }
   }
   return said;
 }

@@ -25,6 +25,8 @@ const std::vector<Row>& rows() {
       {"console", "{source}/configs/robots/speak/console.toml", {}, {}},
       {"simulated", "{source}/configs/robots/speak/simulated.toml", {}, {}},
       // examples/robot_actuator's robot over TCP, its fake robot taking 2 ms a word.
+      // The other robots of issue 17 are a row each: their speak file, the --set that points
+      // it at the peer ({peer}: what the peer wrote to its port file) and the peer's command.
       {"line_robot",
        "{source}/examples/robot_actuator/speak.toml",
        {"robot.port={peer}"},

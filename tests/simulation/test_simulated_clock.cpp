@@ -22,6 +22,7 @@ using vita::test::TempDir;
 using vita::test::replace_all;
 using vita::test::toml_path;
 using vita::test::write_session_with_robot;
+using vita::test::measured;
 using vita::test::turns_of;
 using nlohmann::json;
 namespace fs = std::filesystem;
@@ -50,18 +51,6 @@ fs::path write_study(const TempDir& dir, const std::string& valence_queue = "") 
                        "[study.simulation]\nsession = \"session.toml\"\npersonas = " +
                        toml_path(kConfigs / "simulation" / "personas.toml") +
                        "\ncoachee_personas = [\"population\", \"storyteller\"]\n");
-}
-
-// What a session's record says about the coachee and the policy: everything but the host's
-// clock readings (when a line was written, how long each call took).
-json measured(json j) {
-  if (j.is_object()) {
-    j.erase("t_wall_ns");
-    j.erase("latency_ms");
-  }
-  if (j.is_structured())
-    for (auto& value : j) value = measured(value);
-  return j;
 }
 
 struct Session {

@@ -36,6 +36,19 @@ inline std::vector<nlohmann::json> turns_of(const std::filesystem::path& record)
   return read_json_lines(record / "turns.jsonl");
 }
 
+// What a session's record says about the coachee, the policy and the robot: everything but the
+// host's clock readings (when a line was written, how long each call took), which differ
+// from run to run.
+inline nlohmann::json measured(nlohmann::json j) {
+  if (j.is_object()) {
+    j.erase("t_wall_ns");
+    j.erase("latency_ms");
+  }
+  if (j.is_structured())
+    for (auto& value : j) value = measured(value);
+  return j;
+}
+
 // Eight answers for a whole session of the default study (8 coachee turns).
 inline const std::string kEightAnswers =
     "I went for a long walk by the river with my sister on Sunday.\n"
