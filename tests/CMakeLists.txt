@@ -135,7 +135,8 @@ vita_test_needs(vision LIBRARIES vita_face_chain vita_test_opencv opencv_videoio
           utility.recorder)
 # the swap test runs one session through every speak file, examples/robot_actuator's robot too
 vita_test_needs(robots PLUGINS example.line_robot utility.session language.template moderation.local policy.dqn
-                               actuator.console sensor.console sensor.simulated_coachee)
+                               actuator.console sensor.console sensor.simulated_coachee actuator.tts_flite
+                               actuator.speaker)
 vita_test_needs(face_action LIBRARIES vita_face_action vita_face_net dlib::dlib vita_test_opencv
   DEFINITIONS ${face_api_dir} VITA_DLIB_SHAPE_PREDICTOR="${VITA_DLIB_SHAPE_PREDICTOR}"
   # the session test runs the shipped session parts with a camera stand-in

@@ -24,6 +24,8 @@ const std::vector<Row>& rows() {
   static const std::vector<Row> all = {
       {"console", "{source}/configs/robots/speak/console.toml", {}, {}},
       {"simulated", "{source}/configs/robots/speak/simulated.toml", {}, {}},
+      // A robot whose voice VITA makes: flite into actuator.speaker (WAV files, no sound card).
+      {"flite_wav", "{source}/tests/fixtures/robots/speak_flite_wav.toml", {}, {}},
       // examples/robot_actuator's robot over TCP, its fake robot taking 2 ms a word.
       // The other robots of issue 17 are a row each: their speak file, the --set that points
       // it at the peer ({peer}: what the peer wrote to its port file) and the peer's command.

@@ -135,6 +135,7 @@ class Speaker final : public vita::Node {
       auto& line = lines_.back();
       line.samples.insert(line.samples.end(), chunk.samples.begin(), chunk.samples.end());
       if (mark.end) line.ended = true;
+      if (mark.end && mark.line.is_object()) line.said = mark.line;
     }
     last_audio_ns_ = vita::steady_now_ns();
     pump(ctx);
@@ -179,6 +180,7 @@ class Speaker final : public vita::Node {
     std::string file;
     std::unique_ptr<vita::audio::SoundFileWriter> writer;
     nlohmann::json barge_in;  // the control event that stopped or ducked it
+    nlohmann::json said;      // {text, kind} of the line, from the TTS's end mark; null when none came
 
     std::size_t stride() const { return static_cast<std::size_t>(channels); }
     std::size_t frames() const { return channels > 0 ? samples.size() / stride() : 0; }
@@ -322,6 +324,10 @@ class Speaker final : public vita::Node {
                         {"channels", line.channels},
                         {"interrupted", line.interrupted},
                         {"ducked", line.ducked}};
+    // The line's text and kind, from the TTS's end mark: the session protocol's `spoken`
+    // data, which a listener such as a simulated coachee answers by.
+    for (const char* key : {"text", "kind"})
+      if (line.said.is_object() && line.said.contains(key)) d[key] = line.said[key];
     if (line.interrupted || line.ducked) {
       d["received_s"] = line.rate > 0 ? static_cast<double>(line.frames()) / line.rate : 0.0;
       d["barge_in"] = line.barge_in;

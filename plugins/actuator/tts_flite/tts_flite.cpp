@@ -116,19 +116,23 @@ class TtsFlite final : public vita::Node {
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
-    if (auto say = vita::audio::line_to_say(in)) speak(ctx, say->text, say->line, say->final);
+    if (auto piece = vita::audio::line_to_say(in)) speak(ctx, *piece);
   }
 
  private:
-  void speak(vita::Context& ctx, const std::string& text, const std::string& line_name, bool final) {
-    auto& line = lines_.piece(line_name, final);
+  void speak(vita::Context& ctx, const vita::audio::LineToSay& piece) {
+    const std::string& text = piece.text;
+    const bool final = piece.final;
+    auto& line = lines_.piece(piece.line, final);
+    line.text += (line.text.empty() || text.empty() ? "" : " ") + text;
+    if (!piece.kind.empty()) line.kind = piece.kind;
     const auto parts = by_sentence_ ? sentences_of(text) : std::vector<std::string>{text};
     for (std::size_t i = 0; i < parts.size(); ++i) {
-      line.offset_s +=
-          say(ctx, line.utterance, line.sentences++, parts[i], line.offset_s, final && i + 1 == parts.size());
+      line.offset_s += say(ctx, line.utterance, line.sentences++, parts[i], line.offset_s,
+                           final && i + 1 == parts.size(), line.said());
     }
     if (parts.empty() && final)
-      out_->end_without_audio(vita::audio::ChunkedAudioOut::to_port(ctx, line.utterance), 16000);
+      out_->end_without_audio(vita::audio::ChunkedAudioOut::to_port(ctx, line.utterance, line.said()), 16000);
   }
 
   // One sentence on its way out: its timings once flite has them, then its samples as they come.
@@ -197,8 +201,9 @@ class TtsFlite final : public vita::Node {
 
   // Synthesises one sentence, publishing its timings and then its audio as flite makes it;
   // returns its duration.
-  double say(vita::Context& ctx, const std::string& id, int index, const std::string& text, double offset_s,
-             bool last) {
+  // `said` is the line so far, which its end mark carries.
+  double say(vita::Context& ctx, const std::string& id, int index, const std::string& text, double offset_s, bool last,
+             const nlohmann::json& said) {
     Outgoing out;
     out.self = this;
     out.ctx = &ctx;
@@ -206,7 +211,7 @@ class TtsFlite final : public vita::Node {
     out.text = text;
     out.index = index;
     out.offset_s = offset_s;
-    out.publish = vita::audio::ChunkedAudioOut::to_port(ctx, id);
+    out.publish = vita::audio::ChunkedAudioOut::to_port(ctx, id, said);
     std::unique_lock<std::mutex> guard(flite_lock());
     feat_set_float(voice_->features, "duration_stretch", static_cast<float>(1.0 / speed_));
     if (stream_synthesis_) {

@@ -98,25 +98,31 @@ class OpenAiTts final : public vita::Node {
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
-    if (auto say = vita::audio::line_to_say(in)) speak(ctx, say->text, say->line, say->final);
+    if (auto piece = vita::audio::line_to_say(in)) speak(ctx, *piece);
   }
 
  private:
-  void speak(vita::Context& ctx, const std::string& text, const std::string& line_name, bool final) {
-    auto& line = lines_.piece(line_name, final);
+  void speak(vita::Context& ctx, const vita::audio::LineToSay& piece) {
+    const std::string& text = piece.text;
+    const bool final = piece.final;
+    auto& line = lines_.piece(piece.line, final);
+    line.text += (line.text.empty() || text.empty() ? "" : " ") + text;
+    if (!piece.kind.empty()) line.kind = piece.kind;
     const auto parts = by_sentence_ ? oa::split_sentences(text) : std::vector<std::string>{text};
     std::vector<std::string> said;
     for (const auto& s : parts)
       if (s.find_first_not_of(" \t\n") != std::string::npos) said.push_back(s);
     for (std::size_t i = 0; i < said.size(); ++i) {
-      line.offset_s += say(ctx, line.utterance, line.sentences++, said[i], final && i + 1 == said.size());
+      line.offset_s += say(ctx, line.utterance, line.sentences++, said[i], final && i + 1 == said.size(), line.said());
     }
     if (said.empty() && final)
-      out_->end_without_audio(vita::audio::ChunkedAudioOut::to_port(ctx, line.utterance), pcm_rate_);
+      out_->end_without_audio(vita::audio::ChunkedAudioOut::to_port(ctx, line.utterance, line.said()), pcm_rate_);
   }
 
   // One sentence: the request, its audio published as it arrives; returns its duration.
-  double say(vita::Context& ctx, const std::string& utterance, int index, const std::string& text, bool last) {
+  // `line_said` is the line so far, which its end mark carries.
+  double say(vita::Context& ctx, const std::string& utterance, int index, const std::string& text, bool last,
+             const nlohmann::json& line_said) {
     oa::HttpRequest request;
     request.url = endpoint_->url("/audio/speech");
     request.headers = endpoint_->headers();
@@ -126,7 +132,7 @@ class OpenAiTts final : public vita::Node {
     const auto format = speech_.response_format == "wav" ? vita::audio::EncodedAudioDecoder::Format::wav
                                                          : vita::audio::EncodedAudioDecoder::Format::pcm16;
     vita::audio::EncodedAudioDecoder decoder(format, pcm_rate_, 1);
-    const auto publish = vita::audio::ChunkedAudioOut::to_port(ctx, utterance);
+    const auto publish = vita::audio::ChunkedAudioOut::to_port(ctx, utterance, line_said);
     std::vector<float> samples;
     std::string decode_error;
     std::optional<double> first_audio_s;

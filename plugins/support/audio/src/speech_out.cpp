@@ -31,18 +31,22 @@ std::optional<LineToSay> line_to_say(const Input& in) {
   }
   const auto u = msg::Utterance::from_message(in.message);
   auto [line, final] = LineJoiner::line_of(u);
-  return LineToSay{u.text, std::move(line), final};
+  std::string kind;
+  if (auto it = u.meta.find("kind"); u.meta.is_object() && it != u.meta.end() && it->is_string())
+    kind = it->get<std::string>();
+  return LineToSay{u.text, std::move(line), final, std::move(kind)};
 }
 
-ChunkedAudioOut::Publish ChunkedAudioOut::to_port(Context& ctx, std::string utterance, std::string port) {
-  return [&ctx, utterance = std::move(utterance), port = std::move(port)](std::vector<float> samples, int rate,
-                                                                          int channels, bool end) {
+ChunkedAudioOut::Publish ChunkedAudioOut::to_port(Context& ctx, std::string utterance, nlohmann::json said,
+                                                  std::string port) {
+  return [&ctx, utterance = std::move(utterance), said = std::move(said), port = std::move(port)](
+             std::vector<float> samples, int rate, int channels, bool end) {
     msg::AudioChunk chunk;
     chunk.rate = rate;
     chunk.channels = channels;
     chunk.samples = std::move(samples);
     auto m = chunk.to_message();
-    write_mark(m, {end, utterance});
+    write_mark(m, {end, utterance, said});
     ctx.publish(port, std::move(m));
   };
 }

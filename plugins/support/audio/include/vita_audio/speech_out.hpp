@@ -25,6 +25,10 @@ class LineJoiner {
     std::string utterance;  // the id the audio is marked with
     int sentences = 0;      // sentences said so far
     double offset_s = 0;    // their duration
+    std::string text;       // the line's text so far (the pieces of a streamed line joined)
+    std::string kind;       // its meta.kind (greeting, follow_up, ...), "" when not given
+    // What the line's end mark says it was: {text, kind}.
+    nlohmann::json said() const { return {{"text", text}, {"kind", kind}}; }
   };
   // The line this piece belongs to: a new one unless it continues the open streamed line.
   // `line` is "" for a line of its own; `final` false keeps the line open for more pieces.
@@ -46,6 +50,7 @@ struct LineToSay {
   std::string text;
   std::string line;  // meta.line of a streamed piece, "" for a line of its own
   bool final = true;
+  std::string kind;  // meta.kind of an utterance, "" when not given
 };
 std::optional<LineToSay> line_to_say(const Input& in);
 
@@ -72,8 +77,8 @@ class ChunkedAudioOut {
   int channels() const { return channels_; }
 
   // Publishes each chunk as an AudioChunk on `port`, marked with the utterance id (and the
-  // line's end).
-  static Publish to_port(Context& ctx, std::string utterance, std::string port = "audio");
+  // line's end, with `said`, the line's {text, kind}, when given).
+  static Publish to_port(Context& ctx, std::string utterance, nlohmann::json said = {}, std::string port = "audio");
 
  private:
   void publish_ready(bool at_end, bool end_of_line, const Publish& publish);
