@@ -123,9 +123,7 @@ class TtsFlite final : public vita::Node {
   void speak(vita::Context& ctx, const vita::audio::LineToSay& piece) {
     const std::string& text = piece.text;
     const bool final = piece.final;
-    auto& line = lines_.piece(piece.line, final);
-    line.text += (line.text.empty() || text.empty() ? "" : " ") + text;
-    if (!piece.kind.empty()) line.kind = piece.kind;
+    auto& line = lines_.add(piece);
     const auto parts = by_sentence_ ? sentences_of(text) : std::vector<std::string>{text};
     for (std::size_t i = 0; i < parts.size(); ++i) {
       line.offset_s += say(ctx, line.utterance, line.sentences++, parts[i], line.offset_s,

@@ -105,9 +105,7 @@ class OpenAiTts final : public vita::Node {
   void speak(vita::Context& ctx, const vita::audio::LineToSay& piece) {
     const std::string& text = piece.text;
     const bool final = piece.final;
-    auto& line = lines_.piece(piece.line, final);
-    line.text += (line.text.empty() || text.empty() ? "" : " ") + text;
-    if (!piece.kind.empty()) line.kind = piece.kind;
+    auto& line = lines_.add(piece);
     const auto parts = by_sentence_ ? oa::split_sentences(text) : std::vector<std::string>{text};
     std::vector<std::string> said;
     for (const auto& s : parts)

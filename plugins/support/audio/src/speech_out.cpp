@@ -15,6 +15,13 @@ LineJoiner::Line& LineJoiner::piece(const std::string& line, bool final) {
   return current_;
 }
 
+LineJoiner::Line& LineJoiner::add(const LineToSay& say) {
+  Line& line = piece(say.line, say.final);
+  line.text += (line.text.empty() || say.text.empty() ? "" : " ") + say.text;
+  if (!say.kind.empty()) line.kind = say.kind;
+  return line;
+}
+
 std::pair<std::string, bool> LineJoiner::line_of(const msg::Utterance& u) {
   std::string line;
   bool final = true;
@@ -27,7 +34,7 @@ std::optional<LineToSay> line_to_say(const Input& in) {
   if (in.port == "text") {
     auto text = msg::Text::from_message(in.message);
     if (!text.is_final) return std::nullopt;
-    return LineToSay{std::move(text.text), "", true};
+    return LineToSay{std::move(text.text), "", true, ""};
   }
   const auto u = msg::Utterance::from_message(in.message);
   auto [line, final] = LineJoiner::line_of(u);

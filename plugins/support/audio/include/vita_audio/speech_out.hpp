@@ -33,6 +33,8 @@ class LineJoiner {
   // The line this piece belongs to: a new one unless it continues the open streamed line.
   // `line` is "" for a line of its own; `final` false keeps the line open for more pieces.
   Line& piece(const std::string& line, bool final);
+  // The same for a piece to say, whose text joins the line's and whose kind becomes its kind.
+  Line& add(const struct LineToSay& say);
   // Reads meta.line and meta.final of an utterance (absent: "" and true).
   static std::pair<std::string, bool> line_of(const msg::Utterance& u);
 
