@@ -1,7 +1,7 @@
 // Every robot file of configs/robots/ is a speaking half and a listening half
-// (docs/robots.md): node `robot` from speak/<x>.toml, node `coachee` from listen/<y>.toml. So
-// a lab pairs any robot's voice with any way of listening, and the swap test runs one coachee
-// through every speak file.
+// (docs/robots.md): node `robot` from speak/ (speak/<x>.toml or a file it includes there),
+// node `coachee` from listen/. So a lab pairs any robot's voice with any way of listening,
+// and the swap test runs one coachee through every speak file.
 #include <vita/core/pipeline_loader.hpp>
 
 #include <catch2/catch.hpp>
@@ -33,6 +33,12 @@ vita::core::LoadResult load_half(const TempDir& dir, const fs::path& half) {
   const fs::path session = fs::path(VITA_SOURCE_DIR) / "configs" / "parts" / "session-nodes.toml";
   return load_pipeline(dir.write("half.toml", "include = [" + nlohmann::json(session.string()).dump() + ", " +
                                                   nlohmann::json(half.string()).dump() + "]\n"));
+}
+
+// Whether `file` lies in `dir` or below it (a half may keep its parts in a subfolder).
+bool inside(const fs::path& file, const fs::path& dir) {
+  const fs::path rel = fs::path(file).lexically_relative(dir);
+  return !rel.empty() && *rel.begin() != "..";
 }
 
 bool has_input_from(const NodeSpec& n, const std::string& node, const std::string& port) {
@@ -76,14 +82,13 @@ TEST_CASE("every robot file is a speak half and a listen half", "[robots][config
     const NodeSpec* coachee = r.spec.find_node("coachee");
     REQUIRE(robot);
     REQUIRE(coachee);
-    const bool halves = fs::path(robot->loc.file).parent_path() == kRobots / "speak" &&
-                        fs::path(coachee->loc.file).parent_path() == kRobots / "listen";
+    const bool halves = inside(robot->loc.file, kRobots / "speak") && inside(coachee->loc.file, kRobots / "listen");
     if (kNotYetSplit.count(file.stem().string())) {
       CHECK_FALSE(halves);  // split now: take it off kNotYetSplit
       continue;
     }
-    CHECK(fs::path(robot->loc.file).parent_path() == kRobots / "speak");
-    CHECK(fs::path(coachee->loc.file).parent_path() == kRobots / "listen");
+    CHECK(inside(robot->loc.file, kRobots / "speak"));
+    CHECK(inside(coachee->loc.file, kRobots / "listen"));
     ++split;
   }
   CHECK(split >= 2);
