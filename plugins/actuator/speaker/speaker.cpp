@@ -135,7 +135,7 @@ class Speaker final : public vita::Node {
       auto& line = lines_.back();
       line.samples.insert(line.samples.end(), chunk.samples.begin(), chunk.samples.end());
       if (mark.end) line.ended = true;
-      if (mark.end && mark.line.is_object()) line.said = mark.line;
+      if (mark.end) line.said = vita::audio::read_line(in.message);
     }
     last_audio_ns_ = vita::steady_now_ns();
     pump(ctx);

@@ -53,7 +53,8 @@ ChunkedAudioOut::Publish ChunkedAudioOut::to_port(Context& ctx, std::string utte
     chunk.channels = channels;
     chunk.samples = std::move(samples);
     auto m = chunk.to_message();
-    write_mark(m, {end, utterance, said});
+    write_mark(m, {end, utterance});
+    if (end) write_line(m, said);
     ctx.publish(port, std::move(m));
   };
 }

@@ -17,7 +17,6 @@ namespace vita::audio {
 struct StreamMark {
   bool end = false;
   std::string utterance;  // "" when not given
-  nlohmann::json line;    // {text, kind} on a line's end; null when not given
 };
 
 inline StreamMark read_mark(const Message& m) {
@@ -25,14 +24,23 @@ inline StreamMark read_mark(const Message& m) {
   const nlohmann::json& body = m.body.json();
   if (auto it = body.find("end"); it != body.end() && it->is_boolean()) mark.end = it->get<bool>();
   if (auto it = body.find("utterance"); it != body.end() && it->is_string()) mark.utterance = it->get<std::string>();
-  if (auto it = body.find("line"); it != body.end() && it->is_object()) mark.line = *it;
   return mark;
 }
 
 inline void write_mark(Message& m, const StreamMark& mark) {
   if (mark.end) m.body.edit()["end"] = true;
   if (!mark.utterance.empty()) m.body.edit()["utterance"] = mark.utterance;
-  if (mark.end && mark.line.is_object()) m.body.edit()["line"] = mark.line;
+}
+
+// The "line" beside an end mark: {text, kind}, or null.
+inline nlohmann::json read_line(const Message& m) {
+  const nlohmann::json& body = m.body.json();
+  auto it = body.find("line");
+  return it != body.end() && it->is_object() ? *it : nlohmann::json();
+}
+
+inline void write_line(Message& m, const nlohmann::json& line) {
+  if (line.is_object()) m.body.edit()["line"] = line;
 }
 
 }  // namespace vita::audio
