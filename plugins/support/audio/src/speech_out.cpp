@@ -15,6 +15,13 @@ LineJoiner::Line& LineJoiner::piece(const std::string& line, bool final) {
   return current_;
 }
 
+LineJoiner::Line& LineJoiner::add(const LineToSay& say) {
+  Line& line = piece(say.line, say.final);
+  line.text += (line.text.empty() || say.text.empty() ? "" : " ") + say.text;
+  if (!say.kind.empty()) line.kind = say.kind;
+  return line;
+}
+
 std::pair<std::string, bool> LineJoiner::line_of(const msg::Utterance& u) {
   std::string line;
   bool final = true;
@@ -27,22 +34,27 @@ std::optional<LineToSay> line_to_say(const Input& in) {
   if (in.port == "text") {
     auto text = msg::Text::from_message(in.message);
     if (!text.is_final) return std::nullopt;
-    return LineToSay{std::move(text.text), "", true};
+    return LineToSay{std::move(text.text), "", true, ""};
   }
   const auto u = msg::Utterance::from_message(in.message);
   auto [line, final] = LineJoiner::line_of(u);
-  return LineToSay{u.text, std::move(line), final};
+  std::string kind;
+  if (auto it = u.meta.find("kind"); u.meta.is_object() && it != u.meta.end() && it->is_string())
+    kind = it->get<std::string>();
+  return LineToSay{u.text, std::move(line), final, std::move(kind)};
 }
 
-ChunkedAudioOut::Publish ChunkedAudioOut::to_port(Context& ctx, std::string utterance, std::string port) {
-  return [&ctx, utterance = std::move(utterance), port = std::move(port)](std::vector<float> samples, int rate,
-                                                                          int channels, bool end) {
+ChunkedAudioOut::Publish ChunkedAudioOut::to_port(Context& ctx, std::string utterance, nlohmann::json said,
+                                                  std::string port) {
+  return [&ctx, utterance = std::move(utterance), said = std::move(said), port = std::move(port)](
+             std::vector<float> samples, int rate, int channels, bool end) {
     msg::AudioChunk chunk;
     chunk.rate = rate;
     chunk.channels = channels;
     chunk.samples = std::move(samples);
     auto m = chunk.to_message();
     write_mark(m, {end, utterance});
+    if (end) write_line(m, said);
     ctx.publish(port, std::move(m));
   };
 }
