@@ -55,9 +55,10 @@ std::string toml_list(const std::vector<std::string>& items) {
 
 std::string session_pipeline(const fs::path& dir) {
   std::string p = "include = [";
-  for (const char* f : {"parts/session-nodes.toml", "parts/session-tree.toml", "policies/scripted.toml",
-                        "language/template.toml", "safety/local.toml", "robots/speak/voice.toml",
-                        "robots/listen/parts/hearing.toml", "robots/listen/parts/echo-gate.toml"})
+  for (const char* f :
+       {"parts/session-nodes.toml", "parts/session-tree.toml", "policies/scripted.toml", "language/template.toml",
+        "safety/local.toml", "robots/speak/voice.toml", "robots/listen/parts/hearing.toml",
+        "robots/listen/parts/echo-gate.toml", "robots/parts/barge-in.toml"})
     p += "\"" + (kConfigs / f).string() + "\", ";
   p += "]\n\n" + audio_test::pipeline_header("echo-session");
   p += "[[node]]\nid = \"answers\"\nplugin = \"sensor.text_script\"\ninputs = { next = \"tree/listen\" }\n";
