@@ -51,7 +51,7 @@ TEST_CASE("{robot} in an include is the file's [pipeline] robot", "[config][load
   CHECK(plugin_of(r.spec, "robot") == "test.counter");
 }
 
-TEST_CASE("--set pipeline.robot and an including file choose another robot", "[config][loader][robot]") {
+TEST_CASE("another robot is chosen by --set pipeline.robot or by an including file", "[config][loader][robot]") {
   Configs c(kByName);
   SECTION("--set, over every file") {
     const auto r = load_pipeline(c.pipeline, {"pipeline.robot=beta"});
