@@ -147,3 +147,17 @@ TEST_CASE("echo gate: a barge-in too short to be a turn does not mark the next t
   CHECK(turns[0]["barge_in"] == false);
   CHECK(turns[0]["speech_s"].get<double>() > 1.0);
 }
+
+TEST_CASE("echo gate: a coachee who answers right after the robot's line has ended is no barge-in", "[echo][vad]") {
+  const auto line = say("line", "What made that moment special for you?", "slt");
+  // The answer's file starts at the last played sample; its voice, after flite's own leading
+  // silence, about 200 ms later: people often answer that fast, inside the echo tail.
+  auto coachee = audio_test::silence(kRate, static_cast<double>(line.size()) / kRate);
+  audio_test::append(coachee, say("quick", "My sister came to visit us.", "awb"));
+  Gate g(-20.0);
+  play_room(g, line, coachee, 0);
+  CHECK(g.published("barge_in", "barge_in").empty());
+  const auto turns = g.published("end_of_turn", "end_of_turn");
+  REQUIRE(turns.size() == 1);
+  CHECK(turns[0]["barge_in"] == false);
+}

@@ -67,7 +67,7 @@ TEST_CASE("actuator.furhat: a line's attention, gestures and text arrive as the 
   CHECK(robot.ctx.logs().find("'calm'") == std::string::npos);  // "" is no gesture on purpose, not a gap
 }
 
-TEST_CASE("actuator.furhat: a gesture the robot does not have is a warning; the line is still said",
+TEST_CASE("actuator.furhat: a gesture the robot does not have is a warning, and the line is still said",
           "[http_robots][furhat]") {
   Peer furhat("fake_furhat.py", {"--chars-per-second", "500"});
   RobotNode robot("actuator.furhat", params(furhat, {{"attend", ""}}));

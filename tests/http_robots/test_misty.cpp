@@ -158,7 +158,7 @@ TEST_CASE("actuator.misty: a robot that does not answer, answers 500 or drops th
   }
 }
 
-TEST_CASE("actuator.misty: a refused connection fails the line; the robot is tried again at the next",
+TEST_CASE("actuator.misty: a refused connection fails the line, and the robot is tried again at the next",
           "[http_robots][misty]") {
   const int port = closed_port();
   RobotNode robot("actuator.misty", {{"url", "http://127.0.0.1:" + std::to_string(port)}, {"timeout_ms", 500}});
@@ -170,7 +170,8 @@ TEST_CASE("actuator.misty: a refused connection fails the line; the robot is tri
   CHECK_THAT(robot.ctx.logs(), Contains("Misty's events at ws://127.0.0.1:" + std::to_string(port) + "/pubsub"));
 }
 
-TEST_CASE("actuator.misty: an expression Misty refuses is a warning; the line is still said", "[http_robots][misty]") {
+TEST_CASE("actuator.misty: an expression Misty refuses is a warning, and the line is still said",
+          "[http_robots][misty]") {
   Peer misty("fake_misty.py", {"--fail", "/api/images/display=500", "--chars-per-second", "500"});
   RobotNode robot("actuator.misty", params(misty));
   robot.say("Hello.", "happy", "nod");

@@ -46,7 +46,7 @@ class Vad final : public vita::Node {
              "mid_sentence}; end_of_input after the audio's end mark");
     c.output("frames", "features", "Per frame: energy_db, floor_db, band_ratio, speech, gate_db (with publish_frames)");
     c.output("barge_in", "event",
-             "barge_in when the coachee starts speaking while the robot can be heard, data {t_s (onset), "
+             "barge_in when the coachee starts speaking while the robot is saying a line, data {t_s (onset), "
              "detected_s, gate_db, coupling_db}: wire it to the speaker's `control`");
     c.param("frame_ms", vita::ParamType::integer, "Analysis frame").def(20).range(10, 30);
     c.param("band_low_hz", vita::ParamType::number, "Lower edge of the speech band").def(80.0).range(20, 1000);
@@ -92,7 +92,8 @@ class Vad final : public vita::Node {
         .def(100)
         .range(0, 10000);
     c.param("publish_frames", vita::ParamType::boolean, "Publish every frame's measurements on `frames`").def(false);
-    c.param("barge_in", vita::ParamType::boolean, "Publish barge_in when speech starts while the robot can be heard")
+    c.param("barge_in", vita::ParamType::boolean,
+            "Publish barge_in when speech starts while the robot is saying a line")
         .def(true);
     c.param("echo_gate", vita::ParamType::boolean,
             "While the robot can be heard, speech must be louder than its echo (see README)")
@@ -406,7 +407,7 @@ class Vad final : public vita::Node {
       out.label = "speech_start";
       out.data = {{"t_s", base + e.t_s}};
       turns_->speech_start(base + e.t_s);
-      if (barge_in_ && echo_->robot_audible(heard_ns_)) publish_barge_in(ctx, base + e.t_s);
+      if (barge_in_ && echo_->robot_speaking(heard_ns_)) publish_barge_in(ctx, base + e.t_s);
     } else {
       out.label = "speech_end";
       out.data = {{"t_s", base + e.t_s}, {"start_s", base + e.start_s}, {"duration_s", e.duration_s}};

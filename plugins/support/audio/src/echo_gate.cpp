@@ -27,7 +27,10 @@ void EchoGate::reference(std::int64_t now_ns, const float* mono, std::size_t cou
   push_max(reference_, now_ns, 10.0 * std::log10(sum / static_cast<double>(count) + 1e-12));
 }
 
-void EchoGate::playback_started(std::int64_t) { ++playing_; }
+void EchoGate::playback_started(std::int64_t) {
+  ++playing_;
+  playback_events_ = true;
+}
 
 void EchoGate::playback_ended(std::int64_t now_ns) {
   playing_ = std::max(0, playing_ - 1);
@@ -47,8 +50,8 @@ bool EchoGate::reference_behind(std::int64_t heard_ns) const {
   return ended_ns_ < latest_reference_ns_ && heard_ns - latest_reference_ns_ < opt_.window_ns;
 }
 
-bool EchoGate::robot_audible(std::int64_t now_ns) {
-  if (playing_ > 0 || now_ns - ended_ns_ < opt_.tail_ns) return true;
+bool EchoGate::robot_speaking(std::int64_t now_ns) {
+  if (playback_events_) return playing_ > 0;
   return has_reference_ && reference_max_db(now_ns) > opt_.reference_quiet_db;
 }
 

@@ -52,8 +52,12 @@ class EchoGate {
   // when the robot cannot be heard.
   double gate_db(std::int64_t now_ns, double floor_db);
 
-  // The robot may be heard now: it is playing, or its reference was loud within the window.
-  bool robot_audible(std::int64_t now_ns);
+  // The robot is saying a line now, so speech that starts is a barge-in: between its
+  // playback_start and playback_end when playback events come, else while its reference was
+  // loud within the window. Not in the echo tail after a line's end: a coachee who answers
+  // 200 ms after the robot has finished interrupts nothing (the level gate still keeps the
+  // tail's echo out).
+  bool robot_speaking(std::int64_t now_ns);
   bool has_reference() const { return has_reference_; }
   // Audio heard at `heard_ns` may be the echo of reference that has not come yet: the robot is
   // speaking (its line has not been seen to end after the last reference), or was within the
@@ -68,6 +72,7 @@ class EchoGate {
   bool has_reference_ = false;
   std::int64_t latest_reference_ns_ = std::numeric_limits<std::int64_t>::min() / 2;
   int playing_ = 0;
+  bool playback_events_ = false;  // a playback_start has come: playing_ says when the robot speaks
   std::int64_t ended_ns_ = std::numeric_limits<std::int64_t>::min() / 2;
   std::deque<std::pair<std::int64_t, double>> reference_;  // (time, level), levels decreasing
 };
