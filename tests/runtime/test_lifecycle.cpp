@@ -8,6 +8,7 @@
 #include <unistd.h>
 #include <chrono>
 #include <csignal>
+#include <map>
 #include <thread>
 
 using namespace vita_test;
@@ -246,6 +247,37 @@ inputs = { in = "src/out" }
   CHECK(WEXITSTATUS(status) == 4);
   // Far less than the 20 s the node would take; the deadline is what ended it.
   CHECK(std::chrono::steady_clock::now() - asked < std::chrono::seconds(15));
+}
+
+TEST_CASE("a node that hangs at stop does not use up the stop deadline of the nodes stopped after it",
+          "[runtime][shutdown]") {
+  // "slow" needs 300 ms of its 1000 ms deadline and must not be abandoned for "hung"'s hang,
+  // whichever of the two is asked to stop first (both file orders).
+  const std::string slow =
+      "[[node]]\nid = \"slow\"\nplugin = \"test.sink\"\nparams = { stop_delay_ms = 300 }\n"
+      "inputs = { in = \"src/out\" }\n\n";
+  const std::string hung =
+      "[[node]]\nid = \"hung\"\nplugin = \"test.sink\"\nparams = { stop_delay_ms = 3000 }\n"
+      "inputs = { in = \"src/out\" }\n\n";
+  for (const bool hung_last : {true, false}) {
+    INFO("hung is " << (hung_last ? "after" : "before") << " slow in the file");
+    TempDir dir;
+    const auto file = dir.write("p.toml", pipeline_header("two", "inproc", "stop_deadline_ms = 1000") +
+                                              "[[node]]\nid = \"src\"\nplugin = \"test.counter\"\n"
+                                              "params = { rate_hz = 100.0 }\n\n" +
+                                              (hung_last ? slow + hung : hung + slow));
+    auto runtime = make_runtime(file);
+    runtime->start();
+    runtime->request_stop("test over");
+    CHECK(runtime->wait() == RunOutcome::stop_requested);
+    std::map<std::string, vita::core::NodeState> states;
+    for (const auto& s : runtime->node_states()) states[s.id] = s;
+    REQUIRE(states.size() == 3);
+    CHECK_THAT(states["hung"].error, Catch::Contains("abandoned"));
+    INFO(states["slow"].error);
+    CHECK_FALSE(states["slow"].failed);
+    CHECK_FALSE(states["src"].failed);
+  }
 }
 
 TEST_CASE("a running tree ticks again when a reply arrives instead of waiting for the next period", "[runtime][tree]") {

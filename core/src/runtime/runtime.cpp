@@ -600,15 +600,13 @@ void Runtime::stop() {
   if (!d.started || d.stopped) return;
   d.stopped = true;
   d.state->begin_stop();  // before any runner is asked to stop, so none waits in a call of its own
-  const auto deadline = Clock::now() + std::chrono::milliseconds(d.spec.stop_deadline_ms);
-  auto remaining = [&] {
-    return std::max(std::chrono::milliseconds(1),
-                    std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()));
-  };
   std::vector<rt::Runner*> order;
   if (d.tree) order.push_back(d.tree.get());
   for (auto it = d.start_order.rbegin(); it != d.start_order.rend(); ++it) order.push_back(d.nodes[*it].get());
-  for (rt::Runner* r : order) d.stop_runner(*r, remaining());
+  // Each runner gets the whole deadline from its own stop request: with one deadline shared by
+  // all, a node that hangs used it up, and the nodes asked after it were abandoned for the
+  // hang of another (a session node, 1 ms after a stuck robot, under ASan).
+  for (rt::Runner* r : order) d.stop_runner(*r, std::chrono::milliseconds(d.spec.stop_deadline_ms));
   for (auto& n : d.nodes) {
     // An abandoned runner's thread still runs: its counters are not ours to read.
     if (!n->finished()) {
