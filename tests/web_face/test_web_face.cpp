@@ -13,6 +13,7 @@
 #include <vita_test/plugin_node.hpp>
 #include <vita_test/temp_dir.hpp>
 
+#include <cstdlib>
 #include <filesystem>
 
 #include <arpa/inet.h>
@@ -235,7 +236,12 @@ TEST_CASE("web_face: audio_delay_ms starts the mouth's clock that much after pla
 TEST_CASE("web_face: each emotion changes the face, and VITA's words map onto the six faces", "[web_face]") {
   Face face(json{{"caption", "never"}});
   const int page = open_face(face);
-  const fs::path shots = fs::path(VITA_SOURCE_DIR) / "docs" / "robots";
+  // Into the build tree: a test run leaves the clone as it was. VITA_UPDATE_DOCS=1 writes the
+  // pictures that README.md and docs/robots.md show (docs/robots/), after a change to the face.
+  const char* update_docs = std::getenv("VITA_UPDATE_DOCS");
+  const fs::path shots = update_docs && std::string(update_docs) == "1"
+                             ? fs::path(VITA_SOURCE_DIR) / "docs" / "robots"
+                             : fs::path(VITA_BINARY_DIR) / "test-output" / "web_face";
   fs::create_directories(shots);
   std::map<std::string, std::string> geometry;
   for (const std::string emotion : {"neutral", "happy", "sad", "surprised", "thinking", "listening"}) {
@@ -247,7 +253,10 @@ TEST_CASE("web_face: each emotion changes the face, and VITA's words map onto th
     // changed), so the files would differ from run to run.
     const int fresh = open_face(face);
     CHECK(wait_for(fresh, "s.settled").at("geometry") == geometry[emotion]);
-    browser().screenshot(fresh, (shots / ("web-face-" + emotion + ".png")).string());
+    const fs::path shot = shots / ("web-face-" + emotion + ".png");
+    fs::remove(shot);
+    browser().screenshot(fresh, shot.string());
+    CHECK(fs::file_size(shot) > 1000);
     browser().command({{"op", "close"}, {"page", fresh}});
   }
   std::set<std::string> distinct;
