@@ -27,10 +27,17 @@ TEST_CASE("the voice demo runs a whole spoken session of 8 turns with durations 
   auto set = [](const std::string& key, const fs::path& value) {
     return " --set " + vita::test::shell_quote(key + "=\"" + value.string() + "\"");
   };
+  // The paper's study, keeping the per-second voice features with the session.
+  std::ifstream default_study(fs::path(VITA_SOURCE_DIR) / "configs" / "studies" / "default.toml");
+  std::string study((std::istreambuf_iterator<char>(default_study)), std::istreambuf_iterator<char>());
+  const auto flag = study.find("record_features = false");
+  REQUIRE(flag != std::string::npos);
+  study.replace(flag, std::string("record_features = false").size(), "record_features = true");
+  const fs::path study_file = dir.write("study.toml", study);
   // The room's clock runs 4x faster than the wall clock: the same audio, a quarter of the wait.
   const auto r =
       audio_test::vita_run(pipeline, "--coachee V01 --week 1" + set("session.records", dir / "records") +
-                                         set("robot.directory", dir / "robot") +
+                                         set("session.study", study_file) + set("robot.directory", dir / "robot") +
                                          set("coachee_recording.directory", dir / "coachee") + " --set mic.speedup=4");
   INFO(r.out);
   REQUIRE(r.status == 0);
@@ -98,6 +105,26 @@ TEST_CASE("the voice demo runs a whole spoken session of 8 turns with durations 
   CHECK(static_cast<double>(errors) / static_cast<double>(words) <= 0.25);
   // Every robot line is a WAV: greeting, introduction, explanation, first question, 7 replies, closing.
   CHECK(files_in(dir / "robot").size() == 12);
+
+  // The per-second voice features of the whole session, one row per second of the room's
+  // audio, under the session's clock (session_s) and the stream's (t_s).
+  std::ifstream features(sessions[0] / "features-audio.csv");
+  std::string header;
+  REQUIRE(std::getline(features, header));
+  CHECK(header.rfind("session_s,t_s,", 0) == 0);
+  CHECK_THAT(header, Catch::Contains(",Loudness_sma3,") && Catch::Contains(",F0semitoneFrom27.5Hz_sma3nz,"));
+  std::vector<double> stream_s, session_s;
+  for (std::string row; std::getline(features, row);) {
+    const auto comma = row.find(',');
+    session_s.push_back(std::stod(row.substr(0, comma)));
+    stream_s.push_back(std::stod(row.substr(comma + 1)));
+  }
+  REQUIRE(stream_s.size() > 30);
+  for (std::size_t i = 1; i < stream_s.size(); ++i) {
+    CHECK(stream_s[i] > stream_s[i - 1]);
+    CHECK(session_s[i] >= session_s[i - 1]);
+  }
+  CHECK(meta["features"]["audio"]["rows"] == stream_s.size());
 }
 
 TEST_CASE("voice.toml, the adaptive session by voice on a laptop, is a valid pipeline of the real audio plugins",

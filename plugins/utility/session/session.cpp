@@ -45,6 +45,7 @@ struct Study {
   int rupture_threshold = 3;
   double baseline_s = 60;
   bool store_names = false;
+  bool record_features = false;  // keep the per-second audio and face features (opt-in)
 };
 
 Study load_study(const fs::path& file) {
@@ -101,6 +102,10 @@ Study load_study(const fs::path& file) {
       fail(key, std::string("no longer read; a session writes to the pipeline's ") + key + " directory ([pipeline] " +
                     key + ", vita run --" + key + " DIR; by default ./" + key + ")");
   if (const auto b = s->get_as<bool>("store_names")) st.store_names = b->get();
+  if (const auto* n = s->get("record_features")) {
+    if (!n->is_boolean()) fail("record_features", "expected true or false");
+    st.record_features = n->as_boolean()->get();
+  }
   return st;
 }
 
@@ -174,6 +179,20 @@ double number_or(const json& j, const char* key, double fallback) {
   return it != j.end() && it->is_number() ? it->get<double>() : fallback;
 }
 
+// One modality's per-second features kept with the session (the study's record_features):
+// features-<modality>.csv, `session_s` then the names of the first vector that came, one row
+// per vector, each written whole as it comes (no buffer in the process), so that a session
+// killed mid-way keeps what it had. Later vectors are written under the first one's names.
+struct FeatureTable {
+  std::string modality;
+  int fd = -1;
+  std::vector<std::string> names;
+  long long rows = 0;
+  bool warned = false;  // about a vector whose names the header does not have
+
+  std::string file_name() const { return "features-" + modality + ".csv"; }
+};
+
 class Session final : public vita::Node {
  public:
   static vita::Contract contract() {
@@ -185,6 +204,12 @@ class Session final : public vita::Node {
                      "detector.speech_features' `turn` events (speech_features per end of turn): each goes into its "
                      "turn's line of turns.jsonl, matched by the turn's start_s and end_s; after its end_of_input no "
                      "line waits for them");
+    c.optional_input("audio_features", "features",
+                     "Per-second voice features (detector.speech_features' `seconds`): kept in features-audio.csv "
+                     "when the study says record_features = true");
+    c.optional_input("face_features", "features",
+                     "Per-second face features (detector.face_action's `per_second`): kept in features-face.csv when "
+                     "the study says record_features = true");
     c.output("alert", "event", "label alert: flagged coachee input, for the researcher");
     c.output("baseline", "event",
              "label valence_baseline, once per session when the baseline span is over: {min, max, samples, span_s}");
@@ -244,6 +269,9 @@ class Session final : public vita::Node {
       ++ruptures_;
       ++ruptures_since_repair_;
       rupture_windows_.insert(window_of(in.message.header.steady_ns));
+    } else if (in.port == "audio_features" || in.port == "face_features") {
+      if (study_.record_features)
+        keep_features(ctx, in.port == "audio_features" ? audio_table_ : face_table_, in.message);
     } else if (in.port == "speech_features") {
       const auto e = vita::msg::Event::from_message(in.message);
       if (e.label == "speech_features") take_speech_features(ctx, e.data);
@@ -590,6 +618,12 @@ class Session final : public vita::Node {
     meta_["end_reason"] = reason;
     if (!detail.empty()) meta_["end_detail"] = detail;
     meta_["turns_recorded"] = lines_written_;  // the lines of turns.jsonl
+    if (study_.record_features) {
+      json kept = json::object();
+      for (const FeatureTable* t : {&audio_table_, &face_table_})
+        if (t->fd >= 0) kept[t->modality] = {{"file", t->file_name()}, {"rows", t->rows}};
+      meta_["features"] = kept;
+    }
     meta_["ruptures"] = ruptures_;
     if (!baseline_announced_)  // the session ended inside the span, or without valence
       meta_["valence_baseline"] = {{"ready", false},
@@ -598,6 +632,48 @@ class Session final : public vita::Node {
                                    {"samples", baseline_n_},
                                    {"span_s", study_.baseline_s}};
     meta_["action_counts"] = counts_;
+  }
+
+  void keep_features(vita::Context& ctx, FeatureTable& table, const vita::Message& m) {
+    const auto f = vita::msg::FeatureVector::from_message(m);
+    const fs::path file = dir_ / table.file_name();
+    char cell[64];
+    std::string text;
+    if (table.fd < 0) {
+      table.fd = open_append(file);
+      table.names = f.names;
+      text = "session_s";
+      for (const auto& n : table.names) text += "," + n;
+      text += "\n";
+    }
+    // Session seconds, the clock of the record and of an annotator's spans on the session's video.
+    std::snprintf(cell, sizeof cell, "%.3f", static_cast<double>(m.header.steady_ns - start_ns_) / 1e9);
+    text += cell;
+    std::vector<std::string> lacking;
+    for (std::size_t i = 0; i < f.names.size(); ++i)
+      if (std::find(table.names.begin(), table.names.end(), f.names[i]) == table.names.end())
+        lacking.push_back(f.names[i]);
+    for (const auto& name : table.names) {
+      text += ",";
+      const auto at = std::find(f.names.begin(), f.names.end(), name);
+      if (at == f.names.end()) continue;  // an empty cell
+      const double v = f.values[static_cast<Eigen::Index>(at - f.names.begin())];
+      if (!std::isfinite(v)) continue;
+      std::snprintf(cell, sizeof cell, "%.9g", v);
+      text += cell;
+    }
+    text += "\n";
+    if (!lacking.empty() && !table.warned) {
+      table.warned = true;
+      std::string list;
+      for (const auto& n : lacking) list += (list.empty() ? "" : ", ") + n;
+      ctx.log().warn(
+          "{} features from {} have names that {} lacks (its header is the first vector's): {}; their "
+          "values are not kept",
+          table.modality, m.header.source, table.file_name(), list);
+    }
+    append_whole(table.fd, text, file, false);
+    ++table.rows;
   }
 
   void log_event(const vita::Message& m) {
@@ -676,6 +752,12 @@ class Session final : public vita::Node {
       ::close(events_fd_);
     }
     turns_fd_ = events_fd_ = -1;
+    for (FeatureTable* t : {&audio_table_, &face_table_})
+      if (t->fd >= 0) {
+        ::fsync(t->fd);
+        ::close(t->fd);
+        t->fd = -1;
+      }
   }
 
   std::string study_file_;
@@ -692,6 +774,7 @@ class Session final : public vita::Node {
   std::int64_t start_ns_ = 0;
   fs::path dir_;
   int turns_fd_ = -1, events_fd_ = -1;
+  FeatureTable audio_table_{"audio"}, face_table_{"face"};
   json meta_, pending_;
   std::optional<Span> pending_span_;  // the observed turn's speech, stream seconds
   std::deque<json> features_;         // speech_features data not yet in a line
