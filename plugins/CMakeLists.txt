@@ -9,6 +9,7 @@ add_subdirectory(support/vision)     # links vita_face_net
 add_subdirectory(support/dqn)
 add_subdirectory(support/face_action)
 add_subdirectory(support/speech)
+add_subdirectory(support/rupture)  # links vita_speech and vita_face_action
 add_subdirectory(support/ros)
 add_subdirectory(support/robot_http)
 
