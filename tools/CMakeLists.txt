@@ -27,6 +27,7 @@ vita_tool(say)
 vita_tool(simulate)
 vita_tool(transcribe)
 vita_tool(train-policy vita_dqn)
+vita_tool(rupture-data vita_rupture)
 
 # vita face: the chain of plugins in a pipeline; sensor.camera times a video's frames.
 vita_tool(face)

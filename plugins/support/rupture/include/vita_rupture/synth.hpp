@@ -18,7 +18,8 @@ struct SynthOptions {
   int rows_per_second = 1;  // 1: one row a second, as VITA's detectors publish
 };
 
-// The recordings in memory (id "s07-r2": subject s07's second recording). Throws
+// The recordings in memory (id "s07-r2": subject s07's second recording), in the order
+// load_directory reads their files back. Throws
 // std::invalid_argument on an option out of range.
 std::vector<Recording> synthesize(const SynthOptions& options = {});
 
