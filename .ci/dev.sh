@@ -18,6 +18,7 @@ packages=(
   libeigen3-dev libopencv-dev libboost-dev libtomlplusplus-dev libzmq3-dev cppzmq-dev
   catch2 libspdlog-dev nlohmann-json3-dev libcurl4-openssl-dev
   python3 python3-msgpack python3-zmq graphviz
+  python3-imblearn
   libsndfile1-dev libasound2-dev flite flite1-dev
   libdlib-dev libdlib-data
   libpocketsphinx-dev libsphinxbase-dev pocketsphinx-en-us

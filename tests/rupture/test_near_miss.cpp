@@ -1,9 +1,15 @@
-// NearMiss against imbalanced-learn's selections (formats.md section 5.3, sets A and B), and
-// on a set of our own whose neighbours and scores are worked out below by hand.
+// NearMiss against imbalanced-learn's selections (formats.md section 5.3, sets A and B), on
+// sets of our own whose neighbours and scores are worked out below by hand, and against
+// imbalanced-learn itself on random sets.
 #include <vita_rupture/near_miss.hpp>
+#include <vita_test/process.hpp>
+#include <vita_test/temp_dir.hpp>
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+#include <random>
+#include <sstream>
 #include <vector>
 
 namespace r = vita::rupture;
@@ -120,4 +126,60 @@ TEST_CASE("near miss: windows are flattened step by step, audio then face, and s
   // distance "1 step"; the first two of them by index.
   CHECK(kept == Indices{1, 3, 2, 6});
   for (auto k : kept) CHECK(k != 0);  // never a window outside the training set
+}
+
+TEST_CASE("near miss: the same selections as imbalanced-learn itself on random sets") {
+  // Sets the test draws (sizes, dimensions, class balance, k), run through Debian's
+  // python3-imblearn 0.10 (tests/rupture/near_miss_reference.py) and through near_miss.
+  vita::test::TempDir dir;
+  std::mt19937 gen(20261224);
+  auto pick = [&](int lo, int hi) { return lo + static_cast<int>(gen() % static_cast<unsigned>(hi - lo + 1)); };
+  std::normal_distribution<double> normal;
+  struct Trial {
+    Set set;
+    int version, k, k3;
+  };
+  std::vector<Trial> trials;
+  std::string files;
+  for (int t = 0; t < 30; ++t) {
+    Trial trial{{}, 1 + t % 3, 0, 0};
+    const int minority = pick(3, 12), majority = minority + pick(1, 40), dims = pick(1, 12);
+    const int third = t % 4 == 3 ? pick(minority + 1, minority + 10) : 0;  // sometimes three classes
+    trial.k = pick(1, std::min(minority, 4));
+    trial.k3 = pick(1, 4);
+    auto& y = trial.set.y;
+    for (int i = 0; i < minority; ++i) y.push_back(1);
+    for (int i = 0; i < majority; ++i) y.push_back(0);
+    for (int i = 0; i < third; ++i) y.push_back(2);
+    std::shuffle(y.begin(), y.end(), gen);
+    auto& x = trial.set.x;
+    x.resize(static_cast<Eigen::Index>(y.size()), dims);
+    for (Eigen::Index i = 0; i < x.rows(); ++i)
+      for (Eigen::Index j = 0; j < dims; ++j) x(i, j) = normal(gen) + (y[static_cast<std::size_t>(i)] == 1 ? 0.7 : 0.0);
+    std::ostringstream text;
+    text.precision(17);
+    text << trial.version << " " << trial.k << " " << trial.k3 << "\n";
+    for (Eigen::Index i = 0; i < x.rows(); ++i) {
+      text << y[static_cast<std::size_t>(i)];
+      for (Eigen::Index j = 0; j < dims; ++j) text << " " << x(i, j);
+      text << "\n";
+    }
+    files += " " + dir.write("set" + std::to_string(t) + ".txt", text.str()).string();
+    trials.push_back(std::move(trial));
+  }
+  const auto ref = vita::test::run_command("/usr/bin/python3 " + std::string(VITA_SOURCE_DIR) +
+                                           "/tests/rupture/near_miss_reference.py" + files);
+  INFO(ref.out);
+  REQUIRE(ref.status == 0);
+  std::istringstream lines(ref.out);
+  std::size_t compared = 0;
+  for (std::string line; std::getline(lines, line) && compared < trials.size(); ++compared) {
+    const Trial& t = trials[compared];
+    Indices expected;
+    std::istringstream in(line);
+    for (std::size_t v; in >> v;) expected.push_back(v);
+    INFO("set " << compared << ": version " << t.version << ", k " << t.k << ", k3 " << t.k3);
+    CHECK(run(t.set, t.version, t.k, t.k3) == expected);
+  }
+  CHECK(compared == trials.size());
 }
