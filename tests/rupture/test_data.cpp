@@ -130,7 +130,7 @@ TEST_CASE("rupture data: every bad row is refused with its file, line and column
   CHECK_THAT(missing.what(), Catch::Contains("missing column label"));
 }
 
-TEST_CASE("rupture data: a directory is every .csv in it, in name order; none is an error") {
+TEST_CASE("rupture data: a directory is every .csv in it, in name order, and none is an error") {
   TempDir dir;
   dir.write("b.csv", header_line() + row("S2", "0", 1, 0.5, 0));
   dir.write("a.csv", header_line() + row("S1", "0", 1, 0.5, 1));

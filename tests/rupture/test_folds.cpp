@@ -5,6 +5,7 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <iostream>
 #include <map>
 #include <numeric>
 #include <random>
@@ -91,6 +92,9 @@ TEST_CASE("rupture folds: each fold's positive share stays close to the whole se
     naive = std::max(naive, std::abs(share(test, labels) - whole) / whole);
   }
   INFO("dealt in turn: " << naive);
+  std::cout << "rupture folds: positive share " << whole << "; worst fold of 50 off by " << 100 * worst
+            << " % of it (subjects dealt in turn: " << 100 * naive << " %), worst fold size off by " << 100 * worst_size
+            << " %\n";
   CHECK(worst < naive);
 }
 

@@ -86,7 +86,7 @@ TEST_CASE("near miss: a hand-made set with known neighbours, labels in another o
   CHECK(run(s, 3, 1, 2) == Indices{1, 4, 5, 6});
 }
 
-TEST_CASE("near miss: three classes, each but the minority cut to its size; refusals") {
+TEST_CASE("near miss: three classes, each but the minority cut to its size, and refusals") {
   // Class 0: 4 points near the origin, class 1: 1 point, class 2: 3 points.
   const Set s = make({{0, 0}, {1, 0}, {5, 5}, {0, 1}, {4, 4}, {9, 9}, {3, 3}, {2, 0}}, {0, 0, 1, 0, 2, 2, 2, 0});
   // Distances to the minority (5,5): class 0: idx0 7.07, idx1 6.40, idx3 6.40, idx7 5.83 ->

@@ -191,7 +191,7 @@ TEST_CASE("rupture synth: the same seed writes the same files, another seed othe
   CHECK_THROWS_AS(r::synthesize({1, 10, 10, 25, 0}), std::invalid_argument);
 }
 
-TEST_CASE("rupture synth: vita rupture-data synth writes the set; bad usage exits 2") {
+TEST_CASE("rupture synth: vita rupture-data synth writes the set, bad usage exits 2") {
   TempDir dir;
   const std::string vita = VITA_EXE;
   const auto out = dir / "set";
