@@ -104,6 +104,8 @@ TEST_CASE("rupture data: every bad row is refused with its file, line and column
       {"label 2", h + good + with_cell(row("A", "1", 1, 0.5, 0), 62, "2"), 3, 63, "0 or 1"},
       {"label 0.5", h + with_cell(good, 62, "0.5"), 2, 63, "0 or 1"},
       {"label empty", h + with_cell(good, 62, ""), 2, 63, "empty"},
+      {"time negative", h + with_cell(good, 1, "-0.5"), 2, 2, "between 0 and"},
+      {"time beyond a week", h + good + with_cell(row("A", "1", 1, 0.5, 0), 1, "1e9"), 3, 2, "between 0 and"},
       {"time going back", h + good + row("A", "2", 1, 0.5, 0) + row("A", "1.5", 1, 0.5, 0), 4, 2, "before"},
       {"subject changes", h + good + row("A", "1", 1, 0.5, 0) + row("B", "2", 1, 0.5, 0), 4, 1, "subject"},
       {"subject empty", h + with_cell(good, 0, ""), 2, 1, "empty"},

@@ -191,6 +191,10 @@ Recording load_recording(const fs::path& path) {
         case Kind::time:
           if (cells[c].empty()) fail(c, "empty; every row has its time");
           time = number(c);
+          // Seconds from the recording's start; the bound keeps resampling's seconds few.
+          if (time < 0 || time > kMaxTime_s)
+            fail(c, "time " + std::string(cells[c]) + " s is not between 0 and " +
+                        std::to_string(static_cast<long>(kMaxTime_s)) + " s (a week) from the recording's start");
           if (!rec.time_s.empty() && time < rec.time_s.back()) {
             std::ostringstream m;
             m << "time " << time << " s is before the previous row's " << rec.time_s.back() << " s";

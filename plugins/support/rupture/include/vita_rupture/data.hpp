@@ -16,6 +16,7 @@ namespace vita::rupture {
 
 inline constexpr std::size_t kAudioFeatures = 25;  // vita::speech::lld_names()
 inline constexpr std::size_t kFaceFeatures = 35;   // vita::face_action::feature_names()
+inline constexpr double kMaxTime_s = 7 * 86400.0;  // time_s runs from 0 to a week at most
 
 // The feature columns, the one list of names the project has (vita_speech, vita_face_action).
 const std::vector<std::string>& audio_names();
