@@ -15,8 +15,7 @@ TEST_CASE("rupture data: mutated files are read or refused with a DataError, nev
   using vita::test::rupture::header_line;
   using vita::test::rupture::row;
   std::string valid = header_line();
-  for (int t = 0; t < 14; ++t)
-    valid += row("P3", std::to_string(t * 0.8), t, 0.1 * t, t % 5 == 0 ? 1 : 0, t % 4 != 1);
+  for (int t = 0; t < 14; ++t) valid += row("P3", std::to_string(t * 0.8), t, 0.1 * t, t % 5 == 0 ? 1 : 0, t % 4 != 1);
   vita::test::TempDir dir;
   const auto file = dir / "fuzz.csv";
   fuzz::Rng rng(fuzz::seed(18));

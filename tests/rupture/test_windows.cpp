@@ -185,3 +185,21 @@ TEST_CASE("rupture z-norm: statistics come from the training windows only and ap
   CHECK_THROWS_AS(r::fit_zstats(windows, {}), std::invalid_argument);
   CHECK_THROWS_AS(r::fit_zstats(windows, {9}), std::invalid_argument);
 }
+
+TEST_CASE("rupture windows: the sequences a model trains on, per modality or concatenated") {
+  auto windows = r::make_windows(r::resample(ramp(30)), r::WindowOptions{10, 3, 1});
+  REQUIRE(windows.size() == 3);
+  const auto audio = r::sequences(windows, {2, 0}, r::Inputs::audio);
+  const auto face = r::sequences(windows, {2, 0}, r::Inputs::face);
+  const auto both = r::sequences(windows, {2, 0}, r::Inputs::both);
+  REQUIRE(audio.size() == 2);
+  CHECK(audio[0].rows() == 10);
+  CHECK(audio[0].cols() == 25);
+  CHECK(face[0].cols() == 35);
+  CHECK(both[0].cols() == 60);
+  CHECK(audio[0](0, 0) == Approx(14));  // window 2 starts at second 14
+  CHECK(audio[1](9, 0) == Approx(9));
+  CHECK(both[0].leftCols(25) == audio[0]);
+  CHECK(both[1].rightCols(35) == face[1]);
+  CHECK_THROWS_AS(r::sequences(windows, {3}, r::Inputs::audio), std::out_of_range);
+}

@@ -110,21 +110,15 @@ std::vector<std::size_t> near_miss(const Eigen::MatrixXd& x, const std::vector<i
 }
 
 Eigen::MatrixXd flatten(const std::vector<Window>& windows, const std::vector<std::size_t>& which, Inputs inputs) {
-  if (which.empty()) return {};
-  const Window& first = windows.at(which.front());
-  const Eigen::Index steps = first.audio.rows();
-  const Eigen::Index a = inputs == Inputs::face ? 0 : first.audio.cols();
-  const Eigen::Index f = inputs == Inputs::audio ? 0 : first.face.cols();
-  Eigen::MatrixXd out(static_cast<Eigen::Index>(which.size()), steps * (a + f));
-  for (std::size_t r = 0; r < which.size(); ++r) {
-    const Window& w = windows.at(which[r]);
-    if (w.audio.rows() != steps || w.face.rows() != steps)
-      throw std::invalid_argument("NearMiss: windows of different lengths");
-    const auto row = static_cast<Eigen::Index>(r);
-    for (Eigen::Index t = 0; t < steps; ++t) {
-      if (a) out.block(row, t * (a + f), 1, a) = w.audio.row(t);
-      if (f) out.block(row, t * (a + f) + a, 1, f) = w.face.row(t);
-    }
+  const auto seqs = sequences(windows, which, inputs);
+  if (seqs.empty()) return {};
+  const Eigen::Index steps = seqs.front().rows(), features = seqs.front().cols();
+  Eigen::MatrixXd out(static_cast<Eigen::Index>(seqs.size()), steps * features);
+  for (std::size_t r = 0; r < seqs.size(); ++r) {
+    if (seqs[r].rows() != steps || seqs[r].cols() != features)
+      throw std::invalid_argument("NearMiss: windows of different shapes");
+    for (Eigen::Index t = 0; t < steps; ++t)
+      out.block(static_cast<Eigen::Index>(r), t * features, 1, features) = seqs[r].row(t);
   }
   return out;
 }

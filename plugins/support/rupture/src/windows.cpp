@@ -121,6 +121,25 @@ std::vector<Window> make_windows(const std::vector<Recording>& recordings, const
   return all;
 }
 
+std::vector<Eigen::MatrixXd> sequences(const std::vector<Window>& windows, const std::vector<std::size_t>& which,
+                                       Inputs inputs) {
+  std::vector<Eigen::MatrixXd> out;
+  out.reserve(which.size());
+  for (auto i : which) {
+    const Window& w = windows.at(i);
+    if (inputs == Inputs::audio) {
+      out.push_back(w.audio);
+    } else if (inputs == Inputs::face) {
+      out.push_back(w.face);
+    } else {
+      Eigen::MatrixXd both(w.audio.rows(), w.audio.cols() + w.face.cols());
+      both << w.audio, w.face;
+      out.push_back(std::move(both));
+    }
+  }
+  return out;
+}
+
 std::vector<int> labels_of(const std::vector<Window>& windows) {
   std::vector<int> labels;
   labels.reserve(windows.size());

@@ -27,8 +27,6 @@ struct NearMissOptions {
 std::vector<std::size_t> near_miss(const Eigen::MatrixXd& x, const std::vector<int>& y,
                                    const NearMissOptions& options = {});
 
-enum class Inputs { audio, face, both };
-
 // One row per window: its matrices flattened time step by time step (the row-major reshape
 // of numpy's (n, T, F) to (n, T F)); `both` puts a step's 25 audio then 35 face values.
 Eigen::MatrixXd flatten(const std::vector<Window>& windows, const std::vector<std::size_t>& which, Inputs inputs);

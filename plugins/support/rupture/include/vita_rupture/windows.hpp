@@ -60,6 +60,13 @@ std::vector<Window> make_windows(const Seconds& seconds, const WindowOptions& op
 // resample + make_windows for every recording, in order.
 std::vector<Window> make_windows(const std::vector<Recording>& recordings, const WindowOptions& options = {});
 
+enum class Inputs { audio, face, both };
+
+// The windows `which` as a model takes them (T x 25 audio, T x 35 face, or T x 60 with a step's
+// audio then face values for early fusion). Throws std::out_of_range on a bad index.
+std::vector<Eigen::MatrixXd> sequences(const std::vector<Window>& windows, const std::vector<std::size_t>& which,
+                                       Inputs inputs);
+
 std::vector<int> labels_of(const std::vector<Window>& windows);
 std::vector<std::string> subjects_of(const std::vector<Window>& windows);
 
