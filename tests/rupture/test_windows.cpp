@@ -79,7 +79,7 @@ TEST_CASE("rupture windows: resampling means the rows of each second, a second i
                            row("P", "3.9", 5, 0.5, 1) +                                  // second 3: mean 3, label 1
                            row("P", "4.2", 10, 9, 0, false) +                            // second 4: face missing
                            row("P", "5.0", 2, 1, 0) + row("P", "5.5", 4, 2, 0, false) +  // face from one row
-                           row("P", "7.25", 6, 4, 0);
+                           row("P", "7.25", 6, 4, 0) + row("P", "7.5", 0, 5, 0, true, false);  // no audio
   const auto rec = r::load_recording(dir.write("hand.csv", text));
   const r::Seconds s = r::resample(rec);
   CHECK(s.recording == "hand");
@@ -97,7 +97,8 @@ TEST_CASE("rupture windows: resampling means the rows of each second, a second i
   CHECK(s.face.row(1).isZero());
   CHECK(s.audio(2, 3) == Approx(6.0));  // (2+3 + 4+3) / 2
   CHECK(s.face(2, 0) == Approx(1.0));   // the one row with a face
-  CHECK(s.audio(4, 0) == Approx(6.0));
+  CHECK(s.audio(4, 0) == Approx(6.0));  // the row without audio does not count
+  CHECK(s.face(4, 0) == Approx(4.5));
 }
 
 TEST_CASE("rupture windows: a window never spans a gap, and is 1 when it holds enough rupture seconds") {
