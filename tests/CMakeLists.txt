@@ -133,7 +133,7 @@ vita_test_needs(openai LIBRARIES vita_openai vita_audio
           actuator.tts_openai actuator.speaker sensor.text_script language.template)
 vita_test_needs(speech_features LIBRARIES vita_speech vita_audio
   PLUGINS detector.speech_features sensor.audio_file detector.vad utility.recorder)
-vita_test_needs(rupture LIBRARIES vita_rupture vita_speech vita_face_action)  # the data set, `vita rupture-data`
+vita_test_needs(rupture LIBRARIES vita_rupture vita_speech vita_face_action PLUGINS utility.session)  # the data set, `vita rupture-data`, from-records
 vita_test_needs(policy LIBRARIES vita_dqn
   # test_session_transitions trains from records of real `vita run` sessions of
   # configs/pipelines/vita-prescripted.toml

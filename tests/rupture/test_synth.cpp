@@ -208,9 +208,9 @@ TEST_CASE("rupture synth: vita rupture-data synth writes the set, bad usage exit
   CHECK(vita::test::run_command(vita + " rupture-data synth --out x --seed nine").status == 2);
   CHECK(vita::test::run_command(vita + " rupture-data synth --out x --recordings 0").status == 2);
   CHECK(vita::test::run_command(vita + " rupture-data bogus").status == 2);
-  const auto later = vita::test::run_command(vita + " rupture-data from-records records --labels l.csv --out d");
-  CHECK(later.status == 2);
-  CHECK_THAT(later.out, Catch::Contains("not yet"));
+  const auto no_labels = vita::test::run_command(vita + " rupture-data from-records records --out d");
+  CHECK(no_labels.status == 2);
+  CHECK_THAT(no_labels.out, Catch::Contains("--labels"));
 }
 
 TEST_CASE("rupture synth: its signatures are learnable on held-out subjects, but not trivially") {

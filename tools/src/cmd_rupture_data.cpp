@@ -1,7 +1,8 @@
 // `vita rupture-data`: the interaction-rupture data set's files (docs/rupture.md). `synth`
-// writes the synthetic set; `from-records` (session records to the same CSV files) is next.
+// writes the synthetic set; `from-records` turns VITA's own session records into the same files.
 #include "common.hpp"
 
+#include <vita_rupture/records.hpp>
 #include <vita_rupture/synth.hpp>
 
 #include <charconv>
@@ -14,6 +15,7 @@ namespace {
 namespace rupture = vita::rupture;
 
 const char* kRuptureDataHelp = R"(vita rupture-data synth --out DIR [options]
+vita rupture-data from-records RECORDS --labels LABELS.csv --out DIR
 
 Writes the data files of interaction-rupture detection (docs/rupture.md: one CSV per
 recording with the subject, time_s, the 25 eGeMAPS descriptors, the 35 OpenFace features and
@@ -29,7 +31,13 @@ per recording and a README.md saying so.
   --subjects N       recordings are dealt to N subjects in turn; default 25
   --rate N           rows per second; default 1 (as VITA's feature detectors publish)
 
-from-records: not yet (it comes with the training command).
+from-records: one CSV per session record under RECORDS (a records directory, a coachee's,
+or one session's) whose study kept its features (record_features = true: features-audio.csv,
+features-face.csv), named <coachee>-<session>.csv. A row is 1 inside a span of LABELS.csv:
+a header with subject, start_s and end_s (session seconds, since the session began), and
+session (the record's directory name, or week<N>) where a coachee has several sessions.
+  --labels FILE      the annotated spans; required
+  --out DIR          where to write (created if needed); required
 
 Exit codes: 0 written, 1 the files could not be written, 2 usage.
 )";
@@ -83,18 +91,81 @@ int synth(const Args& args) {
   return kOk;
 }
 
-int cmd_rupture_data(const Args& args) {
-  if (args.empty()) return usage_error("rupture-data needs a subcommand: synth", kRuptureDataHelp);
-  if (args[0] == "synth") return synth(args);
-  if (args[0] == "from-records")
-    return usage_error("rupture-data from-records is not yet implemented (it comes with the training command)",
-                       kRuptureDataHelp);
-  return usage_error("unknown subcommand '" + args[0] + "' (synth)", kRuptureDataHelp);
+int from_records(const Args& args) {
+  std::string records, labels, out;
+  for (std::size_t i = 1; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a == "--labels" || a == "--out") {
+      if (i + 1 >= args.size()) return usage_error(a + " needs a value", kRuptureDataHelp);
+      (a == "--labels" ? labels : out) = args[++i];
+    } else if (a.rfind("--", 0) == 0 || !records.empty()) {
+      return usage_error("unknown option '" + a + "'", kRuptureDataHelp);
+    } else {
+      records = a;
+    }
+  }
+  if (records.empty()) return usage_error("from-records needs RECORDS", kRuptureDataHelp);
+  if (labels.empty()) return usage_error("from-records needs --labels LABELS.csv", kRuptureDataHelp);
+  if (out.empty()) return usage_error("from-records needs --out DIR", kRuptureDataHelp);
+  try {
+    const auto sessions = rupture::find_session_records(records);
+    if (sessions.empty()) throw std::runtime_error(records + ": no session record (a directory with session.json)");
+    const auto spans = rupture::load_spans(labels);
+    // A span must name one session: a coachee's several sessions need its `session` column.
+    for (const auto& span : spans) {
+      std::vector<std::string> named;
+      for (const auto& s : sessions)
+        if (rupture::span_names(span, s)) named.push_back(s.session);
+      if (named.size() > 1)
+        throw rupture::DataError(labels, span.line, 0, "",
+                                 "coachee " + span.subject + " has " + std::to_string(named.size()) + " sessions (" +
+                                     named.front() + ", " + named[1] + (named.size() > 2 ? ", ..." : "") +
+                                     "): give the span's session");
+      if (named.empty())
+        std::cerr << "vita rupture-data: " << labels << ":" << span.line << ": no session record of " << span.subject
+                  << (span.session.empty() ? "" : " " + span.session) << " under " << records
+                  << "; the span is not used\n";
+    }
+    std::filesystem::create_directories(out);
+    std::size_t written = 0, rows = 0, positive = 0, without_features = 0, left_out = 0;
+    for (const auto& s : sessions) {
+      std::size_t incomplete = 0;
+      const auto rec = rupture::recording_from_session(s, spans, &incomplete);
+      left_out += incomplete;
+      if (rec.rows() == 0) {
+        ++without_features;
+        continue;
+      }
+      rupture::write_recording(rec, std::filesystem::path(out) / (rec.id + ".csv"));
+      ++written;
+      rows += rec.rows();
+      positive += static_cast<std::size_t>(std::count(rec.label.begin(), rec.label.end(), 1));
+    }
+    if (written == 0)
+      throw std::runtime_error(records + ": none of its " + std::to_string(sessions.size()) +
+                               " session records has features (a study keeps them with record_features = true)");
+    std::cout << "rupture-data: wrote " << written << " recordings (" << rows << " rows, " << positive
+              << " inside a span) to " << out;
+    if (without_features) std::cout << "; " << without_features << " session records without features";
+    if (left_out) std::cout << "; " << left_out << " feature rows with an empty value left out";
+    std::cout << "\n";
+  } catch (const std::exception& e) {
+    std::cerr << "vita rupture-data: " << e.what() << "\n";
+    return kInvalid;
+  }
+  return kOk;
 }
 
-const CommandRegistration registration({"rupture-data",
-                                        "vita rupture-data synth --out DIR [--seed N] [--recordings N] [--minutes M]",
-                                        kRuptureDataHelp, &cmd_rupture_data});
+int cmd_rupture_data(const Args& args) {
+  if (args.empty()) return usage_error("rupture-data needs a subcommand: synth or from-records", kRuptureDataHelp);
+  if (args[0] == "synth") return synth(args);
+  if (args[0] == "from-records") return from_records(args);
+  return usage_error("unknown subcommand '" + args[0] + "' (synth, from-records)", kRuptureDataHelp);
+}
+
+const CommandRegistration registration(
+    {"rupture-data", "vita rupture-data synth --out DIR [--seed N] ... | from-records RECORDS --labels FILE --out DIR",
+     kRuptureDataHelp, &cmd_rupture_data});
 
 }  // namespace
 }  // namespace vita::cli

@@ -2,6 +2,8 @@
 // and writing in the same format (docs/rupture.md, "Data format").
 #include "vita_rupture/data.hpp"
 
+#include "csv.hpp"
+
 #include <vita_face_action/action_units.hpp>
 #include <vita_speech/egemaps.hpp>
 
@@ -15,6 +17,8 @@
 namespace vita::rupture {
 
 namespace fs = std::filesystem;
+using detail::split;
+using detail::trim;
 
 const std::vector<std::string>& audio_names() {
   static const std::vector<std::string> names(speech::lld_names().begin(), speech::lld_names().end());
@@ -41,23 +45,6 @@ std::string describe(const std::string& file, std::size_t line, std::size_t colu
   std::string where = file + ":" + std::to_string(line) + ": ";
   if (column) where += "column " + std::to_string(column) + " (" + name + "): ";
   return where + reason;
-}
-
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
-  return s;
-}
-
-std::vector<std::string_view> split(std::string_view line) {
-  std::vector<std::string_view> cells;
-  std::size_t start = 0;
-  while (true) {
-    const std::size_t comma = line.find(',', start);
-    cells.push_back(trim(line.substr(start, comma == std::string_view::npos ? std::string_view::npos : comma - start)));
-    if (comma == std::string_view::npos) return cells;
-    start = comma + 1;
-  }
 }
 
 // What each header position holds: subject, time, label, or a feature of one modality.
