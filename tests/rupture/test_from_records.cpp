@@ -33,8 +33,9 @@ json call(vita::Node& node, vita::Context& ctx, const std::string& service, cons
 // vector (the 35 features). The value of every feature in second k is k + its index / 100.
 fs::path record_session(const TempDir& dir, const std::string& coachee, int week, int seconds, int face_from_s) {
   static vita::core::PluginRegistry registry({VITA_PLUGIN_DIR});
-  const fs::path study = dir.write("study.toml", "[study]\nname = \"r\"\nweeks = [\"savouring\", \"gratitude\"]\n"
-                                                 "record_features = true\n");
+  const fs::path study = dir.write("study.toml",
+                                   "[study]\nname = \"r\"\nweeks = [\"savouring\", \"gratitude\"]\n"
+                                   "record_features = true\n");
   auto node = vita::test::configured_node(registry, "utility.session",
                                           {{"study", study.string()}, {"records", (dir / "records").string()}});
   vita::testing::RecordingContext ctx;
@@ -92,12 +93,13 @@ TEST_CASE("rupture from-records: a session record's features become one recordin
 
   // The command writes what load_recording reads back.
   const auto out = dir / "set";
-  const auto run = vita::test::run_command(std::string(VITA_EXE) + " rupture-data from-records " +
-                                           (dir / "records").string() + " --labels " + labels.string() +
-                                           " --out " + out.string());
+  const auto run =
+      vita::test::run_command(std::string(VITA_EXE) + " rupture-data from-records " + (dir / "records").string() +
+                              " --labels " + labels.string() + " --out " + out.string());
   INFO(run.out);
   CHECK(run.status == 0);
-  CHECK_THAT(run.out, Catch::Contains("wrote 1 recordings") && Catch::Contains("labels.csv:3: no session record of P99"));
+  CHECK_THAT(run.out,
+             Catch::Contains("wrote 1 recordings") && Catch::Contains("labels.csv:3: no session record of P99"));
   const auto back = r::load_directory(out);
   REQUIRE(back.size() == 1);
   CHECK(back[0].id == "P03-" + record.filename().string());
@@ -113,12 +115,13 @@ TEST_CASE("rupture from-records: a coachee's several sessions need the span's se
   REQUIRE(sessions.size() == 2);
   const std::string cli = std::string(VITA_EXE) + " rupture-data from-records " + (dir / "records").string();
   const auto ambiguous = dir.write("a.csv", "subject,start_s,end_s\nP03,2,4\n");
-  const auto refused = vita::test::run_command(cli + " --labels " + ambiguous.string() + " --out " + (dir / "x").string());
+  const auto refused =
+      vita::test::run_command(cli + " --labels " + ambiguous.string() + " --out " + (dir / "x").string());
   CHECK(refused.status == 1);
   CHECK_THAT(refused.out, Catch::Contains("a.csv:2") && Catch::Contains("has 2 sessions"));
   // week<N> or the directory's name says which.
-  const auto named = dir.write("n.csv", "subject,session,start_s,end_s\nP03,week2,2,4\nP03," +
-                                            one.filename().string() + ",6,7\n");
+  const auto named =
+      dir.write("n.csv", "subject,session,start_s,end_s\nP03,week2,2,4\nP03," + one.filename().string() + ",6,7\n");
   const auto spans = r::load_spans(named);
   const auto first = r::recording_from_session(sessions[0].dir == one ? sessions[0] : sessions[1], spans);
   const auto second = r::recording_from_session(sessions[0].dir == two ? sessions[0] : sessions[1], spans);

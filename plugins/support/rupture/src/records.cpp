@@ -68,7 +68,8 @@ FeatureRows read_feature_file(const fs::path& path, const std::vector<std::strin
       throw DataError(file, i + 1, 0, "",
                       std::to_string(cells.size()) + " cells, expected " + std::to_string(header.size()));
     const auto t = parse_number(cells[0]);
-    if (!t || *t < 0) throw DataError(file, i + 1, 1, "session_s", "expected seconds >= 0, got '" + std::string(cells[0]) + "'");
+    if (!t || *t < 0)
+      throw DataError(file, i + 1, 1, "session_s", "expected seconds >= 0, got '" + std::string(cells[0]) + "'");
     std::vector<double> values(names.size(), 0.0);
     bool complete = true;
     for (std::size_t j = 0; j < names.size(); ++j) {
@@ -93,7 +94,8 @@ FeatureRows read_feature_file(const fs::path& path, const std::vector<std::strin
 std::vector<Span> load_spans(const fs::path& path) {
   const std::string file = path.string();
   const auto lines = read_lines(path);
-  if (lines.empty() || trim(lines[0]).empty()) throw DataError(file, 1, 0, "", "no header (expected subject,start_s,end_s)");
+  if (lines.empty() || trim(lines[0]).empty())
+    throw DataError(file, 1, 0, "", "no header (expected subject,start_s,end_s)");
   const auto header = split(lines[0]);
   std::map<std::string, std::size_t> at;
   for (std::size_t c = 0; c < header.size(); ++c) {
@@ -123,8 +125,7 @@ std::vector<Span> load_spans(const fs::path& path) {
         throw DataError(file, i + 1, c + 1, key, "expected seconds >= 0, got '" + std::string(cells[c]) + "'");
       (std::string(key) == "start_s" ? s.start_s : s.end_s) = *v;
     }
-    if (s.end_s <= s.start_s)
-      throw DataError(file, i + 1, at["end_s"] + 1, "end_s", "the span ends before it starts");
+    if (s.end_s <= s.start_s) throw DataError(file, i + 1, at["end_s"] + 1, "end_s", "the span ends before it starts");
     spans.push_back(std::move(s));
   }
   return spans;
@@ -154,8 +155,10 @@ bool span_names(const Span& span, const SessionRecord& record) {
 Recording recording_from_session(const SessionRecord& record, const std::vector<Span>& spans,
                                  std::size_t* rows_without_values) {
   FeatureRows audio, face;
-  if (fs::exists(record.dir / "features-audio.csv")) audio = read_feature_file(record.dir / "features-audio.csv", audio_names());
-  if (fs::exists(record.dir / "features-face.csv")) face = read_feature_file(record.dir / "features-face.csv", face_names());
+  if (fs::exists(record.dir / "features-audio.csv"))
+    audio = read_feature_file(record.dir / "features-audio.csv", audio_names());
+  if (fs::exists(record.dir / "features-face.csv"))
+    face = read_feature_file(record.dir / "features-face.csv", face_names());
 
   // Both modalities' rows in time order; at the same time, audio first.
   struct Row {
