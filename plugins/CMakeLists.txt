@@ -7,6 +7,7 @@ add_subdirectory(support/openai)
 add_subdirectory(support/face_net)
 add_subdirectory(support/vision)     # links vita_face_net
 add_subdirectory(support/dqn)
+add_subdirectory(support/seqnn)     # links vita_dqn (its atomic file write)
 add_subdirectory(support/face_action)
 add_subdirectory(support/speech)
 add_subdirectory(support/ros)

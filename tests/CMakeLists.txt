@@ -133,6 +133,8 @@ vita_test_needs(openai LIBRARIES vita_openai vita_audio
           actuator.tts_openai actuator.speaker sensor.text_script language.template)
 vita_test_needs(speech_features LIBRARIES vita_speech vita_audio
   PLUGINS detector.speech_features sensor.audio_file detector.vad utility.recorder)
+# The sequence models: gradients, PyTorch (python3-torch, tests only), training, the model file.
+vita_test_needs(seqnn LIBRARIES vita_seqnn)
 vita_test_needs(policy LIBRARIES vita_dqn
   # test_session_transitions trains from records of real `vita run` sessions of
   # configs/pipelines/vita-prescripted.toml

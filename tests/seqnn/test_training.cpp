@@ -1,0 +1,207 @@
+// fit(): it learns a temporal pattern (held-out accuracy), class weights move predictions on an
+// imbalanced set, early stopping restores the best epoch's weights, and a seed reproduces a run.
+#include "seqnn_support.hpp"
+
+#include <vita_seqnn/network.hpp>
+#include <vita_seqnn/train.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+using namespace vita::seqnn;
+using seqnn_test::arch;
+
+namespace {
+
+struct Dataset {
+  std::vector<Sequence> x;
+  std::vector<int> y;
+};
+
+double normal(Rng& rng) {  // Box-Muller
+  const double u1 = 1.0 - rng.uniform(), u2 = rng.uniform();
+  return std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2);
+}
+
+// Noise in 4 features over 10 steps, with a pulse in feature 0 and one in feature 1 at random
+// times. Label 1: feature 0's pulse comes first; label 0: feature 1's does. Every sequence has
+// both pulses, so only their order tells the classes apart (no per-feature average does).
+Dataset order_task(int n, std::uint64_t seed) {
+  Rng rng(seed);
+  Dataset d;
+  for (int i = 0; i < n; ++i) {
+    Sequence s(10, 4);
+    for (Eigen::Index k = 0; k < s.size(); ++k) s.data()[k] = 0.5 * normal(rng);
+    const int label = static_cast<int>(rng.below(2));
+    const int first = static_cast<int>(rng.below(5));
+    const int second = first + 2 + static_cast<int>(rng.below(static_cast<std::size_t>(8 - first - 1)));
+    s(first, label == 1 ? 0 : 1) += 2.0;
+    s(second, label == 1 ? 1 : 0) += 2.0;
+    d.x.push_back(s);
+    d.y.push_back(label);
+  }
+  return d;
+}
+
+double accuracy(const Network& net, const Dataset& d) {
+  const Eigen::VectorXd p = net.predict(d.x);
+  int right = 0;
+  for (std::size_t i = 0; i < d.y.size(); ++i) right += (p(static_cast<Eigen::Index>(i)) >= 0.5) == (d.y[i] == 1);
+  return static_cast<double>(right) / static_cast<double>(d.y.size());
+}
+
+}  // namespace
+
+TEST_CASE("seqnn fit: LSTM, GRU and BiLSTM learn which pulse comes first (held-out test set)") {
+  const Dataset train = order_task(600, 1001), test = order_task(300, 2002);
+  for (const std::string model : {"lstm", "gru", "bilstm"}) {
+    Network net(arch(model, 4, 16, 1), 3);
+    FitOptions options;
+    options.max_epochs = 40;
+    options.learning_rate = 0.01;
+    options.seed = 5;
+    int calls = 0;
+    options.on_epoch = [&](const EpochReport& r) {
+      ++calls;
+      CHECK(r.epoch == calls);
+      CHECK(r.max_epochs == 40);
+      return true;
+    };
+    const History h = fit(net, train.x, train.y, options);
+    INFO(model << ": best epoch " << h.best_epoch << " of " << h.train_loss.size());
+    CHECK(calls == static_cast<int>(h.train_loss.size()));
+    CHECK(h.validation_loss.size() == h.train_loss.size());
+    CHECK(h.train_loss.back() < h.train_loss.front());
+    CHECK(accuracy(net, test) > 0.85);
+  }
+}
+
+TEST_CASE("seqnn fit: balanced class weights raise the predictions on an imbalanced set") {
+  // 10% positives, weakly told apart by the mean of feature 0.
+  Rng rng(77);
+  std::vector<Sequence> x;
+  std::vector<int> y;
+  for (int i = 0; i < 400; ++i) {
+    const int label = i % 10 == 0 ? 1 : 0;
+    Sequence s(6, 2);
+    for (Eigen::Index k = 0; k < s.size(); ++k) s.data()[k] = normal(rng);
+    s.col(0).array() += label ? 0.4 : 0.0;
+    x.push_back(s);
+    y.push_back(label);
+  }
+  FitOptions options;
+  options.max_epochs = 15;
+  options.learning_rate = 0.01;
+  options.validation_fraction = 0;
+  Network plain(arch("gru", 2, 8, 1), 4);
+  fit(plain, x, y, options);
+  const auto weights = balanced_class_weights(y);
+  CHECK(weights[0] == Approx(400.0 / (2 * 360)));
+  CHECK(weights[1] == Approx(400.0 / (2 * 40)));
+  options.class_weights = weights;
+  Network weighted(arch("gru", 2, 8, 1), 4);
+  fit(weighted, x, y, options);
+  const double mean_plain = plain.predict(x).mean(), mean_weighted = weighted.predict(x).mean();
+  INFO("mean p unweighted " << mean_plain << ", balanced " << mean_weighted);
+  CHECK(mean_plain < 0.25);
+  CHECK(mean_weighted > mean_plain + 0.2);
+}
+
+TEST_CASE("seqnn fit: early stopping keeps the best validation epoch's weights") {
+  // Random labels and a large network: the validation loss soon rises while training goes on.
+  Rng rng(8);
+  std::vector<Sequence> x;
+  std::vector<int> y;
+  for (int i = 0; i < 60; ++i) {
+    x.push_back(seqnn_test::random_matrix(rng, 5, 3));
+    y.push_back(static_cast<int>(rng.below(2)));
+  }
+  Network net(arch("lstm", 3, 32, 2), 9);
+  FitOptions options;
+  options.max_epochs = 200;
+  options.learning_rate = 0.02;
+  options.patience = 4;
+  options.batch_size = 8;
+  std::vector<std::vector<Eigen::MatrixXd>> weights_after;
+  options.on_epoch = [&](const EpochReport&) {
+    weights_after.push_back(net.parameters());
+    return true;
+  };
+  const History h = fit(net, x, y, options);
+  REQUIRE(h.stopped_early);
+  REQUIRE(h.best_epoch >= 1);
+  const int epochs = static_cast<int>(h.validation_loss.size());
+  CHECK(epochs == h.best_epoch + options.patience);
+  for (int e = 0; e < epochs; ++e) CHECK(h.validation_loss[static_cast<std::size_t>(e)] >= h.validation_loss[static_cast<std::size_t>(h.best_epoch - 1)]);
+  // The network ends with the best epoch's weights, not the last epoch's.
+  CHECK(net.parameters() == weights_after[static_cast<std::size_t>(h.best_epoch - 1)]);
+  CHECK(net.parameters() != weights_after.back());
+}
+
+TEST_CASE("seqnn fit: the callback can stop training") {
+  const Dataset d = order_task(50, 3);
+  Network net(arch("gru", 4, 4, 1), 1);
+  FitOptions options;
+  options.on_epoch = [](const EpochReport& r) { return r.epoch < 3; };
+  const History h = fit(net, d.x, d.y, options);
+  CHECK(h.train_loss.size() == 3);
+}
+
+TEST_CASE("seqnn fit: the same seeds give the same weights, another seed others") {
+  const Dataset d = order_task(120, 4);
+  FitOptions options;
+  options.max_epochs = 3;
+  auto run = [&](std::uint64_t init_seed, std::uint64_t fit_seed) {
+    Network net(arch("bilstm", 4, 6, 2, 0.3), init_seed);
+    FitOptions o = options;
+    o.seed = fit_seed;
+    fit(net, d.x, d.y, o);
+    return net.parameters();
+  };
+  const auto a = run(1, 2);
+  CHECK(a == run(1, 2));
+  CHECK(a != run(1, 3));
+  CHECK(a != run(5, 2));
+}
+
+TEST_CASE("seqnn fit: sequences of different lengths train together") {
+  Dataset d = order_task(80, 6);
+  for (std::size_t i = 0; i < d.x.size(); i += 3) d.x[i].conservativeResize(8, Eigen::NoChange);
+  Network net(arch("lstm", 4, 6, 1), 1);
+  FitOptions options;
+  options.max_epochs = 2;
+  const History h = fit(net, d.x, d.y, options);
+  CHECK(h.train_loss.size() == 2);
+  CHECK(std::isfinite(h.train_loss.back()));
+}
+
+TEST_CASE("seqnn fit: bad input is refused with the reason") {
+  Network net(arch("lstm", 3, 4, 1), 1);
+  Rng rng(1);
+  std::vector<Sequence> x{seqnn_test::random_matrix(rng, 4, 3), seqnn_test::random_matrix(rng, 4, 3)};
+  FitOptions options;
+  CHECK_THROWS_WITH(fit(net, x, {0}, options), Catch::Contains("2 sequences but 1 labels"));
+  CHECK_THROWS_WITH(fit(net, x, {0, 2}, options), Catch::Contains("label 2"));
+  CHECK_THROWS_WITH(fit(net, x, {0, 1}, options, {1.0}), Catch::Contains("sample weights"));
+  x[1] = seqnn_test::random_matrix(rng, 4, 5);
+  CHECK_THROWS_WITH(fit(net, x, {0, 1}, options), Catch::Contains("5 features") && Catch::Contains("expects 3"));
+  CHECK_THROWS_WITH(net.predict(x[1]), Catch::Contains("5 features"));
+  Architecture bad = arch("gru", 3, 4, 4);
+  CHECK_THROWS_WITH(Network(bad, 1), Catch::Contains("layers"));
+  Architecture bad_name;
+  CHECK_THROWS_WITH(set_model_name(bad_name, "transformer"), Catch::Contains("transformer"));
+}
+
+TEST_CASE("seqnn: gradient clipping scales to the norm, as clip_grad_norm_") {
+  std::vector<Eigen::MatrixXd> g{Eigen::MatrixXd::Constant(2, 2, 3.0), Eigen::MatrixXd::Constant(1, 1, 4.0)};
+  const double norm = clip_gradient_norm(g, 2.0);
+  CHECK(norm == Approx(std::sqrt(4 * 9.0 + 16.0)));
+  CHECK(std::sqrt(g[0].squaredNorm() + g[1].squaredNorm()) == Approx(2.0).epsilon(1e-5));
+  std::vector<Eigen::MatrixXd> small{Eigen::MatrixXd::Constant(1, 1, 0.1)};
+  clip_gradient_norm(small, 2.0);
+  CHECK(small[0](0, 0) == 0.1);
+}
