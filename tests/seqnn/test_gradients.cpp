@@ -58,7 +58,9 @@ void check_gradients(const Case& c) {
     }
     const double denom = (grad[k].norm() + numeric.norm());
     INFO(c.model << " layers " << c.layers << " dropout " << c.dropout << ": " << net.parameter_names()[k]
-                 << "\nanalytic\n" << grad[k] << "\nnumeric\n" << numeric);
+                 << "\nanalytic\n"
+                 << grad[k] << "\nnumeric\n"
+                 << numeric);
     // Every parameter takes part in the loss, so a zero gradient is a missing path.
     REQUIRE(numeric.norm() > 1e-6);
     CHECK((grad[k] - numeric).norm() / denom < 1e-6);
@@ -67,17 +69,17 @@ void check_gradients(const Case& c) {
 
 }  // namespace
 
-TEST_CASE("seqnn gradients: LSTM, 1 and 2 layers, against finite differences") {
+TEST_CASE("seqnn gradients: LSTM of 1 and 2 layers against finite differences") {
   check_gradients({"lstm", 1, 0.0});
   check_gradients({"lstm", 2, 0.0});
 }
 
-TEST_CASE("seqnn gradients: GRU, 1 and 2 layers, against finite differences") {
+TEST_CASE("seqnn gradients: GRU of 1 and 2 layers against finite differences") {
   check_gradients({"gru", 1, 0.0});
   check_gradients({"gru", 2, 0.0});
 }
 
-TEST_CASE("seqnn gradients: bidirectional LSTM, 1 and 2 layers, against finite differences") {
+TEST_CASE("seqnn gradients: bidirectional LSTM of 1 and 2 layers against finite differences") {
   check_gradients({"bilstm", 1, 0.0});
   check_gradients({"bilstm", 2, 0.0});
 }

@@ -86,7 +86,7 @@ TEST_CASE("seqnn model file: a round trip gives identical networks and predictio
   CHECK_NOTHROW(load_model(file, {{"audio", feature_names("audio_", 25)}, {"face", feature_names("AU", 35)}}));
 }
 
-TEST_CASE("seqnn model file: written atomically, replacing the old file and leaving no temporary") {
+TEST_CASE("seqnn model file: written atomically (the old file replaced and no temporary left)") {
   vita::test::TempDir dir;
   const auto file = dir / "m.vitaseq";
   Model m = two_networks();
@@ -145,8 +145,8 @@ TEST_CASE("seqnn model file: refusals name the file and the reason") {
   SECTION("another format version") {
     std::string b = bytes;
     b[8] = 2;  // the little-endian version right after the magic
-    CHECK_THAT(refused(b), Catch::StartsWith(name) && Catch::Contains("format version 2") &&
-                               Catch::Contains("reads version 1"));
+    CHECK_THAT(refused(b),
+               Catch::StartsWith(name) && Catch::Contains("format version 2") && Catch::Contains("reads version 1"));
   }
   SECTION("truncated anywhere") {
     for (std::size_t keep : {std::size_t{0}, std::size_t{5}, std::size_t{12}, std::size_t{30}, bytes.size() / 2,

@@ -60,12 +60,16 @@ void compare_with_torch(const std::string& model, int layers) {
   const double lr = 0.01, clip = 0.5;
 
   json c;
-  c["architecture"] = {{"cell", a.cell == Cell::lstm ? "lstm" : "gru"}, {"bidirectional", a.bidirectional},
-                       {"inputs", a.inputs}, {"hidden", a.hidden}, {"layers", a.layers}};
+  c["architecture"] = {{"cell", a.cell == Cell::lstm ? "lstm" : "gru"},
+                       {"bidirectional", a.bidirectional},
+                       {"inputs", a.inputs},
+                       {"hidden", a.hidden},
+                       {"layers", a.layers}};
   for (std::size_t k = 0; k < net.parameters().size(); ++k)
     c["parameters"][net.parameter_names()[k]] = rows(net.parameters()[k]);
   c["sequences"] = json::array();
-  for (const auto& s : seqs) c["sequences"].push_back(rows(((s.rowwise() - mean).array().rowwise() / sd.array()).matrix()));
+  for (const auto& s : seqs)
+    c["sequences"].push_back(rows(((s.rowwise() - mean).array().rowwise() / sd.array()).matrix()));
   c["labels"] = labels;
   c["weights"] = weights;
   c["learning_rate"] = lr;
@@ -91,8 +95,7 @@ void compare_with_torch(const std::string& model, int layers) {
     REQUIRE(features.size() == width);
     for (int j = 0; j < width; ++j) CHECK(features(j) == Approx(t["features"][b][j].get<double>()).margin(1e-5));
     CHECK(net.logit(seqs[static_cast<std::size_t>(b)]) == Approx(t["logits"][b].get<double>()).margin(1e-5));
-    CHECK(net.predict(seqs[static_cast<std::size_t>(b)]) ==
-          Approx(t["probabilities"][b].get<double>()).margin(1e-5));
+    CHECK(net.predict(seqs[static_cast<std::size_t>(b)]) == Approx(t["probabilities"][b].get<double>()).margin(1e-5));
   }
   const Eigen::VectorXd batch_p = net.predict(seqs);
   for (int b = 0; b < batch; ++b) CHECK(batch_p(b) == Approx(t["probabilities"][b].get<double>()).margin(1e-5));
@@ -124,17 +127,17 @@ void compare_with_torch(const std::string& model, int layers) {
 
 }  // namespace
 
-TEST_CASE("seqnn against PyTorch: LSTM, 1 and 2 layers (outputs, gradients, Adam steps)") {
+TEST_CASE("seqnn against PyTorch: LSTM of 1 and 2 layers (outputs and gradients and Adam steps)") {
   compare_with_torch("lstm", 1);
   compare_with_torch("lstm", 2);
 }
 
-TEST_CASE("seqnn against PyTorch: GRU, 1 and 2 layers (outputs, gradients, Adam steps)") {
+TEST_CASE("seqnn against PyTorch: GRU of 1 and 2 layers (outputs and gradients and Adam steps)") {
   compare_with_torch("gru", 1);
   compare_with_torch("gru", 2);
 }
 
-TEST_CASE("seqnn against PyTorch: bidirectional LSTM, 1 and 3 layers (outputs, gradients, Adam steps)") {
+TEST_CASE("seqnn against PyTorch: bidirectional LSTM of 1 and 3 layers (outputs and gradients and Adam steps)") {
   compare_with_torch("bilstm", 1);
   compare_with_torch("bilstm", 3);
 }

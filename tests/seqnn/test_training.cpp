@@ -56,7 +56,7 @@ double accuracy(const Network& net, const Dataset& d) {
 
 }  // namespace
 
-TEST_CASE("seqnn fit: LSTM, GRU and BiLSTM learn which pulse comes first (held-out test set)") {
+TEST_CASE("seqnn fit: LSTM and GRU and BiLSTM learn which pulse comes first (held-out test set)") {
   const Dataset train = order_task(600, 1001), test = order_task(300, 2002);
   for (const std::string model : {"lstm", "gru", "bilstm"}) {
     Network net(arch(model, 4, 16, 1), 3);
@@ -112,31 +112,31 @@ TEST_CASE("seqnn fit: balanced class weights raise the predictions on an imbalan
 }
 
 TEST_CASE("seqnn fit: early stopping keeps the best validation epoch's weights") {
-  // Random labels and a large network: the validation loss soon rises while training goes on.
-  Rng rng(8);
-  std::vector<Sequence> x;
-  std::vector<int> y;
-  for (int i = 0; i < 60; ++i) {
-    x.push_back(seqnn_test::random_matrix(rng, 5, 3));
-    y.push_back(static_cast<int>(rng.below(2)));
-  }
-  Network net(arch("lstm", 3, 32, 2), 9);
+  // A small training set with a third of its labels flipped and a large network: the
+  // validation loss falls while the pattern is learnt, then rises as the noise is memorised.
+  Dataset d = order_task(200, 8);
+  Rng flip(12);
+  for (int& y : d.y)
+    if (flip.uniform() < 0.33) y = 1 - y;
+  Network net(arch("lstm", 4, 32, 2), 9);
   FitOptions options;
-  options.max_epochs = 200;
-  options.learning_rate = 0.02;
-  options.patience = 4;
+  options.max_epochs = 300;
+  options.patience = 5;
   options.batch_size = 8;
   std::vector<std::vector<Eigen::MatrixXd>> weights_after;
   options.on_epoch = [&](const EpochReport&) {
     weights_after.push_back(net.parameters());
     return true;
   };
-  const History h = fit(net, x, y, options);
+  const History h = fit(net, d.x, d.y, options);
+  INFO("best epoch " << h.best_epoch << " of " << h.validation_loss.size());
   REQUIRE(h.stopped_early);
-  REQUIRE(h.best_epoch >= 1);
+  REQUIRE(h.best_epoch > 1);
   const int epochs = static_cast<int>(h.validation_loss.size());
   CHECK(epochs == h.best_epoch + options.patience);
-  for (int e = 0; e < epochs; ++e) CHECK(h.validation_loss[static_cast<std::size_t>(e)] >= h.validation_loss[static_cast<std::size_t>(h.best_epoch - 1)]);
+  const double best = h.validation_loss[static_cast<std::size_t>(h.best_epoch - 1)];
+  for (double loss : h.validation_loss) CHECK(loss >= best);
+  CHECK(h.validation_loss.front() > best);
   // The network ends with the best epoch's weights, not the last epoch's.
   CHECK(net.parameters() == weights_after[static_cast<std::size_t>(h.best_epoch - 1)]);
   CHECK(net.parameters() != weights_after.back());
@@ -151,7 +151,7 @@ TEST_CASE("seqnn fit: the callback can stop training") {
   CHECK(h.train_loss.size() == 3);
 }
 
-TEST_CASE("seqnn fit: the same seeds give the same weights, another seed others") {
+TEST_CASE("seqnn fit: the same seeds give the same weights and another seed others") {
   const Dataset d = order_task(120, 4);
   FitOptions options;
   options.max_epochs = 3;
@@ -196,7 +196,7 @@ TEST_CASE("seqnn fit: bad input is refused with the reason") {
   CHECK_THROWS_WITH(set_model_name(bad_name, "transformer"), Catch::Contains("transformer"));
 }
 
-TEST_CASE("seqnn: gradient clipping scales to the norm, as clip_grad_norm_") {
+TEST_CASE("seqnn: gradient clipping scales to the norm as clip_grad_norm_ does") {
   std::vector<Eigen::MatrixXd> g{Eigen::MatrixXd::Constant(2, 2, 3.0), Eigen::MatrixXd::Constant(1, 1, 4.0)};
   const double norm = clip_gradient_norm(g, 2.0);
   CHECK(norm == Approx(std::sqrt(4 * 9.0 + 16.0)));

@@ -50,6 +50,7 @@ Model load_model(const std::filesystem::path& file);
 
 // The same, and refuses the file unless it holds a network of each expected name whose input
 // names are exactly the expected ones, in that order.
-Model load_model(const std::filesystem::path& file, const std::map<std::string, std::vector<std::string>>& expected_inputs);
+Model load_model(const std::filesystem::path& file,
+                 const std::map<std::string, std::vector<std::string>>& expected_inputs);
 
 }  // namespace vita::seqnn

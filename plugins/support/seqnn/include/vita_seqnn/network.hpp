@@ -20,10 +20,10 @@ enum class Cell { lstm, gru };
 struct Architecture {
   Cell cell = Cell::lstm;
   bool bidirectional = false;
-  int inputs = 0;         // features per time step
-  int hidden = 64;        // hidden units per direction
-  int layers = 1;         // 1 to 3
-  double dropout = 0.0;   // between stacked layers and before the head, while training only
+  int inputs = 0;        // features per time step
+  int hidden = 64;       // hidden units per direction
+  int layers = 1;        // 1 to 3
+  double dropout = 0.0;  // between stacked layers and before the head, while training only
 };
 
 // "lstm", "gru", "bilstm", "bigru" (the training tool's --model names).

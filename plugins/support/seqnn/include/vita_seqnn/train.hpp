@@ -30,10 +30,10 @@ class Adam {
 double clip_gradient_norm(std::vector<Eigen::MatrixXd>& gradient, double max_norm);
 
 struct EpochReport {
-  int epoch = 0;                // 1-based
+  int epoch = 0;  // 1-based
   int max_epochs = 0;
-  double train_loss = 0;        // mean over the epoch's batches, with dropout
-  double validation_loss = 0;   // NaN without a validation split
+  double train_loss = 0;       // mean over the epoch's batches, with dropout
+  double validation_loss = 0;  // NaN without a validation split
   int best_epoch = 0;
 };
 
@@ -48,9 +48,9 @@ struct FitOptions {
   // Fraction of the training data held out (stratified) for early stopping; 0 trains for
   // max_epochs on everything and keeps the last weights.
   double validation_fraction = 0.2;
-  int patience = 10;            // epochs without a better validation loss before stopping
-  double clip_norm = 1.0;       // <= 0: no clipping; RNN gradients can explode on long runs
-  std::uint64_t seed = 1;       // validation split, shuffling and dropout
+  int patience = 10;       // epochs without a better validation loss before stopping
+  double clip_norm = 1.0;  // <= 0: no clipping; RNN gradients can explode on long runs
+  std::uint64_t seed = 1;  // validation split, shuffling and dropout
   // Called after every epoch (from the fitting thread); returning false stops training.
   std::function<bool(const EpochReport&)> on_epoch;
 };
