@@ -10,6 +10,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 using namespace vita::seqnn;
@@ -166,6 +167,28 @@ TEST_CASE("seqnn fit: the same seeds give the same weights and another seed othe
   CHECK(a == run(1, 2));
   CHECK(a != run(1, 3));
   CHECK(a != run(5, 2));
+}
+
+TEST_CASE("seqnn fit: two networks trained on two threads at once end as when trained alone") {
+  const Dataset d = order_task(150, 9);
+  FitOptions options;
+  options.max_epochs = 4;
+  options.validation_fraction = 0.25;
+  auto train = [&](const std::string& model, std::uint64_t seed) {
+    Network net(arch(model, 4, 12, 2, 0.2), seed);
+    FitOptions o = options;
+    o.seed = seed;
+    fit(net, d.x, d.y, o);
+    return net.parameters();
+  };
+  const auto lstm_alone = train("bilstm", 1), gru_alone = train("gru", 2);
+  std::vector<Eigen::MatrixXd> lstm_threaded, gru_threaded;
+  std::thread a([&] { lstm_threaded = train("bilstm", 1); });
+  std::thread b([&] { gru_threaded = train("gru", 2); });
+  a.join();
+  b.join();
+  CHECK(lstm_threaded == lstm_alone);
+  CHECK(gru_threaded == gru_alone);
 }
 
 TEST_CASE("seqnn fit: sequences of different lengths train together") {

@@ -55,15 +55,9 @@ json network_header(const NamedNetwork& named) {
     params.push_back({{"name", net.parameter_names()[k]},
                       {"rows", net.parameters()[k].rows()},
                       {"cols", net.parameters()[k].cols()}});
-  return {{"name", named.name},
-          {"model", model_name(a)},
-          {"inputs", a.inputs},
-          {"hidden", a.hidden},
-          {"layers", a.layers},
-          {"dropout", a.dropout},
-          {"input_names", net.inputs()},
-          {"mean", row_json(net.mean())},
-          {"sd", row_json(net.sd())},
+  return {{"name", named.name},          {"model", model_name(a)},       {"inputs", a.inputs},
+          {"hidden", a.hidden},          {"layers", a.layers},           {"dropout", a.dropout},
+          {"input_names", net.inputs()}, {"mean", row_json(net.mean())}, {"sd", row_json(net.sd())},
           {"parameters", params}};
 }
 
@@ -97,10 +91,10 @@ NamedNetwork network_from(const json& h, const std::string& in, std::size_t& at,
     const std::string name = params[k].at("name").get<std::string>();
     if (name != net.parameter_names()[k] || params[k].at("rows").get<Eigen::Index>() != p.rows() ||
         params[k].at("cols").get<Eigen::Index>() != p.cols())
-      throw std::invalid_argument("parameter " + std::to_string(k) + " is " + name + " " +
-                                  params[k].at("rows").dump() + "x" + params[k].at("cols").dump() + "; this " +
-                                  model_name(a) + " has " + net.parameter_names()[k] + " " +
-                                  std::to_string(p.rows()) + "x" + std::to_string(p.cols()));
+      throw std::invalid_argument("parameter " + std::to_string(k) + " is " + name + " " + params[k].at("rows").dump() +
+                                  "x" + params[k].at("cols").dump() + "; this " + model_name(a) + " has " +
+                                  net.parameter_names()[k] + " " + std::to_string(p.rows()) + "x" +
+                                  std::to_string(p.cols()));
     const std::size_t bytes = static_cast<std::size_t>(p.size()) * sizeof(double);
     if (at + bytes > end) throw std::invalid_argument("more parameters than the weights hold");
     // Row-major in the file (as PyTorch and NumPy lay them out).
@@ -161,7 +155,8 @@ Model load_model(const fs::path& file) {
   if (stream.bad()) refuse(file, "cannot read");
   const std::string magic(kModelMagic, kMagicSize);
   if (in.size() < kMagicSize) {
-    if (!in.empty() && magic.compare(0, in.size(), in) == 0) refuse(file, "truncated (" + std::to_string(in.size()) + " bytes)");
+    if (!in.empty() && magic.compare(0, in.size(), in) == 0)
+      refuse(file, "truncated (" + std::to_string(in.size()) + " bytes)");
     refuse(file, "not a vita-seqnn model file (it does not start with " + magic + ")");
   }
   if (in.compare(0, kMagicSize, magic) != 0)

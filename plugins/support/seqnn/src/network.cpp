@@ -57,10 +57,8 @@ void run_direction(Cell cell, const DirectionParams& p, const Mat& x, int steps,
                    DirectionCache& c) {
   const Eigen::Index hidden = p.w_hh.cols();
   Mat projected = p.w_ih * x;
-  if (cell == Cell::lstm)
-    projected.colwise() += (p.b_ih + p.b_hh).col(0);
-  else
-    projected.colwise() += p.b_ih.col(0);
+  if (cell == Cell::lstm) projected.colwise() += (p.b_ih + p.b_hh).col(0);
+  else projected.colwise() += p.b_ih.col(0);
   const Eigen::Index cols = static_cast<Eigen::Index>(steps) * batch;
   c.h.resize(hidden, cols);
   c.hprev.resize(hidden, cols);
@@ -93,8 +91,8 @@ void run_direction(Cell cell, const DirectionParams& p, const Mat& x, int steps,
       const auto in = projected.middleCols(at, batch);
       gates.topRows(2 * hidden) = sigmoid(in.topRows(2 * hidden) + from_h.topRows(2 * hidden));
       c.hn.middleCols(at, batch) = from_h.bottomRows(hidden);
-      gates.bottomRows(hidden) = tanh_of(in.bottomRows(hidden) + (gates.topRows(hidden).array() *
-                                                                   from_h.bottomRows(hidden).array()).matrix());
+      gates.bottomRows(hidden) =
+          tanh_of(in.bottomRows(hidden) + (gates.topRows(hidden).array() * from_h.bottomRows(hidden).array()).matrix());
       const auto z = gates.middleRows(hidden, hidden).array();
       h = ((1.0 - z) * gates.bottomRows(hidden).array() + z * h.array()).matrix();
     }
@@ -187,12 +185,12 @@ std::string model_name(const Architecture& arch) {
 }
 
 void set_model_name(Architecture& arch, const std::string& name) {
-  static const std::map<std::string, std::pair<Cell, bool>> names{
-      {"lstm", {Cell::lstm, false}}, {"gru", {Cell::gru, false}}, {"bilstm", {Cell::lstm, true}},
-      {"bigru", {Cell::gru, true}}};
+  static const std::map<std::string, std::pair<Cell, bool>> names{{"lstm", {Cell::lstm, false}},
+                                                                  {"gru", {Cell::gru, false}},
+                                                                  {"bilstm", {Cell::lstm, true}},
+                                                                  {"bigru", {Cell::gru, true}}};
   const auto it = names.find(name);
-  if (it == names.end())
-    throw std::invalid_argument("unknown model '" + name + "' (lstm, gru, bilstm or bigru)");
+  if (it == names.end()) throw std::invalid_argument("unknown model '" + name + "' (lstm, gru, bilstm or bigru)");
   arch.cell = it->second.first;
   arch.bidirectional = it->second.second;
 }
@@ -256,9 +254,8 @@ void Network::set_normalisation(Eigen::RowVectorXd mean, Eigen::RowVectorXd sd) 
                                 " inputs");
   for (Eigen::Index j = 0; j < sd.size(); ++j)
     if (!(sd(j) > 0) || !std::isfinite(sd(j)) || !std::isfinite(mean(j)))
-      throw std::invalid_argument("normalisation of input " + std::to_string(j) + ": mean " +
-                                  std::to_string(mean(j)) + ", sd " + std::to_string(sd(j)) +
-                                  " (sd must be positive and both finite)");
+      throw std::invalid_argument("normalisation of input " + std::to_string(j) + ": mean " + std::to_string(mean(j)) +
+                                  ", sd " + std::to_string(sd(j)) + " (sd must be positive and both finite)");
   mean_ = std::move(mean);
   sd_ = std::move(sd);
 }
@@ -409,8 +406,7 @@ double Network::loss_and_gradient(const std::vector<const Sequence*>& batch, con
 
   // The gradient with respect to the current layer's output (all directions stacked).
   Mat d_out = Mat::Zero(hidden * dirs, static_cast<Eigen::Index>(steps) * b);
-  d_out.topRows(hidden).middleCols(static_cast<Eigen::Index>(steps - 1) * b, b) =
-      d_features.topRows(hidden);
+  d_out.topRows(hidden).middleCols(static_cast<Eigen::Index>(steps - 1) * b, b) = d_features.topRows(hidden);
   if (dirs == 2) d_out.bottomRows(hidden).leftCols(b) = d_features.bottomRows(hidden);
   for (int l = arch_.layers - 1; l >= 0; --l) {
     const LayerCache& layer = pass.layers[static_cast<std::size_t>(l)];

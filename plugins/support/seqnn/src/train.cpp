@@ -75,9 +75,9 @@ std::vector<std::vector<std::size_t>> make_batches(std::vector<std::size_t> indi
   std::vector<std::vector<std::size_t>> batches;
   for (const auto& [length, same] : by_length)
     for (std::size_t from = 0; from < same.size(); from += static_cast<std::size_t>(size))
-      batches.emplace_back(same.begin() + static_cast<std::ptrdiff_t>(from),
-                           same.begin() + static_cast<std::ptrdiff_t>(
-                                              std::min(same.size(), from + static_cast<std::size_t>(size))));
+      batches.emplace_back(
+          same.begin() + static_cast<std::ptrdiff_t>(from),
+          same.begin() + static_cast<std::ptrdiff_t>(std::min(same.size(), from + static_cast<std::size_t>(size))));
   for (std::size_t i = batches.size(); i > 1; --i) std::swap(batches[i - 1], batches[rng.below(i)]);
   return batches;
 }
@@ -128,9 +128,8 @@ History fit(Network& net, const std::vector<Sequence>& sequences, const std::vec
       throw std::invalid_argument("fit: sequence " + std::to_string(i) + " has label " + std::to_string(labels[i]) +
                                   " (0 or 1)");
     if (sequences[i].cols() != net.architecture().inputs)
-      throw std::invalid_argument("fit: sequence " + std::to_string(i) + " has " +
-                                  std::to_string(sequences[i].cols()) + " features; the network expects " +
-                                  std::to_string(net.architecture().inputs));
+      throw std::invalid_argument("fit: sequence " + std::to_string(i) + " has " + std::to_string(sequences[i].cols()) +
+                                  " features; the network expects " + std::to_string(net.architecture().inputs));
   }
   if (options.batch_size < 1 || options.max_epochs < 1 || options.patience < 1)
     throw std::invalid_argument("fit: batch_size, max_epochs and patience must be at least 1");
@@ -140,8 +139,8 @@ History fit(Network& net, const std::vector<Sequence>& sequences, const std::vec
 
   std::vector<double> weights(n);
   for (std::size_t i = 0; i < n; ++i)
-    weights[i] = options.class_weights[static_cast<std::size_t>(labels[i])] *
-                 (sample_weights.empty() ? 1.0 : sample_weights[i]);
+    weights[i] =
+        options.class_weights[static_cast<std::size_t>(labels[i])] * (sample_weights.empty() ? 1.0 : sample_weights[i]);
 
   Rng rng(options.seed);
   // The stratified split: the same fraction of each class, at random, held out.
@@ -187,8 +186,8 @@ History fit(Network& net, const std::vector<Sequence>& sequences, const std::vec
     }
     bool go_on = true;
     if (options.on_epoch)
-      go_on = options.on_epoch({epoch, options.max_epochs, history.train_loss.back(), validation_loss,
-                                history.best_epoch});
+      go_on =
+          options.on_epoch({epoch, options.max_epochs, history.train_loss.back(), validation_loss, history.best_epoch});
     if (validating && epoch - history.best_epoch >= options.patience) {
       history.stopped_early = true;
       break;
