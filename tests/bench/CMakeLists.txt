@@ -80,6 +80,10 @@ endif()
 target_sources(vita_bench PRIVATE robot_http.cpp)
 add_dependencies(vita_bench vita_plugin_actuator_misty vita_plugin_actuator_furhat)
 
+# Section `seqnn`: the rupture models' inference per 10 s window (vita_seqnn).
+target_sources(vita_bench PRIVATE seqnn_inference.cpp)
+target_link_libraries(vita_bench PRIVATE vita_seqnn)
+
 # Only that it runs and writes valid JSON: timings on a shared CI machine prove nothing.
 add_test(NAME bench_smoke
          COMMAND ${CMAKE_COMMAND} -DBENCH=$<TARGET_FILE:vita_bench> -DOUT=${CMAKE_CURRENT_BINARY_DIR}/bench_smoke.json

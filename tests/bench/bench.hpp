@@ -116,6 +116,7 @@ nlohmann::json run_tts(const Settings& settings);
 nlohmann::json run_stt(const Settings& settings);
 nlohmann::json run_turn_latency(const Settings& settings);
 nlohmann::json run_robot_http(const Settings& settings);
+nlohmann::json run_seqnn_inference(const Settings& settings);
 
 // The hidden child mode of the cold-start benchmark: one measured start in this process.
 int cold_start_child(const fs::path& pipeline, const fs::path& sink_file, const fs::path& result_file,

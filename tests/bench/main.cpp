@@ -1,11 +1,12 @@
 // vita_bench: latency of the bus against raw ZeroMQ, behaviour-tree tick lateness under
 // load, cold start, face expression inference, facial action features, the per-turn cost of the policy (policy.dqn
 // decide), of line generation (language.template) and of the safety screen on a pasted megabyte (moderation.local), and
-// the real-time factors of the audio stages (VAD, resampler, flite). Prints tables and writes every figure to a JSON
-// file.
+// the real-time factors of the audio stages (VAD, resampler, flite), the rupture models' inference per window. Prints
+// tables and writes every figure to a JSON file.
 //
 //   vita_bench [--quick] [--out FILE] [--only
-//   bus,tree,cold,face,vision,kernels,action,policy,language,moderation,audio,tts,stt,turn,ros,robots] [--plugins DIR]
+//   bus,tree,cold,face,vision,kernels,action,policy,language,moderation,audio,tts,stt,turn,ros,robots,seqnn] [--plugins
+//   DIR]
 #include "bench.hpp"
 #include "node_bench.hpp"
 
@@ -171,6 +172,12 @@ json evaluate_goals(const json& results) {
     const double stop = p(t["barge_in"].value("onset_to_stop_ms", nlohmann::json()), "max");
     goals.push_back(goal("barge-in: speech onset to the robot stopped, worst (ms)", "< 150 ms", stop, stop < 150.0));
   }
+  if (results.contains("seqnn_inference")) {
+    // Issue 18: one 10 s window through the largest rupture model a search tries, one core.
+    const double worst = results["seqnn_inference"]["worst_p50_ms"].get<double>();
+    goals.push_back(goal("rupture model inference per 10 s window, worst p50 over the searched sizes (ms, CPU)",
+                         "< 1 ms", worst, worst < 1.0));
+  }
   return goals;
 }
 
@@ -192,7 +199,7 @@ int main(int argc, char** argv) {
   std::string out = "bench.json";
   const std::set<std::string> sections{"bus",    "tree",   "cold",     "face",       "vision", "kernels",
                                        "action", "policy", "language", "moderation", "audio",  "tts",
-                                       "stt",    "turn",   "ros",      "robots"};
+                                       "stt",    "turn",   "ros",      "robots",     "seqnn"};
   std::set<std::string> only = sections;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -295,6 +302,7 @@ int main(int argc, char** argv) {
     section("turn", "turn_latency", run_turn_latency);
     section("ros", "ros", run_ros_qtrobot);
     section("robots", "robot_http", run_robot_http);
+    section("seqnn", "seqnn_inference", run_seqnn_inference);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "vita_bench: %s\n", e.what());
     return 1;

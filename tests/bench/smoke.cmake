@@ -9,7 +9,7 @@ if(NOT EXISTS ${OUT})
 endif()
 file(READ ${OUT} text)
 # string(JSON) fails on malformed JSON, and on a missing member.
-foreach(section machine bus tree cold_start face_expression face_chain conv_kernels policy language moderation audio_dsp tts turn_latency ros goals)
+foreach(section machine bus tree cold_start face_expression face_chain conv_kernels policy language moderation audio_dsp tts turn_latency ros seqnn_inference goals)
   string(JSON type ERROR_VARIABLE err TYPE "${text}" ${section})
   if(err)
     message(FATAL_ERROR "${OUT}: ${err}")

@@ -1,0 +1,62 @@
+// The rupture models' inference per 10 s window (vita_seqnn): LSTM, GRU and BiLSTM at the
+// sizes a hyper-parameter search tries (hidden 32-128, 1-3 layers), on the audio window
+// (10 x 25) and the face window (10 x 35). Thread CPU time of one predict() on one core; the
+// goal is under 1 ms.
+#include "bench.hpp"
+
+#include <vita_seqnn/network.hpp>
+
+#include <cstdio>
+#include <string>
+#include <vector>
+
+namespace vita_bench {
+
+nlohmann::json run_seqnn_inference(const Settings& settings) {
+  std::printf("\n== Rupture model inference per 10 s window (vita_seqnn, one thread, thread CPU time) ==\n");
+  std::printf("  %-7s %6s %6s %6s %10s %10s %10s\n", "model", "inputs", "hidden", "layers", "params", "p50 ms",
+              "p99 ms");
+  const std::vector<std::string> models = {"lstm", "gru", "bilstm"};
+  const std::vector<int> hiddens = settings.quick ? std::vector<int>{32} : std::vector<int>{32, 64, 128};
+  const std::vector<int> layer_counts = settings.quick ? std::vector<int>{1} : std::vector<int>{1, 2, 3};
+  const int runs = settings.quick ? 20 : 400;
+  nlohmann::json rows = nlohmann::json::array();
+  double worst_p50 = 0;
+  vita::seqnn::Rng rng(17);
+  for (const int inputs : {25, 35}) {
+    vita::seqnn::Sequence window(10, inputs);
+    for (Eigen::Index k = 0; k < window.size(); ++k) window.data()[k] = rng.uniform(-2, 2);
+    for (const auto& model : models)
+      for (const int hidden : hiddens)
+        for (const int layers : layer_counts) {
+          vita::seqnn::Architecture a;
+          vita::seqnn::set_model_name(a, model);
+          a.inputs = inputs;
+          a.hidden = hidden;
+          a.layers = layers;
+          const vita::seqnn::Network net(a, 1);
+          volatile double sink = net.predict(window);  // warm the allocator and the caches
+          std::vector<double> us;
+          for (int i = 0; i < runs; ++i) {
+            const double c0 = thread_cpu_us();
+            sink = net.predict(window);
+            us.push_back(thread_cpu_us() - c0);
+          }
+          (void)sink;
+          const Stats s = summarize(us);
+          worst_p50 = std::max(worst_p50, s.p50);
+          std::printf("  %-7s %6d %6d %6d %10ld %10.3f %10.3f\n", model.c_str(), inputs, hidden, layers,
+                      static_cast<long>(net.parameter_count()), s.p50 / 1e3, s.p99 / 1e3);
+          rows.push_back({{"model", model},
+                          {"inputs", inputs},
+                          {"hidden", hidden},
+                          {"layers", layers},
+                          {"parameters", net.parameter_count()},
+                          {"cpu_us", to_json(s)}});
+        }
+  }
+  std::printf("  worst p50 %.3f ms (goal: under 1 ms)\n", worst_p50 / 1e3);
+  return {{"window_steps", 10}, {"cases", rows}, {"worst_p50_ms", worst_p50 / 1e3}, {"goal_ms", 1.0}};
+}
+
+}  // namespace vita_bench
