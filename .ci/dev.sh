@@ -23,6 +23,7 @@ packages=(
   libpocketsphinx-dev libsphinxbase-dev pocketsphinx-en-us
   libroscpp-dev libstd-msgs-dev libsensor-msgs-dev python3-gencpp python3-genpy ros-core python3-rospy python3-std-msgs python3-sensor-msgs
   chromium
+  python3-torch
 )
 
 missing=()
