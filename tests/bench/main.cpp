@@ -175,8 +175,9 @@ json evaluate_goals(const json& results) {
   if (results.contains("seqnn_inference")) {
     // Issue 18: one 10 s window through the largest rupture model a search tries, one core.
     const double worst = results["seqnn_inference"]["worst_p50_ms"].get<double>();
-    goals.push_back(goal("rupture model inference per 10 s window, worst p50 over the searched sizes (ms, CPU)",
-                         "< 1 ms", worst, worst < 1.0));
+    goals.push_back(
+        goal("rupture model inference per 10 s window (Predictor), worst p50 over the searched sizes (ms, CPU)",
+             "< 1 ms", worst, worst < 1.0));
   }
   return goals;
 }

@@ -1,21 +1,41 @@
 // The rupture models' inference per 10 s window (vita_seqnn): LSTM, GRU and BiLSTM at the
 // sizes a hyper-parameter search tries (hidden 32-128, 1-3 layers), on the audio window
-// (10 x 25) and the face window (10 x 35). Thread CPU time of one predict() on one core; the
-// goal is under 1 ms.
+// (10 x 25) and the face window (10 x 35). Thread CPU time of one prediction on one core, by
+// the single-precision Predictor that the detector runs (the goal: under 1 ms) and by the
+// double-precision Network that training uses.
 #include "bench.hpp"
 
 #include <vita_seqnn/network.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <string>
 #include <vector>
 
 namespace vita_bench {
 
+namespace {
+
+// Thread CPU time of each of `runs` calls, after one that warms the allocator and the caches.
+template <typename Call>
+Stats cpu_us_per_call(Call&& call, int runs) {
+  volatile double sink = call();
+  std::vector<double> us;
+  for (int i = 0; i < runs; ++i) {
+    const double c0 = thread_cpu_us();
+    sink = call();
+    us.push_back(thread_cpu_us() - c0);
+  }
+  (void)sink;
+  return summarize(us);
+}
+
+}  // namespace
+
 nlohmann::json run_seqnn_inference(const Settings& settings) {
   std::printf("\n== Rupture model inference per 10 s window (vita_seqnn, one thread, thread CPU time) ==\n");
-  std::printf("  %-7s %6s %6s %6s %10s %10s %10s\n", "model", "inputs", "hidden", "layers", "params", "p50 ms",
-              "p99 ms");
+  std::printf("  %-7s %6s %6s %6s %10s %12s %12s %12s\n", "model", "inputs", "hidden", "layers", "params",
+              "float p50 ms", "float p99 ms", "double p50 ms");
   const std::vector<std::string> models = {"lstm", "gru", "bilstm"};
   const std::vector<int> hiddens = settings.quick ? std::vector<int>{32} : std::vector<int>{32, 64, 128};
   const std::vector<int> layer_counts = settings.quick ? std::vector<int>{1} : std::vector<int>{1, 2, 3};
@@ -35,27 +55,22 @@ nlohmann::json run_seqnn_inference(const Settings& settings) {
           a.hidden = hidden;
           a.layers = layers;
           const vita::seqnn::Network net(a, 1);
-          volatile double sink = net.predict(window);  // warm the allocator and the caches
-          std::vector<double> us;
-          for (int i = 0; i < runs; ++i) {
-            const double c0 = thread_cpu_us();
-            sink = net.predict(window);
-            us.push_back(thread_cpu_us() - c0);
-          }
-          (void)sink;
-          const Stats s = summarize(us);
-          worst_p50 = std::max(worst_p50, s.p50);
-          std::printf("  %-7s %6d %6d %6d %10ld %10.3f %10.3f\n", model.c_str(), inputs, hidden, layers,
-                      static_cast<long>(net.parameter_count()), s.p50 / 1e3, s.p99 / 1e3);
+          const vita::seqnn::Predictor frozen(net);
+          const Stats single = cpu_us_per_call([&] { return frozen.predict(window); }, runs);
+          const Stats twice = cpu_us_per_call([&] { return net.predict(window); }, runs);
+          worst_p50 = std::max(worst_p50, single.p50);
+          std::printf("  %-7s %6d %6d %6d %10ld %12.3f %12.3f %12.3f\n", model.c_str(), inputs, hidden, layers,
+                      static_cast<long>(net.parameter_count()), single.p50 / 1e3, single.p99 / 1e3, twice.p50 / 1e3);
           rows.push_back({{"model", model},
                           {"inputs", inputs},
                           {"hidden", hidden},
                           {"layers", layers},
                           {"parameters", net.parameter_count()},
-                          {"cpu_us", to_json(s)}});
+                          {"predictor_float_cpu_us", to_json(single)},
+                          {"network_double_cpu_us", to_json(twice)}});
         }
   }
-  std::printf("  worst p50 %.3f ms (goal: under 1 ms)\n", worst_p50 / 1e3);
+  std::printf("  worst float p50 %.3f ms (goal: under 1 ms)\n", worst_p50 / 1e3);
   return {{"window_steps", 10}, {"cases", rows}, {"worst_p50_ms", worst_p50 / 1e3}, {"goal_ms", 1.0}};
 }
 

@@ -7,6 +7,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -109,4 +110,24 @@ TEST_CASE("seqnn: dropout changes the training loss and is off at inference") {
   CHECK(net.predict(seqs[0]) == net.predict(seqs[0]));
   const double p0 = net.predict(seqs[0]), p1 = net.predict(seqs[1]);
   CHECK(plain == Approx(0.5 * (-std::log(1 - p0) - std::log(p1))).epsilon(1e-12));
+}
+
+TEST_CASE("seqnn Predictor: single precision agrees with the network to 1e-5") {
+  Rng rng(31);
+  for (const std::string model : {"lstm", "gru", "bilstm", "bigru"}) {
+    Network net(arch(model, 25, 48, 2), 7);
+    net.set_inputs(std::vector<std::string>(25, "x"));
+    net.set_normalisation(seqnn_test::random_matrix(rng, 1, 25),
+                          (seqnn_test::random_matrix(rng, 1, 25).array().abs() + 0.2).matrix());
+    // Weights a trained network might have: larger than the initial ones.
+    for (auto& p : net.parameters()) p = seqnn_test::random_matrix(rng, p.rows(), p.cols(), 0.4);
+    const Predictor frozen(net);
+    CHECK(frozen.inputs() == net.inputs());
+    for (int i = 0; i < 10; ++i) {
+      const Sequence s = seqnn_test::random_matrix(rng, 10, 25, 3.0);
+      INFO(model);
+      CHECK(frozen.predict(s) == Approx(net.predict(s)).margin(1e-5));
+    }
+    CHECK_THROWS_WITH(frozen.predict(Sequence::Zero(10, 24)), Catch::Contains("24 features"));
+  }
 }

@@ -12,51 +12,68 @@ namespace vita::seqnn {
 namespace {
 
 using Mat = Eigen::MatrixXd;
+template <typename S>
+using MatOf = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>;
 
 int directions(const Architecture& a) { return a.bidirectional ? 2 : 1; }
 int gate_count(const Architecture& a) { return a.cell == Cell::lstm ? 4 : 3; }
 
-Mat sigmoid(const Mat& x) { return (1.0 / (1.0 + (-x.array()).exp())).matrix(); }
-Mat tanh_of(const Mat& x) { return x.array().tanh().matrix(); }
+template <typename Derived>
+auto sigmoid(const Eigen::MatrixBase<Derived>& x) {
+  using S = typename Derived::Scalar;
+  return (S(1) / (S(1) + (-x.array()).exp())).matrix();
+}
+template <typename Derived>
+auto tanh_of(const Eigen::MatrixBase<Derived>& x) {
+  return x.array().tanh().matrix();
+}
 
 // What one direction of one layer keeps for its backward pass (all H x T*B, gates G*H x T*B).
+// The forward pass runs in double for training and in float for Predictor.
+template <typename S>
 struct DirectionCache {
-  Mat h, hprev;
-  Mat c, cprev;  // LSTM cell states
-  Mat gates;     // activated: LSTM [i f g o], GRU [r z n]
-  Mat hn;        // GRU: W_hn h_prev + b_hn, which the reset gate scales
+  MatOf<S> h, hprev;
+  MatOf<S> c, cprev;  // LSTM cell states
+  MatOf<S> gates;     // activated: LSTM [i f g o], GRU [r z n]
+  MatOf<S> hn;        // GRU: W_hn h_prev + b_hn, which the reset gate scales
 };
 
+template <typename S>
 struct LayerCache {
-  Mat input;  // this layer's input, after the previous layer's dropout
-  DirectionCache dir[2];
-  Mat dropout_mask;  // on this layer's output, for the next layer (empty: none)
+  MatOf<S> input;  // this layer's input, after the previous layer's dropout
+  DirectionCache<S> dir[2];
+  MatOf<S> dropout_mask;  // on this layer's output, for the next layer (empty: none)
 };
 
+template <typename S>
 struct Pass {
   int steps = 0, batch = 0;
-  std::vector<LayerCache> layers;
-  Mat head_mask;  // on the features (empty: none)
-  Mat features;   // D x B, after the head's dropout
-  Eigen::RowVectorXd logits;
+  std::vector<LayerCache<S>> layers;
+  MatOf<S> head_mask;  // on the features (empty: none)
+  MatOf<S> features;   // D x B, after the head's dropout
+  Eigen::Matrix<S, 1, Eigen::Dynamic> logits;
 };
 
+template <typename S>
 struct DirectionParams {
-  const Mat& w_ih;
-  const Mat& w_hh;
-  const Mat& b_ih;
-  const Mat& b_hh;
+  const MatOf<S>& w_ih;
+  const MatOf<S>& w_hh;
+  const MatOf<S>& b_ih;
+  const MatOf<S>& b_hh;
 };
 
-DirectionParams direction_params(const std::vector<Mat>& p, int layer, int dirs, int d) {
+template <typename S>
+DirectionParams<S> direction_params(const std::vector<MatOf<S>>& p, int layer, int dirs, int d) {
   const std::size_t base = static_cast<std::size_t>((layer * dirs + d) * 4);
   return {p[base], p[base + 1], p[base + 2], p[base + 3]};
 }
 
-void run_direction(Cell cell, const DirectionParams& p, const Mat& x, int steps, int batch, bool reverse,
-                   DirectionCache& c) {
+template <typename S>
+void run_direction(Cell cell, const DirectionParams<S>& p, const MatOf<S>& x, int steps, int batch, bool reverse,
+                   DirectionCache<S>& c) {
+  using M = MatOf<S>;
   const Eigen::Index hidden = p.w_hh.cols();
-  Mat projected = p.w_ih * x;
+  M projected = p.w_ih * x;
   if (cell == Cell::lstm) projected.colwise() += (p.b_ih + p.b_hh).col(0);
   else projected.colwise() += p.b_ih.col(0);
   const Eigen::Index cols = static_cast<Eigen::Index>(steps) * batch;
@@ -69,13 +86,13 @@ void run_direction(Cell cell, const DirectionParams& p, const Mat& x, int steps,
   } else {
     c.hn.resize(hidden, cols);
   }
-  Mat h = Mat::Zero(hidden, batch), cs = Mat::Zero(hidden, batch);
+  M h = M::Zero(hidden, batch), cs = M::Zero(hidden, batch);
   for (int s = 0; s < steps; ++s) {
     const Eigen::Index at = static_cast<Eigen::Index>(reverse ? steps - 1 - s : s) * batch;
     c.hprev.middleCols(at, batch) = h;
     auto gates = c.gates.middleCols(at, batch);
     if (cell == Cell::lstm) {
-      const Mat a = projected.middleCols(at, batch) + p.w_hh * h;
+      const M a = projected.middleCols(at, batch) + p.w_hh * h;
       gates.topRows(2 * hidden) = sigmoid(a.topRows(2 * hidden));
       gates.middleRows(2 * hidden, hidden) = tanh_of(a.middleRows(2 * hidden, hidden));
       gates.bottomRows(hidden) = sigmoid(a.bottomRows(hidden));
@@ -86,7 +103,7 @@ void run_direction(Cell cell, const DirectionParams& p, const Mat& x, int steps,
       c.c.middleCols(at, batch) = cs;
       h = (gates.bottomRows(hidden).array() * cs.array().tanh()).matrix();
     } else {
-      Mat from_h = p.w_hh * h;
+      M from_h = p.w_hh * h;
       from_h.colwise() += p.b_hh.col(0);
       const auto in = projected.middleCols(at, batch);
       gates.topRows(2 * hidden) = sigmoid(in.topRows(2 * hidden) + from_h.topRows(2 * hidden));
@@ -94,7 +111,7 @@ void run_direction(Cell cell, const DirectionParams& p, const Mat& x, int steps,
       gates.bottomRows(hidden) =
           tanh_of(in.bottomRows(hidden) + (gates.topRows(hidden).array() * from_h.bottomRows(hidden).array()).matrix());
       const auto z = gates.middleRows(hidden, hidden).array();
-      h = ((1.0 - z) * gates.bottomRows(hidden).array() + z * h.array()).matrix();
+      h = ((S(1) - z) * gates.bottomRows(hidden).array() + z * h.array()).matrix();
     }
     c.h.middleCols(at, batch) = h;
   }
@@ -110,8 +127,8 @@ struct DirectionGrads {
 // Backpropagation through time for one direction: d_h is the loss's gradient with respect to
 // this direction's state at each step from above (the next layer or the head). Adds the
 // parameters' gradients into g and returns the gradient with respect to the input.
-Mat backward_direction(Cell cell, const DirectionParams& p, const Mat& x, int steps, int batch, bool reverse,
-                       const DirectionCache& c, const Mat& d_h, const DirectionGrads& g) {
+Mat backward_direction(Cell cell, const DirectionParams<double>& p, const Mat& x, int steps, int batch, bool reverse,
+                       const DirectionCache<double>& c, const Mat& d_h, const DirectionGrads& g) {
   const Eigen::Index hidden = p.w_hh.cols();
   const Eigen::Index cols = static_cast<Eigen::Index>(steps) * batch;
   Mat d_in(c.gates.rows(), cols);  // the loss's gradient with respect to the pre-activations
@@ -157,10 +174,12 @@ Mat backward_direction(Cell cell, const DirectionParams& p, const Mat& x, int st
 }
 
 // Inverted dropout: keeps each unit with probability 1 - rate and scales it by 1 / (1 - rate).
-Mat dropout_mask(Eigen::Index rows, Eigen::Index cols, double rate, Rng& rng) {
-  Mat m(rows, cols);
-  const double scale = 1.0 / (1.0 - rate);
-  for (Eigen::Index k = 0; k < m.size(); ++k) m.data()[k] = rng.uniform() < rate ? 0.0 : scale;
+template <typename S>
+MatOf<S> dropout_mask(Eigen::Index rows, Eigen::Index cols, double rate, Rng* rng) {
+  if (!rng) return {};
+  MatOf<S> m(rows, cols);
+  const S scale = static_cast<S>(1.0 / (1.0 - rate));
+  for (Eigen::Index k = 0; k < m.size(); ++k) m.data()[k] = rng->uniform() < rate ? S(0) : scale;
   return m;
 }
 
@@ -260,62 +279,70 @@ void Network::set_normalisation(Eigen::RowVectorXd mean, Eigen::RowVectorXd sd) 
   sd_ = std::move(sd);
 }
 
-void Network::check_sequence(const Sequence& s) const {
-  if (s.cols() != arch_.inputs)
+namespace {
+
+void check_sequence_for(const Architecture& arch, const Sequence& s) {
+  if (s.cols() != arch.inputs)
     throw std::invalid_argument("a sequence of " + std::to_string(s.cols()) + " features; the network expects " +
-                                std::to_string(arch_.inputs));
+                                std::to_string(arch.inputs));
   if (s.rows() < 1) throw std::invalid_argument("an empty sequence (no time step)");
   if (!s.allFinite()) throw std::invalid_argument("a sequence with a value that is not finite (NaN or infinite)");
 }
+
+}  // namespace
+
+void Network::check_sequence(const Sequence& s) const { check_sequence_for(arch_, s); }
 
 namespace {
 
 // The forward pass of a batch of equal-length sequences. With `rng`, dropout masks are drawn
 // from it; without, there is no dropout.
-Pass forward(const Architecture& a, const std::vector<Mat>& p, const Eigen::RowVectorXd& mean,
-             const Eigen::RowVectorXd& sd, const std::vector<const Sequence*>& batch, Rng* rng) {
-  Pass pass;
+template <typename S>
+Pass<S> forward(const Architecture& a, const std::vector<MatOf<S>>& p, const Eigen::RowVectorXd& mean,
+                const Eigen::RowVectorXd& sd, const std::vector<const Sequence*>& batch, Rng* rng) {
+  using M = MatOf<S>;
+  Pass<S> pass;
   pass.batch = static_cast<int>(batch.size());
   pass.steps = static_cast<int>(batch.front()->rows());
   const int dirs = directions(a), steps = pass.steps, b = pass.batch;
   const Eigen::Index hidden = a.hidden;
   const bool dropping = rng && a.dropout > 0;
   pass.layers.resize(static_cast<std::size_t>(a.layers));
-  Mat& x0 = pass.layers[0].input;
+  M& x0 = pass.layers[0].input;
   x0.resize(a.inputs, static_cast<Eigen::Index>(steps) * b);
   for (int k = 0; k < b; ++k) {
     if (batch[static_cast<std::size_t>(k)]->rows() != steps)
       throw std::invalid_argument("a batch of sequences of different lengths");
-    const Mat normalised =
-        ((batch[static_cast<std::size_t>(k)]->rowwise() - mean).array().rowwise() / sd.array()).matrix();
+    const M normalised =
+        ((batch[static_cast<std::size_t>(k)]->rowwise() - mean).array().rowwise() / sd.array()).template cast<S>();
     for (int t = 0; t < steps; ++t) x0.col(static_cast<Eigen::Index>(t) * b + k) = normalised.row(t).transpose();
   }
   for (int l = 0; l < a.layers; ++l) {
-    LayerCache& layer = pass.layers[static_cast<std::size_t>(l)];
+    LayerCache<S>& layer = pass.layers[static_cast<std::size_t>(l)];
     for (int d = 0; d < dirs; ++d)
-      run_direction(a.cell, direction_params(p, l, dirs, d), layer.input, steps, b, d == 1, layer.dir[d]);
+      run_direction<S>(a.cell, direction_params<S>(p, l, dirs, d), layer.input, steps, b, d == 1, layer.dir[d]);
     if (l + 1 < a.layers) {
-      Mat& next = pass.layers[static_cast<std::size_t>(l + 1)].input;
+      M& next = pass.layers[static_cast<std::size_t>(l + 1)].input;
       next.resize(hidden * dirs, static_cast<Eigen::Index>(steps) * b);
       for (int d = 0; d < dirs; ++d) next.middleRows(d * hidden, hidden) = layer.dir[d].h;
       if (dropping) {
-        layer.dropout_mask = dropout_mask(next.rows(), next.cols(), a.dropout, *rng);
+        layer.dropout_mask = dropout_mask<S>(next.rows(), next.cols(), a.dropout, rng);
         next.array() *= layer.dropout_mask.array();
       }
     }
   }
   // The head reads each direction's state after its last step: the forward direction's at the
   // last time step, the backward direction's at the first (PyTorch's h_n).
-  const LayerCache& last = pass.layers.back();
+  const LayerCache<S>& last = pass.layers.back();
   pass.features.resize(hidden * dirs, b);
   pass.features.topRows(hidden) = last.dir[0].h.middleCols(static_cast<Eigen::Index>(steps - 1) * b, b);
   if (dirs == 2) pass.features.bottomRows(hidden) = last.dir[1].h.leftCols(b);
   if (dropping) {
-    pass.head_mask = dropout_mask(pass.features.rows(), b, a.dropout, *rng);
+    pass.head_mask = dropout_mask<S>(pass.features.rows(), b, a.dropout, rng);
     pass.features.array() *= pass.head_mask.array();
   }
-  const Mat& head_w = p[p.size() - 2];
-  const Mat& head_b = p.back();
+  const M& head_w = p[p.size() - 2];
+  const M& head_b = p.back();
   pass.logits = (head_w * pass.features).row(0).array() + head_b(0, 0);
   return pass;
 }
@@ -329,7 +356,7 @@ void check_batch(const std::vector<const Sequence*>& batch, const std::vector<in
                                 " weights");
 }
 
-double batch_loss(const Pass& pass, const std::vector<int>& labels, const std::vector<double>& weights) {
+double batch_loss(const Pass<double>& pass, const std::vector<int>& labels, const std::vector<double>& weights) {
   double sum = 0;
   for (int k = 0; k < pass.batch; ++k) {
     const double z = pass.logits(k);
@@ -344,12 +371,12 @@ double Network::predict(const Sequence& sequence) const { return 1.0 / (1.0 + st
 
 double Network::logit(const Sequence& sequence) const {
   check_sequence(sequence);
-  return forward(arch_, params_, mean_, sd_, {&sequence}, nullptr).logits(0);
+  return forward<double>(arch_, params_, mean_, sd_, {&sequence}, nullptr).logits(0);
 }
 
 Eigen::VectorXd Network::encode(const Sequence& sequence) const {
   check_sequence(sequence);
-  return forward(arch_, params_, mean_, sd_, {&sequence}, nullptr).features.col(0);
+  return forward<double>(arch_, params_, mean_, sd_, {&sequence}, nullptr).features.col(0);
 }
 
 Eigen::VectorXd Network::predict(const std::vector<Sequence>& sequences) const {
@@ -364,7 +391,7 @@ Eigen::VectorXd Network::predict(const std::vector<Sequence>& sequences) const {
     for (std::size_t from = 0; from < indices.size(); from += 256) {
       std::vector<const Sequence*> batch;
       for (std::size_t k = from; k < std::min(indices.size(), from + 256); ++k) batch.push_back(&sequences[indices[k]]);
-      const Pass pass = forward(arch_, params_, mean_, sd_, batch, nullptr);
+      const Pass<double> pass = forward<double>(arch_, params_, mean_, sd_, batch, nullptr);
       for (std::size_t k = 0; k < batch.size(); ++k)
         out(static_cast<Eigen::Index>(indices[from + k])) =
             1.0 / (1.0 + std::exp(-pass.logits(static_cast<Eigen::Index>(k))));
@@ -377,7 +404,7 @@ double Network::loss(const std::vector<const Sequence*>& batch, const std::vecto
                      const std::vector<double>& weights) const {
   check_batch(batch, labels, weights);
   for (const Sequence* s : batch) check_sequence(*s);
-  return batch_loss(forward(arch_, params_, mean_, sd_, batch, nullptr), labels, weights);
+  return batch_loss(forward<double>(arch_, params_, mean_, sd_, batch, nullptr), labels, weights);
 }
 
 double Network::loss_and_gradient(const std::vector<const Sequence*>& batch, const std::vector<int>& labels,
@@ -386,7 +413,7 @@ double Network::loss_and_gradient(const std::vector<const Sequence*>& batch, con
   check_batch(batch, labels, weights);
   for (const Sequence* s : batch) check_sequence(*s);
   Rng rng(dropout_seed);
-  const Pass pass = forward(arch_, params_, mean_, sd_, batch, dropout_seed != 0 ? &rng : nullptr);
+  const Pass<double> pass = forward<double>(arch_, params_, mean_, sd_, batch, dropout_seed != 0 ? &rng : nullptr);
   const double loss = batch_loss(pass, labels, weights);
 
   gradient.resize(params_.size());
@@ -409,12 +436,12 @@ double Network::loss_and_gradient(const std::vector<const Sequence*>& batch, con
   d_out.topRows(hidden).middleCols(static_cast<Eigen::Index>(steps - 1) * b, b) = d_features.topRows(hidden);
   if (dirs == 2) d_out.bottomRows(hidden).leftCols(b) = d_features.bottomRows(hidden);
   for (int l = arch_.layers - 1; l >= 0; --l) {
-    const LayerCache& layer = pass.layers[static_cast<std::size_t>(l)];
+    const LayerCache<double>& layer = pass.layers[static_cast<std::size_t>(l)];
     Mat d_in = Mat::Zero(layer.input.rows(), layer.input.cols());
     for (int d = 0; d < dirs; ++d) {
       const std::size_t base = static_cast<std::size_t>((l * dirs + d) * 4);
-      d_in += backward_direction(arch_.cell, direction_params(params_, l, dirs, d), layer.input, steps, b, d == 1,
-                                 layer.dir[d], d_out.middleRows(d * hidden, hidden),
+      d_in += backward_direction(arch_.cell, direction_params<double>(params_, l, dirs, d), layer.input, steps, b,
+                                 d == 1, layer.dir[d], d_out.middleRows(d * hidden, hidden),
                                  {gradient[base], gradient[base + 1], gradient[base + 2], gradient[base + 3]});
     }
     if (l > 0) {
@@ -424,6 +451,17 @@ double Network::loss_and_gradient(const std::vector<const Sequence*>& batch, con
     }
   }
   return loss;
+}
+
+Predictor::Predictor(const Network& net)
+    : arch_(net.architecture()), inputs_(net.inputs()), mean_(net.mean()), sd_(net.sd()) {
+  for (const auto& p : net.parameters()) params_.push_back(p.cast<float>());
+}
+
+double Predictor::predict(const Sequence& sequence) const {
+  check_sequence_for(arch_, sequence);
+  const double z = forward<float>(arch_, params_, mean_, sd_, {&sequence}, nullptr).logits(0);
+  return 1.0 / (1.0 + std::exp(-z));
 }
 
 }  // namespace vita::seqnn

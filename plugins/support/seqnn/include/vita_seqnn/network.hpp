@@ -101,4 +101,22 @@ class Network {
   Eigen::RowVectorXd mean_, sd_;
 };
 
+// A trained network frozen for inference in single precision (what the live detector runs):
+// about twice as fast as Network::predict on the same CPU (twice the SIMD lanes), agreeing
+// with it to about 1e-6. A copy: later changes to the network do not reach it.
+class Predictor {
+ public:
+  explicit Predictor(const Network& net);
+  const Architecture& architecture() const { return arch_; }
+  const std::vector<std::string>& inputs() const { return inputs_; }
+  // p(label 1) of a raw sequence, normalised as the network was. Thread-safe.
+  double predict(const Sequence& sequence) const;
+
+ private:
+  Architecture arch_;
+  std::vector<Eigen::MatrixXf> params_;
+  std::vector<std::string> inputs_;
+  Eigen::RowVectorXd mean_, sd_;
+};
+
 }  // namespace vita::seqnn
