@@ -8,6 +8,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -227,4 +228,49 @@ TEST_CASE("seqnn: gradient clipping scales to the norm as clip_grad_norm_ does")
   std::vector<Eigen::MatrixXd> small{Eigen::MatrixXd::Constant(1, 1, 0.1)};
   clip_gradient_norm(small, 2.0);
   CHECK(small[0](0, 0) == 0.1);
+}
+
+TEST_CASE("seqnn validation split: stratified and with groups never split across the two sides") {
+  std::vector<int> labels;
+  std::vector<std::string> groups;
+  for (int s = 0; s < 20; ++s)
+    for (int w = 0; w < 10 + s % 4; ++w) {
+      labels.push_back((w + s) % 5 == 0 ? 1 : 0);
+      groups.push_back("subject" + std::to_string(s));
+    }
+  Rng rng(4);
+  const ValidationSplit plain = validation_split(labels, {}, 0.2, rng);
+  CHECK(plain.train.size() + plain.validation.size() == labels.size());
+  int positives = 0;
+  for (std::size_t i : plain.validation) positives += labels[i];
+  int all_positives = 0;
+  for (int y : labels) all_positives += y;
+  CHECK(positives == static_cast<int>(std::lround(0.2 * all_positives)));
+
+  const ValidationSplit grouped = validation_split(labels, groups, 0.2, rng);
+  CHECK(grouped.train.size() + grouped.validation.size() == labels.size());
+  std::set<std::string> held, trained;
+  for (std::size_t i : grouped.validation) held.insert(groups[i]);
+  for (std::size_t i : grouped.train) trained.insert(groups[i]);
+  for (const auto& g : held) CHECK(trained.count(g) == 0);
+  CHECK(held.size() >= 2);
+  CHECK(grouped.validation.size() >= labels.size() / 10);
+  CHECK(grouped.validation.size() <= labels.size() * 3 / 10);
+  CHECK_THROWS_WITH(validation_split(labels, {"a"}, 0.2, rng), Catch::Contains("groups"));
+  CHECK_THROWS_WITH(validation_split(labels, std::vector<std::string>(labels.size(), "one"), 0.2, rng),
+                    Catch::Contains("one group"));
+}
+
+TEST_CASE("seqnn fit: validation groups keep each subject on one side") {
+  Dataset d = order_task(120, 13);
+  std::vector<std::string> groups;
+  for (std::size_t i = 0; i < d.x.size(); ++i) groups.push_back("s" + std::to_string(i / 10));
+  Network net(arch("gru", 4, 6, 1), 2);
+  FitOptions options;
+  options.max_epochs = 2;
+  options.validation_groups = groups;
+  const History h = fit(net, d.x, d.y, options);
+  CHECK(h.validation_loss.size() == 2);
+  options.validation_groups.pop_back();
+  CHECK_THROWS_WITH(fit(net, d.x, d.y, options), Catch::Contains("groups"));
 }

@@ -113,6 +113,41 @@ double mean_loss(const Network& net, const std::vector<std::size_t>& indices, co
 
 }  // namespace
 
+ValidationSplit validation_split(const std::vector<int>& labels, const std::vector<std::string>& groups,
+                                 double fraction, Rng& rng) {
+  const std::size_t n = labels.size();
+  ValidationSplit split;
+  if (groups.empty()) {
+    for (int c = 0; c < 2; ++c) {
+      std::vector<std::size_t> of_class;
+      for (std::size_t i = 0; i < n; ++i)
+        if (labels[i] == c) of_class.push_back(i);
+      shuffle(of_class, rng);
+      const auto held = static_cast<std::size_t>(std::llround(fraction * static_cast<double>(of_class.size())));
+      split.validation.insert(split.validation.end(), of_class.begin(),
+                              of_class.begin() + static_cast<std::ptrdiff_t>(held));
+      split.train.insert(split.train.end(), of_class.begin() + static_cast<std::ptrdiff_t>(held), of_class.end());
+    }
+    return split;
+  }
+  if (groups.size() != n)
+    throw std::invalid_argument("validation split: " + std::to_string(n) + " samples but " +
+                                std::to_string(groups.size()) + " groups");
+  std::map<std::string, std::vector<std::size_t>> members;
+  for (std::size_t i = 0; i < n; ++i) members[groups[i]].push_back(i);
+  if (members.size() < 2)
+    throw std::invalid_argument("validation split: one group only ('" + groups.front() + "'), so none can be held out");
+  std::vector<const std::vector<std::size_t>*> order;
+  for (const auto& [name, indices] : members) order.push_back(&indices);
+  for (std::size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[rng.below(i)]);
+  const double target = fraction * static_cast<double>(n);
+  std::size_t k = 0;
+  for (; k + 1 < order.size() && (k == 0 || static_cast<double>(split.validation.size()) < target); ++k)
+    split.validation.insert(split.validation.end(), order[k]->begin(), order[k]->end());
+  for (; k < order.size(); ++k) split.train.insert(split.train.end(), order[k]->begin(), order[k]->end());
+  return split;
+}
+
 History fit(Network& net, const std::vector<Sequence>& sequences, const std::vector<int>& labels,
             const FitOptions& options, const std::vector<double>& sample_weights) {
   const std::size_t n = sequences.size();
@@ -143,17 +178,14 @@ History fit(Network& net, const std::vector<Sequence>& sequences, const std::vec
         options.class_weights[static_cast<std::size_t>(labels[i])] * (sample_weights.empty() ? 1.0 : sample_weights[i]);
 
   Rng rng(options.seed);
-  // The stratified split: the same fraction of each class, at random, held out.
-  std::vector<std::size_t> train, validation;
-  for (int c = 0; c < 2; ++c) {
-    std::vector<std::size_t> of_class;
-    for (std::size_t i = 0; i < n; ++i)
-      if (labels[i] == c) of_class.push_back(i);
-    shuffle(of_class, rng);
-    const auto held = static_cast<std::size_t>(std::llround(options.validation_fraction * of_class.size()));
-    validation.insert(validation.end(), of_class.begin(), of_class.begin() + static_cast<std::ptrdiff_t>(held));
-    train.insert(train.end(), of_class.begin() + static_cast<std::ptrdiff_t>(held), of_class.end());
-  }
+  if (!options.validation_groups.empty() && options.validation_groups.size() != n)
+    throw std::invalid_argument("fit: " + std::to_string(n) + " sequences but " +
+                                std::to_string(options.validation_groups.size()) + " validation groups");
+  auto [train, validation] = options.validation_fraction > 0
+                                 ? validation_split(labels, options.validation_groups, options.validation_fraction, rng)
+                                 : ValidationSplit{{}, {}};
+  if (options.validation_fraction == 0)
+    for (std::size_t i = 0; i < n; ++i) train.push_back(i);
   if (train.empty()) throw std::invalid_argument("fit: nothing left to train on after the validation split");
   const bool validating = !validation.empty();
 

@@ -7,6 +7,7 @@
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <string>
 #include <vector>
 
 namespace vita::seqnn {
@@ -48,6 +49,10 @@ struct FitOptions {
   // Fraction of the training data held out (stratified) for early stopping; 0 trains for
   // max_epochs on everything and keeps the last weights.
   double validation_fraction = 0.2;
+  // One group (subject) per sequence, or empty. With groups, whole groups are held out for
+  // validation: windows of one subject overlap, and a window-level split would validate on
+  // what training saw and stop too late.
+  std::vector<std::string> validation_groups;
   int patience = 10;       // epochs without a better validation loss before stopping
   double clip_norm = 1.0;  // <= 0: no clipping; RNN gradients can explode on long runs
   std::uint64_t seed = 1;  // validation split, shuffling and dropout
@@ -67,6 +72,17 @@ struct History {
 // sequences of one length. std::invalid_argument on mismatched sizes, labels or shapes.
 History fit(Network& net, const std::vector<Sequence>& sequences, const std::vector<int>& labels,
             const FitOptions& options, const std::vector<double>& sample_weights = {});
+
+struct ValidationSplit {
+  std::vector<std::size_t> train, validation;  // indices
+};
+
+// Holds out `fraction` of the samples: without groups, that fraction of each class at random
+// (stratified); with groups (one per sample), whole groups at random until the held-out samples
+// reach the fraction, at least one group on each side. std::invalid_argument when the sizes
+// differ or there is one group only.
+ValidationSplit validation_split(const std::vector<int>& labels, const std::vector<std::string>& groups,
+                                 double fraction, Rng& rng);
 
 // n / (2 n_c) for each class c: each class weighs as much as the other in the loss.
 std::array<double, 2> balanced_class_weights(const std::vector<int>& labels);
