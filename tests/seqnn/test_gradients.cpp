@@ -70,30 +70,13 @@ void check_gradients(const Case& c) {
 
 }  // namespace
 
-TEST_CASE("seqnn gradients: LSTM of 1 and 2 layers against finite differences") {
-  check_gradients({"lstm", 1, 0.0});
-  check_gradients({"lstm", 2, 0.0});
-}
-
-TEST_CASE("seqnn gradients: GRU of 1 and 2 layers against finite differences") {
-  check_gradients({"gru", 1, 0.0});
-  check_gradients({"gru", 2, 0.0});
-}
-
-TEST_CASE("seqnn gradients: bidirectional LSTM of 1 and 2 layers against finite differences") {
-  check_gradients({"bilstm", 1, 0.0});
-  check_gradients({"bilstm", 2, 0.0});
-}
-
-TEST_CASE("seqnn gradients: 3 layers and the bidirectional GRU") {
-  check_gradients({"lstm", 3, 0.0});
-  check_gradients({"bigru", 2, 0.0});
-}
-
-TEST_CASE("seqnn gradients: with dropout between layers and before the head (fixed masks)") {
-  check_gradients({"lstm", 2, 0.3});
-  check_gradients({"gru", 2, 0.3});
-  check_gradients({"bilstm", 2, 0.3});
+// Every kind of stack and depth, without dropout and with dropout between layers and before the
+// head (its masks fixed by the seed).
+TEST_CASE("seqnn gradients: every parameter of each kind of stack against finite differences") {
+  const std::string model = GENERATE("lstm", "gru", "bilstm", "bigru");
+  const int layers = GENERATE(1, 2, 3);
+  const double dropout = GENERATE(0.0, 0.3);
+  check_gradients({model, layers, dropout});
 }
 
 TEST_CASE("seqnn: dropout changes the training loss and is off at inference") {
