@@ -113,6 +113,23 @@ TEST_CASE("seqnn fit: balanced class weights raise the predictions on an imbalan
   CHECK(mean_weighted > mean_plain + 0.2);
 }
 
+TEST_CASE("seqnn fit: per-sample weights multiply the class weights") {
+  // Weighting every positive by 3 is the class weight {1, 3}: the same run, weight for weight.
+  const Dataset d = order_task(100, 21);
+  FitOptions options;
+  options.max_epochs = 3;
+  Network by_class(arch("lstm", 4, 6, 1), 3), by_sample(arch("lstm", 4, 6, 1), 3), plain(arch("lstm", 4, 6, 1), 3);
+  options.class_weights = {1.0, 3.0};
+  fit(by_class, d.x, d.y, options);
+  options.class_weights = {1.0, 1.0};
+  std::vector<double> sample_weights;
+  for (int y : d.y) sample_weights.push_back(y == 1 ? 3.0 : 1.0);
+  fit(by_sample, d.x, d.y, options, sample_weights);
+  fit(plain, d.x, d.y, options);
+  CHECK(by_sample.parameters() == by_class.parameters());
+  CHECK(plain.parameters() != by_class.parameters());
+}
+
 TEST_CASE("seqnn fit: early stopping keeps the best validation epoch's weights") {
   // A small training set with a third of its labels flipped and a large network: the
   // validation loss falls while the pattern is learnt, then rises as the noise is memorised.
