@@ -136,7 +136,7 @@ vita_test_needs(speech_features LIBRARIES vita_speech vita_audio
 vita_test_needs(rupture LIBRARIES vita_rupture vita_speech vita_face_action PLUGINS utility.session)  # the data set, `vita rupture-data`, from-records
 # The sequence models: gradients, PyTorch (python3-torch, tests only), training, the model file.
 vita_test_needs(seqnn LIBRARIES vita_seqnn)
-vita_test_needs(policy LIBRARIES vita_dqn
+vita_test_needs(policy LIBRARIES vita_dqn vita_atomic_file
   # test_session_transitions trains from records of real `vita run` sessions of
   # configs/pipelines/vita-prescripted.toml
   PLUGINS policy.dqn policy.scripted utility.session language.template moderation.local sensor.console

@@ -40,7 +40,7 @@ endforeach()
 # directly (node_bench.hpp); vita_dqn makes the generic model and times the adaptive turn's
 # parts; the host-side fake context comes from the plugin tests' helpers.
 target_sources(vita_bench PRIVATE node_bench.cpp policy_decide.cpp template_generate.cpp moderation_check.cpp)
-target_link_libraries(vita_bench PRIVATE vita_dqn)
+target_link_libraries(vita_bench PRIVATE vita_dqn vita_atomic_file)
 target_include_directories(vita_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 target_compile_definitions(vita_bench PRIVATE VITA_BENCH_REAL_PLUGIN_DIR="${VITA_PLUGIN_OUTPUT_DIR}"
                                               VITA_BENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -8,6 +8,7 @@
 #include "node_bench.hpp"
 
 #include <vita/vita.hpp>
+#include <vita_atomic_file/write.hpp>
 #include <vita_dqn/model_file.hpp>
 
 #include <cstdio>
@@ -164,7 +165,7 @@ json run_policy_decide(const Settings& settings) {
     const std::string text = dqn::model_to_json(agent, loaded.metadata).dump();
     serialise.push_back(us_since(t0));
     t0 = Clock::now();
-    dqn::write_file_atomically(part_file, text);
+    vita::atomic_file::write_file(part_file, text);
     write.push_back(us_since(t0));
     if (choice.index < 0) throw std::runtime_error("no action");
   }

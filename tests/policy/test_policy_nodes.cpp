@@ -4,6 +4,7 @@
 
 #include <vita/core/plugin_registry.hpp>
 #include <vita/vita.hpp>
+#include <vita_atomic_file/write.hpp>
 #include <vita_dqn/agent.hpp>
 #include <vita_dqn/model_file.hpp>
 
@@ -437,7 +438,7 @@ int write_with_size_limit(const fs::path& file, const std::string& content, rlim
     const rlimit lim{limit, limit};
     ::setrlimit(RLIMIT_FSIZE, &lim);
     try {
-      vita::dqn::write_file_atomically(file, content);
+      vita::atomic_file::write_file(file, content);
     } catch (const std::exception& e) {
       const std::string m = e.what();
       ::_exit(m.find(file.string()) != std::string::npos && m.find("File too large") != std::string::npos ? 0 : 3);

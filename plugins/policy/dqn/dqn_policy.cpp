@@ -5,6 +5,8 @@
 #include <vita_dqn/agent.hpp>
 #include <vita_dqn/model_file.hpp>
 
+#include <vita_atomic_file/write.hpp>
+
 #include <spdlog/spdlog.h>
 
 #include <unistd.h>
@@ -24,6 +26,7 @@ namespace {
 
 namespace fs = std::filesystem;
 namespace dqn = vita::dqn;
+namespace atomic_file = vita::atomic_file;
 using nlohmann::json;
 
 constexpr int kStateDim = 11;
@@ -468,7 +471,7 @@ class DqnPolicy final : public vita::Node {
       json coachees = index_;
       coachees[req.coachee] = s.file.filename().string();
       const json idx = {{"format", "vita-dqn-index"}, {"version", 1}, {"coachees", coachees}};
-      dqn::write_file_atomically(index_file_, idx.dump(2) + "\n");
+      atomic_file::write_file(index_file_, idx.dump(2) + "\n");
       index_ = std::move(coachees);  // only once it is on disk, so a failed write is retried
       ctx.log().debug("coachee {} added to {}", req.coachee, index_file_.string());
     }

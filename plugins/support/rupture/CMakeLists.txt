@@ -5,7 +5,7 @@
 add_library(vita_rupture STATIC src/data.cpp src/windows.cpp src/normalise.cpp src/near_miss.cpp src/folds.cpp
                                 src/synth.cpp src/records.cpp src/live.cpp)
 target_include_directories(vita_rupture PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(vita_rupture PUBLIC Eigen3::Eigen PRIVATE vita_speech vita_face_action)
+target_link_libraries(vita_rupture PUBLIC Eigen3::Eigen PRIVATE vita_speech vita_face_action vita_atomic_file)
 target_compile_options(vita_rupture PRIVATE ${VITA_WARNINGS})
 # Linked into a plugin (the live detector, next), whose only exported symbol is the entry point.
 set_target_properties(vita_rupture PROPERTIES

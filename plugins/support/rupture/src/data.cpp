@@ -4,6 +4,8 @@
 
 #include "csv.hpp"
 
+#include <vita_atomic_file/write.hpp>
+
 #include <vita_face_action/action_units.hpp>
 #include <vita_speech/egemaps.hpp>
 
@@ -273,16 +275,7 @@ void write_recording(const Recording& rec, const fs::path& file) {
     }
     out += rec.label[i] ? ",1\n" : ",0\n";
   }
-  const fs::path tmp = file.string() + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    f << out;
-    f.close();
-    if (!f) throw std::runtime_error(file.string() + ": cannot be written");
-  }
-  std::error_code ec;
-  fs::rename(tmp, file, ec);
-  if (ec) throw std::runtime_error(file.string() + ": cannot be written: " + ec.message());
+  atomic_file::write_file(file, out);
 }
 
 }  // namespace vita::rupture

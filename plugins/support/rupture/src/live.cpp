@@ -47,8 +47,8 @@ std::vector<Window> LiveWindows::push_face(double t_s, const Eigen::RowVectorXd&
 std::vector<Window> LiveWindows::push(bool audio, double t_s, const Eigen::RowVectorXd& values) {
   const std::size_t expected = audio ? kAudioFeatures : kFaceFeatures;
   if (static_cast<std::size_t>(values.size()) != expected)
-    throw std::invalid_argument(std::string(audio ? "audio" : "face") + " vector of " +
-                                std::to_string(values.size()) + " values, expected " + std::to_string(expected));
+    throw std::invalid_argument(std::string(audio ? "audio" : "face") + " vector of " + std::to_string(values.size()) +
+                                " values, expected " + std::to_string(expected));
   if (!std::isfinite(t_s) || t_s < 0) throw std::invalid_argument("time must be seconds >= 0");
   double& latest = audio ? latest_audio_ : latest_face_;
   if (t_s < latest)
@@ -60,8 +60,8 @@ std::vector<Window> LiveWindows::push(bool audio, double t_s, const Eigen::RowVe
     return cut(false);
   }
   // Into place by time (the two modalities interleave; each is in order by itself).
-  const auto at = static_cast<std::size_t>(std::upper_bound(rows_.time_s.begin(), rows_.time_s.end(), t_s) -
-                                           rows_.time_s.begin());
+  const auto at =
+      static_cast<std::size_t>(std::upper_bound(rows_.time_s.begin(), rows_.time_s.end(), t_s) - rows_.time_s.begin());
   const auto n = static_cast<Eigen::Index>(rows_.rows());
   const auto i = static_cast<Eigen::Index>(at);
   Eigen::MatrixXd a(n + 1, rows_.audio.cols()), f(n + 1, rows_.face.cols());
@@ -95,7 +95,8 @@ std::vector<Window> LiveWindows::cut(bool at_end) {
     const long long end = next_from_ + length;  // the window [next_from_, end) in seconds
     // A second is whole once a later vector of its modality came; the window is ready when both
     // modalities are past it, or one is and the other is grace_s late.
-    const double audio_past = latest_audio_ - static_cast<double>(end), face_past = latest_face_ - static_cast<double>(end);
+    const double audio_past = latest_audio_ - static_cast<double>(end),
+                 face_past = latest_face_ - static_cast<double>(end);
     const bool ready = at_end ? second_of(rows_.time_s.back()) >= end - 1
                               : (audio_past >= 0 && face_past >= 0) || std::max(audio_past, face_past) >= grace_s_;
     if (!ready) break;

@@ -2,7 +2,7 @@
 // describes the networks, their weights as float64, and an FNV-1a checksum of all of it.
 #include <vita_seqnn/model_file.hpp>
 
-#include <vita_dqn/model_file.hpp>  // write_file_atomically
+#include <vita_atomic_file/write.hpp>
 
 #include <bit>
 #include <cerrno>
@@ -142,7 +142,7 @@ void save_model(const fs::path& file, const Model& model) {
         for (Eigen::Index c = 0; c < p.cols(); ++c) put<double>(out, p(r, c));
   put<std::uint64_t>(out, fnv1a(out.data(), out.size()));
   try {
-    vita::dqn::write_file_atomically(file, out);
+    vita::atomic_file::write_file(file, out);
   } catch (const std::runtime_error& e) {
     throw ModelFileError(e.what());
   }

@@ -44,12 +44,7 @@ LoadedModel load_model(const std::filesystem::path& file, const AgentConfig& con
                        std::uint64_t seed);
 void save_model(const std::filesystem::path& file, const Agent& agent, const nlohmann::json& metadata);
 
-// Replaces `file` so that a crash leaves either the old or the new content: writes a
-// temporary file in the same directory, fsyncs it, renames it over `file`, fsyncs the
-// directory. Throws std::runtime_error naming the file.
 // Now, as the model files' metadata stamps it ("created", "updated"): 2026-12-24T04:50:00Z.
 std::string utc_timestamp();
-
-void write_file_atomically(const std::filesystem::path& file, std::string_view content);
 
 }  // namespace vita::dqn
