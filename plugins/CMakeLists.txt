@@ -3,14 +3,15 @@
 # that every plugin below finds its libraries already defined. None of them is a plugin.
 add_subdirectory(support/audio)
 add_subdirectory(support/exercise)
-add_subdirectory(support/openai)
+add_subdirectory(support/http)
+add_subdirectory(support/openai)     # links vita_http
 add_subdirectory(support/face_net)
 add_subdirectory(support/vision)     # links vita_face_net
 add_subdirectory(support/dqn)
 add_subdirectory(support/face_action)
 add_subdirectory(support/speech)
 add_subdirectory(support/ros)
-add_subdirectory(support/robot_http)
+add_subdirectory(support/robot_http) # links vita_http
 
 # A support folder left out of the list above would be silently missing.
 get_property(support_added DIRECTORY PROPERTY SUBDIRECTORIES)

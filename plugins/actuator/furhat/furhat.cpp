@@ -4,8 +4,9 @@
 // (POST /furhat/say?text=...&blocking=true), whose reply comes when Furhat has said it: that
 // reply is the line's `spoken`. See README.md for the mapping.
 #include <vita/vita.hpp>
-#include <vita_robot_http/http.hpp>
+#include <vita_http/client.hpp>
 #include <vita_robot_http/robot_line.hpp>
+#include <vita_robot_http/url.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -18,11 +19,12 @@
 namespace {
 
 namespace rh = vita::robot_http;
+namespace http = vita::http;
 using nlohmann::json;
 
 // The Remote API answers with a Status, {"success": bool, "message": string}: success false
 // is a refusal even under HTTP 200.
-std::string refusal(const rh::Response& r) {
+std::string refusal(const http::Response& r) {
   if (!r.ok()) return r.describe();
   const json status = json::parse(r.body, nullptr, false);
   if (!status.is_object() || !status.contains("success") || status["success"] != false) return {};
@@ -72,7 +74,7 @@ class Furhat final : public vita::Node {
     // the line either, so the line fails there.
     const auto expression = [&](const std::string& call) {
       const auto r = post(ctx, call, common_.timeout);
-      if (r.failure != rh::Failure::none) {
+      if (r.failure != http::Failure::none) {
         line.not_answered("furhat", call.substr(0, call.find('?')), r, common_.on_failure);
         return false;
       }
@@ -101,7 +103,7 @@ class Furhat final : public vita::Node {
     // and then the usual timeout.
     const auto call = "/furhat/say?text=" + rh::query_escape(u.text) + "&blocking=true";
     const auto r = post(ctx, call, rh::estimate_duration(u.text, common_.chars_per_second) + common_.timeout);
-    if (r.failure != rh::Failure::none) return line.not_answered("furhat", "/furhat/say", r, common_.on_failure);
+    if (r.failure != http::Failure::none) return line.not_answered("furhat", "/furhat/say", r, common_.on_failure);
     if (const auto refused = refusal(r); !refused.empty())
       return line.failed("furhat", "/furhat/say: " + refused, common_.on_failure);
     json extra = {{"completion", "blocking_say"}};
@@ -110,18 +112,18 @@ class Furhat final : public vita::Node {
   }
 
  private:
-  rh::Response post(vita::Context& ctx, const std::string& call, std::chrono::milliseconds timeout) {
-    rh::Request req;
+  http::Response post(vita::Context& ctx, const std::string& call, std::chrono::milliseconds timeout) {
+    http::Request req;
     req.url = url_.text() + call;
     req.timeout = timeout;
-    return http_.send(req, ctx.stop_token());
+    return http_.send(req, {}, ctx.stop_token());
   }
 
   rh::CommonParams common_;
   rh::Url url_;
   std::string attend_;
   std::map<std::string, std::string> emotions_, gestures_;
-  rh::Client http_;
+  http::Client http_{rh::http_options()};
   rh::WarnOnce warn_;
   unsigned count_ = 0;
 };

@@ -7,8 +7,9 @@
 #include "event_socket.hpp"
 
 #include <vita/vita.hpp>
-#include <vita_robot_http/http.hpp>
+#include <vita_http/client.hpp>
 #include <vita_robot_http/robot_line.hpp>
+#include <vita_robot_http/url.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -26,6 +27,7 @@
 namespace {
 
 namespace rh = vita::robot_http;
+namespace http = vita::http;
 using nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
@@ -201,7 +203,7 @@ class Misty final : public vita::Node {
     // does not answer one of them will not say the line either: it fails there.
     const auto expression = [&](const std::string& path, const json& body) {
       const auto r = post(ctx, path, body);
-      if (r.failure != rh::Failure::none) {
+      if (r.failure != http::Failure::none) {
         line.not_answered("misty", path, r, common_.on_failure);
         return false;
       }
@@ -238,7 +240,7 @@ class Misty final : public vita::Node {
     }
     const auto speak_sent = Clock::now();
     const auto r = post(ctx, "/api/tts/speak", {{"Text", u.text}, {"Flush", false}, {"UtteranceId", line.id()}});
-    if (r.failure != rh::Failure::none) return line.not_answered("misty", "/api/tts/speak", r, common_.on_failure);
+    if (r.failure != http::Failure::none) return line.not_answered("misty", "/api/tts/speak", r, common_.on_failure);
     if (const auto refused = r.ok() ? refusal(r.body) : r.describe(); !refused.empty()) {
       line.failed("misty", "/api/tts/speak: " + refused, common_.on_failure);
       return;
@@ -294,13 +296,13 @@ class Misty final : public vita::Node {
   void stop(vita::Context&) override { socket_.reset(); }
 
  private:
-  rh::Response post(vita::Context& ctx, const std::string& path, const json& body) {
-    rh::Request req;
+  http::Response post(vita::Context& ctx, const std::string& path, const json& body) {
+    http::Request req;
     req.url = url_.text() + path;
-    req.content_type = "application/json";
+    req.headers = {{"Content-Type", "application/json"}};
     req.body = body.dump();
     req.timeout = common_.timeout;
-    return http_.send(req, ctx.stop_token());
+    return http_.send(req, {}, ctx.stop_token());
   }
 
   // Waits until `when`; false when the pipeline began to stop first.
@@ -317,7 +319,7 @@ class Misty final : public vita::Node {
   bool event_completion_ = true;
   std::map<std::string, std::string> emotions_;
   std::map<std::string, Gesture> gestures_;
-  rh::Client http_;
+  http::Client http_{rh::http_options()};
   std::unique_ptr<vita_misty::EventSocket> socket_;
   rh::WarnOnce warn_;
   unsigned count_ = 0;

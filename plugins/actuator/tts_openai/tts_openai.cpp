@@ -15,7 +15,6 @@
 #include <vita_audio/speech_out.hpp>
 #include <vita_openai/api.hpp>
 #include <vita_openai/endpoint_params.hpp>
-#include <vita_openai/http.hpp>
 #include <vita_openai/sentences.hpp>
 #include <vita_openai/sse.hpp>
 
@@ -94,7 +93,7 @@ class OpenAiTts final : public vita::Node {
     timeout_ = std::chrono::milliseconds(p.get<long long>("timeout_ms"));
     by_sentence_ = p.get<bool>("by_sentence");
     out_.emplace(p.get<int>("rate"), p.get<int>("chunk_ms"));
-    http_ = std::make_unique<oa::HttpClient>();
+    http_ = std::make_unique<vita::http::Client>(oa::http_options());
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
@@ -121,7 +120,7 @@ class OpenAiTts final : public vita::Node {
   // `line_said` is the line so far, which its end mark carries.
   double say(vita::Context& ctx, const std::string& utterance, int index, const std::string& text, bool last,
              const nlohmann::json& line_said) {
-    oa::HttpRequest request;
+    vita::http::Request request;
     request.url = endpoint_->url("/audio/speech");
     request.headers = endpoint_->headers();
     request.body = oa::speech_request(speech_, text).dump();
@@ -150,7 +149,7 @@ class OpenAiTts final : public vita::Node {
     oa::SseParser sse;
     oa::SpeechStream stream;
     const bool use_sse = speech_.stream_format == "sse";
-    const oa::DataHandler on_data = [&](std::string_view bytes) {
+    const vita::http::DataHandler on_data = [&](std::string_view bytes) {
       try {
         if (use_sse) {
           sse.feed(bytes, [&](const std::string& data) { stream.event(data, take_audio); });
@@ -163,7 +162,7 @@ class OpenAiTts final : public vita::Node {
         return false;  // stop the transfer: the rest would not decode either
       }
     };
-    const oa::HttpResponse response = http_->post(request, on_data);
+    const vita::http::Response response = http_->send(request, on_data);
     const double request_s = std::chrono::duration<double>(Clock::now() - t0).count();
 
     std::string error = !decode_error.empty() ? decode_error : oa::describe_failure(response, *endpoint_);
@@ -197,7 +196,7 @@ class OpenAiTts final : public vita::Node {
   }
 
   std::unique_ptr<oa::Endpoint> endpoint_;
-  std::unique_ptr<oa::HttpClient> http_;
+  std::unique_ptr<vita::http::Client> http_;
   oa::SpeechSettings speech_;
   int pcm_rate_ = 24000;
   std::chrono::milliseconds timeout_{30000};

@@ -15,7 +15,6 @@
 #include <vita_audio/stream_marks.hpp>
 #include <vita_openai/api.hpp>
 #include <vita_openai/endpoint_params.hpp>
-#include <vita_openai/http.hpp>
 
 #include <chrono>
 #include <cmath>
@@ -74,7 +73,7 @@ class OpenAiStt final : public vita::Node {
     pre_roll_s_ = segments.pre_roll_s;
     post_roll_s_ = segments.post_roll_s;
     max_segment_s_ = segments.max_segment_s;
-    http_ = std::make_unique<oa::HttpClient>();
+    http_ = std::make_unique<vita::http::Client>(oa::http_options());
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
@@ -129,7 +128,7 @@ class OpenAiStt final : public vita::Node {
     if (response_format_ == "verbose_json") fields.push_back({"timestamp_granularities[]", "word", "", ""});
     const oa::MultipartForm form = oa::multipart_form(fields);
 
-    oa::HttpRequest request;
+    vita::http::Request request;
     request.url = endpoint_->url("/audio/transcriptions");
     for (auto& h : endpoint_->headers())
       if (h.first != "Content-Type") request.headers.push_back(h);
@@ -137,7 +136,7 @@ class OpenAiStt final : public vita::Node {
     request.body = form.body;
     request.timeout = timeout_;
     const auto t0 = std::chrono::steady_clock::now();
-    const oa::HttpResponse response = http_->post(request);
+    const vita::http::Response response = http_->send(request);
     const double request_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
     oa::Transcription t;
@@ -186,7 +185,7 @@ class OpenAiStt final : public vita::Node {
   }
 
   std::unique_ptr<oa::Endpoint> endpoint_;
-  std::unique_ptr<oa::HttpClient> http_;
+  std::unique_ptr<vita::http::Client> http_;
   std::string model_, response_format_, language_, prompt_;
   std::chrono::milliseconds timeout_{10000};
   vita::audio::RecogniserInput input_;

@@ -12,7 +12,6 @@
 #include <vita_exercise/exercise.hpp>
 #include <vita_openai/api.hpp>
 #include <vita_openai/endpoint_params.hpp>
-#include <vita_openai/http.hpp>
 #include <vita_openai/sentences.hpp>
 #include <vita_openai/sse.hpp>
 
@@ -189,7 +188,7 @@ class OpenAiLanguage final : public vita::Node {
       throw vita::ConfigError("exercises_dir", e.what());
     }
     exercises_dir_ = dir;
-    http_ = std::make_unique<oa::HttpClient>();
+    http_ = std::make_unique<vita::http::Client>(oa::http_options());
   }
 
   void start(vita::Context& ctx) override {
@@ -308,7 +307,7 @@ class OpenAiLanguage final : public vita::Node {
                 vita::msg::Utterance& u) {
     oa::ChatSettings s = settings_;
     if (send_seed_ && r.seed) s.seed = *r.seed;
-    oa::HttpRequest http;
+    vita::http::Request http;
     http.url = endpoint_->url("/chat/completions");
     http.headers = endpoint_->headers();
     http.body = oa::chat_request(s, messages(r, ex)).dump();
@@ -326,7 +325,7 @@ class OpenAiLanguage final : public vita::Node {
       }
     };
     auto on_event = [&](const std::string& data) { stream.event(data, on_text); };
-    oa::DataHandler on_data;
+    vita::http::DataHandler on_data;
     if (s.stream) {
       on_data = [&](std::string_view bytes) {
         try {
@@ -340,14 +339,14 @@ class OpenAiLanguage final : public vita::Node {
         }
       };
     }
-    const oa::HttpResponse resp = http_->post(http, on_data);
+    const vita::http::Response resp = http_->send(http, on_data);
     const bool event_stream = resp.content_type.rfind("text/event-stream", 0) == 0;
 
     std::string error;
     std::string finish_reason;
     // A connection dropped after [DONE] lost nothing: the reply is complete.
-    const bool complete_anyway = resp.failure == oa::HttpFailure::network && resp.status >= 200 && resp.status < 300 &&
-                                 event_stream && stream.done();
+    const bool complete_anyway = resp.failure == vita::http::Failure::network && resp.status >= 200 &&
+                                 resp.status < 300 && event_stream && stream.done();
     if (!stream_error.empty()) error = endpoint_->redact(stream_error);
     else if (!complete_anyway) error = oa::describe_failure(resp, *endpoint_);  // "" for a usable reply
     if (error.empty() && s.stream && event_stream) {
@@ -445,7 +444,7 @@ class OpenAiLanguage final : public vita::Node {
   }
 
   std::unique_ptr<oa::Endpoint> endpoint_;
-  std::unique_ptr<oa::HttpClient> http_;
+  std::unique_ptr<vita::http::Client> http_;
   oa::ChatSettings settings_;
   bool send_seed_ = false;
   bool scripted_new_episode_ = false;

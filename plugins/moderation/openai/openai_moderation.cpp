@@ -5,7 +5,6 @@
 #include <vita/vita.hpp>
 #include <vita_openai/api.hpp>
 #include <vita_openai/endpoint_params.hpp>
-#include <vita_openai/http.hpp>
 
 #include <spdlog/spdlog.h>
 
@@ -65,7 +64,7 @@ class OpenAiModeration final : public vita::Node {
     }
     if (!use_api_flag_ && thresholds_.empty())
       throw vita::ConfigError("use_api_flag", "use_api_flag = false without thresholds would never flag anything");
-    http_ = std::make_unique<oa::HttpClient>();
+    http_ = std::make_unique<vita::http::Client>(oa::http_options());
   }
 
   void start(vita::Context& ctx) override {
@@ -100,12 +99,12 @@ class OpenAiModeration final : public vita::Node {
   }
 
   void check(vita::Context& ctx, const std::string& text, json& fields) {
-    oa::HttpRequest http;
+    vita::http::Request http;
     http.url = endpoint_->url("/moderations");
     http.headers = endpoint_->headers();
     http.body = oa::moderation_request(model_, text).dump();
     http.timeout = timeout_;
-    const oa::HttpResponse resp = http_->post(http);
+    const vita::http::Response resp = http_->send(http);
     std::string error = oa::describe_failure(resp, *endpoint_);
     oa::ModerationScores scores;
     if (error.empty()) {
@@ -145,7 +144,7 @@ class OpenAiModeration final : public vita::Node {
   }
 
   std::unique_ptr<oa::Endpoint> endpoint_;
-  std::unique_ptr<oa::HttpClient> http_;
+  std::unique_ptr<vita::http::Client> http_;
   std::string model_;
   std::chrono::milliseconds timeout_{3000};
   bool fail_open_ = false;

@@ -112,14 +112,23 @@ std::string Endpoint::redact(std::string text) const {
   return text;
 }
 
-std::string describe_failure(const HttpResponse& r, const Endpoint& endpoint) {
+http::Options http_options() {
+  http::Options o;
+  o.user_agent = "vita-openai/0.1";
+  o.proxy = http::Proxy::environment;
+  o.max_body = 4 * 1024 * 1024;
+  return o;
+}
+
+std::string describe_failure(const http::Response& r, const Endpoint& endpoint) {
   std::string why;
   switch (r.failure) {
-    case HttpFailure::timeout: why = "timeout: " + r.error; break;
-    case HttpFailure::network: why = "network error: " + r.error; break;
-    case HttpFailure::aborted:
-    case HttpFailure::too_large: why = r.error; break;
-    case HttpFailure::none:
+    case http::Failure::timeout: why = "timeout: " + r.error; break;
+    case http::Failure::network: why = "network error: " + r.error; break;
+    case http::Failure::aborted:
+    case http::Failure::cancelled:
+    case http::Failure::too_large: why = r.error; break;
+    case http::Failure::none:
       if (r.status >= 200 && r.status < 300) return {};
       why = "HTTP " + std::to_string(r.status);
       try {

@@ -105,8 +105,9 @@ void Line::stopped(nlohmann::json extra) {
   said(extra);
 }
 
-void Line::not_answered(const std::string& robot, const std::string& path, const Response& r, OnFailure on_failure) {
-  if (r.failure == Failure::cancelled) stopped();
+void Line::not_answered(const std::string& robot, const std::string& path, const http::Response& r,
+                        OnFailure on_failure) {
+  if (r.failure == http::Failure::cancelled) stopped();
   else failed(robot, path + ": " + r.describe(), on_failure);
 }
 

@@ -4,7 +4,7 @@
 // never contain the API key.
 #pragma once
 
-#include <vita_openai/http.hpp>
+#include <vita_http/client.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -59,7 +59,11 @@ class Endpoint {
 
 // Why a reply was not usable, or empty when it was: status and the server's error message,
 // or the transport problem. Already redacted.
-std::string describe_failure(const HttpResponse& response, const Endpoint& endpoint);
+std::string describe_failure(const http::Response& response, const Endpoint& endpoint);
+
+// The HTTP client's settings for these APIs: a cloud API may be behind the lab's proxy (a
+// server on this machine never is), and a reply may be a long stream of events.
+http::Options http_options();
 
 struct ChatMessage {
   std::string role;  // system | user | assistant

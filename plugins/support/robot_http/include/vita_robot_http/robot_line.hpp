@@ -7,7 +7,8 @@
 #pragma once
 
 #include <vita/vita.hpp>
-#include <vita_robot_http/http.hpp>
+#include <vita_http/client.hpp>
+#include <vita_robot_http/url.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -63,7 +64,7 @@ class Line {
   // The pipeline began to stop mid-line: said, with interrupted and stopped set.
   void stopped(nlohmann::json extra = nlohmann::json::object());
   // A call to `path` got no answer: stopped() when the stop cancelled it, failed() otherwise.
-  void not_answered(const std::string& robot, const std::string& path, const Response& r, OnFailure on_failure);
+  void not_answered(const std::string& robot, const std::string& path, const http::Response& r, OnFailure on_failure);
 
  private:
   nlohmann::json data(const nlohmann::json& extra) const;

@@ -1,4 +1,4 @@
-#include <vita_openai/http.hpp>
+#include <vita_http/client.hpp>
 
 #include <curl/curl.h>
 
@@ -7,16 +7,17 @@
 #include <cstdlib>
 #include <mutex>
 #include <stdexcept>
-#include <string>
 
-namespace vita::openai {
+namespace vita::http {
 
 namespace {
 
 struct Transfer {
   CURL* curl = nullptr;
   const DataHandler* on_data = nullptr;
-  HttpResponse* response = nullptr;
+  Response* response = nullptr;
+  std::size_t max_body = 0;
+  std::stop_token stop;
   bool status_checked = false;
   bool stream_to_handler = false;
   bool handler_stopped = false;
@@ -34,7 +35,7 @@ std::size_t on_body(char* data, std::size_t size, std::size_t count, void* user)
     t.stream_to_handler = t.on_data && *t.on_data && status >= 200 && status < 300;
     t.status_checked = true;
   }
-  if (t.response->body.size() + n > HttpClient::kMaxBody) {
+  if (t.response->body.size() + n > t.max_body) {
     t.too_large = true;
     return 0;
   }
@@ -46,9 +47,14 @@ std::size_t on_body(char* data, std::size_t size, std::size_t count, void* user)
   return n;
 }
 
-// A server on this machine (Ollama, llama.cpp, a test server) is never reached through the
-// proxy that http_proxy/https_proxy name for the cloud API; the lab's own no_proxy is kept.
-const std::string& no_proxy_list() {
+// Called by curl at least once a second while a transfer waits: a non-zero return aborts it.
+int on_progress(void* user, curl_off_t, curl_off_t, curl_off_t, curl_off_t) {
+  return static_cast<Transfer*>(user)->stop.stop_requested() ? 1 : 0;
+}
+
+// A server on this machine is never reached through the proxy that http_proxy/https_proxy
+// name for a cloud API; the lab's own no_proxy is kept.
+const std::string& local_no_proxy() {
   static const std::string list = [] {
     std::string l = "localhost,127.0.0.1,::1";
     for (const char* name : {"no_proxy", "NO_PROXY"}) {
@@ -71,40 +77,53 @@ void global_init() {
 
 }  // namespace
 
-HttpClient::HttpClient() {
+std::string Response::describe() const {
+  if (ok()) return {};
+  if (failure != Failure::none) return error;
+  std::string text = body.substr(0, 200);
+  std::replace(text.begin(), text.end(), '\n', ' ');
+  return "HTTP " + std::to_string(status) + (text.empty() ? "" : ": " + text);
+}
+
+Client::Client(Options options) : options_(std::move(options)) {
   global_init();
   curl_ = curl_easy_init();
   if (!curl_) throw std::runtime_error("curl_easy_init failed");
 }
 
-HttpClient::~HttpClient() { curl_easy_cleanup(static_cast<CURL*>(curl_)); }
+Client::~Client() { curl_easy_cleanup(static_cast<CURL*>(curl_)); }
 
-HttpResponse HttpClient::post(const HttpRequest& request, const DataHandler& on_data) {
+Response Client::send(const Request& request, const DataHandler& on_data, std::stop_token stop) {
   CURL* curl = static_cast<CURL*>(curl_);
   // reset() clears options but keeps the connection cache, so keep-alive survives.
   curl_easy_reset(curl);
 
-  HttpResponse response;
+  Response response;
   Transfer t;
   t.curl = curl;
   t.on_data = &on_data;
   t.response = &response;
+  t.max_body = options_.max_body;
+  t.stop = std::move(stop);
 
   curl_slist* headers = nullptr;
-  for (const auto& [name, value] : request.headers) {
-    const std::string line = name + ": " + value;
-    headers = curl_slist_append(headers, line.c_str());
-  }
+  for (const auto& [name, value] : request.headers)
+    headers = curl_slist_append(headers, (name + ": " + value).c_str());
   // Without this curl announces "Expect: 100-continue" for larger bodies and then waits up
-  // to a second for a server that never answers it: pure latency.
+  // to a second for a server that may never answer it (a robot's does not): pure latency.
   headers = curl_slist_append(headers, "Expect:");
 
   char errbuf[CURL_ERROR_SIZE] = {0};
   const long timeout_ms = std::max<long>(1, static_cast<long>(request.timeout.count()));
   curl_easy_setopt(curl, CURLOPT_URL, request.url.c_str());
-  curl_easy_setopt(curl, CURLOPT_POST, 1L);
-  curl_easy_setopt(curl, CURLOPT_POSTFIELDS, request.body.data());
-  curl_easy_setopt(curl, CURLOPT_POSTFIELDSIZE_LARGE, static_cast<curl_off_t>(request.body.size()));
+  if (request.method == "GET") {
+    curl_easy_setopt(curl, CURLOPT_HTTPGET, 1L);
+  } else {
+    // A body, which may be empty: Furhat's calls carry their values in the query.
+    curl_easy_setopt(curl, CURLOPT_POSTFIELDS, request.body.data());
+    curl_easy_setopt(curl, CURLOPT_POSTFIELDSIZE_LARGE, static_cast<curl_off_t>(request.body.size()));
+    if (request.method != "POST") curl_easy_setopt(curl, CURLOPT_CUSTOMREQUEST, request.method.c_str());
+  }
   curl_easy_setopt(curl, CURLOPT_HTTPHEADER, headers);
   curl_easy_setopt(curl, CURLOPT_TIMEOUT_MS, timeout_ms);
   curl_easy_setopt(curl, CURLOPT_CONNECTTIMEOUT_MS, timeout_ms);
@@ -112,12 +131,17 @@ HttpResponse HttpClient::post(const HttpRequest& request, const DataHandler& on_
   curl_easy_setopt(curl, CURLOPT_TCP_NODELAY, 1L);
   // No Accept-Encoding: a compressed event stream may be buffered by the server or a proxy,
   // which would hold back the first sentence; the bodies are small anyway.
-  curl_easy_setopt(curl, CURLOPT_USERAGENT, "vita-openai/0.1");
+  curl_easy_setopt(curl, CURLOPT_USERAGENT, options_.user_agent.c_str());
   curl_easy_setopt(curl, CURLOPT_WRITEFUNCTION, &on_body);
   curl_easy_setopt(curl, CURLOPT_WRITEDATA, &t);
+  if (t.stop.stop_possible()) {
+    curl_easy_setopt(curl, CURLOPT_NOPROGRESS, 0L);
+    curl_easy_setopt(curl, CURLOPT_XFERINFOFUNCTION, &on_progress);
+    curl_easy_setopt(curl, CURLOPT_XFERINFODATA, &t);
+  }
   curl_easy_setopt(curl, CURLOPT_ERRORBUFFER, errbuf);
   curl_easy_setopt(curl, CURLOPT_PROTOCOLS_STR, "http,https");
-  curl_easy_setopt(curl, CURLOPT_NOPROXY, no_proxy_list().c_str());
+  curl_easy_setopt(curl, CURLOPT_NOPROXY, options_.proxy == Proxy::never ? "*" : local_no_proxy().c_str());
 
   const CURLcode rc = curl_easy_perform(curl);
   curl_slist_free_all(headers);
@@ -131,19 +155,24 @@ HttpResponse HttpClient::post(const HttpRequest& request, const DataHandler& on_
 
   if (rc == CURLE_OK) return response;
   if (t.too_large) {
-    response.failure = HttpFailure::too_large;
-    response.error = "reply body larger than " + std::to_string(kMaxBody) + " bytes";
+    response.failure = Failure::too_large;
+    response.error = "reply larger than " + std::to_string(options_.max_body) + " bytes";
   } else if (t.handler_stopped) {
-    response.failure = HttpFailure::aborted;
+    response.failure = Failure::aborted;
     response.error = "stopped reading the reply";
+  } else if (rc == CURLE_ABORTED_BY_CALLBACK) {
+    response.failure = Failure::cancelled;
+    response.error = "stopped while waiting for the answer";
   } else if (rc == CURLE_OPERATION_TIMEDOUT) {
-    response.failure = HttpFailure::timeout;
-    response.error = "no complete reply within " + std::to_string(timeout_ms) + " ms";
+    response.failure = Failure::timeout;
+    // A reply that began (a stream) and did not finish is not "no answer".
+    response.error = (response.status > 0 ? "answer incomplete after " : "no answer within ") +
+                     std::to_string(timeout_ms) + " ms";
   } else {
-    response.failure = HttpFailure::network;
+    response.failure = Failure::network;
     response.error = errbuf[0] ? std::string(errbuf) : std::string(curl_easy_strerror(rc));
   }
   return response;
 }
 
-}  // namespace vita::openai
+}  // namespace vita::http
