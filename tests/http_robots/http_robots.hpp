@@ -6,6 +6,8 @@
 #include <vita_test/robot_peer.hpp>
 #include <vita_test/temp_dir.hpp>
 
+#include <catch2/catch.hpp>
+
 #include <vita/core/plugin_registry.hpp>
 #include <vita/testing.hpp>
 #include <vita/vita.hpp>
@@ -70,8 +72,17 @@ struct RobotNode {
   }
   ~RobotNode() { node->stop(ctx); }
 
+  // Delivers a line and returns once the node has nothing left to do: a line being said is
+  // followed on a timer (so that `control` is heard meanwhile), driven here as the node host
+  // drives it, until no timer is left.
   void say(const std::string& text, const std::string& emotion = "", const std::string& gesture = "",
            const std::string& kind = "follow_up") {
+    say_async(text, emotion, gesture, kind);
+    settle();
+  }
+  // Delivers a line and returns at once, with the line (perhaps) still being said.
+  void say_async(const std::string& text, const std::string& emotion = "", const std::string& gesture = "",
+                 const std::string& kind = "follow_up") {
     vita::msg::Utterance u;
     u.text = text;
     u.emotion = emotion;
@@ -79,6 +90,39 @@ struct RobotNode {
     u.meta = {{"kind", kind}};
     const auto m = u.to_message();
     node->on_message(ctx, vita::Input{"utterance", m});
+  }
+  // An event on `control`, as detector.vad's barge_in output sends it.
+  void control(const std::string& label = "barge_in") {
+    vita::msg::Event e;
+    e.label = label;
+    e.data = {{"onset_s", 0.25}};
+    auto m = e.to_message();
+    m.header.source = "coachee";
+    m.header.steady_ns = vita::steady_now_ns();
+    node->on_message(ctx, vita::Input{"control", m});
+  }
+  // Drives the node's timers until `done()` holds; false if it still does not after `limit`
+  // (a node that hangs fails the test instead of hanging it).
+  template <class Done>
+  bool drive_until(Done done, std::chrono::seconds limit = std::chrono::seconds(60)) {
+    const auto give_up = std::chrono::steady_clock::now() + limit;
+    while (!done()) {
+      if (std::chrono::steady_clock::now() > give_up) return false;
+      std::vector<int> ids;
+      for (const auto& t : ctx.timers)
+        if (t.active) ids.push_back(t.id);
+      for (const int id : ids) node->on_timer(ctx, id);
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    return true;
+  }
+  bool idle() const {
+    for (const auto& t : ctx.timers)
+      if (t.active) return false;
+    return true;
+  }
+  void settle() {
+    REQUIRE(drive_until([this] { return idle(); }));
   }
   std::vector<vita::msg::Event> spoken() const { return ctx.on<vita::msg::Event>("spoken"); }
   std::vector<vita::msg::Event> events() const { return ctx.on<vita::msg::Event>("events"); }

@@ -239,3 +239,107 @@ TEST_CASE("actuator.misty and actuator.furhat: a pipeline stop ends a line that 
     CHECK(robot.ctx.stop_requests.empty());
   }
 }
+
+// Barge-in: a `control` event while Misty says a line stops it on the robot.
+namespace {
+
+// Long enough at 10 characters a second (8 s) that a stop sent once the speak has arrived
+// comes while the robot is still saying it, even on a busy machine.
+const std::string kLongLine = "This line takes the robot a good while to say, long enough to be interrupted.";
+
+bool has_call(const Peer& peer, const std::string& path) {
+  for (const auto& c : peer.calls())
+    if (c["path"] == path) return true;
+  return false;
+}
+
+}  // namespace
+
+TEST_CASE("actuator.misty: a barge-in mid-line stops it with POST /api/tts/stop, and the next line is said",
+          "[http_robots][misty][barge_in]") {
+  Peer misty("fake_misty.py", {"--chars-per-second", "10"});
+  RobotNode robot("actuator.misty", params(misty));
+  robot.say_async(kLongLine, "happy", "nod");
+  REQUIRE(robot.drive_until([&] { return has_call(misty, "/api/tts/speak"); }));
+  CHECK(robot.spoken().empty());  // the line is being said
+  robot.control("barge_in");
+  REQUIRE(robot.drive_until([&] { return robot.spoken().size() == 1; }));
+  robot.settle();
+
+  auto calls = misty.calls();
+  REQUIRE(paths(calls) ==
+          std::vector<std::string>{"/api/images/display", "/api/head", "/api/tts/speak", "/api/tts/stop"});
+  const auto& speak = calls[2];
+  const auto& stop = calls[3];
+  CHECK(stop["method"] == "POST");
+  CHECK(stop["problems"].empty());
+  CHECK(stop["status"] == 200);
+  CHECK(stop["stopped"] == 1);  // the robot was saying the line when the stop came
+  CHECK(stop["t"].get<double>() < speak["t"].get<double>() + speak["speech_s"].get<double>());
+
+  // Reported as actuator.speaker reports a stopped line: interrupted, with the control event.
+  auto spoken = robot.spoken();
+  CHECK(spoken[0].data["text"] == kLongLine);
+  CHECK(spoken[0].data["interrupted"] == true);
+  CHECK(spoken[0].data["barge_in"]["label"] == "barge_in");
+  CHECK(spoken[0].data["barge_in"]["source"] == "coachee");
+  CHECK(spoken[0].data["barge_in"]["data"]["onset_s"] == 0.25);
+  CHECK(spoken[0].data["barge_in"].contains("handled_after_ms"));
+  CHECK_FALSE(spoken[0].data.contains("error"));
+  auto events = robot.events();
+  REQUIRE(events.size() == 2);
+  CHECK(events[1].label == "playback_end");
+  CHECK(events[1].data["interrupted"] == true);
+
+  // The next line is said as usual, to its own completion.
+  robot.say("And now the next one.");
+  spoken = robot.spoken();
+  REQUIRE(spoken.size() == 2);
+  CHECK(spoken[1].data["text"] == "And now the next one.");
+  CHECK(spoken[1].data["interrupted"] == false);
+  CHECK(spoken[1].data["completion"] == "event");
+  calls = misty.calls();
+  CHECK(calls.back()["path"] == "/api/tts/speak");
+  CHECK(calls.back()["body"]["Flush"] == false);  // the robot stopped: nothing to flush
+}
+
+TEST_CASE("actuator.misty: a barge-in when nothing is being said does nothing", "[http_robots][misty][barge_in]") {
+  Peer misty("fake_misty.py", {"--chars-per-second", "500"});
+  RobotNode robot("actuator.misty", params(misty));
+  robot.control("barge_in");
+  robot.control("stop");
+  robot.settle();
+  CHECK(misty.calls().empty());
+  CHECK(robot.events().empty());
+  CHECK(robot.spoken().empty());
+  robot.say("Hello there.");
+  robot.control("barge_in");  // after the line: nothing to stop
+  robot.settle();
+  REQUIRE(robot.spoken().size() == 1);
+  CHECK(robot.spoken()[0].data["interrupted"] == false);
+  CHECK(paths(misty.calls()) == std::vector<std::string>{"/api/tts/speak"});
+}
+
+TEST_CASE("actuator.misty: a robot that does not answer the stop does not hold up the session",
+          "[http_robots][misty][barge_in]") {
+  Peer misty("fake_misty.py", {"--chars-per-second", "10", "--stall", "/api/tts/stop"});
+  RobotNode robot("actuator.misty", params(misty, {{"timeout_ms", 500}}));
+  robot.say_async(kLongLine);
+  REQUIRE(robot.drive_until([&] { return has_call(misty, "/api/tts/speak"); }));
+  robot.control("barge_in");
+  // The line is reported stopped without waiting for the robot's answer.
+  REQUIRE(robot.drive_until([&] { return robot.spoken().size() == 1; }));
+  CHECK(robot.spoken()[0].data["interrupted"] == true);
+  robot.settle();  // the stop call ends at its timeout
+  CHECK_THAT(robot.ctx.logs(), Contains("/api/tts/stop: no answer within 500 ms"));
+
+  // Misty may still be saying the stopped line: the next one flushes it, and is said.
+  robot.say("Next.");
+  auto spoken = robot.spoken();
+  REQUIRE(spoken.size() == 2);
+  CHECK_FALSE(spoken[1].data.contains("error"));
+  CHECK(spoken[1].data["interrupted"] == false);
+  const auto calls = misty.calls();
+  CHECK(calls.back()["path"] == "/api/tts/speak");
+  CHECK(calls.back()["body"]["Flush"] == true);
+}

@@ -3,22 +3,24 @@
 // (POST /api/head, /api/arms/set, /api/audio/play), then the text (POST /api/tts/speak with an
 // UtteranceId); the line is spoken when Misty's TextToSpeechComplete event for that id comes
 // over its WebSocket (ws://ROBOT/pubsub), or, without events, when its estimated duration has
-// passed. See README.md for the mapping and why events are the default.
+// passed. The end is awaited on a timer, so that a barge-in on `control` is heard meanwhile: it
+// stops the line (POST /api/tts/stop). See README.md for the mapping and why events are the
+// default.
 #include "event_socket.hpp"
 
 #include <vita/vita.hpp>
 #include <vita_http/client.hpp>
+#include <vita_robot_http/async_call.hpp>
 #include <vita_robot_http/robot_line.hpp>
 #include <vita_robot_http/url.hpp>
 
 #include <nlohmann/json.hpp>
 
 #include <cctype>
-#include <condition_variable>
 #include <cstdio>
+#include <deque>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
 #include <utility>
@@ -192,10 +194,52 @@ class Misty final : public vita::Node {
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
-    const auto u = vita::msg::Utterance::from_message(in.message);
+    if (in.port == "control") return control(ctx, in.message);
+    queue_.push_back(vita::msg::Utterance::from_message(in.message));
+    next(ctx);
+  }
+
+  void on_timer(vita::Context& ctx, int) override {
+    if (stop_call_ && stop_call_->done()) {
+      if (const auto& r = stop_call_->response(); r.failure != http::Failure::cancelled) {
+        if (const auto refused = r.ok() ? refusal(r.body) : r.describe(); !refused.empty()) {
+          ctx.log().warn("/api/tts/stop: {}: Misty may still be saying the stopped line", refused);
+          flush_next_ = true;  // the next speak flushes it
+        }
+      }
+      stop_call_.reset();
+    }
+    if (line_) follow_line(ctx);
+    next(ctx);
+    if (!line_ && !stop_call_ && queue_.empty() && timer_) {
+      ctx.cancel_timer(timer_);
+      timer_ = 0;
+    }
+  }
+
+  void stop(vita::Context&) override {
+    if (line_) line_->stopped(extra_);
+    line_.reset();
+    stop_call_.reset();
+    socket_.reset();
+  }
+
+ private:
+  // Starts the next queued line when none is being said (and a stop call has ended, so that
+  // Misty gets the stop before the next line). A line that fails before Misty takes it is
+  // reported at once and the one after it starts.
+  void next(vita::Context& ctx) {
+    while (!line_ && !stop_call_ && !queue_.empty() && !ctx.stopping()) {
+      const auto u = std::move(queue_.front());
+      queue_.pop_front();
+      begin_line(ctx, u);
+    }
+  }
+
+  void begin_line(vita::Context& ctx, const vita::msg::Utterance& u) {
     char id[32];
     std::snprintf(id, sizeof id, "-%04u", ++count_);
-    rh::Line line(ctx, u, ctx.node_id() + id);
+    auto line = std::make_unique<rh::Line>(ctx, u, ctx.node_id() + id);
     json extra = json::object();
     std::vector<std::string> warnings;
 
@@ -204,7 +248,7 @@ class Misty final : public vita::Node {
     const auto expression = [&](const std::string& path, const json& body) {
       const auto r = post(ctx, path, body);
       if (r.failure != http::Failure::none) {
-        line.not_answered("misty", path, r, common_.on_failure);
+        line->not_answered("misty", path, r, common_.on_failure);
         return false;
       }
       const auto refused = r.ok() ? refusal(r.body) : r.describe();
@@ -233,69 +277,102 @@ class Misty final : public vita::Node {
     }
     if (!warnings.empty()) extra["warnings"] = warnings;
 
-    const bool events_open = socket_ && socket_->state() == vita_misty::EventSocket::State::open;
+    events_open_ = socket_ && socket_->state() == vita_misty::EventSocket::State::open;
     if (socket_) {
-      socket_->clear();                      // completions of earlier lines that came late
-      if (!events_open) socket_->connect();  // lost: try again for the next line
+      socket_->clear();                       // completions of earlier lines that came late
+      if (!events_open_) socket_->connect();  // lost: try again for the next line
     }
-    const auto speak_sent = Clock::now();
-    const auto r = post(ctx, "/api/tts/speak", {{"Text", u.text}, {"Flush", false}, {"UtteranceId", line.id()}});
-    if (r.failure != http::Failure::none) return line.not_answered("misty", "/api/tts/speak", r, common_.on_failure);
-    if (const auto refused = r.ok() ? refusal(r.body) : r.describe(); !refused.empty()) {
-      line.failed("misty", "/api/tts/speak: " + refused, common_.on_failure);
-      return;
-    }
+    speak_sent_ = Clock::now();
+    // After a stop Misty did not confirm, Flush ends what she may still be saying.
+    const auto r = post(ctx, "/api/tts/speak", {{"Text", u.text}, {"Flush", flush_next_}, {"UtteranceId", line->id()}});
+    flush_next_ = false;
+    if (r.failure != http::Failure::none) return line->not_answered("misty", "/api/tts/speak", r, common_.on_failure);
+    if (const auto refused = r.ok() ? refusal(r.body) : r.describe(); !refused.empty())
+      return line->failed("misty", "/api/tts/speak: " + refused, common_.on_failure);
 
-    const auto estimate = rh::estimate_duration(u.text, common_.chars_per_second);
-    if (events_open) {
-      const auto deadline = speak_sent + estimate + common_.timeout;
-      for (;;) {
-        const auto message = socket_->next(deadline, ctx.stop_token());
-        if (ctx.stopping()) return line.stopped(extra);
-        if (!message) {
-          if (socket_->state() == vita_misty::EventSocket::State::open) {
-            line.failed(
-                "misty",
-                "no TextToSpeechComplete for " + line.id() + " within " +
-                    std::to_string(
-                        std::chrono::duration_cast<std::chrono::milliseconds>(estimate + common_.timeout).count()) +
-                    " ms",
-                common_.on_failure);
-            return;
-          }
-          // The event server went away mid-line: the estimate ends it.
-          warn_(ctx, "events-lost", "Misty's events lost (" + socket_->error() + "): lines end by their estimate");
-          extra["completion"] = "estimate";
-          extra["events_error"] = socket_->error();
-          if (!sleep_until(ctx, speak_sent + estimate)) return line.stopped(extra);
-          return line.said(extra);
-        }
-        const json event = json::parse(*message, nullptr, false);
-        const json* body = field(event, "message");
-        const json* utterance = body ? field(*body, "utteranceId") : nullptr;
-        if (!utterance || !utterance->is_string() || utterance->get<std::string>() != line.id()) continue;
-        const json* interrupted = field(*body, "interrupted");
-        const json* error = field(*body, "error");
-        extra["completion"] = "event";
-        extra["interrupted"] = interrupted && interrupted->is_boolean() && interrupted->get<bool>();
-        if (error && error->is_boolean() && error->get<bool>() && !extra["interrupted"].get<bool>()) {
-          line.failed("misty", "Misty's text to speech failed on " + line.id(), common_.on_failure);
-          return;
-        }
-        return line.said(extra);
-      }
+    estimate_ = rh::estimate_duration(u.text, common_.chars_per_second);
+    if (!events_open_) {
+      if (socket_)
+        warn_(ctx, "events-down",
+              "Misty's events unavailable (" + socket_->error() + "): lines end by their estimated duration");
+      extra["completion"] = "estimate";
     }
-    if (socket_)
-      warn_(ctx, "events-down",
-            "Misty's events unavailable (" + socket_->error() + "): lines end by their estimated duration");
-    extra["completion"] = "estimate";
-    if (!sleep_until(ctx, speak_sent + estimate)) return line.stopped(extra);
-    line.said(extra);
+    extra_ = std::move(extra);
+    line_ = std::move(line);
+    if (!timer_) timer_ = ctx.add_timer(kPoll);
   }
 
-  void stop(vita::Context&) override { socket_.reset(); }
+  // Looks at the line being said: its TextToSpeechComplete, or the end of its estimate.
+  void follow_line(vita::Context& ctx) {
+    if (ctx.stopping()) return end_line([&](rh::Line& l) { l.stopped(extra_); });
+    const auto now = Clock::now();
+    while (events_open_) {
+      const auto message = socket_->next(now, ctx.stop_token());  // what has come, without waiting
+      if (!message) {
+        if (socket_->state() == vita_misty::EventSocket::State::open) {
+          if (now < speak_sent_ + estimate_ + common_.timeout) return;
+          const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(estimate_ + common_.timeout).count();
+          return end_line([&](rh::Line& l) {
+            l.failed("misty", "no TextToSpeechComplete for " + l.id() + " within " + std::to_string(ms) + " ms",
+                     common_.on_failure);
+          });
+        }
+        // The event server went away mid-line: the estimate ends it.
+        warn_(ctx, "events-lost", "Misty's events lost (" + socket_->error() + "): lines end by their estimate");
+        extra_["completion"] = "estimate";
+        extra_["events_error"] = socket_->error();
+        events_open_ = false;
+        break;
+      }
+      const json event = json::parse(*message, nullptr, false);
+      const json* body = field(event, "message");
+      const json* utterance = body ? field(*body, "utteranceId") : nullptr;
+      if (!utterance || !utterance->is_string() || utterance->get<std::string>() != line_->id()) continue;
+      const json* interrupted = field(*body, "interrupted");
+      const json* error = field(*body, "error");
+      extra_["completion"] = "event";
+      extra_["interrupted"] = interrupted && interrupted->is_boolean() && interrupted->get<bool>();
+      if (error && error->is_boolean() && error->get<bool>() && !extra_["interrupted"].get<bool>()) {
+        return end_line(
+            [&](rh::Line& l) { l.failed("misty", "Misty's text to speech failed on " + l.id(), common_.on_failure); });
+      }
+      return end_line([&](rh::Line& l) { l.said(extra_); });
+    }
+    if (now >= speak_sent_ + estimate_) end_line([&](rh::Line& l) { l.said(extra_); });
+  }
 
- private:
+  // The line is no longer being said: `report` says how it ended.
+  template <class Report>
+  void end_line(Report report) {
+    auto line = std::move(line_);
+    report(*line);
+  }
+
+  // A barge-in (or a stop) ends the line being said at once: Misty is told to stop on a
+  // connection of its own, and the line is reported without waiting for her answer, so a robot
+  // that does not answer holds up nothing. Lines queued behind it are not said either, as
+  // actuator.speaker drops them.
+  void control(vita::Context& ctx, const vita::Message& m) {
+    if (!line_) return;  // nothing is being said
+    const auto cause = rh::stop_cause(m, common_);
+    if (cause.is_null()) return;
+    http::Request stop;
+    stop.url = url_.text() + "/api/tts/stop";
+    stop.headers = {{"Content-Type", "application/json"}};
+    stop.body = "{}";
+    stop.timeout = common_.timeout;
+    stop_call_ = std::make_unique<rh::AsyncCall>(std::move(stop), ctx.stop_token());
+    ctx.log().info("line {} stopped: {}", line_->id(), cause["label"].get<std::string>());
+    extra_.erase("completion");
+    end_line([&](rh::Line& l) { l.interrupted(cause, extra_); });
+    while (!queue_.empty()) {
+      char id[32];
+      std::snprintf(id, sizeof id, "-%04u", ++count_);
+      rh::Line(ctx, queue_.front(), ctx.node_id() + id).interrupted(cause);
+      queue_.pop_front();
+    }
+  }
+
   http::Response post(vita::Context& ctx, const std::string& path, const json& body) {
     http::Request req;
     req.url = url_.text() + path;
@@ -305,14 +382,8 @@ class Misty final : public vita::Node {
     return http_.send(req, {}, ctx.stop_token());
   }
 
-  // Waits until `when`; false when the pipeline began to stop first.
-  bool sleep_until(vita::Context& ctx, Clock::time_point when) {
-    std::mutex m;
-    std::condition_variable_any cv;
-    std::unique_lock<std::mutex> lock(m);
-    auto token = ctx.stop_token();
-    return !cv.wait_until(lock, token, when, [] { return false; }) && !token.stop_requested();
-  }
+  // How often a line being said is looked at: its completion, a stop call's answer.
+  static constexpr std::chrono::milliseconds kPoll{10};
 
   rh::CommonParams common_;
   rh::Url url_, events_;
@@ -323,6 +394,16 @@ class Misty final : public vita::Node {
   std::unique_ptr<vita_misty::EventSocket> socket_;
   rh::WarnOnce warn_;
   unsigned count_ = 0;
+
+  std::deque<vita::msg::Utterance> queue_;    // lines waiting for the one being said
+  std::unique_ptr<rh::Line> line_;            // the line being said, if any, and how it is followed:
+  json extra_ = json::object();               //   what its report adds,
+  bool events_open_ = false;                  //   whether its end comes as an event,
+  Clock::time_point speak_sent_;              //   when Misty took it,
+  std::chrono::milliseconds estimate_{0};     //   and how long it should take
+  std::unique_ptr<rh::AsyncCall> stop_call_;  // a stop Misty has not answered yet
+  bool flush_next_ = false;
+  int timer_ = 0;
 };
 
 }  // namespace

@@ -2,16 +2,20 @@
 """A fake Furhat for tests: its Remote API as the API reference documents it (every value in
 the query): POST /furhat/say (text or url; blocking, lipsync, abort), POST /furhat/gesture
 (name or a GestureDefinition body; blocking), POST /furhat/attend (one of user = CLOSEST,
-OTHER or RANDOM, userid, location = x,y,z), GET /furhat/gestures and GET /furhat. A blocking
-say answers when the line has been said: len(text) / --chars-per-second seconds later. A
-gesture the robot does not have is answered 400, as the API says for wrong parameters.
+OTHER or RANDOM, userid, location = x,y,z), POST /furhat/say/stop, GET /furhat/gestures and
+GET /furhat. A blocking say answers when the line has been said: len(text) / --chars-per-second
+seconds later, or at once when POST /furhat/say/stop (or a say with abort=true) stops it, which
+is logged as {"say_stopped": text, "by": path, "after_s": ...}. A gesture the robot does not
+have is answered 400, as the API says for wrong parameters.
 
   fake_furhat.py --port-file FILE [--log FILE] [--chars-per-second N] [--gestures A,B,...]
-                 [--fail|--delay|--stall|--drop ...]   (robot_peer.py)
+                 [--without A,B,...] [--fail|--delay|--stall|--drop ...]   (robot_peer.py)
 """
 
 import os
 import sys
+import threading
+import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import robot_peer  # noqa: E402
@@ -33,7 +37,35 @@ API = {
 }
 
 
+class Furhat(robot_peer.Peer):
+    def __init__(self, args):
+        super().__init__(args)
+        self.speaking = set()  # a threading.Event per blocking say being said
+        self.speech_lock = threading.Lock()
+
+    def gestures(self):
+        names = self.args.gestures.split(",") if self.args.gestures else BUILT_IN
+        left_out = set(self.args.without.split(",")) if self.args.without else set()
+        return [g for g in names if g not in left_out]
+
+
 class Handler(robot_peer.Handler):
+    def pause(self, seconds, path, query, record):
+        if path != "/furhat/say" or "speech_s" not in record:
+            return super().pause(seconds, path, query, record)
+        peer = self.peer
+        stopped = threading.Event()
+        with peer.speech_lock:
+            peer.speaking.add(stopped)
+        began = time.time()
+        try:
+            if stopped.wait(seconds):
+                peer.log({"say_stopped": query.get("text"), "by": getattr(stopped, "by", ""),
+                          "after_s": round(time.time() - began, 3)})
+        finally:
+            with peer.speech_lock:
+                peer.speaking.discard(stopped)
+
     def check(self, method, path, query, body, record):
         ok = {"success": True, "message": ""}
         if path not in API:
@@ -52,13 +84,17 @@ class Handler(robot_peer.Handler):
                 problems.append(f"{name}: expected true or false, got {query[name]!r}")
         if body is not None and path != "/furhat/gesture":
             problems.append(f"{path} takes its values in the query, got a body {body!r}")
-        gestures = self.peer.args.gestures.split(",") if self.peer.args.gestures else BUILT_IN
+        gestures = self.peer.gestures()
         delay = 0
         if path == "/furhat/gestures":
             return problems, (200, [{"name": g, "duration": 1.0} for g in gestures], 0)
         if path == "/furhat":
             return problems, (200, {"success": True, "message": "hello world"}, 0)
+        if path == "/furhat/say/stop" and not problems:
+            record["stopped"] = self.stop_all(path)
         if path == "/furhat/say":
+            if query.get("abort") == "true" and not problems:
+                record["stopped"] = self.stop_all("/furhat/say?abort=true")
             text = query.get("text")
             if not text and not query.get("url"):
                 problems.append("say needs text or url")
@@ -85,6 +121,14 @@ class Handler(robot_peer.Handler):
                     problems.append(f"location: expected x,y,z, got {query['location']!r}")
         return problems, (200, ok, delay)
 
+    def stop_all(self, by):
+        """Ends every blocking say being said; how many there were."""
+        with self.peer.speech_lock:
+            for said in self.peer.speaking:
+                said.by = by
+                said.set()
+            return len(self.peer.speaking)
+
     def refusal(self, message):
         return {"success": False, "message": message}
 
@@ -92,8 +136,9 @@ class Handler(robot_peer.Handler):
 def main():
     def extra(parser):
         parser.add_argument("--gestures", default="", help="the robot's gestures, comma-separated (default: built-in)")
+        parser.add_argument("--without", default="", help="gestures the robot lacks (left out of the list), comma-separated")
     args = robot_peer.arguments(__doc__, extra)
-    robot_peer.serve(robot_peer.Peer(args), Handler)
+    robot_peer.serve(Furhat(args), Handler)
 
 
 if __name__ == "__main__":

@@ -1,10 +1,12 @@
 #!/usr/bin/env python3
-"""A fake Misty II for tests: its REST API (POST /api/tts/speak, /api/images/display,
-/api/audio/play, /api/head, /api/arms/set) and its WebSocket event server (ws://HOST/pubsub),
-as Misty's REST API reference documents them. Each call's method, content type and body
-fields (names, types, ranges) are checked; a speak with an UtteranceId raises
+"""A fake Misty II for tests: its REST API (POST /api/tts/speak, /api/tts/stop,
+/api/images/display, /api/audio/play, /api/head, /api/arms/set) and its WebSocket event server
+(ws://HOST/pubsub), as Misty's REST API reference documents them. Each call's method, content
+type and body fields (names, types, ranges) are checked; a speak with an UtteranceId raises
 TextToSpeechComplete for its subscribers when the line has been said: len(Text) /
---chars-per-second seconds after the previous line ended (Misty queues her speech).
+--chars-per-second seconds after the previous line ended (Misty queues her speech). A stop (or
+a speak with Flush) ends what is being said and queued: its TextToSpeechComplete comes at once,
+with interrupted true.
 
   fake_misty.py --port-file FILE [--log FILE] [--chars-per-second N] [--no-websocket]
                 [--no-events] [--fail|--delay|--stall|--drop ...]   (robot_peer.py)
@@ -28,6 +30,7 @@ NUM = (int, float)
 API = {
     "/api/tts/speak": {"Text": ((str,), True, None, None), "Flush": ((bool,), False, None, None),
                        "UtteranceId": ((str,), False, None, None)},
+    "/api/tts/stop": {},  # no parameters
     "/api/images/display": {"FileName": ((str,), True, None, None), "TimeoutSeconds": (NUM, False, 0, 1e9),
                             "Alpha": (NUM, False, 0, 1)},
     "/api/audio/play": {"AssetId": ((str,), False, None, None), "FileName": ((str,), False, None, None),
@@ -48,6 +51,19 @@ class Misty(robot_peer.Peer):
         self.speaking_until = 0.0
         self.subscribers = []  # (connection, lock, event name)
         self.pending = []      # timers of completions not raised yet
+
+    def stop_speaking(self, now):
+        """Ends the line being said and the queued ones, each with an interrupted completion;
+        how many there were."""
+        with self.lock:
+            stopped = [uid for timer, uid in self.pending if not timer.finished.is_set()]
+            for timer, _ in self.pending:
+                timer.cancel()
+            self.pending = []
+            self.speaking_until = now
+        for uid in stopped:
+            threading.Thread(target=self.raise_event, args=(uid, True)).start()
+        return len(stopped)
 
     def raise_event(self, utterance_id, interrupted=False):
         message = {"error": False, "interrupted": interrupted, "utteranceId": utterance_id}
@@ -113,25 +129,23 @@ class Handler(robot_peer.Handler):
             problems.append(f"{path} takes its values in a JSON body, got a query {query}")
         if (record["content_type"] or "").split(";")[0].strip() != "application/json":
             problems.append(f"Content-Type must be application/json, got {record['content_type']}")
-        robot_peer.check_fields(body, API[path], problems)
+        if path != "/api/tts/stop" or body is not None:  # a stop may come without a body
+            robot_peer.check_fields(body, API[path], problems)
         if path == "/api/audio/play" and isinstance(body, dict) and not ("AssetId" in body or "FileName" in body):
             problems.append("one of AssetId and FileName is required")
         if path in ("/api/head", "/api/arms/set") and isinstance(body, dict) and not body:
             problems.append(f"{path} without a position moves nothing")
         ok = {"result": True, "status": "Success"}
-        if problems or path != "/api/tts/speak":
-            return problems, (200, ok, 0)
         peer = self.peer
         now = time.time()
+        if not problems and path == "/api/tts/stop":
+            record["stopped"] = peer.stop_speaking(now)
+        if problems or path != "/api/tts/speak":
+            return problems, (200, ok, 0)
         seconds = peer.speech_seconds(body["Text"])
+        if body.get("Flush"):
+            record["stopped"] = peer.stop_speaking(now)
         with peer.lock:
-            if body.get("Flush"):
-                for timer, uid in peer.pending:
-                    if not timer.finished.is_set():
-                        timer.cancel()
-                        threading.Thread(target=peer.raise_event, args=(uid, True)).start()
-                peer.pending = []
-                peer.speaking_until = now
             start = max(now, peer.speaking_until)
             peer.speaking_until = start + seconds
             done_in = peer.speaking_until - now

@@ -168,13 +168,20 @@ class Handler(http.server.BaseHTTPRequestHandler):
         record["delay_s"] = round(delay, 3)
         self.peer.log(record)
         if delay > 0:
-            time.sleep(delay)
+            self.pause(delay, path, query, record)
         data = json.dumps(reply).encode()
-        self.send_response(status)
-        self.send_header("Content-Type", "application/json")
-        self.send_header("Content-Length", str(len(data)))
-        self.end_headers()
-        self.wfile.write(data)
+        try:
+            self.send_response(status)
+            self.send_header("Content-Type", "application/json")
+            self.send_header("Content-Length", str(len(data)))
+            self.end_headers()
+            self.wfile.write(data)
+        except OSError:  # the client gave up on the call (a line it stopped): nothing to answer
+            self.close_connection = True
+
+    def pause(self, seconds, path, query, record):
+        """Waits before the answer; a robot whose speech can be stopped waits less."""
+        time.sleep(seconds)
 
     def upgrade(self, path):
         self.send_error(404)

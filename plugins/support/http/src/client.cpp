@@ -107,8 +107,7 @@ Response Client::send(const Request& request, const DataHandler& on_data, std::s
   t.stop = std::move(stop);
 
   curl_slist* headers = nullptr;
-  for (const auto& [name, value] : request.headers)
-    headers = curl_slist_append(headers, (name + ": " + value).c_str());
+  for (const auto& [name, value] : request.headers) headers = curl_slist_append(headers, (name + ": " + value).c_str());
   // Without this curl announces "Expect: 100-continue" for larger bodies and then waits up
   // to a second for a server that may never answer it (a robot's does not): pure latency.
   headers = curl_slist_append(headers, "Expect:");
@@ -166,8 +165,8 @@ Response Client::send(const Request& request, const DataHandler& on_data, std::s
   } else if (rc == CURLE_OPERATION_TIMEDOUT) {
     response.failure = Failure::timeout;
     // A reply that began (a stream) and did not finish is not "no answer".
-    response.error = (response.status > 0 ? "answer incomplete after " : "no answer within ") +
-                     std::to_string(timeout_ms) + " ms";
+    response.error =
+        (response.status > 0 ? "answer incomplete after " : "no answer within ") + std::to_string(timeout_ms) + " ms";
   } else {
     response.failure = Failure::network;
     response.error = errbuf[0] ? std::string(errbuf) : std::string(curl_easy_strerror(rc));

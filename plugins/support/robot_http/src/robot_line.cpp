@@ -9,6 +9,9 @@ namespace vita::robot_http {
 
 void declare_common(Contract& c, const std::string& default_url) {
   c.input("utterance", "utterance", "Lines for the robot to say (tree/say)");
+  c.optional_input("control", "event",
+                   "barge_in (the coachee started speaking over the robot: stop the line, per on_barge_in) or stop "
+                   "(stop the line at once)");
   c.output("events", "event",
            "playback_start before a line and playback_end after it, data {utterance, text, kind, seconds, ...}: "
            "the echo gate's signal");
@@ -27,6 +30,10 @@ void declare_common(Contract& c, const std::string& default_url) {
           "Speech rate a line's duration is estimated with (deadlines, the estimate fallback); low errs long")
       .def(12.0)
       .range(1, 100);
+  c.param("on_barge_in", vita::ParamType::string,
+          "What a barge_in on `control` does to the line being said: stop (the robot's stop call) or ignore")
+      .def("stop")
+      .one_of({"stop", "ignore"});
 }
 
 CommonParams read_common(const Params& p) {
@@ -35,7 +42,19 @@ CommonParams read_common(const Params& p) {
   c.timeout = std::chrono::milliseconds(p.get<std::int64_t>("timeout_ms"));
   c.on_failure = p.get<std::string>("on_failure") == "stop" ? OnFailure::stop : OnFailure::skip;
   c.chars_per_second = p.get<double>("chars_per_second");
+  c.stop_on_barge_in = p.get<std::string>("on_barge_in") == "stop";
   return c;
+}
+
+nlohmann::json stop_cause(const Message& control, const CommonParams& params) {
+  const auto e = msg::Event::from_message(control);
+  if (e.label != "stop" && !(e.label == "barge_in" && params.stop_on_barge_in)) return nullptr;
+  // From the control event's publication to the line's stop: the robot node's share of the
+  // barge-in latency (the robot's own stop is not in it).
+  return {{"label", e.label},
+          {"data", e.data},
+          {"source", control.header.source},
+          {"handled_after_ms", static_cast<double>(steady_now_ns() - control.header.steady_ns) / 1e6}};
 }
 
 std::map<std::string, std::string> read_name_map(const Params& p, const std::string& key) {
@@ -72,7 +91,9 @@ double Line::elapsed_s() const {
 }
 
 nlohmann::json Line::data(const nlohmann::json& extra) const {
-  nlohmann::json d = {{"utterance", id_}, {"text", text_}, {"kind", kind_}, {"seconds", elapsed_s()}};
+  // `interrupted` always, as actuator.speaker reports it: a listener need not know the robot.
+  nlohmann::json d = {
+      {"utterance", id_}, {"text", text_}, {"kind", kind_}, {"seconds", elapsed_s()}, {"interrupted", false}};
   if (extra.is_object() && !extra.empty()) d.update(extra);
   return d;
 }
@@ -102,6 +123,12 @@ void Line::failed(const std::string& robot, const std::string& error, OnFailure 
 void Line::stopped(nlohmann::json extra) {
   extra["interrupted"] = true;
   extra["stopped"] = true;
+  said(extra);
+}
+
+void Line::interrupted(const nlohmann::json& cause, nlohmann::json extra) {
+  extra["interrupted"] = true;
+  extra["barge_in"] = cause;
   said(extra);
 }
 

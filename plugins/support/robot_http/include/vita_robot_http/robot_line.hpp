@@ -30,12 +30,19 @@ struct CommonParams {
   std::chrono::milliseconds timeout{5000};
   OnFailure on_failure = OnFailure::skip;
   double chars_per_second = 12;
+  bool stop_on_barge_in = true;  // on_barge_in = "stop"; "ignore": only a `stop` stops a line
 };
 
-// Declares url (with `default_url`; "" makes it required), timeout_ms, on_failure and
-// chars_per_second, and the ports: input `utterance`, outputs `events` and `spoken`.
+// Declares url (with `default_url`; "" makes it required), timeout_ms, on_failure,
+// chars_per_second and on_barge_in, and the ports: inputs `utterance` and `control` (optional),
+// outputs `events` and `spoken`.
 void declare_common(Contract& c, const std::string& default_url);
 CommonParams read_common(const Params& p);
+
+// Why a `control` event stops the line being said, as actuator.speaker records it ({label, data,
+// source, handled_after_ms}), or null when it does not: a `barge_in` with on_barge_in =
+// "ignore", or another label.
+nlohmann::json stop_cause(const Message& control, const CommonParams& params);
 
 // A table of VITA names (an emotion, a gesture) to the robot's names, read from parameter
 // `key`: every value must be a string; ConfigError names the entry otherwise.
@@ -63,6 +70,9 @@ class Line {
   void failed(const std::string& robot, const std::string& error, OnFailure on_failure);
   // The pipeline began to stop mid-line: said, with interrupted and stopped set.
   void stopped(nlohmann::json extra = nlohmann::json::object());
+  // A `control` event stopped the line (`cause`, from stop_cause): said, with interrupted and
+  // barge_in set, as actuator.speaker reports a stopped line.
+  void interrupted(const nlohmann::json& cause, nlohmann::json extra = nlohmann::json::object());
   // A call to `path` got no answer: stopped() when the stop cancelled it, failed() otherwise.
   void not_answered(const std::string& robot, const std::string& path, const http::Response& r, OnFailure on_failure);
 
