@@ -40,6 +40,14 @@ struct Peer : vita::test::RobotPeer {
       : RobotPeer(fs::path(VITA_SOURCE_DIR) / "tests" / "support" / "peers" / script, options) {}
 };
 
+// The calls a fake robot has received on `path`, in order.
+inline std::vector<json> calls_to(const Peer& peer, const std::string& path) {
+  std::vector<json> out;
+  for (const auto& c : peer.calls())
+    if (c["path"] == path) out.push_back(c);
+  return out;
+}
+
 // A port nobody listens on: bound, then closed (a connection to it is refused).
 inline int closed_port() {
   const int fd = ::socket(AF_INET, SOCK_STREAM, 0);

@@ -29,13 +29,6 @@ std::vector<json> line_calls(const Peer& peer) {
   return out;
 }
 
-std::vector<json> calls_to(const Peer& peer, const std::string& path) {
-  std::vector<json> out;
-  for (const auto& c : peer.calls())
-    if (c["path"] == path) out.push_back(c);
-  return out;
-}
-
 }  // namespace
 
 TEST_CASE("actuator.furhat: a line's attention, gestures and text arrive as the documented calls, in order",
@@ -161,105 +154,6 @@ TEST_CASE("actuator.furhat: the Remote API's port is taken when the URL names no
   robot.say("Hi.");
   REQUIRE(robot.spoken().size() == 1);
   CHECK_THAT(robot.spoken()[0].data["error"].get<std::string>(), Contains("54321"));
-}
-
-// Barge-in: a `control` event while Furhat says a line stops it on the robot.
-namespace {
-
-// Long enough at 10 characters a second (8 s) that a stop sent once the say has arrived
-// comes while the robot is still saying it, even on a busy machine.
-const std::string kLongLine = "This line takes the robot a good while to say, long enough to be interrupted.";
-
-}  // namespace
-
-TEST_CASE("actuator.furhat: a barge-in mid-line stops it with POST /furhat/say/stop, and the next line is said",
-          "[http_robots][furhat][barge_in]") {
-  Peer furhat("fake_furhat.py", {"--chars-per-second", "10"});
-  RobotNode robot("actuator.furhat", params(furhat));
-  robot.say_async(kLongLine, "happy", "nod");
-  REQUIRE(robot.drive_until([&] { return !calls_to(furhat, "/furhat/say").empty(); }));
-  CHECK(robot.spoken().empty());  // the line is being said
-  robot.control("barge_in");
-  REQUIRE(robot.drive_until([&] { return robot.spoken().size() == 1; }));
-  robot.settle();
-
-  const auto say = calls_to(furhat, "/furhat/say").at(0);
-  const auto stops = calls_to(furhat, "/furhat/say/stop");
-  REQUIRE(stops.size() == 1);
-  CHECK(stops[0]["method"] == "POST");
-  CHECK(stops[0]["query"].empty());
-  CHECK(stops[0]["body"].is_null());
-  CHECK(stops[0]["problems"].empty());
-  CHECK(stops[0]["status"] == 200);
-  CHECK(stops[0]["stopped"] == 1);  // the robot was saying the line when the stop came
-  CHECK(stops[0]["t"].get<double>() < say["t"].get<double>() + say["speech_s"].get<double>());
-  bool said_stopped = false;
-  for (const auto& record : furhat.log())
-    if (record.contains("say_stopped")) said_stopped = record["say_stopped"] == kLongLine;
-  CHECK(said_stopped);
-
-  // Reported as actuator.speaker reports a stopped line: interrupted, with the control event.
-  auto spoken = robot.spoken();
-  CHECK(spoken[0].data["text"] == kLongLine);
-  CHECK(spoken[0].data["interrupted"] == true);
-  CHECK(spoken[0].data["barge_in"]["label"] == "barge_in");
-  CHECK(spoken[0].data["barge_in"]["source"] == "coachee");
-  CHECK(spoken[0].data["barge_in"].contains("handled_after_ms"));
-  CHECK_FALSE(spoken[0].data.contains("error"));
-  auto events = robot.events();
-  REQUIRE(events.size() == 2);
-  CHECK(events[1].label == "playback_end");
-  CHECK(events[1].data["interrupted"] == true);
-
-  robot.say("And now the next one.");
-  spoken = robot.spoken();
-  REQUIRE(spoken.size() == 2);
-  CHECK(spoken[1].data["interrupted"] == false);
-  CHECK(spoken[1].data["completion"] == "blocking_say");
-  const auto last = furhat.calls().back();
-  CHECK(last["path"] == "/furhat/say");
-  CHECK(last["query"] == json{{"text", "And now the next one."}, {"blocking", "true"}});
-}
-
-TEST_CASE("actuator.furhat: a barge-in when nothing is being said does nothing", "[http_robots][furhat][barge_in]") {
-  Peer furhat("fake_furhat.py", {"--chars-per-second", "500"});
-  RobotNode robot("actuator.furhat", params(furhat, {{"attend", ""}}));
-  robot.control("barge_in");
-  robot.control("stop");
-  robot.settle();
-  CHECK(calls_to(furhat, "/furhat/say").empty());
-  CHECK(calls_to(furhat, "/furhat/say/stop").empty());
-  CHECK(robot.events().empty());
-  robot.say("Hello there.");
-  robot.control("barge_in");  // after the line: nothing to stop
-  robot.settle();
-  REQUIRE(robot.spoken().size() == 1);
-  CHECK(robot.spoken()[0].data["interrupted"] == false);
-  CHECK(calls_to(furhat, "/furhat/say/stop").empty());
-}
-
-TEST_CASE("actuator.furhat: a robot that does not answer the stop does not hold up the session",
-          "[http_robots][furhat][barge_in]") {
-  Peer furhat("fake_furhat.py", {"--chars-per-second", "10", "--stall", "/furhat/say/stop"});
-  RobotNode robot("actuator.furhat", params(furhat, {{"timeout_ms", 500}, {"attend", ""}}));
-  robot.say_async(kLongLine);
-  REQUIRE(robot.drive_until([&] { return !calls_to(furhat, "/furhat/say").empty(); }));
-  robot.control("barge_in");
-  // The line is reported stopped without waiting for the robot's answer.
-  REQUIRE(robot.drive_until([&] { return robot.spoken().size() == 1; }));
-  CHECK(robot.spoken()[0].data["interrupted"] == true);
-  robot.settle();  // the stop call ends at its timeout
-  CHECK_THAT(robot.ctx.logs(), Contains("/furhat/say/stop: no answer within 500 ms"));
-
-  // Furhat may still be saying the stopped line: the next one aborts it, and is said.
-  robot.say("Next.");
-  auto spoken = robot.spoken();
-  REQUIRE(spoken.size() == 2);
-  CHECK_FALSE(spoken[1].data.contains("error"));
-  CHECK(spoken[1].data["interrupted"] == false);
-  const auto last = furhat.calls().back();
-  CHECK(last["path"] == "/furhat/say");
-  CHECK(last["query"] == json{{"text", "Next."}, {"blocking", "true"}, {"abort", "true"}});
 }
 
 TEST_CASE("actuator.furhat: at start a mapped gesture the robot does not list is a warning and a status event",

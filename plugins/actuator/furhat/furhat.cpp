@@ -10,12 +10,12 @@
 #include <vita_http/client.hpp>
 #include <vita_robot_http/async_call.hpp>
 #include <vita_robot_http/robot_line.hpp>
+#include <vita_robot_http/speaking_robot.hpp>
 #include <vita_robot_http/url.hpp>
 
 #include <nlohmann/json.hpp>
 
 #include <cstdio>
-#include <deque>
 #include <map>
 #include <memory>
 #include <set>
@@ -40,8 +40,10 @@ std::string refusal(const http::Response& r) {
   return "Furhat answered success: false" + (message.empty() ? std::string() : ": " + message);
 }
 
-class Furhat final : public vita::Node {
+class Furhat final : public rh::SpeakingRobot {
  public:
+  Furhat() : SpeakingRobot("Furhat") {}
+
   static vita::Contract contract() {
     vita::Contract c("actuator.furhat", vita::Kind::actuator,
                      "Says lines on a Furhat (Remote API), with its gestures for VITA's emotions and gestures");
@@ -77,66 +79,31 @@ class Furhat final : public vita::Node {
 
   void start(vita::Context& ctx) override { check_gestures(ctx); }
 
-  void on_message(vita::Context& ctx, const vita::Input& in) override {
-    if (in.port == "control") return control(ctx, in.message);
-    queue_.push_back(vita::msg::Utterance::from_message(in.message));
-    next(ctx);
-  }
-
-  void on_timer(vita::Context& ctx, int) override {
-    if (stop_call_ && stop_call_->done()) {
-      if (const auto& r = stop_call_->response(); r.failure != http::Failure::cancelled) {
-        if (const auto refused = refusal(r); !refused.empty()) {
-          ctx.log().warn("/furhat/say/stop: {}: the robot may still be saying the stopped line", refused);
-          abort_next_ = true;  // the next say aborts it
-        }
-      }
-      stop_call_.reset();
-    }
-    if (say_ && (say_->done() || ctx.stopping())) finish_line(ctx);
-    std::erase_if(retired_, [](const auto& call) { return call->done(); });
-    next(ctx);
-    if (!line_ && !stop_call_ && queue_.empty() && timer_) {
-      ctx.cancel_timer(timer_);
-      timer_ = 0;
-    }
-  }
-
-  void stop(vita::Context&) override {
-    if (line_) line_->stopped();
-    line_.reset();
+  void stop(vita::Context& ctx) override {
+    SpeakingRobot::stop(ctx);
     say_.reset();
-    stop_call_.reset();
   }
 
  private:
-  // Starts the next queued line when none is being said (and a stop call has ended, so that
-  // the robot gets the stop before the next line). A line that fails before its say is
-  // reported at once and the one after it starts.
-  void next(vita::Context& ctx) {
-    while (!line_ && !stop_call_ && !queue_.empty() && !ctx.stopping()) {
-      const auto u = std::move(queue_.front());
-      queue_.pop_front();
-      begin_line(ctx, u);
-    }
-  }
-
-  void begin_line(vita::Context& ctx, const vita::msg::Utterance& u) {
-    char id[32];
-    std::snprintf(id, sizeof id, "-%04u", ++count_);
-    auto line = std::make_unique<rh::Line>(ctx, u, ctx.node_id() + id);
+  bool begin(vita::Context& ctx, rh::Line& line, const vita::msg::Utterance& u) override {
     // What was found at start goes out with the first line: the session's record opens at the
     // session's begin, after the nodes start, and would not see it earlier.
-    for (auto& [label, data] : held_status_) publish(ctx, "status", label, std::move(data));
+    for (auto& [label, data] : held_status_) {
+      vita::msg::Event e;
+      e.label = label;
+      e.data = std::move(data);
+      ctx.publish("status", e.to_message());
+    }
     held_status_.clear();
     warnings_.clear();
+    std::erase_if(retired_, [](const auto& call) { return call->done(); });
 
     // Attention and expressions first; a robot that does not answer one of them will not say
     // the line either, so the line fails there.
     const auto expression = [&](const std::string& call) {
       const auto r = post(ctx, call, common_.timeout);
       if (r.failure != http::Failure::none) {
-        line->not_answered("furhat", call.substr(0, call.find('?')), r, common_.on_failure);
+        line.not_answered("furhat", call.substr(0, call.find('?')), r, common_.on_failure);
         return false;
       }
       if (const auto refused = refusal(r); !refused.empty()) {
@@ -145,7 +112,7 @@ class Furhat final : public vita::Node {
       }
       return true;
     };
-    if (!attend_.empty() && !expression("/furhat/attend?user=" + attend_)) return;
+    if (!attend_.empty() && !expression("/furhat/attend?user=" + attend_)) return false;
     for (const auto& [what, name, map] :
          {std::tuple{"emotion", u.emotion, &emotions_}, std::tuple{"gesture", u.gesture, &gestures_}}) {
       if (name.empty()) continue;
@@ -157,7 +124,7 @@ class Furhat final : public vita::Node {
       }
       if (it->second.empty()) continue;  // mapped to nothing on purpose
       // Not blocking: the face moves while the line is said.
-      if (!expression("/furhat/gesture?name=" + rh::query_escape(it->second) + "&blocking=false")) return;
+      if (!expression("/furhat/gesture?name=" + rh::query_escape(it->second) + "&blocking=false")) return false;
     }
 
     // A blocking say answers when the line has been said, so it may take the line's length
@@ -165,52 +132,51 @@ class Furhat final : public vita::Node {
     // what it may still be saying.
     http::Request say;
     say.url = url_.text() + "/furhat/say?text=" + rh::query_escape(u.text) + "&blocking=true" +
-              (abort_next_ ? "&abort=true" : "");
+              (unconfirmed_stop() ? "&abort=true" : "");
     say.timeout = rh::estimate_duration(u.text, common_.chars_per_second) + common_.timeout;
-    abort_next_ = false;
     say_ = std::make_unique<rh::AsyncCall>(std::move(say), ctx.stop_token());
-    line_ = std::move(line);
-    if (!timer_) timer_ = ctx.add_timer(kPoll);
+    return true;
   }
 
-  void finish_line(vita::Context& ctx) {
-    auto line = std::move(line_);
+  bool follow(vita::Context& ctx, rh::Line& line) override {
+    if (!say_->done() && !ctx.stopping()) return false;
     const auto say = std::move(say_);
-    if (ctx.stopping()) return line->stopped();
+    if (ctx.stopping()) {
+      line.stopped(extra());
+      return true;
+    }
     const auto& r = say->response();
-    if (r.failure != http::Failure::none) return line->not_answered("furhat", "/furhat/say", r, common_.on_failure);
-    if (const auto refused = refusal(r); !refused.empty())
-      return line->failed("furhat", "/furhat/say: " + refused, common_.on_failure);
-    json extra = {{"completion", "blocking_say"}};
-    if (!warnings_.empty()) extra["warnings"] = warnings_;
-    line->said(extra);
+    if (r.failure != http::Failure::none) {
+      line.not_answered("furhat", "/furhat/say", r, common_.on_failure);
+    } else if (const auto refused = refusal(r); !refused.empty()) {
+      line.failed("furhat", "/furhat/say: " + refused, common_.on_failure);
+    } else {
+      auto done = extra();
+      done["completion"] = "blocking_say";
+      line.said(done);
+    }
+    return true;
   }
 
-  // A barge-in (or a stop) ends the line being said at once: the robot is told to stop on a
-  // connection of its own, and the line is reported without waiting for its answer, so a robot
-  // that does not answer holds up nothing. Lines queued behind it are not said either, as
-  // actuator.speaker drops them.
-  void control(vita::Context& ctx, const vita::Message& m) {
-    if (!line_) return;  // nothing is being said
-    const auto cause = rh::stop_cause(m, common_);
-    if (cause.is_null()) return;
-    say_->cancel();
-    retired_.push_back(std::move(say_));  // joined once its thread has seen the cancel
+  json extra() const override {
+    json e = json::object();
+    if (!warnings_.empty()) e["warnings"] = warnings_;
+    return e;
+  }
+
+  http::Request stop_request() const override {
     http::Request stop;
     stop.url = url_.text() + "/furhat/say/stop";
     stop.timeout = common_.timeout;
-    stop_call_ = std::make_unique<rh::AsyncCall>(std::move(stop), ctx.stop_token());
-    ctx.log().info("line {} stopped: {}", line_->id(), cause["label"].get<std::string>());
-    json extra = json::object();
-    if (!warnings_.empty()) extra["warnings"] = warnings_;
-    auto line = std::move(line_);
-    line->interrupted(cause, extra);
-    while (!queue_.empty()) {
-      char id[32];
-      std::snprintf(id, sizeof id, "-%04u", ++count_);
-      rh::Line(ctx, queue_.front(), ctx.node_id() + id).interrupted(cause);
-      queue_.pop_front();
-    }
+    return stop;
+  }
+  std::string refusal_of(const http::Response& r) const override { return refusal(r); }
+
+  // The blocking say ends here, not when the robot answers it; its thread is joined once it
+  // has seen the cancel.
+  void interrupted() override {
+    say_->cancel();
+    retired_.push_back(std::move(say_));
   }
 
   // Warns about each mapped gesture the robot's list does not have (a typo, another robot's
@@ -241,13 +207,6 @@ class Furhat final : public vita::Node {
     }
   }
 
-  static void publish(vita::Context& ctx, const std::string& port, const std::string& label, json data) {
-    vita::msg::Event e;
-    e.label = label;
-    e.data = std::move(data);
-    ctx.publish(port, e.to_message());
-  }
-
   http::Response post(vita::Context& ctx, const std::string& call, std::chrono::milliseconds timeout) {
     http::Request req;
     req.url = url_.text() + call;
@@ -255,26 +214,15 @@ class Furhat final : public vita::Node {
     return http_.send(req, {}, ctx.stop_token());
   }
 
-  // How often a line being said is looked at: a blocking say's answer, a stop call's.
-  static constexpr std::chrono::milliseconds kPoll{10};
-
-  rh::CommonParams common_;
   rh::Url url_;
   std::string attend_;
   std::map<std::string, std::string> emotions_, gestures_;
   http::Client http_{rh::http_options()};
   rh::WarnOnce warn_;
-  unsigned count_ = 0;
-
-  std::deque<vita::msg::Utterance> queue_;               // lines waiting for the one being said
-  std::unique_ptr<rh::Line> line_;                       // the line being said, if any
-  std::unique_ptr<rh::AsyncCall> say_;                   // its blocking say
-  std::unique_ptr<rh::AsyncCall> stop_call_;             // a stop the robot has not answered yet
+  std::unique_ptr<rh::AsyncCall> say_;                   // the blocking say of the line being said
   std::vector<std::unique_ptr<rh::AsyncCall>> retired_;  // cancelled says, until their threads end
   std::vector<std::string> warnings_;                    // the line's refused expressions
   std::vector<std::pair<std::string, json>> held_status_;
-  bool abort_next_ = false;
-  int timer_ = 0;
 };
 
 }  // namespace

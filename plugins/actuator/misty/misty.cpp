@@ -10,15 +10,14 @@
 
 #include <vita/vita.hpp>
 #include <vita_http/client.hpp>
-#include <vita_robot_http/async_call.hpp>
 #include <vita_robot_http/robot_line.hpp>
+#include <vita_robot_http/speaking_robot.hpp>
 #include <vita_robot_http/url.hpp>
 
 #include <nlohmann/json.hpp>
 
 #include <cctype>
 #include <cstdio>
-#include <deque>
 #include <map>
 #include <memory>
 #include <optional>
@@ -129,8 +128,10 @@ std::string refusal(const std::string& body) {
 
 constexpr const char* kEventName = "VitaTextToSpeechComplete";
 
-class Misty final : public vita::Node {
+class Misty final : public rh::SpeakingRobot {
  public:
+  Misty() : SpeakingRobot("Misty") {}
+
   static vita::Contract contract() {
     vita::Contract c("actuator.misty", vita::Kind::actuator,
                      "Says lines on a Misty II (REST API), with eye images and head and arm gestures");
@@ -193,53 +194,13 @@ class Misty final : public vita::Node {
                      events_.host, events_.port, events_.path, socket_->error());
   }
 
-  void on_message(vita::Context& ctx, const vita::Input& in) override {
-    if (in.port == "control") return control(ctx, in.message);
-    queue_.push_back(vita::msg::Utterance::from_message(in.message));
-    next(ctx);
-  }
-
-  void on_timer(vita::Context& ctx, int) override {
-    if (stop_call_ && stop_call_->done()) {
-      if (const auto& r = stop_call_->response(); r.failure != http::Failure::cancelled) {
-        if (const auto refused = r.ok() ? refusal(r.body) : r.describe(); !refused.empty()) {
-          ctx.log().warn("/api/tts/stop: {}: Misty may still be saying the stopped line", refused);
-          flush_next_ = true;  // the next speak flushes it
-        }
-      }
-      stop_call_.reset();
-    }
-    if (line_) follow_line(ctx);
-    next(ctx);
-    if (!line_ && !stop_call_ && queue_.empty() && timer_) {
-      ctx.cancel_timer(timer_);
-      timer_ = 0;
-    }
-  }
-
-  void stop(vita::Context&) override {
-    if (line_) line_->stopped(extra_);
-    line_.reset();
-    stop_call_.reset();
+  void stop(vita::Context& ctx) override {
+    SpeakingRobot::stop(ctx);
     socket_.reset();
   }
 
  private:
-  // Starts the next queued line when none is being said (and a stop call has ended, so that
-  // Misty gets the stop before the next line). A line that fails before Misty takes it is
-  // reported at once and the one after it starts.
-  void next(vita::Context& ctx) {
-    while (!line_ && !stop_call_ && !queue_.empty() && !ctx.stopping()) {
-      const auto u = std::move(queue_.front());
-      queue_.pop_front();
-      begin_line(ctx, u);
-    }
-  }
-
-  void begin_line(vita::Context& ctx, const vita::msg::Utterance& u) {
-    char id[32];
-    std::snprintf(id, sizeof id, "-%04u", ++count_);
-    auto line = std::make_unique<rh::Line>(ctx, u, ctx.node_id() + id);
+  bool begin(vita::Context& ctx, rh::Line& line, const vita::msg::Utterance& u) override {
     json extra = json::object();
     std::vector<std::string> warnings;
 
@@ -248,7 +209,7 @@ class Misty final : public vita::Node {
     const auto expression = [&](const std::string& path, const json& body) {
       const auto r = post(ctx, path, body);
       if (r.failure != http::Failure::none) {
-        line->not_answered("misty", path, r, common_.on_failure);
+        line.not_answered("misty", path, r, common_.on_failure);
         return false;
       }
       const auto refused = r.ok() ? refusal(r.body) : r.describe();
@@ -262,7 +223,7 @@ class Misty final : public vita::Node {
       const auto it = emotions_.find(u.emotion);
       if (it == emotions_.end())
         warn_(ctx, "emotion:" + u.emotion, "no image for emotion '" + u.emotion + "' in emotions: the eyes stay");
-      else if (!expression("/api/images/display", {{"FileName", it->second}})) return;
+      else if (!expression("/api/images/display", {{"FileName", it->second}})) return false;
     }
     if (!u.gesture.empty()) {
       const auto it = gestures_.find(u.gesture);
@@ -270,9 +231,9 @@ class Misty final : public vita::Node {
         warn_(ctx, "gesture:" + u.gesture, "no mapping for gesture '" + u.gesture + "' in gestures: none made");
       } else {
         const Gesture& g = it->second;
-        if (g.head && !expression("/api/head", *g.head)) return;
-        if (g.arms && !expression("/api/arms/set", *g.arms)) return;
-        if (g.audio && !expression("/api/audio/play", *g.audio)) return;
+        if (g.head && !expression("/api/head", *g.head)) return false;
+        if (g.arms && !expression("/api/arms/set", *g.arms)) return false;
+        if (g.audio && !expression("/api/audio/play", *g.audio)) return false;
       }
     }
     if (!warnings.empty()) extra["warnings"] = warnings;
@@ -284,11 +245,16 @@ class Misty final : public vita::Node {
     }
     speak_sent_ = Clock::now();
     // After a stop Misty did not confirm, Flush ends what she may still be saying.
-    const auto r = post(ctx, "/api/tts/speak", {{"Text", u.text}, {"Flush", flush_next_}, {"UtteranceId", line->id()}});
-    flush_next_ = false;
-    if (r.failure != http::Failure::none) return line->not_answered("misty", "/api/tts/speak", r, common_.on_failure);
-    if (const auto refused = r.ok() ? refusal(r.body) : r.describe(); !refused.empty())
-      return line->failed("misty", "/api/tts/speak: " + refused, common_.on_failure);
+    const bool flush = unconfirmed_stop();
+    const auto r = post(ctx, "/api/tts/speak", {{"Text", u.text}, {"Flush", flush}, {"UtteranceId", line.id()}});
+    if (r.failure != http::Failure::none) {
+      line.not_answered("misty", "/api/tts/speak", r, common_.on_failure);
+      return false;
+    }
+    if (const auto refused = r.ok() ? refusal(r.body) : r.describe(); !refused.empty()) {
+      line.failed("misty", "/api/tts/speak: " + refused, common_.on_failure);
+      return false;
+    }
 
     estimate_ = rh::estimate_duration(u.text, common_.chars_per_second);
     if (!events_open_) {
@@ -298,24 +264,25 @@ class Misty final : public vita::Node {
       extra["completion"] = "estimate";
     }
     extra_ = std::move(extra);
-    line_ = std::move(line);
-    if (!timer_) timer_ = ctx.add_timer(kPoll);
+    return true;
   }
 
   // Looks at the line being said: its TextToSpeechComplete, or the end of its estimate.
-  void follow_line(vita::Context& ctx) {
-    if (ctx.stopping()) return end_line([&](rh::Line& l) { l.stopped(extra_); });
+  bool follow(vita::Context& ctx, rh::Line& line) override {
+    if (ctx.stopping()) {
+      line.stopped(extra_);
+      return true;
+    }
     const auto now = Clock::now();
     while (events_open_) {
       const auto message = socket_->next(now, ctx.stop_token());  // what has come, without waiting
       if (!message) {
         if (socket_->state() == vita_misty::EventSocket::State::open) {
-          if (now < speak_sent_ + estimate_ + common_.timeout) return;
+          if (now < speak_sent_ + estimate_ + common_.timeout) return false;
           const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(estimate_ + common_.timeout).count();
-          return end_line([&](rh::Line& l) {
-            l.failed("misty", "no TextToSpeechComplete for " + l.id() + " within " + std::to_string(ms) + " ms",
-                     common_.on_failure);
-          });
+          line.failed("misty", "no TextToSpeechComplete for " + line.id() + " within " + std::to_string(ms) + " ms",
+                      common_.on_failure);
+          return true;
         }
         // The event server went away mid-line: the estimate ends it.
         warn_(ctx, "events-lost", "Misty's events lost (" + socket_->error() + "): lines end by their estimate");
@@ -327,51 +294,35 @@ class Misty final : public vita::Node {
       const json event = json::parse(*message, nullptr, false);
       const json* body = field(event, "message");
       const json* utterance = body ? field(*body, "utteranceId") : nullptr;
-      if (!utterance || !utterance->is_string() || utterance->get<std::string>() != line_->id()) continue;
+      if (!utterance || !utterance->is_string() || utterance->get<std::string>() != line.id()) continue;
       const json* interrupted = field(*body, "interrupted");
       const json* error = field(*body, "error");
       extra_["completion"] = "event";
       extra_["interrupted"] = interrupted && interrupted->is_boolean() && interrupted->get<bool>();
-      if (error && error->is_boolean() && error->get<bool>() && !extra_["interrupted"].get<bool>()) {
-        return end_line(
-            [&](rh::Line& l) { l.failed("misty", "Misty's text to speech failed on " + l.id(), common_.on_failure); });
-      }
-      return end_line([&](rh::Line& l) { l.said(extra_); });
+      if (error && error->is_boolean() && error->get<bool>() && !extra_["interrupted"].get<bool>())
+        line.failed("misty", "Misty's text to speech failed on " + line.id(), common_.on_failure);
+      else line.said(extra_);
+      return true;
     }
-    if (now >= speak_sent_ + estimate_) end_line([&](rh::Line& l) { l.said(extra_); });
+    if (now < speak_sent_ + estimate_) return false;
+    line.said(extra_);
+    return true;
   }
 
-  // The line is no longer being said: `report` says how it ended.
-  template <class Report>
-  void end_line(Report report) {
-    auto line = std::move(line_);
-    report(*line);
-  }
+  json extra() const override { return extra_; }
 
-  // A barge-in (or a stop) ends the line being said at once: Misty is told to stop on a
-  // connection of its own, and the line is reported without waiting for her answer, so a robot
-  // that does not answer holds up nothing. Lines queued behind it are not said either, as
-  // actuator.speaker drops them.
-  void control(vita::Context& ctx, const vita::Message& m) {
-    if (!line_) return;  // nothing is being said
-    const auto cause = rh::stop_cause(m, common_);
-    if (cause.is_null()) return;
+  http::Request stop_request() const override {
     http::Request stop;
     stop.url = url_.text() + "/api/tts/stop";
     stop.headers = {{"Content-Type", "application/json"}};
     stop.body = "{}";
     stop.timeout = common_.timeout;
-    stop_call_ = std::make_unique<rh::AsyncCall>(std::move(stop), ctx.stop_token());
-    ctx.log().info("line {} stopped: {}", line_->id(), cause["label"].get<std::string>());
-    extra_.erase("completion");
-    end_line([&](rh::Line& l) { l.interrupted(cause, extra_); });
-    while (!queue_.empty()) {
-      char id[32];
-      std::snprintf(id, sizeof id, "-%04u", ++count_);
-      rh::Line(ctx, queue_.front(), ctx.node_id() + id).interrupted(cause);
-      queue_.pop_front();
-    }
+    return stop;
   }
+  std::string refusal_of(const http::Response& r) const override { return r.ok() ? refusal(r.body) : r.describe(); }
+
+  // A stopped line's end was not known: neither an event nor the estimate said it.
+  void interrupted() override { extra_.erase("completion"); }
 
   http::Response post(vita::Context& ctx, const std::string& path, const json& body) {
     http::Request req;
@@ -382,10 +333,6 @@ class Misty final : public vita::Node {
     return http_.send(req, {}, ctx.stop_token());
   }
 
-  // How often a line being said is looked at: its completion, a stop call's answer.
-  static constexpr std::chrono::milliseconds kPoll{10};
-
-  rh::CommonParams common_;
   rh::Url url_, events_;
   bool event_completion_ = true;
   std::map<std::string, std::string> emotions_;
@@ -393,17 +340,12 @@ class Misty final : public vita::Node {
   http::Client http_{rh::http_options()};
   std::unique_ptr<vita_misty::EventSocket> socket_;
   rh::WarnOnce warn_;
-  unsigned count_ = 0;
-
-  std::deque<vita::msg::Utterance> queue_;    // lines waiting for the one being said
-  std::unique_ptr<rh::Line> line_;            // the line being said, if any, and how it is followed:
-  json extra_ = json::object();               //   what its report adds,
-  bool events_open_ = false;                  //   whether its end comes as an event,
-  Clock::time_point speak_sent_;              //   when Misty took it,
-  std::chrono::milliseconds estimate_{0};     //   and how long it should take
-  std::unique_ptr<rh::AsyncCall> stop_call_;  // a stop Misty has not answered yet
-  bool flush_next_ = false;
-  int timer_ = 0;
+  // The line being said, as it is followed: what its report adds, whether its end comes as an
+  // event, when Misty took it, and how long it should take.
+  json extra_ = json::object();
+  bool events_open_ = false;
+  Clock::time_point speak_sent_;
+  std::chrono::milliseconds estimate_{0};
 };
 
 }  // namespace

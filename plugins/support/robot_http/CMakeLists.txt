@@ -5,7 +5,7 @@
 # plugins stay single self-contained .so files.
 find_package(Threads REQUIRED)
 
-add_library(vita_robot_http STATIC src/url.cpp src/robot_line.cpp src/async_call.cpp)
+add_library(vita_robot_http STATIC src/url.cpp src/robot_line.cpp src/async_call.cpp src/speaking_robot.cpp)
 target_include_directories(vita_robot_http PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_compile_options(vita_robot_http PRIVATE ${VITA_WARNINGS})
 target_link_libraries(vita_robot_http PUBLIC vita::sdk vita_http nlohmann_json::nlohmann_json Threads::Threads)
