@@ -3,7 +3,8 @@
 // (tests/support/peers/, real HTTP and, for Misty, a real WebSocket on 127.0.0.1). Per line:
 // from on_message to the robot's receipt of the speaking call (POST /api/tts/speak, POST
 // /furhat/say), after the line's expression calls; and to `spoken`, with a robot that speaks
-// instantly, so that what is left is the protocol (Misty: her TextToSpeechComplete event).
+// instantly, so that what is left is the protocol (Misty: her TextToSpeechComplete event) and
+// the node's 5 ms look at the line being said (its timer, driven here as the host drives it).
 // The fake's own Python HTTP handling is inside both figures.
 #include "node_bench.hpp"
 
@@ -14,6 +15,8 @@
 
 #include <cstdio>
 #include <stdexcept>
+#include <thread>
+#include <vector>
 
 namespace vita_bench {
 
@@ -57,6 +60,18 @@ json run_robot(const Robot& robot, int lines) {
     const auto t0 = std::chrono::steady_clock::now();
     sent_at.push_back(wall_s());
     node->on_message(ctx, vita::Input{"utterance", m});
+    // A line is followed on a timer (so that a barge-in is heard meanwhile): driven here as
+    // the node host drives it, a tick per period, until the line is spoken.
+    while (ctx.on<vita::msg::Event>("spoken").size() < static_cast<std::size_t>(i + 1)) {
+      auto period = std::chrono::nanoseconds(0);
+      for (const auto& t : std::vector(ctx.timers))
+        if (t.active) {
+          node->on_timer(ctx, t.id);
+          period = t.period;
+        }
+      if (period.count() == 0) throw std::runtime_error(std::string(robot.plugin) + ": a line not followed");
+      std::this_thread::sleep_for(period);
+    }
     to_spoken.push_back(us_since(t0));
   }
   node->stop(ctx);

@@ -25,10 +25,16 @@ struct Robot {
 
 std::vector<Robot> robots() {
   return {
-      {"actuator.misty", "fake_misty.py", "/api/tts/speak", "/api/tts/stop",
+      {"actuator.misty",
+       "fake_misty.py",
+       "/api/tts/speak",
+       "/api/tts/stop",
        {{"gestures", {{"nod", {{"head", {{"Pitch", 2}}}}}}}},
        [](const json& c, bool set) { CHECK(c["body"]["Flush"] == set); }},
-      {"actuator.furhat", "fake_furhat.py", "/furhat/say", "/furhat/say/stop",
+      {"actuator.furhat",
+       "fake_furhat.py",
+       "/furhat/say",
+       "/furhat/say/stop",
        {{"attend", ""}, {"gestures", {{"nod", "Nod"}}}},
        [](const json& c, bool set) { CHECK(c["query"].value("abort", "false") == (set ? "true" : "false")); }},
   };

@@ -56,12 +56,14 @@ class SpeakingRobot : public Node {
   void control(Context& ctx, const Message& m);
   std::string next_id(Context& ctx);
 
-  // How often a line being said is looked at: its end, the stop call's answer.
-  static constexpr std::chrono::milliseconds kPoll{10};
+  // How often a line being said is looked at: its end, the stop call's answer. Half of it is
+  // added to a line's end on average (the echo gate, the turn's start); 5 ms is 200 cheap looks
+  // a second, and only while a line is said.
+  static constexpr std::chrono::milliseconds kPoll{5};
 
   std::string robot_;
-  std::deque<msg::Utterance> queue_;     // lines waiting for the one being said
-  std::unique_ptr<Line> line_;           // the line being said, if any
+  std::deque<msg::Utterance> queue_;      // lines waiting for the one being said
+  std::unique_ptr<Line> line_;            // the line being said, if any
   std::unique_ptr<AsyncCall> stop_call_;  // a stop the robot has not answered yet
   bool unconfirmed_stop_ = false;
   int timer_ = 0;
