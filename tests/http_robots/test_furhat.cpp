@@ -5,6 +5,8 @@
 
 #include <catch2/catch.hpp>
 
+#include <set>
+
 using namespace http_robots;
 using Catch::Contains;
 
@@ -19,6 +21,14 @@ json params(const Peer& peer, json more = json::object()) {
   return p;
 }
 
+// The calls of the lines: all but the reading of the gesture list at start.
+std::vector<json> line_calls(const Peer& peer) {
+  std::vector<json> out;
+  for (const auto& c : peer.calls())
+    if (c["path"] != "/furhat/gestures") out.push_back(c);
+  return out;
+}
+
 }  // namespace
 
 TEST_CASE("actuator.furhat: a line's attention, gestures and text arrive as the documented calls, in order",
@@ -29,7 +39,7 @@ TEST_CASE("actuator.furhat: a line's attention, gestures and text arrive as the 
   robot.say(text, "happy", "nod", "follow_up");
   robot.say("Take your time.", "calm", "lean_forward", "new_episode");
 
-  const auto calls = furhat.calls();
+  const auto calls = line_calls(furhat);
   REQUIRE(calls.size() == 7);
   for (const auto& c : calls) {
     INFO(c.dump());
@@ -73,7 +83,7 @@ TEST_CASE("actuator.furhat: a gesture the robot does not have is a warning, and 
   RobotNode robot("actuator.furhat", params(furhat, {{"attend", ""}}));
   robot.say("Who knows?", "", "shrug");  // "Shrug" is no Furhat gesture: the robot answers 400
   robot.say("Who knows!", "", "wave");   // no mapping at all
-  const auto calls = furhat.calls();
+  const auto calls = line_calls(furhat);
   REQUIRE(calls.size() == 3);
   CHECK(calls[0]["path"] == "/furhat/gesture");
   CHECK(calls[0]["status"] == 400);
@@ -144,4 +154,41 @@ TEST_CASE("actuator.furhat: the Remote API's port is taken when the URL names no
   robot.say("Hi.");
   REQUIRE(robot.spoken().size() == 1);
   CHECK_THAT(robot.spoken()[0].data["error"].get<std::string>(), Contains("54321"));
+}
+
+TEST_CASE("actuator.furhat: at start a mapped gesture the robot does not list is a warning and a status event",
+          "[http_robots][furhat][gestures]") {
+  Peer furhat("fake_furhat.py", {"--chars-per-second", "500", "--without", "Nod,BigSmile"});
+  RobotNode robot("actuator.furhat", params(furhat, {{"attend", ""}}));
+  const auto lists = calls_to(furhat, "/furhat/gestures");
+  REQUIRE(lists.size() == 1);
+  CHECK(lists[0]["method"] == "GET");
+  CHECK_THAT(robot.ctx.logs(),
+             Contains("gesture \"nod\" maps to \"Nod\", which the robot's gesture list does not have"));
+  CHECK_THAT(robot.ctx.logs(),
+             Contains("emotion \"happy\" maps to \"BigSmile\", which the robot's gesture list does not have"));
+  CHECK(robot.ctx.logs().find("BrowRaise") == std::string::npos);  // lean_forward's is there
+  CHECK(robot.ctx.logs().find("\"calm\"") == std::string::npos);   // "" is no gesture, on purpose
+
+  // The status events go out with the first line, when the session's record is open.
+  robot.say("Hello.");
+  const auto status = robot.ctx.on<vita::msg::Event>("status");
+  REQUIRE(status.size() == 3);
+  std::set<std::string> named;
+  for (const auto& e : status) {
+    CHECK(e.label == "gesture_unknown");
+    named.insert(e.data.value("furhat_name", ""));
+  }
+  CHECK(named == std::set<std::string>{"Nod", "BigSmile", "Shrug"});  // Shrug: no built-in gesture
+}
+
+TEST_CASE("actuator.furhat: a robot whose gesture list cannot be read is not checked",
+          "[http_robots][furhat][gestures]") {
+  Peer furhat("fake_furhat.py", {"--chars-per-second", "500", "--fail", "/furhat/gestures=404"});
+  RobotNode robot("actuator.furhat", params(furhat, {{"attend", ""}}));
+  CHECK_THAT(robot.ctx.logs(), Contains("gesture list") && Contains("not checked"));
+  robot.say("Hello.");
+  CHECK(robot.ctx.on<vita::msg::Event>("status").empty());
+  REQUIRE(robot.spoken().size() == 1);
+  CHECK_FALSE(robot.spoken()[0].data.contains("error"));
 }

@@ -3,21 +3,23 @@
 // (POST /api/head, /api/arms/set, /api/audio/play), then the text (POST /api/tts/speak with an
 // UtteranceId); the line is spoken when Misty's TextToSpeechComplete event for that id comes
 // over its WebSocket (ws://ROBOT/pubsub), or, without events, when its estimated duration has
-// passed. See README.md for the mapping and why events are the default.
+// passed. The end is awaited on a timer, so that a barge-in on `control` is heard meanwhile: it
+// stops the line (POST /api/tts/stop). See README.md for the mapping and why events are the
+// default.
 #include "event_socket.hpp"
 
 #include <vita/vita.hpp>
-#include <vita_robot_http/http.hpp>
+#include <vita_http/client.hpp>
 #include <vita_robot_http/robot_line.hpp>
+#include <vita_robot_http/speaking_robot.hpp>
+#include <vita_robot_http/url.hpp>
 
 #include <nlohmann/json.hpp>
 
 #include <cctype>
-#include <condition_variable>
 #include <cstdio>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
 #include <utility>
@@ -26,6 +28,7 @@
 namespace {
 
 namespace rh = vita::robot_http;
+namespace http = vita::http;
 using nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
@@ -125,8 +128,10 @@ std::string refusal(const std::string& body) {
 
 constexpr const char* kEventName = "VitaTextToSpeechComplete";
 
-class Misty final : public vita::Node {
+class Misty final : public rh::SpeakingRobot {
  public:
+  Misty() : SpeakingRobot("Misty") {}
+
   static vita::Contract contract() {
     vita::Contract c("actuator.misty", vita::Kind::actuator,
                      "Says lines on a Misty II (REST API), with eye images and head and arm gestures");
@@ -189,11 +194,13 @@ class Misty final : public vita::Node {
                      events_.host, events_.port, events_.path, socket_->error());
   }
 
-  void on_message(vita::Context& ctx, const vita::Input& in) override {
-    const auto u = vita::msg::Utterance::from_message(in.message);
-    char id[32];
-    std::snprintf(id, sizeof id, "-%04u", ++count_);
-    rh::Line line(ctx, u, ctx.node_id() + id);
+  void stop(vita::Context& ctx) override {
+    SpeakingRobot::stop(ctx);
+    socket_.reset();
+  }
+
+ private:
+  bool begin(vita::Context& ctx, rh::Line& line, const vita::msg::Utterance& u) override {
     json extra = json::object();
     std::vector<std::string> warnings;
 
@@ -201,7 +208,7 @@ class Misty final : public vita::Node {
     // does not answer one of them will not say the line either: it fails there.
     const auto expression = [&](const std::string& path, const json& body) {
       const auto r = post(ctx, path, body);
-      if (r.failure != rh::Failure::none) {
+      if (r.failure != http::Failure::none) {
         line.not_answered("misty", path, r, common_.on_failure);
         return false;
       }
@@ -216,7 +223,7 @@ class Misty final : public vita::Node {
       const auto it = emotions_.find(u.emotion);
       if (it == emotions_.end())
         warn_(ctx, "emotion:" + u.emotion, "no image for emotion '" + u.emotion + "' in emotions: the eyes stay");
-      else if (!expression("/api/images/display", {{"FileName", it->second}})) return;
+      else if (!expression("/api/images/display", {{"FileName", it->second}})) return false;
     }
     if (!u.gesture.empty()) {
       const auto it = gestures_.find(u.gesture);
@@ -224,103 +231,121 @@ class Misty final : public vita::Node {
         warn_(ctx, "gesture:" + u.gesture, "no mapping for gesture '" + u.gesture + "' in gestures: none made");
       } else {
         const Gesture& g = it->second;
-        if (g.head && !expression("/api/head", *g.head)) return;
-        if (g.arms && !expression("/api/arms/set", *g.arms)) return;
-        if (g.audio && !expression("/api/audio/play", *g.audio)) return;
+        if (g.head && !expression("/api/head", *g.head)) return false;
+        if (g.arms && !expression("/api/arms/set", *g.arms)) return false;
+        if (g.audio && !expression("/api/audio/play", *g.audio)) return false;
       }
     }
     if (!warnings.empty()) extra["warnings"] = warnings;
 
-    const bool events_open = socket_ && socket_->state() == vita_misty::EventSocket::State::open;
+    events_open_ = socket_ && socket_->state() == vita_misty::EventSocket::State::open;
     if (socket_) {
-      socket_->clear();                      // completions of earlier lines that came late
-      if (!events_open) socket_->connect();  // lost: try again for the next line
+      socket_->clear();                       // completions of earlier lines that came late
+      if (!events_open_) socket_->connect();  // lost: try again for the next line
     }
-    const auto speak_sent = Clock::now();
-    const auto r = post(ctx, "/api/tts/speak", {{"Text", u.text}, {"Flush", false}, {"UtteranceId", line.id()}});
-    if (r.failure != rh::Failure::none) return line.not_answered("misty", "/api/tts/speak", r, common_.on_failure);
+    speak_sent_ = Clock::now();
+    // After a stop Misty did not confirm, Flush ends what she may still be saying.
+    const bool flush = unconfirmed_stop();
+    const auto r = post(ctx, "/api/tts/speak", {{"Text", u.text}, {"Flush", flush}, {"UtteranceId", line.id()}});
+    if (r.failure != http::Failure::none) {
+      line.not_answered("misty", "/api/tts/speak", r, common_.on_failure);
+      return false;
+    }
     if (const auto refused = r.ok() ? refusal(r.body) : r.describe(); !refused.empty()) {
       line.failed("misty", "/api/tts/speak: " + refused, common_.on_failure);
-      return;
+      return false;
     }
 
-    const auto estimate = rh::estimate_duration(u.text, common_.chars_per_second);
-    if (events_open) {
-      const auto deadline = speak_sent + estimate + common_.timeout;
-      for (;;) {
-        const auto message = socket_->next(deadline, ctx.stop_token());
-        if (ctx.stopping()) return line.stopped(extra);
-        if (!message) {
-          if (socket_->state() == vita_misty::EventSocket::State::open) {
-            line.failed(
-                "misty",
-                "no TextToSpeechComplete for " + line.id() + " within " +
-                    std::to_string(
-                        std::chrono::duration_cast<std::chrono::milliseconds>(estimate + common_.timeout).count()) +
-                    " ms",
-                common_.on_failure);
-            return;
-          }
-          // The event server went away mid-line: the estimate ends it.
-          warn_(ctx, "events-lost", "Misty's events lost (" + socket_->error() + "): lines end by their estimate");
-          extra["completion"] = "estimate";
-          extra["events_error"] = socket_->error();
-          if (!sleep_until(ctx, speak_sent + estimate)) return line.stopped(extra);
-          return line.said(extra);
-        }
-        const json event = json::parse(*message, nullptr, false);
-        const json* body = field(event, "message");
-        const json* utterance = body ? field(*body, "utteranceId") : nullptr;
-        if (!utterance || !utterance->is_string() || utterance->get<std::string>() != line.id()) continue;
-        const json* interrupted = field(*body, "interrupted");
-        const json* error = field(*body, "error");
-        extra["completion"] = "event";
-        extra["interrupted"] = interrupted && interrupted->is_boolean() && interrupted->get<bool>();
-        if (error && error->is_boolean() && error->get<bool>() && !extra["interrupted"].get<bool>()) {
-          line.failed("misty", "Misty's text to speech failed on " + line.id(), common_.on_failure);
-          return;
-        }
-        return line.said(extra);
-      }
+    estimate_ = rh::estimate_duration(u.text, common_.chars_per_second);
+    if (!events_open_) {
+      if (socket_)
+        warn_(ctx, "events-down",
+              "Misty's events unavailable (" + socket_->error() + "): lines end by their estimated duration");
+      extra["completion"] = "estimate";
     }
-    if (socket_)
-      warn_(ctx, "events-down",
-            "Misty's events unavailable (" + socket_->error() + "): lines end by their estimated duration");
-    extra["completion"] = "estimate";
-    if (!sleep_until(ctx, speak_sent + estimate)) return line.stopped(extra);
-    line.said(extra);
+    extra_ = std::move(extra);
+    return true;
   }
 
-  void stop(vita::Context&) override { socket_.reset(); }
+  // Looks at the line being said: its TextToSpeechComplete, or the end of its estimate.
+  bool follow(vita::Context& ctx, rh::Line& line) override {
+    if (ctx.stopping()) {
+      line.stopped(extra_);
+      return true;
+    }
+    const auto now = Clock::now();
+    while (events_open_) {
+      const auto message = socket_->next(now, ctx.stop_token());  // what has come, without waiting
+      if (!message) {
+        if (socket_->state() == vita_misty::EventSocket::State::open) {
+          if (now < speak_sent_ + estimate_ + common_.timeout) return false;
+          const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(estimate_ + common_.timeout).count();
+          line.failed("misty", "no TextToSpeechComplete for " + line.id() + " within " + std::to_string(ms) + " ms",
+                      common_.on_failure);
+          return true;
+        }
+        // The event server went away mid-line: the estimate ends it.
+        warn_(ctx, "events-lost", "Misty's events lost (" + socket_->error() + "): lines end by their estimate");
+        extra_["completion"] = "estimate";
+        extra_["events_error"] = socket_->error();
+        events_open_ = false;
+        break;
+      }
+      const json event = json::parse(*message, nullptr, false);
+      const json* body = field(event, "message");
+      const json* utterance = body ? field(*body, "utteranceId") : nullptr;
+      if (!utterance || !utterance->is_string() || utterance->get<std::string>() != line.id()) continue;
+      const json* interrupted = field(*body, "interrupted");
+      const json* error = field(*body, "error");
+      extra_["completion"] = "event";
+      extra_["interrupted"] = interrupted && interrupted->is_boolean() && interrupted->get<bool>();
+      if (error && error->is_boolean() && error->get<bool>() && !extra_["interrupted"].get<bool>())
+        line.failed("misty", "Misty's text to speech failed on " + line.id(), common_.on_failure);
+      else line.said(extra_);
+      return true;
+    }
+    if (now < speak_sent_ + estimate_) return false;
+    line.said(extra_);
+    return true;
+  }
 
- private:
-  rh::Response post(vita::Context& ctx, const std::string& path, const json& body) {
-    rh::Request req;
+  json extra() const override { return extra_; }
+
+  http::Request stop_request() const override {
+    http::Request stop;
+    stop.url = url_.text() + "/api/tts/stop";
+    stop.headers = {{"Content-Type", "application/json"}};
+    stop.body = "{}";
+    stop.timeout = common_.timeout;
+    return stop;
+  }
+  std::string refusal_of(const http::Response& r) const override { return r.ok() ? refusal(r.body) : r.describe(); }
+
+  // A stopped line's end was not known: neither an event nor the estimate said it.
+  void interrupted() override { extra_.erase("completion"); }
+
+  http::Response post(vita::Context& ctx, const std::string& path, const json& body) {
+    http::Request req;
     req.url = url_.text() + path;
-    req.content_type = "application/json";
+    req.headers = {{"Content-Type", "application/json"}};
     req.body = body.dump();
     req.timeout = common_.timeout;
-    return http_.send(req, ctx.stop_token());
+    return http_.send(req, {}, ctx.stop_token());
   }
 
-  // Waits until `when`; false when the pipeline began to stop first.
-  bool sleep_until(vita::Context& ctx, Clock::time_point when) {
-    std::mutex m;
-    std::condition_variable_any cv;
-    std::unique_lock<std::mutex> lock(m);
-    auto token = ctx.stop_token();
-    return !cv.wait_until(lock, token, when, [] { return false; }) && !token.stop_requested();
-  }
-
-  rh::CommonParams common_;
   rh::Url url_, events_;
   bool event_completion_ = true;
   std::map<std::string, std::string> emotions_;
   std::map<std::string, Gesture> gestures_;
-  rh::Client http_;
+  http::Client http_{rh::http_options()};
   std::unique_ptr<vita_misty::EventSocket> socket_;
   rh::WarnOnce warn_;
-  unsigned count_ = 0;
+  // The line being said, as it is followed: what its report adds, whether its end comes as an
+  // event, when Misty took it, and how long it should take.
+  json extra_ = json::object();
+  bool events_open_ = false;
+  Clock::time_point speak_sent_;
+  std::chrono::milliseconds estimate_{0};
 };
 
 }  // namespace
