@@ -2,15 +2,9 @@
 // a port of its own) and the rospy fake QTrobot: the lines reach the robot as its calls, in
 // order; a master that is not there is a clear error; a master killed and restarted
 // mid-session is survived, and the record says so.
-#include <vita_test/ros_peers.hpp>
+#include "qtrobot_session.hpp"
 
 #include <catch2/catch.hpp>
-
-#include <vita_test/records.hpp>
-
-#include <toml++/toml.h>
-
-#include <map>
 
 using namespace ros_test;
 using vita::test::shell_quote;
@@ -18,69 +12,6 @@ using vita::test::TempDir;
 using Catch::Contains;
 
 namespace {
-
-const fs::path kConfigs = fs::path(VITA_SOURCE_DIR) / "configs";
-
-// The session files, the QTrobot's speak file, and a coachee who types the answers (stdin).
-fs::path write_pipeline(const TempDir& dir) {
-  std::string p = "include = [";
-  for (const char* f : {"parts/session-nodes.toml", "parts/session-tree.toml", "policies/scripted.toml",
-                        "robots/speak/qtrobot.toml", "language/template.toml", "safety/local.toml"})
-    p += "\"" + (kConfigs / f).string() + "\", ";
-  p += "]\n[pipeline]\nname = \"qtrobot-session\"\nlog_level = \"warn\"\n\n"
-       "[[node]]\nid = \"coachee\"\nplugin = \"sensor.console\"\nparams = { stop_at_eof = false }\n"
-       "inputs = { spoken = \"robot/spoken\" }\n";
-  return dir.write("session.toml", p);
-}
-
-std::string vita_run_command(const TempDir& dir, const std::string& extra = "") {
-  const auto answers = dir.write("answers.txt", vita::test::kEightAnswers);
-  return "env VITA_PLUGIN_PATH= " + shell_quote(VITA_EXE) + " run " + shell_quote(write_pipeline(dir).string()) +
-         " --coachee Q01 --week 1 --set " +
-         shell_quote("session.records=\"" + (dir.path() / "records").string() + "\"") + " " + extra + " < " +
-         shell_quote(answers.string());
-}
-
-fs::path only_session(const TempDir& dir) {
-  std::vector<fs::path> found;
-  for (const auto& e : fs::directory_iterator(dir.path() / "records" / "Q01")) found.push_back(e.path());
-  REQUIRE(found.size() == 1);
-  return found[0];
-}
-
-// The speak file's VITA name -> QT name tables, as the robot file maps them.
-std::map<std::string, std::string> speak_file_table(const std::string& key) {
-  const auto file = toml::parse_file((kConfigs / "robots" / "speak" / "qtrobot.toml").string());
-  std::map<std::string, std::string> out;
-  const auto* nodes = file["node"].as_array();
-  REQUIRE(nodes);
-  for (const auto& n : *nodes) {
-    const auto* table = n.as_table()->at_path("params." + key).as_table();
-    if (!table) continue;
-    for (const auto& [k, v] : *table) out[std::string(k.str())] = v.value_or(std::string());
-  }
-  REQUIRE(!out.empty());
-  return out;
-}
-
-std::vector<json> with(const std::vector<json>& log, const std::string& key, const std::string& value) {
-  std::vector<json> out;
-  for (const auto& e : log)
-    if (e.value(key, std::string()) == value) out.push_back(e);
-  return out;
-}
-
-// events.jsonl's status events of the robot (the session's `log` input), by label.
-std::vector<std::string> status_labels(const fs::path& session) {
-  std::vector<std::string> labels;
-  for (const auto& e : json_lines(session / "events.jsonl")) {
-    const std::string text = e.dump();
-    for (const char* label :
-         {"ros_master_lost", "ros_master_back", "robot_unavailable", "robot_back", "gesture_unknown"})
-      if (text.find(std::string("\"") + label + "\"") != std::string::npos) labels.push_back(label);
-  }
-  return labels;
-}
 
 // roscore, the fake robot (40 ms per character: the session lasts long enough to break things
 // in the middle) and a whole session running in the background.

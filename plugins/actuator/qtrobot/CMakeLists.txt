@@ -32,7 +32,7 @@ target_include_directories(vita_qtrobot_srv SYSTEM INTERFACE ${qtrobot_gen})
 add_dependencies(vita_qtrobot_srv vita_qtrobot_srv_headers)
 target_link_libraries(vita_qtrobot_srv INTERFACE vita_ros)
 
-vita_add_plugin(NAME actuator.qtrobot SOURCES qtrobot.cpp robot_link.cpp LIBRARIES vita_ros vita_qtrobot_srv)
+vita_add_plugin(NAME actuator.qtrobot SOURCES qtrobot.cpp robot_link.cpp LIBRARIES vita_ros vita_qtrobot_srv vita_audio)
 # ROS 1 message headers need C++17 (robot_link.hpp says why); the node itself is C++20.
 set_source_files_properties(robot_link.cpp PROPERTIES COMPILE_OPTIONS -std=gnu++17)
 add_dependencies(${VITA_LAST_PLUGIN_TARGET} vita_qtrobot_srv_headers)

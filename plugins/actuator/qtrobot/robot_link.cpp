@@ -1,6 +1,7 @@
 #include "robot_link.hpp"
 
 #include <qt_gesture_controller/gesture_list.h>
+#include <qt_robot_interface/audio_play.h>
 #include <qt_robot_interface/behavior_talk_text.h>
 #include <qt_robot_interface/speech_config.h>
 #include <qt_robot_interface/speech_say.h>
@@ -38,12 +39,11 @@ struct RobotLink::Impl {
     clients.erase(service);
   }
 
+  // One call of `service` with `srv`'s request, until the robot answers.
   template <class Srv>
-  CallResult speak(const std::string& service, const std::string& text) {
+  CallResult call(const std::string& service, Srv& srv) {
     interrupted = false;
     ros::ServiceClient c = client<Srv>(service);
-    Srv srv;
-    srv.request.message = text;
     const bool answered = c.call(srv);
     if (interrupted) {
       forget(service);
@@ -54,6 +54,13 @@ struct RobotLink::Impl {
       return CallResult::failed;
     }
     return srv.response.status ? CallResult::said : CallResult::refused;
+  }
+
+  template <class Srv>
+  CallResult speak(const std::string& service, const std::string& text) {
+    Srv srv;
+    srv.request.message = text;
+    return call(service, srv);
   }
 };
 
@@ -85,6 +92,13 @@ bool RobotLink::service_exists(const std::string& service) const { return ros::s
 CallResult RobotLink::speak(const std::string& service, const std::string& text) {
   if (service == kSay) return impl_->speak<qt_robot_interface::speech_say>(service, text);
   return impl_->speak<qt_robot_interface::behavior_talk_text>(service, text);
+}
+
+CallResult RobotLink::play_audio(const std::string& filename, const std::string& filepath) {
+  qt_robot_interface::audio_play srv;
+  srv.request.filename = filename;
+  srv.request.filepath = filepath;
+  return impl_->call(kAudioPlay, srv);
 }
 
 void RobotLink::interrupt() {

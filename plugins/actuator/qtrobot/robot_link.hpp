@@ -17,12 +17,14 @@ namespace qtrobot {
 
 inline constexpr const char* kTalkText = "/qt_robot/behavior/talkText";
 inline constexpr const char* kSay = "/qt_robot/speech/say";
+inline constexpr const char* kAudioPlay = "/qt_robot/audio/play";
 inline constexpr const char* kSpeechConfig = "/qt_robot/speech/config";
 inline constexpr const char* kGestureList = "/qt_gesture_controller/gesture_list";
 inline constexpr const char* kEmotionTopic = "/qt_robot/emotion/show";
 inline constexpr const char* kGestureTopic = "/qt_robot/gesture/play";
 
-enum class CallResult { said, refused, failed, interrupted };
+// timed_out is the node's: a call it stopped waiting for (the link itself never times out).
+enum class CallResult { said, refused, failed, interrupted, timed_out };
 
 class RobotLink {
  public:
@@ -41,7 +43,10 @@ class RobotLink {
   // said (status true), refused (status false), failed (no service, the connection broke) or
   // interrupted (by interrupt(), from another thread). Blocks; roscpp's call has no timeout.
   CallResult speak(const std::string& service, const std::string& text);
-  // Ends a speak() in progress on another thread by dropping its connection.
+  // Plays the audio file `filename` in the folder `filepath` on the robot's PC
+  // (/qt_robot/audio/play); returns as speak() does, when the robot has played it.
+  CallResult play_audio(const std::string& filename, const std::string& filepath);
+  // Ends a speak() or play_audio() in progress on another thread by dropping its connection.
   void interrupt();
 
   bool configure_speech(const std::string& language, int pitch, int speed);

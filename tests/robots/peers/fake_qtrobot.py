@@ -5,6 +5,9 @@
 
 Serves /qt_robot/behavior/talkText and /qt_robot/speech/say (answering after --ms-per-char
 milliseconds per character of the text, as a robot answers when it has said the line),
+/qt_robot/audio/play (a WAV file on this PC: answered when its duration, times
+--audio-time-scale, has passed; status false for a file that is missing or not a WAV, or for
+every call with --audio-play refuse; no answer at all with --audio-play hang),
 /qt_robot/speech/config and /qt_gesture_controller/gesture_list; records what arrives on
 /qt_robot/emotion/show and /qt_robot/gesture/play; publishes --camera (a binary PPM or PGM
 file) on /camera/color/image_raw as sensor_msgs/Image in --encoding. The master is
@@ -23,7 +26,9 @@ Runs under /usr/bin/python3, whose modules are Debian's rospy.
 """
 
 import argparse
+import array
 import json
+import math
 import os
 import signal
 import socket
@@ -32,6 +37,7 @@ import sys
 import tempfile
 import threading
 import time
+import wave
 import xmlrpc.client
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -122,11 +128,21 @@ def image_rows(width, height, channels, pixels, encoding, padding):
     return b"".join(rows), len(rows[0]) if rows else 0
 
 
+def wav_rms(data, width):
+    """The root mean square of 16-bit samples, as a fraction of full scale (None: another width)."""
+    if width != 2 or not data:
+        return None
+    samples = array.array("h", data)
+    if sys.byteorder == "big":
+        samples.byteswap()
+    return math.sqrt(sum(x * x for x in samples) / len(samples)) / 32768.0
+
+
 class FakeQTrobot:
     def __init__(self, args, out):
         import rospy
         from std_msgs.msg import String
-        from qt_robot_interface.srv import behavior_talk_text, speech_say, speech_config
+        from qt_robot_interface.srv import audio_play, behavior_talk_text, speech_say, speech_config
         from qt_gesture_controller.srv import gesture_list
 
         self.rospy, self.args, self.out = rospy, args, out
@@ -137,6 +153,7 @@ class FakeQTrobot:
                                            lambda r: self.talk("talkText", r.message)))
         self.services.append(rospy.Service("/qt_robot/speech/say", speech_say,
                                            lambda r: self.talk("say", r.message)))
+        self.services.append(rospy.Service("/qt_robot/audio/play", audio_play, self.audio_play))
         self.services.append(rospy.Service("/qt_robot/speech/config", speech_config, self.speech_config))
         if args.gestures is not None:
             self.services.append(rospy.Service("/qt_gesture_controller/gesture_list", gesture_list,
@@ -170,6 +187,32 @@ class FakeQTrobot:
         self.log(call=service, phase="start", message=text)
         time.sleep(self.args.ms_per_char * len(text) / 1000.0)
         self.log(call=service, phase="done", message=text)
+        return True
+
+    def audio_play(self, req):
+        """Plays filepath/filename as the robot would: answers when the audio has been heard."""
+        # An empty filepath is the robot's own audio folder (--audio-folder here).
+        folder = req.filepath or self.args.audio_folder
+        call = dict(call="audio_play", filename=req.filename, filepath=req.filepath)
+        try:
+            with wave.open(os.path.join(folder, req.filename), "rb") as w:
+                rate, channels, width, frames = w.getframerate(), w.getnchannels(), w.getsampwidth(), w.getnframes()
+                data = w.readframes(frames)
+        except (OSError, EOFError, wave.Error) as e:
+            self.log(phase="refused", error="%s: %s" % (type(e).__name__, e), **call)
+            return False
+        duration = frames / float(rate) if rate else 0.0
+        self.log(phase="start", duration=duration, rate=rate, channels=channels, sample_bytes=width,
+                 rms=wav_rms(data, width), **call)
+        if self.args.audio_play == "refuse":
+            self.log(phase="refused", error="--audio-play refuse", **call)
+            return False
+        if self.args.audio_play == "hang":
+            while not self.rospy.is_shutdown():
+                time.sleep(0.1)
+            return False
+        time.sleep(duration * self.args.audio_time_scale)
+        self.log(phase="done", duration=duration, **call)
         return True
 
     def speech_config(self, req):
@@ -237,6 +280,12 @@ def main():
     parser.add_argument("--roscore", action="store_true", help="start a roscore of its own on a free port")
     parser.add_argument("--srv-dir", default=DEFAULT_SRV_DIR, help="actuator.qtrobot's srv folder")
     parser.add_argument("--ms-per-char", type=float, default=10.0, help="speech takes this long per character")
+    parser.add_argument("--audio-time-scale", type=float, default=1.0,
+                        help="audio/play answers after the file's duration times this")
+    parser.add_argument("--audio-play", choices=["play", "refuse", "hang"], default="play",
+                        help="audio/play plays the file, answers status false, or never answers")
+    parser.add_argument("--audio-folder", default=os.path.expanduser("~/robot/data/audios"),
+                        help="the robot's audio folder, for an empty filepath")
     parser.add_argument("--gestures", default="QT/hi,QT/bye,QT/nod,QT/yes,QT/happy,QT/show_right,QT/sad,QT/neutral",
                         help="gesture_list's answer (comma-separated; --no-gesture-list: no such service)")
     parser.add_argument("--no-gesture-list", dest="gestures", action="store_const", const=None)
