@@ -109,9 +109,10 @@ set(face_api_dir VITA_FACE_API_DIR="${VITA_FACE_API_DIR}")  # face-api's package
 vita_test_needs(toml_read LIBRARIES vita_toml_read)  # the library below core and plugins, on its own too
 # The QTrobot over ROS 1 (a real roscore, the rospy fake robot); the MD5 test includes the
 # generated service headers, which ROS 1 compiles as C++17 only (actuator.qtrobot's robot_link.hpp).
-vita_test_needs(ros LIBRARIES vita_qtrobot_srv vita_test_opencv opencv_videoio DEFINITIONS ${face_api_dir}
+vita_test_needs(ros LIBRARIES vita_qtrobot_srv vita_test_opencv opencv_videoio vita_audio DEFINITIONS ${face_api_dir}
   PLUGINS actuator.qtrobot actuator.tts_flite actuator.speaker sensor.ros_image sensor.console utility.session
-          language.template policy.scripted moderation.local detector.face utility.recorder)
+          language.template policy.scripted moderation.local detector.face utility.recorder sensor.audio_file
+          detector.vad detector.stt_pocketsphinx)
 set_source_files_properties(ros/test_qtrobot_srv_md5.cpp PROPERTIES COMPILE_OPTIONS -std=gnu++17)
 vita_test_needs(language LIBRARIES vita_exercise
   PLUGINS language.template utility.recorder)

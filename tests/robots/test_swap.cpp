@@ -41,6 +41,13 @@ const std::vector<Row>& rows() {
        "{source}/configs/robots/speak/qtrobot.toml",
        {"robot.master_uri={peer}", "robot.ros_ip=127.0.0.1"},
        {"/usr/bin/python3", "{source}/tests/robots/peers/fake_qtrobot.py", "--roscore"}},
+      // QTrobot playing VITA's flite voice with audio/play (WAVs under the run's records), the
+      // fake playing each file at 20 times its speed; its log names the files, not the text.
+      {"qtrobot_vita_voice",
+       "{source}/configs/robots/speak/qtrobot-vita-voice.toml",
+       {"robot.master_uri={peer}", "robot.ros_ip=127.0.0.1"},
+       {"/usr/bin/python3", "{source}/tests/robots/peers/fake_qtrobot.py", "--roscore", "--audio-time-scale", "0.05"},
+       false},
       // Misty II and Furhat over HTTP, their fakes speaking 2000 characters a second.
       {"misty",
        "{source}/configs/robots/speak/misty.toml",

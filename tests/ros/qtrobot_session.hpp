@@ -6,8 +6,8 @@
 #include <vita_test/records.hpp>
 #include <vita_test/ros_peers.hpp>
 
-#include <catch2/catch.hpp>
 #include <toml++/toml.h>
+#include <catch2/catch.hpp>
 
 #include <map>
 #include <string>

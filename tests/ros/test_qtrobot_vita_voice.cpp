@@ -3,6 +3,7 @@
 // and the speak file whose robot PC's sound card plays it (actuator.speaker as `robot`, the
 // QTrobot node showing the face and the arms only), each through whole sessions against a
 // real roscore and the rospy fake QTrobot.
+#include "../audio/audio_helpers.hpp"
 #include "qtrobot_session.hpp"
 
 #include <catch2/catch.hpp>
@@ -61,6 +62,29 @@ Run run_session(const TempDir& dir, const std::vector<std::string>& fake_options
 }
 
 std::vector<json> phase(const std::vector<json>& calls, const std::string& p) { return with(calls, "phase", p); }
+
+// What PocketSphinx hears in `wav` (behind detector.vad, as the coachee's speech is heard),
+// the file padded with silence and a faint noise floor as a room would have it.
+std::string transcribe(const TempDir& dir, const fs::path& wav) {
+  const auto sound = vita::audio::read_sound_file(wav);
+  REQUIRE(sound.channels == 1);
+  std::vector<float> x = audio_test::silence(sound.rate, 0.5);
+  audio_test::append(x, sound.samples);
+  audio_test::append(x, audio_test::silence(sound.rate, 1.5));
+  audio_test::mix(x, audio_test::noise(sound.rate, static_cast<double>(x.size()) / sound.rate, -60.0, 5));
+  const auto name = wav.stem().string();
+  const auto padded = audio_test::write_wav(dir / (name + "-padded.wav"), sound.rate, x);
+  const auto out = dir / (name + "-heard.jsonl");
+  const auto r = audio_test::vita_run(
+      dir.write(name + ".toml", audio_test::recogniser_pipeline(padded, out, "plugin = \"detector.stt_pocketsphinx\"",
+                                                                "wait_for_transcript_ms = 60000", true)));
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  std::string heard;
+  for (const auto& t : audio_test::with_label(audio_test::read_records(out), "end_of_turn"))
+    heard += (heard.empty() ? "" : " ") + t["body"]["data"].value("text", "");
+  return heard;
+}
 
 }  // namespace
 
@@ -136,6 +160,28 @@ TEST_CASE("qtrobot voice=vita: each line is its emotion, its gesture, then audio
     ++files;
   }
   CHECK(files == lines.size());
+
+  // What the robot was asked to play is the line's speech: PocketSphinx hears each file as
+  // its own line's words, nearer to them than to any other line's.
+  std::size_t errors = 0, words = 0;
+  for (std::size_t i = 0; i < lines.size(); ++i) {
+    const std::string heard = transcribe(dir, audio / started[i]["filename"].get<std::string>());
+    const auto h = audio_test::normalised_words(heard);
+    const auto distance = [&](std::size_t j) {
+      const auto reference = audio_test::normalised_words(lines[j]["text"].get<std::string>());
+      return static_cast<double>(audio_test::word_errors(reference, h)) / static_cast<double>(reference.size());
+    };
+    INFO("line " << i + 1 << ": \"" << lines[i]["text"].get<std::string>() << "\" heard as \"" << heard << "\"");
+    for (std::size_t j = 0; j < lines.size(); ++j)
+      if (j != i && lines[j]["text"] != lines[i]["text"]) CHECK(distance(i) < distance(j));
+    const auto reference = audio_test::normalised_words(lines[i]["text"].get<std::string>());
+    errors += audio_test::word_errors(reference, h);
+    words += reference.size();
+  }
+  const double wer = static_cast<double>(errors) / static_cast<double>(words);
+  std::cout << "  qtrobot vita voice: word error rate of the played files " << wer << " (" << errors << " of " << words
+            << " words)\n";
+  CHECK(wer <= 0.4);
 }
 
 TEST_CASE("qtrobot voice=vita: an audio/play that answers status false: the robot's own voice says the line",
@@ -168,9 +214,10 @@ TEST_CASE("qtrobot voice=vita: an audio/play that answers status false: the robo
   CHECK(fs::is_empty(audio));
 }
 
-TEST_CASE("qtrobot voice=vita: an audio/play that never answers fails the line after audio_wait_s with on_audio_failure "
-          "= error",
-          "[ros][qtrobot][vita_voice]") {
+TEST_CASE(
+    "qtrobot voice=vita: an audio/play that never answers fails the line after audio_wait_s with on_audio_failure "
+    "= error",
+    "[ros][qtrobot][vita_voice]") {
   TempDir dir;
   const fs::path audio = dir / "audio";
   const auto r = run_session(dir, {"--audio-play", "hang"},
