@@ -17,7 +17,7 @@ namespace ros_test {
 
 inline const fs::path kConfigs = fs::path(VITA_SOURCE_DIR) / "configs";
 
-// The session files, `speak` (a speak file under configs/), a coachee who types the answers
+// The session files, `speak` (a speak file under configs/, or an absolute path), a coachee who types the answers
 // (stdin), and `more` (TOML appended: a test's own nodes).
 inline fs::path write_pipeline(const vita::test::TempDir& dir, const std::string& speak = "robots/speak/qtrobot.toml",
                                const std::string& more = "") {

@@ -219,10 +219,14 @@ TEST_CASE(
     "= error",
     "[ros][qtrobot][vita_voice]") {
   TempDir dir;
-  const fs::path audio = dir / "audio";
+  // Two PCs: VITA writes into audio_dir, the robot reads the same folder at another path.
+  const fs::path audio = dir / "audio", robot_view = dir / "robot-view";
+  fs::create_directories(audio);
+  fs::create_directory_symlink(audio, robot_view);
   const auto r = run_session(dir, {"--audio-play", "hang"},
-                             set("robot.audio_dir=\"" + audio.string() + "\"") + set("robot.audio_wait_s=1") +
-                                 set("robot.on_audio_failure=error"));
+                             set("robot.audio_dir=\"" + audio.string() + "\"") +
+                                 set("robot.robot_audio_dir=\"" + robot_view.string() + "\"") +
+                                 set("robot.audio_wait_s=1") + set("robot.on_audio_failure=error"));
   INFO(r.out);
   CHECK(r.status == 3);  // the session ended as robot_failed
   const auto meta = vita::test::read_json(only_session(dir) / "session.json");
@@ -230,11 +234,42 @@ TEST_CASE(
   CHECK_THAT(meta.value("end_detail", ""), Contains("/qt_robot/audio/play") && Contains("audio_wait_s"));
   // The first line was tried once, and the robot's voice said nothing.
   const auto log = json_lines(dir / "fake.jsonl");
-  CHECK(phase(with(log, "call", "audio_play"), "start").size() == 1);
+  const auto started = phase(with(log, "call", "audio_play"), "start");
+  REQUIRE(started.size() == 1);
+  CHECK(started[0]["filepath"] == robot_view.string());
   CHECK(with(log, "call", "talkText").empty());
   const auto spoken = recorded(dir, "robot/spoken");
   REQUIRE(spoken.size() == 1);
   CHECK_THAT(spoken[0]["data"].value("error", ""), Contains("did not answer"));
+}
+
+TEST_CASE(
+    "qtrobot voice=vita with no audio coming from a TTS: each line is said with the robot's voice after "
+    "audio_wait_s",
+    "[ros][qtrobot][vita_voice]") {
+  TempDir dir;
+  // A speak half whose robot has no TTS wired to `audio`: a lab's wiring mistake.
+  const auto speak = dir.write("speak.toml",
+                               "[[node]]\nid = \"robot\"\nplugin = \"actuator.qtrobot\"\n"
+                               "inputs = { utterance = \"tree/say\" }\n"
+                               "params = { voice = \"vita\", audio_wait_s = 0.5, audio_dir = \"" +
+                                   (dir / "audio").string() +
+                                   "\" }\n\n[wire.session]\nlog = { from = \"robot/status\", queue = 64 }\n");
+  const auto r = run_session(dir, {"--ms-per-char", "1"}, "", speak.string(), "");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  const auto session = only_session(dir);
+  CHECK(vita::test::read_json(session / "session.json")["end_reason"] == "completed");
+  CHECK_THAT(r.out, Contains("no audio of the line came from the TTS"));
+  const auto lines = recorded(dir, "tree/say");
+  REQUIRE(lines.size() >= 6);
+  const auto log = json_lines(dir / "fake.jsonl");
+  CHECK(with(log, "call", "audio_play").empty());
+  const auto talks = phase(with(log, "call", "talkText"), "done");
+  REQUIRE(talks.size() == lines.size());
+  for (std::size_t i = 0; i < lines.size(); ++i) CHECK(talks[i]["message"] == lines[i]["text"]);
+  const auto labels = status_labels(session);
+  CHECK(static_cast<std::size_t>(std::count(labels.begin(), labels.end(), "no_audio")) == lines.size());
 }
 
 TEST_CASE("qtrobot with the robot PC's sound card: the speaker says the lines, the robot shows their faces and arms",
