@@ -131,7 +131,9 @@ vita_test_needs(openai LIBRARIES vita_openai vita_audio
   # detector.stt_openai behind the VAD on flite speech, actuator.tts_openai into the speaker;
   # the pipeline tests record and fall back to language.template
   PLUGINS language.openai moderation.openai sensor.audio_file detector.vad detector.stt_openai utility.recorder
-          actuator.tts_openai actuator.speaker sensor.text_script language.template)
+          actuator.tts_openai actuator.speaker sensor.text_script language.template
+          # test_openai_session runs configs/pipelines/vita-llm.toml
+          policy.dqn utility.session moderation.local sensor.console actuator.console)
 vita_test_needs(speech_features LIBRARIES vita_speech vita_audio
   PLUGINS detector.speech_features sensor.audio_file detector.vad utility.recorder)
 vita_test_needs(rupture LIBRARIES vita_rupture vita_speech vita_face_action PLUGINS utility.session)  # the data set, `vita rupture-data`, from-records
