@@ -136,7 +136,8 @@ vita_test_needs(openai LIBRARIES vita_openai vita_audio
           policy.dqn utility.session moderation.local sensor.console actuator.console)
 vita_test_needs(speech_features LIBRARIES vita_speech vita_audio
   PLUGINS detector.speech_features sensor.audio_file detector.vad utility.recorder)
-vita_test_needs(rupture LIBRARIES vita_rupture vita_speech vita_face_action PLUGINS utility.session)  # the data set, `vita rupture-data`, from-records
+vita_test_needs(rupture LIBRARIES vita_rupture vita_seqnn vita_speech vita_face_action
+  PLUGINS utility.session detector.rupture)  # the data set, `vita rupture-data`, from-records, the live detector
 # The sequence models: gradients, PyTorch (python3-torch, tests only), training, the model file.
 vita_test_needs(seqnn LIBRARIES vita_seqnn)
 vita_test_needs(policy LIBRARIES vita_dqn vita_atomic_file
