@@ -36,10 +36,10 @@ nn::Network trained(const std::vector<r::Window>& windows, bool audio, std::uint
   arch.hidden = 6;
   nn::Network net(arch, seed);
   Eigen::MatrixXd all(static_cast<Eigen::Index>(x.size()) * x.front().rows(), x.front().cols());
-  for (std::size_t i = 0; i < x.size(); ++i) all.middleRows(static_cast<Eigen::Index>(i) * x[i].rows(), x[i].rows()) = x[i];
+  for (std::size_t i = 0; i < x.size(); ++i)
+    all.middleRows(static_cast<Eigen::Index>(i) * x[i].rows(), x[i].rows()) = x[i];
   const Eigen::RowVectorXd mean = all.colwise().mean();
-  const Eigen::RowVectorXd sd =
-      ((all.rowwise() - mean).array().square().colwise().mean().sqrt() + 1e-9).matrix();
+  const Eigen::RowVectorXd sd = ((all.rowwise() - mean).array().square().colwise().mean().sqrt() + 1e-9).matrix();
   net.set_inputs(audio ? r::audio_names() : r::face_names());
   net.set_normalisation(mean, sd);
   nn::FitOptions options;
@@ -60,7 +60,9 @@ struct Fixture {
     const auto windows = r::make_windows(recordings);
     model.networks.push_back({"audio", trained(windows, true, 3)});
     model.networks.push_back({"face", trained(windows, false, 4)});
-    model.metadata = {{"fusion", "late"}, {"window", {{"length_s", 10}, {"overlap_s", 3}}}, {"threshold", threshold},
+    model.metadata = {{"fusion", "late"},
+                      {"window", {{"length_s", 10}, {"overlap_s", 3}}},
+                      {"threshold", threshold},
                       {"synthetic", true}};
     model_file = dir.path() / "rupture.vitaseqn";
     nn::save_model(model_file, model);

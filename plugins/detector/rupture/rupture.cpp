@@ -126,11 +126,12 @@ class RuptureDetector final : public vita::Node {
 
   void start(vita::Context& ctx) override {
     stream_.emplace(windows_, grace_s_);
-    ctx.log().info("rupture model: {} fusion, windows of {} s every {} s, threshold {:.2f}", fusion_,
-                   windows_.length_s, windows_.stride_s(), threshold_);
+    ctx.log().info("rupture model: {} fusion, windows of {} s every {} s, threshold {:.2f}", fusion_, windows_.length_s,
+                   windows_.stride_s(), threshold_);
     if (synthetic_)
-      ctx.log().warn("the rupture model was trained on SYNTHETIC data: it detects made-up signatures, not real "
-                     "ruptures (docs/rupture.md); train one on your lab's recordings with vita train-rupture");
+      ctx.log().warn(
+          "the rupture model was trained on SYNTHETIC data: it detects made-up signatures, not real "
+          "ruptures (docs/rupture.md); train one on your lab's recordings with vita train-rupture");
   }
 
   void on_message(vita::Context& ctx, const vita::Input& in) override {
