@@ -28,6 +28,7 @@ vita_tool(simulate)
 vita_tool(transcribe)
 vita_tool(train-policy vita_dqn)
 vita_tool(rupture-data vita_rupture)
+vita_tool(train-rupture vita_rupture vita_seqnn)
 
 # vita face: the chain of plugins in a pipeline; sensor.camera times a video's frames.
 vita_tool(face)
