@@ -63,7 +63,8 @@ detector.rupture loads.
   --epochs N         the most epochs; early stopping usually ends sooner; default 50
   --folds N          default 5       --repeats N    default 10
   --seed N           the same seed gives the same report; default 1
-  --near-miss V      NearMiss version 1, 2 or 3; default 1
+  --near-miss V      NearMiss version 1, 2 or 3 (the paper's was 1), or 0: none, the
+                     classes weighed instead; default 3, the best on the synthetic set
   --jobs N           folds trained at once; default the number of cores
   --report DIR       where the report goes; default MODEL's folder
   --progress         a progress line on stderr even when it is not a terminal
@@ -93,7 +94,7 @@ struct Options {
   std::string data, out, report_dir;
   std::vector<std::string> models{"bilstm"}, fusions{"late"};
   bool all = false, baseline = false, progress = false, quiet = false;
-  int search = 0, near_miss = 1, jobs = 0;
+  int search = 0, near_miss = 3, jobs = 0;  // NearMiss 3: see docs/rupture.md, the measure
   Hyper hyper;
   rupture::FoldOptions folds;
 };
@@ -199,7 +200,7 @@ struct TrainJob {
   const std::vector<rupture::Window>* windows;
   const std::vector<int>* labels;  // per window: the true labels or a shuffled copy
   std::string model, fusion;
-  int near_miss = 1;
+  int near_miss = 3;
   std::uint64_t seed = 1;
   std::function<void(const std::string& network, const seqnn::EpochReport&)> on_epoch;
 };
@@ -298,8 +299,9 @@ std::vector<double> predict(const seqnn::Model& model, const std::string& fusion
   for (std::size_t i : which) {
     const auto& w = windows[i];
     if (fusion == "early") {
-      p.push_back(w.has_audio || w.has_face ? predictors.at("early").predict(early_input(w, model.network("early").mean()))
-                                            : 0.0);
+      p.push_back(w.has_audio || w.has_face
+                      ? predictors.at("early").predict(early_input(w, model.network("early").mean()))
+                      : 0.0);
       continue;
     }
     std::optional<double> pa, pf;
@@ -344,7 +346,7 @@ double choose_threshold(const std::vector<double>& p, const std::vector<int>& y)
 struct FoldResult {
   Hyper hyper;
   Metrics metrics;
-  double threshold = 0.5;  // chosen on the training side
+  double threshold = 0.5;  // chosen on the inner split of the training side
   std::vector<double> p;   // per test window
   std::size_t kept = 0;
   int epochs = 0;
@@ -368,8 +370,9 @@ std::vector<int> training_labels(const std::vector<int>& labels, const std::vect
   return out;
 }
 
-// One outer fold: the search on an inner subject-independent split of its training side (if
-// asked), then training on the whole training side and the test side's measures at 0.5.
+// One outer fold: on an inner subject-independent split of its training side, the search's
+// trials (or the given hyper-parameters) and the threshold; then training on the whole
+// training side, and the test side's measures at that threshold.
 FoldResult run_fold(const Options& o, const Config& c, const rupture::Fold& fold,
                     const std::vector<rupture::Window>& windows, const std::vector<int>& labels, std::uint64_t seed,
                     const std::function<void(const std::string&)>& status) {
@@ -379,48 +382,45 @@ FoldResult run_fold(const Options& o, const Config& c, const rupture::Fold& fold
   job.on_epoch = [&](const std::string& net, const seqnn::EpochReport& e) {
     status(trial + net + " epoch " + std::to_string(e.epoch) + "/" + std::to_string(e.max_epochs));
   };
-  FoldResult r;
-  r.hyper = o.hyper;
-  if (o.search > 0) {
-    std::vector<std::string> subjects;
-    std::vector<int> inner_labels;
-    for (std::size_t i : fold.train) {
-      subjects.push_back(windows[i].subject);
-      inner_labels.push_back(train_labels[i]);
-    }
-    const int inner_folds = std::min(4, static_cast<int>(std::set<std::string>(subjects.begin(), subjects.end()).size()));
-    if (inner_folds < 2) throw std::runtime_error("the search needs at least 2 subjects in a training fold");
-    const auto inner = rupture::make_folds(subjects, inner_labels, {inner_folds, 1, seed}).front();
-    std::vector<std::size_t> inner_train, inner_test;
-    for (std::size_t k : inner.train) inner_train.push_back(fold.train[k]);
-    for (std::size_t k : inner.test) inner_test.push_back(fold.train[k]);
-    std::vector<int> inner_y;
-    for (std::size_t i : inner_test) inner_y.push_back(train_labels[i]);
-    seqnn::Rng rng(seed ^ 0x5EA7C4ULL);
-    double best = -1;
-    for (int t = 0; t < o.search; ++t) {
-      const Hyper h = draw(rng);
-      trial = "trial " + std::to_string(t + 1) + "/" + std::to_string(o.search) + " ";
-      const auto trained = train_networks(job, inner_train, h);
-      std::vector<int> inner_train_y;
-      for (std::size_t i : inner_train) inner_train_y.push_back(train_labels[i]);
-      const double cut = choose_threshold(predict(trained.model, c.fusion, windows, inner_train), inner_train_y);
-      const double f1 = metrics(predict(trained.model, c.fusion, windows, inner_test), inner_y, cut).f1;
-      if (f1 > best) {
-        best = f1;
-        r.hyper = h;
-      }
-    }
-    trial = "final ";
+  // The inner subject-independent split of the training side: held-out subjects to choose
+  // the hyper-parameters and the threshold on (in-sample scores of the positives, which
+  // NearMiss keeps all of, would put the threshold too high).
+  std::vector<std::string> subjects;
+  std::vector<int> inner_labels;
+  for (std::size_t i : fold.train) {
+    subjects.push_back(windows[i].subject);
+    inner_labels.push_back(train_labels[i]);
   }
+  const int inner_folds = std::min(4, static_cast<int>(std::set<std::string>(subjects.begin(), subjects.end()).size()));
+  if (inner_folds < 2) throw std::runtime_error("a training fold needs at least 2 subjects");
+  const auto inner = rupture::make_folds(subjects, inner_labels, {inner_folds, 1, seed}).front();
+  std::vector<std::size_t> inner_train, inner_test;
+  for (std::size_t k : inner.train) inner_train.push_back(fold.train[k]);
+  for (std::size_t k : inner.test) inner_test.push_back(fold.train[k]);
+  std::vector<int> inner_y;
+  for (std::size_t i : inner_test) inner_y.push_back(train_labels[i]);
+
+  FoldResult r;
+  seqnn::Rng rng(seed ^ 0x5EA7C4ULL);
+  double best = -1;
+  const int trials = std::max(1, o.search);
+  for (int t = 0; t < trials; ++t) {
+    const Hyper h = o.search > 0 ? draw(rng) : o.hyper;
+    trial = o.search > 0 ? "trial " + std::to_string(t + 1) + "/" + std::to_string(o.search) + " " : "inner ";
+    const auto trained = train_networks(job, inner_train, h);
+    const auto p = predict(trained.model, c.fusion, windows, inner_test);
+    const double cut = choose_threshold(p, inner_y);
+    const double f1 = metrics(p, inner_y, cut).f1;
+    if (f1 > best) {
+      best = f1;
+      r.hyper = h;
+      r.threshold = cut;
+    }
+  }
+  trial = "";
   const auto trained = train_networks(job, fold.train, r.hyper);
   r.kept = trained.kept;
   r.epochs = trained.epochs;
-  // The fold's threshold, precision first, from its training side only (every training
-  // window, most of which NearMiss left out, so they show how the negatives score).
-  std::vector<int> train_y;
-  for (std::size_t i : fold.train) train_y.push_back(train_labels[i]);
-  r.threshold = choose_threshold(predict(trained.model, c.fusion, windows, fold.train), train_y);
   r.p = predict(trained.model, c.fusion, windows, fold.test);
   std::vector<int> y;
   for (std::size_t i : fold.test) y.push_back(labels[i]);
@@ -531,9 +531,9 @@ int parse(const Args& args, Options& o) {
       o.data = a;
       continue;
     }
-    static const std::set<std::string> valued = {"--model",  "--fusion", "--search",    "--hidden", "--layers",
-                                                 "--dropout", "--lr",    "--epochs",    "--folds",  "--repeats",
-                                                 "--seed",   "--near-miss", "--jobs",   "--report", "--out"};
+    static const std::set<std::string> valued = {"--model",   "--fusion",    "--search", "--hidden", "--layers",
+                                                 "--dropout", "--lr",        "--epochs", "--folds",  "--repeats",
+                                                 "--seed",    "--near-miss", "--jobs",   "--report", "--out"};
     if (!valued.count(a)) return usage_error("unknown option '" + a + "'", kTrainRuptureHelp);
     if (i + 1 >= args.size()) return usage_error(a + " needs a value", kTrainRuptureHelp);
     const std::string& v = args[++i];
@@ -545,9 +545,9 @@ int parse(const Args& args, Options& o) {
       return true;
     };
     auto range = [&](long long lo, long long hi) {
-      return usage_error(a + " must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got '" +
-                             v + "'",
-                         kTrainRuptureHelp);
+      return usage_error(
+          a + " must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got '" + v + "'",
+          kTrainRuptureHelp);
     };
     if (a == "--model") {
       if (std::find(kModels.begin(), kModels.end(), v) == kModels.end())
@@ -568,7 +568,8 @@ int parse(const Args& args, Options& o) {
         return usage_error("--lr must be a number in (0, 1], got '" + v + "'", kTrainRuptureHelp);
       o.hyper.learning_rate = x;
     } else if (a == "--seed") {
-      if (!parse_int(v, n) || n < 0) return usage_error("--seed must be an integer >= 0, got '" + v + "'", kTrainRuptureHelp);
+      if (!parse_int(v, n) || n < 0)
+        return usage_error("--seed must be an integer >= 0, got '" + v + "'", kTrainRuptureHelp);
       o.folds.seed = static_cast<std::uint64_t>(n);
     } else if (a == "--search") {
       if (!integer(0, 10000, o.search)) return range(0, 10000);
@@ -674,8 +675,9 @@ int cmd_train_rupture(const Args& args) {
      << " from each training fold only; "
      << (o.search > 0 ? std::to_string(o.search) + " random-search trials per fold on the training fold"
                       : std::string("fixed hyper-parameters"))
-     << ". Mean ± sd over the " << folds.size() << " folds, each at its threshold chosen on its training side (precision first: the best F1 among "
-        "thresholds with precision >= recall).\n\n"
+     << ". Mean ± sd over the " << folds.size()
+     << " folds, each at its threshold chosen on its training side (precision first: the best F1 among "
+        "thresholds with precision >= recall, on held-out training subjects).\n\n"
      << "| Model | Fusion | Accuracy | Precision | Recall | F1 |\n|---|---|---|---|---|---|\n";
   for (std::size_t c = 0; c < configs.size(); ++c) {
     const auto& s = summaries[c];
@@ -690,7 +692,8 @@ int cmd_train_rupture(const Args& args) {
     csv << "\n";
     md << " |\n";
   }
-  per_fold << "model,fusion,labels,repeat,fold,hidden,layers,dropout,learning_rate,max_epochs,best_epochs,threshold,accuracy,"
+  per_fold << "model,fusion,labels,repeat,fold,hidden,layers,dropout,learning_rate,max_epochs,best_epochs,threshold,"
+              "accuracy,"
               "precision,recall,f1,train_windows,train_kept,test_windows,train_subjects,test_subjects\n";
   for (std::size_t j = 0; j < total; ++j) {
     const Config& c = configs[j / folds.size()];
@@ -699,10 +702,10 @@ int cmd_train_rupture(const Args& args) {
     std::set<std::string> train_subjects, test_subjects;
     for (std::size_t i : fold.train) train_subjects.insert(windows[i].subject);
     for (std::size_t i : fold.test) test_subjects.insert(windows[i].subject);
-    per_fold << c.model << "," << c.fusion << "," << (c.shuffled ? "shuffled" : "true") << "," << fold.repeat + 1
-             << "," << fold.fold + 1 << "," << r.hyper.hidden << "," << r.hyper.layers << ","
-             << general(r.hyper.dropout) << "," << general(r.hyper.learning_rate) << "," << r.hyper.max_epochs
-             << "," << r.epochs << "," << fixed(r.threshold, 2) << "," << fixed(r.metrics.accuracy) << "," << fixed(r.metrics.precision) << ","
+    per_fold << c.model << "," << c.fusion << "," << (c.shuffled ? "shuffled" : "true") << "," << fold.repeat + 1 << ","
+             << fold.fold + 1 << "," << r.hyper.hidden << "," << r.hyper.layers << "," << general(r.hyper.dropout)
+             << "," << general(r.hyper.learning_rate) << "," << r.hyper.max_epochs << "," << r.epochs << ","
+             << fixed(r.threshold, 2) << "," << fixed(r.metrics.accuracy) << "," << fixed(r.metrics.precision) << ","
              << fixed(r.metrics.recall) << "," << fixed(r.metrics.f1) << "," << fold.train.size() << "," << r.kept
              << "," << fold.test.size() << "," << joined(train_subjects) << "," << joined(test_subjects) << "\n";
   }
@@ -736,8 +739,9 @@ int cmd_train_rupture(const Args& args) {
           "ruptures.\n";
   try {
     fs::create_directories(report_dir);
-    for (const auto& [name, text] : {std::pair{stem + "-report.csv", csv.str()}, std::pair{stem + "-report.md", md.str()},
-                                     std::pair{stem + "-folds.csv", per_fold.str()}}) {
+    for (const auto& [name, text] :
+         {std::pair{stem + "-report.csv", csv.str()}, std::pair{stem + "-report.md", md.str()},
+          std::pair{stem + "-folds.csv", per_fold.str()}}) {
       std::ofstream file(report_dir / name, std::ios::trunc);
       file << text;
       if (!file.flush()) throw std::runtime_error((report_dir / name).string() + ": cannot be written");
