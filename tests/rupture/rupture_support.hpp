@@ -4,10 +4,21 @@
 
 #include <vita_rupture/data.hpp>
 
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <string>
 #include <vector>
 
 namespace vita::test::rupture {
+
+// A file's bytes, as a string ("" when it cannot be read).
+inline std::string slurp(const std::filesystem::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
 
 inline std::string header_line() {
   std::string line;

@@ -8,6 +8,8 @@
 #include <vita_test/process.hpp>
 #include <vita_test/temp_dir.hpp>
 
+#include "rupture_support.hpp"
+
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -21,15 +23,9 @@
 namespace r = vita::rupture;
 namespace fs = std::filesystem;
 using vita::test::TempDir;
+using vita::test::rupture::slurp;
 
 namespace {
-
-std::string slurp(const fs::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 std::size_t column(const std::vector<std::string>& names, const std::string& name) {
   return static_cast<std::size_t>(std::find(names.begin(), names.end(), name) - names.begin());

@@ -13,6 +13,8 @@
 #include <vita_test/process.hpp>
 #include <vita_test/temp_dir.hpp>
 
+#include "rupture_support.hpp"
+
 #include <fstream>
 #include <map>
 #include <set>
@@ -22,15 +24,9 @@ namespace fs = std::filesystem;
 namespace r = vita::rupture;
 using nlohmann::json;
 using vita::test::TempDir;
+using vita::test::rupture::slurp;
 
 namespace {
-
-std::string slurp(const fs::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 std::vector<std::string> split(const std::string& line, char sep) {
   std::vector<std::string> cells;
