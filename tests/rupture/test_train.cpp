@@ -188,6 +188,25 @@ TEST_CASE("train-rupture: a seed gives the same report with any number of jobs; 
   CHECK_NOTHROW(detector(model));
 }
 
+TEST_CASE("train-rupture: --all writes one table of every model and fusion; --progress") {
+  TempDir dir;
+  r::write_synthetic({12, 8, 3, 4, 1}, dir / "data");
+  const auto run =
+      train((dir / "data").string() + " --all --folds 2 --repeats 1 --hidden 4 --epochs 2 --progress --out " +
+            (dir / "all.vitaseqn").string());
+  INFO(run.out);
+  REQUIRE(run.status == 0);
+  CHECK_THAT(run.out, Catch::Contains("fold 1/24"));
+  std::set<std::pair<std::string, std::string>> rows;
+  for (const auto& row : read_csv(dir / "all-report.csv")) rows.insert({row.at("model"), row.at("fusion")});
+  CHECK(rows.size() == 12);
+  for (const char* model : {"lstm", "gru", "bilstm"})
+    for (const char* fusion : {"audio", "face", "early", "late"}) CHECK(rows.count({model, fusion}) == 1);
+  const auto file = vita::seqnn::load_model(dir / "all.vitaseqn");
+  CHECK(file.metadata.at("cv").at("folds") == 2);
+  CHECK_NOTHROW(detector(dir / "all.vitaseqn"));
+}
+
 TEST_CASE("train-rupture: bad arguments exit 2 with a message, bad data exit 1 with file and line") {
   TempDir dir;
   const std::string out = " --out " + (dir / "m.vitaseqn").string();

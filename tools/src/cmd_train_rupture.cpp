@@ -150,7 +150,7 @@ class Progress {
  private:
   void run() {
     std::unique_lock lock(mutex_);
-    while (!wake_.wait_for(lock, std::chrono::milliseconds(500), [this] { return stop_; })) {
+    do {
       const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
       std::string line = "fold " + std::to_string(std::min(done_ + 1, total_)) + "/" + std::to_string(total_);
       for (const auto& s : status_)
@@ -160,7 +160,7 @@ class Progress {
         line += " | ETA " + std::to_string(left / 60) + "m" + std::to_string(left % 60) + "s";
       }
       std::cerr << "\r\033[K" << line.substr(0, 160) << std::flush;
-    }
+    } while (!wake_.wait_for(lock, std::chrono::milliseconds(500), [this] { return stop_; }));
   }
   bool on_;
   std::size_t total_, done_ = 0;
