@@ -192,7 +192,7 @@ std::vector<std::string> network_names(const std::string& fusion) {
 struct Trained {
   seqnn::Model model;
   std::size_t kept = 0;  // training windows NearMiss kept
-  int epochs = 0;        // the best epochs, summed over the networks
+  std::string epochs;    // each network's best epoch, ';' between them
 };
 
 // What one training run needs from the caller.
@@ -283,7 +283,9 @@ Trained train_networks(const TrainJob& job, const std::vector<std::size_t>& trai
         return true;
       };
     const auto history = seqnn::fit(net, x, y, fit);
-    out.epochs += history.best_epoch > 0 ? history.best_epoch : static_cast<int>(history.train_loss.size());
+    out.epochs +=
+        (out.epochs.empty() ? "" : ";") +
+        std::to_string(history.best_epoch > 0 ? history.best_epoch : static_cast<int>(history.train_loss.size()));
     out.model.networks.push_back({name, std::move(net)});
   }
   return out;
@@ -349,7 +351,7 @@ struct FoldResult {
   double threshold = 0.5;  // chosen on the inner split of the training side
   std::vector<double> p;   // per test window
   std::size_t kept = 0;
-  int epochs = 0;
+  std::string epochs;
 };
 
 std::uint64_t mix(std::uint64_t seed, std::uint64_t a, std::uint64_t b) {
