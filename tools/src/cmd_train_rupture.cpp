@@ -57,7 +57,8 @@ detector.rupture loads.
   --baseline         also --model with --fusion on shuffled training labels (chance)
   --search N         N trials of random search per fold, on the training fold only
                      (hidden 32/64/128, layers 1-3, dropout 0-0.5, learning rate 1e-4..1e-2,
-                     epochs 20-100); default 0: the hyper-parameters below
+                     epochs 20-100); default 0: the hyper-parameters below (which
+                     the search's draws replace)
   --hidden N         default 64      --layers N     default 1 (1-3)
   --dropout X        default 0.2     --lr X         default 0.001
   --epochs N         the most epochs; early stopping usually ends sooner; default 50
