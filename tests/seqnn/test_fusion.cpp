@@ -50,3 +50,21 @@ TEST_CASE("seqnn early fusion: audio then face columns, time steps aligned") {
   CHECK(both(1, 2) == 8);
   CHECK_THROWS_WITH(early_fusion_input(audio, Sequence(4, 1)), Catch::Contains("3 audio") && Catch::Contains("4 face"));
 }
+
+TEST_CASE("seqnn early fusion: a missing modality takes the network's mean") {
+  Sequence audio(2, 2), face(2, 1);
+  audio << 1, 2, 3, 4;
+  face << 7, 8;
+  Eigen::RowVectorXd mean(3);
+  mean << 0.5, -0.5, 9;
+  const Sequence no_face = early_fusion_input(audio, true, face, false, mean);
+  CHECK(no_face(1, 0) == 3);
+  CHECK(no_face(0, 2) == 9);
+  CHECK(no_face(1, 2) == 9);
+  const Sequence no_audio = early_fusion_input(audio, false, face, true, mean);
+  CHECK(no_audio(1, 0) == 0.5);
+  CHECK(no_audio(1, 1) == -0.5);
+  CHECK(no_audio(1, 2) == 8);
+  CHECK_THROWS_WITH(early_fusion_input(audio, true, face, true, Eigen::RowVectorXd(2)),
+                    Catch::Contains("a mean of 2 features"));
+}

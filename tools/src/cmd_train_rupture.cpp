@@ -176,11 +176,7 @@ class Progress {
 // The early-fusion input of a window as detector.rupture builds it live: audio then face per
 // second, a missing modality replaced by the network's mean (0 once normalised).
 seqnn::Sequence early_input(const rupture::Window& w, const Eigen::RowVectorXd& mean) {
-  seqnn::Sequence x(w.audio.rows(), w.audio.cols() + w.face.cols());
-  x << w.audio, w.face;
-  if (!w.has_audio) x.leftCols(w.audio.cols()).rowwise() = mean.head(w.audio.cols());
-  if (!w.has_face) x.rightCols(w.face.cols()).rowwise() = mean.tail(w.face.cols());
-  return x;
+  return seqnn::early_fusion_input(w.audio, w.has_audio, w.face, w.has_face, mean);
 }
 
 // The networks a fusion needs, by the names detector.rupture looks for.

@@ -168,11 +168,8 @@ class RuptureDetector final : public vita::Node {
       if (w.has_audio || w.has_face) {
         // A missing modality is the training data's mean, which is what z-normalisation makes
         // of the zeros a window without it holds.
-        seqnn::Sequence x(w.audio.rows(), w.audio.cols() + w.face.cols());
-        x << w.audio, w.face;
-        if (!w.has_audio) x.leftCols(w.audio.cols()).rowwise() = early_mean_.head(w.audio.cols());
-        if (!w.has_face) x.rightCols(w.face.cols()).rowwise() = early_mean_.tail(w.face.cols());
-        p = predictors_.at("early").predict(x);
+        p = predictors_.at("early").predict(
+            seqnn::early_fusion_input(w.audio, w.has_audio, w.face, w.has_face, early_mean_));
       }
     } else {
       if (w.has_audio && predictors_.count("audio")) p_audio = predictors_.at("audio").predict(w.audio);

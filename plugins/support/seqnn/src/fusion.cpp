@@ -56,4 +56,15 @@ Sequence early_fusion_input(const Sequence& audio, const Sequence& face) {
   return both;
 }
 
+Sequence early_fusion_input(const Sequence& audio, bool has_audio, const Sequence& face, bool has_face,
+                            const Eigen::RowVectorXd& mean) {
+  if (mean.size() != audio.cols() + face.cols())
+    throw std::invalid_argument("early fusion: a mean of " + std::to_string(mean.size()) + " features for " +
+                                std::to_string(audio.cols()) + " audio and " + std::to_string(face.cols()) + " face");
+  Sequence both = early_fusion_input(audio, face);
+  if (!has_audio) both.leftCols(audio.cols()).rowwise() = mean.head(audio.cols());
+  if (!has_face) both.rightCols(face.cols()).rowwise() = mean.tail(face.cols());
+  return both;
+}
+
 }  // namespace vita::seqnn

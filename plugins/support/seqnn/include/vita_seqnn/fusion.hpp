@@ -31,5 +31,10 @@ std::optional<double> fuse_late(std::optional<double> p_audio, std::optional<dou
 // The early-fusion input: the audio features then the face features at each time step.
 // std::invalid_argument when the two have different numbers of time steps.
 Sequence early_fusion_input(const Sequence& audio, const Sequence& face);
+// The same for a window that may lack a modality (in training and live alike): its features
+// are `mean`'s (the early network's normalisation mean over audio then face, so 0 once
+// normalised). std::invalid_argument when `mean` is not audio's plus face's width.
+Sequence early_fusion_input(const Sequence& audio, bool has_audio, const Sequence& face, bool has_face,
+                            const Eigen::RowVectorXd& mean);
 
 }  // namespace vita::seqnn
