@@ -209,3 +209,30 @@ TEST_CASE("detector.rupture refuses a model file it cannot use, naming the file 
     CHECK_THAT(e.what(), Catch::Contains("rupture.vitaseqn"));
   }
 }
+
+TEST_CASE("detector.rupture without a model file loads the shipped synthetic model, and says it is synthetic",
+          "[rupture][detector]") {
+  static vita::core::PluginRegistry registry({VITA_PLUGIN_DIR});
+  auto node = vita::test::configured_node(registry, "detector.rupture", json::object());
+  vita::testing::RecordingContext ctx;
+  node->start(ctx);
+  bool warned = false;
+  for (const auto& l : ctx.log_lines()) warned |= l.text.find("SYNTHETIC") != std::string::npos;
+  CHECK(warned);
+  // It runs on the synthetic set's streams (another seed than it was trained on) and finds
+  // some of their ruptures, not every window.
+  const auto recordings = r::synthesize({77, 4, 10, 4, 1});
+  std::size_t windows = 0, ruptures = 0;
+  for (const auto& rec : recordings) {
+    vita::testing::RecordingContext c;
+    auto n = vita::test::configured_node(registry, "detector.rupture", json::object());
+    n->start(c);
+    feed(*n, c, rec, true);
+    windows += published(c, "probability").size();
+    ruptures += published(c, "rupture").size();
+  }
+  INFO(ruptures << " ruptures in " << windows << " windows");
+  CHECK(windows > 300);
+  CHECK(ruptures > 0);
+  CHECK(ruptures < windows / 4);
+}

@@ -20,6 +20,9 @@ namespace rupture = vita::rupture;
 namespace seqnn = vita::seqnn;
 using nlohmann::json;
 
+// Trained by `vita train-rupture` on `vita rupture-data synth`'s set (model/README.md says how).
+const char* const kShippedModel = "rupture-synthetic.vitaseqn";
+
 // The names a per-second vector's values are taken by, in the model's order: the first vector
 // of a port sets the columns, a vector with other names sets them again.
 struct Columns {
@@ -58,8 +61,9 @@ class RuptureDetector final : public vita::Node {
              "face or none), p_audio, p_face, threshold}");
     c.output("rupture", "event", "label rupture, for a window whose probability reaches the threshold; same data");
     c.param("model", vita::ParamType::path,
-            "The rupture model file (vita train-rupture; docs/rupture.md, \"Model file\")")
-        .def(nullptr);
+            "The rupture model file (vita train-rupture; docs/rupture.md, \"Model file\"); \"\": the shipped "
+            "model, trained on the SYNTHETIC set (rupture-synthetic.vitaseqn in the plugin's data folder)")
+        .def("");
     c.param("threshold", vita::ParamType::number, "A rupture from this probability on; -1: the model's own threshold")
         .def(-1.0)
         .range(-1, 1);
@@ -74,7 +78,12 @@ class RuptureDetector final : public vita::Node {
   }
 
   void configure(const vita::Params& p) override {
-    const fs::path file = p.get<std::string>("model");
+    fs::path file = p.get<std::string>("model");
+    if (file.empty()) {
+      if (p.data_dir().empty())
+        throw vita::ConfigError("model", "no model file given, and the host gives no data folder for the shipped one");
+      file = p.data_dir() / kShippedModel;
+    }
     try {
       model_ = seqnn::load_model(file);
     } catch (const std::exception& e) {
