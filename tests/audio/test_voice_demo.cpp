@@ -125,6 +125,20 @@ TEST_CASE("the voice demo runs a whole spoken session of 8 turns with durations 
     CHECK(session_s[i] >= session_s[i - 1]);
   }
   CHECK(meta["features"]["audio"]["rows"] == stream_s.size());
+
+  // The rupture detector ran on the voice (parts/rupture.toml, with the shipped synthetic model,
+  // which it says); each rupture it found is one of the session's, in events.jsonl with the
+  // inputs it had.
+  CHECK_THAT(r.out, Catch::Contains("SYNTHETIC"));
+  int ruptures = 0;
+  std::ifstream events(sessions[0] / "events.jsonl");
+  for (std::string line; std::getline(events, line);) {
+    const json e = json::parse(line);
+    if (e["source"] != "rupture/rupture") continue;
+    ++ruptures;
+    CHECK(e["body"]["data"]["inputs"] == "audio");
+  }
+  CHECK(meta["ruptures"] == ruptures);
 }
 
 TEST_CASE("voice.toml, the adaptive session by voice on a laptop, is a valid pipeline of the real audio plugins",
