@@ -3,6 +3,8 @@
 // session's end of turn and durations come from that audio.
 #include "audio_helpers.hpp"
 
+#include <toml++/toml.h>
+
 #include <algorithm>
 
 using audio_test::json;
@@ -166,4 +168,49 @@ TEST_CASE("voice.toml, the adaptive session by voice on a laptop, is a valid pip
     INFO(edge);
     CHECK(graph.out.find(edge) != std::string::npos);
   }
+}
+
+TEST_CASE("the voice demo with every window a rupture forces a repair and says the repair line",
+          "[audio][session][flite][rupture]") {
+  // detector.rupture at threshold 0 reports each 10 s window of the coachee's voice as a
+  // rupture; past the study's rupture_threshold (0 here: the demo's answers fill a few windows
+  // only) the session forces the next action to be a repair, and the tree says one of the
+  // exercise's repair lines.
+  TempDir dir;
+  std::ifstream default_study(fs::path(VITA_SOURCE_DIR) / "configs" / "studies" / "default.toml");
+  std::string study((std::istreambuf_iterator<char>(default_study)), std::istreambuf_iterator<char>());
+  const auto at = study.find("rupture_threshold = 3");
+  REQUIRE(at != std::string::npos);
+  study.replace(at, std::string("rupture_threshold = 3").size(), "rupture_threshold = 0");
+  const fs::path study_file = dir.write("study.toml", study);
+  const fs::path pipeline = fs::path(VITA_SOURCE_DIR) / "configs" / "pipelines" / "voice-demo.toml";
+  const auto r = audio_test::vita_run(
+      pipeline, "--coachee V02 --week 1 --set " +
+                    vita::test::shell_quote("session.records=\"" + (dir / "records").string() + "\"") + " --set " +
+                    vita::test::shell_quote("robot.directory=\"" + (dir / "robot").string() + "\"") + " --set " +
+                    vita::test::shell_quote("coachee_recording.directory=\"" + (dir / "coachee").string() + "\"") +
+                    " --set " + vita::test::shell_quote("session.study=\"" + study_file.string() + "\"") +
+                    " --set mic.speedup=4 --set rupture.threshold=0.0");
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  const auto sessions = files_in(dir / "records" / "V02");
+  REQUIRE(sessions.size() == 1);
+  const json meta = json::parse(std::ifstream(sessions[0] / "session.json"));
+  CHECK(meta["end_reason"] == "completed");
+  CHECK(meta["ruptures"].get<int>() > 0);
+
+  const toml::table exercise =
+      toml::parse_file((fs::path(VITA_SOURCE_DIR) / "configs/exercises/savouring.toml").string());
+  std::vector<std::string> repairs;
+  for (const auto& line : *exercise["repair"].as_array()) repairs.push_back(line.value<std::string>().value());
+  int said = 0;
+  std::ifstream in(sessions[0] / "turns.jsonl");
+  for (std::string line; std::getline(in, line);) {
+    const json t = json::parse(line);
+    if (!t.contains("action") || t["action"].value("action", "") != "repair") continue;
+    INFO(t.dump());
+    CHECK(std::find(repairs.begin(), repairs.end(), t["line"]["text"].get<std::string>()) != repairs.end());
+    ++said;
+  }
+  CHECK(said >= 1);
 }

@@ -70,6 +70,10 @@ class RuptureDetector final : public vita::Node {
     c.param("late_rule", vita::ParamType::string,
             "Late fusion's rule: original (p_audio < 0.5 ? min : max), mean, min, max; \"\": the model's")
         .def("");
+    c.param("clock", vita::ParamType::string,
+            "stamps: a vector's time is its message's stamp (one clock for voice and face, live); t_s: its own "
+            "`t_s` feature, stream seconds (a replayed or sped-up room; vectors without one are not used)")
+        .def("stamps");
     c.param("grace_s", vita::ParamType::number,
             "How long a window waits for a modality that is late once the other has passed its end")
         .def(2.0)
@@ -130,6 +134,10 @@ class RuptureDetector final : public vita::Node {
       throw vita::ConfigError(p.get<std::string>("late_rule").empty() ? "model" : "late_rule", e.what());
     }
     grace_s_ = p.get<double>("grace_s");
+    const std::string clock = p.get<std::string>("clock");
+    if (clock != "stamps" && clock != "t_s")
+      throw vita::ConfigError("clock", "clock must be stamps or t_s, got \"" + clock + "\"");
+    stream_clock_ = clock == "t_s";
     synthetic_ = meta.value("synthetic", false);
   }
 
@@ -156,9 +164,23 @@ class RuptureDetector final : public vita::Node {
     if (!columns.missing.empty()) return;
     Eigen::RowVectorXd values(static_cast<Eigen::Index>(columns.at.size()));
     for (Eigen::Index j = 0; j < values.size(); ++j) values[j] = f.values[columns.at[static_cast<std::size_t>(j)]];
-    // Seconds on the stamps' clock (both modalities share it), from the first vector on.
-    if (!origin_ns_) origin_ns_ = in.message.header.steady_ns;
-    const double t_s = std::max(0.0, static_cast<double>(in.message.header.steady_ns - *origin_ns_) / 1e9);
+    double t_s = 0;
+    if (stream_clock_) {
+      // The stream's own seconds, for a room that plays faster or slower than the wall clock.
+      const auto at = std::find(f.names.begin(), f.names.end(), "t_s");
+      if (at == f.names.end()) {
+        if (!warned_no_t_s_)
+          ctx.log().warn("{} features from {} have no t_s, which clock = \"t_s\" needs; they are not used", in.port,
+                         in.message.header.source);
+        warned_no_t_s_ = true;
+        return;
+      }
+      t_s = std::max(0.0, f.values[at - f.names.begin()]);
+    } else {
+      // Seconds on the stamps' clock (both modalities share it), from the first vector on.
+      if (!origin_ns_) origin_ns_ = in.message.header.steady_ns;
+      t_s = std::max(0.0, static_cast<double>(in.message.header.steady_ns - *origin_ns_) / 1e9);
+    }
     std::vector<rupture::Window> done;
     try {
       done = audio ? stream_->push_audio(t_s, values) : stream_->push_face(t_s, values);
@@ -211,6 +233,7 @@ class RuptureDetector final : public vita::Node {
   rupture::WindowOptions windows_;
   double threshold_ = 0.5, grace_s_ = 2.0;
   bool synthetic_ = false;
+  bool stream_clock_ = false, warned_no_t_s_ = false;
   std::optional<rupture::LiveWindows> stream_;
   std::optional<std::int64_t> origin_ns_;
   Columns audio_columns_, face_columns_;
