@@ -1,0 +1,94 @@
+// An acoustic echo canceller: removes the robot's own voice, as its loudspeaker and the room
+// carry it back, from the microphone's signal, given the signal the loudspeaker played (the
+// reference), aligned so that reference sample n was played no later than its echo reaches
+// microphone sample n.
+//
+// The echo path (loudspeaker, air, room, microphone) is modelled as a linear filter as long as
+// the room's reverberant tail (`filter_ms`), learnt while the robot speaks by a partitioned-block
+// frequency-domain adaptive filter (overlap-save, constrained gradient, NLMS normalised per
+// frequency bin by the reference's power over the filter's span): a block of B samples costs a
+// few FFTs of 2B points and one complex multiply-add per bin and partition, where the same
+// filter in the time domain would cost its length per sample.
+//
+// Double talk (the coachee speaking over the robot) must not teach the filter the coachee's
+// voice. Two filters run: a background one that always adapts, and the foreground one whose
+// echo estimate is subtracted. The background's filter is copied into the foreground only when
+// its residual has been smaller for a while by more than chance allows (measured against how
+// much the two filters' outputs differ); when the background has diverged (its residual much
+// larger) it is put back to the foreground's. So near speech, which makes the adapting filter
+// wander, never reaches the output's filter, and the canceller never needs a separate
+// double-talk verdict to stop learning.
+//
+// What the filter leaves (the room's tail past the filter, misadjustment, an echo path that has
+// just changed) can be suppressed: while the residual is mostly echo (the estimated residual
+// echo, the echo estimate over the measured echo return loss enhancement, is near the residual's
+// level), the block is attenuated, never under the room's noise floor, so a voice detector
+// behind it does not learn a floor quieter than the room. Before the canceller has proved itself
+// on the robot's voice (ERLE of `converged_erle_db`, or `startup_s` of robot speech), the
+// residual echo is assumed to be as loud as `initial_coupling_db` above the reference: the first
+// words of the first line are not yet cancelled, and must not open a turn.
+//
+// What it cannot cancel: anything not linear in the reference (a loudspeaker driven into
+// distortion, rattling, clipping), an echo path that keeps changing faster than the filter
+// learns (someone walking between loudspeaker and microphone: the filter follows within a few
+// hundred ms), echo later than `filter_ms` after the reference, and a reference that does not
+// match what was played (a sound server's volume or effects after VITA's `played`).
+#pragma once
+
+#include <complex>
+#include <cstddef>
+#include <memory>
+#include <vector>
+
+namespace vita::audio {
+
+struct EchoCancellerOptions {
+  double filter_ms = 400;               // the echo path's length the filter covers (delay plus room tail)
+  double step = 0.5;                    // NLMS step of the adapting filter, 0..1
+  bool suppress = true;                 // the residual echo suppressor
+  double tail_ms = 200;                 // the suppressor watches this long past the filter's span (the room's tail)
+  double suppress_db = 40;              // the most the suppressor attenuates a block
+  double overestimate = 8.0;            // residual echo estimate's safety factor in the suppressor
+  double coupling_db = 10;              // the loudest the echo can be, relative to the reference
+  double converged_erle_db = 10;        // the ERLE after which the filter's own estimate sets its step
+  double startup_s = 3;                 // or after this much robot speech
+  double reference_quiet_db = -70;      // reference blocks quieter than this (dBFS) teach nothing
+};
+
+// Per-block figures, for the node's log and for tests.
+struct EchoCancellerState {
+  double erle_db = 0;         // echo return loss enhancement of the filter alone, as measured lately
+  double gain_db = 0;         // the suppressor's gain on the last block
+  bool converged = false;     // the filter's estimate is trusted (or startup_s has passed)
+  bool reference_active = false;
+  long long foreground_updates = 0, background_resets = 0;
+};
+
+class EchoCanceller {
+ public:
+  // `block` samples per call (the FFT is 2 * block points; any size kissfft factors well:
+  // products of 2, 3 and 5).
+  EchoCanceller(int rate, std::size_t block, EchoCancellerOptions options = {});
+  ~EchoCanceller();
+  EchoCanceller(EchoCanceller&&) noexcept;
+  EchoCanceller& operator=(EchoCanceller&&) noexcept;
+
+  // One block: `mic` and the aligned `reference` in, the microphone without the echo out (`out`
+  // may be `mic`).
+  void process(const float* mic, const float* reference, float* out);
+
+  std::size_t block() const;
+  int rate() const;
+  std::size_t partitions() const;
+  const EchoCancellerState& state() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// The largest block of at most `most` samples that divides `chunk` and factors into 2, 3 and 5
+// (a fast FFT); 0 when none of at least `least` does.
+std::size_t echo_block_for(std::size_t chunk, std::size_t most, std::size_t least);
+
+}  // namespace vita::audio

@@ -1,0 +1,266 @@
+// The echo canceller (echo_canceller.hpp): a partitioned-block frequency-domain adaptive filter
+// (overlap-save, FFTs of two blocks) in two copies, one adapting and one cancelling, and a
+// broadband residual echo suppressor. FFTs: Eigen's unsupported FFT module (kissfft), real
+// input, half spectrum.
+#include <vita_audio/echo_canceller.hpp>
+
+#include <unsupported/Eigen/FFT>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace vita::audio {
+
+namespace {
+using Spectrum = std::vector<std::complex<float>>;
+
+double db_to_power(double db) { return std::pow(10.0, db / 10.0); }
+
+double energy(const float* x, std::size_t n) {
+  double s = 0;
+  for (std::size_t i = 0; i < n; ++i) s += static_cast<double>(x[i]) * x[i];
+  return s;
+}
+
+bool fast_fft_size(std::size_t n) {
+  for (const std::size_t f : {2, 3, 5})
+    while (n % f == 0) n /= f;
+  return n == 1;
+}
+}  // namespace
+
+std::size_t echo_block_for(std::size_t chunk, std::size_t most, std::size_t least) {
+  for (std::size_t b = std::min(chunk, most); b >= std::max<std::size_t>(least, 1); --b)
+    if (chunk % b == 0 && fast_fft_size(b)) return b;
+  return 0;
+}
+
+struct EchoCanceller::Impl {
+  Impl(int rate_hz, std::size_t block_size, EchoCancellerOptions o)
+      : opt(o), rate(rate_hz), b(block_size), n(2 * block_size), bins(block_size + 1) {
+    if (rate <= 0 || b == 0) throw std::invalid_argument("echo canceller: rate and block must be positive");
+    if (!(opt.step > 0 && opt.step <= 1))
+      throw std::invalid_argument("echo canceller: step must be in (0, 1], got " + std::to_string(opt.step));
+    p = std::max<std::size_t>(
+        1, static_cast<std::size_t>(std::ceil(opt.filter_ms / 1000.0 * rate / static_cast<double>(b))));
+    fft.SetFlag(Eigen::FFT<float>::HalfSpectrum);
+    x.assign(p, Spectrum(bins));
+    wf.assign(p, Spectrum(bins));
+    wb.assign(p, Spectrum(bins));
+    power.assign(bins, 0.0f);
+    // The suppressor's watch on the reference goes tail_ms past the filter's span.
+    reference_energy.assign(p + static_cast<std::size_t>(std::ceil(opt.tail_ms / 1000.0 * rate / static_cast<double>(b))),
+                            0.0);
+    previous.assign(b, 0.0f);
+    time.assign(n, 0.0f);
+    spec.assign(bins, {});
+    error.assign(bins, {});
+    yf.assign(b, 0.0f);
+    yb.assign(b, 0.0f);
+    ef.assign(b, 0.0f);
+    eb.assign(b, 0.0f);
+    quiet = db_to_power(opt.reference_quiet_db);
+    // Regularisation of the NLMS normalisation: the reference's power over the span when it is
+    // at the quiet level, so that room noise in a pause of the robot teaches nothing.
+    delta = static_cast<float>(static_cast<double>(p) * static_cast<double>(n) * quiet);
+    floor_gain = std::pow(10.0, -opt.suppress_db / 20.0);
+    noise_rise = std::pow(10.0, 3.0 / 10.0 * static_cast<double>(b) / rate);  // a floor rises 3 dB/s at most
+  }
+
+  // Echo estimate of filter `w` over the reference history: the last block of the circular
+  // convolution's inverse FFT (the overlap-save part that is linear convolution).
+  void estimate(const std::vector<Spectrum>& w, std::vector<float>& y) {
+    std::fill(spec.begin(), spec.end(), std::complex<float>{});
+    for (std::size_t k = 0; k < p; ++k) {
+      const Spectrum& xs = x[(head + p - k) % p];
+      const Spectrum& ws = w[k];
+      for (std::size_t i = 0; i < bins; ++i) spec[i] += ws[i] * xs[i];
+    }
+    fft.inv(time, spec, static_cast<Eigen::Index>(n));
+    std::copy(time.begin() + static_cast<std::ptrdiff_t>(b), time.end(), y.begin());
+  }
+
+  void take_reference(const float* reference) {
+    std::copy(previous.begin(), previous.end(), time.begin());
+    std::copy(reference, reference + b, time.begin() + static_cast<std::ptrdiff_t>(b));
+    std::copy(reference, reference + b, previous.begin());
+    head = (head + 1) % p;
+    Spectrum& xs = x[head];
+    for (std::size_t i = 0; i < bins; ++i) power[i] -= std::norm(xs[i]);
+    fft.fwd(xs, time);
+    for (std::size_t i = 0; i < bins; ++i) power[i] = std::max(0.0f, power[i] + std::norm(xs[i]));
+    energy_at = (energy_at + 1) % reference_energy.size();
+    reference_energy[energy_at] = energy(reference, b) / static_cast<double>(b);
+  }
+
+  // One NLMS step of the background filter on its error `e`, with the gradient constrained to
+  // the filter's first half (so that each partition stays a linear, not circular, convolution).
+  void adapt(const float* e, double step) {
+    std::fill(time.begin(), time.begin() + static_cast<std::ptrdiff_t>(b), 0.0f);
+    std::copy(e, e + b, time.begin() + static_cast<std::ptrdiff_t>(b));
+    fft.fwd(error, time);
+    for (std::size_t i = 0; i < bins; ++i) error[i] *= static_cast<float>(step) / (power[i] + delta);
+    for (std::size_t k = 0; k < p; ++k) {
+      const Spectrum& xs = x[(head + p - k) % p];
+      for (std::size_t i = 0; i < bins; ++i) spec[i] = std::conj(xs[i]) * error[i];
+      fft.inv(time, spec, static_cast<Eigen::Index>(n));
+      std::fill(time.begin() + static_cast<std::ptrdiff_t>(b), time.end(), 0.0f);
+      fft.fwd(spec, time);
+      Spectrum& ws = wb[k];
+      for (std::size_t i = 0; i < bins; ++i) ws[i] += spec[i];
+    }
+  }
+
+  // The adapting filter's step: the NLMS step times the share of its residual that is echo,
+  // as far as the cancelling filter's estimate and its measured ERLE tell (the optimal step of
+  // NLMS is the residual echo's power over the residual's). While the coachee speaks over the
+  // robot, their voice dominates the residual and the filter all but stops learning; when the
+  // echo path changes, it learns at once from the part the estimate explains, and faster as
+  // the ERLE measured falls. Until the estimate is trusted, the full step.
+  double step(double see, double syy) const {
+    if (!state.converged || see <= 0) return opt.step;
+    const double residual_echo = syy / db_to_power(std::max(0.0, state.erle_db));
+    return opt.step * std::clamp(2.0 * residual_echo / see, 0.01, 1.0);
+  }
+
+  // Whether the background's residual has been smaller than the foreground's by more than the
+  // two filters' difference explains by chance (then it replaces the foreground), or much
+  // larger (then it has wandered, near speech most likely, and is put back).
+  void compare(double sff, double see, double dbf) {
+    const double diff = sff - see;
+    const double spread = sff * dbf;
+    short_avg = 0.6 * short_avg + 0.4 * diff;
+    short_var = 0.36 * short_var + 0.16 * spread;
+    long_avg = 0.85 * long_avg + 0.15 * diff;
+    long_var = 0.7225 * long_var + 0.0225 * spread;
+    const bool better = diff * std::abs(diff) > spread || short_avg * std::abs(short_avg) > 0.5 * short_var ||
+                        long_avg * std::abs(long_avg) > 0.25 * long_var;
+    if (better && diff > 0) {
+      wf = wb;
+      ++state.foreground_updates;
+      short_avg = short_var = long_avg = long_var = 0;
+      use_background = true;
+      return;
+    }
+    const bool diverged = -diff * std::abs(diff) > 4.0 * spread || -short_avg * std::abs(short_avg) > 4.0 * short_var ||
+                          -long_avg * std::abs(long_avg) > 4.0 * long_var;
+    if (diverged && diff < 0) {
+      wb = wf;
+      ++state.background_resets;
+      short_avg = short_var = long_avg = long_var = 0;
+    }
+  }
+
+  // The filter's echo return loss enhancement over single-talk blocks: a block whose residual
+  // is far above what the estimate predicts (the coachee speaking, or the echo path changed)
+  // moves it only slowly.
+  void measure(double sdd, double sff, bool active) {
+    if (!active || sdd <= 0) return;
+    const double erle = erle_mic / std::max(erle_residual, 1e-20);
+    const double inst = sdd / std::max(sff, 1e-20);
+    const double a = inst >= erle / 4.0 ? 0.1 : 0.005;
+    erle_mic = (1 - a) * erle_mic + a * sdd;
+    erle_residual = (1 - a) * erle_residual + a * sff;
+    state.erle_db = 10.0 * std::log10(erle_mic / std::max(erle_residual, 1e-20));
+    active_s += static_cast<double>(b) / rate;
+    if (state.erle_db >= opt.converged_erle_db || active_s >= opt.startup_s) state.converged = true;
+  }
+
+  // The suppressor's gain on the residual `sff` given the echo estimate `syy`.
+  double suppression(double sff, double syy, bool active, double reference_max) {
+    // The room's noise floor: the quietest blocks while the robot is silent (its echo would be
+    // taken for noise), rising at most 3 dB/s when the room gets louder.
+    if (!active) noise = std::min(noise * noise_rise, sff);
+    if (!opt.suppress || !active || sff <= 0) return 1.0;
+    // The echo left: the estimate's over the filter's measured ERLE, but at least the loudest
+    // echo the room can give (coupling_db over the loudest reference of the filter's span) over
+    // that ERLE, since a filter still learning, or at a sound it has not yet heard, cancels far
+    // less than its average for a moment.
+    const double erle = db_to_power(std::max(0.0, state.erle_db));
+    const double residual =
+        std::max(syy, db_to_power(opt.coupling_db) * reference_max * static_cast<double>(b)) / erle;
+    const double g = std::sqrt(std::max(0.0, 1.0 - opt.overestimate * residual / sff));
+    // Never under the room's noise: a detector behind would learn a floor the room does not have.
+    return std::clamp(g, std::max(floor_gain, std::sqrt(std::min(1.0, noise / sff))), 1.0);
+  }
+
+  void process(const float* mic, const float* reference, float* out) {
+    take_reference(reference);
+    estimate(wf, yf);
+    estimate(wb, yb);
+    double sff = 0, see = 0, dbf = 0, syy = 0, sdd = 0;
+    for (std::size_t i = 0; i < b; ++i) {
+      const double d = mic[i];
+      const double f = d - yf[i], g = d - yb[i];
+      sff += f * f;
+      see += g * g;
+      dbf += (f - g) * (f - g);
+      syy += static_cast<double>(yf[i]) * yf[i];
+      sdd += d * d;
+    }
+    // The robot heard over the filter's span (the filter learns) and over the span and the
+    // tail after it (the suppressor watches).
+    double span_max = 0, reference_max = 0;
+    for (std::size_t k = 0; k < reference_energy.size(); ++k) {
+      const double e = reference_energy[(energy_at + reference_energy.size() - k) % reference_energy.size()];
+      if (k < p) span_max = std::max(span_max, e);
+      reference_max = std::max(reference_max, e);
+    }
+    const bool active = span_max > quiet;
+    state.reference_active = active;
+    // The residual of each filter, before the mic buffer may be overwritten (out may be mic).
+    for (std::size_t i = 0; i < b; ++i) {
+      ef[i] = mic[i] - yf[i];
+      eb[i] = mic[i] - yb[i];
+    }
+    if (active) adapt(eb.data(), step(see, syy));
+    use_background = false;
+    compare(sff, see, dbf);
+    const std::vector<float>& e = use_background ? eb : ef;
+    const double se = use_background ? see : sff;
+    measure(sdd, se, active);
+    const double g = suppression(se, syy, reference_max > quiet, reference_max);
+    // The gain moves at once down (the echo's onset) and halfway up per block (the coachee's).
+    const double target = g < gain ? g : gain + 0.5 * (g - gain);
+    for (std::size_t i = 0; i < b; ++i) {
+      const double t = static_cast<double>(i + 1) / static_cast<double>(b);
+      out[i] = static_cast<float>(e[i] * (gain + (target - gain) * t));
+    }
+    gain = target;
+    state.gain_db = 20.0 * std::log10(std::max(gain, 1e-9));
+  }
+
+  EchoCancellerOptions opt;
+  int rate;
+  std::size_t b, n, bins, p = 1, head = 0, energy_at = 0;
+  Eigen::FFT<float> fft;
+  std::vector<Spectrum> x, wf, wb;  // reference spectra (x[head] the newest), foreground and background filters
+  std::vector<float> power;         // sum over the partitions of |x|^2, per bin
+  std::vector<double> reference_energy;
+  std::vector<float> previous, time, yf, yb, ef, eb;  // eb: the background's residual
+  Spectrum spec, error;
+  float delta = 0;
+  double quiet = 0, floor_gain = 0.01, noise_rise = 1, noise = 1e30, gain = 1;
+  double short_avg = 0, short_var = 0, long_avg = 0, long_var = 0;
+  double erle_mic = 1e-20, erle_residual = 1e-20, active_s = 0;
+  bool use_background = false;
+  EchoCancellerState state;
+};
+
+EchoCanceller::EchoCanceller(int rate, std::size_t block, EchoCancellerOptions options)
+    : impl_(std::make_unique<Impl>(rate, block, options)) {}
+EchoCanceller::~EchoCanceller() = default;
+EchoCanceller::EchoCanceller(EchoCanceller&&) noexcept = default;
+EchoCanceller& EchoCanceller::operator=(EchoCanceller&&) noexcept = default;
+
+void EchoCanceller::process(const float* mic, const float* reference, float* out) {
+  impl_->process(mic, reference, out);
+}
+std::size_t EchoCanceller::block() const { return impl_->b; }
+int EchoCanceller::rate() const { return impl_->rate; }
+std::size_t EchoCanceller::partitions() const { return impl_->p; }
+const EchoCancellerState& EchoCanceller::state() const { return impl_->state; }
+
+}  // namespace vita::audio

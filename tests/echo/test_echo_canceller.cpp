@@ -1,0 +1,184 @@
+// The echo canceller on its own (vita_audio/echo_canceller.hpp): how much of the echo it removes
+// once it has converged (echo return loss enhancement, ERLE), and that the coachee speaking over
+// the robot neither teaches it their voice nor is cancelled. On voices and a room the canceller
+// was not tuned on: flite's rms and kal (the sessions in tests/echo/ use slt and awb), through a
+// room made here (another delay, a random exponentially decaying tail), at +10 dB coupling (the
+// echo louder than what was played: a loud loudspeaker beside the microphone).
+#include "../audio/audio_helpers.hpp"
+
+#include <vita_audio/echo_canceller.hpp>
+
+#include <random>
+
+using audio_test::TempDir;
+
+namespace {
+
+constexpr int kRate = 16000;
+
+// A room's echo path: `delay_ms` of nothing (the sound card and the air), a direct sound, and
+// a reverberant tail of random reflections decaying by 60 dB in rt60_ms; scaled so that the
+// echo of white noise is `coupling_db` relative to it.
+std::vector<float> room_response(double delay_ms, double rt60_ms, double length_ms, double coupling_db,
+                                 unsigned seed) {
+  std::mt19937 gen(seed);
+  std::normal_distribution<double> reflection(0.0, 1.0);
+  const auto delay = static_cast<std::size_t>(delay_ms * kRate / 1000);
+  std::vector<double> h(static_cast<std::size_t>(length_ms * kRate / 1000), 0.0);
+  h[delay] = 1.0;
+  for (std::size_t i = delay + 40; i < h.size(); ++i) {
+    const double t = static_cast<double>(i - delay) / kRate;
+    h[i] = 0.08 * reflection(gen) * std::pow(10.0, -3.0 * t / (rt60_ms / 1000));
+  }
+  double e = 0;
+  for (double v : h) e += v * v;
+  const double scale = std::pow(10.0, coupling_db / 20) / std::sqrt(e);
+  std::vector<float> out(h.size());
+  for (std::size_t i = 0; i < h.size(); ++i) out[i] = static_cast<float>(h[i] * scale);
+  return out;
+}
+
+std::vector<float> convolve(const std::vector<float>& x, const std::vector<float>& h) {
+  std::vector<float> y(x.size(), 0.0f);
+  for (std::size_t k = 0; k < h.size(); ++k) {
+    if (h[k] == 0.0f) continue;
+    for (std::size_t i = k; i < x.size(); ++i) y[i] += h[k] * x[i - k];
+  }
+  return y;
+}
+
+std::vector<float> say(const TempDir& dir, const std::string& voice, const std::vector<std::string>& lines) {
+  std::vector<float> out;
+  int n = 0;
+  for (const auto& line : lines) {
+    const auto s = audio_test::flite_say(dir.path() / (voice + std::to_string(++n) + ".wav"), line, voice);
+    REQUIRE(s.rate == kRate);
+    audio_test::append(out, s.samples);
+    audio_test::append(out, audio_test::silence(kRate, 0.3));
+  }
+  return out;
+}
+
+// The canceller over whole signals, block by block.
+std::vector<float> cancel(vita::audio::EchoCanceller& aec, const std::vector<float>& mic,
+                          const std::vector<float>& reference) {
+  std::vector<float> out(mic.size(), 0.0f);
+  const std::size_t b = aec.block();
+  for (std::size_t i = 0; i + b <= mic.size(); i += b) aec.process(&mic[i], &reference[i], &out[i]);
+  return out;
+}
+
+double energy(const std::vector<float>& x, std::size_t from, std::size_t to) {
+  double s = 0;
+  for (std::size_t i = from; i < std::min(to, x.size()); ++i) s += static_cast<double>(x[i]) * x[i];
+  return s;
+}
+
+double ratio_db(double a, double b) { return 10.0 * std::log10((a + 1e-20) / (b + 1e-20)); }
+
+std::vector<float> minus(const std::vector<float>& a, const std::vector<float>& b) {
+  std::vector<float> d(a.size());
+  for (std::size_t i = 0; i < a.size(); ++i) d[i] = a[i] - b[i];
+  return d;
+}
+
+const std::vector<std::string> kRobot = {
+    "Good morning. Let us look back at the week you have had, one day at a time.",
+    "Which moment of the week made you feel proud of yourself, even a little?",
+    "That sounds like it mattered to you. What did you do right after that?",
+    "Many people find that small routines carry them through a busy week.",
+    "Before we finish, is there one thing you would like to do differently next week?",
+};
+
+}  // namespace
+
+TEST_CASE("echo canceller: after convergence it removes most of a loud echo of a voice it was not tuned on",
+          "[echo][aec][flite]") {
+  TempDir dir;
+  const auto far = say(dir, "rms", kRobot);
+  const auto h = room_response(70, 300, 200, 10.0, 3);
+  const auto echo = convolve(far, h);
+  auto mic = echo;
+  audio_test::mix(mic, audio_test::noise(kRate, static_cast<double>(mic.size()) / kRate, -65.0, 11));
+  vita::audio::EchoCancellerOptions opt;
+  opt.suppress = false;  // the filter alone
+  vita::audio::EchoCanceller aec(kRate, 160, opt);
+  const auto out = cancel(aec, mic, far);
+  // After the first two lines (about 8 s of speech): the rest, where the robot speaks.
+  const std::size_t from = mic.size() * 2 / 5;
+  const double erle = ratio_db(energy(mic, from, mic.size()), energy(out, from, mic.size()));
+  INFO("ERLE " << erle << " dB, the canceller's own estimate " << aec.state().erle_db << " dB");
+  CHECK(erle > 20.0);
+  CHECK(aec.state().converged);
+}
+
+TEST_CASE("echo canceller: the coachee speaking over the robot is kept and does not make the filter diverge",
+          "[echo][aec][flite]") {
+  TempDir dir;
+  const auto far = say(dir, "rms", kRobot);
+  const auto h = room_response(90, 400, 220, 10.0, 5);
+  const auto echo = convolve(far, h);
+  // The coachee (kal) talks over the robot's third and fourth lines, 10 dB under its echo.
+  const auto near_voice = say(dir, "kal16", {"I went to the market with my sister and we bought flowers for the table.",
+                                           "Then we cooked dinner together and talked about our mother."});
+  std::vector<float> near(echo.size(), 0.0f);
+  const std::size_t at = echo.size() / 2;
+  audio_test::mix(near, near_voice, at);
+  const std::size_t near_end = std::min(echo.size(), at + near_voice.size());
+  const double echo_db = ratio_db(energy(echo, at, near_end), 1.0);
+  const double near_db = ratio_db(energy(near, at, near_end), 1.0);
+  for (auto& v : near) v *= static_cast<float>(std::pow(10.0, (echo_db - near_db - 10.0) / 20.0));
+  auto mic = echo;
+  audio_test::mix(mic, near);
+  audio_test::mix(mic, audio_test::noise(kRate, static_cast<double>(mic.size()) / kRate, -65.0, 13));
+
+  vita::audio::EchoCancellerOptions opt;
+  opt.suppress = false;
+  vita::audio::EchoCanceller aec(kRate, 160, opt);
+  const auto out = cancel(aec, mic, far);
+  // What is left of the echo in the output: the output less the coachee's voice.
+  const auto residual_echo = minus(out, near);
+  const double before = ratio_db(energy(echo, at / 2, at), energy(residual_echo, at / 2, at));
+  const double during = ratio_db(energy(echo, at, near_end), energy(residual_echo, at, near_end));
+  const double after = ratio_db(energy(echo, near_end, echo.size()), energy(residual_echo, near_end, echo.size()));
+  // The coachee's voice comes through: what the output has besides it is far below it.
+  const double kept = ratio_db(energy(near, at, near_end), energy(residual_echo, at, near_end));
+  INFO("ERLE before " << before << " dB, during double talk " << during << " dB, after " << after
+                      << " dB; coachee over residual " << kept << " dB; foreground updates "
+                      << aec.state().foreground_updates << ", background resets " << aec.state().background_resets);
+  CHECK(before > 15.0);
+  CHECK(during > 15.0);
+  CHECK(after > 15.0);
+  CHECK(kept > 5.0);
+}
+
+TEST_CASE("echo canceller: with the suppressor the echo left is far under what was played, and never under the room's noise",
+          "[echo][aec][flite]") {
+  TempDir dir;
+  const auto far = say(dir, "rms", {kRobot[0], kRobot[1]});
+  const auto h = room_response(110, 500, 400, 10.0, 7);  // a tail past the filter's 250 ms
+  auto mic = convolve(far, h);
+  const double noise_db = -55.0;
+  audio_test::mix(mic, audio_test::noise(kRate, static_cast<double>(mic.size()) / kRate, noise_db, 17));
+  vita::audio::EchoCanceller aec(kRate, 160, {});
+  const auto out = cancel(aec, mic, far);
+  // Every 20 ms of the output, from the first word on, measured as detector.vad's echo gate
+  // does: against the loudest 20 ms the robot played in the last 300 ms. The echo left is
+  // the coupling the gate behind the canceller must allow for.
+  const std::size_t w = kRate / 50;
+  const auto level = [&](const std::vector<float>& x, std::size_t i) {
+    return ratio_db(energy(x, i, i + w) / static_cast<double>(w), 1.0);
+  };
+  double coupling = -1e9, lowest = 1e9;
+  for (std::size_t i = 0; i + w <= mic.size(); i += w) {
+    double played = -1e9;
+    for (std::size_t j = i >= 15 * w ? i - 15 * w : 0; j <= i; j += w) played = std::max(played, level(far, j));
+    // Frames a voice detector could take for speech (10 dB over the room's noise) while the robot speaks.
+    if (played > -60 && level(out, i) > noise_db + 10) coupling = std::max(coupling, level(out, i) - played);
+    lowest = std::min(lowest, level(out, i) - noise_db);
+  }
+  INFO("the echo left: " << coupling << " dB relative to what was played; lowest output over the noise " << lowest
+                         << " dB");
+  CHECK(coupling < -10.0);
+  CHECK(lowest > -6.0);
+}
