@@ -19,6 +19,7 @@
 #include <spdlog/spdlog.h>
 
 #include <chrono>
+#include <cmath>
 #include <deque>
 #include <optional>
 
@@ -148,6 +149,7 @@ class Vad final : public vita::Node {
     echo_gate_on_ = p.get<bool>("echo_gate");
     vita::audio::EchoGateOptions eg;
     eg.coupling_db = p.get<double>("echo_gain_db");
+    echo_gain_db_ = eg.coupling_db;
     eg.margin_db = p.get<double>("echo_margin_db");
     eg.window_ns = p.get<long long>("echo_window_ms") * 1'000'000;
     eg.playback_margin_db = p.get<double>("playback_margin_db");
@@ -192,6 +194,13 @@ class Vad final : public vita::Node {
     if (in.port == "reference") {
       const auto chunk = vita::msg::AudioChunk::from_message(in.message);
       vita::audio::downmix(chunk.samples.data(), chunk.frames(), chunk.channels, reference_mono_);
+      // An echo canceller in front (utility.echo_canceller's `reference`) says how loud the echo
+      // it leaves is: that coupling, not echo_gain_db, sets the gate for this reference.
+      const nlohmann::json& body = in.message.body.json();
+      if (auto it = body.find("coupling_db"); it != body.end() && it->is_number()) {
+        const auto scale = static_cast<float>(std::pow(10.0, (it->get<double>() - echo_gain_db_) / 20.0));
+        for (auto& v : reference_mono_) v *= scale;
+      }
       echo_->reference(stamp_ns(in.message), reference_mono_.data(), reference_mono_.size());
       reference_lag_ns_ = vita::steady_now_ns() - stamp_ns(in.message);
       release_echo_waits(ctx);
@@ -466,6 +475,7 @@ class Vad final : public vita::Node {
   std::optional<vita::audio::TurnTracker> turns_;
   std::optional<vita::audio::EchoGate> echo_;
   std::vector<float> mono_, reference_mono_;
+  double echo_gain_db_ = -10.0;
   std::vector<vita::audio::VadFrame> frames_;
   std::vector<vita::audio::VadEvent> events_;
   double offset_s_ = 0;

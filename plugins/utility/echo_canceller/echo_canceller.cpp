@@ -40,6 +40,9 @@ class EchoCancellerNode final : public vita::Node {
                      "for the reference");
     c.output("audio", "audio",
              "The microphone's chunks, mono, with the echo removed: same rate, sizes, stamps and marks");
+    c.output("reference", "audio",
+             "The played audio as it came, each chunk with coupling_db: how loud the echo left in `audio` may be "
+             "relative to it (detector.vad's `reference`: its gate behind the canceller)");
     c.param("filter_ms", vita::ParamType::number,
             "Echo path the filter covers: the delay from `played` to the microphone plus the room's tail")
         .def(400.0)
@@ -60,12 +63,12 @@ class EchoCancellerNode final : public vita::Node {
         .def(40.0)
         .range(0, 80);
     c.param("coupling_db", vita::ParamType::number,
-            "The loudest the echo can be at the microphone, relative to the played signal (a loud loudspeaker "
-            "beside the microphone: +10)")
+            "Until the filter has converged: the loudest the echo can be at the microphone, relative to the "
+            "played signal (a loud loudspeaker beside the microphone: +10)")
         .def(10.0)
         .range(-40, 30);
     c.param("overestimate", vita::ParamType::number, "Safety factor on the residual echo estimate of the suppressor")
-        .def(8.0)
+        .def(4.0)
         .range(1, 100);
     c.param("tail_ms", vita::ParamType::number, "The suppressor watches this long past the filter's span")
         .def(200.0)
@@ -103,6 +106,7 @@ class EchoCancellerNode final : public vita::Node {
     }
     if (in.port == "reference") {
       take_reference(in.message);
+      publish_reference(ctx, in.message);
       release(ctx);
       return;
     }
@@ -178,6 +182,18 @@ class EchoCancellerNode final : public vita::Node {
     }
   }
 
+  // The reference for a level gate behind: how loud the echo left may be. Before the filter
+  // has converged, as loud as the echo can be (coupling_db); then its learnt echo path gain
+  // less its measured ERLE, and 6 dB for the moments it cancels less than on average.
+  void publish_reference(vita::Context& ctx, const vita::Message& message) {
+    double left = opt_.coupling_db;
+    if (aec_ && aec_->state().converged)
+      left = std::clamp(aec_->state().echo_gain_db - aec_->state().erle_db + 6.0, -60.0, opt_.coupling_db);
+    vita::Message m = message;
+    m.body.edit()["coupling_db"] = left;
+    ctx.publish("reference", m);
+  }
+
   void cancel(vita::Context& ctx, const vita::Message& message) {
     const auto chunk = vita::msg::AudioChunk::from_message(message);
     const std::size_t frames = chunk.frames();
@@ -186,11 +202,19 @@ class EchoCancellerNode final : public vita::Node {
       return;
     }
     if (!aec_ || chunk.rate != rate_) start(chunk.rate, frames, message.header.source);
-    // The microphone's clock: the earliest its first sample can have been heard.
+    // The microphone's clock: when its first sample was heard, from the first chunk. A chunk
+    // is never heard later than its stamp, so a later one may say the clock started earlier;
+    // the origin moves only when that is by more than 20 ms (the reference would come too
+    // late for the filter), since every move shifts the reference against its echo and the
+    // filter would have to learn the echo path anew: a constant error costs it nothing but a
+    // few taps.
     const std::int64_t heard = stamp_ns(message);
-    const auto origin = heard - static_cast<std::int64_t>(static_cast<double>(processed_ + static_cast<std::int64_t>(frames)) /
-                                                          (rate_ * speedup_) * 1e9);
-    mic_origin_ns_ = std::min(mic_origin_ns_, origin);
+    const auto origin =
+        heard - static_cast<std::int64_t>(static_cast<double>(processed_ + static_cast<std::int64_t>(frames)) /
+                                          (rate_ * speedup_) * 1e9);
+    if (mic_origin_ns_ == std::numeric_limits<std::int64_t>::max() ||
+        origin < mic_origin_ns_ - static_cast<std::int64_t>(20e6 / speedup_))
+      mic_origin_ns_ = origin;
 
     vita::audio::downmix(chunk.samples.data(), frames, chunk.channels, mono_);
     const std::size_t b = aec_->block();

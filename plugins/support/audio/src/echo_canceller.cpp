@@ -51,16 +51,26 @@ struct EchoCanceller::Impl {
     wb.assign(p, Spectrum(bins));
     power.assign(bins, 0.0f);
     // The suppressor's watch on the reference goes tail_ms past the filter's span.
-    reference_energy.assign(p + static_cast<std::size_t>(std::ceil(opt.tail_ms / 1000.0 * rate / static_cast<double>(b))),
-                            0.0);
+    reference_energy.assign(
+        p + static_cast<std::size_t>(std::ceil(opt.tail_ms / 1000.0 * rate / static_cast<double>(b))), 0.0);
     previous.assign(b, 0.0f);
     time.assign(n, 0.0f);
     spec.assign(bins, {});
     error.assign(bins, {});
+    mic_frame.assign(n, 0.0f);
+    residual_frame.assign(n, 0.0f);
+    s_dd.assign(bins, 0.0f);
+    s_ee.assign(bins, 0.0f);
+    s_xx.assign(bins, 0.0f);
+    mic_spec.assign(bins, {});
+    residual_spec.assign(bins, {});
+    s_ed.assign(bins, {});
+    s_xd.assign(bins, {});
     yf.assign(b, 0.0f);
     yb.assign(b, 0.0f);
     ef.assign(b, 0.0f);
     eb.assign(b, 0.0f);
+    mic_in.assign(b, 0.0f);
     quiet = db_to_power(opt.reference_quiet_db);
     // Regularisation of the NLMS normalisation: the reference's power over the span when it is
     // at the quiet level, so that room noise in a pause of the robot teaches nothing.
@@ -139,6 +149,7 @@ struct EchoCanceller::Impl {
                         long_avg * std::abs(long_avg) > 0.25 * long_var;
     if (better && diff > 0) {
       wf = wb;
+      find_main_partition();
       ++state.foreground_updates;
       short_avg = short_var = long_avg = long_var = 0;
       use_background = true;
@@ -151,6 +162,63 @@ struct EchoCanceller::Impl {
       ++state.background_resets;
       short_avg = short_var = long_avg = long_var = 0;
     }
+  }
+
+  // The partition of the cancelling filter with the most energy: the echo path's main delay,
+  // at which the suppressor compares the reference with the microphone.
+  void find_main_partition() {
+    double most = -1;
+    for (std::size_t k = 0; k < p; ++k) {
+      double e = 0;
+      for (const auto& v : wf[k]) e += std::norm(v);
+      if (e > most) {
+        most = e;
+        main_partition = k;
+      }
+    }
+  }
+
+  // The share of the residual's energy that is echo, from the coherences per bin: the residual
+  // with the microphone (it is what the microphone heard, not cancelled) times the microphone
+  // with the reference at the echo path's delay (what the microphone heard is the robot). Where
+  // the coachee's voice dominates, the microphone is not coherent with the reference; where the
+  // filter cancelled well, the residual is the coachee's and not coherent with the microphone.
+  // A sound the filter has not learnt yet (a frequency band it never heard) leaves echo coherent
+  // with both, whatever the filter's average ERLE says.
+  double echo_share(const float* mic, const float* residual) {
+    std::copy(mic_frame.begin() + static_cast<std::ptrdiff_t>(b), mic_frame.end(), mic_frame.begin());
+    std::copy(mic, mic + b, mic_frame.begin() + static_cast<std::ptrdiff_t>(b));
+    std::copy(residual_frame.begin() + static_cast<std::ptrdiff_t>(b), residual_frame.end(), residual_frame.begin());
+    std::copy(residual, residual + b, residual_frame.begin() + static_cast<std::ptrdiff_t>(b));
+    fft.fwd(mic_spec, mic_frame);
+    fft.fwd(residual_spec, residual_frame);
+    const Spectrum& xs = x[(head + p - main_partition) % p];
+    constexpr float keep = 0.7f;  // about 30 ms of memory at 10 ms blocks
+    double echo = 0, total = 0;
+    for (std::size_t i = 0; i < bins; ++i) {
+      const auto d = mic_spec[i], e = residual_spec[i], r = xs[i];
+      s_dd[i] = keep * s_dd[i] + (1 - keep) * std::norm(d);
+      s_ee[i] = keep * s_ee[i] + (1 - keep) * std::norm(e);
+      s_xx[i] = keep * s_xx[i] + (1 - keep) * std::norm(r);
+      s_ed[i] = keep * s_ed[i] + (1 - keep) * e * std::conj(d);
+      s_xd[i] = keep * s_xd[i] + (1 - keep) * r * std::conj(d);
+      const double c_ed = std::norm(s_ed[i]) / (static_cast<double>(s_ee[i]) * s_dd[i] + 1e-30);
+      const double c_xd = std::norm(s_xd[i]) / (static_cast<double>(s_xx[i]) * s_dd[i] + 1e-30);
+      echo += std::min(1.0, c_ed) * std::min(1.0, c_xd) * std::norm(e);
+      total += std::norm(e);
+    }
+    return total > 0 ? echo / total : 0.0;
+  }
+
+  // The echo path's gain as the cancelling filter has learnt it: its echo estimate's energy
+  // over the loudest reference of the span, on average while the robot speaks. It is computed
+  // from the reference alone, so the coachee's voice cannot raise it.
+  double echo_gain() const { return gain_reference > 0 ? gain_echo / gain_reference : 0.0; }
+  void measure_gain(double syy, double reference_max, bool active) {
+    if (!active) return;
+    gain_echo = 0.98 * gain_echo + 0.02 * syy;
+    gain_reference = 0.98 * gain_reference + 0.02 * reference_max * static_cast<double>(b);
+    state.echo_gain_db = 10.0 * std::log10(std::max(echo_gain(), 1e-10));
   }
 
   // The filter's echo return loss enhancement over single-talk blocks: a block whose residual
@@ -169,18 +237,23 @@ struct EchoCanceller::Impl {
   }
 
   // The suppressor's gain on the residual `sff` given the echo estimate `syy`.
-  double suppression(double sff, double syy, bool active, double reference_max) {
+  double suppression(double sff, double syy, bool active, double reference_max, double share) {
     // The room's noise floor: the quietest blocks while the robot is silent (its echo would be
     // taken for noise), rising at most 3 dB/s when the room gets louder.
     if (!active) noise = std::min(noise * noise_rise, sff);
     if (!opt.suppress || !active || sff <= 0) return 1.0;
-    // The echo left: the estimate's over the filter's measured ERLE, but at least the loudest
-    // echo the room can give (coupling_db over the loudest reference of the filter's span) over
-    // that ERLE, since a filter still learning, or at a sound it has not yet heard, cancels far
-    // less than its average for a moment.
+    // The echo left: the estimate's over the filter's measured ERLE. Until the filter has
+    // proved itself, at least the loudest echo the room can give (coupling_db over the loudest
+    // reference of the span and the tail) over that ERLE: the first words of the first line,
+    // before the filter has learnt anything, must not be taken for the coachee.
     const double erle = db_to_power(std::max(0.0, state.erle_db));
-    const double residual =
-        std::max(syy, db_to_power(opt.coupling_db) * reference_max * static_cast<double>(b)) / erle;
+    // and at least the loudest echo the filter predicts for the reference of the span and the
+    // tail (its measured echo path gain over that reference) over the ERLE: the residual of a
+    // sound that came out worse than average must not be taken for the coachee.
+    double residual = std::max({syy, echo_gain() * reference_max * static_cast<double>(b)}) / erle;
+    residual = std::max(residual, share * sff);
+    if (!state.converged)
+      residual = std::max(residual, db_to_power(opt.coupling_db) * reference_max * static_cast<double>(b) / erle);
     const double g = std::sqrt(std::max(0.0, 1.0 - opt.overestimate * residual / sff));
     // Never under the room's noise: a detector behind would learn a floor the room does not have.
     return std::clamp(g, std::max(floor_gain, std::sqrt(std::min(1.0, noise / sff))), 1.0);
@@ -211,6 +284,7 @@ struct EchoCanceller::Impl {
     const bool active = span_max > quiet;
     state.reference_active = active;
     // The residual of each filter, before the mic buffer may be overwritten (out may be mic).
+    std::copy(mic, mic + b, mic_in.begin());
     for (std::size_t i = 0; i < b; ++i) {
       ef[i] = mic[i] - yf[i];
       eb[i] = mic[i] - yb[i];
@@ -221,7 +295,9 @@ struct EchoCanceller::Impl {
     const std::vector<float>& e = use_background ? eb : ef;
     const double se = use_background ? see : sff;
     measure(sdd, se, active);
-    const double g = suppression(se, syy, reference_max > quiet, reference_max);
+    measure_gain(syy, span_max, active);
+    const double share = echo_share(mic_in.data(), e.data());
+    const double g = suppression(se, syy, reference_max > quiet, reference_max, share);
     // The gain moves at once down (the echo's onset) and halfway up per block (the coachee's).
     const double target = g < gain ? g : gain + 0.5 * (g - gain);
     for (std::size_t i = 0; i < b; ++i) {
@@ -239,12 +315,17 @@ struct EchoCanceller::Impl {
   std::vector<Spectrum> x, wf, wb;  // reference spectra (x[head] the newest), foreground and background filters
   std::vector<float> power;         // sum over the partitions of |x|^2, per bin
   std::vector<double> reference_energy;
-  std::vector<float> previous, time, yf, yb, ef, eb;  // eb: the background's residual
+  std::vector<float> previous, time, yf, yb, ef, eb, mic_in;  // eb: the background's residual
   Spectrum spec, error;
+  // The suppressor's smoothed spectra of the microphone, the residual and the reference at the
+  // echo path's main delay (two-block frames), and their cross-spectra.
+  std::vector<float> mic_frame, residual_frame, s_dd, s_ee, s_xx;
+  Spectrum mic_spec, residual_spec, s_ed, s_xd;
+  std::size_t main_partition = 0;
   float delta = 0;
   double quiet = 0, floor_gain = 0.01, noise_rise = 1, noise = 1e30, gain = 1;
   double short_avg = 0, short_var = 0, long_avg = 0, long_var = 0;
-  double erle_mic = 1e-20, erle_residual = 1e-20, active_s = 0;
+  double erle_mic = 1e-20, erle_residual = 1e-20, active_s = 0, gain_echo = 0, gain_reference = 0;
   bool use_background = false;
   EchoCancellerState state;
 };

@@ -19,14 +19,18 @@
 // wander, never reaches the output's filter, and the canceller never needs a separate
 // double-talk verdict to stop learning.
 //
-// What the filter leaves (the room's tail past the filter, misadjustment, an echo path that has
-// just changed) can be suppressed: while the residual is mostly echo (the estimated residual
-// echo, the echo estimate over the measured echo return loss enhancement, is near the residual's
-// level), the block is attenuated, never under the room's noise floor, so a voice detector
-// behind it does not learn a floor quieter than the room. Before the canceller has proved itself
-// on the robot's voice (ERLE of `converged_erle_db`, or `startup_s` of robot speech), the
-// residual echo is assumed to be as loud as `initial_coupling_db` above the reference: the first
-// words of the first line are not yet cancelled, and must not open a turn.
+// What the filter leaves (the room's tail past the filter, misadjustment, a sound in a band it
+// has not learnt yet, an echo path that has just changed) is suppressed: each block's residual
+// echo is estimated as the larger of the echo estimate over the measured echo return loss
+// enhancement (ERLE) and the share of the residual that is coherent, bin by bin, with the
+// microphone where the microphone is coherent with the reference at the echo path's main delay
+// (what the microphone heard of the robot and the filter did not remove). The coachee's voice is
+// coherent with neither, so a coachee speaking over the robot keeps most of their level. A block
+// whose residual is not well above `overestimate` times that estimate is attenuated (at most
+// `suppress_db`, never under the room's noise floor, so a voice detector behind does not learn
+// a floor quieter than the room). Before the filter has proved itself (ERLE of
+// `converged_erle_db`, or `startup_s` of robot speech), the echo is also assumed to be as loud as
+// `coupling_db` above the reference: the first words of the first line must not open a turn.
 //
 // What it cannot cancel: anything not linear in the reference (a loudspeaker driven into
 // distortion, rattling, clipping), an echo path that keeps changing faster than the filter
@@ -43,23 +47,24 @@
 namespace vita::audio {
 
 struct EchoCancellerOptions {
-  double filter_ms = 400;               // the echo path's length the filter covers (delay plus room tail)
-  double step = 0.5;                    // NLMS step of the adapting filter, 0..1
-  bool suppress = true;                 // the residual echo suppressor
-  double tail_ms = 200;                 // the suppressor watches this long past the filter's span (the room's tail)
-  double suppress_db = 40;              // the most the suppressor attenuates a block
-  double overestimate = 8.0;            // residual echo estimate's safety factor in the suppressor
-  double coupling_db = 10;              // the loudest the echo can be, relative to the reference
-  double converged_erle_db = 10;        // the ERLE after which the filter's own estimate sets its step
-  double startup_s = 3;                 // or after this much robot speech
-  double reference_quiet_db = -70;      // reference blocks quieter than this (dBFS) teach nothing
+  double filter_ms = 400;           // the echo path's length the filter covers (delay plus room tail)
+  double step = 0.5;                // NLMS step of the adapting filter, 0..1
+  bool suppress = true;             // the residual echo suppressor
+  double tail_ms = 200;             // the suppressor watches this long past the filter's span (the room's tail)
+  double suppress_db = 40;          // the most the suppressor attenuates a block
+  double overestimate = 4.0;        // residual echo estimate's safety factor in the suppressor
+  double coupling_db = 10;          // until converged: the loudest the echo can be, relative to the reference
+  double converged_erle_db = 10;    // the ERLE after which the filter's own estimates are trusted
+  double startup_s = 3;             // or after this much robot speech
+  double reference_quiet_db = -70;  // reference blocks quieter than this (dBFS) teach nothing
 };
 
 // Per-block figures, for the node's log and for tests.
 struct EchoCancellerState {
-  double erle_db = 0;         // echo return loss enhancement of the filter alone, as measured lately
-  double gain_db = 0;         // the suppressor's gain on the last block
-  bool converged = false;     // the filter's estimate is trusted (or startup_s has passed)
+  double erle_db = 0;          // echo return loss enhancement of the filter alone, as measured lately
+  double echo_gain_db = -100;  // the echo path's gain as learnt: the echo estimate over the loudest reference
+  double gain_db = 0;          // the suppressor's gain on the last block
+  bool converged = false;      // the filter's estimate is trusted (or startup_s has passed)
   bool reference_active = false;
   long long foreground_updates = 0, background_resets = 0;
 };
