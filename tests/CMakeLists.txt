@@ -125,7 +125,7 @@ vita_test_needs(echo LIBRARIES vita_audio
   # and configs/robots/listen/parts/
   PLUGINS sensor.audio_file sensor.simulated_microphone sensor.microphone actuator.speaker actuator.tts_flite
           detector.vad detector.stt_pocketsphinx detector.speech_features sensor.text_script utility.recorder utility.session
-          policy.scripted policy.dqn language.template moderation.local)
+          policy.scripted policy.dqn language.template moderation.local utility.echo_canceller)
 vita_test_needs(openai LIBRARIES vita_openai vita_audio
   # detector.stt_openai behind the VAD on flite speech, actuator.tts_openai into the speaker;
   # the pipeline tests record and fall back to language.template

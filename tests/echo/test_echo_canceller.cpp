@@ -19,8 +19,7 @@ constexpr int kRate = 16000;
 // A room's echo path: `delay_ms` of nothing (the sound card and the air), a direct sound, and
 // a reverberant tail of random reflections decaying by 60 dB in rt60_ms; scaled so that the
 // echo of white noise is `coupling_db` relative to it.
-std::vector<float> room_response(double delay_ms, double rt60_ms, double length_ms, double coupling_db,
-                                 unsigned seed) {
+std::vector<float> room_response(double delay_ms, double rt60_ms, double length_ms, double coupling_db, unsigned seed) {
   std::mt19937 gen(seed);
   std::normal_distribution<double> reflection(0.0, 1.0);
   const auto delay = static_cast<std::size_t>(delay_ms * kRate / 1000);
@@ -119,8 +118,9 @@ TEST_CASE("echo canceller: the coachee speaking over the robot is kept and does 
   const auto h = room_response(90, 400, 220, 10.0, 5);
   const auto echo = convolve(far, h);
   // The coachee (kal) talks over the robot's third and fourth lines, 10 dB under its echo.
-  const auto near_voice = say(dir, "kal16", {"I went to the market with my sister and we bought flowers for the table.",
-                                           "Then we cooked dinner together and talked about our mother."});
+  const auto near_voice = say(dir, "kal16",
+                              {"I went to the market with my sister and we bought flowers for the table.",
+                               "Then we cooked dinner together and talked about our mother."});
   std::vector<float> near(echo.size(), 0.0f);
   const std::size_t at = echo.size() / 2;
   audio_test::mix(near, near_voice, at);
@@ -152,8 +152,9 @@ TEST_CASE("echo canceller: the coachee speaking over the robot is kept and does 
   CHECK(kept > 5.0);
 }
 
-TEST_CASE("echo canceller: with the suppressor the echo left is far under what was played, and never under the room's noise",
-          "[echo][aec][flite]") {
+TEST_CASE(
+    "echo canceller: with the suppressor the echo left is far under what was played, and never under the room's noise",
+    "[echo][aec][flite]") {
   TempDir dir;
   const auto far = say(dir, "rms", {kRobot[0], kRobot[1]});
   const auto h = room_response(110, 500, 400, 10.0, 7);  // a tail past the filter's 250 ms

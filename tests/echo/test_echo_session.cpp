@@ -45,6 +45,11 @@ struct Room {
   // and shrink with the speedup; the rest covers the bus's and the scheduler's lateness, which
   // do not.
   double speedup = 2.0;
+  // The echo canceller (configs/robots/listen/parts/echo-canceller.toml) between the room's
+  // microphone (then `mic_raw`) and the ears; the level gate behind it keeps its default.
+  bool canceller = false;
+  // Another room: the loudspeaker's delay and the room's reverberation (see below).
+  double delay_ms = 120.0, rt60_ms = 400.0;
 };
 
 std::string toml_list(const std::vector<std::string>& items) {
@@ -53,12 +58,13 @@ std::string toml_list(const std::vector<std::string>& items) {
   return out + "]";
 }
 
-std::string session_pipeline(const fs::path& dir) {
+std::string session_pipeline(const fs::path& dir, const Room& room) {
   std::string p = "include = [";
   for (const char* f :
        {"parts/session-nodes.toml", "parts/session-tree.toml", "policies/scripted.toml", "language/template.toml",
         "safety/local.toml", "robots/speak/voice.toml", "robots/listen/parts/hearing.toml",
-        "robots/listen/parts/echo-gate.toml", "robots/parts/barge-in.toml"})
+        room.canceller ? "robots/listen/parts/echo-canceller.toml" : "robots/listen/parts/echo-gate.toml",
+        "robots/parts/barge-in.toml"})
     p += "\"" + (kConfigs / f).string() + "\", ";
   p += "]\n\n" + audio_test::pipeline_header("echo-session");
   p += "[[node]]\nid = \"answers\"\nplugin = \"sensor.text_script\"\ninputs = { next = \"tree/listen\" }\n";
@@ -74,7 +80,8 @@ std::string session_pipeline(const fs::path& dir) {
        toml_list(interrupt) + "\n\n";
   p += "[[node]]\nid = \"coachee_voice\"\nplugin = \"actuator.tts_flite\"\nparams = { voice = \"awb\" }\n"
        "inputs = { text = [\"answers/text\", \"interrupter/text\"] }\n\n";
-  p += "[[node]]\nid = \"mic\"\nplugin = \"sensor.simulated_microphone\"\nparams = { noise_db = -60.0 }\n"
+  p += "[[node]]\nid = \"" + std::string(room.canceller ? "mic_raw" : "mic") +
+       "\"\nplugin = \"sensor.simulated_microphone\"\nparams = { noise_db = -60.0 }\n"
        "inputs = { in = { from = \"coachee_voice/audio\", queue = 512, policy = \"block\" }, echo = { from = "
        "\"robot/played\", queue = 4096, policy = \"block\" } }\n\n";
   p += "[[node]]\nid = \"rec\"\nplugin = \"utility.recorder\"\nparams = { file = \"" + (dir / "rec.jsonl").string() +
@@ -91,17 +98,22 @@ struct Session {
 };
 
 Session run_session(const TempDir& dir, const Room& room, bool must_complete = true) {
-  const fs::path pipeline = dir.write("session.toml", session_pipeline(dir.path()));
+  const fs::path pipeline = dir.write("session.toml", session_pipeline(dir.path(), room));
+  const std::string room_mic = room.canceller ? "mic_raw" : "mic";
   auto set = [](const std::string& kv) { return " --set " + vita::test::shell_quote(kv); };
   const std::string window_ms = std::to_string(static_cast<int>(180 + 120 / room.speedup));
   const std::string tail_ms = std::to_string(static_cast<int>(300 / room.speedup));  // delay and reverberation
   std::string sets = set("session.records=\"" + (dir.path() / "records").string() + "\"") +
                      set("robot.directory=\"" + (dir.path() / "robot").string() + "\"") + set("robot.device=\"\"") +
                      set("robot.realtime=true") + set("robot.speedup=" + std::to_string(room.speedup)) +
-                     set("mic.speedup=" + std::to_string(room.speedup)) +
-                     set("mic.echo_gain_db=" + std::to_string(room.echo_db)) +
-                     // The coupling as a lab measures it: within 3 dB, on the safe side.
-                     set("coachee.echo_gain_db=" + std::to_string(room.echo_db + 3.0)) +
+                     set(room_mic + ".speedup=" + std::to_string(room.speedup)) +
+                     set(room_mic + ".echo_gain_db=" + std::to_string(room.echo_db)) +
+                     set(room_mic + ".echo_delay_ms=" + std::to_string(room.delay_ms)) +
+                     set(room_mic + ".echo_rt60_ms=" + std::to_string(room.rt60_ms)) +
+                     // The coupling as a lab measures it: within 3 dB, on the safe side. Behind
+                     // the canceller, the gate's default.
+                     (room.canceller ? set("mic.speedup=" + std::to_string(room.speedup))
+                                     : set("coachee.echo_gain_db=" + std::to_string(room.echo_db + 3.0))) +
                      set("coachee.echo_window_ms=" + window_ms) + set("coachee.echo_tail_ms=" + tail_ms) +
                      // A busy machine with the room sped up: the words may take longer than 3 s.
                      set("coachee.wait_for_transcript_ms=10000") + set("pipeline.stop_deadline_ms=20000") +
@@ -261,4 +273,63 @@ TEST_CASE("echo: without the echo gate the same session takes the robot's voice 
   bool robot_words = false;
   for (const auto& p : problems) robot_words = robot_words || p.find("against the robot's") != std::string::npos;
   CHECK(robot_words);
+}
+
+// A loud loudspeaker beside the microphone (a QTrobot's, a laptop at full volume): the echo as
+// loud as what was played, and 10 dB louder. No level gate can hear a coachee under that (the
+// test below shows it); the echo canceller in front of the ears removes the echo, and the gate
+// behind it keeps its default.
+TEST_CASE("echo: with the echo canceller, a loudspeaker at 0 dB coupling keeps the robot out and hears a barge-in",
+          "[echo][session][aec][flite]") {
+  TempDir dir;
+  Room room;
+  room.echo_db = 0.0;
+  room.canceller = true;
+  const Session s = run_session(dir, room);
+  const auto problems = echo_problems(s);
+  for (const auto& p : problems) UNSCOPED_INFO(p);
+  CHECK(problems.empty());
+}
+
+TEST_CASE("echo: with the echo canceller, a loudspeaker at +10 dB coupling keeps the robot out and hears a barge-in",
+          "[echo][session][aec][flite]") {
+  TempDir dir;
+  Room room;
+  room.echo_db = 10.0;
+  room.canceller = true;
+  const Session s = run_session(dir, room);
+  const auto problems = echo_problems(s);
+  for (const auto& p : problems) UNSCOPED_INFO(p);
+  CHECK(problems.empty());
+}
+
+// A room the canceller was not tuned on: a longer way to the loudspeaker (a sound server's
+// buffers: 200 ms) and a livelier room (rt60 600 ms), at +5 dB.
+TEST_CASE(
+    "echo: with the echo canceller, another room (200 ms, rt60 600 ms, +5 dB) keeps the robot out and hears a "
+    "barge-in",
+    "[echo][session][aec][flite]") {
+  TempDir dir;
+  Room room;
+  room.echo_db = 5.0;
+  room.delay_ms = 200.0;
+  room.rt60_ms = 600.0;
+  room.canceller = true;
+  const Session s = run_session(dir, room);
+  const auto problems = echo_problems(s);
+  for (const auto& p : problems) UNSCOPED_INFO(p);
+  CHECK(problems.empty());
+}
+
+// The level gate alone, at the coupling the canceller's tests use: the coachee's barge-in is not
+// heard, or the robot's voice is taken for theirs.
+TEST_CASE("echo: without the canceller a level gate at +10 dB coupling does not hear the coachee over the robot",
+          "[echo][session][aec][flite]") {
+  TempDir dir;
+  Room room;
+  room.echo_db = 10.0;
+  const Session s = run_session(dir, room, false);
+  const auto problems = echo_problems(s);
+  for (const auto& p : problems) UNSCOPED_INFO(p);
+  CHECK(!problems.empty());
 }
