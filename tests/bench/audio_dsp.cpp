@@ -5,6 +5,7 @@
 // figure less than wall time would (both are reported).
 #include "bench.hpp"
 
+#include <vita_audio/echo_canceller.hpp>
 #include <vita_audio/resampler.hpp>
 #include <vita_audio/vad.hpp>
 #include <vita_speech/egemaps.hpp>
@@ -66,7 +67,8 @@ nlohmann::json run_audio_dsp(const Settings& settings) {
                         {"repeats", repeats},
                         {"vad", nlohmann::json::array()},
                         {"resampler", nlohmann::json::array()},
-                        {"speech_features", nlohmann::json::array()}};
+                        {"speech_features", nlohmann::json::array()},
+                        {"echo_canceller", nlohmann::json::array()}};
   std::printf("\n== Audio DSP: real-time factor on one core (CPU time / audio time) ==\n");
   std::printf("  %-34s %12s %12s\n", "stage", "rtf cpu", "rtf wall");
 
@@ -158,6 +160,55 @@ nlohmann::json run_audio_dsp(const Settings& settings) {
                                       {"rtf_wall", rtf.wall},
                                       {"frames", frames_out},
                                       {"voiced_frames", voiced}});
+  }
+
+  // utility.echo_canceller's work per 20 ms chunk (two 10 ms blocks): the speech-like signal
+  // through a room (150 ms to the loudspeaker's direct sound, then a random tail decaying by
+  // 60 dB in 400 ms, +10 dB coupling), CPU time per chunk, and the ERLE of the filter alone over
+  // the second half.
+  for (const double filter_ms : {200.0, 400.0, 800.0}) {
+    const int rate = 16000;
+    const auto far = speechlike(rate, seconds);
+    std::mt19937 gen(5);
+    std::normal_distribution<double> reflection(0.0, 1.0);
+    std::vector<float> h(static_cast<std::size_t>(0.35 * rate), 0.0f);
+    const std::size_t delay = static_cast<std::size_t>(0.15 * rate);
+    h[delay] = 3.0f;
+    for (std::size_t i = delay + 40; i < h.size(); ++i)
+      h[i] = static_cast<float>(0.25 * reflection(gen) *
+                                std::pow(10.0, -3.0 * static_cast<double>(i - delay) / rate / 0.4));
+    std::vector<float> mic(far.size(), 0.0f);
+    for (std::size_t k = 0; k < h.size(); ++k)
+      if (h[k] != 0.0f)
+        for (std::size_t i = k; i < far.size(); ++i) mic[i] += h[k] * far[i - k];
+    vita::audio::EchoCancellerOptions opt;
+    opt.filter_ms = filter_ms;
+    opt.suppress = false;
+    vita::audio::EchoCanceller aec(rate, 160, opt);
+    std::vector<float> cleaned(mic.size(), 0.0f);
+    std::vector<double> chunk_us;
+    const std::size_t chunk = 320;
+    for (std::size_t i = 0; i + chunk <= mic.size(); i += chunk) {
+      const double t0 = thread_cpu_us();
+      aec.process(&mic[i], &far[i], &cleaned[i]);
+      aec.process(&mic[i + 160], &far[i + 160], &cleaned[i + 160]);
+      chunk_us.push_back(thread_cpu_us() - t0);
+    }
+    double in = 0, left = 0;
+    for (std::size_t i = mic.size() / 2; i < mic.size(); ++i) {
+      in += static_cast<double>(mic[i]) * mic[i];
+      left += static_cast<double>(cleaned[i]) * cleaned[i];
+    }
+    const double erle = 10.0 * std::log10(in / std::max(left, 1e-20));
+    const Stats st = summarize(chunk_us);
+    std::printf("  echo canceller %4.0f ms filter        p50 %7.1f us  p99 %7.1f us per 20 ms chunk, ERLE %.1f dB\n",
+                filter_ms, st.p50, st.p99, erle);
+    out["echo_canceller"].push_back({{"rate", rate},
+                                     {"filter_ms", filter_ms},
+                                     {"partitions", aec.partitions()},
+                                     {"chunk_ms", 20},
+                                     {"cpu_us_per_chunk", to_json(st)},
+                                     {"erle_db", erle}});
   }
   return out;
 }

@@ -111,7 +111,13 @@ struct EchoCanceller::Impl {
     std::fill(time.begin(), time.begin() + static_cast<std::ptrdiff_t>(b), 0.0f);
     std::copy(e, e + b, time.begin() + static_cast<std::ptrdiff_t>(b));
     fft.fwd(error, time);
-    for (std::size_t i = 0; i < bins; ++i) error[i] *= static_cast<float>(step) / (power[i] + delta);
+    // Per-bin normalisation, regularised by a share of the mean power over the bins: a bin
+    // the reference hardly excites (between the harmonics of a voiced sound) would otherwise
+    // take huge steps on what leaks into it from its neighbours, and the filter would diverge.
+    double mean = 0;
+    for (std::size_t i = 0; i < bins; ++i) mean += power[i];
+    const auto floor = static_cast<float>(0.05 * mean / static_cast<double>(bins)) + delta;
+    for (std::size_t i = 0; i < bins; ++i) error[i] *= static_cast<float>(step) / (power[i] + floor);
     for (std::size_t k = 0; k < p; ++k) {
       const Spectrum& xs = x[(head + p - k) % p];
       for (std::size_t i = 0; i < bins; ++i) spec[i] = std::conj(xs[i]) * error[i];
