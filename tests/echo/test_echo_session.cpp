@@ -275,6 +275,16 @@ TEST_CASE("echo: without the echo gate the same session takes the robot's voice 
   CHECK(robot_words);
 }
 
+// A whole session through the echo canceller in `room`: the robot kept out, the barge-in heard.
+static void check_canceller_session(Room room) {
+  TempDir dir;
+  room.canceller = true;
+  const Session s = run_session(dir, room);
+  const auto problems = echo_problems(s);
+  for (const auto& p : problems) UNSCOPED_INFO(p);
+  CHECK(problems.empty());
+}
+
 // A loud loudspeaker beside the microphone (a QTrobot's, a laptop at full volume): the echo as
 // loud as what was played, and 10 dB louder. Hidden ([.aec-session]): on this session's loaded
 // 2-core machine each passed at least once and failed at least once (false barge-ins at the
@@ -284,26 +294,16 @@ TEST_CASE("echo: without the echo gate the same session takes the robot's voice 
 // keeps its default.
 TEST_CASE("echo: with the echo canceller, a loudspeaker at 0 dB coupling keeps the robot out and hears a barge-in",
           "[.aec-session][echo][aec][flite]") {
-  TempDir dir;
   Room room;
   room.echo_db = 0.0;
-  room.canceller = true;
-  const Session s = run_session(dir, room);
-  const auto problems = echo_problems(s);
-  for (const auto& p : problems) UNSCOPED_INFO(p);
-  CHECK(problems.empty());
+  check_canceller_session(room);
 }
 
 TEST_CASE("echo: with the echo canceller, a loudspeaker at +10 dB coupling keeps the robot out and hears a barge-in",
           "[.aec-session][echo][aec][flite]") {
-  TempDir dir;
   Room room;
   room.echo_db = 10.0;
-  room.canceller = true;
-  const Session s = run_session(dir, room);
-  const auto problems = echo_problems(s);
-  for (const auto& p : problems) UNSCOPED_INFO(p);
-  CHECK(problems.empty());
+  check_canceller_session(room);
 }
 
 // A room the canceller was not tuned on: a longer way to the loudspeaker (a sound server's
@@ -312,16 +312,11 @@ TEST_CASE(
     "echo: with the echo canceller, another room (200 ms, rt60 600 ms, +5 dB) keeps the robot out and hears a "
     "barge-in",
     "[.aec-session][echo][aec][flite]") {
-  TempDir dir;
   Room room;
   room.echo_db = 5.0;
   room.delay_ms = 200.0;
   room.rt60_ms = 600.0;
-  room.canceller = true;
-  const Session s = run_session(dir, room);
-  const auto problems = echo_problems(s);
-  for (const auto& p : problems) UNSCOPED_INFO(p);
-  CHECK(problems.empty());
+  check_canceller_session(room);
 }
 
 // The level gate alone, at the coupling the canceller's tests use: the coachee's barge-in is not
