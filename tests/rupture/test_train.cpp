@@ -224,6 +224,9 @@ TEST_CASE("train-rupture: bad arguments exit 2 with a message, bad data exit 1 w
                                           {"d --fusion late --near-miss 4" + out, "--near-miss"},
                                           {"d --fusion late --jobs 0" + out, "--jobs"},
                                           {"d --fusion late --dropout 1.5" + out, "--dropout"},
+                                          {"d --fusion late --window-s 1" + out, "--window-s"},
+                                          {"d --fusion late --window-s 8 --overlap-s 8" + out, "--overlap-s"},
+                                          {"d --fusion late --late-rule vote" + out, "vote"},
                                           {"d --fusion late --frobnicate" + out, "--frobnicate"}}) {
     const auto run = train(bad.args);
     INFO(bad.args << "\n" << run.out);
@@ -252,4 +255,36 @@ TEST_CASE("train-rupture: bad arguments exit 2 with a message, bad data exit 1 w
   const auto missing = train((dir / "nowhere").string() + " --fusion late" + out);
   CHECK(missing.status == 1);
   CHECK_THAT(missing.out, Catch::Contains("nowhere"));
+}
+
+TEST_CASE("train-rupture: --window-s, --overlap-s and --late-rule reach the model the detector cuts and fuses by") {
+  TempDir dir;
+  r::write_synthetic({14, 8, 3, 8, 1}, dir / "data");
+  const auto model = dir / "w.vitaseqn";
+  const auto run = train((dir / "data").string() +
+                         " --folds 2 --repeats 1 --hidden 4 --epochs 2 --window-s 8 --overlap-s 2 --late-rule mean"
+                         " --quiet --out " +
+                         model.string());
+  INFO(run.out);
+  REQUIRE(run.status == 0);
+  const auto file = vita::seqnn::load_model(model);
+  CHECK(file.metadata.at("window") == nlohmann::json({{"length_s", 8}, {"overlap_s", 2}}));
+  CHECK(file.metadata.at("late_rule") == "mean");
+  // The detector cuts 8 s windows every 6 s from this model.
+  auto node = detector(model);
+  vita::testing::RecordingContext ctx;
+  node->start(ctx);
+  std::vector<std::string> voice = {"t_s"};
+  for (const auto& n : r::audio_names()) voice.push_back(n);
+  for (int s = 0; s < 30; ++s) {
+    vita::msg::FeatureVector f;
+    f.names = voice;
+    f.values = Eigen::VectorXd::Constant(static_cast<Eigen::Index>(voice.size()), 0.1 * s);
+    f.header.steady_ns = 1'000'000'000LL * (100 + s);
+    node->on_message(ctx, vita::Input{"audio", f.to_message()});
+  }
+  std::vector<double> starts;
+  for (const auto& [port, message] : ctx.published)
+    if (port == "probability") starts.push_back(vita::msg::Event::from_message(message).data.at("start_s"));
+  CHECK(starts == std::vector<double>{0, 6, 12, 18});  // [24, 32) is not over at 29 s
 }

@@ -62,6 +62,10 @@ detector.rupture loads.
   --hidden N         default 64      --layers N     default 1 (1-3)
   --dropout X        default 0.2     --lr X         default 0.001
   --epochs N         the most epochs; early stopping usually ends sooner; default 50
+  --window-s N       window length in seconds; default 10 (the paper's)
+  --overlap-s N      overlap of consecutive windows; default 3 (the paper's)
+  --late-rule R      late fusion: original (p_audio < 0.5 ? min : max, the original's),
+                     mean, min or max; default original
   --folds N          default 5       --repeats N    default 10
   --seed N           the same seed gives the same report; default 1
   --near-miss V      NearMiss version 1, 2 or 3 (the paper's was 1), or 0: none, the
@@ -98,6 +102,8 @@ struct Options {
   int search = 0, near_miss = 3, jobs = 0;  // NearMiss 3: see docs/rupture.md, the measure
   Hyper hyper;
   rupture::FoldOptions folds;
+  rupture::WindowOptions window;  // also the model's metadata.window: the detector cuts the same
+  seqnn::LateFusion late;         // also its metadata.late_rule
 };
 
 // One row of the table: a model, a fusion, and true or shuffled training labels.
@@ -289,7 +295,7 @@ Trained train_networks(const TrainJob& job, const std::vector<std::size_t>& trai
 }
 
 // p(rupture) per window as detector.rupture computes it; 0 where the model gives none.
-std::vector<double> predict(const seqnn::Model& model, const std::string& fusion,
+std::vector<double> predict(const seqnn::Model& model, const std::string& fusion, const seqnn::LateFusion& late,
                             const std::vector<rupture::Window>& windows, const std::vector<std::size_t>& which) {
   std::map<std::string, seqnn::Predictor> predictors;
   for (const auto& n : model.networks) predictors.emplace(n.name, seqnn::Predictor(n.network));
@@ -306,7 +312,7 @@ std::vector<double> predict(const seqnn::Model& model, const std::string& fusion
     std::optional<double> pa, pf;
     if (w.has_audio && predictors.count("audio")) pa = predictors.at("audio").predict(w.audio);
     if (w.has_face && predictors.count("face")) pf = predictors.at("face").predict(w.face);
-    const auto fused = fusion == "late" ? seqnn::fuse_late(pa, pf, seqnn::LateFusion{}) : fusion == "audio" ? pa : pf;
+    const auto fused = fusion == "late" ? seqnn::fuse_late(pa, pf, late) : fusion == "audio" ? pa : pf;
     p.push_back(fused.value_or(0.0));
   }
   return p;
@@ -407,7 +413,7 @@ FoldResult run_fold(const Options& o, const Config& c, const rupture::Fold& fold
     const Hyper h = o.search > 0 ? draw(rng) : o.hyper;
     trial = o.search > 0 ? "trial " + std::to_string(t + 1) + "/" + std::to_string(o.search) + " " : "inner ";
     const auto trained = train_networks(job, inner_train, h);
-    const auto p = predict(trained.model, c.fusion, windows, inner_test);
+    const auto p = predict(trained.model, c.fusion, o.late, windows, inner_test);
     const double cut = choose_threshold(p, inner_y);
     const double f1 = metrics(p, inner_y, cut).f1;
     if (f1 > best) {
@@ -420,7 +426,7 @@ FoldResult run_fold(const Options& o, const Config& c, const rupture::Fold& fold
   const auto trained = train_networks(job, fold.train, r.hyper);
   r.kept = trained.kept;
   r.epochs = trained.epochs;
-  r.p = predict(trained.model, c.fusion, windows, fold.test);
+  r.p = predict(trained.model, c.fusion, o.late, windows, fold.test);
   std::vector<int> y;
   for (std::size_t i : fold.test) y.push_back(labels[i]);
   r.metrics = metrics(r.p, y, r.threshold);
@@ -530,9 +536,10 @@ int parse(const Args& args, Options& o) {
       o.data = a;
       continue;
     }
-    static const std::set<std::string> valued = {"--model",   "--fusion",    "--search", "--hidden", "--layers",
-                                                 "--dropout", "--lr",        "--epochs", "--folds",  "--repeats",
-                                                 "--seed",    "--near-miss", "--jobs",   "--report", "--out"};
+    static const std::set<std::string> valued = {"--model",    "--fusion",    "--search",   "--hidden", "--layers",
+                                                 "--dropout",  "--lr",        "--epochs",   "--folds",  "--repeats",
+                                                 "--seed",     "--near-miss", "--jobs",     "--report", "--out",
+                                                 "--window-s", "--overlap-s", "--late-rule"};
     if (!valued.count(a)) return usage_error("unknown option '" + a + "'", kTrainRuptureHelp);
     if (i + 1 >= args.size()) return usage_error(a + " needs a value", kTrainRuptureHelp);
     const std::string& v = args[++i];
@@ -586,9 +593,22 @@ int parse(const Args& args, Options& o) {
       if (!integer(0, 3, o.near_miss)) return range(0, 3);
     } else if (a == "--jobs") {
       if (!integer(1, 256, o.jobs)) return range(1, 256);
+    } else if (a == "--window-s") {
+      if (!integer(2, 600, o.window.length_s)) return range(2, 600);
+    } else if (a == "--overlap-s") {
+      if (!integer(0, 599, o.window.overlap_s)) return range(0, 599);
+    } else if (a == "--late-rule") {
+      try {
+        o.late = seqnn::parse_late_fusion(v);
+      } catch (const std::exception& e) {
+        return usage_error(std::string("--late-rule: ") + e.what(), kTrainRuptureHelp);
+      }
     }
   }
   if (o.data.empty()) return usage_error("train-rupture needs DATA, a directory of recordings", kTrainRuptureHelp);
+  if (o.window.overlap_s >= o.window.length_s)
+    return usage_error("--overlap-s must be less than --window-s (" + std::to_string(o.window.length_s) + ")",
+                       kTrainRuptureHelp);
   if (o.out.empty()) return usage_error("train-rupture needs --out MODEL", kTrainRuptureHelp);
   if (!model.empty()) o.models = {model};
   if (!fusion.empty()) o.fusions = {fusion};
@@ -609,8 +629,10 @@ int cmd_train_rupture(const Args& args) {
   try {
     const auto loaded = rupture::load_directory(o.data);
     recordings = loaded.size();
-    windows = rupture::make_windows(loaded);
-    if (windows.empty()) throw std::runtime_error(o.data + ": no recording is long enough for one 10 s window");
+    windows = rupture::make_windows(loaded, o.window);
+    if (windows.empty())
+      throw std::runtime_error(o.data + ": no recording is long enough for one " + std::to_string(o.window.length_s) +
+                               " s window");
     folds = rupture::make_folds(rupture::subjects_of(windows), rupture::labels_of(windows), o.folds);
   } catch (const std::exception& e) {
     std::cerr << "vita train-rupture: " << e.what() << "\n";
@@ -755,9 +777,9 @@ int cmd_train_rupture(const Args& args) {
     trained.model.metadata = {
         {"fusion", chosen.fusion},
         {"model", chosen.model},
-        {"window", {{"length_s", 10}, {"overlap_s", 3}}},
+        {"window", {{"length_s", o.window.length_s}, {"overlap_s", o.window.overlap_s}}},
         {"threshold", threshold},
-        {"late_rule", "original"},
+        {"late_rule", seqnn::late_fusion_name(o.late)},
         {"synthetic", synthetic},
         {"near_miss", o.near_miss},
         {"hyper_parameters",
