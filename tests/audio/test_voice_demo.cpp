@@ -132,14 +132,17 @@ TEST_CASE("the voice demo runs a whole spoken session of 8 turns with durations 
   // which it says); each rupture it found is one of the session's, in events.jsonl with the
   // inputs it had.
   CHECK_THAT(r.out, Catch::Contains("SYNTHETIC"));
-  int ruptures = 0;
+  int ruptures = 0, windows = 0;
   std::ifstream events(sessions[0] / "events.jsonl");
   for (std::string line; std::getline(events, line);) {
     const json e = json::parse(line);
-    if (e["source"] != "rupture/rupture") continue;
-    ++ruptures;
+    if (e["source"] == "rupture/probability") ++windows;
+    if (e["source"] != "rupture/rupture" && e["source"] != "rupture/probability") continue;
+    ruptures += e["source"] == "rupture/rupture" ? 1 : 0;
     CHECK(e["body"]["data"]["inputs"] == "audio");
   }
+  // One probability per 7 s of the room's audio (its per-second rows), but for the last window.
+  CHECK(windows >= static_cast<int>(stream_s.size() - 10) / 7);
   CHECK(meta["ruptures"] == ruptures);
 }
 

@@ -137,3 +137,31 @@ TEST_CASE("record_features that is not a boolean is refused with the study file 
                              Catch::Contains("expected true or false"));
   }
 }
+
+TEST_CASE("the session counts rupture events, and keeps detector.rupture's per-window probabilities uncounted",
+          "[session][rupture]") {
+  TempDir dir;
+  auto node = session_node(study_file(dir, ""), dir.path() / "records");
+  vita::testing::RecordingContext ctx;
+  const fs::path record = call(*node, ctx, "begin", {{"coachee", "P07"}, {"week", 1}})["record_dir"].get<std::string>();
+  auto send = [&](const std::string& label) {
+    vita::msg::Event e;
+    e.label = label;
+    e.probability = 0.4;
+    e.data = {{"inputs", "audio"}, {"start_s", 0}, {"end_s", 10}};
+    node->on_message(ctx, vita::Input{"rupture", e.to_message()});
+  };
+  for (int i = 0; i < 5; ++i) send("rupture_probability");
+  send("rupture");
+  send("rupture");
+  call(*node, ctx, "end", {{"reason", "completed"}});
+  CHECK(json::parse(std::ifstream(record / "session.json")).at("ruptures") == 2);
+  // All seven are in the record, with what each window was judged on.
+  int kept = 0;
+  std::ifstream events(record / "events.jsonl");
+  for (std::string line; std::getline(events, line);) {
+    const json e = json::parse(line);
+    if (e["type"] == "event" && e["body"]["data"].value("inputs", "") == "audio") ++kept;
+  }
+  CHECK(kept == 7);
+}

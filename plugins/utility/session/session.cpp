@@ -198,7 +198,9 @@ class Session final : public vita::Node {
   static vita::Contract contract() {
     vita::Contract c("utility.session", vita::Kind::utility, "Session state, reward, counts and the session record");
     c.optional_input("valence", "features", "Facial valence per frame (a feature named \"valence\")");
-    c.optional_input("rupture", "event", "One event per detected interaction rupture");
+    c.optional_input("rupture", "event",
+                     "One event per detected interaction rupture; detector.rupture's rupture_probability events "
+                     "(one per window) are kept in events.jsonl and not counted");
     c.optional_input("log", "any", "Anything else to keep in events.jsonl");
     c.optional_input("speech_features", "event",
                      "detector.speech_features' `turn` events (speech_features per end of turn): each goes into its "
@@ -266,9 +268,14 @@ class Session final : public vita::Node {
         if (f.names[i] == "valence") add_valence(f.values[static_cast<Eigen::Index>(i)], in.message.header.steady_ns);
       announce_baseline(ctx, in.message.header.steady_ns);
     } else if (in.port == "rupture") {
-      ++ruptures_;
-      ++ruptures_since_repair_;
-      rupture_windows_.insert(window_of(in.message.header.steady_ns));
+      // detector.rupture's per-window probabilities come here too, for the record (events.jsonl
+      // says what each window was judged on); only the rupture events count.
+      if (in.message.type != vita::msg::Event::type_name ||
+          vita::msg::Event::from_message(in.message).label != "rupture_probability") {
+        ++ruptures_;
+        ++ruptures_since_repair_;
+        rupture_windows_.insert(window_of(in.message.header.steady_ns));
+      }
     } else if (in.port == "audio_features" || in.port == "face_features") {
       if (study_.record_features)
         keep_features(ctx, in.port == "audio_features" ? audio_table_ : face_table_, in.message);
