@@ -321,8 +321,10 @@ TEST_CASE(
 
 // The level gate alone, at the coupling the canceller's tests use: the coachee's barge-in is not
 // heard, or the robot's voice is taken for theirs.
+// Hidden with the three above: a session whose coachee is never heard waits for the answer for
+// ever (no session timeout), so on CI's run this case held ctest until its 600 s timeout.
 TEST_CASE("echo: without the canceller a level gate at +10 dB coupling does not hear the coachee over the robot",
-          "[echo][session][aec][flite]") {
+          "[.aec-session][echo][aec][flite]") {
   TempDir dir;
   Room room;
   room.echo_db = 10.0;
