@@ -148,8 +148,8 @@ json evaluate_goals(const json& results) {
     // The echo canceller at its default filter (400 ms) within a tenth of each 20 ms chunk.
     if (results["audio_dsp"].contains("echo_canceller")) {
       for (const auto& v : results["audio_dsp"]["echo_canceller"]) {
-        if (v["filter_ms"].get<double>() != 400.0) continue;
-        const double p99 = v["cpu_us_per_chunk"]["p99"].get<double>() / 1000.0;
+        if (v.at("filter_ms").get<double>() != 400.0) continue;
+        const double p99 = v.at("cpu_us_per_chunk").at("p99_us").get<double>() / 1000.0;
         goals.push_back(goal("echo canceller per 20 ms chunk p99 (ms), 400 ms filter", "< 2", p99, p99 < 2.0));
       }
     }

@@ -157,7 +157,7 @@ TEST_CASE("train-rupture: late-fusion BiLSTM beats the shuffled-label baseline, 
   CHECK_NOTHROW(detector(model));
 }
 
-TEST_CASE("train-rupture: a seed gives the same report with any number of jobs; early fusion loads") {
+TEST_CASE("train-rupture: a seed gives the same report with any number of jobs, and early fusion loads") {
   SmallSet set;
   const std::string common = set.data.string() +
                              " --model gru --fusion early --folds 2 --repeats 1 --seed 8 "
@@ -188,7 +188,7 @@ TEST_CASE("train-rupture: a seed gives the same report with any number of jobs; 
   CHECK_NOTHROW(detector(model));
 }
 
-TEST_CASE("train-rupture: --all writes one table of every model and fusion; --progress") {
+TEST_CASE("train-rupture: --all writes one table of every model and fusion, with --progress") {
   TempDir dir;
   r::write_synthetic({12, 8, 3, 4, 1}, dir / "data");
   const auto run =
