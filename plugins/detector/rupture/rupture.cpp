@@ -108,7 +108,7 @@ class RuptureDetector final : public vita::Node {
       fail("metadata.fusion must be late, early, audio or face, got " + meta.value("fusion", json()).dump());
     }
     try {
-      model_ = seqnn::load_model(file, expected);  // refuses other input names, naming them
+      seqnn::check_inputs(file, model_, expected);  // refuses other input names, naming them
     } catch (const std::exception& e) {
       throw vita::ConfigError("model", e.what());
     }

@@ -202,6 +202,12 @@ Model load_model(const fs::path& file) {
 
 Model load_model(const fs::path& file, const std::map<std::string, std::vector<std::string>>& expected_inputs) {
   Model model = load_model(file);
+  check_inputs(file, model, expected_inputs);
+  return model;
+}
+
+void check_inputs(const fs::path& file, const Model& model,
+                  const std::map<std::string, std::vector<std::string>>& expected_inputs) {
   for (const auto& [name, expected] : expected_inputs) {
     const Network* net = nullptr;
     try {
@@ -218,7 +224,6 @@ Model load_model(const fs::path& file, const std::map<std::string, std::vector<s
         refuse(file, "network '" + name + "' input " + std::to_string(i + 1) + " is '" + have[i] + "'; expected '" +
                          expected[i] + "'");
   }
-  return model;
 }
 
 }  // namespace vita::seqnn

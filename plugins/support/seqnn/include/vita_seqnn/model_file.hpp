@@ -52,5 +52,9 @@ Model load_model(const std::filesystem::path& file);
 // names are exactly the expected ones, in that order.
 Model load_model(const std::filesystem::path& file,
                  const std::map<std::string, std::vector<std::string>>& expected_inputs);
+// That check on a model already read from `file` (for a caller that learns from the metadata
+// which networks to expect); ModelFileError naming the file.
+void check_inputs(const std::filesystem::path& file, const Model& model,
+                  const std::map<std::string, std::vector<std::string>>& expected_inputs);
 
 }  // namespace vita::seqnn
