@@ -7,7 +7,9 @@
 #include "../audio/audio_helpers.hpp"
 
 #include <vita_audio/echo_canceller.hpp>
+#include <vita_audio/played_position.hpp>
 
+#include <optional>
 #include <random>
 
 using audio_test::TempDir;
@@ -170,16 +172,50 @@ TEST_CASE(
   const auto level = [&](const std::vector<float>& x, std::size_t i) {
     return ratio_db(energy(x, i, i + w) / static_cast<double>(w), 1.0);
   };
-  double coupling = -1e9, lowest = 1e9;
+  double coupling = -1e9, lowest = 1e9, worst_s = 0;
   for (std::size_t i = 0; i + w <= mic.size(); i += w) {
     double played = -1e9;
     for (std::size_t j = i >= 15 * w ? i - 15 * w : 0; j <= i; j += w) played = std::max(played, level(far, j));
     // Frames a voice detector could take for speech (10 dB over the room's noise) while the robot speaks.
-    if (played > -60 && level(out, i) > noise_db + 10) coupling = std::max(coupling, level(out, i) - played);
+    if (played > -60 && level(out, i) > noise_db + 10 && level(out, i) - played > coupling) {
+      coupling = level(out, i) - played;
+      worst_s = static_cast<double>(i) / kRate;
+    }
     lowest = std::min(lowest, level(out, i) - noise_db);
   }
-  INFO("the echo left: " << coupling << " dB relative to what was played; lowest output over the noise " << lowest
-                         << " dB");
+  INFO("the echo left: " << coupling << " dB relative to what was played (at its most " << worst_s
+                         << " s in); lowest output over the noise " << lowest << " dB");
   CHECK(coupling < -10.0);
   CHECK(lowest > -6.0);
+}
+
+// Where each played chunk goes on the microphone's clock (vita_audio/played_position.hpp), as
+// actuator.speaker sends them: a chunk per tick while it plays, small ones as a line's audio
+// trickles in, and a pause while a sentence is still being synthesised. The rule once let a
+// chunk follow on from the previous one even when its stamp put it up to 20 ms later, so each
+// such pause moved the rest of the line earlier than it was played; the canceller then took
+// those samples for ones already heard and dropped them (in a session's trace, every other
+// 10 ms of the reference was missing, and the filter cancelled 4 dB instead of 20).
+TEST_CASE("echo canceller: played chunks follow on from each other, but a pause of the speaker is kept",
+          "[echo][aec]") {
+  const auto rule = vita::audio::played_placement(kRate);  // 20 ms early, 2 ms late
+  std::optional<std::int64_t> end;
+  const auto place = [&](std::int64_t stamp_end, std::int64_t frames) {
+    const std::int64_t at = vita::audio::place_played(stamp_end, frames, end, rule);
+    end = at + frames;
+    return at;
+  };
+  // A line's first chunk goes where its stamp says; the next, stamped 1 ms late, follows on.
+  CHECK(place(16000, 160) == 15840);
+  CHECK(place(16176, 160) == 16000);
+  // Stamped 10 ms early (the speaker got to it late, after a burst): it still follows on.
+  CHECK(place(16160, 160) == 16160);
+  // A pause of 10 ms (160 frames), then 16 frames: they were played after the pause, where the
+  // stamp says, not at the end of the chunk before.
+  CHECK(place(16320 + 160 + 16, 16) == 16480);
+  // Far earlier than the end (another line that overlaps): where its stamp says.
+  CHECK(place(10000, 160) == 9840);
+  // The first chunk of a line has no previous end.
+  end.reset();
+  CHECK(place(50000, 320) == 49680);
 }

@@ -118,7 +118,15 @@ Session run_session(const TempDir& dir, const Room& room, bool must_complete = t
                      // A busy machine with the room sped up: the words may take longer than 3 s.
                      set("coachee.wait_for_transcript_ms=10000") + set("pipeline.stop_deadline_ms=20000") +
                      set(std::string("coachee.echo_gate=") + (room.gate ? "true" : "false")) + room.extra_sets;
-  const auto r = audio_test::vita_run(pipeline, "--coachee E01 --week 2" + sets);
+  // VITA_ECHO_TRACE=1 (with VITA_TEST_KEEP=1): the canceller's trace in the session's folder.
+  if (const char* trace = std::getenv("VITA_ECHO_TRACE"); room.canceller && trace && std::string(trace) == "1")
+    sets += set("mic.trace=\"" + (dir.path() / "trace").string() + "\"");
+  // A session whose coachee is never heard waits for their answer (the protocol has no
+  // timeout for it): SIGINT after 300 s, some four times what a session takes, ends it as a
+  // signal, which the checks report as not completed.
+  const auto r = vita::test::run_command("env VITA_PLUGIN_PATH= timeout -s INT 300 " +
+                                         vita::test::shell_quote(VITA_EXE) + " run " +
+                                         vita::test::shell_quote(pipeline.string()) + " --coachee E01 --week 2" + sets);
   Session s;
   s.records = audio_test::read_records(dir.path() / "rec.jsonl");
   s.completed = r.status == 0;

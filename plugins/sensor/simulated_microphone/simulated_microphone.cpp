@@ -16,6 +16,7 @@
 // so every answer is spoken into the room as it was synthesised, however slowly that was.
 #include <vita/vita.hpp>
 
+#include <vita_audio/played_position.hpp>
 #include <vita_audio/resampler.hpp>
 #include <vita_audio/stream_marks.hpp>
 #include <vita_audio/vad.hpp>
@@ -168,7 +169,7 @@ class SimulatedMicrophone final : public vita::Node {
       // that blocks the room's output, the echo would come later and later.
       const std::int64_t played_ns =
           in.message.header.steady_ns > 0 ? in.message.header.steady_ns : vita::steady_now_ns();
-      if (chunk.frames() > 0) echo(s, chunk, played_ns);
+      if (chunk.frames() > 0) echo(s, chunk, played_ns, mark.utterance);
       return;
     }
     // What is spoken into the room waits for its end mark; the robot's echo is heard as it plays.
@@ -194,6 +195,7 @@ class SimulatedMicrophone final : public vita::Node {
     std::optional<vita::audio::Resampler> resampler;
     std::deque<float> queue;               // playing
     std::deque<float> held;                // an utterance waiting for its end mark (whole_utterances)
+    std::string echo_line;                 // `echo`: the utterance of the last chunk
     std::optional<std::int64_t> echo_end;  // `echo`: the room's sample just after this source's last
   };
 
@@ -207,18 +209,18 @@ class SimulatedMicrophone final : public vita::Node {
 
   // The speaker publishes `played` as it plays (a chunk ends with the sample just played), so
   // the chunk's last sample reaches the microphone echo_delay_ms after `played_ns`, on the
-  // room's clock. A chunk that comes a little early or late (the bus, a busy machine) follows
-  // on from the previous one, as a loudspeaker plays them, rather than with a click or an
-  // overlap; one further off (the next line, a speaker that underran) goes where its stamp
-  // says, so that the delay never drifts by more than that slack (20 ms).
-  void echo(Source& s, const vita::msg::AudioChunk& chunk, std::int64_t played_ns) {
+  // room's clock. The chunks of a line follow on from each other as a loudspeaker plays them,
+  // unless the speaker paused; another line goes where its stamp says (vita_audio/
+  // played_position.hpp, the rule the echo canceller places them by too).
+  void echo(Source& s, const vita::msg::AudioChunk& chunk, std::int64_t played_ns, const std::string& line) {
     const std::vector<float> out = resample(s, chunk);
     const auto n = static_cast<std::int64_t>(out.size());
     const auto played =
         static_cast<std::int64_t>(static_cast<double>(played_ns - started_ns_) * 1e-9 * speedup_ * rate_);
-    std::int64_t at = played - n + echo_delay_frames_;
-    const std::int64_t slack = rate_ / 50;
-    if (s.echo_end && at > *s.echo_end - slack && at < *s.echo_end + slack) at = *s.echo_end;
+    if (line != s.echo_line) s.echo_end.reset();
+    s.echo_line = line;
+    std::int64_t at =
+        vita::audio::place_played(played + echo_delay_frames_, n, s.echo_end, vita::audio::played_placement(rate_));
     const std::int64_t next = published_ * static_cast<std::int64_t>(chunk_frames_);  // echo_.front()'s sample
     at = std::max(at, next);
     const auto offset = static_cast<std::size_t>(at - next);

@@ -16,13 +16,18 @@
 
 #include <vita_audio/echo_canceller.hpp>
 #include <vita_audio/echo_gate.hpp>
+#include <vita_audio/played_position.hpp>
 #include <vita_audio/resampler.hpp>
+#include <vita_audio/sound_file.hpp>
+#include <vita_audio/stream_marks.hpp>
 #include <vita_audio/vad.hpp>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <deque>
+#include <filesystem>
+#include <fstream>
 #include <limits>
 #include <optional>
 
@@ -77,6 +82,11 @@ class EchoCancellerNode final : public vita::Node {
             "How much faster than the wall clock the microphone's audio comes (a simulated room's speedup)")
         .def(1.0)
         .range(0.1, 100);
+    c.param("trace", vita::ParamType::string,
+            "A folder to write what the canceller did into, for checking a room: echo-trace.wav (microphone, "
+            "aligned reference, output: three float channels) and echo-trace.csv (per block: levels, ERLE, "
+            "gain); empty: none")
+        .def(std::string());
     return c;
   }
 
@@ -91,6 +101,7 @@ class EchoCancellerNode final : public vita::Node {
     delay_ms_ = p.get<double>("delay_ms");
     block_ms_ = p.get<double>("block_ms");
     speedup_ = p.get<double>("speedup");
+    trace_dir_ = p.get<std::string>("trace");
     vita::audio::EchoGateOptions g;
     g.window_ns = static_cast<std::int64_t>((opt_.filter_ms + delay_ms_) * 1e6 / speedup_);
     waits_gate_.emplace(g);
@@ -123,7 +134,10 @@ class EchoCancellerNode final : public vita::Node {
     if (timer_id == wait_timer_) release(ctx);
   }
 
-  void stop(vita::Context& ctx) override { release(ctx, true); }
+  void stop(vita::Context& ctx) override {
+    release(ctx, true);
+    if (trace_wav_) trace_wav_->close();
+  }
 
  private:
   static std::int64_t stamp_ns(const vita::Message& m) {
@@ -167,11 +181,20 @@ class EchoCancellerNode final : public vita::Node {
     resampled_.clear();
     resampler_->process(mono_.data(), mono_.size(), resampled_);
     const auto n = static_cast<std::int64_t>(resampled_.size());
-    auto at = static_cast<std::int64_t>(std::llround(mic_position(stamp) + delay_ms_ * rate_ / 1000.0)) - n;
-    // A line's chunks follow on from each other; one further off than 20 ms (the next line, a
-    // speaker that underran) goes where its stamp says.
-    const std::int64_t slack = rate_ / 50;
-    if (reference_end_ && at > *reference_end_ - slack && at < *reference_end_ + slack) at = *reference_end_;
+    // A line's chunks follow on from each other, unless the speaker paused (vita_audio/
+    // played_position.hpp); another line starts where its stamp says.
+    const std::string line = vita::audio::read_mark(message).utterance;
+    if (line != reference_line_) reference_end_.reset();
+    reference_line_ = line;
+    const std::int64_t at = vita::audio::place_played(
+        static_cast<std::int64_t>(std::llround(mic_position(stamp) + delay_ms_ * rate_ / 1000.0)), n, reference_end_,
+        vita::audio::played_placement(rate_));
+    if (!trace_dir_.empty() && trace_csv_.is_open())
+      trace_reference_ << static_cast<double>(stamp - mic_origin_ns_) * 1e-9 * speedup_ << ',' << n << ','
+                       << static_cast<double>(at) / rate_ << ','
+                       << (reference_end_ ? static_cast<double>(*reference_end_) / rate_ : -1.0) << ','
+                       << static_cast<double>(processed_) / rate_ << '\n'
+                       << std::flush;
     reference_end_ = at + n;
     for (std::int64_t i = 0; i < n; ++i) {
       const std::int64_t pos = at + i;
@@ -219,12 +242,14 @@ class EchoCancellerNode final : public vita::Node {
     vita::audio::downmix(chunk.samples.data(), frames, chunk.channels, mono_);
     const std::size_t b = aec_->block();
     if (reference_.size() < frames) reference_.resize(frames, 0.0f);
-    std::vector<float> ref(b);
+    std::vector<float> ref(b), raw(b);
     std::size_t i = 0;
     for (; i + b <= frames; i += b) {
       std::copy(reference_.begin(), reference_.begin() + static_cast<std::ptrdiff_t>(b), ref.begin());
       reference_.erase(reference_.begin(), reference_.begin() + static_cast<std::ptrdiff_t>(b));
+      if (!trace_dir_.empty()) std::copy(&mono_[i], &mono_[i] + b, raw.begin());
       aec_->process(&mono_[i], ref.data(), &mono_[i]);
+      if (!trace_dir_.empty()) trace(processed_ + static_cast<std::int64_t>(i), raw, ref, &mono_[i]);
     }
     // A chunk that is not whole blocks (a file's last) keeps its last samples as they are.
     reference_.erase(reference_.begin(), reference_.begin() + static_cast<std::ptrdiff_t>(frames - i));
@@ -241,6 +266,44 @@ class EchoCancellerNode final : public vita::Node {
     for (const auto& [key, value] : message.body.json().items())
       if (key != "samples" && key != "rate" && key != "channels") m.body.edit()[key] = value;
     ctx.publish("audio", m);
+  }
+
+  static double level_db(const float* x, std::size_t n) {
+    double s = 0;
+    for (std::size_t i = 0; i < n; ++i) s += static_cast<double>(x[i]) * x[i];
+    return 10.0 * std::log10(s / static_cast<double>(std::max<std::size_t>(n, 1)) + 1e-12);
+  }
+
+  // One block of the trace: the three signals into the WAV, their levels and the canceller's
+  // state into the CSV, flushed per block so that a session that crashes keeps it.
+  void trace(std::int64_t sample, const std::vector<float>& heard, const std::vector<float>& ref, const float* out) {
+    const std::size_t b = heard.size();
+    if (!trace_wav_) {
+      std::filesystem::create_directories(trace_dir_);
+      trace_wav_.emplace(std::filesystem::path(trace_dir_) / "echo-trace.wav", rate_, 3,
+                         vita::audio::SampleEncoding::float32);
+      trace_csv_.open(std::filesystem::path(trace_dir_) / "echo-trace.csv");
+      if (!trace_csv_)
+        throw std::runtime_error("trace: cannot write " +
+                                 (std::filesystem::path(trace_dir_) / "echo-trace.csv").string());
+      trace_reference_.open(std::filesystem::path(trace_dir_) / "echo-reference.csv");
+      trace_reference_ << "stamp_s,frames,at_s,previous_end_s,processed_s\n";
+      trace_csv_ << "t_s,mic_db,reference_db,out_db,erle_db,echo_gain_db,gain_db,converged,reference_active,"
+                    "foreground_updates,background_resets\n";
+    }
+    std::vector<float> frame(3 * b);
+    for (std::size_t k = 0; k < b; ++k) {
+      frame[3 * k] = heard[k];
+      frame[3 * k + 1] = ref[k];
+      frame[3 * k + 2] = out[k];
+    }
+    trace_wav_->write(frame.data(), b);
+    const auto& st = aec_->state();
+    trace_csv_ << static_cast<double>(sample) / rate_ << ',' << level_db(heard.data(), b) << ','
+               << level_db(ref.data(), b) << ',' << level_db(out, b) << ',' << st.erle_db << ',' << st.echo_gain_db
+               << ',' << st.gain_db << ',' << st.converged << ',' << st.reference_active << ','
+               << st.foreground_updates << ',' << st.background_resets << '\n'
+               << std::flush;
   }
 
   void start(int rate, std::size_t frames, const std::string& source) {
@@ -263,11 +326,15 @@ class EchoCancellerNode final : public vita::Node {
   vita::audio::EchoCancellerOptions opt_;
   double delay_ms_ = 0, block_ms_ = 10, speedup_ = 1;
   int rate_ = 0;
+  std::string trace_dir_;
+  std::optional<vita::audio::SoundFileWriter> trace_wav_;
+  std::ofstream trace_csv_, trace_reference_;
   std::optional<vita::audio::EchoCanceller> aec_;
   std::optional<vita::audio::Resampler> resampler_;
   std::optional<vita::audio::EchoGate> waits_gate_;  // its reference_behind() alone: when audio must wait
   std::deque<float> reference_;                      // the aligned reference from microphone sample processed_ on
   std::optional<std::int64_t> reference_end_;
+  std::string reference_line_;  // the utterance the last played chunk belonged to
   std::int64_t processed_ = 0, mic_origin_ns_ = std::numeric_limits<std::int64_t>::max();
   std::int64_t reference_lag_ns_ = 0;
   std::vector<float> mono_, resampled_;

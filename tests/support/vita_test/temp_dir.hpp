@@ -1,9 +1,10 @@
-// A fresh directory per test, removed afterwards; files written into it keep the line
-// numbers a test asserts.
+// A fresh directory per test, removed afterwards (kept, for a look after a failure, when the
+// environment has VITA_TEST_KEEP=1); files written into it keep the line numbers a test asserts.
 #pragma once
 
 #include <unistd.h>
 #include <atomic>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -21,6 +22,7 @@ class TempDir {
     std::filesystem::create_directories(path_);
   }
   ~TempDir() {
+    if (const char* keep = std::getenv("VITA_TEST_KEEP"); keep && std::string_view(keep) == "1") return;
     std::error_code ec;
     std::filesystem::remove_all(path_, ec);
   }

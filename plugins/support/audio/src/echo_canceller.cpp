@@ -77,6 +77,7 @@ struct EchoCanceller::Impl {
     delta = static_cast<float>(static_cast<double>(p) * static_cast<double>(n) * quiet);
     floor_gain = std::pow(10.0, -opt.suppress_db / 20.0);
     noise_rise = std::pow(10.0, 3.0 / 10.0 * static_cast<double>(b) / rate);  // a floor rises 3 dB/s at most
+    tail_decay = std::pow(10.0, -3.0 * static_cast<double>(b) / rate / std::max(opt.tail_ms / 1000.0, 0.01));
   }
 
   // Echo estimate of filter `w` over the reference history: the last block of the circular
@@ -253,11 +254,12 @@ struct EchoCanceller::Impl {
     // reference of the span and the tail) over that ERLE: the first words of the first line,
     // before the filter has learnt anything, must not be taken for the coachee.
     const double erle = db_to_power(std::max(0.0, state.erle_db));
-    // and at least the loudest echo the filter predicts for the reference of the span and the
-    // tail (its measured echo path gain over that reference) over the ERLE: the residual of a
-    // sound that came out worse than average must not be taken for the coachee.
-    double residual = std::max({syy, echo_gain() * reference_max * static_cast<double>(b)}) / erle;
-    residual = std::max(residual, share * sff);
+    // The estimate follows the reference through the filter, block by block, and past the
+    // filter's span it decays as a room's tail may (30 dB in tail_ms): once the robot stops,
+    // a coachee who speaks into its last words is heard as soon as the room's echo of them has
+    // faded, not after the span of the loudest word.
+    echo_memory = std::max(syy / erle, echo_memory * tail_decay);
+    double residual = std::max(echo_memory, share * sff);
     if (!state.converged)
       residual = std::max(residual, db_to_power(opt.coupling_db) * reference_max * static_cast<double>(b) / erle);
     const double g = std::sqrt(std::max(0.0, 1.0 - opt.overestimate * residual / sff));
@@ -298,9 +300,13 @@ struct EchoCanceller::Impl {
     if (active) adapt(eb.data(), step(see, syy));
     use_background = false;
     compare(sff, see, dbf);
-    const std::vector<float>& e = use_background ? eb : ef;
-    const double se = use_background ? see : sff;
-    measure(sdd, se, active);
+    // A residual louder than the microphone means the filter subtracted an echo that is not
+    // there (taps it learnt off the echo path's delay, heard at a line's first words before
+    // their echo arrives): the microphone as it is is nearer the truth.
+    const bool worse = (use_background ? see : sff) > sdd;
+    const std::vector<float>& e = worse ? mic_in : use_background ? eb : ef;
+    const double se = worse ? sdd : use_background ? see : sff;
+    measure(sdd, use_background ? see : sff, active);
     measure_gain(syy, span_max, active);
     const double share = echo_share(mic_in.data(), e.data());
     const double g = suppression(se, syy, reference_max > quiet, reference_max, share);
@@ -329,7 +335,7 @@ struct EchoCanceller::Impl {
   Spectrum mic_spec, residual_spec, s_ed, s_xd;
   std::size_t main_partition = 0;
   float delta = 0;
-  double quiet = 0, floor_gain = 0.01, noise_rise = 1, noise = 1e30, gain = 1;
+  double quiet = 0, floor_gain = 0.01, noise_rise = 1, noise = 1e30, gain = 1, echo_memory = 0, tail_decay = 0;
   double short_avg = 0, short_var = 0, long_avg = 0, long_var = 0;
   double erle_mic = 1e-20, erle_residual = 1e-20, active_s = 0, gain_echo = 0, gain_reference = 0;
   bool use_background = false;
