@@ -124,9 +124,9 @@ Session run_session(const TempDir& dir, const Room& room, bool must_complete = t
   // A session whose coachee is never heard waits for their answer (the protocol has no
   // timeout for it): SIGINT after 300 s, some four times what a session takes, ends it as a
   // signal, which the checks report as not completed.
-  const auto r = vita::test::run_command("env VITA_PLUGIN_PATH= timeout -s INT 300 " +
-                                         vita::test::shell_quote(VITA_EXE) + " run " +
-                                         vita::test::shell_quote(pipeline.string()) + " --coachee E01 --week 2" + sets);
+  const auto r =
+      vita::test::run_command("env VITA_PLUGIN_PATH= timeout -s INT 300 " + vita::test::shell_quote(VITA_EXE) +
+                              " run " + vita::test::shell_quote(pipeline.string()) + " --coachee E01 --week 2" + sets);
   Session s;
   s.records = audio_test::read_records(dir.path() / "rec.jsonl");
   s.completed = r.status == 0;

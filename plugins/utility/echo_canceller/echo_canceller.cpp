@@ -301,8 +301,8 @@ class EchoCancellerNode final : public vita::Node {
     const auto& st = aec_->state();
     trace_csv_ << static_cast<double>(sample) / rate_ << ',' << level_db(heard.data(), b) << ','
                << level_db(ref.data(), b) << ',' << level_db(out, b) << ',' << st.erle_db << ',' << st.echo_gain_db
-               << ',' << st.gain_db << ',' << st.converged << ',' << st.reference_active << ','
-               << st.foreground_updates << ',' << st.background_resets << '\n'
+               << ',' << st.gain_db << ',' << st.converged << ',' << st.reference_active << ',' << st.foreground_updates
+               << ',' << st.background_resets << '\n'
                << std::flush;
   }
 
