@@ -165,8 +165,10 @@ nlohmann::json run_audio_dsp(const Settings& settings) {
   // utility.echo_canceller's work per 20 ms chunk (two 10 ms blocks): the speech-like signal
   // through a room (150 ms to the loudspeaker's direct sound, then a random tail decaying by
   // 60 dB in 400 ms, +10 dB coupling), CPU time per chunk, and the ERLE of the filter alone over
-  // the second half.
-  for (const double filter_ms : {200.0, 400.0, 800.0}) {
+  // the second half; then the default filter with the residual echo suppressor (bin by bin), as
+  // the plugin runs it (its "ERLE" then counts the suppression too).
+  const std::vector<std::pair<double, bool>> cases = {{200.0, false}, {400.0, false}, {800.0, false}, {400.0, true}};
+  for (const auto& [filter_ms, suppress] : cases) {
     const int rate = 16000;
     const auto far = speechlike(rate, seconds);
     std::mt19937 gen(5);
@@ -183,7 +185,7 @@ nlohmann::json run_audio_dsp(const Settings& settings) {
         for (std::size_t i = k; i < far.size(); ++i) mic[i] += h[k] * far[i - k];
     vita::audio::EchoCancellerOptions opt;
     opt.filter_ms = filter_ms;
-    opt.suppress = false;
+    opt.suppress = suppress;
     vita::audio::EchoCanceller aec(rate, 160, opt);
     std::vector<float> cleaned(mic.size(), 0.0f);
     std::vector<double> chunk_us;
@@ -201,10 +203,11 @@ nlohmann::json run_audio_dsp(const Settings& settings) {
     }
     const double erle = 10.0 * std::log10(in / std::max(left, 1e-20));
     const Stats st = summarize(chunk_us);
-    std::printf("  echo canceller %4.0f ms filter        p50 %7.1f us  p99 %7.1f us per 20 ms chunk, ERLE %.1f dB\n",
-                filter_ms, st.p50, st.p99, erle);
+    std::printf("  echo canceller %4.0f ms filter%s p50 %7.1f us  p99 %7.1f us per 20 ms chunk, ERLE %.1f dB\n",
+                filter_ms, suppress ? " + suppressor" : "             ", st.p50, st.p99, erle);
     out["echo_canceller"].push_back({{"rate", rate},
                                      {"filter_ms", filter_ms},
+                                     {"suppress", suppress},
                                      {"partitions", aec.partitions()},
                                      {"chunk_ms", 20},
                                      {"cpu_us_per_chunk", to_json(st)},

@@ -150,7 +150,10 @@ json evaluate_goals(const json& results) {
       for (const auto& v : results["audio_dsp"]["echo_canceller"]) {
         if (v.at("filter_ms").get<double>() != 400.0) continue;
         const double p99 = v.at("cpu_us_per_chunk").at("p99_us").get<double>() / 1000.0;
-        goals.push_back(goal("echo canceller per 20 ms chunk p99 (ms), 400 ms filter", "< 2", p99, p99 < 2.0));
+        const bool suppress = v.value("suppress", false);
+        goals.push_back(goal(
+            std::string("echo canceller per 20 ms chunk p99 (ms), 400 ms filter") + (suppress ? " and suppressor" : ""),
+            "< 2", p99, p99 < 2.0));
       }
     }
   }

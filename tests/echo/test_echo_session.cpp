@@ -110,6 +110,7 @@ Session run_session(const TempDir& dir, const Room& room, bool must_complete = t
                      set(room_mic + ".echo_gain_db=" + std::to_string(room.echo_db)) +
                      set(room_mic + ".echo_delay_ms=" + std::to_string(room.delay_ms)) +
                      set(room_mic + ".echo_rt60_ms=" + std::to_string(room.rt60_ms)) +
+
                      // The coupling as a lab measures it: within 3 dB, on the safe side. Behind
                      // the canceller, the gate's default.
                      (room.canceller ? set("mic.speedup=" + std::to_string(room.speedup))

@@ -73,7 +73,7 @@ class EchoCancellerNode final : public vita::Node {
         .def(10.0)
         .range(-40, 30);
     c.param("overestimate", vita::ParamType::number, "Safety factor on the residual echo estimate of the suppressor")
-        .def(4.0)
+        .def(6.0)
         .range(1, 100);
     c.param("tail_ms", vita::ParamType::number, "The suppressor watches this long past the filter's span")
         .def(200.0)

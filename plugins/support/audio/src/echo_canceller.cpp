@@ -65,7 +65,7 @@ struct EchoCanceller::Impl {
     mic_spec.assign(bins, {});
     residual_spec.assign(bins, {});
     s_ed.assign(bins, {});
-    s_xd.assign(bins, {});
+    s_xe.assign(bins, {});
     yf.assign(b, 0.0f);
     yb.assign(b, 0.0f);
     ef.assign(b, 0.0f);
@@ -78,6 +78,23 @@ struct EchoCanceller::Impl {
     floor_gain = std::pow(10.0, -opt.suppress_db / 20.0);
     noise_rise = std::pow(10.0, 3.0 / 10.0 * static_cast<double>(b) / rate);  // a floor rises 3 dB/s at most
     tail_decay = std::pow(10.0, -3.0 * static_cast<double>(b) / rate / std::max(opt.tail_ms / 1000.0, 0.01));
+    share_bin.assign(bins, 0.0f);
+    gain_bin.assign(bins, 1.0f);
+    noise_bin.assign(bins, 1e30);
+    echo_bin.assign(bins, 0.0);
+    smooth_bin.assign(bins, 0.0);
+    res_frame.assign(n, 0.0f);
+    est_frame.assign(n, 0.0f);
+    est_windowed.assign(n, 0.0f);
+    overlap.assign(b, 0.0f);
+    zeros.assign(b, 0.0f);
+    res_stft.assign(bins, {});
+    est_stft.assign(bins, {});
+    // A periodic Hann window's square root: analysis and synthesis, frames one block apart,
+    // multiply to a Hann window whose shifted copies sum to 1.
+    window.resize(n);
+    for (std::size_t i = 0; i < n; ++i)
+      window[i] = static_cast<float>(std::sqrt(0.5 - 0.5 * std::cos(2.0 * M_PI * static_cast<double>(i) / n)));
   }
 
   // Echo estimate of filter `w` over the reference history: the last block of the circular
@@ -186,12 +203,13 @@ struct EchoCanceller::Impl {
   }
 
   // The share of the residual's energy that is echo, from the coherences per bin: the residual
-  // with the microphone (it is what the microphone heard, not cancelled) times the microphone
-  // with the reference at the echo path's delay (what the microphone heard is the robot). Where
-  // the coachee's voice dominates, the microphone is not coherent with the reference; where the
-  // filter cancelled well, the residual is the coachee's and not coherent with the microphone.
-  // A sound the filter has not learnt yet (a frequency band it never heard) leaves echo coherent
-  // with both, whatever the filter's average ERLE says.
+  // with the microphone (it is what the microphone heard, not cancelled) times the residual
+  // with the reference at the echo path's delay (what is left is the robot's). The coachee's
+  // voice is not coherent with the reference, however loud the robot is beside it; a sound the
+  // filter has not learnt yet (a frequency band it never heard) leaves echo coherent with both,
+  // whatever the filter's average ERLE says. (The microphone's coherence with the reference
+  // once stood for the second: in double talk at 0 dB the microphone is half the robot's, so
+  // the coachee's whole voice passed for echo and was suppressed by 20 to 40 dB.)
   double echo_share(const float* mic, const float* residual) {
     std::copy(mic_frame.begin() + static_cast<std::ptrdiff_t>(b), mic_frame.end(), mic_frame.begin());
     std::copy(mic, mic + b, mic_frame.begin() + static_cast<std::ptrdiff_t>(b));
@@ -208,10 +226,11 @@ struct EchoCanceller::Impl {
       s_ee[i] = keep * s_ee[i] + (1 - keep) * std::norm(e);
       s_xx[i] = keep * s_xx[i] + (1 - keep) * std::norm(r);
       s_ed[i] = keep * s_ed[i] + (1 - keep) * e * std::conj(d);
-      s_xd[i] = keep * s_xd[i] + (1 - keep) * r * std::conj(d);
+      s_xe[i] = keep * s_xe[i] + (1 - keep) * r * std::conj(e);
       const double c_ed = std::norm(s_ed[i]) / (static_cast<double>(s_ee[i]) * s_dd[i] + 1e-30);
-      const double c_xd = std::norm(s_xd[i]) / (static_cast<double>(s_xx[i]) * s_dd[i] + 1e-30);
-      echo += std::min(1.0, c_ed) * std::min(1.0, c_xd) * std::norm(e);
+      const double c_xe = std::norm(s_xe[i]) / (static_cast<double>(s_xx[i]) * s_ee[i] + 1e-30);
+      share_bin[i] = static_cast<float>(std::min(1.0, c_ed) * std::min(1.0, c_xe));
+      echo += share_bin[i] * std::norm(e);
       total += std::norm(e);
     }
     return total > 0 ? echo / total : 0.0;
@@ -230,41 +249,91 @@ struct EchoCanceller::Impl {
 
   // The filter's echo return loss enhancement over single-talk blocks: a block whose residual
   // is far above what the estimate predicts (the coachee speaking, or the echo path changed)
-  // moves it only slowly.
-  void measure(double sdd, double sff, bool active) {
+  // moves it only slowly, and as the echo it holds rather than as its energies: the coachee's
+  // voice is far louder than the echo the filter leaves, and in an average of energies a few
+  // blocks of it took the ERLE from 20 dB to 5 within a second of double talk (the suppressor,
+  // and the gate behind, then took the coachee for echo and they were never heard). Such a
+  // block counts as the echo estimate heard with twice the residual the ERLE predicts: over
+  // seconds of double talk the ERLE falls by 3 dB at most. The filter pair follows a changed
+  // echo path by itself, and the residual's coherence with the reference covers the echo it
+  // leaves meanwhile.
+  void measure(double sdd, double sff, double syy, bool active) {
     if (!active || sdd <= 0) return;
     const double erle = erle_mic / std::max(erle_residual, 1e-20);
     const double inst = sdd / std::max(sff, 1e-20);
-    const double a = inst >= erle / 4.0 ? 0.1 : 0.005;
-    erle_mic = (1 - a) * erle_mic + a * sdd;
-    erle_residual = (1 - a) * erle_residual + a * sff;
+    const bool single_talk = inst >= erle / 4.0;
+    const double a = single_talk ? 0.1 : 0.005;
+    erle_mic = (1 - a) * erle_mic + a * (single_talk ? sdd : syy);
+    erle_residual = (1 - a) * erle_residual + a * (single_talk ? sff : std::min(sff, 2.0 * syy / erle));
     state.erle_db = 10.0 * std::log10(erle_mic / std::max(erle_residual, 1e-20));
     active_s += static_cast<double>(b) / rate;
     if (state.erle_db >= opt.converged_erle_db || active_s >= opt.startup_s) state.converged = true;
   }
 
-  // The suppressor's gain on the residual `sff` given the echo estimate `syy`.
-  double suppression(double sff, double syy, bool active, double reference_max, double share) {
-    // The room's noise floor: the quietest blocks while the robot is silent (its echo would be
-    // taken for noise), rising at most 3 dB/s when the room gets louder.
-    if (!active) noise = std::min(noise * noise_rise, sff);
-    if (!opt.suppress || !active || sff <= 0) return 1.0;
-    // The echo left: the estimate's over the filter's measured ERLE. Until the filter has
-    // proved itself, at least the loudest echo the room can give (coupling_db over the loudest
-    // reference of the span and the tail) over that ERLE: the first words of the first line,
-    // before the filter has learnt anything, must not be taken for the coachee.
+  // Until the filter has proved itself, the echo is taken to be as loud as the room can make
+  // it (coupling_db over the loudest reference of the span and the tail) over the ERLE so far:
+  // the first words of the first line, before the filter has learnt anything, must not be
+  // taken for the coachee. A broadband gain on the residual `sff`; 1 once converged.
+  double startup_gain(double sff, double reference_max) const {
+    if (state.converged || sff <= 0) return 1.0;
     const double erle = db_to_power(std::max(0.0, state.erle_db));
-    // The estimate follows the reference through the filter, block by block, and past the
-    // filter's span it decays as a room's tail may (30 dB in tail_ms): once the robot stops,
-    // a coachee who speaks into its last words is heard as soon as the room's echo of them has
-    // faded, not after the span of the loudest word.
-    echo_memory = std::max(syy / erle, echo_memory * tail_decay);
-    double residual = std::max(echo_memory, share * sff);
-    if (!state.converged)
-      residual = std::max(residual, db_to_power(opt.coupling_db) * reference_max * static_cast<double>(b) / erle);
-    const double g = std::sqrt(std::max(0.0, 1.0 - opt.overestimate * residual / sff));
-    // Never under the room's noise: a detector behind would learn a floor the room does not have.
-    return std::clamp(g, std::max(floor_gain, std::sqrt(std::min(1.0, noise / sff))), 1.0);
+    const double residual = db_to_power(opt.coupling_db) * reference_max * static_cast<double>(b) / erle;
+    return std::sqrt(std::max(0.0, 1.0 - opt.overestimate * residual / sff));
+  }
+
+  // The residual echo suppressor, bin by bin, on a short-time spectrum of the residual (frames
+  // of two blocks, a square-root Hann window for analysis and for synthesis, one block apart,
+  // so that gains of 1 give the residual back, one block late). In each bin the echo left is
+  // the larger of the filter's echo estimate there over its measured ERLE (past the filter's
+  // span it decays as a room's tail may, 30 dB in tail_ms) and the share of the residual that
+  // is coherent with both the microphone and the reference (echo_share). A bin whose residual
+  // is not well above `overestimate` times that is attenuated, at most by suppress_db and never
+  // under the room's noise in that bin. Bin by bin, a coachee speaking over a loud robot keeps
+  // the bands where their voice stands above the robot's residual, where one gain for the whole
+  // block took them down with the robot's.
+  void suppress(const float* e, const float* y, bool active, double broadband, float* out) {
+    std::copy(res_frame.begin() + static_cast<std::ptrdiff_t>(b), res_frame.end(), res_frame.begin());
+    std::copy(e, e + b, res_frame.begin() + static_cast<std::ptrdiff_t>(b));
+    std::copy(est_frame.begin() + static_cast<std::ptrdiff_t>(b), est_frame.end(), est_frame.begin());
+    std::copy(y, y + b, est_frame.begin() + static_cast<std::ptrdiff_t>(b));
+    for (std::size_t i = 0; i < n; ++i) {
+      time[i] = res_frame[i] * window[i];
+      est_windowed[i] = est_frame[i] * window[i];
+    }
+    fft.fwd(res_stft, time);
+    fft.fwd(est_stft, est_windowed);
+    const double erle = db_to_power(std::max(0.0, state.erle_db));
+    double before = 0, after = 0;
+    for (std::size_t k = 0; k < bins; ++k) {
+      const double ee = std::norm(res_stft[k]);
+      // The room's noise in the bin: its quietest while the robot is silent (its echo would be
+      // taken for noise), rising at most 3 dB/s when the room gets louder. Of the bin's power
+      // smoothed over a few blocks, and three times that: the quietest of single frames of noise lies
+      // far under its mean.
+      smooth_bin[k] = 0.7 * smooth_bin[k] + 0.3 * ee;
+      if (!active) noise_bin[k] = std::min(noise_bin[k] * noise_rise, 3.0 * smooth_bin[k]);
+      double g = 1.0;
+      if (active && ee > 0) {
+        echo_bin[k] = std::max(std::norm(est_stft[k]) / erle, echo_bin[k] * tail_decay);
+        const double residual = std::max(echo_bin[k], static_cast<double>(share_bin[k]) * ee);
+        g = std::sqrt(std::max(0.0, 1.0 - opt.overestimate * residual / ee)) * broadband;
+        // Never under the room's noise: a detector behind would learn a floor the room does not have.
+        g = std::clamp(g, std::max(floor_gain, std::sqrt(std::min(1.0, noise_bin[k] / ee))), 1.0);
+      } else {
+        echo_bin[k] *= tail_decay;
+      }
+      // The gain moves at once down (the echo's onset) and halfway up per block (the coachee's).
+      gain_bin[k] = static_cast<float>(g < gain_bin[k] ? g : gain_bin[k] + 0.5 * (g - gain_bin[k]));
+      before += ee;
+      after += ee * gain_bin[k] * gain_bin[k];
+      res_stft[k] *= gain_bin[k];
+    }
+    fft.inv(time, res_stft, static_cast<Eigen::Index>(n));
+    for (std::size_t i = 0; i < b; ++i) {
+      out[i] = overlap[i] + time[i] * window[i];
+      overlap[i] = time[b + i] * window[b + i];
+    }
+    state.gain_db = before > 0 ? 10.0 * std::log10(std::max(after / before, 1e-18)) : 0.0;
   }
 
   void process(const float* mic, const float* reference, float* out) {
@@ -306,18 +375,16 @@ struct EchoCanceller::Impl {
     const bool worse = (use_background ? see : sff) > sdd;
     const std::vector<float>& e = worse ? mic_in : use_background ? eb : ef;
     const double se = worse ? sdd : use_background ? see : sff;
-    measure(sdd, use_background ? see : sff, active);
+    measure(sdd, use_background ? see : sff, syy, active);
     measure_gain(syy, span_max, active);
-    const double share = echo_share(mic_in.data(), e.data());
-    const double g = suppression(se, syy, reference_max > quiet, reference_max, share);
-    // The gain moves at once down (the echo's onset) and halfway up per block (the coachee's).
-    const double target = g < gain ? g : gain + 0.5 * (g - gain);
-    for (std::size_t i = 0; i < b; ++i) {
-      const double t = static_cast<double>(i + 1) / static_cast<double>(b);
-      out[i] = static_cast<float>(e[i] * (gain + (target - gain) * t));
+    echo_share(mic_in.data(), e.data());
+    if (!opt.suppress) {
+      std::copy(e.begin(), e.end(), out);
+      return;
     }
-    gain = target;
-    state.gain_db = 20.0 * std::log10(std::max(gain, 1e-9));
+    // The echo the filter subtracted (none where the microphone passes as it is).
+    const std::vector<float>& y = worse ? zeros : use_background ? yb : yf;
+    suppress(e.data(), y.data(), reference_max > quiet, startup_gain(se, reference_max), out);
   }
 
   EchoCancellerOptions opt;
@@ -332,10 +399,15 @@ struct EchoCanceller::Impl {
   // The suppressor's smoothed spectra of the microphone, the residual and the reference at the
   // echo path's main delay (two-block frames), and their cross-spectra.
   std::vector<float> mic_frame, residual_frame, s_dd, s_ee, s_xx;
-  Spectrum mic_spec, residual_spec, s_ed, s_xd;
+  Spectrum mic_spec, residual_spec, s_ed, s_xe;
   std::size_t main_partition = 0;
   float delta = 0;
-  double quiet = 0, floor_gain = 0.01, noise_rise = 1, noise = 1e30, gain = 1, echo_memory = 0, tail_decay = 0;
+  double quiet = 0, floor_gain = 0.01, noise_rise = 1, tail_decay = 0;
+  // The suppressor's: per bin the coherent share, the gain, the room's noise and the echo left;
+  // the residual's and the echo estimate's last two blocks; the synthesis's overlap.
+  std::vector<float> share_bin, gain_bin, window, res_frame, est_frame, est_windowed, overlap, zeros;
+  std::vector<double> noise_bin, echo_bin, smooth_bin;
+  Spectrum res_stft, est_stft;
   double short_avg = 0, short_var = 0, long_avg = 0, long_var = 0;
   double erle_mic = 1e-20, erle_residual = 1e-20, active_s = 0, gain_echo = 0, gain_reference = 0;
   bool use_background = false;

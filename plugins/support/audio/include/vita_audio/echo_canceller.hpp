@@ -20,16 +20,18 @@
 // double-talk verdict to stop learning.
 //
 // What the filter leaves (the room's tail past the filter, misadjustment, a sound in a band it
-// has not learnt yet, an echo path that has just changed) is suppressed: each block's residual
-// echo is estimated as the larger of the echo estimate over the measured echo return loss
-// enhancement (ERLE) and the share of the residual that is coherent, bin by bin, with the
-// microphone where the microphone is coherent with the reference at the echo path's main delay
-// (what the microphone heard of the robot and the filter did not remove). The coachee's voice is
-// coherent with neither, so a coachee speaking over the robot keeps most of their level. A block
-// whose residual is not well above `overestimate` times that estimate is attenuated (at most
-// `suppress_db`, never under the room's noise floor, so a voice detector behind does not learn
-// a floor quieter than the room). Before the filter has proved itself (ERLE of
-// `converged_erle_db`, or `startup_s` of robot speech), the echo is also assumed to be as loud as
+// has not learnt yet, an echo path that has just changed) is suppressed bin by bin, on a
+// short-time spectrum of the residual (square-root Hann frames of two blocks, one block apart:
+// the output comes one block late). In each bin the echo left is the larger of the filter's echo
+// estimate there over the measured echo return loss enhancement (ERLE) and the share of the
+// residual coherent with both the microphone and the reference at the echo path's main delay
+// (what the microphone heard of the robot and the filter did not remove). The coachee's voice
+// is not coherent with the reference, so a coachee speaking over the robot keeps the bands where
+// their voice stands above the robot's residual. A bin whose residual is not well above
+// `overestimate` times that estimate is attenuated (at most `suppress_db`, never under the
+// room's noise in that bin, so a voice detector behind does not learn a floor quieter than the
+// room). Before the filter has proved itself (ERLE of `converged_erle_db`, or `startup_s` of
+// robot speech), the echo is also assumed to be as loud as
 // `coupling_db` above the reference: the first words of the first line must not open a turn.
 //
 // What it cannot cancel: anything not linear in the reference (a loudspeaker driven into
@@ -52,7 +54,7 @@ struct EchoCancellerOptions {
   bool suppress = true;             // the residual echo suppressor
   double tail_ms = 200;             // the suppressor watches this long past the filter's span (the room's tail)
   double suppress_db = 40;          // the most the suppressor attenuates a block
-  double overestimate = 4.0;        // residual echo estimate's safety factor in the suppressor
+  double overestimate = 6.0;        // residual echo estimate's safety factor in the suppressor
   double coupling_db = 10;          // until converged: the loudest the echo can be, relative to the reference
   double converged_erle_db = 10;    // the ERLE after which the filter's own estimates are trusted
   double startup_s = 3;             // or after this much robot speech
