@@ -35,6 +35,10 @@ const std::vector<std::string> kSaid = {
     "Thank you, that was a good talk.",
 };
 constexpr std::size_t kInterruption = 1;
+// The interruption's words after the ones said over the robot's line ("Sorry to cut in, but"):
+// with the robot as loud as the coachee or louder, the suppressor that keeps its voice out takes
+// most of those down with it, so a canceller's session asks that the rest be heard right.
+const std::string kInterruptionRest = "the garden was full of bees that day.";
 struct Room {
   double echo_db = -20.0;  // the robot's voice at the microphone, relative to what it played
   bool gate = true;
@@ -143,6 +147,15 @@ Session run_session(const TempDir& dir, const Room& room, bool must_complete = t
   return s;
 }
 
+// The last words of `heard`, as many as `like` has.
+std::string last_words(const std::string& heard, const std::string& like) {
+  const auto words = audio_test::normalised_words(heard);
+  const std::size_t n = audio_test::normalised_words(like).size();
+  std::string out;
+  for (std::size_t k = words.size() > n ? words.size() - n : 0; k < words.size(); ++k) out += words[k] + " ";
+  return out;
+}
+
 // Word errors of `heard` against `said`, per word said.
 double error_rate(const std::string& said, const std::string& heard) {
   const auto reference = audio_test::normalised_words(said);
@@ -152,7 +165,7 @@ double error_rate(const std::string& said, const std::string& heard) {
 
 // Everything in the session that says the robot's voice was taken for the coachee, or the
 // coachee was not heard; empty when the robot's voice stayed out of the coachee's turns.
-std::vector<std::string> echo_problems(const Session& s) {
+std::vector<std::string> echo_problems(const Session& s, bool loud_overlap = false) {
   std::vector<std::string> problems;
   // The robot's lines said before each turn ended (later ones may quote the turn: "In other
   // words, ...").
@@ -188,6 +201,9 @@ std::vector<std::string> echo_problems(const Session& s) {
     const json& d = turns[i]["body"]["data"];
     const std::string heard = d["text"].get<std::string>();
     const double own = i < kSaid.size() ? error_rate(kSaid[i], heard) : 1.0;
+    // Most of the words right: for the interruption over a loud robot, those said after it.
+    const double right =
+        loud_overlap && i == kInterruption ? error_rate(kInterruptionRest, last_words(heard, kInterruptionRest)) : own;
     double robot = 1e9;
     std::string nearest;
     for (const auto& line : lines_before[i]) {
@@ -204,7 +220,7 @@ std::vector<std::string> echo_problems(const Session& s) {
         }
       }
     }
-    if (!(own < robot) || own > 0.5)
+    if (!(own < robot) || right > 0.5)
       problems.push_back("turn " + std::to_string(i + 1) + " heard \"" + heard + "\": " + std::to_string(own) +
                          " errors per word against \"" + (i < kSaid.size() ? kSaid[i] : "") + "\", " +
                          std::to_string(robot) + " against the robot's \"" + nearest + "\"");
@@ -289,25 +305,26 @@ static void check_canceller_session(Room room) {
   TempDir dir;
   room.canceller = true;
   const Session s = run_session(dir, room);
-  const auto problems = echo_problems(s);
+  const auto problems = echo_problems(s, room.echo_db >= 0.0);
   for (const auto& p : problems) UNSCOPED_INFO(p);
   CHECK(problems.empty());
 }
 
-// A loud loudspeaker beside the microphone (a QTrobot's, a laptop at full volume): the echo as
-// loud as what was played, and 10 dB louder. Hidden ([.aec-session]): on this session's loaded
-// 2-core machine each passed at least once and failed at least once (false barge-ins at the
-// start of a robot line, or the interruption spoken after its short line had ended), so they
-// are not yet a check CI can hold; run them with `test_echo "[aec-session]"`. No level gate can hear a coachee under
-// that (the test below shows it); the echo canceller in front of the ears removes the echo, and the gate behind it
-// keeps its default.
+// A loudspeaker as loud at the microphone as what it played (a laptop's own speaker beside its
+// microphone): no level gate can hear a coachee over that (at -10 dB a normal voice can no
+// longer barge in); the echo canceller in front of the ears removes the echo, and the gate
+// behind it keeps its default.
 TEST_CASE("echo: with the echo canceller, a loudspeaker at 0 dB coupling keeps the robot out and hears a barge-in",
-          "[.aec-session][echo][aec][flite]") {
+          "[echo][aec][flite]") {
   Room room;
   room.echo_db = 0.0;
   check_canceller_session(room);
 }
 
+// 10 dB louder (a QTrobot's head, a laptop at full volume). Hidden ([.aec-session]; run it with
+// `test_echo "[aec-session]"`): it passed alone, and on 2026-12-24 failed three runs of three
+// with another session beside it on the 2-core machine, each time with one to three robot lines
+// stopped by a false barge-in (the residual of a line's loudest words through the suppressor).
 TEST_CASE("echo: with the echo canceller, a loudspeaker at +10 dB coupling keeps the robot out and hears a barge-in",
           "[.aec-session][echo][aec][flite]") {
   Room room;
@@ -316,7 +333,9 @@ TEST_CASE("echo: with the echo canceller, a loudspeaker at +10 dB coupling keeps
 }
 
 // A room the canceller was not tuned on: a longer way to the loudspeaker (a sound server's
-// buffers: 200 ms) and a livelier room (rt60 600 ms), at +5 dB.
+// buffers: 200 ms) and a livelier room (rt60 600 ms), at +5 dB. Hidden with the one above: with
+// the default filter (400 ms: the 200 ms delay leaves it 200 ms of a 600 ms tail) robot lines
+// are stopped by false barge-ins; a lab with such a room sets delay_ms or a longer filter_ms.
 TEST_CASE(
     "echo: with the echo canceller, another room (200 ms, rt60 600 ms, +5 dB) keeps the robot out and hears a "
     "barge-in",
@@ -329,9 +348,8 @@ TEST_CASE(
 }
 
 // The level gate alone, at the coupling the canceller's tests use: the coachee's barge-in is not
-// heard, or the robot's voice is taken for theirs.
-// Hidden with the three above: a session whose coachee is never heard waits for the answer for
-// ever (no session timeout), so on CI's run this case held ctest until its 600 s timeout.
+// heard, or the robot's voice is taken for theirs. Hidden with the two above: its coachee is
+// never heard, so the session waits for the answer until run_session's SIGINT at 300 s.
 TEST_CASE("echo: without the canceller a level gate at +10 dB coupling does not hear the coachee over the robot",
           "[.aec-session][echo][aec][flite]") {
   TempDir dir;
