@@ -83,7 +83,6 @@ struct EchoCanceller::Impl {
     noise_bin.assign(bins, 1e30);
     echo_bin.assign(bins, 0.0);
     smooth_bin.assign(bins, 0.0);
-    res_frame.assign(n, 0.0f);
     est_frame.assign(n, 0.0f);
     est_windowed.assign(n, 0.0f);
     overlap.assign(b, 0.0f);
@@ -95,6 +94,12 @@ struct EchoCanceller::Impl {
     window.resize(n);
     for (std::size_t i = 0; i < n; ++i)
       window[i] = static_cast<float>(std::sqrt(0.5 - 0.5 * std::cos(2.0 * M_PI * static_cast<double>(i) / n)));
+  }
+
+  // A frame of two blocks moves on by one: the newest block `x` comes in at its end.
+  void push_block(std::vector<float>& frame, const float* x) const {
+    std::copy(frame.begin() + static_cast<std::ptrdiff_t>(b), frame.end(), frame.begin());
+    std::copy(x, x + b, frame.begin() + static_cast<std::ptrdiff_t>(b));
   }
 
   // Echo estimate of filter `w` over the reference history: the last block of the circular
@@ -211,10 +216,8 @@ struct EchoCanceller::Impl {
   // once stood for the second: in double talk at 0 dB the microphone is half the robot's, so
   // the coachee's whole voice passed for echo and was suppressed by 20 to 40 dB.)
   double echo_share(const float* mic, const float* residual) {
-    std::copy(mic_frame.begin() + static_cast<std::ptrdiff_t>(b), mic_frame.end(), mic_frame.begin());
-    std::copy(mic, mic + b, mic_frame.begin() + static_cast<std::ptrdiff_t>(b));
-    std::copy(residual_frame.begin() + static_cast<std::ptrdiff_t>(b), residual_frame.end(), residual_frame.begin());
-    std::copy(residual, residual + b, residual_frame.begin() + static_cast<std::ptrdiff_t>(b));
+    push_block(mic_frame, mic);
+    push_block(residual_frame, residual);
     fft.fwd(mic_spec, mic_frame);
     fft.fwd(residual_spec, residual_frame);
     const Spectrum& xs = x[(head + p - main_partition) % p];
@@ -291,13 +294,11 @@ struct EchoCanceller::Impl {
   // under the room's noise in that bin. Bin by bin, a coachee speaking over a loud robot keeps
   // the bands where their voice stands above the robot's residual, where one gain for the whole
   // block took them down with the robot's.
-  void suppress(const float* e, const float* y, bool active, double broadband, float* out) {
-    std::copy(res_frame.begin() + static_cast<std::ptrdiff_t>(b), res_frame.end(), res_frame.begin());
-    std::copy(e, e + b, res_frame.begin() + static_cast<std::ptrdiff_t>(b));
-    std::copy(est_frame.begin() + static_cast<std::ptrdiff_t>(b), est_frame.end(), est_frame.begin());
-    std::copy(y, y + b, est_frame.begin() + static_cast<std::ptrdiff_t>(b));
+  void suppress(const float* y, bool active, double broadband, float* out) {
+    // The residual's last two blocks are echo_share's frame (it has taken `e` already).
+    push_block(est_frame, y);
     for (std::size_t i = 0; i < n; ++i) {
-      time[i] = res_frame[i] * window[i];
+      time[i] = residual_frame[i] * window[i];
       est_windowed[i] = est_frame[i] * window[i];
     }
     fft.fwd(res_stft, time);
@@ -384,7 +385,7 @@ struct EchoCanceller::Impl {
     }
     // The echo the filter subtracted (none where the microphone passes as it is).
     const std::vector<float>& y = worse ? zeros : use_background ? yb : yf;
-    suppress(e.data(), y.data(), reference_max > quiet, startup_gain(se, reference_max), out);
+    suppress(y.data(), reference_max > quiet, startup_gain(se, reference_max), out);
   }
 
   EchoCancellerOptions opt;
@@ -404,8 +405,8 @@ struct EchoCanceller::Impl {
   float delta = 0;
   double quiet = 0, floor_gain = 0.01, noise_rise = 1, tail_decay = 0;
   // The suppressor's: per bin the coherent share, the gain, the room's noise and the echo left;
-  // the residual's and the echo estimate's last two blocks; the synthesis's overlap.
-  std::vector<float> share_bin, gain_bin, window, res_frame, est_frame, est_windowed, overlap, zeros;
+  // the echo estimate's last two blocks; the synthesis's overlap.
+  std::vector<float> share_bin, gain_bin, window, est_frame, est_windowed, overlap, zeros;
   std::vector<double> noise_bin, echo_bin, smooth_bin;
   Spectrum res_stft, est_stft;
   double short_avg = 0, short_var = 0, long_avg = 0, long_var = 0;
