@@ -314,10 +314,11 @@ static void check_canceller_session(Room room) {
 // microphone): no level gate can hear a coachee over that (at -10 dB a normal voice can no
 // longer barge in); the echo canceller in front of the ears removes the echo, and the gate
 // behind it keeps its default. Hidden ([.aec-session]; `test_echo "[aec-session]"` runs it):
-// on 2026-12-24 it passed five runs of seven, alone and beside another session on the 2-core
-// machine; one lost the interruption's first words past what the check allows, and in one the
+// on 2026-12-24 it passed five runs of seven, alone and beside the gate's session on the 2-core
+// machine (one lost the interruption's first words past what the check allows; in one the
 // interruption, spoken over a short line, was never heard, so the session waited for it until
-// run_session's SIGINT.
+// run_session's SIGINT), and two of six with two of these sessions at once (robot lines
+// stopped by false barge-ins).
 TEST_CASE("echo: with the echo canceller, a loudspeaker at 0 dB coupling keeps the robot out and hears a barge-in",
           "[.aec-session][echo][aec][flite]") {
   Room room;
