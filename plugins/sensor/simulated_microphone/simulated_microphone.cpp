@@ -193,10 +193,9 @@ class SimulatedMicrophone final : public vita::Node {
  private:
   struct Source {
     std::optional<vita::audio::Resampler> resampler;
-    std::deque<float> queue;               // playing
-    std::deque<float> held;                // an utterance waiting for its end mark (whole_utterances)
-    std::string echo_line;                 // `echo`: the utterance of the last chunk
-    std::optional<std::int64_t> echo_end;  // `echo`: the room's sample just after this source's last
+    std::deque<float> queue;                        // playing
+    std::deque<float> held;                         // an utterance waiting for its end mark (whole_utterances)
+    std::optional<vita::audio::PlayedPlacer> echo;  // `echo`: where its chunks go on the room's clock
   };
 
   std::vector<float> resample(Source& s, const vita::msg::AudioChunk& chunk) {
@@ -217,16 +216,14 @@ class SimulatedMicrophone final : public vita::Node {
     const auto n = static_cast<std::int64_t>(out.size());
     const auto played =
         static_cast<std::int64_t>(static_cast<double>(played_ns - started_ns_) * 1e-9 * speedup_ * rate_);
-    if (line != s.echo_line) s.echo_end.reset();
-    s.echo_line = line;
-    std::int64_t at =
-        vita::audio::place_played(played + echo_delay_frames_, n, s.echo_end, vita::audio::played_placement(rate_));
+    if (!s.echo) s.echo.emplace(rate_);
+    std::int64_t at = s.echo->place(played + echo_delay_frames_, n, line);
     const std::int64_t next = published_ * static_cast<std::int64_t>(chunk_frames_);  // echo_.front()'s sample
     at = std::max(at, next);
     const auto offset = static_cast<std::size_t>(at - next);
     if (echo_.size() < offset + out.size()) echo_.resize(offset + out.size(), 0.0f);
     for (std::size_t i = 0; i < out.size(); ++i) echo_[offset + i] += out[i] * echo_gain_;
-    s.echo_end = at + n;
+    s.echo->moved(at + n);
   }
 
   void publish_chunk(vita::Context& ctx) {

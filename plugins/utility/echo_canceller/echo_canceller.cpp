@@ -183,19 +183,16 @@ class EchoCancellerNode final : public vita::Node {
     const auto n = static_cast<std::int64_t>(resampled_.size());
     // A line's chunks follow on from each other, unless the speaker paused (vita_audio/
     // played_position.hpp); another line starts where its stamp says.
-    const std::string line = vita::audio::read_mark(message).utterance;
-    if (line != reference_line_) reference_end_.reset();
-    reference_line_ = line;
-    const std::int64_t at = vita::audio::place_played(
-        static_cast<std::int64_t>(std::llround(mic_position(stamp) + delay_ms_ * rate_ / 1000.0)), n, reference_end_,
-        vita::audio::played_placement(rate_));
-    if (!trace_dir_.empty() && trace_csv_.is_open())
+    const std::optional<std::int64_t> previous_end = placer_.end();
+    const std::int64_t at =
+        placer_.place(static_cast<std::int64_t>(std::llround(mic_position(stamp) + delay_ms_ * rate_ / 1000.0)), n,
+                      vita::audio::read_mark(message).utterance);
+    if (trace_csv_.is_open())
       trace_reference_ << static_cast<double>(stamp - mic_origin_ns_) * 1e-9 * speedup_ << ',' << n << ','
                        << static_cast<double>(at) / rate_ << ','
-                       << (reference_end_ ? static_cast<double>(*reference_end_) / rate_ : -1.0) << ','
+                       << (previous_end ? static_cast<double>(*previous_end) / rate_ : -1.0) << ','
                        << static_cast<double>(processed_) / rate_ << '\n'
                        << std::flush;
-    reference_end_ = at + n;
     for (std::int64_t i = 0; i < n; ++i) {
       const std::int64_t pos = at + i;
       if (pos < processed_) continue;  // its echo has been heard already: too late to cancel
@@ -318,7 +315,7 @@ class EchoCancellerNode final : public vita::Node {
     aec_.emplace(rate, block, opt_);
     resampler_.reset();
     reference_.clear();
-    reference_end_.reset();
+    placer_ = vita::audio::PlayedPlacer(rate);
     processed_ = 0;
     mic_origin_ns_ = std::numeric_limits<std::int64_t>::max();
   }
@@ -333,8 +330,7 @@ class EchoCancellerNode final : public vita::Node {
   std::optional<vita::audio::Resampler> resampler_;
   std::optional<vita::audio::EchoGate> waits_gate_;  // its reference_behind() alone: when audio must wait
   std::deque<float> reference_;                      // the aligned reference from microphone sample processed_ on
-  std::optional<std::int64_t> reference_end_;
-  std::string reference_line_;  // the utterance the last played chunk belonged to
+  vita::audio::PlayedPlacer placer_;                 // where each played chunk goes on the microphone's clock
   std::int64_t processed_ = 0, mic_origin_ns_ = std::numeric_limits<std::int64_t>::max();
   std::int64_t reference_lag_ns_ = 0;
   std::vector<float> mono_, resampled_;

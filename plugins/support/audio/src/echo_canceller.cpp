@@ -96,10 +96,10 @@ struct EchoCanceller::Impl {
       window[i] = static_cast<float>(std::sqrt(0.5 - 0.5 * std::cos(2.0 * M_PI * static_cast<double>(i) / n)));
   }
 
-  // A frame of two blocks moves on by one: the newest block `x` comes in at its end.
-  void push_block(std::vector<float>& frame, const float* x) const {
+  // A frame of two blocks moves on by one: the newest block `newest` comes in at its end.
+  void push_block(std::vector<float>& frame, const float* newest) const {
     std::copy(frame.begin() + static_cast<std::ptrdiff_t>(b), frame.end(), frame.begin());
-    std::copy(x, x + b, frame.begin() + static_cast<std::ptrdiff_t>(b));
+    std::copy(newest, newest + b, frame.begin() + static_cast<std::ptrdiff_t>(b));
   }
 
   // Echo estimate of filter `w` over the reference history: the last block of the circular
@@ -207,22 +207,21 @@ struct EchoCanceller::Impl {
     }
   }
 
-  // The share of the residual's energy that is echo, from the coherences per bin: the residual
-  // with the microphone (it is what the microphone heard, not cancelled) times the residual
+  // The share of the residual's energy that is echo, bin by bin (share_bin), from coherences:
+  // the residual with the microphone (it is what the microphone heard, not cancelled) times the residual
   // with the reference at the echo path's delay (what is left is the robot's). The coachee's
   // voice is not coherent with the reference, however loud the robot is beside it; a sound the
   // filter has not learnt yet (a frequency band it never heard) leaves echo coherent with both,
   // whatever the filter's average ERLE says. (The microphone's coherence with the reference
   // once stood for the second: in double talk at 0 dB the microphone is half the robot's, so
   // the coachee's whole voice passed for echo and was suppressed by 20 to 40 dB.)
-  double echo_share(const float* mic, const float* residual) {
+  void echo_share(const float* mic, const float* residual) {
     push_block(mic_frame, mic);
     push_block(residual_frame, residual);
     fft.fwd(mic_spec, mic_frame);
     fft.fwd(residual_spec, residual_frame);
     const Spectrum& xs = x[(head + p - main_partition) % p];
     constexpr float keep = 0.7f;  // about 30 ms of memory at 10 ms blocks
-    double echo = 0, total = 0;
     for (std::size_t i = 0; i < bins; ++i) {
       const auto d = mic_spec[i], e = residual_spec[i], r = xs[i];
       s_dd[i] = keep * s_dd[i] + (1 - keep) * std::norm(d);
@@ -233,10 +232,7 @@ struct EchoCanceller::Impl {
       const double c_ed = std::norm(s_ed[i]) / (static_cast<double>(s_ee[i]) * s_dd[i] + 1e-30);
       const double c_xe = std::norm(s_xe[i]) / (static_cast<double>(s_xx[i]) * s_ee[i] + 1e-30);
       share_bin[i] = static_cast<float>(std::min(1.0, c_ed) * std::min(1.0, c_xe));
-      echo += share_bin[i] * std::norm(e);
-      total += std::norm(e);
     }
-    return total > 0 ? echo / total : 0.0;
   }
 
   // The echo path's gain as the cancelling filter has learnt it: its echo estimate's energy
@@ -373,10 +369,11 @@ struct EchoCanceller::Impl {
     // A residual louder than the microphone means the filter subtracted an echo that is not
     // there (taps it learnt off the echo path's delay, heard at a line's first words before
     // their echo arrives): the microphone as it is is nearer the truth.
-    const bool worse = (use_background ? see : sff) > sdd;
+    const double filtered = use_background ? see : sff;  // the cancelling filter's residual
+    const bool worse = filtered > sdd;
     const std::vector<float>& e = worse ? mic_in : use_background ? eb : ef;
-    const double se = worse ? sdd : use_background ? see : sff;
-    measure(sdd, use_background ? see : sff, syy, active);
+    const double se = worse ? sdd : filtered;
+    measure(sdd, filtered, syy, active);
     measure_gain(syy, span_max, active);
     echo_share(mic_in.data(), e.data());
     if (!opt.suppress) {

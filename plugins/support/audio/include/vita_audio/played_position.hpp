@@ -16,6 +16,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <string>
 
 namespace vita::audio {
 
@@ -39,5 +40,30 @@ inline std::int64_t place_played(std::int64_t stamp_end, std::int64_t frames, st
 
 // The placement for audio at `rate` Hz: 20 ms early, 2 ms late.
 inline PlayedPlacement played_placement(int rate) { return {rate / 50, rate / 500}; }
+
+// One source's played audio placed chunk by chunk: the rule above, with the end of the chunk
+// before and the line it belonged to (a chunk of another line has no chunk before it).
+class PlayedPlacer {
+ public:
+  explicit PlayedPlacer(int rate = 16000) : rule_(played_placement(rate)) {}
+
+  // Where the chunk of `frames` samples of `line`, whose stamp says it ends at `stamp_end`, starts.
+  std::int64_t place(std::int64_t stamp_end, std::int64_t frames, const std::string& line) {
+    if (line != line_) end_.reset();
+    line_ = line;
+    const std::int64_t at = place_played(stamp_end, frames, end_, rule_);
+    end_ = at + frames;
+    return at;
+  }
+  // Where the last chunk placed ended (none before the first).
+  std::optional<std::int64_t> end() const { return end_; }
+  // The last chunk went elsewhere after all (a room cannot play into its past): it ended at `end`.
+  void moved(std::int64_t end) { end_ = end; }
+
+ private:
+  PlayedPlacement rule_;
+  std::optional<std::int64_t> end_;
+  std::string line_;
+};
 
 }  // namespace vita::audio
