@@ -25,7 +25,7 @@ const fs::path kConfigs = fs::path(VITA_SOURCE_DIR) / "configs";
 // first decided reply (the interruption), so the script has nothing to say when the tree then
 // listens for it.
 const std::vector<std::string> kSaid = {
-    "On Saturday I helped my neighbour plant tomatoes in her garden.",
+    "On Saturday I helped my neighbour plant tomatoes and beans in the big garden behind her house.",
     "Sorry to cut in, but the garden was full of bees that day.",
     "She gave me a jar of honey to say thank you.",
     "I felt useful and a little tired.",
@@ -122,7 +122,12 @@ Session run_session(const TempDir& dir, const Room& room, bool must_complete = t
                      set("coachee.echo_window_ms=" + window_ms) + set("coachee.echo_tail_ms=" + tail_ms) +
                      // A busy machine with the room sped up: the words may take longer than 3 s.
                      set("coachee.wait_for_transcript_ms=10000") + set("pipeline.stop_deadline_ms=20000") +
-                     set(std::string("coachee.echo_gate=") + (room.gate ? "true" : "false")) + room.extra_sets;
+                     set(std::string("coachee.echo_gate=") + (room.gate ? "true" : "false")) +
+                     // The first decided reply summarises the long first answer (some 8 s of
+                     // speech, where a follow-up question is some 3.5): the interruption, made
+                     // when that line starts and synthesised first, then lands well inside it
+                     // however late a busy machine makes it.
+                     set("policy.sequence=[\"summarise\", \"follow_up\", \"new_episode\"]") + room.extra_sets;
   // VITA_ECHO_TRACE=1 (with VITA_TEST_KEEP=1): the canceller's trace in the session's folder.
   if (const char* trace = std::getenv("VITA_ECHO_TRACE"); room.canceller && trace && std::string(trace) == "1")
     sets += set("mic.trace=\"" + (dir.path() / "trace").string() + "\"");
