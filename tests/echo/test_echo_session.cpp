@@ -137,6 +137,7 @@ Session run_session(const TempDir& dir, const Room& room, bool must_complete = t
   const auto r =
       vita::test::run_command("env VITA_PLUGIN_PATH= timeout -s INT 300 " + vita::test::shell_quote(VITA_EXE) +
                               " run " + vita::test::shell_quote(pipeline.string()) + " --coachee E01 --week 2" + sets);
+  std::ofstream(dir.path() / "vita-run.log") << r.out;  // kept with VITA_TEST_KEEP=1
   Session s;
   s.records = audio_test::read_records(dir.path() / "rec.jsonl");
   s.completed = r.status == 0;
@@ -319,11 +320,10 @@ static void check_canceller_session(Room room) {
 // microphone): no level gate can hear a coachee over that (at -10 dB a normal voice can no
 // longer barge in); the echo canceller in front of the ears removes the echo, and the gate
 // behind it keeps its default. Hidden ([.aec-session]; `test_echo "[aec-session]"` runs it):
-// on 2026-12-24 it passed five runs of seven, alone and beside the gate's session on the 2-core
-// machine (one lost the interruption's first words past what the check allows; in one the
-// interruption, spoken over a short line, was never heard, so the session waited for it until
-// run_session's SIGINT), and two of six with two of these sessions at once (robot lines
-// stopped by false barge-ins).
+// on 2026-12-24 it passed six runs of eight with two of these sessions at once on the 2-core
+// machine (one robot line stopped by a false barge-in, which put the scripted answers out of
+// step; one interruption whose words the recogniser got mostly wrong), where it had passed two
+// of six before that day's fixes to the room and the canceller.
 TEST_CASE("echo: with the echo canceller, a loudspeaker at 0 dB coupling keeps the robot out and hears a barge-in",
           "[.aec-session][echo][aec][flite]") {
   Room room;
@@ -331,10 +331,10 @@ TEST_CASE("echo: with the echo canceller, a loudspeaker at 0 dB coupling keeps t
   check_canceller_session(room);
 }
 
-// 10 dB louder (a QTrobot's head, a laptop at full volume). Hidden too: it passed alone, and on
-// 2026-12-24 failed three runs of three
-// with another session beside it on the 2-core machine, each time with one to three robot lines
-// stopped by a false barge-in (the residual of a line's loudest words through the suppressor).
+// 10 dB louder (a QTrobot's head, a laptop at full volume). Hidden too: on 2026-12-24, with
+// another session beside it on the 2-core machine, the interruption (10 dB under the robot's
+// echo) went unheard in two runs of two, the suppressor taking it down with the echo, and the
+// session waited for it until run_session's SIGINT.
 TEST_CASE("echo: with the echo canceller, a loudspeaker at +10 dB coupling keeps the robot out and hears a barge-in",
           "[.aec-session][echo][aec][flite]") {
   Room room;

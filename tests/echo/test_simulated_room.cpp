@@ -14,6 +14,7 @@ namespace {
 
 constexpr int kRate = 16000;
 std::vector<json> last_stamps;  // record_room's: robot/played and mic/audio, with their stamps
+std::string last_log;           // and what `vita run` printed
 
 // `sound` played by the robot's speaker (actuator.speaker in real time, at the room's speed)
 // into the room (`echo`) and, when `dry_too`, the same samples into the room directly (`in`,
@@ -52,6 +53,7 @@ std::vector<float> record_room(const TempDir& dir, const std::vector<float>& sou
   const auto recorded = vita::audio::read_sound_file(dir.path() / name / "utterance-0001.wav");
   REQUIRE(recorded.rate == kRate);
   last_stamps = audio_test::read_records(dir.path() / (name + "-stamps.jsonl"));
+  last_log = r.out;
   return recorded.samples;
 }
 
@@ -163,4 +165,38 @@ TEST_CASE("the room: the robot's voice rings on with the room's reverberation", 
   const auto dry_at = onsets(dry);
   REQUIRE(!dry_at.empty());
   CHECK(energy(dry, dry_at[0] + 0.07, dry_at[0] + 0.5) < 1e-6 * direct);
+}
+
+// A loudspeaker right at the microphone (echo_delay_ms 0): each chunk the speaker played belongs
+// in audio heard before its `played` reached the room. The room publishes its audio latency_ms
+// after hearing it, so the robot's voice still goes where its stamp says; published at once, it
+// came later than played, by the bus's delay and up to a chunk (and the node says so).
+TEST_CASE("the room: the robot's voice that reaches the room late is still heard when it was played", "[echo][room]") {
+  TempDir dir;
+  auto sound = audio_test::silence(kRate, 4.5);
+  std::vector<std::size_t> clicks;
+  for (int i = 0; i < 10; ++i) {
+    clicks.push_back(static_cast<std::size_t>((0.2 + 0.4 * i) * kRate));
+    audio_test::mix(sound, audio_test::sine(kRate, 1000.0, 0.02, 0.5), clicks.back());
+  }
+  const std::string room = "echo_delay_ms = 0, echo_rt60_ms = 0, echo_gain_db = -6";
+  const auto at = onsets(record_room(dir, sound, room, false));
+  INFO(last_log);
+  INFO("clicks heard at " << ::Catch::Detail::stringify(at));
+  REQUIRE(at.size() == clicks.size());
+  for (std::size_t i = 0; i < clicks.size(); ++i) {
+    INFO("click " << i);
+    CHECK(measured_delay(clicks[i], static_cast<std::size_t>(at[i] * kRate), 1.0) == Approx(0.0).margin(0.004));
+  }
+  CHECK(last_log.find("came after the room had published") == std::string::npos);
+
+  // Without the capture's latency the same clicks come late, and the room says so.
+  const auto late = onsets(record_room(dir, sound, room + ", latency_ms = 0", false));
+  INFO(last_log);
+  REQUIRE(late.size() == clicks.size());
+  double latest = 0;
+  for (std::size_t i = 0; i < clicks.size(); ++i)
+    latest = std::max(latest, measured_delay(clicks[i], static_cast<std::size_t>(late[i] * kRate), 1.0));
+  CHECK(latest > 0.004);
+  CHECK(last_log.find("came after the room had published") != std::string::npos);
 }

@@ -132,6 +132,12 @@ class SimulatedMicrophone final : public vita::Node {
         .def(1.0)
         .range(0.1, 100);
     c.param("seed", vita::ParamType::integer, "Seed of the noise").def(1).at_least(0);
+    c.param("latency_ms", vita::ParamType::number,
+            "How long after its last sample was heard a chunk is published, on the wall clock (a capture "
+            "buffer); its stamp stays when it was heard. The robot's voice that comes up to this late is still "
+            "heard where its stamp says")
+        .def(100.0)
+        .range(0, 2000);
     c.param("whole_utterances", vita::ParamType::boolean,
             "Sound on `in` marked with an utterance id is played only once that utterance's end mark has come "
             "(a slow synthesiser does not put pauses into it)")
@@ -152,6 +158,7 @@ class SimulatedMicrophone final : public vita::Node {
     speedup_ = p.get<double>("speedup");
     gen_.seed(static_cast<std::mt19937::result_type>(p.get<long long>("seed")));
     whole_utterances_ = p.get<bool>("whole_utterances");
+    latency_ns_ = static_cast<std::int64_t>(p.get<double>("latency_ms") * 1e6);
   }
 
   void start(vita::Context& ctx) override {
@@ -185,9 +192,19 @@ class SimulatedMicrophone final : public vita::Node {
   }
 
   void on_timer(vita::Context& ctx, int) override {
-    // Chunks due by now on the room's clock; ticks the scheduler skipped are made up.
-    const std::int64_t due = (vita::steady_now_ns() - started_ns_) / period_ns_;
+    // Chunks heard by `latency_ms` ago on the room's clock; ticks the scheduler skipped are
+    // made up.
+    const std::int64_t heard_by = vita::steady_now_ns() - latency_ns_ - started_ns_;
+    const std::int64_t due = heard_by > 0 ? heard_by / period_ns_ : 0;
     for (; published_ < due; ++published_) publish_chunk(ctx);
+  }
+
+  void stop(vita::Context&) override {
+    if (late_echo_chunks_ > 0)
+      spdlog::warn(
+          "{}: {} chunks of the robot's voice came after the room had published where they belonged, up to {:.1f} "
+          "ms (room time) late, and were heard that much later than a room would have (raise latency_ms)",
+          "sensor.simulated_microphone", late_echo_chunks_, static_cast<double>(late_echo_frames_) * 1e3 / rate_);
   }
 
  private:
@@ -219,7 +236,12 @@ class SimulatedMicrophone final : public vita::Node {
     if (!s.echo) s.echo.emplace(rate_);
     std::int64_t at = s.echo->place(played + echo_delay_frames_, n, line);
     const std::int64_t next = published_ * static_cast<std::int64_t>(chunk_frames_);  // echo_.front()'s sample
-    at = std::max(at, next);
+    if (at < next) {
+      // Its place is already published: a room cannot play into its past, so it goes on from now.
+      ++late_echo_chunks_;
+      late_echo_frames_ = std::max(late_echo_frames_, next - at);
+      at = next;
+    }
     const auto offset = static_cast<std::size_t>(at - next);
     if (echo_.size() < offset + out.size()) echo_.resize(offset + out.size(), 0.0f);
     for (std::size_t i = 0; i < out.size(); ++i) echo_[offset + i] += out[i] * echo_gain_;
@@ -248,7 +270,11 @@ class SimulatedMicrophone final : public vita::Node {
       }
       chunk.samples[i] += direct + reverb_->process(direct);
     }
-    ctx.publish("audio", chunk.to_message());
+    // Stamped when its last sample was heard, however much later it is published.
+    vita::Message m = chunk.to_message();
+    m.header.steady_ns = started_ns_ + (published_ + 1) * period_ns_;
+    m.header.wall_ns = vita::wall_now_ns() - (vita::steady_now_ns() - m.header.steady_ns);
+    ctx.publish("audio", m);
   }
 
   int rate_ = 16000, chunk_ms_ = 20;
@@ -261,7 +287,8 @@ class SimulatedMicrophone final : public vita::Node {
   bool whole_utterances_ = true;
   std::mt19937 gen_;
   std::map<std::string, Source> sources_;
-  std::int64_t started_ns_ = 0, period_ns_ = 20'000'000, published_ = 0;
+  std::int64_t started_ns_ = 0, period_ns_ = 20'000'000, published_ = 0, latency_ns_ = 0;
+  std::int64_t late_echo_chunks_ = 0, late_echo_frames_ = 0;  // the robot's voice heard later than played
 };
 
 }  // namespace

@@ -157,11 +157,14 @@ struct EchoCanceller::Impl {
   // NLMS is the residual echo's power over the residual's). While the coachee speaks over the
   // robot, their voice dominates the residual and the filter all but stops learning; when the
   // echo path changes, it learns at once from the part the estimate explains, and faster as
-  // the ERLE measured falls. Until the estimate is trusted, the full step.
+  // the ERLE measured falls. Until the estimate is trusted, the full step. The least step is a
+  // thousandth: at a hundredth, a coachee who answered right after a line, while the filter's
+  // span still held the line's last words, walked its far taps up by 15 dB in 20 blocks,
+  // and the next lines' ends came out 10 dB louder than their echo.
   double step(double see, double syy) const {
     if (!state.converged || see <= 0) return opt.step;
     const double residual_echo = syy / db_to_power(std::max(0.0, state.erle_db));
-    return opt.step * std::clamp(2.0 * residual_echo / see, 0.01, 1.0);
+    return opt.step * std::clamp(2.0 * residual_echo / see, 0.001, 1.0);
   }
 
   // Whether the background's residual has been smaller than the foreground's by more than the
@@ -222,6 +225,14 @@ struct EchoCanceller::Impl {
     fft.fwd(residual_spec, residual_frame);
     const Spectrum& xs = x[(head + p - main_partition) % p];
     constexpr float keep = 0.7f;  // about 30 ms of memory at 10 ms blocks
+    // The coherence such short averages show between unrelated signals is about one over the
+    // (1 + keep) / (1 - keep) blocks they average, 0.18. The coachee's voice has that much
+    // coherence with the reference by chance, and counted as echo it took their first words
+    // down by 7 to 9 dB when they spoke over the robot at 0 dB. Only coherence beyond 0.1 counts:
+    // that gives 2 to 3 dB of those words back, where beyond the whole 0.18 let through echo
+    // that only the coherence catches (in the suppressor's unit test the loudest block left
+    // went from -11.4 to -9.4 dB of what was played, past the -10 dB the gate behind allows).
+    constexpr double chance = 0.1;
     for (std::size_t i = 0; i < bins; ++i) {
       const auto d = mic_spec[i], e = residual_spec[i], r = xs[i];
       s_dd[i] = keep * s_dd[i] + (1 - keep) * std::norm(d);
@@ -231,7 +242,8 @@ struct EchoCanceller::Impl {
       s_xe[i] = keep * s_xe[i] + (1 - keep) * r * std::conj(e);
       const double c_ed = std::norm(s_ed[i]) / (static_cast<double>(s_ee[i]) * s_dd[i] + 1e-30);
       const double c_xe = std::norm(s_xe[i]) / (static_cast<double>(s_xx[i]) * s_ee[i] + 1e-30);
-      share_bin[i] = static_cast<float>(std::min(1.0, c_ed) * std::min(1.0, c_xe));
+      const double c_xe_beyond_chance = std::max(0.0, (std::min(1.0, c_xe) - chance) / (1.0 - chance));
+      share_bin[i] = static_cast<float>(std::min(1.0, c_ed) * c_xe_beyond_chance);
     }
   }
 
