@@ -108,6 +108,17 @@ double energy(const std::vector<float>& x, double from_s, double to_s) {
   return sum;
 }
 
+// `count` clicks (20 ms of 1 kHz) every 400 ms from 0.2 s, in silence long enough for them;
+// `clicks` gets the sample each starts at.
+std::vector<float> clicks_every_400ms(int count, std::vector<std::size_t>& clicks) {
+  auto sound = audio_test::silence(kRate, 0.5 + 0.4 * count);
+  for (int i = 0; i < count; ++i) {
+    clicks.push_back(static_cast<std::size_t>((0.2 + 0.4 * i) * kRate));
+    audio_test::mix(sound, audio_test::sine(kRate, 1000.0, 0.02, 0.5), clicks.back());
+  }
+  return sound;
+}
+
 }  // namespace
 
 TEST_CASE("the room: the robot's voice reaches the microphone echo_delay_ms after the speaker played it",
@@ -116,12 +127,8 @@ TEST_CASE("the room: the robot's voice reaches the microphone echo_delay_ms afte
   // Clicks from the speaker every 400 ms over 8 s: each is heard the delay after it was played
   // (within the room's 20 ms chunk and the bus's latency), at the end of the line as at its
   // start, and on the room's clock however fast it runs.
-  auto sound = audio_test::silence(kRate, 8.5);
   std::vector<std::size_t> clicks;
-  for (int i = 0; i < 20; ++i) {
-    clicks.push_back(static_cast<std::size_t>((0.2 + 0.4 * i) * kRate));
-    audio_test::mix(sound, audio_test::sine(kRate, 1000.0, 0.02, 0.5), clicks.back());
-  }
+  const auto sound = clicks_every_400ms(20, clicks);
   struct Case {
     std::string params;
     double delay_s;
@@ -173,12 +180,8 @@ TEST_CASE("the room: the robot's voice rings on with the room's reverberation", 
 // came later than played, by the bus's delay and up to a chunk (and the node says so).
 TEST_CASE("the room: the robot's voice that reaches the room late is still heard when it was played", "[echo][room]") {
   TempDir dir;
-  auto sound = audio_test::silence(kRate, 4.5);
   std::vector<std::size_t> clicks;
-  for (int i = 0; i < 10; ++i) {
-    clicks.push_back(static_cast<std::size_t>((0.2 + 0.4 * i) * kRate));
-    audio_test::mix(sound, audio_test::sine(kRate, 1000.0, 0.02, 0.5), clicks.back());
-  }
+  const auto sound = clicks_every_400ms(10, clicks);
   const std::string room = "echo_delay_ms = 0, echo_rt60_ms = 0, echo_gain_db = -6";
   const auto at = onsets(record_room(dir, sound, room, false));
   INFO(last_log);

@@ -236,16 +236,21 @@ class SimulatedMicrophone final : public vita::Node {
     if (!s.echo) s.echo.emplace(rate_);
     std::int64_t at = s.echo->place(played + echo_delay_frames_, n, line);
     const std::int64_t next = published_ * static_cast<std::int64_t>(chunk_frames_);  // echo_.front()'s sample
-    if (at < next) {
+    // What was played before the room began listening is not heard.
+    const std::int64_t unheard = std::clamp<std::int64_t>(-at, 0, n);
+    at += unheard;
+    if (at < next && unheard < n) {
       // Its place is already published: a room cannot play into its past, so it goes on from now.
       ++late_echo_chunks_;
       late_echo_frames_ = std::max(late_echo_frames_, next - at);
       at = next;
     }
-    const auto offset = static_cast<std::size_t>(at - next);
-    if (echo_.size() < offset + out.size()) echo_.resize(offset + out.size(), 0.0f);
-    for (std::size_t i = 0; i < out.size(); ++i) echo_[offset + i] += out[i] * echo_gain_;
-    s.echo->moved(at + n);
+    const auto offset = static_cast<std::size_t>(std::max<std::int64_t>(0, at - next));
+    const auto heard = static_cast<std::size_t>(n - unheard);
+    if (echo_.size() < offset + heard) echo_.resize(offset + heard, 0.0f);
+    for (std::size_t i = 0; i < heard; ++i)
+      echo_[offset + i] += out[static_cast<std::size_t>(unheard) + i] * echo_gain_;
+    s.echo->moved(at + static_cast<std::int64_t>(heard));
   }
 
   void publish_chunk(vita::Context& ctx) {
