@@ -114,6 +114,9 @@ Session run_session(const TempDir& dir, const Room& room, bool must_complete = t
                      set(room_mic + ".echo_gain_db=" + std::to_string(room.echo_db)) +
                      set(room_mic + ".echo_delay_ms=" + std::to_string(room.delay_ms)) +
                      set(room_mic + ".echo_rt60_ms=" + std::to_string(room.rt60_ms)) +
+                     // Played audio the bus brings up to 100 ms late still goes where its stamp
+                     // says (the room sped up leaves the echo 60 ms of wall clock).
+                     set(room_mic + ".latency_ms=100") +
 
                      // The coupling as a lab measures it: within 3 dB, on the safe side. Behind
                      // the canceller, the gate's default.

@@ -176,30 +176,32 @@ TEST_CASE("the room: the robot's voice rings on with the room's reverberation", 
 
 // A loudspeaker right at the microphone (echo_delay_ms 0): each chunk the speaker played belongs
 // in audio heard before its `played` reached the room. The room publishes its audio latency_ms
-// after hearing it, so the robot's voice still goes where its stamp says; published at once, it
-// came later than played, by the bus's delay and up to a chunk (and the node says so).
+// after hearing it (latency_ms), so the robot's voice still goes where its stamp says; published
+// at once (the default), it comes later than played, by the bus's delay and up to a chunk, and
+// the node says so.
 TEST_CASE("the room: the robot's voice that reaches the room late is still heard when it was played", "[echo][room]") {
   TempDir dir;
   std::vector<std::size_t> clicks;
   const auto sound = clicks_every_400ms(10, clicks);
   const std::string room = "echo_delay_ms = 0, echo_rt60_ms = 0, echo_gain_db = -6";
-  const auto at = onsets(record_room(dir, sound, room, false));
+  const auto at = onsets(record_room(dir, sound, room + ", latency_ms = 100", false));
   INFO(last_log);
   INFO("clicks heard at " << ::Catch::Detail::stringify(at));
   REQUIRE(at.size() == clicks.size());
+  // Within 2 ms (the onsets are found in 1 ms windows; on 2026-12-24 they were within 0.9 ms).
   for (std::size_t i = 0; i < clicks.size(); ++i) {
     INFO("click " << i);
-    CHECK(measured_delay(clicks[i], static_cast<std::size_t>(at[i] * kRate), 1.0) == Approx(0.0).margin(0.004));
+    CHECK(measured_delay(clicks[i], static_cast<std::size_t>(at[i] * kRate), 1.0) == Approx(0.0).margin(0.002));
   }
   CHECK(last_log.find("came after the room had published") == std::string::npos);
 
-  // Without the capture's latency the same clicks come late, and the room says so.
+  // Without the capture's latency (the default) the same clicks come late, and the room says so.
   const auto late = onsets(record_room(dir, sound, room + ", latency_ms = 0", false));
   INFO(last_log);
   REQUIRE(late.size() == clicks.size());
   double latest = 0;
   for (std::size_t i = 0; i < clicks.size(); ++i)
     latest = std::max(latest, measured_delay(clicks[i], static_cast<std::size_t>(late[i] * kRate), 1.0));
-  CHECK(latest > 0.004);
+  CHECK(latest > 0.002);  // some 4 ms on an idle machine, more on a busy one
   CHECK(last_log.find("came after the room had published") != std::string::npos);
 }

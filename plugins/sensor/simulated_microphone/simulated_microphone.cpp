@@ -136,7 +136,7 @@ class SimulatedMicrophone final : public vita::Node {
             "How long after its last sample was heard a chunk is published, on the wall clock (a capture "
             "buffer); its stamp stays when it was heard. The robot's voice that comes up to this late is still "
             "heard where its stamp says")
-        .def(100.0)
+        .def(0.0)
         .range(0, 2000);
     c.param("whole_utterances", vita::ParamType::boolean,
             "Sound on `in` marked with an utterance id is played only once that utterance's end mark has come "
