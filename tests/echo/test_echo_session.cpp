@@ -323,10 +323,10 @@ static void check_canceller_session(Room room) {
 // microphone): no level gate can hear a coachee over that (at -10 dB a normal voice can no
 // longer barge in); the echo canceller in front of the ears removes the echo, and the gate
 // behind it keeps its default. Hidden ([.aec-session]; `test_echo "[aec-session]"` runs it):
-// on 2026-12-24 it passed six runs of eight with two of these sessions at once on the 2-core
-// machine (one robot line stopped by a false barge-in, which put the scripted answers out of
-// step; one interruption whose words the recogniser got mostly wrong), where it had passed two
-// of six before that day's fixes to the room and the canceller.
+// on 2026-12-24 it passed eight runs of twelve with two of these sessions at once on the 2-core
+// machine (two with a robot line stopped by a false barge-in, one of which put the scripted
+// answers out of step; two with an interruption whose words the recogniser got mostly wrong),
+// where it had passed two of six before that day's fixes to the room and the canceller.
 TEST_CASE("echo: with the echo canceller, a loudspeaker at 0 dB coupling keeps the robot out and hears a barge-in",
           "[.aec-session][echo][aec][flite]") {
   Room room;
