@@ -176,7 +176,7 @@ TEST_CASE("the room: the robot's voice rings on with the room's reverberation", 
 
 // A loudspeaker right at the microphone (echo_delay_ms 0): each chunk the speaker played belongs
 // in audio heard before its `played` reached the room. The room publishes its audio latency_ms
-// after hearing it (latency_ms), so the robot's voice still goes where its stamp says; published
+// after hearing it, so the robot's voice still goes where its stamp says; published
 // at once (the default), it comes later than played, by the bus's delay and up to a chunk, and
 // the node says so.
 TEST_CASE("the room: the robot's voice that reaches the room late is still heard when it was played", "[echo][room]") {

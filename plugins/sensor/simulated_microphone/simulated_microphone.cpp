@@ -21,8 +21,6 @@
 #include <vita_audio/stream_marks.hpp>
 #include <vita_audio/vad.hpp>
 
-#include <spdlog/spdlog.h>
-
 #include <array>
 #include <cmath>
 #include <deque>
@@ -199,12 +197,12 @@ class SimulatedMicrophone final : public vita::Node {
     for (; published_ < due; ++published_) publish_chunk(ctx);
   }
 
-  void stop(vita::Context&) override {
+  void stop(vita::Context& ctx) override {
     if (late_echo_chunks_ > 0)
-      spdlog::warn(
-          "{}: {} chunks of the robot's voice came after the room had published where they belonged, up to {:.1f} "
-          "ms (room time) late, and were heard that much later than a room would have (raise latency_ms)",
-          "sensor.simulated_microphone", late_echo_chunks_, static_cast<double>(late_echo_frames_) * 1e3 / rate_);
+      ctx.log().warn(
+          "{} chunks of the robot's voice came after the room had published where they belonged, up to {:.1f} ms "
+          "(room time) late, and were heard that much later than a room would have (raise latency_ms)",
+          late_echo_chunks_, static_cast<double>(late_echo_frames_) * 1e3 / rate_);
   }
 
  private:
@@ -238,14 +236,15 @@ class SimulatedMicrophone final : public vita::Node {
     const std::int64_t next = published_ * static_cast<std::int64_t>(chunk_frames_);  // echo_.front()'s sample
     // What was played before the room began listening is not heard.
     const std::int64_t unheard = std::clamp<std::int64_t>(-at, 0, n);
+    if (unheard == n) return;
     at += unheard;
-    if (at < next && unheard < n) {
+    if (at < next) {
       // Its place is already published: a room cannot play into its past, so it goes on from now.
       ++late_echo_chunks_;
       late_echo_frames_ = std::max(late_echo_frames_, next - at);
       at = next;
     }
-    const auto offset = static_cast<std::size_t>(std::max<std::int64_t>(0, at - next));
+    const auto offset = static_cast<std::size_t>(at - next);
     const auto heard = static_cast<std::size_t>(n - unheard);
     if (echo_.size() < offset + heard) echo_.resize(offset + heard, 0.0f);
     for (std::size_t i = 0; i < heard; ++i)
