@@ -113,6 +113,32 @@ TEST_CASE("echo canceller: after convergence it removes most of a loud echo of a
   CHECK(aec.state().converged);
 }
 
+// An echo path that changes (the robot's loudspeaker moved, a sound server restarted with
+// smaller buffers: here the echo comes 60 ms sooner, in another room) must be learnt again. The
+// normalised LMS filter with its step control took the change for double talk and hardly
+// learnt: ERLE 0 to 1 dB over the rest of the signal.
+TEST_CASE("echo canceller: an echo path that comes 60 ms nearer is learnt again", "[echo][aec][flite]") {
+  TempDir dir;
+  const auto far = say(dir, "rms", kRobot);
+  const std::size_t half = far.size() / 2;
+  auto mic = convolve(far, room_response(110, 300, 250, 10.0, 21));
+  const auto nearer = convolve(far, room_response(50, 300, 250, 10.0, 22));
+  std::copy(nearer.begin() + static_cast<std::ptrdiff_t>(half), nearer.end(),
+            mic.begin() + static_cast<std::ptrdiff_t>(half));
+  audio_test::mix(mic, audio_test::noise(kRate, static_cast<double>(mic.size()) / kRate, -65.0, 23));
+  vita::audio::EchoCancellerOptions opt;
+  opt.suppress = false;
+  vita::audio::EchoCanceller aec(kRate, 160, opt);
+  const auto out = cancel(aec, mic, far);
+  // The first half's last third, and the second half after its first third.
+  const double erle_before = ratio_db(energy(mic, half * 2 / 3, half), energy(out, half * 2 / 3, half));
+  const std::size_t settled = half + (far.size() - half) / 3;
+  const double erle_after = ratio_db(energy(mic, settled, far.size()), energy(out, settled, far.size()));
+  INFO("ERLE before the change " << erle_before << " dB, after " << erle_after << " dB");
+  CHECK(erle_before > 20.0);
+  CHECK(erle_after > 15.0);
+}
+
 TEST_CASE("echo canceller: the coachee speaking over the robot is kept and does not make the filter diverge",
           "[echo][aec][flite]") {
   TempDir dir;

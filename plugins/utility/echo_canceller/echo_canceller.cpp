@@ -57,7 +57,12 @@ class EchoCancellerNode final : public vita::Node {
             "filter_ms after it); 0: the filter covers the delay too")
         .def(0.0)
         .range(0, 2000);
-    c.param("step", vita::ParamType::number, "NLMS step of the adapting filter").def(0.5).range(0.01, 1);
+    c.param("step", vita::ParamType::number, "Scale of the adapting filter's Kalman gains").def(1.0).range(0.01, 1);
+    c.param("follow_delay_ms", vita::ParamType::number,
+            "How far, each way, the filter follows a change of the echo path's delay (a line lined up a "
+            "little later or earlier than the one before); 0: it does not")
+        .def(2.0)
+        .range(0, 20);
     c.param("block_ms", vita::ParamType::number,
             "Longest processing block (the largest block up to this that divides the chunks)")
         .def(10.0)
@@ -93,6 +98,7 @@ class EchoCancellerNode final : public vita::Node {
   void configure(const vita::Params& p) override {
     opt_.filter_ms = p.get<double>("filter_ms");
     opt_.step = p.get<double>("step");
+    opt_.follow_delay_ms = p.get<double>("follow_delay_ms");
     opt_.suppress = p.get<bool>("suppress");
     opt_.suppress_db = p.get<double>("suppress_db");
     opt_.coupling_db = p.get<double>("coupling_db");
@@ -286,7 +292,7 @@ class EchoCancellerNode final : public vita::Node {
       trace_reference_.open(std::filesystem::path(trace_dir_) / "echo-reference.csv");
       trace_reference_ << "stamp_s,frames,at_s,previous_end_s,processed_s\n";
       trace_csv_ << "t_s,mic_db,reference_db,out_db,erle_db,echo_gain_db,gain_db,converged,reference_active,"
-                    "foreground_updates,background_resets\n";
+                    "foreground_updates,background_resets,delay_shifts\n";
     }
     std::vector<float> frame(3 * b);
     for (std::size_t k = 0; k < b; ++k) {
@@ -299,7 +305,7 @@ class EchoCancellerNode final : public vita::Node {
     trace_csv_ << static_cast<double>(sample) / rate_ << ',' << level_db(heard.data(), b) << ','
                << level_db(ref.data(), b) << ',' << level_db(out, b) << ',' << st.erle_db << ',' << st.echo_gain_db
                << ',' << st.gain_db << ',' << st.converged << ',' << st.reference_active << ',' << st.foreground_updates
-               << ',' << st.background_resets << '\n'
+               << ',' << st.background_resets << ',' << st.delay_shifts << '\n'
                << std::flush;
   }
 

@@ -1,7 +1,7 @@
 // The echo canceller (echo_canceller.hpp): a partitioned-block frequency-domain adaptive filter
-// (overlap-save, FFTs of two blocks) in two copies, one adapting and one cancelling, and a
-// broadband residual echo suppressor. FFTs: Eigen's unsupported FFT module (kissfft), real
-// input, half spectrum.
+// (overlap-save, FFTs of two blocks) adapted as a Kalman filter, in two copies, one adapting and
+// one cancelling; a follower of the echo path's delay; and a residual echo suppressor. FFTs:
+// Eigen's unsupported FFT module (kissfft), real input, half spectrum.
 #include <vita_audio/echo_canceller.hpp>
 
 #include <unsupported/Eigen/FFT>
@@ -37,6 +37,31 @@ std::size_t echo_block_for(std::size_t chunk, std::size_t most, std::size_t leas
   return 0;
 }
 
+// An ERLE measured over single-talk blocks: a block whose residual is far above what the
+// estimate predicts (the coachee speaking, or the echo path changed) moves it only slowly, and as
+// the echo it holds rather than as its energies: the coachee's voice is far louder than the echo
+// the filter leaves, and in an average of energies a few blocks of it took the ERLE from 20 dB
+// to 5 within a second of double talk (the suppressor, and the gate behind, then took the
+// coachee for echo and they were never heard). Such a block counts as the echo estimate heard
+// with twice the residual the ERLE predicts: over seconds of double talk the ERLE falls by 3 dB
+// at most. It starts at 0 dB.
+class ErleMeter {
+ public:
+  void update(double sdd, double sff, double syy) {
+    const double now = power();
+    const double inst = sdd / std::max(sff, 1e-20);
+    const bool single_talk = inst >= now / 4.0;
+    const double a = single_talk ? 0.1 : 0.005;
+    mic_ = (1 - a) * mic_ + a * (single_talk ? sdd : syy);
+    residual_ = (1 - a) * residual_ + a * (single_talk ? sff : std::min(sff, 2.0 * syy / now));
+  }
+  double power() const { return mic_ / std::max(residual_, 1e-20); }
+  double db() const { return 10.0 * std::log10(power()); }
+
+ private:
+  double mic_ = 1e-20, residual_ = 1e-20;
+};
+
 struct EchoCanceller::Impl {
   Impl(int rate_hz, std::size_t block_size, EchoCancellerOptions o)
       : opt(o), rate(rate_hz), b(block_size), n(2 * block_size), bins(block_size + 1) {
@@ -50,6 +75,24 @@ struct EchoCanceller::Impl {
     wf.assign(p, Spectrum(bins));
     wb.assign(p, Spectrum(bins));
     power.assign(bins, 0.0f);
+    // The filter's uncertainty to begin with: as loud an echo as the room can make (coupling_db),
+    // spread over the partitions.
+    initial_uncertainty = static_cast<float>(db_to_power(opt.coupling_db) / static_cast<double>(p));
+    uncertainty.assign(p, std::vector<float>(bins, initial_uncertainty));
+    shadow.assign(p, Spectrum(bins));
+    ys.assign(b, 0.0f);
+    es.assign(b, 0.0f);
+    error_power.assign(bins, 0.0f);
+    gain_denominator.assign(bins, 0.0f);
+    misaligned.assign(bins, 0.0f);
+    follow = static_cast<int>(std::lround(opt.follow_delay_ms / 1000.0 * rate));
+    if (follow > 0) {
+      mic_history.assign(b + 2 * static_cast<std::size_t>(follow), 0.0f);
+      estimate_history.assign(mic_history.size(), 0.0f);
+      lag_residual.assign(2 * static_cast<std::size_t>(follow) + 1, 0.0);
+      taps.assign(p * b, 0.0f);
+      shifted.assign(p * b, 0.0f);
+    }
     // The suppressor's watch on the reference goes tail_ms past the filter's span.
     reference_energy.assign(
         p + static_cast<std::size_t>(std::ceil(opt.tail_ms / 1000.0 * rate / static_cast<double>(b))), 0.0);
@@ -72,9 +115,9 @@ struct EchoCanceller::Impl {
     eb.assign(b, 0.0f);
     mic_in.assign(b, 0.0f);
     quiet = db_to_power(opt.reference_quiet_db);
-    // Regularisation of the NLMS normalisation: the reference's power over the span when it is
-    // at the quiet level, so that room noise in a pause of the robot teaches nothing.
-    delta = static_cast<float>(static_cast<double>(p) * static_cast<double>(n) * quiet);
+    // Regularisation of the shadow's normalisation: the reference's power over the span when it
+    // is at the quiet level, so that room noise in a pause of the robot teaches it nothing.
+    shadow_delta = static_cast<float>(static_cast<double>(p) * static_cast<double>(n) * quiet);
     floor_gain = std::pow(10.0, -opt.suppress_db / 20.0);
     noise_rise = std::pow(10.0, 3.0 / 10.0 * static_cast<double>(b) / rate);  // a floor rises 3 dB/s at most
     tail_decay = std::pow(10.0, -3.0 * static_cast<double>(b) / rate / std::max(opt.tail_ms / 1000.0, 0.01));
@@ -128,43 +171,159 @@ struct EchoCanceller::Impl {
     reference_energy[energy_at] = energy(reference, b) / static_cast<double>(b);
   }
 
-  // One NLMS step of the background filter on its error `e`, with the gradient constrained to
-  // the filter's first half (so that each partition stays a linear, not circular, convolution).
-  void adapt(const float* e, double step) {
+  // One step of the adapting (background) filter on its error `e`: a frequency-domain Kalman
+  // filter, diagonal per partition and bin (the state-space model of the echo path: it drifts a
+  // little each block, and the microphone adds what is not echo). Each partition's gain in each
+  // bin is its uncertainty over the error that uncertainty explains plus twice the error's
+  // recent power: where the filter is uncertain and the error is echo it learns at about half an
+  // NLMS step; where the error is the coachee's voice, or noise, it all but stops, bin by bin, so
+  // the coachee speaking over the robot in one band does not stop it learning in the others.
+  // The gradient is constrained to the filter's first half (each partition stays a linear, not
+  // circular, convolution). The normalised LMS step it replaces needed a step control, which
+  // could only be broadband, and its per-bin normalisation a floor: bands the robot's voice hardly
+  // excites (above 1 kHz, 20 to 30 dB under its pitch) learnt so slowly that they were barely
+  // cancelled after minutes of speech, and an echo path that moved by a sample was never learnt
+  // there again.
+  void adapt(const float* e) {
     std::fill(time.begin(), time.begin() + static_cast<std::ptrdiff_t>(b), 0.0f);
     std::copy(e, e + b, time.begin() + static_cast<std::ptrdiff_t>(b));
     fft.fwd(error, time);
-    // Per-bin normalisation, regularised by a share of the mean power over the bins: a bin
-    // the reference hardly excites (between the harmonics of a voiced sound) would otherwise
-    // take huge steps on what leaks into it from its neighbours, and the filter would diverge.
+    for (std::size_t i = 0; i < bins; ++i) {
+      error_power[i] = 0.5f * error_power[i] + 0.5f * std::norm(error[i]);
+      double explained = 0;
+      for (std::size_t k = 0; k < p; ++k) explained += std::norm(x[(head + p - k) % p][i]) * uncertainty[k][i];
+      gain_denominator[i] = static_cast<float>(explained + 2.0 * error_power[i] + 1e-20);
+      // The echo that uncertainty leaves in the residual (half of it: the error is one block of two).
+      misaligned[i] = static_cast<float>(0.5 * explained);
+    }
+    constexpr float drift = 1.0f - 0.9999f * 0.9999f;  // the echo path's drift per block, relative
+    for (std::size_t k = 0; k < p; ++k) {
+      const Spectrum& xs = x[(head + p - k) % p];
+      Spectrum& ws = wb[k];
+      std::vector<float>& pk = uncertainty[k];
+      for (std::size_t i = 0; i < bins; ++i) {
+        const float mu = static_cast<float>(opt.step) * pk[i] / gain_denominator[i];
+        spec[i] = std::conj(xs[i]) * error[i] * mu;
+        pk[i] = (1.0f - drift) * (1.0f - 0.5f * mu * std::norm(xs[i])) * pk[i] + drift * std::norm(ws[i]);
+      }
+      fft.inv(time, spec, static_cast<Eigen::Index>(n));
+      std::fill(time.begin() + static_cast<std::ptrdiff_t>(b), time.end(), 0.0f);
+      fft.fwd(spec, time);
+      for (std::size_t i = 0; i < bins; ++i) ws[i] += spec[i];
+    }
+  }
+
+  // The shadow filter: a normalised LMS filter at a fixed step, with no step control, that
+  // keeps learning whatever the microphone hears. The Kalman filter takes an echo path that has
+  // changed (the loudspeaker moved, another room, a sound server's buffers resized) for the
+  // coachee speaking, since its residual is suddenly far above what its uncertainty explains,
+  // and all but stops learning; the shadow learns the new path within a second or two. The
+  // coachee's voice makes the shadow wander, so it is only ever used when it has done much
+  // better than the cancelling filter for a while (adopt_shadow). Per-bin normalisation,
+  // regularised by a share of the mean power over the bins: a bin the reference hardly excites
+  // (between the harmonics of a voiced sound) would otherwise take huge steps on what leaks
+  // into it from its neighbours, and the filter would diverge.
+  void adapt_shadow(const float* e) {
+    std::fill(time.begin(), time.begin() + static_cast<std::ptrdiff_t>(b), 0.0f);
+    std::copy(e, e + b, time.begin() + static_cast<std::ptrdiff_t>(b));
+    fft.fwd(error, time);
     double mean = 0;
     for (std::size_t i = 0; i < bins; ++i) mean += power[i];
-    const auto floor = static_cast<float>(0.05 * mean / static_cast<double>(bins)) + delta;
-    for (std::size_t i = 0; i < bins; ++i) error[i] *= static_cast<float>(step) / (power[i] + floor);
+    const auto floor = static_cast<float>(0.05 * mean / static_cast<double>(bins)) + shadow_delta;
+    for (std::size_t i = 0; i < bins; ++i) error[i] *= 0.5f / (power[i] + floor);
     for (std::size_t k = 0; k < p; ++k) {
       const Spectrum& xs = x[(head + p - k) % p];
       for (std::size_t i = 0; i < bins; ++i) spec[i] = std::conj(xs[i]) * error[i];
       fft.inv(time, spec, static_cast<Eigen::Index>(n));
       std::fill(time.begin() + static_cast<std::ptrdiff_t>(b), time.end(), 0.0f);
       fft.fwd(spec, time);
-      Spectrum& ws = wb[k];
-      for (std::size_t i = 0; i < bins; ++i) ws[i] += spec[i];
+      for (std::size_t i = 0; i < bins; ++i) shadow[k][i] += spec[i];
     }
   }
 
-  // The adapting filter's step: the NLMS step times the share of its residual that is echo,
-  // as far as the cancelling filter's estimate and its measured ERLE tell (the optimal step of
-  // NLMS is the residual echo's power over the residual's). While the coachee speaks over the
-  // robot, their voice dominates the residual and the filter all but stops learning; when the
-  // echo path changes, it learns at once from the part the estimate explains, and faster as
-  // the ERLE measured falls. Until the estimate is trusted, the full step. The least step is a
-  // thousandth: at a hundredth, a coachee who answered right after a line, while the filter's
-  // span still held the line's last words, walked its far taps up by 15 dB in 20 blocks,
-  // and the next lines' ends came out 10 dB louder than their echo.
-  double step(double see, double syy) const {
-    if (!state.converged || see <= 0) return opt.step;
-    const double residual_echo = syy / db_to_power(std::max(0.0, state.erle_db));
-    return opt.step * std::clamp(2.0 * residual_echo / see, 0.001, 1.0);
+  // When the shadow's residual has been under a quarter of the cancelling filter's for half a
+  // second of the robot's voice, the echo path has changed: both filters take the shadow's, and
+  // the Kalman filter's uncertainty goes back to where it began, so that it learns on from there.
+  void adopt_shadow(double s_main, double s_shadow) {
+    main_residual = 0.95 * main_residual + 0.05 * s_main;
+    shadow_residual = 0.95 * shadow_residual + 0.05 * s_shadow;
+    if (++blocks_since_adopt < 50 || !(4.0 * shadow_residual < main_residual)) return;
+    wf = shadow;
+    wb = shadow;
+    for (auto& pk : uncertainty) std::fill(pk.begin(), pk.end(), initial_uncertainty);
+    find_main_partition();
+    ++state.path_changes;
+    blocks_since_adopt = 0;
+    main_residual = shadow_residual = 0;
+  }
+
+  // The echo path's delay, followed. The robot's lines are placed on the microphone's clock by
+  // their stamps, and each line's first chunk by its own: a stamp's jitter, or its rounding to a
+  // sample, moves a whole line's echo by a sample or more against the line before (in the
+  // simulated room, by one sample from line to line). The filter, learnt at the old delay, then
+  // cancels the echo's low frequencies still but hardly any of it above 1 kHz, where one sample
+  // is a large part of a period, until it has learnt the path again. So the residual the
+  // cancelling filter's echo estimate would leave at each lag within follow_delay_ms is kept over
+  // the last few blocks; when the estimate explains most of the microphone and, moved by some
+  // lag, would leave under a quarter of the residual it leaves where it is, both filters are
+  // moved by that lag (exactly, in the time domain: the filter's taps shift). The coachee's voice
+  // is no more alike to the estimate at one lag than at another, so it cannot move the filter.
+  void follow_delay(const float* mic, const float* y, bool active) {
+    const auto f = static_cast<std::size_t>(follow);
+    std::copy(mic_history.begin() + static_cast<std::ptrdiff_t>(b), mic_history.end(), mic_history.begin());
+    std::copy(estimate_history.begin() + static_cast<std::ptrdiff_t>(b), estimate_history.end(),
+              estimate_history.begin());
+    std::copy(mic, mic + b, mic_history.end() - static_cast<std::ptrdiff_t>(b));
+    std::copy(y, y + b, estimate_history.end() - static_cast<std::ptrdiff_t>(b));
+    ++blocks_since_shift;
+    if (!active || !state.converged) return;
+    constexpr double keep = 0.8;  // about 50 ms of memory at 10 ms blocks
+    // The estimate of the block `follow` samples ago, against the microphone up to `follow` earlier or later.
+    double heard = 0;
+    for (std::size_t i = 0; i < b; ++i) heard += static_cast<double>(mic_history[f + i]) * mic_history[f + i];
+    lag_heard = keep * lag_heard + heard;
+    for (std::size_t l = 0; l <= 2 * f; ++l) {
+      double left = 0;
+      for (std::size_t i = 0; i < b; ++i) {
+        const double r = static_cast<double>(mic_history[l + i]) - estimate_history[f + i];
+        left += r * r;
+      }
+      lag_residual[l] = keep * lag_residual[l] + left;
+    }
+    if (blocks_since_shift < 10) return;  // the histories span the last move; let the averages fill
+    std::size_t best = f;
+    for (std::size_t l = 0; l <= 2 * f; ++l)
+      if (lag_residual[l] < lag_residual[best]) best = l;
+    const bool explains = lag_residual[best] < 0.5 * lag_heard;
+    if (best == 0 || best == 2 * f || best == f || !explains || !(lag_residual[f] > 4.0 * lag_residual[best])) return;
+    const int lag = static_cast<int>(best) - follow;
+    shift(wf, lag);
+    shift(wb, lag);
+    ++state.delay_shifts;
+    blocks_since_shift = 0;
+    std::fill(lag_residual.begin(), lag_residual.end(), 0.0);
+    lag_heard = 0;
+  }
+
+  // Filter `w` moved `lag` samples later (earlier when negative): its taps in the time domain,
+  // partition by partition (each partition's second half is zero), shifted, and back.
+  void shift(std::vector<Spectrum>& w, int lag) {
+    for (std::size_t k = 0; k < p; ++k) {
+      fft.inv(time, w[k], static_cast<Eigen::Index>(n));
+      std::copy(time.begin(), time.begin() + static_cast<std::ptrdiff_t>(b),
+                taps.begin() + static_cast<std::ptrdiff_t>(k * b));
+    }
+    const auto length = static_cast<std::ptrdiff_t>(taps.size());
+    for (std::ptrdiff_t i = 0; i < length; ++i) {
+      const std::ptrdiff_t from = i - lag;
+      shifted[static_cast<std::size_t>(i)] = from >= 0 && from < length ? taps[static_cast<std::size_t>(from)] : 0.0f;
+    }
+    for (std::size_t k = 0; k < p; ++k) {
+      std::copy(shifted.begin() + static_cast<std::ptrdiff_t>(k * b),
+                shifted.begin() + static_cast<std::ptrdiff_t>((k + 1) * b), time.begin());
+      std::fill(time.begin() + static_cast<std::ptrdiff_t>(b), time.end(), 0.0f);
+      fft.fwd(w[k], time);
+    }
   }
 
   // Whether the background's residual has been smaller than the foreground's by more than the
@@ -258,27 +417,28 @@ struct EchoCanceller::Impl {
     state.echo_gain_db = 10.0 * std::log10(std::max(echo_gain(), 1e-10));
   }
 
-  // The filter's echo return loss enhancement over single-talk blocks: a block whose residual
-  // is far above what the estimate predicts (the coachee speaking, or the echo path changed)
-  // moves it only slowly, and as the echo it holds rather than as its energies: the coachee's
-  // voice is far louder than the echo the filter leaves, and in an average of energies a few
-  // blocks of it took the ERLE from 20 dB to 5 within a second of double talk (the suppressor,
-  // and the gate behind, then took the coachee for echo and they were never heard). Such a
-  // block counts as the echo estimate heard with twice the residual the ERLE predicts: over
-  // seconds of double talk the ERLE falls by 3 dB at most. The filter pair follows a changed
-  // echo path by itself, and the residual's coherence with the reference covers the echo it
-  // leaves meanwhile.
-  void measure(double sdd, double sff, double syy, bool active) {
+  // The filter's echo return loss enhancement (ERLE) over single-talk blocks, measured on all
+  // blocks while the robot is heard (`erle`) and on the room's tail alone (`tail_erle`, below).
+  void measure(double sdd, double sff, double syy, bool active, bool tail) {
     if (!active || sdd <= 0) return;
-    const double erle = erle_mic / std::max(erle_residual, 1e-20);
-    const double inst = sdd / std::max(sff, 1e-20);
-    const bool single_talk = inst >= erle / 4.0;
-    const double a = single_talk ? 0.1 : 0.005;
-    erle_mic = (1 - a) * erle_mic + a * (single_talk ? sdd : syy);
-    erle_residual = (1 - a) * erle_residual + a * (single_talk ? sff : std::min(sff, 2.0 * syy / erle));
-    state.erle_db = 10.0 * std::log10(erle_mic / std::max(erle_residual, 1e-20));
+    erle.update(sdd, sff, syy);
+    if (tail) tail_erle.update(sdd, sff, syy);
+    state.erle_db = erle.db();
     active_s += static_cast<double>(b) / rate;
     if (state.erle_db >= opt.converged_erle_db || active_s >= opt.startup_s) state.converged = true;
+  }
+
+  // Whether the echo the microphone hears now is the room's tail alone: the robot has been
+  // silent (30 dB under its loudest of the span) since the sound whose direct echo arrives now
+  // was played. The filter cancels the tail much worse than the direct sound (its late taps
+  // are small and learnt slowly: in the suppressor's unit test, 3 to 7 dB after two lines where
+  // the whole echo loses 18), so the suppressor takes the ERLE measured on such blocks there.
+  bool tail_only(double span_max) const {
+    const std::size_t recent = std::min(reference_energy.size(), main_partition + 3);
+    for (std::size_t k = 0; k < recent; ++k)
+      if (reference_energy[(energy_at + reference_energy.size() - k) % reference_energy.size()] > 1e-3 * span_max)
+        return false;
+    return true;
   }
 
   // Until the filter has proved itself, the echo is taken to be as loud as the room can make
@@ -287,22 +447,25 @@ struct EchoCanceller::Impl {
   // taken for the coachee. A broadband gain on the residual `sff`; 1 once converged.
   double startup_gain(double sff, double reference_max) const {
     if (state.converged || sff <= 0) return 1.0;
-    const double erle = db_to_power(std::max(0.0, state.erle_db));
-    const double residual = db_to_power(opt.coupling_db) * reference_max * static_cast<double>(b) / erle;
+    const double residual =
+        db_to_power(opt.coupling_db) * reference_max * static_cast<double>(b) / std::max(1.0, erle.power());
     return std::sqrt(std::max(0.0, 1.0 - opt.overestimate * residual / sff));
   }
 
   // The residual echo suppressor, bin by bin, on a short-time spectrum of the residual (frames
   // of two blocks, a square-root Hann window for analysis and for synthesis, one block apart,
   // so that gains of 1 give the residual back, one block late). In each bin the echo left is
-  // the larger of the filter's echo estimate there over its measured ERLE (past the filter's
-  // span it decays as a room's tail may, 30 dB in tail_ms) and the share of the residual that
-  // is coherent with both the microphone and the reference (echo_share). A bin whose residual
+  // the largest of: the filter's echo estimate there over its measured ERLE (the tail's ERLE
+  // while only the room's tail is heard; past the filter's span it decays as a room's tail may,
+  // 30 dB in tail_ms); the share of the residual that is coherent with both the microphone and
+  // the reference (echo_share); and the echo the Kalman filter's own uncertainty leaves in the
+  // bin (a band the robot's voice has hardly excited yet: in the suppressor's unit test, a low
+  // pitch at a line's end that the filter cancelled by 3 dB where the ERLE said 18). A bin whose residual
   // is not well above `overestimate` times that is attenuated, at most by suppress_db and never
   // under the room's noise in that bin. Bin by bin, a coachee speaking over a loud robot keeps
   // the bands where their voice stands above the robot's residual, where one gain for the whole
   // block took them down with the robot's.
-  void suppress(const float* y, bool active, double broadband, float* out) {
+  void suppress(const float* y, bool active, bool tail, double broadband, float* out) {
     // The residual's last two blocks are echo_share's frame (it has taken `e` already).
     push_block(est_frame, y);
     for (std::size_t i = 0; i < n; ++i) {
@@ -311,7 +474,7 @@ struct EchoCanceller::Impl {
     }
     fft.fwd(res_stft, time);
     fft.fwd(est_stft, est_windowed);
-    const double erle = db_to_power(std::max(0.0, state.erle_db));
+    const double enhancement = std::max(1.0, tail ? std::min(erle.power(), tail_erle.power()) : erle.power());
     double before = 0, after = 0;
     for (std::size_t k = 0; k < bins; ++k) {
       const double ee = std::norm(res_stft[k]);
@@ -323,8 +486,9 @@ struct EchoCanceller::Impl {
       if (!active) noise_bin[k] = std::min(noise_bin[k] * noise_rise, 3.0 * smooth_bin[k]);
       double g = 1.0;
       if (active && ee > 0) {
-        echo_bin[k] = std::max(std::norm(est_stft[k]) / erle, echo_bin[k] * tail_decay);
-        const double residual = std::max(echo_bin[k], static_cast<double>(share_bin[k]) * ee);
+        echo_bin[k] = std::max(std::norm(est_stft[k]) / enhancement, echo_bin[k] * tail_decay);
+        const double residual =
+            std::max({echo_bin[k], static_cast<double>(share_bin[k]) * ee, static_cast<double>(misaligned[k])});
         g = std::sqrt(std::max(0.0, 1.0 - opt.overestimate * residual / ee)) * broadband;
         // Never under the room's noise: a detector behind would learn a floor the room does not have.
         g = std::clamp(g, std::max(floor_gain, std::sqrt(std::min(1.0, noise_bin[k] / ee))), 1.0);
@@ -349,7 +513,8 @@ struct EchoCanceller::Impl {
     take_reference(reference);
     estimate(wf, yf);
     estimate(wb, yb);
-    double sff = 0, see = 0, dbf = 0, syy = 0, sdd = 0;
+    estimate(shadow, ys);
+    double sff = 0, see = 0, dbf = 0, syy = 0, sdd = 0, sss = 0;
     for (std::size_t i = 0; i < b; ++i) {
       const double d = mic[i];
       const double f = d - yf[i], g = d - yb[i];
@@ -358,6 +523,7 @@ struct EchoCanceller::Impl {
       dbf += (f - g) * (f - g);
       syy += static_cast<double>(yf[i]) * yf[i];
       sdd += d * d;
+      sss += (d - ys[i]) * (d - ys[i]);
     }
     // The robot heard over the filter's span (the filter learns) and over the span and the
     // tail after it (the suppressor watches).
@@ -374,8 +540,16 @@ struct EchoCanceller::Impl {
     for (std::size_t i = 0; i < b; ++i) {
       ef[i] = mic[i] - yf[i];
       eb[i] = mic[i] - yb[i];
+      es[i] = mic[i] - ys[i];
     }
-    if (active) adapt(eb.data(), step(see, syy));
+    if (follow > 0) follow_delay(mic_in.data(), yf.data(), active);
+    if (active) {
+      adapt(eb.data());
+      adapt_shadow(es.data());
+      adopt_shadow(sff, sss);
+    } else {
+      for (auto& m : misaligned) m *= static_cast<float>(tail_decay);
+    }
     use_background = false;
     compare(sff, see, dbf);
     // A residual louder than the microphone means the filter subtracted an echo that is not
@@ -385,7 +559,8 @@ struct EchoCanceller::Impl {
     const bool worse = filtered > sdd;
     const std::vector<float>& e = worse ? mic_in : use_background ? eb : ef;
     const double se = worse ? sdd : filtered;
-    measure(sdd, filtered, syy, active);
+    const bool tail = active && tail_only(span_max);
+    measure(sdd, filtered, syy, active, tail);
     measure_gain(syy, span_max, active);
     echo_share(mic_in.data(), e.data());
     if (!opt.suppress) {
@@ -394,7 +569,7 @@ struct EchoCanceller::Impl {
     }
     // The echo the filter subtracted (none where the microphone passes as it is).
     const std::vector<float>& y = worse ? zeros : use_background ? yb : yf;
-    suppress(y.data(), reference_max > quiet, startup_gain(se, reference_max), out);
+    suppress(y.data(), reference_max > quiet, tail, startup_gain(se, reference_max), out);
   }
 
   EchoCancellerOptions opt;
@@ -403,6 +578,26 @@ struct EchoCanceller::Impl {
   Eigen::FFT<float> fft;
   std::vector<Spectrum> x, wf, wb;  // reference spectra (x[head] the newest), foreground and background filters
   std::vector<float> power;         // sum over the partitions of |x|^2, per bin
+  // The Kalman filter's: its uncertainty per partition and bin, the error's recent power per bin
+  // and the gains' common denominator.
+  std::vector<std::vector<float>> uncertainty;
+  std::vector<float> error_power, gain_denominator, misaligned;
+  float initial_uncertainty = 0;
+  // The shadow filter's: its filter, echo estimate and residual, its normalisation's floor, and
+  // the residuals it and the cancelling filter have left lately.
+  std::vector<Spectrum> shadow;
+  std::vector<float> ys, es;
+  float shadow_delta = 0;
+  double main_residual = 0, shadow_residual = 0;
+  std::size_t blocks_since_adopt = 0;
+  // The delay follower's: how far it looks (samples), the microphone and the echo estimate of
+  // the last block and `follow` samples each side, the residual at each lag and the microphone's
+  // energy (averaged), and the filter's taps while it is moved.
+  int follow = 0;
+  std::size_t blocks_since_shift = 0;
+  std::vector<float> mic_history, estimate_history, taps, shifted;
+  std::vector<double> lag_residual;
+  double lag_heard = 0;
   std::vector<double> reference_energy;
   std::vector<float> previous, time, yf, yb, ef, eb, mic_in;  // eb: the background's residual
   Spectrum spec, error;
@@ -411,7 +606,6 @@ struct EchoCanceller::Impl {
   std::vector<float> mic_frame, residual_frame, s_dd, s_ee, s_xx;
   Spectrum mic_spec, residual_spec, s_ed, s_xe;
   std::size_t main_partition = 0;
-  float delta = 0;
   double quiet = 0, floor_gain = 0.01, noise_rise = 1, tail_decay = 0;
   // The suppressor's: per bin the coherent share, the gain, the room's noise and the echo left;
   // the echo estimate's last two blocks; the synthesis's overlap.
@@ -419,7 +613,8 @@ struct EchoCanceller::Impl {
   std::vector<double> noise_bin, echo_bin, smooth_bin;
   Spectrum res_stft, est_stft;
   double short_avg = 0, short_var = 0, long_avg = 0, long_var = 0;
-  double erle_mic = 1e-20, erle_residual = 1e-20, active_s = 0, gain_echo = 0, gain_reference = 0;
+  ErleMeter erle, tail_erle;
+  double active_s = 0, gain_echo = 0, gain_reference = 0;
   bool use_background = false;
   EchoCancellerState state;
 };

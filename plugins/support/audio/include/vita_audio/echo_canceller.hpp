@@ -5,10 +5,17 @@
 //
 // The echo path (loudspeaker, air, room, microphone) is modelled as a linear filter as long as
 // the room's reverberant tail (`filter_ms`), learnt while the robot speaks by a partitioned-block
-// frequency-domain adaptive filter (overlap-save, constrained gradient, NLMS normalised per
-// frequency bin by the reference's power over the filter's span): a block of B samples costs a
-// few FFTs of 2B points and one complex multiply-add per bin and partition, where the same
-// filter in the time domain would cost its length per sample.
+// frequency-domain adaptive filter (overlap-save, constrained gradient), adapted as a Kalman
+// filter per partition and frequency bin: a bin learns as fast as the filter's uncertainty
+// there allows and all but stops where the error is not echo. A block of B samples costs a few
+// FFTs of 2B points and a few multiply-adds per bin and partition, where the same filter in the
+// time domain would cost its length per sample.
+//
+// The robot's lines are lined up with the microphone by their stamps, each line anew, so a
+// line's echo can come a sample or a few later or earlier than the line before's. A filter
+// learnt at the old delay leaves most of the echo above 1 kHz until it has learnt it again, so
+// the echo path's delay is followed (`follow_delay_ms` each way): when the echo estimate, moved
+// by some lag, would explain the microphone far better, the filter is moved by that lag.
 //
 // Double talk (the coachee speaking over the robot) must not teach the filter the coachee's
 // voice. Two filters run: a background one that always adapts, and the foreground one whose
@@ -50,7 +57,8 @@ namespace vita::audio {
 
 struct EchoCancellerOptions {
   double filter_ms = 400;           // the echo path's length the filter covers (delay plus room tail)
-  double step = 0.5;                // NLMS step of the adapting filter, 0..1
+  double step = 1.0;                // scale of the adapting filter's Kalman gains, 0..1
+  double follow_delay_ms = 2;       // how far (each way) the echo path's delay is followed; 0: not
   bool suppress = true;             // the residual echo suppressor
   double tail_ms = 200;             // the suppressor watches this long past the filter's span (the room's tail)
   double suppress_db = 40;          // the most the suppressor attenuates a block
@@ -69,6 +77,8 @@ struct EchoCancellerState {
   bool converged = false;      // the filter's estimate is trusted (or startup_s has passed)
   bool reference_active = false;
   long long foreground_updates = 0, background_resets = 0;
+  long long delay_shifts = 0;  // how often the filter was moved to follow the echo path's delay
+  long long path_changes = 0;  // how often a changed echo path was taken from the shadow filter
 };
 
 class EchoCanceller {
