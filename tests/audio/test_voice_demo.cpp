@@ -154,19 +154,22 @@ TEST_CASE("voice.toml, the adaptive session by voice on a laptop, is a valid pip
   const auto valid = vita::test::run_command(vita + " validate " + vita::test::shell_quote(pipeline.string()));
   INFO(valid.out);
   REQUIRE(valid.status == 0);
-  // Microphone -> VAD and recogniser, the recogniser's words to the VAD, its turns to the
-  // session tree; flite -> the sound card, whose `spoken` the VAD counts silence from, and
-  // whose played signal gates the microphone.
+  // Microphone -> echo canceller -> VAD and recogniser, the recogniser's words to the VAD, its
+  // turns to the session tree; flite -> the sound card, whose `spoken` the VAD counts silence
+  // from, and whose played signal the canceller removes from the microphone.
   const auto graph = vita::test::run_command(vita + " graph " + vita::test::shell_quote(pipeline.string()));
   REQUIRE(graph.status == 0);
   for (const std::string edge :
-       {"\"mic\":\"o_audio\" -> \"stt\":\"i_audio\"", "\"mic\":\"o_audio\" -> \"coachee\":\"i_audio\"",
-        "\"coachee\":\"o_events\" -> \"stt\":\"i_vad\"", "\"stt\":\"o_text\" -> \"coachee\":\"i_text\"",
-        "\"robot\":\"o_spoken\" -> \"coachee\":\"i_spoken\"", "\"voice\":\"o_audio\" -> \"robot\":\"i_audio\"",
-        "\"coachee\":\"o_end_of_turn\" -> \"tree\"", "sensor.microphone", "policy.dqn",
-        // The echo gate (configs/robots/listen/parts/echo-gate.toml): what the speaker plays and
-        // when, into the VAD; the VAD's barge-in stops the speaker.
-        "\"robot\":\"o_played\" -> \"coachee\":\"i_reference\"", "\"robot\":\"o_events\" -> \"coachee\":\"i_playback\"",
+       {"\"mic_raw\":\"o_audio\" -> \"mic\":\"i_audio\"", "\"mic\":\"o_audio\" -> \"stt\":\"i_audio\"",
+        "\"mic\":\"o_audio\" -> \"coachee\":\"i_audio\"", "\"coachee\":\"o_events\" -> \"stt\":\"i_vad\"",
+        "\"stt\":\"o_text\" -> \"coachee\":\"i_text\"", "\"robot\":\"o_spoken\" -> \"coachee\":\"i_spoken\"",
+        "\"voice\":\"o_audio\" -> \"robot\":\"i_audio\"", "\"coachee\":\"o_end_of_turn\" -> \"tree\"",
+        "sensor.microphone", "utility.echo_canceller", "policy.dqn",
+        // The echo canceller (configs/robots/listen/parts/echo-canceller.toml): what the speaker
+        // plays and when, into the canceller; the echo it leaves, into the VAD's level gate; the
+        // VAD's barge-in stops the speaker.
+        "\"robot\":\"o_played\" -> \"mic\":\"i_reference\"", "\"mic\":\"o_reference\" -> \"coachee\":\"i_reference\"",
+        "\"robot\":\"o_events\" -> \"coachee\":\"i_playback\"",
         "\"coachee\":\"o_barge_in\" -> \"robot\":\"i_control\""}) {
     INFO(edge);
     CHECK(graph.out.find(edge) != std::string::npos);
