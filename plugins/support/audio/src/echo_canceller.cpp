@@ -266,8 +266,9 @@ struct EchoCanceller::Impl {
   // cancelling filter's echo estimate would leave at each lag within follow_delay_ms is kept over
   // the last few blocks; when the estimate explains most of the microphone and, moved by some
   // lag, would leave under a quarter of the residual it leaves where it is, both filters are
-  // moved by that lag (exactly, in the time domain: the filter's taps shift). The coachee's voice
-  // is no more alike to the estimate at one lag than at another, so it cannot move the filter.
+  // moved by that lag (exactly, in the time domain: the filter's taps shift), and the shadow
+  // filter with them. The coachee's voice is no more alike to the estimate at one lag than at
+  // another, so it cannot move the filter.
   void follow_delay(const float* mic, const float* y, bool active) {
     const auto f = static_cast<std::size_t>(follow);
     std::copy(mic_history.begin() + static_cast<std::ptrdiff_t>(b), mic_history.end(), mic_history.begin());
@@ -299,6 +300,7 @@ struct EchoCanceller::Impl {
     const int lag = static_cast<int>(best) - follow;
     shift(wf, lag);
     shift(wb, lag);
+    shift(shadow, lag);  // or it would look like a changed path
     ++state.delay_shifts;
     blocks_since_shift = 0;
     std::fill(lag_residual.begin(), lag_residual.end(), 0.0);
