@@ -141,21 +141,15 @@ TEST_CASE("a stop signal mid-session closes the record with an end reason naming
   const int sig = GENERATE(SIGHUP, SIGINT, SIGTERM);
   TempDir dir;
   auto p = spawn_session(dir, "M01");
-  // The session is under way once the robot has said its first line: the tree keeps its
-  // record's directory (record_dir) before the greeting, and then waits for the first answer.
-  // (Waiting for session.json alone raced: the session node writes it before the tree has
+  // The session is under way once the robot has said its first line: the record exists and
+  // the tree keeps its directory (record_dir) before the greeting, and then waits for the first
+  // answer. (Waiting for session.json raced: the session node writes it before the tree has
   // stored record_dir, and a signal in between left vita run no record to print.)
-  const fs::path coachee_dir = dir.path() / "records" / "M01";
   const fs::path out = dir.path() / "out-M01.txt";
   bool begun = false;
   for (int i = 0; i < 1000 && !begun; ++i) {
-    bool recorded = false;
-    if (fs::exists(coachee_dir))
-      for (const auto& r : fs::directory_iterator(coachee_dir))
-        recorded = recorded || fs::exists(r.path() / "session.json");
     std::ifstream said(out);
-    const std::string output((std::istreambuf_iterator<char>(said)), {});
-    begun = recorded && output.find("coach: ") != std::string::npos;
+    begun = std::string((std::istreambuf_iterator<char>(said)), {}).find("coach: ") != std::string::npos;
     if (!begun) std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   REQUIRE(begun);

@@ -171,6 +171,23 @@ struct EchoCanceller::Impl {
     reference_energy[energy_at] = energy(reference, b) / static_cast<double>(b);
   }
 
+  // The spectrum (into `error`) of a filter's error block `e` after a block of zeros: the
+  // overlap-save frame whose correlation with the reference is the filter's gradient.
+  void error_spectrum(const float* e) {
+    std::fill(time.begin(), time.begin() + static_cast<std::ptrdiff_t>(b), 0.0f);
+    std::copy(e, e + b, time.begin() + static_cast<std::ptrdiff_t>(b));
+    fft.fwd(error, time);
+  }
+
+  // Adds the gradient in `spec` to the partition `w`, constrained to its first half (so that
+  // each partition stays a linear, not circular, convolution).
+  void add_constrained(Spectrum& w) {
+    fft.inv(time, spec, static_cast<Eigen::Index>(n));
+    std::fill(time.begin() + static_cast<std::ptrdiff_t>(b), time.end(), 0.0f);
+    fft.fwd(spec, time);
+    for (std::size_t i = 0; i < bins; ++i) w[i] += spec[i];
+  }
+
   // One step of the adapting (background) filter on its error `e`: a frequency-domain Kalman
   // filter, diagonal per partition and bin (the state-space model of the echo path: it drifts a
   // little each block, and the microphone adds what is not echo). Each partition's gain in each
@@ -178,16 +195,13 @@ struct EchoCanceller::Impl {
   // recent power: where the filter is uncertain and the error is echo it learns at about half an
   // NLMS step; where the error is the coachee's voice, or noise, it all but stops, bin by bin, so
   // the coachee speaking over the robot in one band does not stop it learning in the others.
-  // The gradient is constrained to the filter's first half (each partition stays a linear, not
-  // circular, convolution). The normalised LMS step it replaces needed a step control, which
+  // The normalised LMS step it replaces needed a step control, which
   // could only be broadband, and its per-bin normalisation a floor: bands the robot's voice hardly
   // excites (above 1 kHz, 20 to 30 dB under its pitch) learnt so slowly that they were barely
   // cancelled after minutes of speech, and an echo path that moved by a sample was never learnt
   // there again.
   void adapt(const float* e) {
-    std::fill(time.begin(), time.begin() + static_cast<std::ptrdiff_t>(b), 0.0f);
-    std::copy(e, e + b, time.begin() + static_cast<std::ptrdiff_t>(b));
-    fft.fwd(error, time);
+    error_spectrum(e);
     for (std::size_t i = 0; i < bins; ++i) {
       error_power[i] = 0.5f * error_power[i] + 0.5f * std::norm(error[i]);
       double explained = 0;
@@ -206,10 +220,7 @@ struct EchoCanceller::Impl {
         spec[i] = std::conj(xs[i]) * error[i] * mu;
         pk[i] = (1.0f - drift) * (1.0f - 0.5f * mu * std::norm(xs[i])) * pk[i] + drift * std::norm(ws[i]);
       }
-      fft.inv(time, spec, static_cast<Eigen::Index>(n));
-      std::fill(time.begin() + static_cast<std::ptrdiff_t>(b), time.end(), 0.0f);
-      fft.fwd(spec, time);
-      for (std::size_t i = 0; i < bins; ++i) ws[i] += spec[i];
+      add_constrained(ws);
     }
   }
 
@@ -224,9 +235,7 @@ struct EchoCanceller::Impl {
   // (between the harmonics of a voiced sound) would otherwise take huge steps on what leaks
   // into it from its neighbours, and the filter would diverge.
   void adapt_shadow(const float* e) {
-    std::fill(time.begin(), time.begin() + static_cast<std::ptrdiff_t>(b), 0.0f);
-    std::copy(e, e + b, time.begin() + static_cast<std::ptrdiff_t>(b));
-    fft.fwd(error, time);
+    error_spectrum(e);
     double mean = 0;
     for (std::size_t i = 0; i < bins; ++i) mean += power[i];
     const auto floor = static_cast<float>(0.05 * mean / static_cast<double>(bins)) + shadow_delta;
@@ -234,10 +243,7 @@ struct EchoCanceller::Impl {
     for (std::size_t k = 0; k < p; ++k) {
       const Spectrum& xs = x[(head + p - k) % p];
       for (std::size_t i = 0; i < bins; ++i) spec[i] = std::conj(xs[i]) * error[i];
-      fft.inv(time, spec, static_cast<Eigen::Index>(n));
-      std::fill(time.begin() + static_cast<std::ptrdiff_t>(b), time.end(), 0.0f);
-      fft.fwd(spec, time);
-      for (std::size_t i = 0; i < bins; ++i) shadow[k][i] += spec[i];
+      add_constrained(shadow[k]);
     }
   }
 
@@ -516,7 +522,7 @@ struct EchoCanceller::Impl {
     estimate(wf, yf);
     estimate(wb, yb);
     estimate(shadow, ys);
-    double sff = 0, see = 0, dbf = 0, syy = 0, sdd = 0, sss = 0;
+    double sff = 0, see = 0, dbf = 0, syy = 0, sdd = 0;
     for (std::size_t i = 0; i < b; ++i) {
       const double d = mic[i];
       const double f = d - yf[i], g = d - yb[i];
@@ -525,7 +531,6 @@ struct EchoCanceller::Impl {
       dbf += (f - g) * (f - g);
       syy += static_cast<double>(yf[i]) * yf[i];
       sdd += d * d;
-      sss += (d - ys[i]) * (d - ys[i]);
     }
     // The robot heard over the filter's span (the filter learns) and over the span and the
     // tail after it (the suppressor watches).
@@ -539,10 +544,12 @@ struct EchoCanceller::Impl {
     state.reference_active = active;
     // The residual of each filter, before the mic buffer may be overwritten (out may be mic).
     std::copy(mic, mic + b, mic_in.begin());
+    double sss = 0;  // the shadow's residual
     for (std::size_t i = 0; i < b; ++i) {
       ef[i] = mic[i] - yf[i];
       eb[i] = mic[i] - yb[i];
       es[i] = mic[i] - ys[i];
+      sss += static_cast<double>(es[i]) * es[i];
     }
     if (follow > 0) follow_delay(mic_in.data(), yf.data(), active);
     if (active) {
