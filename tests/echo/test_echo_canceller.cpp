@@ -215,6 +215,46 @@ TEST_CASE(
   CHECK(lowest > -6.0);
 }
 
+// A canceller that starts while the robot is already speaking (its node restarted, or the robot
+// greeting as the microphone opens) has heard no block without the robot, so it knows nothing of
+// the room's noise, under which the suppressor never goes. It once took that noise as unbounded
+// and held every gain at 1 until the robot's first pause of the filter's span (400 ms): over the
+// three lines here, with 0.3 s between them, the suppressor did nothing at all.
+TEST_CASE("echo canceller: started while the robot speaks, the suppressor works before the robot's first pause",
+          "[echo][aec][flite]") {
+  TempDir dir;
+  auto far = say(dir, "rms", {kRobot[1], kRobot[2], kRobot[3]});
+  // From the robot's first sound on (flite's output begins with a little silence).
+  const auto first = std::find_if(far.begin(), far.end(), [](float v) { return std::abs(v) > 1e-3f; });
+  far.erase(far.begin(), first);
+  auto mic = convolve(far, room_response(80, 400, 250, 10.0, 41));
+  const double noise_db = -55.0;
+  audio_test::mix(mic, audio_test::noise(kRate, static_cast<double>(mic.size()) / kRate, noise_db, 43));
+  // Block by block: up to the robot's first pause (the first block the canceller finds it silent),
+  // the blocks after the filter counts as converged.
+  vita::audio::EchoCanceller aec(kRate, 160, {});
+  vita::audio::EchoCancellerOptions filter_only;
+  filter_only.suppress = false;
+  vita::audio::EchoCanceller linear(kRate, 160, filter_only);
+  std::vector<float> out(160), filtered(160);
+  double with_suppressor = 0, filter_alone = 0, converged_s = -1, pause_s = -1;
+  for (std::size_t i = 0; i + 160 <= mic.size() && pause_s < 0; i += 160) {
+    aec.process(&mic[i], &far[i], out.data());
+    linear.process(&mic[i], &far[i], filtered.data());
+    if (!aec.state().reference_active) pause_s = static_cast<double>(i) / kRate;
+    if (!aec.state().converged) continue;
+    if (converged_s < 0) converged_s = static_cast<double>(i) / kRate;
+    with_suppressor += energy(out, 0, out.size());
+    filter_alone += energy(filtered, 0, filtered.size());
+  }
+  const double suppressed_db = ratio_db(with_suppressor, filter_alone);
+  INFO("converged at " << converged_s << " s, the robot's first pause at " << pause_s
+                       << " s; the suppressor took the filter's residual down by " << -suppressed_db << " dB");
+  REQUIRE(converged_s >= 0);
+  REQUIRE((pause_s < 0 || pause_s - converged_s > 1.0));
+  CHECK(suppressed_db < -6.0);
+}
+
 // Where each played chunk goes on the microphone's clock (vita_audio/played_position.hpp), as
 // actuator.speaker sends them: a chunk per tick while it plays, small ones as a line's audio
 // trickles in, and a pause while a sentence is still being synthesised. The rule once let a

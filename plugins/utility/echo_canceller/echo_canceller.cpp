@@ -208,15 +208,11 @@ class EchoCancellerNode final : public vita::Node {
     }
   }
 
-  // The reference for a level gate behind: how loud the echo left may be. Before the filter
-  // has converged, as loud as the echo can be (coupling_db); then its learnt echo path gain
-  // less its measured ERLE, and 6 dB for the moments it cancels less than on average.
+  // The reference for a level gate behind, with how loud the echo left may be (echo_left_db:
+  // as loud as the echo can be until the filter has converged).
   void publish_reference(vita::Context& ctx, const vita::Message& message) {
-    double left = opt_.coupling_db;
-    if (aec_ && aec_->state().converged)
-      left = std::clamp(aec_->state().echo_gain_db - aec_->state().erle_db + 6.0, -60.0, opt_.coupling_db);
     vita::Message m = message;
-    m.body.edit()["coupling_db"] = left;
+    m.body.edit()["coupling_db"] = aec_ ? aec_->echo_left_db() : opt_.coupling_db;
     ctx.publish("reference", m);
   }
 

@@ -483,6 +483,7 @@ struct EchoCanceller::Impl {
     fft.fwd(res_stft, time);
     fft.fwd(est_stft, est_windowed);
     const double enhancement = std::max(1.0, tail ? std::min(erle.power(), tail_erle.power()) : erle.power());
+    noise_heard = noise_heard || !active;
     double before = 0, after = 0;
     for (std::size_t k = 0; k < bins; ++k) {
       const double ee = std::norm(res_stft[k]);
@@ -491,7 +492,10 @@ struct EchoCanceller::Impl {
       // smoothed over a few blocks, and three times that: the quietest of single frames of noise lies
       // far under its mean.
       smooth_bin[k] = 0.7 * smooth_bin[k] + 0.3 * ee;
-      if (!active) noise_bin[k] = std::min(noise_bin[k] * noise_rise, 3.0 * smooth_bin[k]);
+      // Until the robot has first been silent (a canceller started while it speaks), the quietest
+      // the bin has been so far stands for the noise: no noise known would hold every gain at 1.
+      if (!active || !noise_heard)
+        noise_bin[k] = std::min(noise_bin[k] * (active ? 1.0 : noise_rise), 3.0 * smooth_bin[k]);
       double g = 1.0;
       if (active && ee > 0) {
         echo_bin[k] = std::max(std::norm(est_stft[k]) / enhancement, echo_bin[k] * tail_decay);
@@ -620,6 +624,7 @@ struct EchoCanceller::Impl {
   // the echo estimate's last two blocks; the synthesis's overlap.
   std::vector<float> share_bin, gain_bin, window, est_frame, est_windowed, overlap, zeros;
   std::vector<double> noise_bin, echo_bin, smooth_bin;
+  bool noise_heard = false;  // the suppressor has seen a block without the robot: noise_bin is the room's
   Spectrum res_stft, est_stft;
   double short_avg = 0, short_var = 0, long_avg = 0, long_var = 0;
   ErleMeter erle, tail_erle;
@@ -641,5 +646,10 @@ std::size_t EchoCanceller::block() const { return impl_->b; }
 int EchoCanceller::rate() const { return impl_->rate; }
 std::size_t EchoCanceller::partitions() const { return impl_->p; }
 const EchoCancellerState& EchoCanceller::state() const { return impl_->state; }
+double EchoCanceller::echo_left_db() const {
+  const EchoCancellerState& s = impl_->state;
+  const double most = impl_->opt.coupling_db;
+  return s.converged ? std::clamp(s.echo_gain_db - s.erle_db + 6.0, -60.0, most) : most;
+}
 
 }  // namespace vita::audio
