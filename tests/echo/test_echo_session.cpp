@@ -348,9 +348,10 @@ TEST_CASE("echo: with the echo canceller, a loudspeaker at 0 dB coupling keeps t
 }
 
 // 10 dB louder (a QTrobot's head, a laptop at full volume). Hidden ([.aec-session]; `test_echo
-// "[aec-session]"` runs it): on 2026-12-24, two at once on the 2-core machine, it passed 7 runs
-// of 8; in the eighth the interruption, 10 dB under the robot's echo, was never heard and the
-// session waited for it until run_session's SIGINT (0 of 2 before that evening's changes).
+// "[aec-session]"` runs it): on 2026-12-24, two at once on the 2-core machine, it passed 9 runs
+// of 10 (2 of 2 beside the other room's session late that night); in the one that failed, the
+// interruption, 10 dB under the robot's echo, was never heard and the session waited for it
+// until run_session's SIGINT (0 of 2 before that evening's changes).
 TEST_CASE("echo: with the echo canceller, a loudspeaker at +10 dB coupling keeps the robot out and hears a barge-in",
           "[.aec-session][echo][aec][flite]") {
   Room room;
@@ -360,7 +361,7 @@ TEST_CASE("echo: with the echo canceller, a loudspeaker at +10 dB coupling keeps
 
 // A room the canceller was not tuned on: a longer way to the loudspeaker (a sound server's
 // buffers: 200 ms) and a livelier room (rt60 600 ms), at +5 dB. Hidden with the +10 dB case: on
-// 2026-12-24 it passed 6 runs of 6 two at once, then failed once in CI beside the rest of the
+// 2026-12-24 it passed 8 runs of 8 two at once, and failed once in CI beside the rest of the
 // suite (the interruption heard as "the god of the philippines that day": its first words,
 // over the robot's reverberant echo, lost). Before that evening's Kalman filter and delay
 // follower, robot lines were stopped by false barge-ins.

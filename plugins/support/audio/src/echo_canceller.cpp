@@ -45,6 +45,16 @@ std::size_t echo_block_for(std::size_t chunk, std::size_t most, std::size_t leas
 // coachee for echo and they were never heard). Such a block counts as the echo estimate heard
 // with twice the residual the ERLE predicts: over seconds of double talk the ERLE falls by 3 dB
 // at most. It starts at 0 dB.
+//
+// The coachee's quiet syllables, 15 to 20 dB under a loud robot's echo, still pass for single
+// talk that cancels poorly, and over a second of double talk at +10 dB coupling they can take the
+// ERLE from 20 dB to 8 (the gate behind then rises over the coachee's voice). Letting blocks that
+// cancel worse move it slowly (a fiftieth of the way, where better ones move it a tenth) kept
+// those coachees heard, but was tried and rejected on 2026-12-24: a line's first words in a
+// reverberant room, or the room's tail past the filter, truly cancel worse, and whole sessions
+// then had false barge-ins: in the room with a 200 ms delay and rt60 600 ms, 6 and 9 of them in
+// two runs; with a 600 ms filter, in 1 run of 3 there and 2 of 3 at +10 dB. The gate behind must
+// see such moments at once.
 class ErleMeter {
  public:
   void update(double sdd, double sff, double syy) {
