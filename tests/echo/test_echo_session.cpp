@@ -134,9 +134,11 @@ Session run_session(const TempDir& dir, const Room& room, bool must_complete = t
   // VITA_ECHO_TRACE=1 (with VITA_TEST_KEEP=1): the canceller's trace in the session's folder.
   if (const char* trace = std::getenv("VITA_ECHO_TRACE"); room.canceller && trace && std::string(trace) == "1")
     sets += set("mic.trace=\"" + (dir.path() / "trace").string() + "\"");
-  // A session whose coachee is never heard waits for their answer (the protocol has no
-  // timeout for it): SIGINT after 300 s, some four times what a session takes, ends it as a
-  // signal, which the checks report as not completed.
+  // A session whose coachee is never heard asks once more after answer_timeout_ms and then
+  // closes as no_answer (which the checks report as not completed): a minute here, where an
+  // answer comes within seconds of the robot's line. SIGINT after 300 s, some four times what a
+  // session takes, is the backstop.
+  sets += set("blackboard.answer_timeout_ms=60000");
   const auto r =
       vita::test::run_command("env VITA_PLUGIN_PATH= timeout -s INT 300 " + vita::test::shell_quote(VITA_EXE) +
                               " run " + vita::test::shell_quote(pipeline.string()) + " --coachee E01 --week 2" + sets);
@@ -378,7 +380,7 @@ TEST_CASE(
 
 // The level gate alone, at the coupling the canceller's tests use: the coachee's barge-in is not
 // heard, or the robot's voice is taken for theirs. Hidden with the two above: its coachee is
-// never heard, so the session waits for the answer until run_session's SIGINT at 300 s.
+// never heard, so the session closes as no_answer two minutes after the line they spoke over.
 TEST_CASE("echo: without the canceller a level gate at +10 dB coupling does not hear the coachee over the robot",
           "[.aec-session][echo][aec][flite]") {
   TempDir dir;

@@ -13,6 +13,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 
@@ -242,4 +243,61 @@ TEST_CASE("the adaptive console session learns after every turn and carries the 
       CHECK(turns[i]["action"]["q_values"].size() == 3);
     }
   }
+}
+
+// A coachee who falls silent (stdin stays open, nothing more comes: a microphone that died, a
+// voice the ears never pick up) once held the session for ever. Now the robot waits
+// answer_timeout_ms, says no_answer_line and listens again, waits as long once more, and closes
+// the session with its closing line; the record says no_answer.
+TEST_CASE("a coachee who falls silent is asked once more, then the session closes as no_answer", "[session][console]") {
+  TempDir dir;
+  const auto input = dir.write("answers.txt", "I helped my neighbour in her garden.\nIt made me feel useful.\n");
+  // The answers, then an open stdin for 60 s (bash's process substitution, its stderr away from
+  // the captured output: vita's exit does not wait for it).
+  const std::string run = shell_quote(VITA_EXE) + " run " + shell_quote(kPipeline.string()) +
+                          " --coachee N01 --week 1 --set " +
+                          shell_quote("session.records=\"" + (dir.path() / "records").string() + "\"") +
+                          " --set blackboard.answer_timeout_ms=1500 < <(exec 2>/dev/null; cat " +
+                          shell_quote(input.string()) + "; sleep 60)";
+  const auto started = std::chrono::steady_clock::now();
+  const auto r = run_command("env VITA_PLUGIN_PATH= bash -c " + shell_quote(run));
+  const double took_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  INFO(r.out);
+  REQUIRE(r.status == 0);
+  CHECK(took_s < 50);  // it ended on its own, long before stdin would have
+  // The prompt once, after the second answer's line, then the closing line.
+  const std::string prompt = "coach: Take your time. I am listening whenever you are ready.";
+  const auto at = r.out.find(prompt);
+  REQUIRE(at != std::string::npos);
+  CHECK(r.out.find(prompt, at + 1) == std::string::npos);
+  CHECK(r.out.find("see you next week", at) != std::string::npos);
+
+  const auto session = only_session_dir(dir, "N01");
+  const json meta = read_json(session / "session.json");
+  CHECK(meta["end_reason"] == "no_answer");
+  CHECK(turns_of(session).size() == 2);  // the two answers; the silence is no turn
+}
+
+// An answer that comes after the prompt is taken, and the session goes on.
+TEST_CASE("a coachee who answers after the robot asked once more goes on with the session", "[session][console]") {
+  TempDir dir;
+  const auto first = dir.write("first.txt", "I helped my neighbour in her garden.\n");
+  const auto rest = dir.write("rest.txt", kEightAnswers);
+  const fs::path said = dir.path() / "said.txt";
+  // One answer; the rest only once the robot has asked again (its output, flushed per line, read
+  // back), within the second wait.
+  const std::string run =
+      shell_quote(VITA_EXE) + " run " + shell_quote(kPipeline.string()) + " --coachee N02 --week 1 --set " +
+      shell_quote("session.records=\"" + (dir.path() / "records").string() + "\"") +
+      " --set blackboard.answer_timeout_ms=3000 > " + shell_quote(said.string()) + " 2>&1 < <(exec 2>/dev/null; cat " +
+      shell_quote(first.string()) + "; until grep -q 'Take your time' " + shell_quote(said.string()) +
+      "; do sleep 0.1; done; cat " + shell_quote(rest.string()) + "; sleep 60)";
+  const auto r = run_command("env VITA_PLUGIN_PATH= bash -c " + shell_quote(run));
+  std::ifstream in(said);
+  const std::string out((std::istreambuf_iterator<char>(in)), {});
+  INFO(out);
+  REQUIRE(r.status == 0);
+  CHECK_THAT(out, Contains("coach: Take your time.") && Contains("see you next week"));
+  const json meta = read_json(only_session_dir(dir, "N02") / "session.json");
+  CHECK(meta["end_reason"] == "completed");
 }

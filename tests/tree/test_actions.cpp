@@ -183,6 +183,37 @@ TEST_CASE("WaitMessage timeout") {
   CHECK(hf.tick() == Status::running);
 }
 
+// A session's answer timeout is the pipeline's (blackboard answer_timeout_ms, --set blackboard.KEY):
+// read when the wait starts, so a value set between two waits counts for the second.
+TEST_CASE("WaitMessage timeout from the blackboard") {
+  SpecBuilder b;
+  b.node("main", "WaitMessage", {{"topic", "coachee/end_of_turn"}, {"timeout_ms", "{answer_timeout_ms}"}});
+  Harness h(b.spec, {}, {{"answer_timeout_ms", 30}});
+  CHECK(h.tick() == Status::running);
+  h.clock.advance(29);
+  CHECK(h.tick() == Status::running);
+  h.clock.advance(1);
+  CHECK(h.tick() == Status::failure);
+  h.tree->blackboard().set("answer_timeout_ms", 0);  // 0 waits forever, as a number in the file does
+  CHECK(h.tick() == Status::running);
+  h.clock.advance(10'000'000);
+  CHECK(h.tick() == Status::running);
+}
+
+TEST_CASE("WaitMessage with a blackboard timeout that is no duration fails, naming the key and the value") {
+  for (const json& bad : {json("soon"), json(-5), json(2.5), json()}) {
+    SpecBuilder b;
+    b.node("main", "WaitMessage", {{"topic", "coachee/end_of_turn"}, {"timeout_ms", "{answer_timeout_ms}"}});
+    json bb = json::object();
+    if (!bad.is_null()) bb["answer_timeout_ms"] = bad;
+    Harness h(b.spec, {}, bb);
+    CHECK(h.tick() == Status::failure);
+    const auto lines = h.log_lines();
+    REQUIRE(lines.size() == 1);
+    CHECK_THAT(lines[0], Catch::Contains("tree node 'main': timeout_ms \"{answer_timeout_ms}\" is " + bad.dump()));
+  }
+}
+
 TEST_CASE("CallService calls once, then succeeds with the reply") {
   SpecBuilder b;
   b.node("main", "CallService",

@@ -100,6 +100,19 @@ TEST_CASE("check_tree: arguments are checked against the type's parameter specs"
                Catch::Contains("reserved for the tree's status events"));
     CHECK_THAT(only(ds, "tree.nodes.p.message").message, Catch::Contains("unknown message type 'audoi'"));
     CHECK_THAT(only(ds, "tree.nodes.w.topic").message, Catch::Contains("expected \"node_id/port\""));
+    // WaitMessage's timeout: milliseconds in range, or one whole "{key}".
+    for (const json& bad : {json("soon"), json("{a}{b}"), json("wait {a}"), json(-1), json(86'400'001), json(1.5)}) {
+      SpecBuilder w;
+      w.node("main", "WaitMessage", {{"topic", "a/b"}, {"timeout_ms", bad}});
+      INFO(bad.dump());
+      CHECK_THAT(only(check_tree(w.spec, {}, nullptr), "tree.nodes.main.timeout_ms").message,
+                 Catch::Contains("timeout_ms") || Catch::Contains("expected"));
+    }
+    for (const json& good : {json("{answer_timeout_ms}"), json(0), json(86'400'000)}) {
+      SpecBuilder w;
+      w.node("main", "WaitMessage", {{"topic", "a/b"}, {"timeout_ms", good}});
+      CHECK(check_tree(w.spec, {}, nullptr).empty());
+    }
     CHECK_THAT(only(ds, "tree.nodes.k.service").message, Catch::Contains("expected \"node_id/service\""));
   }
   SECTION("plugin leaf parameters") {

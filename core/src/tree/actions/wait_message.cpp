@@ -1,14 +1,20 @@
 #include "../tree_node.hpp"
 
+#include <spdlog/spdlog.h>
+
 namespace vita::core::bt {
 namespace {
+
+bool valid_timeout(const nlohmann::json& t) {
+  return t.is_number_integer() && t.get<long long>() >= 0 && static_cast<double>(t.get<long long>()) <= kMaxDurationMs;
+}
 
 class WaitMessage final : public TreeNode {
  public:
   explicit WaitMessage(NodeInit& in)
       : TreeNode(in.spec, in.ctx),
         source_(in.args["topic"].get<std::string>()),
-        timeout_(in.args["timeout_ms"].get<long long>()),
+        timeout_arg_(in.args["timeout_ms"]),
         store_(in.args.value("store", std::string())),
         match_(in.args.value("match", nlohmann::json::object())),
         since_start_(in.args["since"].get<std::string>() == "start") {}
@@ -20,6 +26,15 @@ class WaitMessage final : public TreeNode {
     if (starting()) {
       started_ = now();
       if (since_start_) ctx().io.discard(source_);
+      // A "{key}" timeout is read when the wait starts, so a pipeline's blackboard (or --set
+      // blackboard.KEY) sets it.
+      const nlohmann::json t = substitute(timeout_arg_, ctx().blackboard);
+      if (!valid_timeout(t)) {
+        ctx().log.error("tree node '{}': timeout_ms {} is {}, expected milliseconds in [0, {}]", id(),
+                        timeout_arg_.dump(), t.dump(), static_cast<long long>(kMaxDurationMs));
+        return Status::failure;
+      }
+      timeout_ = std::chrono::milliseconds(t.get<long long>());
     }
     // Match values are resolved once per tick so "{key}" follows the blackboard.
     const nlohmann::json match = substitute(match_, ctx().blackboard);
@@ -45,7 +60,8 @@ class WaitMessage final : public TreeNode {
   }
 
   std::string source_;
-  std::chrono::milliseconds timeout_;
+  nlohmann::json timeout_arg_;  // milliseconds, or a "{key}" naming them
+  std::chrono::milliseconds timeout_{0};
   std::string store_;
   nlohmann::json match_;
   bool since_start_;
@@ -57,6 +73,16 @@ std::unique_ptr<TreeNode> create(NodeInit& in) { return std::make_unique<WaitMes
 void check(const KindCheck& c) {
   const std::string topic = c.args["topic"].get<std::string>();
   if (!is_endpoint(topic)) c.error("topic", "expected \"node_id/port\", got \"" + topic + "\"");
+  const nlohmann::json& t = c.args["timeout_ms"];
+  if (t.is_string()) {
+    const std::string& s = t.get_ref<const std::string&>();
+    if (s.size() < 3 || s.front() != '{' || s.back() != '}' ||
+        s.substr(1, s.size() - 2).find_first_of("{}") != std::string::npos)
+      c.error("timeout_ms", "expected milliseconds or \"{key}\" naming them on the blackboard, got \"" + s + "\"");
+  } else if (!valid_timeout(t)) {
+    c.error("timeout_ms", "expected an integer in [0, " + std::to_string(static_cast<long long>(kMaxDurationMs)) +
+                              "] or \"{key}\", got " + t.dump());
+  }
 }
 
 }  // namespace
@@ -69,8 +95,11 @@ const NodeKind& wait_message_kind() {
       {
           arg("topic", ParamType::string, "\"node_id/port\" to read"),
           [] {
-            ArgSpec a = arg("timeout_ms", ParamType::integer, 0, "fail after this long; 0 waits forever");
+            ArgSpec a = arg("timeout_ms", ParamType::integer, 0,
+                            "fail after this long; 0 waits forever; \"{key}\": the blackboard's value when the wait "
+                            "starts");
             a.spec.range(0, kMaxDurationMs);
+            a.any_type = true;  // an integer or "{key}": check() tells which
             return a;
           }(),
           optional_arg("store", ParamType::string, "blackboard key for {type, body, seq, source}"),
