@@ -200,18 +200,24 @@ TEST_CASE("WaitMessage timeout from the blackboard") {
   CHECK(h.tick() == Status::running);
 }
 
-TEST_CASE("WaitMessage with a blackboard timeout that is no duration fails, naming the key and the value") {
-  for (const json& bad : {json("soon"), json(-5), json(2.5), json()}) {
-    SpecBuilder b;
-    b.node("main", "WaitMessage", {{"topic", "coachee/end_of_turn"}, {"timeout_ms", "{answer_timeout_ms}"}});
-    json bb = json::object();
-    if (!bad.is_null()) bb["answer_timeout_ms"] = bad;
-    Harness h(b.spec, {}, bb);
-    CHECK(h.tick() == Status::failure);
-    const auto lines = h.log_lines();
-    REQUIRE(lines.size() == 1);
-    CHECK_THAT(lines[0], Catch::Contains("tree node 'main': timeout_ms \"{answer_timeout_ms}\" is " + bad.dump()));
+TEST_CASE("WaitMessage with a blackboard timeout that is no duration is refused, naming the key and the value") {
+  SpecBuilder b;
+  b.node("main", "WaitMessage", {{"topic", "coachee/end_of_turn"}, {"timeout_ms", "{answer_timeout_ms}"}});
+  // On the blackboard when the tree is built (the pipeline's, --set blackboard.KEY): the build fails.
+  for (const json& bad : {json("soon"), json(-5), json(2.5)}) {
+    INFO(bad.dump());
+    CHECK_THROWS_WITH(Harness(b.spec, {}, {{"answer_timeout_ms", bad}}),
+                      Catch::Contains("tree node 'main': timeout_ms \"{answer_timeout_ms}\" is " + bad.dump()));
   }
+  // Missing then, or set later: the wait fails when it starts, with the same words in the log.
+  Harness h(b.spec);
+  CHECK(h.tick() == Status::failure);
+  h.tree->blackboard().set("answer_timeout_ms", "later");
+  CHECK(h.tick() == Status::failure);
+  const auto lines = h.log_lines();
+  REQUIRE(lines.size() == 2);
+  CHECK_THAT(lines[0], Catch::Contains("tree node 'main': timeout_ms \"{answer_timeout_ms}\" is null"));
+  CHECK_THAT(lines[1], Catch::Contains("is \"later\""));
 }
 
 TEST_CASE("CallService calls once, then succeeds with the reply") {

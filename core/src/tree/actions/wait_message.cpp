@@ -2,6 +2,8 @@
 
 #include <spdlog/spdlog.h>
 
+#include <stdexcept>
+
 namespace vita::core::bt {
 namespace {
 
@@ -17,7 +19,14 @@ class WaitMessage final : public TreeNode {
         timeout_arg_(in.args["timeout_ms"]),
         store_(in.args.value("store", std::string())),
         match_(in.args.value("match", nlohmann::json::object())),
-        since_start_(in.args["since"].get<std::string>() == "start") {}
+        since_start_(in.args["since"].get<std::string>() == "start") {
+    // A "{key}" the blackboard already holds (the pipeline's [blackboard], --set blackboard.KEY)
+    // is checked now, so a mistyped value stops the run before it starts rather than at the wait.
+    if (timeout_arg_.is_string()) {
+      const nlohmann::json t = substitute(timeout_arg_, ctx().blackboard);
+      if (!t.is_null() && !valid_timeout(t)) throw std::invalid_argument(timeout_problem(t));
+    }
+  }
 
   void collect_subscriptions(std::vector<std::string>& out) const override { out.push_back(source_); }
 
@@ -30,8 +39,7 @@ class WaitMessage final : public TreeNode {
       // blackboard.KEY) sets it.
       const nlohmann::json t = substitute(timeout_arg_, ctx().blackboard);
       if (!valid_timeout(t)) {
-        ctx().log.error("tree node '{}': timeout_ms {} is {}, expected milliseconds in [0, {}]", id(),
-                        timeout_arg_.dump(), t.dump(), static_cast<long long>(kMaxDurationMs));
+        ctx().log.error("{}", timeout_problem(t));
         return Status::failure;
       }
       timeout_ = std::chrono::milliseconds(t.get<long long>());
@@ -50,6 +58,11 @@ class WaitMessage final : public TreeNode {
   }
 
  private:
+  std::string timeout_problem(const nlohmann::json& value) const {
+    return "tree node '" + id() + "': timeout_ms " + timeout_arg_.dump() + " is " + value.dump() +
+           ", expected milliseconds in [0, " + std::to_string(static_cast<long long>(kMaxDurationMs)) + "]";
+  }
+
   static bool matches(const Message& m, const nlohmann::json& match) {
     const nlohmann::json& body = m.body.json();
     for (auto it = match.begin(); it != match.end(); ++it) {
