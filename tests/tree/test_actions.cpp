@@ -165,22 +165,31 @@ TEST_CASE("WaitMessage since = start ignores what queued before it started") {
   CHECK(h.io.discarded.size() == 1);  // only when starting, not on every tick
 }
 
+// A wait that starts at the next tick runs until `ms` have passed, then fails (ms = 0: runs on
+// after ten thousand seconds).
+static void check_wait_limit(Harness& h, long long ms) {
+  CHECK(h.tick() == Status::running);
+  if (ms == 0) {
+    h.clock.advance(10'000'000);
+    CHECK(h.tick() == Status::running);
+    return;
+  }
+  h.clock.advance(ms - 1);
+  CHECK(h.tick() == Status::running);
+  h.clock.advance(1);
+  CHECK(h.tick() == Status::failure);
+}
+
 TEST_CASE("WaitMessage timeout") {
   SpecBuilder b;
   b.node("main", "WaitMessage", {{"topic", "asr/text"}, {"timeout_ms", 50}});
   Harness h(b.spec);
-  CHECK(h.tick() == Status::running);
-  h.clock.advance(49);
-  CHECK(h.tick() == Status::running);
-  h.clock.advance(1);
-  CHECK(h.tick() == Status::failure);
+  check_wait_limit(h, 50);
 
   SpecBuilder forever;
   forever.node("main", "WaitMessage", {{"topic", "asr/text"}});
   Harness hf(forever.spec);
-  CHECK(hf.tick() == Status::running);
-  hf.clock.advance(10'000'000);
-  CHECK(hf.tick() == Status::running);
+  check_wait_limit(hf, 0);
 }
 
 // A session's answer timeout is the pipeline's (blackboard answer_timeout_ms, --set blackboard.KEY):
@@ -189,15 +198,9 @@ TEST_CASE("WaitMessage timeout from the blackboard") {
   SpecBuilder b;
   b.node("main", "WaitMessage", {{"topic", "coachee/end_of_turn"}, {"timeout_ms", "{answer_timeout_ms}"}});
   Harness h(b.spec, {}, {{"answer_timeout_ms", 30}});
-  CHECK(h.tick() == Status::running);
-  h.clock.advance(29);
-  CHECK(h.tick() == Status::running);
-  h.clock.advance(1);
-  CHECK(h.tick() == Status::failure);
+  check_wait_limit(h, 30);
   h.tree->blackboard().set("answer_timeout_ms", 0);  // 0 waits forever, as a number in the file does
-  CHECK(h.tick() == Status::running);
-  h.clock.advance(10'000'000);
-  CHECK(h.tick() == Status::running);
+  check_wait_limit(h, 0);
 }
 
 TEST_CASE("WaitMessage with a blackboard timeout that is no duration is refused, naming the key and the value") {

@@ -50,17 +50,12 @@ std::string value_text(const nlohmann::json& value) {
   return value.dump();
 }
 
-namespace {
-
-// The key of a string that is exactly one "{key}" reference, if it is one.
 std::optional<std::string> whole_reference(const std::string& s) {
   if (s.size() < 3 || s.front() != '{' || s.back() != '}') return std::nullopt;
   const std::string key = s.substr(1, s.size() - 2);
   if (key.find_first_of("{}") != std::string::npos) return std::nullopt;
   return key;
 }
-
-}  // namespace
 
 std::string substitute_text(const std::string& text, const Blackboard& bb) {
   std::string out;

@@ -217,6 +217,8 @@ const nlohmann::json* resolve(const Blackboard& bb, std::string_view key);
 // longer string it is replaced by the value's text; "{{" and "}}" stand for braces. A
 // missing key gives null (whole string) or "" (inside text). Tables and lists are walked.
 nlohmann::json substitute(const nlohmann::json& value, const Blackboard& bb);
+// The key of a string that is exactly one "{key}" reference, if it is one.
+std::optional<std::string> whole_reference(const std::string& s);
 std::string substitute_text(const std::string& text, const Blackboard& bb);
 // The text a value stands for inside a string: strings as they are, others as JSON.
 std::string value_text(const nlohmann::json& value);

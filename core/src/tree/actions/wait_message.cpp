@@ -88,10 +88,8 @@ void check(const KindCheck& c) {
   if (!is_endpoint(topic)) c.error("topic", "expected \"node_id/port\", got \"" + topic + "\"");
   const nlohmann::json& t = c.args["timeout_ms"];
   if (t.is_string()) {
-    const std::string& s = t.get_ref<const std::string&>();
-    if (s.size() < 3 || s.front() != '{' || s.back() != '}' ||
-        s.substr(1, s.size() - 2).find_first_of("{}") != std::string::npos)
-      c.error("timeout_ms", "expected milliseconds or \"{key}\" naming them on the blackboard, got \"" + s + "\"");
+    if (!whole_reference(t.get<std::string>()))
+      c.error("timeout_ms", "expected milliseconds or \"{key}\" naming them on the blackboard, got " + t.dump());
   } else if (!valid_timeout(t)) {
     c.error("timeout_ms", "expected an integer in [0, " + std::to_string(static_cast<long long>(kMaxDurationMs)) +
                               "] or \"{key}\", got " + t.dump());
