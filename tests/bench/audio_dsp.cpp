@@ -165,9 +165,11 @@ nlohmann::json run_audio_dsp(const Settings& settings) {
   // utility.echo_canceller's work per 20 ms chunk (two 10 ms blocks): the speech-like signal
   // through a room (150 ms to the loudspeaker's direct sound, then a random tail decaying by
   // 60 dB in 400 ms, +10 dB coupling), CPU time per chunk, and the ERLE of the filter alone over
-  // the second half; then the default filter with the residual echo suppressor (bin by bin), as
-  // the plugin runs it (its "ERLE" then counts the suppression too).
-  const std::vector<std::pair<double, bool>> cases = {{200.0, false}, {400.0, false}, {800.0, false}, {400.0, true}};
+  // the second half, at filters of 200 to 800 ms; then the default filter with the residual echo
+  // suppressor (bin by bin), as the plugin runs it (its "ERLE" then counts the suppression too).
+  const double default_ms = vita::audio::EchoCancellerOptions{}.filter_ms;
+  const std::vector<std::pair<double, bool>> cases = {
+      {200.0, false}, {400.0, false}, {600.0, false}, {800.0, false}, {default_ms, true}};
   for (const auto& [filter_ms, suppress] : cases) {
     const int rate = 16000;
     const auto far = speechlike(rate, seconds);

@@ -11,6 +11,7 @@
 #include "node_bench.hpp"
 
 #include <vita/message.hpp>
+#include <vita_audio/echo_canceller.hpp>
 
 #include <cmath>
 #include <cstdio>
@@ -145,15 +146,17 @@ json evaluate_goals(const json& results) {
                              "< 0.02", rtf, rtf < 0.02));
       }
     }
-    // The echo canceller at its default filter (400 ms) within a tenth of each 20 ms chunk.
+    // The echo canceller at its default filter within a tenth of each 20 ms chunk.
     if (results["audio_dsp"].contains("echo_canceller")) {
+      const double default_ms = vita::audio::EchoCancellerOptions{}.filter_ms;
       for (const auto& v : results["audio_dsp"]["echo_canceller"]) {
-        if (v.at("filter_ms").get<double>() != 400.0) continue;
+        if (v.at("filter_ms").get<double>() != default_ms) continue;
         const double p99 = v.at("cpu_us_per_chunk").at("p99_us").get<double>() / 1000.0;
         const bool suppress = v.value("suppress", false);
-        goals.push_back(goal(
-            std::string("echo canceller per 20 ms chunk p99 (ms), 400 ms filter") + (suppress ? " and suppressor" : ""),
-            "< 2", p99, p99 < 2.0));
+        goals.push_back(goal(std::string("echo canceller per 20 ms chunk p99 (ms), ") +
+                                 std::to_string(static_cast<int>(default_ms)) + " ms filter (the default)" +
+                                 (suppress ? " and suppressor" : ""),
+                             "< 2", p99, p99 < 2.0));
       }
     }
   }

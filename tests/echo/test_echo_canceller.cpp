@@ -185,7 +185,7 @@ TEST_CASE(
     "[echo][aec][flite]") {
   TempDir dir;
   const auto far = say(dir, "rms", {kRobot[0], kRobot[1]});
-  const auto h = room_response(110, 500, 400, 10.0, 7);  // a tail past the filter's 250 ms
+  const auto h = room_response(110, 500, 400, 10.0, 7);
   auto mic = convolve(far, h);
   const double noise_db = -55.0;
   audio_test::mix(mic, audio_test::noise(kRate, static_cast<double>(mic.size()) / kRate, noise_db, 17));
@@ -218,7 +218,7 @@ TEST_CASE(
 // A canceller that starts while the robot is already speaking (its node restarted, or the robot
 // greeting as the microphone opens) has heard no block without the robot, so it knows nothing of
 // the room's noise, under which the suppressor never goes. It once took that noise as unbounded
-// and held every gain at 1 until the robot's first pause of the filter's span (400 ms): over the
+// and held every gain at 1 until the robot's first pause of the filter's span (600 ms): over the
 // three lines here, with 0.3 s between them, the suppressor did nothing at all.
 TEST_CASE("echo canceller: started while the robot speaks, the suppressor works before the robot's first pause",
           "[echo][aec][flite]") {
@@ -253,6 +253,53 @@ TEST_CASE("echo canceller: started while the robot speaks, the suppressor works 
   REQUIRE(converged_s >= 0);
   REQUIRE((pause_s < 0 || pause_s - converged_s > 1.0));
   CHECK(suppressed_db < -6.0);
+}
+
+// A livelier room: the loudspeaker 200 ms away (a sound server's buffers) and 0.6 s of
+// reverberation, so the echo goes on for some 700 ms after the sound was played. In the pause
+// after a sentence the microphone hears only the room's tail; with a 400 ms filter the part of it
+// past the filter was left, 25 to 30 dB under the loudest words, where the gate behind (the
+// loudest played of the last 480 ms, plus echo_left_db, plus 6 dB) expected 30 or more. In whole
+// sessions in such a room that tail opened false barge-ins, most often after "grateful for." in
+// the closing line. The default filter covers it.
+TEST_CASE("echo canceller: at the default filter, a room's tail 200 ms away with rt60 600 ms stays under the gate",
+          "[echo][aec][flite]") {
+  TempDir dir;
+  const auto far = say(dir, "kal16", {kRobot[0], kRobot[2], kRobot[3], kRobot[4]});
+  auto mic = convolve(far, room_response(200, 600, 900, 5.0, 51));
+  const double noise_db = -60.0;
+  audio_test::mix(mic, audio_test::noise(kRate, static_cast<double>(mic.size()) / kRate, noise_db, 53));
+  vita::audio::EchoCanceller aec(kRate, 160, {});
+  // Every 20 ms of the output, as detector.vad's gate behind the canceller judges it: a frame
+  // the voice detector could take for speech (10 dB over the room's noise) that stands over the
+  // loudest 20 ms played in the last 480 ms plus the canceller's echo_left_db plus 6 dB.
+  const std::size_t w = kRate / 50;
+  const auto level = [&](const std::vector<float>& x, std::size_t i) {
+    return ratio_db(energy(x, i, i + w) / static_cast<double>(w), 1.0);
+  };
+  std::vector<float> out(mic.size(), 0.0f);
+  int passed = 0;
+  double worst = -1e9, worst_s = 0;
+  for (std::size_t i = 0; i + w <= mic.size(); i += w) {
+    aec.process(&mic[i], &far[i], &out[i]);
+    aec.process(&mic[i + w / 2], &far[i + w / 2], &out[i + w / 2]);
+    // The output is one block late: the frame that has just come out whole is the one before.
+    if (i < w || !aec.state().converged) continue;
+    const std::size_t frame = i - w;
+    double played = -1e9;
+    for (std::size_t j = frame >= 24 * w ? frame - 24 * w : 0; j <= frame; j += w)
+      played = std::max(played, level(far, j));
+    if (played < -60 || level(out, frame) < noise_db + 10) continue;
+    const double over = level(out, frame) - (played + aec.echo_left_db() + 6.0);
+    if (over > worst) {
+      worst = over;
+      worst_s = static_cast<double>(frame) / kRate;
+    }
+    if (over > 0) ++passed;
+  }
+  INFO("frames over the gate: " << passed << "; the nearest to it " << worst << " dB from it, " << worst_s
+                                << " s in; filter " << aec.partitions() << " partitions");
+  CHECK(passed == 0);
 }
 
 // Where each played chunk goes on the microphone's clock (vita_audio/played_position.hpp), as

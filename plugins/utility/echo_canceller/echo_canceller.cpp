@@ -50,7 +50,7 @@ class EchoCancellerNode final : public vita::Node {
              "relative to it (detector.vad's `reference`: its gate behind the canceller)");
     c.param("filter_ms", vita::ParamType::number,
             "Echo path the filter covers: the delay from `played` to the microphone plus the room's tail")
-        .def(400.0)
+        .def(vita::audio::EchoCancellerOptions{}.filter_ms)
         .range(20, 2000);
     c.param("delay_ms", vita::ParamType::number,
             "Known bulk delay from `played` to the microphone, skipped before the filter starts (it then covers "

@@ -56,7 +56,7 @@
 namespace vita::audio {
 
 struct EchoCancellerOptions {
-  double filter_ms = 400;           // the echo path's length the filter covers (delay plus room tail)
+  double filter_ms = 600;           // the echo path's length the filter covers (delay plus room tail)
   double step = 1.0;                // scale of the adapting filter's Kalman gains, 0..1
   double follow_delay_ms = 2;       // how far (each way) the echo path's delay is followed; 0: not
   bool suppress = true;             // the residual echo suppressor
