@@ -245,6 +245,45 @@ TEST_CASE("vita validate refuses a language back-end that cannot say the lines t
   CHECK_THAT(listing.out, Contains("returns action: summarise follow_up celebrate"));
 }
 
+// The shipped session's answer timeout (session-nodes.toml's answer_timeout_ms, waited for by
+// session-tree.toml's wait_answer) mistyped on the command line: vita run refused it when it
+// built the tree, but vita validate did not build one and said the file was ok.
+TEST_CASE("vita validate and vita run refuse a session whose answer timeout is not milliseconds",
+          "[cli][validate][blackboard]") {
+  const std::filesystem::path configs = std::filesystem::path(VITA_SOURCE_DIR) / "configs";
+  auto q = [](const std::filesystem::path& p) { return "\"" + p.string() + "\""; };
+  TempDir dir;
+  const auto file = dir.write(
+      "session.toml", "include = [" + q(configs / "parts/session-nodes.toml") + ", " +
+                          q(configs / "parts/session-tree.toml") + ", " + q(configs / "policies/scripted.toml") + ", " +
+                          q(configs / "robots/console.toml") + ", " + q(configs / "safety/local.toml") + ", " +
+                          q(configs / "language/template.toml") + "]\n");
+  // The line of session-tree.toml that names the key.
+  int line = 0, at = 0;
+  std::ifstream tree(configs / "parts/session-tree.toml");
+  for (std::string text; std::getline(tree, text) && !at;)
+    if (++line && text == "timeout_ms = \"{answer_timeout_ms}\"") at = line;
+  REQUIRE(at > 0);
+  auto ok = vita_cmd("validate " + shell_quote(file.string()) + " --set blackboard.answer_timeout_ms=5000");
+  INFO(ok.out);
+  CHECK(ok.status == 0);
+  for (const std::string value : {"soon", "-5", "2.5"}) {
+    for (const char* command : {"validate", "run"}) {
+      INFO(command << " with answer_timeout_ms=" << value);
+      auto r = vita_cmd(std::string(command) + " " + shell_quote(file.string()) + " --set " +
+                            shell_quote("blackboard.answer_timeout_ms=" + (value == "soon" ? "\"soon\"" : value)) +
+                            " < /dev/null",
+                        120);
+      INFO(r.out);
+      CHECK(r.status == 1);
+      const std::string shown = value == "soon" ? "\"soon\"" : value;
+      CHECK_THAT(r.out, Contains("wait_answer") && Contains("\"{answer_timeout_ms}\" is " + shown));
+      if (std::string(command) == "validate")
+        CHECK_THAT(r.out, Contains("session-tree.toml:" + std::to_string(at) + ":"));
+    }
+  }
+}
+
 namespace {
 
 std::string dotted(std::size_t levels) {

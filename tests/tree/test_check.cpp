@@ -113,6 +113,21 @@ TEST_CASE("check_tree: arguments are checked against the type's parameter specs"
       w.node("main", "WaitMessage", {{"topic", "a/b"}, {"timeout_ms", good}});
       CHECK(check_tree(w.spec, {}, nullptr).empty());
     }
+    // A "{key}" the starting blackboard holds is checked as its value there; one it does not
+    // hold (set by the tree later) is left to the wait.
+    {
+      SpecBuilder w;
+      w.node("main", "WaitMessage", {{"topic", "a/b"}, {"timeout_ms", "{answer_timeout_ms}"}});
+      const json soon = {{"answer_timeout_ms", "soon"}};
+      CHECK_THAT(only(check_tree(w.spec, {}, nullptr, &soon), "tree.nodes.main.timeout_ms").message,
+                 Catch::Contains("\"{answer_timeout_ms}\" is \"soon\" on the blackboard"));
+      const json negative = {{"answer_timeout_ms", -5}};
+      CHECK_THAT(only(check_tree(w.spec, {}, nullptr, &negative), "tree.nodes.main.timeout_ms").message,
+                 Catch::Contains("is -5 on the blackboard"));
+      const json fine = {{"answer_timeout_ms", 90000}}, other = {{"another_key", "soon"}};
+      CHECK(check_tree(w.spec, {}, nullptr, &fine).empty());
+      CHECK(check_tree(w.spec, {}, nullptr, &other).empty());
+    }
     CHECK_THAT(only(ds, "tree.nodes.k.service").message, Catch::Contains("expected \"node_id/service\""));
   }
   SECTION("plugin leaf parameters") {

@@ -292,7 +292,7 @@ class Validator {
     if (spec_.tree.present) {
       const bt::LeafRegistry leaves = collect_leaves();
       bt::TreeRequirements req;
-      for (auto& d : bt::check_tree(spec_.tree, leaves, &req)) {
+      for (auto& d : bt::check_tree(spec_.tree, leaves, &req, &spec_.blackboard)) {
         // A node without a usable `type` was already reported by the loader...
         auto it = spec_.tree.nodes.end();
         const std::string prefix = "tree.nodes.";

@@ -46,8 +46,8 @@ std::string known_types_text(const LeafRegistry& leaves) {
 
 class Checker {
  public:
-  Checker(const TreeSpec& spec, const LeafRegistry& leaves, TreeRequirements* req)
-      : spec_(spec), leaves_(leaves), req_(req) {}
+  Checker(const TreeSpec& spec, const LeafRegistry& leaves, TreeRequirements* req, const nlohmann::json* blackboard)
+      : spec_(spec), leaves_(leaves), req_(req), blackboard_(blackboard) {}
 
   Diagnostics run() {
     for (const auto& [id, node] : spec_.nodes) check_node(node);
@@ -125,7 +125,7 @@ class Checker {
 
     if (args_ok && kind->check) {
       const nlohmann::json args = args_with_defaults(*kind, n);
-      kind->check(KindCheck{n, args, count, out_});
+      kind->check(KindCheck{n, args, count, out_, blackboard_});
     }
     if (args_ok) valid_.insert(n.id);
   }
@@ -303,6 +303,7 @@ class Checker {
   const TreeSpec& spec_;
   const LeafRegistry& leaves_;
   TreeRequirements* req_;
+  const nlohmann::json* blackboard_;
   Diagnostics out_;
   std::map<std::string, NodeKind> kinds_;
   std::set<std::string> valid_;
@@ -311,10 +312,11 @@ class Checker {
 
 }  // namespace
 
-Diagnostics check_tree(const TreeSpec& spec, const LeafRegistry& leaves, TreeRequirements* requirements) {
+Diagnostics check_tree(const TreeSpec& spec, const LeafRegistry& leaves, TreeRequirements* requirements,
+                       const nlohmann::json* initial_blackboard) {
   // A pipeline without [tree] is valid; it just has nothing to tick.
   if (!spec.present && spec.root.empty() && spec.nodes.empty()) return {};
-  return Checker(spec, leaves, requirements).run();
+  return Checker(spec, leaves, requirements, initial_blackboard).run();
 }
 
 }  // namespace vita::core::bt

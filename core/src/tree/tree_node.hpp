@@ -141,6 +141,7 @@ struct KindCheck {
   const nlohmann::json& args;  // defaults filled in
   std::size_t child_count;
   Diagnostics& out;
+  const nlohmann::json* blackboard = nullptr;  // the blackboard the tree starts from, when known
 
   void error(const std::string& arg_name, const std::string& message) const;
 };

@@ -88,8 +88,17 @@ void check(const KindCheck& c) {
   if (!is_endpoint(topic)) c.error("topic", "expected \"node_id/port\", got \"" + topic + "\"");
   const nlohmann::json& t = c.args["timeout_ms"];
   if (t.is_string()) {
-    if (!whole_reference(t.get<std::string>()))
+    const auto key = whole_reference(t.get<std::string>());
+    if (!key) {
       c.error("timeout_ms", "expected milliseconds or \"{key}\" naming them on the blackboard, got " + t.dump());
+      return;
+    }
+    // The value the blackboard starts with ([blackboard], --set blackboard.KEY), so that vita
+    // validate finds a mistyped one, as building the tree does; a key set later is read at the wait.
+    const nlohmann::json* value = c.blackboard ? walk(*c.blackboard, *key) : nullptr;
+    if (value && !value->is_null() && !valid_timeout(*value))
+      c.error("timeout_ms", t.dump() + " is " + value->dump() + " on the blackboard, expected milliseconds in [0, " +
+                                std::to_string(static_cast<long long>(kMaxDurationMs)) + "]");
   } else if (!valid_timeout(t)) {
     c.error("timeout_ms", "expected an integer in [0, " + std::to_string(static_cast<long long>(kMaxDurationMs)) +
                               "] or \"{key}\", got " + t.dump());

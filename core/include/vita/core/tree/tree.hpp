@@ -102,8 +102,11 @@ constexpr std::size_t kMaxTreeNodes = 10000;
 
 // Checks node types, arguments (against each type's parameter specs), child references,
 // cycles, arity, and the depth and size of the tree built from the root. Fills
-// `requirements` when given.
-Diagnostics check_tree(const TreeSpec& spec, const LeafRegistry& leaves, TreeRequirements* requirements);
+// `requirements` when given. With the blackboard the tree starts from (the pipeline's
+// [blackboard] after --set), an argument that names a key of it ("{key}") is checked as that
+// key's value too, where a node's kind says what its value must be (WaitMessage's timeout_ms).
+Diagnostics check_tree(const TreeSpec& spec, const LeafRegistry& leaves, TreeRequirements* requirements,
+                       const nlohmann::json* initial_blackboard = nullptr);
 
 struct StatusChange {
   std::string node_id;
