@@ -202,15 +202,27 @@ std::vector<std::string> echo_problems(const Session& s, bool loud_overlap = fal
                        " utterances");
   if (barge_ins.size() != 1) problems.push_back(std::to_string(barge_ins.size()) + " barge-ins for 1");
   // Only the line the coachee spoke over was stopped (the fourth: greeting, explanation, first
-  // question, first decided reply), and most of it was never played.
+  // question, first decided reply), and most of it was never played. Its whole length is the
+  // robot's voice (flite's slt) saying its text: what the speaker had received when it stopped
+  // is not, as the line is synthesised while it plays, and on a busy machine only the first
+  // half second of it had come when the coachee's interruption stopped it.
+  std::vector<std::string> utterances;
+  for (const auto& r : s.records)
+    if (r["type"] == "utterance") utterances.push_back(r["body"]["text"].get<std::string>());
   for (std::size_t i = 0; i < spoken.size(); ++i) {
     const json& d = spoken[i]["body"]["data"];
     const bool interrupted = d.value("interrupted", false);
     if (interrupted != (i == 3))
       problems.push_back("robot line " + std::to_string(i + 1) + (interrupted ? " was stopped" : " was not stopped") +
                          ": " + d.dump());
-    if (i == 3 && interrupted && d["seconds"].get<double>() > d["received_s"].get<double>() - 1.0)
-      problems.push_back("the interrupted line played to its end: " + d.dump());
+    if (i == 3 && interrupted && i < utterances.size()) {
+      const TempDir scratch;
+      const auto whole = audio_test::flite_say(scratch.path() / "line.wav", utterances[i], "slt");
+      const double whole_s = static_cast<double>(whole.frames()) / whole.rate;
+      if (d["seconds"].get<double>() > whole_s - 1.0)
+        problems.push_back("the interrupted line played to its end (" + std::to_string(whole_s) +
+                           " s as a whole): " + d.dump());
+    }
   }
   // Each turn is what the coachee said, not what the robot said: nearer in words to the
   // utterance than to any robot line, and most of its words right.
@@ -353,7 +365,10 @@ TEST_CASE("echo: with the echo canceller, a loudspeaker at 0 dB coupling keeps t
 // "[aec-session]"` runs it): on 2026-12-24, two at once on the 2-core machine, it passed 9 runs
 // of 10 (2 of 2 beside the other room's session late that night); in the one that failed, the
 // interruption, 10 dB under the robot's echo, was never heard and the session waited for it
-// until run_session's SIGINT (0 of 2 before that evening's changes).
+// until run_session's SIGINT (0 of 2 before that evening's changes). On 2026-12-25 with the
+// 600 ms filter: 5 of 5 one at a time, 3 of 4 two at once (in the fourth the robot's synthesis
+// fell behind: its line had 0.45 s of audio when the coachee cut in, the interruption's own
+// voice came in pieces, and its end was taken for a second barge-in).
 TEST_CASE("echo: with the echo canceller, a loudspeaker at +10 dB coupling keeps the robot out and hears a barge-in",
           "[.aec-session][echo][aec][flite]") {
   Room room;
@@ -366,7 +381,12 @@ TEST_CASE("echo: with the echo canceller, a loudspeaker at +10 dB coupling keeps
 // 2026-12-24 it passed 8 runs of 8 two at once, and failed once in CI beside the rest of the
 // suite (the interruption heard as "the god of the philippines that day": its first words,
 // over the robot's reverberant echo, lost). Before that evening's Kalman filter and delay
-// follower, robot lines were stopped by false barge-ins.
+// follower, robot lines were stopped by false barge-ins. On 2026-12-25, with the 400 ms filter it
+// then had, 3 runs of 6 two at once had a false barge-in in the closing line, in the pause after
+// "grateful for.": the room's tail past the filter. With 600 ms: 4 of 5 one at a time (in the
+// fifth the interruption was heard as "as with a garden was phil of these buffets") and 3 of 4
+// two at once (the fourth failed only the check of the interrupted line's length, since measured
+// against the line's whole text).
 TEST_CASE(
     "echo: with the echo canceller, another room (200 ms, rt60 600 ms, +5 dB) keeps the robot out and hears a "
     "barge-in",
