@@ -39,6 +39,6 @@ ls "$build_dir"/bin | grep -q '^vita-' && fail "tools were built: $(ls "$build_d
 # VITA_CORE_TEST_AREAS), through ctest; -w NoTests in each entry fails one that runs nothing.
 # tests/cli (and one of tests/bus) also hold cases that run real plugins or the tools; they are the
 # ones left out here (and run in the full build).
-needs_plugins='^(processes outside a tcp session|the build tree mirrors the install layout|vita plugins |the vita_demo target|the demo session|vita simulate|vita say |vita transcribe |vita moderate |vita validate refuses a language back-end|vita run refuses (an exercise|moderation rules|a study|persona))'
+needs_plugins='^(processes outside a tcp session|the build tree mirrors the install layout|vita plugins |the vita_demo target|the demo session|vita simulate|vita say |vita transcribe |vita moderate |vita validate refuses a language back-end|vita validate and vita run refuse a session whose answer timeout|vita run refuses (an exercise|moderation rules|a study|persona))'
 ctest --test-dir "$build_dir" -j "${JOBS:-$(nproc)}" --output-on-failure --no-tests=error -E "$needs_plugins"
 echo "core-only: ok ($(ls "$build_dir"/bin | tr '\n' ' '))"
