@@ -44,7 +44,7 @@ Tree::~Tree() = default;
 std::unique_ptr<Tree> Tree::build(const TreeSpec& spec, const LeafRegistry& leaves, TreeIO& io,
                                   std::shared_ptr<spdlog::logger> log, nlohmann::json initial_blackboard) {
   if (!spec.present && spec.root.empty() && spec.nodes.empty()) throw Error("the pipeline has no [tree] to build");
-  const Diagnostics problems = check_tree(spec, leaves, nullptr);
+  const Diagnostics problems = check_tree(spec, leaves, nullptr, &initial_blackboard);
   if (!problems.empty()) {
     std::string text = "invalid behaviour tree:";
     for (const auto& d : problems) text += "\n  " + d.str();

@@ -2,13 +2,19 @@
 
 #include <spdlog/spdlog.h>
 
-#include <stdexcept>
-
 namespace vita::core::bt {
 namespace {
 
 bool valid_timeout(const nlohmann::json& t) {
   return t.is_number_integer() && t.get<long long>() >= 0 && static_cast<double>(t.get<long long>()) <= kMaxDurationMs;
+}
+
+// A "{key}" timeout whose blackboard value is no duration: when the tree is checked (the
+// blackboard it starts from) and when the wait starts (a value set later).
+std::string timeout_problem(const std::string& node_id, const nlohmann::json& arg, const nlohmann::json& value) {
+  return "tree node '" + node_id + "': timeout_ms " + arg.dump() + " is " + value.dump() +
+         " on the blackboard, expected milliseconds in [0, " + std::to_string(static_cast<long long>(kMaxDurationMs)) +
+         "]";
 }
 
 class WaitMessage final : public TreeNode {
@@ -19,14 +25,7 @@ class WaitMessage final : public TreeNode {
         timeout_arg_(in.args["timeout_ms"]),
         store_(in.args.value("store", std::string())),
         match_(in.args.value("match", nlohmann::json::object())),
-        since_start_(in.args["since"].get<std::string>() == "start") {
-    // A "{key}" the blackboard already holds (the pipeline's [blackboard], --set blackboard.KEY)
-    // is checked now, so a mistyped value stops the run before it starts rather than at the wait.
-    if (timeout_arg_.is_string()) {
-      const nlohmann::json t = substitute(timeout_arg_, ctx().blackboard);
-      if (!t.is_null() && !valid_timeout(t)) throw std::invalid_argument(timeout_problem(t));
-    }
-  }
+        since_start_(in.args["since"].get<std::string>() == "start") {}
 
   void collect_subscriptions(std::vector<std::string>& out) const override { out.push_back(source_); }
 
@@ -39,7 +38,7 @@ class WaitMessage final : public TreeNode {
       // blackboard.KEY) sets it.
       const nlohmann::json t = substitute(timeout_arg_, ctx().blackboard);
       if (!valid_timeout(t)) {
-        ctx().log.error("{}", timeout_problem(t));
+        ctx().log.error("{}", timeout_problem(id(), timeout_arg_, t));
         return Status::failure;
       }
       timeout_ = std::chrono::milliseconds(t.get<long long>());
@@ -58,11 +57,6 @@ class WaitMessage final : public TreeNode {
   }
 
  private:
-  std::string timeout_problem(const nlohmann::json& value) const {
-    return "tree node '" + id() + "': timeout_ms " + timeout_arg_.dump() + " is " + value.dump() +
-           ", expected milliseconds in [0, " + std::to_string(static_cast<long long>(kMaxDurationMs)) + "]";
-  }
-
   static bool matches(const Message& m, const nlohmann::json& match) {
     const nlohmann::json& body = m.body.json();
     for (auto it = match.begin(); it != match.end(); ++it) {
@@ -94,11 +88,10 @@ void check(const KindCheck& c) {
       return;
     }
     // The value the blackboard starts with ([blackboard], --set blackboard.KEY), so that vita
-    // validate finds a mistyped one, as building the tree does; a key set later is read at the wait.
+    // validate and Tree::build refuse a mistyped one; a key set later is read at the wait.
     const nlohmann::json* value = c.blackboard ? walk(*c.blackboard, *key) : nullptr;
     if (value && !value->is_null() && !valid_timeout(*value))
-      c.error("timeout_ms", t.dump() + " is " + value->dump() + " on the blackboard, expected milliseconds in [0, " +
-                                std::to_string(static_cast<long long>(kMaxDurationMs)) + "]");
+      c.error("timeout_ms", timeout_problem(c.node.id, t, *value));
   } else if (!valid_timeout(t)) {
     c.error("timeout_ms", "expected an integer in [0, " + std::to_string(static_cast<long long>(kMaxDurationMs)) +
                               "] or \"{key}\", got " + t.dump());
