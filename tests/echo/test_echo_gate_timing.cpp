@@ -13,6 +13,9 @@
 #include <vita/testing.hpp>
 #include <vita/vita.hpp>
 
+#include <functional>
+#include <optional>
+
 using audio_test::json;
 using audio_test::TempDir;
 namespace fs = std::filesystem;
@@ -47,14 +50,18 @@ struct Gate {
     e.label = label;
     send("playback", e.to_message(), stamp_ns);
   }
-  // Chunk `k` of `x` (zeros past its end), published when its last sample was heard/played.
-  void chunk(const std::string& port, const std::vector<float>& x, std::size_t k) {
+  // Chunk `k` of `x` (zeros past its end), published when its last sample was heard/played; the
+  // microphone's chunks from an echo canceller carry the canceller's `coupling_db`.
+  void chunk(const std::string& port, const std::vector<float>& x, std::size_t k,
+             std::optional<double> coupling_db = std::nullopt) {
     vita::msg::AudioChunk c;
     c.rate = kRate;
     c.channels = 1;
     c.samples.assign(kChunk, 0.0f);
     for (std::size_t i = 0; i < kChunk && k * kChunk + i < x.size(); ++i) c.samples[i] = x[k * kChunk + i];
-    send(port, c.to_message(), t0 + static_cast<std::int64_t>(k + 1) * kChunkNs);
+    vita::Message m = c.to_message();
+    if (coupling_db) m.body.edit()["coupling_db"] = *coupling_db;
+    send(port, std::move(m), t0 + static_cast<std::int64_t>(k + 1) * kChunkNs);
   }
   std::vector<json> published(const std::string& port, const std::string& label) const {
     std::vector<json> out;
@@ -160,4 +167,56 @@ TEST_CASE("echo gate: a coachee who answers right after the robot's line has end
   const auto turns = g.published("end_of_turn", "end_of_turn");
   REQUIRE(turns.size() == 1);
   CHECK(turns[0]["barge_in"] == false);
+}
+
+// Behind an echo canceller (utility.echo_canceller's `audio`): each cleaned microphone chunk
+// comes with the canceller's echo_left_db, and holds the coachee plus the echo the canceller
+// left, `left_db(t)` relative to what was played, t seconds into the line. A line's first words
+// cancel poorly (here -5 dB for its first half second of voice); then the filter catches up
+// (-35 dB), and the coachee cuts in 100 ms later, 15 dB under the robot's loudest. The gate is
+// the loudest played within the window plus the canceller's latest word: the word of each played
+// chunk, kept with its level, once held the poorly cancelled onset as the gate for a window after
+// it, and the coachee was heard 450 ms late.
+TEST_CASE("echo gate: behind a canceller, the gate comes down as soon as the canceller's echo left does",
+          "[echo][vad][aec]") {
+  const auto line = say("line", "It is good to see you again. Tell me about something nice from your week.", "slt");
+  const double voice_s = audio_test::loud_span(line, kRate).start_s;
+  const double caught_up_s = voice_s + 0.5;
+  const auto left_db = [&](double t_s) { return t_s < caught_up_s ? -5.0 : -35.0; };
+  // The loudest 20 ms of a signal, in dB.
+  const auto loudest_db = [](const std::vector<float>& x) {
+    double most = 0;
+    for (std::size_t i = 0; i + kChunk <= x.size(); i += kChunk) {
+      double e = 0;
+      for (std::size_t j = i; j < i + kChunk; ++j) e += static_cast<double>(x[j]) * x[j];
+      most = std::max(most, e / kChunk);
+    }
+    return 10.0 * std::log10(most + 1e-20);
+  };
+  auto voice = say("interruption", "Sorry, can I say something first?", "awb");
+  const double scale = std::pow(10.0, (loudest_db(line) - 15.0 - loudest_db(voice)) / 20.0);
+  for (auto& v : voice) v = static_cast<float>(v * scale);
+  // Their voice (after flite's leading silence) from 100 ms after the filter caught up.
+  const double onset_s = caught_up_s + 0.1;
+  const auto cut_in = static_cast<std::size_t>((onset_s - audio_test::loud_span(voice, kRate).start_s) * kRate);
+
+  auto mic = audio_test::noise(kRate, static_cast<double>(line.size() + kDelay) / kRate + 1.0, -70.0);
+  audio_test::mix(mic, voice, cut_in);
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const double t_s = static_cast<double>(i + kDelay) / kRate;  // when its echo is heard
+    mic[i + kDelay] += static_cast<float>(line[i] * std::pow(10.0, left_db(t_s) / 20.0));
+  }
+  Gate g(-20.0);  // its configured coupling is the canceller's to replace
+  g.event("playback_start", g.t0);
+  const std::size_t played_chunks = (line.size() + kChunk - 1) / kChunk;
+  for (std::size_t k = 0; k < mic.size() / kChunk; ++k) {
+    g.chunk("audio", mic, k, left_db(static_cast<double>((k + 1) * kChunk) / kRate));
+    if (k < played_chunks) g.chunk("reference", line, k);
+    if (k + 1 == played_chunks) g.event("playback_end", g.t0 + static_cast<std::int64_t>(played_chunks) * kChunkNs);
+  }
+  const auto barge_ins = g.published("barge_in", "barge_in");
+  REQUIRE(!barge_ins.empty());
+  INFO("the coachee's voice from " << onset_s << " s; the filter caught up at " << caught_up_s << " s");
+  CHECK(barge_ins[0]["t_s"].get<double>() == Approx(onset_s).margin(0.1));
+  CHECK(barge_ins[0]["coupling_db"].get<double>() == Approx(-35.0));
 }

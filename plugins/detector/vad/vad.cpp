@@ -149,7 +149,6 @@ class Vad final : public vita::Node {
     echo_gate_on_ = p.get<bool>("echo_gate");
     vita::audio::EchoGateOptions eg;
     eg.coupling_db = p.get<double>("echo_gain_db");
-    echo_gain_db_ = eg.coupling_db;
     eg.margin_db = p.get<double>("echo_margin_db");
     eg.window_ns = p.get<long long>("echo_window_ms") * 1'000'000;
     eg.playback_margin_db = p.get<double>("playback_margin_db");
@@ -194,13 +193,6 @@ class Vad final : public vita::Node {
     if (in.port == "reference") {
       const auto chunk = vita::msg::AudioChunk::from_message(in.message);
       vita::audio::downmix(chunk.samples.data(), chunk.frames(), chunk.channels, reference_mono_);
-      // An echo canceller in front (utility.echo_canceller's `reference`) says how loud the echo
-      // it leaves is: that coupling, not echo_gain_db, sets the gate for this reference.
-      const nlohmann::json& body = in.message.body.json();
-      if (auto it = body.find("coupling_db"); it != body.end() && it->is_number()) {
-        const auto scale = static_cast<float>(std::pow(10.0, (it->get<double>() - echo_gain_db_) / 20.0));
-        for (auto& v : reference_mono_) v *= scale;
-      }
       echo_->reference(stamp_ns(in.message), reference_mono_.data(), reference_mono_.size());
       reference_lag_ns_ = vita::steady_now_ns() - stamp_ns(in.message);
       release_echo_waits(ctx);
@@ -304,7 +296,11 @@ class Vad final : public vita::Node {
       vita::audio::downmix(chunk.samples.data(), chunk.frames(), chunk.channels, mono_);
       frames_.clear();
       events_.clear();
-      // The gate is set per chunk from what the robot had played lately when it was heard.
+      // The gate is set per chunk from what the robot had played lately when it was heard. An
+      // echo canceller in front (utility.echo_canceller's `audio`) says with each chunk how loud
+      // the echo it left in it may be: that coupling, not echo_gain_db, sets the gate.
+      if (auto it = message.body.json().find("coupling_db"); it != message.body.json().end() && it->is_number())
+        echo_->coupling(heard_ns_, it->get<double>());
       if (echo_gate_on_) vad_->set_gate_db(echo_->gate_db(heard_ns_, vad_->floor_db()));
       vad_->process(mono_.data(), mono_.size(), &frames_, events_);
       for (const auto& e : events_) handle(ctx, e);
@@ -434,7 +430,7 @@ class Vad final : public vita::Node {
     e.data = {{"t_s", onset_s},
               {"detected_s", now_s()},
               {"gate_db", vad_->gate_db()},
-              {"coupling_db", echo_->coupling_db()},
+              {"coupling_db", echo_->coupling_db(heard_ns_)},
               {"reference", echo_->has_reference()}};
     ctx.publish("barge_in", e.to_message());
     ctx.log().info("barge-in: speech from {:.2f} s while the robot speaks", onset_s);
@@ -475,7 +471,6 @@ class Vad final : public vita::Node {
   std::optional<vita::audio::TurnTracker> turns_;
   std::optional<vita::audio::EchoGate> echo_;
   std::vector<float> mono_, reference_mono_;
-  double echo_gain_db_ = -10.0;
   std::vector<vita::audio::VadFrame> frames_;
   std::vector<vita::audio::VadEvent> events_;
   double offset_s_ = 0;

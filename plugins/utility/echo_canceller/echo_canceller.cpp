@@ -44,10 +44,10 @@ class EchoCancellerNode final : public vita::Node {
                      "The speaker's playback_start / playback_end: while a line plays, the microphone's audio waits "
                      "for the reference");
     c.output("audio", "audio",
-             "The microphone's chunks, mono, with the echo removed: same rate, sizes, stamps and marks");
+             "The microphone's chunks, mono, with the echo removed: same rate, sizes, stamps and marks, each with "
+             "coupling_db: how loud the echo left in it may be relative to what was played (detector.vad's gate)");
     c.output("reference", "audio",
-             "The played audio as it came, each chunk with coupling_db: how loud the echo left in `audio` may be "
-             "relative to it (detector.vad's `reference`: its gate behind the canceller)");
+             "The played audio as it came (detector.vad's `reference`: its gate behind the canceller)");
     c.param("filter_ms", vita::ParamType::number,
             "Echo path the filter covers: the delay from `played` to the microphone plus the room's tail")
         .def(vita::audio::EchoCancellerOptions{}.filter_ms)
@@ -208,13 +208,9 @@ class EchoCancellerNode final : public vita::Node {
     }
   }
 
-  // The reference for a level gate behind, with how loud the echo left may be (echo_left_db:
-  // as loud as the echo can be until the filter has converged).
-  void publish_reference(vita::Context& ctx, const vita::Message& message) {
-    vita::Message m = message;
-    m.body.edit()["coupling_db"] = aec_ ? aec_->echo_left_db() : opt_.coupling_db;
-    ctx.publish("reference", m);
-  }
+  // The reference for a level gate behind (how loud the echo left may be comes with the
+  // cleaned microphone's chunks).
+  void publish_reference(vita::Context& ctx, const vita::Message& message) { ctx.publish("reference", message); }
 
   void cancel(vita::Context& ctx, const vita::Message& message) {
     const auto chunk = vita::msg::AudioChunk::from_message(message);
@@ -264,6 +260,12 @@ class EchoCancellerNode final : public vita::Node {
     m.header.wall_ns = message.header.wall_ns;
     for (const auto& [key, value] : message.body.json().items())
       if (key != "samples" && key != "rate" && key != "channels") m.body.edit()[key] = value;
+    // How loud the echo left in this chunk may be, relative to what was played (echo_left_db: as
+    // loud as the echo can be until the filter has converged), as the filter stood when it had
+    // cleaned it. Put on the played chunks instead, it was the filter's state some 100 ms before
+    // their echo was heard (the microphone comes later than the speaker's chunks): when a line's
+    // sound cancelled worse, the gate behind learnt it too late, and the sound opened a barge-in.
+    m.body.edit()["coupling_db"] = aec_->echo_left_db();
     ctx.publish("audio", m);
   }
 

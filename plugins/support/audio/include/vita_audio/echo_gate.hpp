@@ -7,9 +7,17 @@
 // loudest reference frame of the last `window` (which covers the delay from the speaker's
 // output to the microphone's input) plus the echo path's coupling (how loud the echo is at the
 // microphone relative to the played signal: a property of the robot and the room, measured
-// once, see detector.vad's README) plus a margin. The coupling is configured, not learnt: a
-// learnt one was tried and rejected, because the coachee's first syllables, still under the
-// gate, look exactly like a louder echo and raised the gate against the rest of their words.
+// once, see detector.vad's README) plus a margin. The coupling is configured, not learnt from
+// the microphone: a learnt one was tried and rejected, because the coachee's first syllables,
+// still under the gate, look exactly like a louder echo and raised the gate against the rest
+// of their words.
+//
+// An echo canceller in front knows how loud the echo it leaves is, and says so as it goes
+// (`coupling`). That coupling is a property of the canceller now, not of the sound played: a
+// frame heard at t is gated by the loudest played in the window plus the canceller's word at t.
+// (Each played chunk once carried the canceller's word from when it was played, and the window
+// then kept a line's first words, which cancel poorly, as the gate for 480 ms after the filter
+// had caught up: a coachee cutting in just then was heard late.)
 //
 // Without a reference, the gate follows the speaker's playback events: from playback_start to
 // `tail` after playback_end, speech must stand `playback_margin_db` further above the noise
@@ -45,6 +53,9 @@ class EchoGate {
 
   // The robot's played audio (mono), as it is played.
   void reference(std::int64_t now_ns, const float* mono, std::size_t count);
+  // From now_ns on, the echo at the microphone is at most coupling_db relative to the played
+  // signal (an echo canceller's echo left), in place of the configured coupling.
+  void coupling(std::int64_t now_ns, double coupling_db);
   void playback_started(std::int64_t now_ns);
   void playback_ended(std::int64_t now_ns);
 
@@ -63,7 +74,8 @@ class EchoGate {
   // speaking (its line has not been seen to end after the last reference), or was within the
   // window, and the last reference is older than the audio.
   bool reference_behind(std::int64_t heard_ns) const;
-  double coupling_db() const { return opt_.coupling_db; }
+  // The coupling the gate uses for frames heard at now_ns (the latest said by then).
+  double coupling_db(std::int64_t now_ns);
 
  private:
   double reference_max_db(std::int64_t now_ns);
@@ -75,6 +87,7 @@ class EchoGate {
   bool playback_events_ = false;  // a playback_start has come: playing_ says when the robot speaks
   std::int64_t ended_ns_ = std::numeric_limits<std::int64_t>::min() / 2;
   std::deque<std::pair<std::int64_t, double>> reference_;  // (time, level), levels decreasing
+  std::deque<std::pair<std::int64_t, double>> coupling_;   // (from, coupling), times increasing
 };
 
 }  // namespace vita::audio
