@@ -12,6 +12,7 @@
 #include "../audio/audio_helpers.hpp"
 
 #include <algorithm>
+#include <sstream>
 
 using audio_test::json;
 using audio_test::TempDir;
@@ -99,6 +100,7 @@ struct Session {
   std::vector<json> turns;    // the session record's turns.jsonl
   json meta;                  // its session.json
   bool completed = false;     // vita run exited 0
+  std::string log;            // vita run's
 };
 
 Session run_session(const TempDir& dir, const Room& room, bool must_complete = true) {
@@ -144,6 +146,7 @@ Session run_session(const TempDir& dir, const Room& room, bool must_complete = t
                               " run " + vita::test::shell_quote(pipeline.string()) + " --coachee E01 --week 2" + sets);
   std::ofstream(dir.path() / "vita-run.log") << r.out;  // kept with VITA_TEST_KEEP=1
   Session s;
+  s.log = r.out;
   s.records = audio_test::read_records(dir.path() / "rec.jsonl");
   s.completed = r.status == 0;
   if (!must_complete && !s.completed) return s;
@@ -335,40 +338,45 @@ static void check_canceller_session(Room room) {
   const Session s = run_session(dir, room);
   const auto problems = echo_problems(s, room.echo_db >= 0.0);
   for (const auto& p : problems) UNSCOPED_INFO(p);
+  // A machine too busy for the room (the robot's voice reaching it late) says so in the log: a
+  // failure is reported with it, and is still a failure.
+  if (!problems.empty()) {
+    std::istringstream lines(s.log);
+    for (std::string line; std::getline(lines, line);)
+      if (line.find("came after the room had published") != std::string::npos) UNSCOPED_INFO("the room: " << line);
+  }
   CHECK(problems.empty());
 }
 
 // The canceller is the listening half of the robot files whose microphone hears their
 // loudspeaker (configs/robots/voice.toml, webface.toml, qtrobot-speaker.toml), so it must hold
-// from a quiet echo to a loud one. A loudspeaker that comes back quietly (-20 dB, the level
-// gate's own session above):
+// from a quiet echo to a loud one, and in a room it was not tuned on. The sessions at -20 and
+// 0 dB are [aec-alone]: ctest runs them in one entry, alone on the machine (tests/CMakeLists.txt),
+// since the room plays in real time and a session beside another test on 2 cores once had its
+// robot's voice reach the room up to 1.9 s late. The +10 dB one and the other room are not yet
+// dependable enough for the suite; `test_echo "[aec-session]"` runs all five of this file's
+// canceller and level-gate sessions. Counts of whole runs, one at a time, are in docs/robots.md.
+//
+// A loudspeaker that comes back quietly (-20 dB, the level gate's own session above):
 TEST_CASE("echo: with the echo canceller, a quiet loudspeaker (-20 dB) keeps the robot out and hears a barge-in",
-          "[echo][aec][aec-session][flite]") {
+          "[.aec-alone][aec-session][echo][aec][flite]") {
   check_canceller_session(Room{});
 }
 
 // A loudspeaker as loud at the microphone as what it played (a laptop's own speaker beside its
 // microphone): no level gate can hear a coachee over that (at -10 dB a normal voice can no
 // longer barge in); the echo canceller in front of the ears removes the echo, and the gate
-// behind it keeps its default. On 2026-12-24, with two of these sessions at once on the 2-core
-// machine, 12 runs of 14 passed, and the two others had the interruption's "full of bees" heard
-// as "philippines" (scored since by the best-matching ending, which passes them); 8 of 12 before
-// that evening's Kalman filter and delay follower.
+// behind it keeps its default.
 TEST_CASE("echo: with the echo canceller, a loudspeaker at 0 dB coupling keeps the robot out and hears a barge-in",
-          "[echo][aec][aec-session][flite]") {
+          "[.aec-alone][aec-session][echo][aec][flite]") {
   Room room;
   room.echo_db = 0.0;
   check_canceller_session(room);
 }
 
-// 10 dB louder (a QTrobot's head, a laptop at full volume). Hidden ([.aec-session]; `test_echo
-// "[aec-session]"` runs it): on 2026-12-24, two at once on the 2-core machine, it passed 9 runs
-// of 10 (2 of 2 beside the other room's session late that night); in the one that failed, the
-// interruption, 10 dB under the robot's echo, was never heard and the session waited for it
-// until run_session's SIGINT (0 of 2 before that evening's changes). On 2026-12-25 with the
-// 600 ms filter: 5 of 5 one at a time, 3 of 4 two at once (in the fourth the robot's synthesis
-// fell behind: its line had 0.45 s of audio when the coachee cut in, the interruption's own
-// voice came in pieces, and its end was taken for a second barge-in).
+// 10 dB louder (a QTrobot's head, a laptop at full volume): the interruption is 10 dB under the
+// robot's echo. The canceller's ERLE, which sets the gate behind it, falls while the coachee
+// speaks over the robot (its README, "The ERLE in double talk"), so their first words may be lost.
 TEST_CASE("echo: with the echo canceller, a loudspeaker at +10 dB coupling keeps the robot out and hears a barge-in",
           "[.aec-session][echo][aec][flite]") {
   Room room;
@@ -377,16 +385,9 @@ TEST_CASE("echo: with the echo canceller, a loudspeaker at +10 dB coupling keeps
 }
 
 // A room the canceller was not tuned on: a longer way to the loudspeaker (a sound server's
-// buffers: 200 ms) and a livelier room (rt60 600 ms), at +5 dB. Hidden with the +10 dB case: on
-// 2026-12-24 it passed 8 runs of 8 two at once, and failed once in CI beside the rest of the
-// suite (the interruption heard as "the god of the philippines that day": its first words,
-// over the robot's reverberant echo, lost). Before that evening's Kalman filter and delay
-// follower, robot lines were stopped by false barge-ins. On 2026-12-25, with the 400 ms filter it
-// then had, 3 runs of 6 two at once had a false barge-in in the closing line, in the pause after
-// "grateful for.": the room's tail past the filter. With 600 ms: 4 of 5 one at a time (in the
-// fifth the interruption was heard as "as with a garden was phil of these buffets") and 3 of 4
-// two at once (the fourth failed only the check of the interrupted line's length, since measured
-// against the line's whole text).
+// buffers: 200 ms) and a livelier room (rt60 600 ms), at +5 dB. With a 400 ms filter the room's
+// tail past it opened false barge-ins, most often in the pause after "grateful for." in the
+// closing line; the default filter is 600 ms since.
 TEST_CASE(
     "echo: with the echo canceller, another room (200 ms, rt60 600 ms, +5 dB) keeps the robot out and hears a "
     "barge-in",
@@ -399,8 +400,8 @@ TEST_CASE(
 }
 
 // The level gate alone, at the coupling the canceller's tests use: the coachee's barge-in is not
-// heard, or the robot's voice is taken for theirs. Hidden with the two above: its coachee is
-// never heard, so the session closes as no_answer two minutes after the line they spoke over.
+// heard, or the robot's voice is taken for theirs. Hidden ([.aec-session]): its coachee is never
+// heard, so the session closes as no_answer two minutes after the line they spoke over.
 TEST_CASE("echo: without the canceller a level gate at +10 dB coupling does not hear the coachee over the robot",
           "[.aec-session][echo][aec][flite]") {
   TempDir dir;

@@ -200,9 +200,11 @@ class SimulatedMicrophone final : public vita::Node {
   void stop(vita::Context& ctx) override {
     if (late_echo_chunks_ > 0)
       ctx.log().warn(
-          "{} chunks of the robot's voice came after the room had published where they belonged, up to {:.1f} ms "
-          "(room time) late, and were heard that much later than a room would have (raise latency_ms)",
-          late_echo_chunks_, static_cast<double>(late_echo_frames_) * 1e3 / rate_);
+          "{} chunks of the robot's voice came after the room had published where they belonged, the first at "
+          "{:.2f} s, up to {:.1f} ms late (at {:.2f} s; room time), and were heard that much later than a room would "
+          "have (raise latency_ms)",
+          late_echo_chunks_, static_cast<double>(first_late_echo_at_) / rate_,
+          static_cast<double>(late_echo_frames_) * 1e3 / rate_, static_cast<double>(latest_echo_at_) / rate_);
   }
 
  private:
@@ -240,8 +242,11 @@ class SimulatedMicrophone final : public vita::Node {
     at += unheard;
     if (at < next) {
       // Its place is already published: a room cannot play into its past, so it goes on from now.
-      ++late_echo_chunks_;
-      late_echo_frames_ = std::max(late_echo_frames_, next - at);
+      if (late_echo_chunks_++ == 0) first_late_echo_at_ = at;
+      if (next - at > late_echo_frames_) {
+        late_echo_frames_ = next - at;
+        latest_echo_at_ = at;
+      }
       at = next;
     }
     const auto offset = static_cast<std::size_t>(at - next);
@@ -293,6 +298,7 @@ class SimulatedMicrophone final : public vita::Node {
   std::map<std::string, Source> sources_;
   std::int64_t started_ns_ = 0, period_ns_ = 20'000'000, published_ = 0, latency_ns_ = 0;
   std::int64_t late_echo_chunks_ = 0, late_echo_frames_ = 0;  // the robot's voice heard later than played
+  std::int64_t first_late_echo_at_ = 0, latest_echo_at_ = 0;  // where the first and the latest belonged
 };
 
 }  // namespace
