@@ -299,8 +299,8 @@ class Vad final : public vita::Node {
       // The gate is set per chunk from what the robot had played lately when it was heard. An
       // echo canceller in front (utility.echo_canceller's `audio`) says with each chunk how loud
       // the echo it left in it may be: that coupling, not echo_gain_db, sets the gate.
-      if (auto it = message.body.json().find("coupling_db"); it != message.body.json().end() && it->is_number())
-        echo_->coupling(heard_ns_, it->get<double>());
+      const nlohmann::json& body = message.body.json();
+      if (auto it = body.find("coupling_db"); it != body.end() && it->is_number()) echo_->coupling(it->get<double>());
       if (echo_gate_on_) vad_->set_gate_db(echo_->gate_db(heard_ns_, vad_->floor_db()));
       vad_->process(mono_.data(), mono_.size(), &frames_, events_);
       for (const auto& e : events_) handle(ctx, e);
@@ -430,7 +430,7 @@ class Vad final : public vita::Node {
     e.data = {{"t_s", onset_s},
               {"detected_s", now_s()},
               {"gate_db", vad_->gate_db()},
-              {"coupling_db", echo_->coupling_db(heard_ns_)},
+              {"coupling_db", echo_->coupling_db()},
               {"reference", echo_->has_reference()}};
     ctx.publish("barge_in", e.to_message());
     ctx.log().info("barge-in: speech from {:.2f} s while the robot speaks", onset_s);

@@ -204,7 +204,7 @@ class SimulatedMicrophone final : public vita::Node {
           "{:.2f} s, up to {:.1f} ms late (at {:.2f} s; room time), and were heard that much later than a room would "
           "have (raise latency_ms)",
           late_echo_chunks_, static_cast<double>(first_late_echo_at_) / rate_,
-          static_cast<double>(late_echo_frames_) * 1e3 / rate_, static_cast<double>(latest_echo_at_) / rate_);
+          static_cast<double>(late_echo_frames_) * 1e3 / rate_, static_cast<double>(most_late_echo_at_) / rate_);
   }
 
  private:
@@ -245,7 +245,7 @@ class SimulatedMicrophone final : public vita::Node {
       if (late_echo_chunks_++ == 0) first_late_echo_at_ = at;
       if (next - at > late_echo_frames_) {
         late_echo_frames_ = next - at;
-        latest_echo_at_ = at;
+        most_late_echo_at_ = at;
       }
       at = next;
     }
@@ -297,8 +297,8 @@ class SimulatedMicrophone final : public vita::Node {
   std::mt19937 gen_;
   std::map<std::string, Source> sources_;
   std::int64_t started_ns_ = 0, period_ns_ = 20'000'000, published_ = 0, latency_ns_ = 0;
-  std::int64_t late_echo_chunks_ = 0, late_echo_frames_ = 0;  // the robot's voice heard later than played
-  std::int64_t first_late_echo_at_ = 0, latest_echo_at_ = 0;  // where the first and the latest belonged
+  std::int64_t late_echo_chunks_ = 0, late_echo_frames_ = 0;     // the robot's voice heard later than played
+  std::int64_t first_late_echo_at_ = 0, most_late_echo_at_ = 0;  // where the first and the most late belonged
 };
 
 }  // namespace

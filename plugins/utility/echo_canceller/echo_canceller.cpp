@@ -123,7 +123,7 @@ class EchoCancellerNode final : public vita::Node {
     }
     if (in.port == "reference") {
       take_reference(in.message);
-      publish_reference(ctx, in.message);
+      ctx.publish("reference", in.message);  // for the level gate behind, as it came
       release(ctx);
       return;
     }
@@ -207,10 +207,6 @@ class EchoCancellerNode final : public vita::Node {
       reference_[offset] += resampled_[static_cast<std::size_t>(i)];
     }
   }
-
-  // The reference for a level gate behind (how loud the echo left may be comes with the
-  // cleaned microphone's chunks).
-  void publish_reference(vita::Context& ctx, const vita::Message& message) { ctx.publish("reference", message); }
 
   void cancel(vita::Context& ctx, const vita::Message& message) {
     const auto chunk = vita::msg::AudioChunk::from_message(message);

@@ -27,18 +27,6 @@ void EchoGate::reference(std::int64_t now_ns, const float* mono, std::size_t cou
   push_max(reference_, now_ns, 10.0 * std::log10(sum / static_cast<double>(count) + 1e-12));
 }
 
-void EchoGate::coupling(std::int64_t now_ns, double coupling_db) {
-  // A word stamped before the latest (chunks that came out of order) is the newer word on it.
-  if (!coupling_.empty() && now_ns <= coupling_.back().first) coupling_.back().second = coupling_db;
-  else coupling_.emplace_back(now_ns, coupling_db);
-}
-
-double EchoGate::coupling_db(std::int64_t now_ns) {
-  // Frames are heard in order: a word older than the latest one said by now_ns is not needed again.
-  while (coupling_.size() > 1 && coupling_[1].first <= now_ns) coupling_.pop_front();
-  return coupling_.empty() ? opt_.coupling_db : coupling_.front().second;
-}
-
 void EchoGate::playback_started(std::int64_t) {
   ++playing_;
   playback_events_ = true;
@@ -71,7 +59,7 @@ double EchoGate::gate_db(std::int64_t now_ns, double floor_db) {
   if (has_reference_) {
     const double reference_db = reference_max_db(now_ns);
     if (reference_db <= opt_.reference_quiet_db) return kNone;
-    return reference_db + coupling_db(now_ns) + opt_.margin_db;
+    return reference_db + coupling_db() + opt_.margin_db;
   }
   if (playing_ > 0 || now_ns - ended_ns_ < opt_.tail_ns) return floor_db + opt_.playback_margin_db;
   return kNone;

@@ -12,12 +12,12 @@
 // still under the gate, look exactly like a louder echo and raised the gate against the rest
 // of their words.
 //
-// An echo canceller in front knows how loud the echo it leaves is, and says so as it goes
-// (`coupling`). That coupling is a property of the canceller now, not of the sound played: a
-// frame heard at t is gated by the loudest played in the window plus the canceller's word at t.
-// (Each played chunk once carried the canceller's word from when it was played, and the window
-// then kept a line's first words, which cancel poorly, as the gate for 480 ms after the filter
-// had caught up: a coachee cutting in just then was heard late.)
+// An echo canceller in front knows how loud the echo it left in each chunk is, and says so with
+// the chunk (`coupling`, set before the chunk is gated). That coupling is a property of the
+// canceller as it cleaned the chunk, not of the sound played: the chunk is gated by the loudest
+// played in the window plus it. (Each played chunk once carried the canceller's word from when
+// it was played, and the window then kept a line's first words, which cancel poorly, as the gate
+// for 480 ms after the filter had caught up: a coachee cutting in just then was heard late.)
 //
 // Without a reference, the gate follows the speaker's playback events: from playback_start to
 // `tail` after playback_end, speech must stand `playback_margin_db` further above the noise
@@ -33,6 +33,7 @@
 #include <cstdint>
 #include <deque>
 #include <limits>
+#include <optional>
 #include <utility>
 
 namespace vita::audio {
@@ -53,9 +54,10 @@ class EchoGate {
 
   // The robot's played audio (mono), as it is played.
   void reference(std::int64_t now_ns, const float* mono, std::size_t count);
-  // From now_ns on, the echo at the microphone is at most coupling_db relative to the played
-  // signal (an echo canceller's echo left), in place of the configured coupling.
-  void coupling(std::int64_t now_ns, double coupling_db);
+  // From now on, the echo at the microphone is at most coupling_db relative to the played
+  // signal (an echo canceller's echo left in the chunk about to be gated), in place of the
+  // configured coupling.
+  void coupling(double coupling_db) { coupling_db_ = coupling_db; }
   void playback_started(std::int64_t now_ns);
   void playback_ended(std::int64_t now_ns);
 
@@ -74,8 +76,8 @@ class EchoGate {
   // speaking (its line has not been seen to end after the last reference), or was within the
   // window, and the last reference is older than the audio.
   bool reference_behind(std::int64_t heard_ns) const;
-  // The coupling the gate uses for frames heard at now_ns (the latest said by then).
-  double coupling_db(std::int64_t now_ns);
+  // The coupling the gate uses now: the latest said, else the configured one.
+  double coupling_db() const { return coupling_db_ ? *coupling_db_ : opt_.coupling_db; }
 
  private:
   double reference_max_db(std::int64_t now_ns);
@@ -87,7 +89,7 @@ class EchoGate {
   bool playback_events_ = false;  // a playback_start has come: playing_ says when the robot speaks
   std::int64_t ended_ns_ = std::numeric_limits<std::int64_t>::min() / 2;
   std::deque<std::pair<std::int64_t, double>> reference_;  // (time, level), levels decreasing
-  std::deque<std::pair<std::int64_t, double>> coupling_;   // (from, coupling), times increasing
+  std::optional<double> coupling_db_;                      // an echo canceller's, once it has said one
 };
 
 }  // namespace vita::audio
