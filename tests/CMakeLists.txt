@@ -189,15 +189,15 @@ add_test(NAME layout_dependencies_point_down
 add_test(NAME layout_check_catches_violations
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layout/check_includes_test.sh ${CMAKE_CURRENT_SOURCE_DIR}/layout/check_includes.sh)
 
-# The echo canceller's whole sessions in the simulated room at -20 and 0 dB ([aec-alone]:
+# The echo canceller's whole sessions in the simulated room at -20, 0 and +10 dB ([aec-alone]:
 # hidden from the per-case entries) run alone on the machine. They play in real time, twice as
 # fast as the wall clock; beside another test on 2 cores the robot's synthesis fell behind its
 # line and its voice reached the room up to 1.9 s late, which no room does. Run alone, none did.
 if(TARGET test_echo)
-  add_test(NAME "echo: the canceller's whole sessions, a quiet loudspeaker and one as loud as it played"
+  add_test(NAME "echo: the canceller's whole sessions, from a quiet loudspeaker to one 10 dB louder than it played"
     COMMAND test_echo "[aec-alone]" -w NoTests
     WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
-  set_tests_properties("echo: the canceller's whole sessions, a quiet loudspeaker and one as loud as it played"
+  set_tests_properties("echo: the canceller's whole sessions, from a quiet loudspeaker to one 10 dB louder than it played"
     PROPERTIES RUN_SERIAL TRUE ENVIRONMENT "VITA_PLUGIN_PATH=")
 endif()
 

@@ -261,7 +261,8 @@ TEST_CASE("echo canceller: started while the robot speaks, the suppressor works 
 // past the filter was left, 25 to 30 dB under the loudest words, where the gate behind (the
 // loudest played of the last 480 ms, plus echo_left_db, plus 6 dB) expected 30 or more. In whole
 // sessions in such a room that tail opened false barge-ins, most often after "grateful for." in
-// the closing line. The default filter covers it.
+// the closing line. The default filter covers it: no 120 ms of the tail in a row stand over the
+// gate (detector.vad's onset behind a canceller, canceller_onset_ms).
 TEST_CASE("echo canceller: at the default filter, a room's tail 200 ms away with rt60 600 ms stays under the gate",
           "[echo][aec][flite]") {
   TempDir dir;
@@ -272,13 +273,14 @@ TEST_CASE("echo canceller: at the default filter, a room's tail 200 ms away with
   vita::audio::EchoCanceller aec(kRate, 160, {});
   // Every 20 ms of the output, as detector.vad's gate behind the canceller judges it: a frame
   // the voice detector could take for speech (10 dB over the room's noise) that stands over the
-  // loudest 20 ms played in the last 480 ms plus the canceller's echo_left_db plus 6 dB.
+  // loudest 20 ms played in the last 480 ms plus the canceller's echo_left_db plus 6 dB; six such
+  // frames in a row would start speech.
   const std::size_t w = kRate / 50;
   const auto level = [&](const std::vector<float>& x, std::size_t i) {
     return ratio_db(energy(x, i, i + w) / static_cast<double>(w), 1.0);
   };
   std::vector<float> out(mic.size(), 0.0f);
-  int passed = 0;
+  int passed = 0, run = 0, longest = 0;
   double worst = -1e9, worst_s = 0;
   for (std::size_t i = 0; i + w <= mic.size(); i += w) {
     aec.process(&mic[i], &far[i], &out[i]);
@@ -289,17 +291,20 @@ TEST_CASE("echo canceller: at the default filter, a room's tail 200 ms away with
     double played = -1e9;
     for (std::size_t j = frame >= 24 * w ? frame - 24 * w : 0; j <= frame; j += w)
       played = std::max(played, level(far, j));
-    if (played < -60 || level(out, frame) < noise_db + 10) continue;
-    const double over = level(out, frame) - (played + aec.echo_left_db() + 6.0);
+    const double over = played < -60 || level(out, frame) < noise_db + 10
+                            ? -1e9
+                            : level(out, frame) - (played + aec.echo_left_db() + 6.0);
     if (over > worst) {
       worst = over;
       worst_s = static_cast<double>(frame) / kRate;
     }
+    run = over > 0 ? run + 1 : 0;
+    longest = std::max(longest, run);
     if (over > 0) ++passed;
   }
-  INFO("frames over the gate: " << passed << "; the nearest to it " << worst << " dB from it, " << worst_s
-                                << " s in; filter " << aec.partitions() << " partitions");
-  CHECK(passed == 0);
+  INFO("frames over the gate: " << passed << ", at most " << longest << " in a row; the nearest to it " << worst
+                                << " dB from it, " << worst_s << " s in; filter " << aec.partitions() << " partitions");
+  CHECK(longest < 6);
 }
 
 // Where each played chunk goes on the microphone's clock (vita_audio/played_position.hpp), as

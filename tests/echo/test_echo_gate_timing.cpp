@@ -35,9 +35,10 @@ struct Gate {
 
   // A room whose echo comes back at `room_echo_db` relative to what was played; the detector
   // has the coupling as a lab measures it, within 3 dB.
-  explicit Gate(double room_echo_db) : echo_db(room_echo_db) {
+  explicit Gate(double room_echo_db, json params = json::object()) : echo_db(room_echo_db) {
     static vita::core::PluginRegistry registry({VITA_PLUGIN_DIR});
-    node = vita::test::configured_node(registry, "detector.vad", json{{"echo_gain_db", room_echo_db + 3.0}});
+    params["echo_gain_db"] = room_echo_db + 3.0;
+    node = vita::test::configured_node(registry, "detector.vad", params);
     node->start(ctx);
   }
   void send(const std::string& port, vita::Message m, std::int64_t stamp_ns) {
@@ -105,6 +106,17 @@ std::vector<float> say(const std::string& name, const std::string& text, const s
   const auto s = audio_test::flite_say(speech_dir().path() / (name + ".wav"), text, voice);
   REQUIRE(s.rate == kRate);
   return s.samples;
+}
+
+// The loudest 20 ms of a signal, in dB.
+double loudest_db(const std::vector<float>& x) {
+  double most = 0;
+  for (std::size_t i = 0; i + kChunk <= x.size(); i += kChunk) {
+    double e = 0;
+    for (std::size_t j = i; j < i + kChunk; ++j) e += static_cast<double>(x[j]) * x[j];
+    most = std::max(most, e / kChunk);
+  }
+  return 10.0 * std::log10(most + 1e-20);
 }
 
 }  // namespace
@@ -183,16 +195,6 @@ TEST_CASE("echo gate: behind a canceller, the gate comes down as soon as the can
   const double voice_s = audio_test::loud_span(line, kRate).start_s;
   const double caught_up_s = voice_s + 0.5;
   const auto left_db = [&](double t_s) { return t_s < caught_up_s ? -5.0 : -35.0; };
-  // The loudest 20 ms of a signal, in dB.
-  const auto loudest_db = [](const std::vector<float>& x) {
-    double most = 0;
-    for (std::size_t i = 0; i + kChunk <= x.size(); i += kChunk) {
-      double e = 0;
-      for (std::size_t j = i; j < i + kChunk; ++j) e += static_cast<double>(x[j]) * x[j];
-      most = std::max(most, e / kChunk);
-    }
-    return 10.0 * std::log10(most + 1e-20);
-  };
   auto voice = say("interruption", "Sorry, can I say something first?", "awb");
   const double scale = std::pow(10.0, (loudest_db(line) - 15.0 - loudest_db(voice)) / 20.0);
   for (auto& v : voice) v = static_cast<float>(v * scale);
@@ -219,4 +221,64 @@ TEST_CASE("echo gate: behind a canceller, the gate comes down as soon as the can
   INFO("the coachee's voice from " << onset_s << " s; the filter caught up at " << caught_up_s << " s");
   CHECK(barge_ins[0]["t_s"].get<double>() == Approx(onset_s).margin(0.1));
   CHECK(barge_ins[0]["coupling_db"].get<double>() == Approx(-35.0));
+}
+
+// What a canceller leaves of the robot's voice over the gate for a moment is shorter than a
+// syllable: a line's first syllable, cancelled poorly before the filter has caught up with a
+// shifted echo path. The canceller cannot know it (it says the echo left is -30 dB of what was
+// played, and 100 ms of it come back at -14). Behind a canceller, speech must stand over the
+// gate for canceller_onset_ms (120 ms), so that burst opens no barge-in; with 60 ms it did (in
+// replays of session traces, most of the speech started on the robot's voice at a 6 dB gate).
+// A coachee who then speaks 12 dB over the echo left (their loudest 6 dB over the gate) is heard
+// from their first syllable, and decided on within 120 ms and a frame of it.
+TEST_CASE("echo gate: behind a canceller, echo left over the gate for less than a syllable opens no barge-in",
+          "[echo][vad][aec]") {
+  const auto line =
+      say("burst-line", "Good morning. Let us look back at the week you have had, one day at a time.", "slt");
+  const auto voice_at = audio_test::loud_span(line, kRate).start_s;
+  const double burst_from_s = voice_at + static_cast<double>(kDelay) / kRate + 0.02, burst_s = 0.1;
+  const double coupling_db = -30.0;
+  const auto left_db = [&](double heard_s) {
+    return heard_s >= burst_from_s && heard_s < burst_from_s + burst_s ? -14.0 : coupling_db;
+  };
+  auto mic = audio_test::noise(kRate, static_cast<double>(line.size() + kDelay) / kRate + 1.5, -70.0);
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const double heard_s = static_cast<double>(i + kDelay) / kRate;
+    mic[i + kDelay] += static_cast<float>(line[i] * std::pow(10.0, left_db(heard_s) / 20.0));
+  }
+  // The coachee, 2.5 s into the line, at the loudest played plus the coupling plus 12 dB.
+  auto voice = say("burst-coachee", "Sorry, can I say something first?", "awb");
+  const double scale = std::pow(10.0, (loudest_db(line) + coupling_db + 12.0 - loudest_db(voice)) / 20.0);
+  for (auto& v : voice) v = static_cast<float>(v * scale);
+  const double coachee_s = voice_at + 2.5;
+  audio_test::mix(mic, voice,
+                  static_cast<std::size_t>((coachee_s - audio_test::loud_span(voice, kRate).start_s) * kRate));
+
+  Gate g(-20.0, json{{"publish_frames", true}});
+  g.event("playback_start", g.t0);
+  const std::size_t played_chunks = (line.size() + kChunk - 1) / kChunk;
+  for (std::size_t k = 0; k < mic.size() / kChunk; ++k) {
+    g.chunk("audio", mic, k, coupling_db);
+    if (k < played_chunks) g.chunk("reference", line, k);
+    if (k + 1 == played_chunks) g.event("playback_end", g.t0 + static_cast<std::int64_t>(played_chunks) * kChunkNs);
+  }
+  // The burst did stand over the gate, for longer than the 60 ms onset of a level gate.
+  int burst_over = 0;
+  double coachee_over_s = -1;
+  for (const auto& [port, m] : g.ctx.published) {
+    if (port != "frames") continue;
+    const auto f = vita::msg::FeatureVector::from_message(m);
+    const double t_s = f.values[0], energy_db = f.values[1], gate_db = f.values[5];
+    if (energy_db <= gate_db) continue;
+    if (t_s >= burst_from_s - 0.02 && t_s < burst_from_s + burst_s) ++burst_over;
+    if (t_s >= coachee_s - 0.1 && coachee_over_s < 0) coachee_over_s = t_s;
+  }
+  INFO("the burst from " << burst_from_s << " s; the coachee from " << coachee_s << " s, over the gate from "
+                         << coachee_over_s << " s");
+  CHECK(burst_over >= 4);
+  const auto barge_ins = g.published("barge_in", "barge_in");
+  REQUIRE(barge_ins.size() == 1);
+  CHECK(coachee_over_s == Approx(coachee_s).margin(0.05));
+  CHECK(barge_ins[0]["t_s"].get<double>() == Approx(coachee_s).margin(0.15));
+  CHECK(barge_ins[0]["detected_s"].get<double>() - barge_ins[0]["t_s"].get<double>() <= 0.14 + 1e-9);
 }

@@ -350,12 +350,13 @@ static void check_canceller_session(Room room) {
 
 // The canceller is the listening half of the robot files whose microphone hears their
 // loudspeaker (configs/robots/voice.toml, webface.toml, qtrobot-speaker.toml), so it must hold
-// from a quiet echo to a loud one, and in a room it was not tuned on. The sessions at -20 and
-// 0 dB are [aec-alone]: ctest runs them in one entry, alone on the machine (tests/CMakeLists.txt),
-// since the room plays in real time and a session beside another test on 2 cores once had its
-// robot's voice reach the room up to 1.9 s late. The +10 dB one and the other room are not yet
-// dependable enough for the suite; `test_echo "[aec-session]"` runs all five of this file's
-// canceller and level-gate sessions. Counts of whole runs, one at a time, are in docs/robots.md.
+// from a quiet echo to a loud one, and in a room it was not tuned on. The sessions at -20, 0 and
+// +10 dB are [aec-alone]: ctest runs them in one entry, alone on the machine
+// (tests/CMakeLists.txt), since the room plays in real time and a session beside another test on
+// 2 cores once had its robot's voice reach the room up to 1.9 s late. The other room is not yet
+// dependable enough for the suite (its interruption is sometimes heard a second late while the
+// canceller's ERLE is low); `test_echo "[aec-session]"` runs all four and the level gate's session
+// at +10 dB. Counts of whole runs, one at a time, are in the canceller's README.
 //
 // A loudspeaker that comes back quietly (-20 dB, the level gate's own session above):
 TEST_CASE("echo: with the echo canceller, a quiet loudspeaker (-20 dB) keeps the robot out and hears a barge-in",
@@ -375,10 +376,11 @@ TEST_CASE("echo: with the echo canceller, a loudspeaker at 0 dB coupling keeps t
 }
 
 // 10 dB louder (a QTrobot's head, a laptop at full volume): the interruption is 10 dB under the
-// robot's echo. The canceller's ERLE, which sets the gate behind it, falls while the coachee
-// speaks over the robot (its README, "The ERLE in double talk"), so their first words may be lost.
+// robot's echo. Until the gate behind the canceller asked for 6 dB over the echo left for 120 ms
+// (it asked for 12 for 60 ms), the coachee stood just under it, and in 1 run of 3 the barge-in
+// was heard over a second late and the interruption's words misheard.
 TEST_CASE("echo: with the echo canceller, a loudspeaker at +10 dB coupling keeps the robot out and hears a barge-in",
-          "[.aec-session][echo][aec][flite]") {
+          "[.aec-alone][aec-session][echo][aec][flite]") {
   Room room;
   room.echo_db = 10.0;
   check_canceller_session(room);

@@ -104,6 +104,11 @@ class Vad final : public vita::Node {
         .def(-10.0)
         .range(-60, 20);
     c.param("echo_margin_db", vita::ParamType::number, "How far above the echo speech must be").def(6.0).range(0, 40);
+    c.param("canceller_onset_ms", vita::ParamType::integer,
+            "Behind an echo canceller (chunks with coupling_db), while the robot can be heard: speech frames over the "
+            "gate in a row before speech starts (see README)")
+        .def(120)
+        .range(10, 1000);
     c.param("echo_window_ms", vita::ParamType::integer,
             "The played audio's loudest frame over this window sets the gate (covers the speaker-to-microphone delay)")
         .def(300)
@@ -151,6 +156,7 @@ class Vad final : public vita::Node {
     eg.coupling_db = p.get<double>("echo_gain_db");
     eg.margin_db = p.get<double>("echo_margin_db");
     eg.window_ns = p.get<long long>("echo_window_ms") * 1'000'000;
+    canceller_onset_ms_ = static_cast<int>(p.get<long long>("canceller_onset_ms"));
     eg.playback_margin_db = p.get<double>("playback_margin_db");
     eg.tail_ns = p.get<long long>("echo_tail_ms") * 1'000'000;
     echo_.emplace(eg);
@@ -300,7 +306,13 @@ class Vad final : public vita::Node {
       // echo canceller in front (utility.echo_canceller's `audio`) says with each chunk how loud
       // the echo it left in it may be: that coupling, not echo_gain_db, sets the gate.
       const nlohmann::json& body = message.body.json();
-      if (auto it = body.find("coupling_db"); it != body.end() && it->is_number()) echo_->coupling(it->get<double>());
+      if (auto it = body.find("coupling_db"); it != body.end() && it->is_number()) {
+        echo_->coupling(it->get<double>());
+        if (opt_.gated_onset_ms != canceller_onset_ms_) {
+          opt_.gated_onset_ms = canceller_onset_ms_;
+          vad_->set_gated_onset_ms(canceller_onset_ms_);
+        }
+      }
       if (echo_gate_on_) vad_->set_gate_db(echo_->gate_db(heard_ns_, vad_->floor_db()));
       vad_->process(mono_.data(), mono_.size(), &frames_, events_);
       for (const auto& e : events_) handle(ctx, e);
@@ -468,6 +480,7 @@ class Vad final : public vita::Node {
   vita::audio::VadOptions opt_;
   vita::audio::TurnOptions turn_opt_;
   std::optional<vita::audio::VoiceActivityDetector> vad_;
+  int canceller_onset_ms_ = 120;
   std::optional<vita::audio::TurnTracker> turns_;
   std::optional<vita::audio::EchoGate> echo_;
   std::vector<float> mono_, reference_mono_;

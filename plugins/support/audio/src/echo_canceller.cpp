@@ -659,7 +659,7 @@ const EchoCancellerState& EchoCanceller::state() const { return impl_->state; }
 double EchoCanceller::echo_left_db() const {
   const EchoCancellerState& s = impl_->state;
   const double most = impl_->opt.coupling_db;
-  return s.converged ? std::clamp(s.echo_gain_db - s.erle_db + 6.0, -60.0, most) : most;
+  return s.converged ? std::clamp(s.echo_gain_db - s.erle_db, -60.0, most) : most;
 }
 
 }  // namespace vita::audio

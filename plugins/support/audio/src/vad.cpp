@@ -21,7 +21,14 @@ VoiceActivityDetector::VoiceActivityDetector(int rate, VadOptions options) : rat
   if (!(opt_.floor_window_s > 0)) throw std::invalid_argument("vad: floor_window_s must be positive");
   window_frames_ = static_cast<std::size_t>(std::max(1.0, std::round(opt_.floor_window_s * 1000.0 / opt_.frame_ms)));
   onset_frames_ = std::max(1, static_cast<int>(std::ceil(static_cast<double>(opt_.onset_ms) / opt_.frame_ms)));
+  set_gated_onset_ms(opt_.gated_onset_ms);
   hangover_frames_ = std::max(1, static_cast<int>(std::ceil(static_cast<double>(opt_.hangover_ms) / opt_.frame_ms)));
+}
+
+void VoiceActivityDetector::set_gated_onset_ms(int ms) {
+  opt_.gated_onset_ms = ms;
+  gated_onset_frames_ =
+      ms > 0 ? std::max(1, static_cast<int>(std::ceil(static_cast<double>(ms) / opt_.frame_ms))) : onset_frames_;
 }
 
 void VoiceActivityDetector::process(const float* mono, std::size_t count, std::vector<VadFrame>* frames,
@@ -59,7 +66,7 @@ void VoiceActivityDetector::end_frame(std::vector<VadFrame>* frames, std::vector
   if (!in_speech_) {
     if (speech_frame) {
       if (speech_run_++ == 0) run_start_s_ = start_s;
-      if (speech_run_ >= onset_frames_) {
+      if (speech_run_ >= (std::isfinite(gate_db_) ? gated_onset_frames_ : onset_frames_)) {
         in_speech_ = true;
         segment_start_s_ = run_start_s_;
         last_speech_end_s_ = end_s;

@@ -98,10 +98,10 @@ class EchoCanceller {
   int rate() const;
   std::size_t partitions() const;
   const EchoCancellerState& state() const;
-  // How loud the echo left in the output may be, relative to the reference (dB): the coupling a
-  // level gate behind the canceller allows for (detector.vad's `reference`). Until the filter has
-  // converged, coupling_db; then the learnt echo path gain less the measured ERLE, plus 6 dB for
-  // the moments it cancels less than on average (and never more than coupling_db).
+  // How loud the echo left in the output is, relative to the reference (dB): the coupling a
+  // level gate behind the canceller allows for (detector.vad's `reference`, which adds its own
+  // margin). Until the filter has converged, coupling_db; then the learnt echo path gain less
+  // the measured ERLE (and never more than coupling_db).
   double echo_left_db() const;
 
  private:

@@ -28,7 +28,12 @@ struct VadOptions {
   double margin_db = 10.0;       // a speech frame is this far above the noise floor
   double min_energy_db = -55.0;  // dBFS; quieter frames are never speech
   int onset_ms = 60;             // speech frames in a row before speech starts
-  int hangover_ms = 300;         // non-speech after the last speech frame before speech ends
+  // While a gate is set (set_gate_db: the robot's echo may be heard), speech frames in a row
+  // before speech starts; 0: onset_ms. What an echo canceller leaves of the robot's voice for a
+  // moment (a line's first syllable, before its filter has caught up) is a burst shorter than a
+  // syllable, where the coachee's voice over the gate lasts a syllable at least.
+  int gated_onset_ms = 0;
+  int hangover_ms = 300;  // non-speech after the last speech frame before speech ends
   // The noise floor is the quietest frame of the last `floor_window_s` (minimum statistics):
   // speech dips between syllables and words many times a second, so the minimum stays at the
   // noise while someone talks, and a lasting rise in the noise is followed within the window.
@@ -66,6 +71,8 @@ class VoiceActivityDetector {
   // -infinity (the default) turns it off.
   void set_gate_db(double gate_db) { gate_db_ = gate_db; }
   double gate_db() const { return gate_db_; }
+  // The onset while a gate is set (VadOptions::gated_onset_ms; 0: onset_ms), from now on.
+  void set_gated_onset_ms(int ms);
   double floor_db() const { return floor_db_; }
 
   double now_s() const { return static_cast<double>(samples_seen_) / rate_; }
@@ -95,7 +102,7 @@ class VoiceActivityDetector {
   std::deque<std::pair<std::int64_t, double>> minima_;  // (frame, energy), energies increasing
   bool in_speech_ = false;
   int speech_run_ = 0, silence_run_ = 0;
-  int onset_frames_, hangover_frames_;
+  int onset_frames_, gated_onset_frames_, hangover_frames_;
   double run_start_s_ = 0, segment_start_s_ = 0, last_speech_end_s_ = 0;
 };
 
