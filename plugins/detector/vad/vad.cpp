@@ -304,14 +304,14 @@ class Vad final : public vita::Node {
       events_.clear();
       // The gate is set per chunk from what the robot had played lately when it was heard. An
       // echo canceller in front (utility.echo_canceller's `audio`) says with each chunk how loud
-      // the echo it left in it may be: that coupling, not echo_gain_db, sets the gate.
+      // the echo it left in it is: that coupling, not echo_gain_db, sets the gate, and speech
+      // over it must outlast the canceller's short bursts (canceller_onset_ms). opt_ keeps the
+      // onset for a detector made anew at another rate.
       const nlohmann::json& body = message.body.json();
       if (auto it = body.find("coupling_db"); it != body.end() && it->is_number()) {
         echo_->coupling(it->get<double>());
-        if (opt_.gated_onset_ms != canceller_onset_ms_) {
-          opt_.gated_onset_ms = canceller_onset_ms_;
-          vad_->set_gated_onset_ms(canceller_onset_ms_);
-        }
+        if (opt_.gated_onset_ms != canceller_onset_ms_)
+          vad_->set_gated_onset_ms(opt_.gated_onset_ms = canceller_onset_ms_);
       }
       if (echo_gate_on_) vad_->set_gate_db(echo_->gate_db(heard_ns_, vad_->floor_db()));
       vad_->process(mono_.data(), mono_.size(), &frames_, events_);
@@ -480,7 +480,7 @@ class Vad final : public vita::Node {
   vita::audio::VadOptions opt_;
   vita::audio::TurnOptions turn_opt_;
   std::optional<vita::audio::VoiceActivityDetector> vad_;
-  int canceller_onset_ms_ = 120;
+  int canceller_onset_ms_ = 0;  // configure() sets it
   std::optional<vita::audio::TurnTracker> turns_;
   std::optional<vita::audio::EchoGate> echo_;
   std::vector<float> mono_, reference_mono_;

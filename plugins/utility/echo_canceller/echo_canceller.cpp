@@ -45,7 +45,7 @@ class EchoCancellerNode final : public vita::Node {
                      "for the reference");
     c.output("audio", "audio",
              "The microphone's chunks, mono, with the echo removed: same rate, sizes, stamps and marks, each with "
-             "coupling_db: how loud the echo left in it may be relative to what was played (detector.vad's gate)");
+             "coupling_db: how loud the echo left in it is relative to what was played (detector.vad's gate)");
     c.output("reference", "audio",
              "The played audio as it came (detector.vad's `reference`: its gate behind the canceller)");
     c.param("filter_ms", vita::ParamType::number,
@@ -256,7 +256,7 @@ class EchoCancellerNode final : public vita::Node {
     m.header.wall_ns = message.header.wall_ns;
     for (const auto& [key, value] : message.body.json().items())
       if (key != "samples" && key != "rate" && key != "channels") m.body.edit()[key] = value;
-    // How loud the echo left in this chunk may be, relative to what was played (echo_left_db: as
+    // How loud the echo left in this chunk is, relative to what was played (echo_left_db: as
     // loud as the echo can be until the filter has converged), as the filter stood when it had
     // cleaned it. Put on the played chunks instead, it was the filter's state some 100 ms before
     // their echo was heard (the microphone comes later than the speaker's chunks): when a line's
